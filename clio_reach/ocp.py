@@ -1,0 +1,431 @@
+"""The jump OCP (paper, Section III) and its transcription by direct collocation.
+
+Problem (units SI; frames and symbols as in :mod:`clio_reach.model`):
+
+    min   w_t tf + w_E K(tf) + w_Fr int_0^tf (Fr l_dot)^2 dt          (mode "hard"/"soft")
+    or    |p(tf) - pf|^2                                                (mode "miss")
+    over  tf in [tf_min, tf_max],  Fr_k in [-Fr_max, 0] (k = 0..N-1, piecewise constant on N
+          equal intervals of [0, tf]),  (Fun, Fut) in the lift-off frame (n, t)
+    s.t.  m p'' = m g + Fr p/|p| + F_push(t),   p(0) = p0, v(0) = 0
+          Fun >= 0,  |Fut| <= mu Fun,  Fun^2 + Fut^2 <= Fu_max^2          (friction cone)
+          d_i(p(t)) >= thr_i for every surface i (wall, obstacles),  Z(t) <= 0
+          p(tf) = pf (hard)  |  |p(tf) - pf|^2 <= Delta (soft)  |  free (miss)
+
+Impulse models: ``dirac`` -- v(0+) = (Fun n + Fut t) Tth / m; ``gaussian`` -- the push force
+(Fun n + Fut t) Tth g_hat(t) acts on [0, Tth], g_hat the N(Tth/2, Tth/6) density truncated to
+[0, Tth] and renormalised, resolved by ``thrust_intervals`` extra collocation intervals.
+
+The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
+(:class:`JumpSolver`): the NLP is built once per scene and settings, with p0, pf, mu, the lift-off
+frame and the per-surface thresholds as parameters, and then solved many times.  The three modes
+share one NLP (mode = objective weights given as parameters + constraint bounds), so a plan of
+one mode warm-starts another, duals included.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .model import RobotParams, cartesian_rhs
+from .scene import Scene
+
+MODES = ("hard", "soft", "miss")
+IMPULSE_MODELS = ("dirac", "gaussian")
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Cost weights: w_t [1/s], w_E [1/J], w_Fr [1/W^2/s] (the authors' reachability weights)."""
+
+    w_t: float = 1.0
+    w_E: float = 0.01
+    w_Fr: float = 0.0005
+
+
+@dataclass(frozen=True)
+class OCPSettings:
+    """Transcription and solver settings.
+
+    n_intervals: N, the number of control intervals; degree: collocation degree;
+    impulse_model: "dirac" or "gaussian"; thrust_intervals: collocation intervals on [0, Tth]
+    for the gaussian model; tf_min_s / tf_max_s: bounds on tf [s]; terminal: default mode
+    ("hard" or "soft"); soft_delta_m2: Delta [m^2] of the soft terminal constraint;
+    max_iter / max_wall_time_s: bounds on every IPOPT solve; tol: IPOPT tolerance;
+    warm_mu_init, warm_bound_push: IPOPT warm-start settings (measured, see benchmarks).
+    """
+
+    n_intervals: int = 12
+    degree: int = 3
+    impulse_model: str = "dirac"
+    thrust_intervals: int = 8
+    tf_min_s: float = 0.3
+    tf_max_s: float = 8.0
+    terminal: str = "hard"
+    soft_delta_m2: float = 1e-4
+    max_iter: int = 300
+    max_wall_time_s: float = 5.0
+    tol: float = 1e-8
+    warm_mu_init: float = 1e-4
+    warm_bound_push: float = 1e-6
+    verbose: bool = False
+
+
+@dataclass
+class Transcription:
+    """The NLP of one scene/settings pair plus the index maps of its decision vector."""
+
+    nlp: dict
+    n_w: int
+    n_g: int
+    n_p: int
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg_base: np.ndarray
+    ubg_base: np.ndarray
+    idx_tf: int
+    idx_fun: int
+    idx_fut: int
+    idx_fr: np.ndarray
+    idx_states: np.ndarray  # (n_nodes, 6) indices of the state at every node (starts + colloc + end)
+    node_time: ca.Function  # (tf) -> times of the nodes [s]
+    g_terminal: slice
+    g_soft: int
+    settings: OCPSettings
+    params: RobotParams
+    n_surfaces: int
+    force_scale_fr: float
+    force_scale_fu: float
+    interval_of_node: np.ndarray = field(default=None)
+
+
+def _collocation(degree: int):
+    """Legendre collocation points tau_j and the C (derivative), D (end) and B (quadrature)
+    coefficients on [0, 1]."""
+    tau = np.append(0.0, ca.collocation_points(degree, "legendre"))
+    C = np.zeros((degree + 1, degree + 1))
+    D = np.zeros(degree + 1)
+    B = np.zeros(degree + 1)
+    for j in range(degree + 1):
+        coeff = np.poly1d([1.0])
+        for r in range(degree + 1):
+            if r != j:
+                coeff *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+        D[j] = coeff(1.0)
+        dcoeff = np.polyder(coeff)
+        for r in range(degree + 1):
+            C[j, r] = dcoeff(tau[r])
+        B[j] = np.polyint(coeff)(1.0)
+    return tau, C, D, B
+
+
+def gaussian_pulse(t_s, tth_s):
+    """Truncated, renormalised Gaussian density g_hat(t) [1/s] on [0, Tth], N(Tth/2, Tth/6)."""
+    sigma = tth_s / 6.0
+    z = math.erf(3.0 / math.sqrt(2.0))
+    t = np.asarray(t_s, float)
+    val = np.exp(-0.5 * ((t - tth_s / 2.0) / sigma) ** 2) / (sigma * math.sqrt(2.0 * math.pi) * z)
+    return np.where((t >= 0.0) & (t <= tth_s), val, 0.0)
+
+
+def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings,
+                        weights: Weights) -> Transcription:
+    """Transcribe the OCP by Legendre collocation on N (+ thrust) intervals."""
+    if settings.impulse_model not in IMPULSE_MODELS:
+        raise ValueError(f"impulse_model must be one of {IMPULSE_MODELS}")
+    N, d = settings.n_intervals, settings.degree
+    tau, C, D, B = _collocation(d)
+    m, tth = params.mass_kg, params.tth_s
+    surfaces = scene.surfaces
+    n_surf = len(surfaces)
+    sfr, sfu = params.fr_max_N, params.fu_max_N
+
+    # parameters: p0(3) pf(3) mu n(3) t(3) thresholds(n_surf) a_cost b_miss
+    P = ca.SX.sym("P", 13 + n_surf + 2)
+    p0, pf, mu = P[0:3], P[3:6], P[6]
+    nrm, tan = P[7:10], P[10:13]
+    thr = P[13:13 + n_surf]
+    a_cost, b_miss = P[13 + n_surf], P[14 + n_surf]
+
+    w, lbw, ubw = [], [], []
+    g, lbg, ubg = [], [], []
+    node_state_idx = []
+    node_tau = []  # (kind, value) for node times
+    node_interval = []
+
+    def new_var(name, n, lb, ub):
+        start = sum(int(v.numel()) for v in w)
+        v = ca.SX.sym(name, n)
+        w.append(v)
+        lbw.extend([lb] * n if np.isscalar(lb) else lb)
+        ubw.extend([ub] * n if np.isscalar(ub) else ub)
+        return v, np.arange(start, start + n)
+
+    tf, i_tf = new_var("tf", 1, settings.tf_min_s, settings.tf_max_s)
+    fun_h, i_fun = new_var("fun", 1, 0.0, 1.0)
+    fut_h, i_fut = new_var("fut", 1, -1.0, 1.0)
+    fr_h, i_fr = new_var("fr", N, -1.0, 0.0)
+    fun, fut = sfu * fun_h, sfu * fut_h
+    push_dir_force = fun * nrm + fut * tan  # [N], applied for Tth
+
+    big = 1e3
+    x_lb = [-big] * 6
+    x_ub = [big] * 6
+
+    # intervals: (length expr, Fr expr, push profile or None, start time expr)
+    intervals = []
+    if settings.impulse_model == "gaussian":
+        M = settings.thrust_intervals
+        h_th = tth / M
+        for k in range(M):
+            intervals.append((h_th, sfr * fr_h[0], (k * h_th, h_th), ("thrust", k)))
+        h0 = tf / N - tth
+        intervals.append((h0, sfr * fr_h[0], None, ("flight", 0)))
+        for k in range(1, N):
+            intervals.append((tf / N, sfr * fr_h[k], None, ("flight", k)))
+    else:
+        for k in range(N):
+            intervals.append((tf / N, sfr * fr_h[k], None, ("flight", k)))
+
+    X0, i_x0 = new_var("X0", 6, x_lb, x_ub)
+    if settings.impulse_model == "dirac":
+        v_plus = push_dir_force * tth / m
+        g.append(X0 - ca.vertcat(p0, v_plus))
+    else:
+        g.append(X0 - ca.vertcat(p0, ca.DM.zeros(3)))
+    lbg.extend([0.0] * 6)
+    ubg.extend([0.0] * 6)
+    node_state_idx.append(i_x0)
+    node_tau.append((0, 0.0))
+    node_interval.append(0)
+
+    def path_constraints(x):
+        pos = x[0:3]
+        for i, s in enumerate(surfaces):
+            g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i])
+            lbg.append(0.0)
+            ubg.append(ca.inf)
+        g.append(pos[2])
+        lbg.append(-ca.inf)
+        ubg.append(0.0)
+
+    effort = 0.0
+    Xk = X0
+    for ii, (h, fr, push, tag) in enumerate(intervals):
+        Xc = []
+        for j in range(d):
+            xc, i_xc = new_var(f"Xc_{ii}_{j}", 6, x_lb, x_ub)
+            Xc.append(xc)
+            node_state_idx.append(i_xc)
+            node_tau.append((ii, tau[j + 1]))
+            node_interval.append(ii)
+        x_end = D[0] * Xk
+        for j in range(1, d + 1):
+            xp = C[0, j] * Xk
+            for r in range(d):
+                xp = xp + C[r + 1, j] * Xc[r]
+            if push is not None:
+                t_loc = push[0] + tau[j] * push[1]
+                fpush = push_dir_force * tth * float(gaussian_pulse(t_loc, tth))
+            else:
+                fpush = (0.0, 0.0, 0.0)
+            f = ca.vertcat(*cartesian_rhs(Xc[j - 1], fr, params, fpush, sqrt=ca.sqrt))
+            g.append(h * f - xp)
+            lbg.extend([0.0] * 6)
+            ubg.extend([0.0] * 6)
+            pos, vel = Xc[j - 1][0:3], Xc[j - 1][3:6]
+            ldot = ca.dot(pos, vel) / ca.norm_2(pos)
+            effort = effort + B[j] * h * (fr * ldot) ** 2
+            x_end = x_end + D[j] * Xc[j - 1]
+            path_constraints(Xc[j - 1])
+        Xk, i_xk = new_var(f"X_{ii + 1}", 6, x_lb, x_ub)
+        node_state_idx.append(i_xk)
+        node_tau.append((ii, 1.0))
+        node_interval.append(ii)
+        g.append(x_end - Xk)
+        lbg.extend([0.0] * 6)
+        ubg.extend([0.0] * 6)
+        path_constraints(Xk)
+
+    if settings.impulse_model == "gaussian":
+        g.append(tf / N - tth)  # the first flight interval must have non-negative length
+        lbg.append(0.0)
+        ubg.append(ca.inf)
+
+    # friction cone and push bound (scaled by Fu_max)
+    g.append(ca.vertcat(fut_h - mu * fun_h, -fut_h - mu * fun_h, fun_h**2 + fut_h**2))
+    lbg.extend([-ca.inf, -ca.inf, -ca.inf])
+    ubg.extend([0.0, 0.0, 1.0])
+
+    # terminal rows: p(tf) - pf (3), then |p(tf) - pf|^2 (1)
+    n_before = sum(int(gi.numel()) for gi in g)
+    miss_vec = Xk[0:3] - pf
+    g.append(miss_vec)
+    lbg.extend([0.0] * 3)
+    ubg.extend([0.0] * 3)
+    g.append(ca.sumsqr(miss_vec))
+    lbg.append(-ca.inf)
+    ubg.append(ca.inf)
+
+    kf = 0.5 * m * ca.sumsqr(Xk[3:6])
+    J = a_cost * (weights.w_t * tf + weights.w_E * kf + weights.w_Fr * effort) \
+        + b_miss * ca.sumsqr(miss_vec)
+
+    wv = ca.vertcat(*w)
+    gv = ca.vertcat(*g)
+
+    # node times as a function of tf
+    tf_s = ca.SX.sym("tf_s")
+    starts, lengths = [], []
+    t_acc = 0.0
+    for (h, _, push, tag) in intervals:
+        hh = ca.substitute(ca.SX(h), tf, tf_s) if isinstance(h, ca.SX) else ca.SX(h)
+        starts.append(t_acc)
+        lengths.append(hh)
+        t_acc = t_acc + hh
+    times = []
+    for (ii, tv) in node_tau:
+        times.append(starts[ii] + tv * lengths[ii])
+    node_time = ca.Function("node_time", [tf_s], [ca.vertcat(*times)])
+
+    return Transcription(
+        nlp={"x": wv, "p": P, "f": J, "g": gv},
+        n_w=int(wv.numel()), n_g=int(gv.numel()), n_p=int(P.numel()),
+        lbw=np.array(lbw, float), ubw=np.array(ubw, float),
+        lbg_base=np.array(lbg, float), ubg_base=np.array(ubg, float),
+        idx_tf=int(i_tf[0]), idx_fun=int(i_fun[0]), idx_fut=int(i_fut[0]), idx_fr=i_fr,
+        idx_states=np.array(node_state_idx), node_time=node_time,
+        g_terminal=slice(n_before, n_before + 3), g_soft=n_before + 3,
+        settings=settings, params=params, n_surfaces=n_surf,
+        force_scale_fr=sfr, force_scale_fu=sfu,
+        interval_of_node=np.array(node_interval),
+    )
+
+
+@dataclass
+class Solution:
+    """Raw result of one NLP solve (numbers only: safe to pickle and to send between processes)."""
+
+    w: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    success: bool
+    solver_status: str
+    iterations: int
+    solve_time_s: float
+    objective: float
+
+
+class JumpSolver:
+    """Build once, solve many: IPOPT solvers (cold and warm option sets) on one transcription."""
+
+    def __init__(self, scene: Scene, params: RobotParams, settings: OCPSettings,
+                 weights: Weights = Weights()):
+        self.scene = scene
+        self.params = params
+        self.settings = settings
+        self.weights = weights
+        self.tr = build_transcription(scene, params, settings, weights)
+        self._solvers = {}
+
+    def _ipopt_options(self, warm: bool) -> dict:
+        s = self.settings
+        opts = {
+            "ipopt.max_iter": int(s.max_iter),
+            "ipopt.max_wall_time": float(s.max_wall_time_s),
+            "ipopt.tol": float(s.tol),
+            "ipopt.print_level": 5 if s.verbose else 0,
+            "ipopt.sb": "yes",
+            "print_time": bool(s.verbose),
+            "ipopt.linear_solver": "mumps",
+        }
+        if warm:
+            opts.update({
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_init": float(s.warm_mu_init),
+                "ipopt.warm_start_bound_push": float(s.warm_bound_push),
+                "ipopt.warm_start_mult_bound_push": float(s.warm_bound_push),
+                "ipopt.warm_start_slack_bound_push": float(s.warm_bound_push),
+            })
+        return opts
+
+    def solver(self, warm: bool):
+        key = bool(warm)
+        if key not in self._solvers:
+            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", self.tr.nlp, self._ipopt_options(warm))
+        return self._solvers[key]
+
+    def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str) -> np.ndarray:
+        a, b = (0.0, 1.0) if mode == "miss" else (1.0, 0.0)
+        return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b]]).astype(float)
+
+    def bounds_g(self, mode: str, soft_delta_m2: float):
+        lbg = self.tr.lbg_base.copy()
+        ubg = self.tr.ubg_base.copy()
+        if mode != "hard":
+            lbg[self.tr.g_terminal] = -np.inf
+            ubg[self.tr.g_terminal] = np.inf
+        if mode == "soft":
+            ubg[self.tr.g_soft] = soft_delta_m2
+        return lbg, ubg
+
+    def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None) -> Solution:
+        """Solve once from the primal guess w0, warm (with duals) when both multipliers are given."""
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}")
+        warm = lam_x0 is not None and lam_g0 is not None
+        lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
+        args = dict(x0=np.clip(w0, self.tr.lbw, self.tr.ubw), p=pvec, lbx=self.tr.lbw,
+                    ubx=self.tr.ubw, lbg=lbg, ubg=ubg)
+        if warm:
+            args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        solver = self.solver(warm)
+        t0 = time.perf_counter()
+        try:
+            res = solver(**args)
+            stats = solver.stats()
+            status = str(stats.get("return_status", "unknown"))
+            success = bool(stats.get("success", False))
+            iters = int(stats.get("iter_count", -1))
+        except RuntimeError as exc:  # NaN in evaluation and the like
+            dt = time.perf_counter() - t0
+            return Solution(np.asarray(w0, float), np.zeros(self.tr.n_w), np.zeros(self.tr.n_g),
+                            False, f"error: {exc}".splitlines()[0][:200], -1, dt, math.nan)
+        dt = time.perf_counter() - t0
+        w = np.asarray(res["x"]).ravel()
+        if not np.all(np.isfinite(w)):
+            success, status = False, "nan_in_solution"
+        return Solution(w, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(),
+                        success, status, iters, dt, float(res["f"]))
+
+    # --- decision-vector helpers ---------------------------------------------------------------
+
+    def unpack(self, w: np.ndarray) -> dict:
+        tr = self.tr
+        tf = float(w[tr.idx_tf])
+        states = w[tr.idx_states]
+        return {
+            "tf_s": tf,
+            "fun_N": float(w[tr.idx_fun]) * tr.force_scale_fu,
+            "fut_N": float(w[tr.idx_fut]) * tr.force_scale_fu,
+            "fr_N": w[tr.idx_fr] * tr.force_scale_fr,
+            "t_nodes_s": np.asarray(tr.node_time(tf)).ravel(),
+            "x_nodes": states,
+        }
+
+    def pack(self, tf_s, fun_N, fut_N, fr_N, state_at) -> np.ndarray:
+        """Decision vector from controls and a function ``state_at(t_s) -> (6,)`` for the nodes."""
+        tr = self.tr
+        w = np.zeros(tr.n_w)
+        w[tr.idx_tf] = tf_s
+        w[tr.idx_fun] = fun_N / tr.force_scale_fu
+        w[tr.idx_fut] = fut_N / tr.force_scale_fu
+        w[tr.idx_fr] = np.asarray(fr_N, float) / tr.force_scale_fr
+        times = np.asarray(tr.node_time(tf_s)).ravel()
+        for idx, t in zip(tr.idx_states, times):
+            w[idx] = state_at(t)
+        return w

@@ -1,0 +1,158 @@
+"""Open-loop replay of a plan on the simplified model, and its verification.
+
+A plan is replayed as the paper does with ode45: scipy's ``solve_ivp`` (RK45) with tight
+tolerances, restarted at every control step (Fr is piecewise constant on N equal intervals of
+[0, tf]) and at Tth for the gaussian thrust, with a wall-contact event (X = 0, falling).
+Integrated along the state (p [m], v [m/s]) are the winch energies [J]
+``int max(0, Fr l_dot) dt`` (motor, winding in), ``int max(0, -Fr l_dot) dt`` (brake) and the
+effort ``int (Fr l_dot)^2 dt`` [W^2 s].  A plan is *verified* when the landing error is within
+the tolerance and no path constraint is violated by more than ``violation_tol_m`` on the replay.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .model import RobotParams
+from .ocp import gaussian_pulse
+from .scene import Scene
+
+RTOL = 1e-10
+ATOL = 1e-10
+
+
+@dataclass
+class Replay:
+    """Result of a replay: dense samples and the figures a plan is judged by."""
+
+    t_s: np.ndarray          # (n,) sample times [s]
+    x: np.ndarray            # (n, 6) states [m, m/s]
+    final_error_m: float     # |p(tf) - pf| [m]
+    kf_J: float              # K(tf) [J]
+    winch_motor_J: float
+    winch_brake_J: float
+    winch_effort: float      # int (Fr l_dot)^2 dt [W^2 s]
+    min_clearance_m: float   # smallest (d_i - thr_i) over the path and the surfaces [m]
+    min_distance_m: np.ndarray  # smallest signed distance to each surface [m]
+    max_z_m: float
+    wall_contact_s: float | None
+
+    @property
+    def winch_energy_J(self) -> float:
+        return self.winch_motor_J + self.winch_brake_J
+
+
+def _push_force(t, push_N, tth_s, model):
+    if model != "gaussian" or t > tth_s:
+        return 0.0, 0.0, 0.0
+    s = tth_s * float(gaussian_pulse(t, tth_s))
+    return push_N[0] * s, push_N[1] * s, push_N[2] * s
+
+
+def _make_rhs(fr, push_N, params: RobotParams, model: str):
+    m, g0, tth = params.mass_kg, params.g_mps2, params.tth_s
+    sqrt = math.sqrt
+
+    def rhs(t, y):
+        px, py, pz, vx, vy, vz = y[0], y[1], y[2], y[3], y[4], y[5]
+        inv_l = 1.0 / sqrt(px * px + py * py + pz * pz)
+        k = fr * inv_l / m
+        fx, fy, fz = _push_force(t, push_N, tth, model)
+        power = fr * (px * vx + py * vy + pz * vz) * inv_l
+        return [vx, vy, vz, k * px + fx / m, k * py + fy / m, k * pz + fz / m - g0,
+                power if power > 0.0 else 0.0, -power if power < 0.0 else 0.0, power * power]
+
+    return rhs
+
+
+def _wall_event(t, y):
+    return y[0]
+
+
+_wall_event.terminal = True
+_wall_event.direction = -1
+
+
+def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_per_step=8,
+            rtol=RTOL, atol=ATOL, stop_at_wall=True):
+    """Integrate from rest at p0 with the push (world frame, [N], acting for Tth) and the
+    piecewise-constant Fr [N]; returns (t [s], y (n, 9) = p, v, E_motor, E_brake, effort,
+    wall-contact time or None)."""
+    fr_N = np.asarray(fr_N, float)
+    N = len(fr_N)
+    push_N = np.asarray(push_N, float)
+    y = np.zeros(9)
+    y[0:3] = p0
+    breaks = list(np.linspace(0.0, tf_s, N + 1))
+    if model == "dirac":
+        y[3:6] = push_N * params.tth_s / params.mass_kg
+    else:
+        breaks = sorted(set(breaks + [min(params.tth_s, tf_s)]))
+    ts, ys = [np.array([0.0])], [y[None, :].copy()]
+    contact = None
+    for a, b in zip(breaks[:-1], breaks[1:]):
+        if b - a <= 0.0:
+            continue
+        k = min(int((0.5 * (a + b)) / tf_s * N), N - 1)
+        rhs = _make_rhs(float(fr_N[k]), push_N, params, model)
+        t_eval = np.linspace(a, b, t_eval_per_step + 1)[1:]
+        sol = solve_ivp(rhs, (a, b), y, method="RK45", rtol=rtol, atol=atol, t_eval=t_eval,
+                        events=_wall_event if stop_at_wall else None)
+        if sol.status == -1:
+            raise RuntimeError(f"replay integration failed: {sol.message}")
+        ts.append(sol.t)
+        ys.append(sol.y.T)
+        if stop_at_wall and sol.status == 1:
+            contact = float(sol.t_events[0][0])
+            ts.append(sol.t_events[0])
+            ys.append(sol.y_events[0])
+            break
+        y = sol.y[:, -1].copy()
+    return np.concatenate(ts), np.vstack(ys), contact
+
+
+def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None,
+                impulse_model: str | None = None, tolerance_m=None) -> Replay:
+    """Replay a plan given as a dict with the keys of ``solve --json`` (p0_m, target_m, normal,
+    tangent, fun_N, fut_N, fr_N, tf_s, impulse_model).  ``impulse_model`` overrides the plan's
+    (e.g. replay a dirac plan with the gaussian thrust)."""
+    model = impulse_model or plan.get("impulse_model", "dirac")
+    push = plan["fun_N"] * np.asarray(plan["normal"], float) + plan["fut_N"] * np.asarray(plan["tangent"], float)
+    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, plan["fr_N"], plan["tf_s"], params, model)
+    pf = np.asarray(plan["target_m"], float)
+    x = y[:, 0:6]
+    dist = scene.distances(x[:, 0:3])  # (n_surf, n)
+    if thresholds_m is None:
+        thresholds_m = np.zeros(len(scene.surfaces))
+    # the first sample is p0 itself, where the foot touches its surface: judge the flight only
+    clearance = dist[:, 1:] - np.asarray(thresholds_m, float)[:, None]
+    end = y[-1]
+    return Replay(
+        t_s=t, x=x,
+        final_error_m=float(np.linalg.norm(end[0:3] - pf)),
+        kf_J=float(0.5 * params.mass_kg * np.dot(end[3:6], end[3:6])),
+        winch_motor_J=float(end[6]), winch_brake_J=float(end[7]), winch_effort=float(end[8]),
+        min_clearance_m=float(clearance.min()) if clearance.size else math.inf,
+        min_distance_m=dist[:, 1:].min(axis=1) if dist.shape[1] > 1 else dist[:, 0],
+        max_z_m=float(x[1:, 2].max()) if len(x) > 1 else float(x[0, 2]),
+        wall_contact_s=contact,
+    )
+
+
+def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3) -> tuple[bool, str]:
+    """(verified, reason): landing within tolerance and no constraint violated beyond 1 mm."""
+    if not math.isfinite(rep.final_error_m):
+        return False, "replay diverged"
+    if rep.final_error_m > tolerance_m:
+        if rep.wall_contact_s is not None:
+            return False, f"replay hits the wall at t = {rep.wall_contact_s:.3f} s"
+        return False, f"replay lands {rep.final_error_m:.4g} m from the target (tolerance {tolerance_m:g} m)"
+    if rep.min_clearance_m < -violation_tol_m:
+        return False, f"replay violates a clearance by {-rep.min_clearance_m:.4g} m"
+    if rep.max_z_m > violation_tol_m:
+        return False, f"replay rises {rep.max_z_m:.4g} m above the anchor"
+    return True, ""
