@@ -3,7 +3,7 @@
 Problem (units SI; frames and symbols as in :mod:`clio_reach.model`):
 
     min   w_t tf + w_E K(tf) + w_Fr int_0^tf (Fr l_dot)^2 dt          (mode "hard"/"soft")
-    or    |p(tf) - pf|^2                                                (mode "miss")
+    or    sqrt(|p(tf) - pf|^2 + eps^2) + 1e-3 J                       (mode "miss")
     over  tf in [tf_min, tf_max],  Fr_k in [-Fr_max, 0] (k = 0..N-1, piecewise constant on N
           equal intervals of [0, tf]),  (Fun, Fut) in the lift-off frame (n, t)
     s.t.  m p'' = m g + Fr p/|p| + F_push(t),   p(0) = p0, v(0) = 0
@@ -35,6 +35,9 @@ from .model import RobotParams, cartesian_rhs
 from .scene import Scene
 
 MODES = ("hard", "soft", "miss")
+MISS_SMOOTHING_M = 1e-3   # epsilon of the miss objective sqrt(|p(tf) - pf|^2 + eps^2) [m]
+WARM_MAX_ITER = 80        # iteration cap of warm-started solves
+MISS_COST_SHARE = 1e-3    # share of the jump cost J kept in the miss objective [-]
 IMPULSE_MODELS = ("dirac", "gaussian")
 
 
@@ -55,11 +58,12 @@ class OCPSettings:
     impulse_model: "dirac" or "gaussian"; thrust_intervals: collocation intervals on [0, Tth]
     for the gaussian model; tf_min_s / tf_max_s: bounds on tf [s]; terminal: default mode
     ("hard" or "soft"); soft_delta_m2: Delta [m^2] of the soft terminal constraint;
+    l_min_m: shortest rope length [m] along the path;
     max_iter / max_wall_time_s: bounds on every IPOPT solve; tol: IPOPT tolerance;
     warm_mu_init, warm_bound_push: IPOPT warm-start settings (measured, see benchmarks).
     """
 
-    n_intervals: int = 12
+    n_intervals: int = 30
     degree: int = 3
     impulse_model: str = "dirac"
     thrust_intervals: int = 8
@@ -70,7 +74,8 @@ class OCPSettings:
     max_iter: int = 300
     max_wall_time_s: float = 5.0
     tol: float = 1e-8
-    warm_mu_init: float = 1e-4
+    l_min_m: float = 1.0
+    warm_mu_init: float = 1e-3
     warm_bound_push: float = 1e-6
     verbose: bool = False
 
@@ -172,7 +177,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     fun, fut = sfu * fun_h, sfu * fut_h
     push_dir_force = fun * nrm + fut * tan  # [N], applied for Tth
 
-    big = 1e3
+    big = np.inf  # states are unbounded (bounds would only add barrier terms)
     x_lb = [-big] * 6
     x_ub = [big] * 6
 
@@ -212,6 +217,9 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         g.append(pos[2])
         lbg.append(-ca.inf)
         ubg.append(0.0)
+        g.append(ca.sumsqr(pos))  # rope no shorter than l_min (the model is singular at l = 0)
+        lbg.append(settings.l_min_m**2)
+        ubg.append(ca.inf)
 
     effort = 0.0
     Xk = X0
@@ -272,8 +280,10 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     ubg.append(ca.inf)
 
     kf = 0.5 * m * ca.sumsqr(Xk[3:6])
+    # mode "miss": a smoothed distance (an exact penalty: reachable targets get a miss of ~0)
+    # plus a small share of the jump cost, which keeps the KKT matrix regular once miss ~ 0
     J = a_cost * (weights.w_t * tf + weights.w_E * kf + weights.w_Fr * effort) \
-        + b_miss * ca.sumsqr(miss_vec)
+        + b_miss * ca.sqrt(ca.sumsqr(miss_vec) + MISS_SMOOTHING_M**2)
 
     wv = ca.vertcat(*w)
     gv = ca.vertcat(*g)
@@ -342,9 +352,15 @@ class JumpSolver:
             "ipopt.sb": "yes",
             "print_time": bool(s.verbose),
             "ipopt.linear_solver": "mumps",
+            # MUMPS' own scaling made some warm-started solves take 100x longer per iteration
+            # (delayed pivots, memory reallocations); measured in benchmarks/bench_solver.py
+            "ipopt.mumps_scaling": 0,
+            "ipopt.mumps_permuting_scaling": 0,
         }
         if warm:
             opts.update({
+                # a warm start that has not converged by then is a bad start: give up early
+                "ipopt.max_iter": int(min(s.max_iter, WARM_MAX_ITER)),
                 "ipopt.warm_start_init_point": "yes",
                 "ipopt.mu_init": float(s.warm_mu_init),
                 "ipopt.warm_start_bound_push": float(s.warm_bound_push),
@@ -360,7 +376,7 @@ class JumpSolver:
         return self._solvers[key]
 
     def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str) -> np.ndarray:
-        a, b = (0.0, 1.0) if mode == "miss" else (1.0, 0.0)
+        a, b = (MISS_COST_SHARE, 1.0) if mode == "miss" else (1.0, 0.0)
         return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b]]).astype(float)
 
     def bounds_g(self, mode: str, soft_delta_m2: float):

@@ -1,0 +1,105 @@
+"""The ``clio-reach`` command line.
+
+Bad input (config fields, options, paths) is reported as one line naming the field, the value and
+what is allowed, with exit code 2 and no traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import click
+
+from . import __version__
+from .errors import InputError
+
+
+class Main(click.Group):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except InputError as exc:
+            click.echo(f"clio-reach: error: {exc}", err=True)
+            ctx.exit(2)
+
+
+@click.group(cls=Main)
+@click.version_option(__version__, prog_name="clio-reach")
+def main():
+    """Reachability analysis for the CLIO rope-aided climbing robot."""
+
+
+def _vec(name, values):
+    return [float(v) for v in values]
+
+
+@main.command()
+@click.option("--config", "config_path", required=True, type=click.Path(dir_okay=False),
+              help="TOML config (e.g. configs/paper.toml).")
+@click.option("--target", nargs=3, type=float, required=True, metavar="X Y Z", help="Target pf [m].")
+@click.option("--mu", type=float, default=None, help="Friction coefficient (default: first of sweep.mu).")
+@click.option("--from", "p0", nargs=3, type=float, default=None, metavar="X0 Y0 Z0",
+              help="Lift-off point p0 [m] (default: jump.p0_m).")
+@click.option("--json", "as_json", is_flag=True, help="Print the plan as one JSON object.")
+@click.option("--plot", "plot_file", type=click.Path(dir_okay=False), default=None,
+              help="Draw the jump (3-D path, wall, obstacles, Fr(t)) into this file.")
+@click.option("--replay-gaussian", is_flag=True, help="Also replay a dirac plan with the gaussian thrust.")
+@click.option("--verbose", is_flag=True, help="Show IPOPT's output.")
+def solve(config_path, target, mu, p0, as_json, plot_file, replay_gaussian, verbose):
+    """Plan one jump from p0 to TARGET, replay it and verify it."""
+    from .config import check_lift_off, check_mu, check_target, load_config, make_planner
+
+    cfg = load_config(config_path)
+    mu = check_mu(mu) if mu is not None else cfg.sweep.mu[0]
+    p0 = _vec("--from", p0) if p0 else list(cfg.p0_m)
+    if any(not math.isfinite(v) for v in list(p0) + list(target)):
+        raise InputError("--target/--from", list(target), "finite numbers [m]")
+    check_lift_off(p0, cfg.scene, cfg.robot, "--from", cfg.checks.landing_tol_m)
+    check_target(target, cfg)
+    planner = make_planner(cfg, verbose=verbose)
+    plan = planner.plan(p0, list(target), mu)
+    d = plan.as_dict()
+    if replay_gaussian and plan.replay is not None:
+        from .simulate import replay_plan
+
+        rg = replay_plan(d, cfg.scene, cfg.robot, plan.thresholds_m, impulse_model="gaussian")
+        d["gaussian_replay_error_m"] = rg.final_error_m
+    if plot_file:
+        from .plots import save_figure, plot_jump
+
+        save_figure(plot_jump(d, scene=cfg.scene, params=cfg.robot), plot_file)
+    if as_json:
+        click.echo(json.dumps(d))
+    else:
+        click.echo(format_plan_table(d))
+    sys.exit(0 if plan.verified else 1)
+
+
+def format_plan_table(d: dict) -> str:
+    rows = [
+        ("status", d["status"] + (f" ({d['reason']})" if d["reason"] else "")),
+        ("solver status", d["solver_status"]),
+        ("tf [s]", f"{d['tf_s']:.4f}"),
+        ("Fun [N]", f"{d['fun_N']:.2f}"),
+        ("Fut [N]", f"{d['fut_N']:.2f}"),
+        ("K(tf) [J]", f"{d['kf_J']:.2f}"),
+        ("winch energy [J]", f"{d['winch_energy_J']:.2f}"),
+        ("  motor / brake [J]", f"{d['winch_motor_J']:.2f} / {d['winch_brake_J']:.2f}"),
+        ("winch effort [W^2 s]", f"{d['winch_effort']:.4g}"),
+        ("|e_f| [m]", f"{d['final_error_m']:.3e}"),
+        ("|e_f| / jump [%]", f"{d['final_error_pct']:.2e}"),
+        ("min clearance [m]", f"{d['min_clearance_m']:.4f}"),
+        ("iterations", str(d["iterations"])),
+        ("attempts (start)", f"{d['attempts']} ({d['warm_start']})"),
+        ("solve time [s]", f"{d['solve_time_s']:.4f}"),
+    ]
+    if "gaussian_replay_error_m" in d:
+        rows.append(("gaussian replay |e_f| [m]", f"{d['gaussian_replay_error_m']:.4g}"))
+    w = max(len(r[0]) for r in rows)
+    return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,369 @@
+"""TOML configuration: parsing, validation with clear messages, presets and the config hash.
+
+A config has the sections ``[robot]`` (:class:`~clio_reach.model.RobotParams`), ``[ocp]``
+(:class:`~clio_reach.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.ocp.Weights`),
+``[checks]`` (:class:`~clio_reach.planner.CheckSettings`), ``[scene]`` (a list of
+``[[scene.obstacles]]``), ``[jump]`` (the lift-off point ``p0_m``), ``[sweep]`` (mu list, grid,
+parallel settings) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
+key is optional except ``jump.p0_m``; unknown keys are errors with a "did you mean".
+Every bad value raises :class:`~clio_reach.errors.InputError` naming the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError
+from .model import RobotParams
+from .ocp import IMPULSE_MODELS, OCPSettings, Weights
+from .planner import CheckSettings
+from .scene import HalfCone, Scene, lift_off_frame, target_exclusion
+
+SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments")
+
+# (lower bound, strict?) for every float field that has one; the upper bound is +inf
+_POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m", "tf_max_s",
+             "tf_min_s", "max_wall_time_s", "tol", "verify_tol_m", "violation_tol_m",
+             "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
+_NONNEGATIVE = {"w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
+_INT_MIN = {"n_intervals": 2, "degree": 1, "thrust_intervals": 1, "max_iter": 1}
+_CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft")}
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Target grid [m]: the values of X, Y and Z (all combinations are targets)."""
+
+    x_m: tuple
+    y_m: tuple
+    z_m: tuple
+
+    def targets(self) -> np.ndarray:
+        X, Y, Z = np.meshgrid(self.x_m, self.y_m, self.z_m, indexing="ij")
+        return np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+
+    def __len__(self):
+        return len(self.x_m) * len(self.y_m) * len(self.z_m)
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """mu list [-], grid, mirroring ("auto", "yes" or "no"), jobs (0: all cores),
+    per-target time limit [s], retry threshold on the screened miss distance [m], the number of
+    control intervals of the screening OCP, backend ("loky" or "dask") and Dask scheduler."""
+
+    mu: tuple = (0.7,)
+    grid: Grid | None = None
+    mirror: str = "auto"
+    jobs: int = 0
+    target_time_limit_s: float = 30.0
+    retry_miss_m: float = 0.5
+    screen_intervals: int = 10
+    backend: str = "loky"
+    scheduler: str = ""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    p0_m: tuple
+    target_m: tuple
+
+
+@dataclass(frozen=True)
+class Config:
+    name: str
+    robot: RobotParams
+    ocp: OCPSettings
+    weights: Weights
+    checks: CheckSettings
+    scene: Scene
+    p0_m: tuple
+    sweep: SweepSettings
+    experiments: tuple = field(default_factory=tuple)
+    source_text: str = ""
+
+    def result_hash(self) -> str:
+        """Hash of everything that decides a row's result (not the mu list, jobs or backend)."""
+        d = {
+            "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
+            "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
+            "scene": self.scene.describe(), "p0_m": list(self.p0_m),
+            "grid": dataclasses.asdict(self.sweep.grid) if self.sweep.grid else None,
+            "mirror": self.sweep.mirror, "retry_miss_m": self.sweep.retry_miss_m,
+            "screen_intervals": self.sweep.screen_intervals,
+            "version": __version__,
+        }
+        d["ocp"].pop("verbose", None)
+        d["ocp"].pop("max_wall_time_s", None)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _suggest(key, allowed):
+    m = difflib.get_close_matches(key, list(allowed), n=1)
+    return f"did you mean '{m[0]}'?" if m else ""
+
+
+def _check_keys(section: str, table: dict, allowed):
+    for key in table:
+        if key not in allowed:
+            raise InputError(f"{section}{key}" if section else key, "(unknown key)",
+                             ", ".join(sorted(allowed)), _suggest(key, allowed))
+
+
+def _number(fieldname: str, value, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(fieldname, value, "an integer" if integer else "a number")
+    if integer and not isinstance(value, int):
+        raise InputError(fieldname, value, "an integer")
+    if not math.isfinite(value):
+        raise InputError(fieldname, value, "a finite number")
+    return value
+
+
+def _vec3(fieldname: str, value):
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise InputError(fieldname, value, "a list of 3 numbers [m]")
+    return tuple(float(_number(f"{fieldname}[{i}]", v)) for i, v in enumerate(value))
+
+
+def _dataclass_section(section: str, table, cls):
+    if not isinstance(table, dict):
+        raise InputError(section, table, "a table")
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    _check_keys(section + ".", table, names)
+    kwargs = {}
+    for key, value in table.items():
+        fname = f"{section}.{key}"
+        default = names[key].default
+        if key in _CHOICES:
+            if value not in _CHOICES[key]:
+                raise InputError(fname, value, " or ".join(repr(c) for c in _CHOICES[key]))
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise InputError(fname, value, "true or false")
+        elif isinstance(default, int):
+            value = _number(fname, value, integer=True)
+            lo = _INT_MIN.get(key, 0)
+            if value < lo:
+                raise InputError(fname, value, f"an integer >= {lo}")
+        elif isinstance(default, float):
+            value = float(_number(fname, value))
+            if key in _POSITIVE and value <= 0:
+                raise InputError(fname, value, "a number > 0")
+            if key in _NONNEGATIVE and value < 0:
+                raise InputError(fname, value, "a number >= 0")
+        elif isinstance(default, str) and not isinstance(value, str):
+            raise InputError(fname, value, "a string")
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+def _axis(fieldname: str, spec) -> tuple:
+    """Grid axis from a list or from {start, stop, step} (stop included when on the grid)."""
+    if isinstance(spec, list):
+        vals = [float(_number(f"{fieldname}[{i}]", v)) for i, v in enumerate(spec)]
+        if not vals:
+            raise InputError(fieldname, spec, "a non-empty list of numbers [m]")
+        return tuple(vals)
+    if not isinstance(spec, dict):
+        raise InputError(fieldname, spec, "a list of numbers or {start, stop, step} [m]")
+    _check_keys(fieldname + ".", spec, ("start", "stop", "step"))
+    for k in ("start", "stop", "step"):
+        if k not in spec:
+            raise InputError(f"{fieldname}.{k}", "(missing)", "a number [m]")
+    a, b, s = (float(_number(f"{fieldname}.{k}", spec[k])) for k in ("start", "stop", "step"))
+    if s == 0 or (b - a) * s < 0:
+        raise InputError(f"{fieldname}.step", s,
+                         f"a non-zero number with the sign of stop - start = {b - a:g}")
+    n = int(math.floor((b - a) / s + 1e-9)) + 1
+    if n > 100000:
+        raise InputError(fieldname, spec, "at most 100000 values")
+    return tuple(round(a + i * s, 9) for i in range(n))
+
+
+def _obstacle(i: int, table) -> HalfCone:
+    fname = f"scene.obstacles[{i}]"
+    if not isinstance(table, dict):
+        raise InputError(fname, table, "a table")
+    _check_keys(fname + ".", table, ("kind", "name", "apex_m", "radius_per_depth"))
+    kind = table.get("kind", "half_cone")
+    if kind != "half_cone":
+        raise InputError(f"{fname}.kind", kind, "'half_cone'")
+    k = float(_number(f"{fname}.radius_per_depth", table.get("radius_per_depth", 0.1411)))
+    if k <= 0:
+        raise InputError(f"{fname}.radius_per_depth", k, "a number > 0")
+    apex = _vec3(f"{fname}.apex_m", table.get("apex_m", [0.0, 1.5, 0.0]))
+    name = table.get("name", f"obstacle{i}")
+    if not isinstance(name, str):
+        raise InputError(f"{fname}.name", name, "a string")
+    return HalfCone(apex_m=apex, radius_per_depth=k, name=name)
+
+
+def check_lift_off(p0, scene: Scene, robot: RobotParams, fieldname="jump.p0_m", tol_m=0.2):
+    """p0 must be in free space (obstacles: within tol_m of the surface), below the anchor, and
+    within the leg's reach of a surface."""
+    p0 = np.asarray(p0, float)
+    shown = [float(c) for c in p0]
+    if p0[2] >= 0:
+        raise InputError(fieldname, shown, "a point below the anchor (Z < 0 m)")
+    if p0[0] < 0:
+        raise InputError(fieldname, shown, "a point in front of the wall (X >= 0 m)")
+    d = scene.distances(p0)
+    for i, s in enumerate(scene.surfaces[1:], start=1):
+        if d[i] < -tol_m:
+            raise InputError(fieldname, shown, f"a point outside obstacle '{s.name}' "
+                             f"(it is {-d[i]:.3g} m inside; tolerance {tol_m:g} m)")
+    frame = lift_off_frame(scene, p0)
+    if abs(frame.distance_m) > robot.leg_reach_m:
+        raise InputError(fieldname, shown,
+                         f"a point within the leg's reach (robot.leg_reach_m = {robot.leg_reach_m:g} m) "
+                         f"of a surface; the nearest, '{frame.surface_name}', is {abs(frame.distance_m):.3g} m away")
+    return frame
+
+
+def check_target(pf, cfg: "Config", fieldname="--target"):
+    reason = target_exclusion(cfg.scene, pf, [cfg.checks.wall_clearance_m]
+                              + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles),
+                              cfg.checks.landing_tol_m)
+    if reason:
+        raise InputError(fieldname, [float(c) for c in pf], "a target in free space (in front of the wall, below "
+                         "the anchor, outside every obstacle)", reason)
+
+
+def parse_config(data: dict, name: str, text: str = "") -> Config:
+    _check_keys("", data, SECTIONS)
+    robot = _dataclass_section("robot", data.get("robot", {}), RobotParams)
+    ocp = _dataclass_section("ocp", data.get("ocp", {}), OCPSettings)
+    weights = _dataclass_section("weights", data.get("weights", {}), Weights)
+    checks = _dataclass_section("checks", data.get("checks", {}), CheckSettings)
+    if ocp.tf_min_s >= ocp.tf_max_s:
+        raise InputError("ocp.tf_min_s", ocp.tf_min_s, f"a number < ocp.tf_max_s = {ocp.tf_max_s:g}")
+    if ocp.impulse_model == "gaussian" and ocp.tf_min_s / ocp.n_intervals < robot.tth_s:
+        raise InputError("ocp.tf_min_s", ocp.tf_min_s,
+                         f">= ocp.n_intervals * robot.tth_s = {ocp.n_intervals * robot.tth_s:g} s for the gaussian thrust")
+    scene_t = data.get("scene", {})
+    if not isinstance(scene_t, dict):
+        raise InputError("scene", scene_t, "a table")
+    _check_keys("scene.", scene_t, ("obstacles",))
+    obs_list = scene_t.get("obstacles", [])
+    if not isinstance(obs_list, list):
+        raise InputError("scene.obstacles", obs_list, "a list of tables [[scene.obstacles]]")
+    scene = Scene(obstacles=tuple(_obstacle(i, o) for i, o in enumerate(obs_list)))
+
+    jump = data.get("jump")
+    if not isinstance(jump, dict) or "p0_m" not in jump:
+        raise InputError("jump.p0_m", "(missing)", "the lift-off point, a list of 3 numbers [m]")
+    _check_keys("jump.", jump, ("p0_m",))
+    p0 = _vec3("jump.p0_m", jump["p0_m"])
+    check_lift_off(p0, scene, robot, tol_m=checks.landing_tol_m)
+
+    sw = data.get("sweep", {})
+    if not isinstance(sw, dict):
+        raise InputError("sweep", sw, "a table")
+    _check_keys("sweep.", sw, [f.name for f in dataclasses.fields(SweepSettings)])
+    mu = sw.get("mu", [0.7])
+    mu = mu if isinstance(mu, list) else [mu]
+    mu = tuple(check_mu(_number(f"sweep.mu[{i}]", m), f"sweep.mu[{i}]") for i, m in enumerate(mu))
+    if not mu:
+        raise InputError("sweep.mu", [], "a non-empty list of friction coefficients >= 0")
+    grid = None
+    if "grid" in sw:
+        g = sw["grid"]
+        if not isinstance(g, dict):
+            raise InputError("sweep.grid", g, "a table with x_m, y_m, z_m")
+        _check_keys("sweep.grid.", g, ("x_m", "y_m", "z_m"))
+        for k in ("x_m", "y_m", "z_m"):
+            if k not in g:
+                raise InputError(f"sweep.grid.{k}", "(missing)", "a list of numbers or {start, stop, step} [m]")
+        grid = Grid(*(_axis(f"sweep.grid.{k}", g[k]) for k in ("x_m", "y_m", "z_m")))
+    mirror = sw.get("mirror", "auto")
+    if mirror not in ("auto", "yes", "no"):
+        raise InputError("sweep.mirror", mirror, "'auto', 'yes' or 'no'")
+    jobs = check_jobs(_number("sweep.jobs", sw.get("jobs", 0), integer=True), "sweep.jobs", allow_zero=True)
+    tl = float(_number("sweep.target_time_limit_s", sw.get("target_time_limit_s", 30.0)))
+    if tl <= 0:
+        raise InputError("sweep.target_time_limit_s", tl, "a number > 0 [s]")
+    rm = float(_number("sweep.retry_miss_m", sw.get("retry_miss_m", 0.5)))
+    if rm < 0:
+        raise InputError("sweep.retry_miss_m", rm, "a number >= 0 [m]")
+    si = _number("sweep.screen_intervals", sw.get("screen_intervals", 10), integer=True)
+    if si < 2:
+        raise InputError("sweep.screen_intervals", si, "an integer >= 2")
+    backend = sw.get("backend", "loky")
+    if backend not in ("loky", "dask"):
+        raise InputError("sweep.backend", backend, "'loky' or 'dask'")
+    scheduler = sw.get("scheduler", "")
+    if not isinstance(scheduler, str):
+        raise InputError("sweep.scheduler", scheduler, "a string like 'tcp://host:8786'")
+    sweep = SweepSettings(mu=mu, grid=grid, mirror=mirror, jobs=jobs, target_time_limit_s=tl,
+                          retry_miss_m=rm, screen_intervals=si, backend=backend, scheduler=scheduler)
+
+    exps = []
+    ex_list = data.get("experiments", [])
+    if not isinstance(ex_list, list):
+        raise InputError("experiments", ex_list, "a list of tables [[experiments]]")
+    for i, e in enumerate(ex_list):
+        if not isinstance(e, dict):
+            raise InputError(f"experiments[{i}]", e, "a table")
+        _check_keys(f"experiments[{i}].", e, ("name", "p0_m", "target_m"))
+        for k in ("name", "target_m"):
+            if k not in e:
+                raise InputError(f"experiments[{i}].{k}", "(missing)", "required")
+        ep0 = _vec3(f"experiments[{i}].p0_m", e.get("p0_m", list(p0)))
+        check_lift_off(ep0, scene, robot, f"experiments[{i}].p0_m", checks.landing_tol_m)
+        exps.append(Experiment(str(e["name"]), ep0, _vec3(f"experiments[{i}].target_m", e["target_m"])))
+
+    cname = data.get("name", name)
+    if not isinstance(cname, str) or not cname:
+        raise InputError("name", cname, "a non-empty string")
+    return Config(name=cname, robot=robot, ocp=ocp, weights=weights, checks=checks, scene=scene,
+                  p0_m=p0, sweep=sweep, experiments=tuple(exps), source_text=text)
+
+
+def check_mu(mu, fieldname="--mu") -> float:
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not math.isfinite(mu) or mu < 0:
+        raise InputError(fieldname, mu, "a finite friction coefficient >= 0")
+    return float(mu)
+
+
+def check_jobs(jobs, fieldname="--jobs", allow_zero=False) -> int:
+    lo = 0 if allow_zero else 1
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < lo:
+        raise InputError(fieldname, jobs, f"an integer >= {lo}" + (" (0: all cores)" if allow_zero else ""))
+    return jobs
+
+
+def load_config_text(text: str, name: str = "config") -> Config:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("config", name, "valid TOML", str(exc)) from None
+    return parse_config(data, name, text)
+
+
+def load_config(path) -> Config:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("--config", str(path), "a readable TOML file", exc.__class__.__name__) from None
+    return load_config_text(text, path.stem)
+
+
+def make_planner(cfg: Config, verbose: bool = False):
+    """The :class:`~clio_reach.planner.Planner` a config describes (its NLP is built once)."""
+    from .planner import Planner
+
+    ocp = dataclasses.replace(cfg.ocp, verbose=verbose) if verbose else cfg.ocp
+    return Planner(cfg.scene, cfg.robot, ocp, cfg.weights, cfg.checks)

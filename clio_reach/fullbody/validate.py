@@ -1,0 +1,387 @@
+"""Full-body validation of plans: landing errors, the paper's validation figure, dataset rows.
+
+For a plan (the dict of ``solve --json``) :func:`validate_plan` runs it open loop on the 9-DoF
+model (:func:`~clio_reach.fullbody.controller.run_plan`) and on the simplified model
+(:func:`clio_reach.simulate.replay_plan`) and measures, at t = tf:
+
+* ``landing_error_m`` -- |CoM_full(tf) - target| [m];
+* ``error_vs_simplified_m`` -- |CoM_full(tf) - p_simplified(tf)| [m];
+* ``simplified_error_m`` -- |p_simplified(tf) - target| [m];
+* ``jump_length_m`` -- the paper's normalisation |l_f - l_0| (:func:`clio_reach.planner.jump_length_m`);
+* ``error_pct`` -- 100 landing_error / jump_length.
+
+The error over time (the paper's Fig. "Validation of the optimization results") is the distance
+of each simulated CoM path to the planned path (``path_t_s``/``path_m`` of the plan: the
+collocation polynomials through its nodes); for plans without a planned path (e.g. dataset rows) the
+simplified replay is the reference and only the full-body curve is drawn.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import RobotParams
+from ..planner import jump_length_m
+from ..scene import HalfCone, Scene
+from ..simulate import replay_plan
+from .controller import ControllerSettings, FullBodyRun, check_plan, run_plan
+from .mjcf import FullBodyParams
+
+
+def paper_scene() -> Scene:
+    """The paper's scene: the wall and the rock pillar (half-cone, apex (0, 1.5, 0))."""
+    return Scene(obstacles=(HalfCone(),))
+
+
+@dataclass
+class Validation:
+    """Result of one plan's full-body check (see the module docstring for the figures)."""
+
+    name: str
+    p0_m: np.ndarray
+    target_m: np.ndarray
+    tf_s: float
+    impulse_model: str
+    landing_error_m: float
+    error_vs_simplified_m: float
+    simplified_error_m: float
+    jump_length_m: float
+    error_pct: float
+    t_s: np.ndarray                 # full-body samples, 0..tf [s]
+    error_t_m: np.ndarray           # |CoM_full(t) - reference(t)| [m]
+    simplified_t_s: np.ndarray
+    simplified_error_t_m: np.ndarray  # |p_simplified(t) - reference(t)| [m] (empty without a path)
+    reference: str                  # "planned path" or "simplified replay"
+    run: FullBodyRun
+    com_final_m: np.ndarray
+    simplified_final_m: np.ndarray
+    settings: ControllerSettings = field(default_factory=ControllerSettings)
+    mu: float = math.nan
+
+    def as_dict(self) -> dict:
+        r = self.run
+        pl = r.placement
+        imp, imp0 = r.impulse_Ns, r.planned_impulse_Ns
+        n0 = float(np.linalg.norm(imp0))
+        return {
+            "name": self.name,
+            "p0_m": [float(c) for c in self.p0_m],
+            "target_m": [float(c) for c in self.target_m],
+            "tf_s": float(self.tf_s),
+            "impulse_model": self.impulse_model,
+            "landing_error_m": float(self.landing_error_m),
+            "jump_length_m": float(self.jump_length_m),
+            "error_pct": float(self.error_pct),
+            "error_vs_simplified_m": float(self.error_vs_simplified_m),
+            "simplified_error_m": float(self.simplified_error_m),
+            "full_body_final_m": [float(c) for c in self.com_final_m],
+            "simplified_final_m": [float(c) for c in self.simplified_final_m],
+            "max_error_m": float(np.max(self.error_t_m)) if self.error_t_m.size else math.nan,
+            "reference": self.reference,
+            "mu": float(self.mu),
+            "alignment": self.settings.alignment,
+            "thrust_profile": r_profile(self),
+            "flight_contacts": bool(self.settings.flight_contacts),
+            "hip_roll_deg": math.degrees(pl.hip_roll_rad),
+            "hip_pitch_deg": math.degrees(pl.hip_pitch_rad),
+            "leg_push_angle_deg": float(pl.leg_push_angle_deg),
+            "leg_length_at_thrust_m": float(pl.leg_m),
+            "lift_off_surface": pl.surface_name,
+            "foothold": pl.foothold is not None,
+            "impulse_Ns": [float(c) for c in imp],
+            "planned_impulse_Ns": [float(c) for c in imp0],
+            "impulse_error_pct": (100.0 * float(np.linalg.norm(imp - imp0)) / n0) if n0 > 0 else 0.0,
+            "liftoff_s": float(r.liftoff_s),
+            "max_foot_slip_mps": float(r.max_slip_mps),
+            "start_offset_m": float(r.start_offset_m),
+            "start_speed_mps": float(r.start_speed_mps),
+            "body_contact_s": r.body_contact_s,
+            "body_contact_geom": r.body_contact_geom,
+            "max_base_rate_radps": float(r.max_base_rate_radps),
+            "mass_kg": float(r.params.total_mass_kg),
+        }
+
+
+def r_profile(v: Validation) -> str:
+    return v.settings.thrust_profile or ("gaussian" if v.impulse_model == "gaussian" else "constant")
+
+
+def _collocation_groups(t: np.ndarray):
+    """Size g of the node groups (interval start + collocation points) when the nodes are those of
+    a collocation transcription -- every interval holds g nodes at the same relative positions,
+    the last node ends the last interval -- else None."""
+    n = t.size
+    for g in (4, 3, 5, 2, 6):
+        if (n - 1) % g or (n - 1) // g < 1:
+            continue
+        starts = t[0:n - 1:g]
+        ends = np.append(starts[1:], t[-1])
+        h = ends - starts
+        if np.any(h <= 0):
+            continue
+        rel = (t[:n - 1].reshape(-1, g) - starts[:, None]) / h[:, None]
+        if np.all(np.abs(rel - rel[0]) < 1e-7) and np.all(np.diff(rel[0]) > 0):
+            return g
+    return None
+
+
+class _PiecewiseLagrange:
+    """Evaluates, on each interval, the polynomial through its g nodes and the next interval's
+    start (the collocation polynomial of the transcription)."""
+
+    def __init__(self, t, p, g):
+        self.t, self.p, self.g = t, p, g
+        self.starts = t[0:t.size - 1:g]
+
+    def __call__(self, tq):
+        tq = np.atleast_1d(np.asarray(tq, float))
+        k = np.clip(np.searchsorted(self.starts, tq, side="right") - 1, 0, self.starts.size - 1)
+        out = np.empty((tq.size, 3))
+        for kk in np.unique(k):
+            idx = np.arange(kk * self.g, kk * self.g + self.g + 1)
+            tn, pn = self.t[idx], self.p[idx]
+            m = k == kk
+            x = tq[m]
+            w = np.ones((x.size, idx.size))
+            for i in range(idx.size):
+                for j in range(idx.size):
+                    if i != j:
+                        w[:, i] *= (x - tn[j]) / (tn[i] - tn[j])
+            out[m] = w @ pn
+        return out
+
+
+def planned_path(plan: dict):
+    """A callable t -> planned position [m], or None when the plan carries no path: the
+    transcription's collocation polynomials when the nodes are recognised as such, else a cubic
+    spline through the nodes."""
+    t = np.asarray(plan.get("path_t_s", []) or [], float).reshape(-1)
+    p = np.asarray(plan.get("path_m", []) or [], float)
+    if t.size < 4 or p.shape != (t.size, 3) or not np.all(np.isfinite(p)) or np.any(np.diff(t) < 0):
+        return None
+    g = _collocation_groups(t)
+    if g is not None:
+        return _PiecewiseLagrange(t, p, g)
+    from scipy.interpolate import CubicSpline
+
+    ut, inv = np.unique(t, return_inverse=True)
+    if ut.size < 4:
+        return None
+    up = np.zeros((ut.size, 3))
+    np.add.at(up, inv, p)
+    up /= np.bincount(inv)[:, None]
+    return CubicSpline(ut, up, axis=0, extrapolate=True)
+
+
+def validate_plan(plan: dict, scene: Scene | None = None, fb: FullBodyParams | None = None,
+                  mu: float | None = None, settings: ControllerSettings = ControllerSettings(),
+                  params: RobotParams | None = None, name: str = "plan") -> Validation:
+    """Run ``plan`` on both models and measure the landing errors (module docstring).
+
+    scene: the scene the plan was made in (default: the paper's wall + pillar); mu: the wall's
+    friction coefficient in the simulation (default: the plan's); params: the simplified
+    model's parameters (default: RobotParams with the plan's mass and Tth).
+    """
+    scene = scene if scene is not None else paper_scene()
+    p = check_plan(plan)
+    params = params or RobotParams()
+    from dataclasses import replace
+
+    params = replace(params, mass_kg=p["mass_kg"], tth_s=p["tth_s"])
+    mu_sim = float(p.get("mu", 0.7) if mu is None else mu)
+    run = run_plan(p, scene, fb, mu_sim, settings)
+
+    rp = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in p.items()}
+    rep = replay_plan(rp, scene, params)
+    target = p["target_m"]
+    tf = p["tf_s"]
+    # simplified position at tf (the replay stops early only when it hits the wall)
+    ts, xs = rep.t_s, rep.x[:, 0:3]
+    simp_tf = np.array([np.interp(min(tf, ts[-1]), ts, xs[:, i]) for i in range(3)])
+    flight = run.t_s >= -1e-12
+    t_full, com = run.t_s[flight], run.com_m[flight]
+    com_tf = com[-1]
+    path = planned_path(plan)
+    if path is not None:
+        ref_full = path(t_full)
+        err_t = np.linalg.norm(com - ref_full, axis=1)
+        serr_t = np.linalg.norm(xs - path(ts), axis=1)
+        reference = "planned path"
+    else:
+        ref_full = np.stack([np.interp(t_full, ts, xs[:, i]) for i in range(3)], axis=1)
+        err_t = np.linalg.norm(com - ref_full, axis=1)
+        serr_t = np.zeros(0)
+        reference = "simplified replay"
+    jl = jump_length_m(p["p0_m"], target)
+    land = float(np.linalg.norm(com_tf - target))
+    return Validation(
+        name=name, p0_m=p["p0_m"], target_m=target, tf_s=tf, impulse_model=p["impulse_model"],
+        landing_error_m=land, error_vs_simplified_m=float(np.linalg.norm(com_tf - simp_tf)),
+        simplified_error_m=float(np.linalg.norm(simp_tf - target)), jump_length_m=jl,
+        error_pct=100.0 * land / jl, t_s=t_full, error_t_m=err_t,
+        simplified_t_s=ts if serr_t.size else np.zeros(0), simplified_error_t_m=serr_t,
+        reference=reference, run=run, com_final_m=com_tf, simplified_final_m=simp_tf,
+        settings=settings, mu=mu_sim)
+
+
+# --- the figure -------------------------------------------------------------------------------------
+
+
+def validation_figure(vals, title: str | None = None):
+    """The paper's validation figure: |error(t)| of the simplified model (upper) and of the full
+    body (lower) against the planned CoM path, one line per plan; the landing error in the
+    legend."""
+    import matplotlib as mpl
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    vals = list(vals)
+    fig = Figure(figsize=(7.5, 6.0), layout="constrained")   # Agg canvas, no pyplot state
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, sharex=True)
+    colors = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, v in enumerate(vals):
+        c = colors[i % len(colors)]
+        if v.simplified_error_t_m.size:
+            axes[0].plot(v.simplified_t_s, v.simplified_error_t_m * 1e3, color=c,
+                         label=f"{v.name}: {v.simplified_error_m * 1e3:.2g} mm at tf")
+        axes[1].plot(v.t_s, v.error_t_m * 1e2, color=c,
+                     label=f"{v.name}: {v.landing_error_m * 1e2:.3g} cm = {v.error_pct:.2g} % of {v.jump_length_m:.1f} m")
+    axes[0].set_ylabel("simplified model\n|error| [mm]")
+    axes[1].set_ylabel("full body (MuJoCo)\n|error| [cm]")
+    axes[1].set_xlabel("t [s]")
+    refs = {v.reference for v in vals}
+    axes[0].set_title(title or ("CoM error against the " + " / ".join(sorted(refs))), fontsize=10)
+    if not any(v.simplified_error_t_m.size for v in vals):
+        axes[0].text(0.5, 0.5, "no planned path in the input: the simplified replay is the reference",
+                     ha="center", va="center", transform=axes[0].transAxes, fontsize=9)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        if ax.lines:
+            ax.legend(fontsize=7, loc="upper left")
+    return fig
+
+
+# --- inputs: plan files and dataset rows --------------------------------------------------------------
+
+
+def _listish(v):
+    if v is None:
+        return None
+    if isinstance(v, str):
+        try:
+            return json.loads(v)
+        except json.JSONDecodeError:
+            return None
+    if hasattr(v, "tolist"):
+        return v.tolist()
+    return list(v) if isinstance(v, (list, tuple)) else v
+
+
+def plan_from_row(row, defaults: dict | None = None) -> dict:
+    """A plan dict from one row of a sweep dataset (``clio_reach.store.load_results``): the plan
+    columns (fun_N, fut_N, tf_s, fr_N, p0_m, normal, tangent, ...) with the target from
+    ``target_m`` or ``x_m, y_m, z_m``; missing tth_s / mass_kg / impulse_model / mu come from
+    ``defaults`` (else RobotParams() and 'dirac')."""
+    get = row.get if hasattr(row, "get") else (lambda k, d=None: getattr(row, k, d))
+    d = dict(defaults or {})
+    rp = RobotParams()
+    plan = {}
+    tgt = _listish(get("target_m", None))
+    if tgt is None or (isinstance(tgt, float) and math.isnan(tgt)):
+        try:
+            tgt = [float(get("x_m")), float(get("y_m")), float(get("z_m"))]
+        except (TypeError, ValueError):
+            raise InputError("row", "no target", "a row with target_m or x_m, y_m, z_m") from None
+    plan["target_m"] = tgt
+    for k in ("p0_m", "normal", "tangent", "fr_N", "path_t_s", "path_m"):
+        v = _listish(get(k, None))
+        if v is None and k in d:
+            v = d[k]
+        if v is not None:
+            plan[k] = v
+    for k, dflt in (("fun_N", None), ("fut_N", None), ("tf_s", None), ("tth_s", rp.tth_s),
+                    ("mass_kg", rp.mass_kg), ("mu", None)):
+        v = get(k, None)
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            v = d.get(k, dflt)
+        if v is not None:
+            plan[k] = float(v)
+    im = get("impulse_model", None)
+    plan["impulse_model"] = im if isinstance(im, str) and im else d.get("impulse_model", "dirac")
+    if "status" in (row.index if hasattr(row, "index") else ()):
+        plan["status"] = get("status")
+    return plan
+
+
+def select_rows(df, mu: float | None, sample: int | None, seed: int = 0):
+    """Reachable rows of a dataset, optionally those with friction ``mu``, sampled (seeded)."""
+    if "status" in df.columns:
+        df = df[df["status"] == "reachable"]
+    if mu is not None:
+        if "mu" not in df.columns:
+            raise InputError("--mu", mu, "a dataset with a mu column")
+        df = df[np.isclose(df["mu"].astype(float), float(mu))]
+    if len(df) == 0:
+        raise InputError("RESULTS", "no reachable rows" + (f" with mu = {mu:g}" if mu is not None else ""),
+                         "a dataset with reachable targets")
+    if sample is not None and sample < len(df):
+        df = df.sample(n=int(sample), random_state=seed).sort_index()
+    return df
+
+
+def dataset_config(path):
+    """The config a sweep dataset was made with (from its metadata), or None."""
+    from ..config import load_config_text
+    from ..store import dataset_metadata
+
+    try:
+        meta = dataset_metadata(path)
+        return load_config_text(meta["config_toml"], meta.get("config_name", "dataset"))
+    except (InputError, KeyError, TypeError):
+        return None
+
+
+def load_plans(path, mu: float | None = None, sample: int | None = None, seed: int = 0):
+    """[(name, plan dict)] from a plan JSON file (one object, a list of objects, or JSON lines) or
+    a sweep dataset directory."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError("PLAN", str(path), "an existing plan JSON file or results directory")
+    if path.is_dir():
+        from ..store import load_results   # written alongside; imported only for datasets
+
+        df = select_rows(load_results(path, mu=mu), mu, sample, seed)
+        out = []
+        for idx, row in df.iterrows():
+            plan = plan_from_row(row)
+            t = plan["target_m"]
+            out.append((f"row {idx} ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f})", plan))
+        return out
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("PLAN", str(path), "a readable JSON file", exc.__class__.__name__) from None
+    try:
+        obj = json.loads(text)
+        objs = obj if isinstance(obj, list) else [obj]
+    except json.JSONDecodeError:
+        try:
+            objs = [json.loads(line) for line in text.splitlines() if line.strip()]
+        except json.JSONDecodeError as exc:
+            raise InputError("PLAN", str(path), "a plan as printed by 'solve --json'", str(exc)) from None
+    if not objs:
+        raise InputError("PLAN", str(path), "at least one plan")
+    out = []
+    for i, o in enumerate(objs):
+        if not isinstance(o, dict):
+            raise InputError("PLAN", str(path), "JSON objects with the keys of 'solve --json'")
+        nm = o.get("name") or (path.stem if len(objs) == 1 else f"{path.stem}[{i}]")
+        out.append((str(nm), o))
+    return out

@@ -1,0 +1,376 @@
+"""Reachability sweep: target grid x friction coefficients, warm-started, in parallel.
+
+For each mu (in the config's order) the grid's targets are planned in three steps:
+
+1. **Chains** (parallel).  The targets of one (X, Z) pair form a chain ordered outwards from p0
+   along Y; a worker takes a whole chain.  Each target is first *screened* by the miss-distance
+   OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a coarse
+   transcription (``screen_intervals``), warm-started from the previous target of the chain.
+   Targets whose screened miss is within ``retry_miss_m`` are then planned with the real OCP
+   (hard terminal constraint, fine transcription) from, in order: the chain's last reachable plan
+   (duals included), the same target's plan at the nearest mu already done, the screened plan,
+   the cold pendulum guess and the "wind in first" guesses.  Only a plan verified by replay makes
+   a target *reachable*.
+2. **Hole filling** (parallel, Jacobi rounds).  Every target that is not reachable but has a
+   reachable grid neighbour is re-planned from each such neighbour's plan; rounds repeat until no
+   target changes.  A round uses only the state of the previous round, so its result does not
+   depend on scheduling.
+3. **Mirroring**.  When the scene is symmetric about Y = 0 and p0 lies on it, the +Y half is
+   swept and mirrored (Fut negated); otherwise both halves are swept.
+
+Workers receive numbers (config text, targets, seeds) and return numbers; each worker process
+builds its planners once (cache in this module, keyed by the config hash).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import __version__
+from .config import Config, load_config_text, make_planner
+from .guess import rollout_guess
+from .ocp import Solution
+from .planner import Plan
+from .scene import target_exclusion
+
+SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
+FAR_MISS_M = 2.0    # a screened miss beyond this [m] needs no second start
+
+# --- worker side ---------------------------------------------------------------------------------
+
+_PLANNERS: dict = {}
+
+
+def _planners(cfg_text: str, cfg_name: str):
+    """(fine planner, screening planner) of a config, built once per process."""
+    key = (cfg_text, cfg_name)
+    if key not in _PLANNERS:
+        cfg = load_config_text(cfg_text, cfg_name)
+        fine = make_planner(cfg)
+        screen_cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=cfg.sweep.screen_intervals))
+        screen = make_planner(screen_cfg)
+        _PLANNERS.clear()
+        _PLANNERS[key] = (cfg, fine, screen)
+    return _PLANNERS[key]
+
+
+def _sol_from(d):
+    if d is None:
+        return None
+    return Solution(np.asarray(d[0], float), np.asarray(d[1], float), np.asarray(d[2], float),
+                    True, "seed", 0, 0.0, math.nan)
+
+
+def _upsample(fine, screen, sol: Solution, p0, frame):
+    """Fine-transcription start from a screened solution: its controls, re-integrated."""
+    u = screen.solver.unpack(sol.w)
+    n_f, n_c = fine.settings.n_intervals, screen.settings.n_intervals
+    idx = np.minimum((np.arange(n_f) + 0.5) * n_c // n_f, n_c - 1).astype(int)
+    return rollout_guess(fine.solver, p0, frame.normal, frame.tangent, u["tf_s"], u["fun_N"],
+                         u["fut_N"], u["fr_N"][idx])
+
+
+@dataclass
+class TargetResult:
+    row: dict
+    solution: tuple | None      # (w, lam_x, lam_g) of a reachable plan
+    screen: tuple | None        # (w, lam_x, lam_g) of the screening solve
+
+
+def plan_target(cfg: Config, fine, screen, p0, pf, mu, chain_sol=None, chain_screen=None,
+                seed_sol=None, neighbour_label="chain", deadline=None) -> TargetResult:
+    """Screen and plan one target (see the module docstring).  Never raises."""
+    t_start = time.perf_counter()
+    deadline = deadline or (t_start + cfg.sweep.target_time_limit_s)
+    try:
+        return _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol,
+                            neighbour_label, t_start, deadline)
+    except Exception as exc:  # one bad target never stops the sweep
+        row = _base_row(cfg, p0, pf, mu)
+        row.update(status="error", reason=f"{type(exc).__name__}: {exc}"[:300],
+                   solve_time_s=time.perf_counter() - t_start)
+        return TargetResult(row, None, None)
+
+
+def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol, neighbour_label,
+                 t_start, deadline):
+    p0, pf = np.asarray(p0, float), np.asarray(pf, float)
+    frame = fine.frame(p0)
+    thr = fine.thresholds(p0, pf)
+    attempts, iters = 0, 0
+
+    def timed_out():
+        return time.perf_counter() > deadline
+
+    # 1. screening: miss distance on the coarse transcription (always feasible, fast)
+    spv = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
+    screen_sol, miss = None, math.inf
+    starts = []
+    if chain_screen is not None:
+        starts.append(("chain", lambda: chain_screen))
+    for label, make in screen.cold_starts(p0, pf, frame, mu):
+        starts.append((label, lambda make=make: (make(), None, None)))
+    n_ok = 0
+    for label, make in starts:
+        if timed_out() or n_ok >= SCREEN_STARTS:
+            break
+        w0, lx, lg = make()
+        s = screen.solver.solve(spv, "miss", w0, lx, lg)
+        attempts += 1
+        iters += max(s.iterations, 0)
+        if not s.success:
+            continue
+        n_ok += 1
+        m = float(np.linalg.norm(screen.solver.unpack(s.w)["x_nodes"][-1, 0:3] - pf))
+        if m < miss:
+            screen_sol, miss = s, m
+        if miss <= cfg.checks.miss_tol_m or miss > FAR_MISS_M:
+            break  # reachable on the screen, or far out of reach
+    # 2. the real plan, on the fine transcription; the hard terminal constraint is only tried
+    #    once a miss-distance solve says the target is within reach
+    best: Plan | None = None
+    fine_from = None
+    if screen_sol is not None and miss <= cfg.sweep.retry_miss_m and not timed_out():
+        w_up = _upsample(fine, screen, screen_sol, p0, frame)
+        if miss <= cfg.checks.miss_tol_m:
+            fine_from = ("screen", (w_up, None, None))
+        else:  # near the edge: the fine transcription may reach what the coarse one cannot
+            fpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
+            s = fine.solver.solve(fpv, "miss", w_up)
+            attempts += 1
+            iters += max(s.iterations, 0)
+            if s.success:
+                fm = float(np.linalg.norm(fine.solver.unpack(s.w)["x_nodes"][-1, 0:3] - pf))
+                miss = min(miss, fm)
+                if fm <= cfg.checks.miss_tol_m:
+                    fine_from = ("screen+fine_miss", (s.w, s.lam_x, s.lam_g))
+    if fine_from is not None:
+        hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+        fstarts = []
+        if chain_sol is not None:
+            fstarts.append((neighbour_label, lambda: chain_sol))
+        if seed_sol is not None:
+            fstarts.append(("mu_seed", lambda: seed_sol))
+        fstarts.append((fine_from[0], lambda: fine_from[1]))
+        for label, make in fine.cold_starts(p0, pf, frame, mu):
+            fstarts.append((label, lambda make=make: (make(), None, None)))
+        for label, make in fstarts:
+            if timed_out():
+                break
+            w0, lx, lg = make()
+            s = fine.solver.solve(hpv, "hard", np.asarray(w0, float),
+                                  None if lx is None else np.asarray(lx, float),
+                                  None if lg is None else np.asarray(lg, float))
+            attempts += 1
+            iters += max(s.iterations, 0)
+            plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, attempts, label)
+            if best is None or _rank(plan) < _rank(best):
+                best = plan
+            if plan.verified:
+                break
+    row = _base_row(cfg, p0, pf, mu)
+    elapsed = time.perf_counter() - t_start
+    if best is not None:
+        d = best.as_dict()
+        for k in ("solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J", "winch_motor_J",
+                  "winch_brake_J", "winch_effort", "final_error_m", "min_clearance_m", "fr_N",
+                  "warm_start"):
+            row[k] = d[k]
+        row["status"] = "reachable" if best.verified else ("unverified" if best.status == "unverified" else "failed")
+        row["reason"] = d["reason"]
+    else:
+        row["status"] = "failed"
+        row["solver_status"] = "screen: " + (screen_sol.solver_status if screen_sol else "no solution")
+        row["reason"] = (f"out of reach: the best plan misses the target by {miss:.3g} m"
+                         if math.isfinite(miss) else "screening failed")
+        row["warm_start"] = "screen"
+    if timed_out() and row["status"] != "reachable":
+        row["reason"] = f"time limit {cfg.sweep.target_time_limit_s:g} s reached; " + row["reason"]
+    row["miss_distance_m"] = 0.0 if row["status"] == "reachable" else miss
+    row["attempts"], row["iterations"], row["solve_time_s"] = attempts, iters, elapsed
+    sol = None
+    if best is not None and best.verified:
+        sol = (best.solution.w, best.solution.lam_x, best.solution.lam_g)
+        row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
+    scr = (screen_sol.w, screen_sol.lam_x, screen_sol.lam_g) if screen_sol is not None else None
+    return TargetResult(row, sol, scr)
+
+
+def _rank(plan: Plan):
+    return ({"verified": 0, "unverified": 1, "failed": 2}[plan.status], plan.miss_distance_m)
+
+
+def _base_row(cfg: Config, p0, pf, mu) -> dict:
+    frame_n, frame_t = _frame_cached(cfg, tuple(p0))
+    return {
+        "mu": float(mu), "x_m": float(pf[0]), "y_m": float(pf[1]), "z_m": float(pf[2]),
+        "status": "failed", "reason": "", "impulse_model": cfg.ocp.impulse_model,
+        "tth_s": cfg.robot.tth_s, "mass_kg": cfg.robot.mass_kg, "p0_m": [float(c) for c in p0],
+        "normal": frame_n, "tangent": frame_t, "mirrored": False, "clio_reach_version": __version__,
+    }
+
+
+_FRAMES: dict = {}
+
+
+def _frame_cached(cfg, p0):
+    key = (id(cfg.scene), p0)
+    if key not in _FRAMES:
+        from .scene import lift_off_frame
+
+        f = lift_off_frame(cfg.scene, p0)
+        _FRAMES[key] = ([float(c) for c in f.normal], [float(c) for c in f.tangent])
+    return _FRAMES[key]
+
+
+def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds) -> list[tuple]:
+    """Worker task: plan a chain of targets in order, each warm-started from the previous one.
+
+    seeds[i] is None or (w, lam_x, lam_g) of target i at the nearest mu already done.
+    Returns [(row, solution or None)] in chain order.
+    """
+    cfg, fine, screen = _planners(cfg_text, cfg_name)
+    p0 = np.asarray(cfg.p0_m, float)
+    out = []
+    chain_sol, chain_screen, label = None, None, "chain"
+    for pf, seed in zip(targets, seeds):
+        r = plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, _tuple(seed), label)
+        out.append((r.row, r.solution))
+        if r.solution is not None:
+            chain_sol = r.solution
+        if r.screen is not None:
+            chain_screen = r.screen
+    return out
+
+
+def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
+    """Worker task: re-plan each hole from its reachable neighbours' plans (in the given order).
+
+    holes: [(target, [(neighbour label, (w, lam_x, lam_g)), ...])].  Returns [(row or None, sol)].
+    """
+    cfg, fine, _ = _planners(cfg_text, cfg_name)
+    p0 = np.asarray(cfg.p0_m, float)
+    out = []
+    for pf, neighbours in holes:
+        pf = np.asarray(pf, float)
+        t0 = time.perf_counter()
+        deadline = t0 + cfg.sweep.target_time_limit_s
+        frame = fine.frame(p0)
+        thr = fine.thresholds(p0, pf)
+        hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+        found, attempts, iters = None, 0, 0
+        for label, sol in neighbours:
+            if time.perf_counter() > deadline:
+                break
+            try:
+                s = fine.solver.solve(hpv, "hard", *(np.asarray(a, float) for a in sol))
+                attempts += 1
+                iters += max(s.iterations, 0)
+                plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, attempts, label)
+            except Exception:  # noqa: BLE001 - a failed attempt is just a failed attempt
+                continue
+            if plan.verified:
+                found = plan
+                break
+        if found is None:
+            out.append((None, None))
+            continue
+        row = _base_row(cfg, p0, pf, mu)
+        d = found.as_dict()
+        for k in ("solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J", "winch_motor_J",
+                  "winch_brake_J", "winch_effort", "final_error_m", "min_clearance_m", "fr_N",
+                  "warm_start"):
+            row[k] = d[k]
+        sol = (found.solution.w, found.solution.lam_x, found.solution.lam_g)
+        row.update(status="reachable", reason="", miss_distance_m=0.0, attempts=attempts,
+                   iterations=iters, solve_time_s=time.perf_counter() - t0)
+        row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
+        out.append((row, sol))
+    return out
+
+
+def _tuple(seed):
+    if seed is None:
+        return None
+    return tuple(np.asarray(a, float) for a in seed)
+
+
+# --- client side ----------------------------------------------------------------------------------
+
+
+def sweep_axes(cfg: Config):
+    """(x values, y values, z values, mirror?) of the sweep: mirror only when the scene is
+    symmetric about Y = 0 and p0 lies on that plane; otherwise both Y halves are swept."""
+    g = cfg.sweep.grid
+    symmetric = abs(cfg.p0_m[1]) < 1e-12 and cfg.scene.is_symmetric_about_y0()
+    mirror = {"auto": symmetric, "yes": symmetric, "no": False}[cfg.sweep.mirror]
+    ys = sorted(set(round(v, 9) + 0.0 for v in g.y_m))
+    if mirror:
+        ys = [y for y in ys if y >= 0.0]
+    else:
+        ys = sorted(set(ys) | set(-y + 0.0 for y in ys))
+    return np.array(sorted(g.x_m)), np.array(ys), np.array(sorted(g.z_m)), mirror
+
+
+def make_chains(cfg: Config, xs, ys, zs):
+    """Chains of admissible targets (one per (X, Z) and Y side, ordered outwards from p0's Y),
+    and the excluded targets with their reasons."""
+    y0 = cfg.p0_m[1]
+    clear = [cfg.checks.wall_clearance_m] + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles)
+    chains, excluded = [], []
+    for x in xs:
+        for z in zs:
+            up = [y for y in ys if y >= y0]
+            down = sorted([y for y in ys if y < y0], reverse=True)
+            for side in (up, down):
+                chain = []
+                for y in side:
+                    p = np.array([x, y, z])
+                    why = target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m)
+                    if why is None and np.linalg.norm(p - np.asarray(cfg.p0_m)) < 1e-6:
+                        why = "target is the lift-off point"
+                    if why:
+                        excluded.append((p, why))
+                    else:
+                        chain.append(p)
+                if chain:
+                    chains.append(np.array(chain))
+    return chains, excluded
+
+
+def mirrored_row(row: dict) -> dict:
+    """The row of the target mirrored about Y = 0 (Fut negated, so the plan replays as is)."""
+    m = dict(row)
+    m["y_m"] = -row["y_m"]
+    m["mirrored"] = True
+    if row.get("fut_N") is not None and not _isnan(row.get("fut_N")):
+        m["fut_N"] = -row["fut_N"]
+    for k in ("sol_w", "sol_lam_x", "sol_lam_g"):
+        m[k] = None
+    return m
+
+
+def _isnan(v):
+    return isinstance(v, float) and math.isnan(v)
+
+
+def grid_neighbours(key, steps):
+    """The 6 grid neighbours of a (x, y, z) key given the grid steps (dx, dy, dz)."""
+    x, y, z = key
+    out = []
+    for i, s in enumerate(steps):
+        for sign in (-1, 1):
+            n = [x, y, z]
+            n[i] = round(n[i] + sign * s, 6)
+            out.append(tuple(n))
+    return out
+
+
+def default_jobs(jobs: int) -> int:
+    return jobs if jobs and jobs > 0 else (os.cpu_count() or 1)
