@@ -77,6 +77,53 @@ def solve(config_path, target, mu, p0, as_json, plot_file, replay_gaussian, verb
     sys.exit(0 if plan.verified else 1)
 
 
+@main.command()
+@click.option("--config", "config_path", default="configs/paper.toml", show_default=True,
+              type=click.Path(dir_okay=False), help="TOML config of the sweep.")
+@click.option("--mu", "mu_list", default=None, help="Friction coefficients, comma separated (overrides sweep.mu).")
+@click.option("--jobs", type=int, default=None, help="Worker processes (default: sweep.jobs, 0 = all cores).")
+@click.option("--out", type=click.Path(), default=None, help="Dataset folder (default: results/<config name>).")
+@click.option("--resume/--fresh", default=True, show_default=True,
+              help="Skip the targets already stored for this config, or start over.")
+@click.option("--backend", type=click.Choice(["loky", "dask"]), default=None, help="Parallel backend.")
+@click.option("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786.")
+@click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar.")
+def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, progress):
+    """Sweep the config's target grid for every mu: plan, verify, store in Parquet."""
+    import dataclasses
+    from pathlib import Path
+
+    from .config import check_jobs, check_mu, load_config
+    from .runner import format_report, run_sweep
+
+    cfg = load_config(config_path)
+    if mu_list is not None:
+        try:
+            mus = tuple(check_mu(float(m), "--mu") for m in mu_list.split(",") if m.strip())
+        except ValueError:
+            raise InputError("--mu", mu_list, "comma-separated friction coefficients >= 0") from None
+        if not mus:
+            raise InputError("--mu", mu_list, "at least one friction coefficient >= 0")
+        cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, mu=mus))
+    if jobs is not None:
+        check_jobs(jobs, "--jobs")
+    if cfg.sweep.grid is None:
+        raise InputError("sweep.grid", "(missing)", "a [sweep.grid] table with x_m, y_m, z_m")
+    out = Path(out) if out else Path("results") / cfg.name
+    report = run_sweep(cfg, out, jobs=jobs or 0, fresh=not resume, progress=progress,
+                       backend=backend, scheduler=scheduler)
+    click.echo(format_report(report))
+
+
+@main.command()
+@click.argument("path", type=click.Path())
+def summary(path):
+    """Print the per-mu table of a stored sweep."""
+    from .store import load_results, summary_table
+
+    click.echo(summary_table(load_results(path)).to_string(index=False))
+
+
 def format_plan_table(d: dict) -> str:
     rows = [
         ("status", d["status"] + (f" ({d['reason']})" if d["reason"] else "")),
@@ -100,6 +147,16 @@ def format_plan_table(d: dict) -> str:
     w = max(len(r[0]) for r in rows)
     return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
 
+
+def _register():
+    from .cli_plot import plot
+    from .fullbody.cli import validate
+
+    main.add_command(plot)
+    main.add_command(validate)
+
+
+_register()
 
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -35,7 +35,7 @@ SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep
 _POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m", "tf_max_s",
              "tf_min_s", "max_wall_time_s", "tol", "verify_tol_m", "violation_tol_m",
              "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
-_NONNEGATIVE = {"w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
+_NONNEGATIVE = {"anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
 _INT_MIN = {"n_intervals": 2, "degree": 1, "thrust_intervals": 1, "max_iter": 1}
 _CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft")}
 

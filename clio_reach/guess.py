@@ -23,7 +23,7 @@ from .simulate import rollout
 
 def clip_to_cone(fun_N: float, fut_N: float, mu: float, fu_max_N: float) -> tuple[float, float]:
     """Project a push (Fun, Fut) [N] into the friction cone |Fut| <= mu Fun, |Fu| <= Fu_max."""
-    fun = max(fun_N, 1e-3)
+    fun = max(float(fun_N), 0.0)
     fut = float(np.clip(fut_N, -mu * fun, mu * fun))
     norm = math.hypot(fun, fut)
     if norm > fu_max_N:

@@ -58,7 +58,8 @@ class OCPSettings:
     impulse_model: "dirac" or "gaussian"; thrust_intervals: collocation intervals on [0, Tth]
     for the gaussian model; tf_min_s / tf_max_s: bounds on tf [s]; terminal: default mode
     ("hard" or "soft"); soft_delta_m2: Delta [m^2] of the soft terminal constraint;
-    l_min_m: shortest rope length [m] along the path;
+    l_min_m: shortest rope length [m] along the path; anchor_margin_m: the planned path keeps
+    Z <= -margin [m] at the collocation points, so that the replay stays below the anchor;
     max_iter / max_wall_time_s: bounds on every IPOPT solve; tol: IPOPT tolerance;
     warm_mu_init, warm_bound_push: IPOPT warm-start settings (measured, see benchmarks).
     """
@@ -75,6 +76,7 @@ class OCPSettings:
     max_wall_time_s: float = 5.0
     tol: float = 1e-8
     l_min_m: float = 1.0
+    anchor_margin_m: float = 0.01
     warm_mu_init: float = 1e-3
     warm_bound_push: float = 1e-6
     verbose: bool = False
@@ -216,7 +218,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
             ubg.append(ca.inf)
         g.append(pos[2])
         lbg.append(-ca.inf)
-        ubg.append(0.0)
+        ubg.append(-settings.anchor_margin_m)
         g.append(ca.sumsqr(pos))  # rope no shorter than l_min (the model is singular at l = 0)
         lbg.append(settings.l_min_m**2)
         ubg.append(ca.inf)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
-from .guess import pendulum_guess, wind_in_guess
+from .guess import clip_to_cone, pendulum_guess, wind_in_guess
 from .model import RobotParams
 from .ocp import JumpSolver, OCPSettings, Solution, Weights
 from .scene import Scene, landing_thresholds, lift_off_frame
@@ -160,7 +160,10 @@ class Planner:
                     iterations=iterations, solver_status=sol.solver_status, attempts=attempts,
                     warm_start=warm, thresholds_m=thr)
         u = self.solver.unpack(sol.w)
-        plan.tf_s, plan.fun_N, plan.fut_N, plan.fr_N = u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"]
+        plan.tf_s, plan.fr_N = u["tf_s"], np.clip(u["fr_N"], -self.params.fr_max_N, 0.0)
+        # IPOPT meets the cone to its tolerance (~1e-5 N); the returned plan meets it exactly,
+        # and it is this projected plan that the replay verifies
+        plan.fun_N, plan.fut_N = clip_to_cone(u["fun_N"], u["fut_N"], mu, self.params.fu_max_N)
         order = np.argsort(u["t_nodes_s"], kind="stable")
         plan.path_t_s, plan.path_m = u["t_nodes_s"][order], u["x_nodes"][order, 0:3]
         miss_here = float(np.linalg.norm(u["x_nodes"][-1, 0:3] - np.asarray(pf)))

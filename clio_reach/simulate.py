@@ -21,8 +21,8 @@ from .model import RobotParams
 from .ocp import gaussian_pulse
 from .scene import Scene
 
-RTOL = 1e-10
-ATOL = 1e-10
+RTOL = 1e-9   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
+ATOL = 1e-9
 
 
 @dataclass

@@ -34,13 +34,12 @@ import numpy as np
 
 from . import __version__
 from .config import Config, load_config_text, make_planner
-from .guess import rollout_guess
 from .ocp import Solution
 from .planner import Plan
 from .scene import target_exclusion
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
-FAR_MISS_M = 2.0    # a screened miss beyond this [m] needs no second start
+FAR_MISS_M = 1.0    # a screened miss beyond this [m] needs no second start
 
 # --- worker side ---------------------------------------------------------------------------------
 
@@ -68,12 +67,20 @@ def _sol_from(d):
 
 
 def _upsample(fine, screen, sol: Solution, p0, frame):
-    """Fine-transcription start from a screened solution: its controls, re-integrated."""
+    """Fine-transcription start from a screened solution: its controls, and its collocation
+    states interpolated at the fine nodes."""
     u = screen.solver.unpack(sol.w)
     n_f, n_c = fine.settings.n_intervals, screen.settings.n_intervals
     idx = np.minimum((np.arange(n_f) + 0.5) * n_c // n_f, n_c - 1).astype(int)
-    return rollout_guess(fine.solver, p0, frame.normal, frame.tangent, u["tf_s"], u["fun_N"],
-                         u["fut_N"], u["fr_N"][idx])
+    t, keep = np.unique(u["t_nodes_s"], return_index=True)
+    x = u["x_nodes"][keep]
+
+    def state_at(time_s):
+        if time_s <= 0.0:
+            return x[0]
+        return np.array([np.interp(time_s, t, x[:, i]) for i in range(6)])
+
+    return fine.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][idx], state_at)
 
 
 @dataclass
@@ -81,16 +88,18 @@ class TargetResult:
     row: dict
     solution: tuple | None      # (w, lam_x, lam_g) of a reachable plan
     screen: tuple | None        # (w, lam_x, lam_g) of the screening solve
+    screen_hit: bool = False    # the screen reached the target
 
 
 def plan_target(cfg: Config, fine, screen, p0, pf, mu, chain_sol=None, chain_screen=None,
-                seed_sol=None, neighbour_label="chain", deadline=None) -> TargetResult:
+                seed_sol=None, neighbour_label="chain", deadline=None,
+                chain_screen_hit=False) -> TargetResult:
     """Screen and plan one target (see the module docstring).  Never raises."""
     t_start = time.perf_counter()
     deadline = deadline or (t_start + cfg.sweep.target_time_limit_s)
     try:
         return _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol,
-                            neighbour_label, t_start, deadline)
+                            neighbour_label, t_start, deadline, chain_screen_hit)
     except Exception as exc:  # one bad target never stops the sweep
         row = _base_row(cfg, p0, pf, mu)
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}"[:300],
@@ -99,7 +108,7 @@ def plan_target(cfg: Config, fine, screen, p0, pf, mu, chain_sol=None, chain_scr
 
 
 def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol, neighbour_label,
-                 t_start, deadline):
+                 t_start, deadline, chain_screen_hit):
     p0, pf = np.asarray(p0, float), np.asarray(pf, float)
     frame = fine.frame(p0)
     thr = fine.thresholds(p0, pf)
@@ -110,13 +119,23 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
 
     # 1. screening: miss distance on the coarse transcription (always feasible, fast)
     spv = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
-    screen_sol, miss = None, math.inf
+    screen_sol, miss, screen_label = None, math.inf, "none"
     starts = []
     if chain_screen is not None:
         starts.append(("chain", lambda: chain_screen))
     for label, make in screen.cold_starts(p0, pf, frame, mu):
         starts.append((label, lambda make=make: (make(), None, None)))
     n_ok = 0
+    if chain_screen is not None and chain_screen_hit:
+        # the chain's previous target was reachable on the screen: its neighbour most likely is
+        # too, and a hard-terminal solve from there proves it in a few iterations
+        hpv_s = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+        s = screen.solver.solve(hpv_s, "hard", *chain_screen)
+        attempts += 1
+        iters += max(s.iterations, 0)
+        if s.success:
+            screen_sol, miss, screen_label = s, 0.0, "chain_hard"
+            starts = []
     for label, make in starts:
         if timed_out() or n_ok >= SCREEN_STARTS:
             break
@@ -129,7 +148,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         n_ok += 1
         m = float(np.linalg.norm(screen.solver.unpack(s.w)["x_nodes"][-1, 0:3] - pf))
         if m < miss:
-            screen_sol, miss = s, m
+            screen_sol, miss, screen_label = s, m, label
         if miss <= cfg.checks.miss_tol_m or miss > FAR_MISS_M:
             break  # reachable on the screen, or far out of reach
     # 2. the real plan, on the fine transcription; the hard terminal constraint is only tried
@@ -152,12 +171,13 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
                     fine_from = ("screen+fine_miss", (s.w, s.lam_x, s.lam_g))
     if fine_from is not None:
         hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
-        fstarts = []
-        if chain_sol is not None:
-            fstarts.append((neighbour_label, lambda: chain_sol))
+        # the screened plan first (measured: it converges in ~17 iterations), then the
+        # neighbours' plans, then the cold starts
+        fstarts = [(fine_from[0], lambda: fine_from[1])]
         if seed_sol is not None:
             fstarts.append(("mu_seed", lambda: seed_sol))
-        fstarts.append((fine_from[0], lambda: fine_from[1]))
+        if chain_sol is not None:
+            fstarts.append((neighbour_label, lambda: chain_sol))
         for label, make in fine.cold_starts(p0, pf, frame, mu):
             fstarts.append((label, lambda make=make: (make(), None, None)))
         for label, make in fstarts:
@@ -182,6 +202,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
                   "winch_brake_J", "winch_effort", "final_error_m", "min_clearance_m", "fr_N",
                   "warm_start"):
             row[k] = d[k]
+        row["warm_start"] = f"{screen_label}>{d['warm_start']}"
         row["status"] = "reachable" if best.verified else ("unverified" if best.status == "unverified" else "failed")
         row["reason"] = d["reason"]
     else:
@@ -189,7 +210,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         row["solver_status"] = "screen: " + (screen_sol.solver_status if screen_sol else "no solution")
         row["reason"] = (f"out of reach: the best plan misses the target by {miss:.3g} m"
                          if math.isfinite(miss) else "screening failed")
-        row["warm_start"] = "screen"
+        row["warm_start"] = screen_label
     if timed_out() and row["status"] != "reachable":
         row["reason"] = f"time limit {cfg.sweep.target_time_limit_s:g} s reached; " + row["reason"]
     row["miss_distance_m"] = 0.0 if row["status"] == "reachable" else miss
@@ -199,7 +220,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         sol = (best.solution.w, best.solution.lam_x, best.solution.lam_g)
         row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
     scr = (screen_sol.w, screen_sol.lam_x, screen_sol.lam_g) if screen_sol is not None else None
-    return TargetResult(row, sol, scr)
+    return TargetResult(row, sol, scr, screen_sol is not None and miss <= cfg.checks.miss_tol_m)
 
 
 def _rank(plan: Plan):
@@ -238,9 +259,11 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds) -> list[t
     cfg, fine, screen = _planners(cfg_text, cfg_name)
     p0 = np.asarray(cfg.p0_m, float)
     out = []
-    chain_sol, chain_screen, label = None, None, "chain"
+    chain_sol, chain_screen, label, hit = None, None, "chain", False
     for pf, seed in zip(targets, seeds):
-        r = plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, _tuple(seed), label)
+        r = plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, _tuple(seed), label,
+                        chain_screen_hit=hit)
+        hit = r.screen_hit
         out.append((r.row, r.solution))
         if r.solution is not None:
             chain_sol = r.solution

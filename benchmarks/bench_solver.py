@@ -1,0 +1,151 @@
+"""Planner benchmark (issue 2): the paper's five jumps, cold and warm, and a Table II analogue.
+
+Prints two tables:
+1. per jump: cold solve wall time (median of repeats, from the linearised-pendulum guess),
+   warm solve time (from the plan of a target 0.25 m away, duals included), iterations, replay
+   error, tf against Table III;
+2. Table II analogue: for several N, solve time, |e_f| and |e_f|/(l_f - l_0) of our collocation
+   and, in the same run, of a baseline like the paper's (RK4 multiple shooting, N = 500).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+import tomllib
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from clio_reach.config import load_config, make_planner
+from clio_reach.model import cartesian_rhs
+from clio_reach.planner import jump_length_m
+from clio_reach.simulate import replay_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+FACTS = ROOT.parent / "shared" / "reference" / "paper-facts.toml"
+
+
+def timed_plan(planner, p0, pf, mu, warm=None, repeats=3):
+    times, plan = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        plan = planner.plan(p0, pf, mu, warm=warm, try_cold=warm is None)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), plan
+
+
+def jumps_table(cfg, planner, facts):
+    ref = {e["name"]: e for e in facts.get("table_III", [])}
+    print("\n## The paper's jumps (N = %d, %s impulse)\n" % (cfg.ocp.n_intervals, cfg.ocp.impulse_model))
+    print("| jump | status | cold [ms] | cold iters | warm [ms] | warm iters | replay |e_f| [m] | tf [s] | tf paper [s] |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    colds, warms = [], []
+    for e in cfg.experiments:
+        tc, plan = timed_plan(planner, e.p0_m, e.target_m, 0.7)
+        # neighbour: the same jump to a target 0.25 m away along Y, then warm-start the real one
+        nb = np.asarray(e.target_m) + np.array([0.0, -0.25 if e.target_m[1] > 0 else 0.25, 0.0])
+        nplan = planner.plan(e.p0_m, nb, 0.7)
+        tw, wplan = timed_plan(planner, e.p0_m, e.target_m, 0.7, warm=nplan.solution)
+        colds.append(tc)
+        warms.append(tw)
+        r = ref.get(e.name, {})
+        print(f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {plan.iterations} | {1e3 * tw:.1f} | "
+              f"{wplan.iterations} ({wplan.warm_start}) | {plan.replay.final_error_m if plan.replay else float('nan'):.2e} | "
+              f"{plan.tf_s:.2f} | {r.get('tf_s', float('nan'))} |")
+    print(f"\nmedian cold {1e3 * statistics.median(colds):.1f} ms, median warm {1e3 * statistics.median(warms):.1f} ms")
+
+
+def rk4_shooting_baseline(cfg, p0, pf, mu, N=500):
+    """The paper-like baseline: RK4 multiple shooting, one RK4 step per interval, same cost."""
+    prm, w = cfg.robot, cfg.weights
+    m = prm.mass_kg
+    X = ca.MX.sym("X", 6)
+    U = ca.MX.sym("U")
+    H = ca.MX.sym("H")
+    f = lambda x, u: ca.vertcat(*cartesian_rhs(x, u, prm, sqrt=ca.sqrt))  # noqa: E731
+    k1 = f(X, U); k2 = f(X + H / 2 * k1, U); k3 = f(X + H / 2 * k2, U); k4 = f(X + H * k3, U)  # noqa: E702
+    ldot = ca.dot(X[0:3], X[3:6]) / ca.norm_2(X[0:3])
+    step = ca.Function("step", [X, U, H], [X + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4), H * (U * ldot) ** 2])
+    opti = ca.Opti()
+    tf = opti.variable()
+    fr = opti.variable(N)
+    fun, fut = opti.variable(), opti.variable()
+    xs = opti.variable(6, N + 1)
+    n, t = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    opti.subject_to(xs[:, 0] == ca.vertcat(ca.DM(p0), (fun * n + fut * t) * prm.tth_s / m))
+    F = step.map(N)
+    nxt, eff = F(xs[:, :-1], fr.T, tf / N)
+    opti.subject_to(xs[:, 1:] == nxt)
+    opti.subject_to(opti.bounded(-prm.fr_max_N, fr, 0))
+    opti.subject_to(opti.bounded(cfg.ocp.tf_min_s, tf, cfg.ocp.tf_max_s))
+    opti.subject_to(fun >= 0)
+    opti.subject_to(fut <= mu * fun)
+    opti.subject_to(-fut <= mu * fun)
+    opti.subject_to(fun**2 + fut**2 <= prm.fu_max_N**2)
+    opti.subject_to(xs[0, 1:] >= 0)
+    opti.subject_to(xs[2, 1:] <= 0)
+    opti.subject_to(xs[0:3, -1] == ca.DM(pf))
+    opti.minimize(w.w_t * tf + w.w_E * 0.5 * m * ca.sumsqr(xs[3:6, -1]) + w.w_Fr * ca.sum2(eff))
+    tg = np.pi * np.sqrt(np.linalg.norm(p0) / prm.g_mps2)
+    opti.set_initial(tf, tg)
+    s = np.linspace(0, 1, N + 1)
+    path = np.outer(np.asarray(p0), 1 - s) + np.outer(np.asarray(pf), s)
+    path[0] += 0.3 * np.linalg.norm(np.asarray(pf) - p0) * np.sin(np.pi * s)
+    opti.set_initial(xs[0:3, :], path)
+    opti.set_initial(fr, -m * prm.g_mps2)
+    opti.set_initial(fun, 200.0)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 500})
+    t0 = time.perf_counter()
+    sol = opti.solve()
+    dt = time.perf_counter() - t0
+    plan = {"p0_m": list(p0), "target_m": list(pf), "normal": list(n), "tangent": list(t),
+            "fun_N": float(sol.value(fun)), "fut_N": float(sol.value(fut)), "tf_s": float(sol.value(tf)),
+            "fr_N": list(np.atleast_1d(sol.value(fr))), "impulse_model": "dirac"}
+    return dt, plan
+
+
+def table_ii(cfg, Ns, baseline_N, target):
+    p0 = cfg.p0_m
+    print(f"\n## Table II analogue: jump {p0} -> {target}\n")
+    print("| method | N | solve [s] | |e_f| [m] | |e_f|/(l_f-l_0) [%] |")
+    print("|---|---|---|---|---|")
+    L = jump_length_m(p0, target)
+    ours = None
+    for N in Ns:
+        c = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=N))
+        pl = make_planner(c)
+        t, plan = timed_plan(pl, p0, target, 0.7)
+        e = plan.replay.final_error_m if plan.replay else float("nan")
+        print(f"| collocation (Legendre 3) | {N} | {t:.3f} | {e:.2e} | {100 * e / L:.2e} |")
+        if N == cfg.ocp.n_intervals:
+            ours = t
+    try:
+        tb, bplan = rk4_shooting_baseline(cfg, p0, target, 0.7, baseline_N)
+        rep = replay_plan(bplan, cfg.scene, cfg.robot)
+        print(f"| RK4 multiple shooting (baseline) | {baseline_N} | {tb:.3f} | {rep.final_error_m:.2e} | "
+              f"{100 * rep.final_error_m / L:.2e} |")
+        if ours:
+            print(f"\nspeed ratio baseline / ours (N = {cfg.ocp.n_intervals}): {tb / ours:.1f}x")
+    except RuntimeError as exc:
+        print(f"| RK4 multiple shooting (baseline) | {baseline_N} | failed: {exc} | | |")
+    print("\npaper (PINS, Table II): N = 250/500/1000/2000 -> 0.850/1.472/2.648/5.063 s, "
+          "|e_f| = 0.0937/0.0525/0.0238/0.0180 m")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="fewer N values")
+    a = ap.parse_args()
+    facts = tomllib.loads(FACTS.read_text()) if FACTS.exists() else {}
+    cfg = load_config(ROOT / "configs" / "experiments.toml")
+    jumps_table(cfg, make_planner(cfg), facts)
+    plain = load_config(ROOT / "configs" / "paper.toml")
+    table_ii(plain, [10, 20, 30, 60] if not a.quick else [30], 500, [2.5, 0.05, -20.46])
+
+
+if __name__ == "__main__":
+    main()

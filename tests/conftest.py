@@ -1,0 +1,48 @@
+"""Shared fixtures: the paper's facts (read from ../shared, never edited) and small configs."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FACTS_PATHS = [ROOT.parent / "shared" / "reference" / "paper-facts.toml",
+               ROOT / ".." / ".." / "shared" / "reference" / "paper-facts.toml"]
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@pytest.fixture(scope="session")
+def facts():
+    for p in FACTS_PATHS:
+        if p.exists():
+            return tomllib.loads(p.read_text())
+    pytest.skip("paper-facts.toml not found beside the checkout")
+
+
+SMALL_SWEEP = """
+name = "small"
+[ocp]
+n_intervals = 30
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+[sweep]
+mu = [0.7]
+[sweep.grid]
+x_m = [0.754, 1.508]
+y_m = {{ start = 0.0, stop = 2.0, step = 0.5 }}
+z_m = [-14.0, -18.0]
+{extra}
+"""
+
+
+@pytest.fixture
+def small_config(tmp_path):
+    def make(extra: str = "", name="small.toml"):
+        p = tmp_path / name
+        p.write_text(SMALL_SWEEP.format(extra=extra))
+        return p
+    return make

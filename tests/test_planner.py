@@ -1,0 +1,112 @@
+"""The jump planner on the paper's jumps: solved, verified, bounds respected, CLI round trip."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clio_reach.config import load_config, make_planner
+from clio_reach.simulate import replay_plan
+
+from .conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def experiments():
+    cfg = load_config(ROOT / "configs" / "experiments.toml")
+    return cfg, make_planner(cfg)
+
+
+@pytest.fixture(scope="module")
+def plans(experiments):
+    cfg, planner = experiments
+    return {e.name: planner.plan(e.p0_m, e.target_m, 0.7) for e in cfg.experiments}
+
+
+def test_the_five_paper_jumps_are_verified(plans):
+    for name, plan in plans.items():
+        assert plan.status == "verified", (name, plan.reason)
+        assert plan.replay.final_error_m <= 1e-3, name
+
+
+def test_every_plan_respects_friction_cone_and_bounds(plans, experiments):
+    cfg, _ = experiments
+    for name, plan in plans.items():
+        assert plan.fun_N >= -1e-9
+        assert abs(plan.fut_N) <= 0.7 * plan.fun_N + 1e-6, name
+        assert math.hypot(plan.fun_N, plan.fut_N) <= cfg.robot.fu_max_N + 1e-6
+        assert np.all(plan.fr_N <= 1e-9) and np.all(plan.fr_N >= -cfg.robot.fr_max_N - 1e-9)
+        assert cfg.ocp.tf_min_s - 1e-9 <= plan.tf_s <= cfg.ocp.tf_max_s + 1e-9
+        assert plan.replay.min_clearance_m >= -1e-3 and plan.replay.max_z_m <= 1e-3
+
+
+@pytest.mark.parametrize("name", ["exp2", "exp3", "exp4"])
+def test_tf_within_15_percent_of_table_III(plans, facts, name):
+    ref = {e["name"]: e for e in facts["table_III"]}[name]
+    assert plans[name].tf_s == pytest.approx(ref["tf_s"], rel=0.15)
+
+
+@pytest.mark.xfail(strict=True, reason="exp1 needs the full push (|Fu| = 1000 N at the friction "
+                   "limit) in this model and lands at tf = 3.79 s; Table III reports 3.12 s with "
+                   "|Fu| = 373 N, which this model cannot reach (see issue 2's closing note)")
+def test_tf_of_exp1_within_15_percent_of_table_III(plans, facts):
+    ref = {e["name"]: e for e in facts["table_III"]}["exp1"]
+    assert plans["exp1"].tf_s == pytest.approx(ref["tf_s"], rel=0.15)
+
+
+def test_cold_solve_from_the_linearised_guess_converges(experiments):
+    cfg, planner = experiments
+    e = {x.name: x for x in cfg.experiments}["exp2"]
+    plan = planner.plan(e.p0_m, e.target_m, 0.7, try_cold=True)
+    assert plan.warm_start == "cold" and plan.attempts == 1 and plan.verified
+
+
+def test_warm_start_with_duals_takes_fewer_iterations(experiments):
+    cfg, planner = experiments
+    p0 = cfg.p0_m
+    base = planner.plan(p0, [2.5, 0.05, -20.46], 0.7)
+    warm = planner.plan(p0, [2.5, 0.3, -20.46], 0.7, warm=base.solution, try_cold=False)
+    cold = planner.plan(p0, [2.5, 0.3, -20.46], 0.7)
+    assert warm.verified and cold.verified
+    assert warm.iterations < cold.iterations
+    assert warm.tf_s == pytest.approx(cold.tf_s, rel=1e-4)
+
+
+def test_solve_json_round_trips_through_the_replay(tmp_path):
+    cmd = [sys.executable, "-m", "clio_reach.cli", "solve", "--config", str(ROOT / "configs" / "experiments.toml"),
+           "--target", "2.5", "0.05", "-20.46", "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    for key in ("status", "solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J",
+                "winch_motor_J", "winch_brake_J", "winch_effort", "final_error_m", "iterations",
+                "solve_time_s", "p0_m", "target_m", "mu", "normal", "tangent", "impulse_model",
+                "tth_s", "mass_kg", "fr_N"):
+        assert key in d
+    assert d["status"] == "verified"
+    cfg = load_config(ROOT / "configs" / "experiments.toml")
+    rep = replay_plan(d, cfg.scene, cfg.robot)
+    assert rep.final_error_m == pytest.approx(d["final_error_m"], abs=1e-6)
+    assert rep.final_error_m < 1e-3
+    assert rep.winch_energy_J == pytest.approx(d["winch_energy_J"], rel=1e-6)
+
+
+def test_gaussian_impulse_model_plans_verify():
+    import dataclasses
+
+    cfg = load_config(ROOT / "configs" / "experiments.toml")
+    cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, impulse_model="gaussian", n_intervals=15))
+    plan = make_planner(cfg).plan(cfg.p0_m, [2.5, 0.05, -20.46], 0.7)
+    assert plan.verified, plan.reason
+    assert plan.impulse_model == "gaussian"
+
+
+def test_bad_solve_input_exits_2_without_traceback(tmp_path):
+    cmd = [sys.executable, "-m", "clio_reach.cli", "solve", "--config", str(ROOT / "configs" / "paper.toml"),
+           "--target", "-1", "0", "-12"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert out.returncode == 2
+    assert "behind the wall" in out.stderr and "Traceback" not in out.stderr

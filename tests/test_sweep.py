@@ -1,0 +1,115 @@
+"""Sweeps: determinism across jobs, resume, mirroring, replay of every reachable row, exclusions."""
+
+import numpy as np
+import pytest
+
+from clio_reach.config import load_config
+from clio_reach.runner import run_sweep
+from clio_reach.simulate import replay_plan
+from clio_reach.store import load_results
+
+PILLAR = """
+[[scene.obstacles]]
+kind = "half_cone"
+apex_m = [0.0, 1.5, 0.0]
+radius_per_depth = 0.1411
+"""
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """The small grid swept once with 1 job and once with 2 jobs."""
+    from .conftest import SMALL_SWEEP
+
+    d = tmp_path_factory.mktemp("sweep")
+    cfg_path = d / "small.toml"
+    cfg_path.write_text(SMALL_SWEEP.format(extra=""))
+    cfg = load_config(cfg_path)
+    run_sweep(cfg, d / "one", jobs=1, progress=False)
+    run_sweep(cfg, d / "two", jobs=2, progress=False)
+    return cfg, load_results(d / "one"), load_results(d / "two")
+
+
+def _keyed(df):
+    return df.set_index(["mu", "x_m", "y_m", "z_m"]).sort_index()
+
+
+def test_one_and_two_jobs_give_identical_statuses_and_numbers(swept):
+    _, a, b = swept
+    a, b = _keyed(a), _keyed(b)
+    assert list(a.index) == list(b.index)
+    assert (a["status"] == b["status"]).all()
+    both = a["status"] == "reachable"
+    assert both.sum() > 0
+    for col in ("tf_s", "fun_N", "kf_J", "winch_energy_J"):
+        assert np.allclose(a.loc[both, col], b.loc[both, col], rtol=1e-6)
+
+
+def test_mirrored_rows_on_the_symmetric_wall(swept):
+    cfg, a, _ = swept
+    mirrored = a[a["mirrored"].astype(bool)]
+    assert len(mirrored) > 0 and (mirrored["y_m"] < 0).all()
+    n_pos = (a["y_m"] > 0).sum()
+    assert (a["y_m"] < 0).sum() == n_pos
+    # a mirrored plan is the original with Fut negated
+    orig = _keyed(a)
+    for r in mirrored[mirrored["status"] == "reachable"].itertuples():
+        o = orig.loc[(r.mu, r.x_m, -r.y_m, r.z_m)]
+        assert r.fut_N == pytest.approx(-o["fut_N"]) and r.tf_s == pytest.approx(o["tf_s"])
+
+
+def test_every_reachable_row_replays_within_tolerance(swept):
+    cfg, a, _ = swept
+    reach = a[a["status"] == "reachable"]
+    for r in reach.itertuples():
+        plan = {"p0_m": r.p0_m, "target_m": [r.x_m, r.y_m, r.z_m], "normal": r.normal,
+                "tangent": r.tangent, "fun_N": r.fun_N, "fut_N": r.fut_N, "fr_N": r.fr_N,
+                "tf_s": r.tf_s, "impulse_model": r.impulse_model}
+        rep = replay_plan(plan, cfg.scene, cfg.robot)
+        assert rep.final_error_m <= cfg.checks.verify_tol_m, (r.x_m, r.y_m, r.z_m)
+
+
+def test_unreached_targets_carry_their_miss_distance(swept):
+    _, a, _ = swept
+    failed = a[a["status"] == "failed"]
+    assert len(failed) > 0
+    assert (failed["miss_distance_m"] > 0).all()
+    assert (a.loc[a["status"] == "reachable", "miss_distance_m"] == 0).all()
+
+
+def test_resume_after_a_partial_run_gives_the_rows_of_an_uninterrupted_run(tmp_path, swept):
+    """A crash leaves a subset of the part files: delete some, resume, compare."""
+    import shutil
+
+    cfg, full, _ = swept
+    run_sweep(cfg, tmp_path / "r", jobs=1, progress=False)
+    parts = sorted((tmp_path / "r").rglob("part-*.parquet"))
+    for p in parts[1::2]:
+        p.unlink()
+    n_partial = len(load_results(tmp_path / "r"))
+    assert 0 < n_partial < len(full)
+    run_sweep(cfg, tmp_path / "r", jobs=2, progress=False)
+    resumed = load_results(tmp_path / "r")
+    assert not resumed.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+    a, b = _keyed(full), _keyed(resumed)
+    assert list(a.index) == list(b.index)
+    assert (a["status"] == b["status"]).all()
+    shutil.rmtree(tmp_path / "r")
+
+
+def test_asymmetric_scene_sweeps_both_halves_without_mirroring(tmp_path):
+    from .conftest import SMALL_SWEEP
+
+    text = SMALL_SWEEP.format(extra=PILLAR).replace("x_m = [0.754, 1.508]", "x_m = [0.754]") \
+        .replace("z_m = [-14.0, -18.0]", "z_m = [-14.0]")
+    p = tmp_path / "pillar.toml"
+    p.write_text(text)
+    cfg = load_config(p)
+    run_sweep(cfg, tmp_path / "out", jobs=1, progress=False)
+    df = load_results(tmp_path / "out")
+    assert not df["mirrored"].astype(bool).any()
+    assert sorted(df["y_m"].unique()) == [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0]
+    excluded = df[df["status"] == "excluded"]
+    assert len(excluded) > 0 and excluded["reason"].str.contains("inside obstacle").all()
+    # excluded targets are never solved
+    assert (excluded["attempts"] == 0).all() and excluded["tf_s"].isna().all()
