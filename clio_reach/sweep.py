@@ -197,11 +197,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
     row = _base_row(cfg, p0, pf, mu)
     elapsed = time.perf_counter() - t_start
     if best is not None:
-        d = best.as_dict()
-        for k in ("solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J", "winch_motor_J",
-                  "winch_brake_J", "winch_effort", "final_error_m", "min_clearance_m", "fr_N",
-                  "warm_start"):
-            row[k] = d[k]
+        d = _copy_plan(row, best)
         row["warm_start"] = f"{screen_label}>{d['warm_start']}"
         row["status"] = "reachable" if best.verified else ("unverified" if best.status == "unverified" else "failed")
         row["reason"] = d["reason"]
@@ -221,6 +217,18 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
     scr = (screen_sol.w, screen_sol.lam_x, screen_sol.lam_g) if screen_sol is not None else None
     return TargetResult(row, sol, scr, screen_sol is not None and miss <= cfg.checks.miss_tol_m)
+
+
+PLAN_COLUMNS = ("solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J", "winch_motor_J",
+                "winch_brake_J", "winch_effort", "final_error_m", "min_clearance_m", "fr_N", "warm_start")
+
+
+def _copy_plan(row: dict, plan: Plan) -> dict:
+    """Copy a plan's stored columns into a row; returns the plan's dict."""
+    d = plan.as_dict()
+    for k in PLAN_COLUMNS:
+        row[k] = d[k]
+    return d
 
 
 def _rank(plan: Plan):
@@ -305,11 +313,7 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
             out.append((None, None))
             continue
         row = _base_row(cfg, p0, pf, mu)
-        d = found.as_dict()
-        for k in ("solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J", "winch_motor_J",
-                  "winch_brake_J", "winch_effort", "final_error_m", "min_clearance_m", "fr_N",
-                  "warm_start"):
-            row[k] = d[k]
+        _copy_plan(row, found)
         sol = (found.solution.w, found.solution.lam_x, found.solution.lam_g)
         row.update(status="reachable", reason="", miss_distance_m=0.0, attempts=attempts,
                    iterations=iters, solve_time_s=time.perf_counter() - t0)
