@@ -139,11 +139,13 @@ def table_ii(cfg, Ns, baseline_N, target):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer N values")
+    ap.add_argument("--experiments", default=str(ROOT / "configs" / "experiments.toml"))
+    ap.add_argument("--plain", default=str(ROOT / "configs" / "paper.toml"))
     a = ap.parse_args()
     facts = tomllib.loads(FACTS.read_text()) if FACTS.exists() else {}
-    cfg = load_config(ROOT / "configs" / "experiments.toml")
+    cfg = load_config(a.experiments)
     jumps_table(cfg, make_planner(cfg), facts)
-    plain = load_config(ROOT / "configs" / "paper.toml")
+    plain = load_config(a.plain)
     table_ii(plain, [10, 20, 30, 60] if not a.quick else [30], 500, [2.5, 0.05, -20.46])
 
 

@@ -37,6 +37,7 @@ from .scene import Scene
 MODES = ("hard", "soft", "miss")
 MISS_SMOOTHING_M = 1e-3   # epsilon of the miss objective sqrt(|p(tf) - pf|^2 + eps^2) [m]
 WARM_MAX_ITER = 80        # iteration cap of warm-started solves
+QUICK_MAX_ITER = 18       # cap of a warm solve from the previous target's plan (measured: 11-13 when it works)
 MISS_COST_SHARE = 1e-3    # share of the jump cost J kept in the miss objective [-]
 IMPULSE_MODELS = ("dirac", "gaussian")
 
@@ -344,7 +345,7 @@ class JumpSolver:
         self.tr = build_transcription(scene, params, settings, weights)
         self._solvers = {}
 
-    def _ipopt_options(self, warm: bool) -> dict:
+    def _ipopt_options(self, warm: bool, max_iter: int | None = None) -> dict:
         s = self.settings
         opts = {
             "ipopt.max_iter": int(s.max_iter),
@@ -362,7 +363,7 @@ class JumpSolver:
         if warm:
             opts.update({
                 # a warm start that has not converged by then is a bad start: give up early
-                "ipopt.max_iter": int(min(s.max_iter, WARM_MAX_ITER)),
+                "ipopt.max_iter": int(min(s.max_iter, max_iter or WARM_MAX_ITER)),
                 "ipopt.warm_start_init_point": "yes",
                 "ipopt.mu_init": float(s.warm_mu_init),
                 "ipopt.warm_start_bound_push": float(s.warm_bound_push),
@@ -371,10 +372,11 @@ class JumpSolver:
             })
         return opts
 
-    def solver(self, warm: bool):
-        key = bool(warm)
+    def solver(self, warm: bool, max_iter: int | None = None):
+        key = (bool(warm), max_iter)
         if key not in self._solvers:
-            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", self.tr.nlp, self._ipopt_options(warm))
+            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", self.tr.nlp,
+                                           self._ipopt_options(warm, max_iter))
         return self._solvers[key]
 
     def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str) -> np.ndarray:
@@ -391,8 +393,10 @@ class JumpSolver:
             ubg[self.tr.g_soft] = soft_delta_m2
         return lbg, ubg
 
-    def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None) -> Solution:
-        """Solve once from the primal guess w0, warm (with duals) when both multipliers are given."""
+    def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
+              max_iter: int | None = None) -> Solution:
+        """Solve once from the primal guess w0, warm (with duals) when both multipliers are given;
+        ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}")
         warm = lam_x0 is not None and lam_g0 is not None
@@ -401,7 +405,7 @@ class JumpSolver:
                     ubx=self.tr.ubw, lbg=lbg, ubg=ubg)
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-        solver = self.solver(warm)
+        solver = self.solver(warm, max_iter if warm else None)
         t0 = time.perf_counter()
         try:
             res = solver(**args)

@@ -21,7 +21,7 @@ from .model import RobotParams
 from .ocp import gaussian_pulse
 from .scene import Scene
 
-RTOL = 1e-9   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
+RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
 ATOL = 1e-9
 
 

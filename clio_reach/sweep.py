@@ -34,12 +34,11 @@ import numpy as np
 
 from . import __version__
 from .config import Config, load_config_text, make_planner
-from .ocp import Solution
+from .ocp import QUICK_MAX_ITER, Solution
 from .planner import Plan
 from .scene import target_exclusion
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
-FAR_MISS_M = 1.0    # a screened miss beyond this [m] needs no second start
 
 # --- worker side ---------------------------------------------------------------------------------
 
@@ -89,17 +88,18 @@ class TargetResult:
     solution: tuple | None      # (w, lam_x, lam_g) of a reachable plan
     screen: tuple | None        # (w, lam_x, lam_g) of the screening solve
     screen_hit: bool = False    # the screen reached the target
+    reached: bool = False       # the target is reachable
 
 
 def plan_target(cfg: Config, fine, screen, p0, pf, mu, chain_sol=None, chain_screen=None,
                 seed_sol=None, neighbour_label="chain", deadline=None,
-                chain_screen_hit=False) -> TargetResult:
+                chain_screen_hit=False, chain_fine_hit=False) -> TargetResult:
     """Screen and plan one target (see the module docstring).  Never raises."""
     t_start = time.perf_counter()
     deadline = deadline or (t_start + cfg.sweep.target_time_limit_s)
     try:
         return _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol,
-                            neighbour_label, t_start, deadline, chain_screen_hit)
+                            neighbour_label, t_start, deadline, chain_screen_hit, chain_fine_hit)
     except Exception as exc:  # one bad target never stops the sweep
         row = _base_row(cfg, p0, pf, mu)
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}"[:300],
@@ -108,7 +108,7 @@ def plan_target(cfg: Config, fine, screen, p0, pf, mu, chain_sol=None, chain_scr
 
 
 def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol, neighbour_label,
-                 t_start, deadline, chain_screen_hit):
+                 t_start, deadline, chain_screen_hit, chain_fine_hit):
     p0, pf = np.asarray(p0, float), np.asarray(pf, float)
     frame = fine.frame(p0)
     thr = fine.thresholds(p0, pf)
@@ -117,6 +117,18 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
     def timed_out():
         return time.perf_counter() > deadline
 
+    # 0. the previous target of the chain was reachable: its plan (with duals) most often
+    #    converges in a few iterations on this one, so try it first with a tight iteration cap
+    if chain_sol is not None and chain_fine_hit:
+        hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+        s = fine.solver.solve(hpv, "hard", *chain_sol, max_iter=QUICK_MAX_ITER)
+        attempts += 1
+        iters += max(s.iterations, 0)
+        if s.success:
+            plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, attempts, neighbour_label)
+            if plan.verified:
+                return _result(cfg, p0, pf, mu, plan, neighbour_label, 0.0, None, attempts, iters,
+                               t_start, deadline)
     # 1. screening: miss distance on the coarse transcription (always feasible, fast)
     spv = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
     screen_sol, miss, screen_label = None, math.inf, "none"
@@ -130,7 +142,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         # the chain's previous target was reachable on the screen: its neighbour most likely is
         # too, and a hard-terminal solve from there proves it in a few iterations
         hpv_s = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
-        s = screen.solver.solve(hpv_s, "hard", *chain_screen)
+        s = screen.solver.solve(hpv_s, "hard", *chain_screen, max_iter=2 * QUICK_MAX_ITER)
         attempts += 1
         iters += max(s.iterations, 0)
         if s.success:
@@ -149,8 +161,9 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         m = float(np.linalg.norm(screen.solver.unpack(s.w)["x_nodes"][-1, 0:3] - pf))
         if m < miss:
             screen_sol, miss, screen_label = s, m, label
-        if miss <= cfg.checks.miss_tol_m or miss > FAR_MISS_M:
-            break  # reachable on the screen, or far out of reach
+        if miss <= cfg.checks.miss_tol_m or miss > cfg.sweep.retry_miss_m:
+            break  # reachable on the screen, or out of reach (measured on the paper grid: at the
+            #        boundary all six cold starts find the miss distance of the chain's start)
     # 2. the real plan, on the fine transcription; the hard terminal constraint is only tried
     #    once a miss-distance solve says the target is within reach
     best: Plan | None = None
@@ -180,6 +193,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
             fstarts.append((neighbour_label, lambda: chain_sol))
         for label, make in fine.cold_starts(p0, pf, frame, mu):
             fstarts.append((label, lambda make=make: (make(), None, None)))
+        n_unverified = 0
         for label, make in fstarts:
             if timed_out():
                 break
@@ -194,6 +208,15 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
                 best = plan
             if plan.verified:
                 break
+            n_unverified += plan.status == "unverified"
+            if n_unverified >= 2:
+                break  # converged twice but the replay disagrees: other starts find the same
+    return _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters,
+                   t_start, deadline)
+
+
+def _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters, t_start, deadline):
+    """The row (and the solutions to pass along the chain) of a planned target."""
     row = _base_row(cfg, p0, pf, mu)
     elapsed = time.perf_counter() - t_start
     if best is not None:
@@ -207,7 +230,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         row["reason"] = (f"out of reach: the best plan misses the target by {miss:.3g} m"
                          if math.isfinite(miss) else "screening failed")
         row["warm_start"] = screen_label
-    if timed_out() and row["status"] != "reachable":
+    if time.perf_counter() > deadline and row["status"] != "reachable":
         row["reason"] = f"time limit {cfg.sweep.target_time_limit_s:g} s reached; " + row["reason"]
     row["miss_distance_m"] = 0.0 if row["status"] == "reachable" else miss
     row["attempts"], row["iterations"], row["solve_time_s"] = attempts, iters, elapsed
@@ -216,7 +239,9 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         sol = (best.solution.w, best.solution.lam_x, best.solution.lam_g)
         row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
     scr = (screen_sol.w, screen_sol.lam_x, screen_sol.lam_g) if screen_sol is not None else None
-    return TargetResult(row, sol, scr, screen_sol is not None and miss <= cfg.checks.miss_tol_m)
+    reached = best is not None and best.verified
+    screen_hit = miss <= cfg.checks.miss_tol_m if screen_sol is not None else reached
+    return TargetResult(row, sol, scr, screen_hit, reached)
 
 
 PLAN_COLUMNS = ("solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J", "winch_motor_J",
@@ -267,11 +292,11 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds) -> list[t
     cfg, fine, screen = _planners(cfg_text, cfg_name)
     p0 = np.asarray(cfg.p0_m, float)
     out = []
-    chain_sol, chain_screen, label, hit = None, None, "chain", False
+    chain_sol, chain_screen, label, hit, reached = None, None, "chain", False, False
     for pf, seed in zip(targets, seeds):
         r = plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, _tuple(seed), label,
-                        chain_screen_hit=hit)
-        hit = r.screen_hit
+                        chain_screen_hit=hit, chain_fine_hit=reached)
+        hit, reached = r.screen_hit, r.reached
         out.append((r.row, r.solution))
         if r.solution is not None:
             chain_sol = r.solution
@@ -320,6 +345,19 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
         row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
         out.append((row, sol))
     return out
+
+
+def worth_filling(status: str, miss_m: float, cfg: Config) -> bool:
+    """Is a target that is not reachable worth re-planning from its neighbours' plans?
+
+    Not when the screening found it out of reach (a finite miss beyond ``retry_miss_m``: on the
+    paper grid every cold start agrees with that miss distance); yes when a solve failed or
+    the replay disagreed, and near the edge."""
+    if status in ("reachable", "excluded"):
+        return False
+    if status in ("error", "unverified"):
+        return True
+    return not math.isfinite(miss_m) or miss_m <= cfg.sweep.retry_miss_m
 
 
 def _tuple(seed):
