@@ -1,5 +1,14 @@
 # clio-reach: every figure and table is regenerated from configs by make.
 # `make run` (the main job) and `make test` install what they need into .venv.
+#
+# What depends on what:
+#   sweeps   results/<name>/.done-<version>  <- its config and the package version: a sweep is
+#            re-run only when one of them changed (resumed when the stored dataset has the same
+#            config hash, started over when it holds another config's or version's results)
+#   plans    results/plans/<exp>.json        <- configs/experiments.toml and the solver code
+#   figures  results/figures/*               <- their sweep or plans and all the code: a code
+#            change redraws, it never re-runs a sweep
+# The venv is an order-only prerequisite of the results: creating or updating it re-runs nothing.
 
 PY      ?= python3
 VENV    := .venv
@@ -7,9 +16,27 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 JOBS    ?= 2
 FIG     := results/figures
+PLANS   := results/plans
 VERSION := $(shell sed -n 's/^__version__ = "\(.*\)"/\1/p' clio_reach/__init__.py)
 SRC     := $(wildcard clio_reach/*.py clio_reach/fullbody/*.py)
+# drawing and reporting code: a change here redraws figures but re-solves nothing
+DRAW_SRC  := clio_reach/plots.py clio_reach/cli_plot.py clio_reach/paper_figures.py clio_reach/nightly.py
+SOLVE_SRC := $(filter-out $(DRAW_SRC),$(SRC))
+EXPERIMENTS := first exp1 exp2 exp3 exp4
+# the paper's Fig. "targets": Table III's jumps around the pillar
+TARGET_EXPERIMENTS := exp1 exp2 exp3 exp4
 
+# nightly: thresholds of a regression (exit code 1), and how the sweep starts
+NIGHTLY_REPORTS          ?= results/nightly
+NIGHTLY_MAX_LOST         ?= 0
+NIGHTLY_MAX_SLOWDOWN_PCT ?= 25
+NIGHTLY_SWEEP            ?= daily
+NIGHTLY_DATE             ?=
+
+# a failed recipe leaves no half-written target behind
+.DELETE_ON_ERROR:
+# plans are kept even when only a figure asked for them
+.PRECIOUS: $(PLANS)/%.json
 .PHONY: run sweep test bench figures nightly clean venv
 
 venv: $(STAMP)
@@ -19,43 +46,88 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,dask,fullbody]'
 	touch $@
 
+# $(call sweep_cmd,CONFIG,OUT): the sweep, resumed or started over (see the top of this file)
+sweep_cmd = $(BIN)/clio-reach sweep --config $(1) --jobs $(JOBS) --out $(2) \
+  $$($(BIN)/python -c "from clio_reach.nightly import sweep_flag; print(sweep_flag('$(1)', '$(2)'))")
+
 # --- the main job: the default sweep and its map -------------------------------------------
 run: $(FIG)/reachable-map-paper.png
+	$(BIN)/clio-reach summary results/paper
 
-# a sweep is re-run only when its config or the package version changed (then --resume
-# skips every stored target of the same config hash)
-results/paper/.done-$(VERSION): configs/paper.toml $(STAMP)
-	$(BIN)/clio-reach sweep --config configs/paper.toml --jobs $(JOBS) --out results/paper
+results/paper/.done-$(VERSION): configs/paper.toml | $(STAMP)
+	$(call sweep_cmd,configs/paper.toml,results/paper)
+	rm -f results/paper/.done-*
 	touch $@
 
-results/friction-study/.done-$(VERSION): configs/friction-study.toml $(STAMP)
-	$(BIN)/clio-reach sweep --config configs/friction-study.toml --jobs $(JOBS) --out results/friction-study
+results/friction-study/.done-$(VERSION): configs/friction-study.toml | $(STAMP)
+	$(call sweep_cmd,configs/friction-study.toml,results/friction-study)
+	rm -f results/friction-study/.done-*
 	touch $@
+
+sweep: results/paper/.done-$(VERSION)
 
 $(FIG)/reachable-map-paper.png: results/paper/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot map results/paper --mu 0.7 -o $@
-	$(BIN)/clio-reach summary results/paper
 
 # --- figures of the paper's results section -------------------------------------------------
-results/plans/%.json: configs/experiments.toml $(STAMP) $(SRC)
-	@mkdir -p results/plans
+# one plan per [[experiments]] entry of configs/experiments.toml (solve --json, ~1.5 s each)
+$(PLANS)/%.json: configs/experiments.toml $(SOLVE_SRC) | $(STAMP)
+	@mkdir -p $(PLANS)
 	$(BIN)/clio-reach solve --config configs/experiments.toml --json \
-	  $$($(BIN)/python -c "from clio_reach.config import load_config; e={x.name: x for x in load_config('configs/experiments.toml').experiments}['$*']; print('--from', *e.p0_m, '--target', *e.target_m)") > $@
+	  $$($(BIN)/python -c "from clio_reach.config import load_config; e={x.name: x for x in load_config('configs/experiments.toml').experiments}['$*']; print('--from', *e.p0_m, '--target', *e.target_m)") > $@.tmp
+	mv $@.tmp $@
 
-$(FIG)/jump-%.png: results/plans/%.json
+# the trajectory figure of one jump: 3-D path with pillar and friction wedge, Fr(t), and the
+# error between the planned and the replayed path (the simplified-model validation)
+$(FIG)/jump-%.png: $(PLANS)/%.json configs/experiments.toml $(SRC)
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot jump $< --config configs/experiments.toml -o $@
 
+# the paper's validation figure: |planned - simulated| CoM path over time, simplified model and
+# full body (MuJoCo), for the 12 m jump; fails when the full-body error exceeds the paper's 5 %
+$(FIG)/validation.png: $(PLANS)/first.json configs/experiments.toml $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach validate --full-body $< --config configs/experiments.toml --max-error-pct 5 --figure $@
+
+# the paper's targets figure: Table III's jumps around the pillar, with the friction wedges
+$(FIG)/targets.png: $(TARGET_EXPERIMENTS:%=$(PLANS)/%.json) configs/experiments.toml $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/python -m clio_reach.paper_figures targets $(TARGET_EXPERIMENTS:%=$(PLANS)/%.json) \
+	  --config configs/experiments.toml -o $@
+
+# the friction study: share / area / median energy against mu (+ .csv and .md tables beside
+# it), the maps of every mu as small multiples, and the region outlines on one map
 $(FIG)/friction-study.png: results/friction-study/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot friction results/friction-study -o $@
-	$(BIN)/clio-reach plot map results/friction-study -o $(FIG)/reachable-map-friction-study.png
 
-figures: $(FIG)/reachable-map-paper.png $(FIG)/jump-first.png $(FIG)/jump-exp1.png \
-         $(FIG)/jump-exp2.png $(FIG)/jump-exp3.png $(FIG)/jump-exp4.png $(FIG)/friction-study.png
+$(FIG)/reachable-map-friction-study.png: results/friction-study/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot map results/friction-study -o $@
 
-sweep: results/paper/.done-$(VERSION)
+$(FIG)/reachable-outlines-friction-study.png: results/friction-study/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot map results/friction-study --overlay -o $@
+
+FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
+           $(FIG)/reachable-map-paper.png $(FIG)/friction-study.png \
+           $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png
+
+figures: $(FIGURES)
+
+# --- the nightly friction study ---------------------------------------------------------------
+# Sweeps configs/friction-study.toml into results/friction-study (started over on the first run
+# of a date, resumed by later runs of that date; NIGHTLY_SWEEP=resume never starts over), writes
+# $(NIGHTLY_REPORTS)/YYYY-MM-DD/ and compares it with the previous report.  Exit code 1 when
+# more than NIGHTLY_MAX_LOST targets became unreachable or the median solve time went up by more
+# than NIGHTLY_MAX_SLOWDOWN_PCT %; 2 on bad input.
+nightly: | $(STAMP)
+	$(BIN)/python -m clio_reach.nightly --config configs/friction-study.toml \
+	  --results results/friction-study --reports $(NIGHTLY_REPORTS) --jobs $(JOBS) \
+	  --sweep $(NIGHTLY_SWEEP) --max-lost $(NIGHTLY_MAX_LOST) \
+	  --max-slowdown-pct $(NIGHTLY_MAX_SLOWDOWN_PCT) $(if $(NIGHTLY_DATE),--date $(NIGHTLY_DATE)) \
+	  --stamp results/friction-study/.done-$(VERSION)
 
 # --- checks -------------------------------------------------------------------------------
 test: $(STAMP)
@@ -66,5 +138,6 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
 
+# the nightly reports are the history the next report compares with: not removed here
 clean:
 	rm -rf results/paper results/friction-study results/figures results/plans .pytest_cache
