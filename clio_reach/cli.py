@@ -1,14 +1,22 @@
 """The ``clio-reach`` command line.
 
 Bad input (config fields, options, paths) is reported as one line naming the field, the value and
-what is allowed, with exit code 2 and no traceback.
+what is allowed, with exit code 2 and no traceback; so are click's own usage errors.  Warnings of
+the package (a corrupt file skipped, a stale lock taken over, a worker that died) are printed as
+``clio-reach: warning: ...`` lines.  Ctrl-C (or SIGTERM during a sweep) stops cleanly: finished
+results are kept, one line says so, exit code 130 (143 for SIGTERM).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import math
+import signal
 import sys
+import threading
+import warnings
 
 import click
 
@@ -16,13 +24,74 @@ from . import __version__
 from .errors import InputError
 
 
+class Interrupted(KeyboardInterrupt):
+    """A stop requested by a signal; ``code`` is the exit code (128 + the signal number)."""
+
+    def __init__(self, code: int = 130):
+        super().__init__(code)
+        self.code = code
+
+
+class _EchoHandler(logging.Handler):
+    """Package warnings as one ``clio-reach: warning:`` line on the current stderr."""
+
+    def emit(self, record):
+        try:
+            click.echo(f"clio-reach: {record.levelname.lower()}: {record.getMessage()}", err=True)
+        except Exception:  # noqa: BLE001 - never let logging break a command
+            self.handleError(record)
+
+
+def _install_log_handler():
+    log = logging.getLogger("clio_reach")
+    if not any(isinstance(h, _EchoHandler) for h in log.handlers):
+        log.addHandler(_EchoHandler(logging.WARNING))
+
+
 class Main(click.Group):
     def invoke(self, ctx):
+        from .store import StoreWarning
+
+        _install_log_handler()
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", StoreWarning)  # logged once, by the handler
+                return super().invoke(ctx)
         except InputError as exc:
             click.echo(f"clio-reach: error: {exc}", err=True)
             ctx.exit(2)
+        except click.exceptions.UsageError as exc:
+            sub = exc.ctx.command_path if exc.ctx is not None else "clio-reach"
+            click.echo(f"clio-reach: error: {exc.format_message()} (see '{sub} --help')", err=True)
+            ctx.exit(exc.exit_code)
+        except KeyboardInterrupt as exc:
+            code = getattr(exc, "code", 130)
+            click.echo(f"clio-reach: interrupted{_signal_name(code)}", err=True)
+            ctx.exit(code)
+
+
+def _signal_name(code: int) -> str:
+    try:
+        return f" ({signal.Signals(code - 128).name})"
+    except ValueError:
+        return ""
+
+
+@contextlib.contextmanager
+def _stop_on_sigterm():
+    """SIGTERM (a batch scheduler, a shutdown) stops a sweep like Ctrl-C does."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Interrupted(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 @click.group(cls=Main)
@@ -98,20 +167,38 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, progress)
 
     cfg = load_config(config_path)
     if mu_list is not None:
+        parts = [m.strip() for m in mu_list.split(",") if m.strip()]
         try:
-            mus = tuple(check_mu(float(m), "--mu") for m in mu_list.split(",") if m.strip())
+            values = [float(m) for m in parts]
         except ValueError:
             raise InputError("--mu", mu_list, "comma-separated friction coefficients >= 0") from None
-        if not mus:
+        if not values:
             raise InputError("--mu", mu_list, "at least one friction coefficient >= 0")
+        mus = tuple(check_mu(v, "--mu") for v in values)
+        if len({round(m, 6) for m in mus}) != len(mus):
+            raise InputError("--mu", mu_list, "distinct friction coefficients")
         cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, mu=mus))
     if jobs is not None:
         check_jobs(jobs, "--jobs")
     if cfg.sweep.grid is None:
         raise InputError("sweep.grid", "(missing)", "a [sweep.grid] table with x_m, y_m, z_m")
+    if scheduler and (backend or cfg.sweep.backend) != "dask":
+        raise InputError("--scheduler", scheduler, "an address only with --backend dask "
+                         "(or sweep.backend = 'dask')")
     out = Path(out) if out else Path("results") / cfg.name
-    report = run_sweep(cfg, out, jobs=jobs or 0, fresh=not resume, progress=progress,
-                       backend=backend, scheduler=scheduler)
+    try:
+        with _stop_on_sigterm():
+            report = run_sweep(cfg, out, jobs=jobs or 0, fresh=not resume, progress=progress,
+                               backend=backend, scheduler=scheduler)
+    except KeyboardInterrupt as exc:
+        code = getattr(exc, "code", 130)
+        click.echo(f"clio-reach: interrupted{_signal_name(code)}; the finished targets are kept in "
+                   f"{out}; run the same command again to resume", err=True)
+        sys.exit(code)
+    except OSError as exc:  # a full disk, a folder removed under our feet, ...
+        click.echo(f"clio-reach: error: writing the results in {out} failed: {exc}; the finished "
+                   "targets are kept; fix the cause and run the same command again to resume", err=True)
+        sys.exit(1)
     click.echo(format_report(report))
 
 

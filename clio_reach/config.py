@@ -37,6 +37,7 @@ _POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m"
              "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
 _NONNEGATIVE = {"anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
 _INT_MIN = {"n_intervals": 2, "degree": 1, "thrust_intervals": 1, "max_iter": 1}
+_INT_MAX = {"degree": 9}  # CasADi's Legendre collocation points exist for degrees 1..9
 _CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft")}
 
 
@@ -67,7 +68,7 @@ class SweepSettings:
     mirror: str = "auto"
     jobs: int = 0
     target_time_limit_s: float = 30.0
-    retry_miss_m: float = 0.5
+    retry_miss_m: float = 0.15
     screen_intervals: int = 10
     backend: str = "loky"
     scheduler: str = ""
@@ -154,9 +155,10 @@ def _dataclass_section(section: str, table, cls):
                 raise InputError(fname, value, "true or false")
         elif isinstance(default, int):
             value = _number(fname, value, integer=True)
-            lo = _INT_MIN.get(key, 0)
-            if value < lo:
-                raise InputError(fname, value, f"an integer >= {lo}")
+            lo, hi = _INT_MIN.get(key, 0), _INT_MAX.get(key)
+            if value < lo or (hi is not None and value > hi):
+                raise InputError(fname, value, f"an integer >= {lo}" if hi is None else
+                                 f"an integer from {lo} to {hi}")
         elif isinstance(default, float):
             value = float(_number(fname, value))
             if key in _POSITIVE and value <= 0:
@@ -277,6 +279,8 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
     mu = tuple(check_mu(_number(f"sweep.mu[{i}]", m), f"sweep.mu[{i}]") for i, m in enumerate(mu))
     if not mu:
         raise InputError("sweep.mu", [], "a non-empty list of friction coefficients >= 0")
+    if len({round(m, 6) for m in mu}) != len(mu):
+        raise InputError("sweep.mu", list(mu), "distinct friction coefficients")
     grid = None
     if "grid" in sw:
         g = sw["grid"]
@@ -294,7 +298,7 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
     tl = float(_number("sweep.target_time_limit_s", sw.get("target_time_limit_s", 30.0)))
     if tl <= 0:
         raise InputError("sweep.target_time_limit_s", tl, "a number > 0 [s]")
-    rm = float(_number("sweep.retry_miss_m", sw.get("retry_miss_m", 0.5)))
+    rm = float(_number("sweep.retry_miss_m", sw.get("retry_miss_m", 0.15)))
     if rm < 0:
         raise InputError("sweep.retry_miss_m", rm, "a number >= 0 [m]")
     si = _number("sweep.screen_intervals", sw.get("screen_intervals", 10), integer=True)
@@ -344,11 +348,12 @@ def check_jobs(jobs, fieldname="--jobs", allow_zero=False) -> int:
     return jobs
 
 
-def load_config_text(text: str, name: str = "config") -> Config:
+def load_config_text(text: str, name: str = "config", path: str | None = None) -> Config:
+    """Parse and validate a config's TOML text (``path``: where it was read, for messages)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError("config", name, "valid TOML", str(exc)) from None
+        raise InputError("--config" if path else "config", path or name, "valid TOML", str(exc)) from None
     return parse_config(data, name, text)
 
 
@@ -358,7 +363,7 @@ def load_config(path) -> Config:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError("--config", str(path), "a readable TOML file", exc.__class__.__name__) from None
-    return load_config_text(text, path.stem)
+    return load_config_text(text, path.stem, str(path))
 
 
 def make_planner(cfg: Config, verbose: bool = False):

@@ -1,0 +1,451 @@
+"""Faults: SIGKILL at random moments then resume, Ctrl-C / SIGTERM, dying workers, a hanging
+solve, two sweeps on one folder, a corrupt file -- nothing lost, nothing duplicated, and the same
+rows (statuses, and numbers within 1e-6) as an uninterrupted sweep.
+
+Faults are injected with runner's documented hook, the CLIO_REACH_FAULT environment variable."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from clio_reach import runner
+from clio_reach.cli import main
+from clio_reach.config import load_config
+from clio_reach.runner import FAULT_ENV, run_sweep
+from clio_reach.store import LOCK_FILE, StoreWarning, load_results
+
+pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+
+CLI = [str(Path(sys.executable).with_name("clio-reach"))]
+
+# 4 chains of 4 targets (+ mirrored rows): a few seconds on 2 cores
+SMALL = """
+name = "faults"
+[ocp]
+n_intervals = 12
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+[sweep]
+mu = [0.7]
+screen_intervals = 8
+{extra}
+[sweep.grid]
+x_m = {x}
+y_m = {y}
+z_m = {z}
+"""
+KEY = ["mu", "x_m", "y_m", "z_m"]
+NUMBERS = ["tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J"]
+
+
+def write_config(path: Path, x="[0.754, 1.508]", y="[0.0, 0.5, 1.0, 1.5]", z="[-14.0, -18.0]", extra=""):
+    path.write_text(SMALL.format(x=x, y=y, z=z, extra=extra))
+    return path
+
+
+def keyed(df):
+    return df.set_index(KEY).sort_index()
+
+
+def assert_same_rows(got, ref, numbers=True):
+    """Same keys (no duplicates), same statuses, and the same numbers (1e-6 relative) on
+    reachable rows."""
+    assert not got.duplicated(KEY).any()
+    a, b = keyed(got), keyed(ref)
+    assert list(a.index) == list(b.index)
+    diff = a["status"] != b["status"]
+    assert not diff.any(), a.loc[diff, ["status", "reason"]].join(b.loc[diff, ["status"]], rsuffix="_ref")
+    if numbers:
+        reach = a["status"] == "reachable"
+        assert reach.sum() > 0
+        for col in NUMBERS:
+            np.testing.assert_allclose(a.loc[reach, col], b.loc[reach, col], rtol=1e-6, atol=1e-9, err_msg=col)
+
+
+def sweep_cmd(cfg, out, *extra):
+    return CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", *extra]
+
+
+def start(cmd, env=None, **kw):
+    e = dict(os.environ)
+    e.update(env or {})
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env=e, **kw)
+
+
+def live_members(pgid: int) -> list[int]:
+    """Processes of a process group that are alive (zombies excluded)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            pids.append(int(d.name))
+    return pids
+
+
+def live_workers() -> list:
+    """The loky worker processes of this (test) process that are alive."""
+    import psutil
+
+    out = []
+    for c in psutil.Process().children(recursive=True):
+        try:
+            if "LokyProcess" in " ".join(c.cmdline()) and c.status() != psutil.STATUS_ZOMBIE:
+                out.append(c.pid)
+        except psutil.Error:
+            pass
+    return out
+
+
+def kill_group(proc):
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    try:
+        proc.communicate(timeout=10)
+    except (subprocess.TimeoutExpired, ValueError):
+        pass
+
+
+def wait_until(cond, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return
+        time.sleep(0.05)
+    pytest.fail(f"timeout waiting for {what}")
+
+
+def load_quiet(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StoreWarning)
+        return load_results(path)
+
+
+@pytest.fixture(autouse=True)
+def time_bound():
+    """No test here may hang the suite: 180 s each at most (SIGALRM)."""
+    def expired(signum, frame):
+        raise TimeoutError("test_faults: a test ran for more than 180 s")
+
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.alarm(180)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@pytest.fixture(scope="module")
+def ref(tmp_path_factory):
+    """The small sweep run once, uninterrupted, with the installed command."""
+    d = tmp_path_factory.mktemp("ref")
+    cfg = write_config(d / "faults.toml")
+    t0 = time.monotonic()
+    p = subprocess.run(sweep_cmd(cfg, d / "out", "--no-progress"), capture_output=True, text=True, timeout=300)
+    wall = time.monotonic() - t0
+    assert p.returncode == 0, p.stderr
+    df = load_results(d / "out")
+    assert (df["status"] == "reachable").any() and (df["status"] == "failed").any()
+    return {"cfg": cfg, "df": df, "wall": wall, "dir": d}
+
+
+# --- SIGKILL, Ctrl-C, SIGTERM -------------------------------------------------------------------
+
+def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_rows(ref, tmp_path):
+    """Killed at 3 random moments -- any time in the first half of a run, and a random delay
+    after the 1st or 2nd stored chain -- twice the whole process group (as in a reboot), once the
+    client alone (leaving its workers behind); each run resumed with the same command: same set
+    of (mu, target), no duplicates, same statuses, same numbers (an interruption changes nothing)."""
+    rnd = random.Random(20260512)
+    plans = [("any time", True), ("after a chain", False), ("after a chain", True)]
+    partial = 0
+    for i, (when, whole_group) in enumerate(plans):
+        out = tmp_path / f"out{i}"
+        proc = start(sweep_cmd(ref["cfg"], out, "--no-progress"))
+        try:
+            if when == "any time":
+                time.sleep(rnd.uniform(0.0, 0.5) * ref["wall"])
+            else:
+                n = rnd.choice([1, 2])
+                wait_until(lambda: len(list(out.glob("mu=*/part-*.parquet"))) >= n or proc.poll() is not None,
+                           120, f"{n} stored chain(s)")
+                time.sleep(rnd.uniform(0.0, 0.2))
+            if whole_group:
+                os.killpg(proc.pid, signal.SIGKILL)
+            else:
+                proc.send_signal(signal.SIGKILL)
+            proc.wait(10)
+            # the dataset always loads: complete files only, a subset of the final rows
+            if (out / "_clio_reach.json").exists():
+                df = load_quiet(out)
+                assert all(Path(p).name.startswith(".part-") for p, _ in df.attrs["skipped_files"])
+                assert not df.duplicated(KEY).any()
+                assert set(keyed(df).index) <= set(keyed(ref["df"]).index)
+                partial += 0 < len(df) < len(ref["df"])
+            again = subprocess.run(sweep_cmd(ref["cfg"], out, "--no-progress"), capture_output=True,
+                                   text=True, timeout=300)
+            assert again.returncode == 0, (when, again.stderr)
+            assert "Traceback" not in again.stderr
+        finally:
+            kill_group(proc)  # the orphaned workers of a client killed alone
+        got = load_results(out)
+        assert got.attrs["skipped_files"] == []
+        assert_same_rows(got, ref["df"])
+    assert partial >= 1, "no kill landed in the middle of a sweep"
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path, sig, code):
+    out = tmp_path / "out"
+    # with the progress bar, as in a terminal; one chain hangs, so that the signal comes while
+    # a worker is busy and before the sweep could end
+    proc = start(sweep_cmd(ref["cfg"], out), env={FAULT_ENV: "hang:1.508,0.5,-18"})
+    try:
+        wait_until(lambda: any(out.glob("mu=*/part-*.parquet")), 120, "a first stored chain")
+        os.killpg(proc.pid, sig)  # a terminal's Ctrl-C reaches the whole process group
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == code, err
+        assert "Traceback" not in err
+        last = err.strip().splitlines()[-1]
+        assert last.startswith("clio-reach: interrupted") and "run the same command again to resume" in last
+        wait_until(lambda: not live_members(proc.pid), 10, "the workers to be stopped")
+        assert not (out / LOCK_FILE).exists()
+        kept = load_results(out)
+        assert len(kept) >= 1 and not kept.duplicated(KEY).any()
+    finally:
+        kill_group(proc)
+    if sig == signal.SIGINT:  # and the same command finishes the job
+        again = subprocess.run(sweep_cmd(ref["cfg"], out, "--no-progress"), capture_output=True, text=True,
+                               timeout=300)
+        assert again.returncode == 0, again.stderr
+        assert_same_rows(load_results(out), ref["df"])
+
+
+# --- dying workers -----------------------------------------------------------------------------
+
+def run_faulty(monkeypatch, cfg_path, out, fault, **kw):
+    monkeypatch.setenv(FAULT_ENV, fault)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StoreWarning)
+        rep = run_sweep(load_config(cfg_path), out, jobs=2, progress=False, **kw)
+    monkeypatch.delenv(FAULT_ENV)
+    return rep, load_results(out)
+
+
+def test_a_segfaulting_worker_costs_only_the_chain_it_held(ref, tmp_path, monkeypatch):
+    """The worker dies (SIGSEGV) whenever it starts a task holding (0.754, 0.5, -14): the chain
+    is retried alone, then stored as 'error'; the hole-filling task holding it is split and the
+    single bad hole given up; every other row is as in the uninterrupted sweep."""
+    rep, got = run_faulty(monkeypatch, ref["cfg"], tmp_path / "out", "segv@any:0.754,0.5,-14")
+    r = rep.per_mu[0]
+    assert r.worker_deaths >= 2 and r.given_up >= 1 and r.targets_lost == 4
+    a, b = keyed(got), keyed(ref["df"])
+    assert list(a.index) == list(b.index) and not got.duplicated(KEY).any()
+    bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
+    assert bad["status"] == "error" and "worker process died 2 times" in bad["reason"]
+    assert "SIGSEGV" in bad["reason"]
+    assert a.loc[(0.7, 0.754, -0.5, -14.0), "status"] == "error"  # its mirrored row
+    # the rest of that chain: stored as error, unless hole filling reached it from a neighbour
+    held = (got["x_m"] == 0.754) & (got["z_m"] == -14.0)
+    rest = got[held & (got["y_m"].abs() != 0.5)]
+    assert len(rest) == 5
+    assert ((rest["status"] == "error") | rest["warm_start"].str.startswith("fill:")).all()
+    ref_held = (ref["df"]["x_m"] == 0.754) & (ref["df"]["z_m"] == -14.0)
+    assert_same_rows(got[~held], ref["df"][~ref_held])
+
+
+def test_a_transient_crash_is_retried_and_an_exception_is_stored_as_error(ref, tmp_path, monkeypatch):
+    """crash-once: the worker dies the first time it holds (1.508, 0.5, -18); the chain is re-run
+    and gives the uninterrupted rows.  raise: a Python exception in every task holding
+    (0.754, 1, -18) stores that target as 'error' with the exception."""
+    rep, got = run_faulty(monkeypatch, ref["cfg"], tmp_path / "out",
+                          "crash-once:1.508,0.5,-18; raise@any:0.754,1.0,-18")
+    r = rep.per_mu[0]
+    assert r.worker_deaths == 1 and r.tasks_rerun >= 1
+    a = keyed(got)
+    bad = a.loc[(0.7, 0.754, 1.0, -18.0)]
+    assert bad["status"] == "error" and "RuntimeError: injected fault" in bad["reason"]
+    chain = (got["x_m"] == 0.754) & (got["z_m"] == -18.0)
+    ref_chain = (ref["df"]["x_m"] == 0.754) & (ref["df"]["z_m"] == -18.0)
+    assert_same_rows(got[~chain], ref["df"][~ref_chain])  # the crashed chain included
+
+
+# --- a hanging solve --------------------------------------------------------------------------------
+
+HANG = dict(x="[0.754]", y="[0.0, 0.5]", z="[-14.0, -18.0]",
+            extra="target_time_limit_s = 2.0")
+
+
+@pytest.fixture
+def short_budgets(monkeypatch):
+    monkeypatch.setattr(runner, "TASK_MARGIN_S", 1.0)
+    monkeypatch.setattr(runner, "TARGET_ALLOWANCE_S", 0.25)
+    monkeypatch.setattr(runner, "WATCHDOG_GRACE_S", 1.0)
+
+
+def _hang_config(path):
+    cfg = write_config(path, **HANG)
+    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 1.0\n"))
+    return cfg
+
+
+def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_path, monkeypatch, short_budgets):
+    """hang: the worker sleeps for ever in any task holding (0.754, 0.5, -14) (as a solve hung
+    in native code would); its own hard deadline ends it at the task's budget; the chain's
+    targets are stored as 'failed' with the time limit as reason and the sweep goes on."""
+    # the client's watchdog counts from submission, worker start-up included: leave the worker
+    # the time to end itself first
+    monkeypatch.setattr(runner, "WATCHDOG_GRACE_S", 6.0)
+    cfg = _hang_config(tmp_path / "hang.toml")
+    clean = load_config(cfg)
+    run_sweep(clean, tmp_path / "clean", jobs=2, progress=False)
+    t0 = time.monotonic()
+    rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "hang@any:0.754,0.5,-14")
+    wall = time.monotonic() - t0
+    r = rep.per_mu[0]
+    assert r.timeouts == 2  # the chain, then the hole-filling task holding the target
+    assert r.worker_deaths == 2  # each time the worker ended itself at its hard deadline
+    chain_budget = runner._budget(clean, 2)
+    assert chain_budget == pytest.approx(2 * (2.0 + 1.0 + 0.25) + 1.0)
+    assert wall < chain_budget + runner._budget(clean, 1) + 20.0
+    a = keyed(got)
+    bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
+    assert bad["status"] == "failed" and bad["reason"].startswith("time limit")
+    assert "sweep.target_time_limit_s = 2 s" in bad["reason"]
+    ref = load_results(tmp_path / "clean")
+    other = got["z_m"] == -18.0
+    assert_same_rows(got[other], ref[ref["z_m"] == -18.0])
+    assert list(a.index) == list(keyed(ref).index)
+
+
+def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, monkeypatch, short_budgets):
+    """stall: the worker disarms its hard deadline and sleeps for ever; the client's watchdog
+    stops it (budget + grace) and stores the chain as 'failed' (time limit)."""
+    cfg = write_config(tmp_path / "stall.toml", x="[0.754]", y="[0.0]", z="[-14.0]",
+                       extra="target_time_limit_s = 1.0")
+    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 0.5\n"))
+    t0 = time.monotonic()
+    rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "stall:0.754,0,-14")
+    wall = time.monotonic() - t0
+    r = rep.per_mu[0]
+    assert r.timeouts == 1 and r.worker_deaths == 0
+    assert wall < runner._budget(load_config(cfg), 1) + runner.WATCHDOG_GRACE_S + 15.0
+    (row,) = got.itertuples()
+    assert row.status == "failed" and row.reason.startswith("time limit")
+    # the stalled worker was killed (no worker is left: the sweep had nothing else to run)
+    wait_until(lambda: not live_workers(), 10, "the stalled worker to be killed")
+    # the pool was stopped: the next sweep gets fresh workers
+    run_sweep(load_config(cfg), tmp_path / "again", jobs=2, progress=False)
+    (row,) = load_results(tmp_path / "again").itertuples()
+    assert row.status in ("reachable", "failed") and "it was stopped" not in row.reason
+
+
+# --- two sweeps on one folder, a corrupt file ------------------------------------------------------------
+
+def test_a_second_sweep_on_the_same_folder_is_refused_and_a_stale_lock_taken_over(tmp_path):
+    cfg = write_config(tmp_path / "lock.toml", x="[0.754]", y="[0.0, 0.5]", z="[-14.0]")
+    out = tmp_path / "out"
+    first = start(sweep_cmd(cfg, out, "--no-progress"), env={FAULT_ENV: "hang:0.754,0,-14"})
+    try:
+        def held():
+            try:
+                return json.loads((out / LOCK_FILE).read_text()).get("pid") == first.pid
+            except (OSError, ValueError):
+                return False
+
+        wait_until(lambda: held() and (out / "_clio_reach.json").exists(), 60,
+                   "the first sweep to take the lock and write the dataset's metadata")
+        time.sleep(0.5)  # the first sweep is now stuck in its hanging chain: it writes nothing
+        before = sorted(p.name for p in out.rglob("*"))
+        second = subprocess.run(sweep_cmd(cfg, out, "--no-progress"), capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2 and second.stdout == ""
+        (line,) = second.stderr.strip().splitlines()
+        assert line.startswith("clio-reach: error: --out:") and "another sweep holds its lock" in line
+        assert f"pid {first.pid}" in line and "Traceback" not in second.stderr
+        assert sorted(p.name for p in out.rglob("*")) == before
+        os.killpg(first.pid, signal.SIGKILL)  # the first one dies holding the lock
+        first.wait(10)
+        third = subprocess.run(sweep_cmd(cfg, out, "--no-progress"), capture_output=True, text=True, timeout=300)
+        assert third.returncode == 0, third.stderr
+        assert "stale lock" in third.stderr and f"pid {first.pid}" in third.stderr
+        assert len(load_results(out)) == 3
+    finally:
+        kill_group(first)
+
+
+def test_a_corrupt_file_is_reported_by_name_skipped_and_solved_again(ref, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(ref["dir"] / "out", out)
+    part = sorted(out.glob("mu=*/part-*.parquet"))[1]
+    data = part.read_bytes()
+    part.write_bytes(data[: len(data) // 2])  # truncated by a full disk
+    left = len(load_quiet(out))
+    assert left < len(ref["df"])
+    res = CliRunner().invoke(main, ["summary", str(out)])
+    assert res.exit_code == 0, res.output
+    (warning,) = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert warning.startswith("clio-reach: warning: ") and part.name in warning and "corrupt" in warning
+    assert "Traceback" not in res.output
+    assert int(res.stdout.splitlines()[1].split()[1]) == left  # the targets column
+    # a resumed sweep solves that file's targets again; the corrupt file stays skipped
+    again = subprocess.run(sweep_cmd(ref["cfg"], out, "--no-progress"), capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert part.name in again.stderr and "Traceback" not in again.stderr
+    got = load_quiet(out)
+    assert [Path(p).name for p, _ in got.attrs["skipped_files"]] == [part.name]
+    assert_same_rows(got, ref["df"])
+
+
+def test_a_full_disk_stops_the_sweep_with_one_line_and_keeps_what_was_written(ref, tmp_path, monkeypatch):
+    import errno
+
+    from clio_reach.store import SweepStore
+
+    real = SweepStore._write_part
+    calls = []
+
+    def write_part(self, folder, table):
+        calls.append(folder)
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, folder, table)
+
+    monkeypatch.setattr(SweepStore, "_write_part", write_part)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["sweep", "--config", str(ref["cfg"]), "--out", str(out), "--jobs", "2",
+                                    "--no-progress"])
+    assert res.exit_code == 1, (res.output, res.exception)
+    assert "Traceback" not in res.output
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"clio-reach: error: writing the results in {out} failed: [Errno 28] No space left")
+    assert "run the same command again to resume" in last
+    assert not (out / LOCK_FILE).exists()
+    kept = load_results(out)
+    assert 0 < len(kept) < len(ref["df"])
+    monkeypatch.setattr(SweepStore, "_write_part", real)
+    res = CliRunner().invoke(main, ["sweep", "--config", str(ref["cfg"]), "--out", str(out), "--jobs", "2",
+                                    "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert_same_rows(load_results(out), ref["df"])
