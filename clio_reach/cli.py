@@ -238,9 +238,11 @@ def format_plan_table(d: dict) -> str:
 def _register():
     from .cli_plot import plot
     from .fullbody.cli import validate
+    from .nightly import nightly
 
     main.add_command(plot)
     main.add_command(validate)
+    main.add_command(nightly)
 
 
 _register()
