@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import signal
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -46,3 +48,18 @@ def small_config(tmp_path):
         p.write_text(SMALL_SWEEP.format(extra=extra))
         return p
     return make
+
+
+@contextmanager
+def alarm(seconds: int, what: str):
+    """Fail (TimeoutError) instead of hanging the suite when a test runs past ``seconds``."""
+    def expired(signum, frame):
+        raise TimeoutError(f"{what}: a test ran for more than {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)

@@ -19,6 +19,8 @@ from clio_reach.config import load_config  # noqa: E402
 from clio_reach.runner import run_sweep  # noqa: E402
 from clio_reach.store import load_results  # noqa: E402
 
+from .conftest import alarm  # noqa: E402
+
 CONFIG = """
 name = "dask"
 [ocp]
@@ -39,18 +41,8 @@ KEY = ["mu", "x_m", "y_m", "z_m"]
 @pytest.fixture(autouse=True)
 def time_bound():
     """No test here may hang the suite: 120 s each at most (SIGALRM)."""
-    import signal
-
-    def expired(signum, frame):
-        raise TimeoutError("test_dask: a test ran for more than 120 s")
-
-    old = signal.signal(signal.SIGALRM, expired)
-    signal.alarm(120)
-    try:
+    with alarm(120, "test_dask"):
         yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 @pytest.fixture(scope="module")

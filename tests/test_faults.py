@@ -27,6 +27,8 @@ from clio_reach.config import load_config
 from clio_reach.runner import FAULT_ENV, run_sweep
 from clio_reach.store import LOCK_FILE, StoreWarning, load_results
 
+from .conftest import alarm
+
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 
 CLI = [str(Path(sys.executable).with_name("clio-reach"))]
@@ -145,16 +147,8 @@ def load_quiet(path):
 @pytest.fixture(autouse=True)
 def time_bound():
     """No test here may hang the suite: 180 s each at most (SIGALRM)."""
-    def expired(signum, frame):
-        raise TimeoutError("test_faults: a test ran for more than 180 s")
-
-    old = signal.signal(signal.SIGALRM, expired)
-    signal.alarm(180)
-    try:
+    with alarm(180, "test_faults"):
         yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 @pytest.fixture(scope="module")
