@@ -14,4 +14,11 @@ Notation used throughout the package (SI units everywhere):
 * ``tf`` [s] is the jump duration, ``K(tf)`` [J] the kinetic energy at landing.
 """
 
+import os as _os
+
+# The NLPs are small: native thread pools (OpenBLAS under MUMPS, OpenMP) only contend with the
+# worker processes; measured: 44 ms per sweep target with one thread against 59 ms without.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
+
 __version__ = "0.1.0"

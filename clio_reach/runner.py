@@ -243,8 +243,9 @@ def _worker_env(jobs: int) -> dict:
     except Exception:  # noqa: BLE001 - private joblib API moved
         names = ["OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                  "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"]
-    n = str(max((os.cpu_count() or 1) // max(jobs, 1), 1))
-    return {v: os.environ.get(v, n) for v in names}
+    # one thread per worker whatever the number of jobs: the NLPs are too small to gain from
+    # native threads, which only contend with the other workers (see clio_reach/__init__.py)
+    return {v: os.environ.get(v, "1") for v in names}
 
 
 class _LokyPool:
