@@ -213,12 +213,13 @@ class Planner:
             plan = self.finish(p0, pf, mu, frame, thr, sol, mode, t_total, iters, attempts, label)
             if plan.verified:
                 return plan
-            if best is None or _rank(plan) < _rank(best):
+            if best is None or rank_plans(plan) < rank_plans(best):
                 best = plan
         best.solve_time_s, best.iterations, best.attempts = t_total, iters, attempts
         return best
 
 
-def _rank(plan: Plan) -> tuple:
+def rank_plans(plan: Plan) -> tuple:
+    """Sort key of plans, best first: verified, unverified, failed; then the smaller miss."""
     order = {"verified": 0, "unverified": 1, "failed": 2}
     return (order[plan.status], plan.miss_distance_m if math.isfinite(plan.miss_distance_m) else math.inf)

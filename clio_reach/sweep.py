@@ -35,7 +35,7 @@ import numpy as np
 from . import __version__
 from .config import Config, load_config_text, make_planner
 from .ocp import QUICK_MAX_ITER, Solution
-from .planner import Plan
+from .planner import Plan, rank_plans as _rank
 from .scene import target_exclusion
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
@@ -56,13 +56,6 @@ def _planners(cfg_text: str, cfg_name: str):
         _PLANNERS.clear()
         _PLANNERS[key] = (cfg, fine, screen)
     return _PLANNERS[key]
-
-
-def _sol_from(d):
-    if d is None:
-        return None
-    return Solution(np.asarray(d[0], float), np.asarray(d[1], float), np.asarray(d[2], float),
-                    True, "seed", 0, 0.0, math.nan)
 
 
 def _upsample(fine, screen, sol: Solution, p0, frame):
@@ -254,10 +247,6 @@ def _copy_plan(row: dict, plan: Plan) -> dict:
     for k in PLAN_COLUMNS:
         row[k] = d[k]
     return d
-
-
-def _rank(plan: Plan):
-    return ({"verified": 0, "unverified": 1, "failed": 2}[plan.status], plan.miss_distance_m)
 
 
 def _base_row(cfg: Config, p0, pf, mu) -> dict:
