@@ -248,12 +248,26 @@ def _worker_env(jobs: int) -> dict:
     return {v: os.environ.get(v, "1") for v in names}
 
 
+_TRACKER_FILTER = "ignore:resource_tracker:UserWarning"
+
+
+def _quiet_resource_tracker():
+    """loky's resource tracker (a child that outlives the client by a moment) warns on stderr when
+    it cleans up the semaphores of workers that were killed -- after a Ctrl-C, a time limit or a
+    crash, all deliberate here -- and that warning would come after the CLI's last line.  Python
+    hands ``sys.warnoptions`` to the children it spawns (``-W``), so the tracker started after
+    this call ignores its own cleanup warnings; it still cleans up."""
+    if _TRACKER_FILTER not in sys.warnoptions:
+        sys.warnoptions.append(_TRACKER_FILTER)
+
+
 class _LokyPool:
     breaks_all = True  # one dead worker fails every task in flight
 
     def __init__(self, jobs: int):
         self.jobs = jobs
         self._ex = None
+        _quiet_resource_tracker()
 
     def slots(self) -> int:
         return self.jobs

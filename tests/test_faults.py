@@ -237,6 +237,21 @@ def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path,
         assert_same_rows(load_results(out), ref["df"])
 
 
+def test_the_resource_trackers_cleanup_warning_cannot_follow_the_last_line():
+    """After a Ctrl-C the workers are killed, and loky's resource tracker (which outlives the
+    client by a moment) unlinks what they left with a UserWarning on the shared stderr -- once
+    seen in CI after "clio-reach: interrupted".  The runner starts it with that warning off."""
+    code = ("import sys\n"
+            "from clio_reach import runner\n"
+            "if sys.argv[1] == '1': runner._quiet_resource_tracker()\n"
+            "from joblib.externals.loky.backend import resource_tracker as rt\n"
+            "rt.register('/clio-reach-test-no-such-semaphore', 'semlock')\n")
+    runs = {q: subprocess.run([sys.executable, "-c", code, q], capture_output=True, text=True, timeout=60)
+            for q in ("0", "1")}
+    assert "resource_tracker: /clio-reach-test-no-such-semaphore" in runs["0"].stderr  # the warning exists
+    assert runs["1"].returncode == 0 and runs["1"].stderr == ""
+
+
 # --- dying workers -----------------------------------------------------------------------------
 
 def run_faulty(monkeypatch, cfg_path, out, fault, **kw):
