@@ -4,15 +4,22 @@ Only this process writes results (one atomic Parquet file per finished chain and
 hole-filling round), so a killed sweep leaves complete files only and ``--resume`` skips what
 is stored.
 
+Tasks
+-----
+A task is one target: the next target of a warm-start chain, handed over with the
+:class:`~clio_reach.sweep.ChainState` the previous one left (so chains keep warm-starting
+across processes and their rows do not depend on scheduling), or one hole of a hole-filling
+round with its neighbours' plans.  Numbers in, numbers out (:func:`run_task` wraps
+:func:`clio_reach.sweep.run_chain` and :func:`clio_reach.sweep.fill_holes`); each worker
+process builds its planners once.  At most one task per worker slot is in flight, so the client
+knows which target a dying worker held and how long it has been running.
+
 Workers
 -------
 ``loky`` (default): a pool of ``jobs`` worker processes (joblib's reusable loky executor, kept
 between sweeps of one process like joblib keeps it).  ``dask``: the tasks go to a Dask cluster
 with ``Client.submit`` -- the scheduler at ``scheduler`` (``tcp://host:8786``), or, without an
-address, a local cluster of ``jobs`` single-threaded process workers on 127.0.0.1.  Tasks are
-numbers in, numbers out (:func:`run_task` wraps :func:`clio_reach.sweep.run_chain` and
-:func:`clio_reach.sweep.fill_holes`).  At most one task per worker slot is in flight, so the
-client knows which tasks a dying worker held and how long each has been running.
+address, a local cluster of ``jobs`` single-threaded process workers on 127.0.0.1.
 
 Faults
 ------
@@ -20,21 +27,19 @@ Faults
   held fail (loky fails every task in flight, Dask only the one of that worker; Dask may itself
   retry a task on another worker first, ``distributed.scheduler.allowed-failures``).  Each task
   in flight at the death is re-run alone (nothing else in flight, so a second death is
-  attributed to the right task; a hole-filling task is split into single holes first, which
-  changes nothing since holes are independent).  A task in flight at ``MAX_INCIDENTS`` deaths
-  is given up: a chain's targets are stored as ``error`` with the reason, a hole-filling task's
-  holes keep their rows.  The sweep goes on.
-* **A task raises** (a bug, not a crash): a chain's targets are stored as ``error`` with the
-  exception; a hole-filling task is split into single holes, and a single hole that raises
-  keeps its row.
-* **Time limit**: a task of n targets has ``budget = n * (sweep.target_time_limit_s +
-  ocp.max_wall_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds.  ``plan_target`` stops
+  attributed to the right target).  A task in flight at ``MAX_INCIDENTS`` deaths is given up:
+  a chain's target is stored as ``error`` with the reason and the chain goes on from the state
+  before it; a hole keeps its row.  The sweep goes on.
+* **A task raises** (a bug, not a crash): a chain's target is stored as ``error`` with the
+  exception; a hole keeps its row.
+* **Time limit**, per target: a task has ``budget = sweep.target_time_limit_s +
+  ocp.max_wall_time_s + TARGET_ALLOWANCE_S + TASK_MARGIN_S`` seconds.  ``plan_target`` stops
   between solves at its per-target deadline, but a solve hanging in native code never returns:
   the worker therefore arms a hard deadline at the budget (:mod:`faulthandler`'s watchdog
   thread, which runs without the GIL and ends the process), and the client stops a task still
   in flight ``WATCHDOG_GRACE_S`` later (loky: kills the pool; Dask: cancels the future).  A
-  chain stopped this way has its targets stored as ``failed`` with a reason starting "time
-  limit"; the other tasks in flight are re-run.
+  target stopped this way is stored as ``failed`` with a reason starting "time limit" (its
+  chain goes on); the other tasks in flight are re-run.
 * **Ctrl-C / SIGTERM** reach the client as KeyboardInterrupt (loky workers ignore SIGINT): the
   workers are stopped, the lock released, what was stored stays; the CLI exits with 130.
 
@@ -75,8 +80,8 @@ import numpy as np
 from .config import Config
 from .errors import InputError
 from .store import SweepStore, load_results, target_key
-from .sweep import (default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
-                    run_chain, sweep_axes)
+from .sweep import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
+                    run_chain, sweep_axes, worth_filling)
 
 logger = logging.getLogger(__name__)
 
@@ -153,8 +158,9 @@ def _own_process() -> bool:
         return False
 
 
-def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault="", fault_dir=""):
-    """Worker side of one task: ``run_chain(cfg_text, cfg_name, mu, payload, seeds)`` (kind
+def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault="", fault_dir="",
+             state=None):
+    """Worker side of one task: ``run_chain(cfg_text, cfg_name, mu, payload, seeds, state)`` (kind
     "chain") or ``fill_holes(cfg_text, cfg_name, mu, payload)`` (kind "fill") of
     :mod:`clio_reach.sweep`, under a hard deadline of ``budget_s`` seconds (the process ends
     there, even in a native hang) and with the fault-injection hook ``fault``."""
@@ -169,7 +175,7 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
         if fault:
             _inject_fault(fault, kind, payload, fault_dir)
         if kind == "chain":
-            return run_chain(cfg_text, cfg_name, mu, payload, seeds)
+            return run_chain(cfg_text, cfg_name, mu, payload, seeds, state)
         return fill_holes(cfg_text, cfg_name, mu, payload)
     finally:
         if armed:
@@ -389,6 +395,8 @@ class _Task:
     payload: list        # chain: targets; fill: [(target, neighbours)]
     seeds: list | None = None
     incidents: int = 0   # worker deaths this task was in flight at
+    state: object = None  # chain: the ChainState before payload[0]
+    chain: object = None  # chain: the client's _ChainRun this task is a step of
 
     @property
     def n(self) -> int:
@@ -401,11 +409,11 @@ def _budget(cfg: Config, n: int) -> float:
 
 
 def _time_limit_reason(cfg: Config, task: _Task) -> str:
-    what = "chain" if task.kind == "chain" else "hole-filling task"
-    return (f"time limit: the worker did not finish this {what} of {task.n} target(s) within "
-            f"{_budget(cfg, task.n):.3g} s (sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s "
-            f"per target + ocp.max_wall_time_s = {cfg.ocp.max_wall_time_s:g} s + {TARGET_ALLOWANCE_S:g} s, "
-            f"+ {TASK_MARGIN_S:g} s); it was stopped")
+    what = "target" if task.n == 1 else f"task of {task.n} targets"
+    return (f"time limit: the worker did not finish this {what} within {_budget(cfg, task.n):.3g} s "
+            f"(sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s + ocp.max_wall_time_s = "
+            f"{cfg.ocp.max_wall_time_s:g} s + {TARGET_ALLOWANCE_S:g} s per target, + {TASK_MARGIN_S:g} s); "
+            "it was stopped")
 
 
 def _crash_detail(exc) -> str:
@@ -422,7 +430,16 @@ def _split(task: _Task) -> list:
 def _run_tasks(pool, tasks, cfg: Config, args_of, on_done, on_lost, rep: MuReport):
     """Run ``tasks`` on ``pool`` (at most one per worker slot in flight) until each is done
     (``on_done(task, result)``) or given up (``on_lost(task, status, reason)``); see the module
-    docstring for crashes and time limits."""
+    docstring for crashes and time limits.  Both callbacks may return follow-up tasks (the next
+    target of a chain), which run before the tasks not started yet."""
+
+    def follow(more):
+        if more:
+            queue.extendleft(reversed(more))
+
+    def lost(task, status, reason):
+        follow(on_lost(task, status, reason))
+
     queue = deque(tasks)
     solo: deque = deque()
     inflight: dict = {}  # future -> (task, submitted at, run alone?)
@@ -457,15 +474,15 @@ def _run_tasks(pool, tasks, cfg: Config, args_of, on_done, on_lost, rep: MuRepor
             if not crashed:
                 top_up()  # keep the workers busy while the client writes
             for task, result in finished:
-                on_done(task, result)
+                follow(on_done(task, result))
             for task, reason in raised:
                 if task.kind == "fill" and task.n > 1:  # find the hole that raises
                     queue.extend(_split(task))
                     continue
                 rep.given_up += 1
-                on_lost(task, "error", reason)
+                lost(task, "error", reason)
             if crashed:
-                _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, rep)
+                _judge_crash(crashed, inflight, pool, queue, solo, cfg, lost, rep)
             now = time.monotonic()
             over = [f for f, (t, t0, _) in inflight.items()
                     if now - t0 > _budget(cfg, t.n) + WATCHDOG_GRACE_S]
@@ -473,7 +490,7 @@ def _run_tasks(pool, tasks, cfg: Config, args_of, on_done, on_lost, rep: MuRepor
                 for f in over:
                     task = inflight.pop(f)[0]
                     rep.timeouts += 1
-                    on_lost(task, "failed", _time_limit_reason(cfg, task))
+                    lost(task, "failed", _time_limit_reason(cfg, task))
                 pool.stop(over)
                 if pool.breaks_all:  # the other tasks in flight were stopped with it
                     for f, (task, _, alone) in list(inflight.items()):
@@ -509,7 +526,7 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, rep):
         if task.incidents >= MAX_INCIDENTS:
             rep.given_up += 1
             on_lost(task, "error", f"worker process died {task.incidents} times while holding this "
-                                   f"{'chain' if task.kind == 'chain' else 'task'} "
+                                   f"{'target' if task.n == 1 else 'task'} "
                                    f"({_crash_detail(exc)}); given up")
         else:
             rep.tasks_rerun += 1
@@ -517,6 +534,30 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, rep):
             solo.extend(pieces)
     logger.warning("a worker process died (%s); %d task(s) in flight were affected",
                    _crash_detail(next((c[2] for c in crashed if c[2] is not None), None)), len(crashed))
+
+
+@dataclass(eq=False)
+class _ChainRun:
+    """The client's record of one warm-start chain: its targets are handed to the workers one at
+    a time (a task per target, with the state the previous target left), so a time limit or a
+    crash costs one target; its rows are stored together when the last one is planned."""
+    targets: list
+    seeds: list
+    results: list = field(default_factory=list)  # [(row, solution or None)] in chain order
+    state: object = None                         # the ChainState after results[-1]
+
+    def next_task(self) -> _Task:
+        i = len(self.results)
+        return _Task("chain", [self.targets[i]], [self.seeds[i]], state=self.state, chain=self)
+
+    def advance(self, pairs, state, finish) -> list:
+        """Record one target's result; the follow-up task, or [] (and ``finish(self)``)."""
+        self.results.extend(pairs)
+        self.state = state
+        if len(self.results) < len(self.targets):
+            return [self.next_task()]
+        finish(self)
+        return []
 
 
 # --- the sweep ------------------------------------------------------------------------------------------
@@ -544,7 +585,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
 
             def args_of(task):
                 return (task.kind, text, name, mu, task.payload, task.seeds,
-                        _budget(cfg, task.n), fault, fault_dir)
+                        _budget(cfg, task.n), fault, fault_dir, task.state)
 
             done = store.done_keys()
             solutions: dict = {}  # mu -> {key3: (w, lam_x, lam_g)} of reachable, non-mirrored rows
@@ -564,40 +605,43 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
                 seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
                 pending = [c for c in chains if any(target_key(mu, *p) not in done for p in c)]
-                tasks = [_Task("chain", c, [seeds.get(_k3(p)) for p in c]) for c in pending]
+                runs = [_ChainRun(c, [seeds.get(_k3(p)) for p in c]) for c in pending]
+                tasks = [run.next_task() for run in runs]
                 bar = _bar(progress, sum(len(c) for c in pending), f"mu={mu:g}")
                 times = []
 
-                def on_done(task, result, rep=rep, mu=mu, bar=bar, times=times):
+                def finish_chain(run, rep=rep, mu=mu, bar=bar, times=times):
+                    """All targets of a chain are planned: one atomic file of its rows."""
                     rows = []
-                    for row, sol in result:
+                    for row, sol in run.results:
                         rows.append(row)
-                        times.append(row.get("solve_time_s") or 0.0)
-                        rep.solved_now += 1
-                        if (row.get("warm_start") or "").startswith(("chain", "mu_seed")):
-                            rep.warm_started += 1
                         if sol is not None:
                             solutions[mu][_k3(row)] = sol
                         if mirror and row["y_m"] > 0:
                             rows.append(mirrored_row(row))
                     store.append(rows, on_existing="skip")
                     if bar:
-                        bar.update(len(result))
                         bar.set_postfix(reachable=len(solutions[mu]))
 
-                def on_lost(task, status, reason, rep=rep, mu=mu, bar=bar):
-                    rows = []
-                    for p in task.payload:
-                        row = _lost_row(cfg, p, mu, status, reason)
-                        rows.append(row)
-                        if mirror and row["y_m"] > 0:
-                            rows.append(mirrored_row(row))
-                    store.append(rows, on_existing="skip")
-                    rep.targets_lost += len(task.payload)
-                    logger.warning("mu=%g: %d target(s) of the chain X=%g Z=%g stored as %s: %s", mu,
-                                   len(task.payload), task.payload[0][0], task.payload[0][2], status, reason)
+                def on_done(task, result, rep=rep, bar=bar, times=times):
+                    pairs, state = result
+                    for row, _ in pairs:
+                        times.append(row.get("solve_time_s") or 0.0)
+                        rep.solved_now += 1
+                        if (row.get("warm_start") or "").startswith(("chain", "mu_seed")):
+                            rep.warm_started += 1
                     if bar:
-                        bar.update(len(task.payload))
+                        bar.update(len(pairs))
+                    return task.chain.advance(pairs, state, finish_chain)
+
+                def on_lost(task, status, reason, rep=rep, mu=mu, bar=bar):
+                    rep.targets_lost += task.n
+                    p = task.payload[0]
+                    logger.warning("mu=%g: the target (%g, %g, %g) stored as %s: %s", mu, *p, status, reason)
+                    if bar:
+                        bar.update(task.n)
+                    pairs = [(_lost_row(cfg, q, mu, status, reason), None) for q in task.payload]
+                    return task.chain.advance(pairs, (task.chain.state or ChainState()).after_lost(), finish_chain)
 
                 try:
                     _run_tasks(pool, tasks, cfg, args_of, on_done, on_lost, rep)
@@ -626,13 +670,17 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
     df = load_results(out, mu=mu)
     df = df[~df["mirrored"].fillna(False).astype(bool)]
     status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in df.itertuples()}
+    # screened out of reach by more than retry_miss_m: no neighbour's plan gets there either
+    hopeless = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)) for r in df.itertuples()
+                if not worth_filling(r.status, r.miss_distance_m, cfg)
+                and r.status not in ("reachable", "excluded")}
     tried: set = set()
     dropped: set = set()  # holes of tasks given up (a crash, an exception, the time limit)
     closed, rounds = 0, 0
     while True:
         holes = []
         for key in sorted(status):
-            if status[key] in ("reachable", "excluded") or key in dropped:
+            if status[key] in ("reachable", "excluded") or key in dropped or key in hopeless:
                 continue
             nbrs = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n]) for n in grid_neighbours(key, steps)
                     if n in sols and status.get(n) == "reachable" and (key, n) not in tried]
@@ -644,9 +692,9 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
         if not holes:
             return closed, rounds
         rounds += 1
-        n_chunks = max(1, 2 * pool.slots())  # holes are independent: any split gives the same rows
-        chunks = [holes[i::n_chunks] for i in range(n_chunks)]
-        tasks = [_Task("fill", ch) for ch in chunks if ch]
+        # holes are independent: one task per hole gives the same rows as any split, and a time
+        # limit or a crash costs one hole
+        tasks = [_Task("fill", [h]) for h in holes]
         rows, new = [], {}
         bar = _bar(progress, len(holes), f"mu={mu:g} fill {rounds}")
 

@@ -3,7 +3,8 @@
 For each mu (in the config's order) the grid's targets are planned in three steps:
 
 1. **Chains** (parallel).  The targets of one (X, Z) pair form a chain ordered outwards from p0
-   along Y; a worker takes a whole chain.  Each target is first *screened* by the miss-distance
+   along Y; the client hands its targets to the workers one at a time, each with the state
+   the previous one left (:class:`ChainState`), so chains run in parallel.  Each target is first *screened* by the miss-distance
    OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a coarse
    transcription (``screen_intervals``), warm-started from the previous target of the chain.
    Targets whose screened miss is within ``retry_miss_m`` are then planned with the real OCP
@@ -272,26 +273,46 @@ def _frame_cached(cfg, p0):
     return _FRAMES[key]
 
 
-def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds) -> list[tuple]:
-    """Worker task: plan a chain of targets in order, each warm-started from the previous one.
+@dataclass(frozen=True)
+class ChainState:
+    """What a warm-start chain carries from one target to the next: the last reachable plan and
+    the last screening solve, each (w, lam_x, lam_g), and whether the previous target's screen
+    and plan reached it."""
+    sol: tuple | None = None
+    screen: tuple | None = None
+    screen_hit: bool = False
+    reached: bool = False
 
-    seeds[i] is None or (w, lam_x, lam_g) of target i at the nearest mu already done.
-    Returns [(row, solution or None)] in chain order.
+    def after(self, r: TargetResult) -> "ChainState":
+        return ChainState(r.solution if r.solution is not None else self.sol,
+                          r.screen if r.screen is not None else self.screen,
+                          r.screen_hit, r.reached)
+
+    def after_lost(self) -> "ChainState":
+        """After a target that gave no result (its time limit, a crash)."""
+        return dataclasses.replace(self, screen_hit=False, reached=False)
+
+
+def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
+              state: ChainState | None = None) -> tuple[list, ChainState]:
+    """Worker task: plan targets of a chain in order, each warm-started from the previous one.
+
+    seeds[i] is None or (w, lam_x, lam_g) of target i at the nearest mu already done; ``state``
+    is the chain's state before targets[0] (a fresh chain: None).  The sweep hands a worker one
+    target at a time with the state the previous one left, so that a time limit or a crash
+    costs one target; planning a whole chain in one call gives the same rows.
+    Returns ([(row, solution or None)] in chain order, the state after the last target).
     """
     cfg, fine, screen = _planners(cfg_text, cfg_name)
     p0 = np.asarray(cfg.p0_m, float)
+    state = state or ChainState()
     out = []
-    chain_sol, chain_screen, label, hit, reached = None, None, "chain", False, False
     for pf, seed in zip(targets, seeds):
-        r = plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, _tuple(seed), label,
-                        chain_screen_hit=hit, chain_fine_hit=reached)
-        hit, reached = r.screen_hit, r.reached
+        r = plan_target(cfg, fine, screen, p0, pf, mu, state.sol, state.screen, _tuple(seed), "chain",
+                        chain_screen_hit=state.screen_hit, chain_fine_hit=state.reached)
         out.append((r.row, r.solution))
-        if r.solution is not None:
-            chain_sol = r.solution
-        if r.screen is not None:
-            chain_screen = r.screen
-    return out
+        state = state.after(r)
+    return out, state
 
 
 def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:

@@ -263,25 +263,26 @@ def run_faulty(monkeypatch, cfg_path, out, fault, **kw):
     return rep, load_results(out)
 
 
-def test_a_segfaulting_worker_costs_only_the_chain_it_held(ref, tmp_path, monkeypatch):
-    """The worker dies (SIGSEGV) whenever it starts a task holding (0.754, 0.5, -14): the chain
-    is retried alone, then stored as 'error'; the hole-filling task holding it is split and the
-    single bad hole given up; every other row is as in the uninterrupted sweep."""
+def test_a_segfaulting_worker_costs_only_the_target_it_held(ref, tmp_path, monkeypatch):
+    """The worker dies (SIGSEGV) whenever it starts a task holding (0.754, 0.5, -14): that target
+    is retried alone, then stored as 'error' and its chain goes on from the state before it; the
+    hole-filling task of that target is given up the same way; every other chain's rows are as in
+    the uninterrupted sweep."""
     rep, got = run_faulty(monkeypatch, ref["cfg"], tmp_path / "out", "segv@any:0.754,0.5,-14")
     r = rep.per_mu[0]
-    assert r.worker_deaths >= 2 and r.given_up >= 1 and r.targets_lost == 4
+    assert r.worker_deaths >= 2 and r.given_up >= 1 and r.targets_lost == 1
     a, b = keyed(got), keyed(ref["df"])
     assert list(a.index) == list(b.index) and not got.duplicated(KEY).any()
     bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
-    assert bad["status"] == "error" and "worker process died 2 times" in bad["reason"]
+    assert bad["status"] == "error" and "worker process died 2 times while holding this target" in bad["reason"]
     assert "SIGSEGV" in bad["reason"]
     assert a.loc[(0.7, 0.754, -0.5, -14.0), "status"] == "error"  # its mirrored row
-    # the rest of that chain: stored as error, unless hole filling reached it from a neighbour
+    # the rest of that chain was planned (warm-started across the lost target)
     held = (got["x_m"] == 0.754) & (got["z_m"] == -14.0)
     rest = got[held & (got["y_m"].abs() != 0.5)]
-    assert len(rest) == 5
-    assert ((rest["status"] == "error") | rest["warm_start"].str.startswith("fill:")).all()
+    assert len(rest) == 5 and (rest["status"] != "error").all()
     ref_held = (ref["df"]["x_m"] == 0.754) & (ref["df"]["z_m"] == -14.0)
+    assert (rest["status"] == "reachable").sum() >= 1
     assert_same_rows(got[~held], ref["df"][~ref_held])
 
 
@@ -322,8 +323,9 @@ def _hang_config(path):
 
 def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_path, monkeypatch, short_budgets):
     """hang: the worker sleeps for ever in any task holding (0.754, 0.5, -14) (as a solve hung
-    in native code would); its own hard deadline ends it at the task's budget; the chain's
-    targets are stored as 'failed' with the time limit as reason and the sweep goes on."""
+    in native code would); its own hard deadline ends it at the target's budget; that target
+    alone is stored as 'failed' with the time limit as reason, the target before it in its chain
+    keeps its row, and the sweep goes on."""
     # the client's watchdog counts from submission, worker start-up included: leave the worker
     # the time to end itself first
     monkeypatch.setattr(runner, "WATCHDOG_GRACE_S", 6.0)
@@ -334,18 +336,20 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_p
     rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "hang@any:0.754,0.5,-14")
     wall = time.monotonic() - t0
     r = rep.per_mu[0]
-    assert r.timeouts == 2  # the chain, then the hole-filling task holding the target
+    assert r.timeouts == 2  # its chain's task, then its hole-filling task
     assert r.worker_deaths == 2  # each time the worker ended itself at its hard deadline
-    chain_budget = runner._budget(clean, 2)
-    assert chain_budget == pytest.approx(2 * (2.0 + 1.0 + 0.25) + 1.0)
-    assert wall < chain_budget + runner._budget(clean, 1) + 20.0
+    assert r.targets_lost == 1
+    budget = runner._budget(clean, 1)
+    assert budget == pytest.approx(2.0 + 1.0 + 0.25 + 1.0)  # per target
+    assert wall < 2 * budget + 20.0
     a = keyed(got)
     bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
     assert bad["status"] == "failed" and bad["reason"].startswith("time limit")
     assert "sweep.target_time_limit_s = 2 s" in bad["reason"]
+    assert "this target within 4.25 s" in bad["reason"]
     ref = load_results(tmp_path / "clean")
-    other = got["z_m"] == -18.0
-    assert_same_rows(got[other], ref[ref["z_m"] == -18.0])
+    other = (got["z_m"] == -18.0) | (got["y_m"] == 0.0)
+    assert_same_rows(got[other], ref[(ref["z_m"] == -18.0) | (ref["y_m"] == 0.0)])
     assert list(a.index) == list(keyed(ref).index)
 
 
