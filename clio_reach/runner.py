@@ -409,8 +409,7 @@ def _budget(cfg: Config, n: int) -> float:
 
 
 def _time_limit_reason(cfg: Config, task: _Task) -> str:
-    what = "target" if task.n == 1 else f"task of {task.n} targets"
-    return (f"time limit: the worker did not finish this {what} within {_budget(cfg, task.n):.3g} s "
+    return (f"time limit: the worker did not finish this target within {_budget(cfg, task.n):.3g} s "
             f"(sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s + ocp.max_wall_time_s = "
             f"{cfg.ocp.max_wall_time_s:g} s + {TARGET_ALLOWANCE_S:g} s per target, + {TASK_MARGIN_S:g} s); "
             "it was stopped")
@@ -419,12 +418,6 @@ def _time_limit_reason(cfg: Config, task: _Task) -> str:
 def _crash_detail(exc) -> str:
     m = re.search(r"exit codes of the workers are (\{[^}]*\})", str(exc))
     return f"{type(exc).__name__}, exit codes {m.group(1)}" if m else type(exc).__name__
-
-
-def _split(task: _Task) -> list:
-    if task.kind == "fill" and task.n > 1:
-        return [_Task("fill", [h], None, task.incidents) for h in task.payload]
-    return [task]
 
 
 def _run_tasks(pool, tasks, cfg: Config, args_of, on_done, on_lost, rep: MuReport):
@@ -476,9 +469,6 @@ def _run_tasks(pool, tasks, cfg: Config, args_of, on_done, on_lost, rep: MuRepor
             for task, result in finished:
                 follow(on_done(task, result))
             for task, reason in raised:
-                if task.kind == "fill" and task.n > 1:  # find the hole that raises
-                    queue.extend(_split(task))
-                    continue
                 rep.given_up += 1
                 lost(task, "error", reason)
             if crashed:
@@ -526,12 +516,10 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, rep):
         if task.incidents >= MAX_INCIDENTS:
             rep.given_up += 1
             on_lost(task, "error", f"worker process died {task.incidents} times while holding this "
-                                   f"{'target' if task.n == 1 else 'task'} "
-                                   f"({_crash_detail(exc)}); given up")
+                                   f"target ({_crash_detail(exc)}); given up")
         else:
             rep.tasks_rerun += 1
-            pieces = _split(task)
-            solo.extend(pieces)
+            solo.append(task)
     logger.warning("a worker process died (%s); %d task(s) in flight were affected",
                    _crash_detail(next((c[2] for c in crashed if c[2] is not None), None)), len(crashed))
 
@@ -610,7 +598,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 bar = _bar(progress, sum(len(c) for c in pending), f"mu={mu:g}")
                 times = []
 
-                def finish_chain(run, rep=rep, mu=mu, bar=bar, times=times):
+                def finish_chain(run, mu=mu, bar=bar):
                     """All targets of a chain are planned: one atomic file of its rows."""
                     rows = []
                     for row, sol in run.results:

@@ -136,11 +136,12 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(3)}.tmp")
+def _atomic_write(path: Path, write, tmp: Path) -> None:
+    """``write(f)`` into the new file ``tmp``, fsync it, rename it to ``path`` and fsync the
+    folder: ``path`` appears complete or not at all; ``tmp`` is removed on any failure."""
     try:
         with open(tmp, "xb") as f:
-            f.write(data)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -149,6 +150,11 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
             tmp.unlink()
         raise
     _fsync_dir(path.parent)
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    _atomic_write(path, lambda f: f.write(data),
+                  path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(3)}.tmp"))
 
 
 def _now_iso() -> str:
@@ -851,18 +857,7 @@ class SweepStore:
         self._next_seq += 1
         name = f"part-{seq:08d}-{os.getpid()}-{secrets.token_hex(3)}.parquet"
         final = folder / name
-        tmp = folder / f".{name}.tmp"
-        try:
-            with open(tmp, "xb") as f:
-                pq.write_table(table, f)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, final)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-            raise
-        _fsync_dir(folder)
+        _atomic_write(final, lambda f: pq.write_table(table, f), folder / f".{name}.tmp")
         return final
 
 

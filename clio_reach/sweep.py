@@ -108,6 +108,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
     p0, pf = np.asarray(p0, float), np.asarray(pf, float)
     frame = fine.frame(p0)
     thr = fine.thresholds(p0, pf)
+    hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
     attempts, iters = 0, 0
 
     def timed_out():
@@ -121,10 +122,8 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
         quick.append(("mu_seed", seed_sol))
     if chain_sol is not None and chain_fine_hit:
         quick.append((neighbour_label, chain_sol))
-    quick_failed = False
+    quick_failed = bool(quick)  # when none returns below
     for label, start in quick:
-        quick_failed = True
-        hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
         s = fine.solver.solve(hpv, "hard", *start, max_iter=QUICK_MAX_ITER)
         attempts += 1
         iters += max(s.iterations, 0)
@@ -189,7 +188,6 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
                 if fm <= cfg.checks.miss_tol_m:
                     fine_from = ("screen+fine_miss", (s.w, s.lam_x, s.lam_g))
     if fine_from is not None:
-        hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
         # the screened plan first (measured: it converges in ~17 iterations), then the
         # neighbours' plans, then the cold starts
         fstarts = [(fine_from[0], lambda: fine_from[1])]
