@@ -121,7 +121,7 @@ figures: $(FIGURES)
 # of a date, resumed by later runs of that date; NIGHTLY_SWEEP=resume never starts over), writes
 # $(NIGHTLY_REPORTS)/YYYY-MM-DD/ and compares it with the previous report.  Exit code 1 when
 # more than NIGHTLY_MAX_LOST targets became unreachable or the median solve time went up by more
-# than NIGHTLY_MAX_SLOWDOWN_PCT %; 2 on bad input.
+# than NIGHTLY_MAX_SLOWDOWN_PCT % (judged over at least 30 targets solved in both); 2 on bad input.
 nightly: | $(STAMP)
 	$(BIN)/python -m clio_reach.nightly --config configs/friction-study.toml \
 	  --results results/friction-study --reports $(NIGHTLY_REPORTS) --jobs $(JOBS) \

@@ -33,7 +33,8 @@
 3. **Verdict**.  The previous report is the latest ``YYYY-MM-DD`` folder before the report's
    date that holds a ``targets.csv``.  Exit code 1 when more than ``--max-lost`` targets were
    lost or the median solve time of the targets solved in both reports went up by more than
-   ``--max-slowdown-pct`` percent; 0 otherwise (also when there is no previous report); 2 on
+   ``--max-slowdown-pct`` percent (judged only over at least ``--min-timed-targets`` such
+   targets: the median of a few short solves is noise); 0 otherwise (also when there is no previous report); 2 on
    bad input (one line, as every clio-reach command).
 
 The functions are pure where they can be: :func:`target_table`, :func:`summarise`,
@@ -304,10 +305,17 @@ def compare(previous: pd.DataFrame, current: pd.DataFrame, previous_label: str =
                       median_solve_time_after_s=_median(ta[common]), notes=notes)
 
 
-def regressions(cmp: Comparison | None, max_lost: int = 0, max_slowdown_pct: float | None = None) -> list:
+MIN_TIMED_TARGETS = 30
+"""Fewest targets solved in both reports for the solve-time verdict: the median of a handful of
+0.1 s solves moves by tens of percent with the machine's load alone."""
+
+
+def regressions(cmp: Comparison | None, max_lost: int = 0, max_slowdown_pct: float | None = None,
+                min_timed_targets: int = MIN_TIMED_TARGETS) -> list:
     """The reasons to alert (empty: no regression): more than ``max_lost`` targets lost, or the
     median solve time of the targets solved in both reports up by more than
-    ``max_slowdown_pct`` percent (None: not checked)."""
+    ``max_slowdown_pct`` percent (None: not checked; nor with fewer than ``min_timed_targets``
+    such targets, see :func:`timing_judged`)."""
     if cmp is None:
         return []
     out = []
@@ -315,11 +323,18 @@ def regressions(cmp: Comparison | None, max_lost: int = 0, max_slowdown_pct: flo
         per = ", ".join(f"μ = {r.mu:g}: {r.lost}" for r in cmp.per_mu.itertuples() if r.lost)
         out.append(f"{cmp.lost} target(s) lost since {cmp.previous} (more than --max-lost {max_lost}; {per})")
     pct = cmp.solve_time_change_pct
-    if max_slowdown_pct is not None and math.isfinite(pct) and pct > max_slowdown_pct:
+    if (max_slowdown_pct is not None and timing_judged(cmp, min_timed_targets)
+            and math.isfinite(pct) and pct > max_slowdown_pct):
         out.append(f"median solve time up {pct:.1f} % since {cmp.previous} "
                    f"({cmp.median_solve_time_before_s:.4g} s -> {cmp.median_solve_time_after_s:.4g} s over "
                    f"{cmp.common_solved} targets solved in both; more than --max-slowdown-pct {max_slowdown_pct:g})")
     return out
+
+
+def timing_judged(cmp: Comparison, min_timed_targets: int = MIN_TIMED_TARGETS) -> bool:
+    """Whether enough targets were solved in both reports for their median solve time to mean
+    something (at least ``min_timed_targets``)."""
+    return cmp.common_solved >= min_timed_targets
 
 
 # --------------------------------------------------------------------------- report folders
@@ -369,7 +384,7 @@ def _changes_markdown(cmp: Comparison, kind: str, max_listed: int) -> list:
     return lines
 
 
-def comparison_markdown(cmp: Comparison, max_listed: int = 100) -> str:
+def comparison_markdown(cmp: Comparison, max_listed: int = 100, min_timed_targets: int = MIN_TIMED_TARGETS) -> str:
     rows = []
     for r in cmp.per_mu.itertuples():
         rows.append([f"{r.mu:g}", f"{r.reachable_before} → {r.reachable_after}", str(r.lost), str(r.gained),
@@ -380,7 +395,9 @@ def comparison_markdown(cmp: Comparison, max_listed: int = 100) -> str:
                         "median solve time [s] before → now", "change [%]"], rows)]
     lines.append(f"Median solve time over the {cmp.common_solved} targets solved in both reports: "
                  f"{_fmt(cmp.median_solve_time_before_s, '.4g')} s → {_fmt(cmp.median_solve_time_after_s, '.4g')} s "
-                 f"({_fmt(cmp.solve_time_change_pct, '+.1f')} %).")
+                 f"({_fmt(cmp.solve_time_change_pct, '+.1f')} %)"
+                 + ("." if timing_judged(cmp, min_timed_targets) else
+                    f"; too few to judge a slowdown (at least {min_timed_targets} needed)."))
     lines += [f"- {n}" for n in cmp.notes]
     lines.append("")
     for kind in CHANGE_KINDS:
@@ -452,7 +469,8 @@ def write_report(folder, summary: pd.DataFrame, targets: pd.DataFrame, compariso
         md.append(f"- {len(meta['skipped_files'])} file(s) of the dataset skipped while reading: "
                   + "; ".join(f"{p}: {why}" for p, why in meta["skipped_files"][:5]))
     md.append(f"- thresholds: more than {thresholds.get('max_lost')} target(s) lost, median solve time up more "
-              f"than {_fmt(thresholds.get('max_slowdown_pct'), 'g')} %")
+              f"than {_fmt(thresholds.get('max_slowdown_pct'), 'g')} % (judged over at least "
+              f"{thresholds.get('min_timed_targets', MIN_TIMED_TARGETS)} targets solved in both reports)")
     md += ["", "## Per-μ summary", "", summary_markdown(summary)]
     for f in figures:
         md += [f"![{Path(f).stem}]({Path(f).name})", ""]
@@ -461,7 +479,8 @@ def write_report(folder, summary: pd.DataFrame, targets: pd.DataFrame, compariso
         if meta.get("previous_config_hash") and meta.get("previous_config_hash") != meta.get("config_hash"):
             md += [f"The dataset's config or package version changed since then (hash "
                    f"{meta['previous_config_hash']} → {meta.get('config_hash')}): some changes may be intended.", ""]
-        md.append(comparison_markdown(comparison, max_listed))
+        md.append(comparison_markdown(comparison, max_listed,
+                                      thresholds.get("min_timed_targets", MIN_TIMED_TARGETS)))
     else:
         md += ["## Changes", "", "No previous report in the reports folder: nothing to compare.", ""]
     (folder / "report.md").write_text("\n".join(md), encoding="utf-8")
@@ -578,8 +597,8 @@ class NightlyResult:
 
 
 def run_nightly(results, reports, date: str | None = None, config=None, jobs: int = 0, sweep: str = "daily",
-                max_lost: int = 0, max_slowdown_pct: float | None = 25.0, figures: bool = True,
-                stamp=None, max_listed: int = 100, progress: bool = False, echo=print) -> NightlyResult:
+                max_lost: int = 0, max_slowdown_pct: float | None = 25.0,
+                min_timed_targets: int = MIN_TIMED_TARGETS, figures: bool = True, stamp=None, max_listed: int = 100, progress: bool = False, echo=print) -> NightlyResult:
     """Sweep (with ``config``), summarise ``results``, write ``<reports>/<date>/`` and compare it
     with the previous report.  ``stamp``: a file touched once the sweep has finished (the
     Makefile's ``.done`` file of the dataset)."""
@@ -592,6 +611,8 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
         raise InputError("--max-lost", max_lost, "an integer >= 0")
     if max_slowdown_pct is not None and not (math.isfinite(max_slowdown_pct) and max_slowdown_pct >= 0):
         raise InputError("--max-slowdown-pct", max_slowdown_pct, "a number >= 0 [%]")
+    if not isinstance(min_timed_targets, int) or min_timed_targets < 1:
+        raise InputError("--min-timed-targets", min_timed_targets, "an integer >= 1")
     reports = Path(reports)
     folder = reports / date
     previous = find_previous(reports, date)  # before this run adds anything
@@ -621,8 +642,9 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
             prev_hash = json.loads((previous / "report.json").read_text(encoding="utf-8"))["meta"]["config_hash"]
         except (OSError, ValueError, KeyError, TypeError):
             prev_hash = None
-    thresholds = {"max_lost": max_lost, "max_slowdown_pct": max_slowdown_pct}
-    problems = regressions(cmp, max_lost, max_slowdown_pct)
+    thresholds = {"max_lost": max_lost, "max_slowdown_pct": max_slowdown_pct,
+                  "min_timed_targets": min_timed_targets}
+    problems = regressions(cmp, max_lost, max_slowdown_pct, min_timed_targets)
     folder.mkdir(parents=True, exist_ok=True)
     if figures:
         figs = write_figures(folder, df, dataset_scene(Path(results), None))
@@ -657,6 +679,8 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
 @click.option("--max-slowdown-pct", type=float, default=25.0, show_default=True,
               help="Exit 1 when the median solve time went up by more than this many percent; "
                    "a negative value disables the check.")
+@click.option("--min-timed-targets", type=int, default=MIN_TIMED_TARGETS, show_default=True,
+              help="Judge the solve time only when at least this many targets were solved in both reports.")
 @click.option("--figures/--no-figures", default=True, show_default=True, help="Draw friction.png and map.png.")
 @click.option("--stamp", type=click.Path(path_type=Path), default=None,
               help="File to touch once the sweep has finished (the Makefile's .done file).")
@@ -664,8 +688,8 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
               help="Changed targets listed per mu and kind in report.md (all are in changes.csv).")
 @click.option("--progress/--no-progress", default=False, show_default=True, help="Progress bars of the sweep.")
 @click.pass_context
-def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max_slowdown_pct, figures, stamp,
-            max_listed, progress):
+def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max_slowdown_pct, min_timed_targets,
+            figures, stamp, max_listed, progress):
     """Run the friction study, write a dated report and compare it with the previous one;
     exit 1 on a regression beyond the thresholds (for a scheduler to alert)."""
     try:
@@ -673,6 +697,7 @@ def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max
             raise InputError("--jobs", jobs, "an integer >= 0")
         res = run_nightly(results, reports, date=date, config=config, jobs=jobs, sweep=sweep_mode,
                           max_lost=max_lost, max_slowdown_pct=None if max_slowdown_pct < 0 else max_slowdown_pct,
+                          min_timed_targets=min_timed_targets,
                           figures=figures, stamp=stamp, max_listed=max_listed, progress=progress,
                           echo=click.echo)
     except InputError as exc:
@@ -686,7 +711,9 @@ def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max
     else:
         click.echo(f"since {c.previous}: {c.lost} lost, {c.gained} gained, {c.count('new')} new, "
                    f"{c.count('missing')} missing; median solve time {_fmt(c.median_solve_time_before_s, '.4g')} s -> "
-                   f"{_fmt(c.median_solve_time_after_s, '.4g')} s ({_fmt(c.solve_time_change_pct, '+.1f')} %)")
+                   f"{_fmt(c.median_solve_time_after_s, '.4g')} s ({_fmt(c.solve_time_change_pct, '+.1f')} %)"
+                   + ("" if timing_judged(c, min_timed_targets) else
+                      f", over {c.common_solved} targets: too few to judge (--min-timed-targets {min_timed_targets})"))
     for p in res.problems:
         click.echo(f"REGRESSION: {p}", err=True)
     ctx.exit(res.exit_code)

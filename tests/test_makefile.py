@@ -192,6 +192,7 @@ def test_real_nightly_of_a_tiny_study_and_its_exit_code(tree):
     assert stamp.is_file()
     r2 = _make(tree, "nightly", "NIGHTLY_DATE=2025-04-02", *common, dry=False)
     assert "since 2025-04-01: 0 lost, 0 gained" in r2.stdout
+    assert "too few to judge" in r2.stdout  # a tiny study's solve times are noise, not a verdict
     # pretend the previous night reached every target: tonight loses the unreached ones
     prev = nightly / "2025-04-02" / "targets.csv"
     t = prev.read_text().splitlines()

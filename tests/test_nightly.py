@@ -16,7 +16,7 @@ from click.testing import CliRunner
 
 from clio_reach.config import load_config
 from clio_reach.nightly import (compare, find_previous, nightly, read_targets, regressions, run_nightly,
-                                summarise, sweep_flag, target_table)
+                                summarise, sweep_flag, target_table, timing_judged)
 from clio_reach.runner import run_sweep
 from clio_reach.store import SweepStore, dataset_metadata, load_results
 
@@ -151,11 +151,14 @@ def test_slowdown_is_measured_on_targets_solved_in_both(base):
     assert c.common_solved == 8
     assert c.solve_time_change_pct == pytest.approx(200.0)
     assert c.per_mu["solve_time_change_pct"].to_numpy() == pytest.approx([200.0, 200.0])
-    assert regressions(c, max_lost=0, max_slowdown_pct=150.0)
-    assert not regressions(c, max_lost=0, max_slowdown_pct=250.0)
-    assert not regressions(c, max_lost=0, max_slowdown_pct=None)
+    assert regressions(c, max_lost=0, max_slowdown_pct=150.0, min_timed_targets=8)
+    assert not regressions(c, max_lost=0, max_slowdown_pct=250.0, min_timed_targets=8)
+    assert not regressions(c, max_lost=0, max_slowdown_pct=None, min_timed_targets=8)
     # a faster night is never a regression
-    assert not regressions(compare(slow, t), max_lost=0, max_slowdown_pct=0.0)
+    assert not regressions(compare(slow, t), max_lost=0, max_slowdown_pct=0.0, min_timed_targets=8)
+    # 8 targets are too few to judge by default: their median moves with the machine's load alone
+    assert not timing_judged(c) and timing_judged(c, 8)
+    assert not regressions(c, max_lost=0, max_slowdown_pct=150.0)
 
 
 def test_two_reports_compare_and_exit_codes(base, tmp_path):
@@ -211,6 +214,11 @@ def test_cli_exit_codes(base, tmp_path):
     slow = _derive(d, "slow", lambda r: {**r, "solve_time_s": 2.0 * r["solve_time_s"]})
     args = ["--results", str(slow), "--reports", str(reports), "--date", D2, "--no-figures"]
     res = runner.invoke(nightly, args + ["--max-slowdown-pct", "50"])
+    assert res.exit_code == 0, res.output  # 8 timed targets: fewer than the default 30
+    assert "too few to judge (--min-timed-targets 30)" in res.output
+    assert "too few to judge a slowdown (at least 30 needed)" in (reports / D2 / "report.md").read_text()
+    args += ["--min-timed-targets", "8"]
+    res = runner.invoke(nightly, args + ["--max-slowdown-pct", "50"])
     assert res.exit_code == 1, res.output
     assert "REGRESSION: median solve time up 100.0 %" in res.output
     res = runner.invoke(nightly, args + ["--max-slowdown-pct", "150"])
@@ -220,6 +228,8 @@ def test_cli_exit_codes(base, tmp_path):
     assert res.exit_code == 0, res.output
     bad = runner.invoke(nightly, ["--results", str(d / "ds1"), "--reports", str(reports), "--date", "2025-13-01"])
     assert bad.exit_code == 2 and "--date" in bad.output
+    bad = runner.invoke(nightly, args + ["--min-timed-targets", "0"])
+    assert bad.exit_code == 2 and "--min-timed-targets" in bad.output and ">= 1" in bad.output
     missing = runner.invoke(nightly, ["--results", str(tmp_path / "nope"), "--reports", str(reports)])
     assert missing.exit_code == 2 and "nope" in missing.output
 
