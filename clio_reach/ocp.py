@@ -38,7 +38,14 @@ MODES = ("hard", "soft", "miss")
 MISS_SMOOTHING_M = 1e-3   # epsilon of the miss objective sqrt(|p(tf) - pf|^2 + eps^2) [m]
 WARM_MAX_ITER = 80        # iteration cap of warm-started solves
 QUICK_MAX_ITER = 18       # cap of a warm solve from the previous target's plan (measured: 11-13 when it works)
-MISS_COST_SHARE = 1e-3    # share of the jump cost J kept in the miss objective [-]
+MISS_COST_SHARE = 1e-5    # share of the jump cost J kept in the miss objective [-]; measured on 50
+#                           targets at the edge of the reachable region: with 1e-3 the cost pulled
+#                           the optimum up to 4 cm short of targets that are reachable (the miss
+#                           was biased); 1e-4 left up to 1.1 mm, 1e-5 < 0.1 mm; 1e-6 stalled IPOPT
+SCREEN_COST_SHARE = 1e-3  # the same in the sweep's coarse screening solves, which only sort the
+#                           targets: one within retry_miss_m is re-solved on the fine transcription
+#                           with MISS_COST_SHARE (measured on 30 grid columns: the same reachable
+#                           targets as 1e-4 and 1e-5 on the screens, with 9 % fewer iterations)
 IMPULSE_MODELS = ("dirac", "gaussian")
 
 
@@ -379,8 +386,11 @@ class JumpSolver:
                                            self._ipopt_options(warm, max_iter))
         return self._solvers[key]
 
-    def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str) -> np.ndarray:
-        a, b = (MISS_COST_SHARE, 1.0) if mode == "miss" else (1.0, 0.0)
+    def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str,
+                   cost_share: float = MISS_COST_SHARE) -> np.ndarray:
+        """The parameter vector of one solve; ``cost_share``: the share of J kept in the "miss"
+        objective."""
+        a, b = (cost_share, 1.0) if mode == "miss" else (1.0, 0.0)
         return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b]]).astype(float)
 
     def bounds_g(self, mode: str, soft_delta_m2: float):

@@ -528,9 +528,13 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, rep):
 class _ChainRun:
     """The client's record of one warm-start chain: its targets are handed to the workers one at
     a time (a task per target, with the state the previous target left), so a time limit or a
-    crash costs one target; its rows are stored together when the last one is planned."""
+    crash costs one target; its rows are stored together when the last one is planned (unless
+    ``stored`` is False: a stored chain re-planned only for the state its branches start from).
+    ``children[i]``: the branch chains that start from the state after target i."""
     targets: list
     seeds: list
+    stored: bool = True
+    children: dict = field(default_factory=dict)
     results: list = field(default_factory=list)  # [(row, solution or None)] in chain order
     state: object = None                         # the ChainState after results[-1]
 
@@ -539,13 +543,39 @@ class _ChainRun:
         return _Task("chain", [self.targets[i]], [self.seeds[i]], state=self.state, chain=self)
 
     def advance(self, pairs, state, finish) -> list:
-        """Record one target's result; the follow-up task, or [] (and ``finish(self)``)."""
-        self.results.extend(pairs)
+        """Record one target's result (tasks are one target each); the follow-up tasks: the
+        chain's next target, then the first targets of the branches starting here (or
+        ``finish(self)`` after the last target)."""
+        (pair,) = pairs
+        i = len(self.results)
+        self.results.append(pair)
         self.state = state
-        if len(self.results) < len(self.targets):
-            return [self.next_task()]
-        finish(self)
-        return []
+        more = [self.next_task()] if len(self.results) < len(self.targets) else []
+        for child in self.children.get(i, ()):
+            child.state = state
+            more.append(child.next_task())
+        if len(self.results) == len(self.targets):
+            finish(self)
+        return more
+
+
+def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
+    """The runs of the ``pending`` chains (indices into ``chains``), wired to their branches; a
+    stored chain that a pending branch starts from is re-planned (not stored) up to that branch's
+    start.  Returns (the runs that start fresh, all runs)."""
+    need = {i: len(chains[i]) for i in pending}
+    for i in pending:
+        c = chains[i]
+        while c.parent is not None and need.get(c.parent, 0) < c.parent_index + 1:
+            need[c.parent] = c.parent_index + 1
+            c = chains[c.parent]
+    runs = {i: _ChainRun(list(chains[i].targets[:n]), [seeds.get(_k3(p)) for p in chains[i].targets[:n]],
+                         stored=i in pending) for i, n in sorted(need.items())}
+    for i, run in runs.items():
+        c = chains[i]
+        if c.parent is not None:
+            runs[c.parent].children.setdefault(c.parent_index, []).append(run)
+    return [run for i, run in runs.items() if chains[i].parent is None], list(runs.values())
 
 
 # --- the sweep ------------------------------------------------------------------------------------------
@@ -592,14 +622,17 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 solutions[mu] = _stored_solutions(out, mu)
                 seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
                 seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
-                pending = [c for c in chains if any(target_key(mu, *p) not in done for p in c)]
-                runs = [_ChainRun(c, [seeds.get(_k3(p)) for p in c]) for c in pending]
-                tasks = [run.next_task() for run in runs]
-                bar = _bar(progress, sum(len(c) for c in pending), f"mu={mu:g}")
+                pending = {i for i, c in enumerate(chains)
+                           if any(target_key(mu, *p) not in done for p in c.targets)}
+                roots, runs = _chain_runs(chains, pending, seeds)
+                tasks = [run.next_task() for run in roots]
+                bar = _bar(progress, sum(len(r.targets) for r in runs), f"mu={mu:g}")
                 times = []
 
                 def finish_chain(run, mu=mu, bar=bar):
                     """All targets of a chain are planned: one atomic file of its rows."""
+                    if not run.stored:
+                        return
                     rows = []
                     for row, sol in run.results:
                         rows.append(row)

@@ -2,20 +2,26 @@
 
 For each mu (in the config's order) the grid's targets are planned in three steps:
 
-1. **Chains** (parallel).  The targets of one (X, Z) pair form a chain ordered outwards from p0
-   along Y; the client hands its targets to the workers one at a time, each with the state the
-   previous one left (:class:`ChainState`), so chains run in parallel.  Each target is planned
+1. **Chains** (parallel).  For every X a *spine* runs along Z outwards from p0's Z through the
+   target of each (X, Z) nearest p0's Y, and from each spine target *branches* run outwards
+   along Y (:func:`make_chains`).  The client hands a chain's targets to the workers one at a
+   time, each with the state the previous one left (:class:`ChainState`; a branch starts from
+   the state after its spine target), so chains run in parallel.  Each target is planned
    with the real OCP (hard terminal constraint, fine transcription) in a few iterations from a
-   *quick start* when it has one: its own plan at the nearest mu already done, then the chain's
-   previous plan if that target was reachable (duals included).  Otherwise it is *screened* by
-   the miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on
-   a coarse transcription (``screen_intervals``), warm-started from the previous target of the
-   chain, and a target whose screened miss is within ``retry_miss_m`` is planned with the real
-   OCP from, in order: the screened plan, its plan at the nearest mu, the chain's last
-   reachable plan, the cold pendulum guess and the "wind in first" guesses.  Only a plan
-   verified by replay makes a target *reachable*.
+   *quick start* when it has one: its own plan at the nearest mu already done, then, if the
+   chain's previous target was reachable, its plan (duals included) extrapolated along the
+   chain from the plan before it (a secant predictor).  Otherwise it is *screened* by the
+   miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a
+   coarse transcription (``screen_intervals``), warm-started from the chain's last screen; a
+   target whose screened miss is within ``retry_miss_m`` gets the miss on the fine
+   transcription (its stored ``miss_distance_m``; farther targets keep the coarse estimate)
+   and, when that reaches the target, is planned with the real OCP from, in order: the
+   screened plan, its plan at the nearest mu, the chain's last reachable plan, the cold
+   pendulum guess and the "wind in first" guesses.  Only a plan verified by replay makes a
+   target *reachable*.
 2. **Hole filling** (parallel, Jacobi rounds).  Every target that is not reachable but has a
-   reachable grid neighbour is re-planned from each such neighbour's plan; rounds repeat until no
+   reachable grid neighbour is re-planned from each such neighbour's plan (the miss-distance
+   OCP first, then the hard terminal constraint from its solution); rounds repeat until no
    target changes.  A round uses only the state of the previous round, so its result does not
    depend on scheduling.
 3. **Mirroring**.  When the scene is symmetric about Y = 0 and p0 lies on it, the +Y half is
@@ -37,11 +43,14 @@ import numpy as np
 
 from . import __version__
 from .config import Config, load_config_text, make_planner
-from .ocp import QUICK_MAX_ITER, Solution
+from .ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
 from .planner import Plan, rank_plans as _rank
 from .scene import target_exclusion
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
+PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
+#                          89 chain steps: 62 of 75 reachable targets converge within 30, 39
+#                          from the previous plan alone within 25; benchmarks/bench_sweep.py)
 
 # --- worker side ---------------------------------------------------------------------------------
 
@@ -61,12 +70,14 @@ def _planners(cfg_text: str, cfg_name: str):
     return _PLANNERS[key]
 
 
-def _upsample(fine, screen, sol: Solution, p0, frame):
-    """Fine-transcription start from a screened solution: its controls, and its collocation
-    states interpolated at the fine nodes."""
-    u = screen.solver.unpack(sol.w)
-    n_f, n_c = fine.settings.n_intervals, screen.settings.n_intervals
-    idx = np.minimum((np.arange(n_f) + 0.5) * n_c // n_f, n_c - 1).astype(int)
+def _resample(src, dst, w) -> np.ndarray:
+    """A start on the transcription of planner ``dst`` from the decision vector ``w`` of planner
+    ``src``: the same tf and push, Fr sampled at the middle of each of ``dst``'s intervals, and
+    the states interpolated at ``dst``'s nodes (coarse -> fine after a screen, fine -> coarse
+    to screen from a neighbour's plan)."""
+    u = src.solver.unpack(np.asarray(w, float))
+    n_d, n_s = dst.settings.n_intervals, src.settings.n_intervals
+    idx = np.minimum(((np.arange(n_d) + 0.5) * n_s / n_d).astype(int), n_s - 1)
     t, keep = np.unique(u["t_nodes_s"], return_index=True)
     x = u["x_nodes"][keep]
 
@@ -75,7 +86,7 @@ def _upsample(fine, screen, sol: Solution, p0, frame):
             return x[0]
         return np.array([np.interp(time_s, t, x[:, i]) for i in range(6)])
 
-    return fine.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][idx], state_at)
+    return dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][idx], state_at)
 
 
 @dataclass
@@ -87,15 +98,15 @@ class TargetResult:
     reached: bool = False       # the target is reachable
 
 
-def plan_target(cfg: Config, fine, screen, p0, pf, mu, chain_sol=None, chain_screen=None,
-                seed_sol=None, neighbour_label="chain", deadline=None,
-                chain_screen_hit=False, chain_fine_hit=False) -> TargetResult:
-    """Screen and plan one target (see the module docstring).  Never raises."""
+def plan_target(cfg: Config, fine, screen, p0, pf, mu, state: "ChainState | None" = None,
+                seed_sol=None, neighbour_label="chain", deadline=None) -> TargetResult:
+    """Screen and plan one target from the chain's ``state`` (see the module docstring).
+    Never raises."""
     t_start = time.perf_counter()
     deadline = deadline or (t_start + cfg.sweep.target_time_limit_s)
     try:
-        return _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol,
-                            neighbour_label, t_start, deadline, chain_screen_hit, chain_fine_hit)
+        return _plan_target(cfg, fine, screen, p0, pf, mu, state or ChainState(), seed_sol,
+                            neighbour_label, t_start, deadline)
     except Exception as exc:  # one bad target never stops the sweep
         row = _base_row(cfg, p0, pf, mu)
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}"[:300],
@@ -103,8 +114,8 @@ def plan_target(cfg: Config, fine, screen, p0, pf, mu, chain_sol=None, chain_scr
         return TargetResult(row, None, None)
 
 
-def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_sol, neighbour_label,
-                 t_start, deadline, chain_screen_hit, chain_fine_hit):
+def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label, t_start, deadline):
+    chain_sol, chain_screen = state.sol, state.screen
     p0, pf = np.asarray(p0, float), np.asarray(pf, float)
     frame = fine.frame(p0)
     thr = fine.thresholds(p0, pf)
@@ -116,15 +127,20 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
 
     # 0. quick starts, each with a tight iteration cap: this target's plan at the nearest mu
     #    already done (a plan at a neighbouring mu most often converges in a few iterations),
-    #    then, when the previous target of the chain was reachable, its plan (with duals)
+    #    then, when the previous target of the chain was reachable, its plan (with duals),
+    #    extrapolated along the chain when the two plans before it lie on its line
     quick = []
     if seed_sol is not None:
-        quick.append(("mu_seed", seed_sol))
-    if chain_sol is not None and chain_fine_hit:
-        quick.append((neighbour_label, chain_sol))
+        quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER))
+    if chain_sol is not None and state.reached:
+        predicted = state.predict(pf)
+        if predicted is not None:
+            quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER))
+        else:
+            quick.append((neighbour_label, chain_sol, QUICK_MAX_ITER))
     quick_failed = bool(quick)  # when none returns below
-    for label, start in quick:
-        s = fine.solver.solve(hpv, "hard", *start, max_iter=QUICK_MAX_ITER)
+    for label, start, cap in quick:
+        s = fine.solver.solve(hpv, "hard", *start, max_iter=cap)
         attempts += 1
         iters += max(s.iterations, 0)
         if s.success:
@@ -133,7 +149,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
                 return _result(cfg, p0, pf, mu, plan, label, 0.0, None, attempts, iters,
                                t_start, deadline)
     # 1. screening: miss distance on the coarse transcription (always feasible, fast)
-    spv = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
+    spv = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss", SCREEN_COST_SHARE)
     screen_sol, miss, screen_label = None, math.inf, "none"
     starts = []
     if chain_screen is not None:
@@ -141,7 +157,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
     for label, make in screen.cold_starts(p0, pf, frame, mu):
         starts.append((label, lambda make=make: (make(), None, None)))
     n_ok = 0
-    if chain_screen is not None and chain_screen_hit and not quick_failed:
+    if chain_screen is not None and state.screen_hit and not quick_failed:
         # the chain's previous target was reachable on the screen: its neighbour most likely is
         # too, and a hard-terminal solve from there proves it in a few iterations (not tried
         # after a quick fine start failed: measured, it then seldom converges, and skipping it
@@ -174,7 +190,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
     best: Plan | None = None
     fine_from = None
     if screen_sol is not None and miss <= cfg.sweep.retry_miss_m and not timed_out():
-        w_up = _upsample(fine, screen, screen_sol, p0, frame)
+        w_up = _resample(screen, fine, screen_sol.w)
         if miss <= cfg.checks.miss_tol_m:
             fine_from = ("screen", (w_up, None, None))
         else:  # near the edge: the fine transcription may reach what the coarse one cannot
@@ -184,7 +200,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, chain_sol, chain_screen, seed_so
             iters += max(s.iterations, 0)
             if s.success:
                 fm = float(np.linalg.norm(fine.solver.unpack(s.w)["x_nodes"][-1, 0:3] - pf))
-                miss = min(miss, fm)
+                miss = fm  # the fine transcription's miss: the coarse one only sorts targets
                 if fm <= cfg.checks.miss_tol_m:
                     fine_from = ("screen+fine_miss", (s.w, s.lam_x, s.lam_g))
     if fine_from is not None:
@@ -285,18 +301,43 @@ def _frame_cached(cfg, p0):
 
 @dataclass(frozen=True)
 class ChainState:
-    """What a warm-start chain carries from one target to the next: the last reachable plan and
-    the last screening solve, each (w, lam_x, lam_g), and whether the previous target's screen
-    and plan reached it."""
+    """What a warm-start chain carries from one target to the next: the last reachable plan
+    (``sol``, (w, lam_x, lam_g), planned for the target ``sol_at`` [m]), the primal of the
+    reachable plan before it (``prev_w``, for ``prev_at``), the last screening solve, and whether
+    the previous target's screen and plan reached it."""
     sol: tuple | None = None
     screen: tuple | None = None
     screen_hit: bool = False
     reached: bool = False
+    sol_at: tuple | None = None
+    prev_w: np.ndarray | None = None
+    prev_at: tuple | None = None
 
     def after(self, r: TargetResult) -> "ChainState":
-        return ChainState(r.solution if r.solution is not None else self.sol,
-                          r.screen if r.screen is not None else self.screen,
-                          r.screen_hit, r.reached)
+        target = (r.row["x_m"], r.row["y_m"], r.row["z_m"])
+        if r.solution is not None:
+            sol, sol_at = r.solution, target
+            prev_w, prev_at = (self.sol[0], self.sol_at) if self.sol is not None else (None, None)
+        else:
+            sol, sol_at, prev_w, prev_at = self.sol, self.sol_at, self.prev_w, self.prev_at
+        return ChainState(sol, r.screen if r.screen is not None else self.screen, r.screen_hit, r.reached,
+                          sol_at, prev_w, prev_at)
+
+    def predict(self, pf) -> tuple | None:
+        """A start for target ``pf``: the last plan extrapolated linearly (a secant predictor,
+        as in continuation methods) when ``prev_at``, ``sol_at`` and ``pf`` lie on one line in
+        this order, with the last plan's duals; None when they do not."""
+        if self.sol is None or self.prev_w is None or self.prev_at is None or self.sol_at is None:
+            return None
+        step = np.subtract(self.sol_at, self.prev_at)
+        ahead = np.subtract(pf, self.sol_at)
+        n_step, n_ahead = float(np.linalg.norm(step)), float(np.linalg.norm(ahead))
+        if n_step < 1e-9 or n_ahead < 1e-9 or float(np.dot(step, ahead)) <= 0.0 \
+                or np.linalg.norm(np.cross(step, ahead)) > 1e-6 * n_step * n_ahead:
+            return None
+        w = np.asarray(self.sol[0], float)
+        ratio = min(n_ahead / n_step, 2.0)
+        return (w + ratio * (w - np.asarray(self.prev_w, float)), self.sol[1], self.sol[2])
 
     def after_lost(self) -> "ChainState":
         """After a target that gave no result (its time limit, a crash)."""
@@ -318,8 +359,7 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
     state = state or ChainState()
     out = []
     for pf, seed in zip(targets, seeds):
-        r = plan_target(cfg, fine, screen, p0, pf, mu, state.sol, state.screen, _tuple(seed), "chain",
-                        chain_screen_hit=state.screen_hit, chain_fine_hit=state.reached)
+        r = plan_target(cfg, fine, screen, p0, pf, mu, state, _tuple(seed), "chain")
         out.append((r.row, r.solution))
         state = state.after(r)
     return out, state
@@ -340,19 +380,21 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
         frame = fine.frame(p0)
         thr = fine.thresholds(p0, pf)
         hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+        mpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
         found, attempts, iters = None, 0, 0
         for label, sol in neighbours:
             if time.perf_counter() > deadline:
                 break
             try:
-                s = fine.solver.solve(hpv, "hard", *(np.asarray(a, float) for a in sol))
-                attempts += 1
-                iters += max(s.iterations, 0)
-                plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, attempts, label)
+                plan, n_solves, n_iters = _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv, label,
+                                                     tuple(np.asarray(a, float) for a in sol))
             except Exception:  # noqa: BLE001 - a failed attempt is just a failed attempt
                 continue
-            if plan.verified:
+            attempts += n_solves
+            iters += n_iters
+            if plan is not None and plan.verified:
                 found = plan
+                found.iterations, found.attempts = iters, attempts
                 break
         if found is None:
             out.append((None, None))
@@ -365,6 +407,24 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
         row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
         out.append((row, sol))
     return out
+
+
+def _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv, label, start):
+    """One hole-filling attempt from a neighbour's plan: the miss-distance OCP first (it
+    converges where the hard terminal constraint cannot be met: measured, ~20 iterations where
+    the hard solve ran to its 80-iteration cap on 89 of 103 attempts), then the hard terminal
+    constraint from its solution when it reaches the target, or directly from the neighbour's
+    plan when the miss solve failed.  Returns (plan or None, solves, iterations)."""
+    m = fine.solver.solve(mpv, "miss", *start)
+    iters = max(m.iterations, 0)
+    if m.success:
+        miss = float(np.linalg.norm(fine.solver.unpack(m.w)["x_nodes"][-1, 0:3] - pf))
+        if miss > cfg.checks.miss_tol_m:
+            return None, 1, iters
+        start = (m.w, m.lam_x, m.lam_g)
+    s = fine.solver.solve(hpv, "hard", *start)
+    iters += max(s.iterations, 0)
+    return fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, 2, label), 2, iters
 
 
 def worth_filling(status: str, miss_m: float, cfg: Config) -> bool:
@@ -403,30 +463,60 @@ def sweep_axes(cfg: Config):
     return np.array(sorted(g.x_m)), np.array(ys), np.array(sorted(g.z_m)), mirror
 
 
+@dataclass(frozen=True)
+class Chain:
+    """Targets [m] planned in this order, each warm-started from the state the one before left;
+    the first from the state after target ``parent_index`` of chain ``parent`` (an index into
+    the list of chains; None: a fresh start)."""
+    targets: np.ndarray
+    parent: int | None = None
+    parent_index: int = 0
+
+    def __len__(self) -> int:
+        return len(self.targets)
+
+
 def make_chains(cfg: Config, xs, ys, zs):
-    """Chains of admissible targets (one per (X, Z) and Y side, ordered outwards from p0's Y),
-    and the excluded targets with their reasons."""
-    y0 = cfg.p0_m[1]
+    """Warm-start chains of the admissible targets, and the excluded targets with their reasons.
+
+    For every X, a *spine* runs along Z outwards from p0's Z (one chain downwards, one upwards)
+    through the target of each (X, Z) nearest p0's Y; from each spine target, *branches* run
+    along Y outwards (one per side).  Every branch thus starts from a planned neighbour one
+    grid step away instead of a cold guess (measured on the paper grid: the 108 Y = 0 targets
+    took ~100 iterations each from cold starts, ~24 along the spine).  Spines come first in the
+    list, so a branch's parent always precedes it."""
+    y0, z0 = cfg.p0_m[1], cfg.p0_m[2]
     clear = [cfg.checks.wall_clearance_m] + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles)
-    chains, excluded = [], []
+    spines, branches, excluded = [], [], []
     for x in xs:
+        nodes = []  # (z, spine target, [branch targets, one list per side])
         for z in zs:
-            up = [y for y in ys if y >= y0]
-            down = sorted([y for y in ys if y < y0], reverse=True)
-            for side in (up, down):
-                chain = []
-                for y in side:
-                    p = np.array([x, y, z])
-                    why = target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m)
-                    if why is None and np.linalg.norm(p - np.asarray(cfg.p0_m)) < 1e-6:
-                        why = "target is the lift-off point"
-                    if why:
-                        excluded.append((p, why))
-                    else:
-                        chain.append(p)
-                if chain:
-                    chains.append(np.array(chain))
-    return chains, excluded
+            ok = []
+            for y in ys:
+                p = np.array([x, y, z])
+                why = target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m)
+                if why is None and np.linalg.norm(p - np.asarray(cfg.p0_m)) < 1e-6:
+                    why = "target is the lift-off point"
+                if why:
+                    excluded.append((p, why))
+                else:
+                    ok.append(p)
+            if not ok:
+                continue
+            root = min(ok, key=lambda p: (abs(p[1] - y0), p[1] < y0))
+            up = [p for p in ok if p[1] > root[1]]
+            down = sorted((p for p in ok if p[1] < root[1]), key=lambda p: -p[1])
+            nodes.append((z, root, [side for side in (up, down) if side]))
+        below = sorted((n for n in nodes if n[0] <= z0), key=lambda n: -n[0])
+        above = sorted((n for n in nodes if n[0] > z0), key=lambda n: n[0])
+        for part in (below, above):
+            if not part:
+                continue
+            spine = len(spines)
+            spines.append(np.array([n[1] for n in part]))
+            for i, (_, _, sides) in enumerate(part):
+                branches += [(np.array(side), spine, i) for side in sides]
+    return [Chain(t) for t in spines] + [Chain(t, parent, i) for t, parent, i in branches], excluded
 
 
 def mirrored_row(row: dict) -> dict:

@@ -94,7 +94,58 @@ def test_resume_after_a_partial_run_gives_the_rows_of_an_uninterrupted_run(tmp_p
     a, b = _keyed(full), _keyed(resumed)
     assert list(a.index) == list(b.index)
     assert (a["status"] == b["status"]).all()
+    both = a["status"] == "reachable"
+    for col in ("tf_s", "fun_N", "winch_energy_J", "miss_distance_m"):
+        assert np.allclose(a.loc[both, col], b.loc[both, col], rtol=1e-6), col
     shutil.rmtree(tmp_path / "r")
+
+
+def test_a_branch_resumed_alone_starts_from_its_replanned_spine(tmp_path, swept):
+    """The file of one Y branch lost (its spine's file kept): the resume plans the spine again
+    up to the branch's start, without storing it twice, and gives the uninterrupted rows."""
+    import pyarrow.parquet as pq
+
+    cfg, full, _ = swept
+    out = tmp_path / "b"
+    run_sweep(cfg, out, jobs=1, progress=False)
+    deepest = min(cfg.sweep.grid.z_m)
+    branch = next(p for p in sorted(out.rglob("part-*.parquet"))
+                  if (lambda t: (t["y_m"] != 0).all() and (t["z_m"] == deepest).all())(
+                      pq.read_table(p, columns=["y_m", "z_m"]).to_pandas()))
+    n_lost = int((pq.read_table(branch, columns=["mirrored"]).to_pandas()["mirrored"] == False).sum())  # noqa: E712
+    branch.unlink()
+    rep = run_sweep(cfg, out, jobs=2, progress=False)
+    # the branch's targets, and its spine from Z = -14 down to its start at the deepest Z
+    assert rep.per_mu[0].solved_now == n_lost + 2
+    resumed = load_results(out)
+    assert not resumed.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+    a, b = _keyed(full), _keyed(resumed)
+    assert list(a.index) == list(b.index) and (a["status"] == b["status"]).all()
+    both = a["status"] == "reachable"
+    for col in ("tf_s", "fun_N", "fut_N", "winch_energy_J"):
+        assert np.allclose(a.loc[both, col], b.loc[both, col], rtol=1e-6), col
+
+
+def test_spines_run_along_z_and_branches_outwards_along_y():
+    from .conftest import SMALL_SWEEP
+    from clio_reach.config import load_config_text
+    from clio_reach.sweep import make_chains, sweep_axes
+
+    text = SMALL_SWEEP.format(extra="").replace("z_m = [-14.0, -18.0]", "z_m = [-18.0, -14.0, -6.0, -4.0]")
+    cfg = load_config_text(text, "chains")
+    xs, ys, zs, mirror = sweep_axes(cfg)
+    chains, excluded = make_chains(cfg, xs, ys, zs)
+    spines = [c for c in chains if c.parent is None]
+    assert chains[:len(spines)] == spines  # a parent precedes its branches
+    # per X: one spine down from p0's Z (-8 m) and one up, outwards, through Y = 0
+    assert [c.targets[:, 2].tolist() for c in spines] == [[-14.0, -18.0], [-6.0, -4.0]] * 2
+    assert all((c.targets[:, 1] == 0.0).all() and len(set(c.targets[:, 0])) == 1 for c in spines)
+    for c in chains[len(spines):]:
+        root = chains[c.parent].targets[c.parent_index]
+        assert (c.targets[:, 0] == root[0]).all() and (c.targets[:, 2] == root[2]).all()
+        assert c.targets[:, 1].tolist() == [0.5, 1.0, 1.5, 2.0]  # outwards from the spine's Y
+    planned = [tuple(p) for c in chains for p in c.targets]
+    assert len(planned) == len(set(planned)) == len(xs) * len(ys) * len(zs) - len(excluded)
 
 
 def test_asymmetric_scene_sweeps_both_halves_without_mirroring(tmp_path):
