@@ -37,7 +37,7 @@ NIGHTLY_DATE             ?=
 .DELETE_ON_ERROR:
 # plans are kept even when only a figure asked for them
 .PRECIOUS: $(PLANS)/%.json
-.PHONY: run sweep test bench figures nightly clean venv
+.PHONY: run sweep test bench bench-study figures nightly clean venv
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
@@ -137,6 +137,10 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
+
+# the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
+bench-study: $(STAMP)
+	$(BIN)/python benchmarks/bench_sweep.py --study --jobs $(JOBS)
 
 # the nightly reports are the history the next report compares with: not removed here
 clean:

@@ -1,9 +1,9 @@
 """Planner benchmark (issue 2): the paper's five jumps, cold and warm, and a Table II analogue.
 
 Prints two tables:
-1. per jump: cold solve wall time (median of repeats, from the linearised-pendulum guess),
-   warm solve time (from the plan of a target 0.25 m away, duals included), iterations, replay
-   error, tf against Table III;
+1. per jump: cold plan wall time (median of repeats, from the linearised-pendulum guess; the
+   IPOPT time alone beside it, the rest being the replay), warm plan time (from the verified
+   plan of a target 0.25 m away, duals included), iterations, replay error, tf against Table III;
 2. Table II analogue: for several N, solve time, |e_f| and |e_f|/(l_f - l_0) of our collocation
    and, in the same run, of a baseline like the paper's (RK4 multiple shooting, N = 500).
 """
@@ -41,20 +41,27 @@ def timed_plan(planner, p0, pf, mu, warm=None, repeats=3):
 def jumps_table(cfg, planner, facts):
     ref = {e["name"]: e for e in facts.get("table_III", [])}
     print("\n## The paper's jumps (N = %d, %s impulse)\n" % (cfg.ocp.n_intervals, cfg.ocp.impulse_model))
-    print("| jump | status | cold [ms] | cold iters | warm [ms] | warm iters | replay |e_f| [m] | tf [s] | tf paper [s] |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| jump | status | cold [ms] | cold IPOPT [ms] | cold iters | warm [ms] | warm IPOPT [ms] | warm iters "
+          "| replay |e_f| [m] | tf [s] | tf paper [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     colds, warms = [], []
     for e in cfg.experiments:
         tc, plan = timed_plan(planner, e.p0_m, e.target_m, 0.7)
-        # neighbour: the same jump to a target 0.25 m away along Y, then warm-start the real one
-        nb = np.asarray(e.target_m) + np.array([0.0, -0.25 if e.target_m[1] > 0 else 0.25, 0.0])
-        nplan = planner.plan(e.p0_m, nb, 0.7)
+        # neighbour: the same jump to a target 0.25 m away (along Y, else Z) whose plan is
+        # verified, then warm-start the real one from it (a failed neighbour is no warm start)
+        nplan = None
+        for step in ([0.0, -0.25 if e.target_m[1] > 0 else 0.25, 0.0], [0.0, 0.0, 0.25], [0.0, 0.0, -0.25],
+                     [0.0, 0.25 if e.target_m[1] > 0 else -0.25, 0.0]):
+            nplan = planner.plan(e.p0_m, np.asarray(e.target_m) + np.array(step), 0.7)
+            if nplan.verified:
+                break
         tw, wplan = timed_plan(planner, e.p0_m, e.target_m, 0.7, warm=nplan.solution)
         colds.append(tc)
         warms.append(tw)
         r = ref.get(e.name, {})
-        print(f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {plan.iterations} | {1e3 * tw:.1f} | "
-              f"{wplan.iterations} ({wplan.warm_start}) | {plan.replay.final_error_m if plan.replay else float('nan'):.2e} | "
+        print(f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {1e3 * plan.solve_time_s:.1f} | {plan.iterations} | "
+              f"{1e3 * tw:.1f} | {1e3 * wplan.solve_time_s:.1f} | {wplan.iterations} ({wplan.warm_start}, {wplan.status}) | "
+              f"{plan.replay.final_error_m if plan.replay else float('nan'):.2e} | "
               f"{plan.tf_s:.2f} | {r.get('tf_s', float('nan'))} |")
     print(f"\nmedian cold {1e3 * statistics.median(colds):.1f} ms, median warm {1e3 * statistics.median(warms):.1f} ms")
 

@@ -1,7 +1,9 @@
 """Sweep benchmark (issue 3): the default sweep with 1 and with N workers, in one run.
 
 Prints per run: wall time, targets per second, reachable, share of warm-started solves, holes
-closed by the hole-filling pass, and the parallel efficiency T1 / (N * TN).
+closed by the hole-filling pass, IPOPT iterations (the work, which unlike the wall time does not
+move with the load of a shared machine), and the parallel efficiency T1 / (N * TN).  With
+``--study`` (the friction study, ``make bench-study``): only the N-job run, and a row per mu.
 """
 
 from __future__ import annotations
@@ -13,8 +15,15 @@ from pathlib import Path
 
 from clio_reach.config import load_config
 from clio_reach.runner import run_sweep
+from clio_reach.store import load_results
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _iterations(out) -> dict:
+    df = load_results(out)
+    df = df[~df["mirrored"].astype(bool)]
+    return {float(mu): int(g["iterations"].fillna(0).sum()) for mu, g in df.groupby("mu")}
 
 
 def main():
@@ -22,24 +31,36 @@ def main():
     ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--mu", type=float, default=None)
+    ap.add_argument("--study", action="store_true",
+                    help="configs/friction-study.toml with --jobs only, one row per mu")
     a = ap.parse_args()
-    cfg = load_config(a.config)
+    cfg = load_config(ROOT / "configs" / "friction-study.toml" if a.study else a.config)
     if a.mu is not None:
         cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, mu=(a.mu,)))
     rows = []
-    for jobs in sorted({1, a.jobs}):
+    for jobs in ([a.jobs] if a.study else sorted({1, a.jobs})):
         with tempfile.TemporaryDirectory() as d:
             rep = run_sweep(cfg, Path(d) / "out", jobs=jobs, progress=False)
+            its = _iterations(Path(d) / "out")
         solved = sum(r.solved_now for r in rep.per_mu)
         warm = sum(r.warm_started for r in rep.per_mu)
         rows.append((jobs, rep.wall_time_s, solved, sum(r.reachable for r in rep.per_mu),
-                     100.0 * warm / max(solved, 1), sum(r.holes_closed for r in rep.per_mu)))
-    t1 = rows[0][1]
+                     100.0 * warm / max(solved, 1), sum(r.holes_closed for r in rep.per_mu), sum(its.values()),
+                     rep, its))
+    t1 = rows[0][1] * rows[0][0]
     print(f"\n## Sweep of {cfg.name} ({len(cfg.sweep.grid)} grid targets, mu = {list(cfg.sweep.mu)})\n")
-    print("| jobs | wall [s] | targets solved | targets/s | reachable rows | warm-started [%] | holes closed | parallel efficiency |")
-    print("|---|---|---|---|---|---|---|---|")
-    for jobs, t, solved, reach, warm, holes in rows:
-        print(f"| {jobs} | {t:.1f} | {solved} | {solved / t:.1f} | {reach} | {warm:.1f} | {holes} | {100 * t1 / (jobs * t):.0f} % |")
+    print("| jobs | wall [s] | targets solved | targets/s | reachable rows | warm-started [%] | holes closed "
+          "| IPOPT iterations | parallel efficiency |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for jobs, t, solved, reach, warm, holes, its, _, _ in rows:
+        eff = f"{100 * t1 / (jobs * t):.0f} %" if not a.study else "–"
+        print(f"| {jobs} | {t:.1f} | {solved} | {solved / t:.1f} | {reach} | {warm:.1f} | {holes} | {its} | {eff} |")
+    if a.study:
+        rep, its = rows[-1][7], rows[-1][8]
+        print("\n| mu | wall [s] | reachable rows | holes closed | IPOPT iterations |")
+        print("|---|---|---|---|---|")
+        for r in rep.per_mu:
+            print(f"| {r.mu:g} | {r.wall_time_s:.1f} | {r.reachable} | {r.holes_closed} | {its.get(float(r.mu), 0)} |")
 
 
 if __name__ == "__main__":
