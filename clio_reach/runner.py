@@ -669,9 +669,11 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 finally:
                     if bar:
                         bar.close()
-                # hole filling, Jacobi rounds
-                rep.holes_closed, rep.rounds = _fill_holes(cfg, store, out, mu, pool, solutions[mu],
-                                                           steps, mirror, args_of, progress, rep)
+                # hole filling, Jacobi rounds (not again when nothing was planned since it finished)
+                if rep.solved_now or not store.fill_done(mu):
+                    rep.holes_closed, rep.rounds = _fill_holes(cfg, store, out, mu, pool, solutions[mu],
+                                                               steps, mirror, args_of, progress, rep)
+                    store.mark_fill_done(mu)
                 df = load_results(out, mu=mu)
                 rep.reachable = int((df["status"] == "reachable").sum())
                 rep.failed = int(df["status"].isin(["failed", "unverified", "error"]).sum())

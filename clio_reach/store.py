@@ -4,6 +4,7 @@ Layout of a dataset folder (default ``results/<config name>/``)::
 
     _clio_reach.json                 dataset metadata: config TOML text, hash, name, created time
     _clio_reach.lock                 present while a sweep writes (pid, host, start time)
+    _clio_reach_fill.json            the mu whose hole filling finished (config hash, mu list)
     mu=0.7/part-00000000-<pid>-<token>.parquet
     mu=0.7/part-00000001-<pid>-<token>.parquet
     mu=0.8/...
@@ -86,13 +87,14 @@ KEY_DECIMALS = 6
 
 METADATA_FILE = "_clio_reach.json"
 LOCK_FILE = "_clio_reach.lock"
+FILL_FILE = "_clio_reach_fill.json"
 SCHEMA_METADATA_KEY = b"clio_reach"
 FORMAT_NAME = "clio-reach-sweep"
 FORMAT_VERSION = 1
 
 _PART_RE = re.compile(r"^part-(\d{8,})-(\d+)-([0-9a-f]+)\.parquet$")
 _TMP_RE = re.compile(r"^\.part-.*\.tmp$")
-_META_TMP_RE = re.compile(r"^\." + re.escape(METADATA_FILE) + r"\..*\.tmp$")
+_META_TMP_RE = re.compile(r"^\.(" + re.escape(METADATA_FILE) + "|" + re.escape(FILL_FILE) + r")\..*\.tmp$")
 _MU_DIR_RE = re.compile(r"^mu=(.+)$")
 
 
@@ -730,7 +732,7 @@ class SweepStore:
     def _delete_dataset(self) -> None:
         root = self.root
         removed = 0
-        for name in (METADATA_FILE,):
+        for name in (METADATA_FILE, FILL_FILE):
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(root / name)
                 removed += 1
@@ -747,6 +749,27 @@ class SweepStore:
                     os.rmdir(entry.path)  # only when empty: other files are kept
         _fsync_dir(root)
         logger.info("%s: --fresh removed %d file(s) of the old dataset", root, removed)
+
+    # ---- hole filling -------------------------------------------------------------------
+    def _filled(self) -> list:
+        try:
+            d = json.loads((self.root / FILL_FILE).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return []
+        if not isinstance(d, dict) or d.get("config_hash") != self.config_hash:
+            return []
+        return [_round_key(m) for m in d.get("mu", []) if isinstance(m, (int, float))]
+
+    def fill_done(self, mu) -> bool:
+        """Whether the hole filling of ``mu`` ran to its end (recorded by :meth:`mark_fill_done`):
+        a resumed sweep that planned nothing new at that mu need not fill again."""
+        return _round_key(mu) in self._filled()
+
+    def mark_fill_done(self, mu) -> None:
+        """Record (atomically) that the hole filling of ``mu`` finished; hold the lock."""
+        mus = sorted(set(self._filled()) | {_round_key(mu)})
+        _atomic_write_bytes(self.root / FILL_FILE,
+                            json.dumps({"config_hash": self.config_hash, "mu": mus}).encode("utf-8"))
 
     # ---- keys and appending -----------------------------------------------------------
     def done_keys(self) -> set:

@@ -164,3 +164,26 @@ def test_asymmetric_scene_sweeps_both_halves_without_mirroring(tmp_path):
     assert len(excluded) > 0 and excluded["reason"].str.contains("inside obstacle").all()
     # excluded targets are never solved
     assert (excluded["attempts"] == 0).all() and excluded["tf_s"].isna().all()
+
+
+def test_resuming_a_finished_sweep_plans_and_fills_nothing_again(tmp_path, swept, monkeypatch):
+    """The hole filling of a mu is recorded when it ends: re-running a finished sweep neither
+    plans nor fills; --fresh forgets the record; a lost record means filling again."""
+    from clio_reach import runner
+    from clio_reach.store import FILL_FILE
+
+    cfg, full, _ = swept
+    out = tmp_path / "f"
+    calls = []
+    real = runner._fill_holes
+    monkeypatch.setattr(runner, "_fill_holes", lambda *a, **k: calls.append(a[3]) or real(*a, **k))
+    run_sweep(cfg, out, jobs=1, progress=False)
+    assert calls == [0.7] and (out / FILL_FILE).is_file()
+    rep = run_sweep(cfg, out, jobs=1, progress=False)
+    assert calls == [0.7] and rep.per_mu[0].solved_now == 0
+    (out / FILL_FILE).unlink()  # e.g. killed during the hole filling: it runs again
+    run_sweep(cfg, out, jobs=1, progress=False)
+    assert calls == [0.7, 0.7]
+    run_sweep(cfg, out, jobs=1, fresh=True, progress=False)
+    assert calls == [0.7, 0.7, 0.7]
+    assert list(_keyed(load_results(out)).index) == list(_keyed(full).index)
