@@ -813,9 +813,11 @@ def format_report(report: SweepReport) -> str:
              f"{'warm %':>7} {'holes closed':>12} {'median solve [s]':>16} {'wall [s]':>9}"]
     notes = []
     for r in report.per_mu:
-        warm = 100.0 * r.warm_started / r.solved_now if r.solved_now else math.nan
+        # nothing planned now (a finished sweep resumed): no share or median to show
+        warm = f"{100.0 * r.warm_started / r.solved_now:.1f}" if r.solved_now else "–"
+        med = f"{r.median_solve_time_s:.4f}" if math.isfinite(r.median_solve_time_s) else "–"
         lines.append(f"{r.mu:>5g} {r.targets:>8d} {r.reachable:>10d} {r.failed:>7d} {r.solved_now:>10d} "
-                     f"{warm:>7.1f} {r.holes_closed:>12d} {r.median_solve_time_s:>16.4f} {r.wall_time_s:>9.1f}")
+                     f"{warm:>7} {r.holes_closed:>12d} {med:>16} {r.wall_time_s:>9.1f}")
         if r.worker_deaths or r.timeouts or r.given_up:
             notes.append(f"mu={r.mu:g}: {r.worker_deaths} worker death(s), {r.tasks_rerun} task(s) re-run, "
                          f"{r.timeouts} task(s) stopped at the time limit, {r.given_up} given up; "
