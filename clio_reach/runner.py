@@ -93,6 +93,7 @@ TASK_MARGIN_S = 5.0         # per task (building the planners)
 WATCHDOG_GRACE_S = 10.0     # the client stops a task this long after its worker-side deadline
 MAX_INCIDENTS = 2           # worker deaths a task may be in flight at before it is given up
 POLL_S = 0.25               # the client's watchdog period
+STOP_JOIN_S = 5.0           # the longest wait for loky's manager thread after stopping its workers
 IDLE_WORKER_TIMEOUT_S = 300.0
 SCHEDULER_TIMEOUT_S = 10.0
 
@@ -312,7 +313,12 @@ class _LokyPool:
         for pid in list(procs):
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
+        manager = getattr(ex, "_executor_manager_thread", None)
         ex.shutdown(wait=False)
+        # let loky's manager thread see the dead workers and end now (bounded), so that nothing
+        # it might write comes after the sweep's own last line
+        if manager is not None and manager is not threading.current_thread():
+            manager.join(timeout=STOP_JOIN_S)
 
 
 class _DaskPool:
