@@ -34,8 +34,8 @@
    date that holds a ``targets.csv``.  Exit code 1 when more than ``--max-lost`` targets were
    lost or the median solve time of the targets solved in both reports went up by more than
    ``--max-slowdown-pct`` percent (judged only over at least ``--min-timed-targets`` such
-   targets: the median of a few short solves is noise); 0 otherwise (also when there is no previous report); 2 on
-   bad input (one line, as every clio-reach command).
+   targets: the median of a few short solves is noise); 0 otherwise (also when there is no
+   previous report); 2 on bad input (one line, as every clio-reach command).
 
 The functions are pure where they can be: :func:`target_table`, :func:`summarise`,
 :func:`compare` and :func:`regressions` take and return DataFrames / dataclasses;
@@ -384,7 +384,8 @@ def _changes_markdown(cmp: Comparison, kind: str, max_listed: int) -> list:
     return lines
 
 
-def comparison_markdown(cmp: Comparison, max_listed: int = 100, min_timed_targets: int = MIN_TIMED_TARGETS) -> str:
+def comparison_markdown(cmp: Comparison, max_listed: int = 100,
+                        min_timed_targets: int = MIN_TIMED_TARGETS) -> str:
     rows = []
     for r in cmp.per_mu.itertuples():
         rows.append([f"{r.mu:g}", f"{r.reachable_before} → {r.reachable_after}", str(r.lost), str(r.gained),
@@ -598,7 +599,8 @@ class NightlyResult:
 
 def run_nightly(results, reports, date: str | None = None, config=None, jobs: int = 0, sweep: str = "daily",
                 max_lost: int = 0, max_slowdown_pct: float | None = 25.0,
-                min_timed_targets: int = MIN_TIMED_TARGETS, figures: bool = True, stamp=None, max_listed: int = 100, progress: bool = False, echo=print) -> NightlyResult:
+                min_timed_targets: int = MIN_TIMED_TARGETS, figures: bool = True, stamp=None,
+                max_listed: int = 100, progress: bool = False, echo=print) -> NightlyResult:
     """Sweep (with ``config``), summarise ``results``, write ``<reports>/<date>/`` and compare it
     with the previous report.  ``stamp``: a file touched once the sweep has finished (the
     Makefile's ``.done`` file of the dataset)."""

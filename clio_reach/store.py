@@ -94,7 +94,7 @@ FORMAT_VERSION = 1
 
 _PART_RE = re.compile(r"^part-(\d{8,})-(\d+)-([0-9a-f]+)\.parquet$")
 _TMP_RE = re.compile(r"^\.part-.*\.tmp$")
-_META_TMP_RE = re.compile(r"^\.(" + re.escape(METADATA_FILE) + "|" + re.escape(FILL_FILE) + r")\..*\.tmp$")
+_ROOT_TMP_RE = re.compile(r"^\.(" + re.escape(METADATA_FILE) + "|" + re.escape(FILL_FILE) + r")\..*\.tmp$")
 _MU_DIR_RE = re.compile(r"^mu=(.+)$")
 
 
@@ -710,7 +710,7 @@ class SweepStore:
                                 json.dumps(self.metadata(), indent=1).encode("utf-8"))
         parts, temps, _ = _scan(root)
         temps += [Path(e.path) for e in os.scandir(root)
-                  if e.is_file(follow_symlinks=False) and _META_TMP_RE.match(e.name)]
+                  if e.is_file(follow_symlinks=False) and _ROOT_TMP_RE.match(e.name)]
         for p in temps:
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
@@ -737,7 +737,7 @@ class SweepStore:
                 os.unlink(root / name)
                 removed += 1
         for entry in list(os.scandir(root)):
-            if entry.is_file(follow_symlinks=False) and _META_TMP_RE.match(entry.name):
+            if entry.is_file(follow_symlinks=False) and _ROOT_TMP_RE.match(entry.name):
                 os.unlink(entry.path)
             if entry.is_dir(follow_symlinks=False) and _mu_of_dir(entry.name) is not None:
                 for f in list(os.scandir(entry.path)):

@@ -70,6 +70,11 @@ def _planners(cfg_text: str, cfg_name: str):
     return _PLANNERS[key]
 
 
+def _miss_m(planner, w, pf) -> float:
+    """|p(tf) - pf| [m] of the decision vector ``w`` of ``planner``'s transcription."""
+    return float(np.linalg.norm(planner.solver.unpack(w)["x_nodes"][-1, 0:3] - pf))
+
+
 def _resample(src, dst, w) -> np.ndarray:
     """A start on the transcription of planner ``dst`` from the decision vector ``w`` of planner
     ``src``: the same tf and push, Fr sampled at the middle of each of ``dst``'s intervals, and
@@ -179,7 +184,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
         if not s.success:
             continue
         n_ok += 1
-        m = float(np.linalg.norm(screen.solver.unpack(s.w)["x_nodes"][-1, 0:3] - pf))
+        m = _miss_m(screen, s.w, pf)
         if m < miss:
             screen_sol, miss, screen_label = s, m, label
         if miss <= cfg.checks.miss_tol_m or miss > cfg.sweep.retry_miss_m:
@@ -199,7 +204,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
             attempts += 1
             iters += max(s.iterations, 0)
             if s.success:
-                fm = float(np.linalg.norm(fine.solver.unpack(s.w)["x_nodes"][-1, 0:3] - pf))
+                fm = _miss_m(fine, s.w, pf)
                 miss = fm  # the fine transcription's miss: the coarse one only sorts targets
                 if fm <= cfg.checks.miss_tol_m:
                     fine_from = ("screen+fine_miss", (s.w, s.lam_x, s.lam_g))
@@ -394,7 +399,6 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
             iters += n_iters
             if plan is not None and plan.verified:
                 found = plan
-                found.iterations, found.attempts = iters, attempts
                 break
         if found is None:
             out.append((None, None))
@@ -418,8 +422,7 @@ def _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv, label, start):
     m = fine.solver.solve(mpv, "miss", *start)
     iters = max(m.iterations, 0)
     if m.success:
-        miss = float(np.linalg.norm(fine.solver.unpack(m.w)["x_nodes"][-1, 0:3] - pf))
-        if miss > cfg.checks.miss_tol_m:
+        if _miss_m(fine, m.w, pf) > cfg.checks.miss_tol_m:
             return None, 1, iters
         start = (m.w, m.lam_x, m.lam_g)
     s = fine.solver.solve(hpv, "hard", *start)
