@@ -30,23 +30,37 @@ FACTS = ROOT.parent / "shared" / "reference" / "paper-facts.toml"
 
 
 def timed_plan(planner, p0, pf, mu, warm=None, repeats=3):
-    times, plan = [], None
+    """(median plan wall time [s], median IPOPT time [s], the last plan) over ``repeats``."""
+    times, solver_times, plan = [], [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
         plan = planner.plan(p0, pf, mu, warm=warm, try_cold=warm is None)
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), plan
+        solver_times.append(plan.solve_time_s)
+    return statistics.median(times), statistics.median(solver_times), plan
+
+
+def transcription_label(ocp) -> str:
+    if ocp.transcription == "shooting":
+        return f"RK4 multiple shooting, {ocp.substeps} step(s) per interval"
+    return f"Legendre collocation, degree {ocp.degree}"
+
+
+def with_transcription(cfg, transcription, **kw):
+    return dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, transcription=transcription, **kw))
 
 
 def jumps_table(cfg, planner, facts):
+    """One row per paper jump; returns the medians (cold plan, cold IPOPT, warm plan, warm IPOPT) [s]."""
     ref = {e["name"]: e for e in facts.get("table_III", [])}
-    print("\n## The paper's jumps (N = %d, %s impulse)\n" % (cfg.ocp.n_intervals, cfg.ocp.impulse_model))
-    print("| jump | status | cold [ms] | cold IPOPT [ms] | cold iters | warm [ms] | warm IPOPT [ms] | warm iters "
+    print(f"\n## The paper's jumps: {transcription_label(cfg.ocp)}, N = {cfg.ocp.n_intervals}, "
+          f"{cfg.ocp.impulse_model} impulse\n")
+    print("| jump | status | cold plan [ms] | cold IPOPT [ms] | cold iters | warm plan [ms] | warm IPOPT [ms] | warm iters "
           "| replay |e_f| [m] | tf [s] | tf paper [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    colds, warms = [], []
+    rows = []
     for e in cfg.experiments:
-        tc, plan = timed_plan(planner, e.p0_m, e.target_m, 0.7)
+        tc, sc, plan = timed_plan(planner, e.p0_m, e.target_m, 0.7)
         # neighbour: the same jump to a target 0.25 m away (along Y, else Z) whose plan is
         # verified, then warm-start the real one from it (a failed neighbour is no warm start)
         nplan = None
@@ -55,15 +69,18 @@ def jumps_table(cfg, planner, facts):
             nplan = planner.plan(e.p0_m, np.asarray(e.target_m) + np.array(step), 0.7)
             if nplan.verified:
                 break
-        tw, wplan = timed_plan(planner, e.p0_m, e.target_m, 0.7, warm=nplan.solution)
-        colds.append(tc)
-        warms.append(tw)
+        tw, sw, wplan = timed_plan(planner, e.p0_m, e.target_m, 0.7, warm=nplan.solution)
+        rows.append((tc, sc, tw, sw))
         r = ref.get(e.name, {})
-        print(f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {1e3 * plan.solve_time_s:.1f} | {plan.iterations} | "
-              f"{1e3 * tw:.1f} | {1e3 * wplan.solve_time_s:.1f} | {wplan.iterations} ({wplan.warm_start}, {wplan.status}) | "
+        print(f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {1e3 * sc:.1f} | {plan.iterations} | "
+              f"{1e3 * tw:.1f} | {1e3 * sw:.1f} | {wplan.iterations} ({wplan.warm_start}, {wplan.status}) | "
               f"{plan.replay.final_error_m if plan.replay else float('nan'):.2e} | "
               f"{plan.tf_s:.2f} | {r.get('tf_s', float('nan'))} |")
-    print(f"\nmedian cold {1e3 * statistics.median(colds):.1f} ms, median warm {1e3 * statistics.median(warms):.1f} ms")
+    med = [statistics.median(c) for c in zip(*rows)]
+    print(f"\nmedians: cold plan {1e3 * med[0]:.1f} ms (IPOPT {1e3 * med[1]:.1f} ms), "
+          f"warm plan {1e3 * med[2]:.1f} ms (IPOPT {1e3 * med[3]:.1f} ms); a plan is the IPOPT solve(s) "
+          f"plus the replay that verifies it")
+    return med
 
 
 def rk4_shooting_baseline(cfg, p0, pf, mu, N=500):
@@ -122,14 +139,15 @@ def table_ii(cfg, Ns, baseline_N, target):
     print("|---|---|---|---|---|")
     L = jump_length_m(p0, target)
     ours = None
-    for N in Ns:
-        c = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=N))
-        pl = make_planner(c)
-        t, plan = timed_plan(pl, p0, target, 0.7)
-        e = plan.replay.final_error_m if plan.replay else float("nan")
-        print(f"| collocation (Legendre 3) | {N} | {t:.3f} | {e:.2e} | {100 * e / L:.2e} |")
-        if N == cfg.ocp.n_intervals:
-            ours = t
+    for transcription in ("shooting", "collocation"):
+        for N in Ns:
+            c = with_transcription(cfg, transcription, n_intervals=N)
+            pl = make_planner(c)
+            t, _, plan = timed_plan(pl, p0, target, 0.7)
+            e = plan.replay.final_error_m if plan.replay else float("nan")
+            print(f"| {transcription_label(c.ocp)} | {N} | {t:.3f} | {e:.2e} | {100 * e / L:.2e} |")
+            if N == cfg.ocp.n_intervals and transcription == cfg.ocp.transcription:
+                ours = t
     try:
         tb, bplan = rk4_shooting_baseline(cfg, p0, target, 0.7, baseline_N)
         rep = replay_plan(bplan, cfg.scene, cfg.robot)
@@ -151,7 +169,17 @@ def main():
     a = ap.parse_args()
     facts = tomllib.loads(FACTS.read_text()) if FACTS.exists() else {}
     cfg = load_config(a.experiments)
-    jumps_table(cfg, make_planner(cfg), facts)
+    other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"
+    alt = with_transcription(cfg, other, degree=load_config(a.plain).ocp.degree)
+    meds = {c.ocp.transcription: jumps_table(c, make_planner(c), facts) for c in (cfg, alt)}
+    a_, b_ = meds[cfg.ocp.transcription], meds[other]
+    print(f"\n## {transcription_label(cfg.ocp)} (the config's) against {transcription_label(alt.ocp)}, same run\n")
+    print("| median | " + " | ".join(("cold plan", "cold IPOPT", "warm plan", "warm IPOPT")) + " |")
+    print("|---|---|---|---|---|")
+    print(f"| {cfg.ocp.transcription} [ms] | " + " | ".join(f"{1e3 * v:.1f}" for v in a_) + " |")
+    print(f"| {other} [ms] | " + " | ".join(f"{1e3 * v:.1f}" for v in b_) + " |")
+    print(f"| speed-up | " + " | ".join(f"{y / x:.2f}x" for x, y in zip(a_, b_)) + " |")
+    print("\ngoals (issue 2): cold <= 50 ms, warm <= 20 ms per jump, replay error <= 1 mm")
     plain = load_config(a.plain)
     table_ii(plain, [10, 20, 30, 60] if not a.quick else [30], 500, [2.5, 0.05, -20.46])
 

@@ -25,7 +25,7 @@ import numpy as np
 from . import __version__
 from .errors import InputError
 from .model import RobotParams
-from .ocp import IMPULSE_MODELS, OCPSettings, Weights
+from .ocp import IMPULSE_MODELS, TRANSCRIPTIONS, OCPSettings, Weights
 from .planner import CheckSettings
 from .scene import HalfCone, Scene, lift_off_frame, target_exclusion
 
@@ -36,9 +36,9 @@ _POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m"
              "tf_min_s", "max_wall_time_s", "tol", "verify_tol_m", "violation_tol_m",
              "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
 _NONNEGATIVE = {"anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
-_INT_MIN = {"n_intervals": 2, "degree": 1, "thrust_intervals": 1, "max_iter": 1}
-_INT_MAX = {"degree": 9}  # CasADi's Legendre collocation points exist for degrees 1..9
-_CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft")}
+_INT_MIN = {"n_intervals": 2, "degree": 1, "substeps": 1, "thrust_intervals": 1, "max_iter": 1}
+_INT_MAX = {"degree": 9, "substeps": 20}  # CasADi's Legendre collocation points exist for degrees 1..9
+_CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS}
 
 
 @dataclass(frozen=True)

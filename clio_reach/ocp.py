@@ -1,4 +1,4 @@
-"""The jump OCP (paper, Section III) and its transcription by direct collocation.
+"""The jump OCP (paper, Section III) and its transcription: direct collocation or RK4 multiple shooting.
 
 Problem (units SI; frames and symbols as in :mod:`clio_reach.model`):
 
@@ -13,7 +13,14 @@ Problem (units SI; frames and symbols as in :mod:`clio_reach.model`):
 
 Impulse models: ``dirac`` -- v(0+) = (Fun n + Fut t) Tth / m; ``gaussian`` -- the push force
 (Fun n + Fut t) Tth g_hat(t) acts on [0, Tth], g_hat the N(Tth/2, Tth/6) density truncated to
-[0, Tth] and renormalised, resolved by ``thrust_intervals`` extra collocation intervals.
+[0, Tth] and renormalised, resolved by ``thrust_intervals`` extra intervals.
+
+Transcriptions (``OCPSettings.transcription``): "collocation" -- Legendre collocation of degree d
+on every interval, the path constraints at the collocation points and the interval ends;
+"shooting" -- multiple shooting with M explicit RK4 steps per interval (the effort integral a
+quadrature state of the same RK4), the path constraints at every step's end, and the linear ones
+(wall plane, anchor height) also at its middle (cubic Hermite estimate from the end states).  Both share the node layout below (states at
+the interval ends, plus the collocation points for "collocation").
 
 The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
 (:class:`JumpSolver`): the NLP is built once per scene and settings, with p0, pf, mu, the lift-off
@@ -32,7 +39,7 @@ import casadi as ca
 import numpy as np
 
 from .model import RobotParams, cartesian_rhs
-from .scene import Scene
+from .scene import Scene, Wall
 
 MODES = ("hard", "soft", "miss")
 MISS_SMOOTHING_M = 1e-3   # epsilon of the miss objective sqrt(|p(tf) - pf|^2 + eps^2) [m]
@@ -47,6 +54,7 @@ SCREEN_COST_SHARE = 1e-3  # the same in the sweep's coarse screening solves, whi
 #                           with MISS_COST_SHARE (measured on 30 grid columns: the same reachable
 #                           targets as 1e-4 and 1e-5 on the screens, with 9 % fewer iterations)
 IMPULSE_MODELS = ("dirac", "gaussian")
+TRANSCRIPTIONS = ("collocation", "shooting")
 
 
 @dataclass(frozen=True)
@@ -62,7 +70,10 @@ class Weights:
 class OCPSettings:
     """Transcription and solver settings.
 
-    n_intervals: N, the number of control intervals; degree: collocation degree;
+    n_intervals: N, the number of control intervals; transcription: "collocation" (Legendre
+    collocation of ``degree``) or "shooting" (multiple shooting, ``substeps`` RK4 steps per
+    interval, the path constraints at the end of every step, the linear ones at its middle too);
+    degree: collocation degree; substeps: RK4 steps per interval (shooting);
     impulse_model: "dirac" or "gaussian"; thrust_intervals: collocation intervals on [0, Tth]
     for the gaussian model; tf_min_s / tf_max_s: bounds on tf [s]; terminal: default mode
     ("hard" or "soft"); soft_delta_m2: Delta [m^2] of the soft terminal constraint;
@@ -73,7 +84,9 @@ class OCPSettings:
     """
 
     n_intervals: int = 30
+    transcription: str = "collocation"
     degree: int = 3
+    substeps: int = 1
     impulse_model: str = "dirac"
     thrust_intervals: int = 8
     tf_min_s: float = 0.3
@@ -152,6 +165,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     """Transcribe the OCP by Legendre collocation on N (+ thrust) intervals."""
     if settings.impulse_model not in IMPULSE_MODELS:
         raise ValueError(f"impulse_model must be one of {IMPULSE_MODELS}")
+    if settings.transcription not in TRANSCRIPTIONS:
+        raise ValueError(f"transcription must be one of {TRANSCRIPTIONS}")
     N, d = settings.n_intervals, settings.degree
     tau, C, D, B = _collocation(d)
     m, tth = params.mass_kg, params.tth_s
@@ -218,48 +233,86 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     node_tau.append((0, 0.0))
     node_interval.append(0)
 
-    def path_constraints(x):
+    def path_constraints(x, curved=True):
+        """Clearance from every surface, below the anchor, rope no shorter than l_min;
+        ``curved=False``: only the linear ones (the wall plane and the anchor height)."""
         pos = x[0:3]
         for i, s in enumerate(surfaces):
-            g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i])
-            lbg.append(0.0)
-            ubg.append(ca.inf)
+            if curved or isinstance(s, Wall):
+                g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i])
+                lbg.append(0.0)
+                ubg.append(ca.inf)
         g.append(pos[2])
         lbg.append(-ca.inf)
         ubg.append(-settings.anchor_margin_m)
-        g.append(ca.sumsqr(pos))  # rope no shorter than l_min (the model is singular at l = 0)
-        lbg.append(settings.l_min_m**2)
-        ubg.append(ca.inf)
+        if curved:
+            g.append(ca.sumsqr(pos))  # rope no shorter than l_min (the model is singular at l = 0)
+            lbg.append(settings.l_min_m**2)
+            ubg.append(ca.inf)
+
+    def push_at(push, t_loc):
+        """Push force [N] at local time t_loc of a thrust interval (zero in flight)."""
+        if push is None:
+            return (0.0, 0.0, 0.0)
+        return push_dir_force * tth * float(gaussian_pulse(push[0] + t_loc * push[1], tth))
+
+    def winch_power_sq(x, fr):
+        pos, vel = x[0:3], x[3:6]
+        return (fr * ca.dot(pos, vel) / ca.norm_2(pos)) ** 2
 
     effort = 0.0
     Xk = X0
     for ii, (h, fr, push, tag) in enumerate(intervals):
-        Xc = []
-        for j in range(d):
-            xc, i_xc = new_var(f"Xc_{ii}_{j}", 6, x_lb, x_ub)
-            Xc.append(xc)
-            node_state_idx.append(i_xc)
-            node_tau.append((ii, tau[j + 1]))
-            node_interval.append(ii)
-        x_end = D[0] * Xk
-        for j in range(1, d + 1):
-            xp = C[0, j] * Xk
-            for r in range(d):
-                xp = xp + C[r + 1, j] * Xc[r]
-            if push is not None:
-                t_loc = push[0] + tau[j] * push[1]
-                fpush = push_dir_force * tth * float(gaussian_pulse(t_loc, tth))
-            else:
-                fpush = (0.0, 0.0, 0.0)
-            f = ca.vertcat(*cartesian_rhs(Xc[j - 1], fr, params, fpush, sqrt=ca.sqrt))
-            g.append(h * f - xp)
-            lbg.extend([0.0] * 6)
-            ubg.extend([0.0] * 6)
-            pos, vel = Xc[j - 1][0:3], Xc[j - 1][3:6]
-            ldot = ca.dot(pos, vel) / ca.norm_2(pos)
-            effort = effort + B[j] * h * (fr * ldot) ** 2
-            x_end = x_end + D[j] * Xc[j - 1]
-            path_constraints(Xc[j - 1])
+        if settings.transcription == "collocation":
+            Xc = []
+            for j in range(d):
+                xc, i_xc = new_var(f"Xc_{ii}_{j}", 6, x_lb, x_ub)
+                Xc.append(xc)
+                node_state_idx.append(i_xc)
+                node_tau.append((ii, tau[j + 1]))
+                node_interval.append(ii)
+            x_end = D[0] * Xk
+            for j in range(1, d + 1):
+                xp = C[0, j] * Xk
+                for r in range(d):
+                    xp = xp + C[r + 1, j] * Xc[r]
+                f = ca.vertcat(*cartesian_rhs(Xc[j - 1], fr, params, push_at(push, tau[j]), sqrt=ca.sqrt))
+                g.append(h * f - xp)
+                lbg.extend([0.0] * 6)
+                ubg.extend([0.0] * 6)
+                effort = effort + B[j] * h * winch_power_sq(Xc[j - 1], fr)
+                x_end = x_end + D[j] * Xc[j - 1]
+                path_constraints(Xc[j - 1])
+        else:
+            # RK4 on [0, h] in M steps; the effort integral is a quadrature state of the same RK4
+            M = settings.substeps
+            hs = h / M
+            x = Xk
+            for sub in range(M):
+                t0 = sub / M
+                def rhs(xx, t_loc):
+                    return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc), sqrt=ca.sqrt))
+                k1 = rhs(x, t0)
+                x2 = x + hs / 2 * k1
+                k2 = rhs(x2, t0 + 0.5 / M)
+                x3 = x + hs / 2 * k2
+                k3 = rhs(x3, t0 + 0.5 / M)
+                x4 = x + hs * k3
+                k4 = rhs(x4, t0 + 1.0 / M)
+                effort = effort + hs / 6 * (winch_power_sq(x, fr) + 2 * winch_power_sq(x2, fr)
+                                            + 2 * winch_power_sq(x3, fr) + winch_power_sq(x4, fr))
+                x_next = x + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                # the linear path constraints (wall plane, anchor height) hold at the step's
+                # middle too, estimated by the cubic Hermite interpolant: without them, wind-in
+                # plans rose up to 12 mm above the anchor between nodes on the replay.  The
+                # curved ones stay at the nodes (measured: at the middles too, they cost 30 %
+                # more time per solve); the replay checks every constraint along the whole path
+                path_constraints(ca.vertcat((x[0:3] + x_next[0:3]) / 2 + hs / 8 * (x[3:6] - x_next[3:6]),
+                                            (x[3:6] + x_next[3:6]) / 2), curved=False)
+                x = x_next
+                if sub < M - 1:
+                    path_constraints(x)
+            x_end = x
         Xk, i_xk = new_var(f"X_{ii + 1}", 6, x_lb, x_ub)
         node_state_idx.append(i_xk)
         node_tau.append((ii, 1.0))

@@ -57,6 +57,35 @@ def test_tf_of_exp1_within_15_percent_of_table_III(plans, facts):
     assert plans["exp1"].tf_s == pytest.approx(ref["tf_s"], rel=0.15)
 
 
+def test_shooting_and_collocation_plan_the_same_jumps(plans, experiments):
+    """The two transcriptions of the same OCP find the same optimum on the paper's jumps."""
+    import dataclasses
+
+    cfg, _ = experiments
+    other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"
+    alt = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, transcription=other, degree=2)))
+    for e in cfg.experiments:
+        a, b = plans[e.name], alt.plan(e.p0_m, e.target_m, 0.7)
+        assert a.verified and b.verified, (e.name, a.reason, b.reason)
+        assert a.tf_s == pytest.approx(b.tf_s, rel=1e-3), e.name
+        assert a.replay.winch_energy_J == pytest.approx(b.replay.winch_energy_J, rel=1e-2), e.name
+        assert a.fun_N == pytest.approx(b.fun_N, rel=1e-3, abs=1e-2), e.name
+
+
+def test_more_rk4_steps_per_interval_replay_closer(experiments):
+    """Shooting's model error is RK4's: two steps per interval land ~16x closer on the replay."""
+    import dataclasses
+
+    cfg, _ = experiments
+    errs = []
+    for m in (1, 2):
+        c = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, transcription="shooting", substeps=m))
+        plan = make_planner(c).plan(cfg.p0_m, [2.6, 2.73, -20.46], 0.7)
+        assert plan.verified, plan.reason
+        errs.append(plan.replay.final_error_m)
+    assert errs[1] < errs[0] / 4, errs
+
+
 def test_cold_solve_from_the_linearised_guess_converges(experiments):
     cfg, planner = experiments
     e = {x.name: x for x in cfg.experiments}["exp2"]
