@@ -2,8 +2,9 @@
 
 Prints two tables:
 1. per jump: cold plan wall time (median of repeats, from the linearised-pendulum guess; the
-   IPOPT time alone beside it, the rest being the replay), warm plan time (from the verified
-   plan of a target 0.25 m away, duals included), iterations, replay error, tf against Table III;
+   IPOPT time alone beside it, the rest being the replay), warm plan times (from the verified
+   plans of the neighbours 0.25 m away along Z and along Y, duals included), iterations, replay
+   error, tf against Table III; for the config's transcription and for the other one;
 2. Table II analogue: for several N, solve time, |e_f| and |e_f|/(l_f - l_0) of our collocation
    and, in the same run, of a baseline like the paper's (RK4 multiple shooting, N = 500).
 """
@@ -55,28 +56,38 @@ def jumps_table(cfg, planner, facts):
     ref = {e["name"]: e for e in facts.get("table_III", [])}
     print(f"\n## The paper's jumps: {transcription_label(cfg.ocp)}, N = {cfg.ocp.n_intervals}, "
           f"{cfg.ocp.impulse_model} impulse\n")
-    print("| jump | status | cold plan [ms] | cold IPOPT [ms] | cold iters | warm plan [ms] | warm IPOPT [ms] | warm iters "
-          "| replay |e_f| [m] | tf [s] | tf paper [s] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| jump | status | cold plan [ms] | cold IPOPT [ms] | cold iters | warm from | warm plan [ms] | warm IPOPT [ms] "
+          "| warm iters | replay |e_f| [m] | tf [s] | tf paper [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for e in cfg.experiments:
         tc, sc, plan = timed_plan(planner, e.p0_m, e.target_m, 0.7)
-        # neighbour: the same jump to a target 0.25 m away (along Y, else Z) whose plan is
-        # verified, then warm-start the real one from it (a failed neighbour is no warm start)
-        nplan = None
-        for step in ([0.0, -0.25 if e.target_m[1] > 0 else 0.25, 0.0], [0.0, 0.0, 0.25], [0.0, 0.0, -0.25],
-                     [0.0, 0.25 if e.target_m[1] > 0 else -0.25, 0.0]):
-            nplan = planner.plan(e.p0_m, np.asarray(e.target_m) + np.array(step), 0.7)
-            if nplan.verified:
-                break
-        tw, sw, wplan = timed_plan(planner, e.p0_m, e.target_m, 0.7, warm=nplan.solution)
-        rows.append((tc, sc, tw, sw))
+        # warm starts from the plans of the two neighbours 0.25 m away along Z (as along the
+        # sweep's spines) and along Y towards p0 (as along its branches); a neighbour whose
+        # plan failed is no warm start, and a verified plan 0.25 m further along is used instead
+        warm = []
+        for axis in (2, 1):
+            sign = 1.0 if axis == 2 else (-1.0 if e.target_m[axis] > 0 else 1.0)
+            for d in (0.25, -0.25, 0.5, -0.5):
+                pn = np.asarray(e.target_m, float).copy()
+                pn[axis] += sign * d
+                nplan = planner.plan(e.p0_m, pn, 0.7)
+                if nplan.verified:
+                    break
+            tw, sw, wplan = timed_plan(planner, e.p0_m, e.target_m, 0.7, warm=nplan.solution)
+            warm.append((tw, sw, wplan, "ZY"[2 - axis] + f"{pn[axis] - e.target_m[axis]:+.2f}"))
         r = ref.get(e.name, {})
-        print(f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {1e3 * sc:.1f} | {plan.iterations} | "
-              f"{1e3 * tw:.1f} | {1e3 * sw:.1f} | {wplan.iterations} ({wplan.warm_start}, {wplan.status}) | "
-              f"{plan.replay.final_error_m if plan.replay else float('nan'):.2e} | "
-              f"{plan.tf_s:.2f} | {r.get('tf_s', float('nan'))} |")
-    med = [statistics.median(c) for c in zip(*rows)]
+        for k, (tw, sw, wplan, lab) in enumerate(warm):
+            rows.append((tc, sc, tw, sw))
+            head = (f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {1e3 * sc:.1f} | {plan.iterations} | " if k == 0
+                    else "| | | | | | ")
+            tail = (f"{plan.replay.final_error_m if plan.replay else float('nan'):.2e} | "
+                    f"{plan.tf_s:.2f} | {r.get('tf_s', float('nan'))} |") if k == 0 else "| | |"
+            print(head + f"{lab} | {1e3 * tw:.1f} | {1e3 * sw:.1f} | {wplan.iterations} ({wplan.status}) | " + tail)
+    # the cold columns over the five jumps, the warm ones over the ten warm starts
+    cols = list(zip(*rows))
+    med = [statistics.median(cols[0][::2]), statistics.median(cols[1][::2]),
+           statistics.median(cols[2]), statistics.median(cols[3])]
     print(f"\nmedians: cold plan {1e3 * med[0]:.1f} ms (IPOPT {1e3 * med[1]:.1f} ms), "
           f"warm plan {1e3 * med[2]:.1f} ms (IPOPT {1e3 * med[3]:.1f} ms); a plan is the IPOPT solve(s) "
           f"plus the replay that verifies it")
