@@ -68,6 +68,7 @@ class Plan:
     thresholds_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     path_t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))   # planned node times [s]
     path_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # planned positions [m]
+    path_v_mps: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # planned velocities [m/s]
 
     @property
     def verified(self) -> bool:
@@ -109,6 +110,7 @@ class Plan:
             "thresholds_m": [float(c) for c in self.thresholds_m],
             "path_t_s": [float(c) for c in self.path_t_s],
             "path_m": [[float(c) for c in row] for row in self.path_m],
+            "path_v_mps": [[float(c) for c in row] for row in self.path_v_mps],
             "clio_reach_version": __version__,
         }
 
@@ -166,6 +168,7 @@ class Planner:
         plan.fun_N, plan.fut_N = clip_to_cone(u["fun_N"], u["fut_N"], mu, self.params.fu_max_N)
         order = np.argsort(u["t_nodes_s"], kind="stable")
         plan.path_t_s, plan.path_m = u["t_nodes_s"][order], u["x_nodes"][order, 0:3]
+        plan.path_v_mps = u["x_nodes"][order, 3:6]
         miss_here = float(np.linalg.norm(u["x_nodes"][-1, 0:3] - np.asarray(pf)))
         plan.miss_distance_m = miss_here if not math.isfinite(miss) else miss
         if not sol.success:

@@ -139,3 +139,17 @@ def test_bad_solve_input_exits_2_without_traceback(tmp_path):
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert out.returncode == 2
     assert "behind the wall" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_planned_path_of_a_shooting_plan_follows_the_replay_between_nodes(plans, experiments):
+    """The planned path between the 31 nodes of a shooting plan (cubic Hermite on the nodes'
+    positions and velocities) stays within 1 mm of the replay, also where Fr switches."""
+    from clio_reach.fullbody.validate import planned_path
+
+    cfg, _ = experiments
+    assert cfg.ocp.transcription == "shooting"
+    d = plans["first"].as_dict()
+    path = planned_path(d)
+    rep = plans["first"].replay
+    err = np.linalg.norm(path(rep.t_s) - rep.x[:, 0:3], axis=1)
+    assert err.max() < 1e-3, err.max()

@@ -11,8 +11,8 @@ model (:func:`~clio_reach.fullbody.controller.run_plan`) and on the simplified m
 * ``error_pct`` -- 100 landing_error / jump_length.
 
 The error over time (the paper's Fig. "Validation of the optimization results") is the distance
-of each simulated CoM path to the planned path (``path_t_s``/``path_m`` of the plan: the
-collocation polynomials through its nodes); for plans without a planned path (e.g. dataset rows) the
+of each simulated CoM path to the planned path (``path_t_s``/``path_m``/``path_v_mps`` of the
+plan: the cubic Hermite interpolant of its nodes); for plans without a planned path (e.g. dataset rows) the
 simplified replay is the reference and only the full-body curve is drawn.
 """
 
@@ -158,13 +158,24 @@ class _PiecewiseLagrange:
 
 
 def planned_path(plan: dict):
-    """A callable t -> planned position [m], or None when the plan carries no path: the
-    transcription's collocation polynomials when the nodes are recognised as such, else a cubic
-    spline through the nodes."""
+    """A callable t -> planned position [m], or None when the plan carries no path: the cubic
+    Hermite interpolant of the nodes' positions and velocities (``path_v_mps``) when the plan has
+    them, else the transcription's collocation polynomials when the nodes are recognised as
+    such, else a cubic spline through the nodes."""
     t = np.asarray(plan.get("path_t_s", []) or [], float).reshape(-1)
     p = np.asarray(plan.get("path_m", []) or [], float)
     if t.size < 4 or p.shape != (t.size, 3) or not np.all(np.isfinite(p)) or np.any(np.diff(t) < 0):
         return None
+    v = np.asarray(plan.get("path_v_mps", []) or [], float)
+    if v.shape == p.shape and np.all(np.isfinite(v)):
+        # the planned positions and velocities at the nodes: a cubic Hermite interpolant, which
+        # keeps the velocity kinks where Fr switches (a C2 spline through the positions alone
+        # overshoots there by centimetres on the 31 nodes of a shooting plan)
+        from scipy.interpolate import CubicHermiteSpline
+
+        ut, first = np.unique(t, return_index=True)
+        if ut.size >= 2:
+            return CubicHermiteSpline(ut, p[first], v[first], axis=0, extrapolate=True)
     g = _collocation_groups(t)
     if g is not None:
         return _PiecewiseLagrange(t, p, g)
@@ -300,7 +311,7 @@ def plan_from_row(row, defaults: dict | None = None) -> dict:
         except (TypeError, ValueError):
             raise InputError("row", "no target", "a row with target_m or x_m, y_m, z_m") from None
     plan["target_m"] = tgt
-    for k in ("p0_m", "normal", "tangent", "fr_N", "path_t_s", "path_m"):
+    for k in ("p0_m", "normal", "tangent", "fr_N", "path_t_s", "path_m", "path_v_mps"):
         v = _listish(get(k, None))
         if v is None and k in d:
             v = d[k]
