@@ -24,6 +24,7 @@ from matplotlib.patches import Polygon
 from matplotlib.ticker import MaxNLocator
 
 from .errors import InputError
+from .planner import dense_path_m
 from .plots import COLUMN_WIDTH_IN, STYLE, figure_format, save_figure
 from .scene import HalfCone, Scene
 
@@ -70,7 +71,7 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
     if not plans:
         raise InputError("PLAN.json", "(none)", "at least one plan file")
     with mpl.rc_context(STYLE):
-        paths = [np.asarray(p["path_m"], float).reshape(-1, 3) for _, p in plans]
+        paths = [dense_path_m(p) for _, p in plans]
         p0s = [np.asarray(p["p0_m"], float) for _, p in plans]
         pfs = [np.asarray(p["target_m"], float) for _, p in plans]
         every = np.vstack(paths + [np.zeros((1, 3))] + [np.vstack(p0s), np.vstack(pfs)])

@@ -115,6 +115,33 @@ class Plan:
         }
 
 
+def hermite_path(plan: dict):
+    """t [s] -> planned position [m]: the cubic Hermite interpolant of the plan's node positions
+    and velocities (``path_t_s``, ``path_m``, ``path_v_mps``), or None when the plan lacks them."""
+    t = np.asarray(plan.get("path_t_s", []) or [], float).reshape(-1)
+    p = np.asarray(plan.get("path_m", []) or [], float)
+    v = np.asarray(plan.get("path_v_mps", []) or [], float)
+    if t.size < 2 or p.shape != (t.size, 3) or v.shape != p.shape or not np.all(np.isfinite(p)) \
+            or not np.all(np.isfinite(v)) or np.any(np.diff(t) < 0):
+        return None
+    from scipy.interpolate import CubicHermiteSpline
+
+    ut, first = np.unique(t, return_index=True)
+    if ut.size < 2:
+        return None
+    return CubicHermiteSpline(ut, p[first], v[first], axis=0, extrapolate=True)
+
+
+def dense_path_m(plan: dict, samples: int = 400) -> np.ndarray:
+    """(n, 3) planned positions [m] for drawing: ``samples`` points of :func:`hermite_path`, or
+    the nodes themselves for a plan without node velocities."""
+    f = hermite_path(plan)
+    if f is None:
+        return np.asarray(plan["path_m"], float).reshape(-1, 3)
+    t = np.asarray(plan["path_t_s"], float)
+    return f(np.linspace(float(t.min()), float(t.max()), samples))
+
+
 def jump_length_m(p0, pf) -> float:
     """The paper's normalisation of the landing error: |l_f - l_0| [m] (rope length change),
     or the straight distance when the rope length does not change."""

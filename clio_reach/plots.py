@@ -54,6 +54,7 @@ from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
 from .errors import InputError
 from .model import RobotParams
+from .planner import dense_path_m
 from .scene import HalfCone, Scene, lift_off_frame
 
 #: Statuses of a sweep row, best first (the order used to combine points in a view).
@@ -962,7 +963,7 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     n = np.asarray(plan["normal"], float)
     tan = np.asarray(plan["tangent"], float)
     mu = float(plan["mu"])
-    path = np.asarray(plan["path_m"], float).reshape(-1, 3)
+    path = dense_path_m(plan)
     rep_p = np.asarray(replay.x, float)[:, 0:3]
 
     fig = _figure(COLUMN_WIDTH_IN, 6.6)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import RobotParams
-from ..planner import jump_length_m
+from ..planner import hermite_path, jump_length_m
 from ..scene import HalfCone, Scene
 from ..simulate import replay_plan
 from .controller import ControllerSettings, FullBodyRun, check_plan, run_plan
@@ -166,16 +166,9 @@ def planned_path(plan: dict):
     p = np.asarray(plan.get("path_m", []) or [], float)
     if t.size < 4 or p.shape != (t.size, 3) or not np.all(np.isfinite(p)) or np.any(np.diff(t) < 0):
         return None
-    v = np.asarray(plan.get("path_v_mps", []) or [], float)
-    if v.shape == p.shape and np.all(np.isfinite(v)):
-        # the planned positions and velocities at the nodes: a cubic Hermite interpolant, which
-        # keeps the velocity kinks where Fr switches (a C2 spline through the positions alone
-        # overshoots there by centimetres on the 31 nodes of a shooting plan)
-        from scipy.interpolate import CubicHermiteSpline
-
-        ut, first = np.unique(t, return_index=True)
-        if ut.size >= 2:
-            return CubicHermiteSpline(ut, p[first], v[first], axis=0, extrapolate=True)
+    hermite = hermite_path(plan)  # the nodes' positions and velocities: keeps the velocity
+    if hermite is not None:       # kinks where Fr switches (a C2 spline through the positions
+        return hermite            # alone overshoots there by centimetres on a shooting plan)
     g = _collocation_groups(t)
     if g is not None:
         return _PiecewiseLagrange(t, p, g)
