@@ -19,8 +19,8 @@ Transcriptions (``OCPSettings.transcription``): "collocation" -- Legendre colloc
 on every interval, the path constraints at the collocation points and the interval ends;
 "shooting" -- multiple shooting with M explicit RK4 steps per interval (the effort integral a
 quadrature state of the same RK4), the path constraints at every step's end, and the linear ones
-(wall plane, anchor height) also at its middle (cubic Hermite estimate from the end states).  Both share the node layout below (states at
-the interval ends, plus the collocation points for "collocation").
+(wall plane, anchor height) also at its middle (cubic Hermite estimate from the end states).
+Both keep the states at the interval ends as nodes, "collocation" also at its collocation points.
 
 The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
 (:class:`JumpSolver`): the NLP is built once per scene and settings, with p0, pf, mu, the lift-off
@@ -162,7 +162,7 @@ def gaussian_pulse(t_s, tth_s):
 
 def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings,
                         weights: Weights) -> Transcription:
-    """Transcribe the OCP by Legendre collocation on N (+ thrust) intervals."""
+    """Transcribe the OCP on N (+ thrust) intervals by ``settings.transcription``."""
     if settings.impulse_model not in IMPULSE_MODELS:
         raise ValueError(f"impulse_model must be one of {IMPULSE_MODELS}")
     if settings.transcription not in TRANSCRIPTIONS:
@@ -288,10 +288,12 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
             M = settings.substeps
             hs = h / M
             x = Xk
+
+            def rhs(xx, t_loc):  # t_loc: time within the interval, as a share of its length
+                return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc), sqrt=ca.sqrt))
+
             for sub in range(M):
                 t0 = sub / M
-                def rhs(xx, t_loc):
-                    return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc), sqrt=ca.sqrt))
                 k1 = rhs(x, t0)
                 x2 = x + hs / 2 * k1
                 k2 = rhs(x2, t0 + 0.5 / M)
