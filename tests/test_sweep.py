@@ -187,3 +187,23 @@ def test_resuming_a_finished_sweep_plans_and_fills_nothing_again(tmp_path, swept
     run_sweep(cfg, out, jobs=1, fresh=True, progress=False)
     assert calls == [0.7, 0.7, 0.7]
     assert list(_keyed(load_results(out)).index) == list(_keyed(full).index)
+
+
+def test_a_shooting_sweep_reaches_the_targets_of_a_collocation_sweep(tmp_path, swept):
+    """The shipped configs' transcription (RK4 multiple shooting) against the collocation of the
+    small grid: the same reachable targets, the same jumps (tf, push) to 1e-3."""
+    from .conftest import SMALL_SWEEP
+
+    _, ref, _ = swept
+    cfg_path = tmp_path / "small-shooting.toml"
+    cfg_path.write_text(SMALL_SWEEP.format(extra="").replace("[ocp]\n", '[ocp]\ntranscription = "shooting"\n'))
+    cfg = load_config(cfg_path)
+    assert cfg.ocp.transcription == "shooting"
+    run_sweep(cfg, tmp_path / "out", jobs=1, progress=False)
+    a, b = _keyed(ref), _keyed(load_results(tmp_path / "out"))
+    assert list(a.index) == list(b.index)
+    assert (a["status"] == b["status"]).all()
+    both = a["status"] == "reachable"
+    assert both.sum() > 0
+    for col in ("tf_s", "fun_N"):
+        assert np.allclose(a.loc[both, col], b.loc[both, col], rtol=1e-3, atol=1e-2), col
