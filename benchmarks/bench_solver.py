@@ -5,8 +5,9 @@ Prints two tables:
    IPOPT time alone beside it, the rest being the replay), warm plan times (from the verified
    plans of the neighbours 0.25 m away along Z and along Y, duals included), iterations, replay
    error, tf against Table III; for the config's transcription and for the other one;
-2. Table II analogue: for several N, solve time, |e_f| and |e_f|/(l_f - l_0) of our collocation
-   and, in the same run, of a baseline like the paper's (RK4 multiple shooting, N = 500).
+2. Table II analogue: for several N, solve time, |e_f| and |e_f|/(l_f - l_0) of both our
+   transcriptions and, in the same run, of a baseline like the paper's (RK4 multiple shooting,
+   one step per interval, N = 500).
 """
 
 from __future__ import annotations
@@ -59,9 +60,10 @@ def jumps_table(cfg, planner, facts):
     print("| jump | status | cold plan [ms] | cold IPOPT [ms] | cold iters | warm from | warm plan [ms] | warm IPOPT [ms] "
           "| warm iters | replay |e_f| [m] | tf [s] | tf paper [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    rows = []
+    colds, warms = [], []  # (plan, IPOPT) [s]: one per jump, one per warm start
     for e in cfg.experiments:
         tc, sc, plan = timed_plan(planner, e.p0_m, e.target_m, 0.7)
+        colds.append((tc, sc))
         # warm starts from the plans of the two neighbours 0.25 m away along Z (as along the
         # sweep's spines) and along Y towards p0 (as along its branches); a neighbour whose
         # plan failed is no warm start, and a verified plan 0.25 m further along is used instead
@@ -78,16 +80,13 @@ def jumps_table(cfg, planner, facts):
             warm.append((tw, sw, wplan, "ZY"[2 - axis] + f"{pn[axis] - e.target_m[axis]:+.2f}"))
         r = ref.get(e.name, {})
         for k, (tw, sw, wplan, lab) in enumerate(warm):
-            rows.append((tc, sc, tw, sw))
+            warms.append((tw, sw))
             head = (f"| {e.name} | {plan.status} | {1e3 * tc:.1f} | {1e3 * sc:.1f} | {plan.iterations} | " if k == 0
                     else "| | | | | | ")
             tail = (f"{plan.replay.final_error_m if plan.replay else float('nan'):.2e} | "
                     f"{plan.tf_s:.2f} | {r.get('tf_s', float('nan'))} |") if k == 0 else "| | |"
             print(head + f"{lab} | {1e3 * tw:.1f} | {1e3 * sw:.1f} | {wplan.iterations} ({wplan.status}) | " + tail)
-    # the cold columns over the five jumps, the warm ones over the ten warm starts
-    cols = list(zip(*rows))
-    med = [statistics.median(cols[0][::2]), statistics.median(cols[1][::2]),
-           statistics.median(cols[2]), statistics.median(cols[3])]
+    med = [statistics.median(c) for c in (*zip(*colds), *zip(*warms))]
     print(f"\nmedians: cold plan {1e3 * med[0]:.1f} ms (IPOPT {1e3 * med[1]:.1f} ms), "
           f"warm plan {1e3 * med[2]:.1f} ms (IPOPT {1e3 * med[3]:.1f} ms); a plan is the IPOPT solve(s) "
           f"plus the replay that verifies it")
@@ -180,8 +179,9 @@ def main():
     a = ap.parse_args()
     facts = tomllib.loads(FACTS.read_text()) if FACTS.exists() else {}
     cfg = load_config(a.experiments)
+    plain = load_config(a.plain)
     other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"
-    alt = with_transcription(cfg, other, degree=load_config(a.plain).ocp.degree)
+    alt = with_transcription(cfg, other, degree=plain.ocp.degree)
     meds = {c.ocp.transcription: jumps_table(c, make_planner(c), facts) for c in (cfg, alt)}
     a_, b_ = meds[cfg.ocp.transcription], meds[other]
     print(f"\n## {transcription_label(cfg.ocp)} (the config's) against {transcription_label(alt.ocp)}, same run\n")
@@ -191,7 +191,6 @@ def main():
     print(f"| {other} [ms] | " + " | ".join(f"{1e3 * v:.1f}" for v in b_) + " |")
     print(f"| speed-up | " + " | ".join(f"{y / x:.2f}x" for x, y in zip(a_, b_)) + " |")
     print("\ngoals (issue 2): cold <= 50 ms, warm <= 20 ms per jump, replay error <= 1 mm")
-    plain = load_config(a.plain)
     table_ii(plain, [10, 20, 30, 60] if not a.quick else [30], 500, [2.5, 0.05, -20.46])
 
 

@@ -1,5 +1,6 @@
 """The jump planner on the paper's jumps: solved, verified, bounds respected, CLI round trip."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -59,8 +60,6 @@ def test_tf_of_exp1_within_15_percent_of_table_III(plans, facts):
 
 def test_shooting_and_collocation_plan_the_same_jumps(plans, experiments):
     """The two transcriptions of the same OCP find the same optimum on the paper's jumps."""
-    import dataclasses
-
     cfg, _ = experiments
     other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"
     alt = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, transcription=other, degree=2)))
@@ -74,8 +73,6 @@ def test_shooting_and_collocation_plan_the_same_jumps(plans, experiments):
 
 def test_more_rk4_steps_per_interval_replay_closer(experiments):
     """Shooting's model error is RK4's: two steps per interval land ~16x closer on the replay."""
-    import dataclasses
-
     cfg, _ = experiments
     errs = []
     for m in (1, 2):
@@ -124,8 +121,6 @@ def test_solve_json_round_trips_through_the_replay(tmp_path):
 
 
 def test_gaussian_impulse_model_plans_verify():
-    import dataclasses
-
     cfg = load_config(ROOT / "configs" / "experiments.toml")
     cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, impulse_model="gaussian", n_intervals=15))
     plan = make_planner(cfg).plan(cfg.p0_m, [2.5, 0.05, -20.46], 0.7)
