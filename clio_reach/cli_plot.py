@@ -2,9 +2,10 @@
 
 Register on the main group with ``main.add_command(plot)``.  Every subcommand writes one
 figure (PNG, PDF or SVG by the extension of ``-o``) and prints the paths it wrote.  Bad input
-(missing file, unknown column, a mu that is not in the data) raises
+(missing file, unknown column, a mu that is not in the data, ``-o`` an existing folder) raises
 :class:`~clio_reach.errors.InputError`, which the main group reports as one line with exit
-code 2.
+code 2; a figure or table that cannot be written raises
+:class:`~clio_reach.errors.OutputError` (one line, exit code 1).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 import click
 
 from . import plots
-from .errors import InputError
+from .errors import InputError, OutputError, check_output_file
 
 
 # --- data access (module-level so that tests can substitute them) ------------------------------
@@ -46,27 +47,27 @@ def dataset_scene(path: Path, config: Path | None):
 
 
 def _parse_mu(values) -> list | None:
-    """``--mu 0.5 --mu 0.7`` or ``--mu 0.5,0.7`` -> [0.5, 0.7]; nothing -> None (all)."""
+    """``--mu 0.5 --mu 0.7`` or ``--mu 0.5,0.7`` -> [0.5, 0.7] (the CLI's one convention for
+    lists, :func:`clio_reach.cli.parse_values`); nothing -> None (all)."""
+    from .cli import parse_values
     from .config import check_mu
 
-    out = []
-    for v in values:
-        for part in str(v).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            try:
-                m = float(part)
-            except ValueError:
-                raise InputError("--mu", part, "numbers, e.g. --mu 0.7 or --mu 0.3,0.5") from None
-            out.append(check_mu(m))
-    return out or None
+    return list(parse_values(values, "--mu", check_mu)) or None
 
 
 def _output(output: Path | None, results: Path, kind: str) -> Path:
-    if output is not None:
-        return Path(output)
-    return Path(f"{Path(results).resolve().name}-{kind}.png")
+    out = Path(output) if output is not None else Path(f"{Path(results).resolve().name}-{kind}.png")
+    plots.figure_format(out)  # a bad extension fails before any work
+    check_output_file(out)
+    return out
+
+
+def _save(fig, out: Path) -> Path:
+    """Write a figure; a failure is one line with exit code 1 (:class:`OutputError`)."""
+    try:
+        return plots.save_figure(fig, out)
+    except OSError as exc:
+        raise OutputError(out, exc) from None
 
 
 def _written(*paths) -> None:
@@ -77,10 +78,9 @@ def _written(*paths) -> None:
 def _sweep_view(results, config, output, kind: str, draw) -> None:
     """Load a sweep and its scene, draw it with ``draw(df, scene)`` and save the figure."""
     out = _output(output, results, kind)
-    plots.figure_format(out)  # a bad extension fails before any work
     df = load_dataset(results)
     fig = draw(df, dataset_scene(results, config))
-    _written(plots.save_figure(fig, out))
+    _written(_save(fig, out))
 
 
 # --- the commands -----------------------------------------------------------------------------
@@ -94,11 +94,11 @@ def _view_options(func):
     opts = [
         click.option("--mu", "mu", multiple=True,
                      help="Friction coefficient(s) to show (repeat or comma-separate); default: all in the data."),
-        click.option("--color", default="winch_energy_J", show_default=True,
-                     help="Column that colours the points (its unit is on the colour bar): " + ", ".join(plots.COLOR_LABELS)
-                     + ".  miss_distance_m colours the targets that were not reached."),
-        click.option("--combine", default="min", show_default=True,
-                     help="How targets that project onto one point are combined: " + ", ".join(plots.COMBINE) + "."),
+        click.option("--color", type=click.Choice(list(plots.COLOR_LABELS)), default="winch_energy_J",
+                     show_default=True, help="Column that colours the points (its unit is on the colour bar); "
+                     "miss_distance_m colours the targets that were not reached."),
+        click.option("--combine", type=click.Choice(list(plots.COMBINE)), default="min", show_default=True,
+                     help="How targets that project onto one point are combined."),
         click.option("--log", "log", is_flag=True, help="Logarithmic colour scale."),
         click.option("--config", type=click.Path(path_type=Path), default=None,
                      help="Config whose scene (obstacles) is drawn; default: the config stored with the sweep."),
@@ -142,14 +142,21 @@ def side_cmd(results, mu, color, combine, log, config, output):
 @plot.command("slices")
 @_results_arg
 @_view_options
-@click.option("--bands", type=int, default=None,
-              help="Number of Z bands (consecutive Z levels, one panel each); default: min(levels, 6).")
+@click.option("--bands", type=click.IntRange(min=1), default=None,
+              help="Number of Z bands (consecutive Z levels, one panel each), at most the number of Z "
+                   "levels; default: min(levels, 6).")
 @_output_opt
 def slices_cmd(results, mu, color, combine, log, config, bands, output):
     """One top-view panel per Z band for one mu (needs --mu when the sweep has several)."""
     mus = _parse_mu(mu)
-    _sweep_view(results, config, output, "slices", lambda df, scene: plots.plot_slices(
-        df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log))
+
+    def draw(df, scene):
+        levels = int(df["z_m"].round(6).nunique()) if "z_m" in df.columns else 0
+        if bands is not None and levels and bands > levels:
+            raise InputError("--bands", bands, f"a whole number from 1 to {levels} (the Z levels of the sweep)")
+        return plots.plot_slices(df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log)
+
+    _sweep_view(results, config, output, "slices", draw)
 
 
 @plot.command("friction")
@@ -159,14 +166,18 @@ def friction_cmd(results, output):
     """Reachable share, reachable area (X-Y projection) and median winch energy against mu;
     the same numbers are written beside the figure as <figure stem>.csv and .md."""
     out = _output(output, results, "friction")
-    plots.figure_format(out)  # a bad extension fails before any work
     df = load_dataset(results)
     summary = plots.friction_summary(df)
     fig = plots.plot_friction(summary)
-    written = [plots.save_figure(fig, out)]
+    written = [_save(fig, out)]
     csv_path, md_path = out.with_suffix(".csv"), out.with_suffix(".md")
-    summary.to_csv(csv_path, index=False, float_format="%.6g")
-    md_path.write_text(plots.summary_markdown(summary), encoding="utf-8")
+    for p in (csv_path, md_path):
+        check_output_file(p)
+    try:
+        summary.to_csv(csv_path, index=False, float_format="%.6g")
+        md_path.write_text(plots.summary_markdown(summary), encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(csv_path.parent, exc) from None
     _written(*written, csv_path, md_path)
 
 
@@ -174,12 +185,15 @@ def friction_cmd(results, output):
 @click.argument("plan_path", metavar="PLAN.json", type=click.Path(path_type=Path))
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Config of the plan's scene (obstacles drawn, clearances replayed) and robot parameters.")
-@_output_opt
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=None,
+              help="Figure file; .png, .pdf or .svg.  Default: <plan file stem>-jump.png here.")
 def jump_cmd(plan_path, config, output):
     """The trajectory figure of one plan (solve --json): 3-D path with wall, anchor, obstacles
-    and friction wedge; Fr(t); the error between the planned path and its replay over time."""
+    and friction wedge; Fr(t); the error between the planned path and its replay over time.
+    The plan is checked as `validate` checks it (types, bounds, size)."""
     out = Path(output) if output is not None else Path(f"{Path(plan_path).stem}-jump.png")
     plots.figure_format(out)  # a bad extension fails before any work
+    check_output_file(out)
     plan = load_plan(plan_path)
     scene = params = None
     if config is not None:
@@ -188,19 +202,38 @@ def jump_cmd(plan_path, config, output):
         cfg = load_config(config)
         scene, params = cfg.scene, cfg.robot
     fig = plots.plot_jump(plan, scene=scene, params=params)
-    _written(plots.save_figure(fig, out))
+    _written(_save(fig, out))
+
+
+@plot.command("targets")
+@click.argument("plan_paths", metavar="PLAN.json...", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--config", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Config whose scene (the pillar) is drawn.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=Path("targets.png"), show_default=True,
+              help="Figure file (.png, .pdf, .svg).")
+def targets_cmd(plan_paths, config, output):
+    """The paper's targets figure: several plans' paths around the pillar, with friction wedges
+    (e.g. Table III's exp1..exp4, from solve --experiment NAME --json)."""
+    from .paper_figures import plot_targets
+
+    plots.figure_format(output)
+    check_output_file(output)
+    scene = None
+    if config is not None:
+        from .config import load_config
+
+        scene = load_config(config).scene
+    plans = [(Path(p).stem, load_plan(p)) for p in plan_paths]
+    _written(_save(plot_targets(plans, scene), output))
 
 
 def load_plan(path: Path) -> dict:
-    """A plan dict from a ``solve --json`` file."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("PLAN.json", str(path), "an existing plan file written by solve --json")
-    try:
-        plan = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError("PLAN.json", str(path), "a JSON plan written by solve --json", hint=str(exc)) from None
+    """A checked plan dict from a ``solve --json`` file (:func:`clio_reach.plan_check.check_plan`,
+    the check `validate` uses, with the keys drawing needs)."""
+    from .plan_check import check_plan, read_plan_json
+
+    plan = read_plan_json(path)
     if not isinstance(plan, dict):
         raise InputError("PLAN.json", str(path), "one JSON object (a plan of solve --json)")
+    check_plan(plan, need_path=True)
     return plan
-

@@ -31,13 +31,36 @@ from .scene import HalfCone, Scene, lift_off_frame, target_exclusion
 
 SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments")
 
-# (lower bound, strict?) for every float field that has one; the upper bound is +inf
-_POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m", "tf_max_s",
-             "tf_min_s", "max_wall_time_s", "tol", "verify_tol_m", "violation_tol_m",
-             "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
-_NONNEGATIVE = {"anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
-_INT_MIN = {"n_intervals": 2, "degree": 1, "substeps": 1, "thrust_intervals": 1, "max_iter": 1}
-_INT_MAX = {"degree": 9, "substeps": 20}  # CasADi's Legendre collocation points exist for degrees 1..9
+# Bounds of every numeric field, by key: (lowest, is the lowest excluded?, highest).  A field
+# not listed here (e.g. one a new section adds) gets the generic bounds below, so no number can
+# be unbounded: 1e308 as a mass or a time limit is refused, not carried into a sweep.
+_BOUNDS = {
+    # robot (Table I ranges widened by orders of magnitude)
+    "mass_kg": (0.0, True, 1000.0), "fu_max_N": (0.0, True, 1e5), "fr_max_N": (0.0, True, 1e5),
+    "tth_s": (0.0, True, 1.0), "g_mps2": (0.0, True, 100.0), "leg_reach_m": (0.0, True, 10.0),
+    # ocp
+    "tf_min_s": (0.0, True, 60.0), "tf_max_s": (0.0, True, 60.0), "max_wall_time_s": (0.0, True, 3600.0),
+    "tol": (0.0, True, 1.0), "soft_delta_m2": (0.0, True, 100.0), "warm_mu_init": (0.0, True, 1e3),
+    "warm_bound_push": (0.0, True, 1.0), "l_min_m": (0.0, True, 1000.0), "anchor_margin_m": (0.0, False, 10.0),
+    # weights
+    "w_t": (0.0, False, 1e6), "w_E": (0.0, False, 1e6), "w_Fr": (0.0, False, 1e6),
+    # checks
+    "verify_tol_m": (0.0, True, 10.0), "violation_tol_m": (0.0, True, 10.0), "miss_tol_m": (0.0, True, 10.0),
+    "wall_clearance_m": (0.0, False, 10.0), "obstacle_clearance_m": (0.0, False, 10.0),
+    "landing_tol_m": (0.0, False, 10.0),
+}
+FLOAT_BOUND = 1e6        # |value| of a float field without its own bounds
+_INT_BOUNDS = {"n_intervals": (2, 1000), "degree": (1, 9), "substeps": (1, 20), "thrust_intervals": (1, 100),
+               "max_iter": (1, 100000)}  # CasADi's Legendre collocation points exist for degrees 1..9
+INT_BOUND = 1000000      # an integer field without its own bounds: 0 .. INT_BOUND
+MAX_COORD_M = 1000.0     # |coordinate| of a point (p0, targets, grid values, obstacle apex) [m]
+MIN_GRID_STEP_M = 1e-3   # the finest grid step [m]
+MAX_AXIS_VALUES = 100000
+MAX_TARGETS = 200000     # targets of a sweep (mirrored targets and every mu counted); --max-targets
+MAX_MU = 10.0            # the largest friction coefficient
+MAX_TIME_LIMIT_S = 3600.0
+MAX_JOBS_PER_CORE = 4    # --jobs / sweep.jobs at most this many times the cores
+NAME_RE = r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}"  # a config's name: one folder name under results/
 _CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS}
 
 
@@ -95,7 +118,14 @@ class Config:
     source_text: str = ""
 
     def result_hash(self) -> str:
-        """Hash of everything that decides a row's result (not the mu list, jobs or backend)."""
+        """Hash of everything that decides a row's result (not the mu list, jobs or backend).
+
+        The time limits (``sweep.target_time_limit_s``, ``ocp.max_wall_time_s``) are left out on
+        purpose: they bound the machine's effort, not the physics.  Only the rows stopped by
+        them depend on them (``timeout``; ``error`` for a crash), and a resumed sweep solves those
+        again rather than keeping them, so raising a limit and resuming is the way to give hard
+        targets more time without discarding the rest.  The limits are bounded
+        (``MAX_TIME_LIMIT_S``), so no value can turn every row into an error."""
         d = {
             "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
             "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
@@ -132,10 +162,33 @@ def _number(fieldname: str, value, integer=False):
     return value
 
 
+def _bounded(fieldname: str, value, lo, lo_strict: bool, hi, unit: str = ""):
+    """``value`` (already a finite number) within [lo, hi] (lo excluded when ``lo_strict``)."""
+    u = f" [{unit}]" if unit else ""
+    if (value <= lo if lo_strict else value < lo) or value > hi:
+        raise InputError(fieldname, value, f"a number {'>' if lo_strict else '>='} {lo:g} and <= {hi:g}{u}")
+    return value
+
+
+def _unit(key: str) -> str:
+    for suffix, unit in (("_kg", "kg"), ("_N", "N"), ("_s", "s"), ("_mps2", "m/s^2"), ("_m2", "m^2"), ("_m", "m")):
+        if key.endswith(suffix):
+            return unit
+    return ""
+
+
 def _vec3(fieldname: str, value):
     if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise InputError(fieldname, value, "a list of 3 numbers [m]")
-    return tuple(float(_number(f"{fieldname}[{i}]", v)) for i, v in enumerate(value))
+    return tuple(_coord(f"{fieldname}[{i}]", v) for i, v in enumerate(value))
+
+
+def _coord(fieldname: str, v) -> float:
+    """A coordinate [m]: a finite number within +-MAX_COORD_M."""
+    v = float(_number(fieldname, v))
+    if abs(v) > MAX_COORD_M:
+        raise InputError(fieldname, v, f"a coordinate from {-MAX_COORD_M:g} to {MAX_COORD_M:g} [m]")
+    return v
 
 
 def _dataclass_section(section: str, table, cls):
@@ -155,16 +208,12 @@ def _dataclass_section(section: str, table, cls):
                 raise InputError(fname, value, "true or false")
         elif isinstance(default, int):
             value = _number(fname, value, integer=True)
-            lo, hi = _INT_MIN.get(key, 0), _INT_MAX.get(key)
-            if value < lo or (hi is not None and value > hi):
-                raise InputError(fname, value, f"an integer >= {lo}" if hi is None else
-                                 f"an integer from {lo} to {hi}")
+            lo, hi = _INT_BOUNDS.get(key, (0, INT_BOUND))
+            if not lo <= value <= hi:
+                raise InputError(fname, value, f"an integer from {lo} to {hi}")
         elif isinstance(default, float):
             value = float(_number(fname, value))
-            if key in _POSITIVE and value <= 0:
-                raise InputError(fname, value, "a number > 0")
-            if key in _NONNEGATIVE and value < 0:
-                raise InputError(fname, value, "a number >= 0")
+            _bounded(fname, value, *_BOUNDS.get(key, (-FLOAT_BOUND, False, FLOAT_BOUND)), _unit(key))
         elif isinstance(default, str) and not isinstance(value, str):
             raise InputError(fname, value, "a string")
         kwargs[key] = value
@@ -174,23 +223,27 @@ def _dataclass_section(section: str, table, cls):
 def _axis(fieldname: str, spec) -> tuple:
     """Grid axis from a list or from {start, stop, step} (stop included when on the grid)."""
     if isinstance(spec, list):
-        vals = [float(_number(f"{fieldname}[{i}]", v)) for i, v in enumerate(spec)]
-        if not vals:
+        if not spec:
             raise InputError(fieldname, spec, "a non-empty list of numbers [m]")
-        return tuple(vals)
+        if len(spec) > MAX_AXIS_VALUES:
+            raise InputError(fieldname, f"a list of {len(spec)} values", f"at most {MAX_AXIS_VALUES} values")
+        return tuple(_coord(f"{fieldname}[{i}]", v) for i, v in enumerate(spec))
     if not isinstance(spec, dict):
         raise InputError(fieldname, spec, "a list of numbers or {start, stop, step} [m]")
     _check_keys(fieldname + ".", spec, ("start", "stop", "step"))
     for k in ("start", "stop", "step"):
         if k not in spec:
             raise InputError(f"{fieldname}.{k}", "(missing)", "a number [m]")
-    a, b, s = (float(_number(f"{fieldname}.{k}", spec[k])) for k in ("start", "stop", "step"))
+    a, b = (_coord(f"{fieldname}.{k}", spec[k]) for k in ("start", "stop"))
+    s = float(_number(f"{fieldname}.step", spec["step"]))
     if s == 0 or (b - a) * s < 0:
         raise InputError(f"{fieldname}.step", s,
                          f"a non-zero number with the sign of stop - start = {b - a:g}")
-    n = int(math.floor((b - a) / s + 1e-9)) + 1
-    if n > 100000:
-        raise InputError(fieldname, spec, "at most 100000 values")
+    if abs(s) < MIN_GRID_STEP_M and a != b:
+        raise InputError(f"{fieldname}.step", s, f"a step of at least {MIN_GRID_STEP_M:g} m")
+    n = int(math.floor((b - a) / s + 1e-9)) + 1 if a != b else 1
+    if n > MAX_AXIS_VALUES:
+        raise InputError(fieldname, spec, f"at most {MAX_AXIS_VALUES} values (this gives {n})")
     return tuple(round(a + i * s, 9) for i in range(n))
 
 
@@ -203,8 +256,7 @@ def _obstacle(i: int, table) -> HalfCone:
     if kind != "half_cone":
         raise InputError(f"{fname}.kind", kind, "'half_cone'")
     k = float(_number(f"{fname}.radius_per_depth", table.get("radius_per_depth", 0.1411)))
-    if k <= 0:
-        raise InputError(f"{fname}.radius_per_depth", k, "a number > 0")
+    _bounded(f"{fname}.radius_per_depth", k, 0.0, True, 100.0)
     apex = _vec3(f"{fname}.apex_m", table.get("apex_m", [0.0, 1.5, 0.0]))
     name = table.get("name", f"obstacle{i}")
     if not isinstance(name, str):
@@ -234,12 +286,26 @@ def check_lift_off(p0, scene: Scene, robot: RobotParams, fieldname="jump.p0_m", 
     return frame
 
 
-def check_target(pf, cfg: "Config", fieldname="--target"):
+MIN_JUMP_M = 0.01  # the shortest jump [m]: a target this close to p0 is no jump (zero length)
+
+
+def check_target(pf, cfg: "Config", fieldname="--target", p0=None):
+    """pf must be a finite point within MAX_COORD_M, strictly below the anchor (Z < 0), in free
+    space, and at least MIN_JUMP_M from the lift-off point ``p0`` (default: the config's)."""
+    shown = [float(c) for c in pf]
+    if len(shown) != 3 or not all(math.isfinite(c) and abs(c) <= MAX_COORD_M for c in shown):
+        raise InputError(fieldname, shown, f"3 finite coordinates within +-{MAX_COORD_M:g} [m]")
+    if shown[2] >= 0:
+        raise InputError(fieldname, shown, "a target in free space below the anchor (Z < 0 m)")
+    p0 = cfg.p0_m if p0 is None else p0
+    if float(np.linalg.norm(np.asarray(shown) - np.asarray(p0, float))) < MIN_JUMP_M:
+        raise InputError(fieldname, shown, f"a target at least {MIN_JUMP_M:g} m from the lift-off point "
+                         f"p0 = {[float(c) for c in p0]}")
     reason = target_exclusion(cfg.scene, pf, [cfg.checks.wall_clearance_m]
                               + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles),
                               cfg.checks.landing_tol_m)
     if reason:
-        raise InputError(fieldname, [float(c) for c in pf], "a target in free space (in front of the wall, below "
+        raise InputError(fieldname, shown, "a target in free space (in front of the wall, below "
                          "the anchor, outside every obstacle)", reason)
 
 
@@ -296,14 +362,12 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
         raise InputError("sweep.mirror", mirror, "'auto', 'yes' or 'no'")
     jobs = check_jobs(_number("sweep.jobs", sw.get("jobs", 0), integer=True), "sweep.jobs", allow_zero=True)
     tl = float(_number("sweep.target_time_limit_s", sw.get("target_time_limit_s", 30.0)))
-    if tl <= 0:
-        raise InputError("sweep.target_time_limit_s", tl, "a number > 0 [s]")
+    _bounded("sweep.target_time_limit_s", tl, 0.0, True, MAX_TIME_LIMIT_S, "s")
     rm = float(_number("sweep.retry_miss_m", sw.get("retry_miss_m", 0.15)))
-    if rm < 0:
-        raise InputError("sweep.retry_miss_m", rm, "a number >= 0 [m]")
+    _bounded("sweep.retry_miss_m", rm, 0.0, False, 100.0, "m")
     si = _number("sweep.screen_intervals", sw.get("screen_intervals", 10), integer=True)
-    if si < 2:
-        raise InputError("sweep.screen_intervals", si, "an integer >= 2")
+    if not 2 <= si <= _INT_BOUNDS["n_intervals"][1]:
+        raise InputError("sweep.screen_intervals", si, f"an integer from 2 to {_INT_BOUNDS['n_intervals'][1]}")
     backend = sw.get("backend", "loky")
     if backend not in ("loky", "dask"):
         raise InputError("sweep.backend", backend, "'loky' or 'dask'")
@@ -328,24 +392,62 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
         check_lift_off(ep0, scene, robot, f"experiments[{i}].p0_m", checks.landing_tol_m)
         exps.append(Experiment(str(e["name"]), ep0, _vec3(f"experiments[{i}].target_m", e["target_m"])))
 
-    cname = data.get("name", name)
-    if not isinstance(cname, str) or not cname:
-        raise InputError("name", cname, "a non-empty string")
+    cname = check_name(data.get("name", name), "name" if "name" in data else "name (the config file's name)")
     return Config(name=cname, robot=robot, ocp=ocp, weights=weights, checks=checks, scene=scene,
                   p0_m=p0, sweep=sweep, experiments=tuple(exps), source_text=text)
 
 
+def check_name(name, fieldname="name") -> str:
+    """A config's name names its results folder (results/<name>): a name, never a path."""
+    import re
+
+    if not isinstance(name, str) or not re.fullmatch(NAME_RE, name) or set(name) <= {"."}:
+        raise InputError(fieldname, name, "a name of 1 to 100 letters, digits and _ . + - (not a path), "
+                         "starting with a letter, a digit or _")
+    return name
+
+
 def check_mu(mu, fieldname="--mu") -> float:
-    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not math.isfinite(mu) or mu < 0:
-        raise InputError(fieldname, mu, "a finite friction coefficient >= 0")
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not math.isfinite(mu) or not 0 <= mu <= MAX_MU:
+        raise InputError(fieldname, mu, f"a finite friction coefficient >= 0 and <= {MAX_MU:g}")
     return float(mu)
 
 
+def max_jobs() -> int:
+    """The most worker processes a sweep may start: MAX_JOBS_PER_CORE per core.  More only
+    contend for the cores (a solve is single-threaded) while each worker holds ~250 MB."""
+    import os
+
+    return MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+
+
 def check_jobs(jobs, fieldname="--jobs", allow_zero=False) -> int:
-    lo = 0 if allow_zero else 1
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < lo:
-        raise InputError(fieldname, jobs, f"an integer >= {lo}" + (" (0: all cores)" if allow_zero else ""))
+    lo, hi = (0 if allow_zero else 1), max_jobs()
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not lo <= jobs <= hi:
+        raise InputError(fieldname, jobs, f"an integer from {lo} to {hi} ({MAX_JOBS_PER_CORE} x the cores)"
+                         + (" (0: all cores)" if allow_zero else ""))
     return jobs
+
+
+def sweep_size(cfg: "Config") -> int:
+    """The number of rows a sweep of ``cfg`` stores: grid targets (both Y halves) x mu values,
+    counted without building the grid."""
+    g = cfg.sweep.grid
+    if g is None:
+        return 0
+    ys = {round(v, 9) + 0.0 for v in g.y_m}
+    ys |= {-y + 0.0 for y in ys}
+    return len(set(g.x_m)) * len(ys) * len(set(g.z_m)) * len(cfg.sweep.mu)
+
+
+def check_sweep_size(cfg: "Config", max_targets: int = MAX_TARGETS) -> int:
+    """InputError when a sweep would hold more than ``max_targets`` rows (before anything is
+    allocated); returns the number of rows."""
+    n = sweep_size(cfg)
+    if n > max_targets:
+        raise InputError("sweep.grid", f"{n} targets", f"at most {max_targets} targets (x values x y values, "
+                         "both halves, x z values x mu values)", "a coarser grid, or --max-targets N to allow more")
+    return n
 
 
 def load_config_text(text: str, name: str = "config", path: str | None = None) -> Config:

@@ -16,3 +16,26 @@ class InputError(ValueError):
         if hint:
             msg += f" ({hint})"
         super().__init__(msg)
+
+
+class OutputError(OSError):
+    """Writing an output (a figure, a table, a report) failed: the CLI prints one line naming the
+    file and the cause and exits with code 1; what was computed before is kept."""
+
+    def __init__(self, path, exc: BaseException, kept: str = ""):
+        self.path = str(path)
+        msg = f"writing {self.path} failed: {exc.strerror if isinstance(exc, OSError) and exc.strerror else exc}"
+        if kept:
+            msg += f"; {kept}"
+        super().__init__(msg)
+
+    def __str__(self):
+        return self.args[0]
+
+
+def check_output_file(path, fieldname: str = "-o") -> None:
+    """Bad input (exit 2) when an output file's path is an existing folder."""
+    import os
+
+    if os.path.isdir(path):
+        raise InputError(fieldname, str(path), "a file name, not an existing folder")

@@ -670,7 +670,8 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
 @click.option("--reports", type=click.Path(path_type=Path), default=Path("results/nightly"),
               show_default=True, help="Folder of the dated report folders.")
 @click.option("--config", type=click.Path(path_type=Path, dir_okay=False), default=None,
-              help="Run (or resume) this config's sweep into --results first; without it, only report.")
+              help="Run (or resume) this config's sweep into --results first (make nightly: "
+                   "configs/friction-study.toml); without it, only report on the stored dataset.")
 @click.option("--sweep", "sweep_mode", type=click.Choice(SWEEP_MODES), default="daily", show_default=True,
               help="With --config: daily = start over on the first run of a date, resume later runs "
                    "of that date; resume; fresh.")
@@ -695,16 +696,25 @@ def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max
     """Run the friction study, write a dated report and compare it with the previous one;
     exit 1 on a regression beyond the thresholds (for a scheduler to alert)."""
     try:
-        if jobs < 0:
-            raise InputError("--jobs", jobs, "an integer >= 0")
+        from .config import check_jobs
+
+        check_jobs(jobs, "--jobs", allow_zero=True)
+        if math.isnan(max_slowdown_pct):
+            raise InputError("--max-slowdown-pct", max_slowdown_pct,
+                             "a number of percent (a negative one disables the check)")
         res = run_nightly(results, reports, date=date, config=config, jobs=jobs, sweep=sweep_mode,
                           max_lost=max_lost, max_slowdown_pct=None if max_slowdown_pct < 0 else max_slowdown_pct,
                           min_timed_targets=min_timed_targets,
                           figures=figures, stamp=stamp, max_listed=max_listed, progress=progress,
                           echo=click.echo)
     except InputError as exc:
-        click.echo(f"clio-reach nightly: error: {exc}", err=True)
+        click.echo(f"clio-reach: error: {exc}", err=True)
         ctx.exit(2)
+    except OSError as exc:  # an unwritable --reports, a full disk: the dataset is kept
+        where = getattr(exc, "filename", None) or reports
+        click.echo(f"clio-reach: error: writing the report in {where} failed: {exc.strerror or exc}; "
+                   f"the dataset {results} is kept", err=True)
+        ctx.exit(1)
     click.echo(f"report {res.folder}/report.md")
     click.echo(summary_markdown(res.summary).split("\n\n")[0])
     c = res.comparison

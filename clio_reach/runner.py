@@ -136,10 +136,51 @@ def _steps(values):
 _DEVNULL = None
 
 
-def _worker_init():
+PARENT_POLL_S = 0.5  # how often a worker checks that its client is alive
+
+
+def _worker_init(parent_pid: int | None = None):
     """loky worker initializer: Ctrl-C in a terminal reaches the whole process group; the
-    workers ignore it and the client stops them."""
+    workers ignore it and the client stops them.  A worker ends itself within about a second
+    when the client dies, even of SIGKILL (:func:`exit_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exit_with_parent(parent_pid)
+
+
+def exit_with_parent(parent_pid: int | None = None, poll_s: float = PARENT_POLL_S) -> None:
+    """End this process when the process ``parent_pid`` (default: the parent) dies.
+
+    A daemon thread polls the pid every ``poll_s`` seconds (``os.getppid()`` changes when the
+    parent dies and we are re-parented; ``kill(pid, 0)`` covers a pid handed over explicitly)
+    and ends the process.  It runs whenever the worker waits, sleeps or is between solves; a
+    solve hung in native code is ended by the task's hard deadline anyway.  Not
+    ``prctl(PR_SET_PDEATHSIG)``: it fires when the *thread* that forked the worker ends, and
+    loky may fork from its manager thread, whose end would then kill healthy workers.  A dead
+    client writes no results, so nothing is lost.
+    """
+    ppid0 = os.getppid()
+    parent_pid = parent_pid or ppid0
+
+    def alive() -> bool:
+        if os.getppid() != ppid0:
+            return False
+        try:
+            os.kill(parent_pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # pragma: no cover - alive, another user's
+            return True
+        return True
+
+    if not alive():  # died before we started watching
+        os._exit(0)
+
+    def watch():
+        while alive():
+            time.sleep(poll_s)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="clio-reach-parent-watch", daemon=True).start()
 
 
 def _own_process() -> bool:
@@ -283,7 +324,8 @@ class _LokyPool:
         from joblib.externals.loky import get_reusable_executor
 
         self._ex = get_reusable_executor(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S,
-                                         initializer=_worker_init, env=_worker_env(self.jobs))
+                                         initializer=_worker_init, initargs=(os.getpid(),),
+                                         env=_worker_env(self.jobs))
         return self._ex.submit(run_task, *args)
 
     @staticmethod
@@ -588,9 +630,17 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 
 
 def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bool = True,
-              backend: str | None = None, scheduler: str | None = None, echo=print) -> SweepReport:
-    """Run (or resume) the sweep a config describes into the dataset folder ``out``."""
-    jobs = default_jobs(jobs or cfg.sweep.jobs)
+              backend: str | None = None, scheduler: str | None = None, echo=print,
+              max_targets: int | None = None) -> SweepReport:
+    """Run (or resume) the sweep a config describes into the dataset folder ``out``.
+
+    Bad input before anything is allocated or written: more than ``max_targets`` rows
+    (default :data:`clio_reach.config.MAX_TARGETS`), more workers than
+    :func:`clio_reach.config.max_jobs`."""
+    from .config import MAX_TARGETS, check_jobs, check_sweep_size
+
+    check_sweep_size(cfg, max_targets or MAX_TARGETS)
+    jobs = check_jobs(default_jobs(jobs or cfg.sweep.jobs), "--jobs")
     backend = backend or cfg.sweep.backend
     scheduler = cfg.sweep.scheduler if scheduler is None else scheduler
     fault = os.environ.get(FAULT_ENV, "")

@@ -321,32 +321,30 @@ def _hang_config(path):
     return cfg
 
 
-def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_path, monkeypatch, short_budgets):
+def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_path, monkeypatch):
     """hang: the worker sleeps for ever in any task holding (0.754, 0.5, -14) (as a solve hung
     in native code would); its own hard deadline ends it at the target's budget; that target
     alone is stored as 'failed' with the time limit as reason, the target before it in its chain
-    keeps its row, and the sweep goes on."""
-    # the client's watchdog counts from submission, worker start-up included: leave the worker
-    # the time to end itself first
-    monkeypatch.setattr(runner, "WATCHDOG_GRACE_S", 6.0)
+    keeps its row, and the sweep goes on.
+
+    No race with the wall clock: the budgets are the shipped ones (8.5 s per target with these
+    limits), which a healthy target of this config (< 1 s, workers' start-up included) cannot
+    reach however busy the machine, and nothing asserts how long the sweep took."""
     cfg = _hang_config(tmp_path / "hang.toml")
     clean = load_config(cfg)
     run_sweep(clean, tmp_path / "clean", jobs=2, progress=False)
-    t0 = time.monotonic()
     rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "hang@any:0.754,0.5,-14")
-    wall = time.monotonic() - t0
     r = rep.per_mu[0]
     assert r.timeouts == 2  # its chain's task, then its hole-filling task
     assert r.worker_deaths == 2  # each time the worker ended itself at its hard deadline
     assert r.targets_lost == 1
     budget = runner._budget(clean, 1)
-    assert budget == pytest.approx(2.0 + 1.0 + 0.25 + 1.0)  # per target
-    assert wall < 2 * budget + 20.0
+    assert budget == pytest.approx(2.0 + 1.0 + runner.TARGET_ALLOWANCE_S + runner.TASK_MARGIN_S)
     a = keyed(got)
     bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
     assert bad["status"] == "failed" and bad["reason"].startswith("time limit")
     assert "sweep.target_time_limit_s = 2 s" in bad["reason"]
-    assert "this target within 4.25 s" in bad["reason"]
+    assert f"this target within {budget:.3g} s" in bad["reason"]
     ref = load_results(tmp_path / "clean")
     other = (got["z_m"] == -18.0) | (got["y_m"] == 0.0)
     assert_same_rows(got[other], ref[(ref["z_m"] == -18.0) | (ref["y_m"] == 0.0)])
@@ -359,20 +357,71 @@ def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, m
     cfg = write_config(tmp_path / "stall.toml", x="[0.754]", y="[0.0]", z="[-14.0]",
                        extra="target_time_limit_s = 1.0")
     cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 0.5\n"))
-    t0 = time.monotonic()
     rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "stall:0.754,0,-14")
-    wall = time.monotonic() - t0
     r = rep.per_mu[0]
     assert r.timeouts == 1 and r.worker_deaths == 0
-    assert wall < runner._budget(load_config(cfg), 1) + runner.WATCHDOG_GRACE_S + 15.0
     (row,) = got.itertuples()
     assert row.status == "failed" and row.reason.startswith("time limit")
     # the stalled worker was killed (no worker is left: the sweep had nothing else to run)
     wait_until(lambda: not live_workers(), 10, "the stalled worker to be killed")
-    # the pool was stopped: the next sweep gets fresh workers
+    # the pool was stopped: the next sweep gets fresh workers (with the shipped budgets, which
+    # a healthy target cannot reach on a busy machine)
+    monkeypatch.undo()
     run_sweep(load_config(cfg), tmp_path / "again", jobs=2, progress=False)
     (row,) = load_results(tmp_path / "again").itertuples()
     assert row.status in ("reachable", "failed") and "it was stopped" not in row.reason
+
+
+# --- orphans ---------------------------------------------------------------------------------------------
+
+def _children(pid: int) -> list[int]:
+    """The pids of the live (not zombie) direct children of ``pid``."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:].split()[0] != "Z"
+
+
+def test_workers_and_the_resource_tracker_exit_when_the_sweep_is_killed(tmp_path):
+    """SIGKILL of the sweep's process (its workers busy: one stalls for ever, its hard deadline
+    disarmed) leaves no orphans: each worker notices its parent's death within about a second
+    (runner.exit_with_parent), and loky's resource tracker follows.  Polled for up to 60 s, a
+    bound a slow machine cannot miss; the time taken is printed (-s)."""
+    cfg = write_config(tmp_path / "orphans.toml", x="[0.754]", y="[0.0, 0.5]", z="[-14.0]")
+    env = {FAULT_ENV: "stall@any:0.754,0,-14;stall@any:0.754,0.5,-14"}
+    proc = start(sweep_cmd(cfg, tmp_path / "out", "--no-progress"), env=env)
+    try:
+        wait_until(lambda: len(_children(proc.pid)) >= 2, 120, "the sweep's workers to start")
+        time.sleep(1.0)
+        kids = _children(proc.pid)
+        assert kids
+        os.kill(proc.pid, signal.SIGKILL)
+        t0 = time.monotonic()
+        proc.wait(timeout=30)  # not communicate(): the workers hold the pipes until they end
+        while time.monotonic() - t0 < 60 and any(_alive(k) for k in kids):
+            time.sleep(0.05)
+        took = time.monotonic() - t0
+        left = [k for k in kids if _alive(k)]
+        print(f"orphans: {len(kids)} children of the killed sweep gone after {took:.2f} s")
+        assert not left, f"still alive {took:.0f} s after the sweep's SIGKILL: {left}"
+    finally:
+        kill_group(proc)
 
 
 # --- two sweeps on one folder, a corrupt file ------------------------------------------------------------

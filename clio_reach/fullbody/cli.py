@@ -16,7 +16,10 @@ def _fmt_vec(v, nd=3):
     return "(" + ", ".join(f"{float(c):.{nd}f}" for c in v) + ")"
 
 
-def format_validation_table(d: dict, full_body: bool = True, max_error_pct: float = 2.0) -> str:
+MAX_ERROR_PCT = 5.0  # the paper's threshold: a full-body landing error within 5 % of the jump length
+
+
+def format_validation_table(d: dict, full_body: bool = True, max_error_pct: float = MAX_ERROR_PCT) -> str:
     rows = [("plan", d["name"]),
             ("p0 -> target [m]", f"{_fmt_vec(d['p0_m'], 2)} -> {_fmt_vec(d['target_m'], 2)}"),
             ("tf [s] / impulse model", f"{d['tf_s']:.3f} / {d['impulse_model']}"),
@@ -85,8 +88,9 @@ def _simplified_only(name, plan, scene, params):
               show_default=True, help="Thrust shape over Tth (auto: constant for dirac plans, gaussian for gaussian plans).")
 @click.option("--flight-contacts", is_flag=True, help="Keep contacts in flight (default: off once the foot leaves).")
 @click.option("--sweep-leg", is_flag=True, help="Start the orientation from the paper's q0 (hip roll 0).")
-@click.option("--max-error-pct", type=float, default=2.0, show_default=True,
-              help="Exit with code 1 when a full-body landing error exceeds this % of the jump length.")
+@click.option("--max-error-pct", type=float, default=MAX_ERROR_PCT, show_default=True,
+              help="Exit with code 1 when a full-body landing error exceeds this % of the jump length "
+                   "(default: the paper's 5 %).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per plan (JSON lines).")
 @click.option("--figure", "figure_file", type=click.Path(dir_okay=False), default=None,
               help="Write the validation figure (error over time, both models) to this file.")
@@ -99,10 +103,18 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
 
     if sample is not None and sample < 1:
         raise InputError("--sample", sample, "an integer >= 1")
-    if mu is not None and not (math.isfinite(mu) and mu >= 0):
-        raise InputError("--mu", mu, "a finite friction coefficient >= 0")
-    if not (math.isfinite(max_error_pct) and max_error_pct > 0):
-        raise InputError("--max-error-pct", max_error_pct, "a number > 0 [%]")
+    if mu is not None:
+        from ..config import check_mu
+
+        check_mu(mu, "--mu")
+    if not (math.isfinite(max_error_pct) and 0 < max_error_pct <= 100):
+        raise InputError("--max-error-pct", max_error_pct, "a number > 0 and <= 100 [%]")
+    if figure_file is not None:
+        from ..cli import _figure_format
+        from ..errors import check_output_file
+
+        _figure_format(figure_file, "--figure")
+        check_output_file(figure_file, "--figure")
     from pathlib import Path
 
     is_dir = Path(path).is_dir()
@@ -150,6 +162,8 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
         fig = validation_figure(vals)
         try:
             fig.savefig(figure_file, dpi=130)
-        except (OSError, ValueError) as exc:
-            raise InputError("--figure", figure_file, "a writable image path (.png, .pdf, .svg)", str(exc)) from None
+        except OSError as exc:
+            from ..errors import OutputError
+
+            raise OutputError(figure_file, exc, "the table was printed above") from None
     sys.exit(0 if worst <= max_error_pct else 1)

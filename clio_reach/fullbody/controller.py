@@ -84,54 +84,8 @@ class ControllerSettings:
 
 # --- plans ---------------------------------------------------------------------------------------
 
-PLAN_KEYS = ("p0_m", "target_m", "normal", "tangent", "fun_N", "fut_N", "fr_N", "tf_s", "tth_s", "mass_kg")
-
-
-def check_plan(plan: dict) -> dict:
-    """Validate a plan dict (keys of ``solve --json``); returns a normalised copy (numpy arrays)."""
-    if not isinstance(plan, dict):
-        raise InputError("plan", type(plan).__name__, "a JSON object with the keys of 'solve --json'")
-    missing = [k for k in PLAN_KEYS if k not in plan]
-    if missing:
-        raise InputError("plan", f"missing {', '.join(missing)}", "a plan with " + ", ".join(PLAN_KEYS))
-    out = dict(plan)
-    for k in ("p0_m", "target_m", "normal", "tangent"):
-        try:
-            v = np.asarray(plan[k], float).reshape(-1)
-        except (TypeError, ValueError):
-            raise InputError(f"plan.{k}", plan[k], "3 numbers") from None
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
-            raise InputError(f"plan.{k}", plan[k], "3 finite numbers")
-        out[k] = v
-    for k in ("normal", "tangent"):
-        if abs(np.linalg.norm(out[k]) - 1.0) > 1e-6:
-            raise InputError(f"plan.{k}", plan[k], "a unit vector")
-    for k in ("fun_N", "fut_N", "tf_s", "tth_s", "mass_kg"):
-        try:
-            v = float(plan[k])
-        except (TypeError, ValueError):
-            raise InputError(f"plan.{k}", plan[k], "a number") from None
-        if not math.isfinite(v):
-            raise InputError(f"plan.{k}", plan[k], "a finite number")
-        out[k] = v
-    for k in ("tf_s", "tth_s", "mass_kg"):
-        if out[k] <= 0:
-            raise InputError(f"plan.{k}", plan[k], "a number > 0")
-    if out["fun_N"] < 0:
-        raise InputError("plan.fun_N", plan["fun_N"], "a push >= 0 [N] (the foot can only push)")
-    try:
-        fr = np.asarray(plan["fr_N"], float).reshape(-1)
-    except (TypeError, ValueError):
-        raise InputError("plan.fr_N", plan["fr_N"], "a list of numbers [N]") from None
-    if fr.size < 1 or not np.all(np.isfinite(fr)):
-        raise InputError("plan.fr_N", plan["fr_N"], "a non-empty list of finite numbers [N]")
-    out["fr_N"] = fr
-    if out["tth_s"] >= out["tf_s"]:
-        raise InputError("plan.tth_s", out["tth_s"], f"a thrust shorter than the jump (tf = {out['tf_s']:g} s)")
-    out["impulse_model"] = plan.get("impulse_model", "dirac")
-    if out["impulse_model"] not in ("dirac", "gaussian"):
-        raise InputError("plan.impulse_model", out["impulse_model"], "'dirac' or 'gaussian'")
-    return out
+# the plan check is shared with `plot jump` (clio_reach.plan_check): the same keys, types and bounds
+from ..plan_check import PLAN_KEYS, check_plan  # noqa: E402,F401
 
 
 def fr_at(plan: dict, t_s: float) -> float:

@@ -368,18 +368,10 @@ def load_plans(path, mu: float | None = None, sample: int | None = None, seed: i
             t = plan["target_m"]
             out.append((f"row {idx} ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f})", plan))
         return out
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("PLAN", str(path), "a readable JSON file", exc.__class__.__name__) from None
-    try:
-        obj = json.loads(text)
-        objs = obj if isinstance(obj, list) else [obj]
-    except json.JSONDecodeError:
-        try:
-            objs = [json.loads(line) for line in text.splitlines() if line.strip()]
-        except json.JSONDecodeError as exc:
-            raise InputError("PLAN", str(path), "a plan as printed by 'solve --json'", str(exc)) from None
+    from ..plan_check import read_plan_json
+
+    obj = read_plan_json(path, "PLAN")
+    objs = obj if isinstance(obj, list) else [obj]
     if not objs:
         raise InputError("PLAN", str(path), "at least one plan")
     out = []
