@@ -46,8 +46,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,dask,fullbody]'
 	touch $@
 
-# $(call sweep_cmd,CONFIG,OUT): the sweep, resumed or started over (see the top of this file)
-sweep_cmd = $(BIN)/clio-reach sweep --config $(1) --jobs $(JOBS) --out $(2) \
+# $(call sweep_cmd,CONFIG,OUT): the sweep, resumed or started over (see the top of this file);
+# the recipe line is not echoed (it holds a python -c lookup), a short line says what runs
+sweep_cmd = @echo "clio-reach sweep --config $(1) --jobs $(JOBS) --out $(2)"; \
+  $(BIN)/clio-reach sweep --config $(1) --jobs $(JOBS) --out $(2) \
   $$($(BIN)/python -c "from clio_reach.nightly import sweep_flag; print(sweep_flag('$(1)', '$(2)'))")
 
 # --- the main job: the default sweep and its map -------------------------------------------
@@ -74,8 +76,7 @@ $(FIG)/reachable-map-paper.png: results/paper/.done-$(VERSION) $(SRC)
 # one plan per [[experiments]] entry of configs/experiments.toml (solve --json, ~1.5 s each)
 $(PLANS)/%.json: configs/experiments.toml $(SOLVE_SRC) | $(STAMP)
 	@mkdir -p $(PLANS)
-	$(BIN)/clio-reach solve --config configs/experiments.toml --json \
-	  $$($(BIN)/python -c "from clio_reach.config import load_config; e={x.name: x for x in load_config('configs/experiments.toml').experiments}['$*']; print('--from', *e.p0_m, '--target', *e.target_m)") > $@.tmp
+	$(BIN)/clio-reach solve --config configs/experiments.toml --json --experiment $* > $@.tmp
 	mv $@.tmp $@
 
 # the trajectory figure of one jump: 3-D path with pillar and friction wedge, Fr(t), and the
@@ -88,12 +89,12 @@ $(FIG)/jump-%.png: $(PLANS)/%.json configs/experiments.toml $(SRC)
 # full body (MuJoCo), for the 12 m jump; fails when the full-body error exceeds the paper's 5 %
 $(FIG)/validation.png: $(PLANS)/first.json configs/experiments.toml $(SRC)
 	@mkdir -p $(FIG)
-	$(BIN)/clio-reach validate --full-body $< --config configs/experiments.toml --max-error-pct 5 --figure $@
+	$(BIN)/clio-reach validate --full-body $< --config configs/experiments.toml --figure $@
 
 # the paper's targets figure: Table III's jumps around the pillar, with the friction wedges
 $(FIG)/targets.png: $(TARGET_EXPERIMENTS:%=$(PLANS)/%.json) configs/experiments.toml $(SRC)
 	@mkdir -p $(FIG)
-	$(BIN)/python -m clio_reach.paper_figures targets $(TARGET_EXPERIMENTS:%=$(PLANS)/%.json) \
+	$(BIN)/clio-reach plot targets $(TARGET_EXPERIMENTS:%=$(PLANS)/%.json) \
 	  --config configs/experiments.toml -o $@
 
 # the friction study: share / area / median energy against mu (+ .csv and .md tables beside
@@ -123,7 +124,7 @@ figures: $(FIGURES)
 # more than NIGHTLY_MAX_LOST targets became unreachable or the median solve time went up by more
 # than NIGHTLY_MAX_SLOWDOWN_PCT % (judged over at least 30 targets solved in both); 2 on bad input.
 nightly: | $(STAMP)
-	$(BIN)/python -m clio_reach.nightly --config configs/friction-study.toml \
+	$(BIN)/clio-reach nightly --config configs/friction-study.toml \
 	  --results results/friction-study --reports $(NIGHTLY_REPORTS) --jobs $(JOBS) \
 	  --sweep $(NIGHTLY_SWEEP) --max-lost $(NIGHTLY_MAX_LOST) \
 	  --max-slowdown-pct $(NIGHTLY_MAX_SLOWDOWN_PCT) $(if $(NIGHTLY_DATE),--date $(NIGHTLY_DATE)) \

@@ -212,8 +212,8 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
     if plot_file is not None:
         from .errors import check_output_file
 
-        _figure_format(plot_file, "--plot")
         check_output_file(plot_file, "--plot")
+        _figure_format(plot_file, "--plot")
     cfg = load_config(config_path)
     if experiment is not None:
         if target is not None or p0 is not None:

@@ -57,8 +57,8 @@ def _parse_mu(values) -> list | None:
 
 def _output(output: Path | None, results: Path, kind: str) -> Path:
     out = Path(output) if output is not None else Path(f"{Path(results).resolve().name}-{kind}.png")
-    plots.figure_format(out)  # a bad extension fails before any work
     check_output_file(out)
+    plots.figure_format(out)  # a bad extension fails before any work
     return out
 
 
@@ -192,9 +192,12 @@ def jump_cmd(plan_path, config, output):
     and friction wedge; Fr(t); the error between the planned path and its replay over time.
     The plan is checked as `validate` checks it (types, bounds, size)."""
     out = Path(output) if output is not None else Path(f"{Path(plan_path).stem}-jump.png")
-    plots.figure_format(out)  # a bad extension fails before any work
     check_output_file(out)
+    plots.figure_format(out)  # a bad extension fails before any work
+    from .plan_check import check_plan
+
     plan = load_plan(plan_path)
+    check_plan(plan, need_path=True, need_jump=True)  # the check `validate` makes, and the keys drawing needs
     scene = params = None
     if config is not None:
         from .config import load_config
@@ -216,8 +219,8 @@ def targets_cmd(plan_paths, config, output):
     (e.g. Table III's exp1..exp4, from solve --experiment NAME --json)."""
     from .paper_figures import plot_targets
 
-    plots.figure_format(output)
     check_output_file(output)
+    plots.figure_format(output)
     scene = None
     if config is not None:
         from .config import load_config
@@ -228,12 +231,10 @@ def targets_cmd(plan_paths, config, output):
 
 
 def load_plan(path: Path) -> dict:
-    """A checked plan dict from a ``solve --json`` file (:func:`clio_reach.plan_check.check_plan`,
-    the check `validate` uses, with the keys drawing needs)."""
-    from .plan_check import check_plan, read_plan_json
+    """A plan dict from a ``solve --json`` file (bounded in size and nesting)."""
+    from .plan_check import read_plan_json
 
     plan = read_plan_json(path)
     if not isinstance(plan, dict):
         raise InputError("PLAN.json", str(path), "one JSON object (a plan of solve --json)")
-    check_plan(plan, need_path=True)
     return plan

@@ -97,9 +97,11 @@ def _points(key, v, n, bound) -> np.ndarray:
     return np.asarray(v, float)
 
 
-def check_plan(plan, need_path: bool = False) -> dict:
+def check_plan(plan, need_path: bool = False, need_jump: bool = False) -> dict:
     """A normalised copy of ``plan`` (vectors and ``fr_N`` as numpy arrays, numbers as floats);
-    ``need_path``: also the keys that drawing needs (``mu``, ``path_t_s``, ``path_m``)."""
+    ``need_path``: also the keys that drawing needs (``mu``, ``path_t_s``, ``path_m``);
+    ``need_jump``: the target at least ``MIN_JUMP_M`` from p0 (a user's plan, whose error is
+    reported per jump length; a drop from p0, as tests replay, is no jump)."""
     if not isinstance(plan, dict):
         raise InputError("plan", type(plan).__name__, "a JSON object with the keys of 'solve --json'")
     keys = PLAN_KEYS + (PATH_KEYS if need_path else ())
@@ -127,7 +129,7 @@ def check_plan(plan, need_path: bool = False) -> dict:
     if "mu" in plan and plan["mu"] is not None:
         out["mu"] = _real("mu", plan["mu"], 0.0, MAX_MU)
     jump = float(np.linalg.norm(out["target_m"] - out["p0_m"]))
-    if jump < MIN_JUMP_M:
+    if need_jump and jump < MIN_JUMP_M:
         raise InputError("plan.target_m", plan["target_m"], f"a target at least {MIN_JUMP_M:g} m from p0_m "
                          f"(this plan's jump is {jump:.3g} m long)")
     if "thresholds_m" in plan and plan["thresholds_m"] is not None:

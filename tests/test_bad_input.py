@@ -303,3 +303,229 @@ def test_property_random_configs_sweep_or_fail_clearly(changes, tmp_path_factory
         df = load_results(out)
         assert len(df) > 0 and set(df["status"]) <= set(STATUSES)
         assert not df.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+
+
+# --- issue 13: bounds, sizes, names, plans, write failures ---------------------------------------
+
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+
+from clio_reach.config import MAX_TARGETS, max_jobs  # noqa: E402
+
+# a type-correct plan (no solve needed: every case below fails in the check, before any replay)
+PLAN = {"p0_m": [0.24, 0.0, -8.0], "target_m": [2.5, 0.05, -20.46], "normal": [1.0, 0.0, 0.0],
+        "tangent": [0.0, 1.0, 0.0], "fun_N": 120.0, "fut_N": 3.0, "fr_N": [-50.0] * 12, "tf_s": 1.6,
+        "tth_s": 0.025, "mass_kg": 5.0, "mu": 0.7, "impulse_model": "dirac",
+        "path_t_s": [0.0, 0.8, 1.6], "path_m": [[0.24, 0.0, -8.0], [1.5, 0.0, -14.0], [2.5, 0.05, -20.46]]}
+
+
+def plan_text(**changes) -> str:
+    d = dict(PLAN)
+    for k, v in changes.items():
+        if v is None and k.startswith("drop_"):
+            d.pop(k[5:])
+        else:
+            d[k] = v
+    return json.dumps(d)
+
+
+def _numeric_fields():
+    """Every float and int field of the dataclass sections, at 1e308 (or 2**63 - 1)."""
+    from clio_reach.model import RobotParams
+    from clio_reach.ocp import OCPSettings, Weights
+    from clio_reach.planner import CheckSettings
+
+    out = []
+    for sec, cls in (("robot", RobotParams), ("ocp", OCPSettings), ("weights", Weights), ("checks", CheckSettings)):
+        for f in dataclasses.fields(cls):
+            if isinstance(f.default, bool) or not isinstance(f.default, (int, float)):
+                continue
+            huge = 9223372036854775807 if isinstance(f.default, int) else 1e308
+            out.append((f"{sec}.{f.name} huge", mutate(**{f"{sec}__{f.name}": huge}), SWEEP,
+                        f"{sec}.{f.name}", str(huge) if isinstance(huge, int) else "1e+308", "<="
+                        if isinstance(f.default, float) else "an integer from"))
+    return out
+
+
+BIG_AXIS = {"start": 0.001, "stop": 100.0, "step": 0.001}  # 100000 values
+PLOT_JUMP = ["plot", "jump", "{plan}", "-o", "{tmp}/jump.png"]
+VALIDATE = ["validate", "{plan}"]
+ISSUE13 = _numeric_fields() + [
+    # 1. silent corruption: a time limit of 1e308
+    ("time limit 1e308", mutate(sweep__target_time_limit_s=1e308), SWEEP, "sweep.target_time_limit_s", "1e+308",
+     "<= 3600"),
+    ("retry_miss_m 1e308", mutate(sweep__retry_miss_m=1e308), SWEEP, "sweep.retry_miss_m", "1e+308", "<= 100"),
+    ("screen_intervals huge", mutate(sweep__screen_intervals=10**6), SWEEP, "sweep.screen_intervals", "1000000",
+     "an integer from 2 to 1000"),
+    ("n_intervals 1000000 (hung)", mutate(ocp__n_intervals=1000000), SWEEP, "ocp.n_intervals", "1000000",
+     "an integer from 2 to 1000"),
+    ("mu 1e308", mutate(sweep__mu=[1e308]), SWEEP, "sweep.mu[0]", "1e+308", "<= 10"),
+    ("obstacle cone 1e308", mutate() + PILLAR.replace("0.1411", "1e308"), SWEEP,
+     "scene.obstacles[0].radius_per_depth", "1e+308", "<= 100"),
+    ("p0 1e308", mutate(jump__p0_m=[1e308, 0.0, -8.0]), SWEEP, "jump.p0_m[0]", "1e+308", "a coordinate from"),
+    # 2. exhausting the machine
+    ("--jobs 1000", mutate(), ["sweep", "--config", "{cfg}", "--jobs", "1000"], "--jobs", "1000",
+     f"an integer from 1 to {max_jobs()}"),
+    ("sweep.jobs 1000", mutate(sweep__jobs=1000), SWEEP, "sweep.jobs", "1000", f"from 0 to {max_jobs()}"),
+    ("10^7 targets", mutate(sweep__grid__x_m={"start": 0.01, "stop": 10.0, "step": 0.01},
+                            sweep__grid__y_m={"start": 0.0, "stop": 5.0, "step": 0.01},
+                            sweep__grid__z_m={"start": -25.0, "stop": -5.0, "step": 1.0}), SWEEP,
+     "sweep.grid", "targets", f"at most {MAX_TARGETS} targets"),
+    ("10^15 targets", mutate(sweep__grid__x_m=BIG_AXIS, sweep__grid__y_m=BIG_AXIS,
+                             sweep__grid__z_m={"start": -100.0, "stop": -0.001, "step": 0.001}), SWEEP,
+     "sweep.grid", "targets", "--max-targets"),
+    ("an axis of 10^6 values", mutate(sweep__grid__y_m={"start": 0.0, "stop": 1000.0, "step": 0.001}), SWEEP,
+     "sweep.grid.y_m", "", "at most 100000 values"),
+    # 4. tracebacks
+    ("--target equal to p0", mutate(), SOLVE + ["0.24", "0", "-8"], "--target", "[0.24, 0.0, -8.0]",
+     "at least 0.01 m from the lift-off point"),
+    ("grid step 5e-324", mutate(sweep__grid__y_m={"start": 0.0, "stop": 1.0, "step": 5e-324}), SWEEP,
+     "sweep.grid.y_m.step", "5e-324", "a step of at least 0.001 m"),
+    ("grid bounds +-1.7e308", mutate(sweep__grid__y_m={"start": -1.7e308, "stop": 1.7e308, "step": 1.0}), SWEEP,
+     "sweep.grid.y_m.start", "-1.7e+308", "a coordinate from -1000 to 1000"),
+    ("grid value 1.7e308", mutate(sweep__grid__x_m=[0.754, 1.7e308]), SWEEP, "sweep.grid.x_m[1]", "1.7e+308",
+     "a coordinate"),
+    ("name with a NUL", mutate().replace('name = "tiny"', 'name = "a\\u0000b"'), SWEEP, "name", "'a\\x00b'",
+     "not a path"),
+    # 5. a name is not a path
+    ("name /tmp/...", mutate(name="/tmp/clio-reach-escape"), SWEEP, "name", "'/tmp/clio-reach-escape'", "not a path"),
+    ("name ../../..", mutate(name="../../.."), SWEEP, "name", "'../../..'", "not a path"),
+    ("name ..", mutate(name=".."), SWEEP, "name", "'..'", "not a path"),
+    # 7. silently wrong
+    ("--mu repeated", mutate(), SWEEP + ["--mu", "0.5", "--mu", "0.5"], "--mu", "0.5,0.5", "distinct"),
+    ("--target 0 0 0", mutate(), SOLVE + ["0", "0", "0"], "--target", "[0.0, 0.0, 0.0]", "below the anchor"),
+    ("solve --plot x.bmp", mutate(), SOLVE + ["2", "0", "-12", "--plot", "x.bmp"], "--plot", "x.bmp", ".png"),
+    ("solve --plot a folder", mutate(), SOLVE + ["2", "0", "-12", "--plot", "{tmp}"], "--plot", "work",
+     "not an existing folder"),
+    ("--experiment unknown", mutate(), ["solve", "--config", "{cfg}", "--experiment", "exp9"], "--experiment",
+     "exp9", "this config has none"),
+    ("nightly --max-slowdown-pct nan", None, ["nightly", "--results", "{ds}", "--reports", "{tmp}/rep",
+                                              "--max-slowdown-pct", "nan"], "--max-slowdown-pct", "nan",
+     "a negative one disables the check"),
+    ("nightly --jobs 1000", None, ["nightly", "--results", "{ds}", "--reports", "{tmp}/rep", "--jobs", "1000"],
+     "--jobs", "1000", "an integer from 0 to"),
+    ("plot slices --bands 100000", None, ["plot", "slices", "{ds}", "--bands", "100000", "-o", "{tmp}/s.png"],
+     "--bands", "100000", "a whole number from 1 to 1"),
+    ("plot map -o a folder", None, ["plot", "map", "{ds}", "-o", "{tmp}"], "-o", "work", "not an existing folder"),
+    ("plot --color unknown", None, ["plot", "map", "{ds}", "--color", "speed"], "--color", "'speed'",
+     "is not one of"),
+    ("plot --mu repeated", None, ["plot", "map", "{ds}", "--mu", "0.7", "--mu", "0.7"], "--mu", "0.7,0.7",
+     "distinct"),
+] + [
+    (f"{cmd[0]}: {what}", text, cmd, field, value, allowed)
+    for cmd in (PLOT_JUMP, VALIDATE)
+    for what, text, field, value, allowed in [
+        ("NaN in fr_N", plan_text(fr_N=[-50.0, math.nan]), "plan.fr_N[1]", "nan", "a finite number"),
+        ("inf fun_N", plan_text(fun_N=math.inf), "plan.fun_N", "inf", "a finite number"),
+        ("2-element p0_m", plan_text(p0_m=[0.24, 0.0]), "plan.p0_m", "[0.24, 0.0]", "a list of 3 numbers"),
+        ("nested p0_m", plan_text(p0_m=[[0.24], [0.0], [-8.0]]), "plan.p0_m[0]", "[0.24]", "a finite number"),
+        ("mass 0", plan_text(mass_kg=0), "plan.mass_kg", "0", "> 0"),
+        ("path_m null", plan_text(path_m=None), "plan.path_m", "None", "a list of 3 points"),
+        ("deeply nested JSON", "[" * 100000 + "]" * 100000, "PLAN", "plan.json", "nested too deeply"),
+        ("3 million controls", plan_text(fr_N=[-1.0] * 3_000_000), "plan.fr_N", "a list of 3000000 values",
+         "a list of 1 to 10000 numbers"),
+        ("tf_s 1e9", plan_text(tf_s=1e9), "plan.tf_s", "1000000000.0", "<= 60"),
+        ("impulse_model laser", plan_text(impulse_model="laser"), "plan.impulse_model", "'laser'", "'dirac'"),
+        ("mu -1", plan_text(mu=-1), "plan.mu", "-1", ">= 0"),
+        ("normal 0", plan_text(normal=[0, 0, 0]), "plan.normal", "[0, 0, 0]", "a unit vector"),
+        ("tf_s a string", plan_text(tf_s="1.6"), "plan.tf_s", "'1.6'", "a JSON number"),
+        ("target = p0", plan_text(target_m=[0.24, 0.0, -8.0]), "plan.target_m", "[0.24, 0.0, -8.0]",
+         "at least 0.01 m from p0_m"),
+    ]
+]
+
+
+def _tiny_dataset(tmp: Path) -> Path:
+    """A stored dataset of the tiny config (rows written directly: no solve)."""
+    from clio_reach.config import load_config_text
+    from clio_reach.store import SweepStore
+
+    cfg = load_config_text(mutate(), "tiny")
+    out = tmp / "ds"
+    rows = [{"mu": 0.7, "x_m": 0.754, "y_m": y, "z_m": -14.0, "status": "reachable", "winch_energy_J": 10.0 + y,
+             "miss_distance_m": 0.0, "p0_m": [0.24, 0.0, -8.0]} for y in (0.0, 0.5, -0.5)]
+    with SweepStore(out, cfg.result_hash(), cfg.source_text, cfg.name).lock() as s:
+        s.append(rows)
+    return out
+
+
+@pytest.mark.parametrize("case", ISSUE13, ids=[c[0] for c in ISSUE13])
+def test_issue13_bad_input_is_one_line_exit_2_and_writes_nothing(case, tmp_path, monkeypatch):
+    what, text, argv, field, value, allowed = case
+    work = tmp_path / "work"
+    work.mkdir()
+    subs = {"cfg": str(work / "cfg.toml"), "tmp": str(work), "plan": str(work / "plan.json")}
+    if argv[0] in ("plot", "validate") and "{plan}" in argv:
+        (work / "plan.json").write_text(text)
+    elif text is not None:
+        (work / "cfg.toml").write_text(text)
+    if "{ds}" in " ".join(argv):
+        subs["ds"] = str(_tiny_dataset(tmp_path))
+    argv = [a.format(**subs) for a in argv]
+    monkeypatch.chdir(work)
+    before = snapshot(tmp_path)
+    result = CliRunner().invoke(main, argv)
+    assert result.exit_code == 2, (result.output, result.exception)
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    assert result.stdout == ""
+    _check_one_line(result.stderr, field, value, allowed)
+    assert snapshot(tmp_path) == before, "bad input must not write anything"
+
+
+WRITE_FAILS = [
+    ("plot map", ["plot", "map", "{ds}", "-o", "{ro}/map.png"]),
+    ("plot friction", ["plot", "friction", "{ds}", "-o", "{ro}/friction.png"]),
+    ("plot jump", ["plot", "jump", "{plan}", "-o", "{ro}/jump.png"]),
+    ("nightly --reports", ["nightly", "--results", "{ds}", "--reports", "{ro}/reports", "--no-figures"]),
+]
+
+
+@pytest.mark.parametrize("what, argv", WRITE_FAILS, ids=[w[0] for w in WRITE_FAILS])
+def test_a_write_failure_outside_sweep_is_one_line_and_exit_1(what, argv, tmp_path, monkeypatch):
+    (tmp_path / "plan.json").write_text(plan_text())
+    subs = {"ds": str(_tiny_dataset(tmp_path)), "ro": "/proc/clio-reach-test", "plan": str(tmp_path / "plan.json")}
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, [a.format(**subs) for a in argv])
+    assert result.exit_code == 1, (result.output, result.exception)
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip() and "warning" not in ln]
+    assert len(lines) == 1 and lines[0].startswith("clio-reach: error: writing "), result.stderr
+    assert "/proc/clio-reach-test" in lines[0]
+
+
+def test_solve_plot_on_an_unwritable_path_prints_the_plan_first_and_exits_1(tmp_path):
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(mutate())
+    result = CliRunner().invoke(main, ["solve", "--config", str(cfg), "--target", "0.754", "0", "-14", "--json",
+                                       "--plot", "/proc/clio-reach-test/jump.png"])
+    assert result.exit_code == 1, (result.output, result.exception)
+    plan = json.loads(result.stdout)  # the plan is kept
+    assert plan["status"] == "verified"
+    line = result.stderr.strip()
+    assert "\n" not in line and line.startswith("clio-reach: error: writing /proc/clio-reach-test/jump.png failed")
+    assert "the plan was printed above" in line
+
+
+def test_sweep_mu_repeated_sweeps_every_value(tmp_path):
+    """`sweep --mu 0.5 --mu 0.9` swept only 0.9; repeat and comma forms are the same."""
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(mutate(sweep__grid__y_m=[0.0]))
+    for i, argv in enumerate((["--mu", "0.5", "--mu", "0.9"], ["--mu", "0.5,0.9"])):
+        out = tmp_path / f"out{i}"
+        result = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "1",
+                                           "--no-progress", *argv])
+        assert result.exit_code == 0, result.output
+        assert sorted(set(load_results(out)["mu"])) == [0.5, 0.9]
+
+
+def test_a_sweep_whose_every_target_is_lost_exits_1(tmp_path, monkeypatch):
+    """Every target raises in its worker (stored as error): the sweep exits non-zero."""
+    from clio_reach.runner import FAULT_ENV
+
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(mutate(sweep__grid__y_m=[0.0]))
+    monkeypatch.setenv(FAULT_ENV, "raise:0.754,0,-14")
+    result = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "out"), "--jobs", "1",
+                                       "--no-progress"])
+    assert result.exit_code == 1, result.output
+    assert "none of the 1 target(s) planned in this run got a result" in result.stderr

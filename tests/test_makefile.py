@@ -123,7 +123,7 @@ def test_drawing_code_change_redraws_without_solving(tree):
     assert "plot map results/friction-study -o results/figures/reachable-map-friction-study.png" in out
     assert "--overlay" in out and "plot map results/paper --mu 0.7" in out
     assert "validate --full-body results/plans/first.json" in out and "--figure results/figures/validation.png" in out
-    assert ("paper_figures targets results/plans/exp1.json results/plans/exp2.json results/plans/exp3.json "
+    assert ("clio-reach plot targets results/plans/exp1.json results/plans/exp2.json results/plans/exp3.json "
             "results/plans/exp4.json") in out
 
 
@@ -131,7 +131,7 @@ def test_solver_code_change_resolves_plans_but_reruns_no_sweep(tree):
     _touch(tree / "clio_reach" / "ocp.py")
     out = _make(tree, "figures").stdout
     assert "clio-reach sweep" not in out
-    assert out.count("clio-reach solve --config configs/experiments.toml --json") == len(EXPERIMENTS)
+    assert out.count("clio-reach solve --config configs/experiments.toml --json --experiment") == len(EXPERIMENTS)
 
 
 def test_a_new_venv_reruns_nothing(tree):
@@ -143,7 +143,7 @@ def test_a_new_venv_reruns_nothing(tree):
 
 def test_nightly_passes_thresholds_and_date(tree):
     out = _make(tree, "nightly").stdout
-    assert "python -m clio_reach.nightly --config configs/friction-study.toml" in out
+    assert "clio-reach nightly --config configs/friction-study.toml" in out
     assert "--results results/friction-study --reports results/nightly" in out
     assert "--max-lost 0" in out and "--max-slowdown-pct 25" in out and "--sweep daily" in out
     assert f"--stamp results/friction-study/.done-{_version()}" in out and "--date" not in out

@@ -522,7 +522,7 @@ def test_cli_bad_input_exits_2_with_the_message(fake_store, tmp_path):
     cases = [
         (["map", str(results), "--mu", "0.33"], "--mu: got 0.33"),
         (["map", str(results), "--mu", "abc"], "--mu: got 'abc'"),
-        (["map", str(results), "--color", "nope"], "--color: got 'nope'"),
+        (["map", str(results), "--color", "nope"], "Invalid value for '--color': 'nope' is not one of"),  # a click.Choice
         (["map", str(results), "-o", str(tmp_path / "m.gif")], "-o: got"),
         (["slices", str(results)], "one friction coefficient"),
         (["jump", str(tmp_path / "missing.json")], "PLAN.json: got"),

@@ -113,8 +113,8 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
         from ..cli import _figure_format
         from ..errors import check_output_file
 
-        _figure_format(figure_file, "--figure")
         check_output_file(figure_file, "--figure")
+        _figure_format(figure_file, "--figure")
     from pathlib import Path
 
     is_dir = Path(path).is_dir()
@@ -130,6 +130,10 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
     scene, params = (cfg.scene, cfg.robot) if cfg is not None else (paper_scene(), RobotParams())
     plans = load_plans(path, mu=mu if is_dir else None, sample=sample, seed=seed)
     sim_mu = None if is_dir else mu
+    from ..plan_check import check_plan
+
+    for _, plan in plans:  # every plan checked before any replay (the check `plot jump` makes)
+        check_plan(plan, need_jump=True)
 
     if not full_body:
         if figure_file:
