@@ -58,16 +58,17 @@ import click
 import numpy as np
 import pandas as pd
 
+from . import status as _status
 from .errors import InputError
 
 KEYS = ["mu", "x_m", "y_m", "z_m"]
 TARGET_COLUMNS = [*KEYS, "status", "solve_time_s", "mirrored"]
-STATUSES = ("reachable", "unverified", "failed", "error", "excluded")
+STATUSES = _status.STATUSES
 KEY_DECIMALS = 6
 DATE_RE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
 SWEEP_MODES = ("daily", "resume", "fresh")
 
-SUMMARY_COLUMNS = ["mu", "targets", "reachable", "unverified", "failed", "error", "excluded",
+SUMMARY_COLUMNS = ["mu", "targets", *_status.STATUSES,
                    "admissible", "reachable_share", "reachable_area_m2", "median_winch_energy_J",
                    "solved", "median_solve_time_s", "total_solve_time_s", "solved_now",
                    "wall_time_s"]
@@ -112,6 +113,8 @@ def read_targets(path) -> pd.DataFrame:
                          hint=f"{type(exc).__name__}: {exc}") from None
     if "mirrored" in df.columns:
         df["mirrored"] = df["mirrored"].astype(str).str.lower().isin(("true", "1"))
+    if "status" in df.columns:  # a report of the old vocabulary: only reachability is compared
+        df["status"] = [_status.from_legacy(v) for v in df["status"].astype(str)]
     return target_table(df)
 
 
@@ -151,8 +154,8 @@ def summarise(df: pd.DataFrame, sweep_info: dict | None = None) -> pd.DataFrame:
         run = per_mu.get(f"{mu:g}", {})
         rows.append({
             "mu": mu, "targets": int(r.targets), "reachable": int(r.reachable),
-            "unverified": int(r.unverified), "failed": int(r.failed), "error": int(r.error),
-            "excluded": int(r.excluded), "admissible": int(r.admissible),
+            **{st: int(getattr(r, st)) for st in STATUSES if st != "reachable"},
+            "admissible": int(r.admissible),
             "reachable_share": float(r.reachable_share),
             "reachable_area_m2": float(r.reachable_area_m2),
             "median_winch_energy_J": float(r.median_winch_energy_J),
@@ -184,8 +187,7 @@ def _md_table(header: list, rows: list) -> str:
 def summary_markdown(summary: pd.DataFrame) -> str:
     """The per-mu summary as a Markdown table with a note on the definitions."""
     cols = [("mu", "μ", "g"), ("targets", "targets", "d"), ("reachable", "reachable", "d"),
-            ("unverified", "unverified", "d"), ("failed", "failed", "d"), ("error", "error", "d"),
-            ("excluded", "excluded", "d"), ("reachable_share", "reachable share [%]", ".1f"),
+            *((st, st.replace("_", " "), "d") for st in STATUSES if st != "reachable"), ("reachable_share", "reachable share [%]", ".1f"),
             ("reachable_area_m2", "reachable area [m²]", ".3g"),
             ("median_winch_energy_J", "median winch energy [J]", ".4g"),
             ("median_solve_time_s", "median solve time [s]", ".3g"),

@@ -19,7 +19,7 @@ Conventions (world frame of :mod:`clio_reach`: anchor at the origin, X out of th
   *reachable* when at least one of its targets is, and its colour is the ``combine``
   aggregate (default ``min``: e.g. the lowest winch energy over Z) of the colour column over
   its reachable targets.  A point with no reachable target is drawn faintly with the best
-  status among its targets, in the order unverified > failed > error > excluded.  With
+  status among its targets, in the order of :data:`clio_reach.status.STATUSES`.  With
   ``color="miss_distance_m"`` the not-reached points are coloured instead, by the aggregate
   of the miss distance of their best plans, and reachable points are plain black dots.
   The title says which aggregate was used.
@@ -52,14 +52,15 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
+from . import status as _status
 from .errors import InputError
 from .model import RobotParams
 from .planner import dense_path_m
 from .scene import HalfCone, Scene, lift_off_frame
 
 #: Statuses of a sweep row, best first (the order used to combine points in a view).
-STATUSES = ("reachable", "unverified", "failed", "error", "excluded")
-NOT_REACHED = ("unverified", "failed", "error")
+STATUSES = _status.STATUSES
+NOT_REACHED = _status.NOT_REACHED
 
 #: Columns a map can be coloured by, with their axis label (unit in brackets).
 COLOR_LABELS = {
@@ -118,17 +119,13 @@ _METADATA = {
 
 # status -> scatter style of a point that is not reachable (faint, one shape each)
 _FAINT = {
-    "unverified": dict(marker="o", facecolors="none", edgecolors="0.35", linewidths=0.6),
-    "failed": dict(marker="x", c="0.55", linewidths=0.6),
+    "unreachable": dict(marker="x", c="0.55", linewidths=0.6),
+    "solver_failed": dict(marker="o", facecolors="none", edgecolors="0.35", linewidths=0.6),
+    "timeout": dict(marker="1", c="tab:orange", linewidths=0.7),
     "error": dict(marker="+", c="tab:purple", linewidths=0.7),
     "excluded": dict(marker=".", c="0.75", linewidths=0.0),
 }
-_FAINT_LABEL = {
-    "unverified": "unverified (replay fails)",
-    "failed": "failed (no plan)",
-    "error": "error",
-    "excluded": "excluded (not admissible)",
-}
+_FAINT_LABEL = {st: _status.DESCRIPTIONS[st] for st in _FAINT}
 _WALL_COLOR = "#c9d6e8"      # the rock face, as the paper's blue shading
 _PILLAR_COLOR = "#b59a72"
 
@@ -240,7 +237,7 @@ def combine_points(df: pd.DataFrame, keys=("x_m", "y_m"), color: str = "winch_en
     Returns one row per (mu, *keys) with the key coordinates (rounded to 1 um), ``status``
     (reachable if any row is, else the best status of the rows), ``n_rows``, ``n_reachable``
     and ``value``: the ``combine`` aggregate of ``color`` over the reachable rows (for
-    ``miss_distance_m``: over the unverified/failed/error rows of the points not reached),
+    ``miss_distance_m``: over the rows of the points not reached, :data:`NOT_REACHED`),
     NaN where there is none.
     """
     _check_frame(df, ("mu", *keys, "status"))
@@ -464,7 +461,7 @@ def _scatter_points(ax, pts: pd.DataFrame, keys, color: str, norm, cmap, size: f
     hk, vk = keys
     handles = []
     miss_mode = color == "miss_distance_m"
-    for st in ("excluded", "error", "failed", "unverified"):
+    for st in ("excluded", "error", "timeout", "unreachable", "solver_failed"):
         sub = pts[pts["status"] == st]
         if miss_mode and st != "excluded":
             coloured = sub[np.isfinite(sub["value"].to_numpy(float))]
@@ -476,7 +473,7 @@ def _scatter_points(ax, pts: pd.DataFrame, keys, color: str, norm, cmap, size: f
             sc.set_gid(f"{st}:mu={mu:g}")
             handles.append(sc)
         if miss_mode and st != "excluded" and len(coloured):
-            marker = {"unverified": "D", "failed": "s", "error": "P"}[st]
+            marker = {"solver_failed": "D", "unreachable": "s", "timeout": "v", "error": "P"}[st]
             sc = ax.scatter(coloured[hk], coloured[vk], c=coloured["value"], cmap=cmap, norm=norm, marker=marker,
                             s=size, zorder=3, linewidths=0.3, edgecolors="0.3",
                             label=f"{st}: miss distance")
@@ -803,8 +800,7 @@ def friction_summary(df: pd.DataFrame) -> pd.DataFrame:
 def summary_markdown(summary: pd.DataFrame) -> str:
     """The friction summary as a Markdown table, with a note on how the area is counted."""
     cols = [("mu", "μ", "{:g}"), ("targets", "targets", "{:d}"), ("admissible", "admissible", "{:d}"),
-            ("reachable", "reachable", "{:d}"), ("unverified", "unverified", "{:d}"), ("failed", "failed", "{:d}"),
-            ("error", "error", "{:d}"), ("excluded", "excluded", "{:d}"),
+            *((st, st.replace("_", " "), "{:d}") for st in STATUSES),
             ("reachable_share", "reachable share [%]", "{:.1f}"), ("reachable_cells", "reachable (X, Y) cells", "{:d}"),
             ("reachable_area_m2", "reachable area [m²]", "{:.3g}"),
             ("median_winch_energy_J", "median winch energy [J]", "{:.4g}")]

@@ -38,8 +38,9 @@ Faults
   the worker therefore arms a hard deadline at the budget (:mod:`faulthandler`'s watchdog
   thread, which runs without the GIL and ends the process), and the client stops a task still
   in flight ``WATCHDOG_GRACE_S`` later (loky: kills the pool; Dask: cancels the future).  A
-  target stopped this way is stored as ``failed`` with a reason starting "time limit" (its
-  chain goes on); the other tasks in flight are re-run.
+  target stopped this way is stored as ``timeout`` with a reason starting "time limit" (its
+  chain goes on; a resumed sweep retries it, as it retries ``error`` rows); the other tasks in
+  flight are re-run.
 * **Ctrl-C / SIGTERM** reach the client as KeyboardInterrupt (loky workers ignore SIGINT): the
   workers are stopped, the lock released, what was stored stays; the CLI exits with 130.
 
@@ -79,6 +80,7 @@ import numpy as np
 
 from .config import Config
 from .errors import InputError
+from .status import EXCLUDED, NOT_REACHED, REACHABLE, TIMEOUT
 from .store import SweepStore, load_results, target_key
 from .sweep import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
                     run_chain, sweep_axes, worth_filling)
@@ -104,7 +106,7 @@ class MuReport:
     targets: int = 0
     solved_now: int = 0
     reachable: int = 0
-    failed: int = 0
+    not_reached: int = 0        # admissible targets without a plan (clio_reach.status.NOT_REACHED)
     holes_closed: int = 0
     warm_started: int = 0
     median_solve_time_s: float = math.nan
@@ -486,7 +488,7 @@ def _run_tasks(pool, tasks, cfg: Config, args_of, on_done, on_lost, rep: MuRepor
                 for f in over:
                     task = inflight.pop(f)[0]
                     rep.timeouts += 1
-                    lost(task, "failed", _time_limit_reason(cfg, task))
+                    lost(task, TIMEOUT, _time_limit_reason(cfg, task))
                 pool.stop(over)
                 if pool.breaks_all:  # the other tasks in flight were stopped with it
                     for f, (task, _, alone) in list(inflight.items()):
@@ -513,7 +515,7 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, rep):
         if timed:
             if any(task is c[0] for c in timed):
                 rep.timeouts += 1
-                on_lost(task, "failed", _time_limit_reason(cfg, task))
+                on_lost(task, TIMEOUT, _time_limit_reason(cfg, task))
             else:
                 rep.tasks_rerun += 1
                 queue.appendleft(task)
@@ -681,8 +683,8 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                                                                steps, mirror, args_of, progress, rep)
                     store.mark_fill_done(mu)
                 df = load_results(out, mu=mu)
-                rep.reachable = int((df["status"] == "reachable").sum())
-                rep.failed = int(df["status"].isin(["failed", "unverified", "error"]).sum())
+                rep.reachable = int((df["status"] == REACHABLE).sum())
+                rep.not_reached = int(df["status"].isin(NOT_REACHED).sum())
                 rep.targets = len(df)
                 if times:
                     rep.median_solve_time_s = float(np.median(times))
@@ -702,17 +704,17 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
     # screened out of reach by more than retry_miss_m: no neighbour's plan gets there either
     hopeless = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)) for r in df.itertuples()
                 if not worth_filling(r.status, r.miss_distance_m, cfg)
-                and r.status not in ("reachable", "excluded")}
+                and r.status not in (REACHABLE, EXCLUDED)}
     tried: set = set()
     dropped: set = set()  # holes of tasks given up (a crash, an exception, the time limit)
     closed, rounds = 0, 0
     while True:
         holes = []
         for key in sorted(status):
-            if status[key] in ("reachable", "excluded") or key in dropped or key in hopeless:
+            if status[key] in (REACHABLE, EXCLUDED) or key in dropped or key in hopeless:
                 continue
             nbrs = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n]) for n in grid_neighbours(key, steps)
-                    if n in sols and status.get(n) == "reachable" and (key, n) not in tried]
+                    if n in sols and status.get(n) == REACHABLE and (key, n) not in tried]
             for n in grid_neighbours(key, steps):
                 if n in sols:
                     tried.add((key, n))
@@ -754,7 +756,7 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
         store.append(rows, on_existing="replace")  # one atomic file per round
         for k, sol in new.items():
             sols[k] = sol
-            status[k] = "reachable"
+            status[k] = REACHABLE
         closed += len(new)
 
 
@@ -762,14 +764,14 @@ def _excluded_row(cfg: Config, p, mu, why, mirrored=False):
     from .sweep import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
-    row.update(status="excluded", reason=why, mirrored=bool(mirrored), attempts=0, iterations=0,
+    row.update(status=EXCLUDED, reason=why, mirrored=bool(mirrored), attempts=0, iterations=0,
                solve_time_s=0.0)
     return row
 
 
 def _lost_row(cfg: Config, p, mu, status, reason):
     """The row of a target whose task was given up (status 'error') or stopped at its time
-    limit ('failed'): no plan, the reason says what happened."""
+    limit ('timeout'): no plan, the reason says what happened."""
     from .sweep import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
@@ -794,7 +796,7 @@ def _stored_solutions(out, mu) -> dict:
         return {}
     sols = {}
     for r in df.itertuples():
-        if r.status == "reachable" and not bool(r.mirrored) and r.sol_w is not None and len(r.sol_w):
+        if r.status == REACHABLE and not bool(r.mirrored) and r.sol_w is not None and len(r.sol_w):
             sols[(_r(r.x_m), _r(r.y_m), _r(r.z_m))] = (np.asarray(r.sol_w), np.asarray(r.sol_lam_x),
                                                        np.asarray(r.sol_lam_g))
     return sols
@@ -815,14 +817,14 @@ def _bar(progress, total, desc):
 
 
 def format_report(report: SweepReport) -> str:
-    lines = [f"{'mu':>5} {'targets':>8} {'reachable':>10} {'failed':>7} {'solved now':>10} "
+    lines = [f"{'mu':>5} {'targets':>8} {'reachable':>10} {'not reached':>11} {'solved now':>10} "
              f"{'warm %':>7} {'holes closed':>12} {'median solve [s]':>16} {'wall [s]':>9}"]
     notes = []
     for r in report.per_mu:
         # nothing planned now (a finished sweep resumed): no share or median to show
         warm = f"{100.0 * r.warm_started / r.solved_now:.1f}" if r.solved_now else "–"
         med = f"{r.median_solve_time_s:.4f}" if math.isfinite(r.median_solve_time_s) else "–"
-        lines.append(f"{r.mu:>5g} {r.targets:>8d} {r.reachable:>10d} {r.failed:>7d} {r.solved_now:>10d} "
+        lines.append(f"{r.mu:>5g} {r.targets:>8d} {r.reachable:>10d} {r.not_reached:>11d} {r.solved_now:>10d} "
                      f"{warm:>7} {r.holes_closed:>12d} {med:>16} {r.wall_time_s:>9.1f}")
         if r.worker_deaths or r.timeouts or r.given_up:
             notes.append(f"mu={r.mu:g}: {r.worker_deaths} worker death(s), {r.tasks_rerun} task(s) re-run, "

@@ -2,19 +2,39 @@
 and the nightly report.
 
 A target is *reachable* when some plan's replay lands within ``checks.verify_tol_m`` of it (the
-definition; which OCP produced the plan is recorded beside the status, not in it).  Every other
+definition; which OCP produced the plan is recorded beside the status, in ``plan_source``:
+``"hard"`` for the hard-terminal OCP, ``"miss"`` for the miss-distance OCP).  Every other
 verdict says why not:
 
 * ``unreachable``   -- the best plan found misses by more than the tolerance (its miss distance
-  [m] is stored with the row);
-* ``solver_failed`` -- no usable plan: the solver did not converge from any start;
+  [m] is stored with the row, ``miss_distance_m``; ``miss_source`` says which transcription
+  computed it: a local optimum, so an upper bound of the best achievable miss);
+* ``solver_failed`` -- no usable plan: the solver did not converge from any start, or it
+  converged to plans that the replay does not confirm while the miss distance is within the
+  tolerance;
 * ``timeout``       -- stopped by the per-target time limit (depends on the machine's load: a
   resumed sweep retries it);
 * ``error``         -- an exception or a dead worker (never final: a resumed sweep retries it);
 * ``excluded``      -- not admissible (behind the wall, above the anchor, inside an obstacle).
+
+The rule (:func:`verdict`), in this order: a plan whose replay verifies makes the target
+*reachable*; a target whose time limit cut its attempts short is a *timeout*; a target whose
+best converged miss-distance solve misses by more than ``verify_tol_m`` is *unreachable*;
+anything else is *solver_failed*.  In particular a hard-terminal plan that converged but whose
+replay misses (formerly "unverified") is **solver_failed**, not unreachable: the transcription
+says the target is hit, the replay disagrees, so it is a numerical failure of the plan -- it
+proves nothing about the target, and calling it unreachable would call a possibly reachable
+target unreachable.
+
+Datasets and reports written before this vocabulary used ``failed`` and ``unverified``; they
+are read through :func:`from_legacy`: ``unverified`` -> ``solver_failed``; ``failed`` ->
+``timeout`` when its reason starts with "time limit", ``unreachable`` when its stored miss
+distance is finite and beyond the tolerance, ``solver_failed`` otherwise.
 """
 
 from __future__ import annotations
+
+import math
 
 REACHABLE = "reachable"
 UNREACHABLE = "unreachable"
@@ -26,3 +46,47 @@ EXCLUDED = "excluded"
 STATUSES = (REACHABLE, UNREACHABLE, SOLVER_FAILED, TIMEOUT, ERROR, EXCLUDED)
 NOT_REACHED = (UNREACHABLE, SOLVER_FAILED, TIMEOUT, ERROR)   # admissible targets without a plan
 RETRIED_ON_RESUME = (TIMEOUT, ERROR)                         # verdicts that are never final
+
+#: one line per status, for legends and docs
+DESCRIPTIONS = {
+    REACHABLE: "reachable (replay lands within the tolerance)",
+    UNREACHABLE: "unreachable (best plan misses)",
+    SOLVER_FAILED: "solver failed (no confirmed plan)",
+    TIMEOUT: "timeout (time limit)",
+    ERROR: "error",
+    EXCLUDED: "excluded (not admissible)",
+}
+
+LEGACY_STATUSES = ("failed", "unverified")
+PLAN_SOURCES = ("hard", "miss")
+MISS_SOURCES = ("fine", "screen")
+
+
+def verdict(verified: bool, timed_out: bool, miss_m: float, tol_m: float) -> str:
+    """The status of a planned (admissible) target: see the module docstring.
+
+    ``verified``: some plan's replay verified; ``timed_out``: the per-target time limit cut the
+    attempts; ``miss_m`` [m]: the best miss distance of a converged miss-distance solve (NaN or
+    inf when none converged); ``tol_m`` [m]: ``checks.verify_tol_m``."""
+    if verified:
+        return REACHABLE
+    if timed_out:
+        return TIMEOUT
+    if miss_m is not None and math.isfinite(miss_m) and miss_m > tol_m:
+        return UNREACHABLE
+    return SOLVER_FAILED
+
+
+def from_legacy(status: str, reason=None, miss_m=None, tol_m: float = 0.01) -> str:
+    """The status of a row written with the old vocabulary (others are returned unchanged)."""
+    if status == "unverified":
+        return SOLVER_FAILED
+    if status != "failed":
+        return status
+    if isinstance(reason, str) and reason.startswith("time limit"):
+        return TIMEOUT
+    try:
+        m = float(miss_m)
+    except (TypeError, ValueError):
+        m = math.nan
+    return UNREACHABLE if math.isfinite(m) and m > tol_m else SOLVER_FAILED

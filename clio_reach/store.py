@@ -55,6 +55,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import __version__
+from . import status as _status
 from .errors import InputError
 
 logger = logging.getLogger(__name__)
@@ -72,6 +73,9 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     ("solve_time_s", _F), ("tf_s", _F), ("fun_N", _F), ("fut_N", _F), ("kf_J", _F),
     ("winch_energy_J", _F), ("winch_motor_J", _F), ("winch_brake_J", _F), ("winch_effort", _F),
     ("final_error_m", _F), ("miss_distance_m", _F), ("min_clearance_m", _F),
+    # which OCP made a reachable row's plan ("hard" | "miss"), and which transcription computed
+    # the miss distance of a row that is not reachable ("fine" | "screen": an upper bound)
+    ("plan_source", _S), ("miss_source", _S),
     ("fr_N", _L), ("impulse_model", _S), ("tth_s", _F), ("mass_kg", _F),
     ("p0_m", _L), ("normal", _L), ("tangent", _L), ("mirrored", _B),
     ("config_hash", _S), ("clio_reach_version", _S), ("casadi_version", _S),
@@ -82,7 +86,7 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
 COLUMN_NAMES: list[str] = [name for name, _ in COLUMNS]
 SCHEMA = pa.schema([pa.field(name, typ) for name, typ in COLUMNS])
 KEY_COLUMNS = ("mu", "x_m", "y_m", "z_m")
-STATUSES = ("reachable", "unverified", "failed", "error", "excluded")
+STATUSES = _status.STATUSES
 KEY_DECIMALS = 6
 
 METADATA_FILE = "_clio_reach.json"
@@ -323,7 +327,7 @@ def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None):
                 skipped.append((str(p), f"written by another config (hash {fhash}, dataset "
                                         f"{ref_hash}); not mixed in"))
                 continue
-            table = _conform(pf.read())
+            table = _legacy_statuses(_conform(pf.read()), fmeta)
         except Exception as exc:  # corrupt, truncated, unreadable: never poison the dataset
             skipped.append((str(p), f"corrupt or truncated Parquet file ({type(exc).__name__}: "
                                     f"{exc}); skipped"))
@@ -332,6 +336,44 @@ def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None):
             table = table.select(list(columns))
         tables.append(table)
     return tables, skipped, ref_hash
+
+
+def _verify_tol(meta: dict) -> float:
+    """``checks.verify_tol_m`` [m] of the config a dataset's metadata holds (default 0.01)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+    try:
+        tol = tomllib.loads(meta.get("config_toml") or "").get("checks", {}).get("verify_tol_m", 0.01)
+        return float(tol)
+    except Exception:  # noqa: BLE001 - an unreadable config text: the default tolerance
+        return 0.01
+
+
+def _legacy_statuses(table: pa.Table, meta: dict) -> pa.Table:
+    """Rows written with the old vocabulary (``failed``, ``unverified``) in the current one
+    (:func:`clio_reach.status.from_legacy`)."""
+    st = table["status"].to_pylist()
+    if not any(v in _status.LEGACY_STATUSES for v in st):
+        return table
+    tol = _verify_tol(meta if isinstance(meta, dict) else {})
+    reasons, miss = table["reason"].to_pylist(), table["miss_distance_m"].to_pylist()
+    new = [_status.from_legacy(v, r, m, tol) for v, r, m in zip(st, reasons, miss)]
+    return table.set_column(table.schema.get_field_index("status"), "status", pa.array(new, _S))
+
+
+def _final_keys(tables) -> set:
+    """Keys whose last written row is final (not a status retried on resume: timeout, error)."""
+    done: set = set()
+    retried = set(_status.RETRIED_ON_RESUME)
+    for t in tables:
+        for key, st in zip(_keys_of(t), t["status"].to_pylist()):
+            if st in retried:
+                done.discard(key)
+            else:
+                done.add(key)
+    return done
 
 
 def _keys_of(table: pa.Table) -> list[tuple]:
@@ -436,7 +478,7 @@ def dataset_metadata(path) -> dict:
 
 def summary_table(df: pd.DataFrame) -> pd.DataFrame:
     """Per mu (ascending): ``targets`` (rows, excluded ones included), one count column per
-    status (reachable, unverified, failed, error, excluded), ``median_solve_time_s`` (over rows
+    status (:data:`clio_reach.status.STATUSES`), ``median_solve_time_s`` (over rows
     with a solve time) and ``total_solve_time_s``.  The total solve time over all mu is in
     ``table.attrs["total_solve_time_s"]``."""
     cols = ["mu", "targets", *STATUSES, "median_solve_time_s", "total_solve_time_s"]
@@ -720,14 +762,12 @@ class SweepStore:
             for d in {p.parent for p in temps}:
                 _fsync_dir(d)
         self._next_seq = (max(s for s, _ in parts) + 1) if parts else 0
-        tables, skipped, _ = _read_parts(root, columns=KEY_COLUMNS,
+        tables, skipped, _ = _read_parts(root, columns=(*KEY_COLUMNS, "status"),
                                          expected_hash=self.config_hash)
         for p, reason in skipped:
             if _PART_RE.match(Path(p).name):  # stray files are reported by load_results
                 _warn(f"{p}: {reason} (its targets count as not done)")
-        self._done = set()
-        for t in tables:
-            self._done.update(_keys_of(t))
+        self._done = _final_keys(tables)
 
     def _delete_dataset(self) -> None:
         root = self.root
@@ -776,16 +816,16 @@ class SweepStore:
         """Keys (:func:`target_key`) of the rows already stored for this config.  Under the lock:
         what was on disk when the lock was taken plus what this store appended since.  Outside
         it: read from disk now (empty when ``fresh``, since those rows will be deleted).
-        Rows of corrupt files are not counted (their targets will be solved again)."""
+        Rows of corrupt files are not counted (their targets will be solved again), nor keys
+        whose last written row is a ``timeout`` or an ``error`` (never final: a resumed sweep
+        retries them)."""
         if self._done is not None:
             return set(self._done)
         if self._fresh_pending or not self.root.is_dir():
             return set()
-        tables, _, _ = _read_parts(self.root, columns=KEY_COLUMNS, expected_hash=self.config_hash)
-        keys: set = set()
-        for t in tables:
-            keys.update(_keys_of(t))
-        return keys
+        tables, _, _ = _read_parts(self.root, columns=(*KEY_COLUMNS, "status"),
+                                   expected_hash=self.config_hash)
+        return _final_keys(tables)
 
     def append(self, rows: list[dict], on_existing: str = "error",
                extra: str = "error") -> list[Path]:

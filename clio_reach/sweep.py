@@ -46,6 +46,7 @@ from .config import Config, load_config_text, make_planner
 from .ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
 from .planner import Plan, rank_plans as _rank
 from .scene import target_exclusion
+from .status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
@@ -114,7 +115,7 @@ def plan_target(cfg: Config, fine, screen, p0, pf, mu, state: "ChainState | None
                             neighbour_label, t_start, deadline)
     except Exception as exc:  # one bad target never stops the sweep
         row = _base_row(cfg, p0, pf, mu)
-        row.update(status="error", reason=f"{type(exc).__name__}: {exc}"[:300],
+        row.update(status=ERROR, reason=f"{type(exc).__name__}: {exc}"[:300],
                    solve_time_s=time.perf_counter() - t_start)
         return TargetResult(row, None, None)
 
@@ -194,6 +195,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     #    once a miss-distance solve says the target is within reach
     best: Plan | None = None
     fine_from = None
+    miss_source = "screen"
     if screen_sol is not None and miss <= cfg.sweep.retry_miss_m and not timed_out():
         w_up = _resample(screen, fine, screen_sol.w)
         if miss <= cfg.checks.miss_tol_m:
@@ -205,7 +207,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
             iters += max(s.iterations, 0)
             if s.success:
                 fm = _miss_m(fine, s.w, pf)
-                miss = fm  # the fine transcription's miss: the coarse one only sorts targets
+                miss, miss_source = fm, "fine"  # the fine transcription's miss: the coarse one only sorts targets
                 if fm <= cfg.checks.miss_tol_m:
                     fine_from = ("screen+fine_miss", (s.w, s.lam_x, s.lam_g))
     if fine_from is not None:
@@ -237,27 +239,37 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
             if n_unverified >= 2:
                 break  # converged twice but the replay disagrees: other starts find the same
     return _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters,
-                   t_start, deadline)
+                   t_start, deadline, miss_source)
 
 
-def _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters, t_start, deadline):
+def _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters, t_start, deadline,
+            miss_source="screen"):
     """The row (and the solutions to pass along the chain) of a planned target."""
     row = _base_row(cfg, p0, pf, mu)
     elapsed = time.perf_counter() - t_start
+    verified = best is not None and best.verified
+    # cut short by the time limit: past the deadline while still within reach of the screen (a
+    # target screened out of reach was finished, not cut)
+    timed_out = (not verified and time.perf_counter() > deadline
+                 and not (math.isfinite(miss) and miss > cfg.sweep.retry_miss_m))
+    row["status"] = verdict(verified, timed_out, miss, cfg.checks.verify_tol_m)
     if best is not None:
         d = _copy_plan(row, best)
         row["warm_start"] = f"{screen_label}>{d['warm_start']}"
-        row["status"] = "reachable" if best.verified else ("unverified" if best.status == "unverified" else "failed")
         row["reason"] = d["reason"]
     else:
-        row["status"] = "failed"
         row["solver_status"] = "screen: " + (screen_sol.solver_status if screen_sol else "no solution")
-        row["reason"] = (f"out of reach: the best plan misses the target by {miss:.3g} m"
-                         if math.isfinite(miss) else "screening failed")
+        row["reason"] = "screening failed" if not math.isfinite(miss) else ""
         row["warm_start"] = screen_label
-    if time.perf_counter() > deadline and row["status"] != "reachable":
+    if row["status"] == UNREACHABLE:
+        row["reason"] = (f"out of reach: the best plan misses the target by {miss:.3g} m"
+                         + (f" ({row['reason']})" if row["reason"] else ""))
+    if timed_out:
         row["reason"] = f"time limit {cfg.sweep.target_time_limit_s:g} s reached; " + row["reason"]
-    row["miss_distance_m"] = 0.0 if row["status"] == "reachable" else miss
+    if verified:
+        row["plan_source"] = "hard"
+    row["miss_distance_m"] = 0.0 if verified else miss
+    row["miss_source"] = None if verified or not math.isfinite(miss) else miss_source
     row["attempts"], row["iterations"], row["solve_time_s"] = attempts, iters, elapsed
     sol = None
     if best is not None and best.verified:
@@ -285,7 +297,7 @@ def _base_row(cfg: Config, p0, pf, mu) -> dict:
     frame_n, frame_t = _frame_cached(cfg, tuple(p0))
     return {
         "mu": float(mu), "x_m": float(pf[0]), "y_m": float(pf[1]), "z_m": float(pf[2]),
-        "status": "failed", "reason": "", "impulse_model": cfg.ocp.impulse_model,
+        "status": SOLVER_FAILED, "reason": "", "impulse_model": cfg.ocp.impulse_model,
         "tth_s": cfg.robot.tth_s, "mass_kg": cfg.robot.mass_kg, "p0_m": [float(c) for c in p0],
         "normal": frame_n, "tangent": frame_t, "mirrored": False, "clio_reach_version": __version__,
     }
@@ -406,7 +418,7 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
         row = _base_row(cfg, p0, pf, mu)
         _copy_plan(row, found)
         sol = (found.solution.w, found.solution.lam_x, found.solution.lam_g)
-        row.update(status="reachable", reason="", miss_distance_m=0.0, attempts=attempts,
+        row.update(status=REACHABLE, reason="", miss_distance_m=0.0, plan_source="hard", attempts=attempts,
                    iterations=iters, solve_time_s=time.perf_counter() - t0)
         row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
         out.append((row, sol))
@@ -436,9 +448,9 @@ def worth_filling(status: str, miss_m: float, cfg: Config) -> bool:
     Not when the screening found it out of reach (a finite miss beyond ``retry_miss_m``: on the
     paper grid every cold start agrees with that miss distance); yes when a solve failed or
     the replay disagreed, and near the edge."""
-    if status in ("reachable", "excluded"):
+    if status in (REACHABLE, EXCLUDED):
         return False
-    if status in ("error", "unverified"):
+    if status in (ERROR, TIMEOUT, SOLVER_FAILED):
         return True
     return not math.isfinite(miss_m) or miss_m <= cfg.sweep.retry_miss_m
 

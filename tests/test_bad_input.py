@@ -97,7 +97,7 @@ def other_config_results(tmp: Path) -> Path:
     cfg = load_config_text(mutate(robot__mass_kg=6.0), "other")
     out = tmp / "taken"
     with SweepStore(out, cfg.result_hash(), cfg.source_text, cfg.name).lock() as s:
-        s.append([{"mu": 0.7, "x_m": 0.754, "y_m": 0.0, "z_m": -14.0, "status": "failed"}])
+        s.append([{"mu": 0.7, "x_m": 0.754, "y_m": 0.0, "z_m": -14.0, "status": "unreachable"}])
     return out
 
 

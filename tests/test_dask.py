@@ -51,7 +51,7 @@ def loky(tmp_path_factory):
     (d / "dask.toml").write_text(CONFIG)
     run_sweep(load_config(d / "dask.toml"), d / "loky", jobs=2, progress=False)
     df = load_results(d / "loky")
-    assert (df["status"] == "reachable").any() and (df["status"] == "failed").any()
+    assert (df["status"] == "reachable").any() and (df["status"] == "unreachable").any()
     return d / "dask.toml", df
 
 

@@ -161,7 +161,7 @@ def ref(tmp_path_factory):
     wall = time.monotonic() - t0
     assert p.returncode == 0, p.stderr
     df = load_results(d / "out")
-    assert (df["status"] == "reachable").any() and (df["status"] == "failed").any()
+    assert (df["status"] == "reachable").any() and (df["status"] == "unreachable").any()
     return {"cfg": cfg, "df": df, "wall": wall, "dir": d}
 
 
@@ -321,10 +321,10 @@ def _hang_config(path):
     return cfg
 
 
-def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_path, monkeypatch, short_budgets):
+def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_path, monkeypatch, short_budgets):
     """hang: the worker sleeps for ever in any task holding (0.754, 0.5, -14) (as a solve hung
     in native code would); its own hard deadline ends it at the target's budget; that target
-    alone is stored as 'failed' with the time limit as reason, the target before it in its chain
+    alone is stored as 'timeout' with the time limit as reason, the target before it in its chain
     keeps its row, and the sweep goes on."""
     # the client's watchdog counts from submission, worker start-up included: leave the worker
     # the time to end itself first
@@ -344,7 +344,7 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_p
     assert wall < 2 * budget + 20.0
     a = keyed(got)
     bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
-    assert bad["status"] == "failed" and bad["reason"].startswith("time limit")
+    assert bad["status"] == "timeout" and bad["reason"].startswith("time limit")
     assert "sweep.target_time_limit_s = 2 s" in bad["reason"]
     assert "this target within 4.25 s" in bad["reason"]
     ref = load_results(tmp_path / "clean")
@@ -355,7 +355,7 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_failed(tmp_p
 
 def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, monkeypatch, short_budgets):
     """stall: the worker disarms its hard deadline and sleeps for ever; the client's watchdog
-    stops it (budget + grace) and stores the chain as 'failed' (time limit)."""
+    stops it (budget + grace) and stores the chain as 'timeout' (time limit)."""
     cfg = write_config(tmp_path / "stall.toml", x="[0.754]", y="[0.0]", z="[-14.0]",
                        extra="target_time_limit_s = 1.0")
     cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 0.5\n"))
@@ -366,13 +366,13 @@ def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, m
     assert r.timeouts == 1 and r.worker_deaths == 0
     assert wall < runner._budget(load_config(cfg), 1) + runner.WATCHDOG_GRACE_S + 15.0
     (row,) = got.itertuples()
-    assert row.status == "failed" and row.reason.startswith("time limit")
+    assert row.status == "timeout" and row.reason.startswith("time limit")
     # the stalled worker was killed (no worker is left: the sweep had nothing else to run)
     wait_until(lambda: not live_workers(), 10, "the stalled worker to be killed")
     # the pool was stopped: the next sweep gets fresh workers
     run_sweep(load_config(cfg), tmp_path / "again", jobs=2, progress=False)
     (row,) = load_results(tmp_path / "again").itertuples()
-    assert row.status in ("reachable", "failed") and "it was stopped" not in row.reason
+    assert row.status in ("reachable", "unreachable", "solver_failed", "timeout") and "it was stopped" not in row.reason
 
 
 # --- two sweeps on one folder, a corrupt file ------------------------------------------------------------

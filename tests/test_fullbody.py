@@ -223,7 +223,7 @@ def test_validate_command_on_a_sweep_dataset(plans, tmp_path):
     keep = ("tf_s", "fun_N", "fut_N", "fr_N", "impulse_model", "tth_s", "mass_kg", "p0_m", "normal", "tangent")
     rows = [{"mu": 0.7, "x_m": p["target_m"][0], "y_m": p["target_m"][1], "z_m": p["target_m"][2],
              "status": "reachable", **{k: p[k] for k in keep}},
-            {"mu": 0.7, "x_m": 1.0, "y_m": 0.0, "z_m": -30.0, "status": "failed"},
+            {"mu": 0.7, "x_m": 1.0, "y_m": 0.0, "z_m": -30.0, "status": "unreachable"},
             {"mu": 0.5, "x_m": 1.0, "y_m": 0.0, "z_m": -30.0, "status": "reachable", **{k: p[k] for k in keep}}]
     s = store.SweepStore(tmp_path / "ds", "hash0", toml, "experiments")
     with s.lock():

@@ -198,7 +198,7 @@ def test_real_nightly_of_a_tiny_study_and_its_exit_code(tree):
     t = prev.read_text().splitlines()
     n_unreached = sum(1 for line in t[1:] if ",reachable," not in line)
     assert n_unreached > 0
-    prev.write_text("\n".join([t[0]] + [re.sub(r",(failed|unverified|error),", ",reachable,", x) for x in t[1:]]) + "\n")
+    prev.write_text("\n".join([t[0]] + [re.sub(r",(unreachable|solver_failed|timeout|error),", ",reachable,", x) for x in t[1:]]) + "\n")
     r3 = _make(tree, "nightly", "NIGHTLY_DATE=2025-04-03", "NIGHTLY_SWEEP=resume", *common, dry=False, check=False)
     assert r3.returncode != 0
     assert f"REGRESSION: {n_unreached} target(s) lost since 2025-04-02" in r3.stderr

@@ -85,7 +85,7 @@ def _flip_targets(df):
 def _edit_flip(lose, gain):
     def edit(r):
         if _key(r) == _key(lose) and not r["mirrored"]:
-            return {**r, "status": "failed", "reason": "test: made unreachable", "sol_w": None,
+            return {**r, "status": "unreachable", "reason": "test: made unreachable", "sol_w": None,
                     "sol_lam_x": None, "sol_lam_g": None}
         if _key(r) == _key(gain) and not r["mirrored"]:
             return {**r, "status": "reachable", "reason": None, "winch_energy_J": 123.0}
@@ -125,7 +125,7 @@ def test_compare_lists_lost_gained_new_and_missing_targets(base):
     cur = t.copy()
     i_lose = cur.index[(cur["mu"] == 0.7) & (cur["y_m"] == lose["y_m"]) & ~cur["mirrored"]][0]
     i_gain = cur.index[(cur["mu"] == 0.3) & (cur["y_m"] == gain["y_m"]) & ~cur["mirrored"]][0]
-    cur.loc[i_lose, "status"] = "failed"
+    cur.loc[i_lose, "status"] = "unreachable"
     cur.loc[i_gain, "status"] = "reachable"
     dropped = cur[(cur["mu"] == 0.3) & (cur["y_m"] == -1.5)]
     cur = cur.drop(dropped.index)
@@ -134,7 +134,7 @@ def test_compare_lists_lost_gained_new_and_missing_targets(base):
     c = compare(t, cur, "yesterday")
     by = {k: c.changes[c.changes["change"] == k] for k in ("lost", "gained", "new", "missing")}
     assert len(by["lost"]) == 1 and by["lost"].iloc[0][["mu", "y_m"]].tolist() == [0.7, lose["y_m"]]
-    assert by["lost"].iloc[0]["before"] == "reachable" and by["lost"].iloc[0]["after"] == "failed"
+    assert by["lost"].iloc[0]["before"] == "reachable" and by["lost"].iloc[0]["after"] == "unreachable"
     assert len(by["gained"]) == 1 and by["gained"].iloc[0][["mu", "y_m"]].tolist() == [0.3, gain["y_m"]]
     assert len(by["missing"]) == 1 and by["missing"].iloc[0]["z_m"] == -14.0
     assert len(by["new"]) == 1 and by["new"].iloc[0]["z_m"] == -15.0
@@ -183,7 +183,7 @@ def test_two_reports_compare_and_exit_codes(base, tmp_path):
     assert "**REGRESSION**" in md
     lost_part = md.split("Targets that became unreachable")[1].split("Targets that became reachable")[0]
     gained_part = md.split("Targets that became reachable")[1]
-    assert "μ = 0.7 (1)" in lost_part and f"| 0.754 | {lose['y_m']:g} | -14 | reachable | failed |" in lost_part
+    assert "μ = 0.7 (1)" in lost_part and f"| 0.754 | {lose['y_m']:g} | -14 | reachable | unreachable |" in lost_part
     assert "μ = 0.3 (1)" in gained_part and f"| 0.754 | {gain['y_m']:g} | -14 |" in gained_part
     ch = pd.read_csv(reports / D2 / "changes.csv")
     assert sorted(ch["change"]) == ["gained", "lost"]

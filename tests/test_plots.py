@@ -32,7 +32,7 @@ def energy(x, y, z):
 def sweep_rows(mus=(0.7,), zs=(-12.0,), xs=XS, ys=YS, reach=None):
     """Synthetic sweep rows with the store's columns.  ``reach(mu, x, y, z)`` decides the
     reachable targets (default: inside the friction wedge from p0, widened with depth); the
-    others cycle through unverified/failed/error, and targets close to the wall far on +Y are
+    others cycle through solver_failed/unreachable/error, and targets close to the wall far on +Y are
     excluded."""
     if reach is None:
         def reach(mu, x, y, z):
@@ -54,7 +54,7 @@ def sweep_rows(mus=(0.7,), zs=(-12.0,), xs=XS, ys=YS, reach=None):
                         row.update(status="reachable", winch_energy_J=energy(x, y, z), kf_J=100.0 + x - z,
                                    tf_s=1.0 + 0.1 * abs(y), miss_distance_m=0.0, fr_N=[-10.0] * 12)
                     else:
-                        row.update(status=("unverified", "failed", "error")[k % 3],
+                        row.update(status=("solver_failed", "unreachable", "error")[k % 3],
                                    miss_distance_m=0.1 * abs(y) + 0.01 * x + 0.001 * (-z))
                         k += 1
                     rows.append(row)
@@ -98,7 +98,7 @@ def test_map_artists_and_one_marker_per_reachable_row():
     for x, y, e in zip(reach.x_m, reach.y_m, reach.winch_energy_J):
         assert got[(round(y, 6), round(x, 6))] == pytest.approx(e)
     # faint markers: one collection per status, one marker per row
-    for st in ("unverified", "failed", "error", "excluded"):
+    for st in ("solver_failed", "unreachable", "error", "excluded"):
         (faint,) = by_gid(fig, f"{st}:mu=0.7")
         assert len(faint.get_offsets()) == (df.status == st).sum() > 0
     # anchor, p0, wall
@@ -159,7 +159,7 @@ def test_several_z_levels_are_combined_by_the_lowest_value():
         assert got[(round(y, 6), round(x, 6))] == pytest.approx(e)
     assert "lowest over Z (−18…−10 m, 3 levels)" in fig.get_suptitle()
     # a point reachable at any Z is one reachable marker, never also a faint one
-    faint = set().union(*(offsets(s) for s in gid_startswith(fig, "failed") + gid_startswith(fig, "unverified")
+    faint = set().union(*(offsets(s) for s in gid_startswith(fig, "unreachable") + gid_startswith(fig, "solver_failed")
                           + gid_startswith(fig, "error") + gid_startswith(fig, "excluded")))
     assert not faint & offsets(sc)
     assert len(faint) + len(expect) == df.groupby(["x_m", "y_m"]).ngroups
@@ -172,11 +172,11 @@ def test_several_z_levels_are_combined_by_the_lowest_value():
 
 def test_combine_points_keeps_the_best_status_of_a_point():
     df = pd.DataFrame(dict(mu=0.7, x_m=[1.0, 1.0, 1.0, 2.0, 2.0, 3.0], y_m=0.5, z_m=[-9.0, -10.0, -11.0, -9.0, -10.0, -9.0],
-                           status=["failed", "reachable", "excluded", "failed", "unverified", "excluded"],
+                           status=["unreachable", "reachable", "excluded", "unreachable", "solver_failed", "excluded"],
                            winch_energy_J=[math.nan, 42.0, math.nan, math.nan, math.nan, math.nan],
                            miss_distance_m=[0.7, 0.0, math.nan, 0.4, 0.2, math.nan]))
     pts = plots.combine_points(df).set_index("x_m")
-    assert list(pts.status) == ["reachable", "unverified", "excluded"]
+    assert list(pts.status) == ["reachable", "unreachable", "excluded"]
     assert list(pts.n_rows) == [3, 2, 1] and list(pts.n_reachable) == [1, 0, 0]
     assert pts.value[1.0] == 42.0 and np.isnan(pts.value[2.0])
     miss = plots.combine_points(df, color="miss_distance_m").set_index("x_m")
@@ -225,9 +225,9 @@ def test_miss_distance_colours_the_targets_not_reached():
     fig = plots.plot_map(df, color="miss_distance_m")
     pts = plots.combine_points(df, color="miss_distance_m")
     missed = gid_startswith(fig, "missed:")
-    assert sum(len(s.get_offsets()) for s in missed) == pts.status.isin(["unverified", "failed", "error"]).sum() > 0
+    assert sum(len(s.get_offsets()) for s in missed) == pts.status.isin(["solver_failed", "unreachable", "error"]).sum() > 0
     got = np.sort(np.concatenate([s.get_array() for s in missed]))
-    want = np.sort(pts[pts.status.isin(["unverified", "failed", "error"])].value.to_numpy())
+    want = np.sort(pts[pts.status.isin(["solver_failed", "unreachable", "error"])].value.to_numpy())
     assert list(got) == pytest.approx(list(want))
     (reach,) = by_gid(fig, "reachable:mu=0.7")
     assert reach.get_array() is None  # plain markers, not on the colour scale

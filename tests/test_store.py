@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -35,7 +36,7 @@ SPEC_COLUMNS = [
     "mu", "x_m", "y_m", "z_m", "status", "reason", "solver_status", "iterations", "attempts",
     "warm_start", "solve_time_s", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J",
     "winch_motor_J", "winch_brake_J", "winch_effort", "final_error_m", "miss_distance_m",
-    "min_clearance_m", "fr_N", "impulse_model", "tth_s", "mass_kg", "p0_m", "normal", "tangent",
+    "min_clearance_m", "plan_source", "miss_source", "fr_N", "impulse_model", "tth_s", "mass_kg", "p0_m", "normal", "tangent",
     "mirrored", "config_hash", "clio_reach_version", "casadi_version", "sol_w", "sol_lam_x", "sol_lam_g",
 ]
 
@@ -196,16 +197,16 @@ def test_append_validates_rows(tmp_path):
 def test_on_existing_error_skip_replace_and_last_written_wins(tmp_path):
     root = tmp_path / "out"
     with store(root).lock() as s:
-        s.append([row(0.7, 1, 0, -8, status="failed"), row(0.7, 2, 0, -8, status="failed")])
+        s.append([row(0.7, 1, 0, -8, status="unreachable"), row(0.7, 2, 0, -8, status="unreachable")])
         with pytest.raises(ValueError, match="already stored"):
             s.append([row(0.7, 1, 0, -8, status="reachable"), row(0.7, 3, 0, -8)])
         assert s.done_keys() == {target_key(0.7, 1, 0, -8), target_key(0.7, 2, 0, -8)}
         assert s.append([row(0.7, 1, 0, -8, status="reachable")], on_existing="skip") == []
-    # the hole-filling pass of a later run replaces a failed row
+    # the hole-filling pass of a later run replaces an unreachable row
     with store(root).lock() as s:
         s.append([row(0.7, 2, 0, -8, status="reachable", attempts=3)], on_existing="replace")
     df = load_results(root)
-    assert df["status"].tolist() == ["failed", "reachable"] and df["x_m"].tolist() == [1.0, 2.0]
+    assert df["status"].tolist() == ["unreachable", "reachable"] and df["x_m"].tolist() == [1.0, 2.0]
     assert df.attrs["duplicates_dropped"] == 1 and df["attempts"].iloc[1] == 3
 
 
@@ -230,6 +231,44 @@ def test_resume_keys_continue_across_stores(tmp_path):
     assert seqs == list(range(len(seqs)))  # one numbering across runs: "last written" is defined
 
 
+def test_timeout_and_error_rows_are_not_done_and_their_retry_wins(tmp_path):
+    """A resumed sweep retries a key whose last written row is a timeout or an error."""
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        s.append([row(0.7, 1, 0, -8, status="timeout"), row(0.7, 2, 0, -8, status="error"),
+                  row(0.7, 3, 0, -8, status="unreachable"), row(0.7, 4, 0, -8, status="solver_failed")])
+        assert len(s.done_keys()) == 4  # this run does not plan them twice
+    s2 = store(root)
+    assert s2.done_keys() == {target_key(0.7, 3, 0, -8), target_key(0.7, 4, 0, -8)}
+    with s2.lock():
+        s2.append([row(0.7, 1, 0, -8, status="reachable"), row(0.7, 2, 0, -8, status="error")])
+        assert target_key(0.7, 1, 0, -8) in s2.done_keys()
+    assert target_key(0.7, 2, 0, -8) not in store(root).done_keys()  # errored again: still to do
+    df = load_results(root)
+    assert df["status"].tolist() == ["reachable", "error", "unreachable", "solver_failed"]
+
+
+@pytest.mark.parametrize("old, reason, miss, new", [
+    ("unverified", "replay lands 0.02 m from the target", 0.0, "solver_failed"),
+    ("failed", "time limit 2 s reached; ", math.nan, "timeout"),
+    ("failed", "out of reach: the best plan misses the target by 0.3 m", 0.3, "unreachable"),
+    ("failed", "solver: Infeasible_Problem_Detected", 0.0004, "solver_failed"),
+    ("failed", "screening failed", math.nan, "solver_failed"),
+    ("reachable", "", 0.0, "reachable"),
+])
+def test_rows_of_the_old_vocabulary_are_read_in_the_new_one(tmp_path, old, reason, miss, new):
+    """A dataset written before the status split (failed / unverified) reads with the rule of
+    clio_reach.status.from_legacy (the tolerance is the dataset config's verify_tol_m)."""
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        (part,) = s.append([row(0.7, 1, 0, -8, status="reachable", reason=reason, miss_distance_m=miss)])
+    t = pq.read_table(part)
+    t = t.set_column(t.schema.get_field_index("status"), "status", pa.array([old], pa.string()))
+    pq.write_table(t, part)  # schema metadata kept: a valid old part file
+    df = load_results(root)
+    assert df["status"].tolist() == [new]
+
+
 def test_mu_filter(tmp_path):
     root = tmp_path / "out"
     with store(root).lock() as s:
@@ -242,15 +281,15 @@ def test_mu_filter(tmp_path):
 def test_summary_table_counts_and_times():
     df = pd.DataFrame({
         "mu": [0.7, 0.7, 0.7, 0.7, 1.0, 1.0],
-        "status": ["reachable", "reachable", "failed", "excluded", "error", "unverified"],
+        "status": ["reachable", "reachable", "unreachable", "excluded", "error", "solver_failed"],
         "solve_time_s": [1.0, 3.0, 10.0, math.nan, 0.5, 0.25],
     })
     t = summary_table(df)
     assert t["mu"].tolist() == [0.7, 1.0]
     assert t["targets"].tolist() == [4, 2]
-    assert t["reachable"].tolist() == [2, 0] and t["failed"].tolist() == [1, 0]
+    assert t["reachable"].tolist() == [2, 0] and t["unreachable"].tolist() == [1, 0]
     assert t["excluded"].tolist() == [1, 0] and t["error"].tolist() == [0, 1]
-    assert t["unverified"].tolist() == [0, 1]
+    assert t["solver_failed"].tolist() == [0, 1] and t["timeout"].tolist() == [0, 0]
     assert t["median_solve_time_s"].tolist() == [3.0, 0.375]
     assert t["total_solve_time_s"].tolist() == [14.0, 0.75]
     assert t.attrs["total_solve_time_s"] == 14.75
@@ -467,7 +506,7 @@ KILLED_MID_WRITE = """
     with s.lock():
         s.append([dict(mu=0.7, x_m=1.0, y_m=0.0, z_m=-8.0, status="reachable")])
         hang = True
-        s.append([dict(mu=0.7, x_m=float(i), y_m=0.0, z_m=-9.0, status="failed",
+        s.append([dict(mu=0.7, x_m=float(i), y_m=0.0, z_m=-9.0, status="unreachable",
                        fr_N=[0.5] * 200) for i in range(2, 500)])
 """
 
@@ -643,4 +682,5 @@ def test_property_append_then_load_round_trips_last_written_rows(batches, split)
                 if name in ("config_hash", "clio_reach_version", "casadi_version"):
                     continue
                 assert _norm(got[name]) == _norm(want.get(name)), (name, got[name], want.get(name))
-        assert store(root).done_keys() == set(expected)
+        assert store(root).done_keys() == {k for k, r in expected.items()
+                                           if r["status"] not in ("timeout", "error")}

@@ -71,7 +71,7 @@ def test_every_reachable_row_replays_within_tolerance(swept):
 
 def test_unreached_targets_carry_their_miss_distance(swept):
     _, a, _ = swept
-    failed = a[a["status"] == "failed"]
+    failed = a[a["status"] == "unreachable"]
     assert len(failed) > 0
     assert (failed["miss_distance_m"] > 0).all()
     assert (a.loc[a["status"] == "reachable", "miss_distance_m"] == 0).all()
