@@ -512,10 +512,11 @@ def test_sweep_mu_repeated_sweeps_every_value(tmp_path):
     cfg.write_text(mutate(sweep__grid__y_m=[0.0]))
     for i, argv in enumerate((["--mu", "0.5", "--mu", "0.9"], ["--mu", "0.5,0.9"])):
         out = tmp_path / f"out{i}"
-        result = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "1",
-                                           "--no-progress", *argv])
+        # no --no-progress: stderr is no terminal here, so no progress bar frames either
+        result = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "1", *argv])
         assert result.exit_code == 0, result.output
         assert sorted(set(load_results(out)["mu"])) == [0.5, 0.9]
+        assert "\r" not in result.stderr and "target/s" not in result.stderr
 
 
 def test_a_sweep_whose_every_target_is_lost_exits_1(tmp_path, monkeypatch):
@@ -529,3 +530,33 @@ def test_a_sweep_whose_every_target_is_lost_exits_1(tmp_path, monkeypatch):
                                        "--no-progress"])
     assert result.exit_code == 1, result.output
     assert "none of the 1 target(s) planned in this run got a result" in result.stderr
+
+
+def test_solve_of_an_unreachable_target_shows_the_miss_distance_not_an_infeasible_push():
+    from clio_reach.cli import format_plan_table
+
+    d = {"status": "unverified", "reason": "replay misses the target by 0.8 m", "solver_status": "Infeasible_Problem_Detected",
+         "miss_distance_m": 0.812, "final_error_m": math.nan, "iterations": 41, "attempts": 3,
+         "warm_start": "cold", "solve_time_s": 0.2, "tf_s": 3.0, "fun_N": 999.0}
+    text = format_plan_table(d, verified=False)
+    assert "miss distance [m]  0.812" in text and "replay misses the target" in text
+    assert "Fun [N]" not in text and "tf [s]" not in text
+
+
+def test_plot_jump_help_states_its_default_output_and_the_choices():
+    jump = CliRunner().invoke(main, ["plot", "jump", "--help"])
+    assert "<plan file stem>-jump.png" in " ".join(jump.output.split())
+    view = CliRunner().invoke(main, ["plot", "map", "--help"])
+    assert "[winch_energy_J|" in view.output and "min|max|median" in view.output
+
+
+def test_importing_the_cli_imports_no_numerical_library():
+    """`clio-reach --help` must be fast (issue 16): the subcommands import what they need."""
+    code = ("import sys, clio_reach.cli\n"
+            "print(sorted(m for m in ('casadi', 'scipy', 'pandas', 'pyarrow', 'matplotlib') if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip() == "[]", p.stdout + p.stderr
+    help_ = subprocess.run(CLI + ["--help"], capture_output=True, text=True, timeout=120)
+    assert help_.returncode == 0
+    for cmd in ("solve", "sweep", "summary", "plot", "validate", "nightly"):
+        assert f"  {cmd} " in help_.stdout
