@@ -191,6 +191,18 @@ CASES = [
 ]
 
 
+def assert_refused(argv, root: Path, field: str, value: str, allowed: str):
+    """The CLI run in-process: exit code 2, one line naming field, value and what is allowed,
+    no traceback, nothing written under ``root``."""
+    before = snapshot(root)
+    result = CliRunner().invoke(main, argv)
+    assert result.exit_code == 2, (result.output, result.exception)
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    assert result.stdout == ""
+    _check_one_line(result.stderr, field, value, allowed)
+    assert snapshot(root) == before, "bad input must not write anything"
+
+
 def _check_one_line(stderr: str, field: str, value: str, allowed: str):
     lines = [ln for ln in stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, stderr
@@ -214,13 +226,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(case, tmp_path, monkeyp
         subs["ro"] = _not_writable(work)
     argv = [a.format(**subs) for a in argv]
     monkeypatch.chdir(work)
-    before = snapshot(work)
-    result = CliRunner().invoke(main, argv)
-    assert result.exit_code == 2, (result.output, result.exception)
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    assert result.stdout == ""
-    _check_one_line(result.stderr, field, value, allowed)
-    assert snapshot(work) == before, "bad input must not write anything"
+    assert_refused(argv, work, field, value, allowed)
     if "{ro}" in case[2] and os.geteuid() != 0:
         (work / "ro").chmod(0o700)
 
@@ -463,13 +469,7 @@ def test_issue13_bad_input_is_one_line_exit_2_and_writes_nothing(case, tmp_path,
         subs["ds"] = str(_tiny_dataset(tmp_path))
     argv = [a.format(**subs) for a in argv]
     monkeypatch.chdir(work)
-    before = snapshot(tmp_path)
-    result = CliRunner().invoke(main, argv)
-    assert result.exit_code == 2, (result.output, result.exception)
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    assert result.stdout == ""
-    _check_one_line(result.stderr, field, value, allowed)
-    assert snapshot(tmp_path) == before, "bad input must not write anything"
+    assert_refused(argv, tmp_path, field, value, allowed)
 
 
 WRITE_FAILS = [

@@ -88,9 +88,8 @@ def start(cmd, env=None, **kw):
                             start_new_session=True, env=e, **kw)
 
 
-def live_members(pgid: int) -> list[int]:
-    """Processes of a process group that are alive (zombies excluded)."""
-    pids = []
+def _procs():
+    """(pid, state, parent pid, process group) of every process, from /proc/<pid>/stat."""
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
@@ -99,9 +98,12 @@ def live_members(pgid: int) -> list[int]:
         except OSError:
             continue
         fields = stat[stat.rindex(")") + 2:].split()
-        if int(fields[2]) == pgid and fields[0] != "Z":
-            pids.append(int(d.name))
-    return pids
+        yield int(d.name), fields[0], int(fields[1]), int(fields[2])
+
+
+def live_members(pgid: int) -> list[int]:
+    """Processes of a process group that are alive (zombies excluded)."""
+    return [pid for pid, state, _, group in _procs() if group == pgid and state != "Z"]
 
 
 def live_workers() -> list:
@@ -376,18 +378,7 @@ def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, m
 
 def _children(pid: int) -> list[int]:
     """The pids of the live (not zombie) direct children of ``pid``."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2:].split()
-        if int(fields[1]) == pid and fields[0] != "Z":
-            out.append(int(d.name))
-    return out
+    return [p for p, state, parent, _ in _procs() if parent == pid and state != "Z"]
 
 
 def _alive(pid: int) -> bool:
