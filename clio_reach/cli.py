@@ -231,13 +231,15 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
     planner = make_planner(cfg, verbose=verbose)
     plan = planner.plan(p0, list(target), mu)
     d = plan.as_dict()
+    if not plan.verified:
+        d["miss_distance_m"] = _miss_distance(planner, p0, target, mu)
     if replay_gaussian and plan.replay is not None:
         from .simulate import replay_plan
 
         rg = replay_plan(d, cfg.scene, cfg.robot, plan.thresholds_m, impulse_model="gaussian")
         d["gaussian_replay_error_m"] = rg.final_error_m
     # the plan first: a figure that cannot be written must not lose it
-    click.echo(json.dumps(d) if as_json else format_plan_table(d, plan.verified))
+    click.echo(json.dumps(d) if as_json else format_plan_table(d, plan.verified, cfg.checks.verify_tol_m))
     if plot_file:
         from .plots import plot_jump, save_figure
 
@@ -249,6 +251,17 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
 
             raise OutputError(plot_file, exc, "the plan was printed above") from None
     sys.exit(0 if plan.verified else 1)
+
+
+def _miss_distance(planner, p0, target, mu) -> float:
+    """How far the robot gets from ``target`` at best [m]: the miss-distance OCP (terminal
+    constraint as a cost, always feasible), as the sweep's screen measures it -- the last node
+    of an infeasible iterate of the exact problem says nothing.  NaN when it fails too."""
+    import math as _math
+
+    miss = planner.plan(p0, list(target), mu, mode="miss")
+    ok = miss.solver_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    return float(miss.miss_distance_m) if ok and _math.isfinite(miss.miss_distance_m) else _math.nan
 
 
 def _figure_format(path, fieldname: str) -> str:
@@ -335,7 +348,7 @@ def summary(path):
     click.echo(summary_table(load_results(path)).to_string(index=False))
 
 
-def format_plan_table(d: dict, verified: bool | None = None) -> str:
+def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01) -> str:
     """The table ``solve`` prints.  A plan that is not verified shows why and how far it misses
     the target, not the push and tf of an infeasible iterate."""
     if verified is None:
@@ -343,11 +356,17 @@ def format_plan_table(d: dict, verified: bool | None = None) -> str:
     if not verified:
         miss = d.get("miss_distance_m", math.nan)
         err = d.get("final_error_m", math.nan)
+        finite = isinstance(miss, (int, float)) and math.isfinite(miss)
+        why = ("no plan and no estimate" if not finite else
+               f"out of reach: the best jump lands {miss:.3g} m from the target" if miss > tol_m else
+               "the miss-distance OCP reaches the target but no start gave a verified plan")
         rows = [
             ("status", d["status"] + (f" ({d['reason']})" if d.get("reason") else "")),
+            ("why", why),
             ("solver status", str(d.get("solver_status", ""))),
-            ("miss distance [m]", f"{miss:.3f}" if isinstance(miss, (int, float)) and math.isfinite(miss)
-             else "not estimated"),
+            ("miss distance [m]", (f"{miss:.3f} (the closest the robot gets: miss-distance OCP)"
+                                   if isinstance(miss, (int, float)) and math.isfinite(miss)
+                                   else "not estimated (the miss-distance OCP failed too)")),
             ("replay |e_f| [m]", f"{err:.3e}" if isinstance(err, (int, float)) and math.isfinite(err) else "no replay"),
             ("iterations", str(d.get("iterations", ""))),
             ("attempts (start)", f"{d.get('attempts', '')} ({d.get('warm_start', '')})"),

@@ -298,8 +298,13 @@ def test_property_random_configs_sweep_or_fail_clearly(changes, tmp_path_factory
                                        "--no-progress", "--jobs", "2"])
     assert result.exception is None or isinstance(result.exception, SystemExit), (text, result.exception)
     assert "Traceback" not in result.output, text
-    assert result.exit_code in (0, 2), (text, result.output)
+    assert result.exit_code in (0, 1, 2), (text, result.output)
     event(f"exit code {result.exit_code}")
+    if result.exit_code == 1:  # a machine so busy that every target hit its time limit
+        assert "none of the" in result.stderr and "got a result" in result.stderr, result.stderr
+        df = load_results(out)
+        assert set(df["status"]) <= {"timeout", "error", "excluded"}, df["status"].value_counts()
+        return
     if result.exit_code == 2:
         line = result.stderr.strip()
         assert "\n" not in line and line.startswith("clio-reach: error: "), (text, result.stderr)
@@ -493,9 +498,13 @@ def test_a_write_failure_outside_sweep_is_one_line_and_exit_1(what, argv, tmp_pa
     assert "/proc/clio-reach-test" in lines[0]
 
 
+# time limits no busy machine reaches for these tiny problems (BASE's 0.5 s per IPOPT call can be)
+GENEROUS = {"sweep__target_time_limit_s": 60.0, "ocp__max_wall_time_s": 30.0}
+
+
 def test_solve_plot_on_an_unwritable_path_prints_the_plan_first_and_exits_1(tmp_path):
     cfg = tmp_path / "cfg.toml"
-    cfg.write_text(mutate())
+    cfg.write_text(mutate(**GENEROUS))
     result = CliRunner().invoke(main, ["solve", "--config", str(cfg), "--target", "0.754", "0", "-14", "--json",
                                        "--plot", "/proc/clio-reach-test/jump.png"])
     assert result.exit_code == 1, (result.output, result.exception)
@@ -509,7 +518,7 @@ def test_solve_plot_on_an_unwritable_path_prints_the_plan_first_and_exits_1(tmp_
 def test_sweep_mu_repeated_sweeps_every_value(tmp_path):
     """`sweep --mu 0.5 --mu 0.9` swept only 0.9; repeat and comma forms are the same."""
     cfg = tmp_path / "cfg.toml"
-    cfg.write_text(mutate(sweep__grid__y_m=[0.0]))
+    cfg.write_text(mutate(sweep__grid__y_m=[0.0], **GENEROUS))
     for i, argv in enumerate((["--mu", "0.5", "--mu", "0.9"], ["--mu", "0.5,0.9"])):
         out = tmp_path / f"out{i}"
         # no --no-progress: stderr is no terminal here, so no progress bar frames either
@@ -524,7 +533,7 @@ def test_a_sweep_whose_every_target_is_lost_exits_1(tmp_path, monkeypatch):
     from clio_reach.runner import FAULT_ENV
 
     cfg = tmp_path / "cfg.toml"
-    cfg.write_text(mutate(sweep__grid__y_m=[0.0]))
+    cfg.write_text(mutate(sweep__grid__y_m=[0.0], **GENEROUS))
     monkeypatch.setenv(FAULT_ENV, "raise:0.754,0,-14")
     result = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "out"), "--jobs", "1",
                                        "--no-progress"])
@@ -539,7 +548,8 @@ def test_solve_of_an_unreachable_target_shows_the_miss_distance_not_an_infeasibl
          "miss_distance_m": 0.812, "final_error_m": math.nan, "iterations": 41, "attempts": 3,
          "warm_start": "cold", "solve_time_s": 0.2, "tf_s": 3.0, "fun_N": 999.0}
     text = format_plan_table(d, verified=False)
-    assert "miss distance [m]  0.812" in text and "replay misses the target" in text
+    assert "miss distance [m]  0.812 (the closest" in text and "replay misses the target" in text
+    assert "out of reach: the best jump lands 0.812 m from the target" in text
     assert "Fun [N]" not in text and "tf [s]" not in text
 
 
