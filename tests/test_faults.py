@@ -331,7 +331,10 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
 
     No race with the wall clock: the budgets are the shipped ones (8.5 s per target with these
     limits), which a healthy target of this config (< 1 s, workers' start-up included) cannot
-    reach however busy the machine, and nothing asserts how long the sweep took."""
+    reach however busy the machine, and nothing asserts how long the sweep took.  The client's
+    watchdog (counted from submission, a slow worker start-up included) waits 60 s more, so the
+    worker always ends itself first."""
+    monkeypatch.setattr(runner, "WATCHDOG_GRACE_S", 60.0)
     cfg = _hang_config(tmp_path / "hang.toml")
     clean = load_config(cfg)
     run_sweep(clean, tmp_path / "clean", jobs=2, progress=False)
