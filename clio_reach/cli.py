@@ -281,7 +281,7 @@ def _figure_format(path, fieldname: str) -> str:
 @click.option("--mu", "mu_list", multiple=True, metavar="MU",
               help="Friction coefficient(s), overriding sweep.mu: repeat (--mu 0.5 --mu 0.9) or comma-separate.")
 @click.option("--jobs", type=int, default=None,
-              help="Worker processes (default: sweep.jobs, 0 = all cores; at most 4 x the cores).")
+              help="Worker processes, 1 to 4 x the cores (default: sweep.jobs, where 0 means all cores).")
 @click.option("--out", type=click.Path(), default=None, help="Dataset folder (default: results/<config name>).")
 @click.option("--resume/--fresh", default=True, show_default=True,
               help="Skip the targets already stored for this config, or start over.")
