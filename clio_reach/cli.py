@@ -176,7 +176,7 @@ def _progress(progress, quiet: bool) -> bool:
     if quiet:
         return False
     if progress is None:
-        return click.get_text_stream("stderr").isatty()
+        return sys.stderr.isatty()
     return progress
 
 
