@@ -17,7 +17,7 @@ import time
 import tomllib
 from pathlib import Path
 
-FACTS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper-facts.toml"
+FACTS = Path(__file__).resolve().parents[1] / "tests" / "data" / "paper-facts.toml"  # a copy of ../shared/reference/paper-facts.toml
 
 FIRST = ("first (12 m)", (0.24, 0.0, -8.0), (3.0, 3.0, -20.0))
 TABLE_III = [

@@ -28,7 +28,7 @@ from clio_reach.planner import jump_length_m
 from clio_reach.simulate import replay_plan
 
 ROOT = Path(__file__).resolve().parents[1]
-FACTS = ROOT.parent / "shared" / "reference" / "paper-facts.toml"
+FACTS = ROOT / "tests" / "data" / "paper-facts.toml"  # a copy of ../shared/reference/paper-facts.toml
 
 
 def timed_plan(planner, p0, pf, mu, warm=None, repeats=3):

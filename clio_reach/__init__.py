@@ -12,6 +12,18 @@ Notation used throughout the package (SI units everywhere):
   surface normal at p0 pointing away from the surface, t the horizontal unit tangent), acting
   for the thrust duration ``Tth`` [s].
 * ``tf`` [s] is the jump duration, ``K(tf)`` [J] the kinetic energy at landing.
+
+Python API (imported on first use, so ``import clio_reach`` stays cheap)::
+
+    import clio_reach
+    cfg = clio_reach.load_config("configs/paper.toml")        # a Config (TOML checked)
+    plan = clio_reach.plan_jump(cfg, (1.5, 0.5, -14.0))       # one jump: Plan, plan.verified
+    clio_reach.sweep(cfg, "results/paper", jobs=2)            # the engine of `clio-reach sweep`
+    df = clio_reach.load_results("results/paper", columns=["winch_energy_J"], status="reachable")
+    clio_reach.summarise("results/paper")                     # the table of `clio-reach summary`
+
+``Planner`` (build once, plan many; ``clio_reach.config.make_planner(cfg)`` builds one from a
+config), ``STATUSES`` (the verdicts, :mod:`clio_reach.status`).
 """
 
 import os as _os
@@ -22,3 +34,32 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 
 __version__ = "0.1.0"
+
+# name -> (module, attribute) of the public API, imported on first access (PEP 562)
+_API = {
+    "load_config": ("config", "load_config"),
+    "Config": ("config", "Config"),
+    "Planner": ("planner", "Planner"),
+    "Plan": ("planner", "Plan"),
+    "plan_jump": ("api", "plan_jump"),
+    "sweep": ("api", "sweep"),
+    "summarise": ("api", "summarise"),
+    "load_results": ("store", "load_results"),
+    "STATUSES": ("status", "STATUSES"),
+}
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name):
+    if name in _API:
+        import importlib
+
+        module, attr = _API[name]
+        value = getattr(importlib.import_module(f"{__name__}.{module}"), attr)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

@@ -202,15 +202,6 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, progress)
     click.echo(format_report(report))
 
 
-@main.command()
-@click.argument("path", type=click.Path())
-def summary(path):
-    """Print the per-mu table of a stored sweep."""
-    from .store import load_results, summary_table
-
-    click.echo(summary_table(load_results(path)).to_string(index=False))
-
-
 def format_plan_table(d: dict) -> str:
     rows = [
         ("status", d["status"] + (f" ({d['reason']})" if d["reason"] else "")),
@@ -237,9 +228,12 @@ def format_plan_table(d: dict) -> str:
 
 def _register():
     from .cli_plot import plot
+    from .cli_results import export, summary
     from .fullbody.cli import validate
     from .nightly import nightly
 
+    main.add_command(summary)
+    main.add_command(export)
     main.add_command(plot)
     main.add_command(validate)
     main.add_command(nightly)

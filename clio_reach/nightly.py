@@ -59,6 +59,7 @@ import numpy as np
 import pandas as pd
 
 from . import status as _status
+from . import summary as _summary
 from .errors import InputError
 
 KEYS = ["mu", "x_m", "y_m", "z_m"]
@@ -68,10 +69,7 @@ KEY_DECIMALS = 6
 DATE_RE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
 SWEEP_MODES = ("daily", "resume", "fresh")
 
-SUMMARY_COLUMNS = ["mu", "targets", *_status.STATUSES,
-                   "admissible", "reachable_share", "reachable_area_m2", "median_winch_energy_J",
-                   "solved", "median_solve_time_s", "total_solve_time_s", "solved_now",
-                   "wall_time_s"]
+SUMMARY_COLUMNS = [*_summary.SUMMARY_COLUMNS, "solved_now", "wall_time_s"]
 CHANGE_KINDS = ("lost", "gained", "new", "missing")
 FIGURE_FILES = ("friction.png", "map.png")
 
@@ -133,38 +131,17 @@ def _median(v) -> float:
 # --------------------------------------------------------------------------- summary
 
 def summarise(df: pd.DataFrame, sweep_info: dict | None = None) -> pd.DataFrame:
-    """The per-mu table of a sweep DataFrame (:data:`SUMMARY_COLUMNS`, ascending mu).
-
-    Share, area and median winch energy are those of :func:`clio_reach.plots.friction_summary`
-    (share of the admissible targets; area of the reachable (X, Y) grid cells).  Solve times are
-    over the solved rows (not excluded, not mirrored copies).  ``solved_now`` and
-    ``wall_time_s`` come from ``sweep_info["per_mu"]`` (keyed by ``f"{mu:g}"``; see
-    :func:`run_study`), NaN when there was no sweep."""
-    from .plots import friction_summary
-
-    fs = friction_summary(df)
-    t = target_table(df)
+    """The per-mu table of a sweep DataFrame (:data:`SUMMARY_COLUMNS`, ascending mu): the table
+    of :func:`clio_reach.summary.summarise` (the numbers of ``clio-reach summary`` and ``plot
+    friction``), plus ``solved_now`` and ``wall_time_s`` from ``sweep_info["per_mu"]`` (keyed by
+    ``f"{mu:g}"``; see :func:`run_study`), NaN when there was no sweep."""
+    target_table(df)  # checks the columns and statuses
+    out = _summary.summarise(df)
     per_mu = (sweep_info or {}).get("per_mu", {})
-    rows = []
-    for r in fs.itertuples(index=False):
-        mu = float(r.mu)
-        sel = np.abs(t["mu"].to_numpy() - mu) <= 1e-9
-        ts = t[sel]
-        times = ts.loc[_solved(ts), "solve_time_s"].to_numpy(float)
-        run = per_mu.get(f"{mu:g}", {})
-        rows.append({
-            "mu": mu, "targets": int(r.targets), "reachable": int(r.reachable),
-            **{st: int(getattr(r, st)) for st in STATUSES if st != "reachable"},
-            "admissible": int(r.admissible),
-            "reachable_share": float(r.reachable_share),
-            "reachable_area_m2": float(r.reachable_area_m2),
-            "median_winch_energy_J": float(r.median_winch_energy_J),
-            "solved": int(times.size), "median_solve_time_s": _median(times),
-            "total_solve_time_s": float(times.sum()) if times.size else 0.0,
-            "solved_now": float(run["solved_now"]) if "solved_now" in run else math.nan,
-            "wall_time_s": float(run["wall_time_s"]) if "wall_time_s" in run else math.nan,
-        })
-    return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
+    runs = [per_mu.get(f"{float(mu):g}", {}) for mu in out["mu"]]
+    out["solved_now"] = [float(r["solved_now"]) if "solved_now" in r else math.nan for r in runs]
+    out["wall_time_s"] = [float(r["wall_time_s"]) if "wall_time_s" in r else math.nan for r in runs]
+    return out[SUMMARY_COLUMNS]
 
 
 def _fmt(v, fmt: str) -> str:

@@ -53,6 +53,7 @@ from matplotlib.patches import Polygon
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
 from . import status as _status
+from .summary import cell_edges as _cell_edges, grid_widths, summarise  # noqa: F401 - grid_widths re-exported
 from .errors import InputError
 from .model import RobotParams
 from .planner import dense_path_m
@@ -295,24 +296,6 @@ def lift_off(df: pd.DataFrame, scene: Scene | None = None) -> tuple[np.ndarray, 
         fr = lift_off_frame(scene or Scene(), p0)
         n, t = np.asarray(fr.normal, float), np.asarray(fr.tangent, float)
     return p0, n, t
-
-
-def _cell_edges(values) -> dict:
-    """(low, high) edges [m] of each grid line's Voronoi cell (see the module docstring), keyed
-    by the rounded coordinate; a single line has no cell (NaN edges)."""
-    v = np.unique(np.round(np.asarray(values, float), KEY_DECIMALS))
-    if len(v) < 2:
-        return {float(a): (math.nan, math.nan) for a in v}
-    mid = 0.5 * (v[1:] + v[:-1])
-    lo = np.concatenate([[v[0] - 0.5 * (v[1] - v[0])], mid])
-    hi = np.concatenate([mid, [v[-1] + 0.5 * (v[-1] - v[-2])]])
-    return {float(a): (float(b), float(c)) for a, b, c in zip(v, lo, hi)}
-
-
-def grid_widths(values) -> dict:
-    """Cell width [m] of each grid line: half the distance between its neighbours, the full
-    spacing at the ends (NaN for a single line); keyed by the rounded coordinate."""
-    return {a: hi - lo for a, (lo, hi) in _cell_edges(values).items()}
 
 
 # --------------------------------------------------------------------------------------------
@@ -768,33 +751,11 @@ def plot_slices(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene:
 
 
 def friction_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per mu: target counts by status, ``reachable_share`` (reachable / admissible targets,
-    i.e. all but the excluded ones; 0..1), ``reachable_cells`` (distinct reachable (X, Y)),
-    ``reachable_area_m2`` (the union of their grid cells, see the module docstring) and
-    ``median_winch_energy_J`` over the reachable targets."""
+    """Per mu: the table of :func:`clio_reach.summary.summarise` (counts by status,
+    ``reachable_share`` 0..1, ``reachable_cells``, ``reachable_area_m2``, winch energy and
+    solve-time statistics): the numbers of ``clio-reach summary`` and the nightly report."""
     _check_frame(df)
-    wx = grid_widths(df["x_m"].astype(float))
-    wy = grid_widths(df["y_m"].astype(float))
-    out = []
-    status = df["status"].astype(str)
-    for m in data_mus(df):
-        sel = np.abs(df["mu"].astype(float).to_numpy() - m) <= 1e-9
-        st = status[sel]
-        counts = {s: int((st == s).sum()) for s in STATUSES}
-        reach = df[sel & (status == "reachable").to_numpy()]
-        cells = {(float(x), float(y)) for x, y in zip(np.round(reach["x_m"].astype(float), KEY_DECIMALS),
-                                                      np.round(reach["y_m"].astype(float), KEY_DECIMALS))}
-        area = float(sum(wx[x] * wy[y] for x, y in cells))
-        admissible = int(sel.sum()) - counts["excluded"]
-        energy = pd.to_numeric(reach["winch_energy_J"], errors="coerce") if "winch_energy_J" in reach else pd.Series([], dtype=float)
-        out.append({
-            "mu": m, "targets": int(sel.sum()), "admissible": admissible, **counts,
-            "reachable_share": counts["reachable"] / admissible if admissible else math.nan,
-            "reachable_cells": len(cells),
-            "reachable_area_m2": area,
-            "median_winch_energy_J": float(energy.median()) if energy.notna().any() else math.nan,
-        })
-    return pd.DataFrame(out)
+    return summarise(df)
 
 
 def summary_markdown(summary: pd.DataFrame) -> str:

@@ -81,7 +81,7 @@ import numpy as np
 from .config import Config
 from .errors import InputError
 from .status import EXCLUDED, NOT_REACHED, REACHABLE, TIMEOUT
-from .store import SweepStore, load_results, target_key
+from .store import SweepStore, load_results, load_warm_starts, target_key
 from .sweep import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
                     run_chain, sweep_axes, worth_filling)
 
@@ -627,7 +627,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 if ex_rows:
                     store.append(ex_rows, on_existing="skip")
                 # seeds from the nearest mu already done
-                solutions[mu] = _stored_solutions(out, mu)
+                solutions[mu] = load_warm_starts(out, mu, store.config_hash)
                 seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
                 seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
                 pending = {i for i, c in enumerate(chains)
@@ -682,7 +682,8 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                     rep.holes_closed, rep.rounds = _fill_holes(cfg, store, out, mu, pool, solutions[mu],
                                                                steps, mirror, args_of, progress, rep)
                     store.mark_fill_done(mu)
-                df = load_results(out, mu=mu)
+                store.compact(mu)  # the chains' many small files of a finished mu: one
+                df = load_results(out, columns=["status"], mu=mu)
                 rep.reachable = int((df["status"] == REACHABLE).sum())
                 rep.not_reached = int(df["status"].isin(NOT_REACHED).sum())
                 rep.targets = len(df)
@@ -698,7 +699,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
 
 
 def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progress, rep):
-    df = load_results(out, mu=mu)
+    df = load_results(out, columns=["status", "miss_distance_m", "mirrored"], mu=mu)
     df = df[~df["mirrored"].fillna(False).astype(bool)]
     status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in df.itertuples()}
     # screened out of reach by more than retry_miss_m: no neighbour's plan gets there either
@@ -787,19 +788,6 @@ def _k3(p):
     if isinstance(p, dict):
         return (_r(p["x_m"]), _r(p["y_m"]), _r(p["z_m"]))
     return (_r(p[0]), _r(p[1]), _r(p[2]))
-
-
-def _stored_solutions(out, mu) -> dict:
-    try:
-        df = load_results(out, mu=mu)
-    except Exception:  # noqa: BLE001 - an empty or new dataset has no solutions yet
-        return {}
-    sols = {}
-    for r in df.itertuples():
-        if r.status == REACHABLE and not bool(r.mirrored) and r.sol_w is not None and len(r.sol_w):
-            sols[(_r(r.x_m), _r(r.y_m), _r(r.z_m))] = (np.asarray(r.sol_w), np.asarray(r.sol_lam_x),
-                                                       np.asarray(r.sol_lam_g))
-    return sols
 
 
 def _nearest_done(mu, done_mus):

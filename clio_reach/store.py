@@ -2,20 +2,28 @@
 
 Layout of a dataset folder (default ``results/<config name>/``)::
 
-    _clio_reach.json                 dataset metadata: config TOML text, hash, name, created time
+    _clio_reach.json                 dataset metadata: config TOML text, hash, name, created
+                                     time, provenance (versions, git commit, solver source hash)
     _clio_reach.lock                 present while a sweep writes (pid, host, start time)
     _clio_reach_fill.json            the mu whose hole filling finished (config hash, mu list)
-    mu=0.7/part-00000000-<pid>-<token>.parquet
-    mu=0.7/part-00000001-<pid>-<token>.parquet
-    mu=0.8/...
+    mu_0.7/part-00000000-<pid>-<token>.parquet      result rows (zstd-compressed Parquet)
+    mu_0.7/part-00000001-<pid>-<token>.parquet
+    mu_0.8/...
+    _warm/mu_0.7/warm-00000002-<pid>-<token>.arrow  the NLP solutions behind reachable rows
+                                                    (warm starts; read only by the sweep)
 
-* Hive-style partitions by the friction coefficient; the directory name is ``repr`` of mu
-  rounded to 1e-6 (``mu=0.7``, ``mu=1.0``).  The ``mu`` column is kept inside every file too and
-  is the authoritative value.  Generic readers must be told that the partition key is a float
-  (``pyarrow.dataset.dataset(root, partitioning=hive_partitioning())`` or
-  ``pandas.read_parquet(root, partitioning=hive_partitioning())``), otherwise pyarrow infers a
-  string partition key that clashes with the ``mu`` column.  :func:`load_results` is the
-  supported reader: it reads file by file, so one bad file cannot poison the dataset.
+* One folder per friction coefficient, ``mu_<repr of mu rounded to 1e-6>``; the ``mu`` column
+  (float64) inside every file is the value.  The folders are deliberately not Hive
+  ``mu=...`` names, so that every generic reader sees one float ``mu`` column:
+  ``pandas.read_parquet(root)``, ``pyarrow.dataset.dataset(root, partitioning="hive")``,
+  DuckDB ``read_parquet('root/**/*.parquet', hive_partitioning=true)`` and polars all read the
+  dataset (names starting with ``_`` or ``.`` -- metadata, lock, warm starts, temporary files
+  -- are ignored by pyarrow's readers, and the warm starts are not ``*.parquet``).  Datasets of
+  format 1 (``mu=0.7`` folders, ``failed`` / ``unverified`` statuses) are still read.
+  :func:`load_results` is the supported reader: it reads file by file, so one bad file cannot
+  poison the dataset.
+* A finished mu's part files (one per warm-start chain while the sweep runs) are compacted into
+  one (:meth:`SweepStore.compact`), atomically and resumably.
 * Every part file appears atomically: it is written to ``.part-....parquet.tmp`` in the same
   folder, flushed and fsync'ed, renamed with :func:`os.replace`, and the folder is fsync'ed.  A
   crash leaves at most a temporary file, which readers skip (and report) and the next writer
@@ -57,6 +65,7 @@ import pyarrow.parquet as pq
 from . import __version__
 from . import status as _status
 from .errors import InputError
+from .provenance import provenance, solver_source_hash
 
 logger = logging.getLogger(__name__)
 
@@ -79,10 +88,17 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     ("fr_N", _L), ("impulse_model", _S), ("tth_s", _F), ("mass_kg", _F),
     ("p0_m", _L), ("normal", _L), ("tangent", _L), ("mirrored", _B),
     ("config_hash", _S), ("clio_reach_version", _S), ("casadi_version", _S),
-    # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
-    # that hole filling and the next mu can warm-start from it after a crash or a resume
-    ("sol_w", _L), ("sol_lam_x", _L), ("sol_lam_g", _L),
 ]
+# the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
+# that hole filling and the next mu can warm-start from it after a crash or a resume: not a
+# result, so it lives in the warm-start store beside the tables (``_warm/``), read by the sweep
+WARM_COLUMNS: list[tuple[str, pa.DataType]] = [
+    ("x_m", _F), ("y_m", _F), ("z_m", _F), ("sol_w", _L), ("sol_lam_x", _L), ("sol_lam_g", _L),
+]
+WARM_NAMES = ("sol_w", "sol_lam_x", "sol_lam_g")
+WARM_SCHEMA = pa.schema([pa.field(name, typ) for name, typ in WARM_COLUMNS])
+WARM_DIR = "_warm"
+COMPRESSION = "zstd"  # every Parquet reader (pyarrow, DuckDB, polars, Spark) reads it
 COLUMN_NAMES: list[str] = [name for name, _ in COLUMNS]
 SCHEMA = pa.schema([pa.field(name, typ) for name, typ in COLUMNS])
 KEY_COLUMNS = ("mu", "x_m", "y_m", "z_m")
@@ -94,12 +110,13 @@ LOCK_FILE = "_clio_reach.lock"
 FILL_FILE = "_clio_reach_fill.json"
 SCHEMA_METADATA_KEY = b"clio_reach"
 FORMAT_NAME = "clio-reach-sweep"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: mu_<value> folders, warm starts in _warm/, statuses of clio_reach.status
 
 _PART_RE = re.compile(r"^part-(\d{8,})-(\d+)-([0-9a-f]+)\.parquet$")
-_TMP_RE = re.compile(r"^\.part-.*\.tmp$")
+_WARM_RE = re.compile(r"^warm-(\d{8,})-(\d+)-([0-9a-f]+)\.arrow$")
+_TMP_RE = re.compile(r"^\.(part|warm)-.*\.tmp$")
 _ROOT_TMP_RE = re.compile(r"^\.(" + re.escape(METADATA_FILE) + "|" + re.escape(FILL_FILE) + r")\..*\.tmp$")
-_MU_DIR_RE = re.compile(r"^mu=(.+)$")
+_MU_DIR_RE = re.compile(r"^mu[_=](.+)$")  # mu_0.7 (format 2), mu=0.7 (format 1, read only)
 
 
 class StoreWarning(UserWarning):
@@ -122,14 +139,10 @@ def target_key(mu, x, y, z) -> tuple[float, float, float, float]:
 
 
 def mu_dir_name(mu) -> str:
-    """The partition folder of a friction coefficient: ``mu=<repr of mu rounded to 1e-6>``."""
-    return f"mu={_round_key(mu)!r}"
-
-
-def hive_partitioning():
-    """The partitioning to hand to generic pyarrow / pandas readers (``mu`` as float64)."""
-    import pyarrow.dataset as ds
-    return ds.partitioning(pa.schema([("mu", pa.float64())]), flavor="hive")
+    """The folder of a friction coefficient: ``mu_<repr of mu rounded to 1e-6>``.  Not a Hive
+    ``key=value`` name on purpose: ``mu`` is a float64 column inside every file, and a Hive
+    folder name would make generic readers add a second, string-typed ``mu`` that clashes."""
+    return f"mu_{_round_key(mu)!r}"
 
 
 # --------------------------------------------------------------------------- small fs helpers
@@ -268,10 +281,10 @@ def _scan(root: Path, mu_filter: set | None = None):
     return parts, temps, others
 
 
-def _conform(table: pa.Table) -> pa.Table:
-    """Cast a part file's table to SCHEMA (missing columns as nulls, extra columns dropped)."""
+def _conform(table: pa.Table, schema: pa.Schema = SCHEMA) -> pa.Table:
+    """Cast a part file's table to ``schema`` (missing columns as nulls, extra columns dropped)."""
     cols = []
-    for field in SCHEMA:
+    for field in schema:
         if field.name in table.column_names:
             col = table[field.name]
             if col.type != field.type:
@@ -283,7 +296,29 @@ def _conform(table: pa.Table) -> pa.Table:
             cols.append(col)
         else:
             cols.append(pa.nulls(table.num_rows, field.type))
-    return pa.Table.from_arrays(cols, schema=SCHEMA)
+    return pa.Table.from_arrays(cols, schema=schema)
+
+
+def _check_rows(table: pa.Table) -> str | None:
+    """Why a part file's rows cannot be results (None: they can): a key column missing, null or
+    not finite, or a status outside the vocabulary."""
+    import pyarrow.compute as pc
+
+    for name in KEY_COLUMNS:
+        col = table[name]
+        if col.null_count:
+            return f"{col.null_count} row(s) with a null {name}"
+        bad = table.num_rows - pc.sum(pc.is_finite(col)).as_py() if table.num_rows else 0
+        if bad:
+            return f"{bad} row(s) with a NaN or infinite {name}"
+    if "status" in table.column_names:
+        st = table["status"]
+        if st.null_count:
+            return f"{st.null_count} row(s) without a status"
+        unknown = set(pc.unique(st).to_pylist()) - set(STATUSES) - set(_status.LEGACY_STATUSES)
+        if unknown:
+            return f"unknown status(es) {sorted(unknown)}"
+    return None
 
 
 def _dataset_hash(root: Path, parts) -> tuple[str | None, dict | None, str | None]:
@@ -299,12 +334,17 @@ def _dataset_hash(root: Path, parts) -> tuple[str | None, dict | None, str | Non
     return None, None, problem
 
 
-def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None):
-    """Read every complete part file of a dataset, file by file.
+def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None, parts=None):
+    """Read every complete part file of a dataset, file by file (only ``columns``, plus what the
+    checks need, when given).
 
+    A file is skipped, never read as data, when it is not a Parquet file of this store, was
+    written by another config, lacks a key or status column, has a key that is null, NaN or
+    infinite, a status outside :data:`STATUSES`, or a column of another type.
     Returns (tables, skipped, ref_hash): ``tables`` in write order, ``skipped`` a list of
     (path, reason) for every file that was not read as data."""
-    parts, temps, others = _scan(root, mu_filter)
+    scanned, temps, others = _scan(root, mu_filter)
+    parts = scanned if parts is None else parts
     skipped: list[tuple[str, str]] = []
     for p in temps:
         skipped.append((str(p), "incomplete temporary file (a write in progress or interrupted "
@@ -314,6 +354,9 @@ def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None):
     ref_hash = expected_hash
     if ref_hash is None:
         ref_hash, _, _ = _dataset_hash(root, parts)
+    wanted = list(COLUMN_NAMES) if columns is None else list(columns)
+    needed = list(dict.fromkeys([*wanted, *KEY_COLUMNS, "status", "reason", "miss_distance_m"]))
+    schema = pa.schema([SCHEMA.field(n) for n in needed])
     tables = []
     for _, p in parts:
         try:
@@ -327,14 +370,23 @@ def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None):
                 skipped.append((str(p), f"written by another config (hash {fhash}, dataset "
                                         f"{ref_hash}); not mixed in"))
                 continue
-            table = _legacy_statuses(_conform(pf.read()), fmeta)
+            have = set(pf.schema_arrow.names)
+            lacking = [c for c in (*KEY_COLUMNS, "status") if c not in have]
+            if lacking:
+                skipped.append((str(p), f"another schema: no column(s) {', '.join(lacking)}; "
+                                        "skipped, not counted"))
+                continue
+            table = _conform(pf.read(columns=[c for c in needed if c in have]), schema)
         except Exception as exc:  # corrupt, truncated, unreadable: never poison the dataset
             skipped.append((str(p), f"corrupt or truncated Parquet file ({type(exc).__name__}: "
                                     f"{exc}); skipped"))
             continue
-        if columns is not None:
-            table = table.select(list(columns))
-        tables.append(table)
+        why = _check_rows(table)
+        if why:
+            skipped.append((str(p), f"bad rows: {why}; skipped, not counted"))
+            continue
+        table = _legacy_statuses(table, fmeta)
+        tables.append(table.select(wanted))
     return tables, skipped, ref_hash
 
 
@@ -405,14 +457,81 @@ def _to_pandas(table: pa.Table) -> pd.DataFrame:
     return table.to_pandas(types_mapper=_PANDAS_TYPES.get)
 
 
+# --------------------------------------------------------------------------- the warm-start store
+
+def _scan_warm(root: Path, mu_key: float) -> list:
+    """(seq, path) of the warm-start files of one mu, in write order."""
+    folder = Path(root) / WARM_DIR / mu_dir_name(mu_key)
+    out = []
+    try:
+        entries = list(os.scandir(folder))
+    except (FileNotFoundError, NotADirectoryError):
+        return out
+    for e in entries:
+        m = _WARM_RE.match(e.name)
+        if m and e.is_file(follow_symlinks=False):
+            out.append((int(m.group(1)), Path(e.path)))
+    return sorted(out, key=lambda sp: (sp[0], sp[1].name))
+
+
+def _read_warm_file(path: Path, config_hash: str | None) -> pa.Table | None:
+    try:
+        with pa.memory_map(str(path)) as src:
+            table = pa.ipc.open_file(src).read_all()
+        md = table.schema.metadata or {}
+        meta = json.loads(md[SCHEMA_METADATA_KEY].decode("utf-8"))
+        if config_hash is not None and meta.get("config_hash") != config_hash:
+            return None
+        table = _conform(table, WARM_SCHEMA)
+        if any(table[c].null_count for c in ("x_m", "y_m", "z_m")):
+            return None
+        return table
+    except Exception as exc:  # noqa: BLE001 - a bad warm-start file only costs a cold start
+        logger.warning("%s: unreadable warm-start file (%s: %s); ignored", path, type(exc).__name__, exc)
+        return None
+
+
+def _last_written_xyz(table: pa.Table) -> pa.Table:
+    import pyarrow.compute as pc
+
+    cols = {f"k{i}": pc.add(pc.round(table[c], KEY_DECIMALS), 0.0) for i, c in enumerate(("x_m", "y_m", "z_m"))}
+    order = pa.table(cols | {"i": pa.array(np.arange(table.num_rows), _I)})
+    last = order.group_by(list(cols), use_threads=False).aggregate([("i", "max")])["i_max"]
+    return table.take(pa.array(np.sort(last.to_numpy()), _I))
+
+
+def load_warm_starts(path, mu, config_hash: str | None = None) -> dict:
+    """{(x, y, z) rounded to 1e-6: (w, lam_x, lam_g)} of the reachable plans stored at ``mu``
+    (the NLP solutions the sweep warm-starts from; not results).  Only the sweep reads this."""
+    root = Path(path)
+    tables = [t for t in (_read_warm_file(p, config_hash) for _, p in _scan_warm(root, _round_key(mu)))
+              if t is not None]
+    if not tables:
+        return {}
+    out = {}
+    t = pa.concat_tables(tables)
+    xs, ys, zs = (t[c].to_pylist() for c in ("x_m", "y_m", "z_m"))
+    ws, lxs, lgs = (t[c].to_pylist() for c in WARM_NAMES)
+    for x, y, z, w, lx, lg in zip(xs, ys, zs, ws, lxs, lgs):
+        if w:
+            out[(_round_key(x), _round_key(y), _round_key(z))] = (
+                np.asarray(w, float), None if lx is None else np.asarray(lx, float),
+                None if lg is None else np.asarray(lg, float))
+    return out
+
+
 # --------------------------------------------------------------------------- public readers
 
-def load_results(path, mu=None) -> pd.DataFrame:
-    """Load a dataset as one DataFrame with :data:`COLUMNS`, sorted by (mu, x_m, y_m, z_m).
+def load_results(path, columns=None, mu=None, status=None) -> pd.DataFrame:
+    """Load a dataset as one DataFrame, sorted by (mu, x_m, y_m, z_m).
 
-    ``mu``: a value or an iterable of values to load only those partitions (matched at 1e-6).
+    ``columns``: the columns to read (default all of :data:`COLUMNS`; the key columns are always
+    included); reading only what you need is much faster (the plans' ``fr_N`` lists are the
+    bulk of a file).  ``mu``: a value or an iterable of values to load only those (matched at
+    1e-6).  ``status``: a status or an iterable of statuses (:data:`STATUSES`) to keep.
     Files are read one by one with pyarrow: a corrupt or truncated file, a temporary file of an
-    interrupted write, a stray file, or a file written by another config is skipped and reported
+    interrupted write, a stray file, a file written by another config, or one whose rows cannot
+    be results (a null / NaN key, another schema, an unknown status) is skipped and reported
     (a :class:`StoreWarning` and a log record naming the file) and listed in
     ``df.attrs["skipped_files"]`` as (path, reason) pairs.  A key stored more than once (a row
     replaced later, e.g. by hole filling) keeps its last written row; the number of older rows
@@ -420,36 +539,49 @@ def load_results(path, mu=None) -> pd.DataFrame:
 
     Dtypes: floats float64 (NaN for missing), ``iterations`` / ``attempts`` nullable Int64,
     ``mirrored`` nullable boolean, list columns numpy float arrays (None when missing).
-    Raises InputError when ``path`` is not a dataset folder."""
+    Raises InputError when ``path`` is not a dataset folder or a column / status is unknown."""
     root = Path(path)
     _check_dataset_path(root, "PATH")
+    if columns is not None:
+        columns = [columns] if isinstance(columns, str) else list(columns)
+        unknown = [c for c in columns if c not in COLUMN_NAMES]
+        if unknown:
+            raise InputError("columns", unknown[0], ", ".join(COLUMN_NAMES))
+        columns = list(dict.fromkeys([*KEY_COLUMNS, *columns]))
+    statuses = None
+    if status is not None:
+        statuses = {status} if isinstance(status, str) else set(status)
+        unknown = sorted(statuses - set(STATUSES))
+        if unknown:
+            raise InputError("status", unknown[0], ", ".join(STATUSES))
     parts, _, _ = _scan(root)
     meta, _ = _read_metadata_json(root)
     if meta is None and not parts:
         raise InputError("PATH", str(root), "a results folder written by clio-reach sweep",
                          f"no {METADATA_FILE} and no part files in it")
-    tables, skipped, _ = _read_parts(root, mu_filter=_mu_set(mu))
+    mus = _mu_set(mu)
+    read_cols = columns if columns is None or statuses is None else [*columns, "status"]
+    read_cols = None if read_cols is None else list(dict.fromkeys(read_cols))
+    tables, skipped, _ = _read_parts(root, columns=read_cols, mu_filter=mus,
+                                     parts=[sp for sp in parts if mus is None
+                                            or _mu_of_dir(sp[1].parent.name) in mus])
     for p, reason in skipped:
         _warn(f"{p}: {reason}")
-    table = pa.concat_tables(tables) if tables else SCHEMA.empty_table()
-    mus = _mu_set(mu)
+    schema = SCHEMA if read_cols is None else pa.schema([SCHEMA.field(n) for n in read_cols])
+    table = pa.concat_tables(tables) if tables else schema.empty_table()
     if mus is not None and table.num_rows:
         keep = [i for i, m in enumerate(table["mu"].to_pylist()) if _round_key(m) in mus]
         table = table.take(pa.array(keep, pa.int64()))
-    # keep the last written row of every key
-    keys = _keys_of(table)
-    seen: set = set()
-    keep = []
-    for i in range(len(keys) - 1, -1, -1):
-        if keys[i] not in seen:
-            seen.add(keys[i])
-            keep.append(i)
-    dropped = len(keys) - len(keep)
+    table, dropped = _last_written(table)
     if dropped:
-        keep.reverse()
-        table = table.take(pa.array(keep, pa.int64()))
         logger.info("%s: %d older row(s) of keys written again were dropped (kept the last "
                     "written)", root, dropped)
+    if statuses is not None:
+        import pyarrow.compute as pc
+
+        table = table.filter(pc.is_in(table["status"], pa.array(sorted(statuses), _S)))
+        if columns is not None and "status" not in columns:
+            table = table.drop_columns(["status"])
     table = table.sort_by([(c, "ascending") for c in KEY_COLUMNS])
     df = _to_pandas(table)
     df.attrs["skipped_files"] = skipped
@@ -457,9 +589,28 @@ def load_results(path, mu=None) -> pd.DataFrame:
     return df
 
 
+def _last_written(table: pa.Table) -> tuple[pa.Table, int]:
+    """The table with only the last written row of every key, and the number dropped."""
+    if table.num_rows == 0:
+        return table, 0
+    import pyarrow.compute as pc
+
+    rounded = [pc.add(pc.round(table[c], KEY_DECIMALS), 0.0) for c in KEY_COLUMNS]  # -0.0 is 0.0
+    order = pa.table({f"k{i}": c for i, c in enumerate(rounded)}
+                     | {"i": pa.array(np.arange(table.num_rows), _I)})
+    last = order.group_by([f"k{i}" for i in range(len(KEY_COLUMNS))], use_threads=False) \
+                .aggregate([("i", "max")])["i_max"]
+    if len(last) == table.num_rows:
+        return table, 0
+    keep = np.sort(last.to_numpy())
+    return table.take(pa.array(keep, _I)), table.num_rows - len(keep)
+
+
 def dataset_metadata(path) -> dict:
     """The dataset's metadata: ``format``, ``format_version``, ``config_hash``, ``config_name``,
-    ``config_toml`` (the config text), ``created`` (ISO 8601, UTC), ``clio_reach_version``.
+    ``config_toml`` (the config text), ``created`` (ISO 8601, UTC), ``clio_reach_version``,
+    ``provenance`` (:func:`clio_reach.provenance.provenance` of the sweep that created it) and
+    ``resumed_by`` (the provenance of later runs by other solver code, if any).
     Read from ``_clio_reach.json``; when that is missing or corrupt (reported), from the schema
     metadata of the first readable part file.  Raises InputError when there is neither."""
     root = Path(path)
@@ -476,35 +627,6 @@ def dataset_metadata(path) -> dict:
     return dict(meta)
 
 
-def summary_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Per mu (ascending): ``targets`` (rows, excluded ones included), one count column per
-    status (:data:`clio_reach.status.STATUSES`), ``median_solve_time_s`` (over rows
-    with a solve time) and ``total_solve_time_s``.  The total solve time over all mu is in
-    ``table.attrs["total_solve_time_s"]``."""
-    cols = ["mu", "targets", *STATUSES, "median_solve_time_s", "total_solve_time_s"]
-    if len(df) == 0:
-        out = pd.DataFrame({c: pd.Series(dtype="float64" if c in ("mu", "median_solve_time_s",
-                                                                    "total_solve_time_s")
-                                         else "int64") for c in cols})
-        out.attrs["total_solve_time_s"] = 0.0
-        return out
-    rows = []
-    times = pd.to_numeric(df["solve_time_s"], errors="coerce").astype("float64")
-    status = df["status"].astype(object)
-    for mu, idx in df.groupby("mu", sort=True).indices.items():
-        st = status.iloc[idx]
-        t = times.iloc[idx]
-        row = {"mu": float(mu), "targets": int(len(idx))}
-        for s in STATUSES:
-            row[s] = int((st == s).sum())
-        row["median_solve_time_s"] = float(t.median()) if t.notna().any() else math.nan
-        row["total_solve_time_s"] = float(t.sum())
-        rows.append(row)
-    out = pd.DataFrame(rows, columns=cols)
-    out.attrs["total_solve_time_s"] = float(times.sum())
-    return out
-
-
 # --------------------------------------------------------------------------- row conversion
 
 _INT_COLS = {n for n, t in COLUMNS if t == _I}
@@ -512,6 +634,17 @@ _FLOAT_COLS = {n for n, t in COLUMNS if t == _F}
 _STR_COLS = {n for n, t in COLUMNS if t == _S}
 _LIST_COLS = {n for n, t in COLUMNS if t == _L}
 _BOOL_COLS = {n for n, t in COLUMNS if t == _B}
+
+
+def _coerce_list(v):
+    if v is None or v is pd.NA:
+        return None
+    if isinstance(v, (str, bytes)):
+        raise ValueError(f"must be a list of numbers, got {v!r}")
+    a = np.asarray(v, dtype=float)
+    if a.ndim != 1:
+        raise ValueError(f"must be a flat list of numbers, got shape {a.shape}")
+    return a.tolist()
 
 
 def _is_nan(v) -> bool:
@@ -546,12 +679,7 @@ def _coerce(name: str, v):
             return bool(v)
         raise ValueError(f"must be a bool, got {v!r}")
     if name in _LIST_COLS:
-        if isinstance(v, (str, bytes)):
-            raise ValueError(f"must be a list of numbers, got {v!r}")
-        a = np.asarray(v, dtype=float)
-        if a.ndim != 1:
-            raise ValueError(f"must be a flat list of numbers, got shape {a.shape}")
-        return a.tolist()
+        return _coerce_list(v)
     raise KeyError(name)  # pragma: no cover - every column has a kind
 
 
@@ -643,6 +771,7 @@ class SweepStore:
                 "config_hash": self.config_hash, "config_name": self.config_name,
                 "config_toml": self.config_toml, "created": _now_iso(),
                 "clio_reach_version": __version__,
+                "provenance": provenance(),
             }
         return self._meta
 
@@ -742,6 +871,12 @@ class SweepStore:
         meta, problem = _read_metadata_json(root)
         if meta is not None and meta.get("config_hash") == self.config_hash:
             self._meta = meta  # keep the dataset's created time and original config text
+            known = {p.get("solver_source_hash") for p in [meta.get("provenance") or {},
+                                                           *meta.get("resumed_by", [])]
+                     if isinstance(p, dict)}
+            if solver_source_hash() not in known:  # resumed by other solver code: say so
+                meta.setdefault("resumed_by", []).append(provenance())
+                _atomic_write_bytes(root / METADATA_FILE, json.dumps(meta, indent=1).encode("utf-8"))
         else:
             h, recovered, _ = _dataset_hash(root, _scan(root)[0])
             if recovered is not None and h == self.config_hash:
@@ -753,6 +888,12 @@ class SweepStore:
         parts, temps, _ = _scan(root)
         temps += [Path(e.path) for e in os.scandir(root)
                   if e.is_file(follow_symlinks=False) and _ROOT_TMP_RE.match(e.name)]
+        warm_root = root / WARM_DIR
+        if warm_root.is_dir():
+            for d in os.scandir(warm_root):
+                if d.is_dir(follow_symlinks=False):
+                    temps += [Path(e.path) for e in os.scandir(d.path) if _TMP_RE.match(e.name)]
+                    parts += _scan_warm(root, _mu_of_dir(d.name)) if _mu_of_dir(d.name) is not None else []
         for p in temps:
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
@@ -776,6 +917,18 @@ class SweepStore:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(root / name)
                 removed += 1
+        warm_root = root / WARM_DIR
+        if warm_root.is_dir():
+            for d in list(os.scandir(warm_root)):
+                if d.is_dir(follow_symlinks=False) and _mu_of_dir(d.name) is not None:
+                    for f in list(os.scandir(d.path)):
+                        if _WARM_RE.match(f.name) or _TMP_RE.match(f.name):
+                            os.unlink(f.path)
+                            removed += 1
+                    with contextlib.suppress(OSError):
+                        os.rmdir(d.path)
+            with contextlib.suppress(OSError):
+                os.rmdir(warm_root)
         for entry in list(os.scandir(root)):
             if entry.is_file(follow_symlinks=False) and _ROOT_TMP_RE.match(entry.name):
                 os.unlink(entry.path)
@@ -874,25 +1027,94 @@ class SweepStore:
             raise ValueError(f"{len(existing)} row(s) already stored ({shown}); nothing written "
                              "(pass on_existing='skip' or 'replace')")
         written = []
-        md = {SCHEMA_METADATA_KEY: json.dumps(self.metadata()).encode("utf-8")}
+        md = self._schema_metadata()
         for mu_key in sorted(groups):
             group = groups[mu_key]
+            warm = [r for r in group if r["sol_w"] is not None]
+            if warm:  # first: a part file never lacks the warm starts of its rows
+                arrays = [pa.array([r[name] for r in warm], type=typ) for name, typ in WARM_COLUMNS]
+                self._write_warm(mu_key, pa.Table.from_arrays(arrays, schema=WARM_SCHEMA)
+                                 .replace_schema_metadata(md))
             arrays = [pa.array([r[name] for r in group], type=typ) for name, typ in COLUMNS]
             table = pa.Table.from_arrays(arrays, schema=SCHEMA).replace_schema_metadata(md)
             written.append(self._write_part(self.root / mu_dir_name(mu_key), table))
             self._done.update(keys_by_mu[mu_key])
         return written
 
+    def _schema_metadata(self) -> dict:
+        return {SCHEMA_METADATA_KEY: json.dumps(self.metadata()).encode("utf-8")}
+
+    def _write_warm(self, mu_key: float, table: pa.Table) -> Path:
+        folder = self.root / WARM_DIR / mu_dir_name(mu_key)
+        if not folder.is_dir():
+            folder.mkdir(parents=True, exist_ok=True)
+            _fsync_dir(folder.parent)
+        seq = self._next_seq
+        self._next_seq += 1
+        name = f"warm-{seq:08d}-{os.getpid()}-{secrets.token_hex(3)}.arrow"
+
+        def write(f):
+            with pa.ipc.new_file(f, table.schema,
+                                 options=pa.ipc.IpcWriteOptions(compression="zstd")) as w:
+                w.write_table(table)
+
+        final = folder / name
+        _atomic_write(final, write, folder / f".{name}.tmp")
+        return final
+
+    # ---- compaction --------------------------------------------------------------------
+    def compact(self, mu) -> tuple[int, int]:
+        """Merge the part files (and the warm-start files) of ``mu`` into one each, atomically:
+        the merged file (the last written row of every key) gets the next sequence number, so it
+        wins over the files it replaces, which are removed only once it is on disk; a crash in
+        between leaves duplicates that readers resolve and the next compaction removes.  Files
+        that are skipped as bad are left alone.  Needs the lock.  Returns (files before, after)."""
+        if self._lock_fd is None:
+            raise RuntimeError("SweepStore.compact needs the lock: use `with store.lock(): ...`")
+        mu_key = _round_key(mu)
+        parts = [sp for sp in _scan(self.root, {mu_key})[0]]
+        before = len(parts)
+        if before > 1:
+            tables, skipped, _ = _read_parts(self.root, mu_filter={mu_key}, parts=parts,
+                                             expected_hash=self.config_hash)
+            bad = {p for p, _ in skipped}
+            good = [p for _, p in parts if str(p) not in bad]
+            if len(good) > 1:
+                table, _ = _last_written(pa.concat_tables(tables))
+                table = table.sort_by([(c, "ascending") for c in KEY_COLUMNS])
+                self._write_part(self.root / mu_dir_name(mu_key),
+                                 table.replace_schema_metadata(self._schema_metadata()))
+                for p in good:
+                    with contextlib.suppress(FileNotFoundError):
+                        p.unlink()
+                _fsync_dir(self.root / mu_dir_name(mu_key))
+        warm = _scan_warm(self.root, mu_key)
+        if len(warm) > 1:
+            tables = [t for t in (_read_warm_file(p, self.config_hash) for _, p in warm) if t is not None]
+            if tables:
+                table = _last_written_xyz(pa.concat_tables(tables))
+                self._write_warm(mu_key, table.replace_schema_metadata(self._schema_metadata()))
+                for _, p in warm:
+                    with contextlib.suppress(FileNotFoundError):
+                        p.unlink()
+                _fsync_dir(self.root / WARM_DIR / mu_dir_name(mu_key))
+        return before, len(_scan(self.root, {mu_key})[0])
+
     def _clean_row(self, i: int, row: dict, extra: str) -> dict:
         if not isinstance(row, dict):
             raise ValueError(f"row {i}: must be a dict, got {type(row).__name__}")
-        unknown = set(row) - set(COLUMN_NAMES)
+        unknown = set(row) - set(COLUMN_NAMES) - set(WARM_NAMES)
         if unknown and extra == "error":
             raise ValueError(f"row {i}: unknown column(s) {sorted(unknown)}")
         clean = {}
         for name in COLUMN_NAMES:
             try:
                 clean[name] = _coerce(name, row.get(name))
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"row {i}: column {name}: {exc}") from None
+        for name in WARM_NAMES:
+            try:
+                clean[name] = _coerce_list(row.get(name))
             except (ValueError, TypeError) as exc:
                 raise ValueError(f"row {i}: column {name}: {exc}") from None
         for name in KEY_COLUMNS:

@@ -196,16 +196,19 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     best: Plan | None = None
     fine_from = None
     miss_source = "screen"
-    if screen_sol is not None and miss <= cfg.sweep.retry_miss_m and not timed_out():
+    fine_miss = None  # the fine transcription's miss-distance solve (its plan may be accepted)
+    fpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
+    w_up = None
+    if screen_sol is not None and miss <= fine_miss_band_m(cfg) and not timed_out():
         w_up = _resample(screen, fine, screen_sol.w)
         if miss <= cfg.checks.miss_tol_m:
             fine_from = ("screen", (w_up, None, None))
         else:  # near the edge: the fine transcription may reach what the coarse one cannot
-            fpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
             s = fine.solver.solve(fpv, "miss", w_up)
             attempts += 1
             iters += max(s.iterations, 0)
             if s.success:
+                fine_miss = s
                 fm = _miss_m(fine, s.w, pf)
                 miss, miss_source = fm, "fine"  # the fine transcription's miss: the coarse one only sorts targets
                 if fm <= cfg.checks.miss_tol_m:
@@ -238,12 +241,40 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
             n_unverified += plan.status == "unverified"
             if n_unverified >= 2:
                 break  # converged twice but the replay disagrees: other starts find the same
+    # 3. no verified hard-terminal plan: the miss-distance plan itself, when it lands within
+    #    verify_tol_m (the definition of reachable; e.g. targets just outside the set that the
+    #    hard constraint can meet exactly, where IPOPT reports an infeasible problem)
+    plan_source = "hard"
+    if (best is None or not best.verified) and w_up is not None and not timed_out():
+        if fine_miss is None and fine_from is not None:  # the screen hit: no fine miss solve yet
+            s = fine.solver.solve(fpv, "miss", w_up)
+            attempts += 1
+            iters += max(s.iterations, 0)
+            if s.success:
+                fine_miss = s
+                miss, miss_source = min(miss, _miss_m(fine, s.w, pf)), "fine"
+        if fine_miss is not None and _miss_m(fine, fine_miss.w, pf) <= cfg.checks.verify_tol_m:
+            plan = fine.finish(p0, pf, mu, frame, thr, fine_miss, "miss", 0.0, iters, attempts, "fine_miss")
+            if plan.verified:
+                best, plan_source = plan, "miss"
     return _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters,
-                   t_start, deadline, miss_source)
+                   t_start, deadline, miss_source, plan_source)
+
+
+FINE_MISS_BAND_M = None
+"""Targets whose screened miss is within this band [m] get the miss re-solved on the fine
+transcription (their stored ``miss_distance_m`` is then the fine one, ``miss_source = "fine"``);
+None: the band is ``sweep.retry_miss_m``.  Farther targets keep the coarse screening estimate
+(``miss_source = "screen"``), an upper bound that may exceed the fine miss by centimetres."""
+
+
+def fine_miss_band_m(cfg: Config) -> float:
+    band = FINE_MISS_BAND_M if FINE_MISS_BAND_M is not None else cfg.sweep.retry_miss_m
+    return max(band, cfg.sweep.retry_miss_m)
 
 
 def _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters, t_start, deadline,
-            miss_source="screen"):
+            miss_source="screen", plan_source="hard"):
     """The row (and the solutions to pass along the chain) of a planned target."""
     row = _base_row(cfg, p0, pf, mu)
     elapsed = time.perf_counter() - t_start
@@ -267,8 +298,9 @@ def _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, ite
     if timed_out:
         row["reason"] = f"time limit {cfg.sweep.target_time_limit_s:g} s reached; " + row["reason"]
     if verified:
-        row["plan_source"] = "hard"
-    row["miss_distance_m"] = 0.0 if verified else miss
+        row["plan_source"] = plan_source
+    # a reachable row of the miss-distance OCP keeps its plan's miss (the replay's is final_error_m)
+    row["miss_distance_m"] = (best.miss_distance_m if plan_source == "miss" else 0.0) if verified else miss
     row["miss_source"] = None if verified or not math.isfinite(miss) else miss_source
     row["attempts"], row["iterations"], row["solve_time_s"] = attempts, iters, elapsed
     sol = None
@@ -398,19 +430,19 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
         thr = fine.thresholds(p0, pf)
         hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
         mpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
-        found, attempts, iters = None, 0, 0
+        found, found_source, attempts, iters = None, "hard", 0, 0
         for label, sol in neighbours:
             if time.perf_counter() > deadline:
                 break
             try:
-                plan, n_solves, n_iters = _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv, label,
-                                                     tuple(np.asarray(a, float) for a in sol))
+                plan, source, n_solves, n_iters = _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv,
+                                                             label, tuple(np.asarray(a, float) for a in sol))
             except Exception:  # noqa: BLE001 - a failed attempt is just a failed attempt
                 continue
             attempts += n_solves
             iters += n_iters
             if plan is not None and plan.verified:
-                found = plan
+                found, found_source = plan, source
                 break
         if found is None:
             out.append((None, None))
@@ -418,7 +450,8 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
         row = _base_row(cfg, p0, pf, mu)
         _copy_plan(row, found)
         sol = (found.solution.w, found.solution.lam_x, found.solution.lam_g)
-        row.update(status=REACHABLE, reason="", miss_distance_m=0.0, plan_source="hard", attempts=attempts,
+        row.update(status=REACHABLE, reason="", plan_source=found_source, attempts=attempts,
+                   miss_distance_m=found.miss_distance_m if found_source == "miss" else 0.0,
                    iterations=iters, solve_time_s=time.perf_counter() - t0)
         row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
         out.append((row, sol))
@@ -430,16 +463,30 @@ def _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv, label, start):
     converges where the hard terminal constraint cannot be met: measured, ~20 iterations where
     the hard solve ran to its 80-iteration cap on 89 of 103 attempts), then the hard terminal
     constraint from its solution when it reaches the target, or directly from the neighbour's
-    plan when the miss solve failed.  Returns (plan or None, solves, iterations)."""
+    plan when the miss solve failed; without a verified hard plan, the miss-distance plan itself
+    when it lands within ``verify_tol_m``.  Returns (plan or None, plan source "hard" | "miss",
+    solves, iterations)."""
     m = fine.solver.solve(mpv, "miss", *start)
     iters = max(m.iterations, 0)
+
+    def miss_plan(n_solves):
+        """The miss-distance plan itself, when its replay lands within verify_tol_m."""
+        if m.success and _miss_m(fine, m.w, pf) <= cfg.checks.verify_tol_m:
+            plan = fine.finish(p0, pf, mu, frame, thr, m, "miss", 0.0, iters, n_solves, label + ">miss")
+            if plan.verified:
+                return plan, "miss", n_solves, iters
+        return None, "hard", n_solves, iters
+
     if m.success:
         if _miss_m(fine, m.w, pf) > cfg.checks.miss_tol_m:
-            return None, 1, iters
+            return miss_plan(1)
         start = (m.w, m.lam_x, m.lam_g)
     s = fine.solver.solve(hpv, "hard", *start)
     iters += max(s.iterations, 0)
-    return fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, 2, label), 2, iters
+    plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, 2, label)
+    if plan.verified:
+        return plan, "hard", 2, iters
+    return miss_plan(2)
 
 
 def worth_filling(status: str, miss_m: float, cfg: Config) -> bool:

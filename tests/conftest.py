@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's facts (read from ../shared, never edited) and small configs."""
+"""Shared fixtures: the paper's facts (tests/data/paper-facts.toml) and small configs."""
 
 from __future__ import annotations
 
@@ -11,18 +11,16 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FACTS_PATHS = [ROOT.parent / "shared" / "reference" / "paper-facts.toml",
-               ROOT / ".." / ".." / "shared" / "reference" / "paper-facts.toml"]
+# the paper's facts, shipped with the tests (a copy of ../shared/reference/paper-facts.toml,
+# whose header names the source), so that no test skips on a clone outside this workspace
+FACTS_PATH = ROOT / "tests" / "data" / "paper-facts.toml"
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 @pytest.fixture(scope="session")
 def facts():
-    for p in FACTS_PATHS:
-        if p.exists():
-            return tomllib.loads(p.read_text())
-    pytest.skip("paper-facts.toml not found beside the checkout")
+    return tomllib.loads(FACTS_PATH.read_text())
 
 
 SMALL_SWEEP = """

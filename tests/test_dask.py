@@ -66,7 +66,7 @@ def assert_same(got, ref):
 
 
 def written_by_this_process(out: Path) -> bool:
-    pids = {int(re.match(r"part-\d+-(\d+)-", p.name).group(1)) for p in out.glob("mu=*/part-*.parquet")}
+    pids = {int(re.match(r"part-\d+-(\d+)-", p.name).group(1)) for p in out.glob("mu_*/part-*.parquet")}
     return pids == {os.getpid()}
 
 

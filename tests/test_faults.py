@@ -183,7 +183,7 @@ def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_rows(ref,
                 time.sleep(rnd.uniform(0.0, 0.5) * ref["wall"])
             else:
                 n = rnd.choice([1, 2])
-                wait_until(lambda: len(list(out.glob("mu=*/part-*.parquet"))) >= n or proc.poll() is not None,
+                wait_until(lambda: len(list(out.glob("mu_*/part-*.parquet"))) >= n or proc.poll() is not None,
                            120, f"{n} stored chain(s)")
                 time.sleep(rnd.uniform(0.0, 0.2))
             if whole_group:
@@ -217,7 +217,7 @@ def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path,
     # a worker is busy and before the sweep could end
     proc = start(sweep_cmd(ref["cfg"], out), env={FAULT_ENV: "hang:1.508,0.5,-18"})
     try:
-        wait_until(lambda: any(out.glob("mu=*/part-*.parquet")), 120, "a first stored chain")
+        wait_until(lambda: any(out.glob("mu_*/part-*.parquet")), 120, "a first stored chain")
         os.killpg(proc.pid, sig)  # a terminal's Ctrl-C reaches the whole process group
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == code, err
@@ -411,7 +411,7 @@ def test_a_second_sweep_on_the_same_folder_is_refused_and_a_stale_lock_taken_ove
 def test_a_corrupt_file_is_reported_by_name_skipped_and_solved_again(ref, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(ref["dir"] / "out", out)
-    part = sorted(out.glob("mu=*/part-*.parquet"))[1]
+    part = sorted(out.glob("mu_*/part-*.parquet"))[1]
     data = part.read_bytes()
     part.write_bytes(data[: len(data) // 2])  # truncated by a full disk
     left = len(load_quiet(out))

@@ -26,8 +26,8 @@ from hypothesis import strategies as st
 
 from clio_reach.errors import InputError
 from clio_reach.store import (COLUMN_NAMES, COLUMNS, LOCK_FILE, METADATA_FILE, STATUSES,
-                              StoreWarning, SweepStore, dataset_metadata, hive_partitioning,
-                              load_results, summary_table, target_key)
+                              StoreWarning, SweepStore, dataset_metadata, load_warm_starts,
+                              load_results, target_key)
 
 H1, H2 = "1111aaaa2222bbbb", "3333cccc4444dddd"
 TOML = 'name = "tiny"\n[grid]\nx = [0.377, 0.754]\n'
@@ -37,7 +37,7 @@ SPEC_COLUMNS = [
     "warm_start", "solve_time_s", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J",
     "winch_motor_J", "winch_brake_J", "winch_effort", "final_error_m", "miss_distance_m",
     "min_clearance_m", "plan_source", "miss_source", "fr_N", "impulse_model", "tth_s", "mass_kg", "p0_m", "normal", "tangent",
-    "mirrored", "config_hash", "clio_reach_version", "casadi_version", "sol_w", "sol_lam_x", "sol_lam_g",
+    "mirrored", "config_hash", "clio_reach_version", "casadi_version",
 ]
 
 
@@ -89,7 +89,7 @@ def kill(proc):
 def test_columns_are_the_specified_ones_in_order():
     assert [n for n, _ in COLUMNS] == SPEC_COLUMNS == COLUMN_NAMES
     types = dict(COLUMNS)
-    for name in ("fr_N", "p0_m", "normal", "tangent", "sol_w", "sol_lam_x", "sol_lam_g"):
+    for name in ("fr_N", "p0_m", "normal", "tangent"):
         assert str(types[name]) == "list<item: double>"
     assert str(types["mirrored"]) == "bool"
     assert str(types["iterations"]) == "int64" and str(types["status"]) == "string"
@@ -122,7 +122,7 @@ def test_round_trip_of_all_column_kinds_and_partition_layout(tmp_path):
                  fr_N=[], iterations=math.nan)
     with s.lock():
         written = s.append([sparse, full])
-    assert [p.parent.name for p in written] == ["mu=0.7", "mu=1.0"]
+    assert [p.parent.name for p in written] == ["mu_0.7", "mu_1.0"]
     assert all(p.parent.parent == root and p.suffix == ".parquet" for p in written)
     # mu is kept inside each file; the dataset metadata is in every file's schema
     for p in written:
@@ -148,9 +148,10 @@ def test_round_trip_of_all_column_kinds_and_partition_layout(tmp_path):
     assert set(df["clio_reach_version"]) == {__import__("clio_reach").__version__}
     assert df["casadi_version"].notna().all()
     assert str(df["iterations"].dtype) == "Int64" and str(df["mirrored"].dtype) == "boolean"
-    # a generic reader works when told that mu is a float partition
-    generic = pd.read_parquet(root, partitioning=hive_partitioning())
+    # generic readers see one float mu column
+    generic = pd.read_parquet(root)
     assert sorted(generic["mu"]) == [0.7, 1.0] and len(generic) == 2
+    assert str(generic["mu"].dtype) == "float64"
     md = dataset_metadata(root)
     assert md["config_hash"] == H1 and md["config_toml"] == TOML and md["config_name"] == "tiny"
     assert md["created"].endswith("+00:00")
@@ -269,6 +270,88 @@ def test_rows_of_the_old_vocabulary_are_read_in_the_new_one(tmp_path, old, reaso
     assert df["status"].tolist() == [new]
 
 
+def _warm_rows(mu, xs, **kw):
+    return [row(mu, x, 0.0, -8.0, sol_w=[x, 1.0, 2.0], sol_lam_x=[0.5] * 3, sol_lam_g=[0.25], **kw)
+            for x in xs]
+
+
+@pytest.mark.parametrize("reader", ["pandas", "pyarrow", "duckdb", "polars"])
+def test_generic_readers_open_the_dataset_with_mu_a_float_column(tmp_path, reader):
+    """pandas, pyarrow (hive partitioning), and DuckDB / polars when installed read the result
+    rows, mu a float column, and never the warm starts or the metadata."""
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        s.append(_warm_rows(0.7, [1.0, 2.0]) + grid_rows(1.0, [1.0], status="unreachable"))
+    if reader == "pandas":
+        df = pd.read_parquet(root)
+    elif reader == "pyarrow":
+        import pyarrow.dataset as ds
+        df = ds.dataset(root, partitioning="hive").to_table().to_pandas()
+    elif reader == "duckdb":
+        duckdb = pytest.importorskip("duckdb")
+        df = duckdb.sql(f"select * from read_parquet('{root}/**/*.parquet', hive_partitioning=true)").df()
+    else:
+        pl = pytest.importorskip("polars")
+        df = pl.read_parquet(f"{root}/**/*.parquet").to_pandas()
+    assert sorted(df["mu"].tolist()) == [0.7, 0.7, 1.0] and str(df["mu"].dtype) == "float64"
+    assert not {"sol_w", "sol_lam_x", "sol_lam_g"} & set(df.columns)
+    assert sorted(df["status"]) == ["reachable", "reachable", "unreachable"]
+
+
+def test_warm_starts_are_kept_beside_the_results_and_read_by_key(tmp_path):
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        s.append(_warm_rows(0.7, [1.0, 2.0]))
+        s.append([row(0.7, 3.0, 0.0, -8.0, status="unreachable")])
+    warm = load_warm_starts(root, 0.7, H1)
+    assert sorted(warm) == [(1.0, 0.0, -8.0), (2.0, 0.0, -8.0)]
+    w, lx, lg = warm[(2.0, 0.0, -8.0)]
+    assert list(w) == [2.0, 1.0, 2.0] and list(lx) == [0.5] * 3 and list(lg) == [0.25]
+    assert load_warm_starts(root, 0.7, H2) == {}  # another config's warm starts are not used
+    assert load_warm_starts(root, 0.8, H1) == {}
+    assert "sol_w" not in load_results(root).columns
+
+
+def test_compaction_merges_a_mu_into_one_file_and_keeps_resume_and_last_written(tmp_path):
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        for x in (1.0, 2.0, 3.0):
+            s.append(_warm_rows(0.7, [x]) + grid_rows(0.8, [x]))
+        s.append([row(0.7, 2.0, 0.0, -8.0, status="reachable", attempts=7)], on_existing="replace")
+        before = load_results(root)
+        assert s.compact(0.7) == (4, 1)
+    assert len(list((root / "mu_0.7").glob("part-*.parquet"))) == 1
+    assert len(list((root / "mu_0.8").glob("part-*.parquet"))) == 3  # not compacted
+    assert len(list((root / "_warm" / "mu_0.7").glob("warm-*.arrow"))) == 1
+    after = load_results(root)
+    pd.testing.assert_frame_equal(after, before)
+    assert int(after[(after["mu"] == 0.7) & (after["x_m"] == 2.0)]["attempts"].iloc[0]) == 7
+    assert sorted(load_warm_starts(root, 0.7, H1)) == [(1.0, 0.0, -8.0), (2.0, 0.0, -8.0), (3.0, 0.0, -8.0)]
+    # resume: the keys are the same, and a new file continues the numbering
+    s2 = store(root)
+    assert s2.done_keys() == {target_key(r.mu, r.x_m, r.y_m, r.z_m) for r in after.itertuples()}
+    with s2.lock():
+        s2.append(grid_rows(0.7, [4.0]))
+        assert s2.compact(0.7) == (2, 1)
+    assert len(load_results(root, mu=0.7)) == 4
+
+
+def test_load_results_columns_mu_and_status(tmp_path):
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        s.append(grid_rows(0.7, [1.0, 2.0], winch_energy_J=5.0)
+                 + [row(0.7, 3.0, 0, -8, status="timeout"), row(1.0, 1.0, 0, -8, status="excluded")])
+    df = load_results(root, columns=["winch_energy_J"], mu=0.7, status="reachable")
+    assert list(df.columns) == ["mu", "x_m", "y_m", "z_m", "winch_energy_J"]
+    assert df["x_m"].tolist() == [1.0, 2.0] and df["winch_energy_J"].tolist() == [5.0, 5.0]
+    df = load_results(root, columns=["status"], status=["timeout", "excluded"])
+    assert df["status"].tolist() == ["timeout", "excluded"]
+    with pytest.raises(InputError, match="columns"):
+        load_results(root, columns=["nope"])
+    with pytest.raises(InputError, match="status"):
+        load_results(root, status="failed")
+
+
 def test_mu_filter(tmp_path):
     root = tmp_path / "out"
     with store(root).lock() as s:
@@ -276,24 +359,6 @@ def test_mu_filter(tmp_path):
     assert load_results(root, mu=0.7)["x_m"].tolist() == [1.0, 2.0]
     assert load_results(root, mu=[0.3, 1.0])["mu"].tolist() == [0.3, 1.0]
     assert len(load_results(root, mu=0.5)) == 0
-
-
-def test_summary_table_counts_and_times():
-    df = pd.DataFrame({
-        "mu": [0.7, 0.7, 0.7, 0.7, 1.0, 1.0],
-        "status": ["reachable", "reachable", "unreachable", "excluded", "error", "solver_failed"],
-        "solve_time_s": [1.0, 3.0, 10.0, math.nan, 0.5, 0.25],
-    })
-    t = summary_table(df)
-    assert t["mu"].tolist() == [0.7, 1.0]
-    assert t["targets"].tolist() == [4, 2]
-    assert t["reachable"].tolist() == [2, 0] and t["unreachable"].tolist() == [1, 0]
-    assert t["excluded"].tolist() == [1, 0] and t["error"].tolist() == [0, 1]
-    assert t["solver_failed"].tolist() == [0, 1] and t["timeout"].tolist() == [0, 0]
-    assert t["median_solve_time_s"].tolist() == [3.0, 0.375]
-    assert t["total_solve_time_s"].tolist() == [14.0, 0.75]
-    assert t.attrs["total_solve_time_s"] == 14.75
-    assert len(summary_table(df.iloc[:0])) == 0
 
 
 # --------------------------------------------------------------------------- bad output folders
@@ -358,7 +423,7 @@ def test_refuses_another_configs_folder_unless_fresh(tmp_path):
     with store(root, H1).lock() as s:
         s.append(grid_rows(0.7, [1.0, 2.0]))
     (root / "notes.txt").write_text("mine")
-    (root / "mu=0.7" / "keep.txt").write_text("mine too")
+    (root / "mu_0.7" / "keep.txt").write_text("mine too")
     before = listing(root)
     with pytest.raises(InputError) as e:
         store(root, H2)
@@ -374,12 +439,12 @@ def test_refuses_another_configs_folder_unless_fresh(tmp_path):
     with s.lock():  # fresh applies once: the rows of the first session stay
         assert s.done_keys() == {target_key(0.7, 3.0, 0.0, -8.0)}
     assert (root / "notes.txt").read_text() == "mine"
-    assert (root / "mu=0.7" / "keep.txt").read_text() == "mine too"
+    assert (root / "mu_0.7" / "keep.txt").read_text() == "mine too"
     assert dataset_metadata(root)["config_hash"] == H2
     with pytest.warns(StoreWarning, match="keep.txt: not a part file"):
         df = load_results(root)
     assert df["x_m"].tolist() == [3.0] and set(df["config_hash"]) == {H2}
-    assert df.attrs["skipped_files"] == [(str(root / "mu=0.7" / "keep.txt"),
+    assert df.attrs["skipped_files"] == [(str(root / "mu_0.7" / "keep.txt"),
                                           "not a part file of this store; ignored")]
 
 
@@ -519,7 +584,7 @@ def test_write_killed_before_rename_leaves_no_partial_data(tmp_path):
         wait_for_line(child, "writing")
     finally:
         kill(child)
-    temps = list((root / "mu=0.7").glob(".part-*.tmp"))
+    temps = list((root / "mu_0.7").glob(".part-*.tmp"))
     assert len(temps) == 1 and temps[0].stat().st_size > 1000  # bytes were really written
     assert len(list(root.rglob("part-*.parquet"))) == 1  # only the first, complete, file
     with pytest.warns(StoreWarning, match=temps[0].name):
@@ -612,7 +677,7 @@ def test_file_of_another_config_is_not_mixed_in(tmp_path):
         s.append(grid_rows(0.7, [1.0]))
     with store(b, H2).lock() as s:
         (foreign,) = s.append(grid_rows(0.7, [9.0]))
-    copied = a / "mu=0.7" / ("part-99999999-1-abcdef.parquet")
+    copied = a / "mu_0.7" / ("part-99999999-1-abcdef.parquet")
     shutil.copy(foreign, copied)
     with pytest.warns(StoreWarning, match="another config"):
         df = load_results(a)
@@ -684,3 +749,59 @@ def test_property_append_then_load_round_trips_last_written_rows(batches, split)
                 assert _norm(got[name]) == _norm(want.get(name)), (name, got[name], want.get(name))
         assert store(root).done_keys() == {k for k, r in expected.items()
                                            if r["status"] not in ("timeout", "error")}
+
+
+# --------------------------------------------------------------------------- bad part files (issue 13.3)
+
+def _with_column(t, name, values, typ=None):
+    arr = pa.array(values, typ or t.schema.field(name).type)
+    return t.set_column(t.schema.get_field_index(name), pa.field(name, arr.type), arr)
+
+
+BAD_PARTS = {
+    "null mu": lambda t: _with_column(t, "mu", [None, 0.7]),
+    "NaN x_m": lambda t: _with_column(t, "x_m", [math.nan, 2.0]),
+    "infinite z_m": lambda t: _with_column(t, "z_m", [-8.0, -math.inf]),
+    "null status": lambda t: _with_column(t, "status", [None, "reachable"]),
+    "unknown status": lambda t: _with_column(t, "status", ["bogus", "reachable"]),
+    "no status column": lambda t: t.drop_columns(["status"]),
+    "no y_m column": lambda t: t.drop_columns(["y_m"]),
+    "x_m of another type": lambda t: _with_column(t, "x_m", ["a", "b"], pa.string()),
+    "only foreign columns": lambda t: pa.table({"foo": [1, 2]}).replace_schema_metadata(t.schema.metadata),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_PARTS))
+def test_a_part_file_with_bad_rows_is_skipped_named_and_never_counted(tmp_path, case):
+    """A part file with valid clio-reach metadata but a null / NaN / infinite key, a bad status
+    or another schema: summary, load_results and a resumed store skip it, name it in a warning,
+    and never count its rows."""
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        s.append(grid_rows(0.7, [5.0, 6.0]))
+        (good,) = s.append(grid_rows(0.7, [1.0, 2.0]))
+    t = pq.read_table(good)
+    bad = good.with_name("part-00000099-1-abcdef.parquet")
+    pq.write_table(BAD_PARTS[case](t).replace_schema_metadata(t.schema.metadata), bad)
+    good.unlink()
+    with pytest.warns(StoreWarning, match=bad.name):
+        df = load_results(root)
+    assert df["x_m"].tolist() == [5.0, 6.0]
+    assert [Path(p).name for p, _ in df.attrs["skipped_files"]] == [bad.name]
+    with pytest.warns(StoreWarning, match=bad.name):
+        df = load_results(root, columns=["status"])
+    assert len(df) == 2
+    s2 = store(root)
+    assert s2.done_keys() == {target_key(0.7, 5.0, 0, -8), target_key(0.7, 6.0, 0, -8)}
+    with pytest.warns(StoreWarning, match=bad.name), s2.lock():
+        assert len(s2.done_keys()) == 2  # its targets will be solved again
+        s2.append(grid_rows(0.7, [1.0, 2.0]))
+        s2.compact(0.7)  # the bad file is left alone, the good ones merged
+    assert bad.exists()
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    res = CliRunner().invoke(main, ["summary", str(root), "--format", "csv", "--no-provenance"])
+    assert res.exit_code == 0, res.output
+    assert "Traceback" not in res.output and bad.name in res.stderr
+    assert res.stdout.splitlines()[1].split(",")[1] == "4"  # targets: the good rows only

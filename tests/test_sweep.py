@@ -77,12 +77,21 @@ def test_unreached_targets_carry_their_miss_distance(swept):
     assert (a.loc[a["status"] == "reachable", "miss_distance_m"] == 0).all()
 
 
-def test_resume_after_a_partial_run_gives_the_rows_of_an_uninterrupted_run(tmp_path, swept):
+def _uncompacted(monkeypatch):
+    """A crash before the end of a mu: its part files were never compacted."""
+    from clio_reach.store import SweepStore
+
+    monkeypatch.setattr(SweepStore, "compact", lambda self, mu: (0, 0))
+
+
+def test_resume_after_a_partial_run_gives_the_rows_of_an_uninterrupted_run(tmp_path, swept, monkeypatch):
     """A crash leaves a subset of the part files: delete some, resume, compare."""
     import shutil
 
     cfg, full, _ = swept
+    _uncompacted(monkeypatch)
     run_sweep(cfg, tmp_path / "r", jobs=1, progress=False)
+    monkeypatch.undo()
     parts = sorted((tmp_path / "r").rglob("part-*.parquet"))
     for p in parts[1::2]:
         p.unlink()
@@ -90,6 +99,7 @@ def test_resume_after_a_partial_run_gives_the_rows_of_an_uninterrupted_run(tmp_p
     assert 0 < n_partial < len(full)
     run_sweep(cfg, tmp_path / "r", jobs=2, progress=False)
     resumed = load_results(tmp_path / "r")
+    assert len(list((tmp_path / "r").rglob("part-*.parquet"))) == 1  # the finished mu, compacted
     assert not resumed.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
     a, b = _keyed(full), _keyed(resumed)
     assert list(a.index) == list(b.index)
@@ -100,14 +110,16 @@ def test_resume_after_a_partial_run_gives_the_rows_of_an_uninterrupted_run(tmp_p
     shutil.rmtree(tmp_path / "r")
 
 
-def test_a_branch_resumed_alone_starts_from_its_replanned_spine(tmp_path, swept):
+def test_a_branch_resumed_alone_starts_from_its_replanned_spine(tmp_path, swept, monkeypatch):
     """The file of one Y branch lost (its spine's file kept): the resume plans the spine again
     up to the branch's start, without storing it twice, and gives the uninterrupted rows."""
     import pyarrow.parquet as pq
 
     cfg, full, _ = swept
     out = tmp_path / "b"
+    _uncompacted(monkeypatch)
     run_sweep(cfg, out, jobs=1, progress=False)
+    monkeypatch.undo()
     deepest = min(cfg.sweep.grid.z_m)
     branch = next(p for p in sorted(out.rglob("part-*.parquet"))
                   if (lambda t: (t["y_m"] != 0).all() and (t["z_m"] == deepest).all())(
