@@ -22,9 +22,11 @@ from .errors import InputError
 
 
 def load_dataset(path: Path):
-    """The sweep rows of the dataset at ``path`` (:func:`clio_reach.store.load_results`)."""
-    from .store import load_results
+    """The sweep rows of the dataset at ``path`` (:func:`clio_reach.store.load_results`); a
+    dataset made by solver code other than this checkout's is flagged (a warning line)."""
+    from .store import load_results, warn_if_other_solver
 
+    warn_if_other_solver(Path(path))
     return load_results(Path(path))
 
 

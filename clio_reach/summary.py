@@ -72,7 +72,7 @@ def _check(df: pd.DataFrame) -> None:
     if missing:
         raise InputError("results", f"columns {sorted(df.columns)}", "sweep rows with the columns "
                          + ", ".join(need), hint="missing " + ", ".join(missing))
-    bad = sorted(set(df["status"].astype(str)) - set(STATUSES))
+    bad = sorted(str(v) for v in set(pd.unique(df["status"])) - set(STATUSES))
     if bad:
         raise InputError("status", bad[0], ", ".join(STATUSES))
 
@@ -92,7 +92,7 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame({c: pd.Series(dtype="float64") for c in SUMMARY_COLUMNS})
     keys = {k: np.round(df[k].astype(float).to_numpy(), KEY_DECIMALS) + 0.0 for k in ("mu", "x_m", "y_m", "z_m")}
     wx, wy, wz = (grid_widths(keys[k]) for k in ("x_m", "y_m", "z_m"))
-    status = df["status"].astype(str).to_numpy()
+    status = df["status"].to_numpy(dtype=object)
     energy = _column(df, "winch_energy_J")
     times = _column(df, "solve_time_s")
     mirrored = (df["mirrored"].astype("boolean").fillna(False).to_numpy(bool)

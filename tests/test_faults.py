@@ -18,6 +18,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
@@ -411,17 +412,22 @@ def test_a_second_sweep_on_the_same_folder_is_refused_and_a_stale_lock_taken_ove
 def test_a_corrupt_file_is_reported_by_name_skipped_and_solved_again(ref, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(ref["dir"] / "out", out)
-    part = sorted(out.glob("mu_*/part-*.parquet"))[1]
+    (first,) = out.glob("mu_*/part-*.parquet")  # a finished mu is compacted into one file
+    t = pq.read_table(first)
+    n = t.num_rows // 2
+    part = first.with_name("part-99999999-1-abcdef.parquet")  # as if written later, by another chain
+    pq.write_table(t.slice(n), part)
+    pq.write_table(t.slice(0, n), first)
     data = part.read_bytes()
     part.write_bytes(data[: len(data) // 2])  # truncated by a full disk
     left = len(load_quiet(out))
     assert left < len(ref["df"])
-    res = CliRunner().invoke(main, ["summary", str(out)])
+    res = CliRunner().invoke(main, ["summary", str(out), "--format", "csv", "--no-provenance"])
     assert res.exit_code == 0, res.output
     (warning,) = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert warning.startswith("clio-reach: warning: ") and part.name in warning and "corrupt" in warning
     assert "Traceback" not in res.output
-    assert int(res.stdout.splitlines()[1].split()[1]) == left  # the targets column
+    assert int(res.stdout.splitlines()[1].split(",")[1]) == left  # the targets column
     # a resumed sweep solves that file's targets again; the corrupt file stays skipped
     again = subprocess.run(sweep_cmd(ref["cfg"], out, "--no-progress"), capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr

@@ -1,0 +1,141 @@
+"""The results as data: the README's Python example, the public API, summary / export and the
+dataset's provenance."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from clio_reach.cli import main
+from clio_reach.store import METADATA_FILE, StoreWarning, SweepStore, load_results, warn_if_other_solver
+from clio_reach.summary import format_summary, rounded, summarise
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def readme_python_example() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Python\n", 1)[1].split("\n## ", 1)[0]
+    (code,) = re.findall(r"```python\n(.*?)```", section, re.S)
+    return code
+
+
+@pytest.fixture(scope="module")
+def small_results(tmp_path_factory):
+    """The README's Python example, run as it is from a folder holding the configs."""
+    d = tmp_path_factory.mktemp("readme")
+    (d / "configs").symlink_to(ROOT / "configs")
+    p = subprocess.run([sys.executable, "-c", readme_python_example()], cwd=d, capture_output=True,
+                       text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    return d / "results" / "small", p.stdout
+
+
+def test_the_readme_python_example_runs_and_prints_its_numbers(small_results):
+    out, stdout = small_results
+    assert stdout.startswith("verified tf = ")
+    assert "reachable_area_m2" in stdout and "winch_energy_J" in stdout
+    df = load_results(out)
+    assert sorted(set(df["mu"])) == [0.7, 1.0] and len(df) == 2 * 2 * 5 * 2
+    # generic readers: mu a float column, no warm starts
+    for generic in (pd.read_parquet(out),):
+        assert str(generic["mu"].dtype) == "float64" and len(generic) == len(df)
+        assert "sol_w" not in generic.columns
+
+
+def test_import_is_cheap_and_the_api_is_lazy():
+    code = ("import sys, clio_reach; heavy = [m for m in ('casadi', 'matplotlib', 'pandas', 'scipy') "
+            "if m in sys.modules]; print(heavy); clio_reach.load_results; print('pandas' in sys.modules)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split("\n")[:2] == ["[]", "True"]
+    import clio_reach
+    assert set(clio_reach.__all__) >= {"load_config", "Planner", "plan_jump", "sweep", "load_results",
+                                       "summarise"}
+    with pytest.raises(AttributeError):
+        clio_reach.no_such_thing  # noqa: B018
+
+
+def test_summary_formats_agree_with_the_function(small_results):
+    out, _ = small_results
+    table = summarise(load_results(out))
+    r = rounded(table)
+    assert list(r["mu"]) == [0.7, 1.0]
+    assert (table["reachable"] + table["unreachable"] + table["solver_failed"] + table["timeout"]
+            + table["error"] + table["excluded"] == table["targets"]).all()
+    res = CliRunner().invoke(main, ["summary", str(out), "--format", "json"])
+    assert res.exit_code == 0, res.output
+    got = json.loads(res.stdout)
+    assert [s["reachable"] for s in got["summary"]] == table["reachable"].tolist()
+    assert got["summary"][0]["reachable_area_m2"] == r["reachable_area_m2"].iloc[0]
+    prov = got["provenance"]
+    assert prov["solver_source_hash"] and prov["clio_reach_version"] and "numpy" in prov["libraries"]
+    assert "clio_reach" in prov["command"] or "-c" in prov["command"]
+    res = CliRunner().invoke(main, ["summary", str(out), "--format", "csv", "--no-provenance"])
+    csv = pd.read_csv(__import__("io").StringIO(res.stdout))
+    assert csv["median_solve_time_s"].tolist() == r["median_solve_time_s"].tolist()
+    for fmt in ("table", "markdown"):
+        res = CliRunner().invoke(main, ["summary", str(out), "--format", fmt])
+        assert res.exit_code == 0 and "reachable_share_pct" in res.stdout and "solver_source_hash" in res.stdout
+
+
+def test_summary_definitions_on_a_hand_made_table():
+    df = pd.DataFrame({
+        "mu": 0.7, "x_m": [1.0, 1.0, 2.0, 2.0, 2.0, 3.0], "y_m": [0.0, 1.0, 0.0, 0.0, -1.0, 0.0],
+        "z_m": [-9.0, -9.0, -9.0, -10.0, -9.0, -9.0],
+        "status": ["reachable", "reachable", "reachable", "unreachable", "reachable", "excluded"],
+        "winch_energy_J": [1.0, 2.0, 3.0, float("nan"), 4.0, float("nan")],
+        "solve_time_s": [1.0, 2.0, 3.0, 4.0, 2.0, 0.0],
+        "mirrored": [False, False, False, False, True, False],
+    })
+    (s,) = summarise(df).to_dict(orient="records")
+    assert s["targets"] == 6 and s["admissible"] == 5 and s["reachable"] == 4 and s["excluded"] == 1
+    assert s["reachable_share"] == pytest.approx(0.8)
+    # cells: X widths 1, Y widths 1, Z widths 1 -> 4 distinct (X, Y), 4 reachable targets
+    assert s["reachable_cells"] == 4 and s["reachable_area_m2"] == pytest.approx(4.0)
+    assert s["reachable_volume_m3"] == pytest.approx(4.0)
+    assert s["median_winch_energy_J"] == 2.5 and s["total_winch_energy_J"] == 10.0
+    # solve times: not excluded, not mirrored
+    assert s["solved"] == 4 and s["median_solve_time_s"] == 2.5 and s["total_solve_time_s"] == 10.0
+    md = format_summary(summarise(df), "markdown")
+    assert md.startswith("| mu | targets |") and "| 80 |" in md
+
+
+def test_export_csv_and_parquet_are_flat_with_units(small_results, tmp_path):
+    out, _ = small_results
+    n = len(load_results(out))
+    for name in ("rows.csv", "rows.parquet"):
+        res = CliRunner().invoke(main, ["export", str(out), "-o", str(tmp_path / name)])
+        assert res.exit_code == 0, res.output
+    csv = pd.read_csv(tmp_path / "rows.csv")
+    pq_ = pd.read_parquet(tmp_path / "rows.parquet")
+    assert len(csv) == len(pq_) == n
+    assert {"mu", "x_m", "status", "plan_source", "tf_s", "fr_N", "winch_energy_J"} <= set(csv.columns)
+    reach = csv[csv["status"] == "reachable"]
+    assert reach["fr_N"].str.count(";").min() > 0  # the Fr profile, one number per interval
+    res = CliRunner().invoke(main, ["export", str(out), "-o", str(tmp_path / "rows.txt")])
+    assert res.exit_code == 2 and "--format" in res.output
+
+
+def test_a_dataset_of_other_solver_code_is_flagged(tmp_path):
+    root = tmp_path / "out"
+    with SweepStore(root, "1111aaaa2222bbbb", "", "tiny").lock() as s:
+        s.append([{"mu": 0.7, "x_m": 1.0, "y_m": 0.0, "z_m": -9.0, "status": "reachable"}])
+    assert warn_if_other_solver(root) is None
+    meta = json.loads((root / METADATA_FILE).read_text())
+    meta["provenance"]["solver_source_hash"] = "0123456789abcdef"
+    (root / METADATA_FILE).write_text(json.dumps(meta))
+    with pytest.warns(StoreWarning, match="other solver code"):
+        assert "0123456789abcdef" in warn_if_other_solver(root)
+    # resuming with this code records it
+    with SweepStore(root, "1111aaaa2222bbbb", "", "tiny").lock():
+        pass
+    meta = json.loads((root / METADATA_FILE).read_text())
+    assert len(meta["resumed_by"]) == 1
