@@ -278,3 +278,15 @@ def test_sweep_flag_starts_over_only_for_another_config(base, tmp_path):
     more = tmp_path / "more.toml"
     more.write_text(TINY.replace("mu = [0.7, 0.3]", "mu = [0.7, 0.3, 0.5]"))
     assert sweep_flag(more, d / "ds1") == "--resume"
+
+
+def test_a_report_of_the_old_vocabulary_is_read_in_the_new_one(tmp_path):
+    """targets.csv written before the status split (failed / unverified): only reachability is
+    compared, so a report of 0.1.0 still serves as the previous report (a "failed" row without
+    its miss distance reads as solver_failed, the rule of clio_reach.status.from_legacy)."""
+    p = tmp_path / "targets.csv"
+    p.write_text("mu,x_m,y_m,z_m,status,solve_time_s,mirrored\n"
+                 "0.7,1,0,-9,reachable,0.1,False\n0.7,2,0,-9,failed,0.2,False\n"
+                 "0.7,3,0,-9,unverified,0.3,True\n0.7,4,0,-9,excluded,0,False\n")
+    t = read_targets(p)
+    assert t["status"].tolist() == ["reachable", "solver_failed", "solver_failed", "excluded"]

@@ -1,0 +1,71 @@
+"""Verdicts that mean what they say (issue 10.1): the rule of clio_reach.status, and targets
+just outside the exact reachable set whose own miss-distance plan lands within verify_tol_m."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from clio_reach import status
+from clio_reach.config import load_config
+from clio_reach.status import SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
+
+
+@pytest.mark.parametrize("verified, timed_out, miss, want", [
+    (True, False, 0.0, "reachable"),
+    (True, True, math.nan, "reachable"),          # a verified plan is never lost to the clock
+    (False, True, 0.002, TIMEOUT),
+    (False, False, 0.3, UNREACHABLE),
+    (False, False, 0.004, SOLVER_FAILED),          # within the tolerance but not confirmed
+    (False, False, math.nan, SOLVER_FAILED),       # no miss-distance solve converged
+    (False, False, math.inf, SOLVER_FAILED),
+])
+def test_the_verdict_rule(verified, timed_out, miss, want):
+    assert verdict(verified, timed_out, miss, 0.01) == want
+
+
+def test_every_status_has_a_description_and_the_retried_ones_are_not_final():
+    assert set(status.DESCRIPTIONS) == set(status.STATUSES)
+    assert set(status.RETRIED_ON_RESUME) == {"timeout", "error"}
+    assert set(status.NOT_REACHED) | {"reachable", "excluded"} == set(status.STATUSES)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    from clio_reach.sweep import _planners
+
+    cfg = load_config("configs/paper.toml")
+    return _planners(cfg.source_text, cfg.name)
+
+
+# stored "failed" by 0.1.0 (hard-terminal OCP infeasible), with a miss of 1.6-9.5 mm
+@pytest.mark.parametrize("pf", [(1.885, 2.0, -8.0), (0.754, 1.5, -23.0)])
+def test_a_target_whose_miss_plan_replays_within_tolerance_is_reachable(paper, pf):
+    from clio_reach.simulate import replay_plan
+    from clio_reach.sweep import plan_target
+
+    cfg, fine, screen = paper
+    r = plan_target(cfg, fine, screen, np.array(cfg.p0_m), np.array(pf), 0.7)
+    row = r.row
+    assert row["status"] == "reachable" and row["plan_source"] == "miss"
+    assert 0.0 < row["final_error_m"] <= cfg.checks.verify_tol_m
+    assert 0.0 < row["miss_distance_m"] <= cfg.checks.verify_tol_m
+    # an independent replay of the stored plan lands where the row says
+    plan = {k: row[k] for k in ("tf_s", "fun_N", "fut_N", "fr_N", "p0_m", "normal", "tangent", "mu",
+                                "impulse_model", "tth_s", "mass_kg")}
+    plan["target_m"] = list(pf)
+    rep = replay_plan(plan, cfg.scene, cfg.robot, fine.thresholds(cfg.p0_m, pf))
+    assert rep.final_error_m == pytest.approx(row["final_error_m"], abs=1e-6)
+    assert r.solution is not None  # it warm-starts its chain like any reachable plan
+
+
+def test_a_target_out_of_reach_is_unreachable_with_its_miss(paper):
+    from clio_reach.sweep import plan_target
+
+    cfg, fine, screen = paper
+    r = plan_target(cfg, fine, screen, np.array(cfg.p0_m), np.array([0.377, 5.0, -25.0]), 0.7)
+    assert r.row["status"] == UNREACHABLE and r.row["miss_distance_m"] > cfg.checks.verify_tol_m
+    assert r.row["miss_source"] in status.MISS_SOURCES and r.row.get("plan_source") is None
+    assert "misses the target by" in r.row["reason"]
