@@ -17,8 +17,9 @@ For each mu (in the config's order) the grid's targets are planned in three step
    transcription (its stored ``miss_distance_m``; farther targets keep the coarse estimate)
    and, when that reaches the target, is planned with the real OCP from, in order: the
    screened plan, its plan at the nearest mu, the chain's last reachable plan, the cold
-   pendulum guess and the "wind in first" guesses.  Only a plan verified by replay makes a
-   target *reachable*.
+   pendulum guess and the "wind in first" guesses; without a verified one, the fine
+   miss-distance plan itself when it lands within ``verify_tol_m``.  Only a plan verified by
+   replay makes a target *reachable*; the verdicts are those of :mod:`clio_reach.status`.
 2. **Hole filling** (parallel, Jacobi rounds).  Every target that is not reachable but has a
    reachable grid neighbour is re-planned from each such neighbour's plan (the miss-distance
    OCP first, then the hard terminal constraint from its solution); rounds repeat until no
@@ -252,7 +253,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
             iters += max(s.iterations, 0)
             if s.success:
                 fine_miss = s
-                miss, miss_source = min(miss, _miss_m(fine, s.w, pf)), "fine"
+                miss, miss_source = _miss_m(fine, s.w, pf), "fine"  # the fine transcription's
         if fine_miss is not None and _miss_m(fine, fine_miss.w, pf) <= cfg.checks.verify_tol_m:
             plan = fine.finish(p0, pf, mu, frame, thr, fine_miss, "miss", 0.0, iters, attempts, "fine_miss")
             if plan.verified:

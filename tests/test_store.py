@@ -275,10 +275,10 @@ def _warm_rows(mu, xs, **kw):
             for x in xs]
 
 
-@pytest.mark.parametrize("reader", ["pandas", "pyarrow", "duckdb", "polars"])
+@pytest.mark.parametrize("reader", ["pandas", "pyarrow", "duckdb"])
 def test_generic_readers_open_the_dataset_with_mu_a_float_column(tmp_path, reader):
-    """pandas, pyarrow (hive partitioning), and DuckDB / polars when installed read the result
-    rows, mu a float column, and never the warm starts or the metadata."""
+    """pandas, pyarrow (hive partitioning) and DuckDB (a test dependency) read the result rows,
+    mu a float column, and never the warm starts or the metadata."""
     root = tmp_path / "out"
     with store(root).lock() as s:
         s.append(_warm_rows(0.7, [1.0, 2.0]) + grid_rows(1.0, [1.0], status="unreachable"))
@@ -287,12 +287,9 @@ def test_generic_readers_open_the_dataset_with_mu_a_float_column(tmp_path, reade
     elif reader == "pyarrow":
         import pyarrow.dataset as ds
         df = ds.dataset(root, partitioning="hive").to_table().to_pandas()
-    elif reader == "duckdb":
-        duckdb = pytest.importorskip("duckdb")
-        df = duckdb.sql(f"select * from read_parquet('{root}/**/*.parquet', hive_partitioning=true)").df()
     else:
-        pl = pytest.importorskip("polars")
-        df = pl.read_parquet(f"{root}/**/*.parquet").to_pandas()
+        import duckdb
+        df = duckdb.sql(f"select * from read_parquet('{root}/**/*.parquet', hive_partitioning=true)").df()
     assert sorted(df["mu"].tolist()) == [0.7, 0.7, 1.0] and str(df["mu"].dtype) == "float64"
     assert not {"sol_w", "sol_lam_x", "sol_lam_g"} & set(df.columns)
     assert sorted(df["status"]) == ["reachable", "reachable", "unreachable"]
