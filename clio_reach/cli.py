@@ -51,6 +51,8 @@ def _install_log_handler():
 # subcommands defined in other modules, imported only when they run (or show their --help):
 # name -> (module, attribute, short help for `clio-reach --help`)
 LAZY_COMMANDS = {
+    "summary": ("clio_reach.cli_results", "summary", "Per mu: targets, verdicts, reachable share, area and volume, energy."),
+    "export": ("clio_reach.cli_results", "export", "One flat file (CSV or Parquet) of a sweep's rows, for tools outside Python."),
     "plot": ("clio_reach.cli_plot", "plot", "Figures of sweeps (map, side, slices, friction) and plans (jump, targets)."),
     "validate": ("clio_reach.fullbody.cli", "validate", "Replay plans open loop (simplified model, --full-body: MuJoCo)."),
     "nightly": ("clio_reach.nightly", "nightly", "Run the friction study and write a dated report; exit 1 on a regression."),
@@ -337,15 +339,6 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         click.echo(f"clio-reach: error: none of the {lost} target(s) planned in this run got a result "
                    "(every one was stopped or failed; see the reasons in the dataset)", err=True)
         sys.exit(1)
-
-
-@main.command()
-@click.argument("path", type=click.Path())
-def summary(path):
-    """Print the per-mu table of a stored sweep."""
-    from .store import load_results, summary_table
-
-    click.echo(summary_table(load_results(path)).to_string(index=False))
 
 
 def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01) -> str:

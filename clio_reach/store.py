@@ -1,31 +1,6 @@
-"""The sweep's Parquet store: one dataset per sweep, written incrementally, safe under crashes.
-
-Layout of a dataset folder (default ``results/<config name>/``)::
-
-    _clio_reach.json                 dataset metadata: config TOML text, hash, name, created time
-    _clio_reach.lock                 present while a sweep writes (pid, host, start time)
-    _clio_reach_fill.json            the mu whose hole filling finished (config hash, mu list)
-    mu=0.7/part-00000000-<pid>-<token>.parquet
-    mu=0.7/part-00000001-<pid>-<token>.parquet
-    mu=0.8/...
-
-* Hive-style partitions by the friction coefficient; the directory name is ``repr`` of mu
-  rounded to 1e-6 (``mu=0.7``, ``mu=1.0``).  The ``mu`` column is kept inside every file too and
-  is the authoritative value.  Generic readers must be told that the partition key is a float
-  (``pyarrow.dataset.dataset(root, partitioning=hive_partitioning())`` or
-  ``pandas.read_parquet(root, partitioning=hive_partitioning())``), otherwise pyarrow infers a
-  string partition key that clashes with the ``mu`` column.  :func:`load_results` is the
-  supported reader: it reads file by file, so one bad file cannot poison the dataset.
-* Every part file appears atomically: it is written to ``.part-....parquet.tmp`` in the same
-  folder, flushed and fsync'ed, renamed with :func:`os.replace`, and the folder is fsync'ed.  A
-  crash leaves at most a temporary file, which readers skip (and report) and the next writer
-  removes.  Names starting with ``.`` or ``_`` are ignored by pyarrow's dataset readers as well.
-* Part files are numbered by a dataset-wide sequence number (continued from the files on disk
-  when a store opens), so "last written" is well defined across runs: a key written twice
-  (see ``on_existing="replace"``) resolves to the row of the highest-numbered file.
-* Every file's schema metadata carries the dataset metadata (key ``clio_reach``), so a file
-  copied out of its folder still says which config made it, and the dataset can be recovered if
-  the JSON file is lost.
+"""The sweep's Parquet store: the writer of one dataset per sweep, incremental and safe under
+crashes (:class:`SweepStore`: lock, atomic part files, warm starts, compaction).  The format and
+the readers are in :mod:`clio_reach.dataset`; their names are re-exported here.
 
 Writers must hold the folder's lock (:meth:`SweepStore.lock`); the lock is an ``flock`` on
 ``_clio_reach.lock``, which the kernel releases when the holder dies, so a lock left behind by a
@@ -43,10 +18,8 @@ import logging
 import math
 import numbers
 import os
-import re
 import secrets
 import socket
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -55,81 +28,18 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import __version__
-from . import status as _status
+from .dataset import (  # noqa: F401 - the format and the readers, re-exported
+    COLUMN_NAMES, COLUMNS, COMPRESSION, FILL_FILE, FORMAT_NAME, FORMAT_VERSION, KEY_COLUMNS,
+    KEY_DECIMALS, LOCK_FILE, METADATA_FILE, SCHEMA, SCHEMA_METADATA_KEY, STATUSES, WARM_COLUMNS,
+    WARM_DIR, WARM_NAMES, WARM_SCHEMA, StoreWarning, _B, _F, _I, _L, _PART_RE, _ROOT_TMP_RE, _S,
+    _TMP_RE, _WARM_RE, _dataset_hash, _final_keys, _last_written, _last_written_xyz,
+    _mu_of_dir, _read_metadata_json, _read_parts, _read_warm_file, _round_key, _scan, _scan_warm,
+    _warn, dataset_metadata, load_results, load_warm_starts, mu_dir_name, target_key,
+    warn_if_other_solver)
 from .errors import InputError
+from .provenance import provenance, solver_source_hash
 
 logger = logging.getLogger(__name__)
-
-_F = pa.float64()
-_I = pa.int64()
-_S = pa.string()
-_B = pa.bool_()
-_L = pa.list_(pa.float64())
-
-COLUMNS: list[tuple[str, pa.DataType]] = [
-    ("mu", _F), ("x_m", _F), ("y_m", _F), ("z_m", _F),
-    ("status", _S), ("reason", _S), ("solver_status", _S),
-    ("iterations", _I), ("attempts", _I), ("warm_start", _S),
-    ("solve_time_s", _F), ("tf_s", _F), ("fun_N", _F), ("fut_N", _F), ("kf_J", _F),
-    ("winch_energy_J", _F), ("winch_motor_J", _F), ("winch_brake_J", _F), ("winch_effort", _F),
-    ("final_error_m", _F), ("miss_distance_m", _F), ("min_clearance_m", _F),
-    # which OCP made a reachable row's plan ("hard" | "miss"), and which transcription computed
-    # the miss distance of a row that is not reachable ("fine" | "screen": an upper bound)
-    ("plan_source", _S), ("miss_source", _S),
-    ("fr_N", _L), ("impulse_model", _S), ("tth_s", _F), ("mass_kg", _F),
-    ("p0_m", _L), ("normal", _L), ("tangent", _L), ("mirrored", _B),
-    ("config_hash", _S), ("clio_reach_version", _S), ("casadi_version", _S),
-    # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
-    # that hole filling and the next mu can warm-start from it after a crash or a resume
-    ("sol_w", _L), ("sol_lam_x", _L), ("sol_lam_g", _L),
-]
-COLUMN_NAMES: list[str] = [name for name, _ in COLUMNS]
-SCHEMA = pa.schema([pa.field(name, typ) for name, typ in COLUMNS])
-KEY_COLUMNS = ("mu", "x_m", "y_m", "z_m")
-STATUSES = _status.STATUSES
-KEY_DECIMALS = 6
-
-METADATA_FILE = "_clio_reach.json"
-LOCK_FILE = "_clio_reach.lock"
-FILL_FILE = "_clio_reach_fill.json"
-SCHEMA_METADATA_KEY = b"clio_reach"
-FORMAT_NAME = "clio-reach-sweep"
-FORMAT_VERSION = 1
-
-_PART_RE = re.compile(r"^part-(\d{8,})-(\d+)-([0-9a-f]+)\.parquet$")
-_TMP_RE = re.compile(r"^\.part-.*\.tmp$")
-_ROOT_TMP_RE = re.compile(r"^\.(" + re.escape(METADATA_FILE) + "|" + re.escape(FILL_FILE) + r")\..*\.tmp$")
-_MU_DIR_RE = re.compile(r"^mu=(.+)$")
-
-
-class StoreWarning(UserWarning):
-    """Something in a dataset was skipped or taken over; the message names the file."""
-
-
-# --------------------------------------------------------------------------- keys and names
-
-def _round_key(v) -> float:
-    r = round(float(v), KEY_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
-    if not math.isfinite(r):
-        raise ValueError(f"key value must be finite, got {v!r}")
-    return r
-
-
-def target_key(mu, x, y, z) -> tuple[float, float, float, float]:
-    """The key identifying a (mu, target): each value rounded to 1e-6 (so 0.1 + 0.2 and 0.3 are
-    the same target, and -0.0 is 0.0).  Raises ValueError on NaN or infinite values."""
-    return (_round_key(mu), _round_key(x), _round_key(y), _round_key(z))
-
-
-def mu_dir_name(mu) -> str:
-    """The partition folder of a friction coefficient: ``mu=<repr of mu rounded to 1e-6>``."""
-    return f"mu={_round_key(mu)!r}"
-
-
-def hive_partitioning():
-    """The partitioning to hand to generic pyarrow / pandas readers (``mu`` as float64)."""
-    import pyarrow.dataset as ds
-    return ds.partitioning(pa.schema([("mu", pa.float64())]), flavor="hive")
 
 
 # --------------------------------------------------------------------------- small fs helpers
@@ -176,11 +86,6 @@ def _nearest_existing(path: Path) -> Path:
     return p
 
 
-def _warn(msg: str) -> None:
-    logger.warning(msg)
-    warnings.warn(msg, StoreWarning, stacklevel=3)
-
-
 def _casadi_version() -> str | None:
     global _CASADI_VERSION
     if _CASADI_VERSION is _UNSET:
@@ -199,312 +104,6 @@ _UNSET = object()
 _CASADI_VERSION = _UNSET
 
 
-# --------------------------------------------------------------------------- reading a folder
-
-def _read_metadata_json(root: Path) -> tuple[dict | None, str | None]:
-    """(metadata, problem): metadata None when missing or unreadable; problem says why if
-    it is corrupt."""
-    path = root / METADATA_FILE
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        return None, None
-    except OSError as exc:
-        return None, f"{path}: unreadable ({exc})"
-    try:
-        meta = json.loads(raw.decode("utf-8"))
-        if not isinstance(meta, dict) or not isinstance(meta.get("config_hash"), str):
-            raise ValueError("no config_hash")
-    except (ValueError, UnicodeDecodeError) as exc:
-        return None, f"{path}: corrupt metadata ({exc})"
-    return meta, None
-
-
-def _file_metadata(path: Path) -> dict | None:
-    """The dataset metadata stored in a part file's schema, or None (unreadable / not ours)."""
-    try:
-        md = pq.read_schema(path).metadata or {}
-        meta = json.loads(md[SCHEMA_METADATA_KEY].decode("utf-8"))
-        return meta if isinstance(meta, dict) and isinstance(meta.get("config_hash"), str) else None
-    except Exception:
-        return None
-
-
-def _mu_of_dir(name: str) -> float | None:
-    m = _MU_DIR_RE.match(name)
-    if not m:
-        return None
-    try:
-        return _round_key(m.group(1))
-    except ValueError:
-        return None
-
-
-def _scan(root: Path, mu_filter: set | None = None):
-    """Walk a dataset folder.  Returns (parts, temps, others): parts a list of
-    (seq, path) sorted in write order; temps the temporary files (interrupted or in-progress
-    writes); others unexpected files inside partition folders."""
-    parts, temps, others = [], [], []
-    try:
-        entries = sorted(os.scandir(root), key=lambda e: e.name)
-    except FileNotFoundError:
-        return parts, temps, others
-    for entry in entries:
-        if not entry.is_dir(follow_symlinks=False):
-            continue
-        mu = _mu_of_dir(entry.name)
-        if mu is None or (mu_filter is not None and mu not in mu_filter):
-            continue
-        for f in sorted(os.scandir(entry.path), key=lambda e: e.name):
-            p = Path(f.path)
-            m = _PART_RE.match(f.name)
-            if m and f.is_file(follow_symlinks=False):
-                parts.append((int(m.group(1)), p))
-            elif _TMP_RE.match(f.name):
-                temps.append(p)
-            else:
-                others.append(p)
-    parts.sort(key=lambda sp: (sp[0], sp[1].name))
-    return parts, temps, others
-
-
-def _conform(table: pa.Table) -> pa.Table:
-    """Cast a part file's table to SCHEMA (missing columns as nulls, extra columns dropped)."""
-    cols = []
-    for field in SCHEMA:
-        if field.name in table.column_names:
-            col = table[field.name]
-            if col.type != field.type:
-                try:
-                    col = col.cast(field.type)
-                except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError) as exc:
-                    raise ValueError(f"column {field.name} has type {col.type}, expected "
-                                     f"{field.type} ({exc})") from None
-            cols.append(col)
-        else:
-            cols.append(pa.nulls(table.num_rows, field.type))
-    return pa.Table.from_arrays(cols, schema=SCHEMA)
-
-
-def _dataset_hash(root: Path, parts) -> tuple[str | None, dict | None, str | None]:
-    """(config_hash, metadata, problem) of a dataset folder: from the JSON file, or, when that is
-    missing or corrupt, from the first readable part file."""
-    meta, problem = _read_metadata_json(root)
-    if meta is not None:
-        return meta["config_hash"], meta, None
-    for _, p in parts:
-        fm = _file_metadata(p)
-        if fm is not None:
-            return fm["config_hash"], fm, problem
-    return None, None, problem
-
-
-def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None):
-    """Read every complete part file of a dataset, file by file.
-
-    Returns (tables, skipped, ref_hash): ``tables`` in write order, ``skipped`` a list of
-    (path, reason) for every file that was not read as data."""
-    parts, temps, others = _scan(root, mu_filter)
-    skipped: list[tuple[str, str]] = []
-    for p in temps:
-        skipped.append((str(p), "incomplete temporary file (a write in progress or interrupted "
-                                "by a crash); not data"))
-    for p in others:
-        skipped.append((str(p), "not a part file of this store; ignored"))
-    ref_hash = expected_hash
-    if ref_hash is None:
-        ref_hash, _, _ = _dataset_hash(root, parts)
-    tables = []
-    for _, p in parts:
-        try:
-            pf = pq.ParquetFile(p)
-            md = pf.schema_arrow.metadata or {}
-            if SCHEMA_METADATA_KEY not in md:
-                raise ValueError("no clio-reach metadata in its schema")
-            fmeta = json.loads(md[SCHEMA_METADATA_KEY].decode("utf-8"))
-            fhash = fmeta.get("config_hash") if isinstance(fmeta, dict) else None
-            if ref_hash is not None and fhash != ref_hash:
-                skipped.append((str(p), f"written by another config (hash {fhash}, dataset "
-                                        f"{ref_hash}); not mixed in"))
-                continue
-            table = _legacy_statuses(_conform(pf.read()), fmeta)
-        except Exception as exc:  # corrupt, truncated, unreadable: never poison the dataset
-            skipped.append((str(p), f"corrupt or truncated Parquet file ({type(exc).__name__}: "
-                                    f"{exc}); skipped"))
-            continue
-        if columns is not None:
-            table = table.select(list(columns))
-        tables.append(table)
-    return tables, skipped, ref_hash
-
-
-def _verify_tol(meta: dict) -> float:
-    """``checks.verify_tol_m`` [m] of the config a dataset's metadata holds (default 0.01)."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib
-    try:
-        tol = tomllib.loads(meta.get("config_toml") or "").get("checks", {}).get("verify_tol_m", 0.01)
-        return float(tol)
-    except Exception:  # noqa: BLE001 - an unreadable config text: the default tolerance
-        return 0.01
-
-
-def _legacy_statuses(table: pa.Table, meta: dict) -> pa.Table:
-    """Rows written with the old vocabulary (``failed``, ``unverified``) in the current one
-    (:func:`clio_reach.status.from_legacy`)."""
-    st = table["status"].to_pylist()
-    if not any(v in _status.LEGACY_STATUSES for v in st):
-        return table
-    tol = _verify_tol(meta if isinstance(meta, dict) else {})
-    reasons, miss = table["reason"].to_pylist(), table["miss_distance_m"].to_pylist()
-    new = [_status.from_legacy(v, r, m, tol) for v, r, m in zip(st, reasons, miss)]
-    return table.set_column(table.schema.get_field_index("status"), "status", pa.array(new, _S))
-
-
-def _final_keys(tables) -> set:
-    """Keys whose last written row is final (not a status retried on resume: timeout, error)."""
-    done: set = set()
-    retried = set(_status.RETRIED_ON_RESUME)
-    for t in tables:
-        for key, st in zip(_keys_of(t), t["status"].to_pylist()):
-            if st in retried:
-                done.discard(key)
-            else:
-                done.add(key)
-    return done
-
-
-def _keys_of(table: pa.Table) -> list[tuple]:
-    cols = [table[c].to_pylist() for c in KEY_COLUMNS]
-    return [target_key(*vals) for vals in zip(*cols)]
-
-
-def _mu_set(mu) -> set | None:
-    if mu is None:
-        return None
-    if isinstance(mu, (numbers.Real, np.floating, np.integer, str)):
-        mu = [mu]
-    return {_round_key(m) for m in mu}
-
-
-def _check_dataset_path(path: Path, field: str) -> None:
-    if not path.exists():
-        raise InputError(field, str(path), "a results folder written by clio-reach sweep",
-                         "it does not exist")
-    if not path.is_dir():
-        raise InputError(field, str(path), "a results folder written by clio-reach sweep",
-                         "it is not a folder")
-
-
-_PANDAS_TYPES = {_I: pd.Int64Dtype(), _B: pd.BooleanDtype()}
-
-
-def _to_pandas(table: pa.Table) -> pd.DataFrame:
-    return table.to_pandas(types_mapper=_PANDAS_TYPES.get)
-
-
-# --------------------------------------------------------------------------- public readers
-
-def load_results(path, mu=None) -> pd.DataFrame:
-    """Load a dataset as one DataFrame with :data:`COLUMNS`, sorted by (mu, x_m, y_m, z_m).
-
-    ``mu``: a value or an iterable of values to load only those partitions (matched at 1e-6).
-    Files are read one by one with pyarrow: a corrupt or truncated file, a temporary file of an
-    interrupted write, a stray file, or a file written by another config is skipped and reported
-    (a :class:`StoreWarning` and a log record naming the file) and listed in
-    ``df.attrs["skipped_files"]`` as (path, reason) pairs.  A key stored more than once (a row
-    replaced later, e.g. by hole filling) keeps its last written row; the number of older rows
-    dropped is logged and kept in ``df.attrs["duplicates_dropped"]``.
-
-    Dtypes: floats float64 (NaN for missing), ``iterations`` / ``attempts`` nullable Int64,
-    ``mirrored`` nullable boolean, list columns numpy float arrays (None when missing).
-    Raises InputError when ``path`` is not a dataset folder."""
-    root = Path(path)
-    _check_dataset_path(root, "PATH")
-    parts, _, _ = _scan(root)
-    meta, _ = _read_metadata_json(root)
-    if meta is None and not parts:
-        raise InputError("PATH", str(root), "a results folder written by clio-reach sweep",
-                         f"no {METADATA_FILE} and no part files in it")
-    tables, skipped, _ = _read_parts(root, mu_filter=_mu_set(mu))
-    for p, reason in skipped:
-        _warn(f"{p}: {reason}")
-    table = pa.concat_tables(tables) if tables else SCHEMA.empty_table()
-    mus = _mu_set(mu)
-    if mus is not None and table.num_rows:
-        keep = [i for i, m in enumerate(table["mu"].to_pylist()) if _round_key(m) in mus]
-        table = table.take(pa.array(keep, pa.int64()))
-    # keep the last written row of every key
-    keys = _keys_of(table)
-    seen: set = set()
-    keep = []
-    for i in range(len(keys) - 1, -1, -1):
-        if keys[i] not in seen:
-            seen.add(keys[i])
-            keep.append(i)
-    dropped = len(keys) - len(keep)
-    if dropped:
-        keep.reverse()
-        table = table.take(pa.array(keep, pa.int64()))
-        logger.info("%s: %d older row(s) of keys written again were dropped (kept the last "
-                    "written)", root, dropped)
-    table = table.sort_by([(c, "ascending") for c in KEY_COLUMNS])
-    df = _to_pandas(table)
-    df.attrs["skipped_files"] = skipped
-    df.attrs["duplicates_dropped"] = dropped
-    return df
-
-
-def dataset_metadata(path) -> dict:
-    """The dataset's metadata: ``format``, ``format_version``, ``config_hash``, ``config_name``,
-    ``config_toml`` (the config text), ``created`` (ISO 8601, UTC), ``clio_reach_version``.
-    Read from ``_clio_reach.json``; when that is missing or corrupt (reported), from the schema
-    metadata of the first readable part file.  Raises InputError when there is neither."""
-    root = Path(path)
-    _check_dataset_path(root, "PATH")
-    parts, _, _ = _scan(root)
-    h, meta, problem = _dataset_hash(root, parts)
-    if meta is not None and problem is None and not (root / METADATA_FILE).exists():
-        problem = f"{root / METADATA_FILE}: missing"
-    if problem:
-        _warn(problem + ("; using the metadata stored in the part files" if meta else ""))
-    if meta is None:
-        raise InputError("PATH", str(root), "a results folder written by clio-reach sweep",
-                         "no readable dataset metadata in it")
-    return dict(meta)
-
-
-def summary_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Per mu (ascending): ``targets`` (rows, excluded ones included), one count column per
-    status (:data:`clio_reach.status.STATUSES`), ``median_solve_time_s`` (over rows
-    with a solve time) and ``total_solve_time_s``.  The total solve time over all mu is in
-    ``table.attrs["total_solve_time_s"]``."""
-    cols = ["mu", "targets", *STATUSES, "median_solve_time_s", "total_solve_time_s"]
-    if len(df) == 0:
-        out = pd.DataFrame({c: pd.Series(dtype="float64" if c in ("mu", "median_solve_time_s",
-                                                                    "total_solve_time_s")
-                                         else "int64") for c in cols})
-        out.attrs["total_solve_time_s"] = 0.0
-        return out
-    rows = []
-    times = pd.to_numeric(df["solve_time_s"], errors="coerce").astype("float64")
-    status = df["status"].astype(object)
-    for mu, idx in df.groupby("mu", sort=True).indices.items():
-        st = status.iloc[idx]
-        t = times.iloc[idx]
-        row = {"mu": float(mu), "targets": int(len(idx))}
-        for s in STATUSES:
-            row[s] = int((st == s).sum())
-        row["median_solve_time_s"] = float(t.median()) if t.notna().any() else math.nan
-        row["total_solve_time_s"] = float(t.sum())
-        rows.append(row)
-    out = pd.DataFrame(rows, columns=cols)
-    out.attrs["total_solve_time_s"] = float(times.sum())
-    return out
-
-
 # --------------------------------------------------------------------------- row conversion
 
 _INT_COLS = {n for n, t in COLUMNS if t == _I}
@@ -512,6 +111,17 @@ _FLOAT_COLS = {n for n, t in COLUMNS if t == _F}
 _STR_COLS = {n for n, t in COLUMNS if t == _S}
 _LIST_COLS = {n for n, t in COLUMNS if t == _L}
 _BOOL_COLS = {n for n, t in COLUMNS if t == _B}
+
+
+def _coerce_list(v):
+    if v is None or v is pd.NA:
+        return None
+    if isinstance(v, (str, bytes)):
+        raise ValueError(f"must be a list of numbers, got {v!r}")
+    a = np.asarray(v, dtype=float)
+    if a.ndim != 1:
+        raise ValueError(f"must be a flat list of numbers, got shape {a.shape}")
+    return a.tolist()
 
 
 def _is_nan(v) -> bool:
@@ -546,12 +156,7 @@ def _coerce(name: str, v):
             return bool(v)
         raise ValueError(f"must be a bool, got {v!r}")
     if name in _LIST_COLS:
-        if isinstance(v, (str, bytes)):
-            raise ValueError(f"must be a list of numbers, got {v!r}")
-        a = np.asarray(v, dtype=float)
-        if a.ndim != 1:
-            raise ValueError(f"must be a flat list of numbers, got shape {a.shape}")
-        return a.tolist()
+        return _coerce_list(v)
     raise KeyError(name)  # pragma: no cover - every column has a kind
 
 
@@ -643,6 +248,7 @@ class SweepStore:
                 "config_hash": self.config_hash, "config_name": self.config_name,
                 "config_toml": self.config_toml, "created": _now_iso(),
                 "clio_reach_version": __version__,
+                "provenance": provenance(),
             }
         return self._meta
 
@@ -742,6 +348,12 @@ class SweepStore:
         meta, problem = _read_metadata_json(root)
         if meta is not None and meta.get("config_hash") == self.config_hash:
             self._meta = meta  # keep the dataset's created time and original config text
+            known = {p.get("solver_source_hash") for p in [meta.get("provenance") or {},
+                                                           *meta.get("resumed_by", [])]
+                     if isinstance(p, dict)}
+            if solver_source_hash() not in known:  # resumed by other solver code: say so
+                meta.setdefault("resumed_by", []).append(provenance())
+                _atomic_write_bytes(root / METADATA_FILE, json.dumps(meta, indent=1).encode("utf-8"))
         else:
             h, recovered, _ = _dataset_hash(root, _scan(root)[0])
             if recovered is not None and h == self.config_hash:
@@ -753,6 +365,12 @@ class SweepStore:
         parts, temps, _ = _scan(root)
         temps += [Path(e.path) for e in os.scandir(root)
                   if e.is_file(follow_symlinks=False) and _ROOT_TMP_RE.match(e.name)]
+        warm_root = root / WARM_DIR
+        if warm_root.is_dir():
+            for d in os.scandir(warm_root):
+                if d.is_dir(follow_symlinks=False):
+                    temps += [Path(e.path) for e in os.scandir(d.path) if _TMP_RE.match(e.name)]
+                    parts += _scan_warm(root, _mu_of_dir(d.name)) if _mu_of_dir(d.name) is not None else []
         for p in temps:
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
@@ -776,6 +394,18 @@ class SweepStore:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(root / name)
                 removed += 1
+        warm_root = root / WARM_DIR
+        if warm_root.is_dir():
+            for d in list(os.scandir(warm_root)):
+                if d.is_dir(follow_symlinks=False) and _mu_of_dir(d.name) is not None:
+                    for f in list(os.scandir(d.path)):
+                        if _WARM_RE.match(f.name) or _TMP_RE.match(f.name):
+                            os.unlink(f.path)
+                            removed += 1
+                    with contextlib.suppress(OSError):
+                        os.rmdir(d.path)
+            with contextlib.suppress(OSError):
+                os.rmdir(warm_root)
         for entry in list(os.scandir(root)):
             if entry.is_file(follow_symlinks=False) and _ROOT_TMP_RE.match(entry.name):
                 os.unlink(entry.path)
@@ -874,25 +504,94 @@ class SweepStore:
             raise ValueError(f"{len(existing)} row(s) already stored ({shown}); nothing written "
                              "(pass on_existing='skip' or 'replace')")
         written = []
-        md = {SCHEMA_METADATA_KEY: json.dumps(self.metadata()).encode("utf-8")}
+        md = self._schema_metadata()
         for mu_key in sorted(groups):
             group = groups[mu_key]
+            warm = [r for r in group if r["sol_w"] is not None]
+            if warm:  # first: a part file never lacks the warm starts of its rows
+                arrays = [pa.array([r[name] for r in warm], type=typ) for name, typ in WARM_COLUMNS]
+                self._write_warm(mu_key, pa.Table.from_arrays(arrays, schema=WARM_SCHEMA)
+                                 .replace_schema_metadata(md))
             arrays = [pa.array([r[name] for r in group], type=typ) for name, typ in COLUMNS]
             table = pa.Table.from_arrays(arrays, schema=SCHEMA).replace_schema_metadata(md)
             written.append(self._write_part(self.root / mu_dir_name(mu_key), table))
             self._done.update(keys_by_mu[mu_key])
         return written
 
+    def _schema_metadata(self) -> dict:
+        return {SCHEMA_METADATA_KEY: json.dumps(self.metadata()).encode("utf-8")}
+
+    def _write_warm(self, mu_key: float, table: pa.Table) -> Path:
+        folder = self.root / WARM_DIR / mu_dir_name(mu_key)
+        if not folder.is_dir():
+            folder.mkdir(parents=True, exist_ok=True)
+            _fsync_dir(folder.parent)
+        seq = self._next_seq
+        self._next_seq += 1
+        name = f"warm-{seq:08d}-{os.getpid()}-{secrets.token_hex(3)}.arrow"
+
+        def write(f):
+            with pa.ipc.new_file(f, table.schema,
+                                 options=pa.ipc.IpcWriteOptions(compression="zstd")) as w:
+                w.write_table(table)
+
+        final = folder / name
+        _atomic_write(final, write, folder / f".{name}.tmp")
+        return final
+
+    # ---- compaction --------------------------------------------------------------------
+    def compact(self, mu) -> tuple[int, int]:
+        """Merge the part files (and the warm-start files) of ``mu`` into one each, atomically:
+        the merged file (the last written row of every key) gets the next sequence number, so it
+        wins over the files it replaces, which are removed only once it is on disk; a crash in
+        between leaves duplicates that readers resolve and the next compaction removes.  Files
+        that are skipped as bad are left alone.  Needs the lock.  Returns (files before, after)."""
+        if self._lock_fd is None:
+            raise RuntimeError("SweepStore.compact needs the lock: use `with store.lock(): ...`")
+        mu_key = _round_key(mu)
+        parts = [sp for sp in _scan(self.root, {mu_key})[0]]
+        before = len(parts)
+        if before > 1:
+            tables, skipped, _ = _read_parts(self.root, mu_filter={mu_key}, parts=parts,
+                                             expected_hash=self.config_hash)
+            bad = {p for p, _ in skipped}
+            good = [p for _, p in parts if str(p) not in bad]
+            if len(good) > 1:
+                table, _ = _last_written(pa.concat_tables(tables))
+                table = table.sort_by([(c, "ascending") for c in KEY_COLUMNS])
+                self._write_part(self.root / mu_dir_name(mu_key),
+                                 table.replace_schema_metadata(self._schema_metadata()))
+                for p in good:
+                    with contextlib.suppress(FileNotFoundError):
+                        p.unlink()
+                _fsync_dir(self.root / mu_dir_name(mu_key))
+        warm = _scan_warm(self.root, mu_key)
+        if len(warm) > 1:
+            tables = [t for t in (_read_warm_file(p, self.config_hash) for _, p in warm) if t is not None]
+            if tables:
+                table = _last_written_xyz(pa.concat_tables(tables))
+                self._write_warm(mu_key, table.replace_schema_metadata(self._schema_metadata()))
+                for _, p in warm:
+                    with contextlib.suppress(FileNotFoundError):
+                        p.unlink()
+                _fsync_dir(self.root / WARM_DIR / mu_dir_name(mu_key))
+        return before, len(_scan(self.root, {mu_key})[0])
+
     def _clean_row(self, i: int, row: dict, extra: str) -> dict:
         if not isinstance(row, dict):
             raise ValueError(f"row {i}: must be a dict, got {type(row).__name__}")
-        unknown = set(row) - set(COLUMN_NAMES)
+        unknown = set(row) - set(COLUMN_NAMES) - set(WARM_NAMES)
         if unknown and extra == "error":
             raise ValueError(f"row {i}: unknown column(s) {sorted(unknown)}")
         clean = {}
         for name in COLUMN_NAMES:
             try:
                 clean[name] = _coerce(name, row.get(name))
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"row {i}: column {name}: {exc}") from None
+        for name in WARM_NAMES:
+            try:
+                clean[name] = _coerce_list(row.get(name))
             except (ValueError, TypeError) as exc:
                 raise ValueError(f"row {i}: column {name}: {exc}") from None
         for name in KEY_COLUMNS:
@@ -920,7 +619,8 @@ class SweepStore:
         self._next_seq += 1
         name = f"part-{seq:08d}-{os.getpid()}-{secrets.token_hex(3)}.parquet"
         final = folder / name
-        _atomic_write(final, lambda f: pq.write_table(table, f), folder / f".{name}.tmp")
+        _atomic_write(final, lambda f: pq.write_table(table, f, compression=COMPRESSION),
+                      folder / f".{name}.tmp")
         return final
 
 
