@@ -1,16 +1,18 @@
-"""Simplified CLIO model: a point mass on a winch-driven rope (paper, Section II-B).
+"""Simplified CLIO model: a point mass on K >= 1 winch-driven ropes (paper, Section II-B).
 
 Notation (see also :mod:`clio_reach`):
 
-* ``p = (X, Y, Z)`` [m] position in the world frame (anchor at the origin, X out of the wall,
-  Z up); ``v`` [m/s] velocity; state ``x = (p, v)`` in R^6.
-* ``Fr`` [N] winch force along the outward rope unit vector ``p/|p|``; ``Fr <= 0`` pulls the
-  mass towards the anchor (winding in) or brakes the unwinding.
-* ``F_push`` [N] push force on the mass (the leg's reaction, used only for ``t < Tth``).
+* ``p = (X, Y, Z)`` [m] position in the world frame (the first anchor, by default the only one,
+  at the origin, X out of the wall, Z up); ``v`` [m/s] velocity; state ``x = (p, v)`` in R^6.
+* anchors ``a_k`` [m], k = 0..K-1 (:class:`Anchor`); ``Fr_k`` [N] winch force of rope k along
+  its outward unit vector ``(p - a_k)/|p - a_k|``, ``Fr_k in [-Fr_max,k, -Fr_min,k]``;
+  ``Fr_k <= 0`` pulls the mass towards the anchor (winding in) or brakes the unwinding, and
+  ``Fr_min,k > 0`` keeps the rope taut.
+* ``F_push`` [N] push force on the mass (the leg's reaction, see :mod:`clio_reach.leg`).
 
 The solver uses the singularity-free Cartesian form
 
-    m p'' = m g + Fr p/|p| + F_push,      g = (0, 0, -g0),
+    m p'' = m g + sum_k Fr_k (p - a_k)/|p - a_k| + F_push,      g = (0, 0, -g0),
 
 while :func:`paper_rhs` keeps the paper's equations (nonlinearDyn) in ``(theta, phi, l)`` as
 written, which divide by ``sin(theta)`` and are singular for a vertical rope.
@@ -27,13 +29,28 @@ G0_MPS2 = 9.81
 
 
 @dataclass(frozen=True)
-class RobotParams:
-    """Physical parameters (defaults: the paper's Table I).
+class Anchor:
+    """A rope's anchor at ``position_m`` [m] with its winch force Fr in [-fr_max_N, -fr_min_N] [N]."""
 
-    mass_kg: robot mass m [kg]; fu_max_N: bound on the push norm |Fu| [N];
-    fr_max_N: bound on the winch force, Fr in [-fr_max_N, 0] [N];
-    tth_s: thrust (impulse) duration Tth [s]; g_mps2: gravity g [m/s^2];
-    leg_reach_m: farthest distance [m] from a surface at which the foot still touches it.
+    position_m: tuple = (0.0, 0.0, 0.0)
+    fr_min_N: float = 0.0
+    fr_max_N: float = 200.0
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Physical parameters (defaults: the paper's Table I): a mass, a list of anchors, a leg.
+
+    mass_kg: robot mass m [kg]; g_mps2: gravity g [m/s^2];
+    anchors: the ropes' :class:`Anchor` s; empty (the single-anchor shorthand): one anchor at
+    the origin with Fr in [-fr_max_N, 0] [N];
+    the leg: fu_max_N: bound on the push norm |F_leg| [N]; tth_s: thrust duration Tth [s] (the
+    dirac, gaussian and box pulses); push: "2d" (Fun, Fut: the paper's) or "3d" (also Fub along
+    b = n x t); push_frame: "surface" (the fixed lift-off frame) or "rope" (the authors'
+    rotating e_theta, e_phi about the first anchor); foot_offset_m: r_leg [m], the CoM sits
+    r_leg nu(q) from the foot point q (0: points are CoM points); leg_reach_m: farthest
+    distance [m] from a surface at which the foot still touches it.  The pulse is
+    ``OCPSettings.impulse_model`` (see :mod:`clio_reach.leg`).
     """
 
     mass_kg: float = 5.0
@@ -42,30 +59,66 @@ class RobotParams:
     tth_s: float = 0.025
     g_mps2: float = G0_MPS2
     leg_reach_m: float = 0.4
+    anchors: tuple = ()
+    push: str = "2d"
+    push_frame: str = "surface"
+    foot_offset_m: float = 0.0
+
+    @property
+    def ropes(self) -> tuple:
+        """The anchors, the shorthand expanded: a tuple of :class:`Anchor` (K >= 1)."""
+        return self.anchors or (Anchor(fr_max_N=self.fr_max_N),)
+
+    @property
+    def n_push(self) -> int:
+        """Number of push components: 2 (Fun, Fut) or 3 (Fun, Fut, Fub)."""
+        return 3 if self.push == "3d" else 2
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
+def rope_vector(p, anchor_m):
+    """p - a [m] (generic: numpy or CasADi; p itself for an anchor at the origin, so that the
+    single-anchor model is today's expression to the last bit)."""
+    return tuple(p[i] - anchor_m[i] if anchor_m[i] != 0.0 else p[i] for i in range(3))
+
+
+def per_rope(fr_N) -> list:
+    """Winch forces as a list of K entries (a scalar is one rope's force)."""
+    if isinstance(fr_N, (list, tuple)):
+        return list(fr_N)
+    if isinstance(fr_N, np.ndarray) and fr_N.ndim > 0:
+        return list(fr_N.reshape(-1))
+    return [fr_N]
+
+
 def cartesian_rhs(x, fr_N, params: RobotParams, f_push_N=(0.0, 0.0, 0.0), sqrt=np.sqrt):
     """Time derivative [v, a] of the state x = (p [m], v [m/s]) (generic: numpy or CasADi).
 
-    fr_N: winch force [N] along p/|p|; f_push_N: push force [N] in the world frame.
+    fr_N: the winch forces Fr_k [N] (one per anchor of ``params.ropes``; a scalar for one rope)
+    along (p - a_k)/|p - a_k|; f_push_N: push force [N] in the world frame.
     ``sqrt`` is the square root of the array library in use.
     """
     px, py, pz, vx, vy, vz = (x[i] for i in range(6))
     m = params.mass_kg
-    inv_l = 1.0 / sqrt(px * px + py * py + pz * pz)
-    k = fr_N * inv_l / m
-    ax = k * px + f_push_N[0] / m
-    ay = k * py + f_push_N[1] / m
-    az = k * pz + f_push_N[2] / m - params.g_mps2
+    ax = ay = az = None
+    for anchor, fr in zip(params.ropes, per_rope(fr_N), strict=True):
+        dx, dy, dz = rope_vector((px, py, pz), anchor.position_m)
+        inv_l = 1.0 / sqrt(dx * dx + dy * dy + dz * dz)
+        k = fr * inv_l / m
+        ax = k * dx if ax is None else ax + k * dx
+        ay = k * dy if ay is None else ay + k * dy
+        az = k * dz if az is None else az + k * dz
+    ax = ax + f_push_N[0] / m
+    ay = ay + f_push_N[1] / m
+    az = az + f_push_N[2] / m - params.g_mps2
     return vx, vy, vz, ax, ay, az
 
 
-def rope_rate(p, v):
-    """Rope length rate l_dot = p.v/|p| [m/s] for arrays of shape (..., 3)."""
-    p = np.asarray(p, float)
+def rope_rate(p, v, anchor_m=(0.0, 0.0, 0.0)):
+    """Rate l_dot = (p - a).v/|p - a| [m/s] of the rope to anchor a, arrays of shape (..., 3)."""
+    p = np.asarray(p, float) - np.asarray(anchor_m, float)
     v = np.asarray(v, float)
     return np.sum(p * v, axis=-1) / np.linalg.norm(p, axis=-1)
 
@@ -77,7 +130,7 @@ def kinetic_energy(v, params: RobotParams):
 
 
 def potential_energy(p, params: RobotParams):
-    """Gravitational potential energy m g Z [J] (zero at the anchor height)."""
+    """Gravitational potential energy m g Z [J] (zero at Z = 0)."""
     p = np.asarray(p, float)
     return params.mass_kg * params.g_mps2 * p[..., 2]
 

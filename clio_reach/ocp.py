@@ -1,26 +1,41 @@
 """The jump OCP (paper, Section III) and its transcription: direct collocation or RK4 multiple shooting.
 
-Problem (units SI; frames and symbols as in :mod:`clio_reach.model`):
+Problem (units SI; frames and symbols as in :mod:`clio_reach.model` and :mod:`clio_reach.leg`):
 
-    min   w_t tf + w_E K(tf) + w_Fr int_0^tf (Fr l_dot)^2 dt          (mode "hard"/"soft")
-    or    sqrt(|p(tf) - pf|^2 + eps^2) + 1e-3 J                       (mode "miss")
-    over  tf in [tf_min, tf_max],  Fr_k in [-Fr_max, 0] (k = 0..N-1, piecewise constant on N
-          equal intervals of [0, tf]),  (Fun, Fut) in the lift-off frame (n, t)
-    s.t.  m p'' = m g + Fr p/|p| + F_push(t),   p(0) = p0, v(0) = 0
-          Fun >= 0,  |Fut| <= mu Fun,  Fun^2 + Fut^2 <= Fu_max^2          (friction cone)
-          d_i(p(t)) >= thr_i for every surface i (wall, obstacles),  Z(t) <= 0
+    min   w_t tf + w_E K(tf) + w_Fr int_0^tf sum_k (Fr_k l_dot_k)^2 dt      (mode "hard"/"soft")
+    or    sqrt(|p(tf) - pf|^2 + eps^2) + 1e-3 J                          (mode "miss")
+    over  tf in [tf_min, tf_max],  Fr_k,i in [-Fr_max,k, -Fr_min,k] (rope k = 0..K-1, interval
+          i = 0..N-1, piecewise constant on N equal intervals of [0, tf]),  the push components
+          (Fun, Fut) -- or (Fun, Fut, Fub) for the 3-D push -- in the push frame (n, t, b)
+    s.t.  m p'' = m g + sum_k Fr_k (p - a_k)/|p - a_k| + F_push(t),   p(0) = p0, v(0) = 0
+          Fun >= 0,  |(Fut, Fub)| <= mu Fun,  |F| <= Fu_max                   (friction cone)
+          d_i(p(t)) >= thr_i for every surface i (wall, obstacles),
+          Z(t) <= min_k a_k,Z - margin,  |p(t) - a_k| >= l_min for every rope k
           p(tf) = pf (hard)  |  |p(tf) - pf|^2 <= Delta (soft)  |  free (miss)
 
-Impulse models: ``dirac`` -- v(0+) = (Fun n + Fut t) Tth / m; ``gaussian`` -- the push force
-(Fun n + Fut t) Tth g_hat(t) acts on [0, Tth], g_hat the N(Tth/2, Tth/6) density truncated to
-[0, Tth] and renormalised, resolved by ``thrust_intervals`` extra intervals.
+Cost options (:class:`Weights`): ``kinetic = "true"`` is K(tf) = m|v|^2/2; "authors" is the
+authors' Mayer term m/2 (l_dot^2 + (|v|^2 - l_dot^2)/l) about the first anchor (their
+l (theta_dot^2 + sin^2 theta phi_dot^2) has l where K has l^2); ``effort_time = "normalised"``
+integrates the effort over zeta = t/tf (the authors' int_0^1 ... d zeta = (1/tf) int dt).
+
+Pulses (``OCPSettings.impulse_model``, see :mod:`clio_reach.leg`): ``dirac`` -- v(0+) = F Tth / m;
+``gaussian`` and ``box`` -- the push acts on [0, Tth], resolved by ``thrust_intervals`` extra
+intervals (the first control interval is then [Tth, tf/N]); ``gaussian_fraction`` -- the push
+acts on [0, 0.05 tf]: the time grid is the union of the N control intervals and
+``thrust_intervals`` equal pieces of [0, 0.05 tf], all fixed shares of tf.
 
 Transcriptions (``OCPSettings.transcription``): "collocation" -- Legendre collocation of degree d
 on every interval, the path constraints at the collocation points and the interval ends;
 "shooting" -- multiple shooting with M explicit RK4 steps per interval (the effort integral a
 quadrature state of the same RK4), the path constraints at every step's end, and the linear ones
-(wall plane, anchor height) also at its middle (cubic Hermite estimate from the end states).
-Both keep the states at the interval ends as nodes, "collocation" also at its collocation points.
+(those of surfaces that say they are linear, and the anchor height) also at its middle (cubic
+Hermite estimate from the end states).  Both keep the states at the interval ends as nodes,
+"collocation" also at its collocation points.
+
+Scaling: Fr_k = Fr_max,k * u_k with u_k in [-1, -Fr_min,k/Fr_max,k]; the push components are
+Fu_max times the decision variables.  With one anchor at the origin, Fr_min = 0 and the 2-D push,
+the NLP is the single-rope NLP of the paper term for term (the same variables, constraints and
+scaling; tests/test_robot_regression.py).
 
 The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
 (:class:`JumpSolver`): the NLP is built once per scene and settings, with p0, pf, mu, the lift-off
@@ -38,7 +53,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .model import RobotParams, cartesian_rhs
+from .leg import (FRACTION_CENTRE, FRACTION_LENGTH, FRACTION_SIGMA, PULSES, gaussian_pulse,
+                  push_world)
+from .model import RobotParams, cartesian_rhs, rope_vector
 from .scene import Scene, Wall
 
 MODES = ("hard", "soft", "miss")
@@ -53,17 +70,23 @@ SCREEN_COST_SHARE = 1e-3  # the same in the sweep's coarse screening solves, whi
 #                           targets: one within retry_miss_m is re-solved on the fine transcription
 #                           with MISS_COST_SHARE (measured on 30 grid columns: the same reachable
 #                           targets as 1e-4 and 1e-5 on the screens, with 9 % fewer iterations)
-IMPULSE_MODELS = ("dirac", "gaussian")
+IMPULSE_MODELS = PULSES
+KINETIC_COSTS = ("true", "authors")
+EFFORT_TIMES = ("physical", "normalised")
 TRANSCRIPTIONS = ("collocation", "shooting")
 
 
 @dataclass(frozen=True)
 class Weights:
-    """Cost weights: w_t [1/s], w_E [1/J], w_Fr [1/W^2/s] (the authors' reachability weights)."""
+    """Cost weights: w_t [1/s], w_E [1/J], w_Fr [1/W^2/s] (the authors' reachability weights);
+    kinetic: the Mayer term, "true" (K(tf)) or "authors" (their factor l, see the module
+    docstring); effort_time: "physical" (int dt) or "normalised" (int d zeta, zeta = t/tf)."""
 
     w_t: float = 1.0
     w_E: float = 0.01
     w_Fr: float = 0.0005
+    kinetic: str = "true"
+    effort_time: str = "physical"
 
 
 @dataclass(frozen=True)
@@ -118,7 +141,8 @@ class Transcription:
     idx_tf: int
     idx_fun: int
     idx_fut: int
-    idx_fr: np.ndarray
+    idx_fr: np.ndarray      # (K, N) indices of the winch forces, rope by rope
+    idx_fub: int | None     # index of the push's b component (3-D push), else None
     idx_states: np.ndarray  # (n_nodes, 6) indices of the state at every node (starts + colloc + end)
     node_time: ca.Function  # (tf) -> times of the nodes [s]
     g_terminal: slice
@@ -126,7 +150,7 @@ class Transcription:
     settings: OCPSettings
     params: RobotParams
     n_surfaces: int
-    force_scale_fr: float
+    force_scale_fr: np.ndarray  # (K,) Fr_max,k [N]
     force_scale_fu: float
     interval_of_node: np.ndarray = field(default=None)
 
@@ -151,15 +175,6 @@ def _collocation(degree: int):
     return tau, C, D, B
 
 
-def gaussian_pulse(t_s, tth_s):
-    """Truncated, renormalised Gaussian density g_hat(t) [1/s] on [0, Tth], N(Tth/2, Tth/6)."""
-    sigma = tth_s / 6.0
-    z = math.erf(3.0 / math.sqrt(2.0))
-    t = np.asarray(t_s, float)
-    val = np.exp(-0.5 * ((t - tth_s / 2.0) / sigma) ** 2) / (sigma * math.sqrt(2.0 * math.pi) * z)
-    return np.where((t >= 0.0) & (t <= tth_s), val, 0.0)
-
-
 def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings,
                         weights: Weights) -> Transcription:
     """Transcribe the OCP on N (+ thrust) intervals by ``settings.transcription``."""
@@ -170,9 +185,13 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     N, d = settings.n_intervals, settings.degree
     tau, C, D, B = _collocation(d)
     m, tth = params.mass_kg, params.tth_s
+    pulse = settings.impulse_model
     surfaces = scene.surfaces
     n_surf = len(surfaces)
-    sfr, sfu = params.fr_max_N, params.fu_max_N
+    ropes = params.ropes
+    sfr = np.array([a.fr_max_N for a in ropes], float)
+    sfu = params.fu_max_N
+    z_top = min(float(a.position_m[2]) for a in ropes)  # the path stays below every anchor
 
     # parameters: p0(3) pf(3) mu n(3) t(3) thresholds(n_surf) a_cost b_miss
     P = ca.SX.sym("P", 13 + n_surf + 2)
@@ -198,32 +217,59 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     tf, i_tf = new_var("tf", 1, settings.tf_min_s, settings.tf_max_s)
     fun_h, i_fun = new_var("fun", 1, 0.0, 1.0)
     fut_h, i_fut = new_var("fut", 1, -1.0, 1.0)
-    fr_h, i_fr = new_var("fr", N, -1.0, 0.0)
-    fun, fut = sfu * fun_h, sfu * fut_h
-    push_dir_force = fun * nrm + fut * tan  # [N], applied for Tth
+    push_h = [fun_h, fut_h]
+    i_fub = None
+    if params.n_push == 3:
+        fub_h, i_fub = new_var("fub", 1, -1.0, 1.0)
+        push_h.append(fub_h)
+    fr_h, i_fr = [], []
+    for k, a in enumerate(ropes):
+        v, idx = new_var("fr" if k == 0 else f"fr{k}", N, -1.0, 0.0 - a.fr_min_N / a.fr_max_N)
+        fr_h.append(v)
+        i_fr.append(idx)
+    comps = [sfu * c for c in push_h]  # push components [N] in the push frame
+
+    def push_force(pos):
+        """Push force [N] in the world frame for unit profile at position ``pos``."""
+        return ca.vertcat(*push_world(comps, pos, params.push_frame, nrm, tan, ropes[0].position_m,
+                                      sqrt=ca.sqrt))
+
+    def fr_of(k):
+        """The winch forces [N] of control interval k, rope by rope."""
+        return [float(sfr[j]) * fr_h[j][k] for j in range(len(ropes))]
 
     big = np.inf  # states are unbounded (bounds would only add barrier terms)
     x_lb = [-big] * 6
     x_ub = [big] * 6
 
-    # intervals: (length expr, Fr expr, push profile or None, start time expr)
+    # intervals: (length expr, Fr exprs, push profile or None, tag); a profile is
+    # (pulse, start of the interval [s or share of tf], length [same unit])
     intervals = []
-    if settings.impulse_model == "gaussian":
+    if pulse in ("gaussian", "box"):
         M = settings.thrust_intervals
         h_th = tth / M
         for k in range(M):
-            intervals.append((h_th, sfr * fr_h[0], (k * h_th, h_th), ("thrust", k)))
+            intervals.append((h_th, fr_of(0), (k * h_th, h_th), ("thrust", k)))
         h0 = tf / N - tth
-        intervals.append((h0, sfr * fr_h[0], None, ("flight", 0)))
+        intervals.append((h0, fr_of(0), None, ("flight", 0)))
         for k in range(1, N):
-            intervals.append((tf / N, sfr * fr_h[k], None, ("flight", k)))
+            intervals.append((tf / N, fr_of(k), None, ("flight", k)))
+    elif pulse == "gaussian_fraction":
+        # breakpoints in normalised time: the control grid and M pieces of [0, 0.05]
+        M = settings.thrust_intervals
+        zs = sorted(set([round(k / N, 15) for k in range(N + 1)]
+                        + [round(j * FRACTION_LENGTH / M, 15) for j in range(M + 1)]))
+        for za, zb in zip(zs[:-1], zs[1:]):
+            k = min(int(0.5 * (za + zb) * N), N - 1)
+            prof = (za, zb - za) if zb <= FRACTION_LENGTH + 1e-12 else None
+            intervals.append((tf * (zb - za), fr_of(k), prof, ("thrust" if prof else "flight", k)))
     else:
         for k in range(N):
-            intervals.append((tf / N, sfr * fr_h[k], None, ("flight", k)))
+            intervals.append((tf / N, fr_of(k), None, ("flight", k)))
 
     X0, i_x0 = new_var("X0", 6, x_lb, x_ub)
-    if settings.impulse_model == "dirac":
-        v_plus = push_dir_force * tth / m
+    if pulse == "dirac":
+        v_plus = push_force(p0) * tth / m
         g.append(X0 - ca.vertcat(p0, v_plus))
     else:
         g.append(X0 - ca.vertcat(p0, ca.DM.zeros(3)))
@@ -234,31 +280,48 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     node_interval.append(0)
 
     def path_constraints(x, curved=True):
-        """Clearance from every surface, below the anchor, rope no shorter than l_min;
-        ``curved=False``: only the linear ones (the wall plane and the anchor height)."""
+        """Clearance from every surface, below the anchors, every rope no shorter than l_min;
+        ``curved=False``: only the linear ones (surfaces that say they are linear, e.g. the
+        wall plane, and the anchors' height)."""
         pos = x[0:3]
         for i, s in enumerate(surfaces):
-            if curved or isinstance(s, Wall):
+            if curved or getattr(s, "linear", isinstance(s, Wall)):
                 g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i])
                 lbg.append(0.0)
                 ubg.append(ca.inf)
         g.append(pos[2])
         lbg.append(-ca.inf)
-        ubg.append(-settings.anchor_margin_m)
+        ubg.append(z_top - settings.anchor_margin_m)
         if curved:
-            g.append(ca.sumsqr(pos))  # rope no shorter than l_min (the model is singular at l = 0)
-            lbg.append(settings.l_min_m**2)
-            ubg.append(ca.inf)
+            for a in ropes:  # every rope no shorter than l_min (the model is singular at l = 0)
+                g.append(ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))))
+                lbg.append(settings.l_min_m**2)
+                ubg.append(ca.inf)
 
-    def push_at(push, t_loc):
-        """Push force [N] at local time t_loc of a thrust interval (zero in flight)."""
+    def push_at(push, t_loc, x):
+        """Push force [N] at local time t_loc (share of the interval) of a thrust interval, in
+        state x (zero in flight)."""
         if push is None:
             return (0.0, 0.0, 0.0)
-        return push_dir_force * tth * float(gaussian_pulse(push[0] + t_loc * push[1], tth))
+        if pulse == "gaussian_fraction":
+            z = push[0] + t_loc * push[1]
+            return push_force(x[0:3]) * math.exp(-0.5 * ((z - FRACTION_CENTRE) / FRACTION_SIGMA) ** 2)
+        if pulse == "box":
+            return push_force(x[0:3])
+        return push_force(x[0:3]) * tth * float(gaussian_pulse(push[0] + t_loc * push[1], tth))
 
     def winch_power_sq(x, fr):
+        """sum_k (Fr_k l_dot_k)^2 [W^2]."""
         pos, vel = x[0:3], x[3:6]
-        return (fr * ca.dot(pos, vel) / ca.norm_2(pos)) ** 2
+        out = 0.0
+        for a, f in zip(ropes, fr):
+            r = ca.vertcat(*rope_vector(pos, a.position_m))
+            term = (f * ca.dot(r, vel) / ca.norm_2(r)) ** 2
+            out = term if isinstance(out, float) else out + term
+        return out
+
+    def rhs(xx, fr, push, t_loc):
+        return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc, xx), sqrt=ca.sqrt))
 
     effort = 0.0
     Xk = X0
@@ -276,7 +339,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 xp = C[0, j] * Xk
                 for r in range(d):
                     xp = xp + C[r + 1, j] * Xc[r]
-                f = ca.vertcat(*cartesian_rhs(Xc[j - 1], fr, params, push_at(push, tau[j]), sqrt=ca.sqrt))
+                f = rhs(Xc[j - 1], fr, push, tau[j])
                 g.append(h * f - xp)
                 lbg.extend([0.0] * 6)
                 ubg.extend([0.0] * 6)
@@ -288,19 +351,15 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
             M = settings.substeps
             hs = h / M
             x = Xk
-
-            def rhs(xx, t_loc):  # t_loc: time within the interval, as a share of its length
-                return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc), sqrt=ca.sqrt))
-
             for sub in range(M):
                 t0 = sub / M
-                k1 = rhs(x, t0)
+                k1 = rhs(x, fr, push, t0)
                 x2 = x + hs / 2 * k1
-                k2 = rhs(x2, t0 + 0.5 / M)
+                k2 = rhs(x2, fr, push, t0 + 0.5 / M)
                 x3 = x + hs / 2 * k2
-                k3 = rhs(x3, t0 + 0.5 / M)
+                k3 = rhs(x3, fr, push, t0 + 0.5 / M)
                 x4 = x + hs * k3
-                k4 = rhs(x4, t0 + 1.0 / M)
+                k4 = rhs(x4, fr, push, t0 + 1.0 / M)
                 effort = effort + hs / 6 * (winch_power_sq(x, fr) + 2 * winch_power_sq(x2, fr)
                                             + 2 * winch_power_sq(x3, fr) + winch_power_sq(x4, fr))
                 x_next = x + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
@@ -324,15 +383,21 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         ubg.extend([0.0] * 6)
         path_constraints(Xk)
 
-    if settings.impulse_model == "gaussian":
+    if pulse in ("gaussian", "box"):
         g.append(tf / N - tth)  # the first flight interval must have non-negative length
         lbg.append(0.0)
         ubg.append(ca.inf)
 
-    # friction cone and push bound (scaled by Fu_max)
-    g.append(ca.vertcat(fut_h - mu * fun_h, -fut_h - mu * fun_h, fun_h**2 + fut_h**2))
-    lbg.extend([-ca.inf, -ca.inf, -ca.inf])
-    ubg.extend([0.0, 0.0, 1.0])
+    # friction cone and push bound (scaled by Fu_max): the 2-D push's |Fut| <= mu Fun as two
+    # linear rows, the 3-D push's |(Fut, Fub)| <= mu Fun as one quadratic row (Fun >= 0 is a bound)
+    if len(push_h) == 2:
+        g.append(ca.vertcat(fut_h - mu * fun_h, -fut_h - mu * fun_h, fun_h**2 + fut_h**2))
+        lbg.extend([-ca.inf, -ca.inf, -ca.inf])
+        ubg.extend([0.0, 0.0, 1.0])
+    else:
+        g.append(ca.vertcat(fut_h**2 + fub_h**2 - mu**2 * fun_h**2, fun_h**2 + fut_h**2 + fub_h**2))
+        lbg.extend([-ca.inf, -ca.inf])
+        ubg.extend([0.0, 1.0])
 
     # terminal rows: p(tf) - pf (3), then |p(tf) - pf|^2 (1)
     n_before = sum(int(gi.numel()) for gi in g)
@@ -344,7 +409,15 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     lbg.append(-ca.inf)
     ubg.append(ca.inf)
 
-    kf = 0.5 * m * ca.sumsqr(Xk[3:6])
+    if weights.kinetic == "authors":
+        r_f = ca.vertcat(*rope_vector(Xk[0:3], ropes[0].position_m))
+        l_f = ca.norm_2(r_f)
+        ld_f = ca.dot(r_f, Xk[3:6]) / l_f
+        kf = 0.5 * m * (ld_f**2 + (ca.sumsqr(Xk[3:6]) - ld_f**2) / l_f)
+    else:
+        kf = 0.5 * m * ca.sumsqr(Xk[3:6])
+    if weights.effort_time == "normalised":
+        effort = effort / tf
     # mode "miss": a smoothed distance (an exact penalty: reachable targets get a miss of ~0)
     # plus a small share of the jump cost, which keeps the KKT matrix regular once miss ~ 0
     J = a_cost * (weights.w_t * tf + weights.w_E * kf + weights.w_Fr * effort) \
@@ -372,7 +445,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         n_w=int(wv.numel()), n_g=int(gv.numel()), n_p=int(P.numel()),
         lbw=np.array(lbw, float), ubw=np.array(ubw, float),
         lbg_base=np.array(lbg, float), ubg_base=np.array(ubg, float),
-        idx_tf=int(i_tf[0]), idx_fun=int(i_fun[0]), idx_fut=int(i_fut[0]), idx_fr=i_fr,
+        idx_tf=int(i_tf[0]), idx_fun=int(i_fun[0]), idx_fut=int(i_fut[0]), idx_fr=np.array(i_fr),
+        idx_fub=None if i_fub is None else int(i_fub[0]),
         idx_states=np.array(node_state_idx), node_time=node_time,
         g_terminal=slice(n_before, n_before + 3), g_soft=n_before + 3,
         settings=settings, params=params, n_surfaces=n_surf,
@@ -499,19 +573,24 @@ class JumpSolver:
             "tf_s": tf,
             "fun_N": float(w[tr.idx_fun]) * tr.force_scale_fu,
             "fut_N": float(w[tr.idx_fut]) * tr.force_scale_fu,
-            "fr_N": w[tr.idx_fr] * tr.force_scale_fr,
+            "fub_N": float(w[tr.idx_fub]) * tr.force_scale_fu if tr.idx_fub is not None else 0.0,
+            "fr_N": w[tr.idx_fr] * tr.force_scale_fr[:, None],  # (K, N) [N]
             "t_nodes_s": np.asarray(tr.node_time(tf)).ravel(),
             "x_nodes": states,
         }
 
-    def pack(self, tf_s, fun_N, fut_N, fr_N, state_at) -> np.ndarray:
-        """Decision vector from controls and a function ``state_at(t_s) -> (6,)`` for the nodes."""
+    def pack(self, tf_s, fun_N, fut_N, fr_N, state_at, fub_N: float = 0.0) -> np.ndarray:
+        """Decision vector from controls and a function ``state_at(t_s) -> (6,)`` for the nodes;
+        fr_N [N]: (K, N), or (N,) for every rope alike."""
         tr = self.tr
         w = np.zeros(tr.n_w)
         w[tr.idx_tf] = tf_s
         w[tr.idx_fun] = fun_N / tr.force_scale_fu
         w[tr.idx_fut] = fut_N / tr.force_scale_fu
-        w[tr.idx_fr] = np.asarray(fr_N, float) / tr.force_scale_fr
+        if tr.idx_fub is not None:
+            w[tr.idx_fub] = fub_N / tr.force_scale_fu
+        fr = np.broadcast_to(np.asarray(fr_N, float), tr.idx_fr.shape)
+        w[tr.idx_fr] = fr / tr.force_scale_fr[:, None]
         times = np.asarray(tr.node_time(tf_s)).ravel()
         for idx, t in zip(tr.idx_states, times):
             w[idx] = state_at(t)

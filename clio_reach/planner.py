@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
-from .guess import clip_to_cone, pendulum_guess, wind_in_guess
+from .guess import clip_to_cone_3d, pendulum_guess, wind_in_guess
+from .leg import com_from_foot
 from .model import RobotParams
 from .ocp import JumpSolver, OCPSettings, Solution, Weights
 from .scene import Scene, landing_thresholds, lift_off_frame
@@ -60,7 +61,9 @@ class Plan:
     tf_s: float = math.nan
     fun_N: float = math.nan
     fut_N: float = math.nan
-    fr_N: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fub_N: float = 0.0       # the 3-D push's component along b = n x t [N]
+    push_frame: str = "surface"
+    fr_N: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))  # (K, N) [N], rope by rope
     replay: Replay | None = None
     miss_distance_m: float = math.nan
     attempts: int = 1
@@ -75,8 +78,14 @@ class Plan:
         return self.status == "verified"
 
     def as_dict(self) -> dict:
+        """The ``solve --json`` object.  Single-rope names hold the totals over the ropes
+        (winch_*) or the first rope (fr_N); the ``*_ropes*`` keys hold every rope's."""
         r = self.replay
         nan = math.nan
+        fr = np.atleast_2d(np.asarray(self.fr_N, float))
+        K = fr.shape[0]
+        per_rope = (lambda name: [float(c) for c in getattr(r, name)]) if r is not None \
+            else (lambda name: [nan] * K)
         return {
             "status": self.status,
             "reason": self.reason,
@@ -84,11 +93,17 @@ class Plan:
             "tf_s": self.tf_s,
             "fun_N": self.fun_N,
             "fut_N": self.fut_N,
+            "fub_N": self.fub_N,
+            "push_frame": self.push_frame,
             "kf_J": r.kf_J if r else nan,
             "winch_energy_J": r.winch_energy_J if r else nan,
             "winch_motor_J": r.winch_motor_J if r else nan,
             "winch_brake_J": r.winch_brake_J if r else nan,
             "winch_effort": r.winch_effort if r else nan,
+            "winch_energy_ropes_J": per_rope("winch_energy_ropes_J"),
+            "winch_motor_ropes_J": per_rope("winch_motor_ropes_J"),
+            "winch_brake_ropes_J": per_rope("winch_brake_ropes_J"),
+            "winch_effort_ropes": per_rope("winch_effort_ropes"),
             "final_error_m": r.final_error_m if r else nan,
             "final_error_pct": (100.0 * r.final_error_m / jump_length_m(self.p0_m, self.target_m))
             if r else nan,
@@ -106,7 +121,8 @@ class Plan:
             "impulse_model": self.impulse_model,
             "tth_s": self.tth_s,
             "mass_kg": self.mass_kg,
-            "fr_N": [float(c) for c in self.fr_N],
+            "fr_N": [float(c) for c in fr[0]] if K else [],
+            "fr_ropes_N": [[float(c) for c in row] for row in fr],
             "thresholds_m": [float(c) for c in self.thresholds_m],
             "path_t_s": [float(c) for c in self.path_t_s],
             "path_m": [[float(c) for c in row] for row in self.path_m],
@@ -163,6 +179,12 @@ class Planner:
         self.solver = JumpSolver(scene, params, settings, weights)
         self.clearances_m = [checks.wall_clearance_m] + [checks.obstacle_clearance_m] * len(scene.obstacles)
 
+    def centre_of_mass(self, q) -> np.ndarray:
+        """The CoM [m] of the robot whose point q is given: q itself, or with a foot offset
+        r_leg (``params.foot_offset_m``) the foot point q moved by r_leg nu(q) (the authors'
+        rope normal about the first anchor, :func:`clio_reach.leg.com_from_foot`)."""
+        return com_from_foot(q, self.params.ropes[0].position_m, self.params.foot_offset_m)
+
     # --- pieces --------------------------------------------------------------------------------
 
     def frame(self, p0):
@@ -183,16 +205,20 @@ class Planner:
                iterations: int, attempts: int, warm: str, miss: float = math.nan) -> Plan:
         """Turn a solution into a Plan: unpack, replay, verify."""
         plan = Plan(status="failed", reason="", p0_m=np.asarray(p0, float), target_m=np.asarray(pf, float),
-                    mu=mu, normal=frame.normal, tangent=frame.tangent,
+                    mu=mu, normal=frame.normal, tangent=frame.tangent, push_frame=self.params.push_frame,
                     impulse_model=self.settings.impulse_model, tth_s=self.params.tth_s,
                     mass_kg=self.params.mass_kg, solution=sol, solve_time_s=t_total,
                     iterations=iterations, solver_status=sol.solver_status, attempts=attempts,
                     warm_start=warm, thresholds_m=thr)
         u = self.solver.unpack(sol.w)
-        plan.tf_s, plan.fr_N = u["tf_s"], np.clip(u["fr_N"], -self.params.fr_max_N, 0.0)
+        ropes = self.params.ropes
+        lo = np.array([[-a.fr_max_N] for a in ropes])
+        hi = np.array([[-a.fr_min_N] for a in ropes]) + 0.0
+        plan.tf_s, plan.fr_N = u["tf_s"], np.clip(u["fr_N"], lo, hi)
         # IPOPT meets the cone to its tolerance (~1e-5 N); the returned plan meets it exactly,
         # and it is this projected plan that the replay verifies
-        plan.fun_N, plan.fut_N = clip_to_cone(u["fun_N"], u["fut_N"], mu, self.params.fu_max_N)
+        plan.fun_N, plan.fut_N, plan.fub_N = clip_to_cone_3d(u["fun_N"], u["fut_N"], u["fub_N"], mu,
+                                                             self.params.fu_max_N)
         order = np.argsort(u["t_nodes_s"], kind="stable")
         plan.path_t_s, plan.path_m = u["t_nodes_s"][order], u["x_nodes"][order, 0:3]
         plan.path_v_mps = u["x_nodes"][order, 3:6]
@@ -217,10 +243,11 @@ class Planner:
         """Plan p0 -> pf at friction coefficient mu.
 
         Tries the warm start (a neighbour's Solution) first when given, then the cold starts,
-        and returns the first verified plan, else the best attempt.
+        and returns the first verified plan, else the best attempt.  With a foot offset, p0 and
+        pf are foot points and the plan's are the CoM's (:meth:`centre_of_mass`).
         """
         mode = mode or self.settings.terminal
-        p0, pf = np.asarray(p0, float), np.asarray(pf, float)
+        p0, pf = self.centre_of_mass(p0), self.centre_of_mass(pf)
         frame = self.frame(p0)
         thr = self.thresholds(p0, pf)
         pvec = self.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, mode)

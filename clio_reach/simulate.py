@@ -1,11 +1,13 @@
 """Open-loop replay of a plan on the simplified model, and its verification.
 
 A plan is replayed as the paper does with ode45: scipy's ``solve_ivp`` (RK45) with tight
-tolerances, restarted at every control step (Fr is piecewise constant on N equal intervals of
-[0, tf]) and at Tth for the gaussian thrust, with a wall-contact event (X = 0, falling).
-Integrated along the state (p [m], v [m/s]) are the winch energies [J]
-``int max(0, Fr l_dot) dt`` (motor, winding in), ``int max(0, -Fr l_dot) dt`` (brake) and the
-effort ``int (Fr l_dot)^2 dt`` [W^2 s].  A plan is *verified* when the landing error is within
+tolerances, restarted at every control step (Fr_k is piecewise constant on N equal intervals of
+[0, tf]) and at the end of the push, with a wall-contact event (X = 0, falling).  The model is
+:func:`clio_reach.model.cartesian_rhs`'s, K ropes and the leg's pulse and frame
+(:mod:`clio_reach.leg`) included.  Integrated along the state (p [m], v [m/s]) are, rope by
+rope, the winch energies [J] ``int max(0, Fr_k l_dot_k) dt`` (motor, winding in),
+``int max(0, -Fr_k l_dot_k) dt`` (brake) and the effort ``int (Fr_k l_dot_k)^2 dt`` [W^2 s];
+the totals are their sums.  A plan is *verified* when the landing error is within
 the tolerance and no path constraint is violated by more than ``violation_tol_m`` on the replay.
 """
 
@@ -17,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .model import RobotParams
-from .ocp import gaussian_pulse
+from .leg import impulse_time_s, pulse_profile, push_world, thrust_end_s
+from .model import RobotParams, rope_vector
 from .scene import Scene
 
 RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
@@ -29,6 +31,11 @@ RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verificati
 ATOL = np.array([1e-9] * 6 + [1e-6, 1e-6, 1e-2])
 
 
+def _atol(n_ropes: int) -> np.ndarray:
+    """ATOL for K ropes: (p, v, E_motor_k, E_brake_k, effort_k)."""
+    return np.concatenate([ATOL[0:6], np.repeat(ATOL[6:9], n_ropes)])
+
+
 @dataclass
 class Replay:
     """Result of a replay: dense samples and the figures a plan is judged by."""
@@ -37,38 +44,58 @@ class Replay:
     x: np.ndarray            # (n, 6) states [m, m/s]
     final_error_m: float     # |p(tf) - pf| [m]
     kf_J: float              # K(tf) [J]
-    winch_motor_J: float
-    winch_brake_J: float
-    winch_effort: float      # int (Fr l_dot)^2 dt [W^2 s]
+    winch_motor_J: float     # total over the ropes [J]
+    winch_brake_J: float     # total over the ropes [J]
+    winch_effort: float      # sum_k int (Fr_k l_dot_k)^2 dt [W^2 s]
     min_clearance_m: float   # smallest (d_i - thr_i) over the path and the surfaces [m]
     min_distance_m: np.ndarray  # smallest signed distance to each surface [m]
-    max_z_m: float
+    max_z_m: float           # highest Z of the flight above the lowest anchor [m]
     wall_contact_s: float | None
+    winch_motor_ropes_J: np.ndarray | None = None   # (K,) per rope [J]
+    winch_brake_ropes_J: np.ndarray | None = None   # (K,) per rope [J]
+    winch_effort_ropes: np.ndarray | None = None    # (K,) per rope [W^2 s]
 
     @property
     def winch_energy_J(self) -> float:
         return self.winch_motor_J + self.winch_brake_J
 
-
-def _push_force(t, push_N, tth_s, model):
-    if model != "gaussian" or t > tth_s:
-        return 0.0, 0.0, 0.0
-    s = tth_s * float(gaussian_pulse(t, tth_s))
-    return push_N[0] * s, push_N[1] * s, push_N[2] * s
+    @property
+    def winch_energy_ropes_J(self) -> np.ndarray:
+        return self.winch_motor_ropes_J + self.winch_brake_ropes_J
 
 
-def _make_rhs(fr, push_N, params: RobotParams, model: str):
+def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float):
+    """Right-hand side with the winch forces ``fr`` (K,) [N] of one control step; ``push``: the
+    world push force [N] for a unit profile, a (3,) vector or a function of p."""
     m, g0, tth = params.mass_kg, params.g_mps2, params.tth_s
+    anchors = [a.position_m for a in params.ropes]
+    K = len(anchors)
     sqrt = math.sqrt
+    t_end = thrust_end_s(model, tth, tf_s)
 
     def rhs(t, y):
         px, py, pz, vx, vy, vz = y[0], y[1], y[2], y[3], y[4], y[5]
-        inv_l = 1.0 / sqrt(px * px + py * py + pz * pz)
-        k = fr * inv_l / m
-        fx, fy, fz = _push_force(t, push_N, tth, model)
-        power = fr * (px * vx + py * vy + pz * vz) * inv_l
-        return [vx, vy, vz, k * px + fx / m, k * py + fy / m, k * pz + fz / m - g0,
-                power if power > 0.0 else 0.0, -power if power < 0.0 else 0.0, power * power]
+        ax = ay = az = 0.0
+        out = [vx, vy, vz, 0.0, 0.0, 0.0] + [0.0] * (3 * K)
+        for k in range(K):
+            dx, dy, dz = rope_vector((px, py, pz), anchors[k])
+            inv_l = 1.0 / sqrt(dx * dx + dy * dy + dz * dz)
+            c = fr[k] * inv_l / m
+            ax += c * dx
+            ay += c * dy
+            az += c * dz
+            power = fr[k] * (dx * vx + dy * vy + dz * vz) * inv_l
+            out[6 + k] = power if power > 0.0 else 0.0
+            out[6 + K + k] = -power if power < 0.0 else 0.0
+            out[6 + 2 * K + k] = power * power
+        if model != "dirac" and t <= t_end:
+            s = float(pulse_profile(model, t, tth, tf_s))
+            f = push((px, py, pz)) if callable(push) else push
+            ax += s * f[0] / m
+            ay += s * f[1] / m
+            az += s * f[2] / m
+        out[3], out[4], out[5] = ax, ay, az - g0
+        return out
 
     return rhs
 
@@ -82,27 +109,32 @@ _wall_event.direction = -1
 
 
 def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_per_step=8,
-            rtol=RTOL, atol=ATOL, stop_at_wall=True):
-    """Integrate from rest at p0 with the push (world frame, [N], acting for Tth) and the
-    piecewise-constant Fr [N]; returns (t [s], y (n, 9) = p, v, E_motor, E_brake, effort,
-    wall-contact time or None)."""
-    fr_N = np.asarray(fr_N, float)
-    N = len(fr_N)
-    push_N = np.asarray(push_N, float)
-    y = np.zeros(9)
+            rtol=RTOL, atol=None, stop_at_wall=True):
+    """Integrate from rest at p0 with the push and the piecewise-constant Fr_k [N] (fr_N: (N,)
+    for one rope, (K, N) for K); push_N: the world push force [N] at unit profile, a (3,)
+    vector or a function of p (the rope frame), acting as the pulse ``model`` says.  Returns
+    (t [s], y (n, 6 + 3K) = p, v, E_motor_k, E_brake_k, effort_k, wall-contact time or None)."""
+    K = len(params.ropes)
+    fr_N = np.asarray(fr_N, float).reshape(K, -1)
+    N = fr_N.shape[1]
+    if not callable(push_N):
+        push_N = np.asarray(push_N, float)
+    atol = _atol(K) if atol is None else atol
+    y = np.zeros(6 + 3 * K)
     y[0:3] = p0
     breaks = list(np.linspace(0.0, tf_s, N + 1))
     if model == "dirac":
-        y[3:6] = push_N * params.tth_s / params.mass_kg
+        f0 = push_N(tuple(p0)) if callable(push_N) else push_N
+        y[3:6] = np.asarray(f0, float) * params.tth_s / params.mass_kg
     else:
-        breaks = sorted(set(breaks + [min(params.tth_s, tf_s)]))
+        breaks = sorted(set(breaks + [min(thrust_end_s(model, params.tth_s, tf_s), tf_s)]))
     ts, ys = [np.array([0.0])], [y[None, :].copy()]
     contact = None
     for a, b in zip(breaks[:-1], breaks[1:]):
         if b - a <= 0.0:
             continue
         k = min(int((0.5 * (a + b)) / tf_s * N), N - 1)
-        rhs = _make_rhs(float(fr_N[k]), push_N, params, model)
+        rhs = _make_rhs([float(f) for f in fr_N[:, k]], push_N, params, model, tf_s)
         t_eval = np.linspace(a, b, t_eval_per_step + 1)[1:]
         # first_step: a third of the control step, instead of scipy's estimate (two rhs calls and
         # a rejected step less on most of the 30 restarts; RK45 still adapts it)
@@ -124,11 +156,15 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
 def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None,
                 impulse_model: str | None = None, tolerance_m=None) -> Replay:
     """Replay a plan given as a dict with the keys of ``solve --json`` (p0_m, target_m, normal,
-    tangent, fun_N, fut_N, fr_N, tf_s, impulse_model).  ``impulse_model`` overrides the plan's
-    (e.g. replay a dirac plan with the gaussian thrust)."""
+    tangent, fun_N, fut_N, fr_N, tf_s, impulse_model; fub_N, push_frame and fr_ropes_N when
+    present).  ``impulse_model`` overrides the plan's (e.g. replay a dirac plan with the
+    gaussian thrust)."""
     model = impulse_model or plan.get("impulse_model", "dirac")
-    push = plan["fun_N"] * np.asarray(plan["normal"], float) + plan["fut_N"] * np.asarray(plan["tangent"], float)
-    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, plan["fr_N"], plan["tf_s"], params, model)
+    push = plan_push(plan, params)
+    # fr_N is the first rope's (the single-rope key, authoritative), fr_ropes_N[1:] the others'
+    fr = [list(plan["fr_N"])] + [list(r) for r in (plan.get("fr_ropes_N") or [])[1:]]
+    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, fr, plan["tf_s"], params, model)
+    K = len(params.ropes)
     pf = np.asarray(plan["target_m"], float)
     x = y[:, 0:6]
     dist = scene.distances(x[:, 0:3])  # (n_surf, n)
@@ -141,12 +177,34 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
         t_s=t, x=x,
         final_error_m=float(np.linalg.norm(end[0:3] - pf)),
         kf_J=float(0.5 * params.mass_kg * np.dot(end[3:6], end[3:6])),
-        winch_motor_J=float(end[6]), winch_brake_J=float(end[7]), winch_effort=float(end[8]),
+        winch_motor_J=float(end[6:6 + K].sum()), winch_brake_J=float(end[6 + K:6 + 2 * K].sum()),
+        winch_effort=float(end[6 + 2 * K:6 + 3 * K].sum()),
+        winch_motor_ropes_J=end[6:6 + K].copy(), winch_brake_ropes_J=end[6 + K:6 + 2 * K].copy(),
+        winch_effort_ropes=end[6 + 2 * K:6 + 3 * K].copy(),
         min_clearance_m=float(clearance.min()) if clearance.size else math.inf,
         min_distance_m=dist[:, 1:].min(axis=1) if dist.shape[1] > 1 else dist[:, 0],
-        max_z_m=float(x[1:, 2].max()) if len(x) > 1 else float(x[0, 2]),
+        max_z_m=(float(x[1:, 2].max()) if len(x) > 1 else float(x[0, 2]))
+        - min(float(a.position_m[2]) for a in params.ropes),
         wall_contact_s=contact,
     )
+
+
+def plan_push(plan: dict, params: RobotParams):
+    """The plan's push as :func:`rollout` takes it: the world force [N] at unit profile, a
+    vector in the fixed surface frame, a function of p in the rope frame."""
+    comps = (plan["fun_N"], plan["fut_N"], plan.get("fub_N", 0.0))
+    frame = plan.get("push_frame", "surface")
+    n, t = np.asarray(plan["normal"], float), np.asarray(plan["tangent"], float)
+    anchor = params.ropes[0].position_m
+    if frame == "rope":
+        return lambda p: push_world(comps, p, "rope", n, t, anchor)
+    return np.asarray(push_world(comps, None, "surface", n, t, anchor), float)
+
+
+def plan_impulse_N_s(plan: dict, params: RobotParams) -> np.ndarray:
+    """The push's impulse components (n, t, b) [N s] in the push frame."""
+    T = impulse_time_s(plan.get("impulse_model", "dirac"), params.tth_s, plan["tf_s"])
+    return np.array([plan["fun_N"], plan["fut_N"], plan.get("fub_N", 0.0)]) * T
 
 
 def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3) -> tuple[bool, str]:

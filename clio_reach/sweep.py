@@ -91,7 +91,7 @@ def _resample(src, dst, w) -> np.ndarray:
             return x[0]
         return np.array([np.interp(time_s, t, x[:, i]) for i in range(6)])
 
-    return dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][idx], state_at)
+    return dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][:, idx], state_at, fub_N=u["fub_N"])
 
 
 @dataclass
