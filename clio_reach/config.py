@@ -1,6 +1,8 @@
 """TOML configuration: parsing, validation with clear messages, presets and the config hash.
 
-A config has the sections ``[robot]`` (:class:`~clio_reach.model.RobotParams`), ``[ocp]``
+A config has the sections ``[robot]`` (:class:`~clio_reach.model.RobotParams`: flat keys, or
+``[[robot.anchors]]`` (position_m, fr_min_N, fr_max_N) and ``[robot.leg]`` (push, frame, pulse,
+fu_max_N, tth_s, foot_offset_m, reach_m), see :func:`_robot_section`), ``[ocp]``
 (:class:`~clio_reach.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.ocp.Weights`),
 ``[checks]`` (:class:`~clio_reach.planner.CheckSettings`), ``[scene]`` (a list of
 ``[[scene.obstacles]]``), ``[jump]`` (the lift-off point ``p0_m``), ``[sweep]`` (mu list, grid,
@@ -24,8 +26,9 @@ import numpy as np
 
 from . import __version__
 from .errors import InputError
-from .model import RobotParams
-from .ocp import IMPULSE_MODELS, TRANSCRIPTIONS, OCPSettings, Weights
+from .leg import PUSH_DIMS, PUSH_FRAMES, com_from_foot
+from .model import Anchor, RobotParams
+from .ocp import EFFORT_TIMES, IMPULSE_MODELS, KINETIC_COSTS, TRANSCRIPTIONS, OCPSettings, Weights
 from .planner import CheckSettings
 from .scene import HalfCone, Scene, lift_off_frame, target_exclusion
 
@@ -35,10 +38,19 @@ SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep
 _POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m", "tf_max_s",
              "tf_min_s", "max_wall_time_s", "tol", "verify_tol_m", "violation_tol_m",
              "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
-_NONNEGATIVE = {"anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
+_NONNEGATIVE = {"foot_offset_m", "anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
 _INT_MIN = {"n_intervals": 2, "degree": 1, "substeps": 1, "thrust_intervals": 1, "max_iter": 1}
 _INT_MAX = {"degree": 9, "substeps": 20}  # CasADi's Legendre collocation points exist for degrees 1..9
-_CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS}
+_CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS,
+            "push": PUSH_DIMS, "push_frame": PUSH_FRAMES, "kinetic": KINETIC_COSTS, "effort_time": EFFORT_TIMES}
+# [robot.leg] key -> (RobotParams field, or "ocp.impulse_model" for the pulse)
+LEG_KEYS = {"push": "push", "frame": "push_frame", "pulse": "ocp.impulse_model", "fu_max_N": "fu_max_N",
+            "tth_s": "tth_s", "foot_offset_m": "foot_offset_m", "reach_m": "leg_reach_m"}
+_ANCHOR_KEYS = ("position_m", "fr_min_N", "fr_max_N")
+# RobotParams / Weights fields that came with the robot as data: left out of the result hash at
+# their defaults, so that today's configs keep their hash (and their stored sweeps)
+_NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0},
+               "weights": {"kinetic": "true", "effort_time": "physical"}}
 
 
 @dataclass(frozen=True)
@@ -105,6 +117,10 @@ class Config:
             "screen_intervals": self.sweep.screen_intervals,
             "version": __version__,
         }
+        for section, fields in _NEW_FIELDS.items():
+            for k, default in fields.items():
+                if d[section].get(k) == default:
+                    d[section].pop(k, None)
         d["ocp"].pop("verbose", None)
         d["ocp"].pop("max_wall_time_s", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
@@ -212,13 +228,75 @@ def _obstacle(i: int, table) -> HalfCone:
     return HalfCone(apex_m=apex, radius_per_depth=k, name=name)
 
 
+def _anchor(i: int, table) -> Anchor:
+    fname = f"robot.anchors[{i}]"
+    if not isinstance(table, dict):
+        raise InputError(fname, table, "a table [[robot.anchors]] with position_m, fr_min_N, fr_max_N")
+    _check_keys(fname + ".", table, _ANCHOR_KEYS)
+    if "position_m" not in table:
+        raise InputError(f"{fname}.position_m", "(missing)", "the anchor's position, a list of 3 numbers [m]")
+    pos = _vec3(f"{fname}.position_m", table["position_m"])
+    fr_min = float(_number(f"{fname}.fr_min_N", table.get("fr_min_N", 0.0)))
+    fr_max = float(_number(f"{fname}.fr_max_N", table.get("fr_max_N", 200.0)))
+    if fr_max <= 0:
+        raise InputError(f"{fname}.fr_max_N", fr_max, "a number > 0 [N] (Fr in [-fr_max_N, -fr_min_N])")
+    if fr_min < 0 or fr_min >= fr_max:
+        raise InputError(f"{fname}.fr_min_N", fr_min, f"a number >= 0 and < fr_max_N = {fr_max:g} [N]")
+    return Anchor(position_m=pos, fr_min_N=fr_min, fr_max_N=fr_max)
+
+
+def _robot_section(table) -> tuple[RobotParams, str | None]:
+    """[robot]: flat RobotParams keys (the single-anchor shorthand: one anchor at the origin,
+    Fr in [-fr_max_N, 0]), or ``[[robot.anchors]]`` and ``[robot.leg]`` (a key given in both
+    the leg table and flat is an error).  Returns the parameters and the leg's pulse (None when
+    not given; it sets ``ocp.impulse_model``)."""
+    if not isinstance(table, dict):
+        raise InputError("robot", table, "a table")
+    flat = {k: v for k, v in table.items() if k not in ("anchors", "leg")}
+    anchors = table.get("anchors")
+    pulse = None
+    if "leg" in table:
+        leg = table["leg"]
+        if not isinstance(leg, dict):
+            raise InputError("robot.leg", leg, "a table [robot.leg]")
+        _check_keys("robot.leg.", leg, LEG_KEYS)
+        for key, value in leg.items():
+            target = LEG_KEYS[key]
+            if target == "ocp.impulse_model":
+                if value not in IMPULSE_MODELS:
+                    raise InputError("robot.leg.pulse", value, " or ".join(repr(c) for c in IMPULSE_MODELS))
+                pulse = value
+                continue
+            if target in flat:
+                raise InputError(f"robot.{target}", flat[target], f"one of robot.{target} and robot.leg.{key}")
+            flat[target] = value
+    robot = _dataclass_section("robot", flat, RobotParams)
+    if anchors is not None:
+        if not isinstance(anchors, list) or not anchors:
+            raise InputError("robot.anchors", anchors, "a non-empty list of tables [[robot.anchors]]")
+        if "fr_max_N" in flat:
+            raise InputError("robot.fr_max_N", flat["fr_max_N"],
+                             "no flat fr_max_N beside [[robot.anchors]] (give each anchor its fr_max_N)")
+        parsed = tuple(_anchor(i, a) for i, a in enumerate(anchors))
+        # fr_max_N: the largest rope bound (what the plots draw as -Fr,max)
+        robot = dataclasses.replace(robot, anchors=parsed, fr_max_N=max(a.fr_max_N for a in parsed))
+    return robot, pulse
+
+
 def check_lift_off(p0, scene: Scene, robot: RobotParams, fieldname="jump.p0_m", tol_m=0.2):
-    """p0 must be in free space (obstacles: within tol_m of the surface), below the anchor, and
-    within the leg's reach of a surface."""
+    """p0 must be in free space (obstacles: within tol_m of the surface), below the anchors, and
+    within the leg's reach of a surface (with a foot offset, p0 is the foot point)."""
     p0 = np.asarray(p0, float)
     shown = [float(c) for c in p0]
-    if p0[2] >= 0:
-        raise InputError(fieldname, shown, "a point below the anchor (Z < 0 m)")
+    z_top = min(a.position_m[2] for a in robot.ropes)
+    if p0[2] >= z_top:
+        raise InputError(fieldname, shown, f"a point below the anchors (Z < {z_top:g} m)")
+    if robot.push_frame == "rope":
+        a = np.asarray(robot.ropes[0].position_m, float)
+        com = com_from_foot(p0, a, robot.foot_offset_m)
+        if math.hypot(com[0] - a[0], com[1] - a[1]) < 1e-3:
+            raise InputError(fieldname, shown, "a point off the vertical through the first anchor "
+                             "(robot.leg.frame = 'rope' is singular there)")
     if p0[0] < 0:
         raise InputError(fieldname, shown, "a point in front of the wall (X >= 0 m)")
     d = scene.distances(p0)
@@ -245,15 +323,21 @@ def check_target(pf, cfg: "Config", fieldname="--target"):
 
 def parse_config(data: dict, name: str, text: str = "") -> Config:
     _check_keys("", data, SECTIONS)
-    robot = _dataclass_section("robot", data.get("robot", {}), RobotParams)
+    robot, pulse = _robot_section(data.get("robot", {}))
     ocp = _dataclass_section("ocp", data.get("ocp", {}), OCPSettings)
+    if pulse is not None:
+        given = data.get("ocp", {}).get("impulse_model")
+        if given is not None and given != pulse:
+            raise InputError("ocp.impulse_model", given, f"the pulse of robot.leg.pulse = {pulse!r}, or leave it out")
+        ocp = dataclasses.replace(ocp, impulse_model=pulse)
     weights = _dataclass_section("weights", data.get("weights", {}), Weights)
     checks = _dataclass_section("checks", data.get("checks", {}), CheckSettings)
     if ocp.tf_min_s >= ocp.tf_max_s:
         raise InputError("ocp.tf_min_s", ocp.tf_min_s, f"a number < ocp.tf_max_s = {ocp.tf_max_s:g}")
-    if ocp.impulse_model == "gaussian" and ocp.tf_min_s / ocp.n_intervals < robot.tth_s:
+    if ocp.impulse_model in ("gaussian", "box") and ocp.tf_min_s / ocp.n_intervals < robot.tth_s:
         raise InputError("ocp.tf_min_s", ocp.tf_min_s,
-                         f">= ocp.n_intervals * robot.tth_s = {ocp.n_intervals * robot.tth_s:g} s for the gaussian thrust")
+                         f">= ocp.n_intervals * robot.tth_s = {ocp.n_intervals * robot.tth_s:g} s for the "
+                         f"{ocp.impulse_model} thrust")
     scene_t = data.get("scene", {})
     if not isinstance(scene_t, dict):
         raise InputError("scene", scene_t, "a table")
