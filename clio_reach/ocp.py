@@ -2,7 +2,7 @@
 
 Problem (units SI; frames and symbols as in :mod:`clio_reach.model` and :mod:`clio_reach.leg`):
 
-    min   w_t tf + w_E K(tf) + w_Fr int_0^tf sum_k (Fr_k l_dot_k)^2 dt      (mode "hard"/"soft")
+    min   w_t tf + w_E K(tf) + w_Fr int_0^tf (sum_k Fr_k l_dot_k)^2 dt      (mode "hard"/"soft")
     or    sqrt(|p(tf) - pf|^2 + eps^2) + 1e-3 J                          (mode "miss")
     over  tf in [tf_min, tf_max],  Fr_k,i in [-Fr_max,k, -Fr_min,k] (rope k = 0..K-1, interval
           i = 0..N-1, piecewise constant on N equal intervals of [0, tf]),  the push components
@@ -12,6 +12,10 @@ Problem (units SI; frames and symbols as in :mod:`clio_reach.model` and :mod:`cl
           d_i(p(t)) >= thr_i for every surface i (wall, obstacles),
           Z(t) <= min_k a_k,Z - margin,  |p(t) - a_k| >= l_min for every rope k
           p(tf) = pf (hard)  |  |p(tf) - pf|^2 <= Delta (soft)  |  free (miss)
+
+The effort is that of the total winch power sum_k Fr_k l_dot_k, so that ropes on one anchor are
+one rope (two coincident anchors with [-90, -10] N each plan as one with [-180, -20] N; with the
+sum of per-rope squares they would pay half the effort); the replay reports each rope's too.
 
 Cost options (:class:`Weights`): ``kinetic = "true"`` is K(tf) = m|v|^2/2; "authors" is the
 authors' Mayer term m/2 (l_dot^2 + (|v|^2 - l_dot^2)/l) about the first anchor (their
@@ -311,14 +315,14 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         return push_force(x[0:3]) * tth * float(gaussian_pulse(push[0] + t_loc * push[1], tth))
 
     def winch_power_sq(x, fr):
-        """sum_k (Fr_k l_dot_k)^2 [W^2]."""
+        """(sum_k Fr_k l_dot_k)^2 [W^2]: the square of the total winch power."""
         pos, vel = x[0:3], x[3:6]
-        out = 0.0
+        power = None
         for a, f in zip(ropes, fr):
             r = ca.vertcat(*rope_vector(pos, a.position_m))
-            term = (f * ca.dot(r, vel) / ca.norm_2(r)) ** 2
-            out = term if isinstance(out, float) else out + term
-        return out
+            term = f * ca.dot(r, vel) / ca.norm_2(r)
+            power = term if power is None else power + term
+        return power ** 2
 
     def rhs(xx, fr, push, t_loc):
         return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc, xx), sqrt=ca.sqrt))

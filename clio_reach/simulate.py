@@ -7,7 +7,8 @@ tolerances, restarted at every control step (Fr_k is piecewise constant on N equ
 (:mod:`clio_reach.leg`) included.  Integrated along the state (p [m], v [m/s]) are, rope by
 rope, the winch energies [J] ``int max(0, Fr_k l_dot_k) dt`` (motor, winding in),
 ``int max(0, -Fr_k l_dot_k) dt`` (brake) and the effort ``int (Fr_k l_dot_k)^2 dt`` [W^2 s];
-the totals are their sums.  A plan is *verified* when the landing error is within
+the energy totals are their sums, the total effort is that of the total power (the cost's,
+:mod:`clio_reach.ocp`).  A plan is *verified* when the landing error is within
 the tolerance and no path constraint is violated by more than ``violation_tol_m`` on the replay.
 """
 
@@ -31,9 +32,15 @@ RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verificati
 ATOL = np.array([1e-9] * 6 + [1e-6, 1e-6, 1e-2])
 
 
+def _n_states(n_ropes: int) -> int:
+    """Replay states for K ropes: p, v, E_motor_k, E_brake_k, effort_k and, for K > 1, the
+    effort of the total power int (sum_k Fr_k l_dot_k)^2 dt (for one rope it is effort_0)."""
+    return 6 + 3 * n_ropes + (n_ropes > 1)
+
+
 def _atol(n_ropes: int) -> np.ndarray:
-    """ATOL for K ropes: (p, v, E_motor_k, E_brake_k, effort_k)."""
-    return np.concatenate([ATOL[0:6], np.repeat(ATOL[6:9], n_ropes)])
+    """ATOL of the :func:`_n_states` states."""
+    return np.concatenate([ATOL[0:6], np.repeat(ATOL[6:9], n_ropes), ATOL[8:9] if n_ropes > 1 else []])
 
 
 @dataclass
@@ -46,7 +53,7 @@ class Replay:
     kf_J: float              # K(tf) [J]
     winch_motor_J: float     # total over the ropes [J]
     winch_brake_J: float     # total over the ropes [J]
-    winch_effort: float      # sum_k int (Fr_k l_dot_k)^2 dt [W^2 s]
+    winch_effort: float      # int (sum_k Fr_k l_dot_k)^2 dt [W^2 s], the effort of the total power
     min_clearance_m: float   # smallest (d_i - thr_i) over the path and the surfaces [m]
     min_distance_m: np.ndarray  # smallest signed distance to each surface [m]
     max_z_m: float           # highest Z of the flight above the lowest anchor [m]
@@ -70,13 +77,14 @@ def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float):
     m, g0, tth = params.mass_kg, params.g_mps2, params.tth_s
     anchors = [a.position_m for a in params.ropes]
     K = len(anchors)
+    n = _n_states(K)
     sqrt = math.sqrt
     t_end = thrust_end_s(model, tth, tf_s)
 
     def rhs(t, y):
         px, py, pz, vx, vy, vz = y[0], y[1], y[2], y[3], y[4], y[5]
-        ax = ay = az = 0.0
-        out = [vx, vy, vz, 0.0, 0.0, 0.0] + [0.0] * (3 * K)
+        ax = ay = az = total = 0.0
+        out = [vx, vy, vz, 0.0, 0.0, 0.0] + [0.0] * (n - 6)
         for k in range(K):
             dx, dy, dz = rope_vector((px, py, pz), anchors[k])
             inv_l = 1.0 / sqrt(dx * dx + dy * dy + dz * dz)
@@ -88,6 +96,9 @@ def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float):
             out[6 + k] = power if power > 0.0 else 0.0
             out[6 + K + k] = -power if power < 0.0 else 0.0
             out[6 + 2 * K + k] = power * power
+            total += power
+        if n > 6 + 3 * K:
+            out[6 + 3 * K] = total * total
         if model != "dirac" and t <= t_end:
             s = float(pulse_profile(model, t, tth, tf_s))
             f = push((px, py, pz)) if callable(push) else push
@@ -113,14 +124,15 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
     """Integrate from rest at p0 with the push and the piecewise-constant Fr_k [N] (fr_N: (N,)
     for one rope, (K, N) for K); push_N: the world push force [N] at unit profile, a (3,)
     vector or a function of p (the rope frame), acting as the pulse ``model`` says.  Returns
-    (t [s], y (n, 6 + 3K) = p, v, E_motor_k, E_brake_k, effort_k, wall-contact time or None)."""
+    (t [s], y (n, :func:`_n_states`) = p, v, E_motor_k, E_brake_k, effort_k[, total effort],
+    wall-contact time or None)."""
     K = len(params.ropes)
     fr_N = np.asarray(fr_N, float).reshape(K, -1)
     N = fr_N.shape[1]
     if not callable(push_N):
         push_N = np.asarray(push_N, float)
     atol = _atol(K) if atol is None else atol
-    y = np.zeros(6 + 3 * K)
+    y = np.zeros(_n_states(K))
     y[0:3] = p0
     breaks = list(np.linspace(0.0, tf_s, N + 1))
     if model == "dirac":
@@ -178,7 +190,7 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
         final_error_m=float(np.linalg.norm(end[0:3] - pf)),
         kf_J=float(0.5 * params.mass_kg * np.dot(end[3:6], end[3:6])),
         winch_motor_J=float(end[6:6 + K].sum()), winch_brake_J=float(end[6 + K:6 + 2 * K].sum()),
-        winch_effort=float(end[6 + 2 * K:6 + 3 * K].sum()),
+        winch_effort=float(end[-1]),
         winch_motor_ropes_J=end[6:6 + K].copy(), winch_brake_ropes_J=end[6 + K:6 + 2 * K].copy(),
         winch_effort_ropes=end[6 + 2 * K:6 + 3 * K].copy(),
         min_clearance_m=float(clearance.min()) if clearance.size else math.inf,

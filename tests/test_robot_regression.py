@@ -27,8 +27,8 @@ def test_single_rope_plans_are_the_stored_ones():
         where = (r["transcription"], r["impulse_model"], r["x_m"], r["y_m"], r["z_m"])
         for k in ("status", "n_w", "n_g", "iterations"):
             assert str(n[k]) == r[k], (where, k)
-        for k in COLUMNS[9:19]:
-            assert float(n[k]) == pytest.approx(float(r[k]), rel=1e-7, abs=1e-9), (where, k)
+        for k in COLUMNS[9:19]:  # NaN (no replay of a failed plan) stays NaN
+            assert float(n[k]) == pytest.approx(float(r[k]), rel=1e-7, abs=1e-9, nan_ok=True), (where, k)
         fr_new = [float(c) for c in n["fr_N"].split(";")]
         fr_ref = [float(c) for c in r["fr_N"].split(";")]
         assert fr_new == pytest.approx(fr_ref, rel=1e-7, abs=1e-7), where
