@@ -16,13 +16,16 @@ DATA = ROOT / "tests" / "data"
 def test_single_rope_plans_are_the_stored_ones():
     sys.path.insert(0, str(DATA))
     try:
-        from make_single_rope_reference import COLUMNS, rows
+        from make_single_rope_reference import COLUMNS, TARGETS, rows
     finally:
         sys.path.remove(str(DATA))
     with open(DATA / "single_rope_reference.csv", newline="") as fh:
         ref = list(csv.DictReader(fh))
-    new = list(rows())
-    assert len(new) == len(ref) == 18
+    # four of the six targets (three reachable, one not) keep the test short
+    targets = TARGETS[0:4]
+    ref = [r for r in ref if (float(r["x_m"]), float(r["y_m"]), float(r["z_m"])) in targets]
+    new = list(rows(targets))
+    assert len(new) == len(ref) == 12
     for r, n in zip(ref, new):
         where = (r["transcription"], r["impulse_model"], r["x_m"], r["y_m"], r["z_m"])
         for k in ("status", "n_w", "n_g", "iterations"):

@@ -23,14 +23,14 @@ COLUMNS = ["transcription", "impulse_model", "x_m", "y_m", "z_m", "status", "n_w
            "winch_effort", "final_error_m", "miss_distance_m", "fr_N"]
 
 
-def rows():
+def rows(targets=TARGETS):
     base = load_config(ROOT / "configs" / "paper.toml")
     for transcription, impulse in CASES:
         cfg = dataclasses.replace(base, ocp=dataclasses.replace(
             base.ocp, n_intervals=12, transcription=transcription, impulse_model=impulse))
         planner = make_planner(cfg)
         tr = planner.solver.tr
-        for pf in TARGETS:
+        for pf in targets:
             d = planner.plan(cfg.p0_m, pf, 0.7).as_dict()
             yield {"transcription": transcription, "impulse_model": impulse, "x_m": pf[0], "y_m": pf[1],
                    "z_m": pf[2], "status": d["status"], "n_w": tr.n_w, "n_g": tr.n_g,
