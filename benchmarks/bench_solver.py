@@ -1,6 +1,10 @@
 """Planner benchmark (issue 2): the paper's five jumps, cold and warm, and a Table II analogue.
 
-Prints two tables:
+Prints these tables:
+0. (``--against DIR``) the single-rope speed check: cold plans of the paper's jumps with this
+   code and with the checkout DIR (e.g. /work/main) in the same run, and their ratio;
+0b. Table III under the authors' model (configs/experiments-authors.toml): the optimum near
+   Table III's tf (+-10 %) and the one IPOPT finds from the pendulum guess, against Table III;
 1. per jump: cold plan wall time (median of repeats, from the linearised-pendulum guess; the
    IPOPT time alone beside it, the rest being the replay), warm plan times (from the verified
    plans of the neighbours 0.25 m away along Z and along Y, duals included), iterations, replay
@@ -171,13 +175,92 @@ def table_ii(cfg, Ns, baseline_N, target):
           "|e_f| = 0.0937/0.0525/0.0238/0.0180 m")
 
 
+SPEED_SNIPPET = r"""
+import json, statistics, sys, time
+from clio_reach.config import load_config, make_planner
+cfg = load_config(sys.argv[1])
+planner = make_planner(cfg)
+out = {}
+for e in cfg.experiments:
+    planner.plan(e.p0_m, e.target_m, 0.7)  # warm-up (first-call costs)
+    times = []
+    for _ in range(int(sys.argv[2])):
+        t0 = time.perf_counter()
+        plan = planner.plan(e.p0_m, e.target_m, 0.7)
+        times.append(time.perf_counter() - t0)
+    out[e.name] = [statistics.median(times), plan.iterations, plan.tf_s]
+print(json.dumps(out))
+"""
+
+
+def speed_against(baseline_dir: Path, config: Path, repeats: int = 5):
+    """Cold plans of ``config``'s jumps with this code and with the checkout ``baseline_dir``,
+    interleaved in one run (each in its own process, the package taken from its tree)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def run(src: Path):
+        env = dict(os.environ, PYTHONPATH=str(src))
+        r = subprocess.run([sys.executable, "-c", SPEED_SNIPPET, str(config), str(repeats)], env=env,
+                           capture_output=True, text=True, check=True, cwd=src)
+        return json.loads(r.stdout.strip().splitlines()[-1])
+
+    rounds = [(run(ROOT), run(baseline_dir)) for _ in range(2)]  # interleaved: ours, base, ours, base
+    print(f"\n## Single-rope speed: this tree against {baseline_dir} ({config.name}, cold plans, "
+          f"median of {repeats} x 2 rounds)\n")
+    print("| jump | ours [ms] | baseline [ms] | ratio ours/baseline | iterations ours / baseline |")
+    print("|---|---|---|---|---|")
+    ratios = []
+    for name in rounds[0][0]:
+        ours = statistics.median([r[0][name][0] for r in rounds])
+        base = statistics.median([r[1][name][0] for r in rounds])
+        ratios.append(ours / base)
+        print(f"| {name} | {1e3 * ours:.1f} | {1e3 * base:.1f} | {ours / base:.2f} | "
+              f"{rounds[0][0][name][1]} / {rounds[0][1][name][1]} |")
+    print(f"\nmedian ratio ours/baseline: {statistics.median(ratios):.2f}")
+
+
+def authors_table(path: Path):
+    """Table III under the authors' model: the optimum near Table III's tf and the pendulum
+    guess's, with their costs J."""
+    import tomllib as _t
+
+    facts = {e["name"]: e for e in _t.loads((ROOT / "tests" / "data" / "authors_table_III.toml").read_text())["exp"]}
+    cfg = load_config(path)
+    free = make_planner(cfg)
+    print(f"\n## Table III under the authors' model ({path.name})\n")
+    print("| exp | start | status | tf [s] | tf Table III [s] | dtf | peak Fun / Fut [N] | Table III [N] "
+          "| Kf [J] | J | plan [ms] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for e in cfg.experiments:
+        ref = facts[e.name]
+        local = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(
+            cfg.ocp, tf_min_s=0.9 * ref["tf_s"], tf_max_s=1.1 * ref["tf_s"])))
+        for label, pl in (("tf within 10 % of Table III", local), ("pendulum guess, tf free", free)):
+            t0 = time.perf_counter()
+            p = pl.plan(e.p0_m, e.target_m, 0.7)
+            dt = time.perf_counter() - t0
+            kf = p.replay.kf_J if p.replay else float("nan")
+            print(f"| {e.name} | {label} | {p.status} | {p.tf_s:.4f} | {ref['tf_s']} | {p.tf_s / ref['tf_s'] - 1:+.2%} "
+                  f"| {p.fun_N:.1f} / {p.fut_N:.1f} | {ref['fun_peak_N']} / {ref['fut_peak_N']} | {kf:.1f} "
+                  f"| {p.solution.objective:.4f} | {1e3 * dt:.0f} |")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer N values")
+    ap.add_argument("--against", type=Path, default=None,
+                    help="a checkout (e.g. /work/main) to time the single-rope plans against, in the same run")
+    ap.add_argument("--authors", default=str(ROOT / "configs" / "experiments-authors.toml"))
     ap.add_argument("--experiments", default=str(ROOT / "configs" / "experiments.toml"))
     ap.add_argument("--plain", default=str(ROOT / "configs" / "paper.toml"))
     a = ap.parse_args()
     facts = tomllib.loads(FACTS.read_text()) if FACTS.exists() else {}
+    if a.against is not None:
+        speed_against(a.against, Path(a.experiments))
+    authors_table(Path(a.authors))
     cfg = load_config(a.experiments)
     plain = load_config(a.plain)
     other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .leg import impulse_time_s, pulse_profile, push_world, thrust_end_s
-from .model import RobotParams, rope_vector
+from .model import RobotParams
 from .scene import Scene
 
 RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
@@ -75,7 +75,7 @@ def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float):
     """Right-hand side with the winch forces ``fr`` (K,) [N] of one control step; ``push``: the
     world push force [N] for a unit profile, a (3,) vector or a function of p."""
     m, g0, tth = params.mass_kg, params.g_mps2, params.tth_s
-    anchors = [a.position_m for a in params.ropes]
+    anchors = [tuple(float(c) for c in a.position_m) for a in params.ropes]
     K = len(anchors)
     n = _n_states(K)
     sqrt = math.sqrt
@@ -86,7 +86,8 @@ def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float):
         ax = ay = az = total = 0.0
         out = [vx, vy, vz, 0.0, 0.0, 0.0] + [0.0] * (n - 6)
         for k in range(K):
-            dx, dy, dz = rope_vector((px, py, pz), anchors[k])
+            a = anchors[k]
+            dx, dy, dz = px - a[0], py - a[1], pz - a[2]  # x - 0.0 is x: the single-rope numbers
             inv_l = 1.0 / sqrt(dx * dx + dy * dy + dz * dz)
             c = fr[k] * inv_l / m
             ax += c * dx
