@@ -3,8 +3,9 @@
 Prints these tables:
 0. (``--against DIR``) the single-rope speed check: cold plans of the paper's jumps with this
    code and with the checkout DIR (e.g. /work/main) in the same run, and their ratio;
-0b. Table III under the authors' model (configs/experiments-authors.toml): the optimum near
-   Table III's tf (+-10 %) and the one IPOPT finds from the pendulum guess, against Table III;
+0b. Table III under the authors' model (configs/experiments-authors.toml): the config's plans
+   (tf free, the impulse cap), and without the cap the optimum near Table III's tf (+-10 %) and
+   the one IPOPT finds from the pendulum guess, against Table III;
 1. per jump: cold plan wall time (median of repeats, from the linearised-pendulum guess; the
    IPOPT time alone beside it, the rest being the replay), warm plan times (from the verified
    plans of the neighbours 0.25 m away along Z and along Y, duals included), iterations, replay
@@ -223,28 +224,33 @@ def speed_against(baseline_dir: Path, config: Path, repeats: int = 5):
 
 
 def authors_table(path: Path):
-    """Table III under the authors' model: the optimum near Table III's tf and the pendulum
-    guess's, with their costs J."""
+    """Table III under the authors' model: the config's plan (tf free, impulse cap), and without
+    the cap the optimum near Table III's tf and the pendulum guess's, with their costs J."""
     import tomllib as _t
+
+    from clio_reach.simulate import plan_impulse_N_s
 
     facts = {e["name"]: e for e in _t.loads((ROOT / "tests" / "data" / "authors_table_III.toml").read_text())["exp"]}
     cfg = load_config(path)
-    free = make_planner(cfg)
-    print(f"\n## Table III under the authors' model ({path.name})\n")
-    print("| exp | start | status | tf [s] | tf Table III [s] | dtf | peak Fun / Fut [N] | Table III [N] "
-          "| Kf [J] | J | plan [ms] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    uncapped = dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, impulse_max_Ns=0.0))
+    config_pl, free = make_planner(cfg), make_planner(uncapped)
+    print(f"\n## Table III under the authors' model ({path.name}, impulse cap {cfg.robot.impulse_max_Ns:g} N s)\n")
+    print("| exp | plan | status | tf [s] | tf Table III [s] | dtf | peak Fun / Fut [N] | Table III [N] "
+          "| impulse [N s] | Kf [J] | J | plan [ms] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for e in cfg.experiments:
         ref = facts[e.name]
-        local = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(
+        local = make_planner(dataclasses.replace(uncapped, ocp=dataclasses.replace(
             cfg.ocp, tf_min_s=0.9 * ref["tf_s"], tf_max_s=1.1 * ref["tf_s"])))
-        for label, pl in (("tf within 10 % of Table III", local), ("pendulum guess, tf free", free)):
+        for label, pl in (("the config's, tf free", config_pl), ("no cap, tf within 10 % of Table III", local),
+                          ("no cap, tf free", free)):
             t0 = time.perf_counter()
             p = pl.plan(e.p0_m, e.target_m, 0.7)
             dt = time.perf_counter() - t0
             kf = p.replay.kf_J if p.replay else float("nan")
+            imp = float(np.linalg.norm(plan_impulse_N_s(p.as_dict(), cfg.robot)))
             print(f"| {e.name} | {label} | {p.status} | {p.tf_s:.4f} | {ref['tf_s']} | {p.tf_s / ref['tf_s'] - 1:+.2%} "
-                  f"| {p.fun_N:.1f} / {p.fut_N:.1f} | {ref['fun_peak_N']} / {ref['fut_peak_N']} | {kf:.1f} "
+                  f"| {p.fun_N:.1f} / {p.fut_N:.1f} | {ref['fun_peak_N']} / {ref['fut_peak_N']} | {imp:.1f} | {kf:.1f} "
                   f"| {p.solution.objective:.4f} | {1e3 * dt:.0f} |")
 
 

@@ -2,7 +2,7 @@
 
 A config has the sections ``[robot]`` (:class:`~clio_reach.model.RobotParams`: flat keys, or
 ``[[robot.anchors]]`` (position_m, fr_min_N, fr_max_N) and ``[robot.leg]`` (push, frame, pulse,
-fu_max_N, tth_s, foot_offset_m, reach_m), see :func:`_robot_section`), ``[ocp]``
+fu_max_N, tth_s, foot_offset_m, reach_m, impulse_max_Ns), see :func:`_robot_section`), ``[ocp]``
 (:class:`~clio_reach.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.ocp.Weights`),
 ``[checks]`` (:class:`~clio_reach.planner.CheckSettings`), ``[scene]`` (a list of
 ``[[scene.obstacles]]``), ``[jump]`` (the lift-off point ``p0_m``), ``[sweep]`` (mu list, grid,
@@ -38,18 +38,20 @@ SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep
 _POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m", "tf_max_s",
              "tf_min_s", "max_wall_time_s", "tol", "verify_tol_m", "violation_tol_m",
              "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
-_NONNEGATIVE = {"foot_offset_m", "anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
+_NONNEGATIVE = {"foot_offset_m", "impulse_max_Ns", "anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
 _INT_MIN = {"n_intervals": 2, "degree": 1, "substeps": 1, "thrust_intervals": 1, "max_iter": 1}
 _INT_MAX = {"degree": 9, "substeps": 20}  # CasADi's Legendre collocation points exist for degrees 1..9
 _CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS,
             "push": PUSH_DIMS, "push_frame": PUSH_FRAMES, "kinetic": KINETIC_COSTS, "effort_time": EFFORT_TIMES}
 # [robot.leg] key -> (RobotParams field, or "ocp.impulse_model" for the pulse)
 LEG_KEYS = {"push": "push", "frame": "push_frame", "pulse": "ocp.impulse_model", "fu_max_N": "fu_max_N",
-            "tth_s": "tth_s", "foot_offset_m": "foot_offset_m", "reach_m": "leg_reach_m"}
+            "tth_s": "tth_s", "foot_offset_m": "foot_offset_m", "reach_m": "leg_reach_m",
+            "impulse_max_Ns": "impulse_max_Ns"}
 _ANCHOR_KEYS = ("position_m", "fr_min_N", "fr_max_N")
 # RobotParams / Weights fields that came with the robot as data: left out of the result hash at
 # their defaults, so that today's configs keep their hash (and their stored sweeps)
-_NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0},
+_NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0,
+                         "impulse_max_Ns": 0.0},
                "weights": {"kinetic": "true", "effort_time": "physical"}}
 
 

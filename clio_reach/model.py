@@ -48,7 +48,9 @@ class RobotParams:
     dirac, gaussian and box pulses); push: "2d" (Fun, Fut: the paper's) or "3d" (also Fub along
     b = n x t); push_frame: "surface" (the fixed lift-off frame) or "rope" (the authors'
     rotating e_theta, e_phi about the first anchor); foot_offset_m: r_leg [m], the CoM sits
-    r_leg nu(q) from the foot point q (0: points are CoM points); leg_reach_m: farthest
+    r_leg nu(q) from the foot point q (0: points are CoM points); impulse_max_Ns: cap [N s] on
+    the push's impulse |F| T (T: :func:`clio_reach.leg.impulse_time_s`; 0: none, the paper's
+    bound is fu_max_N alone); leg_reach_m: farthest
     distance [m] from a surface at which the foot still touches it.  The pulse is
     ``OCPSettings.impulse_model`` (see :mod:`clio_reach.leg`).
     """
@@ -63,6 +65,7 @@ class RobotParams:
     push: str = "2d"
     push_frame: str = "surface"
     foot_offset_m: float = 0.0
+    impulse_max_Ns: float = 0.0
 
     @property
     def ropes(self) -> tuple:

@@ -9,6 +9,7 @@ Problem (units SI; frames and symbols as in :mod:`clio_reach.model` and :mod:`cl
           (Fun, Fut) -- or (Fun, Fut, Fub) for the 3-D push -- in the push frame (n, t, b)
     s.t.  m p'' = m g + sum_k Fr_k (p - a_k)/|p - a_k| + F_push(t),   p(0) = p0, v(0) = 0
           Fun >= 0,  |(Fut, Fub)| <= mu Fun,  |F| <= Fu_max                   (friction cone)
+          |F| T_imp <= I_max  (only with a cap robot.impulse_max_Ns > 0)
           d_i(p(t)) >= thr_i for every surface i (wall, obstacles),
           Z(t) <= min_k a_k,Z - margin,  |p(t) - a_k| >= l_min for every rope k
           p(tf) = pf (hard)  |  |p(tf) - pf|^2 <= Delta (soft)  |  free (miss)
@@ -58,7 +59,7 @@ import casadi as ca
 import numpy as np
 
 from .leg import (FRACTION_CENTRE, FRACTION_LENGTH, FRACTION_SIGMA, PULSES, gaussian_pulse,
-                  push_world)
+                  impulse_time_s, push_world)
 from .model import RobotParams, cartesian_rhs, rope_vector
 from .scene import Scene, Wall
 
@@ -402,6 +403,12 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         g.append(ca.vertcat(fut_h**2 + fub_h**2 - mu**2 * fun_h**2, fun_h**2 + fut_h**2 + fub_h**2))
         lbg.extend([-ca.inf, -ca.inf])
         ubg.extend([0.0, 1.0])
+
+    if params.impulse_max_Ns > 0.0:  # |F| T <= I_max (T grows with tf for gaussian_fraction)
+        scale = sfu * impulse_time_s(pulse, tth, tf) / params.impulse_max_Ns
+        g.append(scale**2 * ca.sumsqr(ca.vertcat(*push_h)))
+        lbg.append(-ca.inf)
+        ubg.append(1.0)
 
     # terminal rows: p(tf) - pf (3), then |p(tf) - pf|^2 (1)
     n_before = sum(int(gi.numel()) for gi in g)

@@ -1,10 +1,11 @@
 """The authors' model (configs/experiments-authors.toml) reproduces Table III.
 
-Table III (tests/data/authors_table_III.toml, from the authors' solver files) is a local optimum
-of the authors' problem: solved within +-10 % of its tf, every jump lands on Table III's tf to
-1 % and its peak push to 2 %.  (From the pendulum guess alone, IPOPT goes to another optimum at
-tf ~ 4.2 s with a 3x larger impulse: cheaper for exp1, dearer for exp2-4; the benchmark prints
-both, see the README's "Two models of the push".)"""
+Planned from the pendulum guess with tf free, every jump lands on Table III's tf (from the
+authors' solver files, tests/data/authors_table_III.toml) to 1 % and its peak push to 2 %.
+The config's impulse cap (25 N s) is inactive at all four, and without it the optimum near
+Table III's tf is the same plan: Table III is a (local) optimum of the authors' own problem.
+(Without the cap, IPOPT from the pendulum guess goes to other optima at tf ~ 4.2 s with a 3x
+larger impulse; the benchmark prints both, see the README's "Two models of the push".)"""
 
 import dataclasses
 import tomllib
@@ -35,10 +36,8 @@ def local_planner(cfg, tf_s, share=0.1):
 
 @pytest.fixture(scope="module")
 def plans(cfg):
-    out = {}
-    for e in cfg.experiments:
-        out[e.name] = local_planner(cfg, EXPS[e.name]["tf_s"]).plan(e.p0_m, e.target_m, 0.7)
-    return out
+    planner = make_planner(cfg)
+    return {e.name: planner.plan(e.p0_m, e.target_m, 0.7) for e in cfg.experiments}
 
 
 @pytest.mark.parametrize("name", sorted(EXPS))
@@ -55,6 +54,23 @@ def test_the_config_is_the_authors_model(cfg):
     assert [(a.fr_min_N, a.fr_max_N) for a in r.ropes] == [(0.0, 200.0)]
     assert (cfg.weights.kinetic, cfg.weights.effort_time) == ("authors", "normalised")
     assert [e.name for e in cfg.experiments] == ["exp1", "exp2", "exp3", "exp4"]
+    assert r.impulse_max_Ns == 25.0
+
+
+@pytest.mark.parametrize("name", ["exp1", "exp3"])
+def test_table_III_is_an_optimum_of_the_uncapped_problem(cfg, plans, name):
+    """The cap is inactive at Table III's jumps, and the uncapped problem's optimum near Table
+    III's tf is the same plan."""
+    from clio_reach.simulate import plan_impulse_N_s
+
+    plan = plans[name]
+    assert np.linalg.norm(plan_impulse_N_s(plan.as_dict(), cfg.robot)) < 25.0 - 0.5
+    free = dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, impulse_max_Ns=0.0))
+    e = {x.name: x for x in cfg.experiments}[name]
+    other = local_planner(free, EXPS[name]["tf_s"]).plan(e.p0_m, e.target_m, 0.7)
+    assert other.status == "verified"
+    assert other.tf_s == pytest.approx(plan.tf_s, rel=1e-4)
+    assert other.fun_N == pytest.approx(plan.fun_N, rel=1e-3)
 
 
 @pytest.mark.parametrize("name", sorted(EXPS))
@@ -83,3 +99,17 @@ def test_the_rotating_cone_exceeds_mu_in_the_wall_frame(plans, cfg):
     ratio = np.hypot(impulse[1], impulse[2]) / impulse[0]
     assert ratio == pytest.approx(EXPS["exp1"]["wall_ratio"], abs=0.02)
     assert ratio > 0.7
+
+
+
+def test_an_impulse_cap_bounds_the_pulse_that_grows_with_tf(cfg):
+    """robot.impulse_max_Ns caps |F| T (T = 0.0209 tf for gaussian_fraction): exp1 pushes 24.3 N s
+    under the config's 25 N s; with 15 N s the plan keeps to 15 N s."""
+    from clio_reach.simulate import plan_impulse_N_s
+
+    capped = dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, impulse_max_Ns=15.0))
+    e = cfg.experiments[0]  # exp1
+    plan = make_planner(capped).plan(e.p0_m, e.target_m, 0.7)
+    assert plan.status == "verified", plan.reason
+    impulse = np.linalg.norm(plan_impulse_N_s(plan.as_dict(), capped.robot))
+    assert 15.0 - 1e-3 <= impulse <= 15.0 + 1e-5  # the cap binds
