@@ -72,6 +72,10 @@ class RobotParams:
         """The anchors, the shorthand expanded: a tuple of :class:`Anchor` (K >= 1)."""
         return self.anchors or (Anchor(fr_max_N=self.fr_max_N),)
 
+    def is_symmetric_about_y0(self) -> bool:
+        """True when the robot is unchanged by Y -> -Y (every anchor on Y = 0)."""
+        return all(abs(a.position_m[1]) < 1e-12 for a in self.ropes)
+
     @property
     def n_push(self) -> int:
         """Number of push components: 2 (Fun, Fut) or 3 (Fun, Fut, Fub)."""

@@ -453,10 +453,11 @@ def _tuple(seed):
 
 
 def sweep_axes(cfg: Config):
-    """(x values, y values, z values, mirror?) of the sweep: mirror only when the scene is
-    symmetric about Y = 0 and p0 lies on that plane; otherwise both Y halves are swept."""
+    """(x values, y values, z values, mirror?) of the sweep: mirror only when the scene and the
+    robot's anchors are symmetric about Y = 0 and p0 lies on that plane; otherwise both Y halves
+    are swept."""
     g = cfg.sweep.grid
-    symmetric = abs(cfg.p0_m[1]) < 1e-12 and cfg.scene.is_symmetric_about_y0()
+    symmetric = abs(cfg.p0_m[1]) < 1e-12 and cfg.scene.is_symmetric_about_y0() and cfg.robot.is_symmetric_about_y0()
     mirror = {"auto": symmetric, "yes": symmetric, "no": False}[cfg.sweep.mirror]
     ys = sorted(set(round(v, 9) + 0.0 for v in g.y_m))
     if mirror:

@@ -119,3 +119,12 @@ def test_the_2d_push_is_the_3d_push_without_its_b_component(cfg):
     plan = p2.plan(c2.p0_m, (0.24, 4.0, -4.0), 0.8)
     assert plan.status == "verified" and plan.fub_N == 0.0
     assert abs(plan.fut_N) <= 0.8 * plan.fun_N + 1e-6
+
+
+def test_a_sweep_is_mirrored_only_when_every_anchor_is_on_y0(cfg):
+    from clio_reach.sweep import sweep_axes
+
+    on_y0 = dataclasses.replace(cfg, p0_m=(0.24, 0.0, -6.0), sweep=dataclasses.replace(cfg.sweep, mirror="auto"))
+    assert sweep_axes(on_y0)[3] is False  # the second anchor at Y = 5 m breaks the symmetry
+    one = dataclasses.replace(on_y0, robot=dataclasses.replace(cfg.robot, anchors=cfg.robot.anchors[:1]))
+    assert sweep_axes(one)[3] is True
