@@ -2,15 +2,17 @@
 
 Notation used throughout the package (SI units everywhere):
 
-* World frame W: origin at the rope anchor, X out of the wall (the wall is the plane X = 0),
-  Z up, Y completing a right-handed frame.  Positions in m, velocities in m/s.
+* World frame W: origin at the (first) rope anchor, X out of the wall (the wall is the plane
+  X = 0), Z up, Y completing a right-handed frame.  Positions in m, velocities in m/s.
 * State ``x = (p, v)``: position ``p = (X, Y, Z)`` [m] of the point mass and its velocity
-  ``v`` [m/s].  The rope length is ``l = |p|`` [m], its rate ``l_dot = p.v / |p|`` [m/s].
-* Controls: the winch force ``Fr`` [N] along the rope (``-Fr_max <= Fr <= 0``: it only pulls
-  in or brakes), piecewise constant on N equal intervals of ``[0, tf]``; the push impulse
-  ``Fu = (Fun, Fut)`` [N] at lift-off, expressed in the lift-off frame ``(n, t)`` (n the unit
-  surface normal at p0 pointing away from the surface, t the horizontal unit tangent), acting
-  for the thrust duration ``Tth`` [s].
+  ``v`` [m/s].  Rope k runs to the anchor ``a_k``; its length is ``l_k = |p - a_k|`` [m], its
+  rate ``l_dot_k = (p - a_k).v / l_k`` [m/s] (one anchor at the origin: ``l = |p|``).
+* Controls: the winch forces ``Fr_k`` [N] along the ropes (``-Fr_max,k <= Fr_k <= -Fr_min,k
+  <= 0``: they only pull in or brake), piecewise constant on N equal intervals of ``[0, tf]``;
+  the push ``Fu = (Fun, Fut)`` [N] (``(Fun, Fut, Fub)`` for the 3-D push) at lift-off, expressed
+  in the lift-off frame ``(n, t)`` (n the unit surface normal at p0 pointing away from the
+  surface, t the horizontal unit tangent) or in the authors' rotating rope frame, acting for the
+  thrust duration ``Tth`` [s] (see :mod:`clio_reach.leg` for the pulses).
 * ``tf`` [s] is the jump duration, ``K(tf)`` [J] the kinetic energy at landing.
 """
 
