@@ -2,10 +2,11 @@
 
 A config has the sections ``[robot]`` (:class:`~clio_reach.model.RobotParams`), ``[ocp]``
 (:class:`~clio_reach.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.ocp.Weights`),
-``[checks]`` (:class:`~clio_reach.planner.CheckSettings`), ``[scene]`` (a list of
-``[[scene.obstacles]]``), ``[jump]`` (the lift-off point ``p0_m``), ``[sweep]`` (mu list, grid,
-parallel settings) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
-key is optional except ``jump.p0_m``; unknown keys are errors with a "did you mean".
+``[checks]`` (:class:`~clio_reach.planner.CheckSettings`), ``[scene]`` (the wall
+``[scene.wall]``, a plane or a height map, and a list of ``[[scene.obstacles]]``), ``[jump]``
+(the lift-off point ``p0_m``, or ``p0_on_wall`` = {y_m, z_m, standoff_m}), ``[sweep]`` (mu list,
+a box grid ``[sweep.grid]`` or a grid on a surface ``[sweep.surface_grid]``, parallel settings) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
+key is optional except the lift-off point; unknown keys are errors with a "did you mean".
 Every bad value raises :class:`~clio_reach.errors.InputError` naming the field.
 """
 
@@ -27,14 +28,16 @@ from .errors import InputError
 from .model import RobotParams
 from .ocp import IMPULSE_MODELS, TRANSCRIPTIONS, OCPSettings, Weights
 from .planner import CheckSettings
-from .scene import HalfCone, Scene, lift_off_frame, target_exclusion
+from .scene import HalfCone, Plane, Scene, Wall, lift_off_frame, target_exclusion
+from .targets import SurfaceGrid, find_surface, surface_front_x
 
 SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments")
 
 # (lower bound, strict?) for every float field that has one; the upper bound is +inf
 _POSITIVE = {"mass_kg", "fu_max_N", "fr_max_N", "tth_s", "g_mps2", "leg_reach_m", "tf_max_s",
              "tf_min_s", "max_wall_time_s", "tol", "verify_tol_m", "violation_tol_m",
-             "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m"}
+             "soft_delta_m2", "warm_mu_init", "warm_bound_push", "miss_tol_m", "l_min_m",
+             "landing_radius_m"}
 _NONNEGATIVE = {"anchor_margin_m", "w_t", "w_E", "w_Fr", "wall_clearance_m", "obstacle_clearance_m", "landing_tol_m"}
 _INT_MIN = {"n_intervals": 2, "degree": 1, "substeps": 1, "thrust_intervals": 1, "max_iter": 1}
 _INT_MAX = {"degree": 9, "substeps": 20}  # CasADi's Legendre collocation points exist for degrees 1..9
@@ -64,7 +67,7 @@ class SweepSettings:
     control intervals of the screening OCP, backend ("loky" or "dask") and Dask scheduler."""
 
     mu: tuple = (0.7,)
-    grid: Grid | None = None
+    grid: Grid | SurfaceGrid | None = None  # [sweep.grid] or [sweep.surface_grid]
     mirror: str = "auto"
     jobs: int = 0
     target_time_limit_s: float = 30.0
@@ -212,6 +215,112 @@ def _obstacle(i: int, table) -> HalfCone:
     return HalfCone(apex_m=apex, radius_per_depth=k, name=name)
 
 
+WALL_GENERATOR_KEYS = {"y_range_m": list, "z_range_m": list, "spacing_m": float, "depth_m": float,
+                       "roughness_m": float, "ridges": int, "bulges": int, "seed": int}
+
+
+def _wall(table):
+    """The wall of ``[scene.wall]``: kind "plane" (X = 0, or point_m and normal) or "heightmap"
+    (``file``, or a ``[scene.wall.generate]`` table: see :mod:`clio_reach.heightmap`)."""
+    from .heightmap import MAX_NODES, HeightMap, ReliefSpec, check_grid, generate_relief, load_wall_file
+
+    f = "scene.wall"
+    if not isinstance(table, dict):
+        raise InputError(f, table, "a table")
+    _check_keys(f + ".", table, ("kind", "name", "point_m", "normal", "file", "generate"))
+    kind = table.get("kind", "plane")
+    name = table.get("name", "wall")
+    if not isinstance(name, str) or not name:
+        raise InputError(f"{f}.name", name, "a non-empty string")
+    if kind == "plane":
+        for k in ("file", "generate"):
+            if k in table:
+                raise InputError(f"{f}.{k}", table[k], "only with kind = 'heightmap'")
+        if "point_m" not in table and "normal" not in table:
+            return Wall(name=name)
+        n = _vec3(f"{f}.normal", table.get("normal", [1.0, 0.0, 0.0]))
+        if not 1e-9 < float(np.linalg.norm(n)) < math.inf:
+            raise InputError(f"{f}.normal", list(n), "a non-zero vector")
+        return Plane(point_m=_vec3(f"{f}.point_m", table.get("point_m", [0.0, 0.0, 0.0])), normal=n, name=name)
+    if kind != "heightmap":
+        raise InputError(f"{f}.kind", kind, "'plane' or 'heightmap'")
+    for k in ("point_m", "normal"):
+        if k in table:
+            raise InputError(f"{f}.{k}", table[k], "only with kind = 'plane'")
+    if ("file" in table) == ("generate" in table):
+        raise InputError(f"{f}.file", table.get("file", "(missing)"),
+                         "a wall file (.npz or .csv), or a [scene.wall.generate] table, exactly one of them")
+    if "file" in table:
+        if not isinstance(table["file"], str):
+            raise InputError(f"{f}.file", table["file"], "a path to an .npz or .csv file")
+        y, z, x = load_wall_file(table["file"], f"{f}.file")
+        return HeightMap(y, z, x, name=name, source={"file": table["file"]})
+    gen = table["generate"]
+    fg = f"{f}.generate"
+    if not isinstance(gen, dict):
+        raise InputError(fg, gen, "a table")
+    _check_keys(fg + ".", gen, WALL_GENERATOR_KEYS)
+    kw = {}
+    for k, typ in WALL_GENERATOR_KEYS.items():
+        if k not in gen:
+            continue
+        if typ is list:
+            v = gen[k]
+            if not isinstance(v, list) or len(v) != 2:
+                raise InputError(f"{fg}.{k}", v, "[min, max] in metres")
+            lo, hi = (float(_number(f"{fg}.{k}[{i}]", c)) for i, c in enumerate(v))
+            if not lo < hi:
+                raise InputError(f"{fg}.{k}", v, "[min, max] with min < max [m]")
+            kw[k] = (lo, hi)
+        elif typ is int:
+            v = _number(f"{fg}.{k}", gen[k], integer=True)
+            if v < 0 or (k == "seed" and v >= 2**63):
+                raise InputError(f"{fg}.{k}", v, "an integer >= 0")
+            kw[k] = v
+        else:
+            v = float(_number(f"{fg}.{k}", gen[k]))
+            if v < 0 or (k == "spacing_m" and v <= 0):
+                raise InputError(f"{fg}.{k}", v, "a number > 0 [m]" if k == "spacing_m" else "a number >= 0 [m]")
+            kw[k] = v
+    spec = ReliefSpec(**kw)
+    n = (round((spec.y_range_m[1] - spec.y_range_m[0]) / spec.spacing_m) + 1) * \
+        (round((spec.z_range_m[1] - spec.z_range_m[0]) / spec.spacing_m) + 1)
+    if n > MAX_NODES:
+        raise InputError(f"{fg}.spacing_m", spec.spacing_m, f"a spacing giving at most {MAX_NODES} nodes (got {n})")
+    y, z, x = check_grid(fg, *generate_relief(spec))
+    return HeightMap(y, z, x, name=name, source={"generate": dataclasses.asdict(spec)})
+
+
+def _p0_on_wall(table, scene: Scene):
+    f = "jump.p0_on_wall"
+    if not isinstance(table, dict):
+        raise InputError(f, table, "a table {y_m, z_m, standoff_m}")
+    _check_keys(f + ".", table, ("y_m", "z_m", "standoff_m"))
+    for k in ("y_m", "z_m", "standoff_m"):
+        if k not in table:
+            raise InputError(f"{f}.{k}", "(missing)", "a number [m]")
+    y, z, s = (float(_number(f"{f}.{k}", table[k])) for k in ("y_m", "z_m", "standoff_m"))
+    return (surface_front_x(scene.wall, y, z) + s, y, z)
+
+
+def _surface_grid(table, scene: Scene) -> SurfaceGrid:
+    f = "sweep.surface_grid"
+    if not isinstance(table, dict):
+        raise InputError(f, table, "a table with y_m, z_m, standoff_m")
+    _check_keys(f + ".", table, ("y_m", "z_m", "standoff_m", "surface"))
+    for k in ("y_m", "z_m"):
+        if k not in table:
+            raise InputError(f"{f}.{k}", "(missing)", "a list of numbers or {start, stop, step} [m]")
+    surface = table.get("surface", scene.wall.name)
+    if not isinstance(surface, str) or find_surface(scene, surface) is None:
+        raise InputError(f"{f}.surface", surface, "the name of a surface: "
+                         + ", ".join(repr(s.name) for s in scene.surfaces))
+    standoff = float(_number(f"{f}.standoff_m", table.get("standoff_m", 0.24)))
+    if standoff < 0:
+        raise InputError(f"{f}.standoff_m", standoff, "a number >= 0 [m]")
+    return SurfaceGrid(_axis(f"{f}.y_m", table["y_m"]), _axis(f"{f}.z_m", table["z_m"]), standoff, surface)
+
+
 def check_lift_off(p0, scene: Scene, robot: RobotParams, fieldname="jump.p0_m", tol_m=0.2):
     """p0 must be in free space (obstacles: within tol_m of the surface), below the anchor, and
     within the leg's reach of a surface."""
@@ -219,9 +328,10 @@ def check_lift_off(p0, scene: Scene, robot: RobotParams, fieldname="jump.p0_m", 
     shown = [float(c) for c in p0]
     if p0[2] >= 0:
         raise InputError(fieldname, shown, "a point below the anchor (Z < 0 m)")
-    if p0[0] < 0:
-        raise InputError(fieldname, shown, "a point in front of the wall (X >= 0 m)")
     d = scene.distances(p0)
+    if d[0] < 0:
+        raise InputError(fieldname, shown, f"a point in front of the wall '{scene.wall.name}' "
+                         f"(signed distance >= 0 m; it is {-d[0]:.3g} m behind it)")
     for i, s in enumerate(scene.surfaces[1:], start=1):
         if d[i] < -tol_m:
             raise InputError(fieldname, shown, f"a point outside obstacle '{s.name}' "
@@ -257,23 +367,27 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
     scene_t = data.get("scene", {})
     if not isinstance(scene_t, dict):
         raise InputError("scene", scene_t, "a table")
-    _check_keys("scene.", scene_t, ("obstacles",))
+    _check_keys("scene.", scene_t, ("obstacles", "wall"))
     obs_list = scene_t.get("obstacles", [])
     if not isinstance(obs_list, list):
         raise InputError("scene.obstacles", obs_list, "a list of tables [[scene.obstacles]]")
-    scene = Scene(obstacles=tuple(_obstacle(i, o) for i, o in enumerate(obs_list)))
+    scene = Scene(obstacles=tuple(_obstacle(i, o) for i, o in enumerate(obs_list)),
+                  wall=_wall(scene_t.get("wall", {})))
 
     jump = data.get("jump")
-    if not isinstance(jump, dict) or "p0_m" not in jump:
-        raise InputError("jump.p0_m", "(missing)", "the lift-off point, a list of 3 numbers [m]")
-    _check_keys("jump.", jump, ("p0_m",))
-    p0 = _vec3("jump.p0_m", jump["p0_m"])
+    if not isinstance(jump, dict) or ("p0_m" not in jump and "p0_on_wall" not in jump):
+        raise InputError("jump.p0_m", "(missing)", "the lift-off point, a list of 3 numbers [m] "
+                         "(or jump.p0_on_wall = {y_m, z_m, standoff_m})")
+    _check_keys("jump.", jump, ("p0_m", "p0_on_wall"))
+    if "p0_m" in jump and "p0_on_wall" in jump:
+        raise InputError("jump.p0_on_wall", jump["p0_on_wall"], "either jump.p0_m or jump.p0_on_wall, not both")
+    p0 = _vec3("jump.p0_m", jump["p0_m"]) if "p0_m" in jump else _p0_on_wall(jump["p0_on_wall"], scene)
     check_lift_off(p0, scene, robot, tol_m=checks.landing_tol_m)
 
     sw = data.get("sweep", {})
     if not isinstance(sw, dict):
         raise InputError("sweep", sw, "a table")
-    _check_keys("sweep.", sw, [f.name for f in dataclasses.fields(SweepSettings)])
+    _check_keys("sweep.", sw, [f.name for f in dataclasses.fields(SweepSettings)] + ["surface_grid"])
     mu = sw.get("mu", [0.7])
     mu = mu if isinstance(mu, list) else [mu]
     mu = tuple(check_mu(_number(f"sweep.mu[{i}]", m), f"sweep.mu[{i}]") for i, m in enumerate(mu))
@@ -291,6 +405,10 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
             if k not in g:
                 raise InputError(f"sweep.grid.{k}", "(missing)", "a list of numbers or {start, stop, step} [m]")
         grid = Grid(*(_axis(f"sweep.grid.{k}", g[k]) for k in ("x_m", "y_m", "z_m")))
+    if "surface_grid" in sw:
+        if grid is not None:
+            raise InputError("sweep.surface_grid", "(with sweep.grid)", "either sweep.grid or sweep.surface_grid")
+        grid = _surface_grid(sw["surface_grid"], scene)
     mirror = sw.get("mirror", "auto")
     if mirror not in ("auto", "yes", "no"):
         raise InputError("sweep.mirror", mirror, "'auto', 'yes' or 'no'")

@@ -8,7 +8,8 @@ Problem (units SI; frames and symbols as in :mod:`clio_reach.model`):
           equal intervals of [0, tf]),  (Fun, Fut) in the lift-off frame (n, t)
     s.t.  m p'' = m g + Fr p/|p| + F_push(t),   p(0) = p0, v(0) = 0
           Fun >= 0,  |Fut| <= mu Fun,  Fun^2 + Fut^2 <= Fu_max^2          (friction cone)
-          d_i(p(t)) >= thr_i for every surface i (wall, obstacles),  Z(t) <= 0
+          d_i(p(t)) >= thr_i - relax_i w(|p(t) - pf|) for every surface i (wall, obstacles),
+          Z(t) <= 0   (w: the landing weight, 1 at pf, 0 beyond the landing radius; see scene)
           p(tf) = pf (hard)  |  |p(tf) - pf|^2 <= Delta (soft)  |  free (miss)
 
 Impulse models: ``dirac`` -- v(0+) = (Fun n + Fut t) Tth / m; ``gaussian`` -- the push force
@@ -16,10 +17,11 @@ Impulse models: ``dirac`` -- v(0+) = (Fun n + Fut t) Tth / m; ``gaussian`` -- th
 [0, Tth] and renormalised, resolved by ``thrust_intervals`` extra intervals.
 
 Transcriptions (``OCPSettings.transcription``): "collocation" -- Legendre collocation of degree d
-on every interval, the path constraints at the collocation points and the interval ends;
+on every interval, the path constraints at the collocation points and the interval ends (and,
+in the last interval, the landing approach, at LANDING_POINTS points of its polynomial);
 "shooting" -- multiple shooting with M explicit RK4 steps per interval (the effort integral a
-quadrature state of the same RK4), the path constraints at every step's end, and the linear ones
-(wall plane, anchor height) also at its middle (cubic Hermite estimate from the end states).
+quadrature state of the same RK4), the path constraints at every step's end, and those of the
+surfaces marked ``between_nodes`` (planes, height maps) and the anchor height also at its middle (cubic Hermite estimate from the end states).
 Both keep the states at the interval ends as nodes, "collocation" also at its collocation points.
 
 The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
@@ -39,7 +41,7 @@ import casadi as ca
 import numpy as np
 
 from .model import RobotParams, cartesian_rhs
-from .scene import Scene, Wall
+from .scene import LANDING_SLACK_M, Scene, landing_weight
 
 MODES = ("hard", "soft", "miss")
 MISS_SMOOTHING_M = 1e-3   # epsilon of the miss objective sqrt(|p(tf) - pf|^2 + eps^2) [m]
@@ -53,6 +55,7 @@ SCREEN_COST_SHARE = 1e-3  # the same in the sweep's coarse screening solves, whi
 #                           targets: one within retry_miss_m is re-solved on the fine transcription
 #                           with MISS_COST_SHARE (measured on 30 grid columns: the same reachable
 #                           targets as 1e-4 and 1e-5 on the screens, with 9 % fewer iterations)
+LANDING_POINTS = 7        # Hermite points per RK4 step of the last interval with every surface constrained
 IMPULSE_MODELS = ("dirac", "gaussian")
 TRANSCRIPTIONS = ("collocation", "shooting")
 
@@ -160,9 +163,29 @@ def gaussian_pulse(t_s, tth_s):
     return np.where((t >= 0.0) & (t <= tth_s), val, 0.0)
 
 
+def _lagrange(tau, s):
+    """Values at s of the Lagrange basis polynomials on the points tau."""
+    out = np.ones(len(tau))
+    for j in range(len(tau)):
+        for r in range(len(tau)):
+            if r != j:
+                out[j] *= (s - tau[r]) / (tau[j] - tau[r])
+    return out
+
+
+def _hermite_point(xa, xb, h, s):
+    """Position [m] at the share s of a step of length h [s] between the states xa and xb, by
+    the cubic Hermite interpolant of their positions and velocities (padded to a state)."""
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    pos = h00 * xa[0:3] + h10 * h * xa[3:6] + h01 * xb[0:3] + h11 * h * xb[3:6]
+    return ca.vertcat(pos, ca.DM.zeros(3))
+
+
 def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings,
-                        weights: Weights) -> Transcription:
-    """Transcribe the OCP on N (+ thrust) intervals by ``settings.transcription``."""
+                        weights: Weights, landing_radius_m: float = 0.3) -> Transcription:
+    """Transcribe the OCP on N (+ thrust) intervals by ``settings.transcription``;
+    ``landing_radius_m`` [m]: the surface constraints are relaxed only that close to pf."""
     if settings.impulse_model not in IMPULSE_MODELS:
         raise ValueError(f"impulse_model must be one of {IMPULSE_MODELS}")
     if settings.transcription not in TRANSCRIPTIONS:
@@ -233,13 +256,18 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     node_tau.append((0, 0.0))
     node_interval.append(0)
 
+    # landing: relax_i = max(0, thr_i - d_i(pf)) + slack, applied with the weight w(|p - pf|)
+    relax = [ca.fmax(thr[i] - s.signed_distance(pf, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
+             for i, s in enumerate(surfaces)]
+
     def path_constraints(x, curved=True):
-        """Clearance from every surface, below the anchor, rope no shorter than l_min;
-        ``curved=False``: only the linear ones (the wall plane and the anchor height)."""
+        """Clearance from every surface (relaxed near pf), below the anchor, rope no shorter
+        than l_min; ``curved=False``: only the surfaces marked ``between_nodes`` and the anchor height."""
         pos = x[0:3]
+        near = landing_weight(ca.sumsqr(pos - pf), landing_radius_m, fmax=ca.fmax)
         for i, s in enumerate(surfaces):
-            if curved or isinstance(s, Wall):
-                g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i])
+            if curved or s.between_nodes:
+                g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i] + relax[i] * near)
                 lbg.append(0.0)
                 ubg.append(ca.inf)
         g.append(pos[2])
@@ -283,6 +311,11 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 effort = effort + B[j] * h * winch_power_sq(Xc[j - 1], fr)
                 x_end = x_end + D[j] * Xc[j - 1]
                 path_constraints(Xc[j - 1])
+            if ii == len(intervals) - 1:  # the landing approach: as in shooting, below
+                for frac in np.arange(1, LANDING_POINTS + 1) / (LANDING_POINTS + 1):
+                    lag = _lagrange(tau, frac)
+                    path_constraints(sum((lag[r] * (Xk if r == 0 else Xc[r - 1]) for r in range(d + 1)),
+                                         ca.DM.zeros(6)))
         else:
             # RK4 on [0, h] in M steps; the effort integral is a quadrature state of the same RK4
             M = settings.substeps
@@ -309,8 +342,14 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 # plans rose up to 12 mm above the anchor between nodes on the replay.  The
                 # curved ones stay at the nodes (measured: at the middles too, they cost 30 %
                 # more time per solve); the replay checks every constraint along the whole path
-                path_constraints(ca.vertcat((x[0:3] + x_next[0:3]) / 2 + hs / 8 * (x[3:6] - x_next[3:6]),
-                                            (x[3:6] + x_next[3:6]) / 2), curved=False)
+                # In the last interval (the landing approach, where the path meets the target's
+                # surface) every surface is constrained at LANDING_POINTS points of each step:
+                # its nodes lie 0.8-2.5 m apart, and on Exp. 1-3 the replay passed up to 12 cm
+                # inside the pillar's clearance between them (with 3 points: still 2 cm)
+                last = ii == len(intervals) - 1
+                n_pts = LANDING_POINTS if last else 1
+                for frac in np.arange(1, n_pts + 1) / (n_pts + 1):
+                    path_constraints(_hermite_point(x, x_next, hs, frac), curved=last)
                 x = x_next
                 if sub < M - 1:
                     path_constraints(x)
@@ -399,12 +438,12 @@ class JumpSolver:
     """Build once, solve many: IPOPT solvers (cold and warm option sets) on one transcription."""
 
     def __init__(self, scene: Scene, params: RobotParams, settings: OCPSettings,
-                 weights: Weights = Weights()):
+                 weights: Weights = Weights(), landing_radius_m: float = 0.3):
         self.scene = scene
         self.params = params
         self.settings = settings
         self.weights = weights
-        self.tr = build_transcription(scene, params, settings, weights)
+        self.tr = build_transcription(scene, params, settings, weights, landing_radius_m)
         self._solvers = {}
 
     def _ipopt_options(self, warm: bool, max_iter: int | None = None) -> dict:

@@ -17,7 +17,7 @@ from . import __version__
 from .guess import clip_to_cone, pendulum_guess, wind_in_guess
 from .model import RobotParams
 from .ocp import JumpSolver, OCPSettings, Solution, Weights
-from .scene import Scene, landing_thresholds, lift_off_frame
+from .scene import Scene, lift_off_frame, path_thresholds
 from .simulate import Replay, replay_plan, verify
 
 
@@ -27,7 +27,8 @@ class CheckSettings:
 
     verify_tol_m: allowed landing error of the replay; violation_tol_m: allowed constraint
     violation on the replay; wall_clearance_m / obstacle_clearance_m: clearance the path keeps;
-    landing_tol_m: a target this close to a surface is a landing on it;
+    landing_tol_m: a target this close to a surface (or this deep in it) is a landing on it;
+    landing_radius_m: the path may enter a surface only this close to the target;
     miss_tol_m: a miss-distance phase closer than this counts as reaching the target.
     """
 
@@ -36,6 +37,7 @@ class CheckSettings:
     wall_clearance_m: float = 0.0
     obstacle_clearance_m: float = 0.05
     landing_tol_m: float = 0.2
+    landing_radius_m: float = 0.3
     miss_tol_m: float = 1e-3
 
 
@@ -160,7 +162,7 @@ class Planner:
         self.settings = settings
         self.weights = weights
         self.checks = checks
-        self.solver = JumpSolver(scene, params, settings, weights)
+        self.solver = JumpSolver(scene, params, settings, weights, checks.landing_radius_m)
         self.clearances_m = [checks.wall_clearance_m] + [checks.obstacle_clearance_m] * len(scene.obstacles)
 
     # --- pieces --------------------------------------------------------------------------------
@@ -169,7 +171,8 @@ class Planner:
         return lift_off_frame(self.scene, p0)
 
     def thresholds(self, p0, pf) -> np.ndarray:
-        return landing_thresholds(self.scene, p0, pf, self.clearances_m, self.checks.landing_tol_m)
+        """Clearance thresholds [m] of the path away from pf (relaxed near pf by the OCP)."""
+        return path_thresholds(self.scene, p0, self.clearances_m)
 
     def cold_starts(self, p0, pf, frame, mu):
         """Named cold starts, tried in this order."""
@@ -202,7 +205,8 @@ class Planner:
             plan.reason = f"solver: {sol.solver_status}"
             return plan
         try:
-            plan.replay = replay_plan(plan.as_dict(), self.scene, self.params, thr)
+            plan.replay = replay_plan(plan.as_dict(), self.scene, self.params, thr,
+                                      landing_radius_m=self.checks.landing_radius_m)
         except (RuntimeError, ValueError, FloatingPointError) as exc:
             plan.status, plan.reason = "unverified", f"replay failed: {exc}"
             return plan

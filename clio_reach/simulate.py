@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 
 from .model import RobotParams
 from .ocp import gaussian_pulse
-from .scene import Scene
+from .scene import Scene, Wall
 
 RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
 # absolute tolerances of (p [m], v [m/s], E_motor [J], E_brake [J], effort [W^2 s]): the energy
@@ -81,11 +81,23 @@ _wall_event.terminal = True
 _wall_event.direction = -1
 
 
+def _surface_event(surface, depth_m=1e-3):
+    """Stops the integration once the path is ``depth_m`` [m] inside the surface (a grazing
+    plan touches it within the solver's tolerance: that is no contact)."""
+    def event(t, y):
+        return float(surface.signed_distance(np.asarray(y[0:3], float))) + depth_m
+
+    event.terminal = True
+    event.direction = -1
+    return event
+
+
 def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_per_step=8,
-            rtol=RTOL, atol=ATOL, stop_at_wall=True):
+            rtol=RTOL, atol=ATOL, stop_at_wall=True, wall=None):
     """Integrate from rest at p0 with the push (world frame, [N], acting for Tth) and the
     piecewise-constant Fr [N]; returns (t [s], y (n, 9) = p, v, E_motor, E_brake, effort,
-    wall-contact time or None)."""
+    wall-contact time or None).  ``wall``: the surface whose crossing stops the integration
+    (its ``signed_distance``); None: the plane X = 0."""
     fr_N = np.asarray(fr_N, float)
     N = len(fr_N)
     push_N = np.asarray(push_N, float)
@@ -98,6 +110,7 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
         breaks = sorted(set(breaks + [min(params.tth_s, tf_s)]))
     ts, ys = [np.array([0.0])], [y[None, :].copy()]
     contact = None
+    event = _wall_event if wall is None else _surface_event(wall)
     for a, b in zip(breaks[:-1], breaks[1:]):
         if b - a <= 0.0:
             continue
@@ -107,7 +120,7 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
         # first_step: a third of the control step, instead of scipy's estimate (two rhs calls and
         # a rejected step less on most of the 30 restarts; RK45 still adapts it)
         sol = solve_ivp(rhs, (a, b), y, method="RK45", rtol=rtol, atol=atol, t_eval=t_eval,
-                        first_step=(b - a) / 3.0, events=_wall_event if stop_at_wall else None)
+                        first_step=(b - a) / 3.0, events=event if stop_at_wall else None)
         if sol.status == -1:
             raise RuntimeError(f"replay integration failed: {sol.message}")
         ts.append(sol.t)
@@ -121,21 +134,52 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
     return np.concatenate(ts), np.vstack(ys), contact
 
 
+def _dense_positions(t, x, between: int = 3) -> np.ndarray:
+    """(n, 3) positions [m]: the samples and ``between`` cubic Hermite points between each two."""
+    p, v = x[:, 0:3], x[:, 3:6]
+    h = np.diff(t)[:, None]
+    keep = h[:, 0] > 0
+    out = [p[:1]]
+    s = np.arange(1, between + 1) / (between + 1)
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    a, b, va, vb, hk = p[:-1][keep], p[1:][keep], v[:-1][keep], v[1:][keep], h[keep]
+    mid = (h00[None, :, None] * a[:, None] + h10[None, :, None] * (hk * va)[:, None]
+           + h01[None, :, None] * b[:, None] + h11[None, :, None] * (hk * vb)[:, None])
+    seg = np.concatenate([mid, b[:, None]], axis=1).reshape(-1, 3)
+    out.append(seg)
+    return np.vstack(out)
+
+
 def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None,
-                impulse_model: str | None = None, tolerance_m=None) -> Replay:
+                impulse_model: str | None = None, tolerance_m=None,
+                landing_radius_m: float | None = None) -> Replay:
     """Replay a plan given as a dict with the keys of ``solve --json`` (p0_m, target_m, normal,
     tangent, fun_N, fut_N, fr_N, tf_s, impulse_model).  ``impulse_model`` overrides the plan's
-    (e.g. replay a dirac plan with the gaussian thrust)."""
+    (e.g. replay a dirac plan with the gaussian thrust).
+
+    The clearance (``min_clearance_m``) is judged along the whole path: at the integrator's
+    output samples (8 per control interval) and at 3 points between every two of them (the cubic
+    Hermite interpolant of the samples' positions and velocities, whose error is O(h^4), far
+    below a millimetre), except p0 itself and, when ``landing_radius_m`` [m] is given, the points
+    within that radius of the target: the path may enter a surface only there (the landing rule
+    of :mod:`clio_reach.scene`)."""
     model = impulse_model or plan.get("impulse_model", "dirac")
     push = plan["fun_N"] * np.asarray(plan["normal"], float) + plan["fut_N"] * np.asarray(plan["tangent"], float)
-    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, plan["fr_N"], plan["tf_s"], params, model)
+    wall = None if isinstance(scene.wall, Wall) else scene.wall
+    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, plan["fr_N"], plan["tf_s"], params, model,
+                            wall=wall)
     pf = np.asarray(plan["target_m"], float)
     x = y[:, 0:6]
-    dist = scene.distances(x[:, 0:3])  # (n_surf, n)
+    dense = _dense_positions(t, x)
+    dist = scene.distances(dense)  # (n_surf, n)
     if thresholds_m is None:
         thresholds_m = np.zeros(len(scene.surfaces))
     # the first sample is p0 itself, where the foot touches its surface: judge the flight only
     clearance = dist[:, 1:] - np.asarray(thresholds_m, float)[:, None]
+    if landing_radius_m is not None:
+        far = np.linalg.norm(dense[1:] - pf, axis=1) > landing_radius_m
+        clearance = clearance[:, far]
     end = y[-1]
     return Replay(
         t_s=t, x=x,

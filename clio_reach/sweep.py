@@ -46,6 +46,7 @@ from .config import Config, load_config_text, make_planner
 from .ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
 from .planner import Plan, rank_plans as _rank
 from .scene import target_exclusion
+from .targets import target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
@@ -487,7 +488,9 @@ def make_chains(cfg: Config, xs, ys, zs):
     along Y outwards (one per side).  Every branch thus starts from a planned neighbour one
     grid step away instead of a cold guess (measured on the paper grid: the 108 Y = 0 targets
     took ~100 iterations each from cold starts, ~24 along the spine).  Spines come first in the
-    list, so a branch's parent always precedes it."""
+    list, so a branch's parent always precedes it.  A surface grid
+    (:class:`~clio_reach.targets.SurfaceGrid`) is one X layer: each (Y, Z) node's target lies
+    on the surface plus the standoff (:func:`~clio_reach.targets.target_point`)."""
     y0, z0 = cfg.p0_m[1], cfg.p0_m[2]
     clear = [cfg.checks.wall_clearance_m] + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles)
     spines, branches, excluded = [], [], []
@@ -496,8 +499,9 @@ def make_chains(cfg: Config, xs, ys, zs):
         for z in zs:
             ok = []
             for y in ys:
-                p = np.array([x, y, z])
-                why = target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m)
+                p = target_point(cfg, x, y, z)
+                why = ("no surface at this (Y, Z)" if not np.all(np.isfinite(p))
+                       else target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m))
                 if why is None and np.linalg.norm(p - np.asarray(cfg.p0_m)) < 1e-6:
                     why = "target is the lift-off point"
                 if why:
