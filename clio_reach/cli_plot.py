@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 import click
+import numpy as np
 
 from . import plots
 from .errors import InputError
@@ -204,3 +205,51 @@ def load_plan(path: Path) -> dict:
         raise InputError("PLAN.json", str(path), "one JSON object (a plan of solve --json)")
     return plan
 
+
+
+@plot.command("wall")
+@_results_arg
+@click.option("--mu", "mu", default=None, type=float, help="Friction coefficient to show (default: the first).")
+@click.option("--color", default="winch_energy_J", show_default=True,
+              help="Column that colours the reachable targets: " + ", ".join(plots.COLOR_LABELS) + ".")
+@click.option("--misses", is_flag=True, help="Colour the targets not reached by their miss distance.")
+@click.option("--view", type=click.Choice(["front", "3d"]), default="front", show_default=True,
+              help="front: the map facing the wall; 3d: the wall with one replayed jump.")
+@click.option("--target", "target_yz", nargs=2, type=float, default=None, metavar="Y Z",
+              help="3d: the reachable target nearest this (Y, Z) [m] (default: the median-energy one).")
+@click.option("--config", type=click.Path(path_type=Path), default=None,
+              help="Config of the wall; default: the config stored with the sweep.")
+@_output_opt
+def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
+    """Targets on the wall seen facing it (Y right, Z up) on the relief, or a 3-D view of the
+    wall with one planned jump (clio_reach.wall_maps)."""
+    from . import wall_maps
+    from .config import load_config, load_config_text
+    from .store import dataset_metadata
+
+    out = _output(output, results, "wall" if view == "front" else "wall-3d")
+    plots.figure_format(out)
+    df = load_dataset(results)
+    if config is not None:
+        cfg = load_config(config)
+    else:
+        text = (dataset_metadata(Path(results)) or {}).get("config_toml")
+        if not text:
+            raise InputError("--config", "(missing)", "the sweep's config (none is stored with the dataset)")
+        cfg = load_config_text(text)
+    anchors = [tuple(getattr(a, "position_m", a)) for a in getattr(cfg.robot, "anchors", ())] or [(0.0, 0.0, 0.0)]
+    if view == "front":
+        fig = wall_maps.plot_wall(df, cfg.scene, mu=mu, color=color, misses=misses, anchors=anchors,
+                                  p0=np.asarray(cfg.p0_m, float))
+    else:
+        from .simulate import replay_plan
+
+        row = wall_maps.pick_row(df, mu, target_yz)
+        plan = {k: (list(row[k]) if k in ("p0_m", "normal", "tangent", "fr_N") else row[k])
+                for k in ("p0_m", "normal", "tangent", "fr_N", "fun_N", "fut_N", "tf_s", "impulse_model")}
+        plan["target_m"] = [float(row["x_m"]), float(row["y_m"]), float(row["z_m"])]
+        rep = replay_plan(plan, cfg.scene, cfg.robot)
+        fig = wall_maps.plot_wall_3d(cfg.scene, rep.x, plan["p0_m"], plan["target_m"], anchors,
+                                     title=f"jump to (Y, Z) = ({row['y_m']:g}, {row['z_m']:g}) m, "
+                                           f"mu = {row['mu']:g}, {row['winch_energy_J']:.0f} J")
+    _written(plots.save_figure(fig, out))

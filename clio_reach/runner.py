@@ -711,9 +711,9 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
         for key in sorted(status):
             if status[key] in ("reachable", "excluded") or key in dropped or key in hopeless:
                 continue
-            nbrs = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n]) for n in grid_neighbours(key, steps)
+            nbrs = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n]) for n in grid_neighbours(key, steps, cfg)
                     if n in sols and status.get(n) == "reachable" and (key, n) not in tried]
-            for n in grid_neighbours(key, steps):
+            for n in grid_neighbours(key, steps, cfg):
                 if n in sols:
                     tried.add((key, n))
             if nbrs:

@@ -46,7 +46,7 @@ from .config import Config, load_config_text, make_planner
 from .ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
 from .planner import Plan, rank_plans as _rank
 from .scene import target_exclusion
-from .targets import target_point
+from .targets import SurfaceGrid, target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
@@ -542,14 +542,20 @@ def _isnan(v):
     return isinstance(v, float) and math.isnan(v)
 
 
-def grid_neighbours(key, steps):
-    """The 6 grid neighbours of a (x, y, z) key given the grid steps (dx, dy, dz)."""
+def grid_neighbours(key, steps, cfg: Config | None = None):
+    """The 6 grid neighbours of a (x, y, z) key given the grid steps (dx, dy, dz); on a surface
+    grid (``cfg``'s) the 4 neighbours along Y and Z, each at its own X on the surface."""
     x, y, z = key
+    surface = cfg is not None and isinstance(cfg.sweep.grid, SurfaceGrid)
     out = []
     for i, s in enumerate(steps):
+        if surface and i == 0:
+            continue
         for sign in (-1, 1):
             n = [x, y, z]
             n[i] = round(n[i] + sign * s, 6)
+            if surface:
+                n[0] = round(float(target_point(cfg, cfg.sweep.grid.standoff_m, n[1], n[2])[0]), 6)
             out.append(tuple(n))
     return out
 

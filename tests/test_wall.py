@@ -1,0 +1,291 @@
+"""Rough rock walls (height maps), surfaces as data, targets on a surface and the landing rule."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clio_reach.config import load_config_text, make_planner
+from clio_reach.errors import InputError
+from clio_reach.heightmap import HeightMap, ReliefSpec, generate_relief
+from clio_reach.runner import run_sweep
+from clio_reach.scene import Plane, Scene, Wall, lift_off_frame
+from clio_reach.simulate import _dense_positions, replay_plan
+from clio_reach.store import load_results
+from clio_reach.sweep import make_chains, sweep_axes
+
+from .conftest import ROOT
+
+BASE = """
+name = "{name}"
+[ocp]
+n_intervals = 12
+transcription = "shooting"
+[checks]
+wall_clearance_m = {clearance}
+landing_radius_m = 0.3
+{wall}
+[jump]
+{jump}
+[sweep]
+mu = [0.7]
+{grid}
+"""
+
+ROUGH = """
+[scene.wall]
+kind = "heightmap"
+[scene.wall.generate]      # the wall of configs/rock-wall.toml
+y_range_m = [-6.0, 6.0]
+z_range_m = [-24.0, -2.0]
+spacing_m = 0.25
+depth_m = 0.6
+roughness_m = 0.05
+ridges = 2
+bulges = 6
+seed = 12
+"""
+
+SURFACE_GRID = """
+[sweep.surface_grid]
+y_m = [-2.0, -1.0, 0.0]
+z_m = [-12.0, -10.0]
+standoff_m = 0.24
+"""
+
+
+def _cfg(wall="", jump="p0_on_wall = { y_m = 0.0, z_m = -8.0, standoff_m = 0.24 }", grid=SURFACE_GRID,
+         clearance=0.0, name="wall-test"):
+    return load_config_text(BASE.format(name=name, wall=wall, jump=jump, grid=grid, clearance=clearance))
+
+
+def _wall_file(tmp_path, name, **arrays):
+    path = tmp_path / name
+    np.savez(path, **arrays)
+    return path
+
+
+def _good_arrays(ny=6, nz=7):
+    y, z = np.linspace(-2, 2, ny), np.linspace(-12, -2, nz)
+    return dict(y_m=y, z_m=z, x_m=np.zeros((ny, nz)))
+
+
+# --- the generator and the interpolant --------------------------------------------------------
+
+
+def test_the_same_seed_gives_the_same_wall_on_every_machine():
+    spec = ReliefSpec(y_range_m=(-2.0, 2.0), z_range_m=(-6.0, -2.0), spacing_m=0.5, seed=3)
+    y, z, x = generate_relief(spec)
+    w = HeightMap(y, z, x)
+    # the checksum of the heights rounded to 1 nm: fixed by numpy's PCG64 stream and the code
+    assert w.checksum() == HeightMap(*generate_relief(spec)).checksum() == "8e1c6f483c5e2e09"
+    assert HeightMap(*generate_relief(ReliefSpec(**{**spec.__dict__, "seed": 4}))).checksum() != w.checksum()
+    assert x.max() == 0.0 and x.min() < -0.3  # relief behind the plane X = 0, ridges and bulges ~depth_m
+
+
+def test_the_spline_passes_through_the_data_and_stays_within_its_stated_bound():
+    y, z, x = generate_relief(ReliefSpec(y_range_m=(-3.0, 3.0), z_range_m=(-10.0, -4.0), spacing_m=0.25,
+                                         depth_m=0.8, roughness_m=0.1, seed=5))
+    w = HeightMap(y, z, x)
+    Y, Z = np.meshgrid(y, z, indexing="ij")
+    assert np.max(np.abs(w.height(Y, Z) - x)) < 1e-9
+    rng = np.random.Generator(np.random.PCG64(0))
+    py, pz = rng.uniform(y[0], y[-1], 4000), rng.uniform(z[0], z[-1], 4000)
+    from scipy.interpolate import RegularGridInterpolator
+
+    bilinear = RegularGridInterpolator((y, z), x)(np.c_[py, pz])
+    dev = np.max(np.abs(w.height(py, pz) - bilinear))
+    assert 0 < dev <= w.spline_bound_m()
+    # CasADi evaluates the same surface symbolically (what the OCP constrains)
+    import casadi as ca
+
+    p = ca.SX.sym("p", 3)
+    f = ca.Function("d", [p], [w.signed_distance(p, sqrt=ca.sqrt)])
+    q = np.array([0.3, py[0], pz[0]])
+    assert float(f(q)) == pytest.approx(float(w.signed_distance(q)), abs=1e-12)
+
+
+def test_csv_and_npz_files_give_the_same_wall(tmp_path):
+    y, z, x = generate_relief(ReliefSpec(y_range_m=(-2.0, 2.0), z_range_m=(-6.0, -2.0), spacing_m=0.5, seed=3))
+    _wall_file(tmp_path, "w.npz", y_m=y, z_m=z, x_m=x)
+    lines = ["z_m\\y_m," + ",".join(f"{v:.12g}" for v in y)]
+    for j in reversed(range(z.size)):  # top row first, as the wall is seen
+        lines.append(f"{z[j]:.12g}," + ",".join(f"{v:.17g}" for v in x[:, j]))
+    (tmp_path / "w.csv").write_text("\n".join(lines) + "\n")
+    walls = [_cfg(wall=f'[scene.wall]\nkind = "heightmap"\nfile = "{tmp_path / n}"',
+                  jump="p0_on_wall = { y_m = 0.0, z_m = -4.0, standoff_m = 0.24 }", grid="").scene.wall for n in ("w.npz", "w.csv")]
+    assert walls[0].checksum() == walls[1].checksum() == HeightMap(y, z, x).checksum()
+
+
+@pytest.mark.parametrize("case, arrays, field, words", [
+    ("NaN", lambda a: {**a, "x_m": np.where(np.eye(6, 7) > 0, np.nan, 0.0)}, "x_m", "non-finite"),
+    ("wrong shape", lambda a: {**a, "x_m": np.zeros((7, 6))}, "x_m", "shape [len(y_m), len(z_m)] = [6, 7]"),
+    ("non-monotone", lambda a: {**a, "y_m": np.array([-2.0, -1.0, 0.5, 0.0, 1.0, 2.0])}, "y_m", "strictly increasing"),
+    ("too large", lambda a: {"y_m": np.linspace(0, 1, 501), "z_m": np.linspace(-2, -1, 501),
+                             "x_m": np.zeros((501, 501))}, "x_m", "at most 250000 nodes"),
+    ("missing array", lambda a: {"y_m": a["y_m"], "z_m": a["z_m"]}, "x_m", "(missing)"),
+])
+def test_bad_wall_files_exit_2_naming_the_field(tmp_path, case, arrays, field, words):
+    path = _wall_file(tmp_path, "bad.npz", **arrays(_good_arrays()))
+    toml = BASE.format(name="bad", wall=f'[scene.wall]\nkind = "heightmap"\nfile = "{path}"',
+                       jump="p0_m = [0.24, 0.0, -4.0]", grid="", clearance=0.0)
+    with pytest.raises(InputError) as exc:
+        load_config_text(toml)
+    assert exc.value.field == f"scene.wall.file: {field}" and words in str(exc.value)
+    if case == "NaN":  # the CLI: exit 2, one line, no traceback
+        cfg_path = tmp_path / "bad.toml"
+        cfg_path.write_text(toml)
+        out = subprocess.run([sys.executable, "-m", "clio_reach.cli", "solve", "--config", str(cfg_path),
+                              "--target", "1", "0", "-6"], capture_output=True, text=True, cwd=ROOT)
+        assert out.returncode == 2 and "scene.wall.file: x_m" in out.stderr and "Traceback" not in out.stderr
+
+
+# --- frames and planes ------------------------------------------------------------------------
+
+
+def test_the_plane_wall_frame_is_x_y_z_and_b_completes_it():
+    f = lift_off_frame(Scene(), (0.24, 0.0, -8.0))
+    assert np.allclose(f.normal, [1, 0, 0]) and np.allclose(f.tangent, [0, 1, 0]) and np.allclose(f.b, [0, 0, 1])
+
+
+def test_a_tilted_plane_as_a_height_map_gives_the_analytic_frame_and_friction_boundary():
+    """X = a Y: the normal is (1, -a, 0)/sqrt(1 + a^2), t = (a, 1, 0)/sqrt(1 + a^2); the plans
+    of the plane and of its height map agree, and their push lies on the friction boundary."""
+    a = 0.3
+    y, z = np.linspace(-6, 6, 25), np.linspace(-22, -2, 41)
+    hm = HeightMap(y, z, a * y[:, None] + 0 * z[None, :])
+    plane = Plane(normal=(1.0, -a, 0.0))
+    p0 = np.array([a * 0.0 + 0.24, 0.0, -8.0])
+    n_exact = np.array([1.0, -a, 0.0]) / np.hypot(1.0, a)
+    t_exact = np.array([a, 1.0, 0.0]) / np.hypot(1.0, a)
+    for wall in (plane, hm):
+        f = lift_off_frame(Scene(wall=wall), p0)
+        assert np.allclose(f.normal, n_exact, atol=1e-9) and np.allclose(f.tangent, t_exact, atol=1e-9)
+        assert np.allclose(f.b, np.cross(n_exact, t_exact), atol=1e-9)
+    cfg = _cfg(jump="p0_m = [0.24, 0.0, -8.0]", grid="")
+    import dataclasses
+
+    plans = []
+    for wall in (plane, hm):
+        c = dataclasses.replace(cfg, scene=Scene(wall=wall))
+        # a lateral target 0.6 m in front of the wall (along X): the push saturates the cone
+        pf = np.array([a * -1.5 + 0.6, -1.5, -14.0])
+        plans.append(make_planner(c).plan(p0, pf, 0.7))
+    for p in plans:
+        assert p.verified, p.reason
+        assert abs(p.fut_N) == pytest.approx(0.7 * p.fun_N, rel=1e-6)  # on the boundary |Fut| = mu Fun
+    assert plans[0].tf_s == pytest.approx(plans[1].tf_s, rel=1e-6)
+    assert plans[0].fut_N == pytest.approx(plans[1].fut_N, rel=1e-5)
+
+
+def test_a_flat_height_map_gives_the_reachable_set_of_the_plane_wall():
+    flat = '[scene.wall]\nkind = "heightmap"\n[scene.wall.generate]\ny_range_m = [-4.0, 4.0]\n' \
+           'z_range_m = [-16.0, -4.0]\nspacing_m = 0.5\ndepth_m = 0.0\nroughness_m = 0.0\nridges = 0\nbulges = 0'
+    a, b = _cfg(), _cfg(wall=flat)
+    assert isinstance(a.scene.wall, Wall) and np.all(b.scene.wall.x_m == 0.0)
+    pa, pb = make_planner(a), make_planner(b)
+    chains, _ = make_chains(b, *sweep_axes(b)[:3])  # the plane mirrors its grid, the height map does not
+    pts = [p for c in chains for p in c.targets]
+    assert len(pts) == 10  # sweep_axes adds the mirror image of every Y when it does not mirror
+    for pf in pts:
+        ra, rb = pa.plan(a.p0_m, pf, 0.7), pb.plan(b.p0_m, pf, 0.7)
+        assert ra.status == rb.status, (pf, ra.reason, rb.reason)
+        if ra.verified:
+            assert ra.tf_s == pytest.approx(rb.tf_s, rel=1e-5)
+            assert ra.replay.winch_energy_J == pytest.approx(rb.replay.winch_energy_J, rel=1e-4)
+
+
+# --- targets on a surface and the sweep on a rough wall ------------------------------------------
+
+
+def test_surface_targets_lie_at_the_standoff_in_front_of_the_rock():
+    cfg = _cfg(wall=ROUGH)
+    w = cfg.scene.wall
+    xs, ys, zs, mirror = sweep_axes(cfg)
+    assert not mirror and len(xs) == 1
+    chains, excluded = make_chains(cfg, xs, ys, zs)
+    pts = np.array([p for c in chains for p in c.targets])
+    assert len(pts) == 10 and not excluded
+    assert np.allclose(pts[:, 0] - w.height(pts[:, 1], pts[:, 2]), 0.24, atol=1e-12)
+    assert cfg.p0_m[0] == pytest.approx(float(w.height(0.0, -8.0)) + 0.24)
+    # spines along Z through p0's Y, branches along Y
+    assert np.allclose(chains[0].targets[:, 1], 0.0) and chains[0].targets[0, 2] == -10.0
+
+
+@pytest.fixture(scope="module")
+def rough_sweep(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rough")
+    text = BASE.format(name="rough", wall=ROUGH, jump="p0_on_wall = { y_m = 0.0, z_m = -8.0, standoff_m = 0.24 }",
+                       grid=SURFACE_GRID, clearance=0.05)
+    cfg = load_config_text(text)
+    run_sweep(cfg, d / "out", jobs=1, progress=False)
+    return cfg, load_results(d / "out")
+
+
+def test_on_a_rough_wall_every_reachable_replay_stays_out_of_the_rock_except_near_the_target(rough_sweep):
+    cfg, df = rough_sweep
+    reach = df[df["status"] == "reachable"]
+    assert len(reach) >= 3, df[["y_m", "z_m", "status", "reason"]]
+    for r in reach.itertuples():
+        plan = {"p0_m": list(r.p0_m), "target_m": [r.x_m, r.y_m, r.z_m], "normal": list(r.normal),
+                "tangent": list(r.tangent), "fun_N": r.fun_N, "fut_N": r.fut_N, "fr_N": list(r.fr_N),
+                "tf_s": r.tf_s, "impulse_model": r.impulse_model}
+        rep = replay_plan(plan, cfg.scene, cfg.robot)
+        dense = _dense_positions(rep.t_s, rep.x)
+        d = cfg.scene.wall.signed_distance(dense.T)
+        far = np.linalg.norm(dense - np.array(plan["target_m"]), axis=1) > cfg.checks.landing_radius_m
+        assert d[1:][far[1:]].min() >= cfg.checks.wall_clearance_m - 1e-3
+        assert rep.final_error_m <= cfg.checks.verify_tol_m
+
+
+def test_the_wall_map_draws_targets_anchor_p0_outline_and_relief(rough_sweep, tmp_path):
+    from clio_reach.wall_maps import plot_wall
+
+    cfg, df = rough_sweep
+    fig = plot_wall(df, cfg.scene, p0=np.asarray(cfg.p0_m), misses=True)
+    gids = [a.get_gid() for ax in fig.axes for a in ax.get_children() if a.get_gid()]
+    assert "wall:hillshade" in gids and "reachable" in gids and "p0" in gids and "anchor:0" in gids
+    assert "outline" in gids
+    ax = next(a for a in fig.axes if a.get_gid() == "wall_front")
+    reach = next(c for c in ax.collections if c.get_gid() == "reachable")
+    assert np.allclose(np.sort(reach.get_offsets()[:, 0]),
+                       np.sort(df[df["status"] == "reachable"]["y_m"]))  # Y horizontal
+
+
+# --- the landing rule on the pillar -----------------------------------------------------------
+
+
+PILLAR_CFG = """
+name = "pillar-landing"
+[ocp]
+n_intervals = 30
+transcription = "shooting"
+[checks]
+obstacle_clearance_m = 0.0
+landing_radius_m = 0.3
+[[scene.obstacles]]
+kind = "half_cone"
+name = "pillar"
+apex_m = [0.0, 1.5, 0.0]
+radius_per_depth = 0.1411
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+"""
+
+
+@pytest.mark.parametrize("target", [
+    (0.55, -0.8, -17.76),    # Exp. 3 of Table III: 0.14 m inside the pillar
+    (1.2, -0.6, -16.0),      # a small sweep around the pillar's -Y flank: on, just in front, inside
+    (0.9, -0.4, -15.0),
+    (1.6, -0.5, -18.0),
+])
+def test_landing_on_the_pillar_enters_it_only_within_the_landing_radius(target):
+    cfg = load_config_text(PILLAR_CFG)
+    plan = make_planner(cfg).plan(cfg.p0_m, target, 0.7)
+    assert plan.verified, plan.reason
+    rep = plan.replay
+    dense = _dense_positions(rep.t_s, rep.x)
+    d = cfg.scene.distances(dense)[1]
+    far = np.linalg.norm(dense - np.asarray(target), axis=1) > 0.3
+    assert d[1:][far[1:]].min() >= -1e-3
