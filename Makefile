@@ -110,9 +110,26 @@ $(FIG)/reachable-outlines-friction-study.png: results/friction-study/.done-$(VER
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot map results/friction-study --overlay -o $@
 
+# the rough rock wall (configs/rock-wall.toml): targets on the wall, seen facing it, on the
+# relief (reachable coloured by winch energy, the others by their miss distance), and the wall in
+# 3-D with the jump of median energy
+results/rock-wall/.done-$(VERSION): configs/rock-wall.toml | $(STAMP)
+	$(call sweep_cmd,configs/rock-wall.toml,results/rock-wall)
+	rm -f results/rock-wall/.done-*
+	touch $@
+
+$(FIG)/wall-map-rock-wall.png: results/rock-wall/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/rock-wall --misses -o $@
+
+$(FIG)/wall-3d-rock-wall.png: results/rock-wall/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/rock-wall --view 3d -o $@
+
 FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
            $(FIG)/reachable-map-paper.png $(FIG)/friction-study.png \
-           $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png
+           $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png \
+           $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png
 
 figures: $(FIGURES)
 
@@ -136,6 +153,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
+	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
 
 # the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
@@ -144,4 +162,4 @@ bench-study: $(STAMP)
 
 # the nightly reports are the history the next report compares with: not removed here
 clean:
-	rm -rf results/paper results/friction-study results/figures results/plans .pytest_cache
+	rm -rf results/paper results/friction-study results/rock-wall results/figures results/plans .pytest_cache

@@ -4,16 +4,20 @@ Prints per run: wall time, targets per second, reachable, share of warm-started 
 closed by the hole-filling pass, IPOPT iterations (the work, which unlike the wall time does not
 move with the load of a shared machine), and the parallel efficiency T1 / (N * TN).  With
 ``--study`` (the friction study, ``make bench-study``): only the N-job run, and a row per mu.
+With ``--wall`` (issue 12): configs/rock-wall.toml's surface grid swept on its rough wall and on
+the plane wall X = 0 (the same targets at the same standoff, neither mirrored), with N workers in
+the same run; the table gives the cost per target of each and their ratio (goal: rough <= 2x flat).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import tempfile
 from pathlib import Path
 
-from clio_reach.config import load_config
+from clio_reach.config import load_config, load_config_text
 from clio_reach.runner import run_sweep
 from clio_reach.store import load_results
 
@@ -26,6 +30,35 @@ def _iterations(out) -> dict:
     return {float(mu): int(g["iterations"].fillna(0).sum()) for mu, g in df.groupby("mu")}
 
 
+def wall_configs():
+    """(rough, flat) configs of the wall benchmark, from configs/rock-wall.toml's text (the
+    workers re-read the text, so the variants are made as text)."""
+    text = (ROOT / "configs" / "rock-wall.toml").read_text()
+    text = text.replace("[sweep]\n", '[sweep]\nmirror = "no"\n', 1)
+    flat = re.sub(r"\[scene\.wall\].*?(?=\[jump\])", "", text, flags=re.S)
+    return (load_config_text(text, "rock-wall"), load_config_text(flat.replace('name = "rock-wall"', 'name = "plane-wall"'),
+                                                                  "plane-wall"))
+
+
+def bench_wall(jobs: int):
+    rows = []
+    for cfg in wall_configs():
+        with tempfile.TemporaryDirectory() as d:
+            rep = run_sweep(cfg, Path(d) / "out", jobs=jobs, progress=False)
+            its = sum(_iterations(Path(d) / "out").values())
+        solved = sum(r.solved_now for r in rep.per_mu)
+        reach = sum(r.reachable for r in rep.per_mu)
+        rows.append((cfg.name, type(cfg.scene.wall).__name__, rep.wall_time_s, solved, reach, its))
+    print(f"\n## Targets on the wall: rough height map vs the plane wall ({rows[0][3]} targets, {jobs} job(s))\n")
+    print("| wall | kind | wall [s] | targets solved | reachable | s per target | IPOPT iterations per target |")
+    print("|---|---|---|---|---|---|---|")
+    for name, kind, t, solved, reach, its in rows:
+        print(f"| {name} | {kind} | {t:.1f} | {solved} | {reach} | {t / max(solved, 1):.3f} | {its / max(solved, 1):.1f} |")
+    (_, _, tr, sr, _, ir), (_, _, tf, sf, _, itf) = rows
+    print(f"\nrough / flat cost per target: {(tr / sr) / (tf / sf):.2f}x wall time, "
+          f"{(ir / sr) / max(itf / sf, 1e-9):.2f}x IPOPT iterations (goal: <= 2x)")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
@@ -33,7 +66,12 @@ def main():
     ap.add_argument("--mu", type=float, default=None)
     ap.add_argument("--study", action="store_true",
                     help="configs/friction-study.toml with --jobs only, one row per mu")
+    ap.add_argument("--wall", action="store_true",
+                    help="configs/rock-wall.toml's targets on its rough wall and on the plane wall, per-target cost")
     a = ap.parse_args()
+    if a.wall:
+        bench_wall(a.jobs)
+        return
     cfg = load_config(ROOT / "configs" / "friction-study.toml" if a.study else a.config)
     if a.mu is not None:
         cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, mu=(a.mu,)))

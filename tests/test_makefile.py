@@ -24,7 +24,8 @@ pytestmark = pytest.mark.skipif(MAKE is None, reason="make is not installed")
 
 EXPERIMENTS = ("first", "exp1", "exp2", "exp3", "exp4")
 FIGURES = ["validation.png", "targets.png", *[f"jump-{e}.png" for e in EXPERIMENTS], "reachable-map-paper.png",
-           "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png"]
+           "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png",
+           "wall-map-rock-wall.png", "wall-3d-rock-wall.png"]
 
 
 def _version() -> str:
@@ -60,7 +61,7 @@ def make_tree(tmp_path: Path) -> Path:
     (venv / ".installed").touch()
     _set_time(venv / ".installed", t0 + 10)
     v = _version()
-    for name in ("paper", "friction-study"):
+    for name in ("paper", "friction-study", "rock-wall"):
         d = tmp_path / "results" / name
         d.mkdir(parents=True)
         (d / f".done-{v}").touch()
@@ -208,3 +209,11 @@ def test_real_nightly_of_a_tiny_study_and_its_exit_code(tree):
     r4 = _make(tree, "nightly", "NIGHTLY_DATE=2025-04-03", "NIGHTLY_SWEEP=resume", f"NIGHTLY_MAX_LOST={n_unreached}",
                *common, dry=False)
     assert "REGRESSION" not in r4.stderr
+
+
+def test_the_rock_wall_maps_follow_their_sweep(tree):
+    _touch(tree / "configs" / "rock-wall.toml")
+    out = _make(tree, "figures").stdout
+    assert "sweep --config configs/rock-wall.toml" in out and "configs/paper.toml" not in out
+    assert "plot wall results/rock-wall --misses -o results/figures/wall-map-rock-wall.png" in out
+    assert "plot wall results/rock-wall --view 3d -o results/figures/wall-3d-rock-wall.png" in out
