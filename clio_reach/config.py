@@ -174,6 +174,15 @@ def _dataclass_section(section: str, table, cls):
     return cls(**kwargs)
 
 
+def _required_numbers(fieldname: str, table: dict, keys) -> tuple:
+    """The values [m] of exactly the keys ``keys`` of a table, each a finite number."""
+    _check_keys(fieldname + ".", table, keys)
+    for k in keys:
+        if k not in table:
+            raise InputError(f"{fieldname}.{k}", "(missing)", "a number [m]")
+    return tuple(float(_number(f"{fieldname}.{k}", table[k])) for k in keys)
+
+
 def _axis(fieldname: str, spec) -> tuple:
     """Grid axis from a list or from {start, stop, step} (stop included when on the grid)."""
     if isinstance(spec, list):
@@ -183,11 +192,7 @@ def _axis(fieldname: str, spec) -> tuple:
         return tuple(vals)
     if not isinstance(spec, dict):
         raise InputError(fieldname, spec, "a list of numbers or {start, stop, step} [m]")
-    _check_keys(fieldname + ".", spec, ("start", "stop", "step"))
-    for k in ("start", "stop", "step"):
-        if k not in spec:
-            raise InputError(f"{fieldname}.{k}", "(missing)", "a number [m]")
-    a, b, s = (float(_number(f"{fieldname}.{k}", spec[k])) for k in ("start", "stop", "step"))
+    a, b, s = _required_numbers(fieldname, spec, ("start", "stop", "step"))
     if s == 0 or (b - a) * s < 0:
         raise InputError(f"{fieldname}.step", s,
                          f"a non-zero number with the sign of stop - start = {b - a:g}")
@@ -295,11 +300,7 @@ def _p0_on_wall(table, scene: Scene):
     f = "jump.p0_on_wall"
     if not isinstance(table, dict):
         raise InputError(f, table, "a table {y_m, z_m, standoff_m}")
-    _check_keys(f + ".", table, ("y_m", "z_m", "standoff_m"))
-    for k in ("y_m", "z_m", "standoff_m"):
-        if k not in table:
-            raise InputError(f"{f}.{k}", "(missing)", "a number [m]")
-    y, z, s = (float(_number(f"{f}.{k}", table[k])) for k in ("y_m", "z_m", "standoff_m"))
+    y, z, s = _required_numbers(f, table, ("y_m", "z_m", "standoff_m"))
     return (surface_front_x(scene.wall, y, z) + s, y, z)
 
 

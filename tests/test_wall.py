@@ -289,3 +289,18 @@ def test_landing_on_the_pillar_enters_it_only_within_the_landing_radius(target):
     d = cfg.scene.distances(dense)[1]
     far = np.linalg.norm(dense - np.asarray(target), axis=1) > 0.3
     assert d[1:][far[1:]].min() >= -1e-3
+
+
+@pytest.mark.parametrize("wall, jump, field", [
+    ('[scene.wall]\nkind = "mesh"', "p0_m = [0.24, 0.0, -8.0]", "scene.wall.kind"),
+    ('[scene.wall]\nkind = "heightmap"', "p0_m = [0.24, 0.0, -8.0]", "scene.wall.file"),
+    ('[scene.wall]\nkind = "plane"\nfile = "w.npz"', "p0_m = [0.24, 0.0, -8.0]", "scene.wall.file"),
+    (ROUGH.replace("spacing_m = 0.25", "spacing_m = 0.01"), "p0_m = [0.24, 0.0, -8.0]", "scene.wall.generate.spacing_m"),
+    (ROUGH.replace("seed = 12", "seed = -1"), "p0_m = [0.24, 0.0, -8.0]", "scene.wall.generate.seed"),
+    (ROUGH, "p0_on_wall = { y_m = 0.0, standoff_m = 0.24 }", "jump.p0_on_wall.z_m"),
+    (ROUGH, "p0_m = [0.24, 0.0, -8.0]", "jump.p0_m"),  # 1.1 m in front of this rock: beyond the leg's reach
+])
+def test_bad_wall_settings_name_the_field(wall, jump, field):
+    with pytest.raises(InputError) as exc:
+        _cfg(wall=wall, jump=jump, grid="")
+    assert exc.value.field == field
