@@ -21,7 +21,9 @@ on every interval, the path constraints at the collocation points and the interv
 in the last interval, the landing approach, at LANDING_POINTS points of its polynomial);
 "shooting" -- multiple shooting with M explicit RK4 steps per interval (the effort integral a
 quadrature state of the same RK4), the path constraints at every step's end, and those of the
-surfaces marked ``between_nodes`` (planes, height maps) and the anchor height also at its middle (cubic Hermite estimate from the end states).
+surfaces marked ``between_nodes`` (planes, height maps) and the anchor height also at its middle
+(cubic Hermite estimate from the end states); in the last interval every surface at
+LANDING_POINTS points of each step.
 Both keep the states at the interval ends as nodes, "collocation" also at its collocation points.
 
 The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
@@ -337,11 +339,12 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 effort = effort + hs / 6 * (winch_power_sq(x, fr) + 2 * winch_power_sq(x2, fr)
                                             + 2 * winch_power_sq(x3, fr) + winch_power_sq(x4, fr))
                 x_next = x + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-                # the linear path constraints (wall plane, anchor height) hold at the step's
-                # middle too, estimated by the cubic Hermite interpolant: without them, wind-in
-                # plans rose up to 12 mm above the anchor between nodes on the replay.  The
-                # curved ones stay at the nodes (measured: at the middles too, they cost 30 %
-                # more time per solve); the replay checks every constraint along the whole path
+                # the anchor height and the surfaces marked between_nodes (planes: linear; height
+                # maps: rough, plans cut through bulges between nodes) hold at the step's middle
+                # too, estimated by the cubic Hermite interpolant: without it, wind-in plans rose
+                # up to 12 mm above the anchor between nodes on the replay.  The pillar stays at
+                # the nodes (measured: at the middles too, it costs 30 % more time per solve);
+                # the replay checks every constraint along the whole path.
                 # In the last interval (the landing approach, where the path meets the target's
                 # surface) every surface is constrained at LANDING_POINTS points of each step:
                 # its nodes lie 0.8-2.5 m apart, and on Exp. 1-3 the replay passed up to 12 cm
