@@ -304,3 +304,11 @@ def test_bad_wall_settings_name_the_field(wall, jump, field):
     with pytest.raises(InputError) as exc:
         _cfg(wall=wall, jump=jump, grid="")
     assert exc.value.field == field
+
+
+def test_the_shipped_rock_wall_config_loads_its_fixed_wall():
+    from clio_reach.config import load_config
+
+    cfg = load_config(ROOT / "configs" / "rock-wall.toml")
+    assert cfg.scene.wall.kind == "heightmap" and cfg.scene.wall.checksum() == "a88fc1c9fc14efd9"
+    assert len(cfg.sweep.grid) == 17 * 17 and cfg.sweep.grid.standoff_m == 0.24
