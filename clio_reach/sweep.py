@@ -48,6 +48,7 @@ from .ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
 from .planner import Plan, rank_plans as _rank
 from .scene import target_exclusion
 from .status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
+from .targets import SurfaceGrid, target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
@@ -548,7 +549,9 @@ def make_chains(cfg: Config, xs, ys, zs):
     along Y outwards (one per side).  Every branch thus starts from a planned neighbour one
     grid step away instead of a cold guess (measured on the paper grid: the 108 Y = 0 targets
     took ~100 iterations each from cold starts, ~24 along the spine).  Spines come first in the
-    list, so a branch's parent always precedes it."""
+    list, so a branch's parent always precedes it.  A surface grid
+    (:class:`~clio_reach.targets.SurfaceGrid`) is one X layer: each (Y, Z) node's target lies
+    on the surface plus the standoff (:func:`~clio_reach.targets.target_point`)."""
     y0, z0 = cfg.p0_m[1], cfg.p0_m[2]
     clear = [cfg.checks.wall_clearance_m] + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles)
     spines, branches, excluded = [], [], []
@@ -557,8 +560,9 @@ def make_chains(cfg: Config, xs, ys, zs):
         for z in zs:
             ok = []
             for y in ys:
-                p = np.array([x, y, z])
-                why = target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m)
+                p = target_point(cfg, x, y, z)
+                why = ("no surface at this (Y, Z)" if not np.all(np.isfinite(p))
+                       else target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m))
                 if why is None and np.linalg.norm(p - np.asarray(cfg.p0_m)) < 1e-6:
                     why = "target is the lift-off point"
                 if why:
@@ -599,14 +603,20 @@ def _isnan(v):
     return isinstance(v, float) and math.isnan(v)
 
 
-def grid_neighbours(key, steps):
-    """The 6 grid neighbours of a (x, y, z) key given the grid steps (dx, dy, dz)."""
+def grid_neighbours(key, steps, cfg: Config | None = None):
+    """The 6 grid neighbours of a (x, y, z) key given the grid steps (dx, dy, dz); on a surface
+    grid (``cfg``'s) the 4 neighbours along Y and Z, each at its own X on the surface."""
     x, y, z = key
+    surface = cfg is not None and isinstance(cfg.sweep.grid, SurfaceGrid)
     out = []
     for i, s in enumerate(steps):
+        if surface and i == 0:
+            continue
         for sign in (-1, 1):
             n = [x, y, z]
             n[i] = round(n[i] + sign * s, 6)
+            if surface:
+                n[0] = round(float(target_point(cfg, cfg.sweep.grid.standoff_m, n[1], n[2])[0]), 6)
             out.append(tuple(n))
     return out
 

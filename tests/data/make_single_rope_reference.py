@@ -1,7 +1,10 @@
 """Writes single_rope_reference.csv: the single-rope regression data of tests/test_robot_regression.py.
 
-Made with the code of main at commit 3e9ce64 (before the robot became a list of anchors):
-``.venv/bin/python tests/data/make_single_rope_reference.py``.  configs/paper.toml with N = 12,
+Made with the code of main at commit 3e9ce64 (before the robot became a list of anchors), and
+made again with the single-rope code of h-wall at 3e042cf (before the robot became a list of
+anchors; h-wall constrains the landing approach at 7 more points per step, so its NLP has
+19 constraints more than 3e9ce64's):
+``PYTHONPATH=<a checkout of h-wall 3e042cf> .venv/bin/python tests/data/make_single_rope_reference.py``.  configs/paper.toml with N = 12,
 mu = 0.7, lift-off (0.24, 0, -8) m, six targets, for both transcriptions and both impulse
 models of that day; one row per (transcription, impulse model, target) with the plan's numbers
 and the NLP's sizes.  Rerunning it on later code must give the same file to rounding.
