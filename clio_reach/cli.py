@@ -318,10 +318,16 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         raise InputError("--scheduler", scheduler, "an address only with --backend dask "
                          "(or sweep.backend = 'dask')")
     out = Path(out) if out else Path("results") / cfg.name
+    kw = dict(jobs=jobs or 0, fresh=not resume, progress=_progress(progress, quiet), backend=backend,
+              scheduler=scheduler, max_targets=max_targets)
     try:
         with _stop_on_sigterm():
-            report = run_sweep(cfg, out, jobs=jobs or 0, fresh=not resume, progress=_progress(progress, quiet),
-                               backend=backend, scheduler=scheduler, max_targets=max_targets)
+            if cfg.study is not None:  # one sweep per study value (clio_reach.study)
+                from .study import run_study
+
+                reports = run_study(cfg, out, echo=(lambda s: None) if quiet else click.echo, **kw)
+            else:
+                reports = [(None, run_sweep(cfg, out, **kw))]
     except KeyboardInterrupt as exc:
         code = getattr(exc, "code", 130)
         click.echo(f"clio-reach: interrupted{_signal_name(code)}; the finished targets are kept in "
@@ -331,10 +337,10 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         click.echo(f"clio-reach: error: writing the results in {out} failed: {exc}; the finished "
                    "targets are kept; fix the cause and run the same command again to resume", err=True)
         sys.exit(1)
-    text = format_report(report)
-    click.echo(text.splitlines()[-1] if quiet else text)
-    solved = sum(r.solved_now for r in report.per_mu)
-    lost = sum(r.targets_lost for r in report.per_mu)
+    texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + format_report(r) for v, r in reports]
+    click.echo(texts[-1].splitlines()[-1] if quiet else "\n".join(texts))
+    solved = sum(r.solved_now for _, rep in reports for r in rep.per_mu)
+    lost = sum(r.targets_lost for _, rep in reports for r in rep.per_mu)
     if lost and not solved:
         click.echo(f"clio-reach: error: none of the {lost} target(s) planned in this run got a result "
                    "(every one was stopped or failed; see the reasons in the dataset)", err=True)

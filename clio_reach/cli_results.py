@@ -50,8 +50,14 @@ def summary(path, fmt, no_provenance):
     solve-time statistics of a stored sweep (the numbers of plot friction and the nightly
     report), with the dataset's provenance."""
     from .store import dataset_metadata, load_results
+    from .study import load_study, read_study_metadata, summarise_study
     from .summary import NEEDED_COLUMNS, format_summary, summarise
 
+    study = read_study_metadata(path)
+    if study is not None:  # a study folder: one row per (study value, mu)
+        table = summarise_study(load_study(path, columns=NEEDED_COLUMNS), study["column"])
+        click.echo(format_summary(table, fmt, None), nl=False)
+        return
     df = load_results(path, columns=NEEDED_COLUMNS)
     prov = None if no_provenance else provenance_lines(dataset_metadata(path))
     click.echo(format_summary(summarise(df), fmt, prov), nl=False)

@@ -136,6 +136,7 @@ class Config:
     sweep: SweepSettings
     experiments: tuple = field(default_factory=tuple)
     source_text: str = ""
+    study: object = None  # [sweep.study] (clio_reach.study.Study): one sweep per value; not in the hash
 
     def result_hash(self) -> str:
         """Hash of everything that decides a row's result (not the mu list, jobs or backend).
@@ -542,7 +543,7 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
     sw = data.get("sweep", {})
     if not isinstance(sw, dict):
         raise InputError("sweep", sw, "a table")
-    _check_keys("sweep.", sw, [f.name for f in dataclasses.fields(SweepSettings)] + ["surface_grid"])
+    _check_keys("sweep.", sw, [f.name for f in dataclasses.fields(SweepSettings)] + ["surface_grid", "study"])
     mu = sw.get("mu", [0.7])
     mu = mu if isinstance(mu, list) else [mu]
     mu = tuple(check_mu(_number(f"sweep.mu[{i}]", m), f"sweep.mu[{i}]") for i, m in enumerate(mu))
@@ -600,8 +601,19 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
         exps.append(Experiment(str(e["name"]), ep0, _vec3(f"experiments[{i}].target_m", e["target_m"])))
 
     cname = check_name(data.get("name", name), "name" if "name" in data else "name (the config file's name)")
+    study = None
+    if "study" in sw:  # one sweep per value (clio_reach.study): each value's config checked here
+        from .study import parse_study, variant_data
+
+        study = parse_study(sw["study"], data)
+        for i, v in enumerate(study.values):
+            variant = variant_data(data, study, v, f"sweep.study.values[{i}]")
+            try:
+                parse_config(variant, name)
+            except InputError as exc:
+                raise InputError(f"sweep.study.values[{i}]", v, f"{exc.field}: {exc.allowed}") from None
     return Config(name=cname, robot=robot, ocp=ocp, weights=weights, checks=checks, scene=scene,
-                  p0_m=p0, sweep=sweep, experiments=tuple(exps), source_text=text)
+                  p0_m=p0, sweep=sweep, experiments=tuple(exps), source_text=text, study=study)
 
 
 def check_name(name, fieldname="name") -> str:

@@ -633,8 +633,11 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 
 def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bool = True,
               backend: str | None = None, scheduler: str | None = None, echo=print,
-              max_targets: int | None = None) -> SweepReport:
+              max_targets: int | None = None, seed_dataset=None) -> SweepReport:
     """Run (or resume) the sweep a config describes into the dataset folder ``out``.
+
+    ``seed_dataset``: another dataset folder (a study's nearest value done, :mod:`clio_reach.study`)
+    whose plans at the same mu seed a mu that has no plans here and no nearer mu done.
 
     Bad input before anything is allocated or written: more than ``max_targets`` rows
     (default :data:`clio_reach.config.MAX_TARGETS`), more workers than
@@ -680,6 +683,8 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 solutions[mu] = load_warm_starts(out, mu, store.config_hash)
                 seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
                 seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
+                if not seeds and not solutions[mu] and seed_dataset is not None:
+                    seeds = load_warm_starts(seed_dataset, mu)  # the nearest study value's plans
                 pending = {i for i, c in enumerate(chains)
                            if any(target_key(mu, *p) not in done for p in c.targets)}
                 roots, runs = _chain_runs(chains, pending, seeds)

@@ -410,6 +410,9 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
     state = state or ChainState()
     out = []
     for pf, seed in zip(targets, seeds):
+        if seed is not None and (len(seed[0]) != fine.solver.tr.n_w
+                                 or (seed[2] is not None and len(seed[2]) != fine.solver.tr.n_g)):
+            seed = None  # a study value's plan of another NLP (another N or number of ropes)
         r = plan_target(cfg, fine, screen, p0, pf, mu, state, _tuple(seed), "chain")
         out.append((r.row, r.solution))
         state = state.after(r)
