@@ -21,7 +21,7 @@ VERSION := $(shell sed -n 's/^__version__ = "\(.*\)"/\1/p' clio_reach/__init__.p
 SRC     := $(wildcard clio_reach/*.py clio_reach/fullbody/*.py)
 # drawing and reporting code: a change here redraws figures but re-solves nothing
 DRAW_SRC  := clio_reach/plots.py clio_reach/cli_plot.py clio_reach/paper_figures.py clio_reach/nightly.py \
-             clio_reach/plan_check.py
+             clio_reach/plan_check.py clio_reach/study_plots.py
 SOLVE_SRC := $(filter-out $(DRAW_SRC),$(SRC))
 EXPERIMENTS := first exp1 exp2 exp3 exp4
 # the paper's Fig. "targets": Table III's jumps around the pillar
@@ -128,10 +128,40 @@ $(FIG)/wall-3d-rock-wall.png: results/rock-wall/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot wall results/rock-wall --view 3d -o $@
 
+# the two-rope robot on the plane wall, targets on the wall (issue 11): the studies of
+# configs/one-vs-two-ropes.toml (the first rope alone, both ropes) and configs/anchor-spacing.toml
+# (the second anchor at Y = 2 ... 6 m), one dataset per value in results/<study>/<column>=<value>/
+results/one-vs-two-ropes/.done-$(VERSION): configs/one-vs-two-ropes.toml | $(STAMP)
+	$(call sweep_cmd,configs/one-vs-two-ropes.toml,results/one-vs-two-ropes)
+	rm -f results/one-vs-two-ropes/.done-*
+	touch $@
+
+results/anchor-spacing/.done-$(VERSION): configs/anchor-spacing.toml | $(STAMP)
+	$(call sweep_cmd,configs/anchor-spacing.toml,results/anchor-spacing)
+	rm -f results/anchor-spacing/.done-*
+	touch $@
+
+# the reachable wall area against the anchor spacing (+ .csv and .md beside it), the single rope
+# (one-vs-two-ropes' first rope alone) as the dashed reference
+$(FIG)/anchor-spacing.png: results/anchor-spacing/.done-$(VERSION) results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot study results/anchor-spacing --reference results/one-vs-two-ropes/ropes=1 \
+	  --reference-label "single rope" -o $@
+
+# the front-view wall maps of one rope and of two (reachable by winch energy, the others by miss)
+$(FIG)/wall-map-one-rope.png: results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/one-vs-two-ropes/ropes=1 --misses -o $@
+
+$(FIG)/wall-map-two-ropes.png: results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/one-vs-two-ropes/ropes=2 --misses -o $@
+
 FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
            $(FIG)/reachable-map-paper.png $(FIG)/friction-study.png \
            $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png \
-           $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png
+           $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png \
+           $(FIG)/anchor-spacing.png $(FIG)/wall-map-one-rope.png $(FIG)/wall-map-two-ropes.png
 
 figures: $(FIGURES)
 
@@ -156,6 +186,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)
+	$(BIN)/python benchmarks/bench_sweep.py --ropes --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
 
 # the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
@@ -164,4 +195,5 @@ bench-study: $(STAMP)
 
 # the nightly reports are the history the next report compares with: not removed here
 clean:
-	rm -rf results/paper results/friction-study results/rock-wall results/figures results/plans .pytest_cache
+	rm -rf results/paper results/friction-study results/rock-wall results/one-vs-two-ropes results/anchor-spacing \
+	  results/figures results/plans .pytest_cache

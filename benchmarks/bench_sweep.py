@@ -7,6 +7,10 @@ move with the load of a shared machine), and the parallel efficiency T1 / (N * T
 With ``--wall`` (issue 12): configs/rock-wall.toml's surface grid swept on its rough wall and on
 the plane wall X = 0 (the same targets at the same standoff, neither mirrored), with N workers in
 the same run; the table gives the cost per target of each and their ratio (goal: rough <= 2x flat).
+With ``--ropes`` (issue 11): configs/one-vs-two-ropes.toml's wall on a finer surface grid (986
+targets: Y = -7 ... 7 m step 0.5, Z = -12 ... -2.1 m step 0.3), swept with the first rope alone
+and with both ropes, N workers, in the same run; the cost per target of each and their ratio
+(goal: two ropes <= 2x one rope).
 """
 
 from __future__ import annotations
@@ -59,6 +63,39 @@ def bench_wall(jobs: int):
           f"{(ir / sr) / max(itf / sf, 1e-9):.2f}x IPOPT iterations (goal: <= 2x)")
 
 
+ROPES_GRID = ("y_m = { start = 0.0, stop = 7.0, step = 0.5 }", "z_m = { start = -12.0, stop = -2.1, step = 0.3 }")
+
+
+def ropes_configs():
+    """(one rope, two ropes) configs of the rope benchmark: the values of the one-vs-two-ropes
+    study, on the finer grid ROPES_GRID."""
+    from clio_reach.study import variant_configs
+
+    text = (ROOT / "configs" / "one-vs-two-ropes.toml").read_text()
+    text = re.sub(r"^y_m = .*$", ROPES_GRID[0], text, count=1, flags=re.M)
+    text = re.sub(r"^z_m = .*$", ROPES_GRID[1], text, count=1, flags=re.M)
+    return [c for _, c in variant_configs(load_config_text(text, "one-vs-two-ropes"))]
+
+
+def bench_ropes(jobs: int):
+    rows = []
+    for cfg in ropes_configs():
+        with tempfile.TemporaryDirectory() as d:
+            rep = run_sweep(cfg, Path(d) / "out", jobs=jobs, progress=False)
+            its = sum(_iterations(Path(d) / "out").values())
+        solved = sum(r.solved_now for r in rep.per_mu)
+        reach = sum(r.reachable for r in rep.per_mu)
+        rows.append((len(cfg.robot.ropes), rep.wall_time_s, solved, reach, its))
+    print(f"\n## Targets on the wall: two ropes vs the first rope alone ({rows[0][2]} targets, {jobs} job(s))\n")
+    print("| ropes | wall [s] | targets solved | reachable | s per target | IPOPT iterations per target |")
+    print("|---|---|---|---|---|---|")
+    for k, t, solved, reach, its in rows:
+        print(f"| {k} | {t:.1f} | {solved} | {reach} | {t / max(solved, 1):.3f} | {its / max(solved, 1):.1f} |")
+    (_, t1, s1, _, i1), (_, t2, s2, _, i2) = rows
+    print(f"\ntwo ropes / one rope cost per target: {(t2 / s2) / (t1 / s1):.2f}x wall time, "
+          f"{(i2 / s2) / max(i1 / s1, 1e-9):.2f}x IPOPT iterations (goal: <= 2x)")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
@@ -68,7 +105,12 @@ def main():
                     help="configs/friction-study.toml with --jobs only, one row per mu")
     ap.add_argument("--wall", action="store_true",
                     help="configs/rock-wall.toml's targets on its rough wall and on the plane wall, per-target cost")
+    ap.add_argument("--ropes", action="store_true",
+                    help="configs/one-vs-two-ropes.toml's wall with one rope and with two, ~1000 targets, per-target cost")
     a = ap.parse_args()
+    if a.ropes:
+        bench_ropes(a.jobs)
+        return
     if a.wall:
         bench_wall(a.jobs)
         return

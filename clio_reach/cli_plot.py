@@ -289,3 +289,42 @@ def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
                                      title=f"jump to (Y, Z) = ({row['y_m']:g}, {row['z_m']:g}) m, "
                                            f"mu = {row['mu']:g}, {row['winch_energy_J']:.0f} J")
     _written(_save(fig, out))
+
+
+@plot.command("study")
+@_results_arg
+@click.option("--reference", type=click.Path(path_type=Path), default=None,
+              help="A dataset folder drawn as a dashed line (e.g. results/one-vs-two-ropes/ropes=1, the single rope).")
+@click.option("--reference-label", default="single rope", show_default=True, help="The reference's legend label.")
+@_output_opt
+def study_cmd(results, reference, reference_label, output):
+    """Reachable wall area against the study value of a study folder ([sweep.study]), one point
+    per value; the same numbers are written beside the figure as <figure stem>.csv and .md."""
+    from .study import load_study, read_study_metadata, summarise_study, wall_area_m2
+    from .study_plots import plot_study_area, study_table, table_markdown
+    from .summary import summarise
+
+    out = _output(output, results, "study")
+    meta = read_study_metadata(results)
+    if meta is None:
+        raise InputError("PATH", str(results), "a study folder (a sweep of a config with [sweep.study])")
+    column = meta["column"]
+    table = summarise_study(load_study(results), column)
+    ref = None
+    if reference is not None:
+        rdf = load_dataset(reference)
+        ref = summarise(rdf)
+        ref["reachable_wall_area_m2"] = [wall_area_m2(rdf[rdf["mu"].astype(float).round(6) == round(float(m), 6)])
+                                         for m in ref["mu"]]
+    fig = plot_study_area(table, column, ref, reference_label)
+    written = [_save(fig, out)]
+    t = study_table(table, column, ref, reference_label)
+    csv_path, md_path = out.with_suffix(".csv"), out.with_suffix(".md")
+    for p in (csv_path, md_path):
+        check_output_file(p)
+    try:
+        t.to_csv(csv_path, index=False, float_format="%.6g")
+        md_path.write_text(table_markdown(t), encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(csv_path.parent, exc) from None
+    _written(*written, csv_path, md_path)

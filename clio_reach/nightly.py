@@ -488,17 +488,31 @@ def write_report(folder, summary: pd.DataFrame, targets: pd.DataFrame, compariso
 def sweep_flag(config_path, out) -> str:
     """``--fresh`` when the dataset folder ``out`` holds results of another config hash (another
     config or package version: ``clio-reach sweep --resume`` would refuse it), else
-    ``--resume`` (also for a missing or empty folder).  Used by the Makefile."""
+    ``--resume`` (also for a missing or empty folder); a study folder (:mod:`clio_reach.study`):
+    ``--fresh`` when any value's dataset is another config's.  Used by the Makefile."""
     from .config import load_config
-    from .store import METADATA_FILE, dataset_metadata
 
     out = Path(out)
+    try:
+        cfg = load_config(config_path)
+    except InputError:
+        return "--resume"
+    if cfg.study is not None:  # a study folder: --fresh when any value's dataset is another config's
+        from .study import variant_configs
+
+        flags = {_dataset_flag(out / cfg.study.folder(v), vcfg) for v, vcfg in variant_configs(cfg)}
+        return "--fresh" if "--fresh" in flags else "--resume"
+    return _dataset_flag(out, cfg)
+
+
+def _dataset_flag(out: Path, cfg) -> str:
+    from .store import METADATA_FILE, dataset_metadata
+
     if not (out / METADATA_FILE).is_file() and not any(out.glob("mu=*/part-*.parquet")):
         return "--resume"
     try:
-        cfg = load_config(config_path)
         meta = dataset_metadata(out)
-    except InputError:  # the sweep itself reports a bad config or dataset
+    except InputError:  # the sweep itself reports a bad dataset
         return "--resume"
     return "--resume" if meta.get("config_hash") == cfg.result_hash() else "--fresh"
 

@@ -25,7 +25,8 @@ pytestmark = pytest.mark.skipif(MAKE is None, reason="make is not installed")
 EXPERIMENTS = ("first", "exp1", "exp2", "exp3", "exp4")
 FIGURES = ["validation.png", "targets.png", *[f"jump-{e}.png" for e in EXPERIMENTS], "reachable-map-paper.png",
            "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png",
-           "wall-map-rock-wall.png", "wall-3d-rock-wall.png"]
+           "wall-map-rock-wall.png", "wall-3d-rock-wall.png", "anchor-spacing.png", "wall-map-one-rope.png",
+           "wall-map-two-ropes.png"]
 
 
 def _version() -> str:
@@ -61,7 +62,7 @@ def make_tree(tmp_path: Path) -> Path:
     (venv / ".installed").touch()
     _set_time(venv / ".installed", t0 + 10)
     v = _version()
-    for name in ("paper", "friction-study", "rock-wall"):
+    for name in ("paper", "friction-study", "rock-wall", "one-vs-two-ropes", "anchor-spacing"):
         d = tmp_path / "results" / name
         d.mkdir(parents=True)
         (d / f".done-{v}").touch()
@@ -126,6 +127,15 @@ def test_drawing_code_change_redraws_without_solving(tree):
     assert "validate --full-body results/plans/first.json" in out and "--figure results/figures/validation.png" in out
     assert ("clio-reach plot targets results/plans/exp1.json results/plans/exp2.json results/plans/exp3.json "
             "results/plans/exp4.json") in out
+
+
+def test_the_anchor_spacing_study_reruns_only_its_sweep_and_redraws_its_figure(tree):
+    _touch(tree / "configs" / "anchor-spacing.toml")
+    out = _make(tree, "figures").stdout
+    assert "sweep --config configs/anchor-spacing.toml" in out and "configs/one-vs-two-ropes.toml" not in out
+    assert "plot study results/anchor-spacing --reference results/one-vs-two-ropes/ropes=1" in out
+    assert '--reference-label "single rope" -o results/figures/anchor-spacing.png' in out
+    assert "plot wall" not in out and "plot map" not in out
 
 
 def test_solver_code_change_resolves_plans_but_reruns_no_sweep(tree):

@@ -159,3 +159,35 @@ def test_a_study_resumes_and_its_summary_has_one_row_per_value(tiny_study):
     for v, area in zip(s["fr_max_N"], s["reachable_wall_area_m2"]):
         r = df[(df["fr_max_N"] == v) & (df["status"] == "reachable")]
         assert len(r) >= 1 and area == pytest.approx(0.5 * len(set(zip(r["y_m"], r["z_m"]))))
+
+
+def test_the_study_figure_shows_the_area_per_value_with_units_and_the_reference():
+    import pandas as pd
+
+    from clio_reach.study_plots import AREA_LABEL, plot_study_area
+
+    spacing = [2.0, 3.0, 4.0, 5.0, 6.0]
+    table = pd.DataFrame({"anchor_spacing_m": spacing, "mu": 0.8, "reachable_wall_area_m2": [30.0, 41, 50, 55, 52]})
+    ref = pd.DataFrame({"mu": [0.8], "reachable_wall_area_m2": [22.0]})
+    ax = plot_study_area(table, "anchor_spacing_m", ref, "single rope").axes[0]
+    assert ax.get_xlabel() == "anchor spacing (second anchor's Y) [m]" and ax.get_ylabel() == AREA_LABEL
+    (line,) = [ln for ln in ax.get_lines() if ln.get_gid() == "study_mu_0.8"]
+    assert list(line.get_xdata()) == spacing and list(line.get_ydata()) == [30.0, 41, 50, 55, 52]
+    (refl,) = [ln for ln in ax.get_lines() if ln.get_gid() == "reference_mu_0.8"]
+    assert list(refl.get_ydata()) == [22.0, 22.0] and "single rope" in refl.get_label()
+
+
+def test_plot_study_writes_the_figure_and_its_table(tiny_study, tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    _, out, _ = tiny_study
+    fig = tmp_path / "study.png"
+    r = CliRunner().invoke(main, ["plot", "study", str(out), "--reference", str(out / "fr_max_N=150.0"),
+                                  "--reference-label", "Fr,max = 150 N", "-o", str(fig)])
+    assert r.exit_code == 0, r.output
+    lines = (tmp_path / "study.csv").read_text().splitlines()
+    assert lines[0].startswith("case,fr_max_N,mu,targets") and len(lines) == 1 + 1 + 2
+    assert lines[1].startswith("Fr,max = 150 N") or lines[1].startswith('"Fr,max = 150 N"')
+    assert "| case |" in (tmp_path / "study.md").read_text() and fig.stat().st_size > 0
