@@ -532,7 +532,7 @@ def run_study(config_path, results, report_dir, jobs: int = 0, mode: str = "dail
 
     if mode not in SWEEP_MODES:
         raise InputError("--sweep", mode, ", ".join(SWEEP_MODES))
-    cfg = load_config(config_path)
+    cfg = load_config(config_path) if isinstance(config_path, (str, Path)) else config_path  # or a Config
     if cfg.sweep.grid is None:
         raise InputError("sweep.grid", "(missing)", "a [sweep.grid] table with x_m, y_m, z_m")
     report_dir = Path(report_dir)
@@ -551,7 +551,8 @@ def run_study(config_path, results, report_dir, jobs: int = 0, mode: str = "dail
     else:
         fresh = mode == "fresh"
     if not same or fresh:
-        rec = {"config": str(config_path), "config_hash": cfg.result_hash(), "dataset": str(results), "runs": []}
+        rec = {"config": str(config_path) if isinstance(config_path, (str, Path)) else cfg.name,
+               "config_hash": cfg.result_hash(), "dataset": str(results), "runs": []}
     run = {"mode": "fresh" if fresh else "resume", "started": _now(), "finished": None, "per_mu": {}}
     rec["jobs"] = jobs
     rec["runs"].append(run)
@@ -657,6 +658,43 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
                          written=[*figs, *written])
 
 
+def run_nightly_study(results, reports, config=None, stamp=None, **kw) -> list:
+    """The nightly of a study (:mod:`clio_reach.study`): one report history per study value,
+    ``<reports>/<column>=<value>/<date>/``, each value's dataset ``<results>/<column>=<value>/``
+    swept (with ``config``, a config with ``[sweep.study]``) and compared with its own previous
+    report as :func:`run_nightly` does.  Without ``config``: the values stored in the study
+    folder ``results``.  Returns [(value folder, NightlyResult)]."""
+    from .config import load_config
+    from .study import _write_root, read_study_metadata, study_root_metadata, variant_configs
+
+    results, reports = Path(results), Path(reports)
+    if config is not None:
+        cfg = load_config(config)
+        if cfg.study is None:
+            raise InputError("--config", str(config), "a config with [sweep.study] (or run_nightly)")
+        variants = [(cfg.study.folder(v), vcfg) for v, vcfg in variant_configs(cfg)]
+        _write_root(results, study_root_metadata(cfg))
+    else:
+        meta = read_study_metadata(results)
+        if meta is None:
+            raise InputError("--results", str(results), "a study folder (or --config of a study)")
+        variants = [(f, None) for f in meta.get("folders") or [] if (results / f).is_dir()]
+    out = [(folder, run_nightly(results / folder, reports / folder, config=vcfg, **kw)) for folder, vcfg in variants]
+    if stamp and config is not None:
+        Path(stamp).parent.mkdir(parents=True, exist_ok=True)
+        Path(stamp).touch()
+    return out
+
+
+def _is_study(results, config) -> bool:
+    from .config import load_config
+    from .study import STUDY_FILE
+
+    if config is not None:
+        return load_config(config).study is not None
+    return (Path(results) / STUDY_FILE).is_file()
+
+
 @click.command("nightly")
 @click.option("--results", type=click.Path(path_type=Path), default=Path("results/friction-study"),
               show_default=True, help="Dataset folder of the study.")
@@ -695,11 +733,14 @@ def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max
         if math.isnan(max_slowdown_pct):
             raise InputError("--max-slowdown-pct", max_slowdown_pct,
                              "a number of percent (a negative one disables the check)")
-        res = run_nightly(results, reports, date=date, config=config, jobs=jobs, sweep=sweep_mode,
-                          max_lost=max_lost, max_slowdown_pct=None if max_slowdown_pct < 0 else max_slowdown_pct,
-                          min_timed_targets=min_timed_targets,
-                          figures=figures, stamp=stamp, max_listed=max_listed, progress=progress,
-                          echo=click.echo)
+        kw = dict(date=date, config=config, jobs=jobs, sweep=sweep_mode, max_lost=max_lost,
+                  max_slowdown_pct=None if max_slowdown_pct < 0 else max_slowdown_pct,
+                  min_timed_targets=min_timed_targets, figures=figures, stamp=stamp, max_listed=max_listed,
+                  progress=progress, echo=click.echo)
+        if _is_study(results, config):  # one report per study value, each with its own history
+            results_of = run_nightly_study(results, reports, **kw)
+        else:
+            results_of = [(None, run_nightly(results, reports, **kw))]
     except InputError as exc:
         click.echo(f"clio-reach: error: {exc}", err=True)
         ctx.exit(2)
@@ -708,6 +749,14 @@ def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max
         click.echo(f"clio-reach: error: writing the report in {where} failed: {exc.strerror or exc}; "
                    f"the dataset {results} is kept", err=True)
         ctx.exit(1)
+    for value, res in results_of:
+        _echo_result(res, min_timed_targets, value)
+    ctx.exit(max(res.exit_code for _, res in results_of))
+
+
+def _echo_result(res: NightlyResult, min_timed_targets: int, value=None) -> None:
+    if value is not None:
+        click.echo(f"{value}:")
     click.echo(f"report {res.folder}/report.md")
     click.echo(summary_markdown(res.summary).split("\n\n")[0])
     c = res.comparison
@@ -721,7 +770,6 @@ def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max
                       f", over {c.common_solved} targets: too few to judge (--min-timed-targets {min_timed_targets})"))
     for p in res.problems:
         click.echo(f"REGRESSION: {p}", err=True)
-    ctx.exit(res.exit_code)
 
 
 if __name__ == "__main__":  # pragma: no cover

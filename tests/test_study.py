@@ -191,3 +191,20 @@ def test_plot_study_writes_the_figure_and_its_table(tiny_study, tmp_path):
     assert lines[0].startswith("case,fr_max_N,mu,targets") and len(lines) == 1 + 1 + 2
     assert lines[1].startswith("Fr,max = 150 N") or lines[1].startswith('"Fr,max = 150 N"')
     assert "| case |" in (tmp_path / "study.md").read_text() and fig.stat().st_size > 0
+
+
+def test_the_nightly_of_a_study_reports_and_compares_each_value(tiny_study, tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.nightly import nightly
+
+    _, out, _ = tiny_study
+    reports = tmp_path / "nightly"
+    for date in ("2026-12-15", "2026-12-16"):
+        r = CliRunner().invoke(nightly, ["--results", str(out), "--reports", str(reports), "--date", date,
+                                         "--no-figures"])
+        assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in reports.iterdir()) == ["fr_max_N=150.0", "fr_max_N=200.0"]
+    for v in ("fr_max_N=150.0", "fr_max_N=200.0"):
+        assert (reports / v / "2026-12-16" / "targets.csv").is_file()
+    assert r.output.count("since 2026-12-15: 0 lost") == 2 and "fr_max_N=200.0:" in r.output
