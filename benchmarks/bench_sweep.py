@@ -44,15 +44,16 @@ def wall_configs():
                                                                   "plane-wall"))
 
 
+def _sweep_cost(cfg, jobs: int) -> tuple:
+    """(wall time [s], targets solved, reachable, IPOPT iterations) of one sweep of ``cfg``."""
+    with tempfile.TemporaryDirectory() as d:
+        rep = run_sweep(cfg, Path(d) / "out", jobs=jobs, progress=False)
+        its = sum(_iterations(Path(d) / "out").values())
+    return (rep.wall_time_s, sum(r.solved_now for r in rep.per_mu), sum(r.reachable for r in rep.per_mu), its)
+
+
 def bench_wall(jobs: int):
-    rows = []
-    for cfg in wall_configs():
-        with tempfile.TemporaryDirectory() as d:
-            rep = run_sweep(cfg, Path(d) / "out", jobs=jobs, progress=False)
-            its = sum(_iterations(Path(d) / "out").values())
-        solved = sum(r.solved_now for r in rep.per_mu)
-        reach = sum(r.reachable for r in rep.per_mu)
-        rows.append((cfg.name, type(cfg.scene.wall).__name__, rep.wall_time_s, solved, reach, its))
+    rows = [(cfg.name, type(cfg.scene.wall).__name__, *_sweep_cost(cfg, jobs)) for cfg in wall_configs()]
     print(f"\n## Targets on the wall: rough height map vs the plane wall ({rows[0][3]} targets, {jobs} job(s))\n")
     print("| wall | kind | wall [s] | targets solved | reachable | s per target | IPOPT iterations per target |")
     print("|---|---|---|---|---|---|---|")
@@ -78,14 +79,7 @@ def ropes_configs():
 
 
 def bench_ropes(jobs: int):
-    rows = []
-    for cfg in ropes_configs():
-        with tempfile.TemporaryDirectory() as d:
-            rep = run_sweep(cfg, Path(d) / "out", jobs=jobs, progress=False)
-            its = sum(_iterations(Path(d) / "out").values())
-        solved = sum(r.solved_now for r in rep.per_mu)
-        reach = sum(r.reachable for r in rep.per_mu)
-        rows.append((len(cfg.robot.ropes), rep.wall_time_s, solved, reach, its))
+    rows = [(len(cfg.robot.ropes), *_sweep_cost(cfg, jobs)) for cfg in ropes_configs()]
     print(f"\n## Targets on the wall: two ropes vs the first rope alone ({rows[0][2]} targets, {jobs} job(s))\n")
     print("| ropes | wall [s] | targets solved | reachable | s per target | IPOPT iterations per target |")
     print("|---|---|---|---|---|---|")
