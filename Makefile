@@ -20,7 +20,7 @@ PLANS   := results/plans
 VERSION := $(shell sed -n 's/^__version__ = "\(.*\)"/\1/p' clio_reach/__init__.py)
 SRC     := $(wildcard clio_reach/*.py clio_reach/fullbody/*.py)
 # drawing and reporting code: a change here redraws figures but re-solves nothing
-DRAW_SRC  := clio_reach/plots.py clio_reach/cli_plot.py clio_reach/paper_figures.py clio_reach/nightly.py
+DRAW_SRC  := clio_reach/plots.py $(wildcard clio_reach/plot_*.py) clio_reach/cli_plot.py clio_reach/paper_figures.py clio_reach/nightly.py
 SOLVE_SRC := $(filter-out $(DRAW_SRC),$(SRC))
 EXPERIMENTS := first exp1 exp2 exp3 exp4
 # the paper's Fig. "targets": Table III's jumps around the pillar

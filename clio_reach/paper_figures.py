@@ -25,7 +25,7 @@ from matplotlib.ticker import MaxNLocator
 
 from .errors import InputError
 from .planner import dense_path_m
-from .plots import COLUMN_WIDTH_IN, STYLE, figure_format, save_figure
+from .plot_style import COLUMN_WIDTH_IN, STYLE, figure_format, save_figure
 from .scene import HalfCone, Scene
 
 PILLAR_COLOR = "#b59a72"

@@ -1,0 +1,232 @@
+"""The trajectory figure of one jump: the 3-D path with wall, anchor, obstacles and friction
+wedge, Fr(t), the rope length, and the error between the planned path and its replay."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+
+from .errors import InputError
+from .model import RobotParams
+from .planner import dense_path_m
+from .plot_style import COLUMN_WIDTH_IN, _PILLAR_COLOR, _figure, _num, _styled, _unit
+from .scene import HalfCone, Scene
+
+
+PLAN_KEYS = ("p0_m", "target_m", "normal", "tangent", "fun_N", "fut_N", "fr_N", "tf_s", "mu", "path_t_s", "path_m")
+
+
+def _check_plan(plan) -> None:
+    if not isinstance(plan, dict):
+        raise InputError("plan", type(plan).__name__, "a plan dict (solve --json)")
+    missing = [k for k in PLAN_KEYS if k not in plan]
+    if missing:
+        raise InputError("plan", "keys " + ", ".join(sorted(plan)), "a plan of solve --json with " + ", ".join(PLAN_KEYS),
+                         hint="missing " + ", ".join(missing))
+    if not (isinstance(plan["tf_s"], (int, float)) and math.isfinite(plan["tf_s"]) and plan["tf_s"] > 0):
+        raise InputError("plan.tf_s", plan["tf_s"], "a positive jump duration [s]")
+    if len(plan["fr_N"]) == 0 or len(plan["path_t_s"]) < 2:
+        raise InputError("plan", f"{len(plan['fr_N'])} controls, {len(plan['path_t_s'])} path nodes",
+                         "a plan with its controls fr_N and planned path")
+
+
+def replay_for_plot(plan: dict, scene: Scene | None = None, params: RobotParams | None = None):
+    """Replay of a plan (:func:`clio_reach.simulate.replay_plan`) with the plan's own mass and
+    thrust duration; the scene must be the plan's (one threshold per surface)."""
+    from .simulate import replay_plan
+
+    _check_plan(plan)
+    params = params or RobotParams()
+    params = replace(params, mass_kg=float(plan.get("mass_kg", params.mass_kg)),
+                     tth_s=float(plan.get("tth_s", params.tth_s)))
+    thr = plan.get("thresholds_m")
+    if scene is None:
+        scene_r, thr = Scene(), None
+    else:
+        scene_r = scene
+        if thr is not None and len(thr) != len(scene.surfaces):
+            raise InputError("--config", f"a scene with {len(scene.surfaces)} surfaces",
+                             f"the scene the plan was made in ({len(thr)} surfaces, one threshold each)")
+    return replay_plan(plan, scene_r, params, thr), params
+
+
+def validation_error(plan: dict, replay) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s], e (n, 3) [m]): planned minus replayed position at the plan's node times up to
+    the end of the replay.  The replay is interpolated with cubic Hermite splines on its own
+    positions and velocities (dense RK45 samples), so the interpolation error is far below the
+    error being shown."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    t_plan = np.asarray(plan["path_t_s"], float)
+    p_plan = np.asarray(plan["path_m"], float).reshape(-1, 3)
+    t_rep = np.asarray(replay.t_s, float)
+    x_rep = np.asarray(replay.x, float)
+    keep = np.concatenate([[True], np.diff(t_rep) > 1e-12])
+    t_rep, x_rep = t_rep[keep], x_rep[keep]
+    spline = CubicHermiteSpline(t_rep, x_rep[:, 0:3], x_rep[:, 3:6], axis=0)
+    inside = (t_plan >= t_rep[0]) & (t_plan <= t_rep[-1] + 1e-12)
+    t = t_plan[inside]
+    return t, p_plan[inside] - spline(np.minimum(t, t_rep[-1]))
+
+
+Z_BOX_MAX = 1.5  # the 3-D box is at most this many times taller than wide (X and Y keep one scale)
+
+
+def _set_box_3d(ax, lo, hi) -> None:
+    """Limits lo..hi; X and Y on one scale, Z on the same scale unless the box would be more
+    than :data:`Z_BOX_MAX` times taller than wide (then Z is compressed: read its ticks)."""
+    span = np.maximum(np.asarray(hi) - np.asarray(lo), 1e-3)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect((span[0], span[1], min(span[2], Z_BOX_MAX * max(span[0], span[1]))))
+
+
+def _length_unit(max_m: float) -> tuple[float, str]:
+    """(factor, unit) that shows lengths up to ``max_m`` [m] with a few digits."""
+    if not math.isfinite(max_m) or max_m >= 0.1:
+        return 1.0, "m"
+    if max_m >= 1e-4:
+        return 1e3, "mm"
+    if max_m >= 1e-7:
+        return 1e6, "µm"
+    return 1e9, "nm"
+
+
+@_styled
+def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None = None, replay=None) -> Figure:
+    """The trajectory figure of one plan: (top) the 3-D path from p0 to pf (planned and
+    replayed) with the wall, the anchor, the obstacle surfaces of ``scene`` and the friction
+    wedge n +- mu t at lift-off; (middle) Fr(t), piecewise constant on N equal intervals of
+    [0, tf]; (bottom) the validation error |planned - replayed| over time at the plan's nodes
+    (:func:`validation_error`).  ``replay`` defaults to :func:`replay_for_plot`."""
+    from matplotlib.ticker import MaxNLocator
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    _check_plan(plan)
+    if replay is None:
+        replay, params = replay_for_plot(plan, scene, params)
+    params = params or RobotParams()
+    p0 = np.asarray(plan["p0_m"], float)
+    pf = np.asarray(plan["target_m"], float)
+    n = np.asarray(plan["normal"], float)
+    tan = np.asarray(plan["tangent"], float)
+    mu = float(plan["mu"])
+    path = dense_path_m(plan)
+    rep_p = np.asarray(replay.x, float)[:, 0:3]
+
+    fig = _figure(COLUMN_WIDTH_IN, 6.6)
+    gs = fig.add_gridspec(4, 1, height_ratios=[3.0, 0.4, 1.0, 1.1])
+    ax3 = fig.add_subplot(gs[0], projection="3d")
+    ax3.set_gid("trajectory")
+    reach = 0.25 * float(np.linalg.norm(pf - p0))  # length of the friction wedge's sides [m]
+    tips = [p0 + reach * _unit(n + s * mu * tan) for s in (1.0, -1.0)]
+    every = np.vstack([path, rep_p, [[0.0, 0.0, 0.0]], p0[None], pf[None], tips])
+    lo, hi = every.min(axis=0), every.max(axis=0)
+    margin = np.maximum(0.05 * (hi - lo), 0.2)
+    lo, hi = lo - margin, hi + margin
+    lo[0] = min(lo[0], 0.0)
+    hi[2] = max(hi[2], 0.0)
+
+    # wall (rock face) X = 0
+    yy, zz = np.meshgrid([lo[1], hi[1]], [lo[2], hi[2]])
+    wall = ax3.plot_surface(np.zeros_like(yy), yy, zz, color="tab:blue", alpha=0.12, linewidth=0, shade=False)
+    wall.set_gid("wall")
+    handles = [Polygon([[0, 0]], facecolor="tab:blue", alpha=0.25, label="wall (X = 0)")]
+    # obstacles: half cones between the apex and the lowest point shown
+    for ob in (scene.obstacles if scene is not None else ()):
+        if not isinstance(ob, HalfCone):
+            continue
+        ax0, ay0, az0 = (float(c) for c in ob.apex_m)
+        k = float(ob.radius_per_depth)
+        # a fine mesh: the facets crossing the box are dropped (axlim_clip), the edge stays smooth
+        a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 121)
+        A, Z = np.meshgrid(a, np.linspace(min(lo[2], az0), az0, 61))
+        R = k * (az0 - Z)
+        surf = ax3.plot_surface(ax0 + R * np.cos(A), ay0 + R * np.sin(A), Z, color=_PILLAR_COLOR, alpha=0.3,
+                                linewidth=0.15, edgecolor="#7a6240", shade=False, axlim_clip=True)
+        surf.set_gid(f"obstacle:{ob.name}")
+        handles.append(Polygon([[0, 0]], facecolor=_PILLAR_COLOR, alpha=0.5, label=ob.name))
+    # friction wedge at lift-off: the push directions n +- mu t
+    wedge = Poly3DCollection([[p0, tips[0], tips[1]]], facecolors=[(1.0, 0.0, 0.0, 0.25)], edgecolors=["red"],
+                             linewidths=0.8)
+    wedge.set_gid("friction_wedge")
+    ax3.add_collection3d(wedge)
+    handles.append(Polygon([[0, 0]], facecolor="red", alpha=0.3, edgecolor="red",
+                           label=f"friction wedge n ± μt (μ = {mu:g})"))
+    (lp,) = ax3.plot(path[:, 0], path[:, 1], path[:, 2], color="black", lw=1.2, label="planned path")
+    lp.set_gid("planned_path")
+    (lr,) = ax3.plot(rep_p[:, 0], rep_p[:, 1], rep_p[:, 2], color="tab:orange", lw=1.0, ls="--",
+                     label="replay (RK45)")
+    lr.set_gid("replay_path")
+    (la,) = ax3.plot([0.0], [0.0], [0.0], ls="none", marker="*", ms=9, color="black", label="anchor")
+    la.set_gid("anchor")
+    (l0,) = ax3.plot([p0[0]], [p0[1]], [p0[2]], ls="none", marker="o", ms=6, mfc="limegreen", mec="darkgreen",
+                     label="lift-off point p0")
+    l0.set_gid("p0")
+    (lf,) = ax3.plot([pf[0]], [pf[1]], [pf[2]], ls="none", marker="o", ms=6, mfc="red", mec="darkred",
+                     label="target pf")
+    lf.set_gid("pf")
+    handles += [lp, lr, la, l0, lf]
+    _set_box_3d(ax3, lo, hi)
+    ax3.view_init(elev=16.0, azim=-40.0)
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(3 if axis is not ax3.zaxis else 4))
+    ax3.set_xlabel("X [m]", labelpad=-7)
+    ax3.set_ylabel("Y [m]", labelpad=-7)
+    ax3.set_zlabel("Z [m]", labelpad=-6)
+    ax3.tick_params(labelsize=6, pad=-3)
+    status = plan.get("status", "?")
+    fu = f"({plan['fun_N']:.0f}, {plan['fut_N']:.0f})".replace("-", "\u2212")
+    ax3.set_title(f"p0 = ({', '.join(_num(c) for c in p0)}) m → pf = ({', '.join(_num(c) for c in pf)}) m\n"
+                  f"μ = {mu:g}, tf = {plan['tf_s']:.3g} s, Fu = {fu} N, {status}"
+                  + ("" if scene is not None else "\nobstacles not drawn: no scene given"), fontsize=7)
+    axl = fig.add_subplot(gs[1])
+    axl.set_axis_off()
+    axl.legend(handles=handles, loc="center", ncols=3, fontsize=6, frameon=False, handlelength=1.4,
+               columnspacing=0.8, borderaxespad=0.0)
+
+    # winch force
+    axf = fig.add_subplot(gs[2])
+    axf.set_gid("winch_force")
+    fr = np.asarray(plan["fr_N"], float)
+    edges = np.linspace(0.0, float(plan["tf_s"]), len(fr) + 1)
+    st = axf.stairs(fr, edges, color="tab:blue", lw=1.2, baseline=None, label="Fr")
+    st.set_gid("fr")
+    bound = axf.axhline(-params.fr_max_N, color="0.5", ls=":", lw=0.8)
+    bound.set_gid("fr_bound")
+    axf.text(0.99, -params.fr_max_N, "−Fr,max", transform=axf.get_yaxis_transform(), ha="right", va="bottom",
+             fontsize=6, color="0.4")
+    axf.axhline(0.0, color="0.3", lw=0.5)
+    axf.set_ylabel("winch force\nFr [N]")
+    axf.set_xlim(0.0, float(plan["tf_s"]))
+    axf.set_ylim(-1.1 * params.fr_max_N, 0.1 * params.fr_max_N)
+    axf.set_title(f"Fr(t): {len(fr)} piecewise-constant steps on [0, tf]", fontsize=7)
+    axf.tick_params(direction="out", length=2.5, labelbottom=False)
+
+    # validation error
+    axe = fig.add_subplot(gs[3], sharex=axf)
+    axe.set_gid("validation_error")
+    t, e = validation_error(plan, replay)
+    norm_e = np.linalg.norm(e, axis=1)
+    fe = float(getattr(replay, "final_error_m", math.nan))
+    scale, unit = _length_unit(float(np.nanmax(norm_e)) if norm_e.size else math.nan)
+    for i, (name, col) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
+        (lc,) = axe.plot(t, scale * np.abs(e[:, i]), color=col, lw=0.6, alpha=0.8, label=f"|e{name}|")
+        lc.set_gid(f"error_{name}")
+    (ln,) = axe.plot(t, scale * norm_e, color="black", lw=1.0, marker="o", ms=1.4, label="‖e‖")
+    ln.set_gid("error_norm")
+    if getattr(replay, "wall_contact_s", None) is not None:
+        axe.axvline(replay.wall_contact_s, color="red", ls="--", lw=0.8, label="replay hits the wall")
+    axe.set_ylabel(f"planned − replayed\n[{unit}]")
+    axe.set_xlabel("t [s]")
+    axe.set_ylim(bottom=0.0)
+    axe.legend(loc="upper right", fontsize=6, frameon=False, ncols=4, handlelength=1.2, columnspacing=0.8)
+    axe.tick_params(direction="out", length=2.5)
+    fscale, funit = _length_unit(fe)
+    axe.set_title(f"validation at the plan's nodes; replay landing error {fscale * fe:.3g} {funit}", fontsize=7)
+    return fig

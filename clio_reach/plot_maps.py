@@ -1,0 +1,164 @@
+"""The views of a sweep as small multiples on one colour scale: the top view (:func:`plot_map`),
+the side view (:func:`plot_side`) and Z slices (:func:`plot_slices`)."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib as mpl
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
+
+from .errors import InputError
+from .plot_data import (COLOR_LABELS, COMBINE, KEY_DECIMALS, _check_color, _check_combine, _range_text,
+                        combine_points, lift_off, select_mu, z_bands)
+from .plot_draw import (_AXIS_LABELS, _box, _cmap, _dedupe_handles, _draw_anchor_p0, _draw_friction,
+                        _draw_obstacles, _draw_wall, _marker_size, _norm, _scatter_points, _set_limits)
+from .plot_outlines import _overlay_map
+from .plot_style import COLUMN_WIDTH_IN, PAGE_WIDTH_IN, _figure, _num, _styled
+from .scene import Scene
+
+
+def _panel_grid(n: int, ncols_max: int) -> tuple[int, int]:
+    ncols = min(n, ncols_max)
+    return ncols, int(math.ceil(n / ncols))
+
+
+def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log: bool,
+                  suptitle: str, pad: float, all_points: pd.DataFrame, section: str = "section") -> Figure:
+    """Small multiples with shared axes and one colour scale.  ``panels``: list of
+    (title, points DataFrame of :func:`combine_points`, mu, z_low) per panel."""
+    ncols, nrows = _panel_grid(len(panels), 2 if view == "top" else 3)
+    box = _box(all_points, keys, p0, view, pad)
+    h_span, v_span = box[1] - box[0], box[3] - box[2]
+    width = COLUMN_WIDTH_IN if len(panels) == 1 else PAGE_WIDTH_IN
+    axes_w = (width - 0.7) / ncols - (0.1 if ncols > 1 else 0.0)
+    axes_h = axes_w * v_span / h_span
+    max_h = 4.2 if nrows == 1 else 2.6   # tall views (Y-Z) keep the equal scale and get narrower
+    if axes_h > max_h:
+        axes_h, axes_w = max_h, max_h * h_span / v_span
+        width = max(COLUMN_WIDTH_IN, min(width, ncols * (axes_w + 0.8) + 0.3))
+    fig = _figure(width, nrows * (axes_h + 0.45) + 1.5)  # the height is set when the legend is known
+    axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)
+    values = np.concatenate([p["value"].to_numpy(float) for _, p, _, _ in panels]) if panels else np.zeros(0)
+    if log and np.any(values[np.isfinite(values)] <= 0.0):
+        raise InputError("--log", color, "a column whose shown values are all positive (else a linear scale)")
+    norm = _norm(values, log)
+    cmap = _cmap()
+    size = _marker_size(all_points, keys, axes_w, box)
+    reach_len = math.hypot(h_span, v_span)
+    handles = []
+    coloured = False
+    one_mu = len({mu for _, _, mu, _ in panels}) == 1
+    for i, (title, pts, mu, z_low) in enumerate(panels):
+        ax = axes[i // ncols][i % ncols]
+        handles += _draw_wall(ax, view, box)
+        handles += _draw_obstacles(ax, view, scene, z_low, section)
+        handles += _draw_friction(ax, view, p0, n, t, mu, reach_len,
+                                  label=None if one_mu else "friction boundary n ± μt (μ of the panel)")
+        hs = _scatter_points(ax, pts, keys, color, norm, cmap, size, mu)
+        coloured |= any(hasattr(h, "get_array") and h.get_array() is not None for h in hs)
+        handles += hs
+        handles += _draw_anchor_p0(ax, view, p0)
+        ax.set_title(title)
+        _set_limits(ax, view, box)
+        ax.tick_params(direction="out", length=2.5)
+        if i // ncols == nrows - 1 or i + ncols >= len(panels):  # the lowest panel of its column
+            ax.set_xlabel(_AXIS_LABELS[view][0])
+            ax.xaxis.set_tick_params(labelbottom=True)
+        if i % ncols == 0:
+            ax.set_ylabel(_AXIS_LABELS[view][1])
+    for j in range(len(panels), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    used = [axes[i // ncols][i % ncols] for i in range(len(panels))]
+    if coloured:
+        sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+        cb = fig.colorbar(sm, ax=used, location="bottom", shrink=0.8 if len(panels) == 1 else 0.5,
+                          aspect=35, pad=0.02)
+        cb.set_label(COLOR_LABELS[color])
+        cb.ax.set_gid("colorbar")
+        cb.ax.tick_params(length=2.5)
+        if log:  # labels at 1, 2, 5 x 10^k, none on the minor ticks (they collide within a decade)
+            cb.ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            cb.ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+            cb.ax.xaxis.set_minor_formatter(NullFormatter())
+    hs, ls = _dedupe_handles(handles)
+    legend_cols = 2 if width < 5 else 4
+    fig.legend(hs, ls, loc="outside lower center", ncols=legend_cols, frameon=False,
+               handlelength=1.6, columnspacing=1.0, borderaxespad=0.2)
+    fig.suptitle(suptitle, fontsize=7)
+    # panels (with title and tick labels), colour bar, legend rows, suptitle [in]
+    fig.set_size_inches(width, nrows * (axes_h + 0.5) + (0.6 if coloured else 0.0)
+                        + 0.15 * math.ceil(len(hs) / legend_cols) + 0.35)
+    return fig
+
+
+def _combine_words(color: str, combine: str, over: str, levels) -> str:
+    """Title text saying how the points of a view were combined."""
+    word = COMBINE[combine][0]
+    if color == "miss_distance_m":
+        return f"not reached: {word} miss distance over {over} ({_range_text(levels)})"
+    return f"colour: {word} over {over} ({_range_text(levels)})"
+
+
+@_styled
+def plot_map(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", overlay: bool = False,
+             scene: Scene | None = None, combine: str = "min", log: bool = False) -> Figure:
+    """Top view (X–Y) of the reachable targets: one marker per (X, Y), coloured by ``color``
+    combined over Z with ``combine`` (see the module docstring); faint markers for the points
+    not reached; anchor, p0, wall line and friction boundary; obstacle sections when a scene is
+    given.  Several mu: small multiples with shared axes and one colour scale, or with
+    ``overlay`` each mu's reachable-region outline on one map (:func:`reachable_outline`)."""
+    rows, mus = select_mu(df, mu)
+    _check_color(rows, color)
+    _check_combine(combine)
+    p0, n, t = lift_off(rows, scene)
+    pts = combine_points(rows, ("x_m", "y_m"), color, combine)
+    z_levels = rows["z_m"].astype(float)
+    z_low = float(z_levels.min())
+    if overlay:
+        return _overlay_map(rows, pts, mus, p0, n, t, scene, z_low)
+    panels = [(f"μ = {m:g}", pts[pts["mu"] == m], m, z_low) for m in mus]
+    sup = _combine_words(color, combine, "Z", z_levels)
+    return _views_figure(panels, "top", ("y_m", "x_m"), color, p0, n, t, scene, log, sup, 0.35, pts,
+                         f"section at Z = {_num(z_low)} m (widest)")
+
+
+@_styled
+def plot_side(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene: Scene | None = None,
+              combine: str = "min", log: bool = False) -> Figure:
+    """Side view (Y–Z, seen from the front of the wall) of the same data, combined over X."""
+    rows, mus = select_mu(df, mu)
+    _check_color(rows, color)
+    p0, n, t = lift_off(rows, scene)
+    pts = combine_points(rows, ("y_m", "z_m"), color, combine)
+    z_low = float(rows["z_m"].astype(float).min())
+    panels = [(f"μ = {m:g}", pts[pts["mu"] == m], m, z_low) for m in mus]
+    sup = _combine_words(color, combine, "X", rows["x_m"].astype(float))
+    return _views_figure(panels, "side", ("y_m", "z_m"), color, p0, n, t, scene, log, sup, 0.6, pts)
+
+
+@_styled
+def plot_slices(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene: Scene | None = None,
+                combine: str = "min", bands: int | None = None, log: bool = False) -> Figure:
+    """One top-view panel per Z band (:func:`z_bands`) for one mu, combined over the Z levels
+    of each band; shared axes and colour scale."""
+    rows, mus = select_mu(df, mu)
+    if len(mus) != 1:
+        raise InputError("--mu", ", ".join(f"{m:g}" for m in mus), "one friction coefficient for slices")
+    _check_color(rows, color)
+    p0, n, t = lift_off(rows, scene)
+    z_key = np.round(rows["z_m"].astype(float).to_numpy(), KEY_DECIMALS)
+    panels, all_pts = [], []
+    for levels in z_bands(z_key, bands):
+        sub = rows[np.isin(z_key, levels)]
+        pts = combine_points(sub, ("x_m", "y_m"), color, combine)
+        lo, hi = min(levels), max(levels)
+        name = f"Z = {_num(lo)} m" if lo == hi else f"Z ∈ [{_num(lo)}, {_num(hi)}] m ({len(levels)} levels)"
+        panels.append((name, pts, mus[0], lo))
+        all_pts.append(pts)
+    sup = f"μ = {mus[0]:g}; " + _combine_words(color, combine, "the Z levels of each band", rows["z_m"].astype(float))
+    return _views_figure(panels, "top", ("y_m", "x_m"), color, p0, n, t, scene, log, sup, 0.35,
+                         pd.concat(all_pts, ignore_index=True), "section at the band's lowest Z")
