@@ -110,9 +110,34 @@ $(FIG)/reachable-outlines-friction-study.png: results/friction-study/.done-$(VER
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot map results/friction-study --overlay -o $@
 
+# the friction threshold: per (X, Y) the smallest mu at which it is reachable (one map, all mu)
+$(FIG)/mu-threshold-friction-study.png: results/friction-study/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot mu-threshold results/friction-study -o $@
+
+# more views of the default sweep: the miss distance with iso-lines, Z slices, the side view
+# (Y-Z) and the reachable volume in 3-D
+$(FIG)/miss-map-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot miss results/paper --mu 0.7 -o $@
+
+$(FIG)/slices-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot slices results/paper --mu 0.7 -o $@
+
+$(FIG)/side-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot side results/paper --mu 0.7 -o $@
+
+$(FIG)/volume-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot volume results/paper --mu 0.7 -o $@
+
 FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
-           $(FIG)/reachable-map-paper.png $(FIG)/friction-study.png \
-           $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png
+           $(FIG)/reachable-map-paper.png $(FIG)/miss-map-paper.png $(FIG)/slices-paper.png \
+           $(FIG)/side-paper.png $(FIG)/volume-paper.png $(FIG)/friction-study.png \
+           $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png \
+           $(FIG)/mu-threshold-friction-study.png
 
 figures: $(FIGURES)
 

@@ -200,6 +200,20 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, progress)
                    "targets are kept; fix the cause and run the same command again to resume", err=True)
         sys.exit(1)
     click.echo(format_report(report))
+    _warn_grid_edges(out)
+
+
+def _warn_grid_edges(out) -> None:
+    """The sweep's last line: a warning when reachable targets lie on the grid's outer faces."""
+    from .grid_edges import edge_warning
+    from .store import load_results
+
+    try:
+        warning = edge_warning(load_results(out))
+    except (InputError, OSError, KeyError, ValueError):  # nothing stored: nothing to say
+        return
+    if warning:
+        click.echo(warning)
 
 
 @main.command()

@@ -99,7 +99,8 @@ def _view_options(func):
                      + ".  miss_distance_m colours the targets that were not reached."),
         click.option("--combine", default="min", show_default=True,
                      help="How targets that project onto one point are combined: " + ", ".join(plots.COMBINE) + "."),
-        click.option("--log", "log", is_flag=True, help="Logarithmic colour scale."),
+        click.option("--log/--linear", "log", default=None,
+                     help="Colour scale; default: logarithmic for energies (all positive), else linear."),
         click.option("--config", type=click.Path(path_type=Path), default=None,
                      help="Config whose scene (obstacles) is drawn; default: the config stored with the sweep."),
     ]
@@ -118,14 +119,18 @@ def plot():
 @_view_options
 @click.option("--overlay", is_flag=True,
               help="Several mu: draw each mu's reachable-region outline on one map instead of small multiples.")
+@click.option("--compare", "compare", type=click.Path(path_type=Path), default=None, metavar="PATH",
+              help="Another sweep (e.g. another model) whose frontier is drawn dashed over each panel.")
 @_output_opt
-def map_cmd(results, mu, color, combine, log, config, overlay, output):
+def map_cmd(results, mu, color, combine, log, config, overlay, compare, output):
     """Top view (X-Y) of the reachable targets of a sweep, one marker per (X, Y), coloured by
     a column combined over Z (the title says how); several mu give small multiples on one
-    colour scale, or outlines with --overlay."""
+    colour scale, or frontiers with --overlay."""
     mus = _parse_mu(mu)
+    other = load_dataset(compare) if compare is not None else None
     _sweep_view(results, config, output, "map", lambda df, scene: plots.plot_map(
-        df, mu=mus, color=color, overlay=overlay, scene=scene, combine=combine, log=log))
+        df, mu=mus, color=color, overlay=overlay, scene=scene, combine=combine, log=log, compare=other,
+        compare_label=Path(compare).name if compare is not None else ""))
 
 
 @plot.command("side")
@@ -152,6 +157,45 @@ def slices_cmd(results, mu, color, combine, log, config, bands, output):
         df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log))
 
 
+@plot.command("miss")
+@_results_arg
+@click.option("--mu", "mu", multiple=True, help="Friction coefficient to show; needed when the sweep has several.")
+@click.option("--config", type=click.Path(path_type=Path), default=None,
+              help="Config whose scene (obstacles) is drawn; default: the config stored with the sweep.")
+@_output_opt
+def miss_cmd(results, mu, config, output):
+    """Miss-distance map of one mu: the smallest miss over Z of the targets not reached, with
+    iso-lines at 5, 10, 25 and 50 cm and the frontier."""
+    from .plot_fields import plot_miss
+
+    mus = _parse_mu(mu)
+    _sweep_view(results, config, output, "miss", lambda df, scene: plot_miss(df, mu=mus, scene=scene))
+
+
+@plot.command("mu-threshold")
+@_results_arg
+@_output_opt
+def mu_threshold_cmd(results, output):
+    """Friction-threshold map of a friction study: per (X, Y) the smallest mu at which a
+    target of that point is reachable."""
+    from .plot_fields import plot_mu_threshold
+
+    _sweep_view(results, None, output, "mu-threshold", lambda df, scene: plot_mu_threshold(df, scene=scene))
+
+
+@plot.command("volume")
+@_results_arg
+@click.option("--mu", "mu", multiple=True, help="Friction coefficient to show; needed when the sweep has several.")
+@click.option("--color", default="winch_energy_J", show_default=True, help="Column that colours the voxels.")
+@_output_opt
+def volume_cmd(results, mu, color, output):
+    """3-D view of the reachable volume of one mu: one voxel per reachable target."""
+    from .plot_volume import plot_volume
+
+    mus = _parse_mu(mu)
+    _sweep_view(results, None, output, "volume", lambda df, scene: plot_volume(df, mu=mus, color=color))
+
+
 @plot.command("friction")
 @_results_arg
 @_output_opt
@@ -162,7 +206,7 @@ def friction_cmd(results, output):
     plots.figure_format(out)  # a bad extension fails before any work
     df = load_dataset(results)
     summary = plots.friction_summary(df)
-    fig = plots.plot_friction(summary)
+    fig = plots.plot_friction(summary, df)
     written = [plots.save_figure(fig, out)]
     csv_path, md_path = out.with_suffix(".csv"), out.with_suffix(".md")
     summary.to_csv(csv_path, index=False, float_format="%.6g")

@@ -20,12 +20,13 @@ import matplotlib as mpl
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
-from matplotlib.ticker import MaxNLocator
 
 from .errors import InputError
 from .planner import dense_path_m
-from .plot_style import COLUMN_WIDTH_IN, STYLE, figure_format, save_figure
+from .plot_jump import _set_box_3d, pillar_outline_3d, ticks_3d, z_label
+from .plot_style import COLUMN_WIDTH_IN, STYLE, _num, figure_format, save_figure
 from .scene import HalfCone, Scene
 
 PILLAR_COLOR = "#b59a72"
@@ -51,17 +52,6 @@ def _check(name, plan) -> dict:
     return plan
 
 
-def _pillar_3d(ax, ob: HalfCone, z_low: float):
-    ax0, ay0, az0 = (float(c) for c in ob.apex_m)
-    a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 61)
-    A, Z = np.meshgrid(a, np.linspace(min(z_low, az0), az0, 41))
-    R = float(ob.radius_per_depth) * (az0 - Z)
-    surf = ax.plot_surface(ax0 + R * np.cos(A), ay0 + R * np.sin(A), Z, color=PILLAR_COLOR, alpha=0.3,
-                           linewidth=0.1, edgecolor=PILLAR_EDGE, shade=False)
-    surf.set_gid(f"obstacle:{ob.name}")
-    return surf
-
-
 def plot_targets(plans, scene: Scene | None = None, title: str | None = None) -> Figure:
     """Several plans from their lift-off points to their targets in one figure (see the module
     docstring).  ``plans``: (name, plan dict) pairs; ``scene``: its obstacles are drawn."""
@@ -74,14 +64,16 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
         paths = [dense_path_m(p) for _, p in plans]
         p0s = [np.asarray(p["p0_m"], float) for _, p in plans]
         pfs = [np.asarray(p["target_m"], float) for _, p in plans]
-        every = np.vstack(paths + [np.zeros((1, 3))] + [np.vstack(p0s), np.vstack(pfs)])
+        jump = max(float(np.linalg.norm(f - s)) for s, f in zip(p0s, pfs))
+        reach = 0.2 * jump  # length of a friction wedge's sides [m]
+        tips = [p0 + reach * _unit(np.asarray(p["normal"], float) + s * float(p["mu"]) * np.asarray(p["tangent"], float))
+                for (_, p), p0 in zip(plans, p0s) for s in (1.0, -1.0)]
+        # the box holds the paths, the anchor and the friction wedges (no wedge runs off the axes)
+        every = np.vstack(paths + [np.zeros((1, 3))] + [np.vstack(p0s), np.vstack(pfs), np.vstack(tips)])
         lo, hi = every.min(axis=0), every.max(axis=0)
         margin = np.maximum(0.05 * (hi - lo), 0.3)
         lo, hi = lo - margin, hi + margin
         lo[0] = min(lo[0], 0.0)
-        z_low = float(lo[2])
-        jump = max(float(np.linalg.norm(f - s)) for s, f in zip(p0s, pfs))
-        reach = 0.2 * jump  # length of a friction wedge's sides [m]
         obstacles = [ob for ob in (scene.obstacles if scene is not None else ()) if isinstance(ob, HalfCone)]
 
         fig = Figure(figsize=(COLUMN_WIDTH_IN, 6.4), layout="constrained")
@@ -100,19 +92,28 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
         axt.axhspan(lo[0] - 1.0, 0.0, color=WALL_COLOR, lw=0, zorder=0)
         (wl,) = axt.plot([lo[1] - 10, hi[1] + 10], [0.0, 0.0], color="#4a6fa5", lw=1.2, zorder=1, label="wall (X = 0)")
         handles.append(wl)
+        ax3.computed_zorder = False   # the paths over the pillar
         for ob in obstacles:
-            _pillar_3d(ax3, ob, z_low)
+            pillar_outline_3d(ax3, ob, lo, hi)
+            handles.append(Line2D([], [], color=PILLAR_COLOR, lw=0.8, label=f"{ob.name} (3-D: sections)"))
             ax0, ay0, az0 = (float(c) for c in ob.apex_m)
-            z_sec = float(min(pf[2] for pf in pfs))
-            r = float(ob.radius_per_depth) * (az0 - z_sec)
-            if r > 0:
-                a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 91)
+            a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 91)
+            # top view: the pillar's section at the height where each path comes closest to it
+            for k, path in enumerate(paths):
+                r_at = float(ob.radius_per_depth) * (az0 - path[:, 2])
+                gap = np.hypot(path[:, 0] - ax0, path[:, 1] - ay0) - r_at
+                z_sec = float(path[int(np.argmin(gap)), 2])
+                r = float(ob.radius_per_depth) * (az0 - z_sec)
+                if r <= 0:
+                    continue
+                col = PATH_COLORS[k % len(PATH_COLORS)]
                 patch = Polygon(np.column_stack([ay0 + r * np.sin(a), ax0 + r * np.cos(a)]), closed=True,
-                                facecolor=PILLAR_COLOR, edgecolor=PILLAR_EDGE, alpha=0.35, lw=0.8, zorder=1,
-                                label=f"{ob.name} (top view: section at Z = {z_sec:g} m)")
-                patch.set_gid(f"obstacle:{ob.name}")
+                                facecolor=PILLAR_COLOR, edgecolor=col, alpha=0.18, lw=0.8, ls="--", zorder=1,
+                                label="_section")
+                patch.set_gid(f"obstacle:{ob.name}:{plans[k][0]}")
                 axt.add_patch(patch)
-                handles.append(patch)
+            handles.append(Polygon([[0, 0]], facecolor=PILLAR_COLOR, alpha=0.35, edgecolor="0.3", ls="--",
+                                   label=f"{ob.name} (top: at each path's Z)"))
 
         # friction wedges, one per distinct lift-off point
         seen = []
@@ -139,14 +140,14 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
             axt.add_patch(Polygon([ray[0], (p0[1], p0[0]), ray[1]], closed=True, facecolor="red", alpha=0.07,
                                   edgecolor="none", zorder=0.5))
         handles.append(Polygon([[0, 0]], facecolor="red", alpha=0.3, edgecolor="red",
-                               label="friction wedge n ± μt (μ = "
+                               label="friction wedge (μ = "
                                      + ", ".join(sorted({f"{float(p['mu']):g}" for _, p in plans})) + ")"))
 
         for k, ((name, p), path) in enumerate(zip(plans, paths)):
             col = PATH_COLORS[k % len(PATH_COLORS)]
             pf = pfs[k]
-            label = f"{name}: pf = ({', '.join(f'{c:g}' for c in np.round(pf, 2))}) m"
-            (l3,) = ax3.plot(path[:, 0], path[:, 1], path[:, 2], color=col, lw=1.1, label=label)
+            label = f"{name} → ({', '.join(_num(c) for c in np.round(pf, 2))})"
+            (l3,) = ax3.plot(path[:, 0], path[:, 1], path[:, 2], color=col, lw=1.1, label=label, zorder=5)
             l3.set_gid(f"path:{name}")
             (lt,) = axt.plot(path[:, 1], path[:, 0], color=col, lw=1.0, zorder=4)
             lt.set_gid(f"path_top:{name}")
@@ -165,18 +166,12 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
         lf.set_gid("pf")
         handles += [la, l0, lf]
 
-        span = np.maximum(hi - lo, 1e-3)
-        ax3.set_xlim(lo[0], hi[0])
-        ax3.set_ylim(lo[1], hi[1])
-        ax3.set_zlim(lo[2], hi[2])
-        ax3.set_box_aspect((span[0], span[1], min(span[2], 1.5 * max(span[0], span[1]))))
+        squeeze = _set_box_3d(ax3, lo, hi)
         ax3.view_init(elev=18.0, azim=-35.0)
-        for axis, n_ticks in ((ax3.xaxis, 3), (ax3.yaxis, 4), (ax3.zaxis, 5)):
-            axis.set_major_locator(MaxNLocator(n_ticks))
-        ax3.set_xlabel("X [m]", labelpad=-7)
-        ax3.set_ylabel("Y [m]", labelpad=-7)
-        ax3.set_zlabel("Z [m]", labelpad=-6)
-        ax3.tick_params(labelsize=6, pad=-3)
+        ticks_3d(ax3)
+        ax3.set_xlabel("X [m]", labelpad=-6)
+        ax3.set_ylabel("Y [m]", labelpad=-6)
+        ax3.set_zlabel(z_label(squeeze), labelpad=-5)
         ax3.set_title(title or "jumps around the pillar (paths: planned)", fontsize=7)
 
         axt.set_xlim(lo[1], hi[1])

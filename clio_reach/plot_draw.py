@@ -115,10 +115,19 @@ def _draw_friction(ax, view: str, p0, n, t, mu: float, reach: float, color="red"
 
 
 def _draw_anchor_p0(ax, view: str, p0) -> list:
-    (anc,) = ax.plot([0.0], [0.0], ls="none", marker="*", ms=9, color="black", zorder=6, label="anchor")
+    """The anchor (black star) and p0 (green dot).  In the top view the anchor lies on the wall
+    line, a few centimetres from p0: its star is drawn on the rock side with its lower tip at the
+    anchor, so that the two markers never overlap."""
+    from matplotlib.transforms import offset_copy
+
+    ms = 8.0
+    tr = offset_copy(ax.transData, fig=ax.figure, x=0.0, y=0.45 * ms, units="points") if view == "top" \
+        else ax.transData
+    (anc,) = ax.plot([0.0], [0.0], ls="none", marker="*", ms=ms, color="black", zorder=6, transform=tr,
+                     label="anchor" + (" (star's tip)" if view == "top" else ""))
     anc.set_gid("anchor")
     h, v = _view_coords(view, p0)
-    (lo,) = ax.plot([h], [v], ls="none", marker="o", ms=6.5, mfc="limegreen", mec="darkgreen", mew=0.8,
+    (lo,) = ax.plot([h], [v], ls="none", marker="o", ms=4.5, mfc="limegreen", mec="darkgreen", mew=0.7,
                     zorder=6, label="lift-off point p0")
     lo.set_gid("p0")
     return [anc, lo]

@@ -8,11 +8,12 @@ from dataclasses import replace
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from .errors import InputError
 from .model import RobotParams
-from .planner import dense_path_m
+from .planner import dense_path_m, hermite_path
 from .plot_style import COLUMN_WIDTH_IN, _PILLAR_COLOR, _figure, _num, _styled, _unit
 from .scene import HalfCone, Scene
 
@@ -76,25 +77,85 @@ def validation_error(plan: dict, replay) -> tuple[np.ndarray, np.ndarray]:
 Z_BOX_MAX = 1.5  # the 3-D box is at most this many times taller than wide (X and Y keep one scale)
 
 
-def _set_box_3d(ax, lo, hi) -> None:
+def _set_box_3d(ax, lo, hi) -> float:
     """Limits lo..hi; X and Y on one scale, Z on the same scale unless the box would be more
-    than :data:`Z_BOX_MAX` times taller than wide (then Z is compressed: read its ticks)."""
+    than :data:`Z_BOX_MAX` times taller than wide (then Z is compressed).  Returns the factor
+    by which Z is compressed (1: not at all)."""
     span = np.maximum(np.asarray(hi) - np.asarray(lo), 1e-3)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect((span[0], span[1], min(span[2], Z_BOX_MAX * max(span[0], span[1]))))
+    z_box = min(span[2], Z_BOX_MAX * max(span[0], span[1]))
+    ax.set_box_aspect((span[0], span[1], z_box))
+    return float(span[2] / z_box)
 
 
-def _length_unit(max_m: float) -> tuple[float, str]:
-    """(factor, unit) that shows lengths up to ``max_m`` [m] with a few digits."""
-    if not math.isfinite(max_m) or max_m >= 0.1:
-        return 1.0, "m"
-    if max_m >= 1e-4:
-        return 1e3, "mm"
-    if max_m >= 1e-7:
-        return 1e6, "µm"
-    return 1e9, "nm"
+def z_label(squeeze: float) -> str:
+    """The Z axis label of a 3-D box, saying when Z is compressed."""
+    return "Z [m]" + (f", compressed ×{squeeze:.1f}" if squeeze > 1.05 else "")
+
+
+def ticks_3d(ax) -> None:
+    """Few, plain tick labels on a 3-D axes, none at the corners where two axes meet (they would
+    collide, e.g. "3.0" next to "−2")."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    for axis, n in ((ax.xaxis, 3), (ax.yaxis, 3), (ax.zaxis, 4)):
+        axis.set_major_locator(MaxNLocator(n, prune="both" if axis is not ax.zaxis else None))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: _num(v)))
+    ax.tick_params(labelsize=6, pad=-2)
+
+
+def pillar_outline_3d(ax, ob: HalfCone, lo, hi, color=_PILLAR_COLOR, n_rings: int = 6) -> list:
+    """A half cone as its outline along Z: horizontal sections at ``n_rings`` heights and four
+    generatrices, thin lines clipped to the box lo..hi sample by sample (clean ends, no facets
+    to cover the path).  Returns the lines."""
+    ax0, ay0, az0 = (float(c) for c in ob.apex_m)
+    k = float(ob.radius_per_depth)
+    z_bot = max(float(lo[2]), az0 - 1e3)
+    z_top = min(float(hi[2]), az0)
+    lines = []
+
+    def clipped(x, y, z):
+        inside = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
+        return np.where(inside, x, np.nan), np.where(inside, y, np.nan), np.where(inside, z, np.nan)
+
+    if z_top <= z_bot:
+        return lines
+    a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 181)
+    for z in np.linspace(z_bot, z_top, n_rings):
+        r = k * (az0 - z)
+        x, y, zz = clipped(ax0 + r * np.cos(a), ay0 + r * np.sin(a), np.full_like(a, z))
+        (ln,) = ax.plot(x, y, zz, color=color, lw=0.7, zorder=1)
+        ln.set_gid(f"obstacle:{ob.name}")
+        lines.append(ln)
+    zs = np.linspace(z_bot, z_top, 200)
+    for ang in (-0.5 * math.pi, -0.25 * math.pi, 0.0, 0.25 * math.pi, 0.5 * math.pi):
+        r = k * (az0 - zs)
+        x, y, zz = clipped(ax0 + r * math.cos(ang), ay0 + r * math.sin(ang), zs)
+        (ln,) = ax.plot(x, y, zz, color=color, lw=0.5, zorder=1)
+        ln.set_gid(f"obstacle:{ob.name}")
+        lines.append(ln)
+    return lines
+
+
+def rope_length(plan: dict, replay=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t [s], l [m], l_dot [m/s]): the rope length |p| (anchor at the origin) and its rate
+    p.v / |p| along the planned path (its Hermite interpolant), or along the replay for a plan
+    without node velocities."""
+    f = hermite_path(plan)
+    if f is not None:
+        t = np.linspace(0.0, float(plan["tf_s"]), 400)
+        t = np.clip(t, float(np.min(plan["path_t_s"])), float(np.max(plan["path_t_s"])))
+        p, v = f(t), f.derivative()(t)
+    elif replay is not None:
+        t = np.asarray(replay.t_s, float)
+        x = np.asarray(replay.x, float)
+        p, v = x[:, 0:3], x[:, 3:6]
+    else:
+        raise InputError("plan", "no node velocities and no replay", "a plan with path_v_mps, or its replay")
+    ln = np.linalg.norm(p, axis=1)
+    return t, ln, np.sum(p * v, axis=1) / np.maximum(ln, 1e-12)
 
 
 @_styled
@@ -102,9 +163,11 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     """The trajectory figure of one plan: (top) the 3-D path from p0 to pf (planned and
     replayed) with the wall, the anchor, the obstacle surfaces of ``scene`` and the friction
     wedge n +- mu t at lift-off; (middle) Fr(t), piecewise constant on N equal intervals of
-    [0, tf]; (bottom) the validation error |planned - replayed| over time at the plan's nodes
-    (:func:`validation_error`).  ``replay`` defaults to :func:`replay_for_plot`."""
-    from matplotlib.ticker import MaxNLocator
+    [0, tf]; the rope length l(t) and its rate l_dot(t) (:func:`rope_length`); (bottom) the
+    validation error |planned - replayed| over time at the plan's nodes
+    (:func:`validation_error`), always in mm on a log axis so that figures compare.  Obstacles
+    are outlines along Z (:func:`pillar_outline_3d`), drawn below the path.  ``replay``
+    defaults to :func:`replay_for_plot`."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     _check_plan(plan)
@@ -119,10 +182,11 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     path = dense_path_m(plan)
     rep_p = np.asarray(replay.x, float)[:, 0:3]
 
-    fig = _figure(COLUMN_WIDTH_IN, 6.6)
-    gs = fig.add_gridspec(4, 1, height_ratios=[3.0, 0.4, 1.0, 1.1])
+    fig = _figure(COLUMN_WIDTH_IN, 7.6)
+    gs = fig.add_gridspec(5, 1, height_ratios=[3.0, 0.4, 1.0, 1.0, 1.1])
     ax3 = fig.add_subplot(gs[0], projection="3d")
     ax3.set_gid("trajectory")
+    ax3.computed_zorder = False   # the path is drawn over the obstacles, whatever the depth sort says
     reach = 0.25 * float(np.linalg.norm(pf - p0))  # length of the friction wedge's sides [m]
     tips = [p0 + reach * _unit(n + s * mu * tan) for s in (1.0, -1.0)]
     every = np.vstack([path, rep_p, [[0.0, 0.0, 0.0]], p0[None], pf[None], tips])
@@ -137,31 +201,25 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     wall = ax3.plot_surface(np.zeros_like(yy), yy, zz, color="tab:blue", alpha=0.12, linewidth=0, shade=False)
     wall.set_gid("wall")
     handles = [Polygon([[0, 0]], facecolor="tab:blue", alpha=0.25, label="wall (X = 0)")]
-    # obstacles: half cones between the apex and the lowest point shown
+    # obstacles: half cones as outlines along Z, clipped to the box
     for ob in (scene.obstacles if scene is not None else ()):
         if not isinstance(ob, HalfCone):
             continue
-        ax0, ay0, az0 = (float(c) for c in ob.apex_m)
-        k = float(ob.radius_per_depth)
-        # a fine mesh: the facets crossing the box are dropped (axlim_clip), the edge stays smooth
-        a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 121)
-        A, Z = np.meshgrid(a, np.linspace(min(lo[2], az0), az0, 61))
-        R = k * (az0 - Z)
-        surf = ax3.plot_surface(ax0 + R * np.cos(A), ay0 + R * np.sin(A), Z, color=_PILLAR_COLOR, alpha=0.3,
-                                linewidth=0.15, edgecolor="#7a6240", shade=False, axlim_clip=True)
-        surf.set_gid(f"obstacle:{ob.name}")
-        handles.append(Polygon([[0, 0]], facecolor=_PILLAR_COLOR, alpha=0.5, label=ob.name))
+        drawn = pillar_outline_3d(ax3, ob, lo, hi)
+        if drawn:
+            handles.append(Line2D([], [], color=_PILLAR_COLOR, lw=0.8, label=f"{ob.name} (sections along Z)"))
     # friction wedge at lift-off: the push directions n +- mu t
     wedge = Poly3DCollection([[p0, tips[0], tips[1]]], facecolors=[(1.0, 0.0, 0.0, 0.25)], edgecolors=["red"],
                              linewidths=0.8)
     wedge.set_gid("friction_wedge")
+    wedge.set_zorder(2)
     ax3.add_collection3d(wedge)
     handles.append(Polygon([[0, 0]], facecolor="red", alpha=0.3, edgecolor="red",
                            label=f"friction wedge n ± μt (μ = {mu:g})"))
-    (lp,) = ax3.plot(path[:, 0], path[:, 1], path[:, 2], color="black", lw=1.2, label="planned path")
+    (lp,) = ax3.plot(path[:, 0], path[:, 1], path[:, 2], color="black", lw=1.2, label="planned path", zorder=5)
     lp.set_gid("planned_path")
     (lr,) = ax3.plot(rep_p[:, 0], rep_p[:, 1], rep_p[:, 2], color="tab:orange", lw=1.0, ls="--",
-                     label="replay (RK45)")
+                     label="replay (RK45)", zorder=6)
     lr.set_gid("replay_path")
     (la,) = ax3.plot([0.0], [0.0], [0.0], ls="none", marker="*", ms=9, color="black", label="anchor")
     la.set_gid("anchor")
@@ -172,14 +230,12 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
                      label="target pf")
     lf.set_gid("pf")
     handles += [lp, lr, la, l0, lf]
-    _set_box_3d(ax3, lo, hi)
+    squeeze = _set_box_3d(ax3, lo, hi)
     ax3.view_init(elev=16.0, azim=-40.0)
-    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
-        axis.set_major_locator(MaxNLocator(3 if axis is not ax3.zaxis else 4))
-    ax3.set_xlabel("X [m]", labelpad=-7)
-    ax3.set_ylabel("Y [m]", labelpad=-7)
-    ax3.set_zlabel("Z [m]", labelpad=-6)
-    ax3.tick_params(labelsize=6, pad=-3)
+    ticks_3d(ax3)
+    ax3.set_xlabel("X [m]", labelpad=-6)
+    ax3.set_ylabel("Y [m]", labelpad=-6)
+    ax3.set_zlabel(z_label(squeeze), labelpad=-5)
     status = plan.get("status", "?")
     fu = f"({plan['fun_N']:.0f}, {plan['fut_N']:.0f})".replace("-", "\u2212")
     ax3.set_title(f"p0 = ({', '.join(_num(c) for c in p0)}) m → pf = ({', '.join(_num(c) for c in pf)}) m\n"
@@ -208,25 +264,46 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     axf.set_title(f"Fr(t): {len(fr)} piecewise-constant steps on [0, tf]", fontsize=7)
     axf.tick_params(direction="out", length=2.5, labelbottom=False)
 
+    # rope length and its rate
+    axr = fig.add_subplot(gs[3], sharex=axf)
+    axr.set_gid("rope_length")
+    tr, lr_m, ldot = rope_length(plan, replay)
+    (l_l,) = axr.plot(tr, lr_m, color="tab:purple", lw=1.2, label="l")
+    l_l.set_gid("rope_l")
+    axr.set_ylabel("rope length\nl [m]", color="tab:purple")
+    axr.tick_params(direction="out", length=2.5, labelbottom=False)
+    axd = axr.twinx()
+    axd.set_gid("rope_rate")
+    (l_d,) = axd.plot(tr, ldot, color="tab:brown", lw=1.0, ls="--", label="l̇")
+    l_d.set_gid("rope_l_dot")
+    axd.axhline(0.0, color="0.6", lw=0.4)
+    axd.set_ylabel("l̇ [m/s]", color="tab:brown")
+    axd.tick_params(direction="out", length=2.5)
+    axr.set_title("rope length l = |p| and its rate l̇ (planned path)", fontsize=7)
+
     # validation error
-    axe = fig.add_subplot(gs[3], sharex=axf)
+    axe = fig.add_subplot(gs[4], sharex=axf)
     axe.set_gid("validation_error")
     t, e = validation_error(plan, replay)
     norm_e = np.linalg.norm(e, axis=1)
     fe = float(getattr(replay, "final_error_m", math.nan))
-    scale, unit = _length_unit(float(np.nanmax(norm_e)) if norm_e.size else math.nan)
+    scale, unit = 1e3, "mm"   # one unit in every jump figure
+    floor = 1e-9   # [mm]: a log axis cannot show an exact zero (the first node)
     for i, (name, col) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
-        (lc,) = axe.plot(t, scale * np.abs(e[:, i]), color=col, lw=0.6, alpha=0.8, label=f"|e{name}|")
+        (lc,) = axe.plot(t, np.maximum(scale * np.abs(e[:, i]), floor), color=col, lw=0.6, alpha=0.8,
+                         label=f"|e{name}|")
         lc.set_gid(f"error_{name}")
-    (ln,) = axe.plot(t, scale * norm_e, color="black", lw=1.0, marker="o", ms=1.4, label="‖e‖")
+    (ln,) = axe.plot(t, np.maximum(scale * norm_e, floor), color="black", lw=1.0, marker="o", ms=1.4, label="‖e‖")
     ln.set_gid("error_norm")
     if getattr(replay, "wall_contact_s", None) is not None:
         axe.axvline(replay.wall_contact_s, color="red", ls="--", lw=0.8, label="replay hits the wall")
     axe.set_ylabel(f"planned − replayed\n[{unit}]")
     axe.set_xlabel("t [s]")
-    axe.set_ylim(bottom=0.0)
+    axe.set_yscale("log")
+    positive = scale * norm_e[norm_e > 0]
+    if positive.size:
+        axe.set_ylim(max(float(positive.min()) * 0.3, float(positive.max()) * 1e-4), float(positive.max()) * 5.0)
     axe.legend(loc="upper right", fontsize=6, frameon=False, ncols=4, handlelength=1.2, columnspacing=0.8)
     axe.tick_params(direction="out", length=2.5)
-    fscale, funit = _length_unit(fe)
-    axe.set_title(f"validation at the plan's nodes; replay landing error {fscale * fe:.3g} {funit}", fontsize=7)
+    axe.set_title(f"validation at the plan's nodes; replay landing error {1e3 * fe:.3g} mm", fontsize=7)
     return fig

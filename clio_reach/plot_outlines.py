@@ -1,5 +1,19 @@
-"""Outlines of reachable regions: the grid cells of the reachable points (:func:`reachable_outline`)
-and the overlay of several mu on one map."""
+"""Frontiers of reachable regions in the top view (X-Y).
+
+* :func:`reachable_outline` -- the edges of the grid cells of the reachable points (the cells
+  the reachable area counts).
+* :func:`signed_miss_field` -- a signed distance [m] to the region's frontier on the grid:
+  positive outside, the smallest ``miss_distance_m`` over Z of a point not reached (how far the
+  best plan lands from it); negative inside, the largest margin the misses allow,
+  -min_q(|p - q| - miss_q) over the points q not reached (a ball of radius miss_q around q holds
+  no reachable target).  Excluded points and points without a miss count as just outside (half
+  the smallest grid step).
+* :func:`frontier_lines` -- the zero level of that field, interpolated by a bicubic spline on
+  a grid five times finer: smooth outlines instead of grid staircases.  Lines that end on the
+  tried grid's edge mean the grid cuts the region off (:mod:`clio_reach.grid_edges`).
+* :func:`draw_frontier` draws it; :func:`plot_outlines` puts every mu of a friction study on
+  one map, coloured by mu with a colour bar.
+"""
 
 from __future__ import annotations
 
@@ -8,16 +22,18 @@ import math
 import matplotlib as mpl
 import numpy as np
 import pandas as pd
-from matplotlib.collections import LineCollection
+from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
 
-from .plot_data import _cell_edges
+from .plot_data import KEY_DECIMALS, _cell_edges
 from .plot_draw import (_AXIS_LABELS, _box, _dedupe_handles, _draw_anchor_p0, _draw_friction, _draw_obstacles,
                         _draw_wall, _set_limits)
 from .plot_study import friction_summary
 from .plot_style import COLUMN_WIDTH_IN, _figure, _num
 
 from matplotlib.figure import Figure
+
+FINE = 5  # the frontier's spline is evaluated on a grid this many times finer than the sweep's
 
 
 def reachable_outline(pts: pd.DataFrame, x_lines, y_lines) -> np.ndarray:
@@ -44,43 +60,146 @@ def reachable_outline(pts: pd.DataFrame, x_lines, y_lines) -> np.ndarray:
     return np.array(segs, float).reshape(-1, 2, 2)
 
 
+def signed_miss_field(rows: pd.DataFrame, x_lines, y_lines) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(xs, ys, s): the grid lines [m] (ascending) and the signed distance s[i, j] [m] at
+    (xs[i], ys[j]) for the rows of one mu (all Z; see the module docstring)."""
+    xs = np.unique(np.round(np.asarray(x_lines, float), KEY_DECIMALS))
+    ys = np.unique(np.round(np.asarray(y_lines, float), KEY_DECIMALS))
+    ix = {float(v): i for i, v in enumerate(xs)}
+    iy = {float(v): j for j, v in enumerate(ys)}
+    steps = [float(np.min(np.diff(v))) for v in (xs, ys) if len(v) > 1]
+    half = 0.5 * min(steps) if steps else 0.1
+    reach = np.zeros((len(xs), len(ys)), bool)
+    tried = np.zeros_like(reach)
+    miss = np.full(reach.shape, np.inf)
+    status = rows["status"].astype(str).to_numpy()
+    md = pd.to_numeric(rows["miss_distance_m"], errors="coerce").to_numpy(float) if "miss_distance_m" in rows \
+        else np.full(len(rows), np.nan)
+    for x, y, st, m in zip(np.round(rows["x_m"].astype(float), KEY_DECIMALS),
+                           np.round(rows["y_m"].astype(float), KEY_DECIMALS), status, md):
+        i, j = ix[float(x)], iy[float(y)]
+        tried[i, j] = True
+        if st == "reachable":
+            reach[i, j] = True
+        elif st != "excluded" and math.isfinite(m) and m > 0.0:
+            miss[i, j] = min(miss[i, j], m)
+    out = np.where(np.isfinite(miss), miss, half)   # no miss (excluded, solver failed, untried): just outside
+    s = out.copy()
+    if reach.any():
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        q = ~reach
+        if q.any():
+            d = np.hypot(X[reach][:, None] - X[q][None, :], Y[reach][:, None] - Y[q][None, :]) - out[q][None, :]
+            s[reach] = -np.maximum(d.min(axis=1), 0.0)
+            s[reach] = np.minimum(s[reach], -1e-6)
+        else:
+            s[reach] = -half
+    return xs, ys, s
+
+
+def frontier_lines(rows: pd.DataFrame, x_lines, y_lines) -> list:
+    """The region's frontier for the rows of one mu: a list of (k, 2) arrays of (Y, X) [m],
+    the zero level of :func:`signed_miss_field` on a bicubic spline five times finer."""
+    import contourpy
+    from scipy.interpolate import RectBivariateSpline
+
+    xs, ys, s = signed_miss_field(rows, x_lines, y_lines)
+    if not np.any(s < 0.0):
+        return []
+    steps = [float(np.min(np.diff(v))) for v in (xs, ys) if len(v) > 1]
+    cap = 2.0 * max(steps) if steps else 1.0
+    s = np.clip(s, -cap, cap)   # only values near the frontier matter; big misses would make the spline ring
+    if len(xs) > 1 and len(ys) > 1:
+        spl = RectBivariateSpline(xs, ys, s, kx=min(3, len(xs) - 1), ky=min(3, len(ys) - 1), s=0)
+        fx = np.linspace(xs[0], xs[-1], FINE * (len(xs) - 1) + 1)
+        fy = np.linspace(ys[0], ys[-1], FINE * (len(ys) - 1) + 1)
+        fs = spl(fx, fy)
+    else:
+        fx, fy, fs = xs, ys, s
+    if fs.shape[0] < 2 or fs.shape[1] < 2:
+        return []
+    gen = contourpy.contour_generator(fy, fx, fs, name="serial")
+    return [np.asarray(seg, float) for seg in gen.lines(0.0) if len(seg) > 1]
+
+
+def draw_frontier(ax, rows: pd.DataFrame, x_lines, y_lines, color="black", lw=1.0, ls="-", label=None,
+                  gid="frontier", zorder=4.5) -> list:
+    """Draw the frontier of one mu's rows (:func:`frontier_lines`); returns the lines drawn."""
+    out = []
+    for k, seg in enumerate(frontier_lines(rows, x_lines, y_lines)):
+        (line,) = ax.plot(seg[:, 0], seg[:, 1], color=color, lw=lw, ls=ls, zorder=zorder,
+                          label=label if k == 0 and label else "_frontier", solid_capstyle="round")
+        line.set_gid(gid)
+        out.append(line)
+    return out
+
+
+def draw_grid_edge(ax, x_lines, y_lines) -> Line2D:
+    """The outer edge of the tried grid in the top view (dotted grey): where a frontier ends on
+    it, the grid cuts the region off."""
+    xs = np.asarray(x_lines, float)
+    ys = np.asarray(y_lines, float)
+    x0, x1, y0, y1 = xs.min(), xs.max(), ys.min(), ys.max()
+    (line,) = ax.plot([y0, y1, y1, y0, y0], [x0, x0, x1, x1, x0], color="0.45", lw=0.6, ls=(0, (1, 1.5)),
+                      zorder=1.5, label="edge of the tried grid")
+    line.set_gid("grid_edge")
+    return line
+
+
+def mu_colours(mus) -> tuple:
+    """(colour map, norm) with one colour per mu (plasma, dark to bright) and bins centred on the mu."""
+    mus = [float(m) for m in mus]
+    cols = [mpl.colormaps["plasma"](0.85 * k / max(len(mus) - 1, 1)) for k in range(len(mus))]
+    if len(mus) == 1:
+        edges = [mus[0] - 0.05, mus[0] + 0.05]
+    else:
+        mids = [0.5 * (a + b) for a, b in zip(mus[:-1], mus[1:])]
+        edges = [mus[0] - (mids[0] - mus[0])] + mids + [mus[-1] + (mus[-1] - mids[-1])]
+    return ListedColormap(cols), BoundaryNorm(edges, len(mus))
+
+
 def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low) -> Figure:
-    box = _box(pts, ("y_m", "x_m"), p0, "top", 0.35)
+    """Every mu's frontier on one map (``plot map --overlay``), coloured by mu with a colour bar
+    whose ticks carry each mu's reachable area; the friction boundaries of the smallest and the
+    largest mu only (all of them would crowd at p0)."""
+    reach_pts = pts[pts["status"] == "reachable"]
+    box = _box(reach_pts if len(reach_pts) else pts, ("y_m", "x_m"), p0, "top", 0.6)
     h_span, v_span = box[1] - box[0], box[3] - box[2]
-    axes_w = COLUMN_WIDTH_IN - 0.6
-    n_legend = 4 + len(mus) + (len(scene.obstacles) if scene is not None else 0)
-    fig = _figure(COLUMN_WIDTH_IN, axes_w * v_span / h_span + 0.75 + 0.13 * math.ceil(n_legend / 2))
+    axes_w = COLUMN_WIDTH_IN - 1.25
+    fig = _figure(COLUMN_WIDTH_IN, axes_w * v_span / h_span + 1.25)
     ax = fig.add_subplot()
     handles = _draw_wall(ax, "top", box)
     handles += _draw_obstacles(ax, "top", scene, z_low, f"section at Z = {_num(z_low)} m (widest)")
-    per_mu = {}
-    cmap = mpl.colormaps["plasma"]
     x_lines, y_lines = rows["x_m"].astype(float), rows["y_m"].astype(float)
+    handles.append(draw_grid_edge(ax, x_lines, y_lines))
     areas = friction_summary(rows).set_index("mu")["reachable_area_m2"]
+    cmap, norm = mu_colours(mus)
     reach_len = math.hypot(h_span, v_span)
-    # the regions usually grow with mu: the largest is drawn first and widest, so that the
-    # edges the regions share stay visible for every mu
-    for k in range(len(mus) - 1, -1, -1):
-        m = mus[k]
-        col = cmap(0.85 * k / max(len(mus) - 1, 1))
-        width = 1.0 + 1.4 * k / max(len(mus) - 1, 1)
-        segs = reachable_outline(pts[pts["mu"] == m], x_lines, y_lines)
-        lc = LineCollection(segs, colors=[col], linewidths=width, zorder=3 + 0.01 * (len(mus) - k),
-                            capstyle="projecting", label=f"μ = {m:g}: {areas[m]:.3g} m²")
-        lc.set_gid(f"outline:mu={m:g}")
-        ax.add_collection(lc)
-        per_mu[m] = lc
-        _draw_friction(ax, "top", p0, n, t, m, reach_len, color=col, ls=(0, (3, 2)), label="_friction",
-                       gid=f"friction_boundary:mu={m:g}", shade=False)
-    handles += [per_mu[m] for m in mus]
+    mu_col = rows["mu"].astype(float).to_numpy()
+    for k, m in enumerate(mus):
+        col = cmap(k)
+        draw_frontier(ax, rows[np.abs(mu_col - m) <= 1e-9], x_lines, y_lines, color=col, lw=1.0,
+                      gid=f"outline:mu={m:g}", zorder=3 + 0.01 * k)
+        if k in (0, len(mus) - 1):
+            _draw_friction(ax, "top", p0, n, t, m, reach_len, color=col, ls=(0, (3, 2)), label="_friction",
+                           gid=f"friction_boundary:mu={m:g}", shade=False)
+    shown = sorted({mus[0], mus[-1]})
     handles.append(Line2D([], [], color="0.4", ls=(0, (3, 2)), lw=1.0,
-                          label="friction boundaries n ± μt"))
+                          label="friction boundary n ± μt, μ = " + ", ".join(f"{m:g}" for m in shown)))
     handles += _draw_anchor_p0(ax, "top", p0)
     _set_limits(ax, "top", box)
     ax.set_xlabel(_AXIS_LABELS["top"][0])
     ax.set_ylabel(_AXIS_LABELS["top"][1])
     ax.tick_params(direction="out", length=2.5)
-    ax.set_title("reachable regions and their areas: grid cells\nwith a reachable target at any Z", fontsize=7)
+    ax.set_title("frontiers of the reachable regions (any Z):\nzero level of the signed miss distance",
+                 fontsize=7)
+    sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+    cb = fig.colorbar(sm, ax=ax, location="right", shrink=0.9, aspect=25, pad=0.02)
+    cb.set_ticks(mus)
+    cb.set_ticklabels([f"{m:g}: {areas[m]:.3g} m²" for m in mus])
+    cb.set_label("μ [-]: reachable area (X–Y)")
+    cb.ax.tick_params(length=2, labelsize=6)
+    cb.ax.set_gid("colorbar")
     hs, ls = _dedupe_handles(handles)
     fig.legend(hs, ls, loc="outside lower center", ncols=2, frameon=False, handlelength=1.8, fontsize=6,
                columnspacing=0.8)

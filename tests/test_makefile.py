@@ -24,7 +24,9 @@ pytestmark = pytest.mark.skipif(MAKE is None, reason="make is not installed")
 
 EXPERIMENTS = ("first", "exp1", "exp2", "exp3", "exp4")
 FIGURES = ["validation.png", "targets.png", *[f"jump-{e}.png" for e in EXPERIMENTS], "reachable-map-paper.png",
-           "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png"]
+           "miss-map-paper.png", "slices-paper.png", "side-paper.png", "volume-paper.png",
+           "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png",
+           "mu-threshold-friction-study.png"]
 
 
 def _version() -> str:

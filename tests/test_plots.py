@@ -110,7 +110,7 @@ def test_map_artists_and_one_marker_per_reachable_row():
     assert set(wall.get_ydata()) == {0.0}
     # colour bar with its label and unit
     (cb,) = [ax for ax in fig.axes if ax.get_gid() == "colorbar"]
-    assert cb.get_xlabel() == "winch energy [J]"
+    assert cb.get_xlabel() == "winch energy [J], log scale"   # energies: log by default, said on the bar
     assert "lowest over Z" in fig.get_suptitle()
 
 

@@ -147,9 +147,11 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
         worst = max(worst, d["error_pct"])
         click.echo(json.dumps(d) if as_json else format_validation_table(d, True, max_error_pct) + "\n")
     if figure_file:
-        fig = validation_figure(vals)
+        from ..plot_style import save_figure
+
+        fig = validation_figure(vals, max_error_pct=max_error_pct)
         try:
-            fig.savefig(figure_file, dpi=130)
+            save_figure(fig, figure_file)
         except (OSError, ValueError) as exc:
             raise InputError("--figure", figure_file, "a writable image path (.png, .pdf, .svg)", str(exc)) from None
     sys.exit(0 if worst <= max_error_pct else 1)

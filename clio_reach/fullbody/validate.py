@@ -237,17 +237,24 @@ def validate_plan(plan: dict, scene: Scene | None = None, fb: FullBodyParams | N
 # --- the figure -------------------------------------------------------------------------------------
 
 
-def validation_figure(vals, title: str | None = None):
+def validation_figure(vals, title: str | None = None, max_error_pct: float | None = 5.0):
     """The paper's validation figure: |error(t)| of the simplified model (upper) and of the full
     body (lower) against the planned CoM path, one line per plan; the landing error in the
-    legend."""
+    legend; in the lower panel a dotted line per plan at ``max_error_pct`` % of its jump length
+    (the paper's 5 %).  The house style of :mod:`clio_reach.plot_style`: one column (3.5 in),
+    saved at 300 dpi by :func:`clio_reach.plot_style.save_figure`."""
     import matplotlib as mpl
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+
+    from ..plot_style import COLUMN_WIDTH_IN, STYLE, _figure
 
     vals = list(vals)
-    fig = Figure(figsize=(7.5, 6.0), layout="constrained")   # Agg canvas, no pyplot state
-    FigureCanvasAgg(fig)
+    with mpl.rc_context(STYLE):
+        return _validation_figure(vals, title, max_error_pct, _figure(COLUMN_WIDTH_IN, 4.2))
+
+
+def _validation_figure(vals, title, max_error_pct, fig):
+    import matplotlib as mpl
+
     axes = fig.subplots(2, 1, sharex=True)
     colors = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, v in enumerate(vals):
@@ -257,18 +264,22 @@ def validation_figure(vals, title: str | None = None):
                          label=f"{v.name}: {v.simplified_error_m * 1e3:.2g} mm at tf")
         axes[1].plot(v.t_s, v.error_t_m * 1e2, color=c,
                      label=f"{v.name}: {v.landing_error_m * 1e2:.3g} cm = {v.error_pct:.2g} % of {v.jump_length_m:.1f} m")
+        if max_error_pct is not None:
+            lim = axes[1].axhline(max_error_pct / 100.0 * v.jump_length_m * 1e2, color=c, ls=":", lw=1.0,
+                                  label=f"{max_error_pct:g} % of {v.jump_length_m:.1f} m (the paper's bound)")
+            lim.set_gid("error_bound")
     axes[0].set_ylabel("simplified model\n|error| [mm]")
     axes[1].set_ylabel("full body (MuJoCo)\n|error| [cm]")
     axes[1].set_xlabel("t [s]")
     refs = {v.reference for v in vals}
-    axes[0].set_title(title or ("CoM error against the " + " / ".join(sorted(refs))), fontsize=10)
+    axes[0].set_title(title or ("CoM error against the " + " / ".join(sorted(refs))), fontsize=8)
     if not any(v.simplified_error_t_m.size for v in vals):
         axes[0].text(0.5, 0.5, "no planned path in the input: the simplified replay is the reference",
-                     ha="center", va="center", transform=axes[0].transAxes, fontsize=9)
+                     ha="center", va="center", transform=axes[0].transAxes, fontsize=7, wrap=True)
     for ax in axes:
         ax.grid(True, alpha=0.3)
         if ax.lines:
-            ax.legend(fontsize=7, loc="upper left")
+            ax.legend(fontsize=6, loc="upper left", frameon=False)
     return fig
 
 

@@ -1,0 +1,100 @@
+"""Where the tried grid cuts the reachable region off.
+
+A sweep tries the targets of a finite grid.  When reachable targets lie on one of the grid's
+outer faces (its smallest or largest X, Y or Z), the region goes on beyond the grid, and its
+counts and areas are lower bounds.  :func:`touched_faces` says which faces the reachable
+targets of each mu touch, :func:`edge_warning` turns that into one line for the end of a sweep
+or a summary.
+
+A face is named ``x_min``, ``x_max``, ``y_min``, ``y_max``, ``z_min`` or ``z_max``.  The plane
+Y = 0 of a half grid that the sweep mirrors (all Y >= 0 and the lift-off point at Y = 0) is a
+plane of symmetry, not a face.  A face is *extendable* when the grid could physically grow
+beyond it by one step: not behind the wall (X > 0) and not above the anchor (Z < 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
+_ROUND = 6  # grid coordinates are compared after rounding to 1 um
+
+
+@dataclass(frozen=True)
+class Face:
+    """A grid face touched by reachable targets: ``name`` (one of :data:`FACES`), the face's
+    coordinate ``at_m`` [m], the number of reachable targets on it and whether the grid could
+    grow beyond it (``extendable``, see the module docstring)."""
+
+    name: str
+    at_m: float
+    reachable: int
+    extendable: bool
+
+
+def _p0(df: pd.DataFrame):
+    if "p0_m" not in df.columns:
+        return None
+    for v in df["p0_m"]:
+        try:
+            a = np.asarray(v, float).reshape(-1)
+        except (TypeError, ValueError):
+            continue
+        if a.shape == (3,) and np.all(np.isfinite(a)):
+            return a
+    return None
+
+
+def touched_faces(df: pd.DataFrame) -> dict:
+    """{mu: [Face, ...]} for the sweep rows ``df`` (columns mu, x_m, y_m, z_m, status): the
+    outer faces of the grid (all targets tried, of every mu) that reachable targets of that mu
+    lie on; mu without such a face map to an empty list."""
+    coords = {k: np.round(df[f"{k}_m"].astype(float).to_numpy(), _ROUND) for k in "xyz"}
+    reach = df["status"].astype(str).to_numpy() == "reachable"
+    mu_col = df["mu"].astype(float).to_numpy()
+    p0 = _p0(df)
+    out = {}
+    for mu in sorted(set(mu_col.tolist())):
+        sel = reach & (np.abs(mu_col - mu) <= 1e-9)
+        faces = []
+        for k in "xyz":
+            lines = np.unique(coords[k])
+            if len(lines) < 2:
+                continue
+            step = float(np.min(np.diff(lines)))
+            for side, at in (("min", float(lines[0])), ("max", float(lines[-1]))):
+                if k == "y" and side == "min" and at == 0.0 and p0 is not None and abs(p0[1]) < 1e-9:
+                    continue  # the symmetry plane of a mirrored half grid
+                n = int(np.sum(sel & (coords[k] == at)))
+                if not n:
+                    continue
+                beyond = at - step if side == "min" else at + step
+                extendable = not ((k == "x" and beyond <= 0.0) or (k == "z" and beyond >= 0.0))
+                faces.append(Face(f"{k}_{side}", at, n, extendable))
+        out[float(mu)] = faces
+    return out
+
+
+def edge_warning(df: pd.DataFrame) -> str | None:
+    """One line naming the extendable grid faces the reachable region touches (the union over
+    mu, with the mu where each is touched), or None when the region closes inside the grid (or
+    touches only faces it cannot grow beyond: the wall side)."""
+    per_mu = touched_faces(df)
+    seen = {}
+    for mu, faces in per_mu.items():
+        for f in faces:
+            if not f.extendable:
+                continue
+            seen.setdefault((f.name, f.at_m), []).append(mu)
+    if not seen:
+        return None
+    parts = []
+    for (name, at), mus in sorted(seen.items(), key=lambda kv: FACES.index(kv[0][0])):
+        where = "every mu" if len(mus) == len(per_mu) and len(per_mu) > 1 else \
+            "mu = " + ", ".join(f"{m:g}" for m in mus)
+        parts.append(f"{name[0].upper()} = {at:g} m ({where})")
+    return ("warning: reachable targets lie on the grid's edge at " + "; ".join(parts)
+            + ": the region goes on beyond the grid, so its counts and areas are lower bounds")
