@@ -98,22 +98,21 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
             handles.append(Line2D([], [], color=PILLAR_COLOR, lw=0.8, label=f"{ob.name} (3-D: sections)"))
             ax0, ay0, az0 = (float(c) for c in ob.apex_m)
             a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 91)
-            # top view: the pillar's section at the height where each path comes closest to it
-            for k, path in enumerate(paths):
-                r_at = float(ob.radius_per_depth) * (az0 - path[:, 2])
-                gap = np.hypot(path[:, 0] - ax0, path[:, 1] - ay0) - r_at
-                z_sec = float(path[int(np.argmin(gap)), 2])
+            # top view: the pillar's outline along Z, sections every few metres from the lowest
+            # target up to the apex, labelled with their Z: a path is outside the pillar where
+            # it passes outside the section at its own height
+            z_lowest = float(min(pf[2] for pf in pfs))
+            levels = np.unique(np.round(np.concatenate([np.arange(az0 - 4.0, z_lowest, -4.0), [z_lowest]]), 2))
+            for z_sec in levels:
                 r = float(ob.radius_per_depth) * (az0 - z_sec)
                 if r <= 0:
                     continue
-                col = PATH_COLORS[k % len(PATH_COLORS)]
-                patch = Polygon(np.column_stack([ay0 + r * np.sin(a), ax0 + r * np.cos(a)]), closed=True,
-                                facecolor=PILLAR_COLOR, edgecolor=col, alpha=0.18, lw=0.8, ls="--", zorder=1,
-                                label="_section")
-                patch.set_gid(f"obstacle:{ob.name}:{plans[k][0]}")
-                axt.add_patch(patch)
-            handles.append(Polygon([[0, 0]], facecolor=PILLAR_COLOR, alpha=0.35, edgecolor="0.3", ls="--",
-                                   label=f"{ob.name} (top: at each path's Z)"))
+                (ring,) = axt.plot(ay0 + r * np.sin(a), ax0 + r * np.cos(a), color=PILLAR_EDGE, lw=0.6, zorder=1,
+                                   label=f"{ob.name}: sections at the Z shown [m]")
+                ring.set_gid(f"obstacle:{ob.name}:z={z_sec:g}")
+                axt.text(ay0 + r * math.sin(0.35), ax0 + r * math.cos(0.35), _num(z_sec), fontsize=5,
+                         color=PILLAR_EDGE, ha="left", va="bottom", zorder=2, clip_on=True)
+            handles.append(ring)
 
         # friction wedges, one per distinct lift-off point
         seen = []

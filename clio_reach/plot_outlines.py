@@ -8,8 +8,9 @@
   -min_q(|p - q| - miss_q) over the points q not reached (a ball of radius miss_q around q holds
   no reachable target).  Excluded points and points without a miss count as just outside (half
   the smallest grid step).
-* :func:`frontier_lines` -- the zero level of that field, interpolated by a bicubic spline on
-  a grid five times finer: smooth outlines instead of grid staircases.  Lines that end on the
+* :func:`frontier_lines` -- the zero level of that field, interpolated piecewise-cubically
+  (PCHIP in X and Y: no overshoot) on a grid five times finer: smooth outlines instead of grid
+  staircases.  Lines that end on the
   tried grid's edge mean the grid cuts the region off (:mod:`clio_reach.grid_edges`).
 * :func:`draw_frontier` draws it; :func:`plot_outlines` puts every mu of a friction study on
   one map, coloured by mu with a colour bar.
@@ -99,21 +100,21 @@ def signed_miss_field(rows: pd.DataFrame, x_lines, y_lines) -> tuple[np.ndarray,
 
 def frontier_lines(rows: pd.DataFrame, x_lines, y_lines) -> list:
     """The region's frontier for the rows of one mu: a list of (k, 2) arrays of (Y, X) [m],
-    the zero level of :func:`signed_miss_field` on a bicubic spline five times finer."""
+    the zero level of :func:`signed_miss_field` interpolated (PCHIP) on a grid five times finer."""
     import contourpy
-    from scipy.interpolate import RectBivariateSpline
+    from scipy.interpolate import RegularGridInterpolator
 
     xs, ys, s = signed_miss_field(rows, x_lines, y_lines)
     if not np.any(s < 0.0):
         return []
-    steps = [float(np.min(np.diff(v))) for v in (xs, ys) if len(v) > 1]
-    cap = 2.0 * max(steps) if steps else 1.0
-    s = np.clip(s, -cap, cap)   # only values near the frontier matter; big misses would make the spline ring
     if len(xs) > 1 and len(ys) > 1:
-        spl = RectBivariateSpline(xs, ys, s, kx=min(3, len(xs) - 1), ky=min(3, len(ys) - 1), s=0)
+        # shape-preserving (PCHIP) in X and in Y: smooth, and no overshoot that would make islands
+        method = "pchip" if min(len(xs), len(ys)) >= 4 else "linear"
+        f = RegularGridInterpolator((xs, ys), s, method=method)
         fx = np.linspace(xs[0], xs[-1], FINE * (len(xs) - 1) + 1)
         fy = np.linspace(ys[0], ys[-1], FINE * (len(ys) - 1) + 1)
-        fs = spl(fx, fy)
+        FX, FY = np.meshgrid(fx, fy, indexing="ij")
+        fs = f(np.column_stack([FX.ravel(), FY.ravel()])).reshape(FX.shape)
     else:
         fx, fy, fs = xs, ys, s
     if fs.shape[0] < 2 or fs.shape[1] < 2:

@@ -122,6 +122,9 @@ def test_short_planned_jump_lands_within_two_percent(plans):
     assert v.error_t_m.shape == v.t_s.shape and v.simplified_error_t_m.size > 0
     fig = validation_figure([v])
     assert len(fig.axes) == 2
+    assert tuple(fig.get_size_inches()) == pytest.approx((3.5, 4.2))   # one column, as the other figures
+    (bound,) = [ln for ln in fig.axes[1].lines if ln.get_gid() == "error_bound"]
+    assert bound.get_ydata()[0] == pytest.approx(5.0 / 100.0 * v.jump_length_m * 1e2)   # the paper's 5 % [cm]
 
 
 def test_gaussian_jump_from_the_pillar_lands_within_two_percent(plans):

@@ -50,7 +50,23 @@ def test_targets_figure_draws_every_plan_the_pillar_and_one_wedge_per_lift_off_p
     gids = _gids(fig)
     for name, _ in plans:
         assert f"path:{name}" in gids and f"path_top:{name}" in gids
-    assert gids.count("obstacle:pillar") == 2  # 3-D surface and top-view section
+    # the pillar: outlined along Z in 3-D; in the top view its sections at several Z, from the
+    # lowest target up, labelled with their Z, so that a path is read against its own height
+    assert gids.count("obstacle:pillar") >= 6
+    rings = sorted(float(g.split("z=")[1]) for g in gids if g.startswith("obstacle:pillar:z="))
+    assert len(rings) >= 3 and rings[0] == pytest.approx(-20.46) and rings[-1] < 0.0
+    top_texts = {t.get_text() for t in next(ax for ax in fig.axes if ax.get_gid() == "targets_top").texts}
+    assert "\u221220.46" in top_texts
+    # the friction wedges lie inside the 3-D axes
+    ax3 = next(ax for ax in fig.axes if ax.get_gid() == "targets_3d")
+    lims = np.array([ax3.get_xlim(), ax3.get_ylim(), ax3.get_zlim()])
+    for wedge in (a for a in ax3.get_children() if a.get_gid() == "friction_wedge"):
+        for verts in wedge._vec[:3].T.reshape(-1, 3) if hasattr(wedge, "_vec") else []:
+            assert np.all(verts >= lims[:, 0] - 1e-9) and np.all(verts <= lims[:, 1] + 1e-9)
+    # every axis label carries its unit
+    for ax in (ax3, next(ax for ax in fig.axes if ax.get_gid() == "targets_top")):
+        for label in (ax.get_xlabel(), ax.get_ylabel()):
+            assert "[m]" in label
     assert gids.count("friction_wedge") == 2 and gids.count("friction_boundary") == 2  # two distinct p0
     top = next(ax for ax in fig.axes if ax.get_gid() == "targets_top")
     pf = next(a for a in top.get_lines() if a.get_gid() == "pf")

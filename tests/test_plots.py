@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection, PathCollection
+from matplotlib.collections import PathCollection
 from matplotlib.lines import Line2D
 
 from clio_reach import cli_plot, plots
@@ -194,30 +194,50 @@ def test_small_multiples_share_axes_and_one_colour_scale():
     for s in scs:
         assert (s.norm.vmin, s.norm.vmax) == pytest.approx((allv.min(), allv.max()))
     assert scs[0].axes.get_shared_x_axes().joined(scs[0].axes, scs[2].axes)
-    assert [s.axes.get_title() for s in scs] == ["μ = 0.4", "μ = 0.7", "μ = 1"]
+    assert [s.axes.get_title().split("\n")[0] for s in scs] == ["μ = 0.4", "μ = 0.7", "μ = 1"]
     # more friction, more reachable points on this synthetic wedge
     assert len(scs[0].get_offsets()) < len(scs[1].get_offsets()) < len(scs[2].get_offsets())
     assert len(gid_startswith(fig, "friction_boundary")) == 3
 
 
-def test_overlay_outlines_the_reachable_cells():
+def test_overlay_draws_smooth_frontiers_coloured_by_mu_with_a_colour_bar():
+    reach = {0.5: {(XS[2], 0.0)}, 0.7: {(XS[2], 0.0), (XS[2], DY)}, 0.9: {(XS[2], 0.0), (XS[2], DY), (XS[3], 0.0)}}
+    df = sweep_rows(mus=(0.5, 0.7, 0.9), reach=lambda mu, x, y, z: (x, y) in reach[mu])
+    fig = plots.plot_map(df, overlay=True)
+    for mu, cells in reach.items():
+        lines = by_gid(fig, f"outline:mu={mu:g}")
+        assert len(lines) == 1 and isinstance(lines[0], Line2D)
+        yx = np.column_stack([lines[0].get_xdata(), lines[0].get_ydata()])
+        assert len(yx) > 12                        # a smooth curve, not the four sides of a cell
+        assert np.allclose(yx[0], yx[-1])          # closed: the region lies inside the grid
+        path = lines[0].get_path()
+        for x, y in cells:                        # every reachable point inside its frontier,
+            assert path.contains_point((y, x))
+        for x, y in ((XS[0], 0.0), (XS[5], 0.0), (XS[2], -3 * DY)):  # far points outside
+            assert not path.contains_point((y, x))
+    # one colour per mu, the same on the colour bar, whose ticks carry the areas
+    (cb,) = [ax for ax in fig.axes if ax.get_gid() == "colorbar"]
+    labels = [t.get_text() for t in cb.get_yticklabels()]
+    assert labels == [f"0.5: {DX * DY:.3g} m²", f"0.7: {2 * DX * DY:.3g} m²", f"0.9: {3 * DX * DY:.3g} m²"]
+    colours = [by_gid(fig, f"outline:mu={m:g}")[0].get_color() for m in (0.5, 0.7, 0.9)]
+    assert len({tuple(np.round(c, 3)) for c in colours}) == 3
+    # no legend entry per mu, and friction boundaries for the smallest and the largest mu only
+    assert not any("μ = 0.7" in t.get_text() for t in fig.legends[0].texts)
+    assert len(gid_startswith(fig, "friction_boundary")) == 2
+    assert by_gid(fig, "friction_boundary:mu=0.5") and by_gid(fig, "friction_boundary:mu=0.9")
+
+
+def test_cell_outline_of_the_reachable_points():
     reach = {0.5: {(XS[2], 0.0)}, 0.9: {(XS[2], 0.0), (XS[2], DY)}}
     df = sweep_rows(mus=(0.5, 0.9), reach=lambda mu, x, y, z: (x, y) in reach[mu])
-    fig = plots.plot_map(df, overlay=True)
-    assert not [ax for ax in fig.axes if ax.get_gid() == "colorbar"]
+    pts = plots.combine_points(df, ("x_m", "y_m"))
     for mu, n_segments, perimeter in ((0.5, 4, 2 * (DX + DY)), (0.9, 6, 2 * (DX + 2 * DY))):
-        (lc,) = by_gid(fig, f"outline:mu={mu:g}")
-        assert isinstance(lc, LineCollection)
-        segs = lc.get_segments()
+        segs = plots.reachable_outline(pts[pts["mu"] == mu], df["x_m"], df["y_m"])
         assert len(segs) == n_segments
         assert sum(np.linalg.norm(s[1] - s[0]) for s in segs) == pytest.approx(perimeter)
-        assert by_gid(fig, f"friction_boundary:mu={mu:g}")
     # the single cell of mu = 0.5 is centred on its grid point
-    (lc,) = by_gid(fig, "outline:mu=0.5")
-    corners = np.concatenate(lc.get_segments())
+    corners = np.concatenate(plots.reachable_outline(pts[pts["mu"] == 0.5], df["x_m"], df["y_m"]))
     assert corners.mean(axis=0) == pytest.approx([0.0, XS[2]])
-    texts = [t.get_text() for t in fig.legends[0].texts]
-    assert f"μ = 0.5: {DX * DY:.3g} m²" in texts and f"μ = 0.9: {2 * DX * DY:.3g} m²" in texts
 
 
 def test_miss_distance_colours_the_targets_not_reached():

@@ -268,6 +268,7 @@ def _validation_figure(vals, title, max_error_pct, fig):
             lim = axes[1].axhline(max_error_pct / 100.0 * v.jump_length_m * 1e2, color=c, ls=":", lw=1.0,
                                   label=f"{max_error_pct:g} % of {v.jump_length_m:.1f} m (the paper's bound)")
             lim.set_gid("error_bound")
+            axes[1].set_ylim(0.0, 1.35 * max(axes[1].get_ylim()[1], max_error_pct / 100.0 * v.jump_length_m * 1e2))
     axes[0].set_ylabel("simplified model\n|error| [mm]")
     axes[1].set_ylabel("full body (MuJoCo)\n|error| [cm]")
     axes[1].set_xlabel("t [s]")

@@ -1,0 +1,235 @@
+"""What the region figures must show, on synthetic sweeps: where the grid cuts the region off
+(clio_reach.grid_edges and the maps' marks), the crop, the log energy scale, anchor and p0 apart,
+another sweep's frontier, the friction study's fixed-set energy and cone area, the miss-distance
+map, the friction-threshold map, the reachable volume and the jump figure's panels."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from matplotlib.colors import LogNorm, Normalize
+
+from clio_reach import plots
+from clio_reach.errors import InputError
+from clio_reach.grid_edges import edge_warning, touched_faces
+from clio_reach.plot_fields import MISS_LEVELS_M, mu_threshold, plot_miss, plot_mu_threshold
+from clio_reach.plot_study import common_energy, cone_area_m2
+from clio_reach.plot_volume import plot_volume
+from tests.test_plots import DX, DY, P0, XS, YS, by_gid, fake_store, gid_startswith, pillar_plan, run, sweep_rows  # noqa: F401
+
+
+def _colorbar(fig):
+    (cb,) = [ax for ax in fig.axes if ax.get_gid() == "colorbar"]
+    return cb
+
+
+# --- where the grid cuts the region off ------------------------------------------------------------
+
+
+def test_touched_faces_names_the_grid_faces_with_reachable_targets():
+    # mu = 0.9 reaches the largest X and the lowest Z; mu = 0.3 closes inside the grid
+    df = sweep_rows(mus=(0.3, 0.9), zs=(-10.0, -12.0, -14.0),
+                    reach=lambda mu, x, y, z: (mu > 0.5 and x >= XS[3] and abs(y) <= 0.5 and z <= -12.0)
+                    or (x == XS[2] and y == 0.0 and z == -12.0))
+    faces = touched_faces(df)
+    assert faces[0.3] == []
+    got = {f.name: f for f in faces[0.9]}
+    assert set(got) == {"x_max", "z_min"}
+    assert got["x_max"].at_m == XS[-1] and got["x_max"].reachable == 5 * 2   # 5 Y lines x 2 Z levels
+    assert got["z_min"].at_m == -14.0 and got["x_max"].extendable and got["z_min"].extendable
+    line = edge_warning(df)
+    assert line.startswith("warning:") and "X = 2.262 m (mu = 0.9)" in line and "Z = -14 m (mu = 0.9)" in line
+    assert "lower bounds" in line
+    assert edge_warning(df[df["mu"] == 0.3]) is None
+
+
+def test_the_wall_side_and_the_mirror_plane_are_not_cuts():
+    # reachable on the smallest X (next to the wall: the grid cannot grow beyond X = 0) and on
+    # Y = 0 of a half grid (the mirror plane)
+    df = sweep_rows(ys=tuple(y for y in YS if y >= 0.0),
+                    reach=lambda mu, x, y, z: x == XS[0] and y <= 0.5)
+    faces = {f.name: f for f in touched_faces(df)[0.7]}
+    assert "y_min" not in faces
+    assert not faces["x_min"].extendable
+    assert edge_warning(df) is None
+
+
+def test_map_marks_the_reachable_points_on_the_grid_edge_and_says_where():
+    df = sweep_rows(zs=(-10.0, -12.0), reach=lambda mu, x, y, z: abs(y) <= 0.5 and x >= XS[2])
+    fig = plots.plot_map(df, mu=0.7)
+    (ring,) = by_gid(fig, "grid_edge_points:mu=0.7")
+    ys_on_edge = sorted(round(float(h), 6) for h, _ in ring.get_offsets())
+    assert ys_on_edge == [-0.5, -0.25, 0.0, 0.25, 0.5]
+    assert {round(float(v), 6) for _, v in ring.get_offsets()} == {XS[-1]}
+    (edge,) = by_gid(fig, "grid_edge")
+    assert max(edge.get_ydata()) == XS[-1] and min(edge.get_xdata()) == YS[0]
+    ax = ring.axes
+    assert "cut off by the grid at X = 2.262 m, Z = −12, −10 m" in ax.get_title()
+    # cropped to the reachable points (|Y| <= 0.5, X up to 2.262) plus a margin, not to the grid
+    lo, hi = ax.get_xlim()
+    assert -1.2 < lo < -0.5 and 0.5 < hi < 1.2
+    # a region inside the grid: no marks, no note
+    closed = plots.plot_map(sweep_rows(reach=lambda mu, x, y, z: x == XS[2] and y == 0.0))
+    assert not gid_startswith(closed, "grid_edge_points") and "cut off" not in closed.axes[0].get_title()
+
+
+# --- maps: scale, markers, another sweep's frontier --------------------------------------------------
+
+
+def test_energies_are_coloured_on_a_log_scale_by_default_and_said_so():
+    df = sweep_rows()
+    (sc,) = by_gid(plots.plot_map(df), "reachable:mu=0.7")
+    assert isinstance(sc.norm, LogNorm)
+    assert _colorbar(plots.plot_map(df)).get_xlabel() == "winch energy [J], log scale"
+    lin = plots.plot_map(df, log=False)
+    (sc,) = by_gid(lin, "reachable:mu=0.7")
+    assert type(sc.norm) is Normalize and _colorbar(lin).get_xlabel() == "winch energy [J]"
+    (sc,) = by_gid(plots.plot_map(df, color="tf_s"), "reachable:mu=0.7")   # not an energy: linear
+    assert type(sc.norm) is Normalize
+
+
+def test_anchor_and_p0_markers_do_not_overlap():
+    fig = plots.plot_map(sweep_rows())
+    fig.canvas.draw()
+    (anchor,) = by_gid(fig, "anchor")
+    (p0,) = by_gid(fig, "p0")
+    a = anchor.get_transform().transform(anchor.get_xydata()[0])
+    b = p0.get_transform().transform(p0.get_xydata()[0])
+    gap_pt = float(np.hypot(*(a - b))) * 72.0 / fig.dpi
+    assert gap_pt >= 0.5 * (anchor.get_markersize() + p0.get_markersize())
+    # the star's lower tip is at the anchor: its centre is above the wall line on screen
+    wall_y = anchor.axes.transData.transform((0.0, 0.0))[1]
+    assert a[1] > wall_y
+
+
+def test_compare_draws_the_other_sweeps_frontier_on_each_panel():
+    df = sweep_rows(mus=(0.5, 0.9))
+    other = sweep_rows(mus=(0.5, 0.9), reach=lambda mu, x, y, z: abs(y) <= 0.25 and XS[1] <= x <= XS[3])
+    fig = plots.plot_map(df, compare=other, compare_label="authors")
+    for mu in (0.5, 0.9):
+        (line,) = by_gid(fig, f"compare_frontier:mu={mu:g}")
+        path = line.get_path()
+        assert path.contains_point((0.0, XS[2])) and not path.contains_point((1.0, XS[2]))
+    legend = [t.get_text() for t in fig.legends[0].texts]
+    assert "frontier of authors (μ = 0.5)" in legend
+
+
+# --- friction study ----------------------------------------------------------------------------------
+
+
+def test_friction_energy_is_over_the_targets_reachable_at_every_mu():
+    df = sweep_rows(mus=(0.3, 0.6, 0.9))
+    ce = common_energy(df)
+    common = df[(df.mu == 0.3) & (df.status == "reachable")]
+    assert ce["n"].tolist() == [len(common)] * 3
+    assert ce["median"].tolist() == pytest.approx([float(np.median(common.winch_energy_J))] * 3)
+    assert (ce["q25"] <= ce["median"]).all() and (ce["median"] <= ce["q75"]).all()
+    summary = plots.friction_summary(df)
+    fig = plots.plot_friction(summary, df)
+    (energy,) = by_gid(fig, "energy")
+    assert list(energy.get_ydata()) == pytest.approx(ce["median"].tolist())
+    assert by_gid(fig, "energy_spread")
+    assert energy.axes.get_ylim()[0] == 0.0           # from zero: noise does not read as a trend
+    assert f"the {len(common)} targets reachable at every μ" in energy.axes.get_title()
+    (cone,) = by_gid(fig, "cone_area")
+    assert list(cone.get_ydata()) == pytest.approx([cone_area_m2(df, m) for m in (0.3, 0.6, 0.9)])
+    assert all("[" in ax.get_ylabel() for ax in fig.axes)   # every axis has its unit
+    assert fig.axes[-1].get_xlabel() == "friction coefficient μ [-]"
+
+
+def test_cone_area_counts_the_cells_inside_the_wedge():
+    df = sweep_rows()
+    # p0 = (0.24, 0, -8), n = +X, t = +Y: the wedge |Y| <= mu (X - 0.24)
+    want = sum(DX * DY for x in XS for y in YS if abs(y) <= 0.7 * (x - P0[0]) + 1e-9)
+    assert cone_area_m2(df, 0.7) == pytest.approx(want)
+    assert cone_area_m2(df, 0.3) < cone_area_m2(df, 0.7)
+
+
+# --- miss-distance and friction-threshold maps, volume ---------------------------------------------
+
+
+def test_miss_map_has_the_iso_lines_the_frontier_and_a_colour_bar_in_metres():
+    df = sweep_rows(zs=(-10.0, -14.0))
+    fig = plot_miss(df, mu=0.7)
+    (iso,) = by_gid(fig, "miss_isolines")
+    assert list(iso.levels) == list(MISS_LEVELS_M) == [0.05, 0.10, 0.25, 0.50]
+    assert by_gid(fig, "frontier") and by_gid(fig, "reachable_region") and by_gid(fig, "friction_boundary")
+    assert _colorbar(fig).get_xlabel() == "miss distance of the best plan [m]"
+    ax = iso.axes
+    assert ax.get_xlabel() == "Y [m]" and ax.get_ylabel().startswith("X [m]")
+    with pytest.raises(InputError):
+        plot_miss(sweep_rows(mus=(0.5, 0.9)))   # one mu at a time
+
+
+def test_mu_threshold_is_the_smallest_mu_that_reaches_a_point():
+    df = sweep_rows(mus=(0.3, 0.6, 0.9), zs=(-10.0, -12.0))
+    th = mu_threshold(df).set_index(["x_m", "y_m"])
+    for (x, y), r in th.iterrows():
+        hits = [m for m in (0.3, 0.6, 0.9) if ((df.mu == m) & (df.x_m == x) & (df.y_m == y)
+                                                & (df.status == "reachable")).any()]
+        assert (r.mu_min == hits[0]) if hits else math.isnan(r.mu_min)
+    assert not th["non_monotone"].any()
+    # a point lost again at a larger mu is flagged
+    lost = df.index[(df.mu == 0.9) & (df.x_m == XS[2]) & (df.y_m == 0.0)]
+    df.loc[lost, "status"] = "failed"
+    assert mu_threshold(df).set_index(["x_m", "y_m"]).loc[(XS[2], 0.0), "non_monotone"]
+    fig = plot_mu_threshold(df)
+    cb = _colorbar(fig)
+    assert [t.get_text() for t in cb.get_xticklabels()] == ["0.3", "0.6", "0.9"]
+    assert cb.get_xlabel() == "friction threshold μ_min [-]"
+    assert by_gid(fig, "mu_threshold") and by_gid(fig, "non_monotone")
+    assert len(gid_startswith(fig, "friction_boundary")) == 2
+
+
+def test_volume_has_one_voxel_per_reachable_target():
+    df = sweep_rows(zs=(-10.0, -12.0, -14.0, -16.0))
+    fig = plot_volume(df, mu=0.7)
+    ax = next(a for a in fig.axes if a.get_gid() == "volume")
+    assert f"{int((df.status == 'reachable').sum())} voxels" in ax.get_title()
+    assert ax.get_xlabel() == "X [m]" and ax.get_ylabel() == "Y [m]" and ax.get_zlabel().startswith("Z [m]")
+    assert _colorbar(fig).get_xlabel() == "winch energy [J], log scale"
+    assert by_gid(fig, "anchor") and by_gid(fig, "p0")
+
+
+def test_cli_new_plots_write_files(fake_store, tmp_path):
+    results, _ = fake_store
+    for args, out in ((["miss", "--mu", "0.9"], "miss.png"), (["mu-threshold"], "th.png"),
+                      (["volume", "--mu", "0.5"], "v.png"), (["map", "--compare", str(results)], "c.png"),
+                      (["map", "--linear", "--mu", "0.5"], "l.png")):
+        res = run(args + [str(results), "-o", str(tmp_path / out)])
+        assert res.exit_code == 0, res.output
+        assert (tmp_path / out).stat().st_size > 5000
+
+
+# --- the jump figure -----------------------------------------------------------------------------------
+
+
+def test_jump_figure_rope_panel_error_unit_and_3d_axes(pillar_plan):
+    scene, plan = pillar_plan
+    fig = plots.plot_jump(plan, scene=scene)
+    (l_line,) = by_gid(fig, "rope_l")
+    (ld_line,) = by_gid(fig, "rope_l_dot")
+    t, lr = np.asarray(l_line.get_xdata()), np.asarray(l_line.get_ydata())
+    assert lr[0] == pytest.approx(np.linalg.norm(plan["p0_m"]), abs=1e-6)
+    assert lr[-1] == pytest.approx(np.linalg.norm(plan["target_m"]), abs=0.02)
+    # l_dot is the derivative of l
+    assert np.asarray(ld_line.get_ydata())[1:-1] == pytest.approx(np.gradient(lr, t)[1:-1], abs=0.05)
+    assert "l [m]" in l_line.axes.get_ylabel() and "[m/s]" in ld_line.axes.get_ylabel()
+    (err,) = by_gid(fig, "error_norm")
+    assert err.axes.get_yscale() == "log" and "[mm]" in err.axes.get_ylabel()
+    ax3 = next(a for a in fig.axes if a.get_gid() == "trajectory")
+    assert not ax3.computed_zorder
+    (path,) = by_gid(fig, "planned_path")
+    assert all(path.get_zorder() > o.get_zorder() for o in gid_startswith(fig, "obstacle:"))
+    # Z is compressed here (a 6 m deep jump, 2 m wide): the label says by how much
+    zl = ax3.get_zlabel()
+    assert zl.startswith("Z [m]")
+    span = np.ptp(ax3.get_zlim()), max(np.ptp(ax3.get_xlim()), np.ptp(ax3.get_ylim()))
+    if span[0] > 1.5 * span[1] * 1.05:
+        assert "compressed ×" in zl
+    # no tick label at the ends of X and Y (where they meet the other axis and collide)
+    for axis, lim in ((ax3.xaxis, ax3.get_xlim()), (ax3.yaxis, ax3.get_ylim())):
+        locs = [v for v in axis.get_major_locator()() if lim[0] <= v <= lim[1]]
+        assert locs and min(locs) > lim[0] and max(locs) < lim[1]
