@@ -9,16 +9,17 @@ import math
 import numpy as np
 import pandas as pd
 
+from . import status as _status
 from .errors import InputError
 from .plot_style import _num
 from .scene import Scene, lift_off_frame
 
 
 #: Statuses of a sweep row, best first (the order used to combine points in a view).
-STATUSES = ("reachable", "unverified", "failed", "error", "excluded")
+STATUSES = _status.STATUSES
 
 
-NOT_REACHED = ("unverified", "failed", "error")
+NOT_REACHED = _status.NOT_REACHED
 
 
 #: Columns a map can be coloured by, with their axis label (unit in brackets).
@@ -118,7 +119,7 @@ def combine_points(df: pd.DataFrame, keys=("x_m", "y_m"), color: str = "winch_en
     Returns one row per (mu, *keys) with the key coordinates (rounded to 1 um), ``status``
     (reachable if any row is, else the best status of the rows), ``n_rows``, ``n_reachable``
     and ``value``: the ``combine`` aggregate of ``color`` over the reachable rows (for
-    ``miss_distance_m``: over the unverified/failed/error rows of the points not reached),
+    ``miss_distance_m``: over the rows of the points not reached, :data:`NOT_REACHED`),
     NaN where there is none.
     """
     _check_frame(df, ("mu", *keys, "status"))

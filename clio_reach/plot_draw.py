@@ -12,25 +12,20 @@ from matplotlib.colors import LogNorm, Normalize
 from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
+from . import status as _status
 from .plot_style import _PILLAR_COLOR, _WALL_COLOR
 from .scene import HalfCone, Scene
 
 
 # status -> scatter style of a point that is not reachable (faint, one shape each)
 _FAINT = {
-    "unverified": dict(marker="o", facecolors="none", edgecolors="0.35", linewidths=0.6),
-    "failed": dict(marker="x", c="0.55", linewidths=0.6),
+    "unreachable": dict(marker="x", c="0.55", linewidths=0.6),
+    "solver_failed": dict(marker="o", facecolors="none", edgecolors="0.35", linewidths=0.6),
+    "timeout": dict(marker="1", c="tab:orange", linewidths=0.7),
     "error": dict(marker="+", c="tab:purple", linewidths=0.7),
     "excluded": dict(marker=".", c="0.75", linewidths=0.0),
 }
-
-
-_FAINT_LABEL = {
-    "unverified": "unverified (replay fails)",
-    "failed": "failed (no plan)",
-    "error": "error",
-    "excluded": "excluded (not admissible)",
-}
+_FAINT_LABEL = {st: _status.DESCRIPTIONS[st] for st in _FAINT}
 
 
 def _view_coords(view: str, p):
@@ -178,7 +173,7 @@ def _scatter_points(ax, pts: pd.DataFrame, keys, color: str, norm, cmap, size: f
     hk, vk = keys
     handles = []
     miss_mode = color == "miss_distance_m"
-    for st in ("excluded", "error", "failed", "unverified"):
+    for st in ("excluded", "error", "timeout", "unreachable", "solver_failed"):
         sub = pts[pts["status"] == st]
         if miss_mode and st != "excluded":
             coloured = sub[np.isfinite(sub["value"].to_numpy(float))]
@@ -190,7 +185,7 @@ def _scatter_points(ax, pts: pd.DataFrame, keys, color: str, norm, cmap, size: f
             sc.set_gid(f"{st}:mu={mu:g}")
             handles.append(sc)
         if miss_mode and st != "excluded" and len(coloured):
-            marker = {"unverified": "D", "failed": "s", "error": "P"}[st]
+            marker = {"solver_failed": "D", "unreachable": "s", "timeout": "v", "error": "P"}[st]
             sc = ax.scatter(coloured[hk], coloured[vk], c=coloured["value"], cmap=cmap, norm=norm, marker=marker,
                             s=size, zorder=3, linewidths=0.3, edgecolors="0.3",
                             label=f"{st}: miss distance")

@@ -47,8 +47,7 @@ def friction_summary(df: pd.DataFrame) -> pd.DataFrame:
 def summary_markdown(summary: pd.DataFrame) -> str:
     """The friction summary as a Markdown table, with a note on how the area is counted."""
     cols = [("mu", "μ", "{:g}"), ("targets", "targets", "{:d}"), ("admissible", "admissible", "{:d}"),
-            ("reachable", "reachable", "{:d}"), ("unverified", "unverified", "{:d}"), ("failed", "failed", "{:d}"),
-            ("error", "error", "{:d}"), ("excluded", "excluded", "{:d}"),
+            *((st, st.replace("_", " "), "{:d}") for st in STATUSES),
             ("reachable_share", "reachable share [%]", "{:.1f}"), ("reachable_cells", "reachable (X, Y) cells", "{:d}"),
             ("reachable_area_m2", "reachable area [m²]", "{:.3g}"),
             ("median_winch_energy_J", "median winch energy [J]", "{:.4g}")]

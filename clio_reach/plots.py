@@ -25,7 +25,7 @@ Conventions (world frame of :mod:`clio_reach`: anchor at the origin, X out of th
   *reachable* when at least one of its targets is, and its colour is the ``combine``
   aggregate (default ``min``: e.g. the lowest winch energy over Z) of the colour column over
   its reachable targets.  A point with no reachable target is drawn faintly with the best
-  status among its targets, in the order unverified > failed > error > excluded.  With
+  status among its targets, in the order of :data:`clio_reach.status.STATUSES`.  With
   ``color="miss_distance_m"`` the not-reached points are coloured instead, by the aggregate
   of the miss distance of their best plans, and reachable points are plain black dots.
   The title says which aggregate was used.

@@ -173,7 +173,7 @@ def test_mu_threshold_is_the_smallest_mu_that_reaches_a_point():
     assert not th["non_monotone"].any()
     # a point lost again at a larger mu is flagged
     lost = df.index[(df.mu == 0.9) & (df.x_m == XS[2]) & (df.y_m == 0.0)]
-    df.loc[lost, "status"] = "failed"
+    df.loc[lost, "status"] = "unreachable"
     assert mu_threshold(df).set_index(["x_m", "y_m"]).loc[(XS[2], 0.0), "non_monotone"]
     fig = plot_mu_threshold(df)
     cb = _colorbar(fig)
