@@ -42,12 +42,13 @@ def auto_log(color: str, values, log: bool | None) -> bool:
     return color in ENERGY_COLUMNS and v.size > 0 and bool(np.all(v > 0.0))
 
 
-def _edge_note(rows: pd.DataFrame | None, mu: float) -> tuple[str, set]:
-    """(text for a panel title, {faces}) of the extendable grid faces that the reachable targets
-    of ``rows`` at ``mu`` touch (:func:`clio_reach.grid_edges.touched_faces`)."""
+def _edge_note(rows: pd.DataFrame | None, mu: float, grid: pd.DataFrame | None = None) -> tuple[str, set]:
+    """(text for a panel title, {faces}) of the extendable faces of the grid (of ``grid``, else
+    of ``rows``) that the reachable targets of ``rows`` at ``mu`` touch
+    (:func:`clio_reach.grid_edges.touched_faces`)."""
     if rows is None or not len(rows):
         return "", set()
-    faces = [f for f in touched_faces(rows).get(float(mu), []) if f.extendable]
+    faces = [f for f in touched_faces(rows, grid).get(float(mu), []) if f.extendable]
     if not faces:
         return "", set()
     by_axis = {}
@@ -94,13 +95,14 @@ def _compare_rows(compare, mu: float):
 
 def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
                   suptitle: str, pad: float, all_points: pd.DataFrame, section: str = "section",
-                  compare=None) -> Figure:
+                  compare=None, grid: pd.DataFrame | None = None) -> Figure:
     """Small multiples with shared axes and one colour scale.  ``panels``: list of
     (title, points DataFrame of :func:`combine_points`, mu, z_low, rows of the panel or None).
     Top views are cropped to the reachable points of all panels plus a margin (unless coloured
     by the miss distance), show the tried grid's edge, ring the reachable points on it and say
     in the panel title where the grid cuts the region off; ``compare`` = (rows, label) draws
-    that dataset's frontier over each panel."""
+    that dataset's frontier over each panel.  ``grid``: the rows whose targets make the grid
+    (default: each panel's rows)."""
     ncols, nrows = _panel_grid(len(panels), 2 if view == "top" else 3)
     values = np.concatenate([p[1]["value"].to_numpy(float) for p in panels]) if panels else np.zeros(0)
     log = auto_log(color, values, log)
@@ -137,9 +139,10 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
         handles += hs
         note = ""
         if view == "top" and rows is not None:
-            handles.append(draw_grid_edge(ax, rows["x_m"].astype(float), rows["y_m"].astype(float)))
-            note, faces = _edge_note(rows, mu)
-            handles += _draw_edge_points(ax, pts, rows, faces, keys, size, mu)
+            g = rows if grid is None else grid
+            handles.append(draw_grid_edge(ax, g["x_m"].astype(float), g["y_m"].astype(float)))
+            note, faces = _edge_note(rows, mu, g)
+            handles += _draw_edge_points(ax, pts, g, faces, keys, size, mu)
             crow, clabel = _compare_rows(compare, mu)
             if crow is not None:
                 handles += draw_frontier(ax, crow, crow["x_m"].astype(float), crow["y_m"].astype(float),
@@ -248,8 +251,8 @@ def plot_slices(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene:
         pts = combine_points(sub, ("x_m", "y_m"), color, combine)
         lo, hi = min(levels), max(levels)
         name = f"Z = {_num(lo)} m" if lo == hi else f"Z ∈ [{_num(lo)}, {_num(hi)}] m ({len(levels)} levels)"
-        panels.append((name, pts, mus[0], lo, rows))  # the grid's edge: of the whole sweep
+        panels.append((name, pts, mus[0], lo, sub))
         all_pts.append(pts)
     sup = f"μ = {mus[0]:g}; " + _combine_words(color, combine, "the Z levels of each band", rows["z_m"].astype(float))
     return _views_figure(panels, "top", ("y_m", "x_m"), color, p0, n, t, scene, log, sup, 0.35,
-                         pd.concat(all_pts, ignore_index=True), "section at the band's lowest Z")
+                         pd.concat(all_pts, ignore_index=True), "section at the band's lowest Z", grid=rows)
