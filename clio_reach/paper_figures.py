@@ -25,7 +25,7 @@ from matplotlib.patches import Polygon
 
 from .errors import InputError
 from .planner import dense_path_m
-from .plot_jump import _set_box_3d, pillar_outline_3d, ticks_3d, z_label
+from .plot_jump import frame_3d, pillar_outline_3d
 from .plot_style import COLUMN_WIDTH_IN, STYLE, _num, figure_format, save_figure
 from .scene import HalfCone, Scene
 
@@ -165,12 +165,7 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
         lf.set_gid("pf")
         handles += [la, l0, lf]
 
-        squeeze = _set_box_3d(ax3, lo, hi)
-        ax3.view_init(elev=18.0, azim=-35.0)
-        ticks_3d(ax3)
-        ax3.set_xlabel("X [m]", labelpad=-6)
-        ax3.set_ylabel("Y [m]", labelpad=-6)
-        ax3.set_zlabel(z_label(squeeze), labelpad=-5)
+        frame_3d(ax3, lo, hi, elev=18.0, azim=-35.0)
         ax3.set_title(title or "jumps around the pillar (paths: planned)", fontsize=7)
 
         axt.set_xlim(lo[1], hi[1])

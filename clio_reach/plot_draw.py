@@ -233,3 +233,25 @@ def _dedupe_handles(handles) -> tuple[list, list]:
             hs.append(h)
         ls.append(lab)
     return hs, ls
+
+
+def colorbar(fig, mappable, ax, label: str, ticks=None, ticklabels=None, location: str = "bottom"):
+    """A colour bar beside ``ax`` with its label (unit in brackets), optional ticks and labels,
+    small tick labels and the gid ``colorbar`` (the tests find it by that)."""
+    cb = fig.colorbar(mappable, ax=ax, location=location, shrink=0.85 if location == "bottom" else 0.9,
+                      aspect=30 if location == "bottom" else 25, pad=0.02)
+    cb.set_label(label)
+    if ticks is not None:
+        cb.set_ticks(list(ticks))
+    if ticklabels is not None:
+        cb.set_ticklabels(list(ticklabels))
+    cb.ax.tick_params(length=2, labelsize=6)
+    cb.ax.set_gid("colorbar")
+    return cb
+
+
+def legend_below(fig, handles, ncols: int = 2) -> None:
+    """The figure legend under the axes, one entry per label."""
+    hs, ls = _dedupe_handles(handles)
+    fig.legend(hs, ls, loc="outside lower center", ncols=ncols, frameon=False, fontsize=6, handlelength=1.6,
+               columnspacing=0.8)

@@ -19,7 +19,8 @@ from matplotlib.figure import Figure
 
 from .errors import InputError
 from .plot_data import KEY_DECIMALS, _cell_edges, lift_off, select_mu
-from .plot_draw import _AXIS_LABELS, _dedupe_handles, _draw_anchor_p0, _draw_friction, _draw_obstacles, _draw_wall
+from .plot_draw import (_AXIS_LABELS, _draw_anchor_p0, _draw_friction, _draw_obstacles, _draw_wall, colorbar,
+                        legend_below)
 from .plot_outlines import draw_frontier, draw_grid_edge, mu_colours, signed_miss_field
 from .plot_style import COLUMN_WIDTH_IN, _figure, _num, _styled
 from .scene import Scene
@@ -83,15 +84,8 @@ def plot_miss(df: pd.DataFrame, mu=None, scene: Scene | None = None) -> Figure:
     _finish_top(ax, box)
     ax.set_title(f"μ = {mus[0]:g}: smallest miss distance over Z ({len(np.unique(rows['z_m']))} levels)\n"
                  "iso-lines at 5, 10, 25, 50 cm", fontsize=7)
-    cb = fig.colorbar(filled, ax=ax, location="bottom", shrink=0.85, aspect=30, pad=0.02)
-    cb.set_label("miss distance of the best plan [m]")
-    cb.set_ticks(bounds[:-1])
-    cb.set_ticklabels([f"{b:g}" for b in bounds[:-1]])
-    cb.ax.tick_params(length=2, labelsize=6)
-    cb.ax.set_gid("colorbar")
-    hs, ls = _dedupe_handles(handles)
-    fig.legend(hs, ls, loc="outside lower center", ncols=2, frameon=False, fontsize=6, handlelength=1.6,
-               columnspacing=0.8)
+    colorbar(fig, filled, ax, "miss distance of the best plan [m]", bounds[:-1], [f"{b:g}" for b in bounds[:-1]])
+    legend_below(fig, handles)
     return fig
 
 
@@ -158,13 +152,6 @@ def plot_mu_threshold(df: pd.DataFrame, scene: Scene | None = None) -> Figure:
     handles += _draw_anchor_p0(ax, "top", p0)
     _finish_top(ax, box)
     ax.set_title("smallest μ at which a target of (X, Y) is reachable (any Z)", fontsize=7)
-    cb = fig.colorbar(mesh, ax=ax, location="bottom", shrink=0.85, aspect=30, pad=0.02)
-    cb.set_ticks(mus)
-    cb.set_ticklabels([f"{m:g}" for m in mus])
-    cb.set_label("friction threshold μ_min [-]")
-    cb.ax.tick_params(length=2, labelsize=6)
-    cb.ax.set_gid("colorbar")
-    hs, ls = _dedupe_handles(handles)
-    fig.legend(hs, ls, loc="outside lower center", ncols=2, frameon=False, fontsize=6, handlelength=1.6,
-               columnspacing=0.8)
+    colorbar(fig, mesh, ax, "friction threshold μ_min [-]", mus, [f"{m:g}" for m in mus])
+    legend_below(fig, handles)
     return fig

@@ -77,7 +77,7 @@ def validation_error(plan: dict, replay) -> tuple[np.ndarray, np.ndarray]:
 Z_BOX_MAX = 1.5  # the 3-D box is at most this many times taller than wide (X and Y keep one scale)
 
 
-def _set_box_3d(ax, lo, hi) -> float:
+def _set_box_3d(ax, lo, hi, z_box_max: float = Z_BOX_MAX) -> float:
     """Limits lo..hi; X and Y on one scale, Z on the same scale unless the box would be more
     than :data:`Z_BOX_MAX` times taller than wide (then Z is compressed).  Returns the factor
     by which Z is compressed (1: not at all)."""
@@ -85,7 +85,7 @@ def _set_box_3d(ax, lo, hi) -> float:
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
-    z_box = min(span[2], Z_BOX_MAX * max(span[0], span[1]))
+    z_box = min(span[2], z_box_max * max(span[0], span[1]))
     ax.set_box_aspect((span[0], span[1], z_box))
     return float(span[2] / z_box)
 
@@ -95,13 +95,46 @@ def z_label(squeeze: float) -> str:
     return "Z [m]" + (f", compressed ×{squeeze:.1f}" if squeeze > 1.05 else "")
 
 
-def ticks_3d(ax) -> None:
-    """Few, plain tick labels on a 3-D axes, none at the corners where two axes meet (they would
-    collide, e.g. "3.0" next to "−2")."""
-    from matplotlib.ticker import FuncFormatter, MaxNLocator
+def frame_3d(ax, lo, hi, elev: float, azim: float, z_box_max: float = Z_BOX_MAX) -> float:
+    """Limits, box (:func:`_set_box_3d`), view, ticks (:func:`ticks_3d`) and axis labels with
+    units of a 3-D axes; returns the factor by which Z is compressed."""
+    squeeze = _set_box_3d(ax, lo, hi, z_box_max)
+    ax.view_init(elev=elev, azim=azim)
+    ticks_3d(ax)
+    ax.set_xlabel("X [m]", labelpad=-6)
+    ax.set_ylabel("Y [m]", labelpad=-6)
+    ax.set_zlabel(z_label(squeeze), labelpad=-5)
+    return squeeze
 
-    for axis, n in ((ax.xaxis, 3), (ax.yaxis, 3), (ax.zaxis, 4)):
-        axis.set_major_locator(MaxNLocator(n, prune="both" if axis is not ax.zaxis else None))
+
+def anchor_p0_3d(ax, p0, ms: float = 6.0) -> tuple:
+    """The anchor (black star, at the origin) and the lift-off point p0 (green) in 3-D."""
+    (la,) = ax.plot([0.0], [0.0], [0.0], ls="none", marker="*", ms=1.5 * ms, color="black", label="anchor",
+                    zorder=7)
+    la.set_gid("anchor")
+    (l0,) = ax.plot([p0[0]], [p0[1]], [p0[2]], ls="none", marker="o", ms=ms, mfc="limegreen", mec="darkgreen",
+                    label="lift-off point p0", zorder=7)
+    l0.set_gid("p0")
+    return la, l0
+
+
+def ticks_3d(ax, corner_gap: float = 0.12) -> None:
+    """Few, plain tick labels on a 3-D axes (call after the limits are set).  Seen from -Y
+    (azimuth < 0), X's upper end meets Y's lower end at the bottom corner, where their labels
+    would collide (e.g. "3.0" next to "−2"): no X tick within ``corner_gap`` of the span below
+    X's upper limit, and no Y tick that close above Y's lower limit."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator
+
+    for axis, n, lim, end in ((ax.xaxis, 3, ax.get_xlim(), "upper"), (ax.yaxis, 3, ax.get_ylim(), "lower"),
+                              (ax.zaxis, 4, ax.get_zlim(), None)):
+        lo, hi = sorted(lim)
+        gap = corner_gap * (hi - lo)
+        ticks = [v for v in MaxNLocator(n).tick_values(lo, hi) if lo <= v <= hi]
+        if end == "upper":
+            ticks = [v for v in ticks if v < hi - gap]
+        elif end == "lower":
+            ticks = [v for v in ticks if v > lo + gap]
+        axis.set_major_locator(FixedLocator(ticks))
         axis.set_major_formatter(FuncFormatter(lambda v, _: _num(v)))
     ax.tick_params(labelsize=6, pad=-2)
 
@@ -221,21 +254,12 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     (lr,) = ax3.plot(rep_p[:, 0], rep_p[:, 1], rep_p[:, 2], color="tab:orange", lw=1.0, ls="--",
                      label="replay (RK45)", zorder=6)
     lr.set_gid("replay_path")
-    (la,) = ax3.plot([0.0], [0.0], [0.0], ls="none", marker="*", ms=9, color="black", label="anchor")
-    la.set_gid("anchor")
-    (l0,) = ax3.plot([p0[0]], [p0[1]], [p0[2]], ls="none", marker="o", ms=6, mfc="limegreen", mec="darkgreen",
-                     label="lift-off point p0")
-    l0.set_gid("p0")
+    la, l0 = anchor_p0_3d(ax3, p0)
     (lf,) = ax3.plot([pf[0]], [pf[1]], [pf[2]], ls="none", marker="o", ms=6, mfc="red", mec="darkred",
                      label="target pf")
     lf.set_gid("pf")
     handles += [lp, lr, la, l0, lf]
-    squeeze = _set_box_3d(ax3, lo, hi)
-    ax3.view_init(elev=16.0, azim=-40.0)
-    ticks_3d(ax3)
-    ax3.set_xlabel("X [m]", labelpad=-6)
-    ax3.set_ylabel("Y [m]", labelpad=-6)
-    ax3.set_zlabel(z_label(squeeze), labelpad=-5)
+    frame_3d(ax3, lo, hi, elev=16.0, azim=-40.0)
     status = plan.get("status", "?")
     fu = f"({plan['fun_N']:.0f}, {plan['fut_N']:.0f})".replace("-", "\u2212")
     ax3.set_title(f"p0 = ({', '.join(_num(c) for c in p0)}) m → pf = ({', '.join(_num(c) for c in pf)}) m\n"

@@ -27,8 +27,8 @@ from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
 
 from .plot_data import KEY_DECIMALS, _cell_edges
-from .plot_draw import (_AXIS_LABELS, _box, _dedupe_handles, _draw_anchor_p0, _draw_friction, _draw_obstacles,
-                        _draw_wall, _set_limits)
+from .plot_draw import (_AXIS_LABELS, _box, _draw_anchor_p0, _draw_friction, _draw_obstacles, _draw_wall,
+                        _set_limits, colorbar, legend_below)
 from .plot_study import friction_summary
 from .plot_style import COLUMN_WIDTH_IN, _figure, _num
 
@@ -194,14 +194,7 @@ def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low) -> Figure:
     ax.tick_params(direction="out", length=2.5)
     ax.set_title("frontiers of the reachable regions (any Z):\nzero level of the signed miss distance",
                  fontsize=7)
-    sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
-    cb = fig.colorbar(sm, ax=ax, location="right", shrink=0.9, aspect=25, pad=0.02)
-    cb.set_ticks(mus)
-    cb.set_ticklabels([f"{m:g}: {areas[m]:.3g} m²" for m in mus])
-    cb.set_label("μ [-]: reachable area (X–Y)")
-    cb.ax.tick_params(length=2, labelsize=6)
-    cb.ax.set_gid("colorbar")
-    hs, ls = _dedupe_handles(handles)
-    fig.legend(hs, ls, loc="outside lower center", ncols=2, frameon=False, handlelength=1.8, fontsize=6,
-               columnspacing=0.8)
+    colorbar(fig, mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax, "μ [-]: reachable area (X–Y)", mus,
+             [f"{m:g}: {areas[m]:.3g} m²" for m in mus], location="right")
+    legend_below(fig, handles)
     return fig

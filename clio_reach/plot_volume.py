@@ -10,10 +10,11 @@ import numpy as np
 import pandas as pd
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
 
 from .errors import InputError
-from .plot_data import KEY_DECIMALS, _cell_edges, lift_off, select_mu
+from .plot_data import COLOR_LABELS, KEY_DECIMALS, _cell_edges, lift_off, select_mu
+from .plot_draw import colorbar
+from .plot_jump import anchor_p0_3d, frame_3d
 from .plot_style import COLUMN_WIDTH_IN, _figure, _styled
 
 EDGE_RGBA = (1.0, 0.55, 0.1, 0.9)
@@ -81,34 +82,13 @@ def plot_volume(df: pd.DataFrame, mu=None, color: str = "winch_energy_J") -> Fig
     yy, zz = np.meshgrid([y0, y1], [ze[0], max(ze[-1], 0.0)])
     wall = ax.plot_surface(np.zeros_like(yy), yy, zz, color="tab:blue", alpha=0.12, linewidth=0, shade=False)
     wall.set_gid("wall")
-    (anc,) = ax.plot([0.0], [0.0], [0.0], ls="none", marker="*", ms=8, color="black", label="anchor")
-    anc.set_gid("anchor")
-    (lo,) = ax.plot([p0[0]], [p0[1]], [p0[2]], ls="none", marker="o", ms=4.5, mfc="limegreen", mec="darkgreen",
-                    label="lift-off point p0")
-    lo.set_gid("p0")
-    span = np.array([xe[-1] - min(xe[0], 0.0), y1 - y0, max(ze[-1], 0.0) - ze[0]])
-    ax.set_xlim(min(xe[0], 0.0), xe[-1])
-    ax.set_ylim(y0, y1)
-    ax.set_zlim(ze[0], max(ze[-1], 0.0))
-    z_box = min(span[2], 1.0 * max(span[0], span[1]))
-    ax.set_box_aspect((span[0], span[1], z_box))   # X and Y on one scale; Z compressed when tall
-    squeeze = span[2] / z_box
-    ax.view_init(elev=22.0, azim=-125.0)
-    ax.xaxis.set_major_locator(MaxNLocator(2, prune="lower"))   # no tick label at the corner shared with Y
-    ax.yaxis.set_major_locator(MaxNLocator(4, prune="lower"))
-    ax.zaxis.set_major_locator(MaxNLocator(5))
-    ax.set_xlabel("X [m]", labelpad=-6)
-    ax.set_ylabel("Y [m]", labelpad=-4)
-    ax.set_zlabel("Z [m]" + (f" (compressed ×{squeeze:.1f})" if squeeze > 1.05 else ""), labelpad=-4)
-    ax.tick_params(labelsize=6, pad=-2)
+    anc, lo = anchor_p0_3d(ax, p0, ms=4.5)
+    ax.computed_zorder = False   # the anchor and p0 stay visible in front of the voxels
+    frame_3d(ax, np.array([min(xe[0], 0.0), y0, ze[0]]), np.array([xe[-1], y1, max(ze[-1], 0.0)]),
+             elev=22.0, azim=-125.0, z_box_max=1.0)
     ax.set_title(f"μ = {mus[0]:g}: reachable volume, {int(filled.sum())} voxels (grid cells)\n"
                  f"orange edges: on the tried grid's edge ({int(edge.sum())}), the region goes on", fontsize=7)
-    sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
-    cb = fig.colorbar(sm, ax=ax, location="bottom", shrink=0.75, aspect=30, pad=0.02)
-    from .plot_data import COLOR_LABELS
-
-    cb.set_label(COLOR_LABELS.get(color, color) + (", log scale" if log else ""))
-    cb.ax.tick_params(length=2, labelsize=6)
-    cb.ax.set_gid("colorbar")
+    colorbar(fig, mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax,
+             COLOR_LABELS.get(color, color) + (", log scale" if log else ""))
     fig.legend(handles=[anc, lo], loc="outside upper right", fontsize=6, frameon=False, ncols=2)
     return fig

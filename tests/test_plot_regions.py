@@ -229,7 +229,9 @@ def test_jump_figure_rope_panel_error_unit_and_3d_axes(pillar_plan):
     span = np.ptp(ax3.get_zlim()), max(np.ptp(ax3.get_xlim()), np.ptp(ax3.get_ylim()))
     if span[0] > 1.5 * span[1] * 1.05:
         assert "compressed ×" in zl
-    # no tick label at the ends of X and Y (where they meet the other axis and collide)
-    for axis, lim in ((ax3.xaxis, ax3.get_xlim()), (ax3.yaxis, ax3.get_ylim())):
-        locs = [v for v in axis.get_major_locator()() if lim[0] <= v <= lim[1]]
-        assert locs and min(locs) > lim[0] and max(locs) < lim[1]
+    # no tick label at the bottom corner where X's upper end meets Y's lower end (they collided)
+    (x0, x1), (y0, y1) = ax3.get_xlim(), ax3.get_ylim()
+    xt, yt = ax3.xaxis.get_majorticklocs(), ax3.yaxis.get_majorticklocs()
+    assert len(xt) >= 2 and len(yt) >= 2
+    assert max(xt) < x1 - 0.1 * (x1 - x0) and min(yt) > y0 + 0.1 * (y1 - y0)
+    assert all(x0 <= v <= x1 for v in xt) and all(y0 <= v <= y1 for v in yt)
