@@ -130,7 +130,7 @@ def plot_mu_threshold(df: pd.DataFrame, scene: Scene | None = None) -> Figure:
     for r in th.itertuples(index=False):
         grid[ix[r.x_m], iy[r.y_m]] = r.mu_min
     hit = th[np.isfinite(th["mu_min"].to_numpy(float))]
-    fig, ax, box = _top_axes(hit["x_m"] if len(hit) else th["x_m"], hit["y_m"] if len(hit) else th["y_m"], p0, 1.5)
+    fig, ax, box = _top_axes(hit["x_m"] if len(hit) else th["x_m"], hit["y_m"] if len(hit) else th["y_m"], p0, 1.8)
     handles = _draw_wall(ax, "top", box)
     cmap, norm = mu_colours(mus)
     cmap = cmap.with_extremes(bad="0.88")
@@ -151,7 +151,7 @@ def plot_mu_threshold(df: pd.DataFrame, scene: Scene | None = None) -> Figure:
                                   shade=False)
     handles += _draw_anchor_p0(ax, "top", p0)
     _finish_top(ax, box)
-    ax.set_title("smallest μ at which a target of (X, Y) is reachable (any Z)", fontsize=7)
+    ax.set_title("friction threshold: the smallest μ at which\na target of (X, Y) is reachable (any Z)", fontsize=7)
     colorbar(fig, mesh, ax, "friction threshold μ_min [-]", mus, [f"{m:g}" for m in mus])
     legend_below(fig, handles)
     return fig

@@ -73,7 +73,7 @@ def plot_volume(df: pd.DataFrame, mu=None, color: str = "winch_energy_J") -> Fig
     yr = ye[[j for j in range(len(yk)) if filled[:, j].any()] or [0]]
     y0, y1 = (float(yr.min()) - 0.5, float(yr.max()) + 0.75) if filled.any() else (ye[0], ye[-1])
     X, Y, Z = np.meshgrid(xe, ye, ze, indexing="ij")
-    fig = _figure(COLUMN_WIDTH_IN, 4.2)
+    fig = _figure(COLUMN_WIDTH_IN, 4.5)
     ax = fig.add_subplot(projection="3d")
     ax.set_gid("volume")
     vox = ax.voxels(X, Y, Z, filled, facecolors=colors, edgecolors=edgecolors, linewidth=0.3)
@@ -83,12 +83,17 @@ def plot_volume(df: pd.DataFrame, mu=None, color: str = "winch_energy_J") -> Fig
     wall = ax.plot_surface(np.zeros_like(yy), yy, zz, color="tab:blue", alpha=0.12, linewidth=0, shade=False)
     wall.set_gid("wall")
     anc, lo = anchor_p0_3d(ax, p0, ms=4.5)
-    ax.computed_zorder = False   # the anchor and p0 stay visible in front of the voxels
     frame_3d(ax, np.array([min(xe[0], 0.0), y0, ze[0]]), np.array([xe[-1], y1, max(ze[-1], 0.0)]),
              elev=22.0, azim=-125.0, z_box_max=1.0)
     ax.set_title(f"μ = {mus[0]:g}: reachable volume, {int(filled.sum())} voxels (grid cells)\n"
                  f"orange edges: on the tried grid's edge ({int(edge.sum())}), the region goes on", fontsize=7)
-    colorbar(fig, mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax,
-             COLOR_LABELS.get(color, color) + (", log scale" if log else ""))
+    cb = colorbar(fig, mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax,
+                  COLOR_LABELS.get(color, color) + (", log scale" if log else ""))
+    if log:  # plain labels at 1, 2, 5 x 10^k, as on the maps
+        from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
+
+        cb.ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        cb.ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+        cb.ax.xaxis.set_minor_formatter(NullFormatter())
     fig.legend(handles=[anc, lo], loc="outside upper right", fontsize=6, frameon=False, ncols=2)
     return fig
