@@ -327,7 +327,7 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     positive = scale * norm_e[norm_e > 0]
     if positive.size:
         axe.set_ylim(max(float(positive.min()) * 0.3, float(positive.max()) * 1e-4), float(positive.max()) * 5.0)
-    axe.legend(loc="upper right", fontsize=6, frameon=False, ncols=4, handlelength=1.2, columnspacing=0.8)
+    axe.legend(loc="lower right", fontsize=6, frameon=False, ncols=4, handlelength=1.2, columnspacing=0.8)
     axe.tick_params(direction="out", length=2.5)
     axe.set_title(f"validation at the plan's nodes; replay landing error {1e3 * fe:.3g} mm", fontsize=7)
     return fig

@@ -235,3 +235,22 @@ def test_jump_figure_rope_panel_error_unit_and_3d_axes(pillar_plan):
     assert len(xt) >= 2 and len(yt) >= 2
     assert max(xt) < x1 - 0.1 * (x1 - x0) and min(yt) > y0 + 0.1 * (y1 - y0)
     assert all(x0 <= v <= x1 for v in xt) and all(y0 <= v <= y1 for v in yt)
+
+
+def test_sweep_warns_in_its_last_line_when_the_region_touches_the_grid_edge(tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg = tmp_path / "edge.toml"
+    cfg.write_text('name = "edge"\n[ocp]\nn_intervals = 12\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
+                   '[sweep]\nmu = [0.7]\n[sweep.grid]\nx_m = [0.754, 1.131]\ny_m = [0.0, 0.25]\nz_m = [-14.0, -13.0]\n')
+    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "out"), "--no-progress",
+                                    "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    last = res.output.strip().splitlines()[-1]
+    # every target of this small grid is reachable: the region goes on beyond every face, also
+    # X = 0.754 m (the grid could grow one step, 0.377 m, towards the wall)
+    assert last.startswith("warning: reachable targets lie on the grid's edge at X = 0.754 m"), last
+    for face in ("X = 1.131 m", "Y = -0.25 m", "Y = 0.25 m", "Z = -14 m", "Z = -13 m", "lower bounds"):
+        assert face in last, (face, last)
