@@ -102,7 +102,7 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
             # target up to the apex, labelled with their Z: a path is outside the pillar where
             # it passes outside the section at its own height
             z_lowest = float(min(pf[2] for pf in pfs))
-            levels = np.unique(np.round(np.concatenate([np.arange(az0 - 4.0, z_lowest, -4.0), [z_lowest]]), 2))
+            levels = np.unique(np.round(np.concatenate([np.arange(az0 - 4.0, z_lowest + 1.0, -4.0), [z_lowest]]), 2))
             for z_sec in levels:
                 r = float(ob.radius_per_depth) * (az0 - z_sec)
                 if r <= 0:
@@ -110,7 +110,7 @@ def plot_targets(plans, scene: Scene | None = None, title: str | None = None) ->
                 (ring,) = axt.plot(ay0 + r * np.sin(a), ax0 + r * np.cos(a), color=PILLAR_EDGE, lw=0.6, zorder=1,
                                    label=f"{ob.name}: sections at the Z shown [m]")
                 ring.set_gid(f"obstacle:{ob.name}:z={z_sec:g}")
-                axt.text(ay0 + r * math.sin(0.35), ax0 + r * math.cos(0.35), _num(z_sec), fontsize=5,
+                axt.text(ay0 + r * math.sin(0.2), ax0 + r * math.cos(0.2), _num(z_sec), fontsize=5,
                          color=PILLAR_EDGE, ha="left", va="bottom", zorder=2, clip_on=True)
             handles.append(ring)
 
