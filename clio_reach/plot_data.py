@@ -4,7 +4,6 @@ No drawing here (see :mod:`clio_reach.plots` for the conventions)."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pandas as pd
@@ -13,6 +12,7 @@ from . import status as _status
 from .errors import InputError
 from .plot_style import _num
 from .scene import Scene, lift_off_frame
+from .summary import cell_edges as _cell_edges, grid_widths  # noqa: F401 - the grid's cells, shared with the summary
 
 
 #: Statuses of a sweep row, best first (the order used to combine points in a view).
@@ -177,24 +177,6 @@ def lift_off(df: pd.DataFrame, scene: Scene | None = None) -> tuple[np.ndarray, 
         fr = lift_off_frame(scene or Scene(), p0)
         n, t = np.asarray(fr.normal, float), np.asarray(fr.tangent, float)
     return p0, n, t
-
-
-def _cell_edges(values) -> dict:
-    """(low, high) edges [m] of each grid line's Voronoi cell (see the module docstring), keyed
-    by the rounded coordinate; a single line has no cell (NaN edges)."""
-    v = np.unique(np.round(np.asarray(values, float), KEY_DECIMALS))
-    if len(v) < 2:
-        return {float(a): (math.nan, math.nan) for a in v}
-    mid = 0.5 * (v[1:] + v[:-1])
-    lo = np.concatenate([[v[0] - 0.5 * (v[1] - v[0])], mid])
-    hi = np.concatenate([mid, [v[-1] + 0.5 * (v[-1] - v[-2])]])
-    return {float(a): (float(b), float(c)) for a, b, c in zip(v, lo, hi)}
-
-
-def grid_widths(values) -> dict:
-    """Cell width [m] of each grid line: half the distance between its neighbours, the full
-    spacing at the ends (NaN for a single line); keyed by the rounded coordinate."""
-    return {a: hi - lo for a, (lo, hi) in _cell_edges(values).items()}
 
 
 def _range_text(values, unit="m") -> str:

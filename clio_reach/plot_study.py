@@ -12,36 +12,15 @@ from matplotlib.figure import Figure
 from .errors import InputError
 from .plot_data import KEY_DECIMALS, STATUSES, _check_frame, data_mus, grid_widths, lift_off
 from .plot_style import COLUMN_WIDTH_IN, _figure, _styled
+from .summary import summarise
 
 
 def friction_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per mu: target counts by status, ``reachable_share`` (reachable / admissible targets,
-    i.e. all but the excluded ones; 0..1), ``reachable_cells`` (distinct reachable (X, Y)),
-    ``reachable_area_m2`` (the union of their grid cells, see the module docstring) and
-    ``median_winch_energy_J`` over the reachable targets."""
+    """Per mu: the table of :func:`clio_reach.summary.summarise` (counts by status,
+    ``reachable_share`` 0..1, ``reachable_cells``, ``reachable_area_m2``, winch energy and
+    solve-time statistics): the numbers of ``clio-reach summary`` and the nightly report."""
     _check_frame(df)
-    wx = grid_widths(df["x_m"].astype(float))
-    wy = grid_widths(df["y_m"].astype(float))
-    out = []
-    status = df["status"].astype(str)
-    for m in data_mus(df):
-        sel = np.abs(df["mu"].astype(float).to_numpy() - m) <= 1e-9
-        st = status[sel]
-        counts = {s: int((st == s).sum()) for s in STATUSES}
-        reach = df[sel & (status == "reachable").to_numpy()]
-        cells = {(float(x), float(y)) for x, y in zip(np.round(reach["x_m"].astype(float), KEY_DECIMALS),
-                                                      np.round(reach["y_m"].astype(float), KEY_DECIMALS))}
-        area = float(sum(wx[x] * wy[y] for x, y in cells))
-        admissible = int(sel.sum()) - counts["excluded"]
-        energy = pd.to_numeric(reach["winch_energy_J"], errors="coerce") if "winch_energy_J" in reach else pd.Series([], dtype=float)
-        out.append({
-            "mu": m, "targets": int(sel.sum()), "admissible": admissible, **counts,
-            "reachable_share": counts["reachable"] / admissible if admissible else math.nan,
-            "reachable_cells": len(cells),
-            "reachable_area_m2": area,
-            "median_winch_energy_J": float(energy.median()) if energy.notna().any() else math.nan,
-        })
-    return pd.DataFrame(out)
+    return summarise(df)
 
 
 def summary_markdown(summary: pd.DataFrame) -> str:

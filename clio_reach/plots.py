@@ -46,10 +46,11 @@ from .plot_jump import PLAN_KEYS, plot_jump, replay_for_plot, validation_error
 from .plot_maps import plot_map, plot_side, plot_slices
 from .plot_outlines import reachable_outline
 from .plot_study import friction_summary, plot_friction, summary_markdown
+from .summary import summarise
 from .plot_style import COLUMN_WIDTH_IN, PAGE_WIDTH_IN, SAVE_FORMATS, STYLE, figure_format, save_figure
 
 __all__ = ["COLOR_LABELS", "COMBINE", "KEY_DECIMALS", "NOT_REACHED", "STATUSES", "combine_points", "data_mus",
            "grid_widths", "lift_off", "select_mu", "z_bands", "PLAN_KEYS", "plot_jump", "replay_for_plot",
            "validation_error", "plot_map", "plot_side", "plot_slices", "reachable_outline", "friction_summary",
-           "plot_friction", "summary_markdown", "COLUMN_WIDTH_IN", "PAGE_WIDTH_IN", "SAVE_FORMATS", "STYLE",
+           "plot_friction", "summary_markdown", "summarise", "COLUMN_WIDTH_IN", "PAGE_WIDTH_IN", "SAVE_FORMATS", "STYLE",
            "figure_format", "save_figure"]

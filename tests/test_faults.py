@@ -18,6 +18,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
@@ -183,7 +184,7 @@ def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_rows(ref,
                 time.sleep(rnd.uniform(0.0, 0.5) * ref["wall"])
             else:
                 n = rnd.choice([1, 2])
-                wait_until(lambda: len(list(out.glob("mu=*/part-*.parquet"))) >= n or proc.poll() is not None,
+                wait_until(lambda: len(list(out.glob("mu_*/part-*.parquet"))) >= n or proc.poll() is not None,
                            120, f"{n} stored chain(s)")
                 time.sleep(rnd.uniform(0.0, 0.2))
             if whole_group:
@@ -217,7 +218,7 @@ def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path,
     # a worker is busy and before the sweep could end
     proc = start(sweep_cmd(ref["cfg"], out), env={FAULT_ENV: "hang:1.508,0.5,-18"})
     try:
-        wait_until(lambda: any(out.glob("mu=*/part-*.parquet")), 120, "a first stored chain")
+        wait_until(lambda: any(out.glob("mu_*/part-*.parquet")), 120, "a first stored chain")
         os.killpg(proc.pid, sig)  # a terminal's Ctrl-C reaches the whole process group
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == code, err
@@ -411,17 +412,22 @@ def test_a_second_sweep_on_the_same_folder_is_refused_and_a_stale_lock_taken_ove
 def test_a_corrupt_file_is_reported_by_name_skipped_and_solved_again(ref, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(ref["dir"] / "out", out)
-    part = sorted(out.glob("mu=*/part-*.parquet"))[1]
+    (first,) = out.glob("mu_*/part-*.parquet")  # a finished mu is compacted into one file
+    t = pq.read_table(first)
+    n = t.num_rows // 2
+    part = first.with_name("part-99999999-1-abcdef.parquet")  # as if written later, by another chain
+    pq.write_table(t.slice(n), part)
+    pq.write_table(t.slice(0, n), first)
     data = part.read_bytes()
     part.write_bytes(data[: len(data) // 2])  # truncated by a full disk
     left = len(load_quiet(out))
     assert left < len(ref["df"])
-    res = CliRunner().invoke(main, ["summary", str(out)])
+    res = CliRunner().invoke(main, ["summary", str(out), "--format", "csv", "--no-provenance"])
     assert res.exit_code == 0, res.output
     (warning,) = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert warning.startswith("clio-reach: warning: ") and part.name in warning and "corrupt" in warning
     assert "Traceback" not in res.output
-    assert int(res.stdout.splitlines()[1].split()[1]) == left  # the targets column
+    assert int(res.stdout.splitlines()[1].split(",")[1]) == left  # the targets column
     # a resumed sweep solves that file's targets again; the corrupt file stays skipped
     again = subprocess.run(sweep_cmd(ref["cfg"], out, "--no-progress"), capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
