@@ -159,9 +159,13 @@ def slices_cmd(results, mu, color, combine, log, config, bands, output):
         df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log))
 
 
+_one_mu_opt = click.option("--mu", "mu", multiple=True,
+                           help="Friction coefficient to show; needed when the sweep has several.")
+
+
 @plot.command("miss")
 @_results_arg
-@click.option("--mu", "mu", multiple=True, help="Friction coefficient to show; needed when the sweep has several.")
+@_one_mu_opt
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Config whose scene (obstacles) is drawn; default: the config stored with the sweep.")
 @_output_opt
@@ -187,8 +191,9 @@ def mu_threshold_cmd(results, output):
 
 @plot.command("volume")
 @_results_arg
-@click.option("--mu", "mu", multiple=True, help="Friction coefficient to show; needed when the sweep has several.")
-@click.option("--color", default="winch_energy_J", show_default=True, help="Column that colours the voxels.")
+@_one_mu_opt
+@click.option("--color", type=click.Choice(list(plots.COLOR_LABELS)), default="winch_energy_J", show_default=True,
+              help="Column that colours the voxels.")
 @_output_opt
 def volume_cmd(results, mu, color, output):
     """3-D view of the reachable volume of one mu: one voxel per reachable target."""
