@@ -57,12 +57,22 @@ def test_targets_figure_draws_every_plan_the_pillar_and_one_wedge_per_lift_off_p
     assert len(rings) >= 3 and rings[0] == pytest.approx(-20.46) and rings[-1] < 0.0
     top_texts = {t.get_text() for t in next(ax for ax in fig.axes if ax.get_gid() == "targets_top").texts}
     assert "\u221220.46" in top_texts
-    # the friction wedges lie inside the 3-D axes
+    # the friction wedges lie inside the 3-D axes on the page (they ran off them)
     ax3 = next(ax for ax in fig.axes if ax.get_gid() == "targets_3d")
-    lims = np.array([ax3.get_xlim(), ax3.get_ylim(), ax3.get_zlim()])
-    for wedge in (a for a in ax3.get_children() if a.get_gid() == "friction_wedge"):
-        for verts in wedge._vec[:3].T.reshape(-1, 3) if hasattr(wedge, "_vec") else []:
-            assert np.all(verts >= lims[:, 0] - 1e-9) and np.all(verts <= lims[:, 1] + 1e-9)
+    fig.canvas.draw()
+    wedges = [a for a in ax3.get_children() if a.get_gid() == "friction_wedge"]
+    assert len(wedges) == 2
+    for wedge in wedges:
+        corners = np.vstack([wedge.get_transform().transform(p.vertices) for p in wedge.get_paths()])
+        assert len(corners) >= 3
+        assert all(ax3.bbox.contains(float(x), float(y)) for x, y in corners)
+    # the friction boundaries in the top view open at atan(mu) on each side of the normal
+    top = next(ax for ax in fig.axes if ax.get_gid() == "targets_top")
+    fl = next(a for a in top.get_lines() if a.get_gid() == "friction_boundary")
+    (y_a, y0, y_b), (x_a, x0, x_b) = fl.get_xdata(), fl.get_ydata()
+    assert (y0, x0) == pytest.approx((0.0, 0.24))
+    for y_end, x_end in ((y_a, x_a), (y_b, x_b)):
+        assert abs(y_end - y0) / (x_end - x0) == pytest.approx(0.7)
     # every axis label carries its unit
     for ax in (ax3, next(ax for ax in fig.axes if ax.get_gid() == "targets_top")):
         for label in (ax.get_xlabel(), ax.get_ylabel()):

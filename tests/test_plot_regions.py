@@ -226,9 +226,10 @@ def test_jump_figure_rope_panel_error_unit_and_3d_axes(pillar_plan):
     # Z is compressed here (a 6 m deep jump, 2 m wide): the label says by how much
     zl = ax3.get_zlabel()
     assert zl.startswith("Z [m]")
-    span = np.ptp(ax3.get_zlim()), max(np.ptp(ax3.get_xlim()), np.ptp(ax3.get_ylim()))
-    if span[0] > 1.5 * span[1] * 1.05:
-        assert "compressed ×" in zl
+    z_span, xy_span = np.ptp(ax3.get_zlim()), max(np.ptp(ax3.get_xlim()), np.ptp(ax3.get_ylim()))
+    assert ("compressed ×" in zl) == (z_span > 1.5 * xy_span * 1.05)
+    if "compressed ×" in zl:
+        assert float(zl.split("×")[1]) == pytest.approx(z_span / (1.5 * xy_span), abs=0.06)
     # no tick label at the bottom corner where X's upper end meets Y's lower end (they collided)
     (x0, x1), (y0, y1) = ax3.get_xlim(), ax3.get_ylim()
     xt, yt = ax3.xaxis.get_majorticklocs(), ax3.yaxis.get_majorticklocs()
