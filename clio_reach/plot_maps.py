@@ -99,9 +99,9 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
     """Small multiples with shared axes and one colour scale.  ``panels``: list of
     (title, points DataFrame of :func:`combine_points`, mu, z_low, rows of the panel or None).
     Top views are cropped to the reachable points of all panels plus a margin (unless coloured
-    by the miss distance), show the tried grid's edge, ring the reachable points on it and say
-    in the panel title where the grid cuts the region off; ``compare`` = (rows, label) draws
-    that dataset's frontier over each panel.  ``grid``: the rows whose targets make the grid
+    by the miss distance).  Panels with rows show the tried grid's edge, ring the reachable
+    points on it and say in the title where the grid cuts the region off; in the top view
+    ``compare`` = (rows, label) draws that dataset's frontier over each panel.  ``grid``: the rows whose targets make the grid
     (default: each panel's rows)."""
     ncols, nrows = _panel_grid(len(panels), 2 if view == "top" else 3)
     values = np.concatenate([p[1]["value"].to_numpy(float) for p in panels]) if panels else np.zeros(0)
@@ -138,12 +138,13 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
         coloured |= any(hasattr(h, "get_array") and h.get_array() is not None for h in hs)
         handles += hs
         note = ""
-        if view == "top" and rows is not None:
+        if rows is not None:
             g = rows if grid is None else grid
-            handles.append(draw_grid_edge(ax, g["x_m"].astype(float), g["y_m"].astype(float)))
+            hk, vk = keys   # draw_grid_edge takes (vertical, horizontal) lines: X (or Z) and Y
+            handles.append(draw_grid_edge(ax, g[vk].astype(float), g[hk].astype(float)))
             note, faces = _edge_note(rows, mu, g)
             handles += _draw_edge_points(ax, pts, g, faces, keys, size, mu)
-            crow, clabel = _compare_rows(compare, mu)
+            crow, clabel = _compare_rows(compare, mu) if view == "top" else (None, None)
             if crow is not None:
                 handles += draw_frontier(ax, crow, crow["x_m"].astype(float), crow["y_m"].astype(float),
                                          color="black", lw=1.1, ls=(0, (4, 1.5)), label=clabel,
@@ -229,7 +230,8 @@ def plot_side(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene: S
     p0, n, t = lift_off(rows, scene)
     pts = combine_points(rows, ("y_m", "z_m"), color, combine)
     z_low = float(rows["z_m"].astype(float).min())
-    panels = [(f"μ = {m:g}", pts[pts["mu"] == m], m, z_low, None) for m in mus]
+    mu_col = rows["mu"].astype(float).to_numpy()
+    panels = [(f"μ = {m:g}", pts[pts["mu"] == m], m, z_low, rows[np.abs(mu_col - m) <= 1e-9]) for m in mus]
     sup = _combine_words(color, combine, "X", rows["x_m"].astype(float))
     return _views_figure(panels, "side", ("y_m", "z_m"), color, p0, n, t, scene, log, sup, 0.6, pts)
 

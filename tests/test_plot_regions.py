@@ -75,6 +75,16 @@ def test_map_marks_the_reachable_points_on_the_grid_edge_and_says_where():
     assert not gid_startswith(closed, "grid_edge_points") and "cut off" not in closed.axes[0].get_title()
 
 
+def test_side_view_rings_the_reachable_targets_on_the_lowest_and_highest_z():
+    df = sweep_rows(zs=(-10.0, -12.0, -14.0), reach=lambda mu, x, y, z: abs(y) <= 0.5 and x == XS[2])
+    fig = plots.plot_side(df)
+    (ring,) = by_gid(fig, "grid_edge_points:mu=0.7")
+    assert {round(float(v), 6) for _, v in ring.get_offsets()} == {-14.0, -10.0}   # Z faces, in Y-Z
+    assert "Z = −14, −10 m" in ring.axes.get_title()
+    (edge,) = by_gid(fig, "grid_edge")
+    assert (min(edge.get_ydata()), max(edge.get_ydata())) == (-14.0, -10.0)
+
+
 # --- maps: scale, markers, another sweep's frontier --------------------------------------------------
 
 
