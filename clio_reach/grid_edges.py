@@ -4,7 +4,7 @@ A sweep tries the targets of a finite grid.  When reachable targets lie on one o
 outer faces (its smallest or largest X, Y or Z), the region goes on beyond the grid, and its
 counts and areas are lower bounds.  :func:`touched_faces` says which faces the reachable
 targets of each mu touch, :func:`edge_warning` turns that into one line for the end of a sweep
-or a summary.
+or a summary, with the grid lines one step beyond each face (where to extend the grid).
 
 A face is named ``x_min``, ``x_max``, ``y_min``, ``y_max``, ``z_min`` or ``z_max``.  The plane
 Y = 0 of a half grid that the sweep mirrors (all Y >= 0 and the lift-off point at Y = 0) is a
@@ -33,6 +33,7 @@ class Face:
     at_m: float
     reachable: int
     extendable: bool
+    beyond_m: float = float("nan")   # the next grid line beyond the face [m] (one step out)
 
 
 def _p0(df: pd.DataFrame):
@@ -76,7 +77,7 @@ def touched_faces(df: pd.DataFrame, grid: pd.DataFrame | None = None) -> dict:
                     continue
                 beyond = at - step if side == "min" else at + step
                 extendable = not ((k == "x" and beyond <= 0.0) or (k == "z" and beyond >= 0.0))
-                faces.append(Face(f"{k}_{side}", at, n, extendable))
+                faces.append(Face(f"{k}_{side}", at, n, extendable, round(beyond, _ROUND)))
         out[float(mu)] = faces
     return out
 
@@ -86,12 +87,13 @@ def edge_warning(df: pd.DataFrame) -> str | None:
     mu, with the mu where each is touched), or None when the region closes inside the grid (or
     touches only faces it cannot grow beyond: the wall side)."""
     per_mu = touched_faces(df)
-    seen = {}
+    seen, beyond = {}, {}
     for mu, faces in per_mu.items():
         for f in faces:
             if not f.extendable:
                 continue
             seen.setdefault((f.name, f.at_m), []).append(mu)
+            beyond[f.name] = f.beyond_m
     if not seen:
         return None
     parts = []
@@ -99,5 +101,8 @@ def edge_warning(df: pd.DataFrame) -> str | None:
         where = "every mu" if len(mus) == len(per_mu) and len(per_mu) > 1 else \
             "mu = " + ", ".join(f"{m:g}" for m in mus)
         parts.append(f"{name[0].upper()} = {at:g} m ({where})")
+    grow = [f"{name[0]}_m {'from' if name.endswith('min') else 'up to'} {beyond[name]:g}"
+            for name in FACES if name in beyond]
     return ("warning: reachable targets lie on the grid's edge at " + "; ".join(parts)
-            + ": the region goes on beyond the grid, so its counts and areas are lower bounds")
+            + ": the region goes on beyond the grid, so its counts and areas are lower bounds"
+            + " (one grid step more: sweep.grid " + ", ".join(grow) + ")")

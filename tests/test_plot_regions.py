@@ -42,6 +42,8 @@ def test_touched_faces_names_the_grid_faces_with_reachable_targets():
     line = edge_warning(df)
     assert line.startswith("warning:") and "X = 2.262 m (mu = 0.9)" in line and "Z = -14 m (mu = 0.9)" in line
     assert "lower bounds" in line
+    assert line.endswith("(one grid step more: sweep.grid x_m up to 2.639, z_m from -16)")
+    assert got["x_max"].beyond_m == pytest.approx(XS[-1] + DX) and got["z_min"].beyond_m == -16.0
     assert edge_warning(df[df["mu"] == 0.3]) is None
 
 
