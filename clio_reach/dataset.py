@@ -16,8 +16,8 @@ Layout of a dataset folder (default ``results/<config name>/``)::
   (float64) inside every file is the value.  The folders are deliberately not Hive
   ``mu=...`` names, so that every generic reader sees one float ``mu`` column:
   ``pandas.read_parquet(root)``, ``pyarrow.dataset.dataset(root, partitioning="hive")``,
-  DuckDB ``read_parquet('root/**/*.parquet', hive_partitioning=true)`` all read the (tested)
-  dataset (names starting with ``_`` or ``.`` -- metadata, lock, warm starts, temporary files
+  DuckDB ``read_parquet('root/**/*.parquet', hive_partitioning=true)`` all read the dataset
+  (tested; names starting with ``_`` or ``.`` -- metadata, lock, warm starts, temporary files
   -- are ignored by pyarrow's readers, and the warm starts are not ``*.parquet``).  Datasets of
   format 1 (``mu=0.7`` folders, ``failed`` / ``unverified`` statuses) are still read.
   :func:`load_results` is the supported reader: it reads file by file, so one bad file cannot
