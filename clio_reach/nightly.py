@@ -493,7 +493,7 @@ def sweep_flag(config_path, out) -> str:
     from .store import METADATA_FILE, dataset_metadata
 
     out = Path(out)
-    if not (out / METADATA_FILE).is_file() and not any(out.glob("mu=*/part-*.parquet")):
+    if not (out / METADATA_FILE).is_file() and not any(out.glob("mu[=_]*/part-*.parquet")):
         return "--resume"
     try:
         cfg = load_config(config_path)

@@ -278,6 +278,11 @@ def test_sweep_flag_starts_over_only_for_another_config(base, tmp_path):
     more = tmp_path / "more.toml"
     more.write_text(TINY.replace("mu = [0.7, 0.3]", "mu = [0.7, 0.3, 0.5]"))
     assert sweep_flag(more, d / "ds1") == "--resume"
+    # metadata file lost: the part files (mu_<value>/) still tell the config
+    lost = tmp_path / "lost"
+    shutil.copytree(d / "ds1", lost)
+    (lost / "_clio_reach.json").unlink()
+    assert sweep_flag(other, lost) == "--fresh" and sweep_flag(cfg_path, lost) == "--resume"
 
 
 def test_a_report_of_the_old_vocabulary_is_read_in_the_new_one(tmp_path):
