@@ -137,6 +137,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
+	$(BIN)/python benchmarks/bench_results.py
 
 # the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
 bench-study: $(STAMP)
