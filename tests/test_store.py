@@ -802,3 +802,29 @@ def test_a_part_file_with_bad_rows_is_skipped_named_and_never_counted(tmp_path, 
     assert res.exit_code == 0, res.output
     assert "Traceback" not in res.output and bad.name in res.stderr
     assert res.stdout.splitlines()[1].split(",")[1] == "4"  # targets: the good rows only
+
+
+def test_a_compaction_stopped_before_the_old_files_are_removed_loses_nothing(tmp_path, monkeypatch):
+    """The merged file is written (atomically, with the next sequence number) before the files
+    it replaces are removed: a crash in between leaves duplicates that readers resolve to the
+    same rows, and the next compaction removes them."""
+    root = tmp_path / "out"
+    with store(root).lock() as s:
+        for x in (1.0, 2.0, 3.0):
+            s.append(_warm_rows(0.7, [x]))
+        s.append([row(0.7, 1.0, 0.0, -8.0, status="reachable", attempts=5)], on_existing="replace")
+        before = load_results(root)
+
+        def crash(self, *a, **k):
+            raise KeyboardInterrupt("killed during compaction")
+        monkeypatch.setattr(Path, "unlink", crash)
+        with pytest.raises(KeyboardInterrupt):
+            s.compact(0.7)
+        monkeypatch.undo()
+    assert len(list((root / "mu_0.7").glob("part-*.parquet"))) == 5  # 4 old + the merged one
+    pd.testing.assert_frame_equal(load_results(root), before)
+    assert store(root).done_keys() == {target_key(0.7, x, 0.0, -8.0) for x in (1.0, 2.0, 3.0)}
+    with store(root).lock() as s:
+        assert s.compact(0.7) == (5, 1)
+    pd.testing.assert_frame_equal(load_results(root), before)
+    assert int(load_results(root).loc[lambda d: d["x_m"] == 1.0, "attempts"].iloc[0]) == 5
