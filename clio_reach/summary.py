@@ -170,7 +170,7 @@ def format_summary(summary: pd.DataFrame, fmt: str = "table", provenance: dict |
         recs = [{k: (None if isinstance(v, float) and not math.isfinite(v) else
                      (int(v) if isinstance(v, (np.integer,)) else v)) for k, v in rec.items()}
                 for rec in r.to_dict(orient="records")]
-        return json.dumps({"summary": recs, "provenance": prov}, indent=1, default=str)
+        return json.dumps({"summary": recs, "provenance": prov}, indent=1, default=str) + "\n"
     if fmt == "csv":
         head = "".join(f"# {k}: {v}\n" for k, v in _flat(prov))
         return head + r.to_csv(index=False)
