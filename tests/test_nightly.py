@@ -18,7 +18,7 @@ from clio_reach.config import load_config
 from clio_reach.nightly import (compare, find_previous, nightly, read_targets, regressions, run_nightly,
                                 summarise, sweep_flag, target_table, timing_judged)
 from clio_reach.runner import run_sweep
-from clio_reach.store import SweepStore, dataset_metadata, load_results
+from clio_reach.store import StoreWarning, SweepStore, dataset_metadata, load_results
 
 TINY = """
 name = "tiny"
@@ -282,7 +282,8 @@ def test_sweep_flag_starts_over_only_for_another_config(base, tmp_path):
     lost = tmp_path / "lost"
     shutil.copytree(d / "ds1", lost)
     (lost / "_clio_reach.json").unlink()
-    assert sweep_flag(other, lost) == "--fresh" and sweep_flag(cfg_path, lost) == "--resume"
+    with pytest.warns(StoreWarning, match="missing"):
+        assert sweep_flag(other, lost) == "--fresh" and sweep_flag(cfg_path, lost) == "--resume"
 
 
 def test_a_report_of_the_old_vocabulary_is_read_in_the_new_one(tmp_path):
