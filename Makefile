@@ -20,8 +20,8 @@ PLANS   := results/plans
 VERSION := $(shell sed -n 's/^__version__ = "\(.*\)"/\1/p' clio_reach/__init__.py)
 SRC     := $(wildcard clio_reach/*.py clio_reach/fullbody/*.py)
 # drawing and reporting code: a change here redraws figures but re-solves nothing
-DRAW_SRC  := clio_reach/plots.py clio_reach/cli_plot.py clio_reach/paper_figures.py clio_reach/nightly.py \
-             clio_reach/plan_check.py clio_reach/study_plots.py
+DRAW_SRC  := clio_reach/plots.py $(wildcard clio_reach/plot_*.py) clio_reach/grid_edges.py clio_reach/cli_plot.py \
+             clio_reach/paper_figures.py clio_reach/nightly.py clio_reach/plan_check.py clio_reach/wall_maps.py
 SOLVE_SRC := $(filter-out $(DRAW_SRC),$(SRC))
 EXPERIMENTS := first exp1 exp2 exp3 exp4
 # the paper's Fig. "targets": Table III's jumps around the pillar
@@ -112,6 +112,29 @@ $(FIG)/reachable-outlines-friction-study.png: results/friction-study/.done-$(VER
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot map results/friction-study --overlay -o $@
 
+# the friction threshold: per (X, Y) the smallest mu at which it is reachable (one map, all mu)
+$(FIG)/mu-threshold-friction-study.png: results/friction-study/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot mu-threshold results/friction-study -o $@
+
+# more views of the default sweep: the miss distance with iso-lines, Z slices, the side view
+# (Y-Z) and the reachable volume in 3-D
+$(FIG)/miss-map-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot miss results/paper --mu 0.7 -o $@
+
+$(FIG)/slices-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot slices results/paper --mu 0.7 -o $@
+
+$(FIG)/side-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot side results/paper --mu 0.7 -o $@
+
+$(FIG)/volume-paper.png: results/paper/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot volume results/paper --mu 0.7 -o $@
+
 # the rough rock wall (configs/rock-wall.toml): targets on the wall, seen facing it, on the
 # relief (reachable coloured by winch energy, the others by their miss distance), and the wall in
 # 3-D with the jump of median energy
@@ -158,8 +181,10 @@ $(FIG)/wall-map-two-ropes.png: results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
 	$(BIN)/clio-reach plot wall results/one-vs-two-ropes/ropes=2 --misses -o $@
 
 FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
-           $(FIG)/reachable-map-paper.png $(FIG)/friction-study.png \
+           $(FIG)/reachable-map-paper.png $(FIG)/miss-map-paper.png $(FIG)/slices-paper.png \
+           $(FIG)/side-paper.png $(FIG)/volume-paper.png $(FIG)/friction-study.png \
            $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png \
+           $(FIG)/mu-threshold-friction-study.png \
            $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png \
            $(FIG)/anchor-spacing.png $(FIG)/wall-map-one-rope.png $(FIG)/wall-map-two-ropes.png
 
@@ -188,6 +213,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --ropes --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
+	$(BIN)/python benchmarks/bench_results.py
 
 # the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
 bench-study: $(STAMP)

@@ -339,12 +339,27 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         sys.exit(1)
     texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + format_report(r) for v, r in reports]
     click.echo(texts[-1].splitlines()[-1] if quiet else "\n".join(texts))
+    for v, _ in reports:  # a study: each value's dataset
+        _warn_grid_edges(out if v is None else out / cfg.study.folder(v))
     solved = sum(r.solved_now for _, rep in reports for r in rep.per_mu)
     lost = sum(r.targets_lost for _, rep in reports for r in rep.per_mu)
     if lost and not solved:
         click.echo(f"clio-reach: error: none of the {lost} target(s) planned in this run got a result "
                    "(every one was stopped or failed; see the reasons in the dataset)", err=True)
         sys.exit(1)
+
+
+def _warn_grid_edges(out) -> None:
+    """The sweep's last line: a warning when reachable targets lie on the grid's outer faces."""
+    from .grid_edges import edge_warning
+    from .store import load_results
+
+    try:
+        warning = edge_warning(load_results(out))
+    except (InputError, OSError, KeyError, ValueError):  # nothing stored: nothing to say
+        return
+    if warning:
+        click.echo(warning)
 
 
 def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01) -> str:

@@ -508,7 +508,7 @@ def sweep_flag(config_path, out) -> str:
 def _dataset_flag(out: Path, cfg) -> str:
     from .store import METADATA_FILE, dataset_metadata
 
-    if not (out / METADATA_FILE).is_file() and not any(out.glob("mu=*/part-*.parquet")):
+    if not (out / METADATA_FILE).is_file() and not any(out.glob("mu[=_]*/part-*.parquet")):
         return "--resume"
     try:
         meta = dataset_metadata(out)

@@ -24,9 +24,10 @@ pytestmark = pytest.mark.skipif(MAKE is None, reason="make is not installed")
 
 EXPERIMENTS = ("first", "exp1", "exp2", "exp3", "exp4")
 FIGURES = ["validation.png", "targets.png", *[f"jump-{e}.png" for e in EXPERIMENTS], "reachable-map-paper.png",
+           "miss-map-paper.png", "slices-paper.png", "side-paper.png", "volume-paper.png",
            "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png",
-           "wall-map-rock-wall.png", "wall-3d-rock-wall.png", "anchor-spacing.png", "wall-map-one-rope.png",
-           "wall-map-two-ropes.png"]
+           "mu-threshold-friction-study.png", "wall-map-rock-wall.png", "wall-3d-rock-wall.png", "anchor-spacing.png",
+           "wall-map-one-rope.png", "wall-map-two-ropes.png"]
 
 
 def _version() -> str:

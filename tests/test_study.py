@@ -164,7 +164,7 @@ def test_a_study_resumes_and_its_summary_has_one_row_per_value(tiny_study):
 def test_the_study_figure_shows_the_area_per_value_with_units_and_the_reference():
     import pandas as pd
 
-    from clio_reach.study_plots import AREA_LABEL, plot_study_area
+    from clio_reach.plot_study_area import AREA_LABEL, plot_study_area
 
     spacing = [2.0, 3.0, 4.0, 5.0, 6.0]
     table = pd.DataFrame({"anchor_spacing_m": spacing, "mu": 0.8, "reachable_wall_area_m2": [30.0, 41, 50, 55, 52]})

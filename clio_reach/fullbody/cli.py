@@ -163,9 +163,11 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
         worst = max(worst, d["error_pct"])
         click.echo(json.dumps(d) if as_json else format_validation_table(d, True, max_error_pct) + "\n")
     if figure_file:
-        fig = validation_figure(vals)
+        from ..plot_style import save_figure
+
+        fig = validation_figure(vals, max_error_pct=max_error_pct)
         try:
-            fig.savefig(figure_file, dpi=130)
+            save_figure(fig, figure_file)   # the house style: 3.5 in at 300 dpi
         except OSError as exc:
             from ..errors import OutputError
 

@@ -3,7 +3,7 @@ value, one point per value (per mu), with a reference (e.g. the single rope) as 
 
 The area is :func:`clio_reach.study.wall_area_m2`: the (Y, Z) grid cells of the reachable
 targets, as seen facing the wall.  Pure: takes the table of
-:func:`clio_reach.study.summarise_study` and returns a Figure (see :mod:`clio_reach.plots`).
+:func:`clio_reach.study.summarise_study` and returns a Figure (see :mod:`clio_reach.plot_style`).
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from . import plots
 from .errors import InputError
+from .plot_style import COLUMN_WIDTH_IN, _figure, _styled
 
 #: axis labels of the study columns clio-reach ships (others: the column name itself)
 STUDY_LABELS = {"anchor_spacing_m": "anchor spacing (second anchor's Y) [m]", "ropes": "ropes [-]",
@@ -32,7 +32,7 @@ def study_label(column: str) -> str:
     return f"{column} [-]"
 
 
-@plots._styled
+@_styled
 def plot_study_area(table: pd.DataFrame, column: str, reference: pd.DataFrame | None = None,
                     reference_label: str = "reference") -> Figure:
     """Reachable wall area against the study value (a line of points per mu); ``reference``: a
@@ -40,7 +40,7 @@ def plot_study_area(table: pd.DataFrame, column: str, reference: pd.DataFrame | 
     need = (column, "mu", "reachable_wall_area_m2")
     if not isinstance(table, pd.DataFrame) or any(c not in table.columns for c in need) or len(table) == 0:
         raise InputError("study", type(table).__name__, "the table of summarise_study() with " + ", ".join(need))
-    fig = plots._figure(plots.COLUMN_WIDTH_IN, 2.6)
+    fig = _figure(COLUMN_WIDTH_IN, 2.6)
     ax = fig.add_subplot(1, 1, 1)
     mus = sorted(set(table["mu"].astype(float)))
     colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]
