@@ -58,19 +58,18 @@ import click
 import numpy as np
 import pandas as pd
 
+from . import status as _status
+from . import summary as _summary
 from .errors import InputError
 
 KEYS = ["mu", "x_m", "y_m", "z_m"]
 TARGET_COLUMNS = [*KEYS, "status", "solve_time_s", "mirrored"]
-STATUSES = ("reachable", "unverified", "failed", "error", "excluded")
+STATUSES = _status.STATUSES
 KEY_DECIMALS = 6
 DATE_RE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
 SWEEP_MODES = ("daily", "resume", "fresh")
 
-SUMMARY_COLUMNS = ["mu", "targets", "reachable", "unverified", "failed", "error", "excluded",
-                   "admissible", "reachable_share", "reachable_area_m2", "median_winch_energy_J",
-                   "solved", "median_solve_time_s", "total_solve_time_s", "solved_now",
-                   "wall_time_s"]
+SUMMARY_COLUMNS = [*_summary.SUMMARY_COLUMNS, "solved_now", "wall_time_s"]
 CHANGE_KINDS = ("lost", "gained", "new", "missing")
 FIGURE_FILES = ("friction.png", "map.png")
 
@@ -112,6 +111,8 @@ def read_targets(path) -> pd.DataFrame:
                          hint=f"{type(exc).__name__}: {exc}") from None
     if "mirrored" in df.columns:
         df["mirrored"] = df["mirrored"].astype(str).str.lower().isin(("true", "1"))
+    if "status" in df.columns:  # a report of the old vocabulary: only reachability is compared
+        df["status"] = [_status.from_legacy(v) for v in df["status"].astype(str)]
     return target_table(df)
 
 
@@ -130,38 +131,17 @@ def _median(v) -> float:
 # --------------------------------------------------------------------------- summary
 
 def summarise(df: pd.DataFrame, sweep_info: dict | None = None) -> pd.DataFrame:
-    """The per-mu table of a sweep DataFrame (:data:`SUMMARY_COLUMNS`, ascending mu).
-
-    Share, area and median winch energy are those of :func:`clio_reach.plots.friction_summary`
-    (share of the admissible targets; area of the reachable (X, Y) grid cells).  Solve times are
-    over the solved rows (not excluded, not mirrored copies).  ``solved_now`` and
-    ``wall_time_s`` come from ``sweep_info["per_mu"]`` (keyed by ``f"{mu:g}"``; see
-    :func:`run_study`), NaN when there was no sweep."""
-    from .plots import friction_summary
-
-    fs = friction_summary(df)
-    t = target_table(df)
+    """The per-mu table of a sweep DataFrame (:data:`SUMMARY_COLUMNS`, ascending mu): the table
+    of :func:`clio_reach.summary.summarise` (the numbers of ``clio-reach summary`` and ``plot
+    friction``), plus ``solved_now`` and ``wall_time_s`` from ``sweep_info["per_mu"]`` (keyed by
+    ``f"{mu:g}"``; see :func:`run_study`), NaN when there was no sweep."""
+    target_table(df)  # checks the columns and statuses
+    out = _summary.summarise(df)
     per_mu = (sweep_info or {}).get("per_mu", {})
-    rows = []
-    for r in fs.itertuples(index=False):
-        mu = float(r.mu)
-        sel = np.abs(t["mu"].to_numpy() - mu) <= 1e-9
-        ts = t[sel]
-        times = ts.loc[_solved(ts), "solve_time_s"].to_numpy(float)
-        run = per_mu.get(f"{mu:g}", {})
-        rows.append({
-            "mu": mu, "targets": int(r.targets), "reachable": int(r.reachable),
-            "unverified": int(r.unverified), "failed": int(r.failed), "error": int(r.error),
-            "excluded": int(r.excluded), "admissible": int(r.admissible),
-            "reachable_share": float(r.reachable_share),
-            "reachable_area_m2": float(r.reachable_area_m2),
-            "median_winch_energy_J": float(r.median_winch_energy_J),
-            "solved": int(times.size), "median_solve_time_s": _median(times),
-            "total_solve_time_s": float(times.sum()) if times.size else 0.0,
-            "solved_now": float(run["solved_now"]) if "solved_now" in run else math.nan,
-            "wall_time_s": float(run["wall_time_s"]) if "wall_time_s" in run else math.nan,
-        })
-    return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
+    runs = [per_mu.get(f"{float(mu):g}", {}) for mu in out["mu"]]
+    out["solved_now"] = [float(r["solved_now"]) if "solved_now" in r else math.nan for r in runs]
+    out["wall_time_s"] = [float(r["wall_time_s"]) if "wall_time_s" in r else math.nan for r in runs]
+    return out[SUMMARY_COLUMNS]
 
 
 def _fmt(v, fmt: str) -> str:
@@ -184,8 +164,7 @@ def _md_table(header: list, rows: list) -> str:
 def summary_markdown(summary: pd.DataFrame) -> str:
     """The per-mu summary as a Markdown table with a note on the definitions."""
     cols = [("mu", "μ", "g"), ("targets", "targets", "d"), ("reachable", "reachable", "d"),
-            ("unverified", "unverified", "d"), ("failed", "failed", "d"), ("error", "error", "d"),
-            ("excluded", "excluded", "d"), ("reachable_share", "reachable share [%]", ".1f"),
+            *((st, st.replace("_", " "), "d") for st in STATUSES if st != "reachable"), ("reachable_share", "reachable share [%]", ".1f"),
             ("reachable_area_m2", "reachable area [m²]", ".3g"),
             ("median_winch_energy_J", "median winch energy [J]", ".4g"),
             ("median_solve_time_s", "median solve time [s]", ".3g"),
@@ -670,7 +649,8 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
 @click.option("--reports", type=click.Path(path_type=Path), default=Path("results/nightly"),
               show_default=True, help="Folder of the dated report folders.")
 @click.option("--config", type=click.Path(path_type=Path, dir_okay=False), default=None,
-              help="Run (or resume) this config's sweep into --results first; without it, only report.")
+              help="Run (or resume) this config's sweep into --results first (make nightly: "
+                   "configs/friction-study.toml); without it, only report on the stored dataset.")
 @click.option("--sweep", "sweep_mode", type=click.Choice(SWEEP_MODES), default="daily", show_default=True,
               help="With --config: daily = start over on the first run of a date, resume later runs "
                    "of that date; resume; fresh.")
@@ -695,16 +675,25 @@ def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max
     """Run the friction study, write a dated report and compare it with the previous one;
     exit 1 on a regression beyond the thresholds (for a scheduler to alert)."""
     try:
-        if jobs < 0:
-            raise InputError("--jobs", jobs, "an integer >= 0")
+        from .config import check_jobs
+
+        check_jobs(jobs, "--jobs", allow_zero=True)
+        if math.isnan(max_slowdown_pct):
+            raise InputError("--max-slowdown-pct", max_slowdown_pct,
+                             "a number of percent (a negative one disables the check)")
         res = run_nightly(results, reports, date=date, config=config, jobs=jobs, sweep=sweep_mode,
                           max_lost=max_lost, max_slowdown_pct=None if max_slowdown_pct < 0 else max_slowdown_pct,
                           min_timed_targets=min_timed_targets,
                           figures=figures, stamp=stamp, max_listed=max_listed, progress=progress,
                           echo=click.echo)
     except InputError as exc:
-        click.echo(f"clio-reach nightly: error: {exc}", err=True)
+        click.echo(f"clio-reach: error: {exc}", err=True)
         ctx.exit(2)
+    except OSError as exc:  # an unwritable --reports, a full disk: the dataset is kept
+        where = getattr(exc, "filename", None) or reports
+        click.echo(f"clio-reach: error: writing the report in {where} failed: {exc.strerror or exc}; "
+                   f"the dataset {results} is kept", err=True)
+        ctx.exit(1)
     click.echo(f"report {res.folder}/report.md")
     click.echo(summary_markdown(res.summary).split("\n\n")[0])
     c = res.comparison

@@ -19,7 +19,7 @@ Conventions (world frame of :mod:`clio_reach`: anchor at the origin, X out of th
   *reachable* when at least one of its targets is, and its colour is the ``combine``
   aggregate (default ``min``: e.g. the lowest winch energy over Z) of the colour column over
   its reachable targets.  A point with no reachable target is drawn faintly with the best
-  status among its targets, in the order unverified > failed > error > excluded.  With
+  status among its targets, in the order of :data:`clio_reach.status.STATUSES`.  With
   ``color="miss_distance_m"`` the not-reached points are coloured instead, by the aggregate
   of the miss distance of their best plans, and reachable points are plain black dots.
   The title says which aggregate was used.
@@ -52,14 +52,16 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
+from . import status as _status
+from .summary import cell_edges as _cell_edges, grid_widths, summarise  # noqa: F401 - grid_widths re-exported
 from .errors import InputError
 from .model import RobotParams
 from .planner import dense_path_m
 from .scene import HalfCone, Scene, lift_off_frame
 
 #: Statuses of a sweep row, best first (the order used to combine points in a view).
-STATUSES = ("reachable", "unverified", "failed", "error", "excluded")
-NOT_REACHED = ("unverified", "failed", "error")
+STATUSES = _status.STATUSES
+NOT_REACHED = _status.NOT_REACHED
 
 #: Columns a map can be coloured by, with their axis label (unit in brackets).
 COLOR_LABELS = {
@@ -118,17 +120,13 @@ _METADATA = {
 
 # status -> scatter style of a point that is not reachable (faint, one shape each)
 _FAINT = {
-    "unverified": dict(marker="o", facecolors="none", edgecolors="0.35", linewidths=0.6),
-    "failed": dict(marker="x", c="0.55", linewidths=0.6),
+    "unreachable": dict(marker="x", c="0.55", linewidths=0.6),
+    "solver_failed": dict(marker="o", facecolors="none", edgecolors="0.35", linewidths=0.6),
+    "timeout": dict(marker="1", c="tab:orange", linewidths=0.7),
     "error": dict(marker="+", c="tab:purple", linewidths=0.7),
     "excluded": dict(marker=".", c="0.75", linewidths=0.0),
 }
-_FAINT_LABEL = {
-    "unverified": "unverified (replay fails)",
-    "failed": "failed (no plan)",
-    "error": "error",
-    "excluded": "excluded (not admissible)",
-}
+_FAINT_LABEL = {st: _status.DESCRIPTIONS[st] for st in _FAINT}
 _WALL_COLOR = "#c9d6e8"      # the rock face, as the paper's blue shading
 _PILLAR_COLOR = "#b59a72"
 
@@ -240,7 +238,7 @@ def combine_points(df: pd.DataFrame, keys=("x_m", "y_m"), color: str = "winch_en
     Returns one row per (mu, *keys) with the key coordinates (rounded to 1 um), ``status``
     (reachable if any row is, else the best status of the rows), ``n_rows``, ``n_reachable``
     and ``value``: the ``combine`` aggregate of ``color`` over the reachable rows (for
-    ``miss_distance_m``: over the unverified/failed/error rows of the points not reached),
+    ``miss_distance_m``: over the rows of the points not reached, :data:`NOT_REACHED`),
     NaN where there is none.
     """
     _check_frame(df, ("mu", *keys, "status"))
@@ -298,24 +296,6 @@ def lift_off(df: pd.DataFrame, scene: Scene | None = None) -> tuple[np.ndarray, 
         fr = lift_off_frame(scene or Scene(), p0)
         n, t = np.asarray(fr.normal, float), np.asarray(fr.tangent, float)
     return p0, n, t
-
-
-def _cell_edges(values) -> dict:
-    """(low, high) edges [m] of each grid line's Voronoi cell (see the module docstring), keyed
-    by the rounded coordinate; a single line has no cell (NaN edges)."""
-    v = np.unique(np.round(np.asarray(values, float), KEY_DECIMALS))
-    if len(v) < 2:
-        return {float(a): (math.nan, math.nan) for a in v}
-    mid = 0.5 * (v[1:] + v[:-1])
-    lo = np.concatenate([[v[0] - 0.5 * (v[1] - v[0])], mid])
-    hi = np.concatenate([mid, [v[-1] + 0.5 * (v[-1] - v[-2])]])
-    return {float(a): (float(b), float(c)) for a, b, c in zip(v, lo, hi)}
-
-
-def grid_widths(values) -> dict:
-    """Cell width [m] of each grid line: half the distance between its neighbours, the full
-    spacing at the ends (NaN for a single line); keyed by the rounded coordinate."""
-    return {a: hi - lo for a, (lo, hi) in _cell_edges(values).items()}
 
 
 # --------------------------------------------------------------------------------------------
@@ -464,7 +444,7 @@ def _scatter_points(ax, pts: pd.DataFrame, keys, color: str, norm, cmap, size: f
     hk, vk = keys
     handles = []
     miss_mode = color == "miss_distance_m"
-    for st in ("excluded", "error", "failed", "unverified"):
+    for st in ("excluded", "error", "timeout", "unreachable", "solver_failed"):
         sub = pts[pts["status"] == st]
         if miss_mode and st != "excluded":
             coloured = sub[np.isfinite(sub["value"].to_numpy(float))]
@@ -476,7 +456,7 @@ def _scatter_points(ax, pts: pd.DataFrame, keys, color: str, norm, cmap, size: f
             sc.set_gid(f"{st}:mu={mu:g}")
             handles.append(sc)
         if miss_mode and st != "excluded" and len(coloured):
-            marker = {"unverified": "D", "failed": "s", "error": "P"}[st]
+            marker = {"solver_failed": "D", "unreachable": "s", "timeout": "v", "error": "P"}[st]
             sc = ax.scatter(coloured[hk], coloured[vk], c=coloured["value"], cmap=cmap, norm=norm, marker=marker,
                             s=size, zorder=3, linewidths=0.3, edgecolors="0.3",
                             label=f"{st}: miss distance")
@@ -771,40 +751,17 @@ def plot_slices(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene:
 
 
 def friction_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per mu: target counts by status, ``reachable_share`` (reachable / admissible targets,
-    i.e. all but the excluded ones; 0..1), ``reachable_cells`` (distinct reachable (X, Y)),
-    ``reachable_area_m2`` (the union of their grid cells, see the module docstring) and
-    ``median_winch_energy_J`` over the reachable targets."""
+    """Per mu: the table of :func:`clio_reach.summary.summarise` (counts by status,
+    ``reachable_share`` 0..1, ``reachable_cells``, ``reachable_area_m2``, winch energy and
+    solve-time statistics): the numbers of ``clio-reach summary`` and the nightly report."""
     _check_frame(df)
-    wx = grid_widths(df["x_m"].astype(float))
-    wy = grid_widths(df["y_m"].astype(float))
-    out = []
-    status = df["status"].astype(str)
-    for m in data_mus(df):
-        sel = np.abs(df["mu"].astype(float).to_numpy() - m) <= 1e-9
-        st = status[sel]
-        counts = {s: int((st == s).sum()) for s in STATUSES}
-        reach = df[sel & (status == "reachable").to_numpy()]
-        cells = {(float(x), float(y)) for x, y in zip(np.round(reach["x_m"].astype(float), KEY_DECIMALS),
-                                                      np.round(reach["y_m"].astype(float), KEY_DECIMALS))}
-        area = float(sum(wx[x] * wy[y] for x, y in cells))
-        admissible = int(sel.sum()) - counts["excluded"]
-        energy = pd.to_numeric(reach["winch_energy_J"], errors="coerce") if "winch_energy_J" in reach else pd.Series([], dtype=float)
-        out.append({
-            "mu": m, "targets": int(sel.sum()), "admissible": admissible, **counts,
-            "reachable_share": counts["reachable"] / admissible if admissible else math.nan,
-            "reachable_cells": len(cells),
-            "reachable_area_m2": area,
-            "median_winch_energy_J": float(energy.median()) if energy.notna().any() else math.nan,
-        })
-    return pd.DataFrame(out)
+    return summarise(df)
 
 
 def summary_markdown(summary: pd.DataFrame) -> str:
     """The friction summary as a Markdown table, with a note on how the area is counted."""
     cols = [("mu", "μ", "{:g}"), ("targets", "targets", "{:d}"), ("admissible", "admissible", "{:d}"),
-            ("reachable", "reachable", "{:d}"), ("unverified", "unverified", "{:d}"), ("failed", "failed", "{:d}"),
-            ("error", "error", "{:d}"), ("excluded", "excluded", "{:d}"),
+            *((st, st.replace("_", " "), "{:d}") for st in STATUSES),
             ("reachable_share", "reachable share [%]", "{:.1f}"), ("reachable_cells", "reachable (X, Y) cells", "{:d}"),
             ("reachable_area_m2", "reachable area [m²]", "{:.3g}"),
             ("median_winch_energy_J", "median winch energy [J]", "{:.4g}")]
