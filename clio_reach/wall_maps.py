@@ -4,8 +4,9 @@ view of the wall with one planned jump.
 Front view (:func:`plot_wall`): underneath, the wall -- a height map as hillshade with its depth
 h(Y, Z) [m] in colour, a plane as a flat shade; on it, one marker per (Y, Z) target of one mu:
 reachable targets coloured by a column (winch energy by default), the others grey (or coloured
-by their miss distance with ``misses=True``), those whose plan lands but whose replay breaks a
-constraint ("unverified") also ringed, excluded ones as dots; the reachable region's
+by their miss distance with ``misses=True``), those without a plan the replay confirms
+("solver_failed", e.g. a plan that lands but breaks a clearance on the replay) also ringed,
+excluded ones as dots; the reachable region's
 outline (the boundary of the union of the grid cells of the reachable targets); the anchor(s)
 and p0.  Statuses other than "reachable" and "excluded" are drawn alike as "not reached", so the
 map reads any status vocabulary of the store.
@@ -100,11 +101,11 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
         else:
             ax.scatter(missed["y_m"], missed["z_m"], s=size * 0.7, c="0.45", marker="x", linewidths=0.6,
                        zorder=3, label="not reached").set_gid("missed")
-    unverified = rows[status == "unverified"]
-    if len(unverified):  # a plan that lands but whose replay breaks a constraint: marked apart
+    unverified = rows[status.isin(["solver_failed", "unverified"])]
+    if len(unverified):  # no confirmed plan (e.g. one that lands but whose replay breaks a constraint)
         ax.scatter(unverified["y_m"], unverified["z_m"], s=size * 1.6, marker="D", facecolors="none",
                    edgecolors="black", linewidths=0.7, zorder=3.5,
-                   label="plan lands, replay breaks a constraint").set_gid("unverified")
+                   label="solver failed: no plan the replay confirms").set_gid("unverified")
     if len(reach):
         vals = reach[color].to_numpy(float)
         norm = plots._norm(vals, False)
