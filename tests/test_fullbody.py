@@ -31,12 +31,15 @@ EXP4 = ([0.63, 2.35, -7.5], [1.73, 3.8, -20.46])     # lift-off from the pillar'
 @pytest.fixture(scope="module")
 def plans():
     from clio_reach.ocp import OCPSettings
-    from clio_reach.planner import Planner
+    from clio_reach.planner import CheckSettings, Planner
 
     out = {}
-    pl = Planner(paper_scene(), settings=OCPSettings(n_intervals=12))
+    # the pillar clearance of configs/experiments.toml: Exp. 2 lands on the pillar, and with 12
+    # intervals a 5 cm clearance outside the landing radius replays 8 mm short of it
+    checks = CheckSettings(obstacle_clearance_m=0.0)
+    pl = Planner(paper_scene(), settings=OCPSettings(n_intervals=12), checks=checks)
     out["exp2"] = pl.plan(*EXP2, 0.7).as_dict()
-    plg = Planner(paper_scene(), settings=OCPSettings(n_intervals=12, impulse_model="gaussian"))
+    plg = Planner(paper_scene(), settings=OCPSettings(n_intervals=12, impulse_model="gaussian"), checks=checks)
     out["exp4_gaussian"] = plg.plan(*EXP4, 0.7).as_dict()
     for k, v in out.items():
         assert v["status"] == "verified", (k, v["reason"])

@@ -93,9 +93,11 @@ def test_cold_solve_from_the_linearised_guess_converges(experiments):
 def test_warm_start_with_duals_takes_fewer_iterations(experiments):
     cfg, planner = experiments
     p0 = cfg.p0_m
+    # the neighbour on the free side of Exp. 2: (2.5, 0.3, -20.46) lies 11 cm inside the pillar,
+    # which the landing rule only lets the path enter within the landing radius: another jump
     base = planner.plan(p0, [2.5, 0.05, -20.46], 0.7)
-    warm = planner.plan(p0, [2.5, 0.3, -20.46], 0.7, warm=base.solution, try_cold=False)
-    cold = planner.plan(p0, [2.5, 0.3, -20.46], 0.7)
+    warm = planner.plan(p0, [2.5, -0.2, -20.46], 0.7, warm=base.solution, try_cold=False)
+    cold = planner.plan(p0, [2.5, -0.2, -20.46], 0.7)
     assert warm.verified and cold.verified
     assert warm.iterations < cold.iterations
     assert warm.tf_s == pytest.approx(cold.tf_s, rel=1e-4)
