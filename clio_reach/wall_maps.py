@@ -14,12 +14,16 @@ map reads any status vocabulary of the store.
 
 from __future__ import annotations
 
+import matplotlib as mpl
 import numpy as np
 import pandas as pd
 from matplotlib.colors import LightSource, Normalize
 
-from . import plots
 from .errors import InputError
+from .plot_data import COLOR_LABELS
+from .plot_draw import _cmap, _norm
+from .plot_outlines import reachable_outline
+from .plot_style import _WALL_COLOR, COLUMN_WIDTH_IN, _figure, _styled
 
 REACHED = "reachable"
 
@@ -27,18 +31,18 @@ REACHED = "reachable"
 def _wall_image(ax, wall, y_lim, z_lim):
     """Draw the wall under the targets; returns the depth image (or None for a plane)."""
     if getattr(wall, "kind", "") != "heightmap":
-        ax.axhspan(z_lim[0], z_lim[1], color=plots._WALL_COLOR, zorder=0, lw=0)
+        ax.axhspan(z_lim[0], z_lim[1], color=_WALL_COLOR, zorder=0, lw=0)
         return None
     y, z, x = wall.y_m, wall.z_m, wall.x_m
     ls = LightSource(azdeg=315, altdeg=40)
     dy, dz = float(np.mean(np.diff(y))), float(np.mean(np.diff(z)))
-    cmap = plots.mpl.colormaps["copper"]
+    cmap = mpl.colormaps["copper"]
     norm = Normalize(float(x.min()), float(x.max()) if x.max() > x.min() else float(x.min()) + 1e-6)
     rgb = ls.shade(x.T, cmap=cmap, norm=norm, vert_exag=1.0, dx=dy, dy=dz, blend_mode="soft")
     im = ax.imshow(rgb, origin="lower", extent=(y[0] - dy / 2, y[-1] + dy / 2, z[0] - dz / 2, z[-1] + dz / 2),
                    aspect="equal", zorder=0, interpolation="bilinear")
     im.set_gid("wall:hillshade")
-    sm = plots.mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+    sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
     return sm
 
 
@@ -46,10 +50,10 @@ def _outline(reach: pd.DataFrame, ys, zs) -> np.ndarray:
     """Boundary segments (k, 2, 2) [m] in (Y, Z) of the union of the reachable targets' cells."""
     pts = pd.DataFrame({"x_m": reach["z_m"].to_numpy(float), "y_m": reach["y_m"].to_numpy(float),
                         "status": REACHED})
-    return plots.reachable_outline(pts, zs, ys)
+    return reachable_outline(pts, zs, ys)
 
 
-@plots._styled
+@_styled
 def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", misses: bool = False,
               anchors=((0.0, 0.0, 0.0),), p0=None):
     """The front-view map of targets on a surface (module docstring)."""
@@ -57,8 +61,8 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     missing = [c for c in need if c not in df.columns]
     if missing or len(df) == 0:
         raise InputError("results", f"{len(df)} rows", "sweep rows with the columns " + ", ".join(need))
-    if color not in df.columns or color not in plots.COLOR_LABELS:
-        raise InputError("--color", color, ", ".join(c for c in plots.COLOR_LABELS if c in df.columns))
+    if color not in df.columns or color not in COLOR_LABELS:
+        raise InputError("--color", color, ", ".join(c for c in COLOR_LABELS if c in df.columns))
     mus = sorted({round(float(m), 6) for m in df["mu"]})
     if mu is None:
         mu = mus[0]
@@ -75,7 +79,7 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     z_lim = (float(zs.min()) - pad_z, float(max(zs.max(), 0.0)) + pad_z)
     h_in = min(7.0, max(3.0, 2.6 * (z_lim[1] - z_lim[0]) / max(y_lim[1] - y_lim[0], 1e-9)))
     n_bars = 1 + (scene is not None and getattr(scene.wall, "kind", "") == "heightmap") + bool(misses)
-    fig = plots._figure(plots.COLUMN_WIDTH_IN + 0.8 * n_bars, h_in + 0.6)
+    fig = _figure(COLUMN_WIDTH_IN + 0.8 * n_bars, h_in + 0.6)
     ax = fig.add_subplot(1, 1, 1)
     ax.set_gid("wall_front")
     wall = scene.wall if scene is not None else None
@@ -88,12 +92,12 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     if len(excluded):
         ax.scatter(excluded["y_m"], excluded["z_m"], s=size * 0.4, c="0.8", marker=".", zorder=2,
                    label="excluded").set_gid("excluded")
-    cmap = plots._cmap()
+    cmap = _cmap()
     if len(missed):
         miss_v = missed["miss_distance_m"].to_numpy(float) if "miss_distance_m" in missed else np.full(len(missed), np.nan)
         if misses and np.isfinite(miss_v).any():
-            mn = plots._norm(miss_v, False)
-            sc = ax.scatter(missed["y_m"], missed["z_m"], c=miss_v, cmap=plots.mpl.colormaps["Reds"], norm=mn,
+            mn = _norm(miss_v, False)
+            sc = ax.scatter(missed["y_m"], missed["z_m"], c=miss_v, cmap=mpl.colormaps["Reds"], norm=mn,
                             s=size, marker="s", zorder=3, linewidths=0.3, edgecolors="0.3",
                             label="not reached: miss distance")
             sc.set_gid("missed")
@@ -108,11 +112,11 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
                    label="solver failed: no plan the replay confirms").set_gid("unverified")
     if len(reach):
         vals = reach[color].to_numpy(float)
-        norm = plots._norm(vals, False)
+        norm = _norm(vals, False)
         sc = ax.scatter(reach["y_m"], reach["z_m"], c=vals, cmap=cmap, norm=norm, s=size, marker="o", zorder=4,
                         linewidths=0.3, edgecolors="0.15", label="reachable", plotnonfinite=True)
         sc.set_gid("reachable")
-        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.01, label=plots.COLOR_LABELS[color])
+        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.01, label=COLOR_LABELS[color])
         segs = _outline(reach, ys, zs)
         for k, s in enumerate(segs):
             ax.plot(s[:, 0], s[:, 1], color="white", lw=2.2, zorder=5, solid_capstyle="round")
@@ -138,10 +142,10 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     return fig
 
 
-@plots._styled
+@_styled
 def plot_wall_3d(scene, replay_x, p0, target, anchors=((0.0, 0.0, 0.0),), title: str = ""):
     """3-D view of the wall (surface) with one replayed jump (``replay_x`` (n, >=3) positions [m])."""
-    fig = plots._figure(plots.COLUMN_WIDTH_IN + 1.0, 4.2)
+    fig = _figure(COLUMN_WIDTH_IN + 1.0, 4.2)
     ax = fig.add_subplot(1, 1, 1, projection="3d", computed_zorder=False)
     ax.set_gid("wall_3d")
     path = np.asarray(replay_x, float)[:, 0:3]
@@ -159,7 +163,7 @@ def plot_wall_3d(scene, replay_x, p0, target, anchors=((0.0, 0.0, 0.0),), title:
 
         X = np.vectorize(lambda y, z: surface_front_x(wall, y, z))(Y, Z)
     ls = LightSource(azdeg=315, altdeg=40)
-    rgb = ls.shade(X, cmap=plots.mpl.colormaps["copper"], blend_mode="soft")
+    rgb = ls.shade(X, cmap=mpl.colormaps["copper"], blend_mode="soft")
     surf = ax.plot_surface(X, Y, Z, facecolors=rgb, rstride=1, cstride=1, linewidth=0, antialiased=False,
                            shade=False, alpha=0.85, zorder=1)
     surf.set_gid("wall:surface")
