@@ -4,8 +4,9 @@ view of the wall with one planned jump.
 Front view (:func:`plot_wall`): underneath, the wall -- a height map as hillshade with its depth
 h(Y, Z) [m] in colour, a plane as a flat shade; on it, one marker per (Y, Z) target of one mu:
 reachable targets coloured by a column (winch energy by default), the others grey (or coloured
-by their miss distance with ``misses=True``), those whose plan lands but whose replay breaks a
-constraint ("unverified") also ringed, excluded ones as dots; the reachable region's
+by their miss distance with ``misses=True``), those without a plan the replay confirms
+("solver_failed", e.g. a plan that lands but breaks a clearance on the replay) also ringed,
+excluded ones as dots; the reachable region's
 outline (the boundary of the union of the grid cells of the reachable targets); the anchor(s)
 and p0.  Statuses other than "reachable" and "excluded" are drawn alike as "not reached", so the
 map reads any status vocabulary of the store.
@@ -13,14 +14,16 @@ map reads any status vocabulary of the store.
 
 from __future__ import annotations
 
+import matplotlib as mpl
 import numpy as np
 import pandas as pd
 from matplotlib.colors import LightSource, Normalize
 
-import matplotlib as mpl
-
-from . import plot_draw, plot_style, plots
 from .errors import InputError
+from .plot_data import COLOR_LABELS
+from .plot_draw import _cmap, _norm
+from .plot_outlines import reachable_outline
+from .plot_style import _WALL_COLOR, COLUMN_WIDTH_IN, _figure, _styled
 
 REACHED = "reachable"
 
@@ -28,7 +31,7 @@ REACHED = "reachable"
 def _wall_image(ax, wall, y_lim, z_lim):
     """Draw the wall under the targets; returns the depth image (or None for a plane)."""
     if getattr(wall, "kind", "") != "heightmap":
-        ax.axhspan(z_lim[0], z_lim[1], color=plot_style._WALL_COLOR, zorder=0, lw=0)
+        ax.axhspan(z_lim[0], z_lim[1], color=_WALL_COLOR, zorder=0, lw=0)
         return None
     y, z, x = wall.y_m, wall.z_m, wall.x_m
     ls = LightSource(azdeg=315, altdeg=40)
@@ -47,10 +50,10 @@ def _outline(reach: pd.DataFrame, ys, zs) -> np.ndarray:
     """Boundary segments (k, 2, 2) [m] in (Y, Z) of the union of the reachable targets' cells."""
     pts = pd.DataFrame({"x_m": reach["z_m"].to_numpy(float), "y_m": reach["y_m"].to_numpy(float),
                         "status": REACHED})
-    return plots.reachable_outline(pts, zs, ys)
+    return reachable_outline(pts, zs, ys)
 
 
-@plot_style._styled
+@_styled
 def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", misses: bool = False,
               anchors=((0.0, 0.0, 0.0),), p0=None):
     """The front-view map of targets on a surface (module docstring)."""
@@ -58,8 +61,8 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     missing = [c for c in need if c not in df.columns]
     if missing or len(df) == 0:
         raise InputError("results", f"{len(df)} rows", "sweep rows with the columns " + ", ".join(need))
-    if color not in df.columns or color not in plots.COLOR_LABELS:
-        raise InputError("--color", color, ", ".join(c for c in plots.COLOR_LABELS if c in df.columns))
+    if color not in df.columns or color not in COLOR_LABELS:
+        raise InputError("--color", color, ", ".join(c for c in COLOR_LABELS if c in df.columns))
     mus = sorted({round(float(m), 6) for m in df["mu"]})
     if mu is None:
         mu = mus[0]
@@ -76,7 +79,7 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     z_lim = (float(zs.min()) - pad_z, float(max(zs.max(), 0.0)) + pad_z)
     h_in = min(7.0, max(3.0, 2.6 * (z_lim[1] - z_lim[0]) / max(y_lim[1] - y_lim[0], 1e-9)))
     n_bars = 1 + (scene is not None and getattr(scene.wall, "kind", "") == "heightmap") + bool(misses)
-    fig = plot_style._figure(plot_style.COLUMN_WIDTH_IN + 0.8 * n_bars, h_in + 0.6)
+    fig = _figure(COLUMN_WIDTH_IN + 0.8 * n_bars, h_in + 0.6)
     ax = fig.add_subplot(1, 1, 1)
     ax.set_gid("wall_front")
     wall = scene.wall if scene is not None else None
@@ -89,11 +92,11 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     if len(excluded):
         ax.scatter(excluded["y_m"], excluded["z_m"], s=size * 0.4, c="0.8", marker=".", zorder=2,
                    label="excluded").set_gid("excluded")
-    cmap = plot_draw._cmap()
+    cmap = _cmap()
     if len(missed):
         miss_v = missed["miss_distance_m"].to_numpy(float) if "miss_distance_m" in missed else np.full(len(missed), np.nan)
         if misses and np.isfinite(miss_v).any():
-            mn = plot_draw._norm(miss_v, False)
+            mn = _norm(miss_v, False)
             sc = ax.scatter(missed["y_m"], missed["z_m"], c=miss_v, cmap=mpl.colormaps["Reds"], norm=mn,
                             s=size, marker="s", zorder=3, linewidths=0.3, edgecolors="0.3",
                             label="not reached: miss distance")
@@ -102,18 +105,18 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
         else:
             ax.scatter(missed["y_m"], missed["z_m"], s=size * 0.7, c="0.45", marker="x", linewidths=0.6,
                        zorder=3, label="not reached").set_gid("missed")
-    unverified = rows[status == "unverified"]
-    if len(unverified):  # a plan that lands but whose replay breaks a constraint: marked apart
+    unverified = rows[status.isin(["solver_failed", "unverified"])]
+    if len(unverified):  # no confirmed plan (e.g. one that lands but whose replay breaks a constraint)
         ax.scatter(unverified["y_m"], unverified["z_m"], s=size * 1.6, marker="D", facecolors="none",
                    edgecolors="black", linewidths=0.7, zorder=3.5,
-                   label="plan lands, replay breaks a constraint").set_gid("unverified")
+                   label="solver failed: no plan the replay confirms").set_gid("unverified")
     if len(reach):
         vals = reach[color].to_numpy(float)
-        norm = plot_draw._norm(vals, False)
+        norm = _norm(vals, False)
         sc = ax.scatter(reach["y_m"], reach["z_m"], c=vals, cmap=cmap, norm=norm, s=size, marker="o", zorder=4,
                         linewidths=0.3, edgecolors="0.15", label="reachable", plotnonfinite=True)
         sc.set_gid("reachable")
-        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.01, label=plots.COLOR_LABELS[color])
+        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.01, label=COLOR_LABELS[color])
         segs = _outline(reach, ys, zs)
         for k, s in enumerate(segs):
             ax.plot(s[:, 0], s[:, 1], color="white", lw=2.2, zorder=5, solid_capstyle="round")
@@ -139,10 +142,10 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     return fig
 
 
-@plot_style._styled
+@_styled
 def plot_wall_3d(scene, replay_x, p0, target, anchors=((0.0, 0.0, 0.0),), title: str = ""):
     """3-D view of the wall (surface) with one replayed jump (``replay_x`` (n, >=3) positions [m])."""
-    fig = plot_style._figure(plot_style.COLUMN_WIDTH_IN + 1.0, 4.2)
+    fig = _figure(COLUMN_WIDTH_IN + 1.0, 4.2)
     ax = fig.add_subplot(1, 1, 1, projection="3d", computed_zorder=False)
     ax.set_gid("wall_3d")
     path = np.asarray(replay_x, float)[:, 0:3]
