@@ -189,14 +189,15 @@ for e in cfg.experiments:
         t0 = time.perf_counter()
         plan = planner.plan(e.p0_m, e.target_m, 0.7)
         times.append(time.perf_counter() - t0)
-    out[e.name] = [statistics.median(times), plan.iterations, plan.tf_s]
+    out[e.name] = [min(times), plan.iterations, plan.tf_s, plan.solve_time_s]
 print(json.dumps(out))
 """
 
 
 def speed_against(baseline_dir: Path, config: Path, repeats: int = 5):
     """Cold plans of ``config``'s jumps with this code and with the checkout ``baseline_dir``,
-    interleaved in one run (each in its own process, the package taken from its tree)."""
+    interleaved in one run (each in its own process, the package taken from its tree).  The
+    fastest of the repeats is compared: on a shared machine it is the least disturbed figure."""
     import json
     import os
     import subprocess
@@ -208,15 +209,15 @@ def speed_against(baseline_dir: Path, config: Path, repeats: int = 5):
                            capture_output=True, text=True, check=True, cwd=src)
         return json.loads(r.stdout.strip().splitlines()[-1])
 
-    rounds = [(run(ROOT), run(baseline_dir)) for _ in range(2)]  # interleaved: ours, base, ours, base
+    rounds = [(run(ROOT), run(baseline_dir)) for _ in range(3)]  # interleaved: ours, base, ours, ...
     print(f"\n## Single-rope speed: this tree against {baseline_dir} ({config.name}, cold plans, "
-          f"median of {repeats} x 2 rounds)\n")
+          f"fastest of {repeats} x 3 rounds)\n")
     print("| jump | ours [ms] | baseline [ms] | ratio ours/baseline | iterations ours / baseline |")
     print("|---|---|---|---|---|")
     ratios = []
     for name in rounds[0][0]:
-        ours = statistics.median([r[0][name][0] for r in rounds])
-        base = statistics.median([r[1][name][0] for r in rounds])
+        ours = min(r[0][name][0] for r in rounds)
+        base = min(r[1][name][0] for r in rounds)
         ratios.append(ours / base)
         print(f"| {name} | {1e3 * ours:.1f} | {1e3 * base:.1f} | {ours / base:.2f} | "
               f"{rounds[0][0][name][1]} / {rounds[0][1][name][1]} |")
