@@ -38,8 +38,9 @@ Faults
   the worker therefore arms a hard deadline at the budget (:mod:`faulthandler`'s watchdog
   thread, which runs without the GIL and ends the process), and the client stops a task still
   in flight ``WATCHDOG_GRACE_S`` later (loky: kills the pool; Dask: cancels the future).  A
-  target stopped this way is stored as ``failed`` with a reason starting "time limit" (its
-  chain goes on); the other tasks in flight are re-run.
+  target stopped this way is stored as ``timeout`` with a reason starting "time limit" (its
+  chain goes on; a resumed sweep retries it, as it retries ``error`` rows); the other tasks in
+  flight are re-run.
 * **Ctrl-C / SIGTERM** reach the client as KeyboardInterrupt (loky workers ignore SIGINT): the
   workers are stopped, the lock released, what was stored stays; the CLI exits with 130.
 
@@ -79,7 +80,8 @@ import numpy as np
 
 from .config import Config
 from .errors import InputError
-from .store import SweepStore, load_results, target_key
+from .status import EXCLUDED, NOT_REACHED, REACHABLE, TIMEOUT
+from .store import SweepStore, load_results, load_warm_starts, target_key
 from .sweep import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
                     run_chain, sweep_axes, worth_filling)
 
@@ -104,7 +106,7 @@ class MuReport:
     targets: int = 0
     solved_now: int = 0
     reachable: int = 0
-    failed: int = 0
+    not_reached: int = 0        # admissible targets without a plan (clio_reach.status.NOT_REACHED)
     holes_closed: int = 0
     warm_started: int = 0
     median_solve_time_s: float = math.nan
@@ -136,10 +138,51 @@ def _steps(values):
 _DEVNULL = None
 
 
-def _worker_init():
+PARENT_POLL_S = 0.5  # how often a worker checks that its client is alive
+
+
+def _worker_init(parent_pid: int | None = None):
     """loky worker initializer: Ctrl-C in a terminal reaches the whole process group; the
-    workers ignore it and the client stops them."""
+    workers ignore it and the client stops them.  A worker ends itself within about a second
+    when the client dies, even of SIGKILL (:func:`exit_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exit_with_parent(parent_pid)
+
+
+def exit_with_parent(parent_pid: int | None = None, poll_s: float = PARENT_POLL_S) -> None:
+    """End this process when the process ``parent_pid`` (default: the parent) dies.
+
+    A daemon thread polls the pid every ``poll_s`` seconds (``os.getppid()`` changes when the
+    parent dies and we are re-parented; ``kill(pid, 0)`` covers a pid handed over explicitly)
+    and ends the process.  It runs whenever the worker waits, sleeps or is between solves; a
+    solve hung in native code is ended by the task's hard deadline anyway.  Not
+    ``prctl(PR_SET_PDEATHSIG)``: it fires when the *thread* that forked the worker ends, and
+    loky may fork from its manager thread, whose end would then kill healthy workers.  A dead
+    client writes no results, so nothing is lost.
+    """
+    ppid0 = os.getppid()
+    parent_pid = parent_pid or ppid0
+
+    def alive() -> bool:
+        if os.getppid() != ppid0:
+            return False
+        try:
+            os.kill(parent_pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # pragma: no cover - alive, another user's
+            return True
+        return True
+
+    if not alive():  # died before we started watching
+        os._exit(0)
+
+    def watch():
+        while alive():
+            time.sleep(poll_s)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="clio-reach-parent-watch", daemon=True).start()
 
 
 def _own_process() -> bool:
@@ -283,7 +326,8 @@ class _LokyPool:
         from joblib.externals.loky import get_reusable_executor
 
         self._ex = get_reusable_executor(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S,
-                                         initializer=_worker_init, env=_worker_env(self.jobs))
+                                         initializer=_worker_init, initargs=(os.getpid(),),
+                                         env=_worker_env(self.jobs))
         return self._ex.submit(run_task, *args)
 
     @staticmethod
@@ -486,7 +530,7 @@ def _run_tasks(pool, tasks, cfg: Config, args_of, on_done, on_lost, rep: MuRepor
                 for f in over:
                     task = inflight.pop(f)[0]
                     rep.timeouts += 1
-                    lost(task, "failed", _time_limit_reason(cfg, task))
+                    lost(task, TIMEOUT, _time_limit_reason(cfg, task))
                 pool.stop(over)
                 if pool.breaks_all:  # the other tasks in flight were stopped with it
                     for f, (task, _, alone) in list(inflight.items()):
@@ -513,7 +557,7 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, rep):
         if timed:
             if any(task is c[0] for c in timed):
                 rep.timeouts += 1
-                on_lost(task, "failed", _time_limit_reason(cfg, task))
+                on_lost(task, TIMEOUT, _time_limit_reason(cfg, task))
             else:
                 rep.tasks_rerun += 1
                 queue.appendleft(task)
@@ -588,9 +632,17 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 
 
 def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bool = True,
-              backend: str | None = None, scheduler: str | None = None, echo=print) -> SweepReport:
-    """Run (or resume) the sweep a config describes into the dataset folder ``out``."""
-    jobs = default_jobs(jobs or cfg.sweep.jobs)
+              backend: str | None = None, scheduler: str | None = None, echo=print,
+              max_targets: int | None = None) -> SweepReport:
+    """Run (or resume) the sweep a config describes into the dataset folder ``out``.
+
+    Bad input before anything is allocated or written: more than ``max_targets`` rows
+    (default :data:`clio_reach.config.MAX_TARGETS`), more workers than
+    :func:`clio_reach.config.max_jobs`."""
+    from .config import MAX_TARGETS, check_jobs, check_sweep_size
+
+    check_sweep_size(cfg, max_targets or MAX_TARGETS)
+    jobs = check_jobs(default_jobs(jobs or cfg.sweep.jobs), "--jobs")
     backend = backend or cfg.sweep.backend
     scheduler = cfg.sweep.scheduler if scheduler is None else scheduler
     fault = os.environ.get(FAULT_ENV, "")
@@ -625,7 +677,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 if ex_rows:
                     store.append(ex_rows, on_existing="skip")
                 # seeds from the nearest mu already done
-                solutions[mu] = _stored_solutions(out, mu)
+                solutions[mu] = load_warm_starts(out, mu, store.config_hash)
                 seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
                 seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
                 pending = {i for i, c in enumerate(chains)
@@ -680,9 +732,10 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                     rep.holes_closed, rep.rounds = _fill_holes(cfg, store, out, mu, pool, solutions[mu],
                                                                steps, mirror, args_of, progress, rep)
                     store.mark_fill_done(mu)
-                df = load_results(out, mu=mu)
-                rep.reachable = int((df["status"] == "reachable").sum())
-                rep.failed = int(df["status"].isin(["failed", "unverified", "error"]).sum())
+                store.compact(mu)  # the chains' many small files of a finished mu: one
+                df = load_results(out, columns=["status"], mu=mu)
+                rep.reachable = int((df["status"] == REACHABLE).sum())
+                rep.not_reached = int(df["status"].isin(NOT_REACHED).sum())
                 rep.targets = len(df)
                 if times:
                     rep.median_solve_time_s = float(np.median(times))
@@ -696,23 +749,23 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
 
 
 def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progress, rep):
-    df = load_results(out, mu=mu)
+    df = load_results(out, columns=["status", "miss_distance_m", "mirrored"], mu=mu)
     df = df[~df["mirrored"].fillna(False).astype(bool)]
     status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in df.itertuples()}
     # screened out of reach by more than retry_miss_m: no neighbour's plan gets there either
     hopeless = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)) for r in df.itertuples()
                 if not worth_filling(r.status, r.miss_distance_m, cfg)
-                and r.status not in ("reachable", "excluded")}
+                and r.status not in (REACHABLE, EXCLUDED)}
     tried: set = set()
     dropped: set = set()  # holes of tasks given up (a crash, an exception, the time limit)
     closed, rounds = 0, 0
     while True:
         holes = []
         for key in sorted(status):
-            if status[key] in ("reachable", "excluded") or key in dropped or key in hopeless:
+            if status[key] in (REACHABLE, EXCLUDED) or key in dropped or key in hopeless:
                 continue
             nbrs = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n]) for n in grid_neighbours(key, steps)
-                    if n in sols and status.get(n) == "reachable" and (key, n) not in tried]
+                    if n in sols and status.get(n) == REACHABLE and (key, n) not in tried]
             for n in grid_neighbours(key, steps):
                 if n in sols:
                     tried.add((key, n))
@@ -754,7 +807,7 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
         store.append(rows, on_existing="replace")  # one atomic file per round
         for k, sol in new.items():
             sols[k] = sol
-            status[k] = "reachable"
+            status[k] = REACHABLE
         closed += len(new)
 
 
@@ -762,14 +815,14 @@ def _excluded_row(cfg: Config, p, mu, why, mirrored=False):
     from .sweep import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
-    row.update(status="excluded", reason=why, mirrored=bool(mirrored), attempts=0, iterations=0,
+    row.update(status=EXCLUDED, reason=why, mirrored=bool(mirrored), attempts=0, iterations=0,
                solve_time_s=0.0)
     return row
 
 
 def _lost_row(cfg: Config, p, mu, status, reason):
     """The row of a target whose task was given up (status 'error') or stopped at its time
-    limit ('failed'): no plan, the reason says what happened."""
+    limit ('timeout'): no plan, the reason says what happened."""
     from .sweep import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
@@ -787,19 +840,6 @@ def _k3(p):
     return (_r(p[0]), _r(p[1]), _r(p[2]))
 
 
-def _stored_solutions(out, mu) -> dict:
-    try:
-        df = load_results(out, mu=mu)
-    except Exception:  # noqa: BLE001 - an empty or new dataset has no solutions yet
-        return {}
-    sols = {}
-    for r in df.itertuples():
-        if r.status == "reachable" and not bool(r.mirrored) and r.sol_w is not None and len(r.sol_w):
-            sols[(_r(r.x_m), _r(r.y_m), _r(r.z_m))] = (np.asarray(r.sol_w), np.asarray(r.sol_lam_x),
-                                                       np.asarray(r.sol_lam_g))
-    return sols
-
-
 def _nearest_done(mu, done_mus):
     if not done_mus:
         return None
@@ -815,14 +855,14 @@ def _bar(progress, total, desc):
 
 
 def format_report(report: SweepReport) -> str:
-    lines = [f"{'mu':>5} {'targets':>8} {'reachable':>10} {'failed':>7} {'solved now':>10} "
+    lines = [f"{'mu':>5} {'targets':>8} {'reachable':>10} {'not reached':>11} {'solved now':>10} "
              f"{'warm %':>7} {'holes closed':>12} {'median solve [s]':>16} {'wall [s]':>9}"]
     notes = []
     for r in report.per_mu:
         # nothing planned now (a finished sweep resumed): no share or median to show
         warm = f"{100.0 * r.warm_started / r.solved_now:.1f}" if r.solved_now else "–"
         med = f"{r.median_solve_time_s:.4f}" if math.isfinite(r.median_solve_time_s) else "–"
-        lines.append(f"{r.mu:>5g} {r.targets:>8d} {r.reachable:>10d} {r.failed:>7d} {r.solved_now:>10d} "
+        lines.append(f"{r.mu:>5g} {r.targets:>8d} {r.reachable:>10d} {r.not_reached:>11d} {r.solved_now:>10d} "
                      f"{warm:>7} {r.holes_closed:>12d} {med:>16} {r.wall_time_s:>9.1f}")
         if r.worker_deaths or r.timeouts or r.given_up:
             notes.append(f"mu={r.mu:g}: {r.worker_deaths} worker death(s), {r.tasks_rerun} task(s) re-run, "
