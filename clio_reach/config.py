@@ -43,6 +43,7 @@ _BOUNDS = {
     # robot (Table I ranges widened by orders of magnitude)
     "mass_kg": (0.0, True, 1000.0), "fu_max_N": (0.0, True, 1e5), "fr_max_N": (0.0, True, 1e5),
     "tth_s": (0.0, True, 1.0), "g_mps2": (0.0, True, 100.0), "leg_reach_m": (0.0, True, 10.0),
+    "foot_offset_m": (0.0, False, 10.0), "impulse_max_Ns": (0.0, False, 1e5),  # 0: no offset, no cap
     # ocp
     "tf_min_s": (0.0, True, 60.0), "tf_max_s": (0.0, True, 60.0), "max_wall_time_s": (0.0, True, 3600.0),
     "tol": (0.0, True, 1.0), "soft_delta_m2": (0.0, True, 100.0), "warm_mu_init": (0.0, True, 1e3),
