@@ -295,7 +295,8 @@ def _figure_format(path, fieldname: str) -> str:
               help="Progress bars (default: only when stderr is a terminal).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars; print only the report's last line.")
 def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet):
-    """Sweep the config's target grid for every mu: plan, verify, store in Parquet."""
+    """Sweep the config's target grid for every mu: plan, verify, store in Parquet.  A config
+    with [sweep.study] is one sweep per study value, into OUT/<column>=<value>/."""
     import dataclasses
     from pathlib import Path
 

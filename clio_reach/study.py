@@ -255,10 +255,14 @@ def run_study(cfg, out, echo=print, **sweep_kw) -> list:
     """Run (or resume) the sweep of every study value into ``out/<column>=<value>/``; each
     value's first plans at a mu seeded from the nearest value done before it.  Returns
     [(value, SweepReport)]."""
+    import dataclasses
+
     from .runner import run_sweep
 
     root = Path(out)
-    variants = variant_configs(cfg)
+    # the mu list of ``cfg`` (e.g. sweep --mu) for every value: the workers get mu as an argument
+    variants = [(v, dataclasses.replace(c, sweep=dataclasses.replace(c.sweep, mu=cfg.sweep.mu)))
+                for v, c in variant_configs(cfg)]
     _write_root(root, study_root_metadata(cfg))
     reports, done = [], []
     for value, vcfg in variants:

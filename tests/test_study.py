@@ -208,3 +208,17 @@ def test_the_nightly_of_a_study_reports_and_compares_each_value(tiny_study, tmp_
     for v in ("fr_max_N=150.0", "fr_max_N=200.0"):
         assert (reports / v / "2026-12-16" / "targets.csv").is_file()
     assert r.output.count("since 2026-12-15: 0 lost") == 2 and "fr_max_N=200.0:" in r.output
+
+
+def test_sweep_mu_overrides_the_mu_of_every_study_value(tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    p = tmp_path / "tiny.toml"
+    p.write_text(TINY.replace("y_m = [0.0, 0.5]\nz_m = [-12.0, -13.0]", "y_m = [0.0]\nz_m = [-12.0]"))
+    r = CliRunner().invoke(main, ["sweep", "--config", str(p), "--mu", "0.9", "--jobs", "1", "--out",
+                                  str(tmp_path / "o"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    df = load_study(tmp_path / "o")
+    assert sorted(set(df["fr_max_N"])) == [150.0, 200.0] and set(df["mu"]) == {0.9}
