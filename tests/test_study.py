@@ -12,6 +12,7 @@ from clio_reach.errors import InputError
 from clio_reach.study import load_study, run_study, summarise_study, to_toml, variant_configs
 
 from .conftest import ROOT
+from .test_robot_config import JUMP, TWO as TWO_ANCHORS
 
 TINY = """
 name = "tiny-study"
@@ -31,18 +32,7 @@ parameter = "robot.fr_max_N"
 values = [150.0, 200.0]
 """
 
-TWO = """
-[robot]
-[[robot.anchors]]
-position_m = [0.0, 0.0, 0.0]
-fr_min_N = 10.0
-fr_max_N = 90.0
-[[robot.anchors]]
-position_m = [0.0, 5.0, 0.0]
-fr_min_N = 10.0
-fr_max_N = 90.0
-[jump]
-p0_m = [0.24, 2.5, -6.0]
+TWO = "[robot]" + TWO_ANCHORS + JUMP + """
 [sweep]
 mu = [0.8]
 [sweep.grid]
