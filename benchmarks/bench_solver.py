@@ -2,7 +2,7 @@
 
 Prints these tables:
 0. (``--against DIR``) the single-rope speed check: cold plans of the paper's jumps with this
-   code and with the checkout DIR (e.g. /work/main) in the same run, and their ratio;
+   code and with the checkout DIR (e.g. a git worktree of the previous main) in the same run, and their ratio;
 0b. Table III under the authors' model (configs/experiments-authors.toml): the config's plans
    (tf free, the impulse cap), and without the cap the optimum near Table III's tf (+-10 %) and
    the one IPOPT finds from the pendulum guess, against Table III;
@@ -259,7 +259,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer N values")
     ap.add_argument("--against", type=Path, default=None,
-                    help="a checkout (e.g. /work/main) to time the single-rope plans against, in the same run")
+                    help="a checkout (e.g. a git worktree of the previous main) to time the single-rope plans against, in the same run")
     ap.add_argument("--authors", default=str(ROOT / "configs" / "experiments-authors.toml"))
     ap.add_argument("--experiments", default=str(ROOT / "configs" / "experiments.toml"))
     ap.add_argument("--plain", default=str(ROOT / "configs" / "paper.toml"))

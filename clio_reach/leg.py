@@ -9,7 +9,7 @@ Notation (units SI; world frame of :mod:`clio_reach.model`):
   horizontal tangent), fixed during the push (the paper's text);
   frame ``"rope"``: ``n = e_theta``, ``t = e_phi`` at the current position about the first
   anchor (the polar unit vectors of the paper's eq. 1), rotating with the rope (the authors'
-  solver, see /work/shared/reference/authors-setup.md); then ``b = -e_r``.
+  solver, see the authors' setup notes, ../shared/reference/authors-setup.md beside the checkout); then ``b = -e_r``.
 * pulse: the push force is ``F(t) = s(t) (Fun n + Fut t + Fub b)`` with the profile ``s``:
 
   - ``dirac``: an impulse ``F Tth`` at t = 0 (v(0+) = F Tth / m);
