@@ -321,7 +321,7 @@ def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
         if not text:
             raise InputError("--config", "(missing)", "the sweep's config (none is stored with the dataset)")
         cfg = load_config_text(text)
-    anchors = [tuple(a.position_m) for a in cfg.robot.ropes]
+    anchors = [tuple(getattr(a, "position_m", a)) for a in getattr(cfg.robot, "anchors", ())] or [(0.0, 0.0, 0.0)]
     if view == "front":
         fig = wall_maps.plot_wall(df, cfg.scene, mu=mu, color=color, misses=misses, anchors=anchors,
                                   p0=np.asarray(cfg.p0_m, float))
@@ -331,7 +331,6 @@ def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
         row = wall_maps.pick_row(df, mu, target_yz)
         plan = {k: (list(row[k]) if k in ("p0_m", "normal", "tangent", "fr_N") else row[k])
                 for k in ("p0_m", "normal", "tangent", "fr_N", "fun_N", "fut_N", "tf_s", "impulse_model")}
-        plan.update({k: row[k] for k in ("fub_N", "push_frame", "fr_ropes_N") if k in row.index})
         plan["target_m"] = [float(row["x_m"]), float(row["y_m"]), float(row["z_m"])]
         rep = replay_plan(plan, cfg.scene, cfg.robot)
         fig = wall_maps.plot_wall_3d(cfg.scene, rep.x, plan["p0_m"], plan["target_m"], anchors,

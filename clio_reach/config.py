@@ -53,11 +53,7 @@ _BOUNDS = {
     # checks
     "verify_tol_m": (0.0, True, 10.0), "violation_tol_m": (0.0, True, 10.0), "miss_tol_m": (0.0, True, 10.0),
     "wall_clearance_m": (0.0, False, 10.0), "obstacle_clearance_m": (0.0, False, 10.0),
-    "landing_tol_m": (0.0, False, 10.0),
-    # robot.leg
-    "foot_offset_m": (0.0, False, 10.0), "impulse_max_Ns": (0.0, False, 1e4),
-    # checks of targets on a surface
-    "landing_radius_m": (0.0, True, 10.0),
+    "landing_tol_m": (0.0, False, 10.0), "landing_radius_m": (0.0, True, 10.0),
 }
 FLOAT_BOUND = 1e6        # |value| of a float field without its own bounds
 _INT_BOUNDS = {"n_intervals": (2, 1000), "degree": (1, 9), "substeps": (1, 20), "thrust_intervals": (1, 100),
@@ -265,8 +261,12 @@ def _axis(fieldname: str, spec) -> tuple:
         return tuple(_coord(f"{fieldname}[{i}]", v) for i, v in enumerate(spec))
     if not isinstance(spec, dict):
         raise InputError(fieldname, spec, "a list of numbers or {start, stop, step} [m]")
-    a, b, s = _required_numbers(fieldname, spec, ("start", "stop", "step"))
-    a, b = _coord(f"{fieldname}.start", a), _coord(f"{fieldname}.stop", b)
+    _check_keys(fieldname + ".", spec, ("start", "stop", "step"))
+    for k in ("start", "stop", "step"):
+        if k not in spec:
+            raise InputError(f"{fieldname}.{k}", "(missing)", "a number [m]")
+    a, b = (_coord(f"{fieldname}.{k}", spec[k]) for k in ("start", "stop"))
+    s = float(_number(f"{fieldname}.step", spec["step"]))
     if s == 0 or (b - a) * s < 0:
         raise InputError(f"{fieldname}.step", s,
                          f"a non-zero number with the sign of stop - start = {b - a:g}")
@@ -293,60 +293,6 @@ def _obstacle(i: int, table) -> HalfCone:
     if not isinstance(name, str):
         raise InputError(f"{fname}.name", name, "a string")
     return HalfCone(apex_m=apex, radius_per_depth=k, name=name)
-
-
-def _anchor(i: int, table) -> Anchor:
-    fname = f"robot.anchors[{i}]"
-    if not isinstance(table, dict):
-        raise InputError(fname, table, "a table [[robot.anchors]] with position_m, fr_min_N, fr_max_N")
-    _check_keys(fname + ".", table, _ANCHOR_KEYS)
-    if "position_m" not in table:
-        raise InputError(f"{fname}.position_m", "(missing)", "the anchor's position, a list of 3 numbers [m]")
-    pos = _vec3(f"{fname}.position_m", table["position_m"])
-    fr_min = float(_number(f"{fname}.fr_min_N", table.get("fr_min_N", 0.0)))
-    fr_max = float(_number(f"{fname}.fr_max_N", table.get("fr_max_N", 200.0)))
-    _bounded(f"{fname}.fr_max_N", fr_max, *_BOUNDS["fr_max_N"], "N")
-    if fr_min < 0 or fr_min >= fr_max:
-        raise InputError(f"{fname}.fr_min_N", fr_min, f"a number >= 0 and < fr_max_N = {fr_max:g} [N]")
-    return Anchor(position_m=pos, fr_min_N=fr_min, fr_max_N=fr_max)
-
-
-def _robot_section(table) -> tuple[RobotParams, str | None]:
-    """[robot]: flat RobotParams keys (the single-anchor shorthand: one anchor at the origin,
-    Fr in [-fr_max_N, 0]), or ``[[robot.anchors]]`` and ``[robot.leg]`` (a key given in both
-    the leg table and flat is an error).  Returns the parameters and the leg's pulse (None when
-    not given; it sets ``ocp.impulse_model``)."""
-    if not isinstance(table, dict):
-        raise InputError("robot", table, "a table")
-    flat = {k: v for k, v in table.items() if k not in ("anchors", "leg")}
-    anchors = table.get("anchors")
-    pulse = None
-    if "leg" in table:
-        leg = table["leg"]
-        if not isinstance(leg, dict):
-            raise InputError("robot.leg", leg, "a table [robot.leg]")
-        _check_keys("robot.leg.", leg, LEG_KEYS)
-        for key, value in leg.items():
-            target = LEG_KEYS[key]
-            if target == "ocp.impulse_model":
-                if value not in IMPULSE_MODELS:
-                    raise InputError("robot.leg.pulse", value, " or ".join(repr(c) for c in IMPULSE_MODELS))
-                pulse = value
-                continue
-            if target in flat:
-                raise InputError(f"robot.{target}", flat[target], f"one of robot.{target} and robot.leg.{key}")
-            flat[target] = value
-    robot = _dataclass_section("robot", flat, RobotParams)
-    if anchors is not None:
-        if not isinstance(anchors, list) or not anchors:
-            raise InputError("robot.anchors", anchors, "a non-empty list of tables [[robot.anchors]]")
-        if "fr_max_N" in flat:
-            raise InputError("robot.fr_max_N", flat["fr_max_N"],
-                             "no flat fr_max_N beside [[robot.anchors]] (give each anchor its fr_max_N)")
-        parsed = tuple(_anchor(i, a) for i, a in enumerate(anchors))
-        # fr_max_N: the largest rope bound (what the plots draw as -Fr,max)
-        robot = dataclasses.replace(robot, anchors=parsed, fr_max_N=max(a.fr_max_N for a in parsed))
-    return robot, pulse
 
 
 WALL_GENERATOR_KEYS = {"y_range_m": list, "z_range_m": list, "spacing_m": float, "depth_m": float,
@@ -449,6 +395,60 @@ def _surface_grid(table, scene: Scene) -> SurfaceGrid:
     if standoff < 0:
         raise InputError(f"{f}.standoff_m", standoff, "a number >= 0 [m]")
     return SurfaceGrid(_axis(f"{f}.y_m", table["y_m"]), _axis(f"{f}.z_m", table["z_m"]), standoff, surface)
+
+
+def _anchor(i: int, table) -> Anchor:
+    fname = f"robot.anchors[{i}]"
+    if not isinstance(table, dict):
+        raise InputError(fname, table, "a table [[robot.anchors]] with position_m, fr_min_N, fr_max_N")
+    _check_keys(fname + ".", table, _ANCHOR_KEYS)
+    if "position_m" not in table:
+        raise InputError(f"{fname}.position_m", "(missing)", "the anchor's position, a list of 3 numbers [m]")
+    pos = _vec3(f"{fname}.position_m", table["position_m"])
+    fr_min = float(_number(f"{fname}.fr_min_N", table.get("fr_min_N", 0.0)))
+    fr_max = float(_number(f"{fname}.fr_max_N", table.get("fr_max_N", 200.0)))
+    _bounded(f"{fname}.fr_max_N", fr_max, *_BOUNDS["fr_max_N"], "N")
+    if fr_min < 0 or fr_min >= fr_max:
+        raise InputError(f"{fname}.fr_min_N", fr_min, f"a number >= 0 and < fr_max_N = {fr_max:g} [N]")
+    return Anchor(position_m=pos, fr_min_N=fr_min, fr_max_N=fr_max)
+
+
+def _robot_section(table) -> tuple[RobotParams, str | None]:
+    """[robot]: flat RobotParams keys (the single-anchor shorthand: one anchor at the origin,
+    Fr in [-fr_max_N, 0]), or ``[[robot.anchors]]`` and ``[robot.leg]`` (a key given in both
+    the leg table and flat is an error).  Returns the parameters and the leg's pulse (None when
+    not given; it sets ``ocp.impulse_model``)."""
+    if not isinstance(table, dict):
+        raise InputError("robot", table, "a table")
+    flat = {k: v for k, v in table.items() if k not in ("anchors", "leg")}
+    anchors = table.get("anchors")
+    pulse = None
+    if "leg" in table:
+        leg = table["leg"]
+        if not isinstance(leg, dict):
+            raise InputError("robot.leg", leg, "a table [robot.leg]")
+        _check_keys("robot.leg.", leg, LEG_KEYS)
+        for key, value in leg.items():
+            target = LEG_KEYS[key]
+            if target == "ocp.impulse_model":
+                if value not in IMPULSE_MODELS:
+                    raise InputError("robot.leg.pulse", value, " or ".join(repr(c) for c in IMPULSE_MODELS))
+                pulse = value
+                continue
+            if target in flat:
+                raise InputError(f"robot.{target}", flat[target], f"one of robot.{target} and robot.leg.{key}")
+            flat[target] = value
+    robot = _dataclass_section("robot", flat, RobotParams)
+    if anchors is not None:
+        if not isinstance(anchors, list) or not anchors:
+            raise InputError("robot.anchors", anchors, "a non-empty list of tables [[robot.anchors]]")
+        if "fr_max_N" in flat:
+            raise InputError("robot.fr_max_N", flat["fr_max_N"],
+                             "no flat fr_max_N beside [[robot.anchors]] (give each anchor its fr_max_N)")
+        parsed = tuple(_anchor(i, a) for i, a in enumerate(anchors))
+        # fr_max_N: the largest rope bound (what the plots draw as -Fr,max)
+        robot = dataclasses.replace(robot, anchors=parsed, fr_max_N=max(a.fr_max_N for a in parsed))
+    return robot, pulse
 
 
 def check_lift_off(p0, scene: Scene, robot: RobotParams, fieldname="jump.p0_m", tol_m=0.2):

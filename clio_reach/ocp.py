@@ -37,8 +37,8 @@ in the last interval, the landing approach, at LANDING_POINTS points of its poly
 quadrature state of the same RK4), the path constraints at every step's end, and those of the
 surfaces marked ``between_nodes`` (planes, height maps) and the anchor height also at its middle
 (cubic Hermite estimate from the end states); in the last interval every surface at
-LANDING_POINTS points of each step.
-Both keep the states at the interval ends as nodes, "collocation" also at its collocation points.
+LANDING_POINTS points of each step.  Both keep the states at the interval ends as nodes,
+"collocation" also at its collocation points.
 
 Scaling: Fr_k = Fr_max,k * u_k with u_k in [-1, -Fr_min,k/Fr_max,k]; the push components are
 Fu_max times the decision variables.  With one anchor at the origin, Fr_min = 0 and the 2-D push,
@@ -314,8 +314,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
 
     def path_constraints(x, curved=True):
         """Clearance from every surface (relaxed near pf), below the anchors, every rope no
-        shorter than l_min; ``curved=False``: only the surfaces marked ``between_nodes`` (e.g.
-        the wall plane, height maps) and the anchors' height."""
+        shorter than l_min; ``curved=False``: only the surfaces marked ``between_nodes`` and the
+        anchors' height."""
         pos = x[0:3]
         near = landing_weight(ca.sumsqr(pos - pf), landing_radius_m, fmax=ca.fmax)
         for i, s in enumerate(surfaces):

@@ -137,8 +137,8 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
     for one rope, (K, N) for K); push_N: the world push force [N] at unit profile, a (3,)
     vector or a function of p (the rope frame), acting as the pulse ``model`` says.  Returns
     (t [s], y (n, :func:`_n_states`) = p, v, E_motor_k, E_brake_k, effort_k[, total effort],
-    wall-contact time or None).  ``wall``: the surface whose crossing stops the integration
-    (its ``signed_distance``); None: the plane X = 0."""
+    wall-contact time or None).  ``wall``: the surface whose crossing stops the integration (its
+    ``signed_distance``); None: the plane X = 0."""
     K = len(params.ropes)
     fr_N = np.asarray(fr_N, float).reshape(K, -1)
     N = fr_N.shape[1]
@@ -215,8 +215,7 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
     # fr_N is the first rope's (the single-rope key, authoritative), fr_ropes_N[1:] the others'
     fr = [list(plan["fr_N"])] + [list(r) for r in (plan.get("fr_ropes_N") or [])[1:]]
     wall = None if isinstance(scene.wall, Wall) else scene.wall
-    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, fr, plan["tf_s"], params, model,
-                            wall=wall)
+    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, fr, plan["tf_s"], params, model, wall=wall)
     K = len(params.ropes)
     pf = np.asarray(plan["target_m"], float)
     x = y[:, 0:6]

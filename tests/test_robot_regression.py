@@ -1,6 +1,6 @@
 """The robot as data changes nothing for today's robot: one anchor at the origin, Fr_min = 0 and
 the 2-D push give the plans stored by the single-rope code (tests/data/single_rope_reference.csv,
-made by tests/data/make_single_rope_reference.py with the single-rope code of h-wall at 3e042cf): the same NLP sizes and
+made by tests/data/make_single_rope_reference.py with main at 3e9ce64): the same NLP sizes and
 iterations, every number to rounding."""
 
 import csv
