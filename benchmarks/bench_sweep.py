@@ -8,7 +8,7 @@ With ``--wall`` (issue 12): configs/rock-wall.toml's surface grid swept on its r
 the plane wall X = 0 (the same targets at the same standoff, neither mirrored), with N workers in
 the same run; the table gives the cost per target of each and their ratio (goal: rough <= 2x flat).
 With ``--ropes`` (issue 11): configs/one-vs-two-ropes.toml's wall on a finer surface grid (986
-targets: Y = -7 ... 7 m step 0.5, Z = -12 ... -2.1 m step 0.3), swept with the first rope alone
+targets, one of them p0 and so excluded: Y = -7 ... 7 m step 0.5, Z = -12 ... -2.1 m step 0.3), swept with the first rope alone
 and with both ropes, N workers, in the same run; the cost per target of each and their ratio
 (goal: two ropes <= 2x one rope).
 """
