@@ -82,6 +82,9 @@ def sweep_cmd(cfg, out, *extra):
     return CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", *extra]
 
 
+STOP_BOUND_S = 180  # how long a signalled sweep may take to stop in a test [s]
+
+
 def start(cmd, env=None, **kw):
     e = dict(os.environ)
     e.update(env or {})
@@ -218,16 +221,23 @@ def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path,
     out = tmp_path / "out"
     # with the progress bar, as in a terminal; one chain hangs, so that the signal comes while
     # a worker is busy and before the sweep could end
-    proc = start(sweep_cmd(ref["cfg"], out), env={FAULT_ENV: "hang:1.508,0.5,-18"})
+    proc = start(sweep_cmd(ref["cfg"], out), env={FAULT_ENV: "hang:1.508,0.5,-18", "PYTHONFAULTHANDLER": "1"})
     try:
         wait_until(lambda: any(out.glob("mu_*/part-*.parquet")), 120, "a first stored chain")
         os.killpg(proc.pid, sig)  # a terminal's Ctrl-C reaches the whole process group
-        _, err = proc.communicate(timeout=30)
+        try:
+            # a bound a busy machine cannot miss (it takes ~1-5 s); seen to run out at 30 s in
+            # two full runs on a machine loaded by other sweeps, never alone
+            _, err = proc.communicate(timeout=STOP_BOUND_S)
+        except subprocess.TimeoutExpired:
+            os.kill(proc.pid, signal.SIGABRT)  # faulthandler: every thread's stack on stderr
+            _, err = proc.communicate(timeout=30)
+            pytest.fail(f"the sweep did not stop within {STOP_BOUND_S} s of {sig.name}; its stacks:\n{err}")
         assert proc.returncode == code, err
         assert "Traceback" not in err
         last = err.strip().splitlines()[-1]
         assert last.startswith("clio-reach: interrupted") and "run the same command again to resume" in last
-        wait_until(lambda: not live_members(proc.pid), 10, "the workers to be stopped")
+        wait_until(lambda: not live_members(proc.pid), 60, "the workers to be stopped")
         assert not (out / LOCK_FILE).exists()
         kept = load_results(out)
         assert len(kept) >= 1 and not kept.duplicated(KEY).any()
@@ -369,7 +379,7 @@ def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, m
     (row,) = got.itertuples()
     assert row.status == "timeout" and row.reason.startswith("time limit")
     # the stalled worker was killed (no worker is left: the sweep had nothing else to run)
-    wait_until(lambda: not live_workers(), 10, "the stalled worker to be killed")
+    wait_until(lambda: not live_workers(), 60, "the stalled worker to be killed")
     # the pool was stopped: the next sweep gets fresh workers (with the shipped budgets, which
     # a healthy target cannot reach on a busy machine)
     monkeypatch.undo()
