@@ -312,3 +312,35 @@ def test_the_shipped_rock_wall_config_loads_its_fixed_wall():
     cfg = load_config(ROOT / "configs" / "rock-wall.toml")
     assert cfg.scene.wall.kind == "heightmap" and cfg.scene.wall.checksum() == "a88fc1c9fc14efd9"
     assert len(cfg.sweep.grid) == 17 * 17 and cfg.sweep.grid.standoff_m == 0.24
+
+
+def test_a_sweep_around_the_pillar_enters_it_only_within_the_landing_radius(tmp_path):
+    """Issue 10.3 on a sweep: every reachable row, replayed from what the store holds, stays out
+    of the pillar (and the wall) except within the landing radius of its own target; some of them
+    land on the pillar's flank."""
+    text = PILLAR_CFG + """
+[sweep]
+mu = [0.7]
+[sweep.grid]
+x_m = [0.754, 1.508]
+y_m = [-1.0, -0.5, 0.0]
+z_m = [-16.0, -13.0]
+"""
+    cfg = load_config_text(text)
+    run_sweep(cfg, tmp_path / "out", jobs=1, progress=False)
+    df = load_results(tmp_path / "out")
+    reach = df[df["status"] == "reachable"]
+    assert len(reach) >= 4, df[["x_m", "y_m", "z_m", "status", "reason"]]
+    pillar_d = cfg.scene.distances(reach[["x_m", "y_m", "z_m"]].to_numpy(float))[1]
+    assert (np.abs(pillar_d) <= cfg.checks.landing_tol_m).any(), "no target of the sweep lands on the pillar"
+    for r in reach.itertuples():
+        plan = {"p0_m": list(r.p0_m), "target_m": [r.x_m, r.y_m, r.z_m], "normal": list(r.normal),
+                "tangent": list(r.tangent), "fun_N": r.fun_N, "fut_N": r.fut_N, "fr_N": list(r.fr_N),
+                "tf_s": r.tf_s, "impulse_model": r.impulse_model}
+        rep = replay_plan(plan, cfg.scene, cfg.robot)
+        dense = _dense_positions(rep.t_s, rep.x)
+        far = np.linalg.norm(dense - np.array(plan["target_m"]), axis=1) > cfg.checks.landing_radius_m
+        d = cfg.scene.distances(dense)
+        assert d[1][1:][far[1:]].min() >= -1e-3, (plan["target_m"], d[1][far].min())
+        assert d[0][1:].min() >= cfg.checks.wall_clearance_m - 1e-3
+        assert rep.final_error_m <= cfg.checks.verify_tol_m
