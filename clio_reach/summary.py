@@ -14,7 +14,11 @@ Definitions (per mu):
 * ``median_winch_energy_J`` / ``total_winch_energy_J``: over the reachable targets;
 * solve times over the *solved* targets -- not excluded, not mirrored copies (their row repeats
   the solve of the +Y target), with a finite time: ``solved``, ``median_solve_time_s``,
-  ``mean_solve_time_s``, ``p90_solve_time_s``, ``max_solve_time_s``, ``total_solve_time_s``.
+  ``mean_solve_time_s``, ``p90_solve_time_s``, ``max_solve_time_s``, ``total_solve_time_s``;
+* ``grid_faces_cut``: the outer grid faces that reachable targets lie on and beyond which the
+  grid could grow (:func:`clio_reach.grid_edges.touched_faces`; not the wall side, not the
+  mirror plane), e.g. ``x_max,z_min``: the region is cut off there, so its area and volume are
+  lower bounds; ``none`` when it closes inside the grid.
 
 Imports only numpy and pandas (no solver, no matplotlib).
 """
@@ -36,7 +40,9 @@ NEEDED_COLUMNS = ("status", "winch_energy_J", "solve_time_s", "mirrored")
 SUMMARY_COLUMNS = ["mu", "targets", "admissible", *STATUSES, "reachable_share", "reachable_cells",
                    "reachable_area_m2", "reachable_volume_m3", "median_winch_energy_J",
                    "total_winch_energy_J", "solved", "median_solve_time_s", "mean_solve_time_s",
-                   "p90_solve_time_s", "max_solve_time_s", "total_solve_time_s"]
+                   "p90_solve_time_s", "max_solve_time_s", "total_solve_time_s", "grid_faces_cut"]
+#: text columns of the summary (neither rounded nor counts)
+TEXT_COLUMNS = ("grid_faces_cut",)
 #: significant digits of the rounded table (counts stay integers)
 DIGITS = {"mu": 6, "reachable_share_pct": 3, "reachable_area_m2": 4, "reachable_volume_m3": 4,
           "median_winch_energy_J": 4, "total_winch_energy_J": 5, "median_solve_time_s": 3,
@@ -97,6 +103,12 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     times = _column(df, "solve_time_s")
     mirrored = (df["mirrored"].astype("boolean").fillna(False).to_numpy(bool)
                 if "mirrored" in df.columns else np.zeros(len(df), bool))
+    # the grid faces (clio_reach.grid_edges) the reachable region runs into, where the grid could
+    # grow: its area and volume are then lower bounds ("none": the region closes inside the grid)
+    from .grid_edges import touched_faces
+
+    cut = {round(float(m), KEY_DECIMALS): ",".join(f.name for f in faces if f.extendable) or "none"
+           for m, faces in touched_faces(df).items()}
     rows = []
     for mu in sorted(set(keys["mu"].tolist())):
         sel = keys["mu"] == mu
@@ -124,6 +136,7 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
             "p90_solve_time_s": float(np.percentile(t, 90)) if t.size else math.nan,
             "max_solve_time_s": float(t.max()) if t.size else math.nan,
             "total_solve_time_s": float(t.sum()),
+            "grid_faces_cut": cut.get(round(float(mu), KEY_DECIMALS), "none"),
         })
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
 
@@ -145,7 +158,7 @@ def rounded(summary: pd.DataFrame) -> pd.DataFrame:
         if col in out.columns:
             out[col] = [_sig(float(v), digits) for v in out[col]]
     for col in out.columns:
-        if col not in DIGITS and col in SUMMARY_COLUMNS and len(out):
+        if col not in DIGITS and col in SUMMARY_COLUMNS and col not in TEXT_COLUMNS and len(out):
             out[col] = out[col].astype("int64")
     return out
 

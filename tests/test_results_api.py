@@ -139,3 +139,26 @@ def test_a_dataset_of_other_solver_code_is_flagged(tmp_path):
         pass
     meta = json.loads((root / METADATA_FILE).read_text())
     assert len(meta["resumed_by"]) == 1
+
+
+def test_the_summary_names_the_grid_faces_that_cut_the_region_off():
+    """Issue 15: a region that reaches the grid's largest X is cut off there (its area is a lower
+    bound); one that closes inside the grid says none; the wall side (X towards 0) only counts
+    where the grid could grow beyond it."""
+    import itertools
+
+    import pandas as pd
+
+    from clio_reach.summary import summarise
+
+    pts = list(itertools.product([0.5, 1.0, 1.5], [0.0, 1.0, 2.0], [-12.0, -11.0, -10.0]))
+
+    def rows(mu, reachable):
+        return [dict(mu=mu, x_m=x, y_m=y, z_m=z, status="reachable" if reachable(x, y, z) else "unreachable",
+                     winch_energy_J=1.0, solve_time_s=0.1, mirrored=False) for x, y, z in pts]
+
+    df = pd.DataFrame(rows(0.5, lambda x, y, z: (x, y, z) == (1.0, 1.0, -11.0))
+                      + rows(0.9, lambda x, y, z: y == 1.0 and z == -11.0))
+    s = summarise(df).set_index("mu")
+    assert s.loc[0.5, "grid_faces_cut"] == "none"
+    assert s.loc[0.9, "grid_faces_cut"] == "x_max"  # not x_min: one step beyond it, X = 0, is the wall
