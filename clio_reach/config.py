@@ -48,6 +48,7 @@ _BOUNDS = {
     "tf_min_s": (0.0, True, 60.0), "tf_max_s": (0.0, True, 60.0), "max_wall_time_s": (0.0, True, 3600.0),
     "tol": (0.0, True, 1.0), "soft_delta_m2": (0.0, True, 100.0), "warm_mu_init": (0.0, True, 1e3),
     "warm_bound_push": (0.0, True, 1.0), "l_min_m": (0.0, True, 1000.0), "anchor_margin_m": (0.0, False, 10.0),
+    "mid_jump_clearance_m": (0.0, False, 100.0),  # 0: off
     # weights
     "w_t": (0.0, False, 1e6), "w_E": (0.0, False, 1e6), "w_Fr": (0.0, False, 1e6),
     # checks
@@ -78,7 +79,8 @@ _ANCHOR_KEYS = ("position_m", "fr_min_N", "fr_max_N")
 # their defaults, so that today's configs keep their hash (and their stored sweeps)
 _NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0,
                          "impulse_max_Ns": 0.0},
-               "weights": {"kinetic": "true", "effort_time": "physical"}}
+               "weights": {"kinetic": "true", "effort_time": "physical"},
+               "ocp": {"mid_jump_clearance_m": 0.0}}
 
 
 @dataclass(frozen=True)

@@ -112,7 +112,11 @@ class OCPSettings:
     l_min_m: shortest rope length [m] along the path; anchor_margin_m: the planned path keeps
     Z <= -margin [m] at the collocation points, so that the replay stays below the anchor;
     max_iter / max_wall_time_s: bounds on every IPOPT solve; tol: IPOPT tolerance;
-    warm_mu_init, warm_bound_push: IPOPT warm-start settings (measured, see benchmarks).
+    warm_mu_init, warm_bound_push: IPOPT warm-start settings (measured, see benchmarks);
+    mid_jump_clearance_m: the clearance [m] from the wall (the scene's first surface: its signed
+    distance, X - h(Y, Z) on a height map) that the path keeps at mid-flight, the node at
+    t = tf/2 (the node nearest it for an odd N), as the authors' 2025 rough-wall planner asks
+    (1 m); 0: off (the default).
     """
 
     n_intervals: int = 30
@@ -132,6 +136,7 @@ class OCPSettings:
     anchor_margin_m: float = 0.01
     warm_mu_init: float = 1e-3
     warm_bound_push: float = 1e-6
+    mid_jump_clearance_m: float = 0.0
     verbose: bool = False
 
 
@@ -359,6 +364,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
 
     effort = 0.0
     Xk = X0
+    end_nodes, end_times = [], []  # the state at every interval's end and its time (in tf) [s]
+    t_end = 0.0
     for ii, (h, fr, push, tag) in enumerate(intervals):
         if settings.transcription == "collocation":
             Xc = []
@@ -428,6 +435,18 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         lbg.extend([0.0] * 6)
         ubg.extend([0.0] * 6)
         path_constraints(Xk)
+        t_end = t_end + h
+        end_nodes.append(Xk)
+        end_times.append(t_end)
+
+    if settings.mid_jump_clearance_m > 0.0:
+        # the node at t = tf/2: node times are affine in tf (the thrust intervals have a fixed
+        # length), so the node whose time at tf = 1 s is nearest 0.5 s is the one for every tf
+        at_1s = ca.Function("t_end", [tf], [ca.vertcat(*end_times)])
+        k_mid = int(np.argmin(np.abs(np.asarray(at_1s(1.0)).ravel() - 0.5)))
+        g.append(surfaces[0].signed_distance(end_nodes[k_mid][0:3], sqrt=ca.sqrt))
+        lbg.append(settings.mid_jump_clearance_m)
+        ubg.append(ca.inf)
 
     if pulse in ("gaussian", "box"):
         g.append(tf / N - tth)  # the first flight interval must have non-negative length

@@ -236,7 +236,8 @@ class Planner:
         except (RuntimeError, ValueError, FloatingPointError) as exc:
             plan.status, plan.reason = "unverified", f"replay failed: {exc}"
             return plan
-        ok, why = verify(plan.replay, self.checks.verify_tol_m, self.checks.violation_tol_m)
+        ok, why = verify(plan.replay, self.checks.verify_tol_m, self.checks.violation_tol_m,
+                         self.settings.mid_jump_clearance_m)
         plan.status, plan.reason = ("verified", "") if ok else ("unverified", why)
         return plan
 

@@ -61,6 +61,7 @@ class Replay:
     winch_motor_ropes_J: np.ndarray | None = None   # (K,) per rope [J]
     winch_brake_ropes_J: np.ndarray | None = None   # (K,) per rope [J]
     winch_effort_ropes: np.ndarray | None = None    # (K,) per rope [W^2 s]
+    mid_wall_distance_m: float = math.inf   # signed distance to the wall at t = tf/2 [m]
 
     @property
     def winch_energy_J(self) -> float:
@@ -242,6 +243,8 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
         max_z_m=(float(x[1:, 2].max()) if len(x) > 1 else float(x[0, 2]))
         - min(float(a.position_m[2]) for a in params.ropes),
         wall_contact_s=contact,
+        mid_wall_distance_m=float(scene.wall.signed_distance(
+            np.array([np.interp(0.5 * float(plan["tf_s"]), t, x[:, i]) for i in range(3)]))),
     )
 
 
@@ -263,8 +266,10 @@ def plan_impulse_N_s(plan: dict, params: RobotParams) -> np.ndarray:
     return np.array([plan["fun_N"], plan["fut_N"], plan.get("fub_N", 0.0)]) * T
 
 
-def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3) -> tuple[bool, str]:
-    """(verified, reason): landing within tolerance and no constraint violated beyond 1 mm."""
+def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3,
+           mid_jump_clearance_m: float = 0.0) -> tuple[bool, str]:
+    """(verified, reason): landing within tolerance and no constraint violated beyond 1 mm
+    (``mid_jump_clearance_m`` [m]: the wall distance asked at t = tf/2, 0: none)."""
     if not math.isfinite(rep.final_error_m):
         return False, "replay diverged"
     if rep.final_error_m > tolerance_m:
@@ -275,4 +280,7 @@ def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3) -> tu
         return False, f"replay violates a clearance by {-rep.min_clearance_m:.4g} m"
     if rep.max_z_m > violation_tol_m:
         return False, f"replay rises {rep.max_z_m:.4g} m above the anchor"
+    if mid_jump_clearance_m > 0.0 and rep.mid_wall_distance_m < mid_jump_clearance_m - violation_tol_m:
+        return False, (f"replay passes {rep.mid_wall_distance_m:.4g} m from the wall at mid-flight "
+                       f"(ocp.mid_jump_clearance_m = {mid_jump_clearance_m:g} m)")
     return True, ""

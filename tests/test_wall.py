@@ -344,3 +344,36 @@ z_m = [-16.0, -13.0]
         assert d[1][1:][far[1:]].min() >= -1e-3, (plan["target_m"], d[1][far].min())
         assert d[0][1:].min() >= cfg.checks.wall_clearance_m - 1e-3
         assert rep.final_error_m <= cfg.checks.verify_tol_m
+
+
+MID_CFG = """
+name = "mid-clearance"
+[ocp]
+n_intervals = 30
+transcription = "shooting"
+{line}
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+"""
+
+
+def test_the_optional_mid_jump_clearance_keeps_the_path_off_the_wall_at_half_time():
+    """Issue 12: ``ocp.mid_jump_clearance_m`` (the authors' 1 m at mid-flight), off by default
+    (and then not part of the result hash); on, the plan keeps it at t = tf/2 on its replay, and a
+    plan without it fails the check."""
+    from clio_reach.simulate import verify
+
+    off = load_config_text(MID_CFG.format(line=""))
+    assert off.ocp.mid_jump_clearance_m == 0.0
+    assert load_config_text(MID_CFG.format(line="mid_jump_clearance_m = 0.0")).result_hash() == off.result_hash()
+    target = (1.5, 1.0, -14.0)
+    free = make_planner(off).plan(off.p0_m, target, 0.7)
+    assert free.verified and free.replay.mid_wall_distance_m < 0.98  # measured 0.915 m
+    ok, why = verify(free.replay, off.checks.verify_tol_m, off.checks.violation_tol_m, 1.0)
+    assert not ok and "mid-flight" in why
+    on = load_config_text(MID_CFG.format(line="mid_jump_clearance_m = 1.0"))
+    assert on.result_hash() != off.result_hash()
+    kept = make_planner(on).plan(on.p0_m, target, 0.7)
+    assert kept.verified, kept.reason
+    assert kept.replay.mid_wall_distance_m >= 1.0 - on.checks.violation_tol_m
+    assert kept.tf_s > free.tf_s  # the detour costs time
