@@ -85,11 +85,19 @@ def sweep_cmd(cfg, out, *extra):
 STOP_BOUND_S = 180  # how long a signalled sweep may take to stop in a test [s]
 
 
+def _as_in_a_terminal():
+    """The child's SIGINT as a terminal's foreground job has it: a test run started in the
+    background of a non-interactive shell (``cmd &``, as CI scripts may be) ignores SIGINT, and
+    a child inherits that, so its Ctrl-C would do nothing (seen: the sweep ran to its end)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+
+
 def start(cmd, env=None, **kw):
     e = dict(os.environ)
     e.update(env or {})
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, env=e, **kw)
+                            start_new_session=True, env=e, preexec_fn=_as_in_a_terminal, **kw)
 
 
 def _procs():
@@ -226,8 +234,7 @@ def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path,
         wait_until(lambda: any(out.glob("mu_*/part-*.parquet")), 120, "a first stored chain")
         os.killpg(proc.pid, sig)  # a terminal's Ctrl-C reaches the whole process group
         try:
-            # a bound a busy machine cannot miss (it takes ~1-5 s); seen to run out at 30 s in
-            # two full runs on a machine loaded by other sweeps, never alone
+            # a bound a busy machine cannot miss (it takes ~1-5 s)
             _, err = proc.communicate(timeout=STOP_BOUND_S)
         except subprocess.TimeoutExpired:
             os.kill(proc.pid, signal.SIGABRT)  # faulthandler: every thread's stack on stderr
