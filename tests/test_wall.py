@@ -213,6 +213,15 @@ def test_surface_targets_lie_at_the_standoff_in_front_of_the_rock():
     assert np.allclose(chains[0].targets[:, 1], 0.0) and chains[0].targets[0, 2] == -10.0
 
 
+def _replay_row(r, cfg):
+    """(plan dict, replay, densified path [m]) of a stored row, replayed from what the row holds."""
+    plan = {"p0_m": list(r.p0_m), "target_m": [r.x_m, r.y_m, r.z_m], "normal": list(r.normal),
+            "tangent": list(r.tangent), "fun_N": r.fun_N, "fut_N": r.fut_N, "fr_N": list(r.fr_N),
+            "tf_s": r.tf_s, "impulse_model": r.impulse_model}
+    rep = replay_plan(plan, cfg.scene, cfg.robot)
+    return plan, rep, _dense_positions(rep.t_s, rep.x)
+
+
 @pytest.fixture(scope="module")
 def rough_sweep(tmp_path_factory):
     d = tmp_path_factory.mktemp("rough")
@@ -228,11 +237,7 @@ def test_on_a_rough_wall_every_reachable_replay_stays_out_of_the_rock_except_nea
     reach = df[df["status"] == "reachable"]
     assert len(reach) >= 3, df[["y_m", "z_m", "status", "reason"]]
     for r in reach.itertuples():
-        plan = {"p0_m": list(r.p0_m), "target_m": [r.x_m, r.y_m, r.z_m], "normal": list(r.normal),
-                "tangent": list(r.tangent), "fun_N": r.fun_N, "fut_N": r.fut_N, "fr_N": list(r.fr_N),
-                "tf_s": r.tf_s, "impulse_model": r.impulse_model}
-        rep = replay_plan(plan, cfg.scene, cfg.robot)
-        dense = _dense_positions(rep.t_s, rep.x)
+        plan, rep, dense = _replay_row(r, cfg)
         d = cfg.scene.wall.signed_distance(dense.T)
         far = np.linalg.norm(dense - np.array(plan["target_m"]), axis=1) > cfg.checks.landing_radius_m
         assert d[1:][far[1:]].min() >= cfg.checks.wall_clearance_m - 1e-3
@@ -334,11 +339,7 @@ z_m = [-16.0, -13.0]
     pillar_d = cfg.scene.distances(reach[["x_m", "y_m", "z_m"]].to_numpy(float))[1]
     assert (np.abs(pillar_d) <= cfg.checks.landing_tol_m).any(), "no target of the sweep lands on the pillar"
     for r in reach.itertuples():
-        plan = {"p0_m": list(r.p0_m), "target_m": [r.x_m, r.y_m, r.z_m], "normal": list(r.normal),
-                "tangent": list(r.tangent), "fun_N": r.fun_N, "fut_N": r.fut_N, "fr_N": list(r.fr_N),
-                "tf_s": r.tf_s, "impulse_model": r.impulse_model}
-        rep = replay_plan(plan, cfg.scene, cfg.robot)
-        dense = _dense_positions(rep.t_s, rep.x)
+        plan, rep, dense = _replay_row(r, cfg)
         far = np.linalg.norm(dense - np.array(plan["target_m"]), axis=1) > cfg.checks.landing_radius_m
         d = cfg.scene.distances(dense)
         assert d[1][1:][far[1:]].min() >= -1e-3, (plan["target_m"], d[1][far].min())
