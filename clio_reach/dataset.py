@@ -64,6 +64,7 @@ _I = pa.int64()
 _S = pa.string()
 _B = pa.bool_()
 _L = pa.list_(pa.float64())
+_LL = pa.list_(pa.list_(pa.float64()))  # one list per rope
 
 COLUMNS: list[tuple[str, pa.DataType]] = [
     ("mu", _F), ("x_m", _F), ("y_m", _F), ("z_m", _F),
@@ -78,6 +79,13 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     ("fr_N", _L), ("impulse_model", _S), ("tth_s", _F), ("mass_kg", _F),
     ("p0_m", _L), ("normal", _L), ("tangent", _L), ("mirrored", _B),
     ("config_hash", _S), ("clio_reach_version", _S), ("casadi_version", _S),
+    # the K-rope, 3-D push plan: every rope's Fr profile [N] (fr_N is the first rope's), every
+    # rope's winch energies [J] and effort (the winch_* columns above are their totals), the
+    # push's third component Fub [N] and its frame ("surface" | "rope"); datasets written before
+    # these columns read them as nulls (a single-rope, 2-D push plan: fr_N, Fub = 0, "surface")
+    ("fub_N", _F), ("push_frame", _S), ("fr_ropes_N", _LL),
+    ("winch_energy_ropes_J", _L), ("winch_motor_ropes_J", _L), ("winch_brake_ropes_J", _L),
+    ("winch_effort_ropes", _L),
 ]
 # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
 # that hole filling and the next mu can warm-start from it after a crash or a resume: not a

@@ -3,7 +3,8 @@
 One check serves ``validate`` (simplified and full-body replays) and ``plot jump``: every value
 is of the right type (a JSON number, not a string such as ``"1.6"``; a list of three numbers,
 not nested lists), finite and within bounds that keep a replay short (``tf_s`` at most
-``MAX_TF_S``, ``fr_N`` at most ``MAX_CONTROLS`` values, the path at most ``MAX_NODES`` nodes), and
+``MAX_TF_S``, ``fr_N`` at most ``MAX_CONTROLS`` values, ``fr_ropes_N`` one list as long as
+``fr_N`` per rope, the pulse one of the leg's, the path at most ``MAX_NODES`` nodes), and
 a plan file is at most ``MAX_PLAN_BYTES``.  Every violation is an
 :class:`~clio_reach.errors.InputError` naming the key (exit code 2).  Only numpy is imported.
 """
@@ -18,10 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .leg import PULSES, PUSH_FRAMES
 
 PLAN_KEYS = ("p0_m", "target_m", "normal", "tangent", "fun_N", "fut_N", "fr_N", "tf_s", "tth_s", "mass_kg")
 PATH_KEYS = ("mu", "path_t_s", "path_m")   # also needed to draw a plan
-IMPULSE_MODELS = ("dirac", "gaussian")
+IMPULSE_MODELS = PULSES     # the leg's pulses: dirac, gaussian, gaussian_fraction, box
+MAX_ROPES = 16
 MAX_TF_S = 60.0           # the longest jump [s] (the OCP's tf bound is at most 60 s too)
 MAX_TTH_S = 1.0           # the longest thrust [s]
 MAX_MASS_KG = 1000.0
@@ -126,6 +129,17 @@ def check_plan(plan, need_path: bool = False, need_jump: bool = False) -> dict:
     out["impulse_model"] = plan.get("impulse_model", "dirac")
     if out["impulse_model"] not in IMPULSE_MODELS:
         raise InputError("plan.impulse_model", out["impulse_model"], " or ".join(repr(m) for m in IMPULSE_MODELS))
+    if plan.get("fub_N") is not None:
+        out["fub_N"] = _real("fub_N", plan["fub_N"], -MAX_FORCE_N, MAX_FORCE_N, unit="N")
+    if plan.get("push_frame") is not None and plan["push_frame"] not in PUSH_FRAMES:
+        raise InputError("plan.push_frame", plan["push_frame"], " or ".join(repr(f) for f in PUSH_FRAMES))
+    if plan.get("fr_ropes_N") is not None:
+        ropes = _as_list(plan["fr_ropes_N"])
+        if not isinstance(ropes, list) or not 1 <= len(ropes) <= MAX_ROPES:
+            raise InputError("plan.fr_ropes_N", _short(ropes), f"a list of 1 to {MAX_ROPES} ropes' Fr lists [N]")
+        n = out["fr_N"].size
+        out["fr_ropes_N"] = [_numbers(f"fr_ropes_N[{k}]", r, n, n, unit="N (as many as fr_N)")
+                             for k, r in enumerate(ropes)]
     if "mu" in plan and plan["mu"] is not None:
         out["mu"] = _real("mu", plan["mu"], 0.0, MAX_MU)
     jump = float(np.linalg.norm(out["target_m"] - out["p0_m"]))

@@ -31,7 +31,7 @@ from . import __version__
 from .dataset import (  # noqa: F401 - the format and the readers, re-exported
     COLUMN_NAMES, COLUMNS, COMPRESSION, FILL_FILE, FORMAT_NAME, FORMAT_VERSION, KEY_COLUMNS,
     KEY_DECIMALS, LOCK_FILE, METADATA_FILE, SCHEMA, SCHEMA_METADATA_KEY, STATUSES, WARM_COLUMNS,
-    WARM_DIR, WARM_NAMES, WARM_SCHEMA, StoreWarning, _B, _F, _I, _L, _PART_RE, _ROOT_TMP_RE, _S,
+    WARM_DIR, WARM_NAMES, WARM_SCHEMA, StoreWarning, _B, _F, _I, _L, _LL, _PART_RE, _ROOT_TMP_RE, _S,
     _TMP_RE, _WARM_RE, _dataset_hash, _final_keys, _last_written, _last_written_xyz,
     _mu_of_dir, _read_metadata_json, _read_parts, _read_warm_file, _round_key, _scan, _scan_warm,
     _warn, dataset_metadata, load_results, load_warm_starts, mu_dir_name, target_key,
@@ -110,6 +110,7 @@ _INT_COLS = {n for n, t in COLUMNS if t == _I}
 _FLOAT_COLS = {n for n, t in COLUMNS if t == _F}
 _STR_COLS = {n for n, t in COLUMNS if t == _S}
 _LIST_COLS = {n for n, t in COLUMNS if t == _L}
+_NESTED_COLS = {n for n, t in COLUMNS if t == _LL}
 _BOOL_COLS = {n for n, t in COLUMNS if t == _B}
 
 
@@ -122,6 +123,18 @@ def _coerce_list(v):
     if a.ndim != 1:
         raise ValueError(f"must be a flat list of numbers, got shape {a.shape}")
     return a.tolist()
+
+
+def _coerce_nested(v):
+    """One list of numbers per rope (rows of equal length), or None."""
+    if v is None or v is pd.NA:
+        return None
+    if isinstance(v, (str, bytes)):
+        raise ValueError(f"must be a list of lists of numbers, got {v!r}")
+    rows = [np.asarray(r, dtype=float) for r in v]
+    if any(r.ndim != 1 for r in rows) or len({r.size for r in rows}) > 1:
+        raise ValueError("must be a list of equally long lists of numbers (one per rope)")
+    return [r.tolist() for r in rows]
 
 
 def _is_nan(v) -> bool:
@@ -157,6 +170,8 @@ def _coerce(name: str, v):
         raise ValueError(f"must be a bool, got {v!r}")
     if name in _LIST_COLS:
         return _coerce_list(v)
+    if name in _NESTED_COLS:
+        return _coerce_nested(v)
     raise KeyError(name)  # pragma: no cover - every column has a kind
 
 

@@ -315,8 +315,10 @@ def _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, ite
     return TargetResult(row, sol, scr, screen_hit, reached)
 
 
-PLAN_COLUMNS = ("solver_status", "tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J", "winch_motor_J",
-                "winch_brake_J", "winch_effort", "final_error_m", "min_clearance_m", "fr_N", "warm_start")
+PLAN_COLUMNS = ("solver_status", "tf_s", "fun_N", "fut_N", "fub_N", "push_frame", "kf_J", "winch_energy_J",
+                "winch_motor_J", "winch_brake_J", "winch_effort", "winch_energy_ropes_J", "winch_motor_ropes_J",
+                "winch_brake_ropes_J", "winch_effort_ropes", "final_error_m", "min_clearance_m", "fr_N",
+                "fr_ropes_N", "warm_start")
 
 
 def _copy_plan(row: dict, plan: Plan) -> dict:

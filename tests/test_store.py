@@ -38,6 +38,8 @@ SPEC_COLUMNS = [
     "winch_motor_J", "winch_brake_J", "winch_effort", "final_error_m", "miss_distance_m",
     "min_clearance_m", "plan_source", "miss_source", "fr_N", "impulse_model", "tth_s", "mass_kg", "p0_m", "normal", "tangent",
     "mirrored", "config_hash", "clio_reach_version", "casadi_version",
+    "fub_N", "push_frame", "fr_ropes_N", "winch_energy_ropes_J", "winch_motor_ropes_J",
+    "winch_brake_ropes_J", "winch_effort_ropes",
 ]
 
 

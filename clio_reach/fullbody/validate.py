@@ -296,8 +296,10 @@ def _listish(v):
         except json.JSONDecodeError:
             return None
     if hasattr(v, "tolist"):
-        return v.tolist()
-    return list(v) if isinstance(v, (list, tuple)) else v
+        v = v.tolist()
+    if isinstance(v, (list, tuple)):  # nested lists (fr_ropes_N) read as arrays of arrays
+        return [_listish(x) if hasattr(x, "tolist") or isinstance(x, (list, tuple)) else x for x in v]
+    return v
 
 
 def plan_from_row(row, defaults: dict | None = None) -> dict:
@@ -316,19 +318,22 @@ def plan_from_row(row, defaults: dict | None = None) -> dict:
         except (TypeError, ValueError):
             raise InputError("row", "no target", "a row with target_m or x_m, y_m, z_m") from None
     plan["target_m"] = tgt
-    for k in ("p0_m", "normal", "tangent", "fr_N", "path_t_s", "path_m", "path_v_mps"):
+    for k in ("p0_m", "normal", "tangent", "fr_N", "fr_ropes_N", "path_t_s", "path_m", "path_v_mps"):
         v = _listish(get(k, None))
         if v is None and k in d:
             v = d[k]
         if v is not None:
             plan[k] = v
-    for k, dflt in (("fun_N", None), ("fut_N", None), ("tf_s", None), ("tth_s", rp.tth_s),
+    for k, dflt in (("fun_N", None), ("fut_N", None), ("fub_N", None), ("tf_s", None), ("tth_s", rp.tth_s),
                     ("mass_kg", rp.mass_kg), ("mu", None)):
         v = get(k, None)
         if v is None or (isinstance(v, float) and math.isnan(v)):
             v = d.get(k, dflt)
         if v is not None:
             plan[k] = float(v)
+    pf = get("push_frame", None)
+    if isinstance(pf, str) and pf:
+        plan["push_frame"] = pf
     im = get("impulse_model", None)
     plan["impulse_model"] = im if isinstance(im, str) and im else d.get("impulse_model", "dirac")
     if "status" in (row.index if hasattr(row, "index") else ()):
