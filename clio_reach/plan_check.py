@@ -158,6 +158,17 @@ def check_plan(plan, need_path: bool = False, need_jump: bool = False) -> dict:
     return out
 
 
+def check_ropes(plan: dict, params, fieldname: str = "--config") -> None:
+    """InputError when the plan's ropes (``fr_ropes_N``; one rope without it) are not the
+    robot's (``params.ropes``): a two-rope plan replayed by a one-rope robot lands metres off."""
+    ropes = plan.get("fr_ropes_N")
+    k = 1 if ropes is None else len(ropes)
+    if k != len(params.ropes):
+        raise InputError(fieldname, f"a robot with {len(params.ropes)} rope(s)",
+                         f"the robot the plan was made for ({k} rope(s), one Fr profile each): "
+                         "give its config")
+
+
 def read_plan_json(path, fieldname: str = "PLAN.json"):
     """The JSON value of a plan file (an object, a list, or JSON lines as a list), bounded in
     size and nesting; InputError for anything unreadable."""

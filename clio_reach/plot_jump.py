@@ -1,5 +1,6 @@
-"""The trajectory figure of one jump: the 3-D path with wall, anchor, obstacles and friction
-wedge, Fr(t), the rope length, and the error between the planned path and its replay."""
+"""The trajectory figure of one jump: the 3-D path with wall, every anchor, obstacles and
+friction wedge, every rope's Fr_k(t) and length, and the error between the planned path and its
+replay."""
 
 from __future__ import annotations
 
@@ -13,11 +14,13 @@ from matplotlib.patches import Polygon
 
 from .errors import InputError
 from .model import RobotParams
+from .plan_check import check_ropes
 from .planner import dense_path_m, hermite_path
 from .plot_style import COLUMN_WIDTH_IN, _PILLAR_COLOR, _figure, _num, _styled, _unit
 from .scene import HalfCone, Scene
 
 
+ROPE_COLORS = ["tab:blue", "tab:green", "tab:olive", "tab:cyan"]  # Fr_k of rope k
 PLAN_KEYS = ("p0_m", "target_m", "normal", "tangent", "fun_N", "fut_N", "fr_N", "tf_s", "mu", "path_t_s", "path_m")
 
 
@@ -44,6 +47,7 @@ def replay_for_plot(plan: dict, scene: Scene | None = None, params: RobotParams 
     params = params or RobotParams()
     params = replace(params, mass_kg=float(plan.get("mass_kg", params.mass_kg)),
                      tth_s=float(plan.get("tth_s", params.tth_s)))
+    check_ropes(plan, params)
     thr = plan.get("thresholds_m")
     if scene is None:
         scene_r, thr = Scene(), None
@@ -107,10 +111,12 @@ def frame_3d(ax, lo, hi, elev: float, azim: float, z_box_max: float = Z_BOX_MAX)
     return squeeze
 
 
-def anchor_p0_3d(ax, p0, ms: float = 6.0) -> tuple:
-    """The anchor (black star, at the origin) and the lift-off point p0 (green) in 3-D."""
-    (la,) = ax.plot([0.0], [0.0], [0.0], ls="none", marker="*", ms=1.5 * ms, color="black", label="anchor",
-                    zorder=7)
+def anchor_p0_3d(ax, p0, ms: float = 6.0, anchors_m=((0.0, 0.0, 0.0),)) -> tuple:
+    """The anchors (black stars; default one at the origin) and the lift-off point p0 (green)
+    in 3-D."""
+    a = np.asarray(anchors_m, float).reshape(-1, 3)
+    (la,) = ax.plot(a[:, 0], a[:, 1], a[:, 2], ls="none", marker="*", ms=1.5 * ms, color="black",
+                    label="anchor" if len(a) == 1 else f"{len(a)} anchors", zorder=7)
     la.set_gid("anchor")
     (l0,) = ax.plot([p0[0]], [p0[1]], [p0[2]], ls="none", marker="o", ms=ms, mfc="limegreen", mec="darkgreen",
                     label="lift-off point p0", zorder=7)
@@ -172,10 +178,10 @@ def pillar_outline_3d(ax, ob: HalfCone, lo, hi, color=_PILLAR_COLOR, n_rings: in
     return lines
 
 
-def rope_length(plan: dict, replay=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t [s], l [m], l_dot [m/s]): the rope length |p| (anchor at the origin) and its rate
-    p.v / |p| along the planned path (its Hermite interpolant), or along the replay for a plan
-    without node velocities."""
+def rope_length(plan: dict, replay=None, anchor_m=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t [s], l [m], l_dot [m/s]): the rope length |p - a| (anchor a [m], default the origin)
+    and its rate (p - a).v / |p - a| along the planned path (its Hermite interpolant), or along
+    the replay for a plan without node velocities."""
     f = hermite_path(plan)
     if f is not None:
         t = np.linspace(0.0, float(plan["tf_s"]), 400)
@@ -187,6 +193,7 @@ def rope_length(plan: dict, replay=None) -> tuple[np.ndarray, np.ndarray, np.nda
         p, v = x[:, 0:3], x[:, 3:6]
     else:
         raise InputError("plan", "no node velocities and no replay", "a plan with path_v_mps, or its replay")
+    p = p - np.asarray(anchor_m, float)
     ln = np.linalg.norm(p, axis=1)
     return t, ln, np.sum(p * v, axis=1) / np.maximum(ln, 1e-12)
 
@@ -214,6 +221,10 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     mu = float(plan["mu"])
     path = dense_path_m(plan)
     rep_p = np.asarray(replay.x, float)[:, 0:3]
+    anchors = np.array([a.position_m for a in params.ropes], float).reshape(-1, 3)
+    # every rope's Fr profile [N]: fr_ropes_N when the plan has it (fr_N is the first rope's)
+    frs = [np.asarray(plan["fr_N"], float)] + [np.asarray(r, float) for r in (plan.get("fr_ropes_N") or [])[1:]]
+    fr_max = max(a.fr_max_N for a in params.ropes[:len(frs)])
 
     fig = _figure(COLUMN_WIDTH_IN, 7.6)
     gs = fig.add_gridspec(5, 1, height_ratios=[3.0, 0.4, 1.0, 1.0, 1.1])
@@ -222,7 +233,7 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     ax3.computed_zorder = False   # the path is drawn over the obstacles, whatever the depth sort says
     reach = 0.25 * float(np.linalg.norm(pf - p0))  # length of the friction wedge's sides [m]
     tips = [p0 + reach * _unit(n + s * mu * tan) for s in (1.0, -1.0)]
-    every = np.vstack([path, rep_p, [[0.0, 0.0, 0.0]], p0[None], pf[None], tips])
+    every = np.vstack([path, rep_p, anchors, p0[None], pf[None], tips])
     lo, hi = every.min(axis=0), every.max(axis=0)
     margin = np.maximum(0.05 * (hi - lo), 0.2)
     lo, hi = lo - margin, hi + margin
@@ -254,14 +265,15 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     (lr,) = ax3.plot(rep_p[:, 0], rep_p[:, 1], rep_p[:, 2], color="tab:orange", lw=1.0, ls="--",
                      label="replay (RK45)", zorder=6)
     lr.set_gid("replay_path")
-    la, l0 = anchor_p0_3d(ax3, p0)
+    la, l0 = anchor_p0_3d(ax3, p0, anchors_m=anchors)
     (lf,) = ax3.plot([pf[0]], [pf[1]], [pf[2]], ls="none", marker="o", ms=6, mfc="red", mec="darkred",
                      label="target pf")
     lf.set_gid("pf")
     handles += [lp, lr, la, l0, lf]
     frame_3d(ax3, lo, hi, elev=16.0, azim=-40.0)
     status = plan.get("status", "?")
-    fu = f"({plan['fun_N']:.0f}, {plan['fut_N']:.0f})".replace("-", "\u2212")
+    comps = [plan["fun_N"], plan["fut_N"]] + ([plan["fub_N"]] if plan.get("fub_N") else [])
+    fu = ("(" + ", ".join(f"{c:.0f}" for c in comps) + ")").replace("-", "\u2212")
     ax3.set_title(f"p0 = ({', '.join(_num(c) for c in p0)}) m → pf = ({', '.join(_num(c) for c in pf)}) m\n"
                   f"μ = {mu:g}, tf = {plan['tf_s']:.3g} s, Fu = {fu} N, {status}"
                   + ("" if scene is not None else "\nobstacles not drawn: no scene given"), fontsize=7)
@@ -273,37 +285,43 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     # winch force
     axf = fig.add_subplot(gs[2])
     axf.set_gid("winch_force")
-    fr = np.asarray(plan["fr_N"], float)
-    edges = np.linspace(0.0, float(plan["tf_s"]), len(fr) + 1)
-    st = axf.stairs(fr, edges, color="tab:blue", lw=1.2, baseline=None, label="Fr")
-    st.set_gid("fr")
-    bound = axf.axhline(-params.fr_max_N, color="0.5", ls=":", lw=0.8)
+    edges = np.linspace(0.0, float(plan["tf_s"]), len(frs[0]) + 1)
+    for k, (fr, col) in enumerate(zip(frs, ROPE_COLORS * len(frs))):
+        st = axf.stairs(fr, edges, color=col, lw=1.2, baseline=None, label=f"Fr{k + 1}" if len(frs) > 1 else "Fr")
+        st.set_gid("fr" if k == 0 else f"fr:{k}")
+    if len(frs) > 1:
+        axf.legend(loc="upper right", fontsize=6, frameon=False, ncols=len(frs), handlelength=1.2)
+    bound = axf.axhline(-fr_max, color="0.5", ls=":", lw=0.8)
     bound.set_gid("fr_bound")
-    axf.text(0.99, -params.fr_max_N, "−Fr,max", transform=axf.get_yaxis_transform(), ha="right", va="bottom",
+    axf.text(0.99, -fr_max, "−Fr,max", transform=axf.get_yaxis_transform(), ha="right", va="bottom",
              fontsize=6, color="0.4")
     axf.axhline(0.0, color="0.3", lw=0.5)
     axf.set_ylabel("winch force\nFr [N]")
     axf.set_xlim(0.0, float(plan["tf_s"]))
-    axf.set_ylim(-1.1 * params.fr_max_N, 0.1 * params.fr_max_N)
-    axf.set_title(f"Fr(t): {len(fr)} piecewise-constant steps on [0, tf]", fontsize=7)
+    axf.set_ylim(-1.1 * fr_max, 0.1 * fr_max)
+    axf.set_title(("Fr(t)" if len(frs) == 1 else f"Fr_k(t) of {len(frs)} ropes")
+                  + f": {len(frs[0])} piecewise-constant steps on [0, tf]", fontsize=7)
     axf.tick_params(direction="out", length=2.5, labelbottom=False)
 
     # rope length and its rate
     axr = fig.add_subplot(gs[3], sharex=axf)
     axr.set_gid("rope_length")
-    tr, lr_m, ldot = rope_length(plan, replay)
-    (l_l,) = axr.plot(tr, lr_m, color="tab:purple", lw=1.2, label="l")
-    l_l.set_gid("rope_l")
-    axr.set_ylabel("rope length\nl [m]", color="tab:purple")
-    axr.tick_params(direction="out", length=2.5, labelbottom=False)
     axd = axr.twinx()
     axd.set_gid("rope_rate")
-    (l_d,) = axd.plot(tr, ldot, color="tab:brown", lw=1.0, ls="--", label="l̇")
-    l_d.set_gid("rope_l_dot")
+    for k, a in enumerate(anchors[:len(frs)]):
+        tr, lr_m, ldot = rope_length(plan, replay, a)
+        sfx = "" if k == 0 else f":{k}"
+        (l_l,) = axr.plot(tr, lr_m, color="tab:purple", lw=1.2, ls=("-", "-.", ":")[k % 3], label="l")
+        l_l.set_gid("rope_l" + sfx)
+        (l_d,) = axd.plot(tr, ldot, color="tab:brown", lw=1.0, ls=("--", "-.", ":")[k % 3], label="l̇")
+        l_d.set_gid("rope_l_dot" + sfx)
+    axr.set_ylabel("rope length\nl [m]", color="tab:purple")
+    axr.tick_params(direction="out", length=2.5, labelbottom=False)
     axd.axhline(0.0, color="0.6", lw=0.4)
     axd.set_ylabel("l̇ [m/s]", color="tab:brown")
     axd.tick_params(direction="out", length=2.5)
-    axr.set_title("rope length l = |p| and its rate l̇ (planned path)", fontsize=7)
+    axr.set_title("rope length l = |p| and its rate l̇ (planned path)" if len(frs) == 1 else
+                  "rope lengths l_k = |p − a_k|, rates l̇_k (rope 2 dash-dot)", fontsize=7)
 
     # validation error
     axe = fig.add_subplot(gs[4], sharex=axf)

@@ -130,10 +130,10 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
     scene, params = (cfg.scene, cfg.robot) if cfg is not None else (paper_scene(), RobotParams())
     plans = load_plans(path, mu=mu if is_dir else None, sample=sample, seed=seed)
     sim_mu = None if is_dir else mu
-    from ..plan_check import check_plan
+    from ..plan_check import check_plan, check_ropes
 
     for _, plan in plans:  # every plan checked before any replay (the check `plot jump` makes)
-        check_plan(plan, need_jump=True)
+        check_ropes(check_plan(plan, need_jump=True), params)
 
     if not full_body:
         if figure_file:

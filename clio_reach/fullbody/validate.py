@@ -29,6 +29,7 @@ from ..errors import InputError
 from ..model import RobotParams
 from ..planner import hermite_path, jump_length_m
 from ..scene import HalfCone, Scene
+from ..plan_check import check_ropes
 from ..simulate import replay_plan
 from .controller import ControllerSettings, FullBodyRun, check_plan, run_plan
 from .mjcf import FullBodyParams
@@ -198,6 +199,7 @@ def validate_plan(plan: dict, scene: Scene | None = None, fb: FullBodyParams | N
     from dataclasses import replace
 
     params = replace(params, mass_kg=p["mass_kg"], tth_s=p["tth_s"])
+    check_ropes(p, params)
     mu_sim = float(p.get("mu", 0.7) if mu is None else mu)
     run = run_plan(p, scene, fb, mu_sim, settings)
 
