@@ -151,12 +151,27 @@ $(FIG)/wall-3d-rock-wall.png: results/rock-wall/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot wall results/rock-wall --view 3d -o $@
 
+# the same rock wall with the two-rope robot (configs/rock-wall-two-ropes.toml): the same maps
+results/rock-wall-two-ropes/.done-$(VERSION): configs/rock-wall-two-ropes.toml | $(STAMP)
+	$(call sweep_cmd,configs/rock-wall-two-ropes.toml,results/rock-wall-two-ropes)
+	rm -f results/rock-wall-two-ropes/.done-*
+	touch $@
+
+$(FIG)/wall-map-rock-wall-two-ropes.png: results/rock-wall-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/rock-wall-two-ropes --misses -o $@
+
+$(FIG)/wall-3d-rock-wall-two-ropes.png: results/rock-wall-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/rock-wall-two-ropes --view 3d -o $@
+
 FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
            $(FIG)/reachable-map-paper.png $(FIG)/miss-map-paper.png $(FIG)/slices-paper.png \
            $(FIG)/side-paper.png $(FIG)/volume-paper.png $(FIG)/friction-study.png \
            $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png \
            $(FIG)/mu-threshold-friction-study.png \
-           $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png
+           $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png \
+           $(FIG)/wall-map-rock-wall-two-ropes.png $(FIG)/wall-3d-rock-wall-two-ropes.png
 
 figures: $(FIGURES)
 
@@ -190,4 +205,4 @@ bench-study: $(STAMP)
 
 # the nightly reports are the history the next report compares with: not removed here
 clean:
-	rm -rf results/paper results/friction-study results/rock-wall results/figures results/plans .pytest_cache
+	rm -rf results/paper results/friction-study results/rock-wall results/rock-wall-two-ropes results/figures results/plans .pytest_cache

@@ -26,7 +26,8 @@ EXPERIMENTS = ("first", "exp1", "exp2", "exp3", "exp4")
 FIGURES = ["validation.png", "targets.png", *[f"jump-{e}.png" for e in EXPERIMENTS], "reachable-map-paper.png",
            "miss-map-paper.png", "slices-paper.png", "side-paper.png", "volume-paper.png",
            "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png",
-           "mu-threshold-friction-study.png", "wall-map-rock-wall.png", "wall-3d-rock-wall.png"]
+           "mu-threshold-friction-study.png", "wall-map-rock-wall.png", "wall-3d-rock-wall.png",
+           "wall-map-rock-wall-two-ropes.png", "wall-3d-rock-wall-two-ropes.png"]
 
 
 def _version() -> str:
@@ -62,7 +63,7 @@ def make_tree(tmp_path: Path) -> Path:
     (venv / ".installed").touch()
     _set_time(venv / ".installed", t0 + 10)
     v = _version()
-    for name in ("paper", "friction-study", "rock-wall"):
+    for name in ("paper", "friction-study", "rock-wall", "rock-wall-two-ropes"):
         d = tmp_path / "results" / name
         d.mkdir(parents=True)
         (d / f".done-{v}").touch()
@@ -218,3 +219,13 @@ def test_the_rock_wall_maps_follow_their_sweep(tree):
     assert "sweep --config configs/rock-wall.toml" in out and "configs/paper.toml" not in out
     assert "plot wall results/rock-wall --misses -o results/figures/wall-map-rock-wall.png" in out
     assert "plot wall results/rock-wall --view 3d -o results/figures/wall-3d-rock-wall.png" in out
+    assert "rock-wall-two-ropes" not in out
+
+
+def test_the_two_rope_rock_wall_maps_follow_their_sweep(tree):
+    _touch(tree / "configs" / "rock-wall-two-ropes.toml")
+    out = _make(tree, "figures").stdout
+    assert "sweep --config configs/rock-wall-two-ropes.toml" in out and "configs/rock-wall.toml" not in out
+    for view, name in (("--misses", "wall-map"), ("--view 3d", "wall-3d")):
+        assert (f"plot wall results/rock-wall-two-ropes {view} -o results/figures/{name}-rock-wall-two-ropes.png"
+                in out)
