@@ -326,12 +326,11 @@ def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
         fig = wall_maps.plot_wall(df, cfg.scene, mu=mu, color=color, misses=misses, anchors=anchors,
                                   p0=np.asarray(cfg.p0_m, float))
     else:
+        from .fullbody.validate import plan_from_row
         from .simulate import replay_plan
 
         row = wall_maps.pick_row(df, mu, target_yz)
-        plan = {k: (list(row[k]) if k in ("p0_m", "normal", "tangent", "fr_N") else row[k])
-                for k in ("p0_m", "normal", "tangent", "fr_N", "fun_N", "fut_N", "tf_s", "impulse_model")}
-        plan["target_m"] = [float(row["x_m"]), float(row["y_m"]), float(row["z_m"])]
+        plan = plan_from_row(row)   # every rope's Fr and the 3-D push when the row has them
         rep = replay_plan(plan, cfg.scene, cfg.robot)
         fig = wall_maps.plot_wall_3d(cfg.scene, rep.x, plan["p0_m"], plan["target_m"], anchors,
                                      title=f"jump to (Y, Z) = ({row['y_m']:g}, {row['z_m']:g}) m, "
