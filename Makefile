@@ -151,6 +151,20 @@ $(FIG)/wall-3d-rock-wall.png: results/rock-wall/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot wall results/rock-wall --view 3d -o $@
 
+# the same rock wall with the two-rope robot (configs/rock-wall-two-ropes.toml): the same maps
+results/rock-wall-two-ropes/.done-$(VERSION): configs/rock-wall-two-ropes.toml | $(STAMP)
+	$(call sweep_cmd,configs/rock-wall-two-ropes.toml,results/rock-wall-two-ropes)
+	rm -f results/rock-wall-two-ropes/.done-*
+	touch $@
+
+$(FIG)/wall-map-rock-wall-two-ropes.png: results/rock-wall-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/rock-wall-two-ropes --misses -o $@
+
+$(FIG)/wall-3d-rock-wall-two-ropes.png: results/rock-wall-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot wall results/rock-wall-two-ropes --view 3d -o $@
+
 # the two-rope robot on the plane wall, targets on the wall (issue 11): the studies of
 # configs/one-vs-two-ropes.toml (the first rope alone, both ropes) and configs/anchor-spacing.toml
 # (the second anchor at Y = 2 ... 6 m), one dataset per value in results/<study>/<column>=<value>/
@@ -186,7 +200,8 @@ FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-
            $(FIG)/reachable-map-friction-study.png $(FIG)/reachable-outlines-friction-study.png \
            $(FIG)/mu-threshold-friction-study.png \
            $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png \
-           $(FIG)/anchor-spacing.png $(FIG)/wall-map-one-rope.png $(FIG)/wall-map-two-ropes.png
+           $(FIG)/anchor-spacing.png $(FIG)/wall-map-one-rope.png $(FIG)/wall-map-two-ropes.png \
+           $(FIG)/wall-map-rock-wall-two-ropes.png $(FIG)/wall-3d-rock-wall-two-ropes.png
 
 figures: $(FIGURES)
 
@@ -222,4 +237,4 @@ bench-study: $(STAMP)
 # the nightly reports are the history the next report compares with: not removed here
 clean:
 	rm -rf results/paper results/friction-study results/rock-wall results/one-vs-two-ropes results/anchor-spacing \
-	  results/figures results/plans .pytest_cache
+	  results/rock-wall-two-ropes results/figures results/plans .pytest_cache
