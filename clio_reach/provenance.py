@@ -22,7 +22,7 @@ from pathlib import Path
 from . import __version__
 
 PACKAGE_DIR = Path(__file__).resolve().parent
-SOLVER_FILES = ("model.py", "scene.py", "ocp.py", "guess.py", "simulate.py", "planner.py", "sweep.py",
+SOLVER_FILES = ("model.py", "scene.py", "ocp.py", "guess.py", "simulate.py", "planner.py", "chains.py",
                 "status.py")
 LIBRARIES = ("casadi", "numpy", "scipy", "pyarrow", "pandas")
 

@@ -7,10 +7,10 @@ is stored.
 Tasks
 -----
 A task is one target: the next target of a warm-start chain, handed over with the
-:class:`~clio_reach.sweep.ChainState` the previous one left (so chains keep warm-starting
+:class:`~clio_reach.chains.ChainState` the previous one left (so chains keep warm-starting
 across processes and their rows do not depend on scheduling), or one hole of a hole-filling
 round with its neighbours' plans.  Numbers in, numbers out (:func:`run_task` wraps
-:func:`clio_reach.sweep.run_chain` and :func:`clio_reach.sweep.fill_holes`); each worker
+:func:`clio_reach.chains.run_chain` and :func:`clio_reach.chains.fill_holes`); each worker
 process builds its planners once.  At most one task per worker slot is in flight, so the client
 knows which target a dying worker held and how long it has been running.
 
@@ -82,7 +82,7 @@ from .config import Config
 from .errors import InputError
 from .status import EXCLUDED, NOT_REACHED, REACHABLE, TIMEOUT
 from .store import SweepStore, load_results, load_warm_starts, target_key
-from .sweep import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
+from .chains import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
                     run_chain, sweep_axes, worth_filling)
 
 logger = logging.getLogger(__name__)
@@ -206,7 +206,7 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
              state=None):
     """Worker side of one task: ``run_chain(cfg_text, cfg_name, mu, payload, seeds, state)`` (kind
     "chain") or ``fill_holes(cfg_text, cfg_name, mu, payload)`` (kind "fill") of
-    :mod:`clio_reach.sweep`, under a hard deadline of ``budget_s`` seconds (the process ends
+    :mod:`clio_reach.chains`, under a hard deadline of ``budget_s`` seconds (the process ends
     there, even in a native hang) and with the fault-injection hook ``fault``."""
     global _DEVNULL
     armed = False
@@ -817,7 +817,7 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
 
 
 def _excluded_row(cfg: Config, p, mu, why, mirrored=False):
-    from .sweep import _base_row
+    from .chains import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
     row.update(status=EXCLUDED, reason=why, mirrored=bool(mirrored), attempts=0, iterations=0,
@@ -828,7 +828,7 @@ def _excluded_row(cfg: Config, p, mu, why, mirrored=False):
 def _lost_row(cfg: Config, p, mu, status, reason):
     """The row of a target whose task was given up (status 'error') or stopped at its time
     limit ('timeout'): no plan, the reason says what happened."""
-    from .sweep import _base_row
+    from .chains import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
     row.update(status=status, reason=reason, solver_status="not solved", miss_distance_m=math.nan)

@@ -34,7 +34,7 @@ reader) returns it as float64.
 Each value's sweep resumes on its own (its dataset is keyed by its own config hash).  A value
 whose dataset has no plans at a mu yet is seeded from the plans of the nearest value already
 done (at the same mu), as a mu is seeded from the nearest mu; a seed whose NLP has another size
-(another N, another number of ropes) is not used (:func:`clio_reach.sweep.run_chain`).
+(another N, another number of ropes) is not used (:func:`clio_reach.chains.run_chain`).
 """
 
 from __future__ import annotations

@@ -93,7 +93,7 @@ def test_a_running_scheduler_on_loopback_with_two_process_workers(loky, tmp_path
         assert res.exit_code == 0, (res.output, res.exception)
 
         def planners_built():
-            from clio_reach import sweep
+            from clio_reach import chains as sweep
 
             return len(sweep._PLANNERS), os.getpid()
 

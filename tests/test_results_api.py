@@ -162,3 +162,13 @@ def test_the_summary_names_the_grid_faces_that_cut_the_region_off():
     s = summarise(df).set_index("mu")
     assert s.loc[0.5, "grid_faces_cut"] == "none"
     assert s.loc[0.9, "grid_faces_cut"] == "x_max"  # not x_min: one step beyond it, X = 0, is the wall
+
+
+def test_the_api_sweep_stays_a_function_after_the_engine_is_imported():
+    """``clio_reach.sweep`` is the API function: no submodule of that name may shadow it once the
+    sweep engine has been imported (a second call in a notebook failed: 'module' not callable)."""
+    import clio_reach
+    import clio_reach.runner  # noqa: F401 - imports the chains and the store
+    from clio_reach import api
+
+    assert clio_reach.sweep is api.sweep and callable(clio_reach.sweep)

@@ -13,7 +13,7 @@ from clio_reach.runner import run_sweep
 from clio_reach.scene import Plane, Scene, Wall, lift_off_frame
 from clio_reach.simulate import _dense_positions, replay_plan
 from clio_reach.store import load_results
-from clio_reach.sweep import make_chains, sweep_axes
+from clio_reach.chains import make_chains, sweep_axes
 
 from .conftest import ROOT
 
