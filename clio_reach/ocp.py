@@ -364,8 +364,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
 
     effort = 0.0
     Xk = X0
-    end_nodes, end_times = [], []  # the state at every interval's end and its time (in tf) [s]
-    t_end = 0.0
+    end_nodes = []  # the state at every interval's end
     for ii, (h, fr, push, tag) in enumerate(intervals):
         if settings.transcription == "collocation":
             Xc = []
@@ -435,15 +434,28 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         lbg.extend([0.0] * 6)
         ubg.extend([0.0] * 6)
         path_constraints(Xk)
-        t_end = t_end + h
         end_nodes.append(Xk)
-        end_times.append(t_end)
+
+    # node times as a function of tf
+    tf_s = ca.SX.sym("tf_s")
+    starts, lengths = [], []
+    t_acc = 0.0
+    for (h, _, push, tag) in intervals:
+        hh = ca.substitute(ca.SX(h), tf, tf_s) if isinstance(h, ca.SX) else ca.SX(h)
+        starts.append(t_acc)
+        lengths.append(hh)
+        t_acc = t_acc + hh
+    times = []
+    for (ii, tv) in node_tau:
+        times.append(starts[ii] + tv * lengths[ii])
+    node_time = ca.Function("node_time", [tf_s], [ca.vertcat(*times)])
 
     if settings.mid_jump_clearance_m > 0.0:
         # the node at t = tf/2: node times are affine in tf (the thrust intervals have a fixed
-        # length), so the node whose time at tf = 1 s is nearest 0.5 s is the one for every tf
-        at_1s = ca.Function("t_end", [tf], [ca.vertcat(*end_times)])
-        k_mid = int(np.argmin(np.abs(np.asarray(at_1s(1.0)).ravel() - 0.5)))
+        # length), so the interval end whose time at tf = 1 s is nearest 0.5 s is the one for
+        # every tf
+        at_1s = np.asarray(node_time(1.0)).ravel()[[j for j, (_, tv) in enumerate(node_tau) if tv == 1.0]]
+        k_mid = int(np.argmin(np.abs(at_1s - 0.5)))
         g.append(surfaces[0].signed_distance(end_nodes[k_mid][0:3], sqrt=ca.sqrt))
         lbg.append(settings.mid_jump_clearance_m)
         ubg.append(ca.inf)
@@ -496,20 +508,6 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
 
     wv = ca.vertcat(*w)
     gv = ca.vertcat(*g)
-
-    # node times as a function of tf
-    tf_s = ca.SX.sym("tf_s")
-    starts, lengths = [], []
-    t_acc = 0.0
-    for (h, _, push, tag) in intervals:
-        hh = ca.substitute(ca.SX(h), tf, tf_s) if isinstance(h, ca.SX) else ca.SX(h)
-        starts.append(t_acc)
-        lengths.append(hh)
-        t_acc = t_acc + hh
-    times = []
-    for (ii, tv) in node_tau:
-        times.append(starts[ii] + tv * lengths[ii])
-    node_time = ca.Function("node_time", [tf_s], [ca.vertcat(*times)])
 
     return Transcription(
         nlp={"x": wv, "p": P, "f": J, "g": gv},
