@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import InputError
+from .grid_edges import touched_faces
 from .status import EXCLUDED, REACHABLE, STATUSES
 
 KEY_DECIMALS = 6
@@ -105,8 +106,6 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
                 if "mirrored" in df.columns else np.zeros(len(df), bool))
     # the grid faces (clio_reach.grid_edges) the reachable region runs into, where the grid could
     # grow: its area and volume are then lower bounds ("none": the region closes inside the grid)
-    from .grid_edges import touched_faces
-
     cut = {round(float(m), KEY_DECIMALS): ",".join(f.name for f in faces if f.extendable) or "none"
            for m, faces in touched_faces(df).items()}
     rows = []
