@@ -18,10 +18,10 @@ JOBS    ?= 2
 FIG     := results/figures
 PLANS   := results/plans
 VERSION := $(shell sed -n 's/^__version__ = "\(.*\)"/\1/p' clio_reach/__init__.py)
-SRC     := $(wildcard clio_reach/*.py clio_reach/fullbody/*.py)
+SRC     := $(wildcard clio_reach/*.py clio_reach/*/*.py)
 # drawing and reporting code: a change here redraws figures but re-solves nothing
-DRAW_SRC  := clio_reach/plots.py $(wildcard clio_reach/plot_*.py) clio_reach/grid_edges.py clio_reach/cli_plot.py \
-             clio_reach/paper_figures.py clio_reach/nightly.py clio_reach/plan_check.py clio_reach/wall_maps.py
+DRAW_SRC  := $(wildcard clio_reach/report/*.py) clio_reach/sweeps/grid_edges.py clio_reach/cli/plot.py \
+             clio_reach/jump/plan_check.py
 SOLVE_SRC := $(filter-out $(DRAW_SRC),$(SRC))
 EXPERIMENTS := first exp1 exp2 exp3 exp4
 # the paper's Fig. "targets": Table III's jumps around the pillar
@@ -51,7 +51,7 @@ $(STAMP): pyproject.toml
 # the recipe line is not echoed (it holds a python -c lookup), a short line says what runs
 sweep_cmd = @echo "clio-reach sweep --config $(1) --jobs $(JOBS) --out $(2)"; \
   $(BIN)/clio-reach sweep --config $(1) --jobs $(JOBS) --out $(2) \
-  $$($(BIN)/python -c "from clio_reach.nightly import sweep_flag; print(sweep_flag('$(1)', '$(2)'))")
+  $$($(BIN)/python -c "from clio_reach.report.nightly import sweep_flag; print(sweep_flag('$(1)', '$(2)'))")
 
 # --- the main job: the default sweep and its map -------------------------------------------
 run: $(FIG)/reachable-map-paper.png

@@ -48,8 +48,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     from clio_reach.fullbody import ControllerSettings, paper_scene, validate_plan, validation_figure
-    from clio_reach.ocp import OCPSettings
-    from clio_reach.planner import Planner
+    from clio_reach.jump.ocp import OCPSettings
+    from clio_reach.jump.planner import Planner
 
     scene = paper_scene()
     rows, figs = [], {}

@@ -4,7 +4,7 @@ sweep writes it (one part file per 40 rows, then compacted), and read back, in o
 
 * ``load_results(path)`` (every column, the plans' ``fr_N`` lists included: the baseline, what
   ``clio-reach summary`` read before it asked for its columns) against
-  ``load_results(path, columns=summary.NEEDED_COLUMNS)`` + :func:`clio_reach.summary.summarise`
+  ``load_results(path, columns=summary.NEEDED_COLUMNS)`` + :func:`clio_reach.sweeps.summary.summarise`
   (what ``clio-reach summary`` does now);
 * the size and file count before and after compaction.
 
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from clio_reach.store import SweepStore, load_results
-from clio_reach.summary import NEEDED_COLUMNS, summarise
+from clio_reach.sweeps.store import SweepStore, load_results
+from clio_reach.sweeps.summary import NEEDED_COLUMNS, summarise
 
 XS = np.round(np.arange(0.377, 2.2621, 0.377), 6)
 YS = np.round(np.arange(-5.0, 5.001, 0.25), 6)

@@ -28,9 +28,9 @@ import casadi as ca
 import numpy as np
 
 from clio_reach.config import load_config, make_planner
-from clio_reach.model import cartesian_rhs
-from clio_reach.planner import jump_length_m
-from clio_reach.simulate import replay_plan
+from clio_reach.physics.model import cartesian_rhs
+from clio_reach.jump.planner import jump_length_m
+from clio_reach.jump.simulate import replay_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 FACTS = ROOT / "tests" / "data" / "paper-facts.toml"  # a copy of ../shared/reference/paper-facts.toml
@@ -229,7 +229,7 @@ def authors_table(path: Path):
     the cap the optimum near Table III's tf and the pendulum guess's, with their costs J."""
     import tomllib as _t
 
-    from clio_reach.simulate import plan_impulse_N_s
+    from clio_reach.jump.simulate import plan_impulse_N_s
 
     facts = {e["name"]: e for e in _t.loads((ROOT / "tests" / "data" / "authors_table_III.toml").read_text())["exp"]}
     cfg = load_config(path)

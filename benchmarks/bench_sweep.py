@@ -22,8 +22,8 @@ import tempfile
 from pathlib import Path
 
 from clio_reach.config import load_config, load_config_text
-from clio_reach.runner import run_sweep
-from clio_reach.store import load_results
+from clio_reach.sweeps.runner import run_sweep
+from clio_reach.sweeps.store import load_results
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -70,7 +70,7 @@ ROPES_GRID = ("y_m = { start = 0.0, stop = 7.0, step = 0.5 }", "z_m = { start = 
 def ropes_configs():
     """(one rope, two ropes) configs of the rope benchmark: the values of the one-vs-two-ropes
     study, on the finer grid ROPES_GRID."""
-    from clio_reach.study import variant_configs
+    from clio_reach.sweeps.study import variant_configs
 
     text = (ROOT / "configs" / "one-vs-two-ropes.toml").read_text()
     text = re.sub(r"^y_m = .*$", ROPES_GRID[0], text, count=1, flags=re.M)

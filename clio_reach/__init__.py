@@ -12,7 +12,7 @@ Notation used throughout the package (SI units everywhere):
   the push ``Fu = (Fun, Fut)`` [N] (``(Fun, Fut, Fub)`` for the 3-D push) at lift-off, expressed
   in the lift-off frame ``(n, t)`` (n the unit surface normal at p0 pointing away from the
   surface, t the horizontal unit tangent) or in the authors' rotating rope frame, acting for the
-  thrust duration ``Tth`` [s] (see :mod:`clio_reach.leg` for the pulses).
+  thrust duration ``Tth`` [s] (see :mod:`clio_reach.physics.leg` for the pulses).
 * ``tf`` [s] is the jump duration, ``K(tf)`` [J] the kinetic energy at landing.
 
 Python API (imported on first use, so ``import clio_reach`` stays cheap)::
@@ -41,12 +41,12 @@ __version__ = "0.2.0"
 _API = {
     "load_config": ("config", "load_config"),
     "Config": ("config", "Config"),
-    "Planner": ("planner", "Planner"),
-    "Plan": ("planner", "Plan"),
+    "Planner": ("jump.planner", "Planner"),
+    "Plan": ("jump.planner", "Plan"),
     "plan_jump": ("api", "plan_jump"),
     "sweep": ("api", "sweep"),
     "summarise": ("api", "summarise"),
-    "load_results": ("store", "load_results"),
+    "load_results": ("sweeps.store", "load_results"),
     "STATUSES": ("status", "STATUSES"),
 }
 __all__ = ["__version__", *_API]

@@ -18,7 +18,7 @@ def plan_jump(config, target_m, mu: float | None = None, p0_m=None):
     ``config``: a :class:`~clio_reach.config.Config` or the path of a TOML config;
     ``target_m``: (X, Y, Z) [m]; ``mu``: friction coefficient (default: the first of
     ``sweep.mu``); ``p0_m``: lift-off point [m] (default: the config's ``jump.p0_m``).
-    Returns a :class:`~clio_reach.planner.Plan` (``plan.verified``, ``plan.as_dict()``)."""
+    Returns a :class:`~clio_reach.jump.planner.Plan` (``plan.verified``, ``plan.as_dict()``)."""
     from .config import check_lift_off, check_mu, check_target, make_planner
 
     cfg = _config(config)
@@ -33,9 +33,9 @@ def sweep(config, out=None, jobs: int = 0, fresh: bool = False, progress: bool =
           backend: str | None = None, scheduler: str | None = None):
     """Run or resume the sweep of a config into the dataset folder ``out`` (default
     ``results/<config name>``), with the engine of ``clio-reach sweep`` (``fresh``: start over,
-    as the CLI does without ``--resume``).  Returns a :class:`~clio_reach.runner.SweepReport`;
+    as the CLI does without ``--resume``).  Returns a :class:`~clio_reach.sweeps.runner.SweepReport`;
     read the rows with :func:`clio_reach.load_results`."""
-    from .runner import run_sweep
+    from .sweeps.runner import run_sweep
 
     cfg = _config(config)
     out = Path("results") / cfg.name if out is None else Path(out)
@@ -44,12 +44,12 @@ def sweep(config, out=None, jobs: int = 0, fresh: bool = False, progress: bool =
 
 
 def summarise(results, mu=None):
-    """The per-mu summary (:func:`clio_reach.summary.summarise`) of a dataset folder (or of a
+    """The per-mu summary (:func:`clio_reach.sweeps.summary.summarise`) of a dataset folder (or of a
     DataFrame of rows): the table of ``clio-reach summary``, unrounded."""
     import pandas as pd
 
-    from .store import load_results
-    from .summary import NEEDED_COLUMNS, summarise as _summarise
+    from .sweeps.store import load_results
+    from .sweeps.summary import NEEDED_COLUMNS, summarise as _summarise
 
     df = results if isinstance(results, pd.DataFrame) else load_results(results, columns=NEEDED_COLUMNS, mu=mu)
     return _summarise(df)

@@ -1,10 +1,10 @@
 """TOML configuration: parsing, validation with clear messages, presets and the config hash.
 
-A config has the sections ``[robot]`` (:class:`~clio_reach.model.RobotParams`: flat keys, or
+A config has the sections ``[robot]`` (:class:`~clio_reach.physics.model.RobotParams`: flat keys, or
 ``[[robot.anchors]]`` (position_m, fr_min_N, fr_max_N) and ``[robot.leg]`` (push, frame, pulse,
 fu_max_N, tth_s, foot_offset_m, reach_m, impulse_max_Ns), see :func:`_robot_section`), ``[ocp]``
-(:class:`~clio_reach.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.ocp.Weights`),
-``[checks]`` (:class:`~clio_reach.planner.CheckSettings`), ``[scene]`` (the wall
+(:class:`~clio_reach.jump.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.jump.ocp.Weights`),
+``[checks]`` (:class:`~clio_reach.jump.planner.CheckSettings`), ``[scene]`` (the wall
 ``[scene.wall]``, a plane or a height map, and a list of ``[[scene.obstacles]]``), ``[jump]``
 (the lift-off point ``p0_m``, or ``p0_on_wall`` = {y_m, z_m, standoff_m}), ``[sweep]`` (mu list,
 a box grid ``[sweep.grid]`` or a grid on a surface ``[sweep.surface_grid]``, parallel settings) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
@@ -27,12 +27,12 @@ import numpy as np
 
 from . import __version__
 from .errors import InputError
-from .leg import PUSH_DIMS, PUSH_FRAMES, com_from_foot
-from .model import Anchor, RobotParams
-from .ocp import EFFORT_TIMES, IMPULSE_MODELS, KINETIC_COSTS, TRANSCRIPTIONS, OCPSettings, Weights
-from .planner import CheckSettings
-from .scene import HalfCone, Plane, Scene, Wall, lift_off_frame, target_exclusion
-from .targets import SurfaceGrid, find_surface, surface_front_x
+from .physics.leg import PUSH_DIMS, PUSH_FRAMES, com_from_foot
+from .physics.model import Anchor, RobotParams
+from .jump.ocp import EFFORT_TIMES, IMPULSE_MODELS, KINETIC_COSTS, TRANSCRIPTIONS, OCPSettings, Weights
+from .jump.planner import CheckSettings
+from .physics.scene import HalfCone, Plane, Scene, Wall, lift_off_frame, target_exclusion
+from .physics.targets import SurfaceGrid, find_surface, surface_front_x
 
 SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments")
 
@@ -135,7 +135,7 @@ class Config:
     sweep: SweepSettings
     experiments: tuple = field(default_factory=tuple)
     source_text: str = ""
-    study: object = None  # [sweep.study] (clio_reach.study.Study): one sweep per value; not in the hash
+    study: object = None  # [sweep.study] (clio_reach.sweeps.study.Study): one sweep per value; not in the hash
 
     def result_hash(self) -> str:
         """Hash of everything that decides a row's result (not the mu list, jobs or backend).
@@ -303,8 +303,8 @@ WALL_GENERATOR_KEYS = {"y_range_m": list, "z_range_m": list, "spacing_m": float,
 
 def _wall(table):
     """The wall of ``[scene.wall]``: kind "plane" (X = 0, or point_m and normal) or "heightmap"
-    (``file``, or a ``[scene.wall.generate]`` table: see :mod:`clio_reach.heightmap`)."""
-    from .heightmap import MAX_NODES, HeightMap, ReliefSpec, check_grid, generate_relief, load_wall_file
+    (``file``, or a ``[scene.wall.generate]`` table: see :mod:`clio_reach.physics.heightmap`)."""
+    from .physics.heightmap import MAX_NODES, HeightMap, ReliefSpec, check_grid, generate_relief, load_wall_file
 
     f = "scene.wall"
     if not isinstance(table, dict):
@@ -605,8 +605,8 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
 
     cname = check_name(data.get("name", name), "name" if "name" in data else "name (the config file's name)")
     study = None
-    if "study" in sw:  # one sweep per value (clio_reach.study): each value's config checked here
-        from .study import parse_study, variant_data
+    if "study" in sw:  # one sweep per value (clio_reach.sweeps.study): each value's config checked here
+        from .sweeps.study import parse_study, variant_data
 
         study = parse_study(sw["study"], data)
         for i, v in enumerate(study.values):
@@ -691,8 +691,8 @@ def load_config(path) -> Config:
 
 
 def make_planner(cfg: Config, verbose: bool = False):
-    """The :class:`~clio_reach.planner.Planner` a config describes (its NLP is built once)."""
-    from .planner import Planner
+    """The :class:`~clio_reach.jump.planner.Planner` a config describes (its NLP is built once)."""
+    from .jump.planner import Planner
 
     ocp = dataclasses.replace(cfg.ocp, verbose=verbose) if verbose else cfg.ocp
     return Planner(cfg.scene, cfg.robot, ocp, cfg.weights, cfg.checks)

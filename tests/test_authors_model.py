@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from clio_reach.config import load_config, make_planner
-from clio_reach.leg import com_from_foot, pulse_profile, push_world
-from clio_reach.simulate import plan_push, rollout
+from clio_reach.physics.leg import com_from_foot, pulse_profile, push_world
+from clio_reach.jump.simulate import plan_push, rollout
 
 from .conftest import ROOT
 
@@ -61,7 +61,7 @@ def test_the_config_is_the_authors_model(cfg):
 def test_table_III_is_an_optimum_of_the_uncapped_problem(cfg, plans, name):
     """The cap is inactive at Table III's jumps, and the uncapped problem's optimum near Table
     III's tf is the same plan."""
-    from clio_reach.simulate import plan_impulse_N_s
+    from clio_reach.jump.simulate import plan_impulse_N_s
 
     plan = plans[name]
     assert np.linalg.norm(plan_impulse_N_s(plan.as_dict(), cfg.robot)) < 25.0 - 0.5
@@ -105,7 +105,7 @@ def test_the_rotating_cone_exceeds_mu_in_the_wall_frame(plans, cfg):
 def test_an_impulse_cap_bounds_the_pulse_that_grows_with_tf(cfg):
     """robot.impulse_max_Ns caps |F| T (T = 0.0209 tf for gaussian_fraction): exp1 pushes 24.3 N s
     under the config's 25 N s; with 15 N s the plan keeps to 15 N s."""
-    from clio_reach.simulate import plan_impulse_N_s
+    from clio_reach.jump.simulate import plan_impulse_N_s
 
     capped = dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, impulse_max_Ns=15.0))
     e = cfg.experiments[0]  # exp1

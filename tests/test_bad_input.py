@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from clio_reach.cli import main
-from clio_reach.store import STATUSES, load_results
+from clio_reach.sweeps.store import STATUSES, load_results
 
 CLI = [str(Path(sys.executable).with_name("clio-reach"))]
 
@@ -92,7 +92,7 @@ def snapshot(root: Path) -> dict:
 def other_config_results(tmp: Path) -> Path:
     """A results folder made by another config (a different robot mass)."""
     from clio_reach.config import load_config_text
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
 
     cfg = load_config_text(mutate(robot__mass_kg=6.0), "other")
     out = tmp / "taken"
@@ -342,9 +342,9 @@ def plan_text(**changes) -> str:
 
 def _numeric_fields():
     """Every float and int field of the dataclass sections, at 1e308 (or 2**63 - 1)."""
-    from clio_reach.model import RobotParams
-    from clio_reach.ocp import OCPSettings, Weights
-    from clio_reach.planner import CheckSettings
+    from clio_reach.physics.model import RobotParams
+    from clio_reach.jump.ocp import OCPSettings, Weights
+    from clio_reach.jump.planner import CheckSettings
 
     out = []
     for sec, cls in (("robot", RobotParams), ("ocp", OCPSettings), ("weights", Weights), ("checks", CheckSettings)):
@@ -449,7 +449,7 @@ ISSUE13 = _numeric_fields() + [
 def _tiny_dataset(tmp: Path) -> Path:
     """A stored dataset of the tiny config (rows written directly: no solve)."""
     from clio_reach.config import load_config_text
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
 
     cfg = load_config_text(mutate(), "tiny")
     out = tmp / "ds"
@@ -530,7 +530,7 @@ def test_sweep_mu_repeated_sweeps_every_value(tmp_path):
 
 def test_a_sweep_whose_every_target_is_lost_exits_1(tmp_path, monkeypatch):
     """Every target raises in its worker (stored as error): the sweep exits non-zero."""
-    from clio_reach.runner import FAULT_ENV
+    from clio_reach.sweeps.runner import FAULT_ENV
 
     cfg = tmp_path / "cfg.toml"
     cfg.write_text(mutate(sweep__grid__y_m=[0.0], **GENEROUS))

@@ -13,11 +13,11 @@ from click.testing import CliRunner
 
 pytest.importorskip("distributed")
 
-from clio_reach import runner  # noqa: E402
+from clio_reach.sweeps import runner  # noqa: E402
 from clio_reach.cli import main  # noqa: E402
 from clio_reach.config import load_config  # noqa: E402
-from clio_reach.runner import run_sweep  # noqa: E402
-from clio_reach.store import load_results  # noqa: E402
+from clio_reach.sweeps.runner import run_sweep  # noqa: E402
+from clio_reach.sweeps.store import load_results  # noqa: E402
 
 from .conftest import alarm  # noqa: E402
 
@@ -93,7 +93,7 @@ def test_a_running_scheduler_on_loopback_with_two_process_workers(loky, tmp_path
         assert res.exit_code == 0, (res.output, res.exception)
 
         def planners_built():
-            from clio_reach import chains as sweep
+            from clio_reach.sweeps import chains as sweep
 
             return len(sweep._PLANNERS), os.getpid()
 

@@ -22,11 +22,11 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
-from clio_reach import runner
+from clio_reach.sweeps import runner
 from clio_reach.cli import main
 from clio_reach.config import load_config
-from clio_reach.runner import FAULT_ENV, run_sweep
-from clio_reach.store import LOCK_FILE, StoreWarning, load_results
+from clio_reach.sweeps.runner import FAULT_ENV, run_sweep
+from clio_reach.sweeps.store import LOCK_FILE, StoreWarning, load_results
 
 from .conftest import alarm
 
@@ -500,7 +500,7 @@ def test_a_corrupt_file_is_reported_by_name_skipped_and_solved_again(ref, tmp_pa
 def test_a_full_disk_stops_the_sweep_with_one_line_and_keeps_what_was_written(ref, tmp_path, monkeypatch):
     import errno
 
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
 
     real = SweepStore._write_part
     calls = []

@@ -20,9 +20,9 @@ from clio_reach.fullbody import (JOINTS, ControllerSettings, FullBodyParams, bui
                                  validate_plan, validation_figure)
 from clio_reach.fullbody.cli import validate  # noqa: E402
 from clio_reach.fullbody.controller import check_plan  # noqa: E402
-from clio_reach.model import RobotParams  # noqa: E402
-from clio_reach.scene import Scene  # noqa: E402
-from clio_reach.simulate import rollout  # noqa: E402
+from clio_reach.physics.model import RobotParams  # noqa: E402
+from clio_reach.physics.scene import Scene  # noqa: E402
+from clio_reach.jump.simulate import rollout  # noqa: E402
 
 EXP2 = ([0.24, 0.0, -8.0], [2.50, 0.05, -20.46])     # Table III, experiment 2 (short, ~1.6 s)
 EXP4 = ([0.63, 2.35, -7.5], [1.73, 3.8, -20.46])     # lift-off from the pillar's flank
@@ -30,8 +30,8 @@ EXP4 = ([0.63, 2.35, -7.5], [1.73, 3.8, -20.46])     # lift-off from the pillar'
 
 @pytest.fixture(scope="module")
 def plans():
-    from clio_reach.ocp import OCPSettings
-    from clio_reach.planner import CheckSettings, Planner
+    from clio_reach.jump.ocp import OCPSettings
+    from clio_reach.jump.planner import CheckSettings, Planner
 
     out = {}
     # the pillar clearance of configs/experiments.toml: Exp. 2 lands on the pillar, and with 12
@@ -221,7 +221,7 @@ def test_validate_command_rejects_a_bad_plan_file(tmp_path):
 
 
 def test_validate_command_on_a_sweep_dataset(plans, tmp_path):
-    store = pytest.importorskip("clio_reach.store")
+    store = pytest.importorskip("clio_reach.sweeps.store")
     from pathlib import Path
 
     toml = (Path(__file__).resolve().parents[1] / "configs" / "experiments.toml").read_text()

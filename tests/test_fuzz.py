@@ -29,9 +29,9 @@ def _config_fields() -> list[str]:
     """Every key of every section (dataclass sections from the dataclasses themselves, so a new
     field is fuzzed without editing this list), as mutate()'s "section__key" paths."""
     from clio_reach.config import SweepSettings
-    from clio_reach.model import RobotParams
-    from clio_reach.ocp import OCPSettings, Weights
-    from clio_reach.planner import CheckSettings
+    from clio_reach.physics.model import RobotParams
+    from clio_reach.jump.ocp import OCPSettings, Weights
+    from clio_reach.jump.planner import CheckSettings
 
     keys = [f"{sec}__{f.name}" for sec, cls in (("robot", RobotParams), ("ocp", OCPSettings), ("weights", Weights),
                                                 ("checks", CheckSettings), ("sweep", SweepSettings))

@@ -52,7 +52,7 @@ def make_tree(tmp_path: Path) -> Path:
     shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
     shutil.copytree(ROOT / "configs", tmp_path / "configs")
     srcs = []
-    for p in [*ROOT.glob("clio_reach/*.py"), *ROOT.glob("clio_reach/fullbody/*.py")]:
+    for p in [*ROOT.glob("clio_reach/*.py"), *ROOT.glob("clio_reach/*/*.py")]:
         q = tmp_path / p.relative_to(ROOT)
         q.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(p, q)
@@ -118,7 +118,7 @@ def test_a_version_change_reruns_both_sweeps(tree):
 
 
 def test_drawing_code_change_redraws_without_solving(tree):
-    _touch(tree / "clio_reach" / "plots.py")
+    _touch(tree / "clio_reach" / "report" / "plots.py")
     out = _make(tree, "figures").stdout
     assert "clio-reach sweep" not in out and "clio-reach solve" not in out
     for e in EXPERIMENTS:
@@ -141,7 +141,7 @@ def test_the_anchor_spacing_study_reruns_only_its_sweep_and_redraws_its_figure(t
 
 
 def test_solver_code_change_resolves_plans_but_reruns_no_sweep(tree):
-    _touch(tree / "clio_reach" / "ocp.py")
+    _touch(tree / "clio_reach" / "jump" / "ocp.py")
     out = _make(tree, "figures").stdout
     assert "clio-reach sweep" not in out
     assert out.count("clio-reach solve --config configs/experiments.toml --json --experiment") == len(EXPERIMENTS)
@@ -180,7 +180,7 @@ def test_real_jump_figure_is_drawn_then_only_redrawn(tree):
     assert _make(tree, "-q", *args, dry=False, check=False).returncode == 0
     plan_mtime = plan.stat().st_mtime_ns
     fig_bytes = fig.read_bytes()
-    os.utime(tree / "clio_reach" / "cli_plot.py", None)  # now: newer than the plan and the figure
+    os.utime(tree / "clio_reach" / "cli" / "plot.py", None)  # now: newer than the plan and the figure
     again = _make(tree, *args, dry=False)
     assert "clio-reach solve" not in again.stdout and "plot jump" in again.stdout
     assert plan.stat().st_mtime_ns == plan_mtime

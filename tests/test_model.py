@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from clio_reach.model import (RobotParams, cartesian_from_spherical, cartesian_rhs, paper_rhs,
+from clio_reach.physics.model import (RobotParams, cartesian_from_spherical, cartesian_rhs, paper_rhs,
                               spherical_frame, spherical_from_cartesian)
-from clio_reach.scene import Scene
-from clio_reach.simulate import replay_plan
+from clio_reach.physics.scene import Scene
+from clio_reach.jump.simulate import replay_plan
 
 P = RobotParams()
 
@@ -75,7 +75,7 @@ def test_work_energy_balance_on_a_replay():
 
 
 def test_gaussian_thrust_gives_the_same_impulse():
-    from clio_reach.ocp import gaussian_pulse
+    from clio_reach.jump.ocp import gaussian_pulse
 
     t = np.linspace(0, P.tth_s, 20001)
     g = gaussian_pulse(t, P.tth_s)

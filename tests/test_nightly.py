@@ -15,10 +15,10 @@ import pytest
 from click.testing import CliRunner
 
 from clio_reach.config import load_config
-from clio_reach.nightly import (compare, find_previous, nightly, read_targets, regressions, run_nightly,
+from clio_reach.report.nightly import (compare, find_previous, nightly, read_targets, regressions, run_nightly,
                                 summarise, sweep_flag, target_table, timing_judged)
-from clio_reach.runner import run_sweep
-from clio_reach.store import StoreWarning, SweepStore, dataset_metadata, load_results
+from clio_reach.sweeps.runner import run_sweep
+from clio_reach.sweeps.store import StoreWarning, SweepStore, dataset_metadata, load_results
 
 TINY = """
 name = "tiny"

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from clio_reach.config import load_config_text
 from clio_reach.errors import InputError
-from clio_reach.paper_figures import main, plot_targets
+from clio_reach.report.paper_figures import main, plot_targets
 
 SCENE = """
 [jump]

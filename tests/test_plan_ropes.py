@@ -10,8 +10,8 @@ from click.testing import CliRunner
 
 from clio_reach.cli import main
 from clio_reach.config import load_config_text, make_planner
-from clio_reach.plan_check import check_plan
-from clio_reach.plot_jump import plot_jump
+from clio_reach.jump.plan_check import check_plan
+from clio_reach.report.plot_jump import plot_jump
 
 from .conftest import ROOT
 

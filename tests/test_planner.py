@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from clio_reach.config import load_config, make_planner
-from clio_reach.simulate import replay_plan
+from clio_reach.jump.simulate import replay_plan
 
 from .conftest import ROOT
 

@@ -1,5 +1,5 @@
 """What the region figures must show, on synthetic sweeps: where the grid cuts the region off
-(clio_reach.grid_edges and the maps' marks), the crop, the log energy scale, anchor and p0 apart,
+(clio_reach.sweeps.grid_edges and the maps' marks), the crop, the log energy scale, anchor and p0 apart,
 another sweep's frontier, the friction study's fixed-set energy and cone area, the miss-distance
 map, the friction-threshold map, the reachable volume and the jump figure's panels."""
 
@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from matplotlib.colors import LogNorm, Normalize
 
-from clio_reach import plots
+from clio_reach.report import plots
 from clio_reach.errors import InputError
-from clio_reach.grid_edges import edge_warning, touched_faces
-from clio_reach.plot_fields import MISS_LEVELS_M, mu_threshold, plot_miss, plot_mu_threshold
-from clio_reach.plot_study import common_energy, cone_area_m2
-from clio_reach.plot_volume import plot_volume
+from clio_reach.sweeps.grid_edges import edge_warning, touched_faces
+from clio_reach.report.plot_fields import MISS_LEVELS_M, mu_threshold, plot_miss, plot_mu_threshold
+from clio_reach.report.plot_study import common_energy, cone_area_m2
+from clio_reach.report.plot_volume import plot_volume
 from tests.test_plots import DX, DY, P0, XS, YS, by_gid, fake_store, gid_startswith, pillar_plan, run, sweep_rows  # noqa: F401
 
 

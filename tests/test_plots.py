@@ -1,4 +1,4 @@
-"""Figures of sweeps and plans (clio_reach.plots) and the ``plot`` CLI group."""
+"""Figures of sweeps and plans (clio_reach.report.plots) and the ``plot`` CLI group."""
 
 from __future__ import annotations
 
@@ -15,9 +15,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PathCollection
 from matplotlib.lines import Line2D
 
-from clio_reach import cli_plot, plots
+from clio_reach.cli import plot as cli_plot
+from clio_reach.report import plots
 from clio_reach.errors import InputError
-from clio_reach.scene import HalfCone, Scene
+from clio_reach.physics.scene import HalfCone, Scene
 
 P0 = (0.24, 0.0, -8.0)
 DX, DY = 0.377, 0.25
@@ -388,7 +389,7 @@ def test_bad_input_raises_input_error(tmp_path):
 
 
 def test_no_pyplot_state():
-    code = ("import sys, clio_reach.plots, clio_reach.cli_plot; "
+    code = ("import sys, clio_reach.report.plots, clio_reach.cli.plot; "
             "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -400,8 +401,8 @@ def test_no_pyplot_state():
 
 @pytest.fixture(scope="module")
 def pillar_plan():
-    from clio_reach.ocp import OCPSettings
-    from clio_reach.planner import Planner
+    from clio_reach.jump.ocp import OCPSettings
+    from clio_reach.jump.planner import Planner
 
     scene = Scene(obstacles=(HalfCone(),))
     plan = Planner(scene, settings=OCPSettings(n_intervals=12)).plan([0.24, 0.0, -8.0], [2.0, 0.5, -14.0], 0.7)
@@ -508,7 +509,7 @@ def test_cli_friction_writes_figure_csv_and_markdown(fake_store, tmp_path):
 
 def test_cli_on_a_stored_sweep_draws_the_scene_of_its_config(tmp_path):
     from clio_reach.config import load_config_text
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
 
     h = load_config_text(PILLAR_TOML).result_hash()
     df = sweep_rows(mus=(0.5, 0.9), zs=(-10.0, -14.0)).assign(config_hash=h)

@@ -14,8 +14,8 @@ import pytest
 from click.testing import CliRunner
 
 from clio_reach.cli import main
-from clio_reach.store import METADATA_FILE, StoreWarning, SweepStore, load_results, warn_if_other_solver
-from clio_reach.summary import format_summary, rounded, summarise
+from clio_reach.sweeps.store import METADATA_FILE, StoreWarning, SweepStore, load_results, warn_if_other_solver
+from clio_reach.sweeps.summary import format_summary, rounded, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -149,7 +149,7 @@ def test_the_summary_names_the_grid_faces_that_cut_the_region_off():
 
     import pandas as pd
 
-    from clio_reach.summary import summarise
+    from clio_reach.sweeps.summary import summarise
 
     pts = list(itertools.product([0.5, 1.0, 1.5], [0.0, 1.0, 2.0], [-12.0, -11.0, -10.0]))
 
@@ -168,7 +168,7 @@ def test_the_api_sweep_stays_a_function_after_the_engine_is_imported():
     """``clio_reach.sweep`` is the API function: no submodule of that name may shadow it once the
     sweep engine has been imported (a second call in a notebook failed: 'module' not callable)."""
     import clio_reach
-    import clio_reach.runner  # noqa: F401 - imports the chains and the store
+    import clio_reach.sweeps.runner  # noqa: F401 - imports the chains and the store
     from clio_reach import api
 
     assert clio_reach.sweep is api.sweep and callable(clio_reach.sweep)

@@ -7,7 +7,7 @@ from click.testing import CliRunner
 from clio_reach.cli import main
 from clio_reach.config import load_config, load_config_text
 from clio_reach.errors import InputError
-from clio_reach.model import Anchor
+from clio_reach.physics.model import Anchor
 
 from .conftest import ROOT
 

@@ -25,7 +25,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from clio_reach.errors import InputError
-from clio_reach.store import (COLUMN_NAMES, COLUMNS, LOCK_FILE, METADATA_FILE, STATUSES,
+from clio_reach.sweeps.store import (COLUMN_NAMES, COLUMNS, LOCK_FILE, METADATA_FILE, STATUSES,
                               StoreWarning, SweepStore, dataset_metadata, load_warm_starts,
                               load_results, target_key)
 
@@ -376,7 +376,7 @@ def test_output_path_that_is_a_file(tmp_path):
 NOT_WRITABLE_CHILD = """
     import os, sys
     from clio_reach.errors import InputError
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
     os.setgid(65534); os.setuid(65534)      # drop root: root may write anywhere
     for root in sys.argv[1:]:
         try:
@@ -491,7 +491,7 @@ def test_not_a_dataset_is_an_input_error(tmp_path):
 
 LOCK_HOLDER = """
     import sys, time
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
     with SweepStore(sys.argv[1], sys.argv[2], "", "tiny").lock():
         print("locked", flush=True)
         time.sleep(60)
@@ -556,7 +556,7 @@ def test_second_store_in_the_same_process_is_refused(tmp_path):
 
 KILLED_MID_WRITE = """
     import os, sys, time
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
     real_fsync = os.fsync
     hang = False
     def fsync(fd):
@@ -599,7 +599,7 @@ def test_write_killed_before_rename_leaves_no_partial_data(tmp_path):
 
 APPENDER = """
     import sys
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
     s = SweepStore(sys.argv[1], sys.argv[2], "", "tiny")
     with s.lock():
         done = s.done_keys()

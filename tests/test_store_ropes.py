@@ -8,10 +8,10 @@ import pytest
 
 from clio_reach.config import load_config_text
 from clio_reach.fullbody.validate import plan_from_row
-from clio_reach.plan_check import check_plan
-from clio_reach.runner import run_sweep
-from clio_reach.simulate import replay_plan
-from clio_reach.store import COLUMN_NAMES, SCHEMA, load_results
+from clio_reach.jump.plan_check import check_plan
+from clio_reach.sweeps.runner import run_sweep
+from clio_reach.jump.simulate import replay_plan
+from clio_reach.sweeps.store import COLUMN_NAMES, SCHEMA, load_results
 
 from .conftest import ROOT
 

@@ -1,4 +1,4 @@
-"""Studies over any config field ([sweep.study], clio_reach.study): validation, the variant
+"""Studies over any config field ([sweep.study], clio_reach.sweeps.study): validation, the variant
 configs, one dataset per value with the value as a column every reader sees, resume, seeding
 from the nearest value and the summary of one row per value."""
 
@@ -9,7 +9,7 @@ import pytest
 
 from clio_reach.config import load_config, load_config_text
 from clio_reach.errors import InputError
-from clio_reach.study import load_study, run_study, summarise_study, to_toml, variant_configs
+from clio_reach.sweeps.study import load_study, run_study, summarise_study, to_toml, variant_configs
 
 from .conftest import ROOT
 from .test_robot_config import JUMP, TWO as TWO_ANCHORS
@@ -154,7 +154,7 @@ def test_a_study_resumes_and_its_summary_has_one_row_per_value(tiny_study):
 def test_the_study_figure_shows_the_area_per_value_with_units_and_the_reference():
     import pandas as pd
 
-    from clio_reach.plot_study_area import AREA_LABEL, plot_study_area
+    from clio_reach.report.plot_study_area import AREA_LABEL, plot_study_area
 
     spacing = [2.0, 3.0, 4.0, 5.0, 6.0]
     table = pd.DataFrame({"anchor_spacing_m": spacing, "mu": 0.8, "reachable_wall_area_m2": [30.0, 41, 50, 55, 52]})
@@ -186,7 +186,7 @@ def test_plot_study_writes_the_figure_and_its_table(tiny_study, tmp_path):
 def test_the_nightly_of_a_study_reports_and_compares_each_value(tiny_study, tmp_path):
     from click.testing import CliRunner
 
-    from clio_reach.nightly import nightly
+    from clio_reach.report.nightly import nightly
 
     _, out, _ = tiny_study
     reports = tmp_path / "nightly"

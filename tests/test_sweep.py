@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from clio_reach.config import load_config
-from clio_reach.runner import run_sweep
-from clio_reach.simulate import replay_plan
-from clio_reach.store import load_results
+from clio_reach.sweeps.runner import run_sweep
+from clio_reach.jump.simulate import replay_plan
+from clio_reach.sweeps.store import load_results
 
 PILLAR = """
 [[scene.obstacles]]
@@ -79,7 +79,7 @@ def test_unreached_targets_carry_their_miss_distance(swept):
 
 def _uncompacted(monkeypatch):
     """A crash before the end of a mu: its part files were never compacted."""
-    from clio_reach.store import SweepStore
+    from clio_reach.sweeps.store import SweepStore
 
     monkeypatch.setattr(SweepStore, "compact", lambda self, mu: (0, 0))
 
@@ -141,7 +141,7 @@ def test_a_branch_resumed_alone_starts_from_its_replanned_spine(tmp_path, swept,
 def test_spines_run_along_z_and_branches_outwards_along_y():
     from .conftest import SMALL_SWEEP
     from clio_reach.config import load_config_text
-    from clio_reach.chains import make_chains, sweep_axes
+    from clio_reach.sweeps.chains import make_chains, sweep_axes
 
     text = SMALL_SWEEP.format(extra="").replace("z_m = [-14.0, -18.0]", "z_m = [-18.0, -14.0, -6.0, -4.0]")
     cfg = load_config_text(text, "chains")
@@ -181,8 +181,8 @@ def test_asymmetric_scene_sweeps_both_halves_without_mirroring(tmp_path):
 def test_resuming_a_finished_sweep_plans_and_fills_nothing_again(tmp_path, swept, monkeypatch):
     """The hole filling of a mu is recorded when it ends: re-running a finished sweep neither
     plans nor fills; --fresh forgets the record; a lost record means filling again."""
-    from clio_reach import runner
-    from clio_reach.store import FILL_FILE
+    from clio_reach.sweeps import runner
+    from clio_reach.sweeps.store import FILL_FILE
 
     cfg, full, _ = swept
     out = tmp_path / "f"

@@ -34,7 +34,7 @@ def test_every_status_has_a_description_and_the_retried_ones_are_not_final():
 
 @pytest.fixture(scope="module")
 def paper():
-    from clio_reach.chains import _planners
+    from clio_reach.sweeps.chains import _planners
 
     cfg = load_config("configs/paper.toml")
     return _planners(cfg.source_text, cfg.name)
@@ -43,8 +43,8 @@ def paper():
 # stored "failed" by 0.1.0 (hard-terminal OCP infeasible), with a miss of 1.6-9.5 mm
 @pytest.mark.parametrize("pf", [(1.885, 2.0, -8.0), (0.754, 1.5, -23.0)])
 def test_a_target_whose_miss_plan_replays_within_tolerance_is_reachable(paper, pf):
-    from clio_reach.simulate import replay_plan
-    from clio_reach.chains import plan_target
+    from clio_reach.jump.simulate import replay_plan
+    from clio_reach.sweeps.chains import plan_target
 
     cfg, fine, screen = paper
     r = plan_target(cfg, fine, screen, np.array(cfg.p0_m), np.array(pf), 0.7)
@@ -62,7 +62,7 @@ def test_a_target_whose_miss_plan_replays_within_tolerance_is_reachable(paper, p
 
 
 def test_a_target_out_of_reach_is_unreachable_with_its_miss(paper):
-    from clio_reach.chains import plan_target
+    from clio_reach.sweeps.chains import plan_target
 
     cfg, fine, screen = paper
     r = plan_target(cfg, fine, screen, np.array(cfg.p0_m), np.array([0.377, 5.0, -25.0]), 0.7)

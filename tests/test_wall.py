@@ -8,12 +8,12 @@ import pytest
 
 from clio_reach.config import load_config_text, make_planner
 from clio_reach.errors import InputError
-from clio_reach.heightmap import HeightMap, ReliefSpec, generate_relief
-from clio_reach.runner import run_sweep
-from clio_reach.scene import Plane, Scene, Wall, lift_off_frame
-from clio_reach.simulate import _dense_positions, replay_plan
-from clio_reach.store import load_results
-from clio_reach.chains import make_chains, sweep_axes
+from clio_reach.physics.heightmap import HeightMap, ReliefSpec, generate_relief
+from clio_reach.sweeps.runner import run_sweep
+from clio_reach.physics.scene import Plane, Scene, Wall, lift_off_frame
+from clio_reach.jump.simulate import _dense_positions, replay_plan
+from clio_reach.sweeps.store import load_results
+from clio_reach.sweeps.chains import make_chains, sweep_axes
 
 from .conftest import ROOT
 
@@ -245,7 +245,7 @@ def test_on_a_rough_wall_every_reachable_replay_stays_out_of_the_rock_except_nea
 
 
 def test_the_wall_map_draws_targets_anchor_p0_outline_and_relief(rough_sweep, tmp_path):
-    from clio_reach.wall_maps import plot_wall
+    from clio_reach.report.wall_maps import plot_wall
 
     cfg, df = rough_sweep
     fig = plot_wall(df, cfg.scene, p0=np.asarray(cfg.p0_m), misses=True)
@@ -362,7 +362,7 @@ def test_the_optional_mid_jump_clearance_keeps_the_path_off_the_wall_at_half_tim
     """Issue 12: ``ocp.mid_jump_clearance_m`` (the authors' 1 m at mid-flight), off by default
     (and then not part of the result hash); on, the plan keeps it at t = tf/2 on its replay, and a
     plan without it fails the check."""
-    from clio_reach.simulate import verify
+    from clio_reach.jump.simulate import verify
 
     off = load_config_text(MID_CFG.format(line=""))
     assert off.ocp.mid_jump_clearance_m == 0.0

@@ -54,8 +54,8 @@ def _simplified_only(name, plan, scene, params):
     from dataclasses import replace
 
 
-    from ..planner import jump_length_m
-    from ..simulate import replay_plan
+    from ..jump.planner import jump_length_m
+    from ..jump.simulate import replay_plan
     from .controller import check_plan
 
     p = check_plan(plan)
@@ -98,7 +98,7 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
              sweep_leg, max_error_pct, as_json, figure_file):
     """Replay plans (a 'solve --json' file, or a sample of a sweep's reachable rows) open loop and
     report the landing error against the target and against the simplified model."""
-    from ..model import RobotParams
+    from ..physics.model import RobotParams
     from .validate import load_plans, paper_scene
 
     if sample is not None and sample < 1:
@@ -130,7 +130,7 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
     scene, params = (cfg.scene, cfg.robot) if cfg is not None else (paper_scene(), RobotParams())
     plans = load_plans(path, mu=mu if is_dir else None, sample=sample, seed=seed)
     sim_mu = None if is_dir else mu
-    from ..plan_check import check_plan, check_ropes
+    from ..jump.plan_check import check_plan, check_ropes
 
     for _, plan in plans:  # every plan checked before any replay (the check `plot jump` makes)
         check_ropes(check_plan(plan, need_jump=True), params)
@@ -163,7 +163,7 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
         worst = max(worst, d["error_pct"])
         click.echo(json.dumps(d) if as_json else format_validation_table(d, True, max_error_pct) + "\n")
     if figure_file:
-        from ..plot_style import save_figure
+        from ..report.plot_style import save_figure
 
         fig = validation_figure(vals, max_error_pct=max_error_pct)
         try:

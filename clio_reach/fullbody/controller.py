@@ -38,8 +38,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..errors import InputError
-from ..ocp import gaussian_pulse
-from ..scene import Scene, lift_off_frame
+from ..jump.ocp import gaussian_pulse
+from ..physics.scene import Scene, lift_off_frame
 from .mjcf import (FOOT_BIT, HANGING_BODIES, JOINTS, LEG_JOINTS, Foothold, FullBodyParams,
                    load_model)
 
@@ -84,8 +84,8 @@ class ControllerSettings:
 
 # --- plans ---------------------------------------------------------------------------------------
 
-# the plan check is shared with `plot jump` (clio_reach.plan_check): the same keys, types and bounds
-from ..plan_check import PLAN_KEYS, check_plan  # noqa: E402,F401
+# the plan check is shared with `plot jump` (clio_reach.jump.plan_check): the same keys, types and bounds
+from ..jump.plan_check import PLAN_KEYS, check_plan  # noqa: E402,F401
 
 
 def fr_at(plan: dict, t_s: float) -> float:

@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from ..errors import InputError
-from ..scene import HalfCone, Scene
+from ..physics.scene import HalfCone, Scene
 
 #: Joint names in qpos order (the paper's q without the fixed anchor).
 JOINTS = ("anchor_pitch", "anchor_roll", "rope", "base_yaw", "base_pitch", "base_roll",

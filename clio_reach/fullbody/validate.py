@@ -2,12 +2,12 @@
 
 For a plan (the dict of ``solve --json``) :func:`validate_plan` runs it open loop on the 9-DoF
 model (:func:`~clio_reach.fullbody.controller.run_plan`) and on the simplified model
-(:func:`clio_reach.simulate.replay_plan`) and measures, at t = tf:
+(:func:`clio_reach.jump.simulate.replay_plan`) and measures, at t = tf:
 
 * ``landing_error_m`` -- |CoM_full(tf) - target| [m];
 * ``error_vs_simplified_m`` -- |CoM_full(tf) - p_simplified(tf)| [m];
 * ``simplified_error_m`` -- |p_simplified(tf) - target| [m];
-* ``jump_length_m`` -- the paper's normalisation |l_f - l_0| (:func:`clio_reach.planner.jump_length_m`);
+* ``jump_length_m`` -- the paper's normalisation |l_f - l_0| (:func:`clio_reach.jump.planner.jump_length_m`);
 * ``error_pct`` -- 100 landing_error / jump_length.
 
 The error over time (the paper's Fig. "Validation of the optimization results") is the distance
@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..model import RobotParams
-from ..planner import hermite_path, jump_length_m
-from ..scene import HalfCone, Scene
-from ..plan_check import check_ropes
-from ..simulate import replay_plan
+from ..physics.model import RobotParams
+from ..jump.planner import hermite_path, jump_length_m
+from ..physics.scene import HalfCone, Scene
+from ..jump.plan_check import check_ropes
+from ..jump.simulate import replay_plan
 from .controller import ControllerSettings, FullBodyRun, check_plan, run_plan
 from .mjcf import FullBodyParams
 
@@ -243,11 +243,11 @@ def validation_figure(vals, title: str | None = None, max_error_pct: float | Non
     """The paper's validation figure: |error(t)| of the simplified model (upper) and of the full
     body (lower) against the planned CoM path, one line per plan; the landing error in the
     legend; in the lower panel a dotted line per plan at ``max_error_pct`` % of its jump length
-    (the paper's 5 %).  The house style of :mod:`clio_reach.plot_style`: one column (3.5 in),
-    saved at 300 dpi by :func:`clio_reach.plot_style.save_figure`."""
+    (the paper's 5 %).  The house style of :mod:`clio_reach.report.plot_style`: one column (3.5 in),
+    saved at 300 dpi by :func:`clio_reach.report.plot_style.save_figure`."""
     import matplotlib as mpl
 
-    from ..plot_style import COLUMN_WIDTH_IN, STYLE, _figure
+    from ..report.plot_style import COLUMN_WIDTH_IN, STYLE, _figure
 
     vals = list(vals)
     with mpl.rc_context(STYLE):
@@ -305,7 +305,7 @@ def _listish(v):
 
 
 def plan_from_row(row, defaults: dict | None = None) -> dict:
-    """A plan dict from one row of a sweep dataset (``clio_reach.store.load_results``): the plan
+    """A plan dict from one row of a sweep dataset (``clio_reach.sweeps.store.load_results``): the plan
     columns (fun_N, fut_N, tf_s, fr_N, p0_m, normal, tangent, ...) with the target from
     ``target_m`` or ``x_m, y_m, z_m``; missing tth_s / mass_kg / impulse_model / mu come from
     ``defaults`` (else RobotParams() and 'dirac')."""
@@ -362,7 +362,7 @@ def select_rows(df, mu: float | None, sample: int | None, seed: int = 0):
 def dataset_config(path):
     """The config a sweep dataset was made with (from its metadata), or None."""
     from ..config import load_config_text
-    from ..store import dataset_metadata
+    from ..sweeps.store import dataset_metadata
 
     try:
         meta = dataset_metadata(path)
@@ -378,7 +378,7 @@ def load_plans(path, mu: float | None = None, sample: int | None = None, seed: i
     if not path.exists():
         raise InputError("PLAN", str(path), "an existing plan JSON file or results directory")
     if path.is_dir():
-        from ..store import load_results   # written alongside; imported only for datasets
+        from ..sweeps.store import load_results   # written alongside; imported only for datasets
 
         df = select_rows(load_results(path, mu=mu), mu, sample, seed)
         out = []
@@ -387,7 +387,7 @@ def load_plans(path, mu: float | None = None, sample: int | None = None, seed: i
             t = plan["target_m"]
             out.append((f"row {idx} ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f})", plan))
         return out
-    from ..plan_check import read_plan_json
+    from ..jump.plan_check import read_plan_json
 
     obj = read_plan_json(path, "PLAN")
     objs = obj if isinstance(obj, list) else [obj]

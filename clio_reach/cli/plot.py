@@ -1,0 +1,377 @@
+"""``clio-reach plot ...``: figures of stored sweeps and of single plans.
+
+Register on the main group with ``main.add_command(plot)``.  Every subcommand writes one
+figure (PNG, PDF or SVG by the extension of ``-o``) and prints the paths it wrote.  Bad input
+(missing file, unknown column, a mu that is not in the data, ``-o`` an existing folder) raises
+:class:`~clio_reach.errors.InputError`, which the main group reports as one line with exit
+code 2; a figure or table that cannot be written raises
+:class:`~clio_reach.errors.OutputError` (one line, exit code 1).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+import numpy as np
+
+from ..report import plots
+from ..errors import InputError, OutputError, check_output_file
+
+
+# --- data access (module-level so that tests can substitute them) ------------------------------
+
+
+def load_dataset(path: Path):
+    """The sweep rows of the dataset at ``path`` (:func:`clio_reach.sweeps.store.load_results`); a
+    dataset made by solver code other than this checkout's is flagged (a warning line)."""
+    from ..sweeps.store import load_results, warn_if_other_solver
+
+    warn_if_other_solver(Path(path))
+    return load_results(Path(path))
+
+
+def dataset_scene(path: Path, config: Path | None):
+    """The scene to draw: from ``--config`` when given, else from the config stored in the
+    dataset's metadata, else None (obstacles are then not drawn)."""
+    if config is not None:
+        from ..config import load_config
+
+        return load_config(config).scene
+    from ..sweeps.store import dataset_metadata
+
+    text = (dataset_metadata(Path(path)) or {}).get("config_toml")
+    if not text:
+        return None
+    from ..config import load_config_text
+
+    return load_config_text(text).scene
+
+
+def _parse_mu(values) -> list | None:
+    """``--mu 0.5 --mu 0.7`` or ``--mu 0.5,0.7`` -> [0.5, 0.7] (the CLI's one convention for
+    lists, :func:`clio_reach.cli.parse_values`); nothing -> None (all)."""
+    from . import parse_values
+    from ..config import check_mu
+
+    return list(parse_values(values, "--mu", check_mu)) or None
+
+
+def _output(output: Path | None, results: Path, kind: str) -> Path:
+    out = Path(output) if output is not None else Path(f"{Path(results).resolve().name}-{kind}.png")
+    check_output_file(out)
+    plots.figure_format(out)  # a bad extension fails before any work
+    return out
+
+
+def _save(fig, out: Path) -> Path:
+    """Write a figure; a failure is one line with exit code 1 (:class:`OutputError`)."""
+    try:
+        return plots.save_figure(fig, out)
+    except OSError as exc:
+        raise OutputError(out, exc) from None
+
+
+def _written(*paths) -> None:
+    for p in paths:
+        click.echo(f"wrote {p}")
+
+
+def _sweep_view(results, config, output, kind: str, draw) -> None:
+    """Load a sweep and its scene, draw it with ``draw(df, scene)`` and save the figure."""
+    out = _output(output, results, kind)
+    df = load_dataset(results)
+    fig = draw(df, dataset_scene(results, config))
+    _written(_save(fig, out))
+
+
+# --- the commands -----------------------------------------------------------------------------
+
+_results_arg = click.argument("results", metavar="PATH", type=click.Path(path_type=Path))
+_output_opt = click.option("-o", "--output", type=click.Path(path_type=Path), default=None,
+                           help="Figure file; .png, .pdf or .svg.  Default: <dataset folder name>-<kind>.png here.")
+
+
+def _view_options(func):
+    opts = [
+        click.option("--mu", "mu", multiple=True,
+                     help="Friction coefficient(s) to show (repeat or comma-separate); default: all in the data."),
+        click.option("--color", type=click.Choice(list(plots.COLOR_LABELS)), default="winch_energy_J",
+                     show_default=True, help="Column that colours the points (its unit is on the colour bar); "
+                     "miss_distance_m colours the targets that were not reached."),
+        click.option("--combine", type=click.Choice(list(plots.COMBINE)), default="min", show_default=True,
+                     help="How targets that project onto one point are combined."),
+        click.option("--log/--linear", "log", default=None,
+                     help="Colour scale; default: logarithmic for energies (all positive), else linear."),
+        click.option("--config", type=click.Path(path_type=Path), default=None,
+                     help="Config whose scene (obstacles) is drawn; default: the config stored with the sweep."),
+    ]
+    for opt in reversed(opts):
+        func = opt(func)
+    return func
+
+
+@click.group("plot")
+def plot():
+    """Figures of sweeps (map, side, slices, friction) and of one plan (jump)."""
+
+
+@plot.command("map")
+@_results_arg
+@_view_options
+@click.option("--overlay", is_flag=True,
+              help="Several mu: draw each mu's reachable-region outline on one map instead of small multiples.")
+@click.option("--compare", "compare", type=click.Path(path_type=Path), default=None, metavar="PATH",
+              help="Another sweep (e.g. another model) whose frontier is drawn dashed over each panel.")
+@_output_opt
+def map_cmd(results, mu, color, combine, log, config, overlay, compare, output):
+    """Top view (X-Y) of the reachable targets of a sweep, one marker per (X, Y), coloured by
+    a column combined over Z (the title says how); several mu give small multiples on one
+    colour scale, or frontiers with --overlay."""
+    mus = _parse_mu(mu)
+    other = load_dataset(compare) if compare is not None else None
+    _sweep_view(results, config, output, "map", lambda df, scene: plots.plot_map(
+        df, mu=mus, color=color, overlay=overlay, scene=scene, combine=combine, log=log, compare=other,
+        compare_label=Path(compare).name if compare is not None else ""))
+
+
+@plot.command("side")
+@_results_arg
+@_view_options
+@_output_opt
+def side_cmd(results, mu, color, combine, log, config, output):
+    """Side view (Y-Z, from the front of the wall) of a sweep, combined over X."""
+    mus = _parse_mu(mu)
+    _sweep_view(results, config, output, "side", lambda df, scene: plots.plot_side(
+        df, mu=mus, color=color, scene=scene, combine=combine, log=log))
+
+
+@plot.command("slices")
+@_results_arg
+@_view_options
+@click.option("--bands", type=click.IntRange(min=1), default=None,
+              help="Number of Z bands (consecutive Z levels, one panel each), at most the number of Z "
+                   "levels; default: min(levels, 6).")
+@_output_opt
+def slices_cmd(results, mu, color, combine, log, config, bands, output):
+    """One top-view panel per Z band for one mu (needs --mu when the sweep has several)."""
+    mus = _parse_mu(mu)
+
+    def draw(df, scene):
+        levels = int(df["z_m"].round(6).nunique()) if "z_m" in df.columns else 0
+        if bands is not None and levels and bands > levels:
+            raise InputError("--bands", bands, f"a whole number from 1 to {levels} (the Z levels of the sweep)")
+        return plots.plot_slices(df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log)
+
+    _sweep_view(results, config, output, "slices", draw)
+
+
+_one_mu_opt = click.option("--mu", "mu", multiple=True,
+                           help="Friction coefficient to show; needed when the sweep has several.")
+
+
+@plot.command("miss")
+@_results_arg
+@_one_mu_opt
+@click.option("--config", type=click.Path(path_type=Path), default=None,
+              help="Config whose scene (obstacles) is drawn; default: the config stored with the sweep.")
+@_output_opt
+def miss_cmd(results, mu, config, output):
+    """Miss-distance map of one mu: the smallest miss over Z of the targets not reached, with
+    iso-lines at 5, 10, 25 and 50 cm and the frontier."""
+    from ..report.plot_fields import plot_miss
+
+    mus = _parse_mu(mu)
+    _sweep_view(results, config, output, "miss", lambda df, scene: plot_miss(df, mu=mus, scene=scene))
+
+
+@plot.command("mu-threshold")
+@_results_arg
+@_output_opt
+def mu_threshold_cmd(results, output):
+    """Friction-threshold map of a friction study: per (X, Y) the smallest mu at which a
+    target of that point is reachable."""
+    from ..report.plot_fields import plot_mu_threshold
+
+    _sweep_view(results, None, output, "mu-threshold", lambda df, scene: plot_mu_threshold(df, scene=scene))
+
+
+@plot.command("volume")
+@_results_arg
+@_one_mu_opt
+@click.option("--color", type=click.Choice(list(plots.COLOR_LABELS)), default="winch_energy_J", show_default=True,
+              help="Column that colours the voxels.")
+@_output_opt
+def volume_cmd(results, mu, color, output):
+    """3-D view of the reachable volume of one mu: one voxel per reachable target."""
+    from ..report.plot_volume import plot_volume
+
+    mus = _parse_mu(mu)
+    _sweep_view(results, None, output, "volume", lambda df, scene: plot_volume(df, mu=mus, color=color))
+
+
+@plot.command("friction")
+@_results_arg
+@_output_opt
+def friction_cmd(results, output):
+    """Reachable share, reachable area (X-Y projection) and median winch energy against mu;
+    the same numbers are written beside the figure as <figure stem>.csv and .md."""
+    out = _output(output, results, "friction")
+    df = load_dataset(results)
+    summary = plots.friction_summary(df)
+    fig = plots.plot_friction(summary, df)
+    written = [_save(fig, out)]
+    csv_path, md_path = out.with_suffix(".csv"), out.with_suffix(".md")
+    for p in (csv_path, md_path):
+        check_output_file(p)
+    try:
+        summary.to_csv(csv_path, index=False, float_format="%.6g")
+        md_path.write_text(plots.summary_markdown(summary), encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(csv_path.parent, exc) from None
+    _written(*written, csv_path, md_path)
+
+
+@plot.command("jump")
+@click.argument("plan_path", metavar="PLAN.json", type=click.Path(path_type=Path))
+@click.option("--config", type=click.Path(path_type=Path), default=None,
+              help="Config of the plan's scene (obstacles drawn, clearances replayed) and robot parameters.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=None,
+              help="Figure file; .png, .pdf or .svg.  Default: <plan file stem>-jump.png here.")
+def jump_cmd(plan_path, config, output):
+    """The trajectory figure of one plan (solve --json): 3-D path with wall, anchor, obstacles
+    and friction wedge; Fr(t); the error between the planned path and its replay over time.
+    The plan is checked as `validate` checks it (types, bounds, size)."""
+    out = Path(output) if output is not None else Path(f"{Path(plan_path).stem}-jump.png")
+    check_output_file(out)
+    plots.figure_format(out)  # a bad extension fails before any work
+    from ..jump.plan_check import check_plan
+
+    plan = load_plan(plan_path)
+    check_plan(plan, need_path=True, need_jump=True)  # the check `validate` makes, and the keys drawing needs
+    scene = params = None
+    if config is not None:
+        from ..config import load_config
+
+        cfg = load_config(config)
+        scene, params = cfg.scene, cfg.robot
+    fig = plots.plot_jump(plan, scene=scene, params=params)
+    _written(_save(fig, out))
+
+
+@plot.command("targets")
+@click.argument("plan_paths", metavar="PLAN.json...", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--config", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Config whose scene (the pillar) is drawn.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=Path("targets.png"), show_default=True,
+              help="Figure file (.png, .pdf, .svg).")
+def targets_cmd(plan_paths, config, output):
+    """The paper's targets figure: several plans' paths around the pillar, with friction wedges
+    (e.g. Table III's exp1..exp4, from solve --experiment NAME --json)."""
+    from ..report.paper_figures import plot_targets
+
+    check_output_file(output)
+    plots.figure_format(output)
+    scene = None
+    if config is not None:
+        from ..config import load_config
+
+        scene = load_config(config).scene
+    plans = [(Path(p).stem, load_plan(p)) for p in plan_paths]
+    _written(_save(plot_targets(plans, scene), output))
+
+
+def load_plan(path: Path) -> dict:
+    """A plan dict from a ``solve --json`` file (bounded in size and nesting)."""
+    from ..jump.plan_check import read_plan_json
+
+    plan = read_plan_json(path)
+    if not isinstance(plan, dict):
+        raise InputError("PLAN.json", str(path), "one JSON object (a plan of solve --json)")
+    return plan
+
+
+@plot.command("wall")
+@_results_arg
+@click.option("--mu", "mu", default=None, type=float, help="Friction coefficient to show (default: the first).")
+@click.option("--color", default="winch_energy_J", show_default=True,
+              help="Column that colours the reachable targets: " + ", ".join(plots.COLOR_LABELS) + ".")
+@click.option("--misses", is_flag=True, help="Colour the targets not reached by their miss distance.")
+@click.option("--view", type=click.Choice(["front", "3d"]), default="front", show_default=True,
+              help="front: the map facing the wall; 3d: the wall with one replayed jump.")
+@click.option("--target", "target_yz", nargs=2, type=float, default=None, metavar="Y Z",
+              help="3d: the reachable target nearest this (Y, Z) [m] (default: the median-energy one).")
+@click.option("--config", type=click.Path(path_type=Path), default=None,
+              help="Config of the wall; default: the config stored with the sweep.")
+@_output_opt
+def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
+    """Targets on the wall seen facing it (Y right, Z up) on the relief, or a 3-D view of the
+    wall with one planned jump (clio_reach.report.wall_maps)."""
+    from ..report import wall_maps
+    from ..config import load_config, load_config_text
+    from ..sweeps.store import dataset_metadata
+
+    out = _output(output, results, "wall" if view == "front" else "wall-3d")
+    df = load_dataset(results)
+    if config is not None:
+        cfg = load_config(config)
+    else:
+        text = (dataset_metadata(Path(results)) or {}).get("config_toml")
+        if not text:
+            raise InputError("--config", "(missing)", "the sweep's config (none is stored with the dataset)")
+        cfg = load_config_text(text)
+    anchors = [tuple(getattr(a, "position_m", a)) for a in getattr(cfg.robot, "anchors", ())] or [(0.0, 0.0, 0.0)]
+    if view == "front":
+        fig = wall_maps.plot_wall(df, cfg.scene, mu=mu, color=color, misses=misses, anchors=anchors,
+                                  p0=np.asarray(cfg.p0_m, float))
+    else:
+        from ..fullbody.validate import plan_from_row
+        from ..jump.simulate import replay_plan
+
+        row = wall_maps.pick_row(df, mu, target_yz)
+        plan = plan_from_row(row)   # every rope's Fr and the 3-D push when the row has them
+        rep = replay_plan(plan, cfg.scene, cfg.robot)
+        fig = wall_maps.plot_wall_3d(cfg.scene, rep.x, plan["p0_m"], plan["target_m"], anchors,
+                                     title=f"jump to (Y, Z) = ({row['y_m']:g}, {row['z_m']:g}) m, "
+                                           f"mu = {row['mu']:g}, {row['winch_energy_J']:.0f} J")
+    _written(_save(fig, out))
+
+
+@plot.command("study")
+@_results_arg
+@click.option("--reference", type=click.Path(path_type=Path), default=None,
+              help="A dataset folder drawn as a dashed line (e.g. results/one-vs-two-ropes/ropes=1, the single rope).")
+@click.option("--reference-label", default="single rope", show_default=True, help="The reference's legend label.")
+@_output_opt
+def study_cmd(results, reference, reference_label, output):
+    """Reachable wall area against the study value of a study folder ([sweep.study]), one point
+    per value; the same numbers are written beside the figure as <figure stem>.csv and .md."""
+    from ..sweeps.study import load_study, read_study_metadata, summarise_study, wall_area_m2
+    from ..report.plot_study_area import plot_study_area, study_table, table_markdown
+    from ..sweeps.summary import summarise
+
+    out = _output(output, results, "study")
+    meta = read_study_metadata(results)
+    if meta is None:
+        raise InputError("PATH", str(results), "a study folder (a sweep of a config with [sweep.study])")
+    column = meta["column"]
+    table = summarise_study(load_study(results), column)
+    ref = None
+    if reference is not None:
+        rdf = load_dataset(reference)
+        ref = summarise(rdf)
+        ref["reachable_wall_area_m2"] = [wall_area_m2(rdf[rdf["mu"].astype(float).round(6) == round(float(m), 6)])
+                                         for m in ref["mu"]]
+    fig = plot_study_area(table, column, ref, reference_label)
+    written = [_save(fig, out)]
+    t = study_table(table, column, ref, reference_label)
+    csv_path, md_path = out.with_suffix(".csv"), out.with_suffix(".md")
+    for p in (csv_path, md_path):
+        check_output_file(p)
+    try:
+        t.to_csv(csv_path, index=False, float_format="%.6g")
+        md_path.write_text(table_markdown(t), encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(csv_path.parent, exc) from None
+    _written(*written, csv_path, md_path)

@@ -1,0 +1,104 @@
+"""``clio-reach summary`` and ``clio-reach export``: a sweep's results as tables for people and
+for other tools (the numbers of :mod:`clio_reach.sweeps.summary`, the rows of
+:func:`clio_reach.sweeps.store.load_results`)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import click
+
+from ..errors import InputError
+
+EXPORT_FORMATS = ("csv", "parquet")
+#: what a flat export holds: the keys, the verdict, the plan and its replay, with units in the
+#: names (list columns become ``;``-joined numbers in CSV)
+EXPORT_COLUMNS = ("mu", "x_m", "y_m", "z_m", "status", "reason", "plan_source", "miss_distance_m",
+                  "miss_source", "final_error_m", "tf_s", "fun_N", "fut_N", "fr_N", "kf_J",
+                  "winch_energy_J", "winch_motor_J", "winch_brake_J", "min_clearance_m",
+                  "solve_time_s", "iterations", "attempts", "mirrored")
+
+
+def provenance_lines(meta: dict) -> dict:
+    """The provenance of a dataset, flat, for the summary's footer."""
+    prov = meta.get("provenance") or {}
+    out = {"dataset": meta.get("config_name"), "config_hash": meta.get("config_hash"),
+           "created": meta.get("created"),
+           "clio_reach_version": prov.get("clio_reach_version", meta.get("clio_reach_version"))}
+    for key in ("git_commit", "solver_source_hash", "command"):
+        if key in prov:
+            out[key] = prov[key]
+    if prov.get("libraries"):
+        out["libraries"] = ", ".join(f"{k} {v}" for k, v in prov["libraries"].items() if v)
+    if prov.get("machine"):
+        m = prov["machine"]
+        out["machine"] = f"{m.get('host')} ({m.get('platform')}, {m.get('cpus')} CPUs)"
+    if meta.get("resumed_by"):
+        out["resumed_by_other_solver_code"] = ", ".join(
+            str(p.get("solver_source_hash")) for p in meta["resumed_by"] if isinstance(p, dict))
+    return out
+
+
+@click.command()
+@click.argument("path", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json", "markdown"]),
+              default="table", show_default=True, help="Output format.")
+@click.option("--no-provenance", is_flag=True, help="Leave out where the dataset comes from.")
+def summary(path, fmt, no_provenance):
+    """Per mu: targets, verdicts, reachable share, area [m²] and volume [m³], winch energy and
+    solve-time statistics of a stored sweep (the numbers of plot friction and the nightly
+    report), with the dataset's provenance."""
+    from ..sweeps.store import dataset_metadata, load_results
+    from ..sweeps.study import load_study, read_study_metadata, summarise_study
+    from ..sweeps.summary import NEEDED_COLUMNS, format_summary, summarise
+
+    study = read_study_metadata(path)
+    if study is not None:  # a study folder: one row per (study value, mu)
+        table = summarise_study(load_study(path, columns=NEEDED_COLUMNS), study["column"])
+        click.echo(format_summary(table, fmt, None), nl=False)
+        return
+    df = load_results(path, columns=NEEDED_COLUMNS)
+    prov = None if no_provenance else provenance_lines(dataset_metadata(path))
+    click.echo(format_summary(summarise(df), fmt, prov), nl=False)
+
+
+@click.command()
+@click.argument("path", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(EXPORT_FORMATS), default=None,
+              help="csv or parquet (default: from the extension of -o).")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="The file to write.")
+def export(path, fmt, output):
+    """One flat file of a sweep's rows (keys, verdict, plan, replay; units in the column names)
+    for tools outside Python."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    from ..sweeps.store import SCHEMA, load_results
+
+    fmt = fmt or output.suffix.lstrip(".").lower()
+    if fmt not in EXPORT_FORMATS:
+        raise InputError("--format", fmt or str(output), "csv or parquet (or -o FILE.csv / FILE.parquet)")
+    if output.is_dir():
+        raise InputError("-o", str(output), "a file path", "it is a folder")
+    df = load_results(path, columns=[c for c in EXPORT_COLUMNS if c not in ("mu", "x_m", "y_m", "z_m")])
+    df = df[list(EXPORT_COLUMNS)]
+    if fmt == "csv":
+        df["fr_N"] = [";".join(f"{v:.9g}" for v in a) if a is not None else "" for a in df["fr_N"]]
+        table = pa.Table.from_pandas(df, preserve_index=False)
+    else:
+        table = pa.Table.from_pandas(df, schema=pa.schema([SCHEMA.field(c) for c in EXPORT_COLUMNS]),
+                                     preserve_index=False)
+    tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
+    try:
+        if fmt == "csv":
+            pacsv.write_csv(table, tmp)
+        else:
+            pq.write_table(table, tmp, compression="zstd")
+        os.replace(tmp, output)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        click.echo(f"clio-reach: error: writing {output} failed: {exc}", err=True)
+        raise SystemExit(1) from None
+    click.echo(f"wrote {output} ({len(df)} rows)")

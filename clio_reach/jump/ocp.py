@@ -1,0 +1,666 @@
+"""The jump OCP (paper, Section III) and its transcription: direct collocation or RK4 multiple shooting.
+
+Problem (units SI; frames and symbols as in :mod:`clio_reach.physics.model` and :mod:`clio_reach.physics.leg`):
+
+    min   w_t tf + w_E K(tf) + w_Fr int_0^tf (sum_k Fr_k l_dot_k)^2 dt      (mode "hard"/"soft")
+    or    sqrt(|p(tf) - pf|^2 + eps^2) + 1e-3 J                          (mode "miss")
+    over  tf in [tf_min, tf_max],  Fr_k,i in [-Fr_max,k, -Fr_min,k] (rope k = 0..K-1, interval
+          i = 0..N-1, piecewise constant on N equal intervals of [0, tf]),  the push components
+          (Fun, Fut) -- or (Fun, Fut, Fub) for the 3-D push -- in the push frame (n, t, b)
+    s.t.  m p'' = m g + sum_k Fr_k (p - a_k)/|p - a_k| + F_push(t),   p(0) = p0, v(0) = 0
+          Fun >= 0,  |(Fut, Fub)| <= mu Fun,  |F| <= Fu_max                   (friction cone)
+          |F| T_imp <= I_max  (only with a cap robot.impulse_max_Ns > 0)
+          d_i(p(t)) >= thr_i - relax_i w(|p(t) - pf|) for every surface i (wall, obstacles;
+          w: the landing weight, 1 at pf, 0 beyond the landing radius; see scene),
+          Z(t) <= min_k a_k,Z - margin,  |p(t) - a_k| >= l_min for every rope k
+          p(tf) = pf (hard)  |  |p(tf) - pf|^2 <= Delta (soft)  |  free (miss)
+
+The effort is that of the total winch power sum_k Fr_k l_dot_k, so that ropes on one anchor are
+one rope (two coincident anchors with [-90, -10] N each plan as one with [-180, -20] N; with the
+sum of per-rope squares they would pay half the effort); the replay reports each rope's too.
+
+Cost options (:class:`Weights`): ``kinetic = "true"`` is K(tf) = m|v|^2/2; "authors" is the
+authors' Mayer term m/2 (l_dot^2 + (|v|^2 - l_dot^2)/l) about the first anchor (their
+l (theta_dot^2 + sin^2 theta phi_dot^2) has l where K has l^2); ``effort_time = "normalised"``
+integrates the effort over zeta = t/tf (the authors' int_0^1 ... d zeta = (1/tf) int dt).
+
+Pulses (``OCPSettings.impulse_model``, see :mod:`clio_reach.physics.leg`): ``dirac`` -- v(0+) = F Tth / m;
+``gaussian`` and ``box`` -- the push acts on [0, Tth], resolved by ``thrust_intervals`` extra
+intervals (the first control interval is then [Tth, tf/N]); ``gaussian_fraction`` -- the push
+acts on [0, 0.05 tf]: the time grid is the union of the N control intervals and
+``thrust_intervals`` equal pieces of [0, 0.05 tf], all fixed shares of tf.
+
+Transcriptions (``OCPSettings.transcription``): "collocation" -- Legendre collocation of degree d
+on every interval, the path constraints at the collocation points and the interval ends (and,
+in the last interval, the landing approach, at LANDING_POINTS points of its polynomial);
+"shooting" -- multiple shooting with M explicit RK4 steps per interval (the effort integral a
+quadrature state of the same RK4), the path constraints at every step's end, and those of the
+surfaces marked ``between_nodes`` (planes, height maps) and the anchor height also at its middle
+(cubic Hermite estimate from the end states); in the last interval every surface at
+LANDING_POINTS points of each step.  Both keep the states at the interval ends as nodes,
+"collocation" also at its collocation points.
+
+Scaling: Fr_k = Fr_max,k * u_k with u_k in [-1, -Fr_min,k/Fr_max,k]; the push components are
+Fu_max times the decision variables.  With one anchor at the origin, Fr_min = 0 and the 2-D push,
+the NLP is the single-rope NLP of the paper term for term (the same variables, constraints and
+scaling; tests/test_robot_regression.py).
+
+The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
+(:class:`JumpSolver`): the NLP is built once per scene and settings, with p0, pf, mu, the lift-off
+frame and the per-surface thresholds as parameters, and then solved many times.  The three modes
+share one NLP (mode = objective weights given as parameters + constraint bounds), so a plan of
+one mode warm-starts another, duals included.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..physics.leg import (FRACTION_CENTRE, FRACTION_LENGTH, FRACTION_SIGMA, PULSES, gaussian_pulse,
+                  impulse_time_s, push_world)
+from ..physics.model import RobotParams, cartesian_rhs, rope_vector
+from ..physics.scene import LANDING_SLACK_M, Scene, landing_weight
+
+MODES = ("hard", "soft", "miss")
+MISS_SMOOTHING_M = 1e-3   # epsilon of the miss objective sqrt(|p(tf) - pf|^2 + eps^2) [m]
+WARM_MAX_ITER = 80        # iteration cap of warm-started solves
+QUICK_MAX_ITER = 18       # cap of a warm solve from the previous target's plan (measured: 11-13 when it works)
+MISS_COST_SHARE = 1e-5    # share of the jump cost J kept in the miss objective [-]; measured on 50
+#                           targets at the edge of the reachable region: with 1e-3 the cost pulled
+#                           the optimum up to 4 cm short of targets that are reachable (the miss
+#                           was biased); 1e-4 left up to 1.1 mm, 1e-5 < 0.1 mm; 1e-6 stalled IPOPT
+SCREEN_COST_SHARE = 1e-3  # the same in the sweep's coarse screening solves, which only sort the
+#                           targets: one within retry_miss_m is re-solved on the fine transcription
+#                           with MISS_COST_SHARE (measured on 30 grid columns: the same reachable
+#                           targets as 1e-4 and 1e-5 on the screens, with 9 % fewer iterations)
+LANDING_POINTS = 7        # Hermite points per RK4 step of the last interval with every surface constrained
+IMPULSE_MODELS = PULSES
+KINETIC_COSTS = ("true", "authors")
+EFFORT_TIMES = ("physical", "normalised")
+TRANSCRIPTIONS = ("collocation", "shooting")
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Cost weights: w_t [1/s], w_E [1/J], w_Fr [1/W^2/s] (the authors' reachability weights);
+    kinetic: the Mayer term, "true" (K(tf)) or "authors" (their factor l, see the module
+    docstring); effort_time: "physical" (int dt) or "normalised" (int d zeta, zeta = t/tf)."""
+
+    w_t: float = 1.0
+    w_E: float = 0.01
+    w_Fr: float = 0.0005
+    kinetic: str = "true"
+    effort_time: str = "physical"
+
+
+@dataclass(frozen=True)
+class OCPSettings:
+    """Transcription and solver settings.
+
+    n_intervals: N, the number of control intervals; transcription: "collocation" (Legendre
+    collocation of ``degree``) or "shooting" (multiple shooting, ``substeps`` RK4 steps per
+    interval, the path constraints at the end of every step, the linear ones at its middle too);
+    degree: collocation degree; substeps: RK4 steps per interval (shooting);
+    impulse_model: "dirac" or "gaussian"; thrust_intervals: collocation intervals on [0, Tth]
+    for the gaussian model; tf_min_s / tf_max_s: bounds on tf [s]; terminal: default mode
+    ("hard" or "soft"); soft_delta_m2: Delta [m^2] of the soft terminal constraint;
+    l_min_m: shortest rope length [m] along the path; anchor_margin_m: the planned path keeps
+    Z <= -margin [m] at the collocation points, so that the replay stays below the anchor;
+    max_iter / max_wall_time_s: bounds on every IPOPT solve; tol: IPOPT tolerance;
+    warm_mu_init, warm_bound_push: IPOPT warm-start settings (measured, see benchmarks);
+    mid_jump_clearance_m: the clearance [m] from the wall (the scene's first surface: its signed
+    distance, X - h(Y, Z) on a height map) that the path keeps at mid-flight, the node at
+    t = tf/2 (the node nearest it for an odd N), as the authors' 2025 rough-wall planner asks
+    (1 m); 0: off (the default).
+    """
+
+    n_intervals: int = 30
+    transcription: str = "collocation"
+    degree: int = 3
+    substeps: int = 1
+    impulse_model: str = "dirac"
+    thrust_intervals: int = 8
+    tf_min_s: float = 0.3
+    tf_max_s: float = 8.0
+    terminal: str = "hard"
+    soft_delta_m2: float = 1e-4
+    max_iter: int = 300
+    max_wall_time_s: float = 5.0
+    tol: float = 1e-8
+    l_min_m: float = 1.0
+    anchor_margin_m: float = 0.01
+    warm_mu_init: float = 1e-3
+    warm_bound_push: float = 1e-6
+    mid_jump_clearance_m: float = 0.0
+    verbose: bool = False
+
+
+@dataclass
+class Transcription:
+    """The NLP of one scene/settings pair plus the index maps of its decision vector."""
+
+    nlp: dict
+    n_w: int
+    n_g: int
+    n_p: int
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg_base: np.ndarray
+    ubg_base: np.ndarray
+    idx_tf: int
+    idx_fun: int
+    idx_fut: int
+    idx_fr: np.ndarray      # (K, N) indices of the winch forces, rope by rope
+    idx_fub: int | None     # index of the push's b component (3-D push), else None
+    idx_states: np.ndarray  # (n_nodes, 6) indices of the state at every node (starts + colloc + end)
+    node_time: ca.Function  # (tf) -> times of the nodes [s]
+    g_terminal: slice
+    g_soft: int
+    settings: OCPSettings
+    params: RobotParams
+    n_surfaces: int
+    force_scale_fr: np.ndarray  # (K,) Fr_max,k [N]
+    force_scale_fu: float
+    interval_of_node: np.ndarray = field(default=None)
+
+
+def _collocation(degree: int):
+    """Legendre collocation points tau_j and the C (derivative), D (end) and B (quadrature)
+    coefficients on [0, 1]."""
+    tau = np.append(0.0, ca.collocation_points(degree, "legendre"))
+    C = np.zeros((degree + 1, degree + 1))
+    D = np.zeros(degree + 1)
+    B = np.zeros(degree + 1)
+    for j in range(degree + 1):
+        coeff = np.poly1d([1.0])
+        for r in range(degree + 1):
+            if r != j:
+                coeff *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+        D[j] = coeff(1.0)
+        dcoeff = np.polyder(coeff)
+        for r in range(degree + 1):
+            C[j, r] = dcoeff(tau[r])
+        B[j] = np.polyint(coeff)(1.0)
+    return tau, C, D, B
+
+
+def _lagrange(tau, s):
+    """Values at s of the Lagrange basis polynomials on the points tau."""
+    out = np.ones(len(tau))
+    for j in range(len(tau)):
+        for r in range(len(tau)):
+            if r != j:
+                out[j] *= (s - tau[r]) / (tau[j] - tau[r])
+    return out
+
+
+def _hermite_point(xa, xb, h, s):
+    """Position [m] at the share s of a step of length h [s] between the states xa and xb, by
+    the cubic Hermite interpolant of their positions and velocities (padded to a state)."""
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    pos = h00 * xa[0:3] + h10 * h * xa[3:6] + h01 * xb[0:3] + h11 * h * xb[3:6]
+    return ca.vertcat(pos, ca.DM.zeros(3))
+
+
+def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings,
+                        weights: Weights, landing_radius_m: float = 0.3) -> Transcription:
+    """Transcribe the OCP on N (+ thrust) intervals by ``settings.transcription``;
+    ``landing_radius_m`` [m]: the surface constraints are relaxed only that close to pf."""
+    if settings.impulse_model not in IMPULSE_MODELS:
+        raise ValueError(f"impulse_model must be one of {IMPULSE_MODELS}")
+    if settings.transcription not in TRANSCRIPTIONS:
+        raise ValueError(f"transcription must be one of {TRANSCRIPTIONS}")
+    N, d = settings.n_intervals, settings.degree
+    tau, C, D, B = _collocation(d)
+    m, tth = params.mass_kg, params.tth_s
+    pulse = settings.impulse_model
+    surfaces = scene.surfaces
+    n_surf = len(surfaces)
+    ropes = params.ropes
+    sfr = np.array([a.fr_max_N for a in ropes], float)
+    sfu = params.fu_max_N
+    z_top = min(float(a.position_m[2]) for a in ropes)  # the path stays below every anchor
+
+    # parameters: p0(3) pf(3) mu n(3) t(3) thresholds(n_surf) a_cost b_miss
+    P = ca.SX.sym("P", 13 + n_surf + 2)
+    p0, pf, mu = P[0:3], P[3:6], P[6]
+    nrm, tan = P[7:10], P[10:13]
+    thr = P[13:13 + n_surf]
+    a_cost, b_miss = P[13 + n_surf], P[14 + n_surf]
+
+    w, lbw, ubw = [], [], []
+    g, lbg, ubg = [], [], []
+    node_state_idx = []
+    node_tau = []  # (kind, value) for node times
+    node_interval = []
+
+    def new_var(name, n, lb, ub):
+        start = sum(int(v.numel()) for v in w)
+        v = ca.SX.sym(name, n)
+        w.append(v)
+        lbw.extend([lb] * n if np.isscalar(lb) else lb)
+        ubw.extend([ub] * n if np.isscalar(ub) else ub)
+        return v, np.arange(start, start + n)
+
+    tf, i_tf = new_var("tf", 1, settings.tf_min_s, settings.tf_max_s)
+    fun_h, i_fun = new_var("fun", 1, 0.0, 1.0)
+    fut_h, i_fut = new_var("fut", 1, -1.0, 1.0)
+    push_h = [fun_h, fut_h]
+    i_fub = None
+    if params.n_push == 3:
+        fub_h, i_fub = new_var("fub", 1, -1.0, 1.0)
+        push_h.append(fub_h)
+    fr_h, i_fr = [], []
+    for k, a in enumerate(ropes):
+        v, idx = new_var("fr" if k == 0 else f"fr{k}", N, -1.0, 0.0 - a.fr_min_N / a.fr_max_N)
+        fr_h.append(v)
+        i_fr.append(idx)
+    comps = [sfu * c for c in push_h]  # push components [N] in the push frame
+
+    def push_force(pos):
+        """Push force [N] in the world frame for unit profile at position ``pos``."""
+        return ca.vertcat(*push_world(comps, pos, params.push_frame, nrm, tan, ropes[0].position_m,
+                                      sqrt=ca.sqrt))
+
+    def fr_of(k):
+        """The winch forces [N] of control interval k, rope by rope."""
+        return [float(sfr[j]) * fr_h[j][k] for j in range(len(ropes))]
+
+    big = np.inf  # states are unbounded (bounds would only add barrier terms)
+    x_lb = [-big] * 6
+    x_ub = [big] * 6
+
+    # intervals: (length expr, Fr exprs, push profile or None, tag); a profile is
+    # (pulse, start of the interval [s or share of tf], length [same unit])
+    intervals = []
+    if pulse in ("gaussian", "box"):
+        M = settings.thrust_intervals
+        h_th = tth / M
+        for k in range(M):
+            intervals.append((h_th, fr_of(0), (k * h_th, h_th), ("thrust", k)))
+        h0 = tf / N - tth
+        intervals.append((h0, fr_of(0), None, ("flight", 0)))
+        for k in range(1, N):
+            intervals.append((tf / N, fr_of(k), None, ("flight", k)))
+    elif pulse == "gaussian_fraction":
+        # breakpoints in normalised time: the control grid and M pieces of [0, 0.05]
+        M = settings.thrust_intervals
+        zs = sorted(set([round(k / N, 15) for k in range(N + 1)]
+                        + [round(j * FRACTION_LENGTH / M, 15) for j in range(M + 1)]))
+        for za, zb in zip(zs[:-1], zs[1:]):
+            k = min(int(0.5 * (za + zb) * N), N - 1)
+            prof = (za, zb - za) if zb <= FRACTION_LENGTH + 1e-12 else None
+            intervals.append((tf * (zb - za), fr_of(k), prof, ("thrust" if prof else "flight", k)))
+    else:
+        for k in range(N):
+            intervals.append((tf / N, fr_of(k), None, ("flight", k)))
+
+    X0, i_x0 = new_var("X0", 6, x_lb, x_ub)
+    if pulse == "dirac":
+        v_plus = push_force(p0) * tth / m
+        g.append(X0 - ca.vertcat(p0, v_plus))
+    else:
+        g.append(X0 - ca.vertcat(p0, ca.DM.zeros(3)))
+    lbg.extend([0.0] * 6)
+    ubg.extend([0.0] * 6)
+    node_state_idx.append(i_x0)
+    node_tau.append((0, 0.0))
+    node_interval.append(0)
+
+    # landing: relax_i = max(0, thr_i - d_i(pf)) + slack, applied with the weight w(|p - pf|)
+    relax = [ca.fmax(thr[i] - s.signed_distance(pf, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
+             for i, s in enumerate(surfaces)]
+
+    def path_constraints(x, curved=True):
+        """Clearance from every surface (relaxed near pf), below the anchors, every rope no
+        shorter than l_min; ``curved=False``: only the surfaces marked ``between_nodes`` and the
+        anchors' height."""
+        pos = x[0:3]
+        near = landing_weight(ca.sumsqr(pos - pf), landing_radius_m, fmax=ca.fmax)
+        for i, s in enumerate(surfaces):
+            if curved or s.between_nodes:
+                g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i] + relax[i] * near)
+                lbg.append(0.0)
+                ubg.append(ca.inf)
+        g.append(pos[2])
+        lbg.append(-ca.inf)
+        ubg.append(z_top - settings.anchor_margin_m)
+        if curved:
+            for a in ropes:  # every rope no shorter than l_min (the model is singular at l = 0)
+                g.append(ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))))
+                lbg.append(settings.l_min_m**2)
+                ubg.append(ca.inf)
+
+    def push_at(push, t_loc, x):
+        """Push force [N] at local time t_loc (share of the interval) of a thrust interval, in
+        state x (zero in flight)."""
+        if push is None:
+            return (0.0, 0.0, 0.0)
+        if pulse == "gaussian_fraction":
+            z = push[0] + t_loc * push[1]
+            return push_force(x[0:3]) * math.exp(-0.5 * ((z - FRACTION_CENTRE) / FRACTION_SIGMA) ** 2)
+        if pulse == "box":
+            return push_force(x[0:3])
+        return push_force(x[0:3]) * tth * float(gaussian_pulse(push[0] + t_loc * push[1], tth))
+
+    def winch_power_sq(x, fr):
+        """(sum_k Fr_k l_dot_k)^2 [W^2]: the square of the total winch power."""
+        pos, vel = x[0:3], x[3:6]
+        power = None
+        for a, f in zip(ropes, fr):
+            r = ca.vertcat(*rope_vector(pos, a.position_m))
+            term = f * ca.dot(r, vel) / ca.norm_2(r)
+            power = term if power is None else power + term
+        return power ** 2
+
+    def rhs(xx, fr, push, t_loc):
+        return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc, xx), sqrt=ca.sqrt))
+
+    effort = 0.0
+    Xk = X0
+    end_nodes = []  # the state at every interval's end
+    for ii, (h, fr, push, tag) in enumerate(intervals):
+        if settings.transcription == "collocation":
+            Xc = []
+            for j in range(d):
+                xc, i_xc = new_var(f"Xc_{ii}_{j}", 6, x_lb, x_ub)
+                Xc.append(xc)
+                node_state_idx.append(i_xc)
+                node_tau.append((ii, tau[j + 1]))
+                node_interval.append(ii)
+            x_end = D[0] * Xk
+            for j in range(1, d + 1):
+                xp = C[0, j] * Xk
+                for r in range(d):
+                    xp = xp + C[r + 1, j] * Xc[r]
+                f = rhs(Xc[j - 1], fr, push, tau[j])
+                g.append(h * f - xp)
+                lbg.extend([0.0] * 6)
+                ubg.extend([0.0] * 6)
+                effort = effort + B[j] * h * winch_power_sq(Xc[j - 1], fr)
+                x_end = x_end + D[j] * Xc[j - 1]
+                path_constraints(Xc[j - 1])
+            if ii == len(intervals) - 1:  # the landing approach: as in shooting, below
+                for frac in np.arange(1, LANDING_POINTS + 1) / (LANDING_POINTS + 1):
+                    lag = _lagrange(tau, frac)
+                    path_constraints(sum((lag[r] * (Xk if r == 0 else Xc[r - 1]) for r in range(d + 1)),
+                                         ca.DM.zeros(6)))
+        else:
+            # RK4 on [0, h] in M steps; the effort integral is a quadrature state of the same RK4
+            M = settings.substeps
+            hs = h / M
+            x = Xk
+            for sub in range(M):
+                t0 = sub / M
+                k1 = rhs(x, fr, push, t0)
+                x2 = x + hs / 2 * k1
+                k2 = rhs(x2, fr, push, t0 + 0.5 / M)
+                x3 = x + hs / 2 * k2
+                k3 = rhs(x3, fr, push, t0 + 0.5 / M)
+                x4 = x + hs * k3
+                k4 = rhs(x4, fr, push, t0 + 1.0 / M)
+                effort = effort + hs / 6 * (winch_power_sq(x, fr) + 2 * winch_power_sq(x2, fr)
+                                            + 2 * winch_power_sq(x3, fr) + winch_power_sq(x4, fr))
+                x_next = x + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                # the anchor height and the surfaces marked between_nodes (planes: linear; height
+                # maps: rough, plans cut through bulges between nodes) hold at the step's middle
+                # too, estimated by the cubic Hermite interpolant: without it, wind-in plans rose
+                # up to 12 mm above the anchor between nodes on the replay.  The pillar stays at
+                # the nodes (measured: at the middles too, it costs 30 % more time per solve);
+                # the replay checks every constraint along the whole path.
+                # In the last interval (the landing approach, where the path meets the target's
+                # surface) every surface is constrained at LANDING_POINTS points of each step:
+                # its nodes lie 0.8-2.5 m apart, and on Exp. 1-3 the replay passed up to 12 cm
+                # inside the pillar's clearance between them (with 3 points: still 2 cm)
+                last = ii == len(intervals) - 1
+                n_pts = LANDING_POINTS if last else 1
+                for frac in np.arange(1, n_pts + 1) / (n_pts + 1):
+                    path_constraints(_hermite_point(x, x_next, hs, frac), curved=last)
+                x = x_next
+                if sub < M - 1:
+                    path_constraints(x)
+            x_end = x
+        Xk, i_xk = new_var(f"X_{ii + 1}", 6, x_lb, x_ub)
+        node_state_idx.append(i_xk)
+        node_tau.append((ii, 1.0))
+        node_interval.append(ii)
+        g.append(x_end - Xk)
+        lbg.extend([0.0] * 6)
+        ubg.extend([0.0] * 6)
+        path_constraints(Xk)
+        end_nodes.append(Xk)
+
+    # node times as a function of tf
+    tf_s = ca.SX.sym("tf_s")
+    starts, lengths = [], []
+    t_acc = 0.0
+    for (h, _, push, tag) in intervals:
+        hh = ca.substitute(ca.SX(h), tf, tf_s) if isinstance(h, ca.SX) else ca.SX(h)
+        starts.append(t_acc)
+        lengths.append(hh)
+        t_acc = t_acc + hh
+    times = []
+    for (ii, tv) in node_tau:
+        times.append(starts[ii] + tv * lengths[ii])
+    node_time = ca.Function("node_time", [tf_s], [ca.vertcat(*times)])
+
+    if settings.mid_jump_clearance_m > 0.0:
+        # the node at t = tf/2: node times are affine in tf (the thrust intervals have a fixed
+        # length), so the interval end whose time at tf = 1 s is nearest 0.5 s is the one for
+        # every tf
+        at_1s = np.asarray(node_time(1.0)).ravel()[[j for j, (_, tv) in enumerate(node_tau) if tv == 1.0]]
+        k_mid = int(np.argmin(np.abs(at_1s - 0.5)))
+        g.append(surfaces[0].signed_distance(end_nodes[k_mid][0:3], sqrt=ca.sqrt))
+        lbg.append(settings.mid_jump_clearance_m)
+        ubg.append(ca.inf)
+
+    if pulse in ("gaussian", "box"):
+        g.append(tf / N - tth)  # the first flight interval must have non-negative length
+        lbg.append(0.0)
+        ubg.append(ca.inf)
+
+    # friction cone and push bound (scaled by Fu_max): the 2-D push's |Fut| <= mu Fun as two
+    # linear rows, the 3-D push's |(Fut, Fub)| <= mu Fun as one quadratic row (Fun >= 0 is a bound)
+    if len(push_h) == 2:
+        g.append(ca.vertcat(fut_h - mu * fun_h, -fut_h - mu * fun_h, fun_h**2 + fut_h**2))
+        lbg.extend([-ca.inf, -ca.inf, -ca.inf])
+        ubg.extend([0.0, 0.0, 1.0])
+    else:
+        g.append(ca.vertcat(fut_h**2 + fub_h**2 - mu**2 * fun_h**2, fun_h**2 + fut_h**2 + fub_h**2))
+        lbg.extend([-ca.inf, -ca.inf])
+        ubg.extend([0.0, 1.0])
+
+    if params.impulse_max_Ns > 0.0:  # |F| T <= I_max (T grows with tf for gaussian_fraction)
+        scale = sfu * impulse_time_s(pulse, tth, tf) / params.impulse_max_Ns
+        g.append(scale**2 * ca.sumsqr(ca.vertcat(*push_h)))
+        lbg.append(-ca.inf)
+        ubg.append(1.0)
+
+    # terminal rows: p(tf) - pf (3), then |p(tf) - pf|^2 (1)
+    n_before = sum(int(gi.numel()) for gi in g)
+    miss_vec = Xk[0:3] - pf
+    g.append(miss_vec)
+    lbg.extend([0.0] * 3)
+    ubg.extend([0.0] * 3)
+    g.append(ca.sumsqr(miss_vec))
+    lbg.append(-ca.inf)
+    ubg.append(ca.inf)
+
+    if weights.kinetic == "authors":
+        r_f = ca.vertcat(*rope_vector(Xk[0:3], ropes[0].position_m))
+        l_f = ca.norm_2(r_f)
+        ld_f = ca.dot(r_f, Xk[3:6]) / l_f
+        kf = 0.5 * m * (ld_f**2 + (ca.sumsqr(Xk[3:6]) - ld_f**2) / l_f)
+    else:
+        kf = 0.5 * m * ca.sumsqr(Xk[3:6])
+    if weights.effort_time == "normalised":
+        effort = effort / tf
+    # mode "miss": a smoothed distance (an exact penalty: reachable targets get a miss of ~0)
+    # plus a small share of the jump cost, which keeps the KKT matrix regular once miss ~ 0
+    J = a_cost * (weights.w_t * tf + weights.w_E * kf + weights.w_Fr * effort) \
+        + b_miss * ca.sqrt(ca.sumsqr(miss_vec) + MISS_SMOOTHING_M**2)
+
+    wv = ca.vertcat(*w)
+    gv = ca.vertcat(*g)
+
+    return Transcription(
+        nlp={"x": wv, "p": P, "f": J, "g": gv},
+        n_w=int(wv.numel()), n_g=int(gv.numel()), n_p=int(P.numel()),
+        lbw=np.array(lbw, float), ubw=np.array(ubw, float),
+        lbg_base=np.array(lbg, float), ubg_base=np.array(ubg, float),
+        idx_tf=int(i_tf[0]), idx_fun=int(i_fun[0]), idx_fut=int(i_fut[0]), idx_fr=np.array(i_fr),
+        idx_fub=None if i_fub is None else int(i_fub[0]),
+        idx_states=np.array(node_state_idx), node_time=node_time,
+        g_terminal=slice(n_before, n_before + 3), g_soft=n_before + 3,
+        settings=settings, params=params, n_surfaces=n_surf,
+        force_scale_fr=sfr, force_scale_fu=sfu,
+        interval_of_node=np.array(node_interval),
+    )
+
+
+@dataclass
+class Solution:
+    """Raw result of one NLP solve (numbers only: safe to pickle and to send between processes)."""
+
+    w: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    success: bool
+    solver_status: str
+    iterations: int
+    solve_time_s: float
+    objective: float
+
+
+class JumpSolver:
+    """Build once, solve many: IPOPT solvers (cold and warm option sets) on one transcription."""
+
+    def __init__(self, scene: Scene, params: RobotParams, settings: OCPSettings,
+                 weights: Weights = Weights(), landing_radius_m: float = 0.3):
+        self.scene = scene
+        self.params = params
+        self.settings = settings
+        self.weights = weights
+        self.tr = build_transcription(scene, params, settings, weights, landing_radius_m)
+        self._solvers = {}
+
+    def _ipopt_options(self, warm: bool, max_iter: int | None = None) -> dict:
+        s = self.settings
+        opts = {
+            "ipopt.max_iter": int(s.max_iter),
+            "ipopt.max_wall_time": float(s.max_wall_time_s),
+            "ipopt.tol": float(s.tol),
+            "ipopt.print_level": 5 if s.verbose else 0,
+            "ipopt.sb": "yes",
+            "print_time": bool(s.verbose),
+            "ipopt.linear_solver": "mumps",
+            # MUMPS' own scaling made some warm-started solves take 100x longer per iteration
+            # (delayed pivots, memory reallocations); measured in benchmarks/bench_solver.py
+            "ipopt.mumps_scaling": 0,
+            "ipopt.mumps_permuting_scaling": 0,
+        }
+        if warm:
+            opts.update({
+                # a warm start that has not converged by then is a bad start: give up early
+                "ipopt.max_iter": int(min(s.max_iter, max_iter or WARM_MAX_ITER)),
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_init": float(s.warm_mu_init),
+                "ipopt.warm_start_bound_push": float(s.warm_bound_push),
+                "ipopt.warm_start_mult_bound_push": float(s.warm_bound_push),
+                "ipopt.warm_start_slack_bound_push": float(s.warm_bound_push),
+            })
+        return opts
+
+    def solver(self, warm: bool, max_iter: int | None = None):
+        key = (bool(warm), max_iter)
+        if key not in self._solvers:
+            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", self.tr.nlp,
+                                           self._ipopt_options(warm, max_iter))
+        return self._solvers[key]
+
+    def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str,
+                   cost_share: float = MISS_COST_SHARE) -> np.ndarray:
+        """The parameter vector of one solve; ``cost_share``: the share of J kept in the "miss"
+        objective."""
+        a, b = (cost_share, 1.0) if mode == "miss" else (1.0, 0.0)
+        return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b]]).astype(float)
+
+    def bounds_g(self, mode: str, soft_delta_m2: float):
+        lbg = self.tr.lbg_base.copy()
+        ubg = self.tr.ubg_base.copy()
+        if mode != "hard":
+            lbg[self.tr.g_terminal] = -np.inf
+            ubg[self.tr.g_terminal] = np.inf
+        if mode == "soft":
+            ubg[self.tr.g_soft] = soft_delta_m2
+        return lbg, ubg
+
+    def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
+              max_iter: int | None = None) -> Solution:
+        """Solve once from the primal guess w0, warm (with duals) when both multipliers are given;
+        ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER."""
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}")
+        warm = lam_x0 is not None and lam_g0 is not None
+        lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
+        args = dict(x0=np.clip(w0, self.tr.lbw, self.tr.ubw), p=pvec, lbx=self.tr.lbw,
+                    ubx=self.tr.ubw, lbg=lbg, ubg=ubg)
+        if warm:
+            args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        solver = self.solver(warm, max_iter if warm else None)
+        t0 = time.perf_counter()
+        try:
+            res = solver(**args)
+            stats = solver.stats()
+            status = str(stats.get("return_status", "unknown"))
+            success = bool(stats.get("success", False))
+            iters = int(stats.get("iter_count", -1))
+        except RuntimeError as exc:  # NaN in evaluation and the like
+            dt = time.perf_counter() - t0
+            return Solution(np.asarray(w0, float), np.zeros(self.tr.n_w), np.zeros(self.tr.n_g),
+                            False, f"error: {exc}".splitlines()[0][:200], -1, dt, math.nan)
+        dt = time.perf_counter() - t0
+        w = np.asarray(res["x"]).ravel()
+        if not np.all(np.isfinite(w)):
+            success, status = False, "nan_in_solution"
+        return Solution(w, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(),
+                        success, status, iters, dt, float(res["f"]))
+
+    # --- decision-vector helpers ---------------------------------------------------------------
+
+    def unpack(self, w: np.ndarray) -> dict:
+        tr = self.tr
+        tf = float(w[tr.idx_tf])
+        states = w[tr.idx_states]
+        return {
+            "tf_s": tf,
+            "fun_N": float(w[tr.idx_fun]) * tr.force_scale_fu,
+            "fut_N": float(w[tr.idx_fut]) * tr.force_scale_fu,
+            "fub_N": float(w[tr.idx_fub]) * tr.force_scale_fu if tr.idx_fub is not None else 0.0,
+            "fr_N": w[tr.idx_fr] * tr.force_scale_fr[:, None],  # (K, N) [N]
+            "t_nodes_s": np.asarray(tr.node_time(tf)).ravel(),
+            "x_nodes": states,
+        }
+
+    def pack(self, tf_s, fun_N, fut_N, fr_N, state_at, fub_N: float = 0.0) -> np.ndarray:
+        """Decision vector from controls and a function ``state_at(t_s) -> (6,)`` for the nodes;
+        fr_N [N]: (K, N), or (N,) for every rope alike."""
+        tr = self.tr
+        w = np.zeros(tr.n_w)
+        w[tr.idx_tf] = tf_s
+        w[tr.idx_fun] = fun_N / tr.force_scale_fu
+        w[tr.idx_fut] = fut_N / tr.force_scale_fu
+        if tr.idx_fub is not None:
+            w[tr.idx_fub] = fub_N / tr.force_scale_fu
+        fr = np.broadcast_to(np.asarray(fr_N, float), tr.idx_fr.shape)
+        w[tr.idx_fr] = fr / tr.force_scale_fr[:, None]
+        times = np.asarray(tr.node_time(tf_s)).ravel()
+        for idx, t in zip(tr.idx_states, times):
+            w[idx] = state_at(t)
+        return w

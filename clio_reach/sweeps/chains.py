@@ -1,0 +1,630 @@
+"""Reachability sweep: target grid x friction coefficients, warm-started, in parallel.
+
+For each mu (in the config's order) the grid's targets are planned in three steps:
+
+1. **Chains** (parallel).  For every X a *spine* runs along Z outwards from p0's Z through the
+   target of each (X, Z) nearest p0's Y, and from each spine target *branches* run outwards
+   along Y (:func:`make_chains`).  The client hands a chain's targets to the workers one at a
+   time, each with the state the previous one left (:class:`ChainState`; a branch starts from
+   the state after its spine target), so chains run in parallel.  Each target is planned
+   with the real OCP (hard terminal constraint, fine transcription) in a few iterations from a
+   *quick start* when it has one: its own plan at the nearest mu already done, then, if the
+   chain's previous target was reachable, its plan (duals included) extrapolated along the
+   chain from the plan before it (a secant predictor).  Otherwise it is *screened* by the
+   miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a
+   coarse transcription (``screen_intervals``), warm-started from the chain's last screen; a
+   target whose screened miss is within ``retry_miss_m`` gets the miss on the fine
+   transcription (its stored ``miss_distance_m``; farther targets keep the coarse estimate)
+   and, when that reaches the target, is planned with the real OCP from, in order: the
+   screened plan, its plan at the nearest mu, the chain's last reachable plan, the cold
+   pendulum guess and the "wind in first" guesses; without a verified one, the fine
+   miss-distance plan itself when it lands within ``verify_tol_m``.  Only a plan verified by
+   replay makes a target *reachable*; the verdicts are those of :mod:`clio_reach.status`.
+2. **Hole filling** (parallel, Jacobi rounds).  Every target that is not reachable but has a
+   reachable grid neighbour is re-planned from each such neighbour's plan (the miss-distance
+   OCP first, then the hard terminal constraint from its solution); rounds repeat until no
+   target changes.  A round uses only the state of the previous round, so its result does not
+   depend on scheduling.
+3. **Mirroring**.  When the scene is symmetric about Y = 0 and p0 lies on it, the +Y half is
+   swept and mirrored (Fut negated); otherwise both halves are swept.
+
+Workers receive numbers (config text, targets, seeds) and return numbers; each worker process
+builds its planners once (cache in this module, keyed by the config hash).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import __version__
+from ..config import Config, load_config_text, make_planner
+from ..jump.ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
+from ..jump.planner import Plan, rank_plans as _rank
+from ..physics.scene import target_exclusion
+from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
+from ..physics.targets import SurfaceGrid, target_point
+
+SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
+PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
+#                          89 chain steps: 62 of 75 reachable targets converge within 30, 39
+#                          from the previous plan alone within 25; benchmarks/bench_sweep.py)
+
+# --- worker side ---------------------------------------------------------------------------------
+
+_PLANNERS: dict = {}
+
+
+def _planners(cfg_text: str, cfg_name: str):
+    """(fine planner, screening planner) of a config, built once per process."""
+    key = (cfg_text, cfg_name)
+    if key not in _PLANNERS:
+        cfg = load_config_text(cfg_text, cfg_name)
+        fine = make_planner(cfg)
+        screen_cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=cfg.sweep.screen_intervals))
+        screen = make_planner(screen_cfg)
+        _PLANNERS.clear()
+        _PLANNERS[key] = (cfg, fine, screen)
+    return _PLANNERS[key]
+
+
+def _miss_m(planner, w, pf) -> float:
+    """|p(tf) - pf| [m] of the decision vector ``w`` of ``planner``'s transcription."""
+    return float(np.linalg.norm(planner.solver.unpack(w)["x_nodes"][-1, 0:3] - pf))
+
+
+def _resample(src, dst, w) -> np.ndarray:
+    """A start on the transcription of planner ``dst`` from the decision vector ``w`` of planner
+    ``src``: the same tf and push, Fr sampled at the middle of each of ``dst``'s intervals, and
+    the states interpolated at ``dst``'s nodes (coarse -> fine after a screen, fine -> coarse
+    to screen from a neighbour's plan)."""
+    u = src.solver.unpack(np.asarray(w, float))
+    n_d, n_s = dst.settings.n_intervals, src.settings.n_intervals
+    idx = np.minimum(((np.arange(n_d) + 0.5) * n_s / n_d).astype(int), n_s - 1)
+    t, keep = np.unique(u["t_nodes_s"], return_index=True)
+    x = u["x_nodes"][keep]
+
+    def state_at(time_s):
+        if time_s <= 0.0:
+            return x[0]
+        return np.array([np.interp(time_s, t, x[:, i]) for i in range(6)])
+
+    return dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][:, idx], state_at, fub_N=u["fub_N"])
+
+
+@dataclass
+class TargetResult:
+    row: dict
+    solution: tuple | None      # (w, lam_x, lam_g) of a reachable plan
+    screen: tuple | None        # (w, lam_x, lam_g) of the screening solve
+    screen_hit: bool = False    # the screen reached the target
+    reached: bool = False       # the target is reachable
+
+
+def plan_target(cfg: Config, fine, screen, p0, pf, mu, state: "ChainState | None" = None,
+                seed_sol=None, neighbour_label="chain", deadline=None) -> TargetResult:
+    """Screen and plan one target from the chain's ``state`` (see the module docstring).
+    Never raises."""
+    t_start = time.perf_counter()
+    deadline = deadline or (t_start + cfg.sweep.target_time_limit_s)
+    try:
+        return _plan_target(cfg, fine, screen, p0, pf, mu, state or ChainState(), seed_sol,
+                            neighbour_label, t_start, deadline)
+    except Exception as exc:  # one bad target never stops the sweep
+        row = _base_row(cfg, p0, pf, mu)
+        row.update(status=ERROR, reason=f"{type(exc).__name__}: {exc}"[:300],
+                   solve_time_s=time.perf_counter() - t_start)
+        return TargetResult(row, None, None)
+
+
+def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label, t_start, deadline):
+    chain_sol, chain_screen = state.sol, state.screen
+    p0, pf = np.asarray(p0, float), np.asarray(pf, float)
+    frame = fine.frame(p0)
+    thr = fine.thresholds(p0, pf)
+    hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+    attempts, iters = 0, 0
+
+    def timed_out():
+        return time.perf_counter() > deadline
+
+    # 0. quick starts, each with a tight iteration cap: this target's plan at the nearest mu
+    #    already done (a plan at a neighbouring mu most often converges in a few iterations),
+    #    then, when the previous target of the chain was reachable, its plan (with duals),
+    #    extrapolated along the chain when the two plans before it lie on its line
+    quick = []
+    if seed_sol is not None:
+        quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER))
+    if chain_sol is not None and state.reached:
+        predicted = state.predict(pf)
+        if predicted is not None:
+            quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER))
+        else:
+            quick.append((neighbour_label, chain_sol, QUICK_MAX_ITER))
+    quick_failed = bool(quick)  # when none returns below
+    for label, start, cap in quick:
+        s = fine.solver.solve(hpv, "hard", *start, max_iter=cap)
+        attempts += 1
+        iters += max(s.iterations, 0)
+        if s.success:
+            plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, attempts, label)
+            if plan.verified:
+                return _result(cfg, p0, pf, mu, plan, label, 0.0, None, attempts, iters,
+                               t_start, deadline)
+    # 1. screening: miss distance on the coarse transcription (always feasible, fast)
+    spv = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss", SCREEN_COST_SHARE)
+    screen_sol, miss, screen_label = None, math.inf, "none"
+    starts = []
+    if chain_screen is not None:
+        starts.append(("chain", lambda: chain_screen))
+    for label, make in screen.cold_starts(p0, pf, frame, mu):
+        starts.append((label, lambda make=make: (make(), None, None)))
+    n_ok = 0
+    if chain_screen is not None and state.screen_hit and not quick_failed:
+        # the chain's previous target was reachable on the screen: its neighbour most likely is
+        # too, and a hard-terminal solve from there proves it in a few iterations (not tried
+        # after a quick fine start failed: measured, it then seldom converges, and skipping it
+        # saved 6-17 % of the iterations of a grid column, with the same reachable targets)
+        hpv_s = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+        s = screen.solver.solve(hpv_s, "hard", *chain_screen, max_iter=2 * QUICK_MAX_ITER)
+        attempts += 1
+        iters += max(s.iterations, 0)
+        if s.success:
+            screen_sol, miss, screen_label = s, 0.0, "chain_hard"
+            starts = []
+    for label, make in starts:
+        if timed_out() or n_ok >= SCREEN_STARTS:
+            break
+        w0, lx, lg = make()
+        s = screen.solver.solve(spv, "miss", w0, lx, lg)
+        attempts += 1
+        iters += max(s.iterations, 0)
+        if not s.success:
+            continue
+        n_ok += 1
+        m = _miss_m(screen, s.w, pf)
+        if m < miss:
+            screen_sol, miss, screen_label = s, m, label
+        if miss <= cfg.checks.miss_tol_m or miss > cfg.sweep.retry_miss_m:
+            break  # reachable on the screen, or out of reach (measured on the paper grid: at the
+            #        boundary all six cold starts find the miss distance of the chain's start)
+    # 2. the real plan, on the fine transcription; the hard terminal constraint is only tried
+    #    once a miss-distance solve says the target is within reach
+    best: Plan | None = None
+    fine_from = None
+    miss_source = "screen"
+    fine_miss = None  # the fine transcription's miss-distance solve (its plan may be accepted)
+    fpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
+    w_up = None
+    if screen_sol is not None and miss <= fine_miss_band_m(cfg) and not timed_out():
+        w_up = _resample(screen, fine, screen_sol.w)
+        if miss <= cfg.checks.miss_tol_m:
+            fine_from = ("screen", (w_up, None, None))
+        else:  # near the edge: the fine transcription may reach what the coarse one cannot
+            s = fine.solver.solve(fpv, "miss", w_up)
+            attempts += 1
+            iters += max(s.iterations, 0)
+            if s.success:
+                fine_miss = s
+                fm = _miss_m(fine, s.w, pf)
+                miss, miss_source = fm, "fine"  # the fine transcription's miss: the coarse one only sorts targets
+                if fm <= cfg.checks.miss_tol_m:
+                    fine_from = ("screen+fine_miss", (s.w, s.lam_x, s.lam_g))
+    if fine_from is not None:
+        # the screened plan first (measured: it converges in ~17 iterations), then the
+        # neighbours' plans, then the cold starts
+        fstarts = [(fine_from[0], lambda: fine_from[1])]
+        if seed_sol is not None:
+            fstarts.append(("mu_seed", lambda: seed_sol))
+        if chain_sol is not None:
+            fstarts.append((neighbour_label, lambda: chain_sol))
+        for label, make in fine.cold_starts(p0, pf, frame, mu):
+            fstarts.append((label, lambda make=make: (make(), None, None)))
+        n_unverified = 0
+        for label, make in fstarts:
+            if timed_out():
+                break
+            w0, lx, lg = make()
+            s = fine.solver.solve(hpv, "hard", np.asarray(w0, float),
+                                  None if lx is None else np.asarray(lx, float),
+                                  None if lg is None else np.asarray(lg, float))
+            attempts += 1
+            iters += max(s.iterations, 0)
+            plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, attempts, label)
+            if best is None or _rank(plan) < _rank(best):
+                best = plan
+            if plan.verified:
+                break
+            n_unverified += plan.status == "unverified"
+            if n_unverified >= 2:
+                break  # converged twice but the replay disagrees: other starts find the same
+    # 3. no verified hard-terminal plan: the miss-distance plan itself, when it lands within
+    #    verify_tol_m (the definition of reachable; e.g. targets just outside the set that the
+    #    hard constraint can meet exactly, where IPOPT reports an infeasible problem)
+    plan_source = "hard"
+    if (best is None or not best.verified) and w_up is not None and not timed_out():
+        if fine_miss is None and fine_from is not None:  # the screen hit: no fine miss solve yet
+            s = fine.solver.solve(fpv, "miss", w_up)
+            attempts += 1
+            iters += max(s.iterations, 0)
+            if s.success:
+                fine_miss = s
+                miss, miss_source = _miss_m(fine, s.w, pf), "fine"  # the fine transcription's
+        if fine_miss is not None and _miss_m(fine, fine_miss.w, pf) <= cfg.checks.verify_tol_m:
+            plan = fine.finish(p0, pf, mu, frame, thr, fine_miss, "miss", 0.0, iters, attempts, "fine_miss")
+            if plan.verified:
+                best, plan_source = plan, "miss"
+    return _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters,
+                   t_start, deadline, miss_source, plan_source)
+
+
+FINE_MISS_BAND_M = None
+"""Targets whose screened miss is within this band [m] get the miss re-solved on the fine
+transcription (their stored ``miss_distance_m`` is then the fine one, ``miss_source = "fine"``);
+None: the band is ``sweep.retry_miss_m``.  Farther targets keep the coarse screening estimate
+(``miss_source = "screen"``), an upper bound that may exceed the fine miss by centimetres."""
+
+
+def fine_miss_band_m(cfg: Config) -> float:
+    band = FINE_MISS_BAND_M if FINE_MISS_BAND_M is not None else cfg.sweep.retry_miss_m
+    return max(band, cfg.sweep.retry_miss_m)
+
+
+def _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters, t_start, deadline,
+            miss_source="screen", plan_source="hard"):
+    """The row (and the solutions to pass along the chain) of a planned target."""
+    row = _base_row(cfg, p0, pf, mu)
+    elapsed = time.perf_counter() - t_start
+    verified = best is not None and best.verified
+    # cut short by the time limit: past the deadline while still within reach of the screen (a
+    # target screened out of reach was finished, not cut)
+    timed_out = (not verified and time.perf_counter() > deadline
+                 and not (math.isfinite(miss) and miss > cfg.sweep.retry_miss_m))
+    row["status"] = verdict(verified, timed_out, miss, cfg.checks.verify_tol_m)
+    if best is not None:
+        d = _copy_plan(row, best)
+        row["warm_start"] = f"{screen_label}>{d['warm_start']}"
+        row["reason"] = d["reason"]
+    else:
+        row["solver_status"] = "screen: " + (screen_sol.solver_status if screen_sol else "no solution")
+        row["reason"] = "screening failed" if not math.isfinite(miss) else ""
+        row["warm_start"] = screen_label
+    if row["status"] == UNREACHABLE:
+        row["reason"] = (f"out of reach: the best plan misses the target by {miss:.3g} m"
+                         + (f" ({row['reason']})" if row["reason"] else ""))
+    if timed_out:
+        row["reason"] = f"time limit {cfg.sweep.target_time_limit_s:g} s reached; " + row["reason"]
+    if verified:
+        row["plan_source"] = plan_source
+    # a reachable row of the miss-distance OCP keeps its plan's miss (the replay's is final_error_m)
+    row["miss_distance_m"] = (best.miss_distance_m if plan_source == "miss" else 0.0) if verified else miss
+    row["miss_source"] = None if verified or not math.isfinite(miss) else miss_source
+    row["attempts"], row["iterations"], row["solve_time_s"] = attempts, iters, elapsed
+    sol = None
+    if best is not None and best.verified:
+        sol = (best.solution.w, best.solution.lam_x, best.solution.lam_g)
+        row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
+    scr = (screen_sol.w, screen_sol.lam_x, screen_sol.lam_g) if screen_sol is not None else None
+    reached = best is not None and best.verified
+    screen_hit = miss <= cfg.checks.miss_tol_m if screen_sol is not None else reached
+    return TargetResult(row, sol, scr, screen_hit, reached)
+
+
+PLAN_COLUMNS = ("solver_status", "tf_s", "fun_N", "fut_N", "fub_N", "push_frame", "kf_J", "winch_energy_J",
+                "winch_motor_J", "winch_brake_J", "winch_effort", "winch_energy_ropes_J", "winch_motor_ropes_J",
+                "winch_brake_ropes_J", "winch_effort_ropes", "final_error_m", "min_clearance_m", "fr_N",
+                "fr_ropes_N", "warm_start")
+
+
+def _copy_plan(row: dict, plan: Plan) -> dict:
+    """Copy a plan's stored columns into a row; returns the plan's dict."""
+    d = plan.as_dict()
+    for k in PLAN_COLUMNS:
+        row[k] = d[k]
+    return d
+
+
+def _base_row(cfg: Config, p0, pf, mu) -> dict:
+    frame_n, frame_t = _frame_cached(cfg, tuple(p0))
+    return {
+        "mu": float(mu), "x_m": float(pf[0]), "y_m": float(pf[1]), "z_m": float(pf[2]),
+        "status": SOLVER_FAILED, "reason": "", "impulse_model": cfg.ocp.impulse_model,
+        "tth_s": cfg.robot.tth_s, "mass_kg": cfg.robot.mass_kg, "p0_m": [float(c) for c in p0],
+        "normal": frame_n, "tangent": frame_t, "mirrored": False, "clio_reach_version": __version__,
+    }
+
+
+_FRAMES: dict = {}
+
+
+def _frame_cached(cfg, p0):
+    key = (id(cfg.scene), p0)
+    if key not in _FRAMES:
+        from ..physics.scene import lift_off_frame
+
+        f = lift_off_frame(cfg.scene, p0)
+        _FRAMES[key] = ([float(c) for c in f.normal], [float(c) for c in f.tangent])
+    return _FRAMES[key]
+
+
+@dataclass(frozen=True)
+class ChainState:
+    """What a warm-start chain carries from one target to the next: the last reachable plan
+    (``sol``, (w, lam_x, lam_g), planned for the target ``sol_at`` [m]), the primal of the
+    reachable plan before it (``prev_w``, for ``prev_at``), the last screening solve, and whether
+    the previous target's screen and plan reached it."""
+    sol: tuple | None = None
+    screen: tuple | None = None
+    screen_hit: bool = False
+    reached: bool = False
+    sol_at: tuple | None = None
+    prev_w: np.ndarray | None = None
+    prev_at: tuple | None = None
+
+    def after(self, r: TargetResult) -> "ChainState":
+        target = (r.row["x_m"], r.row["y_m"], r.row["z_m"])
+        if r.solution is not None:
+            sol, sol_at = r.solution, target
+            prev_w, prev_at = (self.sol[0], self.sol_at) if self.sol is not None else (None, None)
+        else:
+            sol, sol_at, prev_w, prev_at = self.sol, self.sol_at, self.prev_w, self.prev_at
+        return ChainState(sol, r.screen if r.screen is not None else self.screen, r.screen_hit, r.reached,
+                          sol_at, prev_w, prev_at)
+
+    def predict(self, pf) -> tuple | None:
+        """A start for target ``pf``: the last plan extrapolated linearly (a secant predictor,
+        as in continuation methods) when ``prev_at``, ``sol_at`` and ``pf`` lie on one line in
+        this order, with the last plan's duals; None when they do not."""
+        if self.sol is None or self.prev_w is None or self.prev_at is None or self.sol_at is None:
+            return None
+        step = np.subtract(self.sol_at, self.prev_at)
+        ahead = np.subtract(pf, self.sol_at)
+        n_step, n_ahead = float(np.linalg.norm(step)), float(np.linalg.norm(ahead))
+        if n_step < 1e-9 or n_ahead < 1e-9 or float(np.dot(step, ahead)) <= 0.0 \
+                or np.linalg.norm(np.cross(step, ahead)) > 1e-6 * n_step * n_ahead:
+            return None
+        w = np.asarray(self.sol[0], float)
+        ratio = min(n_ahead / n_step, 2.0)
+        return (w + ratio * (w - np.asarray(self.prev_w, float)), self.sol[1], self.sol[2])
+
+    def after_lost(self) -> "ChainState":
+        """After a target that gave no result (its time limit, a crash)."""
+        return dataclasses.replace(self, screen_hit=False, reached=False)
+
+
+def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
+              state: ChainState | None = None) -> tuple[list, ChainState]:
+    """Worker task: plan targets of a chain in order, each warm-started from the previous one.
+
+    seeds[i] is None or (w, lam_x, lam_g) of target i at the nearest mu already done; ``state``
+    is the chain's state before targets[0] (a fresh chain: None).  The sweep hands a worker one
+    target at a time with the state the previous one left, so that a time limit or a crash
+    costs one target; planning a whole chain in one call gives the same rows.
+    Returns ([(row, solution or None)] in chain order, the state after the last target).
+    """
+    cfg, fine, screen = _planners(cfg_text, cfg_name)
+    p0 = np.asarray(cfg.p0_m, float)
+    state = state or ChainState()
+    out = []
+    for pf, seed in zip(targets, seeds):
+        if seed is not None and (len(seed[0]) != fine.solver.tr.n_w
+                                 or (seed[2] is not None and len(seed[2]) != fine.solver.tr.n_g)):
+            seed = None  # a study value's plan of another NLP (another N or number of ropes)
+        r = plan_target(cfg, fine, screen, p0, pf, mu, state, _tuple(seed), "chain")
+        out.append((r.row, r.solution))
+        state = state.after(r)
+    return out, state
+
+
+def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
+    """Worker task: re-plan each hole from its reachable neighbours' plans (in the given order).
+
+    holes: [(target, [(neighbour label, (w, lam_x, lam_g)), ...])].  Returns [(row or None, sol)].
+    """
+    cfg, fine, _ = _planners(cfg_text, cfg_name)
+    p0 = np.asarray(cfg.p0_m, float)
+    out = []
+    for pf, neighbours in holes:
+        pf = np.asarray(pf, float)
+        t0 = time.perf_counter()
+        deadline = t0 + cfg.sweep.target_time_limit_s
+        frame = fine.frame(p0)
+        thr = fine.thresholds(p0, pf)
+        hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
+        mpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss")
+        found, found_source, attempts, iters = None, "hard", 0, 0
+        for label, sol in neighbours:
+            if time.perf_counter() > deadline:
+                break
+            try:
+                plan, source, n_solves, n_iters = _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv,
+                                                             label, tuple(np.asarray(a, float) for a in sol))
+            except Exception:  # noqa: BLE001 - a failed attempt is just a failed attempt
+                continue
+            attempts += n_solves
+            iters += n_iters
+            if plan is not None and plan.verified:
+                found, found_source = plan, source
+                break
+        if found is None:
+            out.append((None, None))
+            continue
+        row = _base_row(cfg, p0, pf, mu)
+        _copy_plan(row, found)
+        sol = (found.solution.w, found.solution.lam_x, found.solution.lam_g)
+        row.update(status=REACHABLE, reason="", plan_source=found_source, attempts=attempts,
+                   miss_distance_m=found.miss_distance_m if found_source == "miss" else 0.0,
+                   iterations=iters, solve_time_s=time.perf_counter() - t0)
+        row["sol_w"], row["sol_lam_x"], row["sol_lam_g"] = (list(map(float, a)) for a in sol)
+        out.append((row, sol))
+    return out
+
+
+def _fill_from(cfg, fine, p0, pf, mu, frame, thr, hpv, mpv, label, start):
+    """One hole-filling attempt from a neighbour's plan: the miss-distance OCP first (it
+    converges where the hard terminal constraint cannot be met: measured, ~20 iterations where
+    the hard solve ran to its 80-iteration cap on 89 of 103 attempts), then the hard terminal
+    constraint from its solution when it reaches the target, or directly from the neighbour's
+    plan when the miss solve failed; without a verified hard plan, the miss-distance plan itself
+    when it lands within ``verify_tol_m``.  Returns (plan or None, plan source "hard" | "miss",
+    solves, iterations)."""
+    m = fine.solver.solve(mpv, "miss", *start)
+    iters = max(m.iterations, 0)
+
+    def miss_plan(n_solves):
+        """The miss-distance plan itself, when its replay lands within verify_tol_m."""
+        if m.success and _miss_m(fine, m.w, pf) <= cfg.checks.verify_tol_m:
+            plan = fine.finish(p0, pf, mu, frame, thr, m, "miss", 0.0, iters, n_solves, label + ">miss")
+            if plan.verified:
+                return plan, "miss", n_solves, iters
+        return None, "hard", n_solves, iters
+
+    if m.success:
+        if _miss_m(fine, m.w, pf) > cfg.checks.miss_tol_m:
+            return miss_plan(1)
+        start = (m.w, m.lam_x, m.lam_g)
+    s = fine.solver.solve(hpv, "hard", *start)
+    iters += max(s.iterations, 0)
+    plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, 2, label)
+    if plan.verified:
+        return plan, "hard", 2, iters
+    return miss_plan(2)
+
+
+def worth_filling(status: str, miss_m: float, cfg: Config) -> bool:
+    """Is a target that is not reachable worth re-planning from its neighbours' plans?
+
+    Not when the screening found it out of reach (a finite miss beyond ``retry_miss_m``: on the
+    paper grid every cold start agrees with that miss distance); yes when a solve failed or
+    the replay disagreed, and near the edge."""
+    if status in (REACHABLE, EXCLUDED):
+        return False
+    if status in (ERROR, TIMEOUT, SOLVER_FAILED):
+        return True
+    return not math.isfinite(miss_m) or miss_m <= cfg.sweep.retry_miss_m
+
+
+def _tuple(seed):
+    if seed is None:
+        return None
+    return tuple(np.asarray(a, float) for a in seed)
+
+
+# --- client side ----------------------------------------------------------------------------------
+
+
+def sweep_axes(cfg: Config):
+    """(x values, y values, z values, mirror?) of the sweep: mirror only when the scene and the
+    robot's anchors are symmetric about Y = 0 and p0 lies on that plane; otherwise both Y halves
+    are swept."""
+    g = cfg.sweep.grid
+    symmetric = abs(cfg.p0_m[1]) < 1e-12 and cfg.scene.is_symmetric_about_y0() and cfg.robot.is_symmetric_about_y0()
+    mirror = {"auto": symmetric, "yes": symmetric, "no": False}[cfg.sweep.mirror]
+    ys = sorted(set(round(v, 9) + 0.0 for v in g.y_m))
+    if mirror:
+        ys = [y for y in ys if y >= 0.0]
+    else:
+        ys = sorted(set(ys) | set(-y + 0.0 for y in ys))
+    return np.array(sorted(g.x_m)), np.array(ys), np.array(sorted(g.z_m)), mirror
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Targets [m] planned in this order, each warm-started from the state the one before left;
+    the first from the state after target ``parent_index`` of chain ``parent`` (an index into
+    the list of chains; None: a fresh start)."""
+    targets: np.ndarray
+    parent: int | None = None
+    parent_index: int = 0
+
+    def __len__(self) -> int:
+        return len(self.targets)
+
+
+def make_chains(cfg: Config, xs, ys, zs):
+    """Warm-start chains of the admissible targets, and the excluded targets with their reasons.
+
+    For every X, a *spine* runs along Z outwards from p0's Z (one chain downwards, one upwards)
+    through the target of each (X, Z) nearest p0's Y; from each spine target, *branches* run
+    along Y outwards (one per side).  Every branch thus starts from a planned neighbour one
+    grid step away instead of a cold guess (measured on the paper grid: the 108 Y = 0 targets
+    took ~100 iterations each from cold starts, ~24 along the spine).  Spines come first in the
+    list, so a branch's parent always precedes it.  A surface grid
+    (:class:`~clio_reach.physics.targets.SurfaceGrid`) is one X layer: each (Y, Z) node's target lies
+    on the surface plus the standoff (:func:`~clio_reach.physics.targets.target_point`)."""
+    y0, z0 = cfg.p0_m[1], cfg.p0_m[2]
+    clear = [cfg.checks.wall_clearance_m] + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles)
+    spines, branches, excluded = [], [], []
+    for x in xs:
+        nodes = []  # (z, spine target, [branch targets, one list per side])
+        for z in zs:
+            ok = []
+            for y in ys:
+                p = target_point(cfg, x, y, z)
+                why = ("no surface at this (Y, Z)" if not np.all(np.isfinite(p))
+                       else target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m))
+                if why is None and np.linalg.norm(p - np.asarray(cfg.p0_m)) < 1e-6:
+                    why = "target is the lift-off point"
+                if why:
+                    excluded.append((p, why))
+                else:
+                    ok.append(p)
+            if not ok:
+                continue
+            root = min(ok, key=lambda p: (abs(p[1] - y0), p[1] < y0))
+            up = [p for p in ok if p[1] > root[1]]
+            down = sorted((p for p in ok if p[1] < root[1]), key=lambda p: -p[1])
+            nodes.append((z, root, [side for side in (up, down) if side]))
+        below = sorted((n for n in nodes if n[0] <= z0), key=lambda n: -n[0])
+        above = sorted((n for n in nodes if n[0] > z0), key=lambda n: n[0])
+        for part in (below, above):
+            if not part:
+                continue
+            spine = len(spines)
+            spines.append(np.array([n[1] for n in part]))
+            for i, (_, _, sides) in enumerate(part):
+                branches += [(np.array(side), spine, i) for side in sides]
+    return [Chain(t) for t in spines] + [Chain(t, parent, i) for t, parent, i in branches], excluded
+
+
+def mirrored_row(row: dict) -> dict:
+    """The row of the target mirrored about Y = 0 (Fut negated, so the plan replays as is)."""
+    m = dict(row)
+    m["y_m"] = -row["y_m"]
+    m["mirrored"] = True
+    if row.get("fut_N") is not None and not _isnan(row.get("fut_N")):
+        m["fut_N"] = -row["fut_N"]
+    for k in ("sol_w", "sol_lam_x", "sol_lam_g"):
+        m[k] = None
+    return m
+
+
+def _isnan(v):
+    return isinstance(v, float) and math.isnan(v)
+
+
+def grid_neighbours(key, steps, cfg: Config | None = None):
+    """The 6 grid neighbours of a (x, y, z) key given the grid steps (dx, dy, dz); on a surface
+    grid (``cfg``'s) the 4 neighbours along Y and Z, each at its own X on the surface."""
+    x, y, z = key
+    surface = cfg is not None and isinstance(cfg.sweep.grid, SurfaceGrid)
+    out = []
+    for i, s in enumerate(steps):
+        if surface and i == 0:
+            continue
+        for sign in (-1, 1):
+            n = [x, y, z]
+            n[i] = round(n[i] + sign * s, 6)
+            if surface:
+                n[0] = round(float(target_point(cfg, cfg.sweep.grid.standoff_m, n[1], n[2])[0]), 6)
+            out.append(tuple(n))
+    return out
+
+
+def default_jobs(jobs: int) -> int:
+    return jobs if jobs and jobs > 0 else (os.cpu_count() or 1)
