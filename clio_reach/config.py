@@ -7,7 +7,8 @@ fu_max_N, tth_s, foot_offset_m, reach_m, impulse_max_Ns), see :func:`_robot_sect
 ``[checks]`` (:class:`~clio_reach.jump.planner.CheckSettings`), ``[scene]`` (the wall
 ``[scene.wall]``, a plane or a height map, and a list of ``[[scene.obstacles]]``), ``[jump]``
 (the lift-off point ``p0_m``, or ``p0_on_wall`` = {y_m, z_m, standoff_m}), ``[sweep]`` (mu list,
-a box grid ``[sweep.grid]`` or a grid on a surface ``[sweep.surface_grid]``, parallel settings) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
+a box grid ``[sweep.grid]`` or a grid on a surface ``[sweep.surface_grid]``, parallel settings,
+``[sweep.grow]``: growing the grid until the region closes, :mod:`clio_reach.sweeps.grow`) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
 key is optional except the lift-off point; unknown keys are errors with a "did you mean".
 Every bad value raises :class:`~clio_reach.errors.InputError` naming the field.
 """
@@ -114,6 +115,7 @@ class SweepSettings:
     screen_intervals: int = 10
     backend: str = "loky"
     scheduler: str = ""
+    grow: object = None  # [sweep.grow] (clio_reach.sweeps.grow.GrowSettings); not in the hash
 
 
 @dataclass(frozen=True)
@@ -138,7 +140,12 @@ class Config:
     study: object = None  # [sweep.study] (clio_reach.sweeps.study.Study): one sweep per value; not in the hash
 
     def result_hash(self) -> str:
-        """Hash of everything that decides a row's result (not the mu list, jobs or backend).
+        """Hash of everything that decides a row's result (not the mu list, jobs or backend,
+        and not the grid: a row is the result of one target, whose coordinates it stores, so
+        one dataset may hold the rows of several grids of the same model -- a grid grown by
+        ``sweep --grow`` (:mod:`clio_reach.sweeps.grow`) or edited by hand resumes into it).
+        Datasets stored before the grid left the hash carry :meth:`legacy_result_hash`; the
+        store keeps reading and resuming them (:func:`clio_reach.sweeps.store.resolve_config_hash`).
 
         The time limits (``sweep.target_time_limit_s``, ``ocp.max_wall_time_s``) are left out on
         purpose: they bound the machine's effort, not the physics.  Only the rows stopped by
@@ -146,11 +153,19 @@ class Config:
         again rather than keeping them, so raising a limit and resuming is the way to give hard
         targets more time without discarding the rest.  The limits are bounded
         (``MAX_TIME_LIMIT_S``), so no value can turn every row into an error."""
+        return self._hash(with_grid=False)
+
+    def legacy_result_hash(self) -> str:
+        """The result hash of clio-reach before the grid left it (the grid included): the
+        hash of the datasets stored then."""
+        return self._hash(with_grid=True)
+
+    def _hash(self, with_grid: bool) -> str:
         d = {
             "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
             "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
             "scene": self.scene.describe(), "p0_m": list(self.p0_m),
-            "grid": dataclasses.asdict(self.sweep.grid) if self.sweep.grid else None,
+            "grid": (dataclasses.asdict(self.sweep.grid) if self.sweep.grid else None) if with_grid else "",
             "mirror": self.sweep.mirror, "retry_miss_m": self.sweep.retry_miss_m,
             "screen_intervals": self.sweep.screen_intervals,
             "version": __version__,
@@ -159,6 +174,8 @@ class Config:
             for k, default in fields.items():
                 if d[section].get(k) == default:
                     d[section].pop(k, None)
+        if not with_grid:
+            d.pop("grid")
         d["ocp"].pop("verbose", None)
         d["ocp"].pop("max_wall_time_s", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
@@ -585,8 +602,11 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
     scheduler = sw.get("scheduler", "")
     if not isinstance(scheduler, str):
         raise InputError("sweep.scheduler", scheduler, "a string like 'tcp://host:8786'")
+    from .sweeps.grow import parse_grow  # growing the grid until the region closes
+
     sweep = SweepSettings(mu=mu, grid=grid, mirror=mirror, jobs=jobs, target_time_limit_s=tl,
-                          retry_miss_m=rm, screen_intervals=si, backend=backend, scheduler=scheduler)
+                          retry_miss_m=rm, screen_intervals=si, backend=backend, scheduler=scheduler,
+                          grow=parse_grow(sw.get("grow")))
 
     exps = []
     ex_list = data.get("experiments", [])

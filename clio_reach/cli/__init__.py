@@ -294,7 +294,10 @@ def _figure_format(path, fieldname: str) -> str:
 @click.option("--progress/--no-progress", default=None,
               help="Progress bars (default: only when stderr is a terminal).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars; print only the report's last line.")
-def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet):
+@click.option("--grow/--no-grow", default=None,
+              help="After the sweep, extend the grid layer by layer where reachable targets lie on its "
+                   "edge, until the region closes or a limit stops it (default: sweep.grow).")
+def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet, grow):
     """Sweep the config's target grid for every mu: plan, verify, store in Parquet.  A config
     with [sweep.study] is one sweep per study value, into OUT/<column>=<value>/."""
     import dataclasses
@@ -339,6 +342,10 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
                    "targets are kept; fix the cause and run the same command again to resume", err=True)
         sys.exit(1)
     texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + format_report(r) for v, r in reports]
+    if grow if grow is not None else (cfg.sweep.grow is not None and cfg.sweep.grow.enabled):
+        if not quiet:
+            click.echo("\n".join(texts))
+        texts = _grow(cfg, out, quiet, kw)
     click.echo(texts[-1].splitlines()[-1] if quiet else "\n".join(texts))
     for v, _ in reports:  # a study: each value's dataset
         _warn_grid_edges(out if v is None else out / cfg.study.folder(v))
@@ -348,6 +355,40 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         click.echo(f"clio-reach: error: none of the {lost} target(s) planned in this run got a result "
                    "(every one was stopped or failed; see the reasons in the dataset)", err=True)
         sys.exit(1)
+
+
+def _grow(cfg, out, quiet, kw) -> list:
+    """``sweep --grow``: grow the grid of each dataset (a study: each value's) until its region
+    closes (:mod:`clio_reach.sweeps.grow`), a line per round as it ends; returns the closing
+    line of each dataset."""
+    from ..sweeps.grow import GrowSettings, format_grow_report, grow_sweep
+
+    settings = cfg.sweep.grow or GrowSettings()
+    if cfg.study is not None:
+        import dataclasses
+
+        from ..sweeps.study import variant_configs
+
+        runs = [(c, out / cfg.study.folder(v), f"{cfg.study.column} = {v:g}: ")
+                for v, c in variant_configs(cfg)]
+        runs = [(dataclasses.replace(c, sweep=dataclasses.replace(c.sweep, mu=cfg.sweep.mu)), o, p)
+                for c, o, p in runs]
+    else:
+        runs = [(cfg, out, "")]
+    kw = {k: v for k, v in kw.items() if k != "fresh"}
+    texts = []
+    try:
+        with _stop_on_sigterm():
+            for c, o, prefix in runs:
+                rep = grow_sweep(c, o, settings=settings,
+                                 echo=None if quiet else (lambda line, p=prefix: click.echo(p + line)), **kw)
+                texts.append(prefix + format_grow_report(rep).splitlines()[-1])
+    except KeyboardInterrupt as exc:
+        code = getattr(exc, "code", 130)
+        click.echo(f"clio-reach: interrupted{_signal_name(code)}; the finished targets are kept in "
+                   f"{out}; run the same command again to resume", err=True)
+        sys.exit(code)
+    return texts
 
 
 def _warn_grid_edges(out) -> None:

@@ -506,7 +506,7 @@ def sweep_flag(config_path, out) -> str:
 
 
 def _dataset_flag(out: Path, cfg) -> str:
-    from ..sweeps.store import METADATA_FILE, dataset_metadata
+    from ..sweeps.store import METADATA_FILE, dataset_metadata, resolve_config_hash
 
     if not (out / METADATA_FILE).is_file() and not any(out.glob("mu[=_]*/part-*.parquet")):
         return "--resume"
@@ -514,7 +514,8 @@ def _dataset_flag(out: Path, cfg) -> str:
         meta = dataset_metadata(out)
     except InputError:  # the sweep itself reports a bad dataset
         return "--resume"
-    return "--resume" if meta.get("config_hash") == cfg.result_hash() else "--fresh"
+    # a dataset stored before the grid left the hash keeps its (legacy) hash and resumes
+    return "--resume" if meta.get("config_hash") == resolve_config_hash(out, cfg) else "--fresh"
 
 
 def _now() -> str:
@@ -544,7 +545,10 @@ def run_study(config_path, results, report_dir, jobs: int = 0, mode: str = "dail
             rec = json.loads(rec_path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             rec = None
-    same = (isinstance(rec, dict) and rec.get("config_hash") == cfg.result_hash()
+    from ..sweeps.store import resolve_config_hash
+
+    same = (isinstance(rec, dict)
+            and rec.get("config_hash") in (cfg.result_hash(), resolve_config_hash(results, cfg))
             and Path(rec.get("dataset", "")).resolve() == Path(results).resolve())
     if mode == "daily":
         fresh = not same

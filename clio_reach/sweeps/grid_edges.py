@@ -51,21 +51,23 @@ def _p0(df: pd.DataFrame):
 
 def touched_faces(df: pd.DataFrame, grid: pd.DataFrame | None = None) -> dict:
     """{mu: [Face, ...]} for the sweep rows ``df`` (columns mu, x_m, y_m, z_m, status): the
-    outer faces of the grid (all targets tried, of every mu; those of ``grid`` when given, e.g.
+    outer faces of the grid (the targets tried at that mu, since a grid grown by ``sweep
+    --grow`` may reach farther at one mu than at another; those of ``grid`` when given, e.g.
     the whole sweep of which ``df`` is a Z band) that reachable targets of that mu lie on; mu
     without such a face map to an empty list."""
     coords = {k: np.round(df[f"{k}_m"].astype(float).to_numpy(), _ROUND) for k in "xyz"}
-    grid_coords = coords if grid is None else \
+    grid_coords = None if grid is None else \
         {k: np.round(grid[f"{k}_m"].astype(float).to_numpy(), _ROUND) for k in "xyz"}
     reach = df["status"].astype(str).to_numpy() == "reachable"
     mu_col = df["mu"].astype(float).to_numpy()
     p0 = _p0(df)
     out = {}
     for mu in sorted(set(mu_col.tolist())):
-        sel = reach & (np.abs(mu_col - mu) <= 1e-9)
+        at_mu = np.abs(mu_col - mu) <= 1e-9
+        sel = reach & at_mu
         faces = []
         for k in "xyz":
-            lines = np.unique(grid_coords[k])
+            lines = np.unique(coords[k][at_mu] if grid_coords is None else grid_coords[k])
             if len(lines) < 2:
                 continue
             step = float(np.min(np.diff(lines)))

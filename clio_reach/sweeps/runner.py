@@ -81,7 +81,7 @@ import numpy as np
 from ..config import Config
 from ..errors import InputError
 from ..status import EXCLUDED, NOT_REACHED, REACHABLE, TIMEOUT
-from .store import SweepStore, load_results, load_warm_starts, target_key
+from .store import SweepStore, load_results, load_warm_starts, resolve_config_hash, target_key
 from .chains import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
                     run_chain, sweep_axes, worth_filling)
 
@@ -650,7 +650,8 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
     scheduler = cfg.sweep.scheduler if scheduler is None else scheduler
     fault = os.environ.get(FAULT_ENV, "")
     parse_faults(fault)  # a malformed value is bad input, before anything is written
-    store = SweepStore(out, cfg.result_hash(), cfg.source_text, cfg.name, fresh=fresh)
+    store = SweepStore(out, cfg.result_hash() if fresh else resolve_config_hash(out, cfg), cfg.source_text,
+                       cfg.name, fresh=fresh)
     report = SweepReport(out=str(out), jobs=jobs)
     t_sweep = time.perf_counter()
     xs, ys, zs, mirror = sweep_axes(cfg)
@@ -753,7 +754,10 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
     return report
 
 
-def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progress, rep):
+def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progress, rep, tried=None):
+    """Hole-filling rounds at ``mu`` (see :mod:`clio_reach.sweeps.chains`); ``tried``: (hole,
+    neighbour) pairs not to try (``sweep --grow`` passes the pairs an earlier fill tried).
+    Returns (holes closed, rounds)."""
     df = load_results(out, columns=["status", "miss_distance_m", "mirrored"], mu=mu)
     df = df[~df["mirrored"].fillna(False).astype(bool)]
     status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in df.itertuples()}
@@ -761,7 +765,7 @@ def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progres
     hopeless = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)) for r in df.itertuples()
                 if not worth_filling(r.status, r.miss_distance_m, cfg)
                 and r.status not in (REACHABLE, EXCLUDED)}
-    tried: set = set()
+    tried = set() if tried is None else set(tried)
     dropped: set = set()  # holes of tasks given up (a crash, an exception, the time limit)
     closed, rounds = 0, 0
     while True:

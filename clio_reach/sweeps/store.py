@@ -673,3 +673,38 @@ def _pid_alive(pid: int) -> bool:
     except OSError as exc:  # pragma: no cover
         return exc.errno != errno.ESRCH
     return True
+
+
+# --------------------------------------------------------------------------- the config's hash
+
+def resolve_config_hash(root, cfg) -> str:
+    """The hash a sweep of the config ``cfg`` stores its rows under in the folder ``root``.
+
+    ``cfg.result_hash()`` (the grid left out: a dataset holds the rows of every grid of one
+    model), except for a dataset stored before the grid left the hash, which keeps its own
+    (legacy) hash, so that it is read and resumed without recomputing anything: when its hash
+    is ``cfg.legacy_result_hash()`` (the same grid), or when the config it was made by (its
+    metadata's ``config_toml``) has ``cfg``'s result hash and that legacy hash (the same model,
+    another grid, e.g. grown by ``sweep --grow``).  A folder of another model gets
+    ``cfg.result_hash()``, which the store refuses as usual."""
+    new = cfg.result_hash()
+    root = Path(root)
+    if not root.is_dir():
+        return new
+    parts, _, _ = _scan(root)
+    h, meta, _ = _dataset_hash(root, parts)
+    if h is None or h == new:
+        return new
+    if h == cfg.legacy_result_hash():
+        return h
+    text = (meta or {}).get("config_toml")
+    if isinstance(text, str) and text:
+        from ..config import load_config_text
+
+        try:
+            made_by = load_config_text(text, str((meta or {}).get("config_name") or cfg.name))
+        except Exception:  # noqa: BLE001 - a config this version no longer reads: not the same model
+            return new
+        if made_by.result_hash() == new and made_by.legacy_result_hash() == h:
+            return h
+    return new

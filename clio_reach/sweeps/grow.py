@@ -1,0 +1,414 @@
+"""Growing the grid until the reachable region closes (``sweep --grow``, ``[sweep.grow]``).
+
+A sweep tries a finite grid; where reachable targets lie on one of its outer faces the region
+goes on beyond it (:mod:`clio_reach.sweeps.grid_edges`) and its areas are lower bounds.  After
+the sweep, :func:`grow_sweep` repeats *rounds*:
+
+1. the faces that reachable targets of any mu lie on (:func:`~clio_reach.sweeps.grid_edges.touched_faces`,
+   on the rows stored so far: the union of every grid swept into the dataset);
+2. each such face gets one more grid line at the same spacing, unless a limit stops it
+   (:func:`face_limit`): the wall (the new X would put a target closer to the wall than the
+   lift-off point stands off it), the anchor (the new Z is not below the lowest anchor less
+   ``ocp.anchor_margin_m``), the maximum extent (``sweep.grow.x_m`` / ``y_m`` / ``z_m``), no
+   spacing (an axis of one line, e.g. the X of a surface grid), ``sweep.grow.max_layers`` lines
+   added to that face, or the sweep's size cap (``--max-targets``);
+3. the targets of the grown box not stored yet are planned at every mu, each as a one-target
+   chain warm-started from the stored plan of a reachable grid neighbour (the one two steps in
+   along the same line, when reachable too, gives the chain's secant predictor), cold when it
+   has none; the target of the same key at the nearest mu done is its quick start, as in a sweep;
+4. hole filling (:func:`clio_reach.sweeps.runner._fill_holes`) of the new targets, and of the
+   old ones from the newly reachable neighbours only (the pairs tried before are not tried
+   again).
+
+The rounds end when no face is cut, or every cut face is stopped by a limit; the report says
+which.  The grid stays a box (every line of each axis crossed with every line of the others),
+at every mu of the config, so the summary's cells and the maps are those of a uniform grid.
+The grid is not part of the result hash (:meth:`clio_reach.config.Config.result_hash`): the grown
+grid resumes into the same dataset, and a second ``sweep --grow`` plans nothing already stored.
+On a surface grid (:class:`~clio_reach.physics.targets.SurfaceGrid`) the grid grows in Y and Z along
+the surface.  Y grows on both sides at once (a grid's Y values are symmetric about 0,
+:func:`clio_reach.sweeps.chains.sweep_axes`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+GROW_KEYS = ("enabled", "x_m", "y_m", "z_m", "max_layers")
+DEFAULT_MAX_LAYERS = 10
+MAX_LAYERS = 1000
+FLUSH_ROWS = 64  # new rows are stored at least this often (a killed grow loses at most these)
+_R = 6           # coordinates compared after rounding to 1 um
+
+
+@dataclass(frozen=True)
+class GrowSettings:
+    """``[sweep.grow]``: grow the grid after the sweep (``enabled``); the largest extent [m] of
+    each axis, ``(lowest, highest)`` (None: unbounded but for the wall and the anchor); at most
+    ``max_layers`` grid lines added to each face."""
+
+    enabled: bool = True
+    x_m: tuple | None = None
+    y_m: tuple | None = None
+    z_m: tuple | None = None
+    max_layers: int = DEFAULT_MAX_LAYERS
+
+
+def parse_grow(value) -> GrowSettings | None:
+    """``sweep.grow``: true / false, or a table of :data:`GROW_KEYS` (growing unless
+    ``enabled = false``); None when absent."""
+    from ..config import MAX_COORD_M, _check_keys, _coord
+
+    if value is None:
+        return None
+    if isinstance(value, bool):
+        return GrowSettings(enabled=value)
+    if not isinstance(value, dict):
+        raise InputError("sweep.grow", value, "true, false or a table [sweep.grow] with " + ", ".join(GROW_KEYS))
+    _check_keys("sweep.grow.", value, GROW_KEYS)
+    enabled = value.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise InputError("sweep.grow.enabled", enabled, "true or false")
+    bounds = {}
+    for k in ("x_m", "y_m", "z_m"):
+        b = value.get(k)
+        if b is None:
+            bounds[k] = None
+            continue
+        if not isinstance(b, list) or len(b) != 2:
+            raise InputError(f"sweep.grow.{k}", b, f"[lowest, highest], two coordinates within +-{MAX_COORD_M:g} [m]")
+        lo, hi = (_coord(f"sweep.grow.{k}[{i}]", v) for i, v in enumerate(b))
+        if lo > hi:
+            raise InputError(f"sweep.grow.{k}", b, "[lowest, highest] with lowest <= highest [m]")
+        bounds[k] = (lo, hi)
+    layers = value.get("max_layers", DEFAULT_MAX_LAYERS)
+    if isinstance(layers, bool) or not isinstance(layers, int) or not 1 <= layers <= MAX_LAYERS:
+        raise InputError("sweep.grow.max_layers", layers, f"an integer from 1 to {MAX_LAYERS}")
+    return GrowSettings(enabled=enabled, max_layers=layers, **bounds)
+
+
+# --- the grid: its lines, its faces and their limits --------------------------------------------------
+
+
+def _r(v) -> float:
+    return round(float(v), _R) + 0.0
+
+
+def union_axes(cfg, df) -> dict:
+    """{"x", "y", "z": sorted lines [m]} of the box grid holding the config's grid and every
+    row of ``df``: Y as the values >= 0 (mirrored or swept on both sides alike); on a surface
+    grid X is the standoff alone."""
+    from ..physics.targets import SurfaceGrid
+
+    g = cfg.sweep.grid
+    surface = isinstance(g, SurfaceGrid)
+    axes = {"x": {_r(v) for v in g.x_m}, "y": {abs(_r(v)) for v in g.y_m}, "z": {_r(v) for v in g.z_m}}
+    if len(df):  # (df: rows with x_m, y_m, z_m; or [] for the config's grid alone)
+        if not surface:
+            axes["x"] |= set(np.round(df["x_m"].astype(float).to_numpy(), _R).tolist())
+        axes["y"] |= set(np.abs(np.round(df["y_m"].astype(float).to_numpy(), _R)).tolist())
+        axes["z"] |= set(np.round(df["z_m"].astype(float).to_numpy(), _R).tolist())
+    return {k: sorted(v + 0.0 for v in vals) for k, vals in axes.items()}
+
+
+def with_axes(cfg, axes: dict):
+    """``cfg`` with the grid of the lines ``axes`` (the same kind of grid; the rest unchanged)."""
+    from ..physics.targets import SurfaceGrid
+
+    g = cfg.sweep.grid
+    if isinstance(g, SurfaceGrid):
+        grid = dataclasses.replace(g, y_m=tuple(axes["y"]), z_m=tuple(axes["z"]))
+    else:
+        grid = dataclasses.replace(g, x_m=tuple(axes["x"]), y_m=tuple(axes["y"]), z_m=tuple(axes["z"]))
+    return dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, grid=grid))
+
+
+def _step(lines) -> float:
+    d = np.diff(np.asarray(lines, float))
+    return float(d.min()) if d.size else math.nan
+
+
+def face_limit(cfg, settings: GrowSettings, face: str, beyond_m: float, axes: dict, added: int) -> str | None:
+    """Why the face ``face`` (:data:`clio_reach.sweeps.grid_edges.FACES`) cannot get the grid line
+    ``beyond_m`` [m] (see the module docstring), or None when it can."""
+    k = face[0]
+    if len(axes[k]) < 2 or not math.isfinite(beyond_m):
+        return f"a single grid line along {k.upper()} (no spacing to grow by)"
+    if face == "z_max":
+        z_top = min(a.position_m[2] for a in cfg.robot.ropes)
+        if beyond_m >= min(z_top - cfg.ocp.anchor_margin_m, 0.0):
+            return (f"anchor (Z = {beyond_m:g} m is not below the anchor's Z = {z_top:g} m less "
+                    f"ocp.anchor_margin_m = {cfg.ocp.anchor_margin_m:g} m)")
+    if face == "x_min":
+        standoff = float(cfg.scene.distances(np.asarray(cfg.p0_m, float))[0])
+        pts = np.array([[beyond_m, y, z] for y in axes["y"] for z in axes["z"]], float)
+        d = min(float(cfg.scene.distances(p)[0]) for p in pts)
+        if d <= standoff:
+            return (f"wall (X = {beyond_m:g} m puts targets {d:.3g} m from the wall, not beyond the "
+                    f"lift-off point's standoff of {standoff:.3g} m)")
+    bounds = getattr(settings, f"{k}_m")
+    if k == "y":
+        beyond_m = abs(beyond_m)
+        if bounds is not None and not (bounds[0] <= -beyond_m and beyond_m <= bounds[1]):
+            return f"max extent (sweep.grow.y_m = [{bounds[0]:g}, {bounds[1]:g}] m; |Y| = {beyond_m:g} m)"
+    elif bounds is not None and not bounds[0] <= beyond_m <= bounds[1]:
+        return f"max extent (sweep.grow.{k}_m = [{bounds[0]:g}, {bounds[1]:g}] m; {k.upper()} = {beyond_m:g} m)"
+    if added >= settings.max_layers:
+        return f"max layers (sweep.grow.max_layers = {settings.max_layers})"
+    return None
+
+
+# --- the report -----------------------------------------------------------------------------------------
+
+
+@dataclass
+class GrowRound:
+    """One round: the lines added ({face: coordinate [m]}), the targets planned (one Y half when
+    mirrored; every mu), the new ones found reachable, their solves and IPOPT iterations (the
+    rows' ``attempts`` and ``iterations``), the hole-filling tasks and the holes they closed,
+    and its wall time [s]."""
+    index: int
+    added: dict
+    planned: int = 0
+    reachable: int = 0
+    holes_closed: int = 0
+    hole_attempts: int = 0  # hole-filling tasks run (each: a few solves per reachable neighbour)
+    solves: int = 0
+    iterations: int = 0
+    wall_time_s: float = 0.0
+
+
+@dataclass
+class GrowReport:
+    out: str
+    rounds: list = field(default_factory=list)
+    stopped: dict = field(default_factory=dict)  # face -> the limit that stopped it (cut faces only)
+    extent: dict = field(default_factory=dict)   # axis -> (lowest, highest) line [m] at the end
+    wall_time_s: float = 0.0
+
+    @property
+    def planned(self) -> int:
+        return sum(r.planned for r in self.rounds)
+
+    @property
+    def solves(self) -> int:
+        return sum(r.solves for r in self.rounds)
+
+
+def format_grow_report(rep: GrowReport) -> str:
+    lines = []
+    for r in rep.rounds:
+        added = ", ".join(f"{f} -> {v:g} m" for f, v in r.added.items())
+        lines.append(f"grow round {r.index}: {added}: {r.planned} target(s) planned, {r.reachable} reachable, "
+                     f"{r.solves} solves; {r.holes_closed} of {r.hole_attempts} hole(s) closed; {r.wall_time_s:.1f} s")
+    ext = ", ".join(f"{k.upper()} {lo:g} .. {hi:g} m" for k, (lo, hi) in rep.extent.items())
+    if rep.stopped:
+        why = "; ".join(f"{f} stopped by {w}" for f, w in rep.stopped.items())
+        lines.append(f"grow: the region still touches the grid's edge: {why}; grid {ext}")
+    else:
+        lines.append(f"grow: the region closes inside the grid ({ext}); "
+                     f"{rep.planned} target(s) and {rep.solves} solves added in {len(rep.rounds)} round(s)")
+    return "\n".join(lines)
+
+
+# --- the rounds -------------------------------------------------------------------------------------------
+
+
+def grow_sweep(cfg, out, jobs: int = 0, progress: bool = True, backend: str | None = None,
+               scheduler: str | None = None, max_targets: int | None = None,
+               settings: GrowSettings | None = None, echo=None) -> GrowReport:
+    """Grow the grid of the dataset ``out`` (a sweep of ``cfg``, already run) until the
+    reachable region closes or a limit stops every cut face (see the module docstring)."""
+    from ..config import MAX_TARGETS, check_sweep_size
+    from ..physics.targets import SurfaceGrid
+    from .dataset import load_results
+    from .grid_edges import touched_faces
+
+    settings = settings or cfg.sweep.grow or GrowSettings()
+    report = GrowReport(out=str(out))
+    t0 = time.perf_counter()
+    given = union_axes(cfg, [])  # the config's own grid: max_layers counts the lines beyond it
+    while True:
+        df = load_results(out, columns=["status", "p0_m"], mu=cfg.sweep.mu)
+        axes = union_axes(cfg, df)
+        cut = {}
+        for faces in touched_faces(df).values():
+            for f in faces:
+                cut.setdefault(f.name, f)
+        grown, stopped, adds = {k: list(v) for k, v in axes.items()}, {}, {}
+        for name, f in sorted(cut.items()):
+            k = name[0]
+            if k == "x" and isinstance(cfg.sweep.grid, SurfaceGrid):
+                continue  # its targets stand off the surface: it grows along the surface only
+            step = _step(axes[k])
+            if k == "y":
+                beyond = _r(axes["y"][-1] + step) if len(axes["y"]) > 1 else math.nan
+                if name == "y_min" and "y_max" in cut:
+                    continue  # Y grows on both sides at once
+            else:
+                beyond = _r(f.at_m - step if name.endswith("min") else f.at_m + step)
+            why = face_limit(cfg, settings, name, beyond, axes, _lines_beyond(axes, given, name))
+            if why:
+                stopped[name] = why
+                continue
+            grown[k] = sorted(set(grown[k]) | {beyond})
+            adds[name] = beyond
+        if grown == axes:
+            report.stopped = stopped
+            break
+        gcfg = with_axes(cfg, grown)
+        try:
+            check_sweep_size(gcfg, max_targets or MAX_TARGETS)
+        except InputError:
+            report.stopped = {**stopped, **{n: f"max targets ({max_targets or MAX_TARGETS}; --max-targets)"
+                                            for n in cut if n not in stopped}}
+            break
+        rnd = GrowRound(len(report.rounds) + 1, adds)
+        _plan_round(gcfg, out, rnd, jobs, progress, backend, scheduler)
+        report.rounds.append(rnd)
+        if echo:
+            echo(format_grow_report(GrowReport(str(out), [rnd])).splitlines()[0])
+    report.extent = {k: (v[0], v[-1]) for k, v in axes.items()}
+    if "y" in report.extent:
+        report.extent["y"] = (-axes["y"][-1], axes["y"][-1])
+    report.wall_time_s = time.perf_counter() - t0
+    return report
+
+
+def _lines_beyond(axes: dict, given: dict, face: str) -> int:
+    """The grid lines of ``axes`` beyond the face ``face`` of the config's grid ``given``."""
+    k, lines = face[0], np.asarray(axes[face[0]], float)
+    if face.endswith("min") and k != "y":
+        return int(np.sum(lines < given[k][0] - 1e-9))
+    return int(np.sum(lines > given[k][-1] + 1e-9))
+
+
+def _neighbour_state(key, sols, steps, cfg):
+    """The chain state a new target starts from: a reachable grid neighbour's stored plan (the
+    neighbour two steps in along the same line too, when reachable: the secant predictor), or
+    None (a cold start)."""
+    from .chains import ChainState, grid_neighbours
+
+    best = None
+    for n in grid_neighbours(key, steps, cfg):
+        if n not in sols:
+            continue
+        n2 = tuple(_r(2 * b - a) for a, b in zip(key, n))
+        state = ChainState(sol=sols[n], reached=True, sol_at=n,
+                           prev_w=sols[n2][0] if n2 in sols else None, prev_at=n2 if n2 in sols else None)
+        if state.prev_w is not None:
+            return state
+        best = best or state
+    return best
+
+
+def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) -> None:
+    """Plan the targets of ``cfg``'s (grown) grid not stored in ``out``, at every mu; then fill
+    holes around them (see the module docstring)."""
+    from ..config import check_jobs
+    from ..status import REACHABLE
+    from .chains import default_jobs, grid_neighbours, make_chains, mirrored_row, sweep_axes
+    from .dataset import load_results, load_warm_starts, target_key
+    from .runner import (FAULT_ENV, MuReport, _bar, _budget, _excluded_row, _fill_holes, _k3, _lost_row,
+                         _nearest_done, _pool, _run_tasks, _steps, _Task, parse_faults, run_task)
+    from .store import SweepStore, resolve_config_hash
+
+    t0 = time.perf_counter()
+    jobs = check_jobs(default_jobs(jobs or cfg.sweep.jobs), "--jobs")
+    store = SweepStore(out, resolve_config_hash(out, cfg), cfg.source_text, cfg.name)
+    xs, ys, zs, mirror = sweep_axes(cfg)
+    chains, excluded = make_chains(cfg, xs, ys, zs)
+    targets = [p for c in chains for p in c.targets]
+    steps = (_steps(xs), _steps(ys), _steps(zs))
+    fault = os.environ.get(FAULT_ENV, "")
+    parse_faults(fault)
+    fault_dir = tempfile.mkdtemp(prefix="clio-reach-fault-") if "crash-once" in fault else ""
+    text, name = cfg.source_text, cfg.name
+    try:
+        with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler,
+                   jobs) as pool, store.lock():
+            done = store.done_keys()
+            solutions: dict = {}
+            for mu in cfg.sweep.mu:
+                rep = MuReport(mu=mu)
+                ex_rows = [_excluded_row(cfg, q, mu, why, mirrored=q is not p)
+                           for p, why in excluded
+                           for q in ([p] + ([np.array([p[0], -p[1], p[2]])] if mirror and p[1] > 0 else []))
+                           if target_key(mu, *q) not in done]
+                if ex_rows:
+                    store.append(ex_rows, on_existing="skip")
+                new = [p for p in targets if target_key(mu, *p) not in done]
+                sols = load_warm_starts(out, mu, store.config_hash)
+                solutions[mu] = sols
+                seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
+                seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
+                old = load_results(out, columns=["status", "mirrored"], mu=mu)
+                old = old[~old["mirrored"].fillna(False).astype(bool)]
+                old_status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in old.itertuples()}
+                # the pairs an earlier fill tried: an old hole is retried from new neighbours only
+                tried = {(h, n) for h, st in old_status.items() if st != REACHABLE
+                         for n in grid_neighbours(h, steps, cfg) if n in sols}
+                tasks = [_Task("chain", [p], [seeds.get(_k3(p))], state=_neighbour_state(_k3(p), sols, steps, cfg))
+                         for p in new]
+                rnd.planned += len(tasks)
+                pending_rows, new_sols = [], {}
+                bar = _bar(progress, len(tasks), f"mu={mu:g} grow {rnd.index}")
+
+                def flush(force=False):
+                    if pending_rows and (force or len(pending_rows) >= FLUSH_ROWS):
+                        store.append(list(pending_rows), on_existing="skip")
+                        pending_rows.clear()
+
+                def keep(row, sol):
+                    pending_rows.append(row)
+                    rnd.solves += int(row.get("attempts") or 0)
+                    rnd.iterations += int(row.get("iterations") or 0)
+                    if sol is not None:
+                        new_sols[_k3(row)] = sol
+                        rnd.reachable += 1
+                    if mirror and row["y_m"] > 0:
+                        pending_rows.append(mirrored_row(row))
+                    if bar:
+                        bar.update(1)
+                    flush()
+
+                def on_done(task, result):
+                    for row, sol in result[0]:
+                        keep(row, sol)
+
+                def on_lost(task, status, reason, mu=mu):
+                    for q in task.payload:
+                        keep(_lost_row(cfg, q, mu, status, reason), None)
+
+                def args_of(task, mu=mu):
+                    if task.kind == "fill":
+                        rnd.hole_attempts += task.n
+                    return (task.kind, text, name, mu, task.payload, task.seeds, _budget(cfg, task.n),
+                            fault, fault_dir, task.state)
+
+                try:
+                    _run_tasks(pool, tasks, cfg, args_of, on_done, on_lost, rep)
+                finally:
+                    flush(force=True)
+                    if bar:
+                        bar.close()
+                sols.update(new_sols)
+                closed, _ = _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progress, rep,
+                                        tried=tried)
+                rnd.holes_closed += closed
+                store.mark_fill_done(mu)
+                store.compact(mu)
+    finally:
+        if fault_dir:
+            shutil.rmtree(fault_dir, ignore_errors=True)
+    rnd.wall_time_s = time.perf_counter() - t0
