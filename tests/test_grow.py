@@ -254,3 +254,15 @@ def test_a_new_target_starts_from_its_reachable_neighbours_plans(tmp_path):
     st = _neighbour_state((0.754, 1.0, -12.0), {(0.754, 0.5, -12.0): c}, steps, cfg)
     assert st.sol is c and st.prev_w is None
     assert _neighbour_state((0.754, 1.0, -12.0), {(0.377, 0.5, -12.0): a}, steps, cfg) is None  # no neighbour: cold
+
+
+def test_the_wall_side_of_a_grown_grid_is_no_cut_although_its_spacing_is_not_exact():
+    import pandas as pd
+
+    # the X lines of the default grid grown to 6.032 m: their smallest difference is 0.3769999999999998
+    xs = [round(0.377 * (i + 1), 6) for i in range(16)]
+    df = pd.DataFrame([{"mu": 0.7, "x_m": x, "y_m": 0.0, "z_m": z, "status": "reachable"}
+                       for x in xs for z in (-12.0, -11.0)])
+    faces = {f.name: f for f in touched_faces(df)[0.7]}
+    assert not faces["x_min"].extendable and faces["x_min"].beyond_m == 0.0
+    assert faces["x_max"].beyond_m == 6.409

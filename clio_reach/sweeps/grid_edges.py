@@ -70,16 +70,16 @@ def touched_faces(df: pd.DataFrame, grid: pd.DataFrame | None = None) -> dict:
             lines = np.unique(coords[k][at_mu] if grid_coords is None else grid_coords[k])
             if len(lines) < 2:
                 continue
-            step = float(np.min(np.diff(lines)))
+            step = round(float(np.min(np.diff(lines))), _ROUND)  # 0.377, not 0.3769999999999998
             for side, at in (("min", float(lines[0])), ("max", float(lines[-1]))):
                 if k == "y" and side == "min" and at == 0.0 and p0 is not None and abs(p0[1]) < 1e-9:
                     continue  # the symmetry plane of a mirrored half grid
                 n = int(np.sum(sel & (coords[k] == at)))
                 if not n:
                     continue
-                beyond = at - step if side == "min" else at + step
+                beyond = round(at - step if side == "min" else at + step, _ROUND) + 0.0
                 extendable = not ((k == "x" and beyond <= 0.0) or (k == "z" and beyond >= 0.0))
-                faces.append(Face(f"{k}_{side}", at, n, extendable, round(beyond, _ROUND)))
+                faces.append(Face(f"{k}_{side}", at, n, extendable, beyond))
         out[float(mu)] = faces
     return out
 

@@ -135,7 +135,7 @@ def with_axes(cfg, axes: dict):
 
 def _step(lines) -> float:
     d = np.diff(np.asarray(lines, float))
-    return float(d.min()) if d.size else math.nan
+    return _r(d.min()) if d.size else math.nan  # the spacing to 1 um (0.377, not 0.3769999999999998)
 
 
 def face_limit(cfg, settings: GrowSettings, face: str, beyond_m: float, axes: dict, added: int) -> str | None:
