@@ -45,6 +45,7 @@ _API = {
     "Plan": ("jump.planner", "Plan"),
     "plan_jump": ("api", "plan_jump"),
     "sweep": ("api", "sweep"),
+    "grow": ("api", "grow"),
     "summarise": ("api", "summarise"),
     "load_results": ("sweeps.store", "load_results"),
     "STATUSES": ("status", "STATUSES"),

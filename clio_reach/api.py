@@ -43,6 +43,24 @@ def sweep(config, out=None, jobs: int = 0, fresh: bool = False, progress: bool =
                      scheduler=scheduler, echo=lambda *a, **k: None)
 
 
+def grow(config, out=None, jobs: int = 0, progress: bool = False, max_layers: int | None = None):
+    """Grow the grid of a swept dataset ``out`` (default ``results/<config name>``) until its
+    reachable region closes or a limit stops it, as ``clio-reach sweep --grow`` does after the
+    sweep (:mod:`clio_reach.sweeps.grow`; ``sweep.grow`` of the config, ``max_layers`` overriding
+    its ``max_layers``).  Returns a :class:`~clio_reach.sweeps.grow.GrowReport` (``rounds``,
+    ``stopped``: the limit of each face still cut, ``extent``)."""
+    import dataclasses
+
+    from .sweeps.grow import GrowSettings, grow_sweep
+
+    cfg = _config(config)
+    out = Path("results") / cfg.name if out is None else Path(out)
+    settings = cfg.sweep.grow or GrowSettings()
+    if max_layers is not None:
+        settings = dataclasses.replace(settings, max_layers=max_layers)
+    return grow_sweep(cfg, out, jobs=jobs, progress=progress, settings=settings)
+
+
 def summarise(results, mu=None):
     """The per-mu summary (:func:`clio_reach.sweeps.summary.summarise`) of a dataset folder (or of a
     DataFrame of rows): the table of ``clio-reach summary``, unrounded."""

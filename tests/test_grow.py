@@ -204,7 +204,9 @@ def test_a_surface_grid_grows_along_the_surface(tmp_path):
     cfg = _config(tmp_path, grid=SURFACE, grow="max_layers = 1")
     out = tmp_path / "surf"
     run_sweep(cfg, out, jobs=1, progress=False)
-    rep = grow_sweep(cfg, out, jobs=1, progress=False)
+    import clio_reach
+
+    rep = clio_reach.grow(cfg, out, jobs=1)  # the API: sweep.grow of the config (max_layers = 1)
     df = load_results(out)
     assert [r.added for r in rep.rounds] == [{"y_max": 1.0}]
     assert set(df["x_m"]) == {0.377} and sorted(set(df["y_m"])) == [-1.0, -0.5, 0.0, 0.5, 1.0]
