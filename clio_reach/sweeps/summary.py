@@ -9,7 +9,10 @@ Definitions (per mu):
   table);
 * ``reachable_cells``: distinct (X, Y) with a reachable Z level; ``reachable_area_m2``: the
   union of their grid cells in the X-Y projection (cell = the Voronoi cell of a grid line,
-  :func:`grid_widths`: the grid spacing on a uniform grid);
+  :func:`grid_widths`: the grid spacing on a uniform grid, also on a grid grown by ``sweep
+  --grow``, which adds lines at the same spacing; a dataset holding the rows of grids of
+  different spacings, which the grid's absence from the result hash allows, gets the cells of
+  the union of their lines, narrower than the coarse grid's where only it was tried);
 * ``reachable_volume_m3``: grid cell volume dX dY dZ summed over the reachable targets;
 * ``median_winch_energy_J`` / ``total_winch_energy_J``: over the reachable targets;
 * solve times over the *solved* targets -- not excluded, not mirrored copies (their row repeats
