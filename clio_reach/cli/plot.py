@@ -10,7 +10,6 @@ code 2; a figure or table that cannot be written raises
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
