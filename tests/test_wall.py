@@ -378,3 +378,24 @@ def test_the_optional_mid_jump_clearance_keeps_the_path_off_the_wall_at_half_tim
     assert kept.verified, kept.reason
     assert kept.replay.mid_wall_distance_m >= 1.0 - on.checks.violation_tol_m
     assert kept.tf_s > free.tf_s  # the detour costs time
+
+
+def test_the_jump_figure_draws_the_rock_and_not_the_plane_x_0():
+    """plot jump on a height map draws the relief X = h(Y, Z) where the path runs, so a path
+    that keeps off the rock is not drawn passing through a flat wall."""
+    from clio_reach.report.plot_jump import wall_surface_mesh
+
+    y = np.linspace(-3.0, 3.0, 7)
+    z = np.linspace(-14.0, -6.0, 9)
+    x = 0.4 * np.sin(y)[:, None] + 0.1 * z[None, :]          # a tilted, rippled rock [m]
+    rock = HeightMap(y_m=tuple(y), z_m=tuple(z), x_m=tuple(map(tuple, x)))
+    lo, hi = np.array([-2.0, -2.0, -12.0]), np.array([2.0, 2.0, -7.0])
+    xx, yy, zz, label = wall_surface_mesh(rock, lo, hi)
+    assert label == "rock wall (height map)" and xx.shape == (40, 40)
+    np.testing.assert_allclose(xx, rock.height(yy, zz))
+    assert xx.min() < -1.0 and np.ptp(xx) > 0.5            # not the plane X = 0
+    xx, _, _, label = wall_surface_mesh(Wall(), lo, hi)
+    assert label == "wall (X = 0)" and not xx.any()
+    tilted = Plane(point_m=(0.5, 0.0, 0.0), normal=(1.0, 0.0, 1.0))
+    xx, yy, zz, _ = wall_surface_mesh(tilted, lo, hi)
+    np.testing.assert_allclose(tilted.signed_distance((xx, yy, zz)), 0.0, atol=1e-12)

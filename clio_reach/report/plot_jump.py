@@ -199,6 +199,23 @@ def rope_length(plan: dict, replay=None, anchor_m=(0.0, 0.0, 0.0)) -> tuple[np.n
 
 
 @_styled
+def wall_surface_mesh(wall, lo, hi, n: int = 40):
+    """The wall's surface over the Y-Z box ``[lo, hi]`` [m] as ``(X, Y, Z, label)`` arrays for
+    ``plot_surface``: the plane X = 0 (no wall given, or the paper's wall), a general plane
+    solved for X (drawn as X = 0 when it is parallel to X), or a height map's relief X = h(Y, Z)
+    sampled on an ``n`` x ``n`` grid."""
+    if wall is not None and getattr(wall, "kind", None) == "heightmap":
+        yy, zz = np.meshgrid(np.linspace(lo[1], hi[1], n), np.linspace(lo[2], hi[2], n))
+        return np.asarray(wall.height(yy, zz), float), yy, zz, "rock wall (height map)"
+    yy, zz = np.meshgrid([lo[1], hi[1]], [lo[2], hi[2]])
+    nrm = np.asarray(getattr(wall, "normal", (1.0, 0.0, 0.0)), float)
+    q = np.asarray(getattr(wall, "point_m", (0.0, 0.0, 0.0)), float)
+    if abs(nrm[0]) > 1e-9 and (abs(nrm[1]) > 1e-12 or abs(nrm[2]) > 1e-12 or abs(q[0]) > 1e-12):
+        xx = q[0] - (nrm[1] * (yy - q[1]) + nrm[2] * (zz - q[2])) / nrm[0]
+        return xx, yy, zz, "wall (plane)"
+    return np.zeros_like(yy), yy, zz, "wall (X = 0)"
+
+
 def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None = None, replay=None) -> Figure:
     """The trajectory figure of one plan: (top) the 3-D path from p0 to pf (planned and
     replayed) with the wall, the anchor, the obstacle surfaces of ``scene`` and the friction
@@ -240,11 +257,13 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     lo[0] = min(lo[0], 0.0)
     hi[2] = max(hi[2], 0.0)
 
-    # wall (rock face) X = 0
-    yy, zz = np.meshgrid([lo[1], hi[1]], [lo[2], hi[2]])
-    wall = ax3.plot_surface(np.zeros_like(yy), yy, zz, color="tab:blue", alpha=0.12, linewidth=0, shade=False)
+    # the wall (rock face): the plane X = 0, a general plane, or the height map's relief X = h(Y, Z)
+    xx, yy, zz, wall_label = wall_surface_mesh(scene.wall if scene is not None else None, lo, hi)
+    lo[0], hi[0] = min(lo[0], float(np.nanmin(xx))), max(hi[0], float(np.nanmax(xx)))
+    wall = ax3.plot_surface(xx, yy, zz, color="tab:blue", alpha=0.12 if xx.size == 4 else 0.25,
+                            linewidth=0, shade=xx.size > 4)
     wall.set_gid("wall")
-    handles = [Polygon([[0, 0]], facecolor="tab:blue", alpha=0.25, label="wall (X = 0)")]
+    handles = [Polygon([[0, 0]], facecolor="tab:blue", alpha=0.25, label=wall_label)]
     # obstacles: half cones as outlines along Z, clipped to the box
     for ob in (scene.obstacles if scene is not None else ()):
         if not isinstance(ob, HalfCone):
