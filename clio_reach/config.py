@@ -299,6 +299,10 @@ def _obstacle(i: int, table) -> HalfCone:
 
 WALL_GENERATOR_KEYS = {"y_range_m": list, "z_range_m": list, "spacing_m": float, "depth_m": float,
                        "roughness_m": float, "ridges": int, "bulges": int, "seed": int}
+# upper bounds of the generator's fields (a wall of a climbing site, generated in seconds):
+# ranges within +-WALL_MAX_EXTENT_M, relief and noise heights, feature counts
+WALL_MAX_EXTENT_M = 1000.0
+WALL_GENERATOR_MAX = {"depth_m": 50.0, "roughness_m": 10.0, "ridges": 100, "bulges": 500, "spacing_m": 100.0}
 
 
 def _wall(table):
@@ -353,16 +357,23 @@ def _wall(table):
             lo, hi = (float(_number(f"{fg}.{k}[{i}]", c)) for i, c in enumerate(v))
             if not lo < hi:
                 raise InputError(f"{fg}.{k}", v, "[min, max] with min < max [m]")
+            if max(abs(lo), abs(hi)) > WALL_MAX_EXTENT_M:
+                raise InputError(f"{fg}.{k}", v, f"[min, max] within +-{WALL_MAX_EXTENT_M:g} m")
             kw[k] = (lo, hi)
         elif typ is int:
             v = _number(f"{fg}.{k}", gen[k], integer=True)
             if v < 0 or (k == "seed" and v >= 2**63):
                 raise InputError(f"{fg}.{k}", v, "an integer >= 0")
+            if k in WALL_GENERATOR_MAX and v > WALL_GENERATOR_MAX[k]:
+                raise InputError(f"{fg}.{k}", v, f"an integer from 0 to {WALL_GENERATOR_MAX[k]}")
             kw[k] = v
         else:
             v = float(_number(f"{fg}.{k}", gen[k]))
             if v < 0 or (k == "spacing_m" and v <= 0):
                 raise InputError(f"{fg}.{k}", v, "a number > 0 [m]" if k == "spacing_m" else "a number >= 0 [m]")
+            if v > WALL_GENERATOR_MAX[k]:
+                raise InputError(f"{fg}.{k}", v, f"a number {'>' if k == 'spacing_m' else '>='} 0 and at most "
+                                 f"{WALL_GENERATOR_MAX[k]:g} [m]")
             kw[k] = v
     spec = ReliefSpec(**kw)
     n = (round((spec.y_range_m[1] - spec.y_range_m[0]) / spec.spacing_m) + 1) * \

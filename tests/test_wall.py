@@ -302,6 +302,14 @@ def test_landing_on_the_pillar_enters_it_only_within_the_landing_radius(target):
     ('[scene.wall]\nkind = "plane"\nfile = "w.npz"', "p0_m = [0.24, 0.0, -8.0]", "scene.wall.file"),
     (ROUGH.replace("spacing_m = 0.25", "spacing_m = 0.01"), "p0_m = [0.24, 0.0, -8.0]", "scene.wall.generate.spacing_m"),
     (ROUGH.replace("seed = 12", "seed = -1"), "p0_m = [0.24, 0.0, -8.0]", "scene.wall.generate.seed"),
+    # upper bounds: an infinite range, or feature counts that would generate for hours
+    (ROUGH.replace("y_range_m = [-6.0, 6.0]", "y_range_m = [-1e308, 1e308]"), "p0_m = [0.24, 0.0, -8.0]",
+     "scene.wall.generate.y_range_m"),
+    (ROUGH.replace("ridges = 2", "ridges = 100000000"), "p0_m = [0.24, 0.0, -8.0]", "scene.wall.generate.ridges"),
+    (ROUGH.replace("bulges = 6", "bulges = 10000000"), "p0_m = [0.24, 0.0, -8.0]", "scene.wall.generate.bulges"),
+    (ROUGH.replace("roughness_m = 0.05", "roughness_m = 1e300"), "p0_m = [0.24, 0.0, -8.0]",
+     "scene.wall.generate.roughness_m"),
+    (ROUGH.replace("depth_m = 0.6", "depth_m = 1e6"), "p0_m = [0.24, 0.0, -8.0]", "scene.wall.generate.depth_m"),
     (ROUGH, "p0_on_wall = { y_m = 0.0, standoff_m = 0.24 }", "jump.p0_on_wall.z_m"),
     (ROUGH, "p0_m = [0.24, 0.0, -8.0]", "jump.p0_m"),  # 1.1 m in front of this rock: beyond the leg's reach
 ])
