@@ -39,7 +39,7 @@ SPEC_COLUMNS = [
     "min_clearance_m", "plan_source", "miss_source", "fr_N", "impulse_model", "tth_s", "mass_kg", "p0_m", "normal", "tangent",
     "mirrored", "config_hash", "clio_reach_version", "casadi_version",
     "fub_N", "push_frame", "fr_ropes_N", "winch_energy_ropes_J", "winch_motor_ropes_J",
-    "winch_brake_ropes_J", "winch_effort_ropes",
+    "winch_brake_ropes_J", "winch_effort_ropes", "refine_level",
 ]
 
 

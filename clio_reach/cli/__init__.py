@@ -293,16 +293,21 @@ def _figure_format(path, fieldname: str) -> str:
               help="Allow a sweep of more targets (all mu, both Y halves) than the default cap of 200000.")
 @click.option("--progress/--no-progress", default=None,
               help="Progress bars (default: only when stderr is a terminal).")
+@click.option("--refine", type=int, default=0, metavar="K",
+              help="Then bisect every edge between a reachable and an unreachable grid neighbour K times "
+                   "(0-10; a frontier 2^K times finer; resumable like the sweep).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars; print only the report's last line.")
-def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet):
+def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet, refine):
     """Sweep the config's target grid for every mu: plan, verify, store in Parquet.  A config
     with [sweep.study] is one sweep per study value, into OUT/<column>=<value>/."""
     import dataclasses
     from pathlib import Path
 
     from ..config import MAX_TARGETS, check_jobs, check_mu, check_sweep_size, load_config
+    from ..sweeps.refine import check_refine, format_refine, run_refine
     from ..sweeps.runner import format_report, run_sweep
 
+    refine = check_refine(refine)
     cfg = load_config(config_path)
     if mu_list:
         mus = parse_values(mu_list, "--mu", check_mu)
@@ -326,9 +331,11 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
             if cfg.study is not None:  # one sweep per study value (clio_reach.sweeps.study)
                 from ..sweeps.study import run_study
 
-                reports = run_study(cfg, out, echo=(lambda s: None) if quiet else click.echo, **kw)
+                reports = run_study(cfg, out, echo=(lambda s: None) if quiet else click.echo, refine=refine, **kw)
             else:
                 reports = [(None, run_sweep(cfg, out, **kw))]
+                if refine:  # the frontier, bisected (clio_reach.sweeps.refine)
+                    reports[0][1].refine = run_refine(cfg, out, refine, **kw)
     except KeyboardInterrupt as exc:
         code = getattr(exc, "code", 130)
         click.echo(f"clio-reach: interrupted{_signal_name(code)}; the finished targets are kept in "
@@ -338,7 +345,8 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         click.echo(f"clio-reach: error: writing the results in {out} failed: {exc}; the finished "
                    "targets are kept; fix the cause and run the same command again to resume", err=True)
         sys.exit(1)
-    texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + format_report(r) for v, r in reports]
+    texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + _with_refine(format_report(r), r, format_refine)
+             for v, r in reports]
     click.echo(texts[-1].splitlines()[-1] if quiet else "\n".join(texts))
     for v, _ in reports:  # a study: each value's dataset
         _warn_grid_edges(out if v is None else out / cfg.study.folder(v))
@@ -348,6 +356,14 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         click.echo(f"clio-reach: error: none of the {lost} target(s) planned in this run got a result "
                    "(every one was stopped or failed; see the reasons in the dataset)", err=True)
         sys.exit(1)
+
+
+def _with_refine(text: str, report, format_refine) -> str:
+    """The sweep report with the refinement's table (``--refine``) before its last line."""
+    if not report.refine:
+        return text
+    lines = text.splitlines()
+    return "\n".join(lines[:-1] + ["frontier refinement (bisections):", format_refine(report.refine), lines[-1]])
 
 
 def _warn_grid_edges(out) -> None:

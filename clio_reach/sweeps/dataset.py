@@ -86,6 +86,9 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     ("fub_N", _F), ("push_frame", _S), ("fr_ropes_N", _LL),
     ("winch_energy_ropes_J", _L), ("winch_motor_ropes_J", _L), ("winch_brake_ropes_J", _L),
     ("winch_effort_ropes", _L),
+    # the frontier's refinement (clio_reach.sweeps.frontier): 0 for a grid target, l >= 1 for the
+    # midpoint planned at bisection level l; datasets written before read it as nulls (= 0)
+    ("refine_level", _I),
 ]
 # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
 # that hole filling and the next mu can warm-start from it after a crash or a resume: not a

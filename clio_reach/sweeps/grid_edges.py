@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from .frontier import grid_rows
+
 FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 _ROUND = 6  # grid coordinates are compared after rounding to 1 um
 
@@ -53,7 +55,10 @@ def touched_faces(df: pd.DataFrame, grid: pd.DataFrame | None = None) -> dict:
     """{mu: [Face, ...]} for the sweep rows ``df`` (columns mu, x_m, y_m, z_m, status): the
     outer faces of the grid (all targets tried, of every mu; those of ``grid`` when given, e.g.
     the whole sweep of which ``df`` is a Z band) that reachable targets of that mu lie on; mu
-    without such a face map to an empty list."""
+    without such a face map to an empty list.  Rows of the frontier's refinement
+    (:mod:`clio_reach.sweeps.frontier`) are not grid targets and are left out."""
+    df = grid_rows(df)
+    grid = None if grid is None else grid_rows(grid)
     coords = {k: np.round(df[f"{k}_m"].astype(float).to_numpy(), _ROUND) for k in "xyz"}
     grid_coords = coords if grid is None else \
         {k: np.round(grid[f"{k}_m"].astype(float).to_numpy(), _ROUND) for k in "xyz"}

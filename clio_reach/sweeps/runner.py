@@ -81,6 +81,7 @@ import numpy as np
 from ..config import Config
 from ..errors import InputError
 from ..status import EXCLUDED, NOT_REACHED, REACHABLE, TIMEOUT
+from .frontier import grid_rows
 from .store import SweepStore, load_results, load_warm_starts, target_key
 from .chains import (ChainState, default_jobs, fill_holes, grid_neighbours, make_chains, mirrored_row,
                     run_chain, sweep_axes, worth_filling)
@@ -125,6 +126,7 @@ class SweepReport:
     per_mu: list = field(default_factory=list)
     wall_time_s: float = 0.0
     jobs: int = 1
+    refine: list = field(default_factory=list)  # per mu, clio_reach.sweeps.refine.RefineReport (--refine)
 
 
 def _steps(values):
@@ -754,8 +756,8 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
 
 
 def _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progress, rep):
-    df = load_results(out, columns=["status", "miss_distance_m", "mirrored"], mu=mu)
-    df = df[~df["mirrored"].fillna(False).astype(bool)]
+    df = load_results(out, columns=["status", "miss_distance_m", "mirrored", "refine_level"], mu=mu)
+    df = grid_rows(df[~df["mirrored"].fillna(False).astype(bool)])  # not the frontier's refinement
     status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in df.itertuples()}
     # screened out of reach by more than retry_miss_m: no neighbour's plan gets there either
     hopeless = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)) for r in df.itertuples()

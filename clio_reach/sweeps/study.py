@@ -251,12 +251,14 @@ def nearest_done(value, done: list):
     return min(done, key=lambda d: (abs(d - value), d)) if done else None
 
 
-def run_study(cfg, out, echo=print, **sweep_kw) -> list:
+def run_study(cfg, out, echo=print, refine: int = 0, **sweep_kw) -> list:
     """Run (or resume) the sweep of every study value into ``out/<column>=<value>/``; each
-    value's first plans at a mu seeded from the nearest value done before it.  Returns
-    [(value, SweepReport)]."""
+    value's first plans at a mu seeded from the nearest value done before it; with ``refine``
+    K > 0 each value's frontier is then refined (:func:`clio_reach.sweeps.refine.run_refine`,
+    its reports in ``SweepReport.refine``).  Returns [(value, SweepReport)]."""
     import dataclasses
 
+    from .refine import run_refine
     from .runner import run_sweep
 
     root = Path(out)
@@ -271,6 +273,8 @@ def run_study(cfg, out, echo=print, **sweep_kw) -> list:
         echo(f"{cfg.study.column} = {value:g}" + (f" (seeded from {cfg.study.column} = {seed_value:g})"
                                                  if seed_value is not None else ""))
         rep = run_sweep(vcfg, root / cfg.study.folder(value), seed_dataset=seed_dir, **sweep_kw)
+        if refine:
+            rep.refine = run_refine(vcfg, root / cfg.study.folder(value), refine, **sweep_kw)
         reports.append((value, rep))
         done.append(value)
     return reports
@@ -314,10 +318,15 @@ def load_study(path, columns=None) -> pd.DataFrame:
 def wall_area_m2(df: pd.DataFrame) -> float:
     """Reachable wall area [m^2] of sweep rows of one mu: the (Y, Z) grid cells of the
     reachable targets (the Voronoi cell of each grid line, :func:`clio_reach.sweeps.summary.grid_widths`),
-    as seen facing the wall (the front-view map)."""
+    as seen facing the wall (the front-view map); on a surface grid with refined rows (``sweep
+    --refine``), corrected by the refined frontier (:func:`clio_reach.sweeps.frontier.refined_area`)."""
     from ..status import REACHABLE
+    from .frontier import is_surface, map_grid, refined_area, split_refined
     from .summary import KEY_DECIMALS, grid_widths
 
+    df, refined = split_refined(df)
+    if len(refined) and len(df) and is_surface(df):  # the wall's frontier refined (sweep --refine)
+        return refined_area(map_grid(df, surface=True), refined)
     ys = np.round(df["y_m"].astype(float).to_numpy(), KEY_DECIMALS) + 0.0
     zs = np.round(df["z_m"].astype(float).to_numpy(), KEY_DECIMALS) + 0.0
     wy, wz = grid_widths(ys), grid_widths(zs)

@@ -9,7 +9,11 @@ Definitions (per mu):
   table);
 * ``reachable_cells``: distinct (X, Y) with a reachable Z level; ``reachable_area_m2``: the
   union of their grid cells in the X-Y projection (cell = the Voronoi cell of a grid line,
-  :func:`grid_widths`: the grid spacing on a uniform grid);
+  :func:`grid_widths`: the grid spacing on a uniform grid); with refined rows (``sweep
+  --refine K``) on a box grid, that area corrected by the refined frontier along the bisected
+  edges (:func:`clio_reach.sweeps.frontier.refined_area`, which converges as K grows);
+* ``refined``: rows of the frontier's refinement (``refine_level`` >= 1); they are not
+  ``targets`` and count in no other column but the area: the counts and shares are the grid's;
 * ``reachable_volume_m3``: grid cell volume dX dY dZ summed over the reachable targets;
 * ``median_winch_energy_J`` / ``total_winch_energy_J``: over the reachable targets;
 * solve times over the *solved* targets -- not excluded, not mirrored copies (their row repeats
@@ -32,16 +36,17 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from .frontier import cell_bounds, is_surface, map_grid, refined_area, split_refined
 from .grid_edges import touched_faces
 from ..status import EXCLUDED, REACHABLE, STATUSES
 
 KEY_DECIMALS = 6
 #: columns of a dataset that :func:`summarise` reads (``load_results(path, columns=...)``)
-NEEDED_COLUMNS = ("status", "winch_energy_J", "solve_time_s", "mirrored")
+NEEDED_COLUMNS = ("status", "winch_energy_J", "solve_time_s", "mirrored", "refine_level")
 SUMMARY_COLUMNS = ["mu", "targets", "admissible", *STATUSES, "reachable_share", "reachable_cells",
                    "reachable_area_m2", "reachable_volume_m3", "median_winch_energy_J",
                    "total_winch_energy_J", "solved", "median_solve_time_s", "mean_solve_time_s",
-                   "p90_solve_time_s", "max_solve_time_s", "total_solve_time_s", "grid_faces_cut"]
+                   "p90_solve_time_s", "max_solve_time_s", "total_solve_time_s", "grid_faces_cut", "refined"]
 #: text columns of the summary (neither rounded nor counts)
 TEXT_COLUMNS = ("grid_faces_cut",)
 #: significant digits of the rounded table (counts stay integers)
@@ -57,11 +62,7 @@ def cell_edges(values) -> dict:
     (half-way to the neighbours, the full spacing beyond the ends); a single line has no cell
     (NaN edges)."""
     v = np.unique(np.round(np.asarray(values, float), KEY_DECIMALS))
-    if len(v) < 2:
-        return {float(a): (math.nan, math.nan) for a in v}
-    mid = 0.5 * (v[1:] + v[:-1])
-    lo = np.concatenate([[v[0] - 0.5 * (v[1] - v[0])], mid])
-    hi = np.concatenate([mid, [v[-1] + 0.5 * (v[-1] - v[-2])]])
+    lo, hi = cell_bounds(v)
     return {float(a): (float(b), float(c)) for a, b, c in zip(v, lo, hi)}
 
 
@@ -97,6 +98,8 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
     _check(df)
     if len(df) == 0:
         return pd.DataFrame({c: pd.Series(dtype="float64") for c in SUMMARY_COLUMNS})
+    df, refined = split_refined(df)
+    refined_mu = np.round(refined["mu"].astype(float).to_numpy(), KEY_DECIMALS) + 0.0
     keys = {k: np.round(df[k].astype(float).to_numpy(), KEY_DECIMALS) + 0.0 for k in ("mu", "x_m", "y_m", "z_m")}
     wx, wy, wz = (grid_widths(keys[k]) for k in ("x_m", "y_m", "z_m"))
     status = df["status"].to_numpy(dtype=object)
@@ -117,6 +120,9 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         xs, ys, zs = keys["x_m"][reach], keys["y_m"][reach], keys["z_m"][reach]
         cells = set(zip(xs.tolist(), ys.tolist()))
         area = float(sum(wx[x] * wy[y] for x, y in cells))
+        ref = refined[refined_mu == mu]
+        if len(ref) and not is_surface(df[sel]):
+            area = refined_area(map_grid(df[sel], surface=False), ref)
         volume = float(sum(wx[x] * wy[y] * wz[z] for x, y, z in zip(xs.tolist(), ys.tolist(), zs.tolist())))
         e = energy[reach]
         e = e[np.isfinite(e)]
@@ -136,6 +142,7 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
             "max_solve_time_s": float(t.max()) if t.size else math.nan,
             "total_solve_time_s": float(t.sum()),
             "grid_faces_cut": cut.get(round(float(mu), KEY_DECIMALS), "none"),
+            "refined": int(len(ref)),
         })
     return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
 
