@@ -37,26 +37,30 @@ killed half-way is resumed by walking every edge through the rows already stored
 (:func:`walk`).  The frontier is placed at the middle of the final bracket: after K levels
 within h / 2^(K+1) of the crossing (one crossing per edge), h the grid step.
 
-Area (``summary``'s ``reachable_area_m2``)
--------------------------------------------
-Along a u line v_j, every reachable grid target (u_i, v_j, s_k) covers its grid cell
-[u_i^-, u_i^+] (half-way to its neighbours, half a step beyond the grid's ends: the cells of
-:func:`clio_reach.sweeps.summary.cell_edges`), except that a side facing an edge ends at that
-edge's frontier (the middle of its bracket).  The union of these intervals over i and k is the
-region's chord of line v_j in the projection, of length L_j (:func:`chords`), and
+Area (``summary``'s ``reachable_area_m2`` with refined rows)
+--------------------------------------------------------------
+Along every grid line the region's *chord* is the union, over the line's reachable grid targets
+(and, on a box grid, over the Z levels), of their grid cells [u_i^-, u_i^+] (half-way to the
+neighbours, half a step beyond the grid's ends), except that a side facing an edge ends at the
+edge's frontier (:func:`chords`).  The ends of the chords are thus the frontier's crossings of
+the grid lines, within h / 2^(K+1).  :func:`refined_area` is
 
-    A_u = sum_j w_j L_j     (w_j the cell width of line v_j: the midpoint rule of int L(v) dv),
-    A_v = sum_i w_i L'_i    (the same along the v lines),
-    A   = (A_u + A_v) / 2   (:func:`refined_area`).
+    A = (area of the frontier polygon inside the grid's hull)
+      + (the half cells beyond the outermost lines, along those lines' chords),
 
-Without refined rows every frontier is half-way and A_u = A_v = the union of the grid cells,
-the grid's area.  As K grows every chord end converges to the crossing of its line (error
-h / 2^(K+1)), so A converges to the mean of two midpoint rules over the exact chords: its error
-is then of second order in the grid step for a smooth frontier (a cell's width times the
-chord's curvature term), where the grid's staircase errs by first order (up to half a cell per
-boundary cell).  Averaging the two directions treats X and Y alike (a frontier along either
-axis is measured by the lines crossing it).  What the grid lines do not cross (a tip of the
-region between two lines) no refinement along them can see.
+the polygon being that of marching squares over the grid squares, its vertices the reachable
+corners and the crossings (two diagonal reachable corners are kept apart), i.e. the region
+with its frontier drawn straight between consecutive crossings.  The second term is the grid's
+own convention at its edges, so the refined area and the grid's measure the same domain.
+
+Convergence: as K grows every vertex converges to a point of the true frontier (error
+h / 2^(K+1)), so A converges to the area of a polygon inscribed in the frontier with vertices
+on every grid line, whose error is of second order, O(h^2 curvature) per unit of frontier
+length, where the grid's staircase (the union of cells) errs by first order, up to half a cell
+per boundary cell.  Measured (tests/test_refine.py, a disk of radius 1.7 m): h = 0.2 m, K = 0,
+2, 6: -5.1 %, -1.6 %, -0.28 %; h = 0.1 m: -1.9 %, -0.63 %, -0.07 %.  A tip of the region
+between two grid lines is what no refinement along them can see.  Without refined rows the
+summary keeps the grid's area (the union of cells).
 
 Outline
 -------
@@ -301,16 +305,6 @@ def chords(g: MapGrid, refined: pd.DataFrame) -> tuple[dict, dict]:
     return ({j: _union(iv) for j, iv in along[0].items()}, {i: _union(iv) for i, iv in along[1].items()})
 
 
-def refined_area(g: MapGrid, refined: pd.DataFrame) -> float:
-    """The reachable area [m^2] of the map from the grid and the refined rows of one mu: the
-    mean of the two midpoint rules over the chords (module docstring)."""
-    cu, cv = chords(g, refined)
-    (ulo, uhi), (vlo, vhi) = cell_bounds(g.u), cell_bounds(g.v)
-    a_u = sum((vhi[j] - vlo[j]) * sum(b - a for a, b in iv) for j, iv in cu.items())
-    a_v = sum((uhi[i] - ulo[i]) * sum(b - a for a, b in iv) for i, iv in cv.items())
-    return float(0.5 * (a_u + a_v))
-
-
 def _crossing(chord, a: float, b: float) -> float:
     """The end of a chord strictly inside (a, b) (a < b), else the middle."""
     for lo, hi in chord:
@@ -381,3 +375,54 @@ def _chain(segs) -> list[np.ndarray]:
                     line.insert(0, p)
         lines.append(np.array(line, float))
     return lines
+
+
+def _clip(chord, a: float, b: float) -> float:
+    """The length [m] of a chord's intervals inside [a, b]."""
+    return float(sum(max(0.0, min(hi, b) - max(lo, a)) for lo, hi in chord))
+
+
+def _shoelace(pts) -> float:
+    p = np.asarray(pts, float)
+    return 0.5 * abs(float(np.dot(p[:, 0], np.roll(p[:, 1], -1)) - np.dot(p[:, 1], np.roll(p[:, 0], -1))))
+
+
+def refined_area(g: MapGrid, refined: pd.DataFrame) -> float:
+    """The reachable area [m^2] of the map from one mu's grid (``g``) and refined rows (module
+    docstring): inside the grid's hull the frontier polygon, beyond the outermost lines their
+    half cells along the lines' chords."""
+    cu, cv = chords(g, refined)
+    P = g.reachable_columns()
+    nu, nv = P.shape
+    if nu < 2 or nv < 2:
+        return math.nan
+    area = 0.0
+    for i in range(nu - 1):
+        for j in range(nv - 1):
+            c = (P[i, j], P[i + 1, j], P[i + 1, j + 1], P[i, j + 1])
+            if not any(c):
+                continue
+            u0, u1, v0, v1 = g.u[i], g.u[i + 1], g.v[j], g.v[j + 1]
+            if all(c):
+                area += (u1 - u0) * (v1 - v0)
+                continue
+            corners = ((u0, v0), (u1, v0), (u1, v1), (u0, v1))
+            cross = ((_crossing(cu.get(j, []), u0, u1), v0), (u1, _crossing(cv.get(i + 1, []), v0, v1)),
+                     (_crossing(cu.get(j + 1, []), u0, u1), v1), (u0, _crossing(cv.get(i, []), v0, v1)))
+            if c == (True, False, True, False) or c == (False, True, False, True):  # a saddle: apart
+                for k in (k for k in range(4) if c[k]):
+                    area += _shoelace([cross[(k - 1) % 4], corners[k], cross[k]])
+                continue
+            poly = []
+            for k in range(4):
+                if c[k]:
+                    poly.append(corners[k])
+                if c[k] != c[(k + 1) % 4]:
+                    poly.append(cross[k])
+            area += _shoelace(poly)
+    (ulo, uhi), (vlo, vhi) = cell_bounds(g.u), cell_bounds(g.v)
+    for i, w in ((0, g.u[0] - ulo[0]), (nu - 1, uhi[-1] - g.u[-1])):      # beyond the first / last u line
+        area += w * _clip(cv.get(i, []), -math.inf, math.inf)
+    for j, w in ((0, g.v[0] - vlo[0]), (nv - 1, vhi[-1] - g.v[-1])):      # beyond the first / last v line
+        area += w * _clip(cu.get(j, []), g.u[0], g.u[-1])
+    return float(area)
