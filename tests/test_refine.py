@@ -150,3 +150,143 @@ def test_a_surface_grid_maps_y_and_z():
                              "refine_level": 1}])
     b = fr.walk(g, es[0], fr.status_lookup(g, refined), 2)
     assert (b.lo, b.hi, b.next) == (1.0, 1.5, 1.25)
+
+
+# --- a small real sweep (N = 12), refined -----------------------------------------------------
+
+SMALL = """
+name = "refine-small"
+[ocp]
+n_intervals = 12
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+[sweep]
+mu = [0.7]
+[sweep.grid]
+x_m = [0.754, 1.508]
+y_m = { start = 0.0, stop = 2.0, step = 0.5 }
+z_m = [-14.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def refined_sweep(tmp_path_factory):
+    import shutil
+
+    from clio_reach.config import load_config_text
+    from clio_reach.sweeps.refine import run_refine
+    from clio_reach.sweeps.runner import run_sweep
+    from clio_reach.sweeps.store import load_results
+
+    cfg = load_config_text(SMALL, "refine-small")
+    d = tmp_path_factory.mktemp("refine")
+    out = d / "out"
+    run_sweep(cfg, out, jobs=1, progress=False)
+    shutil.copytree(out, d / "grid-only")
+    grid = load_results(out)
+    reps = [run_refine(cfg, out, k, jobs=1, progress=False)[0] for k in (1, 2, 2)]
+    return cfg, d, grid, reps, load_results(out)
+
+
+def _half(df):
+    return df[~df["mirrored"].fillna(False).astype(bool)]
+
+
+def test_refined_rows_sit_at_the_edge_midpoints_level_by_level(refined_sweep):
+    cfg, _, grid, (r1, r2, r3), rows = refined_sweep
+    g = fr.map_grid(_half(grid))
+    es = fr.edges(g, projection_only=True)
+    assert es and r1.edges == len(es) and r1.planned_now == len(es)
+    ref = _half(rows)[fr.refine_levels(_half(rows)) > 0]
+    lv1 = ref[ref["refine_level"] == 1]
+    want = sorted(tuple(round(c, 6) for c in g.point(e.reach, e.axis, fr.midpoint(*fr.edge_ends(g, e)))) for e in es)
+    got = sorted(zip(lv1["x_m"].round(6), lv1["y_m"].round(6), lv1["z_m"].round(6)))
+    assert got == want
+    # level 2: the midpoint of each bracket that level 1 moved (reachable -> lo, unreachable -> hi)
+    lookup = fr.status_lookup(g, lv1)
+    moved = [e for e in es if lookup(g.key(*g.point(e.reach, e.axis, fr.midpoint(*fr.edge_ends(g, e)))))
+             in ("reachable", "unreachable")]
+    assert r2.pending == len(moved) and r2.planned_now == len(moved)
+    lv2 = ref[ref["refine_level"] == 2]
+    want2 = sorted(tuple(round(c, 6) for c in g.point(e.reach, e.axis, fr.walk(g, e, lookup, 2).next)) for e in moved)
+    assert sorted(zip(lv2["x_m"].round(6), lv2["y_m"].round(6), lv2["z_m"].round(6))) == want2
+    # everything planned: a third run plans nothing
+    assert r3.planned_now == 0 and r3.refined_rows == r2.refined_rows
+    # mirrored like the grid rows
+    m = rows[rows["mirrored"].fillna(False).astype(bool) & (fr.refine_levels(rows) > 0)]
+    assert len(m) == int((ref["y_m"] > 0).sum())
+
+
+def test_refined_rows_are_stored_like_any_row_and_the_area_uses_them(refined_sweep):
+    from clio_reach.sweeps.store import load_warm_starts
+
+    cfg, d, grid, (_, r2, _), rows = refined_sweep
+    ref = _half(rows)[fr.refine_levels(_half(rows)) > 0]
+    reach = ref[ref["status"] == "reachable"]
+    assert len(reach) and np.all(reach["final_error_m"] <= cfg.checks.verify_tol_m)
+    assert np.all(np.isfinite(reach["tf_s"])) and all(len(v) == 12 for v in reach["fr_N"])
+    warm = load_warm_starts(d / "out", 0.7)
+    assert all((round(x, 6), round(y, 6), round(z, 6)) in warm for x, y, z in zip(reach.x_m, reach.y_m, reach.z_m))
+    unreach = ref[ref["status"] == "unreachable"]
+    assert np.all(unreach["miss_distance_m"] > cfg.checks.verify_tol_m)
+    s = summarise(rows).iloc[0]
+    s_grid = summarise(grid).iloc[0]
+    assert s.refined == r2.refined_rows == int((fr.refine_levels(rows) > 0).sum())
+    assert (s.targets, s.reachable) == (s_grid.targets, s_grid.reachable)
+    both, refined = fr.split_refined(rows)
+    assert s.reachable_area_m2 == pytest.approx(fr.refined_area(fr.map_grid(both), refined))
+    assert s.reachable_area_m2 != pytest.approx(s_grid.reachable_area_m2)
+
+
+def test_a_refinement_cut_short_is_resumed(refined_sweep, monkeypatch):
+    from clio_reach.sweeps.refine import run_refine
+    from clio_reach.sweeps.store import load_results
+
+    cfg, d, grid, _, rows = refined_sweep
+    out = d / "grid-only"
+    g = fr.map_grid(_half(grid))
+    e = fr.edges(g, projection_only=True)[0]
+    x, y, z = g.point(e.reach, e.axis, fr.midpoint(*fr.edge_ends(g, e)))
+    monkeypatch.setenv("CLIO_REACH_FAULT", f"raise:{x},{y},{z}")
+    first = run_refine(cfg, out, 1, jobs=1, progress=False)[0]
+    lost = load_results(out)
+    hit = lost[(lost.x_m.round(6) == round(x, 6)) & (lost.y_m.round(6) == round(y, 6))]
+    assert list(hit["status"]) == ["error"] and first.planned_now == first.edges
+    monkeypatch.delenv("CLIO_REACH_FAULT")
+    again = run_refine(cfg, out, 1, jobs=1, progress=False)[0]
+    assert (again.pending, again.planned_now) == (1, 1)       # only the lost midpoint
+    done = load_results(out)
+    assert done[(done.x_m.round(6) == round(x, 6)) & (done.y_m.round(6) == round(y, 6))]["status"].iloc[0] != "error"
+
+
+def test_bad_refine_value_is_one_line_and_exit_2(tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SMALL)
+    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "o"), "--refine", "11"])
+    assert res.exit_code == 2 and "--refine" in res.output and "0 to 10" in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_maps_draw_the_refined_frontier_and_only_grid_markers(refined_sweep):
+    import matplotlib.pyplot as plt
+
+    from clio_reach.report.plots import plot_map
+
+    _, _, grid, _, rows = refined_sweep
+    fig = plot_map(rows)
+    lines = [ln for ax in fig.axes for ln in ax.get_lines() if (ln.get_gid() or "").startswith("refined_frontier")]
+    assert lines
+    # the frontier runs between the reachable and the unreachable grid targets of its rows
+    g = fr.map_grid(fr.grid_rows(rows))
+    xy = np.vstack([ln.get_xydata() for ln in lines])            # (Y, X)
+    assert xy[:, 1].min() >= g.u.min() - 1e-9 and xy[:, 1].max() <= g.u.max() + 1e-9
+    offsets = sum(len(c.get_offsets()) for ax in fig.axes for c in ax.collections)
+    plt.close(fig)
+    fig0 = plot_map(grid)
+    assert offsets == sum(len(c.get_offsets()) for ax in fig0.axes for c in ax.collections)  # no extra markers
+    assert not [ln for ax in fig0.axes for ln in ax.get_lines() if (ln.get_gid() or "").startswith("refined")]
+    plt.close(fig0)

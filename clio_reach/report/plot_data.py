@@ -12,6 +12,7 @@ from .. import status as _status
 from ..errors import InputError
 from .plot_style import _num
 from ..physics.scene import Scene, lift_off_frame
+from ..sweeps.frontier import grid_rows, split_refined
 from ..sweeps.summary import cell_edges as _cell_edges, grid_widths  # noqa: F401 - the grid's cells, shared with the summary
 
 
@@ -85,8 +86,11 @@ def data_mus(df: pd.DataFrame) -> list:
 
 def select_mu(df: pd.DataFrame, mu=None) -> tuple[pd.DataFrame, list]:
     """Rows of the requested mu (a number, a sequence, or None for all); returns (rows, mus).
-    A mu is matched within 1e-9; one that is not in the data raises InputError."""
+    A mu is matched within 1e-9; one that is not in the data raises InputError.  The frontier's
+    refined rows (``sweep --refine``, :mod:`clio_reach.sweeps.frontier`) are left out: the views
+    show the grid's targets (the maps draw the refined frontier from :func:`refined_rows`)."""
     _check_frame(df)
+    df = grid_rows(df)
     have = data_mus(df)
     if mu is None:
         return df, have
@@ -110,6 +114,12 @@ def select_mu(df: pd.DataFrame, mu=None) -> tuple[pd.DataFrame, list]:
     for m in chosen:
         mask |= np.abs(mu_col - m) <= 1e-9
     return df[mask], chosen
+
+
+def refined_rows(df: pd.DataFrame, mu: float) -> pd.DataFrame:
+    """The refined rows (``refine_level`` >= 1) of ``df`` at ``mu`` (within 1e-9)."""
+    ref = split_refined(df)[1]
+    return ref[np.abs(ref["mu"].astype(float).to_numpy() - float(mu)) <= 1e-9]
 
 
 def combine_points(df: pd.DataFrame, keys=("x_m", "y_m"), color: str = "winch_energy_J",

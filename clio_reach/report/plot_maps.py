@@ -14,7 +14,7 @@ from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 from ..errors import InputError
 from ..sweeps.grid_edges import touched_faces
 from .plot_data import (COLOR_LABELS, COMBINE, KEY_DECIMALS, _check_color, _check_combine, _check_frame, _range_text,
-                        combine_points, lift_off, select_mu, z_bands)
+                        combine_points, lift_off, refined_rows, select_mu, z_bands)
 from .plot_draw import (_AXIS_LABELS, _box, _cmap, _dedupe_handles, _draw_anchor_p0, _draw_friction,
                         _draw_obstacles, _draw_wall, _marker_size, _norm, _scatter_points, _set_limits)
 from .plot_outlines import _overlay_map, draw_frontier, draw_grid_edge
@@ -95,7 +95,7 @@ def _compare_rows(compare, mu: float):
 
 def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
                   suptitle: str, pad: float, all_points: pd.DataFrame, section: str = "section",
-                  compare=None, grid: pd.DataFrame | None = None) -> Figure:
+                  compare=None, grid: pd.DataFrame | None = None, refined: pd.DataFrame | None = None) -> Figure:
     """Small multiples with shared axes and one colour scale.  ``panels``: list of
     (title, points DataFrame of :func:`combine_points`, mu, z_low, rows of the panel or None).
     Top views are cropped to the reachable points of all panels plus a margin (unless coloured
@@ -144,6 +144,11 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
             handles.append(draw_grid_edge(ax, g[vk].astype(float), g[hk].astype(float)))
             note, faces = _edge_note(rows, mu, g)
             handles += _draw_edge_points(ax, pts, g, faces, keys, size, mu)
+            ref = refined_rows(refined, mu) if refined is not None and view == "top" else None
+            if ref is not None and len(ref):  # sweep --refine: the frontier through the refined crossings
+                handles += draw_frontier(ax, rows, rows["x_m"], rows["y_m"], color="black", lw=1.0,
+                                         label="frontier, refined (sweep --refine)", refined=ref,
+                                         gid=f"refined_frontier:mu={mu:g}")
             crow, clabel = _compare_rows(compare, mu) if view == "top" else (None, None)
             if crow is not None:
                 handles += draw_frontier(ax, crow, crow["x_m"].astype(float), crow["y_m"].astype(float),
@@ -210,7 +215,7 @@ def plot_map(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", overlay: 
     z_levels = rows["z_m"].astype(float)
     z_low = float(z_levels.min())
     if overlay:
-        return _overlay_map(rows, pts, mus, p0, n, t, scene, z_low)
+        return _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=df)
     mu_col = rows["mu"].astype(float).to_numpy()
     panels = [(f"μ = {m:g}", pts[pts["mu"] == m], m, z_low, rows[np.abs(mu_col - m) <= 1e-9]) for m in mus]
     sup = _combine_words(color, combine, "Z", z_levels)
@@ -218,7 +223,7 @@ def plot_map(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", overlay: 
         _check_frame(compare)
     return _views_figure(panels, "top", ("y_m", "x_m"), color, p0, n, t, scene, log, sup, 0.35, pts,
                          f"section at Z = {_num(z_low)} m (widest)",
-                         compare=None if compare is None else (compare, compare_label))
+                         compare=None if compare is None else (compare, compare_label), refined=df)
 
 
 @_styled

@@ -12,7 +12,8 @@
   (PCHIP in X and Y: no overshoot) on a grid five times finer: smooth outlines instead of grid
   staircases.  Lines that end on the
   tried grid's edge mean the grid cuts the region off (:mod:`clio_reach.sweeps.grid_edges`).
-* :func:`draw_frontier` draws it; :func:`plot_outlines` puts every mu of a friction study on
+* :func:`draw_frontier` draws it, or with the refined rows of ``sweep --refine`` the refined
+  frontier (:func:`clio_reach.sweeps.frontier.frontier_polylines`); :func:`plot_outlines` puts every mu of a friction study on
   one map, coloured by mu with a colour bar.
 """
 
@@ -26,7 +27,8 @@ import pandas as pd
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
 
-from .plot_data import KEY_DECIMALS, _cell_edges
+from ..sweeps.frontier import frontier_polylines, map_grid
+from .plot_data import KEY_DECIMALS, _cell_edges, refined_rows
 from .plot_draw import (_AXIS_LABELS, _box, _draw_anchor_p0, _draw_friction, _draw_obstacles, _draw_wall,
                         _set_limits, colorbar, legend_below)
 from .plot_study import friction_summary
@@ -124,10 +126,16 @@ def frontier_lines(rows: pd.DataFrame, x_lines, y_lines) -> list:
 
 
 def draw_frontier(ax, rows: pd.DataFrame, x_lines, y_lines, color="black", lw=1.0, ls="-", label=None,
-                  gid="frontier", zorder=4.5) -> list:
-    """Draw the frontier of one mu's rows (:func:`frontier_lines`); returns the lines drawn."""
+                  gid="frontier", zorder=4.5, refined: pd.DataFrame | None = None) -> list:
+    """Draw the frontier of one mu's grid rows (:func:`frontier_lines`), or, given the mu's
+    refined rows (``sweep --refine``), the refined frontier through their crossings of the grid
+    lines (:func:`clio_reach.sweeps.frontier.frontier_polylines`); returns the lines drawn."""
+    if refined is not None and len(refined):
+        lines = [seg[:, ::-1] for seg in frontier_polylines(map_grid(rows, surface=False), refined)]
+    else:
+        lines = frontier_lines(rows, x_lines, y_lines)
     out = []
-    for k, seg in enumerate(frontier_lines(rows, x_lines, y_lines)):
+    for k, seg in enumerate(lines):
         (line,) = ax.plot(seg[:, 0], seg[:, 1], color=color, lw=lw, ls=ls, zorder=zorder,
                           label=label if k == 0 and label else "_frontier", solid_capstyle="round")
         line.set_gid(gid)
@@ -159,7 +167,7 @@ def mu_colours(mus) -> tuple:
     return ListedColormap(cols), BoundaryNorm(edges, len(mus))
 
 
-def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low) -> Figure:
+def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=None) -> Figure:
     """Every mu's frontier on one map (``plot map --overlay``), coloured by mu with a colour bar
     whose ticks carry each mu's reachable area; the friction boundaries of the smallest and the
     largest mu only (all of them would crowd at p0)."""
@@ -173,14 +181,16 @@ def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low) -> Figure:
     handles += _draw_obstacles(ax, "top", scene, z_low, f"section at Z = {_num(z_low)} m (widest)")
     x_lines, y_lines = rows["x_m"].astype(float), rows["y_m"].astype(float)
     handles.append(draw_grid_edge(ax, x_lines, y_lines))
-    areas = friction_summary(rows).set_index("mu")["reachable_area_m2"]
+    areas = friction_summary(rows if all_rows is None else all_rows[np.isin(
+        np.round(all_rows["mu"].astype(float), 9), np.round(mus, 9))]).set_index("mu")["reachable_area_m2"]
     cmap, norm = mu_colours(mus)
     reach_len = math.hypot(h_span, v_span)
     mu_col = rows["mu"].astype(float).to_numpy()
     for k, m in enumerate(mus):
         col = cmap(k)
         draw_frontier(ax, rows[np.abs(mu_col - m) <= 1e-9], x_lines, y_lines, color=col, lw=1.0,
-                      gid=f"outline:mu={m:g}", zorder=3 + 0.01 * k)
+                      gid=f"outline:mu={m:g}", zorder=3 + 0.01 * k,
+                      refined=None if all_rows is None else refined_rows(all_rows, m))
         if k in (0, len(mus) - 1):
             _draw_friction(ax, "top", p0, n, t, m, reach_len, color=col, ls=(0, (3, 2)), label="_friction",
                            gid=f"friction_boundary:mu={m:g}", shade=False)
@@ -192,8 +202,9 @@ def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low) -> Figure:
     ax.set_xlabel(_AXIS_LABELS["top"][0])
     ax.set_ylabel(_AXIS_LABELS["top"][1])
     ax.tick_params(direction="out", length=2.5)
-    ax.set_title("frontiers of the reachable regions (any Z):\nzero level of the signed miss distance",
-                 fontsize=7)
+    refined = all_rows is not None and any(len(refined_rows(all_rows, m)) for m in mus)
+    ax.set_title("frontiers of the reachable regions (any Z):\n" + ("refined by bisection (sweep --refine)" if refined
+                 else "zero level of the signed miss distance"), fontsize=7)
     colorbar(fig, mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax, "μ [-]: reachable area (X–Y)", mus,
              [f"{m:g}: {areas[m]:.3g} m²" for m in mus], location="right")
     legend_below(fig, handles)

@@ -7,8 +7,9 @@ reachable targets coloured by a column (winch energy by default), the others gre
 by their miss distance with ``misses=True``), those without a plan the replay confirms
 ("solver_failed", e.g. a plan that lands but breaks a clearance on the replay) also ringed,
 excluded ones as dots; the reachable region's
-outline (the boundary of the union of the grid cells of the reachable targets); the anchor(s)
-and p0.  Statuses other than "reachable" and "excluded" are drawn alike as "not reached", so the
+outline (the boundary of the union of the grid cells of the reachable targets; with refined rows
+of ``sweep --refine``, the refined frontier of :func:`clio_reach.sweeps.frontier.frontier_polylines`
+instead, the refined targets themselves not drawn); the anchor(s) and p0.  Statuses other than "reachable" and "excluded" are drawn alike as "not reached", so the
 map reads any status vocabulary of the store.
 """
 
@@ -22,6 +23,7 @@ from matplotlib.colors import LightSource, Normalize
 from ..errors import InputError
 from .plot_data import COLOR_LABELS
 from .plot_draw import _cmap, _norm
+from ..sweeps.frontier import frontier_polylines, map_grid, split_refined
 from .plot_outlines import reachable_outline
 from .plot_style import _WALL_COLOR, COLUMN_WIDTH_IN, _figure, _styled
 
@@ -69,6 +71,7 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     if round(float(mu), 6) not in mus:
         raise InputError("--mu", mu, "one of " + ", ".join(f"{m:g}" for m in mus))
     rows = df[np.isclose(df["mu"].to_numpy(float), float(mu), atol=1e-6)]
+    rows, refined = split_refined(rows)  # the markers are the grid's; the refined rows move the outline
     if p0 is None and "p0_m" in rows.columns:
         p0 = next((np.asarray(v, float) for v in rows["p0_m"] if v is not None), None)
     ys = np.unique(np.round(rows["y_m"].to_numpy(float), 6))
@@ -117,12 +120,13 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
                         linewidths=0.3, edgecolors="0.15", label="reachable", plotnonfinite=True)
         sc.set_gid("reachable")
         fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.01, label=COLOR_LABELS[color])
-        segs = _outline(reach, ys, zs)
+        segs = (_outline(reach, ys, zs) if not len(refined) else
+                frontier_polylines(map_grid(rows, surface=True), refined))  # (Y, Z): the map's (u, v)
         for k, s in enumerate(segs):
             ax.plot(s[:, 0], s[:, 1], color="white", lw=2.2, zorder=5, solid_capstyle="round")
             line, = ax.plot(s[:, 0], s[:, 1], color="black", lw=1.0, zorder=5.1,
                             label="reachable region" if k == 0 else None)
-            line.set_gid("outline")
+            line.set_gid("outline" if not len(refined) else "refined_outline")
     for i, a in enumerate(anchors):
         ax.plot(a[1], a[2], marker="^", ms=7, color="tab:red", mec="black", mew=0.6, zorder=6, ls="none",
                 label="anchor" if i == 0 else None)[0].set_gid(f"anchor:{i}")
