@@ -290,3 +290,22 @@ def test_the_maps_draw_the_refined_frontier_and_only_grid_markers(refined_sweep)
     assert offsets == sum(len(c.get_offsets()) for ax in fig0.axes for c in ax.collections)  # no extra markers
     assert not [ln for ax in fig0.axes for ln in ax.get_lines() if (ln.get_gid() or "").startswith("refined")]
     plt.close(fig0)
+
+
+def test_a_study_refines_every_value_from_the_command_line(tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    from clio_reach.sweeps.store import load_results
+
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(SMALL.replace("[sweep.grid]", '[sweep.study]\nparameter = "robot.fr_max_N"\nvalues = [200.0, 150.0]\n'
+                                 "[sweep.grid]").replace("step = 0.5", "step = 1.0"))
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "1",
+                                    "--no-progress", "--refine", "1"])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("frontier refinement") == 2
+    for folder in ("fr_max_N=200.0", "fr_max_N=150.0"):
+        rows = load_results(out / folder)
+        assert set(fr.refine_levels(rows)) == {0, 1}
