@@ -12,8 +12,14 @@ limit, crash handling and fault injection), warm-started from the reachable side
 bracket: a :class:`~clio_reach.sweeps.chains.ChainState` holding the plan of the bracket's
 reachable end (with its duals) and the plan before it on the same line (the grid target behind
 the edge's reachable end, then the previous reachable midpoint), so the chain's secant
-predictor extrapolates along the edge.  The edges are independent: each is a chain of up to K
-tasks, all edges in flight together.
+predictor extrapolates along the edge; a midpoint planned at the nearest mu refined before is
+seeded with that plan too, as the sweep seeds a mu.  A midpoint that this step does not reach is re-planned
+from the reachable end's plan as the sweep's hole filling re-plans a grid target from its
+neighbours' (:func:`clio_reach.sweeps.chains.fill_holes`: the miss-distance OCP, then the hard
+terminal constraint; unless :func:`~clio_reach.sweeps.chains.worth_filling` says its screened
+miss is out of reach): measured on a rough wall, the cold screens of a midpoint found misses of
+about 1 m beside a reachable neighbour.  The edges are independent: each is a chain of up to K
+midpoints (one or two tasks each), all edges in flight together.
 
 Every result is stored as it arrives, as an ordinary row with ``refine_level`` = its bisection
 level (grid rows: 0), its warm start beside it; on a mirrored sweep the +Y half is refined and
@@ -24,6 +30,7 @@ running ``--refine 3`` after ``--refine 2`` plans only the third level.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import tempfile
@@ -36,8 +43,8 @@ from ..config import Config
 from ..errors import InputError
 from ..physics.scene import target_exclusion
 from ..physics.targets import SurfaceGrid, target_point
-from ..status import REACHABLE, UNREACHABLE
-from .chains import ChainState, default_jobs, mirrored_row, sweep_axes
+from ..status import EXCLUDED, REACHABLE, UNREACHABLE
+from .chains import ChainState, default_jobs, mirrored_row, sweep_axes, worth_filling
 from .frontier import REFINE_COLUMN, edges, map_grid, midpoint, split_refined, status_lookup, walk
 from .store import SweepStore, load_results, load_warm_starts
 
@@ -78,6 +85,7 @@ class _EdgeRun:
     hi: float
     level: int
     los: list = field(default_factory=list)   # the reachable ends so far (coordinates [m]), in order
+    held: tuple | None = None                 # a midpoint's (row, solution) while it is re-planned
 
 
 def _target(cfg: Config, g, point) -> np.ndarray:
@@ -127,6 +135,10 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
                     continue
                 g = map_grid(grid, surface=surface)
                 sols = load_warm_starts(out, mu, store.config_hash)
+                # a midpoint's own plan at the nearest mu refined before (as the sweep seeds a mu)
+                others = [m for m in cfg.sweep.mu[:cfg.sweep.mu.index(mu)]]
+                seed_mu = min(others, key=lambda m: (abs(m - mu), m)) if others else None
+                seeds = load_warm_starts(out, seed_mu, store.config_hash) if seed_mu is not None else {}
                 status_at = status_lookup(g, refined)
                 runs = []
                 for e in edges(g, projection_only=True):
@@ -146,6 +158,9 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
                         return None
                     return float((g.u, g.v)[e.axis][n[e.axis]])
 
+                def run_label(run):
+                    return f"{g.axes[run.edge.axis][0]}={run.lo:g}"  # e.g. "y=1.25": the reachable end
+
                 def task_of(run):
                     m = midpoint(run.lo, run.hi)
                     pf = _target(cfg, g, g.point(run.edge.reach, run.edge.axis, m))
@@ -159,7 +174,7 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
                         state = ChainState(sol=sol, reached=True, sol_at=tuple(lo_at),
                                            prev_w=None if prev_sol is None else prev_sol[0],
                                            prev_at=None if prev_sol is None else tuple(prev_at))
-                    return _Task("chain", [pf], [None], state=state, chain=run)
+                    return _Task("chain", [pf], [seeds.get(_key3(pf))], state=state, chain=run)
 
                 def store_row(row, run):
                     row[REFINE_COLUMN] = run.level
@@ -197,11 +212,10 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
 
                 bar = _bar(progress, sum(levels - r.level + 1 for r in runs), f"mu={mu:g} refine")
 
-                def on_done(task, result, bar=bar):
-                    (row, sol), = result[0]
-                    run = task.chain
+                def settle(run, pf, row, sol, bar=bar):
+                    """A midpoint's final row: stored, counted, and the edge moved on."""
                     if sol is not None:
-                        sols[_key3(task.payload[0])] = sol
+                        sols[_key3(pf)] = sol
                     store_row(row, run)
                     rep.planned_now += 1
                     st = row["status"]
@@ -212,8 +226,27 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
                         bar.update(1)
                     return advance(run, st)
 
+                def on_done(task, result):
+                    run = task.chain
+                    if task.kind == "fill":  # the hole-filling attempt from the reachable end's plan
+                        (row, sol), = result
+                        held, run.held = run.held, None
+                        return settle(run, task.payload[0][0], *((row, sol) if row is not None else held))
+                    (row, sol), = result[0]
+                    lo_sol = task.state.sol if task.state is not None else None
+                    if row["status"] not in (REACHABLE, EXCLUDED) and lo_sol is not None and \
+                            worth_filling(row["status"], float(row.get("miss_distance_m") or math.nan), cfg):
+                        run.held = (row, sol)  # kept unless the attempt from the neighbour's plan verifies
+                        return [_Task("fill", [(task.payload[0], [("refine:" + run_label(run), lo_sol)])],
+                                      chain=run)]
+                    return settle(run, task.payload[0], row, sol)
+
                 def on_lost(task, status, reason, bar=bar):
-                    store_row(_lost_row(cfg, task.payload[0], mu, status, reason), task.chain)
+                    run = task.chain
+                    if task.kind == "fill":  # the attempt was lost: the chain step's verdict stands
+                        held, run.held = run.held, None
+                        return settle(run, task.payload[0][0], *held)
+                    store_row(_lost_row(cfg, task.payload[0], mu, status, reason), run)
                     rep.planned_now += 1
                     rep.other_now += 1
                     if bar:
