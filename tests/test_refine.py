@@ -14,6 +14,8 @@ from clio_reach.sweeps import frontier as fr
 from clio_reach.sweeps.grid_edges import touched_faces
 from clio_reach.sweeps.summary import summarise
 
+from .conftest import SMALL_SWEEP
+
 
 def grid_frame(xs, ys, zs, status_of, mu=0.7) -> pd.DataFrame:
     rows = [{"mu": mu, "x_m": x, "y_m": y, "z_m": z, "status": status_of(x, y, z), "refine_level": 0}
@@ -154,19 +156,9 @@ def test_a_surface_grid_maps_y_and_z():
 
 # --- a small real sweep (N = 12), refined -----------------------------------------------------
 
-SMALL = """
-name = "refine-small"
-[ocp]
-n_intervals = 12
-[jump]
-p0_m = [0.24, 0.0, -8.0]
-[sweep]
-mu = [0.7]
-[sweep.grid]
-x_m = [0.754, 1.508]
-y_m = { start = 0.0, stop = 2.0, step = 0.5 }
-z_m = [-14.0]
-"""
+# the shared small sweep (tests/conftest.py) at N = 12 and one Z level
+SMALL = (SMALL_SWEEP.format(extra="").replace('name = "small"', 'name = "refine-small"')
+         .replace("n_intervals = 30", "n_intervals = 12").replace("z_m = [-14.0, -18.0]", "z_m = [-14.0]"))
 
 
 @pytest.fixture(scope="module")
