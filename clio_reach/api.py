@@ -30,17 +30,24 @@ def plan_jump(config, target_m, mu: float | None = None, p0_m=None):
 
 
 def sweep(config, out=None, jobs: int = 0, fresh: bool = False, progress: bool = False,
-          backend: str | None = None, scheduler: str | None = None):
+          backend: str | None = None, scheduler: str | None = None, refine: int = 0):
     """Run or resume the sweep of a config into the dataset folder ``out`` (default
     ``results/<config name>``), with the engine of ``clio-reach sweep`` (``fresh``: start over,
-    as the CLI does without ``--resume``).  Returns a :class:`~clio_reach.sweeps.runner.SweepReport`;
-    read the rows with :func:`clio_reach.load_results`."""
+    as the CLI does without ``--resume``; ``refine``: K bisections of the frontier, ``--refine
+    K``, :mod:`clio_reach.sweeps.refine`, its reports in ``report.refine``).  Returns a
+    :class:`~clio_reach.sweeps.runner.SweepReport`; read the rows with :func:`clio_reach.load_results`."""
+    from .sweeps.refine import check_refine, run_refine
     from .sweeps.runner import run_sweep
 
+    refine = check_refine(refine, "refine")
     cfg = _config(config)
     out = Path("results") / cfg.name if out is None else Path(out)
-    return run_sweep(cfg, out, jobs=jobs, fresh=fresh, progress=progress, backend=backend,
-                     scheduler=scheduler, echo=lambda *a, **k: None)
+    report = run_sweep(cfg, out, jobs=jobs, fresh=fresh, progress=progress, backend=backend,
+                       scheduler=scheduler, echo=lambda *a, **k: None)
+    if refine:
+        report.refine = run_refine(cfg, out, refine, jobs=jobs, progress=progress, backend=backend,
+                                   scheduler=scheduler)
+    return report
 
 
 def summarise(results, mu=None):

@@ -262,7 +262,7 @@ def test_the_resource_trackers_cleanup_warning_cannot_follow_the_last_line():
     client by a moment) unlinks what they left with a UserWarning on the shared stderr -- once
     seen in CI after "clio-reach: interrupted".  The runner starts it with that warning off."""
     code = ("import sys\n"
-            "from clio_reach import runner\n"
+            "from clio_reach.sweeps import runner\n"
             "if sys.argv[1] == '1': runner._quiet_resource_tracker()\n"
             "from joblib.externals.loky.backend import resource_tracker as rt\n"
             "rt.register('/clio-reach-test-no-such-semaphore', 'semlock')\n")

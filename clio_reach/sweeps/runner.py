@@ -740,7 +740,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                                                                steps, mirror, args_of, progress, rep)
                     store.mark_fill_done(mu)
                 store.compact(mu)  # the chains' many small files of a finished mu: one
-                df = load_results(out, columns=["status"], mu=mu)
+                df = grid_rows(load_results(out, columns=["status", "refine_level"], mu=mu))
                 rep.reachable = int((df["status"] == REACHABLE).sum())
                 rep.not_reached = int(df["status"].isin(NOT_REACHED).sum())
                 rep.targets = len(df)
