@@ -13,7 +13,9 @@ Three runs:
   grid's cells tile exactly the grid's: the same domain, the same area definition).
 
 The table gives per run the targets planned (rows solved: the solve count), the NLP solves
-(IPOPT calls, ``attempts``) and iterations, the wall time and the reachable area of
+(IPOPT calls, ``attempts`` of the stored rows; a refinement midpoint re-planned from its
+neighbour's plan without success keeps its first row, and those re-plans, at most 2 solves each,
+are counted below the table) and iterations, the wall time and the reachable area of
 ``clio-reach summary`` (the refined run's: :func:`clio_reach.sweeps.frontier.refined_area`),
 with the refined run's area and solve count relative to the fine grid's.  Goal (issue 16): at
 K = 2, |area - fine area| <= 2 % of the fine area at <= 25 % of its solve count.
@@ -89,7 +91,7 @@ def main(argv=None):
         t_grid = time.perf_counter() - t
         area_grid = _area(grid_rows(load_results(c_out)))
         t = time.perf_counter()
-        run_refine(coarse, c_out, a.k, jobs=a.jobs, progress=False)
+        (rr,) = run_refine(coarse, c_out, a.k, jobs=a.jobs, progress=False)
         t_ref = time.perf_counter() - t
         area_ref = _area(load_results(c_out))
         w = _work(c_out)
@@ -109,7 +111,9 @@ def main(argv=None):
     for name, (n, att, its), wall, area in runs:
         print(f"| {name} | {n} | {100 * n / wf[0]:.1f} % | {att} | {its} | {wall:.1f} | {area:.4f} | "
               f"{100 * (area - area_fine) / area_fine:+.2f} % |")
-    print(f"\nrefinement alone: {r[0]} targets ({r[1]} NLP solves, {r[2]} iterations) in {t_ref:.1f} s")
+    print(f"\nrefinement alone: {r[0]} targets ({r[1]} NLP solves, {r[2]} iterations) in {t_ref:.1f} s, "
+          f"plus {rr.replanned_now} re-planned from the reachable end's plan ({rr.replanned_reached} reached; "
+          "not in the NLP solves above: at most 2 each)")
     ok_area = abs(area_ref - area_fine) <= 0.02 * area_fine
     ok_cost = both[0] <= 0.25 * wf[0]
     print(f"goal area within 2 % of the fine grid's: {'met' if ok_area else 'NOT met'} "

@@ -72,6 +72,8 @@ class RefineReport:
     reachable_now: int = 0
     unreachable_now: int = 0
     other_now: int = 0
+    replanned_now: int = 0      # midpoints re-planned from the reachable end's plan (a fill task each)
+    replanned_reached: int = 0  # ... of which that attempt reached
     refined_rows: int = 0
     wall_time_s: float = 0.0
 
@@ -231,6 +233,8 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
                     if task.kind == "fill":  # the hole-filling attempt from the reachable end's plan
                         (row, sol), = result
                         held, run.held = run.held, None
+                        rep.replanned_now += 1
+                        rep.replanned_reached += row is not None
                         return settle(run, task.payload[0][0], *((row, sol) if row is not None else held))
                     (row, sol), = result[0]
                     lo_sol = task.state.sol if task.state is not None else None
@@ -245,6 +249,7 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
                     run = task.chain
                     if task.kind == "fill":  # the attempt was lost: the chain step's verdict stands
                         held, run.held = run.held, None
+                        rep.replanned_now += 1
                         return settle(run, task.payload[0][0], *held)
                     store_row(_lost_row(cfg, task.payload[0], mu, status, reason), run)
                     rep.planned_now += 1
@@ -279,11 +284,13 @@ def format_refine(reports: list[RefineReport]) -> str:
     if not reports:
         return ""
     lines = [f"{'mu':>5} {'refine':>6} {'edges':>6} {'pending':>8} {'planned now':>11} {'reachable':>10} "
-             f"{'unreachable':>11} {'other':>6} {'refined rows':>12} {'wall [s]':>9}"]
+             f"{'unreachable':>11} {'other':>6} {'re-planned':>10} {'refined rows':>12} {'wall [s]':>9}"]
     for r in reports:
         lines.append(f"{r.mu:>5g} {r.levels:>6d} {r.edges:>6d} {r.pending:>8d} {r.planned_now:>11d} "
-                     f"{r.reachable_now:>10d} {r.unreachable_now:>11d} {r.other_now:>6d} {r.refined_rows:>12d} "
-                     f"{r.wall_time_s:>9.1f}")
+                     f"{r.reachable_now:>10d} {r.unreachable_now:>11d} {r.other_now:>6d} "
+                     f"{f'{r.replanned_reached}/{r.replanned_now}':>10} {r.refined_rows:>12d} {r.wall_time_s:>9.1f}")
+    lines.append("re-planned: midpoints the chain step did not reach, planned again from the reachable end's "
+                 "plan (reached / tried)")
     return "\n".join(lines)
 
 
