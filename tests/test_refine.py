@@ -67,6 +67,17 @@ def test_projection_only_skips_edges_covered_by_another_z_level():
     assert [(e.reach, e.other) for e in only] == [((1, 0, 0), (2, 0, 0))]
 
 
+def test_a_box_grid_area_is_that_of_the_projection_over_z():
+    # Z = -10: reachable for X < 1.3 m; Z = -11: for X < 0.6 m: the top view is the union, X < 1.3 m
+    inside = lambda x, y, z: x < (1.3 if z > -10.5 else 0.6)  # noqa: E731
+    xs, ys = np.arange(0.0, 3.01, 1.0), np.arange(0.0, 2.01, 1.0)
+    df = grid_frame(xs, ys, [-11.0, -10.0], lambda x, y, z: "reachable" if inside(x, y, z) else "unreachable")
+    refined = bisect(df, inside, 8)
+    assert set(refined["z_m"]) == {-10.0}            # the Z = -11 edges lie under the projection
+    s = summarise(pd.concat([df, refined], ignore_index=True)).iloc[0]
+    assert s.reachable_area_m2 == pytest.approx((1.3 + 0.5) * 3.0, abs=3.0 / 2 ** 8)
+
+
 def test_walk_bisects_moves_the_bracket_by_the_verdicts_and_resumes():
     df = grid_frame([0.0, 1.0], [0.0], [-10.0], lambda x, y, z: "reachable" if x < 0.5 else "unreachable")
     g = fr.map_grid(df)
