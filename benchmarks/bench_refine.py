@@ -4,6 +4,8 @@ finer, in one run.
 The slice: configs/paper.toml at one Z level (default Z = -12 m) and Y = 0 ... Y_MAX (default
 3 m; the frontier at this level, the friction cone's edge, lies between Y = 1 and 2.4 m), X as
 in the paper (0.377 ... 2.262 m step 0.377), mirrored about Y = 0 as the paper's sweep is.
+With ``--wall``: configs/rock-wall.toml's surface grid (targets on the rough wall) at Y = -1 ... 3 m
+step 1 m, Z = -15 ... -5 m step 2 m, and its wall area (Y-Z, :func:`clio_reach.sweeps.study.wall_area_m2`).
 Three runs:
 
 * the grid: that slice as is;
@@ -50,6 +52,14 @@ def _grid_text(name: str, xs, ys, z: float) -> str:
     return text.replace('name = "paper"', f'name = "{name}"')
 
 
+def _wall_text(name: str, ys, zs) -> str:
+    text = (ROOT / "configs" / "rock-wall.toml").read_text()
+    grid = (f"[sweep.surface_grid]\ny_m = [{', '.join(f'{v:.6f}' for v in ys)}]\n"
+            f"z_m = [{', '.join(f'{v:.6f}' for v in zs)}]\nstandoff_m = 0.24\n")
+    text = re.sub(r"\[sweep\.surface_grid\].*\Z", grid, text, flags=re.S)
+    return text.replace('name = "rock-wall"', f'name = "{name}"')
+
+
 def _fine(lines, k: int) -> list:
     """The centres of every cell of ``lines`` split into 2^k (uniform ``lines``)."""
     h = float(np.diff(lines).min())
@@ -69,7 +79,12 @@ def _work(out) -> tuple:
     return out
 
 
-def _area(df) -> float:
+def _area(df, wall: bool = False) -> float:
+    """``summary``'s reachable area (X-Y), or on the wall the study's wall area (Y-Z)."""
+    if wall:
+        from clio_reach.sweeps.study import wall_area_m2
+
+        return wall_area_m2(df)
     return float(summarise(df)["reachable_area_m2"].iloc[0])
 
 
@@ -79,33 +94,43 @@ def main(argv=None):
     ap.add_argument("--k", type=int, default=2, help="bisection levels (the fine grid is 2^K times finer)")
     ap.add_argument("--z", type=float, default=-12.0, help="the Z level [m]")
     ap.add_argument("--y-max", type=float, default=3.0, help="the last Y line [m]")
+    ap.add_argument("--wall", action="store_true",
+                    help="instead: configs/rock-wall.toml's surface grid at Y = -1 ... 3 m step 1, Z = -15 ... -5 m "
+                         "step 2 (p0 at Z = -8 m is no grid node), its wall area (Y-Z)")
     a = ap.parse_args(argv)
-    ys = [0.25 * k for k in range(int(round(a.y_max / 0.25)) + 1)]
-    coarse = load_config_text(_grid_text("bench-refine-grid", X_LINES, ys, a.z), "bench-refine-grid")
-    fine = load_config_text(_grid_text("bench-refine-fine", _fine(X_LINES, a.k),
-                                       [y for y in _fine(ys, a.k) if y > 0], a.z), "bench-refine-fine")
+    if a.wall:
+        ys, zs = [-1.0, 0.0, 1.0, 2.0, 3.0], [-15.0, -13.0, -11.0, -9.0, -7.0, -5.0]
+        coarse = load_config_text(_wall_text("bench-refine-wall", ys, zs), "bench-refine-wall")
+        fine = load_config_text(_wall_text("bench-refine-wall-fine", _fine(ys, a.k), _fine(zs, a.k)),
+                                "bench-refine-wall-fine")
+        where = "configs/rock-wall.toml's surface grid, Y = -1 ... 3 m, Z = -15 ... -5 m (wall area)"
+    else:
+        ys = [0.25 * k for k in range(int(round(a.y_max / 0.25)) + 1)]
+        coarse = load_config_text(_grid_text("bench-refine-grid", X_LINES, ys, a.z), "bench-refine-grid")
+        fine = load_config_text(_grid_text("bench-refine-fine", _fine(X_LINES, a.k),
+                                           [y for y in _fine(ys, a.k) if y > 0], a.z), "bench-refine-fine")
+        where = f"paper slice Z = {a.z:g} m, Y = 0 ... {a.y_max:g} m (mirrored)"
     with tempfile.TemporaryDirectory() as d:
         c_out, f_out = Path(d) / "grid", Path(d) / "fine"
         t = time.perf_counter()
         run_sweep(coarse, c_out, jobs=a.jobs, progress=False)
         t_grid = time.perf_counter() - t
-        area_grid = _area(grid_rows(load_results(c_out)))
+        area_grid = _area(grid_rows(load_results(c_out)), a.wall)
         t = time.perf_counter()
         (rr,) = run_refine(coarse, c_out, a.k, jobs=a.jobs, progress=False)
         t_ref = time.perf_counter() - t
-        area_ref = _area(load_results(c_out))
+        area_ref = _area(load_results(c_out), a.wall)
         w = _work(c_out)
         t = time.perf_counter()
         run_sweep(fine, f_out, jobs=a.jobs, progress=False)
         t_fine = time.perf_counter() - t
-        area_fine = _area(load_results(f_out))
+        area_fine = _area(load_results(f_out), a.wall)
         wf = _work(f_out)["grid"]
     g, r = w["grid"], w["refined"]
     both = tuple(x + y for x, y in zip(g, r))
     runs = [("grid", g, t_grid, area_grid), (f"grid + --refine {a.k}", both, t_grid + t_ref, area_ref),
             (f"fine grid ({2 ** a.k}x)", wf, t_fine, area_fine)]
-    print(f"\n## Frontier refinement: paper slice Z = {a.z:g} m, Y = 0 ... {a.y_max:g} m (mirrored), "
-          f"{a.jobs} job(s)\n")
+    print(f"\n## Frontier refinement: {where}, {a.jobs} job(s)\n")
     print("| run | targets planned | % of fine | NLP solves | IPOPT iterations | wall [s] | area [m²] | area vs fine |")
     print("|---|---|---|---|---|---|---|---|")
     for name, (n, att, its), wall, area in runs:
