@@ -1,6 +1,6 @@
 """The reachable region's frontier between grid targets: which grid edges it crosses, where the
 bisection of ``sweep --refine K`` (:mod:`clio_reach.sweeps.refine`) puts it, and the area and
-outline it gives.  Imports only numpy and pandas (the summary and the maps use it).
+outline it gives.  Imports only numpy, pandas and the verdicts (the summary and the maps use it).
 
 Notation
 --------
@@ -78,11 +78,11 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ..status import REACHABLE as _REACHABLE, RETRIED_ON_RESUME as _RETRIED, UNREACHABLE as _UNREACHABLE
+
 REFINE_COLUMN = "refine_level"
 KEY_DECIMALS = 6
 MAX_LEVELS = 12  # h / 2^12 of a 0.25 m grid is 61 um, well above the 1 um key precision
-_REACHABLE, _UNREACHABLE = "reachable", "unreachable"
-_RETRIED = ("timeout", "error")  # clio_reach.status.RETRIED_ON_RESUME (no solver import here)
 
 
 def _r(v) -> float:
