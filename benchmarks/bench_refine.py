@@ -4,7 +4,7 @@ finer, in one run.
 The slice: configs/paper.toml at one Z level (default Z = -12 m) and Y = 0 ... Y_MAX (default
 3 m; the frontier at this level, the friction cone's edge, lies between Y = 1 and 2.4 m), X as
 in the paper (0.377 ... 2.262 m step 0.377), mirrored about Y = 0 as the paper's sweep is.
-With ``--wall``: configs/rock-wall.toml's surface grid (targets on the rough wall) at Y = -1 ... 3 m
+With ``--wall``: configs/rock-wall.toml's surface grid (targets on the rough wall) at Y = -3 ... 3 m
 step 1 m, Z = -15 ... -5 m step 2 m, and its wall area (Y-Z, :func:`clio_reach.sweeps.study.wall_area_m2`).
 Three runs:
 
@@ -95,15 +95,15 @@ def main(argv=None):
     ap.add_argument("--z", type=float, default=-12.0, help="the Z level [m]")
     ap.add_argument("--y-max", type=float, default=3.0, help="the last Y line [m]")
     ap.add_argument("--wall", action="store_true",
-                    help="instead: configs/rock-wall.toml's surface grid at Y = -1 ... 3 m step 1, Z = -15 ... -5 m "
+                    help="instead: configs/rock-wall.toml's surface grid at Y = -3 ... 3 m step 1, Z = -15 ... -5 m "
                          "step 2 (p0 at Z = -8 m is no grid node), its wall area (Y-Z)")
     a = ap.parse_args(argv)
     if a.wall:
-        ys, zs = [-1.0, 0.0, 1.0, 2.0, 3.0], [-15.0, -13.0, -11.0, -9.0, -7.0, -5.0]
+        ys, zs = [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0], [-15.0, -13.0, -11.0, -9.0, -7.0, -5.0]
         coarse = load_config_text(_wall_text("bench-refine-wall", ys, zs), "bench-refine-wall")
         fine = load_config_text(_wall_text("bench-refine-wall-fine", _fine(ys, a.k), _fine(zs, a.k)),
                                 "bench-refine-wall-fine")
-        where = "configs/rock-wall.toml's surface grid, Y = -1 ... 3 m, Z = -15 ... -5 m (wall area)"
+        where = "configs/rock-wall.toml's surface grid, Y = -3 ... 3 m, Z = -15 ... -5 m (wall area)"
     else:
         ys = [0.25 * k for k in range(int(round(a.y_max / 0.25)) + 1)]
         coarse = load_config_text(_grid_text("bench-refine-grid", X_LINES, ys, a.z), "bench-refine-grid")
