@@ -8,7 +8,9 @@ verdict says why not:
 
 * ``unreachable``   -- the best plan found misses by more than the tolerance (its miss distance
   [m] is stored with the row, ``miss_distance_m``; ``miss_source`` says which transcription
-  computed it: a local optimum, so an upper bound of the best achievable miss);
+  computed it: a local optimum, so an upper bound of the best achievable miss; or ``"bound"``
+  for a target never solved because the ballistic + winch envelope proves it out of reach
+  (:mod:`clio_reach.physics.reach_bound`): then the stored miss is a certified *lower* bound);
 * ``solver_failed`` -- no usable plan: the solver did not converge from any start, or it
   converged to plans that the replay does not confirm while the miss distance is within the
   tolerance;
@@ -59,7 +61,7 @@ DESCRIPTIONS = {
 
 LEGACY_STATUSES = ("failed", "unverified")
 PLAN_SOURCES = ("hard", "miss")
-MISS_SOURCES = ("fine", "screen")
+MISS_SOURCES = ("fine", "screen", "bound")   # "bound": a certified lower bound (physics.reach_bound)
 
 
 def verdict(verified: bool, timed_out: bool, miss_m: float, tol_m: float) -> str:

@@ -20,9 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..physics.leg import impulse_time_s, pulse_profile, push_world, thrust_end_s
+from ..physics.leg import impulse_time_s, pulse_profile, push_world
 from ..physics.model import RobotParams
 from ..physics.scene import Scene, Wall
+from .fast_replay import fast_rollout, segments, stays_clear
 
 RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
 # absolute tolerances of (p [m], v [m/s], E_motor [J], E_brake [J], effort [W^2 s]): the energy
@@ -72,15 +73,17 @@ class Replay:
         return self.winch_motor_ropes_J + self.winch_brake_ropes_J
 
 
-def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float):
+def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float, push_on: bool = True):
     """Right-hand side with the winch forces ``fr`` (K,) [N] of one control step; ``push``: the
-    world push force [N] for a unit profile, a (3,) vector or a function of p."""
+    world push force [N] for a unit profile, a (3,) vector or a function of p; ``push_on``: the
+    step starts before the push's end (the push acts on the whole step; a step after it has
+    none, also at its first instant, the push's end itself)."""
     m, g0, tth = params.mass_kg, params.g_mps2, params.tth_s
     anchors = [tuple(float(c) for c in a.position_m) for a in params.ropes]
     K = len(anchors)
     n = _n_states(K)
     sqrt = math.sqrt
-    t_end = thrust_end_s(model, tth, tf_s)
+    pushing = model != "dirac" and push_on
 
     def rhs(t, y):
         px, py, pz, vx, vy, vz = y[0], y[1], y[2], y[3], y[4], y[5]
@@ -101,7 +104,7 @@ def _make_rhs(fr, push, params: RobotParams, model: str, tf_s: float):
             total += power
         if n > 6 + 3 * K:
             out[6 + 3 * K] = total * total
-        if model != "dirac" and t <= t_end:
+        if pushing:
             s = float(pulse_profile(model, t, tth, tf_s))
             f = push((px, py, pz)) if callable(push) else push
             ax += s * f[0] / m
@@ -148,20 +151,14 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
     atol = _atol(K) if atol is None else atol
     y = np.zeros(_n_states(K))
     y[0:3] = p0
-    breaks = list(np.linspace(0.0, tf_s, N + 1))
     if model == "dirac":
         f0 = push_N(tuple(p0)) if callable(push_N) else push_N
         y[3:6] = np.asarray(f0, float) * params.tth_s / params.mass_kg
-    else:
-        breaks = sorted(set(breaks + [min(thrust_end_s(model, params.tth_s, tf_s), tf_s)]))
     ts, ys = [np.array([0.0])], [y[None, :].copy()]
     contact = None
     event = _wall_event if wall is None else _surface_event(wall)
-    for a, b in zip(breaks[:-1], breaks[1:]):
-        if b - a <= 0.0:
-            continue
-        k = min(int((0.5 * (a + b)) / tf_s * N), N - 1)
-        rhs = _make_rhs([float(f) for f in fr_N[:, k]], push_N, params, model, tf_s)
+    for a, b, k, on in segments(tf_s, N, model, params.tth_s):
+        rhs = _make_rhs([float(f) for f in fr_N[:, k]], push_N, params, model, tf_s, on)
         t_eval = np.linspace(a, b, t_eval_per_step + 1)[1:]
         # first_step: a third of the control step, instead of scipy's estimate (two rhs calls and
         # a rejected step less on most of the 30 restarts; RK45 still adapts it)
@@ -197,13 +194,34 @@ def _dense_positions(t, x, between: int = 3) -> np.ndarray:
     return np.vstack(out)
 
 
+def _fast_samples(plan, p0, push, fr, params: RobotParams, model: str):
+    """:func:`~clio_reach.jump.fast_replay.fast_rollout` of a plan (None: it does not apply)."""
+    if callable(push):  # the rope frame: the integrator takes the push's components
+        comps = np.array([plan["fun_N"], plan["fut_N"], plan.get("fub_N", 0.0) or 0.0], float)
+        v0 = np.asarray(push(tuple(p0)), float) * params.tth_s / params.mass_kg
+        vec = comps
+    else:
+        vec = np.asarray(push, float)
+        v0 = vec * params.tth_s / params.mass_kg
+    if model != "dirac":
+        v0 = np.zeros(3)
+    try:
+        return fast_rollout(p0, v0, vec, fr, float(plan["tf_s"]), params, model)
+    except (RuntimeError, ValueError):  # e.g. a plan whose Fr rows do not match the robot's ropes
+        return None
+
+
 def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None,
                 impulse_model: str | None = None, tolerance_m=None,
-                landing_radius_m: float | None = None) -> Replay:
+                landing_radius_m: float | None = None, integrator: str = "auto") -> Replay:
     """Replay a plan given as a dict with the keys of ``solve --json`` (p0_m, target_m, normal,
     tangent, fun_N, fut_N, fr_N, tf_s, impulse_model; fub_N, push_frame and fr_ropes_N when
     present).  ``impulse_model`` overrides the plan's (e.g. replay a dirac plan with the
     gaussian thrust).
+
+    ``integrator``: "auto" -- the compiled fixed-step RK4 of :mod:`clio_reach.jump.fast_replay`
+    when its error estimate accepts the plan and the path keeps clear of the surface whose
+    crossing stops the replay, else scipy (:func:`rollout`); "scipy" -- always scipy.
 
     The clearance (``min_clearance_m``) is judged along the whole path: at the integrator's
     output samples (8 per control interval) and at 3 points between every two of them (the cubic
@@ -216,11 +234,21 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
     # fr_N is the first rope's (the single-rope key, authoritative), fr_ropes_N[1:] the others'
     fr = [list(plan["fr_N"])] + [list(r) for r in (plan.get("fr_ropes_N") or [])[1:]]
     wall = None if isinstance(scene.wall, Wall) else scene.wall
-    t, y, contact = rollout(np.asarray(plan["p0_m"], float), push, fr, plan["tf_s"], params, model, wall=wall)
+    p0 = np.asarray(plan["p0_m"], float)
+    fast = _fast_samples(plan, p0, push, fr, params, model) if integrator == "auto" else None
+    if fast is not None:
+        t, y = fast
+        dense = _dense_positions(t, y[:, 0:6])
+        if not stays_clear(dense, wall):
+            fast = None   # near the stopping surface: scipy's event decides where the replay ends
+    if fast is None:
+        t, y, contact = rollout(p0, push, fr, plan["tf_s"], params, model, wall=wall)
+        dense = _dense_positions(t, y[:, 0:6])
+    else:
+        contact = None
     K = len(params.ropes)
     pf = np.asarray(plan["target_m"], float)
     x = y[:, 0:6]
-    dense = _dense_positions(t, x)
     dist = scene.distances(dense)  # (n_surf, n)
     if thresholds_m is None:
         thresholds_m = np.zeros(len(scene.surfaces))

@@ -56,18 +56,31 @@ def thrust_end_s(pulse: str, tth_s: float, tf_s):
     return tth_s
 
 
+def pulse_shape(pulse: str, t_s, tth_s: float, tf_s, exp=np.exp):
+    """Profile s(t) [-] of the push force F(t) = s(t) F *during* the push (no window: the caller
+    knows that t lies in [0, thrust_end_s]); generic: numpy or CasADi (``exp``)."""
+    if pulse == "gaussian":
+        sigma = tth_s / 6.0
+        return tth_s * (exp(-0.5 * ((t_s - tth_s / 2.0) / sigma) ** 2)
+                        / (sigma * math.sqrt(2.0 * math.pi) * _ERF3))
+    if pulse == "box":
+        return 1.0 + 0.0 * t_s
+    if pulse == "gaussian_fraction":
+        return exp(-0.5 * ((t_s / tf_s - FRACTION_CENTRE) / FRACTION_SIGMA) ** 2)
+    return 0.0 * t_s
+
+
 def pulse_profile(pulse: str, t_s, tth_s: float, tf_s: float):
     """Profile s(t) [-] of the push force F(t) = s(t) F (zero outside the push; numpy)."""
     t = np.asarray(t_s, float)
-    if pulse == "gaussian":
-        return tth_s * gaussian_pulse(t, tth_s)
-    if pulse == "box":
-        return np.where((t >= 0.0) & (t <= tth_s), 1.0, 0.0)
     if pulse == "gaussian_fraction":
         z = t / tf_s
-        val = np.exp(-0.5 * ((z - FRACTION_CENTRE) / FRACTION_SIGMA) ** 2)
-        return np.where((z >= 0.0) & (z <= FRACTION_LENGTH), val, 0.0)
-    return np.zeros_like(t)
+        inside = (z >= 0.0) & (z <= FRACTION_LENGTH)
+    elif pulse in ("gaussian", "box"):
+        inside = (t >= 0.0) & (t <= tth_s)
+    else:
+        return np.zeros_like(t)
+    return np.where(inside, pulse_shape(pulse, t, tth_s, tf_s), 0.0)
 
 
 def impulse_time_s(pulse: str, tth_s: float, tf_s):

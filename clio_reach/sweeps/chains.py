@@ -46,6 +46,7 @@ from .. import __version__
 from ..config import Config, load_config_text, make_planner
 from ..jump.ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
 from ..jump.planner import Plan, rank_plans as _rank
+from ..physics import reach_bound
 from ..physics.scene import target_exclusion
 from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
 from ..physics.targets import SurfaceGrid, target_point
@@ -122,9 +123,34 @@ def plan_target(cfg: Config, fine, screen, p0, pf, mu, state: "ChainState | None
         return TargetResult(row, None, None)
 
 
+REACH_BOUND = True
+"""Skip the targets that the ballistic + winch envelope proves out of reach
+(:mod:`clio_reach.physics.reach_bound`): they are stored as unreachable, unsolved."""
+
+
+def beyond_envelope_m(cfg: Config, p0, pf) -> float | None:
+    """The certified miss lower bound [m] of a target out of the envelope's reach, else None."""
+    if not REACH_BOUND:
+        return None
+    env = reach_bound.Envelope.of(cfg.robot, cfg.ocp.impulse_model, cfg.ocp.tf_min_s, cfg.ocp.tf_max_s)
+    return reach_bound.out_of_reach(env, p0, pf, cfg.checks.verify_tol_m)
+
+
+def _bound_row(cfg: Config, p0, pf, mu, b_m: float, t_start: float) -> dict:
+    """The row of a target beyond the envelope: unreachable, its miss the certified lower bound."""
+    row = _base_row(cfg, p0, pf, mu)
+    row.update(status=UNREACHABLE, reason=reach_bound.reason(b_m), miss_distance_m=b_m,
+               miss_source="bound", solver_status="not solved: reach bound", warm_start="none",
+               attempts=0, iterations=0, solve_time_s=time.perf_counter() - t_start)
+    return row
+
+
 def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label, t_start, deadline):
     chain_sol, chain_screen = state.sol, state.screen
     p0, pf = np.asarray(p0, float), np.asarray(pf, float)
+    b = beyond_envelope_m(cfg, p0, pf)
+    if b is not None:
+        return TargetResult(_bound_row(cfg, p0, pf, mu, b, t_start), None, None)
     frame = fine.frame(p0)
     thr = fine.thresholds(p0, pf)
     hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
@@ -431,6 +457,9 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
     out = []
     for pf, neighbours in holes:
         pf = np.asarray(pf, float)
+        if beyond_envelope_m(cfg, p0, pf) is not None:   # proven out of reach: nothing to fill
+            out.append((None, None))
+            continue
         t0 = time.perf_counter()
         deadline = t0 + cfg.sweep.target_time_limit_s
         frame = fine.frame(p0)
