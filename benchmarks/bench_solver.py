@@ -255,6 +255,39 @@ def authors_table(path: Path):
                   f"| {p.solution.objective:.4f} | {1e3 * dt:.0f} |")
 
 
+def replay_table(cfg, planner, repeats: int = 7):
+    """The replay that verifies a plan, per paper jump: scipy's RK45 (``integrator="scipy"``,
+    the replay of commit 3e9ce64) against the compiled RK4 (:mod:`clio_reach.jump.fast_replay`),
+    interleaved in this run (median of ``repeats``), and how far apart their landing points are."""
+    print(f"\n## The replay of the paper's jumps: scipy RK45 vs compiled RK4 (median of {repeats}, interleaved)\n")
+    print("| jump | scipy [ms] | compiled [ms] | ratio | landing diff [m] | cold plan [ms] | replay share, scipy -> compiled |")
+    print("|---|---|---|---|---|---|---|")
+    ratios = []
+    for e in cfg.experiments:
+        t_plan, _, plan = timed_plan(planner, e.p0_m, e.target_m, 0.7)
+        if plan.replay is None:
+            continue
+        d = plan.as_dict()
+        args = (cfg.scene, cfg.robot, plan.thresholds_m)
+        kw = {"landing_radius_m": planner.checks.landing_radius_m}
+        slow, fast = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            rs = replay_plan(d, *args, integrator="scipy", **kw)
+            t1 = time.perf_counter()
+            rf = replay_plan(d, *args, **kw)
+            t2 = time.perf_counter()
+            slow.append(t1 - t0)
+            fast.append(t2 - t1)
+        ts, tc = statistics.median(slow), statistics.median(fast)
+        ratios.append(ts / tc)
+        diff = float(np.linalg.norm(rs.x[-1, 0:3] - rf.x[-1, 0:3]))
+        # the cold plan was timed with the compiled replay; with scipy's it would take ts - tc more
+        print(f"| {e.name} | {1e3 * ts:.2f} | {1e3 * tc:.2f} | {ts / tc:.1f}x | {diff:.1e} | {1e3 * t_plan:.1f} | "
+              f"{100 * ts / (t_plan - tc + ts):.0f} % -> {100 * tc / t_plan:.0f} % |")
+    print(f"\nmedian ratio scipy / compiled: {statistics.median(ratios):.1f}x")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer N values")
@@ -273,6 +306,7 @@ def main():
     other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"
     alt = with_transcription(cfg, other, degree=plain.ocp.degree)
     meds = {c.ocp.transcription: jumps_table(c, make_planner(c), facts) for c in (cfg, alt)}
+    replay_table(cfg, make_planner(cfg))
     a_, b_ = meds[cfg.ocp.transcription], meds[other]
     print(f"\n## {transcription_label(cfg.ocp)} (the config's) against {transcription_label(alt.ocp)}, same run\n")
     print("| median | " + " | ".join(("cold plan", "cold IPOPT", "warm plan", "warm IPOPT")) + " |")
