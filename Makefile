@@ -229,6 +229,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py --ropes --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
 	$(BIN)/python benchmarks/bench_results.py
+	$(BIN)/python benchmarks/bench_replay.py --jobs $(JOBS)
 
 # the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
 bench-study: $(STAMP)

@@ -11,6 +11,10 @@ With ``--ropes`` (issue 11): configs/one-vs-two-ropes.toml's wall on a finer sur
 targets, one of them p0 and so excluded: Y = -7 ... 7 m step 0.5, Z = -12 ... -2.1 m step 0.3), swept with the first rope alone
 and with both ropes, N workers, in the same run; the cost per target of each and their ratio
 (goal: two ropes <= 2x one rope).
+With ``--against DIR`` (issue 16): the sweep of ``--config`` by this tree and by the checkout
+DIR (a git worktree of the baseline commit), each in its own process, interleaved ``--rounds``
+times: wall and CPU time (user + sys, the workers included) of each, their ratio, and whether
+the reachable target sets agree.
 """
 
 from __future__ import annotations
@@ -90,6 +94,54 @@ def bench_ropes(jobs: int):
           f"{(i2 / s2) / max(i1 / s1, 1e-9):.2f}x IPOPT iterations (goal: <= 2x)")
 
 
+def _sweep_process(src: Path, config: Path, jobs: int, out: Path) -> tuple:
+    """(wall [s], CPU user + sys of the process and its workers [s], rows, reachable target keys,
+    IPOPT iterations) of one ``clio-reach sweep`` by the package of checkout ``src``, in its own
+    process."""
+    import os
+    import resource
+    import subprocess
+    import sys
+    import time
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "from clio_reach.cli import main; main()", "sweep", "--config",
+                    str(config), "--jobs", str(jobs), "--out", str(out), "--fresh"],
+                   env=dict(os.environ, PYTHONPATH=str(src)), cwd=src, check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    df = load_results(out)
+    keys = {(round(float(r.mu), 6), round(float(r.x_m), 6), round(float(r.y_m), 6), round(float(r.z_m), 6))
+            for r in df.itertuples() if r.status == "reachable"}
+    its = int(df[~df["mirrored"].astype(bool)]["iterations"].fillna(0).sum())
+    return wall, cpu, len(df), keys, its
+
+
+def bench_against(baseline: Path, config: Path, jobs: int, rounds: int):
+    """The config's sweep by this tree and by the checkout ``baseline`` (e.g. a git worktree of
+    commit 3e9ce64), interleaved ``rounds`` times in this run: wall and CPU time (the CPU time
+    moves less with the load of a shared machine), and whether the reachable sets agree."""
+    runs = {"this tree": [], str(baseline): []}
+    with tempfile.TemporaryDirectory() as d:
+        for i in range(rounds):
+            for name, src in ((str(baseline), baseline), ("this tree", ROOT)):
+                runs[name].append(_sweep_process(src, config, jobs, Path(d) / f"{i}-{len(runs[name])}-{src.name}"))
+    print(f"\n## Sweep of {config.name}: this tree against {baseline}, {jobs} job(s), {rounds} interleaved round(s)\n")
+    print("| code | wall [s] per round | CPU [s] per round | rows | reachable | IPOPT iterations |")
+    print("|---|---|---|---|---|---|")
+    for name, rs in runs.items():
+        print(f"| {name} | {' / '.join(f'{r[0]:.1f}' for r in rs)} | {' / '.join(f'{r[1]:.1f}' for r in rs)} "
+              f"| {rs[0][2]} | {len(rs[0][3])} | {rs[0][4]} |")
+    ours, base = runs["this tree"], runs[str(baseline)]
+    wall = sum(r[0] for r in base) / sum(r[0] for r in ours)
+    cpu = sum(r[1] for r in base) / sum(r[1] for r in ours)
+    same = all(r[3] == base[0][3] for r in ours + base)
+    print(f"\nbaseline / this tree: {wall:.2f}x wall time, {cpu:.2f}x CPU time; the reachable sets "
+          + ("agree" if same else f"differ: {len(ours[0][3] ^ base[0][3])} targets"))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
@@ -101,7 +153,14 @@ def main():
                     help="configs/rock-wall.toml's targets on its rough wall and on the plane wall, per-target cost")
     ap.add_argument("--ropes", action="store_true",
                     help="configs/one-vs-two-ropes.toml's wall with one rope and with two, ~1000 targets, per-target cost")
+    ap.add_argument("--against", type=Path, default=None,
+                    help="a checkout (e.g. a git worktree of commit 3e9ce64) whose sweep of --config runs interleaved "
+                         "with this tree's: wall and CPU time, reachable sets")
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds of --against")
     a = ap.parse_args()
+    if a.against is not None:
+        bench_against(a.against.resolve(), Path(a.config).resolve(), a.jobs, a.rounds)
+        return
     if a.ropes:
         bench_ropes(a.jobs)
         return
