@@ -99,26 +99,42 @@ def _rhs(params: RobotParams, pulse: str, push_frame: str):
     return rhs
 
 
+def _step_function(params, pulse, push_frame):
+    """One RK4 step (x, P, t, h) -> x(t + h) as an SX function (built once, then inlined)."""
+    key = ("step", params, pulse, push_frame)
+    if key not in _CACHE:
+        K = len(params.ropes)
+        x = ca.SX.sym("x", n_ode_states(K))
+        P = ca.SX.sym("P", K + 7)
+        t, h = ca.SX.sym("t"), ca.SX.sym("h")
+        rhs = _rhs(params, pulse, push_frame)
+        k1 = rhs(t, x, P)
+        k2 = rhs(t + 0.5 * h, x + 0.5 * h * k1, P)
+        k3 = rhs(t + 0.5 * h, x + 0.5 * h * k2, P)
+        k4 = rhs(t + h, x + h * k3, P)
+        _CACHE[key] = ca.Function("rk4", [x, P, t, h], [x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)])
+    return _CACHE[key]
+
+
 def _segment_function(params, pulse, push_frame, substeps: int):
-    """x0, P -> (state at the segment's end, (n, SAMPLES) states at its samples)."""
+    """x0, P -> (state at the segment's end, (n, SAMPLES) states at its samples), the RK4
+    steps inlined (SX: the symbolic calls are expanded in C++, not in Python)."""
+    key = ("segment", params, pulse, push_frame, substeps)
+    if key in _CACHE:
+        return _CACHE[key]
     K = len(params.ropes)
-    n = n_ode_states(K)
-    x0 = ca.SX.sym("x0", n)
+    x0 = ca.SX.sym("x0", n_ode_states(K))
     P = ca.SX.sym("P", K + 7)
     t0, dur = P[K], P[K + 1]
-    rhs = _rhs(params, pulse, push_frame)
+    step = _step_function(params, pulse, push_frame)
     h = dur / (SAMPLES * substeps)
     x, out = x0, []
     for i in range(SAMPLES):
         for j in range(substeps):
-            t = t0 + (i * substeps + j) * h
-            k1 = rhs(t, x, P)
-            k2 = rhs(t + 0.5 * h, x + 0.5 * h * k1, P)
-            k3 = rhs(t + 0.5 * h, x + 0.5 * h * k2, P)
-            k4 = rhs(t + h, x + h * k3, P)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            x = step(x, P, t0 + (i * substeps + j) * h, h)
         out.append(x)
-    return ca.Function("segment", [x0, P], [x, ca.horzcat(*out)])
+    _CACHE[key] = ca.Function("segment", [x0, P], [x, ca.horzcat(*out)])
+    return _CACHE[key]
 
 
 def _roll_function(params: RobotParams, pulse: str, n_segments: int, n_thrust: int, refine: int = 1):
@@ -144,7 +160,7 @@ def _roll_function(params: RobotParams, pulse: str, n_segments: int, n_thrust: i
             parts.append(samples)
         outs.append(ca.horzcat(*parts))
     f = ca.Function("replay", [x0, P], outs)
-    if len(_CACHE) > 32:
+    if len(_CACHE) > 64:
         _CACHE.clear()
     _CACHE[key] = _Call(f, n_ode_states(K), K + 7, n_segments)
     return _CACHE[key]
