@@ -1,8 +1,12 @@
 """Open-loop replay of a plan on the simplified model, and its verification.
 
 A plan is replayed as the paper does with ode45: scipy's ``solve_ivp`` (RK45) with tight
-tolerances, restarted at every control step (Fr_k is piecewise constant on N equal intervals of
-[0, tf]) and at the end of the push, with a wall-contact event (X = 0, falling).  The model is
+tolerances (:func:`rollout`), restarted at every control step (Fr_k is piecewise constant on N
+equal intervals of [0, tf]) and at the end of the push, with a wall-contact event (X = 0,
+falling).  :func:`replay_plan` takes the same samples from the compiled fixed-step RK4 of
+:mod:`clio_reach.jump.fast_replay` (8x less CPU, errors ~1e-9 m against scipy's ~3e-8 m)
+whenever its error estimate accepts the plan and the path keeps 1 mm clear of the surface
+whose crossing would stop the replay; otherwise scipy replays it, as before.  The model is
 :func:`clio_reach.physics.model.cartesian_rhs`'s, K ropes and the leg's pulse and frame
 (:mod:`clio_reach.physics.leg`) included.  Integrated along the state (p [m], v [m/s]) are, rope by
 rope, the winch energies [J] ``int max(0, Fr_k l_dot_k) dt`` (motor, winding in),
