@@ -1,7 +1,10 @@
 """The robot as data changes nothing for today's robot: one anchor at the origin, Fr_min = 0 and
 the 2-D push give the plans stored by the single-rope code (tests/data/single_rope_reference.csv,
 made by tests/data/make_single_rope_reference.py with main at 3e9ce64): the same NLP sizes and
-iterations, every number to rounding."""
+iterations, every number to rounding (the replay's to the accuracy of the stored scipy replay).
+Three gaussian rows that no start solves (status failed) carry the iteration counts of the
+corrected push window (jump/simulate.rollout, h-replay): their "wind in" starts are rolled out
+without the push at the first RK45 stage after its end (963 -> 1051, 996 -> 863, 845 -> 951)."""
 
 import csv
 import sys
@@ -11,6 +14,16 @@ import pytest
 from .conftest import ROOT
 
 DATA = ROOT / "tests" / "data"
+
+
+# the replay's figures, stored from scipy's RK45 replay at 3e9ce64 and now replayed by the compiled
+# RK4 (clio_reach.jump.fast_replay): equal to the accuracy of scipy's replay, whose winch energies
+# integrate the kinks of max(0, +-Fr l_dot) to ~1e-4 J (the compiled replay's are exact to 1e-6 J);
+# the dirac plans land within 4.3e-9 m of the stored replay's point; the gaussian ones moved by up to
+# 2.8e-6 m: the stored replay also pushed at the first RK45 stage after the push's end (e.g.
+# 1.652e-5 m from the target, now 1.5018e-5 m, as scipy itself at rtol 1e-12 has it)
+REPLAYED = {"kf_J": (1e-6, 1e-6), "winch_energy_J": (0.0, 2e-3), "winch_motor_J": (0.0, 2e-3),
+            "winch_brake_J": (0.0, 2e-3), "winch_effort": (1e-5, 1e-3), "final_error_m": (0.0, 5e-6)}
 
 
 def test_single_rope_plans_are_the_stored_ones():
@@ -31,7 +44,8 @@ def test_single_rope_plans_are_the_stored_ones():
         for k in ("status", "n_w", "n_g", "iterations"):
             assert str(n[k]) == r[k], (where, k)
         for k in COLUMNS[9:19]:  # NaN (no replay of a failed plan) stays NaN
-            assert float(n[k]) == pytest.approx(float(r[k]), rel=1e-7, abs=1e-9, nan_ok=True), (where, k)
+            rel, tol = REPLAYED.get(k, (1e-7, 1e-9))
+            assert float(n[k]) == pytest.approx(float(r[k]), rel=rel, abs=tol, nan_ok=True), (where, k)
         fr_new = [float(c) for c in n["fr_N"].split(";")]
         fr_ref = [float(c) for c in r["fr_N"].split(";")]
         assert fr_new == pytest.approx(fr_ref, rel=1e-7, abs=1e-7), where
