@@ -113,3 +113,31 @@ def test_an_impulse_cap_bounds_the_pulse_that_grows_with_tf(cfg):
     assert plan.status == "verified", plan.reason
     impulse = np.linalg.norm(plan_impulse_N_s(plan.as_dict(), capped.robot))
     assert 15.0 - 1e-3 <= impulse <= 15.0 + 1e-5  # the cap binds
+
+
+def test_a_sweep_with_a_foot_offset_plans_the_centres_of_mass_of_its_foot_targets(tmp_path):
+    """The sweep engine plans the same problem as ``solve``: with a foot offset the grid's
+    targets (and p0) are foot points, and the OCP's are their centres of mass.  The stored row
+    keeps the foot target as its key; the plan it stores lands on the CoM of that foot target."""
+    from clio_reach.config import load_config_text
+    from clio_reach.sweeps.runner import run_sweep
+    from clio_reach.sweeps.store import load_results, load_warm_starts
+
+    text = (ROOT / "configs" / "experiments-authors.toml").read_text()
+    text = text.replace("[sweep]\nmu = [0.7]\n", "[sweep]\nmu = [0.7]\nmirror = \"no\"\n[sweep.grid]\n"
+                        "x_m = [0.55]\ny_m = [-0.8, -0.6]\nz_m = [-17.76]\n")
+    cfg = load_config_text(text, name="authors-small")
+    assert cfg.robot.foot_offset_m == 0.32 and len(cfg.sweep.grid) == 2
+    run_sweep(cfg, tmp_path / "out", jobs=1, progress=False, echo=lambda *a: None)
+    df = load_results(tmp_path / "out")
+    ok = df[df.status == "reachable"]
+    assert len(ok) >= 1, df[["y_m", "status", "reason"]]
+    planner = make_planner(cfg)
+    plans = load_warm_starts(tmp_path / "out", 0.7)
+    for _, r in ok.iterrows():
+        foot = np.array([r.x_m, r.y_m, r.z_m])
+        w = plans[(round(r.x_m, 6), round(r.y_m, 6), round(r.z_m, 6))][0]
+        landing = planner.solver.unpack(w)["x_nodes"][-1, 0:3]
+        com = com_from_foot(foot, (0.0, 0.0, 0.0), cfg.robot.foot_offset_m)
+        assert np.linalg.norm(com - foot) > 0.3                 # the offset matters here
+        assert np.linalg.norm(landing - com) < 0.01, (foot, landing, com)

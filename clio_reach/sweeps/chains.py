@@ -147,10 +147,13 @@ def _bound_row(cfg: Config, p0, pf, mu, b_m: float, t_start: float) -> dict:
 
 def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label, t_start, deadline):
     chain_sol, chain_screen = state.sol, state.screen
-    p0, pf = np.asarray(p0, float), np.asarray(pf, float)
+    # the row is keyed by the given points (foot points with a foot offset); the OCP plans the
+    # centre of mass, as Planner.plan does (the same points without an offset)
+    q0, qf = np.asarray(p0, float), np.asarray(pf, float)
+    p0, pf = fine.centre_of_mass(q0), fine.centre_of_mass(qf)
     b = beyond_envelope_m(cfg, p0, pf)
     if b is not None:
-        return TargetResult(_bound_row(cfg, p0, pf, mu, b, t_start), None, None)
+        return TargetResult(_bound_row(cfg, q0, qf, mu, b, t_start), None, None)
     frame = fine.frame(p0)
     thr = fine.thresholds(p0, pf)
     hpv = fine.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "hard")
@@ -167,7 +170,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     if seed_sol is not None:
         quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER))
     if chain_sol is not None and state.reached:
-        predicted = state.predict(pf)
+        predicted = state.predict(qf)   # the chain steps between the rows' (given) targets
         if predicted is not None:
             quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER))
         else:
@@ -180,7 +183,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
         if s.success:
             plan = fine.finish(p0, pf, mu, frame, thr, s, "hard", 0.0, iters, attempts, label)
             if plan.verified:
-                return _result(cfg, p0, pf, mu, plan, label, 0.0, None, attempts, iters,
+                return _result(cfg, q0, qf, mu, plan, label, 0.0, None, attempts, iters,
                                t_start, deadline)
     # 1. screening: miss distance on the coarse transcription (always feasible, fast)
     spv = screen.solver.parameters(p0, pf, mu, frame.normal, frame.tangent, thr, "miss", SCREEN_COST_SHARE)
@@ -285,7 +288,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
             plan = fine.finish(p0, pf, mu, frame, thr, fine_miss, "miss", 0.0, iters, attempts, "fine_miss")
             if plan.verified:
                 best, plan_source = plan, "miss"
-    return _result(cfg, p0, pf, mu, best, screen_label, miss, screen_sol, attempts, iters,
+    return _result(cfg, q0, qf, mu, best, screen_label, miss, screen_sol, attempts, iters,
                    t_start, deadline, miss_source, plan_source)
 
 
@@ -453,10 +456,12 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
     holes: [(target, [(neighbour label, (w, lam_x, lam_g)), ...])].  Returns [(row or None, sol)].
     """
     cfg, fine, _ = _planners(cfg_text, cfg_name)
-    p0 = np.asarray(cfg.p0_m, float)
+    q0 = np.asarray(cfg.p0_m, float)
+    p0 = fine.centre_of_mass(q0)       # the OCP's points are the CoM's (see _plan_target)
     out = []
-    for pf, neighbours in holes:
-        pf = np.asarray(pf, float)
+    for qf, neighbours in holes:
+        qf = np.asarray(qf, float)
+        pf = fine.centre_of_mass(qf)
         if beyond_envelope_m(cfg, p0, pf) is not None:   # proven out of reach: nothing to fill
             out.append((None, None))
             continue
@@ -483,7 +488,7 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
         if found is None:
             out.append((None, None))
             continue
-        row = _base_row(cfg, p0, pf, mu)
+        row = _base_row(cfg, q0, qf, mu)
         _copy_plan(row, found)
         sol = (found.solution.w, found.solution.lam_x, found.solution.lam_g)
         row.update(status=REACHABLE, reason="", plan_source=found_source, attempts=attempts,
