@@ -293,19 +293,24 @@ def _figure_format(path, fieldname: str) -> str:
               help="Allow a sweep of more targets (all mu, both Y halves) than the default cap of 200000.")
 @click.option("--progress/--no-progress", default=None,
               help="Progress bars (default: only when stderr is a terminal).")
+@click.option("--refine", type=int, default=0, metavar="K",
+              help="Then bisect every edge between a reachable and an unreachable grid neighbour K times "
+                   "(0-10; a frontier 2^K times finer; resumable like the sweep).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars; print only the report's last line.")
 @click.option("--grow/--no-grow", default=None,
               help="After the sweep, extend the grid layer by layer where reachable targets lie on its "
                    "edge, until the region closes or a limit stops it (default: sweep.grow).")
-def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet, grow):
+def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet, refine, grow):
     """Sweep the config's target grid for every mu: plan, verify, store in Parquet.  A config
     with [sweep.study] is one sweep per study value, into OUT/<column>=<value>/."""
     import dataclasses
     from pathlib import Path
 
     from ..config import MAX_TARGETS, check_jobs, check_mu, check_sweep_size, load_config
+    from ..sweeps.refine import check_refine, format_refine, run_refine
     from ..sweeps.runner import format_report, run_sweep
 
+    refine = check_refine(refine)
     cfg = load_config(config_path)
     if mu_list:
         mus = parse_values(mu_list, "--mu", check_mu)
@@ -329,9 +334,11 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
             if cfg.study is not None:  # one sweep per study value (clio_reach.sweeps.study)
                 from ..sweeps.study import run_study
 
-                reports = run_study(cfg, out, echo=(lambda s: None) if quiet else click.echo, **kw)
+                reports = run_study(cfg, out, echo=(lambda s: None) if quiet else click.echo, refine=refine, **kw)
             else:
                 reports = [(None, run_sweep(cfg, out, **kw))]
+                if refine:  # the frontier, bisected (clio_reach.sweeps.refine)
+                    reports[0][1].refine = run_refine(cfg, out, refine, **kw)
     except KeyboardInterrupt as exc:
         code = getattr(exc, "code", 130)
         click.echo(f"clio-reach: interrupted{_signal_name(code)}; the finished targets are kept in "
@@ -341,7 +348,8 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         click.echo(f"clio-reach: error: writing the results in {out} failed: {exc}; the finished "
                    "targets are kept; fix the cause and run the same command again to resume", err=True)
         sys.exit(1)
-    texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + format_report(r) for v, r in reports]
+    texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + _with_refine(format_report(r), r, format_refine)
+             for v, r in reports]
     if grow if grow is not None else (cfg.sweep.grow is not None and cfg.sweep.grow.enabled):
         if not quiet:
             click.echo("\n".join(texts))
@@ -389,6 +397,14 @@ def _grow(cfg, out, quiet, kw) -> list:
                    f"{out}; run the same command again to resume", err=True)
         sys.exit(code)
     return texts
+
+
+def _with_refine(text: str, report, format_refine) -> str:
+    """The sweep report with the refinement's table (``--refine``) before its last line."""
+    if not report.refine:
+        return text
+    lines = text.splitlines()
+    return "\n".join(lines[:-1] + ["frontier refinement (bisections):", format_refine(report.refine), lines[-1]])
 
 
 def _warn_grid_edges(out) -> None:

@@ -232,6 +232,7 @@ def grow_sweep(cfg, out, jobs: int = 0, progress: bool = True, backend: str | No
     from ..config import MAX_TARGETS, check_sweep_size
     from ..physics.targets import SurfaceGrid
     from .dataset import load_results
+    from .frontier import grid_rows  # not the midpoints of sweep --refine
     from .grid_edges import touched_faces
 
     settings = settings or cfg.sweep.grow or GrowSettings()
@@ -239,7 +240,7 @@ def grow_sweep(cfg, out, jobs: int = 0, progress: bool = True, backend: str | No
     t0 = time.perf_counter()
     given = union_axes(cfg, [])  # the config's own grid: max_layers counts the lines beyond it
     while True:
-        df = load_results(out, columns=["status", "p0_m"], mu=cfg.sweep.mu)
+        df = grid_rows(load_results(out, columns=["status", "p0_m", "refine_level"], mu=cfg.sweep.mu))
         axes = union_axes(cfg, df)
         cut = {}
         for faces in touched_faces(df).values():
@@ -319,6 +320,7 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
     from ..status import REACHABLE
     from .chains import default_jobs, grid_neighbours, make_chains, mirrored_row, sweep_axes
     from .dataset import load_results, load_warm_starts, target_key
+    from .frontier import grid_rows
     from .runner import (FAULT_ENV, MuReport, _bar, _budget, _excluded_row, _fill_holes, _k3, _lost_row,
                          _nearest_done, _pool, _run_tasks, _steps, _Task, parse_faults, run_task)
     from .store import SweepStore, resolve_config_hash
@@ -352,7 +354,7 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
                 solutions[mu] = sols
                 seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
                 seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
-                old = load_results(out, columns=["status", "mirrored"], mu=mu)
+                old = grid_rows(load_results(out, columns=["status", "mirrored", "refine_level"], mu=mu))
                 old = old[~old["mirrored"].fillna(False).astype(bool)]
                 old_status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in old.itertuples()}
                 # the pairs an earlier fill tried: an old hole is retried from new neighbours only
