@@ -150,7 +150,7 @@ class Config:
             "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
             "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
             "scene": self.scene.describe(), "p0_m": list(self.p0_m),
-            "grid": dataclasses.asdict(self.sweep.grid) if self.sweep.grid else None,
+            "grid": _grid_key(self.sweep.grid),
             "mirror": self.sweep.mirror, "retry_miss_m": self.sweep.retry_miss_m,
             "screen_intervals": self.sweep.screen_intervals,
             "version": __version__,
@@ -162,6 +162,18 @@ class Config:
         d["ocp"].pop("verbose", None)
         d["ocp"].pop("max_wall_time_s", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _grid_key(grid) -> dict | None:
+    """The grid's part of the result hash: its fields, less a surface grid's patch fields when
+    it has none (point targets keep the hash they had before patches)."""
+    if not grid:
+        return None
+    d = dataclasses.asdict(grid)
+    if isinstance(grid, SurfaceGrid) and grid.patch_m == 0.0:
+        d.pop("patch_m")
+        d.pop("foot_tol_m")
+    return d
 
 
 def _suggest(key, allowed):
@@ -385,7 +397,7 @@ def _surface_grid(table, scene: Scene) -> SurfaceGrid:
     f = "sweep.surface_grid"
     if not isinstance(table, dict):
         raise InputError(f, table, "a table with y_m, z_m, standoff_m")
-    _check_keys(f + ".", table, ("y_m", "z_m", "standoff_m", "surface"))
+    _check_keys(f + ".", table, ("y_m", "z_m", "standoff_m", "surface", "patch_m", "foot_tol_m"))
     for k in ("y_m", "z_m"):
         if k not in table:
             raise InputError(f"{f}.{k}", "(missing)", "a list of numbers or {start, stop, step} [m]")
@@ -396,7 +408,12 @@ def _surface_grid(table, scene: Scene) -> SurfaceGrid:
     standoff = float(_number(f"{f}.standoff_m", table.get("standoff_m", 0.24)))
     if standoff < 0:
         raise InputError(f"{f}.standoff_m", standoff, "a number >= 0 [m]")
-    return SurfaceGrid(_axis(f"{f}.y_m", table["y_m"]), _axis(f"{f}.z_m", table["z_m"]), standoff, surface)
+    # a landing patch: the square of side patch_m around each target, the foot within foot_tol_m
+    patch = _bounded(f"{f}.patch_m", float(_number(f"{f}.patch_m", table.get("patch_m", 0.0))), 0.0, False, 10.0, "m")
+    foot_tol = _bounded(f"{f}.foot_tol_m", float(_number(f"{f}.foot_tol_m", table.get("foot_tol_m", 0.02))),
+                        0.0, True, 1.0, "m")
+    return SurfaceGrid(_axis(f"{f}.y_m", table["y_m"]), _axis(f"{f}.z_m", table["z_m"]), standoff, surface,
+                       patch, foot_tol)
 
 
 def _anchor(i: int, table) -> Anchor:
@@ -695,4 +712,5 @@ def make_planner(cfg: Config, verbose: bool = False):
     from .jump.planner import Planner
 
     ocp = dataclasses.replace(cfg.ocp, verbose=verbose) if verbose else cfg.ocp
-    return Planner(cfg.scene, cfg.robot, ocp, cfg.weights, cfg.checks)
+    patch = cfg.sweep.grid.patch() if isinstance(cfg.sweep.grid, SurfaceGrid) else None
+    return Planner(cfg.scene, cfg.robot, ocp, cfg.weights, cfg.checks, patch)

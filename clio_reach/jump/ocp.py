@@ -13,7 +13,16 @@ Problem (units SI; frames and symbols as in :mod:`clio_reach.physics.model` and 
           d_i(p(t)) >= thr_i - relax_i w(|p(t) - pf|) for every surface i (wall, obstacles;
           w: the landing weight, 1 at pf, 0 beyond the landing radius; see scene),
           Z(t) <= min_k a_k,Z - margin,  |p(t) - a_k| >= l_min for every rope k
-          p(tf) = pf (hard)  |  |p(tf) - pf|^2 <= Delta (soft)  |  free (miss)
+          p(tf) = c (hard)  |  |p(tf) - c|^2 <= Delta (soft)  |  free (miss)
+
+with c the landing point: pf itself for a point target; for a landing patch
+(:class:`~clio_reach.physics.targets.Patch`, side s, foot tolerance t_f, standoff s_o, surface d)
+c = pf + sig_1 e1 + sig_2 e2 + sig_3 e_X over three more decision variables,
+|sig_1|, |sig_2| <= s/2 (bounds) and |d(c - s_o e_X)| <= t_f (one row), e1, e2 the patch's
+tangents (parameters): the hard mode lands anywhere in the patch, the miss mode minimises the
+distance |p(tf) - c| from the landing point to the patch, and the landing rule is centred on c.
+A patch of side 0 fixes sig = 0 (IPOPT removes fixed variables) and frees the row: the point
+target's NLP, to rounding (tests/test_patches.py).
 
 The effort is that of the total winch power sum_k Fr_k l_dot_k, so that ropes on one anchor are
 one rope (two coincident anchors with [-90, -10] N each plan as one with [-180, -20] N; with the
@@ -167,6 +176,7 @@ class Transcription:
     force_scale_fr: np.ndarray  # (K,) Fr_max,k [N]
     force_scale_fu: float
     interval_of_node: np.ndarray = field(default=None)
+    idx_patch: np.ndarray | None = None  # (3,) indices of the patch offsets sig, else None
 
 
 def _collocation(degree: int):
@@ -209,9 +219,10 @@ def _hermite_point(xa, xb, h, s):
 
 
 def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings,
-                        weights: Weights, landing_radius_m: float = 0.3) -> Transcription:
+                        weights: Weights, landing_radius_m: float = 0.3, patch=None) -> Transcription:
     """Transcribe the OCP on N (+ thrust) intervals by ``settings.transcription``;
-    ``landing_radius_m`` [m]: the surface constraints are relaxed only that close to pf."""
+    ``landing_radius_m`` [m]: the surface constraints are relaxed only that close to the landing
+    point; ``patch``: a :class:`~clio_reach.physics.targets.Patch` to land in, None: the point pf."""
     if settings.impulse_model not in IMPULSE_MODELS:
         raise ValueError(f"impulse_model must be one of {IMPULSE_MODELS}")
     if settings.transcription not in TRANSCRIPTIONS:
@@ -227,12 +238,18 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     sfu = params.fu_max_N
     z_top = min(float(a.position_m[2]) for a in ropes)  # the path stays below every anchor
 
-    # parameters: p0(3) pf(3) mu n(3) t(3) thresholds(n_surf) a_cost b_miss
-    P = ca.SX.sym("P", 13 + n_surf + 2)
+    # parameters: p0(3) pf(3) mu n(3) t(3) thresholds(n_surf) a_cost b_miss [patch e1(3) e2(3)]
+    P = ca.SX.sym("P", 13 + n_surf + 2 + (6 if patch is not None else 0))
     p0, pf, mu = P[0:3], P[3:6], P[6]
     nrm, tan = P[7:10], P[10:13]
     thr = P[13:13 + n_surf]
     a_cost, b_miss = P[13 + n_surf], P[14 + n_surf]
+    if patch is None:
+        land = pf  # the landing point c
+    else:  # c in the patch: the offsets sig are decision variables, appended last (below)
+        e1, e2 = P[15 + n_surf:18 + n_surf], P[18 + n_surf:21 + n_surf]
+        sig = ca.SX.sym("patch", 3)
+        land = pf + sig[0] * e1 + sig[1] * e2 + ca.vertcat(sig[2], 0.0, 0.0)
 
     w, lbw, ubw = [], [], []
     g, lbg, ubg = [], [], []
@@ -313,8 +330,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     node_tau.append((0, 0.0))
     node_interval.append(0)
 
-    # landing: relax_i = max(0, thr_i - d_i(pf)) + slack, applied with the weight w(|p - pf|)
-    relax = [ca.fmax(thr[i] - s.signed_distance(pf, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
+    # landing: relax_i = max(0, thr_i - d_i(c)) + slack, applied with the weight w(|p - c|)
+    relax = [ca.fmax(thr[i] - s.signed_distance(land, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
              for i, s in enumerate(surfaces)]
 
     def path_constraints(x, curved=True):
@@ -322,7 +339,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         shorter than l_min; ``curved=False``: only the surfaces marked ``between_nodes`` and the
         anchors' height."""
         pos = x[0:3]
-        near = landing_weight(ca.sumsqr(pos - pf), landing_radius_m, fmax=ca.fmax)
+        near = landing_weight(ca.sumsqr(pos - land), landing_radius_m, fmax=ca.fmax)
         for i, s in enumerate(surfaces):
             if curved or s.between_nodes:
                 g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i] + relax[i] * near)
@@ -482,15 +499,30 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         lbg.append(-ca.inf)
         ubg.append(1.0)
 
-    # terminal rows: p(tf) - pf (3), then |p(tf) - pf|^2 (1)
+    # terminal rows: p(tf) - c (3), then |p(tf) - c|^2 (1); a patch: then the foot's distance
+    # d(c - standoff e_X) to its surface (1), the offsets sig last in the decision vector
     n_before = sum(int(gi.numel()) for gi in g)
-    miss_vec = Xk[0:3] - pf
+    miss_vec = Xk[0:3] - land
     g.append(miss_vec)
     lbg.extend([0.0] * 3)
     ubg.extend([0.0] * 3)
     g.append(ca.sumsqr(miss_vec))
     lbg.append(-ca.inf)
     ubg.append(ca.inf)
+    i_sig = None
+    if patch is not None:
+        surf = surfaces[patch.surface_index(scene)]
+        g.append(surf.signed_distance(land - ca.vertcat(patch.standoff_m, 0.0, 0.0), sqrt=ca.sqrt))
+        h, t_f = patch.half_m, patch.foot_tol_m
+        if h > 0.0:
+            lbg.append(-t_f)
+            ubg.append(t_f)
+            _, i_sig = new_var("patch", 3, [-h, -h, -ca.inf], [h, h, ca.inf])
+        else:  # side 0: the point pf (sig fixed, the row free)
+            lbg.append(-ca.inf)
+            ubg.append(ca.inf)
+            _, i_sig = new_var("patch", 3, 0.0, 0.0)
+        w[-1] = sig
 
     if weights.kinetic == "authors":
         r_f = ca.vertcat(*rope_vector(Xk[0:3], ropes[0].position_m))
@@ -520,7 +552,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         g_terminal=slice(n_before, n_before + 3), g_soft=n_before + 3,
         settings=settings, params=params, n_surfaces=n_surf,
         force_scale_fr=sfr, force_scale_fu=sfu,
-        interval_of_node=np.array(node_interval),
+        interval_of_node=np.array(node_interval), idx_patch=i_sig,
     )
 
 
@@ -542,12 +574,13 @@ class JumpSolver:
     """Build once, solve many: IPOPT solvers (cold and warm option sets) on one transcription."""
 
     def __init__(self, scene: Scene, params: RobotParams, settings: OCPSettings,
-                 weights: Weights = Weights(), landing_radius_m: float = 0.3):
+                 weights: Weights = Weights(), landing_radius_m: float = 0.3, patch=None):
         self.scene = scene
         self.params = params
         self.settings = settings
         self.weights = weights
-        self.tr = build_transcription(scene, params, settings, weights, landing_radius_m)
+        self.patch = patch
+        self.tr = build_transcription(scene, params, settings, weights, landing_radius_m, patch)
         self._solvers = {}
 
     def _ipopt_options(self, warm: bool, max_iter: int | None = None) -> dict:
@@ -589,7 +622,24 @@ class JumpSolver:
         """The parameter vector of one solve; ``cost_share``: the share of J kept in the "miss"
         objective."""
         a, b = (cost_share, 1.0) if mode == "miss" else (1.0, 0.0)
-        return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b]]).astype(float)
+        axes = self.patch.axes(self.scene, pf) if self.patch is not None else ()
+        return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b], *axes]).astype(float)
+
+    def landing_point(self, w: np.ndarray, pf) -> np.ndarray:
+        """The landing point c [m] of the decision vector ``w`` for target pf: pf, or its
+        point of the patch (:func:`build_transcription`)."""
+        pf = np.asarray(pf, float)
+        if self.tr.idx_patch is None:
+            return pf
+        e1, e2 = self.patch.axes(self.scene, pf)
+        a, b, sig = np.asarray(w, float)[self.tr.idx_patch]
+        return pf + a * e1 + b * e2 + np.array([sig, 0.0, 0.0])
+
+    def miss_m(self, w: np.ndarray, pf) -> float:
+        """|p(tf) - c| [m] of the decision vector ``w``: the planned landing's distance from
+        the target (the point, or the patch)."""
+        return float(np.linalg.norm(np.asarray(w, float)[self.tr.idx_states[-1, 0:3]]
+                                    - self.landing_point(w, pf)))
 
     def bounds_g(self, mode: str, soft_delta_m2: float):
         lbg = self.tr.lbg_base.copy()

@@ -74,10 +74,19 @@ class Plan:
     path_t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))   # planned node times [s]
     path_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # planned positions [m]
     path_v_mps: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # planned velocities [m/s]
+    landing_m: np.ndarray | None = None  # the planned landing point c [m]: the target, or its point of the patch
+    patch_m: float = 0.0     # side of the landing patch [m] (0: a point target)
 
     @property
     def verified(self) -> bool:
         return self.status == "verified"
+
+    @property
+    def land_m(self) -> np.ndarray:
+        """Where the robot lands [m]: the replay's p(tf), else the planned p(tf) (NaN: no plan)."""
+        if self.replay is not None:
+            return self.replay.x[-1, 0:3]
+        return self.path_m[-1] if len(self.path_m) else np.full(3, math.nan)
 
     def as_dict(self) -> dict:
         """The ``solve --json`` object.  Single-rope names hold the totals over the ropes
@@ -117,6 +126,9 @@ class Plan:
             "solve_time_s": self.solve_time_s,
             "p0_m": [float(c) for c in self.p0_m],
             "target_m": [float(c) for c in self.target_m],
+            "landing_m": [float(c) for c in (self.target_m if self.landing_m is None else self.landing_m)],
+            "land_m": [float(c) for c in self.land_m],
+            "patch_m": float(self.patch_m),
             "mu": float(self.mu),
             "normal": [float(c) for c in self.normal],
             "tangent": [float(c) for c in self.tangent],
@@ -172,13 +184,14 @@ class Planner:
 
     def __init__(self, scene: Scene, params: RobotParams = RobotParams(),
                  settings: OCPSettings = OCPSettings(), weights: Weights = Weights(),
-                 checks: CheckSettings = CheckSettings()):
+                 checks: CheckSettings = CheckSettings(), patch=None):
         self.scene = scene
         self.params = params
         self.settings = settings
         self.weights = weights
         self.checks = checks
-        self.solver = JumpSolver(scene, params, settings, weights, checks.landing_radius_m)
+        self.patch = patch  # a landing patch (clio_reach.physics.targets.Patch), None: point targets
+        self.solver = JumpSolver(scene, params, settings, weights, checks.landing_radius_m, patch)
         self.clearances_m = [checks.wall_clearance_m] + [checks.obstacle_clearance_m] * len(scene.obstacles)
 
     def centre_of_mass(self, q) -> np.ndarray:
@@ -225,14 +238,18 @@ class Planner:
         order = np.argsort(u["t_nodes_s"], kind="stable")
         plan.path_t_s, plan.path_m = u["t_nodes_s"][order], u["x_nodes"][order, 0:3]
         plan.path_v_mps = u["x_nodes"][order, 3:6]
-        miss_here = float(np.linalg.norm(u["x_nodes"][-1, 0:3] - np.asarray(pf)))
+        plan.landing_m = self.solver.landing_point(sol.w, pf)
+        plan.patch_m = self.patch.side_m if self.patch is not None else 0.0
+        miss_here = self.solver.miss_m(sol.w, pf)
         plan.miss_distance_m = miss_here if not math.isfinite(miss) else miss
         if not sol.success:
             plan.reason = f"solver: {sol.solver_status}"
             return plan
+        to_target = None if self.patch is None else (lambda q: self.patch.distance_m(self.scene, pf, q))
         try:
             plan.replay = replay_plan(plan.as_dict(), self.scene, self.params, thr,
-                                      landing_radius_m=self.checks.landing_radius_m)
+                                      landing_radius_m=self.checks.landing_radius_m,
+                                      target_distance=to_target)
         except (RuntimeError, ValueError, FloatingPointError) as exc:
             plan.status, plan.reason = "unverified", f"replay failed: {exc}"
             return plan

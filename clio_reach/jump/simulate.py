@@ -49,7 +49,7 @@ class Replay:
 
     t_s: np.ndarray          # (n,) sample times [s]
     x: np.ndarray            # (n, 6) states [m, m/s]
-    final_error_m: float     # |p(tf) - pf| [m]
+    final_error_m: float     # distance [m] from the landing p(tf) to the target: |p(tf) - pf|, or to the patch
     kf_J: float              # K(tf) [J]
     winch_motor_J: float     # total over the ropes [J]
     winch_brake_J: float     # total over the ropes [J]
@@ -199,7 +199,7 @@ def _dense_positions(t, x, between: int = 3) -> np.ndarray:
 
 def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None,
                 impulse_model: str | None = None, tolerance_m=None,
-                landing_radius_m: float | None = None) -> Replay:
+                landing_radius_m: float | None = None, target_distance=None) -> Replay:
     """Replay a plan given as a dict with the keys of ``solve --json`` (p0_m, target_m, normal,
     tangent, fun_N, fut_N, fr_N, tf_s, impulse_model; fub_N, push_frame and fr_ropes_N when
     present).  ``impulse_model`` overrides the plan's (e.g. replay a dirac plan with the
@@ -209,8 +209,11 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
     output samples (8 per control interval) and at 3 points between every two of them (the cubic
     Hermite interpolant of the samples' positions and velocities, whose error is O(h^4), far
     below a millimetre), except p0 itself and, when ``landing_radius_m`` [m] is given, the points
-    within that radius of the target: the path may enter a surface only there (the landing rule
-    of :mod:`clio_reach.physics.scene`)."""
+    within that radius of the plan's landing point (``landing_m``, the target itself when
+    absent): the path may enter a surface only there (the landing rule of
+    :mod:`clio_reach.physics.scene`).  ``target_distance``: p -> distance [m] from the target set
+    (a landing patch, :class:`~clio_reach.physics.targets.Patch`), the ``final_error_m`` of the
+    replayed landing point; None: the distance from the point target."""
     model = impulse_model or plan.get("impulse_model", "dirac")
     push = plan_push(plan, params)
     # fr_N is the first rope's (the single-rope key, authoritative), fr_ropes_N[1:] the others'
@@ -227,12 +230,14 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
     # the first sample is p0 itself, where the foot touches its surface: judge the flight only
     clearance = dist[:, 1:] - np.asarray(thresholds_m, float)[:, None]
     if landing_radius_m is not None:
-        far = np.linalg.norm(dense[1:] - pf, axis=1) > landing_radius_m
+        centre = np.asarray(plan.get("landing_m", pf), float)
+        far = np.linalg.norm(dense[1:] - centre, axis=1) > landing_radius_m
         clearance = clearance[:, far]
     end = y[-1]
     return Replay(
         t_s=t, x=x,
-        final_error_m=float(np.linalg.norm(end[0:3] - pf)),
+        final_error_m=float(np.linalg.norm(end[0:3] - pf)) if target_distance is None
+        else float(target_distance(end[0:3])),
         kf_J=float(0.5 * params.mass_kg * np.dot(end[3:6], end[3:6])),
         winch_motor_J=float(end[6:6 + K].sum()), winch_brake_J=float(end[6 + K:6 + 2 * K].sum()),
         winch_effort=float(end[-1]),
@@ -268,8 +273,9 @@ def plan_impulse_N_s(plan: dict, params: RobotParams) -> np.ndarray:
 
 def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3,
            mid_jump_clearance_m: float = 0.0) -> tuple[bool, str]:
-    """(verified, reason): landing within tolerance and no constraint violated beyond 1 mm
-    (``mid_jump_clearance_m`` [m]: the wall distance asked at t = tf/2, 0: none)."""
+    """(verified, reason): the replayed landing point within ``tolerance_m`` of the target (the
+    point, or the nearest point of a landing patch: ``final_error_m``) and no constraint violated
+    beyond 1 mm (``mid_jump_clearance_m`` [m]: the wall distance asked at t = tf/2, 0: none)."""
     if not math.isfinite(rep.final_error_m):
         return False, "replay diverged"
     if rep.final_error_m > tolerance_m:

@@ -9,6 +9,19 @@ centre of mass stands ``standoff * cos(theta)`` off the rock, theta the local sl
 
 The sweep plans a surface grid as one "X layer": its chains (:func:`clio_reach.sweeps.chains.make_chains`)
 run along Z through the Y nearest p0, with branches along Y, exactly as on a box grid.
+
+Landing patches (:class:`Patch`, ``[sweep.surface_grid] patch_m``): the CLIO authors aim at a
+square of side s around a point rather than at the point.  The patch of target pf is the set of
+landing points
+
+    c = pf + a e1 + b e2 + sigma e_X,   |a|, |b| <= s/2,   |d(c - standoff e_X)| <= foot_tol,
+
+with (e1, e2) the surface's tangent plane at the target's foot pf - standoff e_X (e1 = the
+horizontal tangent, e2 = n x e1: +Y and +Z on the plane wall), d the surface's signed distance
+and e_X the standoff's direction: the square of side s in the tangent plane, and the foot
+(the landing point less the standoff) within ``foot_tol`` of the surface itself (on a height map
+the square leaves the curved rock; the foot condition follows it).  A patch is reachable when
+some landing point inside it is.  A patch of side 0 is the point target pf: no tolerance.
 """
 
 from __future__ import annotations
@@ -28,6 +41,14 @@ class SurfaceGrid:
     z_m: tuple
     standoff_m: float = 0.24
     surface: str = "wall"
+    patch_m: float = 0.0       # side of the landing patch around every target [m]; 0: points
+    foot_tol_m: float = 0.02   # a patch's foot within this of the surface [m]
+
+    def patch(self) -> "Patch | None":
+        """The landing patch of every target, or None for point targets (side 0)."""
+        if self.patch_m <= 0.0:
+            return None
+        return Patch(self.patch_m, self.foot_tol_m, self.standoff_m, self.surface)
 
     @property
     def x_m(self) -> tuple:
@@ -71,3 +92,61 @@ def target_point(cfg, x: float, y: float, z: float) -> np.ndarray:
         surf = find_surface(cfg.scene, g.surface)
         return np.array([surface_front_x(surf, y, z) + x, y, z])
     return np.array([x, y, z])
+
+
+E_X = np.array([1.0, 0.0, 0.0])  # the standoff's direction (see the module docstring)
+
+
+@dataclass(frozen=True)
+class Patch:
+    """A landing patch (module docstring): side_m [m] of the square in the surface's tangent plane
+    at the target, foot_tol_m [m] on the foot's signed distance to the surface, the standoff
+    [m] along X between the foot and the landing point, the surface's name."""
+
+    side_m: float = 0.0
+    foot_tol_m: float = 0.02
+    standoff_m: float = 0.24
+    surface: str = "wall"
+
+    @property
+    def half_m(self) -> float:
+        return 0.5 * self.side_m
+
+    def surface_index(self, scene) -> int:
+        for i, s in enumerate(scene.surfaces):
+            if s.name == self.surface:
+                return i
+        raise ValueError(f"no surface named {self.surface!r} in the scene")
+
+    def axes(self, scene, pf) -> tuple[np.ndarray, np.ndarray]:
+        """(e1, e2) [-]: the unit tangents of the surface at the foot of target pf, e1
+        horizontal, e2 = n x e1 (+Y and +Z on the plane wall X = 0)."""
+        surf = scene.surfaces[self.surface_index(scene)]
+        n = np.asarray(surf.gradient(np.asarray(pf, float) - self.standoff_m * E_X), float)
+        e1 = np.cross([0.0, 0.0, 1.0], n)
+        e1 = e1 / np.linalg.norm(e1)
+        return e1, np.cross(n, e1)
+
+    def nearest(self, scene, pf, q) -> np.ndarray:
+        """A point [m] of the patch of target pf nearest the landing point q: q's coordinates
+        (a, b, sigma) along (e1, e2, e_X) from pf, a and b clamped to the square, sigma to the
+        foot tolerance (d is affine along X on planes and height maps).  q itself when inside;
+        outside, |q - nearest| is at least the Euclidean distance to the patch (exactly it on a
+        plane wall, whose axes are orthogonal)."""
+        pf, q = np.asarray(pf, float), np.asarray(q, float)
+        e1, e2 = self.axes(scene, pf)
+        a, b, sig = np.linalg.solve(np.column_stack([e1, e2, E_X]), q - pf)
+        h = self.half_m
+        a, b = float(np.clip(a, -h, h)), float(np.clip(b, -h, h))
+        surf = scene.surfaces[self.surface_index(scene)]
+        foot = pf + a * e1 + b * e2 - self.standoff_m * E_X
+        d0 = float(surf.signed_distance(foot))
+        slope = float(surf.signed_distance(foot + E_X)) - d0
+        t = self.foot_tol_m
+        lo, hi = sorted(((-t - d0) / slope, (t - d0) / slope))
+        return pf + a * e1 + b * e2 + float(np.clip(sig, lo, hi)) * E_X
+
+    def distance_m(self, scene, pf, q) -> float:
+        """Distance [m] from the landing point q to the patch of target pf (0 inside; see
+        :meth:`nearest`)."""
+        return float(np.linalg.norm(np.asarray(q, float) - self.nearest(scene, pf, q)))

@@ -74,8 +74,9 @@ def _planners(cfg_text: str, cfg_name: str):
 
 
 def _miss_m(planner, w, pf) -> float:
-    """|p(tf) - pf| [m] of the decision vector ``w`` of ``planner``'s transcription."""
-    return float(np.linalg.norm(planner.solver.unpack(w)["x_nodes"][-1, 0:3] - pf))
+    """|p(tf) - c| [m] of the decision vector ``w`` of ``planner``'s transcription: the planned
+    landing's distance from target pf (the point, or its landing patch)."""
+    return planner.solver.miss_m(w, pf)
 
 
 def _resample(src, dst, w) -> np.ndarray:
@@ -94,7 +95,10 @@ def _resample(src, dst, w) -> np.ndarray:
             return x[0]
         return np.array([np.interp(time_s, t, x[:, i]) for i in range(6)])
 
-    return dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][:, idx], state_at, fub_N=u["fub_N"])
+    out = dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][:, idx], state_at, fub_N=u["fub_N"])
+    if dst.solver.tr.idx_patch is not None and src.solver.tr.idx_patch is not None:
+        out[dst.solver.tr.idx_patch] = np.asarray(w, float)[src.solver.tr.idx_patch]  # the landing point in the patch
+    return out
 
 
 @dataclass
@@ -326,6 +330,7 @@ def _copy_plan(row: dict, plan: Plan) -> dict:
     d = plan.as_dict()
     for k in PLAN_COLUMNS:
         row[k] = d[k]
+    row["land_x_m"], row["land_y_m"], row["land_z_m"] = d["land_m"]  # where it lands (the replay's)
     return d
 
 
@@ -336,6 +341,7 @@ def _base_row(cfg: Config, p0, pf, mu) -> dict:
         "status": SOLVER_FAILED, "reason": "", "impulse_model": cfg.ocp.impulse_model,
         "tth_s": cfg.robot.tth_s, "mass_kg": cfg.robot.mass_kg, "p0_m": [float(c) for c in p0],
         "normal": frame_n, "tangent": frame_t, "mirrored": False, "clio_reach_version": __version__,
+        "patch_m": cfg.sweep.grid.patch_m if isinstance(cfg.sweep.grid, SurfaceGrid) else 0.0,
     }
 
 
@@ -599,6 +605,8 @@ def mirrored_row(row: dict) -> dict:
     m["mirrored"] = True
     if row.get("fut_N") is not None and not _isnan(row.get("fut_N")):
         m["fut_N"] = -row["fut_N"]
+    if row.get("land_y_m") is not None:
+        m["land_y_m"] = -row["land_y_m"]
     for k in ("sol_w", "sol_lam_x", "sol_lam_g"):
         m[k] = None
     return m

@@ -86,6 +86,9 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     ("fub_N", _F), ("push_frame", _S), ("fr_ropes_N", _LL),
     ("winch_energy_ropes_J", _L), ("winch_motor_ropes_J", _L), ("winch_brake_ropes_J", _L),
     ("winch_effort_ropes", _L),
+    # landing patches (issue 11): the patch's side [m] (0: a point target) and where the
+    # replayed jump lands (its p(tf) [m]; the planned one without a replay)
+    ("patch_m", _F), ("land_x_m", _F), ("land_y_m", _F), ("land_z_m", _F),
 ]
 # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
 # that hole filling and the next mu can warm-start from it after a crash or a resume: not a
