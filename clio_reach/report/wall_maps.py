@@ -8,7 +8,10 @@ by their miss distance with ``misses=True``), those without a plan the replay co
 ("solver_failed", e.g. a plan that lands but breaks a clearance on the replay) also ringed,
 excluded ones as dots; the reachable region's
 outline (the boundary of the union of the grid cells of the reachable targets); the anchor(s)
-and p0.  Statuses other than "reachable" and "excluded" are drawn alike as "not reached", so the
+and p0.  Landing patches (rows with ``patch_m`` > 0, :class:`~clio_reach.physics.targets.Patch`):
+a reachable patch is drawn as its square (side ``patch_m``, in (Y, Z): the tangent plane's
+square seen facing the wall), coloured as the markers are, with the replayed landing point in
+it (``land_y_m``, ``land_z_m``) as a black dot.  Statuses other than "reachable" and "excluded" are drawn alike as "not reached", so the
 map reads any status vocabulary of the store.
 """
 
@@ -51,6 +54,25 @@ def _outline(reach: pd.DataFrame, ys, zs) -> np.ndarray:
     pts = pd.DataFrame({"x_m": reach["z_m"].to_numpy(float), "y_m": reach["y_m"].to_numpy(float),
                         "status": REACHED})
     return reachable_outline(pts, zs, ys)
+
+
+def _patches(ax, reach: pd.DataFrame, side: np.ndarray, vals: np.ndarray, cmap, norm):
+    """The reachable landing patches as squares of side ``side`` [m] centred on their targets,
+    coloured by ``vals``, and the replayed landing points in them; returns the squares' collection."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    y, z = reach["y_m"].to_numpy(float), reach["z_m"].to_numpy(float)
+    squares = [Rectangle((yi - s / 2, zi - s / 2), s, s) for yi, zi, s in zip(y, z, side)]
+    pc = PatchCollection(squares, cmap=cmap, norm=norm, edgecolors="0.15", linewidths=0.4, zorder=4,
+                         label="reachable patch")
+    pc.set_array(vals)
+    pc.set_gid("reachable")
+    ax.add_collection(pc)
+    if {"land_y_m", "land_z_m"} <= set(reach.columns):
+        ax.scatter(reach["land_y_m"], reach["land_z_m"], s=2.5, c="black", marker=".", zorder=4.5,
+                   linewidths=0, label="landing point").set_gid("landing")
+    return pc
 
 
 @_styled
@@ -113,9 +135,14 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     if len(reach):
         vals = reach[color].to_numpy(float)
         norm = _norm(vals, False)
-        sc = ax.scatter(reach["y_m"], reach["z_m"], c=vals, cmap=cmap, norm=norm, s=size, marker="o", zorder=4,
-                        linewidths=0.3, edgecolors="0.15", label="reachable", plotnonfinite=True)
-        sc.set_gid("reachable")
+        side = reach["patch_m"].to_numpy(float) if "patch_m" in reach else np.zeros(len(reach))
+        side = np.where(np.isfinite(side), side, 0.0)
+        if np.any(side > 0):
+            sc = _patches(ax, reach, side, vals, cmap, norm)
+        else:
+            sc = ax.scatter(reach["y_m"], reach["z_m"], c=vals, cmap=cmap, norm=norm, s=size, marker="o", zorder=4,
+                            linewidths=0.3, edgecolors="0.15", label="reachable", plotnonfinite=True)
+            sc.set_gid("reachable")
         fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.01, label=COLOR_LABELS[color])
         segs = _outline(reach, ys, zs)
         for k, s in enumerate(segs):
@@ -137,7 +164,9 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     ax.set_xlabel("Y [m] (along the wall)")
     ax.set_ylabel("Z [m] (up)")
     n_r, n_all = len(reach), len(rows) - len(excluded)
-    ax.set_title(f"targets on the wall, seen facing it\nmu = {float(mu):g}: {n_r} of {n_all} reachable")
+    sides = rows["patch_m"].to_numpy(float) if "patch_m" in rows else np.zeros(0)
+    kind = f"landing patches of side {np.nanmax(sides):g} m" if np.any(sides > 0) else "targets"
+    ax.set_title(f"{kind} on the wall, seen facing it\nmu = {float(mu):g}: {n_r} of {n_all} reachable")
     fig.legend(loc="outside lower center", ncols=3, fontsize=6, frameon=False)
     return fig
 
