@@ -70,8 +70,8 @@ def _patches(ax, reach: pd.DataFrame, side: np.ndarray, vals: np.ndarray, cmap, 
     pc.set_gid("reachable")
     ax.add_collection(pc)
     if {"land_y_m", "land_z_m"} <= set(reach.columns):
-        ax.scatter(reach["land_y_m"], reach["land_z_m"], s=2.5, c="black", marker=".", zorder=4.5,
-                   linewidths=0, label="landing point").set_gid("landing")
+        ax.scatter(reach["land_y_m"], reach["land_z_m"], s=5.0, c="black", marker="o", zorder=4.5,
+                   linewidths=0, label="replayed landing point").set_gid("landing")
     return pc
 
 
