@@ -78,14 +78,47 @@ def ropes_configs():
     return [c for _, c in variant_configs(load_config_text(text, "one-vs-two-ropes"))]
 
 
+def _by_verdict(cfg, jobs: int) -> tuple:
+    """:func:`_sweep_cost` and the sweep's rows (not mirrored), for the per-verdict table."""
+    with tempfile.TemporaryDirectory() as d:
+        rep = run_sweep(cfg, Path(d) / "out", jobs=jobs, progress=False)
+        df = load_results(Path(d) / "out")
+    df = df[~df["mirrored"].astype(bool)]
+    solved = sum(r.solved_now for r in rep.per_mu)
+    return (rep.wall_time_s, solved, sum(r.reachable for r in rep.per_mu),
+            int(df["iterations"].fillna(0).sum()), df)
+
+
+def _nlp_sizes(cfg) -> str:
+    """n_w / n_g of the fine and the screening NLP of a config."""
+    from clio_reach.config import make_planner
+
+    out = []
+    for n in (cfg.ocp.n_intervals, cfg.sweep.screen_intervals):
+        tr = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n))).solver.tr
+        out.append(f"N={n}: {tr.n_w} x {tr.n_g}")
+    return ", ".join(out)
+
+
 def bench_ropes(jobs: int):
-    rows = [(len(cfg.robot.ropes), *_sweep_cost(cfg, jobs)) for cfg in ropes_configs()]
+    cfgs = ropes_configs()
+    rows = [(len(cfg.robot.ropes), *_by_verdict(cfg, jobs)) for cfg in cfgs]
     print(f"\n## Targets on the wall: two ropes vs the first rope alone ({rows[0][2]} targets, {jobs} job(s))\n")
-    print("| ropes | wall [s] | targets solved | reachable | s per target | IPOPT iterations per target |")
-    print("|---|---|---|---|---|---|")
-    for k, t, solved, reach, its in rows:
-        print(f"| {k} | {t:.1f} | {solved} | {reach} | {t / max(solved, 1):.3f} | {its / max(solved, 1):.1f} |")
-    (_, t1, s1, _, i1), (_, t2, s2, _, i2) = rows
+    print("| ropes | wall [s] | targets solved | reachable | s per target | IPOPT iterations per target "
+          "| worker ms per iteration (all work) | NLP variables x rows |")
+    print("|---|---|---|---|---|---|---|---|")
+    for (k, t, solved, reach, its, _), cfg in zip(rows, cfgs):
+        print(f"| {k} | {t:.1f} | {solved} | {reach} | {t / max(solved, 1):.3f} | {its / max(solved, 1):.1f} "
+              f"| {1000 * t * jobs / max(its, 1):.1f} | {_nlp_sizes(cfg)} |")
+    # where the time goes: a reachable target costs a full solve and a replay, one out of reach is
+    # screened out on the coarse NLP (solve_time_s: a target's time in its worker, replay included)
+    print("\n| ropes | verdict | targets | IPOPT iterations per target | s per target (worker) |")
+    print("|---|---|---|---|---|")
+    for k, _, _, _, _, df in rows:
+        for status, g in df.groupby("status"):
+            print(f"| {k} | {status} | {len(g)} | {g['iterations'].fillna(0).mean():.1f} "
+                  f"| {g['solve_time_s'].fillna(0).mean():.3f} |")
+    (_, t1, s1, _, i1, _), (_, t2, s2, _, i2, _) = rows
     print(f"\ntwo ropes / one rope cost per target: {(t2 / s2) / (t1 / s1):.2f}x wall time, "
           f"{(i2 / s2) / max(i1 / s1, 1e-9):.2f}x IPOPT iterations (goal: <= 2x)")
 

@@ -51,9 +51,17 @@ from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACH
 from ..physics.targets import SurfaceGrid, target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
-PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
-#                          89 chain steps: 62 of 75 reachable targets converge within 30, 39
-#                          from the previous plan alone within 25; benchmarks/bench_sweep.py)
+PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
+CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
+#                          first target).  Measured on the paper grid with one rope: 62 of 75
+#                          reachable targets converge within 30.  The two-rope robot needs more
+#                          (configs/one-vs-two-ropes.toml's wall, 255 targets, chains in order):
+#                          converged quick starts took 22 iterations (median), 95 % within 35, and
+#                          with caps of 18 (the chain's plan) and 30 (extrapolated) 81 of 187
+#                          failed at the cap and went through the screening (~100 more
+#                          iterations each); with 40 and 40 the sweep took 7020 iterations instead
+#                          of 13035 (one rope: 3670 instead of 3747), the same verdicts on every
+#                          target of both (60 and 60: 7338)
 
 # --- worker side ---------------------------------------------------------------------------------
 
@@ -149,7 +157,7 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
         if predicted is not None:
             quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER))
         else:
-            quick.append((neighbour_label, chain_sol, QUICK_MAX_ITER))
+            quick.append((neighbour_label, chain_sol, CHAIN_MAX_ITER))
     quick_failed = bool(quick)  # when none returns below
     for label, start, cap in quick:
         s = fine.solver.solve(hpv, "hard", *start, max_iter=cap)
