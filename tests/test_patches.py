@@ -134,3 +134,34 @@ def test_a_patch_sweep_stores_where_it_lands_and_the_map_draws_squares(cfg, tmp_
     squares = [c for c in ax.collections if isinstance(c, PatchCollection) and c.get_gid() == "reachable"]
     assert len(squares) == 1 and len(squares[0].get_paths()) == len(reach)
     assert "landing patches of side 0.5 m" in ax.get_title()
+
+
+def test_the_reach_bound_skips_a_patch_only_when_all_of_it_is_out_of_reach(cfg):
+    from clio_reach.physics import reach_bound
+    from clio_reach.physics.heightmap import HeightMap
+    from clio_reach.physics.scene import Scene
+    from clio_reach.sweeps.chains import beyond_envelope_m
+
+    spec = cfg.sweep.grid.patch()
+    assert spec.reach_radius_m(cfg.scene) == pytest.approx(0.25 * np.sqrt(2.0) + 0.02)
+    y, z = np.linspace(-2, 2, 5), np.linspace(-12, -2, 6)
+    rough = Scene(wall=HeightMap(y, z, 0.1 * np.sin(y)[:, None] + np.zeros((5, 6))))
+    assert spec.reach_radius_m(rough) is None  # a curved surface: no certified radius
+    env = reach_bound.Envelope.of(cfg.robot, cfg.ocp.impulse_model, cfg.ocp.tf_min_s, cfg.ocp.tf_max_s)
+    p0, tol = np.asarray(P0), cfg.checks.verify_tol_m
+
+    def bound(y):
+        return reach_bound.miss_lower_bound_m(env, p0, target_point(cfg, 0.24, y, -6.0))
+
+    lo, hi = 10.0, 990.0  # the envelope of an 8 s jump is hundreds of metres wide
+    assert bound(lo) == 0.0 and bound(hi) > 1.0
+    while hi - lo > 1e-3:  # the first Y where the envelope excludes the point target
+        lo, hi = (lo, (lo + hi) / 2) if bound((lo + hi) / 2) > tol else ((lo + hi) / 2, hi)
+    y_far, b = hi, bound(hi)
+    pf = target_point(cfg, 0.24, y_far, -6.0)
+    assert b > tol and reach_bound.out_of_reach(env, p0, pf, tol) is not None
+    assert b - spec.reach_radius_m(cfg.scene) <= cfg.checks.verify_tol_m  # some of its patch may be reached
+    assert beyond_envelope_m(cfg, p0, pf) is None
+    far = target_point(cfg, 0.24, y_far + 2.0, -6.0)
+    assert beyond_envelope_m(cfg, p0, far) == pytest.approx(
+        reach_bound.miss_lower_bound_m(env, p0, far) - spec.reach_radius_m(cfg.scene))

@@ -26,6 +26,7 @@ some landing point inside it is.  A patch of side 0 is the point target pf: no t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,6 +146,17 @@ class Patch:
         t = self.foot_tol_m
         lo, hi = sorted(((-t - d0) / slope, (t - d0) / slope))
         return pf + a * e1 + b * e2 + float(np.clip(sig, lo, hi)) * E_X
+
+    def reach_radius_m(self, scene) -> float | None:
+        """An upper bound [m] on |c - pf| over the patch's landing points c, or None when none is
+        certified.  On a plane (normal n): c - pf = a e1 + b e2 + sigma e_X with e1, e2
+        orthonormal in the plane and n_X sigma the foot's distance, so |c - pf| <= s/sqrt(2) +
+        foot_tol / |n_X|; on a curved surface the foot follows the relief: None."""
+        surf = scene.surfaces[self.surface_index(scene)]
+        if not getattr(surf, "linear", False):
+            return None
+        n_x = abs(float(surf.gradient(np.zeros(3))[0]))
+        return math.sqrt(2.0) * self.half_m + self.foot_tol_m / n_x
 
     def distance_m(self, scene, pf, q) -> float:
         """Distance [m] from the landing point q to the patch of target pf (0 inside; see
