@@ -89,6 +89,9 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     # landing patches (issue 11): the patch's side [m] (0: a point target) and where the
     # replayed jump lands (its p(tf) [m]; the planned one without a replay)
     ("patch_m", _F), ("land_x_m", _F), ("land_y_m", _F), ("land_z_m", _F),
+    # the frontier's refinement (clio_reach.sweeps.frontier): 0 for a grid target, l >= 1 for the
+    # midpoint planned at bisection level l; datasets written before read it as nulls (= 0)
+    ("refine_level", _I),
 ]
 # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
 # that hole filling and the next mu can warm-start from it after a crash or a resume: not a
