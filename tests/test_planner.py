@@ -150,3 +150,36 @@ def test_planned_path_of_a_shooting_plan_follows_the_replay_between_nodes(plans,
     rep = plans["first"].replay
     err = np.linalg.norm(path(rep.t_s) - rep.x[:, 0:3], axis=1)
     assert err.max() < 1e-3, err.max()
+
+
+def test_far_variant_is_the_full_nlp_without_the_landing_rows():
+    """Targets farther than the landing radius from every plane solve the far variant of the NLP
+    (ocp.JumpSolver): its rows are the full NLP's far rows, with the same values there (the
+    relaxation is zero that far from every surface), and a far target's plan is that of the
+    full NLP, its multipliers in the full layout."""
+    import casadi as ca
+
+    cfg = load_config(ROOT / "configs" / "paper.toml")
+    planner = make_planner(cfg)
+    js = planner.solver
+    full, far = js.tr, js.far_transcription()
+    assert far.n_g == int(full.far_rows.sum()) < full.n_g and far.n_w == full.n_w
+    assert np.array_equal(far.lbg_base, full.lbg_base[full.far_rows])
+    p0, pf = np.asarray(cfg.p0_m), np.array([0.754, 1.0, -12.0])
+    frame = planner.frame(p0)
+    pvec = js.parameters(p0, pf, 0.7, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+    assert not js.landing_needed(pvec)
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=full.n_w)
+    g_full = ca.Function("g", [full.nlp["x"], full.nlp["p"]], [full.nlp["g"]])(x, pvec)
+    g_far = ca.Function("g", [far.nlp["x"], far.nlp["p"]], [far.nlp["g"]])(x, pvec)
+    assert np.allclose(np.asarray(g_full).ravel()[full.far_rows], np.asarray(g_far).ravel(), atol=1e-12)
+    near = pvec.copy()
+    near[3] = 0.25  # 0.25 m from the wall: within the landing radius
+    assert js.landing_needed(near)
+    plan = planner.plan(p0, pf, 0.7)
+    assert plan.verified and plan.solution.lam_g.shape == (full.n_g,)
+    assert np.all(plan.solution.lam_g[~full.far_rows] == 0.0)
+    js.landing_needed = lambda p: True  # the full NLP for the same target: the same plan
+    ref = planner.plan(p0, pf, 0.7)
+    assert ref.verified and ref.tf_s == pytest.approx(plan.tf_s, rel=1e-6)

@@ -167,6 +167,7 @@ class Transcription:
     force_scale_fr: np.ndarray  # (K,) Fr_max,k [N]
     force_scale_fu: float
     interval_of_node: np.ndarray = field(default=None)
+    far_rows: np.ndarray = field(default=None)  # (n_g,) bool: the rows the far variant has too
 
 
 def _collocation(degree: int):
@@ -209,9 +210,13 @@ def _hermite_point(xa, xb, h, s):
 
 
 def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings,
-                        weights: Weights, landing_radius_m: float = 0.3) -> Transcription:
+                        weights: Weights, landing_radius_m: float = 0.3,
+                        landing: bool = True) -> Transcription:
     """Transcribe the OCP on N (+ thrust) intervals by ``settings.transcription``;
-    ``landing_radius_m`` [m]: the surface constraints are relaxed only that close to pf."""
+    ``landing_radius_m`` [m]: the surface constraints are relaxed only that close to pf.
+    ``landing=False``: the *far* variant, for targets farther than the landing radius from
+    every surface (see :func:`landing_needed`): no relaxation near pf and no landing points, its
+    rows those of the full NLP where ``Transcription.far_rows`` is True, in the same order."""
     if settings.impulse_model not in IMPULSE_MODELS:
         raise ValueError(f"impulse_model must be one of {IMPULSE_MODELS}")
     if settings.transcription not in TRANSCRIPTIONS:
@@ -317,25 +322,33 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     relax = [ca.fmax(thr[i] - s.signed_distance(pf, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
              for i, s in enumerate(surfaces)]
 
-    def path_constraints(x, curved=True):
+    not_far = []  # the rows of g that the far variant (landing=False) lacks
+
+    def path_constraints(x, curved=True, far_curved=True):
         """Clearance from every surface (relaxed near pf), below the anchors, every rope no
         shorter than l_min; ``curved=False``: only the surfaces marked ``between_nodes`` and the
-        anchors' height."""
+        anchors' height.  ``far_curved``: the ``curved`` of this point in the far variant (None:
+        the point is not in it)."""
         pos = x[0:3]
-        near = landing_weight(ca.sumsqr(pos - pf), landing_radius_m, fmax=ca.fmax)
+
+        def row(expr, lb, ub, in_far):
+            g.append(expr)
+            lbg.append(lb)
+            ubg.append(ub)
+            if not in_far:
+                not_far.append(sum(int(gi.numel()) for gi in g) - 1)
+
+        near = landing_weight(ca.sumsqr(pos - pf), landing_radius_m, fmax=ca.fmax) if landing else None
         for i, s in enumerate(surfaces):
             if curved or s.between_nodes:
-                g.append(s.signed_distance(pos, sqrt=ca.sqrt) - thr[i] + relax[i] * near)
-                lbg.append(0.0)
-                ubg.append(ca.inf)
-        g.append(pos[2])
-        lbg.append(-ca.inf)
-        ubg.append(z_top - settings.anchor_margin_m)
+                d = s.signed_distance(pos, sqrt=ca.sqrt) - thr[i]
+                row(d + relax[i] * near if landing else d, 0.0, ca.inf,
+                    far_curved is not None and (far_curved or s.between_nodes))
+        row(pos[2], -ca.inf, z_top - settings.anchor_margin_m, far_curved is not None)
         if curved:
             for a in ropes:  # every rope no shorter than l_min (the model is singular at l = 0)
-                g.append(ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))))
-                lbg.append(settings.l_min_m**2)
-                ubg.append(ca.inf)
+                row(ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))), settings.l_min_m**2, ca.inf,
+                    bool(far_curved))
 
     def push_at(push, t_loc, x):
         """Push force [N] at local time t_loc (share of the interval) of a thrust interval, in
@@ -386,11 +399,11 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 effort = effort + B[j] * h * winch_power_sq(Xc[j - 1], fr)
                 x_end = x_end + D[j] * Xc[j - 1]
                 path_constraints(Xc[j - 1])
-            if ii == len(intervals) - 1:  # the landing approach: as in shooting, below
+            if landing and ii == len(intervals) - 1:  # the landing approach: as in shooting, below
                 for frac in np.arange(1, LANDING_POINTS + 1) / (LANDING_POINTS + 1):
                     lag = _lagrange(tau, frac)
                     path_constraints(sum((lag[r] * (Xk if r == 0 else Xc[r - 1]) for r in range(d + 1)),
-                                         ca.DM.zeros(6)))
+                                         ca.DM.zeros(6)), far_curved=None)
         else:
             # RK4 on [0, h] in M steps; the effort integral is a quadrature state of the same RK4
             M = settings.substeps
@@ -418,10 +431,12 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 # surface) every surface is constrained at LANDING_POINTS points of each step:
                 # its nodes lie 0.8-2.5 m apart, and on Exp. 1-3 the replay passed up to 12 cm
                 # inside the pillar's clearance between them (with 3 points: still 2 cm)
-                last = ii == len(intervals) - 1
+                # (the far variant: the middle alone, as in the other intervals)
+                last = landing and ii == len(intervals) - 1
                 n_pts = LANDING_POINTS if last else 1
                 for frac in np.arange(1, n_pts + 1) / (n_pts + 1):
-                    path_constraints(_hermite_point(x, x_next, hs, frac), curved=last)
+                    path_constraints(_hermite_point(x, x_next, hs, frac), curved=last,
+                                     far_curved=False if frac == 0.5 else None)
                 x = x_next
                 if sub < M - 1:
                     path_constraints(x)
@@ -508,6 +523,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
 
     wv = ca.vertcat(*w)
     gv = ca.vertcat(*g)
+    far_rows = np.ones(int(gv.numel()), bool)
+    far_rows[not_far] = False
 
     return Transcription(
         nlp={"x": wv, "p": P, "f": J, "g": gv},
@@ -520,7 +537,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         g_terminal=slice(n_before, n_before + 3), g_soft=n_before + 3,
         settings=settings, params=params, n_surfaces=n_surf,
         force_scale_fr=sfr, force_scale_fu=sfu,
-        interval_of_node=np.array(node_interval),
+        interval_of_node=np.array(node_interval), far_rows=far_rows,
     )
 
 
@@ -539,7 +556,18 @@ class Solution:
 
 
 class JumpSolver:
-    """Build once, solve many: IPOPT solvers (cold and warm option sets) on one transcription."""
+    """Build once, solve many: IPOPT solvers (cold and warm option sets) on one transcription.
+
+    Two variants of the NLP, each built once (the far one when first needed): the full one
+    (``tr``) and, for a target farther than the landing radius from every surface, all of them
+    planes, the *far* one without the landing rule's rows (:func:`landing_needed`).  There the
+    two have the same feasible set at their common points: a plane's signed distance is
+    1-Lipschitz, so within the landing radius of such a target every point keeps its
+    clearance and the relaxation never acts; the far variant only lacks the landing points of
+    the last interval, 19 of the 362 rows of configs/paper.toml (measured: 1.2-1.3x less time
+    per IPOPT iteration, the same iterations and reachable set; benchmarks/bench_solver.py).
+    Solutions always come in the full layout (``lam_g`` of the far rows, zeros elsewhere), so
+    plans of either variant warm-start the other."""
 
     def __init__(self, scene: Scene, params: RobotParams, settings: OCPSettings,
                  weights: Weights = Weights(), landing_radius_m: float = 0.3):
@@ -547,8 +575,29 @@ class JumpSolver:
         self.params = params
         self.settings = settings
         self.weights = weights
+        self.landing_radius_m = float(landing_radius_m)
         self.tr = build_transcription(scene, params, settings, weights, landing_radius_m)
+        self._far = None
         self._solvers = {}
+        n_s = len(scene.surfaces)
+        self._planes_only = all(s.linear for s in scene.surfaces)
+        self._thr = slice(13, 13 + n_s)
+
+    def landing_needed(self, pvec: np.ndarray) -> bool:
+        """Does the solve of the parameters ``pvec`` need the full NLP, i.e. lies its target
+        within the landing radius of a surface's clearance (d_i(pf) - thr_i < radius), or is
+        some surface not a plane?"""
+        if not self._planes_only:
+            return True
+        pf = pvec[3:6]
+        margin = self.scene.distances(pf) - pvec[self._thr]
+        return bool(np.any(margin < self.landing_radius_m))
+
+    def far_transcription(self) -> Transcription:
+        if self._far is None:
+            self._far = build_transcription(self.scene, self.params, self.settings, self.weights,
+                                            self.landing_radius_m, landing=False)
+        return self._far
 
     def _ipopt_options(self, warm: bool, max_iter: int | None = None) -> dict:
         s = self.settings
@@ -577,10 +626,11 @@ class JumpSolver:
             })
         return opts
 
-    def solver(self, warm: bool, max_iter: int | None = None):
-        key = (bool(warm), max_iter)
+    def solver(self, warm: bool, max_iter: int | None = None, far: bool = False):
+        key = (bool(warm), max_iter, bool(far))
         if key not in self._solvers:
-            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", self.tr.nlp,
+            tr = self.far_transcription() if far else self.tr
+            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", tr.nlp,
                                            self._ipopt_options(warm, max_iter))
         return self._solvers[key]
 
@@ -608,12 +658,14 @@ class JumpSolver:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}")
         warm = lam_x0 is not None and lam_g0 is not None
+        far = not self.landing_needed(pvec)
+        rows = self.tr.far_rows if far else slice(None)
         lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
         args = dict(x0=np.clip(w0, self.tr.lbw, self.tr.ubw), p=pvec, lbx=self.tr.lbw,
-                    ubx=self.tr.ubw, lbg=lbg, ubg=ubg)
+                    ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
-            args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-        solver = self.solver(warm, max_iter if warm else None)
+            args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
+        solver = self.solver(warm, max_iter if warm else None, far)
         t0 = time.perf_counter()
         try:
             res = solver(**args)
@@ -629,8 +681,10 @@ class JumpSolver:
         w = np.asarray(res["x"]).ravel()
         if not np.all(np.isfinite(w)):
             success, status = False, "nan_in_solution"
-        return Solution(w, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(),
-                        success, status, iters, dt, float(res["f"]))
+        lam_g = np.zeros(self.tr.n_g)
+        lam_g[rows] = np.asarray(res["lam_g"]).ravel()
+        return Solution(w, np.asarray(res["lam_x"]).ravel(), lam_g, success, status, iters, dt,
+                        float(res["f"]))
 
     # --- decision-vector helpers ---------------------------------------------------------------
 
