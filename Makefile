@@ -224,6 +224,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py
+	$(BIN)/python benchmarks/bench_chain_steps.py
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --ropes --jobs $(JOBS)

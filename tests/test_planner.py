@@ -183,3 +183,36 @@ def test_far_variant_is_the_full_nlp_without_the_landing_rows():
     js.landing_needed = lambda p: True  # the full NLP for the same target: the same plan
     ref = planner.plan(p0, pf, 0.7)
     assert ref.verified and ref.tf_s == pytest.approx(plan.tf_s, rel=1e-6)
+
+
+def test_the_tangent_of_the_solution_path_predicts_the_next_plan():
+    """JumpSolver.path_tangent (the KKT sensitivity wrt the target): for a target moved by 2 cm
+    its predicted plan lies much closer to the re-solved one than the old plan does (first
+    order: the error is second order in the step), and a chain step of 1 m from the tangent
+    with the precise warm options converges in fewer iterations than from the plan itself."""
+    cfg = load_config(ROOT / "configs" / "paper.toml")
+    planner = make_planner(cfg)
+    js = planner.solver
+    p0 = np.asarray(cfg.p0_m)
+    frame = planner.frame(p0)
+
+    def pv(pf):
+        return js.parameters(p0, pf, 0.7, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+
+    pa = np.array([0.754, 0.0, -14.0])
+    a = planner.plan(p0, pa, 0.7)
+    assert a.verified
+    start = (a.solution.w, a.solution.lam_x, a.solution.lam_g)
+    for step, factor in ((np.array([0.0, 0.0, -0.02]), 0.1), (np.array([0.0, 0.0, -1.0]), None)):
+        pred = js.path_tangent(pv(pa), start, pv(pa + step))
+        assert pred is not None and pred[0].shape == a.solution.w.shape and pred[2].shape == a.solution.lam_g.shape
+        if factor is not None:
+            b = planner.plan(p0, pa + step, 0.7, warm=a.solution, try_cold=False)
+            assert b.verified
+            assert np.linalg.norm(pred[0] - b.solution.w) < factor * np.linalg.norm(a.solution.w - b.solution.w)
+        else:
+            plain = js.solve(pv(pa + step), "hard", *start)
+            tangent = js.solve(pv(pa + step), "hard", *pred, precise=True)
+            assert plain.success and tangent.success
+            assert tangent.iterations < plain.iterations
+            assert float(tangent.w[js.tr.idx_tf]) == pytest.approx(float(plain.w[js.tr.idx_tf]), rel=1e-6)

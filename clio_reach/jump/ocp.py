@@ -78,6 +78,10 @@ SCREEN_COST_SHARE = 1e-3  # the same in the sweep's coarse screening solves, whi
 #                           targets: one within retry_miss_m is re-solved on the fine transcription
 #                           with MISS_COST_SHARE (measured on 30 grid columns: the same reachable
 #                           targets as 1e-4 and 1e-5 on the screens, with 9 % fewer iterations)
+PRECISE_MU_INIT = 1e-7     # IPOPT's mu_init and warm-start bound pushes for a start from the tangent of
+PRECISE_BOUND_PUSH = 1e-9  # the solution path (measured on 34 chain steps of configs/paper.toml:
+#                            319 iterations against 418 at the warm_mu_init 1e-3 / push 1e-6;
+#                            from the neighbour's plan itself 663; benchmarks/bench_chain_steps.py)
 LANDING_POINTS = 7        # Hermite points per RK4 step of the last interval with every surface constrained
 IMPULSE_MODELS = PULSES
 KINETIC_COSTS = ("true", "authors")
@@ -599,7 +603,7 @@ class JumpSolver:
                                             self.landing_radius_m, landing=False)
         return self._far
 
-    def _ipopt_options(self, warm: bool, max_iter: int | None = None) -> dict:
+    def _ipopt_options(self, warm: bool, max_iter: int | None = None, precise: bool = False) -> dict:
         s = self.settings
         opts = {
             "ipopt.max_iter": int(s.max_iter),
@@ -624,14 +628,24 @@ class JumpSolver:
                 "ipopt.warm_start_mult_bound_push": float(s.warm_bound_push),
                 "ipopt.warm_start_slack_bound_push": float(s.warm_bound_push),
             })
+            if precise:  # a start on the solution path (a tangent): no need to re-centre
+                opts["ipopt.mu_init"] = PRECISE_MU_INIT
+                for k in ("", "mult_", "slack_"):
+                    opts[f"ipopt.warm_start_{k}bound_push"] = PRECISE_BOUND_PUSH
         return opts
 
-    def solver(self, warm: bool, max_iter: int | None = None, far: bool = False):
-        key = (bool(warm), max_iter, bool(far))
+    def solver(self, warm: bool, max_iter: int | None = None, far: bool = False, precise: bool = False):
+        key = (bool(warm), max_iter, bool(far), bool(precise) and bool(warm))
         if key not in self._solvers:
             tr = self.far_transcription() if far else self.tr
-            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", tr.nlp,
-                                           self._ipopt_options(warm, max_iter))
+            opts = self._ipopt_options(warm, max_iter, key[3])
+            # the derivatives of the variant's first solver serve every later one: an option set
+            # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
+            opts.update(self._solvers.get(("derivatives", far), {}))
+            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", tr.nlp, opts)
+            self._solvers.setdefault(("derivatives", far), {
+                opt: self._solvers[key].get_function(name)
+                for opt, name in (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))})
         return self._solvers[key]
 
     def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str,
@@ -652,9 +666,10 @@ class JumpSolver:
         return lbg, ubg
 
     def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
-              max_iter: int | None = None) -> Solution:
+              max_iter: int | None = None, precise: bool = False) -> Solution:
         """Solve once from the primal guess w0, warm (with duals) when both multipliers are given;
-        ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER."""
+        ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER; ``precise``: the warm
+        start lies on the solution path (:meth:`path_tangent`), IPOPT starts at PRECISE_MU_INIT."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}")
         warm = lam_x0 is not None and lam_g0 is not None
@@ -665,7 +680,7 @@ class JumpSolver:
                     ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
-        solver = self.solver(warm, max_iter if warm else None, far)
+        solver = self.solver(warm, max_iter if warm else None, far, precise)
         t0 = time.perf_counter()
         try:
             res = solver(**args)
@@ -685,6 +700,30 @@ class JumpSolver:
         lam_g[rows] = np.asarray(res["lam_g"]).ravel()
         return Solution(w, np.asarray(res["lam_x"]).ravel(), lam_g, success, status, iters, dt,
                         float(res["f"]))
+
+    def path_tangent(self, pvec: np.ndarray, sol: tuple, pvec_new: np.ndarray, mode: str = "hard"):
+        """A start for the parameters ``pvec_new`` from the solution ``sol`` = (w, lam_x, lam_g)
+        at ``pvec``: the solution moved along the tangent of the solution path
+        (:mod:`clio_reach.jump.sensitivity`), as (w, lam_x, lam_g) in the full layout; None when
+        the KKT system is singular."""
+        from .sensitivity import kkt_functions, tangent
+
+        far = not self.landing_needed(pvec)
+        rows = self.tr.far_rows if far else slice(None)
+        key = ("tangent", far)
+        if key not in self._solvers:
+            self._solvers[key] = kkt_functions((self.far_transcription() if far else self.tr).nlp)
+        lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
+        w, lam_x, lam_g = (np.asarray(a, float) for a in sol)
+        t = tangent(self._solvers[key], w, pvec, lam_g[rows], lam_x,
+                    np.asarray(pvec_new, float) - np.asarray(pvec, float), lbg[rows], ubg[rows],
+                    self.tr.lbw, self.tr.ubw)
+        if t is None:
+            return None
+        dw, dlam_g, dlam_x = t
+        lam_new = lam_g.copy()
+        lam_new[rows] = lam_g[rows] + dlam_g
+        return np.clip(w + dw, self.tr.lbw, self.tr.ubw), lam_x + dlam_x, lam_new
 
     # --- decision-vector helpers ---------------------------------------------------------------
 
