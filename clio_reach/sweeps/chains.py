@@ -10,7 +10,9 @@ For each mu (in the config's order) the grid's targets are planned in three step
    with the real OCP (hard terminal constraint, fine transcription) in a few iterations from a
    *quick start* when it has one: its own plan at the nearest mu already done, then, if the
    chain's previous target was reachable, its plan (duals included) extrapolated along the
-   chain from the plan before it (a secant predictor).  Otherwise it is *screened* by the
+   chain from the plan before it (a secant predictor), or, without a plan before it on the
+   chain's line, moved along the tangent of the solution path (:mod:`clio_reach.jump.sensitivity`).
+   Otherwise it is *screened* by the
    miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a
    coarse transcription (``screen_intervals``), warm-started from the chain's last screen; a
    target whose screened miss is within ``retry_miss_m`` gets the miss on the fine
@@ -51,7 +53,7 @@ from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACH
 from ..physics.targets import SurfaceGrid, target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
-TANGENT_PREDICTOR = True  # chain steps start from the tangent of the solution path, else the secant
+TANGENT_PREDICTOR = True  # chain steps without a secant start from the tangent of the solution path
 PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
 #                          89 chain steps: 62 of 75 reachable targets converge within 30, 39
 #                          from the previous plan alone within 25; benchmarks/bench_sweep.py)
@@ -142,15 +144,20 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     if seed_sol is not None:
         quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER, False))
     if chain_sol is not None and state.reached:
-        # the tangent first (measured on the default sweep: 10.3 iterations where it converges,
-        # against 17.4 from the secant or the plan itself), then, where an active set changed
-        # along the step and it failed (7 % of the steps), the secant or the plan itself
-        tangent = state.tangent(fine, p0, mu, hpv)
+        # the secant where the two plans before lie on the chain's line, else the tangent of
+        # the solution path (the first step of a branch, after a gap), else the plan itself.
+        # Measured on the default sweep (4428 targets, the same reachable set in every variant):
+        # 43 708 IPOPT iterations with the secant or the plan, 43 369 with the tangent in place
+        # of the plan; the tangent first converges in 10.3 iterations where it does, against
+        # 17.4 from the secant on the same steps, but it fails on 7 % of them (an active set
+        # changes along the step) and those go to the screening: 45 941, and 47 126 with the
+        # secant tried after a failed tangent (the extra quick start at the region's edge)
         predicted = state.predict(pf)
-        if tangent is not None:
-            quick.append((neighbour_label + "+tangent", tangent, PREDICTED_MAX_ITER, True))
+        tangent = state.tangent(fine, p0, mu, hpv) if predicted is None else None
         if predicted is not None:
             quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER, False))
+        elif tangent is not None:
+            quick.append((neighbour_label + "+tangent", tangent, PREDICTED_MAX_ITER, True))
         else:
             quick.append((neighbour_label, chain_sol, QUICK_MAX_ITER, False))
     quick_failed = bool(quick)  # when none returns below
