@@ -15,6 +15,12 @@ moves the figures less than wall time; the iterations do not move with it):
 
 ``--quick``: one spine and one branch.
 
+On the whole default sweep (4428 targets, 2 jobs, same reachable set as main in every variant,
+IPOPT iterations): 47 529 main with the full NLP; 43 708 with the far NLP (3e9ce64: 43 359);
+43 369 with the tangent where no secant exists (kept, sweeps/chains.py); 45 941 with the
+tangent first (it fails on 7 % of the steps, which then go to the screening) and 47 126 with
+the secant after a failed tangent.
+
 Measured and not kept (issue 16, one chain step of 1 m along Z from (0.754, 1, -12), CasADi
 3.8.2, CPU on the shared machine): IPOPT warm 9 iterations, 12.7 ms.  ``sqpmethod`` with the
 exact Hessian converges in 3 iterations, to the same plan (|w - w_IPOPT| <= 7e-7), but each QP
