@@ -10,7 +10,9 @@ For each mu (in the config's order) the grid's targets are planned in three step
    with the real OCP (hard terminal constraint, fine transcription) in a few iterations from a
    *quick start* when it has one: its own plan at the nearest mu already done, then, if the
    chain's previous target was reachable, its plan (duals included) extrapolated along the
-   chain from the plan before it (a secant predictor).  Otherwise it is *screened* by the
+   chain from the plan before it (a secant predictor), or, without a plan before it on the
+   chain's line, moved along the tangent of the solution path (:mod:`clio_reach.jump.sensitivity`).
+   Otherwise it is *screened* by the
    miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a
    coarse transcription (``screen_intervals``), warm-started from the chain's last screen; a
    target whose screened miss is within ``retry_miss_m`` gets the miss on the fine
@@ -52,6 +54,7 @@ from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACH
 from ..physics.targets import SurfaceGrid, target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
+TANGENT_PREDICTOR = True  # chain steps without a secant start from the tangent of the solution path
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
 CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
 #                          first target).  Measured on the paper grid with one rope: 62 of 75
@@ -190,16 +193,27 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     #    extrapolated along the chain when the two plans before it lie on its line
     quick = []
     if seed_sol is not None:
-        quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER))
+        quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER, False))
     if chain_sol is not None and state.reached:
+        # the secant where the two plans before lie on the chain's line, else the tangent of
+        # the solution path (the first step of a branch, after a gap), else the plan itself.
+        # Measured on the default sweep (4428 targets, the same reachable set in every variant):
+        # 43 708 IPOPT iterations with the secant or the plan, 43 369 with the tangent in place
+        # of the plan; the tangent first converges in 10.3 iterations where it does, against
+        # 17.4 from the secant on the same steps, but it fails on 7 % of them (an active set
+        # changes along the step) and those go to the screening: 45 941, and 47 126 with the
+        # secant tried after a failed tangent (the extra quick start at the region's edge)
         predicted = state.predict(qf)   # the chain steps between the rows' (given) targets
+        tangent = state.tangent(fine, p0, mu, hpv) if predicted is None else None
         if predicted is not None:
-            quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER))
+            quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER, False))
+        elif tangent is not None:
+            quick.append((neighbour_label + "+tangent", tangent, PREDICTED_MAX_ITER, True))
         else:
-            quick.append((neighbour_label, chain_sol, CHAIN_MAX_ITER))
+            quick.append((neighbour_label, chain_sol, CHAIN_MAX_ITER, False))
     quick_failed = bool(quick)  # when none returns below
-    for label, start, cap in quick:
-        s = fine.solver.solve(hpv, "hard", *start, max_iter=cap)
+    for label, start, cap, precise in quick:
+        s = fine.solver.solve(hpv, "hard", *start, max_iter=cap, precise=precise)
         attempts += 1
         iters += max(s.iterations, 0)
         if s.success:
@@ -444,6 +458,20 @@ class ChainState:
         w = np.asarray(self.sol[0], float)
         ratio = min(n_ahead / n_step, 2.0)
         return (w + ratio * (w - np.asarray(self.prev_w, float)), self.sol[1], self.sol[2])
+
+    def tangent(self, fine, p0, mu, pvec) -> tuple | None:
+        """A start for the parameters ``pvec`` (the next target's hard-terminal solve, from the
+        lift-off centre of mass ``p0``): the last
+        plan moved along the tangent of the solution path from its own target ``sol_at``
+        (:meth:`~clio_reach.jump.ocp.JumpSolver.path_tangent`, exact to first order; unlike the
+        secant it needs one plan, not two on a line); None without a plan or when the KKT
+        system is singular."""
+        if self.sol is None or self.sol_at is None or not TANGENT_PREDICTOR:
+            return None
+        at = fine.centre_of_mass(np.asarray(self.sol_at, float))  # sol_at: the row's (given) target
+        frame = fine.frame(p0)
+        pv_at = fine.solver.parameters(p0, at, mu, frame.normal, frame.tangent, fine.thresholds(p0, at), "hard")
+        return fine.solver.path_tangent(pv_at, self.sol, pvec)
 
     def after_lost(self) -> "ChainState":
         """After a target that gave no result (its time limit, a crash)."""
