@@ -10,7 +10,9 @@ For each mu (in the config's order) the grid's targets are planned in three step
    with the real OCP (hard terminal constraint, fine transcription) in a few iterations from a
    *quick start* when it has one: its own plan at the nearest mu already done, then, if the
    chain's previous target was reachable, its plan (duals included) extrapolated along the
-   chain from the plan before it (a secant predictor).  Otherwise it is *screened* by the
+   chain from the plan before it (a secant predictor), or, without a plan before it on the
+   chain's line, moved along the tangent of the solution path (:mod:`clio_reach.jump.sensitivity`).
+   Otherwise it is *screened* by the
    miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a
    coarse transcription (``screen_intervals``), warm-started from the chain's last screen; a
    target whose screened miss is within ``retry_miss_m`` gets the miss on the fine
@@ -52,9 +54,18 @@ from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACH
 from ..physics.targets import SurfaceGrid, target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
-PREDICTED_MAX_ITER = 30  # cap of the quick start from the chain's extrapolated plan (measured on
-#                          89 chain steps: 62 of 75 reachable targets converge within 30, 39
-#                          from the previous plan alone within 25; benchmarks/bench_sweep.py)
+TANGENT_PREDICTOR = True  # chain steps without a secant start from the tangent of the solution path
+PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
+CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
+#                          first target).  Measured on the paper grid with one rope: 62 of 75
+#                          reachable targets converge within 30.  The two-rope robot needs more
+#                          (configs/one-vs-two-ropes.toml's wall, 255 targets, chains in order):
+#                          converged quick starts took 22 iterations (median), 95 % within 35, and
+#                          with caps of 18 (the chain's plan) and 30 (extrapolated) 81 of 187
+#                          failed at the cap and went through the screening (~100 more
+#                          iterations each); with 40 and 40 the sweep took 7020 iterations instead
+#                          of 13035 (one rope: 3670 instead of 3747), the same verdicts on every
+#                          target of both (60 and 60: 7338)
 
 # --- worker side ---------------------------------------------------------------------------------
 
@@ -75,8 +86,9 @@ def _planners(cfg_text: str, cfg_name: str):
 
 
 def _miss_m(planner, w, pf) -> float:
-    """|p(tf) - pf| [m] of the decision vector ``w`` of ``planner``'s transcription."""
-    return float(np.linalg.norm(planner.solver.unpack(w)["x_nodes"][-1, 0:3] - pf))
+    """|p(tf) - c| [m] of the decision vector ``w`` of ``planner``'s transcription: the planned
+    landing's distance from target pf (the point, or its landing patch)."""
+    return planner.solver.miss_m(w, pf)
 
 
 def _resample(src, dst, w) -> np.ndarray:
@@ -95,7 +107,10 @@ def _resample(src, dst, w) -> np.ndarray:
             return x[0]
         return np.array([np.interp(time_s, t, x[:, i]) for i in range(6)])
 
-    return dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][:, idx], state_at, fub_N=u["fub_N"])
+    out = dst.solver.pack(u["tf_s"], u["fun_N"], u["fut_N"], u["fr_N"][:, idx], state_at, fub_N=u["fub_N"])
+    if dst.solver.tr.idx_patch is not None and src.solver.tr.idx_patch is not None:
+        out[dst.solver.tr.idx_patch] = np.asarray(w, float)[src.solver.tr.idx_patch]  # the landing point in the patch
+    return out
 
 
 @dataclass
@@ -129,11 +144,21 @@ REACH_BOUND = True
 
 
 def beyond_envelope_m(cfg: Config, p0, pf) -> float | None:
-    """The certified miss lower bound [m] of a target out of the envelope's reach, else None."""
+    """The certified miss lower bound [m] of a target out of the envelope's reach, else None.
+    A landing patch's miss is at least the bound less the patch's reach radius
+    (:meth:`~clio_reach.physics.targets.Patch.reach_radius_m`, the farthest landing point of the
+    patch from its centre); a patch on a curved surface is never skipped."""
     if not REACH_BOUND:
         return None
     env = reach_bound.Envelope.of(cfg.robot, cfg.ocp.impulse_model, cfg.ocp.tf_min_s, cfg.ocp.tf_max_s)
-    return reach_bound.out_of_reach(env, p0, pf, cfg.checks.verify_tol_m)
+    patch = cfg.sweep.grid.patch() if isinstance(cfg.sweep.grid, SurfaceGrid) else None
+    if patch is None:
+        return reach_bound.out_of_reach(env, p0, pf, cfg.checks.verify_tol_m)
+    radius = patch.reach_radius_m(cfg.scene)
+    if radius is None:
+        return None
+    b = reach_bound.miss_lower_bound_m(env, p0, pf) - radius
+    return b if b > cfg.checks.verify_tol_m else None
 
 
 def _bound_row(cfg: Config, p0, pf, mu, b_m: float, t_start: float) -> dict:
@@ -168,16 +193,27 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     #    extrapolated along the chain when the two plans before it lie on its line
     quick = []
     if seed_sol is not None:
-        quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER))
+        quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER, False))
     if chain_sol is not None and state.reached:
+        # the secant where the two plans before lie on the chain's line, else the tangent of
+        # the solution path (the first step of a branch, after a gap), else the plan itself.
+        # Measured on the default sweep (4428 targets, the same reachable set in every variant):
+        # 43 708 IPOPT iterations with the secant or the plan, 43 369 with the tangent in place
+        # of the plan; the tangent first converges in 10.3 iterations where it does, against
+        # 17.4 from the secant on the same steps, but it fails on 7 % of them (an active set
+        # changes along the step) and those go to the screening: 45 941, and 47 126 with the
+        # secant tried after a failed tangent (the extra quick start at the region's edge)
         predicted = state.predict(qf)   # the chain steps between the rows' (given) targets
+        tangent = state.tangent(fine, p0, mu, hpv) if predicted is None else None
         if predicted is not None:
-            quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER))
+            quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER, False))
+        elif tangent is not None:
+            quick.append((neighbour_label + "+tangent", tangent, PREDICTED_MAX_ITER, True))
         else:
-            quick.append((neighbour_label, chain_sol, QUICK_MAX_ITER))
+            quick.append((neighbour_label, chain_sol, CHAIN_MAX_ITER, False))
     quick_failed = bool(quick)  # when none returns below
-    for label, start, cap in quick:
-        s = fine.solver.solve(hpv, "hard", *start, max_iter=cap)
+    for label, start, cap, precise in quick:
+        s = fine.solver.solve(hpv, "hard", *start, max_iter=cap, precise=precise)
         attempts += 1
         iters += max(s.iterations, 0)
         if s.success:
@@ -355,6 +391,7 @@ def _copy_plan(row: dict, plan: Plan) -> dict:
     d = plan.as_dict()
     for k in PLAN_COLUMNS:
         row[k] = d[k]
+    row["land_x_m"], row["land_y_m"], row["land_z_m"] = d["land_m"]  # where it lands (the replay's)
     return d
 
 
@@ -365,6 +402,7 @@ def _base_row(cfg: Config, p0, pf, mu) -> dict:
         "status": SOLVER_FAILED, "reason": "", "impulse_model": cfg.ocp.impulse_model,
         "tth_s": cfg.robot.tth_s, "mass_kg": cfg.robot.mass_kg, "p0_m": [float(c) for c in p0],
         "normal": frame_n, "tangent": frame_t, "mirrored": False, "clio_reach_version": __version__,
+        "patch_m": cfg.sweep.grid.patch_m if isinstance(cfg.sweep.grid, SurfaceGrid) else 0.0,
     }
 
 
@@ -420,6 +458,20 @@ class ChainState:
         w = np.asarray(self.sol[0], float)
         ratio = min(n_ahead / n_step, 2.0)
         return (w + ratio * (w - np.asarray(self.prev_w, float)), self.sol[1], self.sol[2])
+
+    def tangent(self, fine, p0, mu, pvec) -> tuple | None:
+        """A start for the parameters ``pvec`` (the next target's hard-terminal solve, from the
+        lift-off centre of mass ``p0``): the last
+        plan moved along the tangent of the solution path from its own target ``sol_at``
+        (:meth:`~clio_reach.jump.ocp.JumpSolver.path_tangent`, exact to first order; unlike the
+        secant it needs one plan, not two on a line); None without a plan or when the KKT
+        system is singular."""
+        if self.sol is None or self.sol_at is None or not TANGENT_PREDICTOR:
+            return None
+        at = fine.centre_of_mass(np.asarray(self.sol_at, float))  # sol_at: the row's (given) target
+        frame = fine.frame(p0)
+        pv_at = fine.solver.parameters(p0, at, mu, frame.normal, frame.tangent, fine.thresholds(p0, at), "hard")
+        return fine.solver.path_tangent(pv_at, self.sol, pvec)
 
     def after_lost(self) -> "ChainState":
         """After a target that gave no result (its time limit, a crash)."""
@@ -633,6 +685,8 @@ def mirrored_row(row: dict) -> dict:
     m["mirrored"] = True
     if row.get("fut_N") is not None and not _isnan(row.get("fut_N")):
         m["fut_N"] = -row["fut_N"]
+    if row.get("land_y_m") is not None:
+        m["land_y_m"] = -row["land_y_m"]
     for k in ("sol_w", "sol_lam_x", "sol_lam_g"):
         m[k] = None
     return m
