@@ -268,3 +268,11 @@ def test_the_wall_side_of_a_grown_grid_is_no_cut_although_its_spacing_is_not_exa
     faces = {f.name: f for f in touched_faces(df)[0.7]}
     assert not faces["x_min"].extendable and faces["x_min"].beyond_m == 0.0
     assert faces["x_max"].beyond_m == 6.409
+
+
+def test_a_landing_patch_stays_in_the_result_hash(tmp_path):
+    patch = SURFACE + "\npatch_m = 0.5"
+    a, b = _config(tmp_path, grid=SURFACE), _config(tmp_path, grid=patch, name="patch.toml")
+    assert a.result_hash() != b.result_hash()  # a patch target's row is not its point's
+    c = _config(tmp_path, grid=patch.replace("[0.0, 0.5]", "[0.0, 0.5, 1.0]"), name="patch2.toml")
+    assert c.result_hash() == b.result_hash()  # its grid lines are not
