@@ -324,8 +324,10 @@ def test_a_transient_crash_is_retried_and_an_exception_is_stored_as_error(ref, t
 
 # --- a hanging solve --------------------------------------------------------------------------------
 
+# limits 20-30x a healthy solve of this config (~0.1-0.3 s CPU): a busy machine cannot make a
+# healthy target of the clean or the faulty run hit them, so both runs store the same rows
 HANG = dict(x="[0.754]", y="[0.0, 0.5]", z="[-14.0, -18.0]",
-            extra="target_time_limit_s = 2.0")
+            extra="target_time_limit_s = 6.0")
 
 
 @pytest.fixture
@@ -337,7 +339,7 @@ def short_budgets(monkeypatch):
 
 def _hang_config(path):
     cfg = write_config(path, **HANG)
-    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 1.0\n"))
+    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 3.0\n"))
     return cfg
 
 
@@ -347,7 +349,7 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
     alone is stored as 'timeout' with the time limit as reason, the target before it in its chain
     keeps its row, and the sweep goes on.
 
-    No race with the wall clock: the budgets are the shipped ones (8.5 s per target with these
+    No race with the wall clock: the budgets are the shipped ones (14.5 s per target with these
     limits), which a healthy target of this config (< 1 s, workers' start-up included) cannot
     reach however busy the machine, and nothing asserts how long the sweep took.  The client's
     watchdog (counted from submission, a slow worker start-up included) waits 60 s more, so the
@@ -362,11 +364,11 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
     assert r.worker_deaths == 2  # each time the worker ended itself at its hard deadline
     assert r.targets_lost == 1
     budget = runner._budget(clean, 1)
-    assert budget == pytest.approx(2.0 + 1.0 + runner.TARGET_ALLOWANCE_S + runner.TASK_MARGIN_S)
+    assert budget == pytest.approx(6.0 + 3.0 + runner.TARGET_ALLOWANCE_S + runner.TASK_MARGIN_S)
     a = keyed(got)
     bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
     assert bad["status"] == "timeout" and bad["reason"].startswith("time limit")
-    assert "sweep.target_time_limit_s = 2 s" in bad["reason"]
+    assert "sweep.target_time_limit_s = 6 s" in bad["reason"]
     assert f"this target within {budget:.3g} s" in bad["reason"]
     ref = load_results(tmp_path / "clean")
     other = (got["z_m"] == -18.0) | (got["y_m"] == 0.0)
