@@ -407,3 +407,20 @@ def test_the_jump_figure_draws_the_rock_and_not_the_plane_x_0():
     tilted = Plane(point_m=(0.5, 0.0, 0.0), normal=(1.0, 0.0, 1.0))
     xx, yy, zz, _ = wall_surface_mesh(tilted, lo, hi)
     np.testing.assert_allclose(tilted.signed_distance((xx, yy, zz)), 0.0, atol=1e-12)
+
+
+def test_targets_on_a_rough_wall_have_no_x_faces():
+    """On a height map a surface grid's X follows the rock: its extreme X values are not grid
+    faces (the warning once named 'X = 0.157 m'); its Y and Z edges still are."""
+    import pandas as pd
+
+    from clio_reach.sweeps.grid_edges import touched_faces
+
+    ys, zs = np.meshgrid([-1.0, 0.0, 1.0], [-12.0, -10.0, -8.0])
+    ys, zs = ys.ravel(), zs.ravel()
+    df = pd.DataFrame({"mu": 0.7, "x_m": 0.24 + 0.1 * np.sin(3 * ys + zs), "y_m": ys, "z_m": zs,
+                       "status": "reachable"})
+    names = {f.name for f in touched_faces(df)[0.7]}
+    assert names == {"y_min", "y_max", "z_min", "z_max"}
+    box = pd.concat([df.assign(x_m=0.5), df.assign(x_m=1.0)])   # a box grid keeps its X faces
+    assert {"x_min", "x_max"} <= {f.name for f in touched_faces(box)[0.7]}

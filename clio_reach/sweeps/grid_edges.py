@@ -6,7 +6,8 @@ counts and areas are lower bounds.  :func:`touched_faces` says which faces the r
 targets of each mu touch, :func:`edge_warning` turns that into one line for the end of a sweep
 or a summary, with the grid lines one step beyond each face (where to extend the grid).
 
-A face is named ``x_min``, ``x_max``, ``y_min``, ``y_max``, ``z_min`` or ``z_max``.  The plane
+A face is named ``x_min``, ``x_max``, ``y_min``, ``y_max``, ``z_min`` or ``z_max``.  Targets on
+a surface (one X per (Y, Z): the rock's X plus the standoff) have no X faces.  The plane
 Y = 0 of a half grid that the sweep mirrors (all Y >= 0 and the lift-off point at Y = 0) is a
 plane of symmetry, not a face.  A face is *extendable* when the grid could physically grow
 beyond it by one step: not behind the wall (X > 0) and not above the anchor (Z < 0).
@@ -71,10 +72,14 @@ def touched_faces(df: pd.DataFrame, grid: pd.DataFrame | None = None) -> dict:
         at_mu = np.abs(mu_col - mu) <= 1e-9
         sel = reach & at_mu
         faces = []
+        src = coords if grid_coords is None else grid_coords
+        pick = at_mu if grid_coords is None else slice(None)
         for k in "xyz":
-            lines = np.unique(coords[k][at_mu] if grid_coords is None else grid_coords[k])
+            lines = np.unique(src[k][pick])
             if len(lines) < 2:
                 continue
+            if k == "x" and _one_x_per_yz(src["x"][pick], src["y"][pick], src["z"][pick]):
+                continue  # targets on a surface (a height map): X follows the rock, it is no grid axis
             step = round(float(np.min(np.diff(lines))), _ROUND)  # 0.377, not 0.3769999999999998
             for side, at in (("min", float(lines[0])), ("max", float(lines[-1]))):
                 if k == "y" and side == "min" and at == 0.0 and p0 is not None and abs(p0[1]) < 1e-9:
@@ -87,6 +92,13 @@ def touched_faces(df: pd.DataFrame, grid: pd.DataFrame | None = None) -> dict:
                 faces.append(Face(f"{k}_{side}", at, n, extendable, beyond))
         out[float(mu)] = faces
     return out
+
+
+def _one_x_per_yz(x, y, z) -> bool:
+    """True when no (Y, Z) of the targets holds two X values: a target set on a surface
+    (:class:`~clio_reach.physics.targets.SurfaceGrid`), whose X is the surface's, not a grid line."""
+    yz = pd.DataFrame({"x": x, "y": y, "z": z}).groupby(["y", "z"])["x"].nunique()
+    return bool((yz <= 1).all())
 
 
 def edge_warning(df: pd.DataFrame) -> str | None:
