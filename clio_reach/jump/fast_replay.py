@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 
 from ..physics.leg import pulse_shape, push_world, thrust_end_s
-from ..physics.model import RobotParams
+from ..physics.model import RobotParams, rope_vector
 
 SAMPLES = 8              # output samples per segment (rollout's t_eval_per_step)
 SUBSTEPS = 2             # RK4 substeps per sample of the coarse pass (the fine pass has twice)
@@ -76,7 +76,7 @@ def _rhs(params: RobotParams, pulse: str, push_frame: str):
         out = [v[0], v[1], v[2]]
         efforts, total = [], 0.0
         for k, a in enumerate(params.ropes):
-            r = [p[i] - a.position_m[i] if a.position_m[i] != 0.0 else p[i] for i in range(3)]
+            r = rope_vector(p, a.position_m)
             inv_l = 1.0 / ca.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
             c = P[k] * inv_l / m
             for i in range(3):
