@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 pytest.importorskip("distributed")
 
-from clio_reach.sweeps import runner  # noqa: E402
+from clio_reach.sweeps import workers  # noqa: E402
 from clio_reach.cli import main  # noqa: E402
 from clio_reach.config import load_config  # noqa: E402
 from clio_reach.sweeps.runner import run_sweep  # noqa: E402
@@ -107,7 +107,7 @@ def test_a_running_scheduler_on_loopback_with_two_process_workers(loky, tmp_path
 
 def test_an_unreachable_scheduler_is_bad_input(loky, tmp_path, monkeypatch):
     cfg, _ = loky
-    monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(workers, "SCHEDULER_TIMEOUT_S", 1.0)
     res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "out"),
                                     "--backend", "dask", "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
     assert res.exit_code == 2

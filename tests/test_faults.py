@@ -2,7 +2,7 @@
 solve, two sweeps on one folder, a corrupt file -- nothing lost, nothing duplicated, and the same
 rows (statuses, and numbers within 1e-6) as an uninterrupted sweep.
 
-Faults are injected with runner's documented hook, the CLIO_REACH_FAULT environment variable."""
+Faults are injected with the workers' documented hook, the CLIO_REACH_FAULT environment variable."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
-from clio_reach.sweeps import runner
+from clio_reach.sweeps import dispatch
 from clio_reach.cli import main
 from clio_reach.config import load_config
 from clio_reach.sweeps.runner import FAULT_ENV, run_sweep
@@ -262,8 +262,8 @@ def test_the_resource_trackers_cleanup_warning_cannot_follow_the_last_line():
     client by a moment) unlinks what they left with a UserWarning on the shared stderr -- once
     seen in CI after "clio-reach: interrupted".  The runner starts it with that warning off."""
     code = ("import sys\n"
-            "from clio_reach.sweeps import runner\n"
-            "if sys.argv[1] == '1': runner._quiet_resource_tracker()\n"
+            "from clio_reach.sweeps import workers\n"
+            "if sys.argv[1] == '1': workers._quiet_resource_tracker()\n"
             "from joblib.externals.loky.backend import resource_tracker as rt\n"
             "rt.register('/clio-reach-test-no-such-semaphore', 'semlock')\n")
     runs = {q: subprocess.run([sys.executable, "-c", code, q], capture_output=True, text=True, timeout=60)
@@ -332,9 +332,9 @@ HANG = dict(x="[0.754]", y="[0.0, 0.5]", z="[-14.0, -18.0]",
 
 @pytest.fixture
 def short_budgets(monkeypatch):
-    monkeypatch.setattr(runner, "TASK_MARGIN_S", 1.0)
-    monkeypatch.setattr(runner, "TARGET_ALLOWANCE_S", 0.25)
-    monkeypatch.setattr(runner, "WATCHDOG_GRACE_S", 1.0)
+    monkeypatch.setattr(dispatch, "TASK_MARGIN_S", 1.0)
+    monkeypatch.setattr(dispatch, "TARGET_ALLOWANCE_S", 0.25)
+    monkeypatch.setattr(dispatch, "WATCHDOG_GRACE_S", 1.0)
 
 
 def _hang_config(path):
@@ -354,7 +354,7 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
     reach however busy the machine, and nothing asserts how long the sweep took.  The client's
     watchdog (counted from submission, a slow worker start-up included) waits 60 s more, so the
     worker always ends itself first."""
-    monkeypatch.setattr(runner, "WATCHDOG_GRACE_S", 60.0)
+    monkeypatch.setattr(dispatch, "WATCHDOG_GRACE_S", 60.0)
     cfg = _hang_config(tmp_path / "hang.toml")
     clean = load_config(cfg)
     run_sweep(clean, tmp_path / "clean", jobs=2, progress=False)
@@ -363,8 +363,8 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
     assert r.timeouts == 2  # its chain's task, then its hole-filling task
     assert r.worker_deaths == 2  # each time the worker ended itself at its hard deadline
     assert r.targets_lost == 1
-    budget = runner._budget(clean, 1)
-    assert budget == pytest.approx(6.0 + 3.0 + runner.TARGET_ALLOWANCE_S + runner.TASK_MARGIN_S)
+    budget = dispatch.budget(clean, 1)
+    assert budget == pytest.approx(6.0 + 3.0 + dispatch.TARGET_ALLOWANCE_S + dispatch.TASK_MARGIN_S)
     a = keyed(got)
     bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
     assert bad["status"] == "timeout" and bad["reason"].startswith("time limit")
@@ -415,7 +415,7 @@ def _alive(pid: int) -> bool:
 def test_workers_and_the_resource_tracker_exit_when_the_sweep_is_killed(tmp_path):
     """SIGKILL of the sweep's process (its workers busy: one stalls for ever, its hard deadline
     disarmed) leaves no orphans: each worker notices its parent's death within about a second
-    (runner.exit_with_parent), and loky's resource tracker follows.  Polled for up to 60 s, a
+    (workers.exit_with_parent), and loky's resource tracker follows.  Polled for up to 60 s, a
     bound a slow machine cannot miss; the time taken is printed (-s)."""
     cfg = write_config(tmp_path / "orphans.toml", x="[0.754]", y="[0.0, 0.5]", z="[-14.0]")
     env = {FAULT_ENV: "stall@any:0.754,0,-14;stall@any:0.754,0.5,-14"}

@@ -34,9 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -318,12 +315,13 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
     holes around them (see the module docstring)."""
     from ..config import check_jobs
     from ..status import REACHABLE
-    from .chains import default_jobs, grid_neighbours, make_chains, mirrored_row, sweep_axes
+    from .chains import default_jobs, grid_neighbours, make_chains, sweep_axes
     from .dataset import load_results, load_warm_starts, target_key
+    from .dispatch import RowBuffer, Task, open_workers, plan_tasks
     from .frontier import grid_rows
-    from .runner import (FAULT_ENV, MuReport, _bar, _budget, _excluded_row, _fill_holes, _k3, _lost_row,
-                         _nearest_done, _pool, _run_tasks, _steps, _Task, parse_faults, run_task)
+    from .runner import MuReport, _fill_holes, _k3, _lost_row, _mu_seeds, _steps, _store_excluded
     from .store import SweepStore, resolve_config_hash
+    from .workers import read_fault
 
     t0 = time.perf_counter()
     jobs = check_jobs(default_jobs(jobs or cfg.sweep.jobs), "--jobs")
@@ -332,85 +330,48 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
     chains, excluded = make_chains(cfg, xs, ys, zs)
     targets = [p for c in chains for p in c.targets]
     steps = (_steps(xs), _steps(ys), _steps(zs))
-    fault = os.environ.get(FAULT_ENV, "")
-    parse_faults(fault)
-    fault_dir = tempfile.mkdtemp(prefix="clio-reach-fault-") if "crash-once" in fault else ""
-    text, name = cfg.source_text, cfg.name
-    try:
-        with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler,
-                   jobs) as pool, store.lock():
-            done = store.done_keys()
-            solutions: dict = {}
-            for mu in cfg.sweep.mu:
-                rep = MuReport(mu=mu)
-                ex_rows = [_excluded_row(cfg, q, mu, why, mirrored=q is not p)
-                           for p, why in excluded
-                           for q in ([p] + ([np.array([p[0], -p[1], p[2]])] if mirror and p[1] > 0 else []))
-                           if target_key(mu, *q) not in done]
-                if ex_rows:
-                    store.append(ex_rows, on_existing="skip")
-                new = [p for p in targets if target_key(mu, *p) not in done]
-                sols = load_warm_starts(out, mu, store.config_hash)
-                solutions[mu] = sols
-                seed_mu = _nearest_done(mu, [m for m in solutions if m != mu and solutions[m]])
-                seeds = solutions.get(seed_mu, {}) if seed_mu is not None else {}
-                old = grid_rows(load_results(out, columns=["status", "mirrored", "refine_level"], mu=mu))
-                old = old[~old["mirrored"].fillna(False).astype(bool)]
-                old_status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in old.itertuples()}
-                # the pairs an earlier fill tried: an old hole is retried from new neighbours only
-                tried = {(h, n) for h, st in old_status.items() if st != REACHABLE
-                         for n in grid_neighbours(h, steps, cfg) if n in sols}
-                tasks = [_Task("chain", [p], [seeds.get(_k3(p))], state=_neighbour_state(_k3(p), sols, steps, cfg))
-                         for p in new]
-                rnd.planned += len(tasks)
-                pending_rows, new_sols = [], {}
-                bar = _bar(progress, len(tasks), f"mu={mu:g} grow {rnd.index}")
+    with open_workers(cfg, store, jobs, backend, scheduler, read_fault(), progress) as workers:
+        done = store.done_keys()
+        solutions: dict = {}
+        for mu in cfg.sweep.mu:
+            rep = MuReport(mu=mu)
+            _store_excluded(cfg, store, excluded, mirror, mu, done)
+            new = [p for p in targets if target_key(mu, *p) not in done]
+            sols = load_warm_starts(out, mu, store.config_hash)
+            solutions[mu] = sols
+            seeds = _mu_seeds(solutions, mu)
+            old = grid_rows(load_results(out, columns=["status", "mirrored", "refine_level"], mu=mu))
+            old = old[~old["mirrored"].fillna(False).astype(bool)]
+            old_status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in old.itertuples()}
+            # the pairs an earlier fill tried: an old hole is retried from new neighbours only
+            tried = {(h, n) for h, st in old_status.items() if st != REACHABLE
+                     for n in grid_neighbours(h, steps, cfg) if n in sols}
+            tasks = [Task("chain", [p], [seeds.get(_k3(p))], state=_neighbour_state(_k3(p), sols, steps, cfg))
+                     for p in new]
+            rnd.planned += len(tasks)
+            rows, new_sols = RowBuffer(store, mirror, every=FLUSH_ROWS), {}
 
-                def flush(force=False):
-                    if pending_rows and (force or len(pending_rows) >= FLUSH_ROWS):
-                        store.append(list(pending_rows), on_existing="skip")
-                        pending_rows.clear()
+            def keep(row, sol):
+                rnd.solves += int(row.get("attempts") or 0)
+                rnd.iterations += int(row.get("iterations") or 0)
+                if sol is not None:
+                    new_sols[_k3(row)] = sol
+                    rnd.reachable += 1
+                rows.add(row)
 
-                def keep(row, sol):
-                    pending_rows.append(row)
-                    rnd.solves += int(row.get("attempts") or 0)
-                    rnd.iterations += int(row.get("iterations") or 0)
-                    if sol is not None:
-                        new_sols[_k3(row)] = sol
-                        rnd.reachable += 1
-                    if mirror and row["y_m"] > 0:
-                        pending_rows.append(mirrored_row(row))
-                    if bar:
-                        bar.update(1)
-                    flush()
+            def on_done(task, result):
+                for row, sol in result[0]:
+                    keep(row, sol)
 
-                def on_done(task, result):
-                    for row, sol in result[0]:
-                        keep(row, sol)
+            def on_lost(task, status, reason, mu=mu):
+                for q in task.payload:
+                    keep(_lost_row(cfg, q, mu, status, reason), None)
 
-                def on_lost(task, status, reason, mu=mu):
-                    for q in task.payload:
-                        keep(_lost_row(cfg, q, mu, status, reason), None)
-
-                def args_of(task, mu=mu):
-                    if task.kind == "fill":
-                        rnd.hole_attempts += task.n
-                    return (task.kind, text, name, mu, task.payload, task.seeds, _budget(cfg, task.n),
-                            fault, fault_dir, task.state)
-
-                try:
-                    _run_tasks(pool, tasks, cfg, args_of, on_done, on_lost, rep)
-                finally:
-                    flush(force=True)
-                    if bar:
-                        bar.close()
-                sols.update(new_sols)
-                closed, _ = _fill_holes(cfg, store, out, mu, pool, sols, steps, mirror, args_of, progress, rep,
-                                        tried=tried)
-                rnd.holes_closed += closed
-                store.mark_fill_done(mu)
-                store.compact(mu)
-    finally:
-        if fault_dir:
-            shutil.rmtree(fault_dir, ignore_errors=True)
+            plan_tasks(workers, tasks, mu, on_done, on_lost, rep, desc=f"mu={mu:g} grow {rnd.index}", rows=rows)
+            sols.update(new_sols)
+            closed, _ = _fill_holes(cfg, store, out, mu, workers, sols, steps, mirror, rep, tried=tried)
+            rnd.holes_closed += closed
+            rnd.hole_attempts += rep.fill_tasks
+            store.mark_fill_done(mu)
+            store.compact(mu)
     rnd.wall_time_s = time.perf_counter() - t0

@@ -1,0 +1,313 @@
+"""Handing planning tasks to the workers: the client loop of a sweep, a grow round and a refinement.
+
+:func:`open_workers` opens what one run of the client holds (the worker pool, the dataset's
+lock, the fault-injection hook); :func:`plan_tasks` runs a batch of tasks on it, with their
+follow-ups, until each target is planned or given up.  Only the client writes the store
+(:class:`RowBuffer`, or the callers' own atomic files), so a killed client leaves complete files
+only and a resumed one skips what is stored.
+
+Tasks
+-----
+A task (:class:`Task`) is one target: the next target of a warm-start chain, handed over with
+the :class:`~clio_reach.sweeps.chains.ChainState` the previous one left (so chains keep
+warm-starting across processes and their rows do not depend on scheduling), or one hole of a
+hole-filling round with its neighbours' plans.  Numbers in, numbers out
+(:func:`clio_reach.sweeps.workers.run_task` wraps :func:`clio_reach.sweeps.chains.run_chain` and
+:func:`clio_reach.sweeps.chains.fill_holes`).  At most one task per worker slot is in flight, so the
+client knows which target a dying worker held and how long it has been running.
+
+Faults
+------
+* **A worker process dies** (killed, segfault in a native library, out of memory): the tasks it
+  held fail (loky fails every task in flight, Dask only the one of that worker; Dask may itself
+  retry a task on another worker first, ``distributed.scheduler.allowed-failures``).  Each task
+  in flight at the death is re-run alone (nothing else in flight, so a second death is
+  attributed to the right target).  A task in flight at ``MAX_INCIDENTS`` deaths is given up
+  (``on_lost(task, "error", reason)``: a chain's target is stored as ``error`` with the reason
+  and the chain goes on from the state before it; a hole keeps its row).  The run goes on.
+* **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
+* **Time limit**, per target: a task has ``budget = sweep.target_time_limit_s +
+  ocp.max_wall_time_s + TARGET_ALLOWANCE_S + TASK_MARGIN_S`` seconds (:func:`budget`).
+  ``plan_target`` stops between solves at its per-target deadline, but a solve hanging in native
+  code never returns: the worker therefore arms a hard deadline at the budget
+  (:func:`~clio_reach.sweeps.workers.run_task`), and the client stops a task still in flight
+  ``WATCHDOG_GRACE_S`` later (loky: kills the pool; Dask: cancels the future).  A target stopped
+  this way is lost as ``timeout`` with a reason starting "time limit" (a chain goes on; a resumed
+  sweep retries it, as it retries ``error`` rows); the other tasks in flight are re-run.
+* **Ctrl-C / SIGTERM** reach the client as KeyboardInterrupt (loky workers ignore SIGINT): the
+  workers are stopped, the rows kept so far flushed, the lock released, what was stored stays;
+  the CLI exits with 130.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import re
+import shutil
+import tempfile
+import time
+from collections import deque
+from dataclasses import dataclass
+
+from ..config import Config
+from ..status import TIMEOUT
+from .chains import mirrored_row
+from .workers import _pool, read_fault
+
+logger = logging.getLogger(__name__)
+
+TARGET_ALLOWANCE_S = 0.5    # per target, beyond the time limit and one solve (replay, bookkeeping)
+TASK_MARGIN_S = 5.0         # per task (building the planners)
+WATCHDOG_GRACE_S = 10.0     # the client stops a task this long after its worker-side deadline
+MAX_INCIDENTS = 2           # worker deaths a task may be in flight at before it is given up
+POLL_S = 0.25               # the client's watchdog period
+
+
+@dataclass
+class FaultCounts:
+    """What the faults of :func:`plan_tasks` cost (a sweep's per-mu report has these fields)."""
+
+    worker_deaths: int = 0      # crash events seen (one loky crash may fail several tasks)
+    tasks_rerun: int = 0        # tasks re-run after a crash or after being cut by another's stop
+    timeouts: int = 0           # tasks stopped at their time budget
+    given_up: int = 0           # tasks given up after MAX_INCIDENTS deaths or an exception
+    fill_tasks: int = 0         # hole-filling tasks handed to a worker (a re-run counts again)
+
+
+@dataclass(eq=False)
+class Task:
+    kind: str            # "chain" or "fill"
+    payload: list        # chain: targets; fill: [(target, neighbours)]
+    seeds: list | None = None
+    incidents: int = 0   # worker deaths this task was in flight at
+    state: object = None  # chain: the ChainState before payload[0]
+    chain: object = None  # the caller's record this task is a step of (a chain, an edge)
+    settles: bool = True  # its end advances the progress bar by n (False: a follow-up holds its targets)
+
+    @property
+    def n(self) -> int:
+        return len(self.payload)
+
+
+def budget(cfg: Config, n: int) -> float:
+    """The time budget [s] of a task of ``n`` targets (module docstring, Faults)."""
+    per = cfg.sweep.target_time_limit_s + cfg.ocp.max_wall_time_s + TARGET_ALLOWANCE_S
+    return n * per + TASK_MARGIN_S
+
+
+def _time_limit_reason(cfg: Config, task: Task) -> str:
+    return (f"time limit: the worker did not finish this target within {budget(cfg, task.n):.3g} s "
+            f"(sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s + ocp.max_wall_time_s = "
+            f"{cfg.ocp.max_wall_time_s:g} s + {TARGET_ALLOWANCE_S:g} s per target, + {TASK_MARGIN_S:g} s); "
+            "it was stopped")
+
+
+def _crash_detail(exc) -> str:
+    m = re.search(r"exit codes of the workers are (\{[^}]*\})", str(exc))
+    return f"{type(exc).__name__}, exit codes {m.group(1)}" if m else type(exc).__name__
+
+
+# --- the workers of one run, and the rows it keeps ---------------------------------------------------
+
+
+@dataclass
+class Workers:
+    """What :func:`open_workers` holds for one run: the pool, the config the tasks plan, the
+    fault-injection hook handed to every task, and whether to draw progress bars."""
+
+    pool: object
+    cfg: Config
+    fault: str = ""
+    fault_dir: str = ""
+    progress: bool = True
+
+    def slots(self) -> int:
+        return self.pool.slots()
+
+    def args(self, task: Task, mu: float) -> tuple:
+        """The arguments of :func:`clio_reach.sweeps.workers.run_task` for ``task`` at ``mu``."""
+        cfg = self.cfg
+        return (task.kind, cfg.source_text, cfg.name, mu, task.payload, task.seeds, budget(cfg, task.n),
+                self.fault, self.fault_dir, task.state)
+
+
+@contextlib.contextmanager
+def open_workers(cfg: Config, store, jobs: int, backend: str | None = None, scheduler: str | None = None,
+                 fault: str | None = None, progress: bool = True):
+    """The worker pool (``backend``, default ``cfg.sweep.backend``; ``scheduler``, default
+    ``cfg.sweep.scheduler``; ``jobs`` workers) with ``store``'s lock held, as :class:`Workers`.
+    ``fault``: the ``CLIO_REACH_FAULT`` value (default: read now,
+    :func:`~clio_reach.sweeps.workers.read_fault`); ``crash-once`` gets a marker folder, removed
+    at the end."""
+    fault = read_fault() if fault is None else fault
+    fault_dir = tempfile.mkdtemp(prefix="clio-reach-fault-") if "crash-once" in fault else ""
+    try:
+        with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler,
+                   jobs) as pool, store.lock():
+            yield Workers(pool, cfg, fault, fault_dir, progress)
+    finally:
+        if fault_dir:
+            shutil.rmtree(fault_dir, ignore_errors=True)
+
+
+def with_mirror(row: dict, mirror: bool) -> list:
+    """``[row]``, and its mirrored row on a mirrored sweep when it lies at Y > 0."""
+    return [row, mirrored_row(row)] if mirror and row["y_m"] > 0 else [row]
+
+
+class RowBuffer:
+    """Rows kept for the store (each with its mirrored row on a mirrored sweep), appended with
+    ``on_existing="skip"`` at least every ``every`` rows and when :func:`plan_tasks` ends (also
+    on Ctrl-C or an error: at most the rows of the tasks in flight are lost)."""
+
+    def __init__(self, store, mirror: bool, every: int = 1):
+        self.store, self.mirror, self.every = store, mirror, every
+        self.rows: list = []
+
+    def add(self, row: dict) -> None:
+        self.rows += with_mirror(row, self.mirror)
+        self.flush(force=False)
+
+    def flush(self, force: bool = True) -> None:
+        if self.rows and (force or len(self.rows) >= self.every):
+            self.store.append(list(self.rows), on_existing="skip")
+            self.rows.clear()
+
+
+def progress_bar(progress: bool, total: int, desc: str):
+    """A tqdm bar of ``total`` targets, or None (no progress asked for, or nothing to do)."""
+    if not progress or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="target", leave=True, dynamic_ncols=True)
+
+
+# --- the loop -------------------------------------------------------------------------------------------
+
+
+def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None, desc: str = "",
+               total: int | None = None, postfix=None, rows: RowBuffer | None = None) -> None:
+    """Run ``tasks`` at friction ``mu`` on ``workers`` (at most one per worker slot in flight)
+    until each is done (``on_done(task, result)``) or given up (``on_lost(task, status,
+    reason)``, status ``error`` or ``timeout``); see the module docstring for crashes and time
+    limits.  Both callbacks may return follow-up tasks (the next target of a chain), which run
+    before the tasks not started yet.
+
+    ``faults``: the :class:`FaultCounts` (e.g. a sweep's per-mu report) to count what the
+    faults cost in.  Progress: a bar named ``desc`` of ``total`` targets (default: those of ``tasks``),
+    advanced by a task's targets when it ends unless a callback cleared ``task.settles``;
+    ``postfix()``: the bar's postfix (a dict) after each step.  ``rows``: flushed at the end,
+    whatever ends the batch; the workers in flight are stopped on any exception (Ctrl-C)."""
+    faults = FaultCounts() if faults is None else faults
+    cfg, pool = workers.cfg, workers.pool
+    bar = progress_bar(workers.progress, sum(t.n for t in tasks) if total is None else total, desc)
+
+    def follow(task, more):
+        if bar and task.settles:
+            bar.update(task.n)
+            if postfix is not None:
+                bar.set_postfix(**postfix())
+        if more:
+            queue.extendleft(reversed(more))
+
+    def lost(task, status, reason):
+        follow(task, on_lost(task, status, reason))
+
+    queue = deque(tasks)
+    solo: deque = deque()
+    inflight: dict = {}  # future -> (task, submitted at, run alone?)
+
+    def submit(task, alone):
+        if task.kind == "fill":
+            faults.fill_tasks += task.n
+        inflight[pool.submit(*workers.args(task, mu))] = (task, time.monotonic(), alone)
+
+    def top_up():
+        if not any(alone for _, _, alone in inflight.values()):
+            while queue and len(inflight) < pool.slots():
+                submit(queue.popleft(), False)
+            if not inflight and solo:
+                submit(solo.popleft(), True)
+
+    try:
+        while queue or solo or inflight:
+            top_up()
+            done = pool.wait(list(inflight), POLL_S)
+            finished, crashed, raised = [], [], []
+            while done:
+                for f in done:
+                    task, t0, _ = inflight.pop(f)
+                    try:
+                        finished.append((task, f.result()))
+                    except Exception as exc:  # noqa: BLE001 - sorted out below
+                        if pool.is_crash(exc):
+                            crashed.append((task, t0, exc))
+                        else:
+                            raised.append((task, f"{type(exc).__name__}: {exc}"[:300]))
+                # a dead loky worker fails every task in flight: collect them all before judging
+                done = pool.wait(list(inflight), 5.0) if crashed and pool.breaks_all and inflight else set()
+            if not crashed:
+                top_up()  # keep the workers busy while the client writes
+            for task, result in finished:
+                follow(task, on_done(task, result))
+            for task, reason in raised:
+                faults.given_up += 1
+                lost(task, "error", reason)
+            if crashed:
+                _judge_crash(crashed, inflight, pool, queue, solo, cfg, lost, faults)
+            now = time.monotonic()
+            over = [f for f, (t, t0, _) in inflight.items()
+                    if now - t0 > budget(cfg, t.n) + WATCHDOG_GRACE_S]
+            if over:
+                for f in over:
+                    task = inflight.pop(f)[0]
+                    faults.timeouts += 1
+                    lost(task, TIMEOUT, _time_limit_reason(cfg, task))
+                pool.stop(over)
+                if pool.breaks_all:  # the other tasks in flight were stopped with it
+                    for f, (task, _, alone) in list(inflight.items()):
+                        faults.tasks_rerun += 1
+                        (solo if alone else queue).appendleft(task)
+                    inflight.clear()
+    except BaseException:
+        if inflight:
+            pool.stop(list(inflight))
+        raise
+    finally:
+        if rows is not None:
+            rows.flush()
+        if bar:
+            bar.close()
+
+
+def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
+    if pool.breaks_all and inflight:  # tasks that never reported back: stop and re-run them
+        pool.stop(list(inflight))
+        for f, (task, t0, _) in list(inflight.items()):
+            crashed.append((task, t0, None))
+        inflight.clear()
+    faults.worker_deaths += 1
+    now = time.monotonic()
+    # a worker that ended itself at its hard deadline: the task past its budget is the cause
+    timed = [c for c in crashed if now - c[1] >= budget(cfg, c[0].n)]
+    for task, _, exc in crashed:
+        if timed:
+            if any(task is c[0] for c in timed):
+                faults.timeouts += 1
+                on_lost(task, TIMEOUT, _time_limit_reason(cfg, task))
+            else:
+                faults.tasks_rerun += 1
+                queue.appendleft(task)
+            continue
+        task.incidents += 1
+        if task.incidents >= MAX_INCIDENTS:
+            faults.given_up += 1
+            on_lost(task, "error", f"worker process died {task.incidents} times while holding this "
+                                   f"target ({_crash_detail(exc)}); given up")
+        else:
+            faults.tasks_rerun += 1
+            solo.append(task)
+    logger.warning("a worker process died (%s); %d task(s) in flight were affected",
+                   _crash_detail(next((c[2] for c in crashed if c[2] is not None), None)), len(crashed))

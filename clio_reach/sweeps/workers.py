@@ -1,0 +1,372 @@
+"""The workers that plan a sweep's targets: the worker side of a task and the pools that run them.
+
+Workers
+-------
+``loky`` (default): a pool of ``jobs`` worker processes (joblib's reusable loky executor, kept
+between sweeps of one process like joblib keeps it).  ``dask``: the tasks go to a Dask cluster
+with ``Client.submit`` -- the scheduler at ``scheduler`` (``tcp://host:8786``), or, without an
+address, a local cluster of ``jobs`` single-threaded process workers on 127.0.0.1.  Each worker
+process builds its planners once (:mod:`clio_reach.sweeps.chains`).  A task runs under a hard
+deadline (:func:`run_task`); the client side of tasks, their time limits and crashes:
+:mod:`clio_reach.sweeps.dispatch`.
+
+Fault injection (tests)
+-----------------------
+The environment variable ``CLIO_REACH_FAULT`` (read by the client when the sweep starts and
+handed to every task; :func:`run_task` applies it) injects faults:
+``ACTION[@KIND]:X,Y,Z[;...]``.  When a worker starts a task holding the target (X, Y, Z)
+(rounded to 1e-6): ``crash`` ends the process (``os._exit(70)``), ``segv`` sends it SIGSEGV,
+``crash-once`` crashes only the first task holding the target (a marker file in a temporary
+folder of the client; local workers only), ``hang`` sleeps for ever (until the worker's hard
+deadline ends it), ``stall`` disarms that deadline first and sleeps for ever (left to the
+client's watchdog), ``raise`` raises RuntimeError.  ``KIND``: ``chain`` (default), ``fill`` (hole-filling tasks) or ``any``.
+Example: ``CLIO_REACH_FAULT="segv@any:0.754,0.5,-14;hang:1.508,1,-18"``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures as cf
+import contextlib
+import faulthandler
+import math
+import os
+import signal
+import sys
+import threading
+import time
+
+from ..errors import InputError
+from .chains import fill_holes, run_chain
+
+FAULT_ENV = "CLIO_REACH_FAULT"
+FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "stall", "raise")
+FAULT_KINDS = ("chain", "fill", "any")
+STOP_JOIN_S = 5.0           # the longest wait for loky's manager thread after stopping its workers
+IDLE_WORKER_TIMEOUT_S = 300.0
+SCHEDULER_TIMEOUT_S = 10.0
+
+
+# --- worker side ----------------------------------------------------------------------------------
+
+_DEVNULL = None
+
+
+PARENT_POLL_S = 0.5  # how often a worker checks that its client is alive
+
+
+def _worker_init(parent_pid: int | None = None):
+    """loky worker initializer: Ctrl-C in a terminal reaches the whole process group; the
+    workers ignore it and the client stops them.  A worker ends itself within about a second
+    when the client dies, even of SIGKILL (:func:`exit_with_parent`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exit_with_parent(parent_pid)
+
+
+def exit_with_parent(parent_pid: int | None = None, poll_s: float = PARENT_POLL_S) -> None:
+    """End this process when the process ``parent_pid`` (default: the parent) dies.
+
+    A daemon thread polls the pid every ``poll_s`` seconds (``os.getppid()`` changes when the
+    parent dies and we are re-parented; ``kill(pid, 0)`` covers a pid handed over explicitly)
+    and ends the process.  It runs whenever the worker waits, sleeps or is between solves; a
+    solve hung in native code is ended by the task's hard deadline anyway.  Not
+    ``prctl(PR_SET_PDEATHSIG)``: it fires when the *thread* that forked the worker ends, and
+    loky may fork from its manager thread, whose end would then kill healthy workers.  A dead
+    client writes no results, so nothing is lost.
+    """
+    ppid0 = os.getppid()
+    parent_pid = parent_pid or ppid0
+
+    def alive() -> bool:
+        if os.getppid() != ppid0:
+            return False
+        try:
+            os.kill(parent_pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # pragma: no cover - alive, another user's
+            return True
+        return True
+
+    if not alive():  # died before we started watching
+        os._exit(0)
+
+    def watch():
+        while alive():
+            time.sleep(poll_s)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="clio-reach-parent-watch", daemon=True).start()
+
+
+def _own_process() -> bool:
+    """True when this task is the only one running in its process (loky, or a Dask worker with
+    one thread), so that a hard deadline may end the process."""
+    if threading.current_thread() is threading.main_thread():
+        return True
+    if "distributed" not in sys.modules:
+        return False
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+        n = getattr(getattr(w, "state", None), "nthreads", None) or getattr(w, "nthreads", None)
+        return n == 1
+    except Exception:  # noqa: BLE001 - not in a Dask worker
+        return False
+
+
+def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault="", fault_dir="",
+             state=None):
+    """Worker side of one task: ``run_chain(cfg_text, cfg_name, mu, payload, seeds, state)`` (kind
+    "chain") or ``fill_holes(cfg_text, cfg_name, mu, payload)`` (kind "fill") of
+    :mod:`clio_reach.sweeps.chains`, under a hard deadline of ``budget_s`` seconds (the process ends
+    there, even in a native hang) and with the fault-injection hook ``fault``."""
+    global _DEVNULL
+    armed = False
+    if budget_s and _own_process():
+        if _DEVNULL is None:
+            _DEVNULL = open(os.devnull, "w")  # noqa: SIM115 - kept open for faulthandler
+        faulthandler.dump_traceback_later(float(budget_s), exit=True, file=_DEVNULL)
+        armed = True
+    try:
+        if fault:
+            _inject_fault(fault, kind, payload, fault_dir)
+        if kind == "chain":
+            return run_chain(cfg_text, cfg_name, mu, payload, seeds, state)
+        return fill_holes(cfg_text, cfg_name, mu, payload)
+    finally:
+        if armed:
+            faulthandler.cancel_dump_traceback_later()
+
+
+def read_fault() -> str:
+    """The ``CLIO_REACH_FAULT`` value of this process, checked (InputError when malformed): read
+    before anything is written, so a malformed value is bad input."""
+    fault = os.environ.get(FAULT_ENV, "")
+    parse_faults(fault)
+    return fault
+
+
+def parse_faults(spec: str) -> list:
+    """[(action, kind, (x, y, z))] of a ``CLIO_REACH_FAULT`` value (InputError when malformed)."""
+    out = []
+    for part in (p.strip() for p in (spec or "").split(";")):
+        if not part:
+            continue
+        try:
+            head, coords = part.split(":", 1)
+            action, _, kind = head.strip().partition("@")
+            kind = kind or "chain"
+            xyz = tuple(_r(float(c)) for c in coords.split(","))
+            ok = action in FAULT_ACTIONS and kind in FAULT_KINDS and len(xyz) == 3 \
+                and all(math.isfinite(c) for c in xyz)
+        except ValueError:
+            ok = False
+        if not ok:
+            raise InputError(FAULT_ENV, part, f"ACTION[@KIND]:X,Y,Z[;...] with ACTION one of "
+                             f"{', '.join(FAULT_ACTIONS)} and KIND one of {', '.join(FAULT_KINDS)}")
+        out.append((action, kind, xyz))
+    return out
+
+
+def _task_targets(kind, payload):
+    if kind == "chain":
+        return {_k3(p) for p in payload}
+    return {_k3(pf) for pf, _ in payload}
+
+
+def _inject_fault(spec, kind, payload, fault_dir):
+    targets = _task_targets(kind, payload)
+    for action, fkind, xyz in parse_faults(spec):
+        if xyz not in targets or fkind not in (kind, "any"):
+            continue
+        if action == "crash-once":
+            name = "crash-once_" + "_".join(f"{c:g}" for c in xyz) + f"_{kind}"
+            try:
+                os.close(os.open(os.path.join(fault_dir, name), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            except FileExistsError:
+                continue
+            os._exit(70)
+        if action == "crash":
+            os._exit(70)
+        if action == "segv":
+            os.kill(os.getpid(), signal.SIGSEGV)
+            time.sleep(10.0)
+            os._exit(71)  # pragma: no cover - SIGSEGV was handled
+        if action in ("hang", "stall"):
+            if action == "stall":
+                faulthandler.cancel_dump_traceback_later()
+            while True:
+                time.sleep(3600.0)
+        if action == "raise":
+            raise RuntimeError(f"injected fault at target {xyz}")
+
+
+# --- client side: worker pools ----------------------------------------------------------------------
+
+
+def _worker_env(jobs: int) -> dict:
+    """Thread limits of the native libraries in the workers (what joblib's loky backend sets)."""
+    try:
+        from joblib._parallel_backends import LokyBackend
+
+        names = list(LokyBackend.MAX_NUM_THREADS_VARS)
+    except Exception:  # noqa: BLE001 - private joblib API moved
+        names = ["OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                 "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"]
+    # one thread per worker whatever the number of jobs: the NLPs are too small to gain from
+    # native threads, which only contend with the other workers (see clio_reach/__init__.py)
+    return {v: os.environ.get(v, "1") for v in names}
+
+
+_TRACKER_FILTER = "ignore:resource_tracker:UserWarning"
+
+
+def _quiet_resource_tracker():
+    """loky's resource tracker (a child that outlives the client by a moment) warns on stderr when
+    it cleans up the semaphores of workers that were killed -- after a Ctrl-C, a time limit or a
+    crash, all deliberate here -- and that warning would come after the CLI's last line.  Python
+    hands ``sys.warnoptions`` to the children it spawns (``-W``), so the tracker started after
+    this call ignores its own cleanup warnings; it still cleans up."""
+    if _TRACKER_FILTER not in sys.warnoptions:
+        sys.warnoptions.append(_TRACKER_FILTER)
+
+
+class _LokyPool:
+    breaks_all = True  # one dead worker fails every task in flight
+
+    def __init__(self, jobs: int):
+        self.jobs = jobs
+        self._ex = None
+        _quiet_resource_tracker()
+
+    def slots(self) -> int:
+        return self.jobs
+
+    def submit(self, *args):
+        from joblib.externals.loky import get_reusable_executor
+
+        self._ex = get_reusable_executor(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S,
+                                         initializer=_worker_init, initargs=(os.getpid(),),
+                                         env=_worker_env(self.jobs))
+        return self._ex.submit(run_task, *args)
+
+    @staticmethod
+    def wait(futures, timeout):
+        done, _ = cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        return done
+
+    @staticmethod
+    def is_crash(exc) -> bool:
+        from joblib.externals.loky.process_executor import BrokenProcessPool, ShutdownExecutorError
+
+        return isinstance(exc, (BrokenProcessPool, ShutdownExecutorError, cf.CancelledError))
+
+    def stop(self, futures):
+        """Stop the tasks in flight: loky cannot stop one, the pool's processes are killed.
+
+        They are killed here (the executor then breaks and fails its futures) rather than with
+        ``shutdown(kill_workers=True)``, which races with a task just submitted (loky's manager
+        thread dies with a KeyError on stderr)."""
+        ex, self._ex = self._ex, None
+        if ex is None:
+            return
+        procs = getattr(ex, "_processes", None)
+        if not isinstance(procs, dict):  # pragma: no cover - loky internals changed
+            ex.shutdown(wait=False, kill_workers=True)
+            return
+        for pid in list(procs):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        manager = getattr(ex, "_executor_manager_thread", None)
+        ex.shutdown(wait=False)
+        # let loky's manager thread see the dead workers and end now (bounded), so that nothing
+        # it might write comes after the sweep's own last line
+        if manager is not None and manager is not threading.current_thread():
+            manager.join(timeout=STOP_JOIN_S)
+
+
+class _DaskPool:
+    breaks_all = False
+
+    def __init__(self, client):
+        self.client = client
+        self._slots, self._t = 1, -math.inf
+
+    def slots(self) -> int:
+        now = time.monotonic()
+        if now - self._t > 5.0:  # workers may join or leave
+            self._slots = max(1, sum(self.client.nthreads().values()))
+            self._t = now
+        return self._slots
+
+    def submit(self, *args):
+        return self.client.submit(run_task, *args, pure=False)
+
+    @staticmethod
+    def wait(futures, timeout):
+        from distributed import wait
+
+        try:
+            done, _ = wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
+        except (TimeoutError, asyncio.TimeoutError):
+            return set()
+        return done
+
+    @staticmethod
+    def is_crash(exc) -> bool:
+        from distributed.scheduler import KilledWorker
+
+        return isinstance(exc, (KilledWorker, cf.CancelledError, asyncio.CancelledError))
+
+    def stop(self, futures):
+        self.client.cancel(list(futures))
+
+
+@contextlib.contextmanager
+def _pool(backend: str, scheduler: str, jobs: int):
+    if backend != "dask":
+        yield _LokyPool(jobs)
+        return
+    try:
+        import dask
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError("--backend", "dask", "'loky', or install the Dask extra "
+                         "(pip install 'clio-reach[dask]')") from None
+    cluster = client = None
+    try:
+        try:
+            if scheduler:
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+            else:
+                # we retry crashed tasks ourselves (alone, see the module docstring)
+                with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+                    cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                           host="127.0.0.1", dashboard_address=None)
+                client = Client(cluster)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError("--scheduler", scheduler or "(local cluster)",
+                             "the address of a running Dask scheduler, e.g. tcp://host:8786",
+                             f"{type(exc).__name__}: {exc}"[:200]) from None
+        yield _DaskPool(client)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# --- target keys -------------------------------------------------------------------------------------
+
+
+def _r(v):
+    return round(float(v), 6) + 0.0
+
+
+def _k3(p):
+    """The (x, y, z) key of a target [m] (a point or a row), rounded to 1e-6 like the store's."""
+    if isinstance(p, dict):
+        return (_r(p["x_m"]), _r(p["y_m"]), _r(p["z_m"]))
+    return (_r(p[0]), _r(p[1]), _r(p[2]))
