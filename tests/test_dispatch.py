@@ -1,0 +1,82 @@
+"""The client loop (clio_reach.sweeps.dispatch.plan_tasks) on real loky workers: what a Ctrl-C
+keeps, and the follow-up tasks of a callback."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clio_reach.config import load_config
+from clio_reach.sweeps.dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks
+from clio_reach.sweeps.store import SweepStore, load_results
+
+CONFIG = """
+name = "dispatch"
+[ocp]
+n_intervals = 12
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+[sweep]
+mu = [0.7]
+screen_intervals = 8
+[sweep.grid]
+x_m = [0.754]
+y_m = [0.0, 0.5, 1.0]
+z_m = [-14.0]
+"""
+
+
+@pytest.fixture
+def setup(tmp_path):
+    path = tmp_path / "dispatch.toml"
+    path.write_text(CONFIG)
+    cfg = load_config(path)
+    store = SweepStore(tmp_path / "out", cfg.result_hash(), cfg.source_text, cfg.name, fresh=True)
+    targets = [np.array([0.754, y, -14.0]) for y in (0.0, 0.5, 1.0)]
+    return cfg, store, targets
+
+
+def _never_lost(task, status, reason):
+    raise AssertionError(f"task lost: {status}: {reason}")
+
+
+def test_an_interrupt_keeps_the_rows_planned_and_stores_none_of_the_task_in_flight(setup):
+    """A KeyboardInterrupt in the client (here from a callback, as Ctrl-C would arrive) stops the
+    workers, flushes the rows kept so far and re-raises; the task in flight then (one worker:
+    the next task is submitted before the callback runs) leaves no row."""
+    cfg, store, targets = setup
+    seen = []
+    with open_workers(cfg, store, 1, backend="loky", fault="", progress=False) as workers:
+        rows = RowBuffer(store, mirror=False, every=1000)  # nothing written before the end
+
+        def on_done(task, result):
+            (row, _), = result[0]
+            rows.add(row)
+            seen.append((row["x_m"], row["y_m"], row["z_m"]))
+            if len(seen) == 2:
+                raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            plan_tasks(workers, [Task("chain", [p], [None]) for p in targets], 0.7, on_done, _never_lost,
+                       rows=rows)
+    got = load_results(store.root)
+    assert sorted(zip(got["x_m"], got["y_m"], got["z_m"])) == sorted(seen)
+    assert len(seen) == 2 and 1.0 not in set(got["y_m"])
+
+
+def test_follow_up_tasks_run_and_every_task_counts_once(setup):
+    """A callback's follow-ups run (a chain's next target, with the state the last one left);
+    no fault, nothing counted; each target planned once."""
+    cfg, store, targets = setup
+    done, faults = [], FaultCounts()
+    with open_workers(cfg, store, 2, backend="loky", fault="", progress=False) as workers:
+
+        def on_done(task, result):
+            pairs, state = result
+            done.extend(row["y_m"] for row, _ in pairs)
+            i = len(done)
+            return [Task("chain", [targets[i]], [None], state=state)] if i < len(targets) else []
+
+        plan_tasks(workers, [Task("chain", [targets[0]], [None])], 0.7, on_done, _never_lost, faults)
+    assert done == [0.0, 0.5, 1.0]
+    assert faults == FaultCounts()
