@@ -17,10 +17,13 @@ Problem (units SI; frames and symbols as in :mod:`clio_reach.physics.model` and 
 
 with c the landing point: pf itself for a point target; for a landing patch
 (:class:`~clio_reach.physics.targets.Patch`, side s, foot tolerance t_f, standoff s_o, surface d)
-c = pf + sig_1 e1 + sig_2 e2 + sig_3 e_X over three more decision variables,
-|sig_1|, |sig_2| <= s/2 (bounds) and |d(c - s_o e_X)| <= t_f (one row), e1, e2 the patch's
-tangents (parameters): the hard mode lands anywhere in the patch, the miss mode minimises the
-distance |p(tf) - c| from the landing point to the patch, and the landing rule is centred on c.
+the foot landing point q = q_f + sig_1 e1 + sig_2 e2 + sig_3 e_X over three more decision
+variables, |sig_1|, |sig_2| <= s/2 (bounds) and |d(q - s_o e_X)| <= t_f (one row), and
+c = com(q), the centre of mass of that foot point (q itself without a foot offset; with one,
+q + r_leg nu(q), :func:`clio_reach.physics.targets.com_point`); q_f (the foot point of pf) and
+e1, e2 the patch's tangents are parameters: the hard mode lands anywhere in the patch, the miss
+mode minimises the distance |p(tf) - c| from the landing point to the patch, and the landing
+rule is centred on c.
 A patch of side 0 fixes sig = 0 (IPOPT removes fixed variables) and frees the row: the point
 target's NLP, to rounding (tests/test_patches.py).
 
@@ -72,7 +75,9 @@ import numpy as np
 
 from ..physics.leg import (FRACTION_CENTRE, FRACTION_LENGTH, FRACTION_SIGMA, PULSES, gaussian_pulse,
                   impulse_time_s, push_world)
+from ..physics.leg import Symbolic
 from ..physics.model import RobotParams, cartesian_rhs, rope_vector
+from ..physics.targets import com_point, foot_point
 from ..physics.scene import LANDING_SLACK_M, Scene, landing_weight
 
 MODES = ("hard", "soft", "miss")
@@ -248,8 +253,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     sfu = params.fu_max_N
     z_top = min(float(a.position_m[2]) for a in ropes)  # the path stays below every anchor
 
-    # parameters: p0(3) pf(3) mu n(3) t(3) thresholds(n_surf) a_cost b_miss [patch e1(3) e2(3)]
-    P = ca.SX.sym("P", 13 + n_surf + 2 + (6 if patch is not None else 0))
+    # parameters: p0(3) pf(3) mu n(3) t(3) thresholds(n_surf) a_cost b_miss [patch e1(3) e2(3) q_f(3)]
+    P = ca.SX.sym("P", 13 + n_surf + 2 + (9 if patch is not None else 0))
     p0, pf, mu = P[0:3], P[3:6], P[6]
     nrm, tan = P[7:10], P[10:13]
     thr = P[13:13 + n_surf]
@@ -257,9 +262,10 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     if patch is None:
         land = pf  # the landing point c
     else:  # c in the patch: the offsets sig are decision variables, appended last (below)
-        e1, e2 = P[15 + n_surf:18 + n_surf], P[18 + n_surf:21 + n_surf]
+        e1, e2, q_f = P[15 + n_surf:18 + n_surf], P[18 + n_surf:21 + n_surf], P[21 + n_surf:24 + n_surf]
         sig = ca.SX.sym("patch", 3)
-        land = pf + sig[0] * e1 + sig[1] * e2 + ca.vertcat(sig[2], 0.0, 0.0)
+        foot = patch.foot_landing(q_f, e1, e2, sig)  # the foot lands in the patch ...
+        land = com_point(params, foot, Symbolic())  # ... and the centre of mass above it
 
     w, lbw, ubw = [], [], []
     g, lbg, ubg = [], [], []
@@ -520,7 +526,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         ubg.append(1.0)
 
     # terminal rows: p(tf) - c (3), then |p(tf) - c|^2 (1); a patch: then the foot's distance
-    # d(c - standoff e_X) to its surface (1), the offsets sig last in the decision vector
+    # d(q - standoff e_X) to its surface (1), the offsets sig last in the decision vector
     n_before = sum(int(gi.numel()) for gi in g)
     miss_vec = Xk[0:3] - land
     g.append(miss_vec)
@@ -532,7 +538,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     i_sig = None
     if patch is not None:
         surf = surfaces[patch.surface_index(scene)]
-        g.append(surf.signed_distance(land - ca.vertcat(patch.standoff_m, 0.0, 0.0), sqrt=ca.sqrt))
+        g.append(surf.signed_distance(foot - ca.vertcat(patch.standoff_m, 0.0, 0.0), sqrt=ca.sqrt))
         h, t_f = patch.half_m, patch.foot_tol_m
         if h > 0.0:
             lbg.append(-t_f)
@@ -687,18 +693,21 @@ class JumpSolver:
         """The parameter vector of one solve; ``cost_share``: the share of J kept in the "miss"
         objective."""
         a, b = (cost_share, 1.0) if mode == "miss" else (1.0, 0.0)
-        axes = self.patch.axes(self.scene, pf) if self.patch is not None else ()
-        return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b], *axes]).astype(float)
+        patch = ()
+        if self.patch is not None:  # the tangents at the foot point of pf, and that foot point
+            q_f = foot_point(self.params, pf)
+            patch = (*self.patch.axes(self.scene, q_f), q_f)
+        return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b], *patch]).astype(float)
 
     def landing_point(self, w: np.ndarray, pf) -> np.ndarray:
-        """The landing point c [m] of the decision vector ``w`` for target pf: pf, or its
-        point of the patch (:func:`build_transcription`)."""
+        """The landing point c [m] of the decision vector ``w`` for target pf: pf, or the
+        centre of mass above its foot point of the patch (:func:`build_transcription`)."""
         pf = np.asarray(pf, float)
         if self.tr.idx_patch is None:
             return pf
-        e1, e2 = self.patch.axes(self.scene, pf)
-        a, b, sig = np.asarray(w, float)[self.tr.idx_patch]
-        return pf + a * e1 + b * e2 + np.array([sig, 0.0, 0.0])
+        q_f = foot_point(self.params, pf)
+        e1, e2 = self.patch.axes(self.scene, q_f)
+        return com_point(self.params, self.patch.foot_landing(q_f, e1, e2, np.asarray(w, float)[self.tr.idx_patch]))
 
     def miss_m(self, w: np.ndarray, pf) -> float:
         """|p(tf) - c| [m] of the decision vector ``w``: the planned landing's distance from

@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import __version__
 from .guess import clip_to_cone_3d, pendulum_guess, wind_in_guess
-from ..physics.leg import com_from_foot
+from ..physics.targets import com_point, foot_point, landing_distance
 from ..physics.model import RobotParams
 from .ocp import JumpSolver, OCPSettings, Solution, Weights
 from ..physics.scene import Scene, lift_off_frame, path_thresholds
@@ -76,6 +76,9 @@ class Plan:
     path_v_mps: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # planned velocities [m/s]
     landing_m: np.ndarray | None = None  # the planned landing point c [m]: the target, or its point of the patch
     patch_m: float = 0.0     # side of the landing patch [m] (0: a point target)
+    patch: object = None     # the landing patch (clio_reach.physics.targets.Patch), None: a point target
+    foot_offset_m: float = 0.0  # r_leg [m] of the robot: its foot points q have the CoM q + r_leg nu(q)
+    land_foot_m: np.ndarray | None = None  # the foot point [m] of the landing land_m (itself without an offset)
 
     @property
     def verified(self) -> bool:
@@ -129,6 +132,11 @@ class Plan:
             "landing_m": [float(c) for c in (self.target_m if self.landing_m is None else self.landing_m)],
             "land_m": [float(c) for c in self.land_m],
             "patch_m": float(self.patch_m),
+            "patch": None if self.patch is None else {
+                "side_m": float(self.patch.side_m), "foot_tol_m": float(self.patch.foot_tol_m),
+                "standoff_m": float(self.patch.standoff_m), "surface": self.patch.surface},
+            "foot_offset_m": float(self.foot_offset_m),
+            "land_foot_m": [float(c) for c in (self.land_m if self.land_foot_m is None else self.land_foot_m)],
             "mu": float(self.mu),
             "normal": [float(c) for c in self.normal],
             "tangent": [float(c) for c in self.tangent],
@@ -197,8 +205,8 @@ class Planner:
     def centre_of_mass(self, q) -> np.ndarray:
         """The CoM [m] of the robot whose point q is given: q itself, or with a foot offset
         r_leg (``params.foot_offset_m``) the foot point q moved by r_leg nu(q) (the authors'
-        rope normal about the first anchor, :func:`clio_reach.physics.leg.com_from_foot`)."""
-        return com_from_foot(q, self.params.ropes[0].position_m, self.params.foot_offset_m)
+        rope normal about the first anchor, :func:`clio_reach.physics.targets.com_point`)."""
+        return com_point(self.params, q)
 
     # --- pieces --------------------------------------------------------------------------------
 
@@ -240,22 +248,16 @@ class Planner:
         plan.path_v_mps = u["x_nodes"][order, 3:6]
         plan.landing_m = self.solver.landing_point(sol.w, pf)
         plan.patch_m = self.patch.side_m if self.patch is not None else 0.0
+        plan.patch, plan.foot_offset_m = self.patch, float(self.params.foot_offset_m)
         miss_here = self.solver.miss_m(sol.w, pf)
         plan.miss_distance_m = miss_here if not math.isfinite(miss) else miss
         if not sol.success:
             plan.reason = f"solver: {sol.solver_status}"
-            return plan
-        to_target = None if self.patch is None else (lambda q: self.patch.distance_m(self.scene, pf, q))
-        try:
-            plan.replay = replay_plan(plan.as_dict(), self.scene, self.params, thr,
-                                      landing_radius_m=self.checks.landing_radius_m,
-                                      target_distance=to_target)
-        except (RuntimeError, ValueError, FloatingPointError) as exc:
-            plan.status, plan.reason = "unverified", f"replay failed: {exc}"
-            return plan
-        ok, why = verify(plan.replay, self.checks.verify_tol_m, self.checks.violation_tol_m,
-                         self.settings.mid_jump_clearance_m)
-        plan.status, plan.reason = ("verified", "") if ok else ("unverified", why)
+        else:
+            plan.replay, plan.status, plan.reason = replay_and_verify(
+                plan.as_dict(), self.scene, self.params, self.checks, self.settings.mid_jump_clearance_m,
+                thr, self.patch)
+        plan.land_foot_m = foot_point(self.params, plan.land_m)
         return plan
 
     # --- the entry points -----------------------------------------------------------------------
@@ -296,6 +298,23 @@ class Planner:
                 best = plan
         best.solve_time_s, best.iterations, best.attempts = t_total, iters, attempts
         return best
+
+
+def replay_and_verify(plan: dict, scene: Scene, params: RobotParams, checks: CheckSettings,
+                      mid_jump_clearance_m: float, thresholds_m, patch=None):
+    """(replay or None, status, reason) of a plan dict (``solve --json``'s keys, the CoM points
+    the OCP planned): replayed open loop and judged by :func:`~clio_reach.jump.simulate.verify`,
+    its landing against the target -- the point ``target_m``, or with a landing ``patch`` its
+    patch (:func:`~clio_reach.physics.targets.landing_distance`).  The rule of the sweep and of
+    ``solve``, which ``validate`` re-applies to stored plans."""
+    to_target = None if patch is None else landing_distance(scene, params, patch, plan["target_m"])
+    try:
+        rep = replay_plan(plan, scene, params, thresholds_m, landing_radius_m=checks.landing_radius_m,
+                          target_distance=to_target)
+    except (RuntimeError, ValueError, FloatingPointError) as exc:
+        return None, "unverified", f"replay failed: {exc}"
+    ok, why = verify(rep, checks.verify_tol_m, checks.violation_tol_m, mid_jump_clearance_m)
+    return rep, ("verified" if ok else "unverified"), why
 
 
 def rank_plans(plan: Plan) -> tuple:

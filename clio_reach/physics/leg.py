@@ -120,24 +120,76 @@ def push_world(comps, p, frame: str, normal, tangent, anchor_m, sqrt=np.sqrt):
     return out
 
 
-def rope_normal(q, anchor_m, r_leg_m: float) -> np.ndarray:
-    """The authors' ``computeNormalRope(r_leg, anchor, q)`` [-] (not exactly unit length)."""
-    q = np.asarray(q, float)
+class _Numeric:
+    """The numeric functions of :func:`rope_normal` (floats; :class:`Symbolic` is the CasADi twin)."""
+
+    acos, atan2, sin, cos = staticmethod(math.acos), staticmethod(math.atan2), staticmethod(math.sin), staticmethod(math.cos)
+
+    @staticmethod
+    def norm(v):
+        return float(np.linalg.norm(v))
+
+    @staticmethod
+    def clip1(x):
+        return float(np.clip(x, -1.0, 1.0))
+
+    @staticmethod
+    def vec(*c):
+        return np.array(c)
+
+
+class Symbolic:
+    """The CasADi functions of :func:`rope_normal`: the same expression in an NLP (a landing patch
+    of a robot with a foot offset, :mod:`clio_reach.jump.ocp`)."""
+
+    def __init__(self):
+        import casadi as ca
+
+        self.acos, self.atan2, self.sin, self.cos, self.norm = ca.acos, ca.atan2, ca.sin, ca.cos, ca.norm_2
+        self.clip1 = lambda x: ca.fmin(ca.fmax(x, -1.0), 1.0)
+        self.vec = ca.vertcat
+
+
+def rope_normal(q, anchor_m, r_leg_m: float, fn=_Numeric) -> np.ndarray:
+    """The authors' ``computeNormalRope(r_leg, anchor, q)`` [-] (not exactly unit length);
+    ``fn``: the functions it is written in (numbers; :class:`Symbolic` for CasADi)."""
+    if fn is _Numeric:
+        q = np.asarray(q, float)
     a = np.asarray(anchor_m, float)
-    d = (a - q) / np.linalg.norm(a - q)
-    alpha1 = math.acos(float(np.clip(d[2], -1.0, 1.0)))
+    dist = fn.norm(a - q)
+    alpha1 = fn.acos(fn.clip1((a[2] - q[2]) / dist))
     qr = q - a
-    theta_q = math.atan2(qr[0] + 0.0001, qr[1])
-    nu1 = np.array([math.sin(theta_q), math.cos(theta_q), math.sin(alpha1)])
-    alpha2 = math.atan2(r_leg_m, float(np.linalg.norm(a - q)))
-    return np.array([nu1[0] * math.cos(alpha2) - nu1[2] * math.sin(alpha2), nu1[1],
-                     nu1[2] * math.cos(alpha2) + nu1[0] * math.sin(alpha2)])
+    theta_q = fn.atan2(qr[0] + 0.0001, qr[1])
+    nu1 = (fn.sin(theta_q), fn.cos(theta_q), fn.sin(alpha1))
+    alpha2 = fn.atan2(r_leg_m, dist)
+    return fn.vec(nu1[0] * fn.cos(alpha2) - nu1[2] * fn.sin(alpha2), nu1[1],
+                  nu1[2] * fn.cos(alpha2) + nu1[0] * fn.sin(alpha2))
 
 
-def com_from_foot(q, anchor_m, r_leg_m: float) -> np.ndarray:
+def com_from_foot(q, anchor_m, r_leg_m: float, fn=_Numeric) -> np.ndarray:
     """Centre of mass [m] of the robot whose foot is at q [m]: q + r_leg nu(q) (q itself when
-    r_leg = 0)."""
-    q = np.asarray(q, float)
+    r_leg = 0); ``fn`` as in :func:`rope_normal`."""
+    if fn is _Numeric:
+        q = np.asarray(q, float)
     if r_leg_m == 0.0:
         return q
-    return q + r_leg_m * rope_normal(q, anchor_m, r_leg_m)
+    return q + r_leg_m * rope_normal(q, anchor_m, r_leg_m, fn)
+
+
+FOOT_ITERATIONS = 60   # fixed-point steps of foot_from_com (each gains a factor ~ r_leg / |q - a|)
+
+
+def foot_from_com(c, anchor_m, r_leg_m: float) -> np.ndarray:
+    """The foot point q [m] whose centre of mass is c [m] (the inverse of :func:`com_from_foot`):
+    the fixed point of q = c - r_leg nu(q), a contraction while the robot hangs farther from the
+    anchor than r_leg (its factor ~ r_leg / |q - a|); c itself when r_leg = 0."""
+    c = np.asarray(c, float)
+    if r_leg_m == 0.0:
+        return c
+    q = c.copy()
+    for _ in range(FOOT_ITERATIONS):
+        q_new = c - r_leg_m * rope_normal(q, anchor_m, r_leg_m)
+        if np.array_equal(q_new, q):
+            break
+        q = q_new
+    return q

@@ -22,6 +22,13 @@ and e_X the standoff's direction: the square of side s in the tangent plane, and
 (the landing point less the standoff) within ``foot_tol`` of the surface itself (on a height map
 the square leaves the curved rock; the foot condition follows it).  A patch is reachable when
 some landing point inside it is.  A patch of side 0 is the point target pf: no tolerance.
+
+A patch is a set of *foot* points.  With a foot offset (``robot.foot_offset_m`` = r_leg > 0) the
+targets and p0 are foot points q and the plan's points the centre of mass
+``com(q) = q + r_leg nu(q)`` (:func:`clio_reach.physics.leg.com_from_foot`, about the first
+anchor): the OCP lands the CoM at com(q) with q in the patch (:func:`com_point`, the same
+expression in the NLP), and a landing p is judged by its foot ``foot_point(p)``, the inverse map
+(:func:`landing_distance`).  Without an offset both maps are the identity: the points above.
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .leg import com_from_foot, foot_from_com
 
 X_SEARCH_M = (-30.0, 30.0)  # X range scanned for a surface's front [m]
 
@@ -147,18 +156,53 @@ class Patch:
         lo, hi = sorted(((-t - d0) / slope, (t - d0) / slope))
         return pf + a * e1 + b * e2 + float(np.clip(sig, lo, hi)) * E_X
 
-    def reach_radius_m(self, scene) -> float | None:
+    def reach_radius_m(self, scene, params=None) -> float | None:
         """An upper bound [m] on |c - pf| over the patch's landing points c, or None when none is
         certified.  On a plane (normal n): c - pf = a e1 + b e2 + sigma e_X with e1, e2
         orthonormal in the plane and n_X sigma the foot's distance, so |c - pf| <= s/sqrt(2) +
-        foot_tol / |n_X|; on a curved surface the foot follows the relief: None."""
+        foot_tol / |n_X|; on a curved surface the foot follows the relief: None.  With a foot
+        offset r_leg (``params.foot_offset_m``) c and pf are centres of mass, com(q) = q + r_leg
+        nu(q): |com(q) - com(q_f)| <= |q - q_f| + r_leg |nu(q) - nu(q_f)|, and |nu| <= sqrt(2)
+        (:func:`~clio_reach.physics.leg.rope_normal`) adds 2 sqrt(2) r_leg."""
         surf = scene.surfaces[self.surface_index(scene)]
         if not getattr(surf, "linear", False):
             return None
         n_x = abs(float(surf.gradient(np.zeros(3))[0]))
-        return math.sqrt(2.0) * self.half_m + self.foot_tol_m / n_x
+        r_leg = 0.0 if params is None else float(params.foot_offset_m)
+        return math.sqrt(2.0) * self.half_m + self.foot_tol_m / n_x + 2.0 * math.sqrt(2.0) * r_leg
+
+    def foot_landing(self, qf, e1, e2, sig):
+        """The foot landing point [m] of the offsets sig = (a, b, sigma) from the foot target qf
+        along (e1, e2, e_X) (numbers, or CasADi expressions in the NLP)."""
+        return qf + sig[0] * e1 + sig[1] * e2 + sig[2] * E_X
 
     def distance_m(self, scene, pf, q) -> float:
         """Distance [m] from the landing point q to the patch of target pf (0 inside; see
         :meth:`nearest`)."""
         return float(np.linalg.norm(np.asarray(q, float) - self.nearest(scene, pf, q)))
+
+
+def com_point(params, q, fn=None):
+    """The centre of mass [m] of the robot (``params``, a RobotParams) whose foot point is q:
+    q + r_leg nu(q) about the first anchor, q itself without a foot offset; ``fn``: the
+    functions it is written in (:class:`clio_reach.physics.leg.Symbolic` in an NLP)."""
+    args = (q, params.ropes[0].position_m, params.foot_offset_m)
+    return com_from_foot(*args) if fn is None else com_from_foot(*args, fn=fn)
+
+
+def foot_point(params, c) -> np.ndarray:
+    """The foot point [m] whose centre of mass is c (the inverse of :func:`com_point`)."""
+    return foot_from_com(c, params.ropes[0].position_m, params.foot_offset_m)
+
+
+def landing_distance(scene, params, patch: "Patch | None", pf):
+    """p -> the distance [m] of the landing centre of mass p from the target of CoM pf: |p - pf|
+    for a point target (``patch`` None); for a landing patch the distance of p's foot point
+    from the patch of pf's foot point (:meth:`Patch.distance_m`; the patch is a set of foot
+    points, the module docstring).  The rule the sweep's replay verifies and ``validate``
+    re-checks."""
+    pf = np.asarray(pf, float)
+    if patch is None:
+        return lambda p: float(np.linalg.norm(np.asarray(p, float) - pf))
+    qf = foot_point(params, pf)
+    return lambda p: patch.distance_m(scene, qf, foot_point(params, p))

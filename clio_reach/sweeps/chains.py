@@ -154,7 +154,7 @@ def beyond_envelope_m(cfg: Config, p0, pf) -> float | None:
     patch = cfg.sweep.grid.patch() if isinstance(cfg.sweep.grid, SurfaceGrid) else None
     if patch is None:
         return reach_bound.out_of_reach(env, p0, pf, cfg.checks.verify_tol_m)
-    radius = patch.reach_radius_m(cfg.scene)
+    radius = patch.reach_radius_m(cfg.scene, cfg.robot)  # with a foot offset: the CoM's radius
     if radius is None:
         return None
     b = reach_bound.miss_lower_bound_m(env, p0, pf) - radius
@@ -391,7 +391,8 @@ def _copy_plan(row: dict, plan: Plan) -> dict:
     d = plan.as_dict()
     for k in PLAN_COLUMNS:
         row[k] = d[k]
-    row["land_x_m"], row["land_y_m"], row["land_z_m"] = d["land_m"]  # where it lands (the replay's)
+    # where it lands (the replay's): the foot point, as the row's keys (the CoM without a foot offset)
+    row["land_x_m"], row["land_y_m"], row["land_z_m"] = d["land_foot_m"]
     return d
 
 
