@@ -448,11 +448,48 @@ def _surface_grid(table, scene: Scene) -> SurfaceGrid:
     if standoff < 0:
         raise InputError(f"{f}.standoff_m", standoff, "a number >= 0 [m]")
     # a landing patch: the square of side patch_m around each target, the foot within foot_tol_m
-    patch = _bounded(f"{f}.patch_m", float(_number(f"{f}.patch_m", table.get("patch_m", 0.0))), 0.0, False, 10.0, "m")
-    foot_tol = _bounded(f"{f}.foot_tol_m", float(_number(f"{f}.foot_tol_m", table.get("foot_tol_m", 0.02))),
-                        0.0, True, 1.0, "m")
+    patch, foot_tol = check_patch(table.get("patch_m", 0.0), table.get("foot_tol_m", 0.02),
+                                  f"{f}.patch_m", f"{f}.foot_tol_m")
     return SurfaceGrid(_axis(f"{f}.y_m", table["y_m"]), _axis(f"{f}.z_m", table["z_m"]), standoff, surface,
                        patch, foot_tol)
+
+
+PATCH_MAX_M = 10.0      # the largest landing patch side [m]
+FOOT_TOL_MAX_M = 1.0    # the largest foot tolerance of a patch [m]
+
+
+def check_patch(side_m, foot_tol_m, side_field: str, tol_field: str) -> tuple[float, float]:
+    """(side [m], foot tolerance [m]) of a landing patch: side in [0, PATCH_MAX_M] (0: a point
+    target), the foot tolerance in (0, FOOT_TOL_MAX_M]; the config's fields and ``solve``'s
+    options alike (InputError naming ``side_field`` / ``tol_field``)."""
+    side = _bounded(side_field, float(_number(side_field, side_m)), 0.0, False, PATCH_MAX_M, "m")
+    tol = _bounded(tol_field, float(_number(tol_field, foot_tol_m)), 0.0, True, FOOT_TOL_MAX_M, "m")
+    return side, tol
+
+
+def solve_patch(cfg: "Config", target, side_m: float, foot_tol_m: float | None):
+    """The landing patch of ``solve --patch-m side_m`` around ``target``: the config's surface
+    grid's surface and standoff (default: the wall, 0.24 m), its foot tolerance unless
+    ``--foot-tol-m`` is given (default 0.02 m); None for side 0 (a point target).  The target
+    must be a point of a patch: its foot point (the target less the standoff along X) within
+    the foot tolerance of the surface, as the targets of a surface grid are."""
+    g = cfg.sweep.grid
+    grid = g if isinstance(g, SurfaceGrid) else SurfaceGrid((), (), surface=cfg.scene.wall.name)
+    side, tol = check_patch(side_m, grid.foot_tol_m if foot_tol_m is None else foot_tol_m,
+                            "--patch-m", "--foot-tol-m")
+    if side == 0.0:
+        return None
+    patch = dataclasses.replace(grid, patch_m=side, foot_tol_m=tol).patch()
+    surf = find_surface(cfg.scene, patch.surface)
+    foot = np.asarray(target, float) - np.array([patch.standoff_m, 0.0, 0.0])
+    d = float(surf.signed_distance(foot))
+    if not abs(d) <= tol:
+        front = surface_front_x(surf, foot[1], foot[2]) + patch.standoff_m
+        raise InputError("--target", [float(c) for c in target],
+                         f"a target of a landing patch for --patch-m: X = {front:.4g} m at this (Y, Z) (the "
+                         f"surface '{patch.surface}' plus the standoff {patch.standoff_m:g} m, within "
+                         f"--foot-tol-m = {tol:g} m; its foot is {d:.3g} m off)")
+    return patch
 
 
 def _anchor(i: int, table) -> Anchor:
@@ -749,10 +786,16 @@ def load_config(path) -> Config:
     return load_config_text(text, path.stem, str(path))
 
 
-def make_planner(cfg: Config, verbose: bool = False):
-    """The :class:`~clio_reach.jump.planner.Planner` a config describes (its NLP is built once)."""
+GRID_PATCH = "grid"  # make_planner's default patch: the config's surface grid's
+
+
+def make_planner(cfg: Config, verbose: bool = False, patch=GRID_PATCH):
+    """The :class:`~clio_reach.jump.planner.Planner` a config describes (its NLP is built once);
+    ``patch``: the landing patch of its targets (default: the surface grid's, if any; None:
+    point targets; a :class:`~clio_reach.physics.targets.Patch`, e.g. ``solve --patch-m``)."""
     from .jump.planner import Planner
 
     ocp = dataclasses.replace(cfg.ocp, verbose=verbose) if verbose else cfg.ocp
-    patch = cfg.sweep.grid.patch() if isinstance(cfg.sweep.grid, SurfaceGrid) else None
+    if isinstance(patch, str) and patch == GRID_PATCH:
+        patch = cfg.sweep.grid.patch() if isinstance(cfg.sweep.grid, SurfaceGrid) else None
     return Planner(cfg.scene, cfg.robot, ocp, cfg.weights, cfg.checks, patch)

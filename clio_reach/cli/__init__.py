@@ -206,8 +206,15 @@ def _experiment(cfg, name):
               help="Also draw the jump (3-D path, wall, obstacles, Fr(t)) into this .png/.pdf/.svg file "
                    "(written after the plan is printed).")
 @click.option("--replay-gaussian", is_flag=True, help="Also replay a dirac plan with the gaussian thrust.")
+@click.option("--patch-m", "patch_m", type=float, default=None, metavar="S",
+              help="Land anywhere in the square of side S [m] around the target on the surface, the foot "
+                   "within --foot-tol-m of it (as [sweep.surface_grid] patch_m; 0: the point; default: "
+                   "the config's surface grid's patch_m). The target: the surface plus the standoff.")
+@click.option("--foot-tol-m", "foot_tol_m", type=float, default=None, metavar="T",
+              help="A patch's foot within T [m] of the surface (default: the config's foot_tol_m, 0.02).")
 @click.option("--verbose", is_flag=True, help="Show IPOPT's output.")
-def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_gaussian, verbose):
+def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_gaussian, patch_m, foot_tol_m,
+          verbose):
     """Plan one jump from p0 to TARGET, replay it and verify it (exit 1 when it is not verified)."""
     from ..config import check_lift_off, check_mu, check_target, load_config, make_planner
 
@@ -230,7 +237,14 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
         raise InputError("--target/--from", list(target), "finite numbers [m]")
     check_lift_off(p0, cfg.scene, cfg.robot, "--from", cfg.checks.landing_tol_m)
     check_target(target, cfg, p0=p0)
-    planner = make_planner(cfg, verbose=verbose)
+    if patch_m is None and foot_tol_m is not None:
+        raise InputError("--foot-tol-m", foot_tol_m, "only with --patch-m S")
+    if patch_m is None:
+        planner = make_planner(cfg, verbose=verbose)   # the config's patch, if its grid has one
+    else:
+        from ..config import solve_patch
+
+        planner = make_planner(cfg, verbose=verbose, patch=solve_patch(cfg, target, patch_m, foot_tol_m))
     plan = planner.plan(p0, list(target), mu)
     d = plan.as_dict()
     if not plan.verified:
@@ -420,6 +434,10 @@ def _warn_grid_edges(out) -> None:
         click.echo(warning)
 
 
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{float(c):.3f}" for c in v) + ")"
+
+
 def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01) -> str:
     """The table ``solve`` prints.  A plan that is not verified shows why and how far it misses
     the target, not the push and tf of an infeasible iterate."""
@@ -456,7 +474,7 @@ def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01
         ("winch energy [J]", f"{d['winch_energy_J']:.2f}"),
         ("  motor / brake [J]", f"{d['winch_motor_J']:.2f} / {d['winch_brake_J']:.2f}"),
         ("winch effort [W^2 s]", f"{d['winch_effort']:.4g}"),
-        ("|e_f| [m]", f"{d['final_error_m']:.3e}"),
+        ("|e_f| [m]" if not d.get("patch_m") else "|e_f| to the patch [m]", f"{d['final_error_m']:.3e}"),
         ("|e_f| / jump [%]", f"{d['final_error_pct']:.2e}"),
         ("min clearance [m]", f"{d['min_clearance_m']:.4f}"),
         ("iterations", str(d["iterations"])),
@@ -465,6 +483,10 @@ def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01
     ]
     if "gaussian_replay_error_m" in d:
         rows.append(("gaussian replay |e_f| [m]", f"{d['gaussian_replay_error_m']:.4g}"))
+    if d.get("patch_m"):
+        p = d.get("patch") or {}
+        rows.insert(1, ("landing patch", f"side {d['patch_m']:g} m, the foot within {p.get('foot_tol_m', math.nan):g} m "
+                                         f"of '{p.get('surface', '?')}'; lands at {_vec(d.get('land_foot_m', d['land_m']))}"))
     w = max(len(r[0]) for r in rows)
     return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
 

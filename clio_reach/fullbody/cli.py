@@ -19,15 +19,33 @@ def _fmt_vec(v, nd=3):
 MAX_ERROR_PCT = 5.0  # the paper's threshold: a full-body landing error within 5 % of the jump length
 
 
+def _target_name(d: dict) -> str:
+    """What a landing is measured against: the point pf, or its landing patch."""
+    side = d.get("patch_m", 0.0)
+    return f"the patch (side {side:g} m)" if side > 0 else "pf"
+
+
+def _simplified_rows(d: dict) -> list:
+    """The simplified model's rows of the tables: the distance from the target and the verdict."""
+    tgt = _target_name(d)
+    rows = [(f"simplified: p(tf) to {tgt} [m]", f"{d['simplified_error_m']:.3e}")]
+    if d.get("patch_m", 0.0) > 0:
+        rows.append(("simplified: |p(tf) - pf| [m]", f"{d['simplified_point_error_m']:.3e}"))
+        if d.get("stored_landing_error_m") is not None:
+            rows.append(("simplified: foot vs stored land_*_m [m]", f"{d['stored_landing_error_m']:.3e}"))
+    rows.append(("simplified: verdict", d["simplified_status"]
+                 + (f" ({d['simplified_reason']})" if d["simplified_reason"] else "")))
+    return rows
+
+
 def format_validation_table(d: dict, full_body: bool = True, max_error_pct: float = MAX_ERROR_PCT) -> str:
     rows = [("plan", d["name"]),
             ("p0 -> target [m]", f"{_fmt_vec(d['p0_m'], 2)} -> {_fmt_vec(d['target_m'], 2)}"),
             ("tf [s] / impulse model", f"{d['tf_s']:.3f} / {d['impulse_model']}"),
-            ("jump length |lf - l0| [m]", f"{d['jump_length_m']:.3f}"),
-            ("simplified: |p(tf) - pf| [m]", f"{d['simplified_error_m']:.3e}")]
+            ("jump length |lf - l0| [m]", f"{d['jump_length_m']:.3f}")] + _simplified_rows(d)
     if full_body:
         rows += [
-            ("full body: |CoM(tf) - pf| [m]", f"{d['landing_error_m']:.4f}"),
+            (f"full body: CoM(tf) to {_target_name(d)} [m]", f"{d['landing_error_m']:.4f}"),
             ("full body: error [% of jump]", f"{d['error_pct']:.3f}"),
             ("full body vs simplified at tf [m]", f"{d['error_vs_simplified_m']:.4f}"),
             ("max |error(t)| [m] (vs " + d["reference"] + ")", f"{d['max_error_m']:.4f}"),
@@ -49,25 +67,24 @@ def format_validation_table(d: dict, full_body: bool = True, max_error_pct: floa
     return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
 
 
-def _simplified_only(name, plan, scene, params):
-    """The simplified-model check alone (no --full-body)."""
+def _simplified_only(name, plan, scene, params, cfg=None):
+    """The simplified-model check alone (no --full-body): the replay judged as the sweep judged
+    it (:func:`~clio_reach.fullbody.validate.simplified_check`)."""
     from dataclasses import replace
 
-
     from ..jump.planner import jump_length_m
-    from ..jump.simulate import replay_plan
     from .controller import check_plan
+    from .validate import simplified_check
 
     p = check_plan(plan)
     pp = replace(params, mass_kg=p["mass_kg"], tth_s=p["tth_s"])
-    rp = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in p.items()}
-    rep = replay_plan(rp, scene, pp)
+    c = simplified_check(p, scene, pp, cfg)
     jl = jump_length_m(p["p0_m"], p["target_m"])
     return {"name": name, "p0_m": p["p0_m"].tolist(), "target_m": p["target_m"].tolist(),
             "tf_s": p["tf_s"], "impulse_model": p["impulse_model"],
-            "simplified_error_m": rep.final_error_m, "jump_length_m": jl,
-            "simplified_error_pct": 100.0 * rep.final_error_m / jl,
-            "simplified_final_m": [float(c) for c in rep.x[-1, 0:3]]}
+            "simplified_error_m": c.error_m, "jump_length_m": jl,
+            "simplified_error_pct": 100.0 * c.error_m / jl,
+            "simplified_final_m": [float(v) for v in c.final_m], **c.as_dict()}
 
 
 @click.command()
@@ -97,7 +114,9 @@ def _simplified_only(name, plan, scene, params):
 def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_profile, flight_contacts,
              sweep_leg, max_error_pct, as_json, figure_file):
     """Replay plans (a 'solve --json' file, or a sample of a sweep's reachable rows) open loop and
-    report the landing error against the target and against the simplified model."""
+    report the landing error against the target -- the point, or a plan's landing patch -- and
+    against the simplified model.  Exit 1 when a simplified replay is not verified (the sweep's
+    rule) or a full-body landing error exceeds --max-error-pct."""
     from ..physics.model import RobotParams
     from .validate import load_plans, paper_scene
 
@@ -128,7 +147,9 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
 
         cfg = dataset_config(path)      # the config stored with the sweep
     scene, params = (cfg.scene, cfg.robot) if cfg is not None else (paper_scene(), RobotParams())
-    plans = load_plans(path, mu=mu if is_dir else None, sample=sample, seed=seed)
+    # a dataset's rows are keyed by foot points: mapped to the CoM with the robot that made them
+    plans = load_plans(path, mu=mu if is_dir else None, sample=sample, seed=seed,
+                       params=params if is_dir and cfg is not None else None)
     sim_mu = None if is_dir else mu
     from ..jump.plan_check import check_plan, check_ropes
 
@@ -138,12 +159,14 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
     if not full_body:
         if figure_file:
             raise InputError("--figure", figure_file, "only with --full-body")
+        ok = True
         for name, plan in plans:
-            d = _simplified_only(name, plan, scene, params)
-            click.echo(json.dumps(d) if as_json else "\n".join(
-                [f"plan  {d['name']}", f"simplified |p(tf) - pf| [m]  {d['simplified_error_m']:.3e}",
-                 f"jump length [m]  {d['jump_length_m']:.3f}"]) + ("" if as_json else "\n"))
-        return
+            d = _simplified_only(name, plan, scene, params, cfg)
+            ok = ok and d["simplified_status"] == "verified"
+            rows = [("plan", d["name"])] + _simplified_rows(d) + [("jump length [m]", f"{d['jump_length_m']:.3f}")]
+            w = max(len(r[0]) for r in rows)
+            click.echo(json.dumps(d) if as_json else "\n".join(f"{k:<{w}}  {v}" for k, v in rows) + "\n")
+        sys.exit(0 if ok else 1)
 
     try:
         import mujoco  # noqa: F401
@@ -155,12 +178,13 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
     settings = ControllerSettings(alignment=alignment,
                                   thrust_profile=None if thrust_profile == "auto" else thrust_profile,
                                   flight_contacts=flight_contacts, sweep_leg=sweep_leg)
-    vals, worst = [], 0.0
+    vals, worst, ok = [], 0.0, True
     for name, plan in plans:
-        v = validate_plan(plan, scene=scene, mu=sim_mu, settings=settings, params=params, name=name)
+        v = validate_plan(plan, scene=scene, mu=sim_mu, settings=settings, params=params, name=name, cfg=cfg)
         vals.append(v)
         d = v.as_dict()
         worst = max(worst, d["error_pct"])
+        ok = ok and v.check.verified
         click.echo(json.dumps(d) if as_json else format_validation_table(d, True, max_error_pct) + "\n")
     if figure_file:
         from ..report.plot_style import save_figure
@@ -172,4 +196,4 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
             from ..errors import OutputError
 
             raise OutputError(figure_file, exc, "the table was printed above") from None
-    sys.exit(0 if worst <= max_error_pct else 1)
+    sys.exit(0 if worst <= max_error_pct and ok else 1)

@@ -4,9 +4,12 @@ For a plan (the dict of ``solve --json``) :func:`validate_plan` runs it open loo
 model (:func:`~clio_reach.fullbody.controller.run_plan`) and on the simplified model
 (:func:`clio_reach.jump.simulate.replay_plan`) and measures, at t = tf:
 
-* ``landing_error_m`` -- |CoM_full(tf) - target| [m];
+* ``landing_error_m`` -- the distance [m] of CoM_full(tf) from the target: |CoM_full(tf) - target|,
+  or for a plan of a landing patch the distance of its foot point from the patch
+  (:func:`clio_reach.physics.targets.landing_distance`, the rule the sweep's replay verified);
 * ``error_vs_simplified_m`` -- |CoM_full(tf) - p_simplified(tf)| [m];
-* ``simplified_error_m`` -- |p_simplified(tf) - target| [m];
+* ``simplified_error_m`` -- the same distance of p_simplified(tf) from the target [m] (the point
+  error |p - target| is ``*_point_error_m``, the same number for a point target);
 * ``jump_length_m`` -- the paper's normalisation |l_f - l_0| (:func:`clio_reach.jump.planner.jump_length_m`);
 * ``error_pct`` -- 100 landing_error / jump_length.
 
@@ -29,8 +32,8 @@ from ..errors import InputError
 from ..physics.model import RobotParams
 from ..jump.planner import hermite_path, jump_length_m
 from ..physics.scene import HalfCone, Scene
-from ..jump.plan_check import check_ropes
-from ..jump.simulate import replay_plan
+from ..jump.plan_check import check_foot_offset, check_ropes
+from ..physics.targets import Patch, SurfaceGrid, com_point, find_surface, foot_point, landing_distance
 from .controller import ControllerSettings, FullBodyRun, check_plan, run_plan
 from .mjcf import FullBodyParams
 
@@ -52,6 +55,7 @@ class Validation:
     landing_error_m: float
     error_vs_simplified_m: float
     simplified_error_m: float
+    check: "SimplifiedCheck"        # the simplified replay's verdict (the sweep's rule)
     jump_length_m: float
     error_pct: float
     t_s: np.ndarray                 # full-body samples, 0..tf [s]
@@ -81,6 +85,8 @@ class Validation:
             "error_pct": float(self.error_pct),
             "error_vs_simplified_m": float(self.error_vs_simplified_m),
             "simplified_error_m": float(self.simplified_error_m),
+            **self.check.as_dict(),
+            "landing_point_error_m": float(np.linalg.norm(self.com_final_m - self.target_m)),
             "full_body_final_m": [float(c) for c in self.com_final_m],
             "simplified_final_m": [float(c) for c in self.simplified_final_m],
             "max_error_m": float(np.max(self.error_t_m)) if self.error_t_m.size else math.nan,
@@ -184,14 +190,97 @@ def planned_path(plan: dict):
     return CubicSpline(ut, up, axis=0, extrapolate=True)
 
 
+def plan_patch(p: dict, scene: Scene, cfg=None) -> Patch | None:
+    """The landing patch plan ``p`` (checked) is judged against, None for a point target: the
+    plan's own ``patch`` (``solve --json``), else for ``patch_m`` > 0 the config's
+    ``[sweep.surface_grid]`` patch of that side (a dataset row: the sweep's)."""
+    side = float(p.get("patch_m") or 0.0)
+    spec = p.get("patch")
+    if spec is not None:
+        patch = Patch(**spec)
+    elif side == 0.0:
+        return None
+    else:
+        grid = cfg.sweep.grid if cfg is not None else None
+        if not (isinstance(grid, SurfaceGrid) and grid.patch_m == side):
+            raise InputError("plan.patch_m", side, "a plan with its 'patch' (solve --json), or --config with "
+                             f"[sweep.surface_grid] patch_m = {side:g} (the config the plan was made with)")
+        patch = grid.patch()
+    if find_surface(scene, patch.surface) is None:
+        raise InputError("plan.patch.surface", patch.surface, "a surface of the scene: "
+                         + ", ".join(repr(s_.name) for s_ in scene.surfaces))
+    return patch if patch.side_m > 0.0 else None
+
+
+@dataclass
+class SimplifiedCheck:
+    """The simplified model's replay of a plan judged as the sweep judged it
+    (:func:`clio_reach.jump.planner.replay_and_verify`): the landing within ``checks.verify_tol_m``
+    of the target -- the point, or the landing patch (its foot point in the patch, the foot within
+    foot_tol_m of the surface) -- and no path constraint violated."""
+
+    status: str                  # verified or unverified
+    reason: str
+    error_m: float               # distance [m] of p(tf) from the target (the point or the patch)
+    point_error_m: float         # |p(tf) - target_m| [m]
+    final_m: np.ndarray          # p(tf) [m], the centre of mass
+    patch_m: float               # side of the patch [m] (0: a point target)
+    foot_final_m: np.ndarray     # the foot point of p(tf) [m] (p(tf) itself without a foot offset)
+    stored_landing_error_m: float = math.nan  # |foot(p(tf)) - the row's land_*_m| [m] (rows only)
+    replay: object = None
+
+    @property
+    def verified(self) -> bool:
+        return self.status == "verified"
+
+    def as_dict(self) -> dict:
+        return {"simplified_status": self.status, "simplified_reason": self.reason,
+                "simplified_point_error_m": float(self.point_error_m), "patch_m": float(self.patch_m),
+                "simplified_foot_final_m": [float(c) for c in self.foot_final_m],
+                "stored_landing_error_m": float(self.stored_landing_error_m)
+                if math.isfinite(self.stored_landing_error_m) else None}
+
+
+def simplified_check(p: dict, scene: Scene, params: RobotParams, cfg=None) -> SimplifiedCheck:
+    """Replay the checked plan ``p`` on the simplified model and judge it (:class:`SimplifiedCheck`)
+    with the config's checks and path thresholds (defaults without ``cfg``; the plan's own
+    ``thresholds_m`` when it has them)."""
+    from ..jump.ocp import OCPSettings
+    from ..jump.planner import CheckSettings, replay_and_verify
+    from ..physics.scene import path_thresholds
+
+    checks = cfg.checks if cfg is not None else CheckSettings()
+    ocp = cfg.ocp if cfg is not None else OCPSettings()
+    check_foot_offset(p, params)
+    patch = plan_patch(p, scene, cfg)
+    thr = p.get("thresholds_m")
+    if thr is None or len(thr) != len(scene.surfaces):
+        thr = path_thresholds(scene, p["p0_m"], [checks.wall_clearance_m]
+                              + [checks.obstacle_clearance_m] * len(scene.obstacles))
+    rp = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in p.items()}
+    rep, status, reason = replay_and_verify(rp, scene, params, checks, ocp.mid_jump_clearance_m, thr, patch)
+    if rep is None:
+        raise InputError("plan", "a replay that fails", "a plan the simplified model replays", reason)
+    end = rep.x[-1, 0:3]
+    foot = foot_point(params, end)
+    stored = p.get("stored_land_foot_m")
+    return SimplifiedCheck(
+        status=status, reason=reason, error_m=rep.final_error_m,
+        point_error_m=float(np.linalg.norm(end - p["target_m"])), final_m=end,
+        patch_m=0.0 if patch is None else patch.side_m, foot_final_m=foot,
+        stored_landing_error_m=math.nan if stored is None else float(np.linalg.norm(foot - np.asarray(stored, float))),
+        replay=rep)
+
+
 def validate_plan(plan: dict, scene: Scene | None = None, fb: FullBodyParams | None = None,
                   mu: float | None = None, settings: ControllerSettings = ControllerSettings(),
-                  params: RobotParams | None = None, name: str = "plan") -> Validation:
+                  params: RobotParams | None = None, name: str = "plan", cfg=None) -> Validation:
     """Run ``plan`` on both models and measure the landing errors (module docstring).
 
     scene: the scene the plan was made in (default: the paper's wall + pillar); mu: the wall's
     friction coefficient in the simulation (default: the plan's); params: the simplified
-    model's parameters (default: RobotParams with the plan's mass and Tth).
+    model's parameters (default: RobotParams with the plan's mass and Tth); cfg: the config
+    whose checks (and, for a dataset row, landing patch) judge the plan.
     """
     scene = scene if scene is not None else paper_scene()
     p = check_plan(plan)
@@ -200,12 +289,17 @@ def validate_plan(plan: dict, scene: Scene | None = None, fb: FullBodyParams | N
 
     params = replace(params, mass_kg=p["mass_kg"], tth_s=p["tth_s"])
     check_ropes(p, params)
+    if len(params.ropes) > 1:
+        raise InputError("--full-body", f"a robot with {len(params.ropes)} ropes",
+                         "a one-rope robot (the 9-DoF model has one rope; the two-rope robot is checked "
+                         "on the simplified model: validate without --full-body)")
+    check = simplified_check(p, scene, params, cfg)
     mu_sim = float(p.get("mu", 0.7) if mu is None else mu)
     run = run_plan(p, scene, fb, mu_sim, settings)
 
-    rp = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in p.items()}
-    rep = replay_plan(rp, scene, params)
+    rep = check.replay
     target = p["target_m"]
+    to_target = landing_distance(scene, params, plan_patch(p, scene, cfg), target)
     tf = p["tf_s"]
     # simplified position at tf (the replay stops early only when it hits the wall)
     ts, xs = rep.t_s, rep.x[:, 0:3]
@@ -225,11 +319,11 @@ def validate_plan(plan: dict, scene: Scene | None = None, fb: FullBodyParams | N
         serr_t = np.zeros(0)
         reference = "simplified replay"
     jl = jump_length_m(p["p0_m"], target)
-    land = float(np.linalg.norm(com_tf - target))
+    land = float(to_target(com_tf))
     return Validation(
         name=name, p0_m=p["p0_m"], target_m=target, tf_s=tf, impulse_model=p["impulse_model"],
         landing_error_m=land, error_vs_simplified_m=float(np.linalg.norm(com_tf - simp_tf)),
-        simplified_error_m=float(np.linalg.norm(simp_tf - target)), jump_length_m=jl,
+        simplified_error_m=float(to_target(simp_tf)), check=check, jump_length_m=jl,
         error_pct=100.0 * land / jl, t_s=t_full, error_t_m=err_t,
         simplified_t_s=ts if serr_t.size else np.zeros(0), simplified_error_t_m=serr_t,
         reference=reference, run=run, com_final_m=com_tf, simplified_final_m=simp_tf,
@@ -333,6 +427,12 @@ def plan_from_row(row, defaults: dict | None = None) -> dict:
             v = d.get(k, dflt)
         if v is not None:
             plan[k] = float(v)
+    side = get("patch_m", None)
+    if side is not None and math.isfinite(float(side)):
+        plan["patch_m"] = float(side)
+    land = [get(k, None) for k in ("land_x_m", "land_y_m", "land_z_m")]
+    if all(v is not None and math.isfinite(float(v)) for v in land):
+        plan["stored_land_foot_m"] = [float(v) for v in land]  # the replay's landing, a foot point
     pf = get("push_frame", None)
     if isinstance(pf, str) and pf:
         plan["push_frame"] = pf
@@ -371,9 +471,26 @@ def dataset_config(path):
         return None
 
 
-def load_plans(path, mu: float | None = None, sample: int | None = None, seed: int = 0):
+def row_plan_com(plan: dict, params: RobotParams) -> dict:
+    """A row's plan (:func:`plan_from_row`) in the points the OCP planned: a row is keyed by foot
+    points (with a foot offset, ``params.foot_offset_m``, they are not the CoM), its p0 and
+    target mapped to the centre of mass (:func:`clio_reach.physics.targets.com_point`, the
+    identity without an offset); a landing patch's landing rule is centred on the CoM of the
+    stored landing (the sweep centred it on the planned landing, within verify_tol_m of it)."""
+    out = dict(plan)
+    for k in ("p0_m", "target_m"):
+        out[k] = [float(c) for c in com_point(params, np.asarray(plan[k], float))]
+    if float(plan.get("patch_m") or 0.0) > 0.0 and plan.get("stored_land_foot_m") is not None:
+        out["landing_m"] = [float(c) for c in com_point(params, np.asarray(plan["stored_land_foot_m"], float))]
+    out["foot_offset_m"] = float(params.foot_offset_m)
+    return out
+
+
+def load_plans(path, mu: float | None = None, sample: int | None = None, seed: int = 0,
+               params: RobotParams | None = None):
     """[(name, plan dict)] from a plan JSON file (one object, a list of objects, or JSON lines) or
-    a sweep dataset directory."""
+    a sweep dataset directory (its rows in the CoM points with the robot ``params``:
+    :func:`row_plan_com`; None: rows taken as they are, as without a foot offset)."""
     path = Path(path)
     if not path.exists():
         raise InputError("PLAN", str(path), "an existing plan JSON file or results directory")
@@ -384,8 +501,9 @@ def load_plans(path, mu: float | None = None, sample: int | None = None, seed: i
         out = []
         for idx, row in df.iterrows():
             plan = plan_from_row(row)
-            t = plan["target_m"]
-            out.append((f"row {idx} ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f})", plan))
+            t = plan["target_m"]   # the row's key
+            out.append((f"row {idx} ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f})",
+                        plan if params is None else row_plan_com(plan, params)))
         return out
     from ..jump.plan_check import read_plan_json
 

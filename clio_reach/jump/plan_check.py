@@ -34,6 +34,7 @@ MAX_MU = 10.0
 MAX_CONTROLS = 10000      # values of fr_N
 MAX_NODES = 100000        # nodes of the planned path
 MAX_PLAN_BYTES = 50_000_000
+MAX_PATCH_M = 10.0        # a landing patch's side [m] (as [sweep.surface_grid] patch_m)
 MIN_JUMP_M = 0.01         # p0 and the target closer than this: no jump to replay
 
 
@@ -146,6 +147,14 @@ def check_plan(plan, need_path: bool = False, need_jump: bool = False) -> dict:
     if need_jump and jump < MIN_JUMP_M:
         raise InputError("plan.target_m", plan["target_m"], f"a target at least {MIN_JUMP_M:g} m from p0_m "
                          f"(this plan's jump is {jump:.3g} m long)")
+    if plan.get("landing_m") is not None:
+        out["landing_m"] = _vec3("landing_m", plan["landing_m"])
+    if plan.get("patch_m") is not None:
+        out["patch_m"] = _real("patch_m", plan["patch_m"], 0.0, MAX_PATCH_M, unit="m")
+    if plan.get("patch") is not None:
+        out["patch"] = _patch(plan["patch"])
+    if plan.get("foot_offset_m") is not None:
+        out["foot_offset_m"] = _real("foot_offset_m", plan["foot_offset_m"], 0.0, 10.0, unit="m")
     if "thresholds_m" in plan and plan["thresholds_m"] is not None:
         _numbers("thresholds_m", plan["thresholds_m"], 1, 1000, MAX_COORD_M, "m")
     if need_path or plan.get("path_t_s") is not None:
@@ -158,6 +167,20 @@ def check_plan(plan, need_path: bool = False, need_jump: bool = False) -> dict:
     return out
 
 
+def _patch(v) -> dict:
+    """The landing patch of a plan (``solve --json``'s ``patch``: side_m, foot_tol_m, standoff_m,
+    surface), checked as the config checks ``[sweep.surface_grid]``'s patch fields."""
+    keys = ("side_m", "foot_tol_m", "standoff_m", "surface")
+    if not isinstance(v, dict) or set(v) != set(keys):
+        raise InputError("plan.patch", _short(v), "null or an object with " + ", ".join(keys))
+    if not isinstance(v["surface"], str):
+        raise InputError("plan.patch.surface", v["surface"], "the name of a surface of the scene")
+    return {"side_m": _real("patch.side_m", v["side_m"], 0.0, MAX_PATCH_M, unit="m"),
+            "foot_tol_m": _real("patch.foot_tol_m", v["foot_tol_m"], 0.0, 1.0, lo_strict=True, unit="m"),
+            "standoff_m": _real("patch.standoff_m", v["standoff_m"], 0.0, MAX_COORD_M, unit="m"),
+            "surface": v["surface"]}
+
+
 def check_ropes(plan: dict, params, fieldname: str = "--config") -> None:
     """InputError when the plan's ropes (``fr_ropes_N``; one rope without it) are not the
     robot's (``params.ropes``): a two-rope plan replayed by a one-rope robot lands metres off."""
@@ -167,6 +190,15 @@ def check_ropes(plan: dict, params, fieldname: str = "--config") -> None:
         raise InputError(fieldname, f"a robot with {len(params.ropes)} rope(s)",
                          f"the robot the plan was made for ({k} rope(s), one Fr profile each): "
                          "give its config")
+
+
+def check_foot_offset(plan: dict, params, fieldname: str = "--config") -> None:
+    """InputError when the plan's foot offset (``foot_offset_m``, absent: not recorded) is not the
+    robot's: its landing's foot point, which a landing patch judges, would be another."""
+    r = plan.get("foot_offset_m")
+    if r is not None and float(r) != float(params.foot_offset_m):
+        raise InputError(fieldname, f"a robot with robot.foot_offset_m = {params.foot_offset_m:g} m",
+                         f"the robot the plan was made for (foot_offset_m = {float(r):g} m): give its config")
 
 
 def read_plan_json(path, fieldname: str = "PLAN.json"):
