@@ -570,3 +570,19 @@ def test_importing_the_cli_imports_no_numerical_library():
     assert help_.returncode == 0
     for cmd in ("solve", "sweep", "summary", "plot", "validate", "nightly"):
         assert f"  {cmd} " in help_.stdout
+
+
+def test_planning_a_jump_imports_no_scipy_integrate_pandas_or_matplotlib():
+    """`clio-reach solve` (issue 16): the compiled replay serves the plan, so scipy.integrate
+    (~0.27 s of imports) comes only with scipy's replay, and the table needs neither pandas,
+    pyarrow nor matplotlib."""
+    code = ("import sys, numpy as np\n"
+            "from clio_reach.config import load_config_text, make_planner\n"
+            "cfg = load_config_text(open('configs/paper.toml').read().replace('n_intervals = 30', 'n_intervals = 12'))\n"
+            "plan = make_planner(cfg).plan(cfg.p0_m, np.array([1.0, 1.0, -10.0]), 0.7)\n"
+            "print(plan.verified, sorted(m for m in ('scipy.integrate', 'pandas', 'pyarrow', 'matplotlib') "
+            "if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       cwd=Path(__file__).resolve().parents[1])
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["True", "[]"], p.stdout

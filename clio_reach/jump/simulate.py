@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..physics.leg import impulse_time_s, pulse_profile, push_world
 from ..physics.model import RobotParams
@@ -147,6 +146,10 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
     (t [s], y (n, :func:`_n_states`) = p, v, E_motor_k, E_brake_k, effort_k[, total effort],
     wall-contact time or None).  ``wall``: the surface whose crossing stops the integration (its
     ``signed_distance``); None: the plane X = 0."""
+    # imported here: the compiled replay serves most plans, and scipy.integrate costs a fresh
+    # process ~0.27 s of imports (a third of `clio-reach solve`, issue 16)
+    from scipy.integrate import solve_ivp
+
     K = len(params.ropes)
     fr_N = np.asarray(fr_N, float).reshape(K, -1)
     N = fr_N.shape[1]
