@@ -145,3 +145,18 @@ def test_a_foot_offset_patch_lands_the_foot_in_the_patch_and_its_rows_validate(t
     assert res.exit_code == 2 and "foot_offset_m" in res.output
     res, (v,) = _validate(tmp_path / "plan.json", "--config", tmp_path / "cfg.toml")
     assert res.exit_code == 0 and v["simplified_status"] == "verified", res.output
+
+
+def test_the_reach_bound_radius_of_a_foot_offset_patch_covers_every_centre_of_mass():
+    from clio_reach.physics.targets import com_point
+
+    cfg = load_config_text(_text(offset_m=0.32, pulse="dirac"), "offset-patch")
+    spec, rng = cfg.sweep.grid.patch(), np.random.default_rng(0)
+    radius = spec.reach_radius_m(cfg.scene, cfg.robot)
+    assert radius == pytest.approx(spec.reach_radius_m(cfg.scene) + 2 * np.sqrt(2) * 0.32)
+    for y, z in ((0.5, -10.0), (0.05, -9.0), (3.0, -20.0)):
+        qf = target_point(cfg, 0.24, y, z)
+        e1, e2 = spec.axes(cfg.scene, qf)
+        for a, b, s in rng.uniform([-0.25, -0.25, -0.02], [0.25, 0.25, 0.02], (200, 3)):
+            q = spec.foot_landing(qf, e1, e2, (a, b, s))
+            assert np.linalg.norm(com_point(cfg.robot, q) - com_point(cfg.robot, qf)) <= radius
