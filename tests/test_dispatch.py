@@ -10,27 +10,12 @@ from clio_reach.config import load_config
 from clio_reach.sweeps.dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks
 from clio_reach.sweeps.store import SweepStore, load_results
 
-CONFIG = """
-name = "dispatch"
-[ocp]
-n_intervals = 12
-[jump]
-p0_m = [0.24, 0.0, -8.0]
-[sweep]
-mu = [0.7]
-screen_intervals = 8
-[sweep.grid]
-x_m = [0.754]
-y_m = [0.0, 0.5, 1.0]
-z_m = [-14.0]
-"""
+from .test_faults import write_config  # the fault tests' small config (N = 12)
 
 
 @pytest.fixture
 def setup(tmp_path):
-    path = tmp_path / "dispatch.toml"
-    path.write_text(CONFIG)
-    cfg = load_config(path)
+    cfg = load_config(write_config(tmp_path / "dispatch.toml", x="[0.754]", y="[0.0, 0.5, 1.0]", z="[-14.0]"))
     store = SweepStore(tmp_path / "out", cfg.result_hash(), cfg.source_text, cfg.name, fresh=True)
     targets = [np.array([0.754, y, -14.0]) for y in (0.0, 0.5, 1.0)]
     return cfg, store, targets
