@@ -612,7 +612,8 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
     checks = _dataclass_section("checks", data.get("checks", {}), CheckSettings)
     if ocp.tf_min_s >= ocp.tf_max_s:
         raise InputError("ocp.tf_min_s", ocp.tf_min_s, f"a number < ocp.tf_max_s = {ocp.tf_max_s:g}")
-    if ocp.impulse_model in ("gaussian", "box") and ocp.tf_min_s / ocp.n_intervals < robot.tth_s:
+    # relative 1e-12: N tth is rounded (12 x 0.025 s = 0.30000000000000004 s), tf_min_s = 0.3 is meant
+    if ocp.impulse_model in ("gaussian", "box") and ocp.tf_min_s < ocp.n_intervals * robot.tth_s * (1 - 1e-12):
         raise InputError("ocp.tf_min_s", ocp.tf_min_s,
                          f">= ocp.n_intervals * robot.tth_s = {ocp.n_intervals * robot.tth_s:g} s for the "
                          f"{ocp.impulse_model} thrust")

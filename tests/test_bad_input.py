@@ -586,3 +586,15 @@ def test_planning_a_jump_imports_no_scipy_integrate_pandas_or_matplotlib():
                        cwd=Path(__file__).resolve().parents[1])
     assert p.returncode == 0, p.stderr
     assert p.stdout.split() == ["True", "[]"], p.stdout
+
+
+def test_tf_min_equal_to_n_thrust_lengths_is_accepted_despite_rounding():
+    """N tth = 12 x 0.025 s is 0.30000000000000004 s in floating point: tf_min_s = 0.3 means it
+    (it was rejected as '>= 0.3 s'); a value below it is still rejected."""
+    from clio_reach.config import load_config_text
+    from clio_reach.errors import InputError
+
+    ok = mutate(ocp__impulse_model="gaussian", ocp__tf_min_s=0.3, robot__tth_s=0.025)
+    assert load_config_text(ok).ocp.tf_min_s == 0.3
+    with pytest.raises(InputError, match="ocp.tf_min_s"):
+        load_config_text(mutate(ocp__impulse_model="gaussian", ocp__tf_min_s=0.29, robot__tth_s=0.025))
