@@ -12,21 +12,32 @@ def _config(config):
     return config if isinstance(config, Config) else load_config(config)
 
 
-def plan_jump(config, target_m, mu: float | None = None, p0_m=None):
+def plan_jump(config, target_m, mu: float | None = None, p0_m=None, patch_m: float | None = None,
+              foot_tol_m: float | None = None):
     """Plan, replay and verify one jump (what ``clio-reach solve`` does).
 
     ``config``: a :class:`~clio_reach.config.Config` or the path of a TOML config;
     ``target_m``: (X, Y, Z) [m]; ``mu``: friction coefficient (default: the first of
-    ``sweep.mu``); ``p0_m``: lift-off point [m] (default: the config's ``jump.p0_m``).
+    ``sweep.mu``); ``p0_m``: lift-off point [m] (default: the config's ``jump.p0_m``);
+    ``patch_m``: the side [m] of a landing patch around the target (``solve --patch-m``: the
+    target on the surface plus the standoff; 0: the point; default: the config's surface grid's
+    patch, if any), its foot within ``foot_tol_m`` [m] of the surface (default 0.02).
     Returns a :class:`~clio_reach.jump.planner.Plan` (``plan.verified``, ``plan.as_dict()``)."""
-    from .config import check_lift_off, check_mu, check_target, make_planner
+    from .config import check_lift_off, check_mu, check_target, make_planner, solve_patch
+    from .errors import InputError
 
     cfg = _config(config)
     mu = check_mu(mu) if mu is not None else cfg.sweep.mu[0]
     p0 = list(cfg.p0_m) if p0_m is None else [float(c) for c in p0_m]
     check_lift_off(p0, cfg.scene, cfg.robot, "p0_m", cfg.checks.landing_tol_m)
     check_target(list(target_m), cfg, "target_m")
-    return make_planner(cfg).plan(p0, [float(c) for c in target_m], mu)
+    target = [float(c) for c in target_m]
+    if patch_m is None:
+        if foot_tol_m is not None:
+            raise InputError("foot_tol_m", foot_tol_m, "only with patch_m")
+        return make_planner(cfg).plan(p0, target, mu)
+    patch = solve_patch(cfg, target, patch_m, foot_tol_m, ("patch_m", "foot_tol_m", "target_m"))
+    return make_planner(cfg, patch=patch).plan(p0, target, mu)
 
 
 def sweep(config, out=None, jobs: int = 0, fresh: bool = False, progress: bool = False,

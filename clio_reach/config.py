@@ -467,16 +467,18 @@ def check_patch(side_m, foot_tol_m, side_field: str, tol_field: str) -> tuple[fl
     return side, tol
 
 
-def solve_patch(cfg: "Config", target, side_m: float, foot_tol_m: float | None):
+def solve_patch(cfg: "Config", target, side_m: float, foot_tol_m: float | None,
+                fields=("--patch-m", "--foot-tol-m", "--target")):
     """The landing patch of ``solve --patch-m side_m`` around ``target``: the config's surface
     grid's surface and standoff (default: the wall, 0.24 m), its foot tolerance unless
     ``--foot-tol-m`` is given (default 0.02 m); None for side 0 (a point target).  The target
     must be a point of a patch: its foot point (the target less the standoff along X) within
-    the foot tolerance of the surface, as the targets of a surface grid are."""
+    the foot tolerance of the surface, as the targets of a surface grid are.  ``fields``: the
+    names of the side, the tolerance and the target in errors (the API's are its arguments')."""
     g = cfg.sweep.grid
     grid = g if isinstance(g, SurfaceGrid) else SurfaceGrid((), (), surface=cfg.scene.wall.name)
     side, tol = check_patch(side_m, grid.foot_tol_m if foot_tol_m is None else foot_tol_m,
-                            "--patch-m", "--foot-tol-m")
+                            fields[0], fields[1])
     if side == 0.0:
         return None
     patch = dataclasses.replace(grid, patch_m=side, foot_tol_m=tol).patch()
@@ -485,10 +487,10 @@ def solve_patch(cfg: "Config", target, side_m: float, foot_tol_m: float | None):
     d = float(surf.signed_distance(foot))
     if not abs(d) <= tol:
         front = surface_front_x(surf, foot[1], foot[2]) + patch.standoff_m
-        raise InputError("--target", [float(c) for c in target],
-                         f"a target of a landing patch for --patch-m: X = {front:.4g} m at this (Y, Z) (the "
+        raise InputError(fields[2], [float(c) for c in target],
+                         f"a target of a landing patch for {fields[0]}: X = {front:.4g} m at this (Y, Z) (the "
                          f"surface '{patch.surface}' plus the standoff {patch.standoff_m:g} m, within "
-                         f"--foot-tol-m = {tol:g} m; its foot is {d:.3g} m off)")
+                         f"{fields[1]} = {tol:g} m; its foot is {d:.3g} m off)")
     return patch
 
 

@@ -160,3 +160,21 @@ def test_the_reach_bound_radius_of_a_foot_offset_patch_covers_every_centre_of_ma
         for a, b, s in rng.uniform([-0.25, -0.25, -0.02], [0.25, 0.25, 0.02], (200, 3)):
             q = spec.foot_landing(qf, e1, e2, (a, b, s))
             assert np.linalg.norm(com_point(cfg.robot, q) - com_point(cfg.robot, qf)) <= radius
+
+
+def test_the_api_plans_a_patch_as_solve_does(patch_plan):
+    """clio_reach.plan_jump(..., patch_m=S): the plan of `solve --patch-m` (the fixture's, from the
+    config's grid patch), with the API's argument names in its errors."""
+    import clio_reach
+    from clio_reach.errors import InputError
+
+    d, plan = patch_plan
+    got = clio_reach.plan_jump(d / "cfg.toml", TARGET, patch_m=0.5).as_dict()
+    assert got["status"] == "verified" and got["patch"] == plan["patch"]
+    assert np.allclose(got["land_m"], plan["land_m"], atol=1e-9)
+    cfg = ROOT / "configs" / "paper.toml"
+    for kwargs, field in (({"patch_m": -1.0}, "patch_m"), ({"foot_tol_m": 0.05}, "foot_tol_m"),
+                          ({"patch_m": 0.5, "target_m": [1.0, 1.0, -10.0]}, "target_m")):
+        with pytest.raises(InputError) as e:
+            clio_reach.plan_jump(cfg, **{"target_m": TARGET, **kwargs})
+        assert e.value.field == field

@@ -1,0 +1,141 @@
+"""Command-line start-up benchmark (issue 16: `clio-reach solve` <= 0.5 s, `--help` <= 0.3 s).
+
+Times whole processes, as a user sees them: ``clio-reach --help`` and ``clio-reach solve`` of the
+12 m jump (configs/experiments.toml, target (3, 3, -20) m), each run ``--repeats`` times; wall
+and CPU time (user + sys of the child) per run, the median of each.  With ``--against DIR`` (a
+git worktree of the baseline commit, e.g. 3e9ce64) the same commands of that checkout run
+interleaved with this tree's in the same run, and the table gives the ratio.
+
+Then, for this tree only:
+- where a fresh ``solve`` process spends its time, phase by phase (imports, config and NLP
+  build, the first plan with IPOPT's derivative build, the same plan again, i.e. the solve and
+  replay alone), medians over the repeats;
+- ``python -X importtime``: the packages that cost most to import (cumulative, first level).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = "configs/experiments.toml"
+TARGET = ("3", "3", "-20")
+MAIN = "from clio_reach.cli import main; main()"
+
+PHASES = r"""
+import sys, time
+t0 = time.perf_counter()
+import numpy as np
+import clio_reach.cli, clio_reach.config
+from clio_reach.config import load_config, make_planner
+t1 = time.perf_counter()
+cfg = load_config(sys.argv[1])
+planner = make_planner(cfg)
+t2 = time.perf_counter()
+target = np.array([float(v) for v in sys.argv[2:5]])
+planner.plan(cfg.p0_m, target, 0.7)
+t3 = time.perf_counter()
+planner.plan(cfg.p0_m, target, 0.7)
+t4 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+"""
+
+
+def _run(argv, src: Path) -> tuple[float, float]:
+    """(wall [s], CPU user + sys [s]) of one process of ``argv`` with the package of ``src``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(argv, cwd=src, env=dict(os.environ, PYTHONPATH=str(src)), check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+COMMANDS = {
+    "clio-reach --help": [sys.executable, "-c", MAIN, "--help"],
+    "clio-reach solve (12 m jump)": [sys.executable, "-c", MAIN, "solve", "--config", CONFIG, "--target", *TARGET],
+}
+GOALS_S = {"clio-reach --help": 0.3, "clio-reach solve (12 m jump)": 0.5}
+
+
+def bench_commands(trees: dict, repeats: int):
+    runs = {(cmd, name): [] for cmd in COMMANDS for name in trees}
+    for _ in range(repeats):
+        for cmd, argv in COMMANDS.items():
+            for name, src in trees.items():   # interleaved: the same load for both trees
+                runs[(cmd, name)].append(_run(argv, src))
+    print(f"\n## Whole processes, median of {repeats} (interleaved)\n")
+    print("| command | code | wall [s] | CPU [s] | goal (wall) |")
+    print("|---|---|---|---|---|")
+    for cmd in COMMANDS:
+        for name in trees:
+            rs = runs[(cmd, name)]
+            print(f"| {cmd} | {name} | {statistics.median(r[0] for r in rs):.3f} "
+                  f"| {statistics.median(r[1] for r in rs):.3f} | <= {GOALS_S[cmd]} s |")
+    if len(trees) == 2:
+        ours, base = list(trees)
+        for cmd in COMMANDS:
+            w = statistics.median(r[0] for r in runs[(cmd, base)]) / statistics.median(r[0] for r in runs[(cmd, ours)])
+            c = statistics.median(r[1] for r in runs[(cmd, base)]) / statistics.median(r[1] for r in runs[(cmd, ours)])
+            print(f"\n{cmd}: {base} / {ours} = {w:.2f}x wall, {c:.2f}x CPU")
+
+
+def bench_phases(repeats: int):
+    rows = []
+    for _ in range(repeats):
+        out = subprocess.run([sys.executable, "-c", PHASES, CONFIG, *TARGET], cwd=ROOT, check=True,
+                             env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True)
+        rows.append([float(v) for v in out.stdout.split()[-4:]])
+    med = [statistics.median(r[i] for r in rows) for i in range(4)]
+    print(f"\n## A fresh `solve` process, phase by phase (this tree, median of {repeats}, wall)\n")
+    print("| phase | [ms] |")
+    print("|---|---|")
+    names = ("imports (clio_reach.cli, clio_reach.config)", "config and NLP build (make_planner)",
+             "first plan: IPOPT's derivatives, solve, replay", "the same plan again: solve and replay alone")
+    for n, v in zip(names, med):
+        print(f"| {n} | {1000 * v:.0f} |")
+    print(f"| (first plan - second: the derivative build and first-call costs) | {1000 * (med[2] - med[3]):.0f} |")
+
+
+def bench_importtime(top: int = 10):
+    out = subprocess.run([sys.executable, "-X", "importtime", "-c", MAIN, "solve", "--config", CONFIG,
+                          "--target", *TARGET], cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                         capture_output=True, text=True)
+    rows = []
+    for line in out.stderr.splitlines():
+        if not line.startswith("import time:") or "|" not in line:
+            continue
+        _, cum, name = line.split("|")
+        if cum.strip().isdigit() and name.startswith(" ") and not name.startswith("  "):
+            rows.append((int(cum), name.strip()))   # first level: imported by the command itself
+    print(f"\n## python -X importtime of `solve`: first-level imports, cumulative (this tree)\n")
+    print("| module | [ms] |")
+    print("|---|---|")
+    for cum, name in sorted(rows, reverse=True)[:top]:
+        print(f"| {name} | {cum / 1000:.0f} |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--against", type=Path, default=None,
+                    help="a checkout of the baseline (e.g. git worktree add --detach /tmp/base3e9 3e9ce64)")
+    args = ap.parse_args()
+    trees = {"this tree": ROOT}
+    if args.against is not None:
+        trees[str(args.against)] = args.against.resolve()
+    bench_commands(trees, args.repeats)
+    bench_phases(args.repeats)
+    bench_importtime()
+
+
+if __name__ == "__main__":
+    main()
