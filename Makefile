@@ -222,6 +222,8 @@ nightly: | $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# BASELINE=DIR: a checkout of the baseline commit (git worktree add --detach DIR 3e9ce64) for
+# the benchmarks that compare against one in the same run
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py
 	$(BIN)/python benchmarks/bench_chain_steps.py
@@ -233,6 +235,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_replay.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_refine.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_refine.py --wall --jobs $(JOBS)
+	$(BIN)/python benchmarks/bench_cli.py $(if $(BASELINE),--against $(BASELINE))
 
 # the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
 bench-study: $(STAMP)
