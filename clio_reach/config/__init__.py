@@ -1,0 +1,36 @@
+"""TOML configuration: parsing, validation with clear messages, presets and the config hash.
+
+A config has the sections ``[robot]`` (:class:`~clio_reach.physics.model.RobotParams`: flat keys, or
+``[[robot.anchors]]`` (position_m, fr_min_N, fr_max_N) and ``[robot.leg]`` (push, frame, pulse,
+fu_max_N, tth_s, foot_offset_m, reach_m, impulse_max_Ns), see :func:`_robot_section`), ``[ocp]``
+(:class:`~clio_reach.jump.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.jump.ocp.Weights`),
+``[checks]`` (:class:`~clio_reach.jump.planner.CheckSettings`), ``[scene]`` (the wall
+``[scene.wall]``, a plane or a height map, and a list of ``[[scene.obstacles]]``), ``[jump]``
+(the lift-off point ``p0_m``, or ``p0_on_wall`` = {y_m, z_m, standoff_m}), ``[sweep]`` (mu list,
+a box grid ``[sweep.grid]`` or a grid on a surface ``[sweep.surface_grid]``, parallel settings,
+``[sweep.grow]``: growing the grid until the region closes, :mod:`clio_reach.sweeps.grow`) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
+key is optional except the lift-off point; unknown keys are errors with a "did you mean".
+Every bad value raises :class:`~clio_reach.errors.InputError` naming the field.
+
+One module per idea, their names re-exported here (import them from ``clio_reach.config``):
+:mod:`~clio_reach.config.settings` (the :class:`Config` dataclasses, the result hash),
+:mod:`~clio_reach.config.values` (the checks of single values: bounds, keys, names, mu, jobs),
+:mod:`~clio_reach.config.robot` (``[robot]``), :mod:`~clio_reach.config.scene` (``[scene]``),
+:mod:`~clio_reach.config.points` (the lift-off point, targets, ``[[experiments]]``),
+:mod:`~clio_reach.config.sweep` (``[sweep]``: grids, surface grids, patches, the sweep's size),
+:mod:`~clio_reach.config.load` (:func:`load_config`, :func:`parse_config`, :func:`make_planner`).
+"""
+
+from .settings import _NEW_FIELDS, Config, Experiment, Grid, SweepSettings, _grid_key, _target_key  # noqa: F401
+from .values import (  # noqa: F401
+    _BOUNDS, _CHOICES, _INT_BOUNDS, FLOAT_BOUND, INT_BOUND, MAX_COORD_M, MAX_JOBS_PER_CORE, MAX_MU,
+    NAME_RE, _bounded, _check_keys, _coord, _dataclass_section, _number, _required_numbers, _suggest,
+    _unit, _vec3, check_jobs, check_mu, check_name, max_jobs)
+from .robot import _ANCHOR_KEYS, LEG_KEYS, _anchor, _robot_section  # noqa: F401
+from .scene import (  # noqa: F401
+    WALL_GENERATOR_KEYS, WALL_GENERATOR_MAX, WALL_MAX_EXTENT_M, _obstacle, _scene_section, _wall)
+from .points import MIN_JUMP_M, _experiments, _jump_section, _p0_on_wall, check_lift_off, check_target  # noqa: F401
+from .sweep import (  # noqa: F401
+    FOOT_TOL_MAX_M, MAX_AXIS_VALUES, MAX_TARGETS, MAX_TIME_LIMIT_S, MIN_GRID_STEP_M, PATCH_MAX_M, _axis,
+    _surface_grid, _sweep_section, check_patch, check_sweep_size, solve_patch, sweep_size)
+from .load import GRID_PATCH, SECTIONS, load_config, load_config_text, make_planner, parse_config  # noqa: F401

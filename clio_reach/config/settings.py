@@ -1,0 +1,147 @@
+"""The parsed config: :class:`Config` (robot, OCP, weights, checks, scene, lift-off point, sweep),
+its :class:`SweepSettings` and box :class:`Grid`, the named :class:`Experiment` jumps, and the
+result hash that names a sweep's dataset (:meth:`Config.result_hash`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import __version__
+from ..jump.ocp import OCPSettings, Weights
+from ..jump.planner import CheckSettings
+from ..physics.model import RobotParams
+from ..physics.scene import Scene
+from ..physics.targets import SurfaceGrid
+
+# RobotParams / Weights fields that came with the robot as data: left out of the result hash at
+# their defaults, so that today's configs keep their hash (and their stored sweeps)
+_NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0,
+                         "impulse_max_Ns": 0.0},
+               "weights": {"kinetic": "true", "effort_time": "physical"},
+               "ocp": {"mid_jump_clearance_m": 0.0}}
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Target grid [m]: the values of X, Y and Z (all combinations are targets)."""
+
+    x_m: tuple
+    y_m: tuple
+    z_m: tuple
+
+    def targets(self) -> np.ndarray:
+        X, Y, Z = np.meshgrid(self.x_m, self.y_m, self.z_m, indexing="ij")
+        return np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+
+    def __len__(self):
+        return len(self.x_m) * len(self.y_m) * len(self.z_m)
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """mu list [-], grid, mirroring ("auto", "yes" or "no"), jobs (0: all cores),
+    per-target time limit [s], retry threshold on the screened miss distance [m], the number of
+    control intervals of the screening OCP, backend ("loky" or "dask") and Dask scheduler."""
+
+    mu: tuple = (0.7,)
+    grid: Grid | SurfaceGrid | None = None  # [sweep.grid] or [sweep.surface_grid]
+    mirror: str = "auto"
+    jobs: int = 0
+    target_time_limit_s: float = 30.0
+    retry_miss_m: float = 0.15
+    screen_intervals: int = 10
+    backend: str = "loky"
+    scheduler: str = ""
+    grow: object = None  # [sweep.grow] (clio_reach.sweeps.grow.GrowSettings); not in the hash
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    p0_m: tuple
+    target_m: tuple
+
+
+@dataclass(frozen=True)
+class Config:
+    name: str
+    robot: RobotParams
+    ocp: OCPSettings
+    weights: Weights
+    checks: CheckSettings
+    scene: Scene
+    p0_m: tuple
+    sweep: SweepSettings
+    experiments: tuple = field(default_factory=tuple)
+    source_text: str = ""
+    study: object = None  # [sweep.study] (clio_reach.sweeps.study.Study): one sweep per value; not in the hash
+
+    def result_hash(self) -> str:
+        """Hash of everything that decides a row's result (not the mu list, jobs or backend,
+        and not the grid: a row is the result of one target, whose coordinates it stores, so
+        one dataset may hold the rows of several grids of the same model -- a grid grown by
+        ``sweep --grow`` (:mod:`clio_reach.sweeps.grow`) or edited by hand resumes into it).
+        Datasets stored before the grid left the hash carry :meth:`legacy_result_hash`; the
+        store keeps reading and resuming them (:func:`clio_reach.sweeps.store.resolve_config_hash`).
+
+        The time limits (``sweep.target_time_limit_s``, ``ocp.max_wall_time_s``) are left out on
+        purpose: they bound the machine's effort, not the physics.  Only the rows stopped by
+        them depend on them (``timeout``; ``error`` for a crash), and a resumed sweep solves those
+        again rather than keeping them, so raising a limit and resuming is the way to give hard
+        targets more time without discarding the rest.  The limits are bounded
+        (``MAX_TIME_LIMIT_S``), so no value can turn every row into an error."""
+        return self._hash(with_grid=False)
+
+    def legacy_result_hash(self) -> str:
+        """The result hash of clio-reach before the grid left it (the grid included): the
+        hash of the datasets stored then."""
+        return self._hash(with_grid=True)
+
+    def _hash(self, with_grid: bool) -> str:
+        d = {
+            "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
+            "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
+            "scene": self.scene.describe(), "p0_m": list(self.p0_m),
+            "grid": _grid_key(self.sweep.grid) if with_grid else _target_key(self.sweep.grid),
+            "mirror": self.sweep.mirror, "retry_miss_m": self.sweep.retry_miss_m,
+            "screen_intervals": self.sweep.screen_intervals,
+            "version": __version__,
+        }
+        for section, fields in _NEW_FIELDS.items():
+            for k, default in fields.items():
+                if d[section].get(k) == default:
+                    d[section].pop(k, None)
+        if not with_grid:  # what of the grid decides a row: its targets' landing patch, if any
+            g = d.pop("grid")
+            if g is not None:
+                d["target"] = g
+        d["ocp"].pop("verbose", None)
+        d["ocp"].pop("max_wall_time_s", None)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _grid_key(grid) -> dict | None:
+    """The grid's part of the result hash: its fields, less a surface grid's patch fields when
+    it has none (point targets keep the hash they had before patches)."""
+    if not grid:
+        return None
+    d = dataclasses.asdict(grid)
+    if isinstance(grid, SurfaceGrid) and grid.patch_m == 0.0:
+        d.pop("patch_m")
+        d.pop("foot_tol_m")
+    return d
+
+
+def _target_key(grid) -> dict | None:
+    """What of the grid decides a row beyond the target's coordinates (which the row stores):
+    a surface grid's landing patch (``patch_m``, ``foot_tol_m``) when it has one; None for point
+    targets, so that every grid of point targets of one model shares a dataset."""
+    if isinstance(grid, SurfaceGrid) and grid.patch_m != 0.0:
+        return {"patch_m": grid.patch_m, "foot_tol_m": grid.foot_tol_m}
+    return None
