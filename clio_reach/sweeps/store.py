@@ -1,6 +1,9 @@
 """The sweep's Parquet store: the writer of one dataset per sweep, incremental and safe under
 crashes (:class:`SweepStore`: lock, atomic part files, warm starts, compaction).  The format and
-the readers are in :mod:`clio_reach.sweeps.dataset`; their names are re-exported here.
+the readers are in :mod:`clio_reach.sweeps.dataset`; their names are re-exported here.  The
+store's generic pieces have their own modules: the folder's lock (:mod:`clio_reach.sweeps.lock`),
+atomic file writes (:mod:`clio_reach.sweeps.atomic`), the rows' checks and conversion to the
+column types (:mod:`clio_reach.sweeps.rows`).
 
 Writers must hold the folder's lock (:meth:`SweepStore.lock`); the lock is an ``flock`` on
 ``_clio_reach.lock``, which the kernel releases when the holder dies, so a lock left behind by a
@@ -10,20 +13,12 @@ killed sweep is recognised as stale and taken over (and reported).  POSIX only.
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
-import errno
-import fcntl
 import json
 import logging
-import math
-import numbers
 import os
 import secrets
-import socket
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -37,44 +32,12 @@ from .dataset import (  # noqa: F401 - the format and the readers, re-exported
     _warn, dataset_metadata, load_results, load_warm_starts, mu_dir_name, target_key,
     warn_if_other_solver)
 from ..errors import InputError
+from .atomic import atomic_write, atomic_write_bytes, fsync_dir
+from .lock import now_iso, release_lock, stale_reason, take_lock
 from .provenance import provenance, solver_source_hash
+from .rows import clean_row
 
 logger = logging.getLogger(__name__)
-
-
-# --------------------------------------------------------------------------- small fs helpers
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(path: Path, write, tmp: Path) -> None:
-    """``write(f)`` into the new file ``tmp``, fsync it, rename it to ``path`` and fsync the
-    folder: ``path`` appears complete or not at all; ``tmp`` is removed on any failure."""
-    try:
-        with open(tmp, "xb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    _fsync_dir(path.parent)
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    _atomic_write(path, lambda f: f.write(data),
-                  path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(3)}.tmp"))
-
-
-def _now_iso() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -84,95 +47,6 @@ def _nearest_existing(path: Path) -> Path:
             break
         p = p.parent
     return p
-
-
-def _casadi_version() -> str | None:
-    global _CASADI_VERSION
-    if _CASADI_VERSION is _UNSET:
-        try:
-            from importlib.metadata import PackageNotFoundError, version
-            try:
-                _CASADI_VERSION = version("casadi")
-            except PackageNotFoundError:
-                _CASADI_VERSION = None
-        except Exception:  # pragma: no cover - importlib.metadata always present on 3.10+
-            _CASADI_VERSION = None
-    return _CASADI_VERSION
-
-
-_UNSET = object()
-_CASADI_VERSION = _UNSET
-
-
-# --------------------------------------------------------------------------- row conversion
-
-_INT_COLS = {n for n, t in COLUMNS if t == _I}
-_FLOAT_COLS = {n for n, t in COLUMNS if t == _F}
-_STR_COLS = {n for n, t in COLUMNS if t == _S}
-_LIST_COLS = {n for n, t in COLUMNS if t == _L}
-_NESTED_COLS = {n for n, t in COLUMNS if t == _LL}
-_BOOL_COLS = {n for n, t in COLUMNS if t == _B}
-
-
-def _coerce_list(v):
-    if v is None or v is pd.NA:
-        return None
-    if isinstance(v, (str, bytes)):
-        raise ValueError(f"must be a list of numbers, got {v!r}")
-    a = np.asarray(v, dtype=float)
-    if a.ndim != 1:
-        raise ValueError(f"must be a flat list of numbers, got shape {a.shape}")
-    return a.tolist()
-
-
-def _coerce_nested(v):
-    """One list of numbers per rope (rows of equal length), or None."""
-    if v is None or v is pd.NA:
-        return None
-    if isinstance(v, (str, bytes)):
-        raise ValueError(f"must be a list of lists of numbers, got {v!r}")
-    rows = [np.asarray(r, dtype=float) for r in v]
-    if any(r.ndim != 1 for r in rows) or len({r.size for r in rows}) > 1:
-        raise ValueError("must be a list of equally long lists of numbers (one per rope)")
-    return [r.tolist() for r in rows]
-
-
-def _is_nan(v) -> bool:
-    return isinstance(v, (float, np.floating)) and math.isnan(v)
-
-
-def _coerce(name: str, v):
-    if v is None or v is pd.NA:
-        return None
-    if name in _FLOAT_COLS:
-        if isinstance(v, (str, bytes)):
-            raise ValueError(f"must be a number, got {v!r}")
-        return float(v)
-    if name in _INT_COLS:
-        if _is_nan(v):
-            return None
-        if isinstance(v, (bool, np.bool_, numbers.Integral)):
-            return int(v)
-        if isinstance(v, (float, np.floating)) and float(v).is_integer():
-            return int(v)
-        raise ValueError(f"must be an integer, got {v!r}")
-    if name in _STR_COLS:
-        if _is_nan(v):
-            return None
-        if isinstance(v, str):
-            return v
-        raise ValueError(f"must be a string, got {v!r}")
-    if name in _BOOL_COLS:
-        if isinstance(v, (bool, np.bool_)):
-            return bool(v)
-        if isinstance(v, numbers.Integral) and v in (0, 1):
-            return bool(v)
-        raise ValueError(f"must be a bool, got {v!r}")
-    if name in _LIST_COLS:
-        return _coerce_list(v)
-    if name in _NESTED_COLS:
-        return _coerce_nested(v)
-    raise KeyError(name)  # pragma: no cover - every column has a kind
 
 
 # --------------------------------------------------------------------------- the writer
@@ -261,7 +135,7 @@ class SweepStore:
             self._meta = {
                 "format": FORMAT_NAME, "format_version": FORMAT_VERSION,
                 "config_hash": self.config_hash, "config_name": self.config_name,
-                "config_toml": self.config_toml, "created": _now_iso(),
+                "config_toml": self.config_toml, "created": now_iso(),
                 "clio_reach_version": __version__,
                 "provenance": provenance(),
             }
@@ -291,67 +165,15 @@ class SweepStore:
         finally:
             self._lock_fd = None
             self._done = None
-            with contextlib.suppress(OSError):
-                os.unlink(self.root / LOCK_FILE)
-            os.close(fd)  # releases the flock
+            release_lock(self.root, fd)
 
     def _acquire(self) -> int:
-        path = self.root / LOCK_FILE
-        for _ in range(20):
-            try:
-                fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-            except OSError as exc:
-                raise InputError("--out", str(self.root), "a folder you can write to",
-                                 f"cannot create {path}: {exc}") from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                info = _parse_lock(_read_fd(fd))
-                os.close(fd)
-                who = (f"pid {info.get('pid', '?')} on host {info.get('host', '?')}, "
-                       f"running since {info.get('started', '?')}") if info else \
-                      "a process that is just starting"
-                raise InputError("--out", str(self.root), "a folder no other sweep is using",
-                                 f"another sweep holds its lock {path}: {who}; wait for it to "
-                                 "finish, stop it, or choose another --out") from None
-            except OSError:
-                os.close(fd)
-                raise
-            # the file may have been unlinked (and re-created) by a releasing holder meanwhile
-            try:
-                st = os.stat(path)
-            except FileNotFoundError:
-                os.close(fd)
-                continue
-            fst = os.fstat(fd)
-            if (st.st_ino, st.st_dev) != (fst.st_ino, fst.st_dev):
-                os.close(fd)
-                continue
-            old = _read_fd(fd)
-            if old.strip():
-                self._report_stale(path, _parse_lock(old))
-            me = {"pid": os.getpid(), "host": socket.gethostname(), "started": _now_iso(),
-                  "config_hash": self.config_hash, "config_name": self.config_name}
-            data = (json.dumps(me) + "\n").encode()
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, data, 0)
-            os.fsync(fd)
-            return fd
-        raise RuntimeError(f"could not take the lock {path}: it keeps changing")  # pragma: no cover
+        return take_lock(self.root, {"config_hash": self.config_hash, "config_name": self.config_name},
+                         self._report_stale)
 
     def _report_stale(self, path: Path, info: dict) -> None:
         self.stale_lock = info or {}
-        pid, host = info.get("pid"), info.get("host")
-        if not info:
-            why = "its contents are unreadable and no process holds it"
-        elif host == socket.gethostname() and isinstance(pid, int) and _pid_alive(pid):
-            why = (f"pid {pid} is running but does not hold the lock (pid reused, or the lock "
-                   "file was left behind)")
-        elif host == socket.gethostname():
-            why = f"pid {pid} is not running"
-        else:
-            why = f"no process holds it (it was taken by pid {pid} on host {host})"
-        _warn(f"{path}: taking over a stale lock (started {info.get('started', '?')}): {why}")
+        _warn(f"{path}: taking over a stale lock (started {info.get('started', '?')}): {stale_reason(info)}")
 
     # ---- preparing the folder (under the lock) ----------------------------------------
     def _prepare(self) -> None:
@@ -368,15 +190,15 @@ class SweepStore:
                      if isinstance(p, dict)}
             if solver_source_hash() not in known:  # resumed by other solver code: say so
                 meta.setdefault("resumed_by", []).append(provenance())
-                _atomic_write_bytes(root / METADATA_FILE, json.dumps(meta, indent=1).encode("utf-8"))
+                atomic_write_bytes(root / METADATA_FILE, json.dumps(meta, indent=1).encode("utf-8"))
         else:
             h, recovered, _ = _dataset_hash(root, _scan(root)[0])
             if recovered is not None and h == self.config_hash:
                 self._meta = recovered  # JSON lost: restore it from the part files
             if problem:
                 _warn(problem + "; rewritten")
-            _atomic_write_bytes(root / METADATA_FILE,
-                                json.dumps(self.metadata(), indent=1).encode("utf-8"))
+            atomic_write_bytes(root / METADATA_FILE,
+                               json.dumps(self.metadata(), indent=1).encode("utf-8"))
         parts, temps, _ = _scan(root)
         temps += [Path(e.path) for e in os.scandir(root)
                   if e.is_file(follow_symlinks=False) and _ROOT_TMP_RE.match(e.name)]
@@ -393,7 +215,7 @@ class SweepStore:
                                "interrupted write", p)
         if temps:
             for d in {p.parent for p in temps}:
-                _fsync_dir(d)
+                fsync_dir(d)
         self._next_seq = (max(s for s, _ in parts) + 1) if parts else 0
         tables, skipped, _ = _read_parts(root, columns=(*KEY_COLUMNS, "status"),
                                          expected_hash=self.config_hash)
@@ -432,7 +254,7 @@ class SweepStore:
                         removed += 1
                 with contextlib.suppress(OSError):
                     os.rmdir(entry.path)  # only when empty: other files are kept
-        _fsync_dir(root)
+        fsync_dir(root)
         logger.info("%s: --fresh removed %d file(s) of the old dataset", root, removed)
 
     # ---- hole filling -------------------------------------------------------------------
@@ -453,8 +275,8 @@ class SweepStore:
     def mark_fill_done(self, mu) -> None:
         """Record (atomically) that the hole filling of ``mu`` finished; hold the lock."""
         mus = sorted(set(self._filled()) | {_round_key(mu)})
-        _atomic_write_bytes(self.root / FILL_FILE,
-                            json.dumps({"config_hash": self.config_hash, "mu": mus}).encode("utf-8"))
+        atomic_write_bytes(self.root / FILL_FILE,
+                           json.dumps({"config_hash": self.config_hash, "mu": mus}).encode("utf-8"))
 
     # ---- keys and appending -----------------------------------------------------------
     def done_keys(self) -> set:
@@ -501,7 +323,7 @@ class SweepStore:
         batch_keys: set = set()
         existing = []
         for i, row in enumerate(rows):
-            clean = self._clean_row(i, row, extra)
+            clean = clean_row(i, row, extra, self.config_hash)
             key = target_key(clean["mu"], clean["x_m"], clean["y_m"], clean["z_m"])
             if key in batch_keys:
                 raise ValueError(f"row {i}: key {key} appears twice in one append")
@@ -540,7 +362,7 @@ class SweepStore:
         folder = self.root / WARM_DIR / mu_dir_name(mu_key)
         if not folder.is_dir():
             folder.mkdir(parents=True, exist_ok=True)
-            _fsync_dir(folder.parent)
+            fsync_dir(folder.parent)
         seq = self._next_seq
         self._next_seq += 1
         name = f"warm-{seq:08d}-{os.getpid()}-{secrets.token_hex(3)}.arrow"
@@ -551,7 +373,7 @@ class SweepStore:
                 w.write_table(table)
 
         final = folder / name
-        _atomic_write(final, write, folder / f".{name}.tmp")
+        atomic_write(final, write, folder / f".{name}.tmp")
         return final
 
     # ---- compaction --------------------------------------------------------------------
@@ -579,7 +401,7 @@ class SweepStore:
                 for p in good:
                     with contextlib.suppress(FileNotFoundError):
                         p.unlink()
-                _fsync_dir(self.root / mu_dir_name(mu_key))
+                fsync_dir(self.root / mu_dir_name(mu_key))
         warm = _scan_warm(self.root, mu_key)
         if len(warm) > 1:
             tables = [t for t in (_read_warm_file(p, self.config_hash) for _, p in warm) if t is not None]
@@ -589,90 +411,20 @@ class SweepStore:
                 for _, p in warm:
                     with contextlib.suppress(FileNotFoundError):
                         p.unlink()
-                _fsync_dir(self.root / WARM_DIR / mu_dir_name(mu_key))
+                fsync_dir(self.root / WARM_DIR / mu_dir_name(mu_key))
         return before, len(_scan(self.root, {mu_key})[0])
-
-    def _clean_row(self, i: int, row: dict, extra: str) -> dict:
-        if not isinstance(row, dict):
-            raise ValueError(f"row {i}: must be a dict, got {type(row).__name__}")
-        unknown = set(row) - set(COLUMN_NAMES) - set(WARM_NAMES)
-        if unknown and extra == "error":
-            raise ValueError(f"row {i}: unknown column(s) {sorted(unknown)}")
-        clean = {}
-        for name in COLUMN_NAMES:
-            try:
-                clean[name] = _coerce(name, row.get(name))
-            except (ValueError, TypeError) as exc:
-                raise ValueError(f"row {i}: column {name}: {exc}") from None
-        for name in WARM_NAMES:
-            try:
-                clean[name] = _coerce_list(row.get(name))
-            except (ValueError, TypeError) as exc:
-                raise ValueError(f"row {i}: column {name}: {exc}") from None
-        for name in KEY_COLUMNS:
-            v = clean[name]
-            if v is None or not math.isfinite(v):
-                raise ValueError(f"row {i}: column {name} must be a finite number, got {v!r}")
-        if clean["status"] not in STATUSES:
-            raise ValueError(f"row {i}: status must be one of {STATUSES}, got {clean['status']!r}")
-        if clean["config_hash"] is None:
-            clean["config_hash"] = self.config_hash
-        elif clean["config_hash"] != self.config_hash:
-            raise ValueError(f"row {i}: config_hash {clean['config_hash']!r} is not this "
-                             f"store's {self.config_hash!r}")
-        if clean["clio_reach_version"] is None:
-            clean["clio_reach_version"] = __version__
-        if clean["casadi_version"] is None:
-            clean["casadi_version"] = _casadi_version()
-        return clean
 
     def _write_part(self, folder: Path, table: pa.Table) -> Path:
         if not folder.is_dir():
             folder.mkdir(exist_ok=True)
-            _fsync_dir(self.root)
+            fsync_dir(self.root)
         seq = self._next_seq
         self._next_seq += 1
         name = f"part-{seq:08d}-{os.getpid()}-{secrets.token_hex(3)}.parquet"
         final = folder / name
-        _atomic_write(final, lambda f: pq.write_table(table, f, compression=COMPRESSION),
-                      folder / f".{name}.tmp")
+        atomic_write(final, lambda f: pq.write_table(table, f, compression=COMPRESSION),
+                     folder / f".{name}.tmp")
         return final
-
-
-# --------------------------------------------------------------------------- lock helpers
-
-def _read_fd(fd: int) -> str:
-    chunks = []
-    off = 0
-    while True:
-        b = os.pread(fd, 65536, off)
-        if not b:
-            break
-        chunks.append(b)
-        off += len(b)
-    return b"".join(chunks).decode("utf-8", "replace")
-
-
-def _parse_lock(text: str) -> dict:
-    try:
-        info = json.loads(text)
-        return info if isinstance(info, dict) else {}
-    except ValueError:
-        return {}
-
-
-def _pid_alive(pid: int) -> bool:
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    except OSError as exc:  # pragma: no cover
-        return exc.errno != errno.ESRCH
-    return True
 
 
 # --------------------------------------------------------------------------- the config's hash
