@@ -77,6 +77,54 @@ def test_map_marks_the_reachable_points_on_the_grid_edge_and_says_where():
     assert not gid_startswith(closed, "grid_edge_points") and "cut off" not in closed.axes[0].get_title()
 
 
+def _overlaps(a, b) -> bool:
+    """Whether two display boxes share more than a pixel's sliver (touching is fine)."""
+    return min(a.x1, b.x1) - max(a.x0, b.x0) > 1.0 and min(a.y1, b.y1) - max(a.y0, b.y0) > 1.0
+
+
+def _assert_titles_clear(fig):
+    """Every panel title lies inside the figure and meets no panel (axes box, tick labels, axis
+    labels), no other title, the legend, the colour bar or the figure's title."""
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    page = fig.bbox
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    titles = [ax.title for ax in panels if ax.get_title()]
+    assert titles
+    others = [fig.legends[0].get_window_extent(r)] + ([fig._suptitle.get_window_extent(r)] if fig._suptitle else [])
+    for ax in panels:
+        others += [ax.get_window_extent(r), ax.xaxis.get_tightbbox(r), ax.yaxis.get_tightbbox(r)]
+    others = [b for b in others if b is not None and b.width > 0]
+    for t in titles:
+        b = t.get_window_extent(r)
+        assert page.x0 - 1 <= b.x0 and b.x1 <= page.x1 + 1 and b.y1 <= page.y1 + 1, (t.get_text(), b, page)
+        for o in others + [u.get_window_extent(r) for u in titles if u is not t]:
+            assert not _overlaps(b, o), (t.get_text(), b, o)
+    for ax in panels:  # the axis labels (and a colour bar's) stay on the page too
+        for label in (ax.yaxis.label, ax.xaxis.label):
+            if label.get_text():
+                b = label.get_window_extent(r)
+                assert page.x0 - 1 <= b.x0 and b.x1 <= page.x1 + 1 and page.y0 - 1 <= b.y0 and b.y1 <= page.y1 + 1, \
+                    (label.get_text(), b, page)
+
+
+def test_grown_maps_titles_clear_of_the_panels_and_the_legend():
+    # a grown grid (sweep --grow) cut on every face: a long note under each panel's title; a region
+    # 32 m wide and 1 m deep makes the equal-scale panels thin strips; the title, the vertical axis'
+    # label and the next row met (four mu, 2 x 2 panels), and one panel's note ran off the figure
+    wide = sweep_rows(mus=(0.3, 0.5, 0.7, 0.9), xs=(0.377, 0.754, 1.131), zs=(-12.0, -8.0),
+                      ys=tuple(float(y) for y in range(-16, 17)), reach=lambda mu, x, y, z: True)
+    _assert_titles_clear(plots.plot_map(wide))
+    grown = sweep_rows(xs=tuple(round(DX * k, 3) for k in range(1, 8)), zs=(-22.0, -2.0),
+                       ys=tuple(round(DY * k, 3) for k in range(-6, 7)), reach=lambda mu, x, y, z: x > 1.0)
+    fig = plots.plot_map(grown)
+    _assert_titles_clear(fig)
+    assert "Y = −1.5, 1.5 m" in fig.axes[0].get_title() and "Z = −22 m" in fig.axes[0].get_title()
+    _assert_titles_clear(plots.plot_slices(grown, bands=2))
+    _assert_titles_clear(plots.plot_side(wide, mu=[0.3, 0.5]))
+    _assert_titles_clear(plots.plot_map(wide, overlay=True))
+
+
 def test_side_view_rings_the_reachable_targets_on_the_lowest_and_highest_z():
     df = sweep_rows(zs=(-10.0, -12.0, -14.0), reach=lambda mu, x, y, z: abs(y) <= 0.5 and x == XS[2])
     fig = plots.plot_side(df)

@@ -13,7 +13,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from .. import status as _status
-from .plot_style import _PILLAR_COLOR, _WALL_COLOR
+from .plot_style import _PILLAR_COLOR, _WALL_COLOR, text_width_in
 from ..physics.scene import HalfCone, Scene
 
 
@@ -205,6 +205,29 @@ def _scatter_points(ax, pts: pd.DataFrame, keys, color: str, norm, cmap, size: f
 
 
 _AXIS_LABELS = {"top": ("Y [m]", "X [m] (out of the wall)"), "side": ("Y [m]", "Z [m]")}
+
+
+#: the smallest panel height [in] of a map: a region grown far along Y (``sweep --grow``) makes the
+#: equal-scale panels thin strips, whose axis label and title then run into the next panel
+MIN_AXES_H_IN = 1.0
+
+
+def _fit_box(box, view: str, axes_w: float, axes_h: float, min_h: float) -> tuple[tuple, float]:
+    """(box, axes_h): the view box with its vertical range widened, away from the wall (larger X
+    in the top view, lower Z in the side view), until the equal-scale panel is ``min_h`` [in] tall."""
+    if axes_h >= min_h:
+        return box, axes_h
+    h0, h1, v0, v1 = box
+    extra = (min_h / axes_w) * (h1 - h0) - (v1 - v0)
+    return ((h0, h1, v0, v1 + extra) if view == "top" else (h0, h1, v0 - extra, v1)), min_h
+
+
+def _axis_label(text: str, axes_h: float) -> str:
+    """The vertical axis' label, its parenthesis on a second line when one line is longer than
+    the panel is tall (it would run past the panel into the title or the next row)."""
+    if " (" in text and text_width_in(text, mpl.rcParams["axes.labelsize"]) > axes_h:
+        return text.replace(" (", "\n(", 1)
+    return text
 
 
 def _set_limits(ax, view: str, box) -> None:

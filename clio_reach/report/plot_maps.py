@@ -15,10 +15,11 @@ from ..errors import InputError
 from ..sweeps.grid_edges import touched_faces
 from .plot_data import (COLOR_LABELS, COMBINE, KEY_DECIMALS, _check_color, _check_combine, _check_frame, _range_text,
                         combine_points, lift_off, refined_rows, select_mu, z_bands)
-from .plot_draw import (_AXIS_LABELS, _box, _cmap, _dedupe_handles, _draw_anchor_p0, _draw_friction,
-                        _draw_obstacles, _draw_wall, _marker_size, _norm, _scatter_points, _set_limits)
+from .plot_draw import (_AXIS_LABELS, MIN_AXES_H_IN, _axis_label, _box, _cmap, _dedupe_handles, _draw_anchor_p0,
+                        _draw_friction, _draw_obstacles, _draw_wall, _fit_box, _marker_size, _norm, _scatter_points,
+                        _set_limits)
 from .plot_outlines import _overlay_map, draw_frontier, draw_grid_edge
-from .plot_style import COLUMN_WIDTH_IN, PAGE_WIDTH_IN, _figure, _num, _styled
+from .plot_style import COLUMN_WIDTH_IN, PAGE_WIDTH_IN, _figure, _num, _styled, fit_lines
 from ..physics.scene import Scene
 
 
@@ -42,10 +43,12 @@ def auto_log(color: str, values, log: bool | None) -> bool:
     return color in ENERGY_COLUMNS and v.size > 0 and bool(np.all(v > 0.0))
 
 
-def _edge_note(rows: pd.DataFrame | None, mu: float, grid: pd.DataFrame | None = None) -> tuple[str, set]:
+def _edge_note(rows: pd.DataFrame | None, mu: float, grid: pd.DataFrame | None = None,
+               width_in: float = math.inf) -> tuple[str, set]:
     """(text for a panel title, {faces}) of the extendable faces of the grid (of ``grid``, else
     of ``rows``) that the reachable targets of ``rows`` at ``mu`` touch
-    (:func:`clio_reach.sweeps.grid_edges.touched_faces`)."""
+    (:func:`clio_reach.sweeps.grid_edges.touched_faces`); the text is broken between axes into
+    lines at most ``width_in`` [in] wide where it can be."""
     if rows is None or not len(rows):
         return "", set()
     faces = [f for f in touched_faces(rows, grid).get(float(mu), []) if f.extendable]
@@ -54,7 +57,8 @@ def _edge_note(rows: pd.DataFrame | None, mu: float, grid: pd.DataFrame | None =
     by_axis = {}
     for f in faces:
         by_axis.setdefault(f.name[0].upper(), []).append(_num(f.at_m))
-    return ("cut off by the grid at " + ", ".join(f"{a} = {', '.join(v)} m" for a, v in by_axis.items()),
+    parts = [f"{a} = {', '.join(v)} m" for a, v in by_axis.items()]
+    return (fit_lines("cut off by the grid at", parts, width_in, mpl.rcParams["axes.titlesize"], sep=", "),
             {f.name for f in faces})
 
 
@@ -119,6 +123,11 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
     if axes_h > max_h:
         axes_h, axes_w = max_h, max_h * h_span / v_span
         width = max(COLUMN_WIDTH_IN, min(width, ncols * (axes_w + 0.8) + 0.3))
+    box, axes_h = _fit_box(box, view, axes_w, axes_h, MIN_AXES_H_IN)
+    y_label = _axis_label(_AXIS_LABELS[view][1], axes_h)
+    # a panel's title may be wider than its panel, not than its share of the figure: centred on the
+    # panel, which the vertical axis' label pushes off the share's centre by up to ~0.2 in
+    title_w, title_lines = width / ncols - 0.45, 1
     fig = _figure(width, nrows * (axes_h + 0.45) + 1.5)  # the height is set when the legend is known
     axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)
     norm = _norm(values, log)
@@ -142,7 +151,7 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
             g = rows if grid is None else grid
             hk, vk = keys   # draw_grid_edge takes (vertical, horizontal) lines: X (or Z) and Y
             handles.append(draw_grid_edge(ax, g[vk].astype(float), g[hk].astype(float)))
-            note, faces = _edge_note(rows, mu, g)
+            note, faces = _edge_note(rows, mu, g, title_w)
             handles += _draw_edge_points(ax, pts, g, faces, keys, size, mu)
             ref = refined_rows(refined, mu) if refined is not None and view == "top" else None
             if ref is not None and len(ref):  # sweep --refine: the frontier through the refined crossings
@@ -156,13 +165,14 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
                                          gid=f"compare_frontier:mu={mu:g}")
         handles += _draw_anchor_p0(ax, view, p0)
         ax.set_title(title + (f"\n{note}" if note else ""))
+        title_lines = max(title_lines, 1 + (note.count("\n") + 1 if note else 0))
         _set_limits(ax, view, box)
         ax.tick_params(direction="out", length=2.5)
         if i // ncols == nrows - 1 or i + ncols >= len(panels):  # the lowest panel of its column
             ax.set_xlabel(_AXIS_LABELS[view][0])
             ax.xaxis.set_tick_params(labelbottom=True)
         if i % ncols == 0:
-            ax.set_ylabel(_AXIS_LABELS[view][1])
+            ax.set_ylabel(y_label)
     for j in range(len(panels), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
     used = [axes[i // ncols][i % ncols] for i in range(len(panels))]
@@ -182,8 +192,9 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
     fig.legend(hs, ls, loc="outside lower center", ncols=legend_cols, frameon=False, fontsize=6,
                handlelength=1.6, columnspacing=1.0, borderaxespad=0.2)
     fig.suptitle(suptitle, fontsize=7)
-    # panels (with title and tick labels), colour bar, legend rows, suptitle [in]
-    fig.set_size_inches(width, nrows * (axes_h + 0.6) + (0.6 if coloured else 0.0)
+    # panels (with tick labels and a title of two lines, 0.13 in per line more), colour bar,
+    # legend rows, suptitle [in]
+    fig.set_size_inches(width, nrows * (axes_h + 0.6 + 0.13 * max(title_lines - 2, 0)) + (0.6 if coloured else 0.0)
                         + 0.15 * math.ceil(len(hs) / legend_cols) + 0.35)
     return fig
 

@@ -29,10 +29,10 @@ from matplotlib.lines import Line2D
 
 from ..sweeps.frontier import frontier_polylines, map_grid
 from .plot_data import KEY_DECIMALS, _cell_edges, refined_rows
-from .plot_draw import (_AXIS_LABELS, _box, _draw_anchor_p0, _draw_friction, _draw_obstacles, _draw_wall,
-                        _set_limits, colorbar, legend_below)
+from .plot_draw import (_AXIS_LABELS, MIN_AXES_H_IN, _axis_label, _box, _draw_anchor_p0, _draw_friction,
+                        _draw_obstacles, _draw_wall, _fit_box, _set_limits, colorbar, legend_below)
 from .plot_study import friction_summary
-from .plot_style import COLUMN_WIDTH_IN, _figure, _num
+from .plot_style import COLUMN_WIDTH_IN, _figure, _num, text_width_in
 
 from matplotlib.figure import Figure
 
@@ -175,7 +175,11 @@ def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=None) -> Figur
     box = _box(reach_pts if len(reach_pts) else pts, ("y_m", "x_m"), p0, "top", 0.6)
     h_span, v_span = box[1] - box[0], box[3] - box[2]
     axes_w = COLUMN_WIDTH_IN - 1.25
-    fig = _figure(COLUMN_WIDTH_IN, axes_w * v_span / h_span + 1.25)
+    cb_label = "μ [-]: reachable area (X–Y)"
+    box, axes_h = _fit_box(box, "top", axes_w, axes_w * v_span / h_span, MIN_AXES_H_IN)
+    # the colour bar beside the panel spans the figure but for the title and the legend (~0.9 in):
+    # the figure is tall enough for the bar's label, also when the region is a thin strip
+    fig = _figure(COLUMN_WIDTH_IN, max(axes_h + 1.25, text_width_in(cb_label, mpl.rcParams["axes.labelsize"]) + 0.9))
     ax = fig.add_subplot()
     handles = _draw_wall(ax, "top", box)
     handles += _draw_obstacles(ax, "top", scene, z_low, f"section at Z = {_num(z_low)} m (widest)")
@@ -200,12 +204,12 @@ def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=None) -> Figur
     handles += _draw_anchor_p0(ax, "top", p0)
     _set_limits(ax, "top", box)
     ax.set_xlabel(_AXIS_LABELS["top"][0])
-    ax.set_ylabel(_AXIS_LABELS["top"][1])
+    ax.set_ylabel(_axis_label(_AXIS_LABELS["top"][1], axes_h))
     ax.tick_params(direction="out", length=2.5)
     refined = all_rows is not None and any(len(refined_rows(all_rows, m)) for m in mus)
     ax.set_title("frontiers of the reachable regions (any Z):\n" + ("refined by bisection (sweep --refine)" if refined
                  else "zero level of the signed miss distance"), fontsize=7)
-    colorbar(fig, mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax, "μ [-]: reachable area (X–Y)", mus,
+    colorbar(fig, mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax, cb_label, mus,
              [f"{m:g}: {areas[m]:.3g} m²" for m in mus], location="right")
     legend_below(fig, handles)
     return fig

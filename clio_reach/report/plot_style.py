@@ -102,3 +102,29 @@ def _num(v: float) -> str:
 def _unit(v):
     v = np.asarray(v, float)
     return v / np.linalg.norm(v)
+
+
+def text_width_in(text: str, fontsize: float) -> float:
+    """Width [in] of one line of ``text`` in the house font at ``fontsize`` [pt] (the glyphs'
+    advance, as the renderer lays them out; no figure needed)."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextToPath
+
+    prop = FontProperties(family=STYLE["font.family"], size=fontsize)
+    return max((TextToPath().get_text_width_height_descent(line, prop, ismath=False)[0] / 72.0
+                for line in text.split("\n")), default=0.0)
+
+
+def fit_lines(lead: str, parts, width_in: float, fontsize: float, sep: str = "; ") -> str:
+    """``lead`` followed by ``parts`` joined by ``sep``, broken into lines (between parts only, so a
+    part such as "Y = −16, 16 m" stays whole) that are at most ``width_in`` [in] wide where they
+    can be: a title that fits its axes instead of running over the next panel or off the figure."""
+    lines, cur = [], lead.rstrip()
+    for i, p in enumerate(parts):
+        joined = f"{cur}{sep if i else ' '}{p}" if cur else p
+        if cur and text_width_in(joined, fontsize) > width_in:
+            lines.append(cur + (sep.rstrip() if i else ""))
+            cur = p
+        else:
+            cur = joined
+    return "\n".join(lines + [cur])
