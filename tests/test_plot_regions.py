@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from matplotlib.colors import LogNorm, Normalize
 
@@ -315,3 +316,36 @@ def test_sweep_warns_in_its_last_line_when_the_region_touches_the_grid_edge(tmp_
     assert last.startswith("warning: reachable targets lie on the grid's edge at X = 0.754 m"), last
     for face in ("X = 1.131 m", "Y = -0.25 m", "Y = 0.25 m", "Z = -14 m", "Z = -13 m", "lower bounds"):
         assert face in last, (face, last)
+    # the fields to widen: the config's half grid Y >= 0 grows at its +Y end only (it said
+    # "y_m from -0.5", a value the config's half axis cannot hold)
+    assert last.endswith("(one grid step more: sweep.grid x_m from 0.377, x_m up to 1.508, "
+                         "y_m up to 0.5 (mirrored to -Y), z_m from -15, z_m up to -12)"), last
+    # targets on the (plane) wall: the axes are those of [sweep.surface_grid]; the rows alone
+    # (one X line) look like a box grid's, the sweep passes its config's table
+    cfg.write_text('name = "edge-wall"\n[ocp]\nn_intervals = 12\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
+                   '[sweep]\nmu = [0.7]\nmirror = "no"\n[sweep.surface_grid]\ny_m = [0.5, 1.0]\nz_m = [-10.0, -9.0]\n')
+    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "wall"), "--no-progress",
+                                    "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    last = res.output.strip().splitlines()[-1]
+    assert "(one grid step more: sweep.surface_grid z_m from -11, z_m up to -8" in last, last
+    assert "sweep.grid " not in last, last
+
+
+def test_grid_edge_warning_names_the_table_of_the_grid():
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.grid_edges import grid_table
+
+    assert grid_table(load_config("configs/rock-wall.toml")) == "sweep.surface_grid"
+    assert grid_table(load_config("configs/one-vs-two-ropes.toml")) == "sweep.surface_grid"  # a plane wall
+    assert grid_table(load_config("configs/paper.toml")) == "sweep.grid"
+    # targets on a height map (X follows the rock, one X per (Y, Z)): known from the rows alone
+    ys, zs = np.meshgrid([-1.0, 0.0, 1.0], [-12.0, -10.0, -8.0])
+    ys, zs = ys.ravel(), zs.ravel()
+    rock = pd.DataFrame({"mu": 0.7, "x_m": 0.24 + 0.1 * np.sin(3 * ys + zs), "y_m": ys, "z_m": zs,
+                         "status": "reachable", "mirrored": False})
+    assert edge_warning(rock).endswith("(one grid step more: sweep.surface_grid y_m from -2, y_m up to 2, "
+                                       "z_m from -14, z_m up to -6)")
+    plane = rock.assign(x_m=0.24)
+    assert "(one grid step more: sweep.grid y_m" in edge_warning(plane)
+    assert "(one grid step more: sweep.surface_grid y_m" in edge_warning(plane, "sweep.surface_grid")

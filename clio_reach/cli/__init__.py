@@ -356,7 +356,7 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         texts = _grow(cfg, out, quiet, kw)
     click.echo(texts[-1].splitlines()[-1] if quiet else "\n".join(texts))
     for v, _ in reports:  # a study: each value's dataset
-        _warn_grid_edges(out if v is None else out / cfg.study.folder(v))
+        _warn_grid_edges(out if v is None else out / cfg.study.folder(v), cfg)
     solved = sum(r.solved_now for _, rep in reports for r in rep.per_mu)
     lost = sum(r.targets_lost for _, rep in reports for r in rep.per_mu)
     if lost and not solved:
@@ -407,13 +407,14 @@ def _with_refine(text: str, report, format_refine) -> str:
     return "\n".join(lines[:-1] + ["frontier refinement (bisections):", format_refine(report.refine), lines[-1]])
 
 
-def _warn_grid_edges(out) -> None:
-    """The sweep's last line: a warning when reachable targets lie on the grid's outer faces."""
-    from ..sweeps.grid_edges import edge_warning
+def _warn_grid_edges(out, cfg) -> None:
+    """The sweep's last line: a warning when reachable targets lie on the grid's outer faces,
+    naming the fields of ``cfg``'s grid table to widen."""
+    from ..sweeps.grid_edges import edge_warning, grid_table
     from ..sweeps.store import load_results
 
     try:
-        warning = edge_warning(load_results(out))
+        warning = edge_warning(load_results(out), grid_table(cfg))
     except (InputError, OSError, KeyError, ValueError):  # nothing stored: nothing to say
         return
     if warning:

@@ -4,7 +4,8 @@ A sweep tries the targets of a finite grid.  When reachable targets lie on one o
 outer faces (its smallest or largest X, Y or Z), the region goes on beyond the grid, and its
 counts and areas are lower bounds.  :func:`touched_faces` says which faces the reachable
 targets of each mu touch, :func:`edge_warning` turns that into one line for the end of a sweep
-or a summary, with the grid lines one step beyond each face (where to extend the grid).
+or a summary, with the grid lines one step beyond each face (where to extend the grid) and the
+config table that holds them (``sweep.grid``, or ``sweep.surface_grid`` for targets on a surface).
 
 A face is named ``x_min``, ``x_max``, ``y_min``, ``y_max``, ``z_min`` or ``z_max``.  Targets on
 a surface (one X per (Y, Z): the rock's X plus the standoff) have no X faces.  The plane
@@ -101,10 +102,44 @@ def _one_x_per_yz(x, y, z) -> bool:
     return bool((yz <= 1).all())
 
 
-def edge_warning(df: pd.DataFrame) -> str | None:
+#: the config tables of the two kinds of target grid (:mod:`clio_reach.config`)
+BOX_GRID, SURFACE_GRID = "sweep.grid", "sweep.surface_grid"
+
+
+def grid_table(cfg) -> str:
+    """The config table that holds the axes of ``cfg``'s target grid: ``sweep.surface_grid``
+    for targets on a surface (:class:`~clio_reach.physics.targets.SurfaceGrid`), else ``sweep.grid``."""
+    from ..physics.targets import SurfaceGrid
+
+    return SURFACE_GRID if isinstance(getattr(cfg.sweep, "grid", None), SurfaceGrid) else BOX_GRID
+
+
+def _guess_table(df: pd.DataFrame) -> str:
+    """The grid's table from the rows alone: a surface grid when X varies but no (Y, Z) holds two
+    X values (a height map's rock plus the standoff); a single X line is taken for ``sweep.grid``
+    (on a plane wall both kinds look alike: pass the table, :func:`grid_table`)."""
+    rows = grid_rows(df)
+    if not len(rows):
+        return BOX_GRID
+    x, y, z = (np.round(rows[f"{k}_m"].astype(float).to_numpy(), _ROUND) for k in "xyz")
+    return SURFACE_GRID if len(np.unique(x)) > 1 and _one_x_per_yz(x, y, z) else BOX_GRID
+
+
+def _mirrored(df: pd.DataFrame) -> bool:
+    """Whether the rows hold the mirrored copies of a half grid (the config's Y axis is the
+    half Y >= 0: its -Y face is the mirror image of the +Y one, not a line of the config)."""
+    return "mirrored" in df.columns and bool(df["mirrored"].astype("boolean").fillna(False).any())
+
+
+def edge_warning(df: pd.DataFrame, table: str | None = None) -> str | None:
     """One line naming the extendable grid faces the reachable region touches (the union over
     mu, with the mu where each is touched), or None when the region closes inside the grid (or
-    touches only faces it cannot grow beyond: the wall side)."""
+    touches only faces it cannot grow beyond: the wall side).  It ends with the config fields to
+    widen by one grid step: those of ``table`` (``sweep.grid`` or ``sweep.surface_grid``,
+    :func:`grid_table` of the sweep's config; default: guessed from the rows, :func:`_guess_table`);
+    of a mirrored half grid, only the +Y end of ``y_m`` (the -Y face is its mirror image)."""
+    table = table or _guess_table(df)
+    mirrored = _mirrored(df)
     per_mu = touched_faces(df)
     seen, beyond = {}, {}
     for mu, faces in per_mu.items():
@@ -120,8 +155,10 @@ def edge_warning(df: pd.DataFrame) -> str | None:
         where = "every mu" if len(mus) == len(per_mu) and len(per_mu) > 1 else \
             "mu = " + ", ".join(f"{m:g}" for m in mus)
         parts.append(f"{name[0].upper()} = {at:g} m ({where})")
+    half = mirrored and "y_min" in beyond and "y_max" in beyond  # the config's y_m is the +Y half
     grow = [f"{name[0]}_m {'from' if name.endswith('min') else 'up to'} {beyond[name]:g}"
-            for name in FACES if name in beyond]
+            + (" (mirrored to -Y)" if half and name == "y_max" else "")
+            for name in FACES if name in beyond and not (half and name == "y_min")]
     return ("warning: reachable targets lie on the grid's edge at " + "; ".join(parts)
             + ": the region goes on beyond the grid, so its counts and areas are lower bounds"
-            + " (one grid step more: sweep.grid " + ", ".join(grow) + ")")
+            + f" (one grid step more: {table} " + ", ".join(grow) + ")")
