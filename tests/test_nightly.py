@@ -296,3 +296,55 @@ def test_a_report_of_the_old_vocabulary_is_read_in_the_new_one(tmp_path):
                  "0.7,3,0,-9,unverified,0.3,True\n0.7,4,0,-9,excluded,0,False\n")
     t = read_targets(p)
     assert t["status"].tolist() == ["reachable", "solver_failed", "solver_failed", "excluded"]
+
+
+def _with_refined(base_dir, name, status_of):
+    """A copy of ds1 plus refined rows (``refine_level`` 1, as ``sweep --refine`` stores them):
+    at every mu the Y midpoints between the grid's targets, each with ``status_of(mu, y)``."""
+    dst = _derive(base_dir, name, lambda r: None)
+    meta = dataset_metadata(dst)
+    df = load_results(dst)
+    rows = []
+    for mu in (0.3, 0.7):
+        grid = df[(df["mu"] == mu) & ~df["mirrored"].astype(bool)].sort_values("y_m")
+        for (_, a), (_, b) in zip(grid.iterrows(), grid.iloc[1:].iterrows()):
+            y = round(0.5 * (a["y_m"] + b["y_m"]), 6)
+            st = status_of(mu, y)
+            rows.append({**a.to_dict(), "y_m": y, "refine_level": 1, "status": st, "solve_time_s": 9.0,
+                         "reason": None if st == "reachable" else "test: refined, missed"})
+    store = SweepStore(dst, meta["config_hash"], meta["config_toml"], meta["config_name"])
+    with store.lock():
+        store.append(rows)
+    return dst
+
+
+def test_refined_rows_are_no_targets_of_the_report(base, tmp_path):
+    """Rows of the frontier's refinement (sweep --refine, refine_level >= 1) are bisection
+    midpoints: a night that refines (or refines otherwise) adds no new, missing, lost or gained
+    targets, leaves the counts and the median solve time the grid's and says so in the report
+    (they listed as 'new' targets, turned reachable counts 12 -> 16, and a refined midpoint that
+    flipped counted as a lost target)."""
+    d, _, df = base
+    reports = tmp_path / "reports"
+    r1 = run_nightly(d / "ds1", reports, date=D1, figures=False)
+    ds_ref = _with_refined(d, "ds_ref", lambda mu, y: "reachable")
+    assert (load_results(ds_ref)["refine_level"].fillna(0) > 0).sum() == 6   # 3 midpoints x 2 mu
+    r2 = run_nightly(ds_ref, reports, date=D2, max_lost=0, figures=False)
+    c = r2.comparison
+    assert (c.count("new"), c.count("missing"), c.lost, c.gained) == (0, 0, 0, 0)
+    assert (c.per_mu["reachable_before"] == c.per_mu["reachable_after"]).all()
+    assert c.common_solved == 8 and c.median_solve_time_after_s == pytest.approx(c.median_solve_time_before_s)  # no 9 s
+    pd.testing.assert_frame_equal(pd.read_csv(reports / D2 / "targets.csv"), pd.read_csv(reports / D1 / "targets.csv"))
+    s1, s2 = r1.summary.set_index("mu"), r2.summary.set_index("mu")
+    for col in ("targets", "reachable", "unreachable", "median_solve_time_s"):
+        assert (s2[col] == s1[col]).all(), col
+    assert s2["refined"].tolist() == [3, 3] and s1["refined"].tolist() == [0, 0]
+    md = (reports / D2 / "report.md").read_text()
+    assert "refined rows" in md.split("## Changes")[0]  # the summary's column
+    assert "Frontier refinement (sweep --refine): 6 refined row(s)" in md and "refine_level = 0" in md
+    assert f"refined rows (sweep --refine): 0 in {D1}, 6 now" in md
+    assert "Frontier refinement" not in (reports / D1 / "report.md").read_text()
+    # the next night the refined midpoints miss: nothing lost (no grid target changed)
+    ds_ref2 = _with_refined(d, "ds_ref2", lambda mu, y: "unreachable")
+    r3 = run_nightly(ds_ref2, reports, date=D3, max_lost=0, figures=False)
+    assert r3.comparison.changes.empty and r3.exit_code == 0

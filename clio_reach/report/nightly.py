@@ -20,7 +20,10 @@
        its wall time;
    ``targets.csv``
        one row per (mu, target): ``mu, x_m, y_m, z_m, status, solve_time_s, mirrored`` -- what
-       the next report compares against;
+       the next report compares against.  The grid's targets only: the rows of the frontier's
+       refinement (``sweep --refine``, ``refine_level`` >= 1) are bisection midpoints, counted in
+       the summary's ``refined`` column and in its area (a box grid's reachable area is that of the
+       refined frontier, as ``clio-reach summary``'s), never as targets, new or lost;
    ``friction.png``, ``map.png``
        the friction plot and the top-view maps of every mu (small multiples);
    ``changes.csv``
@@ -287,6 +290,22 @@ def run_study(config_path, results, report_dir, jobs: int = 0, mode: str = "dail
     return rec
 
 
+def _refined_change(previous: Path, summary: pd.DataFrame) -> str:
+    """A note for the comparison when the previous report holds another number of refined rows
+    (``sweep --refine``; a report without the column: none): the grid's targets are compared
+    as ever, but the reachable area of a refined frontier is not that of the grid's cells."""
+    try:
+        prev = int(pd.to_numeric(pd.read_csv(previous / "summary.csv").get("refined", pd.Series(dtype=float)),
+                                 errors="coerce").fillna(0).sum())
+    except (OSError, ValueError):
+        return ""
+    now = int(pd.to_numeric(summary["refined"], errors="coerce").fillna(0).sum()) if "refined" in summary else 0
+    if prev == now:
+        return ""
+    return (f"refined rows (sweep --refine): {prev} in {previous.name}, {now} now; they are not compared as "
+            "targets, but the reachable area follows them (the refined frontier's, else the grid cells')")
+
+
 # --------------------------------------------------------------------------- everything
 
 @dataclass
@@ -345,6 +364,9 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
     cmp, prev_hash = None, None
     if previous is not None:
         cmp = compare(read_targets(previous / "targets.csv"), targets, previous.name)
+        note = _refined_change(previous, summary)
+        if note:
+            cmp.notes.append(note)
         try:
             prev_hash = json.loads((previous / "report.json").read_text(encoding="utf-8"))["meta"]["config_hash"]
         except (OSError, ValueError, KeyError, TypeError):

@@ -18,6 +18,7 @@ import pandas as pd
 from .. import status as _status
 from ..errors import InputError
 from ..sweeps import summary as _summary
+from ..sweeps.frontier import grid_rows
 
 KEYS = ["mu", "x_m", "y_m", "z_m"]
 TARGET_COLUMNS = [*KEYS, "status", "solve_time_s", "mirrored"]
@@ -33,11 +34,15 @@ CHANGE_KINDS = ("lost", "gained", "new", "missing")
 
 def target_table(df: pd.DataFrame) -> pd.DataFrame:
     """The compact per-target table of a sweep DataFrame (:func:`clio_reach.sweeps.store.load_results`):
-    :data:`TARGET_COLUMNS`, keys rounded to 1e-6 (the store's key), sorted by key."""
+    :data:`TARGET_COLUMNS`, keys rounded to 1e-6 (the store's key), sorted by key.  Only the grid's
+    targets: the rows of the frontier's refinement (``sweep --refine``, ``refine_level`` >= 1) are
+    bisection midpoints, not targets, and a night with another ``--refine`` (or none) must not
+    list them as new, missing, lost or gained targets (:func:`refined_note`)."""
     missing = [c for c in (*KEYS, "status") if c not in df.columns]
     if missing:
         raise InputError("results", f"columns {sorted(df.columns)}", "sweep rows with "
                          + ", ".join((*KEYS, "status")), hint="missing " + ", ".join(missing))
+    df = grid_rows(df)
     out = pd.DataFrame({k: np.round(df[k].astype(float).to_numpy(), KEY_DECIMALS) + 0.0 for k in KEYS})
     out["status"] = df["status"].astype(str).to_numpy()
     out["solve_time_s"] = (pd.to_numeric(df["solve_time_s"], errors="coerce").astype(float).to_numpy()
@@ -116,11 +121,33 @@ def _md_table(header: list, rows: list) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _refined(summary: pd.DataFrame) -> int:
+    """Rows of the frontier's refinement in a summary (0 for a summary without the column)."""
+    return int(pd.to_numeric(summary["refined"], errors="coerce").fillna(0).sum()) if "refined" in summary else 0
+
+
+def refined_note(summary: pd.DataFrame) -> str:
+    """What the report makes of the frontier's refinement (``sweep --refine``): "" without
+    refined rows."""
+    n = _refined(summary)
+    if not n:
+        return ""
+    return (f"Frontier refinement (sweep --refine): {n} refined row(s), bisection midpoints between a "
+            "reachable grid target and an unreachable neighbour. They are not targets: the counts, "
+            "shares, energies, solve times, targets.csv and the comparison with another report are "
+            "the grid's targets (refine_level = 0) only; the reachable area of a box grid is that of the "
+            "refined frontier (the polygon through its crossings of the grid lines, as `clio-reach "
+            "summary`; on a surface grid, the grid's cells).")
+
+
 def summary_markdown(summary: pd.DataFrame) -> str:
-    """The per-mu summary as a Markdown table with a note on the definitions."""
+    """The per-mu summary as a Markdown table with a note on the definitions (and, with refined
+    rows, a column of them and :func:`refined_note`)."""
+    refined = _refined(summary) > 0
     cols = [("mu", "μ", "g"), ("targets", "targets", "d"), ("reachable", "reachable", "d"),
             *((st, st.replace("_", " "), "d") for st in STATUSES if st != "reachable"), ("reachable_share", "reachable share [%]", ".1f"),
             ("reachable_area_m2", "reachable area [m²]", ".3g"),
+            *((("refined", "refined rows", "d"),) if refined else ()),
             ("median_winch_energy_J", "median winch energy [J]", ".4g"),
             ("median_solve_time_s", "median solve time [s]", ".3g"),
             ("solved_now", "solved tonight", "d"), ("wall_time_s", "wall time [s]", ".4g")]
@@ -133,11 +160,15 @@ def summary_markdown(summary: pd.DataFrame) -> str:
                 v = 100.0 * v
             cells.append(_fmt(v, fmt))
         rows.append(cells)
+    area = ("X–Y projection, within the refined frontier on a box grid (below)" if refined else
+            "X–Y projection, the grid cells of the distinct (X, Y) with a reachable Z level")
     note = ("\nReachable share: reachable / admissible targets (all but the excluded ones). Reachable "
-            "area: X–Y projection, the grid cells of the distinct (X, Y) with a reachable Z level. "
+            f"area: {area}. "
             "Median winch energy over the reachable targets; median solve time over the solved "
             "targets (excluded targets and mirrored copies left out). Solved tonight and wall time: "
             "the sweep runs of the report's date (– when the report was made without a sweep).\n")
+    if refined:
+        note += "\n" + refined_note(summary) + "\n"
     return _md_table([h for _, h, _ in cols], rows) + note
 
 
