@@ -344,6 +344,10 @@ def test_refined_rows_are_no_targets_of_the_report(base, tmp_path):
     assert "Frontier refinement (sweep --refine): 6 refined row(s)" in md and "refine_level = 0" in md
     assert f"refined rows (sweep --refine): 0 in {D1}, 6 now" in md
     assert "Frontier refinement" not in (reports / D1 / "report.md").read_text()
+    from clio_reach.report.plots import plot_friction  # the report's friction.png says what its area is
+
+    assert "refined frontier" in plot_friction(r2.summary)._suptitle.get_text()
+    assert "refined" not in plot_friction(r1.summary)._suptitle.get_text()
     # the next night the refined midpoints miss: nothing lost (no grid target changed)
     ds_ref2 = _with_refined(d, "ds_ref2", lambda mu, y: "unreachable")
     r3 = run_nightly(ds_ref2, reports, date=D3, max_lost=0, figures=False)

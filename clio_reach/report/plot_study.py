@@ -147,5 +147,8 @@ def plot_friction(summary: pd.DataFrame, df: pd.DataFrame | None = None) -> Figu
     axes[-1].set_xlabel("friction coefficient μ [-]")
     axes[-1].set_xticks(mu)
     axes[-1].set_xticklabels([f"{m:g}" for m in mu])
-    fig.suptitle("Friction study (area: distinct reachable (X, Y) grid cells × cell area)", fontsize=7)
+    refined = "refined" in summary and bool((pd.to_numeric(summary["refined"], errors="coerce").fillna(0) > 0).any())
+    fig.suptitle("Friction study (area: distinct reachable (X, Y) grid cells × cell area"
+                 + (";\non a box grid bounded by the refined frontier of sweep --refine)" if refined else ")"),
+                 fontsize=7)
     return fig
