@@ -299,18 +299,24 @@ def test_jump_figure_rope_panel_error_unit_and_3d_axes(pillar_plan):
     assert all(x0 <= v <= x1 for v in xt) and all(y0 <= v <= y1 for v in yt)
 
 
-def test_sweep_warns_in_its_last_line_when_the_region_touches_the_grid_edge(tmp_path):
+def _last_sweep_line(tmp_path, name: str, toml: str) -> str:
+    """The last output line of ``clio-reach sweep`` (one job, N = 12, mu = 0.7, p0 = (0.24, 0, -8) m)
+    on a config of ``toml`` (its [sweep] options and grid table)."""
     from click.testing import CliRunner
 
     from clio_reach.cli import main
 
-    cfg = tmp_path / "edge.toml"
-    cfg.write_text('name = "edge"\n[ocp]\nn_intervals = 12\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
-                   '[sweep]\nmu = [0.7]\n[sweep.grid]\nx_m = [0.754, 1.131]\ny_m = [0.0, 0.25]\nz_m = [-14.0, -13.0]\n')
-    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "out"), "--no-progress",
+    cfg = tmp_path / f"{name}.toml"
+    cfg.write_text(f'name = "{name}"\n[ocp]\nn_intervals = 12\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
+                   f'[sweep]\nmu = [0.7]\n{toml}')
+    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / name), "--no-progress",
                                     "--jobs", "1"])
     assert res.exit_code == 0, res.output
-    last = res.output.strip().splitlines()[-1]
+    return res.output.strip().splitlines()[-1]
+
+
+def test_sweep_warns_in_its_last_line_when_the_region_touches_the_grid_edge(tmp_path):
+    last = _last_sweep_line(tmp_path, "edge", "[sweep.grid]\nx_m = [0.754, 1.131]\ny_m = [0.0, 0.25]\nz_m = [-14.0, -13.0]\n")
     # every target of this small grid is reachable: the region goes on beyond every face, also
     # X = 0.754 m (the grid could grow one step, 0.377 m, towards the wall)
     assert last.startswith("warning: reachable targets lie on the grid's edge at X = 0.754 m"), last
@@ -322,12 +328,8 @@ def test_sweep_warns_in_its_last_line_when_the_region_touches_the_grid_edge(tmp_
                          "y_m up to 0.5 (mirrored to -Y), z_m from -15, z_m up to -12)"), last
     # targets on the (plane) wall: the axes are those of [sweep.surface_grid]; the rows alone
     # (one X line) look like a box grid's, the sweep passes its config's table
-    cfg.write_text('name = "edge-wall"\n[ocp]\nn_intervals = 12\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
-                   '[sweep]\nmu = [0.7]\nmirror = "no"\n[sweep.surface_grid]\ny_m = [0.5, 1.0]\nz_m = [-10.0, -9.0]\n')
-    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "wall"), "--no-progress",
-                                    "--jobs", "1"])
-    assert res.exit_code == 0, res.output
-    last = res.output.strip().splitlines()[-1]
+    last = _last_sweep_line(tmp_path, "edge-wall", 'mirror = "no"\n[sweep.surface_grid]\ny_m = [0.5, 1.0]\n'
+                            'z_m = [-10.0, -9.0]\n')
     assert "(one grid step more: sweep.surface_grid z_m from -11, z_m up to -8" in last, last
     assert "sweep.grid " not in last, last
 
