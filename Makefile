@@ -38,7 +38,7 @@ NIGHTLY_DATE             ?=
 .DELETE_ON_ERROR:
 # plans are kept even when only a figure asked for them
 .PRECIOUS: $(PLANS)/%.json
-.PHONY: run sweep test bench bench-study figures nightly clean venv
+.PHONY: run sweep test bench bench-study bench-fatrop figures nightly clean venv
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
@@ -233,6 +233,10 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_replay.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_refine.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_refine.py --wall --jobs $(JOBS)
+
+# issue 16: fatrop and IPOPT on the stage-wise NLP against the production solver (~30 s)
+bench-fatrop: $(STAMP)
+	$(BIN)/python benchmarks/bench_fatrop.py
 
 # the friction study (8 mu) with JOBS workers: ~8 minutes on 2 cores
 bench-study: $(STAMP)

@@ -1,0 +1,616 @@
+"""fatrop on the stage-wise jump NLP (issue 16, "Levers to measure"): a measurement, not production.
+
+Today every jump is one IPOPT (MUMPS) solve of the NLP of :func:`clio_reach.jump.ocp.build_transcription`,
+whose decision vector keeps the globals first (tf, the push (Fun, Fut), the Fr block) and the
+states after them.  fatrop (CasADi ``nlpsol(..., "fatrop", ...)``) is a structure-exploiting
+interior-point method for optimal control: a Riccati recursion per iteration instead of a
+sparse LDL^T, but it wants the NLP stage by stage.  This benchmark builds that stage-wise
+variant of the same NLP and solves the paper's jumps with
+
+(a) today's production :class:`~clio_reach.jump.ocp.JumpSolver` (IPOPT, MUMPS; the far variant
+    where the production uses it),
+(b) IPOPT on the stage-wise NLP (the same IPOPT options as (a)),
+(c) fatrop on the stage-wise NLP (``structure_detection = "manual"``),
+
+cold (the production's pendulum guess) and warm (from the same solver's solution of a neighbour
+0.377 m away along Z, as in a sweep chain), and prints, per solver: iterations, CPU per solve
+(``time.process_time``, median of ``--repeats``), CPU per iteration, of it the solver's own
+share (the total less CasADi's NLP-function evaluations), the optimal cost J and the planned
+landing point against (a), and whether the plan verifies by the production's replay
+(:meth:`clio_reach.jump.planner.Planner.finish`).
+
+The stage-wise NLP (notation of :mod:`clio_reach.jump.ocp`)::
+
+    stage k = 0..N:   x_k = (p_k [m], v_k [m/s], tf_k [s])          (7)
+                      u_0 = (Fun/Fu_max, Fut/Fu_max, Fr_0/Fr_max,j)  (2 + K),
+                      u_k = Fr_k/Fr_max,j (K) for k = 1..N-1,  u_N = ()
+    rows, in order:   for k = 0..N-1: x_{k+1} - (RK4_k(p_k, v_k, u_k; tf_k/N), tf_k)    (7, = 0)
+                                      then the rows of stage k (functions of x_k, u_k only):
+                                      k = 0: x_0 - (p0, v(0+)(Fun, Fut)), the friction cone;
+                                      k >= 1: the path rows at node k; every k: the path rows
+                                      at the RK4 step's middle (cubic Hermite from x_k and
+                                      RK4_k, i.e. of stage k alone), all surfaces at
+                                      LANDING_POINTS points in the last interval
+                      stage N: the path rows at node N, p_N - pf = 0
+    cost:             sum_k w_Fr RK4-quadrature of (sum_j Fr_j l_dot_j)^2 on interval k
+                      + w_t tf_N + w_E m |v_N|^2 / 2
+    bounds:           tf_0 in [tf_min, tf_max], the controls as in production; states free.
+
+tf is a state carried along (tf_{k+1} = tf_k) and the push a control of stage 0: every row and
+every Hessian block then belongs to one stage, which fatrop needs (its Hessian is block
+diagonal by stage, its gap rows must read x_{k+1} - F_k(x_k, u_k) with an identity on x_{k+1}).
+At a solution the stage-wise and the production NLP have the same primal optimum (the same
+physics :func:`~clio_reach.physics.model.cartesian_rhs`, the scene's signed distances, the same
+cost and rows; only the order and the copies of tf differ); the soft row |p(tf) - pf|^2 of the
+production NLP (free in the "hard" mode) is left out.
+
+It supports only the configuration of configs/paper.toml and alike: RK4 multiple shooting,
+dirac pulse, the 2-D push, "hard" terminal, point targets (no patch), no impulse cap, no
+mid-jump clearance, kinetic "true", effort time "physical" (asserted).  The targets: the
+paper's five jumps of configs/experiments.toml, solved in configs/paper.toml (plain wall).
+
+Measured (``make bench-fatrop``, CasADi 3.7.x, figures in the commit message): see the bottom
+of this docstring, filled in from the run that the commit reports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from clio_reach.config import load_config, make_planner
+from clio_reach.jump.ocp import LANDING_POINTS, MISS_SMOOTHING_M, JumpSolver, Solution, _hermite_point
+from clio_reach.physics.leg import push_world
+from clio_reach.physics.model import cartesian_rhs, rope_vector
+from clio_reach.physics.scene import LANDING_SLACK_M, landing_weight
+
+ROOT = Path(__file__).resolve().parents[1]
+STEP_M = 0.377  # the warm start's neighbour: the target moved by one grid step of X [m] ...
+NEIGHBOURS = [(0.0, 0.0, -STEP_M), (0.0, 0.0, STEP_M), (-STEP_M, 0.0, 0.0), (STEP_M, 0.0, 0.0)]  # ... the first verified
+MU = 0.7
+NX = 7                  # p, v, tf
+# fatrop's options (libfatrop 1.1.x as CasADi 3.8 ships it: no warm_start_init_point, and the
+# CasADi interface passes no multipliers in; a warm start is primal only): the cold set is
+# the production's tolerance and cap; the warm set mirrors the production's warm_mu_init and
+# warm_bound_push (measured on the 12 m jump's chain step: default options 22 iterations,
+# mu_init 1e-3 alone 31, with bound_push 1e-6 10)
+FATROP_OPTIONS = {"cold": {"print_level": 0, "tol": 1e-8, "max_iter": 300},
+                  "warm": {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4, "max_iter": 80}}
+
+
+@dataclass
+class StageNLP:
+    """The stage-wise NLP and the maps between its decision vector and the production's."""
+
+    nlp: dict
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    N: int
+    nx: list
+    nu: list
+    ng: list
+    ix: np.ndarray      # (N+1, 7) indices of x_k
+    iu: list            # indices of u_k
+
+    def from_production(self, js: JumpSolver, w: np.ndarray) -> np.ndarray:
+        tr = js.tr
+        z = np.zeros(len(self.lbx))
+        for k in range(self.N + 1):
+            z[self.ix[k, 0:6]] = w[tr.idx_states[k]]
+            z[self.ix[k, 6]] = w[tr.idx_tf]
+        z[self.iu[0][0:2]] = w[[tr.idx_fun, tr.idx_fut]]
+        z[self.iu[0][2:]] = w[tr.idx_fr[:, 0]]
+        for k in range(1, self.N):
+            z[self.iu[k]] = w[tr.idx_fr[:, k]]
+        return z
+
+    def to_production(self, js: JumpSolver, z: np.ndarray) -> np.ndarray:
+        tr = js.tr
+        w = np.zeros(tr.n_w)
+        for k in range(self.N + 1):
+            w[tr.idx_states[k]] = z[self.ix[k, 0:6]]
+        w[tr.idx_tf] = z[self.ix[0, 6]]
+        w[[tr.idx_fun, tr.idx_fut]] = z[self.iu[0][0:2]]
+        w[tr.idx_fr[:, 0]] = z[self.iu[0][2:]]
+        for k in range(1, self.N):
+            w[tr.idx_fr[:, k]] = z[self.iu[k]]
+        return w
+
+
+def build_stagewise(js: JumpSolver, landing: bool = True) -> StageNLP:
+    """The stage-wise variant of ``js.tr`` (``landing=False``: of its far variant), with the
+    production's parameter vector (:meth:`JumpSolver.parameters`)."""
+    scene, params, s, wts = js.scene, js.params, js.settings, js.weights
+    assert s.transcription == "shooting" and s.impulse_model == "dirac" and params.n_push == 2
+    assert js.patch is None and params.impulse_max_Ns <= 0.0 and s.mid_jump_clearance_m <= 0.0
+    assert wts.kinetic == "true" and wts.effort_time == "physical" and params.foot_offset_m == 0.0
+    N, M = s.n_intervals, s.substeps
+    m, tth = params.mass_kg, params.tth_s
+    surfaces, ropes = scene.surfaces, params.ropes
+    K, n_surf = len(ropes), len(surfaces)
+    sfr = [float(a.fr_max_N) for a in ropes]
+    z_top = min(float(a.position_m[2]) for a in ropes)
+    inf = ca.inf
+
+    P = ca.SX.sym("P", 13 + n_surf + 2)
+    p0, pf, mu, nrm, tan = P[0:3], P[3:6], P[6], P[7:10], P[10:13]
+    thr = P[13:13 + n_surf]
+    a_cost, b_miss = P[13 + n_surf], P[14 + n_surf]
+    relax = [ca.fmax(thr[i] - srf.signed_distance(pf, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
+             for i, srf in enumerate(surfaces)]
+
+    def path_rows(x, curved=True):
+        """The production's path_constraints at the point x, as (expr, lb, ub) rows."""
+        pos = x[0:3]
+        rows = []
+        near = landing_weight(ca.sumsqr(pos - pf), js.landing_radius_m, fmax=ca.fmax) if landing else None
+        for i, srf in enumerate(surfaces):
+            if curved or srf.between_nodes:
+                d = srf.signed_distance(pos, sqrt=ca.sqrt) - thr[i]
+                rows.append((d + relax[i] * near if landing else d, 0.0, inf))
+        rows.append((pos[2], -inf, z_top - s.anchor_margin_m))
+        if curved:
+            for a in ropes:
+                rows.append((ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))), s.l_min_m**2, inf))
+        return rows
+
+    def rhs(xx, fr):
+        return ca.vertcat(*cartesian_rhs(xx, fr, params, (0.0, 0.0, 0.0), sqrt=ca.sqrt))
+
+    def power_sq(x, fr):
+        pw = 0.0
+        for a, f in zip(ropes, fr):
+            r = ca.vertcat(*rope_vector(x[0:3], a.position_m))
+            pw = pw + f * ca.dot(r, x[3:6]) / ca.norm_2(r)
+        return pw**2
+
+    xs = [ca.SX.sym(f"x{k}", NX) for k in range(N + 1)]
+    us = [ca.SX.sym("u0", 2 + K)] + [ca.SX.sym(f"u{k}", K) for k in range(1, N)] + [ca.SX.sym("uN", 0)]
+    w, lbx, ubx, ix, iu = [], [], [], [], []
+    g, lbg, ubg = [], [], []
+    nu, ng = [], []
+    J = 0.0
+    off = 0
+    for k in range(N + 1):
+        ix.append(np.arange(off, off + NX))
+        off += NX
+        n_u = int(us[k].numel())
+        iu.append(np.arange(off, off + n_u))
+        off += n_u
+        w += [xs[k], us[k]]
+        lbx += [-inf] * NX
+        ubx += [inf] * NX
+        if k == 0:
+            lbx[-1], ubx[-1] = s.tf_min_s, s.tf_max_s
+            lbx += [0.0, -1.0] + [-1.0] * K
+            ubx += [1.0, 1.0] + [-a.fr_min_N / a.fr_max_N for a in ropes]
+        elif k < N:
+            lbx += [-1.0] * K
+            ubx += [-a.fr_min_N / a.fr_max_N for a in ropes]
+        nu.append(n_u)
+    for k in range(N + 1):
+        x, u = xs[k], us[k]
+        stage = []  # (expr, lb, ub) rows of stage k
+        if k == 0:
+            fun, fut = u[0], u[1]
+            comps = [params.fu_max_N * fun, params.fu_max_N * fut]
+            v_plus = ca.vertcat(*push_world(comps, p0, params.push_frame, nrm, tan, ropes[0].position_m,
+                                            sqrt=ca.sqrt)) * tth / m
+            stage += [(e, 0.0, 0.0) for e in ca.vertsplit(x[0:6] - ca.vertcat(p0, v_plus))]
+            stage += [(fut - mu * fun, -inf, 0.0), (-fut - mu * fun, -inf, 0.0), (fun**2 + fut**2, -inf, 1.0)]
+        else:
+            stage += path_rows(x)
+        if k < N:
+            fr_u = u[2:] if k == 0 else u
+            fr = [sfr[j] * fr_u[j] for j in range(K)]
+            hs = x[6] / N / M
+            xx = x[0:6]
+            effort = 0.0
+            last = landing and k == N - 1
+            for sub in range(M):
+                k1 = rhs(xx, fr)
+                x2 = xx + hs / 2 * k1
+                k2 = rhs(x2, fr)
+                x3 = xx + hs / 2 * k2
+                k3 = rhs(x3, fr)
+                x4 = xx + hs * k3
+                k4 = rhs(x4, fr)
+                effort = effort + hs / 6 * (power_sq(xx, fr) + 2 * power_sq(x2, fr) + 2 * power_sq(x3, fr)
+                                            + power_sq(x4, fr))
+                x_next = xx + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                n_pts = LANDING_POINTS if last else 1
+                for frac in np.arange(1, n_pts + 1) / (n_pts + 1):
+                    stage += path_rows(_hermite_point(xx, x_next, hs, frac), curved=last)
+                xx = x_next
+                if sub < M - 1:
+                    stage += path_rows(xx)
+            J = J + a_cost * wts.w_Fr * effort
+            gap = xs[k + 1] - ca.vertcat(xx, x[6])
+            g.append(gap)
+            lbg += [0.0] * NX
+            ubg += [0.0] * NX
+        else:  # the terminal rows and the Mayer cost
+            miss = x[0:3] - pf
+            stage += [(e, 0.0, 0.0) for e in ca.vertsplit(miss)]
+            J = J + a_cost * (wts.w_t * x[6] + wts.w_E * 0.5 * m * ca.sumsqr(x[3:6])) \
+                + b_miss * ca.sqrt(ca.sumsqr(miss) + MISS_SMOOTHING_M**2)
+        for e, lo, hi in stage:
+            g.append(e)
+            lbg.append(lo)
+            ubg.append(hi)
+        ng.append(len(stage))
+    nlp = {"x": ca.vertcat(*w), "p": P, "f": J, "g": ca.vertcat(*g)}
+    return StageNLP(nlp, np.array(lbx, float), np.array(ubx, float), np.array(lbg, float),
+                    np.array(ubg, float), N, [NX] * (N + 1), nu, ng, np.array(ix), iu)
+
+
+@dataclass
+class Run:
+    """One solve: its result and its cost."""
+
+    z: np.ndarray        # the solver's own decision vector
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    w: np.ndarray        # the production layout's
+    status: str
+    success: bool
+    iterations: int
+    cpu_s: float         # median CPU [s] over the repeats
+    fun_cpu_s: float     # of it in CasADi's NLP-function evaluations (same run as cpu_s's median)
+    cost: float
+
+
+def eval_share_s(stats: dict) -> float:
+    """CPU [s] of the NLP-function evaluations of one nlpsol call (CasADi's t_proc_nlp_*)."""
+    return sum(float(v) for k, v in stats.items() if k.startswith("t_proc_nlp_"))
+
+
+def timed(call, repeats: int):
+    """(result of the last call, median CPU [s], the eval share of the median call [s])."""
+    call()  # untimed: the first call of a solver pays its allocations
+    cpu, out = [], None
+    for _ in range(repeats):
+        t0 = time.process_time()
+        out = call()
+        cpu.append((time.process_time() - t0, out))
+    cpu.sort(key=lambda c: c[0])
+    med = cpu[len(cpu) // 2]
+    return out, med[0], med[1][-1]
+
+
+def jit_options(flags: str) -> dict:
+    """nlpsol options that compile the NLP's functions with the system's C compiler (CasADi JIT)."""
+    return {"jit": True, "compiler": "shell", "jit_options": {"flags": flags.split(), "verbose": False}}
+
+
+def compiled_nlpsol(name, plugin, nlp, opts):
+    """ca.nlpsol in a temporary working directory (the JIT's C sources are written there)."""
+    cwd = os.getcwd()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)
+        try:
+            return ca.nlpsol(name, plugin, nlp, opts)
+        finally:
+            os.chdir(cwd)
+
+
+class CompiledJumpSolver(JumpSolver):
+    """The production's JumpSolver with its NLP functions compiled (``--jit``): its own IPOPT
+    option sets plus :func:`jit_options` (its first solver's derivatives serve the later ones)."""
+
+    jit: dict = {}
+
+    def _ipopt_options(self, warm, max_iter=None, precise=False):
+        return {**super()._ipopt_options(warm, max_iter, precise), **self.jit}
+
+    def solver(self, warm, max_iter=None, far=False, precise=False):
+        cwd = os.getcwd()
+        with tempfile.TemporaryDirectory() as tmp:
+            os.chdir(tmp)
+            try:
+                return super().solver(warm, max_iter, far, precise)
+            finally:
+                os.chdir(cwd)
+
+
+class StageSolvers:
+    """IPOPT and fatrop on the stage-wise NLP of one JumpSolver (both variants, built lazily);
+    ``jit``: :func:`jit_options` or {} (IPOPT: the first solver's derivatives, compiled once, serve
+    the later ones of the same variant)."""
+
+    def __init__(self, js: JumpSolver, fatrop_opts: dict, log, jit: dict | None = None):
+        self.js = js
+        self.fatrop_opts = fatrop_opts
+        self.log = log
+        self.jit = jit or {}
+        self._nlp, self._solvers, self._derivatives = {}, {}, {}
+
+    def nlp(self, landing: bool) -> StageNLP:
+        if landing not in self._nlp:
+            self._nlp[landing] = build_stagewise(self.js, landing)
+        return self._nlp[landing]
+
+    def solver(self, kind: str, warm: bool, landing: bool):
+        key = (kind, warm, landing)
+        if key not in self._solvers:
+            st = self.nlp(landing)
+            t0 = time.perf_counter()
+            if kind == "ipopt":
+                opts = dict(self.js._ipopt_options(warm))  # the production's option sets
+                for k in ("jit", "compiler", "jit_options"):
+                    opts.pop(k, None)
+                plugin = "ipopt"
+            else:
+                fopts = dict(self.fatrop_opts["cold"])
+                if warm:
+                    fopts.update(self.fatrop_opts["warm"])
+                opts = {"structure_detection": "manual", "N": st.N, "nx": st.nx, "nu": st.nu, "ng": st.ng,
+                        "fatrop": fopts, "print_time": False}
+                plugin = "fatrop"
+            opts.update(self.jit)
+            opts.update(self._derivatives.get((kind, landing), {}))
+            self._solvers[key] = compiled_nlpsol(f"stage_{kind}", plugin, st.nlp, opts)
+            if kind == "ipopt":  # fatrop's nlpsol takes no derivative functions: each compiles its own
+                self._derivatives.setdefault((kind, landing), {
+                    opt: self._solvers[key].get_function(name)
+                    for opt, name in (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))})
+            self.log(f"built {kind} ({'warm' if warm else 'cold'}, {'full' if landing else 'far'} NLP"
+                     f"{', compiled' if self.jit else ''}): {time.perf_counter() - t0:.2f} s wall")
+        return self._solvers[key]
+
+    def solve(self, kind, pvec, z0, lam=None, repeats=3) -> Run:
+        landing = self.js.landing_needed(pvec)
+        st = self.nlp(landing)
+        warm = lam is not None
+        solver = self.solver(kind, warm, landing)
+        args = dict(x0=np.clip(z0, st.lbx, st.ubx), p=pvec, lbx=st.lbx, ubx=st.ubx, lbg=st.lbg, ubg=st.ubg)
+        if warm and kind == "ipopt":
+            args.update(lam_x0=lam[0], lam_g0=lam[1])
+
+        def call():
+            try:
+                res = solver(**args)
+            except RuntimeError as exc:
+                return None, str(exc).splitlines()[0][:120], solver.stats(), eval_share_s(solver.stats())
+            st_ = solver.stats()
+            return res, None, st_, eval_share_s(st_)
+
+        (res, err, stats, ev), cpu, ev_med = timed(call, repeats)
+        if res is None:
+            n = len(st.lbx)
+            return Run(np.asarray(z0), np.zeros(n), np.zeros(len(st.lbg)), st.to_production(self.js, z0),
+                       f"error: {err}", False, -1, cpu, ev_med, float("nan"))
+        z = np.asarray(res["x"]).ravel()
+        status = str(stats.get("return_status"))
+        if kind == "fatrop":  # an int: 0 converged
+            status = "converged (0)" if stats.get("success") else f"failed ({status})"
+        return Run(z, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(),
+                   st.to_production(self.js, z), status, bool(stats.get("success")),
+                   int(stats.get("iter_count", -1)), cpu, ev_med, float(res["f"]))
+
+
+def production_solve(js: JumpSolver, pvec, w0, sol=None, repeats=3) -> Run:
+    """(a): JumpSolver.solve, cold from w0 or warm from the Solution ``sol``."""
+    args = (sol.w, sol.lam_x, sol.lam_g) if sol is not None else (w0, None, None)
+
+    def call():
+        out = js.solve(pvec, "hard", *args)
+        far = not js.landing_needed(pvec)
+        key = (sol is not None, None, far, False)
+        return out, eval_share_s(js._solvers[key].stats())
+
+    (out, _), cpu, ev = timed(call, repeats)
+    return Run(out.w, out.lam_x, out.lam_g, out.w, out.solver_status, out.success, out.iterations, cpu, ev,
+               out.objective)
+
+
+def replayed(planner, p0, pf, run: Run):
+    """The production's replay and verification of the run's plan: ("verified" or the reason,
+    the replayed landing point [m])."""
+    frame = planner.frame(p0)
+    thr = planner.thresholds(p0, pf)
+    sol = Solution(run.w, np.zeros(planner.solver.tr.n_w), np.zeros(planner.solver.tr.n_g), run.success,
+                   run.status, run.iterations, run.cpu_s, run.cost)
+    plan = planner.finish(p0, pf, MU, frame, thr, sol, "hard", run.cpu_s, run.iterations, 1, "bench")
+    return ("verified" if plan.verified else f"{plan.status}: {plan.reason}"), plan.land_m
+
+
+def plan_diffs(js: JumpSolver, run: Run, ref: Run) -> tuple[float, float, float]:
+    """|tf - tf_a| [s], max |push - push_a| [N], max |Fr - Fr_a| [N] of two runs' plans."""
+    u, r = js.unpack(run.w), js.unpack(ref.w)
+    return (abs(u["tf_s"] - r["tf_s"]), max(abs(u["fun_N"] - r["fun_N"]), abs(u["fut_N"] - r["fut_N"])),
+            float(np.max(np.abs(u["fr_N"] - r["fr_N"]))))
+
+
+def chains():
+    """Two sweep chains of configs/paper.toml (as benchmarks/bench_chain_steps.py --quick): a spine
+    of Z steps of 1 m at (0.754, 0) and a branch of Y steps of 0.25 m at Z = -14 m."""
+    return {"spine X 0.754, Y 0, Z -9..-19": [np.array([0.754, 0.0, z]) for z in np.arange(-9.0, -20.0, -1.0)],
+            "branch X 0.754, Z -14, Y 0..2.75": [np.array([0.754, y, -14.0]) for y in np.arange(0.0, 3.0, 0.25)]}
+
+
+def chain_table(planner, stage: StageSolvers, p0, repeats: int, summary: dict):
+    """Every chain solved by each solver: the first target cold (the production's verified cold
+    start), every later one warm from the same solver's solution of the previous target (cold
+    again after a failure)."""
+    js = planner.solver
+    p0 = np.asarray(p0, float)
+    frame = planner.frame(p0)
+    print("\n## Sweep chains, warm from the previous target (each solver its own solutions)\n")
+    print("| chain | solver | steps | converged | verified | iters (sum, common warm steps) | CPU (sum) [ms] "
+          "| CPU/iter [ms] | solver-internal [ms/iter] | max abs(J - J_a) | max abs(tf - tf_a) [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for cname, targets in chains().items():
+        # the chain's reachable prefix (up to the first target the production planner does not
+        # verify) and, per target, the production's verified cold start
+        guesses = []
+        for q in targets:
+            plan = planner.plan(p0, q, MU)
+            if not plan.verified:
+                break
+            guesses.append(dict(planner.cold_starts(p0, q, frame, MU))[plan.warm_start]())
+        targets = targets[:len(guesses)]
+        runs = {k: [] for k in "abc"}
+        for key in "abc":
+            prev = None
+            for q, G in zip(targets, guesses):
+                P = js.parameters(p0, q, MU, frame.normal, frame.tangent, planner.thresholds(p0, q), "hard")
+                if prev is None or not prev.success:
+                    run = (production_solve(js, P, G, repeats=repeats) if key == "a" else
+                           stage.solve("ipopt" if key == "b" else "fatrop", P,
+                                       stage.nlp(js.landing_needed(P)).from_production(js, G), repeats=repeats))
+                    warm = False
+                elif key == "a":
+                    run = production_solve(js, P, None, sol=Solution(prev.w, prev.lam_x, prev.lam_g, True, "", 0,
+                                                                     0.0, 0.0), repeats=repeats)
+                    warm = True
+                else:
+                    st = stage.nlp(js.landing_needed(P))
+                    z0 = st.from_production(js, prev.w)  # the previous plan in this target's variant
+                    lam = (prev.lam_x, prev.lam_g) if len(prev.lam_g) == len(st.lbg) else None
+                    if lam is None:  # the variant changed (far <-> full): IPOPT cannot take the duals
+                        lam = (np.zeros(len(st.lbx)), np.zeros(len(st.lbg)))
+                    run = stage.solve("ipopt" if key == "b" else "fatrop", P, z0, lam=lam, repeats=repeats)
+                    warm = True
+                ver, _ = replayed(planner, p0, q, run)
+                runs[key].append((run, warm, ver))
+                prev = run
+        # the sums: over the warm steps that every solver converged
+        common = [i for i in range(len(targets)) if all(runs[k][i][1] and runs[k][i][0].success for k in "abc")]
+        cname = f"{cname} ({len(targets)} reachable, {len(common)} common warm steps)"
+        for key, name in (("a", "(a) production"), ("b", "(b) IPOPT stage-wise"), ("c", "(c) fatrop stage-wise")):
+            rr = runs[key]
+            w_ = [rr[i][0] for i in common]
+            n_it = sum(r.iterations for r in w_)
+            dj = max((abs(r.cost - ra.cost) for (r, _, _), (ra, _, _) in zip(rr, runs["a"]) if r.success and ra.success),
+                     default=float("nan"))
+            dtf = max((abs(js.unpack(r.w)["tf_s"] - js.unpack(ra.w)["tf_s"]) for (r, _, _), (ra, _, _)
+                       in zip(rr, runs["a"]) if r.success and ra.success), default=float("nan"))
+            cpu = sum(r.cpu_s for r in w_)
+            inner = sum(r.cpu_s - r.fun_cpu_s for r in w_)
+            summary.setdefault(key, []).extend(w_)
+            print(f"| {cname} | {name} | {len(rr)} | {sum(r.success for r, _, _ in rr)} | "
+                  f"{sum(v == 'verified' for _, _, v in rr)} | {n_it} | {1e3 * cpu:.1f} | "
+                  f"{1e3 * cpu / max(n_it, 1):.3f} | {1e3 * inner / max(n_it, 1):.3f} | {dj:.1e} | {dtf:.1e} |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
+    ap.add_argument("--targets", default=str(ROOT / "configs" / "experiments.toml"),
+                    help="a config whose [[experiments]] are the jumps (solved in --config's scene)")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--only", default="", help="comma-separated experiment names")
+    ap.add_argument("--jit", nargs="?", const="-O1", default="",
+                    help="compile every solver's NLP functions (CasADi JIT, these C flags; ~1 min per NLP)")
+    ap.add_argument("--no-chains", action="store_true", help="the paper's jumps only")
+    a = ap.parse_args()
+    print(f"# {__doc__.splitlines()[0]}\n")
+    print(f"casadi {ca.__version__}; load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    cfg = load_config(a.config)
+    jumps = [e for e in load_config(a.targets).experiments if not a.only or e.name in a.only.split(",")]
+    planner = make_planner(cfg)
+    jit = jit_options(a.jit) if a.jit else {}
+    if jit:  # (a) too: the production's solver with its functions compiled
+        CompiledJumpSolver.jit = jit
+        planner.solver = CompiledJumpSolver(planner.scene, planner.params, planner.settings, planner.weights,
+                                            planner.checks.landing_radius_m, planner.patch)
+        print(f"compiled NLP functions: {jit}")
+    js = planner.solver
+    stage = StageSolvers(js, FATROP_OPTIONS, log=lambda msg: print("  " + msg), jit=jit)
+    rows = {k: [] for k in ("a", "b", "c")}
+    summary = {}
+    for e in jumps:
+        p0, pf = np.asarray(e.p0_m, float), np.asarray(e.target_m, float)
+        frame = planner.frame(p0)
+        P = js.parameters(p0, pf, MU, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+        # the cold start: the first of the production's cold starts that gives it a verified plan
+        plan = planner.plan(p0, pf, MU)
+        label = plan.warm_start if plan.verified else "cold"
+        G = dict(planner.cold_starts(p0, pf, frame, MU))[label]()
+        # the neighbour's plan as the production plans it (every cold start it needs); each
+        # solver then solves the neighbour from it, for its own solution and multipliers
+        for step in NEIGHBOURS:  # the first neighbour the production plans (verified)
+            pn = pf + np.asarray(step)
+            nplan = planner.plan(p0, pn, MU)
+            if nplan.verified:
+                break
+        print(f"  {e.name}: neighbour {np.round(pn, 3).tolist()} {nplan.status} ({nplan.warm_start}, "
+              f"{nplan.iterations} iterations)")
+        Pn = js.parameters(p0, pn, MU, frame.normal, frame.tangent, planner.thresholds(p0, pn), "hard")
+        warm_label = "warm ({}{:+.3f} m)".format("XYZ"[int(np.argmax(np.abs(step)))], float(sum(step)))
+        st, stn = stage.nlp(js.landing_needed(P)), stage.nlp(js.landing_needed(Pn))
+        cold_a = production_solve(js, P, G, repeats=a.repeats)
+        warm_a = production_solve(js, P, None, sol=nplan.solution, repeats=a.repeats)
+        cold_label = f"cold ({label})"
+        new = {"a": [(e.name, cold_label, cold_a), (e.name, warm_label, warm_a)]}
+        for key, kind in (("b", "ipopt"), ("c", "fatrop")):
+            cold = stage.solve(kind, P, st.from_production(js, G), repeats=a.repeats)
+            nb = stage.solve(kind, Pn, stn.from_production(js, nplan.solution.w), repeats=1)
+            if not nb.success:
+                print(f"  {e.name}: {kind} on the neighbour from its production plan: {nb.status}")
+            warm = stage.solve(kind, P, nb.z, lam=(nb.lam_x, nb.lam_g), repeats=a.repeats)
+            new[key] = [(e.name, cold_label, cold), (e.name, warm_label, warm)]
+        for key, lst in new.items():
+            for name, start, run in lst:
+                ver, land = replayed(planner, p0, pf, run)
+                ref = cold_a if cold_a.success else warm_a
+                rows[key].append((name, start, run, ref, ver, land, replayed(planner, p0, pf, ref)[1]))
+    titles = {"a": "(a) production JumpSolver: IPOPT + MUMPS on build_transcription's NLP",
+              "b": "(b) IPOPT + MUMPS on the stage-wise NLP (the production's IPOPT options)",
+              "c": f"(c) fatrop on the stage-wise NLP (cold {FATROP_OPTIONS['cold']}, warm adds {FATROP_OPTIONS['warm']})"}
+    for key, title in titles.items():
+        print(f"\n## {title}\n")
+        print("| jump | start | status | iters | CPU/solve [ms] | CPU/iter [ms] | solver-internal [ms/iter] "
+              "| J | J - J_a | tf, push, Fr - (a) [s, N, N] | replayed landing - (a)'s [m] | replay |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for name, start, run, ref, ver, land, land_ref in rows[key]:
+            it = max(run.iterations, 1)
+            dtf, dpush, dfr = plan_diffs(js, run, ref)
+            print(f"| {name} | {start} | {run.status} | {run.iterations} | {1e3 * run.cpu_s:.1f} | "
+                  f"{1e3 * run.cpu_s / it:.3f} | {1e3 * (run.cpu_s - run.fun_cpu_s) / it:.3f} | {run.cost:.6f} | "
+                  f"{run.cost - ref.cost:+.1e} | {dtf:.0e}, {dpush:.0e}, {dfr:.0e} | "
+                  f"{float(np.linalg.norm(land - land_ref)):.1e} | {ver} |")
+        ok = [r for r in rows[key] if r[2].success]
+        for start in ("cold", "warm"):
+            sel = [r[2] for r in ok if r[1].startswith(start)]
+            summary[(key, start)] = sel
+            if sel:
+                n_it = sum(r.iterations for r in sel)
+                print(f"\n{start}: {len(sel)} converged; median CPU/solve "
+                      f"{1e3 * statistics.median(r.cpu_s for r in sel):.1f} ms, median iterations "
+                      f"{statistics.median(r.iterations for r in sel):g}, CPU/iter {1e3 * sum(r.cpu_s for r in sel) / n_it:.3f} ms "
+                      f"(solver-internal {1e3 * sum(r.cpu_s - r.fun_cpu_s for r in sel) / n_it:.3f} ms)")
+    if not a.no_chains:
+        chain_table(planner, stage, cfg.p0_m, a.repeats, summary)
+    print("\n## Ratios in this run (CPU, converged solves; a chain step is a warm solve)\n")
+    for start in ("cold", "warm"):
+        per = {}
+        for key in "abc":
+            sel = summary.get((key, start), []) + (summary.get(key, []) if start == "warm" else [])
+            n_it = sum(r.iterations for r in sel)
+            per[key] = (statistics.median(r.cpu_s for r in sel), sum(r.cpu_s for r in sel) / n_it,
+                        sum(r.cpu_s - r.fun_cpu_s for r in sel) / n_it, statistics.median(r.iterations for r in sel),
+                        len(sel))
+        for key, name in (("b", "IPOPT stage-wise"), ("c", "fatrop stage-wise")):
+            print(f"- {start}: {name} / production: median CPU per solve {1e3 * per[key][0]:.1f} / "
+                  f"{1e3 * per['a'][0]:.1f} ms = {per[key][0] / per['a'][0]:.2f}; CPU per iteration "
+                  f"{1e3 * per[key][1]:.3f} / {1e3 * per['a'][1]:.3f} ms = {per[key][1] / per['a'][1]:.2f}; "
+                  f"solver-internal {1e3 * per[key][2]:.3f} / {1e3 * per['a'][2]:.3f} ms = "
+                  f"{per[key][2] / per['a'][2]:.2f}; median iterations {per[key][3]:g} / {per['a'][3]:g} "
+                  f"({per[key][4]} / {per['a'][4]} solves)")
+    print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
+if __name__ == "__main__":
+    main()
