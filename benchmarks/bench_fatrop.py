@@ -12,12 +12,16 @@ variant of the same NLP and solves the paper's jumps with
 (b) IPOPT on the stage-wise NLP (the same IPOPT options as (a)),
 (c) fatrop on the stage-wise NLP (``structure_detection = "manual"``),
 
-cold (the production's pendulum guess) and warm (from the same solver's solution of a neighbour
-0.377 m away along Z, as in a sweep chain), and prints, per solver: iterations, CPU per solve
-(``time.process_time``, median of ``--repeats``), CPU per iteration, of it the solver's own
-share (the total less CasADi's NLP-function evaluations), the optimal cost J and the planned
-landing point against (a), and whether the plan verifies by the production's replay
-(:meth:`clio_reach.jump.planner.Planner.finish`).
+cold (the first of the production's cold starts that gives it a verified plan) and warm (from
+the same solver's solution of a neighbour one grid step of X, 0.377 m, away: Z - 0.377 m, else
+Z + 0.377, X - 0.377, X + 0.377, the first the production verifies), then along two sweep
+chains, each step warm from the same solver's previous solution; per solver: iterations, CPU
+per solve (``time.process_time``, median of ``--repeats`` after one untimed call), CPU per
+iteration, of it the solver's own share (the total less CasADi's NLP-function evaluations,
+``t_proc_nlp_*``), the optimal cost J, tf, push and Fr against (a), the replayed landing point
+against (a)'s and whether the plan verifies by the production's replay
+(:meth:`clio_reach.jump.planner.Planner.finish`).  ``--jit [FLAGS]``: every solver, (a)
+included, with its NLP functions compiled by CasADi's JIT (default -O1, ~40-60 s per solver).
 
 The stage-wise NLP (notation of :mod:`clio_reach.jump.ocp`)::
 
@@ -49,8 +53,82 @@ dirac pulse, the 2-D push, "hard" terminal, point targets (no patch), no impulse
 mid-jump clearance, kinetic "true", effort time "physical" (asserted).  The targets: the
 paper's five jumps of configs/experiments.toml, solved in configs/paper.toml (plain wall).
 
-Measured (``make bench-fatrop``, CasADi 3.7.x, figures in the commit message): see the bottom
-of this docstring, filled in from the run that the commit reports.
+Measured (``make bench-fatrop`` then ``bench_fatrop.py --jit``, 21:14-21:18, CasADi 3.8.2 and
+libfatrop 1.1.8 as the venv installs them; the 2-core machine shared with other helpers, load
+average 1.8 -> 2.9; CPU, medians; "own": the solver's share, without the NLP functions):
+
+=====================================  ===========  ===========  ===========  ===========
+                                       (a) prod.    (b) IPOPT    (c) fatrop   (c) / (a)
+=====================================  ===========  ===========  ===========  ===========
+cold, 4 jumps: ms per solve            43.2         50.4         30.9         0.71
+cold: ms per iteration (own)           1.31 (0.82)  1.68 (0.92)  0.96 (0.23)  0.73 (0.27)
+cold: median iterations                32.5         32.5         32
+cold: Hessian, us per call             348          613          603
+warm, 17 steps: ms per solve           15.9         17.7         14.5         0.91
+warm: ms per iteration (own)           1.42 (0.93)  1.72 (0.95)  1.01 (0.26)  0.71 (0.28)
+warm: median iterations                11           11           14
+``--jit -O1`` (every solver compiled, the next run):
+cold: ms per solve                     32.4         33.1         13.3         0.41
+cold: ms per iteration (own)           1.00 (0.77)  1.01 (0.78)  0.42 (0.19)  0.42 (0.25)
+cold: Hessian, us per call             149          143          164
+warm: ms per solve                     13.0         12.7         7.2          0.55
+warm: ms per iteration (own)           1.16 (0.91)  1.18 (0.93)  0.47 (0.24)  0.41 (0.26)
+=====================================  ===========  ===========  ===========  ===========
+
+The 12 m jump (first): cold 47.7 ms (a) -> 35.9 ms (c); compiled 37.1 ms (a) -> 15.0 ms (c), 37
+iterations each.  The 4 jumps: first, exp1-3; exp4, from p0 = (0.63, 2.35, -7.5) on the plain
+wall, is not reachable: all three stop at the same point (IPOPT "Infeasible_Problem_Detected",
+fatrop return 1, J within 1e-8).  The 17 warm steps: the 4 neighbours and the 13 chain steps that
+every solver converged warm (spine: 113 iterations for (a) and (b), 143 for (c); branch: 64, 64,
+71).  Every plan (a) verifies, (b) and (c) verify too; against (a) cold: |J - J_a| <= 4.8e-8
+(tol 1e-8), |tf - tf_a| <= 7.7e-7 s, push <= 3e-6 N, Fr <= 5e-5 N, replayed landing points
+<= 5.2e-8 m apart (as far as (a)'s own warm plan from its cold one).  On the branch chain fatrop
+converged one warm step that both IPOPT runs failed (6 of 6 against 5).
+
+What it says:
+
+* fatrop's own work per iteration (the Riccati recursion, line search, barrier updates) is
+  0.19-0.26 ms against IPOPT + MUMPS's 0.77-0.93 ms on the same NLP: 3.5-4x less, with the same
+  iterations cold (37 on the 12 m jump, as IPOPT).  IPOPT itself gains nothing from the order.
+* Interpreted (CasADi's SX virtual machine), the NLP functions then dominate fatrop's iteration
+  (0.73 of 0.96 ms), and the stage-wise Hessian costs 600 us per call against the production's
+  350 us at the same instruction count (132 478 against 131 409; the work vector is 284 against
+  5857 entries): (b) is 1.2x slower than (a) and (c) gains 0.71x cold, 0.91x warm, short of
+  issue 16's goal.  Compiled, both Hessians cost ~150 us per call, and fatrop + JIT takes 13.3 ms
+  per cold jump (0.41x compiled IPOPT; 0.31x the 43.2 ms of today's interpreted production in
+  the run before) and 7.2 ms per warm step (0.55x; 0.45x today's 15.9 ms): within issue 16's
+  20 ms cold / 8 ms warm for the solve (the replay comes on top).
+* Warm starts: CasADi's fatrop interface passes no multipliers to fatrop (lam_x0 / lam_g0 are
+  ignored: the same 22 iterations and iterates from a neighbour's point with or without them), and libfatrop 1.1.8 has
+  no ``warm_start_init_point`` (CasADi: "Fatrop option not supported"), so a warm start is primal
+  only and needs 14 iterations where IPOPT with duals needs 11.  Warm options, measured over 15
+  chain steps (spine + branch, each from the production's optimum of the previous target):
+  fatrop's defaults 344 iterations; mu_init 1e-3 + bound_push 1e-6: 322; mu_init 1e-2 +
+  bound_push = bound_frac = 1e-4: 292 (kept, no failure); mu_init 1e-4 / 1e-5 with pushes 1e-4 to
+  1e-8: 202-275 iterations but 1-2 of 15 steps failed (a one-off scan, not kept as code).  Cold:
+  the defaults, 37 iterations on the 12 m jump (mu_init 0.1: 37 too; 1: 34; 100: 94).
+
+Integration, if it is taken up (not done here: the production transcription is untouched):
+
+* ocp.build_transcription (shooting) would emit w stage by stage, [X_0, (Fun, Fut, Fr_0), X_1,
+  Fr_1, ..., X_N] with tf a state of every stage (tf_{k+1} = tf_k rows; its bounds on tf_0), and
+  g stage by stage: the gap rows as X_{k+1} - F_k(X_k, u_k) (today x_end - X_{k+1}: the sign of
+  their multipliers flips), then the rows of stage k.  The Hermite mid-step and landing rows
+  already depend on stage k alone (they use the RK4 end expression, not X_{k+1}); the initial
+  state, cone and impulse rows go to stage 0, the node rows to the node's stage, the terminal,
+  soft and patch rows (sig as controls of stage N, fatrop allows nu_N > 0) to stage N, the
+  mid-jump clearance to its node's stage.  Collocation fits too (the collocation states as
+  controls of their interval), and the thrust intervals are more stages.
+* The Transcription's index maps (idx_tf -> tf_0, with pack() filling every copy; idx_states,
+  idx_fr, idx_fun, far_rows) carry the layout, so unpack/pack, guesses, the replay and the
+  planner need no change; JumpSolver would build nlpsol("fatrop", {structure_detection:
+  "manual", N, nx, nu, ng}) beside IPOPT, with fatrop for cold solves and chain steps.
+* Warm starts map primal only (above); the path tangent (sensitivity.py) works in any layout but
+  its duals would not reach fatrop, and nlpsol("fatrop") takes no hess_lag/jac_g/grad_f options,
+  so each fatrop option set builds (and compiles) its own derivatives.
+* The gain needs the compiled functions (issue 16's other lever, cached on disk: each fatrop
+  option set is a separate nlpsol that compiles its own functions, 26-31 s here): interpreted,
+  fatrop pays 0.71x cold and 0.91x warm; compiled, 0.41x and 0.55x of compiled IPOPT.
 """
 
 from __future__ import annotations
@@ -67,7 +145,8 @@ import casadi as ca
 import numpy as np
 
 from clio_reach.config import load_config, make_planner
-from clio_reach.jump.ocp import LANDING_POINTS, MISS_SMOOTHING_M, JumpSolver, Solution, _hermite_point
+from clio_reach.jump.ocp import (LANDING_POINTS, MISS_SMOOTHING_M, WARM_MAX_ITER, JumpSolver, Solution,
+                                 _hermite_point)
 from clio_reach.physics.leg import push_world
 from clio_reach.physics.model import cartesian_rhs, rope_vector
 from clio_reach.physics.scene import LANDING_SLACK_M, landing_weight
@@ -79,11 +158,11 @@ MU = 0.7
 NX = 7                  # p, v, tf
 # fatrop's options (libfatrop 1.1.x as CasADi 3.8 ships it: no warm_start_init_point, and the
 # CasADi interface passes no multipliers in; a warm start is primal only): the cold set is
-# the production's tolerance and cap; the warm set mirrors the production's warm_mu_init and
-# warm_bound_push (measured on the 12 m jump's chain step: default options 22 iterations,
-# mu_init 1e-3 alone 31, with bound_push 1e-6 10)
+# the production's tolerance and cap, fatrop's defaults otherwise; the warm set: a smaller
+# barrier parameter and bound push (the scan of the module docstring) and the production's
+# warm-solve cap (WARM_MAX_ITER)
 FATROP_OPTIONS = {"cold": {"print_level": 0, "tol": 1e-8, "max_iter": 300},
-                  "warm": {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4, "max_iter": 80}}
+                  "warm": {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4, "max_iter": WARM_MAX_ITER}}
 
 
 @dataclass
@@ -267,12 +346,15 @@ class Run:
     iterations: int
     cpu_s: float         # median CPU [s] over the repeats
     fun_cpu_s: float     # of it in CasADi's NLP-function evaluations (same run as cpu_s's median)
+    hess_call_s: float   # CPU [s] per call of the Lagrangian's Hessian (same run)
     cost: float
 
 
-def eval_share_s(stats: dict) -> float:
-    """CPU [s] of the NLP-function evaluations of one nlpsol call (CasADi's t_proc_nlp_*)."""
-    return sum(float(v) for k, v in stats.items() if k.startswith("t_proc_nlp_"))
+def eval_share_s(stats: dict) -> tuple[float, float]:
+    """CPU [s] of the NLP-function evaluations of one nlpsol call (CasADi's t_proc_nlp_*), and
+    per call of the Hessian [s]."""
+    hess = float(stats.get("t_proc_nlp_hess_l", 0.0)) / max(int(stats.get("n_call_nlp_hess_l", 0)), 1)
+    return sum(float(v) for k, v in stats.items() if k.startswith("t_proc_nlp_")), hess
 
 
 def timed(call, repeats: int):
@@ -290,7 +372,10 @@ def timed(call, repeats: int):
 
 def jit_options(flags: str) -> dict:
     """nlpsol options that compile the NLP's functions with the system's C compiler (CasADi JIT)."""
-    return {"jit": True, "compiler": "shell", "jit_options": {"flags": flags.split(), "verbose": False}}
+    # the sources and objects go into a temporary directory, removed right after the build
+    # (:func:`compiled_nlpsol`; the loaded library stays mapped), so CasADi must not clean up
+    return {"jit": True, "compiler": "shell", "jit_cleanup": False,
+            "jit_options": {"flags": flags.split(), "verbose": False, "cleanup": False}}
 
 
 def compiled_nlpsol(name, plugin, nlp, opts):
@@ -389,14 +474,14 @@ class StageSolvers:
         if res is None:
             n = len(st.lbx)
             return Run(np.asarray(z0), np.zeros(n), np.zeros(len(st.lbg)), st.to_production(self.js, z0),
-                       f"error: {err}", False, -1, cpu, ev_med, float("nan"))
+                       f"error: {err}", False, -1, cpu, *ev_med, float("nan"))
         z = np.asarray(res["x"]).ravel()
         status = str(stats.get("return_status"))
         if kind == "fatrop":  # an int: 0 converged
             status = "converged (0)" if stats.get("success") else f"failed ({status})"
         return Run(z, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(),
                    st.to_production(self.js, z), status, bool(stats.get("success")),
-                   int(stats.get("iter_count", -1)), cpu, ev_med, float(res["f"]))
+                   int(stats.get("iter_count", -1)), cpu, *ev_med, float(res["f"]))
 
 
 def production_solve(js: JumpSolver, pvec, w0, sol=None, repeats=3) -> Run:
@@ -410,7 +495,7 @@ def production_solve(js: JumpSolver, pvec, w0, sol=None, repeats=3) -> Run:
         return out, eval_share_s(js._solvers[key].stats())
 
     (out, _), cpu, ev = timed(call, repeats)
-    return Run(out.w, out.lam_x, out.lam_g, out.w, out.solver_status, out.success, out.iterations, cpu, ev,
+    return Run(out.w, out.lam_x, out.lam_g, out.w, out.solver_status, out.success, out.iterations, cpu, *ev,
                out.objective)
 
 
@@ -590,7 +675,8 @@ def main():
                 print(f"\n{start}: {len(sel)} converged; median CPU/solve "
                       f"{1e3 * statistics.median(r.cpu_s for r in sel):.1f} ms, median iterations "
                       f"{statistics.median(r.iterations for r in sel):g}, CPU/iter {1e3 * sum(r.cpu_s for r in sel) / n_it:.3f} ms "
-                      f"(solver-internal {1e3 * sum(r.cpu_s - r.fun_cpu_s for r in sel) / n_it:.3f} ms)")
+                      f"(solver-internal {1e3 * sum(r.cpu_s - r.fun_cpu_s for r in sel) / n_it:.3f} ms); "
+                      f"Hessian {1e6 * statistics.median(r.hess_call_s for r in sel):.0f} us per call")
     if not a.no_chains:
         chain_table(planner, stage, cfg.p0_m, a.repeats, summary)
     print("\n## Ratios in this run (CPU, converged solves; a chain step is a warm solve)\n")
@@ -601,14 +687,15 @@ def main():
             n_it = sum(r.iterations for r in sel)
             per[key] = (statistics.median(r.cpu_s for r in sel), sum(r.cpu_s for r in sel) / n_it,
                         sum(r.cpu_s - r.fun_cpu_s for r in sel) / n_it, statistics.median(r.iterations for r in sel),
-                        len(sel))
+                        len(sel), statistics.median(r.hess_call_s for r in sel))
         for key, name in (("b", "IPOPT stage-wise"), ("c", "fatrop stage-wise")):
             print(f"- {start}: {name} / production: median CPU per solve {1e3 * per[key][0]:.1f} / "
                   f"{1e3 * per['a'][0]:.1f} ms = {per[key][0] / per['a'][0]:.2f}; CPU per iteration "
                   f"{1e3 * per[key][1]:.3f} / {1e3 * per['a'][1]:.3f} ms = {per[key][1] / per['a'][1]:.2f}; "
                   f"solver-internal {1e3 * per[key][2]:.3f} / {1e3 * per['a'][2]:.3f} ms = "
                   f"{per[key][2] / per['a'][2]:.2f}; median iterations {per[key][3]:g} / {per['a'][3]:g} "
-                  f"({per[key][4]} / {per['a'][4]} solves)")
+                  f"({per[key][4]} / {per['a'][4]} solves); Hessian per call {1e6 * per[key][5]:.0f} / "
+                  f"{1e6 * per['a'][5]:.0f} us")
     print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
