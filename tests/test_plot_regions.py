@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from matplotlib.colors import LogNorm, Normalize
 
@@ -75,6 +76,54 @@ def test_map_marks_the_reachable_points_on_the_grid_edge_and_says_where():
     # a region inside the grid: no marks, no note
     closed = plots.plot_map(sweep_rows(reach=lambda mu, x, y, z: x == XS[2] and y == 0.0))
     assert not gid_startswith(closed, "grid_edge_points") and "cut off" not in closed.axes[0].get_title()
+
+
+def _overlaps(a, b) -> bool:
+    """Whether two display boxes share more than a pixel's sliver (touching is fine)."""
+    return min(a.x1, b.x1) - max(a.x0, b.x0) > 1.0 and min(a.y1, b.y1) - max(a.y0, b.y0) > 1.0
+
+
+def _assert_titles_clear(fig):
+    """Every panel title lies inside the figure and meets no panel (axes box, tick labels, axis
+    labels), no other title, the legend, the colour bar or the figure's title."""
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    page = fig.bbox
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    titles = [ax.title for ax in panels if ax.get_title()]
+    assert titles
+    others = [fig.legends[0].get_window_extent(r)] + ([fig._suptitle.get_window_extent(r)] if fig._suptitle else [])
+    for ax in panels:
+        others += [ax.get_window_extent(r), ax.xaxis.get_tightbbox(r), ax.yaxis.get_tightbbox(r)]
+    others = [b for b in others if b is not None and b.width > 0]
+    for t in titles:
+        b = t.get_window_extent(r)
+        assert page.x0 - 1 <= b.x0 and b.x1 <= page.x1 + 1 and b.y1 <= page.y1 + 1, (t.get_text(), b, page)
+        for o in others + [u.get_window_extent(r) for u in titles if u is not t]:
+            assert not _overlaps(b, o), (t.get_text(), b, o)
+    for ax in panels:  # the axis labels (and a colour bar's) stay on the page too
+        for label in (ax.yaxis.label, ax.xaxis.label):
+            if label.get_text():
+                b = label.get_window_extent(r)
+                assert page.x0 - 1 <= b.x0 and b.x1 <= page.x1 + 1 and page.y0 - 1 <= b.y0 and b.y1 <= page.y1 + 1, \
+                    (label.get_text(), b, page)
+
+
+def test_grown_maps_titles_clear_of_the_panels_and_the_legend():
+    # a grown grid (sweep --grow) cut on every face: a long note under each panel's title; a region
+    # 32 m wide and 1 m deep makes the equal-scale panels thin strips; the title, the vertical axis'
+    # label and the next row met (four mu, 2 x 2 panels), and one panel's note ran off the figure
+    wide = sweep_rows(mus=(0.3, 0.5, 0.7, 0.9), xs=(0.377, 0.754, 1.131), zs=(-12.0, -8.0),
+                      ys=tuple(float(y) for y in range(-16, 17)), reach=lambda mu, x, y, z: True)
+    _assert_titles_clear(plots.plot_map(wide))
+    grown = sweep_rows(xs=tuple(round(DX * k, 3) for k in range(1, 8)), zs=(-22.0, -2.0),
+                       ys=tuple(round(DY * k, 3) for k in range(-6, 7)), reach=lambda mu, x, y, z: x > 1.0)
+    fig = plots.plot_map(grown)
+    _assert_titles_clear(fig)
+    assert "Y = −1.5, 1.5 m" in fig.axes[0].get_title() and "Z = −22 m" in fig.axes[0].get_title()
+    _assert_titles_clear(plots.plot_slices(grown, bands=2))
+    _assert_titles_clear(plots.plot_side(wide, mu=[0.3, 0.5]))
+    _assert_titles_clear(plots.plot_map(wide, overlay=True))
 
 
 def test_side_view_rings_the_reachable_targets_on_the_lowest_and_highest_z():
@@ -250,20 +299,55 @@ def test_jump_figure_rope_panel_error_unit_and_3d_axes(pillar_plan):
     assert all(x0 <= v <= x1 for v in xt) and all(y0 <= v <= y1 for v in yt)
 
 
-def test_sweep_warns_in_its_last_line_when_the_region_touches_the_grid_edge(tmp_path):
+def _last_sweep_line(tmp_path, name: str, toml: str) -> str:
+    """The last output line of ``clio-reach sweep`` (one job, N = 12, mu = 0.7, p0 = (0.24, 0, -8) m)
+    on a config of ``toml`` (its [sweep] options and grid table)."""
     from click.testing import CliRunner
 
     from clio_reach.cli import main
 
-    cfg = tmp_path / "edge.toml"
-    cfg.write_text('name = "edge"\n[ocp]\nn_intervals = 12\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
-                   '[sweep]\nmu = [0.7]\n[sweep.grid]\nx_m = [0.754, 1.131]\ny_m = [0.0, 0.25]\nz_m = [-14.0, -13.0]\n')
-    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / "out"), "--no-progress",
+    cfg = tmp_path / f"{name}.toml"
+    cfg.write_text(f'name = "{name}"\n[ocp]\nn_intervals = 12\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
+                   f'[sweep]\nmu = [0.7]\n{toml}')
+    res = CliRunner().invoke(main, ["sweep", "--config", str(cfg), "--out", str(tmp_path / name), "--no-progress",
                                     "--jobs", "1"])
     assert res.exit_code == 0, res.output
-    last = res.output.strip().splitlines()[-1]
+    return res.output.strip().splitlines()[-1]
+
+
+def test_sweep_warns_in_its_last_line_when_the_region_touches_the_grid_edge(tmp_path):
+    last = _last_sweep_line(tmp_path, "edge", "[sweep.grid]\nx_m = [0.754, 1.131]\ny_m = [0.0, 0.25]\nz_m = [-14.0, -13.0]\n")
     # every target of this small grid is reachable: the region goes on beyond every face, also
     # X = 0.754 m (the grid could grow one step, 0.377 m, towards the wall)
     assert last.startswith("warning: reachable targets lie on the grid's edge at X = 0.754 m"), last
     for face in ("X = 1.131 m", "Y = -0.25 m", "Y = 0.25 m", "Z = -14 m", "Z = -13 m", "lower bounds"):
         assert face in last, (face, last)
+    # the fields to widen: the config's half grid Y >= 0 grows at its +Y end only (it said
+    # "y_m from -0.5", a value the config's half axis cannot hold)
+    assert last.endswith("(one grid step more: sweep.grid x_m from 0.377, x_m up to 1.508, "
+                         "y_m up to 0.5 (mirrored to -Y), z_m from -15, z_m up to -12)"), last
+    # targets on the (plane) wall: the axes are those of [sweep.surface_grid]; the rows alone
+    # (one X line) look like a box grid's, the sweep passes its config's table
+    last = _last_sweep_line(tmp_path, "edge-wall", 'mirror = "no"\n[sweep.surface_grid]\ny_m = [0.5, 1.0]\n'
+                            'z_m = [-10.0, -9.0]\n')
+    assert "(one grid step more: sweep.surface_grid z_m from -11, z_m up to -8" in last, last
+    assert "sweep.grid " not in last, last
+
+
+def test_grid_edge_warning_names_the_table_of_the_grid():
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.grid_edges import grid_table
+
+    assert grid_table(load_config("configs/rock-wall.toml")) == "sweep.surface_grid"
+    assert grid_table(load_config("configs/one-vs-two-ropes.toml")) == "sweep.surface_grid"  # a plane wall
+    assert grid_table(load_config("configs/paper.toml")) == "sweep.grid"
+    # targets on a height map (X follows the rock, one X per (Y, Z)): known from the rows alone
+    ys, zs = np.meshgrid([-1.0, 0.0, 1.0], [-12.0, -10.0, -8.0])
+    ys, zs = ys.ravel(), zs.ravel()
+    rock = pd.DataFrame({"mu": 0.7, "x_m": 0.24 + 0.1 * np.sin(3 * ys + zs), "y_m": ys, "z_m": zs,
+                         "status": "reachable", "mirrored": False})
+    assert edge_warning(rock).endswith("(one grid step more: sweep.surface_grid y_m from -2, y_m up to 2, "
+                                       "z_m from -14, z_m up to -6)")
+    plane = rock.assign(x_m=0.24)
+    assert "(one grid step more: sweep.grid y_m" in edge_warning(plane)
+    assert "(one grid step more: sweep.surface_grid y_m" in edge_warning(plane, "sweep.surface_grid")
