@@ -122,6 +122,7 @@ class Config:
             if g is not None:
                 d["target"] = g
         d["ocp"].pop("verbose", None)
+        d["ocp"].pop("compiled", None)   # the same iterates, compiled or interpreted
         d["ocp"].pop("max_wall_time_s", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 

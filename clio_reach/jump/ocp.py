@@ -135,6 +135,9 @@ class OCPSettings:
     distance, X - h(Y, Z) on a height map) that the path keeps at mid-flight, the node at
     t = tf/2 (the node nearest it for an odd N), as the authors' 2025 rough-wall planner asks
     (1 m); 0: off (the default).
+    compiled: IPOPT's derivatives as compiled C, cached on disk (:mod:`clio_reach.jump.compiled`:
+    ~1.3x faster per solve, the same iterates; ~20 s of compiling per NLP the first time);
+    false: CasADi's interpreter (the default).  Not in a dataset's hash, like ``verbose``.
     """
 
     n_intervals: int = 30
@@ -156,6 +159,7 @@ class OCPSettings:
     warm_bound_push: float = 1e-6
     mid_jump_clearance_m: float = 0.0
     verbose: bool = False
+    compiled: bool = False
 
 
 @dataclass
@@ -681,11 +685,24 @@ class JumpSolver:
             opts = self._ipopt_options(warm, max_iter, key[3])
             # the derivatives of the variant's first solver serve every later one: an option set
             # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
-            opts.update(self._solvers.get(("derivatives", far), {}))
-            self._solvers[key] = ca.nlpsol("clio_jump", "ipopt", tr.nlp, opts)
-            self._solvers.setdefault(("derivatives", far), {
-                opt: self._solvers[key].get_function(name)
-                for opt, name in (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))})
+            derivatives = self._solvers.get(("derivatives", far))
+            if derivatives is None and self.settings.compiled:
+                from .compiled import cached_derivatives
+
+                derivatives = cached_derivatives(tr.nlp)
+            solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
+            if derivatives is None:
+                derivatives = {opt: solver.get_function(name) for opt, name in
+                               (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
+                if self.settings.compiled:
+                    from .compiled import compile_derivatives
+
+                    compiled = compile_derivatives(tr.nlp, solver)
+                    if compiled is not None:
+                        derivatives = compiled
+                        solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **compiled})
+            self._solvers[("derivatives", far)] = derivatives
+            self._solvers[key] = solver
         return self._solvers[key]
 
     def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str,

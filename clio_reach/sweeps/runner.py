@@ -124,6 +124,40 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 # --- the sweep ------------------------------------------------------------------------------------------
 
 
+def compile_nlps(cfg: Config, targets) -> int:
+    """``[ocp] compiled = true``: the client compiles the NLPs that the workers will solve (the
+    fine and the screening transcription, each near the surfaces and far from them as the
+    targets ask, :meth:`~clio_reach.jump.ocp.JumpSolver.landing_needed`) before they start, so
+    that no worker spends a target's time limit compiling (:mod:`clio_reach.jump.compiled`;
+    ~20 s per NLP, once: the cache serves every later run; each compile logs a line).  Returns
+    how many NLPs it compiled."""
+    if not cfg.ocp.compiled or not targets:
+        return 0
+    import dataclasses
+
+    from ..config import make_planner
+    from ..jump.compiled import cached_derivatives
+
+    compiled = 0
+    for n in dict.fromkeys((cfg.ocp.n_intervals, cfg.sweep.screen_intervals)):
+        planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)))
+        js = planner.solver
+        p0 = planner.centre_of_mass(cfg.p0_m)
+        frame = planner.frame(p0)
+        variants = set()
+        for q in targets:
+            pf = planner.centre_of_mass(q)
+            pvec = js.parameters(p0, pf, 0.0, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+            variants.add(not js.landing_needed(pvec))
+            if len(variants) == 2:
+                break
+        for far in sorted(variants):
+            nlp = (js.far_transcription() if far else js.tr).nlp
+            compiled += cached_derivatives(nlp) is None
+            js.solver(False, far=far)
+    return compiled
+
+
 def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bool = True,
               backend: str | None = None, scheduler: str | None = None, echo=print,
               max_targets: int | None = None, seed_dataset=None) -> SweepReport:
@@ -147,6 +181,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
     xs, ys, zs, mirror = sweep_axes(cfg)
     chains, excluded = make_chains(cfg, xs, ys, zs)
     steps = (_steps(xs), _steps(ys), _steps(zs))
+    compile_nlps(cfg, [p for c in chains for p in c.targets])
     with open_workers(cfg, store, jobs, backend, scheduler, fault, progress) as workers:
         report.jobs = workers.slots()
         done = store.done_keys()

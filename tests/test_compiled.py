@@ -1,0 +1,104 @@
+"""[ocp] compiled = true (clio_reach.jump.compiled): IPOPT's derivatives as compiled C, cached
+on disk: the same plan as interpreted, compiled once per NLP and loaded from the cache after,
+interpreted with a notice when no compiler works; not in the dataset's hash."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clio_reach.config import load_config_text, make_planner
+from clio_reach.jump import compiled
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET = np.array([1.0, 1.0, -10.0])
+
+
+def _configs():
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+    cfg = load_config_text(text, "tiny")
+    return cfg, dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=True))
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    folder = tmp_path_factory.mktemp("nlp-cache")
+    mp.setenv("CLIO_REACH_CACHE", str(folder))
+    cfg, ccfg = _configs()
+    interpreted = make_planner(cfg).plan(cfg.p0_m, TARGET, 0.7)
+    first = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)   # compiles
+    yield folder, interpreted, first
+    mp.undo()
+
+
+def test_a_compiled_nlp_gives_the_interpreted_plan_and_is_cached(cache):
+    folder, interpreted, first = cache
+    assert interpreted.verified and first.verified
+    assert first.iterations == interpreted.iterations
+    assert np.allclose(first.fr_N, interpreted.fr_N, rtol=0, atol=1e-9)
+    assert abs(first.tf_s - interpreted.tf_s) < 1e-12
+    assert len(list(folder.glob("*.so"))) == 1
+
+
+def test_a_cached_nlp_is_loaded_not_compiled_again(cache, monkeypatch):
+    folder, interpreted, _ = cache
+    cfg, ccfg = _configs()
+
+    def no_compiling(*a, **k):
+        raise AssertionError("compiled again")
+
+    monkeypatch.setattr(compiled.subprocess, "run", no_compiling)
+    planner = make_planner(ccfg)
+    plan = planner.plan(cfg.p0_m, TARGET, 0.7)
+    assert plan.verified and plan.iterations == interpreted.iterations
+    (d,) = [v for k, v in planner.solver._solvers.items() if k[0] == "derivatives"]
+    assert d["hess_lag"].class_name() == "External"   # the cached library's, not the interpreter's
+    assert len(list(folder.glob("*.so"))) == 1
+
+
+def test_without_a_compiler_the_nlp_stays_interpreted_with_a_notice(tmp_path, monkeypatch, caplog):
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    cfg, ccfg = _configs()
+    with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
+        plan = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)
+    assert plan.verified
+    assert any("no C compiler" in r.getMessage() and "interpreted" in r.getMessage() for r in caplog.records)
+    assert not list(tmp_path.glob("*.so"))
+
+
+def test_compiled_is_not_in_the_result_hash_and_is_checked():
+    from clio_reach.errors import InputError
+
+    cfg, ccfg = _configs()
+    assert cfg.result_hash() == ccfg.result_hash()
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("[ocp]\n", "[ocp]\ncompiled = 1\n", 1)
+    with pytest.raises(InputError, match="ocp.compiled"):
+        load_config_text(text)
+
+
+def test_a_sweep_client_compiles_the_nlps_its_workers_solve_before_they_start(tmp_path, monkeypatch, caplog):
+    """runner.compile_nlps: the fine and the screening NLP, near and far as the targets ask,
+    compiled once, each with a line saying so; a second sweep finds them cached and says nothing."""
+    from clio_reach.sweeps.runner import compile_nlps
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    _, ccfg = _configs()
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    targets = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
+    with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
+        n = compile_nlps(ccfg, targets)
+    lines = [r.getMessage() for r in caplog.records]
+    assert n == len(lines) == len(list(tmp_path.glob("*.so"))) >= 2
+    assert all("compiling the NLP's derivatives" in x and str(tmp_path) in x for x in lines)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
+        assert compile_nlps(ccfg, targets) == 0
+        plain = dataclasses.replace(ccfg, ocp=dataclasses.replace(ccfg.ocp, compiled=False))
+        assert compile_nlps(plain, targets) == 0
+    assert not caplog.records
