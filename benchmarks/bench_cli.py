@@ -116,7 +116,7 @@ def bench_importtime(top: int = 10):
         _, cum, name = line.split("|")
         if cum.strip().isdigit() and name.startswith(" ") and not name.startswith("  "):
             rows.append((int(cum), name.strip()))   # first level: imported by the command itself
-    print(f"\n## python -X importtime of `solve`: first-level imports, cumulative (this tree)\n")
+    print("\n## python -X importtime of `solve`: first-level imports, cumulative (this tree)\n")
     print("| module | [ms] |")
     print("|---|---|")
     for cum, name in sorted(rows, reverse=True)[:top]:
