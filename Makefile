@@ -230,6 +230,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --ropes --jobs $(JOBS)
+	$(BIN)/python benchmarks/bench_sweep.py --compiled --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_fullbody.py
 	$(BIN)/python benchmarks/bench_results.py
 	$(BIN)/python benchmarks/bench_replay.py --jobs $(JOBS)

@@ -11,6 +11,8 @@ With ``--ropes`` (issue 11): configs/one-vs-two-ropes.toml's wall on a finer sur
 targets, one of them p0 and so excluded: Y = -7 ... 7 m step 0.5, Z = -12 ... -2.1 m step 0.3), swept with the first rope alone
 and with both ropes, N workers, in the same run; the cost per target of each and their ratio
 (goal: two ropes <= 2x one rope).
+With ``--compiled`` (issue 16): the sweep of ``--config`` with compiled and with interpreted NLP
+derivatives (``[ocp] compiled``), interleaved ``--rounds`` times.
 With ``--against DIR`` (issue 16): the sweep of ``--config`` by this tree and by the checkout
 DIR (a git worktree of the baseline commit), each in its own process, interleaved ``--rounds``
 times: wall and CPU time (user + sys, the workers included) of each, their ratio, and whether
@@ -23,6 +25,7 @@ import argparse
 import dataclasses
 import re
 import tempfile
+import time
 from pathlib import Path
 
 from clio_reach.config import load_config, load_config_text
@@ -71,12 +74,14 @@ def bench_wall(jobs: int):
 ROPES_GRID = ("y_m = { start = 0.0, stop = 7.0, step = 0.5 }", "z_m = { start = -12.0, stop = -2.1, step = 0.3 }")
 
 
-def ropes_configs():
+def ropes_configs(compiled: bool = False):
     """(one rope, two ropes) configs of the rope benchmark: the values of the one-vs-two-ropes
-    study, on the finer grid ROPES_GRID."""
+    study, on the finer grid ROPES_GRID; ``compiled``: with ``[ocp] compiled = true``."""
     from clio_reach.sweeps.study import variant_configs
 
     text = (ROOT / "configs" / "one-vs-two-ropes.toml").read_text()
+    if compiled:
+        text = _with_compiled(text, True)
     text = re.sub(r"^y_m = .*$", ROPES_GRID[0], text, count=1, flags=re.M)
     text = re.sub(r"^z_m = .*$", ROPES_GRID[1], text, count=1, flags=re.M)
     return [c for _, c in variant_configs(load_config_text(text, "one-vs-two-ropes"))]
@@ -104,10 +109,18 @@ def _nlp_sizes(cfg) -> str:
     return ", ".join(out)
 
 
-def bench_ropes(jobs: int):
-    cfgs = ropes_configs()
+def bench_ropes(jobs: int, compiled: bool = False):
+    cfgs = ropes_configs(compiled)
+    if compiled:  # the NLPs compiled before the timed runs (their cache serves the workers)
+        from clio_reach.sweeps.chains import make_chains, sweep_axes
+        from clio_reach.sweeps.runner import compile_nlps
+
+        for cfg in cfgs:
+            xs, ys, zs, _ = sweep_axes(cfg)
+            compile_nlps(cfg, [p for c in make_chains(cfg, xs, ys, zs)[0] for p in c.targets])
     rows = [(len(cfg.robot.ropes), *_by_verdict(cfg, jobs)) for cfg in cfgs]
-    print(f"\n## Targets on the wall: two ropes vs the first rope alone ({rows[0][2]} targets, {jobs} job(s))\n")
+    print(f"\n## Targets on the wall: two ropes vs the first rope alone ({rows[0][2]} targets, {jobs} job(s)"
+          f"{', compiled NLP derivatives' if compiled else ''})\n")
     print("| ropes | wall [s] | targets solved | reachable | s per target | IPOPT iterations per target "
           "| worker ms per iteration (all work) | NLP variables x rows |")
     print("|---|---|---|---|---|---|---|---|")
@@ -175,6 +188,47 @@ def bench_against(baseline: Path, config: Path, jobs: int, rounds: int):
           + ("agree" if same else f"differ: {len(ours[0][3] ^ base[0][3])} targets"))
 
 
+def _with_compiled(text: str, on: bool) -> str:
+    """A config's text with ``[ocp] compiled`` set to ``on`` (the workers re-read the text)."""
+    text = re.sub(r"(?m)^compiled\s*=.*\n", "", text)
+    return text.replace("[ocp]\n", f"[ocp]\ncompiled = {'true' if on else 'false'}\n", 1)
+
+
+def bench_compiled(config: Path, jobs: int, rounds: int):
+    """The config's sweep with its NLP's derivatives interpreted and compiled (``[ocp] compiled``,
+    :mod:`clio_reach.jump.compiled`; compiled once before the timed runs, which load the
+    cache), interleaved ``rounds`` times in this run, each in its own process."""
+    from clio_reach.sweeps.runner import compile_nlps
+    from clio_reach.sweeps.chains import make_chains, sweep_axes
+
+    runs = {"interpreted": [], "compiled (cached)": []}
+    with tempfile.TemporaryDirectory() as d:
+        paths = {}
+        for name, on in (("interpreted", False), ("compiled (cached)", True)):
+            paths[name] = Path(d) / f"{'c' if on else 'i'}-{config.name}"
+            paths[name].write_text(_with_compiled(config.read_text(), on))
+        cfg = load_config(paths["compiled (cached)"])
+        xs, ys, zs, _ = sweep_axes(cfg)
+        t0 = time.perf_counter()
+        n = compile_nlps(cfg, [p for c in make_chains(cfg, xs, ys, zs)[0] for p in c.targets])
+        print(f"\ncompiled {n} NLP(s) before the runs in {time.perf_counter() - t0:.1f} s (0: all cached)")
+        for i in range(rounds):
+            for name in runs:
+                runs[name].append(_sweep_process(ROOT, paths[name], jobs, Path(d) / f"{i}-{len(runs[name])}-{name[0]}"))
+    print(f"\n## Sweep of {config.name}: compiled against interpreted derivatives, {jobs} job(s), "
+          f"{rounds} interleaved round(s)\n")
+    print("| NLP functions | wall [s] per round | CPU [s] per round | rows | reachable | IPOPT iterations |")
+    print("|---|---|---|---|---|---|")
+    for name, rs in runs.items():
+        print(f"| {name} | {' / '.join(f'{r[0]:.1f}' for r in rs)} | {' / '.join(f'{r[1]:.1f}' for r in rs)} "
+              f"| {rs[0][2]} | {len(rs[0][3])} | {rs[0][4]} |")
+    a, b = runs["interpreted"], runs["compiled (cached)"]
+    same = all(r[3] == a[0][3] for r in a + b)
+    print(f"\ninterpreted / compiled: {sum(r[0] for r in a) / sum(r[0] for r in b):.2f}x wall time, "
+          f"{sum(r[1] for r in a) / sum(r[1] for r in b):.2f}x CPU time; the reachable sets "
+          + ("agree" if same else "differ"))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
@@ -189,8 +243,16 @@ def main():
     ap.add_argument("--against", type=Path, default=None,
                     help="a checkout (e.g. a git worktree of commit 3e9ce64) whose sweep of --config runs interleaved "
                          "with this tree's: wall and CPU time, reachable sets")
-    ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds of --against")
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds of --against / --compiled")
+    ap.add_argument("--compiled", action="store_true",
+                    help="the sweep of --config with compiled ([ocp] compiled) and interpreted NLP derivatives, interleaved")
     a = ap.parse_args()
+    if a.ropes:
+        bench_ropes(a.jobs, a.compiled)
+        return
+    if a.compiled:
+        bench_compiled(Path(a.config).resolve(), a.jobs, a.rounds)
+        return
     if a.against is not None:
         bench_against(a.against.resolve(), Path(a.config).resolve(), a.jobs, a.rounds)
         return
