@@ -216,3 +216,26 @@ def test_the_tangent_of_the_solution_path_predicts_the_next_plan():
             assert plain.success and tangent.success
             assert tangent.iterations < plain.iterations
             assert float(tangent.w[js.tr.idx_tf]) == pytest.approx(float(plain.w[js.tr.idx_tf]), rel=1e-6)
+
+
+def test_the_kkt_tangent_is_exact_on_a_regular_system_and_none_on_a_singular_one():
+    """jump/sensitivity.tangent on two small NLPs: min x^2 + y^2 s.t. x + y = p has the path
+    x = y = p/2 (tangent dp/2 each, multiplier -p, so dlam = -dp); with f = 0 the KKT system
+    [[0, 0, 1], [0, 0, 1], [1, 1, 0]] is singular: no tangent.  (The BLAS errors that scipy's
+    SuperLU printed on the singular systems of wall sweeps are checked by benchmarks/bench_sweep.py
+    --ropes' output: 0 lines now, 45 before.)"""
+    import casadi as ca
+
+    from clio_reach.jump.sensitivity import kkt_functions, tangent
+
+    w, p = ca.SX.sym("w", 2), ca.SX.sym("p", 1)
+    inf = np.full(2, np.inf)
+    args = dict(lbg=np.zeros(1), ubg=np.zeros(1), lbw=-inf, ubw=inf)
+    regular = kkt_functions({"x": w, "p": p, "f": ca.sumsqr(w), "g": w[0] + w[1] - p})
+    dw, dlam_g, dlam_x = tangent(regular, np.array([0.5, 0.5]), np.array([1.0]), np.array([-1.0]),
+                                 np.zeros(2), np.array([0.2]), **args)
+    assert np.allclose(dw, [0.1, 0.1], atol=1e-12) and np.allclose(dlam_g, [-0.2], atol=1e-12)
+    assert np.allclose(dlam_x, 0.0)
+    singular = kkt_functions({"x": w, "p": p, "f": 0 * w[0], "g": w[0] + w[1] - p})
+    assert tangent(singular, np.array([0.5, 0.5]), np.array([1.0]), np.array([0.0]), np.zeros(2),
+                   np.array([0.2]), **args) is None

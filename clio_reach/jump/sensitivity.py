@@ -20,9 +20,10 @@ exact to first order, where a secant through the two previous plans is exact onl
 straight, evenly stepped path and needs two plans.
 
 The functions are built once per NLP variant (SX, like the NLP) and evaluated at the solution;
-the system is solved by scipy's sparse LU (measured: CasADi's CSparse on the same system with
-every row, inactive ones as dlam = 0, took 40x longer).  A singular system (a degenerate active
-set) gives no tangent (None).  Measured cost: ~4 ms of CPU per tangent on configs/paper.toml.
+the system is solved by a dense LU (LAPACK, 4-18 ms at n ~ 530; scipy's sparse SuperLU, used
+before, called BLAS with illegal arguments on singular systems and printed it; CasADi's CSparse on
+the same system with every row, inactive ones as dlam = 0, took 40x longer).  A singular system
+(a degenerate active set: a pivot below ``SINGULAR_PIVOT`` of the largest) gives no tangent (None).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 ACTIVE_MULTIPLIER = 1e-6  # |lam| above which an inequality row or bound counts as active [-]
+SINGULAR_PIVOT = 1e-12  # |U_ii| / max |U_jj| of the KKT LU at or below which the system counts as singular
 
 
 def kkt_functions(nlp: dict) -> ca.Function:
@@ -48,8 +50,8 @@ def tangent(fn: ca.Function, w, p, lam_g, lam_x, dp, lbg, ubg, lbw, ubw):
     parameter step dp (see the module docstring), or None when the KKT system is singular."""
     import warnings
 
+    from scipy.linalg import LinAlgWarning, lu_factor, lu_solve
     from scipy.sparse import bmat, csc_matrix, identity
-    from scipy.sparse.linalg import MatrixRankWarning, spsolve
 
     hess, jac, dgrad, dg = fn(w, p, lam_g, dp)
     hess, jac = csc_matrix(hess.sparse()), csc_matrix(jac.sparse())
@@ -61,12 +63,21 @@ def tangent(fn: ca.Function, w, p, lam_g, lam_x, dp, lbg, ubg, lbw, ubw):
     fix = identity(n, format="csr")[bnds]
     kkt = bmat([[hess, jac[rows].T, fix.T], [jac[rows], None, None], [fix, None, None]], format="csc")
     rhs = np.concatenate([-dgrad, -dg[rows], np.zeros(len(bnds))])
+    # a dense LU (LAPACK, 4-18 ms at n ~ 530): scipy's sparse SuperLU called BLAS with illegal
+    # arguments on the singular KKT systems of wall sweeps ("On entry to DGEMV parameter number
+    # 2 had an illegal value" on stderr, 18-27 times per sweep of 985 wall targets; SuperLU
+    # issue 46 reports such calls aborting programs).  Singular: a pivot below SINGULAR_PIVOT
+    # of the largest (measured on those systems: <= 1.5e-19 singular, >= 6.7e-5 regular)
     with warnings.catch_warnings():
-        warnings.simplefilter("error", MatrixRankWarning)
+        warnings.simplefilter("error", LinAlgWarning)
         try:
-            sol = spsolve(kkt, rhs)
-        except (MatrixRankWarning, RuntimeError, ValueError):
+            lu, piv = lu_factor(kkt.toarray(), check_finite=False)
+        except (LinAlgWarning, ValueError, np.linalg.LinAlgError):
             return None
+    pivots = np.abs(np.diag(lu))
+    if not np.all(np.isfinite(pivots)) or pivots.min() <= SINGULAR_PIVOT * pivots.max():
+        return None
+    sol = lu_solve((lu, piv), rhs, check_finite=False)
     if not np.all(np.isfinite(sol)):
         return None
     dw = sol[:n]
