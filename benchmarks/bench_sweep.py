@@ -112,12 +112,10 @@ def _nlp_sizes(cfg) -> str:
 def bench_ropes(jobs: int, compiled: bool = False):
     cfgs = ropes_configs(compiled)
     if compiled:  # the NLPs compiled before the timed runs (their cache serves the workers)
-        from clio_reach.sweeps.chains import make_chains, sweep_axes
         from clio_reach.sweeps.runner import compile_nlps
 
         for cfg in cfgs:
-            xs, ys, zs, _ = sweep_axes(cfg)
-            compile_nlps(cfg, [p for c in make_chains(cfg, xs, ys, zs)[0] for p in c.targets])
+            compile_nlps(cfg)
     rows = [(len(cfg.robot.ropes), *_by_verdict(cfg, jobs)) for cfg in cfgs]
     print(f"\n## Targets on the wall: two ropes vs the first rope alone ({rows[0][2]} targets, {jobs} job(s)"
           f"{', compiled NLP derivatives' if compiled else ''})\n")
@@ -165,27 +163,41 @@ def _sweep_process(src: Path, config: Path, jobs: int, out: Path) -> tuple:
     return wall, cpu, len(df), keys, its
 
 
+def _interleaved(variants: dict, jobs: int, rounds: int, folder: Path) -> dict:
+    """name -> [one :func:`_sweep_process` per round] of ``variants`` (name -> (source tree,
+    config path)), each run in its own process, the variants in turn in every round."""
+    runs = {name: [] for name in variants}
+    for i in range(rounds):
+        for k, (name, (src, config)) in enumerate(variants.items()):
+            runs[name].append(_sweep_process(src, config, jobs, folder / f"{i}-{k}"))
+    return runs
+
+
+def _rounds_table(title: str, column: str, runs: dict, rows, base: str, ours: str):
+    """The table of :func:`_interleaved` runs (in the order ``rows``) and the ratio base / ours."""
+    print(f"\n## {title}\n")
+    print(f"| {column} | wall [s] per round | CPU [s] per round | rows | reachable | IPOPT iterations |")
+    print("|---|---|---|---|---|---|")
+    for name in rows:
+        rs = runs[name]
+        print(f"| {name} | {' / '.join(f'{r[0]:.1f}' for r in rs)} | {' / '.join(f'{r[1]:.1f}' for r in rs)} "
+              f"| {rs[0][2]} | {len(rs[0][3])} | {rs[0][4]} |")
+    b, o = runs[base], runs[ours]
+    wall = sum(r[0] for r in b) / sum(r[0] for r in o)
+    cpu = sum(r[1] for r in b) / sum(r[1] for r in o)
+    same = all(r[3] == b[0][3] for r in o + b)
+    print(f"\n{base} / {ours}: {wall:.2f}x wall time, {cpu:.2f}x CPU time; the reachable sets "
+          + ("agree" if same else f"differ: {len(o[0][3] ^ b[0][3])} targets"))
+
+
 def bench_against(baseline: Path, config: Path, jobs: int, rounds: int):
     """The config's sweep by this tree and by the checkout ``baseline`` (e.g. a git worktree of
     commit 3e9ce64), interleaved ``rounds`` times in this run: wall and CPU time (the CPU time
     moves less with the load of a shared machine), and whether the reachable sets agree."""
-    runs = {"this tree": [], str(baseline): []}
     with tempfile.TemporaryDirectory() as d:
-        for i in range(rounds):
-            for name, src in ((str(baseline), baseline), ("this tree", ROOT)):
-                runs[name].append(_sweep_process(src, config, jobs, Path(d) / f"{i}-{len(runs[name])}-{src.name}"))
-    print(f"\n## Sweep of {config.name}: this tree against {baseline}, {jobs} job(s), {rounds} interleaved round(s)\n")
-    print("| code | wall [s] per round | CPU [s] per round | rows | reachable | IPOPT iterations |")
-    print("|---|---|---|---|---|---|")
-    for name, rs in runs.items():
-        print(f"| {name} | {' / '.join(f'{r[0]:.1f}' for r in rs)} | {' / '.join(f'{r[1]:.1f}' for r in rs)} "
-              f"| {rs[0][2]} | {len(rs[0][3])} | {rs[0][4]} |")
-    ours, base = runs["this tree"], runs[str(baseline)]
-    wall = sum(r[0] for r in base) / sum(r[0] for r in ours)
-    cpu = sum(r[1] for r in base) / sum(r[1] for r in ours)
-    same = all(r[3] == base[0][3] for r in ours + base)
-    print(f"\nbaseline / this tree: {wall:.2f}x wall time, {cpu:.2f}x CPU time; the reachable sets "
-          + ("agree" if same else f"differ: {len(ours[0][3] ^ base[0][3])} targets"))
+        runs = _interleaved({str(baseline): (baseline, config), "this tree": (ROOT, config)}, jobs, rounds, Path(d))
+    _rounds_table(f"Sweep of {config.name}: this tree against {baseline}, {jobs} job(s), {rounds} interleaved round(s)",
+                  "code", runs, ("this tree", str(baseline)), str(baseline), "this tree")
 
 
 def _with_compiled(text: str, on: bool) -> str:
@@ -199,34 +211,20 @@ def bench_compiled(config: Path, jobs: int, rounds: int):
     :mod:`clio_reach.jump.compiled`; compiled once before the timed runs, which load the
     cache), interleaved ``rounds`` times in this run, each in its own process."""
     from clio_reach.sweeps.runner import compile_nlps
-    from clio_reach.sweeps.chains import make_chains, sweep_axes
 
-    runs = {"interpreted": [], "compiled (cached)": []}
     with tempfile.TemporaryDirectory() as d:
-        paths = {}
+        variants = {}
         for name, on in (("interpreted", False), ("compiled (cached)", True)):
-            paths[name] = Path(d) / f"{'c' if on else 'i'}-{config.name}"
-            paths[name].write_text(_with_compiled(config.read_text(), on))
-        cfg = load_config(paths["compiled (cached)"])
-        xs, ys, zs, _ = sweep_axes(cfg)
+            path = Path(d) / f"{'c' if on else 'i'}-{config.name}"
+            path.write_text(_with_compiled(config.read_text(), on))
+            variants[name] = (ROOT, path)
         t0 = time.perf_counter()
-        n = compile_nlps(cfg, [p for c in make_chains(cfg, xs, ys, zs)[0] for p in c.targets])
+        n = compile_nlps(load_config(variants["compiled (cached)"][1]))
         print(f"\ncompiled {n} NLP(s) before the runs in {time.perf_counter() - t0:.1f} s (0: all cached)")
-        for i in range(rounds):
-            for name in runs:
-                runs[name].append(_sweep_process(ROOT, paths[name], jobs, Path(d) / f"{i}-{len(runs[name])}-{name[0]}"))
-    print(f"\n## Sweep of {config.name}: compiled against interpreted derivatives, {jobs} job(s), "
-          f"{rounds} interleaved round(s)\n")
-    print("| NLP functions | wall [s] per round | CPU [s] per round | rows | reachable | IPOPT iterations |")
-    print("|---|---|---|---|---|---|")
-    for name, rs in runs.items():
-        print(f"| {name} | {' / '.join(f'{r[0]:.1f}' for r in rs)} | {' / '.join(f'{r[1]:.1f}' for r in rs)} "
-              f"| {rs[0][2]} | {len(rs[0][3])} | {rs[0][4]} |")
-    a, b = runs["interpreted"], runs["compiled (cached)"]
-    same = all(r[3] == a[0][3] for r in a + b)
-    print(f"\ninterpreted / compiled: {sum(r[0] for r in a) / sum(r[0] for r in b):.2f}x wall time, "
-          f"{sum(r[1] for r in a) / sum(r[1] for r in b):.2f}x CPU time; the reachable sets "
-          + ("agree" if same else "differ"))
+        runs = _interleaved(variants, jobs, rounds, Path(d))
+    _rounds_table(f"Sweep of {config.name}: compiled against interpreted derivatives, {jobs} job(s), "
+                  f"{rounds} interleaved round(s)", "NLP functions", runs, list(runs), "interpreted",
+                  "compiled (cached)")
 
 
 def main():

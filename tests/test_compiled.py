@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from clio_reach.config import load_config_text, make_planner
-from clio_reach.jump import compiled
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = np.array([1.0, 1.0, -10.0])
@@ -52,7 +52,7 @@ def test_a_cached_nlp_is_loaded_not_compiled_again(cache, monkeypatch):
     def no_compiling(*a, **k):
         raise AssertionError("compiled again")
 
-    monkeypatch.setattr(compiled.subprocess, "run", no_compiling)
+    monkeypatch.setattr(subprocess, "run", no_compiling)   # compile_derivatives runs cc through it
     planner = make_planner(ccfg)
     plan = planner.plan(cfg.p0_m, TARGET, 0.7)
     assert plan.verified and plan.iterations == interpreted.iterations

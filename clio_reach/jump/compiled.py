@@ -24,13 +24,9 @@ the NLP stays interpreted, with a one-line notice.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import logging
 import os
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import casadi as ca
@@ -66,28 +62,35 @@ def _notice(msg: str) -> None:
         logger.warning(msg)
 
 
-def cached_derivatives(nlp: dict) -> dict | None:
-    """The compiled derivative functions of ``nlp`` from the cache, as nlpsol options
-    (``grad_f``, ``jac_g``, ``hess_lag``), or None when it holds none."""
-    so = cache_dir() / f"{nlp_key(nlp)}.so"
-    if not so.is_file():
-        return None
+def _load(so: Path) -> dict | None:
     try:
         return {opt: ca.external(name, str(so)) for opt, name in DERIVATIVES}
-    except RuntimeError as exc:  # a damaged file: compiled again below
+    except RuntimeError as exc:  # a damaged file: interpreted (deleting the file compiles it again)
         _notice(f"ignoring the compiled NLP {so} ({str(exc).splitlines()[0][:120]})")
         return None
 
 
-def compile_derivatives(nlp: dict, solver) -> dict | None:
+def cached_derivatives(nlp: dict, key: str | None = None) -> dict | None:
+    """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known) from the
+    cache, as nlpsol options (``grad_f``, ``jac_g``, ``hess_lag``), or None when it holds none."""
+    so = cache_dir() / f"{key or nlp_key(nlp)}.so"
+    return _load(so) if so.is_file() else None
+
+
+def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | None:
     """Compile the derivative functions of ``solver`` (an IPOPT nlpsol of ``nlp``) into the
     cache and load them (nlpsol options as :func:`cached_derivatives`); None when no compiler
     works or another process is compiling the same NLP (both: interpreted, as before)."""
+    import fcntl
+    import shutil
+    import subprocess
+    import tempfile
+
     cc = compiler()
     if shutil.which(cc) is None:
         _notice(f"no C compiler '{cc}' found (set CC): the NLP stays interpreted")
         return None
-    key = nlp_key(nlp)
+    key = key or nlp_key(nlp)
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
     so = folder / f"{key}.so"
@@ -116,4 +119,4 @@ def compile_derivatives(nlp: dict, solver) -> dict | None:
                     os.replace(out, so)
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
-    return cached_derivatives(nlp)
+    return _load(so)

@@ -76,6 +76,7 @@ import numpy as np
 from ..physics.leg import (FRACTION_CENTRE, FRACTION_LENGTH, FRACTION_SIGMA, PULSES, gaussian_pulse,
                   impulse_time_s, push_world)
 from ..physics.leg import Symbolic
+from .compiled import DERIVATIVES, cached_derivatives, compile_derivatives, nlp_key
 from ..physics.model import RobotParams, cartesian_rhs, rope_vector
 from ..physics.targets import com_point, foot_point
 from ..physics.scene import LANDING_SLACK_M, Scene, landing_weight
@@ -686,18 +687,15 @@ class JumpSolver:
             # the derivatives of the variant's first solver serve every later one: an option set
             # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
             derivatives = self._solvers.get(("derivatives", far))
+            key = None
             if derivatives is None and self.settings.compiled:
-                from .compiled import cached_derivatives
-
-                derivatives = cached_derivatives(tr.nlp)
+                key = nlp_key(tr.nlp)
+                derivatives = cached_derivatives(tr.nlp, key)
             solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
             if derivatives is None:
-                derivatives = {opt: solver.get_function(name) for opt, name in
-                               (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
+                derivatives = {opt: solver.get_function(name) for opt, name in DERIVATIVES}
                 if self.settings.compiled:
-                    from .compiled import compile_derivatives
-
-                    compiled = compile_derivatives(tr.nlp, solver)
+                    compiled = compile_derivatives(tr.nlp, solver, key)
                     if compiled is not None:
                         derivatives = compiled
                         solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **compiled})
