@@ -231,6 +231,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --ropes --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --compiled --jobs $(JOBS)
+	$(BIN)/python benchmarks/bench_sweep.py --fatrop --jobs $(JOBS) $(if $(BASELINE),--against $(BASELINE))
 	$(BIN)/python benchmarks/bench_fullbody.py
 	$(BIN)/python benchmarks/bench_results.py
 	$(BIN)/python benchmarks/bench_replay.py --jobs $(JOBS)
@@ -238,7 +239,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_refine.py --wall --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_cli.py $(if $(BASELINE),--against $(BASELINE))
 
-# issue 16: fatrop and IPOPT on the stage-wise NLP against the production solver (~30 s)
+# issue 16: one jump by fatrop and IPOPT on the stage-wise NLP of bench_fatrop.py against the
+# production's IPOPT (~30 s; the production's own fatrop: bench_sweep.py --fatrop, in make bench)
 bench-fatrop: $(STAMP)
 	$(BIN)/python benchmarks/bench_fatrop.py
 

@@ -1,11 +1,11 @@
 """fatrop on the stage-wise jump NLP (issue 16, "Levers to measure"): a measurement, not production.
 
-Today every jump is one IPOPT (MUMPS) solve of the NLP of :func:`clio_reach.jump.ocp.build_transcription`,
+Before ``[ocp] solver = "fatrop"`` every jump was one IPOPT (MUMPS) solve of the NLP of :func:`clio_reach.jump.ocp.build_transcription`,
 whose decision vector keeps the globals first (tf, the push (Fun, Fut), the Fr block) and the
 states after them.  fatrop (CasADi ``nlpsol(..., "fatrop", ...)``) is a structure-exploiting
 interior-point method for optimal control: a Riccati recursion per iteration instead of a
-sparse LDL^T, but it wants the NLP stage by stage.  This benchmark builds that stage-wise
-variant of the same NLP and solves the paper's jumps with
+sparse LDL^T, but it wants the NLP stage by stage.  This benchmark takes that stage-wise
+variant of the same NLP (below) and solves the paper's jumps with
 
 (a) today's production :class:`~clio_reach.jump.ocp.JumpSolver` (IPOPT, MUMPS; the far variant
     where the production uses it),
@@ -23,35 +23,14 @@ against (a)'s and whether the plan verifies by the production's replay
 (:meth:`clio_reach.jump.planner.Planner.finish`).  ``--jit [FLAGS]``: every solver, (a)
 included, with its NLP functions compiled by CasADi's JIT (default -O1, ~40-60 s per solver).
 
-The stage-wise NLP (notation of :mod:`clio_reach.jump.ocp`)::
-
-    stage k = 0..N:   x_k = (p_k [m], v_k [m/s], tf_k [s])          (7)
-                      u_0 = (Fun/Fu_max, Fut/Fu_max, Fr_0/Fr_max,j)  (2 + K),
-                      u_k = Fr_k/Fr_max,j (K) for k = 1..N-1,  u_N = ()
-    rows, in order:   for k = 0..N-1: x_{k+1} - (RK4_k(p_k, v_k, u_k; tf_k/N), tf_k)    (7, = 0)
-                                      then the rows of stage k (functions of x_k, u_k only):
-                                      k = 0: x_0 - (p0, v(0+)(Fun, Fut)), the friction cone;
-                                      k >= 1: the path rows at node k; every k: the path rows
-                                      at the RK4 step's middle (cubic Hermite from x_k and
-                                      RK4_k, i.e. of stage k alone), all surfaces at
-                                      LANDING_POINTS points in the last interval
-                      stage N: the path rows at node N, p_N - pf = 0
-    cost:             sum_k w_Fr RK4-quadrature of (sum_j Fr_j l_dot_j)^2 on interval k
-                      + w_t tf_N + w_E m |v_N|^2 / 2
-    bounds:           tf_0 in [tf_min, tf_max], the controls as in production; states free.
-
-tf is a state carried along (tf_{k+1} = tf_k) and the push a control of stage 0: every row and
-every Hessian block then belongs to one stage, which fatrop needs (its Hessian is block
-diagonal by stage, its gap rows must read x_{k+1} - F_k(x_k, u_k) with an identity on x_{k+1}).
-At a solution the stage-wise and the production NLP have the same primal optimum (the same
-physics :func:`~clio_reach.physics.model.cartesian_rhs`, the scene's signed distances, the same
-cost and rows; only the order and the copies of tf differ); the soft row |p(tf) - pf|^2 of the
-production NLP (free in the "hard" mode) is left out.
-
-It supports only the configuration of configs/paper.toml and alike: RK4 multiple shooting,
-dirac pulse, the 2-D push, "hard" terminal, point targets (no patch), no impulse cap, no
-mid-jump clearance, kinetic "true", effort time "physical" (asserted).  The targets: the
-paper's five jumps of configs/experiments.toml, solved in configs/paper.toml (plain wall).
+The stage-wise NLP is the production's (:mod:`clio_reach.jump.stages`, derived from the
+transcription: x_k = (p_k, v_k, tf_k), the push a control of stage 0, the gap rows negated),
+which ``[ocp] solver = "fatrop"`` solves in sweeps (``bench_sweep.py --fatrop``).  Until the
+production had it, this benchmark wrote its own copy for configs/paper.toml alone (shooting,
+dirac pulse, 2-D push, point targets), without the soft row |p(tf) - pf|^2 (free in the
+"hard" mode); the measurements below are of that copy, the same NLP but for that row.
+The targets: the paper's five jumps of configs/experiments.toml, solved in configs/paper.toml
+(plain wall).
 
 Measured (``make bench-fatrop`` then ``bench_fatrop.py --jit``, 21:14-21:18, CasADi 3.8.2 and
 libfatrop 1.1.8 as the venv installs them; the 2-core machine shared with other helpers, load
@@ -108,27 +87,11 @@ What it says:
   1e-8: 202-275 iterations but 1-2 of 15 steps failed (a one-off scan, not kept as code).  Cold:
   the defaults, 37 iterations on the 12 m jump (mu_init 0.1: 37 too; 1: 34; 100: 94).
 
-Integration, if it is taken up (not done here: the production transcription is untouched):
-
-* ocp.build_transcription (shooting) would emit w stage by stage, [X_0, (Fun, Fut, Fr_0), X_1,
-  Fr_1, ..., X_N] with tf a state of every stage (tf_{k+1} = tf_k rows; its bounds on tf_0), and
-  g stage by stage: the gap rows as X_{k+1} - F_k(X_k, u_k) (today x_end - X_{k+1}: the sign of
-  their multipliers flips), then the rows of stage k.  The Hermite mid-step and landing rows
-  already depend on stage k alone (they use the RK4 end expression, not X_{k+1}); the initial
-  state, cone and impulse rows go to stage 0, the node rows to the node's stage, the terminal,
-  soft and patch rows (sig as controls of stage N, fatrop allows nu_N > 0) to stage N, the
-  mid-jump clearance to its node's stage.  Collocation fits too (the collocation states as
-  controls of their interval), and the thrust intervals are more stages.
-* The Transcription's index maps (idx_tf -> tf_0, with pack() filling every copy; idx_states,
-  idx_fr, idx_fun, far_rows) carry the layout, so unpack/pack, guesses, the replay and the
-  planner need no change; JumpSolver would build nlpsol("fatrop", {structure_detection:
-  "manual", N, nx, nu, ng}) beside IPOPT, with fatrop for cold solves and chain steps.
-* Warm starts map primal only (above); the path tangent (sensitivity.py) works in any layout but
-  its duals would not reach fatrop, and nlpsol("fatrop") takes no hess_lag/jac_g/grad_f options,
-  so each fatrop option set builds (and compiles) its own derivatives.
-* The gain needs the compiled functions (issue 16's other lever, cached on disk: each fatrop
-  option set is a separate nlpsol that compiles its own functions, 26-31 s here): interpreted,
-  fatrop pays 0.71x cold and 0.91x warm; compiled, 0.41x and 0.55x of compiled IPOPT.
+Integrated since (``[ocp] solver = "fatrop"``, :class:`~clio_reach.jump.ocp.JumpSolver`): the
+layout comes from any transcription (:mod:`clio_reach.jump.stages`), fatrop solves the warm
+starts and IPOPT the cold ones and the tangent starts (fatrop takes no multipliers, and from
+cold starts it failed where IPOPT did not), and with ``compiled`` its NLP functions are compiled
+once per NLP through an object cache shared by its option sets (:mod:`clio_reach.jump.cc_cache`).
 """
 
 from __future__ import annotations
@@ -145,17 +108,13 @@ import casadi as ca
 import numpy as np
 
 from clio_reach.config import load_config, make_planner
-from clio_reach.jump.ocp import (LANDING_POINTS, MISS_SMOOTHING_M, WARM_MAX_ITER, JumpSolver, Solution,
-                                 _hermite_point)
-from clio_reach.physics.leg import push_world
-from clio_reach.physics.model import cartesian_rhs, rope_vector
-from clio_reach.physics.scene import LANDING_SLACK_M, landing_weight
+from clio_reach.jump.ocp import WARM_MAX_ITER, JumpSolver, Solution
+from clio_reach.jump.stages import StageLayout
 
 ROOT = Path(__file__).resolve().parents[1]
 STEP_M = 0.377  # the warm start's neighbour: the target moved by one grid step of X [m] ...
 NEIGHBOURS = [(0.0, 0.0, -STEP_M), (0.0, 0.0, STEP_M), (-STEP_M, 0.0, 0.0), (STEP_M, 0.0, 0.0)]  # ... the first verified
 MU = 0.7
-NX = 7                  # p, v, tf
 # fatrop's options (libfatrop 1.1.x as CasADi 3.8 ships it: no warm_start_init_point, and the
 # CasADi interface passes no multipliers in; a warm start is primal only): the cold set is
 # the production's tolerance and cap, fatrop's defaults otherwise; the warm set: a smaller
@@ -167,170 +126,33 @@ FATROP_OPTIONS = {"cold": {"print_level": 0, "tol": 1e-8, "max_iter": 300},
 
 @dataclass
 class StageNLP:
-    """The stage-wise NLP and the maps between its decision vector and the production's."""
+    """The production's stage-wise NLP (:func:`clio_reach.jump.stages.stage_layout`) with the
+    bounds of the "hard" mode, and the maps between its decision vector and the production's."""
 
-    nlp: dict
-    lbx: np.ndarray
-    ubx: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
-    N: int
-    nx: list
-    nu: list
-    ng: list
-    ix: np.ndarray      # (N+1, 7) indices of x_k
-    iu: list            # indices of u_k
+    layout: StageLayout
+
+    def __post_init__(self):
+        L = self.layout
+        self.nlp, self.N, self.nx, self.nu, self.ng = L.nlp, L.N, L.nx, L.nu, L.ng
+        self.lbx, self.ubx = L.lbz, L.ubz
+
+    def bounds(self, js: JumpSolver, far: bool):
+        lbg, ubg = js.bounds_g("hard", js.settings.soft_delta_m2)
+        rows = js.tr.far_rows if far else slice(None)
+        self.lbg, self.ubg = self.layout.bounds_g(lbg[rows], ubg[rows])
+        return self
 
     def from_production(self, js: JumpSolver, w: np.ndarray) -> np.ndarray:
-        tr = js.tr
-        z = np.zeros(len(self.lbx))
-        for k in range(self.N + 1):
-            z[self.ix[k, 0:6]] = w[tr.idx_states[k]]
-            z[self.ix[k, 6]] = w[tr.idx_tf]
-        z[self.iu[0][0:2]] = w[[tr.idx_fun, tr.idx_fut]]
-        z[self.iu[0][2:]] = w[tr.idx_fr[:, 0]]
-        for k in range(1, self.N):
-            z[self.iu[k]] = w[tr.idx_fr[:, k]]
-        return z
+        return self.layout.to_z(w)
 
     def to_production(self, js: JumpSolver, z: np.ndarray) -> np.ndarray:
-        tr = js.tr
-        w = np.zeros(tr.n_w)
-        for k in range(self.N + 1):
-            w[tr.idx_states[k]] = z[self.ix[k, 0:6]]
-        w[tr.idx_tf] = z[self.ix[0, 6]]
-        w[[tr.idx_fun, tr.idx_fut]] = z[self.iu[0][0:2]]
-        w[tr.idx_fr[:, 0]] = z[self.iu[0][2:]]
-        for k in range(1, self.N):
-            w[tr.idx_fr[:, k]] = z[self.iu[k]]
-        return w
+        return self.layout.to_w(z)
 
 
 def build_stagewise(js: JumpSolver, landing: bool = True) -> StageNLP:
     """The stage-wise variant of ``js.tr`` (``landing=False``: of its far variant), with the
-    production's parameter vector (:meth:`JumpSolver.parameters`)."""
-    scene, params, s, wts = js.scene, js.params, js.settings, js.weights
-    assert s.transcription == "shooting" and s.impulse_model == "dirac" and params.n_push == 2
-    assert js.patch is None and params.impulse_max_Ns <= 0.0 and s.mid_jump_clearance_m <= 0.0
-    assert wts.kinetic == "true" and wts.effort_time == "physical" and params.foot_offset_m == 0.0
-    N, M = s.n_intervals, s.substeps
-    m, tth = params.mass_kg, params.tth_s
-    surfaces, ropes = scene.surfaces, params.ropes
-    K, n_surf = len(ropes), len(surfaces)
-    sfr = [float(a.fr_max_N) for a in ropes]
-    z_top = min(float(a.position_m[2]) for a in ropes)
-    inf = ca.inf
-
-    P = ca.SX.sym("P", 13 + n_surf + 2)
-    p0, pf, mu, nrm, tan = P[0:3], P[3:6], P[6], P[7:10], P[10:13]
-    thr = P[13:13 + n_surf]
-    a_cost, b_miss = P[13 + n_surf], P[14 + n_surf]
-    relax = [ca.fmax(thr[i] - srf.signed_distance(pf, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
-             for i, srf in enumerate(surfaces)]
-
-    def path_rows(x, curved=True):
-        """The production's path_constraints at the point x, as (expr, lb, ub) rows."""
-        pos = x[0:3]
-        rows = []
-        near = landing_weight(ca.sumsqr(pos - pf), js.landing_radius_m, fmax=ca.fmax) if landing else None
-        for i, srf in enumerate(surfaces):
-            if curved or srf.between_nodes:
-                d = srf.signed_distance(pos, sqrt=ca.sqrt) - thr[i]
-                rows.append((d + relax[i] * near if landing else d, 0.0, inf))
-        rows.append((pos[2], -inf, z_top - s.anchor_margin_m))
-        if curved:
-            for a in ropes:
-                rows.append((ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))), s.l_min_m**2, inf))
-        return rows
-
-    def rhs(xx, fr):
-        return ca.vertcat(*cartesian_rhs(xx, fr, params, (0.0, 0.0, 0.0), sqrt=ca.sqrt))
-
-    def power_sq(x, fr):
-        pw = 0.0
-        for a, f in zip(ropes, fr):
-            r = ca.vertcat(*rope_vector(x[0:3], a.position_m))
-            pw = pw + f * ca.dot(r, x[3:6]) / ca.norm_2(r)
-        return pw**2
-
-    xs = [ca.SX.sym(f"x{k}", NX) for k in range(N + 1)]
-    us = [ca.SX.sym("u0", 2 + K)] + [ca.SX.sym(f"u{k}", K) for k in range(1, N)] + [ca.SX.sym("uN", 0)]
-    w, lbx, ubx, ix, iu = [], [], [], [], []
-    g, lbg, ubg = [], [], []
-    nu, ng = [], []
-    J = 0.0
-    off = 0
-    for k in range(N + 1):
-        ix.append(np.arange(off, off + NX))
-        off += NX
-        n_u = int(us[k].numel())
-        iu.append(np.arange(off, off + n_u))
-        off += n_u
-        w += [xs[k], us[k]]
-        lbx += [-inf] * NX
-        ubx += [inf] * NX
-        if k == 0:
-            lbx[-1], ubx[-1] = s.tf_min_s, s.tf_max_s
-            lbx += [0.0, -1.0] + [-1.0] * K
-            ubx += [1.0, 1.0] + [-a.fr_min_N / a.fr_max_N for a in ropes]
-        elif k < N:
-            lbx += [-1.0] * K
-            ubx += [-a.fr_min_N / a.fr_max_N for a in ropes]
-        nu.append(n_u)
-    for k in range(N + 1):
-        x, u = xs[k], us[k]
-        stage = []  # (expr, lb, ub) rows of stage k
-        if k == 0:
-            fun, fut = u[0], u[1]
-            comps = [params.fu_max_N * fun, params.fu_max_N * fut]
-            v_plus = ca.vertcat(*push_world(comps, p0, params.push_frame, nrm, tan, ropes[0].position_m,
-                                            sqrt=ca.sqrt)) * tth / m
-            stage += [(e, 0.0, 0.0) for e in ca.vertsplit(x[0:6] - ca.vertcat(p0, v_plus))]
-            stage += [(fut - mu * fun, -inf, 0.0), (-fut - mu * fun, -inf, 0.0), (fun**2 + fut**2, -inf, 1.0)]
-        else:
-            stage += path_rows(x)
-        if k < N:
-            fr_u = u[2:] if k == 0 else u
-            fr = [sfr[j] * fr_u[j] for j in range(K)]
-            hs = x[6] / N / M
-            xx = x[0:6]
-            effort = 0.0
-            last = landing and k == N - 1
-            for sub in range(M):
-                k1 = rhs(xx, fr)
-                x2 = xx + hs / 2 * k1
-                k2 = rhs(x2, fr)
-                x3 = xx + hs / 2 * k2
-                k3 = rhs(x3, fr)
-                x4 = xx + hs * k3
-                k4 = rhs(x4, fr)
-                effort = effort + hs / 6 * (power_sq(xx, fr) + 2 * power_sq(x2, fr) + 2 * power_sq(x3, fr)
-                                            + power_sq(x4, fr))
-                x_next = xx + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-                n_pts = LANDING_POINTS if last else 1
-                for frac in np.arange(1, n_pts + 1) / (n_pts + 1):
-                    stage += path_rows(_hermite_point(xx, x_next, hs, frac), curved=last)
-                xx = x_next
-                if sub < M - 1:
-                    stage += path_rows(xx)
-            J = J + a_cost * wts.w_Fr * effort
-            gap = xs[k + 1] - ca.vertcat(xx, x[6])
-            g.append(gap)
-            lbg += [0.0] * NX
-            ubg += [0.0] * NX
-        else:  # the terminal rows and the Mayer cost
-            miss = x[0:3] - pf
-            stage += [(e, 0.0, 0.0) for e in ca.vertsplit(miss)]
-            J = J + a_cost * (wts.w_t * x[6] + wts.w_E * 0.5 * m * ca.sumsqr(x[3:6])) \
-                + b_miss * ca.sqrt(ca.sumsqr(miss) + MISS_SMOOTHING_M**2)
-        for e, lo, hi in stage:
-            g.append(e)
-            lbg.append(lo)
-            ubg.append(hi)
-        ng.append(len(stage))
-    nlp = {"x": ca.vertcat(*w), "p": P, "f": J, "g": ca.vertcat(*g)}
-    return StageNLP(nlp, np.array(lbx, float), np.array(ubx, float), np.array(lbg, float),
-                    np.array(ubg, float), N, [NX] * (N + 1), nu, ng, np.array(ix), iu)
+    production's parameter vector (:meth:`JumpSolver.parameters`): the production's own layout."""
+    return StageNLP(js.layout(not landing)).bounds(js, not landing)
 
 
 @dataclass

@@ -13,6 +13,10 @@ and with both ropes, N workers, in the same run; the cost per target of each and
 (goal: two ropes <= 2x one rope).
 With ``--compiled`` (issue 16): the sweep of ``--config`` with compiled and with interpreted NLP
 derivatives (``[ocp] compiled``), interleaved ``--rounds`` times.
+With ``--fatrop`` (issue 16): the sweep of ``--config`` with IPOPT and with fatrop for the warm
+starts (``[ocp] solver = "fatrop"``), both with compiled NLP functions (cached before the timed
+runs), and with fatrop interpreted, interleaved ``--rounds`` times; with ``--against DIR`` too, the baseline checkout's sweep
+of ``--config`` as it is joins the rounds.
 With ``--against DIR`` (issue 16): the sweep of ``--config`` by this tree and by the checkout
 DIR (a git worktree of the baseline commit), each in its own process, interleaved ``--rounds``
 times: wall and CPU time (user + sys, the workers included) of each, their ratio, and whether
@@ -200,10 +204,43 @@ def bench_against(baseline: Path, config: Path, jobs: int, rounds: int):
                   "code", runs, ("this tree", str(baseline)), str(baseline), "this tree")
 
 
-def _with_compiled(text: str, on: bool) -> str:
-    """A config's text with ``[ocp] compiled`` set to ``on`` (the workers re-read the text)."""
+def _with_compiled(text: str, on: bool, solver: str | None = None) -> str:
+    """A config's text with ``[ocp] compiled`` set to ``on`` and, if given, ``[ocp] solver``
+    (the workers re-read the text)."""
     text = re.sub(r"(?m)^compiled\s*=.*\n", "", text)
-    return text.replace("[ocp]\n", f"[ocp]\ncompiled = {'true' if on else 'false'}\n", 1)
+    line = f"compiled = {'true' if on else 'false'}\n"
+    if solver is not None:
+        text = re.sub(r"(?m)^solver\s*=.*\n", "", text)
+        line += f'solver = "{solver}"\n'
+    return text.replace("[ocp]\n", f"[ocp]\n{line}", 1)
+
+
+def bench_fatrop_sweep(config: Path, jobs: int, rounds: int, baseline: Path | None = None):
+    """The config's sweep with IPOPT and with fatrop for its warm starts, both compiled (the
+    NLPs compiled before the timed runs), fatrop interpreted, and the checkout ``baseline``'s
+    sweep of the config as it is, interleaved ``rounds`` times in this run, each in its own
+    process."""
+    from clio_reach.sweeps.runner import compile_nlps
+
+    with tempfile.TemporaryDirectory() as d:
+        variants = {} if baseline is None else {str(baseline): (baseline, config)}
+        for name, solver, compiled in (("IPOPT, compiled", "ipopt", True), ("fatrop warm, compiled", "fatrop", True),
+                                       ("fatrop warm, interpreted", "fatrop", False)):
+            path = Path(d) / f"{solver}-{compiled}-{config.name}"
+            path.write_text(_with_compiled(config.read_text(), compiled, solver))
+            variants[name] = (ROOT, path)
+            t0 = time.perf_counter()
+            n = compile_nlps(load_config(path))
+            if compiled:
+                print(f"{name}: compiled {n} NLP(s) before the runs in {time.perf_counter() - t0:.1f} s")
+        runs = _interleaved(variants, jobs, rounds, Path(d))
+    _rounds_table(f"Sweep of {config.name}: fatrop for the warm starts against IPOPT, {jobs} job(s), "
+                  f"{rounds} interleaved round(s)", "solver", runs, list(runs), "IPOPT, compiled",
+                  "fatrop warm, compiled")
+    if baseline is not None:
+        o, b = runs["fatrop warm, compiled"], runs[str(baseline)]
+        print(f"{baseline} / fatrop warm, compiled: {sum(r[0] for r in b) / sum(r[0] for r in o):.2f}x wall "
+              f"time, {sum(r[1] for r in b) / sum(r[1] for r in o):.2f}x CPU time")
 
 
 def bench_compiled(config: Path, jobs: int, rounds: int):
@@ -242,11 +279,18 @@ def main():
                     help="a checkout (e.g. a git worktree of commit 3e9ce64) whose sweep of --config runs interleaved "
                          "with this tree's: wall and CPU time, reachable sets")
     ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds of --against / --compiled")
+    ap.add_argument("--fatrop", action="store_true",
+                    help="the sweep of --config with IPOPT and with fatrop for the warm starts, both compiled, "
+                         "interleaved (with --against: the baseline's too)")
     ap.add_argument("--compiled", action="store_true",
                     help="the sweep of --config with compiled ([ocp] compiled) and interpreted NLP derivatives, interleaved")
     a = ap.parse_args()
     if a.ropes:
         bench_ropes(a.jobs, a.compiled)
+        return
+    if a.fatrop:
+        bench_fatrop_sweep(Path(a.config).resolve(), a.jobs, a.rounds,
+                           None if a.against is None else a.against.resolve())
         return
     if a.compiled:
         bench_compiled(Path(a.config).resolve(), a.jobs, a.rounds)

@@ -24,7 +24,7 @@ from ..physics.targets import SurfaceGrid
 _NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0,
                          "impulse_max_Ns": 0.0},
                "weights": {"kinetic": "true", "effort_time": "physical"},
-               "ocp": {"mid_jump_clearance_m": 0.0}}
+               "ocp": {"mid_jump_clearance_m": 0.0, "solver": "ipopt"}}
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import difflib
 import math
 
 from ..errors import InputError
-from ..jump.ocp import EFFORT_TIMES, IMPULSE_MODELS, KINETIC_COSTS, TRANSCRIPTIONS
+from ..jump.ocp import EFFORT_TIMES, IMPULSE_MODELS, KINETIC_COSTS, SOLVERS, TRANSCRIPTIONS
 from ..physics.leg import PUSH_DIMS, PUSH_FRAMES
 
 # Bounds of every numeric field, by key: (lowest, is the lowest excluded?, highest).  A field
@@ -43,6 +43,7 @@ MAX_MU = 10.0            # the largest friction coefficient
 MAX_JOBS_PER_CORE = 4    # --jobs / sweep.jobs at most this many times the cores
 NAME_RE = r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}"  # a config's name: one folder name under results/
 _CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS,
+            "solver": SOLVERS,
             "push": PUSH_DIMS, "push_frame": PUSH_FRAMES, "kinetic": KINETIC_COSTS, "effort_time": EFFORT_TIMES}
 
 

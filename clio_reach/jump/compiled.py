@@ -20,6 +20,13 @@ key.  A library is compiled into a temporary file and renamed into place (atomic
 never sees half a file); a process that finds another one compiling the same key (a lock file)
 goes on interpreted rather than waiting.  Without a working C compiler (``$CC``, else ``cc``)
 the NLP stays interpreted, with a one-line notice.
+
+fatrop (``[ocp] solver = "fatrop"``) takes no derivative functions from outside: each of its
+solvers (one per option set) generates and compiles its own NLP functions (CasADi's JIT,
+:func:`jit_nlpsol`).  The C compiler is then called through :mod:`clio_reach.jump.cc_cache`,
+which keeps the objects in ``objects/`` of the same folder, keyed by their source: an NLP
+compiles once (about a minute) for every option set, worker and later run, and a cached build
+takes the code generation and the link (~0.7 s).
 """
 
 from __future__ import annotations
@@ -46,6 +53,55 @@ def cache_dir() -> Path:
 
 def compiler() -> str:
     return os.environ.get("CC") or "cc"
+
+
+def jit_options() -> dict | None:
+    """nlpsol options that compile the NLP's functions (CasADi's shell JIT) through the object
+    cache (:mod:`clio_reach.jump.cc_cache`); None without a C compiler (with a notice)."""
+    import shlex
+    import shutil
+    import sys
+
+    cc = compiler()
+    if shutil.which(cc) is None:
+        _notice(f"no C compiler '{cc}' found (set CC): the NLP stays interpreted")
+        return None
+    wrapper = " ".join(shlex.quote(a) for a in (sys.executable, str(Path(__file__).with_name("cc_cache.py")),
+                                                 str(cache_dir() / "objects"), cc))
+    # a fixed name (the generated source, symbols included, is then the same for every option
+    # set of one NLP); the build runs in a private folder (jit_nlpsol)
+    return {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": False,
+            "jit_name": "clio_jit",
+            "jit_options": {"compiler": wrapper, "flags": list(FLAGS), "verbose": False, "cleanup": False}}
+
+
+def jit_nlpsol(name: str, plugin: str, nlp: dict, opts: dict):
+    """``ca.nlpsol(name, plugin, nlp, opts)`` with the NLP functions compiled (:func:`jit_options`)
+    in a private temporary folder (the generated source, object and library are written to the
+    working directory; the loaded library stays mapped after the folder is gone); interpreted
+    without a compiler.  Logs a line when the NLP is not yet in the cache."""
+    import tempfile
+
+    jit = jit_options()
+    if jit is None:
+        return ca.nlpsol(name, plugin, nlp, opts)
+    marker = cache_dir() / "objects" / f"{nlp_key(nlp)}.{plugin}"
+    if not marker.is_file():
+        logger.warning("compiling the NLP's functions for %s (%d variables, %d rows; about a minute, "
+                       "once: cached in %s)", plugin, nlp["x"].numel(), nlp["g"].numel(), marker.parent)
+    cwd = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="clio-jit-") as tmp:
+        os.chdir(tmp)
+        try:
+            solver = ca.nlpsol(name, plugin, nlp, {**opts, **jit})
+        except RuntimeError as exc:  # the compiler failed: interpreted
+            _notice(f"compiling the NLP failed ({str(exc).splitlines()[0][:160]}): it stays interpreted")
+            return ca.nlpsol(name, plugin, nlp, opts)
+        finally:
+            os.chdir(cwd)
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.touch()
+    return solver
 
 
 def nlp_key(nlp: dict) -> str:

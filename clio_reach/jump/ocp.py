@@ -102,6 +102,14 @@ IMPULSE_MODELS = PULSES
 KINETIC_COSTS = ("true", "authors")
 EFFORT_TIMES = ("physical", "normalised")
 TRANSCRIPTIONS = ("collocation", "shooting")
+SOLVERS = ("ipopt", "fatrop")
+# fatrop's options for a warm start (libfatrop 1.1 as CasADi 3.8 ships it: the interface passes no
+# multipliers in, so a warm start is primal only): a smaller barrier parameter and bound push.
+# Measured over 15 chain steps of configs/paper.toml (benchmarks/bench_fatrop.py): fatrop's
+# defaults 344 iterations, these 292 with no failure; mu_init 1e-4 or less failed 1-2 steps
+FATROP_WARM = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
+FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
+#                                        each cap is a solver of its own (its option set)
 
 
 @dataclass(frozen=True)
@@ -139,6 +147,17 @@ class OCPSettings:
     compiled: IPOPT's derivatives as compiled C, cached on disk (:mod:`clio_reach.jump.compiled`:
     ~1.3x faster per solve, the same iterates; ~20 s of compiling per NLP the first time);
     false: CasADi's interpreter (the default).  Not in a dataset's hash, like ``verbose``.
+    solver: "ipopt" (IPOPT with MUMPS, the default) or "fatrop" (a Riccati-based interior-point
+    method for the NLP written stage by stage, :mod:`clio_reach.jump.stages`; with ``compiled``
+    its NLP functions are compiled by CasADi's JIT through a cache, about a minute per NLP once).
+    fatrop solves the warm-started solves (a start with multipliers: a neighbour's plan, the
+    chain steps), IPOPT the cold ones and the starts on the solution path (the KKT tangent,
+    ``precise``, whose multipliers fatrop would drop).  Measured on the default sweep
+    (configs/paper.toml, compiled, one job): per iteration fatrop took 0.44-1.6 ms against
+    IPOPT's 1.7-4.2 ms, with as many iterations on the capped chain steps (21.1 against 20.4
+    per solve) and 2.6x as many on the warm screening solves; from cold starts it failed 60 of
+    103 hard solves at the 300-iteration cap, where IPOPT converged in 14 iterations each.
+    In the dataset's hash (its iterates differ).
     """
 
     n_intervals: int = 30
@@ -161,6 +180,7 @@ class OCPSettings:
     mid_jump_clearance_m: float = 0.0
     verbose: bool = False
     compiled: bool = False
+    solver: str = "ipopt"
 
 
 @dataclass
@@ -192,6 +212,10 @@ class Transcription:
     interval_of_node: np.ndarray = field(default=None)
     idx_patch: np.ndarray | None = None  # (3,) indices of the patch offsets sig, else None
     far_rows: np.ndarray = field(default=None)  # (n_g,) bool: the rows the far variant has too
+    boundary_nodes: np.ndarray = field(default=None)  # (N + 1,) rows of idx_states at the control intervals' ends
+    gap_rows: np.ndarray = field(default=None)  # (N,) the first of the 6 rows closing each control interval
+    cost_terms: list = field(default=None)  # SX terms whose sum is the cost, each of one interval or
+    #                                         of the landing (:mod:`clio_reach.jump.stages`)
 
 
 def _collocation(degree: int):
@@ -317,15 +341,19 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     # intervals: (length expr, Fr exprs, push profile or None, tag); a profile is
     # (pulse, start of the interval [s or share of tf], length [same unit])
     intervals = []
+    control_of = []  # the control interval (the index of its winch forces) of every interval
     if pulse in ("gaussian", "box"):
         M = settings.thrust_intervals
         h_th = tth / M
         for k in range(M):
             intervals.append((h_th, fr_of(0), (k * h_th, h_th), ("thrust", k)))
+            control_of.append(0)
         h0 = tf / N - tth
         intervals.append((h0, fr_of(0), None, ("flight", 0)))
+        control_of.append(0)
         for k in range(1, N):
             intervals.append((tf / N, fr_of(k), None, ("flight", k)))
+            control_of.append(k)
     elif pulse == "gaussian_fraction":
         # breakpoints in normalised time: the control grid and M pieces of [0, 0.05]
         M = settings.thrust_intervals
@@ -335,9 +363,11 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
             k = min(int(0.5 * (za + zb) * N), N - 1)
             prof = (za, zb - za) if zb <= FRACTION_LENGTH + 1e-12 else None
             intervals.append((tf * (zb - za), fr_of(k), prof, ("thrust" if prof else "flight", k)))
+            control_of.append(k)
     else:
         for k in range(N):
             intervals.append((tf / N, fr_of(k), None, ("flight", k)))
+            control_of.append(k)
 
     X0, i_x0 = new_var("X0", 6, x_lb, x_ub)
     if pulse == "dirac":
@@ -350,6 +380,8 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     node_state_idx.append(i_x0)
     node_tau.append((0, 0.0))
     node_interval.append(0)
+    boundary = [0]   # the nodes at the ends of the control intervals (stage boundaries) ...
+    gap_rows = []    # ... and the first of the 6 rows x_end - X that close each
 
     # landing: relax_i = max(0, thr_i - d_i(c)) + slack, applied with the weight w(|p - c|)
     relax = [ca.fmax(thr[i] - s.signed_distance(land, sqrt=ca.sqrt), 0.0) + LANDING_SLACK_M
@@ -409,9 +441,11 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         return ca.vertcat(*cartesian_rhs(xx, fr, params, push_at(push, t_loc, xx), sqrt=ca.sqrt))
 
     effort = 0.0
+    effort_parts = []  # the effort integral interval by interval (the same terms as ``effort``)
     Xk = X0
     end_nodes = []  # the state at every interval's end
     for ii, (h, fr, push, tag) in enumerate(intervals):
+        part = 0.0
         if settings.transcription == "collocation":
             Xc = []
             for j in range(d):
@@ -429,7 +463,9 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 g.append(h * f - xp)
                 lbg.extend([0.0] * 6)
                 ubg.extend([0.0] * 6)
-                effort = effort + B[j] * h * winch_power_sq(Xc[j - 1], fr)
+                term = B[j] * h * winch_power_sq(Xc[j - 1], fr)
+                effort = effort + term
+                part = part + term
                 x_end = x_end + D[j] * Xc[j - 1]
                 path_constraints(Xc[j - 1])
             if landing and ii == len(intervals) - 1:  # the landing approach: as in shooting, below
@@ -451,8 +487,10 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 k3 = rhs(x3, fr, push, t0 + 0.5 / M)
                 x4 = x + hs * k3
                 k4 = rhs(x4, fr, push, t0 + 1.0 / M)
-                effort = effort + hs / 6 * (winch_power_sq(x, fr) + 2 * winch_power_sq(x2, fr)
-                                            + 2 * winch_power_sq(x3, fr) + winch_power_sq(x4, fr))
+                term = hs / 6 * (winch_power_sq(x, fr) + 2 * winch_power_sq(x2, fr)
+                                 + 2 * winch_power_sq(x3, fr) + winch_power_sq(x4, fr))
+                effort = effort + term
+                part = part + term
                 x_next = x + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
                 # the anchor height and the surfaces marked between_nodes (planes: linear; height
                 # maps: rough, plans cut through bulges between nodes) hold at the step's middle
@@ -474,7 +512,11 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
                 if sub < M - 1:
                     path_constraints(x)
             x_end = x
+        effort_parts.append(part)
         Xk, i_xk = new_var(f"X_{ii + 1}", 6, x_lb, x_ub)
+        if ii == len(intervals) - 1 or control_of[ii + 1] != control_of[ii]:  # a control interval ends
+            boundary.append(len(node_state_idx))
+            gap_rows.append(sum(int(gi.numel()) for gi in g))
         node_state_idx.append(i_xk)
         node_tau.append((ii, 1.0))
         node_interval.append(ii)
@@ -568,6 +610,11 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     # plus a small share of the jump cost, which keeps the KKT matrix regular once miss ~ 0
     J = a_cost * (weights.w_t * tf + weights.w_E * kf + weights.w_Fr * effort) \
         + b_miss * ca.sqrt(ca.sumsqr(miss_vec) + MISS_SMOOTHING_M**2)
+    # the same cost as a sum of terms of one interval each (for the stage-wise layout)
+    cost_terms = [a_cost * weights.w_t * tf, a_cost * weights.w_E * kf,
+                  b_miss * ca.sqrt(ca.sumsqr(miss_vec) + MISS_SMOOTHING_M**2)]
+    cost_terms += [a_cost * weights.w_Fr * (e / tf if weights.effort_time == "normalised" else e)
+                   for e in effort_parts]
 
     wv = ca.vertcat(*w)
     gv = ca.vertcat(*g)
@@ -586,6 +633,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         settings=settings, params=params, n_surfaces=n_surf,
         force_scale_fr=sfr, force_scale_fu=sfu,
         interval_of_node=np.array(node_interval), idx_patch=i_sig, far_rows=far_rows,
+        boundary_nodes=np.array(boundary), gap_rows=np.array(gap_rows), cost_terms=cost_terms,
     )
 
 
@@ -703,6 +751,67 @@ class JumpSolver:
             self._solvers[key] = solver
         return self._solvers[key]
 
+    def layout(self, far: bool = False):
+        """The stage-wise layout of the full or the far NLP (:mod:`clio_reach.jump.stages`);
+        None when the NLP is not stage-wise (then IPOPT solves it, with a notice)."""
+        key = ("layout", bool(far))
+        if key not in self._solvers:
+            from .stages import NotStageWise, stage_layout
+
+            try:
+                self._solvers[key] = stage_layout(self.far_transcription() if far else self.tr)
+            except NotStageWise as exc:
+                import logging
+
+                logging.getLogger(__name__).warning("fatrop cannot solve this NLP (%s): IPOPT solves it", exc)
+                self._solvers[key] = None
+        return self._solvers[key]
+
+    def fatrop_solver(self, warm: bool, max_iter: int | None = None, far: bool = False):
+        """fatrop on the stage-wise NLP: the cold option set, or a warm one whose iteration cap
+        is ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS."""
+        s = self.settings
+        cap = None
+        if warm:
+            want = min(s.max_iter, max_iter or WARM_MAX_ITER)
+            cap = min(s.max_iter, next((c for c in FATROP_CAPS if c >= want), want))
+        key = ("fatrop", bool(warm), cap, bool(far))
+        if key not in self._solvers:
+            L = self.layout(far)
+            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), "max_iter": int(s.max_iter)}
+            if warm:
+                fopts.update(FATROP_WARM, max_iter=int(cap))
+            opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
+                    "fatrop": fopts, "print_time": bool(s.verbose)}
+            if s.compiled:
+                from .compiled import jit_nlpsol
+
+                solver = jit_nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
+            else:
+                solver = ca.nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
+            self._solvers[key] = (solver, fopts["max_iter"])
+        return self._solvers[key]
+
+    def _solve_fatrop(self, far: bool, args: dict, warm: bool, max_iter) -> tuple:
+        """One fatrop solve of the nlpsol arguments ``args`` (the transcription's layout):
+        (x, lam_x, lam_g in that layout, f, success, status, iterations)."""
+        L = self.layout(far)
+        solver, cap = self.fatrop_solver(warm, max_iter, far)
+        lbg, ubg = L.bounds_g(args["lbg"], args["ubg"])
+        res = solver(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
+                     lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        iters = int(stats.get("iter_count", -1))
+        success = bool(stats.get("success", False))
+        if success:
+            status = "Solve_Succeeded"
+        elif iters > cap:
+            status = "Maximum_Iterations_Exceeded"
+        else:
+            status = f"fatrop: {stats.get('unified_return_status', stats.get('return_status'))}"
+        return (L.to_w(np.asarray(res["x"]).ravel()), L.lam_x_to_w(np.asarray(res["lam_x"]).ravel()),
+                L.lam_g_to_w(np.asarray(res["lam_g"]).ravel()), float(res["f"]), success, status, iters)
+
     def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str,
                    cost_share: float = MISS_COST_SHARE) -> np.ndarray:
         """The parameter vector of one solve; ``cost_share``: the share of J kept in the "miss"
@@ -755,14 +864,19 @@ class JumpSolver:
                     ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
-        solver = self.solver(warm, max_iter if warm else None, far, precise)
+        fatrop = self.settings.solver == "fatrop" and warm and not precise and self.layout(far) is not None
+        solver = None if fatrop else self.solver(warm, max_iter if warm else None, far, precise)
         t0 = time.perf_counter()
         try:
-            res = solver(**args)
-            stats = solver.stats()
-            status = str(stats.get("return_status", "unknown"))
-            success = bool(stats.get("success", False))
-            iters = int(stats.get("iter_count", -1))
+            if fatrop:
+                x, lam_x, lam_g_rows, f, success, status, iters = self._solve_fatrop(far, args, warm, max_iter)
+                res = {"x": x, "lam_x": lam_x, "lam_g": lam_g_rows, "f": f}
+            else:
+                res = solver(**args)
+                stats = solver.stats()
+                status = str(stats.get("return_status", "unknown"))
+                success = bool(stats.get("success", False))
+                iters = int(stats.get("iter_count", -1))
         except RuntimeError as exc:  # NaN in evaluation and the like
             dt = time.perf_counter() - t0
             return Solution(np.asarray(w0, float), np.zeros(self.tr.n_w), np.zeros(self.tr.n_g),

@@ -23,10 +23,12 @@ from .. import __version__
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 # paths relative to PACKAGE_DIR: the physics, one jump, and the sweep's per-target logic
-# (the compiled replay and the reach bound decide verdicts, the tangent predictor warm starts)
+# (the compiled replay and the reach bound decide verdicts, the tangent predictor warm starts,
+# the stage layout is the NLP fatrop solves)
 SOLVER_FILES = ("physics/model.py", "physics/leg.py", "physics/scene.py", "physics/heightmap.py",
                 "physics/targets.py", "physics/reach_bound.py", "jump/ocp.py", "jump/guess.py",
                 "jump/simulate.py", "jump/fast_replay.py", "jump/sensitivity.py", "jump/planner.py",
+                "jump/stages.py",
                 "sweeps/chains.py", "status.py")
 LIBRARIES = ("casadi", "numpy", "scipy", "pyarrow", "pandas")
 

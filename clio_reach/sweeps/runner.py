@@ -160,6 +160,8 @@ def compile_nlps(cfg: Config, targets=None) -> int:
             nlp = (js.far_transcription() if far else js.tr).nlp
             compiled += cached_derivatives(nlp) is None
             js.solver(False, far=far)
+            if cfg.ocp.solver == "fatrop":  # fatrop's NLP functions: their objects into the cache
+                js.fatrop_solver(True, far=far)
     return compiled
 
 

@@ -1,0 +1,225 @@
+"""``[ocp] solver = "fatrop"`` (issue 16): the jump NLP written stage by stage
+(clio_reach.jump.stages), derived from any transcription; fatrop on it finds IPOPT's optimum and
+multipliers; it solves the warm starts of a sweep, with the same verdicts as IPOPT; its NLP
+functions compile once through the object cache (clio_reach.jump.cc_cache)."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from clio_reach.config import load_config, load_config_text, make_planner
+from clio_reach.errors import InputError
+from clio_reach.jump import cc_cache
+from clio_reach.jump.stages import NotStageWise, stage_layout
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET = np.array([1.0, 1.0, -10.0])
+MU = 0.7
+
+
+def _paper(n=6, **ocp):
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", f"n_intervals = {n}")
+    cfg = load_config_text(text, "tiny")
+    return dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, **ocp))
+
+
+def _same_nlp(tr, layout):
+    """f and every row of g of the transcription and of its stage layout at a random point."""
+    rng = np.random.default_rng(1)
+    w, p = rng.random(tr.n_w), rng.random(tr.n_p)
+    f_a, g_a = ca.Function("a", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["f"], tr.nlp["g"]])(w, p)
+    z = layout.to_z(w)
+    f_b, g_b = ca.Function("b", [layout.nlp["x"], layout.nlp["p"]], [layout.nlp["f"], layout.nlp["g"]])(z, p)
+    g_a, g_b = np.asarray(g_a).ravel(), np.asarray(g_b).ravel()
+    assert abs(float(f_a) - float(f_b)) <= 1e-12 * max(1.0, abs(float(f_a)))
+    assert np.array_equal(layout.row_sign * g_b[layout.row_pos], g_a)
+    carried = layout.nx[0] - tr.idx_states.shape[1]   # tf, and a patch's offsets
+    others = np.delete(g_b, layout.row_pos)          # the rows c_{k+1} - c_k: 0 at a w's point
+    assert len(others) == layout.N * carried and np.all(others == 0.0)
+    assert np.array_equal(layout.to_w(z), w)
+    assert sum(layout.nx) + sum(layout.nu) == len(z) == tr.n_w + layout.N * carried
+    assert sum(layout.ng) + layout.N * layout.nx[0] == layout.n_gz
+
+
+@pytest.mark.parametrize("name, ocp", [
+    ("paper.toml", {}),
+    ("paper.toml", {"transcription": "collocation", "n_intervals": 5}),
+    ("paper.toml", {"impulse_model": "box", "tf_min_s": 0.75}),     # thrust intervals share Fr_0
+    ("two-ropes.toml", {"n_intervals": 8}),                          # two anchors, 3-D push, box pulse
+    ("rock-wall-two-ropes.toml", {"n_intervals": 8}),                # height-map wall
+])
+def test_the_stage_layout_is_the_transcription_reordered(name, ocp):
+    cfg = load_config(ROOT / "configs" / name)
+    cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, **ocp))
+    js = make_planner(cfg).solver
+    for tr in (js.tr, js.far_transcription()):
+        layout = stage_layout(tr)
+        assert layout.N == cfg.ocp.n_intervals
+        _same_nlp(tr, layout)
+
+
+def test_a_patch_layout_carries_the_offsets_along_like_tf():
+    from .test_patches import _text
+
+    js = make_planner(load_config_text(_text(0.5).replace("n_intervals = 12", "n_intervals = 6"), "p")).solver
+    layout = stage_layout(js.tr)
+    _same_nlp(js.tr, layout)
+    assert layout.nx[0] == 6 + 1 + 3       # the offsets move every stage's landing rule: carried like tf
+    assert list(layout.z_src[7:10]) == list(js.tr.idx_patch) and list(layout.w_pos[js.tr.idx_patch]) == [7, 8, 9]
+
+
+def test_a_push_across_control_intervals_is_carried_and_a_coupling_row_is_refused():
+    js = make_planner(_paper(30, impulse_model="gaussian_fraction")).solver   # push on [0, 0.05 tf]: 1.5 intervals
+    layout = stage_layout(js.tr)
+    _same_nlp(js.tr, layout)
+    carried = set(layout.z_src[6:layout.nx[0]])   # tf and the push at least: both enter two stages' rows
+    assert {js.tr.idx_tf, js.tr.idx_fun, js.tr.idx_fut} <= carried
+    tr, w = js.tr, js.tr.nlp["x"]
+    x0, x2 = tr.idx_states[tr.boundary_nodes[0], 0], tr.idx_states[tr.boundary_nodes[2], 0]
+    bad = dataclasses.replace(tr, nlp={**tr.nlp, "g": ca.vertcat(tr.nlp["g"], w[int(x2)] - w[int(x0)])},
+                              n_g=tr.n_g + 1)
+    with pytest.raises(NotStageWise, match="couples the boundaries"):
+        stage_layout(bad)
+    with pytest.raises(InputError, match="ocp.solver"):
+        load_config_text((ROOT / "configs" / "paper.toml").read_text().replace(
+            "[ocp]\n", '[ocp]\nsolver = "snopt"\n'), "x")
+
+
+def test_the_solver_is_in_the_hash_and_ipopt_keeps_the_old_one():
+    text = (ROOT / "configs" / "paper.toml").read_text()
+    base = load_config_text(text, "a").result_hash()
+    assert load_config_text(text.replace("[ocp]\n", '[ocp]\nsolver = "ipopt"\n'), "a").result_hash() == base
+    assert load_config_text(text.replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n'), "a").result_hash() != base
+
+
+@pytest.fixture(scope="module")
+def jump():
+    """A jump planned by IPOPT (configs/paper.toml at N = 12), its parameters and start."""
+    cfg = _paper(12)
+    planner = make_planner(cfg)
+    js = planner.solver
+    p0, pf = np.asarray(cfg.p0_m, float), TARGET
+    frame = planner.frame(p0)
+    pvec = js.parameters(p0, pf, MU, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+    w0 = dict(planner.cold_starts(p0, pf, frame, MU))["cold"]()
+    return cfg, planner, pvec, w0, js.solve(pvec, "hard", w0)
+
+
+def test_fatrop_finds_ipopts_optimum_and_multipliers(jump):
+    cfg, planner, pvec, w0, ref = jump
+    js = planner.solver
+    assert ref.success
+    far = not js.landing_needed(pvec)
+    rows = js.tr.far_rows if far else slice(None)
+    lbg, ubg = js.bounds_g("hard", cfg.ocp.soft_delta_m2)
+    w, lam_x, lam_g, f, ok, status, iters = js._solve_fatrop(
+        far, dict(x0=w0, p=pvec, lbg=lbg[rows], ubg=ubg[rows]), False, None)
+    assert ok and status == "Solve_Succeeded" and iters > 0
+    assert abs(f - ref.objective) <= 1e-7 * abs(ref.objective)
+    assert np.max(np.abs(w - ref.w)) < 1e-5
+    scale = np.max(np.abs(ref.lam_g))
+    assert np.max(np.abs(lam_g - ref.lam_g[rows])) <= 1e-5 * scale     # the gap rows' signs flipped back
+    assert np.max(np.abs(lam_x - ref.lam_x)) <= 1e-5 * max(scale, 1.0)
+
+
+def test_fatrop_solves_the_warm_starts_and_ipopt_the_cold_ones(jump):
+    cfg, planner, pvec, w0, ref = jump
+    fcfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="fatrop"))
+    fp = make_planner(fcfg)
+    cold = fp.solver.solve(pvec, "hard", w0)
+    assert cold.success and cold.iterations == ref.iterations          # IPOPT's: the same iterates
+    assert not any(k[0] == "fatrop" for k in fp.solver._solvers if isinstance(k, tuple))
+    p0 = np.asarray(cfg.p0_m, float)
+    nb = TARGET + [0.0, 0.0, -0.377]                                   # a neighbour one grid step away
+    frame = fp.frame(p0)
+    pn = fp.solver.parameters(p0, nb, MU, frame.normal, frame.tangent, fp.thresholds(p0, nb), "hard")
+    warm = fp.solver.solve(pn, "hard", ref.w, ref.lam_x, ref.lam_g, max_iter=40)
+    assert warm.success and warm.solver_status == "Solve_Succeeded"
+    assert any(k[0] == "fatrop" and k[1] and k[2] == 40 for k in fp.solver._solvers if isinstance(k, tuple))
+    plan = fp.finish(p0, nb, MU, frame, fp.thresholds(p0, nb), warm, "hard", 0.0, warm.iterations, 1, "warm")
+    assert plan.verified, plan.reason
+    few = make_planner(dataclasses.replace(fcfg, ocp=dataclasses.replace(fcfg.ocp, max_iter=3))).solver
+    capped = few.solve(pn, "hard", w0, ref.lam_x, ref.lam_g)
+    assert not capped.success and capped.solver_status == "Maximum_Iterations_Exceeded"
+
+
+def test_a_sweep_with_fatrop_gives_ipopts_verdicts(tmp_path):
+    from clio_reach.sweeps.runner import run_sweep
+    from clio_reach.sweeps.store import load_results
+
+    text = (ROOT / "configs" / "small.toml").read_text().replace("mu = [0.7, 1.0]", "mu = [0.3]")
+    cfg = load_config_text(text, "small")
+    verdicts = {}
+    for solver in ("ipopt", "fatrop"):
+        c = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver=solver))
+        run_sweep(c, tmp_path / solver, jobs=1, progress=False, echo=lambda *a: None)
+        df = load_results(tmp_path / solver)
+        verdicts[solver] = {(r.x_m, r.y_m, r.z_m): r.status for r in df.itertuples()}
+    assert verdicts["fatrop"] == verdicts["ipopt"]
+    assert 0 < sum(v == "reachable" for v in verdicts["ipopt"].values()) < len(verdicts["ipopt"])
+
+
+def _compiler_log(tmp_path):
+    """A C compiler that logs its calls (cc behind a script)."""
+    log = tmp_path / "calls.log"
+    cc = tmp_path / "cc-logged"
+    cc.write_text(f"#!/bin/sh\necho \"$@\" >> {log}\nexec cc \"$@\"\n")
+    cc.chmod(0o755)
+    return cc, log
+
+
+def _compiles(log) -> int:
+    """The compile calls (not ``cc --version``) in the log of :func:`_compiler_log`."""
+    return sum(" -c " in f" {line} " for line in log.read_text().splitlines())
+
+
+def test_the_object_cache_compiles_a_source_once(tmp_path):
+    cc, log = _compiler_log(tmp_path)
+    src = tmp_path / "f.c"
+    src.write_text("double f(double x) { return 2 * x; }\n")
+    folder = tmp_path / "objects"
+    for i in range(2):
+        cmd = [sys.executable, str(Path(cc_cache.__file__)), str(folder), str(cc), "-O1", "-fPIC", "-c", str(src),
+               "-o", str(tmp_path / f"out{i}.o")]
+        assert subprocess.run(cmd).returncode == 0
+    assert _compiles(log) == 1                                             # the second: from the cache
+    assert (tmp_path / "out0.o").read_bytes() == (tmp_path / "out1.o").read_bytes()
+    src.write_text("double f(double x) { return 3 * x; }\n")
+    subprocess.run(cmd, check=True)
+    assert _compiles(log) == 2 and len(list(folder.glob("*.o"))) == 2
+    bad = tmp_path / "bad.c"
+    bad.write_text("not C\n")
+    cmd[-3] = str(bad)
+    assert subprocess.run(cmd, capture_output=True).returncode != 0
+    assert len(list(folder.glob("*.o"))) == 2                              # a failed compile caches nothing
+
+
+def test_compiled_fatrop_solvers_share_their_objects_and_plan_as_interpreted(tmp_path, monkeypatch):
+    cc, log = _compiler_log(tmp_path)
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(cc))
+    monkeypatch.chdir(tmp_path)
+    small = _paper(6, solver="fatrop")
+    results = []
+    for compiled in (False, True, True):
+        planner = make_planner(dataclasses.replace(small, ocp=dataclasses.replace(small.ocp, compiled=compiled)))
+        js = planner.solver
+        p0 = np.asarray(small.p0_m, float)
+        frame = planner.frame(p0)
+        pvec = js.parameters(p0, TARGET, MU, frame.normal, frame.tangent, planner.thresholds(p0, TARGET), "hard")
+        cold = js.solve(pvec, "hard", dict(planner.cold_starts(p0, TARGET, frame, MU))["cold"]())
+        assert cold.success
+        for cap in (40, 18):   # two option sets of one NLP, both fatrop
+            results.append(js.solve(pvec, "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=cap))
+    assert _compiles(log) == 1      # one compile for the 4 compiled fatrop solvers of 2 planners
+    assert [p.name for p in tmp_path.iterdir() if p.suffix in (".c", ".o", ".so")] == []   # nothing in the cwd
+    assert all(r.success for r in results)
+    for r in results:
+        assert r.iterations == results[0].iterations and np.max(np.abs(r.w - results[0].w)) < 1e-9
