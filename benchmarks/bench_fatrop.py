@@ -7,7 +7,7 @@ interior-point method for optimal control: a Riccati recursion per iteration ins
 sparse LDL^T, but it wants the NLP stage by stage.  This benchmark takes that stage-wise
 variant of the same NLP (below) and solves the paper's jumps with
 
-(a) today's production :class:`~clio_reach.jump.ocp.JumpSolver` (IPOPT, MUMPS; the far variant
+(a) today's production :class:`~clio_reach.jump.solver.JumpSolver` (IPOPT, MUMPS; the far variant
     where the production uses it),
 (b) IPOPT on the stage-wise NLP (the same IPOPT options as (a)),
 (c) fatrop on the stage-wise NLP (``structure_detection = "manual"``),
@@ -87,7 +87,7 @@ What it says:
   1e-8: 202-275 iterations but 1-2 of 15 steps failed (a one-off scan, not kept as code).  Cold:
   the defaults, 37 iterations on the 12 m jump (mu_init 0.1: 37 too; 1: 34; 100: 94).
 
-Integrated since (``[ocp] solver = "fatrop"``, :class:`~clio_reach.jump.ocp.JumpSolver`): the
+Integrated since (``[ocp] solver = "fatrop"``, :class:`~clio_reach.jump.solver.JumpSolver`): the
 layout comes from any transcription (:mod:`clio_reach.jump.stages`), fatrop solves the warm
 starts and IPOPT the cold ones and the tangent starts (fatrop takes no multipliers, and from
 cold starts it failed where IPOPT did not), and with ``compiled`` its NLP functions are compiled
@@ -108,7 +108,7 @@ import casadi as ca
 import numpy as np
 
 from clio_reach.config import load_config, make_planner
-from clio_reach.jump.ocp import WARM_MAX_ITER, JumpSolver, Solution
+from clio_reach.jump.solver import WARM_MAX_ITER, JumpSolver, Solution
 from clio_reach.jump.stages import StageLayout
 
 ROOT = Path(__file__).resolve().parents[1]

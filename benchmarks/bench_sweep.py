@@ -15,7 +15,7 @@ With ``--compiled`` (issue 16): the sweep of ``--config`` with compiled and with
 derivatives (``[ocp] compiled``), interleaved ``--rounds`` times.
 With ``--fatrop`` (issue 16): the sweep of ``--config`` with IPOPT and with fatrop for the warm
 starts (``[ocp] solver = "fatrop"``), both with compiled NLP functions (cached before the timed
-runs), and with fatrop interpreted, interleaved ``--rounds`` times; with ``--against DIR`` too, the baseline checkout's sweep
+runs), and with IPOPT interpreted, interleaved ``--rounds`` times; with ``--against DIR`` too, the baseline checkout's sweep
 of ``--config`` as it is joins the rounds.
 With ``--against DIR`` (issue 16): the sweep of ``--config`` by this tree and by the checkout
 DIR (a git worktree of the baseline commit), each in its own process, interleaved ``--rounds``
@@ -217,15 +217,15 @@ def _with_compiled(text: str, on: bool, solver: str | None = None) -> str:
 
 def bench_fatrop_sweep(config: Path, jobs: int, rounds: int, baseline: Path | None = None):
     """The config's sweep with IPOPT and with fatrop for its warm starts, both compiled (the
-    NLPs compiled before the timed runs), fatrop interpreted, and the checkout ``baseline``'s
+    NLPs compiled before the timed runs), IPOPT interpreted, and the checkout ``baseline``'s
     sweep of the config as it is, interleaved ``rounds`` times in this run, each in its own
     process."""
     from clio_reach.sweeps.runner import compile_nlps
 
     with tempfile.TemporaryDirectory() as d:
         variants = {} if baseline is None else {str(baseline): (baseline, config)}
-        for name, solver, compiled in (("IPOPT, compiled", "ipopt", True), ("fatrop warm, compiled", "fatrop", True),
-                                       ("fatrop warm, interpreted", "fatrop", False)):
+        for name, solver, compiled in (("IPOPT, interpreted", "ipopt", False), ("IPOPT, compiled", "ipopt", True),
+                                       ("fatrop warm, compiled", "fatrop", True)):
             path = Path(d) / f"{solver}-{compiled}-{config.name}"
             path.write_text(_with_compiled(config.read_text(), compiled, solver))
             variants[name] = (ROOT, path)

@@ -154,7 +154,7 @@ def test_planned_path_of_a_shooting_plan_follows_the_replay_between_nodes(plans,
 
 def test_far_variant_is_the_full_nlp_without_the_landing_rows():
     """Targets farther than the landing radius from every plane solve the far variant of the NLP
-    (ocp.JumpSolver): its rows are the full NLP's far rows, with the same values there (the
+    (solver.JumpSolver): its rows are the full NLP's far rows, with the same values there (the
     relaxation is zero that far from every surface), and a far target's plan is that of the
     full NLP, its multipliers in the full layout."""
     import casadi as ca
@@ -239,3 +239,25 @@ def test_the_kkt_tangent_is_exact_on_a_regular_system_and_none_on_a_singular_one
     singular = kkt_functions({"x": w, "p": p, "f": 0 * w[0], "g": w[0] + w[1] - p})
     assert tangent(singular, np.array([0.5, 0.5]), np.array([1.0]), np.array([0.0]), np.zeros(2),
                    np.array([0.2]), **args) is None
+
+
+def test_every_option_set_is_built_once_and_reused():
+    """JumpSolver builds an IPOPT solver per option set once (ece8254 stored them under the NLP's
+    cache key instead, so every solve built its solver again: ~35 ms each, more than a warm
+    solve's iterations)."""
+    cfg = load_config(ROOT / "configs" / "paper.toml")
+    planner = make_planner(cfg)
+    js = planner.solver
+    p0, pf = np.asarray(cfg.p0_m), np.array([0.754, 1.0, -12.0])
+    frame = planner.frame(p0)
+    pvec = js.parameters(p0, pf, 0.7, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+    w0 = dict(planner.cold_starts(p0, pf, frame, 0.7))["cold"]()
+    first = js.solve(pvec, "hard", w0)
+    built = dict(js._solvers)
+    assert None not in built and (False, None, True, False) in built
+    again = js.solve(pvec, "hard", w0)
+    warm = js.solve(pvec, "hard", first.w, first.lam_x, first.lam_g, max_iter=40)
+    assert again.iterations == first.iterations and warm.success
+    assert js._solvers[(False, None, True, False)] is built[(False, None, True, False)]
+    assert js.solver(True, 40, True) is js._solvers[(True, 40, True, False)]
+    assert len(js._solvers) == len(built) + 1      # the warm option set, nothing else

@@ -6,7 +6,7 @@
   (clipped into the friction cone).
 * :func:`rollout_guess` -- a dynamically consistent guess: chosen controls integrated on the model
   (used for the "wind in first" starts that reach far lateral targets, as the paper explains).
-* A warm start is a previous :class:`~clio_reach.jump.ocp.Solution` (primal and duals) of the same NLP.
+* A warm start is a previous :class:`~clio_reach.jump.solver.Solution` (primal and duals) of the same NLP.
 
 All forces in N, times in s, lengths in m.
 """
@@ -19,7 +19,7 @@ import numpy as np
 
 from ..physics.leg import impulse_time_s
 from ..physics.model import RobotParams, pendulum_time_constant_s
-from .ocp import JumpSolver
+from .solver import JumpSolver
 from .simulate import plan_push, rollout
 
 

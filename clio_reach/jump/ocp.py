@@ -58,7 +58,7 @@ the NLP is the single-rope NLP of the paper term for term (the same variables, c
 scaling; tests/test_robot_regression.py).
 
 The formulation (this docstring, :func:`build_transcription`) is kept apart from the solver
-(:class:`JumpSolver`): the NLP is built once per scene and settings, with p0, pf, mu, the lift-off
+(:class:`~clio_reach.jump.solver.JumpSolver`): the NLP is built once per scene and settings, with p0, pf, mu, the lift-off
 frame and the per-surface thresholds as parameters, and then solved many times.  The three modes
 share one NLP (mode = objective weights given as parameters + constraint bounds), so a plan of
 one mode warm-starts another, duals included.
@@ -67,7 +67,6 @@ one mode warm-starts another, duals included.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -76,15 +75,12 @@ import numpy as np
 from ..physics.leg import (FRACTION_CENTRE, FRACTION_LENGTH, FRACTION_SIGMA, PULSES, gaussian_pulse,
                   impulse_time_s, push_world)
 from ..physics.leg import Symbolic
-from .compiled import DERIVATIVES, cached_derivatives, compile_derivatives, nlp_key
 from ..physics.model import RobotParams, cartesian_rhs, rope_vector
-from ..physics.targets import com_point, foot_point
+from ..physics.targets import com_point
 from ..physics.scene import LANDING_SLACK_M, Scene, landing_weight
 
 MODES = ("hard", "soft", "miss")
 MISS_SMOOTHING_M = 1e-3   # epsilon of the miss objective sqrt(|p(tf) - pf|^2 + eps^2) [m]
-WARM_MAX_ITER = 80        # iteration cap of warm-started solves
-QUICK_MAX_ITER = 18       # cap of a warm solve from the previous target's plan (measured: 11-13 when it works)
 MISS_COST_SHARE = 1e-5    # share of the jump cost J kept in the miss objective [-]; measured on 50
 #                           targets at the edge of the reachable region: with 1e-3 the cost pulled
 #                           the optimum up to 4 cm short of targets that are reachable (the miss
@@ -93,23 +89,12 @@ SCREEN_COST_SHARE = 1e-3  # the same in the sweep's coarse screening solves, whi
 #                           targets: one within retry_miss_m is re-solved on the fine transcription
 #                           with MISS_COST_SHARE (measured on 30 grid columns: the same reachable
 #                           targets as 1e-4 and 1e-5 on the screens, with 9 % fewer iterations)
-PRECISE_MU_INIT = 1e-7     # IPOPT's mu_init and warm-start bound pushes for a start from the tangent of
-PRECISE_BOUND_PUSH = 1e-9  # the solution path (measured on 34 chain steps of configs/paper.toml:
-#                            319 iterations against 418 at the warm_mu_init 1e-3 / push 1e-6;
-#                            from the neighbour's plan itself 663; benchmarks/bench_chain_steps.py)
 LANDING_POINTS = 7        # Hermite points per RK4 step of the last interval with every surface constrained
 IMPULSE_MODELS = PULSES
 KINETIC_COSTS = ("true", "authors")
 EFFORT_TIMES = ("physical", "normalised")
 TRANSCRIPTIONS = ("collocation", "shooting")
 SOLVERS = ("ipopt", "fatrop")
-# fatrop's options for a warm start (libfatrop 1.1 as CasADi 3.8 ships it: the interface passes no
-# multipliers in, so a warm start is primal only): a smaller barrier parameter and bound push.
-# Measured over 15 chain steps of configs/paper.toml (benchmarks/bench_fatrop.py): fatrop's
-# defaults 344 iterations, these 292 with no failure; mu_init 1e-4 or less failed 1-2 steps
-FATROP_WARM = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
-FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
-#                                        each cap is a solver of its own (its option set)
 
 
 @dataclass(frozen=True)
@@ -635,314 +620,3 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
         interval_of_node=np.array(node_interval), idx_patch=i_sig, far_rows=far_rows,
         boundary_nodes=np.array(boundary), gap_rows=np.array(gap_rows), cost_terms=cost_terms,
     )
-
-
-@dataclass
-class Solution:
-    """Raw result of one NLP solve (numbers only: safe to pickle and to send between processes)."""
-
-    w: np.ndarray
-    lam_x: np.ndarray
-    lam_g: np.ndarray
-    success: bool
-    solver_status: str
-    iterations: int
-    solve_time_s: float
-    objective: float
-
-
-class JumpSolver:
-    """Build once, solve many: IPOPT solvers (cold and warm option sets) on one transcription.
-
-    Two variants of the NLP, each built once (the far one when first needed): the full one
-    (``tr``) and, for a target farther than the landing radius from every surface, all of them
-    planes, the *far* one without the landing rule's rows (:func:`landing_needed`).  There the
-    two have the same feasible set at their common points: a plane's signed distance is
-    1-Lipschitz, so within the landing radius of such a target every point keeps its
-    clearance and the relaxation never acts; the far variant only lacks the landing points of
-    the last interval, 19 of the 362 rows of configs/paper.toml (measured: 1.2-1.3x less time
-    per IPOPT iteration, the same iterations and reachable set; benchmarks/bench_solver.py).
-    Solutions always come in the full layout (``lam_g`` of the far rows, zeros elsewhere), so
-    plans of either variant warm-start the other."""
-
-    def __init__(self, scene: Scene, params: RobotParams, settings: OCPSettings,
-                 weights: Weights = Weights(), landing_radius_m: float = 0.3, patch=None):
-        self.scene = scene
-        self.params = params
-        self.settings = settings
-        self.weights = weights
-        self.patch = patch
-        self.landing_radius_m = float(landing_radius_m)
-        self.tr = build_transcription(scene, params, settings, weights, landing_radius_m, patch)
-        self._far = None
-        self._solvers = {}
-        n_s = len(scene.surfaces)
-        self._planes_only = all(s.linear for s in scene.surfaces)
-        self._thr = slice(13, 13 + n_s)
-
-    def landing_needed(self, pvec: np.ndarray) -> bool:
-        """Does the solve of the parameters ``pvec`` need the full NLP, i.e. lies its target
-        within the landing radius of a surface's clearance (d_i(pf) - thr_i < radius), or is
-        some surface not a plane, or the target a landing patch (the landing point moves)?"""
-        if not self._planes_only or self.patch is not None:
-            return True
-        pf = pvec[3:6]
-        margin = self.scene.distances(pf) - pvec[self._thr]
-        return bool(np.any(margin < self.landing_radius_m))
-
-    def far_transcription(self) -> Transcription:
-        if self._far is None:
-            self._far = build_transcription(self.scene, self.params, self.settings, self.weights,
-                                            self.landing_radius_m, self.patch, landing=False)
-        return self._far
-
-    def _ipopt_options(self, warm: bool, max_iter: int | None = None, precise: bool = False) -> dict:
-        s = self.settings
-        opts = {
-            "ipopt.max_iter": int(s.max_iter),
-            "ipopt.max_wall_time": float(s.max_wall_time_s),
-            "ipopt.tol": float(s.tol),
-            "ipopt.print_level": 5 if s.verbose else 0,
-            "ipopt.sb": "yes",
-            "print_time": bool(s.verbose),
-            "ipopt.linear_solver": "mumps",
-            # MUMPS' own scaling made some warm-started solves take 100x longer per iteration
-            # (delayed pivots, memory reallocations); measured in benchmarks/bench_solver.py
-            "ipopt.mumps_scaling": 0,
-            "ipopt.mumps_permuting_scaling": 0,
-        }
-        if warm:
-            opts.update({
-                # a warm start that has not converged by then is a bad start: give up early
-                "ipopt.max_iter": int(min(s.max_iter, max_iter or WARM_MAX_ITER)),
-                "ipopt.warm_start_init_point": "yes",
-                "ipopt.mu_init": float(s.warm_mu_init),
-                "ipopt.warm_start_bound_push": float(s.warm_bound_push),
-                "ipopt.warm_start_mult_bound_push": float(s.warm_bound_push),
-                "ipopt.warm_start_slack_bound_push": float(s.warm_bound_push),
-            })
-            if precise:  # a start on the solution path (a tangent): no need to re-centre
-                opts["ipopt.mu_init"] = PRECISE_MU_INIT
-                for k in ("", "mult_", "slack_"):
-                    opts[f"ipopt.warm_start_{k}bound_push"] = PRECISE_BOUND_PUSH
-        return opts
-
-    def solver(self, warm: bool, max_iter: int | None = None, far: bool = False, precise: bool = False):
-        key = (bool(warm), max_iter, bool(far), bool(precise) and bool(warm))
-        if key not in self._solvers:
-            tr = self.far_transcription() if far else self.tr
-            opts = self._ipopt_options(warm, max_iter, key[3])
-            # the derivatives of the variant's first solver serve every later one: an option set
-            # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
-            derivatives = self._solvers.get(("derivatives", far))
-            key = None
-            if derivatives is None and self.settings.compiled:
-                key = nlp_key(tr.nlp)
-                derivatives = cached_derivatives(tr.nlp, key)
-            solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
-            if derivatives is None:
-                derivatives = {opt: solver.get_function(name) for opt, name in DERIVATIVES}
-                if self.settings.compiled:
-                    compiled = compile_derivatives(tr.nlp, solver, key)
-                    if compiled is not None:
-                        derivatives = compiled
-                        solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **compiled})
-            self._solvers[("derivatives", far)] = derivatives
-            self._solvers[key] = solver
-        return self._solvers[key]
-
-    def layout(self, far: bool = False):
-        """The stage-wise layout of the full or the far NLP (:mod:`clio_reach.jump.stages`);
-        None when the NLP is not stage-wise (then IPOPT solves it, with a notice)."""
-        key = ("layout", bool(far))
-        if key not in self._solvers:
-            from .stages import NotStageWise, stage_layout
-
-            try:
-                self._solvers[key] = stage_layout(self.far_transcription() if far else self.tr)
-            except NotStageWise as exc:
-                import logging
-
-                logging.getLogger(__name__).warning("fatrop cannot solve this NLP (%s): IPOPT solves it", exc)
-                self._solvers[key] = None
-        return self._solvers[key]
-
-    def fatrop_solver(self, warm: bool, max_iter: int | None = None, far: bool = False):
-        """fatrop on the stage-wise NLP: the cold option set, or a warm one whose iteration cap
-        is ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS."""
-        s = self.settings
-        cap = None
-        if warm:
-            want = min(s.max_iter, max_iter or WARM_MAX_ITER)
-            cap = min(s.max_iter, next((c for c in FATROP_CAPS if c >= want), want))
-        key = ("fatrop", bool(warm), cap, bool(far))
-        if key not in self._solvers:
-            L = self.layout(far)
-            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), "max_iter": int(s.max_iter)}
-            if warm:
-                fopts.update(FATROP_WARM, max_iter=int(cap))
-            opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
-                    "fatrop": fopts, "print_time": bool(s.verbose)}
-            if s.compiled:
-                from .compiled import jit_nlpsol
-
-                solver = jit_nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
-            else:
-                solver = ca.nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
-            self._solvers[key] = (solver, fopts["max_iter"])
-        return self._solvers[key]
-
-    def _solve_fatrop(self, far: bool, args: dict, warm: bool, max_iter) -> tuple:
-        """One fatrop solve of the nlpsol arguments ``args`` (the transcription's layout):
-        (x, lam_x, lam_g in that layout, f, success, status, iterations)."""
-        L = self.layout(far)
-        solver, cap = self.fatrop_solver(warm, max_iter, far)
-        lbg, ubg = L.bounds_g(args["lbg"], args["ubg"])
-        res = solver(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
-                     lbg=lbg, ubg=ubg)
-        stats = solver.stats()
-        iters = int(stats.get("iter_count", -1))
-        success = bool(stats.get("success", False))
-        if success:
-            status = "Solve_Succeeded"
-        elif iters > cap:
-            status = "Maximum_Iterations_Exceeded"
-        else:
-            status = f"fatrop: {stats.get('unified_return_status', stats.get('return_status'))}"
-        return (L.to_w(np.asarray(res["x"]).ravel()), L.lam_x_to_w(np.asarray(res["lam_x"]).ravel()),
-                L.lam_g_to_w(np.asarray(res["lam_g"]).ravel()), float(res["f"]), success, status, iters)
-
-    def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str,
-                   cost_share: float = MISS_COST_SHARE) -> np.ndarray:
-        """The parameter vector of one solve; ``cost_share``: the share of J kept in the "miss"
-        objective."""
-        a, b = (cost_share, 1.0) if mode == "miss" else (1.0, 0.0)
-        patch = ()
-        if self.patch is not None:  # the tangents at the foot point of pf, and that foot point
-            q_f = foot_point(self.params, pf)
-            patch = (*self.patch.axes(self.scene, q_f), q_f)
-        return np.concatenate([p0, pf, [mu], normal, tangent, thresholds, [a, b], *patch]).astype(float)
-
-    def landing_point(self, w: np.ndarray, pf) -> np.ndarray:
-        """The landing point c [m] of the decision vector ``w`` for target pf: pf, or the
-        centre of mass above its foot point of the patch (:func:`build_transcription`)."""
-        pf = np.asarray(pf, float)
-        if self.tr.idx_patch is None:
-            return pf
-        q_f = foot_point(self.params, pf)
-        e1, e2 = self.patch.axes(self.scene, q_f)
-        return com_point(self.params, self.patch.foot_landing(q_f, e1, e2, np.asarray(w, float)[self.tr.idx_patch]))
-
-    def miss_m(self, w: np.ndarray, pf) -> float:
-        """|p(tf) - c| [m] of the decision vector ``w``: the planned landing's distance from
-        the target (the point, or the patch)."""
-        return float(np.linalg.norm(np.asarray(w, float)[self.tr.idx_states[-1, 0:3]]
-                                    - self.landing_point(w, pf)))
-
-    def bounds_g(self, mode: str, soft_delta_m2: float):
-        lbg = self.tr.lbg_base.copy()
-        ubg = self.tr.ubg_base.copy()
-        if mode != "hard":
-            lbg[self.tr.g_terminal] = -np.inf
-            ubg[self.tr.g_terminal] = np.inf
-        if mode == "soft":
-            ubg[self.tr.g_soft] = soft_delta_m2
-        return lbg, ubg
-
-    def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
-              max_iter: int | None = None, precise: bool = False) -> Solution:
-        """Solve once from the primal guess w0, warm (with duals) when both multipliers are given;
-        ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER; ``precise``: the warm
-        start lies on the solution path (:meth:`path_tangent`), IPOPT starts at PRECISE_MU_INIT."""
-        if mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}")
-        warm = lam_x0 is not None and lam_g0 is not None
-        far = not self.landing_needed(pvec)
-        rows = self.tr.far_rows if far else slice(None)
-        lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
-        args = dict(x0=np.clip(w0, self.tr.lbw, self.tr.ubw), p=pvec, lbx=self.tr.lbw,
-                    ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
-        if warm:
-            args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
-        fatrop = self.settings.solver == "fatrop" and warm and not precise and self.layout(far) is not None
-        solver = None if fatrop else self.solver(warm, max_iter if warm else None, far, precise)
-        t0 = time.perf_counter()
-        try:
-            if fatrop:
-                x, lam_x, lam_g_rows, f, success, status, iters = self._solve_fatrop(far, args, warm, max_iter)
-                res = {"x": x, "lam_x": lam_x, "lam_g": lam_g_rows, "f": f}
-            else:
-                res = solver(**args)
-                stats = solver.stats()
-                status = str(stats.get("return_status", "unknown"))
-                success = bool(stats.get("success", False))
-                iters = int(stats.get("iter_count", -1))
-        except RuntimeError as exc:  # NaN in evaluation and the like
-            dt = time.perf_counter() - t0
-            return Solution(np.asarray(w0, float), np.zeros(self.tr.n_w), np.zeros(self.tr.n_g),
-                            False, f"error: {exc}".splitlines()[0][:200], -1, dt, math.nan)
-        dt = time.perf_counter() - t0
-        w = np.asarray(res["x"]).ravel()
-        if not np.all(np.isfinite(w)):
-            success, status = False, "nan_in_solution"
-        lam_g = np.zeros(self.tr.n_g)
-        lam_g[rows] = np.asarray(res["lam_g"]).ravel()
-        return Solution(w, np.asarray(res["lam_x"]).ravel(), lam_g, success, status, iters, dt,
-                        float(res["f"]))
-
-    def path_tangent(self, pvec: np.ndarray, sol: tuple, pvec_new: np.ndarray, mode: str = "hard"):
-        """A start for the parameters ``pvec_new`` from the solution ``sol`` = (w, lam_x, lam_g)
-        at ``pvec``: the solution moved along the tangent of the solution path
-        (:mod:`clio_reach.jump.sensitivity`), as (w, lam_x, lam_g) in the full layout; None when
-        the KKT system is singular."""
-        from .sensitivity import kkt_functions, tangent
-
-        far = not self.landing_needed(pvec)
-        rows = self.tr.far_rows if far else slice(None)
-        key = ("tangent", far)
-        if key not in self._solvers:
-            self._solvers[key] = kkt_functions((self.far_transcription() if far else self.tr).nlp)
-        lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
-        w, lam_x, lam_g = (np.asarray(a, float) for a in sol)
-        t = tangent(self._solvers[key], w, pvec, lam_g[rows], lam_x,
-                    np.asarray(pvec_new, float) - np.asarray(pvec, float), lbg[rows], ubg[rows],
-                    self.tr.lbw, self.tr.ubw)
-        if t is None:
-            return None
-        dw, dlam_g, dlam_x = t
-        lam_new = lam_g.copy()
-        lam_new[rows] = lam_g[rows] + dlam_g
-        return np.clip(w + dw, self.tr.lbw, self.tr.ubw), lam_x + dlam_x, lam_new
-
-    # --- decision-vector helpers ---------------------------------------------------------------
-
-    def unpack(self, w: np.ndarray) -> dict:
-        tr = self.tr
-        tf = float(w[tr.idx_tf])
-        states = w[tr.idx_states]
-        return {
-            "tf_s": tf,
-            "fun_N": float(w[tr.idx_fun]) * tr.force_scale_fu,
-            "fut_N": float(w[tr.idx_fut]) * tr.force_scale_fu,
-            "fub_N": float(w[tr.idx_fub]) * tr.force_scale_fu if tr.idx_fub is not None else 0.0,
-            "fr_N": w[tr.idx_fr] * tr.force_scale_fr[:, None],  # (K, N) [N]
-            "t_nodes_s": np.asarray(tr.node_time(tf)).ravel(),
-            "x_nodes": states,
-        }
-
-    def pack(self, tf_s, fun_N, fut_N, fr_N, state_at, fub_N: float = 0.0) -> np.ndarray:
-        """Decision vector from controls and a function ``state_at(t_s) -> (6,)`` for the nodes;
-        fr_N [N]: (K, N), or (N,) for every rope alike."""
-        tr = self.tr
-        w = np.zeros(tr.n_w)
-        w[tr.idx_tf] = tf_s
-        w[tr.idx_fun] = fun_N / tr.force_scale_fu
-        w[tr.idx_fut] = fut_N / tr.force_scale_fu
-        if tr.idx_fub is not None:
-            w[tr.idx_fub] = fub_N / tr.force_scale_fu
-        fr = np.broadcast_to(np.asarray(fr_N, float), tr.idx_fr.shape)
-        w[tr.idx_fr] = fr / tr.force_scale_fr[:, None]
-        times = np.asarray(tr.node_time(tf_s)).ravel()
-        for idx, t in zip(tr.idx_states, times):
-            w[idx] = state_at(t)
-        return w

@@ -17,7 +17,8 @@ from .. import __version__
 from .guess import clip_to_cone_3d, pendulum_guess, wind_in_guess
 from ..physics.targets import com_point, foot_point, landing_distance
 from ..physics.model import RobotParams
-from .ocp import JumpSolver, OCPSettings, Solution, Weights
+from .ocp import OCPSettings, Weights
+from .solver import JumpSolver, Solution
 from ..physics.scene import Scene, lift_off_frame, path_thresholds
 from .simulate import Replay, replay_plan, verify
 

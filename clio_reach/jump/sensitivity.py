@@ -15,7 +15,7 @@ along the parameter direction dp gives the linear system
 
 with H = hess_ww L and J_A = d g_A / dw.  Its solution (dw, dlam) is the tangent: a predictor
 w + dw, lam + dlam for the target moved by dp (the parameters p0, pf, mu, ... of
-:meth:`~clio_reach.jump.ocp.JumpSolver.parameters`; along a sweep's chains only pf moves),
+:meth:`~clio_reach.jump.solver.JumpSolver.parameters`; along a sweep's chains only pf moves),
 exact to first order, where a secant through the two previous plans is exact only on a
 straight, evenly stepped path and needs two plans.
 

@@ -46,7 +46,8 @@ import numpy as np
 
 from .. import __version__
 from ..config import Config, load_config_text, make_planner
-from ..jump.ocp import QUICK_MAX_ITER, SCREEN_COST_SHARE, Solution
+from ..jump.ocp import SCREEN_COST_SHARE
+from ..jump.solver import QUICK_MAX_ITER
 from ..jump.planner import Plan, rank_plans as _rank
 from ..physics import reach_bound
 from ..physics.scene import target_exclusion
@@ -464,7 +465,7 @@ class ChainState:
         """A start for the parameters ``pvec`` (the next target's hard-terminal solve, from the
         lift-off centre of mass ``p0``): the last
         plan moved along the tangent of the solution path from its own target ``sol_at``
-        (:meth:`~clio_reach.jump.ocp.JumpSolver.path_tangent`, exact to first order; unlike the
+        (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`, exact to first order; unlike the
         secant it needs one plan, not two on a line); None without a plan or when the KKT
         system is singular."""
         if self.sol is None or self.sol_at is None or not TANGENT_PREDICTOR:

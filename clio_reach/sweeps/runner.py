@@ -127,7 +127,7 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 def compile_nlps(cfg: Config, targets=None) -> int:
     """``[ocp] compiled = true``: the client compiles the NLPs that the workers will solve (the
     fine and the screening transcription, each near the surfaces and far from them as the
-    targets ask, :meth:`~clio_reach.jump.ocp.JumpSolver.landing_needed`; default targets: those
+    targets ask, :meth:`~clio_reach.jump.solver.JumpSolver.landing_needed`; default targets: those
     of the config's sweep chains) before they start, so
     that no worker spends a target's time limit compiling (:mod:`clio_reach.jump.compiled`;
     ~20 s per NLP, once: the cache serves every later run; each compile logs a line).  Returns

@@ -4,7 +4,7 @@ Made with the code of main at commit 3e9ce64 (before the robot became a list of 
 after the landing rule (h-wall: 19 more constraint rows per NLP, the landing points; the same
 statuses; verified plans: tf to 1.4e-9 s, energies to 1e-6 J, up to 4 iterations more or less),
 and re-made when targets farther than the landing radius from every plane got the NLP without the
-landing rows (h-solver, ocp.JumpSolver's far variant: every verified plan is 3e9ce64's again, its
+landing rows (h-solver, solver.JumpSolver's far variant: every verified plan is 3e9ce64's again, its
 iterations included; n_g stays the full NLP's):
 ``.venv/bin/python tests/data/make_single_rope_reference.py``.  configs/paper.toml with N = 12,
 mu = 0.7, lift-off (0.24, 0, -8) m, six targets, for both transcriptions and both impulse
