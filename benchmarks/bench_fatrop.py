@@ -108,7 +108,7 @@ import casadi as ca
 import numpy as np
 
 from clio_reach.config import load_config, make_planner
-from clio_reach.jump.solver import WARM_MAX_ITER, JumpSolver, Solution
+from clio_reach.jump.solver import FATROP_WARM, WARM_MAX_ITER, JumpSolver, Solution
 from clio_reach.jump.stages import StageLayout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,7 +121,7 @@ MU = 0.7
 # barrier parameter and bound push (the scan of the module docstring) and the production's
 # warm-solve cap (WARM_MAX_ITER)
 FATROP_OPTIONS = {"cold": {"print_level": 0, "tol": 1e-8, "max_iter": 300},
-                  "warm": {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4, "max_iter": WARM_MAX_ITER}}
+                  "warm": {**FATROP_WARM, "max_iter": WARM_MAX_ITER}}
 
 
 @dataclass

@@ -55,16 +55,25 @@ def compiler() -> str:
     return os.environ.get("CC") or "cc"
 
 
-def jit_options() -> dict | None:
-    """nlpsol options that compile the NLP's functions (CasADi's shell JIT) through the object
-    cache (:mod:`clio_reach.jump.cc_cache`); None without a C compiler (with a notice)."""
-    import shlex
+def _working_compiler() -> str | None:
+    """The C compiler (:func:`compiler`), or None with a one-line notice when there is none."""
     import shutil
-    import sys
 
     cc = compiler()
     if shutil.which(cc) is None:
         _notice(f"no C compiler '{cc}' found (set CC): the NLP stays interpreted")
+        return None
+    return cc
+
+
+def jit_options() -> dict | None:
+    """nlpsol options that compile the NLP's functions (CasADi's shell JIT) through the object
+    cache (:mod:`clio_reach.jump.cc_cache`); None without a C compiler (with a notice)."""
+    import shlex
+    import sys
+
+    cc = _working_compiler()
+    if cc is None:
         return None
     wrapper = " ".join(shlex.quote(a) for a in (sys.executable, str(Path(__file__).with_name("cc_cache.py")),
                                                  str(cache_dir() / "objects"), cc))
@@ -75,17 +84,18 @@ def jit_options() -> dict | None:
             "jit_options": {"compiler": wrapper, "flags": list(FLAGS), "verbose": False, "cleanup": False}}
 
 
-def jit_nlpsol(name: str, plugin: str, nlp: dict, opts: dict):
+def jit_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, key: str | None = None):
     """``ca.nlpsol(name, plugin, nlp, opts)`` with the NLP functions compiled (:func:`jit_options`)
     in a private temporary folder (the generated source, object and library are written to the
     working directory; the loaded library stays mapped after the folder is gone); interpreted
-    without a compiler.  Logs a line when the NLP is not yet in the cache."""
+    without a compiler.  Logs a line when the NLP (its :func:`nlp_key`, if known) is not yet in
+    the cache."""
     import tempfile
 
     jit = jit_options()
     if jit is None:
         return ca.nlpsol(name, plugin, nlp, opts)
-    marker = cache_dir() / "objects" / f"{nlp_key(nlp)}.{plugin}"
+    marker = cache_dir() / "objects" / f"{key or nlp_key(nlp)}.{plugin}"
     if not marker.is_file():
         logger.warning("compiling the NLP's functions for %s (%d variables, %d rows; about a minute, "
                        "once: cached in %s)", plugin, nlp["x"].numel(), nlp["g"].numel(), marker.parent)
@@ -138,13 +148,11 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | Non
     cache and load them (nlpsol options as :func:`cached_derivatives`); None when no compiler
     works or another process is compiling the same NLP (both: interpreted, as before)."""
     import fcntl
-    import shutil
     import subprocess
     import tempfile
 
-    cc = compiler()
-    if shutil.which(cc) is None:
-        _notice(f"no C compiler '{cc}' found (set CC): the NLP stays interpreted")
+    cc = _working_compiler()
+    if cc is None:
         return None
     key = key or nlp_key(nlp)
     folder = cache_dir()

@@ -186,7 +186,10 @@ class JumpSolver:
             if s.compiled:
                 from .compiled import jit_nlpsol
 
-                solver = jit_nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
+                if ("fatrop key", bool(far)) not in self._solvers:  # hashed once per NLP, not per option set
+                    self._solvers[("fatrop key", bool(far))] = nlp_key(L.nlp)
+                nkey = self._solvers[("fatrop key", bool(far))]
+                solver = jit_nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts, nkey)
             else:
                 solver = ca.nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
             self._solvers[key] = (solver, fopts["max_iter"])
