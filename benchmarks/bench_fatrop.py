@@ -88,9 +88,10 @@ What it says:
   the defaults, 37 iterations on the 12 m jump (mu_init 0.1: 37 too; 1: 34; 100: 94).
 
 Integrated since (``[ocp] solver = "fatrop"``, :class:`~clio_reach.jump.solver.JumpSolver`): the
-layout comes from any transcription (:mod:`clio_reach.jump.stages`), fatrop solves the warm
-starts and IPOPT the cold ones and the tangent starts (fatrop takes no multipliers, and from
-cold starts it failed where IPOPT did not), and with ``compiled`` its NLP functions are compiled
+layout comes from any transcription (:mod:`clio_reach.jump.stages`), fatrop solves the starts
+from a plan and the miss-distance solves from a guess, IPOPT the hard terminal constraint from a
+guess (there fatrop failed where IPOPT did not), each kind of start with fatrop options of its
+own (``FATROP_STARTS``, measured over whole sweeps), and with ``compiled`` its NLP functions are compiled
 once per NLP through an object cache shared by its option sets (:mod:`clio_reach.jump.cc_cache`).
 """
 
@@ -117,9 +118,9 @@ NEIGHBOURS = [(0.0, 0.0, -STEP_M), (0.0, 0.0, STEP_M), (-STEP_M, 0.0, 0.0), (STE
 MU = 0.7
 # fatrop's options (libfatrop 1.1.x as CasADi 3.8 ships it: no warm_start_init_point, and the
 # CasADi interface passes no multipliers in; a warm start is primal only): the cold set is
-# the production's tolerance and cap, fatrop's defaults otherwise; the warm set: a smaller
-# barrier parameter and bound push (the scan of the module docstring) and the production's
-# warm-solve cap (WARM_MAX_ITER)
+# the production's tolerance and cap, fatrop's defaults otherwise; the warm set: the barrier
+# parameter and bound push of the production's chain steps (FATROP_WARM) and its warm-solve
+# cap (WARM_MAX_ITER)
 FATROP_OPTIONS = {"cold": {"print_level": 0, "tol": 1e-8, "max_iter": 300},
                   "warm": {**FATROP_WARM, "max_iter": WARM_MAX_ITER}}
 

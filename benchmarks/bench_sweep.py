@@ -225,7 +225,7 @@ def bench_fatrop_sweep(config: Path, jobs: int, rounds: int, baseline: Path | No
     with tempfile.TemporaryDirectory() as d:
         variants = {} if baseline is None else {str(baseline): (baseline, config)}
         for name, solver, compiled in (("IPOPT, interpreted", "ipopt", False), ("IPOPT, compiled", "ipopt", True),
-                                       ("fatrop warm, compiled", "fatrop", True)):
+                                       ("fatrop, compiled", "fatrop", True)):
             path = Path(d) / f"{solver}-{compiled}-{config.name}"
             path.write_text(_with_compiled(config.read_text(), compiled, solver))
             variants[name] = (ROOT, path)
@@ -236,10 +236,10 @@ def bench_fatrop_sweep(config: Path, jobs: int, rounds: int, baseline: Path | No
         runs = _interleaved(variants, jobs, rounds, Path(d))
     _rounds_table(f"Sweep of {config.name}: fatrop for the warm starts against IPOPT, {jobs} job(s), "
                   f"{rounds} interleaved round(s)", "solver", runs, list(runs), "IPOPT, compiled",
-                  "fatrop warm, compiled")
+                  "fatrop, compiled")
     if baseline is not None:
-        o, b = runs["fatrop warm, compiled"], runs[str(baseline)]
-        print(f"{baseline} / fatrop warm, compiled: {sum(r[0] for r in b) / sum(r[0] for r in o):.2f}x wall "
+        o, b = runs["fatrop, compiled"], runs[str(baseline)]
+        print(f"{baseline} / fatrop, compiled: {sum(r[0] for r in b) / sum(r[0] for r in o):.2f}x wall "
               f"time, {sum(r[1] for r in b) / sum(r[1] for r in o):.2f}x CPU time")
 
 

@@ -120,7 +120,7 @@ def test_fatrop_finds_ipopts_optimum_and_multipliers(jump):
     rows = js.tr.far_rows if far else slice(None)
     lbg, ubg = js.bounds_g("hard", cfg.ocp.soft_delta_m2)
     w, lam_x, lam_g, f, ok, status, iters = js._solve_fatrop(
-        far, dict(x0=w0, p=pvec, lbg=lbg[rows], ubg=ubg[rows]), False, None)
+        far, dict(x0=w0, p=pvec, lbg=lbg[rows], ubg=ubg[rows]), "guess", None)
     assert ok and status == "Solve_Succeeded" and iters > 0
     assert abs(f - ref.objective) <= 1e-7 * abs(ref.objective)
     assert np.max(np.abs(w - ref.w)) < 1e-5
@@ -145,9 +145,34 @@ def test_fatrop_solves_the_warm_starts_and_ipopt_the_cold_ones(jump):
     assert any(k[0] == "fatrop" and k[1] and k[2] == 40 for k in fp.solver._solvers if isinstance(k, tuple))
     plan = fp.finish(p0, nb, MU, frame, fp.thresholds(p0, nb), warm, "hard", 0.0, warm.iterations, 1, "warm")
     assert plan.verified, plan.reason
+    tangent = fp.solver.path_tangent(pvec, (ref.w, ref.lam_x, ref.lam_g), pn)  # a start on the solution path
+    on_path = fp.solver.solve(pn, "hard", *tangent, max_iter=40, precise=True)
+    assert on_path.success and abs(on_path.objective - warm.objective) <= 1e-6 * abs(warm.objective)
+    assert not any(isinstance(k, tuple) and k[0] is True for k in fp.solver._solvers)    # no warm IPOPT built
     few = make_planner(dataclasses.replace(fcfg, ocp=dataclasses.replace(fcfg.ocp, max_iter=3))).solver
     capped = few.solve(pn, "hard", w0, ref.lam_x, ref.lam_g)
     assert not capped.success and capped.solver_status == "Maximum_Iterations_Exceeded"
+
+
+def test_fatrop_solves_the_miss_distance_from_a_guess_and_ipopt_what_it_cannot(jump):
+    cfg, planner, pvec, w0, ref = jump
+    fcfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="fatrop"))
+    fp = make_planner(fcfg)
+    p0 = np.asarray(cfg.p0_m, float)
+    frame = fp.frame(p0)
+    mpv = fp.solver.parameters(p0, TARGET, MU, frame.normal, frame.tangent, fp.thresholds(p0, TARGET), "miss")
+    miss = fp.solver.solve(mpv, "miss", w0)
+    built = [k for k in fp.solver._solvers if isinstance(k, tuple) and k[0] in ("fatrop", False, True)]
+    assert miss.success and [k[1] for k in built] == ["guess"]          # fatrop's, no IPOPT built
+    iref = planner.solver.solve(mpv, "miss", w0)                        # IPOPT's, the same optimum
+    assert iref.success and abs(miss.objective - iref.objective) <= 1e-7      # within the tolerance
+    assert fp.solver.miss_m(miss.w, TARGET) < 1e-3 and planner.solver.miss_m(iref.w, TARGET) < 1e-3
+    # a guess fatrop cannot solve (here: within 3 iterations) is handed to IPOPT
+    few = make_planner(dataclasses.replace(fcfg, ocp=dataclasses.replace(fcfg.ocp, max_iter=3))).solver
+    failed = few.solve(mpv, "miss", w0)
+    assert not failed.success and failed.solver_status == "Maximum_Iterations_Exceeded"
+    assert (False, None, False, False) in few._solvers or (False, None, True, False) in few._solvers
+    assert failed.iterations > 3                                         # fatrop's and IPOPT's
 
 
 def test_a_sweep_with_fatrop_gives_ipopts_verdicts(tmp_path):

@@ -135,13 +135,12 @@ class OCPSettings:
     solver: "ipopt" (IPOPT with MUMPS, the default) or "fatrop" (a Riccati-based interior-point
     method for the NLP written stage by stage, :mod:`clio_reach.jump.stages`; with ``compiled``
     its NLP functions are compiled by CasADi's JIT through a cache, about a minute per NLP once).
-    fatrop solves the warm-started solves (a start with multipliers: a neighbour's plan, the
-    chain steps), IPOPT the cold ones and the starts on the solution path (the KKT tangent,
-    ``precise``, whose multipliers fatrop would drop).  Measured on the default sweep
-    (configs/paper.toml, compiled, one job): per iteration fatrop took 0.44-1.6 ms against
-    IPOPT's 1.7-4.2 ms, with as many iterations on the capped chain steps (21.1 against 20.4
-    per solve) and 2.6x as many on the warm screening solves; from cold starts it failed 60 of
-    103 hard solves at the 300-iteration cap, where IPOPT converged in 14 iterations each.
+    fatrop solves every start with multipliers (a neighbour's plan, the chain steps, a start on
+    the solution path) and the miss-distance solves from a guess (IPOPT takes over where fatrop
+    fails one); IPOPT the hard terminal constraint from a guess, where fatrop failed 60 of 103
+    solves of the default sweep.  Measured on the default sweep (configs/paper.toml, compiled,
+    one job): per iteration fatrop took 0.4-0.9 ms against IPOPT's 1.7-4.2 ms; its option sets
+    per kind of start: :data:`clio_reach.jump.solver.FATROP_STARTS`.
     In the dataset's hash (its iterates differ).
     """
 

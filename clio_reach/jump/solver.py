@@ -28,13 +28,27 @@ PRECISE_MU_INIT = 1e-7     # IPOPT's mu_init and warm-start bound pushes for a s
 PRECISE_BOUND_PUSH = 1e-9  # the solution path (measured on 34 chain steps of configs/paper.toml:
 #                            319 iterations against 418 at the warm_mu_init 1e-3 / push 1e-6;
 #                            from the neighbour's plan itself 663; benchmarks/bench_chain_steps.py)
-# fatrop's options for a warm start (libfatrop 1.1 as CasADi 3.8 ships it: the interface passes no
-# multipliers in, so a warm start is primal only): a smaller barrier parameter and bound push.
-# Measured over 15 chain steps of configs/paper.toml (benchmarks/bench_fatrop.py): fatrop's
-# defaults 344 iterations, these 292 with no failure; mu_init 1e-4 or less failed 1-2 steps
-FATROP_WARM = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
+# fatrop's option sets (libfatrop 1.1 as CasADi 3.8 ships it: the interface passes no
+# multipliers in, so every start is primal only), by the kind of start. Measured on the default
+# sweep (configs/paper.toml, compiled, one job, the same verdict, plan and miss distance to 1e-6 m
+# on all 4428 targets in every variant; iterations of the whole sweep): a chain step (a hard
+# terminal constraint from a neighbour's plan) re-centres from a larger barrier parameter
+# (mu_init 1e-1 / bound_push 1e-2: 688 of 816 chain steps converge within their cap, against
+# 645 at 1e-2 / 1e-4 and 599 at 1e-3 / 1e-6; 78 457 iterations against 84 254); a miss-distance
+# solve (always feasible) from a plan starts near the barrier's end (1e-4 / 1e-8: 12.4
+# iterations per screening solve against 30.2 at 1e-2 / 1e-4; 1e-5 / 1e-9 the same); a
+# miss-distance solve from a guess (a cold start, or a coarse plan resampled) keeps 1e-2 / 1e-4
+# (57 iterations on the fine NLP, as many as IPOPT's, at a quarter of IPOPT's time per iteration);
+# a start on the solution path (the KKT tangent, whose multipliers are dropped) takes the chain
+# step's set: 112 of 114 converge in 17 iterations at 16 ms a solve, against 113 in 7.7 at 27 ms
+# with IPOPT (a set of its own, 1e-3 / 1e-6: 111 in 13.3 at 13 ms, but a build of its own, ~1 s
+# of every worker; an option set's build is most of what a fatrop solver costs a worker)
+FATROP_WARM = {"mu_init": 1e-1, "bound_push": 1e-2, "bound_frac": 1e-2}
+FATROP_MISS = {"mu_init": 1e-4, "bound_push": 1e-8, "bound_frac": 1e-8}
+FATROP_GUESS = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
 FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
 #                                        each cap is a solver of its own (its option set)
+FATROP_STARTS = {"warm": FATROP_WARM, "miss": FATROP_MISS, "guess": FATROP_GUESS}
 
 
 @dataclass
@@ -167,20 +181,21 @@ class JumpSolver:
                 self._solvers[key] = None
         return self._solvers[key]
 
-    def fatrop_solver(self, warm: bool, max_iter: int | None = None, far: bool = False):
-        """fatrop on the stage-wise NLP: the cold option set, or a warm one whose iteration cap
-        is ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS."""
+    def fatrop_solver(self, start: str, max_iter: int | None = None, far: bool = False):
+        """fatrop on the stage-wise NLP with the option set of a ``start`` (a key of
+        FATROP_STARTS: "warm", "miss" or "guess"); a warm or miss start's iteration cap is
+        ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS, a guess has the
+        settings' max_iter."""
         s = self.settings
-        cap = None
-        if warm:
+        cap = int(s.max_iter)
+        if start != "guess":
             want = min(s.max_iter, max_iter or WARM_MAX_ITER)
             cap = min(s.max_iter, next((c for c in FATROP_CAPS if c >= want), want))
-        key = ("fatrop", bool(warm), cap, bool(far))
+        key = ("fatrop", start, cap, bool(far))
         if key not in self._solvers:
             L = self.layout(far)
-            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), "max_iter": int(s.max_iter)}
-            if warm:
-                fopts.update(FATROP_WARM, max_iter=int(cap))
+            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **FATROP_STARTS[start],
+                     "max_iter": int(cap)}
             opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
                     "fatrop": fopts, "print_time": bool(s.verbose)}
             if s.compiled:
@@ -192,14 +207,28 @@ class JumpSolver:
                 solver = jit_nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts, nkey)
             else:
                 solver = ca.nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
-            self._solvers[key] = (solver, fopts["max_iter"])
+            self._solvers[key] = (solver, cap)
         return self._solvers[key]
 
-    def _solve_fatrop(self, far: bool, args: dict, warm: bool, max_iter) -> tuple:
-        """One fatrop solve of the nlpsol arguments ``args`` (the transcription's layout):
-        (x, lam_x, lam_g in that layout, f, success, status, iterations)."""
+    def fatrop_start(self, mode: str, warm: bool, precise: bool, far: bool) -> str | None:
+        """Which of fatrop's option sets (FATROP_STARTS) solves a start, or None for IPOPT.
+        With ``[ocp] solver = "fatrop"``: a start with multipliers ("warm", a start on the
+        solution path too; "miss" in the miss-distance mode), and a miss-distance solve from a
+        guess ("guess").  The hard terminal constraint from a guess stays IPOPT's: there fatrop
+        failed 60 of 103 hard solves of the default sweep at the 300-iteration cap, where IPOPT
+        took 14 iterations each."""
+        if self.settings.solver != "fatrop" or self.layout(far) is None:
+            return None
+        if warm:
+            return "miss" if mode == "miss" else "warm"
+        return "guess" if mode == "miss" else None
+
+    def _solve_fatrop(self, far: bool, args: dict, start: str, max_iter) -> tuple:
+        """One fatrop solve of the nlpsol arguments ``args`` (the transcription's layout) with
+        the option set of ``start``: (x, lam_x, lam_g in that layout, f, success, status,
+        iterations)."""
         L = self.layout(far)
-        solver, cap = self.fatrop_solver(warm, max_iter, far)
+        solver, cap = self.fatrop_solver(start, max_iter, far)
         lbg, ubg = L.bounds_g(args["lbg"], args["ubg"])
         res = solver(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
                      lbg=lbg, ubg=ubg)
@@ -267,19 +296,28 @@ class JumpSolver:
                     ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
-        fatrop = self.settings.solver == "fatrop" and warm and not precise and self.layout(far) is not None
-        solver = None if fatrop else self.solver(warm, max_iter if warm else None, far, precise)
+        start = self.fatrop_start(mode, warm, precise, far)
+        if start is not None:
+            self.fatrop_solver(start, max_iter, far)  # built before the clock starts, as IPOPT's
+        else:
+            solver = self.solver(warm, max_iter if warm else None, far, precise)
         t0 = time.perf_counter()
         try:
-            if fatrop:
-                x, lam_x, lam_g_rows, f, success, status, iters = self._solve_fatrop(far, args, warm, max_iter)
+            res, iters_before = None, 0
+            if start is not None:
+                x, lam_x, lam_g_rows, f, success, status, iters = self._solve_fatrop(far, args, start, max_iter)
                 res = {"x": x, "lam_x": lam_x, "lam_g": lam_g_rows, "f": f}
-            else:
+                if start == "guess" and not success:
+                    # a guess that fatrop cannot solve goes to IPOPT (measured on the default
+                    # sweep: 14 of 132 cold miss-distance solves), so that no solve is lost
+                    res, iters_before = None, max(iters, 0)
+                    solver = self.solver(warm, None, far, precise)
+            if res is None:
                 res = solver(**args)
                 stats = solver.stats()
                 status = str(stats.get("return_status", "unknown"))
                 success = bool(stats.get("success", False))
-                iters = int(stats.get("iter_count", -1))
+                iters = int(stats.get("iter_count", -1)) + iters_before
         except RuntimeError as exc:  # NaN in evaluation and the like
             dt = time.perf_counter() - t0
             return Solution(np.asarray(w0, float), np.zeros(self.tr.n_w), np.zeros(self.tr.n_g),

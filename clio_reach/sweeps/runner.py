@@ -161,7 +161,7 @@ def compile_nlps(cfg: Config, targets=None) -> int:
             compiled += cached_derivatives(nlp) is None
             js.solver(False, far=far)
             if cfg.ocp.solver == "fatrop":  # fatrop's NLP functions: their objects into the cache
-                js.fatrop_solver(True, far=far)
+                js.fatrop_solver("warm", far=far)
     return compiled
 
 
