@@ -246,5 +246,6 @@ def test_compiled_fatrop_solvers_share_their_objects_and_plan_as_interpreted(tmp
     assert _compiles(log) == 1      # one compile for the 4 compiled fatrop solvers of 2 planners
     assert [p.name for p in tmp_path.iterdir() if p.suffix in (".c", ".o", ".so")] == []   # nothing in the cwd
     assert all(r.success for r in results)
-    for r in results:
-        assert r.iterations == results[0].iterations and np.max(np.abs(r.w - results[0].w)) < 1e-9
+    for i, r in enumerate(results):   # compiled or not, the same iterates at each cap (its option set)
+        same = results[i % 2]
+        assert r.iterations == same.iterations and np.max(np.abs(r.w - same.w)) < 1e-9

@@ -43,7 +43,13 @@ PRECISE_BOUND_PUSH = 1e-9  # the solution path (measured on 34 chain steps of co
 # step's set: 112 of 114 converge in 17 iterations at 16 ms a solve, against 113 in 7.7 at 27 ms
 # with IPOPT (a set of its own, 1e-3 / 1e-6: 111 in 13.3 at 13 ms, but a build of its own, ~1 s
 # of every worker; an option set's build is most of what a fatrop solver costs a worker)
+# The quick start from the same target's plan at the nearest mu (QUICK_MAX_ITER, a study's
+# later mu) lies near the end of the barrier path too: 1e-4 / 1e-8 (configs/friction-study.toml at
+# mu = 0.7, 0.8, one job: 737 of 831 converge within the 18 iterations, 11.6 each, against 683 in
+# 15.4 at the chain steps' set; 83 285 iterations in all against 87 954; 1e-2 / 1e-4: 748 in 13.2,
+# 84 462; the same 3318 reachable targets in every variant)
 FATROP_WARM = {"mu_init": 1e-1, "bound_push": 1e-2, "bound_frac": 1e-2}
+FATROP_SEED = {"mu_init": 1e-4, "bound_push": 1e-8, "bound_frac": 1e-8}
 FATROP_MISS = {"mu_init": 1e-4, "bound_push": 1e-8, "bound_frac": 1e-8}
 FATROP_GUESS = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
 FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
@@ -185,7 +191,8 @@ class JumpSolver:
         """fatrop on the stage-wise NLP with the option set of a ``start`` (a key of
         FATROP_STARTS: "warm", "miss" or "guess"); a warm or miss start's iteration cap is
         ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS, a guess has the
-        settings' max_iter."""
+        settings' max_iter; a warm start capped at QUICK_MAX_ITER (a plan at the nearest mu) has
+        FATROP_SEED's options."""
         s = self.settings
         cap = int(s.max_iter)
         if start != "guess":
@@ -194,8 +201,8 @@ class JumpSolver:
         key = ("fatrop", start, cap, bool(far))
         if key not in self._solvers:
             L = self.layout(far)
-            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **FATROP_STARTS[start],
-                     "max_iter": int(cap)}
+            options = FATROP_SEED if start == "warm" and cap <= QUICK_MAX_ITER else FATROP_STARTS[start]
+            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **options, "max_iter": int(cap)}
             opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
                     "fatrop": fopts, "print_time": bool(s.verbose)}
             if s.compiled:
