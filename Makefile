@@ -220,7 +220,7 @@ nightly: | $(STAMP)
 
 # --- checks -------------------------------------------------------------------------------
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 # BASELINE=DIR: a checkout of the baseline commit (git worktree add --detach DIR 3e9ce64) for
 # the benchmarks that compare against one in the same run
