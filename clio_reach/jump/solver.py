@@ -49,12 +49,12 @@ PRECISE_BOUND_PUSH = 1e-9  # the solution path (measured on 34 chain steps of co
 # 15.4 at the chain steps' set; 83 285 iterations in all against 87 954; 1e-2 / 1e-4: 748 in 13.2,
 # 84 462; the same 3318 reachable targets in every variant)
 FATROP_WARM = {"mu_init": 1e-1, "bound_push": 1e-2, "bound_frac": 1e-2}
-FATROP_SEED = {"mu_init": 1e-4, "bound_push": 1e-8, "bound_frac": 1e-8}
 FATROP_MISS = {"mu_init": 1e-4, "bound_push": 1e-8, "bound_frac": 1e-8}
+FATROP_SEED = FATROP_MISS  # measured on its own, the same values
 FATROP_GUESS = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
 FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
 #                                        each cap is a solver of its own (its option set)
-FATROP_STARTS = {"warm": FATROP_WARM, "miss": FATROP_MISS, "guess": FATROP_GUESS}
+FATROP_STARTS = {"warm": FATROP_WARM, "seed": FATROP_SEED, "miss": FATROP_MISS, "guess": FATROP_GUESS}
 
 
 @dataclass
@@ -189,10 +189,9 @@ class JumpSolver:
 
     def fatrop_solver(self, start: str, max_iter: int | None = None, far: bool = False):
         """fatrop on the stage-wise NLP with the option set of a ``start`` (a key of
-        FATROP_STARTS: "warm", "miss" or "guess"); a warm or miss start's iteration cap is
-        ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS, a guess has the
-        settings' max_iter; a warm start capped at QUICK_MAX_ITER (a plan at the nearest mu) has
-        FATROP_SEED's options."""
+        FATROP_STARTS, see :meth:`fatrop_start`); a start from a plan has the iteration cap
+        ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS, a guess the
+        settings' max_iter."""
         s = self.settings
         cap = int(s.max_iter)
         if start != "guess":
@@ -201,8 +200,8 @@ class JumpSolver:
         key = ("fatrop", start, cap, bool(far))
         if key not in self._solvers:
             L = self.layout(far)
-            options = FATROP_SEED if start == "warm" and cap <= QUICK_MAX_ITER else FATROP_STARTS[start]
-            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **options, "max_iter": int(cap)}
+            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **FATROP_STARTS[start],
+                     "max_iter": int(cap)}
             opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
                     "fatrop": fopts, "print_time": bool(s.verbose)}
             if s.compiled:
@@ -217,17 +216,20 @@ class JumpSolver:
             self._solvers[key] = (solver, cap)
         return self._solvers[key]
 
-    def fatrop_start(self, mode: str, warm: bool, precise: bool, far: bool) -> str | None:
+    def fatrop_start(self, mode: str, warm: bool, max_iter: int | None, far: bool) -> str | None:
         """Which of fatrop's option sets (FATROP_STARTS) solves a start, or None for IPOPT.
         With ``[ocp] solver = "fatrop"``: a start with multipliers ("warm", a start on the
-        solution path too; "miss" in the miss-distance mode), and a miss-distance solve from a
+        solution path too; "seed" when capped at QUICK_MAX_ITER, the quick start from a plan at
+        the nearest mu; "miss" in the miss-distance mode), and a miss-distance solve from a
         guess ("guess").  The hard terminal constraint from a guess stays IPOPT's: there fatrop
         failed 60 of 103 hard solves of the default sweep at the 300-iteration cap, where IPOPT
         took 14 iterations each."""
         if self.settings.solver != "fatrop" or self.layout(far) is None:
             return None
+        if warm and mode == "miss":
+            return "miss"
         if warm:
-            return "miss" if mode == "miss" else "warm"
+            return "seed" if max_iter is not None and max_iter <= QUICK_MAX_ITER else "warm"
         return "guess" if mode == "miss" else None
 
     def _solve_fatrop(self, far: bool, args: dict, start: str, max_iter) -> tuple:
@@ -303,7 +305,7 @@ class JumpSolver:
                     ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
-        start = self.fatrop_start(mode, warm, precise, far)
+        start = self.fatrop_start(mode, warm, max_iter, far)
         if start is not None:
             self.fatrop_solver(start, max_iter, far)  # built before the clock starts, as IPOPT's
         else:
