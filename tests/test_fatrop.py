@@ -249,3 +249,38 @@ def test_compiled_fatrop_solvers_share_their_objects_and_plan_as_interpreted(tmp
     for i, r in enumerate(results):   # compiled or not, the same iterates at each cap (its option set)
         same = results[i % 2]
         assert r.iterations == same.iterations and np.max(np.abs(r.w - same.w)) < 1e-9
+
+
+def test_a_built_fatrop_solver_is_loaded_from_the_cache_and_a_damaged_one_built_again(tmp_path, monkeypatch, caplog):
+    import logging
+
+    from clio_reach.jump import compiled
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    small = _paper(6, solver="fatrop", compiled=True)
+    built = []
+    build = compiled._jit_build
+    monkeypatch.setattr(compiled, "_jit_build", lambda *a: built.append(a[0]) or build(*a))
+
+    def warm_solve():
+        planner = make_planner(small)
+        js = planner.solver
+        p0 = np.asarray(small.p0_m, float)
+        frame = planner.frame(p0)
+        pvec = js.parameters(p0, TARGET, MU, frame.normal, frame.tangent, planner.thresholds(p0, TARGET), "hard")
+        cold = js.solve(pvec, "hard", dict(planner.cold_starts(p0, TARGET, frame, MU))["cold"]())
+        return js.solve(pvec, "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=40)
+
+    first = warm_solve()
+    assert first.success and built == ["clio_jump_fatrop"]
+    kept = list((tmp_path / "cache" / "solvers").glob("*.casadi.z"))
+    assert len(kept) == 1
+    again = warm_solve()                                    # a new planner: loaded, not built
+    assert built == ["clio_jump_fatrop"]
+    assert again.iterations == first.iterations and np.array_equal(again.w, first.w)
+    kept[0].write_bytes(kept[0].read_bytes()[:1000])        # a damaged file
+    with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
+        third = warm_solve()
+    assert built == ["clio_jump_fatrop"] * 2 and "ignoring the cached solver" in caplog.text
+    assert third.iterations == first.iterations and np.array_equal(third.w, first.w)
+    assert len(kept[0].read_bytes()) > 1000                 # built again and kept

@@ -25,8 +25,12 @@ fatrop (``[ocp] solver = "fatrop"``) takes no derivative functions from outside:
 solvers (one per option set) generates and compiles its own NLP functions (CasADi's JIT,
 :func:`jit_nlpsol`).  The C compiler is then called through :mod:`clio_reach.jump.cc_cache`,
 which keeps the objects in ``objects/`` of the same folder, keyed by their source: an NLP
-compiles once (about a minute) for every option set, worker and later run, and a cached build
-takes the code generation and the link (~0.7 s).
+compiles once (about a minute) for every option set, worker and later run.  The built solver
+is kept too (``solvers/``: CasADi's serialisation, the library embedded, zlib-compressed; keyed
+by the NLP key, the solver's options and the CasADi version): a later build of the same solver
+loads it instead of deriving and generating its code again (the fine NLP of configs/paper.toml:
+1.2-1.6 s against 2.7-4.1 s built, on a slow day; a one-job default sweep's builds 6.6 s
+against 14.5 s).
 """
 
 from __future__ import annotations
@@ -85,17 +89,58 @@ def jit_options() -> dict | None:
 
 
 def jit_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, key: str | None = None):
-    """``ca.nlpsol(name, plugin, nlp, opts)`` with the NLP functions compiled (:func:`jit_options`)
-    in a private temporary folder (the generated source, object and library are written to the
-    working directory; the loaded library stays mapped after the folder is gone); interpreted
-    without a compiler.  Logs a line when the NLP (its :func:`nlp_key`, if known) is not yet in
-    the cache."""
-    import tempfile
+    """``ca.nlpsol(name, plugin, nlp, opts)`` with the NLP functions compiled (:func:`jit_options`),
+    the built solver itself kept in the cache (:func:`solver_path`) and loaded from there by
+    every later build of the same solver; interpreted without a compiler."""
+    import zlib
 
     jit = jit_options()
     if jit is None:
         return ca.nlpsol(name, plugin, nlp, opts)
-    marker = cache_dir() / "objects" / f"{key or nlp_key(nlp)}.{plugin}"
+    key = key or nlp_key(nlp)
+    path = solver_path(name, plugin, opts, key)
+    if path.is_file():
+        try:
+            return ca.Function.deserialize(zlib.decompress(path.read_bytes()).decode("ascii"))
+        except (OSError, RuntimeError, UnicodeDecodeError, zlib.error) as exc:  # damaged: built again
+            _notice(f"ignoring the cached solver {path} ({str(exc).splitlines()[0][:120]})")
+    solver, text = _jit_build(name, plugin, nlp, opts, jit, key)
+    if text is not None:
+        import tempfile
+
+        tmp = None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
+            with os.fdopen(fd, "wb") as fh:   # zlib: its checksum finds a damaged file before CasADi reads it
+                fh.write(zlib.compress(text.encode("ascii"), 1))
+            os.replace(tmp, path)   # atomic: a reader finds the whole file or none
+        except OSError as exc:   # a full disk, a read-only cache: built again next time
+            _notice(f"cannot keep the built solver in {path.parent} ({exc})")
+            if tmp is not None and os.path.exists(tmp):
+                os.unlink(tmp)
+    return solver
+
+
+def solver_path(name: str, plugin: str, opts: dict, key: str) -> Path:
+    """Where :func:`jit_nlpsol` keeps a built solver: ``solvers/<hash>.casadi.z`` in
+    :func:`cache_dir`, the hash of the NLP's :func:`nlp_key`, the plugin, the solver's name and
+    options and the CasADi version (the NLP key holds the compiler and its flags)."""
+    import json
+
+    text = json.dumps([key, plugin, name, opts, ca.__version__], sort_keys=True, default=repr)
+    return cache_dir() / "solvers" / f"{hashlib.sha256(text.encode()).hexdigest()[:32]}.casadi.z"
+
+
+def _jit_build(name: str, plugin: str, nlp: dict, opts: dict, jit: dict, key: str):
+    """Build the compiled solver in a private temporary folder (the generated source, object
+    and library are written to the working directory; the loaded library stays mapped after
+    the folder is gone): (solver, its serialisation with the library embedded, or None when
+    the compiler failed and the solver is interpreted).  Logs a line when the NLP is not yet
+    in the object cache."""
+    import tempfile
+
+    marker = cache_dir() / "objects" / f"{key}.{plugin}"
     if not marker.is_file():
         logger.warning("compiling the NLP's functions for %s (%d variables, %d rows; about a minute, "
                        "once: cached in %s)", plugin, nlp["x"].numel(), nlp["g"].numel(), marker.parent)
@@ -103,15 +148,21 @@ def jit_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, key: str | None = 
     with tempfile.TemporaryDirectory(prefix="clio-jit-") as tmp:
         os.chdir(tmp)
         try:
-            solver = ca.nlpsol(name, plugin, nlp, {**opts, **jit})
-        except RuntimeError as exc:  # the compiler failed: interpreted
-            _notice(f"compiling the NLP failed ({str(exc).splitlines()[0][:160]}): it stays interpreted")
-            return ca.nlpsol(name, plugin, nlp, opts)
+            try:
+                solver = ca.nlpsol(name, plugin, nlp, {**opts, **jit, "jit_serialize": "embed"})
+            except RuntimeError as exc:  # the compiler failed: interpreted
+                _notice(f"compiling the NLP failed ({str(exc).splitlines()[0][:160]}): it stays interpreted")
+                return ca.nlpsol(name, plugin, nlp, opts), None
+            try:
+                text = solver.serialize()   # here, while the library is on disk
+            except RuntimeError as exc:  # not serialisable: built again next time
+                _notice(f"cannot keep the built solver ({str(exc).splitlines()[0][:160]})")
+                text = None
         finally:
             os.chdir(cwd)
     marker.parent.mkdir(parents=True, exist_ok=True)
     marker.touch()
-    return solver
+    return solver, text
 
 
 def nlp_key(nlp: dict) -> str:
