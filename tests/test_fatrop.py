@@ -261,26 +261,35 @@ def test_a_built_fatrop_solver_is_loaded_from_the_cache_and_a_damaged_one_built_
     built = []
     build = compiled._jit_build
     monkeypatch.setattr(compiled, "_jit_build", lambda *a: built.append(a[0]) or build(*a))
+    p0 = np.asarray(small.p0_m, float)
+
+    def hard(planner):
+        frame = planner.frame(p0)
+        return planner.solver.parameters(p0, TARGET, MU, frame.normal, frame.tangent,
+                                         planner.thresholds(p0, TARGET), "hard")
+
+    def kept(planner):   # the chain steps' solver, of the NLP variant the target needs
+        js = planner.solver
+        return js.fatrop_kept("warm", 40, far=not js.landing_needed(hard(planner)))
 
     def warm_solve():
         planner = make_planner(small)
         js = planner.solver
-        p0 = np.asarray(small.p0_m, float)
-        frame = planner.frame(p0)
-        pvec = js.parameters(p0, TARGET, MU, frame.normal, frame.tangent, planner.thresholds(p0, TARGET), "hard")
-        cold = js.solve(pvec, "hard", dict(planner.cold_starts(p0, TARGET, frame, MU))["cold"]())
-        return js.solve(pvec, "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=40)
+        cold = js.solve(hard(planner), "hard", dict(planner.cold_starts(p0, TARGET, planner.frame(p0), MU))["cold"]())
+        assert not any(js.fatrop_kept("miss", far=far) for far in (False, True))
+        return js.solve(hard(planner), "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=40)
 
+    assert not kept(make_planner(small))
     first = warm_solve()
-    assert first.success and built == ["clio_jump_fatrop"]
-    kept = list((tmp_path / "cache" / "solvers").glob("*.casadi.z"))
-    assert len(kept) == 1
+    assert first.success and built == ["clio_jump_fatrop"] and kept(make_planner(small))
+    kept_files = list((tmp_path / "cache" / "solvers").glob("*.casadi.z"))
+    assert len(kept_files) == 1
     again = warm_solve()                                    # a new planner: loaded, not built
     assert built == ["clio_jump_fatrop"]
     assert again.iterations == first.iterations and np.array_equal(again.w, first.w)
-    kept[0].write_bytes(kept[0].read_bytes()[:1000])        # a damaged file
+    kept_files[0].write_bytes(kept_files[0].read_bytes()[:1000])   # a damaged file
     with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
         third = warm_solve()
     assert built == ["clio_jump_fatrop"] * 2 and "ignoring the cached solver" in caplog.text
     assert third.iterations == first.iterations and np.array_equal(third.w, first.w)
-    assert len(kept[0].read_bytes()) > 1000                 # built again and kept
+    assert len(kept_files[0].read_bytes()) > 1000           # built again and kept

@@ -54,6 +54,7 @@ FATROP_SEED = FATROP_MISS  # measured on its own, the same values
 FATROP_GUESS = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
 FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
 #                                        each cap is a solver of its own (its option set)
+FATROP_NAME = "clio_jump_fatrop"  # the nlpsol's name (part of a kept solver's cache key)
 FATROP_STARTS = {"warm": FATROP_WARM, "seed": FATROP_SEED, "miss": FATROP_MISS, "guess": FATROP_GUESS}
 
 
@@ -192,29 +193,48 @@ class JumpSolver:
         FATROP_STARTS, see :meth:`fatrop_start`); a start from a plan has the iteration cap
         ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS, a guess the
         settings' max_iter."""
+        cap, opts = self._fatrop_options(start, max_iter, far)
+        key = ("fatrop", start, cap, bool(far))
+        if key not in self._solvers:
+            L = self.layout(far)
+            if self.settings.compiled:
+                from .compiled import jit_nlpsol
+
+                solver = jit_nlpsol(FATROP_NAME, "fatrop", L.nlp, opts, self._fatrop_key(far))
+            else:
+                solver = ca.nlpsol(FATROP_NAME, "fatrop", L.nlp, opts)
+            self._solvers[key] = (solver, cap)
+        return self._solvers[key]
+
+    def _fatrop_options(self, start: str, max_iter: int | None, far: bool) -> tuple:
+        """(iteration cap, nlpsol options) of the fatrop solver of :meth:`fatrop_solver`."""
         s = self.settings
         cap = int(s.max_iter)
         if start != "guess":
             want = min(s.max_iter, max_iter or WARM_MAX_ITER)
             cap = min(s.max_iter, next((c for c in FATROP_CAPS if c >= want), want))
-        key = ("fatrop", start, cap, bool(far))
-        if key not in self._solvers:
-            L = self.layout(far)
-            fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **FATROP_STARTS[start],
-                     "max_iter": int(cap)}
-            opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
-                    "fatrop": fopts, "print_time": bool(s.verbose)}
-            if s.compiled:
-                from .compiled import jit_nlpsol
+        L = self.layout(far)
+        fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **FATROP_STARTS[start],
+                 "max_iter": int(cap)}
+        return cap, {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
+                     "fatrop": fopts, "print_time": bool(s.verbose)}
 
-                if ("fatrop key", bool(far)) not in self._solvers:  # hashed once per NLP, not per option set
-                    self._solvers[("fatrop key", bool(far))] = nlp_key(L.nlp)
-                nkey = self._solvers[("fatrop key", bool(far))]
-                solver = jit_nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts, nkey)
-            else:
-                solver = ca.nlpsol("clio_jump_fatrop", "fatrop", L.nlp, opts)
-            self._solvers[key] = (solver, cap)
-        return self._solvers[key]
+    def _fatrop_key(self, far: bool) -> str:
+        """The stage-wise NLP's cache key (:func:`~clio_reach.jump.compiled.nlp_key`), hashed
+        once per NLP, not per option set."""
+        if ("fatrop key", bool(far)) not in self._solvers:
+            self._solvers[("fatrop key", bool(far))] = nlp_key(self.layout(far).nlp)
+        return self._solvers[("fatrop key", bool(far))]
+
+    def fatrop_kept(self, start: str, max_iter: int | None = None, far: bool = False) -> bool:
+        """Is the compiled fatrop solver of :meth:`fatrop_solver` already in the cache
+        (:func:`~clio_reach.jump.compiled.solver_path`), so that building it loads it?"""
+        from .compiled import solver_path
+
+        if not self.settings.compiled or self.layout(far) is None:
+            return False
+        _, opts = self._fatrop_options(start, max_iter, far)
+        return solver_path(FATROP_NAME, "fatrop", opts, self._fatrop_key(far)).is_file()
 
     def fatrop_start(self, mode: str, warm: bool, max_iter: int | None, far: bool) -> str | None:
         """Which of fatrop's option sets (FATROP_STARTS) solves a start, or None for IPOPT.

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..config import Config
 from ..status import EXCLUDED, NOT_REACHED, REACHABLE
-from .chains import ChainState, default_jobs, grid_neighbours, make_chains, sweep_axes, worth_filling
+from .chains import CHAIN_MAX_ITER, ChainState, default_jobs, grid_neighbours, make_chains, sweep_axes, worth_filling
 from .dispatch import FaultCounts, Task, open_workers, plan_tasks, with_mirror
 from .frontier import grid_rows
 from .store import SweepStore, load_results, load_warm_starts, resolve_config_hash, target_key
@@ -158,10 +158,12 @@ def compile_nlps(cfg: Config, targets=None) -> int:
                 break
         for far in sorted(variants):
             nlp = (js.far_transcription() if far else js.tr).nlp
-            compiled += cached_derivatives(nlp) is None
-            js.solver(False, far=far)
-            if cfg.ocp.solver == "fatrop":  # fatrop's NLP functions: their objects into the cache
-                js.fatrop_solver("warm", far=far)
+            if cached_derivatives(nlp) is None:
+                compiled += 1
+                js.solver(False, far=far)
+            # fatrop's NLP functions: their objects into the cache, and the chain steps' solver
+            if cfg.ocp.solver == "fatrop" and not js.fatrop_kept("warm", CHAIN_MAX_ITER, far):
+                js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
     return compiled
 
 
