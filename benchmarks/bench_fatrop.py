@@ -91,8 +91,10 @@ Integrated since (``[ocp] solver = "fatrop"``, :class:`~clio_reach.jump.solver.J
 layout comes from any transcription (:mod:`clio_reach.jump.stages`), fatrop solves the starts
 from a plan and the miss-distance solves from a guess, IPOPT the hard terminal constraint from a
 guess (there fatrop failed where IPOPT did not), each kind of start with fatrop options of its
-own (``FATROP_STARTS``, measured over whole sweeps), and with ``compiled`` its NLP functions are compiled
-once per NLP through an object cache shared by its option sets (:mod:`clio_reach.jump.cc_cache`).
+own (``FATROP_STARTS``, measured over whole sweeps), and with ``compiled`` the NLP and its
+functions are compiled once per NLP into one library that every option set's solver is built on
+(:func:`clio_reach.jump.compiled.fatrop_oracle`; this benchmark's ``--jit`` compiles each solver
+with CasADi's JIT instead, the same generated functions).
 """
 
 from __future__ import annotations

@@ -1,13 +1,11 @@
 """``[ocp] solver = "fatrop"`` (issue 16): the jump NLP written stage by stage
 (clio_reach.jump.stages), derived from any transcription; fatrop on it finds IPOPT's optimum and
-multipliers; it solves the warm starts of a sweep, with the same verdicts as IPOPT; its NLP
-functions compile once through the object cache (clio_reach.jump.cc_cache)."""
+multipliers; it solves the warm starts of a sweep, with the same verdicts as IPOPT; compiled, its
+NLP and NLP functions compile once into a library that every option set's solver is built on."""
 
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-import sys
 from pathlib import Path
 
 import casadi as ca
@@ -16,7 +14,6 @@ import pytest
 
 from clio_reach.config import load_config, load_config_text, make_planner
 from clio_reach.errors import InputError
-from clio_reach.jump import cc_cache
 from clio_reach.jump.stages import NotStageWise, stage_layout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -202,31 +199,10 @@ def _compiler_log(tmp_path):
 
 def _compiles(log) -> int:
     """The compile calls (not ``cc --version``) in the log of :func:`_compiler_log`."""
-    return sum(" -c " in f" {line} " for line in log.read_text().splitlines())
+    return sum(" -shared " in f" {line} " for line in log.read_text().splitlines())
 
 
-def test_the_object_cache_compiles_a_source_once(tmp_path):
-    cc, log = _compiler_log(tmp_path)
-    src = tmp_path / "f.c"
-    src.write_text("double f(double x) { return 2 * x; }\n")
-    folder = tmp_path / "objects"
-    for i in range(2):
-        cmd = [sys.executable, str(Path(cc_cache.__file__)), str(folder), str(cc), "-O1", "-fPIC", "-c", str(src),
-               "-o", str(tmp_path / f"out{i}.o")]
-        assert subprocess.run(cmd).returncode == 0
-    assert _compiles(log) == 1                                             # the second: from the cache
-    assert (tmp_path / "out0.o").read_bytes() == (tmp_path / "out1.o").read_bytes()
-    src.write_text("double f(double x) { return 3 * x; }\n")
-    subprocess.run(cmd, check=True)
-    assert _compiles(log) == 2 and len(list(folder.glob("*.o"))) == 2
-    bad = tmp_path / "bad.c"
-    bad.write_text("not C\n")
-    cmd[-3] = str(bad)
-    assert subprocess.run(cmd, capture_output=True).returncode != 0
-    assert len(list(folder.glob("*.o"))) == 2                              # a failed compile caches nothing
-
-
-def test_compiled_fatrop_solvers_share_their_objects_and_plan_as_interpreted(tmp_path, monkeypatch):
+def test_compiled_fatrop_solvers_share_one_library_and_plan_as_interpreted(tmp_path, monkeypatch):
     cc, log = _compiler_log(tmp_path)
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", str(cc))
@@ -243,7 +219,13 @@ def test_compiled_fatrop_solvers_share_their_objects_and_plan_as_interpreted(tmp
         assert cold.success
         for cap in (40, 18):   # two option sets of one NLP, both fatrop
             results.append(js.solve(pvec, "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=cap))
-    assert _compiles(log) == 1      # one compile for the 4 compiled fatrop solvers of 2 planners
+        far = not js.landing_needed(pvec)
+        nlp = js._solvers[("fatrop nlp", far)]
+        assert isinstance(nlp, dict) != compiled    # compiled: the library, not the expressions
+        assert all(js.fatrop_solver(s, cap, far)[0].get_function("nlp_hess_l").class_name() ==
+                   ("External" if compiled else "SXFunction") for s, cap in (("warm", 40), ("seed", 18)))
+    # one compile of IPOPT's derivatives and one of fatrop's library for the 2 compiled planners
+    assert _compiles(log) == 2 and len(list((tmp_path / "cache").glob("*.fatrop.so"))) == 1
     assert [p.name for p in tmp_path.iterdir() if p.suffix in (".c", ".o", ".so")] == []   # nothing in the cwd
     assert all(r.success for r in results)
     for i, r in enumerate(results):   # compiled or not, the same iterates at each cap (its option set)
@@ -251,45 +233,18 @@ def test_compiled_fatrop_solvers_share_their_objects_and_plan_as_interpreted(tmp
         assert r.iterations == same.iterations and np.max(np.abs(r.w - same.w)) < 1e-9
 
 
-def test_a_built_fatrop_solver_is_loaded_from_the_cache_and_a_damaged_one_built_again(tmp_path, monkeypatch, caplog):
+def test_a_damaged_fatrop_library_is_ignored_with_a_notice(tmp_path, monkeypatch, caplog):
     import logging
 
-    from clio_reach.jump import compiled
+    from clio_reach.jump.compiled import fatrop_oracle
 
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
-    small = _paper(6, solver="fatrop", compiled=True)
-    built = []
-    build = compiled._jit_build
-    monkeypatch.setattr(compiled, "_jit_build", lambda *a: built.append(a[0]) or build(*a))
-    p0 = np.asarray(small.p0_m, float)
-
-    def hard(planner):
-        frame = planner.frame(p0)
-        return planner.solver.parameters(p0, TARGET, MU, frame.normal, frame.tangent,
-                                         planner.thresholds(p0, TARGET), "hard")
-
-    def kept(planner):   # the chain steps' solver, of the NLP variant the target needs
-        js = planner.solver
-        return js.fatrop_kept("warm", 40, far=not js.landing_needed(hard(planner)))
-
-    def warm_solve():
-        planner = make_planner(small)
-        js = planner.solver
-        cold = js.solve(hard(planner), "hard", dict(planner.cold_starts(p0, TARGET, planner.frame(p0), MU))["cold"]())
-        assert not any(js.fatrop_kept("miss", far=far) for far in (False, True))
-        return js.solve(hard(planner), "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=40)
-
-    assert not kept(make_planner(small))
-    first = warm_solve()
-    assert first.success and built == ["clio_jump_fatrop"] and kept(make_planner(small))
-    kept_files = list((tmp_path / "cache" / "solvers").glob("*.casadi.z"))
-    assert len(kept_files) == 1
-    again = warm_solve()                                    # a new planner: loaded, not built
-    assert built == ["clio_jump_fatrop"]
-    assert again.iterations == first.iterations and np.array_equal(again.w, first.w)
-    kept_files[0].write_bytes(kept_files[0].read_bytes()[:1000])   # a damaged file
+    js = make_planner(_paper(6, solver="fatrop", compiled=True)).solver
+    L = js.layout(False)
+    _, opts = js._fatrop_options("warm", 40, False)
+    assert fatrop_oracle(L.nlp, opts).class_name() == "External"      # compiled into the cache
+    (so,) = (tmp_path / "cache").glob("*.fatrop.so")
+    so.write_bytes(b"not a library")
     with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
-        third = warm_solve()
-    assert built == ["clio_jump_fatrop"] * 2 and "ignoring the cached solver" in caplog.text
-    assert third.iterations == first.iterations and np.array_equal(third.w, first.w)
-    assert len(kept_files[0].read_bytes()) > 1000           # built again and kept
+        assert fatrop_oracle(L.nlp, opts) is None                      # fatrop interpreted
+    assert "ignoring the compiled NLP" in caplog.text

@@ -178,11 +178,11 @@ def test_the_solver_source_hash_covers_every_module_that_decides_a_row():
     """A dataset resumed by other solver code is flagged by its solver-source hash: every module
     of the physics and of one jump must be in it (the compiled replay and the reach bound were
     missing: a change of either could change verdicts unflagged).  plan_check only checks plan
-    files; compiled gives IPOPT the same derivative functions as C (tests/test_compiled.py) and
-    cc_cache caches compiled objects (tests/test_fatrop.py)."""
+    files; compiled gives IPOPT and fatrop the same NLP functions as C (tests/test_compiled.py,
+    tests/test_fatrop.py)."""
     from clio_reach.sweeps.provenance import PACKAGE_DIR, SOLVER_FILES
 
     modules = {f"{sub}/{p.name}" for sub in ("physics", "jump") for p in (PACKAGE_DIR / sub).glob("*.py")
                if p.name != "__init__.py"}
-    assert modules - set(SOLVER_FILES) == {"jump/plan_check.py", "jump/compiled.py", "jump/cc_cache.py"}
+    assert modules - set(SOLVER_FILES) == {"jump/plan_check.py", "jump/compiled.py"}
     assert all((PACKAGE_DIR / name).is_file() for name in SOLVER_FILES)

@@ -21,16 +21,15 @@ never sees half a file); a process that finds another one compiling the same key
 goes on interpreted rather than waiting.  Without a working C compiler (``$CC``, else ``cc``)
 the NLP stays interpreted, with a one-line notice.
 
-fatrop (``[ocp] solver = "fatrop"``) takes no derivative functions from outside: each of its
-solvers (one per option set) generates and compiles its own NLP functions (CasADi's JIT,
-:func:`jit_nlpsol`).  The C compiler is then called through :mod:`clio_reach.jump.cc_cache`,
-which keeps the objects in ``objects/`` of the same folder, keyed by their source: an NLP
-compiles once (about a minute) for every option set, worker and later run.  The built solver
-is kept too (``solvers/``: CasADi's serialisation, the library embedded, zlib-compressed; keyed
-by the NLP key, the solver's options and the CasADi version): a later build of the same solver
-loads it instead of deriving and generating its code again (the fine NLP of configs/paper.toml:
-1.2-1.6 s against 2.7-4.1 s built, on a slow day; a one-job default sweep's builds 6.6 s
-against 14.5 s).
+fatrop (``[ocp] solver = "fatrop"``) takes no derivative functions as options, but it asks
+its NLP (the stage-wise one, :mod:`clio_reach.jump.stages`) for them by name (``nlp_f``,
+``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``, ``nlp_grad``), and an NLP loaded with
+``casadi.external`` answers from its library.  So :func:`fatrop_oracle` compiles the NLP and the
+functions an interpreted fatrop solver derives from it into one library (``<key>.fatrop.so``,
+the same cache and rules), and every fatrop solver of that NLP, one per option set, is built on
+it: in ~13 ms, against 2.7-4 s for a solver with CasADi's JIT (which derives, generates and
+links its functions again for every option set), the same iterates (configs/paper.toml, the
+fine far NLP: 35 ms a warm solve against 87 ms interpreted, a slow day).
 """
 
 from __future__ import annotations
@@ -70,101 +69,6 @@ def _working_compiler() -> str | None:
     return cc
 
 
-def jit_options() -> dict | None:
-    """nlpsol options that compile the NLP's functions (CasADi's shell JIT) through the object
-    cache (:mod:`clio_reach.jump.cc_cache`); None without a C compiler (with a notice)."""
-    import shlex
-    import sys
-
-    cc = _working_compiler()
-    if cc is None:
-        return None
-    wrapper = " ".join(shlex.quote(a) for a in (sys.executable, str(Path(__file__).with_name("cc_cache.py")),
-                                                 str(cache_dir() / "objects"), cc))
-    # a fixed name (the generated source, symbols included, is then the same for every option
-    # set of one NLP); the build runs in a private folder (jit_nlpsol)
-    return {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": False,
-            "jit_name": "clio_jit",
-            "jit_options": {"compiler": wrapper, "flags": list(FLAGS), "verbose": False, "cleanup": False}}
-
-
-def jit_nlpsol(name: str, plugin: str, nlp: dict, opts: dict, key: str | None = None):
-    """``ca.nlpsol(name, plugin, nlp, opts)`` with the NLP functions compiled (:func:`jit_options`),
-    the built solver itself kept in the cache (:func:`solver_path`) and loaded from there by
-    every later build of the same solver; interpreted without a compiler."""
-    import zlib
-
-    jit = jit_options()
-    if jit is None:
-        return ca.nlpsol(name, plugin, nlp, opts)
-    key = key or nlp_key(nlp)
-    path = solver_path(name, plugin, opts, key)
-    if path.is_file():
-        try:
-            return ca.Function.deserialize(zlib.decompress(path.read_bytes()).decode("ascii"))
-        except (OSError, RuntimeError, UnicodeDecodeError, zlib.error) as exc:  # damaged: built again
-            _notice(f"ignoring the cached solver {path} ({str(exc).splitlines()[0][:120]})")
-    solver, text = _jit_build(name, plugin, nlp, opts, jit, key)
-    if text is not None:
-        import tempfile
-
-        tmp = None
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
-            with os.fdopen(fd, "wb") as fh:   # zlib: its checksum finds a damaged file before CasADi reads it
-                fh.write(zlib.compress(text.encode("ascii"), 1))
-            os.replace(tmp, path)   # atomic: a reader finds the whole file or none
-        except OSError as exc:   # a full disk, a read-only cache: built again next time
-            _notice(f"cannot keep the built solver in {path.parent} ({exc})")
-            if tmp is not None and os.path.exists(tmp):
-                os.unlink(tmp)
-    return solver
-
-
-def solver_path(name: str, plugin: str, opts: dict, key: str) -> Path:
-    """Where :func:`jit_nlpsol` keeps a built solver: ``solvers/<hash>.casadi.z`` in
-    :func:`cache_dir`, the hash of the NLP's :func:`nlp_key`, the plugin, the solver's name and
-    options and the CasADi version (the NLP key holds the compiler and its flags)."""
-    import json
-
-    text = json.dumps([key, plugin, name, opts, ca.__version__], sort_keys=True, default=repr)
-    return cache_dir() / "solvers" / f"{hashlib.sha256(text.encode()).hexdigest()[:32]}.casadi.z"
-
-
-def _jit_build(name: str, plugin: str, nlp: dict, opts: dict, jit: dict, key: str):
-    """Build the compiled solver in a private temporary folder (the generated source, object
-    and library are written to the working directory; the loaded library stays mapped after
-    the folder is gone): (solver, its serialisation with the library embedded, or None when
-    the compiler failed and the solver is interpreted).  Logs a line when the NLP is not yet
-    in the object cache."""
-    import tempfile
-
-    marker = cache_dir() / "objects" / f"{key}.{plugin}"
-    if not marker.is_file():
-        logger.warning("compiling the NLP's functions for %s (%d variables, %d rows; about a minute, "
-                       "once: cached in %s)", plugin, nlp["x"].numel(), nlp["g"].numel(), marker.parent)
-    cwd = os.getcwd()
-    with tempfile.TemporaryDirectory(prefix="clio-jit-") as tmp:
-        os.chdir(tmp)
-        try:
-            try:
-                solver = ca.nlpsol(name, plugin, nlp, {**opts, **jit, "jit_serialize": "embed"})
-            except RuntimeError as exc:  # the compiler failed: interpreted
-                _notice(f"compiling the NLP failed ({str(exc).splitlines()[0][:160]}): it stays interpreted")
-                return ca.nlpsol(name, plugin, nlp, opts), None
-            try:
-                text = solver.serialize()   # here, while the library is on disk
-            except RuntimeError as exc:  # not serialisable: built again next time
-                _notice(f"cannot keep the built solver ({str(exc).splitlines()[0][:160]})")
-                text = None
-        finally:
-            os.chdir(cwd)
-    marker.parent.mkdir(parents=True, exist_ok=True)
-    marker.touch()
-    return solver, text
-
-
 def nlp_key(nlp: dict) -> str:
     """The cache key of an NLP dict (x, p, f, g as SX): what its derivatives depend on."""
     oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
@@ -198,6 +102,42 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | Non
     """Compile the derivative functions of ``solver`` (an IPOPT nlpsol of ``nlp``) into the
     cache and load them (nlpsol options as :func:`cached_derivatives`); None when no compiler
     works or another process is compiling the same NLP (both: interpreted, as before)."""
+    key = key or nlp_key(nlp)
+    so = _compile(cache_dir() / f"{key}.so", [solver.get_function(name) for _, name in DERIVATIVES],
+                  f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about 20 s")
+    return None if so is None else _load(so)
+
+
+def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None):
+    """The stage-wise NLP ``nlp`` as a compiled library holding fatrop's NLP functions too
+    (``casadi.external``; fatrop's solvers built on it, ``ca.nlpsol(name, "fatrop", oracle,
+    opts)``, call the compiled functions), from the cache or compiled into it; ``opts``: the
+    nlpsol options of a fatrop solver of ``nlp`` (its structure), for the interpreted solver
+    whose functions are compiled.  None when no compiler works or another process is compiling
+    it (then fatrop stays interpreted)."""
+    key = key or nlp_key(nlp)
+    so = cache_dir() / f"{key}.fatrop.so"
+    if not so.is_file():
+        if _working_compiler() is None:
+            return None
+        oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+        derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, opts)
+        so = _compile(so, [oracle] + [derived.get_function(name) for name in derived.get_function()],
+                      f"fatrop's NLP functions ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; "
+                      "about a minute")
+        if so is None:
+            return None
+    try:
+        return ca.external("nlp", str(so))
+    except RuntimeError as exc:  # a damaged file: interpreted (deleting the file compiles it again)
+        _notice(f"ignoring the compiled NLP {so} ({str(exc).splitlines()[0][:120]})")
+        return None
+
+
+def _compile(so: Path, functions: list, what: str) -> Path | None:
+    """Generate C for ``functions`` (each under its own name) and compile it with the
+    compiler's FLAGS into the shared library ``so`` (atomically, under a lock); ``what`` names
+    it in the log line.  None when no compiler works or another process holds the lock."""
     import fcntl
     import subprocess
     import tempfile
@@ -205,27 +145,24 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | Non
     cc = _working_compiler()
     if cc is None:
         return None
-    key = key or nlp_key(nlp)
-    folder = cache_dir()
+    folder = so.parent
     folder.mkdir(parents=True, exist_ok=True)
-    so = folder / f"{key}.so"
-    with open(folder / f"{key}.lock", "w") as lock:
+    with open(folder / f"{so.name}.lock", "w") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:   # another process compiles it: go on interpreted
             return None
         try:
             if not so.is_file():
-                logger.warning("compiling the NLP's derivatives (%d variables, %d rows; about "
-                               "20 s, once: cached in %s)", nlp["x"].numel(), nlp["g"].numel(), folder)
+                logger.warning("compiling %s, once: cached in %s)", what, folder)
                 with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                    gen = ca.CodeGenerator(f"clio_nlp_{key}.c", {"with_header": False})
-                    for _, name in DERIVATIVES:
-                        gen.add(solver.get_function(name))
+                    source = Path(tmp) / "clio_nlp.c"
+                    gen = ca.CodeGenerator(source.name, {"with_header": False})
+                    for f in functions:
+                        gen.add(f)
                     gen.generate(tmp + os.sep)
                     out = Path(tmp) / "lib.so"
-                    run = subprocess.run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out),
-                                          str(Path(tmp) / f"clio_nlp_{key}.c"), "-lm"],
+                    run = subprocess.run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out), str(source), "-lm"],
                                          capture_output=True, text=True)
                     if run.returncode != 0:
                         _notice(f"compiling the NLP failed ({cc}: "
@@ -234,4 +171,4 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | Non
                     os.replace(out, so)
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
-    return _load(so)
+    return so

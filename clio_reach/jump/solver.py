@@ -54,7 +54,6 @@ FATROP_SEED = FATROP_MISS  # measured on its own, the same values
 FATROP_GUESS = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
 FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
 #                                        each cap is a solver of its own (its option set)
-FATROP_NAME = "clio_jump_fatrop"  # the nlpsol's name (part of a kept solver's cache key)
 FATROP_STARTS = {"warm": FATROP_WARM, "seed": FATROP_SEED, "miss": FATROP_MISS, "guess": FATROP_GUESS}
 
 
@@ -196,14 +195,23 @@ class JumpSolver:
         cap, opts = self._fatrop_options(start, max_iter, far)
         key = ("fatrop", start, cap, bool(far))
         if key not in self._solvers:
-            L = self.layout(far)
-            if self.settings.compiled:
-                from .compiled import jit_nlpsol
+            nlp = self._fatrop_nlp(far, opts)
+            self._solvers[key] = (ca.nlpsol("clio_jump_fatrop", "fatrop", nlp, opts), cap)
+        return self._solvers[key]
 
-                solver = jit_nlpsol(FATROP_NAME, "fatrop", L.nlp, opts, self._fatrop_key(far))
-            else:
-                solver = ca.nlpsol(FATROP_NAME, "fatrop", L.nlp, opts)
-            self._solvers[key] = (solver, cap)
+    def _fatrop_nlp(self, far: bool, opts: dict):
+        """The stage-wise NLP for fatrop's solvers: with ``[ocp] compiled``, its compiled library
+        (:func:`~clio_reach.jump.compiled.fatrop_oracle`, loaded once, shared by every option
+        set), else (or without a compiler) the NLP's expressions."""
+        key = ("fatrop nlp", bool(far))
+        if key not in self._solvers:
+            L = self.layout(far)
+            oracle = None
+            if self.settings.compiled:
+                from .compiled import fatrop_oracle
+
+                oracle = fatrop_oracle(L.nlp, opts)
+            self._solvers[key] = L.nlp if oracle is None else oracle
         return self._solvers[key]
 
     def _fatrop_options(self, start: str, max_iter: int | None, far: bool) -> tuple:
@@ -218,23 +226,6 @@ class JumpSolver:
                  "max_iter": int(cap)}
         return cap, {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
                      "fatrop": fopts, "print_time": bool(s.verbose)}
-
-    def _fatrop_key(self, far: bool) -> str:
-        """The stage-wise NLP's cache key (:func:`~clio_reach.jump.compiled.nlp_key`), hashed
-        once per NLP, not per option set."""
-        if ("fatrop key", bool(far)) not in self._solvers:
-            self._solvers[("fatrop key", bool(far))] = nlp_key(self.layout(far).nlp)
-        return self._solvers[("fatrop key", bool(far))]
-
-    def fatrop_kept(self, start: str, max_iter: int | None = None, far: bool = False) -> bool:
-        """Is the compiled fatrop solver of :meth:`fatrop_solver` already in the cache
-        (:func:`~clio_reach.jump.compiled.solver_path`), so that building it loads it?"""
-        from .compiled import solver_path
-
-        if not self.settings.compiled or self.layout(far) is None:
-            return False
-        _, opts = self._fatrop_options(start, max_iter, far)
-        return solver_path(FATROP_NAME, "fatrop", opts, self._fatrop_key(far)).is_file()
 
     def fatrop_start(self, mode: str, warm: bool, max_iter: int | None, far: bool) -> str | None:
         """Which of fatrop's option sets (FATROP_STARTS) solves a start, or None for IPOPT.

@@ -161,8 +161,7 @@ def compile_nlps(cfg: Config, targets=None) -> int:
             if cached_derivatives(nlp) is None:
                 compiled += 1
                 js.solver(False, far=far)
-            # fatrop's NLP functions: their objects into the cache, and the chain steps' solver
-            if cfg.ocp.solver == "fatrop" and not js.fatrop_kept("warm", CHAIN_MAX_ITER, far):
+            if cfg.ocp.solver == "fatrop":  # fatrop's NLP functions into the cache
                 js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
     return compiled
 
