@@ -134,7 +134,8 @@ class OCPSettings:
     false: CasADi's interpreter (the default).  Not in a dataset's hash, like ``verbose``.
     solver: "ipopt" (IPOPT with MUMPS, the default) or "fatrop" (a Riccati-based interior-point
     method for the NLP written stage by stage, :mod:`clio_reach.jump.stages`; with ``compiled``
-    its NLP functions are compiled by CasADi's JIT through a cache, about a minute per NLP once).
+    the NLP and its functions are compiled into one cached library per NLP, about a minute once,
+    that every option set's solver is built on: :func:`clio_reach.jump.compiled.fatrop_oracle`).
     fatrop solves every start with multipliers (a neighbour's plan, the chain steps, a start on
     the solution path) and the miss-distance solves from a guess (IPOPT takes over where fatrop
     fails one); IPOPT the hard terminal constraint from a guess, where fatrop failed 60 of 103

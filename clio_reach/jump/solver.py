@@ -41,8 +41,8 @@ PRECISE_BOUND_PUSH = 1e-9  # the solution path (measured on 34 chain steps of co
 # (57 iterations on the fine NLP, as many as IPOPT's, at a quarter of IPOPT's time per iteration);
 # a start on the solution path (the KKT tangent, whose multipliers are dropped) takes the chain
 # step's set: 112 of 114 converge in 17 iterations at 16 ms a solve, against 113 in 7.7 at 27 ms
-# with IPOPT (a set of its own, 1e-3 / 1e-6: 111 in 13.3 at 13 ms, but a build of its own, ~1 s
-# of every worker; an option set's build is most of what a fatrop solver costs a worker)
+# with IPOPT (a set of its own, 1e-3 / 1e-6: 111 in 13.3 at 13 ms; not kept when a build still
+# cost ~1 s of every worker, before the option sets shared one compiled library; not measured since)
 # The quick start from the same target's plan at the nearest mu (QUICK_MAX_ITER, a study's
 # later mu) lies near the end of the barrier path too: 1e-4 / 1e-8 (configs/friction-study.toml at
 # mu = 0.7, 0.8, one job: 737 of 831 converge within the 18 iterations, 11.6 each, against 683 in
