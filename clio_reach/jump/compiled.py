@@ -83,9 +83,11 @@ def _notice(msg: str) -> None:
         logger.warning(msg)
 
 
-def _load(so: Path) -> dict | None:
+def _load(so: Path, names: dict) -> dict | None:
+    """``{key: casadi.external(name, so)}`` for the ``{key: name}`` of ``names``; None (with a
+    notice) when the library ``so`` cannot be loaded."""
     try:
-        return {opt: ca.external(name, str(so)) for opt, name in DERIVATIVES}
+        return {key: ca.external(name, str(so)) for key, name in names.items()}
     except RuntimeError as exc:  # a damaged file: interpreted (deleting the file compiles it again)
         _notice(f"ignoring the compiled NLP {so} ({str(exc).splitlines()[0][:120]})")
         return None
@@ -95,7 +97,7 @@ def cached_derivatives(nlp: dict, key: str | None = None) -> dict | None:
     """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known) from the
     cache, as nlpsol options (``grad_f``, ``jac_g``, ``hess_lag``), or None when it holds none."""
     so = cache_dir() / f"{key or nlp_key(nlp)}.so"
-    return _load(so) if so.is_file() else None
+    return _load(so, dict(DERIVATIVES)) if so.is_file() else None
 
 
 def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | None:
@@ -105,7 +107,7 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | Non
     key = key or nlp_key(nlp)
     so = _compile(cache_dir() / f"{key}.so", [solver.get_function(name) for _, name in DERIVATIVES],
                   f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about 20 s")
-    return None if so is None else _load(so)
+    return None if so is None else _load(so, dict(DERIVATIVES))
 
 
 def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None):
@@ -127,11 +129,8 @@ def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None):
                       "about a minute")
         if so is None:
             return None
-    try:
-        return ca.external("nlp", str(so))
-    except RuntimeError as exc:  # a damaged file: interpreted (deleting the file compiles it again)
-        _notice(f"ignoring the compiled NLP {so} ({str(exc).splitlines()[0][:120]})")
-        return None
+    loaded = _load(so, {"nlp": "nlp"})
+    return None if loaded is None else loaded["nlp"]
 
 
 def _compile(so: Path, functions: list, what: str) -> Path | None:
