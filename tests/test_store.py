@@ -336,6 +336,33 @@ def test_compaction_merges_a_mu_into_one_file_and_keeps_resume_and_last_written(
     assert len(load_results(root, mu=0.7)) == 4
 
 
+def test_compaction_merges_its_own_files_from_memory_into_the_file_a_reader_would_merge(tmp_path, monkeypatch):
+    """The files a store wrote under its lock are merged as written, not read back; the files of
+    an earlier lock are read; the merged file is the one a compaction reading every file writes."""
+    root, copy = tmp_path / "out", tmp_path / "copy"
+    with store(root).lock() as s:  # an earlier sweep's file: on disk only
+        s.append(grid_rows(0.7, [9.0], winch_energy_J=1.5, fr_N=[-10.0, -20.0]))
+    with store(root).lock() as s:
+        for x in (1.0, 2.0, 3.0):
+            s.append(_warm_rows(0.7, [x], winch_energy_J=x, fr_N=[-x, -2 * x], reason=f"r{x}")
+                     + [row(0.7, x, 1.0, -8.0, status="unreachable", miss_distance_m=0.1 * x)])
+        s.append([row(0.7, 2.0, 0.0, -8.0, status="reachable", attempts=7)], on_existing="replace")
+        shutil.copytree(root, copy)
+        read = []
+        real = pq.ParquetFile
+        monkeypatch.setattr(pq, "ParquetFile", lambda p, *a, **k: read.append(Path(p).name) or real(p, *a, **k))
+        assert s.compact(0.7) == (5, 1)
+        monkeypatch.setattr(pq, "ParquetFile", real)
+    assert len(read) == 1  # the earlier lock's file alone was read
+    (copy / LOCK_FILE).unlink(missing_ok=True)  # copied while held: not a stale lock to report
+    with store(copy).lock() as s:
+        assert s.compact(0.7) == (5, 1)
+    merged = [pq.read_table(next((r / "mu_0.7").glob("part-*.parquet"))) for r in (root, copy)]
+    assert merged[0].equals(merged[1]) and merged[0].num_rows == 7
+    pd.testing.assert_frame_equal(load_results(root), load_results(copy))
+    assert int(load_results(root).query("x_m == 2.0 and y_m == 0.0")["attempts"].iloc[0]) == 7
+
+
 def test_load_results_columns_mu_and_status(tmp_path):
     root = tmp_path / "out"
     with store(root).lock() as s:

@@ -228,6 +228,8 @@ def _scan(root: Path, mu_filter: set | None = None):
 
 def _conform(table: pa.Table, schema: pa.Schema = SCHEMA) -> pa.Table:
     """Cast a part file's table to ``schema`` (missing columns as nulls, extra columns dropped)."""
+    if table.schema.equals(schema, check_metadata=False):  # a file of this version: as it is
+        return table.replace_schema_metadata(schema.metadata)
     cols = []
     for field in schema:
         if field.name in table.column_names:
@@ -279,9 +281,10 @@ def _dataset_hash(root: Path, parts) -> tuple[str | None, dict | None, str | Non
     return None, None, problem
 
 
-def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None, parts=None):
+def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None, parts=None, known=None):
     """Read every complete part file of a dataset, file by file (only ``columns``, plus what the
-    checks need, when given).
+    checks need, when given).  ``known``: path -> the table a store wrote there under the lock it
+    holds (taken as it is instead of read back; the same checks).
 
     A file is skipped, never read as data, when it is not a Parquet file of this store, was
     written by another config, lacks a key or status column, has a key that is null, NaN or
@@ -305,8 +308,13 @@ def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None, pa
     tables = []
     for _, p in parts:
         try:
-            pf = pq.ParquetFile(p)
-            md = pf.schema_arrow.metadata or {}
+            written = known.get(str(p)) if known else None
+            if written is not None:
+                file_schema, read = written.schema, written.select
+            else:
+                pf = pq.ParquetFile(p)
+                file_schema, read = pf.schema_arrow, lambda cols, pf=pf: pf.read(columns=cols)
+            md = file_schema.metadata or {}
             if SCHEMA_METADATA_KEY not in md:
                 raise ValueError("no clio-reach metadata in its schema")
             fmeta = json.loads(md[SCHEMA_METADATA_KEY].decode("utf-8"))
@@ -315,13 +323,13 @@ def _read_parts(root: Path, columns=None, mu_filter=None, expected_hash=None, pa
                 skipped.append((str(p), f"written by another config (hash {fhash}, dataset "
                                         f"{ref_hash}); not mixed in"))
                 continue
-            have = set(pf.schema_arrow.names)
+            have = set(file_schema.names)
             lacking = [c for c in (*KEY_COLUMNS, "status") if c not in have]
             if lacking:
                 skipped.append((str(p), f"another schema: no column(s) {', '.join(lacking)}; "
                                         "skipped, not counted"))
                 continue
-            table = _conform(pf.read(columns=[c for c in needed if c in have]), schema)
+            table = _conform(read([c for c in needed if c in have]), schema)
         except Exception as exc:  # corrupt, truncated, unreadable: never poison the dataset
             skipped.append((str(p), f"corrupt or truncated Parquet file ({type(exc).__name__}: "
                                     f"{exc}); skipped"))
@@ -463,7 +471,7 @@ def load_warm_starts(path, mu, config_hash: str | None = None) -> dict:
 
 # --------------------------------------------------------------------------- public readers
 
-def load_results(path, columns=None, mu=None, status=None) -> pd.DataFrame:
+def load_results(path, columns=None, mu=None, status=None, *, written=None) -> pd.DataFrame:
     """Load a dataset as one DataFrame, sorted by (mu, x_m, y_m, z_m).
 
     ``columns``: the columns to read (default all of :data:`COLUMNS`; the key columns are always
@@ -480,7 +488,9 @@ def load_results(path, columns=None, mu=None, status=None) -> pd.DataFrame:
 
     Dtypes: floats float64 (NaN for missing), ``iterations`` / ``attempts`` nullable Int64,
     ``mirrored`` nullable boolean, list columns numpy float arrays (None when missing).
-    Raises InputError when ``path`` is not a dataset folder or a column / status is unknown."""
+    Raises InputError when ``path`` is not a dataset folder or a column / status is unknown.
+    ``written``: path -> the table a store holding the folder's lock wrote there (not read back,
+    :meth:`~clio_reach.sweeps.store.SweepStore.results`)."""
     root = Path(path)
     _check_dataset_path(root, "PATH")
     if columns is not None:
@@ -505,7 +515,7 @@ def load_results(path, columns=None, mu=None, status=None) -> pd.DataFrame:
     read_cols = None if read_cols is None else list(dict.fromkeys(read_cols))
     tables, skipped, _ = _read_parts(root, columns=read_cols, mu_filter=mus,
                                      parts=[sp for sp in parts if mus is None
-                                            or _mu_of_dir(sp[1].parent.name) in mus])
+                                            or _mu_of_dir(sp[1].parent.name) in mus], known=written)
     for p, reason in skipped:
         _warn(f"{p}: {reason}")
     schema = SCHEMA if read_cols is None else pa.schema([SCHEMA.field(n) for n in read_cols])

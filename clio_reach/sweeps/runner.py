@@ -23,7 +23,7 @@ from ..status import EXCLUDED, NOT_REACHED, REACHABLE
 from .chains import CHAIN_MAX_ITER, ChainState, default_jobs, grid_neighbours, make_chains, sweep_axes, worth_filling
 from .dispatch import FaultCounts, Task, open_workers, plan_tasks, with_mirror
 from .frontier import grid_rows
-from .store import SweepStore, load_results, load_warm_starts, resolve_config_hash, target_key
+from .store import SweepStore, load_warm_starts, resolve_config_hash, target_key
 from .workers import FAULT_ENV, _k3, _r, read_fault
 
 logger = logging.getLogger(__name__)
@@ -244,7 +244,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                                                            steps, mirror, rep)
                 store.mark_fill_done(mu)
             store.compact(mu)  # the chains' many small files of a finished mu: one
-            df = grid_rows(load_results(out, columns=["status", "refine_level"], mu=mu))
+            df = grid_rows(store.results(columns=["status", "refine_level"], mu=mu))
             rep.reachable = int((df["status"] == REACHABLE).sum())
             rep.not_reached = int(df["status"].isin(NOT_REACHED).sum())
             rep.targets = len(df)
@@ -276,7 +276,7 @@ def _fill_holes(cfg, store, out, mu, workers, sols, steps, mirror, rep, tried=No
     """Hole-filling rounds at ``mu`` (see :mod:`clio_reach.sweeps.chains`); ``tried``: (hole,
     neighbour) pairs not to try (``sweep --grow`` passes the pairs an earlier fill tried).
     Returns (holes closed, rounds)."""
-    df = load_results(out, columns=["status", "miss_distance_m", "mirrored", "refine_level"], mu=mu)
+    df = store.results(columns=["status", "miss_distance_m", "mirrored", "refine_level"], mu=mu)
     df = grid_rows(df[~df["mirrored"].fillna(False).astype(bool)])  # not the frontier's refinement
     status = {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): r.status for r in df.itertuples()}
     # screened out of reach by more than retry_miss_m: no neighbour's plan gets there either

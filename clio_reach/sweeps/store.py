@@ -83,6 +83,10 @@ class SweepStore:
         self._done: set | None = None
         self._next_seq = 0
         self._meta: dict | None = None
+        # the part files this store wrote under its current lock, path -> the table written:
+        # compaction merges them without reading them back (nobody else writes while it holds
+        # the lock; the chains of the default sweep write 114 small files, ~5 ms each to read)
+        self._written: dict[str, pa.Table] = {}
         self._check_path()
         self._check_contents()
 
@@ -165,6 +169,7 @@ class SweepStore:
         finally:
             self._lock_fd = None
             self._done = None
+            self._written = {}
             release_lock(self.root, fd)
 
     def _acquire(self) -> int:
@@ -376,6 +381,13 @@ class SweepStore:
         atomic_write(final, write, folder / f".{name}.tmp")
         return final
 
+    def results(self, columns=None, mu=None, status=None):
+        """:func:`load_results` of this store's folder, under its lock: the part files it wrote
+        since it took the lock are taken as written, not read back."""
+        if self._lock_fd is None:
+            raise RuntimeError("SweepStore.results needs the lock: use `with store.lock(): ...`")
+        return load_results(self.root, columns, mu, status, written=self._written)
+
     # ---- compaction --------------------------------------------------------------------
     def compact(self, mu) -> tuple[int, int]:
         """Merge the part files (and the warm-start files) of ``mu`` into one each, atomically:
@@ -390,7 +402,7 @@ class SweepStore:
         before = len(parts)
         if before > 1:
             tables, skipped, _ = _read_parts(self.root, mu_filter={mu_key}, parts=parts,
-                                             expected_hash=self.config_hash)
+                                             expected_hash=self.config_hash, known=self._written)
             bad = {p for p, _ in skipped}
             good = [p for _, p in parts if str(p) not in bad]
             if len(good) > 1:
@@ -399,6 +411,7 @@ class SweepStore:
                 self._write_part(self.root / mu_dir_name(mu_key),
                                  table.replace_schema_metadata(self._schema_metadata()))
                 for p in good:
+                    self._written.pop(str(p), None)
                     with contextlib.suppress(FileNotFoundError):
                         p.unlink()
                 fsync_dir(self.root / mu_dir_name(mu_key))
@@ -424,6 +437,7 @@ class SweepStore:
         final = folder / name
         atomic_write(final, lambda f: pq.write_table(table, f, compression=COMPRESSION),
                      folder / f".{name}.tmp")
+        self._written[str(final)] = table
         return final
 
 
