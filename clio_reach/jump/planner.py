@@ -201,6 +201,7 @@ class Planner:
         self.checks = checks
         self.patch = patch  # a landing patch (clio_reach.physics.targets.Patch), None: point targets
         self.solver = JumpSolver(scene, params, settings, weights, checks.landing_radius_m, patch)
+        self._frames: dict = {}  # p0 -> its lift-off frame (a sweep plans every target from one p0)
         self.clearances_m = [checks.wall_clearance_m] + [checks.obstacle_clearance_m] * len(scene.obstacles)
 
     def centre_of_mass(self, q) -> np.ndarray:
@@ -212,7 +213,17 @@ class Planner:
     # --- pieces --------------------------------------------------------------------------------
 
     def frame(self, p0):
-        return lift_off_frame(self.scene, p0)
+        """The lift-off frame at p0 (:func:`~clio_reach.physics.scene.lift_off_frame`; a frozen
+        value, kept per p0: ~0.6 ms a call, once per target of a sweep)."""
+        key = tuple(float(v) for v in np.asarray(p0, float).ravel())
+        if key not in self._frames:
+            if len(self._frames) >= 64:
+                self._frames.clear()
+            frame = lift_off_frame(self.scene, key)
+            for a in (frame.normal, frame.tangent, frame.binormal):
+                a.setflags(write=False)  # shared by every plan from p0: never changed in place
+            self._frames[key] = frame
+        return self._frames[key]
 
     def thresholds(self, p0, pf) -> np.ndarray:
         """Clearance thresholds [m] of the path away from pf (relaxed near pf by the OCP)."""

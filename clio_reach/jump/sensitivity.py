@@ -19,7 +19,8 @@ w + dw, lam + dlam for the target moved by dp (the parameters p0, pf, mu, ... of
 exact to first order, where a secant through the two previous plans is exact only on a
 straight, evenly stepped path and needs two plans.
 
-The functions are built once per NLP variant (SX, like the NLP) and evaluated at the solution;
+H and J are the NLP solver's own derivative functions (compiled with ``[ocp] compiled``), the
+parametric terms are derived once per NLP variant (SX, like the NLP), all evaluated at the solution;
 the system is solved by a dense LU (LAPACK, 4-18 ms at n ~ 530; scipy's sparse SuperLU, used
 before, called BLAS with illegal arguments on singular systems and printed it; CasADi's CSparse on
 the same system with every row, inactive ones as dlam = 0, took 40x longer).  A singular system
@@ -35,14 +36,37 @@ ACTIVE_MULTIPLIER = 1e-6  # |lam| above which an inequality row or bound counts 
 SINGULAR_PIVOT = 1e-12  # |U_ii| / max |U_jj| of the KKT LU at or below which the system counts as singular
 
 
-def kkt_functions(nlp: dict) -> ca.Function:
-    """(w, p, lam_g, dp) -> (H, J, d/dp grad_w L . dp, d/dp g . dp) of the NLP ``nlp``."""
+def kkt_functions(nlp: dict, derivatives: dict | None = None):
+    """(w, p, lam_g, dp) -> (H, J, d/dp grad_w L . dp, d/dp g . dp) of the NLP ``nlp``, H and J
+    dense.  ``derivatives``: the NLP's ``hess_lag`` and ``jac_g`` functions as
+    its solvers have them (CasADi's nlp_hess_l: (w, p, lam_f, lam_g) -> the upper triangle of
+    hess_ww(lam_f f + lam_g' g); nlp_jac_g: (w, p) -> (g, dg/dw); compiled ones too, see
+    :mod:`clio_reach.jump.compiled`); None: built here.  Only the parametric terms are derived
+    here (a gradient and two forward derivatives, ~0.04 s): deriving the Hessian again took
+    ~1.2-1.9 s of every sweep worker (configs/paper.toml's fine NLP)."""
     w, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
     lam = ca.SX.sym("lam_g", g.numel())
     dp = ca.SX.sym("dp", p.numel())
     grad = ca.gradient(f + ca.dot(lam, g), w)
-    return ca.Function("kkt_tangent", [w, p, lam, dp],
-                       [ca.jacobian(grad, w), ca.jacobian(g, w), ca.jtimes(grad, p, dp), ca.jtimes(g, p, dp)])
+    if derivatives is None:
+        lam_f = ca.SX.sym("lam_f")
+        derivatives = {
+            "hess_lag": ca.Function("nlp_hess_l", [w, p, lam_f, lam],
+                                    [ca.triu(ca.hessian(lam_f * f + ca.dot(lam, g), w)[0])]),
+            "jac_g": ca.Function("nlp_jac_g", [w, p], [g, ca.jacobian(g, w)]),
+        }
+    hess_lag, jac_g = derivatives["hess_lag"], derivatives["jac_g"]
+    along_p = ca.Function("kkt_along_p", [w, p, lam, dp], [ca.jtimes(grad, p, dp), ca.jtimes(g, p, dp)])
+
+    def kkt(w_, p_, lam_g_, dp_):
+        # (DM.sparse(), not DM.full(): the dense copy goes through a Python list, 25 ms a call)
+        upper = ca.DM(hess_lag(w_, p_, 1.0, lam_g_)).sparse().toarray()
+        hess = upper + upper.T - np.diag(np.diag(upper))
+        jac = ca.DM(jac_g(w_, p_)[1]).sparse().toarray()
+        dgrad, dg = along_p(w_, p_, lam_g_, dp_)
+        return hess, jac, dgrad, dg
+
+    return kkt
 
 
 def tangent(fn: ca.Function, w, p, lam_g, lam_x, dp, lbg, ubg, lbw, ubw):
@@ -51,18 +75,19 @@ def tangent(fn: ca.Function, w, p, lam_g, lam_x, dp, lbg, ubg, lbw, ubw):
     import warnings
 
     from scipy.linalg import LinAlgWarning, lu_factor, lu_solve
-    from scipy.sparse import bmat, csc_matrix, identity
-
     hess, jac, dgrad, dg = fn(w, p, lam_g, dp)
-    hess, jac = csc_matrix(hess.sparse()), csc_matrix(jac.sparse())
     dgrad, dg = np.asarray(dgrad).ravel(), np.asarray(dg).ravel()
     lam_g, lam_x = np.asarray(lam_g, float), np.asarray(lam_x, float)
     rows = np.flatnonzero((lbg == ubg) | (np.abs(lam_g) > ACTIVE_MULTIPLIER))
     bnds = np.flatnonzero((np.isfinite(lbw) | np.isfinite(ubw)) & (np.abs(lam_x) > ACTIVE_MULTIPLIER))
-    n = len(w)
-    fix = identity(n, format="csr")[bnds]
-    kkt = bmat([[hess, jac[rows].T, fix.T], [jac[rows], None, None], [fix, None, None]], format="csc")
-    rhs = np.concatenate([-dgrad, -dg[rows], np.zeros(len(bnds))])
+    n, r, b = len(w), len(rows), len(bnds)
+    kkt = np.zeros((n + r + b, n + r + b))  # [[H, J_A', I_B'], [J_A, 0, 0], [I_B, 0, 0]]
+    kkt[:n, :n] = hess
+    kkt[n:n + r, :n] = jac[rows]
+    kkt[:n, n:n + r] = jac[rows].T
+    kkt[bnds, n + r + np.arange(b)] = 1.0
+    kkt[n + r + np.arange(b), bnds] = 1.0
+    rhs = np.concatenate([-dgrad, -dg[rows], np.zeros(b)])
     # a dense LU (LAPACK, 4-18 ms at n ~ 530): scipy's sparse SuperLU called BLAS with illegal
     # arguments on the singular KKT systems of wall sweeps ("On entry to DGEMV parameter number
     # 2 had an illegal value" on stderr, 18-27 times per sweep of 985 wall targets; SuperLU
@@ -71,7 +96,7 @@ def tangent(fn: ca.Function, w, p, lam_g, lam_x, dp, lbg, ubg, lbw, ubw):
     with warnings.catch_warnings():
         warnings.simplefilter("error", LinAlgWarning)
         try:
-            lu, piv = lu_factor(kkt.toarray(), check_finite=False)
+            lu, piv = lu_factor(kkt, overwrite_a=True, check_finite=False)
         except (LinAlgWarning, ValueError, np.linalg.LinAlgError):
             return None
     pivots = np.abs(np.diag(lu))

@@ -361,8 +361,11 @@ class JumpSolver:
         far = not self.landing_needed(pvec)
         rows = self.tr.far_rows if far else slice(None)
         key = ("tangent", far)
-        if key not in self._solvers:
-            self._solvers[key] = kkt_functions((self.far_transcription() if far else self.tr).nlp)
+        if key not in self._solvers:  # on the derivatives of the variant's IPOPT solvers
+            if ("derivatives", far) not in self._solvers:
+                self.solver(False, far=far)
+            self._solvers[key] = kkt_functions((self.far_transcription() if far else self.tr).nlp,
+                                               self._solvers[("derivatives", far)])
         lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
         w, lam_x, lam_g = (np.asarray(a, float) for a in sol)
         t = tangent(self._solvers[key], w, pvec, lam_g[rows], lam_x,
