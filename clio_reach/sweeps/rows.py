@@ -14,13 +14,6 @@ import pandas as pd
 from .. import __version__
 from .dataset import _B, _F, _I, _L, _LL, _S, COLUMN_NAMES, COLUMNS, KEY_COLUMNS, STATUSES, WARM_NAMES
 
-_INT_COLS = {n for n, t in COLUMNS if t == _I}
-_FLOAT_COLS = {n for n, t in COLUMNS if t == _F}
-_STR_COLS = {n for n, t in COLUMNS if t == _S}
-_LIST_COLS = {n for n, t in COLUMNS if t == _L}
-_NESTED_COLS = {n for n, t in COLUMNS if t == _LL}
-_BOOL_COLS = {n for n, t in COLUMNS if t == _B}
-
 
 def clean_row(i: int, row: dict, extra: str, config_hash: str) -> dict:
     """Row ``i`` of an append checked and converted: every column (missing ones None), the key
@@ -33,11 +26,17 @@ def clean_row(i: int, row: dict, extra: str, config_hash: str) -> dict:
     if unknown and extra == "error":
         raise ValueError(f"row {i}: unknown column(s) {sorted(unknown)}")
     clean = {}
-    for name in COLUMN_NAMES:
-        try:
-            clean[name] = _coerce(name, row.get(name))
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"row {i}: column {name}: {exc}") from None
+    for name, coerce in _COERCE:
+        v = row.get(name)
+        if v is None or v is pd.NA:
+            clean[name] = None
+        elif type(v) is float and coerce is _to_float:  # the common case, as it is
+            clean[name] = v
+        else:
+            try:
+                clean[name] = coerce(v)
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"row {i}: column {name}: {exc}") from None
     for name in WARM_NAMES:
         try:
             clean[name] = _coerce_list(row.get(name))
@@ -62,6 +61,8 @@ def clean_row(i: int, row: dict, extra: str, config_hash: str) -> dict:
 
 
 def _coerce_list(v):
+    """A flat float64 array (pyarrow stores it as a list column without a Python list: 0.06 ms
+    for 40 plans of 600 numbers, against 14 ms from lists), or None."""
     if v is None or v is pd.NA:
         return None
     if isinstance(v, (str, bytes)):
@@ -69,7 +70,7 @@ def _coerce_list(v):
     a = np.asarray(v, dtype=float)
     if a.ndim != 1:
         raise ValueError(f"must be a flat list of numbers, got shape {a.shape}")
-    return a.tolist()
+    return a
 
 
 def _coerce_nested(v):
@@ -81,45 +82,48 @@ def _coerce_nested(v):
     rows = [np.asarray(r, dtype=float) for r in v]
     if any(r.ndim != 1 for r in rows) or len({r.size for r in rows}) > 1:
         raise ValueError("must be a list of equally long lists of numbers (one per rope)")
-    return [r.tolist() for r in rows]
+    return rows
 
 
 def _is_nan(v) -> bool:
     return isinstance(v, (float, np.floating)) and math.isnan(v)
 
 
-def _coerce(name: str, v):
-    if v is None or v is pd.NA:
+def _to_float(v):
+    if isinstance(v, (str, bytes)):
+        raise ValueError(f"must be a number, got {v!r}")
+    return float(v)
+
+
+def _to_int(v):
+    if _is_nan(v):
         return None
-    if name in _FLOAT_COLS:
-        if isinstance(v, (str, bytes)):
-            raise ValueError(f"must be a number, got {v!r}")
-        return float(v)
-    if name in _INT_COLS:
-        if _is_nan(v):
-            return None
-        if isinstance(v, (bool, np.bool_, numbers.Integral)):
-            return int(v)
-        if isinstance(v, (float, np.floating)) and float(v).is_integer():
-            return int(v)
-        raise ValueError(f"must be an integer, got {v!r}")
-    if name in _STR_COLS:
-        if _is_nan(v):
-            return None
-        if isinstance(v, str):
-            return v
-        raise ValueError(f"must be a string, got {v!r}")
-    if name in _BOOL_COLS:
-        if isinstance(v, (bool, np.bool_)):
-            return bool(v)
-        if isinstance(v, numbers.Integral) and v in (0, 1):
-            return bool(v)
-        raise ValueError(f"must be a bool, got {v!r}")
-    if name in _LIST_COLS:
-        return _coerce_list(v)
-    if name in _NESTED_COLS:
-        return _coerce_nested(v)
-    raise KeyError(name)  # pragma: no cover - every column has a kind
+    if isinstance(v, (bool, np.bool_, numbers.Integral)):
+        return int(v)
+    if isinstance(v, (float, np.floating)) and float(v).is_integer():
+        return int(v)
+    raise ValueError(f"must be an integer, got {v!r}")
+
+
+def _to_str(v):
+    if _is_nan(v):
+        return None
+    if isinstance(v, str):
+        return v
+    raise ValueError(f"must be a string, got {v!r}")
+
+
+def _to_bool(v):
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, numbers.Integral) and v in (0, 1):
+        return bool(v)
+    raise ValueError(f"must be a bool, got {v!r}")
+
+
+_BY_TYPE = {_F: _to_float, _I: _to_int, _S: _to_str, _B: _to_bool, _L: _coerce_list, _LL: _coerce_nested}
+_COERCE = [(name, _BY_TYPE[typ]) for name, typ in COLUMNS]  # every column has a kind
+
 
 
 def _casadi_version() -> str | None:
