@@ -274,6 +274,17 @@ def test_bad_refine_value_is_one_line_and_exit_2(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_refine_checks_its_jobs_before_anything_is_written(tmp_path):
+    """run_refine called on its own (the Python API) refuses a worker count run_sweep would."""
+    from clio_reach.config import load_config_text
+    from clio_reach.errors import InputError
+    from clio_reach.sweeps.refine import run_refine
+
+    with pytest.raises(InputError, match="--jobs"):
+        run_refine(load_config_text(SMALL, "refine-small"), tmp_path / "o", 1, jobs=10**6, progress=False)
+    assert not (tmp_path / "o").exists()
+
+
 def test_the_maps_draw_the_refined_frontier_and_only_grid_markers(refined_sweep):
     import matplotlib.pyplot as plt
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import Config
+from ..config import Config, check_jobs
 from ..errors import InputError
 from ..physics.scene import target_exclusion
 from ..physics.targets import SurfaceGrid, target_point
@@ -107,7 +107,7 @@ def run_refine(cfg: Config, out, levels: int, jobs: int = 0, progress: bool = Tr
     reports = []
     if levels == 0:
         return reports
-    jobs = default_jobs(jobs or cfg.sweep.jobs)
+    jobs = check_jobs(default_jobs(jobs or cfg.sweep.jobs), "--jobs")  # as run_sweep: before anything
     fault = read_fault()
     store = SweepStore(out, resolve_config_hash(out, cfg), cfg.source_text, cfg.name)
     surface = isinstance(cfg.sweep.grid, SurfaceGrid)
