@@ -188,7 +188,7 @@ def test_resuming_a_finished_sweep_plans_and_fills_nothing_again(tmp_path, swept
     out = tmp_path / "f"
     calls = []
     real = runner._fill_holes
-    monkeypatch.setattr(runner, "_fill_holes", lambda *a, **k: calls.append(a[3]) or real(*a, **k))
+    monkeypatch.setattr(runner, "_fill_holes", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
     run_sweep(cfg, out, jobs=1, progress=False)
     assert calls == [0.7] and (out / FILL_FILE).is_file()
     rep = run_sweep(cfg, out, jobs=1, progress=False)

@@ -369,7 +369,7 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
 
             plan_tasks(workers, tasks, mu, on_done, on_lost, rep, desc=f"mu={mu:g} grow {rnd.index}", rows=rows)
             sols.update(new_sols)
-            closed, _ = _fill_holes(cfg, store, out, mu, workers, sols, steps, mirror, rep, tried=tried)
+            closed, _ = _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=tried)
             rnd.holes_closed += closed
             rnd.hole_attempts += rep.fill_tasks
             store.mark_fill_done(mu)

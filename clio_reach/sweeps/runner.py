@@ -240,7 +240,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                        postfix=lambda mu=mu: {"reachable": len(solutions[mu])})
             # hole filling, Jacobi rounds (not again when nothing was planned since it finished)
             if rep.solved_now or not store.fill_done(mu):
-                rep.holes_closed, rep.rounds = _fill_holes(cfg, store, out, mu, workers, solutions[mu],
+                rep.holes_closed, rep.rounds = _fill_holes(cfg, store, mu, workers, solutions[mu],
                                                            steps, mirror, rep)
                 store.mark_fill_done(mu)
             store.compact(mu)  # the chains' many small files of a finished mu: one
@@ -272,7 +272,7 @@ def _mu_seeds(solutions: dict, mu) -> dict:
     return solutions.get(seed_mu, {}) if seed_mu is not None else {}
 
 
-def _fill_holes(cfg, store, out, mu, workers, sols, steps, mirror, rep, tried=None):
+def _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=None):
     """Hole-filling rounds at ``mu`` (see :mod:`clio_reach.sweeps.chains`); ``tried``: (hole,
     neighbour) pairs not to try (``sweep --grow`` passes the pairs an earlier fill tried).
     Returns (holes closed, rounds)."""
