@@ -192,9 +192,9 @@ class JumpSolver:
         FATROP_STARTS, see :meth:`fatrop_start`); a start from a plan has the iteration cap
         ``max_iter`` (default WARM_MAX_ITER) rounded up to one of FATROP_CAPS, a guess the
         settings' max_iter."""
-        cap, opts = self._fatrop_options(start, max_iter, far)
-        key = ("fatrop", start, cap, bool(far))
-        if key not in self._solvers:
+        key = ("fatrop", start, self._fatrop_cap(start, max_iter), bool(far))
+        if key not in self._solvers:  # (every solve asks: the options are made only to build)
+            cap, opts = self._fatrop_options(start, max_iter, far)
             nlp = self._fatrop_nlp(far, opts)
             self._solvers[key] = (ca.nlpsol("clio_jump_fatrop", "fatrop", nlp, opts), cap)
         return self._solvers[key]
@@ -214,13 +214,18 @@ class JumpSolver:
             self._solvers[key] = L.nlp if oracle is None else oracle
         return self._solvers[key]
 
+    def _fatrop_cap(self, start: str, max_iter: int | None) -> int:
+        """The iteration cap of the fatrop solver of :meth:`fatrop_solver`."""
+        s = self.settings
+        if start == "guess":
+            return int(s.max_iter)
+        want = min(s.max_iter, max_iter or WARM_MAX_ITER)
+        return min(s.max_iter, next((c for c in FATROP_CAPS if c >= want), want))
+
     def _fatrop_options(self, start: str, max_iter: int | None, far: bool) -> tuple:
         """(iteration cap, nlpsol options) of the fatrop solver of :meth:`fatrop_solver`."""
         s = self.settings
-        cap = int(s.max_iter)
-        if start != "guess":
-            want = min(s.max_iter, max_iter or WARM_MAX_ITER)
-            cap = min(s.max_iter, next((c for c in FATROP_CAPS if c >= want), want))
+        cap = self._fatrop_cap(start, max_iter)
         L = self.layout(far)
         fopts = {"print_level": 5 if s.verbose else 0, "tol": float(s.tol), **FATROP_STARTS[start],
                  "max_iter": int(cap)}
