@@ -449,6 +449,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     # and patch), at a fraction of the Python calls: a build takes 2.3-3.5x less CPU
     # (configs/paper.toml 0.18-0.21 s against 0.47-0.59 s, two-ropes.toml 0.25-0.32 s against
     # 0.84-0.92 s, on a slow day), and every planner, worker and `clio-reach solve` builds one
+    # or two (the full NLP and its far variant)
     x_sym, fr_sym = ca.SX.sym("x", 6), ca.SX.sym("fr", len(ropes))
     fr_list = [fr_sym[j] for j in range(len(ropes))]
     flight_rhs = ca.Function("flight_rhs", [x_sym, fr_sym],

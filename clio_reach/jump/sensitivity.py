@@ -69,12 +69,14 @@ def kkt_functions(nlp: dict, derivatives: dict | None = None):
     return kkt
 
 
-def tangent(fn: ca.Function, w, p, lam_g, lam_x, dp, lbg, ubg, lbw, ubw):
+def tangent(fn, w, p, lam_g, lam_x, dp, lbg, ubg, lbw, ubw):
     """(dw, dlam_g, dlam_x) of the solution (w, lam_g, lam_x) at the parameters p for the
-    parameter step dp (see the module docstring), or None when the KKT system is singular."""
+    parameter step dp (see the module docstring), or None when the KKT system is singular;
+    ``fn``: the NLP's :func:`kkt_functions`."""
     import warnings
 
     from scipy.linalg import LinAlgWarning, lu_factor, lu_solve
+
     hess, jac, dgrad, dg = fn(w, p, lam_g, dp)
     dgrad, dg = np.asarray(dgrad).ravel(), np.asarray(dg).ravel()
     lam_g, lam_x = np.asarray(lam_g, float), np.asarray(lam_x, float)

@@ -125,7 +125,6 @@ _BY_TYPE = {_F: _to_float, _I: _to_int, _S: _to_str, _B: _to_bool, _L: _coerce_l
 _COERCE = [(name, _BY_TYPE[typ]) for name, typ in COLUMNS]  # every column has a kind
 
 
-
 def _casadi_version() -> str | None:
     global _CASADI_VERSION
     if _CASADI_VERSION is _UNSET:
