@@ -19,6 +19,7 @@ import numpy as np
 from ..physics.model import RobotParams
 from ..physics.scene import Scene
 from ..physics.targets import com_point, foot_point
+from .buffered import BufferedCall
 from .compiled import DERIVATIVES, cached_derivatives, compile_derivatives, nlp_key
 from .ocp import MISS_COST_SHARE, MODES, OCPSettings, Transcription, Weights, build_transcription
 
@@ -96,6 +97,7 @@ class JumpSolver:
         self.tr = build_transcription(scene, params, settings, weights, landing_radius_m, patch)
         self._far = None
         self._solvers = {}
+        self._calls: dict = {}  # id(solver) -> its BufferedCall (holding the solver)
         n_s = len(scene.surfaces)
         self._planes_only = all(s.linear for s in scene.surfaces)
         self._thr = slice(13, 13 + n_s)
@@ -232,6 +234,14 @@ class JumpSolver:
         return cap, {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng,
                      "fatrop": fopts, "print_time": bool(s.verbose)}
 
+    def _call(self, solver) -> BufferedCall:
+        """The buffered call of one of this object's solvers (:mod:`clio_reach.jump.buffered`:
+        no DM conversions; ~1 ms of a ~10 ms warm fatrop solve)."""
+        call = self._calls.get(id(solver))
+        if call is None:
+            call = self._calls[id(solver)] = BufferedCall(solver)
+        return call
+
     def fatrop_start(self, mode: str, warm: bool, max_iter: int | None, far: bool) -> str | None:
         """Which of fatrop's option sets (FATROP_STARTS) solves a start, or None for IPOPT.
         With ``[ocp] solver = "fatrop"``: a start with multipliers ("warm", a start on the
@@ -255,9 +265,10 @@ class JumpSolver:
         L = self.layout(far)
         solver, cap = self.fatrop_solver(start, max_iter, far)
         lbg, ubg = L.bounds_g(args["lbg"], args["ubg"])
-        res = solver(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
-                     lbg=lbg, ubg=ubg)
-        stats = solver.stats()
+        call = self._call(solver)
+        res = call(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
+                   lbg=lbg, ubg=ubg)
+        stats = call.stats()
         iters = int(stats.get("iter_count", -1))
         success = bool(stats.get("success", False))
         if success:
@@ -266,8 +277,8 @@ class JumpSolver:
             status = "Maximum_Iterations_Exceeded"
         else:
             status = f"fatrop: {stats.get('unified_return_status', stats.get('return_status'))}"
-        return (L.to_w(np.asarray(res["x"]).ravel()), L.lam_x_to_w(np.asarray(res["lam_x"]).ravel()),
-                L.lam_g_to_w(np.asarray(res["lam_g"]).ravel()), float(res["f"]), success, status, iters)
+        return (L.to_w(res["x"]), L.lam_x_to_w(res["lam_x"]), L.lam_g_to_w(res["lam_g"]), float(res["f"][0]),
+                success, status, iters)
 
     def parameters(self, p0, pf, mu, normal, tangent, thresholds, mode: str,
                    cost_share: float = MISS_COST_SHARE) -> np.ndarray:
@@ -338,8 +349,9 @@ class JumpSolver:
                     res, iters_before = None, max(iters, 0)
                     solver = self.solver(warm, None, far, precise)
             if res is None:
-                res = solver(**args)
-                stats = solver.stats()
+                call = self._call(solver)
+                res = call(**args)
+                stats = call.stats()
                 status = str(stats.get("return_status", "unknown"))
                 success = bool(stats.get("success", False))
                 iters = int(stats.get("iter_count", -1)) + iters_before
@@ -354,7 +366,7 @@ class JumpSolver:
         lam_g = np.zeros(self.tr.n_g)
         lam_g[rows] = np.asarray(res["lam_g"]).ravel()
         return Solution(w, np.asarray(res["lam_x"]).ravel(), lam_g, success, status, iters, dt,
-                        float(res["f"]))
+                        float(np.ravel(res["f"])[0]))
 
     def path_tangent(self, pvec: np.ndarray, sol: tuple, pvec_new: np.ndarray, mode: str = "hard"):
         """A start for the parameters ``pvec_new`` from the solution ``sol`` = (w, lam_x, lam_g)
