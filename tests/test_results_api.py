@@ -124,6 +124,41 @@ def test_export_csv_and_parquet_are_flat_with_units(small_results, tmp_path):
     assert res.exit_code == 2 and "--format" in res.output
 
 
+def _fsyncs(monkeypatch) -> list:
+    """The paths that clio_reach.sweeps.atomic fsyncs (files and folders), recorded."""
+    import os
+
+    import clio_reach.sweeps.atomic as atomic
+
+    seen, real = [], os.fsync
+
+    def record(fd):
+        seen.append(Path(os.readlink(f"/proc/self/fd/{fd}")))
+        real(fd)
+
+    monkeypatch.setattr(atomic.os, "fsync", record)
+    return seen
+
+
+def test_export_and_the_study_file_are_on_disk_when_written(small_results, tmp_path, monkeypatch):
+    # both are written as the store's files are: a temporary file, fsync'ed, renamed, the
+    # folder fsync'ed (before, a crash just after "wrote ..." could leave an empty file)
+    from clio_reach.sweeps.study import STUDY_FILE, _write_root
+
+    out, _ = small_results
+    seen = _fsyncs(monkeypatch)
+    for name in ("rows.csv", "rows.parquet"):
+        res = CliRunner().invoke(main, ["export", str(out), "-o", str(tmp_path / name)])
+        assert res.exit_code == 0, res.output
+    assert len(seen) == 4 and seen[1] == seen[3] == tmp_path  # each file, then its folder
+    assert [p.suffix for p in seen[::2]] == [".tmp", ".tmp"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rows.csv", "rows.parquet"]  # no temporary file left
+    seen.clear()
+    _write_root(tmp_path / "study", {"column": "mu", "values": [0.7]})
+    assert len(seen) == 2 and seen[1] == tmp_path / "study"
+    assert json.loads((tmp_path / "study" / STUDY_FILE).read_text())["column"] == "mu"
+
+
 def test_a_dataset_of_other_solver_code_is_flagged(tmp_path):
     root = tmp_path / "out"
     with SweepStore(root, "1111aaaa2222bbbb", "", "tiny").lock() as s:

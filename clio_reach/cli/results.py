@@ -5,6 +5,7 @@ for other tools (the numbers of :mod:`clio_reach.sweeps.summary`, the rows of
 from __future__ import annotations
 
 import os
+import secrets
 from pathlib import Path
 
 import click
@@ -90,15 +91,19 @@ def export(path, fmt, output):
     else:
         table = pa.Table.from_pandas(df, schema=pa.schema([SCHEMA.field(c) for c in EXPORT_COLUMNS]),
                                      preserve_index=False)
-    tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
-    try:
+    from ..sweeps.atomic import atomic_write
+
+    def write(f):
         if fmt == "csv":
-            pacsv.write_csv(table, tmp)
+            pacsv.write_csv(table, f)
         else:
-            pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, output)
+            pq.write_table(table, f, compression="zstd")
+
+    # complete or not at all, and on disk when the line below is printed (fsync'ed, as the store's files)
+    tmp = output.with_name(f".{output.name}.{os.getpid()}-{secrets.token_hex(3)}.tmp")
+    try:
+        atomic_write(output, write, tmp)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         click.echo(f"clio-reach: error: writing {output} failed: {exc}", err=True)
         raise SystemExit(1) from None
     click.echo(f"wrote {output} ({len(df)} rows)")

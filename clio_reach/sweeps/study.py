@@ -42,7 +42,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import os
 import re
 import tomllib
 from dataclasses import dataclass
@@ -52,6 +51,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from .atomic import atomic_write_bytes
 
 STUDY_FILE = "_clio_reach_study.json"
 MAX_STUDY_VALUES = 100
@@ -241,9 +241,7 @@ def _write_root(root: Path, meta: dict) -> None:
         if isinstance(old, dict) and old.get("column") not in (None, meta["column"]):
             raise InputError("--out", str(root), f"a study folder of {meta['column']} (it holds a study of "
                              f"{old.get('column')}); another --out")
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(meta, indent=1), encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write_bytes(path, json.dumps(meta, indent=1).encode("utf-8"))  # fsync'ed, as the store's files
 
 
 def nearest_done(value, done: list):
