@@ -219,3 +219,43 @@ def test_a_shooting_sweep_reaches_the_targets_of_a_collocation_sweep(tmp_path, s
     assert both.sum() > 0
     for col in ("tf_s", "fun_N"):
         assert np.allclose(a.loc[both, col], b.loc[both, col], rtol=1e-3, atol=1e-2), col
+
+
+def test_ctrl_c_during_hole_filling_keeps_the_holes_closed_so_far(small_config, monkeypatch):
+    # a round of hole filling is stored as one file when it ends; Ctrl-C in the middle of it
+    # used to drop the rows of the holes already closed
+    import pandas as pd
+
+    from clio_reach.sweeps import runner
+
+    cfg = load_config(small_config())
+    keys = [(0.754, 0.0, -14.0), (0.754, 0.5, -14.0), (0.754, 1.0, -14.0), (0.754, 1.5, -14.0)]
+    status = ["reachable", "solver_failed", "reachable", "solver_failed"]
+    df = pd.DataFrame({"x_m": [k[0] for k in keys], "y_m": [k[1] for k in keys], "z_m": [k[2] for k in keys],
+                       "status": status, "miss_distance_m": np.nan, "mirrored": False, "refine_level": 0})
+
+    class Store:
+        appended = []
+
+        def results(self, columns=None, mu=None):
+            return df
+
+        def append(self, rows, on_existing="error"):
+            self.appended.append((list(rows), on_existing))
+
+    sol = (np.zeros(3), np.zeros(3), np.zeros(3))
+    sols = {keys[0]: sol, keys[2]: sol}
+
+    def interrupted(workers, tasks, mu, on_done, on_lost, *a, **k):
+        assert len(tasks) == 2  # the two holes, each next to a reachable target
+        pf = tasks[0].payload[0][0]
+        on_done(tasks[0], [({"x_m": pf[0], "y_m": pf[1], "z_m": pf[2], "status": "reachable"}, sol)])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "plan_tasks", interrupted)
+    store = Store()
+    with pytest.raises(KeyboardInterrupt):
+        runner._fill_holes(cfg, store, 0.7, None, sols, (0.754, 0.5, 4.0), False, None)
+    assert len(store.appended) == 1
+    rows, how = store.appended[0]
+    assert how == "replace" and [(r["y_m"], r["status"]) for r in rows] == [(0.5, "reachable")]

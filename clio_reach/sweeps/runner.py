@@ -317,7 +317,12 @@ def _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=None):
             logger.warning("mu=%g: a hole-filling task of %d hole(s) was dropped (%s): %s", mu,
                            task.n, status_, reason)
 
-        plan_tasks(workers, tasks, mu, on_done, on_lost, rep, desc=f"mu={mu:g} fill {rounds}")
+        try:
+            plan_tasks(workers, tasks, mu, on_done, on_lost, rep, desc=f"mu={mu:g} fill {rounds}")
+        except BaseException:  # Ctrl-C (or a failure) mid-round: the holes closed so far are kept
+            if rows:
+                store.append(rows, on_existing="replace")
+            raise
         if not rows:
             return closed, rounds
         store.append(rows, on_existing="replace")  # one atomic file per round
