@@ -120,3 +120,16 @@ def test_ctrl_c_raises_keyboard_interrupt():
         timer.cancel()
         signal.signal(signal.SIGINT, old)
     assert time.perf_counter() - t0 < 100.0  # stopped, not ended by max_wall_time
+
+
+def test_positional_gives_the_nonzeros_of_each_output():
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p")
+    f = ca.Function("f", [x, p], [ca.triu(ca.hessian(x[0] ** 2 * x[1] + p * x[2] ** 3, x)[0]), ca.vertcat(x, p)])
+    call = BufferedCall(f)
+    args = ([0.5, -2.0, 3.0], 1.5)
+    for got, ref in zip(call.positional(*args), f(*args)):
+        np.testing.assert_array_equal(got, np.asarray(ref.nonzeros()))
+    assert len(call.positional(*args)[0]) == f.sparsity_out(0).nnz() < 9  # a sparse triangle
+    np.testing.assert_array_equal(call.positional([0.5, -2.0, 3.0])[1], [0.5, -2.0, 3.0, 0.0])  # p: its default
+    with pytest.raises(TypeError):
+        call.positional(1, 2, 3)

@@ -29,9 +29,10 @@ _MAKING = threading.Lock()
 
 
 class BufferedCall:
-    """``f(**inputs) -> {output name: array}`` (dense, as numpy float64, flat) for the
-    casadi.Function ``f``, through its buffer interface; an input not given takes the
-    function's default (an nlpsol's lbx -inf, x0 0, ...), as in a normal call."""
+    """``f(**inputs) -> {output name: array}`` (each output's nonzeros as a flat float64 array:
+    all of a dense output's values) for the casadi.Function ``f``, through its buffer interface;
+    an input not given takes the function's default (an nlpsol's lbx -inf, x0 0, ...), as in a
+    normal call; :meth:`positional` takes and gives them in ``f``'s order."""
 
     def __init__(self, f):
         self.f = f
@@ -58,12 +59,22 @@ class BufferedCall:
         return b
 
     def __call__(self, **inputs) -> dict:
-        buf, run, ins, outs, _ = self._buffer()
         unknown = set(inputs) - set(self.names_in)
         if unknown:
             raise TypeError(f"{self.f.name()}: no input named {sorted(unknown)}")
-        for name, a, default in zip(self.names_in, ins, self.defaults):
-            v = inputs.get(name)
+        outs = self._run([inputs.get(name) for name in self.names_in])
+        return {name: o.copy() for name, o in zip(self.names_out, outs)}
+
+    def positional(self, *args) -> list:
+        """The outputs (nonzeros, in the order of ``f.sparsity_out(i)``) for the inputs in
+        ``f``'s order (the missing ones its defaults)."""
+        if len(args) > len(self.names_in):
+            raise TypeError(f"{self.f.name()}: {len(args)} inputs, not at most {len(self.names_in)}")
+        return [o.copy() for o in self._run(list(args) + [None] * (len(self.names_in) - len(args)))]
+
+    def _run(self, values: list) -> list:
+        buf, run, ins, outs, _ = self._buffer()
+        for name, a, default, v in zip(self.names_in, ins, self.defaults, values):
             if v is None:
                 a.fill(default)
             else:
@@ -77,7 +88,7 @@ class BufferedCall:
             if isinstance(exc.__cause__, KeyboardInterrupt):  # KeyboardInterrupt behind a SystemError
                 raise KeyboardInterrupt from None
             raise
-        return {name: o.copy() for name, o in zip(self.names_out, outs)}
+        return outs
 
     def stats(self) -> dict:
         """The statistics of this thread's last call (``Function.stats`` of its memory)."""

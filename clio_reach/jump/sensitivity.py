@@ -20,8 +20,9 @@ exact to first order, where a secant through the two previous plans is exact onl
 straight, evenly stepped path and needs two plans.
 
 H and J are the NLP solver's own derivative functions (compiled with ``[ocp] compiled``), the
-parametric terms are derived once per NLP variant (SX, like the NLP), all evaluated at the solution;
-the system is solved by a dense LU (LAPACK, 4-18 ms at n ~ 530; scipy's sparse SuperLU, used
+parametric terms are derived once per NLP variant (SX, like the NLP), all evaluated at the solution
+through their buffer interface (:mod:`clio_reach.jump.buffered`), their nonzeros scattered into
+dense matrices (2 ms a tangent against 6 ms through DMs); the system is solved by a dense LU (LAPACK, 4-18 ms at n ~ 530; scipy's sparse SuperLU, used
 before, called BLAS with illegal arguments on singular systems and printed it; CasADi's CSparse on
 the same system with every row, inactive ones as dlam = 0, took 40x longer).  A singular system
 (a degenerate active set: a pivot below ``SINGULAR_PIVOT`` of the largest) gives no tangent (None).
@@ -31,6 +32,8 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+
+from .buffered import BufferedCall
 
 ACTIVE_MULTIPLIER = 1e-6  # |lam| above which an inequality row or bound counts as active [-]
 SINGULAR_PIVOT = 1e-12  # |U_ii| / max |U_jj| of the KKT LU at or below which the system counts as singular
@@ -55,15 +58,21 @@ def kkt_functions(nlp: dict, derivatives: dict | None = None):
                                     [ca.triu(ca.hessian(lam_f * f + ca.dot(lam, g), w)[0])]),
             "jac_g": ca.Function("nlp_jac_g", [w, p], [g, ca.jacobian(g, w)]),
         }
-    hess_lag, jac_g = derivatives["hess_lag"], derivatives["jac_g"]
-    along_p = ca.Function("kkt_along_p", [w, p, lam, dp], [ca.jtimes(grad, p, dp), ca.jtimes(g, p, dp)])
+    hess_lag, jac_g = BufferedCall(derivatives["hess_lag"]), BufferedCall(derivatives["jac_g"])
+    along_p = BufferedCall(ca.Function("kkt_along_p", [w, p, lam, dp], [ca.jtimes(grad, p, dp), ca.jtimes(g, p, dp)]))
+    n, m = w.numel(), g.numel()
+    h_rows, h_cols = (np.array(i, int) for i in derivatives["hess_lag"].sparsity_out(0).get_triplet())
+    j_rows, j_cols = (np.array(i, int) for i in derivatives["jac_g"].sparsity_out(1).get_triplet())
 
     def kkt(w_, p_, lam_g_, dp_):
-        # (DM.sparse(), not DM.full(): the dense copy goes through a Python list, 25 ms a call)
-        upper = ca.DM(hess_lag(w_, p_, 1.0, lam_g_)).sparse().toarray()
+        # the nonzeros scattered into dense matrices (no DM: a dense DM copy goes through a
+        # Python list, 25 ms a call)
+        upper = np.zeros((n, n))
+        upper[h_rows, h_cols] = hess_lag.positional(w_, p_, 1.0, lam_g_)[0]
         hess = upper + upper.T - np.diag(np.diag(upper))
-        jac = ca.DM(jac_g(w_, p_)[1]).sparse().toarray()
-        dgrad, dg = along_p(w_, p_, lam_g_, dp_)
+        jac = np.zeros((m, n))
+        jac[j_rows, j_cols] = jac_g.positional(w_, p_)[1]
+        dgrad, dg = along_p.positional(w_, p_, lam_g_, dp_)
         return hess, jac, dgrad, dg
 
     return kkt
