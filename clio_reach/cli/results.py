@@ -4,8 +4,6 @@ for other tools (the numbers of :mod:`clio_reach.sweeps.summary`, the rows of
 
 from __future__ import annotations
 
-import os
-import secrets
 from pathlib import Path
 
 import click
@@ -99,10 +97,8 @@ def export(path, fmt, output):
         else:
             pq.write_table(table, f, compression="zstd")
 
-    # complete or not at all, and on disk when the line below is printed (fsync'ed, as the store's files)
-    tmp = output.with_name(f".{output.name}.{os.getpid()}-{secrets.token_hex(3)}.tmp")
-    try:
-        atomic_write(output, write, tmp)
+    try:  # complete or not at all, and on disk when the line below is printed (as the store's files)
+        atomic_write(output, write)
     except OSError as exc:
         click.echo(f"clio-reach: error: writing {output} failed: {exc}", err=True)
         raise SystemExit(1) from None

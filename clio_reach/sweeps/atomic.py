@@ -19,9 +19,12 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: Path, write, tmp: Path) -> None:
+def atomic_write(path: Path, write, tmp: Path | None = None) -> None:
     """``write(f)`` into the new file ``tmp``, fsync it, rename it to ``path`` and fsync the
-    folder: ``path`` appears complete or not at all; ``tmp`` is removed on any failure."""
+    folder: ``path`` appears complete or not at all; ``tmp`` is removed on any failure.
+    ``tmp`` defaults to a uniquely named hidden file beside ``path``."""
+    if tmp is None:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(3)}.tmp")
     try:
         with open(tmp, "xb") as f:
             write(f)
@@ -37,5 +40,4 @@ def atomic_write(path: Path, write, tmp: Path) -> None:
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """:func:`atomic_write` of ``data`` (through a uniquely named hidden temporary file)."""
-    atomic_write(path, lambda f: f.write(data),
-                 path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(3)}.tmp"))
+    atomic_write(path, lambda f: f.write(data))
