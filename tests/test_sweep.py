@@ -246,11 +246,17 @@ def test_ctrl_c_during_hole_filling_keeps_the_holes_closed_so_far(small_config, 
     sol = (np.zeros(3), np.zeros(3), np.zeros(3))
     sols = {keys[0]: sol, keys[2]: sol}
 
-    def interrupted(workers, tasks, mu, on_done, on_lost, *a, **k):
-        assert len(tasks) == 2  # the two holes, each next to a reachable target
-        pf = tasks[0].payload[0][0]
-        on_done(tasks[0], [({"x_m": pf[0], "y_m": pf[1], "z_m": pf[2], "status": "reachable"}, sol)])
-        raise KeyboardInterrupt
+    def interrupted(workers, tasks, mu, on_done, on_lost, *a, rows=None, **k):
+        # plan_tasks with the first hole planned and Ctrl-C before the second; like plan_tasks
+        # it flushes its ``rows`` whatever ends the batch (tests/test_dispatch.py checks that)
+        try:
+            assert len(tasks) == 2  # the two holes, each next to a reachable target
+            pf = tasks[0].payload[0][0]
+            on_done(tasks[0], [({"x_m": pf[0], "y_m": pf[1], "z_m": pf[2], "status": "reachable"}, sol)])
+            raise KeyboardInterrupt
+        finally:
+            if rows is not None:
+                rows.flush()
 
     monkeypatch.setattr(runner, "plan_tasks", interrupted)
     store = Store()

@@ -158,11 +158,12 @@ def with_mirror(row: dict, mirror: bool) -> list:
 
 class RowBuffer:
     """Rows kept for the store (each with its mirrored row on a mirrored sweep), appended with
-    ``on_existing="skip"`` at least every ``every`` rows and when :func:`plan_tasks` ends (also
-    on Ctrl-C or an error: at most the rows of the tasks in flight are lost)."""
+    ``on_existing`` (default "skip") at least every ``every`` rows (``math.inf``: only at the
+    end) and when :func:`plan_tasks` ends (also on Ctrl-C or an error: at most the rows of the
+    tasks in flight are lost)."""
 
-    def __init__(self, store, mirror: bool, every: int = 1):
-        self.store, self.mirror, self.every = store, mirror, every
+    def __init__(self, store, mirror: bool, every: float = 1, on_existing: str = "skip"):
+        self.store, self.mirror, self.every, self.on_existing = store, mirror, every, on_existing
         self.rows: list = []
 
     def add(self, row: dict) -> None:
@@ -171,7 +172,7 @@ class RowBuffer:
 
     def flush(self, force: bool = True) -> None:
         if self.rows and (force or len(self.rows) >= self.every):
-            self.store.append(list(self.rows), on_existing="skip")
+            self.store.append(list(self.rows), on_existing=self.on_existing)
             self.rows.clear()
 
 

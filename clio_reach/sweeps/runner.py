@@ -21,7 +21,7 @@ import numpy as np
 from ..config import Config
 from ..status import EXCLUDED, NOT_REACHED, REACHABLE
 from .chains import CHAIN_MAX_ITER, ChainState, default_jobs, grid_neighbours, make_chains, sweep_axes, worth_filling
-from .dispatch import FaultCounts, Task, open_workers, plan_tasks, with_mirror
+from .dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks, with_mirror
 from .frontier import grid_rows
 from .store import SweepStore, load_warm_starts, resolve_config_hash, target_key
 from .workers import FAULT_ENV, _k3, _r, read_fault
@@ -304,12 +304,13 @@ def _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=None):
         # holes are independent: one task per hole gives the same rows as any split, and a time
         # limit or a crash costs one hole
         tasks = [Task("fill", [h]) for h in holes]
-        rows, new = [], {}
+        # one atomic file per round, written when the round ends, Ctrl-C included
+        rows, new = RowBuffer(store, mirror, every=math.inf, on_existing="replace"), {}
 
         def on_done(task, result):
             for row, sol in result:
                 if row is not None:
-                    rows.extend(with_mirror(row, mirror))
+                    rows.add(row)
                     new[_k3(row)] = sol
 
         def on_lost(task, status_, reason):
@@ -317,15 +318,9 @@ def _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=None):
             logger.warning("mu=%g: a hole-filling task of %d hole(s) was dropped (%s): %s", mu,
                            task.n, status_, reason)
 
-        try:
-            plan_tasks(workers, tasks, mu, on_done, on_lost, rep, desc=f"mu={mu:g} fill {rounds}")
-        except BaseException:  # Ctrl-C (or a failure) mid-round: the holes closed so far are kept
-            if rows:
-                store.append(rows, on_existing="replace")
-            raise
-        if not rows:
+        plan_tasks(workers, tasks, mu, on_done, on_lost, rep, desc=f"mu={mu:g} fill {rounds}", rows=rows)
+        if not new:
             return closed, rounds
-        store.append(rows, on_existing="replace")  # one atomic file per round
         for k, sol in new.items():
             sols[k] = sol
             status[k] = REACHABLE
