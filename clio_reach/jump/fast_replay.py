@@ -44,6 +44,7 @@ import numpy as np
 
 from ..physics.leg import pulse_shape, push_world, thrust_end_s
 from ..physics.model import RobotParams, rope_vector
+from .buffered import BufferedCall
 
 SAMPLES = 8              # output samples per segment (rollout's t_eval_per_step)
 SUBSTEPS = 2             # RK4 substeps per sample of the coarse pass (the fine pass has twice)
@@ -167,28 +168,18 @@ def _roll_function(params: RobotParams, pulse: str, n_segments: int, n_thrust: i
 
 
 class _Call:
-    """A CasADi function called through its buffer interface (no DM conversions: the inputs
-    and outputs are Fortran-ordered numpy arrays, as CasADi stores matrices)."""
+    """The replay function called through its buffer interface
+    (:class:`~clio_reach.jump.buffered.BufferedCall`: no DM conversions, a buffer per thread):
+    x0, P (n_p, S) -> the coarse and the fine samples, each (SAMPLES S, n).  CasADi stores
+    matrices column by column, so P goes in and the samples come out in Fortran order."""
 
     def __init__(self, f, n: int, n_p: int, n_segments: int):
-        self.f = f
-        self.buf, self.eval = f.buffer()
-        # flat buffers (the buffer interface takes contiguous 1-D memory), seen as matrices
-        self.x0 = np.zeros(n)
-        self._p = np.zeros(n_p * n_segments)
-        self.P = self._p.reshape((n_p, n_segments), order="F")
-        self._out = [np.zeros(n * SAMPLES * n_segments) for _ in range(2)]
-        self.out = [o.reshape((n, SAMPLES * n_segments), order="F") for o in self._out]
-        self.buf.set_arg(0, memoryview(self.x0))
-        self.buf.set_arg(1, memoryview(self._p))
-        for i, o in enumerate(self._out):
-            self.buf.set_res(i, memoryview(o))
+        self.call = BufferedCall(f)
+        self.shape = (n, SAMPLES * n_segments)
 
     def __call__(self, x0, P):
-        self.x0[:] = x0
-        self.P[:, :] = P
-        self.eval()
-        return self.out[0].T.copy(), self.out[1].T.copy()
+        coarse, fine = self.call.positional(x0, np.asarray(P, float).ravel(order="F"))
+        return coarse.reshape(self.shape, order="F").T, fine.reshape(self.shape, order="F").T
 
 
 def segments(tf_s: float, n_intervals: int, pulse: str, tth_s: float):
