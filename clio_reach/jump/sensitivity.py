@@ -22,9 +22,10 @@ straight, evenly stepped path and needs two plans.
 H and J are the NLP solver's own derivative functions (compiled with ``[ocp] compiled``), the
 parametric terms are derived once per NLP variant (SX, like the NLP), all evaluated at the solution
 through their buffer interface (:mod:`clio_reach.jump.buffered`), their nonzeros scattered into
-dense matrices (2 ms a tangent against 6 ms through DMs); the system is solved by a dense LU (LAPACK, 4-18 ms at n ~ 530; scipy's sparse SuperLU, used
-before, called BLAS with illegal arguments on singular systems and printed it; CasADi's CSparse on
-the same system with every row, inactive ones as dlam = 0, took 40x longer).  A singular system
+dense matrices (2 ms a tangent against 6 ms through DMs); the system is solved by a dense LU
+(LAPACK, 4-18 ms at n ~ 530; scipy's sparse SuperLU, used before, called BLAS with illegal
+arguments on singular systems and printed it; CasADi's CSparse on the same system with every
+row, inactive ones as dlam = 0, took 40x longer).  A singular system
 (a degenerate active set: a pivot below ``SINGULAR_PIVOT`` of the largest) gives no tangent (None).
 """
 
@@ -59,7 +60,8 @@ def kkt_functions(nlp: dict, derivatives: dict | None = None):
             "jac_g": ca.Function("nlp_jac_g", [w, p], [g, ca.jacobian(g, w)]),
         }
     hess_lag, jac_g = BufferedCall(derivatives["hess_lag"]), BufferedCall(derivatives["jac_g"])
-    along_p = BufferedCall(ca.Function("kkt_along_p", [w, p, lam, dp], [ca.jtimes(grad, p, dp), ca.jtimes(g, p, dp)]))
+    along_p = BufferedCall(ca.Function("kkt_along_p", [w, p, lam, dp],
+                                       [ca.jtimes(grad, p, dp), ca.jtimes(g, p, dp)]))
     n, m = w.numel(), g.numel()
     h_rows, h_cols = (np.array(i, int) for i in derivatives["hess_lag"].sparsity_out(0).get_triplet())
     j_rows, j_cols = (np.array(i, int) for i in derivatives["jac_g"].sparsity_out(1).get_triplet())
