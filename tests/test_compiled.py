@@ -5,6 +5,7 @@ interpreted with a notice when no compiler works; not in the dataset's hash."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import subprocess
 from pathlib import Path
@@ -102,3 +103,45 @@ def test_a_sweep_client_compiles_the_nlps_its_workers_solve_before_they_start(tm
         plain = dataclasses.replace(ccfg, ocp=dataclasses.replace(ccfg.ocp, compiled=False))
         assert compile_nlps(plain, targets) == 0
     assert not caplog.records
+
+
+def test_a_stamped_sweep_client_does_not_build_its_nlps_until_a_library_is_gone(tmp_path, monkeypatch):
+    """Once every NLP of a sweep has its library, compile_nlps stamps them with the sweep (result
+    hash, targets, code): the same sweep then builds no NLP; other targets, a library gone or a
+    torn stamp file build them again (and compile what is missing)."""
+    import clio_reach.config as config_mod
+    from clio_reach.jump import compiled as compiled_mod
+    from clio_reach.sweeps.runner import compile_nlps
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    _, ccfg = _configs()
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    targets = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
+    assert compile_nlps(ccfg, targets) >= 2
+    (stamp,) = (tmp_path / "stamps").glob("*.json")
+    libraries = sorted(tmp_path.glob("*.so"))
+    assert sorted(json.loads(stamp.read_text())["libraries"]) == [p.name for p in libraries]
+    build = config_mod.make_planner
+
+    def no_build(*a, **k):
+        raise AssertionError("an NLP was built")
+
+    monkeypatch.setattr(config_mod, "make_planner", no_build)
+    assert compile_nlps(ccfg, targets) == 0  # the stamp
+    with pytest.raises(AssertionError, match="an NLP was built"):
+        compile_nlps(ccfg, targets[:1])  # other targets: no stamp
+    stamp_text = stamp.read_text()
+    stamp.write_text(stamp_text[:10])  # torn
+    with pytest.raises(AssertionError, match="an NLP was built"):
+        compile_nlps(ccfg, targets)
+    stamp.write_text(stamp_text)
+    assert compile_nlps(ccfg, targets) == 0
+    libraries[0].unlink()
+    assert not compiled_mod.stamped("anything")
+    with pytest.raises(AssertionError, match="an NLP was built"):
+        compile_nlps(ccfg, targets)
+    monkeypatch.setattr(config_mod, "make_planner", build)
+    assert compile_nlps(ccfg, targets) == 1  # the library gone, compiled again
+    assert libraries[0].is_file()
+    monkeypatch.setattr(config_mod, "make_planner", no_build)
+    assert compile_nlps(ccfg, targets) == 0  # stamped again

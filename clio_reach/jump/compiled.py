@@ -34,7 +34,9 @@ fine far NLP: 35 ms a warm solve against 87 ms interpreted, a slow day).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import json
 import logging
 import os
 from pathlib import Path
@@ -87,10 +89,56 @@ def _load(so: Path, names: dict) -> dict | None:
     """``{key: casadi.external(name, so)}`` for the ``{key: name}`` of ``names``; None (with a
     notice) when the library ``so`` cannot be loaded."""
     try:
-        return {key: ca.external(name, str(so)) for key, name in names.items()}
+        loaded = {key: ca.external(name, str(so)) for key, name in names.items()}
     except RuntimeError as exc:  # a damaged file: interpreted (deleting the file compiles it again)
         _notice(f"ignoring the compiled NLP {so} ({str(exc).splitlines()[0][:120]})")
         return None
+    for record in _recorders:
+        record.append(Path(so))
+    return loaded
+
+
+# --- stamps: "these libraries serve that sweep", so that its client need not build its NLPs to know
+
+_recorders: list = []
+
+
+@contextlib.contextmanager
+def recording_libraries():
+    """A list that collects the path of every library loaded in the block."""
+    record: list = []
+    _recorders.append(record)
+    try:
+        yield record
+    finally:
+        _recorders.remove(record)
+
+
+def _stamp_file(stamp: str) -> Path:
+    h = hashlib.sha256(f"{stamp}\0{ca.__version__}\0{compiler()}\0{' '.join(FLAGS)}".encode())
+    return cache_dir() / "stamps" / f"{h.hexdigest()[:24]}.json"
+
+
+def stamp_libraries(stamp: str, libraries) -> None:
+    """Record that the libraries ``libraries`` (paths in the cache) serve ``stamp`` (the caller's
+    key of what it would have built, e.g. a sweep's config, targets and code): their names and
+    sizes, in a small file written into place (a torn one reads as no stamp)."""
+    names = {Path(p).name: Path(p).stat().st_size for p in libraries}
+    path = _stamp_file(stamp)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps({"libraries": names}))
+    os.replace(tmp, path)
+
+
+def stamped(stamp: str) -> bool:
+    """Whether ``stamp`` was recorded (:func:`stamp_libraries`) and each of its libraries is still
+    in the cache with the size it had."""
+    try:
+        names = json.loads(_stamp_file(stamp).read_text())["libraries"]
+        return bool(names) and all((cache_dir() / n).stat().st_size == size for n, size in names.items())
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return False
 
 
 def cached_derivatives(nlp: dict, key: str | None = None) -> dict | None:

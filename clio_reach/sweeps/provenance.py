@@ -34,6 +34,16 @@ LIBRARIES = ("casadi", "numpy", "scipy", "pyarrow", "pandas")
 
 
 @functools.lru_cache(maxsize=1)
+def package_source_hash() -> str:
+    """SHA-256 (16 hex digits) of every Python file of the package, by path."""
+    h = hashlib.sha256()
+    for p in sorted(PACKAGE_DIR.rglob("*.py")):
+        h.update(p.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
 def solver_source_hash() -> str:
     """SHA-256 (16 hex digits) of the solver source files, in :data:`SOLVER_FILES` order."""
     h = hashlib.sha256()

@@ -131,7 +131,12 @@ def compile_nlps(cfg: Config, targets=None) -> int:
     of the config's sweep chains) before they start, so
     that no worker spends a target's time limit compiling (:mod:`clio_reach.jump.compiled`;
     ~20 s per NLP, once: the cache serves every later run; each compile logs a line).  Returns
-    how many NLPs it compiled."""
+    how many NLPs it compiled.
+
+    Building the NLPs to find their libraries takes ~0.8 s, serial, before the workers start; so
+    once every NLP of a sweep has its library, they are stamped with what decided them (the
+    result hash, the targets, the package's code; :func:`~clio_reach.jump.compiled.stamped`), and a
+    later run of the same sweep checks the stamp only."""
     if not cfg.ocp.compiled:
         return 0
     if targets is None:
@@ -139,30 +144,41 @@ def compile_nlps(cfg: Config, targets=None) -> int:
     if not targets:
         return 0
     import dataclasses
+    import hashlib
 
     from ..config import make_planner
-    from ..jump.compiled import cached_derivatives
+    from ..jump.compiled import cached_derivatives, recording_libraries, stamp_libraries, stamped
+    from .provenance import package_source_hash
 
-    compiled = 0
-    for n in dict.fromkeys((cfg.ocp.n_intervals, cfg.sweep.screen_intervals)):
-        planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)))
-        js = planner.solver
-        p0 = planner.centre_of_mass(cfg.p0_m)
-        frame = planner.frame(p0)
-        variants = set()
-        for q in targets:
-            pf = planner.centre_of_mass(q)
-            pvec = js.parameters(p0, pf, 0.0, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
-            variants.add(not js.landing_needed(pvec))
-            if len(variants) == 2:
-                break
-        for far in sorted(variants):
-            nlp = (js.far_transcription() if far else js.tr).nlp
-            if cached_derivatives(nlp) is None:
-                compiled += 1
-                js.solver(False, far=far)
-            if cfg.ocp.solver == "fatrop":  # fatrop's NLP functions into the cache
-                js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
+    stamp = hashlib.sha256(f"{cfg.result_hash()}\0{package_source_hash()}\0".encode()
+                           + np.asarray(targets, float).tobytes()).hexdigest()
+    if stamped(stamp):
+        return 0
+    compiled, expected = 0, 0
+    with recording_libraries() as loaded:
+        for n in dict.fromkeys((cfg.ocp.n_intervals, cfg.sweep.screen_intervals)):
+            planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)))
+            js = planner.solver
+            p0 = planner.centre_of_mass(cfg.p0_m)
+            frame = planner.frame(p0)
+            variants = set()
+            for q in targets:
+                pf = planner.centre_of_mass(q)
+                pvec = js.parameters(p0, pf, 0.0, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+                variants.add(not js.landing_needed(pvec))
+                if len(variants) == 2:
+                    break
+            for far in sorted(variants):
+                nlp = (js.far_transcription() if far else js.tr).nlp
+                expected += 1
+                if cached_derivatives(nlp) is None:
+                    compiled += 1
+                    js.solver(False, far=far)
+                if cfg.ocp.solver == "fatrop":  # fatrop's NLP functions into the cache
+                    expected += 1
+                    js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
+    if len(set(loaded)) == expected:  # each NLP has its library (none stayed interpreted)
+        stamp_libraries(stamp, set(loaded))
     return compiled
 
 
