@@ -26,11 +26,11 @@ def clean_row(i: int, row: dict, extra: str, config_hash: str) -> dict:
     if unknown and extra == "error":
         raise ValueError(f"row {i}: unknown column(s) {sorted(unknown)}")
     clean = {}
-    for name, coerce in _COERCE:
+    for name, coerce, as_is in _COERCE:
         v = row.get(name)
         if v is None or v is pd.NA:
             clean[name] = None
-        elif type(v) is float and coerce is _to_float:  # the common case, as it is
+        elif type(v) is as_is:  # the common case (a float, int, str or bool): as it is
             clean[name] = v
         else:
             try:
@@ -63,6 +63,8 @@ def clean_row(i: int, row: dict, extra: str, config_hash: str) -> dict:
 def _coerce_list(v):
     """A flat float64 array (pyarrow stores it as a list column without a Python list: 0.06 ms
     for 40 plans of 600 numbers, against 14 ms from lists), or None."""
+    if type(v) is np.ndarray and v.dtype == np.float64 and v.ndim == 1:  # a plan's, as it is
+        return v
     if v is None or v is pd.NA:
         return None
     if isinstance(v, (str, bytes)):
@@ -122,7 +124,9 @@ def _to_bool(v):
 
 
 _BY_TYPE = {_F: _to_float, _I: _to_int, _S: _to_str, _B: _to_bool, _L: _coerce_list, _LL: _coerce_nested}
-_COERCE = [(name, _BY_TYPE[typ]) for name, typ in COLUMNS]  # every column has a kind
+# the Python type a value of each kind is stored as it is (what its coercion returns for it)
+_AS_IS = {_to_float: float, _to_int: int, _to_str: str, _to_bool: bool}
+_COERCE = [(name, _BY_TYPE[typ], _AS_IS.get(_BY_TYPE[typ])) for name, typ in COLUMNS]  # every column has a kind
 
 
 def _casadi_version() -> str | None:
