@@ -239,6 +239,7 @@ class _LokyPool:
     def __init__(self, jobs: int):
         self.jobs = jobs
         self._ex = None
+        self._env = _worker_env(jobs)  # once: it is read at every submit
         _quiet_resource_tracker()
 
     def slots(self) -> int:
@@ -249,7 +250,7 @@ class _LokyPool:
 
         self._ex = get_reusable_executor(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S,
                                          initializer=_worker_init, initargs=(os.getpid(),),
-                                         env=_worker_env(self.jobs))
+                                         env=self._env)
         return self._ex.submit(run_task, *args)
 
     @staticmethod
