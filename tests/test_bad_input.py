@@ -366,6 +366,8 @@ ISSUE13 = _numeric_fields() + [
     ("time limit 1e308", mutate(sweep__target_time_limit_s=1e308), SWEEP, "sweep.target_time_limit_s", "1e+308",
      "<= 3600"),
     ("retry_miss_m 1e308", mutate(sweep__retry_miss_m=1e308), SWEEP, "sweep.retry_miss_m", "1e+308", "<= 100"),
+    ("store_every_s -1", mutate(sweep__store_every_s=-1.0), SWEEP, "sweep.store_every_s", "-1.0", ">= 0"),
+    ("store_every_s 1e308", mutate(sweep__store_every_s=1e308), SWEEP, "sweep.store_every_s", "1e+308", "<= 3600"),
     ("screen_intervals huge", mutate(sweep__screen_intervals=10**6), SWEEP, "sweep.screen_intervals", "1000000",
      "an integer from 2 to 1000"),
     ("n_intervals 1000000 (hung)", mutate(ocp__n_intervals=1000000), SWEEP, "ocp.n_intervals", "1000000",

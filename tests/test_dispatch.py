@@ -65,3 +65,38 @@ def test_follow_up_tasks_run_and_every_task_counts_once(setup):
         plan_tasks(workers, [Task("chain", [targets[0]], [None])], 0.7, on_done, _never_lost, faults)
     assert done == [0.0, 0.5, 1.0]
     assert faults == FaultCounts()
+
+
+def test_a_row_buffer_appends_once_its_oldest_row_is_max_age_old():
+    """RowBuffer(max_age_s=2): rows added within 2 s of the first kept one (by the injected
+    clock) go to the store together, in one append; a flush that is not forced waits for the age
+    (plan_tasks asks at every turn), a forced one does not; ``every`` rows still flush at once."""
+    appended, now = [], [100.0]
+
+    class Store:
+        def append(self, rows, on_existing):
+            appended.append(([r["y_m"] for r in rows], on_existing))
+
+    rows = RowBuffer(Store(), mirror=True, every=float("inf"), max_age_s=2.0, clock=lambda: now[0])
+    rows.extend([{"y_m": 0.0}, {"y_m": 0.5}])  # the second is mirrored: 3 rows
+    now[0] = 101.9
+    rows.add({"y_m": 1.0})
+    rows.flush(force=False)
+    assert appended == []
+    now[0] = 102.0
+    rows.flush(force=False)
+    assert appended == [([0.0, 0.5, -0.5, 1.0, -1.0], "skip")]
+    now[0] = 150.0
+    rows.add({"y_m": 0.0})  # the age counts from this row, the first kept now
+    now[0] = 151.0
+    rows.flush(force=False)
+    assert len(appended) == 1
+    rows.flush()
+    assert appended[-1] == ([0.0], "skip")
+    rows.flush()
+    assert len(appended) == 2  # nothing kept: nothing appended
+    few = RowBuffer(Store(), mirror=False, every=2, clock=lambda: now[0])
+    few.add({"y_m": 3.0})
+    assert len(appended) == 2
+    few.add({"y_m": 4.0})
+    assert appended[-1] == ([3.0, 4.0], "skip")

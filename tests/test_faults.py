@@ -44,6 +44,7 @@ p0_m = [0.24, 0.0, -8.0]
 [sweep]
 mu = [0.7]
 screen_intervals = 8
+store_every_s = 0         # each chain's file as it finishes: the kills land between them
 {extra}
 [sweep.grid]
 x_m = {x}

@@ -1,5 +1,7 @@
 """Sweeps: determinism across jobs, resume, mirroring, replay of every reachable row, exclusions."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -77,6 +79,12 @@ def test_unreached_targets_carry_their_miss_distance(swept):
     assert (a.loc[a["status"] == "reachable", "miss_distance_m"] == 0).all()
 
 
+def _one_file_per_chain(cfg):
+    """The config with each chain's rows stored as it finishes (sweep.store_every_s = 0), as these
+    tests delete the files of single chains (the client alone reads the setting)."""
+    return dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, store_every_s=0.0))
+
+
 def _uncompacted(monkeypatch):
     """A crash before the end of a mu: its part files were never compacted."""
     from clio_reach.sweeps.store import SweepStore
@@ -89,6 +97,7 @@ def test_resume_after_a_partial_run_gives_the_rows_of_an_uninterrupted_run(tmp_p
     import shutil
 
     cfg, full, _ = swept
+    cfg = _one_file_per_chain(cfg)
     _uncompacted(monkeypatch)
     run_sweep(cfg, tmp_path / "r", jobs=1, progress=False)
     monkeypatch.undo()
@@ -116,6 +125,7 @@ def test_a_branch_resumed_alone_starts_from_its_replanned_spine(tmp_path, swept,
     import pyarrow.parquet as pq
 
     cfg, full, _ = swept
+    cfg = _one_file_per_chain(cfg)
     out = tmp_path / "b"
     _uncompacted(monkeypatch)
     run_sweep(cfg, out, jobs=1, progress=False)

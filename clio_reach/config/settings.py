@@ -47,7 +47,9 @@ class Grid:
 class SweepSettings:
     """mu list [-], grid, mirroring ("auto", "yes" or "no"), jobs (0: all cores),
     per-target time limit [s], retry threshold on the screened miss distance [m], the number of
-    control intervals of the screening OCP, backend ("loky" or "dask") and Dask scheduler."""
+    control intervals of the screening OCP, backend ("loky" or "dask") and Dask scheduler, and
+    how often [s] the finished chains' rows are stored (``store_every_s``; 0: each chain as it
+    finishes; not in the hash)."""
 
     mu: tuple = (0.7,)
     grid: Grid | SurfaceGrid | None = None  # [sweep.grid] or [sweep.surface_grid]
@@ -58,6 +60,7 @@ class SweepSettings:
     screen_intervals: int = 10
     backend: str = "loky"
     scheduler: str = ""
+    store_every_s: float = 2.0
     grow: object = None  # [sweep.grow] (clio_reach.sweeps.grow.GrowSettings); not in the hash
 
 

@@ -66,11 +66,13 @@ def _sweep_section(sw, scene: Scene) -> SweepSettings:
     scheduler = sw.get("scheduler", "")
     if not isinstance(scheduler, str):
         raise InputError("sweep.scheduler", scheduler, "a string like 'tcp://host:8786'")
+    every = float(_number("sweep.store_every_s", sw.get("store_every_s", 2.0)))
+    _bounded("sweep.store_every_s", every, 0.0, False, MAX_TIME_LIMIT_S, "s")
     from ..sweeps.grow import parse_grow  # growing the grid until the region closes
 
     return SweepSettings(mu=mu, grid=grid, mirror=mirror, jobs=jobs, target_time_limit_s=tl,
                          retry_miss_m=rm, screen_intervals=si, backend=backend, scheduler=scheduler,
-                         grow=parse_grow(sw.get("grow")))
+                         store_every_s=every, grow=parse_grow(sw.get("grow")))
 
 
 def _axis(fieldname: str, spec) -> tuple:

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import re
 import shutil
 import tempfile
@@ -159,19 +160,35 @@ def with_mirror(row: dict, mirror: bool) -> list:
 class RowBuffer:
     """Rows kept for the store (each with its mirrored row on a mirrored sweep), appended with
     ``on_existing`` (default "skip") at least every ``every`` rows (``math.inf``: only at the
-    end) and when :func:`plan_tasks` ends (also on Ctrl-C or an error: at most the rows of the
-    tasks in flight are lost)."""
+    end), once the oldest row kept is ``max_age_s`` seconds old (by ``clock``, [s]; checked when a
+    row is added and at every turn of :func:`plan_tasks`), and when :func:`plan_tasks` ends (also
+    on Ctrl-C or an error).  So a client killed outright (SIGKILL, power loss) loses the rows of
+    the tasks in flight and at most ``max_age_s`` seconds' worth of kept rows; a resumed run plans
+    them again."""
 
-    def __init__(self, store, mirror: bool, every: float = 1, on_existing: str = "skip"):
+    def __init__(self, store, mirror: bool, every: float = 1, on_existing: str = "skip",
+                 max_age_s: float = math.inf, clock=time.monotonic):
         self.store, self.mirror, self.every, self.on_existing = store, mirror, every, on_existing
+        self.max_age_s, self.clock = max_age_s, clock
         self.rows: list = []
+        self._since = None  # clock time of the oldest row kept
 
     def add(self, row: dict) -> None:
-        self.rows += with_mirror(row, self.mirror)
+        self.extend([row])
+
+    def extend(self, rows) -> None:
+        """Keep ``rows`` (one flush check for all of them)."""
+        if not self.rows:
+            self._since = self.clock()
+        for row in rows:
+            self.rows += with_mirror(row, self.mirror)
         self.flush(force=False)
 
     def flush(self, force: bool = True) -> None:
-        if self.rows and (force or len(self.rows) >= self.every):
+        """Append the rows kept: always (``force``), or when there are ``every`` of them or the
+        oldest is ``max_age_s`` old."""
+        if self.rows and (force or len(self.rows) >= self.every
+                          or self.clock() - self._since >= self.max_age_s):
             self.store.append(list(self.rows), on_existing=self.on_existing)
             self.rows.clear()
 
@@ -199,8 +216,9 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
     ``faults``: the :class:`FaultCounts` (e.g. a sweep's per-mu report) to count what the
     faults cost in.  Progress: a bar named ``desc`` of ``total`` targets (default: those of ``tasks``),
     advanced by a task's targets when it ends unless a callback cleared ``task.settles``;
-    ``postfix()``: the bar's postfix (a dict) after each step.  ``rows``: flushed at the end,
-    whatever ends the batch; the workers in flight are stopped on any exception (Ctrl-C)."""
+    ``postfix()``: the bar's postfix (a dict) after each step.  ``rows`` (a :class:`RowBuffer`):
+    flushed when its rows are ``max_age_s`` old and at the end, whatever ends the batch; the
+    workers in flight are stopped on any exception (Ctrl-C)."""
     faults = FaultCounts() if faults is None else faults
     cfg, pool = workers.cfg, workers.pool
     bar = progress_bar(workers.progress, sum(t.n for t in tasks) if total is None else total, desc)
@@ -258,6 +276,8 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
                 lost(task, "error", reason)
             if crashed:
                 _judge_crash(crashed, inflight, pool, queue, solo, cfg, lost, faults)
+            if rows is not None:
+                rows.flush(force=False)  # rows kept max_age_s long
             now = time.monotonic()
             over = [f for f, (t, t0, _) in inflight.items()
                     if now - t0 > budget(cfg, t.n) + WATCHDOG_GRACE_S]

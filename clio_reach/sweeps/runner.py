@@ -1,8 +1,8 @@
 """The sweep's client: schedules warm-start chains and hole-filling rounds on workers, writes the store.
 
-Only this process writes results (one atomic Parquet file per finished chain and per
-hole-filling round), so a killed sweep leaves complete files only and ``--resume`` skips what
-is stored.  A chain's targets are handed to the workers one task at a time, each with the
+Only this process writes results (one atomic Parquet file of the chains finished within
+``sweep.store_every_s`` seconds, and one per hole-filling round), so a killed sweep leaves complete
+files only and ``--resume`` skips what is stored.  A chain's targets are handed to the workers one task at a time, each with the
 state the previous one left (:class:`_ChainRun`); the holes of a hole-filling round are one
 task each (:func:`_fill_holes`).  How the tasks run -- workers, time limits, crashes, Ctrl-C:
 :mod:`clio_reach.sweeps.dispatch` and :mod:`clio_reach.sweeps.workers` (with the
@@ -21,7 +21,7 @@ import numpy as np
 from ..config import Config
 from ..status import EXCLUDED, NOT_REACHED, REACHABLE
 from .chains import CHAIN_MAX_ITER, ChainState, default_jobs, grid_neighbours, make_chains, sweep_axes, worth_filling
-from .dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks, with_mirror
+from .dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks
 from .frontier import grid_rows
 from .store import SweepStore, load_warm_starts, resolve_config_hash, target_key
 from .workers import FAULT_ENV, _k3, _r, read_fault
@@ -71,7 +71,7 @@ def _steps(values):
 class _ChainRun:
     """The client's record of one warm-start chain: its targets are handed to the workers one at
     a time (a task per target, with the state the previous target left), so a time limit or a
-    crash costs one target; its rows are stored together when the last one is planned (unless
+    crash costs one target; its rows go to the store together when the last one is planned (unless
     ``stored`` is False: a stored chain re-planned only for the state its branches start from).
     ``children[i]``: the branch chains that start from the state after target i."""
     targets: list
@@ -223,17 +223,21 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                        if any(target_key(mu, *p) not in done for p in c.targets)}
             roots, runs = _chain_runs(chains, pending, seeds)
             times = []
+            # the finished chains' rows, stored together once the first is sweep.store_every_s
+            # old (and when the mu's chains end, Ctrl-C included): one file, one Parquet write and
+            # a few fsyncs for several chains, where an append costs ~15 ms of the client's CPU,
+            # which the workers share, whatever its size.  A client killed outright (SIGKILL,
+            # power loss) loses at most that much finished work.
+            kept = RowBuffer(store, mirror, every=math.inf, max_age_s=cfg.sweep.store_every_s)
 
-            def finish_chain(run, mu=mu):
-                """All targets of a chain are planned: one atomic file of its rows."""
+            def finish_chain(run, mu=mu, kept=kept):
+                """All targets of a chain are planned: its rows to the store."""
                 if not run.stored:
                     return
-                rows = []
                 for row, sol in run.results:
-                    rows += with_mirror(row, mirror)
                     if sol is not None:
                         solutions[mu][_k3(row)] = sol
-                store.append(rows, on_existing="skip")
+                kept.extend(row for row, _ in run.results)
 
             def on_done(task, result, rep=rep, times=times):
                 pairs, state = result
@@ -253,7 +257,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
 
             plan_tasks(workers, [run.next_task() for run in roots], mu, on_done, on_lost, rep, desc=f"mu={mu:g}",
                        total=sum(len(r.targets) for r in runs),
-                       postfix=lambda mu=mu: {"reachable": len(solutions[mu])})
+                       postfix=lambda mu=mu: {"reachable": len(solutions[mu])}, rows=kept)
             # hole filling, Jacobi rounds (not again when nothing was planned since it finished)
             if rep.solved_now or not store.fill_done(mu):
                 rep.holes_closed, rep.rounds = _fill_holes(cfg, store, mu, workers, solutions[mu],
