@@ -126,7 +126,8 @@ def _to_bool(v):
 _BY_TYPE = {_F: _to_float, _I: _to_int, _S: _to_str, _B: _to_bool, _L: _coerce_list, _LL: _coerce_nested}
 # the Python type a value of each kind is stored as it is (what its coercion returns for it)
 _AS_IS = {_to_float: float, _to_int: int, _to_str: str, _to_bool: bool}
-_COERCE = [(name, _BY_TYPE[typ], _AS_IS.get(_BY_TYPE[typ])) for name, typ in COLUMNS]  # every column has a kind
+_COERCE = [(name, _BY_TYPE[typ], _AS_IS.get(_BY_TYPE[typ]))  # every column has a kind
+           for name, typ in COLUMNS]
 
 
 def _casadi_version() -> str | None:

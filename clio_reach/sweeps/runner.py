@@ -1,12 +1,12 @@
 """The sweep's client: schedules warm-start chains and hole-filling rounds on workers, writes the store.
 
 Only this process writes results (one atomic Parquet file of the chains finished within
-``sweep.store_every_s`` seconds, and one per hole-filling round), so a killed sweep leaves complete
-files only and ``--resume`` skips what is stored.  A chain's targets are handed to the workers one task at a time, each with the
-state the previous one left (:class:`_ChainRun`); the holes of a hole-filling round are one
-task each (:func:`_fill_holes`).  How the tasks run -- workers, time limits, crashes, Ctrl-C:
-:mod:`clio_reach.sweeps.dispatch` and :mod:`clio_reach.sweeps.workers` (with the
-``CLIO_REACH_FAULT`` fault-injection hook).
+``sweep.store_every_s`` seconds, and one per hole-filling round), so a killed sweep leaves
+complete files only and ``--resume`` skips what is stored.  A chain's targets are handed to the
+workers one task at a time, each with the state the previous one left (:class:`_ChainRun`);
+the holes of a hole-filling round are one task each (:func:`_fill_holes`).  How the tasks run
+-- workers, time limits, crashes, Ctrl-C: :mod:`clio_reach.sweeps.dispatch` and
+:mod:`clio_reach.sweeps.workers` (with the ``CLIO_REACH_FAULT`` fault-injection hook).
 """
 
 from __future__ import annotations
@@ -164,7 +164,8 @@ def compile_nlps(cfg: Config, targets=None) -> int:
             variants = set()
             for q in targets:
                 pf = planner.centre_of_mass(q)
-                pvec = js.parameters(p0, pf, 0.0, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+                pvec = js.parameters(p0, pf, 0.0, frame.normal, frame.tangent, planner.thresholds(p0, pf),
+                                     "hard")
                 variants.add(not js.landing_needed(pvec))
                 if len(variants) == 2:
                     break
