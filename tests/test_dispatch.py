@@ -100,3 +100,29 @@ def test_a_row_buffer_appends_once_its_oldest_row_is_max_age_old():
     assert len(appended) == 2
     few.add({"y_m": 4.0})
     assert appended[-1] == ([3.0, 4.0], "skip")
+
+
+def test_plan_tasks_stores_the_kept_rows_once_they_are_old_without_waiting_for_the_next_row(setup):
+    """plan_tasks checks the row buffer's age at every turn: rows that came of age (an injected
+    clock jumps 10 s in the first task's callback) are appended before the next task's callback,
+    not when the next row arrives.  One worker: one task ends per turn."""
+    cfg, store, targets = setup
+    now, seen, appended = [0.0], [], []
+
+    class Recorder:
+        def append(self, rows, on_existing):
+            appended.append((len(seen), [r["y_m"] for r in rows]))
+
+    with open_workers(cfg, store, 1, backend="loky", fault="", progress=False) as workers:
+        rows = RowBuffer(Recorder(), mirror=False, every=float("inf"), max_age_s=2.0, clock=lambda: now[0])
+
+        def on_done(task, result):
+            (row, _), = result[0]
+            seen.append(row["y_m"])
+            rows.add(row)
+            now[0] += 10.0  # this row is now 10 s old
+
+        plan_tasks(workers, [Task("chain", [p], [None]) for p in targets], 0.7, on_done, _never_lost,
+                   rows=rows)
+    assert [n for n, _ in appended] == [1, 2, 3]  # each row stored in the turn it arrived
+    assert [ys for _, ys in appended] == [[y] for y in seen]

@@ -44,7 +44,7 @@ p0_m = [0.24, 0.0, -8.0]
 [sweep]
 mu = [0.7]
 screen_intervals = 8
-store_every_s = 0         # each chain's file as it finishes: the kills land between them
+store_every_s = {store}   # 0: each chain's file as it finishes, so the kills land between them
 {extra}
 [sweep.grid]
 x_m = {x}
@@ -55,8 +55,9 @@ KEY = ["mu", "x_m", "y_m", "z_m"]
 NUMBERS = ["tf_s", "fun_N", "fut_N", "kf_J", "winch_energy_J"]
 
 
-def write_config(path: Path, x="[0.754, 1.508]", y="[0.0, 0.5, 1.0, 1.5]", z="[-14.0, -18.0]", extra=""):
-    path.write_text(SMALL.format(x=x, y=y, z=z, extra=extra))
+def write_config(path: Path, x="[0.754, 1.508]", y="[0.0, 0.5, 1.0, 1.5]", z="[-14.0, -18.0]", extra="",
+                 store=0):
+    path.write_text(SMALL.format(x=x, y=y, z=z, extra=extra, store=store))
     return path
 
 
@@ -223,6 +224,31 @@ def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_rows(ref,
         assert got.attrs["skipped_files"] == []
         assert_same_rows(got, ref["df"])
     assert partial >= 1, "no kill landed in the middle of a sweep"
+
+
+def test_sigkill_while_finished_chains_are_kept_then_resume_gives_the_uninterrupted_rows(ref, tmp_path):
+    """The default storing (sweep.store_every_s = 2: the finished chains' rows kept until the
+    first of them is 2 s old): one chain hangs, the others' rows still reach a file, the whole
+    process group is killed; the dataset loads, a subset of the final rows, and the same command
+    without the fault gives the uninterrupted rows."""
+    cfg = write_config(tmp_path / "kept.toml", store=2)
+    out = tmp_path / "out"
+    proc = start(sweep_cmd(cfg, out, "--no-progress"), env={FAULT_ENV: "hang:1.508,0.5,-18"})
+    try:
+        wait_until(lambda: any(out.glob("mu_*/part-*.parquet")), 120, "the kept rows' first file")
+        assert proc.poll() is None  # the hanging chain holds the sweep: the file came mid-run
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        df = load_quiet(out)
+        assert 0 < len(df) < len(ref["df"]) and not df.duplicated(KEY).any()
+        assert set(keyed(df).index) <= set(keyed(ref["df"]).index)
+    finally:
+        kill_group(proc)
+    again = subprocess.run(sweep_cmd(cfg, out, "--no-progress"), capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    got = load_results(out)
+    assert got.attrs["skipped_files"] == []
+    assert_same_rows(got, ref["df"])
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
