@@ -207,23 +207,37 @@ def test_sigkill_at_random_moments_then_resume_gives_the_uninterrupted_rows(ref,
             else:
                 proc.send_signal(signal.SIGKILL)
             proc.wait(10)
-            # the dataset always loads: complete files only, a subset of the final rows
             if (out / "_clio_reach.json").exists():
-                df = load_quiet(out)
-                assert all(Path(p).name.startswith(".part-") for p, _ in df.attrs["skipped_files"])
-                assert not df.duplicated(KEY).any()
-                assert set(keyed(df).index) <= set(keyed(ref["df"]).index)
-                partial += 0 < len(df) < len(ref["df"])
-            again = subprocess.run(sweep_cmd(ref["cfg"], out, "--no-progress"), capture_output=True,
-                                   text=True, timeout=300)
-            assert again.returncode == 0, (when, again.stderr)
-            assert "Traceback" not in again.stderr
+                partial += 0 < assert_killed_dataset(out, ref) < len(ref["df"])
+            resume(ref["cfg"], out, when)
         finally:
             kill_group(proc)  # the orphaned workers of a client killed alone
-        got = load_results(out)
-        assert got.attrs["skipped_files"] == []
-        assert_same_rows(got, ref["df"])
+        assert_resumed(out, ref)
     assert partial >= 1, "no kill landed in the middle of a sweep"
+
+
+def assert_killed_dataset(out, ref) -> int:
+    """The dataset a killed sweep left always loads: complete files only (a skipped file is a
+    temporary ``.part-`` one), no duplicates, a subset of the final rows.  Returns its rows."""
+    df = load_quiet(out)
+    assert all(Path(p).name.startswith(".part-") for p, _ in df.attrs["skipped_files"])
+    assert not df.duplicated(KEY).any()
+    assert set(keyed(df).index) <= set(keyed(ref["df"]).index)
+    return len(df)
+
+
+def resume(cfg, out, what=""):
+    """The same command again: it ends well, without a traceback."""
+    again = subprocess.run(sweep_cmd(cfg, out, "--no-progress"), capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, (what, again.stderr)
+    assert "Traceback" not in again.stderr
+
+
+def assert_resumed(out, ref):
+    """The resumed dataset: no file skipped, the uninterrupted rows."""
+    got = load_results(out)
+    assert got.attrs["skipped_files"] == []
+    assert_same_rows(got, ref["df"])
 
 
 def test_sigkill_while_finished_chains_are_kept_then_resume_gives_the_uninterrupted_rows(ref, tmp_path):
@@ -239,16 +253,11 @@ def test_sigkill_while_finished_chains_are_kept_then_resume_gives_the_uninterrup
         assert proc.poll() is None  # the hanging chain holds the sweep: the file came mid-run
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(10)
-        df = load_quiet(out)
-        assert 0 < len(df) < len(ref["df"]) and not df.duplicated(KEY).any()
-        assert set(keyed(df).index) <= set(keyed(ref["df"]).index)
+        assert 0 < assert_killed_dataset(out, ref) < len(ref["df"])
     finally:
         kill_group(proc)
-    again = subprocess.run(sweep_cmd(cfg, out, "--no-progress"), capture_output=True, text=True, timeout=300)
-    assert again.returncode == 0, again.stderr
-    got = load_results(out)
-    assert got.attrs["skipped_files"] == []
-    assert_same_rows(got, ref["df"])
+    resume(cfg, out)
+    assert_resumed(out, ref)
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

@@ -33,25 +33,27 @@ SOLVER_FILES = ("physics/model.py", "physics/leg.py", "physics/scene.py", "physi
 LIBRARIES = ("casadi", "numpy", "scipy", "pyarrow", "pandas")
 
 
-@functools.lru_cache(maxsize=1)
-def package_source_hash() -> str:
-    """SHA-256 (16 hex digits) of every Python file of the package, by path."""
+def _files_hash(names) -> str:
+    """SHA-256 (16 hex digits) of the package files ``names`` (paths relative to PACKAGE_DIR),
+    each name and content in turn."""
     h = hashlib.sha256()
-    for p in sorted(PACKAGE_DIR.rglob("*.py")):
-        h.update(p.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0")
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
-
-
-@functools.lru_cache(maxsize=1)
-def solver_source_hash() -> str:
-    """SHA-256 (16 hex digits) of the solver source files, in :data:`SOLVER_FILES` order."""
-    h = hashlib.sha256()
-    for name in SOLVER_FILES:
+    for name in names:
         p = PACKAGE_DIR / name
         h.update(name.encode() + b"\0")
         h.update(p.read_bytes() if p.is_file() else b"(missing)")
     return h.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
+def package_source_hash() -> str:
+    """:func:`_files_hash` of every Python file of the package, by path."""
+    return _files_hash(p.relative_to(PACKAGE_DIR).as_posix() for p in sorted(PACKAGE_DIR.rglob("*.py")))
+
+
+@functools.lru_cache(maxsize=1)
+def solver_source_hash() -> str:
+    """:func:`_files_hash` of the solver source files, in :data:`SOLVER_FILES` order."""
+    return _files_hash(SOLVER_FILES)
 
 
 @functools.lru_cache(maxsize=1)
