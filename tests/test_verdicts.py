@@ -69,3 +69,26 @@ def test_a_target_out_of_reach_is_unreachable_with_its_miss(paper):
     assert r.row["status"] == UNREACHABLE and r.row["miss_distance_m"] > cfg.checks.verify_tol_m
     assert r.row["miss_source"] in status.MISS_SOURCES and r.row.get("plan_source") is None
     assert "misses the target by" in r.row["reason"]
+
+
+def test_a_chain_step_across_the_edge_is_not_tried_and_changes_no_verdict(paper, monkeypatch):
+    """The last plan before the region's edge has a terminal multiplier above EDGE_DUAL: the step
+    to its out-of-reach neighbour is not tried, and the neighbour's row is the one a failed step
+    gives (the same verdict and miss), one solve and its iterations fewer."""
+    from clio_reach.sweeps import chains
+    from clio_reach.sweeps.chains import ChainState, EDGE_DUAL, edge_dual, plan_target
+
+    cfg, fine, screen = paper
+    p0 = np.array(cfg.p0_m)
+    near, beyond = np.array([0.377, 1.0, -10.0]), np.array([0.377, 1.25, -10.0])
+    r0 = plan_target(cfg, fine, screen, p0, near, 0.7)
+    assert r0.row["status"] == "reachable" and edge_dual(fine, r0.solution) > EDGE_DUAL
+    state = ChainState().after(r0)
+    skipped = plan_target(cfg, fine, screen, p0, beyond, 0.7, state)
+    monkeypatch.setattr(chains, "EDGE_DUAL", math.inf)
+    tried = plan_target(cfg, fine, screen, p0, beyond, 0.7, state)
+    assert tried.row["status"] == skipped.row["status"] == UNREACHABLE
+    assert skipped.row["attempts"] == tried.row["attempts"] - 1
+    assert skipped.row["iterations"] < tried.row["iterations"]
+    for key in ("miss_distance_m", "miss_source", "warm_start", "reason"):
+        assert skipped.row[key] == tried.row[key], key

@@ -195,7 +195,8 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     quick = []
     if seed_sol is not None:
         quick.append(("mu_seed", seed_sol, QUICK_MAX_ITER, False))
-    if chain_sol is not None and state.reached:
+    at_edge = chain_sol is not None and state.reached and edge_dual(fine, chain_sol) > EDGE_DUAL
+    if chain_sol is not None and state.reached and not at_edge:
         # the secant where the two plans before lie on the chain's line, else the tangent of
         # the solution path (the first step of a branch, after a gap), else the plan itself.
         # Measured on the default sweep (4428 targets, the same reachable set in every variant):
@@ -212,7 +213,8 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
             quick.append((neighbour_label + "+tangent", tangent, PREDICTED_MAX_ITER, True))
         else:
             quick.append((neighbour_label, chain_sol, CHAIN_MAX_ITER, False))
-    quick_failed = bool(quick)  # when none returns below
+    quick_failed = bool(quick) or at_edge  # when none returns below (a step not tried at the
+    #                                        region's edge counts as failed: the same path after it)
     for label, start, cap, precise in quick:
         s = fine.solver.solve(hpv, "hard", *start, max_iter=cap, precise=precise)
         attempts += 1
@@ -327,6 +329,28 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
                 best, plan_source = plan, "miss"
     return _result(cfg, q0, qf, mu, best, screen_label, miss, screen_sol, attempts, iters,
                    t_start, deadline, miss_source, plan_source)
+
+
+EDGE_DUAL = 300.0
+"""The chain step is not tried when the last reachable plan's terminal multiplier is larger than
+this: |lambda| of its rows p(tf) - p_f = 0, the sensitivity |dJ*/dp_f| of its optimal cost to the
+target [cost per m].  It grows without bound towards the edge of the reachable region, where the
+terminal constraint can only just be met, so a large one says the step crosses the edge.  The
+target then takes the path it takes after a failed step (the screening), so every verdict is
+the one a failed step gives.  Measured on the paper grid (configs/friction-study.toml, fatrop,
+every step tried, chains in order on one job): at mu = 0.7 the 803 steps that converge had
+at most 254, and 79 of the 130 that fail had more than 300 (3071 of their 5066 iterations); at
+mu = 0.3 at most 45, and 67 of 182 fail above 300; at mu = 1.0 at most 251, and 70 of 153.
+The cost's weights scale it: with larger weights fewer steps are tried, which costs time (never
+a verdict), and with smaller ones more, which costs what it cost before."""
+
+
+def edge_dual(planner, sol) -> float:
+    """|lambda| of the terminal rows p(tf) - p_f of the plan ``sol`` = (w, lam_x, lam_g) on
+    ``planner``'s transcription [cost per m] (0 without multipliers)."""
+    if sol[2] is None:
+        return 0.0
+    return float(np.linalg.norm(np.asarray(sol[2], float)[planner.solver.tr.g_terminal]))
 
 
 FINE_MISS_BAND_M = None
