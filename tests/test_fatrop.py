@@ -248,3 +248,21 @@ def test_a_damaged_fatrop_library_is_ignored_with_a_notice(tmp_path, monkeypatch
     with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
         assert fatrop_oracle(L.nlp, opts) is None                      # fatrop interpreted
     assert "ignoring the compiled NLP" in caplog.text
+
+
+def test_a_task_re_run_after_its_worker_died_plans_with_ipopt_alone():
+    """ipopt_only (a re-run after a worker death, clio_reach.sweeps.dispatch): every solve is
+    IPOPT's, whatever [ocp] solver says; both variants stay built side by side in the worker."""
+    from clio_reach.sweeps.chains import _PLANNERS, _planners
+
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+    text = text.replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n')
+    usual = _planners(text, "tiny")
+    again = _planners(text, "tiny", ipopt_only=True)
+    assert usual[1].solver.settings.solver == "fatrop" and usual[2].solver.settings.solver == "fatrop"
+    for planner in again[1:]:
+        assert planner.solver.settings.solver == "ipopt"
+        for warm, mode in ((True, "hard"), (True, "miss"), (False, "miss"), (False, "hard")):
+            assert planner.solver.fatrop_start(mode, warm, None, False) is None
+    assert usual[1].solver.fatrop_start("hard", True, None, False) == "warm"
+    assert _planners(text, "tiny") is usual and len([k for k in _PLANNERS if k[1] == "tiny"]) == 2

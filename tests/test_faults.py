@@ -412,6 +412,31 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
     assert list(a.index) == list(keyed(ref).index)
 
 
+def test_a_hanging_fatrop_solve_ends_its_worker_and_the_target_is_planned_again_with_ipopt(tmp_path, monkeypatch):
+    """hang-fatrop: the first fatrop solve of the task holding (0.754, 0.5, -14) never returns (as
+    libfatrop's search direction can, clio_reach.jump.hard_limit).  Its solve limit
+    (ocp.max_wall_time_s = 3 s of CPU) ends the worker long before the target's budget (38.5 s
+    of wall time), the task is re-run with IPOPT alone, and every target, that one included,
+    gets the verdict of the sweep without the fault: no timeout, nothing lost.
+
+    No race with the wall clock: a healthy fatrop solve of this config takes ~10 ms of CPU, 300
+    times less than its limit (CPU time: a busy machine does not bring a solve nearer to it); the
+    hanging one reaches it before the budget on a machine 10 times slower; the client's watchdog
+    waits 60 s beyond the budget."""
+    monkeypatch.setattr(dispatch, "WATCHDOG_GRACE_S", 60.0)
+    cfg = _hang_config(tmp_path / "fatrop.toml")
+    cfg.write_text(cfg.read_text().replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n')
+                   .replace("target_time_limit_s = 6.0", "target_time_limit_s = 30.0"))
+    run_sweep(load_config(cfg), tmp_path / "clean", jobs=2, progress=False)
+    rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "hang-fatrop:0.754,0.5,-14")
+    r = rep.per_mu[0]
+    assert r.worker_deaths == 1 and r.tasks_rerun >= 1
+    assert r.timeouts == 0 and r.given_up == 0 and r.targets_lost == 0
+    ref = load_results(tmp_path / "clean")
+    assert_same_rows(got, ref)
+    assert (got["status"] != "timeout").all() and (got["status"] != "error").all()
+
+
 def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, monkeypatch, short_budgets):
     """stall: the worker disarms its hard deadline and sleeps for ever; the client's watchdog
     stops it (budget + grace) and stores the chain as 'timeout' (time limit)."""

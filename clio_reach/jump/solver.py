@@ -19,6 +19,7 @@ import numpy as np
 from ..physics.model import RobotParams
 from ..physics.scene import Scene
 from ..physics.targets import com_point, foot_point
+from . import hard_limit
 from .buffered import BufferedCall
 from .compiled import DERIVATIVES, cached_derivatives, compile_derivatives, nlp_key
 from .ocp import MISS_COST_SHARE, MODES, OCPSettings, Transcription, Weights, build_transcription
@@ -266,8 +267,12 @@ class JumpSolver:
         solver, cap = self.fatrop_solver(start, max_iter, far)
         lbg, ubg = L.bounds_g(args["lbg"], args["ubg"])
         call = self._call(solver)
-        res = call(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
-                   lbg=lbg, ubg=ubg)
+        # libfatrop has no time limit and can cycle for ever: in a sweep's worker a solve that used
+        # more than ocp.max_wall_time_s of CPU (IPOPT's wall limit) ends the process, and the task
+        # is re-run with IPOPT
+        with hard_limit.native_solve(self.settings.max_wall_time_s):
+            res = call(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
+                       lbg=lbg, ubg=ubg)
         stats = call.stats()
         iters = int(stats.get("iter_count", -1))
         success = bool(stats.get("success", False))

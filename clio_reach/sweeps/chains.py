@@ -73,15 +73,20 @@ CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extr
 _PLANNERS: dict = {}
 
 
-def _planners(cfg_text: str, cfg_name: str):
-    """(fine planner, screening planner) of a config, built once per process."""
-    key = (cfg_text, cfg_name)
+def _planners(cfg_text: str, cfg_name: str, ipopt_only: bool = False):
+    """(config, fine planner, screening planner) of a config, built once per process;
+    ``ipopt_only``: with IPOPT for every solve whatever ``[ocp] solver`` says (a task re-run
+    after its worker died, :mod:`clio_reach.sweeps.dispatch`: libfatrop may have hung there)."""
+    key = (cfg_text, cfg_name, bool(ipopt_only))
     if key not in _PLANNERS:
         cfg = load_config_text(cfg_text, cfg_name)
+        if ipopt_only:
+            cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="ipopt"))
         fine = make_planner(cfg)
         screen_cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=cfg.sweep.screen_intervals))
         screen = make_planner(screen_cfg)
-        _PLANNERS.clear()
+        for other in [k for k in _PLANNERS if k[:2] != key[:2]]:
+            del _PLANNERS[other]  # another config's: only this config's two variants are kept
         _PLANNERS[key] = (cfg, fine, screen)
     return _PLANNERS[key]
 
@@ -505,16 +510,17 @@ class ChainState:
 
 
 def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
-              state: ChainState | None = None) -> tuple[list, ChainState]:
+              state: ChainState | None = None, ipopt_only: bool = False) -> tuple[list, ChainState]:
     """Worker task: plan targets of a chain in order, each warm-started from the previous one.
 
     seeds[i] is None or (w, lam_x, lam_g) of target i at the nearest mu already done; ``state``
     is the chain's state before targets[0] (a fresh chain: None).  The sweep hands a worker one
     target at a time with the state the previous one left, so that a time limit or a crash
     costs one target; planning a whole chain in one call gives the same rows.
+    ``ipopt_only``: see :func:`_planners`.
     Returns ([(row, solution or None)] in chain order, the state after the last target).
     """
-    cfg, fine, screen = _planners(cfg_text, cfg_name)
+    cfg, fine, screen = _planners(cfg_text, cfg_name, ipopt_only)
     p0 = np.asarray(cfg.p0_m, float)
     state = state or ChainState()
     out = []
@@ -528,12 +534,13 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
     return out, state
 
 
-def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes) -> list[tuple]:
+def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes, ipopt_only: bool = False) -> list[tuple]:
     """Worker task: re-plan each hole from its reachable neighbours' plans (in the given order).
 
-    holes: [(target, [(neighbour label, (w, lam_x, lam_g)), ...])].  Returns [(row or None, sol)].
+    holes: [(target, [(neighbour label, (w, lam_x, lam_g)), ...])]; ``ipopt_only``: see
+    :func:`_planners`.  Returns [(row or None, sol)].
     """
-    cfg, fine, _ = _planners(cfg_text, cfg_name)
+    cfg, fine, _ = _planners(cfg_text, cfg_name, ipopt_only)
     q0 = np.asarray(cfg.p0_m, float)
     p0 = fine.centre_of_mass(q0)       # the OCP's points are the CoM's (see _plan_target)
     out = []

@@ -22,7 +22,10 @@ Faults
   held fail (loky fails every task in flight, Dask only the one of that worker; Dask may itself
   retry a task on another worker first, ``distributed.scheduler.allowed-failures``).  Each task
   in flight at the death is re-run alone (nothing else in flight, so a second death is
-  attributed to the right target).  A task in flight at ``MAX_INCIDENTS`` deaths is given up
+  attributed to the right target), with IPOPT for every solve whatever ``[ocp] solver`` says:
+  fatrop's native loop is the one known to hang (:mod:`clio_reach.jump.hard_limit`; a fatrop
+  solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker), and IPOPT is the reference solver, so the
+  re-run gives the target its verdict.  A task in flight at ``MAX_INCIDENTS`` deaths is given up
   (``on_lost(task, "error", reason)``: a chain's target is stored as ``error`` with the reason
   and the chain goes on from the state before it; a hole keeps its row).  The run goes on.
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
@@ -127,10 +130,11 @@ class Workers:
         return self.pool.slots()
 
     def args(self, task: Task, mu: float) -> tuple:
-        """The arguments of :func:`clio_reach.sweeps.workers.run_task` for ``task`` at ``mu``."""
+        """The arguments of :func:`clio_reach.sweeps.workers.run_task` for ``task`` at ``mu``: a
+        task re-run after a worker died in it plans with IPOPT alone (module docstring)."""
         cfg = self.cfg
         return (task.kind, cfg.source_text, cfg.name, mu, task.payload, task.seeds, budget(cfg, task.n),
-                self.fault, self.fault_dir, task.state)
+                self.fault, self.fault_dir, task.state, task.incidents > 0)
 
 
 @contextlib.contextmanager

@@ -19,7 +19,9 @@ handed to every task; :func:`run_task` applies it) injects faults:
 ``crash-once`` crashes only the first task holding the target (a marker file in a temporary
 folder of the client; local workers only), ``hang`` sleeps for ever (until the worker's hard
 deadline ends it), ``stall`` disarms that deadline first and sleeps for ever (left to the
-client's watchdog), ``raise`` raises RuntimeError.  ``KIND``: ``chain`` (default), ``fill`` (hole-filling tasks) or ``any``.
+client's watchdog), ``hang-fatrop`` makes the task's first fatrop solve hang (as libfatrop's
+search direction can, :mod:`clio_reach.jump.hard_limit`; ended by its solve limit),
+``raise`` raises RuntimeError.  ``KIND``: ``chain`` (default), ``fill`` (hole-filling tasks) or ``any``.
 Example: ``CLIO_REACH_FAULT="segv@any:0.754,0.5,-14;hang:1.508,1,-18"``.
 """
 
@@ -28,7 +30,6 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures as cf
 import contextlib
-import faulthandler
 import math
 import os
 import signal
@@ -37,10 +38,11 @@ import threading
 import time
 
 from ..errors import InputError
+from ..jump import hard_limit
 from .chains import fill_holes, run_chain
 
 FAULT_ENV = "CLIO_REACH_FAULT"
-FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "stall", "raise")
+FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-fatrop", "stall", "raise")
 FAULT_KINDS = ("chain", "fill", "any")
 STOP_JOIN_S = 5.0           # the longest wait for loky's manager thread after stopping its workers
 IDLE_WORKER_TIMEOUT_S = 300.0
@@ -48,9 +50,6 @@ SCHEDULER_TIMEOUT_S = 10.0
 
 
 # --- worker side ----------------------------------------------------------------------------------
-
-_DEVNULL = None
-
 
 PARENT_POLL_S = 0.5  # how often a worker checks that its client is alive
 
@@ -117,27 +116,27 @@ def _own_process() -> bool:
 
 
 def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault="", fault_dir="",
-             state=None):
+             state=None, ipopt_only=False):
     """Worker side of one task: ``run_chain(cfg_text, cfg_name, mu, payload, seeds, state)`` (kind
     "chain") or ``fill_holes(cfg_text, cfg_name, mu, payload)`` (kind "fill") of
     :mod:`clio_reach.sweeps.chains`, under a hard deadline of ``budget_s`` seconds (the process ends
-    there, even in a native hang) and with the fault-injection hook ``fault``."""
-    global _DEVNULL
+    there, even in a native hang; :mod:`clio_reach.jump.hard_limit`, which also bounds each fatrop
+    solve by ``ocp.max_wall_time_s`` of CPU time) and with the fault-injection hook ``fault``.
+    ``ipopt_only``: every solve with IPOPT, whatever ``[ocp] solver`` says (a re-run after the
+    worker died)."""
     armed = False
     if budget_s and _own_process():
-        if _DEVNULL is None:
-            _DEVNULL = open(os.devnull, "w")  # noqa: SIM115 - kept open for faulthandler
-        faulthandler.dump_traceback_later(float(budget_s), exit=True, file=_DEVNULL)
+        hard_limit.arm(float(budget_s))
         armed = True
     try:
         if fault:
             _inject_fault(fault, kind, payload, fault_dir)
         if kind == "chain":
-            return run_chain(cfg_text, cfg_name, mu, payload, seeds, state)
-        return fill_holes(cfg_text, cfg_name, mu, payload)
+            return run_chain(cfg_text, cfg_name, mu, payload, seeds, state, ipopt_only)
+        return fill_holes(cfg_text, cfg_name, mu, payload, ipopt_only)
     finally:
         if armed:
-            faulthandler.cancel_dump_traceback_later()
+            hard_limit.cancel()
 
 
 def read_fault() -> str:
@@ -194,9 +193,13 @@ def _inject_fault(spec, kind, payload, fault_dir):
             os.kill(os.getpid(), signal.SIGSEGV)
             time.sleep(10.0)
             os._exit(71)  # pragma: no cover - SIGSEGV was handled
+        if action == "hang-fatrop":
+            if hard_limit.armed():
+                hard_limit.inject_hang()
+            continue
         if action in ("hang", "stall"):
             if action == "stall":
-                faulthandler.cancel_dump_traceback_later()
+                hard_limit.cancel()
             while True:
                 time.sleep(3600.0)
         if action == "raise":
