@@ -1,7 +1,8 @@
 """The robot as data changes nothing for today's robot: one anchor at the origin, Fr_min = 0 and
 the 2-D push give the plans stored by the single-rope code (tests/data/single_rope_reference.csv,
 made by tests/data/make_single_rope_reference.py with main at 3e9ce64): the same NLP sizes and
-iterations, every number to rounding (the replay's to the accuracy of the stored scipy replay).
+iterations, every number to rounding (the replay's to the accuracy of the stored scipy replay);
+a row that no start solves, its status, NLP size and iterations within 5 % (FAILED_ITERATIONS).
 Three gaussian rows that no start solves (status failed) carry the iteration counts of the
 corrected push window (jump/simulate.rollout, h-replay): their "wind in" starts are rolled out
 without the push at the first RK45 stage after its end (963 -> 1051, 996 -> 863, 845 -> 951)."""
@@ -26,6 +27,15 @@ REPLAYED = {"kf_J": (1e-6, 1e-6), "winch_energy_J": (0.0, 2e-3), "winch_motor_J"
             "winch_brake_J": (0.0, 2e-3), "winch_effort": (1e-5, 1e-3), "final_error_m": (0.0, 5e-6)}
 
 
+# The failed rows' iterations are the sum of every start's solve, none of which converges: where
+# each ends depends on the last bits of the arithmetic, i.e. on the CPU that runs MUMPS and BLAS.
+# On the AMD EPYC host of 2026-12-22 they were 1098, 1328 and 1116 against the stored 1084, 1334
+# and 1151 (made on an Intel host), and the unconverged plan they keep was another one (tf 3.46
+# against 4.09 s); every verified row took the stored iterations and plan exactly.  So a failed
+# row is checked by its status, its NLP's size and its iterations within this share.
+FAILED_ITERATIONS = 0.05
+
+
 def test_single_rope_plans_are_the_stored_ones():
     sys.path.insert(0, str(DATA))
     try:
@@ -41,8 +51,12 @@ def test_single_rope_plans_are_the_stored_ones():
     assert len(new) == len(ref) == 12
     for r, n in zip(ref, new):
         where = (r["transcription"], r["impulse_model"], r["x_m"], r["y_m"], r["z_m"])
-        for k in ("status", "n_w", "n_g", "iterations"):
+        for k in ("status", "n_w", "n_g"):
             assert str(n[k]) == r[k], (where, k)
+        if r["status"] == "failed":  # solves that never converge: see FAILED_ITERATIONS
+            assert int(n["iterations"]) == pytest.approx(int(r["iterations"]), rel=FAILED_ITERATIONS), where
+            continue
+        assert str(n["iterations"]) == r["iterations"], where
         for k in COLUMNS[9:19]:  # NaN (no replay of a failed plan) stays NaN
             rel, tol = REPLAYED.get(k, (1e-7, 1e-9))
             assert float(n[k]) == pytest.approx(float(r[k]), rel=rel, abs=tol, nan_ok=True), (where, k)

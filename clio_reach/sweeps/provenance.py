@@ -28,7 +28,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent.parent
 SOLVER_FILES = ("physics/model.py", "physics/leg.py", "physics/scene.py", "physics/heightmap.py",
                 "physics/targets.py", "physics/reach_bound.py", "jump/ocp.py", "jump/guess.py",
                 "jump/simulate.py", "jump/fast_replay.py", "jump/sensitivity.py", "jump/planner.py",
-                "jump/stages.py", "jump/solver.py", "jump/buffered.py",
+                "jump/stages.py", "jump/solver.py", "jump/buffered.py", "jump/hard_limit.py",
                 "sweeps/chains.py", "status.py")
 LIBRARIES = ("casadi", "numpy", "scipy", "pyarrow", "pandas")
 
