@@ -92,3 +92,25 @@ def test_a_chain_step_across_the_edge_is_not_tried_and_changes_no_verdict(paper,
     assert skipped.row["iterations"] < tried.row["iterations"]
     for key in ("miss_distance_m", "miss_source", "warm_start", "reason"):
         assert skipped.row[key] == tried.row[key], key
+
+
+def test_the_chain_screens_out_of_reach_from_its_last_screen_moved_along_the_chain(paper, monkeypatch):
+    """Out of reach along a chain: the third target's screen starts from the second's moved
+    along the chain (a secant, as the plans' chain steps), and finds the miss that the
+    unmoved start finds, in fewer iterations."""
+    from clio_reach.sweeps import chains
+
+    cfg, fine, screen = paper
+    line = [np.array([0.377, y, -10.0]) for y in (1.5, 1.75, 2.0)]
+    rows = {}
+    for moved in (True, False):
+        monkeypatch.setattr(chains, "SCREEN_SECANT", moved)
+        out, state = chains.run_chain(cfg.source_text, cfg.name, 0.7, line, [None] * 3)
+        rows[moved] = [r for r, _ in out]
+        assert state.screen_at == (0.377, 2.0, -10.0) and state.screen_prev_at == (0.377, 1.75, -10.0)
+    for a, b in zip(rows[True], rows[False]):
+        assert a["status"] == b["status"] == UNREACHABLE
+        assert a["miss_distance_m"] == pytest.approx(b["miss_distance_m"], abs=1e-6)
+    assert [r["warm_start"] for r in rows[True]][1:] == ["chain", "chain+secant"]
+    assert rows[True][2]["iterations"] < rows[False][2]["iterations"]
+    assert rows[True][2]["attempts"] == rows[False][2]["attempts"]

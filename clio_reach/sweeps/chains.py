@@ -14,7 +14,8 @@ For each mu (in the config's order) the grid's targets are planned in three step
    chain's line, moved along the tangent of the solution path (:mod:`clio_reach.jump.sensitivity`).
    Otherwise it is *screened* by the
    miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always feasible) on a
-   coarse transcription (``screen_intervals``), warm-started from the chain's last screen; a
+   coarse transcription (``screen_intervals``), warm-started from the chain's last screen, moved
+   along the chain when the two screens before lie on its line (``SCREEN_SECANT``); a
    target whose screened miss is within ``retry_miss_m`` gets the miss on the fine
    transcription (its stored ``miss_distance_m``; farther targets keep the coarse estimate)
    and, when that reaches the target, is planned with the real OCP from, in order: the
@@ -55,6 +56,12 @@ from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACH
 from ..physics.targets import SurfaceGrid, target_point
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
+SCREEN_SECANT = True  # the chain's screens start from the last one moved along the chain (a secant),
+#                      and from the last one itself only when that fails.  Measured (one job, chains
+#                      in order, every verdict and plan source the same, misses within 9e-7 m):
+#                      fatrop, paper grid at mu = 0.7: 38 826 -> 34 638 iterations (the screens
+#                      16 920 -> 12 732), mu = 1.0: 44 506 -> 41 464, mu = 0.3: 44 533 -> 44 190;
+#                      IPOPT (its starts carry duals): 38 160 -> 38 069
 TANGENT_PREDICTOR = True  # chain steps without a secant start from the tangent of the solution path
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
 CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
@@ -234,6 +241,9 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     screen_sol, miss, screen_label = None, math.inf, "none"
     starts = []
     if chain_screen is not None:
+        ahead = state.predict_screen(qf) if SCREEN_SECANT else None
+        if ahead is not None:
+            starts.append(("chain+secant", lambda: ahead))
         starts.append(("chain", lambda: chain_screen))
     for label, make in screen.cold_starts(p0, pf, frame, mu):
         starts.append((label, lambda make=make: (make(), None, None)))
@@ -253,6 +263,8 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
     for label, make in starts:
         if timed_out() or n_ok >= SCREEN_STARTS:
             break
+        if label == "chain" and screen_label == "chain+secant":
+            continue  # the chain's start, moved along it, converged: it stands for the chain's
         w0, lx, lg = make()
         s = screen.solver.solve(spv, "miss", w0, lx, lg)
         attempts += 1
@@ -463,6 +475,9 @@ class ChainState:
     sol_at: tuple | None = None
     prev_w: np.ndarray | None = None
     prev_at: tuple | None = None
+    screen_at: tuple | None = None        # the target [m] of ``screen``
+    screen_prev_w: np.ndarray | None = None  # the primal of the screen before it, for
+    screen_prev_at: tuple | None = None      # the target screen_prev_at
 
     def after(self, r: TargetResult) -> "ChainState":
         target = (r.row["x_m"], r.row["y_m"], r.row["z_m"])
@@ -471,24 +486,25 @@ class ChainState:
             prev_w, prev_at = (self.sol[0], self.sol_at) if self.sol is not None else (None, None)
         else:
             sol, sol_at, prev_w, prev_at = self.sol, self.sol_at, self.prev_w, self.prev_at
-        return ChainState(sol, r.screen if r.screen is not None else self.screen, r.screen_hit, r.reached,
-                          sol_at, prev_w, prev_at)
+        if r.screen is not None:
+            screen, screen_at = r.screen, target
+            s_prev_w, s_prev_at = ((self.screen[0], self.screen_at) if self.screen is not None
+                                   else (None, None))
+        else:
+            screen, screen_at = self.screen, self.screen_at
+            s_prev_w, s_prev_at = self.screen_prev_w, self.screen_prev_at
+        return ChainState(sol, screen, r.screen_hit, r.reached, sol_at, prev_w, prev_at,
+                          screen_at, s_prev_w, s_prev_at)
 
     def predict(self, pf) -> tuple | None:
         """A start for target ``pf``: the last plan extrapolated linearly (a secant predictor,
         as in continuation methods) when ``prev_at``, ``sol_at`` and ``pf`` lie on one line in
         this order, with the last plan's duals; None when they do not."""
-        if self.sol is None or self.prev_w is None or self.prev_at is None or self.sol_at is None:
-            return None
-        step = np.subtract(self.sol_at, self.prev_at)
-        ahead = np.subtract(pf, self.sol_at)
-        n_step, n_ahead = float(np.linalg.norm(step)), float(np.linalg.norm(ahead))
-        if n_step < 1e-9 or n_ahead < 1e-9 or float(np.dot(step, ahead)) <= 0.0 \
-                or np.linalg.norm(np.cross(step, ahead)) > 1e-6 * n_step * n_ahead:
-            return None
-        w = np.asarray(self.sol[0], float)
-        ratio = min(n_ahead / n_step, 2.0)
-        return (w + ratio * (w - np.asarray(self.prev_w, float)), self.sol[1], self.sol[2])
+        return _secant(self.sol, self.sol_at, self.prev_w, self.prev_at, pf)
+
+    def predict_screen(self, pf) -> tuple | None:
+        """The same for the screening solve: the last screen extrapolated along the chain."""
+        return _secant(self.screen, self.screen_at, self.screen_prev_w, self.screen_prev_at, pf)
 
     def tangent(self, fine, p0, mu, pvec) -> tuple | None:
         """A start for the parameters ``pvec`` (the next target's hard-terminal solve, from the
@@ -507,6 +523,22 @@ class ChainState:
     def after_lost(self) -> "ChainState":
         """After a target that gave no result (its time limit, a crash)."""
         return dataclasses.replace(self, screen_hit=False, reached=False)
+
+
+def _secant(sol, sol_at, prev_w, prev_at, pf) -> tuple | None:
+    """``sol`` = (w, lam_x, lam_g) at ``sol_at`` moved to ``pf`` along the line from ``prev_at``
+    (where the primal was ``prev_w``), at most twice the step; None off that line."""
+    if sol is None or prev_w is None or prev_at is None or sol_at is None:
+        return None
+    step = np.subtract(sol_at, prev_at)
+    ahead = np.subtract(pf, sol_at)
+    n_step, n_ahead = float(np.linalg.norm(step)), float(np.linalg.norm(ahead))
+    if n_step < 1e-9 or n_ahead < 1e-9 or float(np.dot(step, ahead)) <= 0.0 \
+            or np.linalg.norm(np.cross(step, ahead)) > 1e-6 * n_step * n_ahead:
+        return None
+    w = np.asarray(sol[0], float)
+    ratio = min(n_ahead / n_step, 2.0)
+    return (w + ratio * (w - np.asarray(prev_w, float)), sol[1], sol[2])
 
 
 def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
