@@ -266,3 +266,21 @@ def test_a_task_re_run_after_its_worker_died_plans_with_ipopt_alone():
             assert planner.solver.fatrop_start(mode, warm, None, False) is None
     assert usual[1].solver.fatrop_start("hard", True, None, False) == "warm"
     assert _planners(text, "tiny") is usual and len([k for k in _PLANNERS if k[1] == "tiny"]) == 2
+
+
+def test_a_branch_steps_from_the_tangent_for_ipopt_and_from_the_plan_for_fatrop():
+    """A chain step without a secant (a branch's first) starts on the tangent of the solution path
+    where IPOPT solves it (it takes the tangent's duals too), and from the plan itself where
+    fatrop does (it takes the primal alone and re-centres: the tangent costs its KKT solve for
+    nothing); both reach the target."""
+    from clio_reach.sweeps.chains import run_chain
+
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 12")
+    line = [np.array([0.754, 0.0, -12.0]), np.array([0.754, 0.25, -12.0])]
+    labels = {}
+    for solver in ("ipopt", "fatrop"):
+        t = text if solver == "ipopt" else text.replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n')
+        out, _ = run_chain(t, "tiny", 0.7, line, [None, None])
+        assert [r["status"] for r, _ in out] == ["reachable", "reachable"]
+        labels[solver] = out[1][0]["warm_start"]
+    assert labels == {"ipopt": "chain+tangent>chain+tangent", "fatrop": "chain>chain"}

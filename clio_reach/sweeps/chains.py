@@ -98,6 +98,12 @@ def _planners(cfg_text: str, cfg_name: str, ipopt_only: bool = False):
     return _PLANNERS[key]
 
 
+def _fatrop_steps(planner, pvec) -> bool:
+    """Does fatrop solve the chain steps (a warm hard-terminal start) of the parameters pvec?"""
+    s = planner.solver
+    return s.fatrop_start("hard", True, PREDICTED_MAX_ITER, not s.landing_needed(pvec)) is not None
+
+
 def _miss_m(planner, w, pf) -> float:
     """|p(tf) - c| [m] of the decision vector ``w`` of ``planner``'s transcription: the planned
     landing's distance from target pf (the point, or its landing patch)."""
@@ -218,7 +224,12 @@ def _plan_target(cfg, fine, screen, p0, pf, mu, state, seed_sol, neighbour_label
         # changes along the step) and those go to the screening: 45 941, and 47 126 with the
         # secant tried after a failed tangent (the extra quick start at the region's edge)
         predicted = state.predict(qf)   # the chain steps between the rows' (given) targets
-        tangent = state.tangent(fine, p0, mu, hpv) if predicted is None else None
+        # the tangent only for IPOPT, which starts from its duals too: fatrop takes the primal
+        # alone and re-centres, and there the tangent's KKT solve cost more than it saved
+        # (fatrop compiled, one job: 34 638 iterations with it, 34 844 from the plan itself, the
+        # same verdicts, and ~0.85 s of CPU for its 114 tangents; IPOPT: 38 069 against 38 828)
+        tangent = (state.tangent(fine, p0, mu, hpv)
+                   if predicted is None and not _fatrop_steps(fine, hpv) else None)
         if predicted is not None:
             quick.append((neighbour_label + "+secant", predicted, PREDICTED_MAX_ITER, False))
         elif tangent is not None:
