@@ -126,3 +126,38 @@ def test_plan_tasks_stores_the_kept_rows_once_they_are_old_without_waiting_for_t
                    rows=rows)
     assert [n for n, _ in appended] == [1, 2, 3]  # each row stored in the turn it arrived
     assert [ys for _, ys in appended] == [[y] for y in seen]
+
+
+def test_a_worker_has_its_next_task_waiting_and_its_clock_starts_when_it_runs(setup):
+    """loky's pool has depth 2: each worker slot holds a second task in loky's queue, so that a
+    worker starts it the moment it ends the first (one worker, three tasks: two in flight at
+    once).  A waiting task's clock (time limit, crash attribution) starts only when it becomes
+    one of the ``slots`` oldest in flight, i.e. when a worker can run it."""
+    from clio_reach.sweeps.dispatch import _Inflight
+
+    inflight = _Inflight(2)
+    for name in "abc":
+        inflight.add(name, Task("chain", [name]), False)
+    assert [e[1] is not None for e in inflight.values()] == [True, True, False]
+    inflight.pop("a")
+    inflight.clock()
+    assert [e[1] is not None for e in inflight.values()] == [True, True]
+
+    cfg, store, targets = setup
+    with open_workers(cfg, store, 1, backend="loky", fault="", progress=False) as workers:
+        pool, outstanding, most = workers.pool, [0], [0]
+        submit = pool.submit
+        assert pool.depth == 2 and pool.slots() == 1
+
+        def counting_submit(*args):
+            future = submit(*args)
+            outstanding[0] += 1
+            most[0] = max(most[0], outstanding[0])
+            future.add_done_callback(lambda _: outstanding.__setitem__(0, outstanding[0] - 1))
+            return future
+
+        pool.submit = counting_submit
+        done = []
+        plan_tasks(workers, [Task("chain", [p], [None]) for p in targets], 0.7,
+                   lambda task, result: done.append(result[0][0][0]["y_m"]), _never_lost)
+    assert sorted(done) == [0.0, 0.5, 1.0] and most[0] == 2

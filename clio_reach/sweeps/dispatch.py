@@ -13,8 +13,12 @@ the :class:`~clio_reach.sweeps.chains.ChainState` the previous one left (so chai
 warm-starting across processes and their rows do not depend on scheduling), or one hole of a
 hole-filling round with its neighbours' plans.  Numbers in, numbers out
 (:func:`clio_reach.sweeps.workers.run_task` wraps :func:`clio_reach.sweeps.chains.run_chain` and
-:func:`clio_reach.sweeps.chains.fill_holes`).  At most one task per worker slot is in flight, so the
-client knows which target a dying worker held and how long it has been running.
+:func:`clio_reach.sweeps.chains.fill_holes`).  At most ``pool.depth`` tasks per worker slot are in
+flight: with loky two, so that a worker takes its next task from loky's queue the moment it ends
+one instead of waiting for the client to answer.  loky's workers take tasks in the order given,
+so the ``slots`` oldest tasks in flight are the ones running: each task's clock starts when it
+becomes one of them (:class:`_Inflight`), and the client knows which target a dying worker held
+and how long it has been running.
 
 Faults
 ------
@@ -209,9 +213,32 @@ def progress_bar(progress: bool, total: int, desc: str):
 # --- the loop -------------------------------------------------------------------------------------------
 
 
+class _Inflight(dict):
+    """future -> [task, running since (time.monotonic(), None while it waits in the pool's queue),
+    run alone?], in the order of submission: the ``slots`` oldest are the ones running (loky's
+    workers take tasks first in, first out; a pool of depth 1 runs every task it holds)."""
+
+    def __init__(self, slots: int):
+        super().__init__()
+        self.slots = slots
+
+    def add(self, future, task, alone: bool) -> None:
+        self[future] = [task, None, alone]
+        self.clock()
+
+    def clock(self) -> None:
+        """Start the clock of the tasks that now run (after a task ended or was added)."""
+        now = None
+        for i, entry in enumerate(self.values()):
+            if i >= self.slots:
+                break
+            if entry[1] is None:
+                entry[1] = now = now or time.monotonic()
+
+
 def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None, desc: str = "",
                total: int | None = None, postfix=None, rows: RowBuffer | None = None) -> None:
-    """Run ``tasks`` at friction ``mu`` on ``workers`` (at most one per worker slot in flight)
+    """Run ``tasks`` at friction ``mu`` on ``workers`` (at most ``pool.depth`` per slot in flight)
     until each is done (``on_done(task, result)``) or given up (``on_lost(task, status,
     reason)``, status ``error`` or ``timeout``); see the module docstring for crashes and time
     limits.  Both callbacks may return follow-up tasks (the next target of a chain), which run
@@ -240,16 +267,18 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
 
     queue = deque(tasks)
     solo: deque = deque()
-    inflight: dict = {}  # future -> (task, submitted at, run alone?)
+    depth = getattr(pool, "depth", 1)
+    inflight = _Inflight(pool.slots())
 
     def submit(task, alone):
         if task.kind == "fill":
             faults.fill_tasks += task.n
-        inflight[pool.submit(*workers.args(task, mu))] = (task, time.monotonic(), alone)
+        inflight.add(pool.submit(*workers.args(task, mu)), task, alone)
 
     def top_up():
         if not any(alone for _, _, alone in inflight.values()):
-            while queue and len(inflight) < pool.slots():
+            inflight.slots = pool.slots()
+            while queue and len(inflight) < inflight.slots * depth:
                 submit(queue.popleft(), False)
             if not inflight and solo:
                 submit(solo.popleft(), True)
@@ -262,6 +291,7 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
             while done:
                 for f in done:
                     task, t0, _ = inflight.pop(f)
+                    inflight.clock()
                     try:
                         finished.append((task, f.result()))
                     except Exception as exc:  # noqa: BLE001 - sorted out below
@@ -284,7 +314,7 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
                 rows.flush(force=False)  # rows kept max_age_s long
             now = time.monotonic()
             over = [f for f, (t, t0, _) in inflight.items()
-                    if now - t0 > budget(cfg, t.n) + WATCHDOG_GRACE_S]
+                    if t0 is not None and now - t0 > budget(cfg, t.n) + WATCHDOG_GRACE_S]
             if over:
                 for f in over:
                     task = inflight.pop(f)[0]
@@ -296,6 +326,7 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
                         faults.tasks_rerun += 1
                         (solo if alone else queue).appendleft(task)
                     inflight.clear()
+                inflight.clock()
     except BaseException:
         if inflight:
             pool.stop(list(inflight))
@@ -316,7 +347,7 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
     faults.worker_deaths += 1
     now = time.monotonic()
     # a worker that ended itself at its hard deadline: the task past its budget is the cause
-    timed = [c for c in crashed if now - c[1] >= budget(cfg, c[0].n)]
+    timed = [c for c in crashed if c[1] is not None and now - c[1] >= budget(cfg, c[0].n)]
     for task, _, exc in crashed:
         if timed:
             if any(task is c[0] for c in timed):

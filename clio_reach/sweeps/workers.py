@@ -238,6 +238,7 @@ def _quiet_resource_tracker():
 
 class _LokyPool:
     breaks_all = True  # one dead worker fails every task in flight
+    depth = 2          # tasks in flight per worker: one running, one waiting in loky's FIFO queue
 
     def __init__(self, jobs: int):
         self.jobs = jobs
@@ -293,6 +294,7 @@ class _LokyPool:
 
 class _DaskPool:
     breaks_all = False
+    depth = 1          # the scheduler places tasks on workers as it likes: one per slot
 
     def __init__(self, client):
         self.client = client
