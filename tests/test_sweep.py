@@ -151,7 +151,7 @@ def test_a_branch_resumed_alone_starts_from_its_replanned_spine(tmp_path, swept,
 def test_spines_run_along_z_and_branches_outwards_along_y():
     from .conftest import SMALL_SWEEP
     from clio_reach.config import load_config_text
-    from clio_reach.sweeps.chains import make_chains, sweep_axes
+    from clio_reach.sweeps.grid_chains import make_chains, sweep_axes
 
     text = SMALL_SWEEP.format(extra="").replace("z_m = [-14.0, -18.0]", "z_m = [-18.0, -14.0, -6.0, -4.0]")
     cfg = load_config_text(text, "chains")

@@ -122,7 +122,7 @@ def test_the_2d_push_is_the_3d_push_without_its_b_component(cfg):
 
 
 def test_a_sweep_is_mirrored_only_when_every_anchor_is_on_y0(cfg):
-    from clio_reach.sweeps.chains import sweep_axes
+    from clio_reach.sweeps.grid_chains import sweep_axes
 
     on_y0 = dataclasses.replace(cfg, p0_m=(0.24, 0.0, -6.0), sweep=dataclasses.replace(cfg.sweep, mirror="auto"))
     assert sweep_axes(on_y0)[3] is False  # the second anchor at Y = 5 m breaks the symmetry

@@ -76,7 +76,8 @@ def test_a_chain_step_across_the_edge_is_not_tried_and_changes_no_verdict(paper,
     to its out-of-reach neighbour is not tried, and the neighbour's row is the one a failed step
     gives (the same verdict and miss), one solve and its iterations fewer."""
     from clio_reach.sweeps import chains
-    from clio_reach.sweeps.chains import ChainState, EDGE_DUAL, edge_dual, plan_target
+    from clio_reach.sweeps.chain_state import ChainState
+    from clio_reach.sweeps.chains import EDGE_DUAL, edge_dual, plan_target
 
     cfg, fine, screen = paper
     p0 = np.array(cfg.p0_m)

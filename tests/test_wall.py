@@ -13,7 +13,7 @@ from clio_reach.sweeps.runner import run_sweep
 from clio_reach.physics.scene import Plane, Scene, Wall, lift_off_frame
 from clio_reach.jump.simulate import _dense_positions, replay_plan
 from clio_reach.sweeps.store import load_results
-from clio_reach.sweeps.chains import make_chains, sweep_axes
+from clio_reach.sweeps.grid_chains import make_chains, sweep_axes
 
 from .conftest import ROOT
 

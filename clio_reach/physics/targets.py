@@ -7,7 +7,7 @@ map (:mod:`clio_reach.physics.heightmap`): the grid stays regular in (Y, Z) -- t
 map -- and on a plane wall X = 0 the targets are the paper's box at that X.  Along the normal the
 centre of mass stands ``standoff * cos(theta)`` off the rock, theta the local slope.
 
-The sweep plans a surface grid as one "X layer": its chains (:func:`clio_reach.sweeps.chains.make_chains`)
+The sweep plans a surface grid as one "X layer": its chains (:func:`clio_reach.sweeps.grid_chains.make_chains`)
 run along Z through the Y nearest p0, with branches along Y, exactly as on a box grid.
 
 Landing patches (:class:`Patch`, ``[sweep.surface_grid] patch_m``): the CLIO authors aim at a

@@ -4,8 +4,9 @@ For each mu (in the config's order) the grid's targets are planned in three step
 
 1. **Chains** (parallel).  For every X a *spine* runs along Z outwards from p0's Z through the
    target of each (X, Z) nearest p0's Y, and from each spine target *branches* run outwards
-   along Y (:func:`make_chains`).  The client hands a chain's targets to the workers one at a
-   time, each with the state the previous one left (:class:`ChainState`; a branch starts from
+   along Y (:func:`~clio_reach.sweeps.grid_chains.make_chains`).  The client hands a chain's targets to
+   the workers one at a time, each with the state the previous one left
+   (:class:`~clio_reach.sweeps.chain_state.ChainState`; a branch starts from
    the state after its spine target), so chains run in parallel.  Each target is planned
    with the real OCP (hard terminal constraint, fine transcription) in a few iterations from a
    *quick start* when it has one: its own plan at the nearest mu already done, then, if the
@@ -39,7 +40,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import time
 from dataclasses import dataclass
 
@@ -51,9 +51,9 @@ from ..jump.ocp import SCREEN_COST_SHARE
 from ..jump.solver import QUICK_MAX_ITER
 from ..jump.planner import Plan, rank_plans as _rank
 from ..physics import reach_bound
-from ..physics.scene import target_exclusion
 from ..status import ERROR, EXCLUDED, REACHABLE, SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
-from ..physics.targets import SurfaceGrid, target_point
+from ..physics.targets import SurfaceGrid
+from .chain_state import ChainState
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 SCREEN_SECANT = True  # the chain's screens start from the last one moved along the chain (a secant),
@@ -62,7 +62,6 @@ SCREEN_SECANT = True  # the chain's screens start from the last one moved along 
 #                      fatrop, paper grid at mu = 0.7: 38 826 -> 34 638 iterations (the screens
 #                      16 920 -> 12 732), mu = 1.0: 44 506 -> 41 464, mu = 0.3: 44 533 -> 44 190;
 #                      IPOPT (its starts carry duals): 38 160 -> 38 069
-TANGENT_PREDICTOR = True  # chain steps without a secant start from the tangent of the solution path
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
 CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
 #                          first target).  Measured on the paper grid with one rope: 62 of 75
@@ -473,85 +472,6 @@ def _frame_cached(cfg, p0):
     return _FRAMES[key]
 
 
-@dataclass(frozen=True)
-class ChainState:
-    """What a warm-start chain carries from one target to the next: the last reachable plan
-    (``sol``, (w, lam_x, lam_g), planned for the target ``sol_at`` [m]), the primal of the
-    reachable plan before it (``prev_w``, for ``prev_at``), the last screening solve, and whether
-    the previous target's screen and plan reached it."""
-    sol: tuple | None = None
-    screen: tuple | None = None
-    screen_hit: bool = False
-    reached: bool = False
-    sol_at: tuple | None = None
-    prev_w: np.ndarray | None = None
-    prev_at: tuple | None = None
-    screen_at: tuple | None = None        # the target [m] of ``screen``
-    screen_prev_w: np.ndarray | None = None  # the primal of the screen before it, for
-    screen_prev_at: tuple | None = None      # the target screen_prev_at
-
-    def after(self, r: TargetResult) -> "ChainState":
-        target = (r.row["x_m"], r.row["y_m"], r.row["z_m"])
-        if r.solution is not None:
-            sol, sol_at = r.solution, target
-            prev_w, prev_at = (self.sol[0], self.sol_at) if self.sol is not None else (None, None)
-        else:
-            sol, sol_at, prev_w, prev_at = self.sol, self.sol_at, self.prev_w, self.prev_at
-        if r.screen is not None:
-            screen, screen_at = r.screen, target
-            s_prev_w, s_prev_at = ((self.screen[0], self.screen_at) if self.screen is not None
-                                   else (None, None))
-        else:
-            screen, screen_at = self.screen, self.screen_at
-            s_prev_w, s_prev_at = self.screen_prev_w, self.screen_prev_at
-        return ChainState(sol, screen, r.screen_hit, r.reached, sol_at, prev_w, prev_at,
-                          screen_at, s_prev_w, s_prev_at)
-
-    def predict(self, pf) -> tuple | None:
-        """A start for target ``pf``: the last plan extrapolated linearly (a secant predictor,
-        as in continuation methods) when ``prev_at``, ``sol_at`` and ``pf`` lie on one line in
-        this order, with the last plan's duals; None when they do not."""
-        return _secant(self.sol, self.sol_at, self.prev_w, self.prev_at, pf)
-
-    def predict_screen(self, pf) -> tuple | None:
-        """The same for the screening solve: the last screen extrapolated along the chain."""
-        return _secant(self.screen, self.screen_at, self.screen_prev_w, self.screen_prev_at, pf)
-
-    def tangent(self, fine, p0, mu, pvec) -> tuple | None:
-        """A start for the parameters ``pvec`` (the next target's hard-terminal solve, from the
-        lift-off centre of mass ``p0``): the last
-        plan moved along the tangent of the solution path from its own target ``sol_at``
-        (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`, exact to first order; unlike the
-        secant it needs one plan, not two on a line); None without a plan or when the KKT
-        system is singular."""
-        if self.sol is None or self.sol_at is None or not TANGENT_PREDICTOR:
-            return None
-        at = fine.centre_of_mass(np.asarray(self.sol_at, float))  # sol_at: the row's (given) target
-        frame = fine.frame(p0)
-        pv_at = fine.solver.parameters(p0, at, mu, frame.normal, frame.tangent, fine.thresholds(p0, at), "hard")
-        return fine.solver.path_tangent(pv_at, self.sol, pvec)
-
-    def after_lost(self) -> "ChainState":
-        """After a target that gave no result (its time limit, a crash)."""
-        return dataclasses.replace(self, screen_hit=False, reached=False)
-
-
-def _secant(sol, sol_at, prev_w, prev_at, pf) -> tuple | None:
-    """``sol`` = (w, lam_x, lam_g) at ``sol_at`` moved to ``pf`` along the line from ``prev_at``
-    (where the primal was ``prev_w``), at most twice the step; None off that line."""
-    if sol is None or prev_w is None or prev_at is None or sol_at is None:
-        return None
-    step = np.subtract(sol_at, prev_at)
-    ahead = np.subtract(pf, sol_at)
-    n_step, n_ahead = float(np.linalg.norm(step)), float(np.linalg.norm(ahead))
-    if n_step < 1e-9 or n_ahead < 1e-9 or float(np.dot(step, ahead)) <= 0.0 \
-            or np.linalg.norm(np.cross(step, ahead)) > 1e-6 * n_step * n_ahead:
-        return None
-    w = np.asarray(sol[0], float)
-    ratio = min(n_ahead / n_step, 2.0)
-    return (w + ratio * (w - np.asarray(prev_w, float)), sol[1], sol[2])
-
-
 def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
               state: ChainState | None = None, ipopt_only: bool = False) -> tuple[list, ChainState]:
     """Worker task: plan targets of a chain in order, each warm-started from the previous one.
@@ -678,117 +598,3 @@ def _tuple(seed):
 
 
 # --- client side ----------------------------------------------------------------------------------
-
-
-def sweep_axes(cfg: Config):
-    """(x values, y values, z values, mirror?) of the sweep: mirror only when the scene and the
-    robot's anchors are symmetric about Y = 0 and p0 lies on that plane; otherwise both Y halves
-    are swept."""
-    g = cfg.sweep.grid
-    symmetric = abs(cfg.p0_m[1]) < 1e-12 and cfg.scene.is_symmetric_about_y0() and cfg.robot.is_symmetric_about_y0()
-    mirror = {"auto": symmetric, "yes": symmetric, "no": False}[cfg.sweep.mirror]
-    ys = sorted(set(round(v, 9) + 0.0 for v in g.y_m))
-    if mirror:
-        ys = [y for y in ys if y >= 0.0]
-    else:
-        ys = sorted(set(ys) | set(-y + 0.0 for y in ys))
-    return np.array(sorted(g.x_m)), np.array(ys), np.array(sorted(g.z_m)), mirror
-
-
-@dataclass(frozen=True)
-class Chain:
-    """Targets [m] planned in this order, each warm-started from the state the one before left;
-    the first from the state after target ``parent_index`` of chain ``parent`` (an index into
-    the list of chains; None: a fresh start)."""
-    targets: np.ndarray
-    parent: int | None = None
-    parent_index: int = 0
-
-    def __len__(self) -> int:
-        return len(self.targets)
-
-
-def make_chains(cfg: Config, xs, ys, zs):
-    """Warm-start chains of the admissible targets, and the excluded targets with their reasons.
-
-    For every X, a *spine* runs along Z outwards from p0's Z (one chain downwards, one upwards)
-    through the target of each (X, Z) nearest p0's Y; from each spine target, *branches* run
-    along Y outwards (one per side).  Every branch thus starts from a planned neighbour one
-    grid step away instead of a cold guess (measured on the paper grid: the 108 Y = 0 targets
-    took ~100 iterations each from cold starts, ~24 along the spine).  Spines come first in the
-    list, so a branch's parent always precedes it.  A surface grid
-    (:class:`~clio_reach.physics.targets.SurfaceGrid`) is one X layer: each (Y, Z) node's target lies
-    on the surface plus the standoff (:func:`~clio_reach.physics.targets.target_point`)."""
-    y0, z0 = cfg.p0_m[1], cfg.p0_m[2]
-    clear = [cfg.checks.wall_clearance_m] + [cfg.checks.obstacle_clearance_m] * len(cfg.scene.obstacles)
-    spines, branches, excluded = [], [], []
-    for x in xs:
-        nodes = []  # (z, spine target, [branch targets, one list per side])
-        for z in zs:
-            ok = []
-            for y in ys:
-                p = target_point(cfg, x, y, z)
-                why = ("no surface at this (Y, Z)" if not np.all(np.isfinite(p))
-                       else target_exclusion(cfg.scene, p, clear, cfg.checks.landing_tol_m))
-                if why is None and np.linalg.norm(p - np.asarray(cfg.p0_m)) < 1e-6:
-                    why = "target is the lift-off point"
-                if why:
-                    excluded.append((p, why))
-                else:
-                    ok.append(p)
-            if not ok:
-                continue
-            root = min(ok, key=lambda p: (abs(p[1] - y0), p[1] < y0))
-            up = [p for p in ok if p[1] > root[1]]
-            down = sorted((p for p in ok if p[1] < root[1]), key=lambda p: -p[1])
-            nodes.append((z, root, [side for side in (up, down) if side]))
-        below = sorted((n for n in nodes if n[0] <= z0), key=lambda n: -n[0])
-        above = sorted((n for n in nodes if n[0] > z0), key=lambda n: n[0])
-        for part in (below, above):
-            if not part:
-                continue
-            spine = len(spines)
-            spines.append(np.array([n[1] for n in part]))
-            for i, (_, _, sides) in enumerate(part):
-                branches += [(np.array(side), spine, i) for side in sides]
-    return [Chain(t) for t in spines] + [Chain(t, parent, i) for t, parent, i in branches], excluded
-
-
-def mirrored_row(row: dict) -> dict:
-    """The row of the target mirrored about Y = 0 (Fut negated, so the plan replays as is)."""
-    m = dict(row)
-    m["y_m"] = -row["y_m"]
-    m["mirrored"] = True
-    if row.get("fut_N") is not None and not _isnan(row.get("fut_N")):
-        m["fut_N"] = -row["fut_N"]
-    if row.get("land_y_m") is not None:
-        m["land_y_m"] = -row["land_y_m"]
-    for k in ("sol_w", "sol_lam_x", "sol_lam_g"):
-        m[k] = None
-    return m
-
-
-def _isnan(v):
-    return isinstance(v, float) and math.isnan(v)
-
-
-def grid_neighbours(key, steps, cfg: Config | None = None):
-    """The 6 grid neighbours of a (x, y, z) key given the grid steps (dx, dy, dz); on a surface
-    grid (``cfg``'s) the 4 neighbours along Y and Z, each at its own X on the surface."""
-    x, y, z = key
-    surface = cfg is not None and isinstance(cfg.sweep.grid, SurfaceGrid)
-    out = []
-    for i, s in enumerate(steps):
-        if surface and i == 0:
-            continue
-        for sign in (-1, 1):
-            n = [x, y, z]
-            n[i] = round(n[i] + sign * s, 6)
-            if surface:
-                n[0] = round(float(target_point(cfg, cfg.sweep.grid.standoff_m, n[1], n[2])[0]), 6)
-            out.append(tuple(n))
-    return out
-
-
-def default_jobs(jobs: int) -> int:
-    return jobs if jobs and jobs > 0 else (os.cpu_count() or 1)

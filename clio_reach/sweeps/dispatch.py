@@ -9,7 +9,7 @@ only and a resumed one skips what is stored.
 Tasks
 -----
 A task (:class:`Task`) is one target: the next target of a warm-start chain, handed over with
-the :class:`~clio_reach.sweeps.chains.ChainState` the previous one left (so chains keep
+the :class:`~clio_reach.sweeps.chain_state.ChainState` the previous one left (so chains keep
 warm-starting across processes and their rows do not depend on scheduling), or one hole of a
 hole-filling round with its neighbours' plans.  Numbers in, numbers out
 (:func:`clio_reach.sweeps.workers.run_task` wraps :func:`clio_reach.sweeps.chains.run_chain` and
@@ -60,7 +60,7 @@ from dataclasses import dataclass
 
 from ..config import Config
 from ..status import TIMEOUT
-from .chains import mirrored_row
+from .grid_chains import mirrored_row
 from .workers import _pool, read_fault
 
 logger = logging.getLogger(__name__)

@@ -27,7 +27,7 @@ The grid is not part of the result hash (:meth:`clio_reach.config.Config.result_
 grid resumes into the same dataset, and a second ``sweep --grow`` plans nothing already stored.
 On a surface grid (:class:`~clio_reach.physics.targets.SurfaceGrid`) the grid grows in Y and Z along
 the surface.  Y grows on both sides at once (a grid's Y values are symmetric about 0,
-:func:`clio_reach.sweeps.chains.sweep_axes`).
+:func:`clio_reach.sweeps.grid_chains.sweep_axes`).
 """
 
 from __future__ import annotations
@@ -295,7 +295,8 @@ def _neighbour_state(key, sols, steps, cfg):
     """The chain state a new target starts from: a reachable grid neighbour's stored plan (the
     neighbour two steps in along the same line too, when reachable: the secant predictor), or
     None (a cold start)."""
-    from .chains import ChainState, grid_neighbours
+    from .chain_state import ChainState
+    from .grid_chains import grid_neighbours
 
     best = None
     for n in grid_neighbours(key, steps, cfg):
@@ -315,7 +316,7 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
     holes around them (see the module docstring)."""
     from ..config import check_jobs
     from ..status import REACHABLE
-    from .chains import default_jobs, grid_neighbours, make_chains, sweep_axes
+    from .grid_chains import default_jobs, grid_neighbours, make_chains, sweep_axes
     from .dataset import load_results, load_warm_starts, target_key
     from .dispatch import RowBuffer, Task, open_workers, plan_tasks
     from .frontier import grid_rows

@@ -9,7 +9,7 @@ use the result: :mod:`clio_reach.sweeps.frontier` (numpy only; this module runs 
 Each midpoint is an ordinary target planned by the sweep's chain step
 (:func:`clio_reach.sweeps.chains.run_chain`, through the sweep's worker task with its time
 limit, crash handling and fault injection), warm-started from the reachable side of its
-bracket: a :class:`~clio_reach.sweeps.chains.ChainState` holding the plan of the bracket's
+bracket: a :class:`~clio_reach.sweeps.chain_state.ChainState` holding the plan of the bracket's
 reachable end (with its duals) and the plan before it on the same line (the grid target behind
 the edge's reachable end, then the previous reachable midpoint), so the chain's secant
 predictor extrapolates along the edge; a midpoint planned at the nearest mu refined before is
@@ -41,7 +41,9 @@ from ..errors import InputError
 from ..physics.scene import target_exclusion
 from ..physics.targets import SurfaceGrid, target_point
 from ..status import EXCLUDED, REACHABLE, UNREACHABLE
-from .chains import ChainState, default_jobs, sweep_axes, worth_filling
+from .chain_state import ChainState
+from .chains import worth_filling
+from .grid_chains import default_jobs, sweep_axes
 from .frontier import REFINE_COLUMN, edges, map_grid, midpoint, split_refined, status_lookup, walk
 from .store import SweepStore, load_results, load_warm_starts, resolve_config_hash
 from .workers import _k3

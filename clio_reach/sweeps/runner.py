@@ -20,7 +20,9 @@ import numpy as np
 
 from ..config import Config
 from ..status import EXCLUDED, NOT_REACHED, REACHABLE
-from .chains import CHAIN_MAX_ITER, ChainState, default_jobs, grid_neighbours, make_chains, sweep_axes, worth_filling
+from .chain_state import ChainState
+from .chains import CHAIN_MAX_ITER, worth_filling
+from .grid_chains import default_jobs, grid_neighbours, make_chains, sweep_axes
 from .dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks
 from .frontier import grid_rows
 from .store import SweepStore, load_warm_starts, resolve_config_hash, target_key

@@ -1,0 +1,104 @@
+"""What a warm-start chain carries from one target to the next, and the starts it predicts.
+
+A chain (:mod:`clio_reach.sweeps.grid_chains`) plans its targets in order; after each, its
+:class:`ChainState` holds the last reachable plan and the one before it, the last screening solve
+and the one before it, and whether the target was reached.  From these the next target's
+starts are predicted (:mod:`clio_reach.sweeps.chains` uses them): the last plan or screen moved
+along the chain's line (a secant, as in continuation methods), or the last plan moved along the
+tangent of the solution path (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`).
+
+Notation: targets and their ``*_at`` points [m]; ``sol`` / ``screen`` = (w, lam_x, lam_g), the
+decision vector and multipliers in the transcription's layout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .chains import TargetResult
+
+TANGENT_PREDICTOR = True  # chain steps without a secant start from the tangent of the solution path
+
+
+@dataclass(frozen=True)
+class ChainState:
+    """What a warm-start chain carries from one target to the next: the last reachable plan
+    (``sol``, (w, lam_x, lam_g), planned for the target ``sol_at`` [m]), the primal of the
+    reachable plan before it (``prev_w``, for ``prev_at``), the last screening solve, and whether
+    the previous target's screen and plan reached it."""
+    sol: tuple | None = None
+    screen: tuple | None = None
+    screen_hit: bool = False
+    reached: bool = False
+    sol_at: tuple | None = None
+    prev_w: np.ndarray | None = None
+    prev_at: tuple | None = None
+    screen_at: tuple | None = None        # the target [m] of ``screen``
+    screen_prev_w: np.ndarray | None = None  # the primal of the screen before it, for
+    screen_prev_at: tuple | None = None      # the target screen_prev_at
+
+    def after(self, r: TargetResult) -> "ChainState":
+        target = (r.row["x_m"], r.row["y_m"], r.row["z_m"])
+        if r.solution is not None:
+            sol, sol_at = r.solution, target
+            prev_w, prev_at = (self.sol[0], self.sol_at) if self.sol is not None else (None, None)
+        else:
+            sol, sol_at, prev_w, prev_at = self.sol, self.sol_at, self.prev_w, self.prev_at
+        if r.screen is not None:
+            screen, screen_at = r.screen, target
+            s_prev_w, s_prev_at = ((self.screen[0], self.screen_at) if self.screen is not None
+                                   else (None, None))
+        else:
+            screen, screen_at = self.screen, self.screen_at
+            s_prev_w, s_prev_at = self.screen_prev_w, self.screen_prev_at
+        return ChainState(sol, screen, r.screen_hit, r.reached, sol_at, prev_w, prev_at,
+                          screen_at, s_prev_w, s_prev_at)
+
+    def predict(self, pf) -> tuple | None:
+        """A start for target ``pf``: the last plan extrapolated linearly (a secant predictor,
+        as in continuation methods) when ``prev_at``, ``sol_at`` and ``pf`` lie on one line in
+        this order, with the last plan's duals; None when they do not."""
+        return _secant(self.sol, self.sol_at, self.prev_w, self.prev_at, pf)
+
+    def predict_screen(self, pf) -> tuple | None:
+        """The same for the screening solve: the last screen extrapolated along the chain."""
+        return _secant(self.screen, self.screen_at, self.screen_prev_w, self.screen_prev_at, pf)
+
+    def tangent(self, fine, p0, mu, pvec) -> tuple | None:
+        """A start for the parameters ``pvec`` (the next target's hard-terminal solve, from the
+        lift-off centre of mass ``p0``): the last
+        plan moved along the tangent of the solution path from its own target ``sol_at``
+        (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`, exact to first order; unlike the
+        secant it needs one plan, not two on a line); None without a plan or when the KKT
+        system is singular."""
+        if self.sol is None or self.sol_at is None or not TANGENT_PREDICTOR:
+            return None
+        at = fine.centre_of_mass(np.asarray(self.sol_at, float))  # sol_at: the row's (given) target
+        frame = fine.frame(p0)
+        pv_at = fine.solver.parameters(p0, at, mu, frame.normal, frame.tangent, fine.thresholds(p0, at), "hard")
+        return fine.solver.path_tangent(pv_at, self.sol, pvec)
+
+    def after_lost(self) -> "ChainState":
+        """After a target that gave no result (its time limit, a crash)."""
+        return dataclasses.replace(self, screen_hit=False, reached=False)
+
+
+def _secant(sol, sol_at, prev_w, prev_at, pf) -> tuple | None:
+    """``sol`` = (w, lam_x, lam_g) at ``sol_at`` moved to ``pf`` along the line from ``prev_at``
+    (where the primal was ``prev_w``), at most twice the step; None off that line."""
+    if sol is None or prev_w is None or prev_at is None or sol_at is None:
+        return None
+    step = np.subtract(sol_at, prev_at)
+    ahead = np.subtract(pf, sol_at)
+    n_step, n_ahead = float(np.linalg.norm(step)), float(np.linalg.norm(ahead))
+    if n_step < 1e-9 or n_ahead < 1e-9 or float(np.dot(step, ahead)) <= 0.0 \
+            or np.linalg.norm(np.cross(step, ahead)) > 1e-6 * n_step * n_ahead:
+        return None
+    w = np.asarray(sol[0], float)
+    ratio = min(n_ahead / n_step, 2.0)
+    return (w + ratio * (w - np.asarray(prev_w, float)), sol[1], sol[2])
