@@ -14,40 +14,48 @@ import sys
 
 import pytest
 
-SPIN = "t = time.thread_time()\nwhile time.thread_time() - t < {s}:\n    pass"
+def spin(s):
+    """Lines that use ``s`` seconds of CPU."""
+    return ["t = time.thread_time()", f"while time.thread_time() - t < {s}:", "    pass"]
 
-CASES = {
-    # (code, ends by a limit?)
+
+def solve(limit_s, *body):
+    """A native solve of ``limit_s`` s of CPU around the lines ``body`` (each a line or a list)."""
+    lines = [x for b in body for x in ([b] if isinstance(b, str) else b)]
+    return [f"with hard_limit.native_solve({limit_s}):"] + ["    " + x for x in lines]
+
+
+CASES = {  # name: (the child's lines, ends by a limit?)
     "a solve past its CPU limit ends the armed task": (
-        "hard_limit.arm(120.0)\nwith hard_limit.native_solve(0.5):\n    " + SPIN.format(s=100).replace("\n", "\n    "), True),
+        ["hard_limit.arm(120.0)", *solve(0.5, spin(100))], True),
     "a solve that waits uses no CPU and is left to the task deadline": (
-        "hard_limit.arm(3.0)\nwith hard_limit.native_solve(0.5):\n    time.sleep(100.0)", True),
+        ["hard_limit.arm(3.0)", *solve(0.5, "time.sleep(100.0)")], True),
     "a solve's longer limit does not extend the task deadline": (
-        "hard_limit.arm(3.0)\nwith hard_limit.native_solve(1000.0):\n    pass\ntime.sleep(100.0)", True),
+        ["hard_limit.arm(3.0)", *solve(1000.0, "pass"), "time.sleep(100.0)"], True),
     "after a solve its limit is gone": (
-        "hard_limit.arm(120.0)\nwith hard_limit.native_solve(0.5):\n    pass\n" + SPIN.format(s=2), False),
+        ["hard_limit.arm(120.0)", *solve(0.5, "pass"), *spin(2)], False),
     "a solve within its limit goes on": (
-        "hard_limit.arm(120.0)\nwith hard_limit.native_solve(60.0):\n    " + SPIN.format(s=1).replace("\n", "\n    "), False),
+        ["hard_limit.arm(120.0)", *solve(60.0, spin(1))], False),
     "an injected hang is ended by the solve's limit": (
-        "hard_limit.arm(120.0)\nhard_limit.inject_hang()\nwith hard_limit.native_solve(0.5):\n    pass", True),
+        ["hard_limit.arm(120.0)", "hard_limit.inject_hang()", *solve(0.5, "pass")], True),
     "not armed, a solve has no limit": (
-        "with hard_limit.native_solve(0.01):\n    time.sleep(1.0)", False),
+        solve(0.01, "time.sleep(1.0)"), False),
     "not armed, an injected hang does nothing": (
-        "hard_limit.inject_hang()\nhard_limit.cancel()\nwith hard_limit.native_solve(0.01):\n    pass", False),
+        ["hard_limit.inject_hang()", "hard_limit.cancel()", *solve(0.01, "pass")], False),
     "a cancelled deadline does not fire": (
-        "hard_limit.arm(0.5)\nhard_limit.cancel()\ntime.sleep(2.0)", False),
+        ["hard_limit.arm(0.5)", "hard_limit.cancel()", "time.sleep(2.0)"], False),
     "a cancel inside a solve leaves nothing armed": (
-        "hard_limit.arm(0.5)\nwith hard_limit.native_solve(0.5):\n    hard_limit.cancel()\n    " + SPIN.format(s=2).replace("\n", "\n    ") + "\ntime.sleep(2.0)", False),
+        ["hard_limit.arm(0.5)", *solve(0.5, "hard_limit.cancel()", spin(2)), "time.sleep(2.0)"], False),
     "a SIGVTALRM handler (a profiler) turns the solve limit off": (
-        "import signal\nsignal.signal(signal.SIGVTALRM, lambda *a: None)\nhard_limit.arm(120.0)\n"
-        "with hard_limit.native_solve(0.2):\n    " + SPIN.format(s=1).replace("\n", "\n    "), False),
+        ["import signal", "signal.signal(signal.SIGVTALRM, lambda *a: None)", "hard_limit.arm(120.0)",
+         *solve(0.2, spin(1))], False),
 }
 
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_hard_limits(name):
-    code, ends = CASES[name]
-    prog = "import time\nfrom clio_reach.jump import hard_limit\n" + code + "\nprint('finished')\n"
+    lines, ends = CASES[name]
+    prog = "\n".join(["import time", "from clio_reach.jump import hard_limit", *lines, "print('finished')", ""])
     run = subprocess.run([sys.executable, "-c", prog], capture_output=True, text=True, timeout=90)
     if ends:
         assert run.returncode != 0 and "finished" not in run.stdout, run.stderr

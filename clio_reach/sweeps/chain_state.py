@@ -44,18 +44,10 @@ class ChainState:
 
     def after(self, r: TargetResult) -> "ChainState":
         target = (r.row["x_m"], r.row["y_m"], r.row["z_m"])
-        if r.solution is not None:
-            sol, sol_at = r.solution, target
-            prev_w, prev_at = (self.sol[0], self.sol_at) if self.sol is not None else (None, None)
-        else:
-            sol, sol_at, prev_w, prev_at = self.sol, self.sol_at, self.prev_w, self.prev_at
-        if r.screen is not None:
-            screen, screen_at = r.screen, target
-            s_prev_w, s_prev_at = ((self.screen[0], self.screen_at) if self.screen is not None
-                                   else (None, None))
-        else:
-            screen, screen_at = self.screen, self.screen_at
-            s_prev_w, s_prev_at = self.screen_prev_w, self.screen_prev_at
+        sol, sol_at, prev_w, prev_at = _shift(r.solution, target, self.sol, self.sol_at,
+                                              self.prev_w, self.prev_at)
+        screen, screen_at, s_prev_w, s_prev_at = _shift(r.screen, target, self.screen, self.screen_at,
+                                                        self.screen_prev_w, self.screen_prev_at)
         return ChainState(sol, screen, r.screen_hit, r.reached, sol_at, prev_w, prev_at,
                           screen_at, s_prev_w, s_prev_at)
 
@@ -86,6 +78,14 @@ class ChainState:
     def after_lost(self) -> "ChainState":
         """After a target that gave no result (its time limit, a crash)."""
         return dataclasses.replace(self, screen_hit=False, reached=False)
+
+
+def _shift(new, target, last, last_at, prev_w, prev_at) -> tuple:
+    """(last, last_at, prev_w, prev_at) of a plan or screen after a target's result ``new`` (None:
+    the target gave none, all stays): ``new`` at ``target``, and the last one's primal before it."""
+    if new is None:
+        return last, last_at, prev_w, prev_at
+    return (new, target) + ((last[0], last_at) if last is not None else (None, None))
 
 
 def _secant(sol, sol_at, prev_w, prev_at, pf) -> tuple | None:

@@ -28,8 +28,8 @@ Faults
   in flight at the death is re-run alone (nothing else in flight, so a second death is
   attributed to the right target), with IPOPT for every solve whatever ``[ocp] solver`` says:
   fatrop's native loop is the one known to hang (:mod:`clio_reach.jump.hard_limit`; a fatrop
-  solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker), and IPOPT is the reference solver, so the
-  re-run gives the target its verdict.  A task in flight at ``MAX_INCIDENTS`` deaths is given up
+  solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker), and IPOPT is
+  the reference solver, so the re-run gives the target its verdict.  A task in flight at ``MAX_INCIDENTS`` deaths is given up
   (``on_lost(task, "error", reason)``: a chain's target is stored as ``error`` with the reason
   and the chain goes on from the state before it; a hole keeps its row).  The run goes on.
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
