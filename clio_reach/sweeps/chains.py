@@ -477,9 +477,9 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
     """Worker task: plan targets of a chain in order, each warm-started from the previous one.
 
     seeds[i] is None or (w, lam_x, lam_g) of target i at the nearest mu already done; ``state``
-    is the chain's state before targets[0] (a fresh chain: None).  The sweep hands a worker one
-    target at a time with the state the previous one left, so that a time limit or a crash
-    costs one target; planning a whole chain in one call gives the same rows.
+    is the chain's state before targets[0] (a fresh chain: None).  The sweep hands a worker a
+    few targets at a time with the state the previous task left (:mod:`clio_reach.sweeps.runner`);
+    planning a whole chain in one call, or one target per call, gives the same rows.
     ``ipopt_only``: see :func:`_planners`.
     Returns ([(row, solution or None)] in chain order, the state after the last target).
     """

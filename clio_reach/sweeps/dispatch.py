@@ -8,10 +8,11 @@ only and a resumed one skips what is stored.
 
 Tasks
 -----
-A task (:class:`Task`) is one target: the next target of a warm-start chain, handed over with
-the :class:`~clio_reach.sweeps.chain_state.ChainState` the previous one left (so chains keep
-warm-starting across processes and their rows do not depend on scheduling), or one hole of a
-hole-filling round with its neighbours' plans.  Numbers in, numbers out
+A task (:class:`Task`) is the next few targets of a warm-start chain, handed over with the
+:class:`~clio_reach.sweeps.chain_state.ChainState` the previous task left (so chains keep
+warm-starting across processes and their rows do not depend on scheduling; a sweep's chains
+have up to ``runner.CHAIN_TASK_TARGETS`` targets a task, a grow round's and a refinement's one),
+or one hole of a hole-filling round with its neighbours' plans.  Numbers in, numbers out
 (:func:`clio_reach.sweeps.workers.run_task` wraps :func:`clio_reach.sweeps.chains.run_chain` and
 :func:`clio_reach.sweeps.chains.fill_holes`).  At most ``pool.depth`` tasks per worker slot are in
 flight: with loky two, so that a worker takes its next task from loky's queue the moment it ends
@@ -31,10 +32,12 @@ Faults
   solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker), and IPOPT is
   the reference solver, so the re-run gives the target its verdict.  A task in flight at ``MAX_INCIDENTS`` deaths is given up
   (``on_lost(task, "error", reason)``: a chain's target is stored as ``error`` with the reason
-  and the chain goes on from the state before it; a hole keeps its row).  The run goes on.
+  and the chain goes on from the state before it; a hole keeps its row; a sweep's chain task of
+  several targets plans them again one per task, so that only the target that fails alone is
+  lost).  The run goes on.
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
-* **Time limit**, per target: a task has ``budget = sweep.target_time_limit_s +
-  ocp.max_wall_time_s + TARGET_ALLOWANCE_S + TASK_MARGIN_S`` seconds (:func:`budget`).
+* **Time limit**, per target: a task of n targets has ``budget = n * (sweep.target_time_limit_s +
+  ocp.max_wall_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds (:func:`budget`).
   ``plan_target`` stops between solves at its per-target deadline, but a solve hanging in native
   code never returns: the worker therefore arms a hard deadline at the budget
   (:func:`~clio_reach.sweeps.workers.run_task`), and the client stops a task still in flight

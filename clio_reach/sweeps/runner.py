@@ -3,8 +3,8 @@
 Only this process writes results (one atomic Parquet file of the chains finished within
 ``sweep.store_every_s`` seconds, and one per hole-filling round), so a killed sweep leaves
 complete files only and ``--resume`` skips what is stored.  A chain's targets are handed to the
-workers one task at a time, each with the state the previous one left (:class:`_ChainRun`);
-the holes of a hole-filling round are one task each (:func:`_fill_holes`).  How the tasks run
+workers a few at a time (``CHAIN_TASK_TARGETS``), each task with the state the previous one left
+(:class:`_ChainRun`); the holes of a hole-filling round are one task each (:func:`_fill_holes`).  How the tasks run
 -- workers, time limits, crashes, Ctrl-C: :mod:`clio_reach.sweeps.dispatch` and
 :mod:`clio_reach.sweeps.workers` (with the ``CLIO_REACH_FAULT`` fault-injection hook).
 """
@@ -68,12 +68,22 @@ def _steps(values):
 
 # --- chains ---------------------------------------------------------------------------------------------
 
+# Targets of a chain per task.  A task costs the client and the worker ~1-2 ms of CPU beyond its
+# planning (loky's queues, pickling, the futures; a fatrop chain step plans a target in ~6 ms),
+# on the two cores the workers share with the client.  Measured on the default sweep (fatrop,
+# compiled, 2 jobs, 3 interleaved rounds, medians): 1 target 11.5 s, 2: 10.1 s, 4: 9.8 s, 8: 9.2 s,
+# the same rows.  4 keeps a failed task's cost small (see _ChainRun).
+CHAIN_TASK_TARGETS = 4
+
 
 @dataclass(eq=False)
 class _ChainRun:
-    """The client's record of one warm-start chain: its targets are handed to the workers one at
-    a time (a task per target, with the state the previous target left), so a time limit or a
-    crash costs one target; its rows go to the store together when the last one is planned (unless
+    """The client's record of one warm-start chain: its targets are handed to the workers a few at
+    a time (a task of up to CHAIN_TASK_TARGETS consecutive targets, with the state the previous
+    task left, ending at a target that branches start from); a task that fails (its time limit,
+    its worker dying twice, an exception) costs no target by itself: its targets are planned again
+    one per task from the same state (:meth:`one_at_a_time`), so that only the target that fails
+    alone is lost.  Its rows go to the store together when the last one is planned (unless
     ``stored`` is False: a stored chain re-planned only for the state its branches start from).
     ``children[i]``: the branch chains that start from the state after target i."""
     targets: list
@@ -82,18 +92,29 @@ class _ChainRun:
     children: dict = field(default_factory=dict)
     results: list = field(default_factory=list)  # [(row, solution or None)] in chain order
     state: object = None                         # the ChainState after results[-1]
+    single_until: int = -1                       # targets up to this index: one per task
 
     def next_task(self) -> Task:
+        """The chain's next CHAIN_TASK_TARGETS targets (one while within ``single_until``), up to
+        the first that branches start from (they start from the state after it)."""
         i = len(self.results)
-        return Task("chain", [self.targets[i]], [self.seeds[i]], state=self.state, chain=self)
+        j = i + 1 if i <= self.single_until else min(i + CHAIN_TASK_TARGETS, len(self.targets))
+        j = next((k + 1 for k in range(i, j) if k in self.children), j)
+        return Task("chain", self.targets[i:j], self.seeds[i:j], state=self.state, chain=self)
+
+    def one_at_a_time(self, task: Task) -> Task:
+        """The follow-up of the failed task ``task`` of several targets: the first of them alone,
+        from the same state, and the others one per task after it."""
+        self.single_until = len(self.results) + task.n - 1
+        task.settles = False  # its targets' progress comes with the tasks that plan them
+        return self.next_task()
 
     def advance(self, pairs, state, finish) -> list:
-        """Record one target's result (tasks are one target each); the follow-up tasks: the
-        chain's next target, then the first targets of the branches starting here (or
-        ``finish(self)`` after the last target)."""
-        (pair,) = pairs
-        i = len(self.results)
-        self.results.append(pair)
+        """Record a task's results; the follow-up tasks: the chain's next targets, then the first
+        targets of the branches starting after the last of them (or ``finish(self)`` after the
+        chain's last target)."""
+        self.results.extend(pairs)
+        i = len(self.results) - 1
         self.state = state
         more = [self.next_task()] if len(self.results) < len(self.targets) else []
         for child in self.children.get(i, ()):
@@ -252,6 +273,8 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                 return task.chain.advance(pairs, state, finish_chain)
 
             def on_lost(task, status, reason, rep=rep, mu=mu):
+                if task.n > 1:  # planned again one target per task: only the one that fails alone is lost
+                    return [task.chain.one_at_a_time(task)]
                 rep.targets_lost += task.n
                 p = task.payload[0]
                 logger.warning("mu=%g: the target (%g, %g, %g) stored as %s: %s", mu, *p, status, reason)
