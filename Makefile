@@ -45,6 +45,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test,dask,fullbody]'
+	@# the package's bytecode, as pip writes it for a regular install: with PYTHONDONTWRITEBYTECODE
+	@# set (as in many containers) an editable install would compile every module at every start
+	$(BIN)/python -m compileall -q clio_reach
 	touch $@
 
 # $(call sweep_cmd,CONFIG,OUT): the sweep, resumed or started over (see the top of this file);
