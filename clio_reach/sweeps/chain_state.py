@@ -14,6 +14,7 @@ decision vector and multipliers in the transcription's layout.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -96,8 +97,10 @@ def _secant(sol, sol_at, prev_w, prev_at, pf) -> tuple | None:
     step = np.subtract(sol_at, prev_at)
     ahead = np.subtract(pf, sol_at)
     n_step, n_ahead = float(np.linalg.norm(step)), float(np.linalg.norm(ahead))
-    if n_step < 1e-9 or n_ahead < 1e-9 or float(np.dot(step, ahead)) <= 0.0 \
-            or np.linalg.norm(np.cross(step, ahead)) > 1e-6 * n_step * n_ahead:
+    (a0, a1, a2), (b0, b1, b2) = step.tolist(), ahead.tolist()
+    cross = math.hypot(a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)  # (numpy's cross: ~0.1 ms)
+    if n_step < 1e-9 or n_ahead < 1e-9 or a0 * b0 + a1 * b1 + a2 * b2 <= 0.0 \
+            or cross > 1e-6 * n_step * n_ahead:
         return None
     w = np.asarray(sol[0], float)
     ratio = min(n_ahead / n_step, 2.0)
