@@ -228,7 +228,7 @@ test: $(STAMP)
 # BASELINE=DIR: a checkout of the baseline commit (git worktree add --detach DIR 3e9ce64) for
 # the benchmarks that compare against one in the same run
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_solver.py
+	$(BIN)/python benchmarks/bench_solver.py --solvers
 	$(BIN)/python benchmarks/bench_chain_steps.py
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)

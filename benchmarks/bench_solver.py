@@ -10,6 +10,9 @@ Prints these tables:
    IPOPT time alone beside it, the rest being the replay), warm plan times (from the verified
    plans of the neighbours 0.25 m away along Z and along Y, duals included), iterations, replay
    error, tf against Table III; for the config's transcription and for the other one;
+1b. (``--solvers``) table 1 again for the config with ``[ocp] compiled = true``, with IPOPT and
+   with fatrop for the warm starts (``solver = "fatrop"``, as the friction study sweeps): the
+   compiled libraries are built or loaded first, outside the timings;
 2. Table II analogue: for several N, solve time, |e_f| and |e_f|/(l_f - l_0) of both our
    transcriptions and, in the same run, of a baseline like the paper's (RK4 multiple shooting,
    one step per interval, N = 500).
@@ -296,6 +299,8 @@ def main():
     ap.add_argument("--authors", default=str(ROOT / "configs" / "experiments-authors.toml"))
     ap.add_argument("--experiments", default=str(ROOT / "configs" / "experiments.toml"))
     ap.add_argument("--plain", default=str(ROOT / "configs" / "paper.toml"))
+    ap.add_argument("--solvers", action="store_true",
+                    help="the paper's jumps also with compiled IPOPT and compiled fatrop (table 1b)")
     a = ap.parse_args()
     facts = tomllib.loads(FACTS.read_text()) if FACTS.exists() else {}
     if a.against is not None:
@@ -306,6 +311,17 @@ def main():
     other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"
     alt = with_transcription(cfg, other, degree=plain.ocp.degree)
     meds = {c.ocp.transcription: jumps_table(c, make_planner(c), facts) for c in (cfg, alt)}
+    if a.solvers:
+        for solver in ("ipopt", "fatrop"):
+            c = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver=solver, compiled=True))
+            pl = make_planner(c)
+            pl.plan(c.experiments[0].p0_m, c.experiments[0].target_m, 0.7)  # compiles or loads, untimed
+            if solver == "fatrop":
+                for far in (False, True):
+                    if pl.solver.layout(far) is not None:
+                        pl.solver.fatrop_solver("warm", None, far)
+            print(f"\n### {solver}, compiled (table 1b)")
+            jumps_table(c, pl, facts)
     replay_table(cfg, make_planner(cfg))
     a_, b_ = meds[cfg.ocp.transcription], meds[other]
     print(f"\n## {transcription_label(cfg.ocp)} (the config's) against {transcription_label(alt.ocp)}, same run\n")
