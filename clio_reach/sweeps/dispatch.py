@@ -43,7 +43,8 @@ Faults
   (:func:`~clio_reach.sweeps.workers.run_task`), and the client stops a task still in flight
   ``WATCHDOG_GRACE_S`` later (loky: kills the pool; Dask: cancels the future).  A target stopped
   this way is lost as ``timeout`` with a reason starting "time limit" (a chain goes on; a resumed
-  sweep retries it, as it retries ``error`` rows); the other tasks in flight are re-run.
+  sweep retries it, as it retries ``error`` rows; a sweep's chain task of several targets is
+  planned again one target per task first); the other tasks in flight are re-run.
 * **Ctrl-C / SIGTERM** reach the client as KeyboardInterrupt (loky workers ignore SIGINT): the
   workers are stopped, the rows kept so far flushed, the lock released, what was stored stays;
   the CLI exits with 130.
