@@ -14,6 +14,7 @@ import sys
 
 import pytest
 
+
 def spin(s):
     """Lines that use ``s`` seconds of CPU."""
     return ["t = time.thread_time()", f"while time.thread_time() - t < {s}:", "    pass"]

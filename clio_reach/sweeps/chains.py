@@ -5,8 +5,8 @@ For each mu (in the config's order) the grid's targets are planned in three step
 1. **Chains** (parallel).  For every X a *spine* runs along Z outwards from p0's Z through the
    target of each (X, Z) nearest p0's Y, and from each spine target *branches* run outwards
    along Y (:func:`~clio_reach.sweeps.grid_chains.make_chains`).  The client hands a chain's targets to
-   the workers one at a time, each with the state the previous one left
-   (:class:`~clio_reach.sweeps.chain_state.ChainState`; a branch starts from
+   the workers a few at a time (:mod:`clio_reach.sweeps.runner`), each task with the state the
+   previous one left (:class:`~clio_reach.sweeps.chain_state.ChainState`; a branch starts from
    the state after its spine target), so chains run in parallel.  Each target is planned
    with the real OCP (hard terminal constraint, fine transcription) in a few iterations from a
    *quick start* when it has one: its own plan at the nearest mu already done, then, if the
