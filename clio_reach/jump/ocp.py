@@ -388,31 +388,55 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
 
     not_far = []  # the rows of g that the far variant (landing=False) lacks
 
+    def path_rows(pos, land, thr, relax, curved):
+        """The rows of :func:`path_constraints` at the position ``pos`` [m] (expressions), with
+        (lower bound, upper bound, "kept in the far variant if the point is": None, or the
+        point's far_curved decides: "far_curved") per row."""
+        rows = []
+        near = landing_weight(ca.sumsqr(pos - land), landing_radius_m, fmax=ca.fmax) if landing else None
+        for i, s in enumerate(surfaces):
+            if curved or s.between_nodes:
+                d = s.signed_distance(pos, sqrt=ca.sqrt) - thr[i]
+                rows.append((d + relax[i] * near if landing else d, 0.0, ca.inf,
+                             "always" if s.between_nodes else "far_curved"))
+        rows.append((pos[2], -ca.inf, z_top - settings.anchor_margin_m, "always"))
+        if curved:
+            for a in ropes:  # every rope no shorter than l_min (the model is singular at l = 0)
+                rows.append((ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))), settings.l_min_m**2,
+                             ca.inf, "far_curved"))
+        return rows
+
+    # the path rows of a point as a Function of (pos, c, thr, relax), one per ``curved``, built
+    # once and inlined at every point (as the flight step, below: the same operations, row for
+    # row, at a fraction of the Python calls)
+    pos_sym, land_sym = ca.SX.sym("pos", 3), ca.SX.sym("c", 3)
+    thr_sym, relax_sym = ca.SX.sym("thr", n_surf), ca.SX.sym("relax", n_surf)
+    path_fns = {}
+
+    def path_fn(curved):
+        if curved not in path_fns:
+            rows = path_rows(pos_sym, land_sym, [thr_sym[i] for i in range(n_surf)],
+                             [relax_sym[i] for i in range(n_surf)], curved)
+            fn = ca.Function(f"path_rows_{int(curved)}", [pos_sym, land_sym, thr_sym, relax_sym],
+                             [ca.vertcat(*[r[0] for r in rows])])
+            path_fns[curved] = (fn, [r[1:] for r in rows])
+        return path_fns[curved]
+
+    relax_vec = ca.vertcat(*relax) if n_surf else ca.SX(0, 1)
+
     def path_constraints(x, curved=True, far_curved=True):
         """Clearance from every surface (relaxed near pf), below the anchors, every rope no
         shorter than l_min; ``curved=False``: only the surfaces marked ``between_nodes`` and the
         anchors' height.  ``far_curved``: the ``curved`` of this point in the far variant (None:
         the point is not in it)."""
-        pos = x[0:3]
-
-        def row(expr, lb, ub, in_far):
-            g.append(expr)
+        fn, bounds = path_fn(bool(curved))
+        values = fn(x[0:3], land, thr, relax_vec)
+        for j, (lb, ub, far) in enumerate(bounds):
+            g.append(values[j])
             lbg.append(lb)
             ubg.append(ub)
-            if not in_far:
+            if far_curved is None or (far == "far_curved" and not far_curved):
                 not_far.append(n_g_so_far() - 1)
-
-        near = landing_weight(ca.sumsqr(pos - land), landing_radius_m, fmax=ca.fmax) if landing else None
-        for i, s in enumerate(surfaces):
-            if curved or s.between_nodes:
-                d = s.signed_distance(pos, sqrt=ca.sqrt) - thr[i]
-                row(d + relax[i] * near if landing else d, 0.0, ca.inf,
-                    far_curved is not None and (far_curved or s.between_nodes))
-        row(pos[2], -ca.inf, z_top - settings.anchor_margin_m, far_curved is not None)
-        if curved:
-            for a in ropes:  # every rope no shorter than l_min (the model is singular at l = 0)
-                row(ca.sumsqr(ca.vertcat(*rope_vector(pos, a.position_m))), settings.l_min_m**2, ca.inf,
-                    bool(far_curved))
 
     def pulse_shape(push, t_loc):
         """The pulse's factor at local time t_loc (share of the thrust interval ``push``): the
