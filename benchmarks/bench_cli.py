@@ -4,7 +4,10 @@ Times whole processes, as a user sees them: ``clio-reach --help`` and ``clio-rea
 12 m jump (configs/experiments.toml, target (3, 3, -20) m), each run ``--repeats`` times; wall
 and CPU time (user + sys of the child) per run, the median of each.  With ``--against DIR`` (a
 git worktree of the baseline commit, e.g. 3e9ce64) the same commands of that checkout run
-interleaved with this tree's in the same run, and the table gives the ratio.
+interleaved with this tree's in the same run, and the table gives the ratio.  Every process
+gets ``$CLIO_REACH_CACHE``: an empty folder (nothing compiled: the first ``solve`` on a fresh
+machine), and for this tree also one that ``clio-reach compile --target`` filled before the
+timings (``solve``, compiled NLP cached; its compile time is printed).
 
 Then, for this tree only:
 - where a fresh ``solve`` process spends its time, phase by phase (imports, config and NLP
@@ -48,41 +51,58 @@ print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
 """
 
 
-def _run(argv, src: Path) -> tuple[float, float]:
-    """(wall [s], CPU user + sys [s]) of one process of ``argv`` with the package of ``src``."""
+def _run(argv, src: Path, cache: Path) -> tuple[float, float]:
+    """(wall [s], CPU user + sys [s]) of one process of ``argv`` with the package of ``src``
+    and the NLP cache ``cache``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(argv, cwd=src, env=dict(os.environ, PYTHONPATH=str(src)), check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(argv, cwd=src, env=dict(os.environ, PYTHONPATH=str(src), CLIO_REACH_CACHE=str(cache)),
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+SOLVE = [sys.executable, "-c", MAIN, "solve", "--config", CONFIG, "--target", *TARGET]
+# command -> (argv, NLP cache: "empty" or "compiled", this tree only?)
 COMMANDS = {
-    "clio-reach --help": [sys.executable, "-c", MAIN, "--help"],
-    "clio-reach solve (12 m jump)": [sys.executable, "-c", MAIN, "solve", "--config", CONFIG, "--target", *TARGET],
+    "clio-reach --help": ([sys.executable, "-c", MAIN, "--help"], "empty", False),
+    "clio-reach solve (12 m jump)": (SOLVE, "empty", False),
+    "clio-reach solve (12 m jump), after clio-reach compile": (SOLVE, "compiled", True),
 }
-GOALS_S = {"clio-reach --help": 0.3, "clio-reach solve (12 m jump)": 0.5}
+GOALS_S = {"clio-reach --help": 0.3, "clio-reach solve (12 m jump)": 0.5,
+           "clio-reach solve (12 m jump), after clio-reach compile": 0.5}
 
 
 def bench_commands(trees: dict, repeats: int):
-    runs = {(cmd, name): [] for cmd in COMMANDS for name in trees}
-    for _ in range(repeats):
-        for cmd, argv in COMMANDS.items():
-            for name, src in trees.items():   # interleaved: the same load for both trees
-                runs[(cmd, name)].append(_run(argv, src))
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
+        caches = {"empty": Path(tmp) / "empty", "compiled": Path(tmp) / "compiled"}
+        caches["empty"].mkdir()
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", MAIN, "compile", "--config", CONFIG, "--target", *TARGET],
+                       cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT), CLIO_REACH_CACHE=str(caches["compiled"])),
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        print(f"\n`clio-reach compile --config {CONFIG} --target {' '.join(TARGET)}` (this tree, once, "
+              f"before the timings): {time.perf_counter() - t0:.1f} s wall")
+        jobs = [(cmd, name) for cmd, (_, _, ours_only) in COMMANDS.items()
+                for name in (list(trees)[:1] if ours_only else trees)]
+        runs = {job: [] for job in jobs}
+        for _ in range(repeats):
+            for cmd, name in jobs:   # interleaved: the same load for both trees
+                argv, cache, _ = COMMANDS[cmd]
+                runs[(cmd, name)].append(_run(argv, trees[name], caches[cache]))
     print(f"\n## Whole processes, median of {repeats} (interleaved)\n")
     print("| command | code | wall [s] | CPU [s] | goal (wall) |")
     print("|---|---|---|---|---|")
-    for cmd in COMMANDS:
-        for name in trees:
-            rs = runs[(cmd, name)]
-            print(f"| {cmd} | {name} | {statistics.median(r[0] for r in rs):.3f} "
-                  f"| {statistics.median(r[1] for r in rs):.3f} | <= {GOALS_S[cmd]} s |")
+    for cmd, name in jobs:
+        rs = runs[(cmd, name)]
+        print(f"| {cmd} | {name} | {statistics.median(r[0] for r in rs):.3f} "
+              f"| {statistics.median(r[1] for r in rs):.3f} | <= {GOALS_S[cmd]} s |")
     if len(trees) == 2:
         ours, base = list(trees)
-        for cmd in COMMANDS:
+        for cmd in [c for c in COMMANDS if not COMMANDS[c][2]]:
             w = statistics.median(r[0] for r in runs[(cmd, base)]) / statistics.median(r[0] for r in runs[(cmd, ours)])
             c = statistics.median(r[1] for r in runs[(cmd, base)]) / statistics.median(r[1] for r in runs[(cmd, ours)])
             print(f"\n{cmd}: {base} / {ours} = {w:.2f}x wall, {c:.2f}x CPU")
@@ -133,8 +153,12 @@ def main():
     if args.against is not None:
         trees[str(args.against)] = args.against.resolve()
     bench_commands(trees, args.repeats)
-    bench_phases(args.repeats)
-    bench_importtime()
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="bench-cli-empty-") as empty:
+        os.environ["CLIO_REACH_CACHE"] = empty   # the phases of an interpreted first solve
+        bench_phases(args.repeats)
+        bench_importtime()
 
 
 if __name__ == "__main__":

@@ -18,6 +18,17 @@ FACTS_PATH = ROOT / "tests" / "data" / "paper-facts.toml"
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _own_nlp_cache(tmp_path_factory):
+    """The tests' own cache of compiled NLPs (clio_reach.jump.compiled), not the user's: a
+    library in the cache serves every run of its NLP, so a test of the interpreted path must
+    not find one there, and no test writes into the user's cache."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("CLIO_REACH_CACHE", str(tmp_path_factory.mktemp("nlp-cache")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(scope="session")
 def facts():
     return tomllib.loads(FACTS_PATH.read_text())

@@ -145,3 +145,85 @@ def test_a_stamped_sweep_client_does_not_build_its_nlps_until_a_library_is_gone(
     assert libraries[0].is_file()
     monkeypatch.setattr(config_mod, "make_planner", no_build)
     assert compile_nlps(ccfg, targets) == 0  # stamped again
+
+
+def test_a_cached_library_serves_a_run_without_compiled_to_the_bit(cache, monkeypatch):
+    """compiled = false loads a library the cache holds (and compiles none): the interpreted
+    plan to the bit, with the compiled functions."""
+    folder, interpreted, first = cache
+    cfg, _ = _configs()
+
+    def no_compiling(*a, **k):
+        raise AssertionError("compiled")
+
+    monkeypatch.setattr(subprocess, "run", no_compiling)
+    planner = make_planner(cfg)
+    plan = planner.plan(cfg.p0_m, TARGET, 0.7)
+    (d,) = [v for k, v in planner.solver._solvers.items() if k[0] == "derivatives"]
+    assert d["hess_lag"].class_name() == "External"
+    for p in (plan, first):
+        assert p.iterations == interpreted.iterations and p.tf_s == interpreted.tf_s
+        assert np.array_equal(p.fr_N, interpreted.fr_N) and np.array_equal(p.fun_N, interpreted.fun_N)
+        assert p.replay.final_error_m == interpreted.replay.final_error_m
+
+
+def _cli(args, cache_dir, **env):
+    import os
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "clio_reach.cli", *args], cwd=ROOT, capture_output=True,
+                          text=True, env={**os.environ, "CLIO_REACH_CACHE": str(cache_dir), **env})
+
+
+def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path):
+    """`clio-reach compile --target`: the NLP of that solve, compiled once (a second call finds it);
+    `clio-reach solve` then prints the plan of an empty cache, the solve time aside."""
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text((ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6"))
+    target = [str(v) for v in TARGET]
+    first = _cli(["compile", "--config", str(cfg_file), "--target", *target], tmp_path / "cache")
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.startswith("1 NLP(s) compiled") and "compiling the NLP's derivatives" in first.stderr
+    assert len(list((tmp_path / "cache").glob("*.so"))) == 1
+    again = _cli(["compile", "--config", str(cfg_file), "--target", *target], tmp_path / "cache")
+    assert again.returncode == 0 and again.stdout.startswith("0 NLP(s)") and not again.stderr
+    solve = ["solve", "--config", str(cfg_file), "--target", *target, "--json"]
+    cached, empty = _cli(solve, tmp_path / "cache"), _cli(solve, tmp_path / "empty")
+    assert cached.returncode == empty.returncode == 0, cached.stderr + empty.stderr
+    a, b = json.loads(cached.stdout), json.loads(empty.stdout)
+    assert {k for k in a if a[k] != b[k]} <= {"solve_time_s"} and a["status"] == "verified"
+    assert not (tmp_path / "empty").exists()   # compiled = false compiles nothing
+
+
+def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_path, monkeypatch):
+    """Without --target: the NLPs of the config's sweep (fine and screening, near and far) and
+    of its [[experiments]]; a sweep client then finds all of its NLPs cached."""
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.runner import compile_nlps
+
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
+    text += '\n[[experiments]]\nname = "e1"\np0_m = [0.24, 0.0, -8.0]\ntarget_m = [1.0, 1.0, -10.0]\n'
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(text)
+    run = _cli(["compile", "--config", str(cfg_file)], tmp_path / "cache")
+    assert run.returncode == 0, run.stderr
+    n = int(run.stdout.split()[0])
+    assert n == run.stderr.count("compiling the NLP's derivatives") == len(list((tmp_path / "cache").glob("*.so"))) >= 2
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    cfg = load_config(cfg_file)
+    ccfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=True))
+    assert compile_nlps(ccfg) == 0
+
+
+def test_clio_reach_compile_rejects_bad_input_in_one_line(tmp_path):
+    cfg = str(ROOT / "configs" / "paper.toml")
+    for args, env, words in (
+            (["--from", "0.24", "0", "-8"], {}, ["--from", "only with --target"]),
+            (["--target", "1", "1", "5"], {}, ["--target"]),
+            (["--target", "1", "1", "-10"], {"CC": str(tmp_path / "no-such-cc")}, ["CC", "no-such-cc", "C compiler"])):
+        run = _cli(["compile", "--config", cfg, *args], tmp_path / "cache", **env)
+        assert run.returncode == 2, (args, run.stderr)
+        lines = run.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("clio-reach: error:") and all(w in lines[0] for w in words)
+    assert not (tmp_path / "cache").exists()

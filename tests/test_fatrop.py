@@ -227,6 +227,10 @@ def test_compiled_fatrop_solvers_share_one_library_and_plan_as_interpreted(tmp_p
     # one compile of IPOPT's derivatives and one of fatrop's library for the 2 compiled planners
     assert _compiles(log) == 2 and len(list((tmp_path / "cache").glob("*.fatrop.so"))) == 1
     assert [p.name for p in tmp_path.iterdir() if p.suffix in (".c", ".o", ".so")] == []   # nothing in the cwd
+    # the library in the cache serves compiled = false too, and nothing more is compiled
+    plain = make_planner(small).solver
+    assert plain.fatrop_solver("warm", 40, far)[0].get_function("nlp_hess_l").class_name() == "External"
+    assert _compiles(log) == 2
     assert all(r.success for r in results)
     for i, r in enumerate(results):   # compiled or not, the same iterates at each cap (its option set)
         same = results[i % 2]

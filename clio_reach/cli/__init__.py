@@ -54,6 +54,7 @@ LAZY_COMMANDS = {
     "summary": ("clio_reach.cli.results", "summary", "Per mu: targets, verdicts, reachable share, area and volume, energy."),
     "export": ("clio_reach.cli.results", "export", "One flat file (CSV or Parquet) of a sweep's rows, for tools outside Python."),
     "plot": ("clio_reach.cli.plot", "plot", "Figures of sweeps (map, side, slices, friction) and plans (jump, targets)."),
+    "compile": ("clio_reach.cli.compile", "compile_command", "Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."),
     "validate": ("clio_reach.fullbody.cli", "validate", "Replay plans open loop (simplified model, --full-body: MuJoCo)."),
     "nightly": ("clio_reach.report.nightly", "nightly", "Run the friction study and write a dated report; exit 1 on a regression."),
 }

@@ -4,7 +4,7 @@ IPOPT calls three derivative functions of the NLP every iteration: the gradient 
 the constraint Jacobian and the Hessian of the Lagrangian (CasADi's ``nlp_grad_f``,
 ``nlp_jac_g``, ``nlp_hess_l``); interpreted by CasADi's SX virtual machine they are about a
 third of a solve.  Here they are written out as C by CasADi's code generator, compiled once
-with ``cc -O1`` into a shared library, and loaded with ``casadi.external``; IPOPT gets them as
+with ``cc -O1 -ffp-contract=off`` into a shared library, and loaded with ``casadi.external``; IPOPT gets them as
 its ``grad_f``, ``jac_g`` and ``hess_lag`` (the same functions, so the same iterates).
 
 Measured (configs/paper.toml, the 12 m jump, quiet machine): 41 ms per cold plan against
@@ -20,6 +20,12 @@ key.  A library is compiled into a temporary file and renamed into place (atomic
 never sees half a file); a process that finds another one compiling the same key (a lock file)
 goes on interpreted rather than waiting.  Without a working C compiler (``$CC``, else ``cc``)
 the NLP stays interpreted, with a one-line notice.
+
+A library in the cache serves every run of its NLP, with ``compiled = true`` or not: the
+results are the same to the bit (tests/test_compiled.py), only faster, and a fresh process
+skips the derivative build.  ``compiled = true`` compiles what is missing, as does
+``clio-reach compile`` for the NLPs of a config's sweep and experiments, e.g. before many
+``clio-reach solve`` runs (the 12 m jump: 0.43 s a process, cached, against 0.77 s).
 
 fatrop (``[ocp] solver = "fatrop"``) takes no derivative functions as options, but it asks
 its NLP (the stage-wise one, :mod:`clio_reach.jump.stages`) for them by name (``nlp_f``,
@@ -45,7 +51,10 @@ import casadi as ca
 
 logger = logging.getLogger(__name__)
 
-FLAGS = ("-O1",)
+# -ffp-contract=off: no fused multiply-adds (GCC fuses a*b+c by default where the CPU has them,
+# e.g. on ARM), so that the compiled functions do the interpreter's arithmetic, operation for
+# operation, on any machine: the same iterates to the bit (on x86-64 without it too)
+FLAGS = ("-O1", "-ffp-contract=off")
 DERIVATIVES = (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
 _notices: set = set()
 
@@ -60,13 +69,14 @@ def compiler() -> str:
     return os.environ.get("CC") or "cc"
 
 
-def _working_compiler() -> str | None:
-    """The C compiler (:func:`compiler`), or None with a one-line notice when there is none."""
+def working_compiler(notice: bool = True) -> str | None:
+    """The C compiler (:func:`compiler`), or None (with a one-line notice) when there is none."""
     import shutil
 
     cc = compiler()
     if shutil.which(cc) is None:
-        _notice(f"no C compiler '{cc}' found (set CC): the NLP stays interpreted")
+        if notice:
+            _notice(f"no C compiler '{cc}' found (set CC): the NLP stays interpreted")
         return None
     return cc
 
@@ -158,17 +168,22 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | Non
     return None if so is None else _load(so, dict(DERIVATIVES))
 
 
-def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None):
+def fatrop_library(nlp: dict, key: str | None = None) -> Path:
+    """The path of the stage-wise NLP ``nlp``'s fatrop library in the cache (it may not exist)."""
+    return cache_dir() / f"{key or nlp_key(nlp)}.fatrop.so"
+
+
+def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None, compile: bool = True):
     """The stage-wise NLP ``nlp`` as a compiled library holding fatrop's NLP functions too
     (``casadi.external``; fatrop's solvers built on it, ``ca.nlpsol(name, "fatrop", oracle,
     opts)``, call the compiled functions), from the cache or compiled into it; ``opts``: the
     nlpsol options of a fatrop solver of ``nlp`` (its structure), for the interpreted solver
     whose functions are compiled.  None when no compiler works or another process is compiling
-    it (then fatrop stays interpreted)."""
-    key = key or nlp_key(nlp)
-    so = cache_dir() / f"{key}.fatrop.so"
+    it (then fatrop stays interpreted); ``compile=False``: from the cache only, None when it
+    holds none."""
+    so = fatrop_library(nlp, key)
     if not so.is_file():
-        if _working_compiler() is None:
+        if not compile or working_compiler() is None:
             return None
         oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
         derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, opts)
@@ -189,7 +204,7 @@ def _compile(so: Path, functions: list, what: str) -> Path | None:
     import subprocess
     import tempfile
 
-    cc = _working_compiler()
+    cc = working_compiler()
     if cc is None:
         return None
     folder = so.parent

@@ -158,8 +158,12 @@ class JumpSolver:
             # the derivatives of the variant's first solver serve every later one: an option set
             # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
             derivatives = self._solvers.get(("derivatives", far))
-            nkey = None  # the NLP's cache key (compiled), computed once per build
-            if derivatives is None and self.settings.compiled:
+            nkey = None  # the NLP's cache key, computed once per build
+            if derivatives is None:
+                # a library in the cache serves every run, compiled = true or not: the same
+                # functions, the same iterates, and a fresh process skips the derivative build
+                # (`clio-reach solve` of the 12 m jump: 0.43 s against 0.77 s, bench_cli.py);
+                # only compiled = true compiles a missing one (`clio-reach compile`: a config's)
                 nkey = nlp_key(tr.nlp)
                 derivatives = cached_derivatives(tr.nlp, nkey)
             solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
@@ -203,17 +207,16 @@ class JumpSolver:
         return self._solvers[key]
 
     def _fatrop_nlp(self, far: bool, opts: dict):
-        """The stage-wise NLP for fatrop's solvers: with ``[ocp] compiled``, its compiled library
+        """The stage-wise NLP for fatrop's solvers: its compiled library
         (:func:`~clio_reach.jump.compiled.fatrop_oracle`, loaded once, shared by every option
-        set), else (or without a compiler) the NLP's expressions."""
+        set) when the cache holds it or ``[ocp] compiled`` compiles it, else (or without a
+        compiler) the NLP's expressions."""
         key = ("fatrop nlp", bool(far))
         if key not in self._solvers:
             L = self.layout(far)
-            oracle = None
-            if self.settings.compiled:
-                from .compiled import fatrop_oracle
+            from .compiled import fatrop_oracle
 
-                oracle = fatrop_oracle(L.nlp, opts)
+            oracle = fatrop_oracle(L.nlp, opts, compile=self.settings.compiled)
             self._solvers[key] = L.nlp if oracle is None else oracle
         return self._solvers[key]
 

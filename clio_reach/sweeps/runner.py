@@ -147,14 +147,15 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 # --- the sweep ------------------------------------------------------------------------------------------
 
 
-def compile_nlps(cfg: Config, targets=None) -> int:
+def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
     """``[ocp] compiled = true``: the client compiles the NLPs that the workers will solve (the
     fine and the screening transcription, each near the surfaces and far from them as the
     targets ask, :meth:`~clio_reach.jump.solver.JumpSolver.landing_needed`; default targets: those
     of the config's sweep chains) before they start, so
     that no worker spends a target's time limit compiling (:mod:`clio_reach.jump.compiled`;
     ~20 s per NLP, once: the cache serves every later run; each compile logs a line).  Returns
-    how many NLPs it compiled.
+    how many NLPs it compiled.  ``p0_m`` [m]: the lift-off point (default the config's);
+    ``intervals``: the transcriptions' N (default the fine and the screening one).
 
     Building the NLPs to find their libraries takes ~0.8 s, serial, before the workers start; so
     once every NLP of a sweep has its library, they are stamped with what decided them (the
@@ -170,19 +171,23 @@ def compile_nlps(cfg: Config, targets=None) -> int:
     import hashlib
 
     from ..config import make_planner
-    from ..jump.compiled import cached_derivatives, recording_libraries, stamp_libraries, stamped
+    from ..jump.compiled import (cached_derivatives, fatrop_library, recording_libraries, stamp_libraries,
+                                 stamped)
     from .provenance import package_source_hash
 
-    stamp = hashlib.sha256(f"{cfg.result_hash()}\0{package_source_hash()}\0".encode()
+    p0_m = cfg.p0_m if p0_m is None else p0_m
+    intervals = tuple(dict.fromkeys(intervals or (cfg.ocp.n_intervals, cfg.sweep.screen_intervals)))
+    stamp = hashlib.sha256(f"{cfg.result_hash()}\0{package_source_hash()}\0{intervals}\0".encode()
+                           + np.asarray(p0_m, float).tobytes()
                            + np.asarray(targets, float).tobytes()).hexdigest()
     if stamped(stamp):
         return 0
     compiled, expected = 0, 0
     with recording_libraries() as loaded:
-        for n in dict.fromkeys((cfg.ocp.n_intervals, cfg.sweep.screen_intervals)):
+        for n in intervals:
             planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)))
             js = planner.solver
-            p0 = planner.centre_of_mass(cfg.p0_m)
+            p0 = planner.centre_of_mass(p0_m)
             frame = planner.frame(p0)
             variants = set()
             for q in targets:
@@ -198,8 +203,9 @@ def compile_nlps(cfg: Config, targets=None) -> int:
                 if cached_derivatives(nlp) is None:
                     compiled += 1
                     js.solver(False, far=far)
-                if cfg.ocp.solver == "fatrop":  # fatrop's NLP functions into the cache
+                if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
                     expected += 1
+                    compiled += not fatrop_library(js.layout(far).nlp).is_file()
                     js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
     if len(set(loaded)) == expected:  # each NLP has its library (none stayed interpreted)
         stamp_libraries(stamp, set(loaded))

@@ -1,0 +1,58 @@
+"""``clio-reach compile``: a config's NLPs as compiled C in the cache, before the runs that use them.
+
+A library in the cache (:mod:`clio_reach.jump.compiled`) serves every later run of its NLP,
+``[ocp] compiled = true`` or not, with the same results to the bit: a fresh ``clio-reach solve``
+then skips IPOPT's derivative build (the 12 m jump of configs/experiments.toml: 0.43 s a
+process against 0.77 s, bench_cli.py), and a sweep's workers start solving at once.  Compiling
+takes ~20 s per NLP (a config has up to four: the fine and the screening transcription, near
+the surfaces and far from them), once per NLP, CasADi version and compiler.
+"""
+
+from __future__ import annotations
+
+import math
+
+import click
+
+from ..errors import InputError
+
+
+@click.command("compile")
+@click.option("--config", "config_path", required=True, type=click.Path(dir_okay=False),
+              help="TOML config (e.g. configs/experiments.toml).")
+@click.option("--target", "targets", nargs=3, type=float, multiple=True, metavar="X Y Z",
+              help="Only the NLPs that `clio-reach solve` of this target [m] uses (repeatable; default: "
+                   "those of the config's sweep and of its [[experiments]]).")
+@click.option("--from", "p0", nargs=3, type=float, default=None, metavar="X0 Y0 Z0",
+              help="Lift-off point p0 [m] of the --target jumps (default: jump.p0_m).")
+def compile_command(config_path, targets, p0):
+    """Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."""
+    import dataclasses
+
+    from ..config import check_lift_off, check_target, load_config
+    from ..jump.compiled import working_compiler, cache_dir, compiler
+    from ..sweeps.runner import compile_nlps
+
+    cfg = load_config(config_path)
+    if p0 is not None and not targets:
+        raise InputError("--from", list(p0), "only with --target X Y Z")
+    fine = (cfg.ocp.n_intervals,)
+    if targets:
+        p0 = [float(v) for v in p0] if p0 else list(cfg.p0_m)
+        if any(not math.isfinite(v) for t in targets for v in list(p0) + list(t)):
+            raise InputError("--target/--from", [list(t) for t in targets], "finite numbers [m]")
+        check_lift_off(p0, cfg.scene, cfg.robot, "--from", cfg.checks.landing_tol_m)
+        for t in targets:
+            check_target(t, cfg, p0=p0)
+        jobs = [(tuple(p0), [list(t) for t in targets], fine)]
+    else:  # the sweep's NLPs, then those of the experiments, grouped by lift-off point
+        jobs = [(tuple(cfg.p0_m), None, None)]
+        by_p0: dict = {}
+        for e in cfg.experiments:
+            by_p0.setdefault(tuple(e.p0_m), []).append(list(e.target_m))
+        jobs += [(p, ts, fine) for p, ts in by_p0.items()]
+    if working_compiler(notice=False) is None:
+        raise InputError("CC", compiler(), "a C compiler on the PATH (the NLPs stay interpreted without one)")
+    ccfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=True))
+    n = sum(compile_nlps(ccfg, ts, p0_m=p, intervals=i) for p, ts, i in jobs)
+    click.echo(f"{n} NLP(s) compiled; the config's NLPs are in {cache_dir()} and every run loads them")
