@@ -23,10 +23,10 @@ def plan_jump(config, target_m, mu: float | None = None, p0_m=None, patch_m: flo
     target on the surface plus the standoff; 0: the point; default: the config's surface grid's
     patch, if any), its foot within ``foot_tol_m`` [m] of the surface (default 0.02).
     Returns a :class:`~clio_reach.jump.planner.Plan` (``plan.verified``, ``plan.as_dict()``)."""
-    from .config import check_lift_off, check_mu, check_target, make_planner, solve_patch
+    from .config import check_lift_off, check_mu, check_target, make_planner, one_jump_config, solve_patch
     from .errors import InputError
 
-    cfg = _config(config)
+    cfg = one_jump_config(_config(config))   # IPOPT alone: no fatrop solve can hang the caller
     mu = check_mu(mu) if mu is not None else cfg.sweep.mu[0]
     p0 = list(cfg.p0_m) if p0_m is None else [float(c) for c in p0_m]
     check_lift_off(p0, cfg.scene, cfg.robot, "p0_m", cfg.checks.landing_tol_m)

@@ -288,3 +288,42 @@ def test_a_branch_steps_from_the_tangent_for_ipopt_and_from_the_plan_for_fatrop(
         assert [r["status"] for r, _ in out] == ["reachable", "reachable"]
         labels[solver] = out[1][0]["warm_start"]
     assert labels == {"ipopt": "chain+tangent>chain+tangent", "fatrop": "chain>chain"}
+
+
+def test_one_jump_outside_a_sweep_plans_with_ipopt_alone(tmp_path, monkeypatch):
+    """`clio-reach solve` and plan_jump with [ocp] solver = "fatrop": IPOPT for every solve
+    (libfatrop can loop for ever, and nothing may end the caller's process), also for the
+    miss-distance solve from a guess, which fatrop serves in a sweep."""
+    import json
+
+    from click.testing import CliRunner
+
+    import clio_reach
+    from clio_reach.cli import main
+    from clio_reach.config import one_jump_config
+    from clio_reach.jump.solver import JumpSolver
+
+    small = _paper(6, solver="fatrop")
+    assert one_jump_config(small).ocp.solver == "ipopt" and one_jump_config(small).robot == small.robot
+    # out of reach: `solve` measures its miss distance.  A sweep's planner solves that from a
+    # guess with fatrop, and here libfatrop loops (measured: > 5 minutes at 100 % CPU in
+    # BufferedCall._run; in a sweep's worker the CPU limit ends it, jump/hard_limit.py)
+    far_target = [1.0, 4.0, -24.0]
+    js = make_planner(small).solver
+    p0 = np.asarray(small.p0_m, float)
+    pvec = js.parameters(p0, np.asarray(far_target), MU, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
+                         np.zeros(len(small.scene.surfaces)), "miss")
+    assert js.fatrop_start("miss", False, None, not js.landing_needed(pvec)) == "guess"
+
+    def no_fatrop(*a, **k):
+        raise AssertionError("a fatrop solver was built")
+
+    monkeypatch.setattr(JumpSolver, "fatrop_solver", no_fatrop)
+    cfg_file = tmp_path / "tiny-fatrop.toml"
+    cfg_file.write_text((ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+                        .replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n', 1))
+    run = CliRunner().invoke(main, ["solve", "--config", str(cfg_file), "--target", *map(str, far_target), "--json"])
+    assert run.exit_code == 1 and run.exception is None or isinstance(run.exception, SystemExit), run.output
+    out = json.loads(run.output)
+    assert out["status"] != "verified" and np.isfinite(out["miss_distance_m"]) and out["miss_distance_m"] > 0.1
+    assert clio_reach.plan_jump(small, list(TARGET), MU).verified

@@ -217,14 +217,14 @@ def _experiment(cfg, name):
 def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_gaussian, patch_m, foot_tol_m,
           verbose):
     """Plan one jump from p0 to TARGET, replay it and verify it (exit 1 when it is not verified)."""
-    from ..config import check_lift_off, check_mu, check_target, load_config, make_planner
+    from ..config import check_lift_off, check_mu, check_target, load_config, make_planner, one_jump_config
 
     if plot_file is not None:
         from ..errors import check_output_file
 
         check_output_file(plot_file, "--plot")
         _figure_format(plot_file, "--plot")
-    cfg = load_config(config_path)
+    cfg = one_jump_config(load_config(config_path))   # IPOPT alone: no fatrop solve can hang here
     if experiment is not None:
         if target is not None or p0 is not None:
             raise InputError("--experiment", experiment, "either --experiment or --target/--from, not both")

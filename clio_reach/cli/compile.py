@@ -29,7 +29,7 @@ def compile_command(config_path, targets, p0):
     """Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."""
     import dataclasses
 
-    from ..config import check_lift_off, check_target, load_config
+    from ..config import check_lift_off, check_target, load_config, one_jump_config
     from ..jump.compiled import working_compiler, cache_dir, compiler
     from ..sweeps.runner import compile_nlps
 
@@ -44,15 +44,15 @@ def compile_command(config_path, targets, p0):
         check_lift_off(p0, cfg.scene, cfg.robot, "--from", cfg.checks.landing_tol_m)
         for t in targets:
             check_target(t, cfg, p0=p0)
-        jobs = [(tuple(p0), [list(t) for t in targets], fine)]
-    else:  # the sweep's NLPs, then those of the experiments, grouped by lift-off point
-        jobs = [(tuple(cfg.p0_m), None, None)]
+        jobs = [(one_jump_config(cfg), tuple(p0), [list(t) for t in targets], fine)]
+    else:  # the sweep's NLPs, then those of the experiments (solved as `solve` does), by lift-off point
+        jobs = [(cfg, tuple(cfg.p0_m), None, None)]
         by_p0: dict = {}
         for e in cfg.experiments:
             by_p0.setdefault(tuple(e.p0_m), []).append(list(e.target_m))
-        jobs += [(p, ts, fine) for p, ts in by_p0.items()]
+        jobs += [(one_jump_config(cfg), p, ts, fine) for p, ts in by_p0.items()]
     if working_compiler(notice=False) is None:
         raise InputError("CC", compiler(), "a C compiler on the PATH (the NLPs stay interpreted without one)")
-    ccfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=True))
-    n = sum(compile_nlps(ccfg, ts, p0_m=p, intervals=i) for p, ts, i in jobs)
+    n = sum(compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True)), ts, p0_m=p,
+                         intervals=i) for c, p, ts, i in jobs)
     click.echo(f"{n} NLP(s) compiled; the config's NLPs are in {cache_dir()} and every run loads them")

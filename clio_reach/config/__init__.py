@@ -33,4 +33,5 @@ from .points import MIN_JUMP_M, _experiments, _jump_section, _p0_on_wall, check_
 from .sweep import (  # noqa: F401
     FOOT_TOL_MAX_M, MAX_AXIS_VALUES, MAX_TARGETS, MAX_TIME_LIMIT_S, MIN_GRID_STEP_M, PATCH_MAX_M, _axis,
     _surface_grid, _sweep_section, check_patch, check_sweep_size, solve_patch, sweep_size)
-from .load import GRID_PATCH, SECTIONS, load_config, load_config_text, make_planner, parse_config  # noqa: F401
+from .load import (GRID_PATCH, SECTIONS, load_config, load_config_text, make_planner, one_jump_config,  # noqa: F401
+                   parse_config)

@@ -83,6 +83,18 @@ def load_config(path) -> Config:
 GRID_PATCH = "grid"  # make_planner's default patch: the config's surface grid's
 
 
+def one_jump_config(cfg: Config) -> Config:
+    """The config that one jump outside a sweep is planned with (``clio-reach solve``,
+    :func:`clio_reach.plan_jump`): ``[ocp] solver = "fatrop"`` plans with IPOPT alone there.
+    libfatrop has no time limit and can loop for ever (:mod:`clio_reach.jump.hard_limit`); a
+    sweep's worker is ended and its task re-run with IPOPT, but nothing may end the user's own
+    process.  One jump gains little from fatrop either: its first start is IPOPT's (a cold
+    start), fatrop serves the warm starts along a sweep's chains."""
+    if cfg.ocp.solver != "fatrop":
+        return cfg
+    return dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="ipopt"))
+
+
 def make_planner(cfg: Config, verbose: bool = False, patch=GRID_PATCH):
     """The :class:`~clio_reach.jump.planner.Planner` a config describes (its NLP is built once);
     ``patch``: the landing patch of its targets (default: the surface grid's, if any; None:
