@@ -36,6 +36,7 @@ precise warm options of table 1.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -135,6 +136,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     cfg = load_config(ROOT / "configs" / "paper.toml")
+    cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))  # interpreted, as before
     planner = make_planner(cfg)
     bench_steps(cfg, planner, args.quick)
     bench_variants(cfg, make_planner(cfg), args.quick)

@@ -100,6 +100,7 @@ with CasADi's JIT instead, the same generated functions).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import tempfile
@@ -428,6 +429,7 @@ def main():
     print(f"# {__doc__.splitlines()[0]}\n")
     print(f"casadi {ca.__version__}; load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     cfg = load_config(a.config)
+    cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))  # (a): interpreted
     jumps = [e for e in load_config(a.targets).experiments if not a.only or e.name in a.only.split(",")]
     planner = make_planner(cfg)
     jit = jit_options(a.jit) if a.jit else {}

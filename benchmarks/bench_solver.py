@@ -39,6 +39,12 @@ ROOT = Path(__file__).resolve().parents[1]
 FACTS = ROOT / "tests" / "data" / "paper-facts.toml"  # a copy of ../shared/reference/paper-facts.toml
 
 
+def _interpreted(cfg):
+    """``cfg`` with ``[ocp] compiled = false``: the interpreted tables stay interpreted whatever the
+    NLP cache holds (a config's default, "cached", would load its libraries)."""
+    return dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))
+
+
 def timed_plan(planner, p0, pf, mu, warm=None, repeats=3):
     """(median plan wall time [s], median IPOPT time [s], the last plan) over ``repeats``."""
     times, solver_times, plan = [], [], None
@@ -180,9 +186,10 @@ def table_ii(cfg, Ns, baseline_N, target):
 
 
 SPEED_SNIPPET = r"""
-import json, statistics, sys, time
+import dataclasses, json, statistics, sys, time
 from clio_reach.config import load_config, make_planner
 cfg = load_config(sys.argv[1])
+cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))  # interpreted, both trees
 planner = make_planner(cfg)
 out = {}
 for e in cfg.experiments:
@@ -235,7 +242,7 @@ def authors_table(path: Path):
     from clio_reach.jump.simulate import plan_impulse_N_s
 
     facts = {e["name"]: e for e in _t.loads((ROOT / "tests" / "data" / "authors_table_III.toml").read_text())["exp"]}
-    cfg = load_config(path)
+    cfg = _interpreted(load_config(path))
     uncapped = dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, impulse_max_Ns=0.0))
     config_pl, free = make_planner(cfg), make_planner(uncapped)
     print(f"\n## Table III under the authors' model ({path.name}, impulse cap {cfg.robot.impulse_max_Ns:g} N s)\n")
@@ -306,8 +313,8 @@ def main():
     if a.against is not None:
         speed_against(a.against, Path(a.experiments))
     authors_table(Path(a.authors))
-    cfg = load_config(a.experiments)
-    plain = load_config(a.plain)
+    cfg = _interpreted(load_config(a.experiments))
+    plain = _interpreted(load_config(a.plain))
     other = "collocation" if cfg.ocp.transcription == "shooting" else "shooting"
     alt = with_transcription(cfg, other, degree=plain.ocp.degree)
     meds = {c.ocp.transcription: jumps_table(c, make_planner(c), facts) for c in (cfg, alt)}

@@ -20,7 +20,9 @@ of ``--config`` as it is joins the rounds.
 With ``--against DIR`` (issue 16): the sweep of ``--config`` by this tree and by the checkout
 DIR (a git worktree of the baseline commit), each in its own process, interleaved ``--rounds``
 times: wall and CPU time (user + sys, the workers included) of each, their ratio, and whether
-the reachable target sets agree.
+the reachable target sets agree.  A config that does not set ``[ocp] compiled`` runs with
+``compiled = false`` there, as older baselines run it; without ``--against`` it runs as it is
+(the default ``compiled = "cached"``: with what ``$CLIO_REACH_CACHE`` holds).
 """
 
 from __future__ import annotations
@@ -80,12 +82,10 @@ ROPES_GRID = ("y_m = { start = 0.0, stop = 7.0, step = 0.5 }", "z_m = { start = 
 
 def ropes_configs(compiled: bool = False):
     """(one rope, two ropes) configs of the rope benchmark: the values of the one-vs-two-ropes
-    study, on the finer grid ROPES_GRID; ``compiled``: with ``[ocp] compiled = true``."""
+    study, on the finer grid ROPES_GRID; ``compiled``: ``[ocp] compiled = true``, else false."""
     from clio_reach.sweeps.study import variant_configs
 
-    text = (ROOT / "configs" / "one-vs-two-ropes.toml").read_text()
-    if compiled:
-        text = _with_compiled(text, True)
+    text = _with_compiled((ROOT / "configs" / "one-vs-two-ropes.toml").read_text(), compiled)
     text = re.sub(r"^y_m = .*$", ROPES_GRID[0], text, count=1, flags=re.M)
     text = re.sub(r"^z_m = .*$", ROPES_GRID[1], text, count=1, flags=re.M)
     return [c for _, c in variant_configs(load_config_text(text, "one-vs-two-ropes"))]
@@ -199,9 +199,22 @@ def bench_against(baseline: Path, config: Path, jobs: int, rounds: int):
     commit 3e9ce64), interleaved ``rounds`` times in this run: wall and CPU time (the CPU time
     moves less with the load of a shared machine), and whether the reachable sets agree."""
     with tempfile.TemporaryDirectory() as d:
+        config = _compiled_as_set(config, Path(d))
         runs = _interleaved({str(baseline): (baseline, config), "this tree": (ROOT, config)}, jobs, rounds, Path(d))
     _rounds_table(f"Sweep of {config.name}: this tree against {baseline}, {jobs} job(s), {rounds} interleaved round(s)",
                   "code", runs, ("this tree", str(baseline)), str(baseline), "this tree")
+
+
+def _compiled_as_set(config: Path, folder: Path) -> Path:
+    """``config``, or a copy in ``folder`` with ``[ocp] compiled = false`` when it does not set
+    ``compiled``: a baseline before 3157e71 runs such a config interpreted, where this tree's
+    default ("cached") would load what the NLP cache holds."""
+    text = config.read_text()
+    if re.search(r"(?m)^compiled\s*=", text):
+        return config
+    path = folder / config.name
+    path.write_text(_with_compiled(text, False))
+    return path
 
 
 def _with_compiled(text: str, on: bool, solver: str | None = None) -> str:
@@ -223,7 +236,7 @@ def bench_fatrop_sweep(config: Path, jobs: int, rounds: int, baseline: Path | No
     from clio_reach.sweeps.runner import compile_nlps
 
     with tempfile.TemporaryDirectory() as d:
-        variants = {} if baseline is None else {str(baseline): (baseline, config)}
+        variants = {} if baseline is None else {str(baseline): (baseline, _compiled_as_set(config, Path(d)))}
         for name, solver, compiled in (("IPOPT, interpreted", "ipopt", False), ("IPOPT, compiled", "ipopt", True),
                                        ("fatrop, compiled", "fatrop", True)):
             path = Path(d) / f"{solver}-{compiled}-{config.name}"

@@ -1,6 +1,7 @@
-"""[ocp] compiled = true (clio_reach.jump.compiled): IPOPT's derivatives as compiled C, cached
-on disk: the same plan as interpreted, compiled once per NLP and loaded from the cache after,
-interpreted with a notice when no compiler works; not in the dataset's hash."""
+"""[ocp] compiled (clio_reach.jump.compiled): IPOPT's derivatives as compiled C, cached on disk:
+the same plan as interpreted, compiled once per NLP (true) and loaded from the cache after (true
+and the default "cached"; false stays interpreted), interpreted with a notice when no compiler
+works; not in the dataset's hash; `clio-reach compile` fills the cache."""
 
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ TARGET = np.array([1.0, 1.0, -10.0])
 def _configs():
     text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
     cfg = load_config_text(text, "tiny")
-    return cfg, dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=True))
+    return (dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False)),
+            dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=True)))
 
 
 @pytest.fixture(scope="module")
@@ -78,9 +80,12 @@ def test_compiled_is_not_in_the_result_hash_and_is_checked():
 
     cfg, ccfg = _configs()
     assert cfg.result_hash() == ccfg.result_hash()
-    text = (ROOT / "configs" / "paper.toml").read_text().replace("[ocp]\n", "[ocp]\ncompiled = 1\n", 1)
-    with pytest.raises(InputError, match="ocp.compiled"):
-        load_config_text(text)
+    paper = (ROOT / "configs" / "paper.toml").read_text()
+    for bad in ("1", '"yes"'):
+        with pytest.raises(InputError, match='ocp.compiled.*true, false or "cached"'):
+            load_config_text(paper.replace("[ocp]\n", f"[ocp]\ncompiled = {bad}\n", 1))
+    assert load_config_text(paper).ocp.compiled == "cached"   # the default
+    assert load_config_text(paper.replace("[ocp]\n", '[ocp]\ncompiled = "cached"\n', 1)).ocp.compiled == "cached"
 
 
 def test_a_sweep_client_compiles_the_nlps_its_workers_solve_before_they_start(tmp_path, monkeypatch, caplog):
@@ -147,20 +152,28 @@ def test_a_stamped_sweep_client_does_not_build_its_nlps_until_a_library_is_gone(
     assert compile_nlps(ccfg, targets) == 0  # stamped again
 
 
-def test_a_cached_library_serves_a_run_without_compiled_to_the_bit(cache, monkeypatch):
-    """compiled = false loads a library the cache holds (and compiles none): the interpreted
-    plan to the bit, with the compiled functions."""
+def _derivatives(planner):
+    (d,) = [v for k, v in planner.solver._solvers.items() if k[0] == "derivatives"]
+    return d
+
+
+def test_a_cached_library_serves_the_default_to_the_bit_and_false_stays_interpreted(cache, monkeypatch):
+    """compiled = "cached" (the default) loads a library the cache holds and compiles none: the
+    interpreted plan to the bit, with the compiled functions; compiled = false ignores it."""
     folder, interpreted, first = cache
     cfg, _ = _configs()
+    default = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled="cached"))
 
     def no_compiling(*a, **k):
         raise AssertionError("compiled")
 
     monkeypatch.setattr(subprocess, "run", no_compiling)
-    planner = make_planner(cfg)
+    off = make_planner(cfg)
+    assert off.plan(cfg.p0_m, TARGET, 0.7).iterations == interpreted.iterations
+    assert _derivatives(off)["hess_lag"].class_name() == "SXFunction"
+    planner = make_planner(default)
     plan = planner.plan(cfg.p0_m, TARGET, 0.7)
-    (d,) = [v for k, v in planner.solver._solvers.items() if k[0] == "derivatives"]
-    assert d["hess_lag"].class_name() == "External"
+    assert _derivatives(planner)["hess_lag"].class_name() == "External"
     for p in (plan, first):
         assert p.iterations == interpreted.iterations and p.tf_s == interpreted.tf_s
         assert np.array_equal(p.fr_N, interpreted.fr_N) and np.array_equal(p.fun_N, interpreted.fun_N)
@@ -192,7 +205,7 @@ def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path):
     assert cached.returncode == empty.returncode == 0, cached.stderr + empty.stderr
     a, b = json.loads(cached.stdout), json.loads(empty.stdout)
     assert {k for k in a if a[k] != b[k]} <= {"solve_time_s"} and a["status"] == "verified"
-    assert not (tmp_path / "empty").exists()   # compiled = false compiles nothing
+    assert not (tmp_path / "empty").exists()   # the default, "cached", compiles nothing
 
 
 def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_path, monkeypatch):

@@ -1,7 +1,7 @@
 """``clio-reach compile``: a config's NLPs as compiled C in the cache, before the runs that use them.
 
-A library in the cache (:mod:`clio_reach.jump.compiled`) serves every later run of its NLP,
-``[ocp] compiled = true`` or not, with the same results to the bit: a fresh ``clio-reach solve``
+A library in the cache (:mod:`clio_reach.jump.compiled`) serves every later run of its NLP
+(but those with ``[ocp] compiled = false``), with the same results to the bit: a fresh ``clio-reach solve``
 then skips IPOPT's derivative build (the 12 m jump of configs/experiments.toml: 0.43 s a
 process against 0.77 s, bench_cli.py), and a sweep's workers start solving at once.  Compiling
 takes ~20 s per NLP (a config has up to four: the fine and the screening transcription, near

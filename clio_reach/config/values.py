@@ -107,7 +107,10 @@ def _dataclass_section(section: str, table, cls):
     for key, value in table.items():
         fname = f"{section}.{key}"
         default = names[key].default
-        if key in _CHOICES:
+        if cls.__name__ == "OCPSettings" and key == "compiled":
+            if not (isinstance(value, bool) or value == "cached"):
+                raise InputError(fname, value, 'true, false or "cached"')
+        elif key in _CHOICES:
             if value not in _CHOICES[key]:
                 raise InputError(fname, value, " or ".join(repr(c) for c in _CHOICES[key]))
         elif isinstance(default, bool):

@@ -1,4 +1,4 @@
-"""IPOPT's derivatives of a jump NLP as compiled C, cached on disk (``[ocp] compiled = true``).
+"""IPOPT's derivatives of a jump NLP as compiled C, cached on disk (``[ocp] compiled``).
 
 IPOPT calls three derivative functions of the NLP every iteration: the gradient of the cost,
 the constraint Jacobian and the Hessian of the Lagrangian (CasADi's ``nlp_grad_f``,
@@ -21,9 +21,10 @@ never sees half a file); a process that finds another one compiling the same key
 goes on interpreted rather than waiting.  Without a working C compiler (``$CC``, else ``cc``)
 the NLP stays interpreted, with a one-line notice.
 
-A library in the cache serves every run of its NLP, with ``compiled = true`` or not: the
+A library in the cache serves every run of its NLP but those with ``compiled = false``: the
 results are the same to the bit (tests/test_compiled.py), only faster, and a fresh process
-skips the derivative build.  ``compiled = true`` compiles what is missing, as does
+skips the derivative build.  The default, ``compiled = "cached"``, compiles nothing;
+``compiled = true`` compiles what is missing, as does
 ``clio-reach compile`` for the NLPs of a config's sweep and experiments, e.g. before many
 ``clio-reach solve`` runs (the 12 m jump: 0.43 s a process, cached, against 0.77 s).
 

@@ -129,9 +129,11 @@ class OCPSettings:
     distance, X - h(Y, Z) on a height map) that the path keeps at mid-flight, the node at
     t = tf/2 (the node nearest it for an odd N), as the authors' 2025 rough-wall planner asks
     (1 m); 0: off (the default).
-    compiled: IPOPT's derivatives as compiled C, cached on disk (:mod:`clio_reach.jump.compiled`:
-    ~1.3x faster per solve, the same iterates; ~20 s of compiling per NLP the first time);
-    false: CasADi's interpreter (the default).  Not in a dataset's hash, like ``verbose``.
+    compiled: IPOPT's derivatives (and fatrop's NLP) as compiled C, cached on disk
+    (:mod:`clio_reach.jump.compiled`: ~1.3x faster per solve, the same iterates to the bit):
+    "cached" (the default) uses a library the cache holds and compiles none (``clio-reach
+    compile`` fills the cache); true also compiles a missing one (~20 s per NLP, once); false:
+    CasADi's interpreter always.  Not in a dataset's hash, like ``verbose``.
     solver: "ipopt" (IPOPT with MUMPS, the default) or "fatrop" (a Riccati-based interior-point
     method for the NLP written stage by stage, :mod:`clio_reach.jump.stages`; with ``compiled``
     the NLP and its functions are compiled into one cached library per NLP, about a minute once,
@@ -164,8 +166,18 @@ class OCPSettings:
     warm_bound_push: float = 1e-6
     mid_jump_clearance_m: float = 0.0
     verbose: bool = False
-    compiled: bool = False
+    compiled: bool | str = "cached"
     solver: str = "ipopt"
+
+    @property
+    def compiles(self) -> bool:
+        """Compile a missing library (``compiled = true``)."""
+        return self.compiled is True
+
+    @property
+    def loads_compiled(self) -> bool:
+        """Use the cache's libraries (``compiled = true`` or "cached")."""
+        return self.compiled is not False
 
 
 @dataclass

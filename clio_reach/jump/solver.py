@@ -159,8 +159,8 @@ class JumpSolver:
             # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
             derivatives = self._solvers.get(("derivatives", far))
             nkey = None  # the NLP's cache key, computed once per build
-            if derivatives is None:
-                # a library in the cache serves every run, compiled = true or not: the same
+            if derivatives is None and self.settings.loads_compiled:
+                # a library in the cache serves every run but compiled = false's: the same
                 # functions, the same iterates, and a fresh process skips the derivative build
                 # (`clio-reach solve` of the 12 m jump: 0.43 s against 0.77 s, bench_cli.py);
                 # only compiled = true compiles a missing one (`clio-reach compile`: a config's)
@@ -169,7 +169,7 @@ class JumpSolver:
             solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
             if derivatives is None:
                 derivatives = {opt: solver.get_function(name) for opt, name in DERIVATIVES}
-                if self.settings.compiled:
+                if self.settings.compiles:
                     compiled = compile_derivatives(tr.nlp, solver, nkey)
                     if compiled is not None:
                         derivatives = compiled
@@ -209,14 +209,16 @@ class JumpSolver:
     def _fatrop_nlp(self, far: bool, opts: dict):
         """The stage-wise NLP for fatrop's solvers: its compiled library
         (:func:`~clio_reach.jump.compiled.fatrop_oracle`, loaded once, shared by every option
-        set) when the cache holds it or ``[ocp] compiled`` compiles it, else (or without a
-        compiler) the NLP's expressions."""
+        set) when the cache holds it or ``[ocp] compiled = true`` compiles it, else (``compiled
+        = false``, or without a compiler) the NLP's expressions."""
         key = ("fatrop nlp", bool(far))
         if key not in self._solvers:
             L = self.layout(far)
-            from .compiled import fatrop_oracle
+            oracle = None
+            if self.settings.loads_compiled:
+                from .compiled import fatrop_oracle
 
-            oracle = fatrop_oracle(L.nlp, opts, compile=self.settings.compiled)
+                oracle = fatrop_oracle(L.nlp, opts, compile=self.settings.compiles)
             self._solvers[key] = L.nlp if oracle is None else oracle
         return self._solvers[key]
 

@@ -161,7 +161,7 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
     once every NLP of a sweep has its library, they are stamped with what decided them (the
     result hash, the targets, the package's code; :func:`~clio_reach.jump.compiled.stamped`), and a
     later run of the same sweep checks the stamp only."""
-    if not cfg.ocp.compiled:
+    if not cfg.ocp.compiles:
         return 0
     if targets is None:
         targets = [p for c in make_chains(cfg, *sweep_axes(cfg)[:3])[0] for p in c.targets]
