@@ -4,8 +4,9 @@ A library in the cache (:mod:`clio_reach.jump.compiled`) serves every later run 
 (but those with ``[ocp] compiled = false``), with the same results to the bit: a fresh ``clio-reach solve``
 then skips IPOPT's derivative build (the 12 m jump of configs/experiments.toml: 0.43 s a
 process against 0.77 s, bench_cli.py), and a sweep's workers start solving at once.  Compiling
-takes ~20 s per NLP (a config has up to four: the fine and the screening transcription, near
-the surfaces and far from them), once per NLP, CasADi version and compiler.
+takes ~20-40 s per NLP (a config has up to four: the fine and the screening transcription, near
+the surfaces and far from them; with ``solver = "fatrop"`` fatrop's library of each too, about a
+minute), once per NLP, CasADi version and compiler.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ def compile_command(config_path, targets, p0):
     import dataclasses
 
     from ..config import check_lift_off, check_target, load_config, one_jump_config
-    from ..jump.compiled import working_compiler, cache_dir, compiler
+    from ..jump.compiled import cache_dir, compiler, working_compiler
     from ..sweeps.runner import compile_nlps
 
     cfg = load_config(config_path)
@@ -55,4 +56,5 @@ def compile_command(config_path, targets, p0):
         raise InputError("CC", compiler(), "a C compiler on the PATH (the NLPs stay interpreted without one)")
     n = sum(compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True)), ts, p0_m=p,
                          intervals=i) for c, p, ts, i in jobs)
-    click.echo(f"{n} NLP(s) compiled; the config's NLPs are in {cache_dir()} and every run loads them")
+    click.echo(f"{n} NLP(s) compiled; the config's NLPs are in {cache_dir()}, and later runs load them "
+               "(unless [ocp] compiled = false)")
