@@ -240,3 +240,29 @@ def test_clio_reach_compile_rejects_bad_input_in_one_line(tmp_path):
         lines = run.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("clio-reach: error:") and all(w in lines[0] for w in words)
     assert not (tmp_path / "cache").exists()
+
+
+def test_a_library_another_process_is_compiling_is_not_counted_as_compiled(tmp_path, monkeypatch):
+    """compile_nlps counts the libraries it compiled: one whose lock another process holds
+    stays interpreted here and is not counted (`clio-reach compile` says how many it compiled)."""
+    import fcntl
+
+    from clio_reach.jump.compiled import derivatives_library
+    from clio_reach.sweeps.runner import compile_nlps
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    _, ccfg = _configs()
+    js = make_planner(ccfg).solver
+    tmp_path.mkdir(exist_ok=True)
+    locks = []
+    for nlp in (js.tr.nlp, js.far_transcription().nlp):   # another process compiles both variants
+        f = open(f"{derivatives_library(nlp)}.lock", "w")  # noqa: SIM115 - held for the test
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        locks.append(f)
+    try:
+        assert compile_nlps(ccfg, [tuple(TARGET)], intervals=(ccfg.ocp.n_intervals,)) == 0
+        assert not list(tmp_path.glob("*.so"))
+    finally:
+        for f in locks:
+            f.close()
+    assert compile_nlps(ccfg, [tuple(TARGET)], intervals=(ccfg.ocp.n_intervals,)) == 1

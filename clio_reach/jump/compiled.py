@@ -152,10 +152,15 @@ def stamped(stamp: str) -> bool:
         return False
 
 
+def derivatives_library(nlp: dict, key: str | None = None) -> Path:
+    """The path of the NLP ``nlp``'s library of IPOPT's derivatives in the cache (it may not exist)."""
+    return cache_dir() / f"{key or nlp_key(nlp)}.so"
+
+
 def cached_derivatives(nlp: dict, key: str | None = None) -> dict | None:
     """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known) from the
     cache, as nlpsol options (``grad_f``, ``jac_g``, ``hess_lag``), or None when it holds none."""
-    so = cache_dir() / f"{key or nlp_key(nlp)}.so"
+    so = derivatives_library(nlp, key)
     return _load(so, dict(DERIVATIVES)) if so.is_file() else None
 
 
@@ -163,8 +168,7 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | Non
     """Compile the derivative functions of ``solver`` (an IPOPT nlpsol of ``nlp``) into the
     cache and load them (nlpsol options as :func:`cached_derivatives`); None when no compiler
     works or another process is compiling the same NLP (both: interpreted, as before)."""
-    key = key or nlp_key(nlp)
-    so = _compile(cache_dir() / f"{key}.so", [solver.get_function(name) for _, name in DERIVATIVES],
+    so = _compile(derivatives_library(nlp, key), [solver.get_function(name) for _, name in DERIVATIVES],
                   f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about 20 s")
     return None if so is None else _load(so, dict(DERIVATIVES))
 
