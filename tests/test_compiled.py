@@ -266,3 +266,25 @@ def test_a_library_another_process_is_compiling_is_not_counted_as_compiled(tmp_p
         for f in locks:
             f.close()
     assert compile_nlps(ccfg, [tuple(TARGET)], intervals=(ccfg.ocp.n_intervals,)) == 1
+
+
+def test_clio_reach_compile_of_a_study_compiles_every_value(tmp_path, monkeypatch):
+    """A config with a [sweep.study]: `compile` compiles the NLPs of every value's sweep (each
+    value is another NLP); each value's sweep client then finds all of its NLPs cached."""
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.runner import compile_nlps
+    from clio_reach.sweeps.study import variant_configs
+
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
+    text = text.replace("[sweep.grid]", '[sweep.study]\nparameter = "robot.fr_max_N"\nvalues = [150.0, 200.0]\n\n'
+                        "[sweep.grid]", 1)
+    cfg_file = tmp_path / "tiny-study.toml"
+    cfg_file.write_text(text)
+    run = _cli(["compile", "--config", str(cfg_file)], tmp_path / "cache")
+    assert run.returncode == 0, run.stderr
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    variants = [c for _, c in variant_configs(load_config(cfg_file))]
+    assert len(variants) == 2 and int(run.stdout.split()[0]) == len(list((tmp_path / "cache").glob("*.so"))) >= 4
+    for c in variants:
+        assert compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True))) == 0

@@ -23,7 +23,7 @@ from ..errors import InputError
               help="TOML config (e.g. configs/experiments.toml).")
 @click.option("--target", "targets", nargs=3, type=float, multiple=True, metavar="X Y Z",
               help="Only the NLPs that `clio-reach solve` of this target [m] uses (repeatable; default: "
-                   "those of the config's sweep and of its [[experiments]]).")
+                   "those of the config's sweep, of each value of its study, and of its [[experiments]]).")
 @click.option("--from", "p0", nargs=3, type=float, default=None, metavar="X0 Y0 Z0",
               help="Lift-off point p0 [m] of the --target jumps (default: jump.p0_m).")
 def compile_command(config_path, targets, p0):
@@ -46,8 +46,14 @@ def compile_command(config_path, targets, p0):
         for t in targets:
             check_target(t, cfg, p0=p0)
         jobs = [(one_jump_config(cfg), tuple(p0), [list(t) for t in targets], fine)]
-    else:  # the sweep's NLPs, then those of the experiments (solved as `solve` does), by lift-off point
-        jobs = [(cfg, tuple(cfg.p0_m), None, None)]
+    else:  # the sweep's NLPs (each study value's), then the experiments' (solved as `solve` does)
+        if cfg.study is None:
+            sweeps = [cfg]
+        else:
+            from ..sweeps.study import variant_configs
+
+            sweeps = [c for _, c in variant_configs(cfg)]
+        jobs = [(c, tuple(c.p0_m), None, None) for c in sweeps]
         by_p0: dict = {}
         for e in cfg.experiments:
             by_p0.setdefault(tuple(e.p0_m), []).append(list(e.target_m))
