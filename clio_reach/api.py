@@ -22,6 +22,9 @@ def plan_jump(config, target_m, mu: float | None = None, p0_m=None, patch_m: flo
     ``patch_m``: the side [m] of a landing patch around the target (``solve --patch-m``: the
     target on the surface plus the standoff; 0: the point; default: the config's surface grid's
     patch, if any), its foot within ``foot_tol_m`` [m] of the surface (default 0.02).
+    Under ``[ocp] solver = "fatrop"`` IPOPT plans every solve here, as in ``clio-reach solve``
+    (:func:`clio_reach.config.one_jump_config`: libfatrop can loop for ever, and nothing may end
+    the caller's process).
     Returns a :class:`~clio_reach.jump.planner.Plan` (``plan.verified``, ``plan.as_dict()``)."""
     from .config import check_lift_off, check_mu, check_target, make_planner, one_jump_config, solve_patch
     from .errors import InputError
