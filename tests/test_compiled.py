@@ -82,7 +82,7 @@ def test_compiled_is_not_in_the_result_hash_and_is_checked():
     assert cfg.result_hash() == ccfg.result_hash()
     paper = (ROOT / "configs" / "paper.toml").read_text()
     for bad in ("1", '"yes"'):
-        with pytest.raises(InputError, match='ocp.compiled.*true, false or "cached"'):
+        with pytest.raises(InputError, match="ocp.compiled.*true or false or 'cached'"):
             load_config_text(paper.replace("[ocp]\n", f"[ocp]\ncompiled = {bad}\n", 1))
     assert load_config_text(paper).ocp.compiled == "cached"   # the default
     assert load_config_text(paper.replace("[ocp]\n", '[ocp]\ncompiled = "cached"\n', 1)).ocp.compiled == "cached"

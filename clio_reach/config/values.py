@@ -43,8 +43,13 @@ MAX_MU = 10.0            # the largest friction coefficient
 MAX_JOBS_PER_CORE = 4    # --jobs / sweep.jobs at most this many times the cores
 NAME_RE = r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}"  # a config's name: one folder name under results/
 _CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS,
-            "solver": SOLVERS,
+            "solver": SOLVERS, "compiled": (True, False, "cached"),
             "push": PUSH_DIMS, "push_frame": PUSH_FRAMES, "kinetic": KINETIC_COSTS, "effort_time": EFFORT_TIMES}
+
+
+def _toml_text(value) -> str:
+    """A choice as a message shows it: true / false as TOML writes them, strings quoted."""
+    return ("true" if value else "false") if isinstance(value, bool) else repr(value)
 
 
 def _suggest(key, allowed):
@@ -107,12 +112,10 @@ def _dataclass_section(section: str, table, cls):
     for key, value in table.items():
         fname = f"{section}.{key}"
         default = names[key].default
-        if cls.__name__ == "OCPSettings" and key == "compiled":
-            if not (isinstance(value, bool) or value == "cached"):
-                raise InputError(fname, value, 'true, false or "cached"')
-        elif key in _CHOICES:
-            if value not in _CHOICES[key]:
-                raise InputError(fname, value, " or ".join(repr(c) for c in _CHOICES[key]))
+        if key in _CHOICES:
+            # by type too: 1 == True, but compiled = 1 is not compiled = true
+            if not any(type(value) is type(c) and value == c for c in _CHOICES[key]):
+                raise InputError(fname, value, " or ".join(_toml_text(c) for c in _CHOICES[key]))
         elif isinstance(default, bool):
             if not isinstance(value, bool):
                 raise InputError(fname, value, "true or false")
