@@ -154,8 +154,9 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
     of the config's sweep chains) before they start, so
     that no worker spends a target's time limit compiling (:mod:`clio_reach.jump.compiled`;
     ~20 s per NLP, once: the cache serves every later run; each compile logs a line).  Returns
-    how many libraries it compiled (not those another process was compiling meanwhile).  ``p0_m`` [m]: the lift-off point (default the config's);
-    ``intervals``: the transcriptions' N (default the fine and the screening one).
+    how many libraries it compiled (not those another process was compiling meanwhile).
+    ``p0_m`` [m]: the lift-off point (default the config's); ``intervals``: the transcriptions'
+    N (default the fine and the screening one).
 
     Building the NLPs to find their libraries takes ~0.8 s, serial, before the workers start; so
     once every NLP of a sweep has its library, they are stamped with what decided them (the
@@ -171,8 +172,8 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
     import hashlib
 
     from ..config import make_planner
-    from ..jump.compiled import (cached_derivatives, derivatives_library, fatrop_library, recording_libraries,
-                                 stamp_libraries, stamped)
+    from ..jump.compiled import (cached_derivatives, derivatives_library, fatrop_library, nlp_key,
+                                 recording_libraries, stamp_libraries, stamped)
     from .provenance import package_source_hash
 
     p0_m = cfg.p0_m if p0_m is None else p0_m
@@ -200,14 +201,19 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
             for far in sorted(variants):
                 nlp = (js.far_transcription() if far else js.tr).nlp
                 expected += 1
-                if cached_derivatives(nlp) is None:   # compiled here, unless another process is at it
+                key = nlp_key(nlp)   # (it serialises the NLP: once)
+                library = derivatives_library(nlp, key)
+                if not library.is_file():   # compiled here, unless another process is at it
                     js.solver(False, far=far)
-                    compiled += derivatives_library(nlp).is_file()
+                    compiled += library.is_file()
+                else:
+                    cached_derivatives(nlp, key)   # loaded: recorded for the stamp
                 if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
                     expected += 1
-                    had = fatrop_library(js.layout(far).nlp).is_file()
+                    library = fatrop_library(js.layout(far).nlp)
+                    had = library.is_file()
                     js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
-                    compiled += not had and fatrop_library(js.layout(far).nlp).is_file()
+                    compiled += not had and library.is_file()
     if len(set(loaded)) == expected:  # each NLP has its library (none stayed interpreted)
         stamp_libraries(stamp, set(loaded))
     return compiled
