@@ -217,7 +217,7 @@ def _experiment(cfg, name):
 def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_gaussian, patch_m, foot_tol_m,
           verbose):
     """Plan one jump from p0 to TARGET, replay it and verify it (exit 1 when it is not verified)."""
-    from ..config import check_lift_off, check_mu, check_target, load_config, make_planner, one_jump_config
+    from ..config import check_mu, load_config, make_planner, one_jump_config
 
     if plot_file is not None:
         from ..errors import check_output_file
@@ -233,11 +233,7 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
     elif target is None:
         raise click.UsageError("Missing option '--target' (or --experiment NAME).")
     mu = check_mu(mu) if mu is not None else cfg.sweep.mu[0]
-    p0 = [float(v) for v in p0] if p0 else list(cfg.p0_m)
-    if any(not math.isfinite(v) for v in list(p0) + list(target)):
-        raise InputError("--target/--from", list(target), "finite numbers [m]")
-    check_lift_off(p0, cfg.scene, cfg.robot, "--from", cfg.checks.landing_tol_m)
-    check_target(target, cfg, p0=p0)
+    p0 = checked_jump(cfg, p0, target)
     if patch_m is None and foot_tol_m is not None:
         raise InputError("--foot-tol-m", foot_tol_m, "only with --patch-m S")
     if patch_m is None:
@@ -268,6 +264,20 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
 
             raise OutputError(plot_file, exc, "the plan was printed above") from None
     sys.exit(0 if plan.verified else 1)
+
+
+def checked_jump(cfg, p0, target) -> list:
+    """The lift-off point p0 [m] of a jump to ``target`` [m] (``--from``; None: the config's
+    jump.p0_m), both checked: finite, p0 a lift-off point, the target one to plan for (exit 2
+    with one line naming --from or --target otherwise)."""
+    from ..config import check_lift_off, check_target
+
+    p0 = [float(v) for v in p0] if p0 else list(cfg.p0_m)
+    if any(not math.isfinite(v) for v in list(p0) + list(target)):
+        raise InputError("--target/--from", list(target), "finite numbers [m]")
+    check_lift_off(p0, cfg.scene, cfg.robot, "--from", cfg.checks.landing_tol_m)
+    check_target(target, cfg, p0=p0)
+    return p0
 
 
 def _miss_distance(planner, p0, target, mu) -> float:

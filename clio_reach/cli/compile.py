@@ -11,8 +11,6 @@ minute), once per NLP, CasADi version and compiler.
 
 from __future__ import annotations
 
-import math
-
 import click
 
 from ..errors import InputError
@@ -30,22 +28,19 @@ def compile_command(config_path, targets, p0):
     """Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."""
     import dataclasses
 
-    from ..config import check_lift_off, check_target, load_config, one_jump_config
+    from ..config import load_config, one_jump_config
     from ..jump.compiled import cache_dir, compiler, working_compiler
     from ..sweeps.runner import compile_nlps
+    from . import checked_jump
 
     cfg = load_config(config_path)
     if p0 is not None and not targets:
         raise InputError("--from", list(p0), "only with --target X Y Z")
     fine = (cfg.ocp.n_intervals,)
     if targets:
-        p0 = [float(v) for v in p0] if p0 else list(cfg.p0_m)
-        if any(not math.isfinite(v) for t in targets for v in list(p0) + list(t)):
-            raise InputError("--target/--from", [list(t) for t in targets], "finite numbers [m]")
-        check_lift_off(p0, cfg.scene, cfg.robot, "--from", cfg.checks.landing_tol_m)
         for t in targets:
-            check_target(t, cfg, p0=p0)
-        jobs = [(one_jump_config(cfg), tuple(p0), [list(t) for t in targets], fine)]
+            p0_m = checked_jump(cfg, p0, t)   # --from, else the config's: the same for each
+        jobs = [(one_jump_config(cfg), tuple(p0_m), [list(t) for t in targets], fine)]
     else:  # the sweep's NLPs (each study value's), then the experiments' (solved as `solve` does)
         if cfg.study is None:
             sweeps = [cfg]
