@@ -4,8 +4,9 @@ IPOPT calls three derivative functions of the NLP every iteration: the gradient 
 the constraint Jacobian and the Hessian of the Lagrangian (CasADi's ``nlp_grad_f``,
 ``nlp_jac_g``, ``nlp_hess_l``); interpreted by CasADi's SX virtual machine they are about a
 third of a solve.  Here they are written out as C by CasADi's code generator, compiled once
-with ``cc -O1 -ffp-contract=off`` into a shared library, and loaded with ``casadi.external``; IPOPT gets them as
-its ``grad_f``, ``jac_g`` and ``hess_lag`` (the same functions, so the same iterates).
+with ``cc -O1 -ffp-contract=off`` into a shared library, and loaded with ``casadi.external``;
+IPOPT gets them as its ``grad_f``, ``jac_g`` and ``hess_lag`` (the same functions, so the same
+iterates).
 
 Measured (configs/paper.toml, the 12 m jump, quiet machine): 41 ms per cold plan against
 53-58 ms interpreted, the same 37 iterations and plan; compiling one NLP takes ~20 s (-O1; -O2

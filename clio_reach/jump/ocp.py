@@ -401,9 +401,9 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     not_far = []  # the rows of g that the far variant (landing=False) lacks
 
     def path_rows(pos, land, thr, relax, curved):
-        """The rows of :func:`path_constraints` at the position ``pos`` [m] (expressions), with
-        (lower bound, upper bound, "kept in the far variant if the point is": None, or the
-        point's far_curved decides: "far_curved") per row."""
+        """The rows of :func:`path_constraints` at the position ``pos`` [m]: (expression, lower
+        bound, upper bound, in the far variant: "always" where the point is in it, "far_curved"
+        where also the point's ``far_curved`` must hold) per row."""
         rows = []
         near = landing_weight(ca.sumsqr(pos - land), landing_radius_m, fmax=ca.fmax) if landing else None
         for i, s in enumerate(surfaces):
