@@ -229,6 +229,7 @@ test: $(STAMP)
 # the benchmarks that compare against one in the same run
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solver.py --solvers
+	$(if $(BASELINE),$(BIN)/python benchmarks/bench_solver.py --against $(BASELINE) --against-mode fastest --against-only)
 	$(BIN)/python benchmarks/bench_chain_steps.py
 	$(BIN)/python benchmarks/bench_sweep.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_sweep.py --wall --jobs $(JOBS)

@@ -186,52 +186,92 @@ def table_ii(cfg, Ns, baseline_N, target):
 
 
 SPEED_SNIPPET = r"""
-import dataclasses, json, statistics, sys, time
+import dataclasses, json, sys, time
+import numpy as np
 from clio_reach.config import load_config, make_planner
 cfg = load_config(sys.argv[1])
-cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))  # interpreted, both trees
-planner = make_planner(cfg)
+repeats, mode = int(sys.argv[2]), sys.argv[3]
+fields = {f.name for f in dataclasses.fields(cfg.ocp)}
+cold_ocp = warm_ocp = cfg.ocp
+if "compiled" in fields:  # a tree without compiled NLPs runs interpreted in either mode
+    cold_ocp = warm_ocp = dataclasses.replace(cfg.ocp, compiled=(mode == "fastest"))
+if mode == "fastest" and "solver" in fields:  # warm starts with fatrop, as the friction study sweeps
+    warm_ocp = dataclasses.replace(cold_ocp, solver="fatrop")
+cold = make_planner(dataclasses.replace(cfg, ocp=cold_ocp))
+warm = make_planner(dataclasses.replace(cfg, ocp=warm_ocp))
+
+def fastest(planner, e, start=None):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        plan = planner.plan(e.p0_m, e.target_m, 0.7, warm=start, try_cold=start is None)
+        times.append(time.perf_counter() - t0)
+    return min(times), plan
+
 out = {}
 for e in cfg.experiments:
-    planner.plan(e.p0_m, e.target_m, 0.7)  # warm-up (first-call costs)
-    times = []
-    for _ in range(int(sys.argv[2])):
-        t0 = time.perf_counter()
-        plan = planner.plan(e.p0_m, e.target_m, 0.7)
-        times.append(time.perf_counter() - t0)
-    out[e.name] = [min(times), plan.iterations, plan.tf_s, plan.solve_time_s]
+    cold.plan(e.p0_m, e.target_m, 0.7)  # warm-up: first-call costs, a library compiled or loaded
+    tc, plan = fastest(cold, e)
+    for d in (0.25, -0.25, 0.5, -0.5):  # the neighbour along Z whose plan is the warm start
+        pn = np.asarray(e.target_m, float) + np.array([0.0, 0.0, d])
+        nplan = cold.plan(e.p0_m, pn, 0.7)
+        if nplan.verified:
+            break
+    warm.plan(e.p0_m, e.target_m, 0.7, warm=nplan.solution, try_cold=False)  # warm-up
+    tw, wplan = fastest(warm, e, nplan.solution)
+    out[e.name] = [tc, plan.iterations, plan.tf_s, plan.status, tw, wplan.iterations, wplan.status]
 print(json.dumps(out))
 """
 
+SPEED_MODES = {
+    "interpreted": "both trees interpreted, IPOPT",
+    "fastest": "this tree as fast as it plans: compiled IPOPT cold, compiled fatrop warm; the "
+               "baseline as it runs",
+}
 
-def speed_against(baseline_dir: Path, config: Path, repeats: int = 5):
-    """Cold plans of ``config``'s jumps with this code and with the checkout ``baseline_dir``,
-    interleaved in one run (each in its own process, the package taken from its tree).  The
-    fastest of the repeats is compared: on a shared machine it is the least disturbed figure."""
+
+def speed_against(baseline_dir: Path, config: Path, repeats: int = 5, mode: str = "interpreted"):
+    """Cold and warm plans of ``config``'s jumps with this code and with the checkout
+    ``baseline_dir``, interleaved in one run (each in its own process, the package taken from its
+    tree).  A warm plan starts from the plan of the neighbour 0.25 m away along Z (0.5 m when
+    that one fails).  ``mode``: a key of SPEED_MODES.  The fastest of the repeats is compared:
+    on a shared machine it is the least disturbed figure."""
     import json
     import os
     import subprocess
     import sys
 
+    config = config.resolve()
+    # a config of this tree is read from each tree's copy: the baseline plans the same jumps
+    # under its own model and settings (e.g. 3e9ce64 knows no landing radius)
+    rel = config.relative_to(ROOT) if config.is_relative_to(ROOT) else None
+
     def run(src: Path):
         env = dict(os.environ, PYTHONPATH=str(src))
-        r = subprocess.run([sys.executable, "-c", SPEED_SNIPPET, str(config), str(repeats)], env=env,
+        path = src / rel if rel is not None else config
+        r = subprocess.run([sys.executable, "-c", SPEED_SNIPPET, str(path), str(repeats), mode], env=env,
                            capture_output=True, text=True, check=True, cwd=src)
         return json.loads(r.stdout.strip().splitlines()[-1])
 
     rounds = [(run(ROOT), run(baseline_dir)) for _ in range(3)]  # interleaved: ours, base, ours, ...
-    print(f"\n## Single-rope speed: this tree against {baseline_dir} ({config.name}, cold plans, "
+    print(f"\n## Single-rope speed: this tree against {baseline_dir} ({config.name}, {SPEED_MODES[mode]}; "
           f"fastest of {repeats} x 3 rounds)\n")
-    print("| jump | ours [ms] | baseline [ms] | ratio ours/baseline | iterations ours / baseline |")
-    print("|---|---|---|---|---|")
-    ratios = []
+    print("| jump | cold ours [ms] | cold baseline [ms] | speed-up | iterations ours / baseline "
+          "| warm ours [ms] | warm baseline [ms] | speed-up | iterations ours / baseline |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    cold, warm = [], []
     for name in rounds[0][0]:
-        ours = min(r[0][name][0] for r in rounds)
-        base = min(r[1][name][0] for r in rounds)
-        ratios.append(ours / base)
-        print(f"| {name} | {1e3 * ours:.1f} | {1e3 * base:.1f} | {ours / base:.2f} | "
-              f"{rounds[0][0][name][1]} / {rounds[0][1][name][1]} |")
-    print(f"\nmedian ratio ours/baseline: {statistics.median(ratios):.2f}")
+        ours_c, base_c = (min(r[k][name][0] for r in rounds) for k in (0, 1))
+        ours_w, base_w = (min(r[k][name][4] for r in rounds) for k in (0, 1))
+        cold.append((ours_c, base_c))
+        warm.append((ours_w, base_w))
+        o, b = rounds[0][0][name], rounds[0][1][name]
+        print(f"| {name} | {1e3 * ours_c:.1f} | {1e3 * base_c:.1f} | {base_c / ours_c:.2f}x | {o[1]} / {b[1]} "
+              f"| {1e3 * ours_w:.1f} | {1e3 * base_w:.1f} | {base_w / ours_w:.2f}x | {o[5]} ({o[6]}) / {b[5]} ({b[6]}) |")
+    for label, pairs in (("cold", cold), ("warm", warm)):
+        ours, base = (statistics.median(v) for v in zip(*pairs))
+        print(f"\n{label}: median plan {1e3 * ours:.1f} ms against {1e3 * base:.1f} ms, "
+              f"speed-up of the medians {base / ours:.2f}x")
 
 
 def authors_table(path: Path):
@@ -303,6 +343,9 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer N values")
     ap.add_argument("--against", type=Path, default=None,
                     help="a checkout (e.g. a git worktree of the previous main) to time the single-rope plans against, in the same run")
+    ap.add_argument("--against-mode", choices=sorted(SPEED_MODES), default="interpreted",
+                    help="how --against runs this tree: " + "; ".join(f"{k}: {v}" for k, v in SPEED_MODES.items()))
+    ap.add_argument("--against-only", action="store_true", help="only the --against table")
     ap.add_argument("--authors", default=str(ROOT / "configs" / "experiments-authors.toml"))
     ap.add_argument("--experiments", default=str(ROOT / "configs" / "experiments.toml"))
     ap.add_argument("--plain", default=str(ROOT / "configs" / "paper.toml"))
@@ -311,7 +354,9 @@ def main():
     a = ap.parse_args()
     facts = tomllib.loads(FACTS.read_text()) if FACTS.exists() else {}
     if a.against is not None:
-        speed_against(a.against, Path(a.experiments))
+        speed_against(a.against, Path(a.experiments), mode=a.against_mode)
+        if a.against_only:
+            return
     authors_table(Path(a.authors))
     cfg = _interpreted(load_config(a.experiments))
     plain = _interpreted(load_config(a.plain))
@@ -336,7 +381,7 @@ def main():
     print("|---|---|---|---|---|")
     print(f"| {cfg.ocp.transcription} [ms] | " + " | ".join(f"{1e3 * v:.1f}" for v in a_) + " |")
     print(f"| {other} [ms] | " + " | ".join(f"{1e3 * v:.1f}" for v in b_) + " |")
-    print(f"| speed-up | " + " | ".join(f"{y / x:.2f}x" for x, y in zip(a_, b_)) + " |")
+    print("| speed-up | " + " | ".join(f"{y / x:.2f}x" for x, y in zip(a_, b_)) + " |")
     print("\ngoals (issue 2): cold <= 50 ms, warm <= 20 ms per jump, replay error <= 1 mm")
     table_ii(plain, [10, 20, 30, 60] if not a.quick else [30], 500, [2.5, 0.05, -20.46])
 
