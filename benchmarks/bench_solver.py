@@ -198,7 +198,7 @@ if "compiled" in fields:  # a tree without compiled NLPs runs interpreted in eit
 if mode == "fastest" and "solver" in fields:  # warm starts with fatrop, as the friction study sweeps
     warm_ocp = dataclasses.replace(cold_ocp, solver="fatrop")
 cold = make_planner(dataclasses.replace(cfg, ocp=cold_ocp))
-warm = make_planner(dataclasses.replace(cfg, ocp=warm_ocp))
+warm = cold if warm_ocp is cold_ocp else make_planner(dataclasses.replace(cfg, ocp=warm_ocp))
 
 def fastest(planner, e, start=None):
     times = []
@@ -267,7 +267,8 @@ def speed_against(baseline_dir: Path, config: Path, repeats: int = 5, mode: str 
         warm.append((ours_w, base_w))
         o, b = rounds[0][0][name], rounds[0][1][name]
         print(f"| {name} | {1e3 * ours_c:.1f} | {1e3 * base_c:.1f} | {base_c / ours_c:.2f}x | {o[1]} / {b[1]} "
-              f"| {1e3 * ours_w:.1f} | {1e3 * base_w:.1f} | {base_w / ours_w:.2f}x | {o[5]} ({o[6]}) / {b[5]} ({b[6]}) |")
+              f"| {1e3 * ours_w:.1f} | {1e3 * base_w:.1f} | {base_w / ours_w:.2f}x "
+              f"| {o[5]} ({o[6]}) / {b[5]} ({b[6]}) |")
     for label, pairs in (("cold", cold), ("warm", warm)):
         ours, base = (statistics.median(v) for v in zip(*pairs))
         print(f"\n{label}: median plan {1e3 * ours:.1f} ms against {1e3 * base:.1f} ms, "
@@ -344,7 +345,8 @@ def main():
     ap.add_argument("--against", type=Path, default=None,
                     help="a checkout (e.g. a git worktree of the previous main) to time the single-rope plans against, in the same run")
     ap.add_argument("--against-mode", choices=sorted(SPEED_MODES), default="interpreted",
-                    help="how --against runs this tree: " + "; ".join(f"{k}: {v}" for k, v in SPEED_MODES.items()))
+                    help="how --against runs this tree: "
+                         + "; ".join(f"{k}: {v}" for k, v in SPEED_MODES.items()))
     ap.add_argument("--against-only", action="store_true", help="only the --against table")
     ap.add_argument("--authors", default=str(ROOT / "configs" / "experiments-authors.toml"))
     ap.add_argument("--experiments", default=str(ROOT / "configs" / "experiments.toml"))

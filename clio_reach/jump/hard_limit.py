@@ -17,7 +17,8 @@ from its own C thread, so a solve that never returns to Python is ended too); th
 the process's virtual (user CPU time) interval timer, ``setitimer(ITIMER_VIRTUAL)``, whose
 SIGVTALRM ends the process by default -- two system calls a solve (~4 us with the context
 manager, measured), where re-arming faulthandler's timer around it cost ~100 us, and CPU time,
-so a busy machine cannot make a healthy solve reach it.  Where SIGVTALRM has a handler (a sampling profiler), the solve limit is not used.
+so a busy machine cannot make a healthy solve reach it.  Where SIGVTALRM has a handler (a
+sampling profiler), the solve limit is not used.
 Outside an armed task (``clio-reach solve``, a notebook, a test) nothing is armed and
 :func:`native_solve` does nothing: ending that process is not ours to do.
 """

@@ -31,10 +31,10 @@ Faults
   fatrop's native loop is the one known to hang (:mod:`clio_reach.jump.hard_limit`; a fatrop
   solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker), and IPOPT is
   the reference solver, so the re-run gives the target its verdict.  A task in flight at
-  ``MAX_INCIDENTS`` deaths is given up (``on_lost(task, "error", reason)``: a chain's target is stored as ``error`` with the reason
-  and the chain goes on from the state before it; a hole keeps its row; a sweep's chain task of
-  several targets plans them again one per task, so that only the target that fails alone is
-  lost).  The run goes on.
+  ``MAX_INCIDENTS`` deaths is given up (``on_lost(task, "error", reason)``: a chain's target is
+  stored as ``error`` with the reason and the chain goes on from the state before it; a hole
+  keeps its row; a sweep's chain task of several targets plans them again one per task, so that
+  only the target that fails alone is lost).  The run goes on.
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
 * **Time limit**, per target: a task of n targets has ``budget = n * (sweep.target_time_limit_s +
   ocp.max_wall_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds (:func:`budget`).
