@@ -38,7 +38,7 @@ NIGHTLY_DATE             ?=
 .DELETE_ON_ERROR:
 # plans are kept even when only a figure asked for them
 .PRECIOUS: $(PLANS)/%.json
-.PHONY: run sweep test bench bench-study bench-fatrop figures nightly clean venv
+.PHONY: run sweep test test-fast bench bench-study bench-fatrop figures nightly clean venv
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
@@ -181,21 +181,24 @@ results/anchor-spacing/.done-$(VERSION): configs/anchor-spacing.toml | $(STAMP)
 	rm -f results/anchor-spacing/.done-*
 	touch $@
 
+# a study value's dataset folder: <column>_<value>, or <column>=<value> of a study stored before
+study_value = $$(ls -d $(1)/$(2)_$(3) $(1)/$(2)=$(3) 2>/dev/null | head -1)
+
 # the reachable wall area against the anchor spacing (+ .csv and .md beside it), the single rope
 # (one-vs-two-ropes' first rope alone) as the dashed reference
 $(FIG)/anchor-spacing.png: results/anchor-spacing/.done-$(VERSION) results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
-	$(BIN)/clio-reach plot study results/anchor-spacing --reference results/one-vs-two-ropes/ropes=1 \
+	$(BIN)/clio-reach plot study results/anchor-spacing --reference $(call study_value,results/one-vs-two-ropes,ropes,1) \
 	  --reference-label "single rope" -o $@
 
 # the front-view wall maps of one rope and of two (reachable by winch energy, the others by miss)
 $(FIG)/wall-map-one-rope.png: results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
-	$(BIN)/clio-reach plot wall results/one-vs-two-ropes/ropes=1 --misses -o $@
+	$(BIN)/clio-reach plot wall $(call study_value,results/one-vs-two-ropes,ropes,1) --misses -o $@
 
 $(FIG)/wall-map-two-ropes.png: results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
-	$(BIN)/clio-reach plot wall results/one-vs-two-ropes/ropes=2 --misses -o $@
+	$(BIN)/clio-reach plot wall $(call study_value,results/one-vs-two-ropes,ropes,2) --misses -o $@
 
 FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
            $(FIG)/reachable-map-paper.png $(FIG)/miss-map-paper.png $(FIG)/slices-paper.png \
@@ -216,7 +219,7 @@ figures: $(FIGURES)
 # than NIGHTLY_MAX_SLOWDOWN_PCT % (judged over at least 30 targets solved in both); 2 on bad input.
 nightly: | $(STAMP)
 	$(BIN)/clio-reach nightly --config configs/friction-study.toml \
-	  --results results/friction-study --reports $(NIGHTLY_REPORTS) --jobs $(JOBS) \
+	  --out results/friction-study --reports $(NIGHTLY_REPORTS) --jobs $(JOBS) \
 	  --sweep $(NIGHTLY_SWEEP) --max-lost $(NIGHTLY_MAX_LOST) \
 	  --max-slowdown-pct $(NIGHTLY_MAX_SLOWDOWN_PCT) $(if $(NIGHTLY_DATE),--date $(NIGHTLY_DATE)) \
 	  --stamp results/friction-study/.done-$(VERSION)
@@ -224,6 +227,12 @@ nightly: | $(STAMP)
 # --- checks -------------------------------------------------------------------------------
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto
+
+# the hourly loop: the suite without its slow groups (the markers of tests/conftest.py; a
+# minute and a half on 2 cores), still touching every module; `make test` runs them all
+SLOW_MARKERS := sweep or faults or make or fullbody or fuzz or compiled or examples or slow
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -n auto -m "not ($(SLOW_MARKERS))"
 
 # BASELINE=DIR: a checkout of the baseline commit (git worktree add --detach DIR 3e9ce64) for
 # the benchmarks that compare against one in the same run

@@ -141,7 +141,7 @@ class StageNLP:
         self.lbx, self.ubx = L.lbz, L.ubz
 
     def bounds(self, js: JumpSolver, far: bool):
-        lbg, ubg = js.bounds_g("hard", js.settings.soft_delta_m2)
+        lbg, ubg = js.bounds_g("hard")
         rows = js.tr.far_rows if far else slice(None)
         self.lbg, self.ubg = self.layout.bounds_g(lbg[rows], ubg[rows])
         return self

@@ -17,12 +17,18 @@ With ``--fatrop`` (issue 16): the sweep of ``--config`` with IPOPT and with fatr
 starts (``[ocp] solver = "fatrop"``), both with compiled NLP functions (cached before the timed
 runs), and with IPOPT interpreted, interleaved ``--rounds`` times; with ``--against DIR`` too, the baseline checkout's sweep
 of ``--config`` as it is joins the rounds.
-With ``--against DIR`` (issue 16): the sweep of ``--config`` by this tree and by the checkout
-DIR (a git worktree of the baseline commit), each in its own process, interleaved ``--rounds``
-times: wall and CPU time (user + sys, the workers included) of each, their ratio, and whether
-the reachable target sets agree.  A config that does not set ``[ocp] compiled`` runs with
-``compiled = false`` there, as older baselines run it; without ``--against`` it runs as it is
-(the default ``compiled = "cached"``: with what ``$CLIO_REACH_CACHE`` holds).
+With ``--against DIR`` (issues 16, 32): the default sweep (configs/paper.toml), the friction
+study (configs/friction-study.toml) and, with ``--ropes``, the two-rope wall sweep (the rope
+benchmark's grid), each as a user runs it (each tree's own config, no edits): by the checkout DIR
+(a git worktree of the baseline commit, e.g. 3e9ce64, run with ``PYTHONPATH=DIR``) and by this
+tree, with an empty NLP cache (the compiles it starts in the background counted: this process
+is their subreaper, so their CPU time is in the figures, and the wall time until the last one
+ends is given too) and with the cache that run filled, interleaved ``--rounds`` times: wall and
+CPU time (user + sys, the workers included), their ratio against the baseline, and whether the
+reachable sets agree (this tree's a superset?).  A workload the baseline cannot run (no such
+config: 3e9ce64 has no two-rope robot) shows this tree's figures only.  ``--small``: a reduced
+grid (and two mu values of the study), to check the benchmark itself.  (With ``--config``, the
+earlier form: that config's sweep by both trees, as it is.)
 """
 
 from __future__ import annotations
@@ -118,8 +124,11 @@ def bench_ropes(jobs: int, compiled: bool = False):
     if compiled:  # the NLPs compiled before the timed runs (their cache serves the workers)
         from clio_reach.sweeps.runner import compile_nlps
 
-        for cfg in cfgs:
-            compile_nlps(cfg)
+        from clio_reach.jump.compiled import foreground
+
+        with foreground():
+            for cfg in cfgs:
+                compile_nlps(cfg)
     rows = [(len(cfg.robot.ropes), *_by_verdict(cfg, jobs)) for cfg in cfgs]
     print(f"\n## Targets on the wall: two ropes vs the first rope alone ({rows[0][2]} targets, {jobs} job(s)"
           f"{', compiled NLP derivatives' if compiled else ''})\n")
@@ -142,29 +151,54 @@ def bench_ropes(jobs: int, compiled: bool = False):
           f"{(i2 / s2) / max(i1 / s1, 1e-9):.2f}x IPOPT iterations (goal: <= 2x)")
 
 
-def _sweep_process(src: Path, config: Path, jobs: int, out: Path) -> tuple:
+def _subreaper() -> None:
+    """Make this process the subreaper of its descendants (Linux): a compile that a sweep starts
+    in the background and that outlives it is reparented here, so that reaping it counts its CPU
+    time (RUSAGE_CHILDREN)."""
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0)   # PR_SET_CHILD_SUBREAPER
+
+
+def _reap_all() -> None:
+    """Wait for every descendant reparented here (background compiles) to end."""
+    import os
+
+    while True:
+        try:
+            os.wait()
+        except ChildProcessError:
+            return
+
+
+def _sweep_process(src: Path, config: Path, jobs: int, out: Path, cache: Path | None = None) -> tuple:
     """(wall [s], CPU user + sys of the process and its workers [s], rows, reachable target keys,
-    IPOPT iterations) of one ``clio-reach sweep`` by the package of checkout ``src``, in its own
-    process."""
+    IPOPT iterations, wall [s] until its background compiles ended) of one ``clio-reach sweep``
+    by the package of checkout ``src``, in its own process; ``cache``: its ``$CLIO_REACH_CACHE``."""
     import os
     import resource
     import subprocess
     import sys
     import time
 
+    env = dict(os.environ, PYTHONPATH=str(src))
+    if cache is not None:
+        env["CLIO_REACH_CACHE"] = str(cache)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", "from clio_reach.cli import main; main()", "sweep", "--config",
                     str(config), "--jobs", str(jobs), "--out", str(out), "--fresh"],
-                   env=dict(os.environ, PYTHONPATH=str(src)), cwd=src, check=True, capture_output=True)
+                   env=env, cwd=src, check=True, capture_output=True)
     wall = time.perf_counter() - t0
+    _reap_all()
+    settled = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     df = load_results(out)
     keys = {(round(float(r.mu), 6), round(float(r.x_m), 6), round(float(r.y_m), 6), round(float(r.z_m), 6))
             for r in df.itertuples() if r.status == "reachable"}
     its = int(df[~df["mirrored"].astype(bool)]["iterations"].fillna(0).sum())
-    return wall, cpu, len(df), keys, its
+    return wall, cpu, len(df), keys, its, settled
 
 
 def _interleaved(variants: dict, jobs: int, rounds: int, folder: Path) -> dict:
@@ -205,6 +239,86 @@ def bench_against(baseline: Path, config: Path, jobs: int, rounds: int):
                   "code", runs, ("this tree", str(baseline)), str(baseline), "this tree")
 
 
+def _workloads(baseline: Path, ropes: bool, small: bool, folder: Path) -> list:
+    """[(name, this tree's config, the baseline's or None)] of :func:`bench_as_shipped`."""
+    def config(tree: Path, name: str, tag: str):
+        path = tree / "configs" / name
+        if not path.is_file():
+            return None
+        text = path.read_text()
+        if name == "one-vs-two-ropes.toml":
+            text = re.sub(r"^y_m = .*$", ROPES_GRID[0], text, count=1, flags=re.M)
+            text = re.sub(r"^z_m = .*$", ROPES_GRID[1], text, count=1, flags=re.M)
+        if small:
+            text = re.sub(r"^y_m = .*$", "y_m = [0.0, 1.0, 2.0]", text, count=1, flags=re.M)
+            text = re.sub(r"^z_m = .*$", "z_m = [-8.0, -10.0, -12.0]", text, count=1, flags=re.M)
+            text = re.sub(r"^mu = \[(.*?),(.*?),.*\]", r"mu = [\1,\2]", text, count=1, flags=re.M)
+        if text == path.read_text():
+            return path
+        out = folder / tag / name
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+        return out
+
+    names = [("default sweep", "paper.toml"), ("friction study", "friction-study.toml")]
+    if ropes:
+        names.append(("two-rope wall (--ropes grid)", "one-vs-two-ropes.toml"))
+    return [(label, config(ROOT, n, "ours"), config(baseline, n, "base")) for label, n in names]
+
+
+def bench_as_shipped(baseline: Path, jobs: int, rounds: int, ropes: bool, small: bool, only: str = ""):
+    """:data:`__doc__` (``--against DIR`` without ``--config``): each workload by the baseline,
+    by this tree from an empty cache and by this tree cached, interleaved ``rounds`` times;
+    ``only``: the workloads whose name starts with one of these comma-separated words."""
+    import os
+
+    _subreaper()
+    load = os.getloadavg()
+    print(f"\nload average at the start: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (1 / 5 / 15 min)")
+    words = [w for w in only.split(",") if w]
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        for label, ours, base in _workloads(baseline, ropes, small, d):
+            if words and not any(label.startswith(w) for w in words):
+                continue
+            runs = {"baseline": [], "empty cache": [], "cached": []}
+            for i in range(rounds):
+                cache = d / f"cache-{label[:7]}-{i}"
+                if base is not None:
+                    runs["baseline"].append(_sweep_process(baseline, base, jobs, d / f"b{i}", d / "base-cache"))
+                runs["empty cache"].append(_sweep_process(ROOT, ours, jobs, d / f"e{i}", cache))
+                runs["cached"].append(_sweep_process(ROOT, ours, jobs, d / f"c{i}", cache))
+            _shipped_table(label, ours, base, runs, jobs, rounds)
+    load = os.getloadavg()
+    print(f"\nload average at the end: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
+
+
+def _shipped_table(label, ours, base, runs, jobs, rounds):
+    print(f"\n## {label} ({ours.name}, {jobs} job(s), {rounds} interleaved round(s))\n")
+    print("| run | wall [s] per round | CPU [s] per round | wall until its compiles ended [s] | rows | reachable "
+          "| against the baseline (wall / CPU) |")
+    print("|---|---|---|---|---|---|---|")
+    b = runs["baseline"]
+    for name, rs in runs.items():
+        if not rs:
+            print(f"| {name} | – (the baseline has no {ours.name}) | | | | | |")
+            continue
+        ratio = "1" if name == "baseline" else (
+            f"{sum(r[0] for r in b) / sum(r[0] for r in rs):.2f}x / {sum(r[1] for r in b) / sum(r[1] for r in rs):.2f}x"
+            if b else "–")
+        print(f"| {name} | {' / '.join(f'{r[0]:.1f}' for r in rs)} | {' / '.join(f'{r[1]:.1f}' for r in rs)} "
+              f"| {' / '.join(f'{r[5]:.1f}' for r in rs)} | {rs[0][2]} | {len(rs[0][3])} | {ratio} |")
+    ours_sets = [r[3] for r in runs["empty cache"] + runs["cached"]]
+    same = all(k == ours_sets[0] for k in ours_sets)
+    line = "this tree's runs reach the same set" if same else "this tree's runs differ among themselves"
+    if b:
+        lost = b[0][3] - ours_sets[0]
+        gained = ours_sets[0] - b[0][3]
+        line += (f"; against the baseline: {len(gained)} targets gained, {len(lost)} lost"
+                 + (" (a superset)" if not lost else ""))
+    print(f"\n{line}")
+
+
 def _compiled_as_set(config: Path, folder: Path) -> Path:
     """``config``, or a copy in ``folder`` with ``[ocp] compiled = false`` when it does not set
     ``compiled``: a baseline before 3157e71 runs such a config interpreted, where this tree's
@@ -233,6 +347,7 @@ def bench_fatrop_sweep(config: Path, jobs: int, rounds: int, baseline: Path | No
     NLPs compiled before the timed runs), IPOPT interpreted, and the checkout ``baseline``'s
     sweep of the config as it is, interleaved ``rounds`` times in this run, each in its own
     process."""
+    from clio_reach.jump.compiled import foreground
     from clio_reach.sweeps.runner import compile_nlps
 
     with tempfile.TemporaryDirectory() as d:
@@ -243,7 +358,8 @@ def bench_fatrop_sweep(config: Path, jobs: int, rounds: int, baseline: Path | No
             path.write_text(_with_compiled(config.read_text(), compiled, solver))
             variants[name] = (ROOT, path)
             t0 = time.perf_counter()
-            n = compile_nlps(load_config(path))
+            with foreground():
+                n = compile_nlps(load_config(path))
             if compiled:
                 print(f"{name}: compiled {n} NLP(s) before the runs in {time.perf_counter() - t0:.1f} s")
         runs = _interleaved(variants, jobs, rounds, Path(d))
@@ -260,6 +376,7 @@ def bench_compiled(config: Path, jobs: int, rounds: int):
     """The config's sweep with its NLP's derivatives interpreted and compiled (``[ocp] compiled``,
     :mod:`clio_reach.jump.compiled`; compiled once before the timed runs, which load the
     cache), interleaved ``rounds`` times in this run, each in its own process."""
+    from clio_reach.jump.compiled import foreground
     from clio_reach.sweeps.runner import compile_nlps
 
     with tempfile.TemporaryDirectory() as d:
@@ -269,7 +386,8 @@ def bench_compiled(config: Path, jobs: int, rounds: int):
             path.write_text(_with_compiled(config.read_text(), on))
             variants[name] = (ROOT, path)
         t0 = time.perf_counter()
-        n = compile_nlps(load_config(variants["compiled (cached)"][1]))
+        with foreground():
+            n = compile_nlps(load_config(variants["compiled (cached)"][1]))
         print(f"\ncompiled {n} NLP(s) before the runs in {time.perf_counter() - t0:.1f} s (0: all cached)")
         runs = _interleaved(variants, jobs, rounds, Path(d))
     _rounds_table(f"Sweep of {config.name}: compiled against interpreted derivatives, {jobs} job(s), "
@@ -279,7 +397,10 @@ def bench_compiled(config: Path, jobs: int, rounds: int):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
+    ap.add_argument("--config", default=None, help="(default configs/paper.toml)")
+    ap.add_argument("--small", action="store_true", help="--against: a reduced grid, to check the benchmark")
+    ap.add_argument("--only", default="", help="--against: only these workloads (comma-separated: default, "
+                                               "friction, two-rope)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--mu", type=float, default=None)
     ap.add_argument("--study", action="store_true",
@@ -298,6 +419,10 @@ def main():
     ap.add_argument("--compiled", action="store_true",
                     help="the sweep of --config with compiled ([ocp] compiled) and interpreted NLP derivatives, interleaved")
     a = ap.parse_args()
+    if a.against is not None and a.config is None and not (a.fatrop or a.compiled):
+        bench_as_shipped(a.against.resolve(), a.jobs, a.rounds, a.ropes, a.small, a.only)
+        return
+    a.config = a.config or str(ROOT / "configs" / "paper.toml")
     if a.ropes:
         bench_ropes(a.jobs, a.compiled)
         return

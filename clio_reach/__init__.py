@@ -23,6 +23,12 @@ Python API (imported on first use, so ``import clio_reach`` stays cheap)::
     clio_reach.sweep(cfg, "results/paper", jobs=2)            # the engine of `clio-reach sweep`
     df = clio_reach.load_results("results/paper", columns=["winch_energy_J"], status="reachable")
     clio_reach.summarise("results/paper")                     # the table of `clio-reach summary`
+    fig = clio_reach.plot_map(df, mu=0.7)                     # the figure of `clio-reach plot map`
+    fig = clio_reach.plot_plan(plan, cfg)                     # the figure of `clio-reach plot jump`
+
+Figures (each returns a matplotlib Figure; ``rows``: a DataFrame of :func:`load_results`):
+``plot_map``, ``plot_side``, ``plot_slices``, ``plot_miss``, ``plot_mu_threshold``,
+``plot_volume``, ``plot_wall`` (targets on a wall), ``plot_plan`` (one jump).
 
 ``Planner`` (build once, plan many; ``clio_reach.config.make_planner(cfg)`` builds one from a
 config), ``STATUSES`` (the verdicts, :mod:`clio_reach.status`).
@@ -49,6 +55,15 @@ _API = {
     "summarise": ("api", "summarise"),
     "load_results": ("sweeps.store", "load_results"),
     "STATUSES": ("status", "STATUSES"),
+    # figures (matplotlib Figures, the functions `clio-reach plot ...` draws with)
+    "plot_plan": ("report.plot_jump", "plot_plan"),
+    "plot_map": ("report.plot_maps", "plot_map"),
+    "plot_side": ("report.plot_maps", "plot_side"),
+    "plot_slices": ("report.plot_maps", "plot_slices"),
+    "plot_miss": ("report.plot_fields", "plot_miss"),
+    "plot_mu_threshold": ("report.plot_fields", "plot_mu_threshold"),
+    "plot_volume": ("report.plot_volume", "plot_volume"),
+    "plot_wall": ("report.wall_maps", "plot_wall"),
 }
 __all__ = ["__version__", *_API]
 

@@ -13,55 +13,60 @@ def _config(config):
 
 
 def plan_jump(config, target_m, mu: float | None = None, p0_m=None, patch_m: float | None = None,
-              foot_tol_m: float | None = None):
-    """Plan, replay and verify one jump (what ``clio-reach solve`` does).
+              foot_tol_m: float | None = None, results=None):
+    """Plan, replay and verify one jump as a sweep plans a target (what ``clio-reach solve`` does,
+    :func:`clio_reach.jump.pipeline.plan_target`).
 
     ``config``: a :class:`~clio_reach.config.Config` or the path of a TOML config;
     ``target_m``: (X, Y, Z) [m]; ``mu``: friction coefficient (default: the first of
     ``sweep.mu``); ``p0_m``: lift-off point [m] (default: the config's ``jump.p0_m``);
     ``patch_m``: the side [m] of a landing patch around the target (``solve --patch-m``: the
     target on the surface plus the standoff; 0: the point; default: the config's surface grid's
-    patch, if any), its foot within ``foot_tol_m`` [m] of the surface (default 0.02).
-    Under ``[ocp] solver = "fatrop"`` IPOPT plans every solve here, as in ``clio-reach solve``
-    (:func:`clio_reach.config.one_jump_config`: libfatrop can loop for ever, and nothing may end
-    the caller's process).
-    Returns a :class:`~clio_reach.jump.planner.Plan` (``plan.verified``, ``plan.as_dict()``)."""
-    from .config import check_lift_off, check_mu, check_target, make_planner, one_jump_config, solve_patch
+    patch, if any), its foot within ``foot_tol_m`` [m] of the surface (default 0.02);
+    ``results``: a dataset folder of this config's sweep (``solve --results``) to warm-start from
+    its nearest reachable plan at ``mu``, as its sweep did, so the plan's verdict reproduces the
+    dataset's.  The solvers are those of a sweep (a fatrop solve is bounded here too, in a child
+    process: :func:`clio_reach.jump.hard_limit.bounded`).
+    Returns a :class:`~clio_reach.jump.planner.Plan` (``plan.verdict``: the target's status,
+    ``plan.verified``, ``plan.as_dict()``)."""
+    from .config import check_lift_off, check_mu, check_target, solve_patch
     from .errors import InputError
+    from .sweeps.solve import solve_target
 
-    cfg = one_jump_config(_config(config))   # IPOPT alone: no fatrop solve can hang the caller
+    cfg = _config(config)
     mu = check_mu(mu) if mu is not None else cfg.sweep.mu[0]
     p0 = list(cfg.p0_m) if p0_m is None else [float(c) for c in p0_m]
     check_lift_off(p0, cfg.scene, cfg.robot, "p0_m", cfg.checks.landing_tol_m)
     check_target(list(target_m), cfg, "target_m")
     target = [float(c) for c in target_m]
+    patch = "grid"
     if patch_m is None:
         if foot_tol_m is not None:
             raise InputError("foot_tol_m", foot_tol_m, "only with patch_m")
-        return make_planner(cfg).plan(p0, target, mu)
-    patch = solve_patch(cfg, target, patch_m, foot_tol_m, ("patch_m", "foot_tol_m", "target_m"))
-    return make_planner(cfg, patch=patch).plan(p0, target, mu)
+    else:
+        patch = solve_patch(cfg, target, patch_m, foot_tol_m, ("patch_m", "foot_tol_m", "target_m"))
+    return solve_target(cfg, p0, target, mu, patch, results)
 
 
 def sweep(config, out=None, jobs: int = 0, fresh: bool = False, progress: bool = False,
-          backend: str | None = None, scheduler: str | None = None, refine: int = 0):
+          backend: str | None = None, scheduler: str | None = None, refine: int = 0,
+          grow: bool | None = None, max_targets: int | None = None):
     """Run or resume the sweep of a config into the dataset folder ``out`` (default
-    ``results/<config name>``), with the engine of ``clio-reach sweep`` (``fresh``: start over,
-    as the CLI does without ``--resume``; ``refine``: K bisections of the frontier, ``--refine
-    K``, :mod:`clio_reach.sweeps.refine`, its reports in ``report.refine``).  Returns a
-    :class:`~clio_reach.sweeps.runner.SweepReport`; read the rows with :func:`clio_reach.load_results`."""
-    from .sweeps.refine import check_refine, run_refine
-    from .sweeps.runner import run_sweep
+    ``results/<config name>``), as ``clio-reach sweep`` does (both call
+    :func:`clio_reach.sweeps.run.run`): a config with ``[sweep.study]`` is one sweep per study
+    value into ``out/<column>_<value>/``; ``fresh``: start over, as the CLI does without
+    ``--resume``; ``refine``: K bisections of the frontier (``--refine K``,
+    :mod:`clio_reach.sweeps.refine`); ``grow``: grow the grid until the region closes
+    (``--grow``; default: ``[sweep.grow]``); ``max_targets``: ``--max-targets``.
+    Returns a :class:`~clio_reach.sweeps.run.RunReport` (``report.per_mu``, ``report.refine``,
+    ``report.grow`` of a sweep; ``report.sweeps`` and ``report.grows``: one per study value;
+    ``report.no_result``: why no target got a result, when none did); read the rows with
+    :func:`clio_reach.load_results` (a study's with :func:`clio_reach.load_study`)."""
+    from .sweeps.run import run
 
-    refine = check_refine(refine, "refine")
     cfg = _config(config)
-    out = Path("results") / cfg.name if out is None else Path(out)
-    report = run_sweep(cfg, out, jobs=jobs, fresh=fresh, progress=progress, backend=backend,
-                       scheduler=scheduler, echo=lambda *a, **k: None)
-    if refine:
-        report.refine = run_refine(cfg, out, refine, jobs=jobs, progress=progress, backend=backend,
-                                   scheduler=scheduler)
-    return report
+    return run(cfg, out, jobs=jobs, fresh=fresh, progress=progress, backend=backend, scheduler=scheduler,
+               max_targets=max_targets, refine=refine, grow=grow, fields=("jobs", "scheduler", "refine"))
 
 
 def grow(config, out=None, jobs: int = 0, progress: bool = False, max_layers: int | None = None):

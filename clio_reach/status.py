@@ -14,13 +14,16 @@ verdict says why not:
 * ``solver_failed`` -- no usable plan: the solver did not converge from any start, or it
   converged to plans that the replay does not confirm while the miss distance is within the
   tolerance;
-* ``timeout``       -- stopped by the per-target time limit (depends on the machine's load: a
-  resumed sweep retries it);
+* ``timeout``       -- stopped by a wall clock, in whatever stage: the target's time limit
+  (``sweep.target_time_limit_s``), IPOPT's (``ocp.max_wall_time_s``), or a task's budget in the
+  sweep's dispatcher.  These depend on the machine's load, so the verdict is never final: a
+  resumed sweep plans the target again;
 * ``error``         -- an exception or a dead worker (never final: a resumed sweep retries it);
 * ``excluded``      -- not admissible (behind the wall, above the anchor, inside an obstacle).
 
 The rule (:func:`verdict`), in this order: a plan whose replay verifies makes the target
-*reachable*; a target whose time limit cut its attempts short is a *timeout*; a target whose
+*reachable*; a target that a wall clock stopped (a stage skipped at its time limit, or a solve
+ended by IPOPT's wall clock, :func:`clock_stopped`) is a *timeout*; a target whose
 best converged miss-distance solve misses by more than ``verify_tol_m`` is *unreachable*;
 anything else is *solver_failed*.  In particular a hard-terminal plan that converged but whose
 replay misses (formerly "unverified") is **solver_failed**, not unreachable: the transcription
@@ -32,6 +35,10 @@ Datasets and reports written before this vocabulary used ``failed`` and ``unveri
 are read through :func:`from_legacy`: ``unverified`` -> ``solver_failed``; ``failed`` ->
 ``timeout`` when its reason starts with "time limit", ``unreachable`` when its stored miss
 distance is finite and beyond the tolerance, ``solver_failed`` otherwise.
+
+Budgets in iterations, not seconds, decide every other verdict, so a target's verdict is a
+function of its config alone: the same on every machine, however busy.  The wall-clock limits
+are a safety net far above a normal solve (:func:`clio_reach.jump.pipeline.plan_target`).
 """
 
 from __future__ import annotations
@@ -64,11 +71,20 @@ PLAN_SOURCES = ("hard", "miss")
 MISS_SOURCES = ("fine", "screen", "bound")   # "bound": a certified lower bound (physics.reach_bound)
 
 
+#: solver statuses of a solve that a clock ended (IPOPT's max_wall_time, max_cpu_time)
+CLOCK_STOPS = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
+
+
+def clock_stopped(solver_status: str) -> bool:
+    """Did a clock (not an iteration budget) end the solve that returned ``solver_status``?"""
+    return solver_status in CLOCK_STOPS
+
+
 def verdict(verified: bool, timed_out: bool, miss_m: float, tol_m: float) -> str:
     """The status of a planned (admissible) target: see the module docstring.
 
-    ``verified``: some plan's replay verified; ``timed_out``: the per-target time limit cut the
-    attempts; ``miss_m`` [m]: the best miss distance of a converged miss-distance solve (NaN or
+    ``verified``: some plan's replay verified; ``timed_out``: a wall clock stopped some stage of
+    its planning (whatever it found before); ``miss_m`` [m]: the best miss distance of a converged miss-distance solve (NaN or
     inf when none converged); ``tol_m`` [m]: ``checks.verify_tol_m``."""
     if verified:
         return REACHABLE
@@ -92,3 +108,30 @@ def from_legacy(status: str, reason=None, miss_m=None, tol_m: float = 0.01) -> s
     except (TypeError, ValueError):
         m = math.nan
     return UNREACHABLE if math.isfinite(m) and m > tol_m else SOLVER_FAILED
+
+
+def worth_filling(status: str, miss_m: float, retry_miss_m: float) -> bool:
+    """Is a target that is not reachable worth re-planning from its neighbours' plans (the
+    sweep's hole filling, the refinement's second chance, ``solve --results``)?
+
+    Not when the screening found it out of reach (a finite miss beyond ``retry_miss_m`` [m]: on
+    the paper grid every cold start agrees with that miss distance); yes when a solve failed or
+    the replay disagreed, and near the edge."""
+    if status in (REACHABLE, EXCLUDED):
+        return False
+    if status in (ERROR, TIMEOUT, SOLVER_FAILED):
+        return True
+    return not math.isfinite(miss_m) or miss_m <= retry_miss_m
+
+
+def excluded_fields(why: str) -> dict:
+    """The verdict columns of a target that is not admissible (never solved): ``why`` is its reason."""
+    return dict(status=EXCLUDED, reason=why, attempts=0, iterations=0, solve_time_s=0.0)
+
+
+def lost_fields(status: str, reason: str) -> dict:
+    """The verdict columns of a target whose task was given up (``error``) or stopped by a task's
+    budget (``timeout``): no plan, ``reason`` says what happened; both are retried on resume."""
+    if status not in RETRIED_ON_RESUME:
+        raise ValueError(f"a lost target is one of {RETRIED_ON_RESUME}, not {status!r}")
+    return dict(status=status, reason=reason, solver_status="not solved", miss_distance_m=math.nan)

@@ -136,11 +136,13 @@ CASES = [
     ("bad transcription", mutate(ocp__transcription="euler"), SWEEP, "ocp.transcription", "'euler'",
      "'collocation' or 'shooting'"),
     ("0 RK4 steps", mutate(ocp__substeps=0), SWEEP, "ocp.substeps", "0", "an integer from 1 to 20"),
-    ("mass 0", mutate(robot__mass_kg=0.0), SWEEP, "robot.mass_kg", "0.0", "a number > 0"),
-    ("mass < 0", mutate(robot__mass_kg=-5.0), SWEEP, "robot.mass_kg", "-5.0", "a number > 0"),
-    ("Tth 0", mutate(robot__tth_s=0.0), SWEEP, "robot.tth_s", "0.0", "a number > 0"),
-    ("Fr_max < 0", mutate(robot__fr_max_N=-200.0), SWEEP, "robot.fr_max_N", "-200.0", "a number > 0"),
-    ("Fu_max 0", mutate(robot__fu_max_N=0), SWEEP, "robot.fu_max_N", "0", "a number > 0"),
+    ("mass 0", mutate(robot__mass_kg=0.0), SWEEP, "robot.mass_kg", "0.0", "a number >= 0.01"),
+    ("mass < 0", mutate(robot__mass_kg=-5.0), SWEEP, "robot.mass_kg", "-5.0", "a number >= 0.01"),
+    ("mass 1e-300", mutate(robot__mass_kg=1e-300), SWEEP, "robot.mass_kg", "1e-300", "a number >= 0.01 and <= 1000 [kg]"),
+    ("Tth 0", mutate(robot__tth_s=0.0), SWEEP, "robot.tth_s", "0.0", "a number >= 0.0001"),
+    ("Fr_max < 0", mutate(robot__fr_max_N=-200.0), SWEEP, "robot.fr_max_N", "-200.0", "a number >= 0.01"),
+    ("Fu_max 0", mutate(robot__fu_max_N=0), SWEEP, "robot.fu_max_N", "0", "a number >= 0.01"),
+    ("Fu_max 1e-300", mutate(robot__fu_max_N=1e-300), SWEEP, "robot.fu_max_N", "1e-300", "a number >= 0.01"),
     ("mu < 0 (config)", mutate(sweep__mu=[0.7, -0.1]), SWEEP, "sweep.mu[1]", "-0.1", "friction coefficient >= 0"),
     ("mu < 0 (--mu)", mutate(), SWEEP + ["--mu", "0.5,-0.2"], "--mu", "-0.2", "friction coefficient >= 0"),
     ("mu not a number", mutate(), SWEEP + ["--mu", "high"], "--mu", "'high'", "numbers, e.g. --mu 0.7"),
@@ -178,7 +180,12 @@ CASES = [
     ("--jobs 0", mutate(), ["sweep", "--config", "{cfg}", "--jobs", "0"], "--jobs", "0", "an integer from 1 to"),
     ("--jobs < 0", mutate(), ["sweep", "--config", "{cfg}", "--jobs", "-2"], "--jobs", "-2", "an integer from 1 to"),
     ("sweep.jobs < 0", mutate(sweep__jobs=-1), SWEEP, "sweep.jobs", "-1", "an integer from 0 to"),
-    ("time limit 0", mutate(sweep__target_time_limit_s=0.0), SWEEP, "sweep.target_time_limit_s", "0.0", "> 0"),
+    ("time limit 0", mutate(sweep__target_time_limit_s=0.0), SWEEP, "sweep.target_time_limit_s", "0.0", ">= 0.1"),
+    ("time limit 1e-300", mutate(sweep__target_time_limit_s=1e-300), SWEEP, "sweep.target_time_limit_s", "1e-300",
+     "a number >= 0.1 and <= 3600 [s]"),
+    ("wall time 1e-300", mutate(ocp__max_wall_time_s=1e-300), SWEEP, "ocp.max_wall_time_s", "1e-300", ">= 0.01"),
+    ("tf_min 1e-300", mutate(ocp__tf_min_s=1e-300), SWEEP, "ocp.tf_min_s", "1e-300", ">= 0.001"),
+    ("verify tol 1e-300", mutate(checks__verify_tol_m=1e-300), SWEEP, "checks.verify_tol_m", "1e-300", ">= 1e-09"),
     ("tf_min >= tf_max", mutate(ocp__tf_min_s=9.0), SWEEP, "ocp.tf_min_s", "9.0", "< ocp.tf_max_s"),
     ("another config's results", mutate(), SWEEP + ["--out", "{taken}"], "--out", "taken",
      "one made by the same config; use --fresh"),
@@ -591,13 +598,13 @@ def test_planning_a_jump_imports_no_scipy_integrate_pandas_or_matplotlib():
     assert p.stdout.split() == ["True", "[]"], p.stdout
 
 
-def test_tf_min_equal_to_n_thrust_lengths_is_accepted_despite_rounding():
-    """N tth = 12 x 0.025 s is 0.30000000000000004 s in floating point: tf_min_s = 0.3 means it
-    (it was rejected as '>= 0.3 s'); a value below it is still rejected."""
+def test_tf_min_of_a_pulse_on_tth_only_has_to_exceed_tth():
+    """The push [0, Tth] is a control interval of its own: tf_min_s only has to exceed Tth (it
+    was N Tth, 12 x 0.025 s here); tf_min_s = Tth is rejected."""
     from clio_reach.config import load_config_text
     from clio_reach.errors import InputError
 
-    ok = mutate(ocp__impulse_model="gaussian", ocp__tf_min_s=0.3, robot__tth_s=0.025)
-    assert load_config_text(ok).ocp.tf_min_s == 0.3
+    ok = mutate(ocp__impulse_model="gaussian", ocp__tf_min_s=0.03, robot__tth_s=0.025)
+    assert load_config_text(ok).ocp.tf_min_s == 0.03
     with pytest.raises(InputError, match="ocp.tf_min_s"):
-        load_config_text(mutate(ocp__impulse_model="gaussian", ocp__tf_min_s=0.29, robot__tth_s=0.025))
+        load_config_text(mutate(ocp__impulse_model="gaussian", ocp__tf_min_s=0.025, robot__tth_s=0.025))

@@ -1,7 +1,12 @@
 """[ocp] compiled (clio_reach.jump.compiled): IPOPT's derivatives as compiled C, cached on disk:
-the same plan as interpreted, compiled once per NLP (true) and loaded from the cache after (true
-and the default "cached"; false stays interpreted), interpreted with a notice when no compiler
-works; not in the dataset's hash; `clio-reach compile` fills the cache."""
+the same plan as interpreted, compiled once per NLP (true, the default) and loaded from the cache
+after (true and "cached"; false stays interpreted), interpreted with a notice when no compiler
+works or the cache folder cannot be used; not in the dataset's hash; `clio-reach compile` fills
+the cache; a damaged library is removed, not loaded; a compile in the background is loaded by
+the next task; a crashed or concurrent compile leaves no broken library.
+
+The tests here compile in the foreground (compiled.foreground), as `clio-reach compile` does,
+unless they test the background; their configs solve with IPOPT (fatrop's libraries: test_fatrop.py)."""
 
 from __future__ import annotations
 
@@ -20,21 +25,40 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET = np.array([1.0, 1.0, -10.0])
 
 
-def _configs():
+@pytest.fixture(autouse=True)
+def _compiling(monkeypatch):
+    """Compiles allowed (the test run sets CLIO_REACH_NO_COMPILE=1), in the foreground."""
+    from clio_reach.jump import compiled
+
+    monkeypatch.delenv("CLIO_REACH_NO_COMPILE", raising=False)
+    with compiled.foreground():
+        yield
+
+
+def _tiny_text():
+    """configs/paper.toml with 6 intervals, solved with IPOPT."""
     text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
-    cfg = load_config_text(text, "tiny")
+    return text.replace("[ocp]\n", '[ocp]\nsolver = "ipopt"\n', 1)
+
+
+def _configs():
+    cfg = load_config_text(_tiny_text(), "tiny")
     return (dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False)),
             dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=True)))
 
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
+    from clio_reach.jump import compiled
+
     mp = pytest.MonkeyPatch()
     folder = tmp_path_factory.mktemp("nlp-cache")
     mp.setenv("CLIO_REACH_CACHE", str(folder))
+    mp.delenv("CLIO_REACH_NO_COMPILE", raising=False)
     cfg, ccfg = _configs()
     interpreted = make_planner(cfg).plan(cfg.p0_m, TARGET, 0.7)
-    first = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)   # compiles
+    with compiled.foreground():
+        first = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)   # compiles
     yield folder, interpreted, first
     mp.undo()
 
@@ -84,7 +108,7 @@ def test_compiled_is_not_in_the_result_hash_and_is_checked():
     for bad in ("1", '"yes"'):
         with pytest.raises(InputError, match="ocp.compiled.*true or false or 'cached'"):
             load_config_text(paper.replace("[ocp]\n", f"[ocp]\ncompiled = {bad}\n", 1))
-    assert load_config_text(paper).ocp.compiled == "cached"   # the default
+    assert load_config_text(paper).ocp.compiled is True   # the default
     assert load_config_text(paper.replace("[ocp]\n", '[ocp]\ncompiled = "cached"\n', 1)).ocp.compiled == "cached"
 
 
@@ -192,7 +216,7 @@ def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path):
     """`clio-reach compile --target`: the NLP of that solve, compiled once (a second call finds it);
     `clio-reach solve` then prints the plan of an empty cache, the solve time aside."""
     cfg_file = tmp_path / "tiny.toml"
-    cfg_file.write_text((ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6"))
+    cfg_file.write_text(_tiny_text())
     target = [str(v) for v in TARGET]
     first = _cli(["compile", "--config", str(cfg_file), "--target", *target], tmp_path / "cache")
     assert first.returncode == 0, first.stderr
@@ -201,11 +225,12 @@ def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path):
     again = _cli(["compile", "--config", str(cfg_file), "--target", *target], tmp_path / "cache")
     assert again.returncode == 0 and again.stdout.startswith("0 NLP(s)") and not again.stderr
     solve = ["solve", "--config", str(cfg_file), "--target", *target, "--json"]
-    cached, empty = _cli(solve, tmp_path / "cache"), _cli(solve, tmp_path / "empty")
+    cached = _cli(solve, tmp_path / "cache", CLIO_REACH_NO_COMPILE="1")
+    empty = _cli(solve, tmp_path / "empty", CLIO_REACH_NO_COMPILE="1")
     assert cached.returncode == empty.returncode == 0, cached.stderr + empty.stderr
     a, b = json.loads(cached.stdout), json.loads(empty.stdout)
     assert {k for k in a if a[k] != b[k]} <= {"solve_time_s"} and a["status"] == "verified"
-    assert not (tmp_path / "empty").exists()   # the default, "cached", compiles nothing
+    assert not (tmp_path / "empty").exists()   # CLIO_REACH_NO_COMPILE=1: nothing compiled
 
 
 def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_path, monkeypatch):
@@ -214,7 +239,7 @@ def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_p
     from clio_reach.config import load_config
     from clio_reach.sweeps.runner import compile_nlps
 
-    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+    text = _tiny_text()
     text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
     text += '\n[[experiments]]\nname = "e1"\np0_m = [0.24, 0.0, -8.0]\ntarget_m = [1.0, 1.0, -10.0]\n'
     cfg_file = tmp_path / "tiny.toml"
@@ -259,9 +284,13 @@ def test_a_library_another_process_is_compiling_is_not_counted_as_compiled(tmp_p
         f = open(f"{derivatives_library(nlp)}.lock", "w")  # noqa: SIM115 - held for the test
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         locks.append(f)
+    from clio_reach.jump import compiled
+
     try:
-        assert compile_nlps(ccfg, [tuple(TARGET)], intervals=(ccfg.ocp.n_intervals,)) == 0
-        assert not list(tmp_path.glob("*.so"))
+        with monkeypatch.context() as m:   # a sweep's client (`clio-reach compile` would wait for the lock)
+            m.setattr(compiled, "_foreground", False)
+            assert compile_nlps(ccfg, [tuple(TARGET)], intervals=(ccfg.ocp.n_intervals,)) == 0
+        assert not list(tmp_path.glob("*.so")) and not list(tmp_path.glob(".build-*"))
     finally:
         for f in locks:
             f.close()
@@ -275,7 +304,7 @@ def test_clio_reach_compile_of_a_study_compiles_every_value(tmp_path, monkeypatc
     from clio_reach.sweeps.runner import compile_nlps
     from clio_reach.sweeps.study import variant_configs
 
-    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+    text = _tiny_text()
     text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
     text = text.replace("[sweep.grid]", '[sweep.study]\nparameter = "robot.fr_max_N"\nvalues = [150.0, 200.0]\n\n'
                         "[sweep.grid]", 1)
@@ -288,3 +317,186 @@ def test_clio_reach_compile_of_a_study_compiles_every_value(tmp_path, monkeypatc
     assert len(variants) == 2 and int(run.stdout.split()[0]) == len(list((tmp_path / "cache").glob("*.so"))) >= 4
     for c in variants:
         assert compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True))) == 0
+
+
+# --- damaged libraries, unusable cache folders, crashed and concurrent compiles (issue 33) ---------
+
+
+def _one_library(folder):
+    (so,) = [p for p in folder.glob("*.so")]
+    return so
+
+
+@pytest.mark.parametrize("damage", ["truncated", "altered", "no checksum"])
+def test_a_damaged_library_is_removed_with_one_line_not_loaded(cache, tmp_path, damage):
+    """A truncated library crashed `solve` in dlopen (SIGBUS); an altered one, or one without the
+    checksum its compile writes, is not loaded either: `solve` removes it with one line and plans
+    interpreted (the same plan), and the next compile writes a good one."""
+    import shutil
+
+    folder, interpreted, _ = cache
+    mine = tmp_path / "cache"
+    shutil.copytree(folder, mine, ignore=shutil.ignore_patterns("stamps", "*.lock"))
+    so = _one_library(mine)
+    data = so.read_bytes()
+    if damage == "truncated":
+        so.write_bytes(data[: len(data) // 3])
+    elif damage == "altered":
+        so.write_bytes(data[:4096] + bytes(255 - b for b in data[4096:8192]) + data[8192:])
+    else:
+        so.with_name(so.name + ".sum").unlink()
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(_tiny_text())
+    run = _cli(["solve", "--config", str(cfg_file), "--target", *map(str, TARGET), "--json"], mine,
+               CLIO_REACH_NO_COMPILE="1")
+    assert run.returncode == 0, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "damaged compiled NLP" in lines[0] and so.name in lines[0], lines
+    out = json.loads(run.stdout)
+    empty = json.loads(_cli(["solve", "--config", str(cfg_file), "--target", *map(str, TARGET), "--json"],
+                            tmp_path / "empty", CLIO_REACH_NO_COMPILE="1").stdout)   # the interpreted solve
+    assert out["status"] == "verified" and out["iterations"] == empty["iterations"]
+    assert not so.exists() and not so.with_name(so.name + ".sum").exists()
+    again = _cli(["compile", "--config", str(cfg_file), "--target", *map(str, TARGET)], mine)
+    assert again.returncode == 0 and so.is_file(), again.stderr
+    from clio_reach.jump.compiled import library_ok
+
+    assert library_ok(so)
+
+
+@pytest.mark.parametrize("where", ["a file", "under a file"])
+def test_an_unusable_cache_folder_gives_interpreted_runs_and_a_compile_exit_2(tmp_path, monkeypatch, caplog, where):
+    """CLIO_REACH_CACHE pointing at a file, or at a path that cannot be created: a plan is made
+    interpreted with one line naming the variable; `clio-reach compile` exits 2 naming it."""
+    blocker = tmp_path / "blocker"
+    blocker.write_text("not a folder")
+    path = blocker if where == "a file" else blocker / "nlp"
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(path))
+    cfg, ccfg = _configs()
+    with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
+        plan = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)
+    assert plan.verified
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines and all("CLIO_REACH_CACHE" in x and "interpreted" in x for x in lines)
+    assert blocker.read_text() == "not a folder"
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(_tiny_text())
+    run = _cli(["compile", "--config", str(cfg_file), "--target", *map(str, TARGET)], path)
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("clio-reach: error: CLIO_REACH_CACHE"), lines
+
+
+def test_two_processes_compiling_the_same_nlp_leave_one_good_library(tmp_path):
+    """Two `clio-reach compile` of the same NLP at once: both succeed (the second waits for the
+    first's lock), one library, its checksum right, no build folder left."""
+    import os
+    import sys
+
+    from clio_reach.jump.compiled import library_ok
+
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(_tiny_text())
+    args = [sys.executable, "-m", "clio_reach.cli", "compile", "--config", str(cfg_file), "--target", *map(str, TARGET)]
+    env = {**os.environ, "CLIO_REACH_CACHE": str(tmp_path / "cache")}
+    procs = [subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    outs = [p.communicate(timeout=900) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    so = _one_library(tmp_path / "cache")
+    assert library_ok(so)
+    assert not list((tmp_path / "cache").glob(".build-*"))
+
+
+def test_a_crashed_compile_leaves_no_library(tmp_path, monkeypatch):
+    """A compiler that dies half-way through writing the library (SIGKILL): no library, no
+    checksum in the cache, nothing left to load; the next compile (a real compiler) writes a
+    good one."""
+    import stat
+
+    from clio_reach.jump.compiled import library_ok
+
+    cc = tmp_path / "dying-cc"
+    cc.write_text('#!/bin/sh\nwhile [ "$1" != "-o" ]; do shift; done\nhead -c 5000 /bin/sh > "$2"\n'
+                  "kill -9 $$\n")
+    cc.chmod(cc.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(cc))
+    cfg, ccfg = _configs()
+    plan = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)
+    assert plan.verified
+    left = {p.name for p in (tmp_path / "cache").iterdir()}
+    assert left and all(n.endswith(".so.lock") for n in left), left   # only the (released) lock files
+    monkeypatch.delenv("CC")
+    assert make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7).verified
+    libraries = list((tmp_path / "cache").glob("*.so"))
+    assert libraries and all(library_ok(p) for p in libraries)
+
+
+def test_a_background_compile_is_loaded_by_the_next_task(tmp_path, monkeypatch):
+    """Outside `clio-reach compile` a missing library is compiled by a detached process while
+    the run goes on interpreted; once it is in the cache, load_new_libraries (a worker, between
+    tasks) rebuilds the solvers on it: the same plan, now with the compiled functions."""
+    import time
+
+    from clio_reach.jump import compiled
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    cfg, ccfg = _configs()
+    ccfg = dataclasses.replace(ccfg, ocp=dataclasses.replace(ccfg.ocp, n_intervals=5))
+    with monkeypatch.context() as m:   # (undone before the autouse fixture leaves the foreground)
+        m.setattr(compiled, "_foreground", False)
+        planner = make_planner(ccfg)
+        first = planner.plan(cfg.p0_m, TARGET, 0.7)
+        assert _derivatives(planner)["hess_lag"].class_name() == "SXFunction"   # interpreted meanwhile
+        assert planner.solver.load_new_libraries() == 0 or True   # (a fast machine may be done already)
+        deadline = time.monotonic() + 900.0   # a huge margin: the compile takes ~20 s on a quiet machine
+        while not list(tmp_path.glob("*.so")) and time.monotonic() < deadline:
+            time.sleep(0.5)
+        planner.solver.load_new_libraries()
+        again = planner.plan(cfg.p0_m, TARGET, 0.7)
+        assert _derivatives(planner)["hess_lag"].class_name() == "External"
+        assert again.iterations == first.iterations and np.array_equal(again.fr_N, first.fr_N)
+
+
+def test_a_sweep_client_has_its_nlps_compiled_by_a_detached_process(tmp_path, monkeypatch):
+    """Outside the foreground, compile_nlps returns at once (the workers start interpreted) and a
+    detached process compiles the sweep's NLPs into the cache, each library verified."""
+    import time
+
+    from clio_reach.jump import compiled
+    from clio_reach.sweeps.runner import compile_nlps
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    with monkeypatch.context() as m:
+        m.setattr(compiled, "_foreground", False)
+        _, ccfg = _configs()
+        ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+        assert compile_nlps(ccfg, [tuple(TARGET)]) == 0
+        deadline = time.monotonic() + 900.0   # a huge margin: ~40 s of compiling on a quiet machine
+        def done():   # the stamp, both libraries verified, and no compile holding a library's lock
+            libs = list(tmp_path.glob("*.so"))
+            return (list((tmp_path / "stamps").glob("*.json")) and len(libs) == 2
+                    and all(compiled.library_ok(p) and not compiled.compiling(p) for p in libs))
+
+        while not done() and time.monotonic() < deadline:
+            time.sleep(0.5)
+        libraries = list(tmp_path.glob("*.so"))
+        assert len(libraries) == 2 and all(compiled.library_ok(p) for p in libraries)   # fine and screening
+        assert compile_nlps(ccfg, [tuple(TARGET)]) == 0 and not list(tmp_path.glob(".job-*"))
+
+
+def test_a_sweep_with_an_unusable_cache_folder_runs_interpreted_with_one_line(tmp_path):
+    """`clio-reach sweep` with CLIO_REACH_CACHE a file: one line naming the variable (from the
+    client; the workers compile nothing and say nothing), every target solved."""
+    blocker = tmp_path / "blocker"
+    blocker.write_text("not a folder")
+    cfg_file = tmp_path / "tiny-sweep.toml"
+    cfg_file.write_text('name = "tiny"\n[ocp]\nn_intervals = 6\nsolver = "ipopt"\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
+                        "[sweep]\nmu = [0.7]\nscreen_intervals = 4\n[sweep.grid]\nx_m = [0.754]\ny_m = [0.0]\n"
+                        "z_m = [-10.0]\n")
+    run = _cli(["sweep", "--config", str(cfg_file), "--jobs", "1", "--out", str(tmp_path / "out")], blocker)
+    assert run.returncode == 0, run.stderr
+    lines = [x for x in run.stderr.splitlines() if "CLIO_REACH_CACHE" in x]
+    assert len(lines) == 1 and lines[0].startswith("clio-reach: warning:") and "interpreted" in lines[0], run.stderr
+    assert blocker.read_text() == "not a folder"

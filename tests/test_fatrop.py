@@ -14,6 +14,7 @@ import pytest
 
 from clio_reach.config import load_config, load_config_text, make_planner
 from clio_reach.errors import InputError
+from clio_reach.jump.ocp import n_controls
 from clio_reach.jump.stages import NotStageWise, stage_layout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +49,7 @@ def _same_nlp(tr, layout):
 @pytest.mark.parametrize("name, ocp", [
     ("paper.toml", {}),
     ("paper.toml", {"transcription": "collocation", "n_intervals": 5}),
-    ("paper.toml", {"impulse_model": "box", "tf_min_s": 0.75}),     # thrust intervals share Fr_0
+    ("paper.toml", {"impulse_model": "box", "tf_min_s": 0.75}),     # the push [0, Tth] its own stage
     ("two-ropes.toml", {"n_intervals": 8}),                          # two anchors, 3-D push, box pulse
     ("rock-wall-two-ropes.toml", {"n_intervals": 8}),                # height-map wall
 ])
@@ -58,7 +59,7 @@ def test_the_stage_layout_is_the_transcription_reordered(name, ocp):
     js = make_planner(cfg).solver
     for tr in (js.tr, js.far_transcription()):
         layout = stage_layout(tr)
-        assert layout.N == cfg.ocp.n_intervals
+        assert layout.N == n_controls(cfg.ocp.impulse_model, cfg.ocp.n_intervals)   # N + 1 for a box pulse
         _same_nlp(tr, layout)
 
 
@@ -89,11 +90,17 @@ def test_a_push_across_control_intervals_is_carried_and_a_coupling_row_is_refuse
             "[ocp]\n", '[ocp]\nsolver = "snopt"\n'), "x")
 
 
-def test_the_solver_is_in_the_hash_and_ipopt_keeps_the_old_one():
+def test_fatrop_is_the_default_solver_and_no_solver_changes_the_hash():
+    """The default changed from IPOPT to fatrop (issue 32) with the same verdicts: a config's
+    hash names no solver, so a dataset made with IPOPT resumes under the default (the hash of
+    configs/paper.toml is the one it had)."""
     text = (ROOT / "configs" / "paper.toml").read_text()
-    base = load_config_text(text, "a").result_hash()
-    assert load_config_text(text.replace("[ocp]\n", '[ocp]\nsolver = "ipopt"\n'), "a").result_hash() == base
-    assert load_config_text(text.replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n'), "a").result_hash() != base
+    cfg = load_config_text(text, "a")
+    assert cfg.ocp.solver == "fatrop" and cfg.ocp.compiled is True
+    assert cfg.result_hash() == "331467130e151e17"   # main's, before the default changed
+    for solver in ("ipopt", "fatrop"):
+        assert load_config_text(text.replace("[ocp]\n", f'[ocp]\nsolver = "{solver}"\n'), "a").result_hash() \
+            == cfg.result_hash()
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +122,7 @@ def test_fatrop_finds_ipopts_optimum_and_multipliers(jump):
     assert ref.success
     far = not js.landing_needed(pvec)
     rows = js.tr.far_rows if far else slice(None)
-    lbg, ubg = js.bounds_g("hard", cfg.ocp.soft_delta_m2)
+    lbg, ubg = js.bounds_g("hard")
     w, lam_x, lam_g, f, ok, status, iters = js._solve_fatrop(
         far, dict(x0=w0, p=pvec, lbg=lbg[rows], ubg=ubg[rows]), "guess", None)
     assert ok and status == "Solve_Succeeded" and iters > 0
@@ -202,7 +209,17 @@ def _compiles(log) -> int:
     return sum(" -shared " in f" {line} " for line in log.read_text().splitlines())
 
 
-def test_compiled_fatrop_solvers_share_one_library_and_plan_as_interpreted(tmp_path, monkeypatch):
+@pytest.fixture
+def compiling(monkeypatch):
+    """Compiles allowed (the test run sets CLIO_REACH_NO_COMPILE=1), in the foreground."""
+    from clio_reach.jump import compiled
+
+    monkeypatch.delenv("CLIO_REACH_NO_COMPILE", raising=False)
+    with compiled.foreground():
+        yield
+
+
+def test_compiled_fatrop_solvers_share_one_library_and_plan_as_interpreted(tmp_path, monkeypatch, compiling):
     cc, log = _compiler_log(tmp_path)
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", str(cc))
@@ -237,7 +254,7 @@ def test_compiled_fatrop_solvers_share_one_library_and_plan_as_interpreted(tmp_p
         assert r.iterations == same.iterations and np.max(np.abs(r.w - same.w)) < 1e-9
 
 
-def test_a_damaged_fatrop_library_is_ignored_with_a_notice(tmp_path, monkeypatch, caplog):
+def test_a_damaged_fatrop_library_is_removed_with_a_notice(tmp_path, monkeypatch, caplog, compiling):
     import logging
 
     from clio_reach.jump.compiled import fatrop_oracle
@@ -250,8 +267,9 @@ def test_a_damaged_fatrop_library_is_ignored_with_a_notice(tmp_path, monkeypatch
     (so,) = (tmp_path / "cache").glob("*.fatrop.so")
     so.write_bytes(b"not a library")
     with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
-        assert fatrop_oracle(L.nlp, opts) is None                      # fatrop interpreted
-    assert "ignoring the compiled NLP" in caplog.text
+        assert fatrop_oracle(L.nlp, opts, compile=False) is None       # fatrop interpreted
+    assert "removing the damaged compiled NLP" in caplog.text and not so.exists()
+    assert fatrop_oracle(L.nlp, opts).class_name() == "External"      # compiled again
 
 
 def test_a_task_re_run_after_its_worker_died_plans_with_ipopt_alone():
@@ -283,47 +301,63 @@ def test_a_branch_steps_from_the_tangent_for_ipopt_and_from_the_plan_for_fatrop(
     line = [np.array([0.754, 0.0, -12.0]), np.array([0.754, 0.25, -12.0])]
     labels = {}
     for solver in ("ipopt", "fatrop"):
-        t = text if solver == "ipopt" else text.replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n')
+        t = text.replace("[ocp]\n", f'[ocp]\nsolver = "{solver}"\n')
         out, _ = run_chain(t, "tiny", 0.7, line, [None, None])
         assert [r["status"] for r, _ in out] == ["reachable", "reachable"]
         labels[solver] = out[1][0]["warm_start"]
     assert labels == {"ipopt": "chain+tangent>chain+tangent", "fatrop": "chain>chain"}
 
 
-def test_one_jump_outside_a_sweep_plans_with_ipopt_alone(tmp_path, monkeypatch):
-    """`clio-reach solve` and plan_jump with [ocp] solver = "fatrop": IPOPT for every solve
-    (libfatrop can loop for ever, and nothing may end the caller's process), also for the
-    miss-distance solve from a guess, which fatrop serves in a sweep."""
+def test_one_jump_outside_a_sweep_bounds_every_fatrop_solve(tmp_path):
+    """`clio-reach solve` and plan_jump with [ocp] solver = "fatrop" use fatrop as a sweep does,
+    each fatrop solve bounded by ocp.max_wall_time_s of CPU in a child process
+    (hard_limit.bounded): the miss-distance solve from a guess of this far target spins for
+    minutes in libfatrop (measured: > 5 minutes at 100 % CPU); here a hang (injected, as the loop
+    does) is ended at its 1 s limit, and `solve` of that target ends with its miss distance."""
     import json
 
     from click.testing import CliRunner
 
     import clio_reach
     from clio_reach.cli import main
-    from clio_reach.config import one_jump_config
-    from clio_reach.jump.solver import JumpSolver
+    from clio_reach.jump import hard_limit
 
-    small = _paper(6, solver="fatrop")
-    assert one_jump_config(small).ocp.solver == "ipopt" and one_jump_config(small).robot == small.robot
-    # out of reach: `solve` measures its miss distance.  A sweep's planner solves that from a
-    # guess with fatrop, and here libfatrop loops (measured: > 5 minutes at 100 % CPU in
-    # BufferedCall._run; in a sweep's worker the CPU limit ends it, jump/hard_limit.py)
+    small = _paper(6, solver="fatrop", max_wall_time_s=1.0)
     far_target = [1.0, 4.0, -24.0]
     js = make_planner(small).solver
     p0 = np.asarray(small.p0_m, float)
     pvec = js.parameters(p0, np.asarray(far_target), MU, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
                          np.zeros(len(small.scene.surfaces)), "miss")
-    assert js.fatrop_start("miss", False, None, not js.landing_needed(pvec)) == "guess"
-
-    def no_fatrop(*a, **k):
-        raise AssertionError("a fatrop solver was built")
-
-    monkeypatch.setattr(JumpSolver, "fatrop_solver", no_fatrop)
+    far = not js.landing_needed(pvec)
+    assert js.fatrop_start("miss", False, None, far) == "guess"
+    assert not hard_limit.armed()
+    lbg, ubg = js.bounds_g("miss")
+    rows = js.tr.far_rows if far else slice(None)
+    w0 = np.clip(np.zeros(js.tr.n_w), js.tr.lbw, js.tr.ubw)
+    args = dict(x0=w0, p=pvec, lbx=js.tr.lbw, ubx=js.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
+    hard_limit.inject_hang()   # as libfatrop's loop: the child spins until its CPU limit
+    assert js._solve_fatrop(far, args, "guess", None) is None
     cfg_file = tmp_path / "tiny-fatrop.toml"
     cfg_file.write_text((ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
-                        .replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n', 1))
+                        .replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\nmax_wall_time_s = 1.0\n', 1))
     run = CliRunner().invoke(main, ["solve", "--config", str(cfg_file), "--target", *map(str, far_target), "--json"])
     assert run.exit_code == 1 and run.exception is None or isinstance(run.exception, SystemExit), run.output
     out = json.loads(run.output)
-    assert out["status"] != "verified" and np.isfinite(out["miss_distance_m"]) and out["miss_distance_m"] > 0.1
+    # (fatrop from another guess finds a feasible landing that IPOPT's hard solves called
+    # infeasible, on this 6-interval NLP whose replay does not verify: checked, g within 1e-12)
+    assert out["status"] != "verified" and np.isfinite(out["miss_distance_m"])
     assert clio_reach.plan_jump(small, list(TARGET), MU).verified
+
+
+def test_bounded_hands_back_values_and_errors():
+    """hard_limit.bounded outside an armed task: the value of the call, its exception raised
+    in the caller, and None when the child ends without a result."""
+    import os
+
+    from clio_reach.jump import hard_limit
+
+    assert hard_limit.bounded(lambda: np.arange(3.0), 60.0).tolist() == [0.0, 1.0, 2.0]
+    with pytest.raises(RuntimeError, match="bad bounds"):
+        hard_limit.bounded(lambda: (_ for _ in ()).throw(RuntimeError("bad bounds")), 60.0)
+    assert hard_limit.bounded(lambda: os._exit(3), 60.0) is None
+

@@ -39,6 +39,7 @@ SMALL = """
 name = "faults"
 [ocp]
 n_intervals = 12
+solver = "ipopt"   # a task re-run after a worker death is IPOPT's: the same numbers as the clean run
 [jump]
 p0_m = [0.24, 0.0, -8.0]
 [sweep]
@@ -425,7 +426,7 @@ def test_a_hanging_fatrop_solve_ends_its_worker_and_the_target_is_planned_again_
     waits 60 s beyond the budget."""
     monkeypatch.setattr(dispatch, "WATCHDOG_GRACE_S", 60.0)
     cfg = _hang_config(tmp_path / "fatrop.toml")
-    cfg.write_text(cfg.read_text().replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\n')
+    cfg.write_text(cfg.read_text().replace('solver = "ipopt"', 'solver = "fatrop"')
                    .replace("target_time_limit_s = 6.0", "target_time_limit_s = 30.0"))
     run_sweep(load_config(cfg), tmp_path / "clean", jobs=2, progress=False)
     rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "hang-fatrop:0.754,0.5,-14")
@@ -476,7 +477,7 @@ def _alive(pid: int) -> bool:
 def test_workers_and_the_resource_tracker_exit_when_the_sweep_is_killed(tmp_path):
     """SIGKILL of the sweep's process (its workers busy: one stalls for ever, its hard deadline
     disarmed) leaves no orphans: each worker notices its parent's death within about a second
-    (workers.exit_with_parent), and loky's resource tracker follows.  Polled for up to 60 s, a
+    (parent_watch.exit_with_parent), and loky's resource tracker follows.  Polled for up to 60 s, a
     bound a slow machine cannot miss; the time taken is printed (-s)."""
     cfg = write_config(tmp_path / "orphans.toml", x="[0.754]", y="[0.0, 0.5]", z="[-14.0]")
     env = {FAULT_ENV: "stall@any:0.754,0,-14;stall@any:0.754,0.5,-14"}

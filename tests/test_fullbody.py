@@ -18,7 +18,7 @@ from clio_reach.errors import InputError  # noqa: E402
 from clio_reach.fullbody import (JOINTS, ControllerSettings, FullBodyParams, build_mjcf,  # noqa: E402
                                  load_model, model_summary, paper_scene, plan_from_row, run_plan,
                                  validate_plan, validation_figure)
-from clio_reach.fullbody.cli import validate  # noqa: E402
+from clio_reach.cli.fullbody import validate  # noqa: E402
 from clio_reach.fullbody.controller import check_plan  # noqa: E402
 from clio_reach.physics.model import RobotParams  # noqa: E402
 from clio_reach.physics.scene import Scene  # noqa: E402
@@ -111,7 +111,7 @@ def test_zero_push_drop_swings_like_the_simplified_model(p0, fr_N, tf_s, tol_m):
 def test_short_planned_jump_lands_within_two_percent(plans):
     v = validate_plan(plans["exp2"], name="exp2")
     d = v.as_dict()
-    assert d["jump_length_m"] == pytest.approx(abs(np.linalg.norm(EXP2[1]) - np.linalg.norm(EXP2[0])))
+    assert d["jump_length_m"] == pytest.approx(np.linalg.norm(np.subtract(EXP2[1], EXP2[0])))
     assert d["error_pct"] < 2.0
     assert d["landing_error_m"] < 0.05          # measured: 1.8 cm of a 12.6 m jump
     assert d["error_vs_simplified_m"] < 0.05
@@ -243,3 +243,78 @@ def test_validate_command_on_a_sweep_dataset(plans, tmp_path):
     assert lines[0]["error_pct"] < 2.0 and lines[0]["reference"] == "simplified replay"
     r = CliRunner().invoke(_group(), ["validate", "--full-body", str(tmp_path / "ds"), "--mu", "0.9"])
     assert r.exit_code == 2 and "no reachable rows" in r.output
+
+
+# --- the push model: one, physics.leg's, in the leg of the full body too -------------------------------
+
+EXP_UP = ([0.24, 0.0, -8.0], [2.50, 2.0, -16.0])     # a shorter jump across the wall
+
+
+@pytest.fixture(scope="module")
+def push_plans():
+    """A 3-D push (Fun, Fut, Fub) in the lift-off frame (dirac) and one in the rope frame, turning
+    with the rope (box pulse): both verified on the simplified model."""
+    from clio_reach.jump.ocp import OCPSettings
+    from clio_reach.jump.planner import CheckSettings, Planner
+
+    out = {}
+    # the rope-frame box jump goes farther than EXP_UP: since the box push has its own control
+    # interval, EXP_UP's optimum pushes with Fub = 0.05 N only (-44 N on this one)
+    for name, rp, pulse, jump in (("3d", RobotParams(push="3d"), "dirac", EXP_UP),
+                                  ("rope", RobotParams(push="3d", push_frame="rope"), "box",
+                                   (EXP_UP[0], [3.0, 2.0, -18.0]))):
+        pl = Planner(paper_scene(), params=rp, settings=OCPSettings(n_intervals=12, impulse_model=pulse),
+                     checks=CheckSettings(obstacle_clearance_m=0.0))
+        plan = pl.plan(*jump, 0.7).as_dict()
+        assert plan["status"] == "verified", (name, plan["reason"])
+        out[name] = (rp, plan)
+    return out
+
+
+def test_the_legs_push_is_the_simplified_models(push_plans):
+    """The controller's push F(p) is the replay's (jump.simulate.plan_push, physics.leg.push_world)
+    at any centre of mass, in the rope frame too; its pulse is physics.leg's."""
+    from clio_reach.fullbody.controller import plan_thrust
+    from clio_reach.jump.simulate import plan_push
+    from clio_reach.physics.leg import pulse_profile
+
+    for rp, plan in push_plans.values():
+        th = plan_thrust(check_plan(plan))
+        push = plan_push(plan, rp)
+        for p in (plan["p0_m"], [0.5, 0.3, -7.9], [1.0, -0.4, -8.2]):
+            want = push(tuple(p)) if callable(push) else push
+            assert th.force_N(p) == pytest.approx(np.asarray(want, float), abs=1e-9)
+        for t in (0.0, 0.3 * th.tth_s, th.tth_s):
+            assert th.profile(t) == float(pulse_profile("box", t, th.tth_s, th.tf_s))
+        assert th.duration_s == th.tth_s
+
+
+@pytest.mark.parametrize("name", ["3d", "rope"])
+def test_a_3d_or_rope_frame_push_is_simulated(push_plans, name):
+    """validate --full-body simulates these pushes (it does not refuse them): the leg delivers
+    the planned impulse, its third component included, and the robot lands within 2 % of the
+    jump (measured: 0.8 % and 1.0 %; impulse within 0.06 % and 2.7 %)."""
+    rp, plan = push_plans[name]
+    assert abs(plan["fub_N"]) > 1.0           # a push with a real third component
+    assert plan["push_frame"] == ("rope" if name == "rope" else "surface")
+    d = validate_plan(plan, params=rp, name=name).as_dict()
+    assert d["impulse_error_pct"] < 3.0
+    assert np.sign(d["impulse_Ns"][2]) == np.sign(d["planned_impulse_Ns"][2])
+    assert d["error_pct"] < 2.0
+    assert d["thrust_profile"] == "constant"
+
+
+def test_validate_full_body_refuses_a_robot_not_hanging_from_the_origin(plans, tmp_path):
+    """The 9-DoF model hangs from the origin: a robot anchored elsewhere is refused, exit 2, one
+    line naming why (the simplified check still runs without --full-body)."""
+    f = tmp_path / "plan.json"
+    f.write_text(json.dumps(plans["exp2"]))
+    cfg = tmp_path / "anchor.toml"
+    cfg.write_text('name = "anchor"\n[robot]\nmass_kg = 5.0\ntth_s = 0.025\n'
+                   '[[robot.anchors]]\nposition_m = [0.0, 0.5, 0.0]\nfr_max_N = 200.0\n'
+                   '[[scene.obstacles]]\nkind = "half_cone"\nname = "pillar"\napex_m = [0.0, 1.5, 0.0]\n'
+                   'radius_per_depth = 0.1411\n[jump]\np0_m = [0.24, 0.0, -8.0]\n[sweep]\nmu = [0.7]\n'
+                   '[sweep.grid]\nx_m = [1.0]\ny_m = [0.0]\nz_m = [-12.0]\n')
+    r = CliRunner().invoke(_group(), ["validate", "--full-body", str(f), "--config", str(cfg)])
+    assert r.exit_code == 2, r.output
+    assert "--full-body" in r.output and "anchored at" in r.output and "Traceback" not in r.output

@@ -172,7 +172,7 @@ def test_the_grid_is_not_in_the_result_hash_but_in_the_legacy_one(tmp_path):
 
 def test_a_dataset_of_the_old_hash_resumes_and_grows_without_recomputing(base, tmp_path, monkeypatch):
     from clio_reach.config import Config
-    from clio_reach.report.nightly import _dataset_flag
+    from clio_reach.report.nightly import dataset_flag as _dataset_flag
 
     cfg, _ = base
     old = tmp_path / "old"
@@ -231,7 +231,7 @@ def test_sweep_grow_on_a_study_grows_every_value(tmp_path):
     assert [ln.split(":")[0] for ln in lines if "grow round 1" in ln] == ["fr_max_N = 150", "fr_max_N = 200"]
     assert sum("y_max stopped by max extent" in ln for ln in lines) == 2
     for v in ("150.0", "200.0"):
-        df = load_results(out / f"fr_max_N={v}")
+        df = load_results(out / f"fr_max_N_{v}")
         assert sorted(set(df["y_m"])) == [-1.0, -0.5, 0.0, 0.5, 1.0]
     # the same command again: nothing left to plan
     r2 = CliRunner().invoke(main, ["sweep", "--config", str(p), "--out", str(out), "--jobs", "1",

@@ -135,7 +135,7 @@ def test_the_anchor_spacing_study_reruns_only_its_sweep_and_redraws_its_figure(t
     _touch(tree / "configs" / "anchor-spacing.toml")
     out = _make(tree, "figures").stdout
     assert "sweep --config configs/anchor-spacing.toml" in out and "configs/one-vs-two-ropes.toml" not in out
-    assert "plot study results/anchor-spacing --reference results/one-vs-two-ropes/ropes=1" in out
+    assert "plot study results/anchor-spacing --reference $(ls -d results/one-vs-two-ropes/ropes_1 " in out
     assert '--reference-label "single rope" -o results/figures/anchor-spacing.png' in out
     assert "plot wall" not in out and "plot map" not in out
 
@@ -157,7 +157,7 @@ def test_a_new_venv_reruns_nothing(tree):
 def test_nightly_passes_thresholds_and_date(tree):
     out = _make(tree, "nightly").stdout
     assert "clio-reach nightly --config configs/friction-study.toml" in out
-    assert "--results results/friction-study --reports results/nightly" in out
+    assert "--out results/friction-study --reports results/nightly" in out
     assert "--max-lost 0" in out and "--max-slowdown-pct 25" in out and "--sweep daily" in out
     assert f"--stamp results/friction-study/.done-{_version()}" in out and "--date" not in out
     out = _make(tree, "nightly", "NIGHTLY_MAX_LOST=5", "NIGHTLY_MAX_SLOWDOWN_PCT=40", "NIGHTLY_DATE=2025-01-02",

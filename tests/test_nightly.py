@@ -15,20 +15,25 @@ import pytest
 from click.testing import CliRunner
 
 from clio_reach.config import load_config
-from clio_reach.report.nightly import (compare, find_previous, nightly, read_targets, regressions, run_nightly,
+from clio_reach.cli.nightly import nightly
+from clio_reach.report.nightly import (compare, find_previous, read_targets, regressions, run_nightly,
                                 summarise, sweep_flag, target_table, timing_judged)
 from clio_reach.sweeps.runner import run_sweep
 from clio_reach.sweeps.store import StoreWarning, SweepStore, dataset_metadata, load_results
 
+# the wall-clock limits are a safety net far above any solve of this grid, so that no row is
+# stopped by them on a loaded machine (a stopped row is a timeout: "lost" to the comparison)
 TINY = """
 name = "tiny"
 [ocp]
 n_intervals = 12
+max_wall_time_s = 300.0
 [jump]
 p0_m = [0.24, 0.0, -8.0]
 [sweep]
 mu = [0.7, 0.3]
 screen_intervals = 8
+target_time_limit_s = 600.0
 [sweep.grid]
 x_m = [0.754]
 y_m = [0.0, 0.5, 1.0, 1.5]

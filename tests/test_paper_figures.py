@@ -11,7 +11,8 @@ from click.testing import CliRunner
 
 from clio_reach.config import load_config_text
 from clio_reach.errors import InputError
-from clio_reach.report.paper_figures import main, plot_targets
+from clio_reach.cli import main
+from clio_reach.report.paper_figures import plot_targets
 
 SCENE = """
 [jump]
@@ -96,12 +97,12 @@ def test_targets_command_writes_the_figure_and_rejects_bad_input(plans, tmp_path
     cfg = tmp_path / "scene.toml"
     cfg.write_text(SCENE)
     out = tmp_path / "targets.png"
-    res = CliRunner().invoke(main, ["targets", *files, "--config", str(cfg), "-o", str(out)])
+    res = CliRunner().invoke(main, ["plot", "targets", *files, "--config", str(cfg), "-o", str(out)])
     assert res.exit_code == 0, res.output
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
-    res = CliRunner().invoke(main, ["targets", *files, "-o", str(tmp_path / "t.jpg")])
+    res = CliRunner().invoke(main, ["plot", "targets", *files, "-o", str(tmp_path / "t.jpg")])
     assert res.exit_code == 2 and "-o" in res.output
-    res = CliRunner().invoke(main, ["targets", str(tmp_path / "missing.json"), "-o", str(out)])
+    res = CliRunner().invoke(main, ["plot", "targets", str(tmp_path / "missing.json"), "-o", str(out)])
     assert res.exit_code == 2 and "missing.json" in res.output
     with pytest.raises(InputError):
         plot_targets([("x", {"p0_m": [0, 0, 0]})])

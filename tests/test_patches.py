@@ -140,7 +140,8 @@ def test_the_reach_bound_skips_a_patch_only_when_all_of_it_is_out_of_reach(cfg):
     from clio_reach.physics import reach_bound
     from clio_reach.physics.heightmap import HeightMap
     from clio_reach.physics.scene import Scene
-    from clio_reach.sweeps.chains import beyond_envelope_m
+    from clio_reach.config import make_planner
+    from clio_reach.jump.pipeline import beyond_envelope_m
 
     spec = cfg.sweep.grid.patch()
     assert spec.reach_radius_m(cfg.scene) == pytest.approx(0.25 * np.sqrt(2.0) + 0.02)
@@ -161,7 +162,8 @@ def test_the_reach_bound_skips_a_patch_only_when_all_of_it_is_out_of_reach(cfg):
     pf = target_point(cfg, 0.24, y_far, -6.0)
     assert b > tol and reach_bound.out_of_reach(env, p0, pf, tol) is not None
     assert b - spec.reach_radius_m(cfg.scene) <= cfg.checks.verify_tol_m  # some of its patch may be reached
-    assert beyond_envelope_m(cfg, p0, pf) is None
+    planner = make_planner(cfg)   # the grid's patch
+    assert beyond_envelope_m(planner, p0, pf) is None
     far = target_point(cfg, 0.24, y_far + 2.0, -6.0)
-    assert beyond_envelope_m(cfg, p0, far) == pytest.approx(
+    assert beyond_envelope_m(planner, p0, far) == pytest.approx(
         reach_bound.miss_lower_bound_m(env, p0, far) - spec.reach_radius_m(cfg.scene))

@@ -17,10 +17,9 @@ from .conftest import ROOT
 
 
 def two_rope_text(pulse="box"):
-    """configs/two-ropes.toml at N = 12 (tf >= 12 Tth = 0.6 s for the box pulse)."""
+    """configs/two-ropes.toml at N = 12."""
     text = (ROOT / "configs" / "two-ropes.toml").read_text()
-    for old, new in (("n_intervals = 30", "n_intervals = 12"), ("tf_min_s = 1.5", "tf_min_s = 0.65"),
-                     ('pulse = "box"', f'pulse = "{pulse}"')):
+    for old, new in (("n_intervals = 30", "n_intervals = 12"), ('pulse = "box"', f'pulse = "{pulse}"')):
         assert old in text, old
         text = text.replace(old, new)
     return text

@@ -246,6 +246,7 @@ def test_every_option_set_is_built_once_and_reused():
     cache key instead, so every solve built its solver again: ~35 ms each, more than a warm
     solve's iterations)."""
     cfg = load_config(ROOT / "configs" / "paper.toml")
+    cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="ipopt"))   # IPOPT's option sets
     planner = make_planner(cfg)
     js = planner.solver
     p0, pf = np.asarray(cfg.p0_m), np.array([0.754, 1.0, -12.0])

@@ -70,9 +70,9 @@ def test_map_marks_the_reachable_points_on_the_grid_edge_and_says_where():
     assert max(edge.get_ydata()) == XS[-1] and min(edge.get_xdata()) == YS[0]
     ax = ring.axes
     assert "cut off by the grid at X = 2.262 m, Z = −12, −10 m" in ax.get_title()
-    # cropped to the reachable points (|Y| <= 0.5, X up to 2.262) plus a margin, not to the grid
+    # the whole tried grid (no marker cut in half at the panel's edge), not only the reachable points
     lo, hi = ax.get_xlim()
-    assert -1.2 < lo < -0.5 and 0.5 < hi < 1.2
+    assert lo < min(YS) and hi > max(YS)
     # a region inside the grid: no marks, no note
     closed = plots.plot_map(sweep_rows(reach=lambda mu, x, y, z: x == XS[2] and y == 0.0))
     assert not gid_startswith(closed, "grid_edge_points") and "cut off" not in closed.axes[0].get_title()
@@ -160,9 +160,8 @@ def test_anchor_and_p0_markers_do_not_overlap():
     b = p0.get_transform().transform(p0.get_xydata()[0])
     gap_pt = float(np.hypot(*(a - b))) * 72.0 / fig.dpi
     assert gap_pt >= 0.5 * (anchor.get_markersize() + p0.get_markersize())
-    # the star's lower tip is at the anchor: its centre is above the wall line on screen
-    wall_y = anchor.axes.transData.transform((0.0, 0.0))[1]
-    assert a[1] > wall_y
+    # the star is where the anchor is (on the wall line), not offset from it
+    assert a == pytest.approx(anchor.axes.transData.transform((0.0, 0.0)))
 
 
 def test_compare_draws_the_other_sweeps_frontier_on_each_panel():

@@ -479,7 +479,9 @@ def fake_store(monkeypatch, tmp_path):
     results = tmp_path / "paper"
     results.mkdir()
     monkeypatch.setattr(cli_plot, "load_dataset", lambda path: df)
-    monkeypatch.setattr(cli_plot, "dataset_scene", lambda path, config: Scene(obstacles=(HalfCone(),)))
+    from clio_reach.config import load_config_text
+
+    monkeypatch.setattr(cli_plot, "dataset_config", lambda path, config: load_config_text(PILLAR_TOML))
     return results, df
 
 

@@ -91,13 +91,17 @@ def test_no_simulated_plan_lands_inside_the_excluded_distance():
         assert np.all(miss >= bounds - 1e-9)
 
 
-def test_every_target_the_bound_excludes_is_unreachable_by_real_solves(monkeypatch):
+def test_every_target_the_bound_excludes_is_unreachable_by_real_solves():
+    import dataclasses
+
+    from clio_reach.jump.pipeline import Strategy, beyond_envelope_m
+
     cfg = load_config_text(TIGHT, "tight.toml")
     _, fine, screen = chains._planners(TIGHT, "tight.toml")
     p0 = np.asarray(cfg.p0_m, float)
     targets = [np.array([x, y, z]) for x in cfg.sweep.grid.x_m for y in cfg.sweep.grid.y_m
                for z in cfg.sweep.grid.z_m]
-    bounds = {tuple(pf): chains.beyond_envelope_m(cfg, p0, pf) for pf in targets}
+    bounds = {tuple(pf): beyond_envelope_m(fine, p0, pf) for pf in targets}
     excluded = [pf for pf in targets if bounds[tuple(pf)] is not None]
     assert 0 < len(excluded) < len(targets)
     # the hook: an excluded target is stored as unreachable without a solve
@@ -105,10 +109,10 @@ def test_every_target_the_bound_excludes_is_unreachable_by_real_solves(monkeypat
     assert r.row["status"] == UNREACHABLE and r.row["iterations"] == 0
     assert r.row["miss_source"] == "bound" and r.row["miss_distance_m"] == bounds[tuple(excluded[0])]
     # the real solves, bound off
-    monkeypatch.setattr(chains, "REACH_BOUND", False)
+    unbounded = dataclasses.replace(chains.target_rules(cfg), strategy=Strategy(reach_bound=False))
     statuses = {}
     for pf in targets:
-        row = chains.plan_target(cfg, fine, screen, p0, pf, 0.7).row
+        row = chains.plan_target(cfg, fine, screen, p0, pf, 0.7, rules=unbounded).row
         statuses[tuple(pf)] = row["status"]
         b = bounds[tuple(pf)]
         if b is not None:

@@ -320,6 +320,6 @@ def test_a_study_refines_every_value_from_the_command_line(tmp_path):
                                     "--no-progress", "--refine", "1"])
     assert res.exit_code == 0, res.output
     assert res.output.count("frontier refinement") == 2
-    for folder in ("fr_max_N=200.0", "fr_max_N=150.0"):
+    for folder in ("fr_max_N_200.0", "fr_max_N_150.0"):
         rows = load_results(out / folder)
         assert set(fr.refine_levels(rows)) == {0, 1}

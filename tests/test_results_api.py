@@ -40,10 +40,10 @@ def small_results(tmp_path_factory):
 
 def test_the_readme_python_example_runs_and_prints_its_numbers(small_results):
     out, stdout = small_results
-    assert stdout.startswith("verified tf = ")
+    assert stdout.startswith("reachable tf = ")
     assert "reachable_area_m2" in stdout and "winch_energy_J" in stdout
     df = load_results(out)
-    assert sorted(set(df["mu"])) == [0.7, 1.0] and len(df) == 2 * 2 * 5 * 2
+    assert sorted(set(df["mu"])) == [0.7, 1.0] and len(df) == 2 * 2 * 7 * 2
     # generic readers: mu a float column, no warm starts
     for generic in (pd.read_parquet(out),):
         assert str(generic["mu"].dtype) == "float64" and len(generic) == len(df)
@@ -83,7 +83,11 @@ def test_summary_formats_agree_with_the_function(small_results):
     assert csv["median_solve_time_s"].tolist() == r["median_solve_time_s"].tolist()
     for fmt in ("table", "markdown"):
         res = CliRunner().invoke(main, ["summary", str(out), "--format", fmt])
-        assert res.exit_code == 0 and "reachable_share_pct" in res.stdout and "solver_source_hash" in res.stdout
+        assert res.exit_code == 0 and "reachable_share" in res.stdout and "solver_source_hash" in res.stdout
+        assert "reachable_share_pct" not in res.stdout    # one name and one unit (0..1) in every format
+    assert got["summary"][0]["reachable_share"] == pytest.approx(r["reachable_share"].iloc[0], abs=1e-3)
+    table_text = CliRunner().invoke(main, ["summary", str(out)]).stdout
+    assert max(len(line) for line in table_text.splitlines()) <= 100    # the table fits 100 columns
 
 
 def test_summary_definitions_on_a_hand_made_table():
@@ -105,7 +109,7 @@ def test_summary_definitions_on_a_hand_made_table():
     # solve times: not excluded, not mirrored
     assert s["solved"] == 4 and s["median_solve_time_s"] == 2.5 and s["total_solve_time_s"] == 10.0
     md = format_summary(summarise(df), "markdown")
-    assert md.startswith("| mu | targets |") and "| 80 |" in md
+    assert md.startswith("| mu | targets |") and "| 0.8 |" in md   # the share a fraction, as summarise gives it
 
 
 def test_export_csv_and_parquet_are_flat_with_units(small_results, tmp_path):
@@ -143,7 +147,7 @@ def _fsyncs(monkeypatch) -> list:
 def test_export_and_the_study_file_are_on_disk_when_written(small_results, tmp_path, monkeypatch):
     # both are written as the store's files are: a temporary file, fsync'ed, renamed, the
     # folder fsync'ed (before, a crash just after "wrote ..." could leave an empty file)
-    from clio_reach.sweeps.study import STUDY_FILE, _write_root
+    from clio_reach.sweeps.study import STUDY_FILE, write_study_root
 
     out, _ = small_results
     seen = _fsyncs(monkeypatch)
@@ -154,7 +158,7 @@ def test_export_and_the_study_file_are_on_disk_when_written(small_results, tmp_p
     assert [p.suffix for p in seen[::2]] == [".tmp", ".tmp"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rows.csv", "rows.parquet"]  # no temporary file left
     seen.clear()
-    _write_root(tmp_path / "study", {"column": "mu", "values": [0.7]})
+    write_study_root(tmp_path / "study", {"column": "mu", "values": [0.7]})
     assert len(seen) == 2 and seen[1] == tmp_path / "study"
     assert json.loads((tmp_path / "study" / STUDY_FILE).read_text())["column"] == "mu"
 

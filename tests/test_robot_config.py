@@ -48,7 +48,7 @@ def test_anchors_and_leg_are_read():
     ('[robot]\n[[robot.anchors]]\nposition_m = [0.0, 0.0]\n', "robot.anchors[0].position_m", "3 numbers"),
     ('[robot]\n[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\nfr_min_N = 90.0\nfr_max_N = 90.0\n',
      "robot.anchors[0].fr_min_N", "< fr_max_N"),
-    ('[robot]\n[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\nfr_max_N = -5.0\n', "robot.anchors[0].fr_max_N", "> 0"),
+    ('[robot]\n[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\nfr_max_N = -5.0\n', "robot.anchors[0].fr_max_N", ">= 0.01"),
     ('[robot]\n[[robot.anchors]]\nfr_max_N = 50.0\n', "robot.anchors[0].position_m", "position"),
     ('[robot]\n[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\nfr_mx_N = 5.0\n', "robot.anchors[0].fr_mx_N", "fr_max_N"),
     ('[robot]\nfr_max_N = 100.0\n' + TWO, "robot.fr_max_N", "no flat fr_max_N"),
@@ -60,7 +60,7 @@ def test_anchors_and_leg_are_read():
     ('[robot]\n[robot.leg]\nthrust = 3\n', "robot.leg.thrust", "pulse"),
     ('[robot]\nfu_max_N = 500.0\n[robot.leg]\nfu_max_N = 600.0\n', "robot.fu_max_N", "one of"),
     ('[robot]\n[robot.leg]\npulse = "box"\n[ocp]\nimpulse_model = "dirac"\n', "ocp.impulse_model", "robot.leg.pulse"),
-    ('[robot]\n[robot.leg]\npulse = "box"\ntth_s = 0.05\n', "ocp.tf_min_s", "box thrust"),
+    ('[robot]\n[robot.leg]\npulse = "box"\ntth_s = 0.3\n', "ocp.tf_min_s", "box pulse"),   # tf_min_s = 0.3 s: not above Tth
     ('[weights]\nkinetic = "fake"\n', "weights.kinetic", "'authors'"),
 ])
 def test_bad_robot_input_names_field_value_and_allowed(text, field, allowed):

@@ -2,7 +2,8 @@
 the 2-D push give the plans stored by the single-rope code (tests/data/single_rope_reference.csv,
 made by tests/data/make_single_rope_reference.py with main at 3e9ce64): the same NLP sizes and
 iterations, every number to rounding (the replay's to the accuracy of the stored scipy replay);
-a row that no start solves, its status, NLP size and iterations within 5 % (FAILED_ITERATIONS).
+a row that no start solves, its status, NLP size and iterations within 5 % (FAILED_ITERATIONS);
+a gaussian row its status only (its push has its own control interval since issue 33).
 Three gaussian rows that no start solves (status failed) carry the iteration counts of the
 corrected push window (jump/simulate.rollout, h-replay): their "wind in" starts are rolled out
 without the push at the first RK45 stage after its end (963 -> 1051, 996 -> 863, 845 -> 951)."""
@@ -11,6 +12,8 @@ import csv
 import sys
 
 import pytest
+
+from clio_reach.jump.ocp import PUSH_STAGE_PULSES
 
 from .conftest import ROOT
 
@@ -51,6 +54,11 @@ def test_single_rope_plans_are_the_stored_ones():
     assert len(new) == len(ref) == 12
     for r, n in zip(ref, new):
         where = (r["transcription"], r["impulse_model"], r["x_m"], r["y_m"], r["z_m"])
+        if r["impulse_model"] in PUSH_STAGE_PULSES:
+            # since issue 33 the gaussian push [0, Tth] is a control interval of its own: another
+            # NLP (N + 1 controls), other plans; the same targets are reached
+            assert n["status"] == r["status"], where
+            continue
         for k in ("status", "n_w", "n_g"):
             assert str(n[k]) == r[k], (where, k)
         if r["status"] == "failed":  # solves that never converge: see FAILED_ITERATIONS

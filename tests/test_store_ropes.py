@@ -21,9 +21,9 @@ ROPE_COLUMNS = ("fub_N", "push_frame", "fr_ropes_N", "winch_energy_ropes_J", "wi
 
 @pytest.fixture(scope="module")
 def two_rope_sweep(tmp_path_factory):
-    """configs/two-ropes.toml at N = 12 (tf >= 12 Tth = 0.6 s for the box pulse) on four targets."""
+    """configs/two-ropes.toml at N = 12 on four targets."""
     text = (ROOT / "configs" / "two-ropes.toml").read_text()
-    for old, new in (("n_intervals = 30", "n_intervals = 12"), ("tf_min_s = 1.5", "tf_min_s = 0.65"),
+    for old, new in (("n_intervals = 30", "n_intervals = 12"),
                      ("y_m = { start = 0.0, stop = 6.0, step = 1.0 }", "y_m = [3.0, 4.0]"),
                      ("z_m = { start = -12.0, stop = -2.0, step = 1.0 }", "z_m = [-5.0, -4.0]")):
         assert old in text, old
@@ -40,13 +40,14 @@ def test_two_rope_rows_replay_from_the_store_alone(two_rope_sweep):
     assert len(reach) >= 2, df[["y_m", "z_m", "status", "reason"]]
     for _, row in reach.iterrows():
         plan = check_plan(plan_from_row(row))
-        assert len(plan["fr_ropes_N"]) == 2 and all(len(r) == 12 for r in plan["fr_ropes_N"]), [len(r) for r in plan["fr_ropes_N"]]
+        # N = 12 and the push [0, Tth] of the box pulse: 13 controls per rope
+        assert len(plan["fr_ropes_N"]) == 2 and all(len(r) == 13 for r in plan["fr_ropes_N"]), [len(r) for r in plan["fr_ropes_N"]]
         assert list(plan["fr_ropes_N"][0]) == list(plan["fr_N"])
         assert plan["push_frame"] == "surface" and plan["impulse_model"] == "box"
         rep = replay_plan(plan, cfg.scene, cfg.robot)
         assert rep.final_error_m == pytest.approx(row["final_error_m"], abs=1e-9)
-        # without the second rope's forces the same row does not replay to its target
-        one = {k: v for k, v in plan.items() if k != "fr_ropes_N"}
+        # with the first rope's forces for the second too, the same row does not replay to its target
+        one = dict(plan, fr_ropes_N=[plan["fr_N"], plan["fr_N"]])
         assert abs(replay_plan(one, cfg.scene, cfg.robot).final_error_m - row["final_error_m"]) > 1e-3
         # per-rope energies, and their totals in the single-rope columns
         for name, total in (("winch_motor_ropes_J", "winch_motor_J"), ("winch_brake_ropes_J", "winch_brake_J"),

@@ -113,17 +113,17 @@ def test_each_value_is_a_dataset_and_the_value_a_column_of_every_reader(tiny_stu
     import pyarrow.dataset as ds
 
     cfg, out, _ = tiny_study
-    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["fr_max_N=150.0", "fr_max_N=200.0"]
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["fr_max_N_150.0", "fr_max_N_200.0"]
     df = load_study(out)
     assert df["fr_max_N"].dtype == np.float64 and sorted(set(df["fr_max_N"])) == [150.0, 200.0]
     assert len(df) == 2 * 6  # 2 values x (4 targets + the 2 mirrored at Y = -0.5)
     pdf = pd.read_parquet(out)
     assert sorted(set(pdf["fr_max_N"].astype(float))) == [150.0, 200.0] and len(pdf) == len(df)
-    part = ds.partitioning(pa.schema([("fr_max_N", pa.float64())]), flavor="hive")
-    t = ds.dataset(out, partitioning=part).to_table(columns=["fr_max_N", "mu", "status"])
+    assert pdf["fr_max_N"].dtype == np.float64  # a column of the files: no type to give
+    t = ds.dataset(out, partitioning="hive").to_table(columns=["fr_max_N", "mu", "status"])
     assert t.schema.field("fr_max_N").type == pa.float64() and t.num_rows == len(df)
     q = duckdb.sql(f"select fr_max_N, count(*) n from read_parquet('{out}/**/*.parquet', "
-                   "hive_partitioning=true, hive_types={'fr_max_N': 'DOUBLE'}) group by 1 order by 1").fetchall()
+                   "hive_partitioning=true) group by 1 order by 1").fetchall()
     assert q == [(150.0, 6), (200.0, 6)]
 
 
@@ -174,7 +174,7 @@ def test_plot_study_writes_the_figure_and_its_table(tiny_study, tmp_path):
 
     _, out, _ = tiny_study
     fig = tmp_path / "study.png"
-    r = CliRunner().invoke(main, ["plot", "study", str(out), "--reference", str(out / "fr_max_N=150.0"),
+    r = CliRunner().invoke(main, ["plot", "study", str(out), "--reference", str(out / "fr_max_N_150.0"),
                                   "--reference-label", "Fr,max = 150 N", "-o", str(fig)])
     assert r.exit_code == 0, r.output
     lines = (tmp_path / "study.csv").read_text().splitlines()
@@ -186,7 +186,7 @@ def test_plot_study_writes_the_figure_and_its_table(tiny_study, tmp_path):
 def test_the_nightly_of_a_study_reports_and_compares_each_value(tiny_study, tmp_path):
     from click.testing import CliRunner
 
-    from clio_reach.report.nightly import nightly
+    from clio_reach.cli.nightly import nightly
 
     _, out, _ = tiny_study
     reports = tmp_path / "nightly"
@@ -194,10 +194,10 @@ def test_the_nightly_of_a_study_reports_and_compares_each_value(tiny_study, tmp_
         r = CliRunner().invoke(nightly, ["--results", str(out), "--reports", str(reports), "--date", date,
                                          "--no-figures"])
         assert r.exit_code == 0, r.output
-    assert sorted(p.name for p in reports.iterdir()) == ["fr_max_N=150.0", "fr_max_N=200.0"]
-    for v in ("fr_max_N=150.0", "fr_max_N=200.0"):
+    assert sorted(p.name for p in reports.iterdir()) == ["fr_max_N_150.0", "fr_max_N_200.0"]
+    for v in ("fr_max_N_150.0", "fr_max_N_200.0"):
         assert (reports / v / "2026-12-16" / "targets.csv").is_file()
-    assert r.output.count("since 2026-12-15: 0 lost") == 2 and "fr_max_N=200.0:" in r.output
+    assert r.output.count("since 2026-12-15: 0 lost") == 2 and "fr_max_N_200.0:" in r.output
 
 
 def test_sweep_mu_overrides_the_mu_of_every_study_value(tmp_path):
@@ -212,3 +212,27 @@ def test_sweep_mu_overrides_the_mu_of_every_study_value(tmp_path):
     assert r.exit_code == 0, r.output
     df = load_study(tmp_path / "o")
     assert sorted(set(df["fr_max_N"])) == [150.0, 200.0] and set(df["mu"]) == {0.9}
+
+
+def test_the_study_figure_draws_the_quantity_asked_for_and_defaults_by_the_grid():
+    import pandas as pd
+
+    from clio_reach.report.plot_study_area import QUANTITIES, default_quantity, plot_study_area
+
+    table = pd.DataFrame({"fr_max_N": [100.0, 200.0], "mu": 0.7, "reachable": [3, 5],
+                          "reachable_area_m2": [1.0, 2.0], "reachable_wall_area_m2": [4.0, 6.0],
+                          "reachable_volume_m3": [0.5, 0.75], "median_winch_energy_J": [80.0, 60.0]})
+    for name, (col, label, _) in QUANTITIES.items():
+        ax = plot_study_area(table, "fr_max_N", quantity=name).axes[0]
+        (line,) = [ln for ln in ax.get_lines() if ln.get_gid() == "study_mu_0.7"]
+        assert list(line.get_ydata()) == list(table[col]) and ax.get_ylabel() == label
+    with pytest.raises(Exception, match="--quantity"):
+        plot_study_area(table, "fr_max_N", quantity="median")
+
+    def rows(xs, ys, zs):
+        return pd.DataFrame([dict(fr_max_N=v, mu=0.7, x_m=x, y_m=y, z_m=z, mirrored=False)
+                             for v in (100.0, 200.0) for x in xs for y in ys for z in zs])
+
+    assert default_quantity(rows([0.24], [0.0, 1.0], [-6.0, -8.0]), "fr_max_N") == "wall-area"  # one X: a wall
+    assert default_quantity(rows([0.75, 1.5], [0.0, 1.0], [-14.0]), "fr_max_N") == "area"       # one height
+    assert default_quantity(rows([0.75, 1.5], [0.0, 1.0], [-14.0, -18.0]), "fr_max_N") == "volume"

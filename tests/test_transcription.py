@@ -45,10 +45,13 @@ def test_flight_gap_rows_are_the_models_rk4_step(config, substeps):
             w[states[tr.boundary_nodes[k]]] = [1.0 + 0.1 * k, 0.5, -8.0 + 0.2 * k, 1.0, -0.5, 2.0]
         p = rng.uniform(-1.0, 1.0, tr.n_p)
         g = np.asarray(ca.Function("g", [tr.nlp["x"], tr.nlp["p"]], [tr.nlp["g"]])(w, p)).ravel()
-        n = cfg.ocp.n_intervals
-        for k in range(1, n):  # control intervals 1..N-1: one flight interval each, of length tf/N
+        # control intervals 1..: one flight interval each, of length tf/N (after the box pulse's
+        # push [0, Tth], control 0: (tf - Tth)/N)
+        t = tr.control_times_s(3.0)
+        assert len(t) - 1 == tr.idx_fr.shape[1] == cfg.ocp.n_intervals + (cfg.ocp.impulse_model == "box")
+        for k in range(1, len(t) - 1):
             a, b = tr.boundary_nodes[k], tr.boundary_nodes[k + 1]
             fr = [tr.force_scale_fr[j] * w[tr.idx_fr[j][k]] for j in range(len(tr.idx_fr))]
-            want = _rk4(w[states[a]], fr, js.params, 3.0 / n, substeps) - w[states[b]]
+            want = _rk4(w[states[a]], fr, js.params, t[k + 1] - t[k], substeps) - w[states[b]]
             got = g[tr.gap_rows[k]:tr.gap_rows[k] + 6]
             assert np.allclose(got, want, rtol=1e-12, atol=1e-12), (k, got, want)

@@ -39,7 +39,7 @@ def test_the_authors_example_jump_is_verified_by_replay(cfg):
     plan = planner.plan(e.p0_m, e.target_m, 0.8)
     assert plan.status == "verified", plan.reason
     assert plan.replay.final_error_m <= 1e-3
-    assert plan.fr_N.shape == (2, 30)
+    assert plan.fr_N.shape == (2, 31)   # the push [0, Tth] and N = 30 intervals of [Tth, tf]
     assert np.all(plan.fr_N <= -10.0 + 1e-9) and np.all(plan.fr_N >= -90.0 - 1e-9)
     d = plan.as_dict()
     # an independent replay of the stored plan lands at (wall + 0.24, 4, -4)

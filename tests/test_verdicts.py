@@ -17,6 +17,7 @@ from clio_reach.status import SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
     (True, False, 0.0, "reachable"),
     (True, True, math.nan, "reachable"),          # a verified plan is never lost to the clock
     (False, True, 0.002, TIMEOUT),
+    (False, True, 0.3, TIMEOUT),                  # stopped, whatever it had found: never a verdict
     (False, False, 0.3, UNREACHABLE),
     (False, False, 0.004, SOLVER_FAILED),          # within the tolerance but not confirmed
     (False, False, math.nan, SOLVER_FAILED),       # no miss-distance solve converged
@@ -24,6 +25,17 @@ from clio_reach.status import SOLVER_FAILED, TIMEOUT, UNREACHABLE, verdict
 ])
 def test_the_verdict_rule(verified, timed_out, miss, want):
     assert verdict(verified, timed_out, miss, 0.01) == want
+
+
+def test_a_clock_stop_is_told_from_an_iteration_budget_and_lost_rows_are_retried():
+    assert status.clock_stopped("Maximum_WallTime_Exceeded") and status.clock_stopped("Maximum_CpuTime_Exceeded")
+    assert not status.clock_stopped("Maximum_Iterations_Exceeded") and not status.clock_stopped("Solve_Succeeded")
+    assert status.lost_fields(TIMEOUT, "time limit")["status"] == TIMEOUT
+    with pytest.raises(ValueError):
+        status.lost_fields(UNREACHABLE, "no")
+    assert status.excluded_fields("behind the wall")["status"] == status.EXCLUDED
+    assert not status.worth_filling(UNREACHABLE, 0.3, 0.15) and status.worth_filling(UNREACHABLE, 0.1, 0.15)
+    assert status.worth_filling(TIMEOUT, 0.3, 0.15) and not status.worth_filling("reachable", 0.0, 0.15)
 
 
 def test_every_status_has_a_description_and_the_retried_ones_are_not_final():
@@ -71,23 +83,25 @@ def test_a_target_out_of_reach_is_unreachable_with_its_miss(paper):
     assert "misses the target by" in r.row["reason"]
 
 
-def test_a_chain_step_across_the_edge_is_not_tried_and_changes_no_verdict(paper, monkeypatch):
+def test_a_chain_step_across_the_edge_is_not_tried_and_changes_no_verdict(paper):
     """The last plan before the region's edge has a terminal multiplier above EDGE_DUAL: the step
     to its out-of-reach neighbour is not tried, and the neighbour's row is the one a failed step
     gives (the same verdict and miss), one solve and its iterations fewer."""
-    from clio_reach.sweeps import chains
-    from clio_reach.sweeps.chain_state import ChainState
-    from clio_reach.sweeps.chains import EDGE_DUAL, edge_dual, plan_target
+    import dataclasses
+
+    from clio_reach.jump.pipeline import Strategy, edge_dual
+    from clio_reach.jump.warm_start import ChainState
+    from clio_reach.sweeps.chains import plan_target, target_rules
 
     cfg, fine, screen = paper
     p0 = np.array(cfg.p0_m)
     near, beyond = np.array([0.377, 1.0, -10.0]), np.array([0.377, 1.25, -10.0])
     r0 = plan_target(cfg, fine, screen, p0, near, 0.7)
-    assert r0.row["status"] == "reachable" and edge_dual(fine, r0.solution) > EDGE_DUAL
-    state = ChainState().after(r0)
+    assert r0.row["status"] == "reachable" and edge_dual(fine, r0.solution) > Strategy().edge_dual
+    state = ChainState().after(r0.outcome)
     skipped = plan_target(cfg, fine, screen, p0, beyond, 0.7, state)
-    monkeypatch.setattr(chains, "EDGE_DUAL", math.inf)
-    tried = plan_target(cfg, fine, screen, p0, beyond, 0.7, state)
+    every_step = dataclasses.replace(target_rules(cfg), strategy=Strategy(edge_dual=math.inf))
+    tried = plan_target(cfg, fine, screen, p0, beyond, 0.7, state, rules=every_step)
     assert tried.row["status"] == skipped.row["status"] == UNREACHABLE
     assert skipped.row["attempts"] == tried.row["attempts"] - 1
     assert skipped.row["iterations"] < tried.row["iterations"]
@@ -95,19 +109,26 @@ def test_a_chain_step_across_the_edge_is_not_tried_and_changes_no_verdict(paper,
         assert skipped.row[key] == tried.row[key], key
 
 
-def test_the_chain_screens_out_of_reach_from_its_last_screen_moved_along_the_chain(paper, monkeypatch):
+def test_the_chain_screens_out_of_reach_from_its_last_screen_moved_along_the_chain(paper):
     """Out of reach along a chain: the third target's screen starts from the second's moved
     along the chain (a secant, as the plans' chain steps), and finds the miss that the
     unmoved start finds, in fewer iterations."""
+    import dataclasses
+
+    from clio_reach.jump.pipeline import Strategy
+    from clio_reach.jump.warm_start import ChainState
     from clio_reach.sweeps import chains
 
     cfg, fine, screen = paper
     line = [np.array([0.377, y, -10.0]) for y in (1.5, 1.75, 2.0)]
     rows = {}
     for moved in (True, False):
-        monkeypatch.setattr(chains, "SCREEN_SECANT", moved)
-        out, state = chains.run_chain(cfg.source_text, cfg.name, 0.7, line, [None] * 3)
-        rows[moved] = [r for r, _ in out]
+        rules = dataclasses.replace(chains.target_rules(cfg), strategy=Strategy(screen_secant=moved))
+        state, rows[moved] = ChainState(), []
+        for pf in line:   # run_chain's loop, with the strategy
+            r = chains.plan_target(cfg, fine, screen, np.asarray(cfg.p0_m), pf, 0.7, state, rules=rules)
+            rows[moved].append(r.row)
+            state = state.after(r.outcome)
         assert state.screen_at == (0.377, 2.0, -10.0) and state.screen_prev_at == (0.377, 1.75, -10.0)
     for a, b in zip(rows[True], rows[False]):
         assert a["status"] == b["status"] == UNREACHABLE

@@ -125,6 +125,9 @@ def test_csv_and_npz_files_give_the_same_wall(tmp_path):
     ("too large", lambda a: {"y_m": np.linspace(0, 1, 501), "z_m": np.linspace(-2, -1, 501),
                              "x_m": np.zeros((501, 501))}, "x_m", "at most 250000 nodes"),
     ("missing array", lambda a: {"y_m": a["y_m"], "z_m": a["z_m"]}, "x_m", "(missing)"),
+    ("huge heights", lambda a: {**a, "x_m": np.full((6, 7), 1e300)}, "x_m", "within +-1000 m"),
+    ("huge axis", lambda a: {**a, "z_m": np.linspace(-1e6, -2, 7)}, "z_m", "beyond 1000 m"),
+    ("complex heights", lambda a: {**a, "x_m": np.zeros((6, 7), complex)}, "x_m", "real numbers"),
 ])
 def test_bad_wall_files_exit_2_naming_the_field(tmp_path, case, arrays, field, words):
     path = _wall_file(tmp_path, "bad.npz", **arrays(_good_arrays()))
@@ -133,12 +136,89 @@ def test_bad_wall_files_exit_2_naming_the_field(tmp_path, case, arrays, field, w
     with pytest.raises(InputError) as exc:
         load_config_text(toml)
     assert exc.value.field == f"scene.wall.file: {field}" and words in str(exc.value)
-    if case == "NaN":  # the CLI: exit 2, one line, no traceback
+    if case in ("NaN", "huge heights"):  # the CLI: exit 2, one line, no traceback
         cfg_path = tmp_path / "bad.toml"
         cfg_path.write_text(toml)
         out = subprocess.run([sys.executable, "-m", "clio_reach.cli", "solve", "--config", str(cfg_path),
                               "--target", "1", "0", "-6"], capture_output=True, text=True, cwd=ROOT)
         assert out.returncode == 2 and "scene.wall.file: x_m" in out.stderr and "Traceback" not in out.stderr
+        assert len(out.stderr.strip().splitlines()) == 1
+
+
+def _inflating_npz(path, n):
+    """An .npz whose x_m is n x n zeros (8 n^2 bytes once loaded), written in chunks: a small file."""
+    import zipfile
+
+    header = {"descr": "<f8", "fortran_order": False, "shape": (n, n)}
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        np.save(zf.open("y_m.npy", "w"), np.linspace(0, 1, n))
+        np.save(zf.open("z_m.npy", "w"), np.linspace(-2, -1, n))
+        with zf.open("x_m.npy", "w", force_zip64=True) as f:
+            np.lib.format.write_array_header_1_0(f, header)
+            row = np.zeros(n).tobytes()
+            for _ in range(n):
+                f.write(row)
+    return path
+
+
+def test_a_small_npz_that_inflates_past_the_node_limit_is_refused_before_it_is_loaded(tmp_path):
+    """5000 x 5000 heights (200 MB loaded) in a file of ~0.2 MB: refused from the arrays' .npy
+    headers, in a process that never holds the array (its peak memory stays below the array)."""
+    path = _inflating_npz(tmp_path / "bomb.npz", 5000)
+    assert path.stat().st_size < 1_000_000
+    code = ("import resource, sys\n"
+            "from clio_reach.physics.heightmap import load_wall_file\n"
+            "from clio_reach.errors import InputError\n"
+            "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+            "try:\n    load_wall_file(sys.argv[1])\n"
+            "except InputError as e:\n    print(e)\n"
+            "print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) // 1024)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, cwd=ROOT,
+                         timeout=120)
+    msg, more_mb = out.stdout.strip().splitlines()
+    assert msg.startswith("scene.wall.file: x_m: got 'shape [5000, 5000] (25000000 values)'")
+    assert "at most 250000 nodes" in msg
+    assert int(more_mb) < 50, f"the peak memory grew by {more_mb} MB: the array was loaded"
+
+
+def _write_bad(tmp_path, case):
+    if case == "truncated npz":
+        good = _wall_file(tmp_path, "good.npz", **_good_arrays()).read_bytes()
+        (tmp_path / "bad.npz").write_bytes(good[: len(good) // 2])
+        return tmp_path / "bad.npz"
+    if case == "npz cut in an array":
+        import zipfile
+
+        a = _good_arrays()
+        with zipfile.ZipFile(tmp_path / "bad.npz", "w") as zf:
+            for k in ("y_m", "z_m"):
+                np.save(zf.open(f"{k}.npy", "w"), a[k])
+            with zf.open("x_m.npy", "w") as f:
+                np.lib.format.write_array_header_1_0(f, {"descr": "<f8", "fortran_order": False, "shape": (6, 7)})
+                f.write(np.zeros(10).tobytes())  # 10 of the 42 heights
+        return tmp_path / "bad.npz"
+    rows = ["z_m\\y_m,0,1,2,3", "-1,0,0,0,0", "-2,0,0,0" if case == "ragged csv" else "-2,0,abc,0,0",
+            "-3,0,0,0,0", "-4,0,0,0,0"]
+    (tmp_path / "bad.csv").write_text("\n".join(rows) + "\n")
+    return tmp_path / "bad.csv"
+
+
+@pytest.mark.parametrize("case, words", [
+    ("truncated npz", "a readable .npz file (numpy.savez) (BadZipFile"),
+    ("npz cut in an array", "a readable .npz file (numpy.savez)"),
+    ("ragged csv", "x_m: got 'line 3: a row of 4 values'; allowed: rows of 1 + len(y_m) = 5 values"),
+    ("a word in a csv", "x_m: got \"line 3: 'abc'\"; allowed: numbers [m]"),
+])
+def test_broken_wall_files_are_one_line_and_exit_2(tmp_path, case, words):
+    path = _write_bad(tmp_path, case)
+    cfg_path = tmp_path / "bad.toml"
+    cfg_path.write_text(BASE.format(name="bad", wall=f'[scene.wall]\nkind = "heightmap"\nfile = "{path}"',
+                                    jump="p0_m = [0.24, 0.0, -4.0]", grid="", clearance=0.0))
+    out = subprocess.run([sys.executable, "-m", "clio_reach.cli", "solve", "--config", str(cfg_path),
+                          "--target", "1", "0", "-6"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    (line,) = out.stderr.strip().splitlines()
+    assert line.startswith("clio-reach: error: scene.wall.file") and words in line, line
 
 
 # --- frames and planes ------------------------------------------------------------------------
@@ -250,7 +330,7 @@ def test_the_wall_map_draws_targets_anchor_p0_outline_and_relief(rough_sweep, tm
     cfg, df = rough_sweep
     fig = plot_wall(df, cfg.scene, p0=np.asarray(cfg.p0_m), misses=True)
     gids = [a.get_gid() for ax in fig.axes for a in ax.get_children() if a.get_gid()]
-    assert "wall:hillshade" in gids and "reachable" in gids and "p0" in gids and "anchor:0" in gids
+    assert "wall:hillshade" in gids and "reachable" in gids and "p0" in gids and "anchor" in gids
     assert "outline" in gids
     ax = next(a for a in fig.axes if a.get_gid() == "wall_front")
     reach = next(c for c in ax.collections if c.get_gid() == "reachable")
@@ -424,3 +504,68 @@ def test_targets_on_a_rough_wall_have_no_x_faces():
     assert names == {"y_min", "y_max", "z_min", "z_max"}
     box = pd.concat([df.assign(x_m=0.5), df.assign(x_m=1.0)])   # a box grid keeps its X faces
     assert {"x_min", "x_max"} <= {f.name for f in touched_faces(box)[0.7]}
+
+
+# --- a box grid of one X line is a wall grid --------------------------------------------------
+
+
+def test_the_summary_of_a_one_x_box_grid_reports_its_wall_cells_and_area():
+    """A box grid at X = 0.24 m (configs/two-ropes.toml's): the reachable (Y, Z) cells and their
+    wall area (it reported one "cell" per Y and a null area), no volume (a plane has none)."""
+    import pandas as pd
+
+    from clio_reach.sweeps.summary import summarise
+
+    ys, zs = [-2.0, 0.0, 2.0], [-12.0, -7.0, -2.0]
+    reach = {(0.0, -12.0), (0.0, -7.0), (2.0, -7.0), (2.0, -2.0)}
+    rows = pd.DataFrame([{"mu": 0.8, "x_m": 0.24, "y_m": y, "z_m": z,
+                          "status": "reachable" if (y, z) in reach else "unreachable"} for y in ys for z in zs])
+    s = summarise(rows).iloc[0]
+    assert s.reachable_cells == 4
+    assert s.reachable_area_m2 == pytest.approx(4 * 2.0 * 5.0)
+    assert np.isnan(s.reachable_volume_m3)
+    # several X lines: the projection over Z, as before
+    box = pd.concat([rows, rows.assign(x_m=0.74)], ignore_index=True)
+    s = summarise(box).iloc[0]
+    assert s.reachable_cells == 2 * 2 and s.reachable_area_m2 == pytest.approx(4 * 0.5 * 2.0)
+
+
+TWO_ROPES_WALL = """
+[sweep.grid]              # two targets at Y = -2 (reachable at Z = -7, not at -2), two at Y = 2
+x_m = [0.24]
+y_m = [2.0]
+z_m = [-7.0, -2.0]
+"""
+
+
+def test_refine_bisects_the_y_and_z_edges_of_a_one_x_box_grid(tmp_path):
+    """configs/two-ropes.toml's robot on a 2 x 2 box grid at X = 0.24 m (N = 15, so that tf may
+    go down to 0.75 s): `sweep --refine 1` bisects the Z edge (-2, -7) - (-2, -2) and the Y edge
+    (-2, -2) - (2, -2) -- it bisected none along Z, mapping the grid from above -- at X = 0.24 m,
+    and the summary's wall area is the refined one."""
+    import re
+
+    from clio_reach.sweeps.frontier import map_grid, refined_area, split_refined
+    from clio_reach.sweeps.summary import summarise
+
+    text = (ROOT / "configs" / "two-ropes.toml").read_text()
+    text = text[:text.index("[sweep.grid]")] + TWO_ROPES_WALL + text[text.index("[[experiments]]"):]
+    text = re.sub(r"n_intervals = 30", "n_intervals = 15", text).replace("tf_min_s = 1.5", "tf_min_s = 0.75")
+    cfg = tmp_path / "two.toml"
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "clio_reach.cli", "sweep", "--config", str(cfg), "--out", str(out),
+                        "--jobs", "2", "--no-progress", "--refine", "1"], capture_output=True, text=True, cwd=ROOT,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr
+    rows = load_results(out)
+    grid, refined = split_refined(rows)
+    st = {(r.y_m, r.z_m): r.status for r in grid.itertuples()}
+    assert st[(-2.0, -7.0)] == "reachable" and st[(-2.0, -2.0)] == "unreachable"
+    assert st[(2.0, -2.0)] == "reachable"
+    assert (refined["x_m"] == 0.24).all()
+    got = set(zip(refined["y_m"], refined["z_m"]))
+    assert got == {(-2.0, -4.5), (0.0, -2.0)}, got
+    s = summarise(rows).iloc[0]
+    assert s.refined == 2 and s.reachable_cells == 3
+    assert s.reachable_area_m2 == pytest.approx(refined_area(map_grid(grid, surface=True), refined))

@@ -53,10 +53,10 @@ def _install_log_handler():
 LAZY_COMMANDS = {
     "summary": ("clio_reach.cli.results", "summary", "Per mu: targets, verdicts, reachable share, area and volume, energy."),
     "export": ("clio_reach.cli.results", "export", "One flat file (CSV or Parquet) of a sweep's rows, for tools outside Python."),
-    "plot": ("clio_reach.cli.plot", "plot", "Figures of sweeps (map, side, slices, friction) and plans (jump, targets)."),
+    "plot": ("clio_reach.cli.plot", "plot", "Figures of a sweep (map, side, slices, miss, wall, volume, ...) or of plans (jump, targets)."),
     "compile": ("clio_reach.cli.compile", "compile_command", "Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."),
-    "validate": ("clio_reach.fullbody.cli", "validate", "Replay plans open loop (simplified model, --full-body: MuJoCo)."),
-    "nightly": ("clio_reach.report.nightly", "nightly", "Run the friction study and write a dated report; exit 1 on a regression."),
+    "validate": ("clio_reach.cli.fullbody", "validate", "Replay plans open loop (simplified model, --full-body: MuJoCo)."),
+    "nightly": ("clio_reach.cli.nightly", "nightly", "Run the friction study and write a dated report; exit 1 on a regression."),
 }
 
 
@@ -65,7 +65,7 @@ def _drop_store_warnings(showwarning):
     as a ``clio-reach: warning:`` line) without importing the store (pyarrow, pandas) up front."""
 
     def show(message, category, *args, **kwargs):
-        if category.__name__ == "StoreWarning" and category.__module__ == "clio_reach.sweeps.store":
+        if category.__name__ == "StoreWarning" and category.__module__.startswith("clio_reach.sweeps."):
             return None
         return showwarning(message, category, *args, **kwargs)
 
@@ -102,6 +102,8 @@ class Main(click.Group):
 
     def invoke(self, ctx):
         _install_log_handler()
+        # the words after `clio-reach` (click consumes them): the command a usage error belongs to
+        words = [*getattr(ctx, "_protected_args", ()), *ctx.args]
         try:
             with warnings.catch_warnings():
                 warnings.showwarning = _drop_store_warnings(warnings.showwarning)
@@ -113,13 +115,27 @@ class Main(click.Group):
             click.echo(f"clio-reach: error: {exc}", err=True)
             ctx.exit(1)
         except click.exceptions.UsageError as exc:
-            sub = exc.ctx.command_path if exc.ctx is not None else "clio-reach"
+            sub = exc.ctx.command_path if exc.ctx is not None else _failed_command(ctx, words)
             click.echo(f"clio-reach: error: {exc.format_message()} (see '{sub} --help')", err=True)
             ctx.exit(exc.exit_code)
         except KeyboardInterrupt as exc:
             code = getattr(exc, "code", 130)
             click.echo(f"clio-reach: interrupted{_signal_name(code)}", err=True)
             ctx.exit(code)
+
+
+def _failed_command(ctx, words) -> str:
+    """The command a usage error without a context belongs to (an error while a subcommand's
+    options are parsed, or one its body raises): the main command followed by the subcommand
+    names among its arguments, e.g. ``clio-reach plot wall``."""
+    path, cmd = [ctx.command_path], ctx.command
+    for word in words:
+        sub = cmd.get_command(ctx, word) if isinstance(cmd, click.Group) else None
+        if sub is None:
+            break
+        path.append(word)
+        cmd = sub
+    return " ".join(path)
 
 
 def _signal_name(code: int) -> str:
@@ -137,19 +153,44 @@ def _stop_on_sigterm():
         return
 
     def handler(signum, frame):
+        pool = sys.modules.get("clio_reach.sweeps.workers")
+        if pool is not None:  # raised again if lost in a finalizer (workers.note_stop)
+            pool.note_stop(128 + signum)
         raise Interrupted(128 + signum)
 
     old = signal.signal(signal.SIGTERM, handler)
+    old_int = signal.getsignal(signal.SIGINT)
+    if old_int is signal.default_int_handler:  # Ctrl-C likewise (not when SIGINT is ignored)
+        signal.signal(signal.SIGINT, handler)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+        if old_int is signal.default_int_handler:
+            signal.signal(signal.SIGINT, old_int)
+        pool = sys.modules.get("clio_reach.sweeps.workers")
+        if pool is not None:
+            pool.forget_stop()
 
 
 @click.group(cls=Main)
 @click.version_option(__version__, prog_name="clio-reach")
 def main():
-    """Reachability analysis for the CLIO rope-aided climbing robot."""
+    """Reachability analysis for the CLIO rope-aided climbing robot.
+
+    \b
+    One convention in every command:
+      PATH          a dataset (sweep results folder) a command reads: the positional argument
+      --out DIR     the dataset folder a command writes (sweep)
+      -o FILE       a file a command writes (a figure: .png, .pdf, .svg; a table)
+      --config F    a TOML config
+      --target X Y Z  a target point [m] (solve, compile, plot wall --view 3d)
+      --mu MU       friction coefficient(s): repeat (--mu 0.5 --mu 0.7) or comma-separate
+                    (--mu 0.5,0.7); a command that shows or plans one takes one
+      --color COL   the column that colours a figure (one of the choices its --help lists)
+    Verdicts are those of the datasets: reachable, unreachable, solver_failed, timeout, error,
+    excluded.
+    """
 
 
 def parse_values(values, fieldname: str, check) -> tuple:
@@ -173,11 +214,31 @@ def parse_values(values, fieldname: str, check) -> tuple:
     return tuple(out)
 
 
-def _progress(progress, quiet: bool) -> bool:
-    """Progress bars: --progress/--no-progress, else only when stderr is a terminal (never with
-    --quiet), so that logs get no carriage-return frames."""
+def mu_option(one: bool, help: str, param: str = "mu"):
+    """The one ``--mu`` option of every command: friction coefficients as repeated values or a
+    comma list (:func:`parse_values`: ``--mu 0.5 --mu 0.7`` = ``--mu 0.5,0.7``), each checked.  The
+    command gets a tuple of floats; with ``one`` (a command that shows or plans one mu) a float, or
+    None when none is given, and more than one is refused."""
+
+    def parse(ctx, _param, values):
+        from ..config import check_mu
+
+        mus = parse_values(values, "--mu", check_mu)
+        if not one:
+            return mus
+        if len(mus) > 1:
+            raise InputError("--mu", ",".join(f"{m:g}" for m in mus), "one friction coefficient here")
+        return mus[0] if mus else None
+
+    return click.option("--mu", param, multiple=True, metavar="MU", callback=parse, help=help)
+
+
+def _progress(progress, quiet: bool) -> bool | None:
+    """Progress bars: --progress/--no-progress, else only when stderr is a terminal, so that logs
+    get no carriage-return frames (False: plain progress lines instead,
+    :mod:`clio_reach.sweeps.progress`); None with --quiet: neither."""
     if quiet:
-        return False
+        return None
     if progress is None:
         return sys.stderr.isatty()
     return progress
@@ -195,11 +256,11 @@ def _experiment(cfg, name):
 @main.command()
 @click.option("--config", "config_path", required=True, type=click.Path(dir_okay=False),
               help="TOML config (e.g. configs/paper.toml).")
-@click.option("--target", nargs=3, type=float, default=None, metavar="X Y Z", help="Target pf [m].")
+@click.option("--target", nargs=3, type=float, default=None, metavar="X Y Z", help="Target pf (X, Y, Z) [m].")
 @click.option("--experiment", default=None, metavar="NAME",
               help="Plan the config's [[experiments]] entry NAME (its p0 and target), e.g. exp1 of "
                    "configs/experiments.toml; instead of --target/--from.")
-@click.option("--mu", type=float, default=None, help="Friction coefficient, one value (default: first of sweep.mu).")
+@mu_option(True, "Friction coefficient, one value (default: the first of the config's sweep.mu).")
 @click.option("--from", "p0", nargs=3, type=float, default=None, metavar="X0 Y0 Z0",
               help="Lift-off point p0 [m] (default: jump.p0_m).")
 @click.option("--json", "as_json", is_flag=True, help="Print the plan as one JSON object.")
@@ -213,18 +274,23 @@ def _experiment(cfg, name):
                    "the config's surface grid's patch_m). The target: the surface plus the standoff.")
 @click.option("--foot-tol-m", "foot_tol_m", type=float, default=None, metavar="T",
               help="A patch's foot within T [m] of the surface (default: the config's foot_tol_m, 0.02).")
+@click.option("--results", "results", type=click.Path(file_okay=False), default=None, metavar="DIR",
+              help="Warm-start from the nearest reachable plan stored in this dataset (same model, "
+                   "same mu), as its sweep did: reproduces the dataset's verdict.")
 @click.option("--verbose", is_flag=True, help="Show IPOPT's output.")
 def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_gaussian, patch_m, foot_tol_m,
-          verbose):
-    """Plan one jump from p0 to TARGET, replay it and verify it (exit 1 when it is not verified)."""
-    from ..config import check_mu, load_config, make_planner, one_jump_config
+          results, verbose):
+    """Plan one jump from p0 to TARGET as a sweep plans a target, replay it and verify it (exit 1
+    when the target is not reachable)."""
+    from ..config import check_mu, load_config
+    from ..sweeps.solve import solve_target
 
     if plot_file is not None:
         from ..errors import check_output_file
 
         check_output_file(plot_file, "--plot")
         _figure_format(plot_file, "--plot")
-    cfg = one_jump_config(load_config(config_path))   # IPOPT alone: no fatrop solve can hang here
+    cfg = load_config(config_path)
     if experiment is not None:
         if target is not None or p0 is not None:
             raise InputError("--experiment", experiment, "either --experiment or --target/--from, not both")
@@ -236,16 +302,13 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
     p0 = checked_jump(cfg, p0, target)
     if patch_m is None and foot_tol_m is not None:
         raise InputError("--foot-tol-m", foot_tol_m, "only with --patch-m S")
-    if patch_m is None:
-        planner = make_planner(cfg, verbose=verbose)   # the config's patch, if its grid has one
-    else:
+    patch = "grid"   # the config's patch, if its grid has one
+    if patch_m is not None:
         from ..config import solve_patch
 
-        planner = make_planner(cfg, verbose=verbose, patch=solve_patch(cfg, target, patch_m, foot_tol_m))
-    plan = planner.plan(p0, list(target), mu)
+        patch = solve_patch(cfg, target, patch_m, foot_tol_m)
+    plan = solve_target(cfg, p0, list(target), mu, patch, results, verbose, "--results")
     d = plan.as_dict()
-    if not plan.verified:
-        d["miss_distance_m"] = _miss_distance(planner, p0, target, mu)
     if replay_gaussian and plan.replay is not None:
         from ..jump.simulate import replay_plan
 
@@ -263,7 +326,7 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
             from ..errors import OutputError
 
             raise OutputError(plot_file, exc, "the plan was printed above") from None
-    sys.exit(0 if plan.verified else 1)
+    sys.exit(0 if plan.verdict == "reachable" else 1)
 
 
 def checked_jump(cfg, p0, target) -> list:
@@ -280,17 +343,6 @@ def checked_jump(cfg, p0, target) -> list:
     return p0
 
 
-def _miss_distance(planner, p0, target, mu) -> float:
-    """How far the robot gets from ``target`` at best [m]: the miss-distance OCP (terminal
-    constraint as a cost, always feasible), as the sweep's screen measures it -- the last node
-    of an infeasible iterate of the exact problem says nothing.  NaN when it fails too."""
-    import math as _math
-
-    miss = planner.plan(p0, list(target), mu, mode="miss")
-    ok = miss.solver_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    return float(miss.miss_distance_m) if ok and _math.isfinite(miss.miss_distance_m) else _math.nan
-
-
 def _figure_format(path, fieldname: str) -> str:
     """The figure format of ``path`` by its extension; the error names ``fieldname``."""
     from pathlib import Path
@@ -302,11 +354,14 @@ def _figure_format(path, fieldname: str) -> str:
     return ext
 
 
+DEFAULT_SWEEP_CONFIG = "configs/paper.toml"  # sweep's --config when none is given (relative to the working folder)
+
+
 @main.command()
-@click.option("--config", "config_path", default="configs/paper.toml", show_default=True,
-              type=click.Path(dir_okay=False), help="TOML config of the sweep.")
-@click.option("--mu", "mu_list", multiple=True, metavar="MU",
-              help="Friction coefficient(s), overriding sweep.mu: repeat (--mu 0.5 --mu 0.9) or comma-separate.")
+@click.option("--config", "config_path", default=None, type=click.Path(dir_okay=False),
+              help=f"TOML config of the sweep (without it: {DEFAULT_SWEEP_CONFIG}, and the sweep says so).")
+@mu_option(False, "Friction coefficient(s), overriding sweep.mu: repeat (--mu 0.5 --mu 0.9) or comma-separate.",
+           "mu_list")
 @click.option("--jobs", type=int, default=None,
               help="Worker processes, 1 to 4 x the cores (default: sweep.jobs, where 0 means all cores).")
 @click.option("--out", type=click.Path(), default=None, help="Dataset folder (default: results/<config name>).")
@@ -327,15 +382,23 @@ def _figure_format(path, fieldname: str) -> str:
                    "edge, until the region closes or a limit stops it (default: sweep.grow).")
 def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targets, progress, quiet, refine, grow):
     """Sweep the config's target grid for every mu: plan, verify, store in Parquet.  A config
-    with [sweep.study] is one sweep per study value, into OUT/<column>=<value>/."""
+    with [sweep.study] is one sweep per study value, into OUT/<column>_<value>/."""
     import dataclasses
     from pathlib import Path
 
-    from ..config import MAX_TARGETS, check_jobs, check_mu, check_sweep_size, load_config
-    from ..sweeps.refine import check_refine, format_refine, run_refine
-    from ..sweeps.runner import format_report, run_sweep
+    from ..config import check_jobs, check_mu, load_config
+    from ..sweeps.grow import format_grow_report
+    from ..sweeps.refine import check_refine, format_refine
+    from ..sweeps.run import check_run, run
+    from ..sweeps.runner import format_report
 
     refine = check_refine(refine)
+    if config_path is None:  # the default, said (a wrong one would blame a value the user never typed)
+        click.echo(f"clio-reach: no --config given: using {DEFAULT_SWEEP_CONFIG}", err=True)
+        if not Path(DEFAULT_SWEEP_CONFIG).is_file():
+            raise InputError("--config", f"(not given; the default {DEFAULT_SWEEP_CONFIG} is not in {Path.cwd()})",
+                             "the TOML config of the sweep, e.g. --config configs/paper.toml")
+        config_path = DEFAULT_SWEEP_CONFIG
     cfg = load_config(config_path)
     if mu_list:
         mus = parse_values(mu_list, "--mu", check_mu)
@@ -344,26 +407,14 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
         cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, mu=mus))
     if jobs is not None:
         check_jobs(jobs, "--jobs")
-    if cfg.sweep.grid is None:
-        raise InputError("sweep.grid", "(missing)", "a [sweep.grid] table with x_m, y_m, z_m")
-    max_targets = max_targets or MAX_TARGETS
-    check_sweep_size(cfg, max_targets)
-    if scheduler and (backend or cfg.sweep.backend) != "dask":
-        raise InputError("--scheduler", scheduler, "an address only with --backend dask "
-                         "(or sweep.backend = 'dask')")
+    check_run(cfg, jobs, backend, scheduler, max_targets, refine)
     out = Path(out) if out else Path("results") / cfg.name
-    kw = dict(jobs=jobs or 0, fresh=not resume, progress=_progress(progress, quiet), backend=backend,
-              scheduler=scheduler, max_targets=max_targets)
     try:
         with _stop_on_sigterm():
-            if cfg.study is not None:  # one sweep per study value (clio_reach.sweeps.study)
-                from ..sweeps.study import run_study
-
-                reports = run_study(cfg, out, echo=(lambda s: None) if quiet else click.echo, refine=refine, **kw)
-            else:
-                reports = [(None, run_sweep(cfg, out, **kw))]
-                if refine:  # the frontier, bisected (clio_reach.sweeps.refine)
-                    reports[0][1].refine = run_refine(cfg, out, refine, **kw)
+            report = run(cfg, out, jobs=jobs or 0, fresh=not resume, progress=_progress(progress, quiet),
+                         backend=backend, scheduler=scheduler, max_targets=max_targets, refine=refine, grow=grow,
+                         echo=None if quiet else click.echo,
+                         grow_echo=None if quiet else (lambda prefix, line: click.echo(prefix + line)))
     except KeyboardInterrupt as exc:
         code = getattr(exc, "code", 130)
         click.echo(f"clio-reach: interrupted{_signal_name(code)}; the finished targets are kept in "
@@ -374,54 +425,18 @@ def sweep(config_path, mu_list, jobs, out, resume, backend, scheduler, max_targe
                    "targets are kept; fix the cause and run the same command again to resume", err=True)
         sys.exit(1)
     texts = [("" if v is None else f"{cfg.study.column} = {v:g}:\n") + _with_refine(format_report(r), r, format_refine)
-             for v, r in reports]
-    if grow if grow is not None else (cfg.sweep.grow is not None and cfg.sweep.grow.enabled):
+             for v, _, r in report.sweeps]
+    if report.grows:
         if not quiet:
             click.echo("\n".join(texts))
-        texts = _grow(cfg, out, quiet, kw)
+        texts = [("" if v is None else f"{cfg.study.column} = {v:g}: ") + format_grow_report(g).splitlines()[-1]
+                 for v, _, g in report.grows]
     click.echo(texts[-1].splitlines()[-1] if quiet else "\n".join(texts))
-    for v, _ in reports:  # a study: each value's dataset
-        _warn_grid_edges(out if v is None else out / cfg.study.folder(v), cfg)
-    solved = sum(r.solved_now for _, rep in reports for r in rep.per_mu)
-    lost = sum(r.targets_lost for _, rep in reports for r in rep.per_mu)
-    if lost and not solved:
-        click.echo(f"clio-reach: error: none of the {lost} target(s) planned in this run got a result "
-                   "(every one was stopped or failed; see the reasons in the dataset)", err=True)
+    for _, folder, _ in report.sweeps:  # a study: each value's dataset
+        _warn_grid_edges(folder, cfg)
+    if report.no_result:
+        click.echo(f"clio-reach: error: {report.no_result}", err=True)
         sys.exit(1)
-
-
-def _grow(cfg, out, quiet, kw) -> list:
-    """``sweep --grow``: grow the grid of each dataset (a study: each value's) until its region
-    closes (:mod:`clio_reach.sweeps.grow`), a line per round as it ends; returns the closing
-    line of each dataset."""
-    from ..sweeps.grow import GrowSettings, format_grow_report, grow_sweep
-
-    settings = cfg.sweep.grow or GrowSettings()
-    if cfg.study is not None:
-        import dataclasses
-
-        from ..sweeps.study import variant_configs
-
-        runs = [(c, out / cfg.study.folder(v), f"{cfg.study.column} = {v:g}: ")
-                for v, c in variant_configs(cfg)]
-        runs = [(dataclasses.replace(c, sweep=dataclasses.replace(c.sweep, mu=cfg.sweep.mu)), o, p)
-                for c, o, p in runs]
-    else:
-        runs = [(cfg, out, "")]
-    kw = {k: v for k, v in kw.items() if k != "fresh"}
-    texts = []
-    try:
-        with _stop_on_sigterm():
-            for c, o, prefix in runs:
-                rep = grow_sweep(c, o, settings=settings,
-                                 echo=None if quiet else (lambda line, p=prefix: click.echo(p + line)), **kw)
-                texts.append(prefix + format_grow_report(rep).splitlines()[-1])
-    except KeyboardInterrupt as exc:
-        code = getattr(exc, "code", 130)
-        click.echo(f"clio-reach: interrupted{_signal_name(code)}; the finished targets are kept in "
-                   f"{out}; run the same command again to resume", err=True)
-        sys.exit(code)
-    return texts
 
 
 def _with_refine(text: str, report, format_refine) -> str:
@@ -451,7 +466,9 @@ def _vec(v) -> str:
 
 
 def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01) -> str:
-    """The table ``solve`` prints.  A plan that is not verified shows why and how far it misses
+    """The table ``solve`` prints (the p0, target and μ the user typed are not repeated), its
+    verdict in the words of the datasets (:func:`clio_reach.status.verdict`: reachable,
+    unreachable, solver_failed).  A plan that is not verified shows why and how far it misses
     the target, not the push and tf of an infeasible iterate."""
     if verified is None:
         verified = d.get("status") in ("verified", "reachable")
@@ -462,8 +479,11 @@ def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01
         why = ("no plan and no estimate" if not finite else
                f"out of reach: the best jump lands {miss:.3g} m from the target" if miss > tol_m else
                "the miss-distance OCP reaches the target but no start gave a verified plan")
+        from ..status import verdict
+
         rows = [
-            ("status", d["status"] + (f" ({d['reason']})" if d.get("reason") else "")),
+            ("verdict", d.get("verdict") or verdict(False, False, miss if finite else math.nan, tol_m)),
+            ("plan", d["status"] + (f" ({d['reason']})" if d.get("reason") else "")),
             ("why", why),
             ("solver status", str(d.get("solver_status", ""))),
             ("miss distance [m]", (f"{miss:.3f} (the closest the robot gets: miss-distance OCP)"
@@ -477,12 +497,13 @@ def format_plan_table(d: dict, verified: bool | None = None, tol_m: float = 0.01
         w = max(len(r[0]) for r in rows)
         return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
     rows = [
-        ("status", d["status"] + (f" ({d['reason']})" if d["reason"] else "")),
+        ("verdict", f"reachable (the plan's replay lands within {tol_m:g} m of the target)"
+                    + (f"; {d['reason']}" if d["reason"] else "")),
         ("solver status", d["solver_status"]),
-        ("tf [s]", f"{d['tf_s']:.4f}"),
-        ("Fun [N]", f"{d['fun_N']:.2f}"),
-        ("Fut [N]", f"{d['fut_N']:.2f}"),
-        ("K(tf) [J]", f"{d['kf_J']:.2f}"),
+        ("jump duration tf [s]", f"{d['tf_s']:.4f}"),
+        ("push Fu: normal Fun [N]", f"{d['fun_N']:.2f}"),
+        ("push Fu: tangent Fut [N]", f"{d['fut_N']:.2f}"),
+        ("kinetic energy at landing K(tf) [J]", f"{d['kf_J']:.2f}"),
         ("winch energy [J]", f"{d['winch_energy_J']:.2f}"),
         ("  motor / brake [J]", f"{d['winch_motor_J']:.2f} / {d['winch_brake_J']:.2f}"),
         ("winch effort [W^2 s]", f"{d['winch_effort']:.4g}"),

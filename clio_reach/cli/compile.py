@@ -28,8 +28,8 @@ def compile_command(config_path, targets, p0):
     """Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."""
     import dataclasses
 
-    from ..config import load_config, one_jump_config
-    from ..jump.compiled import cache_dir, compiler, working_compiler
+    from ..config import load_config
+    from ..jump.compiled import CACHE_ENV, cache_dir, cache_problem, compiler, foreground, working_compiler
     from ..sweeps.runner import compile_nlps
     from . import checked_jump
 
@@ -40,7 +40,7 @@ def compile_command(config_path, targets, p0):
     if targets:
         for t in targets:
             p0_m = checked_jump(cfg, p0, t)   # --from, else the config's: the same for each
-        jobs = [(one_jump_config(cfg), tuple(p0_m), [list(t) for t in targets], fine)]
+        jobs = [(cfg, tuple(p0_m), [list(t) for t in targets], fine)]
     else:  # the sweep's NLPs (each study value's), then the experiments' (solved as `solve` does)
         if cfg.study is None:
             sweeps = [cfg]
@@ -52,10 +52,14 @@ def compile_command(config_path, targets, p0):
         by_p0: dict = {}
         for e in cfg.experiments:
             by_p0.setdefault(tuple(e.p0_m), []).append(list(e.target_m))
-        jobs += [(one_jump_config(cfg), p, ts, fine) for p, ts in by_p0.items()]
+        jobs += [(cfg, p, ts, fine) for p, ts in by_p0.items()]
     if working_compiler(notice=False) is None:
         raise InputError("CC", compiler(), "a C compiler on the PATH (the NLPs stay interpreted without one)")
-    n = sum(compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True)), ts, p0_m=p,
-                         intervals=i) for c, p, ts, i in jobs)
+    problem = cache_problem()
+    if problem is not None:
+        raise InputError(CACHE_ENV, str(cache_dir()), "a folder that can be created and written", problem)
+    with foreground():   # here the compile is the job: wait for it
+        n = sum(compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True)), ts, p0_m=p,
+                             intervals=i) for c, p, ts, i in jobs)
     click.echo(f"{n} NLP(s) compiled; the config's NLPs are in {cache_dir()}, and later runs load them "
                "(unless [ocp] compiled = false)")

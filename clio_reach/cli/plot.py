@@ -16,6 +16,7 @@ import click
 import numpy as np
 
 from ..report import plots
+from . import mu_option
 from ..errors import InputError, OutputError, check_output_file
 
 
@@ -31,30 +32,38 @@ def load_dataset(path: Path):
     return load_results(Path(path))
 
 
-def dataset_scene(path: Path, config: Path | None):
-    """The scene to draw: from ``--config`` when given, else from the config stored in the
-    dataset's metadata, else None (obstacles are then not drawn)."""
-    if config is not None:
-        from ..config import load_config
+def dataset_config(path: Path, config: Path | None):
+    """The config of a drawing: ``--config`` when given, else the config stored in the
+    dataset's metadata, else None (obstacles are then not drawn, one anchor at the origin)."""
+    from ..config import load_config, load_config_text
 
-        return load_config(config).scene
+    if config is not None:
+        return load_config(config)
     from ..sweeps.store import dataset_metadata
 
     text = (dataset_metadata(Path(path)) or {}).get("config_toml")
-    if not text:
-        return None
-    from ..config import load_config_text
-
-    return load_config_text(text).scene
+    return load_config_text(text) if text else None
 
 
-def _parse_mu(values) -> list | None:
-    """``--mu 0.5 --mu 0.7`` or ``--mu 0.5,0.7`` -> [0.5, 0.7] (the CLI's one convention for
-    lists, :func:`clio_reach.cli.parse_values`); nothing -> None (all)."""
-    from . import parse_values
-    from ..config import check_mu
+def dataset_scene(path: Path, config: Path | None):
+    """The scene to draw (:func:`dataset_config`'s), or None."""
+    cfg = dataset_config(path, config)
+    return cfg.scene if cfg is not None else None
 
-    return list(parse_values(values, "--mu", check_mu)) or None
+
+def config_anchors(cfg) -> list:
+    """Every rope's anchor (X, Y, Z) [m] of a config (None: one at the origin)."""
+    if cfg is None:
+        return [(0.0, 0.0, 0.0)]
+    return [tuple(float(c) for c in a.position_m) for a in cfg.robot.ropes]
+
+
+def _mus(mu) -> list | None:
+    """The friction coefficients a figure shows: those of ``--mu`` (:func:`clio_reach.cli.mu_option`:
+    a tuple, or one float or None), or None: all of the data."""
+    if mu is None or isinstance(mu, float):
+        return None if mu is None else [mu]
+    return list(mu) or None
 
 
 def _output(output: Path | None, results: Path, kind: str) -> Path:
@@ -78,10 +87,11 @@ def _written(*paths) -> None:
 
 
 def _sweep_view(results, config, output, kind: str, draw) -> None:
-    """Load a sweep and its scene, draw it with ``draw(df, scene)`` and save the figure."""
+    """Load a sweep and its config, draw it with ``draw(df, scene, anchors)`` and save the figure."""
     out = _output(output, results, kind)
     df = load_dataset(results)
-    fig = draw(df, dataset_scene(results, config))
+    cfg = dataset_config(results, config)
+    fig = draw(df, cfg.scene if cfg is not None else None, config_anchors(cfg))
     _written(_save(fig, out))
 
 
@@ -94,8 +104,7 @@ _output_opt = click.option("-o", "--output", type=click.Path(path_type=Path), de
 
 def _view_options(func):
     opts = [
-        click.option("--mu", "mu", multiple=True,
-                     help="Friction coefficient(s) to show (repeat or comma-separate); default: all in the data."),
+        mu_option(False, "Friction coefficient(s) to show (repeat or comma-separate); default: all in the data."),
         click.option("--color", type=click.Choice(list(plots.COLOR_LABELS)), default="winch_energy_J",
                      show_default=True, help="Column that colours the points (its unit is on the colour bar); "
                      "miss_distance_m colours the targets that were not reached."),
@@ -113,7 +122,10 @@ def _view_options(func):
 
 @click.group("plot")
 def plot():
-    """Figures of sweeps (map, side, slices, friction) and of one plan (jump)."""
+    """Figures of a sweep (map, side, slices, miss, wall, volume, mu-threshold, friction, study)
+    or of plans (jump, targets).  Each reads the dataset PATH (or plan files) and writes one
+    figure, -o FILE (.png, .pdf or .svg); the same figures from Python: clio_reach.plot_map(df),
+    clio_reach.plot_plan(plan, cfg), ..."""
 
 
 @plot.command("map")
@@ -128,11 +140,11 @@ def map_cmd(results, mu, color, combine, log, config, overlay, compare, output):
     """Top view (X-Y) of the reachable targets of a sweep, one marker per (X, Y), coloured by
     a column combined over Z (the title says how); several mu give small multiples on one
     colour scale, or frontiers with --overlay."""
-    mus = _parse_mu(mu)
+    mus = _mus(mu)
     other = load_dataset(compare) if compare is not None else None
-    _sweep_view(results, config, output, "map", lambda df, scene: plots.plot_map(
+    _sweep_view(results, config, output, "map", lambda df, scene, anchors: plots.plot_map(
         df, mu=mus, color=color, overlay=overlay, scene=scene, combine=combine, log=log, compare=other,
-        compare_label=Path(compare).name if compare is not None else ""))
+        compare_label=Path(compare).name if compare is not None else "", anchors=anchors))
 
 
 @plot.command("side")
@@ -141,9 +153,9 @@ def map_cmd(results, mu, color, combine, log, config, overlay, compare, output):
 @_output_opt
 def side_cmd(results, mu, color, combine, log, config, output):
     """Side view (Y-Z, from the front of the wall) of a sweep, combined over X."""
-    mus = _parse_mu(mu)
-    _sweep_view(results, config, output, "side", lambda df, scene: plots.plot_side(
-        df, mu=mus, color=color, scene=scene, combine=combine, log=log))
+    mus = _mus(mu)
+    _sweep_view(results, config, output, "side", lambda df, scene, anchors: plots.plot_side(
+        df, mu=mus, color=color, scene=scene, combine=combine, log=log, anchors=anchors))
 
 
 @plot.command("slices")
@@ -155,19 +167,22 @@ def side_cmd(results, mu, color, combine, log, config, output):
 @_output_opt
 def slices_cmd(results, mu, color, combine, log, config, bands, output):
     """One top-view panel per Z band for one mu (needs --mu when the sweep has several)."""
-    mus = _parse_mu(mu)
+    mus = _mus(mu)
 
-    def draw(df, scene):
+    def draw(df, scene, anchors):
         levels = int(df["z_m"].round(6).nunique()) if "z_m" in df.columns else 0
         if bands is not None and levels and bands > levels:
             raise InputError("--bands", bands, f"a whole number from 1 to {levels} (the Z levels of the sweep)")
-        return plots.plot_slices(df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log)
+        return plots.plot_slices(df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log,
+                                 anchors=anchors)
 
     _sweep_view(results, config, output, "slices", draw)
 
 
-_one_mu_opt = click.option("--mu", "mu", multiple=True,
-                           help="Friction coefficient to show; needed when the sweep has several.")
+_one_mu_opt = mu_option(True, "Friction coefficient to show, one value; needed when the sweep has several.")
+_color_opt = click.option("--color", type=click.Choice(list(plots.COLOR_LABELS)), default="winch_energy_J",
+                          show_default=True, help="Column that colours the reachable targets (its unit is on the "
+                          "colour bar).")
 
 
 @plot.command("miss")
@@ -181,8 +196,9 @@ def miss_cmd(results, mu, config, output):
     iso-lines at 5, 10, 25 and 50 cm and the frontier."""
     from ..report.plot_fields import plot_miss
 
-    mus = _parse_mu(mu)
-    _sweep_view(results, config, output, "miss", lambda df, scene: plot_miss(df, mu=mus, scene=scene))
+    mus = _mus(mu)
+    _sweep_view(results, config, output, "miss", lambda df, scene, anchors: plot_miss(df, mu=mus, scene=scene,
+                                                                                anchors=anchors))
 
 
 @plot.command("mu-threshold")
@@ -193,21 +209,22 @@ def mu_threshold_cmd(results, output):
     target of that point is reachable."""
     from ..report.plot_fields import plot_mu_threshold
 
-    _sweep_view(results, None, output, "mu-threshold", lambda df, scene: plot_mu_threshold(df, scene=scene))
+    _sweep_view(results, None, output, "mu-threshold", lambda df, scene, anchors: plot_mu_threshold(
+        df, scene=scene, anchors=anchors))
 
 
 @plot.command("volume")
 @_results_arg
 @_one_mu_opt
-@click.option("--color", type=click.Choice(list(plots.COLOR_LABELS)), default="winch_energy_J", show_default=True,
-              help="Column that colours the voxels.")
+@_color_opt
 @_output_opt
 def volume_cmd(results, mu, color, output):
     """3-D view of the reachable volume of one mu: one voxel per reachable target."""
     from ..report.plot_volume import plot_volume
 
-    mus = _parse_mu(mu)
-    _sweep_view(results, None, output, "volume", lambda df, scene: plot_volume(df, mu=mus, color=color))
+    mus = _mus(mu)
+    _sweep_view(results, None, output, "volume", lambda df, scene, anchors: plot_volume(df, mu=mus, color=color,
+                                                                                    anchors=anchors))
 
 
 @plot.command("friction")
@@ -293,18 +310,17 @@ def load_plan(path: Path) -> dict:
 
 @plot.command("wall")
 @_results_arg
-@click.option("--mu", "mu", default=None, type=float, help="Friction coefficient to show (default: the first).")
-@click.option("--color", default="winch_energy_J", show_default=True,
-              help="Column that colours the reachable targets: " + ", ".join(plots.COLOR_LABELS) + ".")
+@_one_mu_opt
+@_color_opt
 @click.option("--misses", is_flag=True, help="Colour the targets not reached by their miss distance.")
 @click.option("--view", type=click.Choice(["front", "3d"]), default="front", show_default=True,
               help="front: the map facing the wall; 3d: the wall with one replayed jump.")
-@click.option("--target", "target_yz", nargs=2, type=float, default=None, metavar="Y Z",
-              help="3d: the reachable target nearest this (Y, Z) [m] (default: the median-energy one).")
+@click.option("--target", nargs=3, type=float, default=None, metavar="X Y Z",
+              help="3d: the reachable target nearest this point (X, Y, Z) [m] (default: the median-energy one).")
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Config of the wall; default: the config stored with the sweep.")
 @_output_opt
-def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
+def wall_cmd(results, mu, color, misses, view, target, config, output):
     """Targets on the wall seen facing it (Y right, Z up) on the relief, or a 3-D view of the
     wall with one planned jump (clio_reach.report.wall_maps)."""
     from ..report import wall_maps
@@ -320,7 +336,7 @@ def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
         if not text:
             raise InputError("--config", "(missing)", "the sweep's config (none is stored with the dataset)")
         cfg = load_config_text(text)
-    anchors = [tuple(getattr(a, "position_m", a)) for a in getattr(cfg.robot, "anchors", ())] or [(0.0, 0.0, 0.0)]
+    anchors = config_anchors(cfg)
     if view == "front":
         fig = wall_maps.plot_wall(df, cfg.scene, mu=mu, color=color, misses=misses, anchors=anchors,
                                   p0=np.asarray(cfg.p0_m, float))
@@ -328,12 +344,12 @@ def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
         from ..fullbody.validate import plan_from_row
         from ..jump.simulate import replay_plan
 
-        row = wall_maps.pick_row(df, mu, target_yz)
+        row = wall_maps.pick_row(df, mu, target)
         plan = plan_from_row(row)   # every rope's Fr and the 3-D push when the row has them
         rep = replay_plan(plan, cfg.scene, cfg.robot)
         fig = wall_maps.plot_wall_3d(cfg.scene, rep.x, plan["p0_m"], plan["target_m"], anchors,
-                                     title=f"jump to (Y, Z) = ({row['y_m']:g}, {row['z_m']:g}) m, "
-                                           f"mu = {row['mu']:g}, {row['winch_energy_J']:.0f} J")
+                                     title=f"jump to (X, Y, Z) = ({row['x_m']:.2f}, {row['y_m']:g}, {row['z_m']:g}) m, "
+                                           f"μ = {row['mu']:g}, {row['winch_energy_J']:.0f} J")
     _written(_save(fig, out))
 
 
@@ -342,12 +358,17 @@ def wall_cmd(results, mu, color, misses, view, target_yz, config, output):
 @click.option("--reference", type=click.Path(path_type=Path), default=None,
               help="A dataset folder drawn as a dashed line (e.g. results/one-vs-two-ropes/ropes=1, the single rope).")
 @click.option("--reference-label", default="single rope", show_default=True, help="The reference's legend label.")
+@click.option("--quantity", type=click.Choice(["reachable", "area", "wall-area", "volume", "energy"]), default=None,
+              help="What to draw: the reachable count, the top-view area [m²], the wall area [m²], the volume [m³] "
+                   "or the median winch energy [J] (default: wall-area for targets on a wall, area for one "
+                   "height, else volume).")
 @_output_opt
-def study_cmd(results, reference, reference_label, output):
-    """Reachable wall area against the study value of a study folder ([sweep.study]), one point
-    per value; the same numbers are written beside the figure as <figure stem>.csv and .md."""
+def study_cmd(results, reference, reference_label, quantity, output):
+    """A quantity of each value's dataset against the study value of a study folder
+    ([sweep.study]), one point per value; the same numbers are written beside the figure as
+    <figure stem>.csv and .md."""
     from ..sweeps.study import load_study, read_study_metadata, summarise_study, wall_area_m2
-    from ..report.plot_study_area import plot_study_area, study_table, table_markdown
+    from ..report.plot_study_area import default_quantity, plot_study_area, study_table, table_markdown
     from ..sweeps.summary import summarise
 
     out = _output(output, results, "study")
@@ -355,14 +376,16 @@ def study_cmd(results, reference, reference_label, output):
     if meta is None:
         raise InputError("PATH", str(results), "a study folder (a sweep of a config with [sweep.study])")
     column = meta["column"]
-    table = summarise_study(load_study(results), column)
+    rows = load_study(results)
+    table = summarise_study(rows, column)
+    quantity = quantity or default_quantity(rows, column)
     ref = None
     if reference is not None:
         rdf = load_dataset(reference)
         ref = summarise(rdf)
         ref["reachable_wall_area_m2"] = [wall_area_m2(rdf[rdf["mu"].astype(float).round(6) == round(float(m), 6)])
                                          for m in ref["mu"]]
-    fig = plot_study_area(table, column, ref, reference_label)
+    fig = plot_study_area(table, column, ref, reference_label, quantity)
     written = [_save(fig, out)]
     t = study_table(table, column, ref, reference_label)
     csv_path, md_path = out.with_suffix(".csv"), out.with_suffix(".md")

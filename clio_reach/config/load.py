@@ -9,23 +9,30 @@ import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from ..jump.ocp import OCPSettings, Weights
+from ..jump.ocp import PUSH_STAGE_PULSES, OCPSettings, Weights
 from ..jump.planner import CheckSettings
 from ..physics.targets import SurfaceGrid
 from .points import _experiments, _jump_section
 from .robot import _robot_section
 from .scene import _scene_section
-from .settings import Config
+from .settings import Config, ocp_table
+from .study import parse_study, to_toml, variant_data, variant_text
 from .sweep import _sweep_section
 from .values import _check_keys, _dataclass_section, check_name
 
 SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments")
 
 
-def parse_config(data: dict, name: str, text: str = "") -> Config:
+MAX_CONFIG_BYTES = 1_000_000   # the largest config read [bytes] (the shipped ones: < 10 kB)
+
+
+def parse_config(data: dict, name: str, text: str = "", base=None) -> Config:
+    """The :class:`Config` of a config's parsed TOML ``data``, every value checked (once) and the
+    couplings of the sections too; ``name``: its name unless it names itself; ``text``: its
+    TOML; ``base``: the folder its relative paths are resolved against (its file's folder)."""
     _check_keys("", data, SECTIONS)
     robot, pulse = _robot_section(data.get("robot", {}))
-    ocp = _dataclass_section("ocp", data.get("ocp", {}), OCPSettings)
+    ocp = _dataclass_section("ocp", ocp_table(data.get("ocp", {})), OCPSettings)
     if pulse is not None:
         given = data.get("ocp", {}).get("impulse_model")
         if given is not None and given != pulse:
@@ -35,12 +42,10 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
     checks = _dataclass_section("checks", data.get("checks", {}), CheckSettings)
     if ocp.tf_min_s >= ocp.tf_max_s:
         raise InputError("ocp.tf_min_s", ocp.tf_min_s, f"a number < ocp.tf_max_s = {ocp.tf_max_s:g}")
-    # relative 1e-12: N tth is rounded (12 x 0.025 s = 0.30000000000000004 s), tf_min_s = 0.3 is meant
-    if ocp.impulse_model in ("gaussian", "box") and ocp.tf_min_s < ocp.n_intervals * robot.tth_s * (1 - 1e-12):
+    if ocp.impulse_model in PUSH_STAGE_PULSES and ocp.tf_min_s <= robot.tth_s:  # the push [0, Tth] is an interval
         raise InputError("ocp.tf_min_s", ocp.tf_min_s,
-                         f">= ocp.n_intervals * robot.tth_s = {ocp.n_intervals * robot.tth_s:g} s for the "
-                         f"{ocp.impulse_model} thrust")
-    scene = _scene_section(data.get("scene", {}))
+                         f"> robot.tth_s = {robot.tth_s:g} s for the {ocp.impulse_model} pulse (the push lasts Tth)")
+    scene = _scene_section(data.get("scene", {}), base)
     p0 = _jump_section(data.get("jump"), scene, robot, checks.landing_tol_m)
     sw = data.get("sweep", {})
     sweep = _sweep_section(sw, scene)
@@ -48,51 +53,81 @@ def parse_config(data: dict, name: str, text: str = "") -> Config:
 
     cname = check_name(data.get("name", name), "name" if "name" in data else "name (the config file's name)")
     study = None
-    if "study" in sw:  # one sweep per value (clio_reach.sweeps.study): each value's config checked here
-        from ..sweeps.study import parse_study, variant_data
-
+    if "study" in sw:  # one sweep per value (clio_reach.sweeps.study): each value's config parsed here, once
         study = parse_study(sw["study"], data)
+        variants = []
         for i, v in enumerate(study.values):
             variant = variant_data(data, study, v, f"sweep.study.values[{i}]")
             try:
-                parse_config(variant, name)
+                vcfg = parse_config(variant, cname, variant_text(cname, study, v, variant), base)
             except InputError as exc:
                 raise InputError(f"sweep.study.values[{i}]", v, f"{exc.field}: {exc.allowed}") from None
+            variants.append((v, vcfg))
+        study = dataclasses.replace(study, variants=tuple(variants))
     return Config(name=cname, robot=robot, ocp=ocp, weights=weights, checks=checks, scene=scene,
                   p0_m=p0, sweep=sweep, experiments=exps, source_text=text, study=study)
 
 
 def load_config_text(text: str, name: str = "config", path: str | None = None) -> Config:
-    """Parse and validate a config's TOML text (``path``: where it was read, for messages)."""
+    """Parse and validate a config's TOML text (``path``: where it was read, for messages and
+    as the folder its relative paths are resolved against)."""
+    field, value = ("--config", path) if path else ("config", name)
+    if len(text) > MAX_CONFIG_BYTES:
+        raise InputError(field, value, f"a config of at most {MAX_CONFIG_BYTES} bytes")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError("--config" if path else "config", path or name, "valid TOML", str(exc)) from None
-    return parse_config(data, name, text)
+        raise InputError(field, value, "valid TOML", str(exc)) from None
+    except RecursionError:  # 5000 nested arrays: tomllib recurses once per level
+        raise InputError(field, value, "valid TOML", "nested too deeply") from None
+    base = Path(path).parent if path else None
+    if base is not None and _absolute_paths(data, base):  # the workers read the text: no relative path in it
+        text = (f"# {path}, its relative paths resolved against its folder {base}\n"
+                + to_toml(data))
+    try:
+        return parse_config(data, name, text, base)
+    except RecursionError:  # a deep value carried into a check (a list of lists of lists ...)
+        raise InputError(field, value, "valid TOML of clio-reach's sections", "a value nested too deeply") from None
+
+
+def _absolute_paths(data: dict, base: Path) -> bool:
+    """Make the relative paths of a config's ``data`` that name a file in the config's folder
+    ``base`` absolute (``scene.wall.file``); a path that names a file relative to the working
+    folder as well (how clio-reach read it before) is kept as it is, so its result hash too.
+    True when ``data`` changed."""
+    wall = data.get("scene", {}).get("wall") if isinstance(data.get("scene"), dict) else None
+    file = wall.get("file") if isinstance(wall, dict) else None
+    if not isinstance(file, str) or Path(file).expanduser().is_absolute():
+        return False
+    here = base / Path(file).expanduser()
+    try:
+        if not here.is_file() or (Path(file).is_file() and here.resolve() == Path(file).resolve()):
+            return False
+        wall["file"] = str(here.resolve())
+    except OSError:
+        return False
+    return True
 
 
 def load_config(path) -> Config:
+    """The config in the TOML file ``path`` (at most :data:`MAX_CONFIG_BYTES`, read with that
+    limit: ``--config /dev/zero`` reads no more)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise InputError("--config", str(path), "a readable TOML file", exc.__class__.__name__) from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise InputError("--config", str(path), f"a config file of at most {MAX_CONFIG_BYTES} bytes")
+    try:
+        text = raw.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")  # as read_text reads it
+    except UnicodeDecodeError as exc:
         raise InputError("--config", str(path), "a readable TOML file", exc.__class__.__name__) from None
     return load_config_text(text, path.stem, str(path))
 
 
 GRID_PATCH = "grid"  # make_planner's default patch: the config's surface grid's
-
-
-def one_jump_config(cfg: Config) -> Config:
-    """The config that one jump outside a sweep is planned with (``clio-reach solve``,
-    :func:`clio_reach.plan_jump`): ``[ocp] solver = "fatrop"`` plans with IPOPT alone there.
-    libfatrop has no time limit and can loop for ever (:mod:`clio_reach.jump.hard_limit`); a
-    sweep's worker is ended and its task re-run with IPOPT, but nothing may end the user's own
-    process.  One jump gains little from fatrop either: its first start is IPOPT's (a cold
-    start), fatrop serves the warm starts along a sweep's chains."""
-    if cfg.ocp.solver != "fatrop":
-        return cfg
-    return dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="ipopt"))
 
 
 def make_planner(cfg: Config, verbose: bool = False, patch=GRID_PATCH):

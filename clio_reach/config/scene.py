@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -15,8 +16,9 @@ from ..physics.scene import HalfCone, Plane, Scene, Wall
 from .values import _bounded, _check_keys, _number, _vec3
 
 
-def _scene_section(table) -> Scene:
-    """[scene]: the obstacles ``[[scene.obstacles]]`` and the wall ``[scene.wall]``."""
+def _scene_section(table, base=None) -> Scene:
+    """[scene]: the obstacles ``[[scene.obstacles]]`` and the wall ``[scene.wall]`` (``base``:
+    the config file's folder, which a relative wall file is resolved against)."""
     if not isinstance(table, dict):
         raise InputError("scene", table, "a table")
     _check_keys("scene.", table, ("obstacles", "wall"))
@@ -24,7 +26,7 @@ def _scene_section(table) -> Scene:
     if not isinstance(obs_list, list):
         raise InputError("scene.obstacles", obs_list, "a list of tables [[scene.obstacles]]")
     return Scene(obstacles=tuple(_obstacle(i, o) for i, o in enumerate(obs_list)),
-                 wall=_wall(table.get("wall", {})))
+                 wall=_wall(table.get("wall", {}), base))
 
 
 def _obstacle(i: int, table) -> HalfCone:
@@ -52,7 +54,7 @@ WALL_MAX_EXTENT_M = 1000.0
 WALL_GENERATOR_MAX = {"depth_m": 50.0, "roughness_m": 10.0, "ridges": 100, "bulges": 500, "spacing_m": 100.0}
 
 
-def _wall(table):
+def _wall(table, base=None):
     """The wall of ``[scene.wall]``: kind "plane" (X = 0, or point_m and normal) or "heightmap"
     (``file``, or a ``[scene.wall.generate]`` table: see :mod:`clio_reach.physics.heightmap`)."""
     from ..physics.heightmap import MAX_NODES, HeightMap, ReliefSpec, check_grid, generate_relief, load_wall_file
@@ -86,7 +88,7 @@ def _wall(table):
     if "file" in table:
         if not isinstance(table["file"], str):
             raise InputError(f"{f}.file", table["file"], "a path to an .npz or .csv file")
-        y, z, x = load_wall_file(table["file"], f"{f}.file")
+        y, z, x = load_wall_file(wall_path(table["file"], base, f"{f}.file"), f"{f}.file")
         return HeightMap(y, z, x, name=name, source={"file": table["file"]})
     gen = table["generate"]
     fg = f"{f}.generate"
@@ -129,3 +131,21 @@ def _wall(table):
         raise InputError(f"{fg}.spacing_m", spec.spacing_m, f"a spacing giving at most {MAX_NODES} nodes (got {n})")
     y, z, x = check_grid(fg, *generate_relief(spec))
     return HeightMap(y, z, x, name=name, source={"generate": dataclasses.asdict(spec)})
+
+
+def wall_path(file: str, base, fieldname: str = "scene.wall.file") -> Path:
+    """The file a config's relative path names: relative to the config file's folder ``base``
+    (None: a config given as text, relative to the working folder).  A path that exists only
+    relative to the working folder (how clio-reach read it before) is still found there.
+    InputError naming the paths tried when none exists."""
+    p = Path(file).expanduser()
+    if p.is_absolute() or base is None:
+        tried = [p]
+    else:
+        tried = [Path(base) / p, p]
+    for t in tried:
+        if t.is_file():
+            return t
+    where = " or ".join(str(t) for t in dict.fromkeys(tried))
+    raise InputError(fieldname, file, f"an existing .npz or .csv file, relative to the config's folder "
+                     f"(tried {where})")

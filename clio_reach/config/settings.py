@@ -13,18 +13,33 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import __version__
-from ..jump.ocp import OCPSettings, Weights
+from ..errors import InputError
+from ..jump.ocp import PUSH_STAGE_PULSES, REMOVED_KEYS, OCPSettings, Weights
 from ..jump.planner import CheckSettings
 from ..physics.model import RobotParams
 from ..physics.scene import Scene
 from ..physics.targets import SurfaceGrid
+from .grow import GrowSettings
+from .study import Study
 
 # RobotParams / Weights fields that came with the robot as data: left out of the result hash at
 # their defaults, so that today's configs keep their hash (and their stored sweeps)
 _NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0,
                          "impulse_max_Ns": 0.0},
-               "weights": {"kinetic": "true", "effort_time": "physical"},
-               "ocp": {"mid_jump_clearance_m": 0.0, "solver": "ipopt"}}
+               "weights": {"kinetic": "true", "effort_time": "physical", "w_dFr": 0.0},
+               "ocp": {"mid_jump_clearance_m": 0.0, "terminal_tol_m": 0.0}}
+
+
+def ocp_table(table):
+    """The ``[ocp]`` table less its removed keys (:data:`clio_reach.jump.ocp.REMOVED_KEYS`),
+    each accepted only at the one value the code always uses (a config, or a stored dataset's,
+    that gave it plans as before and keeps its hash); any other value is bad input naming it."""
+    if not isinstance(table, dict):
+        return table
+    for key, (value, why) in REMOVED_KEYS.items():
+        if key in table and not (type(table[key]) is type(value) and table[key] == value):
+            raise InputError(f"ocp.{key}", table[key], f"{value!r} or leave it out (a removed key: {why})")
+    return {k: v for k, v in table.items() if k not in REMOVED_KEYS}
 
 
 @dataclass(frozen=True)
@@ -61,7 +76,7 @@ class SweepSettings:
     backend: str = "loky"
     scheduler: str = ""
     store_every_s: float = 2.0
-    grow: object = None  # [sweep.grow] (clio_reach.sweeps.grow.GrowSettings); not in the hash
+    grow: GrowSettings | None = None  # [sweep.grow] (clio_reach.config.grow); not in the hash
 
 
 @dataclass(frozen=True)
@@ -83,7 +98,7 @@ class Config:
     sweep: SweepSettings
     experiments: tuple = field(default_factory=tuple)
     source_text: str = ""
-    study: object = None  # [sweep.study] (clio_reach.sweeps.study.Study): one sweep per value; not in the hash
+    study: Study | None = None  # [sweep.study] (clio_reach.config.study): one sweep per value; not in the hash
 
     def result_hash(self) -> str:
         """Hash of everything that decides a row's result (not the mu list, jobs or backend,
@@ -124,9 +139,15 @@ class Config:
             g = d.pop("grid")
             if g is not None:
                 d["target"] = g
+        d["ocp"].update({k: v for k, (v, _) in REMOVED_KEYS.items()})  # their one value: the hash they had
         d["ocp"].pop("verbose", None)
         d["ocp"].pop("compiled", None)   # the same iterates, compiled or interpreted
+        # the same verdicts with either solver (fatrop falls back to IPOPT where it fails): a
+        # dataset keeps its hash, and resumes, when the default solver changed (ipopt -> fatrop)
+        d["ocp"].pop("solver", None)
         d["ocp"].pop("max_wall_time_s", None)
+        if self.ocp.impulse_model in PUSH_STAGE_PULSES:  # the push its own control interval: other plans than before
+            d["ocp"]["push_interval"] = "own"
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -1,6 +1,6 @@
 """``[sweep]``: the mu list, the targets (a box grid ``[sweep.grid]`` or a grid on a surface
 ``[sweep.surface_grid]``, with an optional landing patch), the parallel settings, the time
-limit, ``[sweep.grow]`` (:mod:`clio_reach.sweeps.grow`); the landing patch of ``solve
+limit, ``[sweep.grow]`` (:mod:`clio_reach.config.grow`); the landing patch of ``solve
 --patch-m``; the size of a sweep (bounded by ``MAX_TARGETS``).
 """
 
@@ -15,12 +15,14 @@ from ..errors import InputError
 from ..physics.scene import Scene
 from ..physics.targets import SurfaceGrid, find_surface, surface_front_x
 from .settings import Config, Grid, SweepSettings
+from .grow import parse_grow
 from .values import _INT_BOUNDS, _bounded, _check_keys, _coord, _number, check_jobs, check_mu
 
 MIN_GRID_STEP_M = 1e-3   # the finest grid step [m]
 MAX_AXIS_VALUES = 100000
 MAX_TARGETS = 200000     # targets of a sweep (mirrored targets and every mu counted); --max-targets
 MAX_TIME_LIMIT_S = 3600.0
+MIN_TIME_LIMIT_S = 0.1     # the shortest per-target time limit [s]: a solve takes longer than that
 
 
 def _sweep_section(sw, scene: Scene) -> SweepSettings:
@@ -54,7 +56,7 @@ def _sweep_section(sw, scene: Scene) -> SweepSettings:
         raise InputError("sweep.mirror", mirror, "'auto', 'yes' or 'no'")
     jobs = check_jobs(_number("sweep.jobs", sw.get("jobs", 0), integer=True), "sweep.jobs", allow_zero=True)
     tl = float(_number("sweep.target_time_limit_s", sw.get("target_time_limit_s", 30.0)))
-    _bounded("sweep.target_time_limit_s", tl, 0.0, True, MAX_TIME_LIMIT_S, "s")
+    _bounded("sweep.target_time_limit_s", tl, MIN_TIME_LIMIT_S, False, MAX_TIME_LIMIT_S, "s")
     rm = float(_number("sweep.retry_miss_m", sw.get("retry_miss_m", 0.15)))
     _bounded("sweep.retry_miss_m", rm, 0.0, False, 100.0, "m")
     si = _number("sweep.screen_intervals", sw.get("screen_intervals", 10), integer=True)
@@ -68,8 +70,6 @@ def _sweep_section(sw, scene: Scene) -> SweepSettings:
         raise InputError("sweep.scheduler", scheduler, "a string like 'tcp://host:8786'")
     every = float(_number("sweep.store_every_s", sw.get("store_every_s", 2.0)))
     _bounded("sweep.store_every_s", every, 0.0, False, MAX_TIME_LIMIT_S, "s")
-    from ..sweeps.grow import parse_grow  # growing the grid until the region closes
-
     return SweepSettings(mu=mu, grid=grid, mirror=mirror, jobs=jobs, target_time_limit_s=tl,
                          retry_miss_m=rm, screen_intervals=si, backend=backend, scheduler=scheduler,
                          store_every_s=every, grow=parse_grow(sw.get("grow")))

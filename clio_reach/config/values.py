@@ -18,21 +18,22 @@ from ..physics.leg import PUSH_DIMS, PUSH_FRAMES
 # not listed here (e.g. one a new section adds) gets the generic bounds below, so no number can
 # be unbounded: 1e308 as a mass or a time limit is refused, not carried into a sweep.
 _BOUNDS = {
-    # robot (Table I ranges widened by orders of magnitude)
-    "mass_kg": (0.0, True, 1000.0), "fu_max_N": (0.0, True, 1e5), "fr_max_N": (0.0, True, 1e5),
-    "tth_s": (0.0, True, 1.0), "g_mps2": (0.0, True, 100.0), "leg_reach_m": (0.0, True, 10.0),
+    # robot (Table I ranges widened by orders of magnitude; the lowest: a meaningful robot, so
+    # that 1e-300 kg or N is refused rather than turned into a dataset of errors)
+    "mass_kg": (0.01, False, 1000.0), "fu_max_N": (0.01, False, 1e5), "fr_max_N": (0.01, False, 1e5),
+    "tth_s": (1e-4, False, 1.0), "g_mps2": (0.01, False, 100.0), "leg_reach_m": (1e-3, False, 10.0),
     "foot_offset_m": (0.0, False, 10.0), "impulse_max_Ns": (0.0, False, 1e5),  # 0: no offset, no cap
-    # ocp
-    "tf_min_s": (0.0, True, 60.0), "tf_max_s": (0.0, True, 60.0), "max_wall_time_s": (0.0, True, 3600.0),
-    "tol": (0.0, True, 1.0), "soft_delta_m2": (0.0, True, 100.0), "warm_mu_init": (0.0, True, 1e3),
-    "warm_bound_push": (0.0, True, 1.0), "l_min_m": (0.0, True, 1000.0), "anchor_margin_m": (0.0, False, 10.0),
-    "mid_jump_clearance_m": (0.0, False, 100.0),  # 0: off
+    # ocp (times: at least a millisecond of flight, 10 ms of a solver's time)
+    "tf_min_s": (1e-3, False, 60.0), "tf_max_s": (1e-3, False, 60.0), "max_wall_time_s": (0.01, False, 3600.0),
+    "tol": (1e-16, False, 1.0),
+    "l_min_m": (1e-3, False, 1000.0), "anchor_margin_m": (0.0, False, 10.0),
+    "mid_jump_clearance_m": (0.0, False, 100.0), "terminal_tol_m": (0.0, False, 10.0),  # 0: off
     # weights
-    "w_t": (0.0, False, 1e6), "w_E": (0.0, False, 1e6), "w_Fr": (0.0, False, 1e6),
-    # checks
-    "verify_tol_m": (0.0, True, 10.0), "violation_tol_m": (0.0, True, 10.0), "miss_tol_m": (0.0, True, 10.0),
+    "w_t": (0.0, False, 1e6), "w_E": (0.0, False, 1e6), "w_Fr": (0.0, False, 1e6), "w_dFr": (0.0, False, 1e6),
+    # checks (tolerances: at least a nanometre, far below any replay's error)
+    "verify_tol_m": (1e-9, False, 10.0), "violation_tol_m": (1e-9, False, 10.0), "miss_tol_m": (1e-9, False, 10.0),
     "wall_clearance_m": (0.0, False, 10.0), "obstacle_clearance_m": (0.0, False, 10.0),
-    "landing_tol_m": (0.0, False, 10.0), "landing_radius_m": (0.0, True, 10.0),
+    "landing_tol_m": (0.0, False, 10.0), "landing_radius_m": (1e-4, False, 10.0),
 }
 FLOAT_BOUND = 1e6        # |value| of a float field without its own bounds
 _INT_BOUNDS = {"n_intervals": (2, 1000), "degree": (1, 9), "substeps": (1, 20), "thrust_intervals": (1, 100),
@@ -42,7 +43,7 @@ MAX_COORD_M = 1000.0     # |coordinate| of a point (p0, targets, grid values, ob
 MAX_MU = 10.0            # the largest friction coefficient
 MAX_JOBS_PER_CORE = 4    # --jobs / sweep.jobs at most this many times the cores
 NAME_RE = r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}"  # a config's name: one folder name under results/
-_CHOICES = {"impulse_model": IMPULSE_MODELS, "terminal": ("hard", "soft"), "transcription": TRANSCRIPTIONS,
+_CHOICES = {"impulse_model": IMPULSE_MODELS, "transcription": TRANSCRIPTIONS,
             "solver": SOLVERS, "compiled": (True, False, "cached"),
             "push": PUSH_DIMS, "push_frame": PUSH_FRAMES, "kinetic": KINETIC_COSTS, "effort_time": EFFORT_TIMES}
 

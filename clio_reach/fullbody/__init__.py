@@ -10,7 +10,7 @@ without it).
   ``tau_leg = h_leg - J_leg^T F_c``, flight with the planned Fr(t)) and :func:`run_plan`;
 * :mod:`.validate` -- :func:`validate_plan` (landing errors, jump length, %), the validation figure,
   plan files and dataset rows;
-* :mod:`.cli` -- the ``validate`` click command.
+* the ``validate`` click command is :mod:`clio_reach.cli.fullbody`.
 
 Example::
 

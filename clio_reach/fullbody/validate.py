@@ -10,7 +10,7 @@ model (:func:`~clio_reach.fullbody.controller.run_plan`) and on the simplified m
 * ``error_vs_simplified_m`` -- |CoM_full(tf) - p_simplified(tf)| [m];
 * ``simplified_error_m`` -- the same distance of p_simplified(tf) from the target [m] (the point
   error |p - target| is ``*_point_error_m``, the same number for a point target);
-* ``jump_length_m`` -- the paper's normalisation |l_f - l_0| (:func:`clio_reach.jump.planner.jump_length_m`);
+* ``jump_length_m`` -- the lift-off-to-landing distance |pf - p0| (:func:`clio_reach.jump.planner.jump_length_m`);
 * ``error_pct`` -- 100 landing_error / jump_length.
 
 The error over time (the paper's Fig. "Validation of the optimization results") is the distance
@@ -34,7 +34,7 @@ from ..jump.planner import hermite_path, jump_length_m
 from ..physics.scene import HalfCone, Scene
 from ..jump.plan_check import check_foot_offset, check_ropes
 from ..physics.targets import Patch, SurfaceGrid, com_point, find_surface, foot_point, landing_distance
-from .controller import ControllerSettings, FullBodyRun, check_plan, run_plan
+from .controller import ANCHOR_M, ControllerSettings, FullBodyRun, check_plan, run_plan
 from .mjcf import FullBodyParams
 
 
@@ -116,7 +116,8 @@ class Validation:
 
 
 def r_profile(v: Validation) -> str:
-    return v.settings.thrust_profile or ("gaussian" if v.impulse_model == "gaussian" else "constant")
+    """The thrust's profile the leg delivered: "constant", "gaussian" or "gaussian_fraction"."""
+    return v.run.thrust.profile_name
 
 
 def _collocation_groups(t: np.ndarray):
@@ -258,7 +259,7 @@ def simplified_check(p: dict, scene: Scene, params: RobotParams, cfg=None) -> Si
         thr = path_thresholds(scene, p["p0_m"], [checks.wall_clearance_m]
                               + [checks.obstacle_clearance_m] * len(scene.obstacles))
     rp = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in p.items()}
-    rep, status, reason = replay_and_verify(rp, scene, params, checks, ocp.mid_jump_clearance_m, thr, patch)
+    rep, status, reason = replay_and_verify(rp, scene, params, checks, ocp, thr, patch)
     if rep is None:
         raise InputError("plan", "a replay that fails", "a plan the simplified model replays", reason)
     end = rep.x[-1, 0:3]
@@ -293,6 +294,11 @@ def validate_plan(plan: dict, scene: Scene | None = None, fb: FullBodyParams | N
         raise InputError("--full-body", f"a robot with {len(params.ropes)} ropes",
                          "a one-rope robot (the 9-DoF model has one rope; the two-rope robot is checked "
                          "on the simplified model: validate without --full-body)")
+    anchor = [float(c) for c in params.ropes[0].position_m]
+    if anchor != list(ANCHOR_M):
+        raise InputError("--full-body", f"a rope anchored at {anchor} m",
+                         f"a rope anchored at {list(ANCHOR_M)} m (the 9-DoF model hangs from the origin; "
+                         "check this robot on the simplified model: validate without --full-body)")
     check = simplified_check(p, scene, params, cfg)
     mu_sim = float(p.get("mu", 0.7) if mu is None else mu)
     run = run_plan(p, scene, fb, mu_sim, settings)
@@ -341,11 +347,11 @@ def validation_figure(vals, title: str | None = None, max_error_pct: float | Non
     saved at 300 dpi by :func:`clio_reach.report.plot_style.save_figure`."""
     import matplotlib as mpl
 
-    from ..report.plot_style import COLUMN_WIDTH_IN, STYLE, _figure
+    from ..report.plot_style import COLUMN_WIDTH_IN, STYLE, new_figure
 
     vals = list(vals)
     with mpl.rc_context(STYLE):
-        return _validation_figure(vals, title, max_error_pct, _figure(COLUMN_WIDTH_IN, 4.2))
+        return _validation_figure(vals, title, max_error_pct, new_figure(COLUMN_WIDTH_IN, 4.2))
 
 
 def _validation_figure(vals, title, max_error_pct, fig):
@@ -414,7 +420,7 @@ def plan_from_row(row, defaults: dict | None = None) -> dict:
         except (TypeError, ValueError):
             raise InputError("row", "no target", "a row with target_m or x_m, y_m, z_m") from None
     plan["target_m"] = tgt
-    for k in ("p0_m", "normal", "tangent", "fr_N", "fr_ropes_N", "path_t_s", "path_m", "path_v_mps"):
+    for k in ("p0_m", "normal", "tangent", "fr_N", "fr_ropes_N", "t_controls_s", "path_t_s", "path_m", "path_v_mps"):
         v = _listish(get(k, None))
         if v is None and k in d:
             v = d[k]

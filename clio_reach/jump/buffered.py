@@ -58,6 +58,10 @@ class BufferedCall:
             b = self._local.b = (buf, run, ins, outs, mem)
         return b
 
+    def ready(self) -> None:
+        """Make this thread's buffer now (e.g. before a fork, so that the child need not)."""
+        self._buffer()
+
     def __call__(self, **inputs) -> dict:
         unknown = set(inputs) - set(self.names_in)
         if unknown:

@@ -18,16 +18,28 @@ The cache: one ``<key>.so`` per NLP in :func:`cache_dir` (``$CLIO_REACH_CACHE``,
 constraints, which determine the derivatives), the CasADi version, the compiler and its flags:
 any change of the model, the scene, the settings or the code that builds the NLP gives a new
 key.  A library is compiled into a temporary file and renamed into place (atomic: a reader
-never sees half a file); a process that finds another one compiling the same key (a lock file)
-goes on interpreted rather than waiting.  Without a working C compiler (``$CC``, else ``cc``)
+never sees half a file), after its size and SHA-256 were written beside it (``<name>.sum``); a
+library is loaded only when it matches them (a truncated or altered file would crash the
+process in ``dlopen``: it is removed instead, with a one-line notice, and compiled again or
+left interpreted), and one without them (a crash between the two renames) is compiled again.
+A process that finds another one compiling the same key (a lock file) goes on interpreted rather
+than waiting.  Without a working C compiler (``$CC``, else ``cc``), or when the cache folder
+cannot be used (``$CLIO_REACH_CACHE`` a file, or a folder that cannot be created or written),
 the NLP stays interpreted, with a one-line notice.
+
+A compile never blocks a run: a missing library is compiled in the background, by a detached
+process (``nice``; the C source is generated here, the compiler runs there, ~20 s to a minute an
+NLP), while the run goes on interpreted (``CLIO_REACH_NO_COMPILE=1``: nothing is compiled, as in
+the test suite); the next run (or a sweep's worker at its next task,
+:meth:`~clio_reach.jump.solver.JumpSolver.load_new_libraries`) loads it.  ``clio-reach compile``
+compiles in the foreground (:func:`foreground`).
 
 A library in the cache serves every run of its NLP but those with ``compiled = false``: the
 results are the same to the bit (tests/test_compiled.py), only faster, and a fresh process
-skips the derivative build.  The default, ``compiled = "cached"``, compiles nothing;
-``compiled = true`` compiles what is missing, as does
-``clio-reach compile`` for the NLPs of a config's sweep and experiments, e.g. before many
-``clio-reach solve`` runs (the 12 m jump: 0.43 s a process, cached, against 0.77 s).
+skips the derivative build.  ``compiled = true`` (the default) compiles what is missing, in the
+background; ``compiled = "cached"`` compiles nothing, ``clio-reach compile`` fills the cache for
+the NLPs of a config's sweep and experiments (the 12 m jump: 0.43 s a process, cached, against
+0.77 s).
 
 fatrop (``[ocp] solver = "fatrop"``) takes no derivative functions as options, but it asks
 its NLP (the stage-wise one, :mod:`clio_reach.jump.stages`) for them by name (``nlp_f``,
@@ -61,10 +73,88 @@ DERIVATIVES = (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "n
 _notices: set = set()
 
 
+CACHE_ENV = "CLIO_REACH_CACHE"
+NO_COMPILE_ENV = "CLIO_REACH_NO_COMPILE"   # "1": compile nothing (CI, the test suite); cached ones load
+_foreground = False   # compile in this process (clio-reach compile), not in the background
+
+
 def cache_dir() -> Path:
     """The folder of the compiled NLPs: ``$CLIO_REACH_CACHE`` or ``~/.cache/clio-reach/nlp``."""
-    env = os.environ.get("CLIO_REACH_CACHE")
+    env = os.environ.get(CACHE_ENV)
     return Path(env) if env else Path.home() / ".cache" / "clio-reach" / "nlp"
+
+
+def cache_problem() -> str | None:
+    """Why the cache folder cannot be used (created, written), or None when it can."""
+    folder = cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"{exc.__class__.__name__}: {exc.strerror or exc}"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return "not writable"
+    return None
+
+
+def usable_cache(notice: bool = True) -> Path | None:
+    """The cache folder, or None (with a one-line notice) when it cannot be used."""
+    problem = cache_problem()
+    if problem is None:
+        return cache_dir()
+    if notice:
+        _notice(f"{CACHE_ENV}={os.environ.get(CACHE_ENV, '')!s} ({cache_dir()}) is not a usable folder "
+                f"({problem}): the NLP stays interpreted")
+    return None
+
+
+def in_foreground() -> bool:
+    """Whether compiles run in this process (:func:`foreground`)."""
+    return _foreground
+
+
+def may_compile() -> bool:
+    """Whether this process may start a compile: not under ``CLIO_REACH_NO_COMPILE=1`` (a sweep's
+    workers, the test suite), unless :func:`foreground`."""
+    return _foreground or os.environ.get(NO_COMPILE_ENV) != "1"
+
+
+def detached(code: str, payload) -> None:
+    """Run the Python ``code`` in a detached process at a low priority (``nice``), in the
+    foreground mode there, with ``payload`` (pickled) as ``payload``: a compile that outlives
+    the run that asked for it, and that no one waits for.  Nothing when the cache is unusable."""
+    import pickle
+    import subprocess
+    import sys
+    import tempfile
+
+    folder = usable_cache()
+    if folder is None:
+        return
+    fd, path = tempfile.mkstemp(dir=folder, prefix=".job-", suffix=".pickle")
+    with os.fdopen(fd, "wb") as f:
+        pickle.dump(payload, f)
+    prog = ("import os, pickle, sys\n"
+            "os.nice(10)\n"
+            "from clio_reach.jump import compiled\n"
+            "with open(sys.argv[1], 'rb') as f:\n"
+            "    payload = pickle.load(f)\n"
+            "os.unlink(sys.argv[1])\n"
+            "with compiled.foreground():\n"
+            + "".join(f"    {line}\n" for line in code.splitlines()))
+    subprocess.Popen([sys.executable, "-c", prog, path], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                     stderr=subprocess.DEVNULL, start_new_session=True,
+                     env={**os.environ, NO_COMPILE_ENV: "0"})
+
+
+@contextlib.contextmanager
+def foreground():
+    """Compile missing libraries in this process, waiting for them (``clio-reach compile``)."""
+    global _foreground
+    before, _foreground = _foreground, True
+    try:
+        yield
+    finally:
+        _foreground = before
 
 
 def compiler() -> str:
@@ -97,12 +187,59 @@ def _notice(msg: str) -> None:
         logger.warning(msg)
 
 
+def _sum_file(so: Path) -> Path:
+    return so.with_name(so.name + ".sum")
+
+
+def _digest(path: Path) -> dict:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return {"size": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+_verified: set = set()   # (path, size, mtime_ns) of the libraries checked in this process
+
+
+def library_ok(so: Path) -> bool:
+    """Whether the library ``so`` is the file its compile wrote (the size and SHA-256 recorded
+    beside it); loading another one (truncated, altered) may crash the process in ``dlopen``."""
+    try:
+        st = so.stat()
+        key = (str(so), st.st_size, st.st_mtime_ns)
+        if key in _verified:
+            return True
+        ok = json.loads(_sum_file(so).read_text()) == _digest(so)
+    except (OSError, ValueError):
+        return False
+    if ok:
+        _verified.add(key)
+    return ok
+
+
+def library_ready(so: Path) -> bool:
+    """A library at ``so`` that can be loaded (it exists and is verified: :func:`library_ok`);
+    a damaged one is removed (one line), so that it is compiled again."""
+    if not so.is_file():
+        return False
+    if library_ok(so):
+        return True
+    _notice(f"removing the damaged compiled NLP {so} (not the file its compile wrote): compiled again")
+    for path in (so, _sum_file(so)):
+        with contextlib.suppress(OSError):
+            path.unlink()
+    return False
+
+
 def _load(so: Path, names: dict) -> dict | None:
     """``{key: casadi.external(name, so)}`` for the ``{key: name}`` of ``names``; None (with a
-    notice) when the library ``so`` cannot be loaded."""
+    notice) when the library ``so`` is missing, damaged or cannot be loaded."""
+    if not library_ready(so):
+        return None
     try:
         loaded = {key: ca.external(name, str(so)) for key, name in names.items()}
-    except RuntimeError as exc:  # a damaged file: interpreted (deleting the file compiles it again)
+    except RuntimeError as exc:  # a file that dlopen refuses: interpreted (deleting it compiles it again)
         _notice(f"ignoring the compiled NLP {so} ({str(exc).splitlines()[0][:120]})")
         return None
     for record in _recorders:
@@ -137,10 +274,14 @@ def stamp_libraries(stamp: str, libraries) -> None:
     sizes, in a small file written into place (a torn one reads as no stamp)."""
     names = {Path(p).name: Path(p).stat().st_size for p in libraries}
     path = _stamp_file(stamp)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps({"libraries": names}))
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps({"libraries": names}))
+        os.replace(tmp, path)
+    except OSError:   # no stamp: the next run builds its NLPs to find their libraries
+        with contextlib.suppress(OSError):
+            tmp.unlink()
 
 
 def stamped(stamp: str) -> bool:
@@ -161,14 +302,14 @@ def derivatives_library(nlp: dict, key: str | None = None) -> Path:
 def cached_derivatives(nlp: dict, key: str | None = None) -> dict | None:
     """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known) from the
     cache, as nlpsol options (``grad_f``, ``jac_g``, ``hess_lag``), or None when it holds none."""
-    so = derivatives_library(nlp, key)
-    return _load(so, dict(DERIVATIVES)) if so.is_file() else None
+    return _load(derivatives_library(nlp, key), dict(DERIVATIVES))
 
 
 def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | None:
     """Compile the derivative functions of ``solver`` (an IPOPT nlpsol of ``nlp``) into the
     cache and load them (nlpsol options as :func:`cached_derivatives`); None when no compiler
-    works or another process is compiling the same NLP (both: interpreted, as before)."""
+    works, another process is compiling the same NLP, or it is compiled in the background (all:
+    interpreted, as before)."""
     so = _compile(derivatives_library(nlp, key), [solver.get_function(name) for _, name in DERIVATIVES],
                   f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about 20 s")
     return None if so is None else _load(so, dict(DERIVATIVES))
@@ -188,55 +329,118 @@ def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None, compile: bool =
     it (then fatrop stays interpreted); ``compile=False``: from the cache only, None when it
     holds none."""
     so = fatrop_library(nlp, key)
-    if not so.is_file():
-        if not compile or working_compiler() is None:
+    loaded = _load(so, {"nlp": "nlp"})
+    if loaded is None:
+        if not compile or not may_compile() or working_compiler() is None:
+            return None
+        if not _foreground and compiling(so):   # another process at it: no need to derive its functions
             return None
         oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
         derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, opts)
         so = _compile(so, [oracle] + [derived.get_function(name) for name in derived.get_function()],
                       f"fatrop's NLP functions ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; "
                       "about a minute")
-        if so is None:
-            return None
-    loaded = _load(so, {"nlp": "nlp"})
+        loaded = None if so is None else _load(so, {"nlp": "nlp"})
     return None if loaded is None else loaded["nlp"]
 
 
 def _compile(so: Path, functions: list, what: str) -> Path | None:
     """Generate C for ``functions`` (each under its own name) and compile it with the
-    compiler's FLAGS into the shared library ``so`` (atomically, under a lock); ``what`` names
-    it in the log line.  None when no compiler works or another process holds the lock."""
+    compiler's FLAGS into the shared library ``so`` (:func:`build`: atomically, under a lock),
+    in a detached background process unless :func:`foreground`; ``what`` names it in the log
+    line.  The library's path once it is there, else None (no compiler, no usable cache,
+    another process holds the lock, or compiling in the background)."""
     import fcntl
     import subprocess
+    import sys
     import tempfile
 
-    cc = working_compiler()
-    if cc is None:
+    if not may_compile():
         return None
-    folder = so.parent
-    folder.mkdir(parents=True, exist_ok=True)
-    with open(folder / f"{so.name}.lock", "w") as lock:
+    cc = working_compiler()
+    folder = usable_cache()
+    if cc is None or folder is None:
+        return None
+    if library_ready(so):
+        return so
+    lock = None
+    if not _foreground:   # the lock taken here and handed to the background process that compiles
+        lock = open(folder / f"{so.name}.lock", "w")  # noqa: SIM115 - handed over, then closed
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:   # another process compiles it: go on interpreted
+        except BlockingIOError:   # another process at it: go on interpreted
+            lock.close()
             return None
-        try:
-            if not so.is_file():
-                logger.warning("compiling %s, once: cached in %s)", what, folder)
-                with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                    source = Path(tmp) / "clio_nlp.c"
-                    gen = ca.CodeGenerator(source.name, {"with_header": False})
-                    for f in functions:
-                        gen.add(f)
-                    gen.generate(tmp + os.sep)
-                    out = Path(tmp) / "lib.so"
-                    run = subprocess.run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out), str(source), "-lm"],
-                                         capture_output=True, text=True)
-                    if run.returncode != 0:
-                        _notice(f"compiling the NLP failed ({cc}: "
-                                f"{(run.stderr.strip().splitlines() or ['?'])[-1][:160]}): it stays interpreted")
-                        return None
-                    os.replace(out, so)
-        finally:
+    try:
+        tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
+        gen = ca.CodeGenerator("clio_nlp.c", {"with_header": False})
+        for f in functions:
+            gen.add(f)
+        gen.generate(tmp + os.sep)
+        if lock is None:
+            logger.warning("compiling %s, once: cached in %s)", what, folder)
+            return build(tmp, str(so), cc)
+        logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then", what, folder)
+        subprocess.Popen([sys.executable, "-c", "import sys; from clio_reach.jump.compiled import build; "
+                          "build(*sys.argv[1:4], nice=True, lock_fd=int(sys.argv[4]))", tmp, str(so), cc,
+                          str(lock.fileno())],
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True, pass_fds=(lock.fileno(),))
+        return None
+    finally:
+        if lock is not None:
+            lock.close()   # the background process holds the lock now (the same open file)
+
+
+def compiling(so: Path) -> bool:
+    """Whether another process holds the lock of the library ``so`` (is compiling it)."""
+    import fcntl
+
+    try:
+        with open(so.parent / f"{so.name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             fcntl.flock(lock, fcntl.LOCK_UN)
-    return so
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    return False
+
+
+def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = None) -> Path | None:
+    """Compile the generated C in the folder ``tmp`` (``clio_nlp.c``) into the library ``so``
+    under its lock (``lock_fd``: a lock file already held, handed over; else taken here, waiting
+    for another process that holds it: then the library it wrote), write its size and checksum
+    beside it, rename it into place, and remove ``tmp``; ``nice``: at a low priority (a compile
+    in the background leaves the CPU to the run).  The library's path, or None."""
+    import fcntl
+    import shutil
+    import subprocess
+
+    so = Path(so)
+    if nice:
+        with contextlib.suppress(OSError):
+            os.nice(10)
+    try:
+        with (os.fdopen(lock_fd, "w") if lock_fd is not None else open(so.parent / f"{so.name}.lock", "w")) as lock:
+            if lock_fd is None:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+            if library_ready(so):
+                return so
+            out = Path(tmp) / "lib.so"
+            run = subprocess.run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out), str(Path(tmp) / "clio_nlp.c"), "-lm"],
+                                 capture_output=True, text=True)
+            if run.returncode != 0:
+                _notice(f"compiling the NLP failed ({cc}: "
+                        f"{(run.stderr.strip().splitlines() or ['?'])[-1][:160]}): it stays interpreted")
+                return None
+            sums = Path(tmp) / "lib.sum"
+            sums.write_text(json.dumps(_digest(out)))
+            os.replace(sums, _sum_file(so))   # the sum first: a library without one is compiled again
+            os.replace(out, so)
+            return so
+    except OSError as exc:
+        _notice(f"compiling the NLP failed ({exc}): it stays interpreted")
+        return None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -10,8 +10,10 @@ Notation (units SI, as in :mod:`clio_reach.physics.model` and :mod:`clio_reach.p
 state p [m], v [m/s]; rope k's force Fr_k [N] (constant on a control interval), length
 l_k = |p - a_k| [m], rate l_dot_k [m/s] and winch power P_k = Fr_k l_dot_k [W].
 
-* **Segments and samples.**  The segments are :func:`~clio_reach.jump.simulate.rollout`'s: the N
-  control intervals of [0, tf], split at the end of the push (pulses other than ``dirac``).
+* **Segments and samples.**  The segments are :func:`~clio_reach.jump.simulate.rollout`'s: the
+  plan's control intervals (its ``t_controls_s``: for a box or gaussian pulse the push [0, Tth]
+  and N equal intervals of [Tth, tf]; a plan without it, N equal intervals of [0, tf]), split
+  at the end of the push (pulses other than ``dirac``).
   Each segment has SAMPLES = 8 equal sample steps (the replay's output samples, at the times
   rollout's ``t_eval`` gives) of M RK4 substeps each.  The push acts on the segments that start
   before its end.
@@ -45,6 +47,7 @@ import numpy as np
 from ..physics.leg import pulse_shape, push_world, thrust_end_s
 from ..physics.model import RobotParams, rope_vector
 from .buffered import BufferedCall
+from .plan_check import equal_controls_s
 
 SAMPLES = 8              # output samples per segment (rollout's t_eval_per_step)
 SUBSTEPS = 2             # RK4 substeps per sample of the coarse pass (the fine pass has twice)
@@ -182,9 +185,14 @@ class _Call:
         return coarse.reshape(self.shape, order="F").T, fine.reshape(self.shape, order="F").T
 
 
-def segments(tf_s: float, n_intervals: int, pulse: str, tth_s: float):
-    """[(start [s], end [s], control interval, push on)] of the replay: rollout's breaks."""
-    breaks = list(np.linspace(0.0, tf_s, n_intervals + 1))
+def segments(t_controls_s, pulse: str, tth_s: float):
+    """[(start [s], end [s], control interval, push on)] of the replay: rollout's breaks, the
+    boundaries ``t_controls_s`` [s] of the control intervals (the last one tf; see
+    :func:`~clio_reach.jump.plan_check.equal_controls_s`, :func:`clio_reach.jump.ocp.control_times_s`) and the end of
+    the push."""
+    bounds = np.asarray(t_controls_s, float)
+    n, tf_s = len(bounds) - 1, float(bounds[-1])
+    breaks = list(bounds)
     t_end = 0.0
     if pulse != "dirac":
         t_end = min(thrust_end_s(pulse, tth_s, tf_s), tf_s)
@@ -193,7 +201,7 @@ def segments(tf_s: float, n_intervals: int, pulse: str, tth_s: float):
     for a, b in zip(breaks[:-1], breaks[1:]):
         if b - a <= 0.0:
             continue
-        k = min(int((0.5 * (a + b)) / tf_s * n_intervals), n_intervals - 1)
+        k = min(max(int(np.searchsorted(bounds, 0.5 * (a + b), side="right")) - 1, 0), n - 1)
         out.append((a, b, k, pulse != "dirac" and a < t_end))
     return out
 
@@ -264,12 +272,14 @@ def _rope_energies(t, x, fr_samples, anchors):
     return motor, brake
 
 
-def _integrate(p0, v0, push_vec, fr_N, tf_s, params: RobotParams, model: str, refine: int = 1):
+def _integrate(p0, v0, push_vec, fr_N, tf_s, params: RobotParams, model: str, refine: int = 1,
+               t_controls_s=None):
     """(segments, P, x0, coarse samples, fine samples) of a replay (see :func:`fast_rollout`)."""
     K = len(params.ropes)
     fr_N = np.asarray(fr_N, float).reshape(K, -1)
     N = fr_N.shape[1]
-    segs = segments(float(tf_s), N, model, params.tth_s)
+    bounds = equal_controls_s(float(tf_s), N) if t_controls_s is None else t_controls_s
+    segs = segments(bounds, model, params.tth_s)
     S = len(segs)
     n_thrust = sum(1 for s in segs if s[3])
     Pm = np.zeros((K + 7, S))
@@ -292,15 +302,16 @@ def error_ratio(coarse: np.ndarray, fine: np.ndarray) -> float:
                      (err[:, 6:] / eff_tol).max()))
 
 
-def fast_rollout(p0, v0, push_vec, fr_N, tf_s, params: RobotParams, model: str = "dirac"):
+def fast_rollout(p0, v0, push_vec, fr_N, tf_s, params: RobotParams, model: str = "dirac", t_controls_s=None):
     """The samples of :func:`clio_reach.jump.simulate.rollout` (without the wall event): (t [s],
     y (n, 6 + 3K [+1]) in rollout's layout), or None when the error estimate exceeds the
     tolerance or a state is not finite.  ``v0``: the velocity after the push at t = 0 [m/s]
     (dirac) or zero; ``push_vec``: the world push force at unit profile [N] (surface frame) or
-    its components (rope frame, ``params.push_frame``)."""
+    its components (rope frame, ``params.push_frame``); ``t_controls_s``: the boundaries of the
+    control intervals [s] (None: N equal intervals of [0, tf])."""
     K = len(params.ropes)
     for refine in REFINE:
-        segs, Pm, x0, coarse, fine = _integrate(p0, v0, push_vec, fr_N, tf_s, params, model, refine)
+        segs, Pm, x0, coarse, fine = _integrate(p0, v0, push_vec, fr_N, tf_s, params, model, refine, t_controls_s)
         if not np.all(np.isfinite(fine)):
             return None
         if error_ratio(coarse, fine) <= 1.0:

@@ -102,13 +102,14 @@ def pendulum_guess(solver: JumpSolver, p0, pf, normal, tangent, mu: float,
     fun, fut, fub = clip_to_cone_3d(float(push @ n), float(push @ t),
                                     float(push @ np.cross(n, t)) if params.n_push == 3 else 0.0,
                                     mu, params.fu_max_N)
-    fr = np.repeat(holding_forces_N(p0, params)[:, None], s.n_intervals, axis=1)
+    fr = np.repeat(holding_forces_N(p0, params)[:, None], solver.tr.idx_fr.shape[1], axis=1)
     return solver.pack(tf, fun, fut, fr, state_at, fub_N=fub)
 
 
 def rollout_guess(solver: JumpSolver, p0, normal, tangent, tf_s: float, fun_N: float,
                   fut_N: float, fr_N) -> np.ndarray:
-    """Decision vector of the trajectory that the given controls produce on the model."""
+    """Decision vector of the trajectory that the given controls produce on the model (fr_N on
+    the control intervals of ``solver``'s NLP)."""
     params = solver.params
     n, t = np.asarray(normal, float), np.asarray(tangent, float)
     plan = {"fun_N": fun_N, "fut_N": fut_N, "normal": n, "tangent": t,
@@ -116,7 +117,7 @@ def rollout_guess(solver: JumpSolver, p0, normal, tangent, tf_s: float, fun_N: f
     push = plan_push(plan, params)
     ts, ys, _ = rollout(np.asarray(p0, float), push, fr_N, tf_s, params,
                         solver.settings.impulse_model, t_eval_per_step=12, rtol=1e-6, atol=1e-6,
-                        stop_at_wall=False)
+                        stop_at_wall=False, t_controls_s=solver.tr.control_times_s(tf_s))
     ts_u, keep = np.unique(ts, return_index=True)
     ys_u = ys[keep]
     v_plus = ys_u[0, 3:6]
@@ -144,11 +145,12 @@ def wind_in_guess(solver: JumpSolver, p0, pf, normal, tangent, mu: float,
     fu = min(params.mass_kg * speed / _push_time_s(solver, tf), params.fu_max_N)
     fun = fu / math.sqrt(1.0 + mu * mu)
     fun, fut = clip_to_cone(fun, side * mu * fun, mu, params.fu_max_N)
-    N = s.n_intervals
-    k_wind = max(1, int(round(wind_fraction * N)))
+    N, n_c = s.n_intervals, solver.tr.idx_fr.shape[1]
+    # the first wind_fraction of the N flight intervals, and the push's own interval if it has one
+    k_wind = max(1, int(round(wind_fraction * N))) + (n_c - N)
     K = len(params.ropes)
     # every rope brakes against its share of half the weight, after winding in at full force
-    fr = np.array([np.full(N, -float(np.clip(0.5 * params.mass_kg * params.g_mps2 / K, a.fr_min_N, a.fr_max_N)))
+    fr = np.array([np.full(n_c, -float(np.clip(0.5 * params.mass_kg * params.g_mps2 / K, a.fr_min_N, a.fr_max_N)))
                    for a in params.ropes])
     for k, a in enumerate(params.ropes):
         fr[k, :k_wind] = -a.fr_max_N

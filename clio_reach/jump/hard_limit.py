@@ -19,8 +19,15 @@ SIGVTALRM ends the process by default -- two system calls a solve (~4 us with th
 manager, measured), where re-arming faulthandler's timer around it cost ~100 us, and CPU time,
 so a busy machine cannot make a healthy solve reach it.  Where SIGVTALRM has a handler (a
 sampling profiler), the solve limit is not used.
-Outside an armed task (``clio-reach solve``, a notebook, a test) nothing is armed and
-:func:`native_solve` does nothing: ending that process is not ours to do.
+Outside an armed task (``clio-reach solve``, :func:`clio_reach.plan_jump`, a notebook, a test)
+ending the process is not ours to do, so :func:`bounded` runs the solve in a child process
+(``os.fork``: it shares the parent's built solvers, copy on write) under the same CPU limit, and
+hands its numbers back through a pipe; a child that the limit ends (or that dies) gives None, and
+the caller solves with IPOPT instead.  Measured (a fork and a 3000-value result back, the
+process holding configs/paper.toml's planner, 58 MB): 33-50 ms a call on a machine at load 12 on
+2 cores (mostly the wait for a CPU; not measured on a quiet one), where the CPU limit costs ~4 us;
+only the fatrop solves of jumps planned outside a sweep pay it (a reachable jump's cold solve is
+IPOPT's; an unreachable one's miss-distance solves from a guess are fatrop's, a few).
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import faulthandler
 import os
+import pickle
 import signal
 
 _armed = False        # a task deadline is armed in this process
@@ -60,9 +68,9 @@ def armed() -> bool:
 
 
 def inject_hang() -> None:
-    """Fault injection: the next :func:`native_solve` block of this armed task spins for ever at
-    full CPU, as libfatrop's loop does, so that its limit ends the process (:func:`cancel`
-    clears it)."""
+    """Fault injection: the next :func:`native_solve` block (of this armed task, or of a
+    :func:`bounded` child) spins for ever at full CPU, as libfatrop's loop does, so that its limit
+    ends the process (:func:`cancel` clears it)."""
     global _hang_next
     _hang_next = True
 
@@ -84,3 +92,54 @@ def native_solve(limit_s: float):
         yield
     finally:
         signal.setitimer(signal.ITIMER_VIRTUAL, 0.0)
+
+
+def bounded(fn, limit_s: float):
+    """``fn()`` with at most ``limit_s`` seconds of CPU time, in every process: within an armed
+    task under :func:`native_solve` (past the limit the process ends), else in a forked child
+    under the same limit (past it the child ends).  Returns ``fn()``'s value (it must pickle), or
+    None when the child ended without one (its limit, a crash); an exception of ``fn`` is raised
+    here.  Ctrl-C ends the child and raises KeyboardInterrupt."""
+    global _hang_next
+    if _armed:
+        with native_solve(limit_s):
+            return fn()
+    hang, _hang_next = _hang_next, False
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: the solve under its CPU limit, its result down the pipe, no cleanup
+        code = 1
+        try:
+            os.close(read_fd)
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            signal.signal(signal.SIGVTALRM, signal.SIG_DFL)
+            signal.setitimer(signal.ITIMER_VIRTUAL, float(limit_s))
+            while hang:
+                pass
+            try:
+                out = (True, fn())
+            except Exception as exc:  # noqa: BLE001 - raised again in the parent
+                out = (False, exc)
+            data = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
+            with os.fdopen(write_fd, "wb") as f:
+                f.write(data)
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(write_fd)
+    try:
+        with os.fdopen(read_fd, "rb") as f:
+            data = f.read()
+        os.waitpid(pid, 0)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        raise
+    try:
+        ok, value = pickle.loads(data)
+    except Exception:  # noqa: BLE001 - no (or a torn) result: the child ended early
+        return None
+    if not ok:
+        raise value
+    return value

@@ -141,6 +141,13 @@ def check_plan(plan, need_path: bool = False, need_jump: bool = False) -> dict:
         n = out["fr_N"].size
         out["fr_ropes_N"] = [_numbers(f"fr_ropes_N[{k}]", r, n, n, unit="N (as many as fr_N)")
                              for k, r in enumerate(ropes)]
+    if plan.get("t_controls_s") is not None and _as_list(plan["t_controls_s"]) != []:  # [] : no plan, the equal grid
+        n = out["fr_N"].size + 1
+        t = _numbers("t_controls_s", plan["t_controls_s"], n, n, MAX_TF_S, "s (one more than fr_N)")
+        if t[0] != 0.0 or np.any(np.diff(t) <= 0) or abs(t[-1] - out["tf_s"]) > 1e-9 * out["tf_s"]:
+            raise InputError("plan.t_controls_s", _short(plan["t_controls_s"]),
+                             f"increasing times [s] from 0 to tf = {out['tf_s']:g} s")
+        out["t_controls_s"] = t
     if "mu" in plan and plan["mu"] is not None:
         out["mu"] = _real("mu", plan["mu"], 0.0, MAX_MU)
     jump = float(np.linalg.norm(out["target_m"] - out["p0_m"]))
@@ -165,6 +172,28 @@ def check_plan(plan, need_path: bool = False, need_jump: bool = False) -> dict:
         if plan.get("path_v_mps") is not None:
             _points("path_v_mps", plan["path_v_mps"], t.size, 1e4)
     return out
+
+
+def equal_controls_s(tf_s: float, n_intervals: int) -> np.ndarray:
+    """The boundaries [s] of N equal control intervals of [0, tf]: the grid of a plan that does
+    not carry its own (``t_controls_s``; plans made before the push of a box or gaussian pulse
+    had its own control interval, and the dirac and gaussian_fraction plans)."""
+    return np.linspace(0.0, tf_s, n_intervals + 1)
+
+
+def plan_controls_s(plan: dict) -> np.ndarray:
+    """The boundaries [s] of the plan's control intervals (fr_N[k] acts on [t_k, t_k+1]): its
+    ``t_controls_s`` (the OCP's grid, :func:`clio_reach.jump.ocp.control_times_s`), or N
+    equal intervals of [0, tf] (N = len(fr_N)) for a plan without them (one made before plans
+    carried them, when every grid was that)."""
+    n = len(plan["fr_N"])
+    t = plan.get("t_controls_s")
+    if t is not None and len(t) > 0:
+        t = np.asarray(t, float).reshape(-1)
+        if len(t) != n + 1:
+            raise ValueError(f"t_controls_s has {len(t)} times for {n} controls (fr_N): {n + 1} expected")
+        return t
+    return equal_controls_s(float(plan["tf_s"]), n)
 
 
 def _patch(v) -> dict:

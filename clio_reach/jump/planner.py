@@ -1,5 +1,7 @@
 """One jump, planned and proven: lift-off frame, OCP solve(s), replay and verification.
 
+A target's verdict comes from :mod:`clio_reach.jump.pipeline` (screen, hard terminal, miss
+distance, replay), which plans with two :class:`Planner` objects (fine and screening).
 :class:`Planner` ties :mod:`~clio_reach.jump.ocp` (the NLP, built once), :mod:`~clio_reach.jump.guess`
 (starts) and :mod:`~clio_reach.jump.simulate` (replay) together.  :meth:`Planner.plan` returns a
 :class:`Plan`, whose :meth:`Plan.as_dict` is the ``solve --json`` object (SI units in every key).
@@ -45,7 +47,9 @@ class CheckSettings:
 
 @dataclass
 class Plan:
-    """A planned jump and its replay.  ``status``: verified, unverified or failed."""
+    """A planned jump and its replay.  ``status``: verified, unverified or failed (this plan's
+    replay); ``verdict``: the target's status (reachable, unreachable, ..., :mod:`clio_reach.status`)
+    when :func:`clio_reach.jump.pipeline.plan_target` planned it (``solve``, ``plan_jump``)."""
 
     status: str
     reason: str
@@ -66,7 +70,8 @@ class Plan:
     fut_N: float = math.nan
     fub_N: float = 0.0       # the 3-D push's component along b = n x t [N]
     push_frame: str = "surface"
-    fr_N: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))  # (K, N) [N], rope by rope
+    fr_N: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))  # (K, n) [N], rope by rope
+    t_controls_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (n + 1,) [s]: fr_N[:, k] acts on [t_k, t_k+1]
     replay: Replay | None = None
     miss_distance_m: float = math.nan
     attempts: int = 1
@@ -80,6 +85,7 @@ class Plan:
     patch: object = None     # the landing patch (clio_reach.physics.targets.Patch), None: a point target
     foot_offset_m: float = 0.0  # r_leg [m] of the robot: its foot points q have the CoM q + r_leg nu(q)
     land_foot_m: np.ndarray | None = None  # the foot point [m] of the landing land_m (itself without an offset)
+    verdict: str = ""        # the target's status (clio_reach.status) when the pipeline planned it, else ""
 
     @property
     def verified(self) -> bool:
@@ -103,6 +109,7 @@ class Plan:
             else (lambda name: [nan] * K)
         return {
             "status": self.status,
+            "verdict": self.verdict,
             "reason": self.reason,
             "solver_status": self.solver_status,
             "tf_s": self.tf_s,
@@ -146,6 +153,7 @@ class Plan:
             "mass_kg": self.mass_kg,
             "fr_N": fr[0].tolist() if K else [],
             "fr_ropes_N": fr.tolist(),
+            "t_controls_s": np.asarray(self.t_controls_s, float).tolist(),
             "thresholds_m": [float(c) for c in self.thresholds_m],
             # the same Python floats as float(c) of each, made in C (~0.3 ms a plan less)
             "path_t_s": np.asarray(self.path_t_s, float).tolist(),
@@ -183,10 +191,11 @@ def dense_path_m(plan: dict, samples: int = 400) -> np.ndarray:
 
 
 def jump_length_m(p0, pf) -> float:
-    """The paper's normalisation of the landing error: |l_f - l_0| [m] (rope length change),
-    or the straight distance when the rope length does not change."""
-    dl = abs(float(np.linalg.norm(pf)) - float(np.linalg.norm(p0)))
-    return dl if dl > 1e-9 else float(np.linalg.norm(np.asarray(pf) - np.asarray(p0)))
+    """The jump's length, the normalisation of its landing error: the lift-off-to-landing
+    distance |pf - p0| [m], for every robot.  (The paper normalises by its one rope's length
+    change |l_f - l_0|, which is at most this distance; with several ropes no rope's change is the
+    jump: the first one's was 0.84 m for a 2.5 m two-rope jump.)"""
+    return float(np.linalg.norm(np.asarray(pf, float) - np.asarray(p0, float)))
 
 
 class Planner:
@@ -252,6 +261,7 @@ class Planner:
         lo = np.array([[-a.fr_max_N] for a in ropes])
         hi = np.array([[-a.fr_min_N] for a in ropes]) + 0.0
         plan.tf_s, plan.fr_N = u["tf_s"], np.clip(u["fr_N"], lo, hi)
+        plan.t_controls_s = u["t_controls_s"]
         # IPOPT meets the cone to its tolerance (~1e-5 N); the returned plan meets it exactly,
         # and it is this projected plan that the replay verifies
         plan.fun_N, plan.fut_N, plan.fub_N = clip_to_cone_3d(u["fun_N"], u["fut_N"], u["fub_N"], mu,
@@ -268,8 +278,7 @@ class Planner:
             plan.reason = f"solver: {sol.solver_status}"
         else:
             plan.replay, plan.status, plan.reason = replay_and_verify(
-                plan.as_dict(), self.scene, self.params, self.checks, self.settings.mid_jump_clearance_m,
-                thr, self.patch)
+                plan.as_dict(), self.scene, self.params, self.checks, self.settings, thr, self.patch)
         plan.land_foot_m = foot_point(self.params, plan.land_m)
         return plan
 
@@ -277,13 +286,16 @@ class Planner:
 
     def plan(self, p0, pf, mu: float, warm: Solution | None = None, warm_label: str = "warm",
              mode: str | None = None, try_cold: bool = True) -> Plan:
-        """Plan p0 -> pf at friction coefficient mu.
+        """Plan p0 -> pf at friction coefficient mu with this planner's OCP alone (``mode``,
+        default ``ocp.terminal``): the building block for studies of the OCP itself.  A target's
+        verdict (what ``solve``, ``plan_jump`` and the sweep give) comes from the pipeline,
+        :func:`clio_reach.jump.pipeline.plan_target`, which screens first.
 
         Tries the warm start (a neighbour's Solution) first when given, then the cold starts,
         and returns the first verified plan, else the best attempt.  With a foot offset, p0 and
         pf are foot points and the plan's are the CoM's (:meth:`centre_of_mass`).
         """
-        mode = mode or self.settings.terminal
+        mode = mode or "hard"
         p0, pf = self.centre_of_mass(p0), self.centre_of_mass(pf)
         frame = self.frame(p0)
         thr = self.thresholds(p0, pf)
@@ -314,20 +326,31 @@ class Planner:
 
 
 def replay_and_verify(plan: dict, scene: Scene, params: RobotParams, checks: CheckSettings,
-                      mid_jump_clearance_m: float, thresholds_m, patch=None):
+                      ocp: OCPSettings, thresholds_m, patch=None):
     """(replay or None, status, reason) of a plan dict (``solve --json``'s keys, the CoM points
     the OCP planned): replayed open loop and judged by :func:`~clio_reach.jump.simulate.verify`,
     its landing against the target -- the point ``target_m``, or with a landing ``patch`` its
     patch (:func:`~clio_reach.physics.targets.landing_distance`).  The rule of the sweep and of
-    ``solve``, which ``validate`` re-applies to stored plans."""
+    ``solve``, which ``validate`` re-applies to stored plans; ``ocp``: the settings whose path
+    rows the replay must keep (anchor margin, l_min, mid-jump clearance)."""
     to_target = None if patch is None else landing_distance(scene, params, patch, plan["target_m"])
+    if ocp.terminal_tol_m > 0.0:  # the target is the ball |p - c| <= terminal_tol_m
+        to_target = ball_distance(to_target or landing_distance(scene, params, None, plan["target_m"]),
+                                  ocp.terminal_tol_m)
     try:
         rep = replay_plan(plan, scene, params, thresholds_m, landing_radius_m=checks.landing_radius_m,
                           target_distance=to_target)
     except (RuntimeError, ValueError, FloatingPointError) as exc:
         return None, "unverified", f"replay failed: {exc}"
-    ok, why = verify(rep, checks.verify_tol_m, checks.violation_tol_m, mid_jump_clearance_m)
+    ok, why = verify(rep, checks.verify_tol_m, checks.violation_tol_m, ocp.mid_jump_clearance_m,
+                     ocp.anchor_margin_m, ocp.l_min_m)
     return rep, ("verified" if ok else "unverified"), why
+
+
+def ball_distance(distance, radius_m: float):
+    """p -> the distance [m] of p from the ball of radius ``radius_m`` [m] about a target set
+    whose distance is ``distance`` (p -> [m]): 0 inside it."""
+    return lambda p: max(float(distance(p)) - radius_m, 0.0)
 
 
 def rank_plans(plan: Plan) -> tuple:

@@ -1,8 +1,10 @@
 """Open-loop replay of a plan on the simplified model, and its verification.
 
 A plan is replayed as the paper does with ode45: scipy's ``solve_ivp`` (RK45) with tight
-tolerances (:func:`rollout`), restarted at every control step (Fr_k is piecewise constant on N
-equal intervals of [0, tf]) and at the end of the push, with a wall-contact event (X = 0,
+tolerances (:func:`rollout`), restarted at every control step (Fr_k is piecewise constant on the
+plan's control intervals, its ``t_controls_s`` (:func:`plan_controls_s`): for a box or gaussian
+pulse the push [0, Tth] and N equal intervals of [Tth, tf]; N equal intervals of [0, tf] for
+the other pulses and for a plan made before it carried them) and at the end of the push, with a wall-contact event (X = 0,
 falling).  :func:`replay_plan` takes the same samples from the compiled fixed-step RK4 of
 :mod:`clio_reach.jump.fast_replay` (8x less CPU, errors ~1e-9 m against scipy's ~3e-8 m)
 whenever its error estimate accepts the plan and the path keeps 1 mm clear of the surface
@@ -27,6 +29,7 @@ from ..physics.leg import impulse_time_s, pulse_profile, push_world
 from ..physics.model import RobotParams
 from ..physics.scene import Scene, Wall
 from .fast_replay import fast_rollout, segments, stays_clear
+from .plan_check import equal_controls_s, plan_controls_s
 
 RTOL = 1e-8   # replay tolerances: errors ~1e-7 m, far below the 1 cm verification tolerance
 # absolute tolerances of (p [m], v [m/s], E_motor [J], E_brake [J], effort [W^2 s]): the energy
@@ -66,6 +69,9 @@ class Replay:
     winch_brake_ropes_J: np.ndarray | None = None   # (K,) per rope [J]
     winch_effort_ropes: np.ndarray | None = None    # (K,) per rope [W^2 s]
     mid_wall_distance_m: float = math.inf   # signed distance to the wall at t = tf/2 [m]
+    # at the plan's nodes (:func:`plan_nodes_s`), the points where the OCP imposes its path rows:
+    node_max_z_m: float = -math.inf   # highest Z above the lowest anchor [m]
+    min_rope_m: float = math.inf      # shortest distance from an anchor, over the ropes [m]
 
     @property
     def winch_energy_J(self) -> float:
@@ -139,9 +145,10 @@ def _surface_event(surface, depth_m=1e-3):
 
 
 def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_per_step=8,
-            rtol=RTOL, atol=None, stop_at_wall=True, wall=None):
+            rtol=RTOL, atol=None, stop_at_wall=True, wall=None, t_controls_s=None):
     """Integrate from rest at p0 with the push and the piecewise-constant Fr_k [N] (fr_N: (N,)
-    for one rope, (K, N) for K); push_N: the world push force [N] at unit profile, a (3,)
+    for one rope, (K, N) for K) on the control intervals of boundaries ``t_controls_s`` [s]
+    (None: N equal intervals of [0, tf_s]); push_N: the world push force [N] at unit profile, a (3,)
     vector or a function of p (the rope frame), acting as the pulse ``model`` says.  Returns
     (t [s], y (n, :func:`_n_states`) = p, v, E_motor_k, E_brake_k, effort_k[, total effort],
     wall-contact time or None).  ``wall``: the surface whose crossing stops the integration (its
@@ -164,7 +171,8 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
     ts, ys = [np.array([0.0])], [y[None, :].copy()]
     contact = None
     event = _wall_event if wall is None else _surface_event(wall)
-    for a, b, k, on in segments(tf_s, N, model, params.tth_s):
+    bounds = equal_controls_s(float(tf_s), N) if t_controls_s is None else t_controls_s
+    for a, b, k, on in segments(bounds, model, params.tth_s):
         rhs = _make_rhs([float(f) for f in fr_N[:, k]], push_N, params, model, tf_s, on)
         t_eval = np.linspace(a, b, t_eval_per_step + 1)[1:]
         # first_step: a third of the control step, instead of scipy's estimate (two rhs calls and
@@ -201,7 +209,7 @@ def _dense_positions(t, x, between: int = 3) -> np.ndarray:
     return np.vstack(out)
 
 
-def _fast_samples(plan, p0, push, fr, params: RobotParams, model: str):
+def _fast_samples(plan, p0, push, fr, params: RobotParams, model: str, bounds):
     """:func:`~clio_reach.jump.fast_replay.fast_rollout` of a plan (None: it does not apply)."""
     if callable(push):  # the rope frame: the integrator takes the push's components
         comps = np.array([plan["fun_N"], plan["fut_N"], plan.get("fub_N", 0.0) or 0.0], float)
@@ -213,7 +221,7 @@ def _fast_samples(plan, p0, push, fr, params: RobotParams, model: str):
     if model != "dirac":
         v0 = np.zeros(3)
     try:
-        return fast_rollout(p0, v0, vec, fr, float(plan["tf_s"]), params, model)
+        return fast_rollout(p0, v0, vec, fr, float(plan["tf_s"]), params, model, bounds)
     except (RuntimeError, ValueError):  # e.g. a plan whose Fr rows do not match the robot's ropes
         return None
 
@@ -246,14 +254,15 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
     fr = [list(plan["fr_N"])] + [list(r) for r in (plan.get("fr_ropes_N") or [])[1:]]
     wall = None if isinstance(scene.wall, Wall) else scene.wall
     p0 = np.asarray(plan["p0_m"], float)
-    fast = _fast_samples(plan, p0, push, fr, params, model) if integrator == "auto" else None
+    bounds = plan_controls_s(plan)
+    fast = _fast_samples(plan, p0, push, fr, params, model, bounds) if integrator == "auto" else None
     if fast is not None:
         t, y = fast
         dense = _dense_positions(t, y[:, 0:6])
         if not stays_clear(dense, wall):
             fast = None   # near the stopping surface: scipy's event decides where the replay ends
     if fast is None:
-        t, y, contact = rollout(p0, push, fr, plan["tf_s"], params, model, wall=wall)
+        t, y, contact = rollout(p0, push, fr, plan["tf_s"], params, model, wall=wall, t_controls_s=bounds)
         dense = _dense_positions(t, y[:, 0:6])
     else:
         contact = None
@@ -270,6 +279,10 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
         far = np.linalg.norm(dense[1:] - centre, axis=1) > landing_radius_m
         clearance = clearance[:, far]
     end = y[-1]
+    z_top = min(float(a.position_m[2]) for a in params.ropes)
+    tn = plan_nodes_s(plan)
+    tn = tn[(tn > 0.0) & (tn <= t[-1])]   # the flight (p0 is given), up to a wall contact
+    nodes = np.stack([np.interp(tn, t, x[:, i]) for i in range(3)], axis=1)
     return Replay(
         t_s=t, x=x,
         final_error_m=float(np.linalg.norm(end[0:3] - pf)) if target_distance is None
@@ -281,12 +294,30 @@ def replay_plan(plan: dict, scene: Scene, params: RobotParams, thresholds_m=None
         winch_effort_ropes=end[6 + 2 * K:6 + 3 * K].copy(),
         min_clearance_m=float(clearance.min()) if clearance.size else math.inf,
         min_distance_m=dist[:, 1:].min(axis=1) if dist.shape[1] > 1 else dist[:, 0],
-        max_z_m=(float(x[1:, 2].max()) if len(x) > 1 else float(x[0, 2]))
-        - min(float(a.position_m[2]) for a in params.ropes),
-        wall_contact_s=contact,
+        max_z_m=(float(x[1:, 2].max()) if len(x) > 1 else float(x[0, 2])) - z_top,
+        node_max_z_m=float(nodes[:, 2].max()) - z_top if len(nodes) else -math.inf,
+        wall_contact_s=contact, min_rope_m=_min_rope_m(nodes, params),
         mid_wall_distance_m=float(scene.wall.signed_distance(
             np.array([np.interp(0.5 * float(plan["tf_s"]), t, x[:, i]) for i in range(3)]))),
     )
+
+
+def plan_nodes_s(plan: dict) -> np.ndarray:
+    """The times [s] of the plan's nodes, where the OCP imposes its path rows: ``path_t_s`` when
+    the plan carries it, else the ends of its control intervals (:func:`plan_controls_s`)."""
+    t = plan.get("path_t_s")
+    if t is not None and len(t) > 0:
+        return np.asarray(t, float).reshape(-1)
+    return plan_controls_s(plan)
+
+
+def _min_rope_m(points_m: np.ndarray, params: RobotParams) -> float:
+    """The shortest distance [m] of ``points_m`` (n, 3) from any of the robot's anchors (inf
+    for no point)."""
+    if len(points_m) == 0:
+        return math.inf
+    return min(float(np.linalg.norm(points_m - np.asarray(a.position_m, float), axis=1).min())
+               for a in params.ropes)
 
 
 def plan_push(plan: dict, params: RobotParams):
@@ -308,10 +339,17 @@ def plan_impulse_N_s(plan: dict, params: RobotParams) -> np.ndarray:
 
 
 def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3,
-           mid_jump_clearance_m: float = 0.0) -> tuple[bool, str]:
+           mid_jump_clearance_m: float = 0.0, anchor_margin_m: float = 0.0,
+           l_min_m: float = 0.0) -> tuple[bool, str]:
     """(verified, reason): the replayed landing point within ``tolerance_m`` of the target (the
-    point, or the nearest point of a landing patch: ``final_error_m``) and no constraint violated
-    beyond 1 mm (``mid_jump_clearance_m`` [m]: the wall distance asked at t = tf/2, 0: none)."""
+    point, or the nearest point of a landing patch: ``final_error_m``) and none of the OCP's path
+    rows violated beyond ``violation_tol_m`` [m]: along the replayed flight the clearances and Z
+    at most the lowest anchor's; at the plan's nodes (where the OCP imposes them,
+    :func:`plan_nodes_s`) Z at most the lowest anchor's less ``anchor_margin_m`` [m]
+    (``ocp.anchor_margin_m``) and every rope at least ``l_min_m`` [m] long (``ocp.l_min_m``);
+    when ``mid_jump_clearance_m`` [m] > 0, that distance from the wall at t = tf/2.  Between the
+    nodes the path may rise above the anchor less its margin (the margin absorbs it: the paper's
+    first jump, whose Z row binds, rises 1.5 mm above it between two nodes)."""
     if not math.isfinite(rep.final_error_m):
         return False, "replay diverged"
     if rep.final_error_m > tolerance_m:
@@ -322,6 +360,11 @@ def verify(rep: Replay, tolerance_m: float, violation_tol_m: float = 1e-3,
         return False, f"replay violates a clearance by {-rep.min_clearance_m:.4g} m"
     if rep.max_z_m > violation_tol_m:
         return False, f"replay rises {rep.max_z_m:.4g} m above the anchor"
+    if rep.node_max_z_m > -anchor_margin_m + violation_tol_m:
+        return False, (f"replay rises to {rep.node_max_z_m:.4g} m from the anchor's height at a node "
+                       f"(ocp.anchor_margin_m = {anchor_margin_m:g} m: at most {-anchor_margin_m:g} m)")
+    if rep.min_rope_m < l_min_m - violation_tol_m:
+        return False, f"replay shortens a rope to {rep.min_rope_m:.4g} m at a node (ocp.l_min_m = {l_min_m:g} m)"
     if mid_jump_clearance_m > 0.0 and rep.mid_wall_distance_m < mid_jump_clearance_m - violation_tol_m:
         return False, (f"replay passes {rep.mid_wall_distance_m:.4g} m from the wall at mid-flight "
                        f"(ocp.mid_jump_clearance_m = {mid_jump_clearance_m:g} m)")

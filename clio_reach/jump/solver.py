@@ -21,10 +21,13 @@ from ..physics.scene import Scene
 from ..physics.targets import com_point, foot_point
 from . import hard_limit
 from .buffered import BufferedCall
-from .compiled import DERIVATIVES, cached_derivatives, compile_derivatives, nlp_key
+from .compiled import (DERIVATIVES, cached_derivatives, compile_derivatives, derivatives_library, fatrop_library,
+                       library_ready, nlp_key)
 from .ocp import MISS_COST_SHARE, MODES, OCPSettings, Transcription, Weights, build_transcription
 
 WARM_MAX_ITER = 80        # iteration cap of warm-started solves
+WARM_MU_INIT = 1e-3       # IPOPT's mu_init and warm-start bound pushes for a start from a plan
+WARM_BOUND_PUSH = 1e-6    # (the [ocp] warm_mu_init / warm_bound_push of 0.x, fixed: no config changed them)
 QUICK_MAX_ITER = 18       # cap of a warm solve from the previous target's plan (measured: 11-13 when it works)
 PRECISE_MU_INIT = 1e-7     # IPOPT's mu_init and warm-start bound pushes for a start from the tangent of
 PRECISE_BOUND_PUSH = 1e-9  # the solution path (measured on 34 chain steps of configs/paper.toml:
@@ -99,9 +102,9 @@ class JumpSolver:
         self._far = None
         self._solvers = {}
         self._calls: dict = {}  # id(solver) -> its BufferedCall (holding the solver)
-        n_s = len(scene.surfaces)
+        self._pending: dict = {}  # (kind, far) -> the library a variant's interpreted solvers wait for
         self._planes_only = all(s.linear for s in scene.surfaces)
-        self._thr = slice(13, 13 + n_s)
+        self._pf, self._thr = (self.tr.parameters.slices[k] for k in ("pf", "thresholds"))
 
     def landing_needed(self, pvec: np.ndarray) -> bool:
         """Does the solve of the parameters ``pvec`` need the full NLP, i.e. lies its target
@@ -109,7 +112,7 @@ class JumpSolver:
         some surface not a plane, or the target a landing patch (the landing point moves)?"""
         if not self._planes_only or self.patch is not None:
             return True
-        pf = pvec[3:6]
+        pf = pvec[self._pf]
         margin = self.scene.distances(pf) - pvec[self._thr]
         return bool(np.any(margin < self.landing_radius_m))
 
@@ -139,10 +142,10 @@ class JumpSolver:
                 # a warm start that has not converged by then is a bad start: give up early
                 "ipopt.max_iter": int(min(s.max_iter, max_iter or WARM_MAX_ITER)),
                 "ipopt.warm_start_init_point": "yes",
-                "ipopt.mu_init": float(s.warm_mu_init),
-                "ipopt.warm_start_bound_push": float(s.warm_bound_push),
-                "ipopt.warm_start_mult_bound_push": float(s.warm_bound_push),
-                "ipopt.warm_start_slack_bound_push": float(s.warm_bound_push),
+                "ipopt.mu_init": WARM_MU_INIT,
+                "ipopt.warm_start_bound_push": WARM_BOUND_PUSH,
+                "ipopt.warm_start_mult_bound_push": WARM_BOUND_PUSH,
+                "ipopt.warm_start_slack_bound_push": WARM_BOUND_PUSH,
             })
             if precise:  # a start on the solution path (a tangent): no need to re-centre
                 opts["ipopt.mu_init"] = PRECISE_MU_INIT
@@ -174,6 +177,8 @@ class JumpSolver:
                     if compiled is not None:
                         derivatives = compiled
                         solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **compiled})
+                    else:   # compiled in the background (or not at all): loaded when it is there
+                        self._pending[("ipopt", bool(far))] = derivatives_library(tr.nlp, nkey)
             self._solvers[("derivatives", far)] = derivatives
             self._solvers[key] = solver
         return self._solvers[key]
@@ -218,9 +223,33 @@ class JumpSolver:
             if self.settings.loads_compiled:
                 from .compiled import fatrop_oracle
 
-                oracle = fatrop_oracle(L.nlp, opts, compile=self.settings.compiles)
+                nkey = nlp_key(L.nlp)
+                oracle = fatrop_oracle(L.nlp, opts, nkey, compile=self.settings.compiles)
+                if oracle is None and self.settings.compiles:
+                    self._pending[("fatrop", bool(far))] = fatrop_library(L.nlp, nkey)
             self._solvers[key] = L.nlp if oracle is None else oracle
         return self._solvers[key]
+
+    def load_new_libraries(self) -> int:
+        """Rebuild the solvers of every variant that runs interpreted while its library was being
+        compiled (in the background, :mod:`clio_reach.jump.compiled`) and whose library is now in
+        the cache, on that library (the same iterates, faster; a sweep's worker calls this
+        between tasks).  Returns how many libraries it loaded."""
+        loaded = 0
+        for (kind, far), so in list(self._pending.items()):
+            if not library_ready(so):
+                continue
+            del self._pending[(kind, far)]
+            if kind == "ipopt":
+                drop = [k for k in self._solvers if (isinstance(k[0], bool) and k[2] == far)
+                        or k in (("derivatives", far), ("tangent", far))]
+            else:
+                drop = [k for k in self._solvers if (k[0] == "fatrop" and k[3] == far) or k == ("fatrop nlp", far)]
+            for k in drop:
+                v = self._solvers.pop(k)
+                self._calls.pop(id(v[0] if isinstance(v, tuple) else v), None)
+            loaded += 1
+        return loaded
 
     def _fatrop_cap(self, start: str, max_iter: int | None) -> int:
         """The iteration cap of the fatrop solver of :meth:`fatrop_solver`."""
@@ -264,21 +293,30 @@ class JumpSolver:
             return "seed" if max_iter is not None and max_iter <= QUICK_MAX_ITER else "warm"
         return "guess" if mode == "miss" else None
 
-    def _solve_fatrop(self, far: bool, args: dict, start: str, max_iter) -> tuple:
+    def _solve_fatrop(self, far: bool, args: dict, start: str, max_iter):
         """One fatrop solve of the nlpsol arguments ``args`` (the transcription's layout) with
         the option set of ``start``: (x, lam_x, lam_g in that layout, f, success, status,
-        iterations)."""
+        iterations), or None when it did not end within ``ocp.max_wall_time_s`` of CPU time."""
         L = self.layout(far)
         solver, cap = self.fatrop_solver(start, max_iter, far)
         lbg, ubg = L.bounds_g(args["lbg"], args["ubg"])
         call = self._call(solver)
-        # libfatrop has no time limit and can cycle for ever: in a sweep's worker a solve that used
-        # more than ocp.max_wall_time_s of CPU (IPOPT's wall limit) ends the process, and the task
-        # is re-run with IPOPT
-        with hard_limit.native_solve(self.settings.max_wall_time_s):
+        call.ready()
+
+        def run():
             res = call(x0=np.clip(L.to_z(args["x0"]), L.lbz, L.ubz), p=args["p"], lbx=L.lbz, ubx=L.ubz,
                        lbg=lbg, ubg=ubg)
-        stats = call.stats()
+            stats = call.stats()
+            keys = ("iter_count", "success", "unified_return_status", "return_status")
+            return res, {k: stats[k] for k in keys if k in stats}
+
+        # libfatrop has no time limit and can cycle for ever: the solve gets ocp.max_wall_time_s
+        # of CPU (IPOPT's wall limit), in a sweep's worker (past it the worker ends, and the task
+        # is re-run with IPOPT) and in any other process (in a child: hard_limit.bounded)
+        out = hard_limit.bounded(run, self.settings.max_wall_time_s)
+        if out is None:
+            return None
+        res, stats = out
         iters = int(stats.get("iter_count", -1))
         success = bool(stats.get("success", False))
         if success:
@@ -312,19 +350,21 @@ class JumpSolver:
         return com_point(self.params, self.patch.foot_landing(q_f, e1, e2, np.asarray(w, float)[self.tr.idx_patch]))
 
     def miss_m(self, w: np.ndarray, pf) -> float:
-        """|p(tf) - c| [m] of the decision vector ``w``: the planned landing's distance from
-        the target (the point, or the patch)."""
-        return float(np.linalg.norm(np.asarray(w, float)[self.tr.idx_states[-1, 0:3]]
-                                    - self.landing_point(w, pf)))
+        """|p(tf) - c| [m] of the decision vector ``w``, less ``terminal_tol_m`` (at least 0):
+        the planned landing's distance from the target (the point, or the patch, or the ball
+        of that radius about it)."""
+        d = float(np.linalg.norm(np.asarray(w, float)[self.tr.idx_states[-1, 0:3]] - self.landing_point(w, pf)))
+        return max(d - self.settings.terminal_tol_m, 0.0) if self.settings.terminal_tol_m > 0.0 else d
 
-    def bounds_g(self, mode: str, soft_delta_m2: float):
+    def bounds_g(self, mode: str):
+        """The rows' bounds in ``mode``: "miss" frees the terminal rows p(tf) - c and
+        |p(tf) - c|^2 (free already without a terminal tolerance)."""
         lbg = self.tr.lbg_base.copy()
         ubg = self.tr.ubg_base.copy()
         if mode != "hard":
-            lbg[self.tr.g_terminal] = -np.inf
-            ubg[self.tr.g_terminal] = np.inf
-        if mode == "soft":
-            ubg[self.tr.g_soft] = soft_delta_m2
+            rows = slice(self.tr.g_terminal.start, self.tr.g_terminal.stop + 1)
+            lbg[rows] = -np.inf
+            ubg[rows] = np.inf
         return lbg, ubg
 
     def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
@@ -337,7 +377,7 @@ class JumpSolver:
         warm = lam_x0 is not None and lam_g0 is not None
         far = not self.landing_needed(pvec)
         rows = self.tr.far_rows if far else slice(None)
-        lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
+        lbg, ubg = self.bounds_g(mode)
         args = dict(x0=np.clip(w0, self.tr.lbw, self.tr.ubw), p=pvec, lbx=self.tr.lbw,
                     ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
@@ -351,13 +391,17 @@ class JumpSolver:
         try:
             res, iters_before = None, 0
             if start is not None:
-                x, lam_x, lam_g_rows, f, success, status, iters = self._solve_fatrop(far, args, start, max_iter)
-                res = {"x": x, "lam_x": lam_x, "lam_g": lam_g_rows, "f": f}
-                if start == "guess" and not success:
-                    # a guess that fatrop cannot solve goes to IPOPT (measured on the default
-                    # sweep: 14 of 132 cold miss-distance solves), so that no solve is lost
-                    res, iters_before = None, max(iters, 0)
-                    solver = self.solver(warm, None, far, precise)
+                out = self._solve_fatrop(far, args, start, max_iter)
+                if out is None:  # fatrop did not end within its CPU limit: IPOPT solves it
+                    solver = self.solver(warm, max_iter if warm else None, far, precise)
+                else:
+                    x, lam_x, lam_g_rows, f, success, status, iters = out
+                    res = {"x": x, "lam_x": lam_x, "lam_g": lam_g_rows, "f": f}
+                    if start == "guess" and not success:
+                        # a guess that fatrop cannot solve goes to IPOPT (measured on the default
+                        # sweep: 14 of 132 cold miss-distance solves), so that no solve is lost
+                        res, iters_before = None, max(iters, 0)
+                        solver = self.solver(warm, None, far, precise)
             if res is None:
                 call = self._call(solver)
                 res = call(**args)
@@ -393,7 +437,7 @@ class JumpSolver:
                 self.solver(False, far=far)
             self._solvers[key] = kkt_functions((self.far_transcription() if far else self.tr).nlp,
                                                self._solvers[("derivatives", far)])
-        lbg, ubg = self.bounds_g(mode, self.settings.soft_delta_m2)
+        lbg, ubg = self.bounds_g(mode)
         w, lam_x, lam_g = (np.asarray(a, float) for a in sol)
         t = tangent(self._solvers[key], w, pvec, lam_g[rows], lam_x,
                     np.asarray(pvec_new, float) - np.asarray(pvec, float), lbg[rows], ubg[rows],
@@ -416,14 +460,15 @@ class JumpSolver:
             "fun_N": float(w[tr.idx_fun]) * tr.force_scale_fu,
             "fut_N": float(w[tr.idx_fut]) * tr.force_scale_fu,
             "fub_N": float(w[tr.idx_fub]) * tr.force_scale_fu if tr.idx_fub is not None else 0.0,
-            "fr_N": w[tr.idx_fr] * tr.force_scale_fr[:, None],  # (K, N) [N]
+            "fr_N": w[tr.idx_fr] * tr.force_scale_fr[:, None],  # (K, n_controls) [N]
+            "t_controls_s": tr.control_times_s(tf),   # (n_controls + 1,) [s]
             "t_nodes_s": np.asarray(tr.node_time(tf)).ravel(),
             "x_nodes": states,
         }
 
     def pack(self, tf_s, fun_N, fut_N, fr_N, state_at, fub_N: float = 0.0) -> np.ndarray:
         """Decision vector from controls and a function ``state_at(t_s) -> (6,)`` for the nodes;
-        fr_N [N]: (K, N), or (N,) for every rope alike."""
+        fr_N [N]: (K, n_controls), or (n_controls,) for every rope alike."""
         tr = self.tr
         w = np.zeros(tr.n_w)
         w[tr.idx_tf] = tf_s

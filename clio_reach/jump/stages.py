@@ -93,41 +93,13 @@ def _dependencies(exprs: ca.SX, w: ca.SX) -> list[np.ndarray]:
     return [cols[splits[i]:splits[i + 1]] for i in range(exprs.numel())]
 
 
-def stage_layout(tr) -> StageLayout:
-    """The stage-wise NLP of the transcription ``tr`` (see the module docstring)."""
-    w, g, P = tr.nlp["x"], tr.nlp["g"], tr.nlp["p"]
-    n_w, n_g = tr.n_w, tr.n_g
-    nodes = tr.idx_states[tr.boundary_nodes]        # (S+1, 6) w indices of X_k
-    S = len(nodes) - 1
-    node_of = np.full(n_w, -1)
-    for k, idx in enumerate(nodes):
-        node_of[idx] = k
-    i_tf = tr.idx_tf
-    deps = _dependencies(g, w)
-    costs = ca.vertcat(*[ca.SX(c) for c in tr.cost_terms])
-    cdeps = _dependencies(costs, w)
-
-    def boundaries(cols):
-        return sorted(set(int(k) for k in node_of[cols] if k >= 0))
-
-    # 1. the gap rows (given by the transcription), then the rows that touch one boundary
-    row_base = np.full(n_g, -1)
-    gap = np.zeros(n_g, bool)
-    for k, r0 in enumerate(tr.gap_rows):
-        row_base[r0:r0 + nodes.shape[1]], gap[r0:r0 + nodes.shape[1]] = k, True
-    for r, cols in enumerate(deps):
-        if gap[r]:
-            continue
-        b = boundaries(cols)
-        if len(b) == 1:
-            row_base[r] = b[0]
-        elif len(b) > 1:
-            raise NotStageWise(f"row {r} of the NLP couples the boundaries {b}")
-    # 2. the other variables and rows by propagation: a variable to the (first) stage of the
-    #    rows that use it, a row to the stage of its variables (the friction cone, the states
-    #    inside a control interval: the thrust intervals of a pulse); a variable that rows of
-    #    several stages use (tf; a patch's offsets, which move the landing point of every
-    #    stage's landing rule) is carried along as a state, copied in every stage
+def _assign_stages(deps, row_base, node_of, i_tf, n_w, n_g):
+    """The stage of every row and free variable by propagation: a variable to the (first) stage
+    of the rows that use it, a row to the stage of its variables (the friction cone, the states
+    inside a control interval: the thrust intervals of a pulse); a variable that rows of several
+    stages use (tf; a patch's offsets, which move the landing point of every stage's landing
+    rule) is carried along as a state, copied in every stage.  Returns (row_stage, var_stage,
+    free, carried)."""
     carried = [i_tf]
     while True:
         free = (node_of < 0) & ~np.isin(np.arange(n_w), carried)
@@ -156,8 +128,56 @@ def stage_layout(tr) -> StageLayout:
                     used.setdefault(int(c), set()).add(int(row_stage[r]))
         shared = sorted(c for c, st in used.items() if len(st) > 1)
         if not shared:
-            break
+            return row_stage, var_stage, free, carried
         carried += shared
+
+
+def _check_gaps(tr, g, w, P, nodes):
+    """The gap rows of each stage (x_end - X_{k+1}, in the order of X_{k+1}'s components);
+    raises NotStageWise unless each depends on X_{k+1} by -identity."""
+    S, n_s = len(nodes) - 1, nodes.shape[1]
+    if len(tr.gap_rows) != S:
+        raise NotStageWise(f"{len(tr.gap_rows)} gap rows for {S} control intervals")
+    gaps = [list(range(r0, r0 + n_s)) for r0 in tr.gap_rows]
+    coeff = ca.jacobian(g[[r for gk in gaps for r in gk]], w[nodes[1:].ravel().tolist()])
+    probe = ca.Function("gap_coefficients", [w, P], [coeff])(np.linspace(0.3, 0.7, tr.n_w), np.linspace(0.4, 0.6, tr.n_p))
+    probe = np.array(ca.densify(probe)).reshape(S, n_s, S, n_s)
+    if not all(np.array_equal(probe[k, :, k, :], -np.eye(n_s)) for k in range(S)):
+        raise NotStageWise("a gap row's dependence on the next state is not -identity")
+    return gaps
+
+
+def stage_layout(tr) -> StageLayout:
+    """The stage-wise NLP of the transcription ``tr`` (see the module docstring)."""
+    w, g, P = tr.nlp["x"], tr.nlp["g"], tr.nlp["p"]
+    n_w, n_g = tr.n_w, tr.n_g
+    nodes = tr.idx_states[tr.boundary_nodes]        # (S+1, 6) w indices of X_k
+    S = len(nodes) - 1
+    node_of = np.full(n_w, -1)
+    for k, idx in enumerate(nodes):
+        node_of[idx] = k
+    deps = _dependencies(g, w)
+    costs = ca.vertcat(*[ca.SX(c) for c in tr.cost_terms])
+    cdeps = _dependencies(costs, w)
+
+    def boundaries(cols):
+        return sorted(set(int(k) for k in node_of[cols] if k >= 0))
+
+    # 1. the gap rows (given by the transcription), then the rows that touch one boundary
+    row_base = np.full(n_g, -1)
+    gap = np.zeros(n_g, bool)
+    for k, r0 in enumerate(tr.gap_rows):
+        row_base[r0:r0 + nodes.shape[1]], gap[r0:r0 + nodes.shape[1]] = k, True
+    for r, cols in enumerate(deps):
+        if gap[r]:
+            continue
+        b = boundaries(cols)
+        if len(b) == 1:
+            row_base[r] = b[0]
+        elif len(b) > 1:
+            raise NotStageWise(f"row {r} of the NLP couples the boundaries {b}")
+    # 2. the other variables and rows
+    row_stage, var_stage, free, carried = _assign_stages(deps, row_base, node_of, tr.idx_tf, n_w, n_g)
     is_carried = np.isin(np.arange(n_w), carried)
     # 3. every row within its stage (a gap row also reaches X_{k+1} by an identity)
     for r, cols in enumerate(deps):
@@ -174,18 +194,15 @@ def stage_layout(tr) -> StageLayout:
         if len(st) > 1:
             raise NotStageWise(f"cost term {t} couples the stages {sorted(st)}")
         cost_stage.append(st.pop() if st else S)
+    gaps = _check_gaps(tr, g, w, P, nodes)  # negated below
+    return _assemble(tr, nodes, carried, free, var_stage, row_stage, gap, gaps, cost_stage)
 
-    # the gap rows of stage k (x_end - X_{k+1}, in the order of X_{k+1}'s components), negated below
-    if len(tr.gap_rows) != S:
-        raise NotStageWise(f"{len(tr.gap_rows)} gap rows for {S} control intervals")
-    gaps = [list(range(r0, r0 + nodes.shape[1])) for r0 in tr.gap_rows]
-    coeff = ca.jacobian(g[[r for gk in gaps for r in gk]], w[nodes[1:].ravel().tolist()])
-    probe = ca.Function("gap_coefficients", [w, P], [coeff])(np.linspace(0.3, 0.7, n_w), np.linspace(0.4, 0.6, tr.n_p))
-    n_s = nodes.shape[1]
-    probe = np.array(ca.densify(probe)).reshape(S, n_s, S, n_s)
-    if not all(np.array_equal(probe[k, :, k, :], -np.eye(n_s)) for k in range(S)):
-        raise NotStageWise("a gap row's dependence on the next state is not -identity")
 
+def _assemble(tr, nodes, carried, free, var_stage, row_stage, gap, gaps, cost_stage) -> StageLayout:
+    """The stage NLP from the stage of every row, variable and cost term."""
+    w, g, P = tr.nlp["x"], tr.nlp["g"], tr.nlp["p"]
+    n_w, n_g = tr.n_w, tr.n_g
+    S = len(nodes) - 1
     # the stage NLP
     orig = [w[int(c)] for c in carried]
     copies = [[ca.SX.sym(f"c{c}_{k}") for c in carried] for k in range(S + 1)]

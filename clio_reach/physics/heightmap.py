@@ -27,8 +27,10 @@ points of the generated wall).  The replay evaluates the same spline, at every R
 Files (``[scene.wall] file = ...``): an ``.npz`` with the arrays ``y_m`` (ny,), ``z_m`` (nz,) and
 ``x_m`` (ny, nz); or a ``.csv`` grid as seen facing the wall: the header row is a label followed by
 the Y values, each further row a Z value followed by h at every Y (so rows are Z, columns Y).  Both
-in metres, both checked (:func:`load_wall_file`): at most ``MAX_FILE_BYTES`` and ``MAX_NODES``,
-at least 4 values per axis, strictly increasing axes, finite values, matching shapes.
+in metres, both checked (:func:`load_wall_file`): at most ``MAX_FILE_BYTES`` and ``MAX_NODES``
+(an .npz's shapes are read from its arrays' headers before any array is loaded), at least 4
+values per axis, strictly increasing axes, finite values of at most ``MAX_EXTENT_M`` in
+magnitude, matching shapes.
 
 The generator (:func:`generate_relief`) makes a realistic relief from a seed: multi-scale
 Gaussian-smoothed noise (correlation lengths 2, 1 and 0.5 m, weights 0.5, 0.3, 0.2) scaled to an
@@ -43,7 +45,9 @@ whose stream is the same on every machine; the wall's checksum is tested.
 from __future__ import annotations
 
 import hashlib
-import io
+import math
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,6 +58,8 @@ from ..errors import InputError
 MAX_FILE_BYTES = 20_000_000   # largest wall file read [bytes]
 MAX_NODES = 250_000           # largest grid (ny * nz) accepted
 MIN_AXIS = 4                  # a cubic B-spline needs at least 4 values per axis
+MAX_EXTENT_M = 1000.0         # largest |Y|, |Z| or height |X| of a grid node [m] (a 1 km cliff)
+NPZ_ARRAYS = ("y_m", "z_m", "x_m")
 
 
 class HeightMap:
@@ -219,8 +225,7 @@ def check_grid(field: str, y, z, x):
         if a.ndim != 1 or a.size < MIN_AXIS:
             raise InputError(f"{field}: {name}", f"shape {list(a.shape)}",
                              f"a 1-D array of at least {MIN_AXIS} values [m]")
-        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a.astype(float))):
-            raise InputError(f"{field}: {name}", "non-finite or non-numeric values", "finite numbers [m]")
+        _check_values(field, name, a, "values")
         if np.any(np.diff(a.astype(float)) <= 0):
             i = int(np.argmax(np.diff(a.astype(float)) <= 0))
             raise InputError(f"{field}: {name}", f"{float(a[i]):g} then {float(a[i + 1]):g} at index {i}",
@@ -230,10 +235,24 @@ def check_grid(field: str, y, z, x):
                          f"shape [len(y_m), len(z_m)] = [{y.size}, {z.size}]")
     if x.size > MAX_NODES:
         raise InputError(f"{field}: x_m", f"{x.size} nodes", f"at most {MAX_NODES} nodes")
-    if not np.issubdtype(x.dtype, np.number) or not np.all(np.isfinite(x.astype(float))):
-        bad = int(np.size(x) - np.count_nonzero(np.isfinite(x.astype(float)))) if np.issubdtype(x.dtype, np.number) else x.size
-        raise InputError(f"{field}: x_m", f"{bad} non-finite values", "finite heights [m]")
+    _check_values(field, "x_m", x, "heights")
     return y.astype(float), z.astype(float), x.astype(float)
+
+
+def _check_values(field: str, name: str, a: np.ndarray, what: str) -> None:
+    """InputError unless ``a`` holds finite numbers of at most MAX_EXTENT_M in magnitude."""
+    if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+        raise InputError(f"{field}: {name}", f"values of type {a.dtype}", f"finite {what} [m]")
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = a.astype(float)
+    bad = ~np.isfinite(v)
+    if bad.any():
+        raise InputError(f"{field}: {name}", f"{int(bad.sum())} non-finite values", f"finite {what} [m]")
+    big = np.abs(v) > MAX_EXTENT_M
+    if big.any():
+        worst = float(v.ravel()[np.argmax(np.abs(v).ravel())])
+        raise InputError(f"{field}: {name}", f"{int(big.sum())} values beyond {MAX_EXTENT_M:g} m "
+                         f"in magnitude (up to {worst:g})", f"finite {what} within +-{MAX_EXTENT_M:g} m")
 
 
 def load_wall_file(path, field: str = "scene.wall.file"):
@@ -246,41 +265,96 @@ def load_wall_file(path, field: str = "scene.wall.file"):
         raise InputError(field, f"{path} ({size} bytes)", f"a file of at most {MAX_FILE_BYTES} bytes")
     suffix = p.suffix.lower()
     if suffix == ".npz":
-        try:
-            with np.load(p, allow_pickle=False) as data:
-                missing = [k for k in ("y_m", "z_m", "x_m") if k not in data.files]
-                if missing:
-                    raise InputError(f"{field}: {missing[0]}", "(missing)",
-                                     "arrays y_m (ny,), z_m (nz,) and x_m (ny, nz) [m]")
-                y, z, x = data["y_m"], data["z_m"], data["x_m"]
-        except InputError:
-            raise
-        except (OSError, ValueError) as exc:
-            raise InputError(field, str(path), "a readable .npz file", type(exc).__name__) from None
+        y, z, x = _read_npz(p, field)
     elif suffix == ".csv":
-        try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(field, str(path), "a readable UTF-8 CSV file", type(exc).__name__) from None
-        lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        if len(lines) < 2:
-            raise InputError(field, str(path), "a header row (label, Y values) and rows (Z, heights)")
-        head = [c.strip() for c in lines[0].split(",")]
-        try:
-            y = np.array([float(c) for c in head[1:]])
-        except ValueError:
-            raise InputError(f"{field}: y_m", head[1:6], "numbers [m] in the header after its label") from None
-        try:
-            rows = np.genfromtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", dtype=float)
-        except ValueError as exc:
-            raise InputError(f"{field}: x_m", str(path), "rows of equal length", str(exc)[:80]) from None
-        rows = np.atleast_2d(rows)
-        if rows.shape[1] != y.size + 1:
-            raise InputError(f"{field}: x_m", f"rows of {rows.shape[1]} values",
-                             f"rows of 1 + len(y_m) = {y.size + 1} values (Z, then h at every Y)")
-        z, x = rows[:, 0], rows[:, 1:].T
-        order = np.argsort(z) if np.all(np.isfinite(z)) and np.all(np.diff(z) < 0) else slice(None)
-        z, x = z[order], x[:, order]   # rows may run top to bottom, as the wall is seen
+        y, z, x = _read_csv(p, field)
     else:
         raise InputError(field, str(path), "a .npz or .csv file")
     return check_grid(field, y, z, x)
+
+
+def _read_npz(p: Path, field: str):
+    """(y_m, z_m, x_m) of an .npz (``numpy.savez``), each array's shape and type checked from its
+    .npy header before the array is read, so that a small file that would inflate to gigabytes
+    is refused first."""
+    try:
+        with zipfile.ZipFile(p) as zf:
+            members = {n.removesuffix(".npy"): n for n in zf.namelist()}
+            missing = [k for k in NPZ_ARRAYS if k not in members]
+            if missing:
+                raise InputError(f"{field}: {missing[0]}", "(missing)",
+                                 "arrays y_m (ny,), z_m (nz,) and x_m (ny, nz) [m]")
+            for k in NPZ_ARRAYS:
+                with zf.open(members[k]) as f:
+                    _check_npy_header(field, k, f)
+            arrays = []
+            for k in NPZ_ARRAYS:
+                with zf.open(members[k]) as f:
+                    arrays.append(np.lib.format.read_array(f, allow_pickle=False))
+    except InputError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise InputError(field, str(p), "a readable .npz file (numpy.savez)",
+                         f"{type(exc).__name__}: {_one_line(exc)}"[:120]) from None
+    return tuple(arrays)
+
+
+def _check_npy_header(field: str, name: str, f) -> None:
+    """InputError unless the .npy stream ``f`` holds at most MAX_NODES real numbers."""
+    version = np.lib.format.read_magic(f)
+    if version == (1, 0):
+        shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+    elif version == (2, 0):
+        shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+    else:
+        raise ValueError(f"{name}: .npy format version {version[0]}.{version[1]}")
+    nodes = math.prod(shape)
+    if nodes > MAX_NODES:
+        raise InputError(f"{field}: {name}", f"shape {list(shape)} ({nodes} values)",
+                         f"at most {MAX_NODES} nodes")
+    if dtype.kind not in "iuf":
+        raise InputError(f"{field}: {name}", f"values of type {dtype}", "real numbers [m]")
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def _read_csv(p: Path, field: str):
+    """(y_m, z_m, x_m) of a .csv grid (rows Z, columns Y; module docstring)."""
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(field, str(p), "a readable UTF-8 CSV file", type(exc).__name__) from None
+    lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
+             if ln.strip() and not ln.lstrip().startswith("#")]
+    if len(lines) < 2:
+        raise InputError(field, str(p), "a header row (label, Y values) and rows (Z, heights)")
+    head = [c.strip() for c in lines[0][1].split(",")]
+    try:
+        y = np.array([float(c) for c in head[1:]])
+    except ValueError:
+        raise InputError(f"{field}: y_m", head[1:6], "numbers [m] in the header after its label") from None
+    rows = []
+    for number, line in lines[1:]:
+        cells = line.split(",")
+        if len(cells) != y.size + 1:
+            raise InputError(f"{field}: x_m", f"line {number}: a row of {len(cells)} values",
+                             f"rows of 1 + len(y_m) = {y.size + 1} values (Z, then h at every Y)")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            bad = next(c for c in cells if not _is_float(c))
+            raise InputError(f"{field}: x_m", f"line {number}: {bad.strip()[:20]!r}", "numbers [m]") from None
+    rows = np.array(rows, float)
+    z, x = rows[:, 0], rows[:, 1:].T
+    order = np.argsort(z) if np.all(np.isfinite(z)) and np.all(np.diff(z) < 0) else slice(None)
+    return y, z[order], x[:, order]   # rows may run top to bottom, as the wall is seen
+
+
+def _is_float(c: str) -> bool:
+    try:
+        float(c)
+    except ValueError:
+        return False
+    return True

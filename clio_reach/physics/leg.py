@@ -39,12 +39,33 @@ FRACTION_SIGMA = 0.05 / 6.0     # ... with this standard deviation in normalised
 _ERF3 = math.erf(3.0 / math.sqrt(2.0))
 
 
+def pulse_factor(pulse: str, t_s, tth_s: float, tf_s, exp=np.exp):
+    """The time-varying part of the profile, ``s(t) = pulse_scale(pulse, Tth) pulse_factor(t)``
+    (no window: the caller knows that t lies in the push): ``gaussian`` the N(Tth/2, Tth/6)
+    density g_hat(t) [1/s] renormalised on [0, Tth]; ``gaussian_fraction``
+    ``exp(-(zeta - 0.025)^2 / (2 sigma^2))`` [-] of ``zeta = t / tf`` (to give zeta itself, pass
+    t_s = zeta and tf_s = 1); ``box`` 1 [-]; ``dirac`` 0.  Generic: numbers (``exp=math.exp``),
+    numpy arrays or CasADi symbols (``exp=casadi.exp``), for the OCP, the replays and the leg of
+    the full-body model alike."""
+    if pulse == "gaussian":
+        sigma = tth_s / 6.0
+        return exp(-0.5 * ((t_s - tth_s / 2.0) / sigma) ** 2) / (sigma * math.sqrt(2.0 * math.pi) * _ERF3)
+    if pulse == "gaussian_fraction":
+        return exp(-0.5 * ((t_s / tf_s - FRACTION_CENTRE) / FRACTION_SIGMA) ** 2)
+    if pulse == "box":
+        return 1.0 + 0.0 * t_s
+    return 0.0 * t_s
+
+
+def pulse_scale(pulse: str, tth_s: float) -> float:
+    """The constant part of the profile [s for the gaussian, else -]: s(t) = scale * factor."""
+    return tth_s if pulse == "gaussian" else 1.0
+
+
 def gaussian_pulse(t_s, tth_s):
     """Truncated, renormalised Gaussian density g_hat(t) [1/s] on [0, Tth], N(Tth/2, Tth/6)."""
-    sigma = tth_s / 6.0
     t = np.asarray(t_s, float)
-    val = np.exp(-0.5 * ((t - tth_s / 2.0) / sigma) ** 2) / (sigma * math.sqrt(2.0 * math.pi) * _ERF3)
-    return np.where((t >= 0.0) & (t <= tth_s), val, 0.0)
+    return np.where((t >= 0.0) & (t <= tth_s), pulse_factor("gaussian", t, tth_s, None), 0.0)
 
 
 def thrust_end_s(pulse: str, tth_s: float, tf_s):
@@ -58,16 +79,10 @@ def thrust_end_s(pulse: str, tth_s: float, tf_s):
 
 def pulse_shape(pulse: str, t_s, tth_s: float, tf_s, exp=np.exp):
     """Profile s(t) [-] of the push force F(t) = s(t) F *during* the push (no window: the caller
-    knows that t lies in [0, thrust_end_s]); generic: numpy or CasADi (``exp``)."""
-    if pulse == "gaussian":
-        sigma = tth_s / 6.0
-        return tth_s * (exp(-0.5 * ((t_s - tth_s / 2.0) / sigma) ** 2)
-                        / (sigma * math.sqrt(2.0 * math.pi) * _ERF3))
-    if pulse == "box":
-        return 1.0 + 0.0 * t_s
-    if pulse == "gaussian_fraction":
-        return exp(-0.5 * ((t_s / tf_s - FRACTION_CENTRE) / FRACTION_SIGMA) ** 2)
-    return 0.0 * t_s
+    knows that t lies in [0, thrust_end_s]): ``pulse_scale * pulse_factor``; generic: numpy or
+    CasADi (``exp``)."""
+    factor = pulse_factor(pulse, t_s, tth_s, tf_s, exp)
+    return tth_s * factor if pulse == "gaussian" else factor
 
 
 def pulse_profile(pulse: str, t_s, tth_s: float, tf_s: float):

@@ -1,7 +1,7 @@
 """The nightly friction study: run the sweep, write a dated report, compare it with the last one.
 
-``python -m clio_reach.report.nightly --config configs/friction-study.toml --results results/friction-study
---reports results/nightly`` (what ``make nightly`` runs):
+``clio-reach nightly --config configs/friction-study.toml --results results/friction-study
+--reports results/nightly`` (what ``make nightly`` runs; the command is :mod:`clio_reach.cli.nightly`):
 
 1. **Sweep** (only with ``--config``).  ``--sweep daily`` (default) starts the dataset over once
    per report date and resumes it on any later run of the same date: a nightly that resumed a
@@ -43,7 +43,6 @@
 The functions are pure where they can be: :func:`target_table`, :func:`summarise`,
 :func:`compare` and :func:`regressions` take and return DataFrames / dataclasses;
 :func:`write_report` writes a folder; :func:`run_nightly` does everything.
-Add the command to the main CLI with ``main.add_command(nightly)`` (``clio-reach nightly``).
 """
 
 from __future__ import annotations
@@ -57,12 +56,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import click
 import numpy as np
 import pandas as pd
 
 from ..errors import InputError
 from .nightly_compare import (KEYS, target_table, write_targets, read_targets, summarise, _fmt, summary_markdown, Comparison, compare, MIN_TIMED_TARGETS, regressions, timing_judged, comparison_markdown)  # noqa: F401 - re-exported
+
+format_value = _fmt  # a number of a report's text (``nan`` as "–"), for the command's lines
 
 DATE_RE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
 SWEEP_MODES = ("daily", "resume", "fresh")
@@ -208,14 +208,14 @@ def sweep_flag(config_path, out) -> str:
     except InputError:
         return "--resume"
     if cfg.study is not None:  # a study folder: --fresh when any value's dataset is another config's
-        from ..sweeps.study import variant_configs
+        from ..sweeps.study import study_datasets
 
-        flags = {_dataset_flag(out / cfg.study.folder(v), vcfg) for v, vcfg in variant_configs(cfg)}
+        flags = {dataset_flag(folder, vcfg) for _, vcfg, folder in study_datasets(cfg, out)}
         return "--fresh" if "--fresh" in flags else "--resume"
-    return _dataset_flag(out, cfg)
+    return dataset_flag(out, cfg)
 
 
-def _dataset_flag(out: Path, cfg) -> str:
+def dataset_flag(out: Path, cfg) -> str:
     from ..sweeps.store import METADATA_FILE, dataset_metadata, resolve_config_hash
 
     if not (out / METADATA_FILE).is_file() and not any(out.glob("mu[=_]*/part-*.parquet")):
@@ -329,7 +329,6 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
     with the previous report.  ``stamp``: a file touched once the sweep has finished (the
     Makefile's ``.done`` file of the dataset)."""
     from .. import __version__
-    from ..cli.plot import dataset_scene
     from ..sweeps.store import dataset_metadata, load_results
 
     date = check_date(date or _dt.date.today().isoformat())
@@ -376,7 +375,7 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
     problems = regressions(cmp, max_lost, max_slowdown_pct, min_timed_targets)
     folder.mkdir(parents=True, exist_ok=True)
     if figures:
-        figs = write_figures(folder, df, dataset_scene(Path(results), None))
+        figs = write_figures(folder, df, stored_scene(dmeta))
     else:
         figs = []
         for name in FIGURE_FILES:  # figures of an earlier report of this date would not match
@@ -393,20 +392,19 @@ def run_nightly(results, reports, date: str | None = None, config=None, jobs: in
 
 def run_nightly_study(results, reports, config=None, stamp=None, **kw) -> list:
     """The nightly of a study (:mod:`clio_reach.sweeps.study`): one report history per study value,
-    ``<reports>/<column>=<value>/<date>/``, each value's dataset ``<results>/<column>=<value>/``
+    ``<reports>/<column>_<value>/<date>/``, each value's dataset ``<results>/<column>_<value>/``
     swept (with ``config``, a config with ``[sweep.study]``) and compared with its own previous
     report as :func:`run_nightly` does.  Without ``config``: the values stored in the study
     folder ``results``.  Returns [(value folder, NightlyResult)]."""
     from ..config import load_config
-    from ..sweeps.study import _write_root, read_study_metadata, study_root_metadata, variant_configs
+    from ..sweeps.study import prepare_study, read_study_metadata
 
     results, reports = Path(results), Path(reports)
     if config is not None:
         cfg = load_config(config)
         if cfg.study is None:
             raise InputError("--config", str(config), "a config with [sweep.study] (or run_nightly)")
-        variants = [(cfg.study.folder(v), vcfg) for v, vcfg in variant_configs(cfg)]
-        _write_root(results, study_root_metadata(cfg))
+        variants = [(folder.name, vcfg) for _, vcfg, folder in prepare_study(cfg, results)]
     else:
         meta = read_study_metadata(results)
         if meta is None:
@@ -419,91 +417,20 @@ def run_nightly_study(results, reports, config=None, stamp=None, **kw) -> list:
     return out
 
 
-def _is_study(results, config) -> bool:
+def stored_scene(meta: dict):
+    """The scene of the config a dataset's metadata ``meta`` records (None without one: the
+    figures then draw no obstacles)."""
+    from ..config import load_config_text
+
+    text = (meta or {}).get("config_toml")
+    return load_config_text(text).scene if text else None
+
+
+def is_study(results, config) -> bool:
+    """Whether the nightly of ``results`` (with ``config``, when given) is a study's."""
     from ..config import load_config
     from ..sweeps.study import STUDY_FILE
 
     if config is not None:
         return load_config(config).study is not None
     return (Path(results) / STUDY_FILE).is_file()
-
-
-@click.command("nightly")
-@click.option("--results", type=click.Path(path_type=Path), default=Path("results/friction-study"),
-              show_default=True, help="Dataset folder of the study.")
-@click.option("--reports", type=click.Path(path_type=Path), default=Path("results/nightly"),
-              show_default=True, help="Folder of the dated report folders.")
-@click.option("--config", type=click.Path(path_type=Path, dir_okay=False), default=None,
-              help="Run (or resume) this config's sweep into --results first (make nightly: "
-                   "configs/friction-study.toml); without it, only report on the stored dataset.")
-@click.option("--sweep", "sweep_mode", type=click.Choice(SWEEP_MODES), default="daily", show_default=True,
-              help="With --config: daily = start over on the first run of a date, resume later runs "
-                   "of that date; resume; fresh.")
-@click.option("--jobs", type=int, default=0, show_default=True, help="Worker processes (0: sweep.jobs / all cores).")
-@click.option("--date", default=None, help="Report date YYYY-MM-DD (default: today).")
-@click.option("--max-lost", type=int, default=0, show_default=True,
-              help="Exit 1 when more targets than this became unreachable since the previous report.")
-@click.option("--max-slowdown-pct", type=float, default=25.0, show_default=True,
-              help="Exit 1 when the median solve time went up by more than this many percent; "
-                   "a negative value disables the check.")
-@click.option("--min-timed-targets", type=int, default=MIN_TIMED_TARGETS, show_default=True,
-              help="Judge the solve time only when at least this many targets were solved in both reports.")
-@click.option("--figures/--no-figures", default=True, show_default=True, help="Draw friction.png and map.png.")
-@click.option("--stamp", type=click.Path(path_type=Path), default=None,
-              help="File to touch once the sweep has finished (the Makefile's .done file).")
-@click.option("--max-listed", type=int, default=100, show_default=True,
-              help="Changed targets listed per mu and kind in report.md (all are in changes.csv).")
-@click.option("--progress/--no-progress", default=False, show_default=True, help="Progress bars of the sweep.")
-@click.pass_context
-def nightly(ctx, results, reports, config, sweep_mode, jobs, date, max_lost, max_slowdown_pct, min_timed_targets,
-            figures, stamp, max_listed, progress):
-    """Run the friction study, write a dated report and compare it with the previous one;
-    exit 1 on a regression beyond the thresholds (for a scheduler to alert)."""
-    try:
-        from ..config import check_jobs
-
-        check_jobs(jobs, "--jobs", allow_zero=True)
-        if math.isnan(max_slowdown_pct):
-            raise InputError("--max-slowdown-pct", max_slowdown_pct,
-                             "a number of percent (a negative one disables the check)")
-        kw = dict(date=date, config=config, jobs=jobs, sweep=sweep_mode, max_lost=max_lost,
-                  max_slowdown_pct=None if max_slowdown_pct < 0 else max_slowdown_pct,
-                  min_timed_targets=min_timed_targets, figures=figures, stamp=stamp, max_listed=max_listed,
-                  progress=progress, echo=click.echo)
-        if _is_study(results, config):  # one report per study value, each with its own history
-            results_of = run_nightly_study(results, reports, **kw)
-        else:
-            results_of = [(None, run_nightly(results, reports, **kw))]
-    except InputError as exc:
-        click.echo(f"clio-reach: error: {exc}", err=True)
-        ctx.exit(2)
-    except OSError as exc:  # an unwritable --reports, a full disk: the dataset is kept
-        where = getattr(exc, "filename", None) or reports
-        click.echo(f"clio-reach: error: writing the report in {where} failed: {exc.strerror or exc}; "
-                   f"the dataset {results} is kept", err=True)
-        ctx.exit(1)
-    for value, res in results_of:
-        _echo_result(res, min_timed_targets, value)
-    ctx.exit(max(res.exit_code for _, res in results_of))
-
-
-def _echo_result(res: NightlyResult, min_timed_targets: int, value=None) -> None:
-    if value is not None:
-        click.echo(f"{value}:")
-    click.echo(f"report {res.folder}/report.md")
-    click.echo(summary_markdown(res.summary).split("\n\n")[0])
-    c = res.comparison
-    if c is None:
-        click.echo("no previous report: nothing to compare")
-    else:
-        click.echo(f"since {c.previous}: {c.lost} lost, {c.gained} gained, {c.count('new')} new, "
-                   f"{c.count('missing')} missing; median solve time {_fmt(c.median_solve_time_before_s, '.4g')} s -> "
-                   f"{_fmt(c.median_solve_time_after_s, '.4g')} s ({_fmt(c.solve_time_change_pct, '+.1f')} %)"
-                   + ("" if timing_judged(c, min_timed_targets) else
-                      f", over {c.common_solved} targets: too few to judge (--min-timed-targets {min_timed_targets})"))
-    for p in res.problems:
-        click.echo(f"REGRESSION: {p}", err=True)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    nightly(prog_name="python -m clio_reach.report.nightly")

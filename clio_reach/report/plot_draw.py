@@ -81,9 +81,15 @@ def _draw_obstacles(ax, view: str, scene: Scene | None, z_low: float | None, sec
     return handles
 
 
+#: the legend's words for the friction cone: it bounds the push at lift-off, not the targets
+FRICTION_LABEL = "friction cone at p0:\npush directions n ± μt"
+
+
 def _draw_friction(ax, view: str, p0, n, t, mu: float, reach: float, color="red", ls="-",
                    label=None, gid="friction_boundary", shade=True) -> list:
-    """The rays p0 + s (n +- mu t) (s >= 0, length ``reach`` in the view), projected."""
+    """The rays p0 + s (n +- mu t) (s >= 0, length ``reach`` in the view), projected: the friction
+    cone the push at lift-off stays in (targets lie outside it: the ropes and gravity bend the
+    path).  Shaded, its legend entry is a patch with the fill and the edge."""
     if view != "top":
         return []
     h0, v0 = _view_coords("top", p0)
@@ -97,42 +103,70 @@ def _draw_friction(ax, view: str, p0, n, t, mu: float, reach: float, color="red"
         pts.append((h0 + reach * dh / norm, v0 + reach * dv / norm))
     if len(pts) < 2:
         return []
+    label = label or f"friction cone at p0 (μ = {mu:g}):\npush directions n ± μt"
     (line,) = ax.plot([pts[0][0], h0, pts[1][0]], [pts[0][1], v0, pts[1][1]], color=color, ls=ls, lw=1.0,
-                      zorder=4, label=label or f"friction boundary n ± μt (μ = {mu:g})")
+                      zorder=4, label="_" + label if shade else label)
     line.set_gid(gid)
-    out = [line]
-    if shade:
-        wedge = Polygon([pts[0], (h0, v0), pts[1]], closed=True, facecolor=color, edgecolor="none",
-                        alpha=0.07, zorder=0.5)
-        wedge.set_gid("friction_wedge")
-        ax.add_patch(wedge)
-    return out
+    if not shade:
+        return [line]
+    wedge = Polygon([pts[0], (h0, v0), pts[1]], closed=True, facecolor=color, edgecolor="none",
+                    alpha=0.07, zorder=0.5)
+    wedge.set_gid("friction_wedge")
+    ax.add_patch(wedge)
+    from matplotlib.colors import to_rgba
+
+    key = Polygon([[0, 0]], closed=True, facecolor=to_rgba(color, 0.15), edgecolor=color, lw=1.0, ls=ls,
+                  label=label)
+    return [key]
 
 
-def _draw_anchor_p0(ax, view: str, p0) -> list:
-    """The anchor (black star) and p0 (green dot).  In the top view the anchor lies on the wall
-    line, a few centimetres from p0: its star is drawn on the rock side with its lower tip at the
-    anchor, so that the two markers never overlap."""
-    from matplotlib.transforms import offset_copy
-
-    ms = 8.0
-    tr = offset_copy(ax.transData, fig=ax.figure, x=0.0, y=0.45 * ms, units="points") if view == "top" \
-        else ax.transData
-    (anc,) = ax.plot([0.0], [0.0], ls="none", marker="*", ms=ms, color="black", zorder=6, transform=tr,
-                     label="anchor" + (" (star's tip)" if view == "top" else ""))
+def _draw_anchor_p0(ax, view: str, p0, anchors=((0.0, 0.0, 0.0),)) -> list:
+    """Every rope's anchor (black stars, at their places) and p0 (a green dot drawn over them:
+    in the top view p0 is a few centimetres from the first anchor).  An anchor outside the
+    panel (the side view ends at the targets and p0, the anchor may be metres above) is drawn
+    at the panel's edge as an arrow pointing to it, and the legend says where it is."""
+    a = np.asarray(anchors, float).reshape(-1, 3)
+    h, v = _view_coords(view, a)
+    label = "anchor" if len(a) == 1 else f"{len(a)} anchors"
+    (anc,) = ax.plot(h, v, ls="none", marker="*", ms=7.0, color="black", zorder=6, label=label)
     anc.set_gid("anchor")
-    h, v = _view_coords(view, p0)
-    (lo,) = ax.plot([h], [v], ls="none", marker="o", ms=4.5, mfc="limegreen", mec="darkgreen", mew=0.7,
-                    zorder=6, label="lift-off point p0")
+    h0, v0 = _view_coords(view, p0)
+    (lo,) = ax.plot([h0], [v0], ls="none", marker="o", ms=4.5, mfc="limegreen", mec="darkgreen", mew=0.7,
+                    zorder=6.5, label="lift-off point p0")
     lo.set_gid("p0")
     return [anc, lo]
 
 
-def _box(points_df: pd.DataFrame, keys, p0, view: str, pad: float):
-    """(h0, h1, v0, v1): view limits covering the points, the anchor and p0."""
+def _anchors_off_panel(ax, view: str, anchors, box) -> list:
+    """Anchors above a side view's panel: an arrow at the top edge under each, pointing up, and a
+    legend entry with their height [m]."""
+    if view != "side":
+        return []
+    a = np.asarray(anchors, float).reshape(-1, 3)
+    above = a[a[:, 2] > box[3]]
+    if not len(above):
+        return []
+    if len(above) == len(a):  # no anchor in the panel: the arrow is the legend's only anchor
+        for line in ax.get_lines():
+            if line.get_gid() == "anchor":
+                line.set_label("_anchor")
+    (arr,) = ax.plot(above[:, 1], np.full(len(above), box[3]), ls="none", marker=r"$\uparrow$", ms=8, color="black",
+                     zorder=6, clip_on=False,
+                     label="anchor above, at Z = " + ", ".join(f"{z:g}" for z in sorted(set(above[:, 2]))) + " m")
+    arr.set_gid("anchor_above")
+    return [arr]
+
+
+def _box(points_df: pd.DataFrame, keys, p0, view: str, pad: float, anchors=((0.0, 0.0, 0.0),)):
+    """(h0, h1, v0, v1): view limits covering the points, p0 and, in the top view, the anchors
+    (the side view ends at the targets: an anchor metres above them is marked at the edge,
+    :func:`_anchors_off_panel`)."""
     hk, vk = keys
-    h = np.concatenate([points_df[hk].to_numpy(float), [0.0], [_view_coords(view, p0)[0]]])
-    v = np.concatenate([points_df[vk].to_numpy(float), [0.0], [_view_coords(view, p0)[1]]])
+    ah, av = _view_coords(view, np.asarray(anchors, float).reshape(-1, 3))
+    if view != "top":
+        ah, av = ah[:0], av[:0]
+    h = np.concatenate([points_df[hk].to_numpy(float), ah, [_view_coords(view, p0)[0]]])
+    v = np.concatenate([points_df[vk].to_numpy(float), av, [_view_coords(view, p0)[1]]])
     return float(h.min() - pad), float(h.max() + pad), float(v.min() - pad), float(v.max() + pad)
 
 
@@ -273,8 +307,47 @@ def colorbar(fig, mappable, ax, label: str, ticks=None, ticklabels=None, locatio
     return cb
 
 
-def legend_below(fig, handles, ncols: int = 2) -> None:
-    """The figure legend under the axes, one entry per label."""
+def legend_ncols(labels, width_in: float, fontsize: float = 6.0, max_cols: int = 4) -> int:
+    """The most legend columns (at most ``max_cols``) whose entries -- handle, gap and the
+    widest label of the column -- fit ``width_in`` [in]: a legend never runs off the figure."""
+    labels = list(labels)
+    for n in range(min(max_cols, max(len(labels), 1)), 0, -1):
+        rows = -(-len(labels) // n)
+        cols = [labels[i * rows:(i + 1) * rows] for i in range(n)]  # matplotlib fills column by column
+        need = sum(max((text_width_in(t, fontsize) for t in c), default=0.0) + 0.32 for c in cols if c)
+        if need <= width_in - 0.1:
+            return n
+    return 1
+
+
+def legend_below(fig, handles, ncols: int | None = None) -> None:
+    """The figure legend under the axes, one entry per label, in as many columns as fit."""
     hs, ls = _dedupe_handles(handles)
+    ncols = ncols or legend_ncols(ls, fig.get_figwidth())
     fig.legend(hs, ls, loc="outside lower center", ncols=ncols, frameon=False, fontsize=6, handlelength=1.6,
                columnspacing=0.8)
+
+
+def log_colorbar_ticks(cb, norm, min_labels: int = 4) -> list:
+    """Plain labels on a logarithmic colour bar: at 1, 2, 5 x 10^k, or at every 1..9 x 10^k when
+    those give fewer than ``min_labels`` labels inside the range, or else at ``min_labels`` values
+    evenly spaced on the log scale (two significant digits) -- a bar spanning less than a decade
+    has at least ``min_labels`` labels, never just its two ends.  None on the minor ticks (they
+    collide within a decade).  Returns the tick values."""
+    from matplotlib.ticker import FixedFormatter, FixedLocator, NullFormatter, NullLocator
+
+    lo, hi = float(norm.vmin), float(norm.vmax)
+    decades = range(int(math.floor(math.log10(lo))), int(math.ceil(math.log10(hi))) + 1)
+    ticks = []
+    for subs in ((1, 2, 5), (1, 2, 3, 4, 5, 6, 7, 8, 9)):
+        ticks = [s * 10.0 ** k for k in decades for s in subs if lo * (1 - 1e-9) <= s * 10.0 ** k <= hi * (1 + 1e-9)]
+        if len(ticks) >= min_labels:
+            break
+    if len(ticks) < min_labels:
+        ticks = sorted({float(f"{v:.2g}") for v in np.geomspace(lo, hi, min_labels)})
+    axis = cb.ax.xaxis if cb.orientation == "horizontal" else cb.ax.yaxis
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(FixedFormatter([f"{v:g}" for v in ticks]))
+    axis.set_minor_locator(NullLocator())
+    axis.set_minor_formatter(NullFormatter())
+    return ticks

@@ -51,7 +51,7 @@ def _finish_top(ax, box) -> None:
 
 
 @_styled
-def plot_miss(df: pd.DataFrame, mu=None, scene: Scene | None = None) -> Figure:
+def plot_miss(df: pd.DataFrame, mu=None, scene: Scene | None = None, anchors=((0.0, 0.0, 0.0),)) -> Figure:
     """The miss-distance map of one mu (see the module docstring)."""
     rows, mus = select_mu(df, mu)
     if len(mus) != 1:
@@ -79,8 +79,8 @@ def plot_miss(df: pd.DataFrame, mu=None, scene: Scene | None = None) -> Figure:
     handles.append(mpl.patches.Patch(facecolor="#d9f2d0", edgecolor="none", label="reachable (any Z)"))
     handles += draw_frontier(ax, rows, rows["x_m"], rows["y_m"], color="black", lw=1.1, label="frontier (miss = 0)")
     handles.append(draw_grid_edge(ax, rows["x_m"], rows["y_m"]))
-    handles += _draw_friction(ax, "top", p0, n, t, mus[0], 100.0, shade=False)
-    handles += _draw_anchor_p0(ax, "top", p0)
+    handles += _draw_friction(ax, "top", p0, n, t, mus[0], 0.4 * abs(box[3] - box[2]), shade=False)
+    handles += _draw_anchor_p0(ax, "top", p0, anchors)
     _finish_top(ax, box)
     ax.set_title(f"μ = {mus[0]:g}: smallest miss distance over Z ({len(np.unique(rows['z_m']))} levels)\n"
                  "iso-lines at 5, 10, 25, 50 cm", fontsize=7)
@@ -112,7 +112,7 @@ def mu_threshold(df: pd.DataFrame) -> pd.DataFrame:
 
 
 @_styled
-def plot_mu_threshold(df: pd.DataFrame, scene: Scene | None = None) -> Figure:
+def plot_mu_threshold(df: pd.DataFrame, scene: Scene | None = None, anchors=((0.0, 0.0, 0.0),)) -> Figure:
     """The friction-threshold map (see the module docstring): one cell per tried (X, Y),
     coloured by its smallest reachable mu, grey where no mu reaches it; the friction
     boundaries of the smallest and the largest mu; non-monotone points ringed."""
@@ -144,12 +144,12 @@ def plot_mu_threshold(df: pd.DataFrame, scene: Scene | None = None) -> Figure:
                         linewidths=0.5, zorder=3, label="lost again at a larger μ")
         sc.set_gid("non_monotone")
         handles.append(sc)
-    reach_len = 100.0
+    reach_len = 0.4 * abs(box[3] - box[2])  # a cone at p0 [m], not a region
     for m, ls in ((mus[0], (0, (3, 2))), (mus[-1], (0, (1, 1.5)))):
         handles += _draw_friction(ax, "top", p0, n, t, m, reach_len, color="black", ls=ls,
-                                  label=f"friction boundary n ± μt, μ = {m:g}", gid=f"friction_boundary:mu={m:g}",
+                                  label=f"friction cone at p0, μ = {m:g}:\npush directions n ± μt", gid=f"friction_boundary:mu={m:g}",
                                   shade=False)
-    handles += _draw_anchor_p0(ax, "top", p0)
+    handles += _draw_anchor_p0(ax, "top", p0, anchors)
     _finish_top(ax, box)
     ax.set_title("friction threshold: the smallest μ at which\na target of (X, Y) is reachable (any Z)", fontsize=7)
     colorbar(fig, mesh, ax, "friction threshold μ_min [-]", mus, [f"{m:g}" for m in mus])

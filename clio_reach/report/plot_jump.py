@@ -14,7 +14,7 @@ from matplotlib.patches import Polygon
 
 from ..errors import InputError
 from ..physics.model import RobotParams
-from ..jump.plan_check import check_ropes
+from ..jump.plan_check import check_ropes, plan_controls_s
 from ..jump.planner import dense_path_m, hermite_path
 from .plot_style import COLUMN_WIDTH_IN, _PILLAR_COLOR, _figure, _num, _styled, _unit
 from ..physics.scene import HalfCone, Scene
@@ -90,7 +90,7 @@ def _set_box_3d(ax, lo, hi, z_box_max: float = Z_BOX_MAX) -> float:
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
     z_box = min(span[2], z_box_max * max(span[0], span[1]))
-    ax.set_box_aspect((span[0], span[1], z_box))
+    ax.set_box_aspect((span[0], span[1], z_box), zoom=0.9)  # room for the axis labels inside the axes
     return float(span[2] / z_box)
 
 
@@ -107,7 +107,8 @@ def frame_3d(ax, lo, hi, elev: float, azim: float, z_box_max: float = Z_BOX_MAX)
     ticks_3d(ax)
     ax.set_xlabel("X [m]", labelpad=-6)
     ax.set_ylabel("Y [m]", labelpad=-6)
-    ax.set_zlabel(z_label(squeeze), labelpad=-5)
+    ax.zaxis.set_rotate_label(False)  # read upwards from any azimuth, never upside down
+    ax.set_zlabel(z_label(squeeze), labelpad=-3, rotation=90)
     return squeeze
 
 
@@ -216,6 +217,7 @@ def wall_surface_mesh(wall, lo, hi, n: int = 40):
     return np.zeros_like(yy), yy, zz, "wall (X = 0)"
 
 
+@_styled
 def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None = None, replay=None) -> Figure:
     """The trajectory figure of one plan: (top) the 3-D path from p0 to pf (planned and
     replayed) with the wall, the anchor, the obstacle surfaces of ``scene`` and the friction
@@ -225,19 +227,10 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     (:func:`validation_error`), always in mm on a log axis so that figures compare.  Obstacles
     are outlines along Z (:func:`pillar_outline_3d`), drawn below the path.  ``replay``
     defaults to :func:`replay_for_plot`."""
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
     _check_plan(plan)
     if replay is None:
         replay, params = replay_for_plot(plan, scene, params)
     params = params or RobotParams()
-    p0 = np.asarray(plan["p0_m"], float)
-    pf = np.asarray(plan["target_m"], float)
-    n = np.asarray(plan["normal"], float)
-    tan = np.asarray(plan["tangent"], float)
-    mu = float(plan["mu"])
-    path = dense_path_m(plan)
-    rep_p = np.asarray(replay.x, float)[:, 0:3]
     anchors = np.array([a.position_m for a in params.ropes], float).reshape(-1, 3)
     # every rope's Fr profile [N]: fr_ropes_N when the plan has it (fr_N is the first rope's)
     frs = [np.asarray(plan["fr_N"], float)] + [np.asarray(r, float) for r in (plan.get("fr_ropes_N") or [])[1:]]
@@ -246,6 +239,30 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     fig = _figure(COLUMN_WIDTH_IN, 7.6)
     gs = fig.add_gridspec(5, 1, height_ratios=[3.0, 0.4, 1.0, 1.0, 1.1])
     ax3 = fig.add_subplot(gs[0], projection="3d")
+    handles = _draw_trajectory(ax3, plan, scene, replay, anchors)
+    axl = fig.add_subplot(gs[1])
+    axl.set_axis_off()
+    axl.legend(handles=handles, loc="center", ncols=3, fontsize=6, frameon=False, handlelength=1.4,
+               columnspacing=0.8, borderaxespad=0.0)
+    axf = fig.add_subplot(gs[2])
+    _draw_winch_force(axf, plan, frs, fr_max)
+    _draw_rope_lengths(fig.add_subplot(gs[3], sharex=axf), plan, replay, anchors[:len(frs)])
+    _draw_validation(fig.add_subplot(gs[4], sharex=axf), plan, replay)
+    return fig
+
+
+def _draw_trajectory(ax3, plan: dict, scene: Scene | None, replay, anchors) -> list:
+    """The 3-D panel: wall, obstacles, friction wedge, planned and replayed paths, the anchors,
+    p0 and pf, and a title with the plan's numbers; returns the legend handles."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    p0 = np.asarray(plan["p0_m"], float)
+    pf = np.asarray(plan["target_m"], float)
+    n = np.asarray(plan["normal"], float)
+    tan = np.asarray(plan["tangent"], float)
+    mu = float(plan["mu"])
+    path = dense_path_m(plan)
+    rep_p = np.asarray(replay.x, float)[:, 0:3]
     ax3.set_gid("trajectory")
     ax3.computed_zorder = False   # the path is drawn over the obstacles, whatever the depth sort says
     reach = 0.25 * float(np.linalg.norm(pf - p0))  # length of the friction wedge's sides [m]
@@ -296,15 +313,13 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     ax3.set_title(f"p0 = ({', '.join(_num(c) for c in p0)}) m → pf = ({', '.join(_num(c) for c in pf)}) m\n"
                   f"μ = {mu:g}, tf = {plan['tf_s']:.3g} s, Fu = {fu} N, {status}"
                   + ("" if scene is not None else "\nobstacles not drawn: no scene given"), fontsize=7)
-    axl = fig.add_subplot(gs[1])
-    axl.set_axis_off()
-    axl.legend(handles=handles, loc="center", ncols=3, fontsize=6, frameon=False, handlelength=1.4,
-               columnspacing=0.8, borderaxespad=0.0)
+    return handles
 
-    # winch force
-    axf = fig.add_subplot(gs[2])
+
+def _draw_winch_force(axf, plan: dict, frs, fr_max: float) -> None:
+    """Every rope's winch force Fr_k(t) [N], piecewise constant on the plan's intervals."""
     axf.set_gid("winch_force")
-    edges = np.linspace(0.0, float(plan["tf_s"]), len(frs[0]) + 1)
+    edges = plan_controls_s(plan)   # the plan's control intervals (the push [0, Tth] its own for a box pulse)
     for k, (fr, col) in enumerate(zip(frs, ROPE_COLORS * len(frs))):
         st = axf.stairs(fr, edges, color=col, lw=1.2, baseline=None, label=f"Fr{k + 1}" if len(frs) > 1 else "Fr")
         st.set_gid("fr" if k == 0 else f"fr:{k}")
@@ -322,12 +337,13 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
                   + f": {len(frs[0])} piecewise-constant steps on [0, tf]", fontsize=7)
     axf.tick_params(direction="out", length=2.5, labelbottom=False)
 
-    # rope length and its rate
-    axr = fig.add_subplot(gs[3], sharex=axf)
+
+def _draw_rope_lengths(axr, plan: dict, replay, anchors) -> None:
+    """Each rope's length l_k [m] and its rate [m/s] (twin axis) along the planned path."""
     axr.set_gid("rope_length")
     axd = axr.twinx()
     axd.set_gid("rope_rate")
-    for k, a in enumerate(anchors[:len(frs)]):
+    for k, a in enumerate(anchors):
         tr, lr_m, ldot = rope_length(plan, replay, a)
         sfx = "" if k == 0 else f":{k}"
         (l_l,) = axr.plot(tr, lr_m, color="tab:purple", lw=1.2, ls=("-", "-.", ":")[k % 3], label="l")
@@ -339,11 +355,12 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     axd.axhline(0.0, color="0.6", lw=0.4)
     axd.set_ylabel("l̇ [m/s]", color="tab:brown")
     axd.tick_params(direction="out", length=2.5)
-    axr.set_title("rope length l = |p| and its rate l̇ (planned path)" if len(frs) == 1 else
+    axr.set_title("rope length l = |p| and its rate l̇ (planned path)" if len(anchors) == 1 else
                   "rope lengths l_k = |p − a_k|, rates l̇_k (rope 2 dash-dot)", fontsize=7)
 
-    # validation error
-    axe = fig.add_subplot(gs[4], sharex=axf)
+
+def _draw_validation(axe, plan: dict, replay) -> None:
+    """|planned - replayed| [mm] at the plan's nodes on a log axis."""
     axe.set_gid("validation_error")
     t, e = validation_error(plan, replay)
     norm_e = np.linalg.norm(e, axis=1)
@@ -367,4 +384,18 @@ def plot_jump(plan: dict, scene: Scene | None = None, params: RobotParams | None
     axe.legend(loc="lower right", fontsize=6, frameon=False, ncols=4, handlelength=1.2, columnspacing=0.8)
     axe.tick_params(direction="out", length=2.5)
     axe.set_title(f"validation at the plan's nodes; replay landing error {1e3 * fe:.3g} mm", fontsize=7)
-    return fig
+
+
+def plot_plan(plan, config=None) -> Figure:
+    """The trajectory figure (:func:`plot_jump`) of a :class:`~clio_reach.jump.planner.Plan` (as
+    :func:`clio_reach.plan_jump` returns it) or of its dict (``solve --json``); ``config``: the
+    :class:`~clio_reach.config.Config` it was planned with (its scene and robot: obstacles drawn,
+    every rope's anchor, the replay with its parameters).  For notebooks::
+
+        plan = clio_reach.plan_jump(cfg, (1.5, 0.5, -14.0))
+        fig = clio_reach.plot_plan(plan, cfg)     # a matplotlib Figure; fig.savefig("jump.png")
+    """
+    d = plan.as_dict() if hasattr(plan, "as_dict") else plan
+    if config is None:
+        return plot_jump(d)
+    return plot_jump(d, scene=config.scene, params=config.robot)

@@ -9,15 +9,14 @@ import matplotlib as mpl
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
-from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
 from ..errors import InputError
 from ..sweeps.grid_edges import touched_faces
 from .plot_data import (COLOR_LABELS, COMBINE, KEY_DECIMALS, _check_color, _check_combine, _check_frame, _range_text,
                         combine_points, lift_off, refined_rows, select_mu, z_bands)
-from .plot_draw import (_AXIS_LABELS, MIN_AXES_H_IN, _axis_label, _box, _cmap, _dedupe_handles, _draw_anchor_p0,
+from .plot_draw import (_AXIS_LABELS, MIN_AXES_H_IN, _axis_label, _box, _cmap, _dedupe_handles, _anchors_off_panel, _draw_anchor_p0,
                         _draw_friction, _draw_obstacles, _draw_wall, _fit_box, _marker_size, _norm, _scatter_points,
-                        _set_limits)
+                        _set_limits, FRICTION_LABEL, legend_ncols, log_colorbar_ticks)
 from .plot_outlines import _overlay_map, draw_frontier, draw_grid_edge
 from .plot_style import COLUMN_WIDTH_IN, PAGE_WIDTH_IN, _figure, _num, _styled, fit_lines
 from ..physics.scene import Scene
@@ -28,6 +27,8 @@ def _panel_grid(n: int, ncols_max: int) -> tuple[int, int]:
     return ncols, int(math.ceil(n / ncols))
 
 
+#: one anchor at the origin (the single-rope robot)
+ORIGIN = ((0.0, 0.0, 0.0),)
 ENERGY_COLUMNS = ("winch_energy_J", "winch_motor_J", "winch_brake_J", "winch_effort", "kf_J")
 EDGE_COLOR = "tab:orange"  # reachable points on the tried grid's edge: the region is cut off there
 
@@ -99,22 +100,20 @@ def _compare_rows(compare, mu: float):
 
 def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
                   suptitle: str, pad: float, all_points: pd.DataFrame, section: str = "section",
-                  compare=None, grid: pd.DataFrame | None = None, refined: pd.DataFrame | None = None) -> Figure:
+                  compare=None, grid: pd.DataFrame | None = None, refined: pd.DataFrame | None = None,
+                  anchors=ORIGIN) -> Figure:
     """Small multiples with shared axes and one colour scale.  ``panels``: list of
     (title, points DataFrame of :func:`combine_points`, mu, z_low, rows of the panel or None).
-    Top views are cropped to the reachable points of all panels plus a margin (unless coloured
-    by the miss distance).  Panels with rows show the tried grid's edge, ring the reachable
+    The panels show every tried point, p0 and (top view) the anchors.  Panels with rows show the tried grid's edge, ring the reachable
     points on it and say in the title where the grid cuts the region off; in the top view
     ``compare`` = (rows, label) draws that dataset's frontier over each panel.  ``grid``: the rows whose targets make the grid
-    (default: each panel's rows)."""
+    (default: each panel's rows).  ``anchors``: every rope's anchor [m]."""
     ncols, nrows = _panel_grid(len(panels), 2 if view == "top" else 3)
     values = np.concatenate([p[1]["value"].to_numpy(float) for p in panels]) if panels else np.zeros(0)
     log = auto_log(color, values, log)
     if log and np.any(values[np.isfinite(values)] <= 0.0):
         raise InputError("--log", color, "a column whose shown values are all positive (else a linear scale)")
-    reach_all = all_points[all_points["status"] == "reachable"]
-    crop = view == "top" and color != "miss_distance_m" and len(reach_all) > 0
-    box = _box(reach_all if crop else all_points, keys, p0, view, 0.5 if crop else pad)
+    box = _box(all_points, keys, p0, view, pad, anchors)  # the whole grid: no marker cut in half
     h_span, v_span = box[1] - box[0], box[3] - box[2]
     width = COLUMN_WIDTH_IN if len(panels) == 1 else PAGE_WIDTH_IN
     axes_w = (width - 0.7) / ncols - (0.1 if ncols > 1 else 0.0)
@@ -133,7 +132,7 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
     norm = _norm(values, log)
     cmap = _cmap()
     size = _marker_size(all_points, keys, axes_w, box)
-    reach_len = math.hypot(h_span, v_span)
+    reach_len = 0.4 * min(h_span, v_span)  # the friction cone's rays [m]: a cone at p0, not a region
     handles = []
     coloured = False
     one_mu = len({p[2] for p in panels}) == 1
@@ -142,7 +141,7 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
         handles += _draw_wall(ax, view, box)
         handles += _draw_obstacles(ax, view, scene, z_low, section)
         handles += _draw_friction(ax, view, p0, n, t, mu, reach_len,
-                                  label=None if one_mu else "friction boundary n ± μt (μ of the panel)")
+                                  label=None if one_mu else FRICTION_LABEL + " (μ of the panel)")
         hs = _scatter_points(ax, pts, keys, color, norm, cmap, size, mu)
         coloured |= any(hasattr(h, "get_array") and h.get_array() is not None for h in hs)
         handles += hs
@@ -163,7 +162,8 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
                 handles += draw_frontier(ax, crow, crow["x_m"].astype(float), crow["y_m"].astype(float),
                                          color="black", lw=1.1, ls=(0, (4, 1.5)), label=clabel,
                                          gid=f"compare_frontier:mu={mu:g}")
-        handles += _draw_anchor_p0(ax, view, p0)
+        handles += _draw_anchor_p0(ax, view, p0, anchors)
+        handles += _anchors_off_panel(ax, view, anchors, box)
         ax.set_title(title + (f"\n{note}" if note else ""))
         title_lines = max(title_lines, 1 + (note.count("\n") + 1 if note else 0))
         _set_limits(ax, view, box)
@@ -183,19 +183,20 @@ def _views_figure(panels, view: str, keys, color: str, p0, n, t, scene, log,
         cb.set_label(COLOR_LABELS[color] + (", log scale" if log else ""))
         cb.ax.set_gid("colorbar")
         cb.ax.tick_params(length=2.5)
-        if log:  # labels at 1, 2, 5 x 10^k, none on the minor ticks (they collide within a decade)
-            cb.ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
-            cb.ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
-            cb.ax.xaxis.set_minor_formatter(NullFormatter())
+        if log:
+            log_colorbar_ticks(cb, norm)
     hs, ls = _dedupe_handles(handles)
-    legend_cols = 2 if width < 5 else 4
+    legend_cols = legend_ncols(ls, width)
     fig.legend(hs, ls, loc="outside lower center", ncols=legend_cols, frameon=False, fontsize=6,
                handlelength=1.6, columnspacing=1.0, borderaxespad=0.2)
     fig.suptitle(suptitle, fontsize=7)
     # panels (with tick labels and a title of two lines, 0.13 in per line more), colour bar,
     # legend rows, suptitle [in]
-    fig.set_size_inches(width, nrows * (axes_h + 0.6 + 0.13 * max(title_lines - 2, 0)) + (0.6 if coloured else 0.0)
-                        + 0.15 * math.ceil(len(hs) / legend_cols) + 0.35)
+    # (a legend label of two lines counts twice; the saved page is cropped to what is drawn, so a
+    # margin here costs nothing)
+    legend_rows = math.ceil(sum(1 + lab.count("\n") for lab in ls) / legend_cols)
+    fig.set_size_inches(width, nrows * (axes_h + 0.6 + 0.16 * max(title_lines - 2, 0)) + (0.6 if coloured else 0.0)
+                        + 0.15 * legend_rows + 0.45 + 0.16 * suptitle.count("\n"))
     return fig
 
 
@@ -210,14 +211,17 @@ def _combine_words(color: str, combine: str, over: str, levels) -> str:
 @_styled
 def plot_map(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", overlay: bool = False,
              scene: Scene | None = None, combine: str = "min", log: bool | None = None,
-             compare: pd.DataFrame | None = None, compare_label: str = "the other sweep") -> Figure:
+             compare: pd.DataFrame | None = None, compare_label: str = "the other sweep",
+             anchors=ORIGIN) -> Figure:
     """Top view (X–Y) of the reachable targets: one marker per (X, Y), coloured by ``color``
     combined over Z with ``combine`` (see the module docstring); faint markers for the points
     not reached; anchor, p0, wall line and friction boundary; obstacle sections when a scene is
     given.  Several mu: small multiples with shared axes and one colour scale, or with
     ``overlay`` each mu's frontier on one map (:mod:`clio_reach.report.plot_outlines`).  ``log``:
     None = logarithmic for energies (:func:`auto_log`).  ``compare``: the rows of another sweep
-    (e.g. another model), whose frontier at the panel's mu is drawn dashed over each panel."""
+    (e.g. another model), whose frontier at the panel's mu is drawn dashed over each panel.
+    ``anchors``: every rope's anchor (X, Y, Z) [m] (default: one at the origin).  Returns a
+    :class:`matplotlib.figure.Figure` (``clio_reach.plot_map``; ``clio-reach plot map`` draws the same)."""
     rows, mus = select_mu(df, mu)
     _check_color(rows, color)
     _check_combine(combine)
@@ -226,21 +230,22 @@ def plot_map(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", overlay: 
     z_levels = rows["z_m"].astype(float)
     z_low = float(z_levels.min())
     if overlay:
-        return _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=df)
+        return _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=df, anchors=anchors)
     mu_col = rows["mu"].astype(float).to_numpy()
     panels = [(f"μ = {m:g}", pts[pts["mu"] == m], m, z_low, rows[np.abs(mu_col - m) <= 1e-9]) for m in mus]
-    sup = _combine_words(color, combine, "Z", z_levels)
+    sup = "top view (X–Y, seen from above)\n" + _combine_words(color, combine, "Z", z_levels)
     if compare is not None:
         _check_frame(compare)
     return _views_figure(panels, "top", ("y_m", "x_m"), color, p0, n, t, scene, log, sup, 0.35, pts,
                          f"section at Z = {_num(z_low)} m (widest)",
-                         compare=None if compare is None else (compare, compare_label), refined=df)
+                         compare=None if compare is None else (compare, compare_label), refined=df, anchors=anchors)
 
 
 @_styled
 def plot_side(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene: Scene | None = None,
-              combine: str = "min", log: bool | None = None) -> Figure:
-    """Side view (Y–Z, seen from the front of the wall) of the same data, combined over X."""
+              combine: str = "min", log: bool | None = None, anchors=ORIGIN) -> Figure:
+    """Side view (Y–Z, seen from the front of the wall) of the same data, combined over X; the
+    panel ends at the targets and p0 (an anchor above it is an arrow at its top edge)."""
     rows, mus = select_mu(df, mu)
     _check_color(rows, color)
     p0, n, t = lift_off(rows, scene)
@@ -248,13 +253,14 @@ def plot_side(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene: S
     z_low = float(rows["z_m"].astype(float).min())
     mu_col = rows["mu"].astype(float).to_numpy()
     panels = [(f"μ = {m:g}", pts[pts["mu"] == m], m, z_low, rows[np.abs(mu_col - m) <= 1e-9]) for m in mus]
-    sup = _combine_words(color, combine, "X", rows["x_m"].astype(float))
-    return _views_figure(panels, "side", ("y_m", "z_m"), color, p0, n, t, scene, log, sup, 0.6, pts)
+    sup = "side view (Y–Z, seen facing the wall)\n" + _combine_words(color, combine, "X", rows["x_m"].astype(float))
+    return _views_figure(panels, "side", ("y_m", "z_m"), color, p0, n, t, scene, log, sup, 0.6, pts, anchors=anchors)
 
 
 @_styled
 def plot_slices(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene: Scene | None = None,
-                combine: str = "min", bands: int | None = None, log: bool | None = None) -> Figure:
+                combine: str = "min", bands: int | None = None, log: bool | None = None,
+                anchors=ORIGIN) -> Figure:
     """One top-view panel per Z band (:func:`z_bands`) for one mu, combined over the Z levels
     of each band; shared axes and colour scale."""
     rows, mus = select_mu(df, mu)
@@ -271,6 +277,7 @@ def plot_slices(df: pd.DataFrame, mu=None, color: str = "winch_energy_J", scene:
         name = f"Z = {_num(lo)} m" if lo == hi else f"Z ∈ [{_num(lo)}, {_num(hi)}] m ({len(levels)} levels)"
         panels.append((name, pts, mus[0], lo, sub))
         all_pts.append(pts)
-    sup = f"μ = {mus[0]:g}; " + _combine_words(color, combine, "the Z levels of each band", rows["z_m"].astype(float))
+    sup = f"top views (X–Y) of Z bands, μ = {mus[0]:g}\n" + _combine_words(color, combine, "the Z levels of each band", rows["z_m"].astype(float))
     return _views_figure(panels, "top", ("y_m", "x_m"), color, p0, n, t, scene, log, sup, 0.35,
-                         pd.concat(all_pts, ignore_index=True), "section at the band's lowest Z", grid=rows)
+                         pd.concat(all_pts, ignore_index=True), "section at the band's lowest Z", grid=rows,
+                         anchors=anchors)

@@ -167,12 +167,12 @@ def mu_colours(mus) -> tuple:
     return ListedColormap(cols), BoundaryNorm(edges, len(mus))
 
 
-def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=None) -> Figure:
+def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=None, anchors=((0.0, 0.0, 0.0),)) -> Figure:
     """Every mu's frontier on one map (``plot map --overlay``), coloured by mu with a colour bar
     whose ticks carry each mu's reachable area; the friction boundaries of the smallest and the
     largest mu only (all of them would crowd at p0)."""
     reach_pts = pts[pts["status"] == "reachable"]
-    box = _box(reach_pts if len(reach_pts) else pts, ("y_m", "x_m"), p0, "top", 0.6)
+    box = _box(reach_pts if len(reach_pts) else pts, ("y_m", "x_m"), p0, "top", 0.6, anchors)
     h_span, v_span = box[1] - box[0], box[3] - box[2]
     axes_w = COLUMN_WIDTH_IN - 1.25
     cb_label = "μ [-]: reachable area (X–Y)"
@@ -200,8 +200,8 @@ def _overlay_map(rows, pts, mus, p0, n, t, scene, z_low, all_rows=None) -> Figur
                            gid=f"friction_boundary:mu={m:g}", shade=False)
     shown = sorted({mus[0], mus[-1]})
     handles.append(Line2D([], [], color="0.4", ls=(0, (3, 2)), lw=1.0,
-                          label="friction boundary n ± μt, μ = " + ", ".join(f"{m:g}" for m in shown)))
-    handles += _draw_anchor_p0(ax, "top", p0)
+                          label="friction cones at p0 (push directions\nn ± μt), μ = " + ", ".join(f"{m:g}" for m in shown)))
+    handles += _draw_anchor_p0(ax, "top", p0, anchors)
     _set_limits(ax, "top", box)
     ax.set_xlabel(_AXIS_LABELS["top"][0])
     ax.set_ylabel(_axis_label(_AXIS_LABELS["top"][1], axes_h))

@@ -122,7 +122,7 @@ def plot_friction(summary: pd.DataFrame, df: pd.DataFrame | None = None) -> Figu
         (l_cone,) = axes[1].plot(mu, cone, color="red", ls="--", lw=1.0, label="friction cone n ± μt")
         l_cone.set_gid("cone_area")
         top = max(top, float(np.nanmax(cone)))
-        axes[1].legend(loc="upper left", fontsize=6, frameon=False)
+        axes[1].legend(loc="best", fontsize=6, frameon=False)  # where it covers the least data
     axes[1].set_ylim(0.0, 1.1 * max(top, 1e-9))
     axes[1].set_ylabel("area, X–Y projection\nof the tried grid [m²]")
     if df is not None:
@@ -135,7 +135,7 @@ def plot_friction(summary: pd.DataFrame, df: pd.DataFrame | None = None) -> Figu
         n_common = int(ce["n"].max()) if len(ce) else 0
         axes[2].set_ylabel("winch energy [J]")
         axes[2].set_title(f"winch energy of the {n_common} targets reachable at every μ", fontsize=7)
-        axes[2].legend(loc="upper right", fontsize=6, frameon=False, ncols=2)
+        axes[2].legend(loc="best", fontsize=6, frameon=False, ncols=2)
         hi = float(np.nanmax(ce["q75"])) if np.isfinite(ce["q75"]).any() else 1.0
     else:
         y = summary["median_winch_energy_J"].to_numpy(float)

@@ -43,6 +43,7 @@ STYLE = {
 
 
 SAVE_FORMATS = ("png", "pdf", "svg")
+PAD_IN = 0.03   # the margin [in] around what a saved figure draws
 
 
 _METADATA = {
@@ -58,10 +59,14 @@ _WALL_COLOR = "#c9d6e8"      # the rock face, as the paper's blue shading
 _PILLAR_COLOR = "#b59a72"
 
 
-def _figure(width_in: float, height_in: float) -> Figure:
+def new_figure(width_in: float, height_in: float) -> Figure:
+    """An empty figure of ``width_in`` x ``height_in`` [in], constrained layout, Agg canvas."""
     fig = Figure(figsize=(width_in, height_in), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
+
+
+_figure = new_figure   # the report modules' name for it
 
 
 def _styled(func):
@@ -85,12 +90,14 @@ def figure_format(path) -> str:
 
 def save_figure(fig: Figure, path) -> Path:
     """Write ``fig`` to ``path``; the format is the extension (.png, .pdf, .svg).  Metadata that
-    would change from run to run (dates, versions) is left out.  Returns the path."""
+    would change from run to run (dates, versions) is left out.  The page is cropped to what is
+    drawn (a margin of :data:`PAD_IN`): no empty band where an equal-scale panel leaves room, and
+    nothing cut off.  Returns the path."""
     path = Path(path)
     ext = figure_format(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with mpl.rc_context(STYLE):
-        fig.savefig(path, format=ext, metadata=_METADATA[ext])
+        fig.savefig(path, format=ext, metadata=_METADATA[ext], bbox_inches="tight", pad_inches=PAD_IN)
     return path
 
 

@@ -92,6 +92,10 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     # the frontier's refinement (clio_reach.sweeps.frontier): 0 for a grid target, l >= 1 for the
     # midpoint planned at bisection level l; datasets written before read it as nulls (= 0)
     ("refine_level", _I),
+    # the boundaries [s] of the plan's control intervals (fr_N[k] acts on [t_k, t_k+1]: for a box
+    # or gaussian pulse the push [0, Tth] and N equal intervals of [Tth, tf]); datasets written
+    # before read it as nulls (N equal intervals of [0, tf], the grid of every plan then)
+    ("t_controls_s", _L),
 ]
 # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
 # that hole filling and the next mu can warm-start from it after a crash or a resume: not a

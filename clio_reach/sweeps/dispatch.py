@@ -9,7 +9,7 @@ only and a resumed one skips what is stored.
 Tasks
 -----
 A task (:class:`Task`) is the next few targets of a warm-start chain, handed over with the
-:class:`~clio_reach.sweeps.chain_state.ChainState` the previous task left (so chains keep
+:class:`~clio_reach.jump.warm_start.ChainState` the previous task left (so chains keep
 warm-starting across processes and their rows do not depend on scheduling; a sweep's chains
 have up to ``runner.CHAIN_TASK_TARGETS`` targets a task, a grow round's and a refinement's one),
 or one hole of a hole-filling round with its neighbours' plans.  Numbers in, numbers out

@@ -12,6 +12,12 @@ a surface (one X per (Y, Z): the rock's X plus the standoff) have no X faces.  T
 Y = 0 of a half grid that the sweep mirrors (all Y >= 0 and the lift-off point at Y = 0) is a
 plane of symmetry, not a face.  A face is *extendable* when the grid could physically grow
 beyond it by one step: not behind the wall (X > 0) and not above the anchor (Z < 0).
+
+A *wall grid* is mapped as seen facing the wall (Y, Z): targets on a surface, or a box grid of a
+single X line (targets on a plane parallel to the wall, e.g. configs/two-ropes.toml's X = 0.24 m):
+:func:`frontier.is_surface <clio_reach.sweeps.frontier.is_surface>` of its rows.  ``sweep
+--refine`` bisects its Y and Z edges (:func:`wall_target` places the midpoints) and the summary
+reports its reachable (Y, Z) cells and wall area (:func:`wall_cells_area`).
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .frontier import grid_rows
+from .frontier import cell_bounds, grid_rows, map_grid, refined_area
 
 FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 _ROUND = 6  # grid coordinates are compared after rounding to 1 um
@@ -162,3 +168,38 @@ def edge_warning(df: pd.DataFrame, table: str | None = None) -> str | None:
     return ("warning: reachable targets lie on the grid's edge at " + "; ".join(parts)
             + ": the region goes on beyond the grid, so its counts and areas are lower bounds"
             + f" (one grid step more: {table} " + ", ".join(grow) + ")")
+
+
+# --- wall grids --------------------------------------------------------------------------------
+
+
+def wall_target(cfg, y_m: float, z_m: float) -> np.ndarray:
+    """The 3-D target [m] at (Y, Z) of ``cfg``'s wall grid: on a surface grid the surface plus its
+    standoff (:func:`clio_reach.physics.targets.target_point`; NaN where there is no surface), on
+    a box grid of one X line that X."""
+    from ..physics.targets import SurfaceGrid, target_point
+
+    grid = cfg.sweep.grid
+    if isinstance(grid, SurfaceGrid):
+        return target_point(cfg, grid.standoff_m, y_m, z_m)
+    (x,) = set(grid.x_m)
+    return np.array([x, y_m, z_m], float)
+
+
+def wall_cells_area(rows: pd.DataFrame, refined: pd.DataFrame | None = None) -> tuple[int, float]:
+    """(reachable (Y, Z) cells, reachable wall area [m^2]) of one mu's wall-grid rows ``rows``
+    (grid rows only) as seen facing the wall: the Voronoi cells (:func:`frontier.cell_bounds
+    <clio_reach.sweeps.frontier.cell_bounds>`) of the reachable targets' Y and Z lines; with
+    ``refined`` rows (``sweep --refine``), the area inside the refined frontier
+    (:func:`~clio_reach.sweeps.frontier.refined_area`)."""
+    ys, zs = (np.round(rows[f"{k}_m"].astype(float).to_numpy(), _ROUND) + 0.0 for k in "yz")
+    reach = rows["status"].astype(str).to_numpy() == "reachable"
+    cells = set(zip(ys[reach].tolist(), zs[reach].tolist()))
+    if refined is not None and len(refined):
+        return len(cells), refined_area(map_grid(rows, surface=True), refined)
+    widths = []
+    for v in (ys, zs):
+        u = np.unique(v)
+        lo, hi = cell_bounds(u)
+        widths.append(dict(zip(u.tolist(), (hi - lo).tolist())))
+    return len(cells), float(sum(widths[0][y] * widths[1][z] for y, z in cells))

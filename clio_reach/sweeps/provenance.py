@@ -29,7 +29,7 @@ SOLVER_FILES = ("physics/model.py", "physics/leg.py", "physics/scene.py", "physi
                 "physics/targets.py", "physics/reach_bound.py", "jump/ocp.py", "jump/guess.py",
                 "jump/simulate.py", "jump/fast_replay.py", "jump/sensitivity.py", "jump/planner.py",
                 "jump/stages.py", "jump/solver.py", "jump/buffered.py", "jump/hard_limit.py",
-                "sweeps/chains.py", "sweeps/chain_state.py", "sweeps/grid_chains.py", "status.py")
+                "jump/pipeline.py", "jump/warm_start.py", "sweeps/chains.py", "sweeps/grid_chains.py", "status.py")
 LIBRARIES = ("casadi", "numpy", "scipy", "pyarrow", "pandas")
 
 

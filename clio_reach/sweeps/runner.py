@@ -19,12 +19,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Config
-from ..status import EXCLUDED, NOT_REACHED, REACHABLE
-from .chain_state import ChainState
-from .chains import CHAIN_MAX_ITER, worth_filling
+from ..status import EXCLUDED, NOT_REACHED, REACHABLE, excluded_fields, lost_fields
+from ..jump.pipeline import CHAIN_MAX_ITER
+from ..jump.warm_start import ChainState
+from .chains import worth_filling
 from .grid_chains import default_jobs, grid_neighbours, make_chains, sweep_axes
 from .dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks
 from .frontier import grid_rows
+from .progress import SweepProgress
 from .store import SweepStore, load_warm_starts, resolve_config_hash, target_key
 from .workers import FAULT_ENV, _k3, _r, read_fault
 
@@ -151,10 +153,13 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
     """``[ocp] compiled = true``: the client compiles the NLPs that the workers will solve (the
     fine and the screening transcription, each near the surfaces and far from them as the
     targets ask, :meth:`~clio_reach.jump.solver.JumpSolver.landing_needed`; default targets: those
-    of the config's sweep chains) before they start, so
-    that no worker spends a target's time limit compiling (:mod:`clio_reach.jump.compiled`;
-    ~20 s per NLP, once: the cache serves every later run; each compile logs a line).  Returns
-    how many libraries it compiled (not those another process was compiling meanwhile).
+    of the config's sweep chains), in a detached process (:func:`~clio_reach.jump.compiled.detached`)
+    so that the workers start at once, interpreted, and load each library as it appears; no worker
+    compiles, so no target's time limit is spent compiling (:mod:`clio_reach.jump.compiled`; ~20 s
+    per NLP, once: the cache serves every later run).  In the foreground (``clio-reach compile``,
+    :func:`~clio_reach.jump.compiled.foreground`) it compiles here, each compile with a line, and
+    returns how many libraries it compiled (not those another process was compiling meanwhile);
+    else 0.
     ``p0_m`` [m]: the lift-off point (default the config's); ``intervals``: the transcriptions'
     N (default the fine and the screening one).
 
@@ -172,8 +177,9 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
     import hashlib
 
     from ..config import make_planner
-    from ..jump.compiled import (cached_derivatives, derivatives_library, fatrop_library, nlp_key,
-                                 recording_libraries, stamp_libraries, stamped)
+    from ..jump.compiled import (cached_derivatives, derivatives_library, detached, fatrop_library, in_foreground,
+                                 may_compile, nlp_key, recording_libraries, stamp_libraries, stamped,
+                                 working_compiler)
     from .provenance import package_source_hash
 
     p0_m = cfg.p0_m if p0_m is None else p0_m
@@ -182,6 +188,11 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
                            + np.asarray(p0_m, float).tobytes()
                            + np.asarray(targets, float).tobytes()).hexdigest()
     if stamped(stamp):
+        return 0
+    if not in_foreground():   # compiled by a detached process: the workers start at once,
+        if may_compile() and working_compiler() is not None:   # interpreted, and load each library
+            detached("from clio_reach.sweeps.runner import compile_nlps\n"   # as it appears
+                     "compile_nlps(*payload)", (cfg, targets, p0_m, intervals))
         return 0
     compiled, expected = 0, 0
     with recording_libraries() as loaded:
@@ -246,6 +257,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
     with open_workers(cfg, store, jobs, backend, scheduler, fault, progress) as workers:
         report.jobs = workers.slots()
         done = store.done_keys()
+        log = SweepProgress.for_sweep(cfg, chains, done, report.jobs, progress)  # opening line, log lines
         solutions: dict = {}  # mu -> {key3: (w, lam_x, lam_g)} of reachable, non-mirrored rows
         for mu in cfg.sweep.mu:
             t_mu = time.perf_counter()
@@ -283,12 +295,14 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
                     rep.solved_now += 1
                     if (row.get("warm_start") or "").startswith(("chain", "mu_seed")):
                         rep.warm_started += 1
+                log.advance(len(pairs), sum(row.get("status") == REACHABLE for row, _ in pairs))
                 return task.chain.advance(pairs, state, finish_chain)
 
             def on_lost(task, status, reason, rep=rep, mu=mu):
                 if task.n > 1:  # planned again one target per task: only the one that fails alone is lost
                     return [task.chain.one_at_a_time(task)]
                 rep.targets_lost += task.n
+                log.advance(task.n)
                 p = task.payload[0]
                 logger.warning("mu=%g: the target (%g, %g, %g) stored as %s: %s", mu, *p, status, reason)
                 pairs = [(_lost_row(cfg, q, mu, status, reason), None) for q in task.payload]
@@ -368,12 +382,16 @@ def _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=None):
 
         def on_done(task, result):
             for row, sol in result:
-                if row is not None:
+                if row is not None:   # reachable, or a timeout (planned again on resume)
                     rows.add(row)
+                if sol is not None:
                     new[_k3(row)] = sol
 
         def on_lost(task, status_, reason):
+            # lost (a crash, the task's budget): stored as such, planned again on resume
             dropped.update(_k3(pf) for pf, _ in task.payload)
+            for pf, _ in task.payload:
+                rows.add(_lost_row(cfg, pf, mu, status_, reason))
             logger.warning("mu=%g: a hole-filling task of %d hole(s) was dropped (%s): %s", mu,
                            task.n, status_, reason)
 
@@ -390,18 +408,17 @@ def _excluded_row(cfg: Config, p, mu, why, mirrored=False):
     from .chains import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
-    row.update(status=EXCLUDED, reason=why, mirrored=bool(mirrored), attempts=0, iterations=0,
-               solve_time_s=0.0)
+    row.update(excluded_fields(why), mirrored=bool(mirrored))
     return row
 
 
 def _lost_row(cfg: Config, p, mu, status, reason):
-    """The row of a target whose task was given up (status 'error') or stopped at its time
-    limit ('timeout'): no plan, the reason says what happened."""
+    """The row of a target whose task was given up (status 'error') or stopped by its task's
+    budget ('timeout'): :func:`clio_reach.status.lost_fields`."""
     from .chains import _base_row
 
     row = _base_row(cfg, cfg.p0_m, p, mu)
-    row.update(status=status, reason=reason, solver_status="not solved", miss_distance_m=math.nan)
+    row.update(lost_fields(status, reason))
     return row
 
 

@@ -87,6 +87,7 @@ class SweepStore:
         # compaction merges them without reading them back (nobody else writes while it holds
         # the lock; the chains of the default sweep write 114 small files, ~5 ms each to read)
         self._written: dict[str, pa.Table] = {}
+        self._constants: dict | None = None
         self._check_path()
         self._check_contents()
 
@@ -427,7 +428,18 @@ class SweepStore:
                 fsync_dir(self.root / WARM_DIR / mu_dir_name(mu_key))
         return before, len(_scan(self.root, {mu_key})[0])
 
+    def constants(self) -> dict:
+        """{column: value} written into every part file beside the rows' columns: the
+        :data:`CONSTANTS_FILE` of the folder (a study's value, :mod:`clio_reach.sweeps.study`,
+        so that every reader of the study folder sees it as a float64 column); {} without one."""
+        if self._constants is None:
+            self._constants = read_constants(self.root)
+        return self._constants
+
     def _write_part(self, folder: Path, table: pa.Table) -> Path:
+        for name, value in self.constants().items():
+            if name not in table.schema.names:
+                table = table.append_column(pa.field(name, pa.float64()), pa.array([value] * len(table), pa.float64()))
         if not folder.is_dir():
             folder.mkdir(exist_ok=True)
             fsync_dir(self.root)
@@ -439,6 +451,35 @@ class SweepStore:
                      folder / f".{name}.tmp")
         self._written[str(final)] = table
         return final
+
+
+CONSTANTS_FILE = "_clio_reach_constants.json"  # {"columns": {name: value}}: columns of every part file
+
+
+def read_constants(root) -> dict:
+    """The constant columns of the dataset folder ``root`` (:data:`CONSTANTS_FILE`: finite
+    numbers under names no dataset column has), {} without the file; ValueError when it is
+    malformed (written by clio-reach only)."""
+    path = Path(root) / CONSTANTS_FILE
+    if not path.is_file():
+        return {}
+    cols = json.loads(path.read_text(encoding="utf-8")).get("columns")
+    import math
+
+    if not isinstance(cols, dict) or not all(
+            isinstance(k, str) and k not in SCHEMA.names and isinstance(v, (int, float)) and not isinstance(v, bool)
+            and math.isfinite(v) for k, v in cols.items()):
+        raise ValueError(f"{path}: constant columns must be finite numbers under new names, got {cols!r}")
+    return {k: float(v) for k, v in cols.items()}
+
+
+def write_constants(root, columns: dict) -> None:
+    """Write the constant columns ``columns`` ({name: number}) of the dataset folder ``root``
+    (created; atomically), which every part file written there then carries."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(root / CONSTANTS_FILE, json.dumps({"columns": columns}).encode("utf-8"))
+    read_constants(root)  # checked as it will be read
 
 
 # --------------------------------------------------------------------------- the config's hash

@@ -17,19 +17,22 @@ one-vs-two-ropes study).  The mu list (``sweep.mu``) stays the inner study of ev
 Layout of a study folder (default ``results/<config name>/``)::
 
     _clio_reach_study.json                 the study: parameter, column, values, config TOML
-    anchor_spacing_m=2.0/                  one ordinary dataset per value (its own metadata,
+    anchor_spacing_m_2.0/                  one ordinary dataset per value (its own metadata,
         _clio_reach.json                   mu_<value> partitions, warm starts, lock; see
-        mu_0.8/part-....parquet            clio_reach.sweeps.dataset)
-    anchor_spacing_m=3.0/...
+        _clio_reach_constants.json         clio_reach.sweeps.dataset), the value a float64
+        mu_0.8/part-....parquet            column of every part file
+    anchor_spacing_m_3.0/...
 
-The value folders are Hive ``column=value`` names and the value is not stored inside the files,
-so a generic reader of the study folder sees the study parameter as one more column beside
-``mu``: ``pandas.read_parquet(root)``, ``pyarrow.dataset.dataset(root, partitioning="hive")``,
-DuckDB ``read_parquet('root/**/*.parquet', hive_partitioning=true)``.  Their type inference
-makes it a string (``"2.0"``); give the type to get numbers (pyarrow:
-``partitioning=ds.partitioning(pa.schema([("anchor_spacing_m", pa.float64())]), flavor="hive")``,
-DuckDB: ``hive_types={'anchor_spacing_m': 'DOUBLE'}``).  :func:`load_study` (the supported
-reader) returns it as float64.
+The value is a column of every part file (``anchor_spacing_m``, float64; the store's constant
+columns, :func:`clio_reach.sweeps.store.write_constants`) and the folders are deliberately not
+Hive ``column=value`` names (as ``mu_<value>`` is not), so every generic reader of the study
+folder sees the study parameter as one more float64 column beside ``mu``, with no type to give:
+``pandas.read_parquet(root)``, ``pyarrow.dataset.dataset(root, partitioning="hive")``, DuckDB
+``read_parquet('root/**/*.parquet', hive_partitioning=true)``; :func:`load_study` (the supported
+reader) too.  The column never takes a dataset column's name: a study of ``robot.mass_kg`` is
+the column ``study_mass_kg`` (:func:`clio_reach.config.study.default_column`).  Studies stored
+before (Hive ``column=value`` folders, the value not in the files) are still read and resumed
+in their folders (:func:`value_folders`); generic readers need the column's type there.
 
 Each value's sweep resumes on its own (its dataset is keyed by its own config hash).  A value
 whose dataset has no plans at a mu yet is seeded from the plans of the nearest value already
@@ -39,198 +42,82 @@ done (at the same mu), as a mu is seeded from the nearest mu; a seed whose NLP h
 
 from __future__ import annotations
 
-import copy
 import json
-import math
-import re
-import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from ..config.study import to_toml, value_text  # noqa: F401 - to_toml re-exported
 from ..errors import InputError
 from .atomic import atomic_write_bytes
 
 STUDY_FILE = "_clio_reach_study.json"
-MAX_STUDY_VALUES = 100
-NAMED = {"ropes": "the number of ropes: the first k of [[robot.anchors]]"}
-# sections a study may change (sweep, name and experiments describe the study itself)
-STUDY_SECTIONS = ("robot", "ocp", "weights", "checks", "scene", "jump")
-_PATH_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*)*$")
-# columns of a dataset's rows that a study column may not shadow
-_TAKEN = ("mu", "x_m", "y_m", "z_m", "status", "mirrored")
-
-
-@dataclass(frozen=True)
-class Study:
-    """``[sweep.study]``: the config field ``parameter`` (a path or a named parameter), its
-    ``values`` (in run order) and the ``column`` that holds the value in the study's rows."""
-
-    parameter: str
-    values: tuple
-    column: str
-
-    def folder(self, value) -> str:
-        """The value's dataset folder name, ``column=value`` (Hive style)."""
-        return f"{self.column}={_value_text(value)}"
-
-
-def _value_text(value) -> str:
-    if isinstance(value, int):
-        return str(value)
-    return repr(round(float(value), 6) + 0.0)
-
-
-def parse_path(parameter: str, fieldname: str = "sweep.study.parameter") -> list:
-    """``"robot.anchors[1].position_m[1]"`` -> ``["robot", "anchors", 1, "position_m", 1]``."""
-    allowed = (f"a config field as a path, e.g. robot.fr_max_N or robot.anchors[1].position_m[1], "
-               f"in {', '.join(STUDY_SECTIONS)}; or one of: {', '.join(NAMED)}")
-    if not isinstance(parameter, str) or not _PATH_RE.match(parameter):
-        raise InputError(fieldname, parameter, allowed)
-    steps = []
-    for part in parameter.split("."):
-        key, *idx = re.split(r"\[", part)
-        steps.append(key)
-        steps.extend(int(i.rstrip("]")) for i in idx)
-    if parameter not in NAMED and (steps[0] not in STUDY_SECTIONS or len(steps) < 2):
-        raise InputError(fieldname, parameter, allowed)
-    return steps
-
-
-def parse_study(table, data: dict) -> Study:
-    """Validate the ``[sweep.study]`` table of the config ``data`` (the parsed TOML); the
-    config parser then checks every value by parsing its config (:func:`variant_data`)."""
-    f = "sweep.study"
-    if not isinstance(table, dict):
-        raise InputError(f, table, "a table with parameter, values and optionally name")
-    unknown = sorted(set(table) - {"parameter", "values", "name"})
-    if unknown:
-        raise InputError(f"{f}.{unknown[0]}", table[unknown[0]], "one of parameter, values, name")
-    if "parameter" not in table:
-        raise InputError(f"{f}.parameter", "(missing)", "a config field, e.g. robot.fr_max_N")
-    parameter = table["parameter"]
-    steps = parse_path(parameter)
-    values = table.get("values")
-    if not isinstance(values, list) or not values or len(values) > MAX_STUDY_VALUES:
-        raise InputError(f"{f}.values", values, f"a list of 1 to {MAX_STUDY_VALUES} numbers")
-    for i, v in enumerate(values):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise InputError(f"{f}.values[{i}]", v, "a finite number")
-    if len({_value_text(v) for v in values}) != len(values):
-        raise InputError(f"{f}.values", values, "distinct values (to 1e-6)")
-    default = parameter if parameter in NAMED else (
-        str(steps[-1]) if len(steps) == 2 else re.sub(r"\W+", "_", parameter.split(".", 1)[1]).strip("_"))
-    column = table.get("name", default)
-    if not isinstance(column, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,63}", column) or column in _TAKEN:
-        raise InputError(f"{f}.name", column, "a column name of letters, digits and _ (not "
-                         + ", ".join(_TAKEN) + ")")
-    return Study(parameter, tuple(values), column)
-
-
-def variant_data(data: dict, study: Study, value, fieldname: str = "sweep.study.values") -> dict:
-    """A copy of the config ``data`` with the study's field set to ``value`` and without the
-    study table (an ordinary config of one sweep)."""
-    out = copy.deepcopy(data)
-    out["sweep"].pop("study", None)
-    if study.parameter == "ropes":
-        anchors = out.get("robot", {}).get("anchors")
-        if not isinstance(anchors, list) or not anchors:
-            raise InputError("sweep.study.parameter", "ropes", "a study of a robot with [[robot.anchors]]")
-        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= len(anchors):
-            raise InputError(fieldname, value, f"an integer from 1 to {len(anchors)} (the anchors listed)")
-        out["robot"]["anchors"] = anchors[:value]
-        return out
-    steps = parse_path(study.parameter)
-    node, where = out, steps[0]
-    for step, nxt in zip(steps[:-1], steps[1:]):
-        if isinstance(step, int):
-            ok = isinstance(node, list) and step < len(node)
-        else:
-            ok = isinstance(node, dict)
-            if ok and step not in node and not isinstance(nxt, int):
-                node[step] = {}  # a table the config leaves at its defaults
-            ok = ok and step in node
-        if not ok:
-            raise InputError("sweep.study.parameter", study.parameter,
-                             f"a field of this config ({where} is not in it)")
-        node = node[step]
-        where += f"[{nxt}]" if isinstance(nxt, int) else f".{nxt}"
-    last = steps[-1]
-    if isinstance(last, int):
-        if not isinstance(node, list) or last >= len(node):
-            raise InputError("sweep.study.parameter", study.parameter, f"a field of this config ({where} is not in it)")
-    elif not isinstance(node, dict):
-        raise InputError("sweep.study.parameter", study.parameter, f"a field of this config ({where} is not a table)")
-    old = node[last] if isinstance(last, int) or last in node else None
-    if isinstance(old, (dict, list)) or isinstance(old, str):
-        raise InputError("sweep.study.parameter", study.parameter, "a numeric field (not a table, list or string)")
-    node[last] = float(value) if isinstance(old, float) else value
-    return out
 
 
 def variant_configs(cfg) -> list:
     """[(value, Config)] of a config with a study, in the study's order; each config named
-    ``<name>/<folder>`` and carrying its own TOML text (what the workers parse)."""
-    from ..config import parse_config
-
-    data = tomllib.loads(cfg.source_text)
-    out = []
-    for i, v in enumerate(cfg.study.values):
-        d = variant_data(data, cfg.study, v, f"sweep.study.values[{i}]")
-        text = (f"# {cfg.name}: the study {cfg.study.parameter} = {v!r} (made from the config below by "
-                f"clio_reach.sweeps.study)\n" + to_toml(d))
-        try:
-            vcfg = parse_config(d, cfg.name, text)
-        except InputError as exc:
-            raise InputError(f"sweep.study.values[{i}]", v, f"{exc.field}: {exc.allowed}") from None
-        out.append((v, vcfg))
-    return out
-
-
-# --- a TOML writer for the parsed config (tables, arrays of tables, numbers, strings, bools) ---
-
-def _scalar(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v) if not isinstance(v, float) or math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_scalar(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_scalar(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"cannot write {type(v).__name__} as TOML")
-
-
-def to_toml(data: dict, prefix: str = "") -> str:
-    """TOML text of ``data`` (what :mod:`tomllib` reads back as ``data``)."""
-    lines, tables = [], []
-    for k, v in data.items():
-        key = json.dumps(k)
-        if isinstance(v, dict):
-            tables.append((f"{prefix}{key}", v, False))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            tables.extend((f"{prefix}{key}", x, True) for x in v)
-        else:
-            lines.append(f"{key} = {_scalar(v)}")
-    for name, t, array in tables:
-        lines.append(f"\n[[{name}]]" if array else f"\n[{name}]")
-        lines.append(to_toml(t, name + ".").strip("\n"))
-    return "\n".join(x for x in lines if x != "") + "\n"
+    ``<name>`` and carrying its own TOML text (what the workers parse): the configs
+    :func:`clio_reach.config.parse_config` parsed and checked, once."""
+    return list(cfg.study.variants)
 
 
 # --- running and reading a study --------------------------------------------------------------
 
-def study_root_metadata(cfg) -> dict:
+def value_folders(cfg, root) -> dict:
+    """{value: its dataset's folder name} of the study of ``cfg`` in the folder ``root``:
+    ``<column>_<value>`` (:meth:`~clio_reach.config.study.Study.folder`), or the Hive
+    ``<column>=<value>`` folder a study stored before the value was a column of its files, when
+    ``root`` holds one of this column (it keeps being read and resumed as it is)."""
+    old = {}
+    try:
+        meta = read_study_metadata(root)
+    except InputError:
+        meta = None
+    if meta and meta.get("column") == cfg.study.column:
+        for v, f in zip(meta["values"], meta.get("folders") or []):
+            if isinstance(f, str) and "=" in f and (Path(root) / f).is_dir():
+                old[value_text(v)] = f
+    return {v: old.get(value_text(v), cfg.study.folder(v)) for v in cfg.study.values}
+
+
+def study_datasets(cfg, root) -> list:
+    """[(value, config, dataset folder)] of the study of ``cfg`` in ``root``, each config with
+    ``cfg``'s mu list (e.g. ``sweep --mu``: the workers get mu as an argument)."""
+    import dataclasses
+
+    folders = value_folders(cfg, root)
+    return [(v, dataclasses.replace(c, sweep=dataclasses.replace(c.sweep, mu=cfg.sweep.mu)), Path(root) / folders[v])
+            for v, c in variant_configs(cfg)]
+
+
+def prepare_study(cfg, root) -> list:
+    """Write the study folder ``root``'s metadata and, in every value's dataset folder, the
+    value as a constant column of its files (:func:`clio_reach.sweeps.store.write_constants`:
+    every reader of the study folder sees it as a float64 column); returns
+    :func:`study_datasets`.  InputError when ``root`` holds a study of another column."""
+    from .store import write_constants
+
+    root = Path(root)
+    runs = study_datasets(cfg, root)
+    write_study_root(root, study_root_metadata(cfg, [o.name for _, _, o in runs]))
+    for v, _, folder in runs:
+        if "=" not in folder.name:  # a Hive folder of an older study: the value is its name's
+            write_constants(folder, {cfg.study.column: float(v)})
+    return runs
+
+
+def study_root_metadata(cfg, folders=None) -> dict:
+    """The metadata of a study folder (:data:`STUDY_FILE`); ``folders``: the value folders'
+    names (default: :meth:`~clio_reach.config.study.Study.folder`'s)."""
     return {"format": "clio-reach study", "parameter": cfg.study.parameter, "column": cfg.study.column,
             "values": list(cfg.study.values), "config_name": cfg.name, "config_toml": cfg.source_text,
-            "folders": [cfg.study.folder(v) for v in cfg.study.values]}
+            "folders": list(folders) if folders is not None else [cfg.study.folder(v) for v in cfg.study.values]}
 
 
-def _write_root(root: Path, meta: dict) -> None:
+def write_study_root(root: Path, meta: dict) -> None:
+    """Write the study folder's metadata (:data:`STUDY_FILE`); InputError when the folder holds a
+    study of another column."""
     root.mkdir(parents=True, exist_ok=True)
     path = root / STUDY_FILE
     if path.exists():
@@ -250,29 +137,25 @@ def nearest_done(value, done: list):
 
 
 def run_study(cfg, out, echo=print, refine: int = 0, **sweep_kw) -> list:
-    """Run (or resume) the sweep of every study value into ``out/<column>=<value>/``; each
+    """Run (or resume) the sweep of every study value into ``out/<column>_<value>/``; each
     value's first plans at a mu seeded from the nearest value done before it; with ``refine``
     K > 0 each value's frontier is then refined (:func:`clio_reach.sweeps.refine.run_refine`,
     its reports in ``SweepReport.refine``).  Returns [(value, SweepReport)]."""
-    import dataclasses
-
     from .refine import run_refine
     from .runner import run_sweep
 
     root = Path(out)
-    # the mu list of ``cfg`` (e.g. sweep --mu) for every value: the workers get mu as an argument
-    variants = [(v, dataclasses.replace(c, sweep=dataclasses.replace(c.sweep, mu=cfg.sweep.mu)))
-                for v, c in variant_configs(cfg)]
-    _write_root(root, study_root_metadata(cfg))
+    runs = prepare_study(cfg, root)
+    folder_of = {v: o for v, _, o in runs}
     reports, done = [], []
-    for value, vcfg in variants:
+    for value, vcfg, folder in runs:
         seed_value = nearest_done(value, done)
-        seed_dir = root / cfg.study.folder(seed_value) if seed_value is not None else None
+        seed_dir = folder_of[seed_value] if seed_value is not None else None
         echo(f"{cfg.study.column} = {value:g}" + (f" (seeded from {cfg.study.column} = {seed_value:g})"
                                                  if seed_value is not None else ""))
-        rep = run_sweep(vcfg, root / cfg.study.folder(value), seed_dataset=seed_dir, **sweep_kw)
+        rep = run_sweep(vcfg, folder, seed_dataset=seed_dir, **sweep_kw)
         if refine:
-            rep.refine = run_refine(vcfg, root / cfg.study.folder(value), refine, **sweep_kw)
+            rep.refine = run_refine(vcfg, folder, refine, **sweep_kw)
         reports.append((value, rep))
         done.append(value)
     return reports
@@ -306,6 +189,8 @@ def load_study(path, columns=None) -> pd.DataFrame:
         if not d.is_dir():
             continue
         df = load_results(d, columns=columns)
+        if col in df.columns:  # a study stored before columns were kept apart (of robot.mass_kg: mass_kg)
+            df = df.drop(columns=[col])
         df.insert(0, col, float(v))
         frames.append(df)
     if not frames:
@@ -318,18 +203,12 @@ def wall_area_m2(df: pd.DataFrame) -> float:
     reachable targets (the Voronoi cell of each grid line, :func:`clio_reach.sweeps.summary.grid_widths`),
     as seen facing the wall (the front-view map); on a surface grid with refined rows (``sweep
     --refine``), corrected by the refined frontier (:func:`clio_reach.sweeps.frontier.refined_area`)."""
-    from ..status import REACHABLE
-    from .frontier import is_surface, map_grid, refined_area, split_refined
-    from .summary import KEY_DECIMALS, grid_widths
+    from .frontier import is_surface, split_refined
+    from .grid_edges import wall_cells_area
 
     df, refined = split_refined(df)
-    if len(refined) and len(df) and is_surface(df):  # the wall's frontier refined (sweep --refine)
-        return refined_area(map_grid(df, surface=True), refined)
-    ys = np.round(df["y_m"].astype(float).to_numpy(), KEY_DECIMALS) + 0.0
-    zs = np.round(df["z_m"].astype(float).to_numpy(), KEY_DECIMALS) + 0.0
-    wy, wz = grid_widths(ys), grid_widths(zs)
-    reach = df["status"].to_numpy(dtype=object) == REACHABLE
-    return float(sum(wy[y] * wz[z] for y, z in set(zip(ys[reach].tolist(), zs[reach].tolist()))))
+    surface = bool(len(df)) and is_surface(df)  # the wall's frontier refined (sweep --refine)
+    return wall_cells_area(df, refined if surface else None)[1]
 
 
 def summarise_study(df: pd.DataFrame, column: str) -> pd.DataFrame:

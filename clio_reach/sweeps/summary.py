@@ -5,8 +5,8 @@ Definitions (per mu):
 
 * ``targets``: rows (excluded targets and mirrored copies included); ``admissible``: all but
   the excluded ones; one count per status of :data:`clio_reach.status.STATUSES`;
-* ``reachable_share``: reachable / admissible (0..1; ``reachable_share_pct`` in the rounded
-  table);
+* ``reachable_share``: reachable / admissible, a fraction 0..1 (0.351, not 35.1: one unit in
+  :func:`summarise`, ``clio-reach summary`` in every format and the study tables);
 * ``reachable_cells``: distinct (X, Y) with a reachable Z level; ``reachable_area_m2``: the
   union of their grid cells in the X-Y projection (cell = the Voronoi cell of a grid line,
   :func:`grid_widths`: the grid spacing on a uniform grid, also on a grid grown by ``sweep
@@ -15,6 +15,9 @@ Definitions (per mu):
   the union of their lines, narrower than the coarse grid's where only it was tried); with
   refined rows (``sweep --refine K``) on a box grid, that area corrected by the refined frontier
   along the bisected edges (:func:`clio_reach.sweeps.frontier.refined_area`, which converges as K grows);
+  on a wall grid (targets on a surface, or a box grid of one X line) the reachable (Y, Z) cells
+  and their wall area as seen facing the wall, refined likewise
+  (:func:`clio_reach.sweeps.grid_edges.wall_cells_area`);
 * ``refined``: rows of the frontier's refinement (``refine_level`` >= 1); they are not
   ``targets`` and count in no other column but the area: the counts and shares are the grid's;
 * ``reachable_volume_m3``: grid cell volume dX dY dZ summed over the reachable targets;
@@ -40,7 +43,7 @@ import pandas as pd
 
 from ..errors import InputError
 from .frontier import cell_bounds, is_surface, map_grid, refined_area, split_refined
-from .grid_edges import touched_faces
+from .grid_edges import touched_faces, wall_cells_area
 from ..status import EXCLUDED, REACHABLE, STATUSES
 
 KEY_DECIMALS = 6
@@ -53,11 +56,17 @@ SUMMARY_COLUMNS = ["mu", "targets", "admissible", *STATUSES, "reachable_share", 
 #: text columns of the summary (neither rounded nor counts)
 TEXT_COLUMNS = ("grid_faces_cut",)
 #: significant digits of the rounded table (counts stay integers)
-DIGITS = {"mu": 6, "reachable_share_pct": 3, "reachable_area_m2": 4, "reachable_volume_m3": 4,
+DIGITS = {"mu": 6, "reachable_share": 3, "reachable_area_m2": 4, "reachable_volume_m3": 4,
           "median_winch_energy_J": 4, "total_winch_energy_J": 5, "median_solve_time_s": 3,
           "mean_solve_time_s": 3, "p90_solve_time_s": 3, "max_solve_time_s": 3,
           "total_solve_time_s": 4}
 FORMATS = ("table", "csv", "json", "markdown")
+#: the rows of the ``table`` format, in this order (every column is in ``--format json``, ``csv``)
+TABLE_ROWS = ("mu", "targets", "admissible", *STATUSES, "reachable_share", "reachable_cells", "reachable_area_m2",
+              "reachable_volume_m3", "median_winch_energy_J", "median_solve_time_s", "total_solve_time_s",
+              "grid_faces_cut", "refined")
+#: the width [characters] the ``table`` format fits in
+TABLE_WIDTH = 100
 
 
 def cell_edges(values) -> dict:
@@ -121,11 +130,14 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         counts = {s: int((st == s).sum()) for s in STATUSES}
         reach = sel & (status == REACHABLE)
         xs, ys, zs = keys["x_m"][reach], keys["y_m"][reach], keys["z_m"][reach]
-        cells = set(zip(xs.tolist(), ys.tolist()))
-        area = float(sum(wx[x] * wy[y] for x, y in cells))
         ref = refined[refined_mu == mu]
-        if len(ref) and not is_surface(df[sel]):
-            area = refined_area(map_grid(df[sel], surface=False), ref)
+        if is_surface(df[sel]):  # a wall grid: its (Y, Z) cells and wall area (grid_edges)
+            n_cells, area = wall_cells_area(df[sel], ref)
+        else:
+            cells = set(zip(xs.tolist(), ys.tolist()))
+            n_cells, area = len(cells), float(sum(wx[x] * wy[y] for x, y in cells))
+            if len(ref):
+                area = refined_area(map_grid(df[sel], surface=False), ref)
         volume = float(sum(wx[x] * wy[y] * wz[z] for x, y, z in zip(xs.tolist(), ys.tolist(), zs.tolist())))
         e = energy[reach]
         e = e[np.isfinite(e)]
@@ -135,7 +147,7 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         rows.append({
             "mu": float(mu), "targets": int(sel.sum()), "admissible": admissible, **counts,
             "reachable_share": counts[REACHABLE] / admissible if admissible else math.nan,
-            "reachable_cells": len(cells), "reachable_area_m2": area, "reachable_volume_m3": volume,
+            "reachable_cells": n_cells, "reachable_area_m2": area, "reachable_volume_m3": volume,
             "median_winch_energy_J": float(np.median(e)) if e.size else math.nan,
             "total_winch_energy_J": float(e.sum()),
             "solved": int(t.size),
@@ -157,12 +169,9 @@ def _sig(v: float, digits: int) -> float:
 
 
 def rounded(summary: pd.DataFrame) -> pd.DataFrame:
-    """The summary for people: the share in percent (``reachable_share_pct``), floats rounded to
-    :data:`DIGITS` significant digits, counts as integers."""
+    """The summary for people: floats rounded to :data:`DIGITS` significant digits, counts as
+    integers (the share stays a fraction 0..1, as :func:`summarise` gives it)."""
     out = summary.copy()
-    if "reachable_share" in out.columns:
-        out.insert(out.columns.get_loc("reachable_share"), "reachable_share_pct",
-                   100.0 * out.pop("reachable_share").astype(float))
     for col, digits in DIGITS.items():
         if col in out.columns:
             out[col] = [_sig(float(v), digits) for v in out[col]]
@@ -180,8 +189,10 @@ def _cell(v) -> str:
     return str(v)
 
 
-def format_summary(summary: pd.DataFrame, fmt: str = "table", provenance: dict | None = None) -> str:
-    """The rounded summary as ``table`` (aligned text), ``csv``, ``json`` (an object with
+def format_summary(summary: pd.DataFrame, fmt: str = "table", provenance: dict | None = None,
+                   width: int = TABLE_WIDTH) -> str:
+    """The rounded summary as ``table`` (aligned text, one line per quantity and a column per
+    mu, at most ``width`` characters wide: :func:`_table_lines`), ``csv``, ``json`` (an object with
     ``summary``: one record per mu, and ``provenance``) or ``markdown``.  ``provenance``: shown
     under the table (a ``# ``-commented header in CSV)."""
     if fmt not in FORMATS:
@@ -204,12 +215,37 @@ def format_summary(summary: pd.DataFrame, fmt: str = "table", provenance: dict |
         if prov:
             lines += ["", *(f"- {k}: {v}" for k, v in _flat(prov))]
         return "\n".join(lines) + "\n"
-    widths = [max([len(h)] + [len(c[i]) for c in cells]) for i, h in enumerate(header)]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths))]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
+    lines = _table_lines(r, width)
     if prov:
-        lines += ["", *(f"{k}: {v}" for k, v in _flat(prov))]
+        import textwrap
+
+        lines += [""] + [ln for k, v in _flat(prov) for ln in textwrap.wrap(f"{k}: {v}", width, subsequent_indent="  ")]
     return "\n".join(lines) + "\n"
+
+
+def _table_lines(r: pd.DataFrame, width: int = TABLE_WIDTH) -> list[str]:
+    """The rounded summary turned on its side, one line per quantity (:data:`TABLE_ROWS`, after
+    any column that is not a summary column, e.g. a study's value) and one column per mu,
+    in blocks of columns that fit ``width`` characters."""
+    names = [c for c in r.columns if c not in SUMMARY_COLUMNS] + [c for c in TABLE_ROWS if c in r.columns]
+    if "refined" in names and not (r["refined"].astype(float) > 0).any():
+        names.remove("refined")
+    cols = [[_cell(v) for v in r[n]] for n in names]
+    w0 = max(len(n) for n in names)
+    per = [max(len(c[j]) for c in cols) for j in range(len(r))]
+    lines, j = [], 0
+    while j < len(r) or not lines:
+        used, k = w0, j
+        while k < len(r) and (k == j or used + 2 + per[k] <= width):
+            used += 2 + per[k]
+            k += 1
+        if lines:
+            lines.append("")
+        lines += [n.ljust(w0) + "".join("  " + c[i].rjust(per[i]) for i in range(j, k)) for n, c in zip(names, cols)]
+        j = k
+        if k == len(r):
+            break
+    return lines
 
 
 def _flat(d: dict, prefix: str = ""):

@@ -6,7 +6,8 @@ Workers
 between sweeps of one process like joblib keeps it).  ``dask``: the tasks go to a Dask cluster
 with ``Client.submit`` -- the scheduler at ``scheduler`` (``tcp://host:8786``), or, without an
 address, a local cluster of ``jobs`` single-threaded process workers on 127.0.0.1.  Each worker
-process builds its planners once (:mod:`clio_reach.sweeps.chains`).  A task runs under a hard
+process builds its planners once (:mod:`clio_reach.sweeps.chains`) and ends itself when its
+client dies (:mod:`clio_reach.sweeps.parent_watch`).  A task runs under a hard
 deadline (:func:`run_task`); the client side of tasks, their time limits and crashes:
 :mod:`clio_reach.sweeps.dispatch`.
 
@@ -39,7 +40,9 @@ import time
 
 from ..errors import InputError
 from ..jump import hard_limit
-from .chains import fill_holes, run_chain
+from ..jump.compiled import NO_COMPILE_ENV
+from .chains import _PLANNERS, fill_holes, run_chain
+from .parent_watch import worker_init
 
 FAULT_ENV = "CLIO_REACH_FAULT"
 FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-fatrop", "stall", "raise")
@@ -50,52 +53,6 @@ SCHEDULER_TIMEOUT_S = 10.0
 
 
 # --- worker side ----------------------------------------------------------------------------------
-
-PARENT_POLL_S = 0.5  # how often a worker checks that its client is alive
-
-
-def _worker_init(parent_pid: int | None = None):
-    """loky worker initializer: Ctrl-C in a terminal reaches the whole process group; the
-    workers ignore it and the client stops them.  A worker ends itself within about a second
-    when the client dies, even of SIGKILL (:func:`exit_with_parent`)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    exit_with_parent(parent_pid)
-
-
-def exit_with_parent(parent_pid: int | None = None, poll_s: float = PARENT_POLL_S) -> None:
-    """End this process when the process ``parent_pid`` (default: the parent) dies.
-
-    A daemon thread polls the pid every ``poll_s`` seconds (``os.getppid()`` changes when the
-    parent dies and we are re-parented; ``kill(pid, 0)`` covers a pid handed over explicitly)
-    and ends the process.  It runs whenever the worker waits, sleeps or is between solves; a
-    solve hung in native code is ended by the task's hard deadline anyway.  Not
-    ``prctl(PR_SET_PDEATHSIG)``: it fires when the *thread* that forked the worker ends, and
-    loky may fork from its manager thread, whose end would then kill healthy workers.  A dead
-    client writes no results, so nothing is lost.
-    """
-    ppid0 = os.getppid()
-    parent_pid = parent_pid or ppid0
-
-    def alive() -> bool:
-        if os.getppid() != ppid0:
-            return False
-        try:
-            os.kill(parent_pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:  # pragma: no cover - alive, another user's
-            return True
-        return True
-
-    if not alive():  # died before we started watching
-        os._exit(0)
-
-    def watch():
-        while alive():
-            time.sleep(poll_s)
-        os._exit(0)
-
-    threading.Thread(target=watch, name="clio-reach-parent-watch", daemon=True).start()
 
 
 def _own_process() -> bool:
@@ -124,6 +81,9 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
     solve by ``ocp.max_wall_time_s`` of CPU time) and with the fault-injection hook ``fault``.
     ``ipopt_only``: every solve with IPOPT, whatever ``[ocp] solver`` says (a re-run after the
     worker died)."""
+    for planners in list(_PLANNERS.values()):   # libraries compiled in the background since the last task
+        for planner in planners[1:]:
+            planner.solver.load_new_libraries()
     armed = False
     if budget_s and _own_process():
         hard_limit.arm(float(budget_s))
@@ -220,7 +180,46 @@ def _worker_env(jobs: int) -> dict:
                  "BLIS_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"]
     # one thread per worker whatever the number of jobs: the NLPs are too small to gain from
     # native threads, which only contend with the other workers (see clio_reach/__init__.py)
-    return {v: os.environ.get(v, "1") for v in names}
+    env = {v: os.environ.get(v, "1") for v in names}
+    # and no worker compiles (none of a target's time limit goes to it): the client has the NLPs
+    # compiled by a detached process (runner.compile_nlps), whose libraries the workers load
+    # between tasks as they appear (run_task)
+    env[NO_COMPILE_ENV] = "1"
+    return env
+
+
+#: exit codes (128 + signal) of the stop signals the CLI's handler received (:func:`note_stop`)
+_PENDING_STOP: list = []
+
+
+class StopRequested(KeyboardInterrupt):
+    """A stop signal whose first KeyboardInterrupt was lost; ``code``: 128 + the signal."""
+
+    def __init__(self, code: int):
+        super().__init__(code)
+        self.code = code
+
+
+def note_stop(code: int) -> None:
+    """Record a stop signal (called by the CLI's signal handler, which then raises).  A signal
+    handler's exception raised while the main thread runs a finalizer (loky's semaphore
+    cleanup, at garbage collection) is printed as "Exception ignored" and lost: seen, a SIGTERM
+    during a grow round let the sweep run to its end with exit 0.  The pools' ``wait``, which
+    the client calls every few tenths of a second, raises it again (:func:`raise_pending_stop`)."""
+    _PENDING_STOP.append(int(code))
+
+
+def forget_stop() -> None:
+    """Forget the recorded stop signals (the CLI, once its run has ended)."""
+    _PENDING_STOP.clear()
+
+
+def raise_pending_stop() -> None:
+    """Raise :class:`StopRequested` when a stop signal was recorded (and forget it)."""
+    if _PENDING_STOP:
+        code = _PENDING_STOP[-1]
+        _PENDING_STOP.clear()
+        raise StopRequested(code)
 
 
 _TRACKER_FILTER = "ignore:resource_tracker:UserWarning"
@@ -253,13 +252,15 @@ class _LokyPool:
         from joblib.externals.loky import get_reusable_executor
 
         self._ex = get_reusable_executor(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S,
-                                         initializer=_worker_init, initargs=(os.getpid(),),
+                                         initializer=worker_init, initargs=(os.getpid(),),
                                          env=self._env)
         return self._ex.submit(run_task, *args)
 
     @staticmethod
     def wait(futures, timeout):
+        raise_pending_stop()
         done, _ = cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        raise_pending_stop()
         return done
 
     @staticmethod
@@ -314,6 +315,7 @@ class _DaskPool:
     def wait(futures, timeout):
         from distributed import wait
 
+        raise_pending_stop()
         try:
             done, _ = wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
         except (TimeoutError, asyncio.TimeoutError):

@@ -3,7 +3,8 @@
 A chain (:mod:`clio_reach.sweeps.grid_chains`) plans its targets in order; after each, its
 :class:`ChainState` holds the last reachable plan and the one before it, the last screening solve
 and the one before it, and whether the target was reached.  From these the next target's
-starts are predicted (:mod:`clio_reach.sweeps.chains` uses them): the last plan or screen moved
+starts are predicted (:func:`clio_reach.jump.pipeline.plan_target` uses them; a sweep's chain,
+``--refine``, ``--grow`` and ``solve --results`` give one): the last plan or screen moved
 along the chain's line (a secant, as in continuation methods), or the last plan moved along the
 tangent of the solution path (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`).
 
@@ -16,14 +17,8 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from .chains import TargetResult
-
-TANGENT_PREDICTOR = True  # chain steps without a secant start from the tangent of the solution path
 
 
 @dataclass(frozen=True)
@@ -42,15 +37,18 @@ class ChainState:
     screen_at: tuple | None = None        # the target [m] of ``screen``
     screen_prev_w: np.ndarray | None = None  # the primal of the screen before it, for
     screen_prev_at: tuple | None = None      # the target screen_prev_at
+    stopped: bool = False   # a wall clock stopped (or a crash lost) a target before on the chain: what
+    #                         follows depends on the machine's speed (pipeline.plan_target: timeout)
 
-    def after(self, r: TargetResult) -> "ChainState":
-        target = (r.row["x_m"], r.row["y_m"], r.row["z_m"])
+    def after(self, r) -> "ChainState":
+        """The state after the target of ``r`` (a :class:`~clio_reach.jump.pipeline.TargetOutcome`)."""
+        target = r.target
         sol, sol_at, prev_w, prev_at = _shift(r.solution, target, self.sol, self.sol_at,
                                               self.prev_w, self.prev_at)
         screen, screen_at, s_prev_w, s_prev_at = _shift(r.screen, target, self.screen, self.screen_at,
                                                         self.screen_prev_w, self.screen_prev_at)
         return ChainState(sol, screen, r.screen_hit, r.reached, sol_at, prev_w, prev_at,
-                          screen_at, s_prev_w, s_prev_at)
+                          screen_at, s_prev_w, s_prev_at, self.stopped or bool(r.stopped))
 
     def predict(self, pf) -> tuple | None:
         """A start for target ``pf``: the last plan extrapolated linearly (a secant predictor,
@@ -69,7 +67,7 @@ class ChainState:
         (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`, exact to first order; unlike the
         secant it needs one plan, not two on a line); None without a plan or when the KKT
         system is singular."""
-        if self.sol is None or self.sol_at is None or not TANGENT_PREDICTOR:
+        if self.sol is None or self.sol_at is None:
             return None
         at = fine.centre_of_mass(np.asarray(self.sol_at, float))  # sol_at: the row's (given) target
         frame = fine.frame(p0)
@@ -77,8 +75,8 @@ class ChainState:
         return fine.solver.path_tangent(pv_at, self.sol, pvec)
 
     def after_lost(self) -> "ChainState":
-        """After a target that gave no result (its time limit, a crash)."""
-        return dataclasses.replace(self, screen_hit=False, reached=False)
+        """After a target that gave no result (its task's time limit, a crash)."""
+        return dataclasses.replace(self, screen_hit=False, reached=False, stopped=True)
 
 
 def _shift(new, target, last, last_at, prev_w, prev_at) -> tuple:

@@ -10,6 +10,7 @@ import sys
 import click
 
 from ..errors import InputError
+from . import _figure_format, mu_option
 
 
 def _fmt_vec(v, nd=3):
@@ -42,7 +43,7 @@ def format_validation_table(d: dict, full_body: bool = True, max_error_pct: floa
     rows = [("plan", d["name"]),
             ("p0 -> target [m]", f"{_fmt_vec(d['p0_m'], 2)} -> {_fmt_vec(d['target_m'], 2)}"),
             ("tf [s] / impulse model", f"{d['tf_s']:.3f} / {d['impulse_model']}"),
-            ("jump length |lf - l0| [m]", f"{d['jump_length_m']:.3f}")] + _simplified_rows(d)
+            ("jump length |pf - p0| [m]", f"{d['jump_length_m']:.3f}")] + _simplified_rows(d)
     if full_body:
         rows += [
             (f"full body: CoM(tf) to {_target_name(d)} [m]", f"{d['landing_error_m']:.4f}"),
@@ -73,8 +74,8 @@ def _simplified_only(name, plan, scene, params, cfg=None):
     from dataclasses import replace
 
     from ..jump.planner import jump_length_m
-    from .controller import check_plan
-    from .validate import simplified_check
+    from ..fullbody.controller import check_plan
+    from ..fullbody.validate import simplified_check
 
     p = check_plan(plan)
     pp = replace(params, mass_kg=p["mass_kg"], tth_s=p["tth_s"])
@@ -90,9 +91,8 @@ def _simplified_only(name, plan, scene, params, cfg=None):
 @click.command()
 @click.argument("path", type=click.Path(), metavar="PLAN.json|RESULTS")
 @click.option("--full-body", is_flag=True, help="Also run the plan(s) on the 9-DoF MuJoCo model.")
-@click.option("--mu", type=float, default=None,
-              help="RESULTS: keep the rows with this friction coefficient; PLAN.json: the wall's "
-                   "friction in the simulation (default: the plan's mu).")
+@mu_option(True, "RESULTS: keep the rows with this friction coefficient; PLAN.json: the wall's "
+               "friction in the simulation (default: the plan's mu).")
 @click.option("--sample", type=int, default=None, help="RESULTS: validate this many reachable rows (seeded).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of --sample.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
@@ -118,18 +118,13 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
     against the simplified model.  Exit 1 when a simplified replay is not verified (the sweep's
     rule) or a full-body landing error exceeds --max-error-pct."""
     from ..physics.model import RobotParams
-    from .validate import load_plans, paper_scene
+    from ..fullbody.validate import load_plans, paper_scene
 
     if sample is not None and sample < 1:
         raise InputError("--sample", sample, "an integer >= 1")
-    if mu is not None:
-        from ..config import check_mu
-
-        check_mu(mu, "--mu")
     if not (math.isfinite(max_error_pct) and 0 < max_error_pct <= 100):
         raise InputError("--max-error-pct", max_error_pct, "a number > 0 and <= 100 [%]")
     if figure_file is not None:
-        from ..cli import _figure_format
         from ..errors import check_output_file
 
         check_output_file(figure_file, "--figure")
@@ -143,7 +138,7 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
 
         cfg = load_config(config_path)
     elif is_dir:
-        from .validate import dataset_config
+        from ..fullbody.validate import dataset_config
 
         cfg = dataset_config(path)      # the config stored with the sweep
     scene, params = (cfg.scene, cfg.robot) if cfg is not None else (paper_scene(), RobotParams())
@@ -172,8 +167,8 @@ def validate(path, full_body, mu, sample, seed, config_path, alignment, thrust_p
         import mujoco  # noqa: F401
     except ImportError:
         raise InputError("--full-body", "mujoco not installed", "pip install 'clio-reach[fullbody]'") from None
-    from .controller import ControllerSettings
-    from .validate import validate_plan, validation_figure
+    from ..fullbody.controller import ControllerSettings
+    from ..fullbody.validate import validate_plan, validation_figure
 
     settings = ControllerSettings(alignment=alignment,
                                   thrust_profile=None if thrust_profile == "auto" else thrust_profile,

@@ -1,0 +1,547 @@
+"""Hostile input and faults, one group each (issue 33): a sweep killed while its pool starts,
+duplicated warnings, the jump length of several ropes, SIGTERM / SIGINT during grow, refine and
+study runs, workers stopped past their time limit, a disk filling up (during
+compaction, during a grow round).  Each ends with exit 2 and one line, or its documented exit
+code (1: a write failed, 128 + signal: interrupted), and nothing is lost.  Hostile height maps:
+tests/test_wall.py; more faults: tests/test_faults.py; fuzzed configs: tests/test_fuzz.py."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from .conftest import alarm
+from .test_faults import CLI, _procs, write_config
+
+pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+
+
+@pytest.fixture(autouse=True)
+def time_bound():
+    """No test here may hang the suite: 240 s each at most (SIGALRM)."""
+    with alarm(240, "test_hostile"):
+        yield
+
+
+# --- orphans: the client killed while its pool starts -----------------------------------------
+
+# Run by every Python process of a sweep (PYTHONPATH): a loky worker whose --process-name is in
+# CLIO_REACH_TEST_SLOW_START ("LokyProcess-2=4") sleeps that long [s] before anything else, so
+# that a kill lands, for certain, before that worker could watch its client.  Nothing else changes.
+SLOW_START = """
+import os, time
+_spec = dict(kv.split("=") for kv in os.environ.get("CLIO_REACH_TEST_SLOW_START", "").split(",") if kv)
+_argv = open("/proc/self/cmdline", "rb").read().split(b"\\0")
+for _name, _s in _spec.items():
+    if _name.encode() in _argv:
+        time.sleep(float(_s))
+"""
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def _threads(pid: int) -> int:
+    try:
+        return len(os.listdir(f"/proc/{pid}/task"))
+    except OSError:
+        return 0
+
+
+def _descendants(pgid: int, client: int) -> list[int]:
+    """The live processes of the sweep's process group (its session), the client excluded."""
+    return [p for p, state, _, group in _procs() if group == pgid and p != client and state != "Z"]
+
+
+def _workers(pgid, client):
+    return {p: _cmdline(p) for p in _descendants(pgid, client) if "LokyProcess" in _cmdline(p)}
+
+
+MOMENTS = {
+    # the client's first child (a resource tracker, or a worker just forked): no task yet
+    "first child": ("", lambda g, c: bool(_descendants(g, c))),
+    # both workers started, neither has run its initializer (each sleeps 4 s first)
+    "workers starting": ("LokyProcess-1=4,LokyProcess-2=4", lambda g, c: len(_workers(g, c)) >= 2),
+    # one worker up and watching (a 2nd thread: its watch), the other one still starting
+    "one worker up": ("LokyProcess-2=6", lambda g, c: any(
+        "LokyProcess-1 " in cmd and _threads(p) >= 2 for p, cmd in _workers(g, c).items())),
+}
+
+
+@pytest.mark.parametrize("moment", list(MOMENTS))
+def test_a_sweep_killed_while_its_pool_starts_leaves_no_process_behind(tmp_path, moment):
+    """SIGKILL of the sweep at a moment of its pool's start-up, the dead client left unreaped (a
+    zombie, as behind a caller that reads its pipes before it waits: seen leaving a worker and
+    two resource trackers asleep for minutes): every worker and tracker ends.  Polled for up to
+    60 s, a bound a slow machine cannot miss (within ~1 s here, the delayed start-up included);
+    the time taken is printed (-s)."""
+    slow, ready = MOMENTS[moment]
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(SLOW_START)
+    cfg = write_config(tmp_path / "orphans.toml", x="[0.754]", y="[0.0, 0.5]", z="[-14.0]")
+    env = dict(os.environ, PYTHONPATH=str(site), CLIO_REACH_TEST_SLOW_START=slow)
+    with open(tmp_path / "stderr", "w") as err:
+        proc = subprocess.Popen(CLI + ["sweep", "--config", str(cfg), "--out", str(tmp_path / "out"),
+                                       "--jobs", "2", "--no-progress"],
+                                stdout=err, stderr=err, env=env, start_new_session=True)
+    pgid = proc.pid
+    try:
+        deadline = time.monotonic() + 120
+        while not ready(pgid, proc.pid):
+            assert proc.poll() is None, (tmp_path / "stderr").read_text()
+            assert time.monotonic() < deadline, f"the moment '{moment}' never came"
+            time.sleep(0.01)
+        seen = _descendants(pgid, proc.pid)
+        os.kill(proc.pid, signal.SIGKILL)  # not reaped before its descendants are gone
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and _descendants(pgid, proc.pid):
+            time.sleep(0.05)
+        took = time.monotonic() - t0
+        left = {p: _cmdline(p)[:120] for p in _descendants(pgid, proc.pid)}
+        print(f"orphans, killed at '{moment}': {len(seen)} descendants gone after {took:.2f} s")
+        assert not left, f"alive {took:.0f} s after the sweep's SIGKILL: {left}"
+    finally:
+        try:
+            os.killpg(pgid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait(30)
+
+
+# --- warnings: one line each ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory):
+    """A 2 x 2 x 1 sweep (one mu), run once with the installed command."""
+    d = tmp_path_factory.mktemp("tiny")
+    cfg = write_config(d / "tiny.toml", x="[0.754, 1.508]", y="[0.0, 0.5]", z="[-14.0]")
+    p = subprocess.run(CLI + ["sweep", "--config", str(cfg), "--out", str(d / "out"), "--jobs", "2",
+                              "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return d / "out"
+
+
+def _foreign_and_truncated_parts(src: Path, dst: Path) -> list[str]:
+    """A copy of the dataset ``src`` with two more part files: a truncated one (a full disk) and
+    one stamped with another config's hash (copied from another sweep).  Returns their names."""
+    import json
+    import shutil
+
+    import pyarrow.parquet as pq
+
+    from clio_reach.sweeps.dataset import SCHEMA_METADATA_KEY
+
+    shutil.copytree(src, dst)
+    (first,) = dst.glob("mu_*/part-*.parquet")
+    table = pq.read_table(first)
+    meta = json.loads(table.schema.metadata[SCHEMA_METADATA_KEY])
+    meta["config_hash"] = "0" * len(meta["config_hash"])
+    foreign = first.with_name("part-99999998-1-abcdef.parquet")
+    pq.write_table(table.replace_schema_metadata({SCHEMA_METADATA_KEY: json.dumps(meta)}), foreign)
+    truncated = first.with_name("part-99999999-1-abcdef.parquet")
+    data = first.read_bytes()
+    truncated.write_bytes(data[: len(data) // 2])
+    return [foreign.name, truncated.name]
+
+
+@pytest.mark.parametrize("command", [["summary", "{out}"], ["plot", "map", "{out}", "--output", "{tmp}/map.png"],
+                                     ["validate", "{out}", "--sample", "1"]])
+def test_a_skipped_part_file_is_one_warning_line(tiny_sweep, tmp_path, command):
+    """A truncated part file and a part of another config hash, read by summary, plot map or
+    validate: one ``clio-reach: warning:`` line each, not also Python's StoreWarning with its
+    source line."""
+    out = tmp_path / "out"
+    bad = _foreign_and_truncated_parts(tiny_sweep, out)
+    args = [a.format(tmp=tmp_path, out=out) for a in command]
+    p = subprocess.run(CLI + args, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert "StoreWarning" not in p.stderr and "Traceback" not in p.stderr
+    for name in bad:
+        (line,) = [ln for ln in lines if name in ln]
+        assert line.startswith("clio-reach: warning: ")
+    assert any("another config" in ln for ln in lines) and any("truncated" in ln for ln in lines)
+
+
+# --- the jump length of a robot with several ropes ----------------------------------------------
+
+def test_the_jump_length_of_a_two_rope_jump_is_its_lift_off_to_landing_distance(tmp_path):
+    """configs/two-ropes.toml's example, (0.24, 2.5, -6) -> (0.24, 4, -4): a 2.5 m jump (it was
+    reported as the first rope's length change, 0.842 m), in `solve`'s final_error_pct and in
+    `validate`."""
+    import json
+
+    cfg = str(Path(__file__).resolve().parents[1] / "configs" / "two-ropes.toml")
+    p = subprocess.run(CLI + ["solve", "--config", cfg, "--experiment", "authors_example", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    plan = json.loads(p.stdout)
+    assert plan["final_error_pct"] == pytest.approx(100.0 * plan["final_error_m"] / 2.5, rel=1e-9)
+    (tmp_path / "plan.json").write_text(p.stdout)
+    v = subprocess.run(CLI + ["validate", str(tmp_path / "plan.json"), "--config", cfg],
+                       capture_output=True, text=True, timeout=300)
+    assert v.returncode == 0, v.stderr
+    (line,) = [ln for ln in v.stdout.splitlines() if ln.startswith("jump length")]
+    assert line.split()[-1] == "2.500"
+
+
+# --- signals during grow, refine and study runs ----------------------------------------------------
+
+RUNS = """
+name = "{name}"
+[ocp]
+n_intervals = 12
+{ocp}
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+[sweep]
+mu = [0.7]
+screen_intervals = 8
+store_every_s = 0
+{sweep}
+{extra}
+[sweep.grid]
+x_m = {x}
+y_m = {y}
+z_m = [-14.0]
+"""
+# (extra config, x, y, extra command-line options, a target held for ever by the fault while the
+# signal comes, where the run's rows go, the rows a complete run has)
+PHASES = {
+    # the grid (6 rows with the mirrored ones) grown by one layer in X and Y: 15 rows
+    "grow": ("[sweep.grow]\nmax_layers = 1", "[0.754, 1.508]", "[0.0, 0.5]", ["--grow"],
+             "2.262,0.5,-14", "", 15),
+    # 4 grid targets (8 rows) and the midpoints (0.754, 1.25) and (1.131, 1.5) (4 rows)
+    "refine": ("", "[0.754, 1.508]", "[1.0, 1.5]", ["--refine", "1"], "0.754,1.25,-14", "", 12),
+    # two values of the lift-off height, 3 rows each (Y = 0 and +-0.5)
+    "study": ('[sweep.study]\nparameter = "jump.p0_m[2]"\nvalues = [-8.0, -8.5]', "[0.754]", "[0.0, 0.5]", [],
+              "0.754,0.5,-14", "p0_m_2_-8.0", 3),
+}
+
+
+def _rows(out: Path):
+    import warnings
+
+    from clio_reach.sweeps.store import StoreWarning, load_results
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StoreWarning)
+        return load_results(out, columns=["refine_level"])
+
+
+def _has_rows(out: Path, phase: str) -> bool:
+    """The held run is in its phase: a grown target, a midpoint or a row of the study's first
+    value is stored."""
+    try:
+        df = _rows(out)
+    except Exception:  # noqa: BLE001 - no dataset yet
+        return False
+    if phase == "grow":
+        return bool((df["x_m"] > 2.0).any())
+    if phase == "refine":
+        return bool((df["refine_level"].fillna(0) > 0).any())
+    return len(df) > 0
+
+
+@pytest.mark.parametrize("phase, sig", [("grow", signal.SIGTERM), ("refine", signal.SIGINT),
+                                        ("study", signal.SIGTERM)])
+def test_a_signal_during_grow_refine_or_study_stops_cleanly_and_the_same_command_resumes(tmp_path, phase, sig):
+    """SIGTERM or SIGINT (Ctrl-C: the whole process group) while a grow round, the frontier's
+    refinement or a study runs (one target held by the `hang` fault, so that the signal comes
+    mid-run): exit 128 + signal, the documented last line, no traceback, the lock released, the
+    stored rows readable; the same command, without the fault, completes the run: every row
+    once, no file skipped."""
+    from clio_reach.sweeps.store import LOCK_FILE
+
+    from .test_faults import FAULT_ENV, start
+
+    extra, x, y, opts, held, folder, n_rows = PHASES[phase]
+    cfg = tmp_path / f"{phase}.toml"
+    cfg.write_text(RUNS.format(name=phase, extra=extra, x=x, y=y, ocp="", sweep=""))
+    out = tmp_path / "out"
+    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    proc = start(cmd, env={FAULT_ENV: f"hang@any:{held}"})
+    try:
+        deadline = time.monotonic() + 180
+        while not _has_rows(out / folder, phase):
+            assert proc.poll() is None, proc.communicate()[1]
+            assert time.monotonic() < deadline, f"no {phase} row stored"
+            time.sleep(0.2)
+        os.killpg(proc.pid, sig)
+        _, err = proc.communicate(timeout=180)
+        assert proc.returncode == 128 + sig, err
+        assert "Traceback" not in err
+        last = err.strip().splitlines()[-1]
+        assert last.startswith("clio-reach: interrupted") and "run the same command again to resume" in last
+        assert not list(out.rglob(LOCK_FILE))
+        kept = _rows(out / folder)
+        assert len(kept) >= 1 and not kept.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait(30)
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert "Traceback" not in again.stderr
+    folders = [out / f for f in (["p0_m_2_-8.0", "p0_m_2_-8.5"] if phase == "study" else [""])]
+    for f in folders:
+        df = _rows(f)
+        assert df.attrs["skipped_files"] == []
+        assert len(df) == n_rows and not df.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+
+
+# --- a disk filling up during compaction ----------------------------------------------------------
+
+def _tmpfs(path: Path, size: str) -> bool:
+    """Mount a tmpfs of ``size`` at ``path`` (root only); False when this machine does not allow it."""
+    path.mkdir()
+    try:
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                           capture_output=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return r.returncode == 0
+
+
+def _fill(folder: Path) -> Path:
+    """Fill the file system of ``folder`` to the last byte; returns the filler file."""
+    import errno
+
+    filler = folder / "filler"
+    with open(filler, "wb", buffering=0) as f:
+        for size in (1 << 16, 1 << 10, 1):
+            try:
+                while True:
+                    f.write(b"\0" * size)
+            except OSError as exc:
+                assert exc.errno == errno.ENOSPC
+    return filler
+
+
+@pytest.mark.parametrize("disk", ["tmpfs", "injected"])
+def test_a_disk_filling_up_during_compaction_is_one_line_and_the_dataset_stays_readable(tmp_path, monkeypatch, disk):
+    """The disk is full when a finished mu's part files are merged into one: on a real 16 MB tmpfs
+    filled to its last byte (where this machine lets a test mount one), or with OSError(ENOSPC)
+    raised half-way through writing the merged file.  Exit 1, the one-line error, no traceback,
+    no lock and no temporary file left; every part file is still there and the dataset reads
+    (all the rows planned, none twice); once there is room again, the same command compacts and
+    ends well with the same rows."""
+    import errno
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    from clio_reach.sweeps import store as store_mod
+    from clio_reach.sweeps.store import LOCK_FILE, SweepStore, load_results
+
+    root = tmp_path / "disk"
+    if disk == "tmpfs" and not _tmpfs(root, "16m"):
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    root.mkdir(exist_ok=True)
+    try:
+        cfg = write_config(tmp_path / "full.toml", x="[0.754, 1.508]", y="[0.0, 0.5]", z="[-14.0, -18.0]")
+        out = root / "out"
+        real_compact, real_write = SweepStore.compact, store_mod.atomic_write
+        state = {"compacting": False, "filler": None}
+
+        def compact(self, mu):
+            state["compacting"] = True
+            if disk == "tmpfs":
+                state["filler"] = _fill(root)
+            try:
+                return real_compact(self, mu)
+            finally:
+                state["compacting"] = False
+
+        def half_then_full(path, write, tmp=None):
+            if not state["compacting"]:
+                return real_write(path, write, tmp)
+
+            def half(f):
+                import io
+
+                buf = io.BytesIO()
+                write(buf)
+                f.write(buf.getvalue()[: len(buf.getvalue()) // 2])
+                raise OSError(errno.ENOSPC, "No space left on device")
+
+            return real_write(path, half, tmp)
+
+        monkeypatch.setattr(SweepStore, "compact", compact)
+        if disk == "injected":
+            monkeypatch.setattr(store_mod, "atomic_write", half_then_full)
+        cmd = ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress"]
+        res = CliRunner().invoke(main, cmd)
+        assert res.exit_code == 1, (res.output, res.exception)
+        assert "Traceback" not in res.output
+        last = res.stderr.strip().splitlines()[-1]
+        assert last.startswith(f"clio-reach: error: writing the results in {out} failed: [Errno 28] No space left")
+        assert "run the same command again to resume" in last
+        assert not (out / LOCK_FILE).exists()
+        assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+        parts = sorted(out.glob("mu_*/part-*.parquet"))
+        assert len(parts) >= 2  # the merge never replaced them
+        kept = load_results(out)  # while the disk is still full
+        assert kept.attrs["skipped_files"] == [] and len(kept) == 12  # 2 X x 3 Y x 2 Z
+        assert not kept.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+        if state["filler"] is not None:
+            state["filler"].unlink()
+        monkeypatch.undo()
+        res = CliRunner().invoke(main, cmd)
+        assert res.exit_code == 0, res.output
+        again = load_results(out)
+        assert len(list(out.glob("mu_*/part-*.parquet"))) == 1
+        cols = ["mu", "x_m", "y_m", "z_m", "status"]
+        assert again[cols].reset_index(drop=True).equals(kept[cols].reset_index(drop=True))
+    finally:
+        if disk == "tmpfs":
+            subprocess.run(["umount", "-l", str(root)], capture_output=True, timeout=30)
+
+
+# --- one worker killed, one stopped past its time limit -------------------------------------------
+
+def _loky_workers(pgid: int) -> list[int]:
+    return [p for p, state, _, group in _procs() if group == pgid and state not in "ZT"
+            and "LokyProcess" in _cmdline(p)]
+
+
+def _held_run(tmp_path, phase, fault="", sweep="", ocp=""):
+    """The run of PHASES[phase] started with the fault ``fault`` (``sweep`` and ``ocp``: more
+    lines of those tables), held until it stores its first row of that phase: (process,
+    command, out folder)."""
+    from .test_faults import FAULT_ENV, start
+
+    more, x, y, opts, _, folder, _ = PHASES[phase]
+    cfg = tmp_path / f"{phase}.toml"
+    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp=ocp, sweep=sweep))
+    out = tmp_path / "out"
+    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    proc = start(cmd, env={FAULT_ENV: fault} if fault else {})
+    deadline = time.monotonic() + 180
+    while not _has_rows(out / folder, phase):
+        assert proc.poll() is None, proc.communicate()[1]
+        assert time.monotonic() < deadline, f"no {phase} row stored"
+        time.sleep(0.2)
+    return proc, cmd, out
+
+
+def _end(proc):
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(30)
+
+
+def test_a_worker_stopped_past_its_time_limit_during_a_refinement_is_ended_by_the_client(tmp_path):
+    """SIGSTOP of the workers while one holds a midpoint for ever (the `hang` fault: its own hard
+    deadline cannot fire in a stopped process): the client's watchdog kills them at the task's
+    budget plus its grace, the midpoint planned again hangs again and ends at its own deadline,
+    stored as 'timeout' (time limit); the run ends with exit 0 and the other rows planned; the
+    same command without the fault plans that midpoint and leaves no timeout.  Limits 4 s per
+    target and 2 s per solve, >10x a healthy solve of this config (~0.1-0.3 s)."""
+    from clio_reach.sweeps.store import load_results
+
+    held = PHASES["refine"][4]
+    proc, cmd, out = _held_run(tmp_path, "refine", fault=f"hang@any:{held}",
+                               sweep="target_time_limit_s = 4.0", ocp="max_wall_time_s = 2.0")
+    try:
+        stopped = _loky_workers(proc.pid)
+        assert stopped
+        for w in stopped:
+            os.kill(w, signal.SIGSTOP)
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert not any(_alive_pid(w) for w in stopped)
+    finally:
+        _end(proc)
+    df = load_results(out, columns=["status", "reason", "refine_level"])
+    x, y, z = (float(c) for c in held.split(","))
+    row = df[(df.x_m == x) & (df.y_m == y) & (df.z_m == z)]
+    assert list(row["status"]) == ["timeout"] and row["reason"].iloc[0].startswith("time limit")
+    assert len(df) == PHASES["refine"][-1]
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    df = load_results(out, columns=["status"])
+    assert len(df) == PHASES["refine"][-1] and not (df["status"] == "timeout").any()
+
+
+def _alive_pid(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:].split()[0] != "Z"
+
+
+def test_a_full_disk_during_a_grow_round_is_one_line_and_keeps_what_was_written(tmp_path, monkeypatch):
+    """ENOSPC when the first grown target's row is written (sweep --grow): exit 1 and the
+    one-line error (it was a traceback: the grow rounds did not catch it), the lock released,
+    the grid's rows kept; the same command, with room again, completes the grown grid."""
+    import errno
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    from clio_reach.sweeps.store import LOCK_FILE, SweepStore, load_results
+
+    more, x, y, opts, _, _, n_rows = PHASES["grow"]
+    cfg = tmp_path / "grow.toml"
+    cfg.write_text(RUNS.format(name="grow", extra=more, x=x, y=y, ocp="", sweep=""))
+    out = tmp_path / "out"
+    real = SweepStore._write_part
+
+    def write_part(self, folder, table):
+        if max(table["x_m"].to_pylist(), default=0.0) > 2.0:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, folder, table)
+
+    monkeypatch.setattr(SweepStore, "_write_part", write_part)
+    cmd = ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    res = CliRunner().invoke(main, cmd)
+    assert res.exit_code == 1, (res.output, res.exception)
+    assert "Traceback" not in res.output
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"clio-reach: error: writing the results in {out} failed: [Errno 28] No space left")
+    assert not (out / LOCK_FILE).exists()
+    kept = load_results(out)
+    assert len(kept) == 6 and kept.attrs["skipped_files"] == []  # the grid's rows
+    monkeypatch.undo()
+    res = CliRunner().invoke(main, cmd)
+    assert res.exit_code == 0, res.output
+    assert len(load_results(out)) == n_rows
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_stop_signal_lost_in_a_finalizer_is_raised_again_by_the_pools_wait():
+    """A SIGTERM whose handler runs inside a finalizer (as loky's semaphore cleanup at garbage
+    collection: seen letting a grow round run to its end with exit 0) has its exception printed
+    as "Exception ignored" and dropped; the client's next wait on its pool raises it again, with
+    the signal's exit code."""
+    from clio_reach.cli import _stop_on_sigterm
+    from clio_reach.sweeps.workers import StopRequested, _LokyPool
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)  # the handler runs here, in the finalizer
+            for _ in range(1000):
+                pass
+
+    with pytest.raises(StopRequested) as exc:
+        with _stop_on_sigterm():
+            Finalized()  # dropped at once: __del__ runs, the Interrupted it raises is ignored
+            _LokyPool.wait([], 0.01)
+    assert exc.value.code == 128 + signal.SIGTERM
