@@ -84,6 +84,38 @@ def test_the_same_seed_gives_the_same_wall_on_every_machine():
     assert x.max() == 0.0 and x.min() < -0.3  # relief behind the plane X = 0, ridges and bulges ~depth_m
 
 
+def test_a_generated_wall_its_lift_off_point_and_hash_are_the_same_bits_on_every_cpu():
+    """numpy's exp and sums take other code paths on an AVX-512 CPU than on one without: the
+    heights are rounded to 1 nm, so that the wall, p0 on it and the result hash are the same
+    bits everywhere (here: this CPU's best SIMD paths against numpy's baseline ones)."""
+    prog = ("import hashlib; from clio_reach.config import load_config; "
+            "c = load_config('configs/rock-wall-two-ropes.toml'); "
+            "print(hashlib.sha256(c.scene.wall.x_m.tobytes()).hexdigest(), repr(c.p0_m), c.result_hash())")
+    outs = set()
+    for disabled in ("", "AVX512_ICL AVX512_SPR X86_V4 X86_V3"):
+        env = {**__import__("os").environ, "NPY_DISABLE_CPU_FEATURES": disabled}
+        run = subprocess.run([sys.executable, "-W", "ignore", "-c", prog], cwd=ROOT, env=env,
+                             capture_output=True, text=True, check=True)
+        outs.add(run.stdout.strip().splitlines()[-1])
+    assert len(outs) == 1, outs
+    x = generate_relief(ReliefSpec(seed=5))[2]
+    assert np.array_equal(x, np.round(x, 9))
+
+
+def test_a_dataset_stored_before_the_heights_were_rounded_resumes_under_its_hash(tmp_path):
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.store import SweepStore, resolve_config_hash
+
+    cfg = load_config(ROOT / "configs" / "rock-wall.toml")
+    earlier = cfg.earlier_result_hashes()
+    assert cfg.result_hash() not in earlier and len(earlier) == 2
+    assert load_config(ROOT / "configs" / "paper.toml").earlier_result_hashes() == ()
+    old = tmp_path / "old"
+    with SweepStore(old, earlier[0], cfg.source_text, cfg.name).lock():   # writes its metadata
+        pass
+    assert resolve_config_hash(old, cfg) == earlier[0]
+
+
 def test_the_spline_passes_through_the_data_and_stays_within_its_stated_bound():
     y, z, x = generate_relief(ReliefSpec(y_range_m=(-3.0, 3.0), z_range_m=(-10.0, -4.0), spacing_m=0.25,
                                          depth_m=0.8, roughness_m=0.1, seed=5))

@@ -121,6 +121,31 @@ class Config:
         hash of the datasets stored then."""
         return self._hash(with_grid=True)
 
+    def earlier_result_hashes(self) -> tuple:
+        """The result hashes this model had in earlier clio-reach versions, which the store
+        still resumes (:func:`clio_reach.sweeps.store.resolve_config_hash`): a generated rock
+        wall's before its heights were rounded to 1 nm (they, the lift-off point on the wall and
+        so the hash differed in the last bits from one CPU to another: AVX-512 or not); none for
+        any other model."""
+        import tomllib
+
+        wall = self.scene.wall
+        spec = getattr(wall, "source", {}).get("generate") if hasattr(wall, "source") else None
+        if not spec:
+            return ()
+        from ..physics.heightmap import HeightMap, ReliefSpec, generate_relief
+        from .points import _jump_section
+
+        y, z, x = generate_relief(ReliefSpec(**spec), rounded=False)
+        scene = dataclasses.replace(self.scene, wall=HeightMap(y, z, x, name=wall.name, source=wall.source))
+        try:
+            jump = tomllib.loads(self.source_text).get("jump") if self.source_text else None
+            p0 = _jump_section(jump, scene, self.robot, self.checks.landing_tol_m) if jump else self.p0_m
+        except (tomllib.TOMLDecodeError, InputError):
+            return ()
+        earlier = dataclasses.replace(self, scene=scene, p0_m=p0)
+        return (earlier.result_hash(), earlier.legacy_result_hash())
+
     def _hash(self, with_grid: bool) -> str:
         d = {
             "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),

@@ -184,8 +184,10 @@ class ReliefSpec:
     seed: int = 1
 
 
-def generate_relief(spec: ReliefSpec):
-    """(y_m, z_m, x_m) of a generated wall (see the module docstring)."""
+def generate_relief(spec: ReliefSpec, rounded: bool = True):
+    """(y_m, z_m, x_m) of a generated wall (see the module docstring); ``rounded=False``: the
+    heights as clio-reach generated them before they were rounded to 1 nm (the walls of datasets
+    stored then, on the machine that stored them)."""
     from scipy.ndimage import gaussian_filter
 
     rng = np.random.Generator(np.random.PCG64(spec.seed))
@@ -212,7 +214,10 @@ def generate_relief(spec: ReliefSpec):
         height = rng.uniform(0.3, 1.0) * spec.depth_m
         forms += height * np.exp(-0.5 * ((Y - yc) ** 2 + (Z - zc) ** 2) / radius**2)
     x = noise + forms
-    return y, z, x - x.max()
+    # rounded to 1 nm: numpy's exp and sums take other code paths on other CPUs (AVX-512 or
+    # not) and differ in the last bits; rounded, the wall -- its spline, the lift-off point on
+    # it, the NLP and the result hash -- is the same to the bit on every machine
+    return y, z, (np.round(x - x.max(), 9) if rounded else x - x.max())
 
 
 # --- files ----------------------------------------------------------------------------------

@@ -504,6 +504,10 @@ def resolve_config_hash(root, cfg) -> str:
         return new
     if h == cfg.legacy_result_hash():
         return h
+    if h in cfg.earlier_result_hashes():
+        logger.warning("%s: stored under this model's hash of an earlier clio-reach (the generated wall's "
+                       "heights not yet rounded to 1 nm): read and resumed under it", root)
+        return h
     text = (meta or {}).get("config_toml")
     if isinstance(text, str) and text:
         from ..config import load_config_text
