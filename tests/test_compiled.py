@@ -500,3 +500,52 @@ def test_a_sweep_with_an_unusable_cache_folder_runs_interpreted_with_one_line(tm
     lines = [x for x in run.stderr.splitlines() if "CLIO_REACH_CACHE" in x]
     assert len(lines) == 1 and lines[0].startswith("clio-reach: warning:") and "interpreted" in lines[0], run.stderr
     assert blocker.read_text() == "not a folder"
+
+
+def test_a_large_sweep_compiles_its_nlps_first_together_and_a_small_one_in_the_background(tmp_path, monkeypatch):
+    """compile_nlps(first=True) (a sweep of more than COMPILE_FIRST_ROWS rows to solve): the
+    client compiles every missing library before the workers start, ``jobs`` compilers at a
+    time, and stamps them; a small sweep leaves them to a detached process (first=False)."""
+    from clio_reach.jump import compiled
+    from clio_reach.sweeps import runner
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    _, ccfg = _configs()
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    targets = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
+    started = []
+    with monkeypatch.context() as m:   # a sweep's client, not `clio-reach compile`
+        m.setattr(compiled, "_foreground", False)
+        m.setattr(compiled, "detached", lambda code, payload: started.append(payload))
+        assert runner.compile_nlps(ccfg, targets, jobs=2) == 0 and len(started) == 1   # small: detached
+        assert not list(tmp_path.glob("*.so"))
+        n = runner.compile_nlps(ccfg, targets, jobs=2, first=True)
+        libraries = sorted(tmp_path.glob("*.so"))
+        assert n == len(libraries) >= 2 and all(compiled.library_ok(so) for so in libraries)
+        assert not list(tmp_path.glob(".build-*")) and len(started) == 1
+        assert runner.compile_nlps(ccfg, targets, jobs=2, first=True) == 0   # stamped: nothing to do
+
+
+def test_parallel_builds_build_a_library_asked_for_twice_once(tmp_path, monkeypatch):
+    from clio_reach.jump import compiled
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    _, ccfg = _configs()
+    with compiled.parallel_builds(2) as built:
+        for _ in range(2):   # two planners of the same NLP
+            js = make_planner(ccfg).solver
+            js.solver(False)
+    assert len(built) == len(list(tmp_path.glob("*.so"))) == 1 and compiled.library_ok(built[0])
+    assert not list(tmp_path.glob(".build-*"))
+
+
+def test_a_sweep_asks_to_compile_first_only_with_many_rows_to_solve(tmp_path, monkeypatch):
+    from clio_reach.sweeps import runner
+
+    asked = []
+    real = runner.compile_nlps
+    monkeypatch.setattr(runner, "compile_nlps", lambda *a, **k: asked.append(k) or real(*a, **k))
+    small = load_config_text((ROOT / "configs" / "small.toml").read_text(), "small")
+    runner.run_sweep(small, tmp_path / "small", jobs=1, progress=False, max_targets=10_000)
+    assert asked and asked[-1]["first"] is False and asked[-1]["jobs"] == 1
+    assert runner.COMPILE_FIRST_ROWS >= 10 * len(small.sweep.grid) * len(small.sweep.mu)

@@ -24,12 +24,16 @@ from ..errors import InputError
                    "those of the config's sweep, of each value of its study, and of its [[experiments]]).")
 @click.option("--from", "p0", nargs=3, type=float, default=None, metavar="X0 Y0 Z0",
               help="Lift-off point p0 [m] of the --target jumps (default: jump.p0_m).")
-def compile_command(config_path, targets, p0):
+@click.option("--jobs", type=int, default=0, show_default="the machine's cores",
+              help="Compilers run at a time.")
+def compile_command(config_path, targets, p0, jobs):
     """Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."""
     import dataclasses
 
     from ..config import load_config
     from ..jump.compiled import CACHE_ENV, cache_dir, cache_problem, compiler, foreground, working_compiler
+    from ..config import check_jobs
+    from ..sweeps.grid_chains import default_jobs
     from ..sweeps.runner import compile_nlps
     from . import checked_jump
 
@@ -40,7 +44,7 @@ def compile_command(config_path, targets, p0):
     if targets:
         for t in targets:
             p0_m = checked_jump(cfg, p0, t)   # --from, else the config's: the same for each
-        jobs = [(cfg, tuple(p0_m), [list(t) for t in targets], fine)]
+        work = [(cfg, tuple(p0_m), [list(t) for t in targets], fine)]
     else:  # the sweep's NLPs (each study value's), then the experiments' (solved as `solve` does)
         if cfg.study is None:
             sweeps = [cfg]
@@ -48,18 +52,19 @@ def compile_command(config_path, targets, p0):
             from ..sweeps.study import variant_configs
 
             sweeps = [c for _, c in variant_configs(cfg)]
-        jobs = [(c, tuple(c.p0_m), None, None) for c in sweeps]
+        work = [(c, tuple(c.p0_m), None, None) for c in sweeps]
         by_p0: dict = {}
         for e in cfg.experiments:
             by_p0.setdefault(tuple(e.p0_m), []).append(list(e.target_m))
-        jobs += [(cfg, p, ts, fine) for p, ts in by_p0.items()]
+        work += [(cfg, p, ts, fine) for p, ts in by_p0.items()]
     if working_compiler(notice=False) is None:
         raise InputError("CC", compiler(), "a C compiler on the PATH (the NLPs stay interpreted without one)")
     problem = cache_problem()
     if problem is not None:
         raise InputError(CACHE_ENV, str(cache_dir()), "a folder that can be created and written", problem)
+    jobs_n = check_jobs(default_jobs(jobs), "--jobs")
     with foreground():   # here the compile is the job: wait for it
         n = sum(compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True)), ts, p0_m=p,
-                             intervals=i) for c, p, ts, i in jobs)
+                             intervals=i, jobs=jobs_n) for c, p, ts, i in work)
     click.echo(f"{n} NLP(s) compiled; the config's NLPs are in {cache_dir()}, and later runs load them "
                "(unless [ocp] compiled = false)")

@@ -27,12 +27,14 @@ than waiting.  Without a working C compiler (``$CC``, else ``cc``), or when the 
 cannot be used (``$CLIO_REACH_CACHE`` a file, or a folder that cannot be created or written),
 the NLP stays interpreted, with a one-line notice.
 
-A compile never blocks a run: a missing library is compiled in the background, by a detached
+A compile blocks no small run: a missing library is compiled in the background, by a detached
 process (``nice``; the C source is generated here, the compiler runs there, ~20 s to a minute an
 NLP), while the run goes on interpreted (``CLIO_REACH_NO_COMPILE=1``: nothing is compiled, as in
 the test suite); the next run (or a sweep's worker at its next task,
 :meth:`~clio_reach.jump.solver.JumpSolver.load_new_libraries`) loads it.  ``clio-reach compile``
-compiles in the foreground (:func:`foreground`).
+compiles in the foreground (:func:`foreground`), and so does a large sweep's client before its
+workers start (:func:`clio_reach.sweeps.runner.compile_nlps`: its interpreted solves would cost
+more than the compile), several compilers at a time (:func:`parallel_builds`).
 
 A library in the cache serves every run of its NLP but those with ``compiled = false``: the
 results are the same to the bit (tests/test_compiled.py), only faster, and a fresh process
@@ -76,6 +78,7 @@ _notices: set = set()
 CACHE_ENV = "CLIO_REACH_CACHE"
 NO_COMPILE_ENV = "CLIO_REACH_NO_COMPILE"   # "1": compile nothing (CI, the test suite); cached ones load
 _foreground = False   # compile in this process (clio-reach compile), not in the background
+_batch: dict | None = None   # the builds collected by parallel_builds(): library path -> (tmp, cc)
 
 
 def cache_dir() -> Path:
@@ -155,6 +158,31 @@ def foreground():
         yield
     finally:
         _foreground = before
+
+
+@contextlib.contextmanager
+def parallel_builds(jobs: int):
+    """In the foreground (:func:`foreground`): the compiles asked for in the block generate their
+    C at once and are built when it ends, up to ``jobs`` compilers at a time, the largest first
+    (a config's four NLPs on 2 cores: about half the wall time of one after the other).  Yields a
+    list that holds, after the block, the paths of the libraries built."""
+    import concurrent.futures
+
+    global _batch
+    before, _batch = _batch, {}
+    built: list = []
+    try:
+        yield built
+        batch = _batch
+    finally:
+        _batch = before
+    if not batch:
+        return
+    order = sorted(batch.items(), key=lambda kv: -(Path(kv[1][0]) / "clio_nlp.c").stat().st_size)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        for so in pool.map(lambda kv: build(kv[1][0], kv[0], kv[1][1]), order):
+            if so is not None:
+                built.append(so)
 
 
 def compiler() -> str:
@@ -363,6 +391,8 @@ def _compile(so: Path, functions: list, what: str) -> Path | None:
         return None
     if library_ready(so):
         return so
+    if _foreground and _batch is not None and str(so) in _batch:   # already queued in this batch
+        return None
     lock = None
     if not _foreground:   # the lock taken here and handed to the background process that compiles
         lock = open(folder / f"{so.name}.lock", "w")  # noqa: SIM115 - handed over, then closed
@@ -379,6 +409,9 @@ def _compile(so: Path, functions: list, what: str) -> Path | None:
         gen.generate(tmp + os.sep)
         if lock is None:
             logger.warning("compiling %s, once: cached in %s)", what, folder)
+            if _batch is not None:   # built at the end of parallel_builds(), with the others
+                _batch[str(so)] = (tmp, cc)
+                return None
             return build(tmp, str(so), cc)
         logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then", what, folder)
         subprocess.Popen([sys.executable, "-c", "import sys; from clio_reach.jump.compiled import build; "

@@ -149,17 +149,21 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 # --- the sweep ------------------------------------------------------------------------------------------
 
 
-def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
+COMPILE_FIRST_ROWS = 1000   # a sweep with more rows to solve compiles its missing NLPs first
+
+
+def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int = 1, first: bool = False) -> int:
     """``[ocp] compiled = true``: the client compiles the NLPs that the workers will solve (the
     fine and the screening transcription, each near the surfaces and far from them as the
     targets ask, :meth:`~clio_reach.jump.solver.JumpSolver.landing_needed`; default targets: those
-    of the config's sweep chains), in a detached process (:func:`~clio_reach.jump.compiled.detached`)
-    so that the workers start at once, interpreted, and load each library as it appears; no worker
-    compiles, so no target's time limit is spent compiling (:mod:`clio_reach.jump.compiled`; ~20 s
-    per NLP, once: the cache serves every later run).  In the foreground (``clio-reach compile``,
-    :func:`~clio_reach.jump.compiled.foreground`) it compiles here, each compile with a line, and
-    returns how many libraries it compiled (not those another process was compiling meanwhile);
-    else 0.
+    of the config's sweep chains); no worker compiles, so no target's time limit is spent
+    compiling (:mod:`clio_reach.jump.compiled`; ~20 s per NLP, once: the cache serves every later
+    run).  Where: in the foreground (``clio-reach compile``, :func:`~clio_reach.jump.compiled.foreground`,
+    or ``first``: a large sweep, whose interpreted solves would cost more than waiting for the
+    compiled ones) here, ``jobs`` compilers at a time, before the workers start; else in a
+    detached process (:func:`~clio_reach.jump.compiled.detached`), and the workers start at once,
+    interpreted, and load each library as it appears (the same iterates either way).  Returns
+    how many libraries it compiled here (not those another process was compiling meanwhile).
     ``p0_m`` [m]: the lift-off point (default the config's); ``intervals``: the transcriptions'
     N (default the fine and the screening one).
 
@@ -173,13 +177,10 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
         targets = [p for c in make_chains(cfg, *sweep_axes(cfg)[:3])[0] for p in c.targets]
     if not targets:
         return 0
-    import dataclasses
     import hashlib
 
-    from ..config import make_planner
-    from ..jump.compiled import (cached_derivatives, derivatives_library, detached, fatrop_library, in_foreground,
-                                 may_compile, nlp_key, recording_libraries, stamp_libraries, stamped,
-                                 working_compiler)
+    from ..jump.compiled import (detached, foreground, in_foreground, may_compile, parallel_builds,
+                                 recording_libraries, stamp_libraries, stamped, working_compiler)
     from .provenance import package_source_hash
 
     p0_m = cfg.p0_m if p0_m is None else p0_m
@@ -189,45 +190,55 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
                            + np.asarray(targets, float).tobytes()).hexdigest()
     if stamped(stamp):
         return 0
-    if not in_foreground():   # compiled by a detached process: the workers start at once,
-        if may_compile() and working_compiler() is not None:   # interpreted, and load each library
-            detached("from clio_reach.sweeps.runner import compile_nlps\n"   # as it appears
-                     "compile_nlps(*payload)", (cfg, targets, p0_m, intervals))
+    if not in_foreground() and not (first and may_compile() and working_compiler(notice=False) is not None):
+        if may_compile() and working_compiler() is not None:   # a detached process; the workers
+            detached("from clio_reach.sweeps.runner import compile_nlps\n"   # load each library
+                     "compile_nlps(*payload)", (cfg, targets, p0_m, intervals))   # as it appears
         return 0
-    compiled, expected = 0, 0
-    with recording_libraries() as loaded:
-        for n in intervals:
-            planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)))
-            js = planner.solver
-            p0 = planner.centre_of_mass(p0_m)
-            frame = planner.frame(p0)
-            variants = set()
-            for q in targets:
-                pf = planner.centre_of_mass(q)
-                pvec = js.parameters(p0, pf, 0.0, frame.normal, frame.tangent, planner.thresholds(p0, pf),
-                                     "hard")
-                variants.add(not js.landing_needed(pvec))
-                if len(variants) == 2:
-                    break
-            for far in sorted(variants):
-                nlp = (js.far_transcription() if far else js.tr).nlp
-                expected += 1
-                key = nlp_key(nlp)   # (it serialises the NLP: once)
-                library = derivatives_library(nlp, key)
-                if not library.is_file():   # compiled here, unless another process is at it
-                    js.solver(False, far=far)
-                    compiled += library.is_file()
-                else:
-                    cached_derivatives(nlp, key)   # loaded: recorded for the stamp
-                if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
-                    expected += 1
-                    library = fatrop_library(js.layout(far).nlp)
-                    had = library.is_file()
-                    js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
-                    compiled += not had and library.is_file()
+    with foreground(), parallel_builds(jobs) as built:   # generated here, built together
+        _nlp_libraries(cfg, targets, p0_m, intervals)
+    with foreground(), recording_libraries() as loaded:   # each one loaded (or, if one failed, built)
+        expected = _nlp_libraries(cfg, targets, p0_m, intervals)
     if len(set(loaded)) == expected:  # each NLP has its library (none stayed interpreted)
         stamp_libraries(stamp, set(loaded))
-    return compiled
+    return len(built)
+
+
+def _nlp_libraries(cfg: Config, targets, p0_m, intervals) -> int:
+    """Ask for the library of every NLP that a sweep of ``targets`` from ``p0_m`` solves (each
+    transcription of ``intervals``, near and far, IPOPT's derivatives and fatrop's functions):
+    loaded from the cache, or compiled (:mod:`clio_reach.jump.compiled`'s rules).  Returns how
+    many libraries the sweep uses."""
+    import dataclasses
+
+    from ..config import make_planner
+    from ..jump.compiled import cached_derivatives, derivatives_library, nlp_key
+
+    expected = 0
+    for n in intervals:
+        planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)))
+        js = planner.solver
+        p0 = planner.centre_of_mass(p0_m)
+        frame = planner.frame(p0)
+        variants = set()
+        for q in targets:
+            pf = planner.centre_of_mass(q)
+            pvec = js.parameters(p0, pf, 0.0, frame.normal, frame.tangent, planner.thresholds(p0, pf), "hard")
+            variants.add(not js.landing_needed(pvec))
+            if len(variants) == 2:
+                break
+        for far in sorted(variants):
+            nlp = (js.far_transcription() if far else js.tr).nlp
+            expected += 1
+            key = nlp_key(nlp)   # (it serialises the NLP: once)
+            if not derivatives_library(nlp, key).is_file():   # compiled, unless another process is at it
+                js.solver(False, far=far)
+            else:
+                cached_derivatives(nlp, key)   # loaded: recorded for the stamp
+            if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
+                expected += 1
+                js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
+    return expected
 
 
 def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bool = True,
@@ -253,7 +264,9 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
     xs, ys, zs, mirror = sweep_axes(cfg)
     chains, excluded = make_chains(cfg, xs, ys, zs)
     steps = (_steps(xs), _steps(ys), _steps(zs))
-    compile_nlps(cfg, [p for c in chains for p in c.targets])
+    done = store.done_keys()
+    rows = sum(target_key(mu, *p) not in done for mu in cfg.sweep.mu for c in chains for p in c.targets)
+    compile_nlps(cfg, [p for c in chains for p in c.targets], jobs=jobs, first=rows > COMPILE_FIRST_ROWS)
     with open_workers(cfg, store, jobs, backend, scheduler, fault, progress) as workers:
         report.jobs = workers.slots()
         done = store.done_keys()
