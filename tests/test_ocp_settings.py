@@ -210,3 +210,18 @@ def test_the_controls_and_the_terminal_rows():
     assert nb.lbg == [0.0, 0.0, 0.0, -math.inf] and nb.ubg == [0.0, 0.0, 0.0, math.inf]
     f = ca.Function("t", [x_end], [ca.vertcat(*nb.g)])
     np.testing.assert_allclose(np.asarray(f([1.24, 3.0, -4.0, 0, 0, 0])).ravel(), [1.0, 0.0, 1.0, 2.0])
+
+
+def test_a_fatrop_dataset_stored_while_the_solver_was_in_the_hash_resumes_under_it(tmp_path):
+    """configs/friction-study.toml asked for fatrop when the solver was part of the result hash
+    (3212294 stored it under f3c59d6e05d1a285): the store still resumes that dataset."""
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.store import SweepStore, resolve_config_hash
+
+    cfg = load_config(ROOT / "configs" / "friction-study.toml")
+    assert cfg.earlier_result_hashes()[:2] == ("f3c59d6e05d1a285", "99389a9192ed075d")
+    old = tmp_path / "friction"
+    with SweepStore(old, "f3c59d6e05d1a285", cfg.source_text, cfg.name).lock():
+        pass
+    assert resolve_config_hash(old, cfg) == "f3c59d6e05d1a285"
+    assert resolve_config_hash(tmp_path / "new", cfg) == cfg.result_hash()

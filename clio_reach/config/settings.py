@@ -123,10 +123,16 @@ class Config:
 
     def earlier_result_hashes(self) -> tuple:
         """The result hashes this model had in earlier clio-reach versions, which the store
-        still resumes (:func:`clio_reach.sweeps.store.resolve_config_hash`): a generated rock
+        still resumes (:func:`clio_reach.sweeps.store.resolve_config_hash`): a fatrop config's
+        before the solver left the hash (the same verdicts with either solver); a generated rock
         wall's before its heights were rounded to 1 nm (they, the lift-off point on the wall and
-        so the hash differed in the last bits from one CPU to another: AVX-512 or not); none for
-        any other model."""
+        so the hash differed in the last bits from one CPU to another: AVX-512 or not)."""
+        earlier = ()
+        if self.ocp.solver != "ipopt":
+            earlier = (self._hash(with_grid=False, solver=True), self._hash(with_grid=True, solver=True))
+        return earlier + self._unrounded_wall_hashes()
+
+    def _unrounded_wall_hashes(self) -> tuple:
         import tomllib
 
         wall = self.scene.wall
@@ -146,7 +152,7 @@ class Config:
         earlier = dataclasses.replace(self, scene=scene, p0_m=p0)
         return (earlier.result_hash(), earlier.legacy_result_hash())
 
-    def _hash(self, with_grid: bool) -> str:
+    def _hash(self, with_grid: bool, solver: bool = False) -> str:
         d = {
             "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
             "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
@@ -169,7 +175,8 @@ class Config:
         d["ocp"].pop("compiled", None)   # the same iterates, compiled or interpreted
         # the same verdicts with either solver (fatrop falls back to IPOPT where it fails): a
         # dataset keeps its hash, and resumes, when the default solver changed (ipopt -> fatrop)
-        d["ocp"].pop("solver", None)
+        if not solver:
+            d["ocp"].pop("solver", None)
         d["ocp"].pop("max_wall_time_s", None)
         if self.ocp.impulse_model in PUSH_STAGE_PULSES:  # the push its own control interval: other plans than before
             d["ocp"]["push_interval"] = "own"

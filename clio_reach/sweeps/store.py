@@ -505,8 +505,8 @@ def resolve_config_hash(root, cfg) -> str:
     if h == cfg.legacy_result_hash():
         return h
     if h in cfg.earlier_result_hashes():
-        logger.warning("%s: stored under this model's hash of an earlier clio-reach (the generated wall's "
-                       "heights not yet rounded to 1 nm): read and resumed under it", root)
+        logger.warning("%s: stored under this model's hash of an earlier clio-reach (with the solver in "
+                       "it, or a generated wall's heights not yet rounded to 1 nm): read and resumed under it", root)
         return h
     text = (meta or {}).get("config_toml")
     if isinstance(text, str) and text:
