@@ -107,13 +107,14 @@ def test_a_dataset_stored_before_the_heights_were_rounded_resumes_under_its_hash
     from clio_reach.sweeps.store import SweepStore, resolve_config_hash
 
     cfg = load_config(ROOT / "configs" / "rock-wall.toml")
-    earlier = cfg.earlier_result_hashes()
-    assert cfg.result_hash() not in earlier and len(earlier) == 2
-    assert load_config(ROOT / "configs" / "paper.toml").earlier_result_hashes() == ()
+    earlier = cfg.earlier_result_hashes()   # fatrop's (the solver in the hash), then the unrounded wall's
+    assert cfg.result_hash() not in earlier and len(earlier) == 4
+    paper = load_config(ROOT / "configs" / "paper.toml")
+    assert len(paper.earlier_result_hashes()) == 2   # fatrop's only: a plane wall
     old = tmp_path / "old"
-    with SweepStore(old, earlier[0], cfg.source_text, cfg.name).lock():   # writes its metadata
+    with SweepStore(old, earlier[2], cfg.source_text, cfg.name).lock():   # writes its metadata
         pass
-    assert resolve_config_hash(old, cfg) == earlier[0]
+    assert resolve_config_hash(old, cfg) == earlier[2]
 
 
 def test_the_spline_passes_through_the_data_and_stays_within_its_stated_bound():
