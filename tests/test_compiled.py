@@ -549,3 +549,23 @@ def test_a_sweep_asks_to_compile_first_only_with_many_rows_to_solve(tmp_path, mo
     runner.run_sweep(small, tmp_path / "small", jobs=1, progress=False, max_targets=10_000)
     assert asked and asked[-1]["first"] is False and asked[-1]["jobs"] == 1
     assert runner.COMPILE_FIRST_ROWS >= 10 * len(small.sweep.grid) * len(small.sweep.mu)
+
+
+def test_a_background_job_runs_in_a_detached_grandchild_and_leaves_no_zombie(tmp_path):
+    """compiled._forked: the job runs in another session (a double fork: this process waits
+    for nothing and keeps no zombie), a failing job changes nothing here."""
+    import os
+    import time
+
+    from clio_reach.jump import compiled
+
+    out = tmp_path / "job.txt"
+    assert compiled._forked(lambda: out.write_text(f"{os.getpid()} {os.getsid(0)} {compiled.in_foreground()}"))
+    assert compiled._forked(lambda: 1 / 0)
+    with pytest.raises(ChildProcessError):   # no child of this process is left to reap
+        os.waitpid(-1, os.WNOHANG)
+    deadline = time.monotonic() + 300.0
+    while not (out.is_file() and out.read_text()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    pid, sid, fg = out.read_text().split()
+    assert int(pid) != os.getpid() and int(sid) != os.getsid(0) and fg == "True"

@@ -363,25 +363,30 @@ def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None, compile: bool =
             return None
         if not _foreground and compiling(so):   # another process at it: no need to derive its functions
             return None
-        oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
-        derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, opts)
-        so = _compile(so, [oracle] + [derived.get_function(name) for name in derived.get_function()],
+        def functions():   # the NLP and the functions an interpreted fatrop solver derives from it
+            oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+            derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, opts)
+            return [oracle] + [derived.get_function(name) for name in derived.get_function()]
+
+        so = _compile(so, functions,
                       f"fatrop's NLP functions ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; "
                       "about a minute")
         loaded = None if so is None else _load(so, {"nlp": "nlp"})
     return None if loaded is None else loaded["nlp"]
 
 
-def _compile(so: Path, functions: list, what: str) -> Path | None:
-    """Generate C for ``functions`` (each under its own name) and compile it with the
-    compiler's FLAGS into the shared library ``so`` (:func:`build`: atomically, under a lock),
-    in a detached background process unless :func:`foreground`; ``what`` names it in the log
-    line.  The library's path once it is there, else None (no compiler, no usable cache,
-    another process holds the lock, or compiling in the background)."""
+def _compile(so: Path, functions, what: str) -> Path | None:
+    """Generate C for ``functions`` (a list, or a callable that makes it; each function under
+    its own name) and compile it with the compiler's FLAGS into the shared library ``so``
+    (:func:`build`: atomically, under a lock), in a detached background process unless
+    :func:`foreground`; ``what`` names it in the log line.  The library's path once it is there,
+    else None (no compiler, no usable cache, another process holds the lock, or compiling in the
+    background).
+
+    The background process is a fork of this one (:func:`_forked`): it derives the functions
+    (``functions`` a callable), generates their C and compiles it, while this process goes on at
+    once (generating the C of a fatrop NLP takes ~0.75 s, a third of a first ``solve``)."""
     import fcntl
-    import subprocess
-    import sys
-    import tempfile
 
     if not may_compile():
         return None
@@ -393,36 +398,77 @@ def _compile(so: Path, functions: list, what: str) -> Path | None:
         return so
     if _foreground and _batch is not None and str(so) in _batch:   # already queued in this batch
         return None
-    lock = None
-    if not _foreground:   # the lock taken here and handed to the background process that compiles
-        lock = open(folder / f"{so.name}.lock", "w")  # noqa: SIM115 - handed over, then closed
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:   # another process at it: go on interpreted
-            lock.close()
+    if _foreground:
+        logger.warning("compiling %s, once: cached in %s)", what, folder)
+        tmp = _generate(folder, functions)
+        if _batch is not None:   # built at the end of parallel_builds(), with the others
+            _batch[str(so)] = (tmp, cc)
             return None
+        return build(tmp, str(so), cc)
+    lock = open(folder / f"{so.name}.lock", "w")  # noqa: SIM115 - handed to the background process
     try:
-        tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
-        gen = ca.CodeGenerator("clio_nlp.c", {"with_header": False})
-        for f in functions:
-            gen.add(f)
-        gen.generate(tmp + os.sep)
-        if lock is None:
-            logger.warning("compiling %s, once: cached in %s)", what, folder)
-            if _batch is not None:   # built at the end of parallel_builds(), with the others
-                _batch[str(so)] = (tmp, cc)
-                return None
-            return build(tmp, str(so), cc)
-        logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then", what, folder)
-        subprocess.Popen([sys.executable, "-c", "import sys; from clio_reach.jump.compiled import build; "
-                          "build(*sys.argv[1:4], nice=True, lock_fd=int(sys.argv[4]))", tmp, str(so), cc,
-                          str(lock.fileno())],
-                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                         start_new_session=True, pass_fds=(lock.fileno(),))
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:   # another process at it: go on interpreted
+        lock.close()
         return None
+    try:
+        fd = lock.fileno()
+        if _forked(lambda: build(_generate(folder, functions), str(so), cc, lock_fd=fd)):
+            logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then",
+                           what, folder)
     finally:
-        if lock is not None:
-            lock.close()   # the background process holds the lock now (the same open file)
+        lock.close()   # the background process holds the lock now (the same open file)
+    return None
+
+
+def _generate(folder: Path, functions) -> str:
+    """A new build folder in ``folder`` holding the C of ``functions`` (a list, or a callable
+    that makes it) as ``clio_nlp.c``."""
+    import tempfile
+
+    tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
+    gen = ca.CodeGenerator("clio_nlp.c", {"with_header": False})
+    for f in (functions() if callable(functions) else functions):
+        gen.add(f)
+    gen.generate(tmp + os.sep)
+    return tmp
+
+
+BACKGROUND_LIMIT_S = 1800   # a background compile still running after this is ended [s]
+
+
+def _forked(job) -> bool:
+    """Run ``job()`` in a detached grandchild of this process (a double fork: no zombie is left,
+    and this process waits only for the first child, which exits at once) at a low priority,
+    its output to /dev/null, in the foreground mode, ended after BACKGROUND_LIMIT_S; it leaves
+    with ``os._exit``, running none of this process's exit handlers.  False (nothing run) when
+    the fork fails."""
+    try:
+        pid = os.fork()
+    except OSError:
+        return False
+    if pid:
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(pid, 0)
+        return True
+    code = 1
+    try:
+        os.setsid()
+        if os.fork():
+            os._exit(0)
+        import signal
+
+        signal.alarm(BACKGROUND_LIMIT_S)
+        os.nice(10)
+        null = os.open(os.devnull, os.O_RDWR)
+        for fd in (0, 1, 2):
+            os.dup2(null, fd)
+        global _foreground
+        _foreground = True
+        job()
+        code = 0
+    finally:
+        os._exit(code)
 
 
 def compiling(so: Path) -> bool:
