@@ -124,6 +124,13 @@ def test_export_csv_and_parquet_are_flat_with_units(small_results, tmp_path):
     assert {"mu", "x_m", "status", "plan_source", "tf_s", "fr_N", "winch_energy_J"} <= set(csv.columns)
     reach = csv[csv["status"] == "reachable"]
     assert reach["fr_N"].str.count(";").min() > 0  # the Fr profile, one number per interval
+    # the times of the controls and each rope's force: what the Fr profile needs to be read
+    assert {"t_controls_s", "fr_ropes_N", "fub_N", "land_x_m", "winch_energy_ropes_J"} <= set(csv.columns)
+    first = reach.iloc[0]
+    assert first["t_controls_s"].count(";") == first["fr_N"].count(";") + 1   # the intervals' ends
+    assert first["fr_ropes_N"].split("|")[0] == first["fr_N"]   # one rope: its force is Fr
+    assert list(pq_["fr_ropes_N"][pq_["status"] == "reachable"].iloc[0][0]) == \
+        list(pq_["fr_N"][pq_["status"] == "reachable"].iloc[0])
     res = CliRunner().invoke(main, ["export", str(out), "-o", str(tmp_path / "rows.txt")])
     assert res.exit_code == 2 and "--format" in res.output
 

@@ -14,9 +14,16 @@ EXPORT_FORMATS = ("csv", "parquet")
 #: what a flat export holds: the keys, the verdict, the plan and its replay, with units in the
 #: names (list columns become ``;``-joined numbers in CSV)
 EXPORT_COLUMNS = ("mu", "x_m", "y_m", "z_m", "status", "reason", "plan_source", "miss_distance_m",
-                  "miss_source", "final_error_m", "tf_s", "fun_N", "fut_N", "fr_N", "kf_J",
-                  "winch_energy_J", "winch_motor_J", "winch_brake_J", "min_clearance_m",
-                  "solve_time_s", "iterations", "attempts", "mirrored")
+                  "miss_source", "final_error_m", "land_x_m", "land_y_m", "land_z_m", "tf_s", "fun_N",
+                  "fut_N", "fub_N", "push_frame", "t_controls_s", "fr_N", "fr_ropes_N", "kf_J",
+                  "winch_energy_J", "winch_motor_J", "winch_brake_J", "winch_energy_ropes_J",
+                  "min_clearance_m", "solve_time_s", "iterations", "attempts", "mirrored")
+# the list columns, in a CSV cell: numbers joined by ";", and the ropes of fr_ropes_N by "|"
+_CSV_LISTS = ("t_controls_s", "fr_N", "winch_energy_ropes_J")
+
+
+def _csv_cell(values, sep: str = ";") -> str:
+    return "" if values is None else sep.join(f"{v:.9g}" for v in values)
 
 
 def provenance_lines(meta: dict) -> dict:
@@ -84,7 +91,9 @@ def export(path, fmt, output):
     df = load_results(path, columns=[c for c in EXPORT_COLUMNS if c not in ("mu", "x_m", "y_m", "z_m")])
     df = df[list(EXPORT_COLUMNS)]
     if fmt == "csv":
-        df["fr_N"] = [";".join(f"{v:.9g}" for v in a) if a is not None else "" for a in df["fr_N"]]
+        for c in _CSV_LISTS:
+            df[c] = [_csv_cell(a) for a in df[c]]
+        df["fr_ropes_N"] = ["" if a is None else "|".join(_csv_cell(r) for r in a) for a in df["fr_ropes_N"]]
         table = pa.Table.from_pandas(df, preserve_index=False)
     else:
         table = pa.Table.from_pandas(df, schema=pa.schema([SCHEMA.field(c) for c in EXPORT_COLUMNS]),
