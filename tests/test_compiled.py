@@ -569,3 +569,26 @@ def test_a_background_job_runs_in_a_detached_grandchild_and_leaves_no_zombie(tmp
         time.sleep(0.05)
     pid, sid, fg = out.read_text().split()
     assert int(pid) != os.getpid() and int(sid) != os.getsid(0) and fg == "True"
+
+
+def test_a_large_fatrop_sweep_compiles_fatrops_libraries_first_and_ipopts_in_the_background(tmp_path, monkeypatch):
+    """With fatrop, the libraries compiled before the workers start are fatrop's (its warm steps
+    are nearly all the solves); IPOPT's derivatives, for the few cold solves, are left to a
+    detached process, which stamps the sweep once every library is there."""
+    from clio_reach.jump import compiled
+    from clio_reach.sweeps import runner
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    text = _tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"')
+    ccfg = load_config_text(text, "tiny-fatrop")
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    targets = [(1.0, 1.0, -10.0)]
+    started = []
+    with monkeypatch.context() as m:
+        m.setattr(compiled, "_foreground", False)
+        m.setattr(compiled, "detached", lambda code, payload: started.append(payload))
+        n = runner.compile_nlps(ccfg, targets, jobs=2, first=True)
+    assert n == len(list(tmp_path.glob("*.fatrop.so"))) == len(list(tmp_path.glob("*.so"))) >= 1
+    assert len(started) == 1   # IPOPT's, in the background
+    assert runner.compile_nlps(*started[0]) >= 1   # (what that process runs, here in the foreground)
+    assert len(list(tmp_path.glob("*.so"))) > n and runner.compile_nlps(ccfg, targets, first=True) == 0

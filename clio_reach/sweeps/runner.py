@@ -160,7 +160,8 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
     compiling (:mod:`clio_reach.jump.compiled`; ~20 s per NLP, once: the cache serves every later
     run).  Where: in the foreground (``clio-reach compile``, :func:`~clio_reach.jump.compiled.foreground`,
     or ``first``: a large sweep, whose interpreted solves would cost more than waiting for the
-    compiled ones) here, ``jobs`` compilers at a time, before the workers start; else in a
+    compiled ones) here, ``jobs`` compilers at a time, before the workers start (``first`` with
+    fatrop: fatrop's libraries; IPOPT's, for its few cold solves, in the background); else in a
     detached process (:func:`~clio_reach.jump.compiled.detached`), and the workers start at once,
     interpreted, and load each library as it appears (the same iterates either way).  Returns
     how many libraries it compiled here (not those another process was compiling meanwhile).
@@ -195,8 +196,13 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
             detached("from clio_reach.sweeps.runner import compile_nlps\n"   # load each library
                      "compile_nlps(*payload)", (cfg, targets, p0_m, intervals))   # as it appears
         return 0
+    later = first and not in_foreground() and cfg.ocp.solver == "fatrop"
     with foreground(), parallel_builds(jobs) as built:   # generated here, built together
-        _nlp_libraries(cfg, targets, p0_m, intervals)
+        _nlp_libraries(cfg, targets, p0_m, intervals, ipopt=not later)
+    if later:   # IPOPT's derivatives (its few cold solves, 22 of 2491 in the default sweep): in the
+        detached("from clio_reach.sweeps.runner import compile_nlps\n"   # background, which stamps
+                 "compile_nlps(*payload)", (cfg, targets, p0_m, intervals))   # them all
+        return len(built)
     with foreground(), recording_libraries() as loaded:   # each one loaded (or, if one failed, built)
         expected = _nlp_libraries(cfg, targets, p0_m, intervals)
     if len(set(loaded)) == expected:  # each NLP has its library (none stayed interpreted)
@@ -204,11 +210,11 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
     return len(built)
 
 
-def _nlp_libraries(cfg: Config, targets, p0_m, intervals) -> int:
+def _nlp_libraries(cfg: Config, targets, p0_m, intervals, ipopt: bool = True) -> int:
     """Ask for the library of every NLP that a sweep of ``targets`` from ``p0_m`` solves (each
-    transcription of ``intervals``, near and far, IPOPT's derivatives and fatrop's functions):
-    loaded from the cache, or compiled (:mod:`clio_reach.jump.compiled`'s rules).  Returns how
-    many libraries the sweep uses."""
+    transcription of ``intervals``, near and far, IPOPT's derivatives -- unless not ``ipopt``
+    -- and fatrop's functions): loaded from the cache, or compiled
+    (:mod:`clio_reach.jump.compiled`'s rules).  Returns how many libraries the sweep uses."""
     import dataclasses
 
     from ..config import make_planner
@@ -231,9 +237,9 @@ def _nlp_libraries(cfg: Config, targets, p0_m, intervals) -> int:
             nlp = (js.far_transcription() if far else js.tr).nlp
             expected += 1
             key = nlp_key(nlp)   # (it serialises the NLP: once)
-            if not derivatives_library(nlp, key).is_file():   # compiled, unless another process is at it
-                js.solver(False, far=far)
-            else:
+            if ipopt and not derivatives_library(nlp, key).is_file():   # compiled, unless another
+                js.solver(False, far=far)                                # process is at it
+            elif ipopt:
                 cached_derivatives(nlp, key)   # loaded: recorded for the stamp
             if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
                 expected += 1
