@@ -55,6 +55,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
 import re
 import shutil
 import tempfile
@@ -65,7 +66,7 @@ from dataclasses import dataclass
 from ..config import Config
 from ..status import TIMEOUT
 from .grid_chains import mirrored_row
-from .workers import _pool, read_fault
+from .workers import FAULT_DIR_ENV, _pool, read_fault
 
 logger = logging.getLogger(__name__)
 
@@ -151,16 +152,21 @@ def open_workers(cfg: Config, store, jobs: int, backend: str | None = None, sche
     """The worker pool (``backend``, default ``cfg.sweep.backend``; ``scheduler``, default
     ``cfg.sweep.scheduler``; ``jobs`` workers) with ``store``'s lock held, as :class:`Workers`.
     ``fault``: the ``CLIO_REACH_FAULT`` value (default: read now,
-    :func:`~clio_reach.sweeps.workers.read_fault`); ``crash-once`` gets a marker folder, removed
-    at the end."""
+    :func:`~clio_reach.sweeps.workers.read_fault`); the ``-once`` actions get a marker folder:
+    ``CLIO_REACH_FAULT_DIR``, or a temporary one removed at the end."""
     fault = read_fault() if fault is None else fault
-    fault_dir = tempfile.mkdtemp(prefix="clio-reach-fault-") if "crash-once" in fault else ""
+    fault_dir = os.environ.get(FAULT_DIR_ENV, "") if "-once" in fault else ""
+    temporary = "-once" in fault and not fault_dir
+    if temporary:
+        fault_dir = tempfile.mkdtemp(prefix="clio-reach-fault-")
+    elif fault_dir:
+        os.makedirs(fault_dir, exist_ok=True)
     try:
         with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler,
                    jobs) as pool, store.lock():
             yield Workers(pool, cfg, fault, fault_dir, progress)
     finally:
-        if fault_dir:
+        if temporary:
             shutil.rmtree(fault_dir, ignore_errors=True)
 
 

@@ -17,13 +17,20 @@ The environment variable ``CLIO_REACH_FAULT`` (read by the client when the sweep
 handed to every task; :func:`run_task` applies it) injects faults:
 ``ACTION[@KIND]:X,Y,Z[;...]``.  When a worker starts a task holding the target (X, Y, Z)
 (rounded to 1e-6): ``crash`` ends the process (``os._exit(70)``), ``segv`` sends it SIGSEGV,
-``crash-once`` crashes only the first task holding the target (a marker file in a temporary
-folder of the client; local workers only), ``hang`` sleeps for ever (until the worker's hard
-deadline ends it), ``stall`` disarms that deadline first and sleeps for ever (left to the
-client's watchdog), ``hang-fatrop`` makes the task's first fatrop solve hang (as libfatrop's
-search direction can, :mod:`clio_reach.jump.hard_limit`; ended by its solve limit),
-``raise`` raises RuntimeError.  ``KIND``: ``chain`` (default), ``fill`` (hole-filling tasks) or ``any``.
+``crash-once`` crashes only the first task holding the target (a marker file in the
+run's marker folder; local workers only), ``hang`` sleeps for ever (until the worker's hard
+deadline ends it), ``hang-once`` does so only in the first task holding the target (its marker
+file holds the worker's pid: a test waits for it, then kills or stops that worker while it holds
+the target), ``stall`` disarms that deadline first and sleeps for ever (left to the client's
+watchdog), ``hang-fatrop`` makes the task's first fatrop solve hang (as libfatrop's search
+direction can, :mod:`clio_reach.jump.hard_limit`; ended by its solve limit), ``raise`` raises
+RuntimeError.  ``KIND``: ``chain`` (default), ``fill`` (hole-filling tasks) or ``any``.
 Example: ``CLIO_REACH_FAULT="segv@any:0.754,0.5,-14;hang:1.508,1,-18"``.
+
+The marker folder of the ``-once`` actions is ``CLIO_REACH_FAULT_DIR`` when set (kept: a whole
+run, a study's sweeps and its grow rounds included, then shares it; a marker is named
+``ACTION_X_Y_Z_KIND``, e.g. ``hang-once_2.262_0.5_-14_chain``), else a temporary folder of each
+batch of workers (:func:`clio_reach.sweeps.dispatch.open_workers`), removed when it ends.
 """
 
 from __future__ import annotations
@@ -45,7 +52,8 @@ from .chains import _PLANNERS, fill_holes, run_chain
 from .parent_watch import worker_init
 
 FAULT_ENV = "CLIO_REACH_FAULT"
-FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-fatrop", "stall", "raise")
+FAULT_DIR_ENV = "CLIO_REACH_FAULT_DIR"
+FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-once", "hang-fatrop", "stall", "raise")
 FAULT_KINDS = ("chain", "fill", "any")
 STOP_JOIN_S = 5.0           # the longest wait for loky's manager thread after stopping its workers
 IDLE_WORKER_TIMEOUT_S = 300.0
@@ -140,13 +148,17 @@ def _inject_fault(spec, kind, payload, fault_dir):
     for action, fkind, xyz in parse_faults(spec):
         if xyz not in targets or fkind not in (kind, "any"):
             continue
-        if action == "crash-once":
-            name = "crash-once_" + "_".join(f"{c:g}" for c in xyz) + f"_{kind}"
+        if action in ("crash-once", "hang-once"):
+            name = f"{action}_" + "_".join(f"{c:g}" for c in xyz) + f"_{kind}"
             try:
-                os.close(os.open(os.path.join(fault_dir, name), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+                fd = os.open(os.path.join(fault_dir, name), os.O_CREAT | os.O_EXCL | os.O_WRONLY)
             except FileExistsError:
                 continue
-            os._exit(70)
+            os.write(fd, f"{os.getpid()}\n".encode())
+            os.close(fd)
+            if action == "crash-once":
+                os._exit(70)
+            action = "hang"
         if action == "crash":
             os._exit(70)
         if action == "segv":
