@@ -253,53 +253,87 @@ def _has_rows(out: Path, phase: str) -> bool:
     return len(df) > 0
 
 
-@pytest.mark.parametrize("phase, sig", [("grow", signal.SIGTERM), ("refine", signal.SIGINT),
-                                        ("study", signal.SIGTERM)])
-def test_a_signal_during_grow_refine_or_study_stops_cleanly_and_the_same_command_resumes(tmp_path, phase, sig):
-    """SIGTERM or SIGINT (Ctrl-C: the whole process group) while a grow round, the frontier's
-    refinement or a study runs (one target held by the `hang` fault, so that the signal comes
-    mid-run): exit 128 + signal, the documented last line, no traceback, the lock released, the
-    stored rows readable; the same command, without the fault, completes the run: every row
-    once, no file skipped."""
-    from clio_reach.sweeps.store import LOCK_FILE
+def _marked_run(tmp_path, phase, kind="any", sweep="", ocp=""):
+    """The run of PHASES[phase] with the `hang-once@KIND` fault on its held target (``sweep`` and
+    ``ocp``: more lines of those tables), held until a worker holds that target (the fault's
+    marker names it: a grown target, a midpoint, a target of the study's first value):
+    (process, command, out folder, the holding worker's pid).  No clock: the state is waited for
+    (up to 300 s, a bound a busy machine does not reach: ~2 s here)."""
+    from clio_reach.sweeps.workers import FAULT_DIR_ENV
 
     from .test_faults import FAULT_ENV, start
 
-    extra, x, y, opts, held, folder, n_rows = PHASES[phase]
+    more, x, y, opts, held, _, _ = PHASES[phase]
     cfg = tmp_path / f"{phase}.toml"
-    cfg.write_text(RUNS.format(name=phase, extra=extra, x=x, y=y, ocp="", sweep=""))
-    out = tmp_path / "out"
+    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp=ocp, sweep=sweep))
+    out, marks = tmp_path / "out", tmp_path / "marks"
     cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
-    proc = start(cmd, env={FAULT_ENV: f"hang@any:{held}"})
+    proc = start(cmd, env={FAULT_ENV: f"hang-once@{kind}:{held}", FAULT_DIR_ENV: str(marks)})
+    deadline = time.monotonic() + 300
+    while True:
+        found = [m.read_text() for m in marks.glob("hang-once_*")] if marks.is_dir() else []
+        if found and found[0].endswith("\n"):
+            return proc, cmd, out, int(found[0])
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended before a worker held {held}: {proc.communicate()[1]}")
+        assert time.monotonic() < deadline, f"no worker held {held} within 300 s"
+        time.sleep(0.1)
+
+
+def _folders(out: Path, phase: str) -> list[Path]:
+    return [out / f for f in (["p0_m_2_-8.0", "p0_m_2_-8.5"] if phase == "study" else [""])]
+
+
+def _complete(out: Path, phase: str) -> dict:
+    """Every dataset of the run complete: all its rows, each once, no file skipped, none lost
+    (``timeout`` / ``error``).  Returns {(folder, mu, x, y, z): status}."""
+    import warnings
+
+    from clio_reach.sweeps.store import StoreWarning, load_results
+
+    got = {}
+    for f in _folders(out, phase):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StoreWarning)
+            df = load_results(f, columns=["status", "reason"])
+        assert df.attrs["skipped_files"] == []
+        assert len(df) == PHASES[phase][-1] and not df.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+        lost = df[df["status"].isin(["timeout", "error"])]
+        assert lost.empty, lost[["x_m", "y_m", "z_m", "status", "reason"]].to_string()
+        got.update({(f.name, *k): st for *k, st in zip(df.mu, df.x_m, df.y_m, df.z_m, df.status)})
+    return got
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_a_signal_during_grow_refine_or_study_stops_cleanly_and_the_same_command_resumes(tmp_path, phase, sig):
+    """SIGTERM of the sweep's process, or SIGINT of its process group (Ctrl-C), while a worker
+    holds a target of the grow round, of the frontier's refinement or of the study's first value
+    (the `hang-once` fault, so that the signal comes mid-phase): exit 128 + signal, the
+    documented last line, no traceback, the lock released, the stored rows readable; the same
+    command, without the fault, completes the run: every row once, no file skipped, none lost."""
+    from clio_reach.sweeps.store import LOCK_FILE
+
+    proc, cmd, out, _ = _marked_run(tmp_path, phase)
     try:
-        deadline = time.monotonic() + 180
-        while not _has_rows(out / folder, phase):
-            assert proc.poll() is None, proc.communicate()[1]
-            assert time.monotonic() < deadline, f"no {phase} row stored"
-            time.sleep(0.2)
-        os.killpg(proc.pid, sig)
+        if sig == signal.SIGINT:
+            os.killpg(proc.pid, sig)
+        else:
+            os.kill(proc.pid, sig)
         _, err = proc.communicate(timeout=180)
         assert proc.returncode == 128 + sig, err
         assert "Traceback" not in err
         last = err.strip().splitlines()[-1]
         assert last.startswith("clio-reach: interrupted") and "run the same command again to resume" in last
         assert not list(out.rglob(LOCK_FILE))
-        kept = _rows(out / folder)
+        kept = _rows(out / PHASES[phase][5])
         assert len(kept) >= 1 and not kept.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait(30)
+        _end(proc)
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     assert "Traceback" not in again.stderr
-    folders = [out / f for f in (["p0_m_2_-8.0", "p0_m_2_-8.5"] if phase == "study" else [""])]
-    for f in folders:
-        df = _rows(f)
-        assert df.attrs["skipped_files"] == []
-        assert len(df) == n_rows and not df.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+    _complete(out, phase)
 
 
 # --- a disk filling up during compaction ----------------------------------------------------------
@@ -485,6 +519,75 @@ def _alive_pid(pid: int) -> bool:
     except OSError:
         return False
     return stat[stat.rindex(")") + 2:].split()[0] != "Z"
+
+
+@pytest.mark.parametrize("victim", ["holder", "other"])
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_sigkill_of_one_worker_during_grow_refine_or_study_replans_its_targets(tmp_path, phase, victim):
+    """SIGKILL of one worker (from outside: the OOM killer, an operator) while a worker holds a
+    target of the grow round, of the frontier's refinement or of the study's first value (the
+    `hang-once` fault: only that first task hangs): the worker holding it, or the other one.
+    The client sees the death (one warning line), re-runs the tasks in flight alone, and the run
+    ends with exit 0 and every target planned, none lost (``timeout`` / ``error``), the held
+    one included; the same command again plans nothing and changes no row.  (A grow test of
+    this kind once ran past its 240 s bound on a loaded machine; the cause: issue 33's notes in
+    this file's docstring.)"""
+    proc, cmd, out, holder = _marked_run(tmp_path, phase)
+    try:
+        if victim == "holder":
+            os.kill(holder, signal.SIGKILL)
+        else:
+            others = [w for w in _loky_workers(proc.pid) if w != holder]
+            assert others, "the pool has one worker"
+            os.kill(others[0], signal.SIGKILL)
+        _, err = proc.communicate(timeout=180)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert "a worker process died" in err
+    finally:
+        _end(proc)
+    first = _complete(out, phase)
+    more, x, y, opts, held, folder, _ = PHASES[phase]
+    key = ((out / folder).name, 0.7, *(float(c) for c in held.split(",")))
+    assert key in first
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert _complete(out, phase) == first
+
+
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored_as_timeout(tmp_path, phase):
+    """SIGSTOP of the worker holding a target of the grow round, of the refinement or of the
+    study's first value (`hang-once@any`: its chain task, then its hole-filling task each hang
+    once): a stopped process cannot fire its own hard deadline, so the client's watchdog kills
+    it at the task's budget plus its grace and stores the target as 'timeout' (time limit); the
+    hole-filling task that retries it hangs too and ends at its own deadline, 'timeout' again;
+    the run goes on and ends with exit 0, every other target planned.  The same command without
+    the fault plans that target (for a grown target: a round on the grid grown so far) and
+    leaves nothing lost.  Limits 10 s per target and 5 s per solve, 30x a healthy solve of this
+    config (~0.1-0.3 s) and its workers' start-up; nothing asserts how long anything took."""
+    from clio_reach.sweeps.store import load_results
+
+    proc, cmd, out, holder = _marked_run(tmp_path, phase, sweep="target_time_limit_s = 10.0",
+                                         ocp="max_wall_time_s = 5.0")
+    try:
+        os.kill(holder, signal.SIGSTOP)
+        _, err = proc.communicate(timeout=220)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert not _alive_pid(holder)
+    finally:
+        _end(proc)
+    more, x, y, opts, held, folder, n_rows = PHASES[phase]
+    df = load_results(out / folder, columns=["status", "reason"])
+    x, y, z = (float(c) for c in held.split(","))
+    row = df[(df.x_m == x) & (df.y_m == y) & (df.z_m == z)]
+    assert list(row["status"]) == ["timeout"] and row["reason"].iloc[0].startswith("time limit")
+    lost = df[df["status"] == "timeout"]
+    assert len(df) == n_rows and sorted(zip(lost.x_m, lost.y_m, lost.z_m)) == [(x, -y, z), (x, y, z)]  # its mirror
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    _complete(out, phase)
 
 
 def test_a_full_disk_during_a_grow_round_is_one_line_and_keeps_what_was_written(tmp_path, monkeypatch):

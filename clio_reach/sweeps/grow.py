@@ -20,8 +20,12 @@ the sweep, :func:`grow_sweep` repeats *rounds*:
    old ones from the newly reachable neighbours only (the pairs tried before are not tried
    again).
 
-The rounds end when no face is cut, or every cut face is stopped by a limit; the report says
-which.  The grid stays a box (every line of each axis crossed with every line of the others),
+The rounds end when no face is cut, or every cut face is stopped by a limit, and every target
+of the grid grown so far has a final row; the report says which.  A round cut short (the run
+killed or interrupted: its new lines are in the stored rows, so its faces count as grown) or
+grown targets lost (``timeout``, ``error``) are planned again by one more round on the same grid
+when the same command runs again (:func:`_not_done`); what a run's own rounds lose waits for
+the next run, as in a sweep.  The grid stays a box (every line of each axis crossed with every line of the others),
 at every mu of the config, so the summary's cells and the maps are those of a uniform grid.
 The grid is not part of the result hash (:meth:`clio_reach.config.Config.result_hash`): the grown
 grid resumes into the same dataset, and a second ``sweep --grow`` plans nothing already stored.
@@ -157,7 +161,8 @@ class GrowReport:
 def format_grow_report(rep: GrowReport) -> str:
     lines = []
     for r in rep.rounds:
-        added = ", ".join(f"{f} -> {v:g} m" for f, v in r.added.items())
+        added = (", ".join(f"{f} -> {v:g} m" for f, v in r.added.items())
+                 or "no new line (the grid grown so far, completed)")
         lines.append(f"grow round {r.index}: {added}: {r.planned} target(s) planned, {r.reachable} reachable, "
                      f"{r.solves} solves; {r.holes_closed} of {r.hole_attempts} hole(s) closed; {r.wall_time_s:.1f} s")
     ext = ", ".join(f"{k.upper()} {lo:g} .. {hi:g} m" for k, (lo, hi) in rep.extent.items())
@@ -188,6 +193,7 @@ def grow_sweep(cfg, out, jobs: int = 0, progress: bool = True, backend: str | No
     report = GrowReport(out=str(out))
     t0 = time.perf_counter()
     given = union_axes(cfg, [])  # the config's own grid: max_layers counts the lines beyond it
+    planned: set = set()  # the grids (their lines) this run's rounds planned
     while True:
         df = grid_rows(load_results(out, columns=["status", "p0_m", "refine_level"], mu=cfg.sweep.mu))
         axes = union_axes(cfg, df)
@@ -214,8 +220,15 @@ def grow_sweep(cfg, out, jobs: int = 0, progress: bool = True, backend: str | No
             grown[k] = sorted(set(grown[k]) | {beyond})
             adds[name] = beyond
         if grown == axes:
-            report.stopped = stopped
-            break
+            # the grid grown by an earlier run may still have targets without a final row: a
+            # round cut short (the client killed or interrupted while it ran: its lines are in
+            # the stored rows, so its faces count as grown) or targets lost (timeout, error).
+            # This run plans them in one more round on that grid (what this run's own rounds
+            # lost waits for the next run, as a sweep's lost targets do).
+            key = tuple(tuple(v) for v in axes.values())
+            if key in planned or not _not_done(with_axes(cfg, axes), out):
+                report.stopped = stopped
+                break
         gcfg = with_axes(cfg, grown)
         try:
             check_sweep_size(gcfg, max_targets or MAX_TARGETS)
@@ -225,6 +238,7 @@ def grow_sweep(cfg, out, jobs: int = 0, progress: bool = True, backend: str | No
             break
         rnd = GrowRound(len(report.rounds) + 1, adds)
         _plan_round(gcfg, out, rnd, jobs, progress, backend, scheduler)
+        planned.add(tuple(tuple(v) for v in grown.values()))
         report.rounds.append(rnd)
         if echo:
             echo(format_grow_report(GrowReport(str(out), [rnd])).splitlines()[0])
@@ -233,6 +247,20 @@ def grow_sweep(cfg, out, jobs: int = 0, progress: bool = True, backend: str | No
         report.extent["y"] = (-axes["y"][-1], axes["y"][-1])
     report.wall_time_s = time.perf_counter() - t0
     return report
+
+
+def _not_done(cfg, out) -> int:
+    """How many targets of ``cfg``'s grid (every mu; the +Y half of a mirrored grid, excluded
+    targets included) have no final row in the dataset ``out``: none stored, or a ``timeout`` /
+    ``error`` one (:meth:`~clio_reach.sweeps.store.SweepStore.done_keys`)."""
+    from .dataset import target_key
+    from .grid_chains import make_chains, sweep_axes
+    from .store import SweepStore, resolve_config_hash
+
+    done = SweepStore(out, resolve_config_hash(out, cfg), cfg.source_text, cfg.name).done_keys()
+    chains, excluded = make_chains(cfg, *sweep_axes(cfg)[:3])
+    points = [p for c in chains for p in c.targets] + [p for p, _ in excluded]
+    return sum(target_key(mu, *p) not in done for mu in cfg.sweep.mu for p in points)
 
 
 def _lines_beyond(axes: dict, given: dict, face: str) -> int:
