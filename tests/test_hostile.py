@@ -648,3 +648,59 @@ def test_a_stop_signal_lost_in_a_finalizer_is_raised_again_by_the_pools_wait():
             Finalized()  # dropped at once: __del__ runs, the Interrupted it raises is ignored
             _LokyPool.wait([], 0.01)
     assert exc.value.code == 128 + signal.SIGTERM
+
+
+# --- two processes compiling the same NLP at once ----------------------------------------------------
+
+def test_two_compiles_of_the_same_nlp_at_once_end_well_with_one_verified_library(tmp_path, monkeypatch):
+    """`clio-reach compile` twice at once with the same CLIO_REACH_CACHE.  Made certain, not left
+    to timing: the test holds the libraries' locks until both processes have generated their C
+    (each waits for the lock then), and releases them together.  Both end with exit 0 and no
+    traceback, one of them compiled the library and says so, the other found it compiled
+    ("0 NLP(s) compiled"); the cache holds one library, verified (its size and SHA-256 as
+    recorded), and no build folder; `clio-reach solve` loads it (nothing compiled again)."""
+    import fcntl
+    import json
+
+    from clio_reach.config import load_config_text, make_planner
+    from clio_reach.jump.compiled import derivatives_library, library_ok
+
+    from .test_compiled import TARGET, _tiny_text
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(cache))
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(_tiny_text())
+    js = make_planner(load_config_text(_tiny_text(), "tiny")).solver
+    locks = []
+    for nlp in (js.tr.nlp, js.far_transcription().nlp):   # whichever variant the target's solve uses
+        f = open(f"{derivatives_library(nlp)}.lock", "w")  # noqa: SIM115 - held, then released
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        locks.append(f)
+    env = dict(os.environ, CLIO_REACH_CACHE=str(cache))
+    env.pop("CLIO_REACH_NO_COMPILE", None)
+    cmd = CLI + ["compile", "--config", str(cfg_file), "--target", *(str(v) for v in TARGET)]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+             for _ in range(2)]
+    try:
+        deadline = time.monotonic() + 200
+        while len([b for b in cache.glob(".build-*") if (b / "clio_nlp.c").is_file()]) < 2:
+            assert all(p.poll() is None for p in procs), [p.communicate() for p in procs]
+            assert time.monotonic() < deadline, "the two compiles never both waited for the lock"
+            time.sleep(0.1)
+    finally:
+        for f in locks:
+            f.close()
+    results = [p.communicate(timeout=200) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], results
+    assert not any("Traceback" in err for _, err in results)
+    assert sorted(out.split(" NLP(s)")[0] for out, _ in results) == ["0", "1"], results
+    (so,) = cache.glob("*.so")
+    assert library_ok(so) and so.with_name(so.name + ".sum").is_file()
+    assert not list(cache.glob(".build-*"))
+    solve = subprocess.run(CLI + ["solve", "--config", str(cfg_file), "--target", *(str(v) for v in TARGET), "--json"],
+                           capture_output=True, text=True, timeout=300, env=dict(env, CLIO_REACH_NO_COMPILE="1"))
+    assert solve.returncode == 0, solve.stderr
+    assert json.loads(solve.stdout)["status"] == "verified" and "compiling" not in solve.stderr
+    assert list(cache.glob("*.so")) == [so]

@@ -407,6 +407,15 @@ def compiling(so: Path) -> bool:
     return False
 
 
+_built: set = set()   # the libraries this process compiled (:func:`build`; not those it found compiled)
+
+
+def built_here(so: Path) -> bool:
+    """Whether this process compiled the library ``so`` (another one that held its lock first may
+    have: then :func:`build` returned the library that one wrote)."""
+    return str(so) in _built
+
+
 def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = None) -> Path | None:
     """Compile the generated C in the folder ``tmp`` (``clio_nlp.c``) into the library ``so``
     under its lock (``lock_fd``: a lock file already held, handed over; else taken here, waiting
@@ -438,6 +447,7 @@ def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = 
             sums.write_text(json.dumps(_digest(out)))
             os.replace(sums, _sum_file(so))   # the sum first: a library without one is compiled again
             os.replace(out, so)
+            _built.add(str(so))
             return so
     except OSError as exc:
         _notice(f"compiling the NLP failed ({exc}): it stays interpreted")

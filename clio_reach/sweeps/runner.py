@@ -177,8 +177,8 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
     import hashlib
 
     from ..config import make_planner
-    from ..jump.compiled import (cached_derivatives, derivatives_library, detached, fatrop_library, in_foreground,
-                                 may_compile, nlp_key, recording_libraries, stamp_libraries, stamped,
+    from ..jump.compiled import (built_here, cached_derivatives, derivatives_library, detached, fatrop_library,
+                                 in_foreground, may_compile, nlp_key, recording_libraries, stamp_libraries, stamped,
                                  working_compiler)
     from .provenance import package_source_hash
 
@@ -216,7 +216,7 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
                 library = derivatives_library(nlp, key)
                 if not library.is_file():   # compiled here, unless another process is at it
                     js.solver(False, far=far)
-                    compiled += library.is_file()
+                    compiled += built_here(library)   # (not when another one compiled it meanwhile)
                 else:
                     cached_derivatives(nlp, key)   # loaded: recorded for the stamp
                 if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
@@ -224,7 +224,7 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None) -> int:
                     library = fatrop_library(js.layout(far).nlp)
                     had = library.is_file()
                     js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
-                    compiled += not had and library.is_file()
+                    compiled += not had and built_here(library)
     if len(set(loaded)) == expected:  # each NLP has its library (none stayed interpreted)
         stamp_libraries(stamp, set(loaded))
     return compiled
