@@ -556,6 +556,40 @@ def test_sigkill_of_one_worker_during_grow_refine_or_study_replans_its_targets(t
 
 
 @pytest.mark.parametrize("phase", list(PHASES))
+def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(tmp_path, phase):
+    """The cause of a grow run with one worker SIGKILLed that hung for good (seen once): a worker
+    killed while it writes its result leaves half a message in loky's result pipe and its write
+    lock taken; loky's manager thread then waits for the rest for ever, so no task in flight ever
+    ended (only the client's watchdog, at the task's budget, stored them as 'timeout'), and the
+    process hung at exit, where loky joins that thread.  `die-sending-once` makes that moment
+    certain (the first task holding the target dies so): the client sees the dead worker that the
+    pool did not notice, unblocks it, re-runs the tasks in flight, and the run ends with exit 0,
+    every target planned, none lost; the same command again changes no row."""
+    from clio_reach.sweeps.workers import FAULT_DIR_ENV
+
+    from .test_faults import FAULT_ENV, start
+
+    more, x, y, opts, held, _, _ = PHASES[phase]
+    cfg = tmp_path / f"{phase}.toml"
+    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp="", sweep=""))
+    out = tmp_path / "out"
+    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    proc = start(cmd, env={FAULT_ENV: f"die-sending-once@any:{held}", FAULT_DIR_ENV: str(tmp_path / "marks")})
+    try:
+        _, err = proc.communicate(timeout=200)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert "died while sending its result" in err
+    finally:
+        _end(proc)
+    assert list((tmp_path / "marks").glob("die-sending-once_*"))
+    first = _complete(out, phase)
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert _complete(out, phase) == first
+
+
+@pytest.mark.parametrize("phase", list(PHASES))
 def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored_as_timeout(tmp_path, phase):
     """SIGSTOP of the worker holding a target of the grow round, of the refinement or of the
     study's first value (`hang-once@any`: its chain task, then its hole-filling task each hang
@@ -646,7 +680,7 @@ def test_a_stop_signal_lost_in_a_finalizer_is_raised_again_by_the_pools_wait():
     with pytest.raises(StopRequested) as exc:
         with _stop_on_sigterm():
             Finalized()  # dropped at once: __del__ runs, the Interrupted it raises is ignored
-            _LokyPool.wait([], 0.01)
+            _LokyPool(1).wait([], 0.01)
     assert exc.value.code == 128 + signal.SIGTERM
 
 

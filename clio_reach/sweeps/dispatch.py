@@ -34,7 +34,12 @@ Faults
   ``MAX_INCIDENTS`` deaths is given up (``on_lost(task, "error", reason)``: a chain's target is
   stored as ``error`` with the reason and the chain goes on from the state before it; a hole
   keeps its row; a sweep's chain task of several targets plans them again one per task, so that
-  only the target that fails alone is lost).  The run goes on.
+  only the target that fails alone is lost).  The run goes on.  A worker killed while it writes
+  its result (half a message in loky's result pipe, its write lock held) is one that loky's
+  manager thread never notices: it would wait for the rest of that message for ever, no task in
+  flight would end and the process would hang at exit; the pool's ``wait`` sees the dead worker
+  (:data:`~clio_reach.sweeps.workers.DEAD_WORKER_GRACE_S` later), unblocks that thread and
+  the tasks in flight fail as in any crash (:meth:`~clio_reach.sweeps.workers._LokyPool.wait`).
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
 * **Time limit**, per target: a task of n targets has ``budget = n * (sweep.target_time_limit_s +
   ocp.max_wall_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds (:func:`budget`).

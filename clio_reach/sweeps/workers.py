@@ -24,7 +24,10 @@ file holds the worker's pid: a test waits for it, then kills or stops that worke
 the target), ``stall`` disarms that deadline first and sleeps for ever (left to the client's
 watchdog), ``hang-fatrop`` makes the task's first fatrop solve hang (as libfatrop's search
 direction can, :mod:`clio_reach.jump.hard_limit`; ended by its solve limit), ``raise`` raises
-RuntimeError.  ``KIND``: ``chain`` (default), ``fill`` (hole-filling tasks) or ``any``.
+RuntimeError, ``die-sending-once`` ends the first task holding the target as a worker killed
+while it sends its result does (loky backend only): half a message in loky's result pipe, its
+write lock held, then ``os._exit(70)``.  ``KIND``: ``chain`` (default), ``fill`` (hole-filling
+tasks) or ``any``.
 Example: ``CLIO_REACH_FAULT="segv@any:0.754,0.5,-14;hang:1.508,1,-18"``.
 
 The marker folder of the ``-once`` actions is ``CLIO_REACH_FAULT_DIR`` when set (kept: a whole
@@ -38,6 +41,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures as cf
 import contextlib
+import logging
 import math
 import os
 import signal
@@ -51,11 +55,15 @@ from ..jump.compiled import NO_COMPILE_ENV
 from .chains import _PLANNERS, fill_holes, run_chain
 from .parent_watch import worker_init
 
+logger = logging.getLogger(__name__)
+
 FAULT_ENV = "CLIO_REACH_FAULT"
 FAULT_DIR_ENV = "CLIO_REACH_FAULT_DIR"
-FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-once", "hang-fatrop", "stall", "raise")
+FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-once", "hang-fatrop", "stall", "raise",
+                 "die-sending-once")
 FAULT_KINDS = ("chain", "fill", "any")
 STOP_JOIN_S = 5.0           # the longest wait for loky's manager thread after stopping its workers
+DEAD_WORKER_GRACE_S = 10.0  # a worker dead this long that loky has not noticed: its manager is stuck
 IDLE_WORKER_TIMEOUT_S = 300.0
 SCHEDULER_TIMEOUT_S = 10.0
 
@@ -148,7 +156,7 @@ def _inject_fault(spec, kind, payload, fault_dir):
     for action, fkind, xyz in parse_faults(spec):
         if xyz not in targets or fkind not in (kind, "any"):
             continue
-        if action in ("crash-once", "hang-once"):
+        if action in ("crash-once", "hang-once", "die-sending-once"):
             name = f"{action}_" + "_".join(f"{c:g}" for c in xyz) + f"_{kind}"
             try:
                 fd = os.open(os.path.join(fault_dir, name), os.O_CREAT | os.O_EXCL | os.O_WRONLY)
@@ -158,6 +166,8 @@ def _inject_fault(spec, kind, payload, fault_dir):
             os.close(fd)
             if action == "crash-once":
                 os._exit(70)
+            if action == "die-sending-once":
+                _die_sending()
             action = "hang"
         if action == "crash":
             os._exit(70)
@@ -176,6 +186,24 @@ def _inject_fault(spec, kind, payload, fault_dir):
                 time.sleep(3600.0)
         if action == "raise":
             raise RuntimeError(f"injected fault at target {xyz}")
+
+
+def _die_sending():
+    """Fault injection: end this loky worker half-way through sending a result, as a SIGKILL
+    that lands while a worker writes its result does: the result queue's write lock taken (it
+    stays taken), the header of a 1 MB message and 1 kB of it written, then the process ends."""
+    import struct
+
+    frame = sys._getframe()
+    while frame is not None and "result_queue" not in frame.f_locals:
+        frame = frame.f_back
+    if frame is None:  # not a loky worker
+        os._exit(70)
+    queue = frame.f_locals["result_queue"]
+    if queue._wlock is not None:
+        queue._wlock.acquire()
+    os.write(queue._writer.fileno(), struct.pack("!i", 1 << 20) + b"\0" * 1024)
+    os._exit(70)
 
 
 # --- client side: worker pools ----------------------------------------------------------------------
@@ -247,6 +275,16 @@ def _quiet_resource_tracker():
         sys.warnoptions.append(_TRACKER_FILTER)
 
 
+def _reading_a_result(thread) -> bool:
+    """Whether ``thread`` (loky's manager thread) is inside its read of a result message."""
+    frame = sys._current_frames().get(thread.ident)
+    names = set()
+    while frame is not None:
+        names.add(frame.f_code.co_name)
+        frame = frame.f_back
+    return "wait_result_broken_or_wakeup" in names and bool(names & {"recv", "recv_bytes", "_recv_bytes", "_recv"})
+
+
 class _LokyPool:
     breaks_all = True  # one dead worker fails every task in flight
     depth = 2          # tasks in flight per worker: one running, one waiting in loky's FIFO queue
@@ -254,6 +292,7 @@ class _LokyPool:
     def __init__(self, jobs: int):
         self.jobs = jobs
         self._ex = None
+        self._dead_since = None  # time.monotonic() when a dead worker of the executor was first seen
         self._env = _worker_env(jobs)  # once: it is read at every submit
         _quiet_resource_tracker()
 
@@ -268,12 +307,54 @@ class _LokyPool:
                                          env=self._env)
         return self._ex.submit(run_task, *args)
 
-    @staticmethod
-    def wait(futures, timeout):
+    def wait(self, futures, timeout):
         raise_pending_stop()
         done, _ = cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
         raise_pending_stop()
+        if not done and futures and self._stuck():
+            self._unstick()
+            done, _ = cf.wait(futures, timeout=STOP_JOIN_S, return_when=cf.FIRST_COMPLETED)
         return done
+
+    def _stuck(self) -> bool:
+        """Whether loky's manager thread is blocked for good: a worker of the executor has been
+        dead for :data:`DEAD_WORKER_GRACE_S` (loky notices a death within milliseconds) and the
+        thread waits for the rest of a result message.  A worker killed while it writes its
+        result leaves half a message in the result pipe, which the thread reads for ever (and the
+        other workers wait for ever for the pipe's write lock the dead one held): no task in flight
+        would end, and the process would hang at exit, where loky joins that thread."""
+        from multiprocessing.connection import wait as ready
+
+        ex = self._ex
+        procs, manager = getattr(ex, "_processes", None), getattr(ex, "_executor_manager_thread", None)
+        if not isinstance(procs, dict) or manager is None or not manager.is_alive():
+            self._dead_since = None
+            return False
+        try:
+            dead = bool(ready([p.sentinel for p in list(procs.values())], timeout=0))
+        except (OSError, ValueError, AttributeError):  # a process just closed, loky internals changed
+            dead = False
+        now = time.monotonic()
+        if not dead:
+            self._dead_since = None
+            return False
+        if self._dead_since is None:
+            self._dead_since = now
+        return now - self._dead_since >= DEAD_WORKER_GRACE_S and _reading_a_result(manager)
+
+    def _unstick(self):
+        """Unblock loky's manager thread (:meth:`_stuck`): the workers killed, the client's own
+        end of the result pipe closed, the thread reads the end of the pipe, marks the executor
+        broken and fails every task in flight (a crash, re-run as such by the caller)."""
+        ex, self._dead_since = self._ex, None
+        logger.warning("a worker process died while sending its result and the pool did not notice; "
+                       "its workers are stopped and the tasks in flight re-run")
+        for pid in list(ex._processes):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(OSError, AttributeError):
+            ex._result_queue._writer.close()
+        ex._executor_manager_thread.join(timeout=STOP_JOIN_S)
 
     @staticmethod
     def is_crash(exc) -> bool:
