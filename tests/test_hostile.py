@@ -1,9 +1,13 @@
 """Hostile input and faults, one group each (issue 33): a sweep killed while its pool starts,
 duplicated warnings, the jump length of several ropes, SIGTERM / SIGINT during grow, refine and
-study runs, workers stopped past their time limit, a disk filling up (during
-compaction, during a grow round).  Each ends with exit 2 and one line, or its documented exit
-code (1: a write failed, 128 + signal: interrupted), and nothing is lost.  Hostile height maps:
-tests/test_wall.py; more faults: tests/test_faults.py; fuzzed configs: tests/test_fuzz.py."""
+study runs, SIGKILL of one worker during them (a worker killed while it sends its result
+included: it hung a grow run for good, loky's manager thread waiting for the rest of the
+message), a worker stopped past its time limit, a disk filling up (during compaction, during a
+grow round), two processes compiling the same NLP at once.  Each ends with exit 2 and one line,
+or its documented exit code (1: a write failed, 128 + signal: interrupted), and nothing is lost.
+The moments are waited for, never timed: the `hang-once` fault's marker says when a worker
+holds a target of the phase, and which one.  Hostile height maps: tests/test_wall.py; more
+faults: tests/test_faults.py; fuzzed configs: tests/test_fuzz.py."""
 
 from __future__ import annotations
 
@@ -529,9 +533,8 @@ def test_sigkill_of_one_worker_during_grow_refine_or_study_replans_its_targets(t
     `hang-once` fault: only that first task hangs): the worker holding it, or the other one.
     The client sees the death (one warning line), re-runs the tasks in flight alone, and the run
     ends with exit 0 and every target planned, none lost (``timeout`` / ``error``), the held
-    one included; the same command again plans nothing and changes no row.  (A grow test of
-    this kind once ran past its 240 s bound on a loaded machine; the cause: issue 33's notes in
-    this file's docstring.)"""
+    one included; the same command again plans nothing and changes no row.  (A kill that lands
+    while the worker sends its result: the next test.)"""
     proc, cmd, out, holder = _marked_run(tmp_path, phase)
     try:
         if victim == "holder":
