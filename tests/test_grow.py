@@ -105,6 +105,32 @@ def test_a_rerun_plans_nothing_and_rewrites_no_file(grown):
     assert (a["solve_time_s"] == b["solve_time_s"]).all() and (a["status"] == b["status"]).all()
 
 
+def test_a_lost_grown_target_is_planned_by_the_next_run_on_the_grid_grown_so_far(grown, tmp_path):
+    """A grown target stored as `timeout` (or a round cut short, which leaves its lines in the
+    stored rows, so that its faces count as grown): the next grow adds no line (every face is
+    closed or stopped) but plans it in one round on the grid grown so far; a run after that
+    plans nothing.  (It was never planned again: the grow stopped at once.)"""
+    from clio_reach.sweeps.grid_chains import mirrored_row
+    from clio_reach.sweeps.runner import _lost_row
+    from clio_reach.sweeps.store import SweepStore
+
+    cfg, src, _ = grown
+    out = tmp_path / "ds"
+    shutil.copytree(src, out)
+    store = SweepStore(out, resolve_config_hash(out, cfg), cfg.source_text, cfg.name)
+    row = _lost_row(cfg, np.array([0.377, 1.0, -12.0]), 0.7, "timeout", "time limit: a test")
+    with store.lock():
+        store.append([row, mirrored_row(row)], on_existing="replace")
+    before = load_results(out)
+    assert (before["status"] == "timeout").sum() == 2
+    rep = grow_sweep(cfg, out, jobs=1, progress=False)
+    assert [r.added for r in rep.rounds] == [{}] and rep.planned == 1
+    assert "no new line" in format_grow_report(rep).splitlines()[0]
+    after = load_results(out)
+    assert len(after) == len(before) and not (after["status"] == "timeout").any()
+    assert grow_sweep(cfg, out, jobs=1, progress=False).rounds == []
+
+
 def with_grown_grid(cfg, out):
     from clio_reach.sweeps.grow import union_axes, with_axes
 
