@@ -30,10 +30,11 @@ write lock held, then ``os._exit(70)``.  ``KIND``: ``chain`` (default), ``fill``
 tasks) or ``any``.
 Example: ``CLIO_REACH_FAULT="segv@any:0.754,0.5,-14;hang:1.508,1,-18"``.
 
-The marker folder of the ``-once`` actions is ``CLIO_REACH_FAULT_DIR`` when set (kept: a whole
-run, a study's sweeps and its grow rounds included, then shares it; a marker is named
-``ACTION_X_Y_Z_KIND``, e.g. ``hang-once_2.262_0.5_-14_chain``), else a temporary folder of each
-batch of workers (:func:`clio_reach.sweeps.dispatch.open_workers`), removed when it ends.
+The marker folder of the ``-once`` actions is ``CLIO_REACH_FAULT_DIR`` when set (created if
+needed and kept, so that a whole run, a study's sweeps and its grow rounds included, shares
+it; a marker is named ``ACTION_X_Y_Z_KIND``, e.g. ``hang-once_2.262_0.5_-14_chain``), else a
+temporary folder of each batch of workers (:func:`clio_reach.sweeps.dispatch.open_workers`),
+removed when it ends.
 """
 
 from __future__ import annotations
