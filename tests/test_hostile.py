@@ -262,7 +262,7 @@ def _marked_run(tmp_path, phase, kind="any", sweep="", ocp=""):
     ``ocp``: more lines of those tables), held until a worker holds that target (the fault's
     marker names it: a grown target, a midpoint, a target of the study's first value):
     (process, command, out folder, the holding worker's pid).  No clock: the state is waited for
-    (up to 300 s, a bound a busy machine does not reach: ~2 s here)."""
+    (up to 180 s, a bound a busy machine does not reach: ~2 s here, ~5 s at load 8 on 2 cores)."""
     from clio_reach.sweeps.workers import FAULT_DIR_ENV
 
     from .test_faults import FAULT_ENV, start
@@ -273,14 +273,14 @@ def _marked_run(tmp_path, phase, kind="any", sweep="", ocp=""):
     out, marks = tmp_path / "out", tmp_path / "marks"
     cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
     proc = start(cmd, env={FAULT_ENV: f"hang-once@{kind}:{held}", FAULT_DIR_ENV: str(marks)})
-    deadline = time.monotonic() + 300
+    deadline = time.monotonic() + 180
     while True:
         found = [m.read_text() for m in marks.glob("hang-once_*")] if marks.is_dir() else []
         if found and found[0].endswith("\n"):
             return proc, cmd, out, int(found[0])
         if proc.poll() is not None:
             pytest.fail(f"the run ended before a worker held {held}: {proc.communicate()[1]}")
-        assert time.monotonic() < deadline, f"no worker held {held} within 300 s"
+        assert time.monotonic() < deadline, f"no worker held {held} within 180 s"
         time.sleep(0.1)
 
 
