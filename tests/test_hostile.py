@@ -262,7 +262,7 @@ def _marked_run(tmp_path, phase, kind="any", sweep="", ocp=""):
     ``ocp``: more lines of those tables), held until a worker holds that target (the fault's
     marker names it: a grown target, a midpoint, a target of the study's first value):
     (process, command, out folder, the holding worker's pid).  No clock: the state is waited for
-    (up to 180 s, a bound a busy machine does not reach: ~2 s here, ~5 s at load 8 on 2 cores)."""
+    (up to 180 s, a bound a busy machine does not reach: 1.4-3.3 s in the runs seen here)."""
     from clio_reach.sweeps.workers import FAULT_DIR_ENV
 
     from .test_faults import FAULT_ENV, start
