@@ -665,6 +665,72 @@ def test_a_full_disk_during_a_grow_round_is_one_line_and_keeps_what_was_written(
     assert len(load_results(out)) == n_rows
 
 
+def test_a_full_disk_while_a_grow_round_compacts_is_one_line_and_loses_nothing(tmp_path, monkeypatch):
+    """ENOSPC half-way through writing the merged file of the grow round's compaction (the
+    second compaction of `sweep --grow`: the first merges the grid sweep's files): exit 1 and
+    the one-line error, no lock and no temporary file left, every part file kept and every row
+    stored (the grid's and the grown ones, each once); with room again, the same command
+    compacts and ends well with the same rows."""
+    import errno
+    import io
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    from clio_reach.sweeps import store as store_mod
+    from clio_reach.sweeps.store import LOCK_FILE, SweepStore, load_results
+
+    more, x, y, opts, _, _, n_rows = PHASES["grow"]
+    cfg = tmp_path / "grow.toml"
+    cfg.write_text(RUNS.format(name="grow", extra=more, x=x, y=y, ocp="", sweep=""))
+    out = tmp_path / "out"
+    real_compact, real_write = SweepStore.compact, store_mod.atomic_write
+    state = {"compactions": 0, "failing": False}
+
+    def compact(self, mu):
+        state["compactions"] += 1
+        state["failing"] = state["compactions"] == 2
+        try:
+            return real_compact(self, mu)
+        finally:
+            state["failing"] = False
+
+    def half_then_full(path, write, tmp=None):
+        if not state["failing"]:
+            return real_write(path, write, tmp)
+
+        def half(f):
+            buf = io.BytesIO()
+            write(buf)
+            f.write(buf.getvalue()[: len(buf.getvalue()) // 2])
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        return real_write(path, half, tmp)
+
+    monkeypatch.setattr(SweepStore, "compact", compact)
+    monkeypatch.setattr(store_mod, "atomic_write", half_then_full)
+    cmd = ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    res = CliRunner().invoke(main, cmd)
+    assert res.exit_code == 1, (res.output, res.exception)
+    assert state["compactions"] == 2 and "Traceback" not in res.output
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"clio-reach: error: writing the results in {out} failed: [Errno 28] No space left")
+    assert not (out / LOCK_FILE).exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    assert len(list(out.glob("mu_*/part-*.parquet"))) >= 2
+    kept = load_results(out)
+    assert kept.attrs["skipped_files"] == [] and len(kept) == n_rows
+    assert not kept.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+    monkeypatch.undo()
+    res = CliRunner().invoke(main, cmd)
+    assert res.exit_code == 0, res.output
+    again = load_results(out)
+    assert len(list(out.glob("mu_*/part-*.parquet"))) == 1
+    cols = ["mu", "x_m", "y_m", "z_m", "status"]
+    a, b = (d[cols].sort_values(cols[:4]).reset_index(drop=True) for d in (kept, again))
+    assert a.equals(b)
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_stop_signal_lost_in_a_finalizer_is_raised_again_by_the_pools_wait():
     """A SIGTERM whose handler runs inside a finalizer (as loky's semaphore cleanup at garbage
