@@ -1,9 +1,13 @@
 """Hostile input and faults, one group each (issue 33): a sweep killed while its pool starts,
 duplicated warnings, the jump length of several ropes, SIGTERM / SIGINT during grow, refine and
-study runs, workers stopped past their time limit, a disk filling up (during
-compaction, during a grow round).  Each ends with exit 2 and one line, or its documented exit
-code (1: a write failed, 128 + signal: interrupted), and nothing is lost.  Hostile height maps:
-tests/test_wall.py; more faults: tests/test_faults.py; fuzzed configs: tests/test_fuzz.py."""
+study runs, SIGKILL of one worker during them (a worker killed while it sends its result
+included: it hung a grow run for good, loky's manager thread waiting for the rest of the
+message), a worker stopped past its time limit, a disk filling up (during compaction, during a
+grow round), two processes compiling the same NLP at once.  Each ends with exit 2 and one line,
+or its documented exit code (1: a write failed, 128 + signal: interrupted), and nothing is lost.
+The moments are waited for, never timed: the `hang-once` fault's marker says when a worker
+holds a target of the phase, and which one.  Hostile height maps: tests/test_wall.py; more
+faults: tests/test_faults.py; fuzzed configs: tests/test_fuzz.py."""
 
 from __future__ import annotations
 
@@ -253,53 +257,87 @@ def _has_rows(out: Path, phase: str) -> bool:
     return len(df) > 0
 
 
-@pytest.mark.parametrize("phase, sig", [("grow", signal.SIGTERM), ("refine", signal.SIGINT),
-                                        ("study", signal.SIGTERM)])
-def test_a_signal_during_grow_refine_or_study_stops_cleanly_and_the_same_command_resumes(tmp_path, phase, sig):
-    """SIGTERM or SIGINT (Ctrl-C: the whole process group) while a grow round, the frontier's
-    refinement or a study runs (one target held by the `hang` fault, so that the signal comes
-    mid-run): exit 128 + signal, the documented last line, no traceback, the lock released, the
-    stored rows readable; the same command, without the fault, completes the run: every row
-    once, no file skipped."""
-    from clio_reach.sweeps.store import LOCK_FILE
+def _marked_run(tmp_path, phase, kind="any", sweep="", ocp=""):
+    """The run of PHASES[phase] with the `hang-once@KIND` fault on its held target (``sweep`` and
+    ``ocp``: more lines of those tables), held until a worker holds that target (the fault's
+    marker names it: a grown target, a midpoint, a target of the study's first value):
+    (process, command, out folder, the holding worker's pid).  No clock: the state is waited for
+    (up to 180 s, a bound a busy machine does not reach: 1.4-3.3 s in the runs seen here)."""
+    from clio_reach.sweeps.workers import FAULT_DIR_ENV
 
     from .test_faults import FAULT_ENV, start
 
-    extra, x, y, opts, held, folder, n_rows = PHASES[phase]
+    more, x, y, opts, held, _, _ = PHASES[phase]
     cfg = tmp_path / f"{phase}.toml"
-    cfg.write_text(RUNS.format(name=phase, extra=extra, x=x, y=y, ocp="", sweep=""))
-    out = tmp_path / "out"
+    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp=ocp, sweep=sweep))
+    out, marks = tmp_path / "out", tmp_path / "marks"
     cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
-    proc = start(cmd, env={FAULT_ENV: f"hang@any:{held}"})
+    proc = start(cmd, env={FAULT_ENV: f"hang-once@{kind}:{held}", FAULT_DIR_ENV: str(marks)})
+    deadline = time.monotonic() + 180
+    while True:
+        found = [m.read_text() for m in marks.glob("hang-once_*")] if marks.is_dir() else []
+        if found and found[0].endswith("\n"):
+            return proc, cmd, out, int(found[0])
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended before a worker held {held}: {proc.communicate()[1]}")
+        assert time.monotonic() < deadline, f"no worker held {held} within 180 s"
+        time.sleep(0.1)
+
+
+def _folders(out: Path, phase: str) -> list[Path]:
+    return [out / f for f in (["p0_m_2_-8.0", "p0_m_2_-8.5"] if phase == "study" else [""])]
+
+
+def _complete(out: Path, phase: str) -> dict:
+    """Every dataset of the run complete: all its rows, each once, no file skipped, none lost
+    (``timeout`` / ``error``).  Returns {(folder, mu, x, y, z): status}."""
+    import warnings
+
+    from clio_reach.sweeps.store import StoreWarning, load_results
+
+    got = {}
+    for f in _folders(out, phase):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StoreWarning)
+            df = load_results(f, columns=["status", "reason"])
+        assert df.attrs["skipped_files"] == []
+        assert len(df) == PHASES[phase][-1] and not df.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+        lost = df[df["status"].isin(["timeout", "error"])]
+        assert lost.empty, lost[["x_m", "y_m", "z_m", "status", "reason"]].to_string()
+        got.update({(f.name, *k): st for *k, st in zip(df.mu, df.x_m, df.y_m, df.z_m, df.status)})
+    return got
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_a_signal_during_grow_refine_or_study_stops_cleanly_and_the_same_command_resumes(tmp_path, phase, sig):
+    """SIGTERM of the sweep's process, or SIGINT of its process group (Ctrl-C), while a worker
+    holds a target of the grow round, of the frontier's refinement or of the study's first value
+    (the `hang-once` fault, so that the signal comes mid-phase): exit 128 + signal, the
+    documented last line, no traceback, the lock released, the stored rows readable; the same
+    command, without the fault, completes the run: every row once, no file skipped, none lost."""
+    from clio_reach.sweeps.store import LOCK_FILE
+
+    proc, cmd, out, _ = _marked_run(tmp_path, phase)
     try:
-        deadline = time.monotonic() + 180
-        while not _has_rows(out / folder, phase):
-            assert proc.poll() is None, proc.communicate()[1]
-            assert time.monotonic() < deadline, f"no {phase} row stored"
-            time.sleep(0.2)
-        os.killpg(proc.pid, sig)
+        if sig == signal.SIGINT:
+            os.killpg(proc.pid, sig)
+        else:
+            os.kill(proc.pid, sig)
         _, err = proc.communicate(timeout=180)
         assert proc.returncode == 128 + sig, err
         assert "Traceback" not in err
         last = err.strip().splitlines()[-1]
         assert last.startswith("clio-reach: interrupted") and "run the same command again to resume" in last
         assert not list(out.rglob(LOCK_FILE))
-        kept = _rows(out / folder)
+        kept = _rows(out / PHASES[phase][5])
         assert len(kept) >= 1 and not kept.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait(30)
+        _end(proc)
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     assert "Traceback" not in again.stderr
-    folders = [out / f for f in (["p0_m_2_-8.0", "p0_m_2_-8.5"] if phase == "study" else [""])]
-    for f in folders:
-        df = _rows(f)
-        assert df.attrs["skipped_files"] == []
-        assert len(df) == n_rows and not df.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+    _complete(out, phase)
 
 
 # --- a disk filling up during compaction ----------------------------------------------------------
@@ -487,6 +525,108 @@ def _alive_pid(pid: int) -> bool:
     return stat[stat.rindex(")") + 2:].split()[0] != "Z"
 
 
+@pytest.mark.parametrize("victim", ["holder", "other"])
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_sigkill_of_one_worker_during_grow_refine_or_study_replans_its_targets(tmp_path, phase, victim):
+    """SIGKILL of one worker (from outside: the OOM killer, an operator) while a worker holds a
+    target of the grow round, of the frontier's refinement or of the study's first value (the
+    `hang-once` fault: only that first task hangs): the worker holding it, or the other one.
+    The client sees the death (one warning line), re-runs the tasks in flight alone, and the run
+    ends with exit 0 and every target planned, none lost (``timeout`` / ``error``), the held
+    one included; the same command again plans nothing and changes no row.  (A kill that lands
+    while the worker sends its result: the next test.)"""
+    proc, cmd, out, holder = _marked_run(tmp_path, phase)
+    try:
+        if victim == "holder":
+            os.kill(holder, signal.SIGKILL)
+        else:
+            others = [w for w in _loky_workers(proc.pid) if w != holder]
+            assert others, "the pool has one worker"
+            os.kill(others[0], signal.SIGKILL)
+        _, err = proc.communicate(timeout=180)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert "a worker process died" in err
+    finally:
+        _end(proc)
+    first = _complete(out, phase)
+    more, x, y, opts, held, folder, _ = PHASES[phase]
+    key = ((out / folder).name, 0.7, *(float(c) for c in held.split(",")))
+    assert key in first
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert _complete(out, phase) == first
+
+
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(tmp_path, phase):
+    """The cause of a grow run with one worker SIGKILLed that hung for good (seen once): a worker
+    killed while it writes its result leaves half a message in loky's result pipe and its write
+    lock taken; loky's manager thread then waits for the rest for ever, so no task in flight ever
+    ended (only the client's watchdog, at the task's budget, stored them as 'timeout'), and the
+    process hung at exit, where loky joins that thread.  `die-sending-once` makes that moment
+    certain (the first task holding the target dies so): the client sees the dead worker that the
+    pool did not notice, unblocks it, re-runs the tasks in flight, and the run ends with exit 0,
+    every target planned, none lost; the same command again changes no row."""
+    from clio_reach.sweeps.workers import FAULT_DIR_ENV
+
+    from .test_faults import FAULT_ENV, start
+
+    more, x, y, opts, held, _, _ = PHASES[phase]
+    cfg = tmp_path / f"{phase}.toml"
+    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp="", sweep=""))
+    out = tmp_path / "out"
+    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    proc = start(cmd, env={FAULT_ENV: f"die-sending-once@any:{held}", FAULT_DIR_ENV: str(tmp_path / "marks")})
+    try:
+        _, err = proc.communicate(timeout=200)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert "died while sending its result" in err
+    finally:
+        _end(proc)
+    assert list((tmp_path / "marks").glob("die-sending-once_*"))
+    first = _complete(out, phase)
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert _complete(out, phase) == first
+
+
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored_as_timeout(tmp_path, phase):
+    """SIGSTOP of the worker holding a target of the grow round, of the refinement or of the
+    study's first value (`hang-once@any`: its chain task, then its hole-filling task each hang
+    once): a stopped process cannot fire its own hard deadline, so the client's watchdog kills
+    it at the task's budget plus its grace and stores the target as 'timeout' (time limit); the
+    hole-filling task that retries it hangs too and ends at its own deadline, 'timeout' again;
+    the run goes on and ends with exit 0, every other target planned.  The same command without
+    the fault plans that target (for a grown target: a round on the grid grown so far) and
+    leaves nothing lost.  Limits 10 s per target and 5 s per solve, 30x a healthy solve of this
+    config (~0.1-0.3 s) and its workers' start-up; nothing asserts how long anything took."""
+    from clio_reach.sweeps.store import load_results
+
+    proc, cmd, out, holder = _marked_run(tmp_path, phase, sweep="target_time_limit_s = 10.0",
+                                         ocp="max_wall_time_s = 5.0")
+    try:
+        os.kill(holder, signal.SIGSTOP)
+        _, err = proc.communicate(timeout=220)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err
+        assert not _alive_pid(holder)
+    finally:
+        _end(proc)
+    more, x, y, opts, held, folder, n_rows = PHASES[phase]
+    df = load_results(out / folder, columns=["status", "reason"])
+    x, y, z = (float(c) for c in held.split(","))
+    row = df[(df.x_m == x) & (df.y_m == y) & (df.z_m == z)]
+    assert list(row["status"]) == ["timeout"] and row["reason"].iloc[0].startswith("time limit")
+    lost = df[df["status"] == "timeout"]
+    assert len(df) == n_rows and sorted(zip(lost.x_m, lost.y_m, lost.z_m)) == [(x, -y, z), (x, y, z)]  # its mirror
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    _complete(out, phase)
+
+
 def test_a_full_disk_during_a_grow_round_is_one_line_and_keeps_what_was_written(tmp_path, monkeypatch):
     """ENOSPC when the first grown target's row is written (sweep --grow): exit 1 and the
     one-line error (it was a traceback: the grow rounds did not catch it), the lock released,
@@ -525,6 +665,72 @@ def test_a_full_disk_during_a_grow_round_is_one_line_and_keeps_what_was_written(
     assert len(load_results(out)) == n_rows
 
 
+def test_a_full_disk_while_a_grow_round_compacts_is_one_line_and_loses_nothing(tmp_path, monkeypatch):
+    """ENOSPC half-way through writing the merged file of the grow round's compaction (the
+    second compaction of `sweep --grow`: the first merges the grid sweep's files): exit 1 and
+    the one-line error, no lock and no temporary file left, every part file kept and every row
+    stored (the grid's and the grown ones, each once); with room again, the same command
+    compacts and ends well with the same rows."""
+    import errno
+    import io
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    from clio_reach.sweeps import store as store_mod
+    from clio_reach.sweeps.store import LOCK_FILE, SweepStore, load_results
+
+    more, x, y, opts, _, _, n_rows = PHASES["grow"]
+    cfg = tmp_path / "grow.toml"
+    cfg.write_text(RUNS.format(name="grow", extra=more, x=x, y=y, ocp="", sweep=""))
+    out = tmp_path / "out"
+    real_compact, real_write = SweepStore.compact, store_mod.atomic_write
+    state = {"compactions": 0, "failing": False}
+
+    def compact(self, mu):
+        state["compactions"] += 1
+        state["failing"] = state["compactions"] == 2
+        try:
+            return real_compact(self, mu)
+        finally:
+            state["failing"] = False
+
+    def half_then_full(path, write, tmp=None):
+        if not state["failing"]:
+            return real_write(path, write, tmp)
+
+        def half(f):
+            buf = io.BytesIO()
+            write(buf)
+            f.write(buf.getvalue()[: len(buf.getvalue()) // 2])
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        return real_write(path, half, tmp)
+
+    monkeypatch.setattr(SweepStore, "compact", compact)
+    monkeypatch.setattr(store_mod, "atomic_write", half_then_full)
+    cmd = ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    res = CliRunner().invoke(main, cmd)
+    assert res.exit_code == 1, (res.output, res.exception)
+    assert state["compactions"] == 2 and "Traceback" not in res.output
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"clio-reach: error: writing the results in {out} failed: [Errno 28] No space left")
+    assert not (out / LOCK_FILE).exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    assert len(list(out.glob("mu_*/part-*.parquet"))) >= 2
+    kept = load_results(out)
+    assert kept.attrs["skipped_files"] == [] and len(kept) == n_rows
+    assert not kept.duplicated(["mu", "x_m", "y_m", "z_m"]).any()
+    monkeypatch.undo()
+    res = CliRunner().invoke(main, cmd)
+    assert res.exit_code == 0, res.output
+    again = load_results(out)
+    assert len(list(out.glob("mu_*/part-*.parquet"))) == 1
+    cols = ["mu", "x_m", "y_m", "z_m", "status"]
+    a, b = (d[cols].sort_values(cols[:4]).reset_index(drop=True) for d in (kept, again))
+    assert a.equals(b)
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_stop_signal_lost_in_a_finalizer_is_raised_again_by_the_pools_wait():
     """A SIGTERM whose handler runs inside a finalizer (as loky's semaphore cleanup at garbage
@@ -543,5 +749,61 @@ def test_a_stop_signal_lost_in_a_finalizer_is_raised_again_by_the_pools_wait():
     with pytest.raises(StopRequested) as exc:
         with _stop_on_sigterm():
             Finalized()  # dropped at once: __del__ runs, the Interrupted it raises is ignored
-            _LokyPool.wait([], 0.01)
+            _LokyPool(1).wait([], 0.01)
     assert exc.value.code == 128 + signal.SIGTERM
+
+
+# --- two processes compiling the same NLP at once ----------------------------------------------------
+
+def test_two_compiles_of_the_same_nlp_at_once_end_well_with_one_verified_library(tmp_path, monkeypatch):
+    """`clio-reach compile` twice at once with the same CLIO_REACH_CACHE.  Made certain, not left
+    to timing: the test holds the libraries' locks until both processes have generated their C
+    (each waits for the lock then), and releases them together.  Both end with exit 0 and no
+    traceback, one of them compiled the library and says so, the other found it compiled
+    ("0 NLP(s) compiled"); the cache holds one library, verified (its size and SHA-256 as
+    recorded), and no build folder; `clio-reach solve` loads it (nothing compiled again)."""
+    import fcntl
+    import json
+
+    from clio_reach.config import load_config_text, make_planner
+    from clio_reach.jump.compiled import derivatives_library, library_ok
+
+    from .test_compiled import TARGET, _tiny_text
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(cache))
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(_tiny_text())
+    js = make_planner(load_config_text(_tiny_text(), "tiny")).solver
+    locks = []
+    for nlp in (js.tr.nlp, js.far_transcription().nlp):   # whichever variant the target's solve uses
+        f = open(f"{derivatives_library(nlp)}.lock", "w")  # noqa: SIM115 - held, then released
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        locks.append(f)
+    env = dict(os.environ, CLIO_REACH_CACHE=str(cache))
+    env.pop("CLIO_REACH_NO_COMPILE", None)
+    cmd = CLI + ["compile", "--config", str(cfg_file), "--target", *(str(v) for v in TARGET)]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+             for _ in range(2)]
+    try:
+        deadline = time.monotonic() + 200
+        while len([b for b in cache.glob(".build-*") if (b / "clio_nlp.c").is_file()]) < 2:
+            assert all(p.poll() is None for p in procs), [p.communicate() for p in procs]
+            assert time.monotonic() < deadline, "the two compiles never both waited for the lock"
+            time.sleep(0.1)
+    finally:
+        for f in locks:
+            f.close()
+    results = [p.communicate(timeout=200) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], results
+    assert not any("Traceback" in err for _, err in results)
+    assert sorted(out.split(" NLP(s)")[0] for out, _ in results) == ["0", "1"], results
+    (so,) = cache.glob("*.so")
+    assert library_ok(so) and so.with_name(so.name + ".sum").is_file()
+    assert not list(cache.glob(".build-*"))
+    solve = subprocess.run(CLI + ["solve", "--config", str(cfg_file), "--target", *(str(v) for v in TARGET), "--json"],
+                           capture_output=True, text=True, timeout=300, env=dict(env, CLIO_REACH_NO_COMPILE="1"))
+    assert solve.returncode == 0, solve.stderr
+    assert json.loads(solve.stdout)["status"] == "verified" and "compiling" not in solve.stderr
+    assert list(cache.glob("*.so")) == [so]
