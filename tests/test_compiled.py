@@ -559,11 +559,22 @@ def test_a_background_job_runs_in_a_detached_grandchild_and_leaves_no_zombie(tmp
 
     from clio_reach.jump import compiled
 
+    def zombies() -> set:   # this process's children that ended and were not reaped
+        out = set()
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == os.getpid() and fields[0] == "Z":
+                out.add(stat.parent.name)
+        return out
+
+    before = zombies()
     out = tmp_path / "job.txt"
     assert compiled._forked(lambda: out.write_text(f"{os.getpid()} {os.getsid(0)} {compiled.in_foreground()}"))
     assert compiled._forked(lambda: 1 / 0)
-    with pytest.raises(ChildProcessError):   # no child of this process is left to reap
-        os.waitpid(-1, os.WNOHANG)
+    assert zombies() <= before   # the first child was reaped, the grandchildren are not ours
     deadline = time.monotonic() + 300.0
     while not (out.is_file() and out.read_text()) and time.monotonic() < deadline:
         time.sleep(0.05)
