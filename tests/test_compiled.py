@@ -603,3 +603,20 @@ def test_a_large_fatrop_sweep_compiles_fatrops_libraries_first_and_ipopts_in_the
     assert len(started) == 1   # IPOPT's, in the background
     assert runner.compile_nlps(*started[0]) >= 1   # (what that process runs, here in the foreground)
     assert len(list(tmp_path.glob("*.so"))) > n and runner.compile_nlps(ccfg, targets, first=True) == 0
+
+
+def test_a_build_folder_left_by_a_killed_compile_is_removed_by_a_later_one(tmp_path, monkeypatch):
+    import os
+
+    from clio_reach.jump import compiled
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    stale, fresh = tmp_path / ".build-stale", tmp_path / ".build-fresh"
+    for d in (stale, fresh):
+        d.mkdir()
+        (d / "clio_nlp.c").write_text("/* half */")
+    old = os.stat(stale).st_mtime - compiled.STALE_BUILD_S - 60
+    os.utime(stale, (old, old))
+    _, ccfg = _configs()
+    make_planner(ccfg).solver.solver(False)   # compiles (the fixture's foreground)
+    assert not stale.exists() and fresh.exists()   # another compile's may still be running

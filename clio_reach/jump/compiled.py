@@ -424,8 +424,14 @@ def _compile(so: Path, functions, what: str) -> Path | None:
 def _generate(folder: Path, functions) -> str:
     """A new build folder in ``folder`` holding the C of ``functions`` (a list, or a callable
     that makes it) as ``clio_nlp.c``."""
+    import shutil
     import tempfile
+    import time
 
+    for old in folder.glob(".build-*"):   # a compile killed half-way (its process ended) left it
+        with contextlib.suppress(OSError):
+            if time.time() - old.stat().st_mtime > STALE_BUILD_S:
+                shutil.rmtree(old, ignore_errors=True)
     tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
     gen = ca.CodeGenerator("clio_nlp.c", {"with_header": False})
     for f in (functions() if callable(functions) else functions):
@@ -435,6 +441,7 @@ def _generate(folder: Path, functions) -> str:
 
 
 BACKGROUND_LIMIT_S = 1800   # a background compile still running after this is ended [s]
+STALE_BUILD_S = 6 * 3600    # a build folder this old belongs to no running compile [s]: removed
 
 
 def _forked(job) -> bool:
