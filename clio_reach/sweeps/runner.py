@@ -149,7 +149,11 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 # --- the sweep ------------------------------------------------------------------------------------------
 
 
-COMPILE_FIRST_ROWS = 1000   # a sweep with more rows to solve compiles its missing NLPs first
+# a sweep with more rows to solve compiles its missing NLPs first: fatrop's libraries of the
+# paper's robot take ~17 s on 2 cores, and an interpreted fatrop row costs ~30 ms of wall more
+# than a compiled one on 2 jobs (the default sweep: ~70 s interpreted with the compile running
+# beside it, 5.7 s compiled, 2268 rows; a two-rope row more): waiting pays from ~600 rows
+COMPILE_FIRST_ROWS = 500
 
 
 def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int = 1, first: bool = False) -> int:
