@@ -27,7 +27,7 @@ x_m = [1.508]
 y_m = [0.0, 1.0, 2.0, 3.0]
 z_m = [-14.0]
 [sweep.study]
-parameter = "robot.fu_max_N"
+parameter = "robot.leg.fu_max_N"
 values = [200.0, 400.0, 1000.0]
 name = "fu_max_N"
 """)

@@ -306,7 +306,7 @@ def test_clio_reach_compile_of_a_study_compiles_every_value(tmp_path, monkeypatc
 
     text = _tiny_text()
     text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
-    text = text.replace("[sweep.grid]", '[sweep.study]\nparameter = "robot.fr_max_N"\nvalues = [150.0, 200.0]\n\n'
+    text = text.replace("[sweep.grid]", '[sweep.study]\nparameter = "robot.anchors[0].fr_max_N"\nvalues = [150.0, 200.0]\n\n'
                         "[sweep.grid]", 1)
     cfg_file = tmp_path / "tiny-study.toml"
     cfg_file.write_text(text)

@@ -173,7 +173,7 @@ def config_fingerprints(path: Path) -> dict:
     return out
 
 
-# variants no shipped config uses: (name, config file, [ocp] changes, [robot] changes)
+# variants no shipped config uses: (name, config file, [ocp] changes, [robot.leg] changes)
 EXTRA = {
     "collocation-d3": ("paper.toml", {"transcription": "collocation", "degree": 3, "n_intervals": 12}, {}),
     "collocation-d2-gaussian": ("paper.toml", {"transcription": "collocation", "degree": 2, "n_intervals": 12,
@@ -196,8 +196,12 @@ def extra_fingerprints(name: str) -> dict:
 
     file, ocp, robot = EXTRA[name]
     data = tomllib.loads((ROOT / "configs" / file).read_text())
+    ocp = dict(ocp)
+    leg = data.setdefault("robot", {}).setdefault("leg", {})  # the robot's one syntax: the pulse is the leg's
+    if "impulse_model" in ocp:
+        leg["pulse"] = ocp.pop("impulse_model")
     data.setdefault("ocp", {}).update(ocp)
-    data.setdefault("robot", {}).update(robot)
+    leg.update(robot)
     data.get("sweep", {}).pop("study", None)
     cfg = parse_config(data, name)
     seed = int(hashlib.sha256(name.encode()).hexdigest()[:6], 16)

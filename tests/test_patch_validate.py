@@ -23,9 +23,10 @@ def _text(offset_m=0.0, pulse="gaussian"):
     """configs/paper.toml at N = 12, the gaussian thrust (a full-body landing within 1 % of the
     jump), targets on the wall with 0.5 m landing patches; ``offset_m``: robot.foot_offset_m."""
     text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 12")
-    text = text.replace('impulse_model = "dirac"', f'impulse_model = "{pulse}"\ntf_min_s = 0.5')
+    assert 'pulse = "dirac"' in text and "[robot.leg]\n" in text
+    text = text.replace('pulse = "dirac"', f'pulse = "{pulse}"').replace("[ocp]\n", "[ocp]\ntf_min_s = 0.5\n", 1)
     if offset_m:
-        text = text.replace("[robot]            # Table I", f"[robot]\nfoot_offset_m = {offset_m}")
+        text = text.replace("[robot.leg]\n", f"[robot.leg]\nfoot_offset_m = {offset_m}\n", 1)
     grid = "[sweep.surface_grid]\ny_m = [0.5, 1.0]\nz_m = [-10.0, -12.0]\nstandoff_m = 0.24\npatch_m = 0.5\n"
     return re.sub(r"\[sweep.grid\].*", grid, text, flags=re.S)
 

@@ -35,6 +35,63 @@ def test_the_same_robot_in_both_spellings_has_one_hash():
                              '[robot.leg]\nfu_max_N = 800.0\n' + JUMP)
     assert flat.robot.ropes == table.robot.ropes
     assert (flat.robot.fu_max_N, table.robot.fu_max_N) == (800.0, 800.0)
+    assert flat.robot == table.robot and flat.result_hash() == table.result_hash()
+    assert flat.legacy_result_hash() == table.legacy_result_hash()
+    taut = load_config_text('[robot]\n[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\nfr_min_N = 1.0\n' + JUMP)
+    assert taut.robot.anchors and taut.result_hash() != flat.result_hash()  # Fr <= -1 N: another robot
+
+
+# every flat key of the shorthand, its value, and the [robot.leg] / [[robot.anchors]] text that replaces it
+FLAT = {"fu_max_N": ("800.0", "[robot.leg]\nfu_max_N = 800.0"), "tth_s": ("0.03", "[robot.leg]\ntth_s = 0.03"),
+        "leg_reach_m": ("0.5", "[robot.leg]\nreach_m = 0.5"), "push": ('"3d"', '[robot.leg]\npush = "3d"'),
+        "push_frame": ('"rope"', '[robot.leg]\nframe = "rope"'),
+        "foot_offset_m": ("0.1", "[robot.leg]\nfoot_offset_m = 0.1"),
+        "impulse_max_Ns": ("20.0", "[robot.leg]\nimpulse_max_Ns = 20.0"),
+        "fr_max_N": ("150.0", "[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\nfr_max_N = 150.0")}
+P0 = '\n[jump]\np0_m = [0.24, 2.5, -6.0]\n'
+
+
+@pytest.mark.parametrize("key", sorted(FLAT))
+def test_each_flat_key_parses_into_the_robot_its_replacement_gives(key):
+    value, replacement = FLAT[key]
+    old = load_config_text(f"[robot]\n{key} = {value}\n" + P0)
+    new = load_config_text("[robot]\n" + replacement + "\n" + P0)
+    assert old.robot == new.robot and old.result_hash() == new.result_hash()
+    assert old.robot != load_config_text("[robot]\n" + P0).robot  # the key did change the robot
+
+
+def test_a_flat_config_file_gets_one_deprecation_line_naming_the_replacements(tmp_path):
+    from clio_reach.config import flat_robot_keys
+
+    old = tmp_path / "old.toml"
+    old.write_text('[robot]\nmass_kg = 5.0\nfu_max_N = 800.0\nfr_max_N = 150.0\ntth_s = 0.03\n'
+                   '[ocp]\nimpulse_model = "dirac"\n' + JUMP)
+    new = tmp_path / "new.toml"
+    new.write_text('[robot]\nmass_kg = 5.0\n[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\nfr_max_N = 150.0\n'
+                   '[robot.leg]\npulse = "dirac"\nfu_max_N = 800.0\ntth_s = 0.03\n' + JUMP)
+    assert load_config(old).result_hash() == load_config(new).result_hash()
+    runner = CliRunner()
+    r = runner.invoke(main, ["solve", "--config", str(old), "--target", "9.0", "2.5", "-9.0"])  # too far: exit 2
+    lines = [ln for ln in r.stderr.splitlines() if "deprecated" in ln]
+    assert len(lines) == 1, r.stderr
+    for replacement in ("robot.leg.fu_max_N", "[[robot.anchors]]", "robot.leg.tth_s", "robot.leg.pulse"):
+        assert replacement in lines[0]
+    assert "robot.mass_kg" not in lines[0] and str(old) in lines[0]
+    r = runner.invoke(main, ["solve", "--config", str(new), "--target", "9.0", "2.5", "-9.0"])
+    assert "deprecated" not in r.stderr
+    assert flat_robot_keys({"robot": {"mass_kg": 5.0, "leg": {"fu_max_N": 1.0}}}) == []
+
+
+@pytest.mark.parametrize("config", sorted(p.name for p in (ROOT / "configs").glob("*.toml")))
+def test_every_shipped_config_writes_the_one_robot_syntax(config):
+    import tomllib
+
+    from clio_reach.config import flat_robot_keys
+
+    data = tomllib.loads((ROOT / "configs" / config).read_text())
+    assert flat_robot_keys(data) == []
+    robot = data.get("robot", {})
+    assert set(robot) <= {"mass_kg", "g_mps2", "anchors", "leg"}, sorted(robot)
 
 
 def test_anchors_and_leg_are_read():

@@ -1,8 +1,9 @@
 """TOML configuration: parsing, validation with clear messages, presets and the config hash.
 
-A config has the sections ``[robot]`` (:class:`~clio_reach.physics.model.RobotParams`: flat keys, or
-``[[robot.anchors]]`` (position_m, fr_min_N, fr_max_N) and ``[robot.leg]`` (push, frame, pulse,
-fu_max_N, tth_s, foot_offset_m, reach_m, impulse_max_Ns), see :func:`_robot_section`), ``[ocp]``
+A config has the sections ``[robot]`` (:class:`~clio_reach.physics.model.RobotParams`: mass_kg,
+g_mps2, ``[[robot.anchors]]`` (position_m, fr_min_N, fr_max_N) and ``[robot.leg]`` (push, frame, pulse,
+fu_max_N, tth_s, foot_offset_m, reach_m, impulse_max_Ns); the older flat keys still read, with a
+deprecation notice, see :mod:`~clio_reach.config.robot`), ``[ocp]``
 (:class:`~clio_reach.jump.ocp.OCPSettings`), ``[weights]`` (:class:`~clio_reach.jump.ocp.Weights`),
 ``[checks]`` (:class:`~clio_reach.jump.planner.CheckSettings`), ``[scene]`` (the wall
 ``[scene.wall]``, a plane or a height map, and a list of ``[[scene.obstacles]]``), ``[jump]``
@@ -28,7 +29,8 @@ from .values import (  # noqa: F401
     _BOUNDS, _CHOICES, _INT_BOUNDS, FLOAT_BOUND, INT_BOUND, MAX_COORD_M, MAX_JOBS_PER_CORE, MAX_MU,
     NAME_RE, _bounded, _check_keys, _coord, _dataclass_section, _number, _required_numbers, _suggest,
     _unit, _vec3, check_jobs, check_mu, check_name, max_jobs)
-from .robot import _ANCHOR_KEYS, LEG_KEYS, _anchor, _robot_section  # noqa: F401
+from .robot import (  # noqa: F401
+    _ANCHOR_KEYS, FLAT_KEYS, LEG_KEYS, _anchor, _robot_section, canonical_robot, flat_robot_keys, flat_robot_notice)
 from .scene import (  # noqa: F401
     WALL_GENERATOR_KEYS, WALL_GENERATOR_MAX, WALL_MAX_EXTENT_M, _obstacle, _scene_section, _wall)
 from .points import MIN_JUMP_M, _experiments, _jump_section, _p0_on_wall, check_lift_off, check_target  # noqa: F401

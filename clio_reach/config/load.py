@@ -5,6 +5,7 @@ checked, the sections' couplings too), and the planner it describes (:func:`make
 from __future__ import annotations
 
 import dataclasses
+import logging
 import tomllib
 from pathlib import Path
 
@@ -13,12 +14,14 @@ from ..jump.ocp import PUSH_STAGE_PULSES, OCPSettings, Weights
 from ..jump.planner import CheckSettings
 from ..physics.targets import SurfaceGrid
 from .points import _experiments, _jump_section
-from .robot import _robot_section
+from .robot import _robot_section, flat_robot_keys, flat_robot_notice
 from .scene import _scene_section
 from .settings import Config, ocp_table
 from .study import parse_study, to_toml, variant_data, variant_text
 from .sweep import _sweep_section
 from .values import _check_keys, _dataclass_section, check_name
+
+logger = logging.getLogger(__name__)
 
 SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments")
 
@@ -81,13 +84,17 @@ def load_config_text(text: str, name: str = "config", path: str | None = None) -
     except RecursionError:  # 5000 nested arrays: tomllib recurses once per level
         raise InputError(field, value, "valid TOML", "nested too deeply") from None
     base = Path(path).parent if path else None
+    deprecated = flat_robot_keys(data) if path else []
     if base is not None and _absolute_paths(data, base):  # the workers read the text: no relative path in it
         text = (f"# {path}, its relative paths resolved against its folder {base}\n"
                 + to_toml(data))
     try:
-        return parse_config(data, name, text, base)
+        cfg = parse_config(data, name, text, base)
     except RecursionError:  # a deep value carried into a check (a list of lists of lists ...)
         raise InputError(field, value, "valid TOML of clio-reach's sections", "a value nested too deeply") from None
+    if deprecated:  # a config file the user gave (not the text a worker or the store parses again)
+        logger.warning(flat_robot_notice(path, deprecated))  # clio-reach: warning: ... (one line)
+    return cfg
 
 
 def _absolute_paths(data: dict, base: Path) -> bool:

@@ -16,10 +16,11 @@ from .. import __version__
 from ..errors import InputError
 from ..jump.ocp import PUSH_STAGE_PULSES, REMOVED_KEYS, OCPSettings, Weights
 from ..jump.planner import CheckSettings
-from ..physics.model import RobotParams
+from ..physics.model import Anchor, RobotParams
 from ..physics.scene import Scene
 from ..physics.targets import SurfaceGrid
 from .grow import GrowSettings
+from .robot import canonical_robot
 from .study import Study
 
 # RobotParams / Weights fields that came with the robot as data: left out of the result hash at
@@ -121,9 +122,23 @@ class Config:
         hash of the datasets stored then."""
         return self._hash(with_grid=True)
 
-    def _hash(self, with_grid: bool) -> str:
+    def former_result_hashes(self) -> tuple[str, ...]:
+        """The result hashes (:meth:`result_hash`, :meth:`legacy_result_hash`) this config had
+        before the robot had one syntax, when it wrote the single-anchor shorthand as one
+        ``[[robot.anchors]]`` table at the origin with ``fr_min_N = 0`` (``configs/paper-authors.toml``,
+        ``configs/experiments-authors.toml``): the hash then kept that anchor, the shorthand's
+        left it out.  The store reads and resumes a dataset stored under one of them
+        (:func:`clio_reach.sweeps.store.resolve_config_hash`).  Empty for any other robot."""
+        robot = canonical_robot(self.robot)
+        if robot.anchors:
+            return ()
+        explicit = dataclasses.replace(robot, anchors=(Anchor(fr_max_N=robot.fr_max_N),))
+        return tuple(self._hash(with_grid=g, robot=explicit) for g in (False, True))
+
+    def _hash(self, with_grid: bool, robot: RobotParams | None = None) -> str:
+        robot = canonical_robot(self.robot) if robot is None else robot
         d = {
-            "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
+            "robot": dataclasses.asdict(robot), "ocp": dataclasses.asdict(self.ocp),
             "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
             "scene": self.scene.describe(), "p0_m": list(self.p0_m),
             "grid": _grid_key(self.sweep.grid) if with_grid else _target_key(self.sweep.grid),

@@ -492,7 +492,9 @@ def resolve_config_hash(root, cfg) -> str:
     (legacy) hash, so that it is read and resumed without recomputing anything: when its hash
     is ``cfg.legacy_result_hash()`` (the same grid), or when the config it was made by (its
     metadata's ``config_toml``) has ``cfg``'s result hash and that legacy hash (the same model,
-    another grid, e.g. grown by ``sweep --grow``).  A folder of another model gets
+    another grid, e.g. grown by ``sweep --grow``), or when it is one of
+    ``cfg.former_result_hashes()`` (the single-anchor robot written as one ``[[robot.anchors]]``
+    table before the robot had one syntax; a one-line notice says so).  A folder of another model gets
     ``cfg.result_hash()``, which the store refuses as usual."""
     new = cfg.result_hash()
     root = Path(root)
@@ -503,6 +505,10 @@ def resolve_config_hash(root, cfg) -> str:
     if h is None or h == new:
         return new
     if h == cfg.legacy_result_hash():
+        return h
+    if h in cfg.former_result_hashes():  # stored before the robot had one syntax: kept, with one line
+        _warn(f"{root}: stored under {h}, this config's result hash before the robot had one syntax "
+              f"(the same robot, now {new}): read and resumed under {h}")
         return h
     text = (meta or {}).get("config_toml")
     if isinstance(text, str) and text:
