@@ -143,3 +143,32 @@ def test_the_cli_exits_2_with_one_line(tmp_path):
     assert r.exit_code == 2
     out = r.output.strip()
     assert "robot.anchors[0].fr_min_N" in out and "95" in out and "Traceback" not in out
+
+
+def test_a_dataset_stored_under_the_former_hash_resumes_with_one_line(tmp_path, monkeypatch, caplog):
+    """A config that wrote the single rope as one [[robot.anchors]] table at the origin (as
+    configs/paper-authors.toml did) had another hash than the flat shorthand of the same robot;
+    the one syntax gives both one hash, and a dataset stored under the former one is read and
+    resumed under it, with one line, nothing solved again."""
+    from clio_reach.config import Config
+    from clio_reach.sweeps.runner import run_sweep
+    from clio_reach.sweeps.store import dataset_metadata, resolve_config_hash
+
+    cfg = load_config_text('name = "former"\n[robot]\n[[robot.anchors]]\nposition_m = [0.0, 0.0, 0.0]\n'
+                           '[ocp]\nn_intervals = 10\ntranscription = "shooting"\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
+                           '[sweep]\nmu = [0.7]\nscreen_intervals = 4\nmirror = "no"\n'
+                           '[sweep.grid]\nx_m = [0.754]\ny_m = [0.0]\nz_m = [-12.0]\n')
+    assert cfg.robot.anchors == () and len(cfg.former_result_hashes()) == 2
+    former = cfg.former_result_hashes()[0]
+    out = tmp_path / "former"
+    with monkeypatch.context() as m:  # clio-reach before the one syntax
+        m.setattr(Config, "result_hash", lambda self: former)
+        run_sweep(cfg, out, jobs=1, progress=False, echo=lambda *a: None)
+    assert dataset_metadata(out)["config_hash"] == former != cfg.result_hash()
+    caplog.clear()
+    assert resolve_config_hash(out, cfg) == former
+    lines = [r.getMessage() for r in caplog.records if "one syntax" in r.getMessage()]
+    assert len(lines) == 1 and former in lines[0] and cfg.result_hash() in lines[0]
+    again = run_sweep(cfg, out, jobs=1, progress=False, echo=lambda *a: None)
+    assert sum(r.solved_now for r in again.per_mu) == 0
+    assert load_config_text('[robot]\n[[robot.anchors]]\nposition_m = [0.0, 1.0, 0.0]\n' + JUMP).former_result_hashes() == ()
