@@ -30,7 +30,8 @@ MARKERS = {
     "fuzz": {"test_fuzz.py"},
     "compiled": {"test_compiled.py"},
     "examples": {"test_examples.py"},
-    "sweep": {"test_sweep.py", "test_grow.py", "test_refine.py", "test_nightly.py", "test_store_ropes.py"},
+    "sweep": {"test_sweep.py", "test_grow.py", "test_refine.py", "test_nightly.py", "test_store_ropes.py",
+              "test_support_matrix.py"},
 }
 # fixtures that run a whole sweep in a way SWEEP_CALL does not see (the README's example, run
 # in a subprocess)

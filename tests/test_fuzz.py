@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 
 import pytest
 from click.testing import CliRunner
@@ -20,6 +21,9 @@ from hypothesis import strategies as st
 from clio_reach.cli import main
 
 from .test_bad_input import PLAN, mutate, other_config_results, snapshot
+
+DEPRECATED = re.compile(r"clio-reach: warning: .*: the flat robot keys are deprecated \(read as before")
+
 
 def FUZZ(n: int):
     return settings(max_examples=n, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
@@ -86,7 +90,9 @@ def test_random_config_values_exit_0_1_or_2_without_traceback(changes, dataset, 
     _no_traceback(result, text)
     event(f"exit code {result.exit_code}")
     if result.exit_code == 2:
-        lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+        # the error's one line; a config that writes the robot's flat keys (as mutate() does)
+        # also gets its one deprecation line (docs/config.md, [robot]), before the error
+        lines = [ln for ln in result.stderr.splitlines() if ln.strip() and not DEPRECATED.match(ln)]
         assert len(lines) == 1 and lines[0].startswith("clio-reach: error: "), (text, result.stderr)
     assert snapshot(dataset) == before, text
     assert not (work / "results").exists()

@@ -109,8 +109,15 @@ def _robot_section(table) -> tuple[RobotParams, str | None]:
         raise InputError("robot", table, "a table")
     flat = {k: v for k, v in table.items() if k not in ("anchors", "leg")}
     anchors = table.get("anchors")
+    flat_keys = set(flat)
     pulse = _leg_table(table, flat) if "leg" in table else None
-    robot = _dataclass_section("robot", flat, RobotParams)
+    try:
+        robot = _dataclass_section("robot", flat, RobotParams)
+    except InputError as exc:  # a [robot.leg] value: named as it is written
+        leg = {f"robot.{field}": f"robot.leg.{key}" for key, field in LEG_KEYS.items() if field not in flat_keys}
+        if exc.field in leg:
+            raise InputError(leg[exc.field], exc.value, exc.allowed, exc.hint) from None
+        raise
     if anchors is not None:
         if not isinstance(anchors, list) or not anchors:
             raise InputError("robot.anchors", anchors, "a non-empty list of tables [[robot.anchors]]")
