@@ -112,21 +112,57 @@ def test_compiled_is_not_in_the_result_hash_and_is_checked():
     assert load_config_text(paper.replace("[ocp]\n", '[ocp]\ncompiled = "cached"\n', 1)).ocp.compiled == "cached"
 
 
-def test_a_sweep_client_compiles_the_nlps_its_workers_solve_before_they_start(tmp_path, monkeypatch, caplog):
+SWEEP_TARGETS = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
+
+
+def _sweep_config():
+    _, ccfg = _configs()
+    return dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+
+
+@pytest.fixture(scope="module")
+def sweep_libraries(tmp_path_factory):
+    """A sweep client's first compile_nlps (the fine and the screening NLP, near and far, into
+    an empty cache): (the cache, how many it compiled, its log lines).  Compiled once for the
+    tests of this client (the stamp test starts from a copy of the cache)."""
+    from clio_reach.jump import compiled
+    from clio_reach.sweeps.runner import compile_nlps
+
+    folder = tmp_path_factory.mktemp("sweep-nlp-cache")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("CLIO_REACH_CACHE", str(folder))
+    mp.delenv("CLIO_REACH_NO_COMPILE", raising=False)
+    handler = _Records()
+    log = logging.getLogger("clio_reach.jump.compiled")
+    log.addHandler(handler)
+    try:
+        with compiled.foreground():
+            n = compile_nlps(_sweep_config(), SWEEP_TARGETS)
+    finally:
+        log.removeHandler(handler)
+        mp.undo()
+    return folder, n, [r.getMessage() for r in handler.records if r.levelno >= logging.WARNING]
+
+
+class _Records(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.records = []
+
+    def emit(self, record):
+        self.records.append(record)
+
+
+def test_a_sweep_client_compiles_the_nlps_its_workers_solve_before_they_start(sweep_libraries, monkeypatch, caplog):
     """runner.compile_nlps: the fine and the screening NLP, near and far as the targets ask,
     compiled once, each with a line saying so; a second sweep finds them cached and says nothing."""
     from clio_reach.sweeps.runner import compile_nlps
 
-    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
-    _, ccfg = _configs()
-    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
-    targets = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
-    with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
-        n = compile_nlps(ccfg, targets)
-    lines = [r.getMessage() for r in caplog.records]
-    assert n == len(lines) == len(list(tmp_path.glob("*.so"))) >= 2
-    assert all("compiling the NLP's derivatives" in x and str(tmp_path) in x for x in lines)
-    caplog.clear()
+    folder, n, lines = sweep_libraries
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(folder))
+    ccfg, targets = _sweep_config(), SWEEP_TARGETS
+    assert n == len(lines) == len(list(folder.glob("*.so"))) >= 2
+    assert all("compiling the NLP's derivatives" in x and str(folder) in x for x in lines)
     with caplog.at_level(logging.WARNING, logger="clio_reach.jump.compiled"):
         assert compile_nlps(ccfg, targets) == 0
         plain = dataclasses.replace(ccfg, ocp=dataclasses.replace(ccfg.ocp, compiled=False))
@@ -134,19 +170,24 @@ def test_a_sweep_client_compiles_the_nlps_its_workers_solve_before_they_start(tm
     assert not caplog.records
 
 
-def test_a_stamped_sweep_client_does_not_build_its_nlps_until_a_library_is_gone(tmp_path, monkeypatch):
+def test_a_stamped_sweep_client_does_not_build_its_nlps_until_a_library_is_gone(sweep_libraries, tmp_path, monkeypatch):
     """Once every NLP of a sweep has its library, compile_nlps stamps them with the sweep (result
     hash, targets, code): the same sweep then builds no NLP; other targets, a library gone or a
-    torn stamp file build them again (and compile what is missing)."""
+    torn stamp file build them again (and compile what is missing).  The libraries are those of
+    the first compile (:func:`sweep_libraries`, copied without its stamp): loaded, then stamped."""
+    import shutil
+
     import clio_reach.config as config_mod
     from clio_reach.jump import compiled as compiled_mod
     from clio_reach.sweeps.runner import compile_nlps
 
+    folder, n, _ = sweep_libraries
+    tmp_path = tmp_path / "cache"
+    shutil.copytree(folder, tmp_path, ignore=shutil.ignore_patterns("stamps", "*.lock"))
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
-    _, ccfg = _configs()
-    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
-    targets = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
-    assert compile_nlps(ccfg, targets) >= 2
+    ccfg, targets = _sweep_config(), SWEEP_TARGETS
+    assert not (tmp_path / "stamps").exists() and len(list(tmp_path.glob("*.so"))) == n >= 2
+    assert compile_nlps(ccfg, targets) == 0   # every library there: loaded, none compiled, stamped
     (stamp,) = (tmp_path / "stamps").glob("*.json")
     libraries = sorted(tmp_path.glob("*.so"))
     assert sorted(json.loads(stamp.read_text())["libraries"]) == [p.name for p in libraries]
@@ -212,7 +253,21 @@ def _cli(args, cache_dir, **env):
                           text=True, env={**os.environ, "CLIO_REACH_CACHE": str(cache_dir), **env})
 
 
-def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path):
+@pytest.fixture(scope="module")
+def interpreted_solve(tmp_path_factory):
+    """`clio-reach solve --json` of the tiny config and TARGET with an empty cache and nothing
+    compiled (CLIO_REACH_NO_COMPILE=1): the interpreted plan the cached and repaired runs match."""
+    work = tmp_path_factory.mktemp("interpreted")
+    cfg_file = work / "tiny.toml"
+    cfg_file.write_text(_tiny_text())
+    run = _cli(["solve", "--config", str(cfg_file), "--target", *map(str, TARGET), "--json"], work / "empty",
+               CLIO_REACH_NO_COMPILE="1")
+    assert run.returncode == 0, run.stderr
+    assert not (work / "empty").exists()   # CLIO_REACH_NO_COMPILE=1: nothing compiled
+    return json.loads(run.stdout)
+
+
+def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path, interpreted_solve):
     """`clio-reach compile --target`: the NLP of that solve, compiled once (a second call finds it);
     `clio-reach solve` then prints the plan of an empty cache, the solve time aside."""
     cfg_file = tmp_path / "tiny.toml"
@@ -226,11 +281,9 @@ def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path):
     assert again.returncode == 0 and again.stdout.startswith("0 NLP(s)") and not again.stderr
     solve = ["solve", "--config", str(cfg_file), "--target", *target, "--json"]
     cached = _cli(solve, tmp_path / "cache", CLIO_REACH_NO_COMPILE="1")
-    empty = _cli(solve, tmp_path / "empty", CLIO_REACH_NO_COMPILE="1")
-    assert cached.returncode == empty.returncode == 0, cached.stderr + empty.stderr
-    a, b = json.loads(cached.stdout), json.loads(empty.stdout)
+    assert cached.returncode == 0, cached.stderr
+    a, b = json.loads(cached.stdout), interpreted_solve   # b: an empty cache's, nothing compiled
     assert {k for k in a if a[k] != b[k]} <= {"solve_time_s"} and a["status"] == "verified"
-    assert not (tmp_path / "empty").exists()   # CLIO_REACH_NO_COMPILE=1: nothing compiled
 
 
 def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_path, monkeypatch):
@@ -328,7 +381,7 @@ def _one_library(folder):
 
 
 @pytest.mark.parametrize("damage", ["truncated", "altered", "no checksum"])
-def test_a_damaged_library_is_removed_with_one_line_not_loaded(cache, tmp_path, damage):
+def test_a_damaged_library_is_removed_with_one_line_not_loaded(cache, interpreted_solve, tmp_path, damage):
     """A truncated library crashed `solve` in dlopen (SIGBUS); an altered one, or one without the
     checksum its compile writes, is not loaded either: `solve` removes it with one line and plans
     interpreted (the same plan), and the next compile writes a good one."""
@@ -352,9 +405,7 @@ def test_a_damaged_library_is_removed_with_one_line_not_loaded(cache, tmp_path, 
     assert run.returncode == 0, run.stderr
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "damaged compiled NLP" in lines[0] and so.name in lines[0], lines
-    out = json.loads(run.stdout)
-    empty = json.loads(_cli(["solve", "--config", str(cfg_file), "--target", *map(str, TARGET), "--json"],
-                            tmp_path / "empty", CLIO_REACH_NO_COMPILE="1").stdout)   # the interpreted solve
+    out, empty = json.loads(run.stdout), interpreted_solve   # the interpreted solve
     assert out["status"] == "verified" and out["iterations"] == empty["iterations"]
     assert not so.exists() and not so.with_name(so.name + ".sum").exists()
     again = _cli(["compile", "--config", str(cfg_file), "--target", *map(str, TARGET)], mine)

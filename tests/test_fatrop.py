@@ -260,7 +260,7 @@ def test_a_damaged_fatrop_library_is_removed_with_a_notice(tmp_path, monkeypatch
     from clio_reach.jump.compiled import fatrop_oracle
 
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
-    js = make_planner(_paper(6, solver="fatrop", compiled=True)).solver
+    js = make_planner(_paper(3, solver="fatrop", compiled=True)).solver   # N = 3: the smallest library, twice
     L = js.layout(False)
     _, opts = js._fatrop_options("warm", 40, False)
     assert fatrop_oracle(L.nlp, opts).class_name() == "External"      # compiled into the cache
