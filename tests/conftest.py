@@ -94,7 +94,16 @@ def _runs_a_sweep(item) -> bool:
                if d.baseid.startswith("tests"))
 
 
+# the longest files (a measurement of `make test`, 2 workers), run first: `make test` hands each
+# worker whole files (--dist loadfile), and the longest ones started last would leave one worker
+# alone at the end
+LONGEST_FILES = ("test_support_matrix.py", "test_compiled.py", "test_faults.py", "test_hostile.py",
+                 "test_fatrop.py", "test_wall.py", "test_sweep.py", "test_examples.py")
+
+
 def pytest_collection_modifyitems(config, items):
+    items.sort(key=lambda item: LONGEST_FILES.index(item.path.name) if item.path.name in LONGEST_FILES
+               else len(LONGEST_FILES))  # stable: every file's own order kept
     for item in items:
         name = item.path.name
         if f"{name}::{item.name}".startswith(QUICK_TESTS):
