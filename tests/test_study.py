@@ -69,7 +69,7 @@ def test_friction_study_is_no_study_and_keeps_its_hash():
 @pytest.mark.parametrize("study, field, allowed", [
     ('parameter = "robot.mass"\nvalues = [1.0]', "sweep.study.values[0]", "robot.mass"),
     ('parameter = "robot.mass_kg"\nvalues = [5.0, -1.0]', "sweep.study.values[1]", "robot.mass_kg"),
-    ('parameter = "sweep.mu"\nvalues = [0.5]', "sweep.study.parameter", "robot.fr_max_N"),
+    ('parameter = "sweep.mu"\nvalues = [0.5]', "sweep.study.parameter", "robot.leg.fu_max_N"),
     ('parameter = "robot.fr_max_N"\nvalues = []', "sweep.study.values", "1 to 100"),
     ('parameter = "robot.fr_max_N"\nvalues = [1.0, 1.0]', "sweep.study.values", "distinct"),
     ('parameter = "robot.fr_max_N"\nvalues = ["a"]', "sweep.study.values[0]", "finite number"),

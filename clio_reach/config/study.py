@@ -66,7 +66,7 @@ def value_text(value) -> str:
 
 def parse_path(parameter: str, fieldname: str = "sweep.study.parameter") -> list:
     """``"robot.anchors[1].position_m[1]"`` -> ``["robot", "anchors", 1, "position_m", 1]``."""
-    allowed = (f"a config field as a path, e.g. robot.fr_max_N or robot.anchors[1].position_m[1], "
+    allowed = (f"a config field as a path, e.g. robot.leg.fu_max_N or robot.anchors[1].position_m[1], "
                f"in {', '.join(STUDY_SECTIONS)}; or one of: {', '.join(NAMED)}")
     if not isinstance(parameter, str) or not PATH_RE.match(parameter):
         raise InputError(fieldname, parameter, allowed)
@@ -105,7 +105,7 @@ def parse_study(table, data: dict) -> Study:
     if unknown:
         raise InputError(f"{f}.{unknown[0]}", table[unknown[0]], "one of parameter, values, name")
     if "parameter" not in table:
-        raise InputError(f"{f}.parameter", "(missing)", "a config field, e.g. robot.fr_max_N")
+        raise InputError(f"{f}.parameter", "(missing)", "a config field, e.g. robot.leg.fu_max_N")
     parameter = table["parameter"]
     parse_path(parameter)
     values = table.get("values")
