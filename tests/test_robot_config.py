@@ -80,6 +80,9 @@ def test_a_flat_config_file_gets_one_deprecation_line_naming_the_replacements(tm
     r = runner.invoke(main, ["solve", "--config", str(new), "--target", "9.0", "2.5", "-9.0"])
     assert "deprecated" not in r.stderr
     assert flat_robot_keys({"robot": {"mass_kg": 5.0, "leg": {"fu_max_N": 1.0}}}) == []
+    study = {"sweep": {"study": {"parameter": "robot.fu_max_N"}}}   # a study of a flat key
+    assert flat_robot_keys(study) == ["robot.fu_max_N"]
+    assert flat_robot_keys({"sweep": {"study": {"parameter": "robot.leg.fu_max_N"}}}) == []
 
 
 @pytest.mark.parametrize("config", sorted(p.name for p in (ROOT / "configs").glob("*.toml")))

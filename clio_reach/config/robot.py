@@ -40,10 +40,9 @@ def flat_robot_keys(data) -> list[str]:
     used += [f"ocp.{k}" for k in (ocp if isinstance(ocp, dict) else {}) if k in ROBOT_OCP_KEYS]
     study = sweep.get("study") if isinstance(sweep, dict) else None
     parameter = study.get("parameter") if isinstance(study, dict) else None
-    if isinstance(parameter, str) and (parameter.removeprefix("robot.") in FLAT_KEYS
-                                       or parameter.removeprefix("ocp.") in ROBOT_OCP_KEYS) \
-            and parameter not in used:  # a study of a flat key: sweep.study.parameter = "robot.fu_max_N"
-        used.append(parameter)
+    section, _, key = parameter.partition(".") if isinstance(parameter, str) else ("", "", "")
+    if key in {"robot": FLAT_KEYS, "ocp": ROBOT_OCP_KEYS}.get(section, ()) and parameter not in used:
+        used.append(parameter)  # a study of a flat key: sweep.study.parameter = "robot.fu_max_N"
     return used
 
 
