@@ -1,5 +1,6 @@
 """Rough rock walls (height maps), surfaces as data, targets on a surface and the landing rule."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -263,6 +264,8 @@ def test_a_flat_height_map_gives_the_reachable_set_of_the_plane_wall():
     flat = '[scene.wall]\nkind = "heightmap"\n[scene.wall.generate]\ny_range_m = [-4.0, 4.0]\n' \
            'z_range_m = [-16.0, -4.0]\nspacing_m = 0.5\ndepth_m = 0.0\nroughness_m = 0.0\nridges = 0\nbulges = 0'
     a, b = _cfg(), _cfg(wall=flat)
+    # on 8 control intervals, not the file's 12: the same comparison of two NLPs, two thirds the size
+    a, b = (dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, n_intervals=8)) for c in (a, b))
     assert isinstance(a.scene.wall, Wall) and np.all(b.scene.wall.x_m == 0.0)
     pa, pb = make_planner(a), make_planner(b)
     chains, _ = make_chains(b, *sweep_axes(b)[:3])  # the plane mirrors its grid, the height map does not
