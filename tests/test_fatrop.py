@@ -224,7 +224,7 @@ def test_compiled_fatrop_solvers_share_one_library_and_plan_as_interpreted(tmp_p
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", str(cc))
     monkeypatch.chdir(tmp_path)
-    small = _paper(6, solver="fatrop")
+    small = _paper(4, solver="fatrop")   # N = 4: two smaller libraries compiled
     results = []
     for compiled in (False, True, True):
         planner = make_planner(dataclasses.replace(small, ocp=dataclasses.replace(small.ocp, compiled=compiled)))
