@@ -350,9 +350,13 @@ def test_a_library_another_process_is_compiling_is_not_counted_as_compiled(tmp_p
     assert compile_nlps(ccfg, [tuple(TARGET)], intervals=(ccfg.ocp.n_intervals,)) == 1
 
 
-def test_clio_reach_compile_of_a_study_compiles_every_value(tmp_path, monkeypatch):
+def test_clio_reach_compile_of_a_study_compiles_every_value(sweep_libraries, tmp_path, monkeypatch):
     """A config with a [sweep.study]: `compile` compiles the NLPs of every value's sweep (each
-    value is another NLP); each value's sweep client then finds all of its NLPs cached."""
+    value is another NLP); each value's sweep client then finds all of its NLPs cached.  The cache
+    starts with the libraries of the tiny sweep (:func:`sweep_libraries`, the value 200 N's
+    robot): `compile` compiles only what is missing."""
+    import shutil
+
     from clio_reach.config import load_config
     from clio_reach.sweeps.runner import compile_nlps
     from clio_reach.sweeps.study import variant_configs
@@ -363,11 +367,15 @@ def test_clio_reach_compile_of_a_study_compiles_every_value(tmp_path, monkeypatc
                         "[sweep.grid]", 1)
     cfg_file = tmp_path / "tiny-study.toml"
     cfg_file.write_text(text)
+    shutil.copytree(sweep_libraries[0], tmp_path / "cache", ignore=shutil.ignore_patterns("stamps", "*.lock"))
+    seeded = {p.name for p in (tmp_path / "cache").glob("*.so")}
     run = _cli(["compile", "--config", str(cfg_file)], tmp_path / "cache")
     assert run.returncode == 0, run.stderr
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
     variants = [c for _, c in variant_configs(load_config(cfg_file))]
-    assert len(variants) == 2 and int(run.stdout.split()[0]) == len(list((tmp_path / "cache").glob("*.so"))) >= 4
+    libraries = {p.name for p in (tmp_path / "cache").glob("*.so")}
+    assert seeded < libraries and len(libraries) >= 4   # every value's, near and far
+    assert len(variants) == 2 and int(run.stdout.split()[0]) == len(libraries - seeded)   # the missing ones
     for c in variants:
         assert compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True))) == 0
 
