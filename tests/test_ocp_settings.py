@@ -219,7 +219,7 @@ def test_a_fatrop_dataset_stored_while_the_solver_was_in_the_hash_resumes_under_
     from clio_reach.sweeps.store import SweepStore, resolve_config_hash
 
     cfg = load_config(ROOT / "configs" / "friction-study.toml")
-    assert cfg.earlier_result_hashes()[:2] == ("f3c59d6e05d1a285", "99389a9192ed075d")
+    assert {"f3c59d6e05d1a285", "99389a9192ed075d"} <= set(cfg.earlier_result_hashes())
     old = tmp_path / "friction"
     with SweepStore(old, "f3c59d6e05d1a285", cfg.source_text, cfg.name).lock():
         pass

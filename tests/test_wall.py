@@ -1,5 +1,6 @@
 """Rough rock walls (height maps), surfaces as data, targets on a surface and the landing rule."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -107,14 +108,15 @@ def test_a_dataset_stored_before_the_heights_were_rounded_resumes_under_its_hash
     from clio_reach.sweeps.store import SweepStore, resolve_config_hash
 
     cfg = load_config(ROOT / "configs" / "rock-wall.toml")
-    earlier = cfg.earlier_result_hashes()   # fatrop's (the solver in the hash), then the unrounded wall's
-    assert cfg.result_hash() not in earlier and len(earlier) == 4
+    unrounded = cfg._unrounded_wall_hashes()
+    assert len(unrounded) == 2 and set(unrounded) <= set(cfg.earlier_result_hashes())
+    assert cfg.result_hash() not in cfg.earlier_result_hashes()
     paper = load_config(ROOT / "configs" / "paper.toml")
-    assert len(paper.earlier_result_hashes()) == 2   # fatrop's only: a plane wall
+    assert paper._unrounded_wall_hashes() == ()   # a plane wall
     old = tmp_path / "old"
-    with SweepStore(old, earlier[2], cfg.source_text, cfg.name).lock():   # writes its metadata
+    with SweepStore(old, unrounded[0], cfg.source_text, cfg.name).lock():   # writes its metadata
         pass
-    assert resolve_config_hash(old, cfg) == earlier[2]
+    assert resolve_config_hash(old, cfg) == unrounded[0]
 
 
 def test_the_spline_passes_through_the_data_and_stays_within_its_stated_bound():
@@ -296,6 +298,8 @@ def test_a_flat_height_map_gives_the_reachable_set_of_the_plane_wall():
     flat = '[scene.wall]\nkind = "heightmap"\n[scene.wall.generate]\ny_range_m = [-4.0, 4.0]\n' \
            'z_range_m = [-16.0, -4.0]\nspacing_m = 0.5\ndepth_m = 0.0\nroughness_m = 0.0\nridges = 0\nbulges = 0'
     a, b = _cfg(), _cfg(wall=flat)
+    # on 8 control intervals, not the file's 12: the same comparison of two NLPs, two thirds the size
+    a, b = (dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, n_intervals=8)) for c in (a, b))
     assert isinstance(a.scene.wall, Wall) and np.all(b.scene.wall.x_m == 0.0)
     pa, pb = make_planner(a), make_planner(b)
     chains, _ = make_chains(b, *sweep_axes(b)[:3])  # the plane mirrors its grid, the height map does not

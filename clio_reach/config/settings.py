@@ -16,10 +16,11 @@ from .. import __version__
 from ..errors import InputError
 from ..jump.ocp import PUSH_STAGE_PULSES, REMOVED_KEYS, OCPSettings, Weights
 from ..jump.planner import CheckSettings
-from ..physics.model import RobotParams
+from ..physics.model import Anchor, RobotParams
 from ..physics.scene import Scene
 from ..physics.targets import SurfaceGrid
 from .grow import GrowSettings
+from .robot import canonical_robot
 from .study import Study
 
 # RobotParams / Weights fields that came with the robot as data: left out of the result hash at
@@ -121,16 +122,31 @@ class Config:
         hash of the datasets stored then."""
         return self._hash(with_grid=True)
 
-    def earlier_result_hashes(self) -> tuple:
-        """The result hashes this model had in earlier clio-reach versions, which the store
-        still resumes (:func:`clio_reach.sweeps.store.resolve_config_hash`): a fatrop config's
-        before the solver left the hash (the same verdicts with either solver); a generated rock
-        wall's before its heights were rounded to 1 nm (they, the lift-off point on the wall and
-        so the hash differed in the last bits from one CPU to another: AVX-512 or not)."""
-        earlier = ()
-        if self.ocp.solver != "ipopt":
-            earlier = (self._hash(with_grid=False, solver=True), self._hash(with_grid=True, solver=True))
-        return earlier + self._unrounded_wall_hashes()
+    def earlier_result_hashes(self) -> tuple[str, ...]:
+        """The result hashes (:meth:`result_hash`, :meth:`legacy_result_hash`) this model had in
+        earlier clio-reach versions, which the store still reads and resumes
+        (:func:`clio_reach.sweeps.store.resolve_config_hash`), one line saying so:
+
+        - a fatrop config's before the solver left the hash (the same verdicts with either
+          solver; configs/friction-study.toml at 3212294: f3c59d6e05d1a285);
+        - before the robot had one syntax, when the single-anchor shorthand was written as one
+          ``[[robot.anchors]]`` table at the origin with ``fr_min_N = 0``
+          (``configs/paper-authors.toml``, ``configs/experiments-authors.toml``): the hash then
+          kept that anchor, the shorthand's left it out;
+        - a generated rock wall's before its heights were rounded to 1 nm (they, the lift-off
+          point on the wall and so the hash differed in the last bits from one CPU to another:
+          AVX-512 or not).
+
+        Empty when none of these applies."""
+        robot = canonical_robot(self.robot)
+        robots = [robot]
+        if not robot.anchors:
+            robots.append(dataclasses.replace(robot, anchors=(Anchor(fr_max_N=robot.fr_max_N),)))
+        solvers = (False, True) if self.ocp.solver != "ipopt" else (False,)
+        hashes = [self._hash(with_grid=g, robot=r, solver=sv) for r in robots for sv in solvers for g in (False, True)]
+        hashes += self._unrounded_wall_hashes()
+        now = (self.result_hash(), self.legacy_result_hash())
+        return tuple(h for h in dict.fromkeys(hashes) if h not in now)
 
     def _unrounded_wall_hashes(self) -> tuple:
         import tomllib
@@ -152,9 +168,10 @@ class Config:
         earlier = dataclasses.replace(self, scene=scene, p0_m=p0)
         return (earlier.result_hash(), earlier.legacy_result_hash())
 
-    def _hash(self, with_grid: bool, solver: bool = False) -> str:
+    def _hash(self, with_grid: bool, robot: RobotParams | None = None, solver: bool = False) -> str:
+        robot = canonical_robot(self.robot) if robot is None else robot
         d = {
-            "robot": dataclasses.asdict(self.robot), "ocp": dataclasses.asdict(self.ocp),
+            "robot": dataclasses.asdict(robot), "ocp": dataclasses.asdict(self.ocp),
             "weights": dataclasses.asdict(self.weights), "checks": dataclasses.asdict(self.checks),
             "scene": self.scene.describe(), "p0_m": list(self.p0_m),
             "grid": _grid_key(self.sweep.grid) if with_grid else _target_key(self.sweep.grid),

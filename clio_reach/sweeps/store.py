@@ -492,7 +492,9 @@ def resolve_config_hash(root, cfg) -> str:
     (legacy) hash, so that it is read and resumed without recomputing anything: when its hash
     is ``cfg.legacy_result_hash()`` (the same grid), or when the config it was made by (its
     metadata's ``config_toml``) has ``cfg``'s result hash and that legacy hash (the same model,
-    another grid, e.g. grown by ``sweep --grow``).  A folder of another model gets
+    another grid, e.g. grown by ``sweep --grow``), or when it is one of
+    ``cfg.earlier_result_hashes()`` (this model's hash in an earlier version: see there; a
+    one-line notice says so).  A folder of another model gets
     ``cfg.result_hash()``, which the store refuses as usual."""
     new = cfg.result_hash()
     root = Path(root)
@@ -504,9 +506,10 @@ def resolve_config_hash(root, cfg) -> str:
         return new
     if h == cfg.legacy_result_hash():
         return h
-    if h in cfg.earlier_result_hashes():
-        logger.warning("%s: stored under this model's hash of an earlier clio-reach (with the solver in "
-                       "it, or a generated wall's heights not yet rounded to 1 nm): read and resumed under it", root)
+    if h in cfg.earlier_result_hashes():  # this model's hash in an earlier version: kept, with one line
+        _warn(f"{root}: stored under {h}, this model's result hash in an earlier clio-reach (the solver in "
+              f"the hash, the robot in its former syntax, or a generated wall's heights not yet rounded "
+              f"to 1 nm; now {new}): read and resumed under {h}")
         return h
     text = (meta or {}).get("config_toml")
     if isinstance(text, str) and text:
