@@ -156,16 +156,18 @@ class Config:
         if not spec:
             return ()
         from ..physics.heightmap import HeightMap, ReliefSpec, generate_relief
-        from .points import _jump_section
+        from ..physics.targets import surface_front_x
 
         y, z, x = generate_relief(ReliefSpec(**spec), rounded=False)
-        scene = dataclasses.replace(self.scene, wall=HeightMap(y, z, x, name=wall.name, source=wall.source))
-        try:
-            jump = tomllib.loads(self.source_text).get("jump") if self.source_text else None
-            p0 = _jump_section(jump, scene, self.robot, self.checks.landing_tol_m) if jump else self.p0_m
-        except (tomllib.TOMLDecodeError, InputError):
-            return ()
-        earlier = dataclasses.replace(self, scene=scene, p0_m=p0)
+        unrounded = HeightMap(y, z, x, name=wall.name, source=wall.source)
+        p0 = self.p0_m
+        try:   # a lift-off point on the wall (jump.p0_on_wall) lay on the unrounded wall
+            on_wall = (tomllib.loads(self.source_text).get("jump") or {}).get("p0_on_wall")
+        except tomllib.TOMLDecodeError:
+            on_wall = None
+        if isinstance(on_wall, dict):
+            p0 = (surface_front_x(unrounded, p0[1], p0[2]) + float(on_wall["standoff_m"]), p0[1], p0[2])
+        earlier = dataclasses.replace(self, scene=dataclasses.replace(self.scene, wall=unrounded), p0_m=p0)
         return (earlier.result_hash(), earlier.legacy_result_hash())
 
     def _hash(self, with_grid: bool, robot: RobotParams | None = None, solver: bool = False) -> str:
