@@ -43,11 +43,14 @@ TABLES = {
     "sweep.grow": (("sweep", "grow"), {}),
     "sweep.study": (("sweep", "study"), {"parameter": "robot.mass_kg", "values": [5.0]}),
     "experiments[]": (("experiments", 0), {"name": "e", "target_m": [0.754, 0.0, -14.0]}),
+    "graph": (("graph",), {"y_m": [0.0], "z_m": [-14.0]}),
+    "graph.forbidden[]": (("graph", "forbidden", 0), {"y_m": [0.0, 1.0], "z_m": [-14.0, -13.0]}),
 }
 # what a table needs around it (a generated wall is a height map; a grid needs its other axes)
 CONTEXT = {"scene.wall.generate": {"scene": {"wall": {"kind": "heightmap"}},
                                    "jump": {"p0_on_wall": {"y_m": 0.0, "z_m": -8.0, "standoff_m": 0.24}}},
-           "sweep.grid.x_m": {"sweep": {"grid": {"y_m": [0.0], "z_m": [-14.0]}}}}
+           "sweep.grid.x_m": {"sweep": {"grid": {"y_m": [0.0], "z_m": [-14.0]}}},
+           "graph.forbidden[]": {"graph": {"y_m": [0.0], "z_m": [-14.0]}}}
 UNITS = (("_mps2", "m/s²"), ("_m2", "m²"), ("_Ns", "N·s"), ("_kg", "kg"), ("_N", "N"), ("_s", "s"),
          ("_m", "m"))
 
@@ -151,7 +154,8 @@ def test_the_documented_keys_exist():
         for key in accepted_keys(table):
             accepted.add(f"{table}.{key}" if table and table != "sweep.grid.x_m" else
                          (f"<axis>.{key}" if table else key))
-    for name in ("sweep.grid.y_m", "sweep.grid.z_m", "sweep.surface_grid.y_m", "sweep.surface_grid.z_m"):
+    for name in ("sweep.grid.y_m", "sweep.grid.z_m", "sweep.surface_grid.y_m", "sweep.surface_grid.z_m",
+                 "graph.y_m", "graph.z_m"):
         accepted.add(name)
     accepted |= {f"jump.p0_on_wall.{k}" for k in ("y_m", "z_m", "standoff_m")}
     assert sorted(set(documented()) - accepted) == []
@@ -184,7 +188,7 @@ def test_the_documented_defaults_are_the_parsers(table):
         cfg = parse_config(_with(data, where, {key[len(table) + 1:]: value}), "docs")
         assert _comparable(cfg) == base, f"{key}: the documented default {m.group(1)} is not the parser's"
         checked += 1
-    assert checked or table in ("scene", "jump", "sweep.grid", "sweep.study", "experiments[]")
+    assert checked or table in ("scene", "jump", "sweep.grid", "sweep.study", "experiments[]", "graph.forbidden[]")
 
 
 def test_every_unit_is_the_one_its_key_names():

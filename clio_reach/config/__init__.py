@@ -9,7 +9,8 @@ fu_max_N, tth_s, foot_offset_m, reach_m, impulse_max_Ns), see :func:`_robot_sect
 (the lift-off point ``p0_m``, or ``p0_on_wall`` = {y_m, z_m, standoff_m}), ``[sweep]`` (mu list,
 a box grid ``[sweep.grid]`` or a grid on a surface ``[sweep.surface_grid]``, parallel settings,
 ``[sweep.grow]``: growing the grid until the region closes, ``[sweep.study]``: one sweep per value
-of a field) and, optionally, ``[[experiments]]`` (named jumps for benchmarks).  Every
+of a field), optionally ``[graph]`` (a jump graph's lattice of landing patches, costs,
+forbidden regions) and ``[[experiments]]`` (named jumps for benchmarks).  Every
 key is optional except the lift-off point; unknown keys are errors with a "did you mean".
 Every bad value raises :class:`~clio_reach.errors.InputError` naming the field.
 
@@ -20,6 +21,7 @@ One module per idea, their names re-exported here (import them from ``clio_reach
 :mod:`~clio_reach.config.points` (the lift-off point, targets, ``[[experiments]]``),
 :mod:`~clio_reach.config.sweep` (``[sweep]``: grids, surface grids, patches, the sweep's size),
 :mod:`~clio_reach.config.grow` (``[sweep.grow]``), :mod:`~clio_reach.config.study` (``[sweep.study]``),
+:mod:`~clio_reach.config.graph` (``[graph]``: the landing patches of a jump graph),
 :mod:`~clio_reach.config.load` (:func:`load_config`, :func:`parse_config`, :func:`make_planner`).
 """
 
@@ -36,6 +38,7 @@ from .sweep import (  # noqa: F401
     FOOT_TOL_MAX_M, MAX_AXIS_VALUES, MAX_TARGETS, MAX_TIME_LIMIT_S, MIN_TIME_LIMIT_S, MIN_GRID_STEP_M, PATCH_MAX_M, _axis,
     _surface_grid, _sweep_section, check_patch, check_sweep_size, solve_patch, sweep_size)
 from .grow import GrowSettings, parse_grow  # noqa: F401
+from .graph import MAX_GRAPH_NODES, GraphSettings, parse_graph  # noqa: F401
 from .study import Study, parse_study, to_toml  # noqa: F401
 from .load import (GRID_PATCH, MAX_CONFIG_BYTES, SECTIONS, load_config, load_config_text, make_planner,  # noqa: F401
                    parse_config)

@@ -12,6 +12,7 @@ from ..errors import InputError
 from ..jump.ocp import PUSH_STAGE_PULSES, OCPSettings, Weights
 from ..jump.planner import CheckSettings
 from ..physics.targets import SurfaceGrid
+from .graph import parse_graph
 from .points import _experiments, _jump_section
 from .robot import _robot_section
 from .scene import _scene_section
@@ -20,7 +21,7 @@ from .study import parse_study, to_toml, variant_data, variant_text
 from .sweep import _sweep_section
 from .values import _check_keys, _dataclass_section, check_name
 
-SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments")
+SECTIONS = ("name", "robot", "ocp", "weights", "checks", "scene", "jump", "sweep", "experiments", "graph")
 
 
 MAX_CONFIG_BYTES = 1_000_000   # the largest config read [bytes] (the shipped ones: < 10 kB)
@@ -50,6 +51,7 @@ def parse_config(data: dict, name: str, text: str = "", base=None) -> Config:
     sw = data.get("sweep", {})
     sweep = _sweep_section(sw, scene)
     exps = _experiments(data.get("experiments", []), p0, scene, robot, checks.landing_tol_m)
+    graph = parse_graph(data.get("graph"), scene, base)
 
     cname = check_name(data.get("name", name), "name" if "name" in data else "name (the config file's name)")
     study = None
@@ -65,7 +67,7 @@ def parse_config(data: dict, name: str, text: str = "", base=None) -> Config:
             variants.append((v, vcfg))
         study = dataclasses.replace(study, variants=tuple(variants))
     return Config(name=cname, robot=robot, ocp=ocp, weights=weights, checks=checks, scene=scene,
-                  p0_m=p0, sweep=sweep, experiments=exps, source_text=text, study=study)
+                  p0_m=p0, sweep=sweep, experiments=exps, source_text=text, study=study, graph=graph)
 
 
 def load_config_text(text: str, name: str = "config", path: str | None = None) -> Config:
@@ -96,17 +98,21 @@ def _absolute_paths(data: dict, base: Path) -> bool:
     folder as well (how clio-reach read it before) is kept as it is, so its result hash too.
     True when ``data`` changed."""
     wall = data.get("scene", {}).get("wall") if isinstance(data.get("scene"), dict) else None
-    file = wall.get("file") if isinstance(wall, dict) else None
-    if not isinstance(file, str) or Path(file).expanduser().is_absolute():
-        return False
-    here = base / Path(file).expanduser()
-    try:
-        if not here.is_file() or (Path(file).is_file() and here.resolve() == Path(file).resolve()):
-            return False
-        wall["file"] = str(here.resolve())
-    except OSError:
-        return False
-    return True
+    graph = data.get("graph")
+    changed = False
+    for table, key in ((wall, "file"), (graph, "cost")):  # the wall's file, [graph]'s cost file
+        file = table.get(key) if isinstance(table, dict) else None
+        if not isinstance(file, str) or Path(file).expanduser().is_absolute():
+            continue
+        here = base / Path(file).expanduser()
+        try:
+            if not here.is_file() or (Path(file).is_file() and here.resolve() == Path(file).resolve()):
+                continue
+            table[key] = str(here.resolve())
+        except OSError:
+            continue
+        changed = True
+    return changed
 
 
 def load_config(path) -> Config:

@@ -19,6 +19,7 @@ from ..jump.planner import CheckSettings
 from ..physics.model import RobotParams
 from ..physics.scene import Scene
 from ..physics.targets import SurfaceGrid
+from .graph import GraphSettings
 from .grow import GrowSettings
 from .study import Study
 
@@ -99,6 +100,7 @@ class Config:
     experiments: tuple = field(default_factory=tuple)
     source_text: str = ""
     study: Study | None = None  # [sweep.study] (clio_reach.config.study): one sweep per value; not in the hash
+    graph: GraphSettings | None = None  # [graph] (clio_reach.config.graph): a jump graph's nodes; not in the hash
 
     def result_hash(self) -> str:
         """Hash of everything that decides a row's result (not the mu list, jobs or backend,

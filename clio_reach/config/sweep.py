@@ -102,11 +102,15 @@ def _axis(fieldname: str, spec) -> tuple:
     return tuple(round(a + i * s, 9) for i in range(n))
 
 
-def _surface_grid(table, scene: Scene) -> SurfaceGrid:
-    f = "sweep.surface_grid"
+SURFACE_GRID_KEYS = ("y_m", "z_m", "standoff_m", "surface", "patch_m", "foot_tol_m")
+
+
+def _surface_grid(table, scene: Scene, f: str = "sweep.surface_grid", extra_keys=()) -> SurfaceGrid:
+    """The :class:`SurfaceGrid` of the table ``f`` (``[sweep.surface_grid]``, or ``[graph]``'s
+    lattice, whose own keys ``extra_keys`` are read by :mod:`clio_reach.config.graph`)."""
     if not isinstance(table, dict):
         raise InputError(f, table, "a table with y_m, z_m, standoff_m")
-    _check_keys(f + ".", table, ("y_m", "z_m", "standoff_m", "surface", "patch_m", "foot_tol_m"))
+    _check_keys(f + ".", table, SURFACE_GRID_KEYS + tuple(extra_keys))
     for k in ("y_m", "z_m"):
         if k not in table:
             raise InputError(f"{f}.{k}", "(missing)", "a list of numbers or {start, stop, step} [m]")
