@@ -41,6 +41,7 @@ SPEC_COLUMNS = [
     "fub_N", "push_frame", "fr_ropes_N", "winch_energy_ropes_J", "winch_motor_ropes_J",
     "winch_brake_ropes_J", "winch_effort_ropes",
     "patch_m", "land_x_m", "land_y_m", "land_z_m", "refine_level", "t_controls_s",
+    "p0_x_m", "p0_y_m", "p0_z_m",
 ]
 
 

@@ -57,6 +57,8 @@ LAZY_COMMANDS = {
     "compile": ("clio_reach.cli.compile", "compile_command", "Compile a config's NLPs into the cache (once, ~20 s each): later runs load them."),
     "validate": ("clio_reach.cli.fullbody", "validate", "Replay plans open loop (simplified model, --full-body: MuJoCo)."),
     "nightly": ("clio_reach.cli.nightly", "nightly", "Run the friction study and write a dated report; exit 1 on a regression."),
+    "graph": ("clio_reach.cli.graph", "graph", "The jump graph of a wall: every verified jump between the [graph] landing patches."),
+    "route": ("clio_reach.cli.graph", "route", "The best sequence of jumps between two patches over a stored graph."),
 }
 
 

@@ -35,7 +35,7 @@ TAKEN_COLUMNS = (
     "fr_N", "impulse_model", "tth_s", "mass_kg", "p0_m", "normal", "tangent", "mirrored", "config_hash",
     "clio_reach_version", "casadi_version", "fub_N", "push_frame", "fr_ropes_N", "winch_energy_ropes_J",
     "winch_motor_ropes_J", "winch_brake_ropes_J", "winch_effort_ropes", "patch_m", "land_x_m", "land_y_m",
-    "land_z_m", "refine_level", "t_controls_s", "sol_w", "sol_lam_x", "sol_lam_g")
+    "land_z_m", "refine_level", "t_controls_s", "p0_x_m", "p0_y_m", "p0_z_m", "sol_w", "sol_lam_x", "sol_lam_g")
 COLUMN_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
 
 

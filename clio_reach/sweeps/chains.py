@@ -179,6 +179,7 @@ def _base_row(cfg: Config, p0, pf, mu) -> dict:
         "tth_s": cfg.robot.tth_s, "mass_kg": cfg.robot.mass_kg, "p0_m": [float(c) for c in p0],
         "normal": frame_n, "tangent": frame_t, "mirrored": False, "clio_reach_version": __version__,
         "patch_m": cfg.sweep.grid.patch_m if isinstance(cfg.sweep.grid, SurfaceGrid) else 0.0,
+        "p0_x_m": float(p0[0]), "p0_y_m": float(p0[1]), "p0_z_m": float(p0[2]),
     }
 
 
@@ -196,18 +197,19 @@ def _frame_cached(cfg, p0):
 
 
 def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
-              state: ChainState | None = None, ipopt_only: bool = False) -> tuple[list, ChainState]:
+              state: ChainState | None = None, ipopt_only: bool = False, p0_m=None) -> tuple[list, ChainState]:
     """Worker task: plan targets of a chain in order, each warm-started from the previous one.
 
     seeds[i] is None or (w, lam_x, lam_g) of target i at the nearest mu already done; ``state``
     is the chain's state before targets[0] (a fresh chain: None).  The sweep hands a worker a
     few targets at a time with the state the previous task left (:mod:`clio_reach.sweeps.runner`);
     planning a whole chain in one call, or one target per call, gives the same rows.
-    ``ipopt_only``: see :func:`_planners`.
+    ``ipopt_only``: see :func:`_planners`; ``p0_m``: the lift-off point [m] (None: the config's;
+    the planners do not depend on it, so a jump graph's lift-off points share them).
     Returns ([(row, solution or None)] in chain order, the state after the last target).
     """
     cfg, fine, screen = _planners(cfg_text, cfg_name, ipopt_only)
-    p0 = np.asarray(cfg.p0_m, float)
+    p0 = np.asarray(cfg.p0_m if p0_m is None else p0_m, float)
     state = state or ChainState()
     out = []
     for pf, seed in zip(targets, seeds):
@@ -220,16 +222,17 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
     return out, state
 
 
-def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes, ipopt_only: bool = False) -> list[tuple]:
+def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes, ipopt_only: bool = False,
+               p0_m=None) -> list[tuple]:
     """Worker task: re-plan each hole from its reachable neighbours' plans (in the given order,
     :func:`clio_reach.jump.pipeline.fill_target`).
 
     holes: [(target, [(neighbour label, (w, lam_x, lam_g)), ...])]; ``ipopt_only``: see
-    :func:`_planners`.  Returns [(row or None, sol)]: a reachable row and its plan, a ``timeout``
+    :func:`_planners`; ``p0_m``: as :func:`run_chain`'s.  Returns [(row or None, sol)]: a reachable row and its plan, a ``timeout``
     row (a wall clock stopped the attempts: planned again on resume) and None, or (None, None)
     (the target keeps the row it has)."""
     cfg, fine, _ = _planners(cfg_text, cfg_name, ipopt_only)
-    q0 = np.asarray(cfg.p0_m, float)
+    q0 = np.asarray(cfg.p0_m if p0_m is None else p0_m, float)
     rules = target_rules(cfg)
     out = []
     for qf, neighbours in holes:

@@ -96,6 +96,9 @@ COLUMNS: list[tuple[str, pa.DataType]] = [
     # or gaussian pulse the push [0, Tth] and N equal intervals of [Tth, tf]); datasets written
     # before read it as nulls (N equal intervals of [0, tf], the grid of every plan then)
     ("t_controls_s", _L),
+    # the lift-off point [m] (p0_m's components, as columns: a jump graph, clio_reach.sweeps.graph,
+    # holds the edges of many lift-off points); datasets written before read them as nulls (p0_m)
+    ("p0_x_m", _F), ("p0_y_m", _F), ("p0_z_m", _F),
 ]
 # the NLP solution behind a reachable row (primal, bound and constraint multipliers), kept so
 # that hole filling and the next mu can warm-start from it after a crash or a resume: not a
@@ -494,9 +497,14 @@ def load_results(path, columns=None, mu=None, status=None, *, written=None) -> p
     ``mirrored`` nullable boolean, list columns numpy float arrays (None when missing).
     Raises InputError when ``path`` is not a dataset folder or a column / status is unknown.
     ``written``: path -> the table a store holding the folder's lock wrote there (not read back,
-    :meth:`~clio_reach.sweeps.store.SweepStore.results`)."""
+    :meth:`~clio_reach.sweeps.store.SweepStore.results`).  A jump graph's folder
+    (:mod:`clio_reach.sweeps.graph`) reads as the rows of all its lift-off nodes' datasets."""
     root = Path(path)
     _check_dataset_path(root, "PATH")
+    if (root / "_clio_reach_graph.json").is_file():  # a jump graph: its lift-off nodes' datasets
+        from .graph import load_graph
+
+        return load_graph(root, columns=columns, mu=mu, status=status)
     if columns is not None:
         columns = [columns] if isinstance(columns, str) else list(columns)
         unknown = [c for c in columns if c not in COLUMN_NAMES]

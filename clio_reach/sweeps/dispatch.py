@@ -126,13 +126,16 @@ def _crash_detail(exc) -> str:
 @dataclass
 class Workers:
     """What :func:`open_workers` holds for one run: the pool, the config the tasks plan, the
-    fault-injection hook handed to every task, and whether to draw progress bars."""
+    fault-injection hook handed to every task, and whether to draw progress bars; ``p0_m``:
+    the lift-off point [m] of every task (None: the config's; a jump graph plans from many
+    lift-off points with one config, :mod:`clio_reach.sweeps.graph`)."""
 
     pool: object
     cfg: Config
     fault: str = ""
     fault_dir: str = ""
     progress: bool = True
+    p0_m: tuple | None = None
 
     def slots(self) -> int:
         return self.pool.slots()
@@ -142,7 +145,7 @@ class Workers:
         task re-run after a worker died in it plans with IPOPT alone (module docstring)."""
         cfg = self.cfg
         return (task.kind, cfg.source_text, cfg.name, mu, task.payload, task.seeds, budget(cfg, task.n),
-                self.fault, self.fault_dir, task.state, task.incidents > 0)
+                self.fault, self.fault_dir, task.state, task.incidents > 0, self.p0_m)
 
 
 @contextlib.contextmanager

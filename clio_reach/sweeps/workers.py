@@ -73,14 +73,14 @@ def _own_process() -> bool:
 
 
 def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault="", fault_dir="",
-             state=None, ipopt_only=False):
+             state=None, ipopt_only=False, p0_m=None):
     """Worker side of one task: ``run_chain(cfg_text, cfg_name, mu, payload, seeds, state)`` (kind
     "chain") or ``fill_holes(cfg_text, cfg_name, mu, payload)`` (kind "fill") of
     :mod:`clio_reach.sweeps.chains`, under a hard deadline of ``budget_s`` seconds (the process ends
     there, even in a native hang; :mod:`clio_reach.jump.hard_limit`, which also bounds each fatrop
     solve by ``ocp.max_wall_time_s`` of CPU time) and with the fault-injection hook ``fault``.
     ``ipopt_only``: every solve with IPOPT, whatever ``[ocp] solver`` says (a re-run after the
-    worker died)."""
+    worker died); ``p0_m``: the lift-off point [m] (None: the config's)."""
     for planners in list(_PLANNERS.values()):   # libraries compiled in the background since the last task
         for planner in planners[1:]:
             planner.solver.load_new_libraries()
@@ -92,8 +92,8 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
         if fault:
             _inject_fault(fault, kind, payload, fault_dir)
         if kind == "chain":
-            return run_chain(cfg_text, cfg_name, mu, payload, seeds, state, ipopt_only)
-        return fill_holes(cfg_text, cfg_name, mu, payload, ipopt_only)
+            return run_chain(cfg_text, cfg_name, mu, payload, seeds, state, ipopt_only, p0_m)
+        return fill_holes(cfg_text, cfg_name, mu, payload, ipopt_only, p0_m)
     finally:
         if armed:
             hard_limit.cancel()

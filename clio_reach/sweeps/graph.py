@@ -1,0 +1,393 @@
+"""The jump graph of a wall (``clio-reach graph``, :func:`build_graph`): every jump between the
+landing patches of a ``[graph]`` lattice (:mod:`clio_reach.config.graph`), planned by the sweep's
+machinery (the one target pipeline, :func:`clio_reach.jump.pipeline.plan_target`, through
+:mod:`clio_reach.sweeps.chains`' worker tasks, the Parquet store of :mod:`clio_reach.sweeps.store`).
+
+Layout of a graph folder ``DIR``::
+
+    _clio_reach_graph.json          the graph: its config text, lattice, nodes, costs
+    lift_y<Y>_z<Z>/                 one sweep dataset per lift-off node (its own metadata, lock,
+        _clio_reach.json            mu partitions, warm starts): the node's point is its p0, its
+        mu_0.7/part-*.parquet       targets the other nodes' points; one row per edge tried
+
+Every row carries its lift-off point as ``p0_x_m``, ``p0_y_m``, ``p0_z_m`` beside the target's
+``x_m``, ``y_m``, ``z_m``, so ``pandas.read_parquet(DIR)`` reads every edge of the graph at once
+(the node folders are not Hive ``key=value`` names: no extra column), and
+:func:`load_graph` / :func:`clio_reach.load_results` (on ``DIR`` or on a node's folder) read them
+with the store's dtypes.
+
+Building (per mu, per lift-off node, nodes in lattice order, Z outer): a node's point is the
+surface's front at its (Y, Z) plus the standoff, the robot at rest there.  Its edges *grow
+outward* from it, round by round, as ``sweep --grow`` grows a grid: the first round plans the
+node's lattice neighbours, each later round the lattice neighbours of the targets the last round
+found reachable that are not planned yet, each warm-started from its reachable neighbour's plan
+(the one two steps in too: the secant predictor) and, as its quick start, from the plan of the
+same target from the node built before it when that node is a lattice neighbour (the
+neighbouring lift-off point's plan), else from the nearest mu's.  When a round finds nothing new,
+the unreached targets next to reachable ones are hole-filled from their reachable neighbours'
+plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
+It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
+or the lattice ends.  Targets far outside the region are never tried: the report counts the
+solves against the N (N - 1) pairs.  Forbidden nodes (``inf`` cost) are no lift-off node; they are
+planned as targets (the region grows through them) but a route never lands there
+(:mod:`clio_reach.sweeps.route`).
+
+Resuming: the same command plans only what is not stored (each node's dataset resumes as a
+sweep does; its ``timeout`` and ``error`` rows are planned again).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+GRAPH_FILE = "_clio_reach_graph.json"
+GRAPH_FORMAT = "clio-reach-graph"
+GRAPH_VERSION = 1
+FLUSH_ROWS = 64  # rows are stored at least this often
+_R = 6
+
+
+def _r(v) -> float:
+    return round(float(v), _R) + 0.0
+
+
+def node_dir_name(y: float, z: float) -> str:
+    """The folder of the lift-off node at (y, z) [m] (not a Hive name: no extra column)."""
+    return f"lift_y{_r(y):g}_z{_r(z):g}"
+
+
+@dataclass
+class NodeReport:
+    """One lift-off node at one mu: the edges planned now, the rounds grown, the reachable
+    targets (stored, in all), the solves (the rows' ``attempts``) and hole-filling tasks, its
+    wall time [s]."""
+
+    y_m: float
+    z_m: float
+    mu: float
+    planned: int = 0
+    rounds: int = 0
+    reachable: int = 0
+    solves: int = 0
+    fill_tasks: int = 0
+    holes_closed: int = 0
+    wall_time_s: float = 0.0
+
+
+@dataclass
+class GraphReport:
+    out: str
+    nodes: int = 0          # nodes of the lattice
+    lift_offs: int = 0      # of them lift-off nodes (not forbidden)
+    per_node: list = field(default_factory=list)
+    wall_time_s: float = 0.0
+    jobs: int = 1
+
+    @property
+    def pairs(self) -> int:
+        """The ordered pairs (lift-off node, other node) at every mu: what trying all would plan."""
+        mus = len({r.mu for r in self.per_node}) or 1
+        return self.lift_offs * max(self.nodes - 1, 0) * mus
+
+    @property
+    def planned(self) -> int:
+        return sum(r.planned for r in self.per_node)
+
+    @property
+    def solves(self) -> int:
+        return sum(r.solves for r in self.per_node)
+
+    @property
+    def edges(self) -> int:
+        return sum(r.reachable for r in self.per_node)
+
+
+def format_graph_report(rep: GraphReport) -> str:
+    share = 100.0 * rep.planned / rep.pairs if rep.pairs else 0.0
+    return (f"graph {rep.out}: {rep.nodes} nodes, {rep.lift_offs} lift-off nodes; {rep.planned} edge(s) "
+            f"planned now ({share:.1f} % of the {rep.pairs} pairs), {rep.solves} solves; {rep.edges} verified "
+            f"edge(s) in all; {rep.wall_time_s:.1f} s, {rep.jobs} job(s)")
+
+
+# --- the graph's configs -----------------------------------------------------------------------------
+
+
+def graph_config(cfg):
+    """The config every edge of ``cfg``'s graph is planned with: ``cfg`` with the lattice as
+    its surface grid (its landing patch), no mirroring, no grow or study, no ``[graph]`` (the
+    workers' config; its ``jump.p0_m`` is replaced by each node's point)."""
+    from ..config import load_config_text, to_toml
+
+    if cfg.graph is None:
+        raise InputError("graph", "(missing)", "a [graph] table with y_m, z_m (the landing patches)")
+    data = tomllib.loads(cfg.source_text)
+    data.pop("graph", None)
+    lat = cfg.graph.lattice
+    sw = {k: v for k, v in data.get("sweep", {}).items() if k not in ("grid", "surface_grid", "grow", "study")}
+    sw["mirror"] = "no"
+    sw["surface_grid"] = {"y_m": list(lat.y_m), "z_m": list(lat.z_m), "standoff_m": lat.standoff_m,
+                          "surface": lat.surface, "patch_m": lat.patch_m, "foot_tol_m": lat.foot_tol_m}
+    data["sweep"] = sw
+    data["name"] = cfg.name
+    return load_config_text(f"# the jump graph of {cfg.name}: the config of its edges\n" + to_toml(data), cfg.name)
+
+
+def node_config(gcfg, p0):
+    """``gcfg`` (:func:`graph_config`) lifting off from ``p0`` [m]; and its TOML text."""
+    from ..config import to_toml
+
+    data = tomllib.loads(gcfg.source_text)
+    data["jump"] = {"p0_m": [float(c) for c in p0]}
+    return dataclasses.replace(gcfg, p0_m=tuple(float(c) for c in p0)), to_toml(data)
+
+
+def node_points(gcfg) -> dict:
+    """{(iy, iz): point [m]} of every node of the lattice (the surface's front plus the standoff;
+    NaN where there is no surface)."""
+    from ..physics.targets import target_point
+
+    lat = gcfg.sweep.grid
+    return {(iy, iz): target_point(gcfg, lat.standoff_m, y, z)
+            for iz, z in enumerate(lat.z_m) for iy, y in enumerate(lat.y_m)}
+
+
+def write_graph_meta(cfg, out: Path, points: dict) -> None:
+    """``DIR/_clio_reach_graph.json``: the config, the lattice, the nodes (their folders,
+    points and costs)."""
+    from .atomic import atomic_write_bytes
+
+    g = cfg.graph
+    costs = g.costs()
+    nodes = [{"iy": iy, "iz": iz, "y_m": y, "z_m": z, "p0_m": [float(c) for c in points[(iy, iz)]],
+              "cost": None if not math.isfinite(costs[iz, iy]) else float(costs[iz, iy]),
+              "forbidden": not math.isfinite(costs[iz, iy]), "dir": node_dir_name(y, z)}
+             for iy, iz, y, z in g.nodes()]
+    meta = {"format": GRAPH_FORMAT, "version": GRAPH_VERSION, "name": cfg.name, "config_toml": cfg.source_text,
+            "y_m": list(g.y_m), "z_m": list(g.z_m), "standoff_m": g.lattice.standoff_m,
+            "patch_m": g.lattice.patch_m, "forbidden": [list(map(list, r)) for r in g.forbidden],
+            "nodes": nodes}
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out / GRAPH_FILE, json.dumps(meta, indent=1).encode("utf-8"))
+
+
+def read_graph_meta(out) -> dict:
+    """The graph's metadata (:func:`write_graph_meta`); InputError when ``out`` holds no graph."""
+    p = Path(out) / GRAPH_FILE
+    try:
+        meta = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise InputError("DIR", str(out), "a graph folder written by clio-reach graph",
+                         f"no readable {GRAPH_FILE} in it") from None
+    if not isinstance(meta, dict) or meta.get("format") != GRAPH_FORMAT:
+        raise InputError("DIR", str(out), "a graph folder written by clio-reach graph", f"{GRAPH_FILE} is not a graph's")
+    return meta
+
+
+def is_graph(path) -> bool:
+    return (Path(path) / GRAPH_FILE).is_file()
+
+
+def load_graph(out, columns=None, mu=None, status=None):
+    """Every edge tried of the graph in ``out``: one DataFrame of the node datasets' rows
+    (:func:`clio_reach.sweeps.dataset.load_results`' columns and dtypes, ``p0_x_m``, ``p0_y_m``,
+    ``p0_z_m`` the lift-off point), sorted by lift-off point then target."""
+    import pandas as pd
+
+    from .dataset import load_results
+
+    meta = read_graph_meta(out)
+    cols = None if columns is None else list(dict.fromkeys([*([columns] if isinstance(columns, str) else columns),
+                                                            "p0_x_m", "p0_y_m", "p0_z_m"]))
+    frames = []
+    for n in meta["nodes"]:
+        d = Path(out) / n["dir"]
+        if d.is_dir():
+            frames.append(load_results(d, columns=cols, mu=mu, status=status))
+    if not frames:
+        return load_results_empty(cols)
+    df = pd.concat(frames, ignore_index=True)
+    return df.sort_values(["mu", "p0_y_m", "p0_z_m", "y_m", "z_m"], kind="stable").reset_index(drop=True)
+
+
+def load_results_empty(columns):
+    import pandas as pd
+
+    from .dataset import COLUMN_NAMES
+
+    return pd.DataFrame({c: [] for c in (columns or COLUMN_NAMES)})
+
+
+# --- building -----------------------------------------------------------------------------------------
+
+
+def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | None = None,
+                scheduler: str | None = None, echo=None) -> GraphReport:
+    """Build (or resume) the jump graph of ``cfg``'s ``[graph]`` into ``out`` (see the module
+    docstring); ``echo(line)``: a line per lift-off node done."""
+    from ..config import check_jobs
+    from .grid_chains import default_jobs
+    from .workers import _pool, read_fault
+
+    t0 = time.perf_counter()
+    gcfg = graph_config(cfg)
+    out = Path(out)
+    jobs = check_jobs(default_jobs(jobs or cfg.sweep.jobs), "--jobs")
+    fault = read_fault()
+    points = node_points(gcfg)
+    costs = cfg.graph.costs()
+    write_graph_meta(cfg, out, points)
+    lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes()
+             if math.isfinite(costs[iz, iy]) and np.all(np.isfinite(points[(iy, iz)]))]
+    report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
+    with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
+        for mu in gcfg.sweep.mu:
+            prev = None
+            for key in lifts:
+                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prev)
+                report.per_node.append(rep)
+                prev = key
+                if echo:
+                    echo(f"mu={mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m: {rep.planned} edge(s) planned in "
+                         f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; "
+                         f"{rep.wall_time_s:.1f} s")
+    report.wall_time_s = time.perf_counter() - t0
+    return report
+
+
+def _node_store(gcfg, out: Path, key, points):
+    from .store import SweepStore
+
+    lat = gcfg.sweep.grid
+    ncfg, text = node_config(gcfg, points[key])
+    folder = out / node_dir_name(lat.y_m[key[0]], lat.z_m[key[1]])
+    return ncfg, SweepStore(folder, ncfg.result_hash(), text, gcfg.name)
+
+
+def _lattice_neighbours(key, ny, nz):
+    iy, iz = key
+    return [(iy + dy, iz + dz) for dy, dz in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if 0 <= iy + dy < ny and 0 <= iz + dz < nz]
+
+
+def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev) -> NodeReport:
+    """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring)."""
+    from .dataset import load_warm_starts
+    from .dispatch import Workers
+    from .grid_chains import make_chains
+    from .runner import MuReport, _fill_holes, _steps, _store_excluded
+
+    t0 = time.perf_counter()
+    lat = gcfg.sweep.grid
+    ncfg, store = _node_store(gcfg, out, key, points)
+    rep = NodeReport(y_m=lat.y_m[key[0]], z_m=lat.z_m[key[1]], mu=mu)
+    xs, ys, zs = np.array([lat.standoff_m]), np.array(lat.y_m, float), np.array(lat.z_m, float)
+    chains, excluded = make_chains(ncfg, xs, ys, zs)
+    admissible = {_k(p) for c in chains for p in c.targets}
+    at = {k: _k(p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
+    steps = (1.0, _steps(ys), _steps(zs))
+    seeds = _prev_seeds(gcfg, out, prev, points, mu)
+    with store.lock():
+        workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))
+        done = store.done_keys()
+        _store_excluded(ncfg, store, excluded, False, mu, done)
+        sols = load_warm_starts(store.root, mu, store.config_hash)
+        status = _statuses(store, mu)
+        mrep = MuReport(mu=mu)
+        while True:
+            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep)
+            closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep)
+            rep.holes_closed += closed
+            if closed:
+                status = _statuses(store, mu)
+            if not closed and not grown:
+                break
+        rep.fill_tasks = mrep.fill_tasks
+        store.mark_fill_done(mu)
+        store.compact(mu)
+        rep.reachable = sum(1 for s in _statuses(store, mu).values() if s == "reachable")
+    rep.wall_time_s = time.perf_counter() - t0
+    return rep
+
+
+def _k(p) -> tuple:
+    return (_r(p[0]), _r(p[1]), _r(p[2]))
+
+
+def _statuses(store, mu) -> dict:
+    df = store.results(columns=["status"], mu=mu)
+    return {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): str(r.status) for r in df.itertuples()}
+
+
+def _prev_seeds(gcfg, out: Path, prev, points, mu) -> dict:
+    """The plans of the node built before (a lattice neighbour of the next one, usually): the
+    quick starts of the same targets from the neighbouring lift-off point; {} without one."""
+    from .dataset import load_warm_starts
+
+    if prev is None:
+        return {}
+    ncfg, text = node_config(gcfg, points[prev])
+    lat = gcfg.sweep.grid
+    folder = out / node_dir_name(lat.y_m[prev[0]], lat.z_m[prev[1]])
+    return load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
+
+
+def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep) -> bool:
+    """Rounds of growing outward from lift-off node ``key`` until no new target is reachable;
+    updates ``status`` and ``sols`` in place.  True when anything was planned."""
+    from ..status import REACHABLE, RETRIED_ON_RESUME
+    from .dispatch import RowBuffer, Task, plan_tasks
+    from .grow import _neighbour_state
+    from .runner import MuReport, _lost_row
+
+    ny, nz = len(ncfg.sweep.grid.y_m), len(ncfg.sweep.grid.z_m)
+    index = {v: k for k, v in at.items()}
+    tried_now: set = set()
+    anything = False
+    while True:
+        sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
+        new = []
+        for src in sources:
+            for n in _lattice_neighbours(src, ny, nz):
+                t = at.get(n)
+                if t is None or t not in admissible or t in tried_now:
+                    continue
+                if t in status and status[t] not in RETRIED_ON_RESUME:
+                    continue
+                tried_now.add(t)
+                new.append(t)
+        if not new:
+            return anything
+        anything = True
+        rep.rounds += 1
+        tasks = [Task("chain", [np.array(t)], [seeds.get(t)], state=_neighbour_state(t, sols, steps, ncfg))
+                 for t in sorted(new)]
+        rep.planned += len(tasks)
+        rows = RowBuffer(store, False, every=FLUSH_ROWS, on_existing="replace")
+
+        def keep(row, sol):
+            rep.solves += int(row.get("attempts") or 0)
+            status[_k((row["x_m"], row["y_m"], row["z_m"]))] = row["status"]
+            if sol is not None:
+                sols[_k((row["x_m"], row["y_m"], row["z_m"]))] = sol
+            rows.add(row)
+
+        def on_done(task, result):
+            for row, sol in result[0]:
+                keep(row, sol)
+
+        def on_lost(task, st, reason):
+            for q in task.payload:
+                keep(_lost_row(ncfg, q, mu, st, reason), None)
+
+        plan_tasks(workers, tasks, mu, on_done, on_lost, MuReport(mu=mu),
+                   desc=f"mu={mu:g} lift-off {key} round {rep.rounds}", rows=rows)
