@@ -23,6 +23,8 @@ Python API (imported on first use, so ``import clio_reach`` stays cheap)::
     clio_reach.sweep(cfg, "results/paper", jobs=2)            # the engine of `clio-reach sweep`
     df = clio_reach.load_results("results/paper", columns=["winch_energy_J"], status="reachable")
     clio_reach.summarise("results/paper")                     # the table of `clio-reach summary`
+    clio_reach.graph("configs/routes-paper.toml", "results/routes-paper")  # `clio-reach graph`
+    r = clio_reach.route("results/routes-paper", (0.0, -8.0), (1.0, -10.0))  # `clio-reach route`
     fig = clio_reach.plot_map(df, mu=0.7)                     # the figure of `clio-reach plot map`
     fig = clio_reach.plot_plan(plan, cfg)                     # the figure of `clio-reach plot jump`
 
@@ -53,6 +55,8 @@ _API = {
     "sweep": ("api", "sweep"),
     "grow": ("api", "grow"),
     "summarise": ("api", "summarise"),
+    "graph": ("api", "graph"),
+    "route": ("api", "route"),
     "load_results": ("sweeps.store", "load_results"),
     "STATUSES": ("status", "STATUSES"),
     # figures (matplotlib Figures, the functions `clio-reach plot ...` draws with)

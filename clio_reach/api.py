@@ -97,3 +97,24 @@ def summarise(results, mu=None):
 
     df = results if isinstance(results, pd.DataFrame) else load_results(results, columns=NEEDED_COLUMNS, mu=mu)
     return _summarise(df)
+
+
+def graph(config, out, jobs: int = 0, progress: bool = False):
+    """Build (or resume) the jump graph of a config's ``[graph]`` into the folder ``out``, as
+    ``clio-reach graph`` does (:mod:`clio_reach.sweeps.graph`).  Returns a
+    :class:`~clio_reach.sweeps.graph.GraphReport` (``planned``, ``solves``, ``pairs``, ``edges``)."""
+    from .sweeps.graph import build_graph
+
+    return build_graph(_config(config), Path(out), jobs=jobs, progress=progress)
+
+
+def route(graph_dir, start, goal, minimize: str = "energy", max_jumps: int | None = None, mu=None):
+    """The best route over the stored jump graph ``graph_dir`` from the patch ``start`` = (Y, Z)
+    [m] to ``goal``, as ``clio-reach route`` finds it (:func:`clio_reach.sweeps.route.find_route`:
+    exact over the verified edges; ``minimize``: "energy", "jumps" or "time"; at most
+    ``max_jumps`` jumps).  Returns a :class:`~clio_reach.sweeps.route.Route` (``found``,
+    ``jumps``, ``winch_energy_J``, ``closest`` when not found, ``as_dict()``)."""
+    from .sweeps.route import find_route
+
+    return find_route(graph_dir, tuple(start), tuple(goal), minimize, max_jumps, mu,
+                      fields=("start", "goal", "minimize", "max_jumps", "mu"))

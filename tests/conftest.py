@@ -34,7 +34,7 @@ MARKERS = {
 }
 # fixtures that run a whole sweep in a way SWEEP_CALL does not see (the README's example, run
 # in a subprocess)
-SWEEP_FIXTURES = {"small_results"}
+SWEEP_FIXTURES = {"small_results", "tiny_graph"}  # tiny_graph: tests/test_graph.py's jump graph
 # a call that runs a whole sweep (the engine, the API, a study, grow, refine, or the CLI's sweep)
 SWEEP_CALL = re.compile(r"\b(run_sweep|run_study|grow_sweep|run_refine|clio_reach\.sweep|api\.sweep)\(|"
                         r"\[\s*[\"']sweep[\"']")

@@ -63,3 +63,226 @@ def test_a_cost_file_of_another_shape_is_refused(tmp_path):
     with pytest.raises(InputError, match="graph.cost.*2 x 3"):
         parse_config({**BASE, "graph": {"y_m": [0.0, 1.0, 2.0], "z_m": [-9.0, -8.0], "cost": "c.csv"}}, "g",
                      base=tmp_path)
+
+
+# --------------------------------------------------------------------------- a graph on a 3 x 3 lattice
+
+TINY = """
+name = "tiny-graph"
+[ocp]
+n_intervals = 20
+[checks]
+landing_tol_m = 0.2
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+[sweep]
+mu = [0.7]
+target_time_limit_s = 120.0
+[graph]
+y_m = [0.0, 1.0, 2.0]
+z_m = [-10.0, -9.0, -8.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_graph(tmp_path_factory):
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import build_graph
+
+    d = tmp_path_factory.mktemp("graph")
+    (d / "tiny.toml").write_text(TINY)
+    cfg = load_config(d / "tiny.toml")
+    rep = build_graph(cfg, d / "g", jobs=1)
+    return cfg, d / "g", rep
+
+
+def _edges(out):
+    import pandas as pd
+
+    df = pd.read_parquet(out)
+    return df[df["status"] == "reachable"]
+
+
+def _energy_of(df, a, b) -> float:
+    sel = df[(np.isclose(df["p0_y_m"], a[0])) & (np.isclose(df["p0_z_m"], a[1]))
+             & (np.isclose(df["y_m"], b[0])) & (np.isclose(df["z_m"], b[1]))]
+    assert len(sel) == 1, (a, b, len(sel))
+    return float(sel["winch_energy_J"].iloc[0])
+
+
+def test_the_graph_stores_one_row_per_edge_tried_with_its_lift_off_point(tiny_graph):
+    import pandas as pd
+
+    from clio_reach import load_results
+
+    cfg, out, rep = tiny_graph
+    df = pd.read_parquet(out)
+    assert {"p0_x_m", "p0_y_m", "p0_z_m", "x_m", "y_m", "z_m", "status", "winch_energy_J"} <= set(df.columns)
+    nodes = {(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m}
+    assert {(r.p0_y_m, r.p0_z_m) for r in df.itertuples()} == nodes     # every node lifts off
+    assert np.allclose(df["p0_x_m"], 0.24) and np.allclose(df["x_m"], 0.24)  # on the wall, standing off it
+    for r in df.itertuples():   # the lift-off point of each row is its p0_m
+        assert np.allclose(r.p0_m, [r.p0_x_m, r.p0_y_m, r.p0_z_m])
+    assert rep.nodes == 9 and rep.lift_offs == 9 and rep.pairs == 72
+    assert rep.planned == int((df["status"] != "excluded").sum()) <= rep.pairs
+    assert (df["status"] == "reachable").sum() == rep.edges > 0
+    assert len(load_results(out)) == len(df)       # the store's reader reads the graph folder too
+
+
+def test_a_second_build_plans_nothing(tiny_graph):
+    from clio_reach.sweeps.graph import build_graph
+
+    cfg, out, _ = tiny_graph
+    rep = build_graph(cfg, out, jobs=1)
+    assert rep.planned == 0 and rep.solves == 0
+
+
+def _all_routes(df, ys, zs, forbidden=()):
+    """{(a, b): least energy} by Floyd-Warshall over the stored verified edges (independent of
+    clio_reach.sweeps.route)."""
+    nodes = [(y, z) for z in zs for y in ys]
+    best = {(a, b): (0.0 if a == b else math.inf) for a in nodes for b in nodes}
+    for r in df.itertuples():
+        b = (r.y_m, r.z_m)
+        if b not in forbidden:
+            best[((r.p0_y_m, r.p0_z_m), b)] = min(best[((r.p0_y_m, r.p0_z_m), b)], r.winch_energy_J)
+    for k in nodes:
+        for a in nodes:
+            for b in nodes:
+                if best[(a, k)] + best[(k, b)] < best[(a, b)]:
+                    best[(a, b)] = best[(a, k)] + best[(k, b)]
+    return best
+
+
+def test_route_energy_is_the_sum_of_its_stored_edges_and_the_least(tiny_graph):
+    import clio_reach
+
+    cfg, out, _ = tiny_graph
+    df = _edges(out)
+    best = _all_routes(df, cfg.graph.y_m, cfg.graph.z_m)
+    found = 0
+    for (a, b), e in best.items():
+        if a == b:
+            continue
+        r = clio_reach.route(out, a, b)
+        assert r.found == math.isfinite(e), (a, b)
+        if not r.found:
+            assert r.closest is not None and r.closest[1] > 0
+            continue
+        found += 1
+        assert r.jumps[0]["from_m"] == list(a) and r.jumps[-1]["to_m"] == list(b)
+        for j1, j2 in zip(r.jumps, r.jumps[1:]):
+            assert j1["to_m"] == j2["from_m"]
+        stored = sum(_energy_of(df, j["from_m"], j["to_m"]) for j in r.jumps)
+        assert r.winch_energy_J == pytest.approx(stored, rel=1e-12, abs=1e-12)
+        assert r.winch_energy_J == pytest.approx(e, rel=1e-9, abs=1e-9)
+        assert all(j["status"] == "reachable" for j in r.jumps)
+    assert found > 0
+
+
+def test_a_forbidden_patch_is_never_a_landing(tiny_graph, tmp_path):
+    import json
+    import shutil
+
+    import clio_reach
+    from clio_reach.sweeps.graph import GRAPH_FILE
+
+    cfg, out, _ = tiny_graph
+    df = _edges(out)
+    # the intermediate landing most used by the least-energy routes: forbid it
+    used = {}
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a != b:
+                r = clio_reach.route(out, a, b)
+                for j in r.jumps[:-1]:
+                    used[tuple(j["to_m"])] = used.get(tuple(j["to_m"]), 0) + 1
+    assert used, "no route of two jumps or more in the tiny graph"
+    banned = max(used, key=used.get)
+    copy = tmp_path / "g"
+    shutil.copytree(out, copy)
+    meta = json.loads((copy / GRAPH_FILE).read_text())
+    for n in meta["nodes"]:
+        if (n["y_m"], n["z_m"]) == banned:
+            n["forbidden"], n["cost"] = True, None
+    (copy / GRAPH_FILE).write_text(json.dumps(meta))
+    best = _all_routes(df, cfg.graph.y_m, cfg.graph.z_m, forbidden={banned})
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a == b or banned in (a, b):
+                continue
+            r = clio_reach.route(copy, a, b)
+            assert all(tuple(j["to_m"]) != banned for j in r.jumps)
+            assert r.found == math.isfinite(best[(a, b)])
+            if r.found:
+                assert r.winch_energy_J == pytest.approx(best[(a, b)], rel=1e-9, abs=1e-9)
+    with pytest.raises(InputError, match="start.*forbidden"):
+        clio_reach.route(copy, banned, (0.0, -8.0))
+
+
+def test_max_jumps_caps_the_route(tiny_graph):
+    import clio_reach
+
+    cfg, out, _ = tiny_graph
+    df = _edges(out)
+    pairs = [(a, b) for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+             for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m] if a != b]
+    checked = 0
+    for a, b in pairs:
+        free = clio_reach.route(out, a, b)
+        if not free.found:
+            continue
+        one = clio_reach.route(out, a, b, max_jumps=1)
+        direct = df[np.isclose(df["p0_y_m"], a[0]) & np.isclose(df["p0_z_m"], a[1])
+                    & np.isclose(df["y_m"], b[0]) & np.isclose(df["z_m"], b[1])]
+        assert one.found == (len(direct) == 1)
+        if one.found:
+            assert len(one.jumps) == 1 and one.winch_energy_J >= free.winch_energy_J - 1e-9
+        capped = clio_reach.route(out, a, b, max_jumps=len(free.jumps))
+        assert capped.found and capped.winch_energy_J == pytest.approx(free.winch_energy_J, rel=1e-12, abs=1e-12)
+        if len(free.jumps) > 1:
+            fewer = clio_reach.route(out, a, b, max_jumps=len(free.jumps) - 1)
+            assert not fewer.found or (len(fewer.jumps) < len(free.jumps)
+                                       and fewer.winch_energy_J >= free.winch_energy_J - 1e-9)
+            checked += 1
+        fewest = clio_reach.route(out, a, b, minimize="jumps")
+        assert len(fewest.jumps) <= len(free.jumps)
+    assert checked > 0
+
+
+def test_route_exit_codes(tiny_graph, tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    run = CliRunner().invoke
+    ok = None
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a == b:
+                continue
+            res = run(main, ["route", str(out), "--from", *map(str, a), "--to", *map(str, b), "--json"])
+            assert res.exit_code in (0, 1), res.output
+            if res.exit_code == 0 and ok is None:
+                ok = json.loads(res.stdout)
+            if res.exit_code == 1:
+                assert "closest patch reached" in res.stderr and "from the goal" in res.stderr
+    assert ok is not None and ok["found"] and ok["jumps"] and "winch_energy_J" in ok["jumps"][0]
+    assert ok["winch_energy_J"] == pytest.approx(sum(j["winch_energy_J"] for j in ok["jumps"]))
+    bad = [(["--from", "0.5", "-9", "--to", "0", "-8"], "--from"),
+           (["--from", "0", "-9", "--to", "0", "-8.5"], "--to"),
+           (["--from", "0", "-9", "--to", "0", "-8", "--minimize", "fast"], "--minimize"),
+           (["--from", "0", "-9", "--to", "0", "-8", "--max-jumps", "0"], "--max-jumps"),
+           (["--from", "0", "-9", "--to", "0", "-8", "--mu", "0.3"], "--mu")]
+    for args, field in bad:
+        res = run(main, ["route", str(out), *args])
+        assert res.exit_code == 2 and res.stderr.strip().startswith(f"clio-reach: error: {field}"), (args, res.stderr)
+        assert len(res.stderr.strip().splitlines()) == 1
+    res = run(main, ["route", str(tmp_path), "--from", "0", "-9", "--to", "0", "-8"])
+    assert res.exit_code == 2 and "graph folder" in res.stderr
+    (tmp_path / "nograph.toml").write_text("[jump]\np0_m = [0.24, 0.0, -8.0]\n")
+    res = run(main, ["graph", "--config", str(tmp_path / "nograph.toml"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "[graph]" in res.stderr and not (tmp_path / "o").exists()

@@ -4,6 +4,7 @@ sequence of jumps over a stored graph, :mod:`clio_reach.sweeps.route`)."""
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -56,3 +57,55 @@ def graph(config_path, out, jobs, mu_list, backend, scheduler, progress, quiet):
                    "fix the cause and run the same command again to resume", err=True)
         sys.exit(1)
     click.echo(format_graph_report(report))
+
+
+@click.command()
+@click.argument("path", type=click.Path(path_type=Path))
+@click.option("--from", "start", nargs=2, type=float, required=True, metavar="Y Z", help="The start patch (a node) [m].")
+@click.option("--to", "goal", nargs=2, type=float, required=True, metavar="Y Z", help="The goal patch (a node) [m].")
+@click.option("--minimize", default="energy", show_default=True, metavar="energy|jumps|time",
+              help="What the route minimises: the winch energy [J], the number of jumps, the flight time [s].")
+@click.option("--max-jumps", type=int, default=None, metavar="K", help="At most K jumps.")
+@mu_option(True, "Friction coefficient of the edges (default: the graph's only mu).")
+@click.option("--json", "as_json", is_flag=True, help="Print the route as one JSON object.")
+def route(path, start, goal, minimize, max_jumps, mu, as_json):
+    """The best sequence of jumps from one patch to another over the stored jump graph PATH (exact:
+    Dijkstra over its verified edges; forbidden patches are never a landing).  Exit 1 when no route
+    exists (within --max-jumps), naming the closest patch reached."""
+    import json
+
+    from ..sweeps.route import find_route
+
+    r = find_route(path, tuple(start), tuple(goal), minimize, max_jumps, mu)
+    if as_json:
+        click.echo(json.dumps(r.as_dict()))
+    else:
+        click.echo(format_route(r))
+    if not r.found:
+        cy, cz = r.closest[0]
+        within = "" if max_jumps is None else f" within {max_jumps} jump(s)"
+        click.echo(f"clio-reach: no route from ({r.start[0]:g}, {r.start[1]:g}) to ({r.goal[0]:g}, {r.goal[1]:g}) m"
+                   f"{within} at mu = {r.mu:g}; the closest patch reached is ({cy:g}, {cz:g}) m, "
+                   f"{r.closest[1]:.3g} m from the goal", err=True)
+        sys.exit(1)
+
+
+def format_route(r) -> str:
+    """The route as a table: one line per jump and the totals."""
+    head = (f"route ({r.start[0]:g}, {r.start[1]:g}) -> ({r.goal[0]:g}, {r.goal[1]:g}) m, minimize {r.minimize}, "
+            f"mu = {r.mu:g}" + ("" if r.max_jumps is None else f", at most {r.max_jumps} jump(s)"))
+    if not r.found:
+        return head + ": no route"
+    lines = [head, f"{'#':>3}  {'from (Y, Z) [m]':>16}  {'to (Y, Z) [m]':>16}  {'tf [s]':>7}  {'winch [J]':>9}  "
+                   f"{'cost':>6}  {'|e_f| [m]':>9}  status"]
+    for k, j in enumerate(r.jumps, 1):
+        fy, fz = j["from_m"]
+        ty, tz = j["to_m"]
+        err = j["final_error_m"]
+        lines.append(f"{k:>3}  {f'({fy:g}, {fz:g})':>16}  {f'({ty:g}, {tz:g})':>16}  {j['tf_s']:>7.3f}  "
+                     f"{j['winch_energy_J']:>9.2f}  {j['landing_cost']:>6.3g}  "
+                     f"{(err if err is not None else math.nan):>9.2e}  {j['status']}")
+    t = r.totals()
+    lines.append(f"total: {t['jumps']} jump(s), winch energy {t['winch_energy_J']:.2f} J, flight time {t['tf_s']:.3f} s, "
+                 f"landing cost {t['landing_cost']:.3g}")
+    return "\n".join(lines)
