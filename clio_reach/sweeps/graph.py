@@ -19,11 +19,12 @@ with the store's dtypes.
 Building (per mu, per lift-off node, nodes in lattice order, Z outer): a node's point is the
 surface's front at its (Y, Z) plus the standoff, the robot at rest there.  Its edges *grow
 outward* from it, round by round, as ``sweep --grow`` grows a grid: the first round plans the
-node's lattice neighbours, each later round the lattice neighbours of the targets the last round
-found reachable that are not planned yet, each warm-started from its reachable neighbour's plan
-(the one two steps in too: the secant predictor) and, as its quick start, from the plan of the
-same target from the node built before it when that node is a lattice neighbour (the
-neighbouring lift-off point's plan), else from the nearest mu's.  When a round finds nothing new,
+node's lattice neighbours and the targets reachable from a lattice neighbour built before it (the
+neighbouring lift-off point: its region is nearly this one's, so one round in parallel replaces
+the many small rounds of growing from nothing), each of these with that neighbour's plan of the
+same target as its quick start; each later round the lattice neighbours of the targets found
+reachable that are not planned yet, each warm-started from its reachable neighbour's plan (the
+one two steps in too: the secant predictor).  When a round finds nothing new,
 the unreached targets next to reachable ones are hole-filled from their reachable neighbours'
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
@@ -251,11 +252,13 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:
-            prev = None
+            built: set = set()
             for key in lifts:
+                iy, iz = key
+                prev = next((n for n in ((iy - 1, iz), (iy, iz - 1), (iy + 1, iz), (iy, iz + 1)) if n in built), None)
                 rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prev)
                 report.per_node.append(rep)
-                prev = key
+                built.add(key)
                 if echo:
                     echo(f"mu={mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m: {rep.planned} edge(s) planned in "
                          f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; "
@@ -353,9 +356,16 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
     index = {v: k for k, v in at.items()}
     tried_now: set = set()
     anything = False
+    first = True
     while True:
         sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
         new = []
+        if first:  # the region of the neighbouring lift-off node first, each from its plan there
+            for t in sorted(seeds):
+                if t in admissible and (t not in status or status[t] in RETRIED_ON_RESUME):
+                    tried_now.add(t)
+                    new.append(t)
+            first = False
         for src in sources:
             for n in _lattice_neighbours(src, ny, nz):
                 t = at.get(n)
