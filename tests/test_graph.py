@@ -286,3 +286,19 @@ def test_route_exit_codes(tiny_graph, tmp_path):
     (tmp_path / "nograph.toml").write_text("[jump]\np0_m = [0.24, 0.0, -8.0]\n")
     res = run(main, ["graph", "--config", str(tmp_path / "nograph.toml"), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "[graph]" in res.stderr and not (tmp_path / "o").exists()
+
+
+def test_nodes_behind_the_pillar_are_excluded_from_the_paper_routes_config():
+    from pathlib import Path
+
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import graph_config, node_exclusions, node_points
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "routes-paper.toml")
+    g = graph_config(cfg)
+    ex = node_exclusions(g, node_points(g))
+    lat = g.sweep.grid
+    got = {(lat.y_m[iy], lat.z_m[iz]) for iy, iz in ex}
+    assert got == {(y, z) for y in (1.0, 2.0) for z in (-9.0, -8.0, -7.0, -6.0)}
+    assert all("pillar" in why for why in ex.values())
+    assert g.sweep.mirror == "no" and g.sweep.grid.y_m == cfg.graph.y_m and g.graph is None

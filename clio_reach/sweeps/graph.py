@@ -29,7 +29,8 @@ the unreached targets next to reachable ones are hole-filled from their reachabl
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
 or the lattice ends.  Targets far outside the region are never tried: the report counts the
-solves against the N (N - 1) pairs.  Forbidden nodes (``inf`` cost) are no lift-off node; they are
+solves against the N (N - 1) pairs.  Nodes inside an obstacle (or without a surface) are neither
+lift-off nodes nor targets (``excluded`` rows).  Forbidden nodes (``inf`` cost) are no lift-off node; they are
 planned as targets (the region grows through them) but a route never lands there
 (:mod:`clio_reach.sweeps.route`).
 
@@ -89,7 +90,7 @@ class NodeReport:
 class GraphReport:
     out: str
     nodes: int = 0          # nodes of the lattice
-    lift_offs: int = 0      # of them lift-off nodes (not forbidden)
+    lift_offs: int = 0      # of them lift-off nodes (not forbidden, not excluded: inside an obstacle, no surface)
     per_node: list = field(default_factory=list)
     wall_time_s: float = 0.0
     jobs: int = 1
@@ -162,16 +163,32 @@ def node_points(gcfg) -> dict:
             for iz, z in enumerate(lat.z_m) for iy, y in enumerate(lat.y_m)}
 
 
-def write_graph_meta(cfg, out: Path, points: dict) -> None:
+def node_exclusions(gcfg, points: dict) -> dict:
+    """{(iy, iz): why} of the nodes that are no place to stand: no surface there, inside an
+    obstacle (the rule of a sweep's targets, :func:`clio_reach.physics.scene.target_exclusion`)."""
+    from ..physics.scene import target_exclusion
+
+    clear = [gcfg.checks.wall_clearance_m] + [gcfg.checks.obstacle_clearance_m] * len(gcfg.scene.obstacles)
+    out = {}
+    for key, p in points.items():
+        why = ("no surface at this (Y, Z)" if not np.all(np.isfinite(p))
+               else target_exclusion(gcfg.scene, p, clear, gcfg.checks.landing_tol_m))
+        if why:
+            out[key] = why
+    return out
+
+
+def write_graph_meta(cfg, out: Path, points: dict, excluded: dict) -> None:
     """``DIR/_clio_reach_graph.json``: the config, the lattice, the nodes (their folders,
-    points and costs)."""
+    points, costs, whether forbidden, why excluded)."""
     from .atomic import atomic_write_bytes
 
     g = cfg.graph
     costs = g.costs()
     nodes = [{"iy": iy, "iz": iz, "y_m": y, "z_m": z, "p0_m": [float(c) for c in points[(iy, iz)]],
               "cost": None if not math.isfinite(costs[iz, iy]) else float(costs[iz, iy]),
-              "forbidden": not math.isfinite(costs[iz, iy]), "dir": node_dir_name(y, z)}
+              "forbidden": not math.isfinite(costs[iz, iy]), "excluded": excluded.get((iy, iz)),
+              "dir": node_dir_name(y, z)}
              for iy, iz, y, z in g.nodes()]
     meta = {"format": GRAPH_FORMAT, "version": GRAPH_VERSION, "name": cfg.name, "config_toml": cfg.source_text,
             "y_m": list(g.y_m), "z_m": list(g.z_m), "standoff_m": g.lattice.standoff_m,
@@ -246,9 +263,9 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     fault = read_fault()
     points = node_points(gcfg)
     costs = cfg.graph.costs()
-    write_graph_meta(cfg, out, points)
-    lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes()
-             if math.isfinite(costs[iz, iy]) and np.all(np.isfinite(points[(iy, iz)]))]
+    excluded = node_exclusions(gcfg, points)
+    write_graph_meta(cfg, out, points, excluded)
+    lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if math.isfinite(costs[iz, iy]) and (iy, iz) not in excluded]
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:

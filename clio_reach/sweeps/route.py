@@ -178,6 +178,8 @@ def _node(ys, zs, nodes, p, fieldname) -> int:
         raise InputError(fieldname, [float(v) for v in p], f"a node of the graph's lattice: Y in "
                          f"{_values(ys)}, Z in {_values(zs)} [m]")
     k = iz * len(ys) + iy
+    if nodes[k].get("excluded"):
+        raise InputError(fieldname, [float(v) for v in p], f"a patch to stand on (this one: {nodes[k]['excluded']})")
     if nodes[k]["forbidden"]:
         raise InputError(fieldname, [float(v) for v in p], "a patch that is not forbidden (its landing cost is "
                          "inf, or it lies in a [graph] forbidden rectangle)")
