@@ -302,3 +302,43 @@ def test_nodes_behind_the_pillar_are_excluded_from_the_paper_routes_config():
     assert got == {(y, z) for y in (1.0, 2.0) for z in (-9.0, -8.0, -7.0, -6.0)}
     assert all("pillar" in why for why in ex.values())
     assert g.sweep.mirror == "no" and g.sweep.grid.y_m == cfg.graph.y_m and g.graph is None
+
+
+def test_the_k_jump_map_agrees_with_the_routes(tiny_graph):
+    import clio_reach
+    from clio_reach.sweeps.route import jump_map
+
+    cfg, out, _ = tiny_graph
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        m = jump_map(out, a)
+        for r in m.nodes.itertuples():
+            b = (r.y_m, r.z_m)
+            if b == a:
+                assert r.fewest_jumps == 0 and r.least_energy_J == 0
+                continue
+            fewest = clio_reach.route(out, a, b, minimize="jumps")
+            assert fewest.found == np.isfinite(r.fewest_jumps)
+            if fewest.found:
+                assert len(fewest.jumps) == r.fewest_jumps
+                least = clio_reach.route(out, a, b)
+                assert least.winch_energy_J == pytest.approx(r.least_energy_J, rel=1e-9, abs=1e-9)
+        table = m.reach_by_jumps(3)
+        assert list(table["jumps"]) == [1, 2, 3] and table["area_m2"].is_monotonic_increasing
+        assert table["patches"].iloc[-1] <= int(np.isfinite(m.nodes["fewest_jumps"]).sum()) - 1
+        assert np.allclose(table["area_m2"], table["patches"] * 1.0)   # 1 m x 1 m patches
+
+
+def test_route_reach_prints_the_area_per_jump_count(tiny_graph):
+    import json
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    res = CliRunner().invoke(main, ["route", str(out), "--from", "2", "-8", "--reach", "--max-jumps", "2", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert [r["jumps"] for r in d["reach"]] == [1, 2] and len(d["nodes"]) == 9
+    res = CliRunner().invoke(main, ["route", str(out), "--from", "2", "-8"])
+    assert res.exit_code == 2 and "--to" in res.stderr

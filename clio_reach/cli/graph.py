@@ -62,20 +62,39 @@ def graph(config_path, out, jobs, mu_list, backend, scheduler, progress, quiet):
 @click.command()
 @click.argument("path", type=click.Path(path_type=Path))
 @click.option("--from", "start", nargs=2, type=float, required=True, metavar="Y Z", help="The start patch (a node) [m].")
-@click.option("--to", "goal", nargs=2, type=float, required=True, metavar="Y Z", help="The goal patch (a node) [m].")
+@click.option("--to", "goal", nargs=2, type=float, default=None, metavar="Y Z", help="The goal patch (a node) [m].")
 @click.option("--minimize", default="energy", show_default=True, metavar="energy|jumps|time",
               help="What the route minimises: the winch energy [J], the number of jumps, the flight time [s].")
 @click.option("--max-jumps", type=int, default=None, metavar="K", help="At most K jumps.")
 @mu_option(True, "Friction coefficient of the edges (default: the graph's only mu).")
-@click.option("--json", "as_json", is_flag=True, help="Print the route as one JSON object.")
-def route(path, start, goal, minimize, max_jumps, mu, as_json):
+@click.option("--reach", is_flag=True,
+              help="Instead of one route: the k-jump map from --from (the patches and wall area reached in <= k jumps).")
+@click.option("--json", "as_json", is_flag=True, help="Print the route (or the map) as one JSON object.")
+def route(path, start, goal, minimize, max_jumps, mu, reach, as_json):
     """The best sequence of jumps from one patch to another over the stored jump graph PATH (exact:
     Dijkstra over its verified edges; forbidden patches are never a landing).  Exit 1 when no route
-    exists (within --max-jumps), naming the closest patch reached."""
+    exists (within --max-jumps), naming the closest patch reached.  With --reach: the fewest jumps
+    to every patch and the wall area reached in <= 1, 2, 3 ... jumps."""
     import json
 
-    from ..sweeps.route import find_route
+    from ..sweeps.route import find_route, jump_map
 
+    if reach:
+        if goal is not None:
+            raise InputError("--to", list(goal), "no --to with --reach (the map covers every patch)")
+        m = jump_map(path, tuple(start), mu)
+        table = m.reach_by_jumps(max_jumps)
+        if as_json:
+            click.echo(json.dumps({"from_m": list(m.start), "mu": m.mu, "cell_area_m2": m.cell_area_m2,
+                                   "reach": table.to_dict(orient="records"),
+                                   "nodes": json.loads(m.nodes.to_json(orient="records"))}))
+        else:
+            click.echo(f"from ({m.start[0]:g}, {m.start[1]:g}) m at mu = {m.mu:g} (patches of {m.cell_area_m2:g} m², "
+                       "the start not counted):")
+            click.echo(table.to_string(index=False))
+        return
+    if goal is None:
+        raise InputError("--to", "(missing)", "Y Z of the goal patch (or --reach for the k-jump map)")
     r = find_route(path, tuple(start), tuple(goal), minimize, max_jumps, mu)
     if as_json:
         click.echo(json.dumps(r.as_dict()))

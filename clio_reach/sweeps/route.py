@@ -276,3 +276,61 @@ def _isna(v) -> bool:
         return bool(pd.isna(v))
     except (TypeError, ValueError):
         return False
+
+
+# --- k-jump maps ------------------------------------------------------------------------------------
+
+
+@dataclass
+class JumpMap:
+    """From the patch ``start`` ((Y, Z) [m]) at ``mu``: per node of the lattice (a DataFrame
+    ``nodes``: ``y_m``, ``z_m``, ``fewest_jumps`` (NaN: never reached), ``least_energy_J`` (the
+    least-energy route's winch energy, any number of jumps; its landing costs not counted),
+    ``forbidden``, ``excluded``), and the patch's cell area [m²] (the lattice's steps)."""
+
+    start: tuple
+    mu: float
+    nodes: object
+    cell_area_m2: float
+
+    def reach_by_jumps(self, k_max: int | None = None):
+        """Per k = 1 ... k_max (default: the most jumps any patch needs): the patches reached in at
+        most k jumps (the start not counted) and their wall area [m²] (patches x cell area)."""
+        import pandas as pd
+
+        fj = self.nodes["fewest_jumps"].to_numpy(float)
+        top = int(np.nanmax(fj)) if np.isfinite(fj).any() else 0
+        k_max = max(top, 1) if k_max is None else k_max
+        rows = [{"jumps": k, "patches": int(np.sum((fj >= 1) & (fj <= k))),
+                 "area_m2": float(np.sum((fj >= 1) & (fj <= k))) * self.cell_area_m2} for k in range(1, k_max + 1)]
+        return pd.DataFrame(rows)
+
+
+def jump_map(path, start, mu=None, fieldname: str = "--from") -> JumpMap:
+    """The k-jump map of the graph in ``path`` from ``start`` = (Y, Z) [m]: the fewest jumps
+    (breadth-first over the verified edges, never landing on a forbidden patch) and the least
+    winch energy (Dijkstra) to every patch."""
+    import pandas as pd
+
+    meta, mu, df = graph_edges(path, mu)
+    ys, zs = meta["y_m"], meta["z_m"]
+    nodes = {n["iz"] * len(ys) + n["iy"]: n for n in meta["nodes"]}
+    s = _node(ys, zs, nodes, start, fieldname)
+    adj_j: dict = {}
+    adj_e: dict = {}
+    for r in df.itertuples(index=False):
+        if nodes[r.j]["forbidden"]:
+            continue
+        adj_j.setdefault(r.i, []).append((1.0, r.j, None))
+        e = float(r.winch_energy_J)
+        if math.isfinite(e) and e >= 0:
+            adj_e.setdefault(r.i, []).append((e, r.j, None))
+    fewest, _ = _dijkstra(adj_j, s)
+    least, _ = _dijkstra(adj_e, s)
+    rows = [{"y_m": n["y_m"], "z_m": n["z_m"], "fewest_jumps": float(fewest[k][1]) if k in fewest else math.nan,
+             "least_energy_J": float(least[k][0]) if k in least else math.nan,
+             "forbidden": bool(n["forbidden"]), "excluded": n.get("excluded") or ""}
+            for k, n in sorted(nodes.items())]
+    dy = float(np.min(np.diff(sorted(ys)))) if len(ys) > 1 else 1.0
+    dz = float(np.min(np.diff(sorted(zs)))) if len(zs) > 1 else 1.0
+    return JumpMap(start=(ys[s % len(ys)], zs[s // len(ys)]), mu=mu, nodes=pd.DataFrame(rows), cell_area_m2=dy * dz)
