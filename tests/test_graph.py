@@ -342,3 +342,17 @@ def test_route_reach_prints_the_area_per_jump_count(tiny_graph):
     assert [r["jumps"] for r in d["reach"]] == [1, 2] and len(d["nodes"]) == 9
     res = CliRunner().invoke(main, ["route", str(out), "--from", "2", "-8"])
     assert res.exit_code == 2 and "--to" in res.stderr
+
+
+def test_plot_route_writes_a_figure(tiny_graph, tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    png = tmp_path / "route.png"
+    res = CliRunner().invoke(main, ["plot", "route", str(out), "--from", "2", "-8", "--to", "0", "-10", "-o", str(png)])
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    res = CliRunner().invoke(main, ["plot", "route", str(out), "--from", "2", "-8", "-o", str(tmp_path / "r.txt")])
+    assert res.exit_code == 2 and not (tmp_path / "r.txt").exists()

@@ -123,7 +123,8 @@ def _view_options(func):
 @click.group("plot")
 def plot():
     """Figures of a sweep (map, side, slices, miss, wall, volume, mu-threshold, friction, study)
-    or of plans (jump, targets).  Each reads the dataset PATH (or plan files) and writes one
+    or of plans (jump, targets), or a route over a jump graph (route).  Each reads the dataset PATH
+    (or plan files, or a graph folder) and writes one
     figure, -o FILE (.png, .pdf or .svg); the same figures from Python: clio_reach.plot_map(df),
     clio_reach.plot_plan(plan, cfg), ..."""
 
@@ -397,3 +398,33 @@ def study_cmd(results, reference, reference_label, quantity, output):
     except OSError as exc:
         raise OutputError(csv_path.parent, exc) from None
     _written(*written, csv_path, md_path)
+
+
+@plot.command("route")
+@click.argument("graph_dir", type=click.Path(path_type=Path))
+@click.option("--from", "start", nargs=2, type=float, required=True, metavar="Y Z", help="The start patch [m].")
+@click.option("--to", "goal", nargs=2, type=float, default=None, metavar="Y Z",
+              help="The goal patch [m] (without it: the k-jump map from --from alone).")
+@click.option("--minimize", default="energy", show_default=True, metavar="energy|jumps|time", help="The route's objective.")
+@click.option("--max-jumps", type=int, default=None, metavar="K", help="At most K jumps.")
+@mu_option(True, "Friction coefficient of the edges (default: the graph's only mu).")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Figure file (.png, .pdf, .svg).")
+def route_cmd(graph_dir, start, goal, minimize, max_jumps, mu, output):
+    """A route over a jump graph (clio-reach graph) in front view: the patches coloured by the fewest
+    jumps from --from, forbidden and obstacle patches marked, the route's jumps as numbered arcs."""
+
+    from ..config import load_config_text
+    from ..report.plot_route import plot_route
+    from ..sweeps.graph import read_graph_meta
+    from ..sweeps.route import find_route, jump_map
+
+    check_output_file(output)
+    plots.figure_format(output)
+    m = jump_map(graph_dir, tuple(start), mu)
+    r = None if goal is None else find_route(graph_dir, tuple(start), tuple(goal), minimize, max_jumps, m.mu)
+    text = read_graph_meta(graph_dir).get("config_toml")
+    cfg = load_config_text(text) if text else None
+    _written(_save(plot_route(m, r, config_anchors(cfg)), output))
+    if r is not None and not r.found:
+        click.echo(f"no route to ({r.goal[0]:g}, {r.goal[1]:g}) m: the map alone; the closest patch reached is "
+                   f"({r.closest[0][0]:g}, {r.closest[0][1]:g}) m", err=True)
