@@ -356,3 +356,25 @@ def test_plot_route_writes_a_figure(tiny_graph, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     res = CliRunner().invoke(main, ["plot", "route", str(out), "--from", "2", "-8", "-o", str(tmp_path / "r.txt")])
     assert res.exit_code == 2 and not (tmp_path / "r.txt").exists()
+
+
+def test_a_route_replayed_end_to_end_is_certified(tiny_graph):
+    import clio_reach
+    from clio_reach.sweeps.route_replay import replay_route
+
+    cfg, out, _ = tiny_graph
+    best = None
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a != b:
+                r = clio_reach.route(out, a, b)
+                if r.found and (best is None or len(r.jumps) > len(best.jumps)):
+                    best = r
+    assert best is not None and len(best.jumps) >= 2
+    rep = replay_route(out, best)
+    assert len(rep.jumps) == len(best.jumps)
+    assert rep.jumps[0].p0_m == pytest.approx(best.jumps[0]["p0_m"])
+    for j1, j2 in zip(rep.jumps, rep.jumps[1:]):
+        assert j2.p0_m == j1.land_m          # each jump lifts off where the one before landed
+    assert rep.certified == (all(j.status == "reachable" for j in rep.jumps) and rep.final_error_m <= 0.01)
+    assert rep.certified, rep.as_dict()

@@ -69,8 +69,11 @@ def graph(config_path, out, jobs, mu_list, backend, scheduler, progress, quiet):
 @mu_option(True, "Friction coefficient of the edges (default: the graph's only mu).")
 @click.option("--reach", is_flag=True,
               help="Instead of one route: the k-jump map from --from (the patches and wall area reached in <= k jumps).")
+@click.option("--replay", is_flag=True,
+              help="Replay the route end to end: each jump planned again from the previous replayed landing "
+                   "(exit 1 when it is not certified).")
 @click.option("--json", "as_json", is_flag=True, help="Print the route (or the map) as one JSON object.")
-def route(path, start, goal, minimize, max_jumps, mu, reach, as_json):
+def route(path, start, goal, minimize, max_jumps, mu, reach, replay, as_json):
     """The best sequence of jumps from one patch to another over the stored jump graph PATH (exact:
     Dijkstra over its verified edges; forbidden patches are never a landing).  Exit 1 when no route
     exists (within --max-jumps), naming the closest patch reached.  With --reach: the fewest jumps
@@ -96,10 +99,23 @@ def route(path, start, goal, minimize, max_jumps, mu, reach, as_json):
     if goal is None:
         raise InputError("--to", "(missing)", "Y Z of the goal patch (or --reach for the k-jump map)")
     r = find_route(path, tuple(start), tuple(goal), minimize, max_jumps, mu)
+    rep = None
+    if replay and r.found:
+        from ..sweeps.route_replay import replay_route
+
+        rep = replay_route(path, r)
     if as_json:
-        click.echo(json.dumps(r.as_dict()))
+        d = r.as_dict()
+        if rep is not None:
+            d["replay"] = rep.as_dict()
+        click.echo(json.dumps(d))
     else:
         click.echo(format_route(r))
+        if rep is not None:
+            click.echo(format_replay(rep))
+    if rep is not None and not rep.certified:
+        click.echo("clio-reach: the route replayed end to end is not certified (see the replay's lines)", err=True)
+        sys.exit(1)
     if not r.found:
         cy, cz = r.closest[0]
         within = "" if max_jumps is None else f" within {max_jumps} jump(s)"
@@ -127,4 +143,18 @@ def format_route(r) -> str:
     t = r.totals()
     lines.append(f"total: {t['jumps']} jump(s), winch energy {t['winch_energy_J']:.2f} J, flight time {t['tf_s']:.3f} s, "
                  f"landing cost {t['landing_cost']:.3g}")
+    return "\n".join(lines)
+
+
+def format_replay(rep) -> str:
+    """The route replayed end to end: one line per jump (its verdict, where it landed, how far
+    from the node's point) and whether it is certified."""
+    lines = ["replayed end to end (each jump from the previous replayed landing):"]
+    for k, j in enumerate(rep.jumps, 1):
+        lines.append(f"{k:>3}  from ({j.p0_m[0]:.4f}, {j.p0_m[1]:.4f}, {j.p0_m[2]:.4f}) m: {j.status}, lands "
+                     f"{j.error_m:.2e} m from the patch's point, {j.winch_energy_J:.2f} J ({j.warm_start})")
+    verdict = "certified" if rep.certified else "NOT certified"
+    lines.append(f"{verdict}: every jump verified and the last landing {rep.final_error_m:.2e} m from the goal "
+                 f"(tolerance {rep.tol_m:g} m)" if rep.certified else
+                 f"{verdict}: a jump did not verify, or the last landing is farther than {rep.tol_m:g} m from the goal")
     return "\n".join(lines)
