@@ -6,5 +6,8 @@ dispatched to workers, :mod:`~clio_reach.sweeps.dispatch`, :mod:`~clio_reach.swe
 the frontier's refinement (:mod:`~clio_reach.sweeps.refine`), growing the grid
 (:mod:`~clio_reach.sweeps.grow`), studies over a config field (:mod:`~clio_reach.sweeps.study`),
 the store and its dataset format (:mod:`~clio_reach.sweeps.store`, :mod:`~clio_reach.sweeps.dataset`)
-and the summaries (:mod:`~clio_reach.sweeps.summary`).  Uses :mod:`clio_reach.config` and below.
+the summaries (:mod:`~clio_reach.sweeps.summary`), and the jump graph of a wall
+(:mod:`~clio_reach.sweeps.graph`: every jump between landing patches, grown outward from each
+lift-off node) with its routes (:mod:`~clio_reach.sweeps.route`: exact shortest paths, k-jump
+maps; :mod:`~clio_reach.sweeps.route_replay`: a route replayed end to end).  Uses :mod:`clio_reach.config` and below.
 """
