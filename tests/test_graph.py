@@ -378,3 +378,23 @@ def test_a_route_replayed_end_to_end_is_certified(tiny_graph):
         assert j2.p0_m == j1.land_m          # each jump lifts off where the one before landed
     assert rep.certified == (all(j.status == "reachable" for j in rep.jumps) and rep.final_error_m <= 0.01)
     assert rep.certified, rep.as_dict()
+
+
+def test_the_graph_metadata_marks_forbidden_and_costed_patches(tmp_path):
+    import json
+
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import GRAPH_FILE, graph_config, node_points, read_graph_meta, write_graph_meta
+
+    (tmp_path / "g.toml").write_text(TINY + "cost = [[0.0, 5.0, inf], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]\n"
+                                     "forbidden = [{ y_m = [0.0, 0.0], z_m = [-8.0, -8.0] }]\n")
+    cfg = load_config(tmp_path / "g.toml")
+    g = graph_config(cfg)
+    write_graph_meta(cfg, tmp_path / "out", node_points(g), {})
+    nodes = {(n["y_m"], n["z_m"]): n for n in read_graph_meta(tmp_path / "out")["nodes"]}
+    assert nodes[(2.0, -10.0)]["forbidden"] and nodes[(0.0, -8.0)]["forbidden"]
+    assert nodes[(1.0, -10.0)]["cost"] == 5.0 and not nodes[(1.0, -10.0)]["forbidden"]
+    assert sum(n["forbidden"] for n in nodes.values()) == 2
+    assert json.loads((tmp_path / "out" / GRAPH_FILE).read_text())["config_toml"] == cfg.source_text
+    with pytest.raises(InputError, match="graph folder"):
+        read_graph_meta(tmp_path)
