@@ -303,7 +303,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev) -
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
-    from .grid_chains import make_chains
+    from .grid_chains import grid_neighbours, make_chains
     from .runner import MuReport, _fill_holes, _steps, _store_excluded
 
     t0 = time.perf_counter()
@@ -323,12 +323,15 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev) -
         sols = load_warm_starts(store.root, mu, store.config_hash)
         status = _statuses(store, mu)
         mrep = MuReport(mu=mu)
+        tried: set = set()       # the targets planned in this run (a timeout is not retried for ever)
+        fill_tried: set = set()  # the (hole, neighbour) pairs a hole filling tried
         while True:
-            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep)
-            closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep)
+            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried)
+            closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep, tried=fill_tried)
             rep.holes_closed += closed
-            if closed:
-                status = _statuses(store, mu)
+            status = _statuses(store, mu)
+            fill_tried |= {(h, n) for h, st in status.items() if st != "reachable"
+                           for n in grid_neighbours(h, steps, ncfg) if n in sols}
             if not closed and not grown:
                 break
         rep.fill_tasks = mrep.fill_tasks
@@ -361,9 +364,10 @@ def _prev_seeds(gcfg, out: Path, prev, points, mu) -> dict:
     return load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
 
 
-def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep) -> bool:
+def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now) -> bool:
     """Rounds of growing outward from lift-off node ``key`` until no new target is reachable;
-    updates ``status`` and ``sols`` in place.  True when anything was planned."""
+    updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this run: none twice)
+    in place.  True when anything was planned."""
     from ..status import REACHABLE, RETRIED_ON_RESUME
     from .dispatch import RowBuffer, Task, plan_tasks
     from .grow import _neighbour_state
@@ -371,9 +375,8 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
 
     ny, nz = len(ncfg.sweep.grid.y_m), len(ncfg.sweep.grid.z_m)
     index = {v: k for k, v in at.items()}
-    tried_now: set = set()
     anything = False
-    first = True
+    first = not tried_now
     while True:
         sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
         new = []
