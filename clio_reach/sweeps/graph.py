@@ -19,10 +19,12 @@ with the store's dtypes.
 Building (per mu, per lift-off node, nodes in lattice order, Z outer): a node's point is the
 surface's front at its (Y, Z) plus the standoff, the robot at rest there.  Its edges *grow
 outward* from it, round by round, as ``sweep --grow`` grows a grid: the first round plans the
-node's lattice neighbours and the targets reachable from a lattice neighbour built before it (the
-neighbouring lift-off point: its region is nearly this one's, so one round in parallel replaces
-the many small rounds of growing from nothing), each of these with that neighbour's plan of the
-same target as its quick start; each later round the lattice neighbours of the targets found
+node's lattice neighbours and the region of a lattice neighbour built before it moved by the step
+between them (the neighbouring lift-off point: its region is nearly this one's, so one round in
+parallel replaces the many small rounds of growing from nothing), each with that neighbour's plan
+of the same relative jump, every position shifted by the step, as its quick start (a plan of the
+same target from the other lift-off point started 1 m off and converged worse than a cold
+start); each later round the lattice neighbours of the targets found
 reachable that are not planned yet, each warm-started from its reachable neighbour's plan (the
 one two steps in too: the secant predictor).  When a round finds nothing new,
 the unreached targets next to reachable ones are hole-filled from their reachable neighbours'
@@ -267,13 +269,14 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     write_graph_meta(cfg, out, points, excluded)
     lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if math.isfinite(costs[iz, iy]) and (iy, iz) not in excluded]
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
+    idx_pos = position_indices(gcfg)
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:
             built: set = set()
             for key in lifts:
                 iy, iz = key
                 prev = next((n for n in ((iy - 1, iz), (iy, iz - 1), (iy + 1, iz), (iy, iz + 1)) if n in built), None)
-                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prev)
+                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prev, idx_pos)
                 report.per_node.append(rep)
                 built.add(key)
                 if echo:
@@ -299,7 +302,7 @@ def _lattice_neighbours(key, ny, nz):
             if 0 <= iy + dy < ny and 0 <= iz + dz < nz]
 
 
-def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev) -> NodeReport:
+def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, idx_pos=None) -> NodeReport:
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
@@ -315,7 +318,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev) -
     admissible = {_k(p) for c in chains for p in c.targets}
     at = {k: _k(p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
     steps = (1.0, _steps(ys), _steps(zs))
-    seeds = _prev_seeds(gcfg, out, prev, points, mu)
+    seeds = _prev_seeds(gcfg, out, prev, key, points, mu, idx_pos)
     with store.lock():
         workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))
         done = store.done_keys()
@@ -351,17 +354,42 @@ def _statuses(store, mu) -> dict:
     return {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): str(r.status) for r in df.itertuples()}
 
 
-def _prev_seeds(gcfg, out: Path, prev, points, mu) -> dict:
-    """The plans of the node built before (a lattice neighbour of the next one, usually): the
-    quick starts of the same targets from the neighbouring lift-off point; {} without one."""
+def position_indices(gcfg) -> np.ndarray:
+    """The indices of the positions p [m] at every node of the NLP's decision vector (the
+    transcription's ``idx_states[:, :3]``; built once, symbolically, for the index map alone)."""
+    from ..jump.ocp import build_transcription
+
+    g = gcfg.sweep.grid
+    tr = build_transcription(gcfg.scene, gcfg.robot, gcfg.ocp, gcfg.weights, gcfg.checks.landing_radius_m,
+                             g.patch())
+    return np.asarray(tr.idx_states, int)[:, :3].ravel()
+
+
+def _prev_seeds(gcfg, out: Path, prev, key, points, mu, idx_pos) -> dict:
+    """The quick starts from the lift-off node ``prev`` built before ``key`` (a lattice
+    neighbour): each of its reachable plans, p0' -> t', moved by d = p0 - p0' (every position of
+    the trajectory shifted by d: the same jump, started from this node) as the start of the
+    target nearest t' + d on the lattice; {} without one.  The dynamics about the fixed anchors
+    differ a little; the solver corrects that from a start already at p0 and at the target."""
     from .dataset import load_warm_starts
 
-    if prev is None:
+    if prev is None or idx_pos is None:
         return {}
-    ncfg, text = node_config(gcfg, points[prev])
+    ncfg, _ = node_config(gcfg, points[prev])
     lat = gcfg.sweep.grid
     folder = out / node_dir_name(lat.y_m[prev[0]], lat.z_m[prev[1]])
-    return load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
+    sols = load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
+    d = np.asarray(points[key], float) - np.asarray(points[prev], float)
+    by_yz = {(_r(p[1]), _r(p[2])): _k(p) for p in points.values() if np.all(np.isfinite(p))}
+    out_seeds = {}
+    for t, (w, lam_x, lam_g) in sols.items():
+        target = by_yz.get((_r(t[1] + d[1]), _r(t[2] + d[2])))
+        if target is None or len(w) <= int(idx_pos.max()):
+            continue
+        w2 = np.array(w, float)
+        w2[idx_pos] += np.tile(d, len(idx_pos) // 3)
+        out_seeds[target] = (w2, lam_x, lam_g)
+    return out_seeds
 
 
 def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now) -> bool:
