@@ -22,9 +22,9 @@ outward* from it, round by round, as ``sweep --grow`` grows a grid: the first ro
 node's lattice neighbours and the region of a lattice neighbour built before it moved by the step
 between them (the neighbouring lift-off point: its region is nearly this one's, so one round in
 parallel replaces the many small rounds of growing from nothing), each with that neighbour's plan
-of the same relative jump, every position shifted by the step, as its quick start (a plan of the
-same target from the other lift-off point started 1 m off and converged worse than a cold
-start); each later round the lattice neighbours of the targets found
+of the same relative jump, every position shifted by the step, as its chain's previous plan (a
+plan of the same target from the other lift-off point started 1 m off and converged worse than a
+cold start); each later round the lattice neighbours of the targets found
 reachable that are not planned yet, each warm-started from its reachable neighbour's plan (the
 one two steps in too: the secant predictor).  When a round finds nothing new,
 the unreached targets next to reachable ones are hole-filled from their reachable neighbours'
@@ -392,6 +392,15 @@ def _prev_seeds(gcfg, out: Path, prev, key, points, mu, idx_pos) -> dict:
     return out_seeds
 
 
+def _moved(seeds, t):
+    """The chain state of target ``t`` from the neighbouring lift-off node's moved plan (its start
+    with a chain's iteration cap, :data:`clio_reach.jump.pipeline.CHAIN_MAX_ITER`: a moved plan
+    needs more than a plan at another mu), or None."""
+    from ..jump.warm_start import ChainState
+
+    return ChainState(sol=seeds[t], reached=True, sol_at=t) if t in seeds else None
+
+
 def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now) -> bool:
     """Rounds of growing outward from lift-off node ``key`` until no new target is reachable;
     updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this run: none twice)
@@ -427,7 +436,7 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
             return anything
         anything = True
         rep.rounds += 1
-        tasks = [Task("chain", [np.array(t)], [seeds.get(t)], state=_neighbour_state(t, sols, steps, ncfg))
+        tasks = [Task("chain", [np.array(t)], [None], state=_neighbour_state(t, sols, steps, ncfg) or _moved(seeds, t))
                  for t in sorted(new)]
         rep.planned += len(tasks)
         rows = RowBuffer(store, False, every=FLUSH_ROWS, on_existing="replace")
