@@ -36,7 +36,7 @@ MARKERS = {
 # in a subprocess)
 SWEEP_FIXTURES = {"small_results", "tiny_graph"}  # tiny_graph: tests/test_graph.py's jump graph
 # a call that runs a whole sweep (the engine, the API, a study, grow, refine, or the CLI's sweep)
-SWEEP_CALL = re.compile(r"\b(run_sweep|run_study|grow_sweep|run_refine|clio_reach\.sweep|api\.sweep)\(|"
+SWEEP_CALL = re.compile(r"\b(run_sweep|run_study|grow_sweep|run_refine|build_graph|tiny_two_ropes_graph|clio_reach\.sweep|api\.sweep)\(|"
                         r"\[\s*[\"']sweep[\"']")
 # tests of an otherwise quick file that a measurement of `make test-fast` found slow (the 25
 # longest, 12-250 s each on 2 cores at a load average of 15), by "file::name" prefix, and the

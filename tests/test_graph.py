@@ -398,3 +398,63 @@ def test_the_graph_metadata_marks_forbidden_and_costed_patches(tmp_path):
     assert json.loads((tmp_path / "out" / GRAPH_FILE).read_text())["config_toml"] == cfg.source_text
     with pytest.raises(InputError, match="graph folder"):
         read_graph_meta(tmp_path)
+
+
+TWO_ROPES = """
+name = "tiny-two-ropes-graph"
+[robot]
+mass_kg = 10.08
+[[robot.anchors]]
+position_m = [0.0, 0.0, 0.0]
+fr_min_N = 10.0
+fr_max_N = 90.0
+[[robot.anchors]]
+position_m = [0.0, 5.0, 0.0]
+fr_min_N = 10.0
+fr_max_N = 90.0
+[robot.leg]
+push = "3d"
+pulse = "box"
+fu_max_N = 600.0
+tth_s = 0.05
+[ocp]
+n_intervals = 20
+tf_max_s = 8.0
+[checks]
+landing_tol_m = 0.2
+[jump]
+p0_m = [0.24, 2.5, -6.0]
+[sweep]
+mu = [0.8]
+target_time_limit_s = 120.0
+[graph]
+y_m = [2.0, 3.0]
+z_m = [-7.0, -6.0]
+"""
+
+
+def tiny_two_ropes_graph(tmp_path):
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import build_graph
+
+    (tmp_path / "two.toml").write_text(TWO_ROPES)
+    cfg = load_config(tmp_path / "two.toml")
+    return cfg, build_graph(cfg, tmp_path / "g", jobs=1)
+
+
+def test_the_two_rope_robot_gets_its_graph_and_routes(tmp_path):
+    import pandas as pd
+
+    import clio_reach
+
+    cfg, rep = tiny_two_ropes_graph(tmp_path)
+    df = pd.read_parquet(tmp_path / "g")
+    ok = df[df["status"] == "reachable"]
+    assert rep.lift_offs == 4 and len(ok) >= 4
+    for r in ok.itertuples():   # every edge: both ropes' winch energies, their sum the row's
+        assert len(r.winch_energy_ropes_J) == 2
+        assert sum(r.winch_energy_ropes_J) == pytest.approx(r.winch_energy_J, rel=1e-9, abs=1e-9)
+    r0 = ok.iloc[0]
+    route = clio_reach.route(tmp_path / "g", (r0.p0_y_m, r0.p0_z_m), (r0.y_m, r0.z_m))
+    assert route.found and route.winch_energy_J <= r0.winch_energy_J + 1e-9
+    assert route.winch_energy_J == pytest.approx(sum(j["winch_energy_J"] for j in route.jumps))
