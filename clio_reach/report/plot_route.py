@@ -98,8 +98,9 @@ def plot_route(jump_map, route=None, anchors=()):
     ax.set_title(title, fontsize=7)
     cb = fig.colorbar(sm, ax=ax, shrink=0.8, ticks=range(0, k_top + 1))
     cb.set_label("fewest jumps from the start")
-    handles = [Rectangle((0, 0), 1, 1, facecolor=_UNREACHED, edgecolor="none", label="not reached"),
-               Rectangle((0, 0), 1, 1, facecolor=_EXCLUDED, edgecolor="none", label="inside an obstacle")]
+    handles = [Rectangle((0, 0), 1, 1, facecolor=_UNREACHED, edgecolor="none", label="not reached")]
+    if (nodes["excluded"] != "").any():
+        handles.append(Rectangle((0, 0), 1, 1, facecolor=_EXCLUDED, edgecolor="none", label="inside an obstacle"))
     if nodes["forbidden"].any():
         from matplotlib.lines import Line2D
 
