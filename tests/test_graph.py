@@ -1,0 +1,460 @@
+"""The jump graph (issue 35): ``[graph]`` parsed and checked, ``clio-reach graph`` on a tiny
+lattice (edges from every lift-off node, the Parquet store readable by pandas, resumable),
+``clio-reach route`` (Dijkstra over the stored verified edges: energy the sum of the stored
+edges', forbidden patches never landings, --max-jumps, exit codes)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from clio_reach.config import parse_config
+from clio_reach.errors import InputError
+
+BASE = {"name": "g", "jump": {"p0_m": [0.24, 0.0, -8.0]}}
+
+
+def _graph(**kw):
+    return parse_config({**BASE, "graph": {"y_m": [0.0, 1.0, 2.0], "z_m": [-9.0, -8.0], **kw}}, "g").graph
+
+
+def test_a_graph_section_gives_its_lattice_costs_and_forbidden_nodes():
+    g = _graph(cost=[[0.0, 1.0, math.inf], [0.0, 0.0, 2.5]], forbidden=[{"y_m": [0.0, 0.5], "z_m": [-8.0, -8.0]}])
+    assert g.y_m == (0.0, 1.0, 2.0) and g.z_m == (-9.0, -8.0) and g.lattice.standoff_m == 0.24
+    c = g.costs()
+    assert c.shape == (2, 3) and c[0, 1] == 1.0 and c[1, 2] == 2.5
+    assert math.isinf(c[0, 2]) and math.isinf(c[1, 0]) and np.isfinite(c).sum() == 4
+    assert g.node_of(1.0, -9.0) == (1, 0)
+    with pytest.raises(InputError, match="--to"):
+        g.node_of(0.5, -9.0, "--to")
+    assert parse_config(BASE, "g").graph is None
+
+
+def test_a_cost_file_npz_or_csv_is_read_over_the_lattice(tmp_path):
+    np.savez(tmp_path / "c.npz", cost=np.array([[0.0, 1.0, np.inf], [3.0, 0.0, 0.0]]))
+    (tmp_path / "c.csv").write_text("0,1,inf\n3,0,0\n")
+    for name in ("c.npz", "c.csv"):
+        g = parse_config({**BASE, "graph": {"y_m": [0.0, 1.0, 2.0], "z_m": [-9.0, -8.0], "cost": name}}, "g",
+                         base=tmp_path).graph
+        assert g.costs()[1, 0] == 3.0 and math.isinf(g.costs()[0, 2]), name
+
+
+@pytest.mark.parametrize("table, field", [
+    ({"cost": [[0.0, 1.0]]}, "graph.cost"),                                 # another shape
+    ({"cost": [[0.0, math.nan, 0.0], [0.0, 0.0, 0.0]]}, r"graph.cost\[0\]\[1\]"),
+    ({"cost": [[0.0, -1.0, 0.0], [0.0, 0.0, 0.0]]}, r"graph.cost\[0\]\[1\]"),
+    ({"cost": [["a", 0.0, 0.0], [0.0, 0.0, 0.0]]}, r"graph.cost\[0\]\[0\]"),
+    ({"cost": "no-such-file.npz"}, "graph.cost"),
+    ({"forbidden": [{"y_m": [1.0, 0.0], "z_m": [-9.0, -8.0]}]}, r"graph.forbidden\[0\].y_m"),
+    ({"forbidden": [{"y_m": [0.0, 1.0]}]}, r"graph.forbidden\[0\].z_m"),
+    ({"standoff_m": -0.1}, "graph.standoff_m"),
+    ({"y_m": [0.0, 0.0]}, "graph.y_m"),
+    ({"nodes": 3}, "graph.nodes"),
+])
+def test_bad_graph_input_names_its_field(table, field):
+    with pytest.raises(InputError, match=field):
+        _graph(**table)
+
+
+def test_a_cost_file_of_another_shape_is_refused(tmp_path):
+    (tmp_path / "c.csv").write_text("0,1\n3,0\n")
+    with pytest.raises(InputError, match="graph.cost.*2 x 3"):
+        parse_config({**BASE, "graph": {"y_m": [0.0, 1.0, 2.0], "z_m": [-9.0, -8.0], "cost": "c.csv"}}, "g",
+                     base=tmp_path)
+
+
+# --------------------------------------------------------------------------- a graph on a 3 x 3 lattice
+
+TINY = """
+name = "tiny-graph"
+[ocp]
+n_intervals = 20
+[checks]
+landing_tol_m = 0.2
+[jump]
+p0_m = [0.24, 0.0, -8.0]
+[sweep]
+mu = [0.7]
+target_time_limit_s = 120.0
+[graph]
+y_m = [0.0, 1.0, 2.0]
+z_m = [-10.0, -9.0, -8.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_graph(tmp_path_factory):
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import build_graph
+
+    d = tmp_path_factory.mktemp("graph")
+    (d / "tiny.toml").write_text(TINY)
+    cfg = load_config(d / "tiny.toml")
+    rep = build_graph(cfg, d / "g", jobs=1)
+    return cfg, d / "g", rep
+
+
+def _edges(out):
+    import pandas as pd
+
+    df = pd.read_parquet(out)
+    return df[df["status"] == "reachable"]
+
+
+def _energy_of(df, a, b) -> float:
+    sel = df[(np.isclose(df["p0_y_m"], a[0])) & (np.isclose(df["p0_z_m"], a[1]))
+             & (np.isclose(df["y_m"], b[0])) & (np.isclose(df["z_m"], b[1]))]
+    assert len(sel) == 1, (a, b, len(sel))
+    return float(sel["winch_energy_J"].iloc[0])
+
+
+def test_the_graph_stores_one_row_per_edge_tried_with_its_lift_off_point(tiny_graph):
+    import pandas as pd
+
+    from clio_reach import load_results
+
+    cfg, out, rep = tiny_graph
+    df = pd.read_parquet(out)
+    assert {"p0_x_m", "p0_y_m", "p0_z_m", "x_m", "y_m", "z_m", "status", "winch_energy_J"} <= set(df.columns)
+    nodes = {(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m}
+    assert {(r.p0_y_m, r.p0_z_m) for r in df.itertuples()} == nodes     # every node lifts off
+    assert np.allclose(df["p0_x_m"], 0.24) and np.allclose(df["x_m"], 0.24)  # on the wall, standing off it
+    for r in df.itertuples():   # the lift-off point of each row is its p0_m
+        assert np.allclose(r.p0_m, [r.p0_x_m, r.p0_y_m, r.p0_z_m])
+    assert rep.nodes == 9 and rep.lift_offs == 9 and rep.pairs == 72
+    assert rep.planned == int((df["status"] != "excluded").sum()) <= rep.pairs
+    assert (df["status"] == "reachable").sum() == rep.edges > 0
+    assert len(load_results(out)) == len(df)       # the store's reader reads the graph folder too
+
+
+def test_a_second_build_plans_nothing(tiny_graph):
+    from clio_reach.sweeps.graph import build_graph
+
+    cfg, out, _ = tiny_graph
+    rep = build_graph(cfg, out, jobs=1)
+    assert rep.planned == 0 and rep.solves == 0
+
+
+def _all_routes(df, ys, zs, forbidden=()):
+    """{(a, b): least energy} by Floyd-Warshall over the stored verified edges (independent of
+    clio_reach.sweeps.route)."""
+    nodes = [(y, z) for z in zs for y in ys]
+    best = {(a, b): (0.0 if a == b else math.inf) for a in nodes for b in nodes}
+    for r in df.itertuples():
+        b = (r.y_m, r.z_m)
+        if b not in forbidden:
+            best[((r.p0_y_m, r.p0_z_m), b)] = min(best[((r.p0_y_m, r.p0_z_m), b)], r.winch_energy_J)
+    for k in nodes:
+        for a in nodes:
+            for b in nodes:
+                if best[(a, k)] + best[(k, b)] < best[(a, b)]:
+                    best[(a, b)] = best[(a, k)] + best[(k, b)]
+    return best
+
+
+def test_route_energy_is_the_sum_of_its_stored_edges_and_the_least(tiny_graph):
+    import clio_reach
+
+    cfg, out, _ = tiny_graph
+    df = _edges(out)
+    best = _all_routes(df, cfg.graph.y_m, cfg.graph.z_m)
+    found = 0
+    for (a, b), e in best.items():
+        if a == b:
+            continue
+        r = clio_reach.route(out, a, b)
+        assert r.found == math.isfinite(e), (a, b)
+        if not r.found:
+            assert r.closest is not None and r.closest[1] > 0
+            continue
+        found += 1
+        assert r.jumps[0]["from_m"] == list(a) and r.jumps[-1]["to_m"] == list(b)
+        for j1, j2 in zip(r.jumps, r.jumps[1:]):
+            assert j1["to_m"] == j2["from_m"]
+        stored = sum(_energy_of(df, j["from_m"], j["to_m"]) for j in r.jumps)
+        assert r.winch_energy_J == pytest.approx(stored, rel=1e-12, abs=1e-12)
+        assert r.winch_energy_J == pytest.approx(e, rel=1e-9, abs=1e-9)
+        assert all(j["status"] == "reachable" for j in r.jumps)
+    assert found > 0
+
+
+def test_a_forbidden_patch_is_never_a_landing(tiny_graph, tmp_path):
+    import json
+    import shutil
+
+    import clio_reach
+    from clio_reach.sweeps.graph import GRAPH_FILE
+
+    cfg, out, _ = tiny_graph
+    df = _edges(out)
+    # the intermediate landing most used by the least-energy routes: forbid it
+    used = {}
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a != b:
+                r = clio_reach.route(out, a, b)
+                for j in r.jumps[:-1]:
+                    used[tuple(j["to_m"])] = used.get(tuple(j["to_m"]), 0) + 1
+    assert used, "no route of two jumps or more in the tiny graph"
+    banned = max(used, key=used.get)
+    copy = tmp_path / "g"
+    shutil.copytree(out, copy)
+    meta = json.loads((copy / GRAPH_FILE).read_text())
+    for n in meta["nodes"]:
+        if (n["y_m"], n["z_m"]) == banned:
+            n["forbidden"], n["cost"] = True, None
+    (copy / GRAPH_FILE).write_text(json.dumps(meta))
+    best = _all_routes(df, cfg.graph.y_m, cfg.graph.z_m, forbidden={banned})
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a == b or banned in (a, b):
+                continue
+            r = clio_reach.route(copy, a, b)
+            assert all(tuple(j["to_m"]) != banned for j in r.jumps)
+            assert r.found == math.isfinite(best[(a, b)])
+            if r.found:
+                assert r.winch_energy_J == pytest.approx(best[(a, b)], rel=1e-9, abs=1e-9)
+    with pytest.raises(InputError, match="start.*forbidden"):
+        clio_reach.route(copy, banned, (0.0, -8.0))
+
+
+def test_max_jumps_caps_the_route(tiny_graph):
+    import clio_reach
+
+    cfg, out, _ = tiny_graph
+    df = _edges(out)
+    pairs = [(a, b) for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+             for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m] if a != b]
+    checked = 0
+    for a, b in pairs:
+        free = clio_reach.route(out, a, b)
+        if not free.found:
+            continue
+        one = clio_reach.route(out, a, b, max_jumps=1)
+        direct = df[np.isclose(df["p0_y_m"], a[0]) & np.isclose(df["p0_z_m"], a[1])
+                    & np.isclose(df["y_m"], b[0]) & np.isclose(df["z_m"], b[1])]
+        assert one.found == (len(direct) == 1)
+        if one.found:
+            assert len(one.jumps) == 1 and one.winch_energy_J >= free.winch_energy_J - 1e-9
+        capped = clio_reach.route(out, a, b, max_jumps=len(free.jumps))
+        assert capped.found and capped.winch_energy_J == pytest.approx(free.winch_energy_J, rel=1e-12, abs=1e-12)
+        if len(free.jumps) > 1:
+            fewer = clio_reach.route(out, a, b, max_jumps=len(free.jumps) - 1)
+            assert not fewer.found or (len(fewer.jumps) < len(free.jumps)
+                                       and fewer.winch_energy_J >= free.winch_energy_J - 1e-9)
+            checked += 1
+        fewest = clio_reach.route(out, a, b, minimize="jumps")
+        assert len(fewest.jumps) <= len(free.jumps)
+    assert checked > 0
+
+
+def test_route_exit_codes(tiny_graph, tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    run = CliRunner().invoke
+    ok = None
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a == b:
+                continue
+            res = run(main, ["route", str(out), "--from", *map(str, a), "--to", *map(str, b), "--json"])
+            assert res.exit_code in (0, 1), res.output
+            if res.exit_code == 0 and ok is None:
+                ok = json.loads(res.stdout)
+            if res.exit_code == 1:
+                assert "closest patch reached" in res.stderr and "from the goal" in res.stderr
+    assert ok is not None and ok["found"] and ok["jumps"] and "winch_energy_J" in ok["jumps"][0]
+    assert ok["winch_energy_J"] == pytest.approx(sum(j["winch_energy_J"] for j in ok["jumps"]))
+    bad = [(["--from", "0.5", "-9", "--to", "0", "-8"], "--from"),
+           (["--from", "0", "-9", "--to", "0", "-8.5"], "--to"),
+           (["--from", "0", "-9", "--to", "0", "-8", "--minimize", "fast"], "--minimize"),
+           (["--from", "0", "-9", "--to", "0", "-8", "--max-jumps", "0"], "--max-jumps"),
+           (["--from", "0", "-9", "--to", "0", "-8", "--mu", "0.3"], "--mu")]
+    for args, field in bad:
+        res = run(main, ["route", str(out), *args])
+        assert res.exit_code == 2 and res.stderr.strip().startswith(f"clio-reach: error: {field}"), (args, res.stderr)
+        assert len(res.stderr.strip().splitlines()) == 1
+    res = run(main, ["route", str(tmp_path), "--from", "0", "-9", "--to", "0", "-8"])
+    assert res.exit_code == 2 and "graph folder" in res.stderr
+    (tmp_path / "nograph.toml").write_text("[jump]\np0_m = [0.24, 0.0, -8.0]\n")
+    res = run(main, ["graph", "--config", str(tmp_path / "nograph.toml"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "[graph]" in res.stderr and not (tmp_path / "o").exists()
+
+
+def test_nodes_behind_the_pillar_are_excluded_from_the_paper_routes_config():
+    from pathlib import Path
+
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import graph_config, node_exclusions, node_points
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "routes-paper.toml")
+    g = graph_config(cfg)
+    ex = node_exclusions(g, node_points(g))
+    lat = g.sweep.grid
+    got = {(lat.y_m[iy], lat.z_m[iz]) for iy, iz in ex}
+    assert got == {(y, z) for y in (1.0, 2.0) for z in (-9.0, -8.0, -7.0, -6.0)}
+    assert all("pillar" in why for why in ex.values())
+    assert g.sweep.mirror == "no" and g.sweep.grid.y_m == cfg.graph.y_m and g.graph is None
+
+
+def test_the_k_jump_map_agrees_with_the_routes(tiny_graph):
+    import clio_reach
+    from clio_reach.sweeps.route import jump_map
+
+    cfg, out, _ = tiny_graph
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        m = jump_map(out, a)
+        for r in m.nodes.itertuples():
+            b = (r.y_m, r.z_m)
+            if b == a:
+                assert r.fewest_jumps == 0 and r.least_energy_J == 0
+                continue
+            fewest = clio_reach.route(out, a, b, minimize="jumps")
+            assert fewest.found == np.isfinite(r.fewest_jumps)
+            if fewest.found:
+                assert len(fewest.jumps) == r.fewest_jumps
+                least = clio_reach.route(out, a, b)
+                assert least.winch_energy_J == pytest.approx(r.least_energy_J, rel=1e-9, abs=1e-9)
+        table = m.reach_by_jumps(3)
+        assert list(table["jumps"]) == [1, 2, 3] and table["area_m2"].is_monotonic_increasing
+        assert table["patches"].iloc[-1] <= int(np.isfinite(m.nodes["fewest_jumps"]).sum()) - 1
+        assert np.allclose(table["area_m2"], table["patches"] * 1.0)   # 1 m x 1 m patches
+
+
+def test_route_reach_prints_the_area_per_jump_count(tiny_graph):
+    import json
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    res = CliRunner().invoke(main, ["route", str(out), "--from", "2", "-8", "--reach", "--max-jumps", "2", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert [r["jumps"] for r in d["reach"]] == [1, 2] and len(d["nodes"]) == 9
+    res = CliRunner().invoke(main, ["route", str(out), "--from", "2", "-8"])
+    assert res.exit_code == 2 and "--to" in res.stderr
+
+
+def test_plot_route_writes_a_figure(tiny_graph, tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    png = tmp_path / "route.png"
+    res = CliRunner().invoke(main, ["plot", "route", str(out), "--from", "2", "-8", "--to", "0", "-10", "-o", str(png)])
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    res = CliRunner().invoke(main, ["plot", "route", str(out), "--from", "2", "-8", "-o", str(tmp_path / "r.txt")])
+    assert res.exit_code == 2 and not (tmp_path / "r.txt").exists()
+
+
+def test_a_route_replayed_end_to_end_is_certified(tiny_graph):
+    import clio_reach
+    from clio_reach.sweeps.route_replay import replay_route
+
+    cfg, out, _ = tiny_graph
+    best = None
+    for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+        for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]:
+            if a != b:
+                r = clio_reach.route(out, a, b)
+                if r.found and (best is None or len(r.jumps) > len(best.jumps)):
+                    best = r
+    assert best is not None and len(best.jumps) >= 2
+    rep = replay_route(out, best)
+    assert len(rep.jumps) == len(best.jumps)
+    assert rep.jumps[0].p0_m == pytest.approx(best.jumps[0]["p0_m"])
+    for j1, j2 in zip(rep.jumps, rep.jumps[1:]):
+        assert j2.p0_m == j1.land_m          # each jump lifts off where the one before landed
+    assert rep.certified == (all(j.status == "reachable" for j in rep.jumps) and rep.final_error_m <= 0.01)
+    assert rep.certified, rep.as_dict()
+
+
+def test_the_graph_metadata_marks_forbidden_and_costed_patches(tmp_path):
+    import json
+
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import GRAPH_FILE, graph_config, node_points, read_graph_meta, write_graph_meta
+
+    (tmp_path / "g.toml").write_text(TINY + "cost = [[0.0, 5.0, inf], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]\n"
+                                     "forbidden = [{ y_m = [0.0, 0.0], z_m = [-8.0, -8.0] }]\n")
+    cfg = load_config(tmp_path / "g.toml")
+    g = graph_config(cfg)
+    write_graph_meta(cfg, tmp_path / "out", node_points(g), {})
+    nodes = {(n["y_m"], n["z_m"]): n for n in read_graph_meta(tmp_path / "out")["nodes"]}
+    assert nodes[(2.0, -10.0)]["forbidden"] and nodes[(0.0, -8.0)]["forbidden"]
+    assert nodes[(1.0, -10.0)]["cost"] == 5.0 and not nodes[(1.0, -10.0)]["forbidden"]
+    assert sum(n["forbidden"] for n in nodes.values()) == 2
+    assert json.loads((tmp_path / "out" / GRAPH_FILE).read_text())["config_toml"] == cfg.source_text
+    with pytest.raises(InputError, match="graph folder"):
+        read_graph_meta(tmp_path)
+
+
+TWO_ROPES = """
+name = "tiny-two-ropes-graph"
+[robot]
+mass_kg = 10.08
+[[robot.anchors]]
+position_m = [0.0, 0.0, 0.0]
+fr_min_N = 10.0
+fr_max_N = 90.0
+[[robot.anchors]]
+position_m = [0.0, 5.0, 0.0]
+fr_min_N = 10.0
+fr_max_N = 90.0
+[robot.leg]
+push = "3d"
+pulse = "box"
+fu_max_N = 600.0
+tth_s = 0.05
+[ocp]
+n_intervals = 20
+tf_max_s = 8.0
+[checks]
+landing_tol_m = 0.2
+[jump]
+p0_m = [0.24, 2.5, -6.0]
+[sweep]
+mu = [0.8]
+target_time_limit_s = 120.0
+[graph]
+y_m = [2.0, 3.0]
+z_m = [-7.0, -6.0]
+"""
+
+
+def tiny_two_ropes_graph(tmp_path):
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import build_graph
+
+    (tmp_path / "two.toml").write_text(TWO_ROPES)
+    cfg = load_config(tmp_path / "two.toml")
+    return cfg, build_graph(cfg, tmp_path / "g", jobs=1)
+
+
+def test_the_two_rope_robot_gets_its_graph_and_routes(tmp_path):
+    import pandas as pd
+
+    import clio_reach
+
+    cfg, rep = tiny_two_ropes_graph(tmp_path)
+    df = pd.read_parquet(tmp_path / "g")
+    ok = df[df["status"] == "reachable"]
+    assert rep.lift_offs == 4 and len(ok) >= 4
+    for r in ok.itertuples():   # every edge: both ropes' winch energies, their sum the row's
+        assert len(r.winch_energy_ropes_J) == 2
+        assert sum(r.winch_energy_ropes_J) == pytest.approx(r.winch_energy_J, rel=1e-9, abs=1e-9)
+    r0 = ok.iloc[0]
+    route = clio_reach.route(tmp_path / "g", (r0.p0_y_m, r0.p0_z_m), (r0.y_m, r0.z_m))
+    assert route.found and route.winch_energy_J <= r0.winch_energy_J + 1e-9
+    assert route.winch_energy_J == pytest.approx(sum(j["winch_energy_J"] for j in route.jumps))
