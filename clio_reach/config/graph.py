@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..physics.targets import SurfaceGrid
+from .surface_grid import _surface_grid
 from .values import _check_keys, _coord
 
 GRAPH_KEYS = ("cost", "forbidden")
@@ -98,8 +99,6 @@ def _axis_text(values) -> str:
 def parse_graph(table, scene, base=None) -> GraphSettings | None:
     """``[graph]`` (None when absent); ``base``: the folder a cost file's relative path is
     resolved against (the config's)."""
-    from .sweep import _surface_grid
-
     if table is None:
         return None
     if not isinstance(table, dict):

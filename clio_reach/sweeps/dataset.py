@@ -501,9 +501,7 @@ def load_results(path, columns=None, mu=None, status=None, *, written=None) -> p
     (:mod:`clio_reach.sweeps.graph`) reads as the rows of all its lift-off nodes' datasets."""
     root = Path(path)
     _check_dataset_path(root, "PATH")
-    if (root / "_clio_reach_graph.json").is_file():  # a jump graph: its lift-off nodes' datasets
-        from .graph import load_graph
-
+    if is_graph(root):  # a jump graph (clio_reach.sweeps.graph): its lift-off nodes' datasets
         return load_graph(root, columns=columns, mu=mu, status=status)
     if columns is not None:
         columns = [columns] if isinstance(columns, str) else list(columns)
@@ -603,3 +601,50 @@ def dataset_metadata(path) -> dict:
         raise InputError("PATH", str(root), "a results folder written by clio-reach sweep",
                          "no readable dataset metadata in it")
     return dict(meta)
+
+
+# --- a jump graph's folder (clio_reach.sweeps.graph writes it): read as its nodes' datasets -----
+
+GRAPH_FILE = "_clio_reach_graph.json"
+GRAPH_FORMAT = "clio-reach-graph"
+
+
+def read_graph_meta(out) -> dict:
+    """The graph's metadata (:func:`clio_reach.sweeps.graph.write_graph_meta`); InputError when
+    ``out`` holds no graph."""
+    p = Path(out) / GRAPH_FILE
+    try:
+        meta = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise InputError("DIR", str(out), "a graph folder written by clio-reach graph",
+                         f"no readable {GRAPH_FILE} in it") from None
+    if not isinstance(meta, dict) or meta.get("format") != GRAPH_FORMAT:
+        raise InputError("DIR", str(out), "a graph folder written by clio-reach graph", f"{GRAPH_FILE} is not a graph's")
+    return meta
+
+
+def is_graph(path) -> bool:
+    return (Path(path) / GRAPH_FILE).is_file()
+
+
+def load_graph(out, columns=None, mu=None, status=None):
+    """Every edge tried of the graph in ``out``: one DataFrame of the node datasets' rows
+    (:func:`clio_reach.sweeps.dataset.load_results`' columns and dtypes, ``p0_x_m``, ``p0_y_m``,
+    ``p0_z_m`` the lift-off point), sorted by lift-off point then target."""
+    meta = read_graph_meta(out)
+    cols = None if columns is None else list(dict.fromkeys([*([columns] if isinstance(columns, str) else columns),
+                                                            "p0_x_m", "p0_y_m", "p0_z_m"]))
+    frames = []
+    for n in meta["nodes"]:
+        d = Path(out) / n["dir"]
+        if d.is_dir():
+            frames.append(load_results(d, columns=cols, mu=mu, status=status))
+    if not frames:
+        return load_results_empty(cols)
+    df = pd.concat(frames, ignore_index=True)
+    return df.sort_values(["mu", "p0_y_m", "p0_z_m", "y_m", "z_m"], kind="stable").reset_index(drop=True)
+
+
+def load_results_empty(columns):
+    """An empty DataFrame of ``columns`` (default: every column of the store)."""
+    return pd.DataFrame({c: [] for c in (columns or COLUMN_NAMES)})

@@ -53,9 +53,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .dataset import GRAPH_FILE, GRAPH_FORMAT, is_graph, load_graph, load_results_empty, read_graph_meta  # noqa: F401
 
-GRAPH_FILE = "_clio_reach_graph.json"
-GRAPH_FORMAT = "clio-reach-graph"
 GRAPH_VERSION = 1
 FLUSH_ROWS = 64  # rows are stored at least this often
 _R = 6
@@ -198,53 +197,6 @@ def write_graph_meta(cfg, out: Path, points: dict, excluded: dict) -> None:
             "nodes": nodes}
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out / GRAPH_FILE, json.dumps(meta, indent=1).encode("utf-8"))
-
-
-def read_graph_meta(out) -> dict:
-    """The graph's metadata (:func:`write_graph_meta`); InputError when ``out`` holds no graph."""
-    p = Path(out) / GRAPH_FILE
-    try:
-        meta = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        raise InputError("DIR", str(out), "a graph folder written by clio-reach graph",
-                         f"no readable {GRAPH_FILE} in it") from None
-    if not isinstance(meta, dict) or meta.get("format") != GRAPH_FORMAT:
-        raise InputError("DIR", str(out), "a graph folder written by clio-reach graph", f"{GRAPH_FILE} is not a graph's")
-    return meta
-
-
-def is_graph(path) -> bool:
-    return (Path(path) / GRAPH_FILE).is_file()
-
-
-def load_graph(out, columns=None, mu=None, status=None):
-    """Every edge tried of the graph in ``out``: one DataFrame of the node datasets' rows
-    (:func:`clio_reach.sweeps.dataset.load_results`' columns and dtypes, ``p0_x_m``, ``p0_y_m``,
-    ``p0_z_m`` the lift-off point), sorted by lift-off point then target."""
-    import pandas as pd
-
-    from .dataset import load_results
-
-    meta = read_graph_meta(out)
-    cols = None if columns is None else list(dict.fromkeys([*([columns] if isinstance(columns, str) else columns),
-                                                            "p0_x_m", "p0_y_m", "p0_z_m"]))
-    frames = []
-    for n in meta["nodes"]:
-        d = Path(out) / n["dir"]
-        if d.is_dir():
-            frames.append(load_results(d, columns=cols, mu=mu, status=status))
-    if not frames:
-        return load_results_empty(cols)
-    df = pd.concat(frames, ignore_index=True)
-    return df.sort_values(["mu", "p0_y_m", "p0_z_m", "y_m", "z_m"], kind="stable").reset_index(drop=True)
-
-
-def load_results_empty(columns):
-    import pandas as pd
-
-    from .dataset import COLUMN_NAMES
-
-    return pd.DataFrame({c: [] for c in (columns or COLUMN_NAMES)})
 
 
 # --- building -----------------------------------------------------------------------------------------
