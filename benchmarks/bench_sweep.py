@@ -284,10 +284,11 @@ def bench_as_shipped(baseline: Path, jobs: int, rounds: int, ropes: bool, small:
             runs = {"baseline": [], "empty cache": [], "cached": []}
             for i in range(rounds):
                 cache = d / f"cache-{label[:7]}-{i}"
+                here = d / f"{label[:7]}-{i}"   # each workload's own folders (a study writes one per value)
                 if base is not None:
-                    runs["baseline"].append(_sweep_process(baseline, base, jobs, d / f"b{i}", d / "base-cache"))
-                runs["empty cache"].append(_sweep_process(ROOT, ours, jobs, d / f"e{i}", cache))
-                runs["cached"].append(_sweep_process(ROOT, ours, jobs, d / f"c{i}", cache))
+                    runs["baseline"].append(_sweep_process(baseline, base, jobs, here / "b", d / "base-cache"))
+                runs["empty cache"].append(_sweep_process(ROOT, ours, jobs, here / "e", cache))
+                runs["cached"].append(_sweep_process(ROOT, ours, jobs, here / "c", cache))
             _shipped_table(label, ours, base, runs, jobs, rounds)
     load = os.getloadavg()
     print(f"\nload average at the end: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
