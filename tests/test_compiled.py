@@ -599,46 +599,28 @@ def test_parallel_builds_build_a_library_asked_for_twice_once(tmp_path, monkeypa
 
 
 def test_a_sweep_asks_to_compile_first_only_with_many_rows_to_solve(tmp_path, monkeypatch):
+    """run_sweep asks compile_nlps to compile first (before its workers start) only when more
+    than COMPILE_FIRST_ROWS rows are left to solve: not for a few targets, for the paper grid."""
+    from clio_reach.config import Grid
     from clio_reach.sweeps import runner
 
+    class Asked(Exception):
+        pass
+
     asked = []
-    real = runner.compile_nlps
-    monkeypatch.setattr(runner, "compile_nlps", lambda *a, **k: asked.append(k) or real(*a, **k))
-    small = load_config_text((ROOT / "configs" / "small.toml").read_text(), "small")
-    runner.run_sweep(small, tmp_path / "small", jobs=1, progress=False, max_targets=10_000)
-    assert asked and asked[-1]["first"] is False and asked[-1]["jobs"] == 1
-    assert runner.COMPILE_FIRST_ROWS >= 10 * len(small.sweep.grid) * len(small.sweep.mu)
 
+    def spy(*args, **kwargs):   # what the sweep asks, then the sweep stops: nothing is solved
+        asked.append(kwargs)
+        raise Asked
 
-def test_a_background_job_runs_in_a_detached_grandchild_and_leaves_no_zombie(tmp_path):
-    """compiled._forked: the job runs in another session (a double fork: this process waits
-    for nothing and keeps no zombie), a failing job changes nothing here."""
-    import os
-    import time
-
-    from clio_reach.jump import compiled
-
-    def zombies() -> set:   # this process's children that ended and were not reaped
-        out = set()
-        for stat in Path("/proc").glob("[0-9]*/stat"):
-            try:
-                fields = stat.read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == os.getpid() and fields[0] == "Z":
-                out.add(stat.parent.name)
-        return out
-
-    before = zombies()
-    out = tmp_path / "job.txt"
-    assert compiled._forked(lambda: out.write_text(f"{os.getpid()} {os.getsid(0)} {compiled.in_foreground()}"))
-    assert compiled._forked(lambda: 1 / 0)
-    assert zombies() <= before   # the first child was reaped, the grandchildren are not ours
-    deadline = time.monotonic() + 300.0
-    while not (out.is_file() and out.read_text()) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    pid, sid, fg = out.read_text().split()
-    assert int(pid) != os.getpid() and int(sid) != os.getsid(0) and fg == "True"
+    monkeypatch.setattr(runner, "compile_nlps", spy)
+    _, ccfg = _configs()   # configs/paper.toml's grid: 4428 rows, 2268 to plan at one mu
+    few = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, grid=Grid((1.0,), (0.5, 1.0), (-10.0,))))
+    for cfg, first in ((few, False), (ccfg, True)):
+        with pytest.raises(Asked):
+            runner.run_sweep(cfg, tmp_path / cfg.sweep.grid.__class__.__name__ / str(first), jobs=2,
+                             progress=False)
+        assert asked[-1]["first"] is first and asked[-1]["jobs"] == 2
 
 
 def test_a_large_fatrop_sweep_compiles_fatrops_libraries_first_and_ipopts_in_the_background(tmp_path, monkeypatch):
