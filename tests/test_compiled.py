@@ -575,7 +575,7 @@ def test_a_large_sweep_compiles_its_nlps_first_together_and_a_small_one_in_the_b
     started = []
     with monkeypatch.context() as m:   # a sweep's client, not `clio-reach compile`
         m.setattr(compiled, "_foreground", False)
-        m.setattr(compiled, "detached", lambda code, payload: started.append(payload))
+        m.setattr(compiled, "in_background", lambda job: started.append(job) or True)
         assert runner.compile_nlps(ccfg, targets, jobs=2) == 0 and len(started) == 1   # small: detached
         assert not list(tmp_path.glob("*.so"))
         n = runner.compile_nlps(ccfg, targets, jobs=2, first=True)
@@ -638,11 +638,11 @@ def test_a_large_fatrop_sweep_compiles_fatrops_libraries_first_and_ipopts_in_the
     started = []
     with monkeypatch.context() as m:
         m.setattr(compiled, "_foreground", False)
-        m.setattr(compiled, "detached", lambda code, payload: started.append(payload))
+        m.setattr(compiled, "in_background", lambda job: started.append(job) or True)
         n = runner.compile_nlps(ccfg, targets, jobs=2, first=True)
     assert n == len(list(tmp_path.glob("*.fatrop.so"))) == len(list(tmp_path.glob("*.so"))) >= 1
     assert len(started) == 1   # IPOPT's, in the background
-    assert runner.compile_nlps(*started[0]) >= 1   # (what that process runs, here in the foreground)
+    assert started[0]() >= 1   # (what that process runs, here in the foreground)
     assert len(list(tmp_path.glob("*.so"))) > n and runner.compile_nlps(ccfg, targets, first=True) == 0
 
 
@@ -661,3 +661,35 @@ def test_a_build_folder_left_by_a_killed_compile_is_removed_by_a_later_one(tmp_p
     _, ccfg = _configs()
     make_planner(ccfg).solver.solver(False)   # compiles (the fixture's foreground)
     assert not stale.exists() and fresh.exists()   # another compile's may still be running
+
+
+def test_a_background_job_holds_none_of_this_process_s_locks(tmp_path):
+    """compiled.in_background closes the files it inherits: a lock this process holds (a
+    dataset's) is released when this process lets it go, even while the job still runs."""
+    import fcntl
+    import time
+
+    from clio_reach.jump import compiled
+
+    go, lock_path = tmp_path / "go", tmp_path / "held.lock"
+    held = open(lock_path, "w")  # noqa: SIM115 - closed below
+    fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+    started = tmp_path / "started"
+
+    def job():   # says it runs (its inherited files are closed by then), then waits to be told to end
+        started.write_text("yes")
+        deadline = time.monotonic() + 300.0
+        while not go.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    try:
+        assert compiled.in_background(job)
+        deadline = time.monotonic() + 300.0
+        while not started.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        held.close()
+        with open(lock_path, "w") as again:   # free at once: the job holds no copy of it
+            fcntl.flock(again, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        go.write_text("end")

@@ -121,34 +121,6 @@ def may_compile() -> bool:
     return _foreground or os.environ.get(NO_COMPILE_ENV) != "1"
 
 
-def detached(code: str, payload) -> None:
-    """Run the Python ``code`` in a detached process at a low priority (``nice``), in the
-    foreground mode there, with ``payload`` (pickled) as ``payload``: a compile that outlives
-    the run that asked for it, and that no one waits for.  Nothing when the cache is unusable."""
-    import pickle
-    import subprocess
-    import sys
-    import tempfile
-
-    folder = usable_cache()
-    if folder is None:
-        return
-    fd, path = tempfile.mkstemp(dir=folder, prefix=".job-", suffix=".pickle")
-    with os.fdopen(fd, "wb") as f:
-        pickle.dump(payload, f)
-    prog = ("import os, pickle, sys\n"
-            "os.nice(10)\n"
-            "from clio_reach.jump import compiled\n"
-            "with open(sys.argv[1], 'rb') as f:\n"
-            "    payload = pickle.load(f)\n"
-            "os.unlink(sys.argv[1])\n"
-            "with compiled.foreground():\n"
-            + "".join(f"    {line}\n" for line in code.splitlines()))
-    subprocess.Popen([sys.executable, "-c", prog, path], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                     stderr=subprocess.DEVNULL, start_new_session=True,
-                     env={**os.environ, NO_COMPILE_ENV: "0"})
-
-
 @contextlib.contextmanager
 def foreground():
     """Compile missing libraries in this process, waiting for them (``clio-reach compile``)."""
@@ -383,7 +355,7 @@ def _compile(so: Path, functions, what: str) -> Path | None:
     else None (no compiler, no usable cache, another process holds the lock, or compiling in the
     background).
 
-    The background process is a fork of this one (:func:`_forked`): it derives the functions
+    The background process is a fork of this one (:func:`in_background`): it derives the functions
     (``functions`` a callable), generates their C and compiles it, while this process goes on at
     once (generating the C of a fatrop NLP takes ~0.75 s, a third of a first ``solve``)."""
     import fcntl
@@ -413,7 +385,7 @@ def _compile(so: Path, functions, what: str) -> Path | None:
         return None
     try:
         fd = lock.fileno()
-        if _forked(lambda: build(_generate(folder, functions), str(so), cc, lock_fd=fd)):
+        if in_background(lambda: build(_generate(folder, functions), str(so), cc, lock_fd=fd), keep_fd=fd):
             logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then",
                            what, folder)
     finally:
@@ -444,12 +416,14 @@ BACKGROUND_LIMIT_S = 1800   # a background compile still running after this is e
 STALE_BUILD_S = 6 * 3600    # a build folder this old belongs to no running compile [s]: removed
 
 
-def _forked(job) -> bool:
+def in_background(job, keep_fd: int | None = None) -> bool:
     """Run ``job()`` in a detached grandchild of this process (a double fork: no zombie is left,
     and this process waits only for the first child, which exits at once) at a low priority,
-    its output to /dev/null, in the foreground mode, ended after BACKGROUND_LIMIT_S; it leaves
-    with ``os._exit``, running none of this process's exit handlers.  False (nothing run) when
-    the fork fails."""
+    its output to /dev/null, no other file of this process open in it but ``keep_fd``, in the
+    foreground mode, ended after BACKGROUND_LIMIT_S; it leaves with ``os._exit``, running none
+    of this process's exit handlers.  False (nothing run) when
+    the fork fails.  Every compile that outlives the run that asked for it runs so (here, and
+    a sweep's client's, :func:`clio_reach.sweeps.runner.compile_nlps`)."""
     try:
         pid = os.fork()
     except OSError:
@@ -470,6 +444,12 @@ def _forked(job) -> bool:
         null = os.open(os.devnull, os.O_RDWR)
         for fd in (0, 1, 2):
             os.dup2(null, fd)
+        # none of this process's other files: a lock it holds (a dataset's, a test's) would be
+        # held by the compile too, for minutes, and a compile waiting for a library's lock that
+        # it holds through such a copy would wait for ever; ``keep_fd``: the lock handed over
+        keep = sorted({2, *(() if keep_fd is None else (keep_fd,))})
+        for lo, hi in zip(keep, [*keep[1:], os.sysconf("SC_OPEN_MAX")]):
+            os.closerange(lo + 1, hi)
         global _foreground
         _foreground = True
         job()

@@ -166,7 +166,7 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
     or ``first``: a large sweep, whose interpreted solves would cost more than waiting for the
     compiled ones) here, ``jobs`` compilers at a time, before the workers start (``first`` with
     fatrop: fatrop's libraries; IPOPT's, for its few cold solves, in the background); else in a
-    detached process (:func:`~clio_reach.jump.compiled.detached`), and the workers start at once,
+    detached process (:func:`~clio_reach.jump.compiled.in_background`), and the workers start at once,
     interpreted, and load each library as it appears (the same iterates either way).  Returns
     how many libraries it compiled here (not those another process was compiling meanwhile).
     ``p0_m`` [m]: the lift-off point (default the config's); ``intervals``: the transcriptions'
@@ -184,8 +184,8 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
         return 0
     import hashlib
 
-    from ..jump.compiled import (detached, foreground, in_foreground, may_compile, parallel_builds,
-                                 recording_libraries, stamp_libraries, stamped, working_compiler)
+    from ..jump.compiled import (foreground, in_background, in_foreground, may_compile, parallel_builds,
+                                 recording_libraries, stamp_libraries, stamped, usable_cache, working_compiler)
     from .provenance import package_source_hash
 
     p0_m = cfg.p0_m if p0_m is None else p0_m
@@ -195,17 +195,19 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
                            + np.asarray(targets, float).tobytes()).hexdigest()
     if stamped(stamp):
         return 0
+    def in_the_background():   # a detached process compiles what is missing, and stamps the sweep
+        if usable_cache() is not None:
+            in_background(lambda: compile_nlps(cfg, targets, p0_m, intervals))
+
     if not in_foreground() and not (first and may_compile() and working_compiler(notice=False) is not None):
-        if may_compile() and working_compiler() is not None:   # a detached process; the workers
-            detached("from clio_reach.sweeps.runner import compile_nlps\n"   # load each library
-                     "compile_nlps(*payload)", (cfg, targets, p0_m, intervals))   # as it appears
+        if may_compile() and working_compiler() is not None:   # the workers load each library as it appears
+            in_the_background()
         return 0
     later = first and not in_foreground() and cfg.ocp.solver == "fatrop"
     with foreground(), parallel_builds(jobs) as built:   # generated here, built together
         _nlp_libraries(cfg, targets, p0_m, intervals, ipopt=not later)
-    if later:   # IPOPT's derivatives (its few cold solves, 22 of 2491 in the default sweep): in the
-        detached("from clio_reach.sweeps.runner import compile_nlps\n"   # background, which stamps
-                 "compile_nlps(*payload)", (cfg, targets, p0_m, intervals))   # them all
+    if later:   # IPOPT's derivatives (its few cold solves, 22 of 2491 in the default sweep)
+        in_the_background()
         return len(built)
     with foreground(), recording_libraries() as loaded:   # each one loaded (or, if one failed, built)
         expected = _nlp_libraries(cfg, targets, p0_m, intervals)
