@@ -342,6 +342,8 @@ def test_a_library_another_process_is_compiling_is_not_counted_as_compiled(tmp_p
     try:
         with monkeypatch.context() as m:   # a sweep's client (`clio-reach compile` would wait for the lock)
             m.setattr(compiled, "_foreground", False)
+            # (its background compile not started: it would race the count below for the lock)
+            m.setattr(compiled, "in_background", lambda job, keep_fd=None: True)
             assert compile_nlps(ccfg, [tuple(TARGET)], intervals=(ccfg.ocp.n_intervals,)) == 0
         assert not list(tmp_path.glob("*.so")) and not list(tmp_path.glob(".build-*"))
     finally:
