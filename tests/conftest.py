@@ -24,7 +24,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # The slow groups (registered in pyproject.toml's [tool.pytest.ini_options] markers), by test
 # file; "sweep" also goes to every test (or a fixture it uses) that runs a whole sweep.
 MARKERS = {
-    "faults": {"test_faults.py", "test_hard_limit.py", "test_dask.py", "test_hostile.py"},
+    "faults": {"test_faults.py", "test_hard_limit.py", "test_dask.py", "test_hostile.py", "test_hostile_workers.py"},
     "make": {"test_makefile.py"},
     "fullbody": {"test_fullbody.py", "test_patch_validate.py"},
     "fuzz": {"test_fuzz.py"},
@@ -97,8 +97,8 @@ def _runs_a_sweep(item) -> bool:
 # the longest files (a measurement of `make test`, 2 workers), run first: `make test` hands each
 # worker whole files (--dist loadfile), and the longest ones started last would leave one worker
 # alone at the end
-LONGEST_FILES = ("test_support_matrix.py", "test_compiled.py", "test_faults.py", "test_hostile.py",
-                 "test_fatrop.py", "test_wall.py", "test_sweep.py", "test_examples.py")
+LONGEST_FILES = ("test_hostile_workers.py", "test_support_matrix.py", "test_compiled.py", "test_faults.py",
+                 "test_hostile.py", "test_fatrop.py", "test_wall.py", "test_sweep.py", "test_examples.py")
 
 
 def pytest_collection_modifyitems(config, items):

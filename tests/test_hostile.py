@@ -1,13 +1,11 @@
 """Hostile input and faults, one group each (issue 33): a sweep killed while its pool starts,
 duplicated warnings, the jump length of several ropes, SIGTERM / SIGINT during grow, refine and
-study runs, SIGKILL of one worker during them (a worker killed while it sends its result
-included: it hung a grow run for good, loky's manager thread waiting for the rest of the
-message), a worker stopped past its time limit, a disk filling up (during compaction, during a
-grow round), two processes compiling the same NLP at once.  Each ends with exit 2 and one line,
-or its documented exit code (1: a write failed, 128 + signal: interrupted), and nothing is lost.
-The moments are waited for, never timed: the `hang-once` fault's marker says when a worker
-holds a target of the phase, and which one.  Hostile height maps: tests/test_wall.py; more
-faults: tests/test_faults.py; fuzzed configs: tests/test_fuzz.py."""
+study runs, a disk filling up (during compaction, during a grow round), two processes compiling
+the same NLP at once.  Each ends with exit 2 and one line, or its documented exit code (1: a
+write failed, 128 + signal: interrupted), and nothing is lost.  The moments are waited for, never
+timed: the `hang-once` fault's marker says when a worker holds a target of the phase, and which
+one.  Workers killed or stopped during these runs: tests/test_hostile_workers.py; hostile height
+maps: tests/test_wall.py; more faults: tests/test_faults.py; fuzzed configs: tests/test_fuzz.py."""
 
 from __future__ import annotations
 
@@ -308,6 +306,14 @@ def _complete(out: Path, phase: str) -> dict:
     return got
 
 
+def _end(proc):
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(30)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 @pytest.mark.parametrize("phase", list(PHASES))
 def test_a_signal_during_grow_refine_or_study_stops_cleanly_and_the_same_command_resumes(tmp_path, phase, sig):
@@ -446,185 +452,6 @@ def test_a_disk_filling_up_during_compaction_is_one_line_and_the_dataset_stays_r
     finally:
         if disk == "tmpfs":
             subprocess.run(["umount", "-l", str(root)], capture_output=True, timeout=30)
-
-
-# --- one worker killed, one stopped past its time limit -------------------------------------------
-
-def _loky_workers(pgid: int) -> list[int]:
-    return [p for p, state, _, group in _procs() if group == pgid and state not in "ZT"
-            and "LokyProcess" in _cmdline(p)]
-
-
-def _held_run(tmp_path, phase, fault="", sweep="", ocp=""):
-    """The run of PHASES[phase] started with the fault ``fault`` (``sweep`` and ``ocp``: more
-    lines of those tables), held until it stores its first row of that phase: (process,
-    command, out folder)."""
-    from .test_faults import FAULT_ENV, start
-
-    more, x, y, opts, _, folder, _ = PHASES[phase]
-    cfg = tmp_path / f"{phase}.toml"
-    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp=ocp, sweep=sweep))
-    out = tmp_path / "out"
-    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
-    proc = start(cmd, env={FAULT_ENV: fault} if fault else {})
-    deadline = time.monotonic() + 180
-    while not _has_rows(out / folder, phase):
-        assert proc.poll() is None, proc.communicate()[1]
-        assert time.monotonic() < deadline, f"no {phase} row stored"
-        time.sleep(0.2)
-    return proc, cmd, out
-
-
-def _end(proc):
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-    proc.wait(30)
-
-
-def test_a_worker_stopped_past_its_time_limit_during_a_refinement_is_ended_by_the_client(tmp_path):
-    """SIGSTOP of the workers while one holds a midpoint for ever (the `hang` fault: its own hard
-    deadline cannot fire in a stopped process): the client's watchdog kills them at the task's
-    budget plus its grace, the midpoint planned again hangs again and ends at its own deadline,
-    stored as 'timeout' (time limit); the run ends with exit 0 and the other rows planned; the
-    same command without the fault plans that midpoint and leaves no timeout.  Limits 4 s per
-    target and 2 s per solve, >10x a healthy solve of this config (~0.1-0.3 s)."""
-    from clio_reach.sweeps.store import load_results
-
-    held = PHASES["refine"][4]
-    proc, cmd, out = _held_run(tmp_path, "refine", fault=f"hang@any:{held}",
-                               sweep="target_time_limit_s = 4.0", ocp="max_wall_time_s = 2.0")
-    try:
-        stopped = _loky_workers(proc.pid)
-        assert stopped
-        for w in stopped:
-            os.kill(w, signal.SIGSTOP)
-        _, err = proc.communicate(timeout=300)
-        assert proc.returncode == 0, err
-        assert "Traceback" not in err
-        assert not any(_alive_pid(w) for w in stopped)
-    finally:
-        _end(proc)
-    df = load_results(out, columns=["status", "reason", "refine_level"])
-    x, y, z = (float(c) for c in held.split(","))
-    row = df[(df.x_m == x) & (df.y_m == y) & (df.z_m == z)]
-    assert list(row["status"]) == ["timeout"] and row["reason"].iloc[0].startswith("time limit")
-    assert len(df) == PHASES["refine"][-1]
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0, again.stderr
-    df = load_results(out, columns=["status"])
-    assert len(df) == PHASES["refine"][-1] and not (df["status"] == "timeout").any()
-
-
-def _alive_pid(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat[stat.rindex(")") + 2:].split()[0] != "Z"
-
-
-@pytest.mark.parametrize("victim", ["holder", "other"])
-@pytest.mark.parametrize("phase", list(PHASES))
-def test_sigkill_of_one_worker_during_grow_refine_or_study_replans_its_targets(tmp_path, phase, victim):
-    """SIGKILL of one worker (from outside: the OOM killer, an operator) while a worker holds a
-    target of the grow round, of the frontier's refinement or of the study's first value (the
-    `hang-once` fault: only that first task hangs): the worker holding it, or the other one.
-    The client sees the death (one warning line), re-runs the tasks in flight alone, and the run
-    ends with exit 0 and every target planned, none lost (``timeout`` / ``error``), the held
-    one included; the same command again plans nothing and changes no row.  (A kill that lands
-    while the worker sends its result: the next test.)"""
-    proc, cmd, out, holder = _marked_run(tmp_path, phase)
-    try:
-        if victim == "holder":
-            os.kill(holder, signal.SIGKILL)
-        else:
-            others = [w for w in _loky_workers(proc.pid) if w != holder]
-            assert others, "the pool has one worker"
-            os.kill(others[0], signal.SIGKILL)
-        _, err = proc.communicate(timeout=180)
-        assert proc.returncode == 0, err
-        assert "Traceback" not in err
-        assert "a worker process died" in err
-    finally:
-        _end(proc)
-    first = _complete(out, phase)
-    more, x, y, opts, held, folder, _ = PHASES[phase]
-    key = ((out / folder).name, 0.7, *(float(c) for c in held.split(",")))
-    assert key in first
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0, again.stderr
-    assert _complete(out, phase) == first
-
-
-@pytest.mark.parametrize("phase", list(PHASES))
-def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(tmp_path, phase):
-    """The cause of a grow run with one worker SIGKILLed that hung for good (seen once): a worker
-    killed while it writes its result leaves half a message in loky's result pipe and its write
-    lock taken; loky's manager thread then waits for the rest for ever, so no task in flight ever
-    ended (only the client's watchdog, at the task's budget, stored them as 'timeout'), and the
-    process hung at exit, where loky joins that thread.  `die-sending-once` makes that moment
-    certain (the first task holding the target dies so): the client sees the dead worker that the
-    pool did not notice, unblocks it, re-runs the tasks in flight, and the run ends with exit 0,
-    every target planned, none lost; the same command again changes no row."""
-    from clio_reach.sweeps.workers import FAULT_DIR_ENV
-
-    from .test_faults import FAULT_ENV, start
-
-    more, x, y, opts, held, _, _ = PHASES[phase]
-    cfg = tmp_path / f"{phase}.toml"
-    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp="", sweep=""))
-    out = tmp_path / "out"
-    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
-    proc = start(cmd, env={FAULT_ENV: f"die-sending-once@any:{held}", FAULT_DIR_ENV: str(tmp_path / "marks")})
-    try:
-        _, err = proc.communicate(timeout=200)
-        assert proc.returncode == 0, err
-        assert "Traceback" not in err
-        assert "died while sending its result" in err
-    finally:
-        _end(proc)
-    assert list((tmp_path / "marks").glob("die-sending-once_*"))
-    first = _complete(out, phase)
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0, again.stderr
-    assert _complete(out, phase) == first
-
-
-@pytest.mark.parametrize("phase", list(PHASES))
-def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored_as_timeout(tmp_path, phase):
-    """SIGSTOP of the worker holding a target of the grow round, of the refinement or of the
-    study's first value (`hang-once@any`: its chain task, then its hole-filling task each hang
-    once): a stopped process cannot fire its own hard deadline, so the client's watchdog kills
-    it at the task's budget plus its grace and stores the target as 'timeout' (time limit); the
-    hole-filling task that retries it hangs too and ends at its own deadline, 'timeout' again;
-    the run goes on and ends with exit 0, every other target planned.  The same command without
-    the fault plans that target (for a grown target: a round on the grid grown so far) and
-    leaves nothing lost.  Limits 10 s per target and 5 s per solve, 30x a healthy solve of this
-    config (~0.1-0.3 s) and its workers' start-up; nothing asserts how long anything took."""
-    from clio_reach.sweeps.store import load_results
-
-    proc, cmd, out, holder = _marked_run(tmp_path, phase, sweep="target_time_limit_s = 10.0",
-                                         ocp="max_wall_time_s = 5.0")
-    try:
-        os.kill(holder, signal.SIGSTOP)
-        _, err = proc.communicate(timeout=220)
-        assert proc.returncode == 0, err
-        assert "Traceback" not in err
-        assert not _alive_pid(holder)
-    finally:
-        _end(proc)
-    more, x, y, opts, held, folder, n_rows = PHASES[phase]
-    df = load_results(out / folder, columns=["status", "reason"])
-    x, y, z = (float(c) for c in held.split(","))
-    row = df[(df.x_m == x) & (df.y_m == y) & (df.z_m == z)]
-    assert list(row["status"]) == ["timeout"] and row["reason"].iloc[0].startswith("time limit")
-    lost = df[df["status"] == "timeout"]
-    assert len(df) == n_rows and sorted(zip(lost.x_m, lost.y_m, lost.z_m)) == [(x, -y, z), (x, y, z)]  # its mirror
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0, again.stderr
-    _complete(out, phase)
 
 
 def test_a_full_disk_during_a_grow_round_is_one_line_and_keeps_what_was_written(tmp_path, monkeypatch):
