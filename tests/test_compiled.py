@@ -695,3 +695,59 @@ def test_a_background_job_holds_none_of_this_process_s_locks(tmp_path):
             fcntl.flock(again, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:
         go.write_text("end")
+
+
+def test_one_file_that_fails_to_compile_leaves_no_library(tmp_path, monkeypatch, caplog):
+    """A library's C is one file per function, each compiled on its own, then linked: when one
+    of them fails (here the third, while the others compile), nothing is linked, no library and
+    no checksum is in the cache, no build folder is left, one line says why, and the plan is the
+    interpreted one; the next compile (a real compiler) writes a good library."""
+    import stat
+
+    from clio_reach.jump.compiled import library_ok
+
+    calls = tmp_path / "calls"
+    cc = tmp_path / "picky-cc"
+    cc.write_text('#!/bin/sh\necho "$*" >> ' + str(calls) + '\nfor a in "$@"; do case "$a" in\n'
+                  '  *clio_nlp_2.c) echo "clio_nlp_2.c:1:1: error: injected" >&2; exit 1;;\nesac; done\n'
+                  'exec cc "$@"\n')
+    cc.chmod(cc.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(cc))
+    cfg, ccfg = _configs()
+    with caplog.at_level(logging.WARNING):
+        plan = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)
+    assert plan.verified
+    compiled_files = [line.split()[-1].rsplit("/", 1)[-1] for line in calls.read_text().splitlines()]
+    assert {"clio_nlp.c", "clio_nlp_1.c", "clio_nlp_2.c"} <= set(compiled_files), compiled_files
+    assert not any("-shared" in line for line in calls.read_text().splitlines())   # nothing linked
+    left = {p.name for p in (tmp_path / "cache").iterdir()}
+    assert left and all(n.endswith(".so.lock") for n in left), left
+    assert any("compiling the NLP failed" in r.getMessage() and "injected" in r.getMessage() for r in caplog.records)
+    monkeypatch.delenv("CC")
+    again = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)
+    assert again.verified and again.iterations == plan.iterations and np.array_equal(again.fr_N, plan.fr_N)
+    libraries = list((tmp_path / "cache").glob("*.so"))
+    assert libraries and all(library_ok(p) for p in libraries)
+
+
+def test_the_compilers_take_the_largest_file_waiting_first():
+    """parallel_builds' compilers (shared by the libraries of a batch) run the largest job waiting
+    first, whichever library queued it and whenever."""
+    import threading
+
+    from clio_reach.jump import compiled
+
+    compilers = compiled._Compilers(1)
+    release, ran = threading.Event(), []
+    try:
+        first = compilers.submit(1, release.wait)   # holds the one compiler while the others queue
+        futures = [compilers.submit(size, lambda size=size: ran.append(size)) for size in (10, 300, 20, 5000, 1)]
+        release.set()
+        first.result(timeout=300)
+        for f in futures:
+            f.result(timeout=300)
+    finally:
+        release.set()
+        compilers.close()
+    assert ran == [5000, 300, 20, 10, 1]

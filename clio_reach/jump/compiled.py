@@ -3,8 +3,9 @@
 IPOPT calls three derivative functions of the NLP every iteration: the gradient of the cost,
 the constraint Jacobian and the Hessian of the Lagrangian (CasADi's ``nlp_grad_f``,
 ``nlp_jac_g``, ``nlp_hess_l``); interpreted by CasADi's SX virtual machine they are about a
-third of a solve.  Here they are written out as C by CasADi's code generator, compiled once
-with ``cc -O1 -ffp-contract=off`` into a shared library, and loaded with ``casadi.external``;
+third of a solve.  Here they are written out as C by CasADi's code generator (one file per
+function), compiled once with ``cc -O1 -ffp-contract=off`` (the files in parallel, then linked)
+into a shared library, and loaded with ``casadi.external``;
 IPOPT gets them as its ``grad_f``, ``jac_g`` and ``hess_lag`` (the same functions, so the same
 iterates).
 
@@ -35,6 +36,18 @@ the test suite); the next run (or a sweep's worker at its next task,
 compiles in the foreground (:func:`foreground`), and so does a large sweep's client before its
 workers start (:func:`clio_reach.sweeps.runner.compile_nlps`: its interpreted solves would cost
 more than the compile), several compilers at a time (:func:`parallel_builds`).
+
+One file per function, not one per library: a compiler works on one file, and the C of a
+library is mostly its Hessian (configs/paper.toml's fine far fatrop NLP: 3.4 of 5.4 MB, ~9 s of
+the ~16 s that gcc -O1 takes for the whole), so that one file per library kept one of two cores
+idle for most of a first run's compile (the screening NLP's library: ~4.5 s).  Per function, the
+files of every library of a batch share the compilers, the largest first, and two cores finish
+a config's two fatrop libraries in about half their CPU time (~22 s: ~11 s, against ~16 s); the
+same code per function (each file is what CasADi's generator writes for it alone), so the same
+iterates; ~6 % more CPU (each file parses its own preamble and runs its own compiler).  The
+Hessian itself is not split: cut into parts passing their live values through memory, gcc took
+35 % more CPU for the parts than for the whole (the register allocator, no longer in its mode for
+huge functions, does more work per statement) and the Hessian evaluated ~10 % slower.
 
 A library in the cache serves every run of its NLP but those with ``compiled = false``: the
 results are the same to the bit (tests/test_compiled.py), only faster, and a fresh process
@@ -78,7 +91,7 @@ _notices: set = set()
 CACHE_ENV = "CLIO_REACH_CACHE"
 NO_COMPILE_ENV = "CLIO_REACH_NO_COMPILE"   # "1": compile nothing (CI, the test suite); cached ones load
 _foreground = False   # compile in this process (clio-reach compile), not in the background
-_batch: dict | None = None   # the builds collected by parallel_builds(): library path -> (tmp, cc)
+_batch: dict | None = None   # parallel_builds(): its compilers, and its builds (library path -> future)
 
 
 def cache_dir() -> Path:
@@ -134,27 +147,78 @@ def foreground():
 
 @contextlib.contextmanager
 def parallel_builds(jobs: int):
-    """In the foreground (:func:`foreground`): the compiles asked for in the block generate their
-    C at once and are built when it ends, up to ``jobs`` compilers at a time, the largest first
-    (a config's four NLPs on 2 cores: about half the wall time of one after the other).  Yields a
-    list that holds, after the block, the paths of the libraries built."""
+    """In the foreground (:func:`foreground`): each compile asked for in the block generates its
+    C (one file per function) and is built at once, beside the block, its files compiled by up
+    to ``jobs`` compilers shared by every library of the block (:class:`_Compilers`: the largest
+    file waiting first) and linked when they are done; the block's end waits for them all.  A
+    config's fatrop libraries on 2 cores: the two compilers busy until the end, where one
+    compiler a library left one idle while the Hessian of the largest compiled (~17 s -> ~11 s).
+    Yields a list that holds, after the block, the paths of the libraries built."""
     import concurrent.futures
 
     global _batch
-    before, _batch = _batch, {}
+    compilers = _Compilers(jobs)
+    libraries = concurrent.futures.ThreadPoolExecutor(max_workers=8, thread_name_prefix="clio-build")
+    before, _batch = _batch, {"compilers": compilers, "libraries": libraries, "builds": {}}
     built: list = []
     try:
         yield built
-        batch = _batch
     finally:
-        _batch = before
-    if not batch:
-        return
-    order = sorted(batch.items(), key=lambda kv: -(Path(kv[1][0]) / "clio_nlp.c").stat().st_size)
-    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        for so in pool.map(lambda kv: build(kv[1][0], kv[0], kv[1][1]), order):
-            if so is not None and built_here(so):   # (not one another process compiled meanwhile)
-                built.append(so)
+        batch, _batch = _batch, before
+        try:
+            for future in batch["builds"].values():
+                so = future.result()
+                if so is not None and built_here(so):   # (not one another process compiled meanwhile)
+                    built.append(so)
+        finally:
+            libraries.shutdown()
+            compilers.close()
+
+
+class _Compilers:
+    """Up to ``jobs`` compiler processes at a time, over the files of one or several libraries:
+    :meth:`submit` queues a job (a callable that runs one compiler) with the size of its file,
+    and the largest file waiting goes first (the longest job first keeps every core busy to the
+    end)."""
+
+    def __init__(self, jobs: int):
+        import itertools
+        import queue
+        import threading
+
+        self._queue: queue.PriorityQueue = queue.PriorityQueue()
+        self._order = itertools.count()
+        self._threads = [threading.Thread(target=self._work, daemon=True, name="clio-cc")
+                         for _ in range(max(1, jobs))]
+        for thread in self._threads:
+            thread.start()
+
+    def submit(self, size: int, job):
+        """A future of ``job()``, run by the next free compiler thread."""
+        import concurrent.futures
+
+        future = concurrent.futures.Future()
+        self._queue.put((-size, next(self._order), job, future))
+        return future
+
+    def _work(self) -> None:
+        while True:
+            _, _, job, future = self._queue.get()
+            if job is None:
+                return
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(job())
+            except BaseException as exc:  # noqa: BLE001 - handed to whoever waits for it
+                future.set_exception(exc)
+
+    def close(self) -> None:
+        """End the threads once every job queued is done."""
+        for _ in self._threads:
+            self._queue.put((float("inf"), next(self._order), None, None))
+        for thread in self._threads:
+            thread.join()
 
 
 def compiler() -> str:
@@ -368,13 +432,14 @@ def _compile(so: Path, functions, what: str) -> Path | None:
         return None
     if library_ready(so):
         return so
-    if _foreground and _batch is not None and str(so) in _batch:   # already queued in this batch
+    if _foreground and _batch is not None and str(so) in _batch["builds"]:   # already in this batch
         return None
     if _foreground:
         logger.warning("compiling %s, once: cached in %s)", what, folder)
         tmp = _generate(folder, functions)
-        if _batch is not None:   # built at the end of parallel_builds(), with the others
-            _batch[str(so)] = (tmp, cc)
+        if _batch is not None:   # built beside the block of parallel_builds(), with the others
+            compilers = _batch["compilers"]
+            _batch["builds"][str(so)] = _batch["libraries"].submit(build, tmp, str(so), cc, compilers=compilers)
             return None
         return build(tmp, str(so), cc)
     lock = open(folder / f"{so.name}.lock", "w")  # noqa: SIM115 - handed to the background process
@@ -395,7 +460,9 @@ def _compile(so: Path, functions, what: str) -> Path | None:
 
 def _generate(folder: Path, functions) -> str:
     """A new build folder in ``folder`` holding the C of ``functions`` (a list, or a callable
-    that makes it) as ``clio_nlp.c``."""
+    that makes it), one file per function (``clio_nlp.c``, ``clio_nlp_1.c``, ...: translation
+    units that compile in parallel, :func:`build`, each the code CasADi's generator writes for
+    that function alone, its internal symbols prefixed with its file's name)."""
     import shutil
     import tempfile
     import time
@@ -405,10 +472,10 @@ def _generate(folder: Path, functions) -> str:
             if time.time() - old.stat().st_mtime > STALE_BUILD_S:
                 shutil.rmtree(old, ignore_errors=True)
     tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
-    gen = ca.CodeGenerator("clio_nlp.c", {"with_header": False})
-    for f in (functions() if callable(functions) else functions):
+    for i, f in enumerate(functions() if callable(functions) else functions):
+        gen = ca.CodeGenerator("clio_nlp.c" if i == 0 else f"clio_nlp_{i}.c", {"with_header": False})
         gen.add(f)
-    gen.generate(tmp + os.sep)
+        gen.generate(tmp + os.sep)
     return tmp
 
 
@@ -482,15 +549,18 @@ def built_here(so: Path) -> bool:
     return str(so) in _built
 
 
-def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = None) -> Path | None:
-    """Compile the generated C in the folder ``tmp`` (``clio_nlp.c``) into the library ``so``
-    under its lock (``lock_fd``: a lock file already held, handed over; else taken here, waiting
-    for another process that holds it: then the library it wrote), write its size and checksum
-    beside it, rename it into place, and remove ``tmp``; ``nice``: at a low priority (a compile
-    in the background leaves the CPU to the run).  The library's path, or None."""
+def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = None,
+          compilers: _Compilers | None = None) -> Path | None:
+    """Compile the generated C in the folder ``tmp`` (its ``*.c``: :func:`_generate`) into the
+    library ``so`` under its lock (``lock_fd``: a lock file already held, handed over; else taken
+    here, waiting for another process that holds it: then the library it wrote), write its size
+    and checksum beside it, rename it into place, and remove ``tmp``; ``nice``: at a low priority
+    (a compile in the background leaves the CPU to the run); ``compilers``: the compiler threads
+    shared with other libraries (:func:`parallel_builds`), else as many as there are cores, for
+    this library alone.  Each file is compiled into an object, then they are linked; if one
+    fails, no library is written.  The library's path, or None."""
     import fcntl
     import shutil
-    import subprocess
 
     so = Path(so)
     if nice:
@@ -503,11 +573,9 @@ def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = 
             if library_ready(so):
                 return so
             out = Path(tmp) / "lib.so"
-            run = subprocess.run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out), str(Path(tmp) / "clio_nlp.c"), "-lm"],
-                                 capture_output=True, text=True)
-            if run.returncode != 0:
-                _notice(f"compiling the NLP failed ({cc}: "
-                        f"{(run.stderr.strip().splitlines() or ['?'])[-1][:160]}): it stays interpreted")
+            failed = _compile_units(Path(tmp), out, cc, compilers)
+            if failed is not None:
+                _notice(f"compiling the NLP failed ({cc}: {failed[:160]}): it stays interpreted")
                 return None
             sums = Path(tmp) / "lib.sum"
             sums.write_text(json.dumps(_digest(out)))
@@ -520,3 +588,34 @@ def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = 
         return None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _compile_units(tmp: Path, out: Path, cc: str, compilers: _Compilers | None) -> str | None:
+    """Compile every ``*.c`` of ``tmp`` into an object (on ``compilers``, the largest first; else
+    on a compiler thread per core) and link them into the shared library ``out``.  None when it
+    is written, else the last line of the first compiler error (every compile started has
+    ended by then: none writes into ``tmp`` after)."""
+    import subprocess
+
+    def run(args) -> str | None:
+        done = subprocess.run(args, capture_output=True, text=True)
+        return None if done.returncode == 0 else ((done.stderr.strip().splitlines() or ["?"])[-1]
+                                                   or f"exit status {done.returncode}")
+
+    sources = sorted(tmp.glob("*.c"), key=lambda src: -src.stat().st_size)
+    own = compilers is None
+    if own:
+        compilers = _Compilers(min(len(sources), os.cpu_count() or 1))
+    try:
+        futures = [compilers.submit(src.stat().st_size,
+                                    lambda src=src: run([cc, *FLAGS, "-fPIC", "-c", "-o", str(src.with_suffix(".o")),
+                                                         str(src)]))
+                   for src in sources]
+        errors = [f.result() for f in futures]   # (all: a failed file does not stop the others)
+    finally:
+        if own:
+            compilers.close()
+    failed = next((e for e in errors if e is not None), None)
+    if failed is not None or not sources:
+        return failed or "no C file"
+    return run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out), *(str(src.with_suffix(".o")) for src in sources), "-lm"])
