@@ -751,3 +751,41 @@ def test_the_compilers_take_the_largest_file_waiting_first():
         release.set()
         compilers.close()
     assert ran == [5000, 300, 20, 10, 1]
+
+
+def test_a_large_fatrop_sweep_starts_ipopts_compile_once_its_workers_are_done(tmp_path, monkeypatch):
+    """compile_nlps with ``defer`` (run_sweep's): fatrop's libraries are compiled, IPOPT's compile
+    is not started but left as a job in ``defer``, which starts it; run_sweep runs that job once,
+    after its workers are done (every row stored), so that the compile takes no CPU from them."""
+    from clio_reach.config import Grid
+    from clio_reach.jump import compiled
+    from clio_reach.sweeps import runner
+    from clio_reach.sweeps.store import SweepStore
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    text = _tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"')
+    ccfg = load_config_text(text, "tiny-fatrop")
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    started, defer = [], []
+    with monkeypatch.context() as m:
+        m.setattr(compiled, "_foreground", False)
+        m.setattr(compiled, "in_background", lambda job: started.append(job) or True)
+        n = runner.compile_nlps(ccfg, [(1.0, 1.0, -10.0)], jobs=2, first=True, defer=defer)
+        assert n == len(list((tmp_path / "cache").glob("*.so"))) >= 1 and not started and len(defer) == 1
+        defer[0]()
+    assert len(started) == 1 and started[0]() >= 1   # IPOPT's (what that process runs, here in the foreground)
+
+    cfg = dataclasses.replace(_configs()[0], sweep=dataclasses.replace(ccfg.sweep, mu=(0.7,),
+                                                                       grid=Grid((1.0,), (0.5, 1.0), (-10.0,))))
+    out, ran = tmp_path / "sweep", []
+
+    def stored() -> int:
+        return len(SweepStore(out, cfg.result_hash(), cfg.source_text, cfg.name).done_keys())
+
+    def spy(*args, defer=None, **kwargs):   # a compile_nlps that leaves a job until the workers are done
+        defer.append(lambda: ran.append(stored()))
+        return 0
+
+    monkeypatch.setattr(runner, "compile_nlps", spy)
+    runner.run_sweep(cfg, out, jobs=1, progress=False)
+    assert ran == [stored()] and ran[0] >= 2

@@ -450,7 +450,8 @@ def _compile(so: Path, functions, what: str) -> Path | None:
         return None
     try:
         fd = lock.fileno()
-        if in_background(lambda: build(_generate(folder, functions), str(so), cc, lock_fd=fd), keep_fd=fd):
+        # one compiler: the run goes on beside it (a second one would take a core from it)
+        if in_background(lambda: build(_generate(folder, functions), str(so), cc, lock_fd=fd, jobs=1), keep_fd=fd):
             logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then",
                            what, folder)
     finally:
@@ -550,14 +551,14 @@ def built_here(so: Path) -> bool:
 
 
 def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = None,
-          compilers: _Compilers | None = None) -> Path | None:
+          compilers: _Compilers | None = None, jobs: int | None = None) -> Path | None:
     """Compile the generated C in the folder ``tmp`` (its ``*.c``: :func:`_generate`) into the
     library ``so`` under its lock (``lock_fd``: a lock file already held, handed over; else taken
     here, waiting for another process that holds it: then the library it wrote), write its size
     and checksum beside it, rename it into place, and remove ``tmp``; ``nice``: at a low priority
     (a compile in the background leaves the CPU to the run); ``compilers``: the compiler threads
-    shared with other libraries (:func:`parallel_builds`), else as many as there are cores, for
-    this library alone.  Each file is compiled into an object, then they are linked; if one
+    shared with other libraries (:func:`parallel_builds`), else ``jobs`` of them (default: as many
+    as there are cores) for this library alone.  Each file is compiled into an object, then they are linked; if one
     fails, no library is written.  The library's path, or None."""
     import fcntl
     import shutil
@@ -573,7 +574,7 @@ def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = 
             if library_ready(so):
                 return so
             out = Path(tmp) / "lib.so"
-            failed = _compile_units(Path(tmp), out, cc, compilers)
+            failed = _compile_units(Path(tmp), out, cc, compilers, jobs)
             if failed is not None:
                 _notice(f"compiling the NLP failed ({cc}: {failed[:160]}): it stays interpreted")
                 return None
@@ -590,9 +591,10 @@ def build(tmp: str, so: str, cc: str, nice: bool = False, lock_fd: int | None = 
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _compile_units(tmp: Path, out: Path, cc: str, compilers: _Compilers | None) -> str | None:
+def _compile_units(tmp: Path, out: Path, cc: str, compilers: _Compilers | None,
+                   jobs: int | None = None) -> str | None:
     """Compile every ``*.c`` of ``tmp`` into an object (on ``compilers``, the largest first; else
-    on a compiler thread per core) and link them into the shared library ``out``.  None when it
+    on ``jobs`` compiler threads, default one per core) and link them into the shared library ``out``.  None when it
     is written, else the last line of the first compiler error (every compile started has
     ended by then: none writes into ``tmp`` after)."""
     import subprocess
@@ -605,7 +607,7 @@ def _compile_units(tmp: Path, out: Path, cc: str, compilers: _Compilers | None) 
     sources = sorted(tmp.glob("*.c"), key=lambda src: -src.stat().st_size)
     own = compilers is None
     if own:
-        compilers = _Compilers(min(len(sources), os.cpu_count() or 1))
+        compilers = _Compilers(min(len(sources), jobs or os.cpu_count() or 1))
     try:
         futures = [compilers.submit(src.stat().st_size,
                                     lambda src=src: run([cc, *FLAGS, "-fPIC", "-c", "-o", str(src.with_suffix(".o")),
@@ -618,4 +620,5 @@ def _compile_units(tmp: Path, out: Path, cc: str, compilers: _Compilers | None) 
     failed = next((e for e in errors if e is not None), None)
     if failed is not None or not sources:
         return failed or "no C file"
-    return run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out), *(str(src.with_suffix(".o")) for src in sources), "-lm"])
+    objects = [str(src.with_suffix(".o")) for src in sources]
+    return run([cc, *FLAGS, "-shared", "-fPIC", "-o", str(out), *objects, "-lm"])

@@ -156,7 +156,8 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 COMPILE_FIRST_ROWS = 500
 
 
-def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int = 1, first: bool = False) -> int:
+def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int = 1, first: bool = False,
+                 defer: list | None = None) -> int:
     """``[ocp] compiled = true``: the client compiles the NLPs that the workers will solve (the
     fine and the screening transcription, each near the surfaces and far from them as the
     targets ask, :meth:`~clio_reach.jump.solver.JumpSolver.landing_needed`; default targets: those
@@ -165,9 +166,12 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
     run).  Where: in the foreground (``clio-reach compile``, :func:`~clio_reach.jump.compiled.foreground`,
     or ``first``: a large sweep, whose interpreted solves would cost more than waiting for the
     compiled ones) here, ``jobs`` compilers at a time, before the workers start (``first`` with
-    fatrop: fatrop's libraries; IPOPT's, for its few cold solves, in the background); else in a
-    detached process (:func:`~clio_reach.jump.compiled.in_background`), and the workers start at once,
-    interpreted, and load each library as it appears (the same iterates either way).  Returns
+    fatrop: fatrop's libraries; IPOPT's, for its few cold solves, in the background, and with
+    ``defer`` (a list) only once the caller runs the job appended to it: a sweep, when its workers
+    are done, so that the compile takes no CPU from them, ~3 s of a first run's ~9 s sweep on 2
+    cores); else in a detached process (:func:`~clio_reach.jump.compiled.in_background`), and the
+    workers start at once, interpreted, and load each library as it appears (the same iterates
+    either way).  Returns
     how many libraries it compiled here (not those another process was compiling meanwhile).
     ``p0_m`` [m]: the lift-off point (default the config's); ``intervals``: the transcriptions'
     N (default the fine and the screening one).
@@ -195,9 +199,9 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
                            + np.asarray(targets, float).tobytes()).hexdigest()
     if stamped(stamp):
         return 0
-    def in_the_background():   # a detached process compiles what is missing, and stamps the sweep
+    def in_the_background(jobs: int = 1):   # a detached process compiles what is missing, stamps the sweep
         if usable_cache() is not None:
-            in_background(lambda: compile_nlps(cfg, targets, p0_m, intervals))
+            in_background(lambda: compile_nlps(cfg, targets, p0_m, intervals, jobs=jobs))
 
     if not in_foreground() and not (first and may_compile() and working_compiler(notice=False) is not None):
         if may_compile() and working_compiler() is not None:   # the workers load each library as it appears
@@ -207,7 +211,10 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
     with foreground(), parallel_builds(jobs) as built:   # generated here, built together
         _nlp_libraries(cfg, targets, p0_m, intervals, ipopt=not later)
     if later:   # IPOPT's derivatives (its few cold solves, 22 of 2491 in the default sweep)
-        in_the_background()
+        if defer is None:
+            in_the_background()
+        else:   # after the sweep: nothing else to share the cores with, so jobs compilers
+            defer.append(lambda: in_the_background(jobs))
         return len(built)
     with foreground(), recording_libraries() as loaded:   # each one loaded (or, if one failed, built)
         expected = _nlp_libraries(cfg, targets, p0_m, intervals)
@@ -278,7 +285,9 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
     steps = (_steps(xs), _steps(ys), _steps(zs))
     done = store.done_keys()
     rows = sum(target_key(mu, *p) not in done for mu in cfg.sweep.mu for c in chains for p in c.targets)
-    compile_nlps(cfg, [p for c in chains for p in c.targets], jobs=jobs, first=rows > COMPILE_FIRST_ROWS)
+    after_workers: list = []   # what compile_nlps leaves until the workers are done (IPOPT's compile)
+    compile_nlps(cfg, [p for c in chains for p in c.targets], jobs=jobs, first=rows > COMPILE_FIRST_ROWS,
+                 defer=after_workers)
     with open_workers(cfg, store, jobs, backend, scheduler, fault, progress) as workers:
         report.jobs = workers.slots()
         done = store.done_keys()
@@ -351,6 +360,8 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
             rep.wall_time_s = time.perf_counter() - t_mu
             report.per_mu.append(rep)
     report.wall_time_s = time.perf_counter() - t_sweep
+    for job in after_workers:
+        job()
     return report
 
 
