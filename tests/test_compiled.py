@@ -789,3 +789,31 @@ def test_a_large_fatrop_sweep_starts_ipopts_compile_once_its_workers_are_done(tm
     monkeypatch.setattr(runner, "compile_nlps", spy)
     runner.run_sweep(cfg, out, jobs=1, progress=False)
     assert ran == [stored()] and ran[0] >= 2
+
+
+def test_every_function_of_a_fatrop_library_gives_the_interpreted_bits(tmp_path, monkeypatch):
+    """fatrop's library, its functions compiled file by file (those a solve calls once, ONCE,
+    without optimisation, the others with FLAGS): each gives the bits of the interpreted function
+    it was generated from, at points around the NLP's."""
+    import casadi as ca
+
+    from clio_reach.jump import compiled
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    cfg = load_config_text(_tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"'), "tiny-fatrop")
+    js = make_planner(cfg).solver
+    nlp = js.layout(False).nlp
+    _, opts = js._fatrop_options("warm", None, False)
+    assert compiled.fatrop_oracle(nlp, opts) is not None
+    so = str(compiled.fatrop_library(nlp))
+    derived = ca.nlpsol("interpreted", "fatrop", nlp, opts)
+    functions = {"nlp": ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"]),
+                 **{name: derived.get_function(name) for name in derived.get_function()}}
+    assert set(compiled.ONCE) < set(functions) and "nlp_hess_l" in functions
+    rng = np.random.default_rng(3)
+    for name, f in functions.items():
+        library = ca.external(name, so)
+        for _ in range(5):
+            args = [ca.DM(rng.uniform(-2.0, 2.0, f.size_in(i))) for i in range(f.n_in())]
+            for a, b in zip(f.call(args), library.call(args)):
+                assert np.array_equal(np.array(a), np.array(b), equal_nan=True), name

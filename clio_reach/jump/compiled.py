@@ -84,6 +84,12 @@ logger = logging.getLogger(__name__)
 # e.g. on ARM), so that the compiled functions do the interpreter's arithmetic, operation for
 # operation, on any machine: the same iterates to the bit (on x86-64 without it too)
 FLAGS = ("-O1", "-ffp-contract=off")
+# the functions a solve calls once, not every iteration: CasADi's ``nlp_grad`` (the multipliers,
+# once the solver is done: Nlpsol::eval) and fatrop's oracle ``nlp`` (the NLP itself), compiled
+# with these flags (no optimisation: the same arithmetic, operation for operation, so the same
+# bits; the fine far fatrop NLP's nlp_grad: 0.6 s of gcc against 2.8 s, 19 us a call against 13)
+ONCE = ("nlp", "nlp_grad")
+ONCE_FLAGS = ("-O0", "-ffp-contract=off")
 DERIVATIVES = (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
 _notices: set = set()
 
@@ -241,7 +247,7 @@ def nlp_key(nlp: dict) -> str:
     """The cache key of an NLP dict (x, p, f, g as SX): what its derivatives depend on."""
     oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
     h = hashlib.sha256(oracle.serialize().encode())
-    h.update(f"\0{ca.__version__}\0{compiler()}\0{' '.join(FLAGS)}".encode())
+    h.update(f"\0{ca.__version__}\0{compiler()}\0{' '.join(FLAGS)}\0{ONCE}{' '.join(ONCE_FLAGS)}".encode())
     return h.hexdigest()[:24]
 
 
@@ -463,7 +469,8 @@ def _generate(folder: Path, functions) -> str:
     """A new build folder in ``folder`` holding the C of ``functions`` (a list, or a callable
     that makes it), one file per function (``clio_nlp.c``, ``clio_nlp_1.c``, ...: translation
     units that compile in parallel, :func:`build`, each the code CasADi's generator writes for
-    that function alone, its internal symbols prefixed with its file's name)."""
+    that function alone, its internal symbols prefixed with its file's name; a function of ONCE:
+    ``clio_nlp_<i>_once.c``, compiled with ONCE_FLAGS)."""
     import shutil
     import tempfile
     import time
@@ -474,7 +481,8 @@ def _generate(folder: Path, functions) -> str:
                 shutil.rmtree(old, ignore_errors=True)
     tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
     for i, f in enumerate(functions() if callable(functions) else functions):
-        gen = ca.CodeGenerator("clio_nlp.c" if i == 0 else f"clio_nlp_{i}.c", {"with_header": False})
+        name = f"clio_nlp_{i}_once.c" if f.name() in ONCE else "clio_nlp.c" if i == 0 else f"clio_nlp_{i}.c"
+        gen = ca.CodeGenerator(name, {"with_header": False})
         gen.add(f)
         gen.generate(tmp + os.sep)
     return tmp
@@ -604,14 +612,18 @@ def _compile_units(tmp: Path, out: Path, cc: str, compilers: _Compilers | None,
         return None if done.returncode == 0 else ((done.stderr.strip().splitlines() or ["?"])[-1]
                                                    or f"exit status {done.returncode}")
 
+    def once(src: Path) -> bool:
+        return src.stem.endswith("_once")
+
+    # a job's cost for the compilers' order: its size (-O0: ~1/4 of the time per byte)
     sources = sorted(tmp.glob("*.c"), key=lambda src: -src.stat().st_size)
     own = compilers is None
     if own:
         compilers = _Compilers(min(len(sources), jobs or os.cpu_count() or 1))
     try:
-        futures = [compilers.submit(src.stat().st_size,
-                                    lambda src=src: run([cc, *FLAGS, "-fPIC", "-c", "-o", str(src.with_suffix(".o")),
-                                                         str(src)]))
+        futures = [compilers.submit(src.stat().st_size // (4 if once(src) else 1),
+                                    lambda src=src: run([cc, *(ONCE_FLAGS if once(src) else FLAGS),
+                                                         "-fPIC", "-c", "-o", str(src.with_suffix(".o")), str(src)]))
                    for src in sources]
         errors = [f.result() for f in futures]   # (all: a failed file does not stop the others)
     finally:
