@@ -150,9 +150,10 @@ def _chain_runs(chains, pending: set, seeds: dict) -> tuple[list, list]:
 
 
 # a sweep with more rows to solve compiles its missing NLPs first: fatrop's libraries of the
-# paper's robot take ~17 s on 2 cores, and an interpreted fatrop row costs ~30 ms of wall more
-# than a compiled one on 2 jobs (the default sweep: ~70 s interpreted with the compile running
-# beside it, 5.7 s compiled, 2268 rows; a two-rope row more): waiting pays from ~600 rows
+# paper's robot took ~17 s on 2 cores (~10 s since their C is a file per function, the Hessian's
+# ~9 s of it), and an interpreted fatrop row costs ~30 ms of wall more than a compiled one on 2
+# jobs (the default sweep: ~70 s interpreted with the compile running beside it, 5.7 s compiled,
+# 2268 rows; a two-rope row more): waiting paid from ~600 rows (now from ~350: not re-measured)
 COMPILE_FIRST_ROWS = 500
 
 
