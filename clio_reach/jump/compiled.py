@@ -42,9 +42,10 @@ library is mostly its Hessian (configs/paper.toml's fine far fatrop NLP: 3.4 of 
 the ~16 s that gcc -O1 takes for the whole), so that one file per library kept one of two cores
 idle for most of a first run's compile (the screening NLP's library: ~4.5 s).  Per function, the
 files of every library of a batch share the compilers, the largest first, and two cores finish
-a config's two fatrop libraries in about half their CPU time (~22 s: ~11 s, against ~16 s); the
-same code per function (each file is what CasADi's generator writes for it alone), so the same
-iterates; ~6 % more CPU (each file parses its own preamble and runs its own compiler).  The
+a config's two fatrop libraries in about half their CPU time (with ONCE at -O0: 18.0 s of gcc,
+the Hessian's file 9.3 s of it and the other 15 files 8.6 s on the other core: ~9.3 s, against
+~16 s); the same code per function (each file is what CasADi's generator writes for it alone),
+so the same iterates; ~6 % more CPU (each file parses its own preamble, runs its own compiler).  The
 Hessian itself is not split: cut into parts passing their live values through memory, gcc took
 35 % more CPU for the parts than for the whole (the register allocator, no longer in its mode for
 huge functions, does more work per statement) and the Hessian evaluated ~10 % slower.
