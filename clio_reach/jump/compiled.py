@@ -527,8 +527,8 @@ def in_background(job, keep_fd: int | None = None) -> bool:
         keep = sorted({2, *(() if keep_fd is None else (keep_fd,))})
         for lo, hi in zip(keep, [*keep[1:], os.sysconf("SC_OPEN_MAX")]):
             os.closerange(lo + 1, hi)
-        global _foreground
-        _foreground = True
+        global _foreground, _batch
+        _foreground, _batch = True, None   # (a batch's compiler threads are not in this process)
         job()
         code = 0
     finally:
