@@ -361,3 +361,31 @@ def test_bounded_hands_back_values_and_errors():
         hard_limit.bounded(lambda: (_ for _ in ()).throw(RuntimeError("bad bounds")), 60.0)
     assert hard_limit.bounded(lambda: os._exit(3), 60.0) is None
 
+
+
+def test_interpreted_fatrop_solvers_share_the_functions_they_derive_and_plan_as_built_alone():
+    """Without a library, the first fatrop solver of an NLP derives its functions (Hessian,
+    Jacobian, ...) and the solvers of the other option sets are built on the same function
+    objects; each plans what a solver of its option set built alone plans, to the bit."""
+    cfg = _paper(4, solver="fatrop", compiled=False)
+
+    def solves(js, pvec, cold, order):
+        return {cap: js.solve(pvec, "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=cap) for cap in order}
+
+    planner = make_planner(cfg)
+    js = planner.solver
+    p0 = np.asarray(cfg.p0_m, float)
+    frame = planner.frame(p0)
+    pvec = js.parameters(p0, TARGET, MU, frame.normal, frame.tangent, planner.thresholds(p0, TARGET), "hard")
+    cold = js.solve(pvec, "hard", dict(planner.cold_starts(p0, TARGET, frame, MU))["cold"]())
+    assert cold.success
+    shared = solves(js, pvec, cold, (40, 18))
+    far = not js.landing_needed(pvec)
+    hessians = {js.fatrop_solver(s, cap, far)[0].get_function("nlp_hess_l").__hash__()
+                for s, cap in (("warm", 40), ("seed", 18))}
+    assert len(hessians) == 1   # one function object for both option sets
+    for cap in (40, 18):   # each option set's solver built first, alone, in a new JumpSolver
+        alone = make_planner(cfg).solver
+        a = solves(alone, pvec, cold, (cap,))[cap]
+        assert a.iterations == shared[cap].iterations and np.array_equal(a.w, shared[cap].w)
+        assert np.array_equal(a.lam_g, shared[cap].lam_g) and a.objective == shared[cap].objective

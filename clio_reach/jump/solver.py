@@ -208,7 +208,18 @@ class JumpSolver:
         if key not in self._solvers:  # (every solve asks: the options are made only to build)
             cap, opts = self._fatrop_options(start, max_iter, far)
             nlp = self._fatrop_nlp(far, opts)
-            self._solvers[key] = (ca.nlpsol("clio_jump_fatrop", "fatrop", nlp, opts), cap)
+            # the NLP's expressions (no library): the functions fatrop derives from them (its
+            # Hessian, Jacobian, ...) are derived once, by the first option set's solver, and
+            # every other set's is built on them (CasADi's "cache" option: the same function
+            # objects, so the same iterates; configs/paper.toml's fine far NLP: 2 ms a solver
+            # against ~170 ms); the options differ in fatrop's numbers only, not in the functions
+            shared = ("fatrop functions", bool(far))
+            if isinstance(nlp, dict) and shared in self._solvers:
+                opts = {**opts, "cache": self._solvers[shared]}
+            solver = ca.nlpsol("clio_jump_fatrop", "fatrop", nlp, opts)
+            if isinstance(nlp, dict):
+                self._solvers.setdefault(shared, solver.cache())
+            self._solvers[key] = (solver, cap)
         return self._solvers[key]
 
     def _fatrop_nlp(self, far: bool, opts: dict):
@@ -244,7 +255,8 @@ class JumpSolver:
                 drop = [k for k in self._solvers if (isinstance(k[0], bool) and k[2] == far)
                         or k in (("derivatives", far), ("tangent", far))]
             else:
-                drop = [k for k in self._solvers if (k[0] == "fatrop" and k[3] == far) or k == ("fatrop nlp", far)]
+                drop = [k for k in self._solvers if (k[0] == "fatrop" and k[3] == far)
+                        or k in (("fatrop nlp", far), ("fatrop functions", far))]
             for k in drop:
                 v = self._solvers.pop(k)
                 self._calls.pop(id(v[0] if isinstance(v, tuple) else v), None)
