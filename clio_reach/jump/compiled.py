@@ -158,8 +158,9 @@ def parallel_builds(jobs: int):
     C (one file per function) and is built at once, beside the block, its files compiled by up
     to ``jobs`` compilers shared by every library of the block (:class:`_Compilers`: the largest
     file waiting first) and linked when they are done; the block's end waits for them all.  A
-    config's fatrop libraries on 2 cores: the two compilers busy until the end, where one
-    compiler a library left one idle while the Hessian of the largest compiled (~17 s -> ~11 s).
+    config's fatrop libraries on 2 cores: both compilers busy to the end, where one compiler a
+    library left one idle while the largest compiled (configs/paper.toml: ~16 s -> ~9.5 s, the
+    fine NLP's Hessian file on one core and the 15 other files on the other).
     Yields a list that holds, after the block, the paths of the libraries built."""
     import concurrent.futures
 
