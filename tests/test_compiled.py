@@ -695,3 +695,125 @@ def test_a_background_job_holds_none_of_this_process_s_locks(tmp_path):
             fcntl.flock(again, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:
         go.write_text("end")
+
+
+def test_one_file_that_fails_to_compile_leaves_no_library(tmp_path, monkeypatch, caplog):
+    """A library's C is one file per function, each compiled on its own, then linked: when one
+    of them fails (here the third, while the others compile), nothing is linked, no library and
+    no checksum is in the cache, no build folder is left, one line says why, and the plan is the
+    interpreted one; the next compile (a real compiler) writes a good library."""
+    import stat
+
+    from clio_reach.jump.compiled import library_ok
+
+    calls = tmp_path / "calls"
+    cc = tmp_path / "picky-cc"
+    cc.write_text('#!/bin/sh\necho "$*" >> ' + str(calls) + '\nfor a in "$@"; do case "$a" in\n'
+                  '  *clio_nlp_2.c) echo "clio_nlp_2.c:1:1: error: injected" >&2; exit 1;;\nesac; done\n'
+                  'exec cc "$@"\n')
+    cc.chmod(cc.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(cc))
+    cfg, ccfg = _configs()
+    with caplog.at_level(logging.WARNING):
+        plan = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)
+    assert plan.verified
+    compiled_files = [line.split()[-1].rsplit("/", 1)[-1] for line in calls.read_text().splitlines()]
+    assert {"clio_nlp.c", "clio_nlp_1.c", "clio_nlp_2.c"} <= set(compiled_files), compiled_files
+    assert not any("-shared" in line for line in calls.read_text().splitlines())   # nothing linked
+    left = {p.name for p in (tmp_path / "cache").iterdir()}
+    assert left and all(n.endswith(".so.lock") for n in left), left
+    assert any("compiling the NLP failed" in r.getMessage() and "injected" in r.getMessage() for r in caplog.records)
+    monkeypatch.delenv("CC")
+    again = make_planner(ccfg).plan(cfg.p0_m, TARGET, 0.7)
+    assert again.verified and again.iterations == plan.iterations and np.array_equal(again.fr_N, plan.fr_N)
+    libraries = list((tmp_path / "cache").glob("*.so"))
+    assert libraries and all(library_ok(p) for p in libraries)
+
+
+def test_the_compilers_take_the_largest_file_waiting_first():
+    """parallel_builds' compilers (shared by the libraries of a batch) run the largest job waiting
+    first, whichever library queued it and whenever."""
+    import threading
+
+    from clio_reach.jump import compiled
+
+    compilers = compiled._Compilers(1)
+    release, ran = threading.Event(), []
+    try:
+        first = compilers.submit(1, release.wait)   # holds the one compiler while the others queue
+        futures = [compilers.submit(size, lambda size=size: ran.append(size)) for size in (10, 300, 20, 5000, 1)]
+        release.set()
+        first.result(timeout=300)
+        for f in futures:
+            f.result(timeout=300)
+    finally:
+        release.set()
+        compilers.close()
+    assert ran == [5000, 300, 20, 10, 1]
+
+
+def test_a_large_fatrop_sweep_starts_ipopts_compile_once_its_workers_are_done(tmp_path, monkeypatch):
+    """compile_nlps with ``defer`` (run_sweep's): fatrop's libraries are compiled, IPOPT's compile
+    is not started but left as a job in ``defer``, which starts it; run_sweep runs that job once,
+    after its workers are done (every row stored), so that the compile takes no CPU from them."""
+    from clio_reach.config import Grid
+    from clio_reach.jump import compiled
+    from clio_reach.sweeps import runner
+    from clio_reach.sweeps.store import SweepStore
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    text = _tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"')
+    ccfg = load_config_text(text, "tiny-fatrop")
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    started, defer = [], []
+    with monkeypatch.context() as m:
+        m.setattr(compiled, "_foreground", False)
+        m.setattr(compiled, "in_background", lambda job: started.append(job) or True)
+        n = runner.compile_nlps(ccfg, [(1.0, 1.0, -10.0)], jobs=2, first=True, defer=defer)
+        assert n == len(list((tmp_path / "cache").glob("*.so"))) >= 1 and not started and len(defer) == 1
+        defer[0]()
+    assert len(started) == 1 and started[0]() >= 1   # IPOPT's (what that process runs, here in the foreground)
+
+    cfg = dataclasses.replace(_configs()[0], sweep=dataclasses.replace(ccfg.sweep, mu=(0.7,),
+                                                                       grid=Grid((1.0,), (0.5, 1.0), (-10.0,))))
+    out, ran = tmp_path / "sweep", []
+
+    def stored() -> int:
+        return len(SweepStore(out, cfg.result_hash(), cfg.source_text, cfg.name).done_keys())
+
+    def spy(*args, defer=None, **kwargs):   # a compile_nlps that leaves a job until the workers are done
+        defer.append(lambda: ran.append(stored()))
+        return 0
+
+    monkeypatch.setattr(runner, "compile_nlps", spy)
+    runner.run_sweep(cfg, out, jobs=1, progress=False)
+    assert ran == [stored()] and ran[0] >= 2
+
+
+def test_every_function_of_a_fatrop_library_gives_the_interpreted_bits(tmp_path, monkeypatch):
+    """fatrop's library, its functions compiled file by file (those a solve calls once, ONCE,
+    without optimisation, the others with FLAGS): each gives the bits of the interpreted function
+    it was generated from, at points around the NLP's."""
+    import casadi as ca
+
+    from clio_reach.jump import compiled
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    cfg = load_config_text(_tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"'), "tiny-fatrop")
+    js = make_planner(cfg).solver
+    nlp = js.layout(False).nlp
+    _, opts = js._fatrop_options("warm", None, False)
+    assert compiled.fatrop_oracle(nlp, opts) is not None
+    so = str(compiled.fatrop_library(nlp))
+    derived = ca.nlpsol("interpreted", "fatrop", nlp, opts)
+    functions = {"nlp": ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"]),
+                 **{name: derived.get_function(name) for name in derived.get_function()}}
+    assert set(compiled.ONCE) < set(functions) and "nlp_hess_l" in functions
+    rng = np.random.default_rng(3)
+    for name, f in functions.items():
+        library = ca.external(name, so)
+        for _ in range(5):
+            args = [ca.DM(rng.uniform(-2.0, 2.0, f.size_in(i))) for i in range(f.n_in())]
+            for a, b in zip(f.call(args), library.call(args)):
+                assert np.array_equal(np.array(a), np.array(b), equal_nan=True), name
