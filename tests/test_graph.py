@@ -458,3 +458,162 @@ def test_the_two_rope_robot_gets_its_graph_and_routes(tmp_path):
     route = clio_reach.route(tmp_path / "g", (r0.p0_y_m, r0.p0_z_m), (r0.y_m, r0.z_m))
     assert route.found and route.winch_energy_J <= r0.winch_energy_J + 1e-9
     assert route.winch_energy_J == pytest.approx(sum(j["winch_energy_J"] for j in route.jumps))
+
+
+# --------------------------------------------------------------------------- the edges' objective
+
+
+def _solve_json(tmp_path, objective):
+    """The two-rope robot's example jump (configs/two-ropes.toml's authors_example) planned with
+    ``weights.objective = objective`` (interpreted NLP, IPOPT: `solve`), as JSON."""
+    import json
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    text = (Path(__file__).resolve().parents[1] / "configs" / "two-ropes.toml").read_text()
+    text = text.replace("[ocp]\n", f'[weights]\nobjective = "{objective}"\n\n[ocp]\ncompiled = false\n', 1)
+    cfg = tmp_path / f"two-{objective}.toml"
+    cfg.write_text(text)
+    res = CliRunner().invoke(main, ["solve", "--config", str(cfg), "--experiment", "authors_example", "--json"])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout)
+
+
+def test_an_energy_objective_plan_uses_no_more_winch_energy_and_verifies(tmp_path):
+    """The issue's example: the jump cost's plan of the two-rope example jump uses 209 J, the
+    winch energy's 175 J; both verified by replay (measured 209.4 and 175.1 J)."""
+    cost, energy, time_ = (_solve_json(tmp_path, o) for o in ("cost", "energy", "time"))
+    for d in (cost, energy, time_):
+        assert d["status"] == "verified" and d["final_error_m"] <= 0.01, d["status"]
+    assert energy["winch_energy_J"] <= cost["winch_energy_J"]
+    assert energy["winch_energy_J"] < 0.9 * cost["winch_energy_J"]       # 175 J against 209 J
+    assert time_["tf_s"] <= min(cost["tf_s"], energy["tf_s"])
+    assert sum(energy["winch_energy_ropes_J"]) == pytest.approx(energy["winch_energy_J"], rel=1e-9)
+
+
+def test_the_graph_objective_is_every_edge_s_weights_objective():
+    from clio_reach.sweeps.graph import graph_config
+
+    text = TINY
+    base = parse_config({**BASE, "graph": {"y_m": [0.0, 1.0], "z_m": [-9.0]}}, "g", TINY)
+    for objective in ("cost", "energy", "time"):
+        cfg = parse_config({**BASE, "graph": {"y_m": [0.0, 1.0], "z_m": [-9.0], "objective": objective}}, "g", text)
+        assert cfg.graph.objective == objective
+    from clio_reach.config import load_config_text
+
+    cost = graph_config(load_config_text(TINY))
+    energy = graph_config(load_config_text(TINY + 'objective = "energy"\n'))
+    explicit = graph_config(load_config_text(TINY.replace("[ocp]", '[weights]\nobjective = "cost"\n[ocp]')))
+    assert cost.weights.objective == "cost" and energy.weights.objective == "energy"
+    assert energy.result_hash() != cost.result_hash()         # other plans, another dataset
+    assert explicit.result_hash() == cost.result_hash()       # the default keeps every hash
+    assert base.graph.objective is None
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"graph": {"y_m": [0.0, 1.0], "z_m": [-9.0], "objective": "effort"}}, "graph.objective"),
+    ({"graph": {"y_m": [0.0, 1.0], "z_m": [-9.0], "objective": "time"}, "weights": {"objective": "energy"}},
+     "graph.objective"),
+    ({"weights": {"objective": "fast"}}, "weights.objective"),
+])
+def test_a_bad_objective_names_its_field(data, field):
+    with pytest.raises(InputError, match=field):
+        parse_config({**BASE, **data}, "g")
+
+
+def test_a_least_energy_route_over_cost_plans_says_so_in_one_line(tiny_graph):
+    from click.testing import CliRunner
+
+    import clio_reach
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    pairs = [(a, b) for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+             for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m] if a != b]
+    a, b = next((a, b) for a, b in pairs if clio_reach.route(out, a, b).found)
+    r = clio_reach.route(out, a, b)
+    assert r.edge_objective == "cost" and "not the winch energy" in r.note and r.as_dict()["note"] == r.note
+    assert clio_reach.route(out, a, b, minimize="jumps").note == ""
+    assert "not the flight time" in clio_reach.route(out, a, b, minimize="time").note
+    res = CliRunner().invoke(main, ["route", str(out), "--from", *map(str, a), "--to", *map(str, b)])
+    assert res.exit_code == 0 and res.stderr.count("\n") == 1 and res.stderr.startswith("clio-reach: note: ")
+    res = CliRunner().invoke(main, ["route", str(out), "--from", *map(str, a), "--to", *map(str, b),
+                                    "--minimize", "jumps"])
+    assert res.exit_code == 0 and res.stderr == ""
+
+
+# --------------------------------------------------------------------------- forbidden polygons
+
+
+def test_a_forbidden_polygon_forbids_the_nodes_inside_it():
+    # a triangle over (0, -9) (inside) and (1, -8) (on its edge); (2, -9) and (2, -8) outside
+    g = _graph(forbidden=[{"polygon_m": [[-0.5, -9.5], [1.5, -9.5], [0.5, -7.0]]}])
+    c = g.costs()
+    assert g.polygons == (((-0.5, -9.5), (1.5, -9.5), (0.5, -7.0)),)
+    inside = {(g.y_m[iy], g.z_m[iz]) for iz in range(2) for iy in range(3) if math.isinf(c[iz, iy])}
+    assert inside == {(0.0, -9.0), (1.0, -9.0)}
+    g = _graph(forbidden=[{"polygon_m": [[0.5, -10.0], [3.0, -10.0], [3.0, -7.5], [0.5, -7.5]]},  # either way round
+                          {"y_m": [0.0, 0.0], "z_m": [-8.0, -8.0]}])
+    assert {(g.y_m[iy], g.z_m[iz]) for iz in range(2) for iy in range(3) if math.isinf(g.costs()[iz, iy])} == \
+        {(1.0, -9.0), (2.0, -9.0), (1.0, -8.0), (2.0, -8.0), (0.0, -8.0)}
+
+
+@pytest.mark.parametrize("poly, field", [
+    ([[0.0, 0.0], [1.0, 0.0]], r"graph.forbidden\[0\].polygon_m"),                     # 2 vertices
+    ([[0.0, 0.0], [1.0, math.nan], [1.0, 1.0]], r"graph.forbidden\[0\].polygon_m\[1\]\[1\]"),
+    ([[0.0, 0.0], [1.0, math.inf], [1.0, 1.0]], r"graph.forbidden\[0\].polygon_m\[1\]\[1\]"),
+    ([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], r"graph.forbidden\[0\].polygon_m"),          # no area
+    ([[0.0, 0.0], [1.0], [2.0, 2.0]], r"graph.forbidden\[0\].polygon_m\[1\]"),
+    ("square", r"graph.forbidden\[0\].polygon_m"),
+])
+def test_a_bad_polygon_names_its_field(poly, field, tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    with pytest.raises(InputError, match=field):
+        _graph(forbidden=[{"polygon_m": poly}])
+    with pytest.raises(InputError, match=r"graph.forbidden\[0\].y_m"):
+        _graph(forbidden=[{"polygon_m": [[0, 0], [1, 0], [1, 1]], "y_m": [0.0, 1.0]}])
+    if isinstance(poly, list) and len(poly) == 2:   # the command line: exit 2, one line
+        (tmp_path / "p.toml").write_text(TINY + "forbidden = [{ polygon_m = [[0.0, 0.0], [1.0, 0.0]] }]\n")
+        res = CliRunner().invoke(main, ["graph", "--config", str(tmp_path / "p.toml"), "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1
+        assert res.stderr.startswith("clio-reach: error: graph.forbidden[0].polygon_m")
+
+
+def test_a_patch_inside_a_forbidden_polygon_is_never_a_landing_nor_a_start(tiny_graph, tmp_path):
+    import shutil
+
+    import clio_reach
+    from clio_reach.config import load_config_text
+    from clio_reach.sweeps.graph import graph_config, node_points, write_graph_meta
+
+    cfg, out, _ = tiny_graph
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    used = {}
+    for a in nodes:
+        for b in nodes:
+            if a != b:
+                for j in clio_reach.route(out, a, b).jumps[:-1]:
+                    used[tuple(j["to_m"])] = used.get(tuple(j["to_m"]), 0) + 1
+    assert used
+    y, z = max(used, key=used.get)     # the landing most routes use: a diamond round it forbids it alone
+    poly = f"[[{y - 0.4}, {z}], [{y}, {z - 0.4}], [{y + 0.4}, {z}], [{y}, {z + 0.4}]]"
+    pcfg = load_config_text(TINY + f"forbidden = [{{ polygon_m = {poly} }}]\n")
+    copy = tmp_path / "g"
+    shutil.copytree(out, copy)
+    write_graph_meta(pcfg, copy, node_points(graph_config(pcfg)), {})
+    best = _all_routes(_edges(out), cfg.graph.y_m, cfg.graph.z_m, forbidden={(y, z)})
+    for a in nodes:
+        for b in nodes:
+            if a == b or (y, z) in (a, b):
+                continue
+            r = clio_reach.route(copy, a, b)
+            assert all(tuple(j["to_m"]) != (y, z) for j in r.jumps)
+            assert r.found == math.isfinite(best[(a, b)])
+    with pytest.raises(InputError, match="forbidden"):
+        clio_reach.route(copy, (y, z), nodes[0] if nodes[0] != (y, z) else nodes[1])

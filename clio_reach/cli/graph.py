@@ -99,6 +99,8 @@ def route(path, start, goal, minimize, max_jumps, mu, reach, replay, as_json):
     if goal is None:
         raise InputError("--to", "(missing)", "Y Z of the goal patch (or --reach for the k-jump map)")
     r = find_route(path, tuple(start), tuple(goal), minimize, max_jumps, mu)
+    if r.note:
+        click.echo(f"clio-reach: note: {r.note}", err=True)
     rep = None
     if replay and r.found:
         from ..sweeps.route_replay import replay_route

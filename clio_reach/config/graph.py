@@ -10,8 +10,15 @@ the surface's front at its (Y, Z) plus the standoff along X.  Beside them:
   row per Z value of the lattice (in its order) and one column per Y value, or the path of a
   ``.npz`` (its array ``cost``, or its only array) or ``.csv`` file (comma-separated, the same
   rows and columns) relative to the config's folder.  Absent: every cost 0.
-* ``forbidden``: rectangles ``{ y_m = [lowest, highest], z_m = [lowest, highest] }`` [m] in (Y, Z);
-  a node inside one (edges included) is forbidden.
+* ``forbidden``: regions in (Y, Z), each a rectangle ``{ y_m = [lowest, highest], z_m = [lowest,
+  highest] }`` [m] or a polygon ``{ polygon_m = [[y, z], [y, z], [y, z], ...] }`` [m] (at least 3
+  finite vertices, in order, either way round; closed by its last edge back to the first); a node
+  inside one (its edges included) is forbidden.
+* ``objective``: what every edge's plan minimises, ``"cost"`` (the jump cost of ``[weights]``),
+  ``"energy"`` (the winch energy) or ``"time"`` (tf): ``weights.objective``
+  (:class:`~clio_reach.jump.ocp.Weights`) for the graph's edges.  Absent: ``weights.objective``
+  (by default "cost").  A route that minimises the energy (the time) over edges planned for
+  another objective says so (:func:`clio_reach.sweeps.route.objective_note`).
 """
 
 from __future__ import annotations
@@ -23,11 +30,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..jump.ocp import OBJECTIVES
 from ..physics.targets import SurfaceGrid
 from .surface_grid import _surface_grid
 from .values import _check_keys, _coord
 
-GRAPH_KEYS = ("cost", "forbidden")
+GRAPH_KEYS = ("cost", "forbidden", "objective")
+MAX_POLYGON_VERTICES = 1000   # vertices of one forbidden polygon
 MAX_GRAPH_NODES = 5000    # nodes of a lattice (its pairs: N^2)
 NODE_TOL_M = 1e-6         # a (Y, Z) within this of a node is that node [m]
 
@@ -36,13 +45,16 @@ NODE_TOL_M = 1e-6         # a (Y, Z) within this of a node is that node [m]
 class GraphSettings:
     """``[graph]``: the lattice (a :class:`~clio_reach.physics.targets.SurfaceGrid`), the
     landing cost per node (``cost[iz][iy]``, one row per Z value, ``inf``: forbidden), where it
-    came from (``cost_source``: "", "inline" or the file's path) and the forbidden rectangles
-    ``((y_lo, y_hi), (z_lo, z_hi))`` [m]."""
+    came from (``cost_source``: "", "inline" or the file's path), the forbidden rectangles
+    ``((y_lo, y_hi), (z_lo, z_hi))`` [m] and polygons ``((y, z), ...)`` [m], and the edges'
+    objective (None: not given, ``weights.objective``'s)."""
 
     lattice: SurfaceGrid
     cost: tuple = ()
     cost_source: str = ""
     forbidden: tuple = field(default_factory=tuple)
+    polygons: tuple = field(default_factory=tuple)
+    objective: str | None = None
 
     @property
     def y_m(self) -> tuple:
@@ -62,6 +74,11 @@ class GraphSettings:
                 for iy, y in enumerate(self.y_m):
                     if ylo - NODE_TOL_M <= y <= yhi + NODE_TOL_M and zlo - NODE_TOL_M <= z <= zhi + NODE_TOL_M:
                         c[iz, iy] = math.inf
+        for poly in self.polygons:
+            for iz, z in enumerate(self.z_m):
+                for iy, y in enumerate(self.y_m):
+                    if in_polygon(poly, y, z):
+                        c[iz, iy] = math.inf
         return c
 
     def nodes(self) -> list:
@@ -78,6 +95,23 @@ class GraphSettings:
             raise InputError(fieldname, [y, z], f"a node of the [graph] lattice: Y in {_axis_text(ys)}, "
                              f"Z in {_axis_text(zs)} [m]")
         return iy, iz
+
+
+def in_polygon(poly, y: float, z: float, tol_m: float = NODE_TOL_M) -> bool:
+    """(y, z) [m] inside the polygon ``poly`` ((y, z) vertices [m], in order) or within ``tol_m``
+    [m] of its boundary (the edges are inside, as a rectangle's)."""
+    n = len(poly)
+    inside = False
+    for k in range(n):
+        (ya, za), (yb, zb) = poly[k], poly[(k + 1) % n]
+        dy, dz = yb - ya, zb - za
+        L2 = dy * dy + dz * dz
+        t = 0.0 if L2 == 0.0 else min(1.0, max(0.0, ((y - ya) * dy + (z - za) * dz) / L2))
+        if math.hypot(y - (ya + t * dy), z - (za + t * dz)) <= tol_m:
+            return True  # on an edge
+        if (za > z) != (zb > z) and y < ya + (z - za) * dy / dz:  # a crossing of the ray to +Y
+            inside = not inside
+    return inside
 
 
 def _index(values, v) -> int | None:
@@ -121,8 +155,12 @@ def parse_graph(table, scene, base=None) -> GraphSettings | None:
                              f"one row per Z value and one column per Y value of the lattice: "
                              f"{shape[0]} x {shape[1]}")
         cost = tuple(tuple(float(v) for v in row) for row in arr)
-    forbidden = _forbidden(table.get("forbidden", []))
-    return GraphSettings(lattice=lattice, cost=cost, cost_source=source, forbidden=forbidden)
+    forbidden, polygons = _forbidden(table.get("forbidden", []))
+    objective = table.get("objective")
+    if objective is not None and objective not in OBJECTIVES:
+        raise InputError("graph.objective", objective, ", ".join(repr(o) for o in OBJECTIVES))
+    return GraphSettings(lattice=lattice, cost=cost, cost_source=source, forbidden=forbidden, polygons=polygons,
+                         objective=objective)
 
 
 def _cost(value, base) -> tuple:
@@ -182,16 +220,24 @@ def _cost_file(name: str, base) -> np.ndarray:
     return arr
 
 
+FORBIDDEN_FORMS = "a rectangle { y_m = [lowest, highest], z_m = [lowest, highest] } or a polygon { polygon_m = [[y, z], ...] }"
+
+
 def _forbidden(value) -> tuple:
+    """(rectangles, polygons) of ``graph.forbidden``."""
     f = "graph.forbidden"
     if not isinstance(value, list):
-        raise InputError(f, value, "a list of tables { y_m = [lowest, highest], z_m = [lowest, highest] }")
-    out = []
+        raise InputError(f, value, "a list of tables, each " + FORBIDDEN_FORMS)
+    rects, polys = [], []
     for i, r in enumerate(value):
         fi = f"{f}[{i}]"
         if not isinstance(r, dict):
-            raise InputError(fi, r, "a table { y_m = [lowest, highest], z_m = [lowest, highest] }")
-        _check_keys(fi + ".", r, ("y_m", "z_m"))
+            raise InputError(fi, r, FORBIDDEN_FORMS)
+        if "polygon_m" in r:
+            _check_keys(fi + ".", r, ("polygon_m",))
+            polys.append(_polygon(fi + ".polygon_m", r["polygon_m"]))
+            continue
+        _check_keys(fi + ".", r, ("y_m", "z_m", "polygon_m"))
         box = []
         for k in ("y_m", "z_m"):
             b = r.get(k)
@@ -201,5 +247,24 @@ def _forbidden(value) -> tuple:
             if lo > hi:
                 raise InputError(f"{fi}.{k}", b, "[lowest, highest] with lowest <= highest [m]")
             box.append((lo, hi))
-        out.append(tuple(box))
-    return tuple(out)
+        rects.append(tuple(box))
+    return tuple(rects), tuple(polys)
+
+
+def _polygon(f: str, value) -> tuple:
+    """The vertices ((y, z) [m], finite) of a forbidden polygon: at least 3, not all on one line."""
+    allowed = "a list of at least 3 vertices [y, z] [m] (finite numbers), not all on one line"
+    if not isinstance(value, list) or len(value) < 3:
+        raise InputError(f, value, allowed)
+    if len(value) > MAX_POLYGON_VERTICES:
+        raise InputError(f, f"{len(value)} vertices", f"at most {MAX_POLYGON_VERTICES} vertices")
+    pts = []
+    for j, v in enumerate(value):
+        if not isinstance(v, list) or len(v) != 2:
+            raise InputError(f"{f}[{j}]", v, "a vertex [y, z] [m]")
+        pts.append(tuple(float(_coord(f"{f}[{j}][{k}]", c)) for k, c in enumerate(v)))
+    a = np.array(pts)
+    area2 = float(np.sum(a[:, 0] * np.roll(a[:, 1], -1) - np.roll(a[:, 0], -1) * a[:, 1]))
+    if abs(area2) <= 1e-12:
+        raise InputError(f, value, allowed + " (this one has no area)")
+    return tuple(pts)

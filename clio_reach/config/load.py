@@ -55,6 +55,10 @@ def parse_config(data: dict, name: str, text: str = "", base=None) -> Config:
     sweep = _sweep_section(sw, scene)
     exps = _experiments(data.get("experiments", []), p0, scene, robot, checks.landing_tol_m)
     graph = parse_graph(data.get("graph"), scene, base)
+    if graph is not None and graph.objective is not None and "objective" in data.get("weights", {}) \
+            and graph.objective != weights.objective:
+        raise InputError("graph.objective", graph.objective, f"weights.objective = {weights.objective!r} "
+                         "(the edges' objective), or leave one of them out")
 
     cname = check_name(data.get("name", name), "name" if "name" in data else "name (the config file's name)")
     study = None

@@ -28,7 +28,7 @@ from .study import Study
 # their defaults, so that today's configs keep their hash (and their stored sweeps)
 _NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "foot_offset_m": 0.0,
                          "impulse_max_Ns": 0.0},
-               "weights": {"kinetic": "true", "effort_time": "physical", "w_dFr": 0.0},
+               "weights": {"kinetic": "true", "effort_time": "physical", "w_dFr": 0.0, "objective": "cost"},
                "ocp": {"mid_jump_clearance_m": 0.0, "terminal_tol_m": 0.0}}
 
 

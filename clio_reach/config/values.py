@@ -11,7 +11,7 @@ import difflib
 import math
 
 from ..errors import InputError
-from ..jump.ocp import EFFORT_TIMES, IMPULSE_MODELS, KINETIC_COSTS, SOLVERS, TRANSCRIPTIONS
+from ..jump.ocp import EFFORT_TIMES, IMPULSE_MODELS, KINETIC_COSTS, OBJECTIVES, SOLVERS, TRANSCRIPTIONS
 from ..physics.leg import PUSH_DIMS, PUSH_FRAMES
 
 # Bounds of every numeric field, by key: (lowest, is the lowest excluded?, highest).  A field
@@ -45,7 +45,8 @@ MAX_JOBS_PER_CORE = 4    # --jobs / sweep.jobs at most this many times the cores
 NAME_RE = r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}"  # a config's name: one folder name under results/
 _CHOICES = {"impulse_model": IMPULSE_MODELS, "transcription": TRANSCRIPTIONS,
             "solver": SOLVERS, "compiled": (True, False, "cached"),
-            "push": PUSH_DIMS, "push_frame": PUSH_FRAMES, "kinetic": KINETIC_COSTS, "effort_time": EFFORT_TIMES}
+            "push": PUSH_DIMS, "push_frame": PUSH_FRAMES, "kinetic": KINETIC_COSTS, "effort_time": EFFORT_TIMES,
+            "objective": OBJECTIVES}
 
 
 def _toml_text(value) -> str:

@@ -4,6 +4,9 @@ Problem (units SI; frames and symbols as in :mod:`clio_reach.physics.model` and 
 
     min   w_t tf + w_E K(tf) + w_Fr int_0^tf (sum_k Fr_k l_dot_k)^2 dt      (mode "hard")
     or    sqrt(|p(tf) - pf|^2 + eps^2) + 1e-3 J                          (mode "miss")
+    (J: the jump cost above, or with ``weights.objective`` "energy" / "time" the winch energy
+    sum_k int |Fr_k l_dot_k| dt (smoothed) or tf, each plus a small share of the jump cost:
+    :class:`Weights`)
     over  tf in [tf_min, tf_max],  Fr_k,i in [-Fr_max,k, -Fr_min,k] (rope k = 0..K-1, interval
           i = 0..N-1, piecewise constant on N equal intervals of [0, tf]; a pulse on [0, Tth]:
           i = 0..N, the push [0, Tth] and N equal intervals of [Tth, tf]),  the push components
@@ -107,6 +110,14 @@ LANDING_POINTS = 7        # Hermite points per RK4 step of the last interval wit
 IMPULSE_MODELS = PULSES
 KINETIC_COSTS = ("true", "authors")
 EFFORT_TIMES = ("physical", "normalised")
+OBJECTIVES = ("cost", "energy", "time")  # Weights.objective
+ENERGY_SCALE_J = 100.0    # the energy objective is the winch energy in units of this [J] (~1 on a jump)
+TIME_SCALE_S = 1.0        # the time objective is tf in units of this [s]
+POWER_SMOOTHING_W = 0.1   # eps of the energy objective's |P| ~ sqrt(P^2 + eps^2) - eps [W]: it is below
+#                           sum_k int |P_k| dt by at most K eps tf (0.4 J for two ropes and 2 s)
+OBJECTIVE_COST_SHARE = 1e-3  # the share of the jump cost J kept in the energy and time objectives [-]:
+#                              a tie-break where the winch energy or tf leaves the plan free (a slack
+#                              rope, the controls of a time-optimal jump)
 TRANSCRIPTIONS = ("collocation", "shooting")
 SOLVERS = ("ipopt", "fatrop")
 
@@ -118,7 +129,15 @@ class Weights:
     docstring); effort_time: "physical" (int dt) or "normalised" (int d zeta, zeta = t/tf);
     w_dFr [1/N]: the weight of sum_k sum_i (Fr_k,i+1 - Fr_k,i), the authors' two-rope
     "smoothness" sum(diff(Fr)) per rope, which telescopes to sum_k (Fr_k,N-1 - Fr_k,0) (the
-    last interval's winch forces less the first's; 0: off, the default)."""
+    last interval's winch forces less the first's; 0: off, the default).
+
+    objective: what a plan minimises.  "cost" (the default): the jump cost J = w_t tf + w_E K(tf)
+    + w_Fr effort (+ the w_dFr term).  "energy": the winch energy sum_k int |Fr_k l_dot_k| dt
+    (what a replay reports as ``winch_energy_J``, motor plus brake), in units of
+    :data:`ENERGY_SCALE_J`, smoothed as sum_k int (sqrt(P_k^2 + eps^2) - eps) dt with eps =
+    :data:`POWER_SMOOTHING_W` and the same RK4 (or collocation) quadrature as the effort, plus
+    :data:`OBJECTIVE_COST_SHARE` J as a tie-break.  "time": tf / :data:`TIME_SCALE_S` plus that
+    share of J.  (The jump graph's ``[graph] objective`` sets it for every edge.)"""
 
     w_t: float = 1.0
     w_E: float = 0.01
@@ -126,6 +145,7 @@ class Weights:
     kinetic: str = "true"
     effort_time: str = "physical"
     w_dFr: float = 0.0
+    objective: str = "cost"
 
 
 @dataclass(frozen=True)
@@ -521,8 +541,9 @@ class Dynamics:
     (x, Fr, the push components, the surface frame's normal and tangent, the pulse's profile
     s(t) at that time, :func:`clio_reach.physics.leg.pulse_shape`)."""
 
-    def __init__(self, params: RobotParams, pulse: str, comps: list, normal, tangent):
+    def __init__(self, params: RobotParams, pulse: str, comps: list, normal, tangent, energy: bool = False):
         self.pulse, self.tth_s = pulse, params.tth_s
+        self.energy = energy  # the quadrature integrand also carries the winch power's smoothed |P_k| [W]
         ropes = params.ropes
         x_sym, fr_sym = ca.SX.sym("x", 6), ca.SX.sym("fr", len(ropes))
         fr_list = [fr_sym[j] for j in range(len(ropes))]
@@ -543,16 +564,20 @@ class Dynamics:
                                       list(self.rk4_step(x_sym, fr_list, None, 0.0, hs_sym, 1)))
 
     def _power_sq_expr(self, x, fr):
-        """(sum_k Fr_k l_dot_k)^2 [W^2]: the square of the total winch power."""
+        """(sum_k Fr_k l_dot_k)^2 [W^2]: the square of the total winch power; with ``energy`` the
+        column of it and sum_k (sqrt(P_k^2 + eps^2) - eps) [W], P_k = Fr_k l_dot_k (the energy
+        objective's integrand, :data:`POWER_SMOOTHING_W`)."""
         pos, vel = x[0:3], x[3:6]
-        power = None
+        power, absolute = None, 0.0
         for a, f in zip(self._ropes, fr):
             r = ca.vertcat(*rope_vector(pos, a.position_m))
             term = f * ca.dot(r, vel) / ca.norm_2(r)
             power = term if power is None else power + term
-        return power ** 2
+            absolute = absolute + ca.sqrt(term ** 2 + POWER_SMOOTHING_W ** 2) - POWER_SMOOTHING_W
+        return ca.vertcat(power ** 2, absolute) if self.energy else power ** 2
 
     def winch_power_sq(self, x, fr):
+        """:meth:`_power_sq_expr` at the state x and winch forces fr."""
         return self._power_sq(x, ca.vertcat(*fr))
 
     def profile(self, push, t_loc) -> float:
@@ -842,8 +867,15 @@ def cost(weights: Weights, params: RobotParams, X_end, tf, effort, effort_parts,
     jump cost, which keeps the KKT matrix regular once miss ~ 0), and the same as a sum of
     terms of one interval each (for the stage-wise layout).  ``fr_ends``: the winch forces [N]
     of the first and of the last control interval (lists over the ropes), for the term
-    w_dFr sum_k (Fr_k,N-1 - Fr_k,0) (only with w_dFr > 0: the other NLPs stay as they were)."""
+    w_dFr sum_k (Fr_k,N-1 - Fr_k,0) (only with w_dFr > 0: the other NLPs stay as they were).
+    With ``weights.objective`` "energy" or "time" J is the winch energy / ENERGY_SCALE_J (the
+    second component of ``effort``: :meth:`Dynamics._power_sq_expr`) or tf / TIME_SCALE_S, plus
+    OBJECTIVE_COST_SHARE times the jump cost (:class:`Weights`)."""
     m = params.mass_kg
+    objective = weights.objective
+    energy_parts = [e[1] for e in effort_parts] if objective == "energy" else []
+    if objective == "energy":
+        effort, effort_parts = effort[0], [e[0] for e in effort_parts]
     if weights.kinetic == "authors":
         r_f = ca.vertcat(*rope_vector(X_end[0:3], params.ropes[0].position_m))
         l_f = ca.norm_2(r_f)
@@ -854,13 +886,21 @@ def cost(weights: Weights, params: RobotParams, X_end, tf, effort, effort_parts,
     if weights.effort_time == "normalised":
         effort = effort / tf
     miss = b_miss * ca.sqrt(ca.sumsqr(miss_vec) + MISS_SMOOTHING_M**2)
-    J = a_cost * (weights.w_t * tf + weights.w_E * kf + weights.w_Fr * effort) + miss
-    terms = [a_cost * weights.w_t * tf, a_cost * weights.w_E * kf, miss]
-    terms += [a_cost * weights.w_Fr * (e / tf if weights.effort_time == "normalised" else e) for e in effort_parts]
+    a_J = a_cost if objective == "cost" else a_cost * OBJECTIVE_COST_SHARE  # the jump cost's weight
+    J = a_J * (weights.w_t * tf + weights.w_E * kf + weights.w_Fr * effort) + miss
+    terms = [a_J * weights.w_t * tf, a_J * weights.w_E * kf, miss]
+    terms += [a_J * weights.w_Fr * (e / tf if weights.effort_time == "normalised" else e) for e in effort_parts]
     if weights.w_dFr > 0.0:  # sum(diff(Fr)) per rope, telescoped: one term of the first interval, one of the last
-        first, last = (a_cost * weights.w_dFr * sgn * sum(f) for sgn, f in zip((-1.0, 1.0), fr_ends))
+        first, last = (a_J * weights.w_dFr * sgn * sum(f) for sgn, f in zip((-1.0, 1.0), fr_ends))
         J = J + first + last
         terms += [first, last]
+    if objective == "time":
+        J = J + a_cost * tf / TIME_SCALE_S
+        terms.append(a_cost * tf / TIME_SCALE_S)
+    elif objective == "energy":
+        for e in energy_parts:  # one term per interval, as the effort's
+            J = J + a_cost * e / ENERGY_SCALE_J
+            terms.append(a_cost * e / ENERGY_SCALE_J)
     return J, terms
 
 
@@ -903,7 +943,7 @@ def build_transcription(scene: Scene, params: RobotParams, settings: OCPSettings
     nodes = Nodes()
     nodes.add(i_x0, 0, 0.0)
 
-    dyn = Dynamics(params, pulse, comps, par["normal"], par["tangent"])
+    dyn = Dynamics(params, pulse, comps, par["normal"], par["tangent"], energy=weights.objective == "energy")
     path = PathRows(scene, params, settings, land, par["thresholds"], landing, landing_radius_m)
     X_end, effort, effort_parts = transcribe_intervals(nb, nodes, dyn, path, settings, intervals, control_of,
                                                        X0, landing)

@@ -127,8 +127,9 @@ def format_graph_report(rep: GraphReport) -> str:
 
 def graph_config(cfg):
     """The config every edge of ``cfg``'s graph is planned with: ``cfg`` with the lattice as
-    its surface grid (its landing patch), no mirroring, no grow or study, no ``[graph]`` (the
-    workers' config; its ``jump.p0_m`` is replaced by each node's point)."""
+    its surface grid (its landing patch), no mirroring, no grow or study, no ``[graph]``, its
+    ``objective`` as ``weights.objective`` (the workers' config; its ``jump.p0_m`` is replaced by
+    each node's point)."""
     from ..config import load_config_text, to_toml
 
     if cfg.graph is None:
@@ -141,6 +142,8 @@ def graph_config(cfg):
     sw["surface_grid"] = {"y_m": list(lat.y_m), "z_m": list(lat.z_m), "standoff_m": lat.standoff_m,
                           "surface": lat.surface, "patch_m": lat.patch_m, "foot_tol_m": lat.foot_tol_m}
     data["sweep"] = sw
+    if cfg.graph.objective is not None:  # the edges' objective (a plan of the energy or the time)
+        data.setdefault("weights", {})["objective"] = cfg.graph.objective
     data["name"] = cfg.name
     return load_config_text(f"# the jump graph of {cfg.name}: the config of its edges\n" + to_toml(data), cfg.name)
 
@@ -180,8 +183,8 @@ def node_exclusions(gcfg, points: dict) -> dict:
 
 
 def write_graph_meta(cfg, out: Path, points: dict, excluded: dict) -> None:
-    """``DIR/_clio_reach_graph.json``: the config, the lattice, the nodes (their folders,
-    points, costs, whether forbidden, why excluded)."""
+    """``DIR/_clio_reach_graph.json``: the config, the lattice, the edges' objective, the
+    forbidden regions, the nodes (their folders, points, costs, whether forbidden, why excluded)."""
     from .atomic import atomic_write_bytes
 
     g = cfg.graph
@@ -194,7 +197,8 @@ def write_graph_meta(cfg, out: Path, points: dict, excluded: dict) -> None:
     meta = {"format": GRAPH_FORMAT, "version": GRAPH_VERSION, "name": cfg.name, "config_toml": cfg.source_text,
             "y_m": list(g.y_m), "z_m": list(g.z_m), "standoff_m": g.lattice.standoff_m,
             "patch_m": g.lattice.patch_m, "forbidden": [list(map(list, r)) for r in g.forbidden],
-            "nodes": nodes}
+            "forbidden_polygons": [[list(v) for v in poly] for poly in g.polygons],
+            "objective": g.objective or cfg.weights.objective, "nodes": nodes}
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out / GRAPH_FILE, json.dumps(meta, indent=1).encode("utf-8"))
 

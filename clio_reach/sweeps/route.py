@@ -7,7 +7,7 @@
 * Its *weight* is what the route minimises: ``energy`` the row's winch energy
   ``winch_energy_J`` [J] (>= 0: motor plus brake), ``time`` its ``tf_s`` [s], ``jumps`` 1; plus the
   landing cost of the patch it lands on (``[graph] cost``, the same units).
-* A forbidden patch (``inf`` cost, or inside a ``[graph] forbidden`` rectangle) is never a
+* A forbidden patch (``inf`` cost, or inside a ``[graph] forbidden`` rectangle or polygon) is never a
   landing, and no start.
 * Without ``max_jumps`` the route is Dijkstra's shortest path; with ``max_jumps`` = K the best
   route of at most K jumps, by the layered recursion ``best_k(v) = min(best_{k-1}(v),
@@ -16,6 +16,13 @@
   deterministic.
 * The route's totals are the sums of its jumps' stored values (``winch_energy_J``, ``tf_s``), so
   a route's energy is exactly the sum of its edges' stored energies.
+
+* A route is as good as its edges' plans: they minimise the graph's ``objective`` (``[graph]
+  objective``, stored in the graph's metadata; "cost" for a graph built before the key).  A route
+  that minimises the energy (or the time) over edges planned for another objective is the best
+  over those plans, not over every plan of each jump: :attr:`Route.note` says so in one line
+  (:func:`objective_note`), and ``clio-reach route`` prints it on stderr (the route is still
+  given, and the exit code is that of the route).
 
 When no route reaches the goal (within K jumps): :attr:`Route.found` is False and
 :attr:`Route.closest` names the reachable patch nearest the goal (in (Y, Z)) and its distance [m].
@@ -59,6 +66,8 @@ class Route:
     jumps: list = field(default_factory=list)
     closest: tuple | None = None
     objective: float = math.nan
+    edge_objective: str = "cost"   # what the edges' plans minimise (the graph's objective)
+    note: str = ""                 # one line when the edges were not planned for ``minimize``
 
     @property
     def winch_energy_J(self) -> float:
@@ -78,7 +87,8 @@ class Route:
 
     def as_dict(self) -> dict:
         d = {"from_m": list(self.start), "to_m": list(self.goal), "minimize": self.minimize, "mu": self.mu,
-             "max_jumps": self.max_jumps, "found": self.found, "jumps": self.jumps, "totals": self.totals()}
+             "max_jumps": self.max_jumps, "found": self.found, "jumps": self.jumps, "totals": self.totals(),
+             "edge_objective": self.edge_objective, "note": self.note}
         d.update({k: v for k, v in self.totals().items() if k != "jumps"}, n_jumps=len(self.jumps))
         if self.closest is not None:
             d["closest_m"], d["closest_distance_m"] = list(self.closest[0]), self.closest[1]
@@ -89,6 +99,21 @@ def check_minimize(value: str, fieldname: str = "--minimize") -> str:
     if value not in MINIMIZE:
         raise InputError(fieldname, value, ", ".join(MINIMIZE))
     return value
+
+
+EDGE_OBJECTIVE_OF = {"energy": "energy", "time": "time"}  # the edges' objective a route's minimize asks for
+
+
+def objective_note(edge_objective: str, minimize: str) -> str:
+    """"" when the edges' plans minimise what the route does (or the route counts jumps); else
+    one line saying that they do not."""
+    want = EDGE_OBJECTIVE_OF.get(minimize)
+    if want is None or edge_objective == want:
+        return ""
+    what = {"energy": "winch energy", "time": "flight time"}[minimize]
+    return (f"the graph's edges minimise the {edge_objective!r} objective, not the {what}: this is the least-"
+            f"{minimize} route over those plans, not over every plan of each jump (build the graph with "
+            f"[graph] objective = \"{want}\" for that)")
 
 
 def _graph_mu(meta_mus, mu, fieldname="--mu") -> float:
@@ -152,8 +177,10 @@ def find_route(path, start, goal, minimize: str = "energy", max_jumps: int | Non
             continue
         adj.setdefault(r.i, []).append((w + cost[r.j], r.j, r))
     dist, prev = (_dijkstra(adj, s) if max_jumps is None else _layered(adj, s, max_jumps))
+    edge_objective = str(meta.get("objective") or "cost")
     route = Route(start=(ys[s % len(ys)], zs[s // len(ys)]), goal=(ys[g % len(ys)], zs[g // len(ys)]),
-                  minimize=minimize, mu=mu, max_jumps=max_jumps, found=g in dist and g != s or s == g)
+                  minimize=minimize, mu=mu, max_jumps=max_jumps, found=g in dist and g != s or s == g,
+                  edge_objective=edge_objective, note=objective_note(edge_objective, minimize))
     if not route.found:
         reach = [k for k in dist if k != s] or [s]
         gy, gz = route.goal
@@ -182,7 +209,7 @@ def _node(ys, zs, nodes, p, fieldname) -> int:
         raise InputError(fieldname, [float(v) for v in p], f"a patch to stand on (this one: {nodes[k]['excluded']})")
     if nodes[k]["forbidden"]:
         raise InputError(fieldname, [float(v) for v in p], "a patch that is not forbidden (its landing cost is "
-                         "inf, or it lies in a [graph] forbidden rectangle)")
+                         "inf, or it lies in a [graph] forbidden rectangle or polygon)")
     return k
 
 
