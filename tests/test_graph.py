@@ -484,7 +484,7 @@ def _solve_json(tmp_path, objective):
 
 def test_an_energy_objective_plan_uses_no_more_winch_energy_and_verifies(tmp_path):
     """The issue's example: the jump cost's plan of the two-rope example jump uses 209 J, the
-    winch energy's 175 J; both verified by replay (measured 209.4 and 175.1 J)."""
+    winch energy's 175 J; both verified by replay (measured 209.4 and 175.5 J)."""
     cost, energy, time_ = (_solve_json(tmp_path, o) for o in ("cost", "energy", "time"))
     for d in (cost, energy, time_):
         assert d["status"] == "verified" and d["final_error_m"] <= 0.01, d["status"]
@@ -492,6 +492,28 @@ def test_an_energy_objective_plan_uses_no_more_winch_energy_and_verifies(tmp_pat
     assert energy["winch_energy_J"] < 0.9 * cost["winch_energy_J"]       # 175 J against 209 J
     assert time_["tf_s"] <= min(cost["tf_s"], energy["tf_s"])
     assert sum(energy["winch_energy_ropes_J"]) == pytest.approx(energy["winch_energy_J"], rel=1e-9)
+
+
+def test_an_energy_plan_of_a_slack_rope_jump_converges(tmp_path):
+    """A single-rope jump straight up below the anchor (TINY, (0, -10) -> (0, -9) m), whose rope
+    goes slack: with a smoothing of 0.1 W IPOPT hit its iteration cap; with 1 W the plan verifies
+    and uses less winch energy than the cost's (measured 44.5 J against 49.4 J)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    out = {}
+    for objective in ("cost", "energy"):
+        cfg = tmp_path / f"{objective}.toml"
+        cfg.write_text(TINY.replace("[ocp]\n", f'[weights]\nobjective = "{objective}"\n[ocp]\ncompiled = false\n'))
+        res = CliRunner().invoke(main, ["solve", "--config", str(cfg), "--from", "0.24", "0", "-10",
+                                        "--target", "0.24", "0", "-9", "--json"])
+        assert res.exit_code == 0, res.output
+        out[objective] = json.loads(res.stdout)
+        assert out[objective]["status"] == "verified"
+    assert out["energy"]["winch_energy_J"] <= out["cost"]["winch_energy_J"]
 
 
 def test_the_graph_objective_is_every_edge_s_weights_objective():

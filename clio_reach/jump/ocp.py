@@ -113,11 +113,16 @@ EFFORT_TIMES = ("physical", "normalised")
 OBJECTIVES = ("cost", "energy", "time")  # Weights.objective
 ENERGY_SCALE_J = 100.0    # the energy objective is the winch energy in units of this [J] (~1 on a jump)
 TIME_SCALE_S = 1.0        # the time objective is tf in units of this [s]
-POWER_SMOOTHING_W = 0.1   # eps of the energy objective's |P| ~ sqrt(P^2 + eps^2) - eps [W]: it is below
-#                           sum_k int |P_k| dt by at most K eps tf (0.4 J for two ropes and 2 s)
+POWER_SMOOTHING_W = 1.0   # eps of the energy objective's |P| ~ sqrt(P^2 + eps^2) - eps [W]: it is below
+#                           sum_k int |P_k| dt by at most K eps tf (4 J for two ropes and 2 s; the
+#                           plan's replayed winch energy is exact).  Measured: with 0.1 W IPOPT hit
+#                           its iteration cap on 3 of 9 single-rope jumps of a 3 x 3 lattice whose
+#                           rope goes slack (P ~ 0 over long stretches), 1 W solved all; on the
+#                           two-rope example jump 175.5 J with 1 W, 175.1 J with 0.1 W
 OBJECTIVE_COST_SHARE = 1e-3  # the share of the jump cost J kept in the energy and time objectives [-]:
 #                              a tie-break where the winch energy or tf leaves the plan free (a slack
-#                              rope, the controls of a time-optimal jump)
+#                              rope, the controls of a time-optimal jump); on the two-rope example
+#                              jump 1e-4: 175.3 J (211 iterations), 1e-3: 175.5 J (104), 1e-2: 177.8 J
 TRANSCRIPTIONS = ("collocation", "shooting")
 SOLVERS = ("ipopt", "fatrop")
 
