@@ -639,3 +639,33 @@ def test_a_patch_inside_a_forbidden_polygon_is_never_a_landing_nor_a_start(tiny_
             assert r.found == math.isfinite(best[(a, b)])
     with pytest.raises(InputError, match="forbidden"):
         clio_reach.route(copy, (y, z), nodes[0] if nodes[0] != (y, z) else nodes[1])
+
+
+def test_plot_route_draws_a_side_view_of_the_replayed_jumps_and_the_forbidden_regions(tiny_graph):
+    from matplotlib.patches import Polygon, Rectangle
+
+    import clio_reach
+    from clio_reach.report.plot_route import flight_paths, plot_route
+    from clio_reach.sweeps.route import jump_map
+
+    cfg, out, _ = tiny_graph
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    r = max((clio_reach.route(out, a, b) for a in nodes for b in nodes if a != b), key=lambda r: len(r.jumps))
+    assert r.found and len(r.jumps) >= 2
+    paths = flight_paths(r, cfg.robot)
+    for (t, p), j in zip(paths, r.jumps):   # each replayed flight from its lift-off to its landing
+        assert p[0] == pytest.approx(j["p0_m"], abs=1e-9)
+        assert p[-1] == pytest.approx([j["land_x_m"], j["land_y_m"], j["land_z_m"]], abs=1e-3)
+        assert t[-1] == pytest.approx(j["tf_s"])
+    m = jump_map(out, r.start)
+    regions = ((((0.5, 1.5), (-9.5, -8.5)),), (((-0.5, -10.5), (0.5, -10.5), (0.0, -9.5)),))
+    fig = plot_route(m, r, [(0.0, 0.0, 0.0)], params=cfg.robot, regions=regions, scene=cfg.scene)
+    front, side = [a for a in fig.axes if a.get_label() != "<colorbar>"][:2]
+    assert "side view" in side.get_title() and side.get_xlabel().startswith("X")
+    red = [ln for ln in side.get_lines() if ln.get_color() == "#c0392b"]
+    assert len(red) == len(r.jumps)                       # one replayed flight per jump
+    assert np.allclose(red[0].get_xdata(), paths[0][1][:, 0]) and np.allclose(red[0].get_ydata(), paths[0][1][:, 2])
+    hatched = [p for p in front.patches if isinstance(p, (Rectangle, Polygon)) and p.get_hatch()]
+    assert len(hatched) == 2                              # the rectangle and the polygon outlined
+    alone = plot_route(m, r, [(0.0, 0.0, 0.0)])           # no robot: the front view alone
+    assert not any("side view" in a.get_title() for a in alone.axes)

@@ -411,7 +411,9 @@ def study_cmd(results, reference, reference_label, quantity, output):
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Figure file (.png, .pdf, .svg).")
 def route_cmd(graph_dir, start, goal, minimize, max_jumps, mu, output):
     """A route over a jump graph (clio-reach graph) in front view: the patches coloured by the fewest
-    jumps from --from, forbidden and obstacle patches marked, the route's jumps as numbered arcs."""
+    jumps from --from, forbidden patches and regions and obstacle patches marked, the route's jumps
+    as numbered arcs; with --to, a side view beside it (X-Z: the wall, the patches, every jump's
+    replayed flight)."""
 
     from ..config import load_config_text
     from ..report.plot_route import plot_route
@@ -422,9 +424,14 @@ def route_cmd(graph_dir, start, goal, minimize, max_jumps, mu, output):
     plots.figure_format(output)
     m = jump_map(graph_dir, tuple(start), mu)
     r = None if goal is None else find_route(graph_dir, tuple(start), tuple(goal), minimize, max_jumps, m.mu)
-    text = read_graph_meta(graph_dir).get("config_toml")
+    meta = read_graph_meta(graph_dir)
+    text = meta.get("config_toml")
     cfg = load_config_text(text) if text else None
-    _written(_save(plot_route(m, r, config_anchors(cfg)), output))
+    regions = (tuple(tuple(map(tuple, b)) for b in meta.get("forbidden") or ()),
+               tuple(tuple(map(tuple, p)) for p in meta.get("forbidden_polygons") or ()))
+    fig = plot_route(m, r, config_anchors(cfg), params=None if cfg is None else cfg.robot, regions=regions,
+                     scene=None if cfg is None else cfg.scene)
+    _written(_save(fig, output))
     if r is not None and not r.found:
         click.echo(f"no route to ({r.goal[0]:g}, {r.goal[1]:g}) m: the map alone; the closest patch reached is "
                    f"({r.closest[0][0]:g}, {r.closest[0][1]:g}) m", err=True)

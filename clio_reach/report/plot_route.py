@@ -1,7 +1,12 @@
 """``clio-reach plot route``: a route over a jump graph (:mod:`clio_reach.sweeps.route`) in front
 view, facing the wall (Y to the right, Z up): every landing patch coloured by the fewest jumps it
-takes from the route's start (the k-jump map), forbidden patches crossed out, patches inside an
-obstacle greyed, the anchors, and the route's jumps as numbered arcs from patch to patch."""
+takes from the route's start (the k-jump map), forbidden patches crossed out and the forbidden
+regions (rectangles, polygons) outlined, patches inside an obstacle greyed, the anchors, and the
+route's jumps as numbered arcs from patch to patch (with ``params``: each jump's replayed flight
+dashed beside its arc).  With a route and ``params``, a side view beside it (X out of the wall
+to the right, Z up, looking along +Y): the wall's profile (the band of its front X over the
+lattice's Y), the landing patches' points (reached, not reached, forbidden crossed), the anchors
+and every jump's replayed flight path, numbered."""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import math
 
 import numpy as np
 from matplotlib.colors import BoundaryNorm, ListedColormap
-from matplotlib.patches import FancyArrowPatch, Rectangle
+from matplotlib.patches import FancyArrowPatch, Polygon, Rectangle
 
 from .plot_style import _WALL_COLOR, COLUMN_WIDTH_IN, _figure, _styled
 
@@ -61,23 +66,115 @@ def _draw_jumps(ax, jumps) -> None:
                 bbox=dict(boxstyle="circle,pad=0.15", facecolor="white", edgecolor=_ROUTE, linewidth=0.5))
 
 
+def flight_paths(route, params) -> list:
+    """The replayed flight of every jump of ``route``: [(t [s], positions (n, 3) [m])], from each
+    stored plan (its own mass, thrust duration, push and winch forces) on ``params``' ropes, with
+    no surface (a drawing: the verdicts are the stored rows')."""
+    from dataclasses import replace
+
+    from ..jump.simulate import replay_plan
+    from ..physics.scene import Scene
+
+    out = []
+    for j in route.jumps:
+        p = replace(params, mass_kg=float(j.get("mass_kg") or params.mass_kg),
+                    tth_s=float(j.get("tth_s") or params.tth_s))
+        rep = replay_plan(j, Scene(), p)
+        out.append((np.asarray(rep.t_s, float), np.asarray(rep.x, float)[:, 0:3]))
+    return out
+
+
+def _draw_regions(ax, regions) -> None:
+    """The forbidden regions' outlines in (Y, Z): ``regions`` = (rectangles ((y_lo, y_hi), (z_lo,
+    z_hi)), polygons ((y, z), ...)) [m]."""
+    rects, polys = regions
+    for (ylo, yhi), (zlo, zhi) in rects:
+        ax.add_patch(Rectangle((ylo, zlo), yhi - ylo, zhi - zlo, fill=False, edgecolor="k", hatch="////",
+                               linewidth=0.7, linestyle="--", zorder=2.5))
+    for poly in polys:
+        ax.add_patch(Polygon(np.asarray(poly, float), closed=True, fill=False, edgecolor="k", hatch="////",
+                             linewidth=0.7, linestyle="--", zorder=2.5))
+
+
+def wall_profile(scene, ys, z_lo: float, z_hi: float, n: int = 60):
+    """(z [m], lowest X [m], highest X [m]): the wall's front X over the span of the Y values
+    ``ys`` [m] at n Z values from z_lo to z_hi [m] (the plane wall: X = 0 throughout)."""
+    from ..physics.targets import surface_front_x
+
+    z = np.linspace(z_lo, z_hi, n)
+    wall = None if scene is None else scene.wall
+    if wall is None:
+        return z, np.zeros(n), np.zeros(n)
+    yv = np.linspace(float(np.min(ys)), float(np.max(ys)), max(len(np.unique(ys)) * 4, 8))
+    x = np.array([[surface_front_x(wall, y, zz) for y in yv] for zz in z], float)
+    return z, np.nanmin(x, axis=1), np.nanmax(x, axis=1)
+
+
+def _draw_side(ax, nodes, paths, anchors, profile, z_lim) -> None:
+    """The side view (X to the right, Z up): the wall's front X band over the lattice's Y at each
+    Z (``profile``: (z [m], lowest X, highest X), :func:`wall_profile`), the patches' points,
+    the anchors, the replayed flights numbered."""
+    z, lo, hi = profile
+    ax.fill_betweenx(z, np.nanmin(lo) - 1.0, lo, color=_WALL_COLOR, zorder=0, lw=0)
+    ax.fill_betweenx(z, lo, hi, color=_WALL_COLOR, alpha=0.5, zorder=0, lw=0)
+    ax.plot(hi, z, color="k", lw=0.8, zorder=1)
+    px = nodes["x_m"].to_numpy(float)
+    pz = nodes["z_m"].to_numpy(float)
+    reached = np.isfinite(nodes["fewest_jumps"].to_numpy(float))
+    forb = nodes["forbidden"].to_numpy(bool)
+    ok = ~forb & ~(nodes["excluded"] != "").to_numpy(bool)
+    ax.plot(px[ok & reached], pz[ok & reached], "o", color=_K_COLORS[1], markersize=2.5, zorder=3, linestyle="none")
+    ax.plot(px[ok & ~reached], pz[ok & ~reached], "o", color=_UNREACHED, markeredgecolor="0.5", markersize=2.5,
+            zorder=3, linestyle="none")
+    ax.plot(px[forb], pz[forb], "x", color="k", markersize=4, zorder=3, linestyle="none")
+    for a in anchors:
+        ax.plot(a[0], a[2], marker="^", color="k", markersize=5, zorder=3)
+    for k, (_, p) in enumerate(paths, 1):
+        ax.plot(p[:, 0], p[:, 2], color=_ROUTE, lw=1.0, zorder=4)
+        i = len(p) // 2   # the number at mid-flight
+        ax.text(p[i, 0], p[i, 2], str(k), color=_ROUTE, fontsize=6, ha="center", va="center", zorder=5,
+                bbox=dict(boxstyle="circle,pad=0.15", facecolor="white", edgecolor=_ROUTE, linewidth=0.5))
+    xmax = max([float(np.nanmax(px)) + 0.5] + [float(p[:, 0].max()) + 0.3 for _, p in paths])
+    ax.set_xlim(float(np.nanmin(lo)) - 0.5, xmax)
+    ax.set_ylim(*z_lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("X [m] (out of the wall)")
+    ax.set_title("side view (along +Y)", fontsize=7)
+
+
+def _front_size(ys, zs, dy, dz, anchors, side: bool):
+    width = COLUMN_WIDTH_IN * (1.3 if not side else 2.0)
+    span_y = np.ptp(ys) + dy
+    z_top = max([zs.max() + dz] + [a[2] + 0.5 for a in anchors])
+    height = min(max(COLUMN_WIDTH_IN * 1.3 * (z_top - zs.min() + dz) / max(span_y, 1e-9) * 0.8, 2.2), 7.0)
+    return width, height, z_top
+
+
 @_styled
-def plot_route(jump_map, route=None, anchors=()):
+def plot_route(jump_map, route=None, anchors=(), params=None, regions=((), ()), scene=None):
     """The figure of a k-jump map (:class:`~clio_reach.sweeps.route.JumpMap`) and, when given, a
     route from its start (:class:`~clio_reach.sweeps.route.Route`); ``anchors``: the ropes'
-    anchors (X, Y, Z) [m]."""
+    anchors (X, Y, Z) [m]; ``params``: the robot (:class:`~clio_reach.physics.model.RobotParams`),
+    to replay the route's jumps for the side view (None: the front view alone); ``regions``: the
+    forbidden (rectangles, polygons) in (Y, Z) [m]; ``scene``: the graph's scene, whose wall the
+    side view draws (None: the plane X = 0)."""
     nodes = jump_map.nodes
     ys, zs = nodes["y_m"].to_numpy(float), nodes["z_m"].to_numpy(float)
     dy, dz = _lattice_step(np.unique(ys)), _lattice_step(np.unique(zs))
     fj = nodes["fewest_jumps"].to_numpy(float)
     k_top = int(np.nanmax(fj)) if np.isfinite(fj).any() else 0
     k_top = min(max(k_top, 1), 9)
-    width = COLUMN_WIDTH_IN * 1.3
-    span_y = np.ptp(ys) + dy
-    z_top = max([zs.max() + dz] + [a[2] + 0.5 for a in anchors])
-    fig = _figure(width, min(max(width * (z_top - zs.min() + dz) / max(span_y, 1e-9) * 0.8, 2.2), 7.0))
-    ax = fig.add_subplot(1, 1, 1)
+    paths = flight_paths(route, params) if route is not None and route.found and params is not None else []
+    side = bool(paths) and "x_m" in nodes
+    width, height, z_top = _front_size(ys, zs, dy, dz, anchors, side)
+    fig = _figure(width, height)
+    if side:
+        gs = fig.add_gridspec(1, 2, width_ratios=[3.0, 1.3], wspace=0.25)
+        ax, ax_side = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1])
+    else:
+        ax = fig.add_subplot(1, 1, 1)
     ax.set_facecolor(_WALL_COLOR)
+    _draw_regions(ax, regions)
     sm = _draw_patches(ax, nodes, dy, dz, k_top)
     for a in anchors:
         ax.plot(a[1], a[2], marker="^", color="k", markersize=5, zorder=3)
@@ -86,6 +183,8 @@ def plot_route(jump_map, route=None, anchors=()):
     title = f"jumps from ({sy:g}, {sz:g}) m, mu = {jump_map.mu:g}"
     if route is not None and route.found:
         _draw_jumps(ax, route.jumps)
+        for _, p in paths:   # the replayed flights, projected on the wall
+            ax.plot(p[:, 1], p[:, 2], color=_ROUTE, lw=0.6, linestyle=":", zorder=3.5)
         gy, gz = route.goal
         ax.plot(gy, gz, marker="*", markersize=9, markerfacecolor="white", markeredgecolor=_ROUTE, zorder=6)
         title = (f"route ({sy:g}, {sz:g}) -> ({gy:g}, {gz:g}) m: {len(route.jumps)} jump(s), "
@@ -105,5 +204,12 @@ def plot_route(jump_map, route=None, anchors=()):
         from matplotlib.lines import Line2D
 
         handles.append(Line2D([], [], color="k", marker="x", linestyle="none", markersize=5, label="forbidden"))
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=3, frameon=False)
+    if regions[0] or regions[1]:
+        handles.append(Rectangle((0, 0), 1, 1, fill=False, hatch="////", edgecolor="k", linestyle="--",
+                                 label="forbidden region"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=2 if side else 3,
+              frameon=False)
+    if side:
+        z_lim = (zs.min() - dz, z_top)
+        _draw_side(ax_side, nodes, paths, anchors, wall_profile(scene, ys, *z_lim), z_lim)
     return fig

@@ -311,7 +311,7 @@ def _isna(v) -> bool:
 @dataclass
 class JumpMap:
     """From the patch ``start`` ((Y, Z) [m]) at ``mu``: per node of the lattice (a DataFrame
-    ``nodes``: ``y_m``, ``z_m``, ``fewest_jumps`` (NaN: never reached), ``least_energy_J`` (the
+    ``nodes``: ``x_m`` (the node's point's X [m], NaN without a surface), ``y_m``, ``z_m``, ``fewest_jumps`` (NaN: never reached), ``least_energy_J`` (the
     least-energy route's winch energy, any number of jumps; its landing costs not counted),
     ``forbidden``, ``excluded``), and the patch's cell area [m²] (the lattice's steps)."""
 
@@ -354,7 +354,7 @@ def jump_map(path, start, mu=None, fieldname: str = "--from") -> JumpMap:
             adj_e.setdefault(r.i, []).append((e, r.j, None))
     fewest, _ = _dijkstra(adj_j, s)
     least, _ = _dijkstra(adj_e, s)
-    rows = [{"y_m": n["y_m"], "z_m": n["z_m"], "fewest_jumps": float(fewest[k][1]) if k in fewest else math.nan,
+    rows = [{"x_m": float(n["p0_m"][0]), "y_m": n["y_m"], "z_m": n["z_m"], "fewest_jumps": float(fewest[k][1]) if k in fewest else math.nan,
              "least_energy_J": float(least[k][0]) if k in least else math.nan,
              "forbidden": bool(n["forbidden"]), "excluded": n.get("excluded") or ""}
             for k, n in sorted(nodes.items())]
