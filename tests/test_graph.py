@@ -669,3 +669,54 @@ def test_plot_route_draws_a_side_view_of_the_replayed_jumps_and_the_forbidden_re
     assert len(hatched) == 2                              # the rectangle and the polygon outlined
     alone = plot_route(m, r, [(0.0, 0.0, 0.0)])           # no robot: the front view alone
     assert not any("side view" in a.get_title() for a in alone.axes)
+
+
+# --------------------------------------------------------------------------- the rock-wall routes config
+
+
+def test_the_rock_wall_routes_config_stands_on_the_relief_and_forbids_its_loose_rock():
+    from pathlib import Path
+
+    from clio_reach.config import load_config
+    from clio_reach.physics.targets import surface_front_x
+    from clio_reach.sweeps.graph import graph_config, node_exclusions, node_points
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "routes-rock-wall.toml")
+    assert len(cfg.robot.ropes) == 2 and cfg.scene.wall.kind == "heightmap"
+    g = graph_config(cfg)
+    pts = node_points(g)
+    assert len(pts) == 110 and not node_exclusions(g, pts)
+    for (iy, iz), p in pts.items():   # every node 0.24 m in front of the rock
+        y, z = cfg.graph.y_m[iy], cfg.graph.z_m[iz]
+        assert p[0] == pytest.approx(surface_front_x(cfg.scene.wall, y, z) + 0.24, abs=1e-9)
+    c = cfg.graph.costs()
+    forbidden = {(cfg.graph.y_m[iy], cfg.graph.z_m[iz]) for iz in range(c.shape[0]) for iy in range(c.shape[1])
+                 if math.isinf(c[iz, iy])}
+    assert forbidden == {(-3.0, -8.0), (-2.0, -8.0), (-3.0, -7.0), (-2.0, -7.0)}
+
+
+def test_graph_and_route_run_on_the_rock_wall(tmp_path):
+    """configs/routes-rock-wall.toml on a 2 x 2 corner of its lattice (about 25 s)."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    import clio_reach
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import build_graph
+
+    text = (Path(__file__).resolve().parents[1] / "configs" / "routes-rock-wall.toml").read_text()
+    text = text.replace("y_m = { start = -5.0, stop = 5.0, step = 1.0 }\nz_m = { start = -12.0, stop = -3.0, step = 1.0 }",
+                        "y_m = [-1.0, 0.0]\nz_m = [-9.0, -8.0]")
+    assert "y_m = [-1.0, 0.0]" in text
+    (tmp_path / "rw.toml").write_text(text)
+    cfg = load_config(tmp_path / "rw.toml")
+    rep = build_graph(cfg, tmp_path / "g", jobs=1)
+    df = pd.read_parquet(tmp_path / "g")
+    ok = df[df["status"] == "reachable"]
+    assert rep.lift_offs == 4 and len(ok) >= 3
+    assert (df["x_m"] < 0).all() and (df["p0_x_m"] < 0).all()        # on the relief, behind X = 0
+    for r in ok.itertuples():
+        assert len(r.winch_energy_ropes_J) == 2 and r.final_error_m <= 0.01
+    route = clio_reach.route(tmp_path / "g", (0.0, -8.0), (-1.0, -9.0))
+    assert route.found and route.winch_energy_J == pytest.approx(sum(j["winch_energy_J"] for j in route.jumps))
