@@ -200,6 +200,30 @@ $(FIG)/wall-map-two-ropes.png: results/one-vs-two-ropes/.done-$(VERSION) $(SRC)
 	@mkdir -p $(FIG)
 	$(BIN)/clio-reach plot wall $(call study_value,results/one-vs-two-ropes,ropes,2) --misses -o $@
 
+# the jump graphs of issue 35 (docs/routes.md): the paper's single rope round the pillar
+# (configs/routes-paper.toml) and the two-rope robot on the plane wall (configs/routes-two-ropes.toml),
+# each resumed when interrupted and built afresh when its folder holds another config's edges;
+# the wall area each reaches in <= 1 ... 4 jumps from a start patch (+ .csv and .md tables beside it)
+graph_cmd = @echo "clio-reach graph --config $(1) --jobs $(JOBS) --out $(2)"; \
+  if [ -n "$$($(BIN)/python -c "from clio_reach.report.nightly import graph_stale; print(graph_stale('$(1)', '$(2)'))")" ]; \
+  then rm -rf $(2); fi; \
+  $(BIN)/clio-reach graph --config $(1) --jobs $(JOBS) --out $(2) -q
+
+results/routes-paper/.done-$(VERSION): configs/routes-paper.toml | $(STAMP)
+	$(call graph_cmd,configs/routes-paper.toml,results/routes-paper)
+	rm -f results/routes-paper/.done-*
+	touch $@
+
+results/routes-two-ropes/.done-$(VERSION): configs/routes-two-ropes.toml | $(STAMP)
+	$(call graph_cmd,configs/routes-two-ropes.toml,results/routes-two-ropes)
+	rm -f results/routes-two-ropes/.done-*
+	touch $@
+
+$(FIG)/reach-by-jumps.png: results/routes-paper/.done-$(VERSION) results/routes-two-ropes/.done-$(VERSION) $(SRC)
+	@mkdir -p $(FIG)
+	$(BIN)/clio-reach plot reach results/routes-paper results/routes-two-ropes --from -1 -9 --from 0 -12 \
+	  --label "single rope (paper), pillar" --label "two ropes" --max-jumps 4 -o $@
+
 FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-%.png) \
            $(FIG)/reachable-map-paper.png $(FIG)/miss-map-paper.png $(FIG)/slices-paper.png \
            $(FIG)/side-paper.png $(FIG)/volume-paper.png $(FIG)/friction-study.png \
@@ -207,7 +231,8 @@ FIGURES := $(FIG)/validation.png $(FIG)/targets.png $(EXPERIMENTS:%=$(FIG)/jump-
            $(FIG)/mu-threshold-friction-study.png \
            $(FIG)/wall-map-rock-wall.png $(FIG)/wall-3d-rock-wall.png \
            $(FIG)/anchor-spacing.png $(FIG)/wall-map-one-rope.png $(FIG)/wall-map-two-ropes.png \
-           $(FIG)/wall-map-rock-wall-two-ropes.png $(FIG)/wall-3d-rock-wall-two-ropes.png
+           $(FIG)/wall-map-rock-wall-two-ropes.png $(FIG)/wall-3d-rock-wall-two-ropes.png \
+           $(FIG)/reach-by-jumps.png
 
 figures: $(FIGURES)
 

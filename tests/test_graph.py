@@ -720,3 +720,48 @@ def test_graph_and_route_run_on_the_rock_wall(tmp_path):
         assert len(r.winch_energy_ropes_J) == 2 and r.final_error_m <= 0.01
     route = clio_reach.route(tmp_path / "g", (0.0, -8.0), (-1.0, -9.0))
     assert route.found and route.winch_energy_J == pytest.approx(sum(j["winch_energy_J"] for j in route.jumps))
+
+
+# --------------------------------------------------------------------------- the k-jump figure of `make figures`
+
+
+def test_plot_reach_writes_the_figure_and_its_table(tiny_graph, tmp_path):
+    import pandas as pd
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    from clio_reach.sweeps.route import jump_map, reach_table
+
+    cfg, out, _ = tiny_graph
+    png = tmp_path / "reach.png"
+    res = CliRunner().invoke(main, ["plot", "reach", str(out), str(out), "--from", "2", "-8", "--from", "0", "-10",
+                                    "--label", "a", "--label", "b", "--max-jumps", "3", "-o", str(png)])
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    t = pd.read_csv(tmp_path / "reach.csv")
+    assert list(t["label"]) == ["a"] * 3 + ["b"] * 3 and list(t["jumps"]) == [1, 2, 3] * 2
+    m = jump_map(out, (2.0, -8.0))
+    want = m.reach_by_jumps(3)
+    assert np.allclose(t["area_m2"].iloc[:3], want["area_m2"])
+    n = m.nodes
+    assert t["allowed_m2"].iloc[0] == pytest.approx(((~n["forbidden"]) & (n["excluded"] == "")).sum() - 1)
+    assert np.allclose(t["share"], t["area_m2"] / t["allowed_m2"]) and (t["share"] <= 1 + 1e-12).all()
+    assert "| graph | label |" in (tmp_path / "reach.md").read_text()
+    assert reach_table(out, (2.0, -8.0), 2)["label"].iloc[0] == "tiny-graph"   # default label: the graph's name
+    for args, field in ((["--from", "2", "-8"], "--from"),                          # one start for two graphs
+                        (["--from", "2", "-8", "--from", "0", "-10", "--label", "a"], "--label"),
+                        (["--from", "2", "-8", "--from", "0", "-10", "--max-jumps", "0"], "--max-jumps")):
+        res = CliRunner().invoke(main, ["plot", "reach", str(out), str(out), *args, "-o", str(tmp_path / "x.png")])
+        assert res.exit_code == 2 and res.stderr.startswith(f"clio-reach: error: {field}"), res.stderr
+        assert not (tmp_path / "x.png").exists()
+
+
+def test_the_makefile_builds_a_graph_afresh_only_when_its_edges_are_another_config_s(tiny_graph, tmp_path):
+    from clio_reach.report.nightly import graph_stale
+
+    cfg, out, _ = tiny_graph
+    same, other = tmp_path / "same.toml", tmp_path / "other.toml"
+    same.write_text(TINY)
+    other.write_text(TINY.replace("landing_tol_m = 0.2", "landing_tol_m = 0.25"))
+    assert graph_stale(same, out) == "" and graph_stale(other, out) == "stale"
+    assert graph_stale(same, tmp_path / "none") == ""

@@ -28,7 +28,7 @@ FIGURES = ["validation.png", "targets.png", *[f"jump-{e}.png" for e in EXPERIMEN
            "friction-study.png", "reachable-map-friction-study.png", "reachable-outlines-friction-study.png",
            "mu-threshold-friction-study.png", "wall-map-rock-wall.png", "wall-3d-rock-wall.png", "anchor-spacing.png",
            "wall-map-one-rope.png", "wall-map-two-ropes.png",
-           "wall-map-rock-wall-two-ropes.png", "wall-3d-rock-wall-two-ropes.png"]
+           "wall-map-rock-wall-two-ropes.png", "wall-3d-rock-wall-two-ropes.png", "reach-by-jumps.png"]
 
 
 def _version() -> str:
@@ -64,7 +64,8 @@ def make_tree(tmp_path: Path) -> Path:
     (venv / ".installed").touch()
     _set_time(venv / ".installed", t0 + 10)
     v = _version()
-    for name in ("paper", "friction-study", "rock-wall", "one-vs-two-ropes", "anchor-spacing", "rock-wall-two-ropes"):
+    for name in ("paper", "friction-study", "rock-wall", "one-vs-two-ropes", "anchor-spacing", "rock-wall-two-ropes",
+                 "routes-paper", "routes-two-ropes"):
         d = tmp_path / "results" / name
         d.mkdir(parents=True)
         (d / f".done-{v}").touch()
@@ -239,3 +240,12 @@ def test_the_two_rope_rock_wall_maps_follow_their_sweep(tree):
     for view, name in (("--misses", "wall-map"), ("--view 3d", "wall-3d")):
         assert (f"plot wall results/rock-wall-two-ropes {view} -o results/figures/{name}-rock-wall-two-ropes.png"
                 in out)
+
+
+def test_the_k_jump_figure_follows_its_graphs(tree):
+    _touch(tree / "configs" / "routes-paper.toml")
+    out = _make(tree, "figures").stdout
+    assert "graph --config configs/routes-paper.toml --jobs 2 --out results/routes-paper" in out
+    assert "configs/routes-two-ropes.toml" not in out and "sweep --config" not in out
+    assert ("plot reach results/routes-paper results/routes-two-ropes --from -1 -9 --from 0 -12" in out
+            and "-o results/figures/reach-by-jumps.png" in out)

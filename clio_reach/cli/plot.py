@@ -400,6 +400,45 @@ def study_cmd(results, reference, reference_label, quantity, output):
     _written(*written, csv_path, md_path)
 
 
+@plot.command("reach")
+@click.argument("graph_dirs", nargs=-1, required=True, type=click.Path(path_type=Path), metavar="GRAPH_DIR...")
+@click.option("--from", "starts", nargs=2, type=float, multiple=True, required=True, metavar="Y Z",
+              help="The start patch [m] of each graph, in their order (once per GRAPH_DIR).")
+@click.option("--label", "labels", multiple=True, help="Each graph's label (default: its name).")
+@click.option("--max-jumps", type=int, default=4, show_default=True, metavar="K", help="k = 1 ... K jumps.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Figure file (.png, .pdf, .svg).")
+def reach_cmd(graph_dirs, starts, labels, max_jumps, output):
+    """The wall area reached in at most 1, 2, ... K jumps from a start patch over each jump graph
+    (clio-reach graph), against k, with each graph's allowed area; the table is written beside the
+    figure as <figure stem>.csv and .md."""
+    import pandas as pd
+
+    from ..report.plot_route import plot_reach
+    from ..report.plot_study_area import table_markdown
+    from ..sweeps.route import MAX_JUMPS, reach_table
+
+    check_output_file(output)
+    plots.figure_format(output)
+    if len(starts) != len(graph_dirs):
+        raise InputError("--from", f"{len(starts)} start(s)", f"one Y Z per GRAPH_DIR ({len(graph_dirs)})")
+    if labels and len(labels) != len(graph_dirs):
+        raise InputError("--label", f"{len(labels)} label(s)", f"none, or one per GRAPH_DIR ({len(graph_dirs)})")
+    if not 1 <= max_jumps <= MAX_JUMPS:
+        raise InputError("--max-jumps", max_jumps, f"an integer from 1 to {MAX_JUMPS}")
+    csv_path, md_path = output.with_suffix(".csv"), output.with_suffix(".md")
+    for p in (csv_path, md_path):
+        check_output_file(p)
+    table = pd.concat([reach_table(d, tuple(s), max_jumps, label=labels[i] if labels else "")
+                       for i, (d, s) in enumerate(zip(graph_dirs, starts))], ignore_index=True)
+    written = [_save(plot_reach(table), output)]
+    try:
+        table.to_csv(csv_path, index=False, float_format="%.6g")
+        md_path.write_text(table_markdown(table), encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(csv_path.parent, exc) from None
+    _written(*written, csv_path, md_path)
+
+
 @plot.command("route")
 @click.argument("graph_dir", type=click.Path(path_type=Path))
 @click.option("--from", "start", nargs=2, type=float, required=True, metavar="Y Z", help="The start patch [m].")

@@ -215,6 +215,28 @@ def sweep_flag(config_path, out) -> str:
     return dataset_flag(out, cfg)
 
 
+def graph_stale(config_path, out) -> str:
+    """"stale" when the graph folder ``out`` (:mod:`clio_reach.sweeps.graph`) holds a lift-off
+    node's edges of another config hash (another config or package version: building would
+    refuse the folder), else "" (also for a missing folder, or one interrupted and resumable).
+    Used by the Makefile, which then builds the graph afresh."""
+    from ..config import load_config
+    from ..sweeps.graph import graph_config, node_config, node_dir_name, node_points
+
+    out = Path(out)
+    try:
+        cfg = load_config(config_path)
+        gcfg = graph_config(cfg)
+    except InputError:
+        return ""
+    lat = gcfg.sweep.grid
+    for (iy, iz), p in node_points(gcfg).items():
+        folder = out / node_dir_name(lat.y_m[iy], lat.z_m[iz])
+        if folder.is_dir() and np.all(np.isfinite(p)) and dataset_flag(folder, node_config(gcfg, p)[0]) == "--fresh":
+            return "stale"
+    return ""
+
+
 def dataset_flag(out: Path, cfg) -> str:
     from ..sweeps.store import METADATA_FILE, dataset_metadata, resolve_config_hash
 

@@ -213,3 +213,33 @@ def plot_route(jump_map, route=None, anchors=(), params=None, regions=((), ()), 
         z_lim = (zs.min() - dz, z_top)
         _draw_side(ax_side, nodes, paths, anchors, wall_profile(scene, ys, *z_lim), z_lim)
     return fig
+
+
+@_styled
+def plot_reach(table):
+    """The wall area [m²] reached in at most k jumps against k, one line per graph of ``table``
+    (rows of :func:`clio_reach.sweeps.route.reach_table`, one ``label`` per graph), each graph's
+    allowed area (its patches neither forbidden nor excluded) dashed in the same colour; beside
+    it the share of the allowed area."""
+    fig = _figure(COLUMN_WIDTH_IN * 2.0, COLUMN_WIDTH_IN * 0.85)
+    ax_a, ax_s = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    colors = ["#1f3b73", _ROUTE, "#48c9b0", "#eb984e", "#a569bd"]
+    for i, (label, t) in enumerate(table.groupby("label", sort=False)):
+        c = colors[i % len(colors)]
+        k = t["jumps"].to_numpy(int)
+        name = f"{label}, from ({t['from_y_m'].iloc[0]:g}, {t['from_z_m'].iloc[0]:g}) m"
+        ax_a.plot(k, t["area_m2"], marker="o", color=c, label=name)
+        ax_a.axhline(float(t["allowed_m2"].iloc[0]), color=c, linestyle="--", linewidth=0.8)
+        ax_s.plot(k, 100.0 * t["share"], marker="o", color=c, label=name)
+    k_all = sorted(set(table["jumps"].astype(int)))
+    for ax in (ax_a, ax_s):
+        ax.set_xticks(k_all)
+        ax.set_xlabel("jumps (at most)")
+        ax.grid(True, linewidth=0.3)
+    ax_a.set_ylabel("wall area reached [m²]")
+    ax_a.set_title("area reached (dashed: the allowed area)", fontsize=7)
+    ax_s.set_ylabel("share of the allowed area [%]")
+    ax_s.set_ylim(0, 105)
+    ax_s.set_title("share reached", fontsize=7)
+    ax_s.legend(loc="lower right", fontsize=6, frameon=False)
+    return fig

@@ -361,3 +361,26 @@ def jump_map(path, start, mu=None, fieldname: str = "--from") -> JumpMap:
     dy = float(np.min(np.diff(sorted(ys)))) if len(ys) > 1 else 1.0
     dz = float(np.min(np.diff(sorted(zs)))) if len(zs) > 1 else 1.0
     return JumpMap(start=(ys[s % len(ys)], zs[s // len(ys)]), mu=mu, nodes=pd.DataFrame(rows), cell_area_m2=dy * dz)
+
+
+def reach_table(path, start, k_max: int, mu=None, label: str = "", fieldname: str = "--from"):
+    """The wall area reached from ``start`` = (Y, Z) [m] in at most k = 1 ... ``k_max`` jumps over
+    the graph in ``path`` (:meth:`JumpMap.reach_by_jumps`), one row per k: ``graph`` (its name),
+    ``label``, ``from_y_m``, ``from_z_m``, ``mu``, ``jumps``, ``patches``, ``area_m2`` [m²], the
+    allowed area ``allowed_m2`` [m²] (the patches neither forbidden nor excluded, the start not
+    counted, x the cell area) and ``share`` (area / allowed) [-]."""
+    from .graph import read_graph_meta
+
+    m = jump_map(path, start, mu, fieldname)
+    t = m.reach_by_jumps(k_max)
+    n = m.nodes
+    allowed = int(((~n["forbidden"]) & (n["excluded"] == "")).sum()) - 1
+    allowed_m2 = allowed * m.cell_area_m2
+    t.insert(0, "mu", m.mu)
+    t.insert(0, "from_z_m", m.start[1])
+    t.insert(0, "from_y_m", m.start[0])
+    t.insert(0, "label", label or str(read_graph_meta(path).get("name", "")))
+    t.insert(0, "graph", str(read_graph_meta(path).get("name", "")))
+    t["allowed_m2"] = allowed_m2
+    t["share"] = t["area_m2"] / allowed_m2 if allowed_m2 > 0 else math.nan
+    return t
