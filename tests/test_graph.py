@@ -765,3 +765,29 @@ def test_the_makefile_builds_a_graph_afresh_only_when_its_edges_are_another_conf
     other.write_text(TINY.replace("landing_tol_m = 0.2", "landing_tol_m = 0.25"))
     assert graph_stale(same, out) == "" and graph_stale(other, out) == "stale"
     assert graph_stale(same, tmp_path / "none") == ""
+
+
+# --------------------------------------------------------------------------- against a joint multi-jump NLP
+
+
+def test_a_joint_two_jump_nlp_from_the_graph_s_route_verifies_and_uses_no_more_energy(tiny_graph):
+    """benchmarks/bench_joint_routes.py's joint NLP (the two jumps one NLP, the landing between
+    them free on the wall) started from a 2-jump route of the graph: every jump verified, the
+    landing points start, free, goal, its energy at most the graph route's (the graph's edges
+    here minimise the cost, the joint NLP the energy) plus the 1 W smoothing's slack."""
+    import clio_reach
+    from clio_reach.sweeps.joint_route import joint_route
+
+    cfg, out, _ = tiny_graph
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    cand = [(a, b) for a in nodes for b in nodes if a != b]
+    a, b, r = next((a, b, r) for a, b in cand for r in [clio_reach.route(out, a, b, max_jumps=2)]
+                   if r.found and len(r.jumps) == 2 and r.winch_energy_J > 1.0)
+    res = joint_route(out, a, b, 2, starts=("graph",))
+    assert len(res) == 1 and res[0].start == "graph"
+    j = res[0]
+    assert j.verified, (j.solver_status, j.statuses)
+    assert j.points_m[0] == pytest.approx(list(a)) and j.points_m[-1] == pytest.approx(list(b))
+    assert min(cfg.graph.y_m) - 1e-9 <= j.points_m[1][0] <= max(cfg.graph.y_m) + 1e-9
+    assert j.winch_energy_J <= r.winch_energy_J * 1.05 + 0.5
+    assert j.winch_energy_J == pytest.approx(sum(j.energies_J))
