@@ -33,7 +33,8 @@ REL_TOL = 0.05     # the issue's 5 %
 
 
 def pairs_of(path, n: int) -> list:
-    """``n`` (start, goal) pairs of allowed nodes, the farthest apart first (ties in lattice order)."""
+    """``n`` (start, goal) pairs of allowed nodes, the farthest apart first (ties in lattice order),
+    each start once until every node has been one."""
     from clio_reach.sweeps.graph import read_graph_meta
 
     meta = read_graph_meta(path)
@@ -47,8 +48,9 @@ def pairs_of(path, n: int) -> list:
         out.append((a, b))
         used.add(a)
         if len(out) == n:
-            break
-    return out
+            return out
+    rest = [p for p in pairs if p not in out]   # a small lattice: starts again
+    return out + rest[:n - len(out)]
 
 
 def compare(path, pairs, jumps) -> list:
