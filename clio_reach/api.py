@@ -113,7 +113,9 @@ def route(graph_dir, start, goal, minimize: str = "energy", max_jumps: int | Non
     [m] to ``goal``, as ``clio-reach route`` finds it (:func:`clio_reach.sweeps.route.find_route`:
     exact over the verified edges; ``minimize``: "energy", "jumps" or "time"; at most
     ``max_jumps`` jumps).  Returns a :class:`~clio_reach.sweeps.route.Route` (``found``,
-    ``jumps``, ``winch_energy_J``, ``closest`` when not found, ``as_dict()``)."""
+    ``jumps``, ``winch_energy_J``, ``closest`` when not found, ``note``: one line when the
+    edges' plans minimise another objective than ``minimize`` asks (the graph's ``[graph]
+    objective``), ``as_dict()``)."""
     from .sweeps.route import find_route
 
     return find_route(graph_dir, tuple(start), tuple(goal), minimize, max_jumps, mu,
