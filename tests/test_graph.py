@@ -458,3 +458,336 @@ def test_the_two_rope_robot_gets_its_graph_and_routes(tmp_path):
     route = clio_reach.route(tmp_path / "g", (r0.p0_y_m, r0.p0_z_m), (r0.y_m, r0.z_m))
     assert route.found and route.winch_energy_J <= r0.winch_energy_J + 1e-9
     assert route.winch_energy_J == pytest.approx(sum(j["winch_energy_J"] for j in route.jumps))
+
+
+# --------------------------------------------------------------------------- the edges' objective
+
+
+def _solve_json(tmp_path, objective):
+    """The two-rope robot's example jump (configs/two-ropes.toml's authors_example) planned with
+    ``weights.objective = objective`` (interpreted NLP, IPOPT: `solve`), as JSON."""
+    import json
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    text = (Path(__file__).resolve().parents[1] / "configs" / "two-ropes.toml").read_text()
+    text = text.replace("[ocp]\n", f'[weights]\nobjective = "{objective}"\n\n[ocp]\ncompiled = false\n', 1)
+    cfg = tmp_path / f"two-{objective}.toml"
+    cfg.write_text(text)
+    res = CliRunner().invoke(main, ["solve", "--config", str(cfg), "--experiment", "authors_example", "--json"])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout)
+
+
+def test_an_energy_objective_plan_uses_no_more_winch_energy_and_verifies(tmp_path):
+    """The issue's example: the jump cost's plan of the two-rope example jump uses 209 J, the
+    winch energy's 175 J; both verified by replay (measured 209.4 and 175.5 J)."""
+    cost, energy, time_ = (_solve_json(tmp_path, o) for o in ("cost", "energy", "time"))
+    for d in (cost, energy, time_):
+        assert d["status"] == "verified" and d["final_error_m"] <= 0.01, d["status"]
+    assert energy["winch_energy_J"] <= cost["winch_energy_J"]
+    assert energy["winch_energy_J"] < 0.9 * cost["winch_energy_J"]       # 175 J against 209 J
+    assert time_["tf_s"] <= min(cost["tf_s"], energy["tf_s"])
+    assert sum(energy["winch_energy_ropes_J"]) == pytest.approx(energy["winch_energy_J"], rel=1e-9)
+
+
+def test_an_energy_plan_of_a_slack_rope_jump_converges(tmp_path):
+    """A single-rope jump straight up below the anchor (TINY, (0, -10) -> (0, -9) m), whose rope
+    goes slack: with a smoothing of 0.1 W IPOPT hit its iteration cap; with 1 W the plan verifies
+    and uses less winch energy than the cost's (measured 44.5 J against 49.4 J)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    out = {}
+    for objective in ("cost", "energy"):
+        cfg = tmp_path / f"{objective}.toml"
+        cfg.write_text(TINY.replace("[ocp]\n", f'[weights]\nobjective = "{objective}"\n[ocp]\ncompiled = false\n'))
+        res = CliRunner().invoke(main, ["solve", "--config", str(cfg), "--from", "0.24", "0", "-10",
+                                        "--target", "0.24", "0", "-9", "--json"])
+        assert res.exit_code == 0, res.output
+        out[objective] = json.loads(res.stdout)
+        assert out[objective]["status"] == "verified"
+    assert out["energy"]["winch_energy_J"] <= out["cost"]["winch_energy_J"]
+
+
+def test_the_graph_objective_is_every_edge_s_weights_objective():
+    from clio_reach.sweeps.graph import graph_config
+
+    text = TINY
+    base = parse_config({**BASE, "graph": {"y_m": [0.0, 1.0], "z_m": [-9.0]}}, "g", TINY)
+    for objective in ("cost", "energy", "time"):
+        cfg = parse_config({**BASE, "graph": {"y_m": [0.0, 1.0], "z_m": [-9.0], "objective": objective}}, "g", text)
+        assert cfg.graph.objective == objective
+    from clio_reach.config import load_config_text
+
+    cost = graph_config(load_config_text(TINY))
+    energy = graph_config(load_config_text(TINY + 'objective = "energy"\n'))
+    explicit = graph_config(load_config_text(TINY.replace("[ocp]", '[weights]\nobjective = "cost"\n[ocp]')))
+    assert cost.weights.objective == "cost" and energy.weights.objective == "energy"
+    assert energy.result_hash() != cost.result_hash()         # other plans, another dataset
+    assert explicit.result_hash() == cost.result_hash()       # the default keeps every hash
+    assert base.graph.objective is None
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"graph": {"y_m": [0.0, 1.0], "z_m": [-9.0], "objective": "effort"}}, "graph.objective"),
+    ({"graph": {"y_m": [0.0, 1.0], "z_m": [-9.0], "objective": "time"}, "weights": {"objective": "energy"}},
+     "graph.objective"),
+    ({"weights": {"objective": "fast"}}, "weights.objective"),
+])
+def test_a_bad_objective_names_its_field(data, field):
+    with pytest.raises(InputError, match=field):
+        parse_config({**BASE, **data}, "g")
+
+
+def test_a_least_energy_route_over_cost_plans_says_so_in_one_line(tiny_graph):
+    from click.testing import CliRunner
+
+    import clio_reach
+    from clio_reach.cli import main
+
+    cfg, out, _ = tiny_graph
+    pairs = [(a, b) for a in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+             for b in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m] if a != b]
+    a, b = next((a, b) for a, b in pairs if clio_reach.route(out, a, b).found)
+    r = clio_reach.route(out, a, b)
+    assert r.edge_objective == "cost" and "not the winch energy" in r.note and r.as_dict()["note"] == r.note
+    assert clio_reach.route(out, a, b, minimize="jumps").note == ""
+    assert "not the flight time" in clio_reach.route(out, a, b, minimize="time").note
+    res = CliRunner().invoke(main, ["route", str(out), "--from", *map(str, a), "--to", *map(str, b)])
+    assert res.exit_code == 0 and res.stderr.count("\n") == 1 and res.stderr.startswith("clio-reach: note: ")
+    res = CliRunner().invoke(main, ["route", str(out), "--from", *map(str, a), "--to", *map(str, b),
+                                    "--minimize", "jumps"])
+    assert res.exit_code == 0 and res.stderr == ""
+
+
+# --------------------------------------------------------------------------- forbidden polygons
+
+
+def test_a_forbidden_polygon_forbids_the_nodes_inside_it():
+    # a triangle over (0, -9) (inside) and (1, -8) (on its edge); (2, -9) and (2, -8) outside
+    g = _graph(forbidden=[{"polygon_m": [[-0.5, -9.5], [1.5, -9.5], [0.5, -7.0]]}])
+    c = g.costs()
+    assert g.polygons == (((-0.5, -9.5), (1.5, -9.5), (0.5, -7.0)),)
+    inside = {(g.y_m[iy], g.z_m[iz]) for iz in range(2) for iy in range(3) if math.isinf(c[iz, iy])}
+    assert inside == {(0.0, -9.0), (1.0, -9.0)}
+    g = _graph(forbidden=[{"polygon_m": [[0.5, -10.0], [3.0, -10.0], [3.0, -7.5], [0.5, -7.5]]},  # either way round
+                          {"y_m": [0.0, 0.0], "z_m": [-8.0, -8.0]}])
+    assert {(g.y_m[iy], g.z_m[iz]) for iz in range(2) for iy in range(3) if math.isinf(g.costs()[iz, iy])} == \
+        {(1.0, -9.0), (2.0, -9.0), (1.0, -8.0), (2.0, -8.0), (0.0, -8.0)}
+
+
+@pytest.mark.parametrize("poly, field", [
+    ([[0.0, 0.0], [1.0, 0.0]], r"graph.forbidden\[0\].polygon_m"),                     # 2 vertices
+    ([[0.0, 0.0], [1.0, math.nan], [1.0, 1.0]], r"graph.forbidden\[0\].polygon_m\[1\]\[1\]"),
+    ([[0.0, 0.0], [1.0, math.inf], [1.0, 1.0]], r"graph.forbidden\[0\].polygon_m\[1\]\[1\]"),
+    ([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], r"graph.forbidden\[0\].polygon_m"),          # no area
+    ([[0.0, 0.0], [1.0], [2.0, 2.0]], r"graph.forbidden\[0\].polygon_m\[1\]"),
+    ("square", r"graph.forbidden\[0\].polygon_m"),
+])
+def test_a_bad_polygon_names_its_field(poly, field, tmp_path):
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+
+    with pytest.raises(InputError, match=field):
+        _graph(forbidden=[{"polygon_m": poly}])
+    with pytest.raises(InputError, match=r"graph.forbidden\[0\].y_m"):
+        _graph(forbidden=[{"polygon_m": [[0, 0], [1, 0], [1, 1]], "y_m": [0.0, 1.0]}])
+    if isinstance(poly, list) and len(poly) == 2:   # the command line: exit 2, one line
+        (tmp_path / "p.toml").write_text(TINY + "forbidden = [{ polygon_m = [[0.0, 0.0], [1.0, 0.0]] }]\n")
+        res = CliRunner().invoke(main, ["graph", "--config", str(tmp_path / "p.toml"), "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1
+        assert res.stderr.startswith("clio-reach: error: graph.forbidden[0].polygon_m")
+
+
+def test_a_patch_inside_a_forbidden_polygon_is_never_a_landing_nor_a_start(tiny_graph, tmp_path):
+    import shutil
+
+    import clio_reach
+    from clio_reach.config import load_config_text
+    from clio_reach.sweeps.graph import graph_config, node_points, write_graph_meta
+
+    cfg, out, _ = tiny_graph
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    used = {}
+    for a in nodes:
+        for b in nodes:
+            if a != b:
+                for j in clio_reach.route(out, a, b).jumps[:-1]:
+                    used[tuple(j["to_m"])] = used.get(tuple(j["to_m"]), 0) + 1
+    assert used
+    y, z = max(used, key=used.get)     # the landing most routes use: a diamond round it forbids it alone
+    poly = f"[[{y - 0.4}, {z}], [{y}, {z - 0.4}], [{y + 0.4}, {z}], [{y}, {z + 0.4}]]"
+    pcfg = load_config_text(TINY + f"forbidden = [{{ polygon_m = {poly} }}]\n")
+    copy = tmp_path / "g"
+    shutil.copytree(out, copy)
+    write_graph_meta(pcfg, copy, node_points(graph_config(pcfg)), {})
+    best = _all_routes(_edges(out), cfg.graph.y_m, cfg.graph.z_m, forbidden={(y, z)})
+    for a in nodes:
+        for b in nodes:
+            if a == b or (y, z) in (a, b):
+                continue
+            r = clio_reach.route(copy, a, b)
+            assert all(tuple(j["to_m"]) != (y, z) for j in r.jumps)
+            assert r.found == math.isfinite(best[(a, b)])
+    with pytest.raises(InputError, match="forbidden"):
+        clio_reach.route(copy, (y, z), nodes[0] if nodes[0] != (y, z) else nodes[1])
+
+
+def test_plot_route_draws_a_side_view_of_the_replayed_jumps_and_the_forbidden_regions(tiny_graph):
+    from matplotlib.patches import Polygon, Rectangle
+
+    import clio_reach
+    from clio_reach.report.plot_route import flight_paths, plot_route
+    from clio_reach.sweeps.route import jump_map
+
+    cfg, out, _ = tiny_graph
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    r = max((clio_reach.route(out, a, b) for a in nodes for b in nodes if a != b), key=lambda r: len(r.jumps))
+    assert r.found and len(r.jumps) >= 2
+    paths = flight_paths(r, cfg.robot)
+    for (t, p), j in zip(paths, r.jumps):   # each replayed flight from its lift-off to its landing
+        assert p[0] == pytest.approx(j["p0_m"], abs=1e-9)
+        assert p[-1] == pytest.approx([j["land_x_m"], j["land_y_m"], j["land_z_m"]], abs=1e-3)
+        assert t[-1] == pytest.approx(j["tf_s"])
+    m = jump_map(out, r.start)
+    regions = ((((0.5, 1.5), (-9.5, -8.5)),), (((-0.5, -10.5), (0.5, -10.5), (0.0, -9.5)),))
+    fig = plot_route(m, r, [(0.0, 0.0, 0.0)], params=cfg.robot, regions=regions, scene=cfg.scene)
+    front, side = [a for a in fig.axes if a.get_label() != "<colorbar>"][:2]
+    assert "side view" in side.get_title() and side.get_xlabel().startswith("X")
+    red = [ln for ln in side.get_lines() if ln.get_color() == "#c0392b"]
+    assert len(red) == len(r.jumps)                       # one replayed flight per jump
+    assert np.allclose(red[0].get_xdata(), paths[0][1][:, 0]) and np.allclose(red[0].get_ydata(), paths[0][1][:, 2])
+    hatched = [p for p in front.patches if isinstance(p, (Rectangle, Polygon)) and p.get_hatch()]
+    assert len(hatched) == 2                              # the rectangle and the polygon outlined
+    alone = plot_route(m, r, [(0.0, 0.0, 0.0)])           # no robot: the front view alone
+    assert not any("side view" in a.get_title() for a in alone.axes)
+
+
+# --------------------------------------------------------------------------- the rock-wall routes config
+
+
+def test_the_rock_wall_routes_config_stands_on_the_relief_and_forbids_its_loose_rock():
+    from pathlib import Path
+
+    from clio_reach.config import load_config
+    from clio_reach.physics.targets import surface_front_x
+    from clio_reach.sweeps.graph import graph_config, node_exclusions, node_points
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "routes-rock-wall.toml")
+    assert len(cfg.robot.ropes) == 2 and cfg.scene.wall.kind == "heightmap"
+    g = graph_config(cfg)
+    pts = node_points(g)
+    assert len(pts) == 110 and not node_exclusions(g, pts)
+    for (iy, iz), p in pts.items():   # every node 0.24 m in front of the rock
+        y, z = cfg.graph.y_m[iy], cfg.graph.z_m[iz]
+        assert p[0] == pytest.approx(surface_front_x(cfg.scene.wall, y, z) + 0.24, abs=1e-9)
+    c = cfg.graph.costs()
+    forbidden = {(cfg.graph.y_m[iy], cfg.graph.z_m[iz]) for iz in range(c.shape[0]) for iy in range(c.shape[1])
+                 if math.isinf(c[iz, iy])}
+    assert forbidden == {(-3.0, -8.0), (-2.0, -8.0), (-3.0, -7.0), (-2.0, -7.0)}
+
+
+def test_graph_and_route_run_on_the_rock_wall(tmp_path):
+    """configs/routes-rock-wall.toml on a 2 x 2 corner of its lattice (about 25 s)."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    import clio_reach
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import build_graph
+
+    text = (Path(__file__).resolve().parents[1] / "configs" / "routes-rock-wall.toml").read_text()
+    text = text.replace("y_m = { start = -5.0, stop = 5.0, step = 1.0 }\nz_m = { start = -12.0, stop = -3.0, step = 1.0 }",
+                        "y_m = [-1.0, 0.0]\nz_m = [-9.0, -8.0]")
+    assert "y_m = [-1.0, 0.0]" in text
+    (tmp_path / "rw.toml").write_text(text)
+    cfg = load_config(tmp_path / "rw.toml")
+    rep = build_graph(cfg, tmp_path / "g", jobs=1)
+    df = pd.read_parquet(tmp_path / "g")
+    ok = df[df["status"] == "reachable"]
+    assert rep.lift_offs == 4 and len(ok) >= 3
+    assert (df["x_m"] < 0).all() and (df["p0_x_m"] < 0).all()        # on the relief, behind X = 0
+    for r in ok.itertuples():
+        assert len(r.winch_energy_ropes_J) == 2 and r.final_error_m <= 0.01
+    route = clio_reach.route(tmp_path / "g", (0.0, -8.0), (-1.0, -9.0))
+    assert route.found and route.winch_energy_J == pytest.approx(sum(j["winch_energy_J"] for j in route.jumps))
+
+
+# --------------------------------------------------------------------------- the k-jump figure of `make figures`
+
+
+def test_plot_reach_writes_the_figure_and_its_table(tiny_graph, tmp_path):
+    import pandas as pd
+    from click.testing import CliRunner
+
+    from clio_reach.cli import main
+    from clio_reach.sweeps.route import jump_map, reach_table
+
+    cfg, out, _ = tiny_graph
+    png = tmp_path / "reach.png"
+    res = CliRunner().invoke(main, ["plot", "reach", str(out), str(out), "--from", "2", "-8", "--from", "0", "-10",
+                                    "--label", "a", "--label", "b", "--max-jumps", "3", "-o", str(png)])
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    t = pd.read_csv(tmp_path / "reach.csv")
+    assert list(t["label"]) == ["a"] * 3 + ["b"] * 3 and list(t["jumps"]) == [1, 2, 3] * 2
+    m = jump_map(out, (2.0, -8.0))
+    want = m.reach_by_jumps(3)
+    assert np.allclose(t["area_m2"].iloc[:3], want["area_m2"])
+    n = m.nodes
+    assert t["allowed_m2"].iloc[0] == pytest.approx(((~n["forbidden"]) & (n["excluded"] == "")).sum() - 1)
+    assert np.allclose(t["share"], t["area_m2"] / t["allowed_m2"]) and (t["share"] <= 1 + 1e-12).all()
+    assert "| graph | label |" in (tmp_path / "reach.md").read_text()
+    assert reach_table(out, (2.0, -8.0), 2)["label"].iloc[0] == "tiny-graph"   # default label: the graph's name
+    for args, field in ((["--from", "2", "-8"], "--from"),                          # one start for two graphs
+                        (["--from", "2", "-8", "--from", "0", "-10", "--label", "a"], "--label"),
+                        (["--from", "2", "-8", "--from", "0", "-10", "--max-jumps", "0"], "--max-jumps")):
+        res = CliRunner().invoke(main, ["plot", "reach", str(out), str(out), *args, "-o", str(tmp_path / "x.png")])
+        assert res.exit_code == 2 and res.stderr.startswith(f"clio-reach: error: {field}"), res.stderr
+        assert not (tmp_path / "x.png").exists()
+
+
+def test_the_makefile_builds_a_graph_afresh_only_when_its_edges_are_another_config_s(tiny_graph, tmp_path):
+    from clio_reach.report.nightly import graph_stale
+
+    cfg, out, _ = tiny_graph
+    same, other = tmp_path / "same.toml", tmp_path / "other.toml"
+    same.write_text(TINY)
+    other.write_text(TINY.replace("landing_tol_m = 0.2", "landing_tol_m = 0.25"))
+    assert graph_stale(same, out) == "" and graph_stale(other, out) == "stale"
+    assert graph_stale(same, tmp_path / "none") == ""
+
+
+# --------------------------------------------------------------------------- against a joint multi-jump NLP
+
+
+def test_a_joint_two_jump_nlp_from_the_graph_s_route_verifies_and_uses_no_more_energy(tiny_graph):
+    """benchmarks/bench_joint_routes.py's joint NLP (the two jumps one NLP, the landing between
+    them free on the wall) started from a 2-jump route of the graph: every jump verified, the
+    landing points start, free, goal, its energy at most the graph route's (the graph's edges
+    here minimise the cost, the joint NLP the energy) plus the 1 W smoothing's slack."""
+    import clio_reach
+    from clio_reach.sweeps.joint_route import joint_route
+
+    cfg, out, _ = tiny_graph
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    cand = [(a, b) for a in nodes for b in nodes if a != b]
+    a, b, r = next((a, b, r) for a, b in cand for r in [clio_reach.route(out, a, b, max_jumps=2)]
+                   if r.found and len(r.jumps) == 2 and r.winch_energy_J > 1.0)
+    res = joint_route(out, a, b, 2, starts=("graph",))
+    assert len(res) == 1 and res[0].start == "graph"
+    j = res[0]
+    assert j.verified, (j.solver_status, j.statuses)
+    assert j.points_m[0] == pytest.approx(list(a)) and j.points_m[-1] == pytest.approx(list(b))
+    assert min(cfg.graph.y_m) - 1e-9 <= j.points_m[1][0] <= max(cfg.graph.y_m) + 1e-9
+    assert j.winch_energy_J <= r.winch_energy_J * 1.05 + 0.5
+    assert j.winch_energy_J == pytest.approx(sum(j.energies_J))

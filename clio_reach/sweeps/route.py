@@ -7,7 +7,7 @@
 * Its *weight* is what the route minimises: ``energy`` the row's winch energy
   ``winch_energy_J`` [J] (>= 0: motor plus brake), ``time`` its ``tf_s`` [s], ``jumps`` 1; plus the
   landing cost of the patch it lands on (``[graph] cost``, the same units).
-* A forbidden patch (``inf`` cost, or inside a ``[graph] forbidden`` rectangle) is never a
+* A forbidden patch (``inf`` cost, or inside a ``[graph] forbidden`` rectangle or polygon) is never a
   landing, and no start.
 * Without ``max_jumps`` the route is Dijkstra's shortest path; with ``max_jumps`` = K the best
   route of at most K jumps, by the layered recursion ``best_k(v) = min(best_{k-1}(v),
@@ -16,6 +16,13 @@
   deterministic.
 * The route's totals are the sums of its jumps' stored values (``winch_energy_J``, ``tf_s``), so
   a route's energy is exactly the sum of its edges' stored energies.
+
+* A route is as good as its edges' plans: they minimise the graph's ``objective`` (``[graph]
+  objective``, stored in the graph's metadata; "cost" for a graph built before the key).  A route
+  that minimises the energy (or the time) over edges planned for another objective is the best
+  over those plans, not over every plan of each jump: :attr:`Route.note` says so in one line
+  (:func:`objective_note`), and ``clio-reach route`` prints it on stderr (the route is still
+  given, and the exit code is that of the route).
 
 When no route reaches the goal (within K jumps): :attr:`Route.found` is False and
 :attr:`Route.closest` names the reachable patch nearest the goal (in (Y, Z)) and its distance [m].
@@ -59,6 +66,8 @@ class Route:
     jumps: list = field(default_factory=list)
     closest: tuple | None = None
     objective: float = math.nan
+    edge_objective: str = "cost"   # what the edges' plans minimise (the graph's objective)
+    note: str = ""                 # one line when the edges were not planned for ``minimize``
 
     @property
     def winch_energy_J(self) -> float:
@@ -78,7 +87,8 @@ class Route:
 
     def as_dict(self) -> dict:
         d = {"from_m": list(self.start), "to_m": list(self.goal), "minimize": self.minimize, "mu": self.mu,
-             "max_jumps": self.max_jumps, "found": self.found, "jumps": self.jumps, "totals": self.totals()}
+             "max_jumps": self.max_jumps, "found": self.found, "jumps": self.jumps, "totals": self.totals(),
+             "edge_objective": self.edge_objective, "note": self.note}
         d.update({k: v for k, v in self.totals().items() if k != "jumps"}, n_jumps=len(self.jumps))
         if self.closest is not None:
             d["closest_m"], d["closest_distance_m"] = list(self.closest[0]), self.closest[1]
@@ -89,6 +99,21 @@ def check_minimize(value: str, fieldname: str = "--minimize") -> str:
     if value not in MINIMIZE:
         raise InputError(fieldname, value, ", ".join(MINIMIZE))
     return value
+
+
+EDGE_OBJECTIVE_OF = {"energy": "energy", "time": "time"}  # the edges' objective a route's minimize asks for
+
+
+def objective_note(edge_objective: str, minimize: str) -> str:
+    """"" when the edges' plans minimise what the route does (or the route counts jumps); else
+    one line saying that they do not."""
+    want = EDGE_OBJECTIVE_OF.get(minimize)
+    if want is None or edge_objective == want:
+        return ""
+    what = {"energy": "winch energy", "time": "flight time"}[minimize]
+    return (f"the graph's edges minimise the {edge_objective!r} objective, not the {what}: this is the least-"
+            f"{minimize} route over those plans, not over every plan of each jump (build the graph with "
+            f"[graph] objective = \"{want}\" for that)")
 
 
 def _graph_mu(meta_mus, mu, fieldname="--mu") -> float:
@@ -152,8 +177,10 @@ def find_route(path, start, goal, minimize: str = "energy", max_jumps: int | Non
             continue
         adj.setdefault(r.i, []).append((w + cost[r.j], r.j, r))
     dist, prev = (_dijkstra(adj, s) if max_jumps is None else _layered(adj, s, max_jumps))
+    edge_objective = str(meta.get("objective") or "cost")
     route = Route(start=(ys[s % len(ys)], zs[s // len(ys)]), goal=(ys[g % len(ys)], zs[g // len(ys)]),
-                  minimize=minimize, mu=mu, max_jumps=max_jumps, found=g in dist and g != s or s == g)
+                  minimize=minimize, mu=mu, max_jumps=max_jumps, found=g in dist and g != s or s == g,
+                  edge_objective=edge_objective, note=objective_note(edge_objective, minimize))
     if not route.found:
         reach = [k for k in dist if k != s] or [s]
         gy, gz = route.goal
@@ -182,7 +209,7 @@ def _node(ys, zs, nodes, p, fieldname) -> int:
         raise InputError(fieldname, [float(v) for v in p], f"a patch to stand on (this one: {nodes[k]['excluded']})")
     if nodes[k]["forbidden"]:
         raise InputError(fieldname, [float(v) for v in p], "a patch that is not forbidden (its landing cost is "
-                         "inf, or it lies in a [graph] forbidden rectangle)")
+                         "inf, or it lies in a [graph] forbidden rectangle or polygon)")
     return k
 
 
@@ -284,7 +311,7 @@ def _isna(v) -> bool:
 @dataclass
 class JumpMap:
     """From the patch ``start`` ((Y, Z) [m]) at ``mu``: per node of the lattice (a DataFrame
-    ``nodes``: ``y_m``, ``z_m``, ``fewest_jumps`` (NaN: never reached), ``least_energy_J`` (the
+    ``nodes``: ``x_m`` (the node's point's X [m], NaN without a surface), ``y_m``, ``z_m``, ``fewest_jumps`` (NaN: never reached), ``least_energy_J`` (the
     least-energy route's winch energy, any number of jumps; its landing costs not counted),
     ``forbidden``, ``excluded``), and the patch's cell area [m²] (the lattice's steps)."""
 
@@ -327,10 +354,33 @@ def jump_map(path, start, mu=None, fieldname: str = "--from") -> JumpMap:
             adj_e.setdefault(r.i, []).append((e, r.j, None))
     fewest, _ = _dijkstra(adj_j, s)
     least, _ = _dijkstra(adj_e, s)
-    rows = [{"y_m": n["y_m"], "z_m": n["z_m"], "fewest_jumps": float(fewest[k][1]) if k in fewest else math.nan,
+    rows = [{"x_m": float(n["p0_m"][0]), "y_m": n["y_m"], "z_m": n["z_m"], "fewest_jumps": float(fewest[k][1]) if k in fewest else math.nan,
              "least_energy_J": float(least[k][0]) if k in least else math.nan,
              "forbidden": bool(n["forbidden"]), "excluded": n.get("excluded") or ""}
             for k, n in sorted(nodes.items())]
     dy = float(np.min(np.diff(sorted(ys)))) if len(ys) > 1 else 1.0
     dz = float(np.min(np.diff(sorted(zs)))) if len(zs) > 1 else 1.0
     return JumpMap(start=(ys[s % len(ys)], zs[s // len(ys)]), mu=mu, nodes=pd.DataFrame(rows), cell_area_m2=dy * dz)
+
+
+def reach_table(path, start, k_max: int, mu=None, label: str = "", fieldname: str = "--from"):
+    """The wall area reached from ``start`` = (Y, Z) [m] in at most k = 1 ... ``k_max`` jumps over
+    the graph in ``path`` (:meth:`JumpMap.reach_by_jumps`), one row per k: ``graph`` (its name),
+    ``label``, ``from_y_m``, ``from_z_m``, ``mu``, ``jumps``, ``patches``, ``area_m2`` [m²], the
+    allowed area ``allowed_m2`` [m²] (the patches neither forbidden nor excluded, the start not
+    counted, x the cell area) and ``share`` (area / allowed) [-]."""
+    from .graph import read_graph_meta
+
+    m = jump_map(path, start, mu, fieldname)
+    t = m.reach_by_jumps(k_max)
+    n = m.nodes
+    allowed = int(((~n["forbidden"]) & (n["excluded"] == "")).sum()) - 1
+    allowed_m2 = allowed * m.cell_area_m2
+    t.insert(0, "mu", m.mu)
+    t.insert(0, "from_z_m", m.start[1])
+    t.insert(0, "from_y_m", m.start[0])
+    t.insert(0, "label", label or str(read_graph_meta(path).get("name", "")))
+    t.insert(0, "graph", str(read_graph_meta(path).get("name", "")))
+    t["allowed_m2"] = allowed_m2
+    t["share"] = t["area_m2"] / allowed_m2 if allowed_m2 > 0 else math.nan
+    return t
