@@ -252,12 +252,8 @@ nightly: | $(STAMP)
 # --- checks -------------------------------------------------------------------------------
 # --dist loadfile: a test file runs in one worker, so a module's fixtures (its sweeps, its
 # compiled NLPs) are made once, not once per worker
-# workers of `make test`: one more than the cores, as a good part of the suite's time is spent
-# waiting out the time limit of a worker it stopped or hung on purpose (tests/test_hostile_workers.py,
-# tests/test_faults.py), a core idle meanwhile
-TEST_WORKERS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 1) + 1 )))
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # the hourly loop: the suite without its slow groups (the markers of tests/conftest.py; a
 # minute and a half on 2 cores), still touching every module; `make test` runs them all

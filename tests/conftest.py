@@ -97,8 +97,9 @@ def _runs_a_sweep(item) -> bool:
 # the longest files (a measurement of `make test`, 2 workers), run first: `make test` hands each
 # worker whole files (--dist loadfile), and the longest ones started last would leave one worker
 # alone at the end
-LONGEST_FILES = ("test_hostile_workers.py", "test_support_matrix.py", "test_compiled.py", "test_faults.py",
-                 "test_hostile.py", "test_fatrop.py", "test_wall.py", "test_sweep.py", "test_examples.py")
+LONGEST_FILES = ("test_hostile_workers.py", "test_support_matrix.py", "test_graph.py", "test_compiled.py",
+                 "test_faults.py", "test_hostile.py", "test_fatrop.py", "test_wall.py", "test_sweep.py",
+                 "test_examples.py")
 
 
 def pytest_collection_modifyitems(config, items):
