@@ -369,7 +369,7 @@ def study_cmd(results, reference, reference_label, quantity, output):
     ([sweep.study]), one point per value; the same numbers are written beside the figure as
     <figure stem>.csv and .md."""
     from ..sweeps.study import load_study, read_study_metadata, summarise_study, wall_area_m2
-    from ..report.plot_study_area import default_quantity, plot_study_area, study_table, table_markdown
+    from ..report.plot_study_area import default_quantity, plot_study_area, study_table
     from ..sweeps.summary import summarise
 
     out = _output(output, results, "study")
@@ -389,15 +389,9 @@ def study_cmd(results, reference, reference_label, quantity, output):
     fig = plot_study_area(table, column, ref, reference_label, quantity)
     written = [_save(fig, out)]
     t = study_table(table, column, ref, reference_label)
-    csv_path, md_path = out.with_suffix(".csv"), out.with_suffix(".md")
-    for p in (csv_path, md_path):
+    for p in _table_files(out):
         check_output_file(p)
-    try:
-        t.to_csv(csv_path, index=False, float_format="%.6g")
-        md_path.write_text(table_markdown(t), encoding="utf-8")
-    except OSError as exc:
-        raise OutputError(csv_path.parent, exc) from None
-    _written(*written, csv_path, md_path)
+    _written(*written, *_write_table(t, out))
 
 
 @plot.command("reach")
@@ -414,7 +408,6 @@ def reach_cmd(graph_dirs, starts, labels, max_jumps, output):
     import pandas as pd
 
     from ..report.plot_route import plot_reach
-    from ..report.plot_study_area import table_markdown
     from ..sweeps.route import MAX_JUMPS, reach_table
 
     check_output_file(output)
@@ -425,18 +418,30 @@ def reach_cmd(graph_dirs, starts, labels, max_jumps, output):
         raise InputError("--label", f"{len(labels)} label(s)", f"none, or one per GRAPH_DIR ({len(graph_dirs)})")
     if not 1 <= max_jumps <= MAX_JUMPS:
         raise InputError("--max-jumps", max_jumps, f"an integer from 1 to {MAX_JUMPS}")
-    csv_path, md_path = output.with_suffix(".csv"), output.with_suffix(".md")
-    for p in (csv_path, md_path):
+    for p in _table_files(output):
         check_output_file(p)
     table = pd.concat([reach_table(d, tuple(s), max_jumps, label=labels[i] if labels else "")
                        for i, (d, s) in enumerate(zip(graph_dirs, starts))], ignore_index=True)
     written = [_save(plot_reach(table), output)]
+    _written(*written, *_write_table(table, output))
+
+
+def _table_files(figure: Path) -> tuple[Path, Path]:
+    """The files of a figure's table: <figure stem>.csv and .md."""
+    return figure.with_suffix(".csv"), figure.with_suffix(".md")
+
+
+def _write_table(table, figure: Path) -> tuple[Path, Path]:
+    """Write ``table`` beside ``figure`` (:func:`_table_files`) and return their paths."""
+    from ..report.plot_study_area import table_markdown
+
+    csv_path, md_path = _table_files(figure)
     try:
         table.to_csv(csv_path, index=False, float_format="%.6g")
         md_path.write_text(table_markdown(table), encoding="utf-8")
     except OSError as exc:
         raise OutputError(csv_path.parent, exc) from None
-    _written(*written, csv_path, md_path)
+    return csv_path, md_path
 
 
 @plot.command("route")
