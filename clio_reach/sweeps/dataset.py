@@ -149,6 +149,12 @@ def target_key(mu, x, y, z) -> tuple[float, float, float, float]:
     return (_round_key(mu), _round_key(x), _round_key(y), _round_key(z))
 
 
+def point_key(x, y, z) -> tuple[float, float, float]:
+    """The key of a target point [m] in the store's (and its warm starts') dicts: each coordinate
+    rounded as :func:`target_key` rounds it."""
+    return (_round_key(x), _round_key(y), _round_key(z))
+
+
 def mu_dir_name(mu) -> str:
     """The folder of a friction coefficient: ``mu_<repr of mu rounded to 1e-6>``.  Not a Hive
     ``key=value`` name on purpose: ``mu`` is a float64 column inside every file, and a Hive
@@ -470,7 +476,7 @@ def load_warm_starts(path, mu, config_hash: str | None = None) -> dict:
     ws, lxs, lgs = (t[c].to_pylist() for c in WARM_NAMES)
     for x, y, z, w, lx, lg in zip(xs, ys, zs, ws, lxs, lgs):
         if w:
-            out[(_round_key(x), _round_key(y), _round_key(z))] = (
+            out[point_key(x, y, z)] = (
                 np.asarray(w, float), None if lx is None else np.asarray(lx, float),
                 None if lg is None else np.asarray(lg, float))
     return out

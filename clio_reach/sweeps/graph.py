@@ -53,20 +53,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .dataset import GRAPH_FILE, GRAPH_FORMAT, is_graph, load_graph, load_results_empty, read_graph_meta  # noqa: F401
+from .dataset import (GRAPH_FILE, GRAPH_FORMAT, _round_key, is_graph, load_graph, load_results_empty,  # noqa: F401
+                      point_key, read_graph_meta)
 
 GRAPH_VERSION = 1
 FLUSH_ROWS = 64  # rows are stored at least this often
-_R = 6
-
-
-def _r(v) -> float:
-    return round(float(v), _R) + 0.0
-
-
 def node_dir_name(y: float, z: float) -> str:
     """The folder of the lift-off node at (y, z) [m] (not a Hive name: no extra column)."""
-    return f"lift_y{_r(y):g}_z{_r(z):g}"
+    return f"lift_y{_round_key(y):g}_z{_round_key(z):g}"
 
 
 @dataclass
@@ -271,8 +265,8 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, i
     rep = NodeReport(y_m=lat.y_m[key[0]], z_m=lat.z_m[key[1]], mu=mu)
     xs, ys, zs = np.array([lat.standoff_m]), np.array(lat.y_m, float), np.array(lat.z_m, float)
     chains, excluded = make_chains(ncfg, xs, ys, zs)
-    admissible = {_k(p) for c in chains for p in c.targets}
-    at = {k: _k(p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
+    admissible = {point_key(*p) for c in chains for p in c.targets}
+    at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
     steps = (1.0, _steps(ys), _steps(zs))
     seeds = _prev_seeds(gcfg, out, prev, key, points, mu, idx_pos)
     with store.lock():
@@ -301,13 +295,9 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, i
     return rep
 
 
-def _k(p) -> tuple:
-    return (_r(p[0]), _r(p[1]), _r(p[2]))
-
-
 def _statuses(store, mu) -> dict:
     df = store.results(columns=["status"], mu=mu)
-    return {(_r(r.x_m), _r(r.y_m), _r(r.z_m)): str(r.status) for r in df.itertuples()}
+    return {point_key(r.x_m, r.y_m, r.z_m): str(r.status) for r in df.itertuples()}
 
 
 def position_indices(gcfg) -> np.ndarray:
@@ -336,10 +326,10 @@ def _prev_seeds(gcfg, out: Path, prev, key, points, mu, idx_pos) -> dict:
     folder = out / node_dir_name(lat.y_m[prev[0]], lat.z_m[prev[1]])
     sols = load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
     d = np.asarray(points[key], float) - np.asarray(points[prev], float)
-    by_yz = {(_r(p[1]), _r(p[2])): _k(p) for p in points.values() if np.all(np.isfinite(p))}
+    by_yz = {(_round_key(p[1]), _round_key(p[2])): point_key(*p) for p in points.values() if np.all(np.isfinite(p))}
     out_seeds = {}
     for t, (w, lam_x, lam_g) in sols.items():
-        target = by_yz.get((_r(t[1] + d[1]), _r(t[2] + d[2])))
+        target = by_yz.get((_round_key(t[1] + d[1]), _round_key(t[2] + d[2])))
         if target is None or len(w) <= int(idx_pos.max()):
             continue
         w2 = np.array(w, float)
@@ -399,9 +389,9 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
 
         def keep(row, sol):
             rep.solves += int(row.get("attempts") or 0)
-            status[_k((row["x_m"], row["y_m"], row["z_m"]))] = row["status"]
+            status[point_key(row["x_m"], row["y_m"], row["z_m"])] = row["status"]
             if sol is not None:
-                sols[_k((row["x_m"], row["y_m"], row["z_m"]))] = sol
+                sols[point_key(row["x_m"], row["y_m"], row["z_m"])] = sol
             rows.add(row)
 
         def on_done(task, result):

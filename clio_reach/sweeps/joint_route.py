@@ -124,7 +124,7 @@ def _graph_route_start(path, meta, start, goal, K, mu):
     """(points [m] of the graph's least-energy route of exactly K jumps, each jump's stored w),
     or None when its best route within K jumps has another number of jumps or there is none."""
     from ..config import load_config_text
-    from .dataset import load_warm_starts
+    from .dataset import load_warm_starts, point_key
     from .graph import graph_config, node_config, node_dir_name
     from .route import find_route
 
@@ -136,7 +136,7 @@ def _graph_route_start(path, meta, start, goal, K, mu):
     for j in r.jumps:
         ncfg, _ = node_config(gcfg, j["p0_m"])
         sols = load_warm_starts(path / node_dir_name(*j["from_m"]), r.mu, ncfg.result_hash())
-        key = tuple(round(float(c), 6) + 0.0 for c in j["target_m"])
+        key = point_key(*j["target_m"])
         ws.append(sols.get(key, (None,))[0])
         pts.append(np.asarray(j["target_m"], float))
     return pts, ws, r

@@ -60,7 +60,7 @@ def replay_route(path, route) -> RouteReplay:
     from ..config import load_config_text
     from ..status import REACHABLE
     from .chains import plan_target, target_planners
-    from .dataset import load_warm_starts
+    from .dataset import load_warm_starts, point_key
     from .graph import graph_config, node_config, node_dir_name, read_graph_meta
 
     meta = read_graph_meta(path)
@@ -78,7 +78,7 @@ def replay_route(path, route) -> RouteReplay:
         ncfg, _ = node_config(gcfg, node_p0)
         folder = Path(path) / node_dir_name(*j["from_m"])
         sols = load_warm_starts(folder, route.mu, ncfg.result_hash())
-        seed = sols.get(tuple(round(float(c), 6) + 0.0 for c in target))
+        seed = sols.get(point_key(*target))
         got = plan_target(gcfg, fine, screen, p0, target, route.mu, None, seed, "route")
         row = got.row
         land = np.array([row.get("land_x_m", math.nan), row.get("land_y_m", math.nan),
