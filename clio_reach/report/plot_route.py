@@ -237,6 +237,7 @@ def plot_reach(table):
         ax.set_xlabel("jumps (at most)")
         ax.grid(True, linewidth=0.3)
     ax_a.set_ylabel("wall area reached [m²]")
+    ax_a.set_ylim(0, 1.05 * max(float(table["allowed_m2"].max()), float(table["area_m2"].max()), 1e-9))
     ax_a.set_title("area reached (dashed: the allowed area)", fontsize=7)
     ax_s.set_ylabel("share of the allowed area [%]")
     ax_s.set_ylim(0, 105)
