@@ -85,7 +85,7 @@ def sweep_cmd(cfg, out, *extra):
     return CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", *extra]
 
 
-STOP_BOUND_S = 180  # how long a signalled sweep may take to stop in a test [s]
+STOP_BOUND_S = 120  # how long a signalled sweep may take to stop in a test [s]
 
 
 def _as_in_a_terminal():
@@ -163,8 +163,9 @@ def load_quiet(path):
 
 @pytest.fixture(autouse=True)
 def time_bound():
-    """No test here may hang the suite: 180 s each at most (SIGALRM)."""
-    with alarm(180, "test_faults"):
+    """No test here may hang the suite: 300 s each at most (SIGALRM), more than a stop test's own
+    bounds (its first chain, STOP_BOUND_S, the stacks) so that a hung stop prints its stacks."""
+    with alarm(300, "test_faults"):
         yield
 
 
@@ -292,6 +293,39 @@ def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path,
                                timeout=300)
         assert again.returncode == 0, again.stderr
         assert_same_rows(load_results(out), ref["df"])
+
+
+def test_ctrl_c_while_a_worker_died_sending_its_result_stops_the_sweep(ref, tmp_path):
+    """Ctrl-C right after a worker died half-way through sending its result (the moment a
+    stop's own SIGKILL of the workers can also make): loky's manager thread then waits for the
+    rest of the message for ever, so the stop must unblock it, not only kill the workers and
+    wait for it -- else the process hangs at exit, where loky joins that thread (a Ctrl-C test
+    hung so once, on a busy machine).  The fault's mark says when the worker is gone; the
+    signal follows at once, long before the client's own dead-worker check (10 s) would
+    unblock the thread itself."""
+    from clio_reach.sweeps.workers import FAULT_DIR_ENV
+
+    out, marks = tmp_path / "out", tmp_path / "marks"
+    proc = start(sweep_cmd(ref["cfg"], out, "--no-progress"),
+                 env={FAULT_ENV: "die-sending-once:1.508,0.5,-18", FAULT_DIR_ENV: str(marks),
+                      "PYTHONFAULTHANDLER": "1"})
+    try:
+        wait_until(lambda: any(marks.glob("die-sending-once_*")) or proc.poll() is not None, 120,
+                   "the worker to die while sending")
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=STOP_BOUND_S)
+        except subprocess.TimeoutExpired:
+            os.kill(proc.pid, signal.SIGABRT)  # faulthandler: every thread's stack on stderr
+            _, err = proc.communicate(timeout=30)
+            pytest.fail(f"the sweep did not stop within {STOP_BOUND_S} s of SIGINT; its stacks:\n{err}")
+        assert list(marks.glob("die-sending-once_*")), err
+        assert proc.returncode == 130, err
+        assert "Traceback" not in err
+        wait_until(lambda: not live_members(proc.pid), 60, "the workers to be stopped")
+        assert not (out / LOCK_FILE).exists()
+    finally:
+        kill_group(proc)
 
 
 def test_the_resource_trackers_cleanup_warning_cannot_follow_the_last_line():

@@ -276,6 +276,14 @@ def _quiet_resource_tracker():
         sys.warnoptions.append(_TRACKER_FILTER)
 
 
+def _end_result_read(results) -> None:
+    """End the read of loky's manager thread from the result queue ``results`` of its executor
+    (the workers dead): the client's own end of the pipe is closed, so the thread reads the end
+    of the pipe, marks the executor broken and fails every task in flight."""
+    with contextlib.suppress(OSError, AttributeError):
+        results._writer.close()
+
+
 def _reading_a_result(thread) -> bool:
     """Whether ``thread`` (loky's manager thread) is inside its read of a result message."""
     frame = sys._current_frames().get(thread.ident)
@@ -353,8 +361,7 @@ class _LokyPool:
         for pid in list(ex._processes):
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
-        with contextlib.suppress(OSError, AttributeError):
-            ex._result_queue._writer.close()
+        _end_result_read(ex._result_queue)
         ex._executor_manager_thread.join(timeout=STOP_JOIN_S)
 
     @staticmethod
@@ -380,11 +387,17 @@ class _LokyPool:
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
         manager = getattr(ex, "_executor_manager_thread", None)
+        results = getattr(ex, "_result_queue", None)  # shutdown() forgets it
         ex.shutdown(wait=False)
         # let loky's manager thread see the dead workers and end now (bounded), so that nothing
-        # it might write comes after the sweep's own last line
+        # it might write comes after the sweep's own last line; a worker killed (or dead) while
+        # it wrote its result leaves the thread waiting for the rest of the message for ever, and
+        # the process would hang at exit, where loky joins it: that read is ended
         if manager is not None and manager is not threading.current_thread():
             manager.join(timeout=STOP_JOIN_S)
+            if manager.is_alive() and _reading_a_result(manager):
+                _end_result_read(results)
+                manager.join(timeout=STOP_JOIN_S)
 
 
 class _DaskPool:
