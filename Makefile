@@ -250,16 +250,18 @@ nightly: | $(STAMP)
 	  --stamp results/friction-study/.done-$(VERSION)
 
 # --- checks -------------------------------------------------------------------------------
-# --dist loadfile: a test file runs in one worker, so a module's fixtures (its sweeps, its
-# compiled NLPs) are made once, not once per worker
+# --dist loadgroup: a test file runs in one worker, so a module's fixtures (its sweeps, its
+# compiled NLPs) are made once, not once per worker, except the files whose tests share nothing
+# costly, spread test by test; in the order of tests/conftest.py (longest first), not xdist's
+TEST_DIST := --dist loadgroup --no-loadscope-reorder
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -n auto $(TEST_DIST)
 
 # the hourly loop: the suite without its slow groups (the markers of tests/conftest.py; a
 # minute and a half on 2 cores), still touching every module; `make test` runs them all
 SLOW_MARKERS := sweep or faults or make or fullbody or fuzz or compiled or examples or slow
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile -m "not ($(SLOW_MARKERS))"
+	$(BIN)/python -m pytest -q -n auto $(TEST_DIST) -m "not ($(SLOW_MARKERS))"
 
 # BASELINE=DIR: a checkout of the baseline commit (git worktree add --detach DIR 3e9ce64) for
 # the benchmarks that compare against one in the same run

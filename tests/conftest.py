@@ -94,19 +94,35 @@ def _runs_a_sweep(item) -> bool:
                if d.baseid.startswith("tests"))
 
 
-# the longest files (a measurement of `make test`, 2 workers), run first: `make test` hands each
-# worker whole files (--dist loadfile), and the longest ones started last would leave one worker
-# alone at the end
-LONGEST_FILES = ("test_hostile_workers.py", "test_support_matrix.py", "test_graph.py", "test_compiled.py",
-                 "test_faults.py", "test_hostile.py", "test_fatrop.py", "test_wall.py", "test_sweep.py",
-                 "test_examples.py")
+# How `make test` spreads the suite over its workers (--dist loadgroup --no-loadscope-reorder):
+# a file is one unit of work, run whole by one worker (its module fixtures built once), except the
+# SPLIT_FILES, whose tests are units of their own (they share nothing costly) and go one by one to
+# whichever worker is free.  The units are handed out in collection order: FIRST_FILES (the
+# longest units, from a measurement of `make test`: longest first, so that none starts last and
+# leaves a worker alone at the end), the other files, then LAST_FILES (many short independent
+# tests, which fill the workers' ends).
+FIRST_FILES = ("test_compiled.py", "test_graph.py", "test_hostile_workers.py", "test_faults.py",
+               "test_makefile.py", "test_fatrop.py", "test_hostile.py", "test_wall.py", "test_examples.py",
+               "test_sweep.py")
+LAST_FILES = ("test_bad_input.py", "test_support_matrix.py")
+SPLIT_FILES = {"test_hostile_workers.py", "test_faults.py", "test_bad_input.py", "test_support_matrix.py"}
+
+
+def _unit_order(item) -> int:
+    name = item.path.name
+    if name in FIRST_FILES:
+        return FIRST_FILES.index(name)
+    if name in LAST_FILES:
+        return len(FIRST_FILES) + 1 + LAST_FILES.index(name)
+    return len(FIRST_FILES)
 
 
 def pytest_collection_modifyitems(config, items):
-    items.sort(key=lambda item: LONGEST_FILES.index(item.path.name) if item.path.name in LONGEST_FILES
-               else len(LONGEST_FILES))  # stable: every file's own order kept
+    items.sort(key=_unit_order)  # stable: every file's own order kept
     for item in items:
         name = item.path.name
+        if name not in SPLIT_FILES:
+            item.add_marker(pytest.mark.xdist_group(name))
         if f"{name}::{item.name}".startswith(QUICK_TESTS):
             continue
         for marker, files in MARKERS.items():
