@@ -69,17 +69,19 @@ class GraphSettings:
         cost map or a rectangle)."""
         ny, nz = len(self.y_m), len(self.z_m)
         c = np.zeros((nz, ny)) if not self.cost else np.array(self.cost, float)
-        for (ylo, yhi), (zlo, zhi) in self.forbidden:
-            for iz, z in enumerate(self.z_m):
-                for iy, y in enumerate(self.y_m):
-                    if ylo - NODE_TOL_M <= y <= yhi + NODE_TOL_M and zlo - NODE_TOL_M <= z <= zhi + NODE_TOL_M:
-                        c[iz, iy] = math.inf
-        for poly in self.polygons:
-            for iz, z in enumerate(self.z_m):
-                for iy, y in enumerate(self.y_m):
-                    if in_polygon(poly, y, z):
-                        c[iz, iy] = math.inf
+        for iz, z in enumerate(self.z_m):
+            for iy, y in enumerate(self.y_m):
+                if self.in_forbidden_region(y, z):
+                    c[iz, iy] = math.inf
         return c
+
+    def in_forbidden_region(self, y: float, z: float) -> bool:
+        """Is (y, z) [m] inside (or within NODE_TOL_M of) a forbidden rectangle or polygon? (The
+        test of :meth:`costs`, also for a point off the lattice: the joint route check's.)"""
+        for (ylo, yhi), (zlo, zhi) in self.forbidden:
+            if ylo - NODE_TOL_M <= y <= yhi + NODE_TOL_M and zlo - NODE_TOL_M <= z <= zhi + NODE_TOL_M:
+                return True
+        return any(in_polygon(poly, y, z) for poly in self.polygons)
 
     def nodes(self) -> list:
         """[(iy, iz, y [m], z [m])] of every node, Z outer, Y inner."""
