@@ -671,6 +671,28 @@ def test_plot_route_draws_a_side_view_of_the_replayed_jumps_and_the_forbidden_re
     assert not any("side view" in a.get_title() for a in alone.axes)
 
 
+def test_plot_route_leaves_no_wide_gap_between_its_colour_bar_and_the_side_view(tiny_graph):
+    """The front view, its colour bar and the side view side by side, each equal-aspect view as
+    wide as its column (docs/route-two-ropes.png had 1.3 in of empty figure there)."""
+    import clio_reach
+    from clio_reach.report.plot_route import plot_route
+    from clio_reach.sweeps.route import jump_map
+
+    cfg, out, _ = tiny_graph
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    r = max((clio_reach.route(out, a, b) for a in nodes for b in nodes if a != b), key=lambda r: len(r.jumps))
+    fig = plot_route(jump_map(out, r.start), r, [(0.0, 0.0, 0.0)], params=cfg.robot, scene=cfg.scene)
+    fig.canvas.draw()
+    front, side = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+    (cbar,) = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+    pos = {k: a.get_position() for k, a in (("front", front), ("cbar", cbar), ("side", side))}
+    width_in = fig.get_figwidth()
+    assert pos["front"].x1 < pos["cbar"].x0 < pos["cbar"].x1 < pos["side"].x0
+    assert (pos["cbar"].x0 - pos["front"].x1) * width_in < 0.3
+    assert (pos["side"].x0 - pos["cbar"].x1) * width_in < 0.8   # the colour bar's ticks and label, the side's
+    assert pos["front"].height == pytest.approx(pos["side"].height, rel=0.02)
+
+
 # --------------------------------------------------------------------------- the rock-wall routes config
 
 

@@ -134,20 +134,42 @@ def _draw_side(ax, nodes, paths, anchors, profile, z_lim) -> None:
         i = len(p) // 2   # the number at mid-flight
         ax.text(p[i, 0], p[i, 2], str(k), color=_ROUTE, fontsize=6, ha="center", va="center", zorder=5,
                 bbox=dict(boxstyle="circle,pad=0.15", facecolor="white", edgecolor=_ROUTE, linewidth=0.5))
-    xmax = max([float(np.nanmax(px)) + 0.5] + [float(p[:, 0].max()) + 0.3 for _, p in paths])
-    ax.set_xlim(float(np.nanmin(lo)) - 0.5, xmax)
+    ax.set_xlim(*side_xlim(nodes, paths, profile))
     ax.set_ylim(*z_lim)
     ax.set_aspect("equal")
     ax.set_xlabel("X [m] (out of the wall)")
     ax.set_title("side view (along +Y)", fontsize=7)
 
 
-def _front_size(ys, zs, dy, dz, anchors, side: bool):
-    width = COLUMN_WIDTH_IN * (1.3 if not side else 2.0)
-    span_y = np.ptp(ys) + dy
+def side_xlim(nodes, paths, profile) -> tuple:
+    """The side view's X range [m]: from half a metre behind the wall's lowest front X to half
+    a metre beyond the patches' points (0.3 m beyond the farthest flight)."""
+    px = nodes["x_m"].to_numpy(float)
+    xmax = max([float(np.nanmax(px)) + 0.5] + [float(p[:, 0].max()) + 0.3 for _, p in paths])
+    return float(np.nanmin(profile[1])) - 0.5, xmax
+
+
+SIDE_MARGINS_IN = (1.5, 1.0)   # beside the side-by-side views: tick labels, colour bar's, titles, legend [in]
+CBAR_SHARE = 0.035            # the colour bar's width, a share of the front view's [-]
+MAX_HEIGHT_IN = 7.0           # the tallest figure [in]
+
+
+def _front_size(ys, zs, dy, dz, anchors, side_w_m: float = 0.0):
+    """(width [in], height [in], the top Z [m]) of the figure; with a side view ``side_w_m`` [m]
+    wide (0: none) the height that makes both equal-aspect views, metre for metre, fill the
+    page's width, or for a tall lattice the width that makes them fill MAX_HEIGHT_IN (the views
+    and the colour bar between them then leave no empty gap)."""
     z_top = max([zs.max() + dz] + [a[2] + 0.5 for a in anchors])
-    height = min(max(COLUMN_WIDTH_IN * 1.3 * (z_top - zs.min() + dz) / max(span_y, 1e-9) * 0.8, 2.2), 7.0)
-    return width, height, z_top
+    if side_w_m <= 0.0:
+        span_y = np.ptp(ys) + dy
+        height = min(max(COLUMN_WIDTH_IN * 1.3 * (z_top - zs.min() + dz) / max(span_y, 1e-9) * 0.8, 2.2), 7.0)
+        return COLUMN_WIDTH_IN * 1.3, height, z_top
+    span_w = (np.ptp(ys) + 2.0 * dy) * (1.0 + CBAR_SHARE) + side_w_m   # [m] across
+    span_h = z_top - zs.min() + dz                                      # [m] up
+    scale = min((COLUMN_WIDTH_IN * 2.0 - SIDE_MARGINS_IN[0]) / span_w,   # [in/m]: the page's width,
+                (MAX_HEIGHT_IN - SIDE_MARGINS_IN[1]) / span_h)           # or a tall lattice's height
+    width = SIDE_MARGINS_IN[0] + scale * span_w
+    return width, max(SIDE_MARGINS_IN[1] + scale * span_h, 2.2), z_top
 
 
 @_styled
@@ -166,12 +188,21 @@ def plot_route(jump_map, route=None, anchors=(), params=None, regions=((), ()), 
     k_top = min(max(k_top, 1), 9)
     paths = flight_paths(route, params) if route is not None and route.found and params is not None else []
     side = bool(paths) and "x_m" in nodes
-    width, height, z_top = _front_size(ys, zs, dy, dz, anchors, side)
-    fig = _figure(width, height)
-    if side:
-        gs = fig.add_gridspec(1, 2, width_ratios=[3.0, 1.3], wspace=0.25)
-        ax, ax_side = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1])
+    cax = None
+    if side:   # the columns as wide as their equal-aspect views (metre for metre): no empty gap
+        z_top = max([zs.max() + dz] + [a[2] + 0.5 for a in anchors])
+        z_lim = (zs.min() - dz, z_top)
+        profile = wall_profile(scene, ys, *z_lim)
+        x_lo, x_hi = side_xlim(nodes, paths, profile)
+        width, height, z_top = _front_size(ys, zs, dy, dz, anchors, x_hi - x_lo)
+        fig = _figure(width, height)
+        front_w = float(np.ptp(ys)) + 2.0 * dy
+        gs = fig.add_gridspec(1, 3, width_ratios=[front_w, CBAR_SHARE * front_w, x_hi - x_lo])
+        ax, cax, ax_side = (fig.add_subplot(gs[0, k]) for k in range(3))
+        cax.set_label("<colorbar>")   # matplotlib's name for the axes of a colour bar it makes
     else:
+        width, height, z_top = _front_size(ys, zs, dy, dz, anchors)
+        fig = _figure(width, height)
         ax = fig.add_subplot(1, 1, 1)
     ax.set_facecolor(_WALL_COLOR)
     _draw_regions(ax, regions)
@@ -195,7 +226,8 @@ def plot_route(jump_map, route=None, anchors=(), params=None, regions=((), ()), 
     ax.set_xlabel("Y [m] (along the wall)")
     ax.set_ylabel("Z [m]")
     ax.set_title(title, fontsize=7)
-    cb = fig.colorbar(sm, ax=ax, shrink=0.8, ticks=range(0, k_top + 1))
+    cb = (fig.colorbar(sm, ax=ax, shrink=0.8, ticks=range(0, k_top + 1)) if cax is None
+          else fig.colorbar(sm, cax=cax, ticks=range(0, k_top + 1)))
     cb.set_label("fewest jumps from the start")
     handles = [Rectangle((0, 0), 1, 1, facecolor=_UNREACHED, edgecolor="none", label="not reached")]
     if (nodes["excluded"] != "").any():
@@ -210,8 +242,7 @@ def plot_route(jump_map, route=None, anchors=(), params=None, regions=((), ()), 
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=2 if side else 3,
               frameon=False)
     if side:
-        z_lim = (zs.min() - dz, z_top)
-        _draw_side(ax_side, nodes, paths, anchors, wall_profile(scene, ys, *z_lim), z_lim)
+        _draw_side(ax_side, nodes, paths, anchors, profile, z_lim)
     return fig
 
 
