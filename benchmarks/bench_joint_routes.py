@@ -3,12 +3,16 @@
 For (start, goal) pairs of a stored jump graph (``clio-reach graph``, best built with
 ``[graph] objective = "energy"``), the route of at most K jumps of least winch energy over the
 graph (``clio_reach.route``) beside the same K-jump route solved as ONE NLP, its K - 1
-intermediate landing points free on the wall (:func:`clio_reach.sweeps.joint_route.joint_route`),
-from several starts (the graph's route itself, and the start-goal segment with cold jumps).
-Every jump of a joint solution is replayed and verified on its own.
+intermediate landing points free on the lattice's surface (a plane or a height map), outside the
+graph's forbidden regions and the cells of its forbidden and excluded nodes, their lift-off frames
+and path thresholds functions of the point (obstacles included)
+(:func:`clio_reach.sweeps.joint_route.joint_route`), from several starts (the graph's route
+itself, the start-goal segment and the segment bent 1 m either way, with cold jumps).  Every jump
+of a joint solution is replayed and verified on its own, every landing checked with the graph's
+own forbidden test.
 
     .venv/bin/python benchmarks/bench_joint_routes.py results/routes-two-ropes-energy \\
-        --pairs 10 --jumps 2 3 [--md out.md]
+        --pairs 10 --jumps 2 3 [--starts graph line left right] [--max-iter 1500] [--md out.md]
 
 Reports per pair and K: the graph's energy (NaN: no route within K jumps), the best verified
 joint energy and its start, the ratio, and where one finds a route the other does not.  The
@@ -53,7 +57,7 @@ def pairs_of(path, n: int) -> list:
     return out + rest[:n - len(out)]
 
 
-def compare(path, pairs, jumps) -> list:
+def compare(path, pairs, jumps, starts, max_iter) -> list:
     import clio_reach
     from clio_reach.sweeps.joint_route import joint_route
 
@@ -63,14 +67,29 @@ def compare(path, pairs, jumps) -> list:
             r = clio_reach.route(path, a, b, max_jumps=K)
             g = r.winch_energy_J if r.found else math.nan
             t0 = time.perf_counter()
-            res = joint_route(path, a, b, K)
+            c0 = time.process_time()
+            res = joint_route(path, a, b, K, starts=starts, max_iter=max_iter)
             best = min((j for j in res if j.verified), key=lambda j: j.winch_energy_J, default=None)
             jb = best.winch_energy_J if best else math.nan
             rows.append({"from": a, "to": b, "K": K, "graph_J": g, "graph_jumps": len(r.jumps) if r.found else 0,
                          "joint_J": jb, "joint_start": best.start if best else "-",
-                         "joint_tried": ", ".join(f"{j.start}: {'ok' if j.verified else j.solver_status}" for j in res),
-                         "joint_s": time.perf_counter() - t0})
+                         "joint_tried": ", ".join(f"{j.start}: {_outcome(j)}" for j in res),
+                         "joint_landings": " ".join(f"({y:.2f}, {z:.2f})" for y, z in best.points_m[1:-1]) if best else "-",
+                         "graph_landings": " ".join(f"({j['to_m'][0]:g}, {j['to_m'][1]:g})" for j in r.jumps[:-1])
+                         if r.found else "-",
+                         "joint_s": time.perf_counter() - t0, "joint_cpu_s": time.process_time() - c0})
     return rows
+
+
+def _outcome(j) -> str:
+    """A joint solve in a few words: ok and its energy, or what failed."""
+    if j.verified:
+        return f"ok {j.winch_energy_J:.1f} J"
+    if not j.success:
+        return j.solver_status
+    if any(j.forbidden):
+        return "lands forbidden"
+    return "/".join(s for s in j.statuses if s != "verified") or "not verified"
 
 
 def verdict(row) -> str:
@@ -87,11 +106,12 @@ def verdict(row) -> str:
 
 
 def markdown(rows) -> str:
-    lines = ["| from (Y, Z) | to (Y, Z) | K | graph [J] (jumps) | joint [J] (start) | verdict | joint tried | joint [s] |",
-             "|---|---|---:|---:|---:|---|---|---:|"]
+    lines = ["| from (Y, Z) | to (Y, Z) | K | graph [J] (jumps; via) | joint [J] (start; via) | verdict | joint tried | "
+             "joint wall / CPU [s] |", "|---|---|---:|---:|---:|---|---|---:|"]
     for r in rows:
-        lines.append(f"| {r['from']} | {r['to']} | {r['K']} | {r['graph_J']:.2f} ({r['graph_jumps']}) | "
-                     f"{r['joint_J']:.2f} ({r['joint_start']}) | {verdict(r)} | {r['joint_tried']} | {r['joint_s']:.1f} |")
+        lines.append(f"| {r['from']} | {r['to']} | {r['K']} | {r['graph_J']:.2f} ({r['graph_jumps']}; {r['graph_landings']}) | "
+                     f"{r['joint_J']:.2f} ({r['joint_start']}; {r['joint_landings']}) | {verdict(r)} | "
+                     f"{r['joint_tried']} | {r['joint_s']:.1f} / {r['joint_cpu_s']:.1f} |")
     counts = {}
     for r in rows:
         counts[verdict(r)] = counts.get(verdict(r), 0) + 1
@@ -105,11 +125,16 @@ def main(argv=None) -> int:
     ap.add_argument("graph", type=Path)
     ap.add_argument("--pairs", type=int, default=10)
     ap.add_argument("--jumps", type=int, nargs="+", default=[2, 3])
+    ap.add_argument("--starts", nargs="+", default=None, help="the joint NLP's starts (default: all)")
+    ap.add_argument("--max-iter", type=int, default=None, help="IPOPT's iteration cap per joint solve")
     ap.add_argument("--md", type=Path, default=None, help="also write the table here")
     args = ap.parse_args(argv)
+    from clio_reach.sweeps.joint_route import JOINT_MAX_ITER, STARTS
+
     t0 = time.process_time()
     w0 = time.perf_counter()
-    rows = compare(args.graph, pairs_of(args.graph, args.pairs), args.jumps)
+    rows = compare(args.graph, pairs_of(args.graph, args.pairs), args.jumps, tuple(args.starts or STARTS),
+                   args.max_iter or JOINT_MAX_ITER)
     text = markdown(rows) + f"\n{time.perf_counter() - w0:.1f} s wall, {time.process_time() - t0:.1f} s CPU\n"
     print(text)
     if args.md:
