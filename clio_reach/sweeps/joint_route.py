@@ -368,16 +368,18 @@ def _energy_config(path):
     return gcfg, meta, cfg.graph
 
 
-def _graph_route_start(path, gcfg, start, goal, K, mu):
+def _graph_route_start(path, meta, start, goal, K, mu):
     """(points [m] of the graph's least-energy route of exactly K jumps, each jump's stored w),
     or None when its best route within K jumps has another number of jumps or there is none."""
+    from ..config import load_config_text
     from .dataset import load_warm_starts, point_key
-    from .graph import node_config, node_dir_name
+    from .graph import graph_config, node_config, node_dir_name
     from .route import find_route
 
     r = find_route(path, start, goal, "energy", K, mu)
     if not r.found or len(r.jumps) != K:
         return None
+    gcfg = graph_config(load_config_text(meta["config_toml"], meta.get("name") or "graph"))   # the edges' own
     pts, ws = [np.asarray(r.jumps[0]["p0_m"], float)], []
     for j in r.jumps:
         ncfg, _ = node_config(gcfg, j["p0_m"])
@@ -428,7 +430,7 @@ def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_ite
     jp = joint_problem(planner, n_jumps, p_start, p_goal, mu, box, regions, fns, tol)
     solver = ca.nlpsol("joint", "ipopt", jp.nlp, {"ipopt.print_level": 0, "print_time": False,
                                                   "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8})
-    graph_start = (_graph_route_start(path, gcfg, tuple(start), tuple(goal), n_jumps, mu)
+    graph_start = (_graph_route_start(path, meta, tuple(start), tuple(goal), n_jumps, mu)
                    if "graph" in starts else None)
     out = []
     for name in starts:
