@@ -69,7 +69,8 @@ def compare(path, pairs, jumps, starts, max_iter) -> list:
             t0 = time.perf_counter()
             c0 = time.process_time()
             res = joint_route(path, a, b, K, starts=starts, max_iter=max_iter)
-            best = min((j for j in res if j.verified), key=lambda j: j.winch_energy_J, default=None)
+            best = min((j for j in res if j.verified and j.start != "pinned"),   # pinned: a diagnostic
+                       key=lambda j: j.winch_energy_J, default=None)
             jb = best.winch_energy_J if best else math.nan
             rows.append({"from": a, "to": b, "K": K, "graph_J": g, "graph_jumps": len(r.jumps) if r.found else 0,
                          "joint_J": jb, "joint_start": best.start if best else "-",
@@ -84,7 +85,8 @@ def compare(path, pairs, jumps, starts, max_iter) -> list:
 def _outcome(j) -> str:
     """A joint solve in a few words: ok and its energy, or what failed."""
     if j.verified:
-        return f"ok {j.winch_energy_J:.1f} J"
+        again = f" (jump {', '.join(str(k + 1) for k in j.replanned)} re-planned alone)" if j.replanned else ""
+        return f"ok {j.winch_energy_J:.1f} J{again}"
     if not j.success:
         return j.solver_status
     if any(j.forbidden):
@@ -125,7 +127,9 @@ def main(argv=None) -> int:
     ap.add_argument("graph", type=Path)
     ap.add_argument("--pairs", type=int, default=10)
     ap.add_argument("--jumps", type=int, nargs="+", default=[2, 3])
-    ap.add_argument("--starts", nargs="+", default=None, help="the joint NLP's starts (default: all)")
+    ap.add_argument("--starts", nargs="+", default=None,
+                    help="the joint NLP's starts (default: graph line left right; 'pinned' adds the graph's "
+                         "route re-optimised with its landing points fixed, shown beside, not a joint route)")
     ap.add_argument("--max-iter", type=int, default=None, help="IPOPT's iteration cap per joint solve")
     ap.add_argument("--md", type=Path, default=None, help="also write the table here")
     args = ap.parse_args(argv)

@@ -49,7 +49,11 @@ Starts: ``"graph"`` -- the graph's least-energy route of exactly K jumps (its st
 its intermediate nodes), when it has one; ``"line"`` -- the intermediate points evenly on the
 segment from start to goal; ``"left"``, ``"right"`` -- the same moved ``BEND_M`` sideways (left
 of the direction start -> goal, and right), clipped into the lattice's rectangle; the last three
-with every jump from the planner's first cold start (the pendulum guess).
+with every jump from the planner's first cold start (the pendulum guess).  ``"pinned"`` (a
+diagnostic, not among the default starts): the graph start with its landing points fixed at the
+graph's nodes, i.e. the graph's own route re-optimised as one NLP -- its energy below the
+graph's says the graph's edge plans are not the least-energy plans of their jumps, the rest of
+a joint gain is the landing points' freedom off the lattice.
 
 Refused (InputError): a robot with a foot offset (its landing point is a foot point, not the
 CoM), a lattice on a surface other than a plane with n_X != 0 or a height map, a non-convex
@@ -69,6 +73,7 @@ import numpy as np
 from ..errors import InputError
 
 STARTS = ("graph", "line", "left", "right")
+DIAGNOSTIC_STARTS = ("pinned",)   # the graph's route with its landing points fixed (not a joint route)
 JOINT_MAX_ITER = 1500
 MAX_JOINT_JUMPS = 5
 OUTSIDE_MARGIN_M = 0.02   # the smoothed "outside" row's conservatism log(m)/kappa [m]
@@ -393,9 +398,10 @@ def _check_request(n_jumps, starts) -> tuple:
     if isinstance(n_jumps, bool) or not isinstance(n_jumps, (int, np.integer)) or not 2 <= n_jumps <= MAX_JOINT_JUMPS:
         raise InputError("n_jumps", n_jumps, f"an integer from 2 to {MAX_JOINT_JUMPS} (the joint NLP's jumps)")
     starts = tuple(starts)
-    bad = [s for s in starts if s not in STARTS]
+    bad = [s for s in starts if s not in STARTS + DIAGNOSTIC_STARTS]
     if bad or not starts:
-        raise InputError("starts", list(starts), "one or more of " + ", ".join(repr(s) for s in STARTS))
+        raise InputError("starts", list(starts), "one or more of "
+                         + ", ".join(repr(s) for s in STARTS + DIAGNOSTIC_STARTS))
     return int(n_jumps), starts
 
 
@@ -417,7 +423,7 @@ def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_ite
     by_k = {n["iz"] * len(ys) + n["iy"]: n for n in meta["nodes"]}
     p_start, p_goal = (np.asarray(by_k[_node(ys, zs, by_k, p, f)]["p0_m"], float)
                        for p, f in ((start, "start"), (goal, "goal")))
-    if "graph" in starts:   # the edges' mu; without the graph's route the NLP needs no edge
+    if {"graph", "pinned"} & set(starts):   # the edges' mu; without the graph's route the NLP needs no edge
         _, mu, _ = graph_edges(path, mu)
     else:
         mu = _graph_mu({round(float(m), 6) for m in gcfg.sweep.mu}, mu, "mu")
@@ -431,18 +437,22 @@ def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_ite
     solver = ca.nlpsol("joint", "ipopt", jp.nlp, {"ipopt.print_level": 0, "print_time": False,
                                                   "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8})
     graph_start = (_graph_route_start(path, meta, tuple(start), tuple(goal), n_jumps, mu)
-                   if "graph" in starts else None)
+                   if {"graph", "pinned"} & set(starts) else None)
     out = []
     for name in starts:
-        if name == "graph":
+        lbx, ubx = jp.lbx, jp.ubx
+        if name in ("graph", "pinned"):
             if graph_start is None:
                 continue
             pts, stored = graph_start
+            if name == "pinned":
+                lbx, ubx = lbx.copy(), ubx.copy()
+                lbx[jp.i_yz:] = ubx[jp.i_yz:] = [c for q in pts[1:-1] for c in (q[1], q[2])]
         else:
             yzs = _start_points(name, n_jumps, p_start[1:], p_goal[1:], box)
             pts = [p_start] + [np.asarray(jp.point(q)).ravel() for q in yzs[1:-1]] + [p_goal]
             stored = None
-        x0 = _start_guess(planner, name, pts, mu, stored)
+        x0 = _start_guess(planner, "graph" if name == "pinned" else name, pts, mu, stored)
         if x0 is None:
             continue
         ns = len(gcfg.scene.surfaces)
@@ -450,7 +460,7 @@ def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_ite
         for k, q in enumerate(pts[1:-1]):
             sel[k * ns + planner.frame(q).surface_index] = 1.0
         t0 = time.perf_counter()
-        res = solver(x0=x0, p=sel, lbx=jp.lbx, ubx=jp.ubx, lbg=jp.lbg, ubg=jp.ubg)
+        res = solver(x0=x0, p=sel, lbx=lbx, ubx=ubx, lbg=jp.lbg, ubg=jp.ubg)
         st = solver.stats()
         jr = JointResult(start=name, n_jumps=n_jumps, solver_status=str(st.get("return_status", "")),
                          success=bool(st.get("success", False)), iterations=int(st.get("iter_count", 0)),
