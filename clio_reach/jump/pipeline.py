@@ -49,6 +49,18 @@ from .warm_start import ChainState
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
+POLISH_MAX_ITER = 20     # IPOPT's cap on the polish of a quick start that fatrop left unconverged
+#                          (below).  fatrop's stage-wise regularisation stalls the dual infeasibility
+#                          of the two-rope NLP near 1e-5 (its Riccati recursion needs every stage's
+#                          reduced Hessian positive definite, the whole NLP's is): measured on the
+#                          two-rope wall at 1 m (configs/one-vs-two-ropes.toml, 143 targets), 54 of
+#                          the 97 quick starts of reachable targets ran to fatrop's cap (80 did not
+#                          help, nor any of its option sets), primal feasible and at IPOPT's
+#                          objective to 1e-7, and even from IPOPT's own solution fatrop ran 80
+#                          iterations; IPOPT from fatrop's last iterate (with its multipliers)
+#                          converged on all of them in 2-25 iterations (10-20 ms), where each had
+#                          gone through the screening and IPOPT's hard solve from the screened plan
+#                          (~100 ms); on the unreachable targets it fails, at up to its cap
 CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
 #                          first target).  Measured on the paper grid with one rope: 62 of 75
 #                          reachable targets converge within 30.  The two-rope robot needs more
@@ -264,6 +276,15 @@ def _fatrop_steps(planner, pvec) -> bool:
     return s.fatrop_start("hard", True, PREDICTED_MAX_ITER, not s.landing_needed(pvec)) is not None
 
 
+def _polishable(planner, pvec, sol: Solution, cap: int) -> bool:
+    """Is ``sol`` a hard-terminal quick start (capped at ``cap``) that fatrop ended unconverged,
+    worth IPOPT's polish from its iterate?  Not a solve stopped by a clock, nor one IPOPT ran."""
+    s = planner.solver
+    return (s.fatrop_start("hard", True, cap, not s.landing_needed(pvec)) is not None
+            and sol.iterations > 0 and not clock_stopped(sol.solver_status)
+            and not sol.solver_status.startswith("error") and bool(np.all(np.isfinite(sol.w))))
+
+
 def _start(fine, q0, qf, mu, rules, clock) -> _Run:
     p0, pf = fine.centre_of_mass(np.asarray(q0, float)), fine.centre_of_mass(np.asarray(qf, float))
     run = _Run(fine, p0, pf, mu, rules, clock, clock() + rules.time_limit_s)
@@ -344,6 +365,9 @@ def _quick_starts(run: _Run, warm: ChainState, seed, qf, label):
     quick_failed = bool(quick) or at_edge
     for name, start, cap, precise in quick:
         s = run.solve(fine, run.hpv, "hard", start, max_iter=cap, precise=precise)
+        if not s.success and _polishable(fine, run.hpv, s, cap):
+            s = run.solve(fine, run.hpv, "hard", (s.w, s.lam_x, s.lam_g), max_iter=POLISH_MAX_ITER, ipopt=True)
+            name += ">polish"
         if s.success:
             plan = run.finish(s, "hard", name)
             if plan.verified:

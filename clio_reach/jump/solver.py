@@ -380,10 +380,12 @@ class JumpSolver:
         return lbg, ubg
 
     def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
-              max_iter: int | None = None, precise: bool = False) -> Solution:
+              max_iter: int | None = None, precise: bool = False, ipopt: bool = False) -> Solution:
         """Solve once from the primal guess w0, warm (with duals) when both multipliers are given;
         ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER; ``precise``: the warm
-        start lies on the solution path (:meth:`path_tangent`), IPOPT starts at PRECISE_MU_INIT."""
+        start lies on the solution path (:meth:`path_tangent`), IPOPT starts at PRECISE_MU_INIT;
+        ``ipopt``: IPOPT solves it whatever ``[ocp] solver`` says (the polish of a fatrop solve,
+        :func:`clio_reach.jump.pipeline.plan_target`)."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}")
         warm = lam_x0 is not None and lam_g0 is not None
@@ -394,7 +396,7 @@ class JumpSolver:
                     ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
-        start = self.fatrop_start(mode, warm, max_iter, far)
+        start = None if ipopt else self.fatrop_start(mode, warm, max_iter, far)
         if start is not None:
             self.fatrop_solver(start, max_iter, far)  # built before the clock starts, as IPOPT's
         else:

@@ -1,0 +1,216 @@
+"""Where a cached sweep's (or jump graph's) time goes, per stage of the target pipeline.
+
+The sweep's tasks run in this process (a pool whose ``submit`` runs the task inline), and each
+native call is timed (CPU time, ``time.process_time``): every solve of
+:meth:`clio_reach.jump.solver.JumpSolver.solve`, labelled by the pipeline step that asked for it
+(:mod:`clio_reach.jump.pipeline`: quick start, screen, fine miss, hard start, hole filling), by
+solver (fatrop's option set or IPOPT) and by outcome, and every replay
+(:func:`clio_reach.jump.planner.replay_and_verify`).  What the table does not count is Python
+(the pipeline, the store, the chains).  The reachable rows go to ``--keys`` (one ``mu x y z`` a
+line, and for a graph the lift-off point first), to compare two trees' verdicts row for row.
+
+Usage (cached NLP libraries, ``CLIO_REACH_CACHE`` set):
+    python benchmarks/bench_stages.py --ropes            # the two-rope wall sweep (985 targets)
+    python benchmarks/bench_stages.py --ropes --small    # a 143-target part of it
+    python benchmarks/bench_stages.py --config configs/paper.toml
+    python benchmarks/bench_stages.py --graph CONFIG     # a jump graph (e.g. a small lattice)
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import contextlib
+import re
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+STAGES = ("_quick_starts", "_screen", "_fine_stages", "_hard_starts", "_fill_from", "plan")
+
+
+class InlinePool:
+    """A worker pool of one, in this process: ``submit`` runs the task now."""
+
+    breaks_all = False
+    depth = 1
+
+    def __init__(self, jobs: int = 1):
+        self.jobs = 1
+
+    def slots(self) -> int:
+        return 1
+
+    def submit(self, *args):
+        from clio_reach.sweeps.workers import run_task
+
+        f = cf.Future()
+        try:
+            f.set_result(run_task(*args))
+        except Exception as exc:  # noqa: BLE001 - handed to the client as a worker's would be
+            f.set_exception(exc)
+        return f
+
+    @staticmethod
+    def wait(futures, timeout):
+        return {f for f in futures if f.done()}
+
+    @staticmethod
+    def is_crash(exc) -> bool:
+        return False
+
+    def stop(self, futures):
+        pass
+
+
+def _stage() -> str:
+    f = sys._getframe(2)
+    while f is not None:
+        if f.f_code.co_name in STAGES:
+            return f.f_code.co_name.strip("_")
+        f = f.f_back
+    return "other"
+
+
+def instrument(records: list):
+    """Wrap the solver's solve and the replay: each call appends (kind, key, cpu s, iterations)."""
+    from clio_reach.jump import planner, solver
+
+    solve0, replay0 = solver.JumpSolver.solve, planner.replay_and_verify
+
+    def solve(self, pvec, mode, w0, lam_x0=None, lam_g0=None, max_iter=None, precise=False, **kw):
+        warm = lam_x0 is not None and lam_g0 is not None
+        far = not self.landing_needed(pvec)
+        start = None if kw.get("ipopt") else self.fatrop_start(mode, warm, max_iter, far)
+        t0 = time.process_time()
+        s = solve0(self, pvec, mode, w0, lam_x0, lam_g0, max_iter, precise, **kw)
+        dt = time.process_time() - t0
+        name = f"fatrop:{start}" if start is not None else f"ipopt:{'warm' if warm else 'cold'}"
+        if start == "guess" and not s.success:
+            name = "fatrop:guess>ipopt"
+        n = "fine" if self.tr.n_w > 200 else "screen"
+        key = (_stage(), n, mode, name, f"cap {max_iter}" if max_iter else "", "ok" if s.success else "FAILED")
+        import numpy as np
+
+        dual = float(np.linalg.norm(np.asarray(lam_g0)[self.tr.g_terminal])) if lam_g0 is not None else None
+        records.append(("solve", key, dt, max(s.iterations, 0), tuple(round(float(c), 4) for c in pvec[3:6]), dual))
+        return s
+
+    def replay(*a, **k):
+        t0 = time.process_time()
+        out = replay0(*a, **k)
+        records.append(("replay", ("replay",), time.process_time() - t0, 0, None, None))
+        return out
+
+    solver.JumpSolver.solve = solve
+    planner.replay_and_verify = replay
+
+
+@contextlib.contextmanager
+def inline_pool():
+    from clio_reach.sweeps import workers
+
+    old = workers._pool
+
+    @contextlib.contextmanager
+    def pool(backend, scheduler, jobs):
+        yield InlinePool()
+
+    workers._pool = pool
+    try:
+        yield
+    finally:
+        workers._pool = old
+
+
+def table(records: list, wall_s: float, cpu_s: float, targets: int) -> str:
+    agg = defaultdict(lambda: [0, 0.0, 0])
+    for kind, key, dt, it, *_ in records:
+        a = agg[key]
+        a[0] += 1
+        a[1] += dt
+        a[2] += it
+    native = sum(a[1] for a in agg.values())
+    solves = sum(a[0] for k, a in agg.items() if k != ("replay",))
+    lines = [f"wall {wall_s:.2f} s, CPU {cpu_s:.2f} s, {targets} rows, {solves} solves "
+             f"({solves / max(targets, 1):.2f} a row), native calls {native:.2f} s, the rest {cpu_s - native:.2f} s",
+             "", "| stage | NLP | mode | solver | cap | outcome | calls | CPU [s] | ms a call | iterations a call |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for key, (n, t, it) in sorted(agg.items(), key=lambda kv: -kv[1][1]):
+        cols = list(key) + [""] * (6 - len(key))
+        lines.append(f"| {' | '.join(cols)} | {n} | {t:.2f} | {1000 * t / n:.1f} | {it / n:.1f} |")
+    return "\n".join(lines)
+
+
+def sweep_config(args):
+    from clio_reach.config import load_config, load_config_text
+
+    if args.ropes:
+        from bench_sweep import ROPES_GRID
+
+        text = (ROOT / "configs" / "one-vs-two-ropes.toml").read_text()
+        grid = ROPES_GRID if not args.small else ("y_m = { start = 0.0, stop = 6.0, step = 1.0 }",
+                                                 "z_m = { start = -12.0, stop = -2.0, step = 1.0 }")
+        text = re.sub(r"^y_m = .*$", grid[0], text, count=1, flags=re.M)
+        text = re.sub(r"^z_m = .*$", grid[1], text, count=1, flags=re.M)
+        from clio_reach.sweeps.study import variant_configs
+
+        cfgs = [c for _, c in variant_configs(load_config_text(text, "one-vs-two-ropes"))]
+        return next(c for c in cfgs if len(c.robot.ropes) == args.ropes_value)
+    return load_config(args.config)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
+    ap.add_argument("--ropes", action="store_true", help="the two-rope wall sweep of bench_sweep.py --ropes")
+    ap.add_argument("--ropes-value", type=int, default=2, help="--ropes: the ropes of the study (1 or 2)")
+    ap.add_argument("--small", action="store_true", help="--ropes: the 1 m grid of one-vs-two-ropes.toml")
+    ap.add_argument("--graph", default=None, help="a config with a [graph]: build its jump graph")
+    ap.add_argument("--keys", default=None, help="write the reachable rows here")
+    ap.add_argument("--dump", default=None, help="write every timed call (and the rows' verdicts) here, as JSON")
+    a = ap.parse_args()
+    from clio_reach.sweeps.store import load_results
+
+    records: list = []
+    instrument(records)
+    with tempfile.TemporaryDirectory() as d, inline_pool():
+        out = Path(d) / "out"
+        t0, c0 = time.perf_counter(), time.process_time()
+        if a.graph:
+            from clio_reach.config import load_config
+            from clio_reach.sweeps.graph import build_graph
+
+            rep = build_graph(load_config(a.graph), out, jobs=1)
+            print(f"graph: {rep.planned} edges planned of {rep.pairs} pairs, {rep.solves} solves "
+                  f"({rep.solves / max(rep.planned, 1):.2f} an edge), {rep.edges} verified")
+        else:
+            from clio_reach.sweeps.runner import run_sweep
+
+            run_sweep(sweep_config(a), out, jobs=1, progress=False, echo=lambda *x, **k: None)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        df = load_results(out)
+        df = df[~df["mirrored"].astype(bool)] if "mirrored" in df else df
+        reach = df[df["status"] == "reachable"]
+        print(table(records, wall, cpu, len(df)))
+        print(f"\nreachable: {len(reach)} of {len(df)} rows; verdicts: "
+              + ", ".join(f"{k} {v}" for k, v in df["status"].value_counts().items()))
+        if a.dump:
+            import json
+
+            Path(a.dump).write_text(json.dumps({"calls": records, "rows": [
+                [float(r.x_m), float(r.y_m), float(r.z_m), str(r.status), str(r.warm_start), int(r.attempts or 0)]
+                for r in df.itertuples()]}))
+        if a.keys:
+            cols = (["p0_x_m", "p0_y_m", "p0_z_m"] if a.graph else []) + ["mu", "x_m", "y_m", "z_m"]
+            keys = sorted(" ".join(f"{float(getattr(r, c)):.6f}" for c in cols) for r in reach.itertuples())
+            Path(a.keys).write_text("\n".join(keys) + "\n")
+
+
+if __name__ == "__main__":
+    main()
