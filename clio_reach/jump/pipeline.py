@@ -49,6 +49,16 @@ from .warm_start import ChainState
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
+CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
+#                          first target).  Measured on the paper grid with one rope: 62 of 75
+#                          reachable targets converge within 30.  The two-rope robot needs more
+#                          (configs/one-vs-two-ropes.toml's wall, 255 targets, chains in order):
+#                          converged quick starts took 22 iterations (median), 95 % within 35, and
+#                          with caps of 18 (the chain's plan) and 30 (extrapolated) 81 of 187
+#                          failed at the cap and went through the screening (~100 more
+#                          iterations each); with 40 and 40 the sweep took 7020 iterations instead
+#                          of 13035 (one rope: 3670 instead of 3747), the same verdicts on every
+#                          target of both (60 and 60: 7338)
 POLISH_MAX_ITER = 20     # IPOPT's cap on the polish of a quick start that fatrop left unconverged
 #                          (below).  fatrop's stage-wise regularisation stalls the dual infeasibility
 #                          of the two-rope NLP near 1e-5 (its Riccati recursion needs every stage's
@@ -61,16 +71,14 @@ POLISH_MAX_ITER = 20     # IPOPT's cap on the polish of a quick start that fatro
 #                          converged on all of them in 2-25 iterations (10-20 ms), where each had
 #                          gone through the screening and IPOPT's hard solve from the screened plan
 #                          (~100 ms); on the unreachable targets it fails, at up to its cap
-CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extrapolated (a branch's
-#                          first target).  Measured on the paper grid with one rope: 62 of 75
-#                          reachable targets converge within 30.  The two-rope robot needs more
-#                          (configs/one-vs-two-ropes.toml's wall, 255 targets, chains in order):
-#                          converged quick starts took 22 iterations (median), 95 % within 35, and
-#                          with caps of 18 (the chain's plan) and 30 (extrapolated) 81 of 187
-#                          failed at the cap and went through the screening (~100 more
-#                          iterations each); with 40 and 40 the sweep took 7020 iterations instead
-#                          of 13035 (one rope: 3670 instead of 3747), the same verdicts on every
-#                          target of both (60 and 60: 7338)
+POLISH_MAX_VIOLATION = 1e-3  # and only from an iterate that meets every row within this (the rows'
+#                          units: m, m/s, N).  Measured (fatrop's iterates at the cap, the row
+#                          violation against the polish): the two-rope wall at 1 m, 65 quick starts:
+#                          every iterate at most 6.6e-7 polished in 2-11 iterations, the 16 from
+#                          7.7e-3 up polished in 17-20 or failed (all 12 unreachable targets among
+#                          them, 1.2e-2 and up); configs/paper.toml, 52: the 12 at most 7.3e-5 in
+#                          2-5, the 40 from 2.4e-3 up failed at the cap (~117 ms each) but 2, and the
+#                          same reachable targets there and on both sweeps at full size
 
 
 @dataclass(frozen=True)
@@ -278,11 +286,13 @@ def _fatrop_steps(planner, pvec) -> bool:
 
 def _polishable(planner, pvec, sol: Solution, cap: int) -> bool:
     """Is ``sol`` a hard-terminal quick start (capped at ``cap``) that fatrop ended unconverged,
-    worth IPOPT's polish from its iterate?  Not a solve stopped by a clock, nor one IPOPT ran."""
+    worth IPOPT's polish from its iterate: primal feasible within POLISH_MAX_VIOLATION?  Not a
+    solve stopped by a clock, nor one IPOPT ran."""
     s = planner.solver
     return (s.fatrop_start("hard", True, cap, not s.landing_needed(pvec)) is not None
             and sol.iterations > 0 and not clock_stopped(sol.solver_status)
-            and not sol.solver_status.startswith("error") and bool(np.all(np.isfinite(sol.w))))
+            and not sol.solver_status.startswith("error") and bool(np.all(np.isfinite(sol.w)))
+            and s.row_violation(pvec, "hard", sol.w) <= POLISH_MAX_VIOLATION)
 
 
 def _start(fine, q0, qf, mu, rules, clock) -> _Run:

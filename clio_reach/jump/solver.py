@@ -368,6 +368,22 @@ class JumpSolver:
         d = float(np.linalg.norm(np.asarray(w, float)[self.tr.idx_states[-1, 0:3]] - self.landing_point(w, pf)))
         return max(d - self.settings.terminal_tol_m, 0.0) if self.settings.terminal_tol_m > 0.0 else d
 
+    def row_violation(self, pvec: np.ndarray, mode: str, w: np.ndarray) -> float:
+        """The largest violation of the rows' bounds in ``mode`` at the decision vector ``w`` (in
+        each row's own units; the variant :meth:`solve` would use), from the rows' values of
+        the NLP's compiled derivatives (those of IPOPT's solvers, built here if need be)."""
+        far = not self.landing_needed(pvec)
+        if ("derivatives", far) not in self._solvers:
+            self.solver(True, None, far)
+        derivatives = self._solvers[("derivatives", far)]
+        key = ("rows", far)
+        if key not in self._calls:
+            self._calls[key] = BufferedCall(derivatives["jac_g"])
+        g = self._calls[key].positional(np.asarray(w, float), pvec)[0]
+        rows = self.tr.far_rows if far else slice(None)
+        lbg, ubg = (b[rows] for b in self.bounds_g(mode))
+        return float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
+
     def bounds_g(self, mode: str):
         """The rows' bounds in ``mode``: "miss" frees the terminal rows p(tf) - c and
         |p(tf) - c|^2 (free already without a terminal tolerance)."""
