@@ -11,6 +11,7 @@ workers a few at a time (``CHAIN_TASK_TARGETS``), each task with the state the p
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -184,7 +185,12 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
     if not cfg.ocp.compiles:
         return 0
     if targets is None:
-        targets = [p for c in make_chains(cfg, *sweep_axes(cfg)[:3])[0] for p in c.targets]
+        if cfg.sweep.grid is None and cfg.graph is not None:  # a jump graph's: the NLPs of its edges
+            from .graph import graph_config
+
+            cfg = dataclasses.replace(graph_config(cfg), ocp=cfg.ocp)
+        targets = ([p for c in make_chains(cfg, *sweep_axes(cfg)[:3])[0] for p in c.targets]
+                   if cfg.sweep.grid is not None else [])
     if not targets:
         return 0
     import hashlib
