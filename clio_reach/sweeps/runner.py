@@ -186,7 +186,7 @@ def compile_nlps(cfg: Config, targets=None, p0_m=None, intervals=None, jobs: int
         return 0
     if targets is None:
         if cfg.sweep.grid is None and cfg.graph is not None:  # a jump graph's: the NLPs of its edges
-            from .graph import graph_config
+            from .edge_config import graph_config
 
             cfg = dataclasses.replace(graph_config(cfg), ocp=cfg.ocp)
         targets = ([p for c in make_chains(cfg, *sweep_axes(cfg)[:3])[0] for p in c.targets]
