@@ -14,6 +14,10 @@ Usage (cached NLP libraries, ``CLIO_REACH_CACHE`` set):
     python benchmarks/bench_stages.py --ropes --small    # a 143-target part of it
     python benchmarks/bench_stages.py --config configs/paper.toml
     python benchmarks/bench_stages.py --graph CONFIG     # a jump graph (e.g. a small lattice)
+Another checkout's code (a baseline worktree): ``PYTHONPATH=DIR python benchmarks/bench_stages.py
+...`` (this script's folder comes first on the path, then DIR, then the installed package), and
+``diff`` the two ``--keys`` files.  The CPU times move with the machine's load (~2x at load 8 on
+2 cores); the solves and iterations do not.
 """
 
 from __future__ import annotations
