@@ -11,7 +11,9 @@ see the comments):
 1. **Quick starts** (only with a warm start): the hard-terminal OCP on the fine transcription,
    a few iterations each from the target's own plan at the nearest mu done (``seed``), then from
    the warm start's last reachable plan moved along the chain (a secant), along the tangent of the
-   solution path, or unmoved (:class:`~clio_reach.jump.warm_start.ChainState`).
+   solution path, or unmoved (:class:`~clio_reach.jump.warm_start.ChainState`).  A quick start
+   that fatrop ends unconverged but primal feasible (its dual infeasibility stalls on the
+   two-rope NLP) is polished by IPOPT from its iterate (``POLISH_MAX_ITER``, ``... >polish``).
 2. **Screen:** the miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always
    feasible) on the coarse transcription, from the warm start's last screen (moved along the chain)
    and the cold starts; ``SCREEN_STARTS`` successful screens at most.
