@@ -11,7 +11,9 @@ see the comments):
 1. **Quick starts** (only with a warm start): the hard-terminal OCP on the fine transcription,
    a few iterations each from the target's own plan at the nearest mu done (``seed``), then from
    the warm start's last reachable plan moved along the chain (a secant), along the tangent of the
-   solution path, or unmoved (:class:`~clio_reach.jump.warm_start.ChainState`).
+   solution path, or unmoved (:class:`~clio_reach.jump.warm_start.ChainState`).  A quick start
+   that fatrop ends unconverged but primal feasible (its dual infeasibility stalls on the
+   two-rope NLP) is polished by IPOPT from its iterate (``POLISH_MAX_ITER``, ``... >polish``).
 2. **Screen:** the miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always
    feasible) on the coarse transcription, from the warm start's last screen (moved along the chain)
    and the cold starts; ``SCREEN_STARTS`` successful screens at most.
@@ -59,6 +61,26 @@ CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extr
 #                          iterations each); with 40 and 40 the sweep took 7020 iterations instead
 #                          of 13035 (one rope: 3670 instead of 3747), the same verdicts on every
 #                          target of both (60 and 60: 7338)
+POLISH_MAX_ITER = 20     # IPOPT's cap on the polish of a quick start that fatrop left unconverged
+#                          (below).  fatrop's stage-wise regularisation stalls the dual infeasibility
+#                          of the two-rope NLP near 1e-5 (its Riccati recursion needs every stage's
+#                          reduced Hessian positive definite, the whole NLP's is): measured on the
+#                          two-rope wall at 1 m (configs/one-vs-two-ropes.toml, 143 targets), 54 of
+#                          the 97 quick starts of reachable targets ran to fatrop's cap (80 did not
+#                          help, nor any of its option sets), primal feasible and at IPOPT's
+#                          objective to 1e-7, and even from IPOPT's own solution fatrop ran 80
+#                          iterations; IPOPT from fatrop's last iterate (with its multipliers)
+#                          converged on all of them in 2-25 iterations (10-20 ms), where each had
+#                          gone through the screening and IPOPT's hard solve from the screened plan
+#                          (~100 ms); on the unreachable targets it fails, at up to its cap
+POLISH_MAX_VIOLATION = 1e-3  # and only from an iterate that meets every row within this (the rows'
+#                          units: m, m/s, N).  Measured (fatrop's iterates at the cap, the row
+#                          violation against the polish): the two-rope wall at 1 m, 65 quick starts:
+#                          every iterate at most 6.6e-7 polished in 2-11 iterations, the 16 from
+#                          7.7e-3 up polished in 17-20 or failed (all 12 unreachable targets among
+#                          them, 1.2e-2 and up); configs/paper.toml, 52: the 12 at most 7.3e-5 in
+#                          2-5, the 40 from 2.4e-3 up failed at the cap (~117 ms each) but 2, and the
+#                          same reachable targets there and on both sweeps at full size
 
 
 @dataclass(frozen=True)
@@ -264,6 +286,17 @@ def _fatrop_steps(planner, pvec) -> bool:
     return s.fatrop_start("hard", True, PREDICTED_MAX_ITER, not s.landing_needed(pvec)) is not None
 
 
+def _polishable(planner, pvec, sol: Solution, cap: int) -> bool:
+    """Is ``sol`` a hard-terminal quick start (capped at ``cap``) that fatrop ended unconverged,
+    worth IPOPT's polish from its iterate: primal feasible within POLISH_MAX_VIOLATION?  Not a
+    solve stopped by a clock, nor one IPOPT ran."""
+    s = planner.solver
+    return (s.fatrop_start("hard", True, cap, not s.landing_needed(pvec)) is not None
+            and sol.iterations > 0 and not clock_stopped(sol.solver_status)
+            and not sol.solver_status.startswith("error") and bool(np.all(np.isfinite(sol.w)))
+            and s.row_violation(pvec, "hard", sol.w) <= POLISH_MAX_VIOLATION)
+
+
 def _start(fine, q0, qf, mu, rules, clock) -> _Run:
     p0, pf = fine.centre_of_mass(np.asarray(q0, float)), fine.centre_of_mass(np.asarray(qf, float))
     run = _Run(fine, p0, pf, mu, rules, clock, clock() + rules.time_limit_s)
@@ -344,6 +377,9 @@ def _quick_starts(run: _Run, warm: ChainState, seed, qf, label):
     quick_failed = bool(quick) or at_edge
     for name, start, cap, precise in quick:
         s = run.solve(fine, run.hpv, "hard", start, max_iter=cap, precise=precise)
+        if not s.success and _polishable(fine, run.hpv, s, cap):
+            s = run.solve(fine, run.hpv, "hard", (s.w, s.lam_x, s.lam_g), max_iter=POLISH_MAX_ITER, ipopt=True)
+            name += ">polish"
         if s.success:
             plan = run.finish(s, "hard", name)
             if plan.verified:

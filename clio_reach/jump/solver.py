@@ -368,6 +368,22 @@ class JumpSolver:
         d = float(np.linalg.norm(np.asarray(w, float)[self.tr.idx_states[-1, 0:3]] - self.landing_point(w, pf)))
         return max(d - self.settings.terminal_tol_m, 0.0) if self.settings.terminal_tol_m > 0.0 else d
 
+    def row_violation(self, pvec: np.ndarray, mode: str, w: np.ndarray) -> float:
+        """The largest violation of the rows' bounds in ``mode`` at the decision vector ``w`` (in
+        each row's own units; the variant :meth:`solve` would use), from the rows' values of
+        the NLP's compiled derivatives (those of IPOPT's solvers, built here if need be)."""
+        far = not self.landing_needed(pvec)
+        if ("derivatives", far) not in self._solvers:
+            self.solver(True, None, far)
+        derivatives = self._solvers[("derivatives", far)]
+        key = ("rows", far)
+        if key not in self._calls:
+            self._calls[key] = BufferedCall(derivatives["jac_g"])
+        g = self._calls[key].positional(np.asarray(w, float), pvec)[0]
+        rows = self.tr.far_rows if far else slice(None)
+        lbg, ubg = (b[rows] for b in self.bounds_g(mode))
+        return float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
+
     def bounds_g(self, mode: str):
         """The rows' bounds in ``mode``: "miss" frees the terminal rows p(tf) - c and
         |p(tf) - c|^2 (free already without a terminal tolerance)."""
@@ -380,10 +396,12 @@ class JumpSolver:
         return lbg, ubg
 
     def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
-              max_iter: int | None = None, precise: bool = False) -> Solution:
+              max_iter: int | None = None, precise: bool = False, ipopt: bool = False) -> Solution:
         """Solve once from the primal guess w0, warm (with duals) when both multipliers are given;
         ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER; ``precise``: the warm
-        start lies on the solution path (:meth:`path_tangent`), IPOPT starts at PRECISE_MU_INIT."""
+        start lies on the solution path (:meth:`path_tangent`), IPOPT starts at PRECISE_MU_INIT;
+        ``ipopt``: IPOPT solves it whatever ``[ocp] solver`` says (the polish of a fatrop solve,
+        :func:`clio_reach.jump.pipeline.plan_target`)."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}")
         warm = lam_x0 is not None and lam_g0 is not None
@@ -394,7 +412,7 @@ class JumpSolver:
                     ubx=self.tr.ubw, lbg=lbg[rows], ubg=ubg[rows])
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=np.asarray(lam_g0, float)[rows])
-        start = self.fatrop_start(mode, warm, max_iter, far)
+        start = None if ipopt else self.fatrop_start(mode, warm, max_iter, far)
         if start is not None:
             self.fatrop_solver(start, max_iter, far)  # built before the clock starts, as IPOPT's
         else:
