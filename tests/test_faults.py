@@ -262,6 +262,18 @@ def test_sigkill_while_finished_chains_are_kept_then_resume_gives_the_uninterrup
     assert_resumed(out, ref)
 
 
+def _stopped(proc, sig) -> str:
+    """The stderr of ``proc``, signalled ``sig``, once it has ended: within STOP_BOUND_S, a bound
+    a busy machine cannot miss (a stop takes ~1-5 s), else the test fails with every thread's
+    stack (the process runs with PYTHONFAULTHANDLER, SIGABRT prints them)."""
+    try:
+        return proc.communicate(timeout=STOP_BOUND_S)[1]
+    except subprocess.TimeoutExpired:
+        os.kill(proc.pid, signal.SIGABRT)
+        err = proc.communicate(timeout=30)[1]
+        pytest.fail(f"the sweep did not stop within {STOP_BOUND_S} s of {sig.name}; its stacks:\n{err}")
+
+
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path, sig, code):
     out = tmp_path / "out"
@@ -271,13 +283,7 @@ def test_ctrl_c_and_sigterm_stop_cleanly_keeping_finished_results(ref, tmp_path,
     try:
         wait_until(lambda: any(out.glob("mu_*/part-*.parquet")), 120, "a first stored chain")
         os.killpg(proc.pid, sig)  # a terminal's Ctrl-C reaches the whole process group
-        try:
-            # a bound a busy machine cannot miss (it takes ~1-5 s)
-            _, err = proc.communicate(timeout=STOP_BOUND_S)
-        except subprocess.TimeoutExpired:
-            os.kill(proc.pid, signal.SIGABRT)  # faulthandler: every thread's stack on stderr
-            _, err = proc.communicate(timeout=30)
-            pytest.fail(f"the sweep did not stop within {STOP_BOUND_S} s of {sig.name}; its stacks:\n{err}")
+        err = _stopped(proc, sig)
         assert proc.returncode == code, err
         assert "Traceback" not in err
         last = err.strip().splitlines()[-1]
@@ -313,12 +319,7 @@ def test_ctrl_c_while_a_worker_died_sending_its_result_stops_the_sweep(ref, tmp_
         wait_until(lambda: any(marks.glob("die-sending-once_*")) or proc.poll() is not None, 120,
                    "the worker to die while sending")
         os.killpg(proc.pid, signal.SIGINT)
-        try:
-            _, err = proc.communicate(timeout=STOP_BOUND_S)
-        except subprocess.TimeoutExpired:
-            os.kill(proc.pid, signal.SIGABRT)  # faulthandler: every thread's stack on stderr
-            _, err = proc.communicate(timeout=30)
-            pytest.fail(f"the sweep did not stop within {STOP_BOUND_S} s of SIGINT; its stacks:\n{err}")
+        err = _stopped(proc, signal.SIGINT)
         assert list(marks.glob("die-sending-once_*")), err
         assert proc.returncode == 130, err
         assert "Traceback" not in err
