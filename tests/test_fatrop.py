@@ -195,6 +195,18 @@ def test_a_sweep_with_fatrop_gives_ipopts_verdicts(tmp_path):
     assert 0 < sum(v == "reachable" for v in verdicts["ipopt"].values()) < len(verdicts["ipopt"])
 
 
+def _cold_to_target(planner, cfg):
+    """(the hard-terminal parameters from cfg's lift-off point to TARGET at MU, the planner's
+    "cold" start solved there), the solve asserted successful."""
+    js = planner.solver
+    p0 = np.asarray(cfg.p0_m, float)
+    frame = planner.frame(p0)
+    pvec = js.parameters(p0, TARGET, MU, frame.normal, frame.tangent, planner.thresholds(p0, TARGET), "hard")
+    cold = js.solve(pvec, "hard", dict(planner.cold_starts(p0, TARGET, frame, MU))["cold"]())
+    assert cold.success
+    return pvec, cold
+
+
 def _compiler_log(tmp_path):
     """A C compiler that logs its calls (cc behind a script)."""
     log = tmp_path / "calls.log"
@@ -229,11 +241,7 @@ def test_compiled_fatrop_solvers_share_one_library_and_plan_as_interpreted(tmp_p
     for compiled in (False, True, True):
         planner = make_planner(dataclasses.replace(small, ocp=dataclasses.replace(small.ocp, compiled=compiled)))
         js = planner.solver
-        p0 = np.asarray(small.p0_m, float)
-        frame = planner.frame(p0)
-        pvec = js.parameters(p0, TARGET, MU, frame.normal, frame.tangent, planner.thresholds(p0, TARGET), "hard")
-        cold = js.solve(pvec, "hard", dict(planner.cold_starts(p0, TARGET, frame, MU))["cold"]())
-        assert cold.success
+        pvec, cold = _cold_to_target(planner, small)
         for cap in (40, 18):   # two option sets of one NLP, both fatrop
             results.append(js.solve(pvec, "hard", cold.w, cold.lam_x, cold.lam_g, max_iter=cap))
         far = not js.landing_needed(pvec)
@@ -374,11 +382,7 @@ def test_interpreted_fatrop_solvers_share_the_functions_they_derive_and_plan_as_
 
     planner = make_planner(cfg)
     js = planner.solver
-    p0 = np.asarray(cfg.p0_m, float)
-    frame = planner.frame(p0)
-    pvec = js.parameters(p0, TARGET, MU, frame.normal, frame.tangent, planner.thresholds(p0, TARGET), "hard")
-    cold = js.solve(pvec, "hard", dict(planner.cold_starts(p0, TARGET, frame, MU))["cold"]())
-    assert cold.success
+    pvec, cold = _cold_to_target(planner, cfg)
     shared = solves(js, pvec, cold, (40, 18))
     far = not js.landing_needed(pvec)
     hessians = {js.fatrop_solver(s, cap, far)[0].get_function("nlp_hess_l").__hash__()

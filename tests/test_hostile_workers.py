@@ -91,6 +91,14 @@ def test_a_worker_stopped_past_its_time_limit_during_a_refinement_is_ended_by_th
     assert len(df) == PHASES["refine"][-1] and not (df["status"] == "timeout").any()
 
 
+def _run_again(cmd, out, phase) -> dict:
+    """The same command run again after the fault: exit 0, and every dataset of the phase
+    complete (:func:`_complete`'s rows, returned)."""
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    return _complete(out, phase)
+
+
 def _alive_pid(pid: int) -> bool:
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
@@ -127,9 +135,7 @@ def test_sigkill_of_one_worker_during_grow_refine_or_study_replans_its_targets(t
     more, x, y, opts, held, folder, _ = PHASES[phase]
     key = ((out / folder).name, 0.7, *(float(c) for c in held.split(",")))
     assert key in first
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0, again.stderr
-    assert _complete(out, phase) == first
+    assert _run_again(cmd, out, phase) == first
 
 
 @pytest.mark.parametrize("phase", list(PHASES))
@@ -161,9 +167,7 @@ def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(t
         _end(proc)
     assert list((tmp_path / "marks").glob("die-sending-once_*"))
     first = _complete(out, phase)
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0, again.stderr
-    assert _complete(out, phase) == first
+    assert _run_again(cmd, out, phase) == first
 
 
 @pytest.mark.parametrize("phase", list(PHASES))
@@ -198,6 +202,4 @@ def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored
     assert list(row["status"]) == ["timeout"] and row["reason"].iloc[0].startswith("time limit")
     lost = df[df["status"] == "timeout"]
     assert len(df) == n_rows and sorted(zip(lost.x_m, lost.y_m, lost.z_m)) == [(x, -y, z), (x, y, z)]  # its mirror
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0, again.stderr
-    _complete(out, phase)
+    _run_again(cmd, out, phase)
