@@ -58,6 +58,8 @@ from .edge_config import graph_config  # noqa: F401  (here too: the graph's read
 
 GRAPH_VERSION = 1
 FLUSH_ROWS = 64  # rows are stored at least this often
+
+
 def node_dir_name(y: float, z: float) -> str:
     """The folder of the lift-off node at (y, z) [m] (not a Hive name: no extra column)."""
     return f"lift_y{_round_key(y):g}_z{_round_key(z):g}"
