@@ -9,10 +9,14 @@ and path thresholds functions of the point (obstacles included)
 (:func:`clio_reach.sweeps.joint_route.joint_route`), from several starts (the graph's route
 itself, the start-goal segment and the segment bent 1 m either way, with cold jumps).  Every jump
 of a joint solution is replayed and verified on its own, every landing checked with the graph's
-own forbidden test.
+own forbidden test.  ``--landing patch`` (the default, the issue's "inside allowed patches"): each
+intermediate landing within one allowed node's landing patch (the square of ``[graph] patch_m``
+round it); ``--landing surface``: anywhere on the surface (the lattice's resolution then counts
+against the graph).
 
     .venv/bin/python benchmarks/bench_joint_routes.py results/routes-two-ropes-energy \\
-        --pairs 10 --jumps 2 3 [--starts graph line left right] [--max-iter 1500] [--md out.md]
+        --pairs 10 --jumps 2 3 [--starts graph line left right] [--max-iter 1500] \\
+        [--landing patch|surface] [--md out.md]
 
 Reports per pair and K: the graph's energy (NaN: no route within K jumps), the best verified
 joint energy and its start, the ratio, and where one finds a route the other does not.  The
@@ -57,7 +61,7 @@ def pairs_of(path, n: int) -> list:
     return out + rest[:n - len(out)]
 
 
-def compare(path, pairs, jumps, starts, max_iter) -> list:
+def compare(path, pairs, jumps, starts, max_iter, landing="patch") -> list:
     import clio_reach
     from clio_reach.sweeps.joint_route import joint_route
 
@@ -68,7 +72,7 @@ def compare(path, pairs, jumps, starts, max_iter) -> list:
             g = r.winch_energy_J if r.found else math.nan
             t0 = time.perf_counter()
             c0 = time.process_time()
-            res = joint_route(path, a, b, K, starts=starts, max_iter=max_iter)
+            res = joint_route(path, a, b, K, starts=starts, max_iter=max_iter, landing=landing)
             best = min((j for j in res if j.verified and j.start != "pinned"),   # pinned: a diagnostic
                        key=lambda j: j.winch_energy_J, default=None)
             jb = best.winch_energy_J if best else math.nan
@@ -131,6 +135,9 @@ def main(argv=None) -> int:
                     help="the joint NLP's starts (default: graph line left right; 'pinned' adds the graph's "
                          "route re-optimised with its landing points fixed, shown beside, not a joint route)")
     ap.add_argument("--max-iter", type=int, default=None, help="IPOPT's iteration cap per joint solve")
+    ap.add_argument("--landing", choices=("patch", "surface"), default="patch",
+                    help="the joint NLP's intermediate landings: within an allowed node's patch (the issue's "
+                         "'inside allowed patches', the default) or anywhere on the surface")
     ap.add_argument("--md", type=Path, default=None, help="also write the table here")
     args = ap.parse_args(argv)
     from clio_reach.sweeps.joint_route import JOINT_MAX_ITER, STARTS
@@ -138,7 +145,7 @@ def main(argv=None) -> int:
     t0 = time.process_time()
     w0 = time.perf_counter()
     rows = compare(args.graph, pairs_of(args.graph, args.pairs), args.jumps, tuple(args.starts or STARTS),
-                   args.max_iter or JOINT_MAX_ITER)
+                   args.max_iter or JOINT_MAX_ITER, args.landing)
     text = markdown(rows) + f"\n{time.perf_counter() - w0:.1f} s wall, {time.process_time() - t0:.1f} s CPU\n"
     print(text)
     if args.md:

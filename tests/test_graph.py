@@ -815,3 +815,53 @@ def test_a_joint_two_jump_nlp_from_the_graph_s_route_verifies_and_uses_no_more_e
     assert min(cfg.graph.y_m) - 1e-9 <= j.points_m[1][0] <= max(cfg.graph.y_m) + 1e-9
     assert j.winch_energy_J <= r.winch_energy_J * 1.05 + 0.5
     assert j.winch_energy_J == pytest.approx(sum(j.energies_J))
+
+
+# --------------------------------------------------------------------------- every edge the joint NLP finds
+
+
+def test_nodes_are_built_next_to_a_built_node_and_seeded_from_every_built_neighbour():
+    """build_order walks the lift-off nodes breadth-first (lattice order where a node has no
+    built lattice neighbour: behind the excluded nodes); seed_nodes gives every built lattice
+    neighbour, else the nearest built node (the old rule: one lattice neighbour, else none)."""
+    from clio_reach.sweeps.graph import build_order, seed_nodes
+
+    # the pillar graph's corner: Y 0 .. 3 (iy 0 .. 3), Z -9 .. -7 (iz 0 .. 2); (1, -9), (2, -9), (1, -8),
+    # (2, -8) excluded behind the pillar
+    lifts = [(0, 0), (3, 0), (0, 1), (3, 1), (0, 2), (1, 2), (2, 2), (3, 2)]
+    order = build_order(lifts)
+    assert order == [(0, 0), (0, 1), (0, 2), (1, 2), (2, 2), (3, 2), (3, 1), (3, 0)]
+    assert build_order([(0, 0), (5, 5), (1, 0)]) == [(0, 0), (1, 0), (5, 5)]
+    points = {(iy, iz): np.array([0.24, float(iy), -9.0 + iz]) for iy in range(4) for iz in range(3)}
+    assert seed_nodes((3, 1), [(3, 2), (3, 0), (2, 1)], points) == [(2, 1), (3, 0), (3, 2)]   # -Y, -Z, +Y, +Z
+    assert seed_nodes((3, 0), [(0, 0), (0, 1)], points) == [(0, 0)]     # no built neighbour: the nearest
+    assert seed_nodes((0, 0), [], points) == []
+
+
+def test_a_graph_edge_tries_the_hard_cold_starts_where_the_fine_miss_solve_stops_short():
+    """On the rock wall's graph (configs/routes-rock-wall.toml, energy edges), (-4, -8) ->
+    (-1, -6) m: the fine miss-distance solve stops at a local optimum ~0.48 m off, which a sweep
+    stores as unreachable; a graph's edge (target_rules(graph_edge=True)) then tries IPOPT's
+    hard-terminal cold starts, and one verifies the jump.  The wall clocks are far off (no race)."""
+    from pathlib import Path
+
+    from clio_reach.config import load_config_text
+    from clio_reach.jump.pipeline import GRAPH_HARD_COLD_BAND_M, plan_target
+    from clio_reach.sweeps.chains import target_planners, target_rules
+    from clio_reach.sweeps.graph import graph_config, node_config, node_points
+
+    text = (Path(__file__).resolve().parents[1] / "configs" / "routes-rock-wall.toml").read_text()
+    text = text.replace("y_m = { start = -5.0, stop = 5.0, step = 1.0 }\nz_m = { start = -12.0, stop = -3.0, step = 1.0 }",
+                        "objective = \"energy\"\ny_m = [-4.0, -1.0]\nz_m = [-8.0, -6.0]")
+    text = text.replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 300.0\n").replace("[sweep]\n", "[sweep]\ntarget_time_limit_s = 600.0\n")
+    assert "y_m = [-4.0, -1.0]" in text and "max_wall_time_s = 300.0" in text
+    g = graph_config(load_config_text(text, "rw"))
+    pts = node_points(g)
+    ncfg, _ = node_config(g, pts[(0, 0)])
+    fine, screen = target_planners(ncfg)
+    old = plan_target(fine, screen, pts[(0, 0)], pts[(1, 1)], 0.8, rules=target_rules(ncfg))
+    assert old.verdict == "unreachable" and old.miss_source == "fine"
+    assert 0.3 < old.miss_m <= GRAPH_HARD_COLD_BAND_M
+    new = plan_target(fine, screen, pts[(0, 0)], pts[(1, 1)], 0.8, rules=target_rules(ncfg, graph_edge=True))
+    assert new.verdict == "reachable" and new.best.verified and new.plan_source == "hard"
+    assert target_rules(g).strategy.hard_cold_band_m == 0.0   # a sweep's targets: off

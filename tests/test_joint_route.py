@@ -131,7 +131,7 @@ def test_the_joint_solution_lands_outside_a_forbidden_region_on_a_relief_beside_
     meta = read_graph_meta(out)
     assert next(n for n in meta["nodes"] if n["y_m"] == 0.0 and n["z_m"] == -8.0)["forbidden"]
     assert len(forbidden_regions(cfg.graph, meta)) == 2   # the rectangle and its node's cell
-    (res,) = joint_route(out, (-1.0, -8.0), (1.0, -8.0), 2, starts=("line",))
+    (res,) = joint_route(out, (-1.0, -8.0), (1.0, -8.0), 2, starts=("line",), landing="surface")
     assert res.success, res.solver_status
     y, z = res.points_m[1]
     assert not cfg.graph.in_forbidden_region(y, z) and res.forbidden == [""]
@@ -154,6 +154,7 @@ def test_the_joint_solution_lands_outside_a_forbidden_region_on_a_relief_beside_
     ({"n_jumps": 2.0}, "n_jumps"),
     ({"starts": ("sideways",)}, "starts"),
     ({"mu": 0.3}, "mu"),                         # not the graph's mu
+    ({"landing": "anywhere"}, "landing"),
 ])
 def test_bad_input_gets_one_line_naming_its_field(tmp_path, kw, field):
     from clio_reach.sweeps.joint_route import joint_route
@@ -161,5 +162,28 @@ def test_bad_input_gets_one_line_naming_its_field(tmp_path, kw, field):
     _, out = _meta_only(tmp_path, PLANE, "plane")
     args = {"start": (-1.0, -9.0), "goal": (1.0, -7.0), "n_jumps": 2, "starts": ("line",), **kw}
     with pytest.raises(InputError, match=f"^{field}: ") as e:
-        joint_route(out, args["start"], args["goal"], args["n_jumps"], starts=args["starts"], mu=kw.get("mu"))
+        joint_route(out, args["start"], args["goal"], args["n_jumps"], starts=args["starts"], mu=kw.get("mu"),
+                    landing=kw.get("landing", "patch"))
     assert "\n" not in str(e.value)
+
+
+def test_patch_landings_are_held_in_an_allowed_node_s_patch(tmp_path):
+    """``landing = "patch"`` (issue 35's "inside allowed patches"): each intermediate landing in
+    the patch of the allowed node nearest the start's point (never a forbidden or excluded node,
+    nor the route's start or goal); with ``patch_m = 0`` the node's point itself, so the joint
+    solution from the segment lands exactly on a node where the free one leaves the lattice."""
+    from clio_reach.sweeps.graph import read_graph_meta
+    from clio_reach.sweeps.joint_route import joint_route, patch_nodes
+
+    _, out = _meta_only(tmp_path, PLANE, "plane")
+    meta = read_graph_meta(out)
+    # the segment's middle (0, -8) is forbidden, so is (1, -8): the nearest allowed, ties in (Y, Z) order
+    assert patch_nodes(meta, [(-1.0, -9.0), (0.0, -8.0), (1.0, -7.0)]) == [(-1.0, -8.0)]
+    assert patch_nodes(meta, [(-1.0, -9.0), (-1.0, -9.0), (-1.0, -9.0), (1.0, -7.0)]) == [(-1.0, -8.0), (-1.0, -7.0)]
+    cfg, out = _meta_only(tmp_path, RELIEF, "relief")
+    (res,) = joint_route(out, (-1.0, -8.0), (1.0, -8.0), 2, starts=("line",))
+    assert res.success, res.solver_status
+    y, z = res.points_m[1]
+    nodes = {(n["y_m"], n["z_m"]) for n in read_graph_meta(out)["nodes"] if not n["forbidden"]}
+    assert min(math.hypot(y - a, z - b) for a, b in nodes) < 1e-6   # on an allowed node (patch_m = 0)
+    assert (round(y, 6), round(z, 6)) not in {(-1.0, -8.0), (1.0, -8.0), (0.0, -8.0)}

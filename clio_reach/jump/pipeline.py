@@ -112,12 +112,26 @@ class Strategy:
     re-solved on the fine transcription (their stored ``miss_distance_m`` is then the fine one,
     ``miss_source = "fine"``); None: the band is ``retry_miss_m``.  Farther targets keep the coarse
     screening estimate (``miss_source = "screen"``), an upper bound that may exceed the fine miss
-    by centimetres."""
+    by centimetres.
+
+    ``hard_cold_band_m`` [m]: a target whose fine miss-distance solve (``retry_miss_m``'s band)
+    stops with a miss within this band (above ``miss_tol_m``) is not called out of reach before the hard-terminal OCP on the
+    fine transcription has been tried from the warm start's plan and the cold starts (the miss
+    solve can stop in a local optimum: on the rock wall's graph, (-4, -8) -> (-1, -6) m ended at
+    0.48 m and the hard cold starts verify it at 599.5 J).  This can change a verdict (to
+    reachable only).  0: off, every sweep's default; a jump graph's edges use
+    :data:`GRAPH_HARD_COLD_BAND_M` (:func:`clio_reach.sweeps.chains.target_rules`)."""
 
     reach_bound: bool = True
     screen_secant: bool = True
     edge_dual: float = 300.0
     fine_miss_band_m: float | None = None
+    hard_cold_band_m: float = 0.0
+
+
+GRAPH_HARD_COLD_BAND_M = 0.6   # the band [m] of Strategy.hard_cold_band_m on a jump graph's edges
+HARD_COLD_MAX_ITER = 150       # IPOPT's cap on each of those hard cold starts (the rock's case: 253
+#                                iterations over the 3 it needed)
 
 
 @dataclass(frozen=True)
@@ -452,6 +466,9 @@ def _fine_stages(run: _Run, screen, screen_sol, miss, warm: ChainState, seed, la
     best = None
     if fine_from is not None:
         best = _hard_starts(run, fine_from, warm, seed, label)
+    elif (miss_source == "fine" and checks.miss_tol_m < miss <= run.rules.strategy.hard_cold_band_m
+          and not run.out_of_time()):
+        best = _hard_starts(run, None, warm, seed, label)   # the fine miss solve's optimum may be local
     # no verified hard-terminal plan: the miss-distance plan itself, when it lands within
     # verify_tol_m (the definition of reachable; e.g. targets just outside the set that the
     # hard constraint can meet exactly, where IPOPT reports an infeasible problem)
@@ -473,9 +490,13 @@ def _fine_stages(run: _Run, screen, screen_sol, miss, warm: ChainState, seed, la
 
 def _hard_starts(run: _Run, fine_from, warm: ChainState, seed, label) -> Plan | None:
     """Step 4: the hard terminal constraint from the screened plan first (measured: it converges
-    in ~17 iterations), then the neighbours' plans, then the cold starts; the best plan."""
+    in ~17 iterations), then the neighbours' plans, then the cold starts; the best plan.
+    ``fine_from`` None: no screened plan reaches the target (``Strategy.hard_cold_band_m``): then
+    every solve is IPOPT's (measured on the rock wall's graph, (-4, -8) -> (-1, -6) m: fatrop's
+    hard cold starts fail there, IPOPT's verify the jump in 3 solves)."""
     fine = run.fine
-    fstarts = [(fine_from[0], lambda: fine_from[1])]
+    fstarts = [(fine_from[0], lambda: fine_from[1])] if fine_from is not None else []
+    kw = {} if fine_from is not None else {"ipopt": True, "max_iter": HARD_COLD_MAX_ITER}
     if seed is not None:
         fstarts.append(("mu_seed", lambda: seed))
     if warm.sol is not None:
@@ -486,7 +507,7 @@ def _hard_starts(run: _Run, fine_from, warm: ChainState, seed, label) -> Plan | 
     for name, make in fstarts:
         if run.out_of_time():
             break
-        s = run.solve(fine, run.hpv, "hard", make())
+        s = run.solve(fine, run.hpv, "hard", make(), **kw)
         plan = run.finish(s, "hard", name)
         if best is None or rank_plans(plan) < rank_plans(best):
             best = plan

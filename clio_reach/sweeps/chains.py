@@ -49,7 +49,8 @@ import numpy as np
 
 from .. import __version__
 from ..config import Config, load_config_text, make_planner
-from ..jump.pipeline import TargetOutcome, TargetRules, fill_target, plan_target as plan_one
+from ..jump.pipeline import (GRAPH_HARD_COLD_BAND_M, Strategy, TargetOutcome, TargetRules, fill_target,
+                             plan_target as plan_one)
 from ..jump.planner import Plan
 from ..jump.warm_start import ChainState
 from ..status import ERROR, SOLVER_FAILED, UNREACHABLE
@@ -70,9 +71,13 @@ def target_planners(cfg: Config, verbose: bool = False, patch="grid"):
     return fine, make_planner(screen_cfg, verbose=verbose, patch=patch)
 
 
-def target_rules(cfg: Config) -> TargetRules:
-    """The planning rules of a config's targets (its ``[sweep]`` retry band and time limit)."""
-    return TargetRules(retry_miss_m=cfg.sweep.retry_miss_m, time_limit_s=cfg.sweep.target_time_limit_s)
+def target_rules(cfg: Config, graph_edge: bool = False) -> TargetRules:
+    """The planning rules of a config's targets (its ``[sweep]`` retry band and time limit);
+    ``graph_edge``: an edge of a jump graph, whose near misses are tried with the hard-terminal
+    cold starts too (``Strategy.hard_cold_band_m``: a graph's route needs every edge)."""
+    strategy = Strategy(hard_cold_band_m=GRAPH_HARD_COLD_BAND_M) if graph_edge else Strategy()
+    return TargetRules(retry_miss_m=cfg.sweep.retry_miss_m, time_limit_s=cfg.sweep.target_time_limit_s,
+                       strategy=strategy)
 
 
 def _planners(cfg_text: str, cfg_name: str, ipopt_only: bool = False):
@@ -216,7 +221,8 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
         if seed is not None and (len(seed[0]) != fine.solver.tr.n_w
                                  or (seed[2] is not None and len(seed[2]) != fine.solver.tr.n_g)):
             seed = None  # a study value's plan of another NLP (another N or number of ropes)
-        r = plan_target(cfg, fine, screen, p0, pf, mu, state, _tuple(seed), "chain")
+        r = plan_target(cfg, fine, screen, p0, pf, mu, state, _tuple(seed), "chain",
+                        target_rules(cfg, graph_edge=p0_m is not None))
         out.append((r.row, r.solution))
         state = state.after(r.outcome)
     return out, state

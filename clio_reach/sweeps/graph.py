@@ -201,19 +201,49 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     idx_pos = position_indices(gcfg)
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:
-            built: set = set()
-            for key in lifts:
-                iy, iz = key
-                prev = next((n for n in ((iy - 1, iz), (iy, iz - 1), (iy + 1, iz), (iy, iz + 1)) if n in built), None)
-                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prev, idx_pos)
+            built: list = []
+            for key in build_order(lifts):
+                prevs = seed_nodes(key, built, points)
+                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos)
                 report.per_node.append(rep)
-                built.add(key)
+                built.append(key)
                 if echo:
                     echo(f"mu={mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m: {rep.planned} edge(s) planned in "
                          f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; "
                          f"{rep.wall_time_s:.1f} s")
     report.wall_time_s = time.perf_counter() - t0
     return report
+
+
+def build_order(lifts) -> list:
+    """The lift-off nodes (iy, iz) in the order they are built: lattice order (Z outer), except
+    that the next node is the first one in lattice order with a lattice neighbour built already
+    (a breadth-first walk), so that every node of a connected set of lift-off nodes has one and
+    starts from its region (:func:`seed_nodes`); a node with none (behind an obstacle's excluded
+    nodes) starts a new walk."""
+    todo, out, done = list(lifts), [], set()
+    while todo:
+        nxt = next((k for k in todo if any(n in done for n in _four(k))), todo[0])
+        todo.remove(nxt)
+        out.append(nxt)
+        done.add(nxt)
+    return out
+
+
+def _four(key):
+    iy, iz = key
+    return ((iy - 1, iz), (iy, iz - 1), (iy + 1, iz), (iy, iz + 1))
+
+
+def seed_nodes(key, built, points) -> list:
+    """The built lift-off nodes whose regions seed ``key``'s first round (:func:`_prev_seeds`):
+    every built lattice neighbour; without one, the nearest built node (by the distance between
+    the lift-off points [m]; the first built on a tie); [] for the first node."""
+    near = [n for n in _four(key) if n in built]
+    if near or not built:
+        return near
+    p = np.asarray(points[key], float)
+    return [min(built, key=lambda n: float(np.linalg.norm(np.asarray(points[n], float) - p)))]
 
 
 def _node_store(gcfg, out: Path, key, points):
@@ -231,7 +261,7 @@ def _lattice_neighbours(key, ny, nz):
             if 0 <= iy + dy < ny and 0 <= iz + dz < nz]
 
 
-def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, idx_pos=None) -> NodeReport:
+def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None) -> NodeReport:
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
@@ -247,7 +277,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, i
     admissible = {point_key(*p) for c in chains for p in c.targets}
     at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
     steps = (1.0, _steps(ys), _steps(zs))
-    seeds = _prev_seeds(gcfg, out, prev, key, points, mu, idx_pos)
+    seeds = _prev_seeds(gcfg, out, prevs, key, points, mu, idx_pos)
     with store.lock():
         workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))
         done = store.done_keys()
@@ -290,30 +320,32 @@ def position_indices(gcfg) -> np.ndarray:
     return np.asarray(tr.idx_states, int)[:, :3].ravel()
 
 
-def _prev_seeds(gcfg, out: Path, prev, key, points, mu, idx_pos) -> dict:
-    """The quick starts from the lift-off node ``prev`` built before ``key`` (a lattice
-    neighbour): each of its reachable plans, p0' -> t', moved by d = p0 - p0' (every position of
-    the trajectory shifted by d: the same jump, started from this node) as the start of the
-    target nearest t' + d on the lattice; {} without one.  The dynamics about the fixed anchors
-    differ a little; the solver corrects that from a start already at p0 and at the target."""
+def _prev_seeds(gcfg, out: Path, prevs, key, points, mu, idx_pos) -> dict:
+    """The quick starts from the lift-off nodes ``prevs`` built before ``key``
+    (:func:`seed_nodes`): each of their reachable plans, p0' -> t', moved by d = p0 - p0' (every
+    position of the trajectory shifted by d: the same jump, started from this node) as the start
+    of the target nearest t' + d on the lattice (the first node of ``prevs`` that has one there);
+    {} without any.  The dynamics about the fixed anchors differ a little; the solver corrects
+    that from a start already at p0 and at the target."""
     from .dataset import load_warm_starts
 
-    if prev is None or idx_pos is None:
+    if not prevs or idx_pos is None:
         return {}
-    ncfg, _ = node_config(gcfg, points[prev])
     lat = gcfg.sweep.grid
-    folder = out / node_dir_name(lat.y_m[prev[0]], lat.z_m[prev[1]])
-    sols = load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
-    d = np.asarray(points[key], float) - np.asarray(points[prev], float)
     by_yz = {(_round_key(p[1]), _round_key(p[2])): point_key(*p) for p in points.values() if np.all(np.isfinite(p))}
     out_seeds = {}
-    for t, (w, lam_x, lam_g) in sols.items():
-        target = by_yz.get((_round_key(t[1] + d[1]), _round_key(t[2] + d[2])))
-        if target is None or len(w) <= int(idx_pos.max()):
-            continue
-        w2 = np.array(w, float)
-        w2[idx_pos] += np.tile(d, len(idx_pos) // 3)
-        out_seeds[target] = (w2, lam_x, lam_g)
+    for prev in prevs:
+        ncfg, _ = node_config(gcfg, points[prev])
+        folder = out / node_dir_name(lat.y_m[prev[0]], lat.z_m[prev[1]])
+        sols = load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
+        d = np.asarray(points[key], float) - np.asarray(points[prev], float)
+        for t, (w, lam_x, lam_g) in sols.items():
+            target = by_yz.get((_round_key(t[1] + d[1]), _round_key(t[2] + d[2])))
+            if target is None or target in out_seeds or len(w) <= int(idx_pos.max()):
+                continue
+            w2 = np.array(w, float)
+            w2[idx_pos] += np.tile(d, len(idx_pos) // 3)
+            out_seeds[target] = (w2, lam_x, lam_g)
     return out_seeds
 
 

@@ -73,6 +73,7 @@ import numpy as np
 from ..errors import InputError
 
 STARTS = ("graph", "line", "left", "right")
+LANDINGS = ("patch", "surface")   # where the intermediate landings may be (joint_route's landing)
 DIAGNOSTIC_STARTS = ("pinned",)   # the graph's route with its landing points fixed (not a joint route)
 JOINT_MAX_ITER = 1500
 MAX_JOINT_JUMPS = 5
@@ -405,10 +406,43 @@ def _check_request(n_jumps, starts) -> tuple:
     return int(n_jumps), starts
 
 
-def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_iter: int = JOINT_MAX_ITER) -> list:
+def patch_nodes(meta, yzs) -> list:
+    """The allowed nodes (not forbidden, not excluded) whose patches the intermediate landing
+    points ``yzs`` [(Y, Z) m] (the start's, the first and last being the route's start and goal)
+    are held in by ``landing = "patch"``: each the allowed node nearest its point, neither the
+    route's start nor goal nor the node chosen before it (a jump goes somewhere); [(Y, Z)]."""
+    ok = [(float(n["y_m"]), float(n["z_m"])) for n in meta["nodes"] if not n["forbidden"] and not n.get("excluded")]
+    ends = {tuple(np.round(yzs[0], 6)), tuple(np.round(yzs[-1], 6))}
+    out, last = [], None
+    for q in yzs[1:-1]:
+        cand = [n for n in ok if tuple(np.round(n, 6)) not in ends and n != last] or ok
+        last = min(cand, key=lambda n: (math.hypot(n[0] - q[0], n[1] - q[1]), n))
+        out.append(last)
+    return out
+
+
+def _patch_bounds(jp, lbx, ubx, nodes, side_m: float, box):
+    """``lbx``, ``ubx`` with intermediate landing k held in the patch of ``nodes[k]``: the
+    square of side ``side_m`` [m] round it (a point for ``patch_m = 0``), within ``box``."""
+    lbx, ubx = lbx.copy(), ubx.copy()
+    h = 0.5 * float(side_m)
+    for k, (y, z) in enumerate(nodes):
+        i = jp.i_yz + 2 * k
+        lbx[i], ubx[i] = max(y - h, box[0][0]), min(y + h, box[0][1])
+        lbx[i + 1], ubx[i + 1] = max(z - h, box[1][0]), min(z + h, box[1][1])
+    return lbx, ubx
+
+
+def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_iter: int = JOINT_MAX_ITER,
+                landing: str = "patch") -> list:
     """The joint NLP of ``n_jumps`` jumps from node ``start`` to node ``goal`` ((Y, Z) [m]) of the
     graph in ``path``, solved from each of ``starts``: a :class:`JointResult` per start tried (a
-    "graph" start only where the graph has a route of exactly ``n_jumps`` jumps)."""
+    "graph" start only where the graph has a route of exactly ``n_jumps`` jumps).  ``landing``:
+    ``"patch"`` (the issue's "inside allowed patches"): each intermediate landing within the
+    landing patch of one allowed node, the square of the graph's ``patch_m`` round it (the node's
+    point for ``patch_m = 0``), the node chosen per start (:func:`patch_nodes`; the graph start's
+    own nodes); ``"surface"``: anywhere on the surface in the lattice's rectangle outside the
+    forbidden regions."""
     import casadi as ca
 
     from .route import _graph_mu, _node, graph_edges
@@ -417,6 +451,8 @@ def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_ite
     from ..physics.targets import find_surface
 
     n_jumps, starts = _check_request(n_jumps, starts)
+    if landing not in LANDINGS:
+        raise InputError("landing", landing, " or ".join(repr(v) for v in LANDINGS))
     path = Path(path)
     gcfg, meta, gs = _energy_config(path)
     ys, zs = meta["y_m"], meta["z_m"]
@@ -450,8 +486,13 @@ def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_ite
                 lbx[jp.i_yz:] = ubx[jp.i_yz:] = [c for q in pts[1:-1] for c in (q[1], q[2])]
         else:
             yzs = _start_points(name, n_jumps, p_start[1:], p_goal[1:], box)
+            if landing == "patch":
+                yzs = [yzs[0]] + [np.asarray(n, float) for n in patch_nodes(meta, yzs)] + [yzs[-1]]
             pts = [p_start] + [np.asarray(jp.point(q)).ravel() for q in yzs[1:-1]] + [p_goal]
             stored = None
+        if landing == "patch" and name != "pinned":
+            lbx, ubx = _patch_bounds(jp, lbx, ubx, [(float(q[1]), float(q[2])) for q in pts[1:-1]],
+                                     float(meta.get("patch_m") or 0.0), box)
         x0 = _start_guess(planner, "graph" if name == "pinned" else name, pts, mu, stored)
         if x0 is None:
             continue
