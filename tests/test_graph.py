@@ -805,7 +805,7 @@ def test_a_joint_two_jump_nlp_from_the_graph_s_route_verifies_and_uses_no_more_e
     cand = [(a, b) for a in nodes for b in nodes if a != b]
     a, b, r = next((a, b, r) for a, b in cand for r in [clio_reach.route(out, a, b, max_jumps=2)]
                    if r.found and len(r.jumps) == 2 and r.winch_energy_J > 1.0)
-    res = joint_route(out, a, b, 2, starts=("graph", "pinned"))
+    res = joint_route(out, a, b, 2, starts=("graph", "pinned"), landing="surface")
     assert [j.start for j in res] == ["graph", "pinned"]
     j, pinned = res
     assert pinned.points_m[1] == pytest.approx(r.jumps[0]["to_m"], abs=1e-9)   # held at the graph's node

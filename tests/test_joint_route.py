@@ -171,7 +171,7 @@ def test_patch_landings_are_held_in_an_allowed_node_s_patch(tmp_path):
     """``landing = "patch"`` (issue 35's "inside allowed patches"): each intermediate landing in
     the patch of the allowed node nearest the start's point (never a forbidden or excluded node,
     nor the route's start or goal); with ``patch_m = 0`` the node's point itself, so the joint
-    solution from the segment lands exactly on a node where the free one leaves the lattice."""
+    solution from the segment lands exactly on that node."""
     from clio_reach.sweeps.graph import read_graph_meta
     from clio_reach.sweeps.joint_route import joint_route, patch_nodes
 
@@ -179,11 +179,8 @@ def test_patch_landings_are_held_in_an_allowed_node_s_patch(tmp_path):
     meta = read_graph_meta(out)
     # the segment's middle (0, -8) is forbidden, so is (1, -8): the nearest allowed, ties in (Y, Z) order
     assert patch_nodes(meta, [(-1.0, -9.0), (0.0, -8.0), (1.0, -7.0)]) == [(-1.0, -8.0)]
-    assert patch_nodes(meta, [(-1.0, -9.0), (-1.0, -9.0), (-1.0, -9.0), (1.0, -7.0)]) == [(-1.0, -8.0), (-1.0, -7.0)]
-    cfg, out = _meta_only(tmp_path, RELIEF, "relief")
-    (res,) = joint_route(out, (-1.0, -8.0), (1.0, -8.0), 2, starts=("line",))
+    assert patch_nodes(meta, [(-1.0, -9.0), (-1.0, -9.0), (-1.0, -9.0), (1.0, -7.0)]) == [(-1.0, -8.0), (0.0, -9.0)]
+    (res,) = joint_route(out, (-1.0, -7.0), (-1.0, -9.0), 2, starts=("line",))
     assert res.success, res.solver_status
-    y, z = res.points_m[1]
-    nodes = {(n["y_m"], n["z_m"]) for n in read_graph_meta(out)["nodes"] if not n["forbidden"]}
-    assert min(math.hypot(y - a, z - b) for a, b in nodes) < 1e-6   # on an allowed node (patch_m = 0)
-    assert (round(y, 6), round(z, 6)) not in {(-1.0, -8.0), (1.0, -8.0), (0.0, -8.0)}
+    assert res.points_m[1] == pytest.approx([-1.0, -8.0], abs=1e-9)   # the node's point (patch_m = 0)
+    assert res.verified and res.winch_energy_J == pytest.approx(sum(res.energies_J))
