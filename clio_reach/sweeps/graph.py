@@ -16,10 +16,12 @@ Every row carries its lift-off point as ``p0_x_m``, ``p0_y_m``, ``p0_z_m`` besid
 :func:`load_graph` / :func:`clio_reach.load_results` (on ``DIR`` or on a node's folder) read them
 with the store's dtypes.
 
-Building (per mu, per lift-off node, nodes in lattice order, Z outer): a node's point is the
+Building (per mu, per lift-off node, nodes breadth-first from the first in lattice order, Z
+outer: :func:`build_order`): a node's point is the
 surface's front at its (Y, Z) plus the standoff, the robot at rest there.  Its edges *grow
 outward* from it, round by round, as ``sweep --grow`` grows a grid: the first round plans the
-node's lattice neighbours and the region of a lattice neighbour built before it moved by the step
+node's lattice neighbours and the regions of the lattice neighbours built before it (without
+one, of the nearest built node: :func:`seed_nodes`) moved by the step
 between them (the neighbouring lift-off point: its region is nearly this one's, so one round in
 parallel replaces the many small rounds of growing from nothing), each with that neighbour's plan
 of the same relative jump, every position shifted by the step, as its chain's previous plan (a
@@ -29,8 +31,12 @@ reachable that are not planned yet, each warm-started from its reachable neighbo
 one two steps in too: the secant predictor).  When a round finds nothing new,
 the unreached targets next to reachable ones are hole-filled from their reachable neighbours'
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
+When the region has closed, once, the *probe* plans every target another lift-off node built
+before reaches that this one has not planned (a region need not be connected on the lattice: an
+obstacle splits it), and growing goes on from what it found.
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
-or the lattice ends.  Targets far outside the region are never tried: the report counts the
+or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
+(:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
 solves against the N (N - 1) pairs.  Nodes inside an obstacle (or without a surface) are neither
 lift-off nodes nor targets (``excluded`` rows).  Forbidden nodes (``inf`` cost) are no lift-off node; they are
 planned as targets (the region grows through them) but a route never lands there
@@ -80,7 +86,9 @@ class NodeReport:
     solves: int = 0
     fill_tasks: int = 0
     holes_closed: int = 0
+    probed: int = 0         # targets planned because another lift-off node reaches them (the probe)
     wall_time_s: float = 0.0
+    reached: frozenset = frozenset()   # the reachable targets' point keys (not shown)
 
 
 @dataclass
@@ -202,11 +210,13 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:
             built: list = []
+            reached: set = set()   # every target a built node reaches
             for key in build_order(lifts):
                 prevs = seed_nodes(key, built, points)
-                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos)
+                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos, reached)
                 report.per_node.append(rep)
                 built.append(key)
+                reached |= rep.reached
                 if echo:
                     echo(f"mu={mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m: {rep.planned} edge(s) planned in "
                          f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; "
@@ -261,8 +271,10 @@ def _lattice_neighbours(key, ny, nz):
             if 0 <= iy + dy < ny and 0 <= iz + dz < nz]
 
 
-def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None) -> NodeReport:
-    """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring)."""
+def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
+                elsewhere=frozenset()) -> NodeReport:
+    """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring);
+    ``elsewhere``: the targets other lift-off nodes reach (the probe's)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
@@ -287,19 +299,28 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         mrep = MuReport(mu=mu)
         tried: set = set()       # the targets planned in this run (a timeout is not retried for ever)
         fill_tried: set = set()  # the (hole, neighbour) pairs a hole filling tried
+        firsts, probed = set(seeds), False
         while True:
-            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried)
+            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried,
+                                 firsts)
+            firsts = set()
             closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep, tried=fill_tried)
             rep.holes_closed += closed
             status = _statuses(store, mu)
             fill_tried |= {(h, n) for h, st in status.items() if st != "reachable"
                            for n in grid_neighbours(h, steps, ncfg) if n in sols}
             if not closed and not grown:
-                break
+                if probed:
+                    break
+                # the region closed: once, every target another node reaches that this one has not
+                # planned (a region split by an obstacle is not grown across it), then grow again
+                firsts, probed = set(elsewhere) - set(status) - tried, True
+                rep.probed = len(firsts & admissible)
         rep.fill_tasks = mrep.fill_tasks
         store.mark_fill_done(mu)
         store.compact(mu)
-        rep.reachable = sum(1 for s in _statuses(store, mu).values() if s == "reachable")
+        rep.reached = frozenset(k for k, s in _statuses(store, mu).items() if s == "reachable")
+        rep.reachable = len(rep.reached)
     rep.wall_time_s = time.perf_counter() - t0
     return rep
 
@@ -358,10 +379,12 @@ def _moved(seeds, t):
     return ChainState(sol=seeds[t], reached=True, sol_at=t) if t in seeds else None
 
 
-def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now) -> bool:
-    """Rounds of growing outward from lift-off node ``key`` until no new target is reachable;
-    updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this run: none twice)
-    in place.  True when anything was planned."""
+def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now,
+                 firsts=()) -> bool:
+    """Rounds of growing outward from lift-off node ``key`` until no new target is reachable,
+    the first one with the targets ``firsts`` too (the neighbouring lift-off nodes' regions, or
+    the probe's); updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this
+    run: none twice) in place.  True when anything was planned."""
     from ..status import REACHABLE, RETRIED_ON_RESUME
     from .dispatch import RowBuffer, Task, plan_tasks
     from .grow import _neighbour_state
@@ -370,12 +393,12 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
     ny, nz = len(ncfg.sweep.grid.y_m), len(ncfg.sweep.grid.z_m)
     index = {v: k for k, v in at.items()}
     anything = False
-    first = not tried_now
+    first = True
     while True:
         sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
         new = []
-        if first:  # the region of the neighbouring lift-off node first, each from its plan there
-            for t in sorted(seeds):
+        if first:  # the regions of the neighbouring lift-off nodes first, each from its plan there
+            for t in sorted(firsts):
                 if t in admissible and (t not in status or status[t] in RETRIED_ON_RESUME):
                     tried_now.add(t)
                     new.append(t)
