@@ -865,3 +865,40 @@ def test_a_graph_edge_tries_the_hard_cold_starts_where_the_fine_miss_solve_stops
     new = plan_target(fine, screen, pts[(0, 0)], pts[(1, 1)], 0.8, rules=target_rules(ncfg, graph_edge=True))
     assert new.verdict == "reachable" and new.best.verified and new.plan_source == "hard"
     assert target_rules(g).strategy.hard_cold_band_m == 0.0   # a sweep's targets: off
+
+
+def test_the_probe_finds_the_jumps_over_the_pillar_that_growing_from_the_neighbours_misses(tmp_path):
+    """configs/routes-paper.toml (the single rope, the pillar) on the lattice Y -1, 1, 3, 4 x
+    Z -9, -8 ((1, -9) and (1, -8) behind the pillar, excluded), about 20 s: from (-1, -9) and from
+    (3, -9) every lattice neighbour is excluded or out of reach, so growing closes each region
+    with no edge (the old graph's answer); the probe plans the targets other lift-off nodes reach,
+    and the jumps over the pillar verify ((3, -9) in the first pass, (-1, -9), the first node
+    built, in the second).  The wall clocks are far off (no race)."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import build_graph
+
+    text = (Path(__file__).resolve().parents[1] / "configs" / "routes-paper.toml").read_text()
+    text = text.replace("y_m = { start = -1.0, stop = 4.0, step = 1.0 }\nz_m = { start = -9.0, stop = -5.0, step = 1.0 }",
+                        "y_m = [-1.0, 1.0, 3.0, 4.0]\nz_m = [-9.0, -8.0]\nobjective = \"energy\"")
+    text = text.replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 300.0\n").replace("[sweep]\n", "[sweep]\ntarget_time_limit_s = 600.0\n")
+    assert "y_m = [-1.0, 1.0, 3.0, 4.0]" in text and "max_wall_time_s = 300.0" in text
+    (tmp_path / "p.toml").write_text(text)
+    rep = build_graph(load_config(tmp_path / "p.toml"), tmp_path / "g", jobs=1)
+    df = pd.read_parquet(tmp_path / "g")
+
+    def status(a, b):
+        sel = df[np.isclose(df["p0_y_m"], a[0]) & np.isclose(df["p0_z_m"], a[1])
+                 & np.isclose(df["y_m"], b[0]) & np.isclose(df["z_m"], b[1])]
+        return str(sel["status"].iloc[0]) if len(sel) else "not planned"
+
+    assert status((3.0, -9.0), (1.0, -9.0)) == "excluded"
+    assert status((3.0, -9.0), (4.0, -9.0)) == status((3.0, -9.0), (3.0, -8.0)) == "unreachable"
+    assert status((3.0, -9.0), (-1.0, -9.0)) == "reachable"                 # over the pillar
+    assert status((-1.0, -9.0), (-1.0, -8.0)) == "unreachable"
+    assert status((-1.0, -9.0), (3.0, -9.0)) == "reachable"
+    probed = {(r.y_m, r.z_m): r.probed for r in rep.per_node}
+    assert probed[(3.0, -9.0)] >= 1 and probed[(-1.0, -9.0)] >= 1

@@ -33,7 +33,8 @@ the unreached targets next to reachable ones are hole-filled from their reachabl
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
 When the region has closed, once, the *probe* plans every target another lift-off node built
 before reaches that this one has not planned (a region need not be connected on the lattice: an
-obstacle splits it), and growing goes on from what it found.
+obstacle splits it), and growing goes on from what it found; after the last node, every node
+probes once more with the targets reached by then (:func:`_probe_again`).
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
 or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
 (:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
@@ -89,6 +90,7 @@ class NodeReport:
     probed: int = 0         # targets planned because another lift-off node reaches them (the probe)
     wall_time_s: float = 0.0
     reached: frozenset = frozenset()   # the reachable targets' point keys (not shown)
+    known: frozenset = frozenset()     # every stored target's point key (not shown)
 
 
 @dataclass
@@ -212,17 +214,38 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
             built: list = []
             reached: set = set()   # every target a built node reaches
             for key in build_order(lifts):
-                prevs = seed_nodes(key, built, points)
+                prevs = seed_nodes(key, [k for k, _ in built], points)
                 rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos, reached)
                 report.per_node.append(rep)
-                built.append(key)
+                built.append((key, rep))
                 reached |= rep.reached
-                if echo:
-                    echo(f"mu={mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m: {rep.planned} edge(s) planned in "
-                         f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; "
-                         f"{rep.wall_time_s:.1f} s")
+                _echo(echo, rep, "")
+            _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo)
     report.wall_time_s = time.perf_counter() - t0
     return report
+
+
+def _echo(echo, rep: NodeReport, note: str) -> None:
+    if echo:
+        echo(f"mu={rep.mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m{note}: {rep.planned} edge(s) planned in "
+             f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; {rep.wall_time_s:.1f} s")
+
+
+def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo) -> None:
+    """The second pass: each node built before a target was found reachable elsewhere probes
+    again, with every target reached by then (the first node has nothing to probe with in the
+    first pass); its counts are added to its :class:`NodeReport`.  One pass: a target first
+    reached in it is not probed from the nodes before."""
+    for key, rep in built:
+        if not (reached - rep.known - {point_key(*points[key])}):
+            continue
+        again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, [], idx_pos, frozenset(reached))
+        for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
+            setattr(rep, name, getattr(rep, name) + getattr(again, name))
+        rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
+        reached |= again.reached
+        if again.planned:
+            _echo(echo, rep, " (probed again)")
 
 
 def build_order(lifts) -> list:
@@ -319,7 +342,9 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         rep.fill_tasks = mrep.fill_tasks
         store.mark_fill_done(mu)
         store.compact(mu)
-        rep.reached = frozenset(k for k, s in _statuses(store, mu).items() if s == "reachable")
+        final = _statuses(store, mu)
+        rep.reached = frozenset(k for k, s in final.items() if s == "reachable")
+        rep.known = frozenset(final)
         rep.reachable = len(rep.reached)
     rep.wall_time_s = time.perf_counter() - t0
     return rep
