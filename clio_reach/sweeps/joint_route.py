@@ -5,7 +5,10 @@ The NLP stacks K copies of the one-jump NLP of a graph's edges (its config, the 
 transcription, ``weights.objective = "energy"``, the hard terminal rows): jump k lifts off from
 the landing point of jump k - 1 and lands on the next.  The decision variables beside the K
 jumps' are the K - 1 intermediate landing points' (Y_k, Z_k) [m], bounded by the lattice's
-(Y, Z) rectangle; everything the one-jump NLP takes as a parameter for a given point is a
+(Y, Z) rectangle, and with ``landing = "patch"`` (the default: issue 35's "inside allowed
+patches") each by the landing patch of one allowed node, the square of the graph's ``patch_m``
+round it (the node's point for ``patch_m = 0``: the landing then is the node), the node chosen per
+start (:func:`patch_nodes`); everything the one-jump NLP takes as a parameter for a given point is a
 symbolic function of them, posed as the pipeline poses it for a numeric point:
 
 * the landing point on the lattice's surface: p = (X_front(Y, Z) + standoff, Y, Z) [m], as
