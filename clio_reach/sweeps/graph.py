@@ -33,8 +33,8 @@ the unreached targets next to reachable ones are hole-filled from their reachabl
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
 When the region has closed, once, the *probe* plans every target another lift-off node built
 before reaches that this one has not planned (a region need not be connected on the lattice: an
-obstacle splits it), and growing goes on from what it found; after the last node, every node
-probes once more with the targets reached by then (:func:`_probe_again`).
+obstacle splits it), and growing goes on from what it found; after the last node, the nodes
+probe again with the targets reached by then until none finds a new one (:func:`_probe_again`).
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
 or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
 (:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
@@ -232,20 +232,23 @@ def _echo(echo, rep: NodeReport, note: str) -> None:
 
 
 def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo) -> None:
-    """The second pass: each node built before a target was found reachable elsewhere probes
-    again, with every target reached by then (the first node has nothing to probe with in the
-    first pass); its counts are added to its :class:`NodeReport`.  One pass: a target first
-    reached in it is not probed from the nodes before."""
-    for key, rep in built:
-        if not (reached - rep.known - {point_key(*points[key])}):
-            continue
-        again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, [], idx_pos, frozenset(reached))
-        for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
-            setattr(rep, name, getattr(rep, name) + getattr(again, name))
-        rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
-        reached |= again.reached
-        if again.planned:
-            _echo(echo, rep, " (probed again)")
+    """The later passes: each node that has not planned a target found reachable from another
+    node probes again, with every target reached by then (the first node has nothing to probe
+    with in the first pass), until none has such a target (so a second build plans nothing);
+    its counts are added to its :class:`NodeReport`."""
+    while True:
+        todo = [(key, rep) for key, rep in built if reached - rep.known - {point_key(*points[key])}]
+        if not todo:
+            return
+        for key, rep in todo:
+            again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, [], idx_pos, frozenset(reached))
+            for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
+                setattr(rep, name, getattr(rep, name) + getattr(again, name))
+            rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
+            rep.known |= reached - {point_key(*points[key])}   # what it could not plan (not admissible) counts
+            reached |= again.reached
+            if again.planned:
+                _echo(echo, rep, " (probed again)")
 
 
 def build_order(lifts) -> list:
