@@ -33,8 +33,9 @@ the unreached targets next to reachable ones are hole-filled from their reachabl
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
 When the region has closed, once, the *probe* plans every target another lift-off node built
 before reaches that this one has not planned (a region need not be connected on the lattice: an
-obstacle splits it), and growing goes on from what it found; after the last node, the nodes
-probe again with the targets reached by then until none finds a new one (:func:`_probe_again`).
+obstacle splits it), and growing goes on from what it found; after the last node, every node is
+built again (its seed regions grown, the targets reached by then to probe) until a pass plans
+nothing (:func:`_probe_again`).
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
 or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
 (:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
@@ -214,10 +215,10 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
             built: list = []
             reached: set = set()   # every target a built node reaches
             for key in build_order(lifts):
-                prevs = seed_nodes(key, [k for k, _ in built], points)
+                prevs = seed_nodes(key, [k for k, _, _ in built], points)
                 rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos, reached)
                 report.per_node.append(rep)
-                built.append((key, rep))
+                built.append((key, prevs, rep))
                 reached |= rep.reached
                 _echo(echo, rep, "")
             _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo)
@@ -232,23 +233,25 @@ def _echo(echo, rep: NodeReport, note: str) -> None:
 
 
 def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo) -> None:
-    """The later passes: each node that has not planned a target found reachable from another
-    node probes again, with every target reached by then (the first node has nothing to probe
-    with in the first pass), until none has such a target (so a second build plans nothing);
+    """The later passes: every node again, with the same seed nodes (whose regions may have grown
+    since) and every target reached by then to probe (the first node has nothing to probe with in
+    the first pass), none of its stored targets planned twice in this run, until a pass plans
+    nothing (so a second build plans nothing but what a resume re-plans: ``timeout``, ``error``);
     its counts are added to its :class:`NodeReport`."""
     while True:
-        todo = [(key, rep) for key, rep in built if reached - rep.known - {point_key(*points[key])}]
-        if not todo:
-            return
-        for key, rep in todo:
-            again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, [], idx_pos, frozenset(reached))
+        planned = 0
+        for key, prevs, rep in built:
+            again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
+                                frozenset(reached), rep.known)
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
                 setattr(rep, name, getattr(rep, name) + getattr(again, name))
             rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
-            rep.known |= reached - {point_key(*points[key])}   # what it could not plan (not admissible) counts
             reached |= again.reached
+            planned += again.planned
             if again.planned:
-                _echo(echo, rep, " (probed again)")
+                _echo(echo, rep, " (again)")
+        if not planned:
+            return
 
 
 def build_order(lifts) -> list:
@@ -298,9 +301,10 @@ def _lattice_neighbours(key, ny, nz):
 
 
 def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
-                elsewhere=frozenset()) -> NodeReport:
+                elsewhere=frozenset(), done_now=frozenset()) -> NodeReport:
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring);
-    ``elsewhere``: the targets other lift-off nodes reach (the probe's)."""
+    ``elsewhere``: the targets other lift-off nodes reach (the probe's); ``done_now``: the
+    targets this run planned already (not again)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
@@ -323,7 +327,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         sols = load_warm_starts(store.root, mu, store.config_hash)
         status = _statuses(store, mu)
         mrep = MuReport(mu=mu)
-        tried: set = set()       # the targets planned in this run (a timeout is not retried for ever)
+        tried: set = set(done_now)   # the targets planned in this run (a timeout is not retried for ever)
         fill_tried: set = set()  # the (hole, neighbour) pairs a hole filling tried
         firsts, probed = set(seeds), False
         while True:
@@ -427,7 +431,7 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
         new = []
         if first:  # the regions of the neighbouring lift-off nodes first, each from its plan there
             for t in sorted(firsts):
-                if t in admissible and (t not in status or status[t] in RETRIED_ON_RESUME):
+                if t in admissible and t not in tried_now and (t not in status or status[t] in RETRIED_ON_RESUME):
                     tried_now.add(t)
                     new.append(t)
             first = False
