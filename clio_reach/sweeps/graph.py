@@ -16,10 +16,12 @@ Every row carries its lift-off point as ``p0_x_m``, ``p0_y_m``, ``p0_z_m`` besid
 :func:`load_graph` / :func:`clio_reach.load_results` (on ``DIR`` or on a node's folder) read them
 with the store's dtypes.
 
-Building (per mu, per lift-off node, nodes in lattice order, Z outer): a node's point is the
+Building (per mu, per lift-off node, nodes breadth-first from the first in lattice order, Z
+outer: :func:`build_order`): a node's point is the
 surface's front at its (Y, Z) plus the standoff, the robot at rest there.  Its edges *grow
 outward* from it, round by round, as ``sweep --grow`` grows a grid: the first round plans the
-node's lattice neighbours and the region of a lattice neighbour built before it moved by the step
+node's lattice neighbours and the regions of the lattice neighbours built before it (without
+one, of the nearest built node: :func:`seed_nodes`) moved by the step
 between them (the neighbouring lift-off point: its region is nearly this one's, so one round in
 parallel replaces the many small rounds of growing from nothing), each with that neighbour's plan
 of the same relative jump, every position shifted by the step, as its chain's previous plan (a
@@ -29,8 +31,14 @@ reachable that are not planned yet, each warm-started from its reachable neighbo
 one two steps in too: the secant predictor).  When a round finds nothing new,
 the unreached targets next to reachable ones are hole-filled from their reachable neighbours'
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
+When the region has closed, once, the *probe* plans every target another lift-off node built
+before reaches that this one has not planned (a region need not be connected on the lattice: an
+obstacle splits it), and growing goes on from what it found; after the last node, every node is
+built again (its seed regions grown, the targets reached by then to probe) until a pass plans
+nothing (:func:`_probe_again`).
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
-or the lattice ends.  Targets far outside the region are never tried: the report counts the
+or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
+(:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
 solves against the N (N - 1) pairs.  Nodes inside an obstacle (or without a surface) are neither
 lift-off nodes nor targets (``excluded`` rows).  Forbidden nodes (``inf`` cost) are no lift-off node; they are
 planned as targets (the region grows through them) but a route never lands there
@@ -80,7 +88,10 @@ class NodeReport:
     solves: int = 0
     fill_tasks: int = 0
     holes_closed: int = 0
+    probed: int = 0         # targets planned because another lift-off node reaches them (the probe)
     wall_time_s: float = 0.0
+    reached: frozenset = frozenset()   # the reachable targets' point keys (not shown)
+    known: frozenset = frozenset()     # every stored target's point key (not shown)
 
 
 @dataclass
@@ -201,19 +212,77 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     idx_pos = position_indices(gcfg)
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:
-            built: set = set()
-            for key in lifts:
-                iy, iz = key
-                prev = next((n for n in ((iy - 1, iz), (iy, iz - 1), (iy + 1, iz), (iy, iz + 1)) if n in built), None)
-                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prev, idx_pos)
+            built: list = []
+            reached: set = set()   # every target a built node reaches
+            for key in build_order(lifts):
+                prevs = seed_nodes(key, [k for k, _, _ in built], points)
+                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos, reached)
                 report.per_node.append(rep)
-                built.add(key)
-                if echo:
-                    echo(f"mu={mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m: {rep.planned} edge(s) planned in "
-                         f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; "
-                         f"{rep.wall_time_s:.1f} s")
+                built.append((key, prevs, rep))
+                reached |= rep.reached
+                _echo(echo, rep, "")
+            _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo)
     report.wall_time_s = time.perf_counter() - t0
     return report
+
+
+def _echo(echo, rep: NodeReport, note: str) -> None:
+    if echo:
+        echo(f"mu={rep.mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m{note}: {rep.planned} edge(s) planned in "
+             f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; {rep.wall_time_s:.1f} s")
+
+
+def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo) -> None:
+    """The later passes: every node again, with the same seed nodes (whose regions may have grown
+    since) and every target reached by then to probe (the first node has nothing to probe with in
+    the first pass), none of its stored targets planned twice in this run, until a pass plans
+    nothing (so a second build plans nothing but what a resume re-plans: ``timeout``, ``error``);
+    its counts are added to its :class:`NodeReport`."""
+    while True:
+        planned = 0
+        for key, prevs, rep in built:
+            again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
+                                frozenset(reached), rep.known)
+            for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
+                setattr(rep, name, getattr(rep, name) + getattr(again, name))
+            rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
+            reached |= again.reached
+            planned += again.planned
+            if again.planned:
+                _echo(echo, rep, " (again)")
+        if not planned:
+            return
+
+
+def build_order(lifts) -> list:
+    """The lift-off nodes (iy, iz) in the order they are built: lattice order (Z outer), except
+    that the next node is the first one in lattice order with a lattice neighbour built already
+    (a breadth-first walk), so that every node of a connected set of lift-off nodes has one and
+    starts from its region (:func:`seed_nodes`); a node with none (behind an obstacle's excluded
+    nodes) starts a new walk."""
+    todo, out, done = list(lifts), [], set()
+    while todo:
+        nxt = next((k for k in todo if any(n in done for n in _four(k))), todo[0])
+        todo.remove(nxt)
+        out.append(nxt)
+        done.add(nxt)
+    return out
+
+
+def _four(key):
+    iy, iz = key
+    return ((iy - 1, iz), (iy, iz - 1), (iy + 1, iz), (iy, iz + 1))
+
+
+def seed_nodes(key, built, points) -> list:
+    """The built lift-off nodes whose regions seed ``key``'s first round (:func:`_prev_seeds`):
+    every built lattice neighbour; without one, the nearest built node (by the distance between
+    the lift-off points [m]; the first built on a tie); [] for the first node."""
+    near = [n for n in _four(key) if n in built]
+    if near or not built:
+        return near
+    p = np.asarray(points[key], float)
+    return [min(built, key=lambda n: float(np.linalg.norm(np.asarray(points[n], float) - p)))]
 
 
 def _node_store(gcfg, out: Path, key, points):
@@ -231,8 +300,11 @@ def _lattice_neighbours(key, ny, nz):
             if 0 <= iy + dy < ny and 0 <= iz + dz < nz]
 
 
-def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, idx_pos=None) -> NodeReport:
-    """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring)."""
+def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
+                elsewhere=frozenset(), done_now=frozenset()) -> NodeReport:
+    """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring);
+    ``elsewhere``: the targets other lift-off nodes reach (the probe's); ``done_now``: the
+    targets this run planned already (not again)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
@@ -247,7 +319,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, i
     admissible = {point_key(*p) for c in chains for p in c.targets}
     at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
     steps = (1.0, _steps(ys), _steps(zs))
-    seeds = _prev_seeds(gcfg, out, prev, key, points, mu, idx_pos)
+    seeds = _prev_seeds(gcfg, out, prevs, key, points, mu, idx_pos)
     with store.lock():
         workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))
         done = store.done_keys()
@@ -255,21 +327,32 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prev, i
         sols = load_warm_starts(store.root, mu, store.config_hash)
         status = _statuses(store, mu)
         mrep = MuReport(mu=mu)
-        tried: set = set()       # the targets planned in this run (a timeout is not retried for ever)
+        tried: set = set(done_now)   # the targets planned in this run (a timeout is not retried for ever)
         fill_tried: set = set()  # the (hole, neighbour) pairs a hole filling tried
+        firsts, probed = set(seeds), False
         while True:
-            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried)
+            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried,
+                                 firsts)
+            firsts = set()
             closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep, tried=fill_tried)
             rep.holes_closed += closed
             status = _statuses(store, mu)
             fill_tried |= {(h, n) for h, st in status.items() if st != "reachable"
                            for n in grid_neighbours(h, steps, ncfg) if n in sols}
             if not closed and not grown:
-                break
+                if probed:
+                    break
+                # the region closed: once, every target another node reaches that this one has not
+                # planned (a region split by an obstacle is not grown across it), then grow again
+                firsts, probed = set(elsewhere) - set(status) - tried, True
+                rep.probed = len(firsts & admissible)
         rep.fill_tasks = mrep.fill_tasks
         store.mark_fill_done(mu)
         store.compact(mu)
-        rep.reachable = sum(1 for s in _statuses(store, mu).values() if s == "reachable")
+        final = _statuses(store, mu)
+        rep.reached = frozenset(k for k, s in final.items() if s == "reachable")
+        rep.known = frozenset(final)
+        rep.reachable = len(rep.reached)
     rep.wall_time_s = time.perf_counter() - t0
     return rep
 
@@ -290,30 +373,32 @@ def position_indices(gcfg) -> np.ndarray:
     return np.asarray(tr.idx_states, int)[:, :3].ravel()
 
 
-def _prev_seeds(gcfg, out: Path, prev, key, points, mu, idx_pos) -> dict:
-    """The quick starts from the lift-off node ``prev`` built before ``key`` (a lattice
-    neighbour): each of its reachable plans, p0' -> t', moved by d = p0 - p0' (every position of
-    the trajectory shifted by d: the same jump, started from this node) as the start of the
-    target nearest t' + d on the lattice; {} without one.  The dynamics about the fixed anchors
-    differ a little; the solver corrects that from a start already at p0 and at the target."""
+def _prev_seeds(gcfg, out: Path, prevs, key, points, mu, idx_pos) -> dict:
+    """The quick starts from the lift-off nodes ``prevs`` built before ``key``
+    (:func:`seed_nodes`): each of their reachable plans, p0' -> t', moved by d = p0 - p0' (every
+    position of the trajectory shifted by d: the same jump, started from this node) as the start
+    of the target nearest t' + d on the lattice (the first node of ``prevs`` that has one there);
+    {} without any.  The dynamics about the fixed anchors differ a little; the solver corrects
+    that from a start already at p0 and at the target."""
     from .dataset import load_warm_starts
 
-    if prev is None or idx_pos is None:
+    if not prevs or idx_pos is None:
         return {}
-    ncfg, _ = node_config(gcfg, points[prev])
     lat = gcfg.sweep.grid
-    folder = out / node_dir_name(lat.y_m[prev[0]], lat.z_m[prev[1]])
-    sols = load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
-    d = np.asarray(points[key], float) - np.asarray(points[prev], float)
     by_yz = {(_round_key(p[1]), _round_key(p[2])): point_key(*p) for p in points.values() if np.all(np.isfinite(p))}
     out_seeds = {}
-    for t, (w, lam_x, lam_g) in sols.items():
-        target = by_yz.get((_round_key(t[1] + d[1]), _round_key(t[2] + d[2])))
-        if target is None or len(w) <= int(idx_pos.max()):
-            continue
-        w2 = np.array(w, float)
-        w2[idx_pos] += np.tile(d, len(idx_pos) // 3)
-        out_seeds[target] = (w2, lam_x, lam_g)
+    for prev in prevs:
+        ncfg, _ = node_config(gcfg, points[prev])
+        folder = out / node_dir_name(lat.y_m[prev[0]], lat.z_m[prev[1]])
+        sols = load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
+        d = np.asarray(points[key], float) - np.asarray(points[prev], float)
+        for t, (w, lam_x, lam_g) in sols.items():
+            target = by_yz.get((_round_key(t[1] + d[1]), _round_key(t[2] + d[2])))
+            if target is None or target in out_seeds or len(w) <= int(idx_pos.max()):
+                continue
+            w2 = np.array(w, float)
+            w2[idx_pos] += np.tile(d, len(idx_pos) // 3)
+            out_seeds[target] = (w2, lam_x, lam_g)
     return out_seeds
 
 
@@ -326,10 +411,12 @@ def _moved(seeds, t):
     return ChainState(sol=seeds[t], reached=True, sol_at=t) if t in seeds else None
 
 
-def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now) -> bool:
-    """Rounds of growing outward from lift-off node ``key`` until no new target is reachable;
-    updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this run: none twice)
-    in place.  True when anything was planned."""
+def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now,
+                 firsts=()) -> bool:
+    """Rounds of growing outward from lift-off node ``key`` until no new target is reachable,
+    the first one with the targets ``firsts`` too (the neighbouring lift-off nodes' regions, or
+    the probe's); updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this
+    run: none twice) in place.  True when anything was planned."""
     from ..status import REACHABLE, RETRIED_ON_RESUME
     from .dispatch import RowBuffer, Task, plan_tasks
     from .grow import _neighbour_state
@@ -338,13 +425,13 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
     ny, nz = len(ncfg.sweep.grid.y_m), len(ncfg.sweep.grid.z_m)
     index = {v: k for k, v in at.items()}
     anything = False
-    first = not tried_now
+    first = True
     while True:
         sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
         new = []
-        if first:  # the region of the neighbouring lift-off node first, each from its plan there
-            for t in sorted(seeds):
-                if t in admissible and (t not in status or status[t] in RETRIED_ON_RESUME):
+        if first:  # the regions of the neighbouring lift-off nodes first, each from its plan there
+            for t in sorted(firsts):
+                if t in admissible and t not in tried_now and (t not in status or status[t] in RETRIED_ON_RESUME):
                     tried_now.add(t)
                     new.append(t)
             first = False
