@@ -520,6 +520,28 @@ def test_a_background_compile_is_loaded_by_the_next_task(tmp_path, monkeypatch):
         assert again.iterations == first.iterations and np.array_equal(again.fr_N, first.fr_N)
 
 
+def test_compiles_asked_for_in_a_deferred_block_start_at_its_end_once_each(tmp_path, monkeypatch):
+    """compiled.deferred() (what `clio-reach solve` plans in): a missing library asked for in the
+    block is not started beside the plan but at the block's end, in a detached process holding
+    its lock, once however many planners asked for it; outside the block it starts at once."""
+    from clio_reach.jump import compiled
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
+    _, ccfg = _configs()
+    started = []
+    with monkeypatch.context() as m:
+        m.setattr(compiled, "_foreground", False)
+        m.setattr(compiled, "in_background", lambda job, keep_fd=None: started.append(keep_fd) or True)
+        with compiled.deferred():
+            for _ in range(2):   # two planners of the same NLP
+                make_planner(ccfg).solver.solver(False)
+            assert started == []
+        assert len(started) == 1 and started[0] is not None   # the lock handed to the process
+        make_planner(dataclasses.replace(ccfg, ocp=dataclasses.replace(ccfg.ocp, n_intervals=5))).solver.solver(False)
+        assert len(started) == 2   # outside the block: at once
+    assert not list(tmp_path.glob("*.so"))
+
+
 def test_a_sweep_client_has_its_nlps_compiled_by_a_detached_process(tmp_path, monkeypatch):
     """Outside the foreground, compile_nlps returns at once (the workers start interpreted) and a
     detached process compiles the sweep's NLPs into the cache, each library verified."""

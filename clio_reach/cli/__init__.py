@@ -309,15 +309,18 @@ def solve(config_path, target, experiment, mu, p0, as_json, plot_file, replay_ga
         from ..config import solve_patch
 
         patch = solve_patch(cfg, target, patch_m, foot_tol_m)
-    plan = solve_target(cfg, p0, list(target), mu, patch, results, verbose, "--results")
-    d = plan.as_dict()
-    if replay_gaussian and plan.replay is not None:
-        from ..jump.simulate import replay_plan
+    from ..jump.compiled import deferred
 
-        rg = replay_plan(d, cfg.scene, cfg.robot, plan.thresholds_m, impulse_model="gaussian")
-        d["gaussian_replay_error_m"] = rg.final_error_m
-    # the plan first: a figure that cannot be written must not lose it
-    click.echo(json.dumps(d) if as_json else format_plan_table(d, plan.verified, cfg.checks.verify_tol_m))
+    with deferred():   # the NLPs' compiles start once the plan is printed, not beside its solves
+        plan = solve_target(cfg, p0, list(target), mu, patch, results, verbose, "--results")
+        d = plan.as_dict()
+        if replay_gaussian and plan.replay is not None:
+            from ..jump.simulate import replay_plan
+
+            rg = replay_plan(d, cfg.scene, cfg.robot, plan.thresholds_m, impulse_model="gaussian")
+            d["gaussian_replay_error_m"] = rg.final_error_m
+        # the plan first: a figure that cannot be written must not lose it
+        click.echo(json.dumps(d) if as_json else format_plan_table(d, plan.verified, cfg.checks.verify_tol_m))
     if plot_file:
         from ..report.plots import plot_jump, save_figure
 

@@ -99,6 +99,7 @@ CACHE_ENV = "CLIO_REACH_CACHE"
 NO_COMPILE_ENV = "CLIO_REACH_NO_COMPILE"   # "1": compile nothing (CI, the test suite); cached ones load
 _foreground = False   # compile in this process (clio-reach compile), not in the background
 _batch: dict | None = None   # parallel_builds(): its compilers, and its builds (library path -> future)
+_deferred: list | None = None   # deferred(): (library, start) of each background compile asked for in its block
 
 
 def cache_dir() -> Path:
@@ -150,6 +151,22 @@ def foreground():
         yield
     finally:
         _foreground = before
+
+
+@contextlib.contextmanager
+def deferred():
+    """Background compiles asked for in the block start at its end, not beside it: a ``solve``
+    plans interpreted at full speed (two detached compiles beside it took ~0.2 s of its 0.55 s,
+    a quiet machine) and leaves its compiles to run after it.  Each starts as outside the block
+    (its lock, then the detached process: :func:`_compile`); one asked for twice starts once."""
+    global _deferred
+    outer, _deferred = _deferred, []
+    try:
+        yield
+    finally:
+        starts, _deferred = _deferred, outer
+        for _, start in starts:
+            start()
 
 
 @contextlib.contextmanager
@@ -429,9 +446,8 @@ def _compile(so: Path, functions, what: str) -> Path | None:
 
     The background process is a fork of this one (:func:`in_background`): it derives the functions
     (``functions`` a callable), generates their C and compiles it, while this process goes on at
-    once (generating the C of a fatrop NLP takes ~0.75 s, a third of a first ``solve``)."""
-    import fcntl
-
+    once (generating the C of a fatrop NLP takes ~0.75 s, a third of a first ``solve``); inside
+    :func:`deferred`, at the block's end."""
     if not may_compile():
         return None
     cc = working_compiler()
@@ -450,12 +466,27 @@ def _compile(so: Path, functions, what: str) -> Path | None:
             _batch["builds"][str(so)] = _batch["libraries"].submit(build, tmp, str(so), cc, compilers=compilers)
             return None
         return build(tmp, str(so), cc)
+    if _deferred is not None:   # deferred(): started at the block's end
+        if all(key != str(so) for key, _ in _deferred):
+            _deferred.append((str(so), lambda: _start_background(so, functions, what, folder, cc)))
+        return None
+    _start_background(so, functions, what, folder, cc)
+    return None
+
+
+def _start_background(so: Path, functions, what: str, folder: Path, cc) -> None:
+    """The compile of :func:`_compile` started in a detached process holding the library's lock
+    (nothing when another process holds it: this one goes on interpreted)."""
+    import fcntl
+
+    if library_ready(so):
+        return
     lock = open(folder / f"{so.name}.lock", "w")  # noqa: SIM115 - handed to the background process
     try:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:   # another process at it: go on interpreted
         lock.close()
-        return None
+        return
     try:
         fd = lock.fileno()
         # one compiler: the run goes on beside it (a second one would take a core from it)
@@ -464,7 +495,6 @@ def _compile(so: Path, functions, what: str) -> Path | None:
                            what, folder)
     finally:
         lock.close()   # the background process holds the lock now (the same open file)
-    return None
 
 
 def _generate(folder: Path, functions) -> str:
