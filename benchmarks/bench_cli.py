@@ -1,13 +1,15 @@
-"""Command-line start-up benchmark (issue 16: `clio-reach solve` <= 0.5 s, `--help` <= 0.3 s).
+"""Command-line start-up benchmark (issue 32: `clio-reach solve` <= 0.8 s with an empty NLP
+cache, <= 0.4 s with it filled; `--help` <= 0.3 s).
 
 Times whole processes, as a user sees them: ``clio-reach --help`` and ``clio-reach solve`` of the
 12 m jump (configs/experiments.toml, target (3, 3, -20) m), each run ``--repeats`` times; wall
 and CPU time (user + sys of the child) per run, the median of each.  With ``--against DIR`` (a
 git worktree of the baseline commit, e.g. 3e9ce64) the same commands of that checkout run
 interleaved with this tree's in the same run, and the table gives the ratio.  Every process
-gets ``$CLIO_REACH_CACHE``: an empty folder (nothing compiled: the first ``solve`` on a fresh
-machine), and for this tree also one that ``clio-reach compile --target`` filled before the
-timings (``solve``, compiled NLP cached; its compile time is printed).
+gets ``$CLIO_REACH_CACHE``: an empty folder, a new one at every run (nothing compiled: the first
+``solve`` on a fresh machine; the next run waits until the compiles it left have ended), and for
+this tree also one that ``clio-reach compile --target`` filled before the timings (``solve``,
+compiled NLP cached; its compile time is printed).
 
 Then, for this tree only:
 - where a fresh ``solve`` process spends its time, phase by phase (imports, config and NLP
@@ -63,6 +65,24 @@ def _run(argv, src: Path, cache: Path) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+def _wait_compiles(cache: Path) -> None:
+    """Wait until no detached compile holds a lock in ``cache`` (a first ``solve`` leaves its
+    compiles running after it returns; the next run must not share the cores with them)."""
+    import fcntl
+
+    while True:
+        busy = False
+        for lock in cache.glob("*.lock"):
+            with open(lock, "w") as f:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    busy = True
+        if not busy:
+            return
+        time.sleep(0.5)
+
+
 SOLVE = [sys.executable, "-c", MAIN, "solve", "--config", CONFIG, "--target", *TARGET]
 # command -> (argv, NLP cache: "empty" or "compiled", this tree only?)
 COMMANDS = {
@@ -70,8 +90,8 @@ COMMANDS = {
     "clio-reach solve (12 m jump)": (SOLVE, "empty", False),
     "clio-reach solve (12 m jump), after clio-reach compile": (SOLVE, "compiled", True),
 }
-GOALS_S = {"clio-reach --help": 0.3, "clio-reach solve (12 m jump)": 0.5,
-           "clio-reach solve (12 m jump), after clio-reach compile": 0.5}
+GOALS_S = {"clio-reach --help": 0.3, "clio-reach solve (12 m jump)": 0.8,   # issue 32's
+           "clio-reach solve (12 m jump), after clio-reach compile": 0.4}
 
 
 def bench_commands(trees: dict, repeats: int):
@@ -89,10 +109,15 @@ def bench_commands(trees: dict, repeats: int):
         jobs = [(cmd, name) for cmd, (_, _, ours_only) in COMMANDS.items()
                 for name in (list(trees)[:1] if ours_only else trees)]
         runs = {job: [] for job in jobs}
-        for _ in range(repeats):
+        for i in range(repeats):
             for cmd, name in jobs:   # interleaved: the same load for both trees
                 argv, cache, _ = COMMANDS[cmd]
-                runs[(cmd, name)].append(_run(argv, trees[name], caches[cache]))
+                folder = caches[cache]
+                if cache == "empty":   # empty at every run (a first solve on a fresh machine)
+                    folder = Path(tmp) / f"empty-{name}-{cmd[:14].replace(' ', '')}-{i}"
+                    folder.mkdir()
+                runs[(cmd, name)].append(_run(argv, trees[name], folder))
+                _wait_compiles(folder)
     print(f"\n## Whole processes, median of {repeats} (interleaved)\n")
     print("| command | code | wall [s] | CPU [s] | goal (wall) |")
     print("|---|---|---|---|---|")
