@@ -99,7 +99,7 @@ CACHE_ENV = "CLIO_REACH_CACHE"
 NO_COMPILE_ENV = "CLIO_REACH_NO_COMPILE"   # "1": compile nothing (CI, the test suite); cached ones load
 _foreground = False   # compile in this process (clio-reach compile), not in the background
 _batch: dict | None = None   # parallel_builds(): its compilers, and its builds (library path -> future)
-_deferred: list | None = None   # deferred(): (library, start) of each background compile asked for in its block
+_deferred: dict | None = None   # deferred(): library path -> the start of its background compile, asked for in its block
 
 
 def cache_dir() -> Path:
@@ -160,12 +160,12 @@ def deferred():
     a quiet machine) and leaves its compiles to run after it.  Each starts as outside the block
     (its lock, then the detached process: :func:`_compile`); one asked for twice starts once."""
     global _deferred
-    outer, _deferred = _deferred, []
+    outer, _deferred = _deferred, {}
     try:
         yield
     finally:
         starts, _deferred = _deferred, outer
-        for _, start in starts:
+        for start in starts.values():
             start()
 
 
@@ -466,9 +466,8 @@ def _compile(so: Path, functions, what: str) -> Path | None:
             _batch["builds"][str(so)] = _batch["libraries"].submit(build, tmp, str(so), cc, compilers=compilers)
             return None
         return build(tmp, str(so), cc)
-    if _deferred is not None:   # deferred(): started at the block's end
-        if all(key != str(so) for key, _ in _deferred):
-            _deferred.append((str(so), lambda: _start_background(so, functions, what, folder, cc)))
+    if _deferred is not None:   # deferred(): started at the block's end, once
+        _deferred.setdefault(str(so), lambda: _start_background(so, functions, what, folder, cc))
         return None
     _start_background(so, functions, what, folder, cc)
     return None

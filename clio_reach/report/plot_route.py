@@ -154,12 +154,17 @@ CBAR_SHARE = 0.035            # the colour bar's width, a share of the front vie
 MAX_HEIGHT_IN = 7.0           # the tallest figure [in]
 
 
+def _z_top(zs, dz, anchors) -> float:
+    """The figure's top Z [m]: a step above the lattice, half a metre above the highest anchor."""
+    return max([zs.max() + dz] + [a[2] + 0.5 for a in anchors])
+
+
 def _front_size(ys, zs, dy, dz, anchors, side_w_m: float = 0.0):
     """(width [in], height [in], the top Z [m]) of the figure; with a side view ``side_w_m`` [m]
     wide (0: none) the height that makes both equal-aspect views, metre for metre, fill the
     page's width, or for a tall lattice the width that makes them fill MAX_HEIGHT_IN (the views
     and the colour bar between them then leave no empty gap)."""
-    z_top = max([zs.max() + dz] + [a[2] + 0.5 for a in anchors])
+    z_top = _z_top(zs, dz, anchors)
     if side_w_m <= 0.0:
         span_y = np.ptp(ys) + dy
         height = min(max(COLUMN_WIDTH_IN * 1.3 * (z_top - zs.min() + dz) / max(span_y, 1e-9) * 0.8, 2.2), 7.0)
@@ -190,8 +195,7 @@ def plot_route(jump_map, route=None, anchors=(), params=None, regions=((), ()), 
     side = bool(paths) and "x_m" in nodes
     cax = None
     if side:   # the columns as wide as their equal-aspect views (metre for metre): no empty gap
-        z_top = max([zs.max() + dz] + [a[2] + 0.5 for a in anchors])
-        z_lim = (zs.min() - dz, z_top)
+        z_lim = (zs.min() - dz, _z_top(zs, dz, anchors))
         profile = wall_profile(scene, ys, *z_lim)
         x_lo, x_hi = side_xlim(nodes, paths, profile)
         width, height, z_top = _front_size(ys, zs, dy, dz, anchors, x_hi - x_lo)

@@ -216,13 +216,13 @@ def run_chain(cfg_text: str, cfg_name: str, mu: float, targets, seeds,
     cfg, fine, screen = _planners(cfg_text, cfg_name, ipopt_only)
     p0 = np.asarray(cfg.p0_m if p0_m is None else p0_m, float)
     state = state or ChainState()
+    rules = target_rules(cfg, graph_edge=p0_m is not None)
     out = []
     for pf, seed in zip(targets, seeds):
         if seed is not None and (len(seed[0]) != fine.solver.tr.n_w
                                  or (seed[2] is not None and len(seed[2]) != fine.solver.tr.n_g)):
             seed = None  # a study value's plan of another NLP (another N or number of ropes)
-        r = plan_target(cfg, fine, screen, p0, pf, mu, state, _tuple(seed), "chain",
-                        target_rules(cfg, graph_edge=p0_m is not None))
+        r = plan_target(cfg, fine, screen, p0, pf, mu, state, _tuple(seed), "chain", rules)
         out.append((r.row, r.solution))
         state = state.after(r.outcome)
     return out, state
