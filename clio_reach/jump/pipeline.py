@@ -130,8 +130,13 @@ class Strategy:
 
 
 GRAPH_HARD_COLD_BAND_M = 0.6   # the band [m] of Strategy.hard_cold_band_m on a jump graph's edges
-HARD_COLD_MAX_ITER = 150       # IPOPT's cap on each of those hard cold starts (the rock's case: 253
-#                                iterations over the 3 it needed)
+HARD_COLD_MAX_ITER = 150       # IPOPT's cap on each of those hard cold starts
+# the cold starts (Planner.cold_starts' names) those hard solves start from, after the warm
+# ones: measured with every start tried, on the pillar graph (configs/routes-paper.toml: 17 edges
+# in the band, none verified) and the rock sub-lattice (Y -4...-1, Z -9...-6: 20 in the band, 17
+# verified, 11 from "wind_in", 6 from the chain's plan), the pendulum guesses verified none and
+# took 58 % of the band's 78 s of CPU
+HARD_COLD_STARTS = ("wind_in", "wind_in_long")
 
 
 @dataclass(frozen=True)
@@ -492,17 +497,20 @@ def _hard_starts(run: _Run, fine_from, warm: ChainState, seed, label) -> Plan | 
     """Step 4: the hard terminal constraint from the screened plan first (measured: it converges
     in ~17 iterations), then the neighbours' plans, then the cold starts; the best plan.
     ``fine_from`` None: no screened plan reaches the target (``Strategy.hard_cold_band_m``): then
-    every solve is IPOPT's (measured on the rock wall's graph, (-4, -8) -> (-1, -6) m: fatrop's
-    hard cold starts fail there, IPOPT's verify the jump in 3 solves)."""
+    the warm starts and the cold starts of :data:`HARD_COLD_STARTS`, each solved by IPOPT
+    (measured on the rock wall's graph, (-4, -8) -> (-1, -6) m: fatrop's hard cold starts fail
+    there, IPOPT's verify the jump from the wind-in guess)."""
     fine = run.fine
-    fstarts = [(fine_from[0], lambda: fine_from[1])] if fine_from is not None else []
-    kw = {} if fine_from is not None else {"ipopt": True, "max_iter": HARD_COLD_MAX_ITER}
+    band = fine_from is None
+    fstarts = [] if band else [(fine_from[0], lambda: fine_from[1])]
+    kw = {"ipopt": True, "max_iter": HARD_COLD_MAX_ITER} if band else {}
     if seed is not None:
         fstarts.append(("mu_seed", lambda: seed))
     if warm.sol is not None:
         fstarts.append((label, lambda: warm.sol))
     for name, make in fine.cold_starts(run.p0, run.pf, run.frame, run.mu):
-        fstarts.append((name, lambda make=make: (make(), None, None)))
+        if not band or name in HARD_COLD_STARTS:
+            fstarts.append((name, lambda make=make: (make(), None, None)))
     best, n_unverified = None, 0
     for name, make in fstarts:
         if run.out_of_time():
