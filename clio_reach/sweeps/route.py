@@ -30,9 +30,12 @@ When no route reaches the goal (within K jumps): :attr:`Route.found` is False an
 
 from __future__ import annotations
 
+import copy
 import heapq
 import math
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -133,7 +136,38 @@ def _graph_mu(meta_mus, mu, fieldname="--mu") -> float:
 def graph_edges(path, mu=None):
     """(meta, mu, edges DataFrame) of the graph in ``path``: its verified edges at ``mu`` (default:
     its only mu), each with the lift-off node ``i`` and the landing node ``j`` (flat indices, Z
-    outer, Y inner)."""
+    outer, Y inner).  Kept for the next call while no file of the folder changes (its names,
+    sizes and modification times, :func:`_folder_stamp`): a notebook's or a test's many routes
+    over one graph read its node datasets once (25 ms a read for a 9-node graph), and a graph
+    that was built further or edited is read again."""
+    key = (str(Path(path).resolve()), mu, _folder_stamp(path))
+    hit = _EDGES.get(key)
+    if hit is None:
+        hit = _read_edges(path, mu)
+        _EDGES.clear()  # one graph at a time: a study of routes reads one folder over and over
+        _EDGES[key] = hit
+    meta, got_mu, df = hit
+    return copy.deepcopy(meta), got_mu, df.copy()
+
+
+_EDGES: dict = {}
+
+
+def _folder_stamp(path) -> tuple:
+    """(relative name, size [bytes], mtime [ns]) of every file under ``path``, sorted."""
+    root = Path(path)
+    out = []
+    for dirpath, _, files in os.walk(root):
+        for f in files:
+            try:
+                st = os.stat(os.path.join(dirpath, f))
+            except OSError:
+                continue
+            out.append((os.path.relpath(os.path.join(dirpath, f), root), st.st_size, st.st_mtime_ns))
+    return tuple(sorted(out))
+
+
+def _read_edges(path, mu):
     from .graph import load_graph, read_graph_meta
 
     meta = read_graph_meta(path)
