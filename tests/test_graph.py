@@ -220,6 +220,33 @@ def test_a_forbidden_patch_is_never_a_landing(tiny_graph, tmp_path):
         clio_reach.route(copy, banned, (0.0, -8.0))
 
 
+def test_a_graph_edited_in_place_is_read_again_by_the_next_route(tiny_graph, tmp_path):
+    """route() keeps a graph's edges while no file of its folder changes: a patch forbidden in
+    the folder's own graph.json, after a route through it, is never the next route's landing."""
+    import json
+    import shutil
+
+    import clio_reach
+    from clio_reach.sweeps.graph import GRAPH_FILE
+
+    cfg, out, _ = tiny_graph
+    copy = tmp_path / "g"
+    shutil.copytree(out, copy)
+    nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
+    via = [(a, b, r) for a in nodes for b in nodes if a != b
+           for r in [clio_reach.route(copy, a, b)] if len(r.jumps) > 1]
+    assert via, "no route of two jumps or more in the tiny graph"
+    a, b, r = via[0]
+    banned = tuple(r.jumps[0]["to_m"])
+    meta = json.loads((copy / GRAPH_FILE).read_text())
+    for n in meta["nodes"]:
+        if (n["y_m"], n["z_m"]) == banned:
+            n["forbidden"], n["cost"] = True, None
+    (copy / GRAPH_FILE).write_text(json.dumps(meta, indent=1))   # another size: another stamp
+    again = clio_reach.route(copy, a, b)
+    assert all(tuple(j["to_m"]) != banned for j in again.jumps)
+
+
 def test_max_jumps_caps_the_route(tiny_graph):
     import clio_reach
 
