@@ -57,7 +57,83 @@ def _held_run(tmp_path, phase, fault="", sweep="", ocp=""):
     return proc, cmd, out
 
 
-def test_a_worker_stopped_past_its_time_limit_during_a_refinement_is_ended_by_the_client(tmp_path):
+# The runs whose tests wait out a time limit or a grace (a stopped worker's task budget, a dead
+# sender's grace), started by :func:`waiting_runs` one after the other, each once its moment has
+# come (its worker stopped, its sender dead), so that their waits overlap instead of following
+# each other; each test then checks its run's end.  The limits, budgets and graces are those the
+# tests had one by one; nothing asserts how long anything took.
+LIMITS = {"sweep": "target_time_limit_s = 4.0", "ocp": "max_wall_time_s = 2.0"}
+WAITING = "waits"  # their xdist group (make test: --dist loadgroup): one worker starts them all
+
+
+class Started:
+    """A run started by :func:`waiting_runs`: its process, command, out folder and tmp folder,
+    the worker holding its target (or None) and the workers stopped."""
+
+    def __init__(self, proc, cmd, out, tmp, holder=None, stopped=()):
+        self.proc, self.cmd, self.out, self.tmp = proc, cmd, out, tmp
+        self.holder, self.stopped = holder, list(stopped)
+
+
+def _start_stopped_holder(tmp, phase) -> Started:
+    """The run of PHASES[phase] with its held target's holder stopped (SIGSTOP)."""
+    proc, cmd, out, holder = _marked_run(tmp, phase, **LIMITS)
+    os.kill(holder, signal.SIGSTOP)
+    return Started(proc, cmd, out, tmp, holder, [holder])
+
+
+def _start_stopped_refinement(tmp) -> Started:
+    """The refinement run with its workers stopped once a midpoint is stored, one of them
+    holding a midpoint for ever (the `hang` fault)."""
+    held = PHASES["refine"][4]
+    proc, cmd, out = _held_run(tmp, "refine", fault=f"hang@any:{held}", **LIMITS)
+    stopped = _loky_workers(proc.pid)
+    for w in stopped:
+        os.kill(w, signal.SIGSTOP)
+    return Started(proc, cmd, out, tmp, None, stopped)
+
+
+def _start_dying_sender(tmp, phase) -> Started:
+    """The run of PHASES[phase] whose first task holding its target dies while it sends its
+    result (`die-sending-once`), returned once that worker has died (its marker is written)."""
+    from clio_reach.sweeps.workers import FAULT_DIR_ENV
+
+    from .test_faults import FAULT_ENV, start
+
+    more, x, y, opts, held, _, _ = PHASES[phase]
+    cfg = tmp / f"{phase}.toml"
+    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp="", sweep=""))
+    out, marks = tmp / "out", tmp / "marks"
+    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
+    proc = start(cmd, env={FAULT_ENV: f"die-sending-once@any:{held}", FAULT_DIR_ENV: str(marks)})
+    deadline = time.monotonic() + 180
+    while not (marks.is_dir() and list(marks.glob("die-sending-once_*"))) and proc.poll() is None:
+        assert time.monotonic() < deadline, f"no worker died sending {held} within 180 s"
+        time.sleep(0.1)
+    return Started(proc, cmd, out, tmp)
+
+
+@pytest.fixture(scope="module")
+def waiting_runs(tmp_path_factory):
+    """{name: Started} of the runs the tests below wait for, started in turn, the longest waits
+    first (a stopped holder's: two budgets plus graces, 11.5 s each), each as soon as the one
+    before reached its moment.  Every run still going at the end is killed with its process
+    group."""
+    starts = [*((f"stopped-{ph}", lambda t, ph=ph: _start_stopped_holder(t, ph)) for ph in PHASES),
+              ("stopped-refinement", _start_stopped_refinement),
+              *((f"sending-{ph}", lambda t, ph=ph: _start_dying_sender(t, ph)) for ph in PHASES)]
+    runs: dict = {}
+    try:
+        for name, begin in starts:
+            runs[name] = begin(tmp_path_factory.mktemp(name))
+        yield runs
+    finally:
+        for run in runs.values():
+            _end(run.proc)
+
+
+@pytest.mark.xdist_group(WAITING)
+def test_a_worker_stopped_past_its_time_limit_during_a_refinement_is_ended_by_the_client(waiting_runs):
     """SIGSTOP of the workers while one holds a midpoint for ever (the `hang` fault: its own hard
     deadline cannot fire in a stopped process): the client's watchdog kills them at the task's
     budget plus its grace, the midpoint planned again hangs again and ends at its own deadline,
@@ -66,15 +142,12 @@ def test_a_worker_stopped_past_its_time_limit_during_a_refinement_is_ended_by_th
     target and 2 s per solve, >10x a healthy solve of this config (~0.1-0.3 s)."""
     from clio_reach.sweeps.store import load_results
 
+    run = waiting_runs["stopped-refinement"]
+    proc, cmd, out, stopped = run.proc, run.cmd, run.out, run.stopped
     held = PHASES["refine"][4]
-    proc, cmd, out = _held_run(tmp_path, "refine", fault=f"hang@any:{held}",
-                               sweep="target_time_limit_s = 4.0", ocp="max_wall_time_s = 2.0")
     try:
-        stopped = _loky_workers(proc.pid)
         assert stopped
-        for w in stopped:
-            os.kill(w, signal.SIGSTOP)
-        _, err = proc.communicate(timeout=300)
+        _, err = proc.communicate(timeout=220)
         assert proc.returncode == 0, err
         assert "Traceback" not in err
         assert not any(_alive_pid(w) for w in stopped)
@@ -138,8 +211,9 @@ def test_sigkill_of_one_worker_during_grow_refine_or_study_replans_its_targets(t
     assert _run_again(cmd, out, phase) == first
 
 
+@pytest.mark.xdist_group(WAITING)
 @pytest.mark.parametrize("phase", list(PHASES))
-def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(tmp_path, phase):
+def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(waiting_runs, phase):
     """The cause of a grow run with one worker SIGKILLed that hung for good (seen once): a worker
     killed while it writes its result leaves half a message in loky's result pipe and its write
     lock taken; loky's manager thread then waits for the rest for ever, so no task in flight ever
@@ -148,16 +222,8 @@ def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(t
     certain (the first task holding the target dies so): the client sees the dead worker that the
     pool did not notice, unblocks it, re-runs the tasks in flight, and the run ends with exit 0,
     every target planned, none lost; the same command again changes no row."""
-    from clio_reach.sweeps.workers import FAULT_DIR_ENV
-
-    from .test_faults import FAULT_ENV, start
-
-    more, x, y, opts, held, _, _ = PHASES[phase]
-    cfg = tmp_path / f"{phase}.toml"
-    cfg.write_text(RUNS.format(name=phase, extra=more, x=x, y=y, ocp="", sweep=""))
-    out = tmp_path / "out"
-    cmd = CLI + ["sweep", "--config", str(cfg), "--out", str(out), "--jobs", "2", "--no-progress", *opts]
-    proc = start(cmd, env={FAULT_ENV: f"die-sending-once@any:{held}", FAULT_DIR_ENV: str(tmp_path / "marks")})
+    run = waiting_runs[f"sending-{phase}"]
+    proc, cmd, out = run.proc, run.cmd, run.out
     try:
         _, err = proc.communicate(timeout=200)
         assert proc.returncode == 0, err
@@ -165,13 +231,14 @@ def test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends(t
         assert "died while sending its result" in err
     finally:
         _end(proc)
-    assert list((tmp_path / "marks").glob("die-sending-once_*"))
+    assert list((run.tmp / "marks").glob("die-sending-once_*"))
     first = _complete(out, phase)
     assert _run_again(cmd, out, phase) == first
 
 
+@pytest.mark.xdist_group(WAITING)
 @pytest.mark.parametrize("phase", list(PHASES))
-def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored_as_timeout(tmp_path, phase):
+def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored_as_timeout(waiting_runs, phase):
     """SIGSTOP of the worker holding a target of the grow round, of the refinement or of the
     study's first value (`hang-once@any`: its chain task, then its hole-filling task each hang
     once): a stopped process cannot fire its own hard deadline, so the client's watchdog kills
@@ -185,10 +252,9 @@ def test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored
     how long anything took."""
     from clio_reach.sweeps.store import load_results
 
-    proc, cmd, out, holder = _marked_run(tmp_path, phase, sweep="target_time_limit_s = 4.0",
-                                         ocp="max_wall_time_s = 2.0")
+    run = waiting_runs[f"stopped-{phase}"]
+    proc, cmd, out, holder = run.proc, run.cmd, run.out, run.holder
     try:
-        os.kill(holder, signal.SIGSTOP)
         _, err = proc.communicate(timeout=220)
         assert proc.returncode == 0, err
         assert "Traceback" not in err
