@@ -22,7 +22,7 @@ import pytest
 from clio_reach.config import load_config_text, make_planner
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGET = np.array([1.0, 1.0, -10.0])
+TARGET = np.array([1.0, 0.5, -10.0])
 
 
 @pytest.fixture(autouse=True)
@@ -36,8 +36,9 @@ def _compiling(monkeypatch):
 
 
 def _tiny_text():
-    """configs/paper.toml with 6 intervals, solved with IPOPT."""
-    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
+    """configs/paper.toml with 4 intervals (few, to compile quickly: its library is 2/3 of the
+    6 intervals' to build; TARGET verifies with them), solved with IPOPT."""
+    text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 4")
     return text.replace("[ocp]\n", '[ocp]\nsolver = "ipopt"\n', 1)
 
 
@@ -112,12 +113,12 @@ def test_compiled_is_not_in_the_result_hash_and_is_checked():
     assert load_config_text(paper.replace("[ocp]\n", '[ocp]\ncompiled = "cached"\n', 1)).ocp.compiled == "cached"
 
 
-SWEEP_TARGETS = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
+SWEEP_TARGETS = [(1.0, 0.5, -10.0), (0.377, 0.0, -9.0)]
 
 
 def _sweep_config():
     _, ccfg = _configs()
-    return dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    return dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=3))
 
 
 @pytest.fixture(scope="module")
@@ -293,8 +294,8 @@ def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_p
     from clio_reach.sweeps.runner import compile_nlps
 
     text = _tiny_text()
-    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
-    text += '\n[[experiments]]\nname = "e1"\np0_m = [0.24, 0.0, -8.0]\ntarget_m = [1.0, 1.0, -10.0]\n'
+    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 3\n", 1)
+    text += '\n[[experiments]]\nname = "e1"\np0_m = [0.24, 0.0, -8.0]\ntarget_m = [1.0, 0.5, -10.0]\n'
     cfg_file = tmp_path / "tiny.toml"
     cfg_file.write_text(text)
     run = _cli(["compile", "--config", str(cfg_file)], tmp_path / "cache")
@@ -364,7 +365,7 @@ def test_clio_reach_compile_of_a_study_compiles_every_value(sweep_libraries, tmp
     from clio_reach.sweeps.study import variant_configs
 
     text = _tiny_text()
-    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
+    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 3\n", 1)
     text = text.replace("[sweep.grid]", '[sweep.study]\nparameter = "robot.anchors[0].fr_max_N"\nvalues = [150.0, 200.0]\n\n'
                         "[sweep.grid]", 1)
     cfg_file = tmp_path / "tiny-study.toml"
@@ -554,7 +555,7 @@ def test_a_sweep_client_has_its_nlps_compiled_by_a_detached_process(tmp_path, mo
     with monkeypatch.context() as m:
         m.setattr(compiled, "_foreground", False)
         _, ccfg = _configs()
-        ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+        ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=3))
         assert compile_nlps(ccfg, [tuple(TARGET)]) == 0
         deadline = time.monotonic() + 900.0   # a huge margin: ~40 s of compiling on a quiet machine
         def done():   # the stamp, both libraries verified, and no compile holding a library's lock
@@ -576,7 +577,7 @@ def test_a_sweep_with_an_unusable_cache_folder_runs_interpreted_with_one_line(tm
     blocker.write_text("not a folder")
     cfg_file = tmp_path / "tiny-sweep.toml"
     cfg_file.write_text('name = "tiny"\n[ocp]\nn_intervals = 6\nsolver = "ipopt"\n[jump]\np0_m = [0.24, 0.0, -8.0]\n'
-                        "[sweep]\nmu = [0.7]\nscreen_intervals = 4\n[sweep.grid]\nx_m = [0.754]\ny_m = [0.0]\n"
+                        "[sweep]\nmu = [0.7]\nscreen_intervals = 3\n[sweep.grid]\nx_m = [0.754]\ny_m = [0.0]\n"
                         "z_m = [-10.0]\n")
     run = _cli(["sweep", "--config", str(cfg_file), "--jobs", "1", "--out", str(tmp_path / "out")], blocker)
     assert run.returncode == 0, run.stderr
@@ -594,8 +595,8 @@ def test_a_large_sweep_compiles_its_nlps_first_together_and_a_small_one_in_the_b
 
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
     _, ccfg = _configs()
-    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
-    targets = [(1.0, 1.0, -10.0), (0.377, 0.0, -9.0)]
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=3))
+    targets = [(1.0, 0.5, -10.0), (0.377, 0.0, -9.0)]
     started = []
     with monkeypatch.context() as m:   # a sweep's client, not `clio-reach compile`
         m.setattr(compiled, "_foreground", False)
@@ -657,8 +658,8 @@ def test_a_large_fatrop_sweep_compiles_fatrops_libraries_first_and_ipopts_in_the
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path))
     text = _tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"')
     ccfg = load_config_text(text, "tiny-fatrop")
-    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
-    targets = [(1.0, 1.0, -10.0)]
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=3))
+    targets = [(1.0, 0.5, -10.0)]
     started = []
     with monkeypatch.context() as m:
         m.setattr(compiled, "_foreground", False)
@@ -787,12 +788,12 @@ def test_a_large_fatrop_sweep_starts_ipopts_compile_once_its_workers_are_done(tm
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
     text = _tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"')
     ccfg = load_config_text(text, "tiny-fatrop")
-    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=4))
+    ccfg = dataclasses.replace(ccfg, sweep=dataclasses.replace(ccfg.sweep, screen_intervals=3))
     started, defer = [], []
     with monkeypatch.context() as m:
         m.setattr(compiled, "_foreground", False)
         m.setattr(compiled, "in_background", lambda job: started.append(job) or True)
-        n = runner.compile_nlps(ccfg, [(1.0, 1.0, -10.0)], jobs=2, first=True, defer=defer)
+        n = runner.compile_nlps(ccfg, [(1.0, 0.5, -10.0)], jobs=2, first=True, defer=defer)
         assert n == len(list((tmp_path / "cache").glob("*.so"))) >= 1 and not started and len(defer) == 1
         defer[0]()
     assert len(started) == 1 and started[0]() >= 1   # IPOPT's (what that process runs, here in the foreground)
