@@ -130,7 +130,7 @@ class Strategy:
 
 
 GRAPH_HARD_COLD_BAND_M = 0.6   # the band [m] of Strategy.hard_cold_band_m on a jump graph's edges
-HARD_COLD_MAX_ITER = 150       # IPOPT's cap on each of those hard cold starts
+HARD_COLD_MAX_ITER = 150       # IPOPT's cap on each of those hard cold starts (the verified ones: 33-109)
 # the cold starts (Planner.cold_starts' names) those hard solves start from, after the warm
 # ones: measured with every start tried, on the pillar graph (configs/routes-paper.toml: 17 edges
 # in the band, none verified) and the rock sub-lattice (Y -4...-1, Z -9...-6: 20 in the band, 17

@@ -125,7 +125,7 @@ class JumpSolver:
     def _ipopt_options(self, warm: bool, max_iter: int | None = None, precise: bool = False) -> dict:
         s = self.settings
         opts = {
-            "ipopt.max_iter": int(s.max_iter),
+            "ipopt.max_iter": int(min(s.max_iter, max_iter or s.max_iter)),
             "ipopt.max_wall_time": float(s.max_wall_time_s),
             "ipopt.tol": float(s.tol),
             "ipopt.print_level": 5 if s.verbose else 0,
@@ -398,7 +398,8 @@ class JumpSolver:
     def solve(self, pvec: np.ndarray, mode: str, w0: np.ndarray, lam_x0=None, lam_g0=None,
               max_iter: int | None = None, precise: bool = False, ipopt: bool = False) -> Solution:
         """Solve once from the primal guess w0, warm (with duals) when both multipliers are given;
-        ``max_iter`` caps a warm solve's iterations below WARM_MAX_ITER; ``precise``: the warm
+        ``max_iter`` caps the solve's iterations below WARM_MAX_ITER (a warm solve) or ``[ocp]
+        max_iter`` (a cold one); ``precise``: the warm
         start lies on the solution path (:meth:`path_tangent`), IPOPT starts at PRECISE_MU_INIT;
         ``ipopt``: IPOPT solves it whatever ``[ocp] solver`` says (the polish of a fatrop solve,
         :func:`clio_reach.jump.pipeline.plan_target`)."""
@@ -416,14 +417,14 @@ class JumpSolver:
         if start is not None:
             self.fatrop_solver(start, max_iter, far)  # built before the clock starts, as IPOPT's
         else:
-            solver = self.solver(warm, max_iter if warm else None, far, precise)
+            solver = self.solver(warm, max_iter, far, precise)
         t0 = time.perf_counter()
         try:
             res, iters_before = None, 0
             if start is not None:
                 out = self._solve_fatrop(far, args, start, max_iter)
                 if out is None:  # fatrop did not end within its CPU limit: IPOPT solves it
-                    solver = self.solver(warm, max_iter if warm else None, far, precise)
+                    solver = self.solver(warm, max_iter, far, precise)
                 else:
                     x, lam_x, lam_g_rows, f, success, status, iters = out
                     res = {"x": x, "lam_x": lam_x, "lam_g": lam_g_rows, "f": f}
