@@ -5,7 +5,8 @@ run for good, loky's manager thread waiting for the rest of the message); a work
 (SIGSTOP) while it holds a target, or past its time limit.  Each run ends with its documented
 exit code and nothing is lost.  The moments are waited for, never timed: the `hang-once`
 fault's marker says when a worker holds a target of the phase, and which one.  Most of this
-file's time is spent waiting out a stopped worker's time limit (its CPU is idle then)."""
+file's time is spent waiting out a stopped worker's time limit or a dead sender's grace (the CPU
+idle then): those runs start together (:func:`waiting_runs`), so that their waits overlap."""
 
 from __future__ import annotations
 
