@@ -114,19 +114,28 @@ def _start_dying_sender(tmp, phase) -> Started:
     return Started(proc, cmd, out, tmp)
 
 
+# the run each test of :func:`waiting_runs` checks, by test function ({phase}: its parameter)
+RUN_OF = {"test_a_worker_stopped_past_its_time_limit_during_a_refinement_is_ended_by_the_client": "stopped-refinement",
+          "test_a_worker_killed_while_it_sends_its_result_is_noticed_and_the_run_ends": "sending-{phase}",
+          "test_a_worker_stopped_while_it_holds_a_target_is_ended_and_the_target_stored_as_timeout": "stopped-{phase}"}
+
+
 @pytest.fixture(scope="module")
-def waiting_runs(tmp_path_factory):
-    """{name: Started} of the runs the tests below wait for, started in turn, the longest waits
-    first (a stopped holder's: two budgets plus graces, 11.5 s each), each as soon as the one
-    before reached its moment.  Every run still going at the end is killed with its process
-    group."""
+def waiting_runs(request, tmp_path_factory):
+    """{name: Started} of the runs the tests below wait for (those of the tests selected: ``-k``
+    one of them starts its run alone), started in turn, the longest waits first (a stopped
+    holder's: two budgets plus graces, 11.5 s each), each as soon as the one before reached its
+    moment.  Every run still going at the end is killed with its process group."""
+    wanted = {RUN_OF[it.originalname].format(**getattr(getattr(it, "callspec", None), "params", {}))
+              for it in request.session.items if it.originalname in RUN_OF}
     starts = [*((f"stopped-{ph}", lambda t, ph=ph: _start_stopped_holder(t, ph)) for ph in PHASES),
               ("stopped-refinement", _start_stopped_refinement),
               *((f"sending-{ph}", lambda t, ph=ph: _start_dying_sender(t, ph)) for ph in PHASES)]
     runs: dict = {}
     try:
         for name, begin in starts:
-            runs[name] = begin(tmp_path_factory.mktemp(name))
+            if name in wanted:
+                runs[name] = begin(tmp_path_factory.mktemp(name))
         yield runs
     finally:
         for run in runs.values():
