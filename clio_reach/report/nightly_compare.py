@@ -19,11 +19,11 @@ from .. import status as _status
 from ..errors import InputError
 from ..sweeps import summary as _summary
 from ..sweeps.frontier import grid_rows
+from ..sweeps.keys import KEY_DECIMALS
 
 KEYS = ["mu", "x_m", "y_m", "z_m"]
 TARGET_COLUMNS = [*KEYS, "status", "solve_time_s", "mirrored"]
 STATUSES = _status.STATUSES
-KEY_DECIMALS = 6
 
 SUMMARY_COLUMNS = [*_summary.SUMMARY_COLUMNS, "solved_now", "wall_time_s"]
 CHANGE_KINDS = ("lost", "gained", "new", "missing")

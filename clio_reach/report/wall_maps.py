@@ -29,6 +29,7 @@ from .plot_data import COLOR_LABELS
 from .plot_draw import _cmap, _norm, legend_ncols
 from ..sweeps.frontier import frontier_polylines, is_surface, map_grid, split_refined
 from ..sweeps.grid_edges import touched_faces
+from ..sweeps.keys import key_round
 from .plot_outlines import reachable_outline
 from .plot_style import _WALL_COLOR, COLUMN_WIDTH_IN, _figure, _styled
 
@@ -95,10 +96,10 @@ def _wall_rows(df: pd.DataFrame, mu, color: str):
         raise InputError("results", f"{len(df)} rows", "sweep rows with the columns " + ", ".join(need))
     if color not in df.columns or color not in COLOR_LABELS:
         raise InputError("--color", color, ", ".join(c for c in COLOR_LABELS if c in df.columns))
-    mus = sorted({round(float(m), 6) for m in df["mu"]})
+    mus = sorted({key_round(m) for m in df["mu"]})
     if mu is None:
         mu = mus[0]
-    if round(float(mu), 6) not in mus:
+    if key_round(mu) not in mus:
         raise InputError("--mu", mu, "one of " + ", ".join(f"{m:g}" for m in mus))
     rows = df[np.isclose(df["mu"].to_numpy(float), float(mu), atol=1e-6)]
     rows, refined = split_refined(rows)  # the markers are the grid's; the refined rows move the outline

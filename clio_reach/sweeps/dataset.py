@@ -56,6 +56,7 @@ import pyarrow.parquet as pq
 
 from .. import status as _status
 from ..errors import InputError
+from .keys import KEY_DECIMALS, key_round
 
 logger = logging.getLogger("clio_reach.sweeps.store")
 
@@ -114,7 +115,6 @@ COLUMN_NAMES: list[str] = [name for name, _ in COLUMNS]
 SCHEMA = pa.schema([pa.field(name, typ) for name, typ in COLUMNS])
 KEY_COLUMNS = ("mu", "x_m", "y_m", "z_m")
 STATUSES = _status.STATUSES
-KEY_DECIMALS = 6
 
 METADATA_FILE = "_clio_reach.json"
 LOCK_FILE = "_clio_reach.lock"
@@ -137,7 +137,7 @@ class StoreWarning(UserWarning):
 # --------------------------------------------------------------------------- keys and names
 
 def _round_key(v) -> float:
-    r = round(float(v), KEY_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
+    r = key_round(v)
     if not math.isfinite(r):
         raise ValueError(f"key value must be finite, got {v!r}")
     return r

@@ -79,14 +79,10 @@ import numpy as np
 import pandas as pd
 
 from ..status import REACHABLE as _REACHABLE, RETRIED_ON_RESUME as _RETRIED, UNREACHABLE as _UNREACHABLE
+from .keys import KEY_DECIMALS, key_round as _r
 
 REFINE_COLUMN = "refine_level"
-KEY_DECIMALS = 6
 MAX_LEVELS = 12  # h / 2^12 of a 0.25 m grid is 61 um, well above the 1 um key precision
-
-
-def _r(v) -> float:
-    return round(float(v), KEY_DECIMALS) + 0.0
 
 
 def midpoint(lo: float, hi: float) -> float:

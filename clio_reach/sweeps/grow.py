@@ -45,16 +45,12 @@ import numpy as np
 
 from ..config.grow import GrowSettings, parse_grow  # noqa: F401 - parse_grow re-exported
 from ..errors import InputError
+from .keys import KEY_DECIMALS as _R, key_round as _r
 
 FLUSH_ROWS = 64  # new rows are stored at least this often (a killed grow loses at most these)
-_R = 6           # coordinates compared after rounding to 1 um
 
 
 # --- the grid: its lines, its faces and their limits --------------------------------------------------
-
-
-def _r(v) -> float:
-    return round(float(v), _R) + 0.0
 
 
 def union_axes(cfg, df) -> dict:

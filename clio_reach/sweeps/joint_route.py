@@ -74,6 +74,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .keys import key_round
 
 STARTS = ("graph", "line", "left", "right")
 LANDINGS = ("patch", "surface")   # where the intermediate landings may be (joint_route's landing)
@@ -465,7 +466,7 @@ def joint_route(path, start, goal, n_jumps: int, starts=STARTS, mu=None, max_ite
     if {"graph", "pinned"} & set(starts):   # the edges' mu; without the graph's route the NLP needs no edge
         _, mu, _ = graph_edges(path, mu)
     else:
-        mu = _graph_mu({round(float(m), 6) for m in gcfg.sweep.mu}, mu, "mu")
+        mu = _graph_mu({key_round(m) for m in gcfg.sweep.mu}, mu, "mu")
     surface = find_surface(gcfg.scene, gcfg.sweep.grid.surface)
     planner = make_planner(gcfg, patch=None)
     fns = surface_functions(gcfg.scene, surface, float(meta["standoff_m"]), planner.clearances_m)

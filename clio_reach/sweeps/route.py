@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .keys import key_round
 
 MINIMIZE = ("energy", "jumps", "time")
 MAX_JUMPS = 1000
@@ -172,7 +173,7 @@ def _read_edges(path, mu):
 
     meta = read_graph_meta(path)
     allrows = load_graph(path, columns=["status"])
-    mu = _graph_mu({round(float(m), 6) for m in allrows["mu"]}, mu)
+    mu = _graph_mu({key_round(m) for m in allrows["mu"]}, mu)
     df = load_graph(path, columns=list(JUMP_COLUMNS), mu=mu, status="reachable")
     ys, zs = meta["y_m"], meta["z_m"]
     df = df.assign(i=[_flat(ys, zs, y, z) for y, z in zip(df["p0_y_m"], df["p0_z_m"])],

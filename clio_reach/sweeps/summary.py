@@ -44,9 +44,9 @@ import pandas as pd
 from ..errors import InputError
 from .frontier import cell_bounds, is_surface, map_grid, refined_area, split_refined
 from .grid_edges import touched_faces, wall_cells_area
+from .keys import KEY_DECIMALS
 from ..status import EXCLUDED, REACHABLE, STATUSES
 
-KEY_DECIMALS = 6
 #: columns of a dataset that :func:`summarise` reads (``load_results(path, columns=...)``)
 NEEDED_COLUMNS = ("status", "winch_energy_J", "solve_time_s", "mirrored", "refine_level")
 SUMMARY_COLUMNS = ["mu", "targets", "admissible", *STATUSES, "reachable_share", "reachable_cells",

@@ -54,6 +54,7 @@ from ..errors import InputError
 from ..jump import hard_limit
 from ..jump.compiled import NO_COMPILE_ENV
 from .chains import _PLANNERS, fill_holes, run_chain
+from .keys import key_round as _r
 from .parent_watch import worker_init
 
 logger = logging.getLogger(__name__)
@@ -474,10 +475,6 @@ def _pool(backend: str, scheduler: str, jobs: int):
 
 
 # --- target keys -------------------------------------------------------------------------------------
-
-
-def _r(v):
-    return round(float(v), 6) + 0.0
 
 
 def _k3(p):
