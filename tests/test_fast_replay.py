@@ -124,3 +124,16 @@ def test_an_estimate_beyond_the_tolerance_falls_back_to_scipy(monkeypatch):
     rep = replay_plan(plan, Scene(), params)
     slow = replay_plan(plan, Scene(), params, integrator="scipy")
     np.testing.assert_array_equal(rep.x, slow.x)   # the replay is scipy's itself
+
+
+def test_a_replay_that_meets_the_wall_before_a_segment_s_first_sample_ends_there():
+    """scipy's solve_ivp leaves ``t`` and ``y`` as empty lists when its event ends the
+    integration before the first sample asked for (the replay of a plan on a rough wall raised
+    AttributeError there, and its target was stored as 'error'): a push into the wall from 1 cm
+    off it meets it after ~2 ms, before the first sample at 31 ms, and the replay ends there."""
+    params = RobotParams()
+    t, y, contact = rollout(np.array([0.01, 0.0, -8.0]), np.array([-1000.0, 0.0, 0.0]), np.full(4, -50.0),
+                            1.0, params, "dirac")
+    assert contact is not None and 0.0 < contact < 1.0 / 4 / 8
+    assert t[-1] == pytest.approx(contact) and y.shape == (len(t), y.shape[1])
+    assert abs(y[-1, 0]) < 1e-6   # on the wall plane X = 0

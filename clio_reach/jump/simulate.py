@@ -181,8 +181,11 @@ def rollout(p0, push_N, fr_N, tf_s, params: RobotParams, model="dirac", t_eval_p
                         first_step=(b - a) / 3.0, events=event if stop_at_wall else None)
         if sol.status == -1:
             raise RuntimeError(f"replay integration failed: {sol.message}")
-        ts.append(sol.t)
-        ys.append(sol.y.T)
+        # a crossing before the segment's first sample leaves scipy's t and y empty lists (not
+        # arrays: solve_ivp stacks them only when it has samples), as on a rough wall a path
+        # touching the rock right after a control boundary
+        ts.append(np.asarray(sol.t, float))
+        ys.append(np.asarray(sol.y, float).reshape(len(y), -1).T)
         if stop_at_wall and sol.status == 1:
             contact = float(sol.t_events[0][0])
             ts.append(sol.t_events[0])
