@@ -5,8 +5,10 @@ and each of its targets a verdict (reachable, unreachable or solver_failed: neve
 timeout); every refused value of these axes is refused by ``clio-reach sweep`` with exit 2 and one
 line naming the field, nothing written.  docs/support.md lists exactly these combinations.
 
-Kept cheap: 6 control intervals (4 for the screen), three targets on the wall at 2-2.3 m from
-the lift-off point, replays verified to 0.6 m (what N = 6 resolves: with a gaussian pulse the
+Kept cheap: 6 control intervals (4 for the screen), three targets on the wall 2 m below
+the lift-off point, 0.25 m apart (the chain's warm step from one to the next converges; at 0.5 m
+it stopped at its 40-iteration cap and each target was screened cold again: 0.69 s of CPU a
+combination against 0.35 s, 64 of them run side by side), replays verified to 0.6 m (what N = 6 resolves: with a gaussian pulse the
 replays land 0.33-0.57 m off, and at 0.2 m those 84 targets were retried 5.6 starts each to end
 solver_failed; at 0.6 m the matrix solves 18 % fewer times), one job, interpreted NLPs (the
 suite compiles nothing).  In the ``sweep``
@@ -46,7 +48,7 @@ VERDICTS = {REACHABLE, UNREACHABLE, SOLVER_FAILED}
 def matrix_config(solver, transcription, pulse, frame, ropes, surface) -> str:
     """The config of one combination: the paper's robot (one rope, or a second anchor 3 m along
     Y), its push in the given frame and pulse, on the plane wall, beside a pillar or on a
-    generated rough wall; three targets on the wall (Y = -0.5, 0, 0.5 m at Z = -10 m, unmirrored)."""
+    generated rough wall; three targets on the wall (Y = -0.25, 0, 0.25 m at Z = -10 m, unmirrored)."""
     return f'''name = "matrix"
 [robot]
 mass_kg = 5.0
@@ -73,7 +75,7 @@ mirror = "no"
 screen_intervals = 4
 target_time_limit_s = 600.0
 [sweep.surface_grid]
-y_m = [0.0, 0.5]
+y_m = [0.0, 0.25]
 z_m = [-10.0]
 standoff_m = 0.24
 '''
@@ -88,7 +90,7 @@ def test_every_supported_combination_sweeps_three_targets_to_verdicts(combo, tmp
     cfg = load_config_text(matrix_config(*combo), "matrix")
     run(cfg, tmp_path / "out", jobs=1)
     df = load_results(tmp_path / "out")
-    assert len(df) == 3 and sorted(df["y_m"].round(6)) == [-0.5, 0.0, 0.5], df[["y_m", "z_m", "status"]]
+    assert len(df) == 3 and sorted(df["y_m"].round(6)) == [-0.25, 0.0, 0.25], df[["y_m", "z_m", "status"]]
     assert set(df["status"]) <= VERDICTS, df[["y_m", "status", "reason"]].to_string()
 
 
