@@ -52,8 +52,6 @@ COMBINE = {
 }
 
 
-
-
 def _check_frame(df: pd.DataFrame, need=("mu", "x_m", "y_m", "z_m", "status")) -> None:
     if not isinstance(df, pd.DataFrame):
         raise InputError("results", type(df).__name__, "a pandas DataFrame of sweep rows")

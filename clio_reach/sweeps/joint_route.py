@@ -416,10 +416,10 @@ def patch_nodes(meta, yzs) -> list:
     are held in by ``landing = "patch"``: each the allowed node nearest its point, neither the
     route's start nor goal nor the node chosen before it (a jump goes somewhere); [(Y, Z)]."""
     ok = [(float(n["y_m"]), float(n["z_m"])) for n in meta["nodes"] if not n["forbidden"] and not n.get("excluded")]
-    ends = {tuple(np.round(yzs[0], 6)), tuple(np.round(yzs[-1], 6))}
+    ends = {tuple(map(key_round, yzs[0])), tuple(map(key_round, yzs[-1]))}
     out, last = [], None
     for q in yzs[1:-1]:
-        cand = [n for n in ok if tuple(np.round(n, 6)) not in ends and n != last] or ok
+        cand = [n for n in ok if tuple(map(key_round, n)) not in ends and n != last] or ok
         last = min(cand, key=lambda n: (math.hypot(n[0] - q[0], n[1] - q[1]), n))
         out.append(last)
     return out
