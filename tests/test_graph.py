@@ -233,10 +233,10 @@ def test_a_graph_edited_in_place_is_read_again_by_the_next_route(tiny_graph, tmp
     copy = tmp_path / "g"
     shutil.copytree(out, copy)
     nodes = [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m]
-    via = [(a, b, r) for a in nodes for b in nodes if a != b
-           for r in [clio_reach.route(copy, a, b)] if len(r.jumps) > 1]
+    via = next(((a, b, r) for a in nodes for b in nodes if a != b
+                for r in [clio_reach.route(copy, a, b)] if len(r.jumps) > 1), None)
     assert via, "no route of two jumps or more in the tiny graph"
-    a, b, r = via[0]
+    a, b, r = via
     banned = tuple(r.jumps[0]["to_m"])
     meta = json.loads((copy / GRAPH_FILE).read_text())
     for n in meta["nodes"]:

@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -67,13 +68,17 @@ LIMITS = {"sweep": "target_time_limit_s = 4.0", "ocp": "max_wall_time_s = 2.0"}
 WAITING = "waits"  # their xdist group (make test: --dist loadgroup): one worker starts them all
 
 
+@dataclass
 class Started:
     """A run started by :func:`waiting_runs`: its process, command, out folder and tmp folder,
     the worker holding its target (or None) and the workers stopped."""
 
-    def __init__(self, proc, cmd, out, tmp, holder=None, stopped=()):
-        self.proc, self.cmd, self.out, self.tmp = proc, cmd, out, tmp
-        self.holder, self.stopped = holder, list(stopped)
+    proc: subprocess.Popen
+    cmd: list
+    out: Path
+    tmp: Path
+    holder: int | None = None
+    stopped: list = field(default_factory=list)
 
 
 def _start_stopped_holder(tmp, phase) -> Started:
