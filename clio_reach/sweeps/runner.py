@@ -75,8 +75,11 @@ def _steps(values):
 # planning (loky's queues, pickling, the futures; a fatrop chain step plans a target in ~6 ms),
 # on the two cores the workers share with the client.  Measured on the default sweep (fatrop,
 # compiled, 2 jobs, 3 interleaved rounds, medians): 1 target 11.5 s, 2: 10.1 s, 4: 9.8 s, 8: 9.2 s,
-# the same rows.  4 keeps a failed task's cost small (see _ChainRun).
-CHAIN_TASK_TARGETS = 4
+# the same rows; again (cached, 2 jobs, 3 interleaved rounds, means): 4: 8.97 s wall, 15.97 s CPU;
+# 8: 8.37 s, 15.0 s; 16: 8.32 s, 15.0 s.  A task ends at a branch point anyway (most hold fewer),
+# and a failed task is planned again one target at a time (see _ChainRun): 8 costs a fault
+# ~8 targets' planning (~50 ms)
+CHAIN_TASK_TARGETS = 8
 
 
 @dataclass(eq=False)
