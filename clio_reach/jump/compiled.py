@@ -92,13 +92,6 @@ FLAGS = ("-O1", "-ffp-contract=off")
 ONCE = ("nlp", "nlp_grad")
 ONCE_FLAGS = ("-O0", "-ffp-contract=off")
 DERIVATIVES = (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
-# IPOPT's derivatives of an NLP that fatrop solves are called rarely too: there IPOPT solves the
-# cold starts and a few polishes (configs/paper.toml's sweep: 21 of its 2474 solves), so their
-# library (``<key>.rare.so``) is compiled at ONCE_FLAGS, every file.  Measured (the fine and the
-# screening NLP of configs/paper.toml): gcc 7.0 + 2.5 s of CPU against 23.1 + 10.3 s at -O1, a
-# first run's largest compile; the sweep's 21 IPOPT solves 322 ms against 242 ms (interpreted:
-# 342 ms, and 0.27 s more to build the derivatives in each process), the same iterates
-RARE_SUFFIX = ".rare.so"
 _notices: set = set()
 
 
@@ -390,27 +383,24 @@ def stamped(stamp: str) -> bool:
         return False
 
 
-def derivatives_library(nlp: dict, key: str | None = None, rare: bool = False) -> Path:
-    """The path of the NLP ``nlp``'s library of IPOPT's derivatives in the cache (it may not
-    exist); ``rare``: the one of an NLP that fatrop solves (RARE_SUFFIX)."""
-    return cache_dir() / f"{key or nlp_key(nlp)}{RARE_SUFFIX if rare else '.so'}"
+def derivatives_library(nlp: dict, key: str | None = None) -> Path:
+    """The path of the NLP ``nlp``'s library of IPOPT's derivatives in the cache (it may not exist)."""
+    return cache_dir() / f"{key or nlp_key(nlp)}.so"
 
 
-def cached_derivatives(nlp: dict, key: str | None = None, rare: bool = False) -> dict | None:
-    """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known; ``rare``:
-    see :func:`derivatives_library`) from the cache, as nlpsol options (``grad_f``, ``jac_g``,
-    ``hess_lag``), or None when it holds none."""
-    return _load(derivatives_library(nlp, key, rare), dict(DERIVATIVES))
+def cached_derivatives(nlp: dict, key: str | None = None) -> dict | None:
+    """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known) from the
+    cache, as nlpsol options (``grad_f``, ``jac_g``, ``hess_lag``), or None when it holds none."""
+    return _load(derivatives_library(nlp, key), dict(DERIVATIVES))
 
 
-def compile_derivatives(nlp: dict, solver, key: str | None = None, rare: bool = False) -> dict | None:
+def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | None:
     """Compile the derivative functions of ``solver`` (an IPOPT nlpsol of ``nlp``) into the
-    cache and load them (nlpsol options as :func:`cached_derivatives`; ``rare``: at ONCE_FLAGS,
-    see RARE_SUFFIX); None when no compiler works, another process is compiling the same NLP,
-    or it is compiled in the background (all: interpreted, as before)."""
-    so = _compile(derivatives_library(nlp, key, rare), [solver.get_function(name) for _, name in DERIVATIVES],
-                  f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about "
-                  f"{'10' if rare else '20'} s")
+    cache and load them (nlpsol options as :func:`cached_derivatives`); None when no compiler
+    works, another process is compiling the same NLP, or it is compiled in the background (all:
+    interpreted, as before)."""
+    so = _compile(derivatives_library(nlp, key), [solver.get_function(name) for _, name in DERIVATIVES],
+                  f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about 20 s")
     return None if so is None else _load(so, dict(DERIVATIVES))
 
 
@@ -457,8 +447,7 @@ def _compile(so: Path, functions, what: str) -> Path | None:
     The background process is a fork of this one (:func:`in_background`): it derives the functions
     (``functions`` a callable), generates their C and compiles it, while this process goes on at
     once (generating the C of a fatrop NLP takes ~0.75 s, a third of a first ``solve``); inside
-    :func:`deferred`, at the block's end.  A library named with RARE_SUFFIX is compiled at
-    ONCE_FLAGS, every file."""
+    :func:`deferred`, at the block's end."""
     if not may_compile():
         return None
     cc = working_compiler()
@@ -471,7 +460,7 @@ def _compile(so: Path, functions, what: str) -> Path | None:
         return None
     if _foreground:
         logger.warning("compiling %s, once: cached in %s)", what, folder)
-        tmp = _generate(folder, functions, rare=so.name.endswith(RARE_SUFFIX))
+        tmp = _generate(folder, functions)
         if _batch is not None:   # built beside the block of parallel_builds(), with the others
             compilers = _batch["compilers"]
             _batch["builds"][str(so)] = _batch["libraries"].submit(build, tmp, str(so), cc, compilers=compilers)
@@ -500,21 +489,19 @@ def _start_background(so: Path, functions, what: str, folder: Path, cc) -> None:
     try:
         fd = lock.fileno()
         # one compiler: the run goes on beside it (a second one would take a core from it)
-        rare = so.name.endswith(RARE_SUFFIX)
-        if in_background(lambda: build(_generate(folder, functions, rare), str(so), cc, lock_fd=fd, jobs=1),
-                         keep_fd=fd):
+        if in_background(lambda: build(_generate(folder, functions), str(so), cc, lock_fd=fd, jobs=1), keep_fd=fd):
             logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then",
                            what, folder)
     finally:
         lock.close()   # the background process holds the lock now (the same open file)
 
 
-def _generate(folder: Path, functions, rare: bool = False) -> str:
+def _generate(folder: Path, functions) -> str:
     """A new build folder in ``folder`` holding the C of ``functions`` (a list, or a callable
     that makes it), one file per function (``clio_nlp.c``, ``clio_nlp_1.c``, ...: translation
     units that compile in parallel, :func:`build`, each the code CasADi's generator writes for
-    that function alone, its internal symbols prefixed with its file's name; a function of ONCE,
-    or any with ``rare``: ``clio_nlp_<i>_once.c``, compiled with ONCE_FLAGS)."""
+    that function alone, its internal symbols prefixed with its file's name; a function of ONCE:
+    ``clio_nlp_<i>_once.c``, compiled with ONCE_FLAGS)."""
     import shutil
     import tempfile
     import time
@@ -525,8 +512,7 @@ def _generate(folder: Path, functions, rare: bool = False) -> str:
                 shutil.rmtree(old, ignore_errors=True)
     tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
     for i, f in enumerate(functions() if callable(functions) else functions):
-        name = (f"clio_nlp_{i}_once.c" if rare or f.name() in ONCE
-                else "clio_nlp.c" if i == 0 else f"clio_nlp_{i}.c")
+        name = f"clio_nlp_{i}_once.c" if f.name() in ONCE else "clio_nlp.c" if i == 0 else f"clio_nlp_{i}.c"
         gen = ca.CodeGenerator(name, {"with_header": False})
         gen.add(f)
         gen.generate(tmp + os.sep)

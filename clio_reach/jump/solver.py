@@ -162,33 +162,26 @@ class JumpSolver:
             # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
             derivatives = self._solvers.get(("derivatives", far))
             nkey = None  # the NLP's cache key, computed once per build
-            rare = self.ipopt_rare(far)
             if derivatives is None and self.settings.loads_compiled:
                 # a library in the cache serves every run but compiled = false's: the same
                 # functions, the same iterates, and a fresh process skips the derivative build
                 # (`clio-reach solve` of the 12 m jump: 0.43 s against 0.77 s, bench_cli.py);
                 # only compiled = true compiles a missing one (`clio-reach compile`: a config's)
                 nkey = nlp_key(tr.nlp)
-                derivatives = cached_derivatives(tr.nlp, nkey, rare)
+                derivatives = cached_derivatives(tr.nlp, nkey)
             solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
             if derivatives is None:
                 derivatives = {opt: solver.get_function(name) for opt, name in DERIVATIVES}
                 if self.settings.compiles:
-                    compiled = compile_derivatives(tr.nlp, solver, nkey, rare)
+                    compiled = compile_derivatives(tr.nlp, solver, nkey)
                     if compiled is not None:
                         derivatives = compiled
                         solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **compiled})
                     else:   # compiled in the background (or not at all): loaded when it is there
-                        self._pending[("ipopt", bool(far))] = derivatives_library(tr.nlp, nkey, rare)
+                        self._pending[("ipopt", bool(far))] = derivatives_library(tr.nlp, nkey)
             self._solvers[("derivatives", far)] = derivatives
             self._solvers[key] = solver
         return self._solvers[key]
-
-    def ipopt_rare(self, far: bool = False) -> bool:
-        """Whether IPOPT solves this variant's jumps rarely (fatrop solves them, IPOPT the cold
-        starts and polishes): its compiled derivatives are then the rarely called kind
-        (:data:`clio_reach.jump.compiled.RARE_SUFFIX`)."""
-        return self.settings.solver == "fatrop" and self.layout(far) is not None
 
     def layout(self, far: bool = False):
         """The stage-wise layout of the full or the far NLP (:mod:`clio_reach.jump.stages`);

@@ -260,11 +260,10 @@ def _nlp_libraries(cfg: Config, targets, p0_m, intervals, ipopt: bool = True) ->
             nlp = (js.far_transcription() if far else js.tr).nlp
             expected += 1
             key = nlp_key(nlp)   # (it serialises the NLP: once)
-            rare = js.ipopt_rare(far)
-            if ipopt and not derivatives_library(nlp, key, rare).is_file():   # compiled, unless
-                js.solver(False, far=far)                                      # another process is at it
+            if ipopt and not derivatives_library(nlp, key).is_file():   # compiled, unless another
+                js.solver(False, far=far)                                # process is at it
             elif ipopt:
-                cached_derivatives(nlp, key, rare)   # loaded: recorded for the stamp
+                cached_derivatives(nlp, key)   # loaded: recorded for the stamp
             if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
                 expected += 1
                 js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
