@@ -840,3 +840,51 @@ def test_every_function_of_a_fatrop_library_gives_the_interpreted_bits(tmp_path,
             args = [ca.DM(rng.uniform(-2.0, 2.0, f.size_in(i))) for i in range(f.n_in())]
             for a, b in zip(f.call(args), library.call(args)):
                 assert np.array_equal(np.array(a), np.array(b), equal_nan=True), name
+
+
+def test_ipopts_library_of_a_screening_nlp_is_compiled_without_optimisation_and_gives_the_same_bits(tmp_path, monkeypatch):
+    """Under fatrop, IPOPT solves a sweep's screening NLP only where fatrop fails a miss-distance
+    solve: its derivatives go to the rarely called kind of library (RARE_SUFFIX), every file at
+    ONCE_FLAGS; each function gives the interpreted bits, and a jump solved with it the
+    interpreted plan to the bit.  The fine NLP's library (IPOPT's cold starts, polishes) is not."""
+    import casadi as ca
+
+    from clio_reach.jump import compiled
+    from clio_reach.sweeps.chains import screening_nlp, target_planners
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    sources, compile_units = [], compiled._compile_units
+
+    def spy(tmp, *a, **k):
+        sources.extend(p.name for p in Path(tmp).glob("*.c"))
+        return compile_units(tmp, *a, **k)
+
+    monkeypatch.setattr(compiled, "_compile_units", spy)
+    cfg = _sweep_config()
+    cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="fatrop"))
+    assert screening_nlp(cfg)
+    fine, screen = target_planners(cfg)
+    js = screen.solver
+    assert js.ipopt_rare(False) and not fine.solver.ipopt_rare(False)
+    ipopt = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="ipopt"))
+    assert not target_planners(ipopt)[1].solver.ipopt_rare(False)   # IPOPT's own NLP: hot
+    js.solver(False)   # compiles (the fixture's foreground)
+    so = compiled.derivatives_library(js.tr.nlp, rare=True)
+    assert so.name.endswith(compiled.RARE_SUFFIX) and compiled.library_ready(so)
+    assert not compiled.derivatives_library(js.tr.nlp).exists()
+    assert len(sources) == len(compiled.DERIVATIVES) and all(name.endswith("_once.c") for name in sources)
+    interpreted = ca.nlpsol("interpreted", "ipopt", js.tr.nlp, {"print_time": False, "ipopt.print_level": 0})
+    rng = np.random.default_rng(5)
+    for _, name in compiled.DERIVATIVES:
+        f, library = interpreted.get_function(name), ca.external(name, str(so))
+        for _ in range(3):
+            args = [ca.DM(rng.uniform(-2.0, 2.0, f.size_in(i))) for i in range(f.n_in())]
+            for a, b in zip(f.call(args), library.call(args)):
+                assert np.array_equal(np.array(a), np.array(b), equal_nan=True), name
+    plain = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))
+    interpreted_plan = target_planners(plain)[1].plan(cfg.p0_m, TARGET, 0.7)
+    planner = target_planners(cfg)[1]
+    plan = planner.plan(cfg.p0_m, TARGET, 0.7)   # its cold jump is IPOPT's, on the library
+    assert _derivatives(planner)["hess_lag"].class_name() == "External"
+    assert plan.iterations == interpreted_plan.iterations and plan.tf_s == interpreted_plan.tf_s
+    assert np.array_equal(plan.fr_N, interpreted_plan.fr_N) and np.array_equal(plan.fun_N, interpreted_plan.fun_N)

@@ -147,13 +147,14 @@ def load_config(path) -> Config:
 GRID_PATCH = "grid"  # make_planner's default patch: the config's surface grid's
 
 
-def make_planner(cfg: Config, verbose: bool = False, patch=GRID_PATCH):
+def make_planner(cfg: Config, verbose: bool = False, patch=GRID_PATCH, screening: bool = False):
     """The :class:`~clio_reach.jump.planner.Planner` a config describes (its NLP is built once);
     ``patch``: the landing patch of its targets (default: the surface grid's, if any; None:
-    point targets; a :class:`~clio_reach.physics.targets.Patch`, e.g. ``solve --patch-m``)."""
+    point targets; a :class:`~clio_reach.physics.targets.Patch`, e.g. ``solve --patch-m``);
+    ``screening``: the planner of a sweep's screening transcription (its own ``ocp.n_intervals``)."""
     from ..jump.planner import Planner
 
     ocp = dataclasses.replace(cfg.ocp, verbose=verbose) if verbose else cfg.ocp
     if isinstance(patch, str) and patch == GRID_PATCH:
         patch = cfg.sweep.grid.patch() if isinstance(cfg.sweep.grid, SurfaceGrid) else None
-    return Planner(cfg.scene, cfg.robot, ocp, cfg.weights, cfg.checks, patch)
+    return Planner(cfg.scene, cfg.robot, ocp, cfg.weights, cfg.checks, patch, screening)

@@ -92,6 +92,15 @@ FLAGS = ("-O1", "-ffp-contract=off")
 ONCE = ("nlp", "nlp_grad")
 ONCE_FLAGS = ("-O0", "-ffp-contract=off")
 DERIVATIVES = (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))
+# IPOPT's derivatives of a sweep's screening NLP under fatrop are called rarely too: the screen
+# takes miss-distance solves only, fatrop's, and IPOPT solves one only where fatrop fails it (the
+# default sweep: a few of its 1494 screens; none on the two-rope wall), so their library
+# (``<key>.rare.so``) is compiled at ONCE_FLAGS, every file: configs/paper.toml's, 2.5 s of gcc
+# CPU against 10.3 s at -O1, the same iterates; it still spares a process the interpreted
+# derivative build (~0.2 s) that a fallback would cost.  Not the fine NLP's: IPOPT solves its cold
+# starts and polishes, 21 of the default sweep's 2474 solves but 351 of the two-rope wall's 1500,
+# and at -O0 its solves took 2.6x as long there (a two-rope graph: 89 s of CPU against 56 s)
+RARE_SUFFIX = ".rare.so"
 _notices: set = set()
 
 
@@ -383,24 +392,27 @@ def stamped(stamp: str) -> bool:
         return False
 
 
-def derivatives_library(nlp: dict, key: str | None = None) -> Path:
-    """The path of the NLP ``nlp``'s library of IPOPT's derivatives in the cache (it may not exist)."""
-    return cache_dir() / f"{key or nlp_key(nlp)}.so"
+def derivatives_library(nlp: dict, key: str | None = None, rare: bool = False) -> Path:
+    """The path of the NLP ``nlp``'s library of IPOPT's derivatives in the cache (it may not
+    exist); ``rare``: the one of an NLP that fatrop solves (RARE_SUFFIX)."""
+    return cache_dir() / f"{key or nlp_key(nlp)}{RARE_SUFFIX if rare else '.so'}"
 
 
-def cached_derivatives(nlp: dict, key: str | None = None) -> dict | None:
-    """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known) from the
-    cache, as nlpsol options (``grad_f``, ``jac_g``, ``hess_lag``), or None when it holds none."""
-    return _load(derivatives_library(nlp, key), dict(DERIVATIVES))
+def cached_derivatives(nlp: dict, key: str | None = None, rare: bool = False) -> dict | None:
+    """The compiled derivative functions of ``nlp`` (its :func:`nlp_key`, if known; ``rare``:
+    see :func:`derivatives_library`) from the cache, as nlpsol options (``grad_f``, ``jac_g``,
+    ``hess_lag``), or None when it holds none."""
+    return _load(derivatives_library(nlp, key, rare), dict(DERIVATIVES))
 
 
-def compile_derivatives(nlp: dict, solver, key: str | None = None) -> dict | None:
+def compile_derivatives(nlp: dict, solver, key: str | None = None, rare: bool = False) -> dict | None:
     """Compile the derivative functions of ``solver`` (an IPOPT nlpsol of ``nlp``) into the
-    cache and load them (nlpsol options as :func:`cached_derivatives`); None when no compiler
-    works, another process is compiling the same NLP, or it is compiled in the background (all:
-    interpreted, as before)."""
-    so = _compile(derivatives_library(nlp, key), [solver.get_function(name) for _, name in DERIVATIVES],
-                  f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about 20 s")
+    cache and load them (nlpsol options as :func:`cached_derivatives`; ``rare``: at ONCE_FLAGS,
+    see RARE_SUFFIX); None when no compiler works, another process is compiling the same NLP,
+    or it is compiled in the background (all: interpreted, as before)."""
+    so = _compile(derivatives_library(nlp, key, rare), [solver.get_function(name) for _, name in DERIVATIVES],
+                  f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about "
+                  f"{'10' if rare else '20'} s")
     return None if so is None else _load(so, dict(DERIVATIVES))
 
 
@@ -447,7 +459,8 @@ def _compile(so: Path, functions, what: str) -> Path | None:
     The background process is a fork of this one (:func:`in_background`): it derives the functions
     (``functions`` a callable), generates their C and compiles it, while this process goes on at
     once (generating the C of a fatrop NLP takes ~0.75 s, a third of a first ``solve``); inside
-    :func:`deferred`, at the block's end."""
+    :func:`deferred`, at the block's end.  A library named with RARE_SUFFIX is compiled at
+    ONCE_FLAGS, every file."""
     if not may_compile():
         return None
     cc = working_compiler()
@@ -460,7 +473,7 @@ def _compile(so: Path, functions, what: str) -> Path | None:
         return None
     if _foreground:
         logger.warning("compiling %s, once: cached in %s)", what, folder)
-        tmp = _generate(folder, functions)
+        tmp = _generate(folder, functions, rare=so.name.endswith(RARE_SUFFIX))
         if _batch is not None:   # built beside the block of parallel_builds(), with the others
             compilers = _batch["compilers"]
             _batch["builds"][str(so)] = _batch["libraries"].submit(build, tmp, str(so), cc, compilers=compilers)
@@ -489,19 +502,21 @@ def _start_background(so: Path, functions, what: str, folder: Path, cc) -> None:
     try:
         fd = lock.fileno()
         # one compiler: the run goes on beside it (a second one would take a core from it)
-        if in_background(lambda: build(_generate(folder, functions), str(so), cc, lock_fd=fd, jobs=1), keep_fd=fd):
+        rare = so.name.endswith(RARE_SUFFIX)
+        if in_background(lambda: build(_generate(folder, functions, rare), str(so), cc, lock_fd=fd, jobs=1),
+                         keep_fd=fd):
             logger.warning("compiling %s) in the background, once, cached in %s: interpreted until then",
                            what, folder)
     finally:
         lock.close()   # the background process holds the lock now (the same open file)
 
 
-def _generate(folder: Path, functions) -> str:
+def _generate(folder: Path, functions, rare: bool = False) -> str:
     """A new build folder in ``folder`` holding the C of ``functions`` (a list, or a callable
     that makes it), one file per function (``clio_nlp.c``, ``clio_nlp_1.c``, ...: translation
     units that compile in parallel, :func:`build`, each the code CasADi's generator writes for
-    that function alone, its internal symbols prefixed with its file's name; a function of ONCE:
-    ``clio_nlp_<i>_once.c``, compiled with ONCE_FLAGS)."""
+    that function alone, its internal symbols prefixed with its file's name; a function of ONCE,
+    or any with ``rare``: ``clio_nlp_<i>_once.c``, compiled with ONCE_FLAGS)."""
     import shutil
     import tempfile
     import time
@@ -512,7 +527,8 @@ def _generate(folder: Path, functions) -> str:
                 shutil.rmtree(old, ignore_errors=True)
     tmp = tempfile.mkdtemp(dir=folder, prefix=".build-")
     for i, f in enumerate(functions() if callable(functions) else functions):
-        name = f"clio_nlp_{i}_once.c" if f.name() in ONCE else "clio_nlp.c" if i == 0 else f"clio_nlp_{i}.c"
+        name = (f"clio_nlp_{i}_once.c" if rare or f.name() in ONCE
+                else "clio_nlp.c" if i == 0 else f"clio_nlp_{i}.c")
         gen = ca.CodeGenerator(name, {"with_header": False})
         gen.add(f)
         gen.generate(tmp + os.sep)

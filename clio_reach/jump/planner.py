@@ -203,14 +203,16 @@ class Planner:
 
     def __init__(self, scene: Scene, params: RobotParams = RobotParams(),
                  settings: OCPSettings = OCPSettings(), weights: Weights = Weights(),
-                 checks: CheckSettings = CheckSettings(), patch=None):
+                 checks: CheckSettings = CheckSettings(), patch=None, screening: bool = False):
+        """``screening``: the planner of a sweep's screening transcription (its miss-distance
+        solves only: :meth:`~clio_reach.jump.solver.JumpSolver.ipopt_rare`)."""
         self.scene = scene
         self.params = params
         self.settings = settings
         self.weights = weights
         self.checks = checks
         self.patch = patch  # a landing patch (clio_reach.physics.targets.Patch), None: point targets
-        self.solver = JumpSolver(scene, params, settings, weights, checks.landing_radius_m, patch)
+        self.solver = JumpSolver(scene, params, settings, weights, checks.landing_radius_m, patch, screening)
         self._frames: dict = {}  # p0 -> its lift-off frame (a sweep plans every target from one p0)
         self.clearances_m = [checks.wall_clearance_m] + [checks.obstacle_clearance_m] * len(scene.obstacles)
 

@@ -91,8 +91,10 @@ class JumpSolver:
     plans of either variant warm-start the other."""
 
     def __init__(self, scene: Scene, params: RobotParams, settings: OCPSettings,
-                 weights: Weights = Weights(), landing_radius_m: float = 0.3, patch=None):
+                 weights: Weights = Weights(), landing_radius_m: float = 0.3, patch=None,
+                 screening: bool = False):
         self.scene = scene
+        self.screening = bool(screening)   # a sweep's screening NLP: see ipopt_rare
         self.params = params
         self.settings = settings
         self.weights = weights
@@ -162,26 +164,33 @@ class JumpSolver:
             # then costs 35 ms to build instead of 210 ms (configs/paper.toml, same iterates)
             derivatives = self._solvers.get(("derivatives", far))
             nkey = None  # the NLP's cache key, computed once per build
+            rare = self.ipopt_rare(far)
             if derivatives is None and self.settings.loads_compiled:
                 # a library in the cache serves every run but compiled = false's: the same
                 # functions, the same iterates, and a fresh process skips the derivative build
                 # (`clio-reach solve` of the 12 m jump: 0.43 s against 0.77 s, bench_cli.py);
                 # only compiled = true compiles a missing one (`clio-reach compile`: a config's)
                 nkey = nlp_key(tr.nlp)
-                derivatives = cached_derivatives(tr.nlp, nkey)
+                derivatives = cached_derivatives(tr.nlp, nkey, rare)
             solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
             if derivatives is None:
                 derivatives = {opt: solver.get_function(name) for opt, name in DERIVATIVES}
                 if self.settings.compiles:
-                    compiled = compile_derivatives(tr.nlp, solver, nkey)
+                    compiled = compile_derivatives(tr.nlp, solver, nkey, rare)
                     if compiled is not None:
                         derivatives = compiled
                         solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **compiled})
                     else:   # compiled in the background (or not at all): loaded when it is there
-                        self._pending[("ipopt", bool(far))] = derivatives_library(tr.nlp, nkey)
+                        self._pending[("ipopt", bool(far))] = derivatives_library(tr.nlp, nkey, rare)
             self._solvers[("derivatives", far)] = derivatives
             self._solvers[key] = solver
         return self._solvers[key]
+
+    def ipopt_rare(self, far: bool = False) -> bool:
+        """Whether IPOPT solves this variant's NLP rarely: a sweep's screening NLP (``screening``)
+        under fatrop, where IPOPT takes only the miss-distance solves fatrop fails; its compiled
+        derivatives are then the rarely called kind (:data:`clio_reach.jump.compiled.RARE_SUFFIX`)."""
+        return self.screening and self.settings.solver == "fatrop" and self.layout(far) is not None
 
     def layout(self, far: bool = False):
         """The stage-wise layout of the full or the far NLP (:mod:`clio_reach.jump.stages`);

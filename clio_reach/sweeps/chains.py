@@ -68,7 +68,12 @@ def target_planners(cfg: Config, verbose: bool = False, patch="grid"):
     ``patch``: see :func:`clio_reach.config.make_planner`."""
     fine = make_planner(cfg, verbose=verbose, patch=patch)
     screen_cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=cfg.sweep.screen_intervals))
-    return fine, make_planner(screen_cfg, verbose=verbose, patch=patch)
+    return fine, make_planner(screen_cfg, verbose=verbose, patch=patch, screening=screening_nlp(cfg))
+
+
+def screening_nlp(cfg: Config) -> bool:
+    """Whether a config's screening transcription is an NLP of its own (not the fine one)."""
+    return cfg.sweep.screen_intervals != cfg.ocp.n_intervals
 
 
 def target_rules(cfg: Config, graph_edge: bool = False) -> TargetRules:

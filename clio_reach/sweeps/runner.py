@@ -23,7 +23,7 @@ from ..config import Config
 from ..status import EXCLUDED, NOT_REACHED, REACHABLE, excluded_fields, lost_fields
 from ..jump.pipeline import CHAIN_MAX_ITER
 from ..jump.warm_start import ChainState
-from .chains import worth_filling
+from .chains import screening_nlp, worth_filling
 from .grid_chains import default_jobs, grid_neighbours, make_chains, sweep_axes
 from .dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks
 from .frontier import grid_rows
@@ -245,7 +245,9 @@ def _nlp_libraries(cfg: Config, targets, p0_m, intervals, ipopt: bool = True) ->
 
     expected = 0
     for n in intervals:
-        planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)))
+        screening = n == cfg.sweep.screen_intervals and screening_nlp(cfg)   # as target_planners builds it
+        planner = make_planner(dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, n_intervals=n)),
+                               screening=screening)
         js = planner.solver
         p0 = planner.centre_of_mass(p0_m)
         frame = planner.frame(p0)
@@ -260,10 +262,11 @@ def _nlp_libraries(cfg: Config, targets, p0_m, intervals, ipopt: bool = True) ->
             nlp = (js.far_transcription() if far else js.tr).nlp
             expected += 1
             key = nlp_key(nlp)   # (it serialises the NLP: once)
-            if ipopt and not derivatives_library(nlp, key).is_file():   # compiled, unless another
-                js.solver(False, far=far)                                # process is at it
+            rare = js.ipopt_rare(far)
+            if ipopt and not derivatives_library(nlp, key, rare).is_file():   # compiled, unless
+                js.solver(False, far=far)                                      # another process is at it
             elif ipopt:
-                cached_derivatives(nlp, key)   # loaded: recorded for the stamp
+                cached_derivatives(nlp, key, rare)   # loaded: recorded for the stamp
             if cfg.ocp.solver == "fatrop" and js.layout(far) is not None:  # fatrop's NLP functions
                 expected += 1
                 js.fatrop_solver("warm", CHAIN_MAX_ITER, far)
