@@ -194,11 +194,18 @@ def _sweep_process(src: Path, config: Path, jobs: int, out: Path, cache: Path | 
     settled = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    df = load_results(out)
-    keys = {(round(float(r.mu), 6), round(float(r.x_m), 6), round(float(r.y_m), 6), round(float(r.z_m), 6))
-            for r in df.itertuples() if r.status == "reachable"}
-    its = int(df[~df["mirrored"].astype(bool)]["iterations"].fillna(0).sum())
-    return wall, cpu, len(df), keys, its, settled
+    # a study (e.g. one-vs-two-ropes.toml's ropes) writes a dataset per value into out/<column>_<value>/
+    folders = [out] if (out / "_clio_reach.json").is_file() else sorted(
+        p for p in out.iterdir() if (p / "_clio_reach.json").is_file())
+    rows, keys, its = 0, set(), 0
+    for folder in folders:
+        df = load_results(folder)
+        tag = "" if folder == out else folder.name
+        rows += len(df)
+        keys |= {(tag, round(float(r.mu), 6), round(float(r.x_m), 6), round(float(r.y_m), 6), round(float(r.z_m), 6))
+                 for r in df.itertuples() if r.status == "reachable"}
+        its += int(df[~df["mirrored"].astype(bool)]["iterations"].fillna(0).sum())
+    return wall, cpu, rows, keys, its, settled
 
 
 def _interleaved(variants: dict, jobs: int, rounds: int, folder: Path) -> dict:
