@@ -394,7 +394,7 @@ def stamped(stamp: str) -> bool:
 
 def derivatives_library(nlp: dict, key: str | None = None, rare: bool = False) -> Path:
     """The path of the NLP ``nlp``'s library of IPOPT's derivatives in the cache (it may not
-    exist); ``rare``: the one of an NLP that fatrop solves (RARE_SUFFIX)."""
+    exist); ``rare``: the rarely called kind (a sweep's screening NLP under fatrop: RARE_SUFFIX)."""
     return cache_dir() / f"{key or nlp_key(nlp)}{RARE_SUFFIX if rare else '.so'}"
 
 
@@ -412,7 +412,7 @@ def compile_derivatives(nlp: dict, solver, key: str | None = None, rare: bool = 
     or it is compiled in the background (all: interpreted, as before)."""
     so = _compile(derivatives_library(nlp, key, rare), [solver.get_function(name) for _, name in DERIVATIVES],
                   f"the NLP's derivatives ({nlp['x'].numel()} variables, {nlp['g'].numel()} rows; about "
-                  f"{'10' if rare else '20'} s")
+                  f"{'5' if rare else '20'} s")
     return None if so is None else _load(so, dict(DERIVATIVES))
 
 
