@@ -135,8 +135,11 @@ HARD_COLD_MAX_ITER = 150       # IPOPT's cap on each of those hard cold starts (
 # ones: measured with every start tried, on the pillar graph (configs/routes-paper.toml: 17 edges
 # in the band, none verified) and the rock sub-lattice (Y -4...-1, Z -9...-6: 20 in the band, 17
 # verified, 11 from "wind_in", 6 from the chain's plan), the pendulum guesses verified none and
-# took 58 % of the band's 78 s of CPU
-HARD_COLD_STARTS = ("wind_in", "wind_in_long")
+# took 58 % of the band's 78 s of CPU; "wind_in_long" verified none either: without it the pillar
+# graph, the rock sub-lattice and the two-rope sub-lattice (configs/routes-two-ropes.toml, Y -2...1,
+# Z -10...-6) verify the same edges (194, 161, 169) with 17, 1 and 25 fewer solves (777 -> 760,
+# 481 -> 480, 603 -> 578), each a failed IPOPT hard solve of 80-150 iterations (~0.3 s)
+HARD_COLD_STARTS = ("wind_in",)
 
 
 @dataclass(frozen=True)
