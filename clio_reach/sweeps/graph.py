@@ -308,7 +308,8 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
-    from .runner import MuReport, _fill_holes, _steps, _store_excluded
+    from .grid_chains import grid_step
+    from .runner import MuReport, _fill_holes, _store_excluded
 
     t0 = time.perf_counter()
     lat = gcfg.sweep.grid
@@ -318,7 +319,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     chains, excluded = make_chains(ncfg, xs, ys, zs)
     admissible = {point_key(*p) for c in chains for p in c.targets}
     at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
-    steps = (1.0, _steps(ys), _steps(zs))
+    steps = (1.0, grid_step(ys), grid_step(zs))
     seeds = _prev_seeds(gcfg, out, prevs, key, points, mu, idx_pos)
     with store.lock():
         workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))

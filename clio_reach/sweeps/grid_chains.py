@@ -17,6 +17,7 @@ import numpy as np
 from ..config import Config
 from ..physics.scene import target_exclusion
 from ..physics.targets import SurfaceGrid, target_point
+from .keys import KEY_DECIMALS
 
 
 def sweep_axes(cfg: Config):
@@ -127,6 +128,14 @@ def grid_neighbours(key, steps, cfg: Config | None = None):
                 n[0] = round(float(target_point(cfg, cfg.sweep.grid.standoff_m, n[1], n[2])[0]), 6)
             out.append(tuple(n))
     return out
+
+
+def grid_step(values) -> float:
+    """The smallest spacing [m] of a grid's values along one axis, compared at the key precision
+    (1 for a single value): the step of :func:`grid_neighbours`."""
+    v = np.unique(np.round(np.asarray(values, float), KEY_DECIMALS))
+    d = np.diff(v)
+    return float(d.min()) if d.size else 1.0
 
 
 def default_jobs(jobs: int) -> int:

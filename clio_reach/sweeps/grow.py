@@ -296,7 +296,8 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
     from .dataset import load_results, load_warm_starts, target_key
     from .dispatch import RowBuffer, Task, open_workers, plan_tasks
     from .frontier import grid_rows
-    from .runner import MuReport, _fill_holes, _k3, _lost_row, _mu_seeds, _steps, _store_excluded
+    from .grid_chains import grid_step
+    from .runner import MuReport, _fill_holes, _k3, _lost_row, _mu_seeds, _store_excluded
     from .store import SweepStore, resolve_config_hash
     from .workers import read_fault
 
@@ -306,7 +307,7 @@ def _plan_round(cfg, out, rnd: GrowRound, jobs, progress, backend, scheduler) ->
     xs, ys, zs, mirror = sweep_axes(cfg)
     chains, excluded = make_chains(cfg, xs, ys, zs)
     targets = [p for c in chains for p in c.targets]
-    steps = (_steps(xs), _steps(ys), _steps(zs))
+    steps = (grid_step(xs), grid_step(ys), grid_step(zs))
     with open_workers(cfg, store, jobs, backend, scheduler, read_fault(), progress) as workers:
         done = store.done_keys()
         solutions: dict = {}

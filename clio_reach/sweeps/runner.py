@@ -24,7 +24,7 @@ from ..status import EXCLUDED, NOT_REACHED, REACHABLE, excluded_fields, lost_fie
 from ..jump.pipeline import CHAIN_MAX_ITER
 from ..jump.warm_start import ChainState
 from .chains import screening_nlp, worth_filling
-from .grid_chains import default_jobs, grid_neighbours, make_chains, sweep_axes
+from .grid_chains import default_jobs, grid_neighbours, grid_step, make_chains, sweep_axes
 from .dispatch import FaultCounts, RowBuffer, Task, open_workers, plan_tasks
 from .frontier import grid_rows
 from .progress import SweepProgress
@@ -61,12 +61,6 @@ class SweepReport:
     wall_time_s: float = 0.0
     jobs: int = 1
     refine: list = field(default_factory=list)  # per mu, clio_reach.sweeps.refine.RefineReport (--refine)
-
-
-def _steps(values):
-    v = np.unique(np.round(values, 6))
-    d = np.diff(v)
-    return float(d.min()) if d.size else 1.0
 
 
 # --- chains ---------------------------------------------------------------------------------------------
@@ -295,7 +289,7 @@ def run_sweep(cfg: Config, out, jobs: int = 0, fresh: bool = False, progress: bo
     t_sweep = time.perf_counter()
     xs, ys, zs, mirror = sweep_axes(cfg)
     chains, excluded = make_chains(cfg, xs, ys, zs)
-    steps = (_steps(xs), _steps(ys), _steps(zs))
+    steps = (grid_step(xs), grid_step(ys), grid_step(zs))
     done = store.done_keys()
     rows = sum(target_key(mu, *p) not in done for mu in cfg.sweep.mu for c in chains for p in c.targets)
     after_workers: list = []   # what compile_nlps leaves until the workers are done (IPOPT's compile)

@@ -85,7 +85,7 @@ def stored_warm_start(cfg: Config, results, mu: float, target, fine, fieldname: 
     neighbours in the sweep's order (:func:`~clio_reach.sweeps.grid_chains.grid_neighbours`).
     Only plans of the same model (result hash) and the same NLP are used; none: InputError."""
     from .frontier import grid_rows
-    from .grid_chains import grid_neighbours
+    from .grid_chains import grid_neighbours, grid_step
     from .store import load_results, load_warm_starts, resolve_config_hash
     from .workers import _k3
 
@@ -103,15 +103,10 @@ def stored_warm_start(cfg: Config, results, mu: float, target, fine, fieldname: 
     near = tuple(keys[int(np.argmin(np.linalg.norm(keys - t, axis=1)))])
     warm = ChainState(sol=sols[near], reached=True, sol_at=near)
     rows = grid_rows(load_results(root, columns=["status", "refine_level"], mu=mu))
-    steps = tuple(_step(rows[c].to_numpy(float)) for c in ("x_m", "y_m", "z_m"))
+    steps = tuple(grid_step(rows[c].to_numpy(float)) for c in ("x_m", "y_m", "z_m"))
     key = _k3(t)
     neighbours = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n]) for n in grid_neighbours(key, steps, cfg)
                   if n in sols]
     return warm, neighbours
 
 
-def _step(values) -> float:
-    """The smallest spacing [m] of the grid values (1 for a single value), as the sweep's."""
-    v = np.unique(np.round(values, 6))
-    d = np.diff(v)
-    return float(d.min()) if d.size else 1.0
