@@ -37,8 +37,11 @@ def _compiling(monkeypatch):
 
 def _tiny_text():
     """configs/paper.toml with 4 intervals (few, to compile quickly: its library is 2/3 of the
-    6 intervals' to build; TARGET verifies with them), solved with IPOPT."""
+    6 intervals' to build; TARGET verifies with them), solved with IPOPT; its screen is on the
+    same 4 intervals, so that a target has one NLP (a test with a screening NLP of its own sets
+    ``screen_intervals = 3``)."""
     text = (ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 4")
+    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 4\n", 1)
     return text.replace("[ocp]\n", '[ocp]\nsolver = "ipopt"\n', 1)
 
 
@@ -287,6 +290,29 @@ def test_clio_reach_compile_fills_the_cache_that_solve_then_loads(tmp_path, inte
     assert {k for k in a if a[k] != b[k]} <= {"solve_time_s"} and a["status"] == "verified"
 
 
+def test_clio_reach_compile_of_a_target_compiles_its_screening_nlp_too(tmp_path):
+    """`clio-reach solve` screens on ``sweep.screen_intervals`` as a sweep does, so `compile
+    --target` compiles that NLP too (it compiled the fine one alone, and the next `solve`
+    compiled the screen's in the background); `solve` then compiles nothing and prints the
+    plan of an empty cache, the solve time aside."""
+    cfg_file = tmp_path / "tiny.toml"
+    cfg_file.write_text(_tiny_text().replace("screen_intervals = 4", "screen_intervals = 3", 1))
+    target = [str(v) for v in TARGET]
+    solve = ["solve", "--config", str(cfg_file), "--target", *target, "--json"]
+    interpreted = _cli(solve, tmp_path / "empty", CLIO_REACH_NO_COMPILE="1")
+    assert interpreted.returncode == 0, interpreted.stderr
+    run = _cli(["compile", "--config", str(cfg_file), "--target", *target], tmp_path / "cache")
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith("2 NLP(s) compiled"), run.stdout   # the fine NLP and the screen's
+    libraries = sorted((tmp_path / "cache").glob("*.so"))
+    assert len(libraries) == 2
+    cached = _cli(solve, tmp_path / "cache")   # compiles allowed: it would say so
+    assert cached.returncode == 0 and "compiling" not in cached.stderr, cached.stderr
+    assert sorted((tmp_path / "cache").glob("*.so")) == libraries
+    a, b = json.loads(cached.stdout), json.loads(interpreted.stdout)
+    assert {k for k in a if a[k] != b[k]} <= {"solve_time_s"} and a["status"] == "verified"
+
+
 def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_path, monkeypatch):
     """Without --target: the NLPs of the config's sweep (fine and screening, near and far) and
     of its [[experiments]]; a sweep client then finds all of its NLPs cached."""
@@ -294,7 +320,7 @@ def test_clio_reach_compile_of_a_config_compiles_its_sweep_and_experiments(tmp_p
     from clio_reach.sweeps.runner import compile_nlps
 
     text = _tiny_text()
-    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 3\n", 1)
+    text = text.replace("screen_intervals = 4", "screen_intervals = 3", 1)
     text += '\n[[experiments]]\nname = "e1"\np0_m = [0.24, 0.0, -8.0]\ntarget_m = [1.0, 0.5, -10.0]\n'
     cfg_file = tmp_path / "tiny.toml"
     cfg_file.write_text(text)
@@ -365,7 +391,7 @@ def test_clio_reach_compile_of_a_study_compiles_every_value(sweep_libraries, tmp
     from clio_reach.sweeps.study import variant_configs
 
     text = _tiny_text()
-    text = text.replace("[sweep]\n", "[sweep]\nscreen_intervals = 3\n", 1)
+    text = text.replace("screen_intervals = 4", "screen_intervals = 3", 1)
     text = text.replace("[sweep.grid]", '[sweep.study]\nparameter = "robot.anchors[0].fr_max_N"\nvalues = [150.0, 200.0]\n\n'
                         "[sweep.grid]", 1)
     cfg_file = tmp_path / "tiny-study.toml"

@@ -40,11 +40,10 @@ def compile_command(config_path, targets, p0, jobs):
     cfg = load_config(config_path)
     if p0 is not None and not targets:
         raise InputError("--from", list(p0), "only with --target X Y Z")
-    fine = (cfg.ocp.n_intervals,)
     if targets:
         for t in targets:
             p0_m = checked_jump(cfg, p0, t)   # --from, else the config's: the same for each
-        work = [(cfg, tuple(p0_m), [list(t) for t in targets], fine)]
+        work = [(cfg, tuple(p0_m), [list(t) for t in targets])]
     else:  # the sweep's NLPs (each study value's), then the experiments' (solved as `solve` does)
         if cfg.study is None:
             sweeps = [cfg]
@@ -52,11 +51,11 @@ def compile_command(config_path, targets, p0, jobs):
             from ..sweeps.study import variant_configs
 
             sweeps = [c for _, c in variant_configs(cfg)]
-        work = [(c, tuple(c.p0_m), None, None) for c in sweeps]
+        work = [(c, tuple(c.p0_m), None) for c in sweeps]
         by_p0: dict = {}
         for e in cfg.experiments:
             by_p0.setdefault(tuple(e.p0_m), []).append(list(e.target_m))
-        work += [(cfg, p, ts, fine) for p, ts in by_p0.items()]
+        work += [(cfg, p, ts) for p, ts in by_p0.items()]
     if working_compiler(notice=False) is None:
         raise InputError("CC", compiler(), "a C compiler on the PATH (the NLPs stay interpreted without one)")
     problem = cache_problem()
@@ -64,7 +63,8 @@ def compile_command(config_path, targets, p0, jobs):
         raise InputError(CACHE_ENV, str(cache_dir()), "a folder that can be created and written", problem)
     jobs_n = check_jobs(default_jobs(jobs), "--jobs")
     with foreground():   # here the compile is the job: wait for it
+        # (each target's fine and screening NLP: `solve` screens as a sweep does)
         n = sum(compile_nlps(dataclasses.replace(c, ocp=dataclasses.replace(c.ocp, compiled=True)), ts, p0_m=p,
-                             intervals=i, jobs=jobs_n) for c, p, ts, i in work)
+                             jobs=jobs_n) for c, p, ts in work)
     click.echo(f"{n} NLP(s) compiled; the config's NLPs are in {cache_dir()}, and later runs load them "
                "(unless [ocp] compiled = false)")
