@@ -363,7 +363,9 @@ def plan_target(fine, screen, q0, qf, mu: float, warm: ChainState | None = None,
 def _quick_starts(run: _Run, warm: ChainState, seed, qf, label):
     """Step 1: (a verified plan or None, its label, whether a quick start failed).  Each quick
     start has a tight iteration cap: the target's plan at the nearest mu already done (a plan at
-    a neighbouring mu most often converges in a few iterations), then, when the previous target
+    a neighbouring mu most often converges in a few iterations; where it is a KKT point of this
+    mu's NLP, its friction cone inactive, it is taken as it is, :meth:`~clio_reach.jump.solver.
+    JumpSolver.start_solution`), then, when the previous target
     of the chain was reachable, its plan (with duals), extrapolated along the chain when the two
     plans before it lie on its line."""
     fine = run.fine
@@ -398,7 +400,11 @@ def _quick_starts(run: _Run, warm: ChainState, seed, qf, label):
     # same path after it)
     quick_failed = bool(quick) or at_edge
     for name, start, cap, precise in quick:
-        s = run.solve(fine, run.hpv, "hard", start, max_iter=cap, precise=precise)
+        # the plan at another mu is this mu's solution too where the friction cone is inactive
+        # (mu enters only its rows): taken as it is when its KKT error here is within tol
+        s = fine.solver.start_solution(run.hpv, "hard", *start) if name == "mu_seed" else None
+        if s is None:
+            s = run.solve(fine, run.hpv, "hard", start, max_iter=cap, precise=precise)
         if not s.success and _polishable(fine, run.hpv, s, cap):
             s = run.solve(fine, run.hpv, "hard", (s.w, s.lam_x, s.lam_g), max_iter=POLISH_MAX_ITER, ipopt=True)
             name += ">polish"

@@ -60,6 +60,13 @@ FATROP_GUESS = {"mu_init": 1e-2, "bound_push": 1e-4, "bound_frac": 1e-4}
 FATROP_CAPS = (18, 40, WARM_MAX_ITER)  # a warm solve's iteration cap, rounded up to one of these:
 #                                        each cap is a solver of its own (its option set)
 FATROP_STARTS = {"warm": FATROP_WARM, "seed": FATROP_SEED, "miss": FATROP_MISS, "guess": FATROP_GUESS}
+# A start taken as the solution without a solve (JumpSolver.start_solution): its KKT error
+# within this many times [ocp] tol.  The plans fatrop and IPOPT return have errors up to ~1x tol
+# in that measure (configs/friction-study.toml's stored plans at their own mu: 1e-10 to 1e-8 at
+# tol = 1e-8), so at 1x some would fail by a rounding; a plan within 10x is still far tighter than
+# IPOPT's acceptable level (1e-6).
+START_OPTIMAL_TOL = 10.0
+START_OPTIMAL_STATUS = "Optimal_At_Start"
 
 
 @dataclass
@@ -392,6 +399,74 @@ class JumpSolver:
         rows = self.tr.far_rows if far else slice(None)
         lbg, ubg = (b[rows] for b in self.bounds_g(mode))
         return float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
+
+    def kkt_error(self, pvec: np.ndarray, mode: str, w: np.ndarray, lam_x: np.ndarray,
+                  lam_g: np.ndarray) -> tuple[float, float]:
+        """(KKT error, objective) of the point (w, lam_x, lam_g) of the NLP of ``pvec`` in
+        ``mode`` (the variant :meth:`solve` would use; ``lam_g`` in the full layout): IPOPT's
+        optimality error of the unscaled NLP, the largest of the primal infeasibility (rows and
+        bounds, in their units), the dual infeasibility |grad f + J^T lam_g + lam_x|_inf over
+        s_d and the complementarity max |lam * slack| over s_c (s_d, s_c: IPOPT's multiplier
+        scalings, s_max = 100); a multiplier pressing on a side without a bound counts by its
+        size.  Infinite where an evaluation fails."""
+        far = not self.landing_needed(pvec)
+        if ("derivatives", far) not in self._solvers:
+            self.solver(True, None, far)
+        derivatives = self._solvers[("derivatives", far)]
+        calls = []
+        for name in ("jac_g", "grad_f"):
+            key = (name, far)
+            if key not in self._calls:
+                self._calls[key] = BufferedCall(derivatives[name])
+            calls.append(self._calls[key])
+        if ("jac_g nonzeros", far) not in self._calls:   # (row, column) of each of J's nonzeros
+            self._calls[("jac_g nonzeros", far)] = tuple(
+                np.asarray(a, int) for a in derivatives["jac_g"].sparsity_out(1).get_triplet())
+        jac_rows, jac_cols = self._calls[("jac_g nonzeros", far)]
+        rows = self.tr.far_rows if far else slice(None)
+        w = np.asarray(w, float)
+        lam_x, lam_g = np.asarray(lam_x, float), np.asarray(lam_g, float)[rows]
+        try:
+            g, jac = calls[0].positional(w, pvec)
+            f, grad = calls[1].positional(w, pvec)
+        except RuntimeError:
+            return math.inf, math.nan
+        g, grad = np.ravel(g), np.ravel(grad)
+        lbg, ubg = (b[rows] for b in self.bounds_g(mode))
+        lbw, ubw = self.tr.lbw, self.tr.ubw
+        primal = max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0),
+                     np.max(lbw - w, initial=0.0), np.max(w - ubw, initial=0.0))
+        jt_lam = np.bincount(jac_cols, weights=np.ravel(jac) * lam_g[jac_rows], minlength=w.size)
+        dual = np.max(np.abs(grad + jt_lam + lam_x), initial=0.0)
+
+        def complementarity(lam, value, lo, hi):   # lam > 0 presses on the upper bound, < 0 the lower
+            slack = np.abs(np.where(lam > 0, hi - value, value - lo))
+            # on a side without a bound the multiplier itself (its sign's violation, as IPOPT's
+            # dual infeasibility counts it)
+            c = np.abs(lam) * np.where(np.isfinite(slack), slack, 1.0)
+            return np.max(c, initial=0.0)
+
+        n_mult = lam_g.size + lam_x.size
+        s_d = max(100.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(n_mult, 1)) / 100.0
+        s_c = max(100.0, np.abs(lam_x).sum() / max(lam_x.size, 1)) / 100.0
+        comp = max(complementarity(lam_g, g, lbg, ubg), complementarity(lam_x, w, lbw, ubw))
+        err = max(primal, dual / s_d, comp / s_c)
+        return (float(err) if np.isfinite(err) else math.inf), float(np.ravel(f)[0])
+
+    def start_solution(self, pvec: np.ndarray, mode: str, w: np.ndarray, lam_x, lam_g) -> Solution | None:
+        """The start (w, lam_x, lam_g) itself as the solution of the NLP of ``pvec``, no solve,
+        when its :meth:`kkt_error` there is within ``START_OPTIMAL_TOL`` times ``[ocp] tol``:
+        e.g. a target's plan at another mu whose friction cone is inactive (mu enters only the
+        cone's rows, so the plan is a KKT point of the other mu's NLP too, with the same
+        multipliers).  None otherwise, or without multipliers."""
+        if lam_x is None or lam_g is None:
+            return None
+        t0 = time.perf_counter()
+        err, f = self.kkt_error(pvec, mode, w, lam_x, lam_g)
+        if not err <= START_OPTIMAL_TOL * self.settings.tol:
+            return None
+        return Solution(np.asarray(w, float).copy(), np.asarray(lam_x, float).copy(), np.asarray(lam_g, float).copy(),
+                        True, START_OPTIMAL_STATUS, 0, time.perf_counter() - t0, f)
 
     def bounds_g(self, mode: str):
         """The rows' bounds in ``mode``: "miss" frees the terminal rows p(tf) - c and
