@@ -914,3 +914,41 @@ def test_ipopts_library_of_a_screening_nlp_is_compiled_without_optimisation_and_
     assert _derivatives(planner)["hess_lag"].class_name() == "External"
     assert plan.iterations == interpreted_plan.iterations and plan.tf_s == interpreted_plan.tf_s
     assert np.array_equal(plan.fr_N, interpreted_plan.fr_N) and np.array_equal(plan.fun_N, interpreted_plan.fun_N)
+
+
+def test_a_layouts_plan_of_stages_is_stored_and_a_later_process_reads_it(tmp_path, monkeypatch):
+    """With the NLP cache, a stage layout's plan of stages and its stage NLP's key go to
+    ``<key>.stages.npz``: a later JumpSolver of the same NLP reads them (the same layout to the
+    bit, the stage NLP's expressions not built while fatrop's library is cached, the same fatrop
+    plan); a damaged file is derived again; ``compiled = false`` stores nothing."""
+    from clio_reach.jump import stages
+
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
+    cfg = load_config_text(_tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"'), "tiny-fatrop")
+    first = make_planner(cfg)
+    L = first.solver.layout(False)
+    (stored,) = (tmp_path / "cache").glob("*.stages.npz")
+    plan = first.plan(cfg.p0_m, TARGET, 0.7)   # compiles fatrop's library (the fixture: in the foreground)
+    derived = stages.stage_layout(first.solver.tr)   # the plan derived again, no file
+    again = make_planner(cfg)
+    L2 = again.solver.layout(False)
+    assert L2 is not L and L2.key == L.key == _stage_key(L)
+    for name in ("z_src", "w_pos", "row_pos", "row_sign", "lbz", "ubz"):
+        assert np.array_equal(getattr(L2, name), getattr(derived, name)), name
+    assert (L2.N, L2.nx, L2.nu, L2.ng, L2.n_gz) == (derived.N, derived.nx, derived.nu, derived.ng, derived.n_gz)
+    replanned = again.plan(cfg.p0_m, TARGET, 0.7)
+    assert L2._nlp is None   # fatrop ran on the cached library: no expressions built
+    assert np.array_equal(replanned.solution.w, plan.solution.w) and replanned.iterations == plan.iterations
+    stored.write_bytes(stored.read_bytes()[:100])   # damaged: derived again, and stored again
+    L3 = make_planner(cfg).solver.layout(False)
+    assert np.array_equal(L3.z_src, derived.z_src) and L3.key == L.key
+    assert stages.load_plan(stored, first.solver.tr) is not None
+    off = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))
+    monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "other"))
+    assert make_planner(off).solver.layout(False).key is None and not (tmp_path / "other").exists()
+
+
+def _stage_key(layout):
+    from clio_reach.jump.compiled import nlp_key
+
+    return nlp_key(layout.nlp)

@@ -421,21 +421,26 @@ def fatrop_library(nlp: dict, key: str | None = None) -> Path:
     return cache_dir() / f"{key or nlp_key(nlp)}.fatrop.so"
 
 
-def fatrop_oracle(nlp: dict, opts: dict, key: str | None = None, compile: bool = True):
+def fatrop_oracle(nlp, opts: dict, key: str | None = None, compile: bool = True):
     """The stage-wise NLP ``nlp`` as a compiled library holding fatrop's NLP functions too
     (``casadi.external``; fatrop's solvers built on it, ``ca.nlpsol(name, "fatrop", oracle,
-    opts)``, call the compiled functions), from the cache or compiled into it; ``opts``: the
-    nlpsol options of a fatrop solver of ``nlp`` (its structure), for the interpreted solver
-    whose functions are compiled.  None when no compiler works or another process is compiling
-    it (then fatrop stays interpreted); ``compile=False``: from the cache only, None when it
-    holds none."""
-    so = fatrop_library(nlp, key)
+    opts)``, call the compiled functions), from the cache or compiled into it; ``nlp``: the NLP
+    dict, or a function that returns it (called only to compile: a cached library needs ``key``
+    alone); ``opts``: the nlpsol options of a fatrop solver of ``nlp`` (its structure), for the
+    interpreted solver whose functions are compiled.  None when no compiler works or another
+    process is compiling it (then fatrop stays interpreted); ``compile=False``: from the cache
+    only, None when it holds none."""
+    if callable(nlp) and key is None:
+        nlp = nlp()
+    so = fatrop_library(None if callable(nlp) else nlp, key)
     loaded = _load(so, {"nlp": "nlp"})
     if loaded is None:
         if not compile or not may_compile() or working_compiler() is None:
             return None
         if not _foreground and compiling(so):   # another process at it: no need to derive its functions
             return None
+        if callable(nlp):
+            nlp = nlp()
         def functions():   # the NLP and the functions an interpreted fatrop solver derives from it
             oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
             derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, opts)

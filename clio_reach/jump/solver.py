@@ -22,7 +22,7 @@ from ..physics.targets import com_point, foot_point
 from . import hard_limit
 from .buffered import BufferedCall
 from .compiled import (DERIVATIVES, cached_derivatives, compile_derivatives, derivatives_library, fatrop_library,
-                       library_ready, nlp_key)
+                       library_ready, nlp_key, usable_cache)
 from .ocp import MISS_COST_SHARE, MODES, OCPSettings, Transcription, Weights, build_transcription
 
 WARM_MAX_ITER = 80        # iteration cap of warm-started solves
@@ -177,7 +177,7 @@ class JumpSolver:
                 # functions, the same iterates, and a fresh process skips the derivative build
                 # (`clio-reach solve` of the 12 m jump: 0.43 s against 0.77 s, bench_cli.py);
                 # only compiled = true compiles a missing one (`clio-reach compile`: a config's)
-                nkey = nlp_key(tr.nlp)
+                nkey = self.nlp_key(far)
                 derivatives = cached_derivatives(tr.nlp, nkey, rare)
             solver = ca.nlpsol("clio_jump", "ipopt", tr.nlp, {**opts, **(derivatives or {})})
             if derivatives is None:
@@ -199,20 +199,45 @@ class JumpSolver:
         derivatives are then the rarely called kind (:data:`clio_reach.jump.compiled.RARE_SUFFIX`)."""
         return self.screening and self.settings.solver == "fatrop" and self.layout(far) is not None
 
+    def nlp_key(self, far: bool = False) -> str:
+        """The cache key (:func:`~clio_reach.jump.compiled.nlp_key`) of the full or the far NLP,
+        computed once (it serialises the NLP: ~10 ms)."""
+        key = ("nlp key", bool(far))
+        if key not in self._solvers:
+            self._solvers[key] = nlp_key((self.far_transcription() if far else self.tr).nlp)
+        return self._solvers[key]
+
     def layout(self, far: bool = False):
         """The stage-wise layout of the full or the far NLP (:mod:`clio_reach.jump.stages`);
-        None when the NLP is not stage-wise (then IPOPT solves it, with a notice)."""
+        None when the NLP is not stage-wise (then IPOPT solves it, with a notice).  With the
+        NLP cache (``[ocp] compiled`` true or "auto"), the layout's plan of stages and its stage
+        NLP's key are stored there (``<key>.stages.npz``) and read by later processes, which
+        then need neither the plan's derivation nor the stage NLP's expressions while fatrop's
+        library is cached (configs/experiments.toml's two NLPs: ~130 ms of a fresh
+        ``clio-reach solve``)."""
         key = ("layout", bool(far))
         if key not in self._solvers:
-            from .stages import NotStageWise, stage_layout
+            from .stages import NotStageWise, load_plan, plan_file_key, save_plan, stage_layout, stage_plan
 
+            tr = self.far_transcription() if far else self.tr
+            folder = usable_cache(notice=False) if self.settings.loads_compiled else None
+            path = None if folder is None else folder / f"{plan_file_key(tr, self.nlp_key(far))}.stages.npz"
+            stored = None if path is None else load_plan(path, tr)
             try:
-                self._solvers[key] = stage_layout(self.far_transcription() if far else self.tr)
+                plan = stage_plan(tr) if stored is None else stored[0]
             except NotStageWise as exc:
                 import logging
 
                 logging.getLogger(__name__).warning("fatrop cannot solve this NLP (%s): IPOPT solves it", exc)
                 self._solvers[key] = None
+                return None
+            L = stage_layout(tr, plan)
+            if stored is not None:
+                L.key = stored[1]
+            elif path is not None:
+                L.key = nlp_key(L.nlp)
+                save_plan(path, plan, L.key)
+            self._solvers[key] = L
         return self._solvers[key]
 
     def fatrop_solver(self, start: str, max_iter: int | None = None, far: bool = False):
@@ -250,10 +275,11 @@ class JumpSolver:
             if self.settings.loads_compiled:
                 from .compiled import fatrop_oracle
 
-                nkey = nlp_key(L.nlp)
-                oracle = fatrop_oracle(L.nlp, opts, nkey, compile=self.settings.compiles)
+                if L.key is None:
+                    L.key = nlp_key(L.nlp)
+                oracle = fatrop_oracle(lambda: L.nlp, opts, L.key, compile=self.settings.compiles)
                 if oracle is None and self.settings.compiles:
-                    self._pending[("fatrop", bool(far))] = fatrop_library(L.nlp, nkey)
+                    self._pending[("fatrop", bool(far))] = fatrop_library(None, L.key)
             self._solvers[key] = L.nlp if oracle is None else oracle
         return self._solvers[key]
 

@@ -35,7 +35,10 @@ which alone has its bounds).
 
 from __future__ import annotations
 
+import hashlib
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -49,7 +52,8 @@ class NotStageWise(ValueError):
 class StageLayout:
     """The stage-wise NLP of one transcription and the maps to and from its layout."""
 
-    nlp: dict               # x: z, p: the transcription's parameters, f, g
+    tr: object              # the transcription
+    plan: dict              # the stage of every row, variable and cost term (STAGE_PLAN arrays)
     N: int                  # stages 0..N
     nx: list
     nu: list
@@ -61,6 +65,16 @@ class StageLayout:
     lbz: np.ndarray
     ubz: np.ndarray
     n_gz: int
+    key: str | None = None  # the stage NLP's cache key (compiled.nlp_key of ``nlp``), when known
+    _nlp: dict | None = None
+
+    @property
+    def nlp(self) -> dict:
+        """x: z, p: the transcription's parameters, f, g (SX; built when first asked for: a
+        compiled library of the stage NLP needs only the numbers above)."""
+        if self._nlp is None:
+            self._nlp = _assemble(self.tr, self.plan, expressions=True).nlp
+        return self._nlp
 
     def to_z(self, w: np.ndarray) -> np.ndarray:
         return np.asarray(w, float)[self.z_src]
@@ -147,8 +161,60 @@ def _check_gaps(tr, g, w, P, nodes):
     return gaps
 
 
-def stage_layout(tr) -> StageLayout:
-    """The stage-wise NLP of the transcription ``tr`` (see the module docstring)."""
+STAGE_PLAN = ("carried", "free", "var_stage", "row_stage", "gap", "cost_stage")   # :func:`stage_plan`'s arrays
+
+
+def plan_file_key(tr, tr_key: str) -> str:
+    """The key of the stored :func:`stage_plan` of the transcription ``tr`` whose NLP's cache key
+    is ``tr_key``: that key, the indices the plan starts from, and the code that derives it (this
+    module and :mod:`clio_reach.jump.ocp`, which orders the rows and splits the cost)."""
+    h = hashlib.sha256(f"{tr_key}\0{tr.n_w}\0{tr.n_g}\0{len(tr.cost_terms)}\0".encode())
+    for a in (tr.idx_states[tr.boundary_nodes], np.asarray(tr.gap_rows), np.asarray([tr.idx_tf])):
+        h.update(np.ascontiguousarray(a, dtype=np.int64).tobytes())
+    here = Path(__file__)
+    for source in (here, here.with_name("ocp.py")):
+        h.update(source.read_bytes())
+    return h.hexdigest()[:24]
+
+
+def save_plan(path: Path, plan: dict, stage_key: str) -> None:
+    """Store a :func:`stage_plan` and its stage NLP's cache key in ``path`` (written aside, then
+    renamed into place: a reader sees the whole file or none); a write that fails is skipped."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, stage_key=np.array(stage_key), **plan)
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+
+
+def load_plan(path: Path, tr) -> tuple[dict, str] | None:
+    """(plan, stage NLP key) stored by :func:`save_plan` for the transcription ``tr``, or None
+    (no file, or one that does not read or does not fit ``tr``: then derived again)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            plan = {k: data[k] for k in STAGE_PLAN}
+            key = str(data["stage_key"])
+    except Exception:  # noqa: BLE001 - a missing or damaged file (zip, CRC, names): derived again
+        return None
+    sizes = {"free": tr.n_w, "var_stage": tr.n_w, "row_stage": tr.n_g, "gap": tr.n_g,
+             "cost_stage": len(tr.cost_terms)}
+    if any(plan[k].ndim != 1 or len(plan[k]) != n for k, n in sizes.items()):
+        return None
+    return plan, key
+
+
+def stage_layout(tr, plan: dict | None = None) -> StageLayout:
+    """The stage-wise NLP of the transcription ``tr`` (see the module docstring); ``plan``: its
+    :func:`stage_plan` when known (stored from an earlier build of the same transcription), else
+    derived here."""
+    return _assemble(tr, stage_plan(tr) if plan is None else plan, expressions=False)
+
+
+def stage_plan(tr) -> dict:
+    """The stage of every row, variable and cost term of the transcription ``tr`` (the arrays
+    STAGE_PLAN, from the rows' dependencies); raises NotStageWise."""
     w, g, P = tr.nlp["x"], tr.nlp["g"], tr.nlp["p"]
     n_w, n_g = tr.n_w, tr.n_g
     nodes = tr.idx_states[tr.boundary_nodes]        # (S+1, 6) w indices of X_k
@@ -194,54 +260,62 @@ def stage_layout(tr) -> StageLayout:
         if len(st) > 1:
             raise NotStageWise(f"cost term {t} couples the stages {sorted(st)}")
         cost_stage.append(st.pop() if st else S)
-    gaps = _check_gaps(tr, g, w, P, nodes)  # negated below
-    return _assemble(tr, nodes, carried, free, var_stage, row_stage, gap, gaps, cost_stage)
+    _check_gaps(tr, g, w, P, nodes)
+    return {"carried": np.asarray(carried, int), "free": np.asarray(free, bool), "var_stage": np.asarray(var_stage, int),
+            "row_stage": np.asarray(row_stage, int), "gap": gap, "cost_stage": np.asarray(cost_stage, int)}
 
 
-def _assemble(tr, nodes, carried, free, var_stage, row_stage, gap, gaps, cost_stage) -> StageLayout:
-    """The stage NLP from the stage of every row, variable and cost term."""
+def _assemble(tr, plan: dict, expressions: bool) -> StageLayout:
+    """The stage NLP from the stage of every row, variable and cost term (``plan``); its
+    expressions only with ``expressions`` (else the layout's numbers alone)."""
     w, g, P = tr.nlp["x"], tr.nlp["g"], tr.nlp["p"]
     n_w, n_g = tr.n_w, tr.n_g
+    nodes = tr.idx_states[tr.boundary_nodes]
     S = len(nodes) - 1
-    # the stage NLP
+    carried, free, var_stage, row_stage, gap, cost_stage = (plan[k] for k in STAGE_PLAN)
+    gaps = [list(range(r0, r0 + nodes.shape[1])) for r0 in tr.gap_rows]   # negated below
     orig = [w[int(c)] for c in carried]
-    copies = [[ca.SX.sym(f"c{c}_{k}") for c in carried] for k in range(S + 1)]
-    z, z_src, w_pos = [], [], np.full(n_w, -1)
+    copies = [[ca.SX.sym(f"c{c}_{k}") for c in carried] for k in range(S + 1)] if expressions else None
+    z, z_src, w_pos = [], [], np.full(n_w, -1)   # z: the stage NLP's variables (expressions only)
     lbz, ubz = [], []
-    rows, row_pos, row_sign = [], np.full(n_g, -1), np.ones(n_g)
+    rows, n_rows, row_pos, row_sign = [], 0, np.full(n_g, -1), np.ones(n_g)
     ng, nu, f = [], [], 0
     for k in range(S + 1):
         u_idx = np.flatnonzero(free & (var_stage == k))
         for c in nodes[k]:
-            w_pos[c] = len(z)
-            z.append(w[int(c)]), z_src.append(c), lbz.append(tr.lbw[c]), ubz.append(tr.ubw[c])
-        for c, sym in zip(carried, copies[k]):   # bounded in stage 0, equal to it after
+            w_pos[c] = len(z_src)
+            z_src.append(c), lbz.append(tr.lbw[c]), ubz.append(tr.ubw[c])
+        for c in carried:   # bounded in stage 0, equal to it after
             if k == 0:
-                w_pos[c] = len(z)
-            z.append(sym), z_src.append(c)
+                w_pos[c] = len(z_src)
+            z_src.append(c)
             lbz.append(tr.lbw[c] if k == 0 else -np.inf), ubz.append(tr.ubw[c] if k == 0 else np.inf)
         for c in u_idx:
-            w_pos[c] = len(z)
-            z.append(w[int(c)]), z_src.append(c), lbz.append(tr.lbw[c]), ubz.append(tr.ubw[c])
+            w_pos[c] = len(z_src)
+            z_src.append(c), lbz.append(tr.lbw[c]), ubz.append(tr.ubw[c])
         nu.append(len(u_idx))
         own = [r for r in range(n_g) if row_stage[r] == k and not gap[r]]
-        mine = [t for t, st in enumerate(cost_stage) if st == k]
-        exprs = [-g[r] for r in (gaps[k] if k < S else [])] + [g[r] for r in own] \
-            + [ca.SX(tr.cost_terms[t]) for t in mine]
-        exprs = ca.substitute(exprs, orig, copies[k]) if exprs else []
-        n_gap = len(gaps[k]) if k < S else 0
-        for j, r in enumerate(gaps[k] if k < S else []):
-            row_pos[r], row_sign[r] = len(rows), -1.0
-            rows.append(exprs[j])
-        if k < S:
-            rows += [a - b for a, b in zip(copies[k + 1], copies[k])]
-        for j, r in enumerate(own):
-            row_pos[r] = len(rows)
-            rows.append(exprs[n_gap + j])
+        gap_k = gaps[k] if k < S else []
+        for r in gap_k:
+            row_pos[r], row_sign[r] = n_rows, -1.0
+            n_rows += 1
+        n_rows += len(carried) if k < S else 0   # c_{k+1} - c_k
+        for r in own:
+            row_pos[r] = n_rows
+            n_rows += 1
         ng.append(len(own))
-        for e in exprs[n_gap + len(own):]:
-            f = f + e
+        if expressions:
+            z += [w[int(c)] for c in nodes[k]] + copies[k] + [w[int(c)] for c in u_idx]
+            mine = [t for t, st in enumerate(cost_stage) if st == k]
+            exprs = [-g[r] for r in gap_k] + [g[r] for r in own] + [ca.SX(tr.cost_terms[t]) for t in mine]
+            exprs = ca.substitute(exprs, orig, copies[k]) if exprs else []
+            rows += exprs[:len(gap_k)]
+            if k < S:
+                rows += [a - b for a, b in zip(copies[k + 1], copies[k])]
+            rows += exprs[len(gap_k):len(gap_k) + len(own)]
+            for e in exprs[len(gap_k) + len(own):]:
+                f = f + e
     assert (w_pos >= 0).all() and (row_pos >= 0).all()
-    nlp = {"x": ca.vertcat(*z), "p": P, "f": f, "g": ca.vertcat(*rows)}
-    return StageLayout(nlp, S, [nodes.shape[1] + len(carried)] * (S + 1), nu, ng, np.array(z_src), w_pos, row_pos,
-                       row_sign, np.array(lbz, float), np.array(ubz, float), len(rows))
+    nlp = {"x": ca.vertcat(*z), "p": P, "f": f, "g": ca.vertcat(*rows)} if expressions else None
+    return StageLayout(tr, plan, S, [nodes.shape[1] + len(carried)] * (S + 1), nu, ng, np.array(z_src), w_pos,
+                       row_pos, row_sign, np.array(lbz, float), np.array(ubz, float), n_rows, _nlp=nlp)
