@@ -943,6 +943,11 @@ def test_a_layouts_plan_of_stages_is_stored_and_a_later_process_reads_it(tmp_pat
     L3 = make_planner(cfg).solver.layout(False)
     assert np.array_equal(L3.z_src, derived.z_src) and L3.key == L.key
     assert stages.load_plan(stored, first.solver.tr) is not None
+    wrong = stages.stage_plan(first.solver.tr)
+    wrong["row_stage"] = wrong["row_stage"] + L.N + 1   # a readable file whose stages do not exist
+    stages.save_plan(stored, wrong, L.key)
+    assert stages.load_plan(stored, first.solver.tr) is None
+    assert np.array_equal(make_planner(cfg).solver.layout(False).row_pos, derived.row_pos)
     off = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, compiled=False))
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "other"))
     assert make_planner(off).solver.layout(False).key is None and not (tmp_path / "other").exists()

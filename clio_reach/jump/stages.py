@@ -191,7 +191,8 @@ def save_plan(path: Path, plan: dict, stage_key: str) -> None:
 
 def load_plan(path: Path, tr) -> tuple[dict, str] | None:
     """(plan, stage NLP key) stored by :func:`save_plan` for the transcription ``tr``, or None
-    (no file, or one that does not read or does not fit ``tr``: then derived again)."""
+    (no file, or one that does not read or does not fit ``tr``: sizes, types, stages out of
+    range, tf not carried; then derived again)."""
     try:
         with np.load(path, allow_pickle=False) as data:
             plan = {k: data[k] for k in STAGE_PLAN}
@@ -201,6 +202,15 @@ def load_plan(path: Path, tr) -> tuple[dict, str] | None:
     sizes = {"free": tr.n_w, "var_stage": tr.n_w, "row_stage": tr.n_g, "gap": tr.n_g,
              "cost_stage": len(tr.cost_terms)}
     if any(plan[k].ndim != 1 or len(plan[k]) != n for k, n in sizes.items()):
+        return None
+    S = len(tr.boundary_nodes) - 1
+    kinds = {"carried": "i", "free": "b", "var_stage": "i", "row_stage": "i", "gap": "b", "cost_stage": "i"}
+    if any(plan[k].dtype.kind != kind for k, kind in kinds.items()):
+        return None
+    stages_ok = all(a.size == 0 or (a.min() >= 0 and a.max() <= S)   # (a variable not free has none)
+                    for a in (plan["var_stage"][plan["free"]], plan["row_stage"], plan["cost_stage"]))
+    carried = plan["carried"]
+    if not stages_ok or tr.idx_tf not in carried or carried.min() < 0 or carried.max() >= tr.n_w:
         return None
     return plan, key
 
