@@ -110,7 +110,7 @@ class JumpSolver:
         self.tr = build_transcription(scene, params, settings, weights, landing_radius_m, patch)
         self._far = None
         self._solvers = {}
-        self._calls: dict = {}  # id(solver) -> its BufferedCall (holding the solver)
+        self._calls: dict = {}  # id(solver or function) -> its BufferedCall (holding it)
         self._pending: dict = {}  # (kind, far) -> the library a variant's interpreted solvers wait for
         self._planes_only = all(s.linear for s in scene.surfaces)
         self._pf, self._thr = (self.tr.parameters.slices[k] for k in ("pf", "thresholds"))
@@ -324,8 +324,8 @@ class JumpSolver:
                      "fatrop": fopts, "print_time": bool(s.verbose)}
 
     def _call(self, solver) -> BufferedCall:
-        """The buffered call of one of this object's solvers (:mod:`clio_reach.jump.buffered`:
-        no DM conversions; ~1 ms of a ~10 ms warm fatrop solve)."""
+        """The buffered call of one of this object's solvers or derivative functions
+        (:mod:`clio_reach.jump.buffered`: no DM conversions; ~1 ms of a ~10 ms warm fatrop solve)."""
         call = self._calls.get(id(solver))
         if call is None:
             call = self._calls[id(solver)] = BufferedCall(solver)
@@ -410,18 +410,20 @@ class JumpSolver:
         d = float(np.linalg.norm(np.asarray(w, float)[self.tr.idx_states[-1, 0:3]] - self.landing_point(w, pf)))
         return max(d - self.settings.terminal_tol_m, 0.0) if self.settings.terminal_tol_m > 0.0 else d
 
+    def derivatives(self, far: bool = False) -> dict:
+        """The derivative functions of the full or the far NLP's IPOPT solvers (``grad_f``,
+        ``jac_g``, ``hess_lag``: compiled when the cache holds them), a solver built for them if
+        none is yet (the warm option set's: the polish's, whose row check asks first)."""
+        if ("derivatives", far) not in self._solvers:
+            self.solver(True, None, far)
+        return self._solvers[("derivatives", far)]
+
     def row_violation(self, pvec: np.ndarray, mode: str, w: np.ndarray) -> float:
         """The largest violation of the rows' bounds in ``mode`` at the decision vector ``w`` (in
         each row's own units; the variant :meth:`solve` would use), from the rows' values of
         the NLP's compiled derivatives (those of IPOPT's solvers, built here if need be)."""
         far = not self.landing_needed(pvec)
-        if ("derivatives", far) not in self._solvers:
-            self.solver(True, None, far)
-        derivatives = self._solvers[("derivatives", far)]
-        key = ("rows", far)
-        if key not in self._calls:
-            self._calls[key] = BufferedCall(derivatives["jac_g"])
-        g = self._calls[key].positional(np.asarray(w, float), pvec)[0]
+        g = self._call(self.derivatives(far)["jac_g"]).positional(np.asarray(w, float), pvec)[0]
         rows = self.tr.far_rows if far else slice(None)
         lbg, ubg = (b[rows] for b in self.bounds_g(mode))
         return float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
@@ -436,25 +438,17 @@ class JumpSolver:
         scalings, s_max = 100); a multiplier pressing on a side without a bound counts by its
         size.  Infinite where an evaluation fails."""
         far = not self.landing_needed(pvec)
-        if ("derivatives", far) not in self._solvers:
-            self.solver(True, None, far)
-        derivatives = self._solvers[("derivatives", far)]
-        calls = []
-        for name in ("jac_g", "grad_f"):
-            key = (name, far)
-            if key not in self._calls:
-                self._calls[key] = BufferedCall(derivatives[name])
-            calls.append(self._calls[key])
-        if ("jac_g nonzeros", far) not in self._calls:   # (row, column) of each of J's nonzeros
-            self._calls[("jac_g nonzeros", far)] = tuple(
-                np.asarray(a, int) for a in derivatives["jac_g"].sparsity_out(1).get_triplet())
-        jac_rows, jac_cols = self._calls[("jac_g nonzeros", far)]
+        derivatives = self.derivatives(far)
+        key = ("jac_g nonzeros", far)   # (row, column) of each of J's nonzeros
+        if key not in self._solvers:
+            self._solvers[key] = tuple(np.asarray(a, int) for a in derivatives["jac_g"].sparsity_out(1).get_triplet())
+        jac_rows, jac_cols = self._solvers[key]
         rows = self.tr.far_rows if far else slice(None)
         w = np.asarray(w, float)
         lam_x, lam_g = np.asarray(lam_x, float), np.asarray(lam_g, float)[rows]
         try:
-            g, jac = calls[0].positional(w, pvec)
-            f, grad = calls[1].positional(w, pvec)
+            g, jac = self._call(derivatives["jac_g"]).positional(w, pvec)
+            f, grad = self._call(derivatives["grad_f"]).positional(w, pvec)
         except RuntimeError:
             return math.inf, math.nan
         g, grad = np.ravel(g), np.ravel(grad)
@@ -574,10 +568,8 @@ class JumpSolver:
         rows = self.tr.far_rows if far else slice(None)
         key = ("tangent", far)
         if key not in self._solvers:  # on the derivatives of the variant's IPOPT solvers
-            if ("derivatives", far) not in self._solvers:
-                self.solver(False, far=far)
             self._solvers[key] = kkt_functions((self.far_transcription() if far else self.tr).nlp,
-                                               self._solvers[("derivatives", far)])
+                                               self.derivatives(far))
         lbg, ubg = self.bounds_g(mode)
         w, lam_x, lam_g = (np.asarray(a, float) for a in sol)
         t = tangent(self._solvers[key], w, pvec, lam_g[rows], lam_x,

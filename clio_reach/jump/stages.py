@@ -35,6 +35,7 @@ which alone has its bounds).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from dataclasses import dataclass
@@ -168,13 +169,17 @@ def plan_file_key(tr, tr_key: str) -> str:
     """The key of the stored :func:`stage_plan` of the transcription ``tr`` whose NLP's cache key
     is ``tr_key``: that key, the indices the plan starts from, and the code that derives it (this
     module and :mod:`clio_reach.jump.ocp`, which orders the rows and splits the cost)."""
-    h = hashlib.sha256(f"{tr_key}\0{tr.n_w}\0{tr.n_g}\0{len(tr.cost_terms)}\0".encode())
+    h = hashlib.sha256(f"{tr_key}\0{tr.n_w}\0{tr.n_g}\0{len(tr.cost_terms)}\0{_code_digest()}\0".encode())
     for a in (tr.idx_states[tr.boundary_nodes], np.asarray(tr.gap_rows), np.asarray([tr.idx_tf])):
         h.update(np.ascontiguousarray(a, dtype=np.int64).tobytes())
-    here = Path(__file__)
-    for source in (here, here.with_name("ocp.py")):
-        h.update(source.read_bytes())
     return h.hexdigest()[:24]
+
+
+@functools.lru_cache(maxsize=1)
+def _code_digest() -> str:
+    """The SHA-256 of the code a stage plan comes from: this module and jump/ocp.py (read once)."""
+    here = Path(__file__)
+    return hashlib.sha256(here.read_bytes() + b"\0" + here.with_name("ocp.py").read_bytes()).hexdigest()
 
 
 def save_plan(path: Path, plan: dict, stage_key: str) -> None:

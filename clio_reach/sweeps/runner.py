@@ -235,7 +235,7 @@ def _nlp_libraries(cfg: Config, targets, p0_m, intervals, ipopt: bool = True) ->
     import dataclasses
 
     from ..config import make_planner
-    from ..jump.compiled import cached_derivatives, derivatives_library, nlp_key
+    from ..jump.compiled import cached_derivatives, derivatives_library
 
     expected = 0
     for n in intervals:
@@ -255,7 +255,7 @@ def _nlp_libraries(cfg: Config, targets, p0_m, intervals, ipopt: bool = True) ->
         for far in sorted(variants):
             nlp = (js.far_transcription() if far else js.tr).nlp
             expected += 1
-            key = nlp_key(nlp)   # (it serialises the NLP: once)
+            key = js.nlp_key(far)   # (it serialises the NLP: once, for the layout's file too)
             rare = js.ipopt_rare(far)
             if ipopt and not derivatives_library(nlp, key, rare).is_file():   # compiled, unless
                 js.solver(False, far=far)                                      # another process is at it
