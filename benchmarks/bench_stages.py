@@ -117,19 +117,24 @@ def instrument(records: list):
 
 @contextlib.contextmanager
 def inline_pool():
-    from clio_reach.sweeps import workers
+    """The sweep's and the graph's pool replaced by an :class:`InlinePool`: in
+    ``clio_reach.sweeps.workers`` (the graph takes it from there at each build) and in
+    ``clio_reach.sweeps.dispatch``, which binds it at its import (so whatever was imported first)."""
+    from clio_reach.sweeps import dispatch, workers
 
-    old = workers._pool
+    olds = {m: m._pool for m in (workers, dispatch)}
 
     @contextlib.contextmanager
     def pool(backend, scheduler, jobs):
         yield InlinePool()
 
-    workers._pool = pool
+    for m in olds:
+        m._pool = pool
     try:
         yield
     finally:
-        workers._pool = old
+        for m, old in olds.items():
+            m._pool = old
 
 
 def table(records: list, wall_s: float, cpu_s: float, targets: int) -> str:

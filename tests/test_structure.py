@@ -5,7 +5,9 @@
 * only ``clio_reach/cli/`` imports click;
 * no module imports an underscore name of another subpackage;
 * every package ``__init__.py`` has a docstring;
-* no function is longer than :data:`MAX_FUNCTION_LINES` lines.
+* no function is longer than :data:`MAX_FUNCTION_LINES` lines;
+* no module but ``clio_reach/keys.py`` rounds to a literal number of decimals that is the key's
+  (:data:`clio_reach.keys.KEY_DECIMALS`): the rounding that names a target has one definition.
 
 Every import counts, a function's lazy one too: a lazy import is still an edge of the graph.
 """
@@ -21,8 +23,9 @@ PKG = Path(__file__).resolve().parents[1] / "clio_reach"
 MAX_FUNCTION_LINES = 120
 # the unit of a module (its subpackage, or the top-level module itself) -> its layer; a unit may
 # import only units of a lower layer.  The package face ``clio_reach`` (``__version__``, the
-# API imported lazily by name), the error type and the verdict vocabulary are under everything.
-LAYERS = {"clio_reach": 0, "errors": 0, "status": 0,
+# API imported lazily by name), the error type, the verdict vocabulary and the rounding that names
+# a target are under everything.
+LAYERS = {"clio_reach": 0, "errors": 0, "status": 0, "keys": 0,
           "physics": 1, "jump": 2, "config": 3, "sweeps": 4, "report": 5,
           "fullbody": 6,   # a plan replayed on the full-body robot: the plan, its config, a figure
           "api": 7,        # the Python API: config, sweeps and report, as the CLI uses them
@@ -160,6 +163,37 @@ def test_no_function_over_120_lines():
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
             and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES]
     assert not long, "\n".join(long)
+
+
+def _literal_key_roundings(tree, decimals: int) -> list:
+    """Lines of ``round(v, d)``, ``np.round(v, d)`` and ``x.round(d)`` calls (``decimals=d`` too)
+    whose ``d`` is the literal ``decimals``."""
+    lines = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
+        if name not in ("round", "around"):
+            continue
+        method = isinstance(f, ast.Attribute) and not (isinstance(f.value, ast.Name) and f.value.id in ("np", "numpy"))
+        pos = 0 if method else 1
+        args = list(node.args[pos:pos + 1]) + [k.value for k in node.keywords if k.arg in ("decimals", "ndigits")]
+        if any(isinstance(a, ast.Constant) and a.value == decimals and not isinstance(a.value, bool) for a in args):
+            lines.append(node.lineno)
+    return lines
+
+
+def test_the_key_rounding_has_one_definition():
+    from clio_reach.keys import KEY_DECIMALS
+
+    bad = [f"{MODULES[m].relative_to(PKG.parent)}:{line}" for m, tree in TREES.items() if m != "clio_reach.keys"
+           for line in _literal_key_roundings(tree, KEY_DECIMALS)]
+    assert not bad, "round with clio_reach.keys (key_round, KEY_DECIMALS): " + ", ".join(bad)
+    # the check sees what it checks
+    seen = ast.parse("a = round(v, 6)\nb = np.round(x, 6)\nc = df.round(6)\nd = np.round(x, decimals=6)\n"
+                     "e = round(v, KEY_DECIMALS)\nf = round(v, 3)")
+    assert _literal_key_roundings(seen, 6) == [1, 2, 3, 4]
 
 
 def test_the_graph_is_read_from_the_source():

@@ -22,6 +22,7 @@ import click
 
 from .. import __version__
 from ..errors import InputError, OutputError
+from ..keys import key_round
 
 
 class Interrupted(KeyboardInterrupt):
@@ -211,7 +212,7 @@ def parse_values(values, fieldname: str, check) -> tuple:
                 raise InputError(fieldname, part, f"numbers, e.g. {fieldname} 0.7 {fieldname} 0.9 "
                                  f"(or {fieldname} 0.7,0.9)") from None
             out.append(check(x, fieldname))
-    if len({round(m, 6) for m in out}) != len(out):
+    if len({key_round(m) for m in out}) != len(out):
         raise InputError(fieldname, ",".join(f"{m:g}" for m in out), "distinct values")
     return tuple(out)
 

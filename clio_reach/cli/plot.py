@@ -18,6 +18,7 @@ import numpy as np
 from ..report import plots
 from . import mu_option
 from ..errors import InputError, OutputError, check_output_file
+from ..keys import KEY_DECIMALS, key_round
 
 
 # --- data access (module-level so that tests can substitute them) ------------------------------
@@ -171,7 +172,7 @@ def slices_cmd(results, mu, color, combine, log, config, bands, output):
     mus = _mus(mu)
 
     def draw(df, scene, anchors):
-        levels = int(df["z_m"].round(6).nunique()) if "z_m" in df.columns else 0
+        levels = int(df["z_m"].round(KEY_DECIMALS).nunique()) if "z_m" in df.columns else 0
         if bands is not None and levels and bands > levels:
             raise InputError("--bands", bands, f"a whole number from 1 to {levels} (the Z levels of the sweep)")
         return plots.plot_slices(df, mu=mus, color=color, scene=scene, combine=combine, bands=bands, log=log,
@@ -384,7 +385,7 @@ def study_cmd(results, reference, reference_label, quantity, output):
     if reference is not None:
         rdf = load_dataset(reference)
         ref = summarise(rdf)
-        ref["reachable_wall_area_m2"] = [wall_area_m2(rdf[rdf["mu"].astype(float).round(6) == round(float(m), 6)])
+        ref["reachable_wall_area_m2"] = [wall_area_m2(rdf[rdf["mu"].astype(float).round(KEY_DECIMALS) == key_round(m)])
                                          for m in ref["mu"]]
     fig = plot_study_area(table, column, ref, reference_label, quantity)
     written = [_save(fig, out)]

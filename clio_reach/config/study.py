@@ -18,6 +18,7 @@ import re
 from dataclasses import dataclass, field
 
 from ..errors import InputError
+from ..keys import key_round
 
 MAX_STUDY_VALUES = 100
 NAMED = {"ropes": "the number of ropes: the first k of [[robot.anchors]]"}
@@ -58,10 +59,10 @@ class Study:
 
 
 def value_text(value) -> str:
-    """A study value as its folder names it (6 decimals)."""
+    """A study value as its folder names it (rounded as a target's key, :mod:`clio_reach.keys`)."""
     if isinstance(value, int):
         return str(value)
-    return repr(round(float(value), 6) + 0.0)
+    return repr(key_round(value))
 
 
 def parse_path(parameter: str, fieldname: str = "sweep.study.parameter") -> list:

@@ -11,6 +11,7 @@ import dataclasses
 import numpy as np
 
 from ..errors import InputError
+from ..keys import key_round
 from ..physics.scene import Scene
 from ..physics.targets import SurfaceGrid, find_surface, surface_front_x
 from .settings import Config, Grid, SweepSettings
@@ -34,7 +35,7 @@ def _sweep_section(sw, scene: Scene) -> SweepSettings:
     mu = tuple(check_mu(_number(f"sweep.mu[{i}]", m), f"sweep.mu[{i}]") for i, m in enumerate(mu))
     if not mu:
         raise InputError("sweep.mu", [], "a non-empty list of friction coefficients >= 0")
-    if len({round(m, 6) for m in mu}) != len(mu):
+    if len({key_round(m) for m in mu}) != len(mu):
         raise InputError("sweep.mu", list(mu), "distinct friction coefficients")
     grid = None
     if "grid" in sw:

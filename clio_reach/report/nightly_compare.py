@@ -19,7 +19,7 @@ from .. import status as _status
 from ..errors import InputError
 from ..sweeps import summary as _summary
 from ..sweeps.frontier import grid_rows
-from ..sweeps.keys import KEY_DECIMALS
+from ..keys import KEY_DECIMALS
 
 KEYS = ["mu", "x_m", "y_m", "z_m"]
 TARGET_COLUMNS = [*KEYS, "status", "solve_time_s", "mirrored"]

@@ -13,7 +13,7 @@ from ..errors import InputError
 from .plot_style import _num
 from ..physics.scene import Scene, lift_off_frame
 from ..sweeps.frontier import grid_rows, split_refined
-from ..sweeps.keys import KEY_DECIMALS  # noqa: F401 - grid coordinates are matched after rounding to 1 um (the plots import it here)
+from ..keys import KEY_DECIMALS  # noqa: F401 - grid coordinates are matched after rounding to 1 um (the plots import it here)
 from ..sweeps.summary import cell_edges as _cell_edges, grid_widths  # noqa: F401 - the grid's cells, shared with the summary
 
 

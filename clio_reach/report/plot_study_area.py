@@ -16,6 +16,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import InputError
+from ..keys import KEY_DECIMALS
 from .plot_style import COLUMN_WIDTH_IN, _figure, _styled
 
 #: axis labels of the study columns clio-reach ships (others: the column name itself)
@@ -49,7 +50,7 @@ def default_quantity(df: pd.DataFrame, column: str) -> str:
     one = one[~one["mirrored"].fillna(False).astype(bool)] if "mirrored" in one.columns else one
     if is_surface(one):
         return "wall-area"
-    return "area" if one["z_m"].round(6).nunique() <= 1 else "volume"
+    return "area" if one["z_m"].round(KEY_DECIMALS).nunique() <= 1 else "volume"
 
 
 def study_label(column: str) -> str:

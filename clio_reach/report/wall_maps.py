@@ -29,7 +29,7 @@ from .plot_data import COLOR_LABELS
 from .plot_draw import _cmap, _norm, legend_ncols
 from ..sweeps.frontier import frontier_polylines, is_surface, map_grid, split_refined
 from ..sweeps.grid_edges import touched_faces
-from ..sweeps.keys import key_round
+from ..keys import KEY_DECIMALS, key_round
 from .plot_outlines import reachable_outline
 from .plot_style import _WALL_COLOR, COLUMN_WIDTH_IN, _figure, _styled
 
@@ -105,7 +105,7 @@ def _wall_rows(df: pd.DataFrame, mu, color: str):
     rows, refined = split_refined(rows)  # the markers are the grid's; the refined rows move the outline
     note = ""
     if "x_m" in rows.columns and not is_surface(rows):
-        xs = np.unique(np.round(rows["x_m"].to_numpy(float), 6))
+        xs = np.unique(np.round(rows["x_m"].to_numpy(float), KEY_DECIMALS))
         rows = rows[np.isclose(rows["x_m"].to_numpy(float), xs[0], atol=1e-6)]
         refined = refined.iloc[0:0]
         note = f"X = {xs[0]:g} m only: the layer nearest the wall, of {len(xs)}"
@@ -198,8 +198,8 @@ def plot_wall(df: pd.DataFrame, scene, mu=None, color: str = "winch_energy_J", m
     rows, refined, mu, note = _wall_rows(df, mu, color)
     if p0 is None and "p0_m" in rows.columns:
         p0 = next((np.asarray(v, float) for v in rows["p0_m"] if v is not None), None)
-    ys = np.unique(np.round(rows["y_m"].to_numpy(float), 6))
-    zs = np.unique(np.round(rows["z_m"].to_numpy(float), 6))
+    ys = np.unique(np.round(rows["y_m"].to_numpy(float), KEY_DECIMALS))
+    zs = np.unique(np.round(rows["z_m"].to_numpy(float), KEY_DECIMALS))
     pad_y = float(np.diff(ys).min()) if ys.size > 1 else 0.5
     pad_z = float(np.diff(zs).min()) if zs.size > 1 else 0.5
     a = np.asarray(anchors, float).reshape(-1, 3)

@@ -56,7 +56,7 @@ import pyarrow.parquet as pq
 
 from .. import status as _status
 from ..errors import InputError
-from .keys import KEY_DECIMALS, key_round
+from ..keys import KEY_DECIMALS, key_round
 
 logger = logging.getLogger("clio_reach.sweeps.store")
 

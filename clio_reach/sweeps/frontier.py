@@ -79,7 +79,7 @@ import numpy as np
 import pandas as pd
 
 from ..status import REACHABLE as _REACHABLE, RETRIED_ON_RESUME as _RETRIED, UNREACHABLE as _UNREACHABLE
-from .keys import KEY_DECIMALS, key_round as _r
+from ..keys import KEY_DECIMALS, key_round as _r
 
 REFINE_COLUMN = "refine_level"
 MAX_LEVELS = 12  # h / 2^12 of a 0.25 m grid is 61 um, well above the 1 um key precision

@@ -17,7 +17,7 @@ import numpy as np
 from ..config import Config
 from ..physics.scene import target_exclusion
 from ..physics.targets import SurfaceGrid, target_point
-from .keys import KEY_DECIMALS
+from ..keys import KEY_DECIMALS, key_round
 
 
 def sweep_axes(cfg: Config):
@@ -123,9 +123,9 @@ def grid_neighbours(key, steps, cfg: Config | None = None):
             continue
         for sign in (-1, 1):
             n = [x, y, z]
-            n[i] = round(n[i] + sign * s, 6)
+            n[i] = key_round(n[i] + sign * s)
             if surface:
-                n[0] = round(float(target_point(cfg, cfg.sweep.grid.standoff_m, n[1], n[2])[0]), 6)
+                n[0] = key_round(target_point(cfg, cfg.sweep.grid.standoff_m, n[1], n[2])[0])
             out.append(tuple(n))
     return out
 

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..config.grow import GrowSettings, parse_grow  # noqa: F401 - parse_grow re-exported
 from ..errors import InputError
-from .keys import KEY_DECIMALS as _R, key_round as _r
+from ..keys import KEY_DECIMALS as _R, key_round as _r
 
 FLUSH_ROWS = 64  # new rows are stored at least this often (a killed grow loses at most these)
 

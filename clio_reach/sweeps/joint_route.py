@@ -74,7 +74,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .keys import key_round
+from ..keys import key_round
 
 STARTS = ("graph", "line", "left", "right")
 LANDINGS = ("patch", "surface")   # where the intermediate landings may be (joint_route's landing)

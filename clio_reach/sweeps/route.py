@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .keys import key_round
+from ..keys import key_round
 
 MINIMIZE = ("energy", "jumps", "time")
 MAX_JUMPS = 1000

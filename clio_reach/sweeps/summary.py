@@ -44,7 +44,7 @@ import pandas as pd
 from ..errors import InputError
 from .frontier import cell_bounds, is_surface, map_grid, refined_area, split_refined
 from .grid_edges import touched_faces, wall_cells_area
-from .keys import KEY_DECIMALS
+from ..keys import KEY_DECIMALS
 from ..status import EXCLUDED, REACHABLE, STATUSES
 
 #: columns of a dataset that :func:`summarise` reads (``load_results(path, columns=...)``)

@@ -54,7 +54,7 @@ from ..errors import InputError
 from ..jump import hard_limit
 from ..jump.compiled import NO_COMPILE_ENV
 from .chains import _PLANNERS, fill_holes, run_chain
-from .keys import key_round as _r
+from ..keys import key_round as _r
 from .parent_watch import worker_init
 
 logger = logging.getLogger(__name__)
