@@ -16,7 +16,7 @@ import pytest
 from clio_reach.config import load_config
 from clio_reach.jump import pipeline
 from clio_reach.jump.pipeline import CHAIN_MAX_ITER, POLISH_MAX_VIOLATION, plan_target
-from clio_reach.jump.warm_start import ChainState
+from clio_reach.jump.warm_start import ChainState, stalled_step
 from clio_reach.sweeps.chains import target_planners, target_rules
 from clio_reach.sweeps.study import variant_configs
 
@@ -91,3 +91,46 @@ def test_an_ipopt_quick_start_is_never_polished(two_ropes):
     sol = ip.solver.solve(pvec, "hard", *first.solution, max_iter=3)
     assert not sol.success
     assert not pipeline._polishable(ip, pvec, sol, CHAIN_MAX_ITER)
+
+
+def test_polished_steps_mark_the_chain_stalled_and_the_next_step_starts_low(two_ropes):
+    """After STALLED_STEPS polished steps in a row the chain is stalled: the next step is first
+    the low-barrier step capped at QUICK_MAX_ITER (``~low``), polished from there, in fewer
+    fatrop iterations than the usual step's cap; a plan that converged unpolished resets it."""
+    cfg, fine, screen, p0, first = two_ropes
+    assert pipeline.STALLED_STEPS == 2
+    warm = ChainState(sol=first.solution, reached=True, sol_at=tuple(FROM_M))
+    assert warm.stalled == 0 and warm.after(first).stalled == 0     # the first plan: no polish
+    polished = plan_target(fine, screen, p0, STEP_M, MU, warm, rules=target_rules(cfg))
+    assert polished.best.warm_start == "chain>polish"
+    once = warm.after(polished)
+    assert once.stalled == 1
+    twice = dataclasses.replace(once, stalled=2)                   # as after a second polished step
+    nxt = STEP_M + np.array([0.0, 0.0, -1.0])                      # one more step down the chain
+    out = plan_target(fine, screen, p0, nxt, MU, twice, rules=target_rules(cfg))
+    assert out.reached, out.verdict
+    assert out.best.warm_start.startswith("chain+secant~low"), out.best.warm_start
+    assert stalled_step(out.best.warm_start) and twice.after(out).stalled == 3
+    assert out.iterations < CHAIN_MAX_ITER + pipeline.POLISH_MAX_ITER
+    assert twice.after(first).stalled == 0                          # an unpolished plan resets it
+    # one polished step is not enough: the usual step (its cap of 40), the same optimum
+    usual = plan_target(fine, screen, p0, nxt, MU, once, rules=target_rules(cfg))
+    assert usual.reached and "~low" not in usual.best.warm_start
+    assert abs(usual.best.solution.objective - out.best.solution.objective) <= 1e-6 * abs(usual.best.solution.objective)
+
+
+def test_stalled_step_reads_the_labels():
+    assert stalled_step("chain>polish") and stalled_step("chain+secant~low") and stalled_step("mu_seed>polish")
+    assert stalled_step("chain+secant~low>polish")
+    assert not stalled_step("chain") and not stalled_step("chain+secant") and not stalled_step("cold_tf0.6")
+
+
+def test_a_stalled_chain_of_an_ipopt_config_steps_as_before(two_ropes):
+    """The low step is fatrop's: with IPOPT solving the chain steps nothing changes."""
+    cfg, _, _, p0, first = two_ropes
+    ip = make_ipopt(cfg)
+    ip_cfg = dataclasses.replace(cfg, ocp=dataclasses.replace(cfg.ocp, solver="ipopt"))
+    _, ip_screen = target_planners(ip_cfg)
+    warm = ChainState(sol=first.solution, reached=True, sol_at=tuple(FROM_M), stalled=5)
+    out = plan_target(ip, ip_screen, p0, STEP_M, MU, warm, rules=target_rules(ip_cfg))
+    assert out.reached and "~low" not in out.best.warm_start

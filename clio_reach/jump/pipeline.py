@@ -13,7 +13,10 @@ see the comments):
    the warm start's last reachable plan moved along the chain (a secant), along the tangent of the
    solution path, or unmoved (:class:`~clio_reach.jump.warm_start.ChainState`).  A quick start
    that fatrop ends unconverged but primal feasible (its dual infeasibility stalls on the
-   two-rope NLP) is polished by IPOPT from its iterate (``POLISH_MAX_ITER``, ``... >polish``).
+   two-rope NLP) is polished by IPOPT from its iterate (``POLISH_MAX_ITER``, ``... >polish``);
+   on a chain whose last ``STALLED_STEPS`` plans needed that (``ChainState.stalled``) the next
+   step first runs from fatrop's low-barrier option set, capped at ``QUICK_MAX_ITER``
+   (``...~low``), and is polished from there.
 2. **Screen:** the miss-distance OCP (terminal constraint replaced by min |p(tf) - pf|, always
    feasible) on the coarse transcription, from the warm start's last screen (moved along the chain)
    and the cold starts; ``SCREEN_STARTS`` successful screens at most.
@@ -47,7 +50,7 @@ from ..status import clock_stopped, verdict
 from .ocp import SCREEN_COST_SHARE
 from .planner import Plan, rank_plans
 from .solver import QUICK_MAX_ITER, Solution
-from .warm_start import ChainState
+from .warm_start import LOW_LABEL, POLISH_LABEL, ChainState
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
@@ -61,6 +64,16 @@ CHAIN_MAX_ITER = 40      # from the chain's previous plan when it cannot be extr
 #                          iterations each); with 40 and 40 the sweep took 7020 iterations instead
 #                          of 13035 (one rope: 3670 instead of 3747), the same verdicts on every
 #                          target of both (60 and 60: 7338)
+STALLED_STEPS = 2        # plans in a row that fatrop stalled on (ChainState.stalled) before a chain
+#                          steps from the low barrier (_quick_starts).  Measured, one process, the
+#                          same reachable rows in every variant: after one, the two-rope wall's
+#                          fatrop iterations 23 415 -> 15 100 (IPOPT's 1 570 -> 1 900), but the
+#                          friction study's (the dirac push, where a stall is a one-off and a
+#                          low-barrier step from a neighbour mostly ends infeasible) +6 000 and
+#                          18 375 -> 18 778 solves; after two: 23 415 -> 17 575 (IPOPT's 1 786) on
+#                          the wall (one process, 3 interleaved rounds: 69.2 / 45.0 / 52.5 s ->
+#                          51.7 / 40.3 / 44.6 s of CPU), the friction study 18 463 solves, the
+#                          default sweep 2475 (2474)
 POLISH_MAX_ITER = 20     # IPOPT's cap on the polish of a quick start that fatrop left unconverged
 #                          (below).  fatrop's stage-wise regularisation stalls the dual infeasibility
 #                          of the two-rope NLP near 1e-5 (its Riccati recursion needs every stage's
@@ -369,7 +382,7 @@ def _quick_starts(run: _Run, warm: ChainState, seed, qf, label):
     of the chain was reachable, its plan (with duals), extrapolated along the chain when the two
     plans before it lie on its line."""
     fine = run.fine
-    quick = []
+    quick, after_low = [], None   # after_low: the usual step behind a stalled chain's low one
     if seed is not None:
         quick.append(("mu_seed", seed, QUICK_MAX_ITER, False))
     sol = warm.sol
@@ -391,15 +404,27 @@ def _quick_starts(run: _Run, warm: ChainState, seed, qf, label):
         tangent = (warm.tangent(fine, run.p0, run.mu, run.hpv)
                    if predicted is None and not _fatrop_steps(fine, run.hpv) else None)
         if predicted is not None:
-            quick.append((label + "+secant", predicted, PREDICTED_MAX_ITER, False))
+            step = (label + "+secant", predicted, PREDICTED_MAX_ITER, False)
         elif tangent is not None:
-            quick.append((label + "+tangent", tangent, PREDICTED_MAX_ITER, True))
+            step = (label + "+tangent", tangent, PREDICTED_MAX_ITER, True)
         else:
-            quick.append((label, sol, CHAIN_MAX_ITER, False))
+            step = (label, sol, CHAIN_MAX_ITER, False)
+        if warm.stalled >= STALLED_STEPS and _fatrop_steps(fine, run.hpv):
+            # where fatrop stalled on the steps before (its dual infeasibility near 1e-5, polished
+            # by IPOPT), it stalls again: the step from a low barrier parameter, capped at
+            # QUICK_MAX_ITER (fatrop's "seed" set), reaches the same stall in fewer iterations
+            # and is polished from there; the usual step after it only where that ended
+            # infeasible (not polished)
+            quick.append((step[0] + LOW_LABEL, step[1], QUICK_MAX_ITER, False))
+            after_low = step[0]
+        quick.append(step)
     # when none returns below (a step not tried at the region's edge counts as failed: the
     # same path after it)
     quick_failed = bool(quick) or at_edge
+    polished_low = False
     for name, start, cap, precise in quick:
+        if polished_low and name == after_low:
+            break   # the low step's iterate was feasible and IPOPT's polish did not verify it
         # the plan at another mu is this mu's solution too where the friction cone is inactive
         # (mu enters only its rows): taken as it is when its KKT error here is within tol
         s = fine.solver.start_solution(run.hpv, "hard", *start) if name == "mu_seed" else None
@@ -407,7 +432,8 @@ def _quick_starts(run: _Run, warm: ChainState, seed, qf, label):
             s = run.solve(fine, run.hpv, "hard", start, max_iter=cap, precise=precise)
         if not s.success and _polishable(fine, run.hpv, s, cap):
             s = run.solve(fine, run.hpv, "hard", (s.w, s.lam_x, s.lam_g), max_iter=POLISH_MAX_ITER, ipopt=True)
-            name += ">polish"
+            polished_low = name.endswith(LOW_LABEL)
+            name += POLISH_LABEL
         if s.success:
             plan = run.finish(s, "hard", name)
             if plan.verified:

@@ -20,6 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+POLISH_LABEL = ">polish"   # a start's label after it: IPOPT polished fatrop's unconverged iterate
+LOW_LABEL = "~low"         # ... after it: the low-barrier step of a stalled chain (pipeline._quick_starts)
+
+
+def stalled_step(label: str) -> bool:
+    """Did the start labelled ``label`` (a plan's ``warm_start``) need IPOPT's polish, or was it
+    the low-barrier step that follows one?"""
+    return label.endswith(POLISH_LABEL) or LOW_LABEL in label
+
 
 @dataclass(frozen=True)
 class ChainState:
@@ -39,6 +48,9 @@ class ChainState:
     screen_prev_at: tuple | None = None      # the target screen_prev_at
     stopped: bool = False   # a wall clock stopped (or a crash lost) a target before on the chain: what
     #                         follows depends on the machine's speed (pipeline.plan_target: timeout)
+    stalled: int = 0        # how many plans in a row, up to ``sol``, came from a step that fatrop
+    #                         did not converge (IPOPT's polish finished it) or from the low-barrier
+    #                         step that follows such steps (:func:`stalled_step`; pipeline._quick_starts)
 
     def after(self, r) -> "ChainState":
         """The state after the target of ``r`` (a :class:`~clio_reach.jump.pipeline.TargetOutcome`)."""
@@ -47,8 +59,11 @@ class ChainState:
                                               self.prev_w, self.prev_at)
         screen, screen_at, s_prev_w, s_prev_at = _shift(r.screen, target, self.screen, self.screen_at,
                                                         self.screen_prev_w, self.screen_prev_at)
+        stalled = self.stalled
+        if r.solution is not None:
+            stalled = self.stalled + 1 if stalled_step(r.best.warm_start) else 0
         return ChainState(sol, screen, r.screen_hit, r.reached, sol_at, prev_w, prev_at,
-                          screen_at, s_prev_w, s_prev_at, self.stopped or bool(r.stopped))
+                          screen_at, s_prev_w, s_prev_at, self.stopped or bool(r.stopped), stalled)
 
     def predict(self, pf) -> tuple | None:
         """A start for target ``pf``: the last plan extrapolated linearly (a secant predictor,
