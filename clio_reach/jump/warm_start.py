@@ -6,7 +6,9 @@ and the one before it, and whether the target was reached.  From these the next 
 starts are predicted (:func:`clio_reach.jump.pipeline.plan_target` uses them; a sweep's chain,
 ``--refine``, ``--grow`` and ``solve --results`` give one): the last plan or screen moved
 along the chain's line (a secant, as in continuation methods), or the last plan moved along the
-tangent of the solution path (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`).
+tangent of the solution path (:meth:`~clio_reach.jump.solver.JumpSolver.path_tangent`).  It also
+counts the plans in a row that fatrop stalled on (``stalled``): such a chain's next step starts
+from a low barrier parameter.
 
 Notation: targets and their ``*_at`` points [m]; ``sol`` / ``screen`` = (w, lam_x, lam_g), the
 decision vector and multipliers in the transcription's layout.
@@ -20,13 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-POLISH_LABEL = ">polish"   # a start's label after it: IPOPT polished fatrop's unconverged iterate
-LOW_LABEL = "~low"         # ... after it: the low-barrier step of a stalled chain (pipeline._quick_starts)
+POLISH_LABEL = ">polish"   # appended to a start's label: IPOPT polished fatrop's unconverged iterate
+LOW_LABEL = "~low"         # appended to a chain step's label: the low-barrier step of a stalled chain
+#                            (pipeline._quick_starts)
 
 
 def stalled_step(label: str) -> bool:
     """Did the start labelled ``label`` (a plan's ``warm_start``) need IPOPT's polish, or was it
-    the low-barrier step that follows one?"""
+    the low-barrier step of a stalled chain?"""
     return label.endswith(POLISH_LABEL) or LOW_LABEL in label
 
 
