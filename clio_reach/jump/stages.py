@@ -147,9 +147,9 @@ def _assign_stages(deps, row_base, node_of, i_tf, n_w, n_g):
         carried += shared
 
 
-def _check_gaps(tr, g, w, P, nodes):
-    """The gap rows of each stage (x_end - X_{k+1}, in the order of X_{k+1}'s components);
-    raises NotStageWise unless each depends on X_{k+1} by -identity."""
+def _check_gaps(tr, g, w, P, nodes) -> None:
+    """Raises NotStageWise unless each stage's gap rows (x_end - X_{k+1}, in the order of
+    X_{k+1}'s components) depend on X_{k+1} by -identity."""
     S, n_s = len(nodes) - 1, nodes.shape[1]
     if len(tr.gap_rows) != S:
         raise NotStageWise(f"{len(tr.gap_rows)} gap rows for {S} control intervals")
@@ -159,7 +159,6 @@ def _check_gaps(tr, g, w, P, nodes):
     probe = np.array(ca.densify(probe)).reshape(S, n_s, S, n_s)
     if not all(np.array_equal(probe[k, :, k, :], -np.eye(n_s)) for k in range(S)):
         raise NotStageWise("a gap row's dependence on the next state is not -identity")
-    return gaps
 
 
 STAGE_PLAN = ("carried", "free", "var_stage", "row_stage", "gap", "cost_stage")   # :func:`stage_plan`'s arrays
