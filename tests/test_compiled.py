@@ -847,7 +847,6 @@ def test_every_function_of_a_fatrop_library_gives_the_interpreted_bits(tmp_path,
     import casadi as ca
 
     from clio_reach.jump import compiled
-    from clio_reach.jump.staged import with_staged
 
     monkeypatch.setenv("CLIO_REACH_CACHE", str(tmp_path / "cache"))
     cfg = load_config_text(_tiny_text().replace('solver = "ipopt"', 'solver = "fatrop"'), "tiny-fatrop")
@@ -856,7 +855,7 @@ def test_every_function_of_a_fatrop_library_gives_the_interpreted_bits(tmp_path,
     _, opts = js._fatrop_options("warm", None, False)
     assert compiled.fatrop_oracle(nlp, opts) is not None
     so = str(compiled.fatrop_library(nlp))
-    derived = ca.nlpsol("interpreted", "fatrop", nlp, with_staged(nlp, opts))   # as the solver builds it
+    derived = ca.nlpsol("interpreted", "fatrop", nlp, opts)
     functions = {"nlp": ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"]),
                  **{name: derived.get_function(name) for name in derived.get_function()}}
     assert set(compiled.ONCE) < set(functions) and "nlp_hess_l" in functions

@@ -101,7 +101,6 @@ DERIVATIVES = (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "n
 # starts and polishes, 21 of the default sweep's 2474 solves but 351 of the two-rope wall's 1500,
 # and at -O0 its solves took 2.6x as long there (a two-rope graph: 89 s of CPU against 56 s)
 RARE_SUFFIX = ".rare.so"
-STAGED_VERSION = 1   # fatrop's Lagrangian built stage by stage (:mod:`clio_reach.jump.staged`): in the key
 _notices: set = set()
 
 
@@ -276,8 +275,7 @@ def nlp_key(nlp: dict) -> str:
     """The cache key of an NLP dict (x, p, f, g as SX): what its derivatives depend on."""
     oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
     h = hashlib.sha256(oracle.serialize().encode())
-    h.update(f"\0{ca.__version__}\0{compiler()}\0{' '.join(FLAGS)}\0{ONCE}{' '.join(ONCE_FLAGS)}"
-             f"\0staged {STAGED_VERSION}".encode())
+    h.update(f"\0{ca.__version__}\0{compiler()}\0{' '.join(FLAGS)}\0{ONCE}{' '.join(ONCE_FLAGS)}".encode())
     return h.hexdigest()[:24]
 
 
@@ -444,10 +442,8 @@ def fatrop_oracle(nlp, opts: dict, key: str | None = None, compile: bool = True)
         if callable(nlp):
             nlp = nlp()
         def functions():   # the NLP and the functions an interpreted fatrop solver derives from it
-            from .staged import with_staged
-
             oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
-            derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, with_staged(nlp, opts, compact=True))
+            derived = ca.nlpsol("fatrop_functions", "fatrop", nlp, opts)
             return [oracle] + [derived.get_function(name) for name in derived.get_function()]
 
         so = _compile(so, functions,

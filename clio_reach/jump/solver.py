@@ -24,7 +24,6 @@ from .buffered import BufferedCall
 from .compiled import (DERIVATIVES, cached_derivatives, compile_derivatives, derivatives_library, fatrop_library,
                        library_ready, nlp_key, usable_cache)
 from .ocp import MISS_COST_SHARE, MODES, OCPSettings, Transcription, Weights, build_transcription
-from .staged import with_staged
 
 WARM_MAX_ITER = 80        # iteration cap of warm-started solves
 WARM_MU_INIT = 1e-3       # IPOPT's mu_init and warm-start bound pushes for a start from a plan
@@ -258,8 +257,6 @@ class JumpSolver:
             shared = ("fatrop functions", bool(far))
             if isinstance(nlp, dict) and shared in self._solvers:
                 opts = {**opts, "cache": self._solvers[shared]}
-            elif isinstance(nlp, dict):   # the first: its Lagrangian built stage by stage, as its library's
-                opts = with_staged(nlp, opts)
             solver = ca.nlpsol("clio_jump_fatrop", "fatrop", nlp, opts)
             if isinstance(nlp, dict):
                 self._solvers.setdefault(shared, solver.cache())
