@@ -280,6 +280,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_refine.py --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_refine.py --wall --jobs $(JOBS)
 	$(BIN)/python benchmarks/bench_cli.py $(if $(BASELINE),--against $(BASELINE))
+	$(BIN)/python benchmarks/bench_hessian.py
 
 # issue 16: one jump by fatrop and IPOPT on the stage-wise NLP of bench_fatrop.py against the
 # production's IPOPT (~30 s; the production's own fatrop: bench_sweep.py --fatrop, in make bench)
