@@ -50,7 +50,7 @@ STATS = ("compute_sd_time", "eval_hess_time", "eval_jac_time", "eval_cv_time", "
 
 
 def workloads():
-    """(name, config, lift-off point [m] or None, chain of targets [m]) of the two NLPs."""
+    """(name, config, a chain of targets [m] from its lift-off point) of the two NLPs."""
     from bench_sweep import ropes_configs
     from clio_reach.config import load_config
     from clio_reach.physics.targets import target_point
@@ -87,7 +87,7 @@ def fatrop_split(cfg, targets) -> dict:
     solver_mod.JumpSolver._solve_fatrop = solve
     hard_limit.arm(3600.0)
     try:
-        for rnd in range(2):   # the first pass maps the libraries' pages in (not counted)
+        for _ in range(2):   # the first pass maps the libraries' pages in (not counted)
             state = ChainState()
             for key in total:
                 total[key] = 0
