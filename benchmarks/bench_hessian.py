@@ -62,16 +62,14 @@ def workloads():
             ("two-rope wall", two, wall)]
 
 
-def fatrop_split(cfg, targets) -> dict:
+def fatrop_split(cfg, fine, screen, targets) -> dict:
     """fatrop's statistics summed over the warm fatrop solves of the fine NLP along a chain
     of ``targets`` (a task of a sweep: hard limits armed, so the solves run in this process)."""
     from clio_reach.jump import hard_limit
     from clio_reach.jump import solver as solver_mod
     from clio_reach.jump.pipeline import plan_target
     from clio_reach.jump.warm_start import ChainState
-    from clio_reach.sweeps.chains import target_planners
 
-    fine, screen = target_planners(cfg)[:2]
     total = {k: 0.0 for k in STATS} | {"iterations": 0}
     solve0 = solver_mod.JumpSolver._solve_fatrop
 
@@ -121,25 +119,27 @@ def text_size(so: Path) -> int:
     return int(out[6])
 
 
-def flat_hessian(cfg, repeats, pressure_mb) -> dict:
-    """The cached library's Hessian of the fine far NLP: its operations, code, two timings."""
+def derived_hessian(L) -> ca.Function:
+    """CasADi's Hessian of the Lagrangian of the stage-wise NLP ``L.nlp``, as fatrop derives it."""
+    opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng}
+    return ca.nlpsol("functions", "fatrop", L.nlp, opts).get_function("nlp_hess_l")
+
+
+def flat_hessian(solver, derived, repeats, pressure_mb) -> dict:
+    """The cached library's Hessian of the fine far NLP of ``solver`` (``derived``: the same
+    function interpreted): its operations, code, two timings."""
     from clio_reach.jump.buffered import BufferedCall
     from clio_reach.jump.compiled import fatrop_library, nlp_key
-    from clio_reach.sweeps.chains import target_planners
 
-    s = target_planners(cfg)[0].solver
-    s.fatrop_solver("warm", 40, True)   # compiles the library when the cache lacks it
-    L = s.layout(True)
+    solver.fatrop_solver("warm", 40, True)   # compiles the library when the cache lacks it
+    L = solver.layout(True)
     so = fatrop_library(None, L.key or nlp_key(L.nlp))
-    opts = {"structure_detection": "manual", "N": L.N, "nx": L.nx, "nu": L.nu, "ng": L.ng}
-    derived = ca.nlpsol("functions", "fatrop", L.nlp, opts).get_function("nlp_hess_l")
     call = BufferedCall(ca.external("nlp_hess_l", str(so)))
     rng = np.random.default_rng(0)
     args = [rng.normal(size=call.f.size1_in(0)), rng.normal(size=call.f.size1_in(1)), 1.0,
             rng.normal(size=call.f.size1_in(3))]
     return {"operations": derived.n_instructions(), "code_kb": text_size(so) / 1024, "compile_s": None,
-            "alone_us": 1e6 * timed(call, args, repeats, 0), "pressed_us": 1e6 * timed(call, args, repeats, pressure_mb),
-            "intervals": L.N}
+            "alone_us": 1e6 * timed(call, args, repeats, 0), "pressed_us": 1e6 * timed(call, args, repeats, pressure_mb)}
 
 
 def stage_functions(L):
@@ -162,23 +162,19 @@ def stage_functions(L):
         if rest.numel() and ca.depends_on(block, rest):
             raise ValueError(f"stage {k}'s Hessian block depends on other stages' variables")
         z = ca.SX.sym("z", nz)
-        fn = ca.Function(f"stage_hessian_{k}", [z, lam, sigma, p], [ca.substitute(block, zk, z)])
-        key = ca.Function("s", [z, lam, sigma, p], [ca.substitute(block, zk, z)]).serialize()
-        groups.setdefault(key, [fn, []])[1].append((k, col, row))
+        fn = ca.Function("stage_hessian", [z, lam, sigma, p], [ca.substitute(block, zk, z)])  # one name:
+        groups.setdefault(fn.serialize(), [fn, []])[1].append((k, col, row))   # the algorithm compares
         col, row = col + nz, row + nr
     return [(fn, members) for fn, members in groups.values()]
 
 
-def staged_hessian(cfg, repeats, pressure_mb) -> dict:
+def staged_hessian(L, derived, repeats, pressure_mb) -> dict:
     """The fine far NLP's Hessian of the Lagrangian assembled from :func:`stage_functions` (each
     group's function mapped over its stages: one copy of its code, a loop), compiled here at the
-    cache's flags; checked against the flat one at random points."""
+    cache's flags; checked against ``derived`` (the flat one) at a random point."""
     from clio_reach.jump.buffered import BufferedCall
     from clio_reach.jump.compiled import FLAGS, compiler
-    from clio_reach.sweeps.chains import target_planners
 
-    s = target_planners(cfg)[0].solver
-    L = s.layout(True)
     groups = stage_functions(L)
     X, P = ca.MX.sym("x", L.nlp["x"].numel()), ca.MX.sym("p", L.nlp["p"].numel())
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", L.nlp["g"].numel())
@@ -192,8 +188,6 @@ def staged_hessian(cfg, repeats, pressure_mb) -> dict:
             blocks[k] = b
     h = ca.diagcat(*[blocks[k] for k in sorted(blocks)])
     staged = ca.Function("staged_hessian", [X, P, LF, LG], [h])
-    derived = ca.nlpsol("functions", "fatrop", L.nlp, {"structure_detection": "manual", "N": L.N, "nx": L.nx,
-                                                       "nu": L.nu, "ng": L.ng}).get_function("nlp_hess_l")
     rng = np.random.default_rng(1)
     args = [rng.normal(size=X.numel()), rng.normal(size=P.numel()), 1.0, rng.normal(size=LG.numel())]
     h_flat = derived(*args)[1].full()
@@ -222,17 +216,21 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=300)
     a = ap.parse_args()
     from clio_reach.jump import compiled
+    from clio_reach.sweeps.chains import target_planners
 
     rows_split, rows_h, notes = [], [], []
     with compiled.foreground():
         for name, cfg, targets in workloads():
-            flat = flat_hessian(cfg, a.repeats, a.pressure_mb)
-            split = fatrop_split(cfg, targets)
+            fine, screen = target_planners(cfg)[:2]
+            L = fine.solver.layout(True)
+            derived = derived_hessian(L)
+            flat = flat_hessian(fine.solver, derived, a.repeats, a.pressure_mb)
+            split = fatrop_split(cfg, fine, screen, targets)
             per = {k: 1e6 * v / max(split["iterations"], 1) for k, v in split.items() if k in STATS}
             rest = per["time_total"] - per["compute_sd_time"] - per["eval_hess_time"] - per["eval_jac_time"]
             rows_split.append(f"| {name} | {split['iterations']} | {per['time_total']:.0f} | {per['compute_sd_time']:.0f} | "
                               f"{per['eval_hess_time']:.0f} | {per['eval_jac_time']:.0f} | {rest:.0f} |")
-            staged = staged_hessian(cfg, a.repeats, a.pressure_mb)
+            staged = staged_hessian(L, derived, a.repeats, a.pressure_mb)
             notes.append(f"{name}: stages grouped {staged['groups']}, {staged['unique']:,} SX operations in the "
                          f"groups' functions, the staged Hessian equal to the flat one to {staged['error']:.1e} "
                          f"(relative, at a random point)")
