@@ -137,6 +137,48 @@ def test_a_second_build_plans_nothing(tiny_graph):
     assert rep.planned == 0 and rep.solves == 0
 
 
+def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_plan(tiny_graph):
+    """The passes after the first (``_probe_again``) carry each node's tried (hole, neighbour)
+    pairs: the same plans would fail the same way (measured on a 5 x 5 one-rope lattice: 52 of
+    its 78 hole-filling tasks repeated a first pass's, none closed a hole).  On the built tiny
+    graph, with what the run planned, every node has nothing left: ``_build_node`` returns None
+    before it opens its store (no worker pool is given: it would fail), and the hole filling
+    given the node's pairs finds no hole, where without them some node has holes to fill again."""
+    from clio_reach.sweeps.dataset import load_warm_starts
+    from clio_reach.sweeps.graph import (_build_node, _node_store, build_order, graph_config, node_points,
+                                         position_indices, seed_nodes)
+    from clio_reach.sweeps.grid_chains import grid_step
+    from clio_reach.sweeps.runner import MuReport, _fill_holes
+
+    class NoWorkers:   # a task submitted here is a hole filled again
+        def __getattr__(self, name):
+            raise AssertionError(f"a task was planned ({name})")
+
+    cfg, out, rep = tiny_graph
+    gcfg = graph_config(cfg)
+    points, idx, lat = node_points(gcfg), position_indices(gcfg), gcfg.sweep.grid
+    reps = {(r.y_m, r.z_m): r for r in rep.per_node}
+    reached = frozenset().union(*(r.reached for r in rep.per_node))
+    steps = (1.0, grid_step(np.array(lat.y_m)), grid_step(np.array(lat.z_m)))
+    built, refilled = [], 0
+    for key in build_order(list(points)):
+        prevs = seed_nodes(key, built, points)
+        built.append(key)
+        r = reps[(lat.y_m[key[0]], lat.z_m[key[1]])]
+        assert r.known and _build_node(gcfg, out, key, points, 0.7, None, None, False, prevs, idx,
+                                       reached, r.known, r.fill_tried) is None
+        ncfg, store = _node_store(gcfg, out, key, points)
+        sols = load_warm_starts(store.root, 0.7, store.config_hash)
+        with store.lock():
+            assert _fill_holes(ncfg, store, 0.7, NoWorkers(), sols, steps, False, MuReport(mu=0.7),
+                               tried=r.fill_tried) == (0, 0)
+            try:
+                _fill_holes(ncfg, store, 0.7, NoWorkers(), sols, steps, False, MuReport(mu=0.7))
+            except AssertionError:
+                refilled += 1
+    assert refilled >= 1   # the pairs are what keeps those holes from being filled again
+
+
 def _all_routes(df, ys, zs, forbidden=()):
     """{(a, b): least energy} by Floyd-Warshall over the stored verified edges (independent of
     clio_reach.sweeps.route)."""

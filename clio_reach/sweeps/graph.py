@@ -92,6 +92,7 @@ class NodeReport:
     wall_time_s: float = 0.0
     reached: frozenset = frozenset()   # the reachable targets' point keys (not shown)
     known: frozenset = frozenset()     # every stored target's point key (not shown)
+    fill_tried: frozenset = frozenset()  # the (hole, neighbour) pairs its hole filling tried (not shown)
 
 
 @dataclass
@@ -242,10 +243,13 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
         planned = 0
         for key, prevs, rep in built:
             again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                frozenset(reached), rep.known)
+                                frozenset(reached), rep.known, rep.fill_tried)
+            if again is None:   # nothing it could plan: its store stays as it is
+                continue
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
                 setattr(rep, name, getattr(rep, name) + getattr(again, name))
             rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
+            rep.fill_tried = again.fill_tried
             reached |= again.reached
             planned += again.planned
             if again.planned:
@@ -301,10 +305,14 @@ def _lattice_neighbours(key, ny, nz):
 
 
 def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
-                elsewhere=frozenset(), done_now=frozenset()) -> NodeReport:
+                elsewhere=frozenset(), done_now=frozenset(), fill_done=frozenset()) -> NodeReport | None:
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring);
     ``elsewhere``: the targets other lift-off nodes reach (the probe's); ``done_now``: the
-    targets this run planned already (not again)."""
+    targets this run planned already (not again); ``fill_done``: the (hole, neighbour) pairs
+    this run's hole filling tried already (the same plans again: the same failure).  None, with
+    the store not opened, when a later pass (``done_now`` given) has nothing to plan: no
+    target of the moved seed regions or of ``elsewhere`` that is admissible and not planned
+    (then no round grows, and no hole has a neighbour's plan it was not filled from)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
@@ -321,6 +329,8 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
     steps = (1.0, grid_step(ys), grid_step(zs))
     seeds = _prev_seeds(gcfg, out, prevs, key, points, mu, idx_pos)
+    if done_now and not ((set(seeds) | set(elsewhere)) & admissible) - done_now:
+        return None
     with store.lock():
         workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))
         done = store.done_keys()
@@ -329,7 +339,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         status = _statuses(store, mu)
         mrep = MuReport(mu=mu)
         tried: set = set(done_now)   # the targets planned in this run (a timeout is not retried for ever)
-        fill_tried: set = set()  # the (hole, neighbour) pairs a hole filling tried
+        fill_tried: set = set(fill_done)  # the (hole, neighbour) pairs a hole filling tried
         firsts, probed = set(seeds), False
         while True:
             grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried,
@@ -353,6 +363,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         final = _statuses(store, mu)
         rep.reached = frozenset(k for k, s in final.items() if s == "reachable")
         rep.known = frozenset(final)
+        rep.fill_tried = frozenset(fill_tried)
         rep.reachable = len(rep.reached)
     rep.wall_time_s = time.perf_counter() - t0
     return rep
