@@ -145,8 +145,8 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
     before it opens its store (no worker pool is given: it would fail), and the hole filling
     given the node's pairs finds no hole, where without them some node has holes to fill again."""
     from clio_reach.sweeps.dataset import load_warm_starts
-    from clio_reach.sweeps.graph import (_build_node, _node_store, build_order, graph_config, node_points,
-                                         position_indices, seed_nodes)
+    from clio_reach.sweeps.graph import (_build_node, _node_store, build_order, graph_config, node_exclusions,
+                                         node_points, position_indices, probes, seed_nodes)
     from clio_reach.sweeps.grid_chains import grid_step
     from clio_reach.sweeps.runner import MuReport, _fill_holes
 
@@ -159,6 +159,8 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
     points, idx, lat = node_points(gcfg), position_indices(gcfg), gcfg.sweep.grid
     reps = {(r.y_m, r.z_m): r for r in rep.per_node}
     reached = frozenset().union(*(r.reached for r in rep.per_node))
+    if not probes(gcfg, node_exclusions(gcfg, points)):   # one plane: the passes probe nothing
+        reached = frozenset()
     steps = (1.0, grid_step(np.array(lat.y_m)), grid_step(np.array(lat.z_m)))
     built, refilled = [], 0
     for key in build_order(list(points)):
@@ -177,6 +179,27 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
             except AssertionError:
                 refilled += 1
     assert refilled >= 1   # the pairs are what keeps those holes from being filled again
+
+
+def test_the_probe_runs_where_an_obstacle_or_a_relief_can_split_a_region():
+    """``probes``: the probe (every target another node reaches, planned once a region has
+    closed) runs on the pillar graph (a second surface, its nodes excluded) and on the rock wall
+    (a relief), not on one plane alone, where it only screened far targets (measured on a
+    143-node plane wall: every verified edge lies in the region grown from its lift-off node);
+    a plane with an excluded node probes."""
+    from pathlib import Path
+
+    from clio_reach.config import load_config
+    from clio_reach.sweeps.graph import graph_config, node_exclusions, node_points, probes
+
+    root = Path(__file__).resolve().parents[1] / "configs"
+    got = {}
+    for name in ("routes-paper.toml", "routes-rock-wall.toml", "routes-two-ropes.toml"):
+        g = graph_config(load_config(root / name))
+        got[name] = probes(g, node_exclusions(g, node_points(g)))
+    assert got == {"routes-paper.toml": True, "routes-rock-wall.toml": True, "routes-two-ropes.toml": False}
+    g = graph_config(load_config(root / "routes-two-ropes.toml"))
+    assert probes(g, {(0, 0): "no surface"})
 
 
 def _all_routes(df, ys, zs, forbidden=()):

@@ -35,7 +35,8 @@ When the region has closed, once, the *probe* plans every target another lift-of
 before reaches that this one has not planned (a region need not be connected on the lattice: an
 obstacle splits it), and growing goes on from what it found; after the last node, every node is
 built again (its seed regions grown, the targets reached by then to probe) until a pass plans
-nothing (:func:`_probe_again`).
+nothing (:func:`_probe_again`).  The probe runs only where something can split a region
+(:func:`probes`): not on a scene of one plane alone with no node excluded.
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
 or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
 (:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
@@ -211,18 +212,20 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if math.isfinite(costs[iz, iy]) and (iy, iz) not in excluded]
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     idx_pos = position_indices(gcfg)
+    probe = probes(gcfg, excluded)
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:
             built: list = []
             reached: set = set()   # every target a built node reaches
             for key in build_order(lifts):
                 prevs = seed_nodes(key, [k for k, _, _ in built], points)
-                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos, reached)
+                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
+                                  reached if probe else frozenset())
                 report.per_node.append(rep)
                 built.append((key, prevs, rep))
                 reached |= rep.reached
                 _echo(echo, rep, "")
-            _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo)
+            _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo, probe)
     report.wall_time_s = time.perf_counter() - t0
     return report
 
@@ -233,17 +236,18 @@ def _echo(echo, rep: NodeReport, note: str) -> None:
              f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; {rep.wall_time_s:.1f} s")
 
 
-def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo) -> None:
+def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo,
+                 probe: bool = True) -> None:
     """The later passes: every node again, with the same seed nodes (whose regions may have grown
-    since) and every target reached by then to probe (the first node has nothing to probe with in
-    the first pass), none of its stored targets planned twice in this run, until a pass plans
-    nothing (so a second build plans nothing but what a resume re-plans: ``timeout``, ``error``);
-    its counts are added to its :class:`NodeReport`."""
+    since) and, with ``probe``, every target reached by then to probe (the first node has nothing
+    to probe with in the first pass), none of its stored targets planned twice in this run, until
+    a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
+    ``error``); its counts are added to its :class:`NodeReport`."""
     while True:
         planned = 0
         for key, prevs, rep in built:
             again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                frozenset(reached), rep.known, rep.fill_tried)
+                                frozenset(reached) if probe else frozenset(), rep.known, rep.fill_tried)
             if again is None:   # nothing it could plan: its store stays as it is
                 continue
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
@@ -256,6 +260,20 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
                 _echo(echo, rep, " (again)")
         if not planned:
             return
+
+
+def probes(gcfg, excluded) -> bool:
+    """Whether the graph's nodes probe (module docstring): where a lift-off node's region can be
+    split on the lattice, by an obstacle (a second surface; its nodes ``excluded``) or a relief
+    (a surface that is not a plane: its local optima split what growing finds).  On one plane
+    alone nothing splits it, and the probe only screens far targets from the cold guesses:
+    measured on the paper's robot on a 143-node plane wall (12 m x 10 m at 1 m), all 13 257
+    verified edges lie in the region grown from their lift-off node, and the probe's 6957
+    targets out of reach took 150 s of the graph's 312 s of solves; with an obstacle (the pillar
+    graph, configs/routes-paper.toml) 15 of 194 edges lie outside it, on the rock sub-lattice 3
+    of 161."""
+    surfaces = gcfg.scene.surfaces
+    return len(surfaces) > 1 or not all(s.linear for s in surfaces) or bool(excluded)
 
 
 def build_order(lifts) -> list:
