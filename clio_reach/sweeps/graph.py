@@ -240,14 +240,16 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
                  probe: bool = True) -> None:
     """The later passes: every node again, with the same seed nodes (whose regions may have grown
     since) and, with ``probe``, every target reached by then to probe (the first node has nothing
-    to probe with in the first pass), none of its stored targets planned twice in this run, until
+    to probe with in the first pass); without it a node with no seed node (the first of a walk:
+    nothing else seeds its region, whose lattice neighbours may be out of reach) is probed all
+    the same; none of its stored targets planned twice in this run, until
     a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
     ``error``); its counts are added to its :class:`NodeReport`."""
     while True:
         planned = 0
         for key, prevs, rep in built:
             again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                frozenset(reached) if probe else frozenset(), rep.known, rep.fill_tried)
+                                frozenset(reached) if probe or not prevs else frozenset(), rep.known, rep.fill_tried)
             if again is None:   # nothing it could plan: its store stays as it is
                 continue
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
@@ -266,12 +268,16 @@ def probes(gcfg, excluded) -> bool:
     """Whether the graph's nodes probe (module docstring): where a lift-off node's region can be
     split on the lattice, by an obstacle (a second surface; its nodes ``excluded``) or a relief
     (a surface that is not a plane: its local optima split what growing finds).  On one plane
-    alone nothing splits it, and the probe only screens far targets from the cold guesses:
-    measured on the paper's robot on a 143-node plane wall (12 m x 10 m at 1 m), all 13 257
-    verified edges lie in the region grown from their lift-off node, and the probe's 6957
-    targets out of reach took 150 s of the graph's 312 s of solves; with an obstacle (the pillar
-    graph, configs/routes-paper.toml) 15 of 194 edges lie outside it, on the rock sub-lattice 3
-    of 161."""
+    alone a region is found by growing from the node and from its seed regions (the built
+    neighbours' regions moved), and the probe only screens far targets from the cold guesses
+    (the first node of a walk, which has no seed region, is probed all the same:
+    :func:`_probe_again`).  Measured: the paper's robot on a 143-node plane wall (12 m x 10 m at
+    1 m), all 13 257 verified edges lie in the region grown from their lift-off node, and the
+    probe's 6957 targets out of reach took 150 s of the graph's 312 s of solves; the two-rope
+    robot's nodes by the upper corner reach none of their lattice neighbours, yet ~100 targets
+    farther off, which their seed regions find (its 25-node corner: the same 125 edges with the
+    probe and without); with an obstacle (the pillar graph, configs/routes-paper.toml) 15 of
+    194 edges lie outside the grown regions, on the rock sub-lattice 3 of 161."""
     surfaces = gcfg.scene.surfaces
     return len(surfaces) > 1 or not all(s.linear for s in surfaces) or bool(excluded)
 
