@@ -36,7 +36,8 @@ before reaches that this one has not planned (a region need not be connected on 
 obstacle splits it), and growing goes on from what it found; after the last node, every node is
 built again (its seed regions grown, the targets reached by then to probe) until a pass plans
 nothing (:func:`_probe_again`).  The probe runs only where something can split a region
-(:func:`probes`): not on a scene of one plane alone with no node excluded.
+(:func:`probes`): on a scene of one plane alone with no node excluded, only the first node of
+a walk is probed (it has no seed region).
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
 or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
 (:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
