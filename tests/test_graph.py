@@ -145,8 +145,8 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
     before it opens its store (no worker pool is given: it would fail), and the hole filling
     given the node's pairs finds no hole, where without them some node has holes to fill again."""
     from clio_reach.sweeps.dataset import load_warm_starts
-    from clio_reach.sweeps.graph import (_build_node, _node_store, build_order, graph_config, node_exclusions,
-                                         node_points, position_indices, probes, seed_nodes)
+    from clio_reach.sweeps.graph import (_build_node, _node_store, _probe_set, build_order, graph_config,
+                                         node_exclusions, node_points, position_indices, probes, seed_nodes)
     from clio_reach.sweeps.grid_chains import grid_step
     from clio_reach.sweeps.runner import MuReport, _fill_holes
 
@@ -159,16 +159,15 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
     points, idx, lat = node_points(gcfg), position_indices(gcfg), gcfg.sweep.grid
     reps = {(r.y_m, r.z_m): r for r in rep.per_node}
     reached = frozenset().union(*(r.reached for r in rep.per_node))
-    probe = probes(gcfg, node_exclusions(gcfg, points))   # one plane: only the first node probes
+    probe = probes(gcfg, node_exclusions(gcfg, points))   # one plane: only the first node built probes
     steps = (1.0, grid_step(np.array(lat.y_m)), grid_step(np.array(lat.z_m)))
     built, refilled = [], 0
     for key in build_order(list(points)):
         prevs = seed_nodes(key, built, points)
         built.append(key)
         r = reps[(lat.y_m[key[0]], lat.z_m[key[1]])]
-        elsewhere = reached if probe or not prevs else frozenset()
         assert r.known and _build_node(gcfg, out, key, points, 0.7, None, None, False, prevs, idx,
-                                       elsewhere, r.known, r.fill_tried) is None
+                                       _probe_set(probe, prevs, reached), r.known, r.fill_tried) is None
         ncfg, store = _node_store(gcfg, out, key, points)
         sols = load_warm_starts(store.root, 0.7, store.config_hash)
         with store.lock():

@@ -36,8 +36,8 @@ before reaches that this one has not planned (a region need not be connected on 
 obstacle splits it), and growing goes on from what it found; after the last node, every node is
 built again (its seed regions grown, the targets reached by then to probe) until a pass plans
 nothing (:func:`_probe_again`).  The probe runs only where something can split a region
-(:func:`probes`): on a scene of one plane alone with no node excluded, only the first node of
-a walk is probed (it has no seed region).
+(:func:`probes`): on a scene of one plane alone with no node excluded, only the first node
+built is probed (it alone has no seed region).
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
 or the lattice ends.  An edge's near misses get IPOPT's hard-terminal cold starts too
 (:func:`clio_reach.sweeps.chains.target_rules`, ``graph_edge``).  Targets far outside the region are never tried: the report counts the
@@ -221,7 +221,7 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
             for key in build_order(lifts):
                 prevs = seed_nodes(key, [k for k, _, _ in built], points)
                 rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                  reached if probe else frozenset())
+                                  _probe_set(probe, prevs, reached))
                 report.per_node.append(rep)
                 built.append((key, prevs, rep))
                 reached |= rep.reached
@@ -241,16 +241,16 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
                  probe: bool = True) -> None:
     """The later passes: every node again, with the same seed nodes (whose regions may have grown
     since) and, with ``probe``, every target reached by then to probe (the first node has nothing
-    to probe with in the first pass); without it a node with no seed node (the first of a walk:
+    to probe with in the first pass); without it the node with no seed node (the first built:
     nothing else seeds its region, whose lattice neighbours may be out of reach) is probed all
-    the same; none of its stored targets planned twice in this run, until
+    the same (:func:`_probe_set`); none of its stored targets planned twice in this run, until
     a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
     ``error``); its counts are added to its :class:`NodeReport`."""
     while True:
         planned = 0
         for key, prevs, rep in built:
             again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                frozenset(reached) if probe or not prevs else frozenset(), rep.known, rep.fill_tried)
+                                _probe_set(probe, prevs, reached), rep.known, rep.fill_tried)
             if again is None:   # nothing it could plan: its store stays as it is
                 continue
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
@@ -271,8 +271,8 @@ def probes(gcfg, excluded) -> bool:
     (a surface that is not a plane: its local optima split what growing finds).  On one plane
     alone a region is found by growing from the node and from its seed regions (the built
     neighbours' regions moved), and the probe only screens far targets from the cold guesses
-    (the first node of a walk, which has no seed region, is probed all the same:
-    :func:`_probe_again`).  Measured: the paper's robot on a 143-node plane wall (12 m x 10 m at
+    (the first node built, the only one without a seed region, is probed all the same:
+    :func:`_probe_set`).  Measured: the paper's robot on a 143-node plane wall (12 m x 10 m at
     1 m), all 13 257 verified edges lie in the region grown from their lift-off node, and the
     probe's 6957 targets out of reach took 150 s of the graph's 312 s of solves; the two-rope
     robot's nodes by the upper corner reach none of their lattice neighbours, yet ~100 targets
@@ -281,6 +281,13 @@ def probes(gcfg, excluded) -> bool:
     194 edges lie outside the grown regions, on the rock sub-lattice 3 of 161."""
     surfaces = gcfg.scene.surfaces
     return len(surfaces) > 1 or not all(s.linear for s in surfaces) or bool(excluded)
+
+
+def _probe_set(probe: bool, prevs, reached) -> frozenset:
+    """The targets a node with seed nodes ``prevs`` probes (:func:`_build_node`'s ``elsewhere``):
+    every target reached so far where the graph probes (:func:`probes`), else none, except for
+    the node without a seed node (the first built), whose region nothing else seeds."""
+    return frozenset(reached) if probe or not prevs else frozenset()
 
 
 def build_order(lifts) -> list:
