@@ -145,8 +145,9 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
     before it opens its store (no worker pool is given: it would fail), and the hole filling
     given the node's pairs finds no hole, where without them some node has holes to fill again."""
     from clio_reach.sweeps.dataset import load_warm_starts
-    from clio_reach.sweeps.graph import (_build_node, _node_store, _probe_set, build_order, graph_config,
-                                         node_exclusions, node_points, position_indices, probes, seed_nodes)
+    from clio_reach.sweeps.graph import (_build_node, _node_store, _prev_seeds, _probe_set, _seed_targets,
+                                         build_order, graph_config, node_exclusions, node_points,
+                                         position_indices, probes, seed_nodes)
     from clio_reach.sweeps.grid_chains import grid_step
     from clio_reach.sweeps.runner import MuReport, _fill_holes
 
@@ -161,11 +162,16 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
     reached = frozenset().union(*(r.reached for r in rep.per_node))
     probe = probes(gcfg, node_exclusions(gcfg, points))   # one plane: only the first node built probes
     steps = (1.0, grid_step(np.array(lat.y_m)), grid_step(np.array(lat.z_m)))
-    built, refilled = [], 0
+    reached_of = {k: reps[(lat.y_m[k[0]], lat.z_m[k[1]])].reached for k in points}
+    built, refilled, seeded = [], 0, 0
     for key in build_order(list(points)):
         prevs = seed_nodes(key, built, points)
         built.append(key)
         r = reps[(lat.y_m[key[0]], lat.z_m[key[1]])]
+        # the later passes' check from the seed nodes' reachable targets alone covers the moved plans
+        moved = set(_prev_seeds(gcfg, out, prevs, key, points, 0.7, idx))
+        assert moved <= _seed_targets(points, key, prevs, reached_of) <= r.known
+        seeded += bool(moved)
         assert r.known and _build_node(gcfg, out, key, points, 0.7, None, None, False, prevs, idx,
                                        _probe_set(probe, prevs, reached), r.known, r.fill_tried) is None
         ncfg, store = _node_store(gcfg, out, key, points)
@@ -178,6 +184,7 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
             except AssertionError:
                 refilled += 1
     assert refilled >= 1   # the pairs are what keeps those holes from being filled again
+    assert seeded >= len(points) - 1   # every node but the first has moved plans
 
 
 def test_the_probe_runs_where_an_obstacle_or_a_relief_can_split_a_region():

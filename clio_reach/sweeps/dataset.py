@@ -473,13 +473,23 @@ def load_warm_starts(path, mu, config_hash: str | None = None) -> dict:
     out = {}
     t = pa.concat_tables(tables)
     xs, ys, zs = (t[c].to_pylist() for c in ("x_m", "y_m", "z_m"))
-    ws, lxs, lgs = (t[c].to_pylist() for c in WARM_NAMES)
+    ws, lxs, lgs = (_float_lists(t[c]) for c in WARM_NAMES)
     for x, y, z, w, lx, lg in zip(xs, ys, zs, ws, lxs, lgs):
-        if w:
-            out[point_key(x, y, z)] = (
-                np.asarray(w, float), None if lx is None else np.asarray(lx, float),
-                None if lg is None else np.asarray(lg, float))
+        if w is not None and len(w):
+            out[point_key(x, y, z)] = (w, lx, lg)
     return out
+
+
+def _float_lists(column: pa.ChunkedArray) -> list:
+    """The list column's entries as float arrays (None for a null entry), cut from its values
+    at once (a plan holds hundreds of floats: converting them one by one to Python floats was
+    most of a graph's seed loading)."""
+    column = column.combine_chunks() if column.num_chunks != 1 else column.chunk(0)
+    lengths = column.value_lengths().to_numpy(zero_copy_only=False)
+    valid = ~np.isnan(lengths) if lengths.dtype.kind == "f" else np.ones(len(lengths), bool)
+    values = column.flatten().to_numpy(zero_copy_only=False).astype(float, copy=False)
+    parts = np.split(values, np.cumsum(np.where(valid, lengths, 0).astype(np.int64))[:-1]) if len(column) else []
+    return [part.copy() if ok else None for part, ok in zip(parts, valid)]
 
 
 # --------------------------------------------------------------------------- public readers

@@ -246,11 +246,15 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
     the same (:func:`_probe_set`); none of its stored targets planned twice in this run, until
     a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
     ``error``); its counts are added to its :class:`NodeReport`."""
+    reps = {key: rep for key, _, rep in built}
     while True:
         planned = 0
         for key, prevs, rep in built:
+            elsewhere = _probe_set(probe, prevs, reached)
+            if not (_seed_targets(points, key, prevs, {p: reps[p].reached for p in prevs}) | elsewhere) - rep.known:
+                continue   # every target it could start is stored (:func:`_build_node` would return None)
             again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                _probe_set(probe, prevs, reached), rep.known, rep.fill_tried)
+                                elsewhere, rep.known, rep.fill_tried)
             if again is None:   # nothing it could plan: its store stays as it is
                 continue
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
@@ -429,7 +433,7 @@ def _prev_seeds(gcfg, out: Path, prevs, key, points, mu, idx_pos) -> dict:
     if not prevs or idx_pos is None:
         return {}
     lat = gcfg.sweep.grid
-    by_yz = {(_round_key(p[1]), _round_key(p[2])): point_key(*p) for p in points.values() if np.all(np.isfinite(p))}
+    moved = _mover(points)
     out_seeds = {}
     for prev in prevs:
         ncfg, _ = node_config(gcfg, points[prev])
@@ -437,13 +441,35 @@ def _prev_seeds(gcfg, out: Path, prevs, key, points, mu, idx_pos) -> dict:
         sols = load_warm_starts(folder, mu, ncfg.result_hash()) if folder.is_dir() else {}
         d = np.asarray(points[key], float) - np.asarray(points[prev], float)
         for t, (w, lam_x, lam_g) in sols.items():
-            target = by_yz.get((_round_key(t[1] + d[1]), _round_key(t[2] + d[2])))
+            target = moved(t, d)
             if target is None or target in out_seeds or len(w) <= int(idx_pos.max()):
                 continue
             w2 = np.array(w, float)
             w2[idx_pos] += np.tile(d, len(idx_pos) // 3)
             out_seeds[target] = (w2, lam_x, lam_g)
     return out_seeds
+
+
+def _mover(points):
+    """``moved(t, d)``: the key of the lattice target at target ``t`` moved by ``d`` [m] in (Y,
+    Z) (a neighbouring node's target seen from this node, :func:`_prev_seeds`), or None."""
+    by_yz = {(_round_key(p[1]), _round_key(p[2])): point_key(*p) for p in points.values() if np.all(np.isfinite(p))}
+
+    def moved(t, d):
+        return by_yz.get((_round_key(t[1] + d[1]), _round_key(t[2] + d[2])))
+    return moved
+
+
+def _seed_targets(points, key, prevs, reached_of) -> set:
+    """The targets the seed regions of ``key`` can start (:func:`_prev_seeds`), from the seed
+    nodes' reachable targets ``reached_of[prev]`` alone: a superset of the moved plans' targets
+    (a node's stored plans are its reachable targets'), known without reading a store."""
+    moved, out = _mover(points), set()
+    for prev in prevs:
+        d = np.asarray(points[key], float) - np.asarray(points[prev], float)
+        out.update(moved(t, d) for t in reached_of[prev])
+    out.discard(None)
+    return out
 
 
 def _moved(seeds, t):
