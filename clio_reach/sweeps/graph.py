@@ -381,9 +381,11 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
             grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried,
                                  firsts)
             firsts = set()
-            closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep, tried=fill_tried)
-            rep.holes_closed += closed
-            status = _statuses(store, mu)
+            closed = 0
+            if _may_fill(ncfg, status, sols, steps, fill_tried):
+                closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep, tried=fill_tried)
+                rep.holes_closed += closed
+                status = _statuses(store, mu)
             fill_tried |= {(h, n) for h, st in status.items() if st != "reachable"
                            for n in grid_neighbours(h, steps, ncfg) if n in sols}
             if not closed and not grown:
@@ -403,6 +405,20 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         rep.reachable = len(rep.reached)
     rep.wall_time_s = time.perf_counter() - t0
     return rep
+
+
+def _may_fill(ncfg, status, sols, steps, fill_tried) -> bool:
+    """Whether hole filling (:func:`clio_reach.sweeps.runner._fill_holes`) may have a hole to
+    fill: a target stored neither reachable nor excluded with a reachable neighbour whose plan it
+    was not filled from (``fill_tried``); ``status``: every stored target's, as the store has it.
+    A superset of its holes (it also skips the hopeless and the dropped), known without reading
+    the store (most calls found none: 389 of a 143-node graph's 432)."""
+    from ..status import EXCLUDED, REACHABLE
+    from .grid_chains import grid_neighbours
+
+    return any(status.get(n) == REACHABLE and n in sols and (h, n) not in fill_tried
+               for h, st in status.items() if st not in (REACHABLE, EXCLUDED)
+               for n in grid_neighbours(h, steps, ncfg))
 
 
 def _statuses(store, mu) -> dict:
@@ -486,57 +502,67 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
     """Rounds of growing outward from lift-off node ``key`` until no new target is reachable,
     the first one with the targets ``firsts`` too (the neighbouring lift-off nodes' regions, or
     the probe's); updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this
-    run: none twice) in place.  True when anything was planned."""
-    from ..status import REACHABLE, RETRIED_ON_RESUME
+    run: none twice) in place.  True when anything was planned.  The rows are stored every
+    :data:`FLUSH_ROWS` and when growing ends (Ctrl-C included), not after each round: a round
+    reads nothing from the store (each round's append was workers idle)."""
     from .dispatch import RowBuffer, Task, plan_tasks
     from .grow import _neighbour_state
     from .runner import MuReport, _lost_row
 
+    anything = False
+    rows = RowBuffer(store, False, every=FLUSH_ROWS, on_existing="replace")
+
+    def keep(row, sol):
+        rep.solves += int(row.get("attempts") or 0)
+        status[point_key(row["x_m"], row["y_m"], row["z_m"])] = row["status"]
+        if sol is not None:
+            sols[point_key(row["x_m"], row["y_m"], row["z_m"])] = sol
+        rows.add(row)
+
+    def on_done(task, result):
+        for row, sol in result[0]:
+            keep(row, sol)
+
+    def on_lost(task, st, reason):
+        for q in task.payload:
+            keep(_lost_row(ncfg, q, mu, st, reason), None)
+
+    try:
+        while True:
+            new = _next_round(ncfg, key, at, admissible, status, tried_now, firsts if not anything else ())
+            if not new:
+                return anything
+            anything = True
+            rep.rounds += 1
+            tasks = [Task("chain", [np.array(t)], [None], state=_neighbour_state(t, sols, steps, ncfg) or _moved(seeds, t))
+                     for t in sorted(new)]
+            rep.planned += len(tasks)
+            plan_tasks(workers, tasks, mu, on_done, on_lost, MuReport(mu=mu),
+                       desc=f"mu={mu:g} lift-off {key} round {rep.rounds}")
+    finally:
+        rows.flush()
+
+
+def _next_round(ncfg, key, at, admissible, status, tried_now, firsts) -> list:
+    """The targets of the next round of growing (:func:`_grow_rounds`), added to ``tried_now``:
+    ``firsts`` (the first round's), then every lattice neighbour of the lift-off node and of its
+    reachable targets not planned yet (or to plan again: ``timeout``, ``error``)."""
+    from ..status import REACHABLE, RETRIED_ON_RESUME
+
     ny, nz = len(ncfg.sweep.grid.y_m), len(ncfg.sweep.grid.z_m)
     index = {v: k for k, v in at.items()}
-    anything = False
-    first = True
-    while True:
-        sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
-        new = []
-        if first:  # the regions of the neighbouring lift-off nodes first, each from its plan there
-            for t in sorted(firsts):
-                if t in admissible and t not in tried_now and (t not in status or status[t] in RETRIED_ON_RESUME):
-                    tried_now.add(t)
-                    new.append(t)
-            first = False
-        for src in sources:
-            for n in _lattice_neighbours(src, ny, nz):
-                t = at.get(n)
-                if t is None or t not in admissible or t in tried_now:
-                    continue
-                if t in status and status[t] not in RETRIED_ON_RESUME:
-                    continue
+
+    def fresh(t):
+        return (t is not None and t in admissible and t not in tried_now
+                and (t not in status or status[t] in RETRIED_ON_RESUME))
+
+    new = [t for t in sorted(firsts) if fresh(t)]
+    tried_now.update(new)
+    sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
+    for src in sources:
+        for n in _lattice_neighbours(src, ny, nz):
+            t = at.get(n)
+            if fresh(t):
                 tried_now.add(t)
                 new.append(t)
-        if not new:
-            return anything
-        anything = True
-        rep.rounds += 1
-        tasks = [Task("chain", [np.array(t)], [None], state=_neighbour_state(t, sols, steps, ncfg) or _moved(seeds, t))
-                 for t in sorted(new)]
-        rep.planned += len(tasks)
-        rows = RowBuffer(store, False, every=FLUSH_ROWS, on_existing="replace")
-
-        def keep(row, sol):
-            rep.solves += int(row.get("attempts") or 0)
-            status[point_key(row["x_m"], row["y_m"], row["z_m"])] = row["status"]
-            if sol is not None:
-                sols[point_key(row["x_m"], row["y_m"], row["z_m"])] = sol
-            rows.add(row)
-
-        def on_done(task, result):
-            for row, sol in result[0]:
-                keep(row, sol)
-
-        def on_lost(task, st, reason):
-            for q in task.payload:
-                keep(_lost_row(ncfg, q, mu, st, reason), None)
-
-        plan_tasks(workers, tasks, mu, on_done, on_lost, MuReport(mu=mu),
-                   desc=f"mu={mu:g} lift-off {key} round {rep.rounds}", rows=rows)
+    return new
