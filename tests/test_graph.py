@@ -137,6 +137,77 @@ def test_a_second_build_plans_nothing(tiny_graph):
     assert rep.planned == 0 and rep.solves == 0
 
 
+class _LastDonePool:
+    """A pool of three slots in this process whose tasks end in the reverse order of their
+    submission (each runs when submitted; ``wait`` hands back only the newest one done): the
+    order a busy machine's workers could end them in."""
+
+    breaks_all = False
+    depth = 1
+
+    def slots(self) -> int:
+        return 3
+
+    def submit(self, *args):
+        import concurrent.futures as cf
+
+        from clio_reach.sweeps.workers import run_task
+
+        f = cf.Future()
+        f.set_result(run_task(*args))
+        f.order = next(self._count)
+        return f
+
+    def __init__(self):
+        import itertools
+
+        self._count = itertools.count()
+
+    @staticmethod
+    def wait(futures, timeout):
+        done = [f for f in futures if f.done()]
+        return {max(done, key=lambda f: f.order)} if done else set()
+
+    @staticmethod
+    def is_crash(exc) -> bool:
+        return False
+
+    def stop(self, futures):
+        pass
+
+
+def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph, tmp_path, monkeypatch):
+    """A round's targets start from the plans of the rounds before it, fixed when the round is
+    made, so the order in which its tasks end changes nothing (measured: growing without rounds,
+    each verified target's neighbours queued at once, stored other rows in two runs of the
+    143-node plane graph, 13 256 and 13 257 edges).  The tiny graph built on a pool whose tasks
+    end last-first stores the rows of the one built on one worker."""
+    import contextlib
+
+    from clio_reach.sweeps import workers
+    from clio_reach.sweeps.graph import build_graph
+
+    @contextlib.contextmanager
+    def pool(backend, scheduler, jobs):
+        yield _LastDonePool()
+
+    monkeypatch.setattr(workers, "_pool", pool)
+    cfg, out, _ = tiny_graph
+    build_graph(cfg, tmp_path / "g", jobs=3)
+    keys = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
+    cols = keys + ["status", "miss_distance_m", "winch_energy_J", "tf_s", "iterations", "attempts", "warm_start"]
+    a, b = (_rows(o)[cols].sort_values(keys).reset_index(drop=True) for o in (out, tmp_path / "g"))
+    assert len(a) == len(b) > 0
+    for c in cols:
+        assert a[c].equals(b[c]), c
+
+
+def _rows(out):
+    import pandas as pd
+
+    return pd.read_parquet(out)
+
+
 def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_plan(tiny_graph):
     """The passes after the first (``_probe_again``) carry each node's tried (hole, neighbour)
     pairs: the same plans would fail the same way (measured on a 5 x 5 one-rope lattice: 52 of

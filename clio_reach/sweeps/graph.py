@@ -502,7 +502,9 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
     """Rounds of growing outward from lift-off node ``key`` until no new target is reachable,
     the first one with the targets ``firsts`` too (the neighbouring lift-off nodes' regions, or
     the probe's); updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this
-    run: none twice) in place.  True when anything was planned.  The rows are stored every
+    run: none twice) in place.  True when anything was planned.  Rounds, not a target's
+    neighbours queued as soon as it verifies: a round's starts are fixed when it is made, so the
+    rows do not depend on the order its tasks end in (a machine's speed; tested).  The rows are stored every
     :data:`FLUSH_ROWS` and when growing ends (Ctrl-C included), not after each round: a round
     reads nothing from the store (each round's append was workers idle)."""
     from .dispatch import RowBuffer, Task, plan_tasks
