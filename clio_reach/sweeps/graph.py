@@ -504,9 +504,9 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
     the probe's); updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this
     run: none twice) in place.  True when anything was planned.  Rounds, not a target's
     neighbours queued as soon as it verifies: a round's starts are fixed when it is made, so the
-    rows do not depend on the order its tasks end in (a machine's speed; tested).  The rows are stored every
-    :data:`FLUSH_ROWS` and when growing ends (Ctrl-C included), not after each round: a round
-    reads nothing from the store (each round's append was workers idle)."""
+    rows do not depend on the order its tasks end in (a machine's speed; tested).  The rows are
+    stored every :data:`FLUSH_ROWS` and when growing ends (Ctrl-C included), not after each
+    round: a round reads nothing from the store (each round's append was workers idle)."""
     from .dispatch import RowBuffer, Task, plan_tasks
     from .grow import _neighbour_state
     from .runner import MuReport, _lost_row
