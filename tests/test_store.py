@@ -859,3 +859,24 @@ def test_a_compaction_stopped_before_the_old_files_are_removed_loses_nothing(tmp
         assert s.compact(0.7) == (5, 1)
     pd.testing.assert_frame_equal(load_results(root), before)
     assert int(load_results(root).loc[lambda d: d["x_m"] == 1.0, "attempts"].iloc[0]) == 5
+
+
+def test_the_warm_start_reader_cuts_each_plan_from_its_list_column_as_the_per_float_conversion_did():
+    """``_float_lists``: a plan's floats cut from the column's values at once give the arrays the
+    per-float conversion gave, across chunks, with null entries (a plan without multipliers)
+    and empty lists kept as they were."""
+    import pyarrow as pa
+
+    from clio_reach.sweeps.dataset import _float_lists
+
+    typ = pa.list_(pa.float64())
+    col = pa.chunked_array([pa.array([[1.0, 2.5], None, [], [3.0, None]], typ),
+                            pa.array([[4.0, 5.0, 6.0], None], typ)])
+    got = _float_lists(col)
+    want = [None if v is None else np.asarray(v, float) for v in col.to_pylist()]
+    assert len(got) == len(want) == 6
+    for g, w in zip(got, want):
+        assert (g is None) == (w is None)
+        if w is not None:
+            assert g.dtype == np.float64 and g.shape == w.shape and np.array_equal(g, w, equal_nan=True)
+    assert _float_lists(pa.chunked_array([], typ)) == []
