@@ -184,6 +184,8 @@ def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph
     end last-first stores the rows of the one built on one worker."""
     import contextlib
 
+    import pandas as pd
+
     from clio_reach.sweeps import workers
     from clio_reach.sweeps.graph import build_graph
 
@@ -196,16 +198,10 @@ def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph
     build_graph(cfg, tmp_path / "g", jobs=3)
     keys = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
     cols = keys + ["status", "miss_distance_m", "winch_energy_J", "tf_s", "iterations", "attempts", "warm_start"]
-    a, b = (_rows(o)[cols].sort_values(keys).reset_index(drop=True) for o in (out, tmp_path / "g"))
+    a, b = (pd.read_parquet(o)[cols].sort_values(keys).reset_index(drop=True) for o in (out, tmp_path / "g"))
     assert len(a) == len(b) > 0
     for c in cols:
         assert a[c].equals(b[c]), c
-
-
-def _rows(out):
-    import pandas as pd
-
-    return pd.read_parquet(out)
 
 
 def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_plan(tiny_graph):
@@ -244,7 +240,8 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
         assert moved <= _seed_targets(points, key, prevs, reached_of) <= r.known
         seeded += bool(moved)
         assert r.known and _build_node(gcfg, out, key, points, 0.7, None, None, False, prevs, idx,
-                                       _probe_set(probe, prevs, reached), r.known, r.fill_tried) is None
+                                       _probe_set(probe, prevs, reached), r.known, r.fill_tried,
+                                       reached_of) is None
         ncfg, store = _node_store(gcfg, out, key, points)
         sols = load_warm_starts(store.root, 0.7, store.config_hash)
         with store.lock():

@@ -485,10 +485,10 @@ def _float_lists(column: pa.ChunkedArray) -> list:
     at once (a plan holds hundreds of floats: converting them one by one to Python floats was
     most of a graph's seed loading)."""
     column = column.combine_chunks() if column.num_chunks != 1 else column.chunk(0)
-    lengths = column.value_lengths().to_numpy(zero_copy_only=False)
-    valid = ~np.isnan(lengths) if lengths.dtype.kind == "f" else np.ones(len(lengths), bool)
+    valid = column.is_valid().to_numpy(zero_copy_only=False)
+    lengths = column.value_lengths().fill_null(0).to_numpy(zero_copy_only=False).astype(np.int64)
     values = column.flatten().to_numpy(zero_copy_only=False).astype(float, copy=False)
-    parts = np.split(values, np.cumsum(np.where(valid, lengths, 0).astype(np.int64))[:-1]) if len(column) else []
+    parts = np.split(values, np.cumsum(lengths)[:-1]) if len(column) else []
     return [part.copy() if ok else None for part, ok in zip(parts, valid)]
 
 

@@ -250,11 +250,9 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
     while True:
         planned = 0
         for key, prevs, rep in built:
-            elsewhere = _probe_set(probe, prevs, reached)
-            if not (_seed_targets(points, key, prevs, {p: reps[p].reached for p in prevs}) | elsewhere) - rep.known:
-                continue   # every target it could start is stored (:func:`_build_node` would return None)
             again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                elsewhere, rep.known, rep.fill_tried)
+                                _probe_set(probe, prevs, reached), rep.known, rep.fill_tried,
+                                {p: reps[p].reached for p in prevs})
             if again is None:   # nothing it could plan: its store stays as it is
                 continue
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
@@ -341,14 +339,16 @@ def _lattice_neighbours(key, ny, nz):
 
 
 def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
-                elsewhere=frozenset(), done_now=frozenset(), fill_done=frozenset()) -> NodeReport | None:
+                elsewhere=frozenset(), done_now=frozenset(), fill_done=frozenset(),
+                reached_of=None) -> NodeReport | None:
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring);
     ``elsewhere``: the targets other lift-off nodes reach (the probe's); ``done_now``: the
     targets this run planned already (not again); ``fill_done``: the (hole, neighbour) pairs
     this run's hole filling tried already (the same plans again: the same failure).  None, with
-    the store not opened, when a later pass (``done_now`` given) has nothing to plan: no
-    target of the moved seed regions or of ``elsewhere`` that is admissible and not planned
-    (then no round grows, and no hole has a neighbour's plan it was not filled from)."""
+    the store not opened, when a later pass (``done_now`` given, and ``reached_of``: each seed
+    node's reachable targets) has nothing to plan: no target of the moved seed regions
+    (:func:`_seed_targets`) or of ``elsewhere`` that is not stored (then no round grows, and no
+    hole has a neighbour's plan it was not filled from)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
@@ -356,6 +356,8 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     from .runner import MuReport, _fill_holes, _store_excluded
 
     t0 = time.perf_counter()
+    if done_now and not (_seed_targets(points, key, prevs, reached_of) | set(elsewhere)) - done_now:
+        return None
     lat = gcfg.sweep.grid
     ncfg, store = _node_store(gcfg, out, key, points)
     rep = NodeReport(y_m=lat.y_m[key[0]], z_m=lat.z_m[key[1]], mu=mu)
@@ -365,8 +367,6 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
     steps = (1.0, grid_step(ys), grid_step(zs))
     seeds = _prev_seeds(gcfg, out, prevs, key, points, mu, idx_pos)
-    if done_now and not ((set(seeds) | set(elsewhere)) & admissible) - done_now:
-        return None
     with store.lock():
         workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))
         done = store.done_keys()
@@ -409,16 +409,13 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
 
 def _may_fill(ncfg, status, sols, steps, fill_tried) -> bool:
     """Whether hole filling (:func:`clio_reach.sweeps.runner._fill_holes`) may have a hole to
-    fill: a target stored neither reachable nor excluded with a reachable neighbour whose plan it
-    was not filled from (``fill_tried``); ``status``: every stored target's, as the store has it.
+    fill: a hole with a neighbour whose plan it was not filled from (``fill_tried``; the rule of
+    ``is_hole`` and ``hole_neighbours``); ``status``: every stored target's, as the store has it.
     A superset of its holes (it also skips the hopeless and the dropped), known without reading
     the store (most calls found none: 389 of a 143-node graph's 432)."""
-    from ..status import EXCLUDED, REACHABLE
-    from .grid_chains import grid_neighbours
+    from .runner import hole_neighbours, is_hole
 
-    return any(status.get(n) == REACHABLE and n in sols and (h, n) not in fill_tried
-               for h, st in status.items() if st not in (REACHABLE, EXCLUDED)
-               for n in grid_neighbours(h, steps, ncfg))
+    return any(hole_neighbours(h, status, sols, steps, ncfg, fill_tried) for h, st in status.items() if is_hole(st))
 
 
 def _statuses(store, mu) -> dict:

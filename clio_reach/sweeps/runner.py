@@ -388,6 +388,18 @@ def _mu_seeds(solutions: dict, mu) -> dict:
     return solutions.get(seed_mu, {}) if seed_mu is not None else {}
 
 
+def is_hole(st) -> bool:
+    """Whether a stored target of status ``st`` is a hole to fill: neither reachable nor excluded."""
+    return st not in (REACHABLE, EXCLUDED)
+
+
+def hole_neighbours(key, status, sols, steps, cfg, tried) -> list:
+    """The grid neighbours of hole ``key`` it may be filled from: reachable (``status``), with a
+    plan (``sols``), and the pair (``key``, neighbour) not in ``tried``."""
+    return [n for n in grid_neighbours(key, steps, cfg)
+            if n in sols and status.get(n) == REACHABLE and (key, n) not in tried]
+
+
 def _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=None):
     """Hole-filling rounds at ``mu`` (see :mod:`clio_reach.sweeps.chains`); ``tried``: (hole,
     neighbour) pairs not to try (``sweep --grow`` passes the pairs an earlier fill tried).
@@ -405,10 +417,10 @@ def _fill_holes(cfg, store, mu, workers, sols, steps, mirror, rep, tried=None):
     while True:
         holes = []
         for key in sorted(status):
-            if status[key] in (REACHABLE, EXCLUDED) or key in dropped or key in hopeless:
+            if not is_hole(status[key]) or key in dropped or key in hopeless:
                 continue
-            nbrs = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n]) for n in grid_neighbours(key, steps, cfg)
-                    if n in sols and status.get(n) == REACHABLE and (key, n) not in tried]
+            nbrs = [(f"fill:{n[0]:g},{n[1]:g},{n[2]:g}", sols[n])
+                    for n in hole_neighbours(key, status, sols, steps, cfg, tried)]
             for n in grid_neighbours(key, steps, cfg):
                 if n in sols:
                     tried.add((key, n))
