@@ -73,15 +73,22 @@ def git_commit() -> str | None:
 
 
 def library_versions() -> dict:
+    """Python's and :data:`LIBRARIES`' versions (None: not installed)."""
+    return dict(_library_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _library_versions() -> tuple:
+    # read once a process: a graph writes one dataset per lift-off node (19 ms each, measured)
     from importlib.metadata import PackageNotFoundError, version
 
-    out = {"python": platform.python_version()}
+    out = [("python", platform.python_version())]
     for name in LIBRARIES:
         try:
-            out[name] = version(name)
+            out.append((name, version(name)))
         except PackageNotFoundError:
-            out[name] = None
-    return out
+            out.append((name, None))
+    return tuple(out)
 
 
 def provenance(argv=None) -> dict:
