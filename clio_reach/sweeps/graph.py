@@ -199,6 +199,7 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     docstring); ``echo(line)``: a line per lift-off node done."""
     from ..config import check_jobs
     from .grid_chains import default_jobs
+    from .runner import COMPILE_FIRST_ROWS, compile_nlps
     from .workers import _pool, read_fault
 
     t0 = time.perf_counter()
@@ -214,6 +215,9 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     idx_pos = position_indices(gcfg)
     probe = probes(gcfg, excluded)
+    # the edges' NLPs compiled (once: the cache serves every later run), first where the graph is
+    # large (its interpreted solves would cost more than the compile), as a sweep's
+    compile_nlps(cfg, jobs=jobs, first=report.pairs * len(gcfg.sweep.mu) > COMPILE_FIRST_ROWS)
     with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
         for mu in gcfg.sweep.mu:
             built: list = []
