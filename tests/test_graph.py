@@ -177,9 +177,8 @@ class _LastDonePool:
 
 
 def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph, tmp_path, monkeypatch):
-    """A round's targets start from the plans of the rounds before it alone (even when they start
-    before that round has ended: ``graph_growth.Rounds``), so the order in which its tasks end
-    changes nothing (measured: growing without rounds,
+    """A round's targets start from the plans of the rounds before it, fixed when the round is
+    made, so the order in which its tasks end changes nothing (measured: growing without rounds,
     each verified target's neighbours queued at once, stored other rows in two runs of the
     143-node plane graph, 13 256 and 13 257 edges).  The tiny graph built on a pool whose tasks
     end last-first stores the rows of the one built on one worker."""
@@ -1069,74 +1068,3 @@ def test_the_probe_finds_the_jumps_over_the_pillar_that_growing_from_the_neighbo
     assert status((-1.0, -9.0), (3.0, -9.0)) == "reachable"
     probed = {(r.y_m, r.z_m): r.probed for r in rep.per_node}
     assert probed[(3.0, -9.0)] >= 1 and probed[(-1.0, -9.0)] >= 1
-
-
-def test_a_round_s_targets_start_early_from_the_plans_the_round_before_gives_them(tmp_path):
-    """:class:`~clio_reach.sweeps.graph_growth.Rounds` starts a target of round r + 1 before round
-    r has ended where its start is already fixed; every target is then planned in the round and
-    from the neighbours' plans the rounds one after the other give it, whatever order the tasks
-    end in (here: random orders, no solves; "reachable" a disc of the lattice with holes)."""
-    import random
-
-    from clio_reach.config import load_config
-    from clio_reach.sweeps.dataset import point_key
-    from clio_reach.sweeps.graph import graph_config, node_config, node_points
-    from clio_reach.sweeps.graph_growth import Rounds
-    from clio_reach.sweeps.grid_chains import grid_step, make_chains
-    from clio_reach.sweeps.grow import _neighbour_state
-
-    (tmp_path / "g.toml").write_text(TINY.replace("y_m = [0.0, 1.0, 2.0]", "y_m = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]")
-                                     .replace("z_m = [-10.0, -9.0, -8.0]", "z_m = [-12.0, -11.0, -10.0, -9.0, -8.0, -7.0]"))
-    gcfg = graph_config(load_config(tmp_path / "g.toml"))
-    points, key = node_points(gcfg), (3, 2)
-    ncfg, _ = node_config(gcfg, points[key])
-    lat = ncfg.sweep.grid
-    ys, zs = np.array(lat.y_m, float), np.array(lat.z_m, float)
-    chains, _ = make_chains(ncfg, np.array([lat.standoff_m]), ys, zs)
-    admissible = {point_key(*p) for c in chains for p in c.targets}
-    at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}
-    steps = (1.0, grid_step(ys), grid_step(zs))
-    index = {v: k for k, v in at.items()}
-    holes = {at[(1, 2)], at[(3, 4)], at[(5, 1)]}
-
-    def reach(t):
-        iy, iz = index[t]
-        return (iy - 3) ** 2 + (iz - 2) ** 2 <= 7 and t not in holes
-
-    def summary(state):
-        return None if state is None else (state.sol_at, state.prev_at)
-
-    # the rounds one after the other
-    expected, sols, tried = {}, {}, set()
-    rnd = Rounds(ncfg, key, at, admissible, {}, sols, {}, steps, tried).first(key, ())
-    r = 0
-    while rnd:
-        expected.update({t: (r, summary(_neighbour_state(t, sols, steps, ncfg))) for t in rnd})
-        sols.update({t: (np.zeros(1), None, None) for t in rnd if reach(t)})
-        nxt = []
-        for t in sorted(rnd):
-            iy, iz = index[t]
-            for n in ((iy + 1, iz), (iy - 1, iz), (iy, iz + 1), (iy, iz - 1)):
-                c = at.get(n)
-                if reach(t) and c in admissible and c not in tried and c not in expected and c not in nxt:
-                    nxt.append(c)
-        tried.update(nxt)
-        rnd, r = nxt, r + 1
-    assert max(lv for lv, _ in expected.values()) >= 3
-
-    early = 0
-    for seed in range(8):
-        rng, sols, got = random.Random(seed), {}, {}
-        rounds = Rounds(ncfg, key, at, admissible, {}, sols, {}, steps, set())
-        running = rounds.start(rounds.first(key, ()), 0)
-        while running:
-            task = running.pop(rng.randrange(len(running)))
-            t = point_key(*task.payload[0])
-            got[t] = (rounds.level[t], summary(task.state))
-            if reach(t):
-                sols[t] = (np.zeros(1), None, None)
-            more = rounds.ended(t, reach(t))
-            early += any(rounds.level[point_key(*m.payload[0])] > rounds.cur for m in more)
-            running += more
-        assert got == expected, seed
-    assert early > 0   # some round started before the one before it had ended

@@ -9,6 +9,6 @@ the store and its dataset format (:mod:`~clio_reach.sweeps.store`, :mod:`~clio_r
 :mod:`clio_reach.keys`)
 the summaries (:mod:`~clio_reach.sweeps.summary`), and the jump graph of a wall
 (:mod:`~clio_reach.sweeps.graph`: every jump between landing patches, grown outward from each
-lift-off node; one node's growing: :mod:`~clio_reach.sweeps.graph_growth`) with its routes (:mod:`~clio_reach.sweeps.route`: exact shortest paths, k-jump
+lift-off node) with its routes (:mod:`~clio_reach.sweeps.route`: exact shortest paths, k-jump
 maps; :mod:`~clio_reach.sweeps.route_replay`: a route replayed end to end).  Uses :mod:`clio_reach.config` and below.
 """

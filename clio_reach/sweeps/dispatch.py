@@ -255,15 +255,12 @@ class _Inflight(dict):
 
 
 def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None, desc: str = "",
-               total: int | None = None, postfix=None, rows: RowBuffer | None = None,
-               follow_ups: str = "chain") -> None:
+               total: int | None = None, postfix=None, rows: RowBuffer | None = None) -> None:
     """Run ``tasks`` at friction ``mu`` on ``workers`` (at most ``pool.depth`` per slot in flight)
     until each is done (``on_done(task, result)``) or given up (``on_lost(task, status,
     reason)``, status ``error`` or ``timeout``); see the module docstring for crashes and time
-    limits.  Both callbacks may return follow-up tasks: with ``follow_ups`` "chain" the next
-    target of a chain, run before the tasks not started yet; "new": targets of their own (a
-    graph's next round, :mod:`clio_reach.sweeps.graph_growth`), run after them and added to
-    the progress bar's total.
+    limits.  Both callbacks may return follow-up tasks (the next target of a chain), which run
+    before the tasks not started yet.
 
     ``faults``: the :class:`FaultCounts` (e.g. a sweep's per-mu report) to count what the
     faults cost in.  Progress: a bar named ``desc`` of ``total`` targets (default: those of ``tasks``),
@@ -280,11 +277,7 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
             bar.update(task.n)
             if postfix is not None:
                 bar.set_postfix(**postfix())
-        if more and follow_ups == "new":
-            queue.extend(more)
-            if bar:
-                bar.total += sum(m.n for m in more)
-        elif more:
+        if more:
             queue.extendleft(reversed(more))
 
     def lost(task, status, reason):

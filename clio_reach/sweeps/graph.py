@@ -28,8 +28,7 @@ of the same relative jump, every position shifted by the step, as its chain's pr
 plan of the same target from the other lift-off point started 1 m off and converged worse than a
 cold start); each later round the lattice neighbours of the targets found
 reachable that are not planned yet, each warm-started from its reachable neighbour's plan (the
-one two steps in too: the secant predictor), started before the round before it has ended where
-that start is already fixed (:mod:`clio_reach.sweeps.graph_growth`).  When a round finds nothing new,
+one two steps in too: the secant predictor).  When a round finds nothing new,
 the unreached targets next to reachable ones are hole-filled from their reachable neighbours'
 plans (:func:`clio_reach.sweeps.runner._fill_holes`), and growing goes on from what that closed.
 When the region has closed, once, the *probe* plans every target another lift-off node built
@@ -68,6 +67,7 @@ from .dataset import (GRAPH_FILE, GRAPH_FORMAT, _round_key, is_graph, load_graph
 from .edge_config import graph_config  # noqa: F401  (here too: the graph's readers import it from here)
 
 GRAPH_VERSION = 1
+FLUSH_ROWS = 64  # rows are stored at least this often
 
 
 def node_dir_name(y: float, z: float) -> str:
@@ -336,6 +336,12 @@ def _node_store(gcfg, out: Path, key, points):
     return ncfg, SweepStore(folder, ncfg.result_hash(), text, gcfg.name)
 
 
+def _lattice_neighbours(key, ny, nz):
+    iy, iz = key
+    return [(iy + dy, iz + dz) for dy, dz in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if 0 <= iy + dy < ny and 0 <= iz + dz < nz]
+
+
 def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
                 elsewhere=frozenset(), done_now=frozenset(), fill_done=frozenset(),
                 reached_of=None) -> NodeReport | None:
@@ -351,7 +357,6 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
     from .grid_chains import grid_step
-    from .graph_growth import grow_rounds
     from .runner import MuReport, _fill_holes, _store_excluded
 
     t0 = time.perf_counter()
@@ -377,7 +382,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         fill_tried: set = set(fill_done)  # the (hole, neighbour) pairs a hole filling tried
         firsts, probed = set(seeds), False
         while True:
-            grown = grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried,
+            grown = _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried,
                                  firsts)
             firsts = set()
             closed = 0
@@ -482,3 +487,85 @@ def _seed_targets(points, key, prevs, reached_of) -> set:
         out.update(moved(t, d) for t in reached_of[prev])
     out.discard(None)
     return out
+
+
+def _moved(seeds, t):
+    """The chain state of target ``t`` from the neighbouring lift-off node's moved plan (its start
+    with a chain's iteration cap, :data:`clio_reach.jump.pipeline.CHAIN_MAX_ITER`: a moved plan
+    needs more than a plan at another mu), or None."""
+    from ..jump.warm_start import ChainState
+
+    return ChainState(sol=seeds[t], reached=True, sol_at=t) if t in seeds else None
+
+
+def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds, steps, mu, rep, tried_now,
+                 firsts=()) -> bool:
+    """Rounds of growing outward from lift-off node ``key`` until no new target is reachable,
+    the first one with the targets ``firsts`` too (the neighbouring lift-off nodes' regions, or
+    the probe's); updates ``status``, ``sols`` and ``tried_now`` (the targets planned in this
+    run: none twice) in place.  True when anything was planned.  Rounds, not a target's
+    neighbours queued as soon as it verifies: a round's starts are fixed when it is made, so the
+    rows do not depend on the order its tasks end in (a machine's speed; tested).  The rows are
+    stored every :data:`FLUSH_ROWS` and when growing ends (Ctrl-C included), not after each
+    round: a round reads nothing from the store (each round's append was workers idle)."""
+    from .dispatch import RowBuffer, Task, plan_tasks
+    from .grow import _neighbour_state
+    from .runner import MuReport, _lost_row
+
+    anything = False
+    rows = RowBuffer(store, False, every=FLUSH_ROWS, on_existing="replace")
+
+    def keep(row, sol):
+        rep.solves += int(row.get("attempts") or 0)
+        status[point_key(row["x_m"], row["y_m"], row["z_m"])] = row["status"]
+        if sol is not None:
+            sols[point_key(row["x_m"], row["y_m"], row["z_m"])] = sol
+        rows.add(row)
+
+    def on_done(task, result):
+        for row, sol in result[0]:
+            keep(row, sol)
+
+    def on_lost(task, st, reason):
+        for q in task.payload:
+            keep(_lost_row(ncfg, q, mu, st, reason), None)
+
+    try:
+        while True:
+            new = _next_round(ncfg, key, at, admissible, status, tried_now, firsts if not anything else ())
+            if not new:
+                return anything
+            anything = True
+            rep.rounds += 1
+            tasks = [Task("chain", [np.array(t)], [None], state=_neighbour_state(t, sols, steps, ncfg) or _moved(seeds, t))
+                     for t in sorted(new)]
+            rep.planned += len(tasks)
+            plan_tasks(workers, tasks, mu, on_done, on_lost, MuReport(mu=mu),
+                       desc=f"mu={mu:g} lift-off {key} round {rep.rounds}")
+    finally:
+        rows.flush()
+
+
+def _next_round(ncfg, key, at, admissible, status, tried_now, firsts) -> list:
+    """The targets of the next round of growing (:func:`_grow_rounds`), added to ``tried_now``:
+    ``firsts`` (the first round's), then every lattice neighbour of the lift-off node and of its
+    reachable targets not planned yet (or to plan again: ``timeout``, ``error``)."""
+    from ..status import REACHABLE, RETRIED_ON_RESUME
+
+    ny, nz = len(ncfg.sweep.grid.y_m), len(ncfg.sweep.grid.z_m)
+    index = {v: k for k, v in at.items()}
+
+    def fresh(t):
+        return (t is not None and t in admissible and t not in tried_now
+                and (t not in status or status[t] in RETRIED_ON_RESUME))
+
+    new = [t for t in sorted(firsts) if fresh(t)]
+    tried_now.update(new)
+    sources = [key] + [index[k] for k, s in status.items() if s == REACHABLE and k in index]
+    for src in sources:
+        for n in _lattice_neighbours(src, ny, nz):
+            t = at.get(n)
+            if fresh(t):
+                tried_now.add(t)
+                new.append(t)
+    return new

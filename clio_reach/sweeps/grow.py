@@ -267,18 +267,6 @@ def _lines_beyond(axes: dict, given: dict, face: str) -> int:
     return int(np.sum(lines > given[k][-1] + 1e-9))
 
 
-def neighbour_state_cells(key, steps, cfg) -> set:
-    """The targets whose plans :func:`_neighbour_state` of ``key`` reads: its grid neighbours,
-    and the one two steps in along the same line from each."""
-    from .grid_chains import grid_neighbours
-
-    out = set()
-    for n in grid_neighbours(key, steps, cfg):
-        out.add(n)
-        out.add(tuple(_r(2 * b - a) for a, b in zip(key, n)))
-    return out
-
-
 def _neighbour_state(key, sols, steps, cfg):
     """The chain state a new target starts from: a reachable grid neighbour's stored plan (the
     neighbour two steps in along the same line too, when reachable: the secant predictor), or
