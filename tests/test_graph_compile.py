@@ -24,8 +24,8 @@ def test_compile_nlps_of_a_graph_config_takes_the_lattice_as_targets():
 def test_a_graph_build_has_its_edges_nlps_compiled_first_when_it_is_large(tmp_path, monkeypatch):
     """A graph's workers compile nothing (no target's time limit goes to a compile), and
     ``build_graph`` asked for no compile either, so a graph built on an empty NLP cache stayed
-    interpreted for its whole build (the 143-node plane graph: 369 s against 201 s compiled;
-    benchmarks/RESULTS.md, thirteenth session).  It now has its edges' NLPs compiled as a large
+    interpreted for its whole build (the 143-node plane graph's first build: 429.9 s, against
+    241.9 s compiling first; benchmarks/RESULTS.md, thirteenth session).  It now has its edges' NLPs compiled as a large
     sweep does, before its workers start (``first``) where it has more than COMPILE_FIRST_ROWS
     pairs to plan; a tiny graph compiles them in the background."""
     import pytest
