@@ -357,7 +357,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
     from .grid_chains import grid_step
-    from .runner import MuReport, _fill_holes, _store_excluded
+    from .runner import MuReport, _fill_holes, _store_excluded, is_hole
 
     t0 = time.perf_counter()
     if done_now and not (_seed_targets(points, key, prevs, reached_of) | set(elsewhere)) - done_now:
@@ -390,7 +390,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
                 closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep, tried=fill_tried)
                 rep.holes_closed += closed
                 status = _statuses(store, mu)
-            fill_tried |= {(h, n) for h, st in status.items() if st != "reachable"
+            fill_tried |= {(h, n) for h, st in status.items() if is_hole(st)
                            for n in grid_neighbours(h, steps, ncfg) if n in sols}
             if not closed and not grown:
                 if probed:
@@ -517,9 +517,10 @@ def _grow_rounds(ncfg, store, workers, key, at, admissible, status, sols, seeds,
 
     def keep(row, sol):
         rep.solves += int(row.get("attempts") or 0)
-        status[point_key(row["x_m"], row["y_m"], row["z_m"])] = row["status"]
+        t = point_key(row["x_m"], row["y_m"], row["z_m"])
+        status[t] = row["status"]
         if sol is not None:
-            sols[point_key(row["x_m"], row["y_m"], row["z_m"])] = sol
+            sols[t] = sol
         rows.add(row)
 
     def on_done(task, result):
