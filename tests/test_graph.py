@@ -214,7 +214,7 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
     from clio_reach.sweeps.dataset import load_warm_starts
     from clio_reach.sweeps.graph import (_build_node, _node_store, _prev_seeds, _probe_set, _seed_targets,
                                          build_order, graph_config, node_exclusions, node_points,
-                                         position_indices, probes, seed_nodes)
+                                         plan_indices, probes, seed_nodes)
     from clio_reach.sweeps.grid_chains import grid_step
     from clio_reach.sweeps.runner import MuReport, _fill_holes
 
@@ -224,7 +224,7 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
 
     cfg, out, rep = tiny_graph
     gcfg = graph_config(cfg)
-    points, idx, lat = node_points(gcfg), position_indices(gcfg), gcfg.sweep.grid
+    points, idx, lat = node_points(gcfg), plan_indices(gcfg)[0], gcfg.sweep.grid
     reps = {(r.y_m, r.z_m): r for r in rep.per_node}
     reached = frozenset().union(*(r.reached for r in rep.per_node))
     probe = probes(gcfg, node_exclusions(gcfg, points))   # one plane: only the first node built probes

@@ -315,6 +315,19 @@ class Transcription:
     #                                         of the landing (:mod:`clio_reach.jump.stages`)
     parameters: ParameterLayout | None = None  # the layout of the parameter vector P
 
+    def mirror_negated(self) -> np.ndarray:
+        """The indices of the decision vector that change sign when the jump is mirrored about
+        Y = 0 (Y -> -Y, for a robot and scene unchanged by it): every node's Y and V_Y, the push's
+        t component Fut (the lift-off frame's t = normalize(e_Z x n) and the rope frame's e_phi
+        both turn into minus their mirror images, n and b into their mirror images) and the
+        patch's first offset sig_1 (along e1, built as t is).  tf, Fun, Fub and the winch forces
+        keep their values: the mirrored plan, w with these entries negated, is the mirrored
+        jump's (tests/test_graph_mirror.py)."""
+        idx = [self.idx_states[:, 1], self.idx_states[:, 4], [self.idx_fut]]
+        if self.idx_patch is not None:
+            idx.append([self.idx_patch[0]])
+        return np.sort(np.concatenate([np.asarray(i, int).ravel() for i in idx]))
+
     def control_times_s(self, tf_s: float) -> np.ndarray:
         """The boundaries [s] of the control intervals at tf_s [s] (:func:`control_times_s`)."""
         return control_times_s(self.settings.impulse_model, self.settings.n_intervals, self.params.tth_s, tf_s)

@@ -95,6 +95,7 @@ class NodeReport:
     reached: frozenset = frozenset()   # the reachable targets' point keys (not shown)
     known: frozenset = frozenset()     # every stored target's point key (not shown)
     fill_tried: frozenset = frozenset()  # the (hole, neighbour) pairs its hole filling tried (not shown)
+    mirrored_from: tuple | None = None   # (Y, Z) [m] of the node it is the mirror image of (graph_mirror)
 
 
 @dataclass
@@ -124,10 +125,16 @@ class GraphReport:
     def edges(self) -> int:
         return sum(r.reachable for r in self.per_node)
 
+    @property
+    def mirrored(self) -> int:
+        """The lift-off nodes written as mirror images (:mod:`clio_reach.sweeps.graph_mirror`)."""
+        return len({(r.y_m, r.z_m) for r in self.per_node if r.mirrored_from is not None})
+
 
 def format_graph_report(rep: GraphReport) -> str:
     share = 100.0 * rep.planned / rep.pairs if rep.pairs else 0.0
-    return (f"graph {rep.out}: {rep.nodes} nodes, {rep.lift_offs} lift-off nodes; {rep.planned} edge(s) "
+    mirrored = f" ({rep.mirrored} of them mirror images)" if rep.mirrored else ""
+    return (f"graph {rep.out}: {rep.nodes} nodes, {rep.lift_offs} lift-off nodes{mirrored}; {rep.planned} edge(s) "
             f"planned now ({share:.1f} % of the {rep.pairs} pairs), {rep.solves} solves; {rep.edges} verified "
             f"edge(s) in all; {rep.wall_time_s:.1f} s, {rep.jobs} job(s)")
 
@@ -199,6 +206,7 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     docstring); ``echo(line)``: a line per lift-off node done."""
     from ..config import check_jobs
     from .grid_chains import default_jobs
+    from .graph_mirror import mirror_pairs
     from .runner import COMPILE_FIRST_ROWS, compile_nlps
     from .workers import _pool, read_fault
 
@@ -213,7 +221,8 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     write_graph_meta(cfg, out, points, excluded)
     lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if math.isfinite(costs[iz, iy]) and (iy, iz) not in excluded]
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
-    idx_pos = position_indices(gcfg)
+    idx_pos, negated = plan_indices(gcfg)
+    images = {c: d for d, c in mirror_pairs(cfg, gcfg, lifts).items()}   # canonical -> its mirror image
     probe = probes(gcfg, excluded)
     # the edges' NLPs compiled (once: the cache serves every later run), first where the graph is
     # large (its interpreted solves would cost more than the compile), as a sweep's
@@ -222,7 +231,8 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
         for mu in gcfg.sweep.mu:
             built: list = []
             reached: set = set()   # every target a built node reaches
-            for key in build_order(lifts):
+            mirrors = _Mirrors(gcfg, out, points, mu, negated, images, report, reached, echo)
+            for key in build_order([k for k in lifts if k not in images.values()]):
                 prevs = seed_nodes(key, [k for k, _, _ in built], points)
                 rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
                                   _probe_set(probe, prevs, reached))
@@ -230,9 +240,40 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
                 built.append((key, prevs, rep))
                 reached |= rep.reached
                 _echo(echo, rep, "")
-            _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo, probe)
+                mirrors.write(key)
+            _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo, probe,
+                         mirrors.write)
     report.wall_time_s = time.perf_counter() - t0
     return report
+
+
+class _Mirrors:
+    """The mirror images of the built nodes (:mod:`clio_reach.sweeps.graph_mirror`): ``write(key)``
+    (re)writes the image of node ``key``, if it has one, from its stored rows; the image's
+    report joins ``report`` once, its targets join ``reached`` (the probe's)."""
+
+    def __init__(self, gcfg, out, points, mu, negated, images, report, reached, echo):
+        self.args = (gcfg, out, points, mu, negated)
+        self.images, self.report, self.reached, self.echo = images, report, reached, echo
+        self.reps: dict = {}
+
+    def write(self, key) -> None:
+        from .graph_mirror import write_mirrored
+
+        if key not in self.images:
+            return
+        gcfg, out, points, mu, negated = self.args
+        rep = write_mirrored(gcfg, out, key, self.images[key], points, mu, negated)
+        old = self.reps.get(key)
+        if old is None:
+            self.report.per_node.append(rep)
+            self.reps[key] = rep
+        else:
+            old.reachable, old.reached, old.known = rep.reachable, rep.reached, rep.known
+            old.wall_time_s += rep.wall_time_s
+        self.reached |= rep.reached
+        y, z = rep.mirrored_from
+        _echo(self.echo, rep, f" (the mirror image of ({y:g}, {z:g}) m{'' if old is None else ', again'})")
 
 
 def _echo(echo, rep: NodeReport, note: str) -> None:
@@ -242,14 +283,15 @@ def _echo(echo, rep: NodeReport, note: str) -> None:
 
 
 def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo,
-                 probe: bool = True) -> None:
+                 probe: bool = True, rebuilt=None) -> None:
     """The later passes: every node again, with the same seed nodes (whose regions may have grown
     since) and, with ``probe``, every target reached by then to probe (the first node has nothing
     to probe with in the first pass); without it the node with no seed node (the first built:
     nothing else seeds its region, whose lattice neighbours may be out of reach) is probed all
     the same (:func:`_probe_set`); none of its stored targets planned twice in this run, until
     a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
-    ``error``); its counts are added to its :class:`NodeReport`."""
+    ``error``); its counts are added to its :class:`NodeReport`, and ``rebuilt(key)`` is called
+    (its mirror image written again)."""
     reps = {key: rep for key, _, rep in built}
     while True:
         planned = 0
@@ -267,6 +309,8 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
             planned += again.planned
             if again.planned:
                 _echo(echo, rep, " (again)")
+                if rebuilt is not None:
+                    rebuilt(key)
         if not planned:
             return
 
@@ -427,15 +471,17 @@ def _statuses(store, mu) -> dict:
     return {point_key(r.x_m, r.y_m, r.z_m): str(r.status) for r in df.itertuples()}
 
 
-def position_indices(gcfg) -> np.ndarray:
-    """The indices of the positions p [m] at every node of the NLP's decision vector (the
-    transcription's ``idx_states[:, :3]``; built once, symbolically, for the index map alone)."""
+def plan_indices(gcfg) -> tuple[np.ndarray, np.ndarray]:
+    """(the indices of the positions p [m] at every node of the NLP's decision vector: the
+    transcription's ``idx_states[:, :3]``; the indices a mirror image negates:
+    :meth:`~clio_reach.jump.ocp.Transcription.mirror_negated`), from one transcription built
+    symbolically for its index maps alone."""
     from ..jump.ocp import build_transcription
 
     g = gcfg.sweep.grid
     tr = build_transcription(gcfg.scene, gcfg.robot, gcfg.ocp, gcfg.weights, gcfg.checks.landing_radius_m,
                              g.patch())
-    return np.asarray(tr.idx_states, int)[:, :3].ravel()
+    return np.asarray(tr.idx_states, int)[:, :3].ravel(), tr.mirror_negated()
 
 
 def _prev_seeds(gcfg, out: Path, prevs, key, points, mu, idx_pos) -> dict:

@@ -94,17 +94,28 @@ def make_chains(cfg: Config, xs, ys, zs):
     return [Chain(t) for t in spines] + [Chain(t, parent, i) for t, parent, i in branches], excluded
 
 
-def mirrored_row(row: dict) -> dict:
-    """The row of the target mirrored about Y = 0 (Fut negated, so the plan replays as is)."""
+def mirrored_row(row: dict, lift_off: bool = False) -> dict:
+    """The row of the target mirrored about Y = 0 (Fut negated, so the plan replays as is; no
+    plan vector).  ``lift_off``: the lift-off point is mirrored too (a jump graph's node at
+    Y != 0, :mod:`clio_reach.sweeps.graph_mirror`), with its frame: n and the landing point
+    mirrored, t into minus its mirror image (:meth:`~clio_reach.jump.ocp.Transcription.
+    mirror_negated`); a sweep's p0 lies on Y = 0, its own mirror image."""
     m = dict(row)
-    m["y_m"] = -row["y_m"]
+    m["y_m"] = -row["y_m"] + 0.0
     m["mirrored"] = True
     if row.get("fut_N") is not None and not _isnan(row.get("fut_N")):
-        m["fut_N"] = -row["fut_N"]
+        m["fut_N"] = -row["fut_N"] + 0.0
     if row.get("land_y_m") is not None:
-        m["land_y_m"] = -row["land_y_m"]
+        m["land_y_m"] = -row["land_y_m"] + 0.0
     for k in ("sol_w", "sol_lam_x", "sol_lam_g"):
         m[k] = None
+    if lift_off:
+        if row.get("p0_y_m") is not None:
+            m["p0_y_m"] = -row["p0_y_m"] + 0.0
+        for k, sign in (("p0_m", 1.0), ("normal", 1.0), ("tangent", -1.0)):
+            v = row.get(k)
+            if v is not None and len(v) == 3:
+                m[k] = [sign * float(v[0]) + 0.0, -sign * float(v[1]) + 0.0, sign * float(v[2]) + 0.0]
     return m
 
 
