@@ -26,7 +26,7 @@ target_time_limit_s = 120.0
 mirror = "{mirror}"
 [graph]
 y_m = [-1.0, 0.0, 1.0]
-z_m = [-9.0, -8.0]
+z_m = [-4.0, -2.0]
 """
 KEYS = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
 
@@ -74,14 +74,19 @@ def graphs(tmp_path_factory):
 def test_a_mirrored_node_holds_its_canonical_nodes_rows_mirrored(graphs):
     cfg, path, rep = graphs["auto"]
     assert rep.mirrored == 2 and rep.lift_offs == 6
-    assert {(r.y_m, r.z_m) for r in rep.per_node if r.mirrored_from} == {(-1.0, -9.0), (-1.0, -8.0)}
+    assert {(r.y_m, r.z_m) for r in rep.per_node if r.mirrored_from} == {(-1.0, -4.0), (-1.0, -2.0)}
     df = pd.read_parquet(path)
-    mine = df[df["mirrored"].fillna(False).astype(bool)]
-    assert set(mine["p0_y_m"]) == {-1.0} and not (df[df["p0_y_m"] >= 0]["mirrored"].fillna(False)).any()
-    canon = df[df["p0_y_m"] == 1.0]
+    flag = df["mirrored"].fillna(False).astype(bool)
+    mine, canon = df[flag], df[~flag]
+    # the nodes at Y = -1 hold mirror images alone; the nodes on Y = 0 their targets at Y < 0 (but
+    # the excluded rows, which every node stores for itself); no other row is a mirror image
+    assert flag[df["p0_y_m"] == -1.0].all()
+    assert (flag | (df["status"] == "excluded"))[(df["p0_y_m"] == 0.0) & (df["y_m"] < 0)].all()
+    assert not flag[(df["p0_y_m"] > 0) | ((df["p0_y_m"] == 0.0) & (df["y_m"] >= 0))].any()
+    assert set(mine["p0_y_m"]) == {-1.0, 0.0}
     image = mine.assign(p0_y_m=-mine["p0_y_m"] + 0.0, y_m=-mine["y_m"] + 0.0)
     both = image.merge(canon, on=KEYS, suffixes=("", "_c"))
-    assert len(both) == len(mine) == len(canon) > 0
+    assert len(both) == len(mine) > 0
     for col in ("status", "winch_energy_J", "tf_s", "fun_N", "final_error_m", "miss_distance_m", "iterations"):
         a, b = both[col], both[col + "_c"]
         assert (a.eq(b) | (a.isna() & b.isna())).all(), col
@@ -89,13 +94,15 @@ def test_a_mirrored_node_holds_its_canonical_nodes_rows_mirrored(graphs):
     assert np.array_equal(both["fut_N"][ok], -both["fut_N_c"][ok])
     assert np.array_equal(both["land_y_m"][ok], -both["land_y_m_c"][ok])
     for r in both.itertuples():
-        assert np.allclose(r.p0_m, [r.p0_x_m, -1.0, r.p0_z_m])
+        assert np.allclose(r.p0_m, [r.p0_x_m, -r.p0_y_m + 0.0, r.p0_z_m])
     assert rep.edges == int((df["status"] == "reachable").sum())
 
 
-def test_a_mirrored_plan_replays_from_the_mirrored_lift_off_point(graphs):
-    """The mirrored node's stored plans are the mirrored jumps' plans: unpacked and replayed from
-    its own lift-off point, each verifies at its own target with its canonical plan's energy."""
+@pytest.mark.parametrize("y0", [-1.0, 0.0])
+def test_a_mirrored_plan_replays_from_the_mirrored_lift_off_point(graphs, y0):
+    """The mirrored rows' stored plans are the mirrored jumps' plans: unpacked and replayed from
+    their own lift-off point, each verifies at its own target with its canonical plan's energy
+    (a node at Y = -1, and a node on Y = 0 for its targets at Y < 0)."""
     from clio_reach.jump.solver import Solution
     from clio_reach.sweeps.chains import target_planners
     from clio_reach.sweeps.dataset import load_warm_starts
@@ -105,11 +112,12 @@ def test_a_mirrored_plan_replays_from_the_mirrored_lift_off_point(graphs):
     gcfg = graph_config(cfg)
     fine, _ = target_planners(gcfg)
     df = pd.read_parquet(path)
-    p0 = np.array([0.24, -1.0, -9.0])
+    p0 = np.array([0.24, y0, -2.0])
     ncfg, _ = node_config(gcfg, p0)
-    plans = load_warm_starts(path / node_dir_name(-1.0, -9.0), 0.7, ncfg.result_hash())
-    rows = df[(df["p0_y_m"] == -1.0) & (df["p0_z_m"] == -9.0) & (df["status"] == "reachable")]
-    assert len(plans) == len(rows) > 0
+    plans = load_warm_starts(path / node_dir_name(y0, -2.0), 0.7, ncfg.result_hash())
+    rows = df[(df["p0_y_m"] == y0) & (df["p0_z_m"] == -2.0) & (df["status"] == "reachable")
+              & df["mirrored"].fillna(False).astype(bool)]
+    assert len(rows) > 0 and all((r.x_m, r.y_m, r.z_m) in plans for r in rows.itertuples())
     c0 = fine.centre_of_mass(p0)
     frame = fine.frame(c0)
     for r in rows.itertuples():
@@ -148,3 +156,20 @@ def test_a_resumed_mirrored_graph_plans_nothing_and_keeps_its_rows(graphs, tmp_p
     assert rep.planned == 0 and rep.mirrored == 2
     cols = [*KEYS, "status", "winch_energy_J", "mirrored"]
     assert before[cols].equals(after[cols])
+
+
+def test_a_route_through_a_mirrored_node_replays_certified(graphs):
+    """The best route from (-1, -2) m leaves from a mirrored node; replayed end to end (the first
+    jump re-planned from its mirrored plan), every jump verifies."""
+    import clio_reach
+    from clio_reach.sweeps.route_replay import replay_route
+
+    cfg, path, _ = graphs["auto"]
+    best = None
+    for goal in [(y, z) for y in cfg.graph.y_m for z in cfg.graph.z_m if (y, z) != (-1.0, -2.0)]:
+        r = clio_reach.route(path, (-1.0, -2.0), goal)
+        if r.found and (best is None or len(r.jumps) > len(best.jumps)):
+            best = r
+    assert best is not None and best.jumps[0]["from_m"] == [-1.0, -2.0]
+    rep = replay_route(path, best)
+    assert rep.certified, rep.as_dict()

@@ -46,6 +46,10 @@ lift-off nodes nor targets (``excluded`` rows).  Forbidden nodes (``inf`` cost) 
 planned as targets (the region grows through them) but a route never lands there
 (:mod:`clio_reach.sweeps.route`).
 
+On a wall and a robot symmetric about Y = 0 with a symmetric lattice, only the nodes at Y >= 0 are
+built (a node on Y = 0 plans only its targets at Y >= 0), and the nodes and targets at Y < 0 are
+written as their mirror images (:mod:`clio_reach.sweeps.graph_mirror`).
+
 Resuming: the same command plans only what is not stored (each node's dataset resumes as a
 sweep does; its ``timeout`` and ``error`` rows are planned again).
 """
@@ -65,6 +69,7 @@ import numpy as np
 from .dataset import (GRAPH_FILE, GRAPH_FORMAT, _round_key, is_graph, load_graph, load_results_empty,  # noqa: F401
                       point_key, read_graph_meta)
 from .edge_config import graph_config  # noqa: F401  (here too: the graph's readers import it from here)
+from .graph_mirror import mirror_half, mirror_pairs, mirrors, statuses, write_mirrored
 
 GRAPH_VERSION = 1
 FLUSH_ROWS = 64  # rows are stored at least this often
@@ -206,7 +211,6 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     docstring); ``echo(line)``: a line per lift-off node done."""
     from ..config import check_jobs
     from .grid_chains import default_jobs
-    from .graph_mirror import mirror_pairs
     from .runner import COMPILE_FIRST_ROWS, compile_nlps
     from .workers import _pool, read_fault
 
@@ -223,6 +227,7 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     idx_pos, negated = plan_indices(gcfg)
     images = {c: d for d, c in mirror_pairs(cfg, gcfg, lifts).items()}   # canonical -> its mirror image
+    halves = {k: negated for k in lifts if mirrors(cfg, gcfg) and gcfg.sweep.grid.y_m[k[0]] == 0.0}  # on Y = 0
     probe = probes(gcfg, excluded)
     # the edges' NLPs compiled (once: the cache serves every later run), first where the graph is
     # large (its interpreted solves would cost more than the compile), as a sweep's
@@ -231,18 +236,18 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
         for mu in gcfg.sweep.mu:
             built: list = []
             reached: set = set()   # every target a built node reaches
-            mirrors = _Mirrors(gcfg, out, points, mu, negated, images, report, reached, echo)
+            imaging = _Mirrors(gcfg, out, points, mu, negated, images, report, reached, echo)
             for key in build_order([k for k in lifts if k not in images.values()]):
                 prevs = seed_nodes(key, [k for k, _, _ in built], points)
                 rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                  _probe_set(probe, prevs, reached))
+                                  _probe_set(probe, prevs, reached), half=halves.get(key))
                 report.per_node.append(rep)
                 built.append((key, prevs, rep))
                 reached |= rep.reached
                 _echo(echo, rep, "")
-                mirrors.write(key)
+                imaging.write(key)
             _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo, probe,
-                         mirrors.write)
+                         imaging.write, halves)
     report.wall_time_s = time.perf_counter() - t0
     return report
 
@@ -258,32 +263,37 @@ class _Mirrors:
         self.reps: dict = {}
 
     def write(self, key) -> None:
-        from .graph_mirror import write_mirrored
-
         if key not in self.images:
             return
         gcfg, out, points, mu, negated = self.args
-        rep = write_mirrored(gcfg, out, key, self.images[key], points, mu, negated)
-        old = self.reps.get(key)
-        if old is None:
+        t0, derived, lat = time.perf_counter(), self.images[key], gcfg.sweep.grid
+        status = write_mirrored(_node_store(gcfg, out, key, points)[1], _node_store(gcfg, out, derived, points)[1],
+                                mu, negated)
+        rep = self.reps.get(key)
+        if rep is None:
+            rep = NodeReport(y_m=lat.y_m[derived[0]], z_m=lat.z_m[derived[1]], mu=mu,
+                             mirrored_from=(lat.y_m[key[0]], lat.z_m[key[1]]))
             self.report.per_node.append(rep)
             self.reps[key] = rep
-        else:
-            old.reachable, old.reached, old.known = rep.reachable, rep.reached, rep.known
-            old.wall_time_s += rep.wall_time_s
+        rep.reached = frozenset(k for k, s in status.items() if s == "reachable")
+        rep.known, rep.reachable = frozenset(status), len(rep.reached)
+        rep.wall_time_s += time.perf_counter() - t0
         self.reached |= rep.reached
-        y, z = rep.mirrored_from
-        _echo(self.echo, rep, f" (the mirror image of ({y:g}, {z:g}) m{'' if old is None else ', again'})")
+        _echo(self.echo, rep, "")
 
 
 def _echo(echo, rep: NodeReport, note: str) -> None:
-    if echo:
+    if echo and rep.mirrored_from is not None:
+        y, z = rep.mirrored_from
+        echo(f"mu={rep.mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m: the mirror image of ({y:g}, {z:g}) m, "
+             f"{rep.reachable} reachable; {rep.wall_time_s:.1f} s")
+    elif echo:
         echo(f"mu={rep.mu:g} lift-off (Y, Z) = ({rep.y_m:g}, {rep.z_m:g}) m{note}: {rep.planned} edge(s) planned in "
              f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; {rep.wall_time_s:.1f} s")
 
 
 def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo,
-                 probe: bool = True, rebuilt=None) -> None:
+                 probe: bool = True, rebuilt=None, halves=None) -> None:
     """The later passes: every node again, with the same seed nodes (whose regions may have grown
     since) and, with ``probe``, every target reached by then to probe (the first node has nothing
     to probe with in the first pass); without it the node with no seed node (the first built:
@@ -291,14 +301,14 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
     the same (:func:`_probe_set`); none of its stored targets planned twice in this run, until
     a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
     ``error``); its counts are added to its :class:`NodeReport`, and ``rebuilt(key)`` is called
-    (its mirror image written again)."""
+    (its mirror image written again); ``halves``: :func:`_build_node`'s ``half`` by node."""
     reps = {key: rep for key, _, rep in built}
     while True:
         planned = 0
         for key, prevs, rep in built:
             again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
                                 _probe_set(probe, prevs, reached), rep.known, rep.fill_tried,
-                                {p: reps[p].reached for p in prevs})
+                                {p: reps[p].reached for p in prevs}, (halves or {}).get(key))
             if again is None:   # nothing it could plan: its store stays as it is
                 continue
             for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
@@ -388,7 +398,7 @@ def _lattice_neighbours(key, ny, nz):
 
 def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
                 elsewhere=frozenset(), done_now=frozenset(), fill_done=frozenset(),
-                reached_of=None) -> NodeReport | None:
+                reached_of=None, half=None) -> NodeReport | None:
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring);
     ``elsewhere``: the targets other lift-off nodes reach (the probe's); ``done_now``: the
     targets this run planned already (not again); ``fill_done``: the (hole, neighbour) pairs
@@ -396,7 +406,10 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     the store not opened, when a later pass (``done_now`` given, and ``reached_of``: each seed
     node's reachable targets) has nothing to plan: no target of the moved seed regions
     (:func:`_seed_targets`) or of ``elsewhere`` that is not stored (then no round grows, and no
-    hole has a neighbour's plan it was not filled from)."""
+    hole has a neighbour's plan it was not filled from).  ``half``: for a node on the plane Y = 0
+    of a graph that mirrors, the plan indices a mirror image negates: the node plans its targets
+    at Y >= 0, and those at Y < 0 are their mirror images (:func:`~clio_reach.sweeps.graph_mirror.
+    mirror_half`)."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
@@ -412,6 +425,8 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     xs, ys, zs = np.array([lat.standoff_m]), np.array(lat.y_m, float), np.array(lat.z_m, float)
     chains, excluded = make_chains(ncfg, xs, ys, zs)
     admissible = {point_key(*p) for c in chains for p in c.targets}
+    if half is not None:
+        admissible = {t for t in admissible if t[1] >= 0.0}
     at = {k: point_key(*p) for k, p in points.items() if np.all(np.isfinite(p))}   # node index -> target key
     steps = (1.0, grid_step(ys), grid_step(zs))
     seeds = _prev_seeds(gcfg, out, prevs, key, points, mu, idx_pos)
@@ -420,7 +435,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
         done = store.done_keys()
         _store_excluded(ncfg, store, excluded, False, mu, done)
         sols = load_warm_starts(store.root, mu, store.config_hash)
-        status = _statuses(store, mu)
+        status = statuses(store, mu)
         mrep = MuReport(mu=mu)
         tried: set = set(done_now)   # the targets planned in this run (a timeout is not retried for ever)
         fill_tried: set = set(fill_done)  # the (hole, neighbour) pairs a hole filling tried
@@ -430,10 +445,10 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
                                  firsts)
             firsts = set()
             closed = 0
-            if _may_fill(ncfg, status, sols, steps, fill_tried):
+            if _may_fill(ncfg, {t: st for t, st in status.items() if t in admissible}, sols, steps, fill_tried):
                 closed, _ = _fill_holes(ncfg, store, mu, workers, sols, steps, False, mrep, tried=fill_tried)
                 rep.holes_closed += closed
-                status = _statuses(store, mu)
+                status = statuses(store, mu)
             fill_tried |= {(h, n) for h, st in status.items() if is_hole(st)
                            for n in grid_neighbours(h, steps, ncfg) if n in sols}
             if not closed and not grown:
@@ -445,8 +460,10 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
                 rep.probed = len(firsts & admissible)
         rep.fill_tasks = mrep.fill_tasks
         store.mark_fill_done(mu)
+        if half is not None:
+            mirror_half(store, mu, half)
         store.compact(mu)
-        final = _statuses(store, mu)
+        final = statuses(store, mu)
         rep.reached = frozenset(k for k, s in final.items() if s == "reachable")
         rep.known = frozenset(final)
         rep.fill_tried = frozenset(fill_tried)
@@ -464,11 +481,6 @@ def _may_fill(ncfg, status, sols, steps, fill_tried) -> bool:
     from .runner import hole_neighbours, is_hole
 
     return any(hole_neighbours(h, status, sols, steps, ncfg, fill_tried) for h, st in status.items() if is_hole(st))
-
-
-def _statuses(store, mu) -> dict:
-    df = store.results(columns=["status"], mu=mu)
-    return {point_key(r.x_m, r.y_m, r.z_m): str(r.status) for r in df.itertuples()}
 
 
 def plan_indices(gcfg) -> tuple[np.ndarray, np.ndarray]:
