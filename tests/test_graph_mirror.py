@@ -173,3 +173,20 @@ def test_a_route_through_a_mirrored_node_replays_certified(graphs):
     assert best is not None and best.jumps[0]["from_m"] == [-1.0, -2.0]
     rep = replay_route(path, best)
     assert rep.certified, rep.as_dict()
+
+
+def test_a_graph_planned_without_mirroring_and_resumed_with_it_keeps_the_rows_it_planned(graphs, tmp_path):
+    """No row a node planned itself is replaced by a mirror image (no silently changed verdict)."""
+    import shutil
+
+    from clio_reach.sweeps.graph import build_graph
+
+    cfg, _, _ = graphs["auto"]
+    copy = tmp_path / "g"
+    shutil.copytree(graphs["no"][1], copy)
+    before = pd.read_parquet(copy).sort_values(KEYS).reset_index(drop=True)
+    rep = build_graph(cfg, copy, jobs=1)
+    after = pd.read_parquet(copy).sort_values(KEYS).reset_index(drop=True)
+    assert rep.planned == 0 and rep.mirrored == 2
+    cols = [*KEYS, "status", "winch_energy_J", "tf_s"]
+    assert before[cols].equals(after[cols]) and not after["mirrored"].fillna(False).astype(bool).any()

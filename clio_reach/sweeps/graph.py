@@ -227,7 +227,7 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     idx_pos, negated = plan_indices(gcfg)
     images = {c: d for d, c in mirror_pairs(cfg, gcfg, lifts).items()}   # canonical -> its mirror image
-    halves = {k: negated for k in lifts if mirrors(cfg, gcfg) and gcfg.sweep.grid.y_m[k[0]] == 0.0}  # on Y = 0
+    halves = {k: negated for k in lifts if mirrors(cfg, gcfg) and round(gcfg.sweep.grid.y_m[k[0]], 9) == 0.0}  # on Y = 0
     probe = probes(gcfg, excluded)
     # the edges' NLPs compiled (once: the cache serves every later run), first where the graph is
     # large (its interpreted solves would cost more than the compile), as a sweep's
@@ -301,7 +301,7 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
     the same (:func:`_probe_set`); none of its stored targets planned twice in this run, until
     a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
     ``error``); its counts are added to its :class:`NodeReport`, and ``rebuilt(key)`` is called
-    (its mirror image written again); ``halves``: :func:`_build_node`'s ``half`` by node."""
+    for each node built again (its mirror image written again); ``halves``: :func:`_build_node`'s ``half`` by node."""
     reps = {key: rep for key, _, rep in built}
     while True:
         planned = 0
@@ -319,8 +319,8 @@ def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, r
             planned += again.planned
             if again.planned:
                 _echo(echo, rep, " (again)")
-                if rebuilt is not None:
-                    rebuilt(key)
+            if rebuilt is not None:   # its store may have changed (planned or hole-filled)
+                rebuilt(key)
         if not planned:
             return
 
