@@ -12,22 +12,11 @@ import pytest
 
 from clio_reach.config import load_config, load_config_text, to_toml
 
-SYM = """
-name = "mirror-graph"
-[ocp]
-n_intervals = 20
-[checks]
-landing_tol_m = 0.2
-[jump]
-p0_m = [0.24, 0.0, -8.0]
-[sweep]
-mu = [0.7]
-target_time_limit_s = 120.0
-mirror = "{mirror}"
-[graph]
-y_m = [-1.0, 0.0, 1.0]
-z_m = [-4.0, -2.0]
-"""
+from .test_graph import TINY
+
+# test_graph.py's tiny graph (n_intervals = 20), on a lattice symmetric about Y = 0 whose nodes on
+# Y = 0 reach sideways (downward jumps near the anchor)
+SYM = TINY.split("[graph]")[0] + 'mirror = "{mirror}"\n[graph]\ny_m = [-1.0, 0.0, 1.0]\nz_m = [-4.0, -2.0]\n'
 KEYS = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
 
 
