@@ -21,7 +21,6 @@ KEYS = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
 
 
 def _pairs(graph: dict, robot: dict | None = None, mirror: str = "auto"):
-    from clio_reach.sweeps.graph import graph_config
     from clio_reach.sweeps.graph_mirror import mirror_pairs
 
     data = {"name": "m", "jump": {"p0_m": [0.24, 0.0, -8.0]}, "sweep": {"mu": [0.7], "mirror": mirror},
@@ -29,9 +28,8 @@ def _pairs(graph: dict, robot: dict | None = None, mirror: str = "auto"):
     if robot:
         data["robot"] = robot
     cfg = load_config_text(to_toml(data), "m")
-    gcfg = graph_config(cfg)
     lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if np.isfinite(cfg.graph.costs()[iz, iy])]
-    return mirror_pairs(cfg, gcfg, lifts)
+    return mirror_pairs(cfg, lifts)
 
 
 def test_the_nodes_at_negative_y_mirror_those_at_positive_y_where_everything_is_symmetric():

@@ -226,8 +226,8 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if math.isfinite(costs[iz, iy]) and (iy, iz) not in excluded]
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     idx_pos, negated = plan_indices(gcfg)
-    images = {c: d for d, c in mirror_pairs(cfg, gcfg, lifts).items()}   # canonical -> its mirror image
-    halves = {k: negated for k in lifts if mirrors(cfg, gcfg) and round(gcfg.sweep.grid.y_m[k[0]], 9) == 0.0}  # on Y = 0
+    images = {c: d for d, c in mirror_pairs(cfg, lifts).items()}   # canonical -> its mirror image
+    halves = {k: negated for k in lifts if mirrors(cfg) and round(cfg.graph.y_m[k[0]], 9) == 0.0}  # on Y = 0
     probe = probes(gcfg, excluded)
     # the edges' NLPs compiled (once: the cache serves every later run), first where the graph is
     # large (its interpreted solves would cost more than the compile), as a sweep's

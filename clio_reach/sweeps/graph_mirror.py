@@ -7,13 +7,13 @@ plan w (states, push, winch forces, tf) is mirrored into M p0 -> M pf with the p
 offset negated): the same forces, energies, tf, clearances and landing error, by the symmetry
 of the equations of motion and of every constraint.  So where the scene's surfaces and the
 robot's anchors are symmetric about Y = 0 (the sweep's rule,
-:func:`clio_reach.sweeps.grid_chains.sweep_axes`) and the lattice's Y values are too, a graph
+:func:`clio_reach.sweeps.grid_chains.mirror_allowed`) and the lattice's Y values are too, a graph
 builds only the nodes at Y >= 0, and the nodes at Y < 0 whose mirror image is a lift-off node
 (:func:`mirror_pairs`) are written from them (:func:`write_mirrored`); a node on Y = 0, its own
 mirror image, plans its targets at Y >= 0 and the others are written from them
 (:func:`mirror_half`).  Every such row is marked ``mirrored``, each reachable one with the
-mirrored plan (no multipliers) as its warm start.  ``[sweep] mirror
-= "no"`` plans every node.  The sweep mirrors a grid's targets about a lift-off point on Y = 0
+mirrored plan (no multipliers) as its warm start.  ``[sweep] mirror = "no"`` plans every node.
+The sweep mirrors a grid's targets about a lift-off point on Y = 0
 the same way (:func:`clio_reach.sweeps.grid_chains.mirrored_row`).
 """
 
@@ -22,24 +22,22 @@ from __future__ import annotations
 import numpy as np
 
 
-def mirrors(cfg, gcfg) -> bool:
-    """Whether ``cfg``'s graph mirrors (``sweep.mirror`` not "no", the scene and the anchors
-    symmetric about Y = 0, the lattice's Y values too); ``gcfg``: the edges' config
-    (:func:`clio_reach.sweeps.graph.graph_config`)."""
-    if cfg.sweep.mirror == "no":
-        return False
-    if not (gcfg.scene.is_symmetric_about_y0() and gcfg.robot.is_symmetric_about_y0()):
-        return False
-    ys = {_y(y) for y in gcfg.sweep.grid.y_m}
-    return all(-y + 0.0 in ys for y in ys)
+def mirrors(cfg) -> bool:
+    """Whether ``cfg``'s graph mirrors: its jumps may be mirrored
+    (:func:`~clio_reach.sweeps.grid_chains.mirror_allowed`) and its lattice's Y values are
+    symmetric about 0."""
+    from .grid_chains import mirror_allowed
+
+    ys = {_y(y) for y in cfg.graph.y_m}
+    return mirror_allowed(cfg) and all(-y + 0.0 in ys for y in ys)
 
 
-def mirror_pairs(cfg, gcfg, lifts) -> dict:
+def mirror_pairs(cfg, lifts) -> dict:
     """{(iy, iz) of a node at Y < 0: (iy', iz), the node at -Y it mirrors} over the lift-off nodes
-    ``lifts`` (both ends among them) where the graph mirrors (:func:`mirrors`); else {}."""
-    if not mirrors(cfg, gcfg):
+    ``lifts`` (both ends among them) where ``cfg``'s graph mirrors (:func:`mirrors`); else {}."""
+    if not mirrors(cfg):
         return {}
-    ys = [_y(y) for y in gcfg.sweep.grid.y_m]
+    ys = [_y(y) for y in cfg.graph.y_m]
     index = {y: i for i, y in enumerate(ys)}
     lift = set(lifts)
     return {(iy, iz): (index[-ys[iy] + 0.0], iz) for iy, iz in lifts

@@ -25,14 +25,21 @@ def sweep_axes(cfg: Config):
     robot's anchors are symmetric about Y = 0 and p0 lies on that plane; otherwise both Y halves
     are swept."""
     g = cfg.sweep.grid
-    symmetric = abs(cfg.p0_m[1]) < 1e-12 and cfg.scene.is_symmetric_about_y0() and cfg.robot.is_symmetric_about_y0()
-    mirror = {"auto": symmetric, "yes": symmetric, "no": False}[cfg.sweep.mirror]
+    mirror = abs(cfg.p0_m[1]) < 1e-12 and mirror_allowed(cfg)
     ys = sorted(set(round(v, 9) + 0.0 for v in g.y_m))
     if mirror:
         ys = [y for y in ys if y >= 0.0]
     else:
         ys = sorted(set(ys) | set(-y + 0.0 for y in ys))
     return np.array(sorted(g.x_m)), np.array(ys), np.array(sorted(g.z_m)), mirror
+
+
+def mirror_allowed(cfg: Config) -> bool:
+    """Whether ``cfg``'s jumps may be mirrored about Y = 0: ``sweep.mirror`` is not "no", and the
+    scene's surfaces and every anchor are unchanged by Y -> -Y (the rule of a sweep's targets
+    and of a jump graph's nodes, :mod:`clio_reach.sweeps.graph_mirror`)."""
+    return (cfg.sweep.mirror != "no" and cfg.scene.is_symmetric_about_y0()
+            and cfg.robot.is_symmetric_about_y0())
 
 
 @dataclass(frozen=True)
