@@ -20,8 +20,9 @@ SYM = TINY.split("[graph]")[0] + 'mirror = "{mirror}"\n[graph]\ny_m = [-1.0, 0.0
 KEYS = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
 
 
-def _pairs(graph: dict, robot: dict | None = None, mirror: str = "auto"):
-    from clio_reach.sweeps.graph_mirror import mirror_pairs
+def _pairs(graph: dict, robot: dict | None = None, mirror: str = "auto", plane: bool = False):
+    """mirror_pairs (or with ``plane``, plane_nodes) of a graph config on the plane wall."""
+    from clio_reach.sweeps.graph_mirror import mirror_pairs, plane_nodes
 
     data = {"name": "m", "jump": {"p0_m": [0.24, 0.0, -8.0]}, "sweep": {"mu": [0.7], "mirror": mirror},
             "graph": graph}
@@ -29,7 +30,7 @@ def _pairs(graph: dict, robot: dict | None = None, mirror: str = "auto"):
         data["robot"] = robot
     cfg = load_config_text(to_toml(data), "m")
     lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if np.isfinite(cfg.graph.costs()[iz, iy])]
-    return mirror_pairs(cfg, lifts)
+    return plane_nodes(cfg, lifts) if plane else mirror_pairs(cfg, lifts)
 
 
 def test_the_nodes_at_negative_y_mirror_those_at_positive_y_where_everything_is_symmetric():
@@ -43,6 +44,9 @@ def test_the_nodes_at_negative_y_mirror_those_at_positive_y_where_everything_is_
     # two anchors off the plane Y = 0: the robot is not symmetric
     two = {"anchors": [{"position_m": [0.0, -2.0, 0.0]}, {"position_m": [0.0, 2.0, 0.0]}]}
     assert _pairs({"y_m": ys, "z_m": zs}, robot=two) == {}
+    # the nodes on Y = 0, each its own mirror image, plan their half (none where nothing mirrors)
+    assert _pairs({"y_m": ys, "z_m": zs}, plane=True) == {(2, 0), (2, 1)}
+    assert _pairs({"y_m": ys, "z_m": zs}, robot=two, plane=True) == set()
 
 
 @pytest.fixture(scope="module")

@@ -69,7 +69,7 @@ import numpy as np
 from .dataset import (GRAPH_FILE, GRAPH_FORMAT, _round_key, is_graph, load_graph, load_results_empty,  # noqa: F401
                       point_key, read_graph_meta)
 from .edge_config import graph_config  # noqa: F401  (here too: the graph's readers import it from here)
-from .graph_mirror import mirror_half, mirror_pairs, mirrors, statuses, write_mirrored
+from .graph_mirror import mirror_half, mirror_pairs, plane_nodes, statuses, write_mirrored
 
 GRAPH_VERSION = 1
 FLUSH_ROWS = 64  # rows are stored at least this often
@@ -227,7 +227,7 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
     idx_pos, negated = plan_indices(gcfg)
     images = {c: d for d, c in mirror_pairs(cfg, lifts).items()}   # canonical -> its mirror image
-    halves = {k: negated for k in lifts if mirrors(cfg) and round(cfg.graph.y_m[k[0]], 9) == 0.0}  # on Y = 0
+    halves = {k: negated for k in plane_nodes(cfg, lifts)}   # on Y = 0: each its own mirror image
     probe = probes(gcfg, excluded)
     # the edges' NLPs compiled (once: the cache serves every later run), first where the graph is
     # large (its interpreted solves would cost more than the compile), as a sweep's

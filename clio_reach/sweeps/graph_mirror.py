@@ -44,6 +44,14 @@ def mirror_pairs(cfg, lifts) -> dict:
             if ys[iy] < 0.0 and (index[-ys[iy] + 0.0], iz) in lift}
 
 
+def plane_nodes(cfg, lifts) -> set:
+    """The lift-off nodes (iy, iz) of ``lifts`` on the plane Y = 0, each its own mirror image,
+    where ``cfg``'s graph mirrors (:func:`mirrors`; :func:`mirror_half`); else none."""
+    if not mirrors(cfg):
+        return set()
+    return {(iy, iz) for iy, iz in lifts if _y(cfg.graph.y_m[iy]) == 0.0}
+
+
 def _y(y) -> float:
     return round(float(y), 9) + 0.0
 
@@ -96,8 +104,8 @@ def write_images(store, rows, plans, mu: float, negated) -> None:
     from .grid_chains import mirrored_row
 
     mine = store.results(columns=["status", "mirrored"], mu=mu)
-    keep = {point_key(r.x_m, r.y_m, r.z_m) for r in mine.itertuples()
-            if not _true(r.mirrored) and str(r.status) not in RETRIED_ON_RESUME}
+    mine = mine[~mine["mirrored"].fillna(False).astype(bool) & ~mine["status"].isin(RETRIED_ON_RESUME)]
+    keep = {point_key(r.x_m, r.y_m, r.z_m) for r in mine.itertuples()}
     new = []
     for r in rows.to_dict("records"):
         plan = plans.get(point_key(r["x_m"], r["y_m"], r["z_m"]))
@@ -118,8 +126,3 @@ def statuses(store, mu) -> dict:
 
     df = store.results(columns=["status"], mu=mu)
     return {point_key(r.x_m, r.y_m, r.z_m): str(r.status) for r in df.itertuples()}
-
-
-def _true(v) -> bool:
-    """A nullable boolean's value as a bool (null: False)."""
-    return isinstance(v, (bool, np.bool_)) and bool(v)
