@@ -190,10 +190,10 @@ def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph
     from clio_reach.sweeps.graph import build_graph
 
     @contextlib.contextmanager
-    def pool(backend, scheduler, jobs):
-        yield _LastDonePool()
+    def pools(backend, scheduler, jobs):
+        yield _LastDonePool(), []
 
-    monkeypatch.setattr(workers, "_pool", pool)
+    monkeypatch.setattr(workers, "node_pools", pools)
     cfg, out, _ = tiny_graph
     build_graph(cfg, tmp_path / "g", jobs=3)
     keys = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
@@ -204,15 +204,35 @@ def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph
         assert a[c].equals(b[c]), c
 
 
+def test_the_nodes_built_at_once_store_the_rows_of_the_nodes_built_one_after_the_other(tiny_graph, tmp_path):
+    """With two jobs the nodes whose seed nodes have ended are built at once, each on one worker
+    of its own (:func:`clio_reach.sweeps.graph.run_nodes`), the first alone on both; the tiny
+    graph so built stores the rows of the one built on one worker, column by column."""
+    import pandas as pd
+
+    from clio_reach.sweeps.graph import build_graph
+
+    cfg, out, rep1 = tiny_graph
+    rep2 = build_graph(cfg, tmp_path / "g", jobs=2)
+    keys = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
+    cols = keys + ["status", "miss_distance_m", "winch_energy_J", "tf_s", "iterations", "attempts", "warm_start"]
+    a, b = (pd.read_parquet(o)[cols].sort_values(keys).reset_index(drop=True) for o in (out, tmp_path / "g"))
+    assert len(a) == len(b) > 0
+    for c in cols:
+        assert a[c].equals(b[c]), c
+    # the report lists the nodes in build order whichever ended first
+    assert [(r.y_m, r.z_m) for r in rep2.per_node] == [(r.y_m, r.z_m) for r in rep1.per_node]
+
+
 def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_plan(tiny_graph):
-    """The passes after the first (``_probe_again``) carry each node's tried (hole, neighbour)
+    """The passes after the first (``_Passes.later``) carry each node's tried (hole, neighbour)
     pairs: the same plans would fail the same way (measured on a 5 x 5 one-rope lattice: 52 of
     its 78 hole-filling tasks repeated a first pass's, none closed a hole).  On the built tiny
     graph, with what the run planned, every node has nothing left: ``_build_node`` returns None
     before it opens its store (no worker pool is given: it would fail), and the hole filling
     given the node's pairs finds no hole, where without them some node has holes to fill again."""
     from clio_reach.sweeps.dataset import load_warm_starts
-    from clio_reach.sweeps.graph import (_build_node, _node_store, _prev_seeds, _probe_set, _seed_targets,
+    from clio_reach.sweeps.graph import (_build_node, _node_store, _prev_seeds, _probes_node, _seed_targets,
                                          build_order, graph_config, node_exclusions, node_points,
                                          plan_indices, probes, seed_nodes)
     from clio_reach.sweeps.grid_chains import grid_step
@@ -240,7 +260,7 @@ def test_a_later_pass_repeats_no_hole_filling_and_skips_a_node_with_nothing_to_p
         assert moved <= _seed_targets(points, key, prevs, reached_of) <= r.known
         seeded += bool(moved)
         assert r.known and _build_node(gcfg, out, key, points, 0.7, None, None, False, prevs, idx,
-                                       _probe_set(probe, prevs, reached), r.known, r.fill_tried,
+                                       reached if _probes_node(probe, prevs) else frozenset(), r.known, r.fill_tried,
                                        reached_of) is None
         ncfg, store = _node_store(gcfg, out, key, points)
         sols = load_warm_starts(store.root, 0.7, store.config_hash)

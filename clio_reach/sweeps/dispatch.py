@@ -163,6 +163,17 @@ def open_workers(cfg: Config, store, jobs: int, backend: str | None = None, sche
     :func:`~clio_reach.sweeps.workers.read_fault`); the ``-once`` actions get a marker folder:
     ``CLIO_REACH_FAULT_DIR``, or a temporary one removed at the end."""
     fault = read_fault() if fault is None else fault
+    with fault_folder(fault) as fault_dir, \
+            _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler,
+                  jobs) as pool, store.lock():
+        yield Workers(pool, cfg, fault, fault_dir, progress)
+
+
+@contextlib.contextmanager
+def fault_folder(fault: str):
+    """The marker folder of the ``-once`` actions of the fault spec ``fault`` (``""`` without
+    one): ``CLIO_REACH_FAULT_DIR`` (created if needed, kept), or a temporary folder removed at
+    the end (:mod:`clio_reach.sweeps.workers`)."""
     fault_dir = os.environ.get(FAULT_DIR_ENV, "") if "-once" in fault else ""
     temporary = "-once" in fault and not fault_dir
     if temporary:
@@ -170,9 +181,7 @@ def open_workers(cfg: Config, store, jobs: int, backend: str | None = None, sche
     elif fault_dir:
         os.makedirs(fault_dir, exist_ok=True)
     try:
-        with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler,
-                   jobs) as pool, store.lock():
-            yield Workers(pool, cfg, fault, fault_dir, progress)
+        yield fault_dir
     finally:
         if temporary:
             shutil.rmtree(fault_dir, ignore_errors=True)

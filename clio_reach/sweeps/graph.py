@@ -35,7 +35,7 @@ When the region has closed, once, the *probe* plans every target another lift-of
 before reaches that this one has not planned (a region need not be connected on the lattice: an
 obstacle splits it), and growing goes on from what it found; after the last node, every node is
 built again (its seed regions grown, the targets reached by then to probe) until a pass plans
-nothing (:func:`_probe_again`).  The probe runs only where something can split a region
+nothing (:meth:`_Passes.later`).  The probe runs only where something can split a region
 (:func:`probes`): on a scene of one plane alone with no node excluded, only the first node
 built is probed (it alone has no seed region).
 It ends when the reachable region closes (every lattice neighbour of a reachable target planned)
@@ -45,6 +45,11 @@ solves against the N (N - 1) pairs.  Nodes inside an obstacle (or without a surf
 lift-off nodes nor targets (``excluded`` rows).  Forbidden nodes (``inf`` cost) are no lift-off node; they are
 planned as targets (the region grows through them) but a route never lands there
 (:mod:`clio_reach.sweeps.route`).
+
+A node reads only its seed nodes' stores and, where it probes, the targets the nodes before it
+reach: with loky and two jobs or more, the nodes whose seed nodes have ended are built at once,
+each on one worker of its own, a node alone on every worker (:func:`run_nodes`); the rows are
+those of the nodes built one after the other.
 
 On a wall and a robot symmetric about Y = 0 with a symmetric lattice, only the nodes at Y >= 0 are
 built (a node on Y = 0 plans only its targets at Y >= 0), and the nodes and targets at Y < 0 are
@@ -56,6 +61,7 @@ sweep does; its ``timeout`` and ``error`` rows are planned again).
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import json
 import math
@@ -212,54 +218,180 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
     from ..config import check_jobs
     from .grid_chains import default_jobs
     from .runner import COMPILE_FIRST_ROWS, compile_nlps
-    from .workers import _pool, read_fault
+    from .dispatch import fault_folder
+    from .workers import node_pools, read_fault
 
     t0 = time.perf_counter()
     gcfg = graph_config(cfg)
     out = Path(out)
     jobs = check_jobs(default_jobs(jobs or cfg.sweep.jobs), "--jobs")
-    fault = read_fault()
     points = node_points(gcfg)
     costs = cfg.graph.costs()
     excluded = node_exclusions(gcfg, points)
     write_graph_meta(cfg, out, points, excluded)
     lifts = [(iy, iz) for iy, iz, _, _ in cfg.graph.nodes() if math.isfinite(costs[iz, iy]) and (iy, iz) not in excluded]
     report = GraphReport(out=str(out), nodes=len(points), lift_offs=len(lifts), jobs=jobs)
-    idx_pos, negated = plan_indices(gcfg)
     images = {c: d for d, c in mirror_pairs(cfg, lifts).items()}   # canonical -> its mirror image
-    halves = {k: negated for k in plane_nodes(cfg, lifts)}   # on Y = 0: each its own mirror image
-    probe = probes(gcfg, excluded)
+    order = build_order([k for k in lifts if k not in images.values()])
     # the edges' NLPs compiled (once: the cache serves every later run), first where the graph is
     # large (its interpreted solves would cost more than the compile), as a sweep's
     compile_nlps(cfg, jobs=jobs, first=report.pairs * len(gcfg.sweep.mu) > COMPILE_FIRST_ROWS)
-    with _pool(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler, jobs) as pool:
+    fault = read_fault()
+    with fault_folder(fault) as fault_dir, \
+            node_pools(backend or cfg.sweep.backend, cfg.sweep.scheduler if scheduler is None else scheduler,
+                       jobs) as pools:
         for mu in gcfg.sweep.mu:
-            built: list = []
-            reached: set = set()   # every target a built node reaches
-            imaging = _Mirrors(gcfg, out, points, mu, negated, images, report, reached, echo)
-            for key in build_order([k for k in lifts if k not in images.values()]):
-                prevs = seed_nodes(key, [k for k, _, _ in built], points)
-                rep = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                  _probe_set(probe, prevs, reached), half=halves.get(key))
-                report.per_node.append(rep)
-                built.append((key, prevs, rep))
-                reached |= rep.reached
-                _echo(echo, rep, "")
-                imaging.write(key)
-            _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached, echo, probe,
-                         imaging.write, halves)
+            passes = _Passes(gcfg, out, points, mu, (fault, fault_dir), progress, order, probes(gcfg, excluded),
+                             plane_nodes(cfg, lifts), images, echo)
+            passes.first(pools)
+            passes.later(pools)
+            report.per_node += passes.node_reports()
     report.wall_time_s = time.perf_counter() - t0
     return report
+
+
+class _Passes:
+    """The passes of building one mu's lift-off nodes ``order`` (:func:`build_order`; module
+    docstring) with the fault injection ``faults`` (its spec and marker folder,
+    :func:`~clio_reach.sweeps.dispatch.fault_folder`): each node's seed nodes (:func:`seed_nodes`: its lattice neighbours before it in
+    ``order``), its report, the targets reached, its mirror image written after each build."""
+
+    def __init__(self, gcfg, out, points, mu, faults, progress, order, probe, plane, images, echo):
+        idx_pos, negated = plan_indices(gcfg)
+        (fault, self.fault_dir), self.args = faults, (gcfg, out, points, mu, faults[0], progress)
+        self.idx_pos, self.order, self.probe, self.echo = idx_pos, order, probe, echo
+        self.halves = {k: negated for k in plane}   # on Y = 0: each its own mirror image
+        self.index = {k: i for i, k in enumerate(order)}
+        self.seeds = {k: seed_nodes(k, order[:i], points) for i, k in enumerate(order)}
+        self.deps = {k: frozenset(order[:i]) if _probes_node(probe, self.seeds[k]) else frozenset(self.seeds[k])
+                     for i, k in enumerate(order)}
+        self.reps: dict = {}
+        self.reached: set = set()   # every target a built node (or its mirror image) reaches
+        self.imaging = _Mirrors(gcfg, out, points, mu, negated, images, self.reached, echo)
+
+    def node_reports(self) -> list:
+        """The nodes' reports in build order, each mirror image's after its node's."""
+        reps = [[self.reps[k], self.imaging.reps.get(k)] for k in self.order if k in self.reps]
+        return [r for pair in reps for r in pair if r is not None]
+
+    def _elsewhere(self, key, base) -> frozenset:
+        """The targets ``key`` probes (:func:`_build_node`'s ``elsewhere``): where it probes
+        (:func:`_probes_node`), ``base`` and every target reached by the nodes before it in
+        ``order`` (and their mirror images), all built by then (its ``deps``): what built one
+        after the other they would have reached, whichever other node has ended since."""
+        if not _probes_node(self.probe, self.seeds[key]):
+            return frozenset()
+        out = set(base)
+        for k in self.order[:self.index[key]]:
+            out |= self.reps[k].reached
+            if k in self.imaging.reps:
+                out |= self.imaging.reps[k].reached
+        return frozenset(out)
+
+    def first(self, pools) -> None:
+        """The first pass: every node built once."""
+        gcfg, out, points, mu, fault, progress = self.args
+
+        def start(key):
+            elsewhere, prevs = self._elsewhere(key, ()), self.seeds[key]
+            return lambda pool: _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, self.idx_pos,
+                                            elsewhere, half=self.halves.get(key), fault_dir=self.fault_dir)
+
+        def finish(key, rep):
+            self.reps[key] = rep
+            self.reached |= rep.reached
+            _echo(self.echo, rep, "")
+            self.imaging.write(key)
+
+        run_nodes(self.order, self.deps, start, finish, *pools)
+
+    def later(self, pools) -> None:
+        """The later passes: every node again, with the same seed nodes (whose regions may have
+        grown since) and, where the graph probes, every target reached by then to probe (the
+        first node has nothing to probe with in the first pass); without it the node with no
+        seed node (the first built: nothing else seeds its region, whose lattice neighbours may
+        be out of reach) is probed all the same (:func:`_probes_node`); none of its stored
+        targets planned twice in this run, until a pass plans nothing (so a second build plans
+        nothing but what a resume re-plans: ``timeout``, ``error``); its counts are added to its
+        :class:`NodeReport`, and its mirror image is written again."""
+        gcfg, out, points, mu, fault, progress = self.args
+        while True:
+            base, planned = frozenset(self.reached), []
+
+            def start(key):
+                rep, prevs = self.reps[key], self.seeds[key]
+                args = (self.idx_pos, self._elsewhere(key, base), rep.known, rep.fill_tried,
+                        {p: self.reps[p].reached for p in prevs}, self.halves.get(key))
+                return lambda pool: _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, *args,
+                                                fault_dir=self.fault_dir)
+
+            def finish(key, again):
+                if again is None:   # nothing it could plan: its store stays as it is
+                    return
+                rep = self.reps[key]
+                for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
+                    setattr(rep, name, getattr(rep, name) + getattr(again, name))
+                rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
+                rep.fill_tried = again.fill_tried
+                self.reached |= again.reached
+                planned.append(again.planned)
+                if again.planned:
+                    _echo(self.echo, rep, " (again)")
+                self.imaging.write(key)   # its store may have changed (planned or hole-filled)
+
+            run_nodes(self.order, self.deps, start, finish, *pools)
+            if not sum(planned):
+                return
+
+
+def run_nodes(keys, deps, start, finish, wide, narrow) -> None:
+    """Build the nodes ``keys`` (in build order): ``start(key)``, called here, gives the build, a
+    function of the pool it runs on, called in a thread of its own; ``finish(key, result)`` is
+    called here as each ends.  A node starts once every node of ``deps[key]`` has finished, so
+    that what it reads (its seed nodes' stores, the targets reached before it) is what it would
+    read with the nodes built one after the other: the rows do not depend on which node ends
+    first (tested).  A node alone (none running, no other one ready) runs on ``wide``, every
+    worker, else each on a free pool of ``narrow`` (one worker each: no round's tail and no
+    node's store work leaves the other workers idle); without ``narrow`` (Dask, one job) one
+    after the other, here."""
+    if not narrow:
+        for key in keys:
+            finish(key, start(key)(wide))
+        return
+    todo, done, running, free = list(keys), set(), {}, list(narrow)
+    rank = {k: i for i, k in enumerate(keys)}
+    with cf.ThreadPoolExecutor(len(narrow), thread_name_prefix="clio-reach-node") as threads:
+        try:
+            while todo or running:
+                ready = [k for k in todo if deps[k] <= done]
+                alone = len(ready) == 1 and not running
+                for key in ready[:1] if alone else ready[:len(free)]:
+                    pool = wide if alone else free.pop(0)
+                    todo.remove(key)
+                    running[threads.submit(start(key), pool)] = (key, pool)
+                ended, _ = cf.wait(running, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+                for f in sorted(ended, key=lambda f: rank[running[f][0]]):
+                    key, pool = running.pop(f)
+                    result = f.result()
+                    if pool is not wide:
+                        free.append(pool)
+                    finish(key, result)
+                    done.add(key)
+        except BaseException:
+            for _, pool in running.values():   # Ctrl-C here, or a node's error: the others stop too
+                pool.halt()
+            cf.wait(running)
+            raise
 
 
 class _Mirrors:
     """The mirror images of the built nodes (:mod:`clio_reach.sweeps.graph_mirror`): ``write(key)``
     (re)writes the image of node ``key``, if it has one, from its stored rows; the image's
-    report joins ``report`` once, its targets join ``reached`` (the probe's)."""
+    report is ``reps[key]``, its targets join ``reached`` (the probe's)."""
 
-    def __init__(self, gcfg, out, points, mu, negated, images, report, reached, echo):
+    def __init__(self, gcfg, out, points, mu, negated, images, reached, echo):
         self.args = (gcfg, out, points, mu, negated)
-        self.images, self.report, self.reached, self.echo = images, report, reached, echo
+        self.images, self.reached, self.echo = images, reached, echo
         self.reps: dict = {}
 
     def write(self, key) -> None:
@@ -271,10 +403,8 @@ class _Mirrors:
                                 mu, negated)
         rep = self.reps.get(key)
         if rep is None:
-            rep = NodeReport(y_m=lat.y_m[derived[0]], z_m=lat.z_m[derived[1]], mu=mu,
-                             mirrored_from=(lat.y_m[key[0]], lat.z_m[key[1]]))
-            self.report.per_node.append(rep)
-            self.reps[key] = rep
+            rep = self.reps[key] = NodeReport(y_m=lat.y_m[derived[0]], z_m=lat.z_m[derived[1]], mu=mu,
+                                              mirrored_from=(lat.y_m[key[0]], lat.z_m[key[1]]))
         rep.reached = frozenset(k for k, s in status.items() if s == "reachable")
         rep.known, rep.reachable = frozenset(status), len(rep.reached)
         rep.wall_time_s += time.perf_counter() - t0
@@ -292,39 +422,6 @@ def _echo(echo, rep: NodeReport, note: str) -> None:
              f"{rep.rounds} round(s), {rep.solves} solves, {rep.reachable} reachable; {rep.wall_time_s:.1f} s")
 
 
-def _probe_again(gcfg, out, built, points, mu, pool, fault, progress, idx_pos, reached: set, echo,
-                 probe: bool = True, rebuilt=None, halves=None) -> None:
-    """The later passes: every node again, with the same seed nodes (whose regions may have grown
-    since) and, with ``probe``, every target reached by then to probe (the first node has nothing
-    to probe with in the first pass); without it the node with no seed node (the first built:
-    nothing else seeds its region, whose lattice neighbours may be out of reach) is probed all
-    the same (:func:`_probe_set`); none of its stored targets planned twice in this run, until
-    a pass plans nothing (so a second build plans nothing but what a resume re-plans: ``timeout``,
-    ``error``); its counts are added to its :class:`NodeReport`, and ``rebuilt(key)`` is called
-    for each node built again (its mirror image written again); ``halves``: :func:`_build_node`'s ``half`` by node."""
-    reps = {key: rep for key, _, rep in built}
-    while True:
-        planned = 0
-        for key, prevs, rep in built:
-            again = _build_node(gcfg, out, key, points, mu, pool, fault, progress, prevs, idx_pos,
-                                _probe_set(probe, prevs, reached), rep.known, rep.fill_tried,
-                                {p: reps[p].reached for p in prevs}, (halves or {}).get(key))
-            if again is None:   # nothing it could plan: its store stays as it is
-                continue
-            for name in ("planned", "rounds", "solves", "fill_tasks", "holes_closed", "probed", "wall_time_s"):
-                setattr(rep, name, getattr(rep, name) + getattr(again, name))
-            rep.reachable, rep.reached, rep.known = again.reachable, again.reached, again.known
-            rep.fill_tried = again.fill_tried
-            reached |= again.reached
-            planned += again.planned
-            if again.planned:
-                _echo(echo, rep, " (again)")
-            if rebuilt is not None:   # its store may have changed (planned or hole-filled)
-                rebuilt(key)
-        if not planned:
-            return
-
-
 def probes(gcfg, excluded) -> bool:
     """Whether the graph's nodes probe (module docstring): where a lift-off node's region can be
     split on the lattice, by an obstacle (a second surface; its nodes ``excluded``) or a relief
@@ -332,7 +429,7 @@ def probes(gcfg, excluded) -> bool:
     alone a region is found by growing from the node and from its seed regions (the built
     neighbours' regions moved), and the probe only screens far targets from the cold guesses
     (the first node built, the only one without a seed region, is probed all the same:
-    :func:`_probe_set`).  Measured: the paper's robot on a 143-node plane wall (12 m x 10 m at
+    :func:`_probes_node`).  Measured: the paper's robot on a 143-node plane wall (12 m x 10 m at
     1 m), all 13 257 verified edges lie in the region grown from their lift-off node, and the
     probe's 6957 targets out of reach took 150 s of the graph's 312 s of solves; the two-rope
     robot's nodes by the upper corner reach none of their lattice neighbours, yet ~100 targets
@@ -343,11 +440,11 @@ def probes(gcfg, excluded) -> bool:
     return len(surfaces) > 1 or not all(s.linear for s in surfaces) or bool(excluded)
 
 
-def _probe_set(probe: bool, prevs, reached) -> frozenset:
-    """The targets a node with seed nodes ``prevs`` probes (:func:`_build_node`'s ``elsewhere``):
-    every target reached so far where the graph probes (:func:`probes`), else none, except for
-    the node without a seed node (the first built), whose region nothing else seeds."""
-    return frozenset(reached) if probe or not prevs else frozenset()
+def _probes_node(probe: bool, prevs) -> bool:
+    """Whether a node with seed nodes ``prevs`` probes every target reached before it
+    (:func:`_build_node`'s ``elsewhere``): where the graph probes (:func:`probes`), and the node
+    without a seed node (the first built), whose region nothing else seeds."""
+    return probe or not prevs
 
 
 def build_order(lifts) -> list:
@@ -398,7 +495,7 @@ def _lattice_neighbours(key, ny, nz):
 
 def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, idx_pos=None,
                 elsewhere=frozenset(), done_now=frozenset(), fill_done=frozenset(),
-                reached_of=None, half=None) -> NodeReport | None:
+                reached_of=None, half=None, fault_dir: str = "") -> NodeReport | None:
     """Grow the edges of lift-off node ``key`` = (iy, iz) at ``mu`` (module docstring);
     ``elsewhere``: the targets other lift-off nodes reach (the probe's); ``done_now``: the
     targets this run planned already (not again); ``fill_done``: the (hole, neighbour) pairs
@@ -409,7 +506,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     hole has a neighbour's plan it was not filled from).  ``half``: for a node on the plane Y = 0
     of a graph that mirrors, the plan indices a mirror image negates: the node plans its targets
     at Y >= 0, and those at Y < 0 are their mirror images (:func:`~clio_reach.sweeps.graph_mirror.
-    mirror_half`)."""
+    mirror_half`).  ``fault_dir``: the marker folder of the fault injection's ``-once`` actions."""
     from .dataset import load_warm_starts
     from .dispatch import Workers
     from .grid_chains import grid_neighbours, make_chains
@@ -431,7 +528,7 @@ def _build_node(gcfg, out: Path, key, points, mu, pool, fault, progress, prevs, 
     steps = (1.0, grid_step(ys), grid_step(zs))
     seeds = _prev_seeds(gcfg, out, prevs, key, points, mu, idx_pos)
     with store.lock():
-        workers = Workers(pool, ncfg, fault, "", progress, p0_m=tuple(float(c) for c in points[key]))
+        workers = Workers(pool, ncfg, fault, fault_dir, progress, p0_m=tuple(float(c) for c in points[key]))
         done = store.done_keys()
         _store_excluded(ncfg, store, excluded, False, mu, done)
         sols = load_warm_starts(store.root, mu, store.config_hash)

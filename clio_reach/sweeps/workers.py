@@ -296,12 +296,19 @@ def _reading_a_result(thread) -> bool:
 
 
 class _LokyPool:
+    """``jobs`` loky workers: the process's reusable executor (every sweep of the process shares
+    it), or with ``private`` an executor of this pool's own (several pools side by side, each
+    with its own workers: a jump graph's nodes built at once, :mod:`clio_reach.sweeps.graph`),
+    shut down by :meth:`close`.  :meth:`halt` makes every later :meth:`wait` raise
+    :class:`StopRequested` (another thread's Ctrl-C)."""
+
     breaks_all = True  # one dead worker fails every task in flight
     depth = 2          # tasks in flight per worker: one running, one waiting in loky's FIFO queue
 
-    def __init__(self, jobs: int):
-        self.jobs = jobs
+    def __init__(self, jobs: int, private: bool = False):
+        self.jobs, self.private = jobs, private
         self._ex = None
+        self._halted = False
         self._dead_since = None  # time.monotonic() when a dead worker of the executor was first seen
         self._env = _worker_env(jobs)  # once: it is read at every submit
         _quiet_resource_tracker()
@@ -310,14 +317,28 @@ class _LokyPool:
         return self.jobs
 
     def submit(self, *args):
-        from joblib.externals.loky import get_reusable_executor
+        from joblib.externals.loky import ProcessPoolExecutor, get_reusable_executor
 
-        self._ex = get_reusable_executor(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S,
-                                         initializer=worker_init, initargs=(os.getpid(),),
-                                         env=self._env)
+        kwargs = dict(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S, initializer=worker_init,
+                      initargs=(os.getpid(),), env=self._env)
+        if not self.private:
+            self._ex = get_reusable_executor(**kwargs)
+        elif self._ex is None or _ended(self._ex):   # a new one after a crash or a stop, as loky's own
+            self._ex = ProcessPoolExecutor(**kwargs)
         return self._ex.submit(run_task, *args)
 
+    def halt(self) -> None:
+        self._halted = True
+
+    def close(self) -> None:
+        """Shut a private executor's idle workers down (the reusable one stays for the process)."""
+        ex, self._ex = self._ex, None
+        if self.private and ex is not None:
+            ex.shutdown(wait=True)
+
     def wait(self, futures, timeout):
+        if self._halted:
+            raise StopRequested(130)
         raise_pending_stop()
         done, _ = cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)
         raise_pending_stop()
@@ -440,6 +461,12 @@ class _DaskPool:
         self.client.cancel(list(futures))
 
 
+def _ended(ex) -> bool:
+    """Whether loky's executor ``ex`` is broken (a worker died) or shut down."""
+    flags = getattr(ex, "_flags", None)
+    return flags is None or bool(flags.broken or flags.shutdown)
+
+
 @contextlib.contextmanager
 def _pool(backend: str, scheduler: str, jobs: int):
     if backend != "dask":
@@ -472,6 +499,21 @@ def _pool(backend: str, scheduler: str, jobs: int):
             client.close()
         if cluster is not None:
             cluster.close()
+
+
+@contextlib.contextmanager
+def node_pools(backend: str, scheduler: str, jobs: int):
+    """The pools of a jump graph's build (:mod:`clio_reach.sweeps.graph`): ``(wide, narrow)``,
+    ``wide`` the ``jobs`` workers of :func:`_pool`, for a node built alone, and ``narrow`` (loky,
+    ``jobs`` >= 2) ``jobs`` private pools of one worker each, one per node built at once; none
+    with Dask or one job (the nodes are built one after the other)."""
+    narrow = [_LokyPool(1, private=True) for _ in range(jobs)] if backend != "dask" and jobs > 1 else []
+    try:
+        with _pool(backend, scheduler, jobs) as wide:
+            yield wide, narrow
+    finally:
+        for pool in narrow:
+            pool.close()
 
 
 # --- target keys -------------------------------------------------------------------------------------
