@@ -161,3 +161,28 @@ def test_a_worker_has_its_next_task_waiting_and_its_clock_starts_when_it_runs(se
         plan_tasks(workers, [Task("chain", [p], [None]) for p in targets], 0.7,
                    lambda task, result: done.append(result[0][0][0]["y_m"]), _never_lost)
     assert sorted(done) == [0.0, 0.5, 1.0] and most[0] == 2
+
+
+def test_a_task_waiting_in_the_queue_when_a_worker_dies_is_re_run_as_it_was(setup):
+    """One worker, two tasks in flight: the first crashes (``crash-once``) while the second waits
+    in loky's queue, and loky fails both.  Only the one that ran can have ended the worker: it is
+    re-run alone with IPOPT; the waiting one is re-run as it was (with the config's solver), so
+    its row does not depend on which task it happened to wait behind (a busy machine's timing)."""
+    cfg, store, targets = setup
+    submitted, faults = [], FaultCounts()
+    with open_workers(cfg, store, 1, backend="loky", fault="crash-once:0.754,0,-14", progress=False) as workers:
+        pool = workers.pool
+        submit = pool.submit
+
+        def spying_submit(*args):
+            submitted.append((float(args[4][0][1]), bool(args[10])))   # (target's y, IPOPT alone?)
+            return submit(*args)
+
+        pool.submit = spying_submit
+        done = []
+        plan_tasks(workers, [Task("chain", [p], [None]) for p in targets], 0.7,
+                   lambda task, result: done.append(result[0][0][0]["y_m"]), _never_lost, faults)
+    assert sorted(done) == [0.0, 0.5, 1.0]
+    assert faults.worker_deaths == 1 and faults.tasks_rerun == 2
+    assert submitted[:2] == [(0.0, False), (0.5, False)]
+    assert sorted(submitted[2:]) == [(0.0, True), (0.5, False), (1.0, False)]

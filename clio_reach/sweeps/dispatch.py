@@ -25,8 +25,9 @@ Faults
 ------
 * **A worker process dies** (killed, segfault in a native library, out of memory): the tasks it
   held fail (loky fails every task in flight, Dask only the one of that worker; Dask may itself
-  retry a task on another worker first, ``distributed.scheduler.allowed-failures``).  Each task
-  in flight at the death is re-run alone (nothing else in flight, so a second death is
+  retry a task on another worker first, ``distributed.scheduler.allowed-failures``).  A task that
+  was still waiting in loky's queue (never started: no clock) is re-run as it was; each task
+  running at the death is re-run alone (nothing else in flight, so a second death is
   attributed to the right target), with IPOPT for every solve whatever ``[ocp] solver`` says:
   fatrop's native loop is the one known to hang (:mod:`clio_reach.jump.hard_limit`; a fatrop
   solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker), and IPOPT is
@@ -316,16 +317,19 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
             done = pool.wait(list(inflight), POLL_S)
             finished, crashed, raised = [], [], []
             while done:
-                for f in done:
+                # the tasks that ended first (a worker went on to the next task in the queue), then
+                # those a dead worker failed, with the clock as it was: a task still waiting in the
+                # pool's queue then has none (it never ran, so it did not end the worker)
+                for f in sorted(done, key=lambda f: _failed(pool, f)) if pool.breaks_all else done:
                     task, t0, _ = inflight.pop(f)
-                    inflight.clock()
                     try:
                         finished.append((task, f.result()))
                     except Exception as exc:  # noqa: BLE001 - sorted out below
                         if pool.is_crash(exc):
                             crashed.append((task, t0, exc))
-                        else:
-                            raised.append((task, f"{type(exc).__name__}: {exc}"[:300]))
+                            continue
+                        raised.append((task, f"{type(exc).__name__}: {exc}"[:300]))
+                    inflight.clock()
                 # a dead loky worker fails every task in flight: collect them all before judging
                 done = pool.wait(list(inflight), 5.0) if crashed and pool.breaks_all and inflight else set()
             if not crashed:
@@ -365,6 +369,12 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
             bar.close()
 
 
+def _failed(pool, future) -> bool:
+    """Whether the ended loky ``future`` was failed by a dead worker."""
+    exc = future.exception()
+    return exc is not None and pool.is_crash(exc)
+
+
 def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
     if pool.breaks_all and inflight:  # tasks that never reported back: stop and re-run them
         pool.stop(list(inflight))
@@ -375,7 +385,7 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
     now = time.monotonic()
     # a worker that ended itself at its hard deadline: the task past its budget is the cause
     timed = [c for c in crashed if c[1] is not None and now - c[1] >= budget(cfg, c[0].n)]
-    for task, _, exc in crashed:
+    for task, t0, exc in crashed:
         if timed:
             if any(task is c[0] for c in timed):
                 faults.timeouts += 1
@@ -383,6 +393,10 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
             else:
                 faults.tasks_rerun += 1
                 queue.appendleft(task)
+            continue
+        if t0 is None:   # it waited in the pool's queue: re-run as it was (not alone, not with IPOPT)
+            faults.tasks_rerun += 1
+            queue.appendleft(task)
             continue
         task.incidents += 1
         if task.incidents >= MAX_INCIDENTS:
