@@ -184,8 +184,6 @@ def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph
     end last-first stores the rows of the one built on one worker."""
     import contextlib
 
-    import pandas as pd
-
     from clio_reach.sweeps import workers
     from clio_reach.sweeps.graph import build_graph
 
@@ -196,9 +194,16 @@ def test_the_graph_s_rows_do_not_depend_on_the_order_its_tasks_end_in(tiny_graph
     monkeypatch.setattr(workers, "node_pools", pools)
     cfg, out, _ = tiny_graph
     build_graph(cfg, tmp_path / "g", jobs=3)
+    _same_rows(out, tmp_path / "g")
+
+
+def _same_rows(a, b) -> None:
+    """The graphs ``a`` and ``b`` store the same rows: verdicts and numbers, column by column."""
+    import pandas as pd
+
     keys = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
     cols = keys + ["status", "miss_distance_m", "winch_energy_J", "tf_s", "iterations", "attempts", "warm_start"]
-    a, b = (pd.read_parquet(o)[cols].sort_values(keys).reset_index(drop=True) for o in (out, tmp_path / "g"))
+    a, b = (pd.read_parquet(o)[cols].sort_values(keys).reset_index(drop=True) for o in (a, b))
     assert len(a) == len(b) > 0
     for c in cols:
         assert a[c].equals(b[c]), c
@@ -208,18 +213,11 @@ def test_the_nodes_built_at_once_store_the_rows_of_the_nodes_built_one_after_the
     """With two jobs the nodes whose seed nodes have ended are built at once, each on one worker
     of its own (:func:`clio_reach.sweeps.graph.run_nodes`), the first alone on both; the tiny
     graph so built stores the rows of the one built on one worker, column by column."""
-    import pandas as pd
-
     from clio_reach.sweeps.graph import build_graph
 
     cfg, out, rep1 = tiny_graph
     rep2 = build_graph(cfg, tmp_path / "g", jobs=2)
-    keys = ["p0_y_m", "p0_z_m", "y_m", "z_m"]
-    cols = keys + ["status", "miss_distance_m", "winch_energy_J", "tf_s", "iterations", "attempts", "warm_start"]
-    a, b = (pd.read_parquet(o)[cols].sort_values(keys).reset_index(drop=True) for o in (out, tmp_path / "g"))
-    assert len(a) == len(b) > 0
-    for c in cols:
-        assert a[c].equals(b[c]), c
+    _same_rows(out, tmp_path / "g")
     # the report lists the nodes in build order whichever ended first
     assert [(r.y_m, r.z_m) for r in rep2.per_node] == [(r.y_m, r.z_m) for r in rep1.per_node]
 
