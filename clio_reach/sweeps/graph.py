@@ -253,12 +253,14 @@ def build_graph(cfg, out, jobs: int = 0, progress: bool = False, backend: str | 
 class _Passes:
     """The passes of building one mu's lift-off nodes ``order`` (:func:`build_order`; module
     docstring) with the fault injection ``faults`` (its spec and marker folder,
-    :func:`~clio_reach.sweeps.dispatch.fault_folder`): each node's seed nodes (:func:`seed_nodes`: its lattice neighbours before it in
-    ``order``), its report, the targets reached, its mirror image written after each build."""
+    :func:`~clio_reach.sweeps.dispatch.fault_folder`): each node's seed nodes
+    (:func:`seed_nodes`: its lattice neighbours before it in ``order``), its report, the targets
+    reached, its mirror image written after each build."""
 
     def __init__(self, gcfg, out, points, mu, faults, progress, order, probe, plane, images, echo):
         idx_pos, negated = plan_indices(gcfg)
-        (fault, self.fault_dir), self.args = faults, (gcfg, out, points, mu, faults[0], progress)
+        fault, self.fault_dir = faults
+        self.args = (gcfg, out, points, mu, fault, progress)
         self.idx_pos, self.order, self.probe, self.echo = idx_pos, order, probe, echo
         self.halves = {k: negated for k in plane}   # on Y = 0: each its own mirror image
         self.index = {k: i for i, k in enumerate(order)}
