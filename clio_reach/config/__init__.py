@@ -38,7 +38,7 @@ from .scene import (  # noqa: F401
 from .points import MIN_JUMP_M, _experiments, _jump_section, _p0_on_wall, check_lift_off, check_target  # noqa: F401
 from .sweep import (  # noqa: F401
     FOOT_TOL_MAX_M, MAX_AXIS_VALUES, MAX_TARGETS, MAX_TIME_LIMIT_S, MIN_TIME_LIMIT_S, MIN_GRID_STEP_M, PATCH_MAX_M, _axis,
-    _surface_grid, _sweep_section, check_patch, check_sweep_size, solve_patch, sweep_size)
+    _surface_grid, _sweep_section, check_patch, check_sweep_size, grid_y_m, solve_patch, sweep_size)
 from .grow import GrowSettings, parse_grow  # noqa: F401
 from .graph import MAX_GRAPH_NODES, GraphSettings, parse_graph  # noqa: F401
 from .study import Study, parse_study, to_toml  # noqa: F401

@@ -102,13 +102,19 @@ def solve_patch(cfg: "Config", target, side_m: float, foot_tol_m: float | None,
     return patch
 
 
+def grid_y_m(y) -> float:
+    """A grid's (or a graph lattice's) Y value [m] as it is compared: rounded to 1e-9 m, -0.0
+    made 0.0 (the mirror about Y = 0 pairs Y with -Y so)."""
+    return round(float(y), 9) + 0.0
+
+
 def sweep_size(cfg: "Config") -> int:
     """The number of rows a sweep of ``cfg`` stores: grid targets (both Y halves) x mu values,
     counted without building the grid."""
     g = cfg.sweep.grid
     if g is None:
         return 0
-    ys = {round(v, 9) + 0.0 for v in g.y_m}
+    ys = {grid_y_m(v) for v in g.y_m}
     ys |= {-y + 0.0 for y in ys}
     return len(set(g.x_m)) * len(ys) * len(set(g.z_m)) * len(cfg.sweep.mu)
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config import grid_y_m
+
 
 def mirrors(cfg) -> bool:
     """Whether ``cfg``'s graph mirrors: its jumps may be mirrored
@@ -28,7 +30,7 @@ def mirrors(cfg) -> bool:
     symmetric about 0."""
     from .grid_chains import mirror_allowed
 
-    ys = {_y(y) for y in cfg.graph.y_m}
+    ys = {grid_y_m(y) for y in cfg.graph.y_m}
     return mirror_allowed(cfg) and all(-y + 0.0 in ys for y in ys)
 
 
@@ -37,7 +39,7 @@ def mirror_pairs(cfg, lifts) -> dict:
     ``lifts`` (both ends among them) where ``cfg``'s graph mirrors (:func:`mirrors`); else {}."""
     if not mirrors(cfg):
         return {}
-    ys = [_y(y) for y in cfg.graph.y_m]
+    ys = [grid_y_m(y) for y in cfg.graph.y_m]
     index = {y: i for i, y in enumerate(ys)}
     lift = set(lifts)
     return {(iy, iz): (index[-ys[iy] + 0.0], iz) for iy, iz in lifts
@@ -49,11 +51,7 @@ def plane_nodes(cfg, lifts) -> set:
     where ``cfg``'s graph mirrors (:func:`mirrors`; :func:`mirror_half`); else none."""
     if not mirrors(cfg):
         return set()
-    return {(iy, iz) for iy, iz in lifts if _y(cfg.graph.y_m[iy]) == 0.0}
-
-
-def _y(y) -> float:
-    return round(float(y), 9) + 0.0
+    return {(iy, iz) for iy, iz in lifts if grid_y_m(cfg.graph.y_m[iy]) == 0.0}
 
 
 def mirrored_plan(w, negated) -> np.ndarray | None:

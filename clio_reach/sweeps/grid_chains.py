@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Config
+from ..config import Config, grid_y_m
 from ..physics.scene import target_exclusion
 from ..physics.targets import SurfaceGrid, target_point
 from ..keys import KEY_DECIMALS, key_round
@@ -26,7 +26,7 @@ def sweep_axes(cfg: Config):
     are swept."""
     g = cfg.sweep.grid
     mirror = abs(cfg.p0_m[1]) < 1e-12 and mirror_allowed(cfg)
-    ys = sorted(set(round(v, 9) + 0.0 for v in g.y_m))
+    ys = sorted(set(grid_y_m(v) for v in g.y_m))
     if mirror:
         ys = [y for y in ys if y >= 0.0]
     else:
