@@ -186,3 +186,91 @@ def test_a_task_waiting_in_the_queue_when_a_worker_dies_is_re_run_as_it_was(setu
     assert faults.worker_deaths == 1 and faults.tasks_rerun == 2
     assert submitted[:2] == [(0.0, False), (0.5, False)]
     assert sorted(submitted[2:]) == [(0.0, True), (0.5, False), (1.0, False)]
+
+
+def _fatrop_setup(tmp_path):
+    """The fault tests' config with fatrop, its solve limit 3 s of CPU (a healthy solve of this
+    config takes ~10 ms) and a target time limit of 30 s, and a fresh store."""
+    path = write_config(tmp_path / "fatrop.toml", x="[0.754]", y="[0.0, 0.5, 1.0]", z="[-14.0, -18.0]",
+                        extra="target_time_limit_s = 30.0")
+    path.write_text(path.read_text().replace('solver = "ipopt"', 'solver = "fatrop"')
+                    .replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 3.0\n"))
+    cfg = load_config(path)
+    return cfg, SweepStore(tmp_path / "out", cfg.result_hash(), cfg.source_text, cfg.name, fresh=True)
+
+
+def _chain_tasks():
+    """Three tasks of warm-started pairs of targets (the second target's solves are fatrop's)."""
+    p = lambda y, z: np.array([0.754, y, z])  # noqa: E731
+    return [Task("chain", [p(0.0, -14.0), p(0.5, -14.0)], [None, None]),
+            Task("chain", [p(0.0, -18.0), p(0.5, -18.0)], [None, None]),
+            Task("chain", [p(1.0, -14.0)], [None])]
+
+
+def _plan_spied(cfg, store, fault, faults):
+    """plan_tasks of :func:`_chain_tasks` on 2 loky workers with ``fault``: ({(y, z) of a target:
+    its row}, [(the task's first (y, z), IPOPT alone?) of each submission])."""
+    rows, submitted = {}, []
+    with open_workers(cfg, store, 2, backend="loky", fault=fault, progress=False) as workers:
+        submit = workers.pool.submit
+
+        def spying_submit(*args):
+            submitted.append(((float(args[4][0][1]), float(args[4][0][2])), bool(args[10])))
+            return submit(*args)
+
+        def on_done(task, result):
+            for row, _ in result[0]:
+                rows[(row["y_m"], row["z_m"])] = row
+
+        workers.pool.submit = spying_submit
+        plan_tasks(workers, _chain_tasks(), 0.7, on_done, _never_lost, faults)
+    return rows, submitted
+
+
+def test_a_task_running_beside_the_one_whose_fatrop_solve_ended_the_worker_is_re_run_as_it_was(tmp_path):
+    """Two workers: the first task's first fatrop solve spins (``hang-fatrop``, as libfatrop's
+    loop can) until its 3 s CPU limit ends the worker, while the second task sleeps beside it
+    (``hang-once``) and loky fails both.  The second cannot be told apart by its age (it was
+    handed over as early), so both are re-run alone as they were; the first ends its worker
+    again, alone, and only it is then planned with IPOPT.  So the second task's rows, iteration
+    counts included, are those of the run without the fault: they do not depend on which task
+    the worker death happened beside (before, every task running at a death was re-run with
+    IPOPT).
+
+    No race with the wall clock: the spin reaches 3 s of CPU long before the 38.5 s budget
+    (30 + 3 + 0.5 + 5 s) ends the sleeping worker, even on a machine 10 times slower; a healthy
+    solve takes ~10 ms of CPU."""
+    cfg, store = _fatrop_setup(tmp_path)
+    clean, _ = _plan_spied(cfg, store, "", FaultCounts())
+    faults = FaultCounts()
+    got, submitted = _plan_spied(cfg, store, "hang-fatrop:0.754,0,-14;hang-once:0.754,0,-18", faults)
+    assert faults.given_up == 0 and faults.timeouts == 0
+    assert 1 <= faults.worker_deaths <= 2  # 2: the first task was a suspect beside the second
+    assert sorted(got) == sorted(clean), (sorted(got), sorted(clean))
+    assert {first for first, ipopt in submitted if ipopt} == {(0.0, -14.0)}
+    for key in [(0.0, -18.0), (0.5, -18.0), (1.0, -14.0)]:
+        for col in ("status", "iterations", "tf_s", "winch_energy_J"):
+            assert got[key][col] == clean[key][col], (key, col)
+    assert got[(0.5, -14.0)]["status"] == clean[(0.5, -14.0)]["status"]
+
+
+def test_the_suspects_of_a_worker_death_by_the_fatrop_solve_limit_are_the_tasks_old_enough():
+    """After a death by SIGVTALRM alone (the solve limit), a task handed over less than the
+    limit / the number of CPUs ago cannot have used the limit's CPU time: it is not a suspect;
+    after any other death (or when no task is old enough) every running task is."""
+    import os
+    import signal
+
+    from clio_reach.sweeps.dispatch import suspects
+
+    limit = 3.0 * (os.cpu_count() or 1)
+    old, young = Task("chain", [0]), Task("chain", [1])
+    old.submitted_s, young.submitted_s = 100.0, 102.5
+    running = [(old, 100.1, None), (young, 102.6, None)]
+    vt = -signal.SIGVTALRM
+    assert [c[0] for c in suspects(running, [vt], limit, 104.0)] == [old]
+    assert [c[0] for c in suspects(running, [vt], limit, 105.5)] == [old, young]
+    assert [c[0] for c in suspects(running, [-signal.SIGSEGV], limit, 104.0)] == [old, young]
+    assert [c[0] for c in suspects(running, [vt, 70], limit, 104.0)] == [old, young]
+    assert [c[0] for c in suspects(running, [], limit, 104.0)] == [old, young]
+    assert [c[0] for c in suspects(running, [vt], limit, 102.0)] == [old, young]  # none old enough

@@ -26,13 +26,19 @@ Faults
 * **A worker process dies** (killed, segfault in a native library, out of memory): the tasks it
   held fail (loky fails every task in flight, Dask only the one of that worker; Dask may itself
   retry a task on another worker first, ``distributed.scheduler.allowed-failures``).  A task that
-  was still waiting in loky's queue (never started: no clock) is re-run as it was; each task
-  running at the death is re-run alone (nothing else in flight, so a second death is
-  attributed to the right target), with IPOPT for every solve whatever ``[ocp] solver`` says:
-  fatrop's native loop is the one known to hang (:mod:`clio_reach.jump.hard_limit`; a fatrop
-  solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker), and IPOPT is
-  the reference solver, so the re-run gives the target its verdict.  A task in flight at
-  ``MAX_INCIDENTS`` deaths is given up (``on_lost(task, "error", reason)``: a chain's target is
+  was still waiting in loky's queue (never started: no clock) is re-run as it was.  Of the tasks
+  running at the death, the *suspects* are those that may have ended the worker
+  (:func:`suspects`): all of them, except after a death by SIGVTALRM alone, fatrop's solve limit
+  (a fatrop solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker,
+  :mod:`clio_reach.jump.hard_limit`), which a task handed over less than ``ocp.max_wall_time_s``
+  / the number of CPUs ago cannot have reached.  The others are re-run as they were: their rows do not depend on
+  which task they happened to run beside (a busy machine's timing).  A lone suspect is the
+  cause: it is re-run alone (nothing else in flight, so a second death is attributed to it too),
+  with IPOPT for every solve whatever ``[ocp] solver`` says, since fatrop's native loop is the one
+  known to hang and IPOPT is the reference solver, so the re-run gives the target its verdict.
+  Several suspects are each re-run alone as they were, and the one that ends its worker alone is
+  the cause.  A task that was the cause of ``MAX_INCIDENTS`` deaths is given up
+  (``on_lost(task, "error", reason)``: a chain's target is
   stored as ``error`` with the reason and the chain goes on from the state before it; a hole
   keeps its row; a sweep's chain task of several targets plans them again one per task, so that
   only the target that fails alone is lost).  The run goes on.  A worker killed while it writes
@@ -64,6 +70,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import tempfile
 import time
 from collections import deque
@@ -99,10 +106,11 @@ class Task:
     kind: str            # "chain" or "fill"
     payload: list        # chain: targets; fill: [(target, neighbours)]
     seeds: list | None = None
-    incidents: int = 0   # worker deaths this task was in flight at
+    incidents: int = 0   # worker deaths this task was the cause of (module docstring, Faults)
     state: object = None  # chain: the ChainState before payload[0]
     chain: object = None  # the caller's record this task is a step of (a chain, an edge)
     settles: bool = True  # its end advances the progress bar by n (False: a follow-up holds its targets)
+    submitted_s: float | None = None  # time.monotonic() [s] when it was last handed to the pool
 
     @property
     def n(self) -> int:
@@ -301,6 +309,7 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
     def submit(task, alone):
         if task.kind == "fill":
             faults.fill_tasks += task.n
+        task.submitted_s = time.monotonic()
         inflight.add(pool.submit(*workers.args(task, mu)), task, alone)
 
     def top_up():
@@ -375,7 +384,31 @@ def _failed(pool, future) -> bool:
     return exc is not None and pool.is_crash(exc)
 
 
+def _exit_codes(exc) -> list:
+    """The exit codes loky reports for the workers a crash ``exc`` ended ([] if it does not say)."""
+    m = re.search(r"exit codes of the workers are \{([^}]*)\}", str(exc))
+    return [int(c) for c in re.findall(r"\((-?\d+)\)", m.group(1))] if m else []
+
+
+def suspects(running, codes, limit_s: float, now: float) -> list:
+    """Which of the tasks ``running`` at a worker death (each ``(task, ...)``, ``task.submitted_s``
+    on ``now``'s clock [s]) may have ended the worker, given the dead workers' exit ``codes``:
+    after a death by SIGVTALRM alone (fatrop's solve limit of ``limit_s`` s of CPU time,
+    :mod:`clio_reach.jump.hard_limit`), only those handed to the pool at least ``limit_s`` / the
+    number of CPUs seconds before ``now`` (a process uses at most one second of CPU per second
+    and CPU, and a task cannot start before it is handed over: this holds on a machine of any
+    speed); else all of them."""
+    if codes and all(c == -signal.SIGVTALRM for c in codes):
+        least = limit_s / (os.cpu_count() or 1)
+        old = [c for c in running if c[0].submitted_s is None or now - c[0].submitted_s >= least]
+        return old or list(running)
+    return list(running)
+
+
 def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
+    """Sort out the tasks ``crashed`` (each ``(task, clock or None, exception or None)``) of one
+    worker death: stopped at their budget, re-run as they were, re-run alone, or given up
+    (module docstring, Faults)."""
     if pool.breaks_all and inflight:  # tasks that never reported back: stop and re-run them
         pool.stop(list(inflight))
         for f, (task, t0, _) in list(inflight.items()):
@@ -383,28 +416,28 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
         inflight.clear()
     faults.worker_deaths += 1
     now = time.monotonic()
+    exc = next((c[2] for c in crashed if c[2] is not None), None)
     # a worker that ended itself at its hard deadline: the task past its budget is the cause
     timed = [c for c in crashed if c[1] is not None and now - c[1] >= budget(cfg, c[0].n)]
-    for task, t0, exc in crashed:
-        if timed:
-            if any(task is c[0] for c in timed):
-                faults.timeouts += 1
-                on_lost(task, TIMEOUT, _time_limit_reason(cfg, task))
-            else:
-                faults.tasks_rerun += 1
-                queue.appendleft(task)
+    running = [c for c in crashed if c[1] is not None]
+    blamed = suspects(running, _exit_codes(exc), cfg.ocp.max_wall_time_s, now) if not timed else []
+    for task, t0, _ in crashed:
+        if timed and any(task is c[0] for c in timed):
+            faults.timeouts += 1
+            on_lost(task, TIMEOUT, _time_limit_reason(cfg, task))
             continue
-        if t0 is None:   # it waited in the pool's queue: re-run as it was (not alone, not with IPOPT)
-            faults.tasks_rerun += 1
-            queue.appendleft(task)
-            continue
-        task.incidents += 1
-        if task.incidents >= MAX_INCIDENTS:
+        cause = len(blamed) == 1 and task is blamed[0][0]
+        if cause:
+            task.incidents += 1
+        if cause and task.incidents >= MAX_INCIDENTS:
             faults.given_up += 1
             on_lost(task, "error", f"worker process died {task.incidents} times while holding this "
                                    f"target ({_crash_detail(exc)}); given up")
+            continue
+        faults.tasks_rerun += 1
+        if any(task is c[0] for c in blamed):
+            solo.append(task)         # alone: with IPOPT if the cause, else as it was
         else:
-            faults.tasks_rerun += 1
-            solo.append(task)
+            queue.appendleft(task)    # not the cause: as it was
     logger.warning("a worker process died (%s); %d task(s) in flight were affected",
-                   _crash_detail(next((c[2] for c in crashed if c[2] is not None), None)), len(crashed))
+                   _crash_detail(exc), len(crashed))
