@@ -14,16 +14,16 @@ verdict says why not:
 * ``solver_failed`` -- no usable plan: the solver did not converge from any start, or it
   converged to plans that the replay does not confirm while the miss distance is within the
   tolerance;
-* ``timeout``       -- stopped by a wall clock, in whatever stage: the target's time limit
-  (``sweep.target_time_limit_s``), IPOPT's (``ocp.max_wall_time_s``), or a task's budget in the
-  sweep's dispatcher.  These depend on the machine's load, so the verdict is never final: a
-  resumed sweep plans the target again;
+* ``timeout``       -- stopped by a clock, in whatever stage: the target's time limit
+  (``sweep.target_time_limit_s``, wall time), a solve's (``ocp.max_cpu_time_s``, CPU time), or a
+  task's budget in the sweep's dispatcher.  These depend on the machine (its load, for a wall
+  clock), so the verdict is never final: a resumed sweep plans the target again;
 * ``error``         -- an exception or a dead worker (never final: a resumed sweep retries it);
 * ``excluded``      -- not admissible (behind the wall, above the anchor, inside an obstacle).
 
 The rule (:func:`verdict`), in this order: a plan whose replay verifies makes the target
-*reachable*; a target that a wall clock stopped (a stage skipped at its time limit, or a solve
-ended by IPOPT's wall clock, :func:`clock_stopped`) is a *timeout*; a target whose
+*reachable*; a target that a clock stopped (a stage skipped at its time limit, or a solve
+ended by IPOPT's CPU-time limit, :func:`clock_stopped`) is a *timeout*; a target whose
 best converged miss-distance solve misses by more than ``verify_tol_m`` is *unreachable*;
 anything else is *solver_failed*.  In particular a hard-terminal plan that converged but whose
 replay misses (formerly "unverified") is **solver_failed**, not unreachable: the transcription
@@ -83,7 +83,7 @@ def clock_stopped(solver_status: str) -> bool:
 def verdict(verified: bool, timed_out: bool, miss_m: float, tol_m: float) -> str:
     """The status of a planned (admissible) target: see the module docstring.
 
-    ``verified``: some plan's replay verified; ``timed_out``: a wall clock stopped some stage of
+    ``verified``: some plan's replay verified; ``timed_out``: a clock stopped some stage of
     its planning (whatever it found before); ``miss_m`` [m]: the best miss distance of a converged miss-distance solve (NaN or
     inf when none converged); ``tol_m`` [m]: ``checks.verify_tol_m``."""
     if verified:

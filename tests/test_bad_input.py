@@ -24,7 +24,7 @@ CLI = [str(Path(sys.executable).with_name("clio-reach"))]
 BASE = {
     "name": "tiny",
     "robot": {},
-    "ocp": {"n_intervals": 12, "max_iter": 80, "max_wall_time_s": 0.5},
+    "ocp": {"n_intervals": 12, "max_iter": 80, "max_cpu_time_s": 0.5},
     "weights": {},
     "checks": {},
     "jump": {"p0_m": [0.24, 0.0, -8.0]},
@@ -183,7 +183,7 @@ CASES = [
     ("time limit 0", mutate(sweep__target_time_limit_s=0.0), SWEEP, "sweep.target_time_limit_s", "0.0", ">= 0.1"),
     ("time limit 1e-300", mutate(sweep__target_time_limit_s=1e-300), SWEEP, "sweep.target_time_limit_s", "1e-300",
      "a number >= 0.1 and <= 3600 [s]"),
-    ("wall time 1e-300", mutate(ocp__max_wall_time_s=1e-300), SWEEP, "ocp.max_wall_time_s", "1e-300", ">= 0.01"),
+    ("wall time 1e-300", mutate(ocp__max_cpu_time_s=1e-300), SWEEP, "ocp.max_cpu_time_s", "1e-300", ">= 0.01"),
     ("tf_min 1e-300", mutate(ocp__tf_min_s=1e-300), SWEEP, "ocp.tf_min_s", "1e-300", ">= 0.001"),
     ("verify tol 1e-300", mutate(checks__verify_tol_m=1e-300), SWEEP, "checks.verify_tol_m", "1e-300", ">= 1e-09"),
     ("tf_min >= tf_max", mutate(ocp__tf_min_s=9.0), SWEEP, "ocp.tf_min_s", "9.0", "< ocp.tf_max_s"),
@@ -509,7 +509,7 @@ def test_a_write_failure_outside_sweep_is_one_line_and_exit_1(what, argv, tmp_pa
 
 
 # time limits no busy machine reaches for these tiny problems (BASE's 0.5 s per IPOPT call can be)
-GENEROUS = {"sweep__target_time_limit_s": 60.0, "ocp__max_wall_time_s": 30.0}
+GENEROUS = {"sweep__target_time_limit_s": 60.0, "ocp__max_cpu_time_s": 30.0}
 
 
 def test_solve_plot_on_an_unwritable_path_prints_the_plan_first_and_exits_1(tmp_path):

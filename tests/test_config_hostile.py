@@ -81,7 +81,7 @@ def test_deeply_nested_toml_is_not_valid_toml(tmp_path, deep):
     ("robot.tth_s", "1e-300", "a number >= 0.0001"),
     ("robot.g_mps2", "1e-300", "a number >= 0.01"),
     ("ocp.tf_max_s", "1e-300", "a number >= 0.001"),
-    ("ocp.max_wall_time_s", "1e-300", "a number >= 0.01"),
+    ("ocp.max_cpu_time_s", "1e-300", "a number >= 0.01"),
     ("checks.landing_radius_m", "1e-300", "a number >= 0.0001"),
 ])
 def test_meaningless_physical_and_time_values_are_refused(tmp_path, key, value, allowed):
@@ -91,6 +91,25 @@ def test_meaningless_physical_and_time_values_are_refused(tmp_path, key, value, 
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
     _one_line_exit_2(["sweep", "--config", str(cfg), "--out", str(tmp_path / "out")], key, value, allowed)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_solve_time_limit_is_cpu_time_and_its_former_name_is_read(tmp_path):
+    """ocp.max_cpu_time_s is IPOPT's max_cpu_time (not its wall-clock limit: a busy machine does
+    not bring a solve nearer to it); its former name ocp.max_wall_time_s (configs and stored
+    datasets written before) is read as it, with the same result hash; both at once: exit 2."""
+    from clio_reach.config import make_planner
+
+    new = load_config_text(GOOD + "[ocp]\nmax_cpu_time_s = 2.5\n", "new")
+    old = load_config_text(GOOD + "[ocp]\nmax_wall_time_s = 2.5\n", "old")
+    assert new.ocp.max_cpu_time_s == old.ocp.max_cpu_time_s == 2.5
+    assert new.result_hash() == old.result_hash() == load_config_text(GOOD, "default").result_hash()
+    opts = make_planner(old).solver._ipopt_options(warm=False)
+    assert opts["ipopt.max_cpu_time"] == 2.5 and not any("wall" in k for k in opts)
+    cfg = tmp_path / "both.toml"
+    cfg.write_text(GOOD + "[ocp]\nmax_cpu_time_s = 2.5\nmax_wall_time_s = 3.0\n")
+    _one_line_exit_2(["sweep", "--config", str(cfg), "--out", str(tmp_path / "out")],
+                     "ocp.max_wall_time_s", "3.0", "ocp.max_cpu_time_s's former name")
     assert not (tmp_path / "out").exists()
 
 

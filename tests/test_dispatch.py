@@ -194,7 +194,7 @@ def _fatrop_setup(tmp_path):
     path = write_config(tmp_path / "fatrop.toml", x="[0.754]", y="[0.0, 0.5, 1.0]", z="[-14.0, -18.0]",
                         extra="target_time_limit_s = 30.0")
     path.write_text(path.read_text().replace('solver = "ipopt"', 'solver = "fatrop"')
-                    .replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 3.0\n"))
+                    .replace("[ocp]\n", "[ocp]\nmax_cpu_time_s = 3.0\n"))
     cfg = load_config(path)
     return cfg, SweepStore(tmp_path / "out", cfg.result_hash(), cfg.source_text, cfg.name, fresh=True)
 

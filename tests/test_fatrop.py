@@ -318,7 +318,7 @@ def test_a_branch_steps_from_the_tangent_for_ipopt_and_from_the_plan_for_fatrop(
 
 def test_one_jump_outside_a_sweep_bounds_every_fatrop_solve(tmp_path):
     """`clio-reach solve` and plan_jump with [ocp] solver = "fatrop" use fatrop as a sweep does,
-    each fatrop solve bounded by ocp.max_wall_time_s of CPU in a child process
+    each fatrop solve bounded by ocp.max_cpu_time_s of CPU in a child process
     (hard_limit.bounded): the miss-distance solve from a guess of this far target spins for
     minutes in libfatrop (measured: > 5 minutes at 100 % CPU); here a hang (injected, as the loop
     does) is ended at its 1 s limit, and `solve` of that target ends with its miss distance."""
@@ -330,7 +330,7 @@ def test_one_jump_outside_a_sweep_bounds_every_fatrop_solve(tmp_path):
     from clio_reach.cli import main
     from clio_reach.jump import hard_limit
 
-    small = _paper(6, solver="fatrop", max_wall_time_s=1.0)
+    small = _paper(6, solver="fatrop", max_cpu_time_s=1.0)
     far_target = [1.0, 4.0, -24.0]
     js = make_planner(small).solver
     p0 = np.asarray(small.p0_m, float)
@@ -347,7 +347,7 @@ def test_one_jump_outside_a_sweep_bounds_every_fatrop_solve(tmp_path):
     assert js._solve_fatrop(far, args, "guess", None) is None
     cfg_file = tmp_path / "tiny-fatrop.toml"
     cfg_file.write_text((ROOT / "configs" / "paper.toml").read_text().replace("n_intervals = 30", "n_intervals = 6")
-                        .replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\nmax_wall_time_s = 1.0\n', 1))
+                        .replace("[ocp]\n", '[ocp]\nsolver = "fatrop"\nmax_cpu_time_s = 1.0\n', 1))
     run = CliRunner().invoke(main, ["solve", "--config", str(cfg_file), "--target", *map(str, far_target), "--json"])
     assert run.exit_code == 1 and run.exception is None or isinstance(run.exception, SystemExit), run.output
     out = json.loads(run.output)

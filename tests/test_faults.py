@@ -411,7 +411,7 @@ def short_budgets(monkeypatch):
 
 def _hang_config(path):
     cfg = write_config(path, **HANG)
-    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 3.0\n"))
+    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_cpu_time_s = 3.0\n"))
     return cfg
 
 
@@ -451,7 +451,7 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
 def test_a_hanging_fatrop_solve_ends_its_worker_and_the_target_is_planned_again_with_ipopt(tmp_path, monkeypatch):
     """hang-fatrop: the first fatrop solve of the task holding (0.754, 0.5, -14) never returns (as
     libfatrop's search direction can, clio_reach.jump.hard_limit).  Its solve limit
-    (ocp.max_wall_time_s = 3 s of CPU) ends the worker long before the target's budget (38.5 s
+    (ocp.max_cpu_time_s = 3 s of CPU) ends the worker long before the target's budget (38.5 s
     of wall time), the task is re-run with IPOPT alone, and every target, that one included,
     gets the verdict of the sweep without the fault: no timeout, nothing lost.
 
@@ -478,7 +478,7 @@ def test_a_worker_that_ignores_its_deadline_is_stopped_by_the_client(tmp_path, m
     stops it (budget + grace) and stores the chain as 'timeout' (time limit)."""
     cfg = write_config(tmp_path / "stall.toml", x="[0.754]", y="[0.0]", z="[-14.0]",
                        extra="target_time_limit_s = 1.0")
-    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 0.5\n"))
+    cfg.write_text(cfg.read_text().replace("[ocp]\n", "[ocp]\nmax_cpu_time_s = 0.5\n"))
     rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "stall:0.754,0,-14")
     r = rep.per_mu[0]
     assert r.timeouts == 1 and r.worker_deaths == 0

@@ -1037,8 +1037,8 @@ def test_a_graph_edge_tries_the_hard_cold_starts_where_the_fine_miss_solve_stops
     text = (Path(__file__).resolve().parents[1] / "configs" / "routes-rock-wall.toml").read_text()
     text = text.replace("y_m = { start = -5.0, stop = 5.0, step = 1.0 }\nz_m = { start = -12.0, stop = -3.0, step = 1.0 }",
                         "objective = \"energy\"\ny_m = [-4.0, -1.0]\nz_m = [-8.0, -6.0]")
-    text = text.replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 300.0\n").replace("[sweep]\n", "[sweep]\ntarget_time_limit_s = 600.0\n")
-    assert "y_m = [-4.0, -1.0]" in text and "max_wall_time_s = 300.0" in text
+    text = text.replace("[ocp]\n", "[ocp]\nmax_cpu_time_s = 300.0\n").replace("[sweep]\n", "[sweep]\ntarget_time_limit_s = 600.0\n")
+    assert "y_m = [-4.0, -1.0]" in text and "max_cpu_time_s = 300.0" in text
     g = graph_config(load_config_text(text, "rw"))
     pts = node_points(g)
     ncfg, _ = node_config(g, pts[(0, 0)])
@@ -1068,8 +1068,8 @@ def test_the_probe_finds_the_jumps_over_the_pillar_that_growing_from_the_neighbo
     text = (Path(__file__).resolve().parents[1] / "configs" / "routes-paper.toml").read_text()
     text = text.replace("y_m = { start = -1.0, stop = 4.0, step = 1.0 }\nz_m = { start = -9.0, stop = -5.0, step = 1.0 }",
                         "y_m = [-1.0, 1.0, 3.0, 4.0]\nz_m = [-9.0, -8.0]\nobjective = \"energy\"")
-    text = text.replace("[ocp]\n", "[ocp]\nmax_wall_time_s = 300.0\n").replace("[sweep]\n", "[sweep]\ntarget_time_limit_s = 600.0\n")
-    assert "y_m = [-1.0, 1.0, 3.0, 4.0]" in text and "max_wall_time_s = 300.0" in text
+    text = text.replace("[ocp]\n", "[ocp]\nmax_cpu_time_s = 300.0\n").replace("[sweep]\n", "[sweep]\ntarget_time_limit_s = 600.0\n")
+    assert "y_m = [-1.0, 1.0, 3.0, 4.0]" in text and "max_cpu_time_s = 300.0" in text
     (tmp_path / "p.toml").write_text(text)
     rep = build_graph(load_config(tmp_path / "p.toml"), tmp_path / "g", jobs=1)
     df = pd.read_parquet(tmp_path / "g")

@@ -64,7 +64,7 @@ def _held_run(tmp_path, phase, fault="", sweep="", ocp=""):
 # come (its worker stopped, its sender dead), so that their waits overlap instead of following
 # each other; each test then checks its run's end.  The limits, budgets and graces are those the
 # tests had one by one; nothing asserts how long anything took.
-LIMITS = {"sweep": "target_time_limit_s = 4.0", "ocp": "max_wall_time_s = 2.0"}
+LIMITS = {"sweep": "target_time_limit_s = 4.0", "ocp": "max_cpu_time_s = 2.0"}
 WAITING = "waits"  # their xdist group (make test: --dist loadgroup): one worker starts them all
 
 

@@ -27,7 +27,7 @@ TINY = """
 name = "tiny"
 [ocp]
 n_intervals = 12
-max_wall_time_s = 300.0
+max_cpu_time_s = 300.0
 [jump]
 p0_m = [0.24, 0.0, -8.0]
 [sweep]

@@ -34,7 +34,7 @@ x_m = [0.754]
 y_m = [0.0, 0.5, 1.0, 1.5, 2.0]
 z_m = [-14.0, -10.0]
 """
-HURRIED = "[ocp]\nmax_wall_time_s = 0.01\n"   # the smallest safety net a config may set: below any IPOPT solve of a target
+HURRIED = "[ocp]\nmax_cpu_time_s = 0.01\n"   # the smallest safety net a config may set: below any IPOPT solve of a target
 HURRIED_SWEEP = "screen_intervals = 8\ntarget_time_limit_s = 0.1\n"
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..jump.ocp import PUSH_STAGE_PULSES, REMOVED_KEYS, OCPSettings, Weights
+from ..jump.ocp import PUSH_STAGE_PULSES, REMOVED_KEYS, RENAMED_KEYS, OCPSettings, Weights
 from ..jump.planner import CheckSettings
 from ..physics.model import Anchor, RobotParams
 from ..physics.scene import Scene
@@ -35,13 +35,21 @@ _NEW_FIELDS = {"robot": {"anchors": (), "push": "2d", "push_frame": "surface", "
 def ocp_table(table):
     """The ``[ocp]`` table less its removed keys (:data:`clio_reach.jump.ocp.REMOVED_KEYS`),
     each accepted only at the one value the code always uses (a config, or a stored dataset's,
-    that gave it plans as before and keeps its hash); any other value is bad input naming it."""
+    that gave it plans as before and keeps its hash); any other value is bad input naming it.
+    A renamed key (:data:`clio_reach.jump.ocp.RENAMED_KEYS`) is read as its new name."""
     if not isinstance(table, dict):
         return table
     for key, (value, why) in REMOVED_KEYS.items():
         if key in table and not (type(table[key]) is type(value) and table[key] == value):
             raise InputError(f"ocp.{key}", table[key], f"{value!r} or leave it out (a removed key: {why})")
-    return {k: v for k, v in table.items() if k not in REMOVED_KEYS}
+    out = {k: v for k, v in table.items() if k not in REMOVED_KEYS}
+    for old, new in RENAMED_KEYS.items():
+        if old in out:
+            if new in out:
+                raise InputError(f"ocp.{old}", out[old], f"left out: it is ocp.{new}'s former name, "
+                                                         f"and ocp.{new} is given")
+            out[new] = out.pop(old)
+    return out
 
 
 @dataclass(frozen=True)
@@ -111,7 +119,7 @@ class Config:
         Datasets stored before the grid left the hash carry :meth:`legacy_result_hash`; the
         store keeps reading and resuming them (:func:`clio_reach.sweeps.store.resolve_config_hash`).
 
-        The time limits (``sweep.target_time_limit_s``, ``ocp.max_wall_time_s``) are left out on
+        The time limits (``sweep.target_time_limit_s``, ``ocp.max_cpu_time_s``) are left out on
         purpose: they bound the machine's effort, not the physics.  Only the rows stopped by
         them depend on them (``timeout``; ``error`` for a crash), and a resumed sweep solves those
         again rather than keeping them, so raising a limit and resuming is the way to give hard
@@ -198,7 +206,7 @@ class Config:
         # dataset keeps its hash, and resumes, when the default solver changed (ipopt -> fatrop)
         if not solver:
             d["ocp"].pop("solver", None)
-        d["ocp"].pop("max_wall_time_s", None)
+        d["ocp"].pop("max_cpu_time_s", None)
         if self.ocp.impulse_model in PUSH_STAGE_PULSES:  # the push its own control interval: other plans than before
             d["ocp"]["push_interval"] = "own"
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]

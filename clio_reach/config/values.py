@@ -24,7 +24,7 @@ _BOUNDS = {
     "tth_s": (1e-4, False, 1.0), "g_mps2": (0.01, False, 100.0), "leg_reach_m": (1e-3, False, 10.0),
     "foot_offset_m": (0.0, False, 10.0), "impulse_max_Ns": (0.0, False, 1e5),  # 0: no offset, no cap
     # ocp (times: at least a millisecond of flight, 10 ms of a solver's time)
-    "tf_min_s": (1e-3, False, 60.0), "tf_max_s": (1e-3, False, 60.0), "max_wall_time_s": (0.01, False, 3600.0),
+    "tf_min_s": (1e-3, False, 60.0), "tf_max_s": (1e-3, False, 60.0), "max_cpu_time_s": (0.01, False, 3600.0),
     "tol": (1e-16, False, 1.0),
     "l_min_m": (1e-3, False, 1000.0), "anchor_margin_m": (0.0, False, 10.0),
     "mid_jump_clearance_m": (0.0, False, 100.0), "terminal_tol_m": (0.0, False, 10.0),  # 0: off

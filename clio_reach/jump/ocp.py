@@ -200,7 +200,10 @@ class SolverSettings:
     """How the NLP is solved (the ``[ocp]`` keys of the solver; the option sets per kind of
     start, the presets, are :mod:`clio_reach.jump.solver`'s).
 
-    max_iter / max_wall_time_s: bounds on every IPOPT solve; tol: IPOPT tolerance.
+    max_iter: a bound on every IPOPT solve; max_cpu_time_s [s]: the CPU-time limit of every solve
+    (IPOPT's ``max_cpu_time``; fatrop's, :mod:`clio_reach.jump.hard_limit`; named
+    ``max_wall_time_s`` before IPOPT's limit was CPU time too, a name still read,
+    :data:`RENAMED_KEYS`); tol: IPOPT tolerance.
     compiled: IPOPT's derivatives (and fatrop's NLP) as compiled C, cached on disk
     (:mod:`clio_reach.jump.compiled`: ~1.3x faster per solve, the same iterates to the bit):
     "cached" (the default) uses a library the cache holds and compiles none (``clio-reach
@@ -220,7 +223,7 @@ class SolverSettings:
     """
 
     max_iter: int = 300
-    max_wall_time_s: float = 5.0
+    max_cpu_time_s: float = 5.0
     tol: float = 1e-8
     verbose: bool = False
     compiled: bool | str = True
@@ -248,7 +251,7 @@ class OCPSettings(SolverSettings, OCPMethod, OCPProblem):
     method (:class:`OCPMethod`, how it is transcribed) and the solver (:class:`SolverSettings`,
     how it is solved), their keys side by side as the TOML has them; ``.problem``,
     ``.method``, ``.solver_settings`` give each part on its own.  The keys once here that no
-    config or user needed are :data:`REMOVED_KEYS`."""
+    config or user needed are :data:`REMOVED_KEYS`, the renamed ones :data:`RENAMED_KEYS`."""
 
     @property
     def problem(self) -> OCPProblem:
@@ -277,6 +280,11 @@ REMOVED_KEYS = {
     "soft_delta_m2": (1e-4, "the soft terminal constraint is gone (see ocp.terminal)"),
     "warm_mu_init": (1e-3, "IPOPT's warm-start option sets are fixed presets (clio_reach.jump.solver)"),
     "warm_bound_push": (1e-6, "IPOPT's warm-start option sets are fixed presets (clio_reach.jump.solver)"),
+}
+# [ocp] keys renamed, old name -> new name: the old one is read as the new (a config, or a stored
+# dataset's, written before); both at once are bad input
+RENAMED_KEYS = {
+    "max_wall_time_s": "max_cpu_time_s",   # IPOPT's limit became CPU time, as fatrop's was
 }
 
 

@@ -31,7 +31,7 @@ see the comments):
 
 A sweep adds only what a chain gives: the warm start (a
 :class:`~clio_reach.jump.warm_start.ChainState` and a seed plan).  Budgets in iterations decide
-every verdict; the wall clock (``TargetRules.time_limit_s``, IPOPT's ``ocp.max_wall_time_s``) is a
+every verdict; the clocks (``TargetRules.time_limit_s``, wall time; every solve's ``ocp.max_cpu_time_s``) are a
 safety net only: a target it stops in any stage is a ``timeout`` (retried on resume), never a
 verdict.  So is a target not reached after a stopped one on its chain (``ChainState.stopped``: its
 warm start depends on the machine's speed too); a resumed sweep plans the chain again.  Everything here takes plain settings (planners, :class:`TargetRules`), never a Config.
@@ -248,8 +248,8 @@ class _Run:
         self.iterations += max(s.iterations, 0)
         self.last = (planner, s, mode)
         if clock_stopped(s.solver_status) and not self.stopped:
-            self.stopped = (f"time limit: ocp.max_wall_time_s = "
-                            f"{planner.settings.max_wall_time_s:g} s stopped a solve")
+            self.stopped = (f"time limit: ocp.max_cpu_time_s = "
+                            f"{planner.settings.max_cpu_time_s:g} s of CPU stopped a solve")
         return s
 
     def out_of_time(self) -> bool:

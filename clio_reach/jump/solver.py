@@ -135,7 +135,8 @@ class JumpSolver:
         s = self.settings
         opts = {
             "ipopt.max_iter": int(min(s.max_iter, max_iter or s.max_iter)),
-            "ipopt.max_wall_time": float(s.max_wall_time_s),
+            # CPU time, not wall time: a busy machine does not bring a solve nearer to its limit
+            "ipopt.max_cpu_time": float(s.max_cpu_time_s),
             "ipopt.tol": float(s.tol),
             "ipopt.print_level": 5 if s.verbose else 0,
             "ipopt.sb": "yes",
@@ -350,7 +351,7 @@ class JumpSolver:
     def _solve_fatrop(self, far: bool, args: dict, start: str, max_iter):
         """One fatrop solve of the nlpsol arguments ``args`` (the transcription's layout) with
         the option set of ``start``: (x, lam_x, lam_g in that layout, f, success, status,
-        iterations), or None when it did not end within ``ocp.max_wall_time_s`` of CPU time."""
+        iterations), or None when it did not end within ``ocp.max_cpu_time_s`` of CPU time."""
         L = self.layout(far)
         solver, cap = self.fatrop_solver(start, max_iter, far)
         lbg, ubg = L.bounds_g(args["lbg"], args["ubg"])
@@ -364,10 +365,10 @@ class JumpSolver:
             keys = ("iter_count", "success", "unified_return_status", "return_status")
             return res, {k: stats[k] for k in keys if k in stats}
 
-        # libfatrop has no time limit and can cycle for ever: the solve gets ocp.max_wall_time_s
+        # libfatrop has no time limit and can cycle for ever: the solve gets ocp.max_cpu_time_s
         # of CPU (IPOPT's wall limit), in a sweep's worker (past it the worker ends, and the task
         # is re-run with IPOPT) and in any other process (in a child: hard_limit.bounded)
-        out = hard_limit.bounded(run, self.settings.max_wall_time_s)
+        out = hard_limit.bounded(run, self.settings.max_cpu_time_s)
         if out is None:
             return None
         res, stats = out

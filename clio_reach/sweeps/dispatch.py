@@ -29,8 +29,8 @@ Faults
   was still waiting in loky's queue (never started: no clock) is re-run as it was.  Of the tasks
   running at the death, the *suspects* are those that may have ended the worker
   (:func:`suspects`): all of them, except after a death by SIGVTALRM alone, fatrop's solve limit
-  (a fatrop solve that used more than ``ocp.max_wall_time_s`` of CPU time ends its worker,
-  :mod:`clio_reach.jump.hard_limit`), which a task handed over less than ``ocp.max_wall_time_s``
+  (a fatrop solve that used more than ``ocp.max_cpu_time_s`` of CPU time ends its worker,
+  :mod:`clio_reach.jump.hard_limit`), which a task handed over less than ``ocp.max_cpu_time_s``
   / the number of CPUs ago cannot have reached.  The others are re-run as they were: their rows do not depend on
   which task they happened to run beside (a busy machine's timing).  A lone suspect is the
   cause: it is re-run alone (nothing else in flight, so a second death is attributed to it too),
@@ -49,7 +49,7 @@ Faults
   the tasks in flight fail as in any crash (:meth:`~clio_reach.sweeps.workers._LokyPool.wait`).
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
 * **Time limit**, per target: a task of n targets has ``budget = n * (sweep.target_time_limit_s +
-  ocp.max_wall_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds (:func:`budget`).
+  ocp.max_cpu_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds (:func:`budget`).
   ``plan_target`` stops between solves at its per-target deadline, but a solve hanging in native
   code never returns: the worker therefore arms a hard deadline at the budget
   (:func:`~clio_reach.sweeps.workers.run_task`), and the client stops a task still in flight
@@ -119,14 +119,14 @@ class Task:
 
 def budget(cfg: Config, n: int) -> float:
     """The time budget [s] of a task of ``n`` targets (module docstring, Faults)."""
-    per = cfg.sweep.target_time_limit_s + cfg.ocp.max_wall_time_s + TARGET_ALLOWANCE_S
+    per = cfg.sweep.target_time_limit_s + cfg.ocp.max_cpu_time_s + TARGET_ALLOWANCE_S
     return n * per + TASK_MARGIN_S
 
 
 def _time_limit_reason(cfg: Config, task: Task) -> str:
     return (f"time limit: the worker did not finish this target within {budget(cfg, task.n):.3g} s "
-            f"(sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s + ocp.max_wall_time_s = "
-            f"{cfg.ocp.max_wall_time_s:g} s + {TARGET_ALLOWANCE_S:g} s per target, + {TASK_MARGIN_S:g} s); "
+            f"(sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s + ocp.max_cpu_time_s = "
+            f"{cfg.ocp.max_cpu_time_s:g} s + {TARGET_ALLOWANCE_S:g} s per target, + {TASK_MARGIN_S:g} s); "
             "it was stopped")
 
 
@@ -420,7 +420,7 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
     # a worker that ended itself at its hard deadline: the task past its budget is the cause
     timed = [c for c in crashed if c[1] is not None and now - c[1] >= budget(cfg, c[0].n)]
     running = [c for c in crashed if c[1] is not None]
-    blamed = suspects(running, _exit_codes(exc), cfg.ocp.max_wall_time_s, now) if not timed else []
+    blamed = suspects(running, _exit_codes(exc), cfg.ocp.max_cpu_time_s, now) if not timed else []
     for task, t0, _ in crashed:
         if timed and any(task is c[0] for c in timed):
             faults.timeouts += 1

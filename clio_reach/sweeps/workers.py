@@ -96,7 +96,7 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
     "chain") or ``fill_holes(cfg_text, cfg_name, mu, payload)`` (kind "fill") of
     :mod:`clio_reach.sweeps.chains`, under a hard deadline of ``budget_s`` seconds (the process ends
     there, even in a native hang; :mod:`clio_reach.jump.hard_limit`, which also bounds each fatrop
-    solve by ``ocp.max_wall_time_s`` of CPU time) and with the fault-injection hook ``fault``.
+    solve by ``ocp.max_cpu_time_s`` of CPU time) and with the fault-injection hook ``fault``.
     ``ipopt_only``: every solve with IPOPT, whatever ``[ocp] solver`` says (a re-run after the
     worker died); ``p0_m``: the lift-off point [m] (None: the config's)."""
     for planners in list(_PLANNERS.values()):   # libraries compiled in the background since the last task

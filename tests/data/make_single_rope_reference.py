@@ -31,10 +31,10 @@ COLUMNS = ["transcription", "impulse_model", "x_m", "y_m", "z_m", "status", "n_w
 def rows(targets=TARGETS):
     base = load_config(ROOT / "configs" / "paper.toml")
     for transcription, impulse in CASES:
-        # no wall-time cap on a solve (IPOPT's max_wall_time, 5 s by default): on a loaded machine
-        # the long solves of the unreachable target hit it and stopped early, changing its iterations
+        # no time cap on a solve (ocp.max_cpu_time_s, 5 s by default): when it was IPOPT's wall
+        # clock, on a loaded machine the unreachable target's long solves hit it and stopped early
         cfg = dataclasses.replace(base, ocp=dataclasses.replace(
-            base.ocp, n_intervals=12, transcription=transcription, impulse_model=impulse, max_wall_time_s=1e6))
+            base.ocp, n_intervals=12, transcription=transcription, impulse_model=impulse, max_cpu_time_s=1e6))
         planner = make_planner(cfg)
         tr = planner.solver.tr
         for pf in targets:
