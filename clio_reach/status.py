@@ -15,9 +15,9 @@ verdict says why not:
   converged to plans that the replay does not confirm while the miss distance is within the
   tolerance;
 * ``timeout``       -- stopped by a clock, in whatever stage: the target's time limit
-  (``sweep.target_time_limit_s``, wall time), a solve's (``ocp.max_cpu_time_s``, CPU time), or a
-  task's budget in the sweep's dispatcher.  These depend on the machine (its load, for a wall
-  clock), so the verdict is never final: a resumed sweep plans the target again;
+  (``sweep.target_time_limit_s``), a solve's (``ocp.max_cpu_time_s``), both CPU time, or a task's
+  budget in the sweep's dispatcher (wall time).  These depend on the machine, so the verdict is
+  never final: a resumed sweep plans the target again;
 * ``error``         -- an exception or a dead worker (never final: a resumed sweep retries it);
 * ``excluded``      -- not admissible (behind the wall, above the anchor, inside an obstacle).
 
@@ -37,8 +37,8 @@ are read through :func:`from_legacy`: ``unverified`` -> ``solver_failed``; ``fai
 distance is finite and beyond the tolerance, ``solver_failed`` otherwise.
 
 Budgets in iterations, not seconds, decide every other verdict, so a target's verdict is a
-function of its config alone: the same on every machine, however busy.  The wall-clock limits
-are a safety net far above a normal solve (:func:`clio_reach.jump.pipeline.plan_target`).
+function of its config alone: the same on every machine, however busy.  The time limits (CPU
+time, and a worker's budget in wall time) are a safety net far above a normal solve (:func:`clio_reach.jump.pipeline.plan_target`).
 """
 
 from __future__ import annotations

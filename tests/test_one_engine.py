@@ -1,5 +1,5 @@
 """One engine (issues 31.1 and 34.1): `solve` plans a target as the sweep does and, warm-started
-from a dataset (`solve --results`), reproduces its verdicts; a wall clock that stops a target in
+from a dataset (`solve --results`), reproduces its verdicts; a clock that stops a target in
 any stage makes it a `timeout`, and a resume with the normal limits gives the verdicts of an
 unhurried sweep, row for row."""
 
@@ -98,7 +98,7 @@ class _Clock:
 
 
 @pytest.mark.parametrize("pf", [(0.754, 1.5, -14.0), (0.754, 2.0, -10.0)])
-def test_a_wall_clock_stop_in_any_stage_is_a_timeout(small, pf):
+def test_a_clock_stop_in_any_stage_is_a_timeout(small, pf):
     """The target's time limit reached after k clock readings, for every k: the verdict is the
     unhurried one or timeout, never another; a stop that cut nothing changes nothing."""
     d, cfg, _ = small
@@ -115,6 +115,28 @@ def test_a_wall_clock_stop_in_any_stage_is_a_timeout(small, pf):
         assert row["reason"].startswith("time limit: sweep.target_time_limit_s")
         assert k < 50
     assert TIMEOUT in seen
+
+
+def test_a_targets_time_limit_counts_cpu_time_not_the_wall_clock():
+    """The clock of a target's time limit (the default of every planning entry point) is CPU
+    time: a process that sleeps (as one does on a busy machine, waiting for a core) does not
+    move it; one that computes does.  No race: a sleep uses no CPU on any machine, and the
+    busy loop ends when the clock has moved, however long that takes."""
+    import inspect
+    import time
+
+    from clio_reach.jump import pipeline
+    from clio_reach.sweeps import chains
+
+    for fn in (pipeline.plan_target, pipeline.fill_target, chains.plan_target):
+        assert inspect.signature(fn).parameters["clock"].default is pipeline.cpu_seconds
+    t0 = pipeline.cpu_seconds()
+    time.sleep(0.3)
+    assert pipeline.cpu_seconds() - t0 < 0.2
+    t0, x = pipeline.cpu_seconds(), 0
+    while pipeline.cpu_seconds() - t0 < 0.05:
+        x += 1
+    assert x > 0
 
 
 def test_a_hurried_sweep_stores_timeouts_and_its_resume_is_the_unhurried_sweep(small):

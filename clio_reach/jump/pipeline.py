@@ -31,8 +31,8 @@ see the comments):
 
 A sweep adds only what a chain gives: the warm start (a
 :class:`~clio_reach.jump.warm_start.ChainState` and a seed plan).  Budgets in iterations decide
-every verdict; the clocks (``TargetRules.time_limit_s``, wall time; every solve's ``ocp.max_cpu_time_s``) are a
-safety net only: a target it stops in any stage is a ``timeout`` (retried on resume), never a
+every verdict; the clocks (``TargetRules.time_limit_s``, every solve's ``ocp.max_cpu_time_s``;
+both CPU time, which a busy machine does not bring nearer) are a safety net only: a target it stops in any stage is a ``timeout`` (retried on resume), never a
 verdict.  So is a target not reached after a stopped one on its chain (``ChainState.stopped``: its
 warm start depends on the machine's speed too); a resumed sweep plans the chain again.  Everything here takes plain settings (planners, :class:`TargetRules`), never a Config.
 """
@@ -40,6 +40,7 @@ warm start depends on the machine's speed too); a resumed sweep plans the chain 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -51,6 +52,15 @@ from .ocp import SCREEN_COST_SHARE
 from .planner import Plan, rank_plans
 from .solver import QUICK_MAX_ITER, Solution
 from .warm_start import LOW_LABEL, POLISH_LABEL, ChainState
+
+
+def cpu_seconds() -> float:
+    """The CPU time [s] this process and its ended children have used (user + system): the clock
+    of a target's time limit, which a busy machine does not move faster (a fatrop solve outside a
+    sweep runs in a forked child, :func:`clio_reach.jump.hard_limit.bounded`, counted once it has
+    ended)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
@@ -158,8 +168,9 @@ HARD_COLD_STARTS = ("wind_in",)
 @dataclass(frozen=True)
 class TargetRules:
     """What a target's planning may spend: ``retry_miss_m`` [m] (``sweep.retry_miss_m``: a
-    screened miss within it is worth the fine solves), ``time_limit_s`` [s of wall time]
-    (``sweep.target_time_limit_s``: a safety net, see the module docstring), and the
+    screened miss within it is worth the fine solves), ``time_limit_s`` [s of CPU time,
+    :func:`cpu_seconds`] (``sweep.target_time_limit_s``: a safety net, see the module docstring),
+    and the
     :class:`Strategy`."""
 
     retry_miss_m: float = 0.15
@@ -175,7 +186,7 @@ class TargetRules:
 class TargetOutcome:
     """What planning one target found.  ``target``: the given point [m] (a foot point with a foot
     offset); ``best``: the best plan (None: no hard-terminal solve was tried); ``miss_m`` [m]:
-    the best converged miss distance (inf: none); ``stopped``: why a wall clock stopped it ("":
+    the best converged miss distance (inf: none); ``stopped``: why a clock stopped it ("":
     it was not); ``bound_m`` [m]: the certified miss lower bound of a target never solved."""
 
     target: tuple
@@ -239,7 +250,7 @@ class _Run:
                                                0.0, self.iterations, self.attempts, label)
 
     def solve(self, planner, pvec, mode, start, **kw) -> Solution:
-        """One solve, counted; a solve that IPOPT's wall clock ended marks the target stopped."""
+        """One solve, counted; a solve that its CPU-time limit ended marks the target stopped."""
         w0, lx, lg = start
         s = planner.solver.solve(pvec, mode, np.asarray(w0, float),
                                  None if lx is None else np.asarray(lx, float),
@@ -256,7 +267,7 @@ class _Run:
         """Past the target's time limit: the caller stops here, and the target is stopped."""
         if self.clock() > self.deadline:
             if not self.stopped:
-                self.stopped = f"time limit: sweep.target_time_limit_s = {self.rules.time_limit_s:g} s reached"
+                self.stopped = f"time limit: sweep.target_time_limit_s = {self.rules.time_limit_s:g} s of CPU reached"
             return True
         return False
 
@@ -343,14 +354,14 @@ def _start(fine, q0, qf, mu, rules, clock) -> _Run:
 
 def plan_target(fine, screen, q0, qf, mu: float, warm: ChainState | None = None, seed=None,
                 rules: TargetRules = TargetRules(), label: str = "chain",
-                clock=time.perf_counter) -> TargetOutcome:
+                clock=cpu_seconds) -> TargetOutcome:
     """Plan the target ``qf`` [m] from the lift-off point ``q0`` [m] at friction coefficient
     ``mu`` (foot points with a foot offset: the OCP plans the centres of mass) with the fine and
     the screening planner (the same config, the screen on ``sweep.screen_intervals``); ``warm``:
     what a chain gives (``label`` names its starts), ``seed``: the target's own plan at the
-    nearest mu done, (w, lam_x, lam_g).  ``clock``: seconds, for the time limit.  See the module
-    docstring."""
-    t0 = clock()
+    nearest mu done, (w, lam_x, lam_g).  ``clock``: seconds, for the time limit (the outcome's
+    ``elapsed_s`` is wall time).  See the module docstring."""
+    t0 = time.perf_counter()
     warm = warm or ChainState()
     tol = fine.checks.verify_tol_m
     q0, qf = np.asarray(q0, float), np.asarray(qf, float)
@@ -359,7 +370,7 @@ def plan_target(fine, screen, q0, qf, mu: float, warm: ChainState | None = None,
     b = beyond_envelope_m(fine, p0, pf, rules.strategy)
     if b is not None:
         return TargetOutcome(target, verdict(False, False, b, tol), miss_m=b, miss_source="bound",
-                             bound_m=b, elapsed_s=clock() - t0)
+                             bound_m=b, elapsed_s=time.perf_counter() - t0)
     run = _start(fine, q0, qf, mu, rules, clock)
     if warm.stopped:   # its start depends on a stopped target's: so does any verdict but reachable
         run.stopped = "time limit: a target before it on its chain was stopped (or lost)"
@@ -571,19 +582,19 @@ def _outcome(run: _Run, target, best, screen_label, miss, screen_sol, t0, miss_s
         run.keep_fallback(planner, sol, "last", mode)
     return TargetOutcome(target, verdict(verified, bool(run.stopped), miss, checks.verify_tol_m),
                          best, miss, miss_source, plan_source, screen_sol, screen_label, run.attempts,
-                         run.iterations, run.clock() - t0, "" if verified else run.stopped,
+                         run.iterations, time.perf_counter() - t0, "" if verified else run.stopped,
                          screen_hit=miss <= checks.miss_tol_m if screen_sol is not None else verified,
                          fallback=run.fallback)
 
 
 def fill_target(fine, q0, qf, mu: float, neighbours, rules: TargetRules = TargetRules(),
-                clock=time.perf_counter) -> TargetOutcome | None:
+                clock=cpu_seconds) -> TargetOutcome | None:
     """Re-plan the target ``qf`` [m] from its reachable neighbours' plans (``neighbours``:
     [(label, (w, lam_x, lam_g))], in order) until one verifies: the sweep's hole filling, the
     refinement's second chance and ``solve --results``'s.  None: proven out of reach (nothing
-    to fill).  The outcome is reachable, a timeout (stopped by a wall clock), or, neither,
-    ``solver_failed`` (the caller keeps the verdict it had)."""
-    t0 = clock()
+    to fill).  The outcome is reachable, a timeout (stopped by a clock), or, neither,
+    ``solver_failed`` (the caller keeps the verdict it had).  ``clock``: as :func:`plan_target`'s."""
+    t0 = time.perf_counter()
     q0, qf = np.asarray(q0, float), np.asarray(qf, float)
     if beyond_envelope_m(fine, fine.centre_of_mass(q0), fine.centre_of_mass(qf), rules.strategy) is not None:
         return None

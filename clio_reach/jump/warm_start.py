@@ -49,7 +49,7 @@ class ChainState:
     screen_at: tuple | None = None        # the target [m] of ``screen``
     screen_prev_w: np.ndarray | None = None  # the primal of the screen before it, for
     screen_prev_at: tuple | None = None      # the target screen_prev_at
-    stopped: bool = False   # a wall clock stopped (or a crash lost) a target before on the chain: what
+    stopped: bool = False   # a clock stopped (or a crash lost) a target before on the chain: what
     #                         follows depends on the machine's speed (pipeline.plan_target: timeout)
     stalled: int = 0        # how many plans in a row, up to ``sol``, came from a step that fatrop
     #                         did not converge (IPOPT's polish finished it) or from the low-barrier

@@ -49,8 +49,8 @@ import numpy as np
 
 from .. import __version__
 from ..config import Config, load_config_text, make_planner
-from ..jump.pipeline import (GRAPH_HARD_COLD_BAND_M, Strategy, TargetOutcome, TargetRules, fill_target,
-                             plan_target as plan_one)
+from ..jump.pipeline import (GRAPH_HARD_COLD_BAND_M, Strategy, TargetOutcome, TargetRules, cpu_seconds,
+                             fill_target, plan_target as plan_one)
 from ..jump.planner import Plan
 from ..jump.warm_start import ChainState
 from ..status import ERROR, SOLVER_FAILED, UNREACHABLE
@@ -115,17 +115,17 @@ class TargetResult:
 
 def plan_target(cfg: Config, fine, screen, p0, pf, mu, state: ChainState | None = None,
                 seed_sol=None, neighbour_label="chain", rules: TargetRules | None = None,
-                clock=time.perf_counter) -> TargetResult:
+                clock=cpu_seconds) -> TargetResult:
     """The row of one target of a sweep, planned by :func:`clio_reach.jump.pipeline.plan_target`
     from the chain's ``state`` and ``seed_sol`` (see the module docstring); ``rules``: default
     :func:`target_rules`.  Never raises."""
-    t_start = clock()
+    t_start = time.perf_counter()
     try:
         out = plan_one(fine, screen, p0, pf, mu, state, seed_sol, rules or target_rules(cfg),
                        neighbour_label, clock)
     except Exception as exc:  # one bad target never stops the sweep
         row = _base_row(cfg, p0, pf, mu)
-        row.update(status=ERROR, reason=f"{type(exc).__name__}: {exc}"[:300], solve_time_s=clock() - t_start)
+        row.update(status=ERROR, reason=f"{type(exc).__name__}: {exc}"[:300], solve_time_s=time.perf_counter() - t_start)
         return TargetResult(row, TargetOutcome(tuple(float(c) for c in pf), ERROR))
     return TargetResult(outcome_row(cfg, p0, pf, mu, out), out)
 
@@ -240,7 +240,7 @@ def fill_holes(cfg_text: str, cfg_name: str, mu: float, holes, ipopt_only: bool 
 
     holes: [(target, [(neighbour label, (w, lam_x, lam_g)), ...])]; ``ipopt_only``: see
     :func:`_planners`; ``p0_m``: as :func:`run_chain`'s.  Returns [(row or None, sol)]: a reachable row and its plan, a ``timeout``
-    row (a wall clock stopped the attempts: planned again on resume) and None, or (None, None)
+    row (a clock stopped the attempts: planned again on resume) and None, or (None, None)
     (the target keeps the row it has)."""
     cfg, fine, _ = _planners(cfg_text, cfg_name, ipopt_only)
     q0 = np.asarray(cfg.p0_m if p0_m is None else p0_m, float)

@@ -49,8 +49,9 @@ Faults
   the tasks in flight fail as in any crash (:meth:`~clio_reach.sweeps.workers._LokyPool.wait`).
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
 * **Time limit**, per target: a task of n targets has ``budget = n * (sweep.target_time_limit_s +
-  ocp.max_cpu_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds (:func:`budget`).
-  ``plan_target`` stops between solves at its per-target deadline, but a solve hanging in native
+  ocp.max_cpu_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds of wall time (:func:`budget`).
+  ``plan_target`` stops between solves at its per-target deadline (CPU time, which a busy machine
+  does not bring nearer; the budget is wall time, which it does), but a solve hanging in native
   code never returns: the worker therefore arms a hard deadline at the budget
   (:func:`~clio_reach.sweeps.workers.run_task`), and the client stops a task still in flight
   ``WATCHDOG_GRACE_S`` later (loky: kills the pool; Dask: cancels the future).  A target stopped

@@ -248,7 +248,7 @@ class _MuRefinement:
             held, run.held = run.held, None
             self.rep.replanned_now += 1
             self.rep.replanned_reached += sol is not None
-            # reachable, or a timeout (a wall clock stopped it), else the chain step's verdict
+            # reachable, or a timeout (a clock stopped it), else the chain step's verdict
             return self.settle(run, task.payload[0][0], *((row, sol) if row is not None else held))
         (row, sol), = result[0]
         lo_sol = task.state.sol if task.state is not None else None
