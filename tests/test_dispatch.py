@@ -274,3 +274,31 @@ def test_the_suspects_of_a_worker_death_by_the_fatrop_solve_limit_are_the_tasks_
     assert [c[0] for c in suspects(running, [vt, 70], limit, 104.0)] == [old, young]
     assert [c[0] for c in suspects(running, [], limit, 104.0)] == [old, young]
     assert [c[0] for c in suspects(running, [vt], limit, 102.0)] == [old, young]  # none old enough
+
+
+def test_a_worker_that_gets_ctrl_c_while_it_starts_lives_on_and_prints_no_traceback(setup, capfd):
+    """A Ctrl-C reaches the whole process group; one that lands while a worker is still starting
+    (importing, before its initializer ignores SIGINT) ended it with a KeyboardInterrupt traceback
+    on the terminal (seen in the graph's Ctrl-C test on a busy machine).  A pool starts its
+    workers with SIGINT blocked: the signal sent to a worker the moment it exists stays pending
+    and is discarded, the worker plans its task, and nothing is printed.  (Before, this failed
+    whenever the signal landed before the worker's initializer, which is almost always.)"""
+    import os
+    import signal
+
+    from clio_reach.sweeps.dispatch import Workers
+    from clio_reach.sweeps.workers import _LokyPool
+
+    cfg, _, targets = setup
+    pool = _LokyPool(1, private=True)
+    try:
+        future = pool.submit(*Workers(pool, cfg).args(Task("chain", [targets[0]], [None]), 0.7))
+        pids = list(pool._ex._processes)   # the worker just started (loky's table of its workers)
+        assert pids
+        for pid in pids:
+            os.kill(pid, signal.SIGINT)
+        (row, _), = future.result(timeout=300)[0]
+        assert row["y_m"] == 0.0
+    finally:
+        pool.close()
+    assert "KeyboardInterrupt" not in capfd.readouterr().err

@@ -321,11 +321,12 @@ class _LokyPool:
 
         kwargs = dict(max_workers=self.jobs, timeout=IDLE_WORKER_TIMEOUT_S, initializer=worker_init,
                       initargs=(os.getpid(),), env=self._env)
-        if not self.private:
-            self._ex = get_reusable_executor(**kwargs)
-        elif self._ex is None or _ended(self._ex):   # a new one after a crash or a stop, as loky's own
-            self._ex = ProcessPoolExecutor(**kwargs)
-        return self._ex.submit(run_task, *args)
+        with _sigint_blocked():   # a submit may start workers (and loky's manager thread, which starts others)
+            if not self.private:
+                self._ex = get_reusable_executor(**kwargs)
+            elif self._ex is None or _ended(self._ex):   # a new one after a crash or a stop, as loky's own
+                self._ex = ProcessPoolExecutor(**kwargs)
+            return self._ex.submit(run_task, *args)
 
     def halt(self) -> None:
         self._halted = True
@@ -459,6 +460,26 @@ class _DaskPool:
 
     def stop(self, futures):
         self.client.cancel(list(futures))
+
+
+@contextlib.contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread for the block.  A process started here inherits the mask (so
+    does a thread started here, and what it starts): a Ctrl-C of the process group that lands
+    while a new worker is still importing, before :func:`worker_init` ignores SIGINT, stays
+    pending in it and is then discarded, instead of ending it with a traceback on the terminal
+    (loky's resource tracker is started so too).  This thread gets a Ctrl-C of the block once it
+    ends.  The standard library's resource tracker is made to run first: loky's spawn asks for
+    it, and its first start unblocks SIGINT in the calling thread whatever the mask was before
+    (``multiprocessing.resource_tracker.ensure_running``, Python 3.11)."""
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _ended(ex) -> bool:
