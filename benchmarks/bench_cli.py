@@ -184,6 +184,7 @@ def main():
         os.environ["CLIO_REACH_CACHE"] = empty   # the phases of an interpreted first solve
         bench_phases(args.repeats)
         bench_importtime()
+        _wait_compiles(Path(empty))   # the compiles these first solves left write into it
 
 
 if __name__ == "__main__":
