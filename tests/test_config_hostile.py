@@ -94,11 +94,12 @@ def test_meaningless_physical_and_time_values_are_refused(tmp_path, key, value, 
     assert not (tmp_path / "out").exists()
 
 
-def test_the_solve_time_limit_is_cpu_time_and_its_former_name_is_read(tmp_path):
+def test_the_solve_time_limit_is_cpu_time_and_its_former_name_is_read(tmp_path, monkeypatch):
     """ocp.max_cpu_time_s is IPOPT's max_cpu_time (not its wall-clock limit: a busy machine does
     not bring a solve nearer to it); its former name ocp.max_wall_time_s (configs and stored
     datasets written before) is read as it, with the same result hash; both at once: exit 2."""
     from clio_reach.config import make_planner
+    from clio_reach.jump import hard_limit
 
     new = load_config_text(GOOD + "[ocp]\nmax_cpu_time_s = 2.5\n", "new")
     old = load_config_text(GOOD + "[ocp]\nmax_wall_time_s = 2.5\n", "old")
@@ -106,6 +107,11 @@ def test_the_solve_time_limit_is_cpu_time_and_its_former_name_is_read(tmp_path):
     assert new.result_hash() == old.result_hash() == load_config_text(GOOD, "default").result_hash()
     opts = make_planner(old).solver._ipopt_options(warm=False)
     assert opts["ipopt.max_cpu_time"] == 2.5 and not any("wall" in k for k in opts)
+    # a process that plans in several threads at once (a Dask worker's): IPOPT's CPU time is
+    # the process's, so the limit is its wall clock there
+    monkeypatch.setattr(hard_limit, "_shared", True)
+    opts = make_planner(old).solver._ipopt_options(warm=False)
+    assert opts["ipopt.max_wall_time"] == 2.5 and not any("cpu" in k for k in opts)
     cfg = tmp_path / "both.toml"
     cfg.write_text(GOOD + "[ocp]\nmax_cpu_time_s = 2.5\nmax_wall_time_s = 3.0\n")
     _one_line_exit_2(["sweep", "--config", str(cfg), "--out", str(tmp_path / "out")],

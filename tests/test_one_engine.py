@@ -118,25 +118,37 @@ def test_a_clock_stop_in_any_stage_is_a_timeout(small, pf):
 
 
 def test_a_targets_time_limit_counts_cpu_time_not_the_wall_clock():
-    """The clock of a target's time limit (the default of every planning entry point) is CPU
-    time: a process that sleeps (as one does on a busy machine, waiting for a core) does not
-    move it; one that computes does.  No race: a sleep uses no CPU on any machine, and the
-    busy loop ends when the clock has moved, however long that takes."""
+    """The clock of a target's time limit (the default of every planning entry point) is this
+    thread's CPU time and that of the forked children its fatrop solves ran in: a thread that
+    sleeps (as one does on a busy machine, waiting for a core) does not move it, nor does another
+    thread's work (a Dask worker's other tasks); a bounded child's does.  No race: a sleep uses no
+    CPU on any machine, and each busy loop ends when its own clock has moved, however long that
+    takes."""
     import inspect
+    import threading
     import time
 
-    from clio_reach.jump import pipeline
+    from clio_reach.jump import hard_limit, pipeline
     from clio_reach.sweeps import chains
 
     for fn in (pipeline.plan_target, pipeline.fill_target, chains.plan_target):
         assert inspect.signature(fn).parameters["clock"].default is pipeline.cpu_seconds
+
+    def spin(seconds):
+        t0 = time.thread_time()
+        while time.thread_time() - t0 < seconds:
+            pass
+        return seconds
+
     t0 = pipeline.cpu_seconds()
+    other = threading.Thread(target=spin, args=(0.3,))
+    other.start()
     time.sleep(0.3)
+    other.join()
     assert pipeline.cpu_seconds() - t0 < 0.2
-    t0, x = pipeline.cpu_seconds(), 0
-    while pipeline.cpu_seconds() - t0 < 0.05:
-        x += 1
-    assert x > 0
+    t0 = pipeline.cpu_seconds()
+    assert hard_limit.bounded(lambda: spin(0.1), 10.0) == 0.1   # in a forked child (not armed)
+    assert pipeline.cpu_seconds() - t0 >= 0.09
 
 
 def test_a_hurried_sweep_stores_timeouts_and_its_resume_is_the_unhurried_sweep(small):

@@ -37,11 +37,38 @@ import faulthandler
 import os
 import pickle
 import signal
+import threading
 
 _armed = False        # a task deadline is armed in this process
 _cpu_limits = False   # and SIGVTALRM ends it (its default action), so solves get their limit
 _devnull = None       # faulthandler writes its traceback here (kept open)
 _hang_next = False    # fault injection (tests): the next native solve hangs
+_shared = False       # this process plans in several threads at once (share_process)
+_child_cpu = threading.local()   # .s: CPU time [s] of this thread's ended bounded() children
+
+
+def share_process() -> None:
+    """Mark this process as one that plans in several threads at once (a Dask worker with more
+    than one thread): its CPU time is then not one solve's, so IPOPT's limit of the solvers built
+    from now on is its wall clock (:meth:`clio_reach.jump.solver.JumpSolver._ipopt_options`)."""
+    global _shared
+    _shared = True
+
+
+def shared_process() -> bool:
+    return _shared
+
+
+def children_cpu_s() -> float:
+    """The CPU time [s] of the forked children that :func:`bounded` ran for this thread and that
+    have ended (fatrop's solves outside a sweep's worker)."""
+    return getattr(_child_cpu, "s", 0.0)
+
+
+def _reap(pid: int) -> None:
+    """Wait for the child ``pid`` and add its CPU time to this thread's :func:`children_cpu_s`."""
+    _, _, ru = os.wait4(pid, 0)
+    _child_cpu.s = children_cpu_s() + ru.ru_utime + ru.ru_stime
 
 
 def arm(budget_s: float) -> None:
@@ -130,11 +157,11 @@ def bounded(fn, limit_s: float):
     try:
         with os.fdopen(read_fd, "rb") as f:
             data = f.read()
-        os.waitpid(pid, 0)
+        _reap(pid)
     except BaseException:
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
+            _reap(pid)
         raise
     try:
         ok, value = pickle.loads(data)

@@ -40,7 +40,6 @@ warm start depends on the machine's speed too); a resumed sweep plans the chain 
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass
 
@@ -48,6 +47,7 @@ import numpy as np
 
 from ..physics import reach_bound
 from ..status import clock_stopped, verdict
+from . import hard_limit
 from .ocp import SCREEN_COST_SHARE
 from .planner import Plan, rank_plans
 from .solver import QUICK_MAX_ITER, Solution
@@ -55,12 +55,11 @@ from .warm_start import LOW_LABEL, POLISH_LABEL, ChainState
 
 
 def cpu_seconds() -> float:
-    """The CPU time [s] this process and its ended children have used (user + system): the clock
-    of a target's time limit, which a busy machine does not move faster (a fatrop solve outside a
-    sweep runs in a forked child, :func:`clio_reach.jump.hard_limit.bounded`, counted once it has
-    ended)."""
-    t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
+    """The CPU time [s] this thread has used, with the forked children it ran its fatrop solves in
+    outside a sweep's worker (:func:`clio_reach.jump.hard_limit.children_cpu_s`): the clock of a
+    target's time limit, which a busy machine does not move faster, nor other threads of the
+    process (a Dask worker's, a notebook's)."""
+    return time.thread_time() + hard_limit.children_cpu_s()
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and

@@ -135,8 +135,11 @@ class JumpSolver:
         s = self.settings
         opts = {
             "ipopt.max_iter": int(min(s.max_iter, max_iter or s.max_iter)),
-            # CPU time, not wall time: a busy machine does not bring a solve nearer to its limit
-            "ipopt.max_cpu_time": float(s.max_cpu_time_s),
+            # CPU time, not wall time: a busy machine does not bring a solve nearer to its limit;
+            # but IPOPT's is the process's, so a process planning in several threads gets the wall
+            # clock (hard_limit.share_process)
+            ("ipopt.max_wall_time" if hard_limit.shared_process() else "ipopt.max_cpu_time"):
+                float(s.max_cpu_time_s),
             "ipopt.tol": float(s.tol),
             "ipopt.print_level": 5 if s.verbose else 0,
             "ipopt.sb": "yes",

@@ -103,7 +103,9 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
         for planner in planners[1:]:
             planner.solver.load_new_libraries()
     armed = False
-    if budget_s and _own_process():
+    if not _own_process():
+        hard_limit.share_process()   # before this process builds its solvers: IPOPT's limit
+    elif budget_s:
         hard_limit.arm(float(budget_s))
         armed = True
     try:
