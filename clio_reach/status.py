@@ -38,7 +38,8 @@ distance is finite and beyond the tolerance, ``solver_failed`` otherwise.
 
 Budgets in iterations, not seconds, decide every other verdict, so a target's verdict is a
 function of its config alone: the same on every machine, however busy.  The time limits (CPU
-time, and a worker's budget in wall time) are a safety net far above a normal solve (:func:`clio_reach.jump.pipeline.plan_target`).
+time, and a worker's budget in wall time) are a safety net far above a normal solve
+(:func:`clio_reach.jump.pipeline.plan_target`).
 """
 
 from __future__ import annotations

@@ -32,8 +32,8 @@ see the comments):
 A sweep adds only what a chain gives: the warm start (a
 :class:`~clio_reach.jump.warm_start.ChainState` and a seed plan).  Budgets in iterations decide
 every verdict; the clocks (``TargetRules.time_limit_s``, every solve's ``ocp.max_cpu_time_s``;
-both CPU time, which a busy machine does not bring nearer) are a safety net only: a target it stops in any stage is a ``timeout`` (retried on resume), never a
-verdict.  So is a target not reached after a stopped one on its chain (``ChainState.stopped``: its
+both CPU time, which a busy machine does not bring nearer) are a safety net only: a target they
+stop in any stage is a ``timeout`` (retried on resume), never a verdict.  So is a target not reached after a stopped one on its chain (``ChainState.stopped``: its
 warm start depends on the machine's speed too); a resumed sweep plans the chain again.  Everything here takes plain settings (planners, :class:`TargetRules`), never a Config.
 """
 
@@ -60,6 +60,7 @@ def cpu_seconds() -> float:
     target's time limit, which a busy machine does not move faster, nor other threads of the
     process (a Dask worker's, a notebook's)."""
     return time.thread_time() + hard_limit.children_cpu_s()
+
 
 SCREEN_STARTS = 2   # successful screening solves tried before a target is called out of reach
 PREDICTED_MAX_ITER = 40  # cap of the quick start from the chain's extrapolated plan, and
@@ -169,8 +170,7 @@ class TargetRules:
     """What a target's planning may spend: ``retry_miss_m`` [m] (``sweep.retry_miss_m``: a
     screened miss within it is worth the fine solves), ``time_limit_s`` [s of CPU time,
     :func:`cpu_seconds`] (``sweep.target_time_limit_s``: a safety net, see the module docstring),
-    and the
-    :class:`Strategy`."""
+    and the :class:`Strategy`."""
 
     retry_miss_m: float = 0.15
     time_limit_s: float = 30.0

@@ -369,7 +369,7 @@ class JumpSolver:
             return res, {k: stats[k] for k in keys if k in stats}
 
         # libfatrop has no time limit and can cycle for ever: the solve gets ocp.max_cpu_time_s
-        # of CPU (IPOPT's wall limit), in a sweep's worker (past it the worker ends, and the task
+        # of CPU (as IPOPT does), in a sweep's worker (past it the worker ends, and the task
         # is re-run with IPOPT) and in any other process (in a child: hard_limit.bounded)
         out = hard_limit.bounded(run, self.settings.max_cpu_time_s)
         if out is None:

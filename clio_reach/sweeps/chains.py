@@ -125,7 +125,8 @@ def plan_target(cfg: Config, fine, screen, p0, pf, mu, state: ChainState | None 
                        neighbour_label, clock)
     except Exception as exc:  # one bad target never stops the sweep
         row = _base_row(cfg, p0, pf, mu)
-        row.update(status=ERROR, reason=f"{type(exc).__name__}: {exc}"[:300], solve_time_s=time.perf_counter() - t_start)
+        row.update(status=ERROR, reason=f"{type(exc).__name__}: {exc}"[:300],
+                   solve_time_s=time.perf_counter() - t_start)
         return TargetResult(row, TargetOutcome(tuple(float(c) for c in pf), ERROR))
     return TargetResult(outcome_row(cfg, p0, pf, mu, out), out)
 

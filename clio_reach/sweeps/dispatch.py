@@ -31,15 +31,15 @@ Faults
   (:func:`suspects`): all of them, except after a death by SIGVTALRM alone, fatrop's solve limit
   (a fatrop solve that used more than ``ocp.max_cpu_time_s`` of CPU time ends its worker,
   :mod:`clio_reach.jump.hard_limit`), which a task handed over less than ``ocp.max_cpu_time_s``
-  / the number of CPUs ago cannot have reached.  The others are re-run as they were: their rows do not depend on
-  which task they happened to run beside (a busy machine's timing).  A lone suspect is the
-  cause: it is re-run alone (nothing else in flight, so a second death is attributed to it too),
-  with IPOPT for every solve whatever ``[ocp] solver`` says, since fatrop's native loop is the one
-  known to hang and IPOPT is the reference solver, so the re-run gives the target its verdict.
-  Several suspects are each re-run alone as they were, and the one that ends its worker alone is
-  the cause.  A task that was the cause of ``MAX_INCIDENTS`` deaths is given up
-  (``on_lost(task, "error", reason)``: a chain's target is
-  stored as ``error`` with the reason and the chain goes on from the state before it; a hole
+  / the number of CPUs ago cannot have reached.  The others are re-run as they were: their rows
+  do not depend on which task they happened to run beside (a busy machine's timing).  A lone
+  suspect is the cause: it is re-run alone (nothing else in flight, so a second death is
+  attributed to it too), with IPOPT for every solve whatever ``[ocp] solver`` says, since
+  fatrop's native loop is the one known to hang and IPOPT is the reference solver, so the re-run
+  gives the target its verdict.  Several suspects are each re-run alone as they were, and the one
+  that ends its worker alone is the cause.  A task that was the cause of ``MAX_INCIDENTS`` deaths
+  is given up (``on_lost(task, "error", reason)``: a chain's target is stored as ``error`` with
+  the reason and the chain goes on from the state before it; a hole
   keeps its row; a sweep's chain task of several targets plans them again one per task, so that
   only the target that fails alone is lost).  The run goes on.  A worker killed while it writes
   its result (half a message in loky's result pipe, its write lock held) is one that loky's

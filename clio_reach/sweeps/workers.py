@@ -104,7 +104,7 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
             planner.solver.load_new_libraries()
     armed = False
     if not _own_process():
-        hard_limit.share_process()   # before this process builds its solvers: IPOPT's limit
+        hard_limit.share_process()   # IPOPT's wall clock for the solvers it builds (not one solve's CPU)
     elif budget_s:
         hard_limit.arm(float(budget_s))
         armed = True
