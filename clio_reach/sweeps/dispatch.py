@@ -131,9 +131,13 @@ def _time_limit_reason(cfg: Config, task: Task) -> str:
             "it was stopped")
 
 
+#: where loky's crash message lists the dead workers' exit codes, e.g. "{SIGVTALRM(-26)}"
+_EXIT_CODES_RE = re.compile(r"exit codes of the workers are \{([^}]*)\}")
+
+
 def _crash_detail(exc) -> str:
-    m = re.search(r"exit codes of the workers are (\{[^}]*\})", str(exc))
-    return f"{type(exc).__name__}, exit codes {m.group(1)}" if m else type(exc).__name__
+    m = _EXIT_CODES_RE.search(str(exc))
+    return f"{type(exc).__name__}, exit codes {{{m.group(1)}}}" if m else type(exc).__name__
 
 
 # --- the workers of one run, and the rows it keeps ---------------------------------------------------
@@ -387,7 +391,7 @@ def _failed(pool, future) -> bool:
 
 def _exit_codes(exc) -> list:
     """The exit codes loky reports for the workers a crash ``exc`` ended ([] if it does not say)."""
-    m = re.search(r"exit codes of the workers are \{([^}]*)\}", str(exc))
+    m = _EXIT_CODES_RE.search(str(exc))
     return [int(c) for c in re.findall(r"\((-?\d+)\)", m.group(1))] if m else []
 
 
