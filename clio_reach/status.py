@@ -15,9 +15,10 @@ verdict says why not:
   converged to plans that the replay does not confirm while the miss distance is within the
   tolerance;
 * ``timeout``       -- stopped by a clock, in whatever stage: the target's time limit
-  (``sweep.target_time_limit_s``), a solve's (``ocp.max_cpu_time_s``), both CPU time, or a task's
-  budget in the sweep's dispatcher (wall time).  These depend on the machine, so the verdict is
-  never final: a resumed sweep plans the target again;
+  (``sweep.target_time_limit_s``), a solve's (``ocp.max_cpu_time_s``), a task's budget in the
+  sweep's dispatcher, all CPU time, or that task's wall-time deadline (three budgets, against a
+  hang that sleeps).  These depend on the machine, so the verdict is never final: a resumed
+  sweep plans the target again;
 * ``error``         -- an exception or a dead worker (never final: a resumed sweep retries it);
 * ``excluded``      -- not admissible (behind the wall, above the anchor, inside an obstacle).
 
@@ -38,7 +39,8 @@ distance is finite and beyond the tolerance, ``solver_failed`` otherwise.
 
 Budgets in iterations, not seconds, decide every other verdict, so a target's verdict is a
 function of its config alone: the same on every machine, however busy.  The time limits (CPU
-time, and a worker's budget in wall time) are a safety net far above a normal solve
+time, and a task's wall-time deadline three times its CPU budget) are a safety net far above a
+normal solve
 (:func:`clio_reach.jump.pipeline.plan_target`).
 """
 

@@ -254,26 +254,31 @@ def test_a_task_running_beside_the_one_whose_fatrop_solve_ended_the_worker_is_re
     assert got[(0.5, -14.0)]["status"] == clean[(0.5, -14.0)]["status"]
 
 
-def test_the_suspects_of_a_worker_death_by_the_fatrop_solve_limit_are_the_tasks_old_enough():
-    """After a death by SIGVTALRM alone (the solve limit), a task handed over less than the
-    limit / the number of CPUs ago cannot have used the limit's CPU time: it is not a suspect;
-    after any other death (or when no task is old enough) every running task is."""
+def test_the_suspects_of_a_worker_death_by_a_cpu_limit_are_the_tasks_old_enough(setup):
+    """After a death by SIGVTALRM alone (a fatrop solve's limit) or SIGPROF alone (a task's CPU
+    budget), a task handed over less than that limit / the number of CPUs ago cannot have used
+    the limit's CPU time: it is not a suspect; after any other death (or when no task is old
+    enough) every running task is."""
     import os
     import signal
 
-    from clio_reach.sweeps.dispatch import suspects
+    from clio_reach.sweeps.dispatch import budget, cpu_limit, suspects
 
-    limit = 3.0 * (os.cpu_count() or 1)
+    cfg = setup[0]
+    cpus = os.cpu_count() or 1
     old, young = Task("chain", [0]), Task("chain", [1])
+    vt, prof = -signal.SIGVTALRM, -signal.SIGPROF
+    assert cpu_limit([vt], cfg)(old) == cfg.ocp.max_cpu_time_s
+    assert cpu_limit([prof, prof], cfg)(old) == budget(cfg, 1)
+    for codes in ([vt, prof], [-signal.SIGSEGV], [vt, 70], []):
+        assert cpu_limit(codes, cfg) is None
+    limit = lambda task: 3.0 * cpus  # noqa: E731
     old.submitted_s, young.submitted_s = 100.0, 102.5
     running = [(old, 100.1, None), (young, 102.6, None)]
-    vt = -signal.SIGVTALRM
-    assert [c[0] for c in suspects(running, [vt], limit, 104.0)] == [old]
-    assert [c[0] for c in suspects(running, [vt], limit, 105.5)] == [old, young]
-    assert [c[0] for c in suspects(running, [-signal.SIGSEGV], limit, 104.0)] == [old, young]
-    assert [c[0] for c in suspects(running, [vt, 70], limit, 104.0)] == [old, young]
-    assert [c[0] for c in suspects(running, [], limit, 104.0)] == [old, young]
-    assert [c[0] for c in suspects(running, [vt], limit, 102.0)] == [old, young]  # none old enough
+    assert [c[0] for c in suspects(running, limit, 104.0)] == [old]
+    assert [c[0] for c in suspects(running, limit, 105.5)] == [old, young]
+    assert [c[0] for c in suspects(running, None, 104.0)] == [old, young]
+    assert [c[0] for c in suspects(running, limit, 102.0)] == [old, young]  # none old enough
 
 
 def test_a_worker_that_gets_ctrl_c_while_it_starts_lives_on_and_prints_no_traceback(setup, capfd):

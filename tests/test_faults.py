@@ -417,9 +417,10 @@ def _hang_config(path):
 
 def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_path, monkeypatch):
     """hang: the worker sleeps for ever in any task holding (0.754, 0.5, -14) (as a solve hung
-    in native code would); its own hard deadline ends it at the target's budget; that target
-    alone is stored as 'timeout' with the time limit as reason, the target before it in its chain
-    keeps its row, and the sweep goes on.
+    in native code would); its own wall-time deadline ends it (here one budget after the task
+    started: STALL_FACTOR = 1, so that the test does not wait three); that target alone is stored
+    as 'timeout' with the time limit as reason, the target before it in its chain keeps its row,
+    and the sweep goes on.
 
     No race with the wall clock: the budgets are the shipped ones (14.5 s per target with these
     limits), which a healthy target of this config (< 1 s, workers' start-up included) cannot
@@ -427,6 +428,7 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
     watchdog (counted from submission, a slow worker start-up included) waits 60 s more, so the
     worker always ends itself first."""
     monkeypatch.setattr(dispatch, "WATCHDOG_GRACE_S", 60.0)
+    monkeypatch.setattr(dispatch, "STALL_FACTOR", 1.0)
     cfg = _hang_config(tmp_path / "hang.toml")
     clean = load_config(cfg)
     run_sweep(clean, tmp_path / "clean", jobs=2, progress=False)
@@ -441,11 +443,55 @@ def test_a_hanging_solve_is_stopped_at_the_time_limit_and_stored_as_timeout(tmp_
     bad = a.loc[(0.7, 0.754, 0.5, -14.0)]
     assert bad["status"] == "timeout" and bad["reason"].startswith("time limit")
     assert "sweep.target_time_limit_s = 6 s" in bad["reason"]
-    assert f"this target within {budget:.3g} s" in bad["reason"]
+    assert f"this target within {budget:.3g} s of wall time (1 times its budget of {budget:.3g} s of CPU time)" \
+        in bad["reason"]
     ref = load_results(tmp_path / "clean")
     other = (got["z_m"] == -18.0) | (got["y_m"] == 0.0)
     assert_same_rows(got[other], ref[(ref["z_m"] == -18.0) | (ref["y_m"] == 0.0)])
     assert list(a.index) == list(keyed(ref).index)
+
+
+def test_a_task_spinning_outside_any_solve_is_stopped_at_its_cpu_budget_and_stored_as_timeout(tmp_path, monkeypatch):
+    """spin: the worker loops for ever at full CPU in any task holding (0.754, 0.5, -14), outside
+    any solve (so no solve limit sees it); the task's budget of CPU time (14.5 s a target with
+    these limits) ends it by SIGPROF, and that target alone is stored as 'timeout' with the
+    budget in CPU time as the reason; every other target keeps the row of the sweep without the
+    fault.
+
+    No race with the wall clock: the budget is CPU time, which a busy machine does not bring
+    nearer (a healthy target of this config takes < 1 s of it); the wall-time deadline and the
+    client's watchdog are 20 budgets away, which the spinning task reaches only on a machine
+    20 times slower than this one."""
+    monkeypatch.setattr(dispatch, "STALL_FACTOR", 20.0)
+    cfg = _hang_config(tmp_path / "spin.toml")
+    run_sweep(load_config(cfg), tmp_path / "clean", jobs=2, progress=False)
+    rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "spin@any:0.754,0.5,-14")
+    r = rep.per_mu[0]
+    assert r.timeouts == 2 and r.targets_lost == 1  # its chain's task, then its hole-filling task
+    budget = dispatch.budget(load_config(cfg), 1)
+    bad = keyed(got).loc[(0.7, 0.754, 0.5, -14.0)]
+    assert bad["status"] == "timeout"
+    assert bad["reason"].startswith(f"time limit: the worker did not finish this target within {budget:.3g} s "
+                                    "of CPU time (")
+    ref = load_results(tmp_path / "clean")
+    other = (got["z_m"] == -18.0) | (got["y_m"] == 0.0)
+    assert_same_rows(got[other], ref[(ref["z_m"] == -18.0) | (ref["y_m"] == 0.0)])
+
+
+def test_a_task_slower_in_wall_time_than_its_cpu_budget_keeps_its_verdict(tmp_path, monkeypatch):
+    """slow: the task holding (0.754, 0.5, -14) first sleeps 1.5 times its budget (as it would
+    take on a machine that much busier: wall time passes, CPU time does not), then plans its
+    targets: every row equals the sweep's without the fault, no timeout.  Before the budget
+    was CPU time, the worker's deadline (wall time) ended it and its target was a 'timeout'.
+
+    No race with the wall clock: the task's wall-time deadline is 3 budgets (43.5 s a target),
+    the sleep 1.5: the planning after it (< 1 s of a healthy target) has 1.5 budgets, 20 s."""
+    cfg = _hang_config(tmp_path / "slow.toml")
+    run_sweep(load_config(cfg), tmp_path / "clean", jobs=2, progress=False)
+    rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "slow:0.754,0.5,-14")
+    r = rep.per_mu[0]
+    assert r.timeouts == 0 and r.worker_deaths == 0 and r.targets_lost == 0
+    assert_same_rows(got, load_results(tmp_path / "clean"))
 
 
 def test_a_hanging_fatrop_solve_ends_its_worker_and_the_target_is_planned_again_with_ipopt(tmp_path, monkeypatch):

@@ -1,8 +1,10 @@
 """Hard limits that end the process: for native code that no flag can stop.
 
-A sweep worker plans each task under a *task deadline* [s of wall time], after which the
-process ends even when a solve hangs in native code (:func:`arm`;
-:func:`clio_reach.sweeps.workers.run_task` arms it, only where the task owns its process).
+A sweep worker plans each task under a *task budget* [s of CPU time], after which the
+process ends even when a solve hangs in native code, and a *stall deadline* [s of wall time],
+a multiple of it, for a hang that sleeps (:func:`arm`; :func:`clio_reach.sweeps.workers.run_task`
+arms them, only where the task owns its process).  The budget is CPU time so that a busy
+machine, which slows a task's wall clock and not its CPU time, cannot bring a healthy task to it.
 Inside that, :func:`native_solve` bounds one native solve by its *CPU time* [s]: libfatrop 1.1.8
 (as CasADi 3.7 ships it) has no time limit, and its search direction can cycle for ever
 (``IpSearchDirImpl::compute_search_dir`` raises the regularisation in a ``while (!solved)`` loop
@@ -12,8 +14,12 @@ iteration, where IPOPT solves it in 3 iterations and fatrop with other options i
 a solve then ends the worker after ``limit_s`` seconds of CPU instead of the whole task budget,
 and the sweep's client re-runs the task with IPOPT alone (:mod:`clio_reach.sweeps.dispatch`).
 
-How: the task deadline is faulthandler's timer (``dump_traceback_later(exit=True)``, which fires
-from its own C thread, so a solve that never returns to Python is ended too); the solve limit is
+How: the task budget is the process's profiling interval timer, ``setitimer(ITIMER_PROF)``
+(the user and system time of all its threads), whose SIGPROF ends the process by default, from
+the kernel, so a solve that never returns to Python is ended too; the stall deadline is
+faulthandler's timer (``dump_traceback_later(exit=True)``, which fires from its own C thread);
+where SIGPROF has a handler (a sampling profiler), the task budget is that timer's wall time
+instead, as it was before.  The solve limit is
 the process's virtual (user CPU time) interval timer, ``setitimer(ITIMER_VIRTUAL)``, whose
 SIGVTALRM ends the process by default -- two system calls a solve (~4 us with the context
 manager, measured), where re-arming faulthandler's timer around it cost ~100 us, and CPU time,
@@ -39,7 +45,7 @@ import pickle
 import signal
 import threading
 
-_armed = False        # a task deadline is armed in this process
+_armed = False        # a task budget is armed in this process
 _cpu_limits = False   # and SIGVTALRM ends it (its default action), so solves get their limit
 _devnull = None       # faulthandler writes its traceback here (kept open)
 _hang_next = False    # fault injection (tests): the next native solve hangs
@@ -71,23 +77,31 @@ def _reap(pid: int) -> None:
     _child_cpu.s = children_cpu_s() + ru.ru_utime + ru.ru_stime
 
 
-def arm(budget_s: float) -> None:
-    """End this process ``budget_s`` seconds of wall time from now, whatever it is doing then;
-    from now on :func:`native_solve` limits apply."""
+def arm(budget_s: float, stall_s: float | None = None) -> None:
+    """End this process once it has used ``budget_s`` seconds of CPU time from now, or
+    ``stall_s`` seconds of wall time from now (None: ``budget_s``), whatever it is doing then;
+    from now on :func:`native_solve` limits apply.  Where SIGPROF has a handler, the CPU budget
+    is not armed and the wall deadline is ``budget_s``."""
     global _armed, _cpu_limits, _devnull
     if _devnull is None:
         _devnull = open(os.devnull, "w")  # noqa: SIM115 - kept open for faulthandler
-    faulthandler.dump_traceback_later(float(budget_s), exit=True, file=_devnull)
+    cpu_budget = signal.getsignal(signal.SIGPROF) == signal.SIG_DFL
+    wall_s = float(budget_s if stall_s is None or not cpu_budget else stall_s)
+    faulthandler.dump_traceback_later(wall_s, exit=True, file=_devnull)
+    if cpu_budget:
+        signal.setitimer(signal.ITIMER_PROF, float(budget_s))
     _armed = True
     _cpu_limits = signal.getsignal(signal.SIGVTALRM) == signal.SIG_DFL
 
 
 def cancel() -> None:
-    """Disarm the task deadline and any solve limit within it."""
+    """Disarm the task budget, its stall deadline and any solve limit within it."""
     global _armed, _hang_next
     _armed, _hang_next = False, False
     faulthandler.cancel_dump_traceback_later()
     signal.setitimer(signal.ITIMER_VIRTUAL, 0.0)
+    if signal.getsignal(signal.SIGPROF) == signal.SIG_DFL:
+        signal.setitimer(signal.ITIMER_PROF, 0.0)
 
 
 def armed() -> bool:
@@ -105,7 +119,7 @@ def inject_hang() -> None:
 @contextlib.contextmanager
 def native_solve(limit_s: float):
     """Within an armed task, end the process when the block has used more than ``limit_s``
-    seconds of CPU time (the task deadline holds throughout)."""
+    seconds of CPU time (the task budget holds throughout)."""
     global _hang_next
     if not (_armed and _cpu_limits):
         yield

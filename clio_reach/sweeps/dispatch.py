@@ -49,15 +49,22 @@ Faults
   the tasks in flight fail as in any crash (:meth:`~clio_reach.sweeps.workers._LokyPool.wait`).
 * **A task raises** (a bug, not a crash): given up the same way, the reason is the exception.
 * **Time limit**, per target: a task of n targets has ``budget = n * (sweep.target_time_limit_s +
-  ocp.max_cpu_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds of wall time (:func:`budget`).
-  ``plan_target`` stops between solves at its per-target deadline (CPU time, which a busy machine
-  does not bring nearer; the budget is wall time, which it does), but a solve hanging in native
-  code never returns: the worker therefore arms a hard deadline at the budget
-  (:func:`~clio_reach.sweeps.workers.run_task`), and the client stops a task still in flight
-  ``WATCHDOG_GRACE_S`` later (loky: kills the pool; Dask: cancels the future).  A target stopped
-  this way is lost as ``timeout`` with a reason starting "time limit" (a chain goes on; a resumed
-  sweep retries it, as it retries ``error`` rows; a sweep's chain task of several targets is
-  planned again one target per task first); the other tasks in flight are re-run.
+  ocp.max_cpu_time_s + TARGET_ALLOWANCE_S) + TASK_MARGIN_S`` seconds of CPU time (:func:`budget`).
+  ``plan_target`` stops between solves at its per-target deadline (CPU time too), but a solve
+  hanging in native code never returns: the worker therefore ends itself when the task has used
+  its budget of CPU time, or, for a hang that sleeps, when ``STALL_FACTOR`` times the budget has
+  passed in wall time (:func:`stall_s`; :func:`~clio_reach.sweeps.workers.run_task`,
+  :mod:`clio_reach.jump.hard_limit`), and the client stops a task still in flight
+  ``WATCHDOG_GRACE_S`` after that (loky: kills the pool; Dask: cancels the future).  CPU time,
+  so that a busy machine, which slows a task's wall clock, cannot bring a healthy task to its
+  budget: only a wall time ``STALL_FACTOR`` times the budget can, a machine that many times
+  slower than the budget's own margins.  A death by the budget's SIGPROF is blamed on a task
+  as a fatrop solve's SIGVTALRM is (:func:`suspects`): where two running tasks could be the
+  cause, each is re-run alone as it was, and the one that ends its worker again alone is it.
+  A target stopped by either clock is lost as ``timeout`` with a reason starting "time limit"
+  (a chain goes on; a resumed sweep retries it, as it retries ``error`` rows; a sweep's chain
+  task of several targets is planned again one target per task first); the other tasks in
+  flight are re-run.
 * **Ctrl-C / SIGTERM** reach the client as KeyboardInterrupt (loky workers ignore SIGINT): the
   workers are stopped, the rows kept so far flushed, the lock released, what was stored stays;
   the CLI exits with 130.
@@ -86,6 +93,7 @@ logger = logging.getLogger(__name__)
 
 TARGET_ALLOWANCE_S = 0.5    # per target, beyond the time limit and one solve (replay, bookkeeping)
 TASK_MARGIN_S = 5.0         # per task (building the planners)
+STALL_FACTOR = 3.0          # a task's wall-time deadline, in CPU budgets (a hang that sleeps)
 WATCHDOG_GRACE_S = 10.0     # the client stops a task this long after its worker-side deadline
 MAX_INCIDENTS = 2           # worker deaths a task may be in flight at before it is given up
 POLL_S = 0.25               # the client's watchdog period
@@ -119,13 +127,20 @@ class Task:
 
 
 def budget(cfg: Config, n: int) -> float:
-    """The time budget [s] of a task of ``n`` targets (module docstring, Faults)."""
+    """The time budget [s of CPU time] of a task of ``n`` targets (module docstring, Faults)."""
     per = cfg.sweep.target_time_limit_s + cfg.ocp.max_cpu_time_s + TARGET_ALLOWANCE_S
     return n * per + TASK_MARGIN_S
 
 
-def _time_limit_reason(cfg: Config, task: Task) -> str:
-    return (f"time limit: the worker did not finish this target within {budget(cfg, task.n):.3g} s "
+def stall_s(cfg: Config, n: int) -> float:
+    """The wall-time deadline [s] of a task of ``n`` targets: ``STALL_FACTOR`` budgets."""
+    return STALL_FACTOR * budget(cfg, n)
+
+
+def _time_limit_reason(cfg: Config, task: Task, stalled: bool = False) -> str:
+    within = (f"{stall_s(cfg, task.n):.3g} s of wall time ({STALL_FACTOR:g} times its budget of "
+              if stalled else "") + f"{budget(cfg, task.n):.3g} s of CPU time" + (")" if stalled else "")
+    return (f"time limit: the worker did not finish this target within {within} "
             f"(sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s + ocp.max_cpu_time_s = "
             f"{cfg.ocp.max_cpu_time_s:g} s + {TARGET_ALLOWANCE_S:g} s per target, + {TASK_MARGIN_S:g} s); "
             "it was stopped")
@@ -165,7 +180,7 @@ class Workers:
         task re-run after a worker died in it plans with IPOPT alone (module docstring)."""
         cfg = self.cfg
         return (task.kind, cfg.source_text, cfg.name, mu, task.payload, task.seeds, budget(cfg, task.n),
-                self.fault, self.fault_dir, task.state, task.incidents > 0, self.p0_m)
+                self.fault, self.fault_dir, task.state, task.incidents > 0, self.p0_m, stall_s(cfg, task.n))
 
 
 @contextlib.contextmanager
@@ -359,12 +374,12 @@ def plan_tasks(workers: Workers, tasks, mu: float, on_done, on_lost, faults=None
                 rows.flush(force=False)  # rows kept max_age_s long
             now = time.monotonic()
             over = [f for f, (t, t0, _) in inflight.items()
-                    if t0 is not None and now - t0 > budget(cfg, t.n) + WATCHDOG_GRACE_S]
+                    if t0 is not None and now - t0 > stall_s(cfg, t.n) + WATCHDOG_GRACE_S]
             if over:
                 for f in over:
                     task = inflight.pop(f)[0]
                     faults.timeouts += 1
-                    lost(task, TIMEOUT, _time_limit_reason(cfg, task))
+                    lost(task, TIMEOUT, _time_limit_reason(cfg, task, stalled=True))
                 pool.stop(over)
                 if pool.breaks_all:  # the other tasks in flight were stopped with it
                     for f, (task, _, alone) in list(inflight.items()):
@@ -395,19 +410,30 @@ def _exit_codes(exc) -> list:
     return [int(c) for c in re.findall(r"\((-?\d+)\)", m.group(1))] if m else []
 
 
-def suspects(running, codes, limit_s: float, now: float) -> list:
-    """Which of the tasks ``running`` at a worker death (each ``(task, ...)``, ``task.submitted_s``
-    on ``now``'s clock [s]) may have ended the worker, given the dead workers' exit ``codes``:
-    after a death by SIGVTALRM alone (fatrop's solve limit of ``limit_s`` s of CPU time,
-    :mod:`clio_reach.jump.hard_limit`), only those handed to the pool at least ``limit_s`` / the
-    number of CPUs seconds before ``now`` (a process uses at most one second of CPU per second
-    and CPU, and a task cannot start before it is handed over: this holds on a machine of any
-    speed); else all of them."""
+def cpu_limit(codes, cfg: Config):
+    """The CPU time [s] a task may use (a function of the task) before the limit whose signal
+    ended the dead workers (their exit ``codes``): SIGVTALRM alone, a fatrop solve's
+    ``ocp.max_cpu_time_s``; SIGPROF alone, the task's :func:`budget`; None after any other death
+    (:mod:`clio_reach.jump.hard_limit`)."""
     if codes and all(c == -signal.SIGVTALRM for c in codes):
-        least = limit_s / (os.cpu_count() or 1)
-        old = [c for c in running if c[0].submitted_s is None or now - c[0].submitted_s >= least]
-        return old or list(running)
-    return list(running)
+        return lambda task: cfg.ocp.max_cpu_time_s
+    if codes and all(c == -signal.SIGPROF for c in codes):
+        return lambda task: budget(cfg, task.n)
+    return None
+
+
+def suspects(running, limit, now: float) -> list:
+    """Which of the tasks ``running`` at a worker death (each ``(task, ...)``, ``task.submitted_s``
+    on ``now``'s clock [s]) may have ended the worker, given the CPU ``limit`` whose signal ended
+    it (:func:`cpu_limit`; None: any other death): only those handed to the pool at least their
+    limit / the number of CPUs seconds before ``now`` (a process uses at most one second of CPU
+    per second and CPU, and a task cannot start before it is handed over: this holds on a
+    machine of any speed); after any other death, or when none is that old, all of them."""
+    if limit is None:
+        return list(running)
+    cpus = os.cpu_count() or 1
+    old = [c for c in running if c[0].submitted_s is None or now - c[0].submitted_s >= limit(c[0]) / cpus]
+    return old or list(running)
 
 
 def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
@@ -422,14 +448,26 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
     faults.worker_deaths += 1
     now = time.monotonic()
     exc = next((c[2] for c in crashed if c[2] is not None), None)
-    # a worker that ended itself at its hard deadline: the task past its budget is the cause
-    timed = [c for c in crashed if c[1] is not None and now - c[1] >= budget(cfg, c[0].n)]
+    codes = _exit_codes(exc)
     running = [c for c in crashed if c[1] is not None]
-    blamed = suspects(running, _exit_codes(exc), cfg.ocp.max_cpu_time_s, now) if not timed else []
+    # a worker that ended itself at its wall-time deadline: the task past it is the cause
+    stalled = [c for c in running if now - c[1] >= stall_s(cfg, c[0].n)]
+    blamed = suspects(running, cpu_limit(codes, cfg), now) if not stalled else []
+    # ... or at its task's CPU budget: the one task that may have used it; where the pool does
+    # not say how its worker ended (Dask), a task that has run that long in wall time
+    if codes and all(c == -signal.SIGPROF for c in codes):
+        spent = blamed if len(blamed) == 1 else []
+    else:
+        spent = [c for c in running if now - c[1] >= budget(cfg, c[0].n)] if not (codes or stalled) else []
     for task, t0, _ in crashed:
-        if timed and any(task is c[0] for c in timed):
+        timed = next((c for c in stalled + spent if task is c[0]), None)
+        if timed is not None:
             faults.timeouts += 1
-            on_lost(task, TIMEOUT, _time_limit_reason(cfg, task))
+            on_lost(task, TIMEOUT, _time_limit_reason(cfg, task, stalled=bool(stalled)))
+            continue
+        if spent:   # the budget's death: every other task re-run as it was
+            faults.tasks_rerun += 1
+            queue.appendleft(task)
             continue
         cause = len(blamed) == 1 and task is blamed[0][0]
         if cause:

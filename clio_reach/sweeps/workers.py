@@ -7,8 +7,8 @@ between sweeps of one process like joblib keeps it).  ``dask``: the tasks go to 
 with ``Client.submit`` -- the scheduler at ``scheduler`` (``tcp://host:8786``), or, without an
 address, a local cluster of ``jobs`` single-threaded process workers on 127.0.0.1.  Each worker
 process builds its planners once (:mod:`clio_reach.sweeps.chains`) and ends itself when its
-client dies (:mod:`clio_reach.sweeps.parent_watch`).  A task runs under a hard
-deadline (:func:`run_task`); the client side of tasks, their time limits and crashes:
+client dies (:mod:`clio_reach.sweeps.parent_watch`).  A task runs under a budget of CPU time and
+a wall-time deadline (:func:`run_task`); the client side of tasks, their time limits and crashes:
 :mod:`clio_reach.sweeps.dispatch`.
 
 Fault injection (tests)
@@ -18,11 +18,14 @@ handed to every task; :func:`run_task` applies it) injects faults:
 ``ACTION[@KIND]:X,Y,Z[;...]``.  When a worker starts a task holding the target (X, Y, Z)
 (rounded to 1e-6): ``crash`` ends the process (``os._exit(70)``), ``segv`` sends it SIGSEGV,
 ``crash-once`` crashes only the first task holding the target (a marker file in the
-run's marker folder; local workers only), ``hang`` sleeps for ever (until the worker's hard
-deadline ends it), ``hang-once`` does so only in the first task holding the target (its marker
-file holds the worker's pid: a test waits for it, then kills or stops that worker while it holds
-the target), ``stall`` disarms that deadline first and sleeps for ever (left to the client's
-watchdog), ``hang-fatrop`` makes the task's first fatrop solve hang (as libfatrop's search
+run's marker folder; local workers only), ``hang`` sleeps for ever (until the worker's
+wall-time deadline ends it), ``hang-once`` does so only in the first task holding the target (its
+marker file holds the worker's pid: a test waits for it, then kills or stops that worker while it
+holds the target), ``stall`` disarms the worker's deadlines first and sleeps for ever (left to
+the client's watchdog), ``spin`` loops for ever at full CPU outside any solve (until the task's
+CPU budget ends the worker), ``slow`` sleeps 1.5 times the task's CPU budget, then plans the
+task (as on a machine that much slower: wall time passes, CPU time does not),
+``hang-fatrop`` makes the task's first fatrop solve hang (as libfatrop's search
 direction can, :mod:`clio_reach.jump.hard_limit`; ended by its solve limit), ``raise`` raises
 RuntimeError, ``die-sending-once`` ends the first task holding the target as a worker killed
 while it sends its result does (loky backend only): half a message in loky's result pipe, its
@@ -61,8 +64,8 @@ logger = logging.getLogger(__name__)
 
 FAULT_ENV = "CLIO_REACH_FAULT"
 FAULT_DIR_ENV = "CLIO_REACH_FAULT_DIR"
-FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-once", "hang-fatrop", "stall", "raise",
-                 "die-sending-once")
+FAULT_ACTIONS = ("crash", "crash-once", "segv", "hang", "hang-once", "hang-fatrop", "spin", "slow", "stall",
+                 "raise", "die-sending-once")
 FAULT_KINDS = ("chain", "fill", "any")
 STOP_JOIN_S = 5.0           # the longest wait for loky's manager thread after stopping its workers
 DEAD_WORKER_GRACE_S = 10.0  # a worker dead this long that loky has not noticed: its manager is stuck
@@ -91,12 +94,13 @@ def _own_process() -> bool:
 
 
 def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault="", fault_dir="",
-             state=None, ipopt_only=False, p0_m=None):
+             state=None, ipopt_only=False, p0_m=None, stall_s=None):
     """Worker side of one task: ``run_chain(cfg_text, cfg_name, mu, payload, seeds, state)`` (kind
     "chain") or ``fill_holes(cfg_text, cfg_name, mu, payload)`` (kind "fill") of
-    :mod:`clio_reach.sweeps.chains`, under a hard deadline of ``budget_s`` seconds (the process ends
-    there, even in a native hang; :mod:`clio_reach.jump.hard_limit`, which also bounds each fatrop
-    solve by ``ocp.max_cpu_time_s`` of CPU time) and with the fault-injection hook ``fault``.
+    :mod:`clio_reach.sweeps.chains`, under a budget of ``budget_s`` seconds of CPU time and a
+    stall deadline of ``stall_s`` seconds of wall time (the process ends at either, even in a
+    native hang; :mod:`clio_reach.jump.hard_limit`, which also bounds each fatrop solve by
+    ``ocp.max_cpu_time_s`` of CPU time) and with the fault-injection hook ``fault``.
     ``ipopt_only``: every solve with IPOPT, whatever ``[ocp] solver`` says (a re-run after the
     worker died); ``p0_m``: the lift-off point [m] (None: the config's)."""
     for planners in list(_PLANNERS.values()):   # libraries compiled in the background since the last task
@@ -106,11 +110,11 @@ def run_task(kind, cfg_text, cfg_name, mu, payload, seeds, budget_s=None, fault=
     if not _own_process():
         hard_limit.share_process()   # IPOPT's wall clock for the solvers it builds (not one solve's CPU)
     elif budget_s:
-        hard_limit.arm(float(budget_s))
+        hard_limit.arm(float(budget_s), None if stall_s is None else float(stall_s))
         armed = True
     try:
         if fault:
-            _inject_fault(fault, kind, payload, fault_dir)
+            _inject_fault(fault, kind, payload, fault_dir, budget_s)
         if kind == "chain":
             return run_chain(cfg_text, cfg_name, mu, payload, seeds, state, ipopt_only, p0_m)
         return fill_holes(cfg_text, cfg_name, mu, payload, ipopt_only, p0_m)
@@ -155,7 +159,7 @@ def _task_targets(kind, payload):
     return {_k3(pf) for pf, _ in payload}
 
 
-def _inject_fault(spec, kind, payload, fault_dir):
+def _inject_fault(spec, kind, payload, fault_dir, budget_s=None):
     targets = _task_targets(kind, payload)
     for action, fkind, xyz in parse_faults(spec):
         if xyz not in targets or fkind not in (kind, "any"):
@@ -182,6 +186,12 @@ def _inject_fault(spec, kind, payload, fault_dir):
         if action == "hang-fatrop":
             if hard_limit.armed():
                 hard_limit.inject_hang()
+            continue
+        if action == "spin":
+            while True:
+                pass
+        if action == "slow":
+            time.sleep(1.5 * float(budget_s or 0.0))
             continue
         if action in ("hang", "stall"):
             if action == "stall":
