@@ -1,7 +1,8 @@
 """Where a cached sweep's (or jump graph's) time goes, per stage of the target pipeline.
 
-The sweep's tasks run in this process (a pool whose ``submit`` runs the task inline), and each
-native call is timed (CPU time, ``time.process_time``): every solve of
+The sweep's tasks run one at a time in a forked child of this process (a pool of one worker that
+runs this process's instrumented code, :class:`InlinePool`), and each native call is timed (CPU
+time, ``time.process_time``): every solve of
 :meth:`clio_reach.jump.solver.JumpSolver.solve`, labelled by the pipeline step that asked for it
 (:mod:`clio_reach.jump.pipeline`: quick start, screen, fine miss, hard start, hole filling), by
 solver (fatrop's option set or IPOPT) and by outcome, and every replay
@@ -13,7 +14,7 @@ Usage (cached NLP libraries, ``CLIO_REACH_CACHE`` set):
     python benchmarks/bench_stages.py --ropes            # the two-rope wall sweep (985 targets)
     python benchmarks/bench_stages.py --ropes --small    # a 143-target part of it
     python benchmarks/bench_stages.py --config configs/paper.toml
-    python benchmarks/bench_stages.py --graph CONFIG     # a jump graph (e.g. a small lattice)
+    python benchmarks/bench_stages.py --graph CONFIG     # a jump graph (benchmarks/graph-plane-one-rope.toml: ~200 s)
 Another checkout's code (a baseline worktree): ``PYTHONPATH=DIR python benchmarks/bench_stages.py
 ...`` (this script's folder comes first on the path, then DIR, then the installed package), and
 ``diff`` the two ``--keys`` files.  The CPU times move with the machine's load (~2x at load 8 on
@@ -26,6 +27,7 @@ import argparse
 import concurrent.futures as cf
 import contextlib
 import re
+import signal
 import sys
 import tempfile
 import time
@@ -38,27 +40,83 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 STAGES = ("_quick_starts", "_screen", "_fine_stages", "_hard_starts", "_fill_from", "plan")
 
 
+class WorkerDied(RuntimeError):
+    """The forked worker of an :class:`InlinePool` ended without a result (its message names its
+    exit code as loky's does, so the sweep's client judges it as a loky worker's death)."""
+
+
 class InlinePool:
-    """A worker pool of one, in this process: ``submit`` runs the task now."""
+    """A worker pool of one: one forked child of this process runs the tasks, one at a time,
+    as a sweep's worker does (under the task's hard limits: a fatrop solve past its CPU limit ends
+    the child, not the benchmark, and the client re-runs its task with IPOPT), and hands back
+    each task's result with the calls it timed (appended to ``records``).  Forked, the child runs
+    this process's instrumented code; it keeps its planners from task to task, as a worker
+    does, and serves every pool of the run (a graph opens one a node); a new one is forked after
+    a death.  :meth:`shutdown` ends it, so that its CPU time is the children's."""
 
     breaks_all = False
     depth = 1
+    conn = child = None   # the one child of the run, shared by its pools
 
-    def __init__(self, jobs: int = 1):
-        self.jobs = 1
+    def __init__(self, records: list):
+        self.records = records
 
     def slots(self) -> int:
         return 1
 
-    def submit(self, *args):
+    def _start(self):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        InlinePool.conn, theirs = ctx.Pipe()
+        InlinePool.child = ctx.Process(target=self._serve, args=(theirs, self.records), daemon=True)
+        InlinePool.child.start()
+        theirs.close()
+
+    @staticmethod
+    def _serve(conn, records):
         from clio_reach.sweeps.workers import run_task
 
+        InlinePool.conn.close()   # this process's copy of the other end
+        while True:
+            try:
+                args = conn.recv()
+            except EOFError:
+                return
+            if args is None:
+                return
+            del records[:]
+            try:
+                out = (True, run_task(*args))
+            except Exception as exc:  # noqa: BLE001 - handed to the client as a worker's would be
+                out = (False, exc)
+            conn.send((*out, list(records)))
+
+    def submit(self, *args):
+        if self.child is None or not self.child.is_alive():
+            self._start()
         f = cf.Future()
         try:
-            f.set_result(run_task(*args))
-        except Exception as exc:  # noqa: BLE001 - handed to the client as a worker's would be
-            f.set_exception(exc)
+            self.conn.send(args)
+            ok, value, calls = self.conn.recv()
+        except (EOFError, OSError):
+            self.child.join()
+            code = self.child.exitcode
+            name = signal.Signals(-code).name if code is not None and code < 0 else "EXIT"
+            InlinePool.child = None
+            f.set_exception(WorkerDied(f"the worker died: the exit codes of the workers are {{{name}({code})}}"))
+            return f
+        self.records.extend(calls)
+        (f.set_result if ok else f.set_exception)(value)
         return f
+
+    @classmethod
+    def shutdown(cls):
+        if cls.child is not None:
+            cls.conn.send(None)
+            cls.conn.close()
+            cls.child.join()
+            cls.child = None
 
     @staticmethod
     def wait(futures, timeout):
@@ -66,7 +124,7 @@ class InlinePool:
 
     @staticmethod
     def is_crash(exc) -> bool:
-        return False
+        return isinstance(exc, WorkerDied)
 
     def stop(self, futures):
         pass
@@ -116,23 +174,25 @@ def instrument(records: list):
 
 
 @contextlib.contextmanager
-def inline_pool():
-    """The sweep's and the graph's pool replaced by an :class:`InlinePool`: in
-    ``clio_reach.sweeps.workers`` (the graph takes it from there at each build) and in
-    ``clio_reach.sweeps.dispatch``, which binds it at its import (so whatever was imported first)."""
+def inline_pool(records: list):
+    """The sweep's and the graph's pool replaced by an :class:`InlinePool` (its calls timed into
+    ``records``): in ``clio_reach.sweeps.workers`` (the graph takes it from there at each build)
+    and in ``clio_reach.sweeps.dispatch``, which binds it at its import (so whatever was imported
+    first)."""
     from clio_reach.sweeps import dispatch, workers
 
     olds = {m: m._pool for m in (workers, dispatch)}
 
     @contextlib.contextmanager
     def pool(backend, scheduler, jobs):
-        yield InlinePool()
+        yield InlinePool(records)
 
     for m in olds:
         m._pool = pool
     try:
         yield
     finally:
+        InlinePool.shutdown()
         for m, old in olds.items():
             m._pool = old
 
@@ -174,6 +234,14 @@ def sweep_config(args):
     return load_config(args.config)
 
 
+def _cpu_s() -> float:
+    """This process's CPU time [s] and its ended children's (the forked worker's)."""
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + ru.ru_utime + ru.ru_stime
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"))
@@ -188,9 +256,9 @@ def main():
 
     records: list = []
     instrument(records)
-    with tempfile.TemporaryDirectory() as d, inline_pool():
+    with tempfile.TemporaryDirectory() as d, inline_pool(records):
         out = Path(d) / "out"
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), _cpu_s()
         if a.graph:
             from clio_reach.config import load_config
             from clio_reach.sweeps.graph import build_graph
@@ -202,7 +270,8 @@ def main():
             from clio_reach.sweeps.runner import run_sweep
 
             run_sweep(sweep_config(a), out, jobs=1, progress=False, echo=lambda *x, **k: None)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        InlinePool.shutdown()   # its CPU time is now the children's
+        wall, cpu = time.perf_counter() - t0, _cpu_s() - c0
         df = load_results(out)
         df = df[~df["mirrored"].astype(bool)] if "mirrored" in df else df
         reach = df[df["status"] == "reachable"]
