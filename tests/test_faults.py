@@ -484,8 +484,9 @@ def test_a_task_slower_in_wall_time_than_its_cpu_budget_keeps_its_verdict(tmp_pa
     targets: every row equals the sweep's without the fault, no timeout.  Before the budget
     was CPU time, the worker's deadline (wall time) ended it and its target was a 'timeout'.
 
-    No race with the wall clock: the task's wall-time deadline is 3 budgets (43.5 s a target),
-    the sleep 1.5: the planning after it (< 1 s of a healthy target) has 1.5 budgets, 20 s."""
+    No race with the wall clock: the task's wall-time deadline is 3 budgets (43.5 s for a task of
+    one target), the sleep 1.5 budgets: the planning after it (< 1 s of a healthy target) has 1.5
+    budgets, at least 21.75 s."""
     cfg = _hang_config(tmp_path / "slow.toml")
     run_sweep(load_config(cfg), tmp_path / "clean", jobs=2, progress=False)
     rep, got = run_faulty(monkeypatch, cfg, tmp_path / "out", "slow:0.754,0.5,-14")
