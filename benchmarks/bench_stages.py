@@ -103,6 +103,7 @@ class InlinePool:
             self.child.join()
             code = self.child.exitcode
             name = signal.Signals(-code).name if code is not None and code < 0 else "EXIT"
+            InlinePool.conn.close()
             InlinePool.child = None
             f.set_exception(WorkerDied(f"the worker died: the exit codes of the workers are {{{name}({code})}}"))
             return f
