@@ -138,8 +138,9 @@ def stall_s(cfg: Config, n: int) -> float:
 
 
 def _time_limit_reason(cfg: Config, task: Task, stalled: bool = False) -> str:
-    within = (f"{stall_s(cfg, task.n):.3g} s of wall time ({STALL_FACTOR:g} times its budget of "
-              if stalled else "") + f"{budget(cfg, task.n):.3g} s of CPU time" + (")" if stalled else "")
+    within = f"{budget(cfg, task.n):.3g} s of CPU time"
+    if stalled:
+        within = f"{stall_s(cfg, task.n):.3g} s of wall time ({STALL_FACTOR:g} times its budget of {within})"
     return (f"time limit: the worker did not finish this target within {within} "
             f"(sweep.target_time_limit_s = {cfg.sweep.target_time_limit_s:g} s + ocp.max_cpu_time_s = "
             f"{cfg.ocp.max_cpu_time_s:g} s + {TARGET_ALLOWANCE_S:g} s per target, + {TASK_MARGIN_S:g} s); "
@@ -415,11 +416,16 @@ def cpu_limit(codes, cfg: Config):
     ended the dead workers (their exit ``codes``): SIGVTALRM alone, a fatrop solve's
     ``ocp.max_cpu_time_s``; SIGPROF alone, the task's :func:`budget`; None after any other death
     (:mod:`clio_reach.jump.hard_limit`)."""
-    if codes and all(c == -signal.SIGVTALRM for c in codes):
+    if _died_of(codes, signal.SIGVTALRM):
         return lambda task: cfg.ocp.max_cpu_time_s
-    if codes and all(c == -signal.SIGPROF for c in codes):
+    if _died_of(codes, signal.SIGPROF):
         return lambda task: budget(cfg, task.n)
     return None
+
+
+def _died_of(codes, sig) -> bool:
+    """Whether every dead worker (its exit ``codes``, at least one) was ended by the signal ``sig``."""
+    return bool(codes) and all(c == -sig for c in codes)
 
 
 def suspects(running, limit, now: float) -> list:
@@ -455,7 +461,7 @@ def _judge_crash(crashed, inflight, pool, queue, solo, cfg, on_lost, faults):
     blamed = suspects(running, cpu_limit(codes, cfg), now) if not stalled else []
     # ... or at its task's CPU budget: the one task that may have used it; where the pool does
     # not say how its worker ended (Dask), a task that has run that long in wall time
-    if codes and all(c == -signal.SIGPROF for c in codes):
+    if _died_of(codes, signal.SIGPROF):
         spent = blamed if len(blamed) == 1 else []
     else:
         spent = [c for c in running if now - c[1] >= budget(cfg, c[0].n)] if not (codes or stalled) else []
